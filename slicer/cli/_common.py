@@ -1,0 +1,84 @@
+"""Options shared by several subcommands, and how to turn them into objects."""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+import warnings
+
+
+def add_common(p, json_flag=True):
+    if json_flag:
+        p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    p.add_argument("--data-dir", metavar="DIR",
+                   help="dataset directory (default: $SLICER_DATA)")
+
+
+def add_mesh(p):
+    p.add_argument("mesh", metavar="MESH",
+                   help="a mesh file, 'default' (the embedded mesh) or a dataset name")
+    p.add_argument("--field", "-f", metavar="F", help="scalar point field (default: the first)")
+    p.add_argument("--cell-to-point", action="store_true",
+                   help="convert cell data to point data when loading")
+
+
+def add_view(p):
+    p.add_argument("--azimuth", type=float, default=None, metavar="A",
+                   help="degrees about view-up (VTK Camera.Azimuth)")
+    p.add_argument("--elevation", type=float, default=None, metavar="E",
+                   help="degrees, applied after azimuth (VTK Camera.Elevation)")
+
+
+def add_spacing(p):
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--regions", "-n", type=int, metavar="N", help="number of z-regions (planes)")
+    g.add_argument("--nyquist", action="store_true",
+                   help="spacing strictly below the shortest edge (the paper's 3.3)")
+    g.add_argument("--spacing", type=float, metavar="DS",
+                   help="plane spacing in world units (regions = ceil(extent / DS))")
+
+
+def load(args):
+    """Load the mesh named on the command line, quietly (warnings go to stderr once)."""
+    from ..io import load_mesh
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mesh = load_mesh(args.mesh, field=getattr(args, "field", None),
+                         cell_to_point=getattr(args, "cell_to_point", False),
+                         data_dir=getattr(args, "data_dir", None))
+    for w in caught:
+        if not getattr(args, "json", False):
+            print(f"slicer: note: {w.message}", file=sys.stderr)
+    return mesh
+
+
+def view_for(mesh, args, base=None):
+    from ..view import View
+    kw = {}
+    if getattr(args, "azimuth", None):
+        kw["azimuth"] = args.azimuth
+    if getattr(args, "elevation", None):
+        kw["elevation"] = args.elevation
+    return View.default(mesh, **kw) if base is None else base
+
+
+def regions_for(mesh, view, args):
+    from ..spacing import make_regions
+    return make_regions(mesh, view, regions=getattr(args, "regions", None),
+                        nyquist=getattr(args, "nyquist", False),
+                        spacing=getattr(args, "spacing", None))
+
+
+def timed(fn, repeat=3, warmup=1):
+    """Median wall time of ``repeat`` calls after ``warmup`` calls; returns (median, result)."""
+    result = None
+    for _ in range(warmup):
+        result = fn()
+    times = []
+    for _ in range(max(1, repeat)):
+        t = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), result

@@ -1,0 +1,44 @@
+"""``slicer info``: counts, ranges, bounds, e_min and the Nyquist count of a mesh."""
+
+from __future__ import annotations
+
+from ._common import add_common, add_mesh, load
+
+
+def register(sub):
+    p = sub.add_parser("info", help="describe a mesh (counts, fields, e_min, Nyquist count)",
+                       description="Describe a tetrahedral mesh. JSON keys: n_points, n_tets, "
+                                   "n_degenerate, fields, bounds, e_min, volume, "
+                                   "nyquist_regions.")
+    add_mesh(p)
+    add_common(p)
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from ..spacing import nyquist_regions
+    from ..view import View
+
+    mesh = load(args)
+    names = [args.field] if args.field else list(mesh.fields)
+    info = {
+        "source": mesh.source,
+        "n_points": mesh.n_points,
+        "n_tets": mesh.n_tets,
+        "n_degenerate": mesh.n_degenerate,
+        "fields": {n: list(mesh.field_range(n)) for n in names},
+        "bounds": mesh.bounds.tolist(),
+        "e_min": mesh.e_min,
+        "volume": mesh.volume,
+        "nyquist_regions": nyquist_regions(mesh, View.default(mesh)),
+    }
+    if not args.json:
+        print(f"{mesh.source}: {info['n_points']:,} points, {info['n_tets']:,} tets "
+              f"({info['n_degenerate']} degenerate dropped)")
+        for n, (lo, hi) in info["fields"].items():
+            print(f"  field {n!r}: [{lo:.6g}, {hi:.6g}]")
+        b = info["bounds"]
+        print("  bounds: " + " x ".join(f"[{lo:.6g}, {hi:.6g}]" for lo, hi in b))
+        print(f"  e_min: {info['e_min']:.6g}   volume: {info['volume']:.6g}   "
+              f"Nyquist regions (default view): {info['nyquist_regions']}")
+    return info

@@ -1,0 +1,29 @@
+"""Every tolerance and default of the toolkit, in one place.
+
+Geometry code compares against these names, never against literals, so a
+reader can see at a glance what "zero" means where.
+"""
+
+#: A tetrahedron whose volume is at most this fraction of ``e_ref**3`` (``e_ref``
+#: the mesh's median edge length) is degenerate: it is reported and dropped.
+#: Blunt fin's 77 collapsed cells have volume exactly 0.
+DEGENERATE_VOLUME_RTOL = 1e-12
+
+#: Edges shorter than this fraction of the bounds' diagonal are ignored for
+#: ``e_min`` (they only occur in dropped degenerate cells, e.g. Blunt fin's
+#: collapsed grid line, whose 39 edges have length exactly 0).
+ZERO_EDGE_RTOL = 1e-12
+
+#: Nyquist spacing is strictly below ``e_min``: the region count is
+#: ``floor(extent / e_min) + 1``.  No extra safety margin is applied.
+NYQUIST_MARGIN = 0.0
+
+#: Default number of z-regions (one slicing plane each).
+DEFAULT_REGIONS = 32
+
+#: Default image size (width, height).
+DEFAULT_IMAGE_SIZE = (512, 512)
+
+#: Relative tolerance used by tests comparing float64 slicing results of two
+#: methods (they share no arithmetic order guarantee).
+SLICE_ATOL = 1e-9

@@ -1,0 +1,153 @@
+"""The I/O edge: loading meshes through pyvista/VTK (the only module that
+imports pyvista, besides the dataset readers).
+
+``load_mesh`` accepts a path in any format pyvista reads, an in-memory
+pyvista/VTK dataset, the name ``"default"`` (the embedded mesh) or a dataset
+name from :mod:`slicer.datasets`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .errors import FieldError, MeshError
+from .mesh import TetMesh
+
+VTK_TETRA = 10
+
+
+def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, **kwargs) -> TetMesh:
+    """Load a tetrahedral mesh.
+
+    Parameters
+    ----------
+    source : str, path, pyvista.DataSet or TetMesh
+        A file path, ``"default"``, a registered dataset name, or a dataset.
+    field : str, optional
+        A field that must exist (checked early so that errors name it).
+    cell_to_point : bool
+        Convert cell data to point data (VTK's ``cell_data_to_point_data``).
+    data_dir : str, optional
+        Data directory for dataset names (default: ``$SLICER_DATA``).
+    **kwargs
+        Passed to the format's reader (e.g. ``tets_per_hex=6`` for PLOT3D).
+    """
+    if isinstance(source, TetMesh):
+        mesh = source
+    elif isinstance(source, (str, os.PathLike)) and not _looks_like_path(source):
+        mesh = _load_named(str(source), data_dir=data_dir, field=field, **kwargs)
+    elif isinstance(source, (str, os.PathLike)):
+        mesh = load_file(source, cell_to_point=cell_to_point, **kwargs)
+    else:
+        mesh = from_pyvista(source, cell_to_point=cell_to_point)
+    if field is not None:
+        mesh.field(field)
+    return mesh
+
+
+def _looks_like_path(source) -> bool:
+    s = os.fspath(source)
+    return os.sep in s or "." in os.path.basename(s) or os.path.exists(s)
+
+
+def _load_named(name, data_dir=None, field=None, **kwargs):
+    if name == "default":
+        from .default_mesh import default_mesh
+        return default_mesh()
+    try:
+        from . import datasets
+    except ImportError:  # pragma: no cover - registry not installed
+        datasets = None
+    if datasets is not None and hasattr(datasets, "load_dataset"):
+        return datasets.load_dataset(name, data_dir=data_dir, field=field, **kwargs)
+    raise MeshError(f"no such file or dataset: {name!r}")
+
+
+def load_file(path, *, cell_to_point=False, **kwargs) -> TetMesh:
+    """Load a mesh file; formats pyvista does not know go to :mod:`slicer.readers`."""
+    path = Path(path)
+    if not path.exists():
+        raise MeshError("no such file", path=path)
+    if path.is_dir():
+        raise MeshError("is a directory, not a mesh file", path=path)
+    try:
+        from . import readers
+    except ImportError:  # pragma: no cover
+        readers = None
+    if readers is not None and hasattr(readers, "reader_for"):
+        reader = readers.reader_for(path)
+        if reader is not None:
+            return reader(path, **kwargs)
+    import pyvista as pv
+    try:
+        data = pv.read(str(path))
+    except Exception as exc:  # VTK/pyvista raise many types
+        raise MeshError(f"cannot read mesh: {exc}", path=path) from None
+    return from_pyvista(data, source=str(path), cell_to_point=cell_to_point)
+
+
+def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
+    """Convert a pyvista/VTK dataset to a :class:`TetMesh`.
+
+    Non-tetrahedral cells are split into tetrahedra with pyvista's
+    ``triangulate()`` (VTK's ``vtkDataSetTriangleFilter``); point arrays become
+    fields (vectors as ``<name>_magnitude``); cell arrays are not point data
+    and are only converted when ``cell_to_point`` is set.
+    """
+    import pyvista as pv
+
+    source = source or "arrays"
+    if not isinstance(data, pv.DataSet):
+        try:
+            data = pv.wrap(data)
+        except Exception:
+            raise MeshError(f"cannot use {type(data).__name__} as a mesh", path=None) from None
+        if data is None or not isinstance(data, pv.DataSet):
+            raise MeshError("not a pyvista/VTK dataset")
+    if isinstance(data, pv.MultiBlock):
+        data = data.combine()
+    if data.n_points == 0 or data.n_cells == 0:
+        raise MeshError("mesh is empty: no points or no cells",
+                        path=None if source == "arrays" else source)
+    if cell_to_point and data.cell_data:
+        data = data.cell_data_to_point_data(pass_cell_data=False)
+    grid = data if isinstance(data, pv.UnstructuredGrid) else data.cast_to_unstructured_grid()
+    types = np.asarray(grid.celltypes)
+    if not np.all(types == VTK_TETRA):
+        grid = grid.triangulate()
+        types = np.asarray(grid.celltypes)
+        keep = types == VTK_TETRA
+        if not keep.any():
+            raise MeshError("mesh has no 3D cells to split into tetrahedra",
+                            path=None if source == "arrays" else source)
+        if not keep.all():  # 2D cells (faces) left by triangulate
+            grid = grid.extract_cells(np.flatnonzero(keep))
+    conn = np.asarray(grid.cells_dict[VTK_TETRA], dtype=np.int64)
+    fields = {}
+    for name in grid.point_data.keys():
+        arr = np.asarray(grid.point_data[name])
+        if arr.ndim == 1:
+            fields[name] = arr
+        elif arr.ndim == 2 and arr.shape[1] in (2, 3):
+            fields[f"{name}_magnitude"] = np.linalg.norm(arr, axis=1)
+    if not fields and grid.cell_data.keys() and not cell_to_point:
+        names = ", ".join(grid.cell_data.keys())
+        raise FieldError(f"the mesh has only cell data ({names}), which is not point data; "
+                         "convert it with cell_to_point=True (--cell-to-point)",
+                         path=None if source == "arrays" else source)
+    return TetMesh.from_arrays(np.asarray(grid.points), conn, fields, source=str(source))
+
+
+def to_pyvista(mesh, field=None):
+    """A ``pyvista.UnstructuredGrid`` of the mesh (for VTK peers and export)."""
+    import pyvista as pv
+    cells = np.hstack([np.full((mesh.n_tets, 1), 4, np.int64), mesh.tets]).ravel()
+    grid = pv.UnstructuredGrid(cells, np.full(mesh.n_tets, VTK_TETRA, np.uint8),
+                               np.asarray(mesh.points))
+    names = list(mesh.fields) if field is None else [field]
+    for n in names:
+        grid.point_data[n] = np.asarray(mesh.field(n))
+    return grid

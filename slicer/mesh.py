@@ -1,0 +1,316 @@
+"""The tetrahedral mesh model: validated arrays plus derived data computed once.
+
+Pure NumPy; loading from files lives in :mod:`slicer.io`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field as dc_field
+from functools import cached_property
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from .constants import DEGENERATE_VOLUME_RTOL
+from .errors import FieldError, MeshError
+
+#: The six edges of a tetrahedron as pairs of local vertex indices. The order
+#: is fixed: column ``j`` of :attr:`TetMesh.tet_edges` is edge ``LOCAL_EDGES[j]``.
+LOCAL_EDGES = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)], dtype=np.int64)
+
+
+def signed_volumes(points, tets):
+    """Signed volume of each tetrahedron.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    tets : (m, 4) int
+
+    Returns
+    -------
+    volumes : (m,) float
+        ``det[b - a, c - a, d - a] / 6``; positive for positively oriented tets.
+    """
+    p = points[tets]
+    a = p[:, 1] - p[:, 0]
+    b = p[:, 2] - p[:, 0]
+    c = p[:, 3] - p[:, 0]
+    return np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+
+
+@dataclass(frozen=True, eq=False)
+class TetMesh:
+    """A validated tetrahedral mesh with named scalar point fields.
+
+    Build one with :meth:`from_arrays` (or :func:`slicer.io.load_mesh`), which
+    validates; the constructor itself trusts its arguments.
+
+    Attributes
+    ----------
+    points : (n, 3) float64
+        Vertex positions, world units.
+    tets : (m, 4) int64
+        Vertex indices of each tetrahedron, positively oriented.
+    fields : mapping of str to (n,) float64
+        Named scalar point fields (read-only arrays).
+    n_degenerate : int
+        Number of zero-volume cells dropped on construction.
+    dropped_cells : (k,) int64
+        Input ids of the dropped cells.
+    source : str
+        Where the mesh came from (a path, a dataset name or ``"arrays"``).
+    """
+
+    points: np.ndarray
+    tets: np.ndarray
+    fields: Mapping[str, np.ndarray] = dc_field(default_factory=dict)
+    n_degenerate: int = 0
+    dropped_cells: np.ndarray = dc_field(default_factory=lambda: np.zeros(0, np.int64))
+    source: str = "arrays"
+
+    # ------------------------------------------------------------------ build
+    @classmethod
+    def from_arrays(cls, points, tets, fields=None, *, source="arrays",
+                    drop_degenerate=True, drop_invalid=False, orient=True):
+        """Validate raw arrays and build a mesh.
+
+        Parameters
+        ----------
+        points : (n, 3) float
+        tets : (m, 4) int
+        fields : mapping of str to (n,) float, optional
+        source : str
+            Name shown in error messages.
+        drop_degenerate : bool
+            Drop zero-volume cells (reported in :attr:`n_degenerate`); if False
+            they raise a :class:`MeshError`.
+        drop_invalid : bool
+            Drop cells with a repeated vertex instead of raising.
+        orient : bool
+            Reorder the vertices of negatively oriented cells (swap 2 and 3).
+
+        Raises
+        ------
+        MeshError
+            Empty mesh, wrong shapes, NaN/inf coordinates or scalars,
+            out-of-range indices, repeated vertices, degenerate cells.
+        """
+        path = None if source == "arrays" else source
+        pts = np.asarray(points)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise MeshError(f"points must have shape (n, 3), got {pts.shape}", path=path)
+        if not np.issubdtype(pts.dtype, np.number):
+            raise MeshError(f"points must be numeric, got dtype {pts.dtype}", path=path)
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        if len(pts) == 0:
+            raise MeshError("mesh is empty: no points", path=path)
+        bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
+        if bad.size:
+            raise MeshError(f"{bad.size} points have NaN or infinite coordinates "
+                            f"(points {', '.join(map(str, bad[:10]))})", path=path)
+
+        t = np.asarray(tets)
+        if t.ndim != 2 or t.shape[1] != 4:
+            raise MeshError(f"tets must have shape (m, 4), got {t.shape}", path=path)
+        if len(t) == 0:
+            raise MeshError("mesh is empty: no tetrahedra", path=path)
+        if not np.issubdtype(t.dtype, np.integer):
+            if np.issubdtype(t.dtype, np.floating) and np.all(np.isfinite(t)) \
+                    and np.all(t == np.round(t)):
+                t = t.astype(np.int64)
+            else:
+                raise MeshError(f"tet indices must be integers, got dtype {t.dtype}", path=path)
+        t = np.ascontiguousarray(t, dtype=np.int64)
+        out = np.flatnonzero(((t < 0) | (t >= len(pts))).any(axis=1))
+        if out.size:
+            raise MeshError(f"{out.size} cells index points outside [0, {len(pts) - 1}]",
+                            cells=out, path=path)
+
+        st = np.sort(t, axis=1)
+        repeated = np.flatnonzero((st[:, 1:] == st[:, :-1]).any(axis=1))
+        keep = np.ones(len(t), bool)
+        if repeated.size:
+            if not drop_invalid:
+                raise MeshError(f"{repeated.size} cells repeat a vertex (pass drop_invalid=True "
+                                "to drop them)", cells=repeated, path=path)
+            keep[repeated] = False
+
+        vol = signed_volumes(pts, t)
+        p = pts[t]
+        longest = np.zeros(len(t))
+        for i, j in LOCAL_EDGES:
+            longest = np.maximum(longest, np.linalg.norm(p[:, j] - p[:, i], axis=1))
+        degenerate = np.flatnonzero(keep & (np.abs(vol) <= DEGENERATE_VOLUME_RTOL * longest ** 3))
+        if degenerate.size:
+            if not drop_degenerate:
+                raise MeshError(f"{degenerate.size} cells have zero volume", cells=degenerate,
+                                path=path)
+            keep[degenerate] = False
+        dropped = np.flatnonzero(~keep)
+        if dropped.size == len(t):
+            raise MeshError(f"mesh is empty: all {len(t)} cells are degenerate or invalid",
+                            path=path)
+        if dropped.size:
+            warnings.warn(f"{source}: dropped {degenerate.size} zero-volume and "
+                          f"{repeated.size if drop_invalid else 0} invalid cells "
+                          f"of {len(t)}", stacklevel=2)
+            t = t[keep]
+            vol = vol[keep]
+        if orient:
+            neg = vol < 0
+            if neg.any():
+                t = t.copy()
+                t[neg, 2], t[neg, 3] = t[neg, 3].copy(), t[neg, 2].copy()
+
+        flds = {}
+        for name, values in (fields or {}).items():
+            v = np.asarray(values)
+            if v.shape != (len(pts),):
+                raise MeshError(f"field {name!r} must have shape ({len(pts)},), got {v.shape}",
+                                path=path)
+            if not np.issubdtype(v.dtype, np.number):
+                raise MeshError(f"field {name!r} is not numeric (dtype {v.dtype})", path=path)
+            v = np.array(v, dtype=np.float64)
+            badv = np.flatnonzero(~np.isfinite(v))
+            if badv.size:
+                raise MeshError(f"field {name!r} has {badv.size} NaN or infinite values "
+                                f"(points {', '.join(map(str, badv[:10]))})", path=path)
+            v.flags.writeable = False
+            flds[str(name)] = v
+        pts.flags.writeable = False
+        t.flags.writeable = False
+        return cls(points=pts, tets=t, fields=MappingProxyType(flds),
+                   n_degenerate=int(dropped.size), dropped_cells=dropped.astype(np.int64),
+                   source=str(source))
+
+    # --------------------------------------------------------------- queries
+    @property
+    def n_points(self) -> int:
+        return len(self.points)
+
+    @property
+    def n_tets(self) -> int:
+        return len(self.tets)
+
+    def field(self, name=None) -> np.ndarray:
+        """The named point field, or the first one when ``name`` is None.
+
+        Raises
+        ------
+        FieldError
+            The name does not exist (the message lists the ones that do), or
+            the mesh has no fields.
+        """
+        if name is None:
+            if not self.fields:
+                raise FieldError("mesh has no point fields", path=self._path)
+            return next(iter(self.fields.values()))
+        if name not in self.fields:
+            have = ", ".join(repr(n) for n in self.fields) or "none"
+            raise FieldError(f"no point field {name!r}; fields are: {have}", path=self._path)
+        return self.fields[name]
+
+    def field_name(self, name=None) -> str:
+        """Resolve ``name`` (None means the first field) to an existing field name."""
+        self.field(name)
+        return name if name is not None else next(iter(self.fields))
+
+    def with_field(self, name, values) -> "TetMesh":
+        """A copy of this mesh with one more (validated) point field."""
+        new = TetMesh.from_arrays(self.points, self.tets, {name: values}, source=self.source)
+        merged = dict(self.fields)
+        merged[name] = new.fields[name]
+        return TetMesh(self.points, self.tets, MappingProxyType(merged), self.n_degenerate,
+                       self.dropped_cells, self.source)
+
+    @property
+    def _path(self):
+        return None if self.source == "arrays" else self.source
+
+    # ---------------------------------------------------------- derived data
+    @cached_property
+    def _edge_table(self):
+        m = len(self.tets)
+        a = self.tets[:, LOCAL_EDGES[:, 0]]
+        b = self.tets[:, LOCAL_EDGES[:, 1]]
+        lo = np.minimum(a, b).ravel()
+        hi = np.maximum(a, b).ravel()
+        key = lo * np.int64(self.n_points) + hi
+        uniq, inverse = np.unique(key, return_inverse=True)
+        edges = np.stack([uniq // self.n_points, uniq % self.n_points], axis=1)
+        tet_edges = inverse.reshape(m, 6).astype(np.int64)
+        edges.flags.writeable = False
+        tet_edges.flags.writeable = False
+        return edges, tet_edges
+
+    @property
+    def edges(self) -> np.ndarray:
+        """(e, 2) int64: unique edges, ``edges[:, 0] < edges[:, 1]``, sorted."""
+        return self._edge_table[0]
+
+    @property
+    def tet_edges(self) -> np.ndarray:
+        """(m, 6) int64: the edge id of each tet's local edge ``LOCAL_EDGES[j]``."""
+        return self._edge_table[1]
+
+    @cached_property
+    def edge_lengths(self) -> np.ndarray:
+        """(e,) float64: Euclidean length of every edge."""
+        e = self.edges
+        return np.linalg.norm(self.points[e[:, 1]] - self.points[e[:, 0]], axis=1)
+
+    @property
+    def e_min(self) -> float:
+        """Length of the shortest edge of the (kept) cells: the paper's e_min."""
+        return float(self.edge_lengths.min())
+
+    @cached_property
+    def used_points(self) -> np.ndarray:
+        """(n,) bool: points referenced by at least one tet."""
+        used = np.zeros(self.n_points, bool)
+        used[self.tets.ravel()] = True
+        return used
+
+    @cached_property
+    def bounds(self) -> np.ndarray:
+        """(3, 2) float64: ``[[xmin, xmax], [ymin, ymax], [zmin, zmax]]`` of used points."""
+        p = self.points[self.used_points]
+        return np.stack([p.min(axis=0), p.max(axis=0)], axis=1)
+
+    @property
+    def center(self) -> np.ndarray:
+        """(3,) float64: the centre of :attr:`bounds`."""
+        return self.bounds.mean(axis=1)
+
+    @property
+    def diagonal(self) -> float:
+        """Length of the bounds' diagonal."""
+        return float(np.linalg.norm(self.bounds[:, 1] - self.bounds[:, 0]))
+
+    @cached_property
+    def volumes(self) -> np.ndarray:
+        """(m,) float64: volume of every tet (positive: cells are oriented)."""
+        return np.abs(signed_volumes(self.points, self.tets))
+
+    @property
+    def volume(self) -> float:
+        """Total volume of the mesh."""
+        return float(self.volumes.sum())
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the mesh's own arrays (points, tets, fields)."""
+        return int(self.points.nbytes + self.tets.nbytes
+                   + sum(v.nbytes for v in self.fields.values()))
+
+    def field_range(self, name=None) -> tuple[float, float]:
+        """(min, max) of a field over the points used by cells."""
+        v = self.field(name)[self.used_points]
+        return float(v.min()), float(v.max())
+
+    def __repr__(self):
+        return (f"TetMesh(source={self.source!r}, n_points={self.n_points}, "
+                f"n_tets={self.n_tets}, fields={list(self.fields)})")

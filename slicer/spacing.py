@@ -1,0 +1,70 @@
+"""Plane spacing (the paper's 3.3): Nyquist and relaxed.
+
+The paper's hypothesis: no attribute change is left unsampled along the sweep
+when the spacing is strictly below the shortest edge ``e_min``. With the depth
+extent ``L`` of the mesh under a view, the Nyquist region count is the smallest
+``K`` with ``L / K < e_min``: ``K = floor(L / e_min) + 1``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import SlicingError
+from .zregion import ZRegions
+
+
+def depth_range(mesh, view) -> tuple[float, float]:
+    """(z_min, z_max): view-depth range of the points used by the mesh's cells."""
+    z = view.depth(mesh.points[mesh.used_points])
+    return float(z.min()), float(z.max())
+
+
+def e_min(mesh) -> float:
+    """Length of the shortest edge of the mesh (its kept cells)."""
+    return mesh.e_min
+
+
+def nyquist_regions(mesh, view) -> int:
+    """Number of uniform regions whose spacing is strictly below ``e_min``."""
+    z0, z1 = depth_range(mesh, view)
+    emin = mesh.e_min
+    if not emin > 0:
+        raise SlicingError("e_min is 0: the mesh has a zero-length edge in a kept cell")
+    return int(np.floor((z1 - z0) / emin)) + 1
+
+
+def nyquist_spacing(mesh, view) -> float:
+    """The Nyquist spacing ``ds_o = extent / nyquist_regions < e_min``."""
+    z0, z1 = depth_range(mesh, view)
+    return (z1 - z0) / nyquist_regions(mesh, view)
+
+
+def make_regions(mesh, view, *, regions=None, nyquist=False, spacing=None, bounds=None):
+    """Resolve the user's spacing choice into :class:`ZRegions`.
+
+    Exactly one of ``regions`` (an int, or the string ``"nyquist"``), ``nyquist``,
+    ``spacing`` or ``bounds`` may be given; none means 32 regions.
+    """
+    from .constants import DEFAULT_REGIONS
+
+    if isinstance(regions, str):
+        if regions.strip().lower() != "nyquist":
+            try:
+                regions = int(regions)
+            except ValueError:
+                raise SlicingError(f"regions must be an integer or 'nyquist', got {regions!r}")
+        else:
+            regions, nyquist = None, True
+    given = sum(x is not None and x is not False for x in (regions, nyquist or None, spacing,
+                                                              bounds))
+    if given > 1:
+        raise SlicingError("give only one of regions, nyquist, spacing or bounds")
+    if bounds is not None:
+        return ZRegions.from_bounds(bounds)
+    z0, z1 = depth_range(mesh, view)
+    if nyquist:
+        return ZRegions.uniform_regions(z0, z1, nyquist_regions(mesh, view))
+    if spacing is not None:
+        return ZRegions.from_spacing(z0, z1, spacing)
+    return ZRegions.uniform_regions(z0, z1, DEFAULT_REGIONS if regions is None else regions)

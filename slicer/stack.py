@@ -1,0 +1,255 @@
+"""Data types of slicing output: one welded 2D triangle mesh per plane, packed.
+
+A slice vertex is the crossing of one mesh edge with one plane, so the tets
+around that edge share it; when a plane passes exactly through a mesh vertex,
+every crossing that lands on it is the same slice vertex. The triangles of a
+plane therefore form a conforming triangulation of the cross-section: a
+2-manifold mesh (with boundary) that :mod:`lod` can decimate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SliceStats:
+    """Counts the paper's tables report, exact (checked against brute force).
+
+    Attributes
+    ----------
+    n_tets : int
+        Tets in the mesh.
+    n_planes : int
+        Planes in the stack (after clipping).
+    examined_pairs : int
+        Tet-plane pairs the method tested (z-region: the regions each tet
+        spans; brute force: every tet against every plane).
+    cut_pairs : int
+        Tet-plane pairs that produced at least one triangle.
+    avg_slices_per_tet : float
+        The paper's "avg slices/tet": mean over tets of ``r1 - r0 + 1``.
+    cut_planes_per_tet : float
+        Mean number of planes that actually cut a tet (with a non-zero area).
+    missed_tets : int
+        Tets no plane of the stack cuts (their depth range falls between planes).
+    """
+
+    n_tets: int
+    n_planes: int
+    examined_pairs: int
+    cut_pairs: int
+    avg_slices_per_tet: float
+    cut_planes_per_tet: float
+    missed_tets: int
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class SliceMesh:
+    """One plane's cross-section: an indexed 2D triangle mesh.
+
+    Attributes
+    ----------
+    vertices : (v, 2) float64
+        View-space x, y.
+    scalars : (v,) float64
+        Interpolated scalar at each vertex.
+    triangles : (t, 3) int64
+        Counter-clockwise as seen from the camera (x right, y up).
+    depth : float
+        The plane's view depth.
+    spacing : float
+        Thickness of the slab the plane stands for.
+    edge_ids : (v,) int64
+        Mesh edge that produced each vertex.
+    weights : (v,) float64
+        Position along that edge, ``(1 - w) * p[a] + w * p[b]`` for
+        ``(a, b) = mesh.edges[edge_id]``.
+    """
+
+    vertices: np.ndarray
+    scalars: np.ndarray
+    triangles: np.ndarray
+    depth: float
+    spacing: float
+    edge_ids: np.ndarray
+    weights: np.ndarray
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+    def triangle_areas(self) -> np.ndarray:
+        """(t,) float64: signed area of each triangle (positive: CCW)."""
+        return _signed_areas(self.vertices, self.triangles)
+
+    @property
+    def area(self) -> float:
+        return float(self.triangle_areas().sum())
+
+
+@dataclass(frozen=True)
+class SliceStack:
+    """Every plane's slice mesh, packed for a single GPU upload.
+
+    Vertices and triangles are stored plane after plane, back to front
+    order being the reverse of plane order (plane 0 is nearest the camera).
+
+    Attributes
+    ----------
+    vertices : (v, 3) float64
+        View-space x, y and depth of every slice vertex.
+    scalars : (v,) float64
+        Interpolated scalar field.
+    edge_ids : (v,) int64
+        Producing mesh edge (index into ``mesh.edges``).
+    weights : (v,) float64
+        Interpolation weight along that edge (exactly 0 or 1 when the plane
+        passes through a mesh vertex).
+    triangles : (t, 3) int64
+        Indices into ``vertices`` (global, not per plane).
+    vertex_offsets : (k + 1,) int64
+        Plane ``i`` owns vertices ``vertex_offsets[i]:vertex_offsets[i + 1]``.
+    triangle_offsets : (k + 1,) int64
+        Plane ``i`` owns triangles ``triangle_offsets[i]:triangle_offsets[i + 1]``.
+    plane_depths : (k,) float64
+        Depth of each plane.
+    plane_spacing : (k,) float64
+        Slab thickness each plane stands for (its region's width).
+    plane_ids : (k,) int64
+        Region index of each plane (differs from ``arange(k)`` when clipped).
+    stats : SliceStats
+    field : str or None
+        Name of the field in ``scalars``.
+    """
+
+    vertices: np.ndarray
+    scalars: np.ndarray
+    edge_ids: np.ndarray
+    weights: np.ndarray
+    triangles: np.ndarray
+    vertex_offsets: np.ndarray
+    triangle_offsets: np.ndarray
+    plane_depths: np.ndarray
+    plane_spacing: np.ndarray
+    plane_ids: np.ndarray
+    stats: SliceStats
+    field: str | None = None
+    meta: dict = dc_field(default_factory=dict, compare=False)
+
+    @property
+    def n_planes(self) -> int:
+        return len(self.plane_depths)
+
+    def __len__(self):
+        return self.n_planes
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices)
+
+    def plane(self, i) -> SliceMesh:
+        """The slice mesh of plane ``i`` with plane-local vertex indices."""
+        v0, v1 = self.vertex_offsets[i], self.vertex_offsets[i + 1]
+        t0, t1 = self.triangle_offsets[i], self.triangle_offsets[i + 1]
+        return SliceMesh(self.vertices[v0:v1, :2], self.scalars[v0:v1],
+                         self.triangles[t0:t1] - v0, float(self.plane_depths[i]),
+                         float(self.plane_spacing[i]), self.edge_ids[v0:v1],
+                         self.weights[v0:v1])
+
+    def __iter__(self):
+        return (self.plane(i) for i in range(self.n_planes))
+
+    def triangle_planes(self) -> np.ndarray:
+        """(t,) int64: plane index (position in this stack) of every triangle."""
+        return np.repeat(np.arange(self.n_planes), np.diff(self.triangle_offsets))
+
+    def plane_areas(self) -> np.ndarray:
+        """(k,) float64: cross-section area of every plane."""
+        a = _signed_areas(self.vertices[:, :2], self.triangles)
+        return np.bincount(self.triangle_planes(), weights=a, minlength=self.n_planes)
+
+    @property
+    def volume_estimate(self) -> float:
+        """Sum over planes of cross-section area times that plane's spacing."""
+        return float(np.dot(self.plane_areas(), self.plane_spacing))
+
+    def interpolate(self, mesh, values) -> np.ndarray:
+        """Re-interpolate any point field (or time step) at the slice vertices.
+
+        Parameters
+        ----------
+        mesh : TetMesh
+            The mesh this stack was sliced from.
+        values : (n,) float or str
+            Point values, or the name of one of the mesh's fields.
+
+        Returns
+        -------
+        (v,) float64
+        """
+        if isinstance(values, str):
+            values = mesh.field(values)
+        v = np.asarray(values, dtype=np.float64)
+        e = mesh.edges[self.edge_ids]
+        return (1.0 - self.weights) * v[e[:, 0]] + self.weights * v[e[:, 1]]
+
+    def with_scalars(self, scalars, field=None) -> "SliceStack":
+        """The same stack carrying other scalars."""
+        from dataclasses import replace
+        return replace(self, scalars=np.asarray(scalars, np.float64), field=field)
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(a.nbytes for a in (self.vertices, self.scalars, self.edge_ids,
+                                           self.weights, self.triangles)))
+
+    def save(self, path):
+        """Write the stack as a compressed ``.npz`` (atomically)."""
+        import os
+        import tempfile
+        path = os.fspath(path)
+        d = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp.npz")
+        os.close(fd)
+        try:
+            np.savez_compressed(
+                tmp, vertices=self.vertices, scalars=self.scalars, edge_ids=self.edge_ids,
+                weights=self.weights, triangles=self.triangles,
+                vertex_offsets=self.vertex_offsets, triangle_offsets=self.triangle_offsets,
+                plane_depths=self.plane_depths, plane_spacing=self.plane_spacing,
+                plane_ids=self.plane_ids, field=np.array(self.field or ""),
+                stats=np.array(list(self.stats.to_dict().values()), dtype=np.float64))
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path) -> "SliceStack":
+        with np.load(path) as z:
+            s = z["stats"]
+            stats = SliceStats(int(s[0]), int(s[1]), int(s[2]), int(s[3]), float(s[4]),
+                               float(s[5]), int(s[6]))
+            return cls(z["vertices"], z["scalars"], z["edge_ids"], z["weights"],
+                       z["triangles"], z["vertex_offsets"], z["triangle_offsets"],
+                       z["plane_depths"], z["plane_spacing"], z["plane_ids"], stats,
+                       str(z["field"]) or None)
+
+
+def _signed_areas(xy, tris):
+    a = xy[tris[:, 0]]
+    b = xy[tris[:, 1]]
+    c = xy[tris[:, 2]]
+    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+                  - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))

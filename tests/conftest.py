@@ -1,0 +1,16 @@
+"""Test configuration: the data directory defaults to ../shared/data."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+_SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+if "SLICER_DATA" not in os.environ and _SHARED.is_dir():
+    os.environ["SLICER_DATA"] = str(_SHARED)
+
+
+@pytest.fixture(scope="session")
+def default_mesh():
+    from slicer.default_mesh import default_mesh as make
+    return make()
