@@ -27,3 +27,8 @@ DEFAULT_IMAGE_SIZE = (512, 512)
 #: Relative tolerance used by tests comparing float64 slicing results of two
 #: methods (they share no arithmetic order guarantee).
 SLICE_ATOL = 1e-9
+
+#: A vertex whose depth is within this fraction of the depth extent of a
+#: slicing plane is moved onto the plane (so it is welded rather than giving a
+#: sliver and near-duplicate slice vertices). Applied by every slicing method.
+PLANE_SNAP_RTOL = 1e-10

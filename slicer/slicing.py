@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .constants import PLANE_SNAP_RTOL
 from .errors import SlicingError
 from .mesh import LOCAL_EDGES
 from .spacing import make_regions
@@ -144,7 +145,8 @@ def slice_projected(vs, scalar, tets, tet_edges, edges, regions, *, method="zreg
     planes = regions.planes
     nk = regions.num_regions
     k0, k1 = plane_range if plane_range is not None else (0, nk)
-    z = vs[:, 2]
+    z = snap_depths(vs[:, 2], planes, PLANE_SNAP_RTOL * (regions.z_max - regions.z_min))
+    vs = np.column_stack([vs[:, :2], z])
     tz = z[tets]
     index = ZRegionIndex.build(tz, regions)
     m = len(tets)
@@ -183,6 +185,33 @@ def slice_projected(vs, scalar, tets, tet_edges, edges, regions, *, method="zreg
         cut_planes_per_tet=float(cut_per_tet.mean()) if m else 0.0,
         missed_tets=int(np.count_nonzero(cut_per_tet == 0)))
     return _assemble(parts, regions, k0, k1, stats, field)
+
+
+def snap_depths(z, planes, tol):
+    """Depths within ``tol`` of a plane, set exactly to that plane's depth.
+
+    A vertex a rounding error away from a plane would otherwise give slivers
+    and near-duplicate slice vertices; snapped, it is welded like a vertex
+    lying on the plane. Every slicing method applies this first.
+
+    Parameters
+    ----------
+    z : (n,) float64
+    planes : (k,) float64, increasing
+    tol : float
+
+    Returns
+    -------
+    (n,) float64
+    """
+    if len(planes) == 0 or tol <= 0:
+        return z
+    i = np.clip(np.searchsorted(planes, z), 1, len(planes) - 1) if len(planes) > 1 else \
+        np.zeros(len(z), np.int64)
+    lo = planes[i - 1] if len(planes) > 1 else planes[i]
+    hi = planes[i]
+    near = np.where(np.abs(z - lo) <= np.abs(hi - z), lo, hi)
+    return np.where(np.abs(z - near) <= tol, near, z)
 
 
 def _chunks(per_plane, k0, k1, max_pairs):

@@ -176,7 +176,8 @@ class SliceStack:
     def plane_areas(self) -> np.ndarray:
         """(k,) float64: cross-section area of every plane."""
         a = _signed_areas(self.vertices[:, :2], self.triangles)
-        return np.bincount(self.triangle_planes(), weights=a, minlength=self.n_planes)
+        return np.bincount(self.triangle_planes(), weights=a,
+                           minlength=self.n_planes).astype(np.float64)
 
     @property
     def volume_estimate(self) -> float:
