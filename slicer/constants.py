@@ -32,3 +32,15 @@ SLICE_ATOL = 1e-9
 #: slicing plane is moved onto the plane (so it is welded rather than giving a
 #: sliver and near-duplicate slice vertices). Applied by every slicing method.
 PLANE_SNAP_RTOL = 1e-10
+
+# ------------------------------------------------------------- rendering
+#: Entries of the transfer function's lookup table (the GL texture width).
+#: The table is the transfer function's definitive piecewise-linear form.
+LUT_SIZE = 1024
+
+#: Default background colour of rendered images (sRGB-encoded values).
+DEFAULT_BACKGROUND = (0.0, 0.0, 0.0)
+
+#: Default opacity convention: Max's emission-absorption with VTK's
+#: unstructured-mapper scaling, alpha' = 1 - exp(-opacity * ds / unit_distance).
+DEFAULT_OPACITY_MODEL = "exponential"

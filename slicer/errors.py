@@ -52,3 +52,7 @@ class DatasetError(SlicerError, FileNotFoundError):
 
 class RenderError(SlicerError, RuntimeError):
     """No OpenGL context, or the GPU refused a request."""
+
+
+class TransferFunctionError(SlicerError, ValueError):
+    """An invalid transfer function: bad control points, colours or colour space."""
