@@ -21,9 +21,10 @@ def world_positions(stack, view):
     return stack.vertices @ view.basis + view.focal_point
 
 
-def check_manifold(stack):
+def check_manifold(stack, coincident_ok=False):
     """Each plane: interior edges in exactly two triangles with opposite
-    orientation, boundary edges in one; all triangles CCW; no duplicates."""
+    orientation, boundary edges in one; all triangles CCW; no duplicates
+    (``coincident_ok``: distinct vertices may share a position, as on a seam)."""
     for i in range(stack.n_planes):
         sm = stack.plane(i)
         if sm.n_triangles == 0:
@@ -37,7 +38,7 @@ def check_manifold(stack):
         assert np.all(sm.triangle_areas() >= -1e-15)
         # no two vertices at the same place (welded)
         q = np.round(sm.vertices / (np.abs(sm.vertices).max() + 1e-300), 12)
-        assert len(np.unique(q, axis=0)) == len(q), "duplicate slice vertices"
+        assert coincident_ok or len(np.unique(q, axis=0)) == len(q), "duplicate vertices"
         # directed edges: each appears at most once; an undirected edge at most twice
         de = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
         assert len(np.unique(de, axis=0)) == len(de), "inconsistent orientation"
