@@ -44,3 +44,31 @@ DEFAULT_BACKGROUND = (0.0, 0.0, 0.0)
 #: Default opacity convention: Max's emission-absorption with VTK's
 #: unstructured-mapper scaling, alpha' = 1 - exp(-opacity * ds / unit_distance).
 DEFAULT_OPACITY_MODEL = "exponential"
+
+# ------------------------------------------------------------- image quality (metrics)
+#: SSIM (Wang et al. 2004): Gaussian window sigma, truncation (radius
+#: ``int(truncate * sigma + 0.5)`` = 5, an 11 x 11 window) and constants.
+SSIM_SIGMA = 1.5
+SSIM_TRUNCATE = 3.5
+SSIM_K1 = 0.01
+SSIM_K2 = 0.03
+
+#: ``mask="foreground"``: an RGBA pixel is foreground when its alpha exceeds
+#: this; an RGB pixel when a channel differs from the background by more than
+#: half an 8-bit step.
+FOREGROUND_ALPHA = 0.0
+FOREGROUND_RGB_ATOL = 0.5 / 255
+
+# ------------------------------------------------------------- exact reference
+#: Ray pieces whose dimensionless optical terms satisfy ``A + |B| <= this``
+#: (optically thin) are integrated with Gauss-Legendre quadrature; thicker
+#: ones in closed form (erfcx / Dawson), see :mod:`slicer.reference`.
+REFERENCE_THIN = 1.0
+
+#: Gauss-Legendre nodes for optically thin pieces (error below 1e-17, bound in
+#: :mod:`slicer.reference` and tested against adaptive quadrature).
+REFERENCE_GAUSS_NODES = 16
+
+#: Pixel-tet candidate pairs processed at once by the reference (memory bound:
+#: about 1 kB of temporaries a pair).
+REFERENCE_MAX_PAIRS = 1_000_000

@@ -1,0 +1,142 @@
+"""Image metrics: CIEDE2000 against published data, PSNR, SSIM against a direct sum."""
+
+import math
+
+import numpy as np
+import pytest
+
+from slicer import metrics
+from slicer.metrics import ImageError, compare, delta_e, psnr, ssim
+
+# Sharma, Wu & Dalal (2005), "The CIEDE2000 color-difference formula: implementation
+# notes, supplementary test data, and mathematical observations", Table 1 (pair number,
+# Lab 1, Lab 2, Delta E 2000).
+SHARMA = [
+    (1, (50.0000, 2.6772, -79.7751), (50.0000, 0.0000, -82.7485), 2.0425),
+    (2, (50.0000, 3.1571, -77.2803), (50.0000, 0.0000, -82.7485), 2.8615),
+    (7, (50.0000, 0.0000, 0.0000), (50.0000, -1.0000, 2.0000), 2.3669),
+    (17, (50.0000, 2.5000, 0.0000), (73.0000, 25.0000, -18.0000), 27.1492),
+]
+
+
+def _lab_to_srgb(lab):
+    return metrics.lab_to_srgb(lab)
+
+
+@pytest.mark.parametrize("num, lab1, lab2, expected", SHARMA)
+def test_ciede2000_published_pairs(num, lab1, lab2, expected):
+    """The Delta E the module computes from Lab equals Sharma's table to 4 decimals."""
+    import colour
+    d = float(colour.delta_E(np.array(lab1), np.array(lab2), method="CIE 2000"))
+    assert d == pytest.approx(expected, abs=5e-5)
+
+
+@pytest.mark.parametrize("num, lab1, lab2, expected", [p for p in SHARMA if p[0] in (7, 17)])
+def test_ciede2000_through_images(num, lab1, lab2, expected):
+    """In-gamut pairs, turned into 1x1 sRGB images, give the published Delta E through the
+    whole sRGB -> Lab -> CIEDE2000 path of :func:`delta_e`."""
+    a = _lab_to_srgb(lab1).reshape(1, 1, 3)
+    b = _lab_to_srgb(lab2).reshape(1, 1, 3)
+    assert np.all((a >= 0) & (a <= 1)) and np.all((b >= 0) & (b <= 1))
+    np.testing.assert_allclose(metrics.srgb_to_lab(a.reshape(3)), lab1, atol=1e-9)
+    assert float(delta_e(a, b)[0, 0]) == pytest.approx(expected, abs=5e-5)
+
+
+def test_identical_images():
+    rng = np.random.default_rng(0)
+    img = rng.random((40, 50, 3))
+    r = compare(img, img)
+    assert r.delta_e_mean == 0 and r.delta_e_p95 == 0 and r.delta_e_max == 0
+    assert math.isinf(r.psnr) and r.psnr > 0
+    assert r.ssim == pytest.approx(1.0, abs=1e-12)
+    assert set(r.to_dict()) >= {"delta_e_mean", "delta_e_p95", "psnr", "ssim"}
+
+
+def test_psnr_known_value():
+    a = np.zeros((8, 8, 3))
+    b = np.full((8, 8, 3), 0.1)
+    assert psnr(a, b) == pytest.approx(20.0, abs=1e-9)  # MSE 0.01
+
+
+def test_ssim_matches_direct_windowed_sum():
+    """SSIM at an interior pixel equals the Gaussian-weighted statistics summed by hand."""
+    rng = np.random.default_rng(1)
+    x = rng.random((21, 23, 3))
+    y = np.clip(x + 0.1 * rng.standard_normal(x.shape), 0, 1)
+    smap = metrics.ssim_map(x, y)
+    r = 5
+    g = np.exp(-0.5 * (np.arange(-r, r + 1) / 1.5) ** 2)
+    w = np.outer(g, g)
+    w /= w.sum()
+    i, j = 10, 11
+    vals = []
+    for c in range(3):
+        px = x[i - r:i + r + 1, j - r:j + r + 1, c]
+        py = y[i - r:i + r + 1, j - r:j + r + 1, c]
+        mx, my = (w * px).sum(), (w * py).sum()
+        vx = (w * (px - mx) ** 2).sum()
+        vy = (w * (py - my) ** 2).sum()
+        cxy = (w * (px - mx) * (py - my)).sum()
+        c1, c2 = 0.01 ** 2, 0.03 ** 2
+        vals.append((2 * mx * my + c1) * (2 * cxy + c2) / ((mx ** 2 + my ** 2 + c1) * (vx + vy + c2)))
+    assert smap[i, j] == pytest.approx(np.mean(vals), abs=1e-12)
+    assert 0 < ssim(x, y) < 1
+
+
+def test_ssim_decreases_with_noise():
+    rng = np.random.default_rng(2)
+    x = rng.random((32, 32, 3)) * 0.5 + 0.25
+    s = [ssim(x, np.clip(x + k * rng.standard_normal(x.shape), 0, 1)) for k in (0.01, 0.05, 0.2)]
+    assert s[0] > s[1] > s[2]
+
+
+def test_premultiplied_rgba_composited_over_background():
+    rgba = np.zeros((2, 2, 4))
+    rgba[0, 0] = [0.25, 0.0, 0.0, 0.5]
+    rgb = metrics.as_rgb(rgba, background=(0.0, 0.0, 1.0))
+    np.testing.assert_allclose(rgb[0, 0], [0.25, 0.0, 0.5])
+    np.testing.assert_allclose(rgb[1, 1], [0.0, 0.0, 1.0])
+    u8 = np.zeros((1, 1, 4), np.uint8)
+    u8[0, 0] = [255, 0, 0, 51]  # straight alpha 0.2
+    np.testing.assert_allclose(metrics.as_rgb(u8, (0, 0, 0))[0, 0], [0.2, 0, 0])
+
+
+def test_foreground_mask_restricts_comparison():
+    a = np.zeros((10, 10, 3))
+    b = np.zeros((10, 10, 3))
+    a[2:4, 2:4] = 0.5
+    b[2:4, 2:4] = 0.6
+    full = compare(a, b)
+    fg = compare(a, b, mask="foreground")
+    assert fg.n_pixels == 4 and full.n_pixels == 100
+    assert fg.delta_e_mean == pytest.approx(full.delta_e_mean * 25)
+    assert fg.delta_e_p95 > 0 and full.delta_e_p95 == 0
+
+
+def test_bad_inputs_raise():
+    with pytest.raises(ImageError, match="differ in size"):
+        compare(np.zeros((4, 4, 3)), np.zeros((4, 5, 3)))
+    with pytest.raises(ImageError, match="shape"):
+        compare(np.zeros((4, 4)), np.zeros((4, 4)))
+    with pytest.raises(ImageError, match="NaN"):
+        compare(np.full((2, 2, 3), np.nan), np.zeros((2, 2, 3)))
+    with pytest.raises(ImageError, match="mask"):
+        compare(np.zeros((2, 2, 3)), np.zeros((2, 2, 3)), mask="everything")
+
+
+def test_heatmap_written(tmp_path):
+    rng = np.random.default_rng(3)
+    d = delta_e(rng.random((30, 40, 3)), rng.random((30, 40, 3)))
+    p = metrics.write_heatmap(tmp_path / "h.png", d)
+    img = metrics.load_image(p)
+    assert img.ndim == 3 and img.shape[0] > 100 and img.std() > 0
+
+
+def test_png_round_trip(tmp_path):
+    from PIL import Image
+    rng = np.random.default_rng(4)
+    u8 = (rng.random((6, 7, 3)) * 255).astype(np.uint8)
+    Image.fromarray(u8).save(tmp_path / "x.png")
+    back = metrics.load_image(tmp_path / "x.png")
+    np.testing.assert_array_equal(back, u8)
+    assert compare(back, u8).delta_e_max == 0
