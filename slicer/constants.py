@@ -72,3 +72,11 @@ REFERENCE_GAUSS_NODES = 16
 #: Pixel-tet candidate pairs processed at once by the reference (memory bound:
 #: about 1 kB of temporaries a pair).
 REFERENCE_MAX_PAIRS = 1_000_000
+
+# ------------------------------------------------------------- Yagel et al. baseline
+#: Stated drift bound of Yagel et al.'s incremental intersection points: after
+#: ``n`` plane-to-plane increments a vertex's x, y, scalar and weight are within
+#: ``YAGEL_DRIFT_ULPS_PER_PLANE * (n + 4) * eps * scale`` of a direct recomputation
+#: from the edge's endpoints (``scale`` the largest magnitude of the quantity).
+#: One rounding of ``state + slope * dz`` per plane; tests/test_yagel.py checks it.
+YAGEL_DRIFT_ULPS_PER_PLANE = 1.0
