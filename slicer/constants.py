@@ -45,6 +45,43 @@ DEFAULT_BACKGROUND = (0.0, 0.0, 0.0)
 #: unstructured-mapper scaling, alpha' = 1 - exp(-opacity * ds / unit_distance).
 DEFAULT_OPACITY_MODEL = "exponential"
 
+# ------------------------------------------------------------- levels of detail (lod)
+#: Reductions (fraction of the stack's triangles removed) of the default LoD levels.
+LOD_LEVELS = (0.0, 0.5, 0.75, 0.9, 0.95)
+
+#: Named levels accepted wherever a reduction is (``lod.apply_lod(stack, "low")``).
+LOD_NAMED_LEVELS = {"full": 0.0, "high": 0.5, "medium": 0.75, "low": 0.9, "lowest": 0.95}
+
+#: Height of the whole scalar range relative to the slice extent in the lifted
+#: height field (x, y, w * s) that fast-simplification decimates (measured in
+#: docs/lod.md: the lowest scalar error at equal triangle counts).
+LOD_WEIGHT = 1.0
+
+#: fast-simplification's ``agg`` (its default): how fast the collapse threshold grows.
+LOD_AGGRESSIVENESS = 7.0
+
+#: fast-simplification stops when every remaining collapse would turn a triangle's
+#: normal by more than about 78 degrees from the one it had when the run started
+#: (the steeper the lifted field, the sooner). Later passes start from the current
+#: normals, so the run is repeated on its own output, up to this many passes ...
+LOD_MAX_PASSES = 8
+
+#: ... while a pass removes at least this fraction of the remaining triangles.
+LOD_PASS_MIN_GAIN = 0.01
+
+#: Slices with fewer triangles than this are kept as they are (nothing to gain,
+#: and their vertices are nearly all on the outline anyway).
+LOD_MIN_TRIANGLES = 8
+
+#: A decimated triangle whose signed area is below ``-LOD_FOLD_RTOL * extent**2``
+#: (``extent`` the stack's xy extent) is folded over; collapses are undone
+#: until none is.  Round-off of an area is about 1e-16 * extent**2.
+LOD_FOLD_RTOL = 1e-12
+
+#: Barycentric tolerance (relative) of point location in decimated slices: an
+#: original vertex on a decimated edge belongs to either triangle.
+LOD_LOCATE_TOL = 1e-9
+
 # ------------------------------------------------------------- image quality (metrics)
 #: SSIM (Wang et al. 2004): Gaussian window sigma, truncation (radius
 #: ``int(truncate * sigma + 0.5)`` = 5, an 11 x 11 window) and constants.
@@ -72,6 +109,10 @@ REFERENCE_GAUSS_NODES = 16
 #: Pixel-tet candidate pairs processed at once by the reference (memory bound:
 #: about 1 kB of temporaries a pair).
 REFERENCE_MAX_PAIRS = 1_000_000
+
+#: Default transfer-function ``unit_distance`` when a mesh has no registered
+#: one: this fraction of the mesh's bounds diagonal.
+DEFAULT_UNIT_DISTANCE_FRACTION = 0.1
 
 # ------------------------------------------------------------- Yagel et al. baseline
 #: Stated drift bound of Yagel et al.'s incremental intersection points: after

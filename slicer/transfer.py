@@ -37,11 +37,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .constants import LUT_SIZE
+from .constants import DEFAULT_UNIT_DISTANCE_FRACTION, LUT_SIZE
 from .errors import TransferFunctionError
 
 __all__ = ["TransferFunction", "TransferFunctionError", "COLOR_SPACES", "PRESETS", "preset",
-           "parse_color", "slab_alpha", "OPACITY_MODELS"]
+           "parse_color", "slab_alpha", "OPACITY_MODELS", "default_transfer"]
 
 #: Colour spaces colour interpolation can run in.
 COLOR_SPACES = ("srgb", "oklab", "cielab", "cam16ucs")
@@ -442,7 +442,7 @@ class TransferFunction:
         name or RGB triple), ``opacity`` ([position, opacity per unit distance]
         pairs), ``range`` ("auto" or [lo, hi]), ``color_space``,
         ``unit_distance``; ``preset`` (a name from :data:`PRESETS`) supplies
-        whatever the table leaves out. Unknown keys are an error.
+        whatever the table leaves out. Unknown keys are ignored with a warning.
         """
         if isinstance(d, TransferFunction):
             return d
@@ -450,9 +450,9 @@ class TransferFunction:
             raise TransferFunctionError(f"[transfer] must be a table, got {type(d).__name__}")
         known = {"colors", "opacity", "range", "color_space", "unit_distance", "preset", "name"}
         extra = set(d) - known
-        if extra:
-            raise TransferFunctionError(f"unknown [transfer] keys: {', '.join(sorted(extra))} "
-                                        f"(known: {', '.join(sorted(known))})")
+        if extra:  # other tools may add keys: accepted, but say so (typos show up)
+            warnings.warn(f"ignoring unknown [transfer] keys: {', '.join(sorted(extra))} "
+                          f"(known: {', '.join(sorted(known))})", stacklevel=2)
         base = preset(d["preset"]) if d.get("preset") else None
         if base is None and ("colors" not in d or "opacity" not in d):
             missing = [k for k in ("colors", "opacity") if k not in d]
@@ -608,3 +608,16 @@ def preset(name) -> TransferFunction:
         raise TransferFunctionError(f"unknown transfer function preset {name!r}; choose from "
                                     f"{', '.join(PRESETS)}")
     return PRESETS[key]
+
+
+def default_transfer(mesh, field=None, name=DEFAULT_PRESET) -> TransferFunction:
+    """The transfer function used when none is given: preset ``name`` over the
+    field's range, with ``unit_distance`` a tenth of the mesh's bounds diagonal
+    (the ramp reaches 1 per unit distance, so the look does not depend on the
+    mesh's scale)."""
+    b = np.asarray(mesh.bounds, np.float64)
+    diag = float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
+    tf = replace(preset(name), unit_distance=DEFAULT_UNIT_DISTANCE_FRACTION * diag)
+    if not mesh.fields:
+        return tf.with_range(0.0, 1.0)
+    return tf.with_range(*mesh.field_range(mesh.field_name(field)))
