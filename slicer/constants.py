@@ -64,10 +64,10 @@ LOD_AGGRESSIVENESS = 7.0
 #: normal by more than about 78 degrees from the one it had when the run started
 #: (the steeper the lifted field, the sooner). Later passes start from the current
 #: normals, so the run is repeated on its own output, up to this many passes ...
-LOD_MAX_PASSES = 8
+LOD_MAX_PASSES = 3
 
 #: ... while a pass removes at least this fraction of the remaining triangles.
-LOD_PASS_MIN_GAIN = 0.01
+LOD_PASS_MIN_GAIN = 0.05
 
 #: Slices with fewer triangles than this are kept as they are (nothing to gain,
 #: and their vertices are nearly all on the outline anyway).
@@ -102,9 +102,13 @@ FOREGROUND_RGB_ATOL = 0.5 / 255
 #: ones in closed form (erfcx / Dawson), see :mod:`slicer.reference`.
 REFERENCE_THIN = 1.0
 
-#: Gauss-Legendre nodes for optically thin pieces (error below 1e-17, bound in
-#: :mod:`slicer.reference` and tested against adaptive quadrature).
-REFERENCE_GAUSS_NODES = 16
+#: Gauss-Legendre rules for optically thin pieces: ``(max A + |B|, nodes)``, the
+#: thinnest first. Their error bounds (:func:`slicer.reference.gauss_error_bound`)
+#: are 4e-19, 2e-20 and 3e-23; tested against adaptive quadrature.
+REFERENCE_GAUSS_TIERS = ((0.005, 4), (0.05, 6), (1.0, 12))
+
+#: Ray pieces integrated at once (memory bound: about 400 bytes a piece).
+REFERENCE_MAX_PIECES = 1_000_000
 
 #: Pixel-tet candidate pairs processed at once by the reference (memory bound:
 #: about 1 kB of temporaries a pair).
@@ -121,3 +125,13 @@ DEFAULT_UNIT_DISTANCE_FRACTION = 0.1
 #: from the edge's endpoints (``scale`` the largest magnitude of the quantity).
 #: One rounding of ``state + slope * dz`` per plane; tests/test_yagel.py checks it.
 YAGEL_DRIFT_ULPS_PER_PLANE = 1.0
+
+#: Largest per-channel difference allowed between the GL renderer (float32
+#: vertices, shader arithmetic and framebuffer) and the float64 software
+#: compositor on the same stack; measured up to 3e-6 on the default mesh.
+SOFTWARE_GL_ATOL = 1e-5
+
+#: Largest difference allowed between a rendered constant slab and its
+#: closed form 1 - exp(-a L / unit) (float32 compositing of up to a few
+#: hundred planes).
+ANALYTIC_OPACITY_ATOL = 1e-5

@@ -1,0 +1,412 @@
+"""OpenGL compositing of slice stacks (moderngl, headless): the renderer.
+
+The only module of the toolkit that imports moderngl. It implements the
+optical model of ``docs/optics.md``:
+
+* the whole stack is uploaded once: one interleaved float32 vertex buffer
+  (view x, y; normalised scalar ``t``, unclamped; the slab thickness ``ds``
+  of the vertex's plane) and one uint32 index buffer holding the stack's
+  triangles **in reverse order**, so a single draw call submits the last
+  (farthest) plane first and plane 0 last: GL blends primitives in
+  submission order, which is back to front;
+* per fragment, ``t`` (interpolated linearly across the triangle) is clamped
+  and classified through the transfer function's LUT (post-classification,
+  linear interpolation between texels done in the shader with two
+  ``texelFetch``, in full float precision: hardware filtering would quantise
+  the weight to 8 bits), giving sRGB-encoded ``rgb`` and opacity ``a`` per
+  unit distance; ``alpha = 1 - exp(-a * ds / unit_distance)``;
+* premultiplied ``over``: blend ``(ONE, ONE_MINUS_SRC_ALPHA)`` into a float
+  RGBA framebuffer cleared to transparent black; the background is
+  composited afterwards (``rgb + (1 - A) * background``).
+
+Read-back gives ``(H, W, 4)`` float32 with row 0 at the top (GL's origin is
+bottom-left, so rows are flipped). The camera is :class:`slicer.view.View`'s
+orthographic one: the stack's view-space x, y map to normalised device
+coordinates by ``x / half_width``, ``y / half_height``, so pixel centres are
+exactly :meth:`View.pixel_centers`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .composite import RenderResult, check_opacity_model, resolve_tf, vertex_spacing, \
+    vertex_t, _size
+from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, LUT_SIZE
+from .errors import RenderError
+from .transfer import default_transfer
+
+try:
+    import moderngl
+except ImportError as exc:  # pragma: no cover - moderngl is a dependency
+    moderngl = None
+    _IMPORT_ERROR = exc
+else:
+    _IMPORT_ERROR = None
+
+#: Debian packages that provide a headless OpenGL context (Mesa's EGL).
+SYSTEM_PACKAGES = ("libegl1", "libgl1-mesa-dri")
+
+_CONTEXT = None
+_CONTEXT_ERROR = None
+
+_VERTEX_SHADER = """
+#version 330
+uniform vec2 u_scale;      // 1 / half extent: view xy -> NDC
+uniform vec2 u_offset;     // view-space point at the image centre
+in vec2 in_xy;
+in float in_t;
+in float in_ds;
+out float v_t;
+flat out float v_ds;
+void main() {
+    v_t = in_t;
+    v_ds = in_ds;
+    gl_Position = vec4((in_xy - u_offset) * u_scale, 0.0, 1.0);
+}
+"""
+
+_FRAGMENT_SHADER = """
+#version 330
+uniform sampler2D u_lut;   // (n, 1) RGBA32F: sRGB rgb, opacity per unit distance
+uniform int u_lut_size;
+uniform float u_inv_unit;  // 1 / unit_distance
+uniform int u_model;       // 0: 1 - exp(-a ds / unit); 1: 1 - (1 - a)^(ds / unit)
+in float v_t;
+flat in float v_ds;
+out vec4 f_color;
+void main() {
+    float u = clamp(v_t, 0.0, 1.0) * float(u_lut_size - 1);
+    int i = min(int(floor(u)), u_lut_size - 2);
+    float f = u - float(i);
+    vec4 c = mix(texelFetch(u_lut, ivec2(i, 0), 0), texelFetch(u_lut, ivec2(i + 1, 0), 0), f);
+    float x = c.a * v_ds * u_inv_unit;
+    float alpha;
+    if (u_model == 0) {
+        alpha = x < 1e-3 ? x * (1.0 - x * (0.5 - x / 6.0)) : 1.0 - exp(-x);
+    } else {
+        alpha = 1.0 - pow(1.0 - min(c.a, 1.0), v_ds * u_inv_unit);
+    }
+    f_color = vec4(c.rgb * alpha, alpha);
+}
+"""
+
+
+def get_context():
+    """The process's headless OpenGL context, created once and reused.
+
+    EGL first (``moderngl.create_standalone_context(backend="egl")``), then
+    moderngl's default backend.
+
+    Raises
+    ------
+    RenderError
+        When no context can be made; the message names the system packages.
+    """
+    global _CONTEXT, _CONTEXT_ERROR
+    if _CONTEXT is not None:
+        return _CONTEXT
+    if moderngl is None:
+        raise RenderError(f"moderngl is not importable ({_IMPORT_ERROR}); pip install moderngl")
+    errors = []
+    for kwargs in ({"backend": "egl"}, {}):
+        try:
+            _CONTEXT = moderngl.create_standalone_context(require=330, **kwargs)
+            return _CONTEXT
+        except Exception as exc:  # moderngl raises bare Exceptions here
+            errors.append(f"{kwargs.get('backend', 'default')}: {exc}")
+    _CONTEXT_ERROR = "; ".join(errors)
+    raise RenderError("no OpenGL 3.3 context could be created (" + _CONTEXT_ERROR + "). "
+                      "A headless one needs Mesa's EGL; on Debian/Ubuntu: apt-get install "
+                      + " ".join(SYSTEM_PACKAGES))
+
+
+def context_info() -> dict:
+    """Renderer, version and vendor strings of the shared context."""
+    ctx = get_context()
+    return {k: ctx.info.get(k) for k in ("GL_RENDERER", "GL_VERSION", "GL_VENDOR")}
+
+
+class Renderer:
+    """GL resources for compositing slice stacks into images of one size.
+
+    Buffers grow as needed and are reused across frames; call :meth:`release`
+    (or use it as a context manager) to free them.
+
+    Parameters
+    ----------
+    size : (int, int)
+        (width, height) in pixels; default 512 x 512.
+    dtype : {"f4", "f2"}
+        Framebuffer precision (32- or 16-bit float RGBA).
+    lut_size : int
+        Entries of the transfer-function texture (at least 1024 by default).
+    """
+
+    def __init__(self, size=DEFAULT_IMAGE_SIZE, *, dtype="f4", lut_size=LUT_SIZE):
+        if dtype not in ("f4", "f2"):
+            raise RenderError(f"framebuffer dtype must be 'f4' or 'f2', got {dtype!r}")
+        self.ctx = get_context()
+        self.dtype = dtype
+        self.lut_size = int(lut_size)
+        self._released = False
+        self.prog = self.ctx.program(vertex_shader=_VERTEX_SHADER,
+                                     fragment_shader=_FRAGMENT_SHADER)
+        self.lut_texture = self.ctx.texture((self.lut_size, 1), 4, dtype="f4")
+        self.lut_texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._lut_key = None
+        self.vbo = self.ibo = self.vao = None
+        self._vbo_bytes = self._ibo_bytes = 0
+        self._n_indices = 0
+        self.fbo = self._color = None
+        self.size = None
+        self.resize(size)
+
+    # ------------------------------------------------------------ lifetime
+    def resize(self, size):
+        """Set the image size, reallocating the framebuffer if it changes."""
+        size = _size(size)
+        if size == self.size:
+            return
+        self._release_fbo()
+        self._color = self.ctx.renderbuffer(size, 4, dtype=self.dtype)
+        self.fbo = self.ctx.framebuffer(color_attachments=[self._color])
+        self.size = size
+
+    def _release_fbo(self):
+        for name in ("fbo", "_color"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.release()
+                setattr(self, name, None)
+
+    def _release_buffers(self):
+        for name in ("vao", "vbo", "ibo"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.release()
+                setattr(self, name, None)
+        self._vbo_bytes = self._ibo_bytes = 0
+
+    def release(self):
+        """Free every GL object this renderer holds (idempotent)."""
+        if self._released:
+            return
+        self._release_buffers()
+        self._release_fbo()
+        for name in ("lut_texture", "prog"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.release()
+                setattr(self, name, None)
+        self._released = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+    def _check(self):
+        if self._released:
+            raise RenderError("this Renderer has been released")
+
+    # ----------------------------------------------------------- stages
+    def upload(self, stack, tf):
+        """Upload a stack's vertices and reversed triangles, and the TF's LUT.
+
+        Parameters
+        ----------
+        stack : SliceStack or any object with ``vertices`` (v, >=2),
+            ``scalars`` (v,), ``triangles`` (t, 3), ``vertex_offsets`` (k+1,),
+            ``plane_spacing`` (k,)
+        tf : TransferFunction
+            With its range set (an unset one takes the stack's scalar range).
+
+        Returns
+        -------
+        TransferFunction
+            The transfer function as resolved.
+        """
+        self._check()
+        tf = resolve_tf(tf, stack)
+        self._upload_lut(tf)
+        verts = np.asarray(stack.vertices)
+        data = np.empty((len(verts), 4), np.float32)
+        data[:, 0:2] = verts[:, :2]
+        data[:, 2] = vertex_t(stack, tf)
+        data[:, 3] = vertex_spacing(stack)
+        tris = np.asarray(stack.triangles)
+        if len(tris) and (tris.min() < 0 or tris.max() >= len(verts)):
+            raise RenderError("stack triangles index vertices out of range")
+        if len(verts) >= 2 ** 32:
+            raise RenderError("stack too large for 32-bit indices")
+        index = np.ascontiguousarray(tris[::-1], dtype=np.uint32)
+        vb, ib = data.tobytes(), index.tobytes()
+        if len(vb) > self._vbo_bytes or len(ib) > self._ibo_bytes or self.vao is None:
+            self._release_buffers()
+            # grow geometrically so a sequence of similar stacks reallocates rarely
+            self.vbo = self.ctx.buffer(reserve=max(len(vb) * 5 // 4, 64))
+            self.ibo = self.ctx.buffer(reserve=max(len(ib) * 5 // 4, 64))
+            self._vbo_bytes, self._ibo_bytes = self.vbo.size, self.ibo.size
+            self.vao = self.ctx.vertex_array(
+                self.prog, [(self.vbo, "2f 1f 1f", "in_xy", "in_t", "in_ds")],
+                index_buffer=self.ibo, index_element_size=4)
+        if vb:
+            self.vbo.write(vb)
+        if ib:
+            self.ibo.write(ib)
+        self._n_indices = index.size
+        self._unit = tf.unit_distance
+        return tf
+
+    def _upload_lut(self, tf):
+        key = (tf, self.lut_size)
+        if key != self._lut_key:
+            self.lut_texture.write(tf.lut(self.lut_size).tobytes())
+            self._lut_key = key
+
+    def draw(self, view, *, opacity_model=DEFAULT_OPACITY_MODEL, finish=True):
+        """Composite the uploaded stack, back to front, in one draw call."""
+        self._check()
+        model = check_opacity_model(opacity_model)
+        w, h = self.size
+        hw, hh = view.half_extent(w, h)
+        ctx = self.ctx
+        self.fbo.use()
+        ctx.viewport = (0, 0, w, h)
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.blend_equation = moderngl.FUNC_ADD
+        self.prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+        self.prog["u_offset"].value = (0.0, 0.0)
+        self.prog["u_lut_size"].value = self.lut_size
+        self.prog["u_inv_unit"].value = 1.0 / self._unit
+        self.prog["u_model"].value = 0 if model == "exponential" else 1
+        self.prog["u_lut"].value = 0
+        self.lut_texture.use(location=0)
+        if self._n_indices:
+            self.vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
+        if finish:
+            ctx.finish()
+
+    def readback(self) -> np.ndarray:
+        """(h, w, 4) float32: the framebuffer, premultiplied, row 0 at the top."""
+        self._check()
+        w, h = self.size
+        raw = self.fbo.read(components=4, dtype=self.dtype)
+        a = np.frombuffer(raw, dtype=np.float32 if self.dtype == "f4" else np.float16)
+        return np.ascontiguousarray(a.reshape(h, w, 4)[::-1], dtype=np.float32)
+
+    # ------------------------------------------------------------ frames
+    def render_stack(self, stack, tf, view, *, background=DEFAULT_BACKGROUND,
+                     opacity_model=DEFAULT_OPACITY_MODEL) -> RenderResult:
+        """Upload, draw and read back one stack.
+
+        Parameters
+        ----------
+        stack : SliceStack (or an object with the same arrays, e.g. a decimated stack)
+        tf : TransferFunction
+        view : View
+            The view the stack was sliced with.
+        background : (3,) float
+            sRGB-encoded colour behind the volume.
+        opacity_model : {"exponential", "vtk-image"}
+
+        Returns
+        -------
+        RenderResult
+            ``seconds`` has ``upload``, ``draw``, ``readback`` and ``total``
+            (``slice`` 0: the stack was given).
+        """
+        t0 = time.perf_counter()
+        self.upload(stack, tf)
+        t1 = time.perf_counter()
+        self.draw(view, opacity_model=opacity_model)
+        t2 = time.perf_counter()
+        rgba = self.readback()
+        t3 = time.perf_counter()
+        seconds = {"slice": 0.0, "upload": t1 - t0, "draw": t2 - t1, "readback": t3 - t2,
+                   "total": t3 - t0}
+        bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+        return RenderResult(rgba, bg, seconds, int(len(stack.plane_spacing)),
+                            int(len(stack.triangles)), {"backend": "gl"})
+
+    def render(self, mesh, view=None, regions=None, tf=None, *, field=None, clip=None,
+               method="zregion", background=DEFAULT_BACKGROUND,
+               opacity_model=DEFAULT_OPACITY_MODEL) -> RenderResult:
+        """Slice ``mesh`` and render the stack (see :func:`render`)."""
+        from .slicing import slice_mesh
+        from .view import View
+        if view is None:
+            view = View.default(mesh)
+        tf = default_transfer(mesh, field) if tf is None else tf
+        if tf.range is None:
+            tf = tf.with_range(*_field_range(mesh, field))
+        t0 = time.perf_counter()
+        stack = slice_mesh(mesh, view, regions, field=field, method=method, clip=clip)
+        t1 = time.perf_counter()
+        res = self.render_stack(stack, tf, view, background=background,
+                                opacity_model=opacity_model)
+        sec = dict(res.seconds)
+        sec["slice"] = t1 - t0
+        sec["total"] = sec["total"] + sec["slice"]
+        meta = dict(res.meta, stack=stack, tf=tf, view=view)
+        return RenderResult(res.rgba, res.background, sec, res.n_planes, res.n_triangles, meta)
+
+
+def _field_range(mesh, field):
+    if not mesh.fields:
+        return 0.0, 1.0
+    return mesh.field_range(mesh.field_name(field))
+
+
+_SHARED = {}
+
+
+def shared_renderer(size=DEFAULT_IMAGE_SIZE, dtype="f4") -> Renderer:
+    """A process-wide renderer (one per framebuffer dtype), resized on demand."""
+    r = _SHARED.get(dtype)
+    if r is None or r._released:
+        r = _SHARED[dtype] = Renderer(size, dtype=dtype)
+    r.resize(size)
+    return r
+
+
+def render(mesh, view=None, regions=None, tf=None, *, field=None, size=DEFAULT_IMAGE_SIZE,
+           clip=None, method="zregion", background=DEFAULT_BACKGROUND,
+           opacity_model=DEFAULT_OPACITY_MODEL, renderer=None) -> RenderResult:
+    """Slice a mesh and composite it on the GPU: the one-call API.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    view : View, optional
+        Default: :meth:`View.default`.
+    regions : int or "nyquist" or ZRegions, optional
+        Default 32 regions.
+    tf : TransferFunction, optional
+        Default :func:`slicer.transfer.default_transfer`; an unset range becomes the field's range.
+    field : str, optional
+    size : (int, int)
+        (width, height).
+    clip : (near, far), optional
+        Slice only the planes with view depth in ``[near, far]``.
+    renderer : Renderer, optional
+        Default: the shared one (:func:`shared_renderer`), so repeated calls
+        allocate nothing new.
+
+    Returns
+    -------
+    RenderResult
+        ``meta`` holds the ``stack``, ``tf`` and ``view`` used.
+    """
+    r = renderer or shared_renderer(size)
+    if renderer is not None:
+        r.resize(size)
+    return r.render(mesh, view, regions, tf, field=field, clip=clip, method=method,
+                    background=background, opacity_model=opacity_model)
