@@ -110,6 +110,13 @@ REFERENCE_GAUSS_TIERS = ((0.005, 4), (0.05, 6), (1.0, 12))
 #: Ray pieces integrated at once (memory bound: about 400 bytes a piece).
 REFERENCE_MAX_PIECES = 1_000_000
 
+#: Edge functions (pixel centre against a projected mesh edge) whose
+#: floating-point error bound exceeds this fraction of their value are
+#: recomputed in exact rational arithmetic: their signs decide which tets a
+#: ray crosses, their values where it enters and leaves them (rare: a pixel
+#: centre within about 1e-7 of a projected edge, relative to its length).
+REFERENCE_EXACT_RTOL = 1e-9
+
 #: Pixel-tet candidate pairs processed at once by the reference (memory bound:
 #: about 1 kB of temporaries a pair).
 REFERENCE_MAX_PAIRS = 1_000_000
