@@ -312,3 +312,34 @@ def test_slicing_converges_to_reference():
     # first order (the slab of a plane straddles the mesh boundary); at 4x Nyquist below
     # a just-noticeable difference (Delta E 1)
     assert errors[-1] < 0.25 * errors[0] and errors[-1] < 1.0, errors
+
+
+# ------------------------------------------------------------------- CLI
+def test_cli_reference_and_compare(tmp_path, capsys):
+    """``slicer reference`` on a scene file, then ``slicer compare`` of the image with itself
+    and with the slicing renderer's (JSON keys exactly as other tools parse them)."""
+    import json
+
+    from slicer.cli import main
+    scene = tmp_path / "s.toml"
+    scene.write_text('[mesh]\nsource = "default"\n[image]\nsize = [48, 40]\n'
+                     '[transfer]\ncolors = [[0.0, "#0000ff"], [1.0, "#ff0000"]]\n'
+                     'opacity = [[0.0, 0.0], [1.0, 40.0]]\n[view]\nazimuth = 20.0\n')
+    ref = tmp_path / "ref.png"
+    assert main(["reference", str(scene), "--out", str(ref), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["size"] == [48, 40] and out["anomalies"] == 0 and out["segments"] > 1000
+    assert main(["compare", str(ref), str(ref), "--json"]) == 0
+    same = json.loads(capsys.readouterr().out.replace("Infinity", "1e999"))
+    assert same["delta_e_mean"] == 0 and same["delta_e_p95"] == 0 and same["psnr"] > 1e300
+    assert same["ssim"] == pytest.approx(1.0)
+    other = tmp_path / "x.png"
+    from slicer.composite import save_png
+    img = np.zeros((40, 48, 3))
+    save_png(other, img)
+    heat = tmp_path / "heat.png"
+    assert main(["compare", str(ref), str(other), "--json", "--heatmap", str(heat)]) == 0
+    diff = json.loads(capsys.readouterr().out)
+    assert set(diff) >= {"delta_e_mean", "delta_e_p95", "psnr", "ssim"}
+    assert diff["delta_e_mean"] > 0 and heat.is_file()
+    assert main(["compare", str(ref), str(tmp_path / "missing.png")]) == 1

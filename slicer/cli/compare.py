@@ -1,0 +1,44 @@
+"""``slicer compare``: perceptual difference of an image against a reference."""
+
+from __future__ import annotations
+
+from ._common import add_common
+
+
+def register(sub):
+    p = sub.add_parser(
+        "compare", help="CIEDE2000, PSNR and SSIM of an image against a reference",
+        description="Compare TEST.png against REFERENCE.png: mean and 95th-percentile "
+                    "CIEDE2000 Delta E (sRGB -> CIELAB through colour-science), PSNR (dB; "
+                    "Infinity for identical images) and SSIM (Wang et al. 2004). JSON keys: "
+                    "delta_e_mean, delta_e_p95, psnr, ssim, delta_e_max, n_pixels, heatmap.")
+    p.add_argument("reference", metavar="REFERENCE.png")
+    p.add_argument("test", metavar="TEST.png")
+    p.add_argument("--heatmap", metavar="out.png", help="write a Delta E heat map with a colour bar")
+    p.add_argument("--foreground", action="store_true",
+                   help="compare only pixels where either image differs from the background")
+    p.add_argument("--background", metavar="COLOR", default=None,
+                   help="background colour for --foreground and RGBA input (default black)")
+    add_common(p)
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from ..constants import DEFAULT_BACKGROUND
+    from ..metrics import compare, load_image, write_heatmap
+    from .render import _background
+
+    bg = _background(args.background) or DEFAULT_BACKGROUND
+    ref = load_image(args.reference)
+    img = load_image(args.test)
+    r = compare(ref, img, background=bg, mask="foreground" if args.foreground else None)
+    if args.heatmap:
+        write_heatmap(args.heatmap, r.delta_e, mask=r.mask if args.foreground else None)
+    out = dict(r.to_dict(), heatmap=args.heatmap)
+    if not args.json:
+        print(f"Delta E 2000: mean {r.delta_e_mean:.4f}, p95 {r.delta_e_p95:.4f}, max "
+              f"{r.delta_e_max:.3f}; PSNR {r.psnr:.2f} dB; SSIM {r.ssim:.5f} "
+              f"({r.n_pixels:,} pixels)")
+        if args.heatmap:
+            print(f"  wrote heat map {args.heatmap}")
+    return out
