@@ -140,3 +140,35 @@ def test_png_round_trip(tmp_path):
     back = metrics.load_image(tmp_path / "x.png")
     np.testing.assert_array_equal(back, u8)
     assert compare(back, u8).delta_e_max == 0
+
+
+# -------------------------------------------------------------- slicer.testing
+from slicer.testing import ImagesDiffer, assert_images_close, dataset, gl_context  # noqa: E402,F401
+
+
+def test_assert_images_close_passes_and_fails_with_heatmap(tmp_path):
+    rng = np.random.default_rng(5)
+    a = rng.random((20, 20, 3)) * 0.5
+    r = assert_images_close(a, a, max_delta_e_mean=0.0, max_delta_e_p95=0.0, min_ssim=1.0)
+    assert r.delta_e_mean == 0
+    b = np.clip(a + 0.2, 0, 1)
+    heat = tmp_path / "sub" / "diff.png"
+    with pytest.raises(ImagesDiffer, match="mean Delta E .* > 1.0.*heat map written") as err:
+        assert_images_close(a, b, max_delta_e_mean=1.0, max_delta_e_p95=100, heatmap_path=heat)
+    assert heat.is_file() and err.value.heatmap_path == str(heat)
+    assert err.value.difference.delta_e_mean > 1.0
+    assert isinstance(err.value, AssertionError)
+    # no heat map is written when the images are close
+    ok = tmp_path / "ok.png"
+    assert_images_close(a, a, heatmap_path=ok)
+    assert not ok.exists()
+
+
+def test_dataset_fixture_loads_or_skips(dataset):
+    mesh = dataset("spx")
+    assert mesh.n_tets == 12936
+    assert dataset("spx") is mesh  # cached for the session
+
+
+def test_gl_context_fixture(gl_context):
+    assert "GL_VERSION" in gl_context.info
