@@ -396,3 +396,15 @@ def test_cli_errors_are_one_line(capsys, gl):
     assert "512x512" in capsys.readouterr().err
     assert main(["render", "nope.toml"]) == 1
     assert "no such scene file" in capsys.readouterr().err
+
+
+def test_cli_demo_writes_its_images(tmp_path, capsys, gl):
+    from slicer.cli import main
+    assert main(["demo", "--out", str(tmp_path), "--size", "48x48", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for name in ("relaxed", "nyquist", "difference", "demo"):
+        assert (tmp_path / f"{name}.png").is_file()
+    assert d["relaxed"]["n_planes"] == 32 and d["nyquist"]["n_planes"] == 246
+    assert load_png(tmp_path / "relaxed.png").shape == (48, 48, 3)
+    if d["difference"]:  # slicer.metrics present
+        assert 0 < d["difference"]["delta_e_mean"] < 10
