@@ -91,6 +91,9 @@ class DatasetInfo:
     view : dict
         A ``[view]`` scene table: ``direction``, ``view_up``, ``azimuth``,
         ``elevation``, ``parallel_scale``.
+    slicing : dict
+        A ``[slicing]`` scene table (``method``, ``regions``) for the default
+        rendering: enough planes that the slab artefacts of 32 are gone.
     reader_options : dict
         Keyword arguments the dataset is read with (``tets_per_hex=5``).
     notes : str
@@ -109,6 +112,7 @@ class DatasetInfo:
     extras: tuple = ()
     sha256: dict = dc_field(default_factory=dict)
     upstream: dict = dc_field(default_factory=dict)
+    slicing: dict = dc_field(default_factory=dict)
     reader_options: dict = dc_field(default_factory=dict)
     notes: str = ""
 
@@ -129,14 +133,16 @@ class DatasetInfo:
                 "extras": list(self.extras), "default_field": self.default_field,
                 "counts": dict(self.counts), "provenance": self.provenance,
                 "licence": self.licence, "transfer": copy.deepcopy(self.transfer),
-                "view": copy.deepcopy(self.view), "notes": self.notes,
+                "view": copy.deepcopy(self.view), "slicing": dict(self.slicing),
+                "notes": self.notes,
                 "sha256": dict(self.sha256),
                 "upstream": {f: self.url(f) for f in self.upstream}}
 
 
-def _view(direction, view_up, azimuth=0.0, elevation=0.0):
+def _view(direction, view_up, azimuth=0.0, elevation=0.0, parallel_scale="auto"):
+    ps = parallel_scale if parallel_scale == "auto" else float(parallel_scale)
     return {"direction": [float(x) for x in direction], "view_up": [float(x) for x in view_up],
-            "azimuth": float(azimuth), "elevation": float(elevation), "parallel_scale": "auto"}
+            "azimuth": float(azimuth), "elevation": float(elevation), "parallel_scale": ps}
 
 
 def _transfer(colors, opacity, unit_distance, color_space="srgb", rng="auto"):
@@ -146,19 +152,27 @@ def _transfer(colors, opacity, unit_distance, color_space="srgb", rng="auto"):
             "unit_distance": float(unit_distance)}
 
 
-# The colours and opacities of spx.tf (the transfer function Gator ships with
-# spx.off: 256 RGBA entries indexed by the normalised scalar), taken at its
-# knots i = 0, 64, 128, 192, 255, where the table is exactly piecewise linear.
-_SPX_TF = _transfer(
-    colors=[(0.0, "#ff0000"), (64 / 255, "#ffff00"), (128 / 255, "#00ff00"),
-            (192 / 255, "#00ffff"), (1.0, "#0004ff")],
-    opacity=[(0.0, 0.8), (128 / 255, 0.4), (192 / 255, 0.9), (1.0, 0.703125)],
-    unit_distance=4.6975)  # the normalisation unit of spx.lmt (largest half-extent)
+# matplotlib's viridis (van der Walt & Smith), its published entries 0, 32, ..., 224
+# and 255, stretched over the part of each field's range where the structure is
+# (most of each volume sits in a narrow band of the range). On a black background
+# the dark low end recedes and the bright high end stands out.
+_VIRIDIS9 = ("#440154", "#472d7b", "#3b528b", "#2c728e", "#21918c", "#28ae80", "#5ec962",
+             "#addc30", "#fde725")
 
-# Moreland's cool-warm map (3 of its published anchors) with opacity rising
-# towards the high end: dense, compressed flow (the shock and the fin's
-# leading edge) stands out of a faint free stream.
-_COOLWARM = [(0.0, "#3b4cc0"), (0.5, "#dddddd"), (1.0, "#b40426")]
+
+def _viridis(lo, hi):
+    """Viridis control points spread over [lo, hi], constant outside it."""
+    pts = [(lo + (hi - lo) * i / 8, c) for i, c in enumerate(_VIRIDIS9)]
+    if lo > 0:
+        pts.insert(0, (0.0, _VIRIDIS9[0]))
+    if hi < 1:
+        pts.append((1.0, _VIRIDIS9[-1]))
+    return pts
+
+
+# Moreland's cool-warm map ("Diverging Color Maps for Scientific Visualization",
+# 2009), entries 0, 8, 16, 24, 32 of his 33-entry table.
+_COOLWARM5 = ("#3b4cc0", "#8db0fe", "#dddddd", "#f49a7b", "#b40426")
 
 _REGISTRY = {
     "spx": DatasetInfo(
@@ -182,8 +196,12 @@ _REGISTRY = {
             "spx/spx.tf": (_GATOR[0], "Gator/datasets/spx.tf", _GATOR[1]),
             "spx/spx.lmt": (_GATOR[0], "Gator/datasets/spx.lmt", _GATOR[1]),
             "spx/spx.vtk": (_VISTRAILS[0], "examples/data/spx.vtk", _VISTRAILS[1])},
-        transfer=_SPX_TF,
-        view=_view((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), azimuth=30.0, elevation=20.0),
+        # 95% of the volume has a normalised scalar below 0.28: the bulk is faint
+        # and the hot flow around the internal cylinders stands out
+        transfer=_transfer(_viridis(0.0, 0.4), [(0.0, 0.04), (0.1, 0.1), (0.3, 0.6), (1.0, 1.0)],
+                           unit_distance=1.0),
+        view=_view((-1.0, -1.0, -0.5), (0.0, 0.0, 1.0)),
+        slicing={"method": "zregion", "regions": 128},
         notes="spx.vtk is the same mesh in float32 (coordinates within 2.4e-7)."),
     "bluntfin": DatasetInfo(
         name="bluntfin", title="Blunt fin (NASA, Hung & Buning)",
@@ -204,9 +222,13 @@ _REGISTRY = {
                 "1fa8642d08f6bbbda6a7bc95571a06ec26afa8abac556a7330bfc74b60899397"},
         upstream={f"bluntfin/bluntfin{s}.bin": (_VTK_DATA[0], f"Data/bluntfin{s}.bin",
                                                   _VTK_DATA[1]) for s in ("xyz", "q")},
-        transfer=_transfer(_COOLWARM, [(0.0, 0.0), (0.15, 0.02), (0.5, 0.3), (1.0, 1.0)],
+        # free stream near 0.17 of the range (the median); the bow shock in front
+        # of the fin's leading edge and the compressed layer along it are denser
+        transfer=_transfer(_viridis(0.15, 0.45),
+                           [(0.0, 0.01), (0.18, 0.01), (0.22, 0.1), (0.45, 1.0), (1.0, 1.0)],
                            unit_distance=1.0),
-        view=_view((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), azimuth=-30.0, elevation=30.0),
+        view=_view((0.5, 1.0, -1.0), (0.0, 0.0, 1.0), parallel_scale=11.0),
+        slicing={"method": "zregion", "regions": 192},
         reader_options={"tets_per_hex": 5},
         notes=("On the plane k=0, grid points (i, 0) and (i, 1) coincide for i=1..39: 39 "
                "zero-length edges; 77 tets (5/hex; 115 with 6/hex) have zero volume and are "
@@ -224,9 +246,11 @@ _REGISTRY = {
             "comb/combq.bin": "a59dfe6faa76d4bc1b82a718636742e1a7220d06da17bb1ee5ab815432f9baea"},
         upstream={f"comb/comb{s}.bin": (_VTK_DATA[0], f"Data/comb{s}.bin", _VTK_DATA[1])
                   for s in ("xyz", "q")},
-        transfer=_transfer(_COOLWARM, [(0.0, 0.0), (0.3, 0.05), (0.7, 0.4), (1.0, 1.0)],
+        transfer=_transfer(_viridis(0.1, 0.8),
+                           [(0.0, 0.01), (0.15, 0.01), (0.3, 0.08), (0.6, 0.4), (1.0, 1.0)],
                            unit_distance=1.0),
-        view=_view((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), azimuth=60.0, elevation=20.0),
+        view=_view((0.0, -1.0, 0.0), (0.0, 0.0, 1.0), azimuth=-40.0, elevation=25.0),
+        slicing={"method": "zregion", "regions": 128},
         reader_options={"tets_per_hex": 5},
         notes=("e0 is 0 at every point, so VTK's Pressure, Temperature, Enthalpy and "
                "StagnationEnergy are <= 0 and meaningless, and PressureCoefficient, "
@@ -235,7 +259,7 @@ _REGISTRY = {
                "leaves 2 inverted tets; they are reoriented.")),
     "post": DatasetInfo(
         name="post", title="Liquid-oxygen post (VTK examples)",
-        files=("post/postxyz.bin", "post/postq.bin"), default_field="StagnationEnergy",
+        files=("post/postxyz.bin", "post/postq.bin"), default_field="VelocityMagnitude",
         counts={"n_points": 109744, "n_points_welded": 108300, "dims": [38, 76, 38],
                 "n_cells": 102675, "n_tets": 513375, "n_degenerate": 0, "n_tets_6": 616050,
                 "seam_points": 1444},
@@ -248,22 +272,26 @@ _REGISTRY = {
             "post/postq.bin": "25ac2ed16d9df263541f3daa1ddda097210f31ca73b192cbac9d5182c042adfb"},
         upstream={f"post/post{s}.bin": (_VTK_DATA[0], f"Data/post{s}.bin", _VTK_DATA[1])
                   for s in ("xyz", "q")},
-        transfer=_transfer(_COOLWARM, [(0.0, 0.0), (0.3, 0.0), (0.6, 0.3), (1.0, 1.0)],
-                           unit_distance=1.0),
-        view=_view((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), azimuth=0.0, elevation=-60.0),
+        # free stream near 0.8 of the range (white); the wake behind the post is
+        # slow (blue), the flow accelerated around it fast (red)
+        transfer=_transfer(zip((0.0, 0.6, 0.8, 0.9, 1.0), _COOLWARM5),
+                           [(0.0, 0.8), (0.6, 0.15), (0.75, 0.005), (0.85, 0.005), (0.92, 0.4),
+                            (1.0, 1.0)], unit_distance=1.0),
+        view=_view((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), elevation=-30.0, parallel_scale=17.0),
+        slicing={"method": "zregion", "regions": 192},
         reader_options={"tets_per_hex": 5},
         notes=("An O-grid: planes j=0 and j=75 coincide exactly (1,444 points, equal Q "
                "values); the reader welds the seam (108,300 points; weld_seams=False keeps "
-               "109,744). IBLANK is 1 or -1 (no holes); -1 marks the seam planes. Density is "
-               "1 everywhere; MachNumber, SoundSpeed and Entropy have NaN at 20 points.")),
+               "109,744). IBLANK is 1 or -1 (no holes); -1 marks the seam planes "
+               "j=0, 74, 75. Density is 1 everywhere; MachNumber, SoundSpeed and Entropy have NaN at 20 points.")),
     "default": DatasetInfo(
         name="default", title="Embedded default mesh (graded annular sector)",
         files=(), default_field="scalar",
         counts={"n_points": 20825, "n_tets": 110592, "n_degenerate": 0},
         provenance="Generated by slicer.default_mesh.default_mesh() (deterministic).",
         licence="Part of this toolkit (BSD-3-Clause).",
-        transfer=_transfer([(0.0, "#3b4cc0"), (0.5, "#dddddd"), (1.0, "#b40426")],
-                           [(0.0, 0.0), (0.4, 0.5), (1.0, 4.0)], unit_distance=1.0),
+        transfer=_transfer(_viridis(0.0, 1.0), [(0.0, 0.0), (0.4, 0.5), (1.0, 4.0)],
+                           unit_distance=1.0),
         view=_view((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), azimuth=0.0, elevation=0.0)),
 }
 
@@ -309,7 +337,8 @@ def _big_info(from_bluntfin) -> DatasetInfo:
                         "points), derived fields recomputed by VTK, 5 tets per hex. "
                         "Stands in for the paper's Delta wing (1,005,675 tets)."),
             licence=blunt.licence, transfer=copy.deepcopy(blunt.transfer),
-            view=copy.deepcopy(blunt.view), sha256=dict(blunt.sha256),
+            view=copy.deepcopy(blunt.view), slicing=dict(blunt.slicing),
+            sha256=dict(blunt.sha256),
             upstream=dict(blunt.upstream), reader_options={"tets_per_hex": 5},
             notes="Refining the collapsed grid line gives 306 zero-volume tets (dropped).")
     d = _REGISTRY["default"]

@@ -55,7 +55,8 @@ def test_info_is_in_the_scene_layout(name):
     for pos, a in t["opacity"]:
         assert 0.0 <= pos <= 1.0 and a >= 0.0
     assert [p for p, _ in t["colors"]] == sorted(p for p, _ in t["colors"])
-    assert len(info.view["direction"]) == 3 and info.view["parallel_scale"] == "auto"
+    ps = info.view["parallel_scale"]
+    assert len(info.view["direction"]) == 3 and (ps == "auto" or ps > 0)
     # the renderer's own parsers accept them, and they are TOML-ready
     from slicer.transfer import TransferFunction
     from slicer.view import View
