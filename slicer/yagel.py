@@ -35,40 +35,97 @@ be chosen.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from .constants import PLANE_SNAP_RTOL
-from .mesh import LOCAL_EDGES
+from .mesh import LOCAL_EDGES, signed_volumes
 from .slicing import CASE_COUNT, CASE_TRIANGLES, _plane_range, snap_depths
 from .spacing import make_regions
 from .stack import SliceStack, SliceStats
 from .zregion import ZRegions
 
-_BITS6 = np.array([1, 2, 4, 8, 16, 32], np.int64)
 
+def _tables():
+    """Triangles of every cut case, indexed by the cross-reference's result.
 
-def _mask_tables():
-    """Triangles of each 6-bit *active-edge* mask, as local edge ids.
+    The polygon of a cell follows from which of its six edges are active (a
+    6-bit *mask*) - the information Yagel et al.'s cross-reference yields. The
+    mask alone does not say which side is which (a case and its complement
+    cut the same edges), and orientation needs that, so the index is
+    ``2 * mask + above0`` (``above0``: vertex 0 is on the far side). Entries
+    are the triangles of :data:`CASE_TRIANGLES` of the corresponding case,
+    as local edge ids; ``ORIENTED[s]`` has them counter-clockwise for tets of
+    orientation ``+1`` (s = 0) or ``-1`` (s = 1) in (x, y, depth).
 
-    A cell's polygon is determined by which of its six edges are active. The
-    vertex-side code and its complement give the same active edges and (see
-    :data:`CASE_TRIANGLES`) the same triangles, so the table is well defined.
+    Returns
+    -------
+    count : (128,) uint8
+    plain : (256, 3) int64
+        Row ``2 * index + i``: triangle ``i`` as in :data:`CASE_TRIANGLES`.
+    oriented : (2, 256, 3) int64
     """
-    tris = np.full((64, 2, 3), -1, np.int64)
-    count = np.zeros(64, np.int64)
+    count = np.zeros(128, np.uint8)
+    plain = np.zeros((256, 3), np.int64)
+    oriented = np.zeros((2, 256, 3), np.int64)
+    orient = _case_orientation()
     for code in range(16):
         side = [code >> i & 1 for i in range(4)]
         mask = sum(1 << j for j, (a, b) in enumerate(LOCAL_EDGES) if side[a] != side[b])
-        if count[mask]:  # the complement: same triangles, maybe listed in another order
-            assert sorted(map(sorted, tris[mask, :count[mask]].tolist())) == \
-                sorted(map(sorted, CASE_TRIANGLES[code, :CASE_COUNT[code]].tolist()))
-            continue
-        tris[mask] = CASE_TRIANGLES[code]
-        count[mask] = CASE_COUNT[code]
-    return tris, count
+        index = 2 * mask + side[0]
+        count[index] = CASE_COUNT[code]
+        for i in range(CASE_COUNT[code]):
+            t = CASE_TRIANGLES[code, i]
+            plain[2 * index + i] = t
+            oriented[0, 2 * index + i] = t if orient[code, i] > 0 else t[[0, 2, 1]]
+            oriented[1, 2 * index + i] = t if orient[code, i] < 0 else t[[0, 2, 1]]
+    return count, plain, oriented
 
 
-MASK_TRIANGLES, MASK_COUNT = _mask_tables()
+def _case_orientation():
+    """(16, 2) int: +1 where triangle ``CASE_TRIANGLES[code, i]`` is
+    counter-clockwise in (x, y) for a positively oriented tet in (x, y, depth).
+
+    The orientation of a tet's plane section depends only on which vertices
+    are above the plane, so one reference tet per case decides it.
+    """
+    xy = np.array([[0.0, 0.0], [1.0, 0.1], [0.2, 1.0], [0.4, 0.3]])
+    out = np.zeros((16, 2), np.int64)
+    for code in range(16):
+        up = np.array([code >> i & 1 for i in range(4)], bool)
+        z = np.where(up, 1.0, -1.0) * np.array([1.0, 1.5, 2.0, 2.5])
+        v = np.column_stack([xy, z])
+        sign = np.sign(np.linalg.det(v[1:] - v[0]))
+        for i in range(CASE_COUNT[code]):
+            x = []
+            for j in CASE_TRIANGLES[code, i]:
+                a, b = LOCAL_EDGES[j]
+                w = (0.0 - z[a]) / (z[b] - z[a])
+                x.append(v[a, :2] + w * (v[b, :2] - v[a, :2]))
+            d1, d2 = x[1] - x[0], x[2] - x[0]
+            out[code, i] = int(np.sign(d1[0] * d2[1] - d1[1] * d2[0]) * sign)
+    return out
+
+
+CUT_COUNT, CUT_TRIANGLES, CUT_ORIENTED = _tables()
+
+_MESH_CACHE = weakref.WeakKeyDictionary()
+
+
+def _mesh_arrays(mesh):
+    """Compact connectivity of a mesh (cached per mesh, as the z-region kernel's)."""
+    d = _MESH_CACHE.get(mesh)
+    if d is None:
+        idx = np.int32 if max(mesh.n_points, len(mesh.edges), 6 * mesh.n_tets) < 2**31 \
+            else np.int64
+        d = dict(tets=np.ascontiguousarray(mesh.tets, idx),
+                 tet_edges=np.ascontiguousarray(mesh.tet_edges, idx).reshape(-1),
+                 ea=np.ascontiguousarray(mesh.edges[:, 0], idx),
+                 eb=np.ascontiguousarray(mesh.edges[:, 1], idx),
+                 positive=bool(np.all(signed_volumes(mesh.points, mesh.tets) > 0)))
+        _MESH_CACHE[mesh] = d
+    return d
 
 
 def slice_mesh_yagel(mesh, view, regions=None, *, field=None, clip=None,
@@ -104,13 +161,17 @@ def slice_mesh_yagel(mesh, view, regions=None, *, field=None, clip=None,
     else:
         name, scalar = None, np.zeros(mesh.n_points)
     vs = view.project(mesh.points)
-    return slice_projected_yagel(vs, scalar, mesh.tets, mesh.tet_edges, mesh.edges, regions,
+    arrays = _mesh_arrays(mesh)
+    # view space (x, y, depth) has det(basis) = -1: positive tets turn negative
+    tet_sign = int(np.sign(np.linalg.det(view.basis))) if arrays["positive"] else None
+    return slice_projected_yagel(vs, scalar, arrays["tets"], arrays["tet_edges"],
+                                 (arrays["ea"], arrays["eb"]), regions,
                                  plane_range=_plane_range(regions, clip), field=name,
-                                 incremental=incremental)
+                                 incremental=incremental, tet_sign=tet_sign)
 
 
 def slice_projected_yagel(vs, scalar, tets, tet_edges, edges, regions, *, plane_range=None,
-                          field=None, incremental=True) -> SliceStack:
+                          field=None, incremental=True, tet_sign=None) -> SliceStack:
     """Array-level sweep (what :func:`slice_mesh_yagel` calls).
 
     Parameters
@@ -118,9 +179,9 @@ def slice_projected_yagel(vs, scalar, tets, tet_edges, edges, regions, *, plane_
     vs : (n, 3) float64
         View-space x, y, depth of every mesh point.
     scalar : (n,) float64
-    tets : (m, 4) int64
-    tet_edges : (m, 6) int64
-    edges : (e, 2) int64
+    tets : (m, 4) int
+    tet_edges : (m, 6) int or (m * 6,) int
+    edges : (e, 2) int, or a pair of (e,) int arrays (its two columns)
     regions : ZRegions
     plane_range : (k0, k1), optional
         Sweep planes ``k0 .. k1 - 1`` only.
@@ -128,45 +189,74 @@ def slice_projected_yagel(vs, scalar, tets, tet_edges, edges, regions, *, plane_
         Name recorded in the stack.
     incremental : bool
         See :func:`slice_mesh_yagel`.
+    tet_sign : {+1, -1}, optional
+        Orientation of every tet in (x, y, depth), when known: triangles are
+        then oriented from the case table (exact). None: by their area's sign.
     """
     planes = regions.planes
     nk = regions.num_regions
     k0, k1 = plane_range if plane_range is not None else (0, nk)
-    m, ne = len(tets), len(edges)
+    vs = np.asarray(vs, np.float64)
+    scalar = np.asarray(scalar, np.float64)
+    tets = np.asarray(tets)
+    idx = tets.dtype if tets.dtype in (np.int32, np.int64) else np.int64
+    tets = tets.astype(idx, copy=False)
+    te = np.asarray(tet_edges).astype(idx, copy=False).reshape(-1)
+    if isinstance(edges, tuple):
+        ea, eb = (np.asarray(c).astype(idx, copy=False) for c in edges)
+    else:
+        edges = np.asarray(edges)
+        ea, eb = edges[:, 0].astype(idx), edges[:, 1].astype(idx)
+    m, ne = len(tets), len(ea)
     # the same snapping of near-plane vertices as every method (slicing.snap_depths)
     z = snap_depths(vs[:, 2], planes, PLANE_SNAP_RTOL * (regions.z_max - regions.z_min))
+    x, y = np.ascontiguousarray(vs[:, 0]), np.ascontiguousarray(vs[:, 1])
 
-    # ---- per-view preprocessing: depth ranges, sort edges and cells by min depth
-    ea, eb = edges[:, 0], edges[:, 1]
-    za, zb = z[ea], z[eb]
+    # ---- per view: depth ranges; edges and cells sorted by their min depth
+    za, zb = np.take(z, ea), np.take(z, eb)
     e_lo = np.minimum(za, zb)
     e_hi = np.maximum(za, zb)
-    e_top = np.where(za >= zb, ea, eb)                 # upper endpoint (the welded vertex)
-    e_order = np.argsort(e_lo, kind="stable")          # the edge sort of Yagel et al.
-    tz = z[tets]
+    e_order = np.argsort(e_lo, kind="stable").astype(idx)   # the edge sort of Yagel et al.
+    tz = np.take(z, tets)
     c_lo = tz.min(axis=1)
     c_hi = tz.max(axis=1)
-    c_order = np.argsort(c_lo, kind="stable")          # cells, likewise
+    z0 = np.ascontiguousarray(tz[:, 0])                     # vertex 0: side of the cell
+    c_order = np.argsort(c_lo, kind="stable").astype(idx)   # cells, likewise
     sweep = planes[k0:k1]
     # entry pointers: edges/cells with min depth < plane k are the sorted prefix
-    e_enter = np.searchsorted(e_lo[e_order], sweep, side="left")
-    c_enter = np.searchsorted(c_lo[c_order], sweep, side="left")
-    base = np.column_stack([vs[ea, :2], scalar[ea], np.zeros(ne)])   # value at endpoint a
-    delta = np.column_stack([vs[eb, :2] - vs[ea, :2], scalar[eb] - scalar[ea], np.ones(ne)])
+    e_enter = np.searchsorted(np.take(e_lo, e_order), sweep, side="left")
+    c_enter = np.searchsorted(np.take(c_lo, c_order), sweep, side="left")
+    if tet_sign is None:
+        table = CUT_TRIANGLES
+    else:
+        table = CUT_ORIENTED[0 if tet_sign > 0 else 1]
+    six = np.arange(6, dtype=idx)
+
+    # output sizes: every crossing is one vertex unless welded (then fewer)
+    e_cnt = np.maximum(np.minimum(np.searchsorted(planes, e_hi, side="right"), k1)
+                       - np.maximum(np.searchsorted(planes, e_lo, side="right"), k0), 0)
+    nv_max = int(e_cnt.sum())
+    e_cnt = None
+    vertices = np.empty((nv_max, 3))
+    scalars = np.empty(nv_max)
+    weights = np.empty(nv_max)
+    edge_ids = np.empty(nv_max, np.int64)
 
     # ---- the sweep state
-    a_edge = np.zeros(0, np.int64)     # AEL: edge ids, in order of entry
+    a_edge = np.zeros(0, idx)          # AEL: edge ids, in order of entry
     a_hi = np.zeros(0)                 # their max depth (leave test)
     a_state = np.zeros((0, 4))         # current x, y, scalar, weight
     a_slope = np.zeros((0, 4))         # d(x, y, scalar, weight) / d depth
-    c_cell = np.zeros(0, np.int64)     # ACL: cell ids
-    c_hi_act = np.zeros(0)
-    pos = np.full(ne, -1, np.int64)    # edge id -> position in the AEL (cross-reference)
+    c_cell = np.zeros(0, idx)          # ACL: cell ids, in order of entry,
+    c_hi_act = np.zeros(0)             # their max depth,
+    c_edges = np.zeros((0, 6), idx)    # their six edges,
+    c_z0 = np.zeros(0)                 # and the depth of their vertex 0
+    pos = np.full(ne, -1, idx)         # edge id -> position in the AEL (cross-reference)
     e_ptr = c_ptr = 0
     cut_count = np.zeros(m, np.int64)
     examined = 0
     peak_ael = peak_acl = 0
-    out_xy, out_s, out_edge, out_w, out_tri = [], [], [], [], []
+    out_tri = []
     vcount = np.zeros(k1 - k0, np.int64)
     tcount = np.zeros(k1 - k0, np.int64)
     v_base = 0
@@ -185,31 +275,33 @@ def slice_projected_yagel(vs, scalar, tets, tet_edges, edges, regions, *, plane_
             if incremental:
                 a_state += a_slope * (p - p_prev)
             else:
-                a_state = base[a_edge] + a_slope * (p - z[edges[a_edge, 0]])[:, None]
+                a_state = _direct(a_edge, p, x, y, z, scalar, ea, eb)[0]
         # 3. edges whose min depth the plane has passed enter (computed directly once)
         e_new = e_order[e_ptr:e_enter[i]]
         e_ptr = e_enter[i]
-        e_new = e_new[e_hi[e_new] >= p]
+        e_new = e_new[np.take(e_hi, e_new) >= p]
         if len(e_new):
-            slope = delta[e_new] / (zb[e_new] - za[e_new])[:, None]
-            state = base[e_new] + slope * (p - za[e_new])[:, None]
+            state, slope = _direct(e_new, p, x, y, z, scalar, ea, eb)
             a_edge = np.concatenate([a_edge, e_new])
-            a_hi = np.concatenate([a_hi, e_hi[e_new]])
+            a_hi = np.concatenate([a_hi, np.take(e_hi, e_new)])
             a_state = np.concatenate([a_state, state])
             a_slope = np.concatenate([a_slope, slope])
         na = len(a_edge)
-        pos[a_edge] = np.arange(na)
+        pos[a_edge] = np.arange(na, dtype=idx)
         # 4. the ACL, likewise
         if len(c_cell):
             keep = c_hi_act >= p
             if not keep.all():
-                c_cell, c_hi_act = c_cell[keep], c_hi_act[keep]
+                c_cell, c_hi_act, c_edges, c_z0 = (c_cell[keep], c_hi_act[keep], c_edges[keep],
+                                                   c_z0[keep])
         c_new = c_order[c_ptr:c_enter[i]]
         c_ptr = c_enter[i]
-        c_new = c_new[c_hi[c_new] >= p]
+        c_new = c_new[np.take(c_hi, c_new) >= p]
         if len(c_new):
             c_cell = np.concatenate([c_cell, c_new])
-            c_hi_act = np.concatenate([c_hi_act, c_hi[c_new]])
+            c_hi_act = np.concatenate([c_hi_act, np.take(c_hi, c_new)])
+            c_edges = np.concatenate([c_edges, np.take(te, (c_new * 6)[:, None] + six)])
+            c_z0 = np.concatenate([c_z0, np.take(z0, c_new)])
         peak_ael = max(peak_ael, na)
         peak_acl = max(peak_acl, len(c_cell))
         p_prev = p
@@ -219,70 +311,44 @@ def slice_projected_yagel(vs, scalar, tets, tet_edges, edges, regions, *, plane_
             continue
 
         # 5. cross-reference every active cell with the AEL: its polygon
-        pe = pos[tet_edges[c_cell]]                                   # (c, 6), -1 inactive
-        mask = ((pe >= 0) * _BITS6).sum(axis=1)
-        ntri = MASK_COUNT[mask]
-        tri_cell = np.repeat(np.arange(nc), ntri)
-        firsts = np.cumsum(ntri) - ntri
-        second = (np.arange(len(tri_cell)) - firsts[tri_cell]).astype(np.int64)
-        local = MASK_TRIANGLES[mask[tri_cell], second]                # (t, 3)
-        slot = pe[tri_cell[:, None], local]                           # AEL positions
+        pe = np.take(pos, c_edges)                                    # (c, 6), -1: inactive
+        act = (pe >= 0).view(np.uint8)
+        index = (act[:, 0] << 1 | act[:, 1] << 2 | act[:, 2] << 3 | act[:, 3] << 4
+                 | act[:, 4] << 5 | act[:, 5] << 6).astype(np.int32) + (c_z0 >= p)
+        ntri = np.take(CUT_COUNT, index)
+        tri_cell = np.repeat(np.arange(nc, dtype=idx), ntri)
+        second = np.zeros(len(tri_cell), np.int32)
+        if len(tri_cell) > 1:
+            second[1:] = tri_cell[1:] == tri_cell[:-1]
+        local = np.take(table, np.take(index, tri_cell) * 2 + second, axis=0)   # (t, 3)
+        slot = np.take(pe.reshape(-1), (tri_cell * 6)[:, None] + local)         # AEL positions
 
         # welding: crossings landing exactly on an edge's upper vertex
         on_v = a_hi == p
-        wverts = None
         if on_v.any():
-            where = np.flatnonzero(on_v)
-            tops = e_top[a_edge[where]]
-            wverts, first = np.unique(tops, return_index=True)
-            slot_of = np.arange(na)
-            slot_of[where] = na + np.searchsorted(wverts, tops)
-            slot = slot_of[slot]
-        ok = (slot[:, 0] != slot[:, 1]) & (slot[:, 1] != slot[:, 2]) & \
-            (slot[:, 0] != slot[:, 2])
-        if not ok.all():
-            slot, tri_cell = slot[ok], tri_cell[ok]
-        if len(slot) == 0:
-            continue
+            slot, tri_cell, xs, ve = _weld(slot, tri_cell, on_v, a_edge, a_state, x, y, z,
+                                           scalar, ea, eb)
+            if len(slot) == 0:
+                continue
+        else:
+            xs, ve = a_state, a_edge   # every active edge is a vertex of some polygon
         hit = np.zeros(nc, bool)
         hit[tri_cell] = True
         cut_count[c_cell[hit]] += 1
-
-        # compact the used slots into this plane's vertices
-        nslots = na + (0 if wverts is None else len(wverts))
-        used = np.zeros(nslots, bool)
-        used[slot.ravel()] = True
-        newid = np.cumsum(used) - 1
-        tri = newid[slot]
-        u = np.flatnonzero(used)
-        ue = u[u < na]
-        xy = a_state[ue, :2]
-        s = a_state[ue, 2]
-        w = a_state[ue, 3]
-        ve = a_edge[ue]
-        if wverts is not None and len(u) > len(ue):
-            uv = u[len(ue):] - na
-            vv = wverts[uv]
-            ve_w = a_edge[where[first[uv]]]
-            xy = np.concatenate([xy, vs[vv, :2]])
-            s = np.concatenate([s, scalar[vv]])
-            w = np.concatenate([w, (edges[ve_w, 1] == vv).astype(np.float64)])
-            ve = np.concatenate([ve, ve_w])
-
-        # counter-clockwise as seen from the camera
-        d1 = xy[tri[:, 1]] - xy[tri[:, 0]]
-        d2 = xy[tri[:, 2]] - xy[tri[:, 0]]
-        cw = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0
-        tri[cw, 1], tri[cw, 2] = tri[cw, 2].copy(), tri[cw, 1].copy()
-
-        out_xy.append(xy)
-        out_s.append(s)
-        out_w.append(w)
-        out_edge.append(ve)
-        out_tri.append(tri + v_base)
-        vcount[i] = len(xy)
-        tcount[i] = len(tri)
-        v_base += len(xy)
+        if tet_sign is None:  # counter-clockwise as seen from the camera, by area
+            d1 = xs[slot[:, 1], :2] - xs[slot[:, 0], :2]
+            d2 = xs[slot[:, 2], :2] - xs[slot[:, 0], :2]
+            cw = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0
+            slot[cw, 1], slot[cw, 2] = slot[cw, 2].copy(), slot[cw, 1].copy()
+        n = len(xs)
+        vertices[v_base:v_base + n, :2] = xs[:, :2]
+        scalars[v_base:v_base + n] = xs[:, 2]
+        weights[v_base:v_base + n] = xs[:, 3]
+        edge_ids[v_base:v_base + n] = ve
+        out_tri.append(slot)
+        vcount[i] = n
+        tcount[i] = len(slot)
+        v_base += n
 
     # ---- pack
     nk_out = k1 - k0
@@ -290,17 +356,17 @@ def slice_projected_yagel(vs, scalar, tets, tet_edges, edges, regions, *, plane_
     to = np.zeros(nk_out + 1, np.int64)
     np.cumsum(vcount, out=vo[1:])
     np.cumsum(tcount, out=to[1:])
-    if out_xy:
-        xy = np.concatenate(out_xy)
-        depth = np.repeat(sweep, vcount)
-        vertices = np.column_stack([xy, depth])
-        scalars = np.concatenate(out_s)
-        edge_ids = np.concatenate(out_edge)
-        weights = np.concatenate(out_w)
-        triangles = np.concatenate(out_tri)
-    else:
-        vertices, scalars, edge_ids = np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64)
-        weights, triangles = np.zeros(0), np.zeros((0, 3), np.int64)
+    nv, nt = int(vo[-1]), int(to[-1])
+    if nv < nv_max:  # welds merged crossings
+        vertices, scalars, weights, edge_ids = (vertices[:nv].copy(), scalars[:nv].copy(),
+                                                weights[:nv].copy(), edge_ids[:nv].copy())
+    vertices[:, 2] = np.repeat(sweep, vcount)
+    triangles = np.empty((nt, 3), np.int64)
+    t0 = 0
+    for j, t in zip(np.flatnonzero(tcount), out_tri):
+        np.add(t, vo[j], out=triangles[t0:t0 + len(t)])
+        t0 += len(t)
+    out_tri = None
 
     r0, r1 = regions.assign(c_lo, c_hi)
     stats = SliceStats(
@@ -309,11 +375,13 @@ def slice_projected_yagel(vs, scalar, tets, tet_edges, edges, regions, *, plane_
         avg_slices_per_tet=float((r1 - r0 + 1).mean()) if m else 0.0,
         cut_planes_per_tet=float(cut_count.mean()) if m else 0.0,
         missed_tets=int(np.count_nonzero(cut_count == 0)))
-    # bytes of the method's own data structures: sorted lists, pointers, the
-    # cross-reference map, and the two active lists at their largest
-    static = (e_order.nbytes + c_order.nbytes + e_enter.nbytes + c_enter.nbytes + pos.nbytes
-              + e_lo.nbytes + e_hi.nbytes + c_lo.nbytes + c_hi.nbytes)
-    active = peak_ael * (8 + 8 + 32 + 32) + peak_acl * (8 + 8)
+    # bytes of the method's own data structures: the sorted edge and cell
+    # lists, their entry pointers, the edge -> AEL cross-reference, and the two
+    # active lists at their largest (AEL: id, max depth, 4 values, 4 slopes;
+    # ACL: id, max depth, 6 edges, depth of vertex 0)
+    static = (e_order.nbytes + c_order.nbytes + e_enter.nbytes + c_enter.nbytes + pos.nbytes)
+    isz = np.dtype(idx).itemsize
+    active = peak_ael * (isz + 8 + 32 + 32) + peak_acl * (7 * isz + 8 + 8)
     meta = {"yagel": {"peak_active_edges": int(peak_ael), "peak_active_cells": int(peak_acl),
                       "static_bytes": int(static), "active_bytes": int(active),
                       "struct_bytes": int(static + active), "incremental": bool(incremental)}}
@@ -322,3 +390,48 @@ def slice_projected_yagel(vs, scalar, tets, tet_edges, edges, regions, *, plane_
         triangles=triangles, vertex_offsets=vo, triangle_offsets=to,
         plane_depths=sweep.copy(), plane_spacing=regions.spacing[k0:k1].copy(),
         plane_ids=np.arange(k0, k1, dtype=np.int64), stats=stats, field=field, meta=meta)
+
+
+def _direct(e, p, x, y, z, scalar, ea, eb):
+    """Values (x, y, scalar, weight) of edges ``e`` at depth ``p`` computed from
+    their endpoints, and their derivatives along depth (the increments)."""
+    a, b = np.take(ea, e), np.take(eb, e)
+    za = np.take(z, a)
+    inv = 1.0 / (np.take(z, b) - za)
+    base = np.column_stack([np.take(x, a), np.take(y, a), np.take(scalar, a),
+                            np.zeros(len(e))])
+    delta = np.column_stack([np.take(x, b), np.take(y, b), np.take(scalar, b),
+                             np.ones(len(e))])
+    delta[:, :3] -= base[:, :3]
+    slope = delta * inv[:, None]
+    return base + slope * (p - za)[:, None], slope
+
+
+def _weld(slot, tri_cell, on_v, a_edge, a_state, x, y, z, scalar, ea, eb):
+    """Crossings on an edge's upper vertex become that mesh vertex (one slice
+    vertex however many edges reach it); zero-area triangles are dropped and
+    the plane's vertices compacted. Returns (slots, cells, values, edge ids)."""
+    na = len(a_edge)
+    where = np.flatnonzero(on_v)
+    we = a_edge[where]
+    a, b = np.take(ea, we), np.take(eb, we)
+    tops = np.where(np.take(z, a) >= np.take(z, b), a, b)
+    wverts, first = np.unique(tops, return_index=True)
+    slot_of = np.arange(na)
+    slot_of[where] = na + np.searchsorted(wverts, tops)
+    slot = slot_of[slot]
+    ok = (slot[:, 0] != slot[:, 1]) & (slot[:, 1] != slot[:, 2]) & (slot[:, 0] != slot[:, 2])
+    slot, tri_cell = slot[ok], tri_cell[ok]
+    used = np.zeros(na + len(wverts), bool)
+    used[slot.ravel()] = True
+    newid = np.cumsum(used) - 1
+    u = np.flatnonzero(used)
+    ue = u[u < na]
+    uv = u[len(ue):] - na
+    vv = wverts[uv]
+    ve_w = we[first[uv]]
+    welded = np.column_stack([np.take(x, vv), np.take(y, vv), np.take(scalar, vv),
+                              (np.take(eb, ve_w) == vv).astype(np.float64)])
+    values = np.concatenate([a_state[ue], welded])
+    edges = np.concatenate([a_edge[ue], ve_w])
+    return newid[slot], tri_cell, values, edges

@@ -13,7 +13,8 @@ from slicer.cli import main
 from slicer.constants import PLANE_SNAP_RTOL, YAGEL_DRIFT_ULPS_PER_PLANE
 from slicer.slicing import snap_depths
 from slicer.spacing import depth_range
-from slicer.yagel import MASK_COUNT, MASK_TRIANGLES, slice_mesh_yagel
+from slicer.yagel import (CUT_COUNT, CUT_ORIENTED, CUT_TRIANGLES, slice_mesh_yagel,
+                          slice_projected_yagel)
 
 from _meshes import box_mesh, delaunay_mesh, random_direction, single_tet, up_for
 
@@ -71,18 +72,43 @@ def regions_for(mesh, view, n):
 
 
 # ----------------------------------------------------------- the table
-def test_mask_table_covers_the_cut_cases():
-    """Each 3- or 4-edge active mask of a tet has one or two triangles on its
-    active edges; every other mask (impossible for a cut cell) has none."""
-    for mask in range(64):
+def test_cut_table_covers_the_cut_cases():
+    """Index ``2 * mask + above0``: each 3- or 4-edge active mask of a tet has
+    one or two triangles on exactly its active edges; other masks none."""
+    for index in range(128):
+        mask = index >> 1
         edges = {j for j in range(6) if mask >> j & 1}
-        tris = MASK_TRIANGLES[mask, :MASK_COUNT[mask]]
-        if MASK_COUNT[mask]:
-            assert len(edges) in (3, 4) and MASK_COUNT[mask] == len(edges) - 2
-            assert set(tris.ravel()) == edges
-    # the 7 geometric cases: 4 lone vertices (3 edges) and 3 splits (4 edges)
-    assert np.count_nonzero(MASK_COUNT == 1) == 4
-    assert np.count_nonzero(MASK_COUNT == 2) == 3
+        n = CUT_COUNT[index]
+        if n:
+            assert len(edges) in (3, 4) and n == len(edges) - 2
+            for table in (CUT_TRIANGLES, CUT_ORIENTED[0], CUT_ORIENTED[1]):
+                tris = table[2 * index:2 * index + n]
+                assert set(tris.ravel()) == edges
+    # 14 cut cases: 8 with a lone vertex (3 edges), 6 two-two splits (4 edges)
+    assert np.count_nonzero(CUT_COUNT == 1) == 8
+    assert np.count_nonzero(CUT_COUNT == 2) == 6
+    # the two orientations are mirror images
+    assert np.array_equal(np.sort(CUT_ORIENTED[0], axis=1), np.sort(CUT_ORIENTED[1], axis=1))
+    assert not np.array_equal(CUT_ORIENTED[0], CUT_ORIENTED[1])
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 40))
+def test_orientation_from_the_table_equals_orientation_by_area(seed, n):
+    """Triangles oriented from the case table and the tets' sign (exact) are
+    the ones orienting by the sign of their area gives."""
+    rng = np.random.default_rng(seed)
+    mesh = delaunay_mesh(40, seed=seed)
+    d = random_direction(rng)
+    view = View.fit(mesh.bounds, direction=d, view_up=up_for(d))
+    regions = regions_for(mesh, view, n)
+    vs = view.project(mesh.points)
+    sign = int(np.sign(np.linalg.det(view.basis)))
+    args = (vs, mesh.field("s"), mesh.tets, mesh.tet_edges, mesh.edges, regions)
+    exact = slice_projected_yagel(*args, tet_sign=sign)
+    by_area = slice_projected_yagel(*args, tet_sign=None)
+    np.testing.assert_array_equal(exact.triangles, by_area.triangles)
+    np.testing.assert_array_equal(exact.vertices, by_area.vertices)
 
 
 # ------------------------------------------------ same stacks, 3 methods
