@@ -1,0 +1,138 @@
+"""experiments.tables: --quick end to end, every output and its columns, and
+the helpers that turn measurements into the paper's tables."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from experiments import tables
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tables")
+    code = tables.main(["--quick", "--out", str(out), "--no-progress"])
+    assert code == 0
+    return out
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        r = csv.DictReader(f)
+        return r.fieldnames, list(r)
+
+
+def test_quick_writes_every_output(quick):
+    for name in ("tables_long.csv", "tables.csv", "tables.json", "tables.md",
+                 "tables_time.png"):
+        assert (quick / name).is_file() and (quick / name).stat().st_size > 0, name
+    assert (quick / "tables_time.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_long_csv_columns_and_values(quick, default_mesh):
+    cols, rows = read_csv(quick / "tables_long.csv")
+    assert tuple(cols) == tables.LONG_COLUMNS
+    # default mesh, 16 / 32 / Nyquist (246) regions, three methods each
+    assert {(r["regions"], r["method"]) for r in rows} == {
+        (k, m) for k in ("16", "32", "nyquist") for m in tables.METHODS}
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert {r["method"] for r in ok} == set(tables.METHODS)
+    for r in ok:
+        assert int(r["n_tets"]) == default_mesh.n_tets
+        assert float(r["slice_s"]) > 0 and int(r["n_runs"]) >= 1
+        assert r["same_as_zregion"] == "True"
+        assert float(r["examined_per_tet"]) >= float(r["cut_planes_per_tet"])
+    nyq = [r for r in rows if r["regions"] == "nyquist"]
+    assert all(int(r["n_planes"]) == 246 for r in nyq)
+    # the same triangles and counts from every method that ran
+    for k in ("16", "32", "nyquist"):
+        same = {(r["triangles"], r["vertices"], r["avg_slices_per_tet"], r["cut_planes_per_tet"])
+                for r in ok if r["regions"] == k}
+        assert len(same) == 1
+    # brute force at Nyquist exceeds the quick budget: skipped, and says so
+    b = next(r for r in nyq if r["method"] == "brute")
+    assert b["status"].startswith("skipped: predicted") and "--brute-budget" in b["status"]
+    assert b["slice_s"] == ""
+    # memory probes ran for the largest count (fresh processes)
+    for r in nyq:
+        if r["method"] != "brute":
+            assert int(r["traced_peak_bytes"]) >= int(r["stack_bytes"]) > 0
+            assert int(r["rss_peak_bytes"]) >= int(r["rss_before_bytes"]) > 0
+            assert int(r["struct_bytes"]) > 0
+
+
+def test_wide_csv_ratios_are_the_measured_ones(quick):
+    cols, rows = read_csv(quick / "tables.csv")
+    assert tuple(cols) == tables.WIDE_COLUMNS
+    _, long_rows = read_csv(quick / "tables_long.csv")
+    t = {(r["regions"], r["method"]): r["slice_s"] for r in long_rows}
+    assert len(rows) == 3
+    for r in rows:
+        tz, ty = float(t[r["regions"], "zregion"]), float(t[r["regions"], "yagel"])
+        assert float(r["zregion_s"]) == tz and float(r["yagel_s"]) == ty
+        assert float(r["speed_ratio_zregion_yagel"]) == pytest.approx(ty / tz)
+        if r["regions"] != "nyquist":
+            tb = float(t[r["regions"], "brute"])
+            assert float(r["speed_ratio_zregion_brute"]) == pytest.approx(tb / tz)
+        else:
+            assert r["speed_ratio_zregion_brute"] == "" and "skipped" in r["notes"]
+        assert float(r["avg_slices_per_tet_trunc2"]) == tables.trunc2(
+            float(r["avg_slices_per_tet"]))
+
+
+def test_json_has_datasets_drift_and_view_check(quick, default_mesh):
+    d = json.loads((quick / "tables.json").read_text())
+    for key in ("machine", "config", "datasets", "rows", "wide", "skipped_datasets", "notes"):
+        assert key in d
+    info = d["datasets"]["default"]
+    assert info["nyquist_regions"] == 246 and info["n_tets"] == default_mesh.n_tets
+    drift = info["drift"]
+    assert drift["n_planes"] == 246 and drift["max_increments"] > 0
+    # within the stated bound: (increments + 4) ulps
+    assert drift["max_dxy_ulps"] <= drift["max_increments"] + 4
+    labels = [v["view"] for v in info["view_check"]]
+    assert labels[0] == "-z (default)" and len(labels) >= 6
+
+
+def test_markdown_has_the_paper_layout(quick):
+    md = (quick / "tables.md").read_text()
+    for part in ("**Table 1** (numRegions = 32)", "**Table 5**", "**Nyquist counts**",
+                 "**Peak memory**", "**View check**", "**Drift", "zregion/yagel"):
+        assert part in md, part
+    assert "246*" in md  # the Nyquist row is starred, as in the paper
+
+
+# ------------------------------------------------------------- helpers
+def test_trunc2_truncates_like_the_paper():
+    # the paper's 2.34, 4.04 are our 2.346, 4.047 truncated (rounding gives 2.35, 4.05)
+    assert tables.trunc2(2.3465) == 2.34 and tables.trunc2(4.0469) == 4.04
+    assert tables.trunc2(2.0) == 2.0 and tables.trunc2(5.25) == 5.25
+
+
+def test_time_runs_keeps_one_result_and_counts_runs():
+    calls = []
+
+    def fn():
+        calls.append(1)
+        return len(calls)
+
+    times, last = tables.time_runs(fn, repeat=4, warmup=1)
+    assert len(times) == 4 and len(calls) == 5 and last == 5
+    assert all(t >= 0 for t in times)
+
+
+def test_spx_paper_figures_against_our_counts():
+    """Where the dataset is present: the -z view reproduces the paper's avg
+    slices/tet for Spx at 32, 50, 72 and 100 regions (truncated to 2 decimals)."""
+    mesh, why = tables.load("spx", tables.default_data_dir())
+    if mesh is None:
+        pytest.skip(f"Spx not available: {why}")
+    rows = tables.view_check(mesh, "spx")
+    z = rows[0]
+    assert z["view"] == "-z (default)" and z["matches_truncated"]
+    assert not all(r.get("matches_truncated") for r in rows)  # the view matters
+    hyp = tables.nyquist_hypotheses(mesh, __import__("slicer").View.default(mesh))
+    assert hyp[0]["n_planes"] == 166
+    assert np.isclose(hyp[2]["trunc2"], 8.02)  # spacing e_min, 164 regions
