@@ -78,6 +78,11 @@ LOD_MIN_TRIANGLES = 8
 #: until none is.  Round-off of an area is about 1e-16 * extent**2.
 LOD_FOLD_RTOL = 1e-12
 
+#: Quadric errors (lifted units: extent 1, scalar range ``weight``) closer than
+#: this to a cluster's smallest count as ties when choosing the original vertex
+#: that stands for the cluster; ties go to the member nearest its centroid.
+LOD_QUADRIC_TIE = 1e-12
+
 #: Barycentric tolerance (relative) of point location in decimated slices: an
 #: original vertex on a decimated edge belongs to either triangle.
 LOD_LOCATE_TOL = 1e-9
