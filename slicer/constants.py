@@ -147,3 +147,9 @@ SOFTWARE_GL_ATOL = 1e-5
 #: closed form 1 - exp(-a L / unit) (float32 compositing of up to a few
 #: hundred planes).
 ANALYTIC_OPACITY_ATOL = 1e-5
+
+# ------------------------------------------------------------- adaptive slicing
+#: Depth bins of the adaptive error model per Nyquist region (finer than any
+#: region it can place), and at least this many bins.
+ADAPTIVE_BINS_PER_NYQUIST = 4
+ADAPTIVE_MIN_BINS = 1024

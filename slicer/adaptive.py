@@ -1,0 +1,309 @@
+"""Adaptive slicing (the paper's section 5): plane spacing that varies with depth.
+
+The paper proposes letting the spacing vary "between Δs_o and a value computed
+upon the user input numRegions". Here the spacing is chosen to minimise an
+error model of slicing under a total plane budget ``K``, with every region's
+width kept in ``[Δs_o, Δs_max]`` (Δs_o the Nyquist spacing, strictly below the
+shortest edge; ``Δs_max = extent / relaxed`` the relaxed spacing).
+
+**Error model.** A plane composites the slab of its region with the scalar at
+its depth: a midpoint rule along each ray. Between slicing planes, the
+integrand (``tau`` and ``tau * rgb`` of the TF) is piecewise linear along a
+ray, with kinks where the ray crosses tet faces; a kink of slope jump ``k``
+anywhere in a region of width ``Δs`` costs on average ``k Δs² / 24``. Where a
+ray enters or leaves the mesh the integrand jumps, and the region straddling
+the boundary costs on average ``q Δs / 4`` (``q`` the integrand there). Summed
+over pixels, with ``κ(z)`` the kink strength and ``β(z)`` the boundary jump
+per unit depth (both weighted by projected area, so by pixels covered),
+
+    E = ∫ (κ Δs² / 24 + β Δs / 4) dz,   subject to  ∫ dz / Δs = K.
+
+Setting the variation to zero gives, at every depth, ``κ Δs³ / 12 + β Δs² / 4 = λ``
+for one multiplier ``λ``, found by bisection so that the planes add up to ``K``;
+``Δs`` is then clipped to ``[Δs_o, Δs_max]``. So planes crowd where cells are
+small along depth (many kinks), where the transfer-function-mapped scalar
+changes fast along depth (strong kinks: ``|∂s/∂z|`` times the TF's slope), and
+where much of the mesh boundary lies; transparent parts of the TF get the
+relaxed spacing.
+
+Per tet ``t`` (depth extent ``d``, volume ``V``, mean cross-section ``V / d``):
+``κ_t = (V / d) * slope_t / d`` spread over its depth range, with
+``slope_t = |∂s/∂z| * TV_t / (s_max - s_min)`` (``TV_t`` the total variation
+of the integrand over the tet's scalar range, from the LUT), or ``1 / d``
+without a TF (geometry only: every cell is a feature). Per boundary face:
+``β_f = A_f * q(s_f)``, ``A_f`` its projected area, spread over its depth range.
+
+The result is :meth:`ZRegions.from_bounds`: the slicer and renderer use each
+region's own width as its plane's slab thickness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constants import ADAPTIVE_BINS_PER_NYQUIST, ADAPTIVE_MIN_BINS, DEFAULT_REGIONS, LUT_SIZE
+from .errors import SlicingError
+from .spacing import depth_range, nyquist_regions
+from .zregion import ZRegions
+
+__all__ = ["adaptive_regions", "importance_profile", "ImportanceProfile"]
+
+
+@dataclass(frozen=True)
+class ImportanceProfile:
+    """The error model's weights over depth bins.
+
+    Attributes
+    ----------
+    edges : (g + 1,) float64
+        Bin edges in view depth, ``z_min .. z_max``.
+    kappa : (g,) float64
+        Kink strength per unit depth (interior error weight).
+    beta : (g,) float64
+        Boundary jump per unit depth (boundary error weight).
+    """
+
+    edges: np.ndarray
+    kappa: np.ndarray
+    beta: np.ndarray
+
+    @property
+    def widths(self) -> np.ndarray:
+        return np.diff(self.edges)
+
+    def spacing(self, lam) -> np.ndarray:
+        """(g,) float64: the unclipped optimal spacing for multiplier ``lam``:
+        the root of ``kappa x³ / 12 + beta x² / 4 = lam``."""
+        k, b = self.kappa / 12.0, self.beta / 4.0
+        lam = float(lam)
+        # bracket: the root is below both single-term roots
+        with np.errstate(divide="ignore", invalid="ignore"):
+            hi = np.fmin(np.cbrt(lam / k), np.sqrt(lam / b))
+        hi = np.where(np.isfinite(hi), hi, np.inf)
+        lo = np.zeros_like(hi)
+        fin = np.isfinite(hi)
+        hi = np.where(fin, hi, 0.0)
+        for _ in range(64):
+            mid = 0.5 * (lo + hi)
+            f = (k * mid + b) * mid * mid - lam
+            up = f > 0
+            hi = np.where(fin & up, mid, hi)
+            lo = np.where(fin & ~up, mid, lo)
+        return np.where(fin, 0.5 * (lo + hi), np.inf)
+
+    def error(self, spacing) -> float:
+        """Modelled error ``∫ (kappa Δs² / 24 + beta Δs / 4) dz`` for per-bin spacing."""
+        s = np.asarray(spacing, np.float64)
+        return float(np.sum((self.kappa * s * s / 24.0 + self.beta * s / 4.0) * self.widths))
+
+
+def _spread(edges, zmin, zmax, mass):
+    """Distribute each item's ``mass`` uniformly over ``[zmin, zmax]``; return the
+    mass in each bin of ``edges`` (an item of zero extent lands in one bin)."""
+    g = len(edges) - 1
+    out = np.zeros(g)
+    d = zmax - zmin
+    flat = d <= 0
+    if flat.any():
+        idx = np.clip(np.searchsorted(edges, zmin[flat], side="right") - 1, 0, g - 1)
+        np.add.at(out, idx, mass[flat])
+    ok = ~flat
+    if ok.any():
+        lo, hi, m = zmin[ok], zmax[ok], mass[ok]
+        slope = m / (hi - lo)
+        # F(e) = sum slope * (clip(e, lo, hi) - lo): ramps starting at lo, stopping at hi
+        F = _ramps(edges, lo, slope) - _ramps(edges, hi, slope)
+        out += np.diff(F)
+    return out
+
+
+def _ramps(edges, start, slope):
+    """``sum_i slope_i * max(0, e - start_i)`` at every edge ``e``."""
+    o = np.argsort(start)
+    s, k = start[o], slope[o]
+    cs_k = np.concatenate([[0.0], np.cumsum(k)])
+    cs_ks = np.concatenate([[0.0], np.cumsum(k * s)])
+    n = np.searchsorted(s, edges, side="right")    # starts <= e
+    return edges * cs_k[n] - cs_ks[n]
+
+
+def _boundary_faces(tets):
+    """(f, 3) int64: faces that belong to one tet only (the mesh boundary), and the
+    tet each belongs to."""
+    faces = np.concatenate([tets[:, [1, 2, 3]], tets[:, [0, 2, 3]], tets[:, [0, 1, 3]],
+                            tets[:, [0, 1, 2]]])
+    owner = np.tile(np.arange(len(tets)), 4)
+    key = np.sort(faces, axis=1)
+    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    once = counts[inv.ravel()] == 1
+    return faces[once], owner[once]
+
+
+def _integrand_table(tf, lut_size):
+    """(n, 4) float64: the integrand ``(tau, tau r, tau g, tau b)`` at the LUT nodes."""
+    lut = np.asarray(tf.lut(lut_size), np.float64)
+    tau = lut[:, 3] / tf.unit_distance
+    return np.column_stack([tau, tau[:, None] * lut[:, :3]])
+
+
+def importance_profile(mesh, view, *, tf=None, field=None, bins=None,
+                       lut_size=LUT_SIZE) -> ImportanceProfile:
+    """The error model's ``kappa`` and ``beta`` over depth bins (see the module doc).
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    view : View
+    tf : TransferFunction, optional
+        With it, kinks are weighted by the TF-mapped scalar's slope along depth
+        and the boundary term is on; without it, geometry only.
+    field : str, optional
+    bins : int, optional
+        Depth bins (default: ``ADAPTIVE_BINS_PER_NYQUIST`` per Nyquist region,
+        at least ``ADAPTIVE_MIN_BINS``).
+    """
+    z0, z1 = depth_range(mesh, view)
+    if bins is None:
+        bins = max(ADAPTIVE_MIN_BINS, ADAPTIVE_BINS_PER_NYQUIST * nyquist_regions(mesh, view))
+    edges = np.linspace(z0, z1, int(bins) + 1)
+    vs = view.project(mesh.points)
+    q = vs[mesh.tets]                                   # (m, 4, 3)
+    tz = q[..., 2]
+    zmin, zmax = tz.min(1), tz.max(1)
+    d = np.maximum(zmax - zmin, 1e-300)
+    vol = mesh.volumes
+    if tf is None:
+        kappa_mass = vol / d / d                        # (V/d) * (1/d) per unit depth, * d
+        kappa = _spread(edges, zmin, zmax, kappa_mass) / np.diff(edges)
+        return ImportanceProfile(edges, kappa, np.zeros_like(kappa))
+
+    name = mesh.field_name(field) if mesh.fields else None
+    s = np.asarray(mesh.fields[name] if name else np.zeros(mesh.n_points), np.float64)
+    if tf.range is None:
+        tf = tf.with_range(float(s.min()), float(s.max()))
+    table = _integrand_table(tf, lut_size)
+    n = len(table)
+    step = np.abs(np.diff(table, axis=0)).sum(1)
+    cum = np.concatenate([[0.0], np.cumsum(step)])      # total variation up to each node
+    scale, offset = tf.scale_offset()
+    ts = s[mesh.tets]
+    umin = np.clip((ts.min(1) * scale + offset) * (n - 1), 0, n - 1)
+    umax = np.clip((ts.max(1) * scale + offset) * (n - 1), 0, n - 1)
+    nodes = np.arange(n, dtype=np.float64)
+    tv = np.interp(umax, nodes, cum) - np.interp(umin, nodes, cum)
+    # |ds/dz| of the linear field in each tet (view space)
+    m3 = q[:, 1:] - q[:, :1]                            # (m, 3, 3) edge vectors
+    rhs = ts[:, 1:] - ts[:, :1]
+    det = np.linalg.det(m3)
+    good = np.abs(det) > 0
+    grad = np.zeros((len(ts), 3))
+    grad[good] = np.linalg.solve(m3[good], rhs[good][..., None])[..., 0]
+    srange = ts.max(1) - ts.min(1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.where(srange > 0, np.abs(grad[:, 2]) * tv / srange, 0.0)
+    kappa_mass = vol / d * slope                        # (V/d) * slope / d per unit depth, * d
+    kappa = _spread(edges, zmin, zmax, kappa_mass) / np.diff(edges)
+
+    faces, _ = _boundary_faces(mesh.tets)
+    fq = vs[faces]                                      # (f, 3, 3)
+    a = fq[:, 1, :2] - fq[:, 0, :2]
+    b = fq[:, 2, :2] - fq[:, 0, :2]
+    area = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    sf = s[faces].mean(1)
+    uf = np.clip((sf * scale + offset) * (n - 1), 0, n - 1)
+    qf = np.array([np.interp(uf, nodes, table[:, c]) for c in range(4)]).sum(0)
+    fz = fq[..., 2]
+    beta = _spread(edges, fz.min(1), fz.max(1), area * qf) / np.diff(edges)
+    return ImportanceProfile(edges, kappa, beta)
+
+
+def adaptive_regions(mesh, view, budget, *, tf=None, field=None, relaxed=DEFAULT_REGIONS,
+                     bins=None, lut_size=LUT_SIZE, profile=None) -> ZRegions:
+    """Non-uniform z-regions minimising the slicing error model under a plane budget.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    view : View
+    budget : int
+        Total number of regions (planes), between ``relaxed`` and the Nyquist count.
+        At or above the Nyquist count every region can be at the Nyquist spacing:
+        uniform regions are returned.
+    tf : TransferFunction, optional
+        The transfer function the image will use (recommended); None: geometry only.
+    field : str, optional
+    relaxed : int
+        Region count of the coarsest allowed spacing ``Δs_max = extent / relaxed``
+        (the paper's user-given numRegions); lowered to ``budget`` if larger.
+    bins : int, optional
+        Depth bins of the importance profile.
+    profile : ImportanceProfile, optional
+        Reuse a profile computed by :func:`importance_profile`.
+
+    Returns
+    -------
+    ZRegions
+        ``budget`` regions over the mesh's depth range, each ``Δs_o <= width <= Δs_max``.
+        When the budget is more than the model can use (every depth that matters
+        at ``Δs_o``, the rest at ``Δs_max``), the spare planes tighten the
+        relaxed spacing where nothing matters.
+    """
+    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 1:
+        raise SlicingError(f"the plane budget must be a positive integer, got {budget!r}")
+    budget = int(budget)
+    if isinstance(relaxed, bool) or not isinstance(relaxed, (int, np.integer)) or relaxed < 1:
+        raise SlicingError(f"relaxed must be a positive integer (regions), got {relaxed!r}")
+    z0, z1 = depth_range(mesh, view)
+    n_nyq = nyquist_regions(mesh, view)
+    if budget >= n_nyq:
+        return ZRegions.uniform_regions(z0, z1, budget)
+    relaxed = min(int(relaxed), budget)
+    if relaxed == budget:
+        return ZRegions.uniform_regions(z0, z1, budget)
+    extent = z1 - z0
+    ds_o, ds_max = extent / n_nyq, extent / relaxed
+    prof = profile if profile is not None else importance_profile(
+        mesh, view, tf=tf, field=field, bins=bins, lut_size=lut_size)
+    w = prof.widths
+
+    def count(lam, cap=ds_max):
+        x = np.clip(prof.spacing(lam), ds_o, cap)
+        return float(np.sum(w / x)), x
+
+    if not np.any((prof.kappa > 0) | (prof.beta > 0)):
+        return ZRegions.uniform_regions(z0, z1, budget)
+    lam_min = np.exp(-200.0)
+    most, _ = count(lam_min)
+    if most < budget:
+        # every depth that matters is at the Nyquist spacing and the rest at the
+        # relaxed one, with planes to spare: tighten the relaxed spacing instead
+        lo, hi = ds_o, ds_max
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if count(lam_min, mid)[0] > budget:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-15 * ds_max:
+                break
+        _, x = count(lam_min, hi)
+    else:
+        # bracket lambda in log space: small lambda -> fine everywhere (n_nyq planes)
+        lo, hi = -200.0, 200.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if count(np.exp(mid))[0] > budget:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo < 1e-12:
+                break
+        _, x = count(np.exp(hi))
+    rho = w / x
+    cum = np.concatenate([[0.0], np.cumsum(rho)])
+    cum *= budget / cum[-1]                              # exactly `budget` planes
+    bounds = np.interp(np.arange(budget + 1, dtype=np.float64), cum, prof.edges)
+    bounds[0], bounds[-1] = z0, z1
+    return ZRegions.from_bounds(bounds)
