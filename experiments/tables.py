@@ -27,7 +27,7 @@ predicted to exceed ``--max-stack-gb``. Skips are stated in every output.
 ``--quick`` runs the embedded default mesh only, in well under a minute (the
 tests use it). ``--update-docs`` writes the generated tables into
 ``docs/results.md`` (between the section's markers) and the plot into
-``docs/tables_time.png``.
+``docs/img/tables_time.png``.
 """
 
 from __future__ import annotations
@@ -179,7 +179,15 @@ def machine_info():
         mem = int(psutil.virtual_memory().total)
     except Exception:  # pragma: no cover
         mem = None
-    return {"cpu": cpu, "cores": os.cpu_count(), "memory_bytes": mem,
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, cwd=ROOT, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "slicer"],
+                               capture_output=True, text=True, cwd=ROOT, timeout=10).stdout
+        rev += " (slicer/ has uncommitted changes)" if dirty.strip() else ""
+    except Exception:  # pragma: no cover - not a git checkout
+        rev = None
+    return {"cpu": cpu, "cores": os.cpu_count(), "memory_bytes": mem, "git": rev,
             "python": platform.python_version(), "numpy": np.__version__,
             "platform": platform.platform(), "loadavg": list(os.getloadavg())}
 
@@ -683,7 +691,8 @@ def markdown(results):
     """The paper's Tables 1-5 with our figures beside the paper's."""
     L = []
     m = results["machine"]
-    L.append(f"Machine: {m['cpu']}, {m['cores']} cores, numpy {m['numpy']}; load average "
+    L.append(f"Machine: {m['cpu']}, {m['cores']} cores, numpy {m['numpy']}, code at "
+             f"{m.get('git')}; load average "
              f"{m['loadavg'][0]:.1f} at start, {m.get('loadavg_end', [0])[0]:.1f} at end "
              f"(shared machine). Run {results['started']} – {results.get('finished', '')}. "
              f"View: {results['config']['view']}. Times: median of up to "
@@ -869,9 +878,10 @@ def update_docs(results, out):
         raise SystemExit(f"tables: {doc} lacks the markers {begin} / {end}")
     a, b = text.index(begin) + len(begin), text.index(end)
     body = markdown(results)
-    doc.write_text(text[:a] + "\n" + body + "\n![slicing time vs num_regions](tables_time.png)"
-                   + "\n\n" + text[b:])
-    shutil.copy(Path(out) / "tables_time.png", ROOT / "docs" / "tables_time.png")
+    doc.write_text(text[:a] + "\n" + body + "\n![slicing time vs num_regions, per method and "
+                   "dataset](img/tables_time.png)\n\n" + text[b:])
+    (ROOT / "docs" / "img").mkdir(exist_ok=True)
+    shutil.copy(Path(out) / "tables_time.png", ROOT / "docs" / "img" / "tables_time.png")
 
 
 # ------------------------------------------------------------------- CLI
@@ -905,7 +915,7 @@ def parse_args(argv=None):
     p.add_argument("--data-dir", help="dataset directory (default $SLICER_DATA or "
                                       "../shared/data)")
     p.add_argument("--update-docs", action="store_true",
-                   help="write the tables into docs/results.md and the plot into docs/")
+                   help="write the tables into docs/results.md and the plot into docs/img/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--profile", metavar="DATASET:N",
                    help="only line-profile the z-region and Yagel kernels on one "
