@@ -512,8 +512,9 @@ def _big_bluntfin(xyz, q, _stamp, field, opts):
         write_plot3d(gx, gq, dims, values[:, :3], values[:, 3:], arrays["properties"],
                      precision=8)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the 306 dropped cells are documented
-            mesh = read_plot3d(gx, gq, field=field, **dict(opts))
+            warnings.simplefilter("ignore")  # the dropped cells are documented
+            # uncached: the temporary files must not stay in the reader's cache
+            mesh = read_plot3d(gx, gq, field=field, cache=False, **dict(opts))
     return TetMesh(mesh.points, mesh.tets, mesh.fields, mesh.n_degenerate, mesh.dropped_cells,
                    source="big")
 

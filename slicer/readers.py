@@ -469,7 +469,7 @@ def write_plot3d(xyz_path, q_path, dims, xyz, q, properties=(0.0, 0.0, 0.0, 0.0)
 
 
 def read_plot3d(xyz_path, q_path=None, *, field=None, fields=None, tets_per_hex=5,
-                weld_seams=True) -> TetMesh:
+                weld_seams=True, cache=True, **extra) -> TetMesh:
     """Read a PLOT3D grid + solution as a tetrahedral mesh, through VTK.
 
     Parameters
@@ -493,6 +493,11 @@ def read_plot3d(xyz_path, q_path=None, *, field=None, fields=None, tets_per_hex=
         coincide exactly (an O-grid seam, as in the LOX post); field values of
         a welded point are the mean of its two copies (equal for Q's own
         arrays; VTK's one-sided derivatives, e.g. Swirl, differ).
+    cache : bool
+        Keep the mesh in the per-process cache (keyed on path, mtime, size and
+        options).
+    **extra
+        Any other option raises a :class:`MeshError` naming it.
 
     Returns
     -------
@@ -501,6 +506,9 @@ def read_plot3d(xyz_path, q_path=None, *, field=None, fields=None, tets_per_hex=
         out; negative IBLANK (overset interface points) are ordinary points.
     """
     xyz_path = Path(xyz_path)
+    if extra:
+        raise MeshError(f"unknown PLOT3D reader options {sorted(extra)} (known: field, "
+                        "fields, tets_per_hex, weld_seams)", path=xyz_path)
     q_path = q_path_for(xyz_path) if q_path is None else Path(q_path)
     if tets_per_hex not in (5, 6):
         raise MeshError(f"tets_per_hex must be 5 or 6, got {tets_per_hex!r}", path=xyz_path)
@@ -516,9 +524,10 @@ def read_plot3d(xyz_path, q_path=None, *, field=None, fields=None, tets_per_hex=
         raise MeshError(f"the PLOT3D solution (Q) file for {xyz_path.name} is missing",
                         path=q_path)
     sq = _stat(q_path)
-    return _read_plot3d_cached(str(xyz_path.resolve()), str(q_path.resolve()),
-                               (sx.st_mtime_ns, sx.st_size, sq.st_mtime_ns, sq.st_size),
-                               field, names, int(tets_per_hex), bool(weld_seams))
+    read = _read_plot3d_cached if cache else _read_plot3d_cached.__wrapped__
+    return read(str(xyz_path.resolve()), str(q_path.resolve()),
+                (sx.st_mtime_ns, sx.st_size, sq.st_mtime_ns, sq.st_size),
+                field, names, int(tets_per_hex), bool(weld_seams))
 
 
 @lru_cache(maxsize=8)

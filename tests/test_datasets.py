@@ -234,6 +234,9 @@ def test_big_from_bluntfin():
     root = _need("bluntfin")
     info = ds.get_info("big", root)
     assert "Blunt fin" in info.provenance
+    from slicer.readers import _read_plot3d_cached
+    ds._big_bluntfin.cache_clear()
+    cached_before = _read_plot3d_cached.cache_info().currsize
     m = ds.load_dataset("big", data_dir=root)
     assert m.n_tets >= 1_000_000
     assert m.n_tets + m.n_degenerate == info.counts["n_tets"]
@@ -244,6 +247,13 @@ def test_big_from_bluntfin():
     np.testing.assert_allclose(m.bounds, blunt.bounds)
     assert m.field_range("Density") == pytest.approx(blunt.field_range("Density"))
     assert ds.load_dataset("big", data_dir=root) is m  # cached
+    # the temporary refined files did not enter the reader's cache
+    from slicer.readers import _read_plot3d_cached
+    assert _read_plot3d_cached.cache_info().currsize == cached_before
+    with pytest.raises(MeshError, match="unknown PLOT3D reader options"):
+        ds.load_dataset("big", data_dir=root, bogus=1)
+    with pytest.raises(FieldError):
+        ds.load_dataset("big", data_dir=root, field="Nope")
 
 
 @pytest.mark.slow

@@ -348,6 +348,10 @@ def test_plot3d_field_selection(tmp_path):
         read_plot3d(gx, field="Presure")
     with pytest.raises(MeshError, match="tets_per_hex"):
         read_plot3d(gx, tets_per_hex=4)
+    with pytest.raises(MeshError, match="unknown PLOT3D reader options") as exc:
+        load_mesh(gx, tets_per_hexx=6)                     # a typo is not ignored
+    assert str(gx) in str(exc.value)
+    assert read_plot3d(gx, cache=False) is not read_plot3d(gx, cache=False)
 
 
 def test_plot3d_nan_fields_left_out_unless_requested(tmp_path):
