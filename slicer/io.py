@@ -40,7 +40,7 @@ def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, **kwarg
     elif isinstance(source, (str, os.PathLike)) and not _looks_like_path(source):
         mesh = _load_named(str(source), data_dir=data_dir, field=field, **kwargs)
     elif isinstance(source, (str, os.PathLike)):
-        mesh = load_file(source, cell_to_point=cell_to_point, **kwargs)
+        mesh = load_file(source, cell_to_point=cell_to_point, field=field, **kwargs)
     else:
         mesh = from_pyvista(source, cell_to_point=cell_to_point)
     if field is not None:
@@ -49,8 +49,19 @@ def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, **kwarg
 
 
 def _looks_like_path(source) -> bool:
+    """A dataset name (``default``, ``spx``, ...) wins over a folder of that name."""
     s = os.fspath(source)
-    return os.sep in s or "." in os.path.basename(s) or os.path.exists(s)
+    if os.sep in s or "." in os.path.basename(s):
+        return True
+    if s == "default":
+        return False
+    try:
+        from .datasets import names
+        if s in names():
+            return False
+    except ImportError:  # pragma: no cover
+        pass
+    return os.path.exists(s)
 
 
 def _load_named(name, data_dir=None, field=None, **kwargs):
@@ -66,8 +77,9 @@ def _load_named(name, data_dir=None, field=None, **kwargs):
     raise MeshError(f"no such file or dataset: {name!r}")
 
 
-def load_file(path, *, cell_to_point=False, **kwargs) -> TetMesh:
-    """Load a mesh file; formats pyvista does not know go to :mod:`slicer.readers`."""
+def load_file(path, *, cell_to_point=False, field=None, **kwargs) -> TetMesh:
+    """Load a mesh file; formats pyvista does not know go to :mod:`slicer.readers`
+    (which receive ``field`` when they take one, e.g. PLOT3D's derived fields)."""
     path = Path(path)
     if not path.exists():
         raise MeshError("no such file", path=path)
@@ -80,6 +92,10 @@ def load_file(path, *, cell_to_point=False, **kwargs) -> TetMesh:
     if readers is not None and hasattr(readers, "reader_for"):
         reader = readers.reader_for(path)
         if reader is not None:
+            import inspect
+            params = inspect.signature(reader).parameters
+            if field is not None and "field" in params:
+                kwargs["field"] = field
             return reader(path, **kwargs)
     import pyvista as pv
     try:

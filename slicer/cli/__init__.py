@@ -62,8 +62,14 @@ def main(argv=None) -> int:
     if isinstance(result, int):
         return result
     if result is not None and getattr(args, "json", False):
-        json.dump(result, sys.stdout, default=_json_default)
-        sys.stdout.write("\n")
+        try:
+            json.dump(result, sys.stdout, default=_json_default)
+            sys.stdout.write("\n")
+            sys.stdout.flush()
+        except BrokenPipeError:  # e.g. `slicer ... --json | head`
+            import os
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
     return 0
 
 
