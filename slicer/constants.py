@@ -57,6 +57,11 @@ LOD_NAMED_LEVELS = {"full": 0.0, "high": 0.5, "medium": 0.75, "low": 0.9, "lowes
 #: docs/lod.md: the lowest scalar error at equal triangle counts).
 LOD_WEIGHT = 1.0
 
+#: The decimation run goes this much further than the coarsest level asked for
+#: (in reduction), so that level's cut can lengthen its prefix to make up for
+#: the collapses fold-over repair undoes.
+LOD_RECORD_MARGIN = 0.05
+
 #: fast-simplification's ``agg`` (its default): how fast the collapse threshold grows.
 LOD_AGGRESSIVENESS = 7.0
 
@@ -153,3 +158,8 @@ ANALYTIC_OPACITY_ATOL = 1e-5
 #: region it can place), and at least this many bins.
 ADAPTIVE_BINS_PER_NYQUIST = 4
 ADAPTIVE_MIN_BINS = 1024
+
+# ------------------------------------------------------------- VTK peers
+#: Seconds a VTK peer mapper may take (first frame included) before it is
+#: killed and recorded as a timeout.
+PEER_TIMEOUT = 600.0
