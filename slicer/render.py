@@ -94,6 +94,92 @@ void main() {
 """
 
 
+# GPU slicing (``Renderer.render(..., slicing="gpu")``): the mesh is uploaded once
+# (storage buffers: tets, points + scalar); per view only the vertices' plane
+# ranks and the z-region draw plan (:func:`slicer.slicing.draw_plan`). One
+# point per cut tet-plane pair goes in; the geometry shader computes the
+# section with the CPU kernel's exact integer classification and emits its
+# triangles (zero-area ones dropped, as on the CPU); the fragment shader is
+# the one above.
+_SLICE_VERTEX_SHADER = """
+#version 430
+#extension GL_ARB_shader_draw_parameters : require
+in uint in_tet;
+flat out uint g_tet;
+flat out int g_plane;
+void main() {
+    g_tet = in_tet;
+    g_plane = gl_BaseInstanceARB;   // each command's plane rides in its base instance
+    gl_Position = vec4(0.0);
+}
+"""
+
+_SLICE_GEOMETRY_SHADER = """
+#version 430
+layout(points) in;
+layout(triangle_strip, max_vertices = 6) out;
+layout(std430, binding = 0) readonly buffer Tets { uvec4 tets[]; };
+layout(std430, binding = 1) readonly buffer Points { vec4 points[]; };  // xyz - centre, scalar
+layout(std430, binding = 2) readonly buffer Ranks { uint ranks[]; };    // 2 rank + on_plane
+layout(std430, binding = 3) readonly buffer Planes { vec2 planes[]; };  // depth rel. centre, ds
+flat in uint g_tet[];
+flat in int g_plane[];
+uniform vec3 u_right, u_up, u_dir, u_focal;   // focal point relative to the centre
+uniform vec2 u_scale;
+uniform vec2 u_tmap;                           // t = s * u_tmap.x + u_tmap.y
+uniform int u_case[96];                        // CASE_TRIANGLES, -1 where none
+out float v_t;
+flat out float v_ds;
+const ivec2 EDGES[6] = ivec2[6](ivec2(0, 1), ivec2(0, 2), ivec2(0, 3),
+                                ivec2(1, 2), ivec2(1, 3), ivec2(2, 3));
+void main() {
+    int k = g_plane[0];
+    uvec4 tv = tets[g_tet[0]];
+    uint vid[4] = uint[4](tv.x, tv.y, tv.z, tv.w);
+    vec3 q[4]; float t[4]; int rk[4]; bool onp[4];
+    int code = 0;
+    for (int i = 0; i < 4; ++i) {
+        vec4 p = points[vid[i]];
+        vec3 d = p.xyz - u_focal;
+        q[i] = vec3(dot(d, u_right), dot(d, u_up), dot(p.xyz, u_dir));
+        t[i] = p.w * u_tmap.x + u_tmap.y;
+        uint r = ranks[vid[i]];
+        rk[i] = int(r >> 1u);
+        onp[i] = (r & 1u) == 1u;
+        if (rk[i] > k) code |= 1 << i;        // above: depth >= plane, exactly as on the CPU
+    }
+    vec2 pl = planes[k];
+    for (int tri = 0; tri < 2; ++tri) {
+        int base = code * 6 + tri * 3;
+        if (u_case[base] < 0) break;
+        vec3 c[3];
+        int id[3];
+        for (int j = 0; j < 3; ++j) {
+            ivec2 e = EDGES[u_case[base + j]];
+            int a = e.x, b = e.y;
+            int top = rk[a] > k ? a : b;
+            if (onp[top] && rk[top] - 1 == k) {       // lands on the vertex: welded
+                c[j] = vec3(q[top].xy, t[top]);
+                id[j] = top;
+            } else {
+                float w = clamp((pl.x - q[a].z) / (q[b].z - q[a].z), 0.0, 1.0);
+                c[j] = vec3(mix(q[a].xy, q[b].xy, w), mix(t[a], t[b], w));
+                id[j] = 4 + u_case[base + j];
+            }
+        }
+        if (id[0] == id[1] || id[1] == id[2] || id[0] == id[2]) continue;  // zero area
+        for (int j = 0; j < 3; ++j) {
+            gl_Position = vec4(c[j].xy * u_scale, 0.0, 1.0);
+            v_t = c[j].z;
+            v_ds = pl.y;
+            EmitVertex();
+        }
+        EndPrimitive();
+    }
+}
+"""
+
+
 def get_context():
     """The process's headless OpenGL context, created once and reused.
 
@@ -162,6 +248,7 @@ class Renderer:
         self._n_indices = 0
         self.fbo = self._color = None
         self.size = None
+        self._slicer = None        # GPU slicing: program, mesh buffers (lazy)
         self.resize(size)
 
     # ------------------------------------------------------------ lifetime
@@ -196,6 +283,7 @@ class Renderer:
             return
         self._release_buffers()
         self._release_fbo()
+        self._release_slicer()
         for name in ("lut_texture", "prog"):
             obj = getattr(self, name, None)
             if obj is not None:
@@ -302,6 +390,162 @@ class Renderer:
         a = np.frombuffer(raw, dtype=np.float32 if self.dtype == "f4" else np.float16)
         return np.ascontiguousarray(a.reshape(h, w, 4)[::-1], dtype=np.float32)
 
+    # ------------------------------------------------------- GPU slicing
+    def _release_slicer(self):
+        sl = self._slicer
+        if sl is None:
+            return
+        for key in ("prog", "tets", "points", "ranks", "planes", "order", "commands", "vao"):
+            obj = sl.get(key)
+            if obj is not None:
+                obj.release()
+        self._slicer = None
+
+    def _slice_state(self):
+        if self._slicer is None:
+            if self.ctx.version_code < 430 or \
+                    "GL_ARB_shader_draw_parameters" not in self.ctx.extensions:
+                raise RenderError("GPU slicing needs OpenGL 4.3 with "
+                                  "ARB_shader_draw_parameters; this context is "
+                                  f"{self.ctx.info.get('GL_VERSION')} "
+                                  "(use slicing='cpu')")
+            from .slicing import CASE_COUNT, CASE_TRIANGLES
+            prog = self.ctx.program(vertex_shader=_SLICE_VERTEX_SHADER,
+                                    geometry_shader=_SLICE_GEOMETRY_SHADER,
+                                    fragment_shader=_FRAGMENT_SHADER)
+            case = np.full((16, 2, 3), -1, np.int64)
+            for code in range(16):
+                case[code, :CASE_COUNT[code]] = CASE_TRIANGLES[code, :CASE_COUNT[code]]
+            prog["u_case"].value = [int(x) for x in case.ravel()]
+            self._slicer = {"prog": prog, "mesh_key": None}
+        return self._slicer
+
+    @staticmethod
+    def _grow(sl, name, data, ctx):
+        """Write ``data`` into the reusable buffer ``name``, growing it if needed."""
+        b = sl.get(name)
+        nbytes = max(len(data), 4)
+        if b is None or b.size < nbytes:
+            if b is not None:
+                b.release()
+            b = sl[name] = ctx.buffer(reserve=max(nbytes * 5 // 4, 64))
+            if name == "order":
+                if sl.get("vao") is not None:
+                    sl["vao"].release()
+                sl["vao"] = ctx.vertex_array(sl["prog"], [(b, "1u", "in_tet")])
+        if len(data):
+            b.write(data)
+        return b
+
+    def upload_mesh(self, mesh, field=None):
+        """Upload a mesh for GPU slicing (done once per mesh and field).
+
+        Tets as ``uvec4`` and points (relative to the bounds' centre, float32,
+        with the raw scalar) go to storage buffers; later views upload only
+        the draw plan.
+        """
+        self._check()
+        sl = self._slice_state()
+        name = mesh.field_name(field) if mesh.fields else None
+        key = (id(mesh), name)
+        if sl["mesh_key"] == key and sl.get("mesh_ref") is not None and sl["mesh_ref"]() is mesh:
+            return
+        import weakref
+        if mesh.n_points >= 2 ** 32:
+            raise RenderError("mesh too large for 32-bit indices")
+        centre = mesh.center
+        pts = np.empty((mesh.n_points, 4), np.float32)
+        pts[:, :3] = mesh.points - centre
+        pts[:, 3] = mesh.fields[name] if name else 0.0
+        for key_, data in (("tets", np.ascontiguousarray(mesh.tets, np.uint32).tobytes()),
+                           ("points", pts.tobytes())):
+            b = sl.pop(key_, None)
+            if b is not None:
+                b.release()
+            sl[key_] = self.ctx.buffer(data)
+        sl.update(mesh_key=key, mesh_ref=weakref.ref(mesh), centre=centre)
+
+    def slice_and_draw(self, mesh, view, regions, tf, *, field=None, clip=None,
+                       opacity_model=DEFAULT_OPACITY_MODEL, count_triangles=False):
+        """Slice on the GPU and composite, back to front (see ``render``).
+
+        Returns
+        -------
+        dict
+            Timings ``slice`` (the CPU's draw plan), ``upload``, ``draw``, and
+            ``n_triangles`` (from a primitives query) when ``count_triangles``.
+        """
+        from .slicing import draw_plan
+        from .spacing import make_regions
+        from .zregion import ZRegions
+        self._check()
+        model = check_opacity_model(opacity_model)
+        t0 = time.perf_counter()
+        if not isinstance(regions, ZRegions):
+            regions = make_regions(mesh, view, regions=regions)
+        plan = draw_plan(mesh, view, regions, clip=clip)
+        t1 = time.perf_counter()
+        self.upload_mesh(mesh, field)
+        sl = self._slicer
+        ctx = self.ctx
+        self._upload_lut(tf)
+        centre = sl["centre"]
+        d0 = float(np.dot(centre - view.focal_point, view.direction))
+        planes = np.empty((regions.num_regions, 2), np.float32)
+        planes[:, 0] = regions.planes - d0
+        planes[:, 1] = regions.spacing
+        cmd = np.zeros((len(plan.commands), 5), np.uint32)   # moderngl's indirect stride: 20 B
+        cmd[:, 0] = plan.commands[:, 0]
+        cmd[:, 1] = 1
+        cmd[:, 2] = plan.commands[:, 1]
+        cmd[:, 3] = plan.commands[:, 2]
+        self._grow(sl, "ranks", plan.vertex_ranks.tobytes(), ctx)
+        self._grow(sl, "planes", planes.tobytes(), ctx)
+        self._grow(sl, "order", plan.tet_order.tobytes(), ctx)
+        self._grow(sl, "commands", cmd.tobytes(), ctx)
+        prog = sl["prog"]
+        w, h = self.size
+        hw, hh = view.half_extent(w, h)
+        scale, offset = tf.scale_offset()
+        prog["u_right"].value = tuple(float(x) for x in view.right)
+        prog["u_up"].value = tuple(float(x) for x in view.view_up)
+        prog["u_dir"].value = tuple(float(x) for x in view.direction)
+        prog["u_focal"].value = tuple(float(x) for x in view.focal_point - centre)
+        prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+        prog["u_tmap"].value = (float(scale), float(offset))
+        prog["u_lut_size"].value = self.lut_size
+        prog["u_inv_unit"].value = 1.0 / tf.unit_distance
+        prog["u_model"].value = 0 if model == "exponential" else 1
+        prog["u_lut"].value = 0
+        t2 = time.perf_counter()
+        self.fbo.use()
+        ctx.viewport = (0, 0, w, h)
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.blend_equation = moderngl.FUNC_ADD
+        self.lut_texture.use(location=0)
+        for i, key in enumerate(("tets", "points", "ranks", "planes")):
+            sl[key].bind_to_storage_buffer(i)
+        out = {}
+        if len(cmd):
+            query = ctx.query(primitives=True) if count_triangles else None
+            if query is not None:
+                with query:
+                    sl["vao"].render_indirect(sl["commands"], mode=moderngl.POINTS,
+                                              count=len(cmd))
+            else:
+                sl["vao"].render_indirect(sl["commands"], mode=moderngl.POINTS, count=len(cmd))
+        ctx.finish()
+        t3 = time.perf_counter()
+        if count_triangles:
+            out["n_triangles"] = int(query.primitives) if len(cmd) else 0
+        out.update(slice=t1 - t0, upload=t2 - t1, draw=t3 - t2, n_planes=len(regions.planes)
+                   if clip is None else int(len(regions.planes_between(*clip))),
+                   n_pairs=plan.n_pairs, regions=regions)
+        return out
+
     # ------------------------------------------------------------ frames
     def render_stack(self, stack, tf, view, *, background=DEFAULT_BACKGROUND,
                      opacity_model=DEFAULT_OPACITY_MODEL) -> RenderResult:
@@ -338,7 +582,8 @@ class Renderer:
 
     def render(self, mesh, view=None, regions=None, tf=None, *, field=None, clip=None,
                method="zregion", background=DEFAULT_BACKGROUND,
-               opacity_model=DEFAULT_OPACITY_MODEL) -> RenderResult:
+               opacity_model=DEFAULT_OPACITY_MODEL, slicing="cpu",
+               backend="numpy") -> RenderResult:
         """Slice ``mesh`` and render the stack (see :func:`render`)."""
         from .slicing import slice_mesh
         from .view import View
@@ -347,8 +592,26 @@ class Renderer:
         tf = default_transfer(mesh, field) if tf is None else tf
         if tf.range is None:
             tf = tf.with_range(*_field_range(mesh, field))
+        if slicing == "gpu":
+            if method != "zregion":
+                raise RenderError(f"GPU slicing is the z-region method, not {method!r}")
+            t0 = time.perf_counter()
+            out = self.slice_and_draw(mesh, view, regions, tf, field=field, clip=clip,
+                                      opacity_model=opacity_model, count_triangles=True)
+            t1 = time.perf_counter()
+            rgba = self.readback()
+            t2 = time.perf_counter()
+            sec = {"slice": out["slice"], "upload": out["upload"], "draw": out["draw"],
+                   "readback": t2 - t1, "total": t2 - t0}
+            bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+            return RenderResult(rgba, bg, sec, out["n_planes"], out["n_triangles"],
+                                {"backend": "gl", "slicing": "gpu", "tf": tf, "view": view,
+                                 "n_pairs": out["n_pairs"]})
+        if slicing != "cpu":
+            raise RenderError(f"slicing must be 'cpu' or 'gpu', got {slicing!r}")
         t0 = time.perf_counter()
-        stack = slice_mesh(mesh, view, regions, field=field, method=method, clip=clip)
+        stack = slice_mesh(mesh, view, regions, field=field, method=method, clip=clip,
+                           backend=backend)
         t1 = time.perf_counter()
         res = self.render_stack(stack, tf, view, background=background,
                                 opacity_model=opacity_model)
@@ -379,7 +642,8 @@ def shared_renderer(size=DEFAULT_IMAGE_SIZE, dtype="f4") -> Renderer:
 
 def render(mesh, view=None, regions=None, tf=None, *, field=None, size=DEFAULT_IMAGE_SIZE,
            clip=None, method="zregion", background=DEFAULT_BACKGROUND,
-           opacity_model=DEFAULT_OPACITY_MODEL, renderer=None) -> RenderResult:
+           opacity_model=DEFAULT_OPACITY_MODEL, renderer=None, slicing="cpu",
+           backend="numpy") -> RenderResult:
     """Slice a mesh and composite it on the GPU: the one-call API.
 
     Parameters
@@ -399,6 +663,13 @@ def render(mesh, view=None, regions=None, tf=None, *, field=None, size=DEFAULT_I
     renderer : Renderer, optional
         Default: the shared one (:func:`shared_renderer`), so repeated calls
         allocate nothing new.
+    slicing : {"cpu", "gpu"}
+        Where the slices are computed: by :func:`slicer.slicing.slice_mesh`
+        (then uploaded), or in a geometry shader from the mesh uploaded once
+        and the view's z-region draw plan (same triangles; positions in
+        float32). ``n_triangles`` is then counted by a GL query.
+    backend : {"numpy", "jax"}
+        The CPU slicing kernel (``slicing="cpu"``).
 
     Returns
     -------
@@ -409,4 +680,5 @@ def render(mesh, view=None, regions=None, tf=None, *, field=None, size=DEFAULT_I
     if renderer is not None:
         r.resize(size)
     return r.render(mesh, view, regions, tf, field=field, clip=clip, method=method,
-                    background=background, opacity_model=opacity_model)
+                    background=background, opacity_model=opacity_model, slicing=slicing,
+                    backend=backend)
