@@ -15,7 +15,7 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from slicer.constants import LOD_LEVELS, LOD_NAMED_LEVELS
+from slicer.constants import LOD_LEVELS, LOD_NAMED_LEVELS, LOD_RECORD_MARGIN
 from slicer.stack import SliceStack
 
 from .decimate import Decimation, check_reduction, simplify_stack
@@ -171,11 +171,12 @@ def resolve_level(level) -> float:
         if key in LOD_NAMED_LEVELS:
             return float(LOD_NAMED_LEVELS[key])
         try:
-            return check_reduction(float(key))
+            value = float(key)
         except ValueError:
             names = ", ".join(LOD_NAMED_LEVELS)
             raise LodError(f"unknown LoD level {level!r}; give a reduction in [0, 1) or one "
                            f"of {names}") from None
+        return check_reduction(value)
     if isinstance(level, bool):
         raise LodError(f"LoD level must be a reduction or a name, got {level!r}")
     return check_reduction(level)
@@ -219,8 +220,8 @@ def build_levels(stack, reductions=LOD_LEVELS, *, weight=None, aggressiveness=No
     stack : SliceStack
     reductions : sequence of float or str
         Fractions of the stack's triangles to remove (or level names); the run
-        goes down to the largest (at least 0.95 when ``reductions`` is empty,
-        so budgets can be met later).
+        goes ``LOD_RECORD_MARGIN`` past the largest (to the coarsest default
+        level when ``reductions`` is empty, so budgets can be met later).
     weight, aggressiveness, min_triangles : optional
         See :func:`lod.decimate.simplify_stack` (defaults from
         :mod:`slicer.constants`).
@@ -235,7 +236,9 @@ def build_levels(stack, reductions=LOD_LEVELS, *, weight=None, aggressiveness=No
     rs = sorted({resolve_level(r) for r in reductions})
     kw = {k: v for k, v in dict(weight=weight, aggressiveness=aggressiveness,
                                 min_triangles=min_triangles).items() if v is not None}
-    dec = simplify_stack(stack, max(rs) if rs else max(LOD_LEVELS), **kw)
+    # a little past the coarsest level, so its cut can make up for repairs
+    top = min(max(rs) + LOD_RECORD_MARGIN, 0.99) if rs else max(LOD_LEVELS)
+    dec = simplify_stack(stack, top, **kw)
     it = rs
     if progress:
         from tqdm import tqdm

@@ -216,7 +216,9 @@ def test_prefix_equals_direct_fast_simplification_run(annulus):
             dec.lifted[used], full.triangles.astype(np.int32), target_count=count,
             preserve_border=True, return_collapses=True)
         np.testing.assert_array_equal(col, dec.collapses[:m])
-        survivors = np.setdiff1d(used, col[:, 1])          # compact keeps index order
+        # fast-simplification keeps the vertices its triangles use, in index order (a
+        # vertex whose neighbours all merge loses its triangles without collapsing)
+        survivors = np.unique(ours)
         theirs = survivors[tri]
         assert len(theirs) == len(ours) == dec.triangles_after(m)
         key = lambda t: np.unique(np.sort(t, axis=1), axis=0)  # noqa: E731

@@ -1,0 +1,566 @@
+"""The LoD quality study: what decimating the slices buys and what it costs.
+
+For each dataset and a relaxed and the Nyquist spacing, the slice stack is cut
+into levels of detail (:func:`lod.build_levels`), and for each level we
+measure triangles, decimation time, render time (OpenGL, median of
+``--repeat`` frames after a warm-up), the scalar error at the original slice
+vertices, and the image error (CIEDE2000, mean and 95th percentile over the
+pixels either image covers) against the full-resolution image and against
+the exact reference (:mod:`slicer.reference`, when present). Also measured:
+whether cutting levels from one fast-simplification run's collapse records is
+cheaper than decimating each level afresh (and than fast-simplification's own
+``replay_simplification``), and the lifting weight.
+
+Writes under ``--out`` (default ``experiments/results/lod``): ``lod_study.csv``
+and ``.json`` (one row per dataset, spacing and level), ``replay.json``,
+``weights.json``, ``lod_study.md`` (the tables of docs/results.md), and PNG
+plots (error vs triangles, render time vs triangles) and image strips of the
+levels. ``--update-docs`` replaces the "Levels of detail" section of
+docs/results.md with ``lod_study.md``.
+
+    python -m experiments.lod_study                 # everything (tens of minutes)
+    python -m experiments.lod_study --quick         # seconds (used by the tests)
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import statistics
+import sys
+import time
+import warnings
+
+import numpy as np
+
+DATASETS = ("default", "spx", "bluntfin")
+SPX_FALLBACK = os.path.join("spx", "spx.vtk")      # before slicer.datasets knew spx
+SECTION = "## Levels of detail"
+
+
+# ------------------------------------------------------------------ inputs
+def load_dataset(name, data_dir=None):
+    """(mesh, view, tf, note) or None with the reason when the data is missing."""
+    import slicer
+    from slicer.errors import SlicerError
+
+    try:
+        mesh = slicer.load_mesh(name, data_dir=data_dir)
+    except (SlicerError, OSError) as exc:
+        root = data_dir or os.environ.get("SLICER_DATA")
+        alt = os.path.join(root, SPX_FALLBACK) if (root and name == "spx") else None
+        if alt and os.path.exists(alt):
+            mesh = slicer.load_mesh(alt)
+        else:
+            return None, f"{name}: skipped ({exc})"
+    view, tf = scene_for(name, mesh)
+    return (mesh, view, tf), None
+
+
+def scene_for(name, mesh):
+    """The dataset's registered view and transfer function (else the defaults)."""
+    from slicer.transfer import default_transfer
+    from slicer.view import View
+    try:
+        from slicer.scene import Scene, dataset_defaults
+        scene = Scene(source=name).with_defaults(dataset_defaults(name))
+        return scene.make_view(mesh), scene.make_tf(mesh)
+    except ImportError:
+        return View.default(mesh), default_transfer(mesh)
+
+
+def spacings(mesh, view, relaxed, max_planes):
+    """[(label, regions, note)]: the relaxed count and Nyquist (capped)."""
+    from slicer.spacing import nyquist_regions
+    nyq = int(nyquist_regions(mesh, view))
+    out = [(f"relaxed {relaxed}", relaxed, "")]
+    if nyq <= max_planes:
+        out.append((f"nyquist {nyq}", nyq, ""))
+    else:
+        out.append((f"capped {max_planes}", max_planes,
+                    f"Nyquist would be {nyq} planes; capped at --max-planes {max_planes}"))
+    return out
+
+
+# ----------------------------------------------------------------- metrics
+def image_error(reference, image):
+    """(mean, p95) CIEDE2000 over the pixels either image covers."""
+    try:
+        from slicer.metrics import compare
+    except ImportError:
+        return _delta_e_fallback(reference, image)
+    d = compare(reference, image, mask="foreground")
+    return d.delta_e_mean, d.delta_e_p95
+
+
+def _delta_e_fallback(reference, image):
+    """CIEDE2000 through colour-science, for premultiplied RGBA over black."""
+    import colour
+    ref = np.clip(reference[..., :3], 0, 1)
+    img = np.clip(image[..., :3], 0, 1)
+    mask = (reference[..., 3] > 0) | (image[..., 3] > 0)
+
+    def lab(rgb):
+        return colour.XYZ_to_Lab(colour.sRGB_to_XYZ(rgb))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        d = np.asarray(colour.delta_E(lab(ref[mask]), lab(img[mask]), method="CIE 2000"))
+    return (float(d.mean()), float(np.percentile(d, 95))) if d.size else (0.0, 0.0)
+
+
+def render_timed(renderer, stack, tf, view, repeat):
+    """(rgba, seconds dict of medians) of ``repeat`` frames after one warm-up."""
+    renderer.render_stack(stack, tf, view)
+    frames = [renderer.render_stack(stack, tf, view) for _ in range(max(1, repeat))]
+    sec = {k: statistics.median(f.seconds[k] for f in frames)
+           for k in ("upload", "draw", "readback", "total")}
+    return frames[-1].rgba, sec
+
+
+def get_renderer(size):
+    try:
+        from slicer.errors import RenderError
+        from slicer.render import Renderer
+    except ImportError as exc:
+        return None, f"no renderer ({exc}): render columns left empty"
+    try:
+        return Renderer((size, size)), None
+    except RenderError as exc:
+        return None, f"no OpenGL context ({exc}): render columns left empty"
+
+
+def get_reference(mesh, view, tf, size):
+    try:
+        from slicer.reference import render_reference
+    except ImportError as exc:
+        return None, None, f"no exact reference ({exc})"
+    t = time.perf_counter()
+    ref = render_reference(mesh, view, tf, (size, size), progress=False)
+    return ref.rgba, time.perf_counter() - t, None
+
+
+# ------------------------------------------------------------------- runs
+def study_one(dataset, label, regions, note, mesh, view, tf, levels, renderer, repeat,
+              reference, out, progress):
+    """Rows (one per level) for one dataset and spacing; writes the strip."""
+    import lod
+    from slicer.slicing import slice_mesh
+
+    t = time.perf_counter()
+    stack = slice_mesh(mesh, view, regions)
+    slice_s = time.perf_counter() - t
+    ls = lod.build_levels(stack, levels, progress=progress)
+    rows, images, stacks = [], [], []
+    full_rgba = None
+    full_draw = None
+    for i, lv in enumerate(ls):
+        e = ls.errors(i)
+        row = {
+            "dataset": dataset, "spacing": label, "note": note, "n_planes": stack.n_planes,
+            "reduction": lv.reduction, "n_triangles": lv.n_triangles,
+            "achieved_reduction": 1.0 - lv.n_triangles / max(stack.n_triangles, 1),
+            "slice_s": slice_s, "decimation_s": ls.decimation.seconds, "cut_s": lv.seconds,
+            "undone": lv.undone, "max_error_rel": e["max_error_rel"],
+            "rms_error_rel": e["rms_error_rel"], "area_change": e["area_change"],
+            "unlocated": e["unlocated"],
+        }
+        if renderer is not None:
+            rgba, sec = render_timed(renderer, lv.stack, tf, view, repeat)
+            row.update({"draw_ms": 1e3 * sec["draw"], "upload_ms": 1e3 * sec["upload"],
+                        "render_ms": 1e3 * sec["total"]})
+            if i == 0:
+                full_rgba, full_draw = rgba, sec["draw"]
+            row["delta_e_mean_full"], row["delta_e_p95_full"] = image_error(full_rgba, rgba)
+            row["draw_speedup"] = full_draw / sec["draw"] if sec["draw"] > 0 else float("nan")
+            if reference is not None:
+                row["delta_e_mean_ref"], row["delta_e_p95_ref"] = image_error(reference, rgba)
+            images.append(rgba)
+            stacks.append(lv.stack)
+        rows.append(row)
+    if images:
+        write_strip(os.path.join(out, f"strip_{dataset}_{label.split()[0]}.png"), images, rows,
+                    stacks, f"{dataset}, {label} planes")
+    return rows
+
+
+def replay_timing(stack, levels):
+    """Seconds to get every level three ways (same levels, same stack)."""
+    import fast_simplification
+
+    import lod
+    from lod.lift import lift
+
+    out = {"n_triangles": stack.n_triangles, "levels": list(levels)}
+    t = time.perf_counter()
+    records = lod.build_levels(stack, levels)
+    out["records_s"] = time.perf_counter() - t
+    out["records_decimation_s"] = records.decimation.seconds
+    out["records_cut_s"] = [lv.seconds for lv in records]
+    t = time.perf_counter()
+    direct = [lod.build_levels(stack, (r,))[0] for r in levels]
+    out["direct_s"] = time.perf_counter() - t
+    out["same_triangle_counts"] = [a.n_triangles == b.n_triangles
+                                   for a, b in zip(records, direct)]
+    # fast-simplification's own replay of a prefix of one single-pass run
+    dec = lod.simplify_stack(stack, max(levels), max_passes=1)
+    pts = lift(stack.vertices[:, :2], stack.scalars)
+    tri = stack.triangles.astype(np.int32)
+    t = time.perf_counter()
+    for r in levels:
+        m = dec.prefix_for(int(np.ceil((1 - r) * stack.n_triangles)))
+        if m:
+            fast_simplification.replay_simplification(pts, tri, dec.collapses[:m])
+    out["fs_replay_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    for r in levels:
+        if r > 0:
+            fast_simplification.simplify(pts, tri, target_reduction=r, preserve_border=True)
+    out["fs_direct_s"] = time.perf_counter() - t
+    return out
+
+
+def weight_sweep(stack, weights, reductions):
+    """Scalar error at equal triangle counts for several lifting weights."""
+    import lod
+    rows = []
+    for w in weights:
+        ls = lod.build_levels(stack, list(reductions) + [0.95], weight=w)
+        dec = ls.decimation
+        reach = 1.0 - dec.triangles_after(dec.n_collapses) / max(stack.n_triangles, 1)
+        for i, lv in enumerate(ls):
+            if lv.reduction not in reductions:
+                continue
+            e = ls.errors(i)
+            rows.append({"weight": w, "reduction": lv.reduction, "n_triangles": lv.n_triangles,
+                         "rms_error_rel": e["rms_error_rel"], "max_error_rel": e["max_error_rel"],
+                         "max_reach": reach, "decimation_s": dec.seconds})
+    return rows
+
+
+def fs_check(stack, reduction=0.9, weight=None):
+    """What fast-simplification itself does to a lifted slice stack (one call).
+
+    Returns counts of surviving vertices it moved, how far (in units of the
+    stack's xy extent), how many of its own output triangles are folded over
+    in the slice plane, and how many are folded when its connectivity is kept
+    but every cluster is put back at an original vertex (before our repair).
+    """
+    import fast_simplification
+
+    import lod
+    from lod.collapse import clustered
+    from lod.lift import lift
+    from lod.topology import signed_areas
+
+    w = {} if weight is None else {"weight": weight}
+    pts = lift(stack.vertices[:, :2], stack.scalars, **w)
+    tri = stack.triangles.astype(np.int32)
+    out_pts, out_tri, col = fast_simplification.simplify(
+        pts, tri, target_reduction=reduction, preserve_border=True, return_collapses=True)
+    dec = lod.simplify_stack(stack, reduction, max_passes=1, **w)
+    _, _, mapped, _, areas = clustered(stack.vertices[:, :2], dec.lifted, stack.triangles,
+                                       dec.collapses, np.ones(dec.n_collapses, bool),
+                                       dec.quadrics)
+    survivors = np.unique(mapped)            # its output keeps these, in index order
+    moved = np.linalg.norm(out_pts[:, :2] - pts[survivors, :2], axis=1)
+    folded_fs = int(np.count_nonzero(signed_areas(out_pts[:, :2], out_tri) < 0))
+    return {"n_triangles": stack.n_triangles, "reduction": reduction,
+            "output_triangles": len(out_tri), "survivors": len(survivors),
+            "moved": int(np.count_nonzero(moved > 1e-9)), "max_move": float(moved.max()),
+            "folded_fs": folded_fs, "folded_snapped": int(np.count_nonzero(areas < -dec.tol))}
+
+
+# ------------------------------------------------------------------ output
+def write_strip(path, images, rows, stacks, title):
+    """The rendered levels side by side, and under each the triangles of the middle plane."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.tri import Triangulation
+    n = len(images)
+    fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 5.4), squeeze=False)
+    k = stacks[0].n_planes // 2
+    full = stacks[0].plane(k)
+    lo, hi = (float(full.scalars.min()), float(full.scalars.max())) if full.n_triangles else (0, 1)
+    for j, (img, row, st) in enumerate(zip(images, rows, stacks)):
+        ax = axes[0, j]
+        ax.imshow(np.clip(img[..., :3], 0, 1), interpolation="nearest")  # premultiplied, black
+        ax.set_axis_off()
+        de = row.get("delta_e_mean_full", float("nan"))
+        ax.set_title(f"r={row['reduction']:g}: {row['n_triangles']:,} tris\n"
+                     f"draw {row.get('draw_ms', float('nan')):.0f} ms, dE {de:.2f}", fontsize=8)
+        ax = axes[1, j]
+        p = st.plane(k)
+        if p.n_triangles:
+            tri = Triangulation(p.vertices[:, 0], p.vertices[:, 1], p.triangles)
+            ax.tripcolor(tri, p.scalars, shading="gouraud", cmap="viridis", vmin=lo, vmax=hi)
+            ax.triplot(tri, color="k", lw=0.1, alpha=0.35)
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+        ax.set_title(f"plane {k}: {p.n_triangles:,} triangles", fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_plots(out, rows):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["dataset"], r["spacing"]), []).append(r)
+    specs = [("delta_e_mean_full", "mean dE2000 vs full resolution", "lod_error_vs_triangles.png"),
+             ("draw_ms", "draw time (ms, median)", "lod_time_vs_triangles.png")]
+    written = []
+    for key, ylabel, name in specs:
+        if not any(key in r for r in rows):
+            continue
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for (ds, sp), g in groups.items():
+            g = [r for r in g if key in r]
+            ax.plot([r["n_triangles"] for r in g], [r[key] for r in g], "o-", label=f"{ds}, {sp}")
+        if key == "delta_e_mean_full" and any("delta_e_mean_ref" in r for r in rows):
+            for (ds, sp), g in groups.items():
+                g = [r for r in g if "delta_e_mean_ref" in r]
+                if g:
+                    ax.plot([r["n_triangles"] for r in g], [r["delta_e_mean_ref"] for r in g],
+                            "x--", alpha=0.6, label=f"{ds}, {sp} (vs exact reference)")
+        ax.set_xscale("log")
+        ax.set_xlabel("triangles in the stack")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, name), dpi=110)
+        plt.close(fig)
+        written.append(name)
+    return written
+
+
+def halving(rows):
+    """Per dataset and spacing: the first level whose draw time is at most half."""
+    out = []
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["dataset"], r["spacing"]), []).append(r)
+    for (ds, sp), g in groups.items():
+        if "draw_ms" not in g[0]:
+            continue
+        hit = next((r for r in g if r["draw_ms"] <= 0.5 * g[0]["draw_ms"]), None)
+        out.append({"dataset": ds, "spacing": sp, "full_draw_ms": g[0]["draw_ms"],
+                    "reduction": hit["reduction"] if hit else None,
+                    "achieved_reduction": hit["achieved_reduction"] if hit else None,
+                    "draw_ms": hit["draw_ms"] if hit else None,
+                    "delta_e_mean_full": hit.get("delta_e_mean_full") if hit else None,
+                    "delta_e_p95_full": hit.get("delta_e_p95_full") if hit else None,
+                    "delta_e_mean_ref": hit.get("delta_e_mean_ref") if hit else None,
+                    "full_delta_e_mean_ref": g[0].get("delta_e_mean_ref")})
+    return out
+
+
+def _f(x, fmt):
+    return "–" if x is None or (isinstance(x, float) and x != x) else format(x, fmt)
+
+
+def markdown(rows, halves, replay, weights, notes, command, figures):
+    L = [SECTION, "", f"Command: `{command}` (writes everything below; "
+         "`--update-docs` pastes this section). Machine: 2 shared cores, Mesa llvmpipe "
+         "(no GPU); times are medians and noisy.", ""]
+    for n in notes:
+        L.append(f"- {n}")
+    if notes:
+        L.append("")
+    L += ["| dataset | planes | reduction asked | triangles | achieved | decimation s | "
+          "cut s | draw ms | speed-up | dE mean / p95 vs full | dE mean vs exact | "
+          "scalar RMS / max (of range) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        L.append(
+            f"| {r['dataset']} | {r['spacing']} | {r['reduction']:g} | {r['n_triangles']:,} | "
+            f"{r['achieved_reduction']:.3f} | {r['decimation_s']:.2f} | {r['cut_s']:.2f} | "
+            f"{_f(r.get('draw_ms'), '.1f')} | {_f(r.get('draw_speedup'), '.2f')} | "
+            f"{_f(r.get('delta_e_mean_full'), '.2f')} / {_f(r.get('delta_e_p95_full'), '.2f')} | "
+            f"{_f(r.get('delta_e_mean_ref'), '.2f')} | "
+            f"{r['rms_error_rel']:.4f} / {r['max_error_rel']:.3f} |")
+    L.append("")
+    if halves:
+        L += ["**Where LoD buys interactivity** (first level whose draw time is at most half "
+              "the full-resolution one):", ""]
+        for h in halves:
+            if h["reduction"] is None:
+                L.append(f"- {h['dataset']}, {h['spacing']}: no level halves the draw time "
+                         f"({h['full_draw_ms']:.1f} ms at full resolution).")
+            else:
+                ref = ""
+                if h.get("delta_e_mean_ref") is not None:
+                    ref = (f"; against the exact reference {h['delta_e_mean_ref']:.2f} vs "
+                           f"{h['full_delta_e_mean_ref']:.2f} at full resolution")
+                L.append(f"- {h['dataset']}, {h['spacing']}: reduction {h['reduction']:g} "
+                         f"(achieved {h['achieved_reduction']:.2f}) draws in "
+                         f"{h['draw_ms']:.1f} ms instead of {h['full_draw_ms']:.1f} ms, at "
+                         f"mean dE {h['delta_e_mean_full']:.2f} (p95 "
+                         f"{h['delta_e_p95_full']:.2f}) against full resolution{ref}.")
+        L.append("")
+    if replay:
+        L += ["**Collapse records vs decimating each level** "
+              f"({replay['dataset']}, {replay['spacing']}, {replay['n_triangles']:,} "
+              f"triangles, levels {', '.join(f'{x:g}' for x in replay['levels'])}): all levels "
+              f"from one run's records {replay['records_s']:.2f} s "
+              f"(run {replay['records_decimation_s']:.2f} s + cuts), each level decimated "
+              f"afresh {replay['direct_s']:.2f} s; fast-simplification alone: "
+              f"`simplify` per level {replay['fs_direct_s']:.2f} s, its "
+              f"`replay_simplification` of the record prefixes {replay['fs_replay_s']:.2f} s.",
+              ""]
+    if weights:
+        L += ["**Lifting weight** (scalar error relative to the range at equal triangle "
+              "counts; reach = largest reduction the records get to):", "",
+              "| weight | reduction | triangles | scalar RMS | scalar max | reach | decimation s |",
+              "|---|---|---|---|---|---|---|"]
+        for w in weights:
+            L.append(f"| {w['weight']:g} | {w['reduction']:g} | {w['n_triangles']:,} | "
+                     f"{w['rms_error_rel']:.4f} | {w['max_error_rel']:.3f} | "
+                     f"{w['max_reach']:.3f} | {w['decimation_s']:.2f} |")
+        L.append("")
+    for f in figures:
+        L.append(f"![{f}]({f})")
+    L.append("")
+    return "\n".join(L)
+
+
+def update_docs(path, section_text):
+    text = open(path, encoding="utf-8").read() if os.path.exists(path) else "# Results\n"
+    start = text.find(SECTION)
+    if start < 0:
+        new = text.rstrip("\n") + "\n\n" + section_text
+    else:
+        nxt = text.find("\n## ", start + len(SECTION))
+        end = len(text) if nxt < 0 else nxt + 1
+        new = text[:start] + section_text.rstrip("\n") + "\n\n" + text[end:]
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(new.rstrip("\n") + "\n")
+    os.replace(tmp, path)
+
+
+# -------------------------------------------------------------------- main
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m experiments.lod_study", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--datasets", default=",".join(DATASETS), help="comma-separated names")
+    p.add_argument("--levels", default="0,0.5,0.75,0.9,0.95", help="reductions")
+    p.add_argument("--relaxed", type=int, default=32, help="relaxed plane count (default 32)")
+    p.add_argument("--max-planes", type=int, default=256,
+                   help="cap on the Nyquist plane count (Blunt fin's is 8454)")
+    p.add_argument("--size", type=int, default=384, help="image width = height")
+    p.add_argument("--repeat", type=int, default=5, help="timed frames per level")
+    p.add_argument("--no-reference", action="store_true", help="skip the exact reference")
+    p.add_argument("--weights", default="0.1,0.3,1,3",
+                   help="lifting weights to compare (on the first dataset, relaxed)")
+    p.add_argument("--out", default=os.path.join("experiments", "results", "lod"))
+    p.add_argument("--data-dir", default=None)
+    p.add_argument("--quick", action="store_true",
+                   help="tiny run: default mesh, 6 and 12 planes, 96 px, 3 levels")
+    p.add_argument("--update-docs", action="store_true",
+                   help="replace the 'Levels of detail' section of docs/results.md")
+    p.add_argument("--fs-check", action="store_true",
+                   help="only report what fast-simplification does to vertex positions "
+                        "(default mesh, relaxed spacing) and exit")
+    return p.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    from tqdm import tqdm
+    if args.quick:
+        args.datasets, args.levels, args.relaxed, args.max_planes = "default", "0,0.5,0.8", 6, 12
+        args.size, args.repeat, args.no_reference, args.weights = 96, 1, True, "0.3,1"
+    if args.fs_check:
+        import slicer
+        mesh = slicer.load_mesh("default")
+        view, _ = scene_for("default", mesh)
+        stack = slicer.slice_mesh(mesh, view, args.relaxed)
+        print(json.dumps(fs_check(stack), indent=1))
+        return 0
+    os.makedirs(args.out, exist_ok=True)
+    levels = [float(x) for x in args.levels.split(",")]
+    weights = [float(x) for x in args.weights.split(",") if x.strip()]
+    names = [d.strip() for d in args.datasets.split(",") if d.strip()]
+    notes = []
+    renderer, why = get_renderer(args.size)
+    if why:
+        notes.append(why)
+    rows, replay, wrows = [], None, []
+    tasks = []
+    for name in names:
+        loaded, why = load_dataset(name, args.data_dir)
+        if loaded is None:
+            notes.append(why)
+            print(f"lod_study: {why}", file=sys.stderr)
+            continue
+        mesh, view, tf = loaded
+        for label, regions, note in spacings(mesh, view, args.relaxed, args.max_planes):
+            if note:
+                notes.append(f"{name}: {note}")
+            tasks.append((name, mesh, view, tf, label, regions, note))
+    references = {}
+    bar = tqdm(tasks, desc="lod study", unit="run", file=sys.stderr)
+    for name, mesh, view, tf, label, regions, note in bar:
+        bar.set_postfix_str(f"{name} {label}")
+        if not args.no_reference and name not in references:
+            ref, secs, why = get_reference(mesh, view, tf, args.size)
+            references[name] = ref
+            if why:
+                notes.append(why)
+                args.no_reference = True
+            else:
+                notes.append(f"{name}: exact reference {args.size}x{args.size} in {secs:.0f} s")
+        rows += study_one(name, label, regions, note, mesh, view, tf, levels, renderer,
+                          args.repeat, references.get(name), args.out, progress=False)
+        if replay is None:
+            from slicer.slicing import slice_mesh
+            stack = slice_mesh(mesh, view, regions)
+            replay = dict(replay_timing(stack, [x for x in levels if x > 0]), dataset=name,
+                          spacing=label)
+            if weights:
+                wrows = weight_sweep(stack, weights, [x for x in levels if 0 < x <= 0.75])
+    if renderer is not None:
+        renderer.release()
+    halves = halving(rows)
+    figures = write_plots(args.out, rows)
+    figures += sorted(f for f in os.listdir(args.out) if f.startswith("strip_"))
+    with open(os.path.join(args.out, "lod_study.json"), "w") as fh:
+        json.dump({"rows": rows, "halving": halves, "replay": replay, "weights": wrows,
+                   "notes": notes, "args": vars(args)}, fh, indent=1, default=float)
+    if rows:
+        keys = sorted({k for r in rows for k in r}, key=lambda k: list(rows[0]).index(k)
+                      if k in rows[0] else 99)
+        with open(os.path.join(args.out, "lod_study.csv"), "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+    command = "python -m experiments.lod_study" + (" --quick" if args.quick else "")
+    md = markdown(rows, halves, replay, wrows, notes, command, figures)
+    with open(os.path.join(args.out, "lod_study.md"), "w") as fh:
+        fh.write(md)
+    if args.update_docs:
+        # figures go to docs/img (experiments/results is not versioned)
+        import shutil
+        os.makedirs(os.path.join("docs", "img"), exist_ok=True)
+        for f in figures:
+            shutil.copyfile(os.path.join(args.out, f), os.path.join("docs", "img", f"lod_{f}"
+                                                                    if not f.startswith("lod_")
+                                                                    else f))
+        docs_fig = [f"img/{f if f.startswith('lod_') else 'lod_' + f}" for f in figures]
+        update_docs(os.path.join("docs", "results.md"),
+                    markdown(rows, halves, replay, wrows, notes, command + " --update-docs",
+                             docs_fig))
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
