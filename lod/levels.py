@@ -212,7 +212,7 @@ def cut_level(dec: Decimation, reduction, *, n_triangles=None, max_tries=8) -> L
 
 
 def build_levels(stack, reductions=LOD_LEVELS, *, weight=None, aggressiveness=None,
-                 min_triangles=None, progress=False) -> LevelSet:
+                 min_triangles=None, records_to=None, progress=False) -> LevelSet:
     """Levels of detail of ``stack``: one decimation run, one cut per level.
 
     Parameters
@@ -225,6 +225,9 @@ def build_levels(stack, reductions=LOD_LEVELS, *, weight=None, aggressiveness=No
     weight, aggressiveness, min_triangles : optional
         See :func:`lod.decimate.simplify_stack` (defaults from
         :mod:`slicer.constants`).
+    records_to : float, optional
+        Run the decimation at least this far (a reduction), e.g. so that a
+        later :meth:`LevelSet.for_budget` can go coarser than the levels.
     progress : bool
         Show a progress bar over the levels.
 
@@ -238,6 +241,8 @@ def build_levels(stack, reductions=LOD_LEVELS, *, weight=None, aggressiveness=No
                                 min_triangles=min_triangles).items() if v is not None}
     # a little past the coarsest level, so its cut can make up for repairs
     top = min(max(rs) + LOD_RECORD_MARGIN, 0.99) if rs else max(LOD_LEVELS)
+    if records_to is not None:
+        top = max(top, min(check_reduction(records_to) + LOD_RECORD_MARGIN, 0.99))
     dec = simplify_stack(stack, top, **kw)
     it = rs
     if progress:

@@ -60,7 +60,7 @@ LOD_WEIGHT = 1.0
 #: The decimation run goes this much further than the coarsest level asked for
 #: (in reduction), so that level's cut can lengthen its prefix to make up for
 #: the collapses fold-over repair undoes.
-LOD_RECORD_MARGIN = 0.05
+LOD_RECORD_MARGIN = 0.1
 
 #: fast-simplification's ``agg`` (its default): how fast the collapse threshold grows.
 LOD_AGGRESSIVENESS = 7.0

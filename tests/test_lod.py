@@ -434,3 +434,32 @@ def test_renderer_draws_a_decimated_stack(annulus, annulus_levels):
     # same coverage (the outline is kept); colour close
     np.testing.assert_array_equal(cover, c[..., 3] > 0)
     assert np.abs(a - c).max() < 0.25
+
+
+# ----------------------------------------------------------------------- CLI
+def test_cli_lod_json(capsys, tmp_path):
+    import json
+
+    from slicer.cli import main
+    rc = main(["lod", "default", "--regions", "2", "--levels", "0,high", "--budget", "9000",
+               "--max-error", "0.05", "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n_planes"] == 2 and out["skipped"] == {"small": 0, "non_manifold": 0}
+    rows = out["levels"]
+    assert [r["reduction"] for r in rows[:2]] == [0.0, 0.5]
+    assert rows[0]["n_triangles"] == out["n_triangles"] and rows[0]["max_error"] == 0.0
+    assert rows[2]["selected_by"] == "budget" and rows[2]["n_triangles"] <= 9000
+    assert rows[3]["selected_by"] == "max_error" and rows[3]["max_error"] <= 0.05
+    for r in rows:
+        assert set(r) >= {"reduction", "n_triangles", "achieved_reduction", "max_error",
+                          "rms_error", "area_change", "seconds"}
+        assert r["unlocated"] == 0
+    assert len(list(tmp_path.glob("lod_*.npz"))) == 4
+
+
+@pytest.mark.parametrize("level", ["1.5", "coarse"])
+def test_cli_lod_bad_level_is_a_user_error(capsys, level):
+    from slicer.cli import main
+    assert main(["lod", "default", "--regions", "2", "--levels", level]) == 1
+    assert "slicer: error:" in capsys.readouterr().err

@@ -59,7 +59,10 @@ def run(args):
         kw["weight"] = args.weight
     if args.min_triangles is not None:
         kw["min_triangles"] = args.min_triangles
-    ls = lod.build_levels(stack, reductions, progress=not args.json, **kw)
+    deepest = max(reductions) if reductions else 0.0
+    if args.budget is not None and stack.n_triangles:
+        deepest = max(deepest, min(1.0 - args.budget / stack.n_triangles, 0.95))
+    ls = lod.build_levels(stack, reductions, records_to=deepest, progress=not args.json, **kw)
     rows = [(lv, ls.errors(i)) for i, lv in enumerate(ls)]
     extra = []
     if args.budget is not None:
