@@ -97,11 +97,21 @@ def load_file(path, *, cell_to_point=False, field=None, **kwargs) -> TetMesh:
             if field is not None and "field" in params:
                 kwargs["field"] = field
             return reader(path, **kwargs)
+    from .vtk_check import XML_SUFFIXES, check_legacy_vtk, check_vtk_xml
+    if path.suffix.lower() == ".vtk":  # VTK's readers crash on inconsistent counts
+        check_legacy_vtk(path)
+    elif path.suffix.lower() in XML_SUFFIXES:
+        check_vtk_xml(path)
     import pyvista as pv
     try:
-        data = pv.read(str(path))
+        with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:
+            data = pv.read(str(path))
     except Exception as exc:  # VTK/pyvista raise many types
         raise MeshError(f"cannot read mesh: {exc}", path=path) from None
+    if caught.error_events:  # VTK reports a bad file and returns what it got so far
+        why = "; ".join(str(getattr(e, "alert", e)).strip()
+                        for e in caught.error_events)[:300]
+        raise MeshError(f"VTK could not read the file: {why}", path=path)
     return from_pyvista(data, source=str(path), cell_to_point=cell_to_point)
 
 
@@ -141,7 +151,11 @@ def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
                             path=None if source == "arrays" else source)
         if not keep.all():  # 2D cells (faces) left by triangulate
             grid = grid.extract_cells(np.flatnonzero(keep))
-    conn = np.asarray(grid.cells_dict[VTK_TETRA], dtype=np.int64)
+    try:
+        conn = np.asarray(grid.cells_dict[VTK_TETRA], dtype=np.int64)
+    except ValueError as exc:  # inconsistent cell offsets
+        raise MeshError(f"inconsistent cell connectivity: {exc}",
+                        path=None if source == "arrays" else source) from None
     fields = {}
     for name in grid.point_data.keys():
         arr = np.asarray(grid.point_data[name])
