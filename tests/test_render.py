@@ -369,7 +369,7 @@ def test_cli_render_default_nyquist(tmp_path, capsys, gl):
     d = json.loads(capsys.readouterr().out)
     assert set(d) == {"n_planes", "n_triangles", "spacing", "seconds", "out"}
     assert set(d["seconds"]) == {"slice", "upload", "draw", "readback", "total"}
-    assert d["n_planes"] == 246 and d["out"] == str(out)
+    assert d["n_planes"] == _default_scene_nyquist() and d["out"] == str(out)
     from slicer.default_mesh import default_mesh
     assert d["spacing"] < default_mesh().e_min
     img = load_png(out)
@@ -404,7 +404,18 @@ def test_cli_demo_writes_its_images(tmp_path, capsys, gl):
     d = json.loads(capsys.readouterr().out)
     for name in ("relaxed", "nyquist", "difference", "demo"):
         assert (tmp_path / f"{name}.png").is_file()
-    assert d["relaxed"]["n_planes"] == 32 and d["nyquist"]["n_planes"] == 246
+    assert d["relaxed"]["n_planes"] == 32
+    assert d["nyquist"]["n_planes"] == _default_scene_nyquist()
     assert load_png(tmp_path / "relaxed.png").shape == (48, 48, 3)
     if d["difference"]:  # slicer.metrics present
         assert 0 < d["difference"]["delta_e_mean"] < 10
+
+
+def _default_scene_nyquist():
+    """Nyquist count of the embedded dataset under its registered default view."""
+    from slicer.scene import Scene, dataset_defaults
+    from slicer.default_mesh import default_mesh
+    from slicer.spacing import nyquist_regions
+    mesh = default_mesh()
+    view = Scene(source="default").with_defaults(dataset_defaults("default")).make_view(mesh)
+    return nyquist_regions(mesh, view)

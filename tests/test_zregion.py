@@ -23,7 +23,8 @@ def test_uniform_region_lookup_follows_the_convention(z0, ext, n, u):
     # planes sit at region centres; each is inside its region
     p = r.planes
     assert np.all((p > r.bounds[:-1]) & (p < r.bounds[1:]))
-    np.testing.assert_allclose(r.spacing, ds, rtol=1e-9)
+    # widths are differences of bounds: exact to a few ulps of the depths
+    np.testing.assert_allclose(r.spacing, ds, rtol=0, atol=4 * np.spacing(abs(z0) + ext))
 
 
 def test_nonuniform_regions_and_lookup():
