@@ -475,8 +475,13 @@ def _tet_planes(rank, region, tets, nk):
 
 
 def _slice_zregion(x, y, z, scalar, tets, tet_edges, ea, eb, regions, k0, k1, max_pairs,
-                   tet_sign):
-    """The NumPy z-region kernel: per-chunk parts and the stack's stats."""
+                   tet_sign, chunk=None):
+    """The NumPy z-region kernel: per-chunk parts and the stack's stats.
+
+    ``chunk`` replaces :func:`_chunk` (planes without welded vertices) by
+    another implementation with the same signature (the JAX backend's).
+    """
+    chunk = _chunk if chunk is None else chunk
     planes = regions.planes
     nk = len(planes)
     idx = np.int64  # intp: numpy's gathers are several times faster with intp indices
@@ -547,8 +552,8 @@ def _slice_zregion(x, y, z, scalar, tets, tet_edges, ea, eb, regions, k0, k1, ma
                     cut_per_tet += done.pop("n_t")
             cut_per_tet += cpt
         else:
-            part = _chunk(pts, te, ea, eb, planes, lo, n_t, e_first, e_end, above, c0, c1,
-                          tet_sign)
+            part = chunk(pts, te, ea, eb, planes, lo, n_t, e_first, e_end, above, c0, c1,
+                         tet_sign)
             if cut_per_tet is None:
                 part["n_t"] = n_t  # (only needed if a later chunk has welds)
             else:
@@ -594,15 +599,21 @@ def _pairs(lo, n_t, above, c0, nkc):
     return pt, pk, code, poff
 
 
-def _triangle_edges(pt, code, te, tet_sign):
-    """Mesh edges of the corners of every pair's triangles, and pair of each."""
+def _triangle_codes(code):
+    """Pair of every triangle and its row ``2 * code + i`` in the case tables."""
     ntri = np.take(_CASE_COUNT8, code)
-    tri_pair = np.repeat(np.arange(len(pt)), ntri)
+    tri_pair = np.repeat(np.arange(len(code)), ntri)
     nt = len(tri_pair)
     second = np.zeros(nt, np.uint8)
     if nt:
         np.equal(tri_pair[1:], tri_pair[:-1], out=second[1:].view(bool))
     tcode = np.take(code, tri_pair) * np.uint8(2) + second
+    return tri_pair, tcode
+
+
+def _triangle_edges(pt, code, te, tet_sign):
+    """Mesh edges of the corners of every pair's triangles, and pair of each."""
+    tri_pair, tcode = _triangle_codes(code)
     loc = np.take(_oriented_table64(tet_sign if tet_sign is not None else 1), tcode, axis=0)
     loc += np.take(pt * 6, tri_pair)[:, None]
     return np.take(te, loc), tri_pair       # (t, 3) mesh edges, (t,) pair
