@@ -463,3 +463,15 @@ def test_cli_lod_bad_level_is_a_user_error(capsys, level):
     from slicer.cli import main
     assert main(["lod", "default", "--regions", "2", "--levels", level]) == 1
     assert "slicer: error:" in capsys.readouterr().err
+
+
+def test_level_from_deep_records_equals_level_decimated_alone(annulus, annulus_levels):
+    """Where both runs' first pass covers the level, cutting it from deeper records
+    gives exactly the stack a run for that level alone gives."""
+    full = annulus[2]
+    alone = lod.build_levels(full, (0.5,))
+    assert alone.decimation.passes[0][1] < 0.5 * full.n_triangles   # one pass covers it
+    a, b = annulus_levels.level(0.5).stack, alone[0].stack
+    for name in ("vertices", "scalars", "edge_ids", "triangles", "vertex_offsets",
+                 "triangle_offsets"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
