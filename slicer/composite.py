@@ -102,7 +102,12 @@ def save_png(path, image) -> str:
     """Write ``(h, w, 3|4)`` values in [0, 1] (or uint8) as a PNG, atomically."""
     from PIL import Image
     a = np.asarray(image)
+    if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 1 or a.shape[1] < 1:
+        raise RenderError(f"an image to save must have shape (h, w, 3|4), got {a.shape}")
     if a.dtype != np.uint8:
+        if not np.isfinite(a).all():
+            raise RenderError(f"the image has {int(np.count_nonzero(~np.isfinite(a)))} NaN "
+                              "or infinite values; refusing to write them as black")
         a = to_uint8(a)
     path = os.fspath(path)
     d = os.path.dirname(os.path.abspath(path))
@@ -345,6 +350,11 @@ def composite_stack(stack, tf, view, size=None, *, background=DEFAULT_BACKGROUND
     lut = tf.lut(lut_size)
     vt = vertex_t(stack, tf)
     vds = vertex_spacing(stack)
+    xy = np.asarray(stack.vertices)[:, :2]
+    finite = np.isfinite(xy).all(axis=1) & np.isfinite(vt) & np.isfinite(vds)
+    if not finite.all():
+        raise RenderError(f"{int(np.count_nonzero(~finite))} stack vertices have NaN or "
+                          "infinite positions, scalars or spacing")
     tris = np.asarray(stack.triangles, np.int64).reshape(-1, 3)
     n_tri = len(tris)
     frags_pix, frags_order, frags_rgba = [], [], []
@@ -382,9 +392,13 @@ def composite_stack(stack, tf, view, size=None, *, background=DEFAULT_BACKGROUND
 
 def _size(size):
     try:
-        w, h = (int(x) for x in size)
-    except (TypeError, ValueError):
-        raise RenderError(f"image size must be (width, height), got {size!r}") from None
+        w, h = size
+        if isinstance(w, bool) or isinstance(h, bool) or int(w) != w or int(h) != h:
+            raise ValueError
+        w, h = int(w), int(h)
+    except (TypeError, ValueError, OverflowError):
+        raise RenderError(f"image size must be (width, height) integers, got {size!r}") \
+            from None
     if w < 1 or h < 1 or w > 16384 or h > 16384:
         raise RenderError(f"image size must be between 1 and 16384 pixels a side, got {w}x{h}")
     return w, h

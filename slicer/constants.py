@@ -163,3 +163,23 @@ ADAPTIVE_MIN_BINS = 1024
 #: Seconds a VTK peer mapper may take (first frame included) before it is
 #: killed and recorded as a timeout.
 PEER_TIMEOUT = 600.0
+
+# ------------------------------------------------------------- memory (slicer.memory)
+#: Share of the memory available now (``psutil``; ``RLIMIT_AS`` when set) that
+#: one planned allocation may take before it is refused with a clear error.
+MEMORY_FRACTION = 0.8
+
+#: Bytes of a slice stack per cut tet-plane pair (vertices, scalars, edge ids,
+#: weights, triangles): 64.7 measured on the default mesh at 32 to 3,000
+#: regions (``python -m experiments.memory_probe`` prints it).
+STACK_BYTES_PER_PAIR = 65
+
+#: Peak bytes of slicing per candidate pair (the stack plus the per-chunk parts
+#: it is assembled from): 130 measured with tracemalloc at 1,000 and 3,000
+#: regions on the default mesh (up to 225 at 32 regions, where fixed per-mesh
+#: arrays dominate).
+SLICING_PEAK_BYTES_PER_PAIR = 130
+
+#: Host bytes per pixel of one GL frame: the float32 RGBA renderbuffer (llvmpipe
+#: keeps it in host memory), the read-back bytes and the flipped float32 copy.
+FRAME_BYTES_PER_PIXEL = 48

@@ -209,6 +209,15 @@ def get_context():
                       + " ".join(SYSTEM_PACKAGES))
 
 
+def gl_max_size(ctx=None) -> tuple[int, int]:
+    """(width, height): the largest framebuffer the context can make and draw into
+    (the smaller of ``GL_MAX_RENDERBUFFER_SIZE`` and ``GL_MAX_VIEWPORT_DIMS``)."""
+    ctx = ctx or get_context()
+    rb = int(ctx.info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384)
+    vp = ctx.info.get("GL_MAX_VIEWPORT_DIMS") or (rb, rb)
+    return min(rb, int(vp[0])), min(rb, int(vp[1]))
+
+
 def context_info() -> dict:
     """Renderer, version and vendor strings of the shared context."""
     ctx = get_context()
@@ -253,10 +262,25 @@ class Renderer:
 
     # ------------------------------------------------------------ lifetime
     def resize(self, size):
-        """Set the image size, reallocating the framebuffer if it changes."""
+        """Set the image size, reallocating the framebuffer if it changes.
+
+        Raises
+        ------
+        RenderError
+            A side above the context's ``GL_MAX_RENDERBUFFER_SIZE`` /
+            ``GL_MAX_VIEWPORT_DIMS``, or a frame that cannot fit in memory.
+        """
         size = _size(size)
         if size == self.size:
             return
+        limit = gl_max_size(self.ctx)
+        if size[0] > limit[0] or size[1] > limit[1]:
+            raise RenderError(f"image size {size[0]}x{size[1]} exceeds this OpenGL context's "
+                              f"maximum of {limit[0]}x{limit[1]} "
+                              f"({self.ctx.info.get('GL_RENDERER', 'unknown renderer')})")
+        from .memory import check_fits, frame_bytes
+        check_fits(frame_bytes(*size), f"a {size[0]}x{size[1]} frame", error=RenderError,
+                   hint="render a smaller image")
         self._release_fbo()
         self._color = self.ctx.renderbuffer(size, 4, dtype=self.dtype)
         self.fbo = self.ctx.framebuffer(color_attachments=[self._color])
@@ -323,9 +347,14 @@ class Renderer:
         self._upload_lut(tf)
         verts = np.asarray(stack.vertices)
         data = np.empty((len(verts), 4), np.float32)
-        data[:, 0:2] = verts[:, :2]
-        data[:, 2] = vertex_t(stack, tf)
-        data[:, 3] = vertex_spacing(stack)
+        with np.errstate(over="ignore"):  # values beyond float32 become inf: refused below
+            data[:, 0:2] = verts[:, :2]
+            data[:, 2] = vertex_t(stack, tf)
+            data[:, 3] = vertex_spacing(stack)
+        if not np.isfinite(data).all():  # GL would draw them silently wrong, or not at all
+            bad = int(np.count_nonzero(~np.isfinite(data).all(axis=1)))
+            raise RenderError(f"{bad} stack vertices have NaN or infinite positions, "
+                              "scalars or spacing")
         tris = np.asarray(stack.triangles)
         if len(tris) and (tris.min() < 0 or tris.max() >= len(verts)):
             raise RenderError("stack triangles index vertices out of range")

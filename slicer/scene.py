@@ -403,9 +403,12 @@ def _size(x):
     if isinstance(x, str):
         x = parse_size(x)
     try:
-        w, h = (int(c) for c in x)
-    except (TypeError, ValueError):
-        raise SceneError(f"image.size must be [width, height], got {x!r}") from None
+        w, h = x
+        if isinstance(w, bool) or isinstance(h, bool) or int(w) != w or int(h) != h:
+            raise ValueError
+        w, h = int(w), int(h)
+    except (TypeError, ValueError, OverflowError):
+        raise SceneError(f"image.size must be [width, height] (integers), got {x!r}") from None
     if w < 1 or h < 1:
         raise SceneError(f"image.size must be positive, got {x!r}")
     return w, h
@@ -414,16 +417,11 @@ def _size(x):
 def parse_size(text) -> tuple[int, int]:
     """``"WxH"`` (or a single ``"N"`` for a square) -> (width, height)."""
     s = str(text).lower().replace(" ", "")
-    parts = s.split("x")
-    try:
-        if len(parts) == 1:
-            w = h = int(parts[0])
-        elif len(parts) == 2:
-            w, h = int(parts[0]), int(parts[1])
-        else:
-            raise ValueError
-    except ValueError:
-        raise SceneError(f"image size must look like 512x512, got {text!r}") from None
+    m = re.fullmatch(r"(-?[0-9]+)(?:x(-?[0-9]+))?", s)  # ASCII digits only: no 1_0, no '١٢'
+    if not m:
+        raise SceneError(f"image size must look like 512x512, got {text!r}")
+    w = int(m.group(1))
+    h = int(m.group(2)) if m.group(2) is not None else w
     if w < 1 or h < 1:
         raise SceneError(f"image size must be positive, got {text!r}")
     return w, h

@@ -37,8 +37,13 @@ def run(args):
     from ..spacing import make_regions
     from ..transfer import default_transfer
 
+    from .render import check_output_path
+
     t_start = time.perf_counter()
     size = parse_size(args.size)
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        raise NotADirectoryError(f"--out {args.out}: is a file, not a folder")
+    check_output_path(os.path.join(args.out, "demo.png"))  # before the renders
     scene = Scene(source="default").with_defaults(dataset_defaults("default"))
     mesh = load_mesh("default")
     if scene.transfer is None:
@@ -106,9 +111,9 @@ def _difference(reference, image, results, path):
         from .. import metrics
         mask = (results["relaxed"].alpha > 0) | (results["nyquist"].alpha > 0)
         d = metrics.compare(reference, image, mask=mask)
-        metrics.write_heatmap(path, d.delta_e, mask=mask,
-                              title=f"relaxed vs Nyquist, CIEDE2000: mean {d.delta_e_mean:.2f}, "
-                                    f"p95 {d.delta_e_p95:.2f}")
+        _atomic(path, lambda tmp: metrics.write_heatmap(
+            tmp, d.delta_e, mask=mask, title=f"relaxed vs Nyquist, CIEDE2000: mean "
+                                             f"{d.delta_e_mean:.2f}, p95 {d.delta_e_p95:.2f}"))
         stats = {k: v for k, v in d.to_dict().items()}
         return np.where(mask, d.delta_e, np.nan), stats
     except (ImportError, AttributeError):
@@ -152,6 +157,20 @@ def _figure(path, results, runs, diff, stats, e_min):
     for ax in axes:
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.savefig(path)
-    plt.close(fig)
+    try:
+        _atomic(path, fig.savefig)
+    finally:
+        plt.close(fig)
     return path
+
+
+def _atomic(path, write):
+    """Call ``write(tmp)`` for a temporary ``.png`` beside ``path``, then rename it
+    to ``path``: a failure leaves no partial file (and an older file intact)."""
+    tmp = f"{path}.tmp{os.getpid()}.png"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)

@@ -72,7 +72,7 @@ def build_scene(args):
     regions = "nyquist" if getattr(args, "nyquist", False) else getattr(args, "regions", None)
     return scene.override(
         field=args.field, azimuth=args.azimuth, elevation=args.elevation,
-        size=parse_size(args.size) if args.size else None,
+        size=parse_size(args.size) if args.size is not None else None,
         background=_background(args.background), clip=tuple(args.clip) if args.clip else None,
         method=args.method, regions=regions, spacing=args.spacing,
         opacity_model=args.opacity_model)
@@ -111,6 +111,9 @@ def run(args):
 
     if args.repeat < 1:
         raise SlicingError(f"--repeat must be at least 1, got {args.repeat}")
+    for path, opt in ((args.out, "--out"), (args.save_scene, "--save-scene")):
+        if path is not None:
+            check_output_path(path, opt)  # before the work, not after it
     scene = build_scene(args)
     mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
                      cell_to_point=args.cell_to_point)
@@ -184,6 +187,38 @@ def _background(text):
     if "," in s:
         return parse_color([float(x) for x in s.split(",")])
     return parse_color(s)
+
+
+def check_output_path(path, option="--out"):
+    """Fail early when ``path`` cannot be written: it is a directory, a file
+    stands where a parent directory must be, or the nearest existing parent is
+    not writable. (Files are written to a temporary name beside ``path`` and
+    renamed, so a failure later leaves no partial file either.)
+
+    Raises
+    ------
+    OSError
+        ``IsADirectoryError``, ``NotADirectoryError`` or ``PermissionError``,
+        with the option and path in the message.
+    """
+    p = os.path.abspath(os.fspath(path))
+    if os.path.isdir(p):
+        raise IsADirectoryError(f"{option} {path}: is a directory")
+    parent = os.path.dirname(p)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise NotADirectoryError(f"{option} {path}: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"{option} {path}: cannot write in {parent}")
+    try:
+        name_max = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):  # pragma: no cover - not POSIX
+        return
+    tmp = f"{os.path.basename(p)}.tmp{os.getpid()}.png"  # the temporary name beside it
+    if len(tmp.encode()) > name_max:
+        raise OSError(f"{option} {path}: file name too long ({name_max} bytes at most, "
+                      "with the temporary suffix)")
 
 
 def _is_path(source):
