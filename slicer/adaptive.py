@@ -220,7 +220,7 @@ def importance_profile(mesh, view, *, tf=None, field=None, bins=None,
 
 
 def adaptive_regions(mesh, view, budget, *, tf=None, field=None, relaxed=DEFAULT_REGIONS,
-                     bins=None, lut_size=LUT_SIZE, profile=None) -> ZRegions:
+                     bins=None, lut_size=LUT_SIZE, profile=None, min_spacing=None) -> ZRegions:
     """Non-uniform z-regions minimising the slicing error model under a plane budget.
 
     Parameters
@@ -241,6 +241,10 @@ def adaptive_regions(mesh, view, budget, *, tf=None, field=None, relaxed=DEFAULT
         Depth bins of the importance profile.
     profile : ImportanceProfile, optional
         Reuse a profile computed by :func:`importance_profile`.
+    min_spacing : float, optional
+        The finest spacing allowed; default the Nyquist spacing ``Δs_o`` (the
+        paper's floor). A smaller value lets important depths go finer than
+        Nyquist (budgets up to ``extent / min_spacing`` are then meaningful).
 
     Returns
     -------
@@ -256,14 +260,20 @@ def adaptive_regions(mesh, view, budget, *, tf=None, field=None, relaxed=DEFAULT
     if isinstance(relaxed, bool) or not isinstance(relaxed, (int, np.integer)) or relaxed < 1:
         raise SlicingError(f"relaxed must be a positive integer (regions), got {relaxed!r}")
     z0, z1 = depth_range(mesh, view)
+    extent = z1 - z0
     n_nyq = nyquist_regions(mesh, view)
+    ds_o = extent / n_nyq
+    if min_spacing is not None:
+        ds_o = float(min_spacing)
+        if not np.isfinite(ds_o) or ds_o <= 0:
+            raise SlicingError(f"min_spacing must be a positive number, got {min_spacing!r}")
+        n_nyq = max(1, int(np.floor(extent / ds_o)))
     if budget >= n_nyq:
         return ZRegions.uniform_regions(z0, z1, budget)
     relaxed = min(int(relaxed), budget)
     if relaxed == budget:
         return ZRegions.uniform_regions(z0, z1, budget)
-    extent = z1 - z0
-    ds_o, ds_max = extent / n_nyq, extent / relaxed
+    ds_max = extent / relaxed
     prof = profile if profile is not None else importance_profile(
         mesh, view, tf=tf, field=field, bins=bins, lut_size=lut_size)
     w = prof.widths

@@ -95,6 +95,21 @@ def test_fine_where_the_tf_varies_along_depth_and_coarse_where_transparent():
     assert r2.spacing[r2.planes > 0.05].max() < r.spacing[far].max()
 
 
+def test_min_spacing_below_nyquist():
+    """Without the Nyquist floor the important depths may go finer than Nyquist."""
+    mesh = _graded(field=lambda p: 0.5 + 0.4 * p[:, 2])
+    view = View.default(mesh)
+    nyq = nyquist_regions(mesh, view)
+    z0, z1 = depth_range(mesh, view)
+    ds_o = (z1 - z0) / nyq
+    tf = _tf(((0, 0.0), (0.5, 0.0), (0.75, 4.0), (1, 0.5)))
+    r = adaptive_regions(mesh, view, nyq - 2, tf=tf, relaxed=6, min_spacing=ds_o / 4)
+    assert r.num_regions == nyq - 2
+    assert r.spacing.min() < ds_o and r.spacing.min() >= ds_o / 4 * (1 - 1e-9)
+    with pytest.raises(SlicingError):
+        adaptive_regions(mesh, view, 10, min_spacing=0.0)
+
+
 def test_model_error_below_uniform():
     mesh = _graded(field=lambda p: 0.5 + 0.45 * np.sin(3 * p[:, 2]) * np.cos(p[:, 0]))
     view = View.default(mesh, elevation=10)

@@ -1,0 +1,682 @@
+"""The Nyquist study (issue 6): does image error stop improving at the Nyquist
+plane count, and does adaptive slicing reach Nyquist quality with fewer planes?
+
+For each dataset and view: the exact reference (:mod:`slicer.reference`); the
+slicing renderer (OpenGL, float read-back) at 32, 50, 72 and 100 regions, at the
+Nyquist count ``N`` and at 2N and 4N where a stated triangle budget allows; adaptive
+slicing (:mod:`slicer.adaptive`) at matched plane budgets; VTK's unstructured mappers
+(:mod:`slicer.peers`) as a cross-check of the reference. Every image is compared with
+the reference over the pixels where either shows something: CIEDE2000 mean and 95th
+percentile, PSNR, SSIM; plus missed tets, planes, triangles and time.
+
+Writes (into ``--out``, default ``experiments/results/nyquist``): ``nyquist_study.csv``,
+``nyquist_study.json``, ``peers.csv``, ``error_vs_planes.png``, one image grid with
+Delta E heat maps per dataset and view (``grid_<dataset>_<view>.png``), and
+``nyquist_study.md`` (the tables and the answer); ``--update-docs`` puts that into the
+"Image quality and the Nyquist hypothesis" section of ``docs/results.md``.
+
+    python -m experiments.nyquist_study                  # the full study (about an hour here)
+    python -m experiments.nyquist_study --quick          # a small mesh, seconds (the test)
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results" / "nyquist"
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "results.md"
+SECTION = "## Image quality and the Nyquist hypothesis"
+
+UNIFORM = (32, 50, 72, 100)
+MULTIPLES = (1, 2, 4)
+#: Adaptive budgets: the uniform counts below Nyquist and these fractions of it.
+ADAPTIVE_FRACTIONS = (0.25, 0.5, 0.75)
+VIEWS = {"dataset": {}, "oblique": {"azimuth": 40.0, "elevation": 25.0}}
+DATASETS = ("spx", "bluntfin", "default")
+#: Triangles a single render may have (llvmpipe, 2 shared cores, a few GB of RAM).
+MAX_TRIANGLES = 25_000_000
+RELAXED = 16
+#: Top of the heat maps' shared colour scale (Delta E above it saturates).
+GRID_VMAX = 3.0
+
+
+# ------------------------------------------------------------------ set-up
+def _configs(args):
+    """(name, mesh, view, tf, label) for every dataset and view of the run."""
+    from slicer.errors import DatasetError
+    from slicer.io import load_mesh
+    from slicer.scene import Scene, dataset_defaults
+
+    out = []
+    if args.quick:
+        from slicer.default_mesh import default_mesh
+        from slicer.transfer import default_transfer
+        from slicer.view import View
+        mesh = default_mesh(8, 16, 8)
+        tf = default_transfer(mesh)
+        from dataclasses import replace
+        tf = replace(tf, unit_distance=tf.unit_distance / 4)
+        for vname, kw in VIEWS.items():
+            out.append(("small", mesh, View.default(mesh, **kw), tf, vname))
+        return out, []
+    skipped = []
+    for name in args.datasets:
+        try:
+            mesh = load_mesh(name, data_dir=args.data_dir)
+        except DatasetError as exc:
+            skipped.append(f"{name}: {exc}")
+            continue
+        base = Scene(source=name).with_defaults(dataset_defaults(name))
+        for vname, kw in VIEWS.items():
+            scene = base.override(**kw) if kw else base
+            if kw and base.azimuth:
+                scene = base.override(azimuth=base.azimuth + kw["azimuth"],
+                                      elevation=(base.elevation or 0) + kw["elevation"])
+            tf = scene.make_tf(mesh)
+            out.append((name, mesh, scene.make_view(mesh), tf, vname))
+    return out, skipped
+
+
+def _estimated_triangles(mesh, view, planes):
+    """About 1.5 triangles per tet-plane cut; a tet of depth extent d is cut by
+    about d / ds planes."""
+    from slicer.spacing import depth_range
+    z = view.depth(mesh.points)[mesh.tets]
+    d = z.max(1) - z.min(1)
+    z0, z1 = depth_range(mesh, view)
+    return int(1.5 * np.sum(d) * planes / (z1 - z0))
+
+
+def _plan(mesh, view, tf, args):
+    """The renders of one configuration: (kind, label, regions or count, multiple)."""
+    from slicer.adaptive import adaptive_regions, importance_profile
+    from slicer.spacing import nyquist_regions
+
+    nyq = nyquist_regions(mesh, view)
+    # the paper's counts, then doublings up to N (to see where error levels off
+    # when N itself is over the budget)
+    uniform = set(args.uniform)
+    k = 2 * max(args.uniform)
+    while k < nyq:
+        uniform.add(k)
+        k *= 2
+    plan, skipped = [], []
+    for k in sorted(set(uniform) | {m * nyq for m in args.multiples}):
+        kind = "nyquist" if k == nyq else ("uniform" if k < nyq else "above-nyquist")
+        est = _estimated_triangles(mesh, view, k)
+        if est > args.max_triangles:
+            skipped.append({"kind": kind, "planes": k, "reason":
+                            f"about {est / 1e6:.0f}M triangles, over the budget of "
+                            f"{args.max_triangles / 1e6:.0f}M"})
+            continue
+        plan.append({"kind": kind, "planes": k, "regions": k, "multiple": k / nyq})
+    budgets = sorted({k for k in uniform if k < nyq}
+                     | {int(round(f * nyq)) for f in args.adaptive_fractions})
+    budgets = [b for b in budgets if args.relaxed < b < nyq]
+    prof = importance_profile(mesh, view, tf=tf) if budgets else None
+    for b in budgets:
+        est = _estimated_triangles(mesh, view, b)
+        if est > args.max_triangles:
+            skipped.append({"kind": "adaptive", "planes": b, "reason":
+                            f"about {est / 1e6:.0f}M triangles, over the budget of "
+                            f"{args.max_triangles / 1e6:.0f}M"})
+            continue
+        regions = adaptive_regions(mesh, view, b, tf=tf, relaxed=args.relaxed, profile=prof)
+        plan.append({"kind": "adaptive", "planes": b, "regions": regions,
+                     "multiple": b / nyq, "estimate": est})
+        if args.fine_floor:
+            from slicer.spacing import depth_range
+            z0, z1 = depth_range(mesh, view)
+            fine = adaptive_regions(mesh, view, b, tf=tf, relaxed=args.relaxed, profile=prof,
+                                    min_spacing=(z1 - z0) / nyq / args.fine_floor)
+            plan.append({"kind": "adaptive-fine", "planes": b, "regions": fine,
+                         "multiple": b / nyq, "estimate": est})
+    return nyq, plan, skipped
+
+
+def _reference(name, vname, mesh, view, tf, size, cache_dir, use_cache):
+    """The exact reference, cached on disk by a hash of everything that defines it."""
+    from slicer.composite import RenderResult
+    from slicer.reference import render_reference
+
+    key = json.dumps({"mesh": [mesh.source, mesh.n_points, mesh.n_tets,
+                               float(np.sum(mesh.points))],
+                      "view": view.to_dict(), "tf": tf.to_dict(), "size": list(size)},
+                     sort_keys=True, default=float)
+    h = hashlib.sha256(key.encode()).hexdigest()[:16]
+    path = Path(cache_dir) / f"ref_{name}_{vname}_{size[0]}x{size[1]}_{h}.npz"
+    if use_cache and path.exists():
+        with np.load(path) as z:
+            return RenderResult(z["rgba"], (0.0, 0.0, 0.0), {"total": float(z["seconds"])}, 0,
+                                0, {"stats": json.loads(str(z["stats"])), "cached": True})
+    r = render_reference(mesh, view, tf, size, progress=sys.stderr.isatty())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, rgba=r.rgba, seconds=r.seconds["total"],
+                        stats=json.dumps(r.meta["stats"]))
+    return r
+
+
+class _Backend:
+    """The GL renderer, or the software compositor where no context can be made."""
+
+    def __init__(self, size, want):
+        self.size = size
+        self.name = want
+        self.renderer = None
+        if want == "gl":
+            from slicer.errors import RenderError
+            try:
+                from slicer.render import shared_renderer
+                self.renderer = shared_renderer(size)
+            except (ImportError, RenderError) as exc:
+                print(f"nyquist_study: no OpenGL ({exc}); using the software compositor",
+                      file=sys.stderr)
+                self.name = "software"
+
+    def render(self, mesh, view, regions, tf):
+        from slicer.composite import RenderResult, composite_stack
+        from slicer.slicing import slice_mesh
+        if self.renderer is not None:
+            r = self.renderer.render(mesh, view, regions, tf)
+            return r, r.meta["stack"].stats
+        t0 = time.perf_counter()
+        stack = slice_mesh(mesh, view, regions)
+        t1 = time.perf_counter()
+        r = composite_stack(stack, tf, view, self.size)
+        sec = dict(r.seconds, slice=t1 - t0, total=r.seconds["total"] + t1 - t0)
+        return RenderResult(r.rgba, r.background, sec, r.n_planes, r.n_triangles), stack.stats
+
+
+# ------------------------------------------------------------------ running
+def run_config(name, mesh, view, tf, vname, args, backend):
+    from scipy.ndimage import binary_erosion
+
+    from slicer.metrics import compare
+    from slicer.peers import render_peers
+
+    size = args.size
+    t0 = time.perf_counter()
+    ref = _reference(name, vname, mesh, view, tf, size, args.cache, not args.no_cache)
+    ref_seconds = ref.seconds["total"]
+    ref_img = ref.image
+    nyq, plan, skipped = _plan(mesh, view, tf, args)
+    rows, keep = [], {}
+    from tqdm.auto import tqdm
+    for item in tqdm(plan, desc=f"{name}/{vname}", leave=False, disable=not sys.stderr.isatty()):
+        r, stats = backend.render(mesh, view, item["regions"], tf)
+        c = compare(ref_img, r.image, mask="foreground")
+        rows.append({
+            "dataset": name, "view": vname, "kind": item["kind"], "planes": item["planes"],
+            "nyquist": nyq, "multiple": round(item["multiple"], 4),
+            "delta_e_mean": c.delta_e_mean, "delta_e_p95": c.delta_e_p95, "psnr": c.psnr,
+            "ssim": c.ssim, "missed_tets": stats.missed_tets, "n_tets": stats.n_tets,
+            "triangles": r.n_triangles, "seconds_slice": r.seconds["slice"],
+            "seconds_draw": r.seconds["draw"] + r.seconds["upload"] + r.seconds["readback"],
+            "seconds_total": r.seconds["total"], "backend": backend.name})
+        keep[(item["kind"], item["planes"])] = (r.image, c)
+        del r
+    peers_rows = []
+    if args.peers:
+        fg = ref.rgba[..., 3] > 0
+        inner = binary_erosion(fg, iterations=2)
+        res = render_peers(mesh, view, tf, size, peers=args.peer_names,
+                           timeout=args.peer_timeout)
+        for pname, p in res.items():
+            row = {"dataset": name, "view": vname, "peer": pname, "status": p.status,
+                   "message": p.message[-200:] if not p.ok else "",
+                   "seconds_first": p.seconds.get("first", p.seconds.get("wall")),
+                   "seconds_frame": p.seconds.get("median")}
+            if p.ok:
+                c = compare(ref_img, p.image, mask="foreground")
+                ci = compare(ref_img, p.image, mask=inner)
+                row.update(delta_e_mean=c.delta_e_mean, delta_e_p95=c.delta_e_p95,
+                           delta_e_mean_interior=ci.delta_e_mean,
+                           delta_e_p95_interior=ci.delta_e_p95, psnr=c.psnr, ssim=c.ssim)
+                keep[("peer", pname)] = (p.image, c)
+            peers_rows.append(row)
+    _grid(name, vname, ref_img, keep, nyq, args)
+    return {"dataset": name, "view": vname, "nyquist": nyq, "n_tets": mesh.n_tets,
+            "e_min": mesh.e_min, "reference_seconds": ref_seconds,
+            "reference_stats": ref.meta.get("stats"), "rows": rows, "peers": peers_rows,
+            "skipped": skipped, "seconds": time.perf_counter() - t0}
+
+
+# ------------------------------------------------------------------ slab check
+def slab_check(args):
+    """VTK's mappers on the analytic case: a slab of constant scalar (thickness
+    L = 0.7, opacity 1.5 per unit distance, 64 x 64), its grid regular or with interior
+    vertices moved (jitter 0.2 of a cell). Every interior pixel should be
+    1 - exp(-1.5 L). Returns one row per (jitter, renderer)."""
+    from slicer.default_mesh import structured_tets
+    from slicer.mesh import TetMesh
+    from slicer.peers import render_peers
+    from slicer.reference import render_reference
+    from slicer.transfer import TransferFunction
+    from slicer.view import View
+
+    L, a, size = 0.7, 1.5, (64, 64)
+    n = (5, 5, 4)
+    axes = [np.linspace(-1, 1, n[0]), np.linspace(-1, 1, n[1]), np.linspace(0, L, n[2])]
+    base = np.stack(np.meshgrid(*axes, indexing="ij"), -1).transpose(2, 1, 0, 3).reshape(-1, 3)
+    inner_pts = (np.all(np.abs(base[:, :2]) < 1 - 1e-9, axis=1) & (base[:, 2] > 1e-9)
+                 & (base[:, 2] < L - 1e-9))
+    tf = TransferFunction(((0, "#ffffff"), (1, "#ffffff")), ((0, a), (1, a)), range=(0, 1))
+    view = View.create(focal_point=(0, 0, L / 2), parallel_scale=1.25)
+    xy = view.pixel_centers(*size)
+    inside = (np.abs(xy[..., 0]) < 0.97) & (np.abs(xy[..., 1]) < 0.97)
+    exact = 1 - np.exp(-a * L)
+    rows = []
+    for jitter in (0.0, 0.2):
+        pts = base.copy()
+        rng = np.random.default_rng(0)
+        pts[inner_pts] += jitter * 0.25 * rng.uniform(-1, 1, (inner_pts.sum(), 3))
+        mesh = TetMesh.from_arrays(pts, structured_tets(n), {"s": np.full(len(pts), 0.5)})
+        imgs = {"reference (exact)": render_reference(mesh, view, tf, size).image}
+        for name, r in render_peers(mesh, view, tf, size, peers=args.peer_names,
+                                    timeout=args.peer_timeout).items():
+            imgs[name] = r.image if r.ok else r.status + (f" ({r.message})" if r.message
+                                                          else "")
+        for name, img in imgs.items():
+            row = {"jitter": jitter, "renderer": name, "exact_alpha": exact}
+            if isinstance(img, str):
+                row["status"] = img
+            else:
+                err = img[..., 0][inside] - exact
+                row.update(status="ok", mean_error=float(err.mean()),
+                           max_error=float(np.abs(err).max()),
+                           off_pixels=float(np.mean(np.abs(err) > 2 / 255)))
+            rows.append(row)
+    return rows
+
+
+def _slab_markdown(rows):
+    lines = ["The analytic case for every renderer (`python -m experiments.nyquist_study "
+             "--slab-only`): a slab of constant scalar, thickness 0.7, opacity 1.5 per unit "
+             "distance, 64×64; every interior pixel should be exactly "
+             f"{rows[0]['exact_alpha']:.4f}. Errors in alpha (VTK reads back 8 bits: "
+             "±2/255 = 0.008 is rounding):", "",
+             "| grid | renderer | status | mean error | max abs error | pixels off by > 2/255 |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        grid = "regular" if r["jitter"] == 0 else f"interior vertices moved ({r['jitter']})"
+        if r["status"] == "ok":
+            lines.append(f"| {grid} | {r['renderer']} | ok | {r['mean_error']:+.4f} | "
+                         f"{r['max_error']:.4f} | {100 * r['off_pixels']:.0f}% |")
+        else:
+            lines.append(f"| {grid} | {r['renderer']} | {r['status']} | – | – | – |")
+    return "\n".join(lines + [""])
+
+
+# ------------------------------------------------------------------ figures
+def _grid(name, vname, ref_img, keep, nyq, args):
+    """Reference, relaxed (32), Nyquist, the best adaptive below N/2, and the finest
+    uniform: images on top, Delta E heat maps (one shared scale) below."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = [("reference", None)]
+    uni = sorted(p for k, p in keep if k in ("uniform", "nyquist", "above-nyquist"))
+    if uni:
+        cols.append(("relaxed", ("uniform", uni[0])) if ("uniform", uni[0]) in keep else
+                    ("uniform", ("nyquist", uni[0])))
+    if ("nyquist", nyq) in keep:
+        cols.append(("Nyquist", ("nyquist", nyq)))
+    ad = sorted(p for k, p in keep if k == "adaptive")
+    if ad:
+        pick = [p for p in ad if p <= nyq // 2] or ad
+        cols.append(("adaptive", ("adaptive", pick[-1])))
+    above = [p for k, p in keep if k == "above-nyquist"]
+    if above:
+        cols.append((f"{max(above) // nyq}x Nyquist", ("above-nyquist", max(above))))
+    vmax = GRID_VMAX
+    fig, axes = plt.subplots(2, len(cols), figsize=(3.0 * len(cols), 6.4), squeeze=False)
+    cmap = matplotlib.colormaps["magma"]
+    im = None
+    for j, (title, key) in enumerate(cols):
+        ax, hx = axes[0, j], axes[1, j]
+        if key is None:
+            ax.imshow(np.clip(ref_img, 0, 1))
+            ax.set_title("exact reference", fontsize=9)
+            hx.axis("off")
+        else:
+            img, c = keep[key]
+            ax.imshow(np.clip(img, 0, 1))
+            ax.set_title(f"{title}: {key[1]} planes", fontsize=9)
+            im = hx.imshow(c.delta_e, cmap=cmap, vmin=0, vmax=vmax, interpolation="nearest")
+            hx.set_title(f"ΔE mean {c.delta_e_mean:.2f}, p95 {c.delta_e_p95:.2f}", fontsize=8)
+        for a in (ax, hx):
+            a.set_xticks([])
+            a.set_yticks([])
+    if im is not None:
+        cb = fig.colorbar(im, ax=axes[1, :].tolist(), fraction=0.02, pad=0.01)
+        cb.set_label("CIEDE2000 ΔE")
+    fig.suptitle(f"{name} ({vname} view): Nyquist count N = {nyq}", fontsize=10)
+    fig.savefig(args.out / f"grid_{name}_{vname}.png", dpi=90)
+    plt.close(fig)
+
+
+def _plot(results, args):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(results)
+    cols = min(n, 3)
+    rows_ = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows_, cols, figsize=(4.6 * cols, 3.6 * rows_), squeeze=False)
+    for ax, res in zip(axes.ravel(), results):
+        rows = res["rows"]
+        uni = sorted((r for r in rows if not r["kind"].startswith("adaptive")),
+                     key=lambda r: r["planes"])
+        ad = sorted((r for r in rows if r["kind"] == "adaptive"), key=lambda r: r["planes"])
+        af = sorted((r for r in rows if r["kind"] == "adaptive-fine"), key=lambda r: r["planes"])
+        for data, style, lab in ((uni, "o-", "uniform (relaxed, Nyquist, above)"),
+                                 (ad, "s--", "adaptive, Δs ≥ Δs_o"),
+                                 (af, "^:", "adaptive, Δs ≥ Δs_o/4")):
+            if data:
+                x = [r["planes"] for r in data]
+                ax.plot(x, [r["delta_e_mean"] for r in data], style, label=f"{lab}: mean")
+                ax.plot(x, [r["delta_e_p95"] for r in data], style, alpha=0.4,
+                        label=f"{lab}: p95")
+        ax.axvline(res["nyquist"], color="k", ls=":", lw=1)
+        ax.text(res["nyquist"], ax.get_ylim()[1] if ax.has_data() else 1, " N",
+                va="top", fontsize=8)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("planes")
+        ax.set_ylabel("CIEDE2000 ΔE vs reference")
+        ax.set_title(f"{res['dataset']} ({res['view']} view), N = {res['nyquist']}", fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    axes.ravel()[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(args.out / "error_vs_planes.png", dpi=100)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------ answer
+def _answer(res):
+    """Plain statements from the numbers of one configuration."""
+    rows = res["rows"]
+    by = {(r["kind"], r["planes"]): r for r in rows}
+    nyq = res["nyquist"]
+    out = []
+    n = by.get(("nyquist", nyq))
+    above = sorted((r for r in rows if r["kind"] == "above-nyquist"), key=lambda r: r["planes"])
+    if n and above:
+        a = above[-1]
+        gain = 1 - a["delta_e_mean"] / n["delta_e_mean"] if n["delta_e_mean"] > 0 else 0.0
+        verdict = ("keeps improving" if gain > 0.2 else
+                   "barely improves" if gain > 0.05 else "stops improving")
+        out.append(f"from N = {nyq} to {a['planes']} planes ({a['multiple']:.0f}x) the mean "
+                   f"ΔE goes {n['delta_e_mean']:.3f} → {a['delta_e_mean']:.3f} "
+                   f"({100 * gain:.0f}% lower): error {verdict} past the Nyquist count")
+    elif n:
+        out.append(f"N = {nyq}: no finer run fitted the budget")
+    else:
+        out.append(f"the Nyquist count N = {nyq} is over the budget: not rendered")
+    ad = sorted((r for r in rows if r["kind"] == "adaptive"), key=lambda r: r["planes"])
+    if n and ad:
+        hit = [r for r in ad if r["delta_e_mean"] <= n["delta_e_mean"]]
+        if hit:
+            out.append(f"adaptive reaches the Nyquist mean ΔE ({n['delta_e_mean']:.3f}) with "
+                       f"{hit[0]['planes']} planes ({100 * hit[0]['planes'] / nyq:.0f}% of N; "
+                       f"ΔE {hit[0]['delta_e_mean']:.3f})")
+        else:
+            best = min(ad, key=lambda r: r["delta_e_mean"])
+            out.append(f"adaptive does not reach the Nyquist mean ΔE ({n['delta_e_mean']:.3f}) "
+                       f"below N; its best is {best['delta_e_mean']:.3f} at {best['planes']} "
+                       f"planes")
+    af = sorted((r for r in rows if r["kind"] == "adaptive-fine"), key=lambda r: r["planes"])
+    if n and af:
+        hit = [r for r in af if r["delta_e_mean"] <= n["delta_e_mean"]]
+        if hit:
+            out.append(f"adaptive without the Nyquist floor (Δs down to Δs_o/4) reaches it with "
+                       f"{hit[0]['planes']} planes ({100 * hit[0]['planes'] / nyq:.0f}% of N; "
+                       f"ΔE {hit[0]['delta_e_mean']:.3f})")
+        else:
+            best = min(af, key=lambda r: r["delta_e_mean"])
+            out.append(f"adaptive without the Nyquist floor does not reach it below N either "
+                       f"(best {best['delta_e_mean']:.3f} at {best['planes']} planes)")
+    pairs = [(by[("uniform", r["planes"])], r) for r in ad if ("uniform", r["planes"]) in by]
+    if pairs:
+        better = sum(a["delta_e_mean"] < u["delta_e_mean"] for u, a in pairs)
+        out.append(f"at matched budgets adaptive beats uniform in {better} of {len(pairs)} "
+                   f"cases (" + ", ".join(f"{u['planes']}: {u['delta_e_mean']:.3f} → "
+                                          f"{a['delta_e_mean']:.3f}" for u, a in pairs) + ")")
+    return out
+
+
+def _fmt(x, nd=3):
+    if isinstance(x, float):
+        if np.isinf(x):
+            return "∞"
+        return f"{x:.{nd}f}"
+    return str(x)
+
+
+def _markdown(results, skipped_data, args, command):
+    lines = [SECTION, "",
+             f"Command: `{command}` ({args.size[0]}×{args.size[1]}, "
+             f"{'OpenGL (llvmpipe)' if results and results[0]['rows'] and results[0]['rows'][0]['backend'] == 'gl' else 'software compositor'}"
+             f", foreground pixels; written by the script). Figures: "
+             f"`{_rel(args.out / 'error_vs_planes.png')}` and "
+             f"`{_rel(args.out)}/grid_<dataset>_<view>.png`. The exact reference, its "
+             "error and the VTK cross-check are described in [quality.md](quality.md).", ""]
+    lines += ["**What the data says.**", ""]
+    for res in results:
+        for s in _answer(res):
+            lines.append(f"- {res['dataset']} ({res['view']} view): {s}.")
+    lines.append("")
+    lines += ["| dataset | view | kind | planes | × N | ΔE mean | ΔE p95 | PSNR dB | SSIM | "
+              "missed tets | triangles | s (slice + draw) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for res in results:
+        order = {"uniform": 0, "nyquist": 0, "above-nyquist": 0, "adaptive": 1,
+                 "adaptive-fine": 2}
+        for r in sorted(res["rows"], key=lambda r: (order.get(r["kind"], 3), r["planes"])):
+            lines.append(
+                f"| {r['dataset']} | {r['view']} | {r['kind']} | {r['planes']} | "
+                f"{r['multiple']:.2f} | {_fmt(r['delta_e_mean'])} | {_fmt(r['delta_e_p95'])} | "
+                f"{_fmt(r['psnr'], 1)} | {_fmt(r['ssim'], 4)} | {r['missed_tets']:,} | "
+                f"{r['triangles']:,} | {r['seconds_total']:.2f} |")
+    lines.append("")
+    notes = [f"{res['dataset']} ({res['view']}): {s['kind']} {s['planes']} planes skipped, "
+             f"{s['reason']}" for res in results for s in res["skipped"]]
+    notes += [f"not run: {s}" for s in skipped_data]
+    if notes:
+        lines += ["Not rendered (stated budget):", ""] + [f"- {n}" for n in notes] + [""]
+    peers = [p for res in results for p in res["peers"]]
+    if peers:
+        lines += ["VTK's mappers against the reference (same scene; ΔE over the foreground "
+                  "and over the interior, 2 pixels in from the silhouette):", "",
+                  "| dataset | view | peer | status | ΔE mean | ΔE p95 | interior mean | "
+                  "interior p95 | first frame s |", "|---|---|---|---|---|---|---|---|---|"]
+        for p in peers:
+            lines.append(
+                f"| {p['dataset']} | {p['view']} | {p['peer']} | {p['status']}"
+                f"{' (' + p['message'] + ')' if p['message'] else ''} | "
+                f"{_fmt(p.get('delta_e_mean', '–'))} | {_fmt(p.get('delta_e_p95', '–'))} | "
+                f"{_fmt(p.get('delta_e_mean_interior', '–'))} | "
+                f"{_fmt(p.get('delta_e_p95_interior', '–'))} | "
+                f"{_fmt(p.get('seconds_first') or '–', 1)} |")
+        lines.append("")
+    slab = args.out / "peers_slab.json"
+    if slab.exists():
+        lines += [_slab_markdown(json.load(open(slab)))]
+    refs = ", ".join(f"{r['dataset']}/{r['view']} {r['reference_seconds']:.0f} s"
+                     for r in results)
+    lines += [f"Reference render times ({args.size[0]}×{args.size[1]}, cached runs show the "
+              f"first run's): {refs}. Machine: {platform.machine()}, {os.cpu_count()} cores "
+              "(shared), Python " + platform.python_version() + ".", ""]
+    return "\n".join(lines)
+
+
+def _rel(p):
+    try:
+        return str(Path(p).resolve().relative_to(Path(__file__).resolve().parents[1]))
+    except ValueError:
+        return str(p)
+
+
+def _update_docs(md):
+    text = DOCS.read_text()
+    start = text.find(SECTION)
+    if start < 0:
+        text = text.rstrip() + "\n\n" + md + "\n"
+    else:
+        nxt = text.find("\n## ", start + len(SECTION))
+        end = len(text) if nxt < 0 else nxt + 1
+        text = text[:start] + md.rstrip() + "\n\n" + text[end:]
+    DOCS.write_text(text)
+
+
+# ------------------------------------------------------------------ main
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m experiments.nyquist_study",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true",
+                   help="a small embedded mesh at 48x48, no peers (seconds; for the test)")
+    p.add_argument("--datasets", nargs="+", default=list(DATASETS), metavar="NAME")
+    p.add_argument("--size", default=None, metavar="WxH", help="image size (default 512x512)")
+    p.add_argument("--out", type=Path, default=None, help=f"output folder (default {RESULTS})")
+    p.add_argument("--max-triangles", type=float, default=MAX_TRIANGLES,
+                   help="skip renders estimated above this many triangles (default 25M)")
+    p.add_argument("--relaxed", type=int, default=RELAXED,
+                   help="adaptive: coarsest spacing = extent / RELAXED (default 16)")
+    p.add_argument("--fine-floor", type=float, default=4.0, metavar="F",
+                   help="also adaptive with spacing down to the Nyquist spacing / F "
+                        "(kind adaptive-fine; 0: off; default 4)")
+    p.add_argument("--backend", choices=["gl", "software"], default="gl")
+    p.add_argument("--peers", dest="peers", action="store_true", default=None,
+                   help="run VTK's mappers (default: on, off with --quick)")
+    p.add_argument("--no-peers", dest="peers", action="store_false")
+    p.add_argument("--peer-timeout", type=float, default=600.0)
+    p.add_argument("--no-cache", action="store_true", help="recompute the references")
+    p.add_argument("--update-docs", action="store_true",
+                   help="write the Markdown into docs/results.md (this section only)")
+    p.add_argument("--slab-only", action="store_true",
+                   help="only the peers' analytic slab check (peers_slab.*), then rewrite the "
+                        "Markdown from the saved nyquist_study.json")
+    p.add_argument("--from-json", action="store_true",
+                   help="rewrite the Markdown and the plot from the saved nyquist_study.json")
+    p.add_argument("--data-dir", default=None)
+    args = p.parse_args(argv)
+    from slicer.peers import PEERS
+    from slicer.scene import parse_size
+    args.size = parse_size(args.size) if args.size else ((48, 48) if args.quick else (512, 512))
+    args.out = args.out or (RESULTS.parent / "nyquist_quick" if args.quick else RESULTS)
+    if args.peers is None:
+        args.peers = not args.quick
+    args.peer_names = PEERS
+    args.cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "slicer" \
+        / "reference"
+    if args.quick:
+        args.uniform, args.multiples = (8, 16, 32), (1, 2)
+        args.adaptive_fractions = (0.25, 0.5)
+        args.relaxed = min(args.relaxed, 8)
+    else:
+        args.uniform, args.multiples = UNIFORM, MULTIPLES
+        args.adaptive_fractions = ADAPTIVE_FRACTIONS
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    command = "python -m experiments.nyquist_study " + " ".join(
+        argv if argv is not None else sys.argv[1:])
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.slab_only or args.from_json:
+        return _rewrite(args)
+    configs, skipped_data = _configs(args)
+    backend = _Backend(args.size, args.backend)
+    results = []
+    t0 = time.perf_counter()
+    for name, mesh, view, tf, vname in configs:
+        res = run_config(name, mesh, view, tf, vname, args, backend)
+        results.append(res)
+        for s in _answer(res):
+            print(f"{name} ({vname}): {s}")
+    rows = [r for res in results for r in res["rows"]]
+    if rows:
+        with open(args.out / "nyquist_study.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    peers = [p for res in results for p in res["peers"]]
+    if peers:
+        keys = sorted({k for p in peers for k in p}, key=lambda k: list(peers[0]).index(k)
+                      if k in peers[0] else 99)
+        with open(args.out / "peers.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(peers)
+    meta = {"command": command, "size": list(args.size), "backend": backend.name,
+            "max_triangles": args.max_triangles, "relaxed": args.relaxed,
+            "skipped_datasets": skipped_data, "seconds": time.perf_counter() - t0,
+            "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                        "platform": platform.platform()}}
+    with open(args.out / "nyquist_study.json", "w") as f:
+        json.dump({"meta": meta, "results": results}, f, indent=1, default=_json)
+    if results:
+        _plot(results, args)
+    md = _markdown(results, skipped_data, args, command)
+    (args.out / "nyquist_study.md").write_text(md + "\n")
+    if args.update_docs:
+        _update_docs(md)
+    print(f"wrote {args.out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def _rewrite(args):
+    """--slab-only / --from-json: the slab check, then Markdown and plot from saved JSON."""
+    if args.slab_only:
+        rows = slab_check(args)
+        with open(args.out / "peers_slab.json", "w") as f:
+            json.dump(rows, f, indent=1)
+        with open(args.out / "peers_slab.csv", "w", newline="") as f:
+            keys = ["jitter", "renderer", "status", "exact_alpha", "mean_error", "max_error",
+                    "off_pixels"]
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+        print(_slab_markdown(rows))
+    path = args.out / "nyquist_study.json"
+    if not path.exists():
+        return 0
+    data = json.load(open(path))
+    results = data["results"]
+    args.size = tuple(data["meta"]["size"])
+    command = data["meta"]["command"]
+    _plot(results, args)
+    md = _markdown(results, data["meta"].get("skipped_datasets", []), args, command)
+    (args.out / "nyquist_study.md").write_text(md + "\n")
+    if args.update_docs:
+        _update_docs(md)
+    return 0
+
+
+def _json(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
