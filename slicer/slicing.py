@@ -209,7 +209,7 @@ def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=N
         scalar = mesh.field(field)  # raises FieldError
     else:
         name, scalar = None, np.zeros(mesh.n_points)
-    vs = view.project(mesh.points)
+    vs = project_points(mesh.points, view)
     k0, k1 = _plane_range(regions, clip)
     if method == "brute":
         return slice_projected(vs, scalar, mesh.tets, mesh.tet_edges, mesh.edges, regions,
@@ -222,6 +222,31 @@ def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=N
                            (arrays["ea"], arrays["eb"]), regions, method=method,
                            plane_range=(k0, k1), max_pairs=max_pairs, field=name,
                            tet_sign=tet_sign, backend=backend)
+
+
+#: Rows per matrix product in :func:`project_points`.
+PROJECT_BLOCK = 8192
+
+
+def project_points(points, view, block=PROJECT_BLOCK) -> np.ndarray:
+    """:meth:`View.project` (the same values) in blocks of rows.
+
+    One ``(n, 3) @ (3, 3)`` product is multithreaded by OpenBLAS, and on a
+    machine whose cores are busy its threads wait for each other: measured
+    here, 240 ms for 313,551 points against 2.8 ms in blocks of 8,192 rows,
+    each small enough to run on one thread.
+
+    Returns
+    -------
+    (n, 3) float64
+        View-space x, y, depth.
+    """
+    pts = np.asarray(points, np.float64)
+    bt = np.ascontiguousarray(view.basis.T)
+    out = np.empty((len(pts), 3))
+    for i in range(0, len(pts), block):
+        np.matmul(pts[i:i + block] - view.focal_point, bt, out=out[i:i + block])
+    return out
 
 
 def _plane_range(regions, clip):
@@ -365,7 +390,7 @@ def draw_plan(mesh, view, regions, *, clip=None) -> DrawPlan:
     planes = regions.planes
     nk = len(planes)
     k0, k1 = _plane_range(regions, clip)
-    z = snap_depths(view.depth(mesh.points), planes,
+    z = snap_depths(project_points(mesh.points, view)[:, 2], planes,
                     PLANE_SNAP_RTOL * (regions.z_max - regions.z_min))
     rank = np.searchsorted(planes, z, side="right")
     on_plane = rank > 0
