@@ -94,6 +94,25 @@ void main() {
 """
 
 
+# With uniform plane spacing the opacity correction can be folded into the LUT:
+# ``lut_ds[i] = (rgb_i * a'_i, a'_i)``, ``a'_i = 1 - exp(-opacity_i * ds / unit)``,
+# and each fragment does one interpolated look-up. It differs from classifying
+# the interpolated opacity (the shader above) by second-order terms in the LUT
+# spacing: at most 2e-5 per channel on Blunt fin (docs/performance.md).
+_FRAGMENT_SHADER_CORRECTED_LUT = """
+#version 330
+uniform sampler2D u_lut_ds;   // (n, 1) RGBA32F: premultiplied colour and alpha for ds
+uniform int u_lut_size;
+in float v_t;
+out vec4 f_color;
+void main() {
+    float u = clamp(v_t, 0.0, 1.0) * float(u_lut_size - 1);
+    int i = min(int(floor(u)), u_lut_size - 2);
+    f_color = mix(texelFetch(u_lut_ds, ivec2(i, 0), 0), texelFetch(u_lut_ds, ivec2(i + 1, 0), 0),
+                  u - float(i));
+}
+"""
+
 # GPU slicing (``Renderer.render(..., slicing="gpu")``): the mesh is uploaded once
 # (storage buffers: tets, points + scalar); per view only the vertices' plane
 # ranks and the z-region draw plan (:func:`slicer.slicing.draw_plan`). One
@@ -258,6 +277,8 @@ class Renderer:
         self.fbo = self._color = None
         self.size = None
         self._slicer = None        # GPU slicing: program, mesh buffers (lazy)
+        self._corrected = None     # corrected-LUT draw: program, texture, vertex array (lazy)
+        self._uniform_ds = None
         self.resize(size)
 
     # ------------------------------------------------------------ lifetime
@@ -294,6 +315,10 @@ class Renderer:
                 setattr(self, name, None)
 
     def _release_buffers(self):
+        c = getattr(self, "_corrected", None)
+        if c is not None and c["vao"] is not None:
+            c["vao"].release()
+            c["vao"] = None
         for name in ("vao", "vbo", "ibo"):
             obj = getattr(self, name, None)
             if obj is not None:
@@ -308,6 +333,10 @@ class Renderer:
         self._release_buffers()
         self._release_fbo()
         self._release_slicer()
+        if self._corrected is not None:
+            self._corrected["prog"].release()
+            self._corrected["tex"].release()
+            self._corrected = None
         for name in ("lut_texture", "prog"):
             obj = getattr(self, name, None)
             if obj is not None:
@@ -377,6 +406,10 @@ class Renderer:
             self.ibo.write(ib)
         self._n_indices = index.size
         self._unit = tf.unit_distance
+        sp = np.asarray(stack.plane_spacing, np.float64)
+        # uniform regions differ in the last bits of their widths (bounds are z0 + ds * k)
+        uniform = len(sp) and float(np.ptp(sp)) <= 1e-9 * float(np.abs(sp).max())
+        self._uniform_ds = float(sp.mean()) if uniform else None
         return tf
 
     def _upload_lut(self, tf):
@@ -385,10 +418,61 @@ class Renderer:
             self.lut_texture.write(tf.lut(self.lut_size).tobytes())
             self._lut_key = key
 
-    def draw(self, view, *, opacity_model=DEFAULT_OPACITY_MODEL, finish=True):
-        """Composite the uploaded stack, back to front, in one draw call."""
+    def _corrected_lut_vao(self):
+        """Program, vertex array and LUT of the corrected-LUT draw (uniform spacing)."""
+        c = self._corrected
+        if c is None:
+            prog = self.ctx.program(vertex_shader=_VERTEX_SHADER,
+                                    fragment_shader=_FRAGMENT_SHADER_CORRECTED_LUT)
+            tex = self.ctx.texture((self.lut_size, 1), 4, dtype="f4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            c = self._corrected = {"prog": prog, "tex": tex, "vao": None, "key": None}
+        if c["vao"] is None:  # (released with the buffers it reads)
+            c["vao"] = self.ctx.vertex_array(c["prog"], [(self.vbo, "2f 1f 4x", "in_xy", "in_t")],
+                                             index_buffer=self.ibo, index_element_size=4)
+        key = (self._lut_key, self._uniform_ds)
+        if c["key"] != key:
+            tf = self._lut_key[0]
+            lut = np.asarray(tf.lut(self.lut_size), np.float64)
+            a = -np.expm1(-lut[:, 3] * self._uniform_ds / tf.unit_distance)
+            c["tex"].write(np.column_stack([lut[:, :3] * a[:, None], a]).astype(np.float32)
+                           .tobytes())
+            c["key"] = key
+        return c["prog"], c["vao"], c["tex"], key
+
+    def draw(self, view, *, opacity_model=DEFAULT_OPACITY_MODEL, finish=True,
+             corrected_lut=False):
+        """Composite the uploaded stack, back to front, in one draw call.
+
+        ``corrected_lut``: with uniform plane spacing and the exponential model,
+        fold the opacity correction into the LUT (one look-up per fragment,
+        about 25% less draw time on llvmpipe; see
+        ``_FRAGMENT_SHADER_CORRECTED_LUT`` for the tolerance). Ignored otherwise.
+        """
         self._check()
         model = check_opacity_model(opacity_model)
+        if corrected_lut and model == "exponential" and self._uniform_ds is not None \
+                and self._n_indices:
+            prog, vao, tex, _ = self._corrected_lut_vao()
+            w, h = self.size
+            hw, hh = view.half_extent(w, h)
+            ctx = self.ctx
+            self.fbo.use()
+            ctx.viewport = (0, 0, w, h)
+            self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+            ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+            ctx.blend_equation = moderngl.FUNC_ADD
+            prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+            prog["u_offset"].value = (0.0, 0.0)
+            prog["u_lut_size"].value = self.lut_size
+            prog["u_lut_ds"].value = 0
+            tex.use(location=0)
+            vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
+            if finish:
+                ctx.finish()
+            return
         w, h = self.size
         hw, hh = view.half_extent(w, h)
         ctx = self.ctx
@@ -577,7 +661,7 @@ class Renderer:
 
     # ------------------------------------------------------------ frames
     def render_stack(self, stack, tf, view, *, background=DEFAULT_BACKGROUND,
-                     opacity_model=DEFAULT_OPACITY_MODEL) -> RenderResult:
+                     opacity_model=DEFAULT_OPACITY_MODEL, corrected_lut=False) -> RenderResult:
         """Upload, draw and read back one stack.
 
         Parameters
@@ -599,7 +683,7 @@ class Renderer:
         t0 = time.perf_counter()
         self.upload(stack, tf)
         t1 = time.perf_counter()
-        self.draw(view, opacity_model=opacity_model)
+        self.draw(view, opacity_model=opacity_model, corrected_lut=corrected_lut)
         t2 = time.perf_counter()
         rgba = self.readback()
         t3 = time.perf_counter()
@@ -612,7 +696,7 @@ class Renderer:
     def render(self, mesh, view=None, regions=None, tf=None, *, field=None, clip=None,
                method="zregion", background=DEFAULT_BACKGROUND,
                opacity_model=DEFAULT_OPACITY_MODEL, slicing="cpu",
-               backend="numpy") -> RenderResult:
+               backend="numpy", corrected_lut=False) -> RenderResult:
         """Slice ``mesh`` and render the stack (see :func:`render`)."""
         from .slicing import slice_mesh
         from .view import View
@@ -643,7 +727,7 @@ class Renderer:
                            backend=backend)
         t1 = time.perf_counter()
         res = self.render_stack(stack, tf, view, background=background,
-                                opacity_model=opacity_model)
+                                opacity_model=opacity_model, corrected_lut=corrected_lut)
         sec = dict(res.seconds)
         sec["slice"] = t1 - t0
         sec["total"] = sec["total"] + sec["slice"]
@@ -672,7 +756,7 @@ def shared_renderer(size=DEFAULT_IMAGE_SIZE, dtype="f4") -> Renderer:
 def render(mesh, view=None, regions=None, tf=None, *, field=None, size=DEFAULT_IMAGE_SIZE,
            clip=None, method="zregion", background=DEFAULT_BACKGROUND,
            opacity_model=DEFAULT_OPACITY_MODEL, renderer=None, slicing="cpu",
-           backend="numpy") -> RenderResult:
+           backend="numpy", corrected_lut=False) -> RenderResult:
     """Slice a mesh and composite it on the GPU: the one-call API.
 
     Parameters
@@ -699,6 +783,9 @@ def render(mesh, view=None, regions=None, tf=None, *, field=None, size=DEFAULT_I
         float32). ``n_triangles`` is then counted by a GL query.
     backend : {"numpy", "jax"}
         The CPU slicing kernel (``slicing="cpu"``).
+    corrected_lut : bool
+        Fold the opacity correction into the LUT when the spacing is uniform
+        (``slicing="cpu"``): faster draws, within 2e-5 of the exact classification.
 
     Returns
     -------
@@ -710,4 +797,4 @@ def render(mesh, view=None, regions=None, tf=None, *, field=None, size=DEFAULT_I
         r.resize(size)
     return r.render(mesh, view, regions, tf, field=field, clip=clip, method=method,
                     background=background, opacity_model=opacity_model, slicing=slicing,
-                    backend=backend)
+                    backend=backend, corrected_lut=corrected_lut)

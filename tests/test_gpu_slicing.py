@@ -133,3 +133,23 @@ def test_gpu_slicing_reuses_the_uploaded_mesh(renderer, default_mesh):
         renderer.render(default_mesh, view, 8, tf, slicing="gpu", method="brute")
     with pytest.raises(RenderError):
         renderer.render(default_mesh, view, 8, tf, slicing="shader")
+
+
+# --------------------------------------------------- frame optimisations
+#: Stated tolerance of the corrected LUT (opacity correction folded into the LUT).
+CORRECTED_LUT_ATOL = 2e-5
+
+
+def test_corrected_lut_is_within_its_tolerance(renderer, default_mesh):
+    tf = tf_for(default_mesh)
+    view = View.default(default_mesh, azimuth=15)
+    exact = renderer.render(default_mesh, view, 24, tf)
+    fast = renderer.render(default_mesh, view, 24, tf, corrected_lut=True)
+    d = np.abs(fast.rgba - exact.rgba).max()
+    assert 0 < d <= CORRECTED_LUT_ATOL   # really the other shader, and close
+    # non-uniform spacing: the option does not apply, the image is the exact one
+    z0, z1 = depth_range(default_mesh, view)
+    regions = ZRegions.from_bounds(z0 + (z1 - z0) * np.array([0, 0.2, 0.25, 0.6, 1.0]))
+    a = renderer.render(default_mesh, view, regions, tf)
+    b = renderer.render(default_mesh, view, regions, tf, corrected_lut=True)
+    np.testing.assert_array_equal(a.rgba, b.rgba)
