@@ -188,14 +188,21 @@ def bench_slicing(mesh, view, field, regions, repeat, brute_budget, rows):
     return out
 
 
+#: Frame variants: slicing on the CPU (exact per-fragment classification), the
+#: same with the corrected LUT (uniform spacing), slicing in a geometry shader.
+FRAME_VARIANTS = ("cpu", "cpu+lut", "gpu")
+
+
 def frame_once(renderer, mesh, view, regions, tf, field, slicing):
-    res = renderer.render(mesh, view, regions, tf, field=field, slicing=slicing)
+    res = renderer.render(mesh, view, regions, tf, field=field,
+                          slicing="gpu" if slicing == "gpu" else "cpu",
+                          corrected_lut=slicing == "cpu+lut")
     return res
 
 
 def bench_frames(renderer, mesh, view, field, tf, regions, repeat, label, store):
     """Whole frames by stage, CPU and GPU slicing; appends to ``store``."""
-    for slicing in ("cpu", "gpu"):
+    for slicing in FRAME_VARIANTS:
         entry = store.setdefault(slicing, {"runs": []})
         try:
             frame_once(renderer, mesh, view, regions, tf, field, slicing)  # warm-up

@@ -25,7 +25,7 @@ def test_bench_quick(tmp_path, capsys):
     assert len(set(tris.values())) == 1 and {"zregion/numpy", "zregion/jax"} <= set(tris)
     assert runs["zregion/numpy"]["ratio_to_numpy"] == 1.0
     assert runs["gpu-plan"]["pairs"] > 0
-    for s in ("cpu", "gpu"):
+    for s in ("cpu", "cpu+lut", "gpu"):
         md = d["frames"][s]["median"]
         assert set(md) == {"slice", "upload", "draw", "readback", "total"}
         assert md["total"] >= md["draw"] > 0
