@@ -29,6 +29,9 @@ per format and outcome, the defects) goes to ``--json`` (default
 ``experiments/results/fuzz_readers.json``) and stdout as a Markdown table.
 
 ``--replay`` loads the kept inputs again and reports what each gets now.
+``--raw-vtk`` bypasses :mod:`slicer.vtk_check` (VTK alone reads the files):
+it shows what the validator protects against, and the crashes it finds are
+kept as regression tests of the validator.
 """
 
 from __future__ import annotations
@@ -199,10 +202,16 @@ def mutate(data: bytes, ops, binary: bool) -> bytes:
 
 
 # ---------------------------------------------------------------- outcome
+RAW_VTK = False
+
+
 def _load(path):
     """What the child runs: load and describe the mesh (small, picklable)."""
     warnings.simplefilter("ignore")
     import slicer
+    if RAW_VTK:
+        from slicer import vtk_check
+        vtk_check.check_legacy_vtk = vtk_check.check_vtk_xml = lambda p: None
     m = slicer.load_mesh(path)
     finite = bool(np.isfinite(m.points).all()) and all(
         bool(np.isfinite(v).all()) for v in m.fields.values())
@@ -274,6 +283,7 @@ class Fuzzer:
         _, names = self.write_case(fmt, files, self.keep, stem)
         entry = {"files": [Path(n).name for n in names], "format": fmt, "seed": seed,
                  "found": kind, "found_detail": str(out)[:300],
+                 "found_with": "VTK alone (--raw-vtk)" if RAW_VTK else "slicer.load_mesh",
                  "found_on": time.strftime("%Y-%m-%d")}
         self.manifest[stem] = entry
         self.manifest_path.write_text(json.dumps(self.manifest, indent=1, sort_keys=True)
@@ -325,6 +335,7 @@ def fuzz(seconds, formats, keep=KEEP, timeout=20.0, batch=50, json_out=JSON_OUT)
         elapsed = time.monotonic() - t0
     summary = {
         "seconds": round(elapsed, 1), "inputs": fz.cases, "formats": formats,
+        "raw_vtk": RAW_VTK,
         "timeout_s": timeout,
         "counts": {f"{f}/{k}": n for (f, k), n in sorted(fz.counts.items())},
         "defects": list(fz.defects.values()),
@@ -338,7 +349,8 @@ def fuzz(seconds, formats, keep=KEEP, timeout=20.0, batch=50, json_out=JSON_OUT)
 
 def markdown(summary) -> str:
     kinds = ("mesh", "clean") + DEFECTS
-    lines = [f"Fuzzed for {summary['seconds']:.0f} s: {summary['inputs']:,} inputs "
+    how = " with slicer.vtk_check bypassed (VTK alone)" if summary.get("raw_vtk") else ""
+    lines = [f"Fuzzed{how} for {summary['seconds']:.0f} s: {summary['inputs']:,} inputs "
              f"(timeout {summary['timeout_s']:.0f} s per input).", "",
              "| format | " + " | ".join(kinds) + " |", "|---" * (len(kinds) + 1) + "|"]
     for f in summary["formats"]:
@@ -376,7 +388,11 @@ def main(argv=None):
     ap.add_argument("--keep", default=str(KEEP), help="folder of kept defect inputs")
     ap.add_argument("--json", default=str(JSON_OUT), help="summary JSON")
     ap.add_argument("--replay", action="store_true", help="re-run the kept inputs only")
+    ap.add_argument("--raw-vtk", action="store_true",
+                    help="bypass slicer.vtk_check: fuzz VTK's readers alone")
     a = ap.parse_args(argv)
+    global RAW_VTK
+    RAW_VTK = a.raw_vtk
     if a.replay:
         replay(a.keep, a.timeout)
         return 0
