@@ -180,6 +180,11 @@ STACK_BYTES_PER_PAIR = 65
 #: arrays dominate).
 SLICING_PEAK_BYTES_PER_PAIR = 130
 
+#: Peak memory of :func:`slicer.readers.read_off` per byte of the file (its text,
+#: tokens and arrays): 24.4 measured with tracemalloc on spx.off, 16.2 on the
+#: default mesh written as .off.
+OFF_PEAK_BYTES_PER_FILE_BYTE = 25
+
 #: Host bytes per pixel of one GL frame: the float32 RGBA renderbuffer (llvmpipe
 #: keeps it in host memory), the read-back bytes and the flipped float32 copy.
 FRAME_BYTES_PER_PIXEL = 48

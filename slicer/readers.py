@@ -97,6 +97,12 @@ def read_off(path, **options) -> TetMesh:
 
 @lru_cache(maxsize=16)
 def _read_off_cached(path, mtime_ns, size):
+    from .constants import OFF_PEAK_BYTES_PER_FILE_BYTE
+    from .memory import check_fits
+    # the text, its tokens and the arrays peak at 16-24x the file (measured on spx.off
+    # and the default mesh written as .off): refuse up front rather than be killed
+    check_fits(OFF_PEAK_BYTES_PER_FILE_BYTE * size, f"reading a {size:,}-byte .off file",
+               error=lambda msg: MeshError(msg, path=path))
     try:
         raw = Path(path).read_bytes()
     except OSError as exc:
@@ -591,7 +597,8 @@ def _vtk_plot3d(xyz_path, q_path, lay, names):
     out = r.GetOutput()
     grid = out.GetBlock(0) if out is not None and out.GetNumberOfBlocks() else None
     if grid is None or grid.GetNumberOfPoints() != lay.n_points:
-        why = "; ".join(str(e.message).strip() for e in caught.error_events)[:300]
+        why = "; ".join(str(getattr(e, "alert", e)).strip()  # VtkEvent has no .message
+                        for e in caught.error_events)[:300]
         raise MeshError(f"VTK's PLOT3D reader failed{': ' + why if why else ''}",
                         path=xyz_path)
     points = vtk_to_numpy(grid.GetPoints().GetData()).astype(np.float64)

@@ -354,3 +354,14 @@ def test_unreadable_and_odd_paths(tmp_path):
     out = run_isolated(_load, str(fifo), timeout=20)
     assert out.kind == "raised" and "MeshError" in out.mro, out
     assert "not a regular file" in out.message
+
+
+def test_an_off_file_too_large_for_memory_is_refused_before_reading(tmp_path, monkeypatch):
+    from slicer import memory
+    from slicer.readers import read_off
+    p = tmp_path / "m.off"
+    pts = np.asarray(MESH.points)
+    write_off(p, pts, MESH.tets, pts[:, 0])
+    monkeypatch.setattr(memory, "available_bytes", lambda: 1000)
+    with pytest.raises(MeshError, match=r"m\.off: reading a \d+-byte \.off file needs about"):
+        read_off(p)
