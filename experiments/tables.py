@@ -76,9 +76,9 @@ QUICK = {"datasets": ("default",), "regions": (16, 32, "nyquist"), "repeat": 1,
 #: Seconds a single brute-force run may be predicted to take before it is skipped.
 BRUTE_BUDGET_S = 30.0
 #: Seconds a single render may be predicted to take before it is skipped.
-RENDER_BUDGET_S = 60.0
+RENDER_BUDGET_S = 120.0
 #: Predicted slice-stack size (GB) above which a configuration is skipped.
-MAX_STACK_GB = 4.0
+MAX_STACK_GB = 5.0
 #: A warm-up longer than this (s) reduces the timed runs to 3.
 SLOW_RUN_S = 10.0
 #: Render size (pixels) for the render-time column.
@@ -91,12 +91,14 @@ LONG_COLUMNS = (
     "slice_s", "slice_s_min", "slice_s_max", "n_runs", "triangles", "vertices",
     "avg_slices_per_tet", "cut_planes_per_tet", "examined_per_tet", "missed_tets",
     "same_as_zregion", "struct_bytes", "stack_bytes", "traced_peak_bytes", "rss_before_bytes",
-    "rss_peak_bytes", "probe_slice_s", "render_s", "render_draw_s")
+    "rss_peak_bytes", "probe_slice_s", "render_s", "render_draw_s", "render_note", "loadavg")
 WIDE_COLUMNS = (
     "dataset", "regions", "n_planes", "n_tets", "paper_tets", "triangles",
     "avg_slices_per_tet", "avg_slices_per_tet_trunc2", "paper_avg_slices_per_tet",
     "cut_planes_per_tet", "zregion_s", "yagel_s", "brute_s", "paper_s", "render_s",
-    "speed_ratio_zregion_yagel", "speed_ratio_zregion_brute", "zregion_struct_bytes",
+    "speed_ratio_zregion_yagel", "speed_ratio_zregion_brute", "speed_ratio_zregion_yagel_min",
+    "speed_ratio_zregion_brute_min", "zregion_s_min", "yagel_s_min", "brute_s_min",
+    "zregion_struct_bytes",
     "yagel_struct_bytes", "zregion_traced_peak_bytes", "yagel_traced_peak_bytes",
     "brute_traced_peak_bytes", "zregion_rss_peak_bytes", "yagel_rss_peak_bytes",
     "brute_rss_peak_bytes", "notes")
@@ -214,12 +216,16 @@ class RenderTimer:
     def time(self, stack, mesh, view, field, repeat=3):
         if self.renderer is None:
             return None, None, self.note
-        if self.rate is not None and self.rate * stack.n_triangles > RENDER_BUDGET_S:
-            return None, None, (f"render skipped: predicted {self.rate * stack.n_triangles:.0f} "
-                                f"s > budget {RENDER_BUDGET_S:.0f} s")
+        pred = None if self.rate is None else self.rate * stack.n_triangles
+        if pred is not None and pred > RENDER_BUDGET_S:
+            return None, None, (f"render skipped: predicted {pred:.0f} s > budget "
+                                f"{RENDER_BUDGET_S:.0f} s")
         try:
             tf = self.default_transfer(mesh, field)
-            self.renderer.render_stack(stack, tf, view)  # warm-up (upload, compile)
+            if pred is not None and pred > SLOW_RUN_S:
+                repeat = 1  # one frame: shaders and buffers are warm from earlier frames
+            else:
+                self.renderer.render_stack(stack, tf, view)  # warm-up (upload, compile)
             tot, draw = [], []
             for _ in range(repeat):
                 res = self.renderer.render_stack(stack, tf, view)
@@ -259,7 +265,7 @@ def probe(spec):
     dt = time.perf_counter() - t
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    rss_peak = _peak_rss()
     if spec["method"] == "yagel":
         struct = stack.meta["yagel"]["struct_bytes"]
     elif spec["method"] == "zregion":
@@ -271,6 +277,23 @@ def probe(spec):
            "rss_peak_bytes": int(rss_peak), "stack_bytes": int(stack.nbytes),
            "struct_bytes": int(struct), "probe_slice_s": dt}
     print(json.dumps(out))
+
+
+def _peak_rss():
+    """Peak resident bytes of this process's own address space.
+
+    Linux's ``ru_maxrss`` carries the parent's size over ``fork`` + ``exec``
+    (a child of a 6 GB process reports 6 GB), so read ``VmHWM`` instead.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def run_probe(spec, timeout=3600):
@@ -489,7 +512,7 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                     times, stack = time_runs(
                         lambda: slice_mesh(mesh, view, reg, field=field, method=method), repeat)
                     st = stack.stats
-                    row.update(slice_s=_median(times), slice_s_min=min(times),
+                    row.update(loadavg=os.getloadavg()[0], slice_s=_median(times), slice_s_min=min(times),
                                slice_s_max=max(times), n_runs=len(times),
                                triangles=stack.n_triangles, vertices=stack.n_vertices,
                                avg_slices_per_tet=st.avg_slices_per_tet,
@@ -505,8 +528,8 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                             and np.array_equal(ref[1], stack.vertex_offsets))
                     if method == methods[0]:
                         r_s, r_draw, note = timer.time(stack, mesh, view, field)
-                        row.update(render_s=r_s, render_draw_s=r_draw)
-                        if note and note not in results["notes"]:
+                        row.update(render_s=r_s, render_draw_s=r_draw, render_note=note)
+                        if note and note == timer.note and note not in results["notes"]:
                             results["notes"].append(note)
                     if method == "zregion":
                         z = view.depth(mesh.points)
@@ -630,6 +653,7 @@ def wide_rows(results):
         for m in METHODS:
             r = ms.get(m, {})
             row[f"{m}_s"] = r.get("slice_s")
+            row[f"{m}_s_min"] = r.get("slice_s_min")
             row[f"{m}_struct_bytes"] = r.get("struct_bytes")
             row[f"{m}_traced_peak_bytes"] = r.get("traced_peak_bytes")
             row[f"{m}_rss_peak_bytes"] = r.get("rss_peak_bytes")
@@ -638,7 +662,13 @@ def wide_rows(results):
             else None
         row["speed_ratio_zregion_brute"] = (row["brute_s"] / tz) if tz and row["brute_s"] \
             else None
+        tz = row["zregion_s_min"]
+        for m in ("yagel", "brute"):
+            tm = row[f"{m}_s_min"]
+            row[f"speed_ratio_zregion_{m}_min"] = (tm / tz) if tz and tm else None
         notes = [f"{m}: {r['status']}" for m, r in ms.items() if r["status"] != "ok"]
+        notes += [r["render_note"] for r in ms.values() if r.get("render_note")
+                  and r["render_note"] not in results["notes"]]
         notes += [f"{m}: output differs from zregion" for m, r in ms.items()
                   if r.get("same_as_zregion") is False]
         row["notes"] = "; ".join(notes) or None
@@ -698,7 +728,7 @@ def markdown(results):
              f"View: {results['config']['view']}. Times: median of up to "
              f"{results['config']['repeat']} runs after one warm-up; the paper's: SGI R10000 "
              "194 MHz. Speed ratio zregion/yagel = t_yagel / t_zregion (> 1: z-regions are "
-             "faster). Avg slices/tet: mean over tets of r1 − r0 + 1, ours to 3 decimals, the "
+             "faster), of the medians and, in brackets, of the fastest runs. Avg slices/tet: mean over tets of r1 − r0 + 1, ours to 3 decimals, the "
              "paper's (truncated to 2).")
     L.append("")
     for name, why in results["skipped_datasets"].items():
@@ -722,6 +752,13 @@ def markdown(results):
                   "; * the Nyquist count") + ")")
         L.append("")
         L += _table(spx, lambda r: True, first="regions")
+        L.append("")
+    nyq = [r for r in wide if r["regions"] == "nyquist"]
+    if nyq:
+        L.append("**Nyquist slicing** (every dataset at its Nyquist count; the paper reports "
+                 "it for Spx only)")
+        L.append("")
+        L += _table(nyq, lambda r: True, first="dataset+planes")
         L.append("")
     L.append("**Nyquist counts** (ours: floor(depth extent / e_min) + 1, spacing strictly "
              "below e_min)")
@@ -808,15 +845,18 @@ def markdown(results):
 
 def _table(wide, keep, first):
     head = ("| {} | Tets (paper) | Triangles | z-region (s) | Yagel (s) | brute (s) | paper (s) "
-            "| render (s) | avg slices/tet (paper) | cut planes/tet | zregion/yagel | "
-            "zregion/brute | notes |")
-    L = [head.format("Dataset" if first == "dataset" else "numRegions (paper)"),
+            "| render (s) | avg slices/tet (paper) | cut planes/tet | zregion/yagel (min) | "
+            "zregion/brute (min) | notes |")
+    L = [head.format({"dataset": "Dataset", "dataset+planes": "Dataset, planes"}.get(
+        first, "numRegions (paper)")),
          "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in wide:
         if not keep(r):
             continue
         if first == "dataset":
             c0 = TITLES.get(r["dataset"], r["dataset"])
+        elif first == "dataset+planes":
+            c0 = f"{TITLES.get(r['dataset'], r['dataset'])}, {r['n_planes']:,}"
         else:
             pk = PAPER.get(PAPER_FOR.get(r["dataset"], ""), {}).get("nyquist")
             c0 = f"{r['n_planes']}" + (f"* ({pk}*)" if r["regions"] == "nyquist" and pk else
@@ -827,9 +867,15 @@ def _table(wide, keep, first):
         L.append(f"| {c0} | {tets} | {_f(r['triangles'], '{:,}')} | {_f(r['zregion_s'])} | "
                  f"{_f(r['yagel_s'])} | {_f(r['brute_s'])} | {_f(r['paper_s'], '{:.2f}')} | "
                  f"{_f(r['render_s'])} | {avg} | {_f(r['cut_planes_per_tet'])} | "
-                 f"{_f(r['speed_ratio_zregion_yagel'], '{:.2f}')} | "
-                 f"{_f(r['speed_ratio_zregion_brute'], '{:.2f}')} | {r['notes'] or ''} |")
+                 f"{_ratio(r, 'yagel')} | {_ratio(r, 'brute')} | {r['notes'] or ''} |")
     return L
+
+
+def _ratio(r, m):
+    med, low = r[f"speed_ratio_zregion_{m}"], r.get(f"speed_ratio_zregion_{m}_min")
+    if med is None:
+        return "–"
+    return f"{med:.2f}" + (f" ({low:.2f})" if low is not None else "")
 
 
 def plot(results, path):

@@ -60,6 +60,9 @@ def test_long_csv_columns_and_values(quick, default_mesh):
         if r["method"] != "brute":
             assert int(r["traced_peak_bytes"]) >= int(r["stack_bytes"]) > 0
             assert int(r["rss_peak_bytes"]) >= int(r["rss_before_bytes"]) > 0
+            # the probe's own peak, not its parent's (ru_maxrss survives fork + exec)
+            growth = int(r["rss_peak_bytes"]) - int(r["rss_before_bytes"])
+            assert growth <= 2 * int(r["traced_peak_bytes"]) + 100e6
             assert int(r["struct_bytes"]) > 0
 
 
@@ -99,6 +102,7 @@ def test_json_has_datasets_drift_and_view_check(quick, default_mesh):
 def test_markdown_has_the_paper_layout(quick):
     md = (quick / "tables.md").read_text()
     for part in ("**Table 1** (numRegions = 32)", "**Table 5**", "**Nyquist counts**",
+                 "**Nyquist slicing**", "| Dataset, planes |",
                  "**Peak memory**", "**View check**", "**Drift", "zregion/yagel"):
         assert part in md, part
     assert "246*" in md  # the Nyquist row is starred, as in the paper
