@@ -237,6 +237,17 @@ def gl_max_size(ctx=None) -> tuple[int, int]:
     return min(rb, int(vp[0])), min(rb, int(vp[1]))
 
 
+_DEFAULT_FBO = {}
+
+
+def _default_framebuffer(ctx):
+    """Framebuffer 0 of ``ctx`` (moderngl's wrapper, made once per context)."""
+    fb = _DEFAULT_FBO.get(id(ctx))
+    if fb is None:
+        fb = _DEFAULT_FBO[id(ctx)] = ctx.detect_framebuffer(0)
+    return fb
+
+
 def context_info() -> dict:
     """Renderer, version and vendor strings of the shared context."""
     ctx = get_context()
@@ -308,6 +319,10 @@ class Renderer:
         self.size = size
 
     def _release_fbo(self):
+        if self.fbo is not None and self.ctx.fbo is self.fbo:
+            # unbind first: moderngl rebinds the framebuffer it believes is bound after
+            # creating another, and a deleted one gives GL_INVALID_OPERATION
+            _default_framebuffer(self.ctx).use()
         for name in ("fbo", "_color"):
             obj = getattr(self, name, None)
             if obj is not None:
