@@ -142,6 +142,10 @@ def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
         data = data.cell_data_to_point_data(pass_cell_data=False)
     grid = data if isinstance(data, pv.UnstructuredGrid) else data.cast_to_unstructured_grid()
     types = np.asarray(grid.celltypes)
+    from .vtk_check import cell_problem  # before any VTK filter touches bad cells
+    problem = cell_problem(grid.offset, grid.cell_connectivity, types, grid.n_points)
+    if problem:
+        raise MeshError(problem, path=None if source == "arrays" else source)
     if not np.all(types == VTK_TETRA):
         grid = grid.triangulate()
         types = np.asarray(grid.celltypes)

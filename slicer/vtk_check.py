@@ -585,3 +585,40 @@ def check_vtk_xml(path) -> dict:
     if not pieces:
         raise MeshError("the VTK XML file has no <Piece>", path=path)
     return {"pieces": pieces, "arrays": arrays}
+
+
+def cell_problem(offsets, connectivity, types, n_points):
+    """What is wrong with a VTK cell array, in words, or None.
+
+    Parameters
+    ----------
+    offsets : (n + 1,) int
+        Start of each cell in ``connectivity`` (VTK's ``vtkCellArray`` layout).
+    connectivity : (m,) int
+    types : (n,) int
+        VTK cell types.
+    n_points : int
+    """
+    off = np.asarray(offsets, np.int64)
+    conn = np.asarray(connectivity, np.int64)
+    types = np.asarray(types, np.int64)
+    if len(off) != len(types) + 1 or off[0] != 0 or off[-1] != len(conn) \
+            or np.any(np.diff(off) < 0):
+        return "inconsistent cell offsets"
+    if conn.size and (conn.min() < 0 or conn.max() >= n_points):
+        bad = conn[(conn < 0) | (conn >= n_points)]
+        return f"{bad.size} cell point indices outside [0, {n_points - 1}] (e.g. {int(bad[0])})"
+    table = np.full(max(CELL_SIZES) + 1, 10 ** 9, np.int64)
+    for t, k in CELL_SIZES.items():
+        table[t] = k
+    known = (types >= 0) & (types < len(table))
+    if not known.all() or np.any(table[types[known]] == 10 ** 9):
+        t = types[~known][0] if not known.all() else types[table[types] == 10 ** 9][0]
+        return f"unsupported VTK cell type {int(t)}"
+    need, sizes = table[types], np.diff(off)
+    wrong = np.flatnonzero(np.where(need >= 0, sizes != need, sizes < -need))
+    if wrong.size:
+        i = int(wrong[0])
+        return (f"{wrong.size} cells have the wrong number of points for their type (cell "
+                f"{i}: type {int(types[i])}, {int(sizes[i])} points)")
+    return None
