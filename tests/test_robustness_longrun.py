@@ -61,6 +61,11 @@ def _unreleased(objs):
     return [o for o in objs if not isinstance(getattr(o, "mglo", None), moderngl.InvalidObject)]
 
 
+def _buffer_bytes(renderers):
+    """Bytes of the vertex and index buffers the renderers hold."""
+    return sum(b.size for r in renderers for b in (r.vbo, r.ibo) if b is not None)
+
+
 def _held_by(renderer):
     names = ("prog", "lut_texture", "vbo", "ibo", "vao", "fbo", "_color")
     held = [getattr(renderer, n, None) for n in names]
@@ -85,6 +90,7 @@ def test_a_thousand_renders_leak_nothing(tracked):
     meshes = [default_mesh(8, 16, 6), default_mesh(6, 12, 4)]
     tfs = [default_transfer(m) for m in meshes]
     ctx = R.get_context()
+    before = _buffer_bytes(r for r in R._SHARED.values() if not r._released)
     proc = psutil.Process()
     rss, largest_upload, lod_frames = {}, 0, 0
     sizes = ((32, 32), (24, 40))
@@ -129,9 +135,10 @@ def test_a_thousand_renders_leak_nothing(tracked):
     assert {id(o) for o in live} <= held, [type(o).__name__ for o in live if id(o) not in held]
     assert len(live) <= 7 * len(shared)
 
-    # --- GL buffer memory: bounded by the largest upload (geometric growth 5/4)
-    buffer_bytes = sum(o.size for o in live if isinstance(o, moderngl.Buffer))
-    assert 0 < buffer_bytes <= 1.25 * largest_upload + 4096
+    # --- GL buffer memory: bounded by the largest upload (geometric growth 5/4), or
+    # by what the shared renderer held before the run (earlier, larger stacks)
+    buffer_bytes = _buffer_bytes(shared)
+    assert 0 < buffer_bytes <= max(before, 1.25 * largest_upload + 4096)
 
     # --- host memory: flat after the warm-up
     growth = rss[FRAMES] - rss[WARMUP]
