@@ -20,18 +20,23 @@ per unit depth (both weighted by projected area, so by pixels covered),
 
 Setting the variation to zero gives, at every depth, ``κ Δs³ / 12 + β Δs² / 4 = λ``
 for one multiplier ``λ``, found by bisection so that the planes add up to ``K``;
-``Δs`` is then clipped to ``[Δs_o, Δs_max]``. So planes crowd where cells are
-small along depth (many kinks), where the transfer-function-mapped scalar
-changes fast along depth (strong kinks: ``|∂s/∂z|`` times the TF's slope), and
-where much of the mesh boundary lies; transparent parts of the TF get the
-relaxed spacing.
+``Δs`` is then clipped to ``[Δs_o, Δs_max]``. So planes crowd where the
+transfer-function-mapped scalar bends along depth (its slope ``|∂s/∂z|`` times
+the TF's slope changes from cell to cell, or at TF control points: strong
+kinks, many of them where cells are thin along depth), and where much of the
+mesh boundary lies; transparent parts of the TF get the relaxed spacing.
 
-Per tet ``t`` (depth extent ``d``, volume ``V``, mean cross-section ``V / d``):
-``κ_t = (V / d) * slope_t / d`` spread over its depth range, with
-``slope_t = |∂s/∂z| * TV_t / (s_max - s_min)`` (``TV_t`` the total variation
-of the integrand over the tet's scalar range, from the LUT), or ``1 / d``
-without a TF (geometry only: every cell is a feature). Per boundary face:
-``β_f = A_f * q(s_f)``, ``A_f`` its projected area, spread over its depth range.
+The weights come from the mesh and the TF's lookup table, with no ray casting:
+the integrand's slope along depth in tet ``t`` is ``q'(s_t) * ∂s/∂z`` (``q`` the
+integrand ``(τ, τ r, τ g, τ b)`` at the tet's mean scalar). ``κ`` collects, over
+every interior face, the projected area (the rays that cross it) times the jump
+of that slope between its two tets, and over every tet the kinks of ``q`` at the
+TF nodes its scalar range crosses times ``|∂s/∂z|`` and its mean cross-section;
+each spread over the face's or tet's depth range. ``β`` collects, over every
+boundary face, its projected area times ``|q|`` there. A smooth field on fine
+cells has small slope jumps, so fine cells alone do not attract planes; without
+a TF the weights are geometric only (``V / d²`` per tet, depth extent ``d``:
+every cell a feature).
 
 The result is :meth:`ZRegions.from_bounds`: the slicer and renderer use each
 region's own width as its plane's slab thickness.
@@ -115,7 +120,12 @@ def _spread(edges, zmin, zmax, mass):
         slope = m / (hi - lo)
         # F(e) = sum slope * (clip(e, lo, hi) - lo): ramps starting at lo, stopping at hi
         F = _ramps(edges, lo, slope) - _ramps(edges, hi, slope)
-        out += np.diff(F)
+        part = np.diff(F)
+        # F is a difference of large cumulative sums: below its rounding, a bin is empty
+        # (never negative, which would read as "needs the finest spacing")
+        noise = 64 * np.finfo(np.float64).eps * float(np.abs(F).max(initial=0.0))
+        part[part <= noise] = 0.0
+        out += part
     return out
 
 
@@ -129,16 +139,27 @@ def _ramps(edges, start, slope):
     return edges * cs_k[n] - cs_ks[n]
 
 
-def _boundary_faces(tets):
-    """(f, 3) int64: faces that belong to one tet only (the mesh boundary), and the
-    tet each belongs to."""
+def _faces(tets):
+    """Unique faces of a tet mesh and the tets on either side.
+
+    Returns
+    -------
+    faces : (f, 3) int64
+    t0, t1 : (f,) int64
+        The two tets of each face; ``t1 == -1`` on the boundary.
+    """
     faces = np.concatenate([tets[:, [1, 2, 3]], tets[:, [0, 2, 3]], tets[:, [0, 1, 3]],
                             tets[:, [0, 1, 2]]])
     owner = np.tile(np.arange(len(tets)), 4)
     key = np.sort(faces, axis=1)
-    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    once = counts[inv.ravel()] == 1
-    return faces[once], owner[once]
+    order = np.lexsort(key.T[::-1])
+    key, owner = key[order], owner[order]
+    first = np.r_[True, np.any(key[1:] != key[:-1], axis=1)]
+    start = np.flatnonzero(first)
+    count = np.diff(np.r_[start, len(key)])
+    t0 = owner[start]
+    t1 = np.where(count >= 2, owner[np.minimum(start + 1, len(key) - 1)], -1)
+    return key[start], t0, t1
 
 
 def _integrand_table(tf, lut_size):
@@ -146,6 +167,23 @@ def _integrand_table(tf, lut_size):
     lut = np.asarray(tf.lut(lut_size), np.float64)
     tau = lut[:, 3] / tf.unit_distance
     return np.column_stack([tau, tau[:, None] * lut[:, :3]])
+
+
+def _tet_gradients(q, ts):
+    """(m, 3) float64: gradient of the linear field in each tet (view space)."""
+    m3 = q[:, 1:] - q[:, :1]
+    rhs = ts[:, 1:] - ts[:, :1]
+    det = np.linalg.det(m3)
+    good = np.abs(det) > 0
+    grad = np.zeros((len(ts), 3))
+    grad[good] = np.linalg.solve(m3[good], rhs[good][..., None])[..., 0]
+    return grad
+
+
+def _projected_area(fq):
+    a = fq[:, 1, :2] - fq[:, 0, :2]
+    b = fq[:, 2, :2] - fq[:, 0, :2]
+    return 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
 
 
 def importance_profile(mesh, view, *, tf=None, field=None, bins=None,
@@ -157,8 +195,8 @@ def importance_profile(mesh, view, *, tf=None, field=None, bins=None,
     mesh : TetMesh
     view : View
     tf : TransferFunction, optional
-        With it, kinks are weighted by the TF-mapped scalar's slope along depth
-        and the boundary term is on; without it, geometry only.
+        With it, the kinks of the integrand along depth (at tet faces and at TF
+        nodes) and its jumps at the mesh boundary; without it, geometry only.
     field : str, optional
     bins : int, optional
         Depth bins (default: ``ADAPTIVE_BINS_PER_NYQUIST`` per Nyquist region,
@@ -168,6 +206,7 @@ def importance_profile(mesh, view, *, tf=None, field=None, bins=None,
     if bins is None:
         bins = max(ADAPTIVE_MIN_BINS, ADAPTIVE_BINS_PER_NYQUIST * nyquist_regions(mesh, view))
     edges = np.linspace(z0, z1, int(bins) + 1)
+    widths = np.diff(edges)
     vs = view.project(mesh.points)
     q = vs[mesh.tets]                                   # (m, 4, 3)
     tz = q[..., 2]
@@ -176,47 +215,49 @@ def importance_profile(mesh, view, *, tf=None, field=None, bins=None,
     vol = mesh.volumes
     if tf is None:
         kappa_mass = vol / d / d                        # (V/d) * (1/d) per unit depth, * d
-        kappa = _spread(edges, zmin, zmax, kappa_mass) / np.diff(edges)
+        kappa = _spread(edges, zmin, zmax, kappa_mass) / widths
         return ImportanceProfile(edges, kappa, np.zeros_like(kappa))
 
     name = mesh.field_name(field) if mesh.fields else None
     s = np.asarray(mesh.fields[name] if name else np.zeros(mesh.n_points), np.float64)
     if tf.range is None:
         tf = tf.with_range(float(s.min()), float(s.max()))
-    table = _integrand_table(tf, lut_size)
+    table = _integrand_table(tf, lut_size)              # (n, 4) integrand at LUT nodes
     n = len(table)
-    step = np.abs(np.diff(table, axis=0)).sum(1)
-    cum = np.concatenate([[0.0], np.cumsum(step)])      # total variation up to each node
     scale, offset = tf.scale_offset()
+    dq = np.diff(table, axis=0) * ((n - 1) * scale)     # (n - 1, 4) d(integrand)/ds
     ts = s[mesh.tets]
+    grad_z = _tet_gradients(q, ts)[:, 2]
+    # slope of the integrand along depth in each tet (0 where the TF is clamped)
+    u = (ts.mean(1) * scale + offset) * (n - 1)
+    i = np.clip(np.floor(u).astype(np.int64), 0, n - 2)
+    inside = (u >= 0) & (u <= n - 1)
+    slope = dq[i] * (grad_z * inside)[:, None]          # (m, 4)
+    faces, t0, t1 = _faces(mesh.tets)
+    fq = vs[faces]
+    area = _projected_area(fq)
+    fz = fq[..., 2]
+    interior = t1 >= 0
+    # kinks at faces: the slope jumps between the two tets, on every ray through the face
+    jump = np.abs(slope[t0[interior]] - slope[t1[interior]]).sum(1)
+    kappa = _spread(edges, fz[interior].min(1), fz[interior].max(1),
+                    area[interior] * jump)
+    # kinks inside tets, where the scalar crosses a TF node: |change of slope| * |ds/dz|,
+    # on the rays through the tet (its mean cross-section V / d)
+    node_kink = np.abs(np.diff(dq, axis=0)).sum(1)      # (n - 2,) at nodes 1 .. n - 2
+    cum = np.concatenate([[0.0], np.cumsum(node_kink), [node_kink.sum()]])  # at nodes 0..n-1
+    nodes = np.arange(n, dtype=np.float64)
     umin = np.clip((ts.min(1) * scale + offset) * (n - 1), 0, n - 1)
     umax = np.clip((ts.max(1) * scale + offset) * (n - 1), 0, n - 1)
-    nodes = np.arange(n, dtype=np.float64)
-    tv = np.interp(umax, nodes, cum) - np.interp(umin, nodes, cum)
-    # |ds/dz| of the linear field in each tet (view space)
-    m3 = q[:, 1:] - q[:, :1]                            # (m, 3, 3) edge vectors
-    rhs = ts[:, 1:] - ts[:, :1]
-    det = np.linalg.det(m3)
-    good = np.abs(det) > 0
-    grad = np.zeros((len(ts), 3))
-    grad[good] = np.linalg.solve(m3[good], rhs[good][..., None])[..., 0]
-    srange = ts.max(1) - ts.min(1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = np.where(srange > 0, np.abs(grad[:, 2]) * tv / srange, 0.0)
-    kappa_mass = vol / d * slope                        # (V/d) * slope / d per unit depth, * d
-    kappa = _spread(edges, zmin, zmax, kappa_mass) / np.diff(edges)
-
-    faces, _ = _boundary_faces(mesh.tets)
-    fq = vs[faces]                                      # (f, 3, 3)
-    a = fq[:, 1, :2] - fq[:, 0, :2]
-    b = fq[:, 2, :2] - fq[:, 0, :2]
-    area = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-    sf = s[faces].mean(1)
+    crossed = np.interp(umax, nodes, cum) - np.interp(umin, nodes, cum)
+    kappa += _spread(edges, zmin, zmax, vol / d * crossed * np.abs(grad_z))
+    # jumps at the boundary: from nothing to the integrand there
+    bnd = ~interior
+    sf = s[faces[bnd]].mean(1)
     uf = np.clip((sf * scale + offset) * (n - 1), 0, n - 1)
     qf = np.array([np.interp(uf, nodes, table[:, c]) for c in range(4)]).sum(0)
-    fz = fq[..., 2]
-    beta = _spread(edges, fz.min(1), fz.max(1), area * qf) / np.diff(edges)
-    return ImportanceProfile(edges, kappa, beta)
+    beta = _spread(edges, fz[bnd].min(1), fz[bnd].max(1), area[bnd] * qf)
+    return ImportanceProfile(edges, kappa / widths, beta / widths)
 
 
 def adaptive_regions(mesh, view, budget, *, tf=None, field=None, relaxed=DEFAULT_REGIONS,
