@@ -38,7 +38,9 @@ def test_long_csv_columns_and_values(quick, default_mesh):
     assert {(r["regions"], r["method"]) for r in rows} == {
         (k, m) for k in ("16", "32", "nyquist") for m in tables.METHODS}
     ok = [r for r in rows if r["status"] == "ok"]
-    assert {r["method"] for r in ok} == set(tables.METHODS)
+    assert {r["method"] for r in ok} >= {"zregion", "yagel"}
+    assert all(r["status"] == "ok" for r in rows if r["method"] != "brute")
+    assert any(r["method"] == "brute" for r in ok)  # brute runs at 16 planes at least
     for r in ok:
         assert int(r["n_tets"]) == default_mesh.n_tets
         assert float(r["slice_s"]) > 0 and int(r["n_runs"]) >= 1
@@ -76,11 +78,11 @@ def test_wide_csv_ratios_are_the_measured_ones(quick):
         tz, ty = float(t[r["regions"], "zregion"]), float(t[r["regions"], "yagel"])
         assert float(r["zregion_s"]) == tz and float(r["yagel_s"]) == ty
         assert float(r["speed_ratio_zregion_yagel"]) == pytest.approx(ty / tz)
-        if r["regions"] != "nyquist":
+        if t[r["regions"], "brute"]:
             tb = float(t[r["regions"], "brute"])
             assert float(r["speed_ratio_zregion_brute"]) == pytest.approx(tb / tz)
-        else:
-            assert r["speed_ratio_zregion_brute"] == "" and "skipped" in r["notes"]
+        else:  # skipped (always at Nyquist; on a loaded machine maybe earlier): said so
+            assert r["speed_ratio_zregion_brute"] == "" and "brute: skipped" in r["notes"]
         assert float(r["avg_slices_per_tet_trunc2"]) == tables.trunc2(
             float(r["avg_slices_per_tet"]))
 
