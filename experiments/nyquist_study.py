@@ -77,7 +77,10 @@ def _configs(args):
             skipped.append(f"{name}: {exc}")
             continue
         base = Scene(source=name).with_defaults(dataset_defaults(name))
+        views = args.views.get(name, list(VIEWS)) if isinstance(args.views, dict) else VIEWS
         for vname, kw in VIEWS.items():
+            if vname not in views:
+                continue
             scene = base.override(**kw) if kw else base
             if kw and base.azimuth:
                 scene = base.override(azimuth=base.azimuth + kw["azimuth"],
@@ -475,6 +478,13 @@ def _markdown(results, skipped_data, args, command):
              f"`{_rel(args.out / 'error_vs_planes.png')}` and "
              f"`{_rel(args.out)}/grid_<dataset>_<view>.png`. The exact reference, its "
              "error and the VTK cross-check are described in [quality.md](quality.md).", ""]
+    rel = _doc_rel(args.out)
+    lines += [f"![error against planes]({rel}/error_vs_planes.png)", ""]
+    grids = [f"[{res['dataset']}, {res['view']} view]({rel}/grid_{res['dataset']}_{res['view']}.png)"
+             for res in results]
+    if grids:
+        lines += ["Image grids (reference; relaxed, Nyquist, adaptive, finest uniform; ΔE heat "
+                  "maps on one scale, 0–3): " + ", ".join(grids) + ".", ""]
     lines += ["**What the data says.**", ""]
     for res in results:
         for s in _answer(res):
@@ -522,6 +532,14 @@ def _markdown(results, skipped_data, args, command):
               f"first run's): {refs}. Machine: {platform.machine()}, {os.cpu_count()} cores "
               "(shared), Python " + platform.python_version() + ".", ""]
     return "\n".join(lines)
+
+
+def _doc_rel(p):
+    """``p`` relative to docs/ (for links in docs/results.md)."""
+    try:
+        return os.path.relpath(Path(p).resolve(), DOCS.parent)
+    except ValueError:
+        return str(p)
 
 
 def _rel(p):
@@ -572,8 +590,17 @@ def parse_args(argv=None):
                         "Markdown from the saved nyquist_study.json")
     p.add_argument("--from-json", action="store_true",
                    help="rewrite the Markdown and the plot from the saved nyquist_study.json")
+    p.add_argument("--views", nargs="+", default=None, metavar="DATASET:VIEW",
+                   help="restrict a dataset to some views, e.g. bluntfin:dataset "
+                        f"(views: {', '.join(VIEWS)})")
     p.add_argument("--data-dir", default=None)
     args = p.parse_args(argv)
+    if args.views:
+        sel = {}
+        for item in args.views:
+            ds, _, vw = item.partition(":")
+            sel.setdefault(ds, []).append(vw)
+        args.views = sel
     from slicer.peers import PEERS
     from slicer.scene import parse_size
     args.size = parse_size(args.size) if args.size else ((48, 48) if args.quick else (512, 512))

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-
 from .constants import DEFAULT_BACKGROUND
 
 __all__ = ["assert_images_close", "ImagesDiffer", "gl_context", "dataset", "dataset_mesh"]
