@@ -55,7 +55,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DATASETS = ("bluntfin", "spx", "big")
 #: Datasets whose reference and peers are run (big: slicing, frames, memory only).
 QUALITY_DATASETS = ("bluntfin", "spx", "default")
-LADDER = (32, 64, 128, 256, 512, 1024, 2048, 4096)
+LADDER = (8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096)
 #: The quality ladder stops before a stack predicted to exceed this many triangles.
 MAX_TRIANGLES = 12_000_000
 #: The issue's targets (Blunt fin; ``big`` for the last two).
@@ -371,8 +371,9 @@ def markdown(results):
             if r.get("status") != "ok":
                 lines.append(f"| {k} | {r.get('status')}: {r.get('note', '')} | | | |")
                 continue
-            lines.append(f"| {k} | {fmt_s(r['median_s'])} | {fmt_s(r['min_s'])} | "
-                         f"{r.get('triangles', r.get('pairs', '')):,} | "
+            count = (f"{r['triangles']:,}" if "triangles" in r else
+                     f"({r.get('pairs', 0):,} tet-plane pairs)")
+            lines.append(f"| {k} | {fmt_s(r['median_s'])} | {fmt_s(r['min_s'])} | {count} | "
                          f"{r.get('ratio_to_numpy', 1.0):.2f} |")
         lines += ["", "Whole frame by stage (ms, medians):", ""]
         lines.append("| slicing | slice | upload | draw | read-back | total | triangles |")
@@ -625,7 +626,7 @@ def parse_args(argv=None):
     p.add_argument("--regions", type=int, default=32, help="region count of the targets")
     p.add_argument("--repeat", type=int, default=5, help="timed runs per measurement")
     p.add_argument("--peers", help="comma-separated VTK peers (default: all; '' for none)")
-    p.add_argument("--peer-timeout", type=float, default=300.0, help="seconds per peer")
+    p.add_argument("--peer-timeout", type=float, default=180.0, help="seconds per peer")
     p.add_argument("--ladder", type=int, nargs="+", default=LADDER,
                    help="region counts of the quality ladder")
     p.add_argument("--ladder-budget", type=float, default=30.0,
