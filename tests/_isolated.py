@@ -12,6 +12,7 @@ import select
 import signal
 import time
 import traceback
+import warnings
 from dataclasses import dataclass
 
 
@@ -57,7 +58,11 @@ def run_isolated(fn, *args, timeout=60.0, **kwargs) -> Outcome:
     The child's stderr is silenced (VTK prints its errors there).
     """
     r, w = os.pipe()
-    pid = os.fork()
+    with warnings.catch_warnings():
+        # JAX (imported by other tests) warns that forking a multithreaded process may
+        # deadlock; the child only reads files, and a deadlock would be a timeout here
+        warnings.simplefilter("ignore", RuntimeWarning)
+        pid = os.fork()
     if pid == 0:  # child
         code = 0
         try:
