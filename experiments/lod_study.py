@@ -38,6 +38,7 @@ import numpy as np
 DATASETS = ("default", "spx", "bluntfin")
 SPX_FALLBACK = os.path.join("spx", "spx.vtk")      # before slicer.datasets knew spx
 SECTION = "## Levels of detail"
+NOTES_MARKER = "<!-- lod:notes (kept by --update-docs) -->"
 
 
 # ------------------------------------------------------------------ inputs
@@ -110,13 +111,36 @@ def _delta_e_fallback(reference, image):
     return (float(d.mean()), float(np.percentile(d, 95))) if d.size else (0.0, 0.0)
 
 
-def render_timed(renderer, stack, tf, view, repeat):
-    """(rgba, seconds dict of medians) of ``repeat`` frames after one warm-up."""
-    renderer.render_stack(stack, tf, view)
-    frames = [renderer.render_stack(stack, tf, view) for _ in range(max(1, repeat))]
-    sec = {k: statistics.median(f.seconds[k] for f in frames)
-           for k in ("upload", "draw", "readback", "total")}
-    return frames[-1].rgba, sec
+def render_levels(renderer, stacks, tf, view, rounds):
+    """Images and timings of every level, frames interleaved across levels.
+
+    One warm-up frame per level, then ``rounds`` rounds of one frame per level,
+    so that every level sees the same load on a shared machine. Per level:
+    the minimum (the least disturbed frame) and the median of each stage.
+
+    Returns
+    -------
+    images : list of (h, w, 4) float32
+    timings : list of dict
+        ``draw_min``, ``draw_median``, ``upload_min``, ``total_min``, ``total_median``.
+    """
+    for st in stacks:
+        renderer.render_stack(st, tf, view)
+    samples = [[] for _ in stacks]
+    images = [None] * len(stacks)
+    for _ in range(max(1, rounds)):
+        for i, st in enumerate(stacks):
+            res = renderer.render_stack(st, tf, view)
+            samples[i].append(res.seconds)
+            images[i] = res.rgba
+    timings = []
+    for s in samples:
+        d = [x["draw"] for x in s]
+        t = [x["total"] for x in s]
+        timings.append({"draw_min": min(d), "draw_median": statistics.median(d),
+                        "upload_min": min(x["upload"] for x in s), "total_min": min(t),
+                        "total_median": statistics.median(t)})
+    return images, timings
 
 
 def get_renderer(size):
@@ -152,12 +176,10 @@ def study_one(dataset, label, regions, note, mesh, view, tf, levels, renderer, r
     stack = slice_mesh(mesh, view, regions)
     slice_s = time.perf_counter() - t
     ls = lod.build_levels(stack, levels, progress=progress)
-    rows, images, stacks = [], [], []
-    full_rgba = None
-    full_draw = None
+    rows = []
     for i, lv in enumerate(ls):
         e = ls.errors(i)
-        row = {
+        rows.append({
             "dataset": dataset, "spacing": label, "note": note, "n_planes": stack.n_planes,
             "reduction": lv.reduction, "n_triangles": lv.n_triangles,
             "achieved_reduction": 1.0 - lv.n_triangles / max(stack.n_triangles, 1),
@@ -165,20 +187,19 @@ def study_one(dataset, label, regions, note, mesh, view, tf, levels, renderer, r
             "undone": lv.undone, "max_error_rel": e["max_error_rel"],
             "rms_error_rel": e["rms_error_rel"], "area_change": e["area_change"],
             "unlocated": e["unlocated"],
-        }
-        if renderer is not None:
-            rgba, sec = render_timed(renderer, lv.stack, tf, view, repeat)
-            row.update({"draw_ms": 1e3 * sec["draw"], "upload_ms": 1e3 * sec["upload"],
-                        "render_ms": 1e3 * sec["total"]})
-            if i == 0:
-                full_rgba, full_draw = rgba, sec["draw"]
-            row["delta_e_mean_full"], row["delta_e_p95_full"] = image_error(full_rgba, rgba)
-            row["draw_speedup"] = full_draw / sec["draw"] if sec["draw"] > 0 else float("nan")
+        })
+    images, stacks = [], [lv.stack for lv in ls]
+    if renderer is not None:
+        images, timings = render_levels(renderer, stacks, tf, view, repeat)
+        full_draw = timings[0]["draw_min"]
+        for row, rgba, t in zip(rows, images, timings):
+            row.update({"draw_ms": 1e3 * t["draw_min"], "draw_ms_median": 1e3 * t["draw_median"],
+                        "upload_ms": 1e3 * t["upload_min"], "render_ms": 1e3 * t["total_min"],
+                        "render_ms_median": 1e3 * t["total_median"]})
+            row["draw_speedup"] = full_draw / t["draw_min"] if t["draw_min"] > 0 else float("nan")
+            row["delta_e_mean_full"], row["delta_e_p95_full"] = image_error(images[0], rgba)
             if reference is not None:
                 row["delta_e_mean_ref"], row["delta_e_p95_ref"] = image_error(reference, rgba)
-            images.append(rgba)
-            stacks.append(lv.stack)
-        rows.append(row)
     if images:
         write_strip(os.path.join(out, f"strip_{dataset}_{label.split()[0]}.png"), images, rows,
                     stacks, f"{dataset}, {label} planes")
@@ -314,7 +335,7 @@ def write_plots(out, rows):
     for r in rows:
         groups.setdefault((r["dataset"], r["spacing"]), []).append(r)
     specs = [("delta_e_mean_full", "mean dE2000 vs full resolution", "lod_error_vs_triangles.png"),
-             ("draw_ms", "draw time (ms, median)", "lod_time_vs_triangles.png")]
+             ("draw_ms", "draw time (ms, fastest frame)", "lod_time_vs_triangles.png")]
     written = []
     for key, ylabel, name in specs:
         if not any(key in r for r in rows):
@@ -332,6 +353,7 @@ def write_plots(out, rows):
         ax.set_xscale("log")
         ax.set_xlabel("triangles in the stack")
         ax.set_ylabel(ylabel)
+        ax.set_title(ylabel + " vs triangles", fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
         fig.tight_layout()
@@ -369,7 +391,8 @@ def _f(x, fmt):
 def markdown(rows, halves, replay, weights, notes, command, figures):
     L = [SECTION, "", f"Command: `{command}` (writes everything below; "
          "`--update-docs` pastes this section). Machine: 2 shared cores, Mesa llvmpipe "
-         "(no GPU); times are medians and noisy.", ""]
+         "(no GPU), shared and noisy: frames of all levels are interleaved and a "
+         "level's draw time is its fastest of `--repeat` frames (medians in the CSV).", ""]
     for n in notes:
         L.append(f"- {n}")
     if notes:
@@ -439,7 +462,11 @@ def update_docs(path, section_text):
     else:
         nxt = text.find("\n## ", start + len(SECTION))
         end = len(text) if nxt < 0 else nxt + 1
-        new = text[:start] + section_text.rstrip("\n") + "\n\n" + text[end:]
+        # hand-written reading of the numbers (after NOTES_MARKER) is kept
+        old = text[start:end]
+        keep = old[old.index(NOTES_MARKER):].rstrip("\n") + "\n" if NOTES_MARKER in old else ""
+        body = section_text.rstrip("\n") + "\n\n" + (keep + "\n" if keep else "")
+        new = text[:start] + body + text[end:]
     tmp = path + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:
         fh.write(new.rstrip("\n") + "\n")
@@ -456,7 +483,8 @@ def parse_args(argv=None):
     p.add_argument("--max-planes", type=int, default=256,
                    help="cap on the Nyquist plane count (Blunt fin's is 8454)")
     p.add_argument("--size", type=int, default=384, help="image width = height")
-    p.add_argument("--repeat", type=int, default=5, help="timed frames per level")
+    p.add_argument("--repeat", type=int, default=9,
+                   help="timed rounds (one frame per level each, interleaved)")
     p.add_argument("--no-reference", action="store_true", help="skip the exact reference")
     p.add_argument("--weights", default="0.1,0.3,1,3",
                    help="lifting weights to compare (on the first dataset, relaxed)")

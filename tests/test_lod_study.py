@@ -44,6 +44,13 @@ def test_update_docs_replaces_only_its_section(tmp_path):
     text = p.read_text()
     assert "keep a" in text and "keep b" in text and "new table" in text and "old" not in text
     assert text.index("## A") < text.index("new table") < text.index("## B")
+    # a hand-written reading after the marker survives the next update
+    from experiments.lod_study import NOTES_MARKER
+    p.write_text(text.replace("new table\n", f"new table\n\n{NOTES_MARKER}\nmy notes\n"))
+    update_docs(str(p), "## Levels of detail\n\nnewer table\n")
+    text = p.read_text()
+    assert "newer table" in text and "my notes" in text and "new table\n" not in text
+    assert text.index("newer table") < text.index("my notes") < text.index("## B")
 
 
 def test_missing_dataset_is_skipped_with_a_reason(tmp_path, monkeypatch):
