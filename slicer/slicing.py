@@ -547,6 +547,8 @@ def _slice_zregion(x, y, z, scalar, tets, tet_edges, ea, eb, regions, k0, k1, ma
                     rank=rank)
 
     total = int(n_all.sum(dtype=np.int64))
+    from .memory import check_stack_memory
+    check_stack_memory(total)  # a stack that cannot fit fails now, not chunks later
     if total <= max_pairs:
         chunks = [(k0, k1)] if k1 > k0 else []
     else:
