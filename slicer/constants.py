@@ -188,3 +188,8 @@ OFF_PEAK_BYTES_PER_FILE_BYTE = 25
 #: Host bytes per pixel of one GL frame: the float32 RGBA renderbuffer (llvmpipe
 #: keeps it in host memory), the read-back bytes and the flipped float32 copy.
 FRAME_BYTES_PER_PIXEL = 48
+
+#: Rows per block when projecting points into view space. One large
+#: ``(n, 3) @ (3, 3)`` product is multithreaded by OpenBLAS and stalls on a busy
+#: machine (240 ms against 2.8 ms for 313,551 points, measured here).
+PROJECT_BLOCK = 8192

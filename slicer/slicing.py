@@ -225,28 +225,16 @@ def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=N
 
 
 #: Rows per matrix product in :func:`project_points`.
-PROJECT_BLOCK = 8192
-
-
-def project_points(points, view, block=PROJECT_BLOCK) -> np.ndarray:
-    """:meth:`View.project` (the same values) in blocks of rows.
-
-    One ``(n, 3) @ (3, 3)`` product is multithreaded by OpenBLAS, and on a
-    machine whose cores are busy its threads wait for each other: measured
-    here, 240 ms for 313,551 points against 2.8 ms in blocks of 8,192 rows,
-    each small enough to run on one thread.
+def project_points(points, view) -> np.ndarray:
+    """:meth:`View.project` (kept for callers of the kernel; it projects in
+    blocks of rows, see ``constants.PROJECT_BLOCK``).
 
     Returns
     -------
     (n, 3) float64
         View-space x, y, depth.
     """
-    pts = np.asarray(points, np.float64)
-    bt = np.ascontiguousarray(view.basis.T)
-    out = np.empty((len(pts), 3))
-    for i in range(0, len(pts), block):
-        np.matmul(pts[i:i + block] - view.focal_point, bt, out=out[i:i + block])
-    return out
+    return view.project(points)
 
 
 def _plane_range(regions, clip):

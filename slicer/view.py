@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .constants import PROJECT_BLOCK
 from .errors import ViewError
 
 
@@ -33,6 +34,15 @@ def _unit(v, what):
     if n == 0:
         raise ViewError(f"{what} must not be the zero vector")
     return v / n
+
+
+def _blocked(points, origin, matrix):
+    """``(points - origin) @ matrix`` in blocks of rows (see ``PROJECT_BLOCK``)."""
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    out = np.empty((len(pts), matrix.shape[1]))
+    for i in range(0, len(pts), PROJECT_BLOCK):
+        np.matmul(pts[i:i + PROJECT_BLOCK] - origin, matrix, out=out[i:i + PROJECT_BLOCK])
+    return out
 
 
 def _rotate(v, axis, degrees):
@@ -123,11 +133,11 @@ class View:
         (n, 3) float64
             Columns x (right), y (up), depth (away from the camera).
         """
-        return (np.asarray(points, np.float64) - self.focal_point) @ self.basis.T
+        return _blocked(points, self.focal_point, np.ascontiguousarray(self.basis.T))
 
     def depth(self, points) -> np.ndarray:
         """(n,) float64: view depth of points (larger is farther)."""
-        return (np.asarray(points, np.float64) - self.focal_point) @ self.direction
+        return _blocked(points, self.focal_point, self.direction.reshape(3, 1))[:, 0]
 
     # --------------------------------------------------------- VTK motions
     def azimuth(self, degrees) -> "View":
