@@ -42,6 +42,12 @@ def register(sub):
                         "1-(1-a)^(ds/u) (VTK's image-data GPU ray caster)")
     p.add_argument("--backend", choices=["gl", "software"], default="gl",
                    help="OpenGL (default) or the NumPy software compositor (small images)")
+    p.add_argument("--lod", metavar="LEVEL",
+                   help="decimate the slices first (lod.apply_lod): a reduction in [0, 1) "
+                        "or full|high|medium|low|lowest; the decimation is done once, "
+                        "outside the frame timings, and reported as seconds.lod")
+    p.add_argument("--slicing", choices=["cpu", "gpu"], default="cpu",
+                   help="slice on the CPU (default) or in a geometry shader (GL only)")
     p.add_argument("--repeat", type=int, default=3, metavar="K",
                    help="time K frames after one warm-up and report medians (default 3)")
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
@@ -121,9 +127,15 @@ def run(args):
     view = scene.make_view(mesh)
     regions = scene.make_regions(mesh, view)
     mesh.tet_edges  # derived data once, outside the timing
-    frame = _frame_fn(args.backend, mesh, view, regions, tf, scene)
+    lod_seconds = None
+    if args.lod is not None:
+        frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene)
+    else:
+        frame = _frame_fn(args.backend, mesh, view, regions, tf, scene, args.slicing)
     frames = [frame() for _ in range(1 + args.repeat)][1:]
     seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
+    if lod_seconds is not None:
+        seconds["lod"] = lod_seconds
     result = frames[-1]
     if args.out:
         result.save(args.out)
@@ -153,7 +165,46 @@ def run(args):
     return out
 
 
-def _frame_fn(backend, mesh, view, regions, tf, scene):
+def _lod_frame_fn(args, mesh, view, regions, tf, scene):
+    """Slice once, decimate once (timed apart), then time frames of the decimated stack:
+    ``slice`` is the slicing time, the other stages are the frame's."""
+    import time
+
+    from lod import apply_lod
+
+    from ..slicing import slice_mesh
+    w, h = scene.image_size
+    kw = dict(background=scene.image_background, opacity_model=scene.model)
+    t0 = time.perf_counter()
+    stack = slice_mesh(mesh, view, regions, field=scene.field,
+                       method=scene.method or "zregion", clip=scene.clip)
+    t1 = time.perf_counter()
+    decimated = apply_lod(stack, _lod_level(args.lod))
+    t2 = time.perf_counter()
+    if args.backend == "gl":
+        from ..render import shared_renderer
+        renderer = shared_renderer((w, h))
+        render_once = lambda: renderer.render_stack(decimated, tf, view, **kw)  # noqa: E731
+    else:
+        from ..composite import composite_stack
+        render_once = lambda: composite_stack(decimated, tf, view, (w, h), **kw)  # noqa: E731
+
+    def frame():
+        from ..composite import RenderResult
+        r = render_once()
+        sec = dict(r.seconds, slice=t1 - t0, total=r.seconds["total"] + t1 - t0)
+        return RenderResult(r.rgba, r.background, sec, r.n_planes, r.n_triangles, r.meta)
+    return frame, t2 - t1
+
+
+def _lod_level(text):
+    try:
+        return float(text)
+    except ValueError:
+        return text  # a named level; lod validates it
+
+
+def _frame_fn(backend, mesh, view, regions, tf, scene, slicing="cpu"):
     w, h = scene.image_size
     kw = dict(background=scene.image_background, opacity_model=scene.model)
     method = scene.method or "zregion"
@@ -161,7 +212,10 @@ def _frame_fn(backend, mesh, view, regions, tf, scene):
         from ..render import shared_renderer
         renderer = shared_renderer((w, h))
         return lambda: renderer.render(mesh, view, regions, tf, field=scene.field,
-                                       clip=scene.clip, method=method, **kw)
+                                       clip=scene.clip, method=method, slicing=slicing, **kw)
+    if slicing != "cpu":
+        from ..errors import RenderError
+        raise RenderError("--slicing gpu needs the OpenGL backend")
 
     import time
 
