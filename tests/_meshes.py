@@ -12,12 +12,21 @@ def box_mesh(n=(3, 3, 3), lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0), field=None, ji
     axes = [np.linspace(lo[i], hi[i], n[i] + 1) for i in range(3)]
     X, Y, Z = np.meshgrid(*axes, indexing="ij")
     pts = np.stack([X.ravel(order="F"), Y.ravel(order="F"), Z.ravel(order="F")], axis=1)
+    tets = structured_tets(tuple(k + 1 for k in n))
     if jitter:
+        from slicer.mesh import signed_volumes
         rng = np.random.default_rng(seed)
         h = min((hi[i] - lo[i]) / n[i] for i in range(3))
         interior = np.all((pts > np.array(lo) + 1e-12) & (pts < np.array(hi) - 1e-12), axis=1)
-        pts[interior] += rng.uniform(-jitter * h, jitter * h, (interior.sum(), 3))
-    tets = structured_tets(tuple(k + 1 for k in n))
+        offsets = rng.uniform(-1, 1, (interior.sum(), 3))
+        base = pts.copy()
+        while True:  # halve the jitter until no tet is inverted (overlapping cells)
+            pts = base.copy()
+            pts[interior] += jitter * h * offsets
+            if signed_volumes(pts, tets).min() > 0:
+                break
+            assert jitter > 1e-6, "structured tets are not positively oriented"
+            jitter /= 2
     fields = {"s": field(pts) if field is not None else pts[:, 0] + 2 * pts[:, 1] - pts[:, 2]}
     return TetMesh.from_arrays(pts, tets, fields)
 
