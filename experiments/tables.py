@@ -78,7 +78,7 @@ BRUTE_BUDGET_S = 30.0
 #: Seconds a single render may be predicted to take before it is skipped.
 RENDER_BUDGET_S = 120.0
 #: Predicted slice-stack size (GB) above which a configuration is skipped.
-MAX_STACK_GB = 5.0
+MAX_STACK_GB = 4.0
 #: A warm-up longer than this (s) reduces the timed runs to 3.
 SLOW_RUN_S = 10.0
 #: Render size (pixels) for the render-time column.
