@@ -900,7 +900,7 @@ def plot(results, path):
         paper = PAPER.get(PAPER_FOR.get(name, ""))
         if paper:
             pts = sorted(paper["rows"].items())
-            ax.plot([k for k, _ in pts], [v[0] for v in pts], ls="--", color="k", marker="x",
+            ax.plot([k for k, _ in pts], [v[0] for _, v in pts], ls="--", color="k", marker="x",
                     label=f"paper ({'Delta wing' if name == 'post' else 'SGI R10000'})")
         ax.set_xscale("log")
         ax.set_yscale("log")
