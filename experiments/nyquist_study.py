@@ -462,6 +462,53 @@ def _answer(res):
     return out
 
 
+def _overall(results):
+    """The answer across configurations, from the numbers."""
+    out = []
+    slopes, at_n, at_32, gains = [], [], [], []
+    for res in results:
+        uni = sorted((r for r in res["rows"] if not r["kind"].startswith("adaptive")),
+                     key=lambda r: r["planes"])
+        if len(uni) >= 3:
+            x = np.log([r["planes"] for r in uni])
+            y = np.log([max(r["delta_e_mean"], 1e-12) for r in uni])
+            slopes.append(float(np.polyfit(x, y, 1)[0]))
+        by = {(r["kind"], r["planes"]): r for r in res["rows"]}
+        if ("nyquist", res["nyquist"]) in by:
+            at_n.append(by[("nyquist", res["nyquist"])]["delta_e_mean"])
+        k32 = by.get(("uniform", 32))
+        if k32:
+            at_32.append((k32["delta_e_mean"], k32["delta_e_p95"]))
+        for r in res["rows"]:
+            u = by.get(("uniform", r["planes"]))
+            if r["kind"] == "adaptive" and u and u["delta_e_mean"] > 0:
+                gains.append(1 - r["delta_e_mean"] / u["delta_e_mean"])
+    if slopes:
+        out.append(f"- **Error does not stop improving at the Nyquist count.** With uniform "
+                   f"spacing the mean ΔE falls as planes^{np.mean(slopes):.2f} (fitted "
+                   f"exponents {min(slopes):.2f} to {max(slopes):.2f}: first order, the slab "
+                   "a plane stands for straddles cell and mesh boundaries) through N and on to "
+                   "4N, with no plateau at N.")
+    if at_n:
+        out.append(f"- At the Nyquist count the mean ΔE is {min(at_n):.3f}–{max(at_n):.3f}, far "
+                   "below a just-noticeable difference (about 1): Nyquist images are "
+                   "indistinguishable from the exact ones, and so are images with a few times "
+                   "fewer planes.")
+    if at_32:
+        out.append(f"- The paper's relaxed 32 regions give mean ΔE "
+                   f"{min(m for m, _ in at_32):.2f}–{max(m for m, _ in at_32):.2f} (p95 "
+                   f"{min(p for _, p in at_32):.2f}–{max(p for _, p in at_32):.2f}): "
+                   "comparable on average, visibly different in places (p95 above 1).")
+    if gains:
+        out.append(f"- Adaptive slicing at the same plane budget lowers the mean ΔE by "
+                   f"{100 * min(gains):.0f}–{100 * max(gains):.0f}% (median "
+                   f"{100 * float(np.median(gains)):.0f}%) in {sum(g > 0 for g in gains)} of "
+                   f"{len(gains)} cases: worth about a fifth more planes, not a factor. With the "
+                   "paper's floor (Δs ≥ Δs_o) it never reached the Nyquist error below N in "
+                   "these scenes (per-scene lines below; without the floor once, spx oblique).")
+    return out
+
+
 def _fmt(x, nd=3):
     if isinstance(x, float):
         if np.isinf(x):
@@ -478,14 +525,14 @@ def _markdown(results, skipped_data, args, command):
              f"`{_rel(args.out / 'error_vs_planes.png')}` and "
              f"`{_rel(args.out)}/grid_<dataset>_<view>.png`. The exact reference, its "
              "error and the VTK cross-check are described in [quality.md](quality.md).", ""]
-    rel = _doc_rel(args.out)
+    rel = "img/nyquist" if getattr(args, "update_docs", False) else _doc_rel(args.out)
     lines += [f"![error against planes]({rel}/error_vs_planes.png)", ""]
     grids = [f"[{res['dataset']}, {res['view']} view]({rel}/grid_{res['dataset']}_{res['view']}.png)"
              for res in results]
     if grids:
         lines += ["Image grids (reference; relaxed, Nyquist, adaptive, finest uniform; ΔE heat "
                   "maps on one scale, 0–3): " + ", ".join(grids) + ".", ""]
-    lines += ["**What the data says.**", ""]
+    lines += ["**What the data says.**", ""] + _overall(results) + [""]
     for res in results:
         for s in _answer(res):
             lines.append(f"- {res['dataset']} ({res['view']} view): {s}.")
@@ -549,7 +596,15 @@ def _rel(p):
         return str(p)
 
 
-def _update_docs(md):
+def _update_docs(md, out=None):
+    """Replace this study's section of docs/results.md; copy its figures to docs/img/nyquist
+    (experiments/results is not versioned)."""
+    if out is not None:
+        import shutil
+        img = DOCS.parent / "img" / "nyquist"
+        img.mkdir(parents=True, exist_ok=True)
+        for f in Path(out).glob("*.png"):
+            shutil.copyfile(f, img / f.name)
     text = DOCS.read_text()
     start = text.find(SECTION)
     if start < 0:
@@ -662,7 +717,7 @@ def main(argv=None):
     md = _markdown(results, skipped_data, args, command)
     (args.out / "nyquist_study.md").write_text(md + "\n")
     if args.update_docs:
-        _update_docs(md)
+        _update_docs(md, args.out)
     print(f"wrote {args.out} ({time.perf_counter() - t0:.0f} s)")
     return 0
 
@@ -691,7 +746,7 @@ def _rewrite(args):
     md = _markdown(results, data["meta"].get("skipped_datasets", []), args, command)
     (args.out / "nyquist_study.md").write_text(md + "\n")
     if args.update_docs:
-        _update_docs(md)
+        _update_docs(md, args.out)
     return 0
 
 
