@@ -7,13 +7,9 @@ import pytest
 from slicer.cli import main
 
 
-@pytest.fixture(scope="module")
-def gl():
-    from slicer.render import get_context
-    try:
-        get_context()
-    except Exception as exc:  # pragma: no cover
-        pytest.skip(f"no OpenGL context: {exc}")
+@pytest.fixture
+def gl(gl_context):  # slicer.testing's shared context (skips with a reason without one)
+    return gl_context
 
 
 def _render(capsys, *extra):
