@@ -56,8 +56,11 @@ BACKENDS = ("numpy", "jax")
 
 #: Tet-plane pairs processed at once; bounds the working memory (about 300
 #: bytes a pair for brute force, about 100 for the z-region kernel) of large
-#: stacks such as Nyquist slicing.
-DEFAULT_MAX_PAIRS = 2_000_000
+#: stacks such as Nyquist slicing. Small enough that a chunk's temporaries are
+#: recycled by the allocator instead of being fresh pages each time (first
+#: touch costs about 1 s per GB here): Blunt fin at 4,000 planes took 11.6 s
+#: with 2M pairs a chunk and 3.0 s with 500k; 32 regions are unchanged (21 ms).
+DEFAULT_MAX_PAIRS = 500_000
 
 
 def _case_tables():
