@@ -550,8 +550,14 @@ def _slice_zregion(x, y, z, scalar, tets, tet_edges, ea, eb, regions, k0, k1, ma
         chunks = _chunks(per_plane, k0, k1, max_pairs)
 
     pts = (x, y, z, scalar)
-    parts = []
+    if len(chunks) > 1:  # outputs preallocated: the stack's pages are touched once
+        e_lo = np.maximum(e_first.astype(idx), k0)
+        v_bound = int(np.maximum(np.minimum(e_end.astype(idx), k1) - e_lo, 0).sum())
+        parts = _StackSink(v_bound, 2 * total, k1 - k0)
+    else:
+        parts = []
     cut_per_tet = None
+    nt_sum = None  # candidate pairs per tet of the chunks before the first weld
     for c0, c1 in chunks:
         if (c0, c1) == (k0, k1):
             lo, n_t = (first if c0 == 0 else np.maximum(first, c0)), n_all
@@ -566,19 +572,17 @@ def _slice_zregion(x, y, z, scalar, tets, tet_edges, ea, eb, regions, k0, k1, ma
             cpt = part.pop("cut_per_tet")
             if cut_per_tet is None:
                 cut_per_tet = np.zeros(m, np.int64)
-                for done in parts:
-                    cut_per_tet += done.pop("n_t")
+                if nt_sum is not None:
+                    cut_per_tet += nt_sum
             cut_per_tet += cpt
         else:
             part = chunk(pts, te, ea, eb, planes, lo, n_t, e_first, e_end, above, c0, c1,
                          tet_sign)
-            if cut_per_tet is None:
-                part["n_t"] = n_t  # (only needed if a later chunk has welds)
+            if cut_per_tet is None:  # (only needed if a later chunk has welds)
+                nt_sum = n_t.astype(np.int64) if nt_sum is None else nt_sum + n_t
             else:
                 cut_per_tet += n_t
         parts.append(part)
-    for p in parts:
-        p.pop("n_t", None)
     if cut_per_tet is None:  # no welds: every candidate pair gives a triangle
         cut_per_tet = n_all
     stats = SliceStats(
@@ -760,8 +764,57 @@ def _chunk_welded(pts, te, ea, eb, planes, lo, n_t, e_first, e_end, above, c0, c
                 cut_per_tet=cut_per_tet)
 
 
+class _StackSink:
+    """Per-chunk parts copied straight into preallocated outputs, then dropped.
+
+    Holding every part and concatenating at the end touches the stack's memory
+    twice, and each part's arrays are fresh pages; first touch costs about 1 s
+    per GB here. The bounds (``v_bound`` edge crossings, ``t_bound`` = two
+    triangles per candidate pair) are upper bounds: the untouched tails of the
+    buffers are never paged in, and the stack holds views of the used heads.
+    """
+
+    def __init__(self, v_bound, t_bound, nk):
+        self.vertices = np.empty((v_bound, 3))
+        self.scalars = np.empty(v_bound)
+        self.edge_ids = np.empty(v_bound, np.int64)
+        self.weights = np.empty(v_bound)
+        self.triangles = np.empty((t_bound, 3), np.int64)
+        self.vo = np.zeros(nk + 1, np.int64)
+        self.to = np.zeros(nk + 1, np.int64)
+        self.v0 = self.t0 = self.i = 0
+
+    def append(self, p):
+        n, t, kk = len(p["vx"]), len(p["tri"]), len(p["voff"]) - 1
+        v0, t0, i = self.v0, self.t0, self.i
+        if v0 + n > len(self.scalars) or t0 + t > len(self.triangles):
+            raise RuntimeError("slicing: a chunk exceeded the stack's upper bounds")
+        self.vertices[v0:v0 + n, 0] = p["vx"]
+        self.vertices[v0:v0 + n, 1] = p["vy"]
+        self.vertices[v0:v0 + n, 2] = p["depth"]
+        self.scalars[v0:v0 + n] = p["s"]
+        self.edge_ids[v0:v0 + n] = p["edge"]
+        self.weights[v0:v0 + n] = p["w"]
+        np.add(p["tri"], v0, out=self.triangles[t0:t0 + t])
+        self.vo[i + 1:i + kk + 1] = v0 + p["voff"][1:]
+        self.to[i + 1:i + kk + 1] = t0 + p["toff"][1:]
+        self.v0, self.t0, self.i = v0 + n, t0 + t, i + kk
+
+    def stack(self, regions, k0, k1, stats, field):
+        nv, nt = self.v0, self.t0
+        return SliceStack(
+            vertices=self.vertices[:nv], scalars=self.scalars[:nv],
+            edge_ids=self.edge_ids[:nv], weights=self.weights[:nv],
+            triangles=self.triangles[:nt], vertex_offsets=self.vo, triangle_offsets=self.to,
+            plane_depths=regions.planes[k0:k1].copy(),
+            plane_spacing=regions.spacing[k0:k1].copy(),
+            plane_ids=np.arange(k0, k1, dtype=np.int64), stats=stats, field=field)
+
+
 def _assemble_fast(parts, regions, k0, k1, stats, field):
     """One :class:`SliceStack` from the kernel's per-chunk parts."""
+    if isinstance(parts, _StackSink):
+        return parts.stack(regions, k0, k1, stats, field)
     nk = k1 - k0
     nv = sum(len(p["vx"]) for p in parts)
     vertices = np.empty((nv, 3))

@@ -286,3 +286,19 @@ def test_default_mesh_nyquist_slices_cover_every_tet(default_mesh):
     stack = slice_mesh(default_mesh, view, "nyquist")
     assert stack.stats.missed_tets == 0
     assert stack.volume_estimate == pytest.approx(default_mesh.volume, rel=1e-3)
+
+
+@pytest.mark.parametrize("max_pairs", [1, 50, 10_000])
+def test_chunked_welded_planes_equal_one_chunk(max_pairs):
+    """Chunks with and without vertices on their planes, in any mix, give the
+    one-chunk stack exactly (counts included)."""
+    mesh, view, _ = exact_grid_setup()
+    bounds = np.concatenate([[0.0], np.arange(4) + 0.5, [3.7, 3.9, 4.0]])
+    regions = ZRegions.from_bounds(bounds)
+    a = slice_mesh(mesh, view, regions)
+    b = slice_mesh(mesh, view, regions, max_pairs=max_pairs)
+    for name in ("vertices", "scalars", "edge_ids", "weights", "triangles",
+                 "vertex_offsets", "triangle_offsets"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.stats == b.stats
+    check_manifold(b)
