@@ -455,6 +455,17 @@ class Renderer:
             c["key"] = key
         return c["prog"], c["vao"], c["tex"], key
 
+    def _begin_frame(self):
+        """Bind and clear the framebuffer; premultiplied back-to-front "over" blending."""
+        ctx = self.ctx
+        self.fbo.use()
+        ctx.viewport = (0, 0, *self.size)
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.blend_equation = moderngl.FUNC_ADD
+
     def draw(self, view, *, opacity_model=DEFAULT_OPACITY_MODEL, finish=True,
              corrected_lut=False):
         """Composite the uploaded stack, back to front, in one draw call.
@@ -472,13 +483,7 @@ class Renderer:
             w, h = self.size
             hw, hh = view.half_extent(w, h)
             ctx = self.ctx
-            self.fbo.use()
-            ctx.viewport = (0, 0, w, h)
-            self.fbo.clear(0.0, 0.0, 0.0, 0.0)
-            ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-            ctx.enable(moderngl.BLEND)
-            ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
-            ctx.blend_equation = moderngl.FUNC_ADD
+            self._begin_frame()
             prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
             prog["u_offset"].value = (0.0, 0.0)
             prog["u_lut_size"].value = self.lut_size
@@ -491,13 +496,7 @@ class Renderer:
         w, h = self.size
         hw, hh = view.half_extent(w, h)
         ctx = self.ctx
-        self.fbo.use()
-        ctx.viewport = (0, 0, w, h)
-        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
-        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        ctx.enable(moderngl.BLEND)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
-        ctx.blend_equation = moderngl.FUNC_ADD
+        self._begin_frame()
         self.prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
         self.prog["u_offset"].value = (0.0, 0.0)
         self.prog["u_lut_size"].value = self.lut_size
@@ -646,13 +645,7 @@ class Renderer:
         prog["u_model"].value = 0 if model == "exponential" else 1
         prog["u_lut"].value = 0
         t2 = time.perf_counter()
-        self.fbo.use()
-        ctx.viewport = (0, 0, w, h)
-        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
-        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        ctx.enable(moderngl.BLEND)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
-        ctx.blend_equation = moderngl.FUNC_ADD
+        self._begin_frame()
         self.lut_texture.use(location=0)
         for i, key in enumerate(("tets", "points", "ranks", "planes")):
             sl[key].bind_to_storage_buffer(i)

@@ -205,13 +205,7 @@ def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=N
         raise SlicingError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     if not isinstance(regions, ZRegions):
         regions = make_regions(mesh, view, regions=regions)
-    if mesh.fields:
-        name = mesh.field_name(field)
-        scalar = mesh.fields[name]
-    elif field is not None:
-        scalar = mesh.field(field)  # raises FieldError
-    else:
-        name, scalar = None, np.zeros(mesh.n_points)
+    name, scalar = resolve_scalar(mesh, field)
     vs = project_points(mesh.points, view)
     k0, k1 = _plane_range(regions, clip)
     if method == "brute":
@@ -228,6 +222,23 @@ def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=N
 
 
 #: Rows per matrix product in :func:`project_points`.
+def resolve_scalar(mesh, field=None):
+    """(name, values) of the field the slices carry: ``field``, else the mesh's first
+    field; a mesh without fields carries zeros (name None). Every method uses this.
+
+    Raises
+    ------
+    FieldError
+        ``field`` is not a point field of the mesh.
+    """
+    if mesh.fields:
+        name = mesh.field_name(field)
+        return name, mesh.fields[name]
+    if field is not None:
+        mesh.field(field)  # raises FieldError
+    return None, np.zeros(mesh.n_points)
+
+
 def project_points(points, view) -> np.ndarray:
     """:meth:`View.project` (kept for callers of the kernel; it projects in
     blocks of rows, see ``constants.PROJECT_BLOCK``).

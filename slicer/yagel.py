@@ -41,7 +41,7 @@ import numpy as np
 
 from .constants import PLANE_SNAP_RTOL
 from .mesh import LOCAL_EDGES, signed_volumes
-from .slicing import CASE_COUNT, CASE_TRIANGLES, _plane_range, snap_depths
+from .slicing import CASE_COUNT, CASE_TRIANGLES, _plane_range, resolve_scalar, snap_depths
 from .spacing import make_regions
 from .stack import SliceStack, SliceStats
 from .zregion import ZRegions
@@ -153,13 +153,7 @@ def slice_mesh_yagel(mesh, view, regions=None, *, field=None, clip=None,
     """
     if not isinstance(regions, ZRegions):
         regions = make_regions(mesh, view, regions=regions)
-    if mesh.fields:
-        name = mesh.field_name(field)
-        scalar = mesh.fields[name]
-    elif field is not None:
-        scalar = mesh.field(field)  # raises FieldError
-    else:
-        name, scalar = None, np.zeros(mesh.n_points)
+    name, scalar = resolve_scalar(mesh, field)
     vs = view.project(mesh.points)
     arrays = _mesh_arrays(mesh)
     # view space (x, y, depth) has det(basis) = -1: positive tets turn negative
