@@ -232,7 +232,8 @@ def test_planes_through_vertices_and_along_edges():
     check_manifold(s)
 
 
-def test_plane_through_one_vertex_of_a_tet():
+@pytest.mark.parametrize("method", ["zregion", "brute", "yagel"])
+def test_plane_through_one_vertex_of_a_tet(method):
     mesh = single_tet()
     up = View.create((0.0, 0.0, 1.0), (0.0, 1.0, 0.0))     # depth = z
     down = View.create((0.0, 0.0, -1.0), (0.0, 1.0, 0.0))  # depth = -z
@@ -240,7 +241,8 @@ def test_plane_through_one_vertex_of_a_tet():
     # cut (area 1/2), one at its min depth is not, a lone apex gives nothing
     for view, p, area in ((up, 0.0, 0.0), (down, 0.0, 0.5), (up, 1.0, 0.0),
                           (down, -1.0, 0.0), (up, 0.5, 0.125), (down, -0.5, 0.125)):
-        stack = slice_mesh(mesh, view, ZRegions.from_bounds([p - 0.25, p + 0.25]))
+        stack = slice_mesh(mesh, view, ZRegions.from_bounds([p - 0.25, p + 0.25]),
+                           method=method)
         assert stack.plane_areas()[0] == pytest.approx(area)
         assert stack.n_triangles == (1 if area else 0)
 

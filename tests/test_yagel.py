@@ -16,7 +16,7 @@ from slicer.spacing import depth_range
 from slicer.yagel import (CUT_COUNT, CUT_ORIENTED, CUT_TRIANGLES, slice_mesh_yagel,
                           slice_projected_yagel)
 
-from _meshes import box_mesh, delaunay_mesh, random_direction, single_tet, up_for
+from _meshes import box_mesh, delaunay_mesh, random_direction, up_for
 
 SETTINGS = settings(max_examples=25, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -172,15 +172,7 @@ def test_planes_through_vertices_edges_and_faces_are_welded_alike():
         assert np.unique(und, axis=0, return_counts=True)[1].max() <= 2
 
 
-def test_plane_through_one_vertex_of_a_tet():
-    mesh = single_tet()
-    up = View.create((0.0, 0.0, 1.0), (0.0, 1.0, 0.0))     # depth = z
-    down = View.create((0.0, 0.0, -1.0), (0.0, 1.0, 0.0))  # depth = -z
-    for view, p, area in ((up, 0.0, 0.0), (down, 0.0, 0.5), (up, 1.0, 0.0),
-                          (down, -1.0, 0.0), (up, 0.5, 0.125), (down, -0.5, 0.125)):
-        stack = slice_mesh_yagel(mesh, view, ZRegions.from_bounds([p - 0.25, p + 0.25]))
-        assert stack.plane_areas()[0] == pytest.approx(area)
-        assert stack.n_triangles == (1 if area else 0)
+# (planes through one vertex of a tet: tests/test_slicing.py, for every method)
 
 
 # ------------------------------------------------------------- counts
