@@ -241,7 +241,6 @@ class RenderTimer:
 # ------------------------------------------------------------ memory probe
 def probe(spec):
     """Slice once in this (fresh) process and report its memory; prints JSON."""
-    import resource
     import tracemalloc
 
     import psutil
@@ -426,7 +425,6 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
         memory="all", render=True, brute_budget=BRUTE_BUDGET_S, max_stack_gb=MAX_STACK_GB,
         chunk_study=True, progress=True, log=print):
     """Run the experiment; returns the results dict (see module docstring)."""
-    import slicer
     from slicer import View, slice_mesh
     from slicer.spacing import depth_range, make_regions, nyquist_regions
     from slicer.zregion import ZRegionIndex

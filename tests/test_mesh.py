@@ -133,7 +133,6 @@ def test_pyvista_round_trip_and_hex_splitting(tmp_path):
 
 
 def test_cell_data_is_not_point_data():
-    import pyvista as pv
     grid = to_pyvista(single_tet())
     grid.point_data.clear()
     grid.cell_data["c"] = [1.0]

@@ -3,7 +3,6 @@
 import csv
 import json
 
-import pytest
 
 
 def test_quick_run(tmp_path):

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from slicer import MeshError, SlicingError, TetMesh, View, ZRegions, slice_mesh
+from slicer import MeshError, SlicingError, TetMesh, View, slice_mesh
 from slicer.mesh import LOCAL_EDGES
 
 from _meshes import box_mesh, convex_section_area, delaunay_mesh, random_direction, up_for

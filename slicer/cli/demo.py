@@ -30,7 +30,6 @@ def register(sub):
 def run(args):
     import time
 
-    import numpy as np
 
     from ..io import load_mesh
     from ..scene import Scene, dataset_defaults, parse_size
