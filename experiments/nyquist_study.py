@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments._util import json_default
+
 RESULTS = Path(__file__).resolve().parent / "results" / "nyquist"
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "results.md"
 SECTION = "## Image quality and the Nyquist hypothesis"
@@ -711,7 +713,7 @@ def main(argv=None):
             "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                         "platform": platform.platform()}}
     with open(args.out / "nyquist_study.json", "w") as f:
-        json.dump({"meta": meta, "results": results}, f, indent=1, default=_json)
+        json.dump({"meta": meta, "results": results}, f, indent=1, default=json_default)
     if results:
         _plot(results, args)
     md = _markdown(results, skipped_data, args, command)
@@ -748,16 +750,6 @@ def _rewrite(args):
     if args.update_docs:
         _update_docs(md, args.out)
     return 0
-
-
-def _json(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
 
 
 if __name__ == "__main__":

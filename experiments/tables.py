@@ -48,6 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments._util import json_default
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The paper's figures (SGI R10000 194 MHz): per dataset its tet count and, per
@@ -690,21 +692,11 @@ def write_outputs(results, out):
         for r in results["wide"]:
             w.writerow(r)
     with open(out / "tables.json", "w") as f:
-        json.dump(results, f, indent=1, default=_json_default)
+        json.dump(results, f, indent=1, default=json_default)
     (out / "tables.md").write_text(markdown(results))
     plot(results, out / "tables_time.png")
     return [out / n for n in ("tables_long.csv", "tables.csv", "tables.json", "tables.md",
                               "tables_time.png")]
-
-
-def _json_default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
 
 
 def _f(x, fmt="{:.3f}", none="–"):
