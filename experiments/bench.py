@@ -112,7 +112,7 @@ def machine():
         rev = None
     gl = None
     try:
-        from slicer.render import context_info
+        from slicer.render.gl import context_info
         gl = context_info()
     except Exception as exc:
         gl = {"error": f"{type(exc).__name__}: {exc}"}
@@ -141,11 +141,11 @@ def bench_slicing(mesh, view, field, regions, repeat, brute_budget, rows):
     """Slicing alone: backends and methods side by side."""
     from slicer import slice_mesh
     from slicer.slicing import draw_plan, mesh_arrays
-    from slicer.spacing import make_regions, nyquist_regions
+    from slicer.spacing import make_regions, nyquist_count
     mesh.tet_edges
     mesh_arrays(mesh)  # per-mesh tables, once (excluded, like the edge table)
     zr = make_regions(mesh, view, regions=regions)
-    out = {"regions": regions, "nyquist_regions": nyquist_regions(mesh, view), "runs": {}}
+    out = {"regions": regions, "nyquist_regions": nyquist_count(mesh, view), "runs": {}}
     cases = [("zregion", "numpy"), ("zregion", "jax"), ("yagel", "numpy"), ("brute", "numpy")]
     reps = 2 * repeat + 1
     for method, backend in cases:
@@ -243,7 +243,7 @@ def bench_memory(renderer, mesh, view, field, tf, regions):
 
 def reference_image(mesh, view, tf, field, size, cache_dir, name):
     """The exact reference (slicer.reference), cached on disk by scene."""
-    from slicer.reference import render_reference
+    from slicer.render.reference import render_reference
     key = json.dumps([name, mesh.n_tets, mesh.n_points, field, view.to_dict(),
                       tf.to_dict() if hasattr(tf, "to_dict") else repr(tf), list(size)],
                      sort_keys=True, default=str)
@@ -261,7 +261,7 @@ def reference_image(mesh, view, tf, field, size, cache_dir, name):
 
 
 def image_of(rgba, background):
-    from slicer.composite import over_background
+    from slicer.render.image import over_background
     return np.clip(over_background(np.asarray(rgba, np.float64), background), 0.0, 1.0)
 
 
@@ -293,7 +293,7 @@ def _measured(quality):
 
 def bench_peers(mesh, view, tf, field, size, background, peers, repeat, timeout, ref_image):
     from slicer.metrics import compare
-    from slicer.peers import render_peer
+    from slicer.render.peers import render_peer
     out = {}
     for name in peers:
         try:
@@ -504,7 +504,7 @@ def update_docs(out):
 
 # ------------------------------------------------------------------ main
 def run(args):
-    from slicer.render import Renderer
+    from slicer.render.gl import Renderer
     cfg = dict(datasets=tuple(args.datasets.split(",")) if args.datasets else DATASETS,
                size=tuple(args.size), repeat=args.repeat,
                peers=tuple(p for p in args.peers.split(",") if p) if args.peers is not None
@@ -513,7 +513,7 @@ def run(args):
     if args.quick:
         cfg.update(QUICK)
     if cfg["peers"] is None:
-        from slicer.peers import PEERS
+        from slicer.render.peers import PEERS
         cfg["peers"] = PEERS
     results = {"machine": machine(), "config": {k: list(v) if isinstance(v, tuple) else v
                                                 for k, v in cfg.items()}, "datasets": {}}

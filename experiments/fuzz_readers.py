@@ -70,7 +70,7 @@ NUMBER = re.compile(rb"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
 # ------------------------------------------------------------------ seeds
 def _grid(n=2):
     """Points and 6-tet Kuhn connectivity of an n x n x n cube grid."""
-    from slicer.default_mesh import structured_tets
+    from slicer.io.structured import structured_tets
     a = np.linspace(0.0, 1.0, n + 1)
     x, y, z = np.meshgrid(a, a, a, indexing="ij")
     pts = np.stack([x.ravel("F"), y.ravel("F"), z.ravel("F")], axis=1)

@@ -74,8 +74,8 @@ def scene_for(name, mesh):
 
 def spacings(mesh, view, relaxed, max_planes):
     """[(label, regions, note)]: the relaxed count and Nyquist (capped)."""
-    from slicer.spacing import nyquist_regions
-    nyq = int(nyquist_regions(mesh, view))
+    from slicer.spacing import nyquist_count
+    nyq = int(nyquist_count(mesh, view))
     out = [(f"relaxed {relaxed}", relaxed, "")]
     if nyq <= max_planes:
         out.append((f"nyquist {nyq}", nyq, ""))
@@ -146,7 +146,7 @@ def render_levels(renderer, stacks, tf, view, rounds):
 def get_renderer(size):
     try:
         from slicer.errors import RenderError
-        from slicer.render import Renderer
+        from slicer.render.gl import Renderer
     except ImportError as exc:
         return None, f"no renderer ({exc}): render columns left empty"
     try:
@@ -157,7 +157,7 @@ def get_renderer(size):
 
 def get_reference(mesh, view, tf, size):
     try:
-        from slicer.reference import render_reference
+        from slicer.render.reference import render_reference
     except ImportError as exc:
         return None, None, f"no exact reference ({exc})"
     t = time.perf_counter()

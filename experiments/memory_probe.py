@@ -82,7 +82,7 @@ def big(regions=(), size=(512, 512)):
     import numpy as np  # noqa: F401
 
     import slicer
-    from slicer.render import Renderer, get_context
+    from slicer.render.gl import Renderer, get_context
     from slicer.scene import Scene, dataset_defaults
     get_context()
     can_reset = _reset_peak()

@@ -61,7 +61,7 @@ def _configs(args):
 
     out = []
     if args.quick:
-        from slicer.default_mesh import default_mesh
+        from slicer.io.default_mesh import default_mesh
         from slicer.transfer import default_transfer
         from slicer.view import View
         mesh = default_mesh(8, 16, 8)
@@ -105,9 +105,9 @@ def _estimated_triangles(mesh, view, planes):
 def _plan(mesh, view, tf, args):
     """The renders of one configuration: (kind, label, regions or count, multiple)."""
     from slicer.adaptive import adaptive_regions, importance_profile
-    from slicer.spacing import nyquist_regions
+    from slicer.spacing import nyquist_count
 
-    nyq = nyquist_regions(mesh, view)
+    nyq = nyquist_count(mesh, view)
     # the paper's counts, then doublings up to N (to see where error levels off
     # when N itself is over the budget)
     uniform = set(args.uniform)
@@ -151,8 +151,8 @@ def _plan(mesh, view, tf, args):
 
 def _reference(name, vname, mesh, view, tf, size, cache_dir, use_cache):
     """The exact reference, cached on disk by a hash of everything that defines it."""
-    from slicer.composite import RenderResult
-    from slicer.reference import render_reference
+    from slicer.render.result import RenderResult
+    from slicer.render.reference import render_reference
 
     key = json.dumps({"mesh": [mesh.source, mesh.n_points, mesh.n_tets,
                                float(np.sum(mesh.points))],
@@ -181,7 +181,7 @@ class _Backend:
         if want == "gl":
             from slicer.errors import RenderError
             try:
-                from slicer.render import shared_renderer
+                from slicer.render.gl import shared_renderer
                 self.renderer = shared_renderer(size)
             except (ImportError, RenderError) as exc:
                 print(f"nyquist_study: no OpenGL ({exc}); using the software compositor",
@@ -207,7 +207,7 @@ def run_config(name, mesh, view, tf, vname, args, backend):
     from scipy.ndimage import binary_erosion
 
     from slicer.metrics import compare
-    from slicer.peers import render_peers
+    from slicer.render.peers import render_peers
 
     size = args.size
     t0 = time.perf_counter()
@@ -262,10 +262,10 @@ def slab_check(args):
     L = 0.7, opacity 1.5 per unit distance, 64 x 64), its grid regular or with interior
     vertices moved (jitter 0.2 of a cell). Every interior pixel should be
     1 - exp(-1.5 L). Returns one row per (jitter, renderer)."""
-    from slicer.default_mesh import structured_tets
+    from slicer.io.structured import structured_tets
     from slicer.mesh import TetMesh
-    from slicer.peers import render_peers
-    from slicer.reference import render_reference
+    from slicer.render.peers import render_peers
+    from slicer.render.reference import render_reference
     from slicer.transfer import TransferFunction
     from slicer.view import View
 
@@ -658,7 +658,7 @@ def parse_args(argv=None):
             ds, _, vw = item.partition(":")
             sel.setdefault(ds, []).append(vw)
         args.views = sel
-    from slicer.peers import PEERS
+    from slicer.render.peers import PEERS
     from slicer.scene import parse_size
     args.size = parse_size(args.size) if args.size else ((48, 48) if args.quick else (512, 512))
     args.out = args.out or (RESULTS.parent / "nyquist_quick" if args.quick else RESULTS)

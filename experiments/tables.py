@@ -207,7 +207,7 @@ class RenderTimer:
             self.note = "render not requested (--no-render)"
             return
         try:
-            from slicer.render import Renderer
+            from slicer.render.gl import Renderer
             from slicer.transfer import default_transfer
             self.renderer = Renderer(RENDER_SIZE)
             self.default_transfer = default_transfer
@@ -359,7 +359,7 @@ def candidate_views(mesh, name):
                          ("-y", (0, -1, 0), (0, 0, 1)), ("+y", (0, 1, 0), (0, 0, 1))):
         out[label] = View.fit(mesh.bounds, d, up)
     try:
-        from slicer.datasets import get_info
+        from slicer.io.datasets import get_info
         v = get_info(name).view
         if v:
             d = ", ".join(f"{c:g}" for c in v.get("direction", (0, 0, -1)))
@@ -400,11 +400,11 @@ def view_check(mesh, name):
 
 def nyquist_hypotheses(mesh, view):
     """Spx: which region rule gives the paper's 164 planes and 8.02 slices/tet."""
-    from slicer.spacing import depth_range, nyquist_regions
+    from slicer.spacing import depth_range, nyquist_count
     from slicer.zregion import ZRegions
     z0, z1 = depth_range(mesh, view)
     e = mesh.e_min
-    k_ours = nyquist_regions(mesh, view)
+    k_ours = nyquist_count(mesh, view)
     out = [{"rule": f"ours: K = floor(extent / e_min) + 1 = {k_ours}, uniform",
             "n_planes": k_ours,
             "avg_slices_per_tet": avg_slices(mesh, view, ZRegions.uniform_regions(z0, z1,
@@ -428,7 +428,7 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
         chunk_study=True, progress=True, log=print):
     """Run the experiment; returns the results dict (see module docstring)."""
     from slicer import View, slice_mesh
-    from slicer.spacing import depth_range, make_regions, nyquist_regions
+    from slicer.spacing import depth_range, make_regions, nyquist_count
     from slicer.zregion import ZRegionIndex
     from tqdm import tqdm
 
@@ -463,7 +463,7 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
             field = mesh.field_name() if mesh.fields else None
             scalar = mesh.fields[field] if field else np.zeros(mesh.n_points)
             z0, z1 = depth_range(mesh, view)
-            nyq = nyquist_regions(mesh, view)
+            nyq = nyquist_count(mesh, view)
             info = {"title": TITLES.get(name, name), "n_tets": mesh.n_tets,
                     "n_points": mesh.n_points, "n_degenerate": mesh.n_degenerate,
                     "n_edges": int(len(mesh.edges)), "field": field, "e_min": mesh.e_min,
@@ -594,7 +594,7 @@ def profile(spec, out, data_dir=None):
     from line_profiler import LineProfiler
 
     import slicer.slicing as S
-    import slicer.yagel as Y
+    import slicer.slicing.yagel as Y
     from slicer import View, slice_mesh
     from slicer.spacing import make_regions
     name, _, n = spec.partition(":")

@@ -11,7 +11,7 @@ Modules, one per feature: :mod:`lod.lift` (the height field),
 :mod:`lod.topology` (outline, manifoldness), :mod:`lod.collapse` (collapse
 records, representatives, fold-over repair), :mod:`lod.decimate` (the run),
 :mod:`lod.levels` (levels, budgets, error bounds, :func:`apply_lod`),
-:mod:`lod.locate` (point location) and :mod:`lod.error` (errors per level).
+:mod:`lod.locate` (point location) and :mod:`lod.accuracy` (errors per level).
 
 >>> import slicer, lod
 >>> mesh = slicer.load_mesh("default")
@@ -19,10 +19,12 @@ records, representatives, fold-over repair), :mod:`lod.decimate` (the run),
 >>> coarse = lod.apply_lod(stack, "low")           # 90 % of the triangles removed
 """
 
-from .decimate import Decimation, decimate, decimate_slice, simplify_stack
-from .error import scalar_error
-from .errors import LodError
-from .levels import Level, LevelSet, apply_lod, build_levels, resolve_level
+from slicer.errors import LodError
+
+from .accuracy import scalar_error
+from .decimate import Decimation, simplify_stack
+from .levels import Level, LevelSet, apply_lod, build_levels, decimate, decimate_slice, \
+    resolve_level
 from .lift import lift
 
 __all__ = ["Decimation", "Level", "LevelSet", "LodError", "apply_lod", "build_levels",

@@ -36,11 +36,11 @@ import numpy as np
 
 from slicer.constants import (LOD_AGGRESSIVENESS, LOD_FOLD_RTOL, LOD_MAX_PASSES,
                               LOD_MIN_TRIANGLES, LOD_PASS_MIN_GAIN, LOD_WEIGHT)
-from slicer.stack import SliceStack
+from slicer.stack import PlaneSlices, SliceStack, StackBuilder
 
 from .collapse import (cluster_roots, collapse_triangles, death_times, repair_foldovers,
                        representatives, vertex_quadrics)
-from .errors import LodError
+from slicer.errors import LodError
 from .lift import lift, normalisation
 from .topology import manifold_defects
 
@@ -204,12 +204,16 @@ def assemble(stack, triangles, keep, **meta):
     to = np.zeros(k + 1, np.int64)
     np.cumsum(np.bincount(vplane[src], minlength=k), out=vo[1:])
     np.cumsum(np.bincount(tplane, minlength=k), out=to[1:])
+    v = stack.vertices[src]
+    out = StackBuilder(k)
+    out.add(PlaneSlices(x=v[:, 0], y=v[:, 1], depth=v[:, 2], scalars=stack.scalars[src],
+                        edge_ids=stack.edge_ids[src], weights=stack.weights[src],
+                        triangles=new[tri], vertex_offsets=vo, triangle_offsets=to))
     m = dict(stack.meta)
     m.update(meta)
     m["lod_source_vertices"] = src
-    return replace(stack, vertices=stack.vertices[src], scalars=stack.scalars[src],
-                   edge_ids=stack.edge_ids[src], weights=stack.weights[src],
-                   triangles=new[tri], vertex_offsets=vo, triangle_offsets=to, meta=m)
+    return out.build(stack.plane_depths, stack.plane_spacing, stack.plane_ids, stack.stats,
+                     stack.field, m)
 
 
 def simplify_stack(stack, reduction=0.95, *, weight=LOD_WEIGHT, aggressiveness=LOD_AGGRESSIVENESS,
@@ -298,56 +302,3 @@ def simplify_stack(stack, reduction=0.95, *, weight=LOD_WEIGHT, aggressiveness=L
                       weight=float(weight), aggressiveness=aggressiveness,
                       min_triangles=int(min_triangles), max_reduction=reduction,
                       passes=tuple(passes), seconds=time.perf_counter() - t_start)
-
-
-def decimate(stack, reduction=None, *, target_count=None, **kwargs) -> SliceStack:
-    """A decimated copy of ``stack`` (one level; see :func:`lod.build_levels` for several).
-
-    Parameters
-    ----------
-    stack : SliceStack
-    reduction : float in [0, 1), optional
-        Fraction of the triangles to remove.
-    target_count : int, optional
-        Triangle budget for the whole stack instead.
-    **kwargs
-        ``weight``, ``aggressiveness``, ``min_triangles``
-        (:func:`simplify_stack`).
-
-    Returns
-    -------
-    SliceStack
-    """
-    from .levels import build_levels
-    if (reduction is None) == (target_count is None):
-        raise LodError("give exactly one of reduction and target_count")
-    if target_count is not None:
-        return build_levels(stack, (), **kwargs).for_budget(target_count).stack
-    return build_levels(stack, (check_reduction(reduction),), **kwargs)[-1].stack
-
-
-def decimate_slice(slice_mesh, reduction=None, *, target_count=None, **kwargs):
-    """Decimate one :class:`~slicer.stack.SliceMesh` (a one-plane stack underneath).
-
-    Returns
-    -------
-    SliceMesh
-    """
-    from slicer.stack import SliceMesh, SliceStats
-    sm = slice_mesh
-    if not isinstance(sm, SliceMesh):
-        raise LodError(f"expected a SliceMesh, got {type(sm).__name__}")
-    nv, nt = len(sm.vertices), len(sm.triangles)
-    one = SliceStack(
-        vertices=np.column_stack([sm.vertices, np.full(nv, sm.depth)]),
-        scalars=np.asarray(sm.scalars, np.float64), edge_ids=np.asarray(sm.edge_ids),
-        weights=np.asarray(sm.weights, np.float64),
-        triangles=np.asarray(sm.triangles, np.int64).reshape(-1, 3),
-        vertex_offsets=np.array([0, nv]), triangle_offsets=np.array([0, nt]),
-        plane_depths=np.array([sm.depth]), plane_spacing=np.array([sm.spacing]),
-        plane_ids=np.zeros(1, np.int64), stats=SliceStats(0, 1, 0, 0, 0.0, 0.0, 0))
-    if target_count is not None and reduction is None:
-        out = decimate(one, target_count=target_count, **kwargs)
-    else:
-        out = decimate(one, reduction, target_count=target_count, **kwargs)
-    return out.plane(0)

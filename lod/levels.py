@@ -16,10 +16,10 @@ from dataclasses import dataclass, field as dc_field
 import numpy as np
 
 from slicer.constants import LOD_LEVELS, LOD_NAMED_LEVELS, LOD_RECORD_MARGIN
-from slicer.stack import SliceStack
+from slicer.stack import SliceMesh, SliceStack, SliceStats
 
 from .decimate import Decimation, check_reduction, simplify_stack
-from .errors import LodError
+from slicer.errors import LodError
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,7 +101,7 @@ class LevelSet:
 
     def errors(self, i) -> dict:
         """:func:`lod.error.scalar_error` of level ``i`` (cached)."""
-        from .error import scalar_error
+        from .accuracy import scalar_error
         if i not in self._errors:
             self._errors[i] = scalar_error(self.stack, self.levels[i].stack)
         return self._errors[i]
@@ -275,3 +275,54 @@ def apply_lod(stack, level, **kwargs) -> SliceStack:
     if r == 0.0:
         return stack
     return build_levels(stack, (r,), **kwargs)[0].stack
+
+
+def decimate(stack, reduction=None, *, target_count=None, **kwargs) -> SliceStack:
+    """A decimated copy of ``stack`` (one level; see :func:`lod.build_levels` for several).
+
+    Parameters
+    ----------
+    stack : SliceStack
+    reduction : float in [0, 1), optional
+        Fraction of the triangles to remove.
+    target_count : int, optional
+        Triangle budget for the whole stack instead.
+    **kwargs
+        ``weight``, ``aggressiveness``, ``min_triangles``
+        (:func:`simplify_stack`).
+
+    Returns
+    -------
+    SliceStack
+    """
+    if (reduction is None) == (target_count is None):
+        raise LodError("give exactly one of reduction and target_count")
+    if target_count is not None:
+        return build_levels(stack, (), **kwargs).for_budget(target_count).stack
+    return build_levels(stack, (check_reduction(reduction),), **kwargs)[-1].stack
+
+
+def decimate_slice(slice_mesh, reduction=None, *, target_count=None, **kwargs):
+    """Decimate one :class:`~slicer.stack.SliceMesh` (a one-plane stack underneath).
+
+    Returns
+    -------
+    SliceMesh
+    """
+    sm = slice_mesh
+    if not isinstance(sm, SliceMesh):
+        raise LodError(f"expected a SliceMesh, got {type(sm).__name__}")
+    nv, nt = len(sm.vertices), len(sm.triangles)
+    one = SliceStack(
+        vertices=np.column_stack([sm.vertices, np.full(nv, sm.depth)]),
+        scalars=np.asarray(sm.scalars, np.float64), edge_ids=np.asarray(sm.edge_ids),
+        weights=np.asarray(sm.weights, np.float64),
+        triangles=np.asarray(sm.triangles, np.int64).reshape(-1, 3),
+        vertex_offsets=np.array([0, nv]), triangle_offsets=np.array([0, nt]),
+        plane_depths=np.array([sm.depth]), plane_spacing=np.array([sm.spacing]),
+        plane_ids=np.zeros(1, np.int64), stats=SliceStats(0, 1, 0, 0, 0.0, 0.0, 0))
+    if target_count is not None and reduction is None:
+        out = decimate(one, target_count=target_count, **kwargs)
+    else:
+        out = decimate(one, reduction, target_count=target_count, **kwargs)
+    return out.plane(0)

@@ -14,7 +14,7 @@ import numpy as np
 
 from slicer.constants import LOD_WEIGHT as DEFAULT_WEIGHT
 
-from .errors import LodError
+from slicer.errors import LodError
 
 
 def normalisation(xy, scalars):

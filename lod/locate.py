@@ -14,7 +14,7 @@ import numpy as np
 
 from slicer.constants import LOD_LOCATE_TOL
 
-from .errors import LodError
+from slicer.errors import LodError
 
 #: Candidate (point, triangle) pairs tested at once; bounds working memory.
 _CHUNK = 2_000_000

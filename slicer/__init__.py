@@ -1,29 +1,42 @@
 """Volume rendering of unstructured tetrahedral meshes by incremental slicing.
 
-The pure computation (mesh, view, z-regions, slicing, spacing) is NumPy;
-rendering lives in :mod:`slicer.render`, the only module importing moderngl.
+The front door:
 
 >>> import slicer
->>> mesh = slicer.load_mesh("default")
->>> view = slicer.View.default(mesh)
->>> stack = slicer.slice_mesh(mesh, view, regions=32)
+>>> result = slicer.render("default", regions="nyquist")   # a dataset, file, mesh or scene
+>>> result.save("default.png")                              # or show it in Jupyter
+
+The data flow, one subpackage or module a step (``docs/design.md``):
+:mod:`slicer.io` (meshes in) -> :mod:`slicer.mesh` -> :mod:`slicer.view` ->
+:mod:`slicer.zregion` and :mod:`slicer.spacing` -> :mod:`slicer.slicing` ->
+:mod:`slicer.stack` -> :mod:`lod` -> :mod:`slicer.render` (images out).
 """
 
-from .errors import (DatasetError, FieldError, MeshError, RenderError, SlicerError,
-                     SlicingError, ViewError)
-from .io import load_mesh
+import sys as _sys
+
+from .errors import (DatasetError, FieldError, ImageError, LodError, MeshError, RenderError,
+                     SceneError, SlicerError, SlicingError, TransferFunctionError, ViewError)
+from .io import datasets, load_mesh
 from .mesh import TetMesh
+from .metrics import compare
+from .render import RenderResult, render
+from .scene import Scene, load_scene
 from .slicing import slice_mesh
-from .spacing import make_regions, nyquist_regions, nyquist_spacing
+from .spacing import make_regions, nyquist_count, nyquist_spacing
 from .stack import SliceMesh, SliceStack, SliceStats
+from .transfer import TransferFunction, preset
 from .view import View
 from .zregion import ZRegionIndex, ZRegions
+
+# ``import slicer.datasets`` / ``from slicer.datasets import load_scene`` (as os.path)
+_sys.modules[__name__ + ".datasets"] = datasets
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "DatasetError", "FieldError", "MeshError", "RenderError", "SlicerError", "SlicingError",
-    "ViewError", "load_mesh", "TetMesh", "slice_mesh", "make_regions", "nyquist_regions",
-    "nyquist_spacing", "SliceMesh", "SliceStack", "SliceStats", "View", "ZRegionIndex",
-    "ZRegions",
+    "render", "RenderResult", "load_mesh", "datasets", "TetMesh", "View", "TransferFunction",
+    "preset", "Scene", "load_scene", "compare", "slice_mesh", "make_regions", "nyquist_regions",
+    "nyquist_spacing", "SliceMesh", "SliceStack", "SliceStats", "ZRegionIndex", "ZRegions",
+    "SlicerError", "DatasetError", "FieldError", "ImageError", "LodError", "MeshError",
+    "RenderError", "SceneError", "SlicingError", "TransferFunctionError", "ViewError",
 ]

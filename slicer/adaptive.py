@@ -50,7 +50,7 @@ import numpy as np
 
 from .constants import ADAPTIVE_BINS_PER_NYQUIST, ADAPTIVE_MIN_BINS, DEFAULT_REGIONS, LUT_SIZE
 from .errors import SlicingError
-from .spacing import depth_range, nyquist_regions
+from .spacing import depth_range, nyquist_count
 from .zregion import ZRegions
 
 __all__ = ["adaptive_regions", "importance_profile", "ImportanceProfile"]
@@ -204,7 +204,7 @@ def importance_profile(mesh, view, *, tf=None, field=None, bins=None,
     """
     z0, z1 = depth_range(mesh, view)
     if bins is None:
-        bins = max(ADAPTIVE_MIN_BINS, ADAPTIVE_BINS_PER_NYQUIST * nyquist_regions(mesh, view))
+        bins = max(ADAPTIVE_MIN_BINS, ADAPTIVE_BINS_PER_NYQUIST * nyquist_count(mesh, view))
     edges = np.linspace(z0, z1, int(bins) + 1)
     widths = np.diff(edges)
     vs = view.project(mesh.points)
@@ -302,7 +302,7 @@ def adaptive_regions(mesh, view, budget, *, tf=None, field=None, relaxed=DEFAULT
         raise SlicingError(f"relaxed must be a positive integer (regions), got {relaxed!r}")
     z0, z1 = depth_range(mesh, view)
     extent = z1 - z0
-    n_nyq = nyquist_regions(mesh, view)
+    n_nyq = nyquist_count(mesh, view)
     ds_o = extent / n_nyq
     if min_spacing is not None:
         ds_o = float(min_spacing)

@@ -21,8 +21,31 @@ NYQUIST_MARGIN = 0.0
 #: Default number of z-regions (one slicing plane each).
 DEFAULT_REGIONS = 32
 
+# ------------------------------------------------------------- choices (CLI and API)
+#: Slicing methods: the paper's z-regions, Yagel et al.'s sweep, brute force.
+SLICING_METHODS = ("zregion", "yagel", "brute")
+
+#: Implementations of the z-region kernel (``backend=``).
+BACKENDS = ("numpy", "jax")
+
+#: Image makers (``renderer=``): OpenGL, or the NumPy software compositor.
+RENDERERS = ("gl", "software")
+
+#: Where the slices are computed (``slicing=``): CPU kernels, or a geometry shader.
+SLICING_DEVICES = ("cpu", "gpu")
+
+#: Colour spaces colour interpolation can run in.
+COLOR_SPACES = ("srgb", "oklab", "cielab", "cam16ucs")
+
+#: Slab opacity conventions (``opacity_model=``): VTK's unstructured mappers'
+#: ``1 - exp(-a ds / u)``, or VTK's image ray caster's ``1 - (1 - a)^(ds / u)``.
+OPACITY_MODELS = ("exponential", "vtk-image")
+
 #: Default image size (width, height).
 DEFAULT_IMAGE_SIZE = (512, 512)
+
+#: Largest image side any renderer accepts (the GL context may allow less).
+MAX_IMAGE_SIDE = 16384
 
 #: Relative tolerance used by tests comparing float64 slicing results of two
 #: methods (they share no arithmetic order guarantee).

@@ -56,3 +56,15 @@ class RenderError(SlicerError, RuntimeError):
 
 class TransferFunctionError(SlicerError, ValueError):
     """An invalid transfer function: bad control points, colours or colour space."""
+
+
+class SceneError(SlicerError, ValueError):
+    """An unreadable or inconsistent scene file."""
+
+
+class ImageError(SlicerError, ValueError):
+    """An image of the wrong shape, type or value range."""
+
+
+class LodError(SlicerError, ValueError):
+    """Bad LoD parameters (reduction, level name, budget, weight) or inputs."""

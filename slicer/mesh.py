@@ -311,6 +311,29 @@ class TetMesh:
         v = self.field(name)[self.used_points]
         return float(v.min()), float(v.max())
 
+    def scalar(self, field=None):
+        """``(name, values)`` of the field slices carry: ``field``, else the first;
+        a mesh without fields carries zeros (name None).
+
+        Raises
+        ------
+        FieldError
+            ``field`` is not a point field of the mesh.
+        """
+        if self.fields:
+            name = self.field_name(field)
+            return name, self.fields[name]
+        if field is not None:
+            self.field(field)  # raises FieldError
+        return None, np.zeros(self.n_points)
+
+    def scalar_range(self, field=None) -> tuple[float, float]:
+        """(min, max) of the field slices carry (``field``, else the first);
+        (0, 1) for a mesh without fields, whose slices carry zeros."""
+        if not self.fields:
+            return 0.0, 1.0
+        return self.field_range(self.field_name(field))
+
     def __repr__(self):
         return (f"TetMesh(source={self.source!r}, n_points={self.n_points}, "
                 f"n_tets={self.n_tets}, fields={list(self.fields)})")

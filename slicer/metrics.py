@@ -37,15 +37,11 @@ import numpy as np
 
 from .constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL, \
     SSIM_K1, SSIM_K2, SSIM_SIGMA, SSIM_TRUNCATE
-from .errors import SlicerError
+from .errors import ImageError
 
 __all__ = ["ImageDifference", "as_rgb", "foreground_mask", "delta_e", "psnr", "ssim",
            "ssim_map", "compare", "write_heatmap", "load_image", "srgb_to_lab",
            "lab_to_srgb"]
-
-
-class ImageError(SlicerError, ValueError):
-    """An image of the wrong shape, type or value range."""
 
 
 # --------------------------------------------------------------- inputs

@@ -22,8 +22,8 @@ from __future__ import annotations
 import numpy as np
 
 from .slicing import slice_mesh
-from .spacing import make_regions, nyquist_regions
-from .stack import SliceStack, SliceStats
+from .spacing import make_regions, nyquist_count
+from .stack import SliceStack, SliceStats, StackBuilder
 from .zregion import ZRegions
 
 
@@ -53,36 +53,19 @@ def merge_stacks(a, b, z_min, z_max) -> SliceStack:
     src = [a, b]
     which = np.concatenate([np.zeros(a.n_planes, np.int64), np.ones(b.n_planes, np.int64)])
     local = np.concatenate([np.arange(a.n_planes), np.arange(b.n_planes)])
-    verts, scal, eid, wts, tris = [], [], [], [], []
-    vo, to = [0], [0]
+    out = StackBuilder(len(depth))
     for i in order:
-        s, k = src[which[i]], local[i]
-        v0, v1 = s.vertex_offsets[k], s.vertex_offsets[k + 1]
-        t0, t1 = s.triangle_offsets[k], s.triangle_offsets[k + 1]
-        verts.append(s.vertices[v0:v1])
-        scal.append(s.scalars[v0:v1])
-        eid.append(s.edge_ids[v0:v1])
-        wts.append(s.weights[v0:v1])
-        tris.append(s.triangles[t0:t1] - v0 + vo[-1])
-        vo.append(vo[-1] + v1 - v0)
-        to.append(to[-1] + t1 - t0)
-    cat = lambda xs, shape, dt: np.concatenate(xs) if xs else np.zeros(shape, dt)
+        out.add(src[which[i]].planes(local[i], local[i] + 1))
     sa, sb = a.stats, b.stats
-    m = sa.n_tets
-    stats = SliceStats(n_tets=m, n_planes=len(depth),
+    stats = SliceStats(n_tets=sa.n_tets, n_planes=len(depth),
                        examined_pairs=sa.examined_pairs + sb.examined_pairs,
                        cut_pairs=sa.cut_pairs + sb.cut_pairs,
                        avg_slices_per_tet=sa.avg_slices_per_tet + sb.avg_slices_per_tet,
                        cut_planes_per_tet=sa.cut_planes_per_tet + sb.cut_planes_per_tet,
                        missed_tets=-1)  # unknown without the per-tet counts
-    return SliceStack(
-        vertices=cat(verts, (0, 3), np.float64), scalars=cat(scal, (0,), np.float64),
-        edge_ids=cat(eid, (0,), np.int64), weights=cat(wts, (0,), np.float64),
-        triangles=cat(tris, (0, 3), np.int64), vertex_offsets=np.asarray(vo, np.int64),
-        triangle_offsets=np.asarray(to, np.int64), plane_depths=depth[order],
-        plane_spacing=voronoi_spacing(depth[order], z_min, z_max),
-        plane_ids=np.arange(len(depth), dtype=np.int64), stats=stats, field=a.field,
-        meta={"progressive": True})
+    return out.build(depth[order], voronoi_spacing(depth[order], z_min, z_max),
+                     np.arange(len(depth), dtype=np.int64), stats, a.field,
+                     {"progressive": True})
 
 
 def refine(mesh, view, stack, z_min, z_max, *, field=None, backend="numpy") -> SliceStack:
@@ -111,7 +94,7 @@ def progressive_stacks(mesh, view, start=16, *, field=None, max_planes=None,
     """
     regions = make_regions(mesh, view, regions=start)
     z_min, z_max = regions.z_min, regions.z_max
-    limit = nyquist_regions(mesh, view) if max_planes is None else int(max_planes)
+    limit = nyquist_count(mesh, view) if max_planes is None else int(max_planes)
     stack = slice_mesh(mesh, view, regions, field=field, backend=backend)
     yield stack
     while 2 * stack.n_planes - 1 <= limit:

@@ -34,8 +34,8 @@ write it; keep it exactly, extra keys are accepted)::
     [render]                      # (extra)
     opacity_model = "exponential" # or "vtk-image"
 
-A missing table or key takes the dataset's default (``slicer.datasets.get_info``
-when that exists) and then the toolkit's. Command-line options override the
+A missing table or key takes the dataset's default (``slicer.datasets.load_scene``)
+and then the toolkit's. Command-line options override the
 file (:meth:`Scene.override`).
 """
 
@@ -51,14 +51,10 @@ import numpy as np
 
 from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
     DEFAULT_REGIONS
-from .errors import SlicerError
+from .errors import SceneError
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
 
-__all__ = ["Scene", "SceneError", "load_scene", "dataset_defaults"]
-
-
-class SceneError(SlicerError, ValueError):
-    """An unreadable or inconsistent scene file."""
+__all__ = ["Scene", "SceneError", "load_scene"]
 
 
 _KNOWN = {
@@ -274,12 +270,6 @@ class Scene:
         return replace(self, **kw)
 
     # ---------------------------------------------------------- resolving
-    def load_mesh(self, data_dir=None, cell_to_point=False):
-        """The scene's mesh (:func:`slicer.io.load_mesh`)."""
-        from .io import load_mesh
-        return load_mesh(self.source, field=self.field, data_dir=data_dir,
-                         cell_to_point=cell_to_point)
-
     def make_view(self, mesh):
         """The :class:`View`: fitted to the mesh's bounds unless given."""
         from .view import View
@@ -310,9 +300,7 @@ class Scene:
     def make_tf(self, mesh) -> TransferFunction:
         """The transfer function, its range resolved to the field's when "auto"."""
         tf = self.transfer if self.transfer is not None else default_transfer(mesh, self.field)
-        if tf.range is None:
-            tf = tf.with_range(*_field_range(mesh, self.field))
-        return tf
+        return tf.for_mesh(mesh, self.field)
 
     @property
     def image_size(self) -> tuple[int, int]:
@@ -332,28 +320,6 @@ def load_scene(path) -> Scene:
     return Scene.load(path)
 
 
-def dataset_defaults(name) -> Scene:
-    """The default view and transfer function a dataset registers, as a Scene.
-
-    Uses ``slicer.datasets.get_info(name)`` (its ``view`` and ``transfer``
-    dicts, in the scene layout) when that module and function exist; an empty
-    Scene otherwise.
-    """
-    try:
-        from . import datasets
-        info = datasets.get_info(name)
-    except (ImportError, AttributeError, KeyError, SlicerError):
-        return Scene(source=name)
-    d = {"mesh": {"source": name}}
-    for key in ("view", "transfer", "image", "slicing"):
-        v = getattr(info, key, None)
-        if isinstance(v, dict) and v:
-            d[key] = v
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return Scene.from_dict(d)
-
-
 _INNER_ARRAY = re.compile(r"\[\n((?:[ \t]*[^\[\]\n]*,\n)+)[ \t]*\]")
 
 
@@ -365,12 +331,6 @@ def _compact_arrays(text):
         return "[" + ", ".join(items) + "]"
     out = _INNER_ARRAY.sub(inline, text)
     return out if tomllib.loads(out) == tomllib.loads(text) else text
-
-
-def _field_range(mesh, field):
-    if not mesh.fields:
-        return 0.0, 1.0
-    return mesh.field_range(mesh.field_name(field))
 
 
 # ------------------------------------------------------------------ parsing

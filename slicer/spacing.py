@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .constants import DEFAULT_REGIONS
 from .errors import SlicingError
 from .zregion import ZRegions
 
@@ -20,12 +21,7 @@ def depth_range(mesh, view) -> tuple[float, float]:
     return float(z.min()), float(z.max())
 
 
-def e_min(mesh) -> float:
-    """Length of the shortest edge of the mesh (its kept cells)."""
-    return mesh.e_min
-
-
-def nyquist_regions(mesh, view) -> int:
+def nyquist_count(mesh, view) -> int:
     """Number of uniform regions whose spacing is strictly below ``e_min``."""
     z0, z1 = depth_range(mesh, view)
     emin = mesh.e_min
@@ -35,9 +31,9 @@ def nyquist_regions(mesh, view) -> int:
 
 
 def nyquist_spacing(mesh, view) -> float:
-    """The Nyquist spacing ``ds_o = extent / nyquist_regions < e_min``."""
+    """The Nyquist spacing ``ds_o = extent / nyquist_count < e_min``."""
     z0, z1 = depth_range(mesh, view)
-    return (z1 - z0) / nyquist_regions(mesh, view)
+    return (z1 - z0) / nyquist_count(mesh, view)
 
 
 def make_regions(mesh, view, *, regions=None, nyquist=False, spacing=None, bounds=None):
@@ -46,8 +42,6 @@ def make_regions(mesh, view, *, regions=None, nyquist=False, spacing=None, bound
     Exactly one of ``regions`` (an int, or the string ``"nyquist"``), ``nyquist``,
     ``spacing`` or ``bounds`` may be given; none means 32 regions.
     """
-    from .constants import DEFAULT_REGIONS
-
     if isinstance(regions, str):
         if regions.strip().lower() != "nyquist":
             try:
@@ -64,7 +58,7 @@ def make_regions(mesh, view, *, regions=None, nyquist=False, spacing=None, bound
         return ZRegions.from_bounds(bounds)
     z0, z1 = depth_range(mesh, view)
     if nyquist:
-        return ZRegions.uniform_regions(z0, z1, nyquist_regions(mesh, view))
+        return ZRegions.uniform_regions(z0, z1, nyquist_count(mesh, view))
     if spacing is not None:
         return ZRegions.from_spacing(z0, z1, spacing)
     return ZRegions.uniform_regions(z0, z1, DEFAULT_REGIONS if regions is None else regions)

@@ -169,6 +169,18 @@ class SliceStack:
     def __iter__(self):
         return (self.plane(i) for i in range(self.n_planes))
 
+    def planes(self, k0, k1) -> "PlaneSlices":
+        """Planes ``k0 .. k1 - 1`` as :class:`PlaneSlices` (views, run-local indices)."""
+        v0, v1 = self.vertex_offsets[k0], self.vertex_offsets[k1]
+        t0, t1 = self.triangle_offsets[k0], self.triangle_offsets[k1]
+        return PlaneSlices(
+            x=self.vertices[v0:v1, 0], y=self.vertices[v0:v1, 1],
+            depth=self.vertices[v0:v1, 2], scalars=self.scalars[v0:v1],
+            edge_ids=self.edge_ids[v0:v1], weights=self.weights[v0:v1],
+            triangles=self.triangles[t0:t1] - v0,
+            vertex_offsets=self.vertex_offsets[k0:k1 + 1] - v0,
+            triangle_offsets=self.triangle_offsets[k0:k1 + 1] - t0)
+
     def triangle_planes(self) -> np.ndarray:
         """(t,) int64: plane index (position in this stack) of every triangle."""
         return np.repeat(np.arange(self.n_planes), np.diff(self.triangle_offsets))
@@ -247,6 +259,140 @@ class SliceStack:
                        z["plane_depths"], z["plane_spacing"], z["plane_ids"], stats,
                        str(z["field"]) or None)
 
+
+@dataclass(frozen=True, eq=False)
+class PlaneSlices:
+    """The slices of a run of consecutive planes, with run-local indices: what
+    every slicing method produces and :class:`StackBuilder` packs.
+
+    Attributes
+    ----------
+    x, y, depth : (v,) float64
+        View-space position of every slice vertex.
+    scalars, weights : (v,) float64
+    edge_ids : (v,) int64
+    triangles : (t, 3) int64
+        Indices into this run's vertices.
+    vertex_offsets, triangle_offsets : (k + 1,) int64
+        Per plane of the run, starting at 0.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    depth: np.ndarray
+    scalars: np.ndarray
+    edge_ids: np.ndarray
+    weights: np.ndarray
+    triangles: np.ndarray
+    vertex_offsets: np.ndarray
+    triangle_offsets: np.ndarray
+
+    @property
+    def n_planes(self) -> int:
+        return len(self.vertex_offsets) - 1
+
+
+class StackBuilder:
+    """Packs :class:`PlaneSlices` of consecutive plane runs into one :class:`SliceStack`.
+
+    With ``max_vertices`` (and/or ``max_triangles``), an upper bound, every
+    run's vertices (triangles) are copied straight into preallocated outputs,
+    so the stack's pages are touched once (holding every run and
+    concatenating at the end touches them twice; first touch is the dear
+    part); the untouched tails are never paged in and the stack holds views
+    of the used heads. Without a bound, runs are kept and concatenated at the
+    end (a single run is used as it is, without a copy).
+    """
+
+    def __init__(self, n_planes, *, max_vertices=None, max_triangles=None):
+        self.n_planes = int(n_planes)
+        self.vo = np.zeros(self.n_planes + 1, np.int64)
+        self.to = np.zeros(self.n_planes + 1, np.int64)
+        self.v0 = self.t0 = self.k = 0
+        self.parts = []
+        self._v = None
+        if max_vertices is not None:
+            nv = int(max_vertices)
+            self._v = (np.empty((nv, 3)), np.empty(nv), np.empty(nv, np.int64), np.empty(nv))
+        self._t = None if max_triangles is None else np.empty((int(max_triangles), 3), np.int64)
+
+    def add(self, p: PlaneSlices):
+        """Append the next run of planes."""
+        n, t, kk = len(p.x), len(p.triangles), p.n_planes
+        v0, t0, k = self.v0, self.t0, self.k
+        if k + kk > self.n_planes:
+            raise ValueError("more planes than the stack was built for")
+        if self._v is not None:
+            vertices, scalars, edge_ids, weights = self._v
+            if v0 + n > len(scalars):
+                raise ValueError("a run of planes exceeds the stack's vertex bound")
+            vertices[v0:v0 + n, 0] = p.x
+            vertices[v0:v0 + n, 1] = p.y
+            vertices[v0:v0 + n, 2] = p.depth
+            scalars[v0:v0 + n] = p.scalars
+            edge_ids[v0:v0 + n] = p.edge_ids
+            weights[v0:v0 + n] = p.weights
+        if self._t is not None:
+            if t0 + t > len(self._t):
+                raise ValueError("a run of planes exceeds the stack's triangle bound")
+            np.add(p.triangles, v0, out=self._t[t0:t0 + t])
+        if self._v is None or self._t is None:
+            self.parts.append(p)
+        self.vo[k + 1:k + kk + 1] = v0 + p.vertex_offsets[1:]
+        self.to[k + 1:k + kk + 1] = t0 + p.triangle_offsets[1:]
+        self.v0, self.t0, self.k = v0 + n, t0 + t, k + kk
+
+    def _vertex_arrays(self):
+        nv = self.v0
+        if self._v is not None:
+            return tuple(a[:nv] for a in self._v)
+        parts = self.parts
+        vertices = np.empty((nv, 3))
+        v0 = 0
+        for p in parts:
+            n = len(p.x)
+            vertices[v0:v0 + n, 0] = p.x
+            vertices[v0:v0 + n, 1] = p.y
+            vertices[v0:v0 + n, 2] = p.depth
+            v0 += n
+        if len(parts) == 1:
+            p = parts[0]
+            return (vertices, np.asarray(p.scalars, np.float64),
+                    np.asarray(p.edge_ids, np.int64), np.asarray(p.weights, np.float64))
+        cat = lambda key, dt: (np.concatenate([getattr(p, key) for p in parts]).astype(  # noqa
+            dt, copy=False) if parts else np.zeros(0, dt))
+        return vertices, cat("scalars", np.float64), cat("edge_ids", np.int64), \
+            cat("weights", np.float64)
+
+    def _triangles(self):
+        if self._t is not None:
+            return self._t[:self.t0]
+        parts = self.parts
+        if len(parts) == 1:
+            return np.asarray(parts[0].triangles, np.int64).reshape(-1, 3)
+        triangles = np.empty((self.t0, 3), np.int64)
+        v0 = t0 = 0
+        for p in parts:
+            n, t = len(p.x), len(p.triangles)
+            np.add(p.triangles, v0, out=triangles[t0:t0 + t])
+            v0, t0 = v0 + n, t0 + t
+        return triangles
+
+    def build(self, plane_depths, plane_spacing, plane_ids, stats, field=None,
+              meta=None) -> "SliceStack":
+        """The stack (every plane added), with its per-plane arrays and stats."""
+        if self.k != self.n_planes:
+            raise ValueError(f"{self.k} planes added to a stack of {self.n_planes}")
+        vertices, scalars, edge_ids, weights = self._vertex_arrays()
+        triangles = self._triangles()
+        self.parts = []
+        return SliceStack(
+            vertices=vertices, scalars=scalars, edge_ids=edge_ids, weights=weights,
+            triangles=triangles, vertex_offsets=self.vo, triangle_offsets=self.to,
+            plane_depths=np.asarray(plane_depths, np.float64),
+            plane_spacing=np.asarray(plane_spacing, np.float64),
+            plane_ids=np.asarray(plane_ids, np.int64), stats=stats, field=field,
+            meta={} if meta is None else dict(meta))
 
 def _signed_areas(xy, tris):
     a = xy[tris[:, 0]]

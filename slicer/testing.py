@@ -108,7 +108,7 @@ if pytest is not None:
         skips the test, with the reason, when none can be created."""
         from .errors import RenderError
         try:
-            from .render import get_context
+            from .render.gl import get_context
             return get_context()
         except (ImportError, RenderError) as exc:
             pytest.skip(f"no OpenGL context: {exc}")
@@ -126,7 +126,7 @@ if pytest is not None:
                 from .errors import DatasetError
                 from .io import load_mesh
                 try:
-                    from . import datasets
+                    from .io import datasets
                 except ImportError:
                     datasets = None
                 if datasets is not None and name != "default":

@@ -37,22 +37,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .constants import DEFAULT_UNIT_DISTANCE_FRACTION, LUT_SIZE
+from .constants import COLOR_SPACES, DEFAULT_UNIT_DISTANCE_FRACTION, LUT_SIZE, OPACITY_MODELS
 from .errors import TransferFunctionError
 
 __all__ = ["TransferFunction", "TransferFunctionError", "COLOR_SPACES", "PRESETS", "preset",
            "parse_color", "slab_alpha", "OPACITY_MODELS", "default_transfer"]
 
-#: Colour spaces colour interpolation can run in.
-COLOR_SPACES = ("srgb", "oklab", "cielab", "cam16ucs")
 _SPACE_ALIASES = {"rgb": "srgb", "lab": "cielab", "cie-lab": "cielab", "cie_lab": "cielab",
                   "cam16-ucs": "cam16ucs", "cam16_ucs": "cam16ucs"}
 
-#: Opacity conventions: ``exponential`` is Max's emission-absorption model with
-#: VTK's unstructured-grid mapper scaling, ``1 - exp(-a ds / unit)``;
-#: ``vtk-image`` is VTK's GPU ray caster for image data, ``1 - (1 - a)^(ds / unit)``
-#: (``a`` clipped to [0, 1]).
-OPACITY_MODELS = ("exponential", "vtk-image")
 
 
 def slab_alpha(opacity, ds, unit_distance, model="exponential"):
@@ -333,6 +326,10 @@ class TransferFunction:
     def with_range(self, lo, hi) -> "TransferFunction":
         """The same TF over the scalar range ``[lo, hi]``."""
         return replace(self, range=(float(lo), float(hi)))
+
+    def for_mesh(self, mesh, field=None) -> "TransferFunction":
+        """This TF with an unset range resolved to the range of ``mesh``'s ``field``."""
+        return self if self.range is not None else self.with_range(*mesh.scalar_range(field))
 
     def resolve(self, field_range) -> "TransferFunction":
         """Fill an unset range (``None``, "auto") with ``field_range``; keep a set one."""
@@ -618,6 +615,4 @@ def default_transfer(mesh, field=None, name=DEFAULT_PRESET) -> TransferFunction:
     b = np.asarray(mesh.bounds, np.float64)
     diag = float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
     tf = replace(preset(name), unit_distance=DEFAULT_UNIT_DISTANCE_FRACTION * diag)
-    if not mesh.fields:
-        return tf.with_range(0.0, 1.0)
-    return tf.with_range(*mesh.field_range(mesh.field_name(field)))
+    return tf.with_range(*mesh.scalar_range(field))

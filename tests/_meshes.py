@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from slicer.default_mesh import structured_tets
+from slicer.io.structured import structured_tets
 from slicer.mesh import TetMesh
 
 

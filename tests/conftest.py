@@ -15,5 +15,5 @@ if "SLICER_DATA" not in os.environ and _SHARED.is_dir():
 
 @pytest.fixture(scope="session")
 def default_mesh():
-    from slicer.default_mesh import default_mesh as make
+    from slicer.io.default_mesh import default_mesh as make
     return make()

@@ -5,11 +5,11 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from slicer.adaptive import _spread, adaptive_regions, importance_profile
-from slicer.default_mesh import structured_tets
+from slicer.io.structured import structured_tets
 from slicer.errors import SlicingError
 from slicer.mesh import TetMesh
 from slicer.slicing import slice_mesh
-from slicer.spacing import depth_range, nyquist_regions
+from slicer.spacing import depth_range, nyquist_count
 from slicer.transfer import TransferFunction
 from slicer.view import View
 
@@ -50,7 +50,7 @@ def test_spread_conserves_mass():
 def test_budget_bounds_and_limits(use_tf):
     mesh = _graded(field=lambda p: 0.5 + 0.4 * p[:, 2])
     view = View.default(mesh)
-    nyq = nyquist_regions(mesh, view)
+    nyq = nyquist_count(mesh, view)
     z0, z1 = depth_range(mesh, view)
     tf = _tf(((0, 0.5), (1, 2.0))) if use_tf else None
     for budget in (12, 20, nyq - 1):
@@ -89,7 +89,7 @@ def test_fine_where_the_tf_varies_along_depth_and_coarse_where_transparent():
     # more planes than the model can use: the spare ones tighten the transparent part,
     # never going below the Nyquist spacing
     r2 = adaptive_regions(mesh, view, 30, tf=tf, relaxed=6)
-    nyq = nyquist_regions(mesh, view)
+    nyq = nyquist_count(mesh, view)
     assert r2.num_regions == 30
     assert r2.spacing.min() >= (r2.z_max - r2.z_min) / nyq * (1 - 1e-9)
     assert r2.spacing[r2.planes > 0.05].max() < r.spacing[far].max()
@@ -99,7 +99,7 @@ def test_min_spacing_below_nyquist():
     """Without the Nyquist floor the important depths may go finer than Nyquist."""
     mesh = _graded(field=lambda p: 0.5 + 0.4 * p[:, 2])
     view = View.default(mesh)
-    nyq = nyquist_regions(mesh, view)
+    nyq = nyquist_count(mesh, view)
     z0, z1 = depth_range(mesh, view)
     ds_o = (z1 - z0) / nyq
     tf = _tf(((0, 0.0), (0.5, 0.0), (0.75, 4.0), (1, 0.5)))
@@ -127,7 +127,7 @@ def test_model_error_below_uniform():
 def test_adaptive_regions_render_constant_slab_exactly():
     """Per-plane spacing: a constant slab composites to 1 - exp(-alpha L / unit) whatever the
     non-uniform spacing (the software compositor, the renderer's oracle)."""
-    composite = pytest.importorskip("slicer.composite")
+    composite = pytest.importorskip("slicer.render.software")
     mesh = _graded()
     view = View.default(mesh)
     tf = TransferFunction(((0, "#ffffff"), (1, "#ffffff")), ((0, 0.7), (1, 0.7)), range=(0, 1))
@@ -175,7 +175,7 @@ def _brute_missed(mesh, view, regions):
 def test_missed_tets_equal_brute_force(az, el, k, adaptive):
     mesh = _graded(nz_fine=8, field=lambda p: 0.5 + 0.3 * p[:, 0])
     view = View.default(mesh, azimuth=az, elevation=el)
-    if adaptive and k < nyquist_regions(mesh, view):
+    if adaptive and k < nyquist_count(mesh, view):
         regions = adaptive_regions(mesh, view, k, relaxed=min(3, k))
     else:
         regions = slice_mesh.__globals__["make_regions"](mesh, view, regions=k)

@@ -152,12 +152,12 @@ def test_missing_file_is_a_clear_error(tmp_path):
 
 
 def test_default_mesh_meets_its_spec(default_mesh):
-    from slicer import View, nyquist_regions
+    from slicer import View, nyquist_count
     m = default_mesh
     assert 50_000 <= m.n_tets <= 200_000 and m.n_degenerate == 0
     assert m.volumes.max() / m.volumes.min() > 10       # strongly non-uniform
     assert m.edge_lengths.max() / m.e_min > 10
-    assert 100 <= nyquist_regions(m, View.default(m)) <= 500
+    assert 100 <= nyquist_count(m, View.default(m)) <= 500
     # non-convex: the hull's volume exceeds the mesh's
     from scipy.spatial import ConvexHull
     assert ConvexHull(m.points).volume > 1.5 * m.volume

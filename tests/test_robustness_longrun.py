@@ -37,7 +37,7 @@ def tracked(monkeypatch):
     dropped without release() stays countable)."""
     import moderngl
 
-    from slicer import render
+    from slicer.render import gl as render
     try:
         render.get_context()
     except RenderError as exc:
@@ -76,8 +76,8 @@ def _held_by(renderer):
 def test_a_thousand_renders_leak_nothing(tracked):
     import moderngl
 
-    from slicer import render as R
-    from slicer.default_mesh import default_mesh
+    from slicer.render import gl as R
+    from slicer.io.default_mesh import default_mesh
     from slicer.slicing import slice_mesh
     from slicer.transfer import default_transfer
     from slicer.view import View
@@ -154,7 +154,7 @@ def test_a_thousand_renders_leak_nothing(tracked):
 def test_released_renderers_free_every_object(tracked):
     """The accounting above can fail: a renderer that is dropped without
     release() leaves its objects unreleased, and they are seen."""
-    from slicer.render import Renderer
+    from slicer.render.gl import Renderer
     r = Renderer((8, 8))
     made = list(tracked)
     assert len(_unreleased(made)) >= 4

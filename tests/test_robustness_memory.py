@@ -101,7 +101,7 @@ def test_a_stack_too_large_for_memory_fails_early(default_mesh):
 
 
 def test_a_frame_too_large_for_memory_is_refused(monkeypatch):
-    from slicer import render
+    from slicer.render import gl as render
     try:
         render.get_context()
     except RenderError as exc:

@@ -41,7 +41,7 @@ regions = 32                  # an integer, or "nyquist"; or spacing = 0.01 inst
 
 @pytest.fixture
 def gl():
-    from slicer import render
+    from slicer.render import gl as render
     try:
         render.get_context()
     except RenderError as exc:
@@ -180,7 +180,7 @@ def test_cli_options_override_the_scene_file(tmp_path, capsys, gl):
     img2 = tmp_path / "b.png"
     rc, out = _run(capsys, "render", str(saved), "--repeat", "1", "--out", str(img2))
     assert rc == 0
-    from slicer.composite import load_png
+    from slicer.render.image import load_png
     a, b = load_png(img), load_png(img2)
     assert a.shape == (16, 24, 3) and np.array_equal(a, b)
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from slicer import SlicingError, View, ZRegionIndex, ZRegions, make_regions, nyquist_regions
+from slicer import SlicingError, View, ZRegionIndex, ZRegions, make_regions, nyquist_count
 from slicer.spacing import depth_range, nyquist_spacing
 
 from _meshes import box_mesh, delaunay_mesh
@@ -57,12 +57,12 @@ def test_nyquist_spacing_is_strictly_below_e_min():
     mesh = box_mesh((4, 4, 5), hi=(1.0, 1.0, 1.0))  # e_min = 0.2 along z, extent 1
     view = View.default(mesh)
     assert mesh.e_min == pytest.approx(0.2)
-    assert nyquist_regions(mesh, view) == 6   # 1 / 0.2 = 5 exactly -> 6 planes
+    assert nyquist_count(mesh, view) == 6   # 1 / 0.2 = 5 exactly -> 6 planes
     assert nyquist_spacing(mesh, view) < mesh.e_min
     for az in (0, 17, 45, 90):
         v = View.default(mesh, azimuth=az)
         z0, z1 = depth_range(mesh, v)
-        k = nyquist_regions(mesh, v)
+        k = nyquist_count(mesh, v)
         assert (z1 - z0) / k < mesh.e_min <= (z1 - z0) / (k - 1)
 
 
@@ -71,7 +71,7 @@ def test_make_regions_choices():
     view = View.default(mesh)
     assert make_regions(mesh, view).num_regions == 32
     assert make_regions(mesh, view, regions=5).num_regions == 5
-    assert make_regions(mesh, view, regions="nyquist").num_regions == nyquist_regions(mesh,
+    assert make_regions(mesh, view, regions="nyquist").num_regions == nyquist_count(mesh,
                                                                                       view)
     assert make_regions(mesh, view, spacing=0.3).num_regions == 4  # ceil(1 / 0.3)
     assert make_regions(mesh, view, spacing=0.25).num_regions == 4

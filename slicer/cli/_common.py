@@ -82,3 +82,14 @@ def timed(fn, repeat=3, warmup=1):
         result = fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times), result
+
+
+def parse_background(text):
+    """The colour of a ``--background`` option (None when not given)."""
+    if text is None:
+        return None
+    from ..transfer import parse_color
+    s = text.strip()
+    if "," in s:
+        return parse_color([float(x) for x in s.split(",")])
+    return parse_color(s)

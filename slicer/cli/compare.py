@@ -26,9 +26,9 @@ def register(sub):
 def run(args):
     from ..constants import DEFAULT_BACKGROUND
     from ..metrics import compare, load_image, write_heatmap
-    from .render import _background
+    from ._common import parse_background
 
-    bg = _background(args.background) or DEFAULT_BACKGROUND
+    bg = parse_background(args.background) or DEFAULT_BACKGROUND
     ref = load_image(args.reference)
     img = load_image(args.test)
     r = compare(ref, img, background=bg, mask="foreground" if args.foreground else None)

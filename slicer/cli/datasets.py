@@ -31,7 +31,7 @@ def register(sub):
 
 
 def run(args):
-    from .. import datasets as ds
+    from ..io import datasets as ds
 
     rows = ds.describe(args.data_dir)
     if args.check:
@@ -67,7 +67,7 @@ def _check(ds, row, data_dir):
 
 
 def run_fetch(args):
-    from .. import datasets as ds
+    from ..io import datasets as ds
 
     paths = ds.fetch(args.name, args.data_dir, extras=not args.no_extras,
                      progress=not args.json)

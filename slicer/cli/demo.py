@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 
+from ..files import atomic_write, check_output_path
 from ._common import add_common
+from .render import add_renderer, frame_fn, renderer_backend
 
 STAGES = ("slice", "upload", "draw", "readback", "total")
 
@@ -21,8 +23,7 @@ def register(sub):
     p.add_argument("--regions", type=int, default=32, metavar="N",
                    help="regions of the relaxed image (default 32)")
     p.add_argument("--size", default="512x512", metavar="WxH", help="image size (default 512x512)")
-    p.add_argument("--backend", choices=["gl", "software"], default="gl",
-                   help="OpenGL (default) or the NumPy software compositor")
+    add_renderer(p)
     add_common(p)
     p.set_defaults(func=run)
 
@@ -32,18 +33,18 @@ def run(args):
 
 
     from ..io import load_mesh
-    from ..scene import Scene, dataset_defaults, parse_size
+    from ..io.datasets import load_scene
+    from ..scene import Scene, parse_size
     from ..spacing import make_regions
     from ..transfer import default_transfer
-
-    from .render import check_output_path
 
     t_start = time.perf_counter()
     size = parse_size(args.size)
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise NotADirectoryError(f"--out {args.out}: is a file, not a folder")
     check_output_path(os.path.join(args.out, "demo.png"))  # before the renders
-    scene = Scene(source="default").with_defaults(dataset_defaults("default"))
+    renderer, backend = renderer_backend(args)
+    scene = Scene(source="default").with_defaults(load_scene("default"))
     mesh = load_mesh("default")
     if scene.transfer is None:
         scene = scene.override(transfer=default_transfer(mesh))
@@ -52,9 +53,11 @@ def run(args):
     mesh.tet_edges
     runs = {"relaxed": make_regions(mesh, view, regions=args.regions),
             "nyquist": make_regions(mesh, view, nyquist=True)}
-    frame = _frame(args.backend, size, mesh, view, tf, scene)
-    frame(runs["relaxed"])  # warm-up: shader compilation, buffer allocation
-    results = {name: frame(regions) for name, regions in runs.items()}
+    scene = scene.override(size=size)
+    frame = {name: frame_fn(renderer, mesh, view, regions, tf, scene, backend=backend)
+             for name, regions in runs.items()}
+    frame["relaxed"]()  # warm-up: shader compilation, buffer allocation
+    results = {name: f() for name, f in frame.items()}
 
     os.makedirs(args.out, exist_ok=True)
     files = {}
@@ -78,7 +81,7 @@ def run(args):
     if not args.json:
         w, h = size
         print(f"slicer demo: embedded dataset ({mesh.n_tets:,} tets, e_min {mesh.e_min:.4g}), "
-              f"{w}x{h}, {args.backend}")
+              f"{w}x{h}, {renderer}")
         for name in runs:
             r = out[name]
             ms = ", ".join(f"{k} {r['seconds'][k] * 1e3:.0f}" for k in STAGES)
@@ -92,33 +95,17 @@ def run(args):
     return out
 
 
-def _frame(backend, size, mesh, view, tf, scene):
-    kw = dict(background=scene.image_background, opacity_model=scene.model)
-    if backend == "gl":
-        from ..render import shared_renderer
-        r = shared_renderer(size)
-        return lambda regions: r.render(mesh, view, regions, tf, field=scene.field, **kw)
-    from .render import _frame_fn
-    return lambda regions: _frame_fn("software", mesh, view, regions, tf, scene.override(
-        size=size))()
-
-
 def _difference(reference, image, results, path):
-    """CIEDE2000 map (slicer.metrics) or, without it, a simple colour difference."""
+    """The CIEDE2000 map of ``image`` against ``reference`` (written as a heat map)."""
     import numpy as np
-    try:
-        from .. import metrics
-        mask = (results["relaxed"].alpha > 0) | (results["nyquist"].alpha > 0)
-        d = metrics.compare(reference, image, mask=mask)
-        _atomic(path, lambda tmp: metrics.write_heatmap(
-            tmp, d.delta_e, mask=mask, title=f"relaxed vs Nyquist, CIEDE2000: mean "
-                                             f"{d.delta_e_mean:.2f}, p95 {d.delta_e_p95:.2f}"))
-        stats = {k: v for k, v in d.to_dict().items()}
-        return np.where(mask, d.delta_e, np.nan), stats
-    except (ImportError, AttributeError):
-        from ..composite import difference_image, save_png
-        save_png(path, difference_image(reference, image))
-        return np.linalg.norm(reference - image, axis=-1), {}
+    from .. import metrics
+    mask = (results["relaxed"].alpha > 0) | (results["nyquist"].alpha > 0)
+    d = metrics.compare(reference, image, mask=mask)
+    with atomic_write(path, ".png") as tmp:
+        metrics.write_heatmap(tmp, d.delta_e, mask=mask,
+                              title=f"relaxed vs Nyquist, CIEDE2000: mean "
+                                    f"{d.delta_e_mean:.2f}, p95 {d.delta_e_p95:.2f}")
+    return np.where(mask, d.delta_e, np.nan), d.to_dict()
 
 
 def _figure(path, results, runs, diff, stats, e_min):
@@ -157,19 +144,8 @@ def _figure(path, results, runs, diff, stats, e_min):
         ax.set_xticks([])
         ax.set_yticks([])
     try:
-        _atomic(path, fig.savefig)
+        with atomic_write(path, ".png") as tmp:
+            fig.savefig(tmp)
     finally:
         plt.close(fig)
     return path
-
-
-def _atomic(path, write):
-    """Call ``write(tmp)`` for a temporary ``.png`` beside ``path``, then rename it
-    to ``path``: a failure leaves no partial file (and an older file intact)."""
-    tmp = f"{path}.tmp{os.getpid()}.png"
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)

@@ -16,7 +16,7 @@ def register(sub):
 
 
 def run(args):
-    from ..spacing import nyquist_regions
+    from ..spacing import nyquist_count
     from ..view import View
 
     mesh = load(args)
@@ -30,7 +30,7 @@ def run(args):
         "bounds": mesh.bounds.tolist(),
         "e_min": mesh.e_min,
         "volume": mesh.volume,
-        "nyquist_regions": nyquist_regions(mesh, View.default(mesh)),
+        "nyquist_regions": nyquist_count(mesh, View.default(mesh)),
     }
     if not args.json:
         print(f"{mesh.source}: {info['n_points']:,} points, {info['n_tets']:,} tets "

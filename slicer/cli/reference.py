@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from ..constants import COLOR_SPACES
 from ._common import add_common, add_mesh, add_view
 
 
@@ -12,7 +13,7 @@ def register(sub):
         "reference", help="render the exact reference image (ray casting, closed-form integral)",
         description="Cast one ray per pixel through the tetrahedra and integrate the "
                     "emission-absorption model exactly for the piecewise-linear transfer "
-                    "function (slicer.reference). Same scene files and options as 'slicer "
+                    "function (slicer.render.reference). Same scene files and options as 'slicer "
                     "render' (slicing options are ignored: there are no planes). JSON keys: "
                     "out, size, seconds, segments, pieces, pairs, anomalies, range.")
     add_mesh(p)
@@ -20,8 +21,7 @@ def register(sub):
     p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset; replaces the colours, keeps the opacity")
-    p.add_argument("--color-space", choices=["srgb", "oklab", "cielab", "cam16ucs"],
-                   help="colour interpolation space")
+    p.add_argument("--color-space", choices=COLOR_SPACES, help="colour interpolation space")
     p.add_argument("--unit-distance", type=float, metavar="U",
                    help="world distance the opacity values refer to")
     p.add_argument("--background", metavar="COLOR",
@@ -42,7 +42,7 @@ def run(args):
 
     from ..errors import RenderError
     from ..io import load_mesh
-    from ..reference import render_reference
+    from ..render.reference import render_reference
     from .render import build_scene, transfer_for
 
     scene = build_scene(args)

@@ -6,7 +6,11 @@ import os
 import statistics
 import sys
 
-from ._common import add_common, add_mesh, add_spacing, add_view
+from ..constants import BACKENDS, COLOR_SPACES, OPACITY_MODELS, RENDERERS, SLICING_DEVICES, \
+    SLICING_METHODS
+from ..errors import SlicerError, SlicingError
+from ..files import check_output_path
+from ._common import add_common, add_mesh, add_spacing, add_view, parse_background
 
 STAGES = ("slice", "upload", "draw", "readback", "total")
 
@@ -26,8 +30,7 @@ def register(sub):
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset (viridis, cividis, coolwarm, rainbow, grayscale); "
                         "replaces the colours, keeps the opacity of the scene or dataset")
-    p.add_argument("--color-space", choices=["srgb", "oklab", "cielab", "cam16ucs"],
-                   help="colour interpolation space")
+    p.add_argument("--color-space", choices=COLOR_SPACES, help="colour interpolation space")
     p.add_argument("--unit-distance", type=float, metavar="U",
                    help="world distance the opacity values refer to")
     p.add_argument("--background", metavar="COLOR",
@@ -35,18 +38,16 @@ def register(sub):
                         "(default black)")
     p.add_argument("--clip", nargs=2, type=float, metavar=("NEAR", "FAR"),
                    help="slice only the planes with view depth in [NEAR, FAR]")
-    p.add_argument("--method", choices=["zregion", "yagel", "brute"],
-                   help="slicing method (default zregion)")
-    p.add_argument("--opacity-model", choices=["exponential", "vtk-image"],
+    p.add_argument("--method", choices=SLICING_METHODS, help="slicing method (default zregion)")
+    p.add_argument("--opacity-model", choices=OPACITY_MODELS,
                    help="slab opacity: 1-exp(-a ds/u) (VTK unstructured mappers, default) or "
                         "1-(1-a)^(ds/u) (VTK's image-data GPU ray caster)")
-    p.add_argument("--backend", choices=["gl", "software"], default="gl",
-                   help="OpenGL (default) or the NumPy software compositor (small images)")
+    add_renderer(p)
     p.add_argument("--lod", metavar="LEVEL",
                    help="decimate the slices first (lod.apply_lod): a reduction in [0, 1) "
                         "or full|high|medium|low|lowest; the decimation is done once, "
                         "outside the frame timings, and reported as seconds.lod")
-    p.add_argument("--slicing", choices=["cpu", "gpu"], default="cpu",
+    p.add_argument("--slicing", choices=SLICING_DEVICES, default="cpu",
                    help="slice on the CPU (default) or in a geometry shader (GL only)")
     p.add_argument("--repeat", type=int, default=3, metavar="K",
                    help="time K frames after one warm-up and report medians (default 3)")
@@ -64,7 +65,8 @@ def build_scene(args):
     scene : Scene
         Before the transfer-function options (those need the mesh).
     """
-    from ..scene import Scene, dataset_defaults, parse_size
+    from ..io.datasets import load_scene
+    from ..scene import Scene, parse_size
 
     src = args.mesh
     if src.lower().endswith(".toml"):
@@ -74,12 +76,12 @@ def build_scene(args):
     else:
         scene = Scene(source=src)
     if not _is_path(scene.source):
-        scene = scene.with_defaults(dataset_defaults(scene.source))
+        scene = scene.with_defaults(load_scene(scene.source))
     regions = "nyquist" if getattr(args, "nyquist", False) else getattr(args, "regions", None)
     return scene.override(
         field=args.field, azimuth=args.azimuth, elevation=args.elevation,
         size=parse_size(args.size) if args.size is not None else None,
-        background=_background(args.background), clip=tuple(args.clip) if args.clip else None,
+        background=parse_background(args.background), clip=tuple(args.clip) if args.clip else None,
         method=args.method, regions=regions, spacing=args.spacing,
         opacity_model=args.opacity_model)
 
@@ -112,7 +114,6 @@ def transfer_for(scene, mesh, args):
 
 
 def run(args):
-    from ..errors import SlicingError
     from ..io import load_mesh
 
     if args.repeat < 1:
@@ -120,6 +121,7 @@ def run(args):
     for path, opt in ((args.out, "--out"), (args.save_scene, "--save-scene")):
         if path is not None:
             check_output_path(path, opt)  # before the work, not after it
+    renderer, backend = renderer_backend(args)
     scene = build_scene(args)
     mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
                      cell_to_point=args.cell_to_point)
@@ -129,9 +131,9 @@ def run(args):
     mesh.tet_edges  # derived data once, outside the timing
     lod_seconds = None
     if args.lod is not None:
-        frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene)
+        frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer)
     else:
-        frame = _frame_fn(args.backend, mesh, view, regions, tf, scene, args.slicing)
+        frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend)
     frames = [frame() for _ in range(1 + args.repeat)][1:]
     seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
     if lod_seconds is not None:
@@ -156,7 +158,7 @@ def run(args):
         w, h = scene.image_size
         ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES)
         print(f"{mesh.source}: {out['n_planes']} planes, {out['n_triangles']:,} triangles, "
-              f"{w}x{h} ({args.backend}); ms: {ms} (median of {args.repeat})")
+              f"{w}x{h} ({renderer}); ms: {ms} (median of {args.repeat})")
         for path, what in ((args.out, "image"), (args.save_scene, "scene")):
             if path:
                 print(f"  wrote {what} {path}")
@@ -165,35 +167,45 @@ def run(args):
     return out
 
 
-def _lod_frame_fn(args, mesh, view, regions, tf, scene):
+def add_renderer(p):
+    """``--renderer`` (gl | software) and ``--backend`` (the slicing kernel)."""
+    p.add_argument("--renderer", choices=RENDERERS, default=None,
+                   help="OpenGL (default) or the NumPy software compositor (small images)")
+    p.add_argument("--backend", choices=BACKENDS + RENDERERS, default=None,
+                   help="the slicing kernel: numpy (default) or jax (gl and software are "
+                        "still accepted for --renderer)")
+
+
+def renderer_backend(args):
+    """(renderer, slicing backend) from ``--renderer`` and ``--backend``."""
+    renderer, backend = getattr(args, "renderer", None), getattr(args, "backend", None)
+    if backend in RENDERERS:  # the old meaning of --backend
+        if renderer not in (None, backend):
+            raise SlicerError(f"--backend {backend} contradicts --renderer {renderer}")
+        renderer, backend = backend, None
+    return renderer or "gl", backend or "numpy"
+
+
+def _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer):
     """Slice once, decimate once (timed apart), then time frames of the decimated stack:
     ``slice`` is the slicing time, the other stages are the frame's."""
     import time
 
     from lod import apply_lod
 
+    from ..render import render
     from ..slicing import slice_mesh
-    w, h = scene.image_size
-    kw = dict(background=scene.image_background, opacity_model=scene.model)
     t0 = time.perf_counter()
     stack = slice_mesh(mesh, view, regions, field=scene.field,
                        method=scene.method or "zregion", clip=scene.clip)
     t1 = time.perf_counter()
     decimated = apply_lod(stack, _lod_level(args.lod))
     t2 = time.perf_counter()
-    if args.backend == "gl":
-        from ..render import shared_renderer
-        renderer = shared_renderer((w, h))
-        render_once = lambda: renderer.render_stack(decimated, tf, view, **kw)  # noqa: E731
-    else:
-        from ..composite import composite_stack
-        render_once = lambda: composite_stack(decimated, tf, view, (w, h), **kw)  # noqa: E731
 
     def frame():
-        from ..composite import RenderResult
-        r = render_once()
-        sec = dict(r.seconds, slice=t1 - t0, total=r.seconds["total"] + t1 - t0)
-        return RenderResult(r.rgba, r.background, sec, r.n_planes, r.n_triangles, r.meta)
+        r = render(decimated, view, tf, size=scene.image_size, renderer=renderer,
+                   background=scene.image_background, opacity_model=scene.model)
+        return r.with_slicing(t1 - t0)
     return frame, t2 - t1
 
 
@@ -204,75 +216,13 @@ def _lod_level(text):
         return text  # a named level; lod validates it
 
 
-def _frame_fn(backend, mesh, view, regions, tf, scene, slicing="cpu"):
-    w, h = scene.image_size
-    kw = dict(background=scene.image_background, opacity_model=scene.model)
-    method = scene.method or "zregion"
-    if backend == "gl":
-        from ..render import shared_renderer
-        renderer = shared_renderer((w, h))
-        return lambda: renderer.render(mesh, view, regions, tf, field=scene.field,
-                                       clip=scene.clip, method=method, slicing=slicing, **kw)
-    if slicing != "cpu":
-        from ..errors import RenderError
-        raise RenderError("--slicing gpu needs the OpenGL backend")
-
-    import time
-
-    from ..composite import RenderResult, composite_stack
-    from ..slicing import slice_mesh
-
-    def frame():
-        t0 = time.perf_counter()
-        stack = slice_mesh(mesh, view, regions, field=scene.field, method=method,
-                           clip=scene.clip)
-        t1 = time.perf_counter()
-        r = composite_stack(stack, tf, view, (w, h), **kw)
-        sec = dict(r.seconds, slice=t1 - t0, total=r.seconds["total"] + t1 - t0)
-        return RenderResult(r.rgba, r.background, sec, r.n_planes, r.n_triangles, r.meta)
-    return frame
-
-
-def _background(text):
-    if text is None:
-        return None
-    from ..transfer import parse_color
-    s = text.strip()
-    if "," in s:
-        return parse_color([float(x) for x in s.split(",")])
-    return parse_color(s)
-
-
-def check_output_path(path, option="--out"):
-    """Fail early when ``path`` cannot be written: it is a directory, a file
-    stands where a parent directory must be, or the nearest existing parent is
-    not writable. (Files are written to a temporary name beside ``path`` and
-    renamed, so a failure later leaves no partial file either.)
-
-    Raises
-    ------
-    OSError
-        ``IsADirectoryError``, ``NotADirectoryError`` or ``PermissionError``,
-        with the option and path in the message.
-    """
-    p = os.path.abspath(os.fspath(path))
-    if os.path.isdir(p):
-        raise IsADirectoryError(f"{option} {path}: is a directory")
-    parent = os.path.dirname(p)
-    while not os.path.exists(parent):
-        parent = os.path.dirname(parent)
-    if not os.path.isdir(parent):
-        raise NotADirectoryError(f"{option} {path}: {parent} is a file, not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise PermissionError(f"{option} {path}: cannot write in {parent}")
-    try:
-        name_max = os.pathconf(parent, "PC_NAME_MAX")
-    except (OSError, ValueError):  # pragma: no cover - not POSIX
-        return
-    tmp = f"{os.path.basename(p)}.tmp{os.getpid()}.png"  # the temporary name beside it
-    if len(tmp.encode()) > name_max:
-        raise OSError(f"{option} {path}: file name too long ({name_max} bytes at most, "
-                      "with the temporary suffix)")
+def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy"):
+    """A function rendering one frame of the scene through :func:`slicer.render`."""
+    from ..render import render
+    return lambda: render(mesh, view, tf, regions=regions, size=scene.image_size,
+                          field=scene.field, clip=scene.clip, method=scene.method,
+                          background=scene.image_background, opacity_model=scene.model,
+                          renderer=renderer, slicing=slicing, backend=backend)
 
 
 def _is_path(source):

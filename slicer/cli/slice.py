@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..constants import SLICING_METHODS
 from ._common import add_common, add_mesh, add_spacing, add_view, load, regions_for, timed, \
     view_for
 
@@ -15,7 +16,7 @@ def register(sub):
     add_mesh(p)
     add_spacing(p)
     add_view(p)
-    p.add_argument("--method", default="zregion", choices=["zregion", "yagel", "brute"],
+    p.add_argument("--method", default="zregion", choices=SLICING_METHODS,
                    help="which tet-plane pairs to examine (default: zregion)")
     p.add_argument("--clip", nargs=2, type=float, metavar=("NEAR", "FAR"),
                    help="keep only planes with view depth in [NEAR, FAR]")

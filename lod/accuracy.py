@@ -1,0 +1,96 @@
+"""How far a decimated stack is from the full-resolution one.
+
+Every original slice vertex is located in the decimated triangles of its
+plane (:func:`lod.locate.locate`) and the decimated scalar is interpolated
+there; the difference from the vertex's own scalar is the error. Since the
+scalar is linear on each triangle of both meshes, the error of the
+piecewise-linear difference on an original triangle is largest at a vertex of
+the overlay of the two triangulations; original vertices are most of those
+(the rest are crossings of decimated and original edges), so this is the
+error a renderer interpolating per fragment sees, up to those crossings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slicer.errors import LodError
+from .locate import locate
+from .topology import signed_areas
+
+
+def _vertex_planes(stack):
+    return np.repeat(np.arange(stack.n_planes), np.diff(stack.vertex_offsets))
+
+
+def interpolate_at(stack, points, point_planes):
+    """Scalar of ``stack`` at ``points`` (view x, y) of the given planes.
+
+    Returns
+    -------
+    values : (n,) float64
+        NaN where a point is outside every triangle of its plane.
+    """
+    tri, bary = locate(points, point_planes, stack.vertices[:, :2], stack.triangles,
+                       stack.triangle_planes())
+    s = stack.scalars[stack.triangles[np.maximum(tri, 0)]]
+    val = np.einsum("ij,ij->i", np.nan_to_num(bary), s)
+    val[tri < 0] = np.nan
+    return val
+
+
+def scalar_error(full, coarse, *, scalars=None):
+    """Scalar and area error of ``coarse`` against ``full`` (same planes).
+
+    Parameters
+    ----------
+    full, coarse : SliceStack
+        ``coarse`` is a decimation of ``full`` (same plane depths).
+    scalars : (v,) float, optional
+        Reference scalars at ``full``'s vertices (default ``full.scalars``).
+
+    Returns
+    -------
+    dict
+        ``max_error``, ``rms_error`` (scalar units, over all original
+        vertices), ``max_error_rel`` and ``rms_error_rel`` (divided by the
+        scalar range), ``plane_max_error`` (k,), ``plane_rms_error`` (k,),
+        ``area_change`` (relative change of the total cross-section area),
+        ``plane_area_change`` (k,) relative, ``unlocated`` (original
+        vertices outside the decimated slice: 0 unless the outline moved).
+    """
+    if full.n_planes != coarse.n_planes or not np.array_equal(full.plane_depths,
+                                                              coarse.plane_depths):
+        raise LodError("scalar_error needs two stacks with the same planes")
+    k = full.n_planes
+    vp = _vertex_planes(full)
+    ref = full.scalars if scalars is None else np.asarray(scalars, np.float64)
+    val = interpolate_at(coarse, full.vertices[:, :2], vp)
+    err = np.abs(val - ref)
+    located = ~np.isnan(err)
+    e = np.where(located, err, 0.0)
+    sq = np.bincount(vp, weights=e * e, minlength=k)
+    cnt = np.bincount(vp, minlength=k)
+    pmax = np.zeros(k)
+    if len(e):
+        np.maximum.at(pmax, vp, e)
+    rng = float(np.ptp(ref)) if len(ref) else 0.0
+    rng = rng if rng > 0 else 1.0
+    a_full = full.plane_areas()
+    a_coarse = coarse.plane_areas()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pac = np.where(a_full > 0, (a_coarse - a_full) / a_full, 0.0)
+    total = float(a_full.sum())
+    mx = float(e.max()) if len(e) else 0.0
+    rms = float(np.sqrt((e * e).mean())) if len(e) else 0.0
+    return {
+        "max_error": mx, "rms_error": rms,
+        "max_error_rel": mx / rng, "rms_error_rel": rms / rng,
+        "plane_max_error": pmax,
+        "plane_rms_error": np.sqrt(np.divide(sq, np.maximum(cnt, 1))),
+        "area_change": float((a_coarse.sum() - total) / total) if total > 0 else 0.0,
+        "plane_area_change": pac,
+        "min_signed_area": float(signed_areas(coarse.vertices[:, :2], coarse.triangles).min())
+        if coarse.n_triangles else 0.0,
+        "unlocated": int(np.count_nonzero(~located)),
+    }

@@ -1,0 +1,63 @@
+"""Writing output files: atomically (a temporary name beside the target, then a
+rename), and checked before the work that produces them."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+
+
+def temporary_name(path, suffix="") -> str:
+    """The temporary file :func:`atomic_write` writes before renaming it to ``path``."""
+    path = os.fspath(path)
+    return f"{path}.tmp{os.getpid()}{suffix}"
+
+
+@contextlib.contextmanager
+def atomic_write(path, suffix=""):
+    """Yield a temporary path beside ``path``; on success it is renamed to
+    ``path``, on any error (or interrupt) it is removed. Parent folders are made.
+
+    ``suffix`` ends the temporary name (writers such as Pillow and NumPy choose
+    the format from it).
+    """
+    path = os.fspath(path)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = temporary_name(path, suffix)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def check_output_path(path, option="--out", suffix=".png"):
+    """Fail early when ``path`` cannot be written: it is a directory, a file
+    stands where a parent directory must be, or the nearest existing parent is
+    not writable, or the temporary name beside it would be too long.
+
+    Raises
+    ------
+    OSError
+        ``IsADirectoryError``, ``NotADirectoryError`` or ``PermissionError``,
+        with the option and path in the message.
+    """
+    p = os.path.abspath(os.fspath(path))
+    if os.path.isdir(p):
+        raise IsADirectoryError(f"{option} {path}: is a directory")
+    parent = os.path.dirname(p)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise NotADirectoryError(f"{option} {path}: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"{option} {path}: cannot write in {parent}")
+    try:
+        name_max = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):  # pragma: no cover - not POSIX
+        return
+    tmp = os.path.basename(temporary_name(p, suffix))
+    if len(tmp.encode()) > name_max:
+        raise OSError(f"{option} {path}: file name too long ({name_max} bytes at most, "
+                      "with the temporary suffix)")

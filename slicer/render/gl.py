@@ -1,0 +1,463 @@
+"""OpenGL compositing of slice stacks (moderngl, headless EGL): the only module
+that imports moderngl. Shaders are the ``.glsl`` files of ``shaders/``.
+
+The whole stack is uploaded once (one interleaved float32 vertex buffer: view
+x, y, the unclamped normalised scalar ``t``, the slab thickness ``ds``; one
+uint32 index buffer of the stack's triangles **in reverse order**, so one
+draw call submits the farthest plane first: GL blends in submission order,
+which is back to front); each fragment classifies ``t`` through the transfer
+function's LUT (post-classification) and blends premultiplied ``over`` into a
+float RGBA framebuffer. The optical model is ``docs/optics.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
+    LUT_SIZE, SLICING_DEVICES
+from ..errors import RenderError
+from ..memory import check_fits, frame_bytes
+from .image import check_size
+from .optics import check_opacity_model, resolve_tf, vertex_spacing, vertex_t
+from .result import RenderResult
+
+try:
+    import moderngl
+except ImportError as exc:  # pragma: no cover - moderngl is a dependency
+    moderngl = None
+    _IMPORT_ERROR = exc
+else:
+    _IMPORT_ERROR = None
+
+#: Debian packages that provide a headless OpenGL context (Mesa's EGL).
+SYSTEM_PACKAGES = ("libegl1", "libgl1-mesa-dri")
+
+_SHADERS = Path(__file__).with_name("shaders")
+_CONTEXT = None
+_CONTEXT_ERROR = None
+
+
+def shader(name) -> str:
+    """The source of ``shaders/<name>`` (e.g. ``composite.frag``)."""
+    return (_SHADERS / name).read_text()
+
+
+def get_context():
+    """The process's headless OpenGL context, created once and reused.
+
+    EGL first (``moderngl.create_standalone_context(backend="egl")``), then
+    moderngl's default backend.
+
+    Raises
+    ------
+    RenderError
+        When no context can be made; the message names the system packages.
+    """
+    global _CONTEXT, _CONTEXT_ERROR
+    if _CONTEXT is not None:
+        return _CONTEXT
+    if moderngl is None:
+        raise RenderError(f"moderngl is not importable ({_IMPORT_ERROR}); pip install moderngl")
+    errors = []
+    for kwargs in ({"backend": "egl"}, {}):
+        try:
+            _CONTEXT = moderngl.create_standalone_context(require=330, **kwargs)
+            return _CONTEXT
+        except Exception as exc:  # moderngl raises bare Exceptions here
+            errors.append(f"{kwargs.get('backend', 'default')}: {exc}")
+    _CONTEXT_ERROR = "; ".join(errors)
+    raise RenderError("no OpenGL 3.3 context could be created (" + _CONTEXT_ERROR + "). "
+                      "A headless one needs Mesa's EGL; on Debian/Ubuntu: apt-get install "
+                      + " ".join(SYSTEM_PACKAGES))
+
+
+def gl_max_size(ctx=None) -> tuple[int, int]:
+    """(width, height): the largest framebuffer the context can make and draw into
+    (the smaller of ``GL_MAX_RENDERBUFFER_SIZE`` and ``GL_MAX_VIEWPORT_DIMS``)."""
+    ctx = ctx or get_context()
+    rb = int(ctx.info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384)
+    vp = ctx.info.get("GL_MAX_VIEWPORT_DIMS") or (rb, rb)
+    return min(rb, int(vp[0])), min(rb, int(vp[1]))
+
+
+_DEFAULT_FBO = {}
+
+
+def _default_framebuffer(ctx):
+    """Framebuffer 0 of ``ctx`` (moderngl's wrapper, made once per context)."""
+    fb = _DEFAULT_FBO.get(id(ctx))
+    if fb is None:
+        fb = _DEFAULT_FBO[id(ctx)] = ctx.detect_framebuffer(0)
+    return fb
+
+
+def context_info() -> dict:
+    """Renderer, version and vendor strings of the shared context."""
+    ctx = get_context()
+    return {k: ctx.info.get(k) for k in ("GL_RENDERER", "GL_VERSION", "GL_VENDOR")}
+
+
+class Renderer:
+    """GL resources for compositing slice stacks into images of one size.
+
+    Buffers grow as needed and are reused across frames; call :meth:`release`
+    (or use it as a context manager) to free them.
+
+    Parameters
+    ----------
+    size : (int, int)
+        (width, height) in pixels; default 512 x 512.
+    dtype : {"f4", "f2"}
+        Framebuffer precision (32- or 16-bit float RGBA).
+    lut_size : int
+        Entries of the transfer-function texture (at least 1024 by default).
+    """
+
+    def __init__(self, size=DEFAULT_IMAGE_SIZE, *, dtype="f4", lut_size=LUT_SIZE):
+        if dtype not in ("f4", "f2"):
+            raise RenderError(f"framebuffer dtype must be 'f4' or 'f2', got {dtype!r}")
+        self.ctx = get_context()
+        self.dtype = dtype
+        self.lut_size = int(lut_size)
+        self._released = False
+        self.prog = self.ctx.program(vertex_shader=shader("composite.vert"),
+                                     fragment_shader=shader("composite.frag"))
+        self.lut_texture = self.ctx.texture((self.lut_size, 1), 4, dtype="f4")
+        self.lut_texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._lut_key = None
+        self.vbo = self.ibo = self.vao = None
+        self._vbo_bytes = self._ibo_bytes = 0
+        self._n_indices = 0
+        self.fbo = self._color = None
+        self.size = None
+        self._gpu = None           # GPU slicing (gpu_slicing.GpuSlicer, lazy)
+        self._corrected = None     # corrected-LUT draw: program, texture, vertex array (lazy)
+        self._uniform_ds = None
+        self.resize(size)
+
+    # ------------------------------------------------------------ lifetime
+    def resize(self, size):
+        """Set the image size, reallocating the framebuffer if it changes.
+
+        Raises
+        ------
+        RenderError
+            A side above the context's ``GL_MAX_RENDERBUFFER_SIZE`` /
+            ``GL_MAX_VIEWPORT_DIMS``, or a frame that cannot fit in memory.
+        """
+        size = check_size(size, RenderError)
+        if size == self.size:
+            return
+        limit = gl_max_size(self.ctx)
+        if size[0] > limit[0] or size[1] > limit[1]:
+            raise RenderError(f"image size {size[0]}x{size[1]} exceeds this OpenGL context's "
+                              f"maximum of {limit[0]}x{limit[1]} "
+                              f"({self.ctx.info.get('GL_RENDERER', 'unknown renderer')})")
+        check_fits(frame_bytes(*size), f"a {size[0]}x{size[1]} frame", error=RenderError,
+                   hint="render a smaller image")
+        self._release_fbo()
+        self._color = self.ctx.renderbuffer(size, 4, dtype=self.dtype)
+        self.fbo = self.ctx.framebuffer(color_attachments=[self._color])
+        self.size = size
+
+    def _release_fbo(self):
+        if self.fbo is not None and self.ctx.fbo is self.fbo:
+            # unbind first: moderngl rebinds the framebuffer it believes is bound after
+            # creating another, and a deleted one gives GL_INVALID_OPERATION
+            _default_framebuffer(self.ctx).use()
+        for name in ("fbo", "_color"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.release()
+                setattr(self, name, None)
+
+    def _release_buffers(self):
+        c = getattr(self, "_corrected", None)
+        if c is not None and c["vao"] is not None:
+            c["vao"].release()
+            c["vao"] = None
+        for name in ("vao", "vbo", "ibo"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.release()
+                setattr(self, name, None)
+        self._vbo_bytes = self._ibo_bytes = 0
+
+    def release(self):
+        """Free every GL object this renderer holds (idempotent)."""
+        if self._released:
+            return
+        self._release_buffers()
+        self._release_fbo()
+        if self._gpu is not None:
+            self._gpu.release()
+            self._gpu = None
+        if self._corrected is not None:
+            self._corrected["prog"].release()
+            self._corrected["tex"].release()
+            self._corrected = None
+        for name in ("lut_texture", "prog"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.release()
+                setattr(self, name, None)
+        self._released = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+    def _check(self):
+        if self._released:
+            raise RenderError("this Renderer has been released")
+
+    # ----------------------------------------------------------- stages
+    def upload(self, stack, tf):
+        """Upload a stack's vertices and reversed triangles, and the TF's LUT.
+
+        Parameters
+        ----------
+        stack : SliceStack or any object with ``vertices`` (v, >=2),
+            ``scalars`` (v,), ``triangles`` (t, 3), ``vertex_offsets`` (k+1,),
+            ``plane_spacing`` (k,)
+        tf : TransferFunction
+            With its range set (an unset one takes the stack's scalar range).
+
+        Returns
+        -------
+        TransferFunction
+            The transfer function as resolved.
+        """
+        self._check()
+        tf = resolve_tf(tf, stack)
+        self._upload_lut(tf)
+        verts = np.asarray(stack.vertices)
+        data = np.empty((len(verts), 4), np.float32)
+        with np.errstate(over="ignore"):  # values beyond float32 become inf: refused below
+            data[:, 0:2] = verts[:, :2]
+            data[:, 2] = vertex_t(stack, tf)
+            data[:, 3] = vertex_spacing(stack)
+        if not np.isfinite(data).all():  # GL would draw them silently wrong, or not at all
+            bad = int(np.count_nonzero(~np.isfinite(data).all(axis=1)))
+            raise RenderError(f"{bad} stack vertices have NaN or infinite positions, "
+                              "scalars or spacing")
+        tris = np.asarray(stack.triangles)
+        if len(tris) and (tris.min() < 0 or tris.max() >= len(verts)):
+            raise RenderError("stack triangles index vertices out of range")
+        if len(verts) >= 2 ** 32:
+            raise RenderError("stack too large for 32-bit indices")
+        index = np.ascontiguousarray(tris[::-1], dtype=np.uint32)
+        vb, ib = data.tobytes(), index.tobytes()
+        if len(vb) > self._vbo_bytes or len(ib) > self._ibo_bytes or self.vao is None:
+            self._release_buffers()
+            # grow geometrically so a sequence of similar stacks reallocates rarely
+            self.vbo = self.ctx.buffer(reserve=max(len(vb) * 5 // 4, 64))
+            self.ibo = self.ctx.buffer(reserve=max(len(ib) * 5 // 4, 64))
+            self._vbo_bytes, self._ibo_bytes = self.vbo.size, self.ibo.size
+            self.vao = self.ctx.vertex_array(
+                self.prog, [(self.vbo, "2f 1f 1f", "in_xy", "in_t", "in_ds")],
+                index_buffer=self.ibo, index_element_size=4)
+        if vb:
+            self.vbo.write(vb)
+        if ib:
+            self.ibo.write(ib)
+        self._n_indices = index.size
+        self._unit = tf.unit_distance
+        sp = np.asarray(stack.plane_spacing, np.float64)
+        # uniform regions differ in the last bits of their widths (bounds are z0 + ds * k)
+        uniform = len(sp) and float(np.ptp(sp)) <= 1e-9 * float(np.abs(sp).max())
+        self._uniform_ds = float(sp.mean()) if uniform else None
+        return tf
+
+    def _upload_lut(self, tf):
+        key = (tf, self.lut_size)
+        if key != self._lut_key:
+            self.lut_texture.write(tf.lut(self.lut_size).tobytes())
+            self._lut_key = key
+
+    def _corrected_lut_vao(self):
+        """Program, vertex array and LUT of the corrected-LUT draw (uniform spacing)."""
+        c = self._corrected
+        if c is None:
+            prog = self.ctx.program(vertex_shader=shader("composite.vert"),
+                                    fragment_shader=shader("corrected_lut.frag"))
+            tex = self.ctx.texture((self.lut_size, 1), 4, dtype="f4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            c = self._corrected = {"prog": prog, "tex": tex, "vao": None, "key": None}
+        if c["vao"] is None:  # (released with the buffers it reads)
+            c["vao"] = self.ctx.vertex_array(c["prog"], [(self.vbo, "2f 1f 4x", "in_xy", "in_t")],
+                                             index_buffer=self.ibo, index_element_size=4)
+        key = (self._lut_key, self._uniform_ds)
+        if c["key"] != key:
+            tf = self._lut_key[0]
+            lut = np.asarray(tf.lut(self.lut_size), np.float64)
+            a = -np.expm1(-lut[:, 3] * self._uniform_ds / tf.unit_distance)
+            c["tex"].write(np.column_stack([lut[:, :3] * a[:, None], a]).astype(np.float32)
+                           .tobytes())
+            c["key"] = key
+        return c["prog"], c["vao"], c["tex"], key
+
+    def _begin_frame(self):
+        """Bind and clear the framebuffer; premultiplied back-to-front "over" blending."""
+        ctx = self.ctx
+        self.fbo.use()
+        ctx.viewport = (0, 0, *self.size)
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.blend_equation = moderngl.FUNC_ADD
+
+    def draw(self, view, *, opacity_model=DEFAULT_OPACITY_MODEL, finish=True,
+             corrected_lut=False):
+        """Composite the uploaded stack, back to front, in one draw call.
+
+        ``corrected_lut``: with uniform plane spacing and the exponential model,
+        fold the opacity correction into the LUT (one look-up per fragment,
+        about 25% less draw time on llvmpipe; see
+        ``shaders/corrected_lut.frag`` for the tolerance). Ignored otherwise.
+        """
+        self._check()
+        model = check_opacity_model(opacity_model)
+        if corrected_lut and model == "exponential" and self._uniform_ds is not None \
+                and self._n_indices:
+            prog, vao, tex, _ = self._corrected_lut_vao()
+            w, h = self.size
+            hw, hh = view.half_extent(w, h)
+            ctx = self.ctx
+            self._begin_frame()
+            prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+            prog["u_offset"].value = (0.0, 0.0)
+            prog["u_lut_size"].value = self.lut_size
+            prog["u_lut_ds"].value = 0
+            tex.use(location=0)
+            vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
+            if finish:
+                ctx.finish()
+            return
+        w, h = self.size
+        hw, hh = view.half_extent(w, h)
+        ctx = self.ctx
+        self._begin_frame()
+        self.prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+        self.prog["u_offset"].value = (0.0, 0.0)
+        self.prog["u_lut_size"].value = self.lut_size
+        self.prog["u_inv_unit"].value = 1.0 / self._unit
+        self.prog["u_model"].value = 0 if model == "exponential" else 1
+        self.prog["u_lut"].value = 0
+        self.lut_texture.use(location=0)
+        if self._n_indices:
+            self.vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
+        if finish:
+            ctx.finish()
+
+    def readback(self) -> np.ndarray:
+        """(h, w, 4) float32: the framebuffer, premultiplied, row 0 at the top."""
+        self._check()
+        w, h = self.size
+        raw = self.fbo.read(components=4, dtype=self.dtype)
+        a = np.frombuffer(raw, dtype=np.float32 if self.dtype == "f4" else np.float16)
+        return np.ascontiguousarray(a.reshape(h, w, 4)[::-1], dtype=np.float32)
+
+    # ------------------------------------------------------- GPU slicing
+    def gpu_slicer(self):
+        """The GPU slicing state of this renderer (:class:`~.gpu_slicing.GpuSlicer`)."""
+        self._check()
+        if self._gpu is None:
+            from .gpu_slicing import GpuSlicer
+            self._gpu = GpuSlicer(self)
+        return self._gpu
+
+    # ------------------------------------------------------------ frames
+    def render_stack(self, stack, view, tf, *, background=DEFAULT_BACKGROUND,
+                     opacity_model=DEFAULT_OPACITY_MODEL, corrected_lut=False) -> RenderResult:
+        """Upload, draw and read back one stack.
+
+        Parameters
+        ----------
+        stack : SliceStack (or an object with the same arrays, e.g. a decimated stack)
+        view : View
+            The view the stack was sliced with.
+        tf : TransferFunction
+        background : (3,) float
+            sRGB-encoded colour behind the volume.
+        opacity_model : {"exponential", "vtk-image"}
+
+        Returns
+        -------
+        RenderResult
+            ``seconds`` has ``upload``, ``draw``, ``readback`` and ``total``
+            (``slice`` 0: the stack was given).
+        """
+        t0 = time.perf_counter()
+        self.upload(stack, tf)
+        t1 = time.perf_counter()
+        self.draw(view, opacity_model=opacity_model, corrected_lut=corrected_lut)
+        t2 = time.perf_counter()
+        rgba = self.readback()
+        t3 = time.perf_counter()
+        seconds = {"slice": 0.0, "upload": t1 - t0, "draw": t2 - t1, "readback": t3 - t2,
+                   "total": t3 - t0}
+        return RenderResult(rgba, _rgb(background), seconds, int(len(stack.plane_spacing)),
+                            int(len(stack.triangles)), {"renderer": "gl"})
+
+    def render(self, mesh, view, tf, regions=None, *, field=None, clip=None,
+               method="zregion", background=DEFAULT_BACKGROUND,
+               opacity_model=DEFAULT_OPACITY_MODEL, slicing="cpu",
+               backend="numpy", corrected_lut=False) -> RenderResult:
+        """Slice ``mesh`` and render the stack (``tf`` with its range set).
+
+        ``slicing="cpu"``: by :func:`slicer.slicing.slice_mesh` (``method``,
+        ``backend``), then uploaded; ``"gpu"``: in a geometry shader
+        (:mod:`.gpu_slicing`; the z-region method, positions in float32,
+        ``n_triangles`` from a GL query).
+        """
+        if slicing not in SLICING_DEVICES:
+            raise RenderError(f"slicing must be one of {', '.join(SLICING_DEVICES)}, "
+                              f"got {slicing!r}")
+        if slicing == "gpu":
+            if method != "zregion":
+                raise RenderError(f"GPU slicing is the z-region method, not {method!r}")
+            t0 = time.perf_counter()
+            out = self.gpu_slicer().slice_and_draw(mesh, view, regions, tf, field=field,
+                                                   clip=clip, opacity_model=opacity_model,
+                                                   count_triangles=True)
+            t1 = time.perf_counter()
+            rgba = self.readback()
+            t2 = time.perf_counter()
+            sec = {"slice": out["slice"], "upload": out["upload"], "draw": out["draw"],
+                   "readback": t2 - t1, "total": t2 - t0}
+            return RenderResult(rgba, _rgb(background), sec, out["n_planes"],
+                                out["n_triangles"],
+                                {"renderer": "gl", "slicing": "gpu", "tf": tf, "view": view,
+                                 "n_pairs": out["n_pairs"]})
+        from ..slicing import slice_mesh
+        t0 = time.perf_counter()
+        stack = slice_mesh(mesh, view, regions, field=field, method=method, clip=clip,
+                           backend=backend)
+        t1 = time.perf_counter()
+        res = self.render_stack(stack, view, tf, background=background,
+                                opacity_model=opacity_model, corrected_lut=corrected_lut)
+        return res.with_slicing(t1 - t0, stack=stack, tf=tf, view=view)
+
+
+def _rgb(background):
+    return tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+
+
+_SHARED = {}
+
+
+def shared_renderer(size=DEFAULT_IMAGE_SIZE, dtype="f4") -> Renderer:
+    """A process-wide renderer (one per framebuffer dtype), resized on demand."""
+    r = _SHARED.get(dtype)
+    if r is None or r._released:
+        r = _SHARED[dtype] = Renderer(size, dtype=dtype)
+    r.resize(size)
+    return r

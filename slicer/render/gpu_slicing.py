@@ -1,0 +1,179 @@
+"""Slicing on the GPU: the mesh is uploaded once (storage buffers: tets, points
+and scalar); per view only the vertices' plane ranks and the z-region draw
+plan (:func:`slicer.slicing.draw_plan`). One point per cut tet-plane pair goes
+in; the geometry shader (``shaders/slice.geom``) computes the section with the
+CPU kernel's exact integer classification and emits its triangles (zero-area
+ones dropped, as on the CPU); the fragment shader is the compositing one.
+
+Uses the GL objects of a :class:`~slicer.render.gl.Renderer`; imports no GL
+module itself (constants come from the context).
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+
+import numpy as np
+
+from ..constants import DEFAULT_OPACITY_MODEL
+from ..errors import RenderError
+from ..slicing import CASE_COUNT, CASE_TRIANGLES, draw_plan
+from ..spacing import make_regions
+from ..zregion import ZRegions
+from .optics import check_opacity_model
+
+_BUFFERS = ("tets", "points", "ranks", "planes", "order", "commands", "vao")
+
+
+class GpuSlicer:
+    """The GPU slicing program and buffers of one renderer (made on first use).
+
+    Raises
+    ------
+    RenderError
+        The context lacks OpenGL 4.3 with ``ARB_shader_draw_parameters``.
+    """
+
+    def __init__(self, renderer):
+        from .gl import shader
+        ctx = renderer.ctx
+        if ctx.version_code < 430 or "GL_ARB_shader_draw_parameters" not in ctx.extensions:
+            raise RenderError("GPU slicing needs OpenGL 4.3 with "
+                              "ARB_shader_draw_parameters; this context is "
+                              f"{ctx.info.get('GL_VERSION')} (use slicing='cpu')")
+        self.renderer = renderer
+        self.ctx = ctx
+        self.prog = ctx.program(vertex_shader=shader("slice.vert"),
+                                geometry_shader=shader("slice.geom"),
+                                fragment_shader=shader("composite.frag"))
+        case = np.full((16, 2, 3), -1, np.int64)
+        for code in range(16):
+            case[code, :CASE_COUNT[code]] = CASE_TRIANGLES[code, :CASE_COUNT[code]]
+        self.prog["u_case"].value = [int(x) for x in case.ravel()]
+        self.buffers = {}
+        self.mesh_key = self.mesh_ref = self.centre = None
+
+    def release(self):
+        """Free the program and every buffer."""
+        for key in _BUFFERS:
+            obj = self.buffers.pop(key, None)
+            if obj is not None:
+                obj.release()
+        if self.prog is not None:
+            self.prog.release()
+            self.prog = None
+
+    def _grow(self, name, data):
+        """Write ``data`` into the reusable buffer ``name``, growing it if needed."""
+        sl, ctx = self.buffers, self.ctx
+        b = sl.get(name)
+        nbytes = max(len(data), 4)
+        if b is None or b.size < nbytes:
+            if b is not None:
+                b.release()
+            b = sl[name] = ctx.buffer(reserve=max(nbytes * 5 // 4, 64))
+            if name == "order":
+                if sl.get("vao") is not None:
+                    sl["vao"].release()
+                sl["vao"] = ctx.vertex_array(self.prog, [(b, "1u", "in_tet")])
+        if len(data):
+            b.write(data)
+        return b
+
+    def upload_mesh(self, mesh, field=None):
+        """Upload a mesh (done once per mesh and field).
+
+        Tets as ``uvec4`` and points (relative to the bounds' centre, float32,
+        with the raw scalar) go to storage buffers; later views upload only
+        the draw plan.
+        """
+        name = mesh.field_name(field) if mesh.fields else None
+        key = (id(mesh), name)
+        if self.mesh_key == key and self.mesh_ref is not None and self.mesh_ref() is mesh:
+            return
+        if mesh.n_points >= 2 ** 32:
+            raise RenderError("mesh too large for 32-bit indices")
+        centre = mesh.center
+        pts = np.empty((mesh.n_points, 4), np.float32)
+        pts[:, :3] = mesh.points - centre
+        pts[:, 3] = mesh.fields[name] if name else 0.0
+        for key_, data in (("tets", np.ascontiguousarray(mesh.tets, np.uint32).tobytes()),
+                           ("points", pts.tobytes())):
+            b = self.buffers.pop(key_, None)
+            if b is not None:
+                b.release()
+            self.buffers[key_] = self.ctx.buffer(data)
+        self.mesh_key, self.mesh_ref, self.centre = key, weakref.ref(mesh), centre
+
+    def slice_and_draw(self, mesh, view, regions, tf, *, field=None, clip=None,
+                       opacity_model=DEFAULT_OPACITY_MODEL, count_triangles=False):
+        """Slice on the GPU and composite into the renderer's framebuffer, back to front.
+
+        Returns
+        -------
+        dict
+            Timings ``slice`` (the CPU's draw plan), ``upload``, ``draw``;
+            ``n_planes``, ``n_pairs``, ``regions``; and ``n_triangles`` (from a
+            primitives query) when ``count_triangles``.
+        """
+        r = self.renderer
+        r._check()
+        model = check_opacity_model(opacity_model)
+        t0 = time.perf_counter()
+        if not isinstance(regions, ZRegions):
+            regions = make_regions(mesh, view, regions=regions)
+        plan = draw_plan(mesh, view, regions, clip=clip)
+        t1 = time.perf_counter()
+        self.upload_mesh(mesh, field)
+        ctx = self.ctx
+        r._upload_lut(tf)
+        d0 = float(np.dot(self.centre - view.focal_point, view.direction))
+        planes = np.empty((regions.num_regions, 2), np.float32)
+        planes[:, 0] = regions.planes - d0
+        planes[:, 1] = regions.spacing
+        cmd = np.zeros((len(plan.commands), 5), np.uint32)   # moderngl's indirect stride: 20 B
+        cmd[:, 0] = plan.commands[:, 0]
+        cmd[:, 1] = 1
+        cmd[:, 2] = plan.commands[:, 1]
+        cmd[:, 3] = plan.commands[:, 2]
+        self._grow("ranks", plan.vertex_ranks.tobytes())
+        self._grow("planes", planes.tobytes())
+        self._grow("order", plan.tet_order.tobytes())
+        self._grow("commands", cmd.tobytes())
+        prog = self.prog
+        w, h = r.size
+        hw, hh = view.half_extent(w, h)
+        scale, offset = tf.scale_offset()
+        prog["u_right"].value = tuple(float(x) for x in view.right)
+        prog["u_up"].value = tuple(float(x) for x in view.view_up)
+        prog["u_dir"].value = tuple(float(x) for x in view.direction)
+        prog["u_focal"].value = tuple(float(x) for x in view.focal_point - self.centre)
+        prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+        prog["u_tmap"].value = (float(scale), float(offset))
+        prog["u_lut_size"].value = r.lut_size
+        prog["u_inv_unit"].value = 1.0 / tf.unit_distance
+        prog["u_model"].value = 0 if model == "exponential" else 1
+        prog["u_lut"].value = 0
+        t2 = time.perf_counter()
+        r._begin_frame()
+        r.lut_texture.use(location=0)
+        sl = self.buffers
+        for i, key in enumerate(("tets", "points", "ranks", "planes")):
+            sl[key].bind_to_storage_buffer(i)
+        out = {}
+        if len(cmd):
+            query = ctx.query(primitives=True) if count_triangles else None
+            if query is not None:
+                with query:
+                    sl["vao"].render_indirect(sl["commands"], mode=ctx.POINTS, count=len(cmd))
+            else:
+                sl["vao"].render_indirect(sl["commands"], mode=ctx.POINTS, count=len(cmd))
+        ctx.finish()
+        t3 = time.perf_counter()
+        if count_triangles:
+            out["n_triangles"] = int(query.primitives) if len(cmd) else 0
+        out.update(slice=t1 - t0, upload=t2 - t1, draw=t3 - t2, n_planes=len(regions.planes)
+                   if clip is None else int(len(regions.planes_between(*clip))),
+                   n_pairs=plan.n_pairs, regions=regions)
+        return out

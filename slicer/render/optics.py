@@ -1,0 +1,71 @@
+"""The optical model shared by the GL and software renderers (``docs/optics.md``):
+normalised scalars per slice vertex, slab thickness, the LUT look-up and the
+slab opacity of each fragment."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..constants import OPACITY_MODELS
+from ..errors import TransferFunctionError
+from ..transfer import slab_alpha
+
+
+def check_opacity_model(model):
+    """``model`` if it is one of :data:`OPACITY_MODELS`, else a clear error."""
+    if model not in OPACITY_MODELS:
+        raise TransferFunctionError(f"unknown opacity model {model!r}; choose from "
+                                    f"{', '.join(OPACITY_MODELS)}")
+    return model
+
+
+def resolve_tf(tf, stack):
+    """A transfer function with its range set: an unset range becomes the range
+    of the stack's scalars (the mesh's field range is the better choice; the
+    callers that know the mesh resolve it first)."""
+    if tf.range is not None:
+        return tf
+    s = np.asarray(stack.scalars)
+    if s.size == 0:
+        return tf.with_range(0.0, 1.0)
+    return tf.with_range(float(s.min()), float(s.max()))
+
+
+def vertex_t(stack, tf) -> np.ndarray:
+    """(v,) float64: normalised scalar ``s * scale + offset`` of every slice
+    vertex, *unclamped* (clamping happens per fragment, after interpolation)."""
+    scale, offset = tf.scale_offset()
+    return np.asarray(stack.scalars, np.float64) * scale + offset
+
+
+def vertex_spacing(stack) -> np.ndarray:
+    """(v,) float64: slab thickness of the plane each vertex belongs to."""
+    counts = np.diff(np.asarray(stack.vertex_offsets))
+    return np.repeat(np.asarray(stack.plane_spacing, np.float64), counts)
+
+
+def lut_lookup(lut, t):
+    """Linear interpolation of a LUT at normalised positions (the shader's lookup).
+
+    Parameters
+    ----------
+    lut : (n, 4) float
+    t : (f,) float
+        Clamped to [0, 1] first.
+
+    Returns
+    -------
+    (f, 4) float64
+    """
+    n = len(lut)
+    table = np.asarray(lut, np.float64)
+    u = np.clip(t, 0.0, 1.0) * (n - 1)
+    i = np.minimum(np.floor(u).astype(np.int64), n - 2)
+    f = (u - i)[:, None]
+    return table[i] * (1.0 - f) + table[i + 1] * f
+
+
+def fragment_alpha(opacity, ds, unit_distance, model):
+    """(f,) float64: per-fragment slab opacity under ``model`` (see
+    :func:`slicer.transfer.slab_alpha`)."""
+    return slab_alpha(opacity, ds, unit_distance, model)

@@ -1,0 +1,305 @@
+"""The exact reference renderer: ray casting through the tetrahedra, integrated
+in closed form. The judge of every slicing renderer; it shares no code with them.
+
+Optical model (``docs/optics.md``): Max's emission-absorption model in the
+transfer function's sRGB-encoded RGB values with VTK's unstructured-grid
+scaling. Along a ray, with ``s(z)`` the scalar at depth ``z``,
+
+    tau(z) = opacity(s(z)) / unit_distance,    c(z) = rgb(s(z)),
+    C = int c tau exp(-int_0^z tau) dz,        alpha = 1 - exp(-int tau dz),
+
+``C`` premultiplied. ``opacity`` and ``rgb`` are the TF's lookup table
+interpolated linearly (:meth:`TransferFunction.sample`): the TF's definitive,
+piecewise-linear form.
+
+**Geometry.** One orthographic ray per pixel centre (:meth:`View.pixel_centers`,
+row 0 at the top) along the view direction; view depth is distance along the
+ray. For each tet, the candidate pixels are those inside its projected bounding
+box; a ray enters through the front face and leaves through the back face whose
+projected triangles contain the pixel centre. Containment uses 2D edge functions
+evaluated *canonically* (each mesh edge from its lower to its higher global vertex
+id, each face from its sorted vertices), and exact zeros are resolved by a fixed
+symbolic perturbation of the pixel centre (a top-left rule), so the faces shared
+by two tets give both the same answer bit for bit: rays that run exactly through
+mesh vertices, along edges or inside faces are counted exactly once (watertight).
+Entry and exit depth and scalar are interpolated on the face in the same
+canonical order, so a segment ends bit-exactly where the next one begins. The
+scalar is linear in a tet, hence along a segment.
+
+**Integration.** Each segment is split at the LUT nodes its scalar crosses, so
+on each piece ``tau`` and ``c`` are linear in depth. For a piece of length
+``L`` with ``tau`` going from ``tau0`` to ``tau1`` and colour from ``c0`` to
+``c1``, integrating by parts gives
+
+    E = int_0^L c tau e^{-f} dt = c0 (1 - g) + c1 (g - T),   T = e^{-(A + B)},
+    g(A, B) = int_0^1 exp(-(A x + B x^2)) dx,  A = tau0 L,  B = (tau1 - tau0) L / 2,
+
+exactly. ``g`` is evaluated in closed form for optically thick pieces
+(``A + |B| > 1``): ``sqrt(pi) / (2 sqrt(B)) (erfcx(u0) - erfcx(u1) T)`` for
+``B > 0`` and ``(D(v0) - T D(v1)) / sqrt(-B)`` (Dawson's integral) for ``B < 0``,
+where cancellation is bounded by a factor of about 4; for optically thin pieces
+(``A + |B| <= 1``, where the closed forms cancel) by Gauss-Legendre quadrature
+with 4, 6 or 12 nodes for ``A + |B|`` up to 0.005, 0.05 and 1, whose error for
+this entire integrand is below 4e-19, 2e-20 and 3e-23 (Trefethen's
+Bernstein-ellipse bound, :func:`gauss_error_bound`). Both are tested against
+adaptive quadrature and against each other. Pieces are composited front to
+back, within a segment and then along the ray, with exclusive prefix sums of
+optical depth (in extended precision). The result is exact to float64
+rounding, about 1e-12, for the piecewise-linear TF.
+
+Vectorised over pixel-tet pairs in NumPy, tiled by image rows and chunked to
+bound memory (:data:`~slicer.constants.REFERENCE_MAX_PAIRS`), with a tqdm bar.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, LUT_SIZE, REFERENCE_MAX_PAIRS, \
+    REFERENCE_MAX_PIECES
+from ..errors import RenderError
+from .image import check_size
+from .integrals import gauss_error_bound, piece_emission, transmittance_integral
+from .ray_segments import RaySegments, ReferenceStats, iter_tile_segments
+from .result import RenderResult
+
+__all__ = ["transmittance_integral", "gauss_error_bound", "piece_emission", "RaySegments",
+           "ray_segments", "segment_emission", "integrate_segments", "render_reference",
+           "ReferenceStats"]
+
+
+def ray_segments(mesh, view, size=DEFAULT_IMAGE_SIZE, *, field=None, clip=None,
+                 max_pairs=REFERENCE_MAX_PAIRS) -> RaySegments:
+    """All ray-tet segments of an image (for tests and diagnostics; memory grows
+    with the image, :func:`render_reference` streams tiles instead).
+
+    Returns
+    -------
+    RaySegments
+        Sorted by pixel, then depth.
+    """
+    width, height = check_size(size)
+    vs = view.project(mesh.points)
+    scalar = np.asarray(mesh.scalar(field)[1], np.float64)
+    parts = [seg for _, _, seg, _, _ in iter_tile_segments(
+        vs, scalar, mesh.tets, view, width, height, clip=clip, max_pairs=max_pairs)]
+    return RaySegments.concatenate(parts).sorted()
+
+
+# --------------------------------------------------------------- integration
+def _lut_pair(table, us, ue):
+    """LUT values at both ends of pieces that lie within one LUT interval.
+
+    Parameters
+    ----------
+    table : (n, 4) float64
+    us, ue : (p,) float
+        Node coordinates in [0, n - 1] of the two ends.
+    """
+    n = len(table)
+    i = np.clip(np.floor(np.minimum(us, ue)).astype(np.int64), 0, n - 2)
+    t0, t1 = table[i], table[i + 1]
+    fs = (us - i)[:, None]
+    fe = (ue - i)[:, None]
+    return t0 * (1.0 - fs) + t1 * fs, t0 * (1.0 - fe) + t1 * fe
+
+
+def _pieces(s0, s1, scale, offset, n):
+    """Split segments at the LUT nodes their scalar crosses.
+
+    Returns (segment index, u at both ends, fraction of the segment) per piece,
+    in segment order and front to back within a segment.
+    """
+    u0 = (s0 * scale + offset) * (n - 1)
+    u1 = (s1 * scale + offset) * (n - 1)
+    lo, hi, ncross = _crossings(u0, u1, n)
+    rep = ncross + 1
+    idx = np.repeat(np.arange(len(s0)), rep)
+    j = np.arange(len(idx)) - np.repeat(np.cumsum(rep) - rep, rep)
+    asc = (u1 >= u0)[idx]
+    nc = ncross[idx]
+    lo_i, hi_i = lo[idx], hi[idx]
+    a_u0, a_u1 = u0[idx], u1[idx]
+
+    def node(b):  # node crossed at boundary b (1 .. ncross)
+        return np.where(asc, lo_i + b - 1, hi_i - (b - 1)).astype(np.float64)
+
+    du = a_u1 - a_u0
+    first = j == 0
+    last = j == nc
+    k_start = node(j)
+    k_end = node(j + 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_start = np.where(first, 0.0, (k_start - a_u0) / du)
+        x_end = np.where(last, 1.0, (k_end - a_u0) / du)
+    us = np.where(first, a_u0, k_start)
+    ue = np.where(last, a_u1, k_end)
+    return idx, us, ue, np.clip(x_end - x_start, 0.0, 1.0)
+
+
+def _crossings(u0, u1, n):
+    """LUT nodes strictly between ``u0`` and ``u1`` (node coordinates): ``lo..hi``."""
+    umin, umax = np.minimum(u0, u1), np.maximum(u0, u1)
+    lo = np.maximum(np.floor(umin) + 1, 0).astype(np.int64)
+    hi = np.minimum(np.ceil(umax) - 1, n - 1).astype(np.int64)
+    return lo, hi, np.maximum(hi - lo + 1, 0)
+
+
+def _exclusive_prefix(values, groups):
+    """Exclusive prefix sums of ``values`` within runs of equal ``groups``
+    (extended precision, so long runs do not lose digits)."""
+    cs = np.cumsum(values.astype(np.longdouble)) - values
+    start = np.flatnonzero(np.r_[True, groups[1:] != groups[:-1]])
+    counts = np.diff(np.r_[start, len(groups)])
+    return (cs - np.repeat(cs[start], counts)).astype(np.float64)
+
+
+def segment_emission(seg, tf, *, lut_size=LUT_SIZE, max_pieces=REFERENCE_MAX_PIECES):
+    """Emission and optical depth of whole ray segments (exact, see the module doc).
+
+    Parameters
+    ----------
+    seg : RaySegments
+    tf : TransferFunction
+        With its range set.
+
+    Returns
+    -------
+    emission : (k, 3) float64
+        Premultiplied colour of each segment alone (over transparent black).
+    depth : (k,) float64
+        Optical depth of each segment.
+    n_pieces : int
+        Pieces after splitting at LUT nodes.
+    """
+    scale, offset = tf.scale_offset()
+    table = np.asarray(tf.lut(lut_size), np.float64)
+    n = len(table)
+    k = len(seg)
+    emission = np.zeros((k, 3))
+    depth = np.zeros(k)
+    if k == 0:
+        return emission, depth, 0
+    u0 = (seg.s0 * scale + offset) * (n - 1)
+    u1 = (seg.s1 * scale + offset) * (n - 1)
+    rep = _crossings(u0, u1, n)[2] + 1
+    cum = np.cumsum(rep)
+    inv_unit = 1.0 / tf.unit_distance
+    n_pieces = int(cum[-1])
+    lo = 0
+    while lo < k:
+        base = cum[lo - 1] if lo else 0
+        hi = int(np.searchsorted(cum, base + max_pieces, side="right"))
+        hi = min(max(hi, lo + 1), k)
+        sl = slice(lo, hi)
+        idx, us, ue, frac = _pieces(seg.s0[sl], seg.s1[sl], scale, offset, n)
+        length = frac * (seg.z1[sl] - seg.z0[sl])[idx]
+        v0, v1 = _lut_pair(table, np.clip(us, 0, n - 1), np.clip(ue, 0, n - 1))
+        e, d = piece_emission(v0[:, :3], v1[:, :3], v0[:, 3] * inv_unit, v1[:, 3] * inv_unit,
+                              length)
+        trans = np.exp(-_exclusive_prefix(d, idx))
+        for ch in range(3):
+            emission[sl, ch] = np.bincount(idx, weights=trans * e[:, ch], minlength=hi - lo)
+        depth[sl] = np.bincount(idx, weights=d, minlength=hi - lo)
+        lo = hi
+    return emission, depth, n_pieces
+
+
+def integrate_segments(seg, tf, n_pixels, *, lut_size=LUT_SIZE,
+                       max_pieces=REFERENCE_MAX_PIECES):
+    """Integrate sorted ray segments under the emission-absorption model.
+
+    Parameters
+    ----------
+    seg : RaySegments
+        Sorted by pixel, then depth (:meth:`RaySegments.sorted`).
+    tf : TransferFunction
+        With its range set.
+    n_pixels : int
+
+    Returns
+    -------
+    rgba : (n_pixels, 4) float64
+        Premultiplied colour and opacity, front-to-back composite of the segments.
+    n_pieces : int
+    """
+    out = np.zeros((n_pixels, 4))
+    if len(seg) == 0:
+        return out, 0
+    emission, depth, n_pieces = segment_emission(seg, tf, lut_size=lut_size,
+                                                 max_pieces=max_pieces)
+    trans = np.exp(-_exclusive_prefix(depth, seg.pixel))
+    for ch in range(3):
+        out[:, ch] = np.bincount(seg.pixel, weights=trans * emission[:, ch],
+                                 minlength=n_pixels)
+    out[:, 3] = -np.expm1(-np.bincount(seg.pixel, weights=depth, minlength=n_pixels))
+    return out, n_pieces
+
+
+def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
+                     background=DEFAULT_BACKGROUND, lut_size=LUT_SIZE, clip=None,
+                     progress=False, max_pairs=REFERENCE_MAX_PAIRS):
+    """Render ``mesh`` exactly (see the module docstring).
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    view : View
+    tf : TransferFunction
+        An unset range becomes the field's range.
+    size : (int, int)
+        (width, height).
+    field : str, optional
+        Default: the mesh's first field.
+    background : (3,) float
+        sRGB-encoded; used by :attr:`RenderResult.image` (``rgba`` is over
+        transparent black).
+    lut_size : int
+        LUT nodes (the renderers' texture width).
+    clip : (near, far), optional
+        Integrate only depths in ``[near, far]`` (exact truncation of the ray).
+    progress : bool
+        Show a tqdm progress bar over pixel-tet pairs.
+    max_pairs : int
+        Pixel-tet pairs per chunk (memory bound).
+
+    Returns
+    -------
+    RenderResult
+        ``rgba`` (h, w, 4) float64 premultiplied, the renderers' format;
+        ``meta["stats"]`` a :class:`ReferenceStats` dict; ``seconds["total"]``.
+    """
+    t_start = time.perf_counter()
+    width, height = check_size(size)
+    vs = view.project(mesh.points)
+    scalar = np.asarray(mesh.scalar(field)[1], np.float64)
+    tf = tf.for_mesh(mesh, field)
+    if clip is not None:
+        near, far = (float(c) for c in clip)
+        if not near <= far:
+            raise RenderError(f"clip range must have near <= far, got [{near}, {far}]")
+        clip = (near, far)
+    rgba = np.zeros((height * width, 4))
+    n_pairs = n_seg = n_pieces = n_anom = 0
+    for ra, rb, seg, pairs, anom in iter_tile_segments(
+            vs, scalar, mesh.tets, view, width, height, clip=clip, max_pairs=max_pairs,
+            progress=progress):
+        seg = seg.sorted()
+        base = ra * width
+        local = RaySegments(seg.pixel - base, seg.tet, seg.z0, seg.z1, seg.s0, seg.s1)
+        out, npc = integrate_segments(local, tf, (rb - ra) * width, lut_size=lut_size)
+        rgba[base:rb * width] = out
+        n_pairs += pairs
+        n_seg += len(seg)
+        n_pieces += npc
+        n_anom += anom
+    elapsed = time.perf_counter() - t_start
+    stats = ReferenceStats(n_pairs, n_seg, n_pieces, n_anom)
+    bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+    return RenderResult(rgba.reshape(height, width, 4), bg,
+                        {"slice": 0.0, "upload": 0.0, "draw": elapsed, "readback": 0.0,
+                         "total": elapsed}, 0, 0,
+                        {"renderer": "reference", "stats": stats.to_dict(),
+                         "lut_size": int(lut_size), "range": list(tf.range)})

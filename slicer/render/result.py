@@ -1,0 +1,66 @@
+"""What every renderer returns: :class:`RenderResult`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from ..constants import DEFAULT_BACKGROUND
+from .image import over_background, png_bytes, save_png
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """A rendered image; shows itself in Jupyter (``_repr_png_``).
+
+    Attributes
+    ----------
+    rgba : (h, w, 4) float
+        Premultiplied colour and accumulated opacity, composited over a
+        transparent black background; row 0 is the top of the image.
+    background : (3,) float
+        sRGB-encoded background colour the :attr:`image` is composited over.
+    seconds : dict
+        Stage timings: ``slice``, ``upload``, ``draw``, ``readback``, ``total``.
+    n_planes, n_triangles : int
+    meta : dict
+        ``renderer`` (``gl``, ``software`` or ``reference``) and what the
+        renderer adds (the ``stack``, ``tf`` and ``view`` used, ...).
+    """
+
+    rgba: np.ndarray
+    background: tuple = DEFAULT_BACKGROUND
+    seconds: dict = dc_field(default_factory=dict)
+    n_planes: int = 0
+    n_triangles: int = 0
+    meta: dict = dc_field(default_factory=dict, compare=False)
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """(h, w) float: accumulated opacity."""
+        return self.rgba[..., 3]
+
+    @property
+    def image(self) -> np.ndarray:
+        """(h, w, 3) float: colour over the background, sRGB-encoded values."""
+        return over_background(self.rgba, self.background)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height)."""
+        return self.rgba.shape[1], self.rgba.shape[0]
+
+    def save(self, path) -> str:
+        """Write :attr:`image` as an 8-bit RGB PNG (atomically); returns the path."""
+        return save_png(path, self.image)
+
+    def _repr_png_(self) -> bytes:
+        return png_bytes(self.image)
+
+    def with_slicing(self, seconds, **meta) -> "RenderResult":
+        """This result with ``seconds`` of slicing added (``slice`` and ``total``)
+        and ``meta`` entries merged."""
+        sec = dict(self.seconds, slice=seconds, total=self.seconds.get("total", 0.0) + seconds)
+        return RenderResult(self.rgba, self.background, sec, self.n_planes, self.n_triangles,
+                            dict(self.meta, **meta))

@@ -1,0 +1,421 @@
+"""The GL renderer and the software compositor against closed forms and each other.
+
+Image tests run on both backends ("gl": moderngl through EGL, "software":
+:mod:`slicer.composite`); GL tests skip, with the reason, only when no OpenGL
+context can be made.
+"""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from _meshes import box_mesh
+from slicer.composite import composite_stack, difference_image, load_png, save_png
+from slicer.constants import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
+from slicer.errors import RenderError
+from slicer.slicing import slice_mesh
+from slicer.stack import SliceStack, SliceStats
+from slicer.transfer import TransferFunction, default_transfer, slab_alpha
+from slicer.view import View
+from slicer.zregion import ZRegions
+
+BACKENDS = ["gl", "software"]
+
+
+@pytest.fixture(scope="module")
+def gl():
+    from slicer.render import gl as render
+    try:
+        render.get_context()
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL context: {exc}")
+    r = render.Renderer((32, 32))
+    yield r
+    r.release()
+
+
+def draw(backend, request, stack, tf, view, size=(32, 32), **kw):
+    if backend == "gl":
+        r = request.getfixturevalue("gl")
+        r.resize(size)
+        return r.render_stack(stack, tf, view, **kw)
+    return composite_stack(stack, tf, view, size, **kw)
+
+
+def save_diff(tmp_path, name, a, b):
+    """Write both images and their difference heat map (for failures)."""
+    save_png(tmp_path / f"{name}_a.png", a)
+    save_png(tmp_path / f"{name}_b.png", b)
+    save_png(tmp_path / f"{name}_diff.png", difference_image(a, b, gain=50))
+    return tmp_path
+
+
+# --------------------------------------------------------------- fixtures
+L = 0.8          # slab thickness (depth extent of the box)
+A = 1.7          # opacity per unit distance at the slab's scalar
+UNIT = 0.5
+
+
+def slab(half=0.6, centre=(0.0, 0.0), n=(2, 2, 2)):
+    cx, cy = centre
+    return box_mesh(n, lo=(cx - half, cy - half, -L / 2), hi=(cx + half, cy + half, L / 2),
+                    field=lambda p: np.full(len(p), 0.5))
+
+
+def slab_tf(opacity=A, unit=UNIT):
+    # linear ramp: the LUT reproduces it exactly, so sample(0.5) is A
+    return TransferFunction(((0.0, "#000000"), (0.5, (0.2, 0.6, 0.9)), (1.0, "#ffffff")),
+                            ((0.0, 0.0), (1.0, 2 * opacity)), range=(0.0, 1.0),
+                            unit_distance=unit)
+
+
+VIEW = View.create(parallel_scale=1.0)  # focal point at the origin, looking down -z
+
+
+def inside(view, size, x0, x1, y0, y1):
+    """(h, w) bool: pixels whose centre is strictly inside the rectangle."""
+    c = view.pixel_centers(*size)
+    return (c[..., 0] > x0) & (c[..., 0] < x1) & (c[..., 1] > y0) & (c[..., 1] < y1)
+
+
+# --------------------------------------------------------------- analytic
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("planes", [1, 2, 5, 32, 100])
+def test_constant_slab_opacity_is_exact_for_any_plane_count(backend, planes, request):
+    mesh, tf = slab(), slab_tf()
+    stack = slice_mesh(mesh, VIEW, ZRegions.uniform_regions(-L / 2, L / 2, planes))
+    res = draw(backend, request, stack, tf, VIEW)
+    a = tf.sample(0.5)[1]
+    assert abs(a - A) < 1e-6
+    want = 1 - np.exp(-a * L / UNIT)
+    cover = inside(VIEW, (32, 32), -0.6, 0.6, -0.6, 0.6)
+    np.testing.assert_allclose(res.alpha[cover], want, atol=ANALYTIC_OPACITY_ATOL, rtol=0)
+    assert np.all(res.alpha[~cover] == 0)
+    rgb = tf.sample(0.5)[0]  # premultiplied: colour times total opacity
+    np.testing.assert_allclose(res.rgba[cover][:, :3], np.outer(np.full(cover.sum(), want), rgb),
+                               atol=ANALYTIC_OPACITY_ATOL, rtol=0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_non_uniform_spacing_renders_the_same_slab(backend, seed, request):
+    rng = np.random.default_rng(seed)
+    inner = np.sort(rng.uniform(-L / 2, L / 2, 9 + 10 * seed))
+    regions = ZRegions.from_bounds(np.r_[-L / 2, inner, L / 2])
+    stack = slice_mesh(slab(), VIEW, regions)
+    assert np.ptp(stack.plane_spacing) > 0.01  # really non-uniform
+    res = draw(backend, request, stack, slab_tf(), VIEW)
+    want = 1 - np.exp(-slab_tf().sample(0.5)[1] * L / UNIT)
+    cover = inside(VIEW, (32, 32), -0.6, 0.6, -0.6, 0.6)
+    np.testing.assert_allclose(res.alpha[cover], want, atol=ANALYTIC_OPACITY_ATOL, rtol=0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_each_plane_uses_its_own_spacing(backend, request):
+    """Scalar varying with depth: each plane's opacity differs, so only the right
+    pairing of planes with their own slab thickness gives the expected image."""
+    mesh = box_mesh((2, 2, 4), lo=(-0.6, -0.6, -L / 2), hi=(0.6, 0.6, L / 2),
+                    field=lambda p: 0.5 - p[:, 2])  # depth = -z: s = 0.5 + depth
+    bounds = np.r_[-L / 2, -0.37, -0.3, -0.1, 0.25, 0.3, L / 2]
+    stack = slice_mesh(mesh, VIEW, ZRegions.from_bounds(bounds))
+    assert stack.n_planes == 6
+    tf = TransferFunction(((0.0, "#ff0000"), (1.0, "#0000ff")), ((0.0, 0.0), (1.0, 6.0)),
+                          range=(0.0, 1.0), unit_distance=UNIT)
+
+    def expected(spacing):
+        rgb, a = tf.sample(0.5 + stack.plane_depths)
+        alpha = slab_alpha(a, spacing, UNIT)
+        out = np.zeros(4)
+        for i in range(stack.n_planes)[::-1]:  # back to front
+            out = np.r_[rgb[i] * alpha[i], alpha[i]] + (1 - alpha[i]) * out
+        return out
+
+    want = expected(stack.plane_spacing)
+    assert np.abs(expected(stack.plane_spacing[::-1]) - want).max() > 100 * ANALYTIC_OPACITY_ATOL
+    res = draw(backend, request, stack, tf, VIEW)
+    cover = inside(VIEW, (32, 32), -0.6, 0.6, -0.6, 0.6)
+    np.testing.assert_allclose(res.rgba[cover], np.tile(want, (cover.sum(), 1)),
+                               atol=ANALYTIC_OPACITY_ATOL, rtol=0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_vtk_image_opacity_model(backend, request):
+    tf = slab_tf(opacity=0.3, unit=0.25)
+    for planes in (3, 40):
+        stack = slice_mesh(slab(), VIEW, planes)
+        res = draw(backend, request, stack, tf, VIEW, opacity_model="vtk-image")
+        a = tf.sample(0.5)[1]
+        want = 1 - (1 - a) ** (L / 0.25)
+        cover = inside(VIEW, (32, 32), -0.6, 0.6, -0.6, 0.6)
+        np.testing.assert_allclose(res.alpha[cover], want, atol=ANALYTIC_OPACITY_ATOL, rtol=0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_optically_thick_slab_shows_the_tf_colour(backend, request):
+    tf = slab_tf(opacity=40.0, unit=0.05)  # a L / unit = 640: opaque
+    stack = slice_mesh(slab(), VIEW, 16)
+    bg = (0.9, 0.1, 0.4)
+    res = draw(backend, request, stack, tf, VIEW, background=bg)
+    cover = inside(VIEW, (32, 32), -0.6, 0.6, -0.6, 0.6)
+    img = res.image
+    np.testing.assert_allclose(img[cover], np.tile(tf.sample(0.5)[0], (cover.sum(), 1)),
+                               atol=1e-6)
+    np.testing.assert_allclose(img[~cover], np.tile(bg, ((~cover).sum(), 1)), atol=1e-7)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_background_shows_through_by_the_transmittance(backend, request):
+    tf = slab_tf()
+    stack = slice_mesh(slab(), VIEW, 8)
+    bg = np.array([0.3, 0.5, 0.7])
+    res = draw(backend, request, stack, tf, VIEW, background=tuple(bg))
+    cover = inside(VIEW, (32, 32), -0.6, 0.6, -0.6, 0.6)
+    t = np.exp(-tf.sample(0.5)[1] * L / UNIT)
+    want = (1 - t) * tf.sample(0.5)[0] + t * bg
+    np.testing.assert_allclose(res.image[cover], np.tile(want, (cover.sum(), 1)),
+                               atol=ANALYTIC_OPACITY_ATOL)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_clip_keeps_only_the_planes_inside(backend, request):
+    mesh, tf = slab(), slab_tf()
+    regions = ZRegions.uniform_regions(-L / 2, L / 2, 8)
+    stack = slice_mesh(mesh, VIEW, regions, clip=(0.0, L / 2))  # planes 4..7 of 8
+    assert stack.n_planes == 4
+    res = draw(backend, request, stack, tf, VIEW)
+    cover = inside(VIEW, (32, 32), -0.6, 0.6, -0.6, 0.6)
+    want = 1 - np.exp(-tf.sample(0.5)[1] * (L / 2) / UNIT)
+    np.testing.assert_allclose(res.alpha[cover], want, atol=ANALYTIC_OPACITY_ATOL)
+    empty = slice_mesh(mesh, VIEW, regions, clip=(5.0, 6.0))
+    assert empty.n_triangles == 0
+    assert np.all(draw(backend, request, empty, tf, VIEW).rgba == 0)
+
+
+# --------------------------------------------------------------- orientation
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("size", [(32, 32), (48, 24), (21, 33)])
+def test_orientation_and_pixel_centres(backend, size, request):
+    """+x appears right of centre, +y above; coverage is exactly the pixels whose
+    centre (View.pixel_centers) falls inside the projected box."""
+    tf = slab_tf()
+    w, h = size
+    for centre, right, up in (((0.5, 0.0), True, None), ((0.0, 0.45), None, True)):
+        mesh = slab(half=0.23, centre=centre)
+        stack = slice_mesh(mesh, VIEW, 4)
+        res = draw(backend, request, stack, tf, VIEW, size=size)
+        fg = res.alpha > 0
+        cx, cy = centre
+        np.testing.assert_array_equal(fg, inside(VIEW, size, cx - 0.23, cx + 0.23,
+                                                 cy - 0.23, cy + 0.23))
+        rows, cols = np.nonzero(fg)
+        if right:
+            assert cols.min() >= w / 2
+        if up:
+            assert rows.max() < h / 2  # row 0 is the top
+
+
+# --------------------------------------------------------------- ordering
+def two_planes(near_rgb, far_rgb, overlap=True):
+    """A hand-built stack: two opaque unit squares, plane 0 nearest the camera."""
+    sq = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    xy = np.vstack([sq, sq if overlap else sq + [2.0, 0.0]])
+    depth = np.r_[np.zeros(4), np.ones(4)]
+    s = np.r_[np.zeros(4), np.ones(4)]
+    tris = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    stack = SliceStack(np.c_[xy, depth], s, np.zeros(8, np.int64), np.zeros(8), tris,
+                       np.array([0, 4, 8]), np.array([0, 2, 4]), np.array([0.0, 1.0]),
+                       np.array([1.0, 1.0]), np.array([0, 1]),
+                       SliceStats(2, 2, 0, 0, 0.0, 0.0, 0))
+    tf = TransferFunction(((0.0, near_rgb), (1.0, far_rgb)), ((0.0, 100.0),), range=(0, 1))
+    return stack, tf
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_plane_zero_is_in_front(backend, request):
+    stack, tf = two_planes((1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    res = draw(backend, request, stack, tf, VIEW, size=(8, 8))
+    np.testing.assert_allclose(res.image[4, 4], [1, 0, 0], atol=1e-6)
+    # half-transparent front plane: the back one shows through by its transmittance
+    tf2 = replace(tf, opacity=((0.0, -np.log(0.5)), (1.0, 100.0)))
+    res = draw(backend, request, stack, tf2, VIEW, size=(8, 8))
+    np.testing.assert_allclose(res.image[4, 4], [0.5, 0, 0.5], atol=1e-5)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_stack_like_objects_are_accepted(backend, request):
+    """Any object with the stack's arrays renders (e.g. a decimated LoD stack)."""
+    from types import SimpleNamespace
+    stack, tf = two_planes((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), overlap=False)
+    like = SimpleNamespace(**{k: getattr(stack, k) for k in (
+        "vertices", "scalars", "triangles", "vertex_offsets", "plane_spacing")})
+    view = View.create(parallel_scale=1.5)
+    a = draw(backend, request, like, tf, view, size=(16, 8))
+    b = draw(backend, request, stack, tf, view, size=(16, 8))
+    np.testing.assert_array_equal(a.rgba, b.rgba)
+
+
+# --------------------------------------------------------------- GL vs software
+@pytest.mark.parametrize("regions, azimuth, elevation, size", [
+    (32, 0.0, 0.0, (64, 64)), (50, 30.0, -20.0, (48, 40)), ("nyquist", 0.0, 0.0, (32, 32)),
+    (7, 0.0, 0.0, (33, 33)),  # odd size: the sector's straight faces lie on pixel centres
+])
+def test_gl_matches_software_on_the_default_mesh(default_mesh, gl, tmp_path, regions, azimuth,
+                                                  elevation, size):
+    view = View.default(default_mesh, azimuth=azimuth, elevation=elevation)
+    tf = default_transfer(default_mesh)
+    stack = slice_mesh(default_mesh, view, regions)
+    gl.resize(size)
+    g = gl.render_stack(stack, tf, view)
+    s = composite_stack(stack, tf, view, size)
+    fg_g, fg_s = g.alpha > 0, s.alpha > 0
+    assert fg_g.sum() > 0.2 * fg_g.size
+    err = np.abs(g.rgba - s.rgba).max()
+    if not (np.array_equal(fg_g, fg_s) and err <= SOFTWARE_GL_ATOL):
+        save_diff(tmp_path, "gl_vs_software", g.image, s.image)
+        pytest.fail(f"GL vs software: {np.sum(fg_g != fg_s)} coverage differences, max "
+                    f"difference {err:.3g} (> {SOFTWARE_GL_ATOL}); images in {tmp_path}")
+
+
+def test_float16_framebuffer(default_mesh):
+    from slicer.render.gl import Renderer
+    try:
+        r = Renderer((32, 32), dtype="f2")
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL context: {exc}")
+    with r:
+        view = View.default(default_mesh)
+        tf = default_transfer(default_mesh)
+        stack = slice_mesh(default_mesh, view, 16)
+        h = r.render_stack(stack, tf, view)
+    s = composite_stack(stack, tf, view, (32, 32))
+    assert h.rgba.dtype == np.float32
+    assert np.abs(h.rgba - s.rgba).max() < 16 * 2.0 ** -11  # half precision, 16 blends
+
+
+# --------------------------------------------------------------- renderer API
+def test_render_one_call_api_and_timings(default_mesh, gl):
+    from slicer.render import render
+    res = render(default_mesh, regions=8, size=(40, 30))
+    assert res.rgba.shape == (30, 40, 4) and res.rgba.dtype == np.float32
+    assert set(res.seconds) == {"slice", "upload", "draw", "readback", "total"}
+    assert all(v >= 0 for v in res.seconds.values())
+    assert res.seconds["total"] >= res.seconds["slice"] + res.seconds["draw"]
+    assert res.n_planes == 8 and res.n_triangles == res.meta["stack"].n_triangles
+    assert res.meta["tf"].range == default_mesh.field_range("scalar")
+
+
+def test_release_is_idempotent_and_final(gl):
+    from slicer.render.gl import Renderer
+    with Renderer((8, 8)) as r:
+        stack, tf = two_planes((1, 0, 0), (0, 0, 1))
+        r.render_stack(stack, tf, VIEW)
+    r.release()
+    with pytest.raises(RenderError, match="released"):
+        r.render_stack(stack, tf, VIEW)
+
+
+def test_renderers_reuse_buffers(gl, default_mesh):
+    """Many frames on one renderer allocate nothing new; buffers grow only."""
+    from slicer.render.gl import Renderer
+    view = View.default(default_mesh)
+    tf = default_transfer(default_mesh)
+    big = slice_mesh(default_mesh, view, 12)
+    small = slice_mesh(default_mesh, view, 4)
+    with Renderer((16, 16)) as r:
+        r.render_stack(big, tf, view)
+        vbo = r.vbo
+        for stack in (small, big, small):
+            r.render_stack(stack, tf, view)
+        assert r.vbo is vbo
+        a = r.render_stack(small, tf, view).rgba
+    with Renderer((16, 16)) as fresh:
+        np.testing.assert_array_equal(fresh.render_stack(small, tf, view).rgba, a)
+
+
+def test_bad_requests_raise_render_errors(gl):
+    from slicer.render.gl import Renderer
+    with pytest.raises(RenderError, match="size"):
+        Renderer((0, 10))
+    with pytest.raises(RenderError, match="dtype"):
+        Renderer((8, 8), dtype="f8")
+    stack, tf = two_planes((1, 0, 0), (0, 0, 1))
+    bad = replace(stack, triangles=stack.triangles + 10)
+    with pytest.raises(RenderError, match="out of range"):
+        gl.render_stack(bad, tf, VIEW)
+    from slicer.errors import TransferFunctionError
+    with pytest.raises(TransferFunctionError, match="opacity model"):
+        gl.render_stack(stack, tf, VIEW, opacity_model="linear")
+
+
+def test_png_is_8bit_srgb_values_row_0_top(tmp_path):
+    img = np.zeros((4, 6, 3))
+    img[0, :, 0] = 1.0                       # top row red
+    img[:, -1, 2] = 0.5                      # right column half blue
+    path = save_png(tmp_path / "x.png", img)
+    back = load_png(path)
+    assert back.shape == (4, 6, 3)
+    np.testing.assert_array_equal(np.round(back * 255), np.round(img * 255))
+    assert back[3, 5, 2] == 128 / 255
+
+
+# --------------------------------------------------------------- CLI
+def test_cli_render_default_nyquist(tmp_path, capsys, gl):
+    from slicer.cli import main
+    out = tmp_path / "x.png"
+    assert main(["render", "default", "--nyquist", "--out", str(out), "--json",
+                 "--repeat", "1", "--size", "96x80"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d) == {"n_planes", "n_triangles", "spacing", "seconds", "out"}
+    assert set(d["seconds"]) == {"slice", "upload", "draw", "readback", "total"}
+    assert d["n_planes"] == _default_scene_nyquist() and d["out"] == str(out)
+    from slicer.io.default_mesh import default_mesh
+    assert d["spacing"] < default_mesh().e_min
+    img = load_png(out)
+    assert img.shape == (80, 96, 3) and img.max() > 0.1
+
+
+def test_cli_render_software_backend_matches_gl(tmp_path, capsys, gl):
+    from slicer.cli import main
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    for path, backend in ((a, "gl"), (b, "software")):
+        assert main(["render", "default", "--regions", "8", "--size", "40x40", "--repeat",
+                     "1", "--backend", backend, "--out", str(path)]) == 0
+    capsys.readouterr()
+    # 8-bit images: at most one level apart (rounding of values 1e-5 apart)
+    assert np.abs(load_png(a) - load_png(b)).max() <= 1 / 255 + 1e-12
+
+
+def test_cli_errors_are_one_line(capsys, gl):
+    from slicer.cli import main
+    assert main(["render", "default", "--preset", "jet", "--size", "8x8"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("slicer: error:") and "preset" in err and err.count("\n") == 1
+    assert main(["render", "default", "--size", "8y8"]) == 1
+    assert "512x512" in capsys.readouterr().err
+    assert main(["render", "nope.toml"]) == 1
+    assert "no such scene file" in capsys.readouterr().err
+
+
+def test_cli_demo_writes_its_images(tmp_path, capsys, gl):
+    from slicer.cli import main
+    assert main(["demo", "--out", str(tmp_path), "--size", "48x48", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for name in ("relaxed", "nyquist", "difference", "demo"):
+        assert (tmp_path / f"{name}.png").is_file()
+    assert d["relaxed"]["n_planes"] == 32
+    assert d["nyquist"]["n_planes"] == _default_scene_nyquist()
+    assert load_png(tmp_path / "relaxed.png").shape == (48, 48, 3)
+    if d["difference"]:  # slicer.metrics present
+        assert 0 < d["difference"]["delta_e_mean"] < 10
+
+
+def _default_scene_nyquist():
+    """Nyquist count of the embedded dataset under its registered default view."""
+    from slicer.scene import Scene, dataset_defaults
+    from slicer.io.default_mesh import default_mesh
+    from slicer.spacing import nyquist_count
+    mesh = default_mesh()
+    view = Scene(source="default").with_defaults(dataset_defaults("default")).make_view(mesh)
+    return nyquist_count(mesh, view)
