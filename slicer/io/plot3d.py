@@ -18,7 +18,6 @@ the tets that are kept.
 
 from __future__ import annotations
 
-import os
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache

@@ -17,7 +17,8 @@ def read_pyvista(path, *, cell_to_point=False) -> TetMesh:
     """Read any mesh file VTK reads (``pyvista.read``), validated first where VTK
     would crash on inconsistent counts (:mod:`.vtk_check`)."""
     path = Path(path)
-    from .vtk_check import XML_SUFFIXES, check_legacy_vtk, check_vtk_xml
+    from .vtk_check import check_legacy_vtk
+    from .vtk_xml import XML_SUFFIXES, check_vtk_xml
     if path.suffix.lower() == ".vtk":  # VTK's readers crash on inconsistent counts
         check_legacy_vtk(path)
     elif path.suffix.lower() in XML_SUFFIXES:

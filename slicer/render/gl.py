@@ -124,8 +124,7 @@ class Renderer:
         self.dtype = dtype
         self.lut_size = int(lut_size)
         self._released = False
-        self.prog = self.ctx.program(vertex_shader=shader("composite.vert"),
-                                     fragment_shader=shader("composite.frag"))
+        self.prog = self.program("composite.vert", "composite.frag")
         self.lut_texture = self.ctx.texture((self.lut_size, 1), 4, dtype="f4")
         self.lut_texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self._lut_key = None
@@ -138,6 +137,12 @@ class Renderer:
         self._corrected = None     # corrected-LUT draw: program, texture, vertex array (lazy)
         self._uniform_ds = None
         self.resize(size)
+
+    def program(self, vertex, fragment, geometry=None):
+        """A GL program from the files ``shaders/<vertex>``, ``<fragment>`` (and
+        ``<geometry>``), compiled in this renderer's context."""
+        return self.ctx.program(vertex_shader=shader(vertex), fragment_shader=shader(fragment),
+                                geometry_shader=None if geometry is None else shader(geometry))
 
     # ------------------------------------------------------------ lifetime
     def resize(self, size):
@@ -285,8 +290,7 @@ class Renderer:
         """Program, vertex array and LUT of the corrected-LUT draw (uniform spacing)."""
         c = self._corrected
         if c is None:
-            prog = self.ctx.program(vertex_shader=shader("composite.vert"),
-                                    fragment_shader=shader("corrected_lut.frag"))
+            prog = self.program("composite.vert", "corrected_lut.frag")
             tex = self.ctx.texture((self.lut_size, 1), 4, dtype="f4")
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             c = self._corrected = {"prog": prog, "tex": tex, "vao": None, "key": None}

@@ -36,7 +36,6 @@ class GpuSlicer:
     """
 
     def __init__(self, renderer):
-        from .gl import shader
         ctx = renderer.ctx
         if ctx.version_code < 430 or "GL_ARB_shader_draw_parameters" not in ctx.extensions:
             raise RenderError("GPU slicing needs OpenGL 4.3 with "
@@ -44,9 +43,7 @@ class GpuSlicer:
                               f"{ctx.info.get('GL_VERSION')} (use slicing='cpu')")
         self.renderer = renderer
         self.ctx = ctx
-        self.prog = ctx.program(vertex_shader=shader("slice.vert"),
-                                geometry_shader=shader("slice.geom"),
-                                fragment_shader=shader("composite.frag"))
+        self.prog = renderer.program("slice.vert", "composite.frag", geometry="slice.geom")
         case = np.full((16, 2, 3), -1, np.int64)
         for code in range(16):
             case[code, :CASE_COUNT[code]] = CASE_TRIANGLES[code, :CASE_COUNT[code]]
