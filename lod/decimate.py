@@ -1,30 +1,14 @@
 """Decimating a slice stack with fast-simplification, keeping outline and scalars.
 
 One fast-simplification run per stack (all eligible slices in one call: they
-share no vertex, so no collapse crosses planes) records every collapse down to
-the coarsest level; any finer level is a prefix of that record (its greedy
-pass is deterministic and the target only decides where it stops), so levels
-cost a re-clustering, not a new decimation (measured in docs/lod.md). When
-one run stalls short of the target (fast-simplification refuses collapses
-that turn a normal too far from its starting direction), it is run again on
-its own output, and the records are chained.
-
-What is done with each kind of slice:
-
-* fewer than ``min_triangles`` triangles (1-3 triangle slivers at the ends of
-  the depth range): kept as they are;
-* not an oriented 2-manifold (an edge in three or more triangles, or two
-  neighbours of opposite orientation: a tet mesh with overlapping or inverted
-  cells): kept as they are, and counted in ``Decimation.skipped``;
-* several connected components, holes, pinched (bow-tie) vertices: decimated;
-  ``preserve_border`` pins every vertex on an outline, a hole's included, and
-  a pinched vertex is on one, so no component loses its outline and a
-  component with no interior vertex is left alone.
-
-Every level keeps only original slice vertices (see :mod:`lod.collapse`), in
+share no vertex) records every collapse down to the coarsest level; a finer
+level is a prefix of the record, so levels cost a re-clustering, not a new
+decimation. Slices under ``min_triangles`` and slices that are not oriented
+2-manifolds are kept as they are; outlines (holes and pinched vertices
+included) are pinned. Every level keeps only original slice vertices, in
 plane-major order, with their scalars, edge ids and weights, and only
-counter-clockwise triangles (fold-overs are undone), so the cross-section
-area of every plane is unchanged.
+counter-clockwise triangles (fold-overs are undone), so every plane's
+cross-section area is unchanged. Details and measurements: ``docs/lod.md``.
 """
 
 from __future__ import annotations

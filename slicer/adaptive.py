@@ -1,45 +1,14 @@
 """Adaptive slicing (the paper's section 5): plane spacing that varies with depth.
 
-The paper proposes letting the spacing vary "between Δs_o and a value computed
-upon the user input numRegions". Here the spacing is chosen to minimise an
-error model of slicing under a total plane budget ``K``, with every region's
-width kept in ``[Δs_o, Δs_max]`` (Δs_o the Nyquist spacing, strictly below the
-shortest edge; ``Δs_max = extent / relaxed`` the relaxed spacing).
-
-**Error model.** A plane composites the slab of its region with the scalar at
-its depth: a midpoint rule along each ray. Between slicing planes, the
-integrand (``tau`` and ``tau * rgb`` of the TF) is piecewise linear along a
-ray, with kinks where the ray crosses tet faces; a kink of slope jump ``k``
-anywhere in a region of width ``Δs`` costs on average ``k Δs² / 24``. Where a
-ray enters or leaves the mesh the integrand jumps, and the region straddling
-the boundary costs on average ``q Δs / 4`` (``q`` the integrand there). Summed
-over pixels, with ``κ(z)`` the kink strength and ``β(z)`` the boundary jump
-per unit depth (both weighted by projected area, so by pixels covered),
-
-    E = ∫ (κ Δs² / 24 + β Δs / 4) dz,   subject to  ∫ dz / Δs = K.
-
-Setting the variation to zero gives, at every depth, ``κ Δs³ / 12 + β Δs² / 4 = λ``
-for one multiplier ``λ``, found by bisection so that the planes add up to ``K``;
-``Δs`` is then clipped to ``[Δs_o, Δs_max]``. So planes crowd where the
-transfer-function-mapped scalar bends along depth (its slope ``|∂s/∂z|`` times
-the TF's slope changes from cell to cell, or at TF control points: strong
-kinks, many of them where cells are thin along depth), and where much of the
-mesh boundary lies; transparent parts of the TF get the relaxed spacing.
-
-The weights come from the mesh and the TF's lookup table, with no ray casting:
-the integrand's slope along depth in tet ``t`` is ``q'(s_t) * ∂s/∂z`` (``q`` the
-integrand ``(τ, τ r, τ g, τ b)`` at the tet's mean scalar). ``κ`` collects, over
-every interior face, the projected area (the rays that cross it) times the jump
-of that slope between its two tets, and over every tet the kinks of ``q`` at the
-TF nodes its scalar range crosses times ``|∂s/∂z|`` and its mean cross-section;
-each spread over the face's or tet's depth range. ``β`` collects, over every
-boundary face, its projected area times ``|q|`` there. A smooth field on fine
-cells has small slope jumps, so fine cells alone do not attract planes; without
-a TF the weights are geometric only (``V / d²`` per tet, depth extent ``d``:
-every cell a feature).
-
-The result is :meth:`ZRegions.from_bounds`: the slicer and renderer use each
-region's own width as its plane's slab thickness.
+The spacing minimises an error model of slicing under a total plane budget
+``K``, each region's width kept in ``[Δs_o, Δs_max]`` (the Nyquist and the
+relaxed spacing): a midpoint-rule error ``∫ (κ Δs² / 24 + β Δs / 4) dz`` with
+``κ`` the kinks of the TF-mapped integrand along depth (tet faces, TF nodes)
+and ``β`` the jumps at the mesh boundary, both weighted by projected area and
+computed from the mesh and the TF's LUT without ray casting. The optimum has
+``κ Δs³ / 12 + β Δs² / 4 = λ`` at every depth, ``λ`` found by bisection. The
+result is :meth:`ZRegions.from_bounds`. Derivation and study:
+``docs/quality.md`` (Adaptive slicing).
 """
 
 from __future__ import annotations

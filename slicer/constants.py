@@ -213,6 +213,6 @@ OFF_PEAK_BYTES_PER_FILE_BYTE = 25
 FRAME_BYTES_PER_PIXEL = 48
 
 #: Rows per block when projecting points into view space. One large
-#: ``(n, 3) @ (3, 3)`` product is multithreaded by OpenBLAS and stalls on a busy
-#: machine (240 ms against 2.8 ms for 313,551 points, measured here).
+#: ``(n, 3) @ (3, 3)`` product is multithreaded by OpenBLAS and can stall on a
+#: busy machine by two orders of magnitude (``docs/performance.md``).
 PROJECT_BLOCK = 8192

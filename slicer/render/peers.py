@@ -1,30 +1,12 @@
 """VTK's unstructured-grid volume mappers on the same scene: the peers.
 
-The same mesh, camera (parallel projection; focal point, direction, view-up
-and parallel scale of the :class:`View`), transfer function (every LUT node
-as a ``vtkColorTransferFunction`` RGB point and a ``vtkPiecewiseFunction``
-point, ``ScalarOpacityUnitDistance = unit_distance``), image size and
-background, rendered offscreen (EGL) by:
-
-==========================  ==================================================
-``zsweep``                  ``vtkUnstructuredGridVolumeZSweepMapper``
-``raycast``                 ``vtkUnstructuredGridVolumeRayCastMapper`` (Bunyk),
-                            its default integrator for point scalars
-                            (``vtkUnstructuredGridPreIntegration``)
-``raycast-linear``          the same with ``vtkUnstructuredGridLinearRayIntegrator``
-``raycast-partial``         the same with ``vtkUnstructuredGridPartialPreIntegration``
-``projected-tetrahedra``    ``vtkProjectedTetrahedraMapper``
-==========================  ==================================================
-
-VTK's opacity values are kept in [0, 1] by scaling: opacities are divided by
-their maximum ``a_max`` and the unit distance too, which leaves
-``tau = opacity / unit_distance`` unchanged.
-
-Each peer runs in a **subprocess** with a timeout: some crash (seen here: the
-partial pre-integration ray integrator segfaults on Blunt fin), and a crash or a
-timeout is a result, recorded as such (:attr:`PeerResult.status`).
-
-This module and :mod:`slicer.io` are the only ones that import VTK.
+Same mesh, camera, transfer function (every LUT node as a colour and an
+opacity point, ``ScalarOpacityUnitDistance = unit_distance``), image size and
+background, rendered offscreen (EGL) by ``zsweep``, ``raycast`` (Bunyk, with
+its pre-integration, ``raycast-linear`` and ``raycast-partial`` integrators)
+and ``projected-tetrahedra``. Each runs in a subprocess with a timeout: a
+crash or a timeout is a result (:attr:`PeerResult.status`). Set-up and
+findings: ``docs/quality.md`` (VTK peers).
 """
 
 from __future__ import annotations

@@ -1,54 +1,15 @@
 """The exact reference renderer: ray casting through the tetrahedra, integrated
 in closed form. The judge of every slicing renderer; it shares no code with them.
 
-Optical model (``docs/optics.md``): Max's emission-absorption model in the
-transfer function's sRGB-encoded RGB values with VTK's unstructured-grid
-scaling. Along a ray, with ``s(z)`` the scalar at depth ``z``,
-
-    tau(z) = opacity(s(z)) / unit_distance,    c(z) = rgb(s(z)),
-    C = int c tau exp(-int_0^z tau) dz,        alpha = 1 - exp(-int tau dz),
-
-``C`` premultiplied. ``opacity`` and ``rgb`` are the TF's lookup table
-interpolated linearly (:meth:`TransferFunction.sample`): the TF's definitive,
-piecewise-linear form.
-
-**Geometry.** One orthographic ray per pixel centre (:meth:`View.pixel_centers`,
-row 0 at the top) along the view direction; view depth is distance along the
-ray. For each tet, the candidate pixels are those inside its projected bounding
-box; a ray enters through the front face and leaves through the back face whose
-projected triangles contain the pixel centre. Containment uses 2D edge functions
-evaluated *canonically* (each mesh edge from its lower to its higher global vertex
-id, each face from its sorted vertices), and exact zeros are resolved by a fixed
-symbolic perturbation of the pixel centre (a top-left rule), so the faces shared
-by two tets give both the same answer bit for bit: rays that run exactly through
-mesh vertices, along edges or inside faces are counted exactly once (watertight).
-Entry and exit depth and scalar are interpolated on the face in the same
-canonical order, so a segment ends bit-exactly where the next one begins. The
-scalar is linear in a tet, hence along a segment.
-
-**Integration.** Each segment is split at the LUT nodes its scalar crosses, so
-on each piece ``tau`` and ``c`` are linear in depth. For a piece of length
-``L`` with ``tau`` going from ``tau0`` to ``tau1`` and colour from ``c0`` to
-``c1``, integrating by parts gives
-
-    E = int_0^L c tau e^{-f} dt = c0 (1 - g) + c1 (g - T),   T = e^{-(A + B)},
-    g(A, B) = int_0^1 exp(-(A x + B x^2)) dx,  A = tau0 L,  B = (tau1 - tau0) L / 2,
-
-exactly. ``g`` is evaluated in closed form for optically thick pieces
-(``A + |B| > 1``): ``sqrt(pi) / (2 sqrt(B)) (erfcx(u0) - erfcx(u1) T)`` for
-``B > 0`` and ``(D(v0) - T D(v1)) / sqrt(-B)`` (Dawson's integral) for ``B < 0``,
-where cancellation is bounded by a factor of about 4; for optically thin pieces
-(``A + |B| <= 1``, where the closed forms cancel) by Gauss-Legendre quadrature
-with 4, 6 or 12 nodes for ``A + |B|`` up to 0.005, 0.05 and 1, whose error for
-this entire integrand is below 4e-19, 2e-20 and 3e-23 (Trefethen's
-Bernstein-ellipse bound, :func:`gauss_error_bound`). Both are tested against
-adaptive quadrature and against each other. Pieces are composited front to
-back, within a segment and then along the ray, with exclusive prefix sums of
-optical depth (in extended precision). The result is exact to float64
-rounding, about 1e-12, for the piecewise-linear TF.
-
-Vectorised over pixel-tet pairs in NumPy, tiled by image rows and chunked to
-bound memory (:data:`~slicer.constants.REFERENCE_MAX_PAIRS`), with a tqdm bar.
+One orthographic ray per pixel centre; each ray-tet segment comes from exact
+(watertight) face tests (:mod:`.ray_segments`) and is split at the LUT nodes
+its scalar crosses, so that on each piece the extinction and colour are linear
+in depth and the emission-absorption integral has a closed form
+(:mod:`.integrals`: erfcx / Dawson for thick pieces, Gauss-Legendre with proven
+error bounds for thin ones). Exact to float64 rounding, about 1e-12, for the
+piecewise-linear TF. Tiled by image rows to bound memory, with a tqdm bar.
+The derivation and its tests: ``docs/quality.md`` (The exact reference);
+the optical model: ``docs/optics.md``.
 """
 
 from __future__ import annotations

@@ -1,36 +1,15 @@
 """Yagel et al. (1996) incremental slicing: the baseline the paper improves on.
 
-Yagel, Reed, Law, Shih and Shareef, "Hardware assisted volume rendering of
-unstructured grids by incremental slicing" (VolVis 1996), sweep a plane of
-constant depth through the mesh and keep two lists up to date:
-
-* the **active edge list** (AEL): the edges the current plane cuts. Edges are
-  sorted by their minimum depth once per view; an edge enters when the plane
-  passes its minimum depth and leaves after its maximum depth. Each active
-  edge carries its current intersection point (x, y, scalar; here also the
-  weight along the edge) and the per-unit-depth increments of these values,
-  so moving to the next plane is ``state += slope * dz`` - the *incremental*
-  part - instead of an interpolation from the edge's endpoints;
-* the **active cell list** (ACL): the cells the current plane cuts, entering
-  and leaving the same way (cells sorted by their minimum depth).
-
-For every plane each active cell is *cross-referenced* with the active edges
-(its six edges are looked up in the AEL) to form its intersection polygon: a
-triangle (three active edges) or a quad (four), which goes to the renderer.
-
-Output conventions are exactly those of :mod:`slicer.slicing`, so the three
-methods give the same :class:`SliceStack` up to vertex order (and rounding of
-the incremental positions): a vertex is above plane ``p`` iff its depth is
-``>= p``; an edge is active iff ``lo < p <= hi``; a crossing with ``hi == p``
-*is* the edge's upper vertex and all such crossings are welded into one slice
-vertex placed exactly on it; triangles with repeated corners are dropped; the
-quad is split along the same diagonal as :data:`slicer.slicing.CASE_TRIANGLES`;
-triangles are counter-clockwise seen from the camera. All combinatorial
-decisions (which edges and cells are active, which crossings are welded) are
-exact depth comparisons; only positions, scalars and weights are incremental.
-
-See ``docs/yagel.md`` for what is taken from the original and what had to
-be chosen.
+A plane of constant depth sweeps through the mesh keeping an **active edge
+list** (edges sorted by their minimum depth once per view; each carries its
+current intersection point and its per-unit-depth increments, advanced by
+``state += slope * dz``: the *incremental* part) and an **active cell list**;
+for every plane each active cell is *cross-referenced* with the active edges
+to form its triangle or quad. Output conventions are exactly those of the
+other methods (:mod:`slicer.slicing`), so the stacks agree up to the rounding
+of the incremental positions; every combinatorial decision is an exact depth
+comparison. What is taken from the original and what had to be chosen:
+``docs/yagel.md``.
 """
 
 from __future__ import annotations

@@ -1,28 +1,14 @@
-"""The z-region kernel with its per-triangle and per-vertex work jitted in JAX.
+"""The z-region kernel with its per-triangle and per-vertex work jitted in JAX
+(``slice_mesh(..., backend="jax")``), bit for bit the NumPy kernel's stacks.
 
-``slice_mesh(..., backend="jax")`` gives the *same stacks, bit for bit,* as
-the NumPy kernel of :mod:`slicer.slicing.zregion` (a test checks). The split:
-
-* **NumPy** keeps what it does best and XLA's CPU backend does worst: the
-  per-vertex plane ranks, the enumeration of the cut tet-plane pairs and of
-  the edge-plane crossings, and their two stable plane-major orderings
-  (NumPy's stable sort of 8/16-bit keys is a radix sort; XLA's CPU sort is a
-  comparison sort, 10-50x slower here: ``docs/performance.md``);
-* **JAX** (jitted, fused by XLA) does the gather chains: every triangle
-  corner's mesh edge and slice vertex (``inv[base[te[6 t + table[code]]] + k]``)
-  and every slice vertex's position, scalar and weight.
-
-Shapes are static: the numbers of triangles and vertices are padded up to
-powers of two (at least :data:`MIN_CAPACITY`), so a new view recompiles only
-when a count crosses a power of two; padded rows index element 0 and are
-masked to 0. Float64 and int64 (``jax.enable_x64`` is switched on only
-around these calls, not for the process). XLA contracts ``a + w * d`` into a
-fused multiply-add, which rounds differently from NumPy; the product is
-passed through an opaque bit-level identity (``xor`` with a runtime zero) so
-that it is rounded first, as in NumPy.
-
-Chunks of planes with a mesh vertex lying exactly on one of them (welded
-crossings, zero-area triangles dropped) are rare and run the NumPy code.
+NumPy keeps the enumeration of pairs and crossings and their plane-major
+orderings (NumPy's stable sort of small keys is a radix sort, XLA's CPU sort
+a comparison sort); JAX does the gather chains and the vertex arithmetic.
+Shapes are padded to powers of two (a new view recompiles only when a count
+crosses one); float64 under ``jax.enable_x64`` around the calls only; products
+are rounded before the add (an opaque bit-level identity), as NumPy rounds,
+instead of XLA's fused multiply-add. Chunks with welded crossings run the
+NumPy code. Measurements: ``docs/performance.md``.
 """
 
 from __future__ import annotations
