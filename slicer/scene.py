@@ -52,6 +52,7 @@ import numpy as np
 from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
     DEFAULT_REGIONS
 from .errors import SceneError
+from .render.image import check_size
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
 
 __all__ = ["Scene", "SceneError", "load_scene"]
@@ -362,16 +363,7 @@ def _size(x):
         return None
     if isinstance(x, str):
         x = parse_size(x)
-    try:
-        w, h = x
-        if isinstance(w, bool) or isinstance(h, bool) or int(w) != w or int(h) != h:
-            raise ValueError
-        w, h = int(w), int(h)
-    except (TypeError, ValueError, OverflowError):
-        raise SceneError(f"image.size must be [width, height] (integers), got {x!r}") from None
-    if w < 1 or h < 1:
-        raise SceneError(f"image.size must be positive, got {x!r}")
-    return w, h
+    return check_size(x, SceneError, "image.size")
 
 
 def parse_size(text) -> tuple[int, int]:

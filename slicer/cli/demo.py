@@ -6,9 +6,7 @@ import os
 
 from ..files import atomic_write, check_output_path
 from ._common import add_common
-from .render import add_renderer, frame_fn, renderer_backend
-
-STAGES = ("slice", "upload", "draw", "readback", "total")
+from .render import STAGES, add_renderer, frame_fn, renderer_backend
 
 
 def register(sub):

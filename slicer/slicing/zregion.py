@@ -94,22 +94,15 @@ def tet_planes(rank, region, tets, nk):
         # decodes to rank = q >> 1, region = rank + (q & 1) - 1, so the min
         # and max of q over a tet's vertices give both its planes and regions
         q = np.take((rank + region + 1).astype(np.uint8), tets)
-        c = [q[:, j] for j in range(4)]
-        qmin = np.minimum(np.minimum(c[0], c[1]), np.minimum(c[2], c[3]))
-        qmax = np.maximum(np.maximum(c[0], c[1]), np.maximum(c[2], c[3]))
+        qmin, qmax = _min_max4(q)
         first, end = qmin >> 1, qmax >> 1
         r0 = first + (qmin & 1) - 1
         r1 = end + (qmax & 1) - 1
         r = q >> 1
     else:
         r = np.take(rank.astype(small_uint(nk + 1)), tets)
-        g = np.take(region, tets)
-        c = [r[:, j] for j in range(4)]
-        first = np.minimum(np.minimum(c[0], c[1]), np.minimum(c[2], c[3]))
-        end = np.maximum(np.maximum(c[0], c[1]), np.maximum(c[2], c[3]))
-        c = [g[:, j] for j in range(4)]
-        r0 = np.minimum(np.minimum(c[0], c[1]), np.minimum(c[2], c[3]))
-        r1 = np.maximum(np.maximum(c[0], c[1]), np.maximum(c[2], c[3]))
+        first, end = _min_max4(r)
+        r0, r1 = _min_max4(np.take(region, tets))
     span = r1 - r0 + 1
 
     if nk < 127:  # four 7-bit lanes in a uint32: SWAR compare
@@ -137,6 +130,13 @@ def tet_planes(rank, region, tets, nk):
             rr = np.take(r, pt, axis=0)
             return ((rr > pk[:, None]) * np.array([1, 2, 4, 8])).sum(axis=1).astype(np.uint8)
     return first, end, span, r0, r1, above
+
+
+def _min_max4(a):
+    """Row minimum and maximum of an (m, 4) array (faster than ``min(axis=1)``)."""
+    c = [a[:, j] for j in range(4)]
+    return (np.minimum(np.minimum(c[0], c[1]), np.minimum(c[2], c[3])),
+            np.maximum(np.maximum(c[0], c[1]), np.maximum(c[2], c[3])))
 
 
 def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=None,
