@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import statistics
 import sys
-import time
 import warnings
 
 
@@ -73,15 +71,9 @@ def regions_for(mesh, view, args):
 
 def timed(fn, repeat=3, warmup=1):
     """Median wall time of ``repeat`` calls after ``warmup`` calls; returns (median, result)."""
-    result = None
-    for _ in range(warmup):
-        result = fn()
-    times = []
-    for _ in range(max(1, repeat)):
-        t = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), result
+    from ..timing import timed as _timed
+    median, _, result = _timed(fn, repeat, warmup)
+    return median, result
 
 
 def parse_background(text):
