@@ -172,3 +172,107 @@ def test_dataset_fixture_loads_or_skips(dataset):
 
 def test_gl_context_fixture(gl_context):
     assert "GL_VERSION" in gl_context.info
+
+
+# -------------------------------------------------- numbers pinned before the library switch
+# compare() of each case below, computed by the hand-written NumPy/SciPy SSIM and the sRGB -> Lab
+# conversion with the matrix's white (XYZ of RGB 1, 1, 1) that this module used before SSIM came
+# from scikit-image and sRGB <-> Lab from slicer.colorspace. "ssim_map_px": the map at the
+# corner, at (h // 2, w // 3) and at (h - 1, w - 2).
+PINNED = {
+    "default_r8_r32": {
+        "ssim": 0.92205882989281,
+        "ssim_map_px": [1.0, 0.9756295085512697, 1.0],
+        "psnr": 29.43782983875668,
+        "n_pixels": 6912,
+        "delta_e_mean": 1.0012998000445368,
+        "delta_e_p95": 6.669625146961064,
+        "delta_e_max": 34.78389016313331,
+    },
+    "default_r8_r32_fg": {
+        "ssim": 0.8096495203356587,
+        "ssim_map_px": [1.0, 0.9756295085512697, 1.0],
+        "psnr": 22.521645750886364,
+        "n_pixels": 1406,
+        "delta_e_mean": 4.9224638818690165,
+        "delta_e_p95": 13.589375239350755,
+        "delta_e_max": 34.78389016313331,
+    },
+    "noise_40x50": {
+        "ssim": 0.9635006988103061,
+        "ssim_map_px": [0.9644672492508451, 0.9600696213768373, 0.9684775152497292],
+        "psnr": 22.288886522793206,
+        "n_pixels": 2000,
+        "delta_e_mean": 7.894080589178235,
+        "delta_e_p95": 19.510469189920975,
+        "delta_e_max": 45.45277078109287,
+    },
+    "small_8x9": {
+        "ssim": 0.9266956526252916,
+        "ssim_map_px": [0.9491439697253189, 0.9238860741753095, 0.9334254682334026],
+        "psnr": 19.893435451937307,
+        "n_pixels": 72,
+        "delta_e_mean": 10.700477015887223,
+        "delta_e_p95": 23.171022549737124,
+        "delta_e_max": 31.89579297265038,
+    },
+    "rgba_premult_bg": {
+        "ssim": 0.9915565662172907,
+        "ssim_map_px": [0.9935634420677407, 0.9920660913418099, 0.9908841637809491],
+        "psnr": 32.954986955078304,
+        "n_pixels": 720,
+        "delta_e_mean": 1.9284771906142617,
+        "delta_e_p95": 3.6372729495846743,
+        "delta_e_max": 4.136764730766365,
+    },
+    "tiny_3x2": {
+        "ssim": 0.9367132304214768,
+        "ssim_map_px": [0.9415141574976774, 0.936449002128264, 0.9244834882953886],
+        "psnr": 19.93346093092368,
+        "n_pixels": 6,
+        "delta_e_mean": 12.191692272840031,
+        "delta_e_p95": 18.724212578176285,
+        "delta_e_max": 18.915980194225092,
+    },
+}
+
+
+def _pinned_cases():
+    """(name, reference, image, compare keywords): two renders of the default mesh (8 and 32
+    z-regions, software renderer, 96 x 72, stored as PNG) and synthetic images, one smaller
+    than the 11 x 11 window and one smaller than its radius."""
+    from pathlib import Path
+    here = Path(__file__).parent / "data" / "metrics"
+    a = metrics.load_image(here / "default_r8.png")
+    b = metrics.load_image(here / "default_r32.png")
+    yield "default_r8_r32", a, b, {}
+    yield "default_r8_r32_fg", a, b, {"mask": "foreground"}
+    rng = np.random.default_rng(12)
+    x = rng.random((40, 50, 3))
+    y = np.clip(x + 0.08 * rng.standard_normal(x.shape), 0, 1)
+    yield "noise_40x50", x, y, {}
+    s = rng.random((8, 9, 3))
+    t = np.clip(s + 0.1 * rng.standard_normal(s.shape), 0, 1)
+    yield "small_8x9", s, t, {}
+    al = rng.random((24, 30, 1))
+    p = np.concatenate([rng.random((24, 30, 3)) * al, al], axis=-1)
+    q = p.copy()
+    q[..., :3] = np.clip(q[..., :3] * 0.9 + 0.02, 0, q[..., 3:4])
+    yield "rgba_premult_bg", p, q, {"background": (0.2, 0.3, 0.4)}
+    u = rng.random((3, 2, 3))
+    yield "tiny_3x2", u, np.clip(u + 0.1 * rng.standard_normal(u.shape), 0, 1), {}
+
+
+@pytest.mark.parametrize("name, reference, image, kw", list(_pinned_cases()),
+                         ids=[c[0] for c in _pinned_cases()])
+def test_ssim_and_psnr_unchanged(name, reference, image, kw):
+    """SSIM (mean and map, borders included) and PSNR give the pinned numbers."""
+    want = PINNED[name]
+    r = compare(reference, image, **kw)
+    assert r.n_pixels == want["n_pixels"]
+    assert r.ssim == pytest.approx(want["ssim"], abs=1e-9)
+    assert r.psnr == pytest.approx(want["psnr"], abs=1e-9)
+    sm = metrics.ssim_map(reference, image, background=kw.get("background", (0.0, 0.0, 0.0)))
+    h, w = sm.shape
+    got = [sm[0, 0], sm[h // 2, w // 3], sm[h - 1, w - 2]]
+    np.testing.assert_allclose(got, want["ssim_map_px"], rtol=0, atol=1e-9)
