@@ -116,13 +116,6 @@ LOD_QUADRIC_TIE = 1e-12
 LOD_LOCATE_TOL = 1e-9
 
 # ------------------------------------------------------------- image quality (metrics)
-#: SSIM (Wang et al. 2004): Gaussian window sigma, truncation (radius
-#: ``int(truncate * sigma + 0.5)`` = 5, an 11 x 11 window) and constants.
-SSIM_SIGMA = 1.5
-SSIM_TRUNCATE = 3.5
-SSIM_K1 = 0.01
-SSIM_K2 = 0.03
-
 #: ``mask="foreground"``: an RGBA pixel is foreground when its alpha exceeds
 #: this; an RGB pixel when a channel differs from the background by more than
 #: half an 8-bit step.

@@ -14,13 +14,12 @@ RGBA, as PNG files store it.
   difference; 2.3 is the often quoted JND of CIE76.
 * **PSNR**: ``10 log10(1 / MSE)`` over the encoded RGB values in ``[0, 1]``;
   identical images give ``inf``.
-* **SSIM**: Wang, Bovik, Sheikh & Simoncelli (2004), implemented here in
-  NumPy/SciPy (no scikit-image is installed): Gaussian window with
-  ``sigma = 1.5`` truncated to 11 x 11, ``K1 = 0.01``, ``K2 = 0.03``, data range 1,
-  population (not sample) statistics, computed per RGB channel and averaged;
-  the mean is taken over pixels at least 5 pixels from the border (the window's
-  valid region, as Wang's reference code and scikit-image's
-  ``gaussian_weights=True`` mode do).
+* **SSIM**: Wang, Bovik, Sheikh & Simoncelli (2004), scikit-image's
+  ``structural_similarity`` with the paper's settings (``gaussian_weights=True,
+  sigma=1.5, use_sample_covariance=False``, data range 1): an 11 x 11 Gaussian
+  window, computed per RGB channel and averaged; the mean is taken over pixels
+  at least 5 pixels from the border (the window's valid region, as Wang's
+  reference code and scikit-image do).
 
 ``mask="foreground"`` compares only pixels where either image shows something
 (alpha > 0 for RGBA input; otherwise a pixel differing from the background by
@@ -35,8 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL, \
-    SSIM_K1, SSIM_K2, SSIM_SIGMA, SSIM_TRUNCATE
+from .constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL
 from .errors import ImageError
 
 __all__ = ["ImageDifference", "as_rgb", "foreground_mask", "delta_e", "psnr", "ssim",
@@ -180,30 +178,33 @@ def psnr(reference, image, *, background=DEFAULT_BACKGROUND, mask=None) -> float
     return math.inf if mse == 0 else 10.0 * math.log10(1.0 / mse)
 
 
+#: Wang et al.'s SSIM, as scikit-image's docstring says to get it.
+_SSIM = {"gaussian_weights": True, "sigma": 1.5, "use_sample_covariance": False,
+         "data_range": 1.0}
+#: Radius of that window (scikit-image truncates the Gaussian at 3.5 sigma): 11 x 11.
+_SSIM_RADIUS = 5
+
+
 def ssim_map(reference, image, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
-    """(h, w) float64: Wang et al.'s SSIM index at every pixel, averaged over RGB."""
-    from scipy.ndimage import gaussian_filter
+    """(h, w) float64: Wang et al.'s SSIM index at every pixel, averaged over RGB.
+
+    scikit-image's ``structural_similarity(..., full=True)`` on the images
+    extended by the window radius as its Gaussian filter (``mode="reflect"``)
+    extends them, so the map has the same value at every pixel as on the
+    images themselves, and images smaller than the window work too.
+    """
+    from skimage.metrics import structural_similarity
     ref, img, _ = _pair(reference, image, background, None)
-    c1 = (SSIM_K1 * 1.0) ** 2
-    c2 = (SSIM_K2 * 1.0) ** 2
-
-    def blur(x):
-        return gaussian_filter(x, SSIM_SIGMA, truncate=SSIM_TRUNCATE, mode="reflect")
-
-    out = np.zeros(ref.shape[:2])
-    for c in range(3):
-        x, y = ref[..., c], img[..., c]
-        mx, my = blur(x), blur(y)
-        sxx = blur(x * x) - mx * mx
-        syy = blur(y * y) - my * my
-        sxy = blur(x * y) - mx * my
-        out += ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1)
-                                                        * (sxx + syy + c2))
-    return out / 3.0
+    r = _SSIM_RADIUS
+    pad = ((r, r), (r, r), (0, 0))
+    _, s = structural_similarity(np.pad(ref, pad, mode="symmetric"),
+                                 np.pad(img, pad, mode="symmetric"),
+                                 channel_axis=-1, full=True, **_SSIM)
+    return s[r:-r, r:-r].mean(axis=-1)
 
 
 def _ssim_interior(shape):
-    r = int(SSIM_TRUNCATE * SSIM_SIGMA + 0.5)  # window radius: 11 x 11 -> 5
+    r = _SSIM_RADIUS
     m = np.zeros(shape, bool)
     if shape[0] > 2 * r and shape[1] > 2 * r:
         m[r:shape[0] - r, r:shape[1] - r] = True

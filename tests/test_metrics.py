@@ -276,3 +276,14 @@ def test_ssim_and_psnr_unchanged(name, reference, image, kw):
     h, w = sm.shape
     got = [sm[0, 0], sm[h // 2, w // 3], sm[h - 1, w - 2]]
     np.testing.assert_allclose(got, want["ssim_map_px"], rtol=0, atol=1e-9)
+
+
+def test_ssim_is_scikit_image_mean_without_mask():
+    """Without a mask, the mean over the interior is scikit-image's own mean SSIM."""
+    from skimage.metrics import structural_similarity
+    rng = np.random.default_rng(7)
+    x = rng.random((30, 41, 3))
+    y = np.clip(x + 0.05 * rng.standard_normal(x.shape), 0, 1)
+    want = structural_similarity(x, y, channel_axis=-1, data_range=1.0, gaussian_weights=True,
+                                 sigma=1.5, use_sample_covariance=False)
+    assert ssim(x, y) == pytest.approx(want, abs=1e-12)
