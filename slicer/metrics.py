@@ -7,9 +7,9 @@ background colour (default black) before comparison, exactly as a PNG is
 written. A 4-channel ``uint8`` image is treated as straight (non-premultiplied)
 RGBA, as PNG files store it.
 
-* **CIEDE2000** (``delta_e``): sRGB -> CIE XYZ -> CIELAB (D65) -> Delta E 2000,
-  all through colour-science (sRGB decoding, sRGB's primaries matrix and D65
-  white point, ``colour.XYZ_to_Lab``, ``colour.delta_E(method="CIE 2000")``). Reported as the mean and the 95th
+* **CIEDE2000** (``delta_e``): sRGB -> CIE XYZ -> CIELAB (reference white
+  D65, :func:`slicer.colorspace.srgb_to_lab`) -> ``colour.delta_E(method="CIE
+  2000")``, all through colour-science. Reported as the mean and the 95th
   percentile over the compared pixels. Delta E of about 1 is a just noticeable
   difference; 2.3 is the often quoted JND of CIE76.
 * **PSNR**: ``10 log10(1 / MSE)`` over the encoded RGB values in ``[0, 1]``;
@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .colorspace import lab_to_srgb, srgb_to_lab
 from .constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL
 from .errors import ImageError
 
@@ -123,39 +124,6 @@ def _pair(reference, image, background, mask):
 
 
 # -------------------------------------------------------------- metrics
-def srgb_to_lab(rgb) -> np.ndarray:
-    """(..., 3) sRGB-encoded values in [0, 1] -> CIELAB, through colour-science.
-
-    The sRGB decoding, IEC 61966-2-1's RGB -> XYZ matrix, and as reference
-    white the XYZ of RGB (1, 1, 1) under that matrix (D65 to 4 decimals), so
-    that white is exactly ``L* = 100, a* = b* = 0`` and :func:`lab_to_srgb`
-    inverts it.
-    """
-    import colour
-    m, white = _srgb_lab_frame()
-    lin = colour.cctf_decoding(np.asarray(rgb, np.float64), function="sRGB")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return colour.XYZ_to_Lab(lin @ m.T, white)
-
-
-def _srgb_lab_frame():
-    import colour
-    m = np.asarray(colour.RGB_COLOURSPACES["sRGB"].matrix_RGB_to_XYZ, np.float64)
-    return m, colour.XYZ_to_xy(m.sum(axis=1))
-
-
-def lab_to_srgb(lab) -> np.ndarray:
-    """(..., 3) CIELAB -> sRGB-encoded values (unclipped): the inverse of :func:`srgb_to_lab`."""
-    import colour
-    m, white = _srgb_lab_frame()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        xyz = colour.Lab_to_XYZ(np.asarray(lab, np.float64), white)
-        lin = xyz @ np.linalg.inv(m).T
-        return colour.cctf_encoding(lin, function="sRGB")
-
-
 def delta_e(reference, image, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
     """(h, w) float64: CIEDE2000 colour difference of every pixel."""
     ref, img, _ = _pair(reference, image, background, None)

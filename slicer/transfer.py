@@ -37,6 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .colorspace import from_space, to_space
 from .constants import COLOR_SPACES, DEFAULT_UNIT_DISTANCE_FRACTION, LUT_SIZE, OPACITY_MODELS
 from .errors import TransferFunctionError
 
@@ -122,52 +123,6 @@ def _space(name):
         raise TransferFunctionError(f"unknown colour space {name!r}; choose from "
                                     f"{', '.join(COLOR_SPACES)}")
     return key
-
-
-@functools.lru_cache(maxsize=1)
-def _srgb_matrices():
-    """sRGB's RGB->XYZ matrix (colour-science's, derived from its primaries)
-    and its exact inverse, so that round trips are exact to ~1e-14."""
-    import colour
-    cs = colour.RGB_COLOURSPACES["sRGB"]
-    m = np.asarray(cs.matrix_RGB_to_XYZ, np.float64)
-    return m, np.linalg.inv(m)
-
-
-def to_space(rgb, space):
-    """Encoded sRGB (..., 3) -> coordinates in ``space`` (..., 3), via colour-science."""
-    rgb = np.asarray(rgb, np.float64)
-    if space == "srgb":
-        return rgb.copy()
-    import colour
-    m, _ = _srgb_matrices()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        xyz = colour.cctf_decoding(rgb, function="sRGB") @ m.T
-        if space == "oklab":
-            return colour.XYZ_to_Oklab(xyz)
-        if space == "cielab":
-            return colour.XYZ_to_Lab(xyz)  # D65, sRGB's white point
-        return colour.XYZ_to_CAM16UCS(xyz)  # colour-science's sRGB viewing conditions
-
-
-def from_space(x, space):
-    """Coordinates in ``space`` (..., 3) -> encoded sRGB, clipped to [0, 1]."""
-    x = np.asarray(x, np.float64)
-    if space == "srgb":
-        return np.clip(x, 0.0, 1.0)
-    import colour
-    _, mi = _srgb_matrices()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        if space == "oklab":
-            xyz = colour.Oklab_to_XYZ(x)
-        elif space == "cielab":
-            xyz = colour.Lab_to_XYZ(x)
-        else:
-            xyz = colour.CAM16UCS_to_XYZ(x)
-        lin = np.clip(np.nan_to_num(xyz @ mi.T), 0.0, 1.0)
-        return np.clip(colour.cctf_encoding(lin, function="sRGB"), 0.0, 1.0)
 
 
 def _piecewise_linear(t, xp, fp):

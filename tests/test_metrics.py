@@ -176,9 +176,9 @@ def test_gl_context_fixture(gl_context):
 
 # -------------------------------------------------- numbers pinned before the library switch
 # compare() of each case below, computed by the hand-written NumPy/SciPy SSIM and the sRGB -> Lab
-# conversion with the matrix's white (XYZ of RGB 1, 1, 1) that this module used before SSIM came
-# from scikit-image and sRGB <-> Lab from slicer.colorspace. "ssim_map_px": the map at the
-# corner, at (h // 2, w // 3) and at (h - 1, w - 2).
+# conversion with the matrix's white (XYZ of RGB 1, 1, 1, not exactly D65) that this module used
+# before SSIM came from scikit-image and sRGB <-> Lab from slicer.colorspace. "ssim_map_px": the
+# map at the corner, at (h // 2, w // 3) and at (h - 1, w - 2).
 PINNED = {
     "default_r8_r32": {
         "ssim": 0.92205882989281,
@@ -237,6 +237,18 @@ PINNED = {
 }
 
 
+# (mean, p95, max) CIEDE2000 of the same cases with CIELAB's reference white at D65, sRGB's white
+# point (slicer.colorspace), as the transfer functions' CIELAB always had it.
+DELTA_E_D65 = {
+    "default_r8_r32": (1.0012950343190115, 6.669591759422758, 34.78503938599833),
+    "default_r8_r32_fg": (4.922440453209821, 13.5894118836861, 34.78503938599833),
+    "noise_40x50": (7.894031009280534, 19.509920330575433, 45.45179389113951),
+    "small_8x9": (10.700442672473361, 23.170909684244453, 31.89660142114619),
+    "rgba_premult_bg": (1.9284817455875756, 3.6372619516757676, 4.136764389166632),
+    "tiny_3x2": (12.191491633896192, 18.723741438361476, 18.915489379248285),
+}
+
+
 def _pinned_cases():
     """(name, reference, image, compare keywords): two renders of the default mesh (8 and 32
     z-regions, software renderer, 96 x 72, stored as PNG) and synthetic images, one smaller
@@ -287,3 +299,15 @@ def test_ssim_is_scikit_image_mean_without_mask():
     want = structural_similarity(x, y, channel_axis=-1, data_range=1.0, gaussian_weights=True,
                                  sigma=1.5, use_sample_covariance=False)
     assert ssim(x, y) == pytest.approx(want, abs=1e-12)
+
+
+@pytest.mark.parametrize("name, reference, image, kw", list(_pinned_cases()),
+                         ids=[c[0] for c in _pinned_cases()])
+def test_delta_e_pinned(name, reference, image, kw):
+    """CIEDE2000 gives the pinned D65 numbers, and moving CIELAB's white from the matrix's
+    white to D65 moved the reported mean and p95 by less than 1e-3, the max by less than 2e-3."""
+    r = compare(reference, image, **kw)
+    got = np.array([r.delta_e_mean, r.delta_e_p95, r.delta_e_max])
+    np.testing.assert_allclose(got, DELTA_E_D65[name], rtol=0, atol=1e-9)
+    before = np.array([PINNED[name][k] for k in ("delta_e_mean", "delta_e_p95", "delta_e_max")])
+    assert np.all(np.abs(got - before) < [1e-3, 1e-3, 2e-3])

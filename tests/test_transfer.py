@@ -107,12 +107,12 @@ def test_interpolation_is_linear_in_the_colour_space(space):
     a, b = _srgb_to(space, c0), _srgb_to(space, c1)
     want = a[None] * (1 - t[:, None]) + b[None] * t[:, None]
     scale = np.abs(b - a).max()
-    # colour-science's sRGB_to_XYZ uses the published (4-digit) matrix, the
-    # TF the one derived from the primaries: they differ by ~3e-4 in RGB
-    np.testing.assert_allclose(got, want, atol=2e-3 * scale)
+    # slicer.colorspace and colour-science's sRGB_to_XYZ use the same published matrix and
+    # D65 white: they agree to rounding (the TF's colours are float64, not the float32 LUT)
+    np.testing.assert_allclose(got, want, atol=1e-9 * scale)
     # and srgb interpolation is really different from it
     srgb, _ = TransferFunction(tf.colors, tf.opacity, range=(0, 1)).evaluate(t)
-    assert np.abs(_srgb_to(space, srgb) - want).max() > 20 * 2e-3 * scale
+    assert np.abs(_srgb_to(space, srgb) - want).max() > 4e-2 * scale
 
 
 def test_srgb_interpolates_encoded_values_as_vtk():
