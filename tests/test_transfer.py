@@ -226,3 +226,61 @@ def test_exponential_slabs_compose(parts, a, unit):
     whole = slab_alpha(a, ds.sum(), unit)
     pieces = 1 - np.prod(1 - slab_alpha(a, ds, unit))
     assert abs(whole - pieces) < 1e-12
+
+
+# ------------------------------------------------ presets and names through matplotlib
+# sha256 of the concatenated "rrggbb" of each preset's control points: the published 8-bit
+# tables the presets held as literals before they came from matplotlib.colormaps.
+PUBLISHED_TABLES = {
+    "viridis": (256, "72942e76104083026a0d8c47d0d67c9291e38a8b82b2735483d9689a85c42e97"),
+    "cividis": (256, "d4c8b1cb933d5ed8c295486b3ca346bb67c905126d6a65ac9328f0c156848827"),
+    "coolwarm": (33, "743341e71e90eefc2e0f49d7969af11d679caf8b159bbe0b6fd43ad40dc9c871"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PUBLISHED_TABLES))
+def test_colormap_presets_are_the_published_tables(name):
+    import hashlib
+    n, digest = PUBLISHED_TABLES[name]
+    tf = PRESETS[name]
+    assert [p for p, _ in tf.colors] == [i / (n - 1) for i in range(n)]
+    hexes = "".join("%02x%02x%02x" % tuple(round(x * 255) for x in c) for _, c in tf.colors)
+    assert hashlib.sha256(hexes.encode()).hexdigest() == digest
+    # the 8-bit values exactly (k / 255), as the hex tables gave them
+    vals = tf.color_values * 255
+    np.testing.assert_array_equal(vals, np.round(vals))
+    assert PRESETS[name] is tf  # made once
+
+
+def test_colormap_points_ends_and_errors():
+    from slicer.transfer import colormap_points
+    assert colormap_points("viridis", 256)[0] == (0.0, "#440154")
+    assert colormap_points("viridis", 256)[-1] == (1.0, "#fde725")
+    assert [c for _, c in colormap_points("coolwarm", 33)[::16]] == ["#3b4cc0", "#dddddd",
+                                                                      "#b40426"]
+    with pytest.raises(TransferFunctionError, match="no colormap"):
+        colormap_points("nope", 5)
+
+
+def test_presets_mapping():
+    assert list(PRESETS) == ["viridis", "cividis", "coolwarm", "rainbow", "grayscale"]
+    assert len(PRESETS) == 5 and "rainbow" in PRESETS and "nope" not in PRESETS
+    with pytest.raises(TransferFunctionError, match="choose from viridis, cividis"):
+        preset("nope")
+
+
+@pytest.mark.parametrize("spec, want", [
+    ("steelblue", (70 / 255, 130 / 255, 180 / 255)), ("Steel Blue", (70 / 255, 130 / 255, 180 / 255)),
+    ("  GOLD ", (1.0, 215 / 255, 0.0)), ("rebeccapurple", (102 / 255, 51 / 255, 153 / 255)),
+    ("#0a0B0c", (10 / 255, 11 / 255, 12 / 255)), ("0a0b0c", (10 / 255, 11 / 255, 12 / 255)),
+    ("#fa0", (1.0, 170 / 255, 0.0))])
+def test_parse_color_names_and_hex(spec, want):
+    assert parse_color(spec) == want
+
+
+@pytest.mark.parametrize("spec", ["C0", "tab:blue", "xkcd:sky blue", "#ff000080", "0.5", "fa0",
+                                  "notacolour", "#ggg"])
+def test_parse_color_rejects_other_matplotlib_specs(spec):
+    """Only hex and CSS/X11 names: no property-cycle ('C0', depends on rcParams), no alpha."""
+    with pytest.raises(TransferFunctionError, match="unknown colour"):
+        parse_color(spec)
