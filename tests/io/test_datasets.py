@@ -1,6 +1,7 @@
 """The dataset registry: names, infos in the scene layout, data-dir lookup and
 its errors, checksums, the generated ``big`` mesh, and ``slicer datasets``."""
 
+import hashlib
 import json
 import os
 import shutil
@@ -191,20 +192,85 @@ def test_default_dataset():
         ds.load_dataset("default", tets_per_hex=6)
 
 
-def test_download_checks_sha256(tmp_path):
-    """``download`` with a local file:// URL (nothing leaves the machine)."""
-    src = tmp_path / "src.bin"
-    src.write_bytes(b"some bytes" * 100)
-    good = ds.sha256_file(src)
-    dest = tmp_path / "out" / "a.bin"
-    ds.download(src.as_uri(), dest, good, progress=False)
-    assert dest.read_bytes() == src.read_bytes()
-    bad = tmp_path / "out" / "b.bin"
-    with pytest.raises(DatasetError, match="differs from the registered"):
-        ds.download(src.as_uri(), bad, "0" * 64, progress=False)
-    assert not bad.exists() and sorted(os.listdir(tmp_path / "out")) == ["a.bin"]
-    with pytest.raises(DatasetError, match="cannot download"):
-        ds.download((tmp_path / "nope").as_uri(), tmp_path / "out" / "c.bin", progress=False)
+@pytest.fixture
+def local_server(tmp_path):
+    """An HTTP server on localhost serving ``tmp_path / "www"`` (nothing leaves the machine);
+    yields (base URL, the served directory, the list of requested paths)."""
+    import functools
+    import http.server
+    import threading
+
+    root = tmp_path / "www"
+    root.mkdir()
+    requested = []
+
+    class Handler(http.server.SimpleHTTPRequestHandler):
+        def do_GET(self):
+            requested.append(self.path)
+            super().do_GET()
+
+        def log_message(self, *args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(
+        ("127.0.0.1", 0), functools.partial(Handler, directory=str(root)))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}", root, requested
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join()
+
+
+def test_download_checks_sha256(tmp_path, local_server):
+    """``download`` (pooch) from a local HTTP server: right and wrong checksums, a file
+    already there, a missing URL."""
+    base, www, requested = local_server
+    (www / "src.bin").write_bytes(b"some bytes" * 100)
+    good = ds.sha256_file(www / "src.bin")
+    assert good == hashlib.sha256(b"some bytes" * 100).hexdigest()
+    out = tmp_path / "out"
+    dest = ds.download(f"{base}/src.bin", out / "a.bin", good, progress=False)
+    assert dest == out / "a.bin" and dest.read_bytes() == (www / "src.bin").read_bytes()
+    assert requested == ["/src.bin"]
+    # present with the right checksum: kept, not downloaded again
+    ds.download(f"{base}/src.bin", out / "a.bin", good, progress=False)
+    assert requested == ["/src.bin"]
+    # a wrong checksum: the download is discarded, nothing is left behind
+    with pytest.raises(DatasetError, match=r"src.bin: the download's sha256 differs from the "
+                                           r"registered one .*expected sha256:0{64}"):
+        ds.download(f"{base}/src.bin", out / "b.bin", "0" * 64, progress=False)
+    assert sorted(os.listdir(out)) == ["a.bin"]
+    # a damaged copy in place is replaced by a good download
+    (out / "a.bin").write_bytes(b"damaged")
+    ds.download(f"{base}/src.bin", out / "a.bin", good, progress=False)
+    assert ds.sha256_file(out / "a.bin") == good and sorted(os.listdir(out)) == ["a.bin"]
+    with pytest.raises(DatasetError, match=r"cannot download http://127.0.0.1:\d+/nope.bin"):
+        ds.download(f"{base}/nope.bin", out / "c.bin", progress=False)
+    assert sorted(os.listdir(out)) == ["a.bin"]
+
+
+def test_fetch_into_the_data_directory_layout(tmp_path, local_server, monkeypatch):
+    """``fetch`` puts a dataset's files (and extras) at ``data_dir/<name>/<file>`` and
+    they load; served from the shared data directory by a local server."""
+    src = _need("spx")
+    base, www, requested = local_server
+    info = ds.get_info("spx")
+    for rel in info.files + info.extras:
+        (www / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src / rel, www / rel)
+    monkeypatch.setattr(ds.DatasetInfo, "url", lambda self, f: f"{base}/{f}")
+    root = tmp_path / "data"
+    paths = ds.fetch("spx", root, progress=False)
+    assert paths == [root / rel for rel in info.files + info.extras]
+    assert all(ds.sha256_file(p) == info.sha256[rel] for p, rel in zip(paths, info.files + info.extras))
+    assert ds.find_files("spx", root) == [root / "spx" / "spx.off"]
+    n = len(requested)
+    assert ds.fetch("spx", root, extras=False, progress=False) == [root / "spx" / "spx.off"]
+    assert len(requested) == n  # already there
+    assert ds.load_dataset("spx", data_dir=root).n_tets == 12936
 
 
 # --------------------------------------------------------------- big
@@ -301,3 +367,14 @@ def test_cli_info_nan_field_error(capsys):
     assert main(["info", "comb", "--field", "MachNumber"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("slicer: error:") and "NaN" in err and "combxyz.bin" in err
+
+
+def test_registered_colours_are_matplotlib_entries():
+    """The registry's viridis and cool-warm control colours are entries of the presets'
+    tables (matplotlib's viridis 0, 32, ..., 224, 255; Moreland's 0, 8, ..., 32)."""
+    from slicer.io import _registry
+    from slicer.transfer import colormap_points
+    viridis = [c for _, c in colormap_points("viridis", 256)]
+    assert list(_registry._VIRIDIS9) == viridis[::32] + viridis[-1:]
+    coolwarm = [c for _, c in colormap_points("coolwarm", 33)]
+    assert list(_registry._COOLWARM5) == coolwarm[::8]
