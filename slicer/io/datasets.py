@@ -24,6 +24,7 @@ is finite.
 from __future__ import annotations
 
 import copy
+import hashlib
 import os
 import tempfile
 import warnings
@@ -217,9 +218,9 @@ def _sha256_cached(path, mtime_ns, size):
 
 
 def sha256_file(path) -> str:
-    """SHA-256 hex digest of a file (pooch's ``file_hash``)."""
-    import pooch
-    return pooch.file_hash(str(path), alg="sha256")
+    """SHA-256 hex digest of a file (what pooch checks a download against)."""
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 # ----------------------------------------------------------------- big

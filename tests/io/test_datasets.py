@@ -227,10 +227,12 @@ def local_server(tmp_path):
 def test_download_checks_sha256(tmp_path, local_server):
     """``download`` (pooch) from a local HTTP server: right and wrong checksums, a file
     already there, a missing URL."""
+    import pooch
     base, www, requested = local_server
     (www / "src.bin").write_bytes(b"some bytes" * 100)
     good = ds.sha256_file(www / "src.bin")
     assert good == hashlib.sha256(b"some bytes" * 100).hexdigest()
+    assert good == pooch.file_hash(str(www / "src.bin"), alg="sha256")
     out = tmp_path / "out"
     dest = ds.download(f"{base}/src.bin", out / "a.bin", good, progress=False)
     assert dest == out / "a.bin" and dest.read_bytes() == (www / "src.bin").read_bytes()
