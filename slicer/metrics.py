@@ -146,7 +146,7 @@ def psnr(reference, image, *, background=DEFAULT_BACKGROUND, mask=None) -> float
     return math.inf if mse == 0 else 10.0 * math.log10(1.0 / mse)
 
 
-#: Wang et al.'s SSIM, as scikit-image's docstring says to get it.
+#: scikit-image's settings for Wang et al.'s SSIM (its docstring's recipe; K1, K2 default).
 _SSIM = {"gaussian_weights": True, "sigma": 1.5, "use_sample_covariance": False,
          "data_range": 1.0}
 #: Radius of that window (scikit-image truncates the Gaussian at 3.5 sigma): 11 x 11.
@@ -157,9 +157,10 @@ def ssim_map(reference, image, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
     """(h, w) float64: Wang et al.'s SSIM index at every pixel, averaged over RGB.
 
     scikit-image's ``structural_similarity(..., full=True)`` on the images
-    extended by the window radius as its Gaussian filter (``mode="reflect"``)
-    extends them, so the map has the same value at every pixel as on the
-    images themselves, and images smaller than the window work too.
+    padded by the window radius the way its Gaussian filter extends them
+    (scipy's ``mode="reflect"`` is NumPy's ``"symmetric"``): the map is the
+    same at every pixel as on the images themselves, and images smaller than
+    the window work too.
     """
     from skimage.metrics import structural_similarity
     ref, img, _ = _pair(reference, image, background, None)
