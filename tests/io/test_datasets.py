@@ -275,6 +275,24 @@ def test_fetch_into_the_data_directory_layout(tmp_path, local_server, monkeypatc
     assert ds.load_dataset("spx", data_dir=root).n_tets == 12936
 
 
+def test_cli_fetch_and_its_checksum_error(tmp_path, local_server, monkeypatch, capsys):
+    src = _need("spx")
+    base, www, _ = local_server
+    (www / "spx").mkdir()
+    shutil.copyfile(src / "spx" / "spx.off", www / "spx" / "spx.off")
+    monkeypatch.setattr(ds.DatasetInfo, "url", lambda self, f: f"{base}/{f}")
+    root = tmp_path / "data"
+    assert main(["datasets", "fetch", "spx", "--no-extras", "--data-dir", str(root),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["files"] == [str(root / "spx" / "spx.off")]
+    (www / "spx" / "spx.off").write_bytes(b"OFF\n0 0 0\n")  # upstream changed
+    other = tmp_path / "other"
+    assert main(["datasets", "fetch", "spx", "--no-extras", "--data-dir", str(other)]) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]  # after pooch's progress bar
+    assert last.startswith("slicer: error:") and "spx.off: the download's sha256 differs" in last
+    assert list((other / "spx").iterdir()) == []  # nothing left behind
+
+
 # --------------------------------------------------------------- big
 @settings(max_examples=25, deadline=None)
 @given(dims=st.tuples(st.integers(2, 4), st.integers(2, 4), st.integers(2, 4)),
