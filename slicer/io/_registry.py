@@ -114,7 +114,8 @@ def _transfer(colors, opacity, unit_distance, color_space="srgb", rng="auto"):
 # matplotlib's viridis (van der Walt & Smith), its published entries 0, 32, ..., 224
 # and 255, stretched over the part of each field's range where the structure is
 # (most of each volume sits in a narrow band of the range). On a black background
-# the dark low end recedes and the bright high end stands out.
+# the dark low end recedes and the bright high end stands out. Literal, as a scene file
+# would hold them; tests/io/test_datasets.py checks them against matplotlib.
 _VIRIDIS9 = ("#440154", "#472d7b", "#3b528b", "#2c728e", "#21918c", "#28ae80", "#5ec962",
              "#addc30", "#fde725")
 
