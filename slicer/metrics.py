@@ -7,20 +7,19 @@ background colour (default black) before comparison, exactly as a PNG is
 written. A 4-channel ``uint8`` image is treated as straight (non-premultiplied)
 RGBA, as PNG files store it.
 
-* **CIEDE2000** (``delta_e``): sRGB -> CIE XYZ -> CIELAB (D65) -> Delta E 2000,
-  all through colour-science (sRGB decoding, sRGB's primaries matrix and D65
-  white point, ``colour.XYZ_to_Lab``, ``colour.delta_E(method="CIE 2000")``). Reported as the mean and the 95th
+* **CIEDE2000** (``delta_e``): sRGB -> CIE XYZ -> CIELAB (reference white
+  D65, :func:`slicer.colorspace.srgb_to_lab`) -> ``colour.delta_E(method="CIE
+  2000")``, all through colour-science. Reported as the mean and the 95th
   percentile over the compared pixels. Delta E of about 1 is a just noticeable
   difference; 2.3 is the often quoted JND of CIE76.
 * **PSNR**: ``10 log10(1 / MSE)`` over the encoded RGB values in ``[0, 1]``;
   identical images give ``inf``.
-* **SSIM**: Wang, Bovik, Sheikh & Simoncelli (2004), implemented here in
-  NumPy/SciPy (no scikit-image is installed): Gaussian window with
-  ``sigma = 1.5`` truncated to 11 x 11, ``K1 = 0.01``, ``K2 = 0.03``, data range 1,
-  population (not sample) statistics, computed per RGB channel and averaged;
-  the mean is taken over pixels at least 5 pixels from the border (the window's
-  valid region, as Wang's reference code and scikit-image's
-  ``gaussian_weights=True`` mode do).
+* **SSIM**: Wang, Bovik, Sheikh & Simoncelli (2004), scikit-image's
+  ``structural_similarity`` with the paper's settings (``gaussian_weights=True,
+  sigma=1.5, use_sample_covariance=False``, data range 1): an 11 x 11 Gaussian
+  window, computed per RGB channel and averaged; the mean is taken over pixels
+  at least 5 pixels from the border (the window's valid region, as Wang's
+  reference code and scikit-image do).
 
 ``mask="foreground"`` compares only pixels where either image shows something
 (alpha > 0 for RGBA input; otherwise a pixel differing from the background by
@@ -35,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL, \
-    SSIM_K1, SSIM_K2, SSIM_SIGMA, SSIM_TRUNCATE
+from .colorspace import lab_to_srgb, srgb_to_lab
+from .constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL
 from .errors import ImageError
 
 __all__ = ["ImageDifference", "as_rgb", "foreground_mask", "delta_e", "psnr", "ssim",
@@ -125,39 +124,6 @@ def _pair(reference, image, background, mask):
 
 
 # -------------------------------------------------------------- metrics
-def srgb_to_lab(rgb) -> np.ndarray:
-    """(..., 3) sRGB-encoded values in [0, 1] -> CIELAB, through colour-science.
-
-    The sRGB decoding, IEC 61966-2-1's RGB -> XYZ matrix, and as reference
-    white the XYZ of RGB (1, 1, 1) under that matrix (D65 to 4 decimals), so
-    that white is exactly ``L* = 100, a* = b* = 0`` and :func:`lab_to_srgb`
-    inverts it.
-    """
-    import colour
-    m, white = _srgb_lab_frame()
-    lin = colour.cctf_decoding(np.asarray(rgb, np.float64), function="sRGB")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return colour.XYZ_to_Lab(lin @ m.T, white)
-
-
-def _srgb_lab_frame():
-    import colour
-    m = np.asarray(colour.RGB_COLOURSPACES["sRGB"].matrix_RGB_to_XYZ, np.float64)
-    return m, colour.XYZ_to_xy(m.sum(axis=1))
-
-
-def lab_to_srgb(lab) -> np.ndarray:
-    """(..., 3) CIELAB -> sRGB-encoded values (unclipped): the inverse of :func:`srgb_to_lab`."""
-    import colour
-    m, white = _srgb_lab_frame()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        xyz = colour.Lab_to_XYZ(np.asarray(lab, np.float64), white)
-        lin = xyz @ np.linalg.inv(m).T
-        return colour.cctf_encoding(lin, function="sRGB")
-
-
 def delta_e(reference, image, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
     """(h, w) float64: CIEDE2000 colour difference of every pixel."""
     ref, img, _ = _pair(reference, image, background, None)
@@ -180,30 +146,34 @@ def psnr(reference, image, *, background=DEFAULT_BACKGROUND, mask=None) -> float
     return math.inf if mse == 0 else 10.0 * math.log10(1.0 / mse)
 
 
+#: scikit-image's settings for Wang et al.'s SSIM (its docstring's recipe; K1, K2 default).
+_SSIM = {"gaussian_weights": True, "sigma": 1.5, "use_sample_covariance": False,
+         "data_range": 1.0}
+#: Radius of that window (scikit-image truncates the Gaussian at 3.5 sigma): 11 x 11.
+_SSIM_RADIUS = 5
+
+
 def ssim_map(reference, image, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
-    """(h, w) float64: Wang et al.'s SSIM index at every pixel, averaged over RGB."""
-    from scipy.ndimage import gaussian_filter
+    """(h, w) float64: Wang et al.'s SSIM index at every pixel, averaged over RGB.
+
+    scikit-image's ``structural_similarity(..., full=True)`` on the images
+    padded by the window radius the way its Gaussian filter extends them
+    (scipy's ``mode="reflect"`` is NumPy's ``"symmetric"``): the map is the
+    same at every pixel as on the images themselves, and images smaller than
+    the window work too.
+    """
+    from skimage.metrics import structural_similarity
     ref, img, _ = _pair(reference, image, background, None)
-    c1 = (SSIM_K1 * 1.0) ** 2
-    c2 = (SSIM_K2 * 1.0) ** 2
-
-    def blur(x):
-        return gaussian_filter(x, SSIM_SIGMA, truncate=SSIM_TRUNCATE, mode="reflect")
-
-    out = np.zeros(ref.shape[:2])
-    for c in range(3):
-        x, y = ref[..., c], img[..., c]
-        mx, my = blur(x), blur(y)
-        sxx = blur(x * x) - mx * mx
-        syy = blur(y * y) - my * my
-        sxy = blur(x * y) - mx * my
-        out += ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1)
-                                                        * (sxx + syy + c2))
-    return out / 3.0
+    r = _SSIM_RADIUS
+    pad = ((r, r), (r, r), (0, 0))
+    _, s = structural_similarity(np.pad(ref, pad, mode="symmetric"),
+                                 np.pad(img, pad, mode="symmetric"),
+                                 channel_axis=-1, full=True, **_SSIM)
+    return s[r:-r, r:-r].mean(axis=-1)
 
 
 def _ssim_interior(shape):
-    r = int(SSIM_TRUNCATE * SSIM_SIGMA + 0.5)  # window radius: 11 x 11 -> 5
+    r = _SSIM_RADIUS
     m = np.zeros(shape, bool)
     if shape[0] > 2 * r and shape[1] > 2 * r:
         m[r:shape[0] - r, r:shape[1] - r] = True
