@@ -7,6 +7,7 @@ and the line. Parsed meshes are cached per process on (path, mtime, size).
 
 from __future__ import annotations
 
+import warnings
 from functools import lru_cache
 from pathlib import Path
 

@@ -10,10 +10,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from slicer.errors import FieldError, MeshError
-from slicer.io import load_mesh
-from slicer.readers import (PLOT3D_SCALARS, hex_tets, plot3d_layout, q_path_for, read_off,
-                            read_plot3d, read_plot3d_arrays, reader_for, weld_grid_seams,
-                            write_off, write_plot3d)
+from slicer.io import load_mesh, reader_for
+from slicer.io.off import read_off, write_off
+from slicer.io.plot3d import (PLOT3D_SCALARS, hex_tets, plot3d_layout, q_path_for, read_plot3d,
+                              read_plot3d_arrays, weld_grid_seams, write_plot3d)
 
 DATA = Path(os.environ.get("SLICER_DATA", "")) if os.environ.get("SLICER_DATA") else None
 GAMMA = 1.4

@@ -5,7 +5,7 @@ Anything that could crash VTK runs in a forked child (``_isolated.run_isolated``
 so a segfault fails one test instead of ending the run. ``test_readers.py``
 covers the ``.off`` and PLOT3D readers' own error messages in detail; this
 file covers legacy and XML VTK files (read by VTK through pyvista, after
-:mod:`slicer.vtk_check`), every format through :func:`slicer.load_mesh` and
+:mod:`slicer.io.vtk_check`), every format through :func:`slicer.load_mesh` and
 the CLI, and the memory a hostile count may cost.
 """
 
@@ -23,7 +23,8 @@ from _isolated import run_isolated
 from _meshes import box_mesh
 from slicer.errors import MeshError
 from slicer.io import to_pyvista
-from slicer.readers import write_off, write_plot3d
+from slicer.io.off import read_off, write_off
+from slicer.io.plot3d import write_plot3d
 from slicer.io.vtk_check import check_legacy_vtk, check_vtk_xml
 
 DATA = Path(os.environ["SLICER_DATA"]) if os.environ.get("SLICER_DATA") else None
@@ -358,7 +359,6 @@ def test_unreadable_and_odd_paths(tmp_path):
 
 def test_an_off_file_too_large_for_memory_is_refused_before_reading(tmp_path, monkeypatch):
     from slicer import memory
-    from slicer.readers import read_off
     p = tmp_path / "m.off"
     pts = np.asarray(MESH.points)
     write_off(p, pts, MESH.tets, pts[:, 0])
