@@ -10,7 +10,7 @@ Use in a test module::
         assert_images_close(reference.rgba, image.rgba, max_delta_e_mean=0.5,
                             max_delta_e_p95=2.0, heatmap_path="spx_diff.png")
 
-Fixtures (``gl_context``, ``dataset``, ``dataset_mesh``) come with the plugin:
+Fixtures (``gl_context``, ``gl_renderer``, ``dataset``, ``dataset_mesh``) come with the plugin:
 add ``pytest_plugins = ["slicer.testing"]`` to your *root* ``conftest.py`` (or
 import the fixtures into a test module: ``from slicer.testing import dataset``).
 
@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import os
 
-from .constants import DEFAULT_BACKGROUND
+from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE
 
-__all__ = ["assert_images_close", "ImagesDiffer", "gl_context", "dataset", "dataset_mesh"]
+__all__ = ["assert_images_close", "ImagesDiffer", "gl_context", "gl_renderer", "dataset",
+           "dataset_mesh"]
 
 
 class ImagesDiffer(AssertionError):
@@ -104,14 +105,32 @@ except ImportError:  # pragma: no cover - pytest is a dev dependency
 if pytest is not None:
     @pytest.fixture(scope="session")
     def gl_context():
-        """The shared headless OpenGL context (:func:`slicer.render.get_context`);
+        """The shared headless OpenGL context (:func:`slicer.render.gl.get_context`);
         skips the test, with the reason, when none can be created."""
         from .errors import RenderError
+        from .render.gl import get_context
         try:
-            from .render.gl import get_context
             return get_context()
-        except (ImportError, RenderError) as exc:
+        except RenderError as exc:
             pytest.skip(f"no OpenGL context: {exc}")
+
+    @pytest.fixture
+    def gl_renderer(gl_context):
+        """A factory ``gl_renderer(size=(w, h), **kwargs) -> Renderer`` (keyword
+        arguments as :class:`slicer.render.gl.Renderer`'s) on the shared context;
+        every renderer it made is released after the test. Skips as
+        :func:`gl_context` does."""
+        from .render.gl import Renderer
+        made = []
+
+        def make(size=DEFAULT_IMAGE_SIZE, **kwargs):
+            r = Renderer(size, **kwargs)
+            made.append(r)
+            return r
+
+        yield make
+        for r in made:
+            r.release()
 
     @pytest.fixture(scope="session")
     def dataset():
@@ -124,12 +143,8 @@ if pytest is not None:
             key = (name, tuple(sorted(kwargs.items())))
             if key not in cache:
                 from .errors import DatasetError
-                from .io import load_mesh
-                try:
-                    from .io import datasets
-                except ImportError:
-                    datasets = None
-                if datasets is not None and name != "default":
+                from .io import datasets, load_mesh
+                if name != "default":
                     try:
                         present = datasets.is_present(name)
                     except DatasetError as exc:

@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lod
-from lod.error import scalar_error
+from lod.accuracy import scalar_error
 from lod.topology import boundary_edges, directed_edges, manifold_defects, signed_areas
 from slicer import View, slice_mesh
 from slicer.io.structured import structured_tets
@@ -412,22 +412,14 @@ def test_lift_normalises():
 
 
 # ------------------------------------------------------------------ renderer
-def test_renderer_draws_a_decimated_stack(annulus, annulus_levels):
-    render = pytest.importorskip("slicer.render")
-    from slicer.errors import RenderError
+def test_renderer_draws_a_decimated_stack(annulus, annulus_levels, gl_renderer):
     from slicer.transfer import default_transfer
-    try:
-        r = render.Renderer((64, 64))
-    except RenderError as exc:
-        pytest.skip(f"no OpenGL context: {exc}")
+    r = gl_renderer((64, 64))
     mesh, view, full = annulus
     tf = default_transfer(mesh)
-    try:
-        a = r.render_stack(full, tf, view).rgba
-        b = r.render_stack(annulus_levels[0].stack, tf, view).rgba
-        c = r.render_stack(annulus_levels[2].stack, tf, view).rgba
-    finally:
-        r.release()
+    a = r.render_stack(full, view, tf).rgba
+    b = r.render_stack(annulus_levels[0].stack, view, tf).rgba
+    c = r.render_stack(annulus_levels[2].stack, view, tf).rgba
     np.testing.assert_array_equal(a, b)
     cover = a[..., 3] > 0
     assert cover.sum() > 100
