@@ -5,7 +5,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from slicer import peers
+from slicer.render import peers
 from slicer.io.structured import structured_tets
 from slicer.mesh import TetMesh
 from slicer.transfer import TransferFunction
@@ -61,6 +61,11 @@ def test_every_peer_returns_a_result():
         assert r.status in ("ok", "crashed", "timeout", "error")
         assert (r.image is not None) == r.ok
         assert r.to_dict()["name"] == name
+        if r.ok:  # an image of the volume: coloured where it is, black at the corners
+            assert r.image.shape == (16, 16, 3) and r.image.max() > 0.1
+            assert np.all(r.image[[0, 0, -1, -1], [0, -1, 0, -1]] == 0)
+        else:     # a recorded failure says what happened
+            assert r.message, (name, r.status)
 
 
 def test_crash_and_timeout_are_results(monkeypatch):
