@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from _meshes import box_mesh
-from slicer.composite import composite_stack, load_png, save_png
+from slicer.render.image import load_png, save_png
+from slicer.render.software import composite_stack
 from slicer.constants import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
 from slicer.errors import RenderError
 from slicer.slicing import slice_mesh
@@ -25,16 +26,10 @@ L, A, UNIT = 0.8, 1.7, 0.5
 VIEW = View.create(parallel_scale=1.0)  # looking down -z at the origin
 
 
-@pytest.fixture(scope="module")
-def gl():
-    from slicer.render import gl as render
-    try:
-        render.get_context()
-    except RenderError as exc:
-        pytest.skip(f"no OpenGL context: {exc}")
-    r = render.Renderer((8, 8))
-    yield r
-    r.release()
+@pytest.fixture
+def gl(gl_renderer):
+    """An 8 x 8 GL renderer (slicer.testing's factory: skips without a context)."""
+    return gl_renderer((8, 8))
 
 
 def slab_stack(planes=7, half=0.6):
@@ -57,8 +52,8 @@ def test_tiny_and_thin_images_are_correct(gl, size):
     centre is inside the slab, zero outside, and GL equal to the software oracle."""
     stack, tf = slab_stack()
     gl.resize(size)
-    res = gl.render_stack(stack, tf, VIEW)
-    soft = composite_stack(stack, tf, VIEW, size)
+    res = gl.render_stack(stack, VIEW, tf)
+    soft = composite_stack(stack, VIEW, tf, size)
     assert res.rgba.shape == (size[1], size[0], 4)
     c = VIEW.pixel_centers(*size)
     cover = (np.abs(c[..., 0]) < 0.6) & (np.abs(c[..., 1]) < 0.6)
@@ -74,7 +69,7 @@ def test_size_at_the_gl_maximum_renders_and_above_it_is_a_render_error(gl):
     assert wmax >= 1024 and hmax >= 1024
     stack, tf = slab_stack(planes=2)
     gl.resize((wmax, 1))  # the widest image this context makes: one row
-    row = gl.render_stack(stack, tf, VIEW).alpha[0]
+    row = gl.render_stack(stack, VIEW, tf).alpha[0]
     c = VIEW.pixel_centers(wmax, 1)[0, :, 0]
     np.testing.assert_allclose(row[np.abs(c) < 0.6], WANT, atol=ANALYTIC_OPACITY_ATOL)
     for size in ((wmax + 1, 8), (8, hmax + 1), (10 ** 6, 10 ** 6)):
@@ -84,7 +79,7 @@ def test_size_at_the_gl_maximum_renders_and_above_it_is_a_render_error(gl):
             gl.resize(size)
     assert gl.size == (wmax, 1)  # a refused resize leaves the renderer usable
     gl.resize((4, 4))
-    assert gl.render_stack(stack, tf, VIEW).rgba.shape == (4, 4, 4)
+    assert gl.render_stack(stack, VIEW, tf).rgba.shape == (4, 4, 4)
 
 
 def test_the_gl_limit_comes_from_the_context(gl, monkeypatch):
@@ -101,10 +96,11 @@ def test_the_gl_limit_comes_from_the_context(gl, monkeypatch):
 
 
 def test_a_frame_that_cannot_fit_in_memory_is_refused_before_allocating(gl, monkeypatch):
-    from slicer import memory, render
+    from slicer import memory
+    from slicer.render.gl import Renderer
     monkeypatch.setattr(memory, "available_bytes", lambda: 10_000_000)  # 10 MB
     with pytest.raises(RenderError, match=r"2048x2048 frame needs about 201\.3 MB.*10\.0 MB"):
-        render.Renderer((2048, 2048))
+        Renderer((2048, 2048))
     gl.resize((16, 16))  # 12 kB: fine
 
 
@@ -115,7 +111,7 @@ def test_bad_image_sizes_are_render_errors(size):
     software compositor without any GL context)."""
     stack, tf = slab_stack(planes=1)
     with pytest.raises(RenderError, match="size"):
-        composite_stack(stack, tf, VIEW, size if size is not None else (0, 0))
+        composite_stack(stack, VIEW, tf, size if size is not None else (0, 0))
 
 
 @pytest.mark.parametrize("text", ["0x0", "0x5", "-5x5", "5x-5", "axb", "512x", "x512",
@@ -158,10 +154,10 @@ def test_non_finite_stacks_are_render_errors_not_blank_images(gl, what):
         v[0, 1] = 1e300
         bad = replace(stack, vertices=v)
     with pytest.raises(RenderError, match="NaN or infinite"):
-        gl.render_stack(bad, tf, VIEW)
+        gl.render_stack(bad, VIEW, tf)
     if what != "huge":
         with pytest.raises(RenderError, match="NaN or infinite"):
-            composite_stack(bad, tf, VIEW, (8, 8))
+            composite_stack(bad, VIEW, tf, (8, 8))
 
 
 def test_empty_stacks_render_the_background(gl):
@@ -177,10 +173,10 @@ def test_empty_stacks_render_the_background(gl):
     assert outside.n_planes == 4 and outside.n_triangles == 0
     for s in (empty, outside):
         gl.resize((6, 5))
-        res = gl.render_stack(s, tf_, view, background=(0.2, 0.4, 0.6))
+        res = gl.render_stack(s, view, tf_, background=(0.2, 0.4, 0.6))
         assert np.all(res.rgba == 0)
         np.testing.assert_allclose(res.image, np.broadcast_to([0.2, 0.4, 0.6], (5, 6, 3)))
-        assert np.all(composite_stack(s, tf_, view, (6, 5)).rgba == 0)
+        assert np.all(composite_stack(s, view, tf_, (6, 5)).rgba == 0)
 
 
 # ------------------------------------------------------------ output paths
@@ -312,10 +308,11 @@ import hashlib, io, sys
 import numpy as np
 import slicer
 from slicer.render.gl import Renderer
+from slicer.transfer import default_transfer
 m = slicer.load_mesh("default")
 v = slicer.View.default(m, azimuth=27, elevation=14)
 with Renderer((64, 48)) as r:
-    res = r.render(m, v, 40)
+    res = r.render(m, v, default_transfer(m), 40)
 print(hashlib.sha256(np.ascontiguousarray(res.rgba).tobytes()).hexdigest())
 """
 
@@ -330,12 +327,14 @@ def test_images_are_bit_identical_across_renders_renderers_and_processes(default
     twice on one renderer, on a fresh renderer, in a fresh process (a new GL
     context), and the PNGs are byte-identical."""
     from slicer.render.gl import Renderer
+    from slicer.transfer import default_transfer
     view = View.default(default_mesh, azimuth=27, elevation=14)
+    tf = default_transfer(default_mesh)
     gl.resize((64, 48))
-    first = gl.render(default_mesh, view, 40)
-    again = gl.render(default_mesh, view, 40)
+    first = gl.render(default_mesh, view, tf, 40)
+    again = gl.render(default_mesh, view, tf, 40)
     with Renderer((64, 48)) as fresh:
-        other = fresh.render(default_mesh, view, 40)
+        other = fresh.render(default_mesh, view, tf, 40)
     digest = _rgba_digest(first)
     assert first.alpha.max() > 0.1
     assert _rgba_digest(again) == digest and _rgba_digest(other) == digest
@@ -351,6 +350,6 @@ def test_software_images_are_bit_identical(default_mesh):
     stack = slice_mesh(default_mesh, view, 12)
     from slicer.transfer import default_transfer
     tf = default_transfer(default_mesh)
-    a = composite_stack(stack, tf, view, (24, 20))
-    b = composite_stack(slice_mesh(default_mesh, view, 12), tf, view, (24, 20))
+    a = composite_stack(stack, view, tf, (24, 20))
+    b = composite_stack(slice_mesh(default_mesh, view, 12), view, tf, (24, 20))
     assert a.alpha.max() > 0.1 and _rgba_digest(a) == _rgba_digest(b)
