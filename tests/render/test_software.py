@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from slicer.composite import RenderResult, difference_image, over_background, rasterize, \
-    to_uint8
+from slicer.render.image import difference_image, load_png, over_background, to_uint8
+from slicer.render.result import RenderResult
+from slicer.render.software import rasterize
 from slicer.view import View
 
 VIEW = View.create(parallel_scale=1.0)
@@ -95,13 +96,17 @@ def test_barycentric_interpolation_is_exact_for_linear_fields():
     assert n > 10
 
 
-def test_result_helpers():
+def test_result_helpers(tmp_path):
     rgba = np.zeros((2, 3, 4))
     rgba[0, 0] = [0.25, 0.0, 0.0, 0.5]
     r = RenderResult(rgba, (0.0, 0.0, 1.0))
     np.testing.assert_allclose(r.image[0, 0], [0.25, 0, 0.5])
     np.testing.assert_allclose(r.image[1, 2], [0, 0, 1])
     assert r.size == (3, 2)
+    # save() and _repr_png_ (Jupyter) are the same PNG of the 8-bit image
+    path = r.save(tmp_path / "r.png")
+    assert open(path, "rb").read() == r._repr_png_()
+    np.testing.assert_array_equal(np.round(load_png(path) * 255), to_uint8(r.image))
     np.testing.assert_allclose(over_background(rgba)[0, 0], [0.25, 0, 0])
     assert to_uint8(np.array([[[0.0, 0.5, 1.2]]])).tolist() == [[[0, 128, 255]]]
     d = difference_image(np.zeros((1, 2, 3)), np.array([[[0, 0, 0], [1, 1, 1]]]))
