@@ -11,10 +11,9 @@ from hypothesis import strategies as st
 from slicer import SlicingError, View, ZRegions, slice_mesh
 from slicer.cli import main
 from slicer.constants import PLANE_SNAP_RTOL, YAGEL_DRIFT_ULPS_PER_PLANE
-from slicer.slicing import snap_depths
+from slicer.slicing import slice_projected, snap_depths
+from slicer.slicing.yagel import CUT_COUNT, CUT_ORIENTED, CUT_TRIANGLES, slice_mesh_yagel
 from slicer.spacing import depth_range
-from slicer.slicing.yagel import (CUT_COUNT, CUT_ORIENTED, CUT_TRIANGLES, slice_mesh_yagel,
-                          slice_projected_yagel)
 
 from _meshes import box_mesh, delaunay_mesh, random_direction, up_for
 
@@ -105,8 +104,8 @@ def test_orientation_from_the_table_equals_orientation_by_area(seed, n):
     vs = view.project(mesh.points)
     sign = int(np.sign(np.linalg.det(view.basis)))
     args = (vs, mesh.field("s"), mesh.tets, mesh.tet_edges, mesh.edges, regions)
-    exact = slice_projected_yagel(*args, tet_sign=sign)
-    by_area = slice_projected_yagel(*args, tet_sign=None)
+    exact = slice_projected(*args, method="yagel", tet_sign=sign)
+    by_area = slice_projected(*args, method="yagel", tet_sign=None)
     np.testing.assert_array_equal(exact.triangles, by_area.triangles)
     np.testing.assert_array_equal(exact.vertices, by_area.vertices)
 
@@ -172,7 +171,7 @@ def test_planes_through_vertices_edges_and_faces_are_welded_alike():
         assert np.unique(und, axis=0, return_counts=True)[1].max() <= 2
 
 
-# (planes through one vertex of a tet: tests/test_slicing.py, for every method)
+# (planes through one vertex of a tet: tests/slicing/test_slicing.py, for every method)
 
 
 # ------------------------------------------------------------- counts
