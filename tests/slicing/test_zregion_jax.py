@@ -14,11 +14,10 @@ from hypothesis import strategies as st
 from _meshes import box_mesh, delaunay_mesh, random_direction, up_for
 from slicer import SlicingError, View, ZRegions, slice_mesh
 from slicer.mesh import LOCAL_EDGES
-from slicer.slicing import (CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, _tet_planes,
+from slicer.slicing import (CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, kernel_mesh,
                             slice_projected)
+from slicer.slicing.zregion import tet_planes
 from slicer.spacing import depth_range
-
-pytest.importorskip("jax")
 
 SETTINGS = settings(max_examples=15, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -127,7 +126,7 @@ def test_pair_codes_equal_a_direct_comparison(nk):
     rank = rng.integers(0, nk + 1, 500)
     region = np.maximum(rank - rng.integers(0, 2, 500), 0)
     tets = rng.integers(0, 500, (300, 4))
-    first, end, span, r0, r1, above = _tet_planes(rank, region, tets, nk)
+    first, end, span, r0, r1, above = tet_planes(rank, region, tets, nk)
     r = rank[tets]
     np.testing.assert_array_equal(first, r.min(axis=1))
     np.testing.assert_array_equal(end, r.max(axis=1))
@@ -142,11 +141,11 @@ def test_triangles_are_counter_clockwise_without_an_area_test(default_mesh):
     view = View.default(default_mesh, azimuth=25, elevation=35)
     a = slice_mesh(default_mesh, view, 48)
     vs = view.project(default_mesh.points)
-    from slicer.slicing import mesh_arrays
-    arr = mesh_arrays(default_mesh)
+    km = kernel_mesh(default_mesh)
+    assert km.positive  # so slice_mesh orients a from the case table
     regions = ZRegions.uniform_regions(*depth_range(default_mesh, view), 48)
-    b = slice_projected(vs, default_mesh.fields["scalar"], arr["tets"], arr["tet_edges"],
-                        (arr["ea"], arr["eb"]), regions, field="scalar")  # tet_sign=None
+    b = slice_projected(vs, default_mesh.fields["scalar"], km.tets, km.tet_edges,
+                        (km.ea, km.eb), regions, field="scalar")  # tet_sign=None: by area
     np.testing.assert_array_equal(a.triangles, b.triangles)
     xy = a.vertices[:, :2][a.triangles]
     d1, d2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
