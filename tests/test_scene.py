@@ -6,8 +6,9 @@ import tomllib
 import numpy as np
 import pytest
 
-from slicer.errors import RenderError, SlicerError
-from slicer.scene import Scene, SceneError, dataset_defaults, parse_size
+from slicer.datasets import load_scene
+from slicer.errors import SlicerError
+from slicer.scene import Scene, SceneError, parse_size
 from slicer.transfer import PRESETS, TransferFunction
 
 LAYOUT = """
@@ -37,15 +38,6 @@ unit_distance = 1.0           # world units
 method = "zregion"
 regions = 32                  # an integer, or "nyquist"; or spacing = 0.01 instead
 """
-
-
-@pytest.fixture
-def gl():
-    from slicer.render import gl as render
-    try:
-        render.get_context()
-    except RenderError as exc:
-        pytest.skip(f"no OpenGL context: {exc}")
 
 
 def test_the_issue_layout_parses(default_mesh):
@@ -108,7 +100,8 @@ def test_dataset_defaults_fill_only_what_is_unset():
     s = base.with_defaults(dflt)
     assert s.regions == 5 and s.azimuth == 10.0 and s.elevation == 20.0
     assert s.transfer is PRESETS["viridis"]
-    assert isinstance(dataset_defaults("no-such-dataset"), Scene)
+    # a name the registry does not know: a scene with only its source set
+    assert load_scene("no-such-dataset") == Scene(source="no-such-dataset")
 
 
 @pytest.mark.parametrize("text, match", [
@@ -154,7 +147,7 @@ def _run(capsys, *argv):
     return rc, capsys.readouterr()
 
 
-def test_cli_options_override_the_scene_file(tmp_path, capsys, gl):
+def test_cli_options_override_the_scene_file(tmp_path, capsys, gl_context):
     scene = tmp_path / "in.toml"
     scene.write_text(LAYOUT.replace("regions = 32", "regions = 10")
                      .replace("size = [512, 512]", "size = [40, 30]")
@@ -185,13 +178,13 @@ def test_cli_options_override_the_scene_file(tmp_path, capsys, gl):
     assert a.shape == (16, 24, 3) and np.array_equal(a, b)
 
 
-def test_cli_mesh_name_uses_dataset_or_default_transfer(tmp_path, capsys, gl):
+def test_cli_mesh_name_uses_the_dataset_transfer(tmp_path, capsys, gl_context):
     saved = tmp_path / "s.toml"
     rc, out = _run(capsys, "render", "default", "--size", "16x16", "--repeat", "1",
                    "--save-scene", str(saved))
     assert rc == 0
     s = Scene.load(saved)
     assert isinstance(s.transfer, TransferFunction) and s.regions == 32
-    want = dataset_defaults("default").transfer
-    if want is not None:
-        assert s.transfer == want
+    want = load_scene("default").transfer
+    assert isinstance(want, TransferFunction)  # the embedded dataset registers one
+    assert s.transfer == want
