@@ -94,7 +94,7 @@ def test_overrides_replace_and_clear_the_spacing_choice():
     assert s.regions == "nyquist" and s.spacing is None and s.azimuth is None
 
 
-def test_dataset_defaults_fill_only_what_is_unset():
+def test_with_defaults_fills_only_what_is_unset():
     base = Scene(regions=5, azimuth=10.0)
     dflt = Scene(regions=50, azimuth=0.0, elevation=20.0, transfer=PRESETS["viridis"])
     s = base.with_defaults(dflt)

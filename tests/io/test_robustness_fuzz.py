@@ -3,7 +3,7 @@
 ``experiments/fuzz_readers.py`` keeps the first input of each distinct defect
 it finds (a crash, a hang, an exception that is not a SlicerError, an error not
 naming the file), with ``--raw-vtk`` also the files on which VTK's readers
-crash when :mod:`slicer.vtk_check` is bypassed. Each must now give a
+crash when :mod:`slicer.io.vtk_check` is bypassed. Each must now give a
 ``MeshError`` naming one of its files, or a valid mesh; each runs in a forked
 child, so a regression is a failed test and not a dead test run.
 """

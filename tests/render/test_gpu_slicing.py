@@ -27,16 +27,16 @@ PIXEL_ATOL = 1e-5
 EDGE_PIXEL_FRACTION = 2e-3
 
 
-@pytest.fixture(scope="module")
-def renderer():
-    from slicer.render import gl as render
+@pytest.fixture
+def renderer(gl_renderer):
+    """A 96 x 96 GL renderer that can slice on the GPU (skips when the context
+    lacks OpenGL 4.3: GPU slicing's own requirement, with the reason)."""
+    r = gl_renderer((96, 96))
     try:
-        r = render.Renderer((96, 96))
-        r._slice_state()
+        r.gpu_slicer()
     except RenderError as exc:
-        pytest.skip(f"no OpenGL 4.3 context for GPU slicing: {exc}")
-    yield r
-    r.release()
+        pytest.skip(str(exc))
+    return r
 
 
 def tf_for(mesh):
@@ -48,8 +48,8 @@ def tf_for(mesh):
 
 def compare(renderer, mesh, view, regions, clip=None):
     tf = tf_for(mesh)
-    cpu = renderer.render(mesh, view, regions, tf, clip=clip)
-    gpu = renderer.render(mesh, view, regions, tf, clip=clip, slicing="gpu")
+    cpu = renderer.render(mesh, view, tf, regions, clip=clip)
+    gpu = renderer.render(mesh, view, tf, regions, clip=clip, slicing="gpu")
     assert gpu.n_triangles == cpu.n_triangles
     assert gpu.n_planes == cpu.n_planes
     d = np.abs(gpu.rgba - cpu.rgba).max(axis=2)
@@ -87,7 +87,8 @@ def test_planes_through_vertices_are_welded_like_the_cpu(renderer):
     compare(renderer, mesh, view, ZRegions.uniform_regions(0.0, 4.0, 8))
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=8, deadline=None,  # one renderer for all examples: frames are independent
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 10_000), n=st.integers(1, 40))
 def test_random_meshes_and_views(renderer, seed, n):
     rng = np.random.default_rng(seed)
@@ -125,14 +126,14 @@ def test_draw_plan_lists_exactly_the_cut_pairs(default_mesh):
 def test_gpu_slicing_reuses_the_uploaded_mesh(renderer, default_mesh):
     tf = tf_for(default_mesh)
     view = View.default(default_mesh)
-    renderer.render(default_mesh, view, 8, tf, slicing="gpu")
-    tets = renderer._slicer["tets"]
-    renderer.render(default_mesh, view.azimuth(30), 8, tf, slicing="gpu")
-    assert renderer._slicer["tets"] is tets
-    with pytest.raises(RenderError):
-        renderer.render(default_mesh, view, 8, tf, slicing="gpu", method="brute")
-    with pytest.raises(RenderError):
-        renderer.render(default_mesh, view, 8, tf, slicing="shader")
+    renderer.render(default_mesh, view, tf, 8, slicing="gpu")
+    tets = renderer.gpu_slicer().buffers["tets"]
+    renderer.render(default_mesh, view.azimuth(30), tf, 8, slicing="gpu")
+    assert renderer.gpu_slicer().buffers["tets"] is tets
+    with pytest.raises(RenderError, match="z-region"):
+        renderer.render(default_mesh, view, tf, 8, slicing="gpu", method="brute")
+    with pytest.raises(RenderError, match="slicing must be one of"):
+        renderer.render(default_mesh, view, tf, 8, slicing="shader")
 
 
 # --------------------------------------------------- frame optimisations
@@ -143,13 +144,13 @@ CORRECTED_LUT_ATOL = 2e-5
 def test_corrected_lut_is_within_its_tolerance(renderer, default_mesh):
     tf = tf_for(default_mesh)
     view = View.default(default_mesh, azimuth=15)
-    exact = renderer.render(default_mesh, view, 24, tf)
-    fast = renderer.render(default_mesh, view, 24, tf, corrected_lut=True)
+    exact = renderer.render(default_mesh, view, tf, 24)
+    fast = renderer.render(default_mesh, view, tf, 24, corrected_lut=True)
     d = np.abs(fast.rgba - exact.rgba).max()
     assert 0 < d <= CORRECTED_LUT_ATOL   # really the other shader, and close
     # non-uniform spacing: the option does not apply, the image is the exact one
     z0, z1 = depth_range(default_mesh, view)
     regions = ZRegions.from_bounds(z0 + (z1 - z0) * np.array([0, 0.2, 0.25, 0.6, 1.0]))
-    a = renderer.render(default_mesh, view, regions, tf)
-    b = renderer.render(default_mesh, view, regions, tf, corrected_lut=True)
+    a = renderer.render(default_mesh, view, tf, regions)
+    b = renderer.render(default_mesh, view, tf, regions, corrected_lut=True)
     np.testing.assert_array_equal(a.rgba, b.rgba)
