@@ -234,7 +234,7 @@ def test_big_from_bluntfin():
     root = _need("bluntfin")
     info = ds.get_info("big", root)
     assert "Blunt fin" in info.provenance
-    from slicer.readers import _read_plot3d_cached
+    from slicer.io.plot3d import _read_plot3d_cached
     ds._big_bluntfin.cache_clear()
     cached_before = _read_plot3d_cached.cache_info().currsize
     m = ds.load_dataset("big", data_dir=root)
@@ -248,7 +248,6 @@ def test_big_from_bluntfin():
     assert m.field_range("Density") == pytest.approx(blunt.field_range("Density"))
     assert ds.load_dataset("big", data_dir=root) is m  # cached
     # the temporary refined files did not enter the reader's cache
-    from slicer.readers import _read_plot3d_cached
     assert _read_plot3d_cached.cache_info().currsize == cached_before
     with pytest.raises(MeshError, match="unknown PLOT3D reader options"):
         ds.load_dataset("big", data_dir=root, bogus=1)
