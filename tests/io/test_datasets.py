@@ -70,6 +70,22 @@ def test_info_is_in_the_scene_layout(name):
     assert ds.get_info(name).transfer["unit_distance"] > 0
 
 
+@pytest.mark.parametrize("name", ["spx", "bluntfin", "comb", "post", "default", "big"])
+def test_load_scene_is_the_registered_scene(name):
+    """``slicer.datasets.load_scene``: the info's view and transfer tables as a Scene
+    whose source is the name (what the CLI, the demo and the experiments render)."""
+    import slicer
+    from slicer.transfer import TransferFunction
+    info = ds.get_info(name)
+    s = slicer.datasets.load_scene(name)
+    assert s.source == name
+    assert s.transfer == TransferFunction.from_dict(info.transfer)
+    v = info.view
+    assert (s.direction, s.view_up) == (tuple(v["direction"]), tuple(v["view_up"]))
+    assert (s.azimuth, s.elevation) == (v["azimuth"], v["elevation"])
+    assert s.parallel_scale == (None if v["parallel_scale"] == "auto" else v["parallel_scale"])
+
+
 @pytest.mark.parametrize("name", REAL)
 def test_info_files_have_checksums_and_upstream(name):
     info = ds.get_info(name)
