@@ -127,12 +127,12 @@ def test_model_error_below_uniform():
 def test_adaptive_regions_render_constant_slab_exactly():
     """Per-plane spacing: a constant slab composites to 1 - exp(-alpha L / unit) whatever the
     non-uniform spacing (the software compositor, the renderer's oracle)."""
-    composite = pytest.importorskip("slicer.render.software")
+    from slicer.render.software import composite_stack
     mesh = _graded()
     view = View.default(mesh)
     tf = TransferFunction(((0, "#ffffff"), (1, "#ffffff")), ((0, 0.7), (1, 0.7)), range=(0, 1))
     r = adaptive_regions(mesh, view, 20, relaxed=5)
-    img = composite.composite_stack(slice_mesh(mesh, view, r), tf, view, (16, 16))
+    img = composite_stack(slice_mesh(mesh, view, r), view, tf, (16, 16))
     xy = view.pixel_centers(16, 16)
     inside = (np.abs(xy[..., 0]) < 0.99) & (np.abs(xy[..., 1]) < 0.99)
     a = float(np.float32(0.7))  # the LUT's float32 value

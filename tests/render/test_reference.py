@@ -291,8 +291,8 @@ def test_unset_range_and_bad_size():
 def test_slicing_converges_to_reference():
     """The software compositor of the slice stack approaches the reference as the spacing
     shrinks: mean Delta E decreases from 1/4 Nyquist to 4x Nyquist and is small there."""
-    composite = pytest.importorskip("slicer.render.software")
     from slicer.metrics import compare
+    from slicer.render.software import composite_stack
     from slicer.slicing import slice_mesh
     from slicer.spacing import nyquist_count
 
@@ -306,7 +306,7 @@ def test_slicing_converges_to_reference():
     nyq = nyquist_count(mesh, view)
     errors = []
     for k in (max(2, nyq // 4), max(3, nyq // 2), nyq, 2 * nyq, 4 * nyq):
-        img = composite.composite_stack(slice_mesh(mesh, view, k), tf, view, size)
+        img = composite_stack(slice_mesh(mesh, view, k), view, tf, size)
         errors.append(compare(ref.rgba, img.rgba, mask="foreground").delta_e_mean)
     assert all(b < a for a, b in zip(errors, errors[1:])), errors
     # first order (the slab of a plane straddles the mesh boundary); at 4x Nyquist below
