@@ -16,8 +16,6 @@ import numpy as np
 import psutil
 import pytest
 
-from slicer.errors import RenderError
-
 FRAMES = 1000
 WARMUP = 200
 #: Resident-memory growth allowed between the end of the warm-up and the last
@@ -32,16 +30,11 @@ FACTORIES = ("buffer", "texture", "texture_array", "texture3d", "texture_cube",
 
 
 @pytest.fixture
-def tracked(monkeypatch):
+def tracked(monkeypatch, gl_context):
     """Every moderngl object created from now on (strong references: an object
     dropped without release() stays countable)."""
     import moderngl
 
-    from slicer.render import gl as render
-    try:
-        render.get_context()
-    except RenderError as exc:
-        pytest.skip(f"no OpenGL context: {exc}")
     made = []
     for name in FACTORIES:
         real = getattr(moderngl.Context, name, None)
@@ -73,19 +66,17 @@ def _held_by(renderer):
     return {id(o) for o in held if o is not None}
 
 
+@pytest.mark.slow
 def test_a_thousand_renders_leak_nothing(tracked):
     import moderngl
 
-    from slicer.render import gl as R
+    import slicer
+    from lod import apply_lod
     from slicer.io.default_mesh import default_mesh
+    from slicer.render import gl as R
     from slicer.slicing import slice_mesh
     from slicer.transfer import default_transfer
     from slicer.view import View
-    try:
-        import lod
-        apply_lod = getattr(lod, "apply_lod", None)
-    except ImportError:  # the LoD package is optional
-        apply_lod = None
 
     meshes = [default_mesh(8, 16, 6), default_mesh(6, 12, 4)]
     tfs = [default_transfer(m) for m in meshes]
@@ -102,16 +93,16 @@ def test_a_thousand_renders_leak_nothing(tracked):
         size = sizes[(i // 50) % 2]
         if i % 10 == 5:  # a renderer of its own, released by the with-block
             with R.Renderer(size) as r:
-                res = r.render(mesh, view, regions, tf)
-        elif apply_lod is not None and i % 25 == 3:
+                res = r.render(mesh, view, tf, regions)
+        elif i % 25 == 3:
             stack = slice_mesh(mesh, view, min(regions, 6))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 coarse = apply_lod(stack, ("high", "low")[(i // 25) % 2])
-            res = R.shared_renderer(size).render_stack(coarse, tf, view)
+            res = R.shared_renderer(size).render_stack(coarse, view, tf)
             lod_frames += 1
         else:
-            res = R.render(mesh, view, regions, tf, size=size)
+            res = slicer.render(mesh, view, tf, regions=regions, size=size, renderer="gl")
         # vertex buffer <= 3 vertices x 16 bytes per triangle, index buffer 12 bytes
         largest_upload = max(largest_upload, (3 * 16 + 12) * res.n_triangles)
         assert res.rgba.shape == (size[1], size[0], 4)
@@ -144,7 +135,7 @@ def test_a_thousand_renders_leak_nothing(tracked):
     growth = rss[FRAMES] - rss[WARMUP]
     steps = np.diff([rss[k] for k in sorted(rss) if k >= WARMUP])
     assert growth < RSS_GROWTH_BYTES, f"RSS grew {growth / 1e6:.1f} MB: {rss}"
-    assert (apply_lod is None) or lod_frames >= 30
+    assert lod_frames == FRAMES // 25  # i = 3, 28, 53, ...: every 25th frame decimated
     print(f"\n{FRAMES} frames ({lod_frames} with LoD): {len(tracked)} GL objects made, "
           f"{len(live)} live ({buffer_bytes:,} buffer bytes); RSS {rss[WARMUP] / 1e6:.1f} -> "
           f"{rss[FRAMES] / 1e6:.1f} MB (steps of 100 frames, MB: "
