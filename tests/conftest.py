@@ -5,8 +5,9 @@ from pathlib import Path
 
 import pytest
 
-# the toolkit's own fixtures for users' suites (gl_context, dataset, dataset_mesh)
-pytest_plugins = ["slicer.testing"]
+# the toolkit's own fixtures for users' suites (gl_context, gl_renderer, dataset,
+# dataset_mesh): the one GL fixture of this suite; pytester tests them
+pytest_plugins = ["slicer.testing", "pytester"]
 
 _SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 if "SLICER_DATA" not in os.environ and _SHARED.is_dir():

@@ -143,7 +143,7 @@ def test_png_round_trip(tmp_path):
 
 
 # -------------------------------------------------------------- slicer.testing
-from slicer.testing import ImagesDiffer, assert_images_close, dataset, gl_context  # noqa: E402,F401
+from slicer.testing import ImagesDiffer, assert_images_close  # noqa: E402
 
 
 def test_assert_images_close_passes_and_fails_with_heatmap(tmp_path):
@@ -170,5 +170,56 @@ def test_dataset_fixture_loads_or_skips(dataset):
     assert dataset("spx") is mesh  # cached for the session
 
 
-def test_gl_context_fixture(gl_context):
-    assert "GL_VERSION" in gl_context.info
+def test_gl_fixtures_use_the_shared_context(gl_context, gl_renderer):
+    """``gl_context`` is the context every renderer draws with, at OpenGL 3.3 or later."""
+    from slicer.render.gl import get_context, shared_renderer
+    assert gl_context is get_context()
+    assert gl_context.version_code >= 330
+    r = gl_renderer((4, 3))
+    assert r.ctx is gl_context and r.size == (4, 3) and not r._released
+    assert shared_renderer((4, 4)).ctx is gl_context
+
+
+GL_FIXTURE_TESTS = """
+import pytest
+
+from slicer.errors import RenderError
+from slicer.render import gl
+
+made = []
+
+
+def test_factory(gl_renderer):
+    made.append(gl_renderer((8, 8), dtype="f2"))
+    assert made[0].dtype == "f2" and not made[0]._released
+
+
+def test_released_after_the_test():
+    assert made and made[0]._released
+
+
+@pytest.fixture
+def no_gl(monkeypatch):
+    def fail():
+        raise RenderError("no display here")
+    monkeypatch.setattr(gl, "get_context", fail)
+
+
+def test_skips_without_a_context(no_gl, request):
+    request.getfixturevalue("gl_context")
+"""
+
+
+def test_gl_fixtures_release_and_skip_with_the_reason(pytester, gl_context):
+    """Renderers from ``gl_renderer`` are released after their test; without a
+    context ``gl_context`` skips (not fails) and says why. The context is
+    session-scoped, so the skip is checked in a session that has not made it."""
+    pytester.makeconftest('pytest_plugins = ["slicer.testing"]\n')
+    pytester.makepyfile(GL_FIXTURE_TESTS)
+    result = pytester.runpytest_inprocess("-rs", "-p", "no:cacheprovider",
+                                          "-k", "factory or released")
+    result.assert_outcomes(passed=2)
+    result = pytester.runpytest_inprocess("-rs", "-p", "no:cacheprovider",
+                                          "-k", "skips_without")
+    result.assert_outcomes(skipped=1)
+    result.stdout.fnmatch_lines(["*no OpenGL context: no display here*"])
