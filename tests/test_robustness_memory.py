@@ -6,7 +6,6 @@ or ``RLIMIT_AS`` when set). The big mesh's measured peak is in
 ``docs/robustness.md`` (``python -m experiments.memory_probe``).
 """
 
-import inspect
 import resource
 
 import numpy as np
@@ -61,15 +60,7 @@ def test_check_stack_memory_message(monkeypatch):
     assert "fewer regions" in msg
 
 
-def _slicing_checks_memory():
-    from slicer import slicing
-    return "check_stack_memory" in inspect.getsource(slicing)
-
-
-@pytest.mark.xfail(not _slicing_checks_memory(), strict=True, run=False,
-                   reason="slicer/slicing.py does not call slicer.memory.check_stack_memory "
-                          "yet (the lead adds the one line; see docs/robustness.md)")
-def test_a_stack_too_large_for_memory_fails_early(default_mesh):
+def test_a_stack_too_large_for_memory_fails_early():
     """10^6 regions of the default mesh: ~3e9 pairs, ~400 GB. Under a 4 GB
     address-space limit the slicer must refuse at once with a SlicingError,
     not run for minutes into a MemoryError (or be killed without a limit)."""
@@ -100,14 +91,10 @@ def test_a_stack_too_large_for_memory_fails_early(default_mesh):
     assert seconds < 10
 
 
-def test_a_frame_too_large_for_memory_is_refused(monkeypatch):
-    from slicer.render import gl as render
-    try:
-        render.get_context()
-    except RenderError as exc:
-        pytest.skip(f"no OpenGL context: {exc}")
+def test_a_frame_too_large_for_memory_is_refused(monkeypatch, gl_context):
+    from slicer.render.gl import Renderer
     monkeypatch.setattr(memory, "available_bytes", lambda: 100_000_000)
     with pytest.raises(RenderError, match="4096x4096 frame needs about 805.3 MB"):
-        render.Renderer((4096, 4096))
+        Renderer((4096, 4096))
     assert memory.frame_bytes(4096, 4096) == 4096 * 4096 * 48
     np.testing.assert_equal(memory.format_bytes(999), "999 B")
