@@ -100,7 +100,9 @@ def test_info_files_have_checksums_and_upstream(name):
 def test_present_files_match_the_registered_checksums(name):
     root = _need(name)
     info = ds.get_info(name)
-    for f in info.files + info.extras:
+    for f in info.files:  # present (``_need``): every one is checked
+        assert ds.sha256_file(root / f) == info.sha256[f], f
+    for f in info.extras:  # optional files: checked where present
         if (root / f).is_file():
             assert ds.sha256_file(root / f) == info.sha256[f], f
 
