@@ -1,0 +1,276 @@
+"""The import graph of ``slicer`` and ``lod``: cycles and layering violations.
+
+``python -m experiments.import_graph`` parses every module with :mod:`ast`
+(nothing is imported), collects the imports between the packages' modules,
+module-level **and** inside functions, relative ones resolved, and prints
+
+* the graph's cycles (one per strongly connected component), and
+* the layering violations: third-party imports a module's place forbids
+  (:data:`THIRD_PARTY_RULES`: only ``slicer/render/gl.py`` imports moderngl,
+  only ``slicer/io/`` and ``slicer/render/peers.py`` import pyvista or VTK)
+  and ``except ImportError`` guards around an import of the project's own
+  modules (a broken import then silently disables a feature).
+
+It exits 1 when it found any. ``tests/test_architecture.py`` calls the same
+functions. The rules are the developers' guide's (``docs/design.md``).
+
+Nodes are modules by dotted name; a package's ``__init__.py`` is the node of
+the package's own name. ``from a.b import c`` is an edge to ``a.b.c`` when that
+is a module, else to ``a.b``; ``import a.b.c`` is an edge to ``a.b.c``. The
+packages a module sits in are not edges (Python runs their ``__init__`` first,
+but every submodule would then "import" its parents).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The packages whose graph must be acyclic.
+PACKAGES = ("slicer", "lod")
+#: The project's own top-level packages (an ``except ImportError`` around one of
+#: these hides a broken module).
+OWN = ("slicer", "lod", "experiments")
+#: Third-party top-level module -> the modules (by dotted prefix) allowed to import it.
+THIRD_PARTY_RULES = {
+    "moderngl": ("slicer.render.gl",),
+    "pyvista": ("slicer.io", "slicer.render.peers"),
+    "vtk": ("slicer.io", "slicer.render.peers"),
+    "vtkmodules": ("slicer.io", "slicer.render.peers"),
+}
+
+
+@dataclass(frozen=True)
+class Import:
+    """One import statement's target, where it is, and how it is written."""
+
+    module: str          # importing module (dotted)
+    target: str          # imported module (dotted, resolved; may be third-party)
+    line: int
+    guarded: bool        # inside a ``try`` whose handlers catch ImportError
+
+
+def module_files(root=ROOT, packages=PACKAGES) -> dict:
+    """``{dotted name: path}`` of every module of ``packages`` under ``root``."""
+    out = {}
+    for pkg in packages:
+        for path in sorted((Path(root) / pkg).rglob("*.py")):
+            rel = path.relative_to(root).with_suffix("")
+            parts = list(rel.parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            out[".".join(parts)] = path
+    return out
+
+
+def _catches_import_error(handler) -> bool:
+    names = []
+    t = handler.type
+    if t is None:
+        return True  # a bare except
+    for node in (t.elts if isinstance(t, ast.Tuple) else [t]):
+        if isinstance(node, ast.Name):
+            names.append(node.id)
+        elif isinstance(node, ast.Attribute):
+            names.append(node.attr)
+    return bool({"ImportError", "ModuleNotFoundError", "Exception", "BaseException"}
+                & set(names))
+
+
+def _targets(node, module, is_package, known):
+    """Dotted targets of an ``Import`` / ``ImportFrom`` node."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names]
+    if node.module == "__future__":
+        return []
+    if node.level:
+        base = module.split(".") if is_package else module.split(".")[:-1]
+        base = base[:len(base) - (node.level - 1)]
+        prefix = ".".join(base + ([node.module] if node.module else []))
+    else:
+        prefix = node.module
+    out = []
+    for alias in node.names:
+        sub = f"{prefix}.{alias.name}"
+        out.append(sub if sub in known else prefix)
+    return out
+
+
+def imports_of(path, module, known, is_package=False) -> list:
+    """Every import in the file ``path`` of ``module`` (a list of :class:`Import`)."""
+    tree = ast.parse(Path(path).read_text(), filename=str(path))
+    found = []
+
+    def visit(node, guarded):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            for target in _targets(node, module, is_package, known):
+                found.append(Import(module, target, node.lineno, guarded))
+            return
+        if isinstance(node, ast.Try):
+            guard = guarded or any(_catches_import_error(h) for h in node.handlers)
+            for child in node.body:
+                visit(child, guard)
+            for part in (node.handlers, node.orelse, node.finalbody):
+                for child in part:
+                    visit(child, guarded)
+            return
+        for child in ast.iter_child_nodes(node):
+            visit(child, guarded)
+
+    visit(tree, False)
+    return found
+
+
+def all_imports(root=ROOT, packages=PACKAGES) -> list:
+    """The :class:`Import` list of every module of ``packages``."""
+    files = module_files(root, packages)
+    known = set(files)
+    out = []
+    for name, path in files.items():
+        out += imports_of(path, name, known, is_package=path.name == "__init__.py")
+    return out
+
+
+def graph(root=ROOT, packages=PACKAGES) -> dict:
+    """``{module: set of modules it imports}`` within ``packages`` (self-imports dropped)."""
+    files = module_files(root, packages)
+    g = {name: set() for name in files}
+    for imp in all_imports(root, packages):
+        if imp.target in files and imp.target != imp.module:
+            g[imp.module].add(imp.target)
+    return g
+
+
+def cycles(g) -> list:
+    """One cycle ``[a, b, ..., a]`` per strongly connected component of ``g`` with
+    more than one module (Tarjan's algorithm, then a shortest cycle through the
+    component's first module)."""
+    index, low, on, stack, comps = {}, {}, set(), [], []
+
+    def strong(v):
+        # iterative Tarjan: (node, iterator over its successors)
+        work = [(v, iter(sorted(g[v])))]
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        while work:
+            node, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(g[w]))))
+                    break
+                if w in on:
+                    low[node] = min(low[node], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on.discard(w)
+                        comp.append(w)
+                        if w == node:
+                            break
+                    if len(comp) > 1:
+                        comps.append(sorted(comp))
+
+    for v in sorted(g):
+        if v not in index:
+            strong(v)
+    return [_cycle_through(g, comp[0], set(comp)) for comp in sorted(comps)]
+
+
+def _cycle_through(g, start, members):
+    """A shortest cycle ``[start, ..., start]`` of ``g`` inside ``members`` (BFS)."""
+    prev, queue = {start: None}, [start]
+    while queue:
+        nxt = []
+        for u in queue:
+            for w in sorted(g[u] & members):
+                if w == start:
+                    path = [u]
+                    while prev[path[-1]] is not None:
+                        path.append(prev[path[-1]])
+                    return path[::-1] + [start]
+                if w not in prev:
+                    prev[w] = u
+                    nxt.append(w)
+        queue = nxt
+    raise AssertionError(f"{start} is on no cycle of its component")  # pragma: no cover
+
+
+def third_party_violations(root=ROOT, packages=PACKAGES, rules=None) -> list:
+    """``(module, line, imported)`` for each import :data:`THIRD_PARTY_RULES` forbids."""
+    rules = THIRD_PARTY_RULES if rules is None else rules
+    out = []
+    for imp in all_imports(root, packages):
+        top = imp.target.split(".")[0]
+        allowed = rules.get(top)
+        if allowed is None:
+            continue
+        if not any(imp.module == a or imp.module.startswith(a + ".") for a in allowed):
+            out.append((imp.module, imp.line, imp.target))
+    return out
+
+
+def guarded_own_imports(paths, own=OWN, root=ROOT) -> list:
+    """``(file, line, imported)`` for each import of the project's own packages inside
+    a ``try`` that catches ImportError, in every ``.py`` file under ``paths`` (relative
+    imports count as own). Also ``pytest.importorskip`` of an own module (the same
+    guard, written for tests)."""
+    out = []
+    for base in paths:
+        base = Path(root) / base
+        for path in sorted(base.rglob("*.py") if base.is_dir() else [base]):
+            rel = path.relative_to(root)
+            parts = list(rel.with_suffix("").parts)
+            is_package = parts[-1] == "__init__"
+            module = ".".join(parts[:-1] if is_package else parts)
+            for imp in imports_of(path, module, set(), is_package=is_package):
+                if imp.guarded and imp.target.split(".")[0] in own:
+                    out.append((str(rel), imp.line, imp.target))
+            for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+                if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                        and node.func.attr == "importorskip" and node.args
+                        and isinstance(node.args[0], ast.Constant)
+                        and str(node.args[0].value).split(".")[0] in own):
+                    out.append((str(rel), node.lineno, node.args[0].value))
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m experiments.import_graph",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--edges", action="store_true", help="print every edge of the graph too")
+    args = p.parse_args(argv)
+    g = graph()
+    if args.edges:
+        for m in sorted(g):
+            print(f"{m} -> {', '.join(sorted(g[m])) or '-'}")
+    found = cycles(g)
+    print(f"{len(g)} modules, {sum(map(len, g.values()))} imports between them "
+          f"({', '.join(PACKAGES)}); {len(found)} cycle(s)")
+    for c in found:
+        print("  cycle: " + " -> ".join(c))
+    bad = third_party_violations()
+    print(f"{len(bad)} third-party layering violation(s)")
+    for module, line, target in bad:
+        print(f"  {module}:{line} imports {target}")
+    guards = guarded_own_imports(OWN + ("tests",))
+    print(f"{len(guards)} except-ImportError guard(s) around the project's own modules")
+    for path, line, target in guards:
+        print(f"  {path}:{line} {target}")
+    return 1 if found or bad or guards else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
