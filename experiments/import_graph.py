@@ -27,6 +27,7 @@ import argparse
 import ast
 import sys
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,9 +101,19 @@ def _targets(node, module, is_package, known):
     return out
 
 
+def _parse(path):
+    st = Path(path).stat()
+    return _parse_cached(str(path), st.st_mtime_ns, st.st_size)
+
+
+@lru_cache(maxsize=None)
+def _parse_cached(path, _mtime_ns, _size):
+    return ast.parse(Path(path).read_text(), filename=path)
+
+
 def imports_of(path, module, known, is_package=False) -> list:
     """Every import in the file ``path`` of ``module`` (a list of :class:`Import`)."""
-    tree = ast.parse(Path(path).read_text(), filename=str(path))
+    tree = _parse(path)
     found = []
 
     def visit(node, guarded):
@@ -238,7 +249,7 @@ def guarded_own_imports(paths, own=OWN, root=ROOT) -> list:
             for imp in imports_of(path, module, set(), is_package=is_package):
                 if imp.guarded and imp.target.split(".")[0] in own:
                     out.append((str(rel), imp.line, imp.target))
-            for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            for node in ast.walk(_parse(path)):
                 if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
                         and node.func.attr == "importorskip" and node.args
                         and isinstance(node.args[0], ast.Constant)

@@ -18,3 +18,10 @@ if "SLICER_DATA" not in os.environ and _SHARED.is_dir():
 def default_mesh():
     from slicer.io.default_mesh import default_mesh as make
     return make()
+
+
+def pytest_collection_modifyitems(items):
+    """Mark every test that uses the GL fixtures ``gl`` (``-m gl`` / ``-m 'not gl'``)."""
+    for item in items:
+        if {"gl_context", "gl_renderer"} & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.gl)

@@ -152,9 +152,13 @@ def test_known_import_guards_are_removed():
     assert not {p for p, _, _ in found} & KNOWN_GUARDED
 
 
-def test_the_script_reports_what_the_tests_check(capsys):
+def test_the_script_reports_what_the_tests_check(capsys, graph):
     code = ig.main([])
     out = capsys.readouterr().out
-    assert "modules" in out and "cycle(s)" in out and "layering violation(s)" in out
-    assert code == (1 if ig.cycles(ig.graph(ROOT)) or ig.third_party_violations(ROOT)
-                    or ig.guarded_own_imports(ig.OWN + ("tests",), root=ROOT) else 0)
+    found = ig.cycles(graph)
+    guards = ig.guarded_own_imports(ig.OWN + ("tests",), root=ROOT)
+    assert f"{len(graph)} modules" in out and f"{len(found)} cycle(s)" in out
+    for c in found:
+        assert "cycle: " + " -> ".join(c) in out
+    assert f"{len(guards)} except-ImportError guard(s)" in out
+    assert code == (1 if found or ig.third_party_violations(ROOT) or guards else 0)

@@ -51,6 +51,7 @@ def test_zsweep_and_projected_tetrahedra_match_the_analytic_slab(jitter):
         assert r.seconds["first"] > 0 and len(r.seconds["frames"]) == 1
 
 
+@pytest.mark.slow
 def test_every_peer_returns_a_result():
     """Each peer gives an image or a recorded failure (never an exception)."""
     mesh = _slab()
