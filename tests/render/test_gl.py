@@ -22,7 +22,7 @@ from slicer.transfer import TransferFunction, default_transfer, slab_alpha
 from slicer.view import View
 from slicer.zregion import ZRegions
 
-RENDERERS = ["gl", "software"]
+RENDERERS = [pytest.param("gl", marks=pytest.mark.gl), "software"]
 
 
 @pytest.fixture
