@@ -35,7 +35,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "render", "RenderResult", "load_mesh", "datasets", "TetMesh", "View", "TransferFunction",
-    "preset", "Scene", "load_scene", "compare", "slice_mesh", "make_regions", "nyquist_regions",
+    "preset", "Scene", "load_scene", "compare", "slice_mesh", "make_regions", "nyquist_count",
     "nyquist_spacing", "SliceMesh", "SliceStack", "SliceStats", "ZRegionIndex", "ZRegions",
     "SlicerError", "DatasetError", "FieldError", "ImageError", "LodError", "MeshError",
     "RenderError", "SceneError", "SlicingError", "TransferFunctionError", "ViewError",

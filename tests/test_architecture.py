@@ -120,6 +120,20 @@ def test_known_long_modules_are_split():
     assert not set(long_modules()) & KNOWN_LONG
 
 
+# ------------------------------------------------------------------ exports
+def test_every_exported_name_exists():
+    """``__all__`` of every module of slicer and lod names what the module has
+    (``from slicer import *`` works)."""
+    import importlib
+    missing = []
+    for name in sorted(ig.module_files(ROOT)):
+        if name.endswith("__main__"):
+            continue
+        mod = importlib.import_module(name)
+        missing += [f"{name}.{n}" for n in getattr(mod, "__all__", ()) if not hasattr(mod, n)]
+    assert not missing, f"names in __all__ that do not exist: {missing}"
+
+
 # ------------------------------------------------------------- import guards
 def test_guards_are_found(tmp_path):
     (tmp_path / "pkg").mkdir()
