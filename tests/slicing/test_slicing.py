@@ -304,3 +304,22 @@ def test_chunked_welded_planes_equal_one_chunk(max_pairs):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert a.stats == b.stats
     check_manifold(b)
+
+
+def test_kernel_mesh_is_the_meshs_connectivity_cached_per_index_type(default_mesh):
+    """``kernel_mesh`` (the kernels' connectivity): the mesh's tets, flat tet edges and
+    edge ends, made once per mesh and index type."""
+    from slicer.mesh import signed_volumes
+    from slicer.slicing import kernel_mesh
+    a = kernel_mesh(default_mesh)
+    assert kernel_mesh(default_mesh) is a
+    b = kernel_mesh(default_mesh, np.int32)
+    assert b is not a and kernel_mesh(default_mesh, np.int32) is b
+    assert a.tets.dtype == np.int64 and b.tets.dtype == b.ea.dtype == np.int32
+    for km in (a, b):
+        np.testing.assert_array_equal(km.tets, default_mesh.tets)
+        np.testing.assert_array_equal(km.tet_edges, np.asarray(default_mesh.tet_edges).ravel())
+        np.testing.assert_array_equal(np.c_[km.ea, km.eb], default_mesh.edges)
+        assert km.nbytes == km.ea.nbytes + km.eb.nbytes
+    assert a.positive == b.positive == bool(
+        np.all(signed_volumes(default_mesh.points, default_mesh.tets) > 0))
