@@ -71,7 +71,8 @@ def test_error_lists_offending_cells():
     with pytest.raises(MeshError) as err:
         TetMesh.from_arrays(UNIT, [[0, 1, 2, 3], [0, 0, 1, 2]])
     assert err.value.cells == [1] and "cells 1" in str(err.value)
-    m = TetMesh.from_arrays(UNIT, [[0, 1, 2, 3], [0, 0, 1, 2]], drop_invalid=True)
+    with pytest.warns(UserWarning, match="dropped 0 zero-volume and 1 invalid cells of 2"):
+        m = TetMesh.from_arrays(UNIT, [[0, 1, 2, 3], [0, 0, 1, 2]], drop_invalid=True)
     assert m.n_tets == 1 and m.n_degenerate == 1
 
 
