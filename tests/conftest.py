@@ -5,8 +5,9 @@ from pathlib import Path
 
 import pytest
 
-# the toolkit's own fixtures for users' suites (gl_context, dataset, dataset_mesh)
-pytest_plugins = ["slicer.testing"]
+# the toolkit's own fixtures for users' suites (gl_context, gl_renderer, dataset,
+# dataset_mesh): the one GL fixture of this suite; pytester tests them
+pytest_plugins = ["slicer.testing", "pytester"]
 
 _SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 if "SLICER_DATA" not in os.environ and _SHARED.is_dir():
@@ -17,3 +18,10 @@ if "SLICER_DATA" not in os.environ and _SHARED.is_dir():
 def default_mesh():
     from slicer.io.default_mesh import default_mesh as make
     return make()
+
+
+def pytest_collection_modifyitems(items):
+    """Mark every test that uses the GL fixtures ``gl`` (``-m gl`` / ``-m 'not gl'``)."""
+    for item in items:
+        if {"gl_context", "gl_renderer"} & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.gl)

@@ -71,6 +71,22 @@ def test_info_is_in_the_scene_layout(name):
     assert ds.get_info(name).transfer["unit_distance"] > 0
 
 
+@pytest.mark.parametrize("name", ["spx", "bluntfin", "comb", "post", "default", "big"])
+def test_load_scene_is_the_registered_scene(name):
+    """``slicer.datasets.load_scene``: the info's view and transfer tables as a Scene
+    whose source is the name (what the CLI, the demo and the experiments render)."""
+    import slicer
+    from slicer.transfer import TransferFunction
+    info = ds.get_info(name)
+    s = slicer.datasets.load_scene(name)
+    assert s.source == name
+    assert s.transfer == TransferFunction.from_dict(info.transfer)
+    v = info.view
+    assert (s.direction, s.view_up) == (tuple(v["direction"]), tuple(v["view_up"]))
+    assert (s.azimuth, s.elevation) == (v["azimuth"], v["elevation"])
+    assert s.parallel_scale == (None if v["parallel_scale"] == "auto" else v["parallel_scale"])
+
+
 @pytest.mark.parametrize("name", REAL)
 def test_info_files_have_checksums_and_upstream(name):
     info = ds.get_info(name)
@@ -85,7 +101,9 @@ def test_info_files_have_checksums_and_upstream(name):
 def test_present_files_match_the_registered_checksums(name):
     root = _need(name)
     info = ds.get_info(name)
-    for f in info.files + info.extras:
+    for f in info.files:  # present (``_need``): every one is checked
+        assert ds.sha256_file(root / f) == info.sha256[f], f
+    for f in info.extras:  # optional files: checked where present
         if (root / f).is_file():
             assert ds.sha256_file(root / f) == info.sha256[f], f
 
@@ -320,7 +338,7 @@ def test_big_from_bluntfin():
     root = _need("bluntfin")
     info = ds.get_info("big", root)
     assert "Blunt fin" in info.provenance
-    from slicer.readers import _read_plot3d_cached
+    from slicer.io.plot3d import _read_plot3d_cached
     ds._big_bluntfin.cache_clear()
     cached_before = _read_plot3d_cached.cache_info().currsize
     m = ds.load_dataset("big", data_dir=root)
@@ -334,7 +352,6 @@ def test_big_from_bluntfin():
     assert m.field_range("Density") == pytest.approx(blunt.field_range("Density"))
     assert ds.load_dataset("big", data_dir=root) is m  # cached
     # the temporary refined files did not enter the reader's cache
-    from slicer.readers import _read_plot3d_cached
     assert _read_plot3d_cached.cache_info().currsize == cached_before
     with pytest.raises(MeshError, match="unknown PLOT3D reader options"):
         ds.load_dataset("big", data_dir=root, bogus=1)
