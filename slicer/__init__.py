@@ -19,8 +19,10 @@ from .errors import (DatasetError, FieldError, ImageError, LodError, MeshError, 
 from .io import datasets, load_mesh
 from .mesh import TetMesh
 from .metrics import compare
-from .render import RenderResult, render
-from .scene import Scene, load_scene
+from . import render  # the package is callable: slicer.render(...) is render.render
+from .render import RenderResult
+from .io.datasets import load_scene
+from .scene import Scene
 from .slicing import slice_mesh
 from .spacing import make_regions, nyquist_count, nyquist_spacing
 from .stack import SliceMesh, SliceStack, SliceStats

@@ -52,10 +52,11 @@ import numpy as np
 from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
     DEFAULT_REGIONS
 from .errors import SceneError
+from .files import atomic_write
 from .render.image import check_size
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
 
-__all__ = ["Scene", "SceneError", "load_scene"]
+__all__ = ["Scene", "SceneError"]
 
 
 _KNOWN = {
@@ -73,7 +74,7 @@ class Scene:
     """A scene: mesh, view, image, transfer function, slicing, render options.
 
     ``None`` (or ``"auto"``) means "the default": the dataset's, then the
-    toolkit's. Build with :meth:`from_dict` / :func:`load_scene`; resolve
+    toolkit's. Build with :meth:`from_dict` / :meth:`load` (or :func:`slicer.load_scene`); resolve
     against a mesh with :meth:`make_view`, :meth:`make_regions`,
     :meth:`make_tf`.
     """
@@ -223,20 +224,11 @@ class Scene:
     def save(self, path) -> str:
         """Write the scene as TOML (atomically); returns the path."""
         import tomli_w
-        path = os.fspath(path)
-        d = os.path.dirname(os.path.abspath(path))
-        os.makedirs(d, exist_ok=True)
-        tmp = f"{path}.tmp{os.getpid()}"
-        d = self.to_dict()
-        text = _compact_arrays(tomli_w.dumps(d))
-        try:
+        text = _compact_arrays(tomli_w.dumps(self.to_dict()))
+        with atomic_write(path) as tmp:
             with open(tmp, "w", encoding="utf-8") as f:
                 f.write(text)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return path
+        return os.fspath(path)
 
     # ---------------------------------------------------------- overrides
     def override(self, **kw) -> "Scene":
@@ -314,11 +306,6 @@ class Scene:
     @property
     def model(self) -> str:
         return self.opacity_model or DEFAULT_OPACITY_MODEL
-
-
-def load_scene(path) -> Scene:
-    """Read a scene file (:meth:`Scene.load`)."""
-    return Scene.load(path)
 
 
 _INNER_ARRAY = re.compile(r"\[\n((?:[ \t]*[^\[\]\n]*,\n)+)[ \t]*\]")

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
+from .files import atomic_write
+
 
 @dataclass(frozen=True)
 class SliceStats:
@@ -228,13 +230,7 @@ class SliceStack:
 
     def save(self, path):
         """Write the stack as a compressed ``.npz`` (atomically)."""
-        import os
-        import tempfile
-        path = os.fspath(path)
-        d = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp.npz")
-        os.close(fd)
-        try:
+        with atomic_write(path, ".npz") as tmp:
             np.savez_compressed(
                 tmp, vertices=self.vertices, scalars=self.scalars, edge_ids=self.edge_ids,
                 weights=self.weights, triangles=self.triangles,
@@ -242,11 +238,6 @@ class SliceStack:
                 plane_depths=self.plane_depths, plane_spacing=self.plane_spacing,
                 plane_ids=self.plane_ids, field=np.array(self.field or ""),
                 stats=np.array(list(self.stats.to_dict().values()), dtype=np.float64))
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
 
     @classmethod
     def load(cls, path) -> "SliceStack":

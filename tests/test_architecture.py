@@ -19,9 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 MAX_MODULE_LINES = 650
 
 #: Cycles of the import graph not yet broken, as sets of modules.
-KNOWN_CYCLES = [{"slicer.render.gl", "slicer.render.gpu_slicing"}]
+KNOWN_CYCLES = []
 #: Modules over MAX_MODULE_LINES not yet split.
-KNOWN_LONG = {"slicer/io/datasets.py"}
+KNOWN_LONG = set()
 #: Files with an ``except ImportError`` (or broader) around an import of slicer,
 #: lod or experiments, not yet removed.
 KNOWN_GUARDED = {"experiments/bench.py", "experiments/lod_study.py",
@@ -69,14 +69,6 @@ def test_no_import_cycle_in_slicer_or_lod(graph):
     assert not new, "import cycles:\n" + "\n".join(" -> ".join(c) for c in new)
 
 
-@pytest.mark.xfail(strict=True, reason="cycle slicer.render.gl -> slicer.render.gpu_slicing "
-                   "(Renderer.gpu_slicer) -> slicer.render.gl (GpuSlicer.__init__ imports "
-                   "shader): both function-level; library code, for the lead")
-def test_known_cycles_are_broken(graph):
-    found = [set(c) for c in ig.cycles(graph)]
-    assert not [c for c in KNOWN_CYCLES if c in found]
-
-
 # -------------------------------------------------------- third-party layers
 def test_third_party_libraries_only_in_their_layer():
     """Only slicer/render/gl.py imports moderngl; only slicer/io/ and
@@ -112,12 +104,6 @@ def long_modules():
 def test_no_module_over_the_line_limit():
     new = {p: n for p, n in long_modules().items() if p not in KNOWN_LONG}
     assert not new, f"modules over {MAX_MODULE_LINES} lines: {new}"
-
-
-@pytest.mark.xfail(strict=True, reason="slicer/io/datasets.py has 674 lines (> 650): "
-                   "library code, for the lead")
-def test_known_long_modules_are_split():
-    assert not set(long_modules()) & KNOWN_LONG
 
 
 # ------------------------------------------------------------------ exports

@@ -148,10 +148,11 @@ def test_slicing_is_bit_identical_across_runs_and_processes(default_mesh):
 
 
 def test_unwritable_output_leaves_nothing_behind(tmp_path):
+    from slicer import SliceStack
     from slicer.cli import main
-    target = tmp_path / "missing-dir" / "s.npz"
-    assert main(["slice", "default", "-n", "4", "--out", str(target), "--repeat", "1"]) == 1
-    assert not target.parent.exists()
+    target = tmp_path / "missing-dir" / "s.npz"  # made, as every output's folder is
+    assert main(["slice", "default", "-n", "4", "--out", str(target), "--repeat", "1"]) == 0
+    assert SliceStack.load(target).n_planes == 4 and sorted(target.parent.iterdir()) == [target]
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
@@ -159,7 +160,6 @@ def test_unwritable_output_leaves_nothing_behind(tmp_path):
         code = main(["slice", "default", "-n", "4", "--out", str(ro / "s.npz"), "--repeat",
                      "1"])
         if code == 0:  # root ignores permissions: the file must then be complete
-            from slicer import SliceStack
             assert SliceStack.load(ro / "s.npz").n_planes == 4
         assert not list(ro.glob("*.tmp*"))
     finally:

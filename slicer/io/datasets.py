@@ -369,14 +369,18 @@ def download(url, dest, sha256=None, *, progress=True, timeout=60) -> Path:
 
 
 def load_scene(name, data_dir=None):
-    """The dataset's registered scene: its mesh source, view, transfer function,
-    image and slicing tables (a :class:`slicer.scene.Scene`; resolve it against
-    the mesh with :meth:`~slicer.scene.Scene.make_view` and friends).
+    """The scene of a dataset or a scene file (a :class:`slicer.scene.Scene`;
+    resolve it against the mesh with :meth:`~slicer.scene.Scene.make_view` and
+    friends).
 
-    Any name :func:`slicer.io.load_mesh` accepts works; a name the registry
-    does not know gives a scene with only its source set.
+    A ``.toml`` path is read (:meth:`Scene.load`); a dataset name gives its
+    registered scene: its mesh source, view, transfer function, image and
+    slicing tables. Any other name :func:`slicer.io.load_mesh` accepts (a mesh
+    file) gives a scene with only its source set.
     """
     from ..scene import Scene
+    if os.fspath(name).lower().endswith(".toml"):
+        return Scene.load(name)
     try:
         info = get_info(name, data_dir)
     except DatasetError:

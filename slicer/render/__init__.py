@@ -10,9 +10,11 @@ return a :class:`RenderResult`. The optical model is ``docs/optics.md``.
 from __future__ import annotations
 
 import os
+import sys
 import time
+import types
 
-from ..constants import DEFAULT_REGIONS, RENDERERS
+from ..constants import RENDERERS
 from ..errors import RenderError
 from .image import load_png, save_png
 from .result import RenderResult
@@ -147,9 +149,6 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
     from ..zregion import ZRegions
     if isinstance(source, Scene):
         scene = source
-    elif isinstance(source, (str, os.PathLike)) and os.fspath(source).lower().endswith(
-            ".toml"):
-        scene = Scene.load(source)
     elif isinstance(source, (str, os.PathLike)):
         scene = datasets.load_scene(os.fspath(source), data_dir)
     else:
@@ -199,4 +198,13 @@ def _renderer(renderer, size):
         return None
 
 
-DEFAULT_REGIONS = DEFAULT_REGIONS  # re-exported for callers of the front door
+
+class _FrontDoor(types.ModuleType):
+    """This package, callable: ``slicer.render(...)`` is :func:`render`, and
+    ``slicer.render.gl`` & co. stay reachable as submodules."""
+
+    def __call__(self, *args, **kwargs):
+        return render(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _FrontDoor

@@ -25,7 +25,8 @@ from slicer.errors import MeshError
 from slicer.io import to_pyvista
 from slicer.io.off import read_off, write_off
 from slicer.io.plot3d import write_plot3d
-from slicer.io.vtk_check import check_legacy_vtk, check_vtk_xml
+from slicer.io.vtk_check import check_legacy_vtk
+from slicer.io.vtk_xml import check_vtk_xml
 
 DATA = Path(os.environ["SLICER_DATA"]) if os.environ.get("SLICER_DATA") else None
 
