@@ -12,7 +12,7 @@ from slicer import MeshError, SlicingError, TetMesh, View, slice_mesh
 from slicer.mesh import LOCAL_EDGES
 
 from _meshes import box_mesh, convex_section_area, delaunay_mesh, random_direction, up_for
-from test_slicing import check_manifold
+from _checks import check_manifold
 
 
 def tet_soup(n=20, seed=0):
