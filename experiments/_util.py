@@ -1,8 +1,233 @@
-"""Small helpers shared by the experiments."""
+"""What the experiments share: a dataset's scene, timing, the machine, the exact
+reference (cached), CSV/JSON output and the rewriting of a docs section.
+
+How the numbers are taken: ``docs/performance.md``; the sections written:
+``docs/results.md``.
+"""
+
+from __future__ import annotations
+
+import csv
+import gc
+import hashlib
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+import timeit
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+ROOT = Path(__file__).resolve().parents[1]
+#: The page every study writes one section of.
+RESULTS_MD = ROOT / "docs" / "results.md"
+#: Where exact references are cached (by a hash of everything that defines them).
+REFERENCE_CACHE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") \
+    / "slicer" / "reference"
 
+
+# ------------------------------------------------------------------ datasets
+@dataclass(frozen=True)
+class DatasetScene:
+    """A dataset with its registered scene resolved against the mesh."""
+
+    scene: object          # slicer.Scene
+    mesh: object           # slicer.TetMesh
+    view: object           # slicer.View
+    tf: object             # slicer.TransferFunction, range set
+
+    @property
+    def field(self):
+        return self.scene.field
+
+
+def dataset_scene(name, data_dir=None) -> DatasetScene:
+    """``name``'s mesh, registered view and transfer function
+    (:func:`slicer.datasets.load_scene`); raises :class:`slicer.DatasetError`
+    when its files are absent."""
+    import slicer
+    scene = slicer.datasets.load_scene(name, data_dir)
+    mesh = slicer.load_mesh(scene.source, field=scene.field, data_dir=data_dir)
+    return DatasetScene(scene, mesh, scene.make_view(mesh), scene.make_tf(mesh))
+
+
+# ------------------------------------------------------------------ timing
+@dataclass(frozen=True)
+class Timing:
+    """Wall times of repeated calls (warm-ups excluded) and the last call's result."""
+
+    times: list
+    result: object
+
+    @property
+    def median(self) -> float:
+        return float(statistics.median(self.times))
+
+    @property
+    def min(self) -> float:
+        return min(self.times)
+
+    @property
+    def max(self) -> float:
+        return max(self.times)
+
+
+def timed(fn, repeat=5, *, warmup=1, slow_s=None) -> Timing:
+    """Time ``fn()`` with :class:`timeit.Timer`: ``warmup`` untimed calls, then
+    ``repeat`` timed ones (one call each; at most 3 when the last warm-up took
+    ``slow_s`` seconds or more).
+
+    Only one result is alive at a time: the previous one is dropped and garbage
+    collected before each call, outside the timed region (timeit turns the
+    collector off while it times).
+    """
+    last = []
+
+    def setup():
+        last.clear()
+        gc.collect()
+
+    timer = timeit.Timer(lambda: last.append(fn()), setup=setup, timer=time.perf_counter)
+    warm = timer.repeat(repeat=warmup, number=1) if warmup > 0 else []
+    n = max(1, int(repeat))
+    if slow_s is not None and warm and warm[-1] >= slow_s:
+        n = min(n, 3)
+    return Timing(timer.repeat(repeat=n, number=1), last[0])
+
+
+def frame_seconds(render, repeat, *, warmup=1):
+    """Stage timings of ``repeat`` frames of ``render()`` (a :class:`RenderResult`
+    each) after ``warmup`` frames: the renderer's own ``seconds`` dicts (``slice``,
+    ``upload``, ``draw``, ``readback``, ``total``) and the last result."""
+    for _ in range(warmup):
+        render()
+    samples, res = [], None
+    for _ in range(max(1, repeat)):
+        res = None
+        gc.collect()
+        res = render()
+        samples.append(dict(res.seconds))
+    return samples, res
+
+
+def median_seconds(samples, keys=("slice", "upload", "draw", "readback", "total")) -> dict:
+    """Per stage, the median over :func:`frame_seconds` samples."""
+    return {k: float(statistics.median(s[k] for s in samples)) for k in keys}
+
+
+# ------------------------------------------------------------------ machine
+def machine_info() -> dict:
+    """The machine and software a run measured: CPU, cores, memory, platform,
+    library versions, the OpenGL renderer (or why there is none), the git
+    revision and the load average."""
+    cpu = platform.processor() or ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f
+                        if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    import psutil
+    gl = _gl_info()
+    software_gl = any(s in str(gl.get("GL_RENDERER", "")).lower()
+                      for s in ("llvmpipe", "softpipe", "swrast"))
+    gpu = (f"none: OpenGL is Mesa's {gl['GL_RENDERER']} (software)" if software_gl
+           else gl.get("GL_RENDERER") or "none (no OpenGL context)")
+    return {"cpu": cpu, "cores": os.cpu_count(),
+            "memory_bytes": int(psutil.virtual_memory().total),
+            "platform": platform.platform(), "python": platform.python_version(),
+            "numpy": np.__version__, "versions": versions(), "gl": gl, "gpu": gpu,
+            "git": git_revision(), "loadavg": list(os.getloadavg())}
+
+
+def versions() -> dict:
+    """Versions of Python and the libraries the numbers depend on."""
+    from importlib.metadata import PackageNotFoundError, version
+    out = {"python": platform.python_version()}
+    for name, dist in (("numpy", "numpy"), ("jax", "jax"), ("moderngl", "moderngl"),
+                       ("vtk", "vtk"), ("pyvista", "pyvista"), ("colour", "colour-science")):
+        try:
+            out[name] = version(dist)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _gl_info() -> dict:
+    from slicer.errors import RenderError
+    from slicer.render.gl import context_info
+    try:
+        return context_info()
+    except RenderError as exc:
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
+def git_revision():
+    """Short revision of the checkout, flagged when ``slicer/`` has uncommitted changes."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, cwd=ROOT, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "slicer"],
+                               capture_output=True, text=True, cwd=ROOT, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return (rev + (" (slicer/ has uncommitted changes)" if dirty.strip() else "")) or None
+
+
+def proc_status_bytes(key):
+    """A byte count of ``/proc/self/status`` (``VmRSS``, ``VmHWM``, ...); None off Linux.
+
+    ``VmHWM`` is this process's own peak: Linux's ``ru_maxrss`` carries a
+    parent's size over ``fork`` + ``exec``.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+# ------------------------------------------------------------------ reference
+def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REFERENCE_CACHE,
+                     use_cache=True):
+    """The exact reference image (:func:`slicer.render.reference.render_reference`),
+    cached on disk under a hash of the mesh, field, view, transfer function and size.
+
+    Returns a :class:`RenderResult`; ``meta["cached"]`` says whether it was read
+    from the cache, ``seconds["total"]`` is the time of the run that computed it.
+    """
+    from slicer.render.reference import render_reference
+    from slicer.render.result import RenderResult
+    key = json.dumps({"mesh": [mesh.source, mesh.n_points, mesh.n_tets,
+                               float(np.sum(mesh.points))], "field": field,
+                      "view": view.to_dict(), "tf": tf.to_dict(), "size": list(size)},
+                     sort_keys=True, default=float)
+    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
+    path = Path(cache) / f"ref_{name}_{size[0]}x{size[1]}_{digest}.npz"
+    if use_cache and path.exists():
+        with np.load(path) as z:
+            return RenderResult(z["rgba"], seconds={"total": float(z["seconds"])},
+                                meta={"renderer": "reference", "cached": True,
+                                      "stats": json.loads(str(z["stats"]))})
+    r = render_reference(mesh, view, tf, size, field=field, progress=sys.stderr.isatty())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    from slicer.files import atomic_write
+    with atomic_write(path, ".npz") as tmp:
+        np.savez_compressed(tmp, rgba=r.rgba, seconds=r.seconds["total"],
+                            stats=json.dumps(r.meta["stats"], default=json_default))
+    return RenderResult(r.rgba, r.background, r.seconds, r.n_planes, r.n_triangles,
+                        dict(r.meta, cached=False))
+
+
+# ------------------------------------------------------------------ outputs
 def json_default(o):
     """``json.dump(..., default=json_default)``: NumPy scalars and arrays as plain
     numbers and lists; anything else as its ``str``."""
@@ -13,3 +238,90 @@ def json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     return str(o)
+
+
+def write_csv(path, rows, columns=None):
+    """Write dict rows; ``columns`` default: every key, in order of first appearance."""
+    if columns is None:
+        columns = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
+def _markers(marker):
+    """(begin, end) comment lines of a marker name or pair; None for a heading."""
+    if isinstance(marker, tuple):
+        return marker
+    if marker.startswith("#"):
+        return None
+    return f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+
+
+#: In a heading's section, what follows a line holding this is hand-written and kept.
+KEPT = "(kept by --update-docs)"
+
+
+def _span(text, marker, where):
+    """(start, end) of the generated part of ``marker``'s section in ``text``."""
+    pair = _markers(marker)
+    if pair is not None:
+        begin, end = pair
+        if begin not in text or end not in text:
+            raise SystemExit(f"{where}: no section marked {begin} ... {end}")
+        return text.index(begin) + len(begin), text.index(end)
+    if not text.startswith(marker + "\n"):
+        start = text.find("\n" + marker + "\n")
+        if start < 0:
+            return None
+        start += 1
+    else:
+        start = 0
+    level = marker.split(" ", 1)[0]
+    nxt = text.find(f"\n{level} ", start + len(marker))
+    end = len(text) if nxt < 0 else nxt + 1
+    keep = text.find(KEPT, start, end)
+    if keep >= 0:
+        end = text.rfind("\n", start, keep) + 1
+    return start, end
+
+
+def read_section(path, marker) -> str | None:
+    """The generated part of a section (see :func:`update_section`), or None."""
+    text = Path(path).read_text(encoding="utf-8")
+    span = _span(text, marker, path)
+    if span is None:
+        return None
+    part = text[span[0]:span[1]]
+    return part[1:] if _markers(marker) is not None and part.startswith("\n") else part
+
+
+def update_section(path, marker, text):
+    """Replace the generated part of one section of a Markdown file.
+
+    Parameters
+    ----------
+    path : str or path
+    marker : str or (str, str)
+        A name (``"bench"``: the lines between ``<!-- bench:begin -->`` and
+        ``<!-- bench:end -->``), a pair of such comment lines, or a heading
+        (``"## Levels of detail"``: from the heading to the next heading of its
+        level, or to a comment holding :data:`KEPT`, whose hand-written text is
+        kept; a missing section is appended).
+    text : str
+        Between markers: written after a line break, as it is. A heading's
+        section: ``text`` starts with the heading and is followed by one blank line.
+    """
+    old = Path(path).read_text(encoding="utf-8")
+    span = _span(old, marker, path)
+    if _markers(marker) is not None:
+        new = old[:span[0]] + "\n" + text + old[span[1]:]
+    elif span is None:
+        new = old.rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n"
+    else:
+        new = old[:span[0]] + text.rstrip("\n") + "\n\n" + old[span[1]:]
+    from slicer.files import atomic_write
+    with atomic_write(path) as tmp:
+        Path(tmp).write_text(new, encoding="utf-8")

@@ -1,57 +1,30 @@
 """Performance: slicing, whole frames, memory, and VTK's mappers, in one run.
 
-``python -m experiments.bench`` measures, per dataset (its registered default
-view and transfer function, 512 x 512):
+Per dataset (its registered scene, 512 x 512): slicing per method and backend,
+frames by stage through :func:`slicer.render` (CPU and GPU slicing), the peak
+memory of a frame, Delta E against the exact reference over a ladder of region
+counts, VTK's mappers, and the speed-up at equal quality. What is measured and
+how: ``docs/performance.md``.
 
-1. **slicing** at ``--regions`` (32): :func:`slicer.slice_mesh` per backend
-   (``numpy``, ``jax``) and method (``zregion``, ``yagel``, and ``brute`` where
-   predicted under ``--brute-budget``), plus the CPU share of GPU slicing
-   (:func:`slicer.slicing.draw_plan`); the Nyquist count;
-2. **frames**: :meth:`slicer.render.Renderer.render` by stage (``slice``,
-   ``upload``, ``draw``, ``readback``, ``total``) with slicing on the CPU and
-   on the GPU (geometry shader), and the triangles drawn;
-3. **memory**: the peak of Python and NumPy allocations during one whole frame
-   (``tracemalloc``: the stack, its upload copies and all temporaries; the GL
-   driver's own buffers are not counted), against ``TetMesh.nbytes``;
-4. **quality**: the exact reference (:mod:`slicer.reference`, cached under
-   ``--out/cache``) and, for a ladder of region counts, the frame time and the
-   CIEDE2000 Delta E (mean, p95) of our image against it;
-5. **peers**: VTK's unstructured-grid mappers (:mod:`slicer.peers`, each in a
-   subprocess with a timeout; crashes and timeouts are results), their median
-   frame times and Delta E against the same reference;
-6. **ratios**, printed explicitly: each peer's frame time over ours at the
-   smallest region count whose mean Delta E is no worse than that peer's.
-
-Timings are medians of ``--repeat`` runs after a warm-up run (excluded); our
-frames are measured before *and* after the peers and pooled, because the
-machine is shared. Outputs in ``--out`` (default ``experiments/results``):
-``bench.json`` (everything, with the machine and library versions),
-``bench.csv`` (one row per measurement), ``bench.md`` (the tables);
-``--update-docs`` writes ``bench.md`` into ``docs/results.md`` between the
-``bench`` markers. ``--quick`` (the tests): the embedded default mesh at
-96 x 96, two runs, no peers, in well under a minute.
+    python -m experiments.bench                 # writes bench.json, .csv, .md in --out
+    python -m experiments.bench --update-docs   # ... and the bench section of results.md
+    python -m experiments.bench --quick         # the embedded mesh at 96 x 96 (the test)
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import gc
-import hashlib
 import json
 import os
-import platform
-import statistics
-import subprocess
-import sys
-import time
 import tracemalloc
-import warnings
 from pathlib import Path
 
-import numpy as np
+import slicer
+from experiments._util import (RESULTS_MD, ROOT, dataset_scene, frame_seconds, json_default,
+                               cached_reference, machine_info, median_seconds, timed,
+                               update_section, write_csv)
 
-ROOT = Path(__file__).resolve().parents[1]
 DATASETS = ("bluntfin", "spx", "big")
 #: Datasets whose reference and peers are run (big: slicing, frames, memory only).
 QUALITY_DATASETS = ("bluntfin", "spx", "default")
@@ -63,89 +36,17 @@ TARGETS = {"slice_s": 0.015, "frame_s": 0.100, "peer_speedup": 5.0, "big_frame_s
            "big_memory_ratio": 3.0}
 QUICK = dict(datasets=("default",), size=(96, 96), repeat=2, peers=(), ladder=(16, 32, 64),
              ladder_budget=20.0, brute_budget=2.0)
-
-
-# ------------------------------------------------------------------ helpers
-def median(xs):
-    return float(statistics.median(xs)) if xs else None
-
-
-def timed(fn, repeat, warmup=1):
-    """(median, all times, last result) of ``fn()`` after ``warmup`` runs."""
-    out = None
-    for _ in range(warmup):
-        out = None
-        out = fn()
-    times = []
-    for _ in range(max(1, repeat)):
-        out = None
-        gc.collect()
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return median(times), times, out
-
-
-def versions():
-    out = {"python": platform.python_version(), "numpy": np.__version__}
-    for name in ("jax", "moderngl", "vtk", "pyvista", "colour"):
-        try:
-            mod = __import__(name)
-            out[name] = getattr(mod, "__version__", None) or getattr(mod, "VERSION", None)
-        except Exception as exc:  # pragma: no cover
-            out[name] = f"unavailable ({type(exc).__name__})"
-    return out
-
-
-def machine():
-    cpu = platform.processor() or ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f
-                        if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, cwd=ROOT, timeout=10).stdout.strip() or None
-    except Exception:  # pragma: no cover
-        rev = None
-    gl = None
-    try:
-        from slicer.render.gl import context_info
-        gl = context_info()
-    except Exception as exc:
-        gl = {"error": f"{type(exc).__name__}: {exc}"}
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
-            "gpu": "none lent to this task: OpenGL is Mesa's llvmpipe (software)",
-            "gl": gl, "git": rev, "loadavg_start": list(os.getloadavg()),
-            "versions": versions()}
-
-
-def load_scene(name, size):
-    """Mesh, view and transfer function of a dataset (its registered defaults)."""
-    import slicer
-    from slicer.scene import dataset_defaults
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # dropped degenerate cells are reported by `info`
-        mesh = slicer.load_mesh(name)
-        scene = dataset_defaults(name)
-        view, tf = scene.make_view(mesh), scene.make_tf(mesh)
-    if tf.range is None:
-        tf = tf.with_range(*mesh.field_range(scene.field))
-    return mesh, view, tf, scene.field
+STAGES = ("slice", "upload", "draw", "readback", "total")
 
 
 # ------------------------------------------------------------------ stages
 def bench_slicing(mesh, view, field, regions, repeat, brute_budget, rows):
     """Slicing alone: backends and methods side by side."""
-    from slicer import slice_mesh
-    from slicer.slicing import draw_plan, mesh_arrays
-    from slicer.spacing import make_regions, nyquist_count
+    from slicer.slicing import draw_plan, kernel_mesh
     mesh.tet_edges
-    mesh_arrays(mesh)  # per-mesh tables, once (excluded, like the edge table)
-    zr = make_regions(mesh, view, regions=regions)
-    out = {"regions": regions, "nyquist_regions": nyquist_count(mesh, view), "runs": {}}
+    kernel_mesh(mesh)  # per-mesh tables, once (excluded, like the edge table)
+    zr = slicer.make_regions(mesh, view, regions=regions)
+    out = {"regions": regions, "nyquist_regions": slicer.nyquist_count(mesh, view), "runs": {}}
     cases = [("zregion", "numpy"), ("zregion", "jax"), ("yagel", "numpy"), ("brute", "numpy")]
     reps = 2 * repeat + 1
     for method, backend in cases:
@@ -159,28 +60,29 @@ def bench_slicing(mesh, view, field, regions, repeat, brute_budget, rows):
                                     "note": f"predicted {predicted:.0f} s > {brute_budget} s"}
                 continue
         try:
-            med, times, stack = timed(lambda: slice_mesh(mesh, view, zr, field=field,
-                                                         method=method, backend=backend),
-                                      reps if method != "brute" else 1)
-        except Exception as exc:
+            t = timed(lambda: slicer.slice_mesh(mesh, view, zr, field=field, method=method,
+                                                backend=backend),
+                      reps if method != "brute" else 1)
+        except Exception as exc:  # a failing backend is a result of the benchmark
             out["runs"][key] = {"status": "error", "note": f"{type(exc).__name__}: {exc}"}
             continue
-        out["runs"][key] = {"status": "ok", "median_s": med, "min_s": min(times),
-                            "times": times, "triangles": stack.n_triangles,
+        stack = t.result
+        out["runs"][key] = {"status": "ok", "median_s": t.median, "min_s": t.min,
+                            "times": t.times, "triangles": stack.n_triangles,
                             "vertices": stack.n_vertices}
         if key == "zregion/numpy":
             out["examined"] = stack.stats.examined_pairs
             out["triangles"] = stack.n_triangles
             out["avg_slices_per_tet"] = stack.stats.avg_slices_per_tet
         rows.append(dict(stage="slice", method=method, backend=backend, regions=regions,
-                         median_s=med, min_s=min(times), triangles=stack.n_triangles))
-        del stack
-    med, times, plan = timed(lambda: draw_plan(mesh, view, zr), reps)
-    out["runs"]["gpu-plan"] = {"status": "ok", "median_s": med, "min_s": min(times),
-                               "times": times, "pairs": plan.n_pairs,
+                         median_s=t.median, min_s=t.min, triangles=stack.n_triangles))
+        del stack, t
+    t = timed(lambda: draw_plan(mesh, view, zr), reps)
+    out["runs"]["gpu-plan"] = {"status": "ok", "median_s": t.median, "min_s": t.min,
+                               "times": t.times, "pairs": t.result.n_pairs,
                                "note": "CPU share of GPU slicing (vertex ranks, draw plan)"}
     rows.append(dict(stage="slice", method="gpu-plan", backend="numpy", regions=regions,
-                     median_s=med, min_s=min(times)))
+                     median_s=t.median, min_s=t.min))
     base = out["runs"]["zregion/numpy"].get("median_s")
     for k, r in out["runs"].items():
         if r.get("median_s") and base:
@@ -194,10 +96,10 @@ FRAME_VARIANTS = ("cpu", "cpu+lut", "gpu")
 
 
 def frame_once(renderer, mesh, view, regions, tf, field, slicing):
-    res = renderer.render(mesh, view, regions, tf, field=field,
-                          slicing="gpu" if slicing == "gpu" else "cpu",
-                          corrected_lut=slicing == "cpu+lut")
-    return res
+    """One frame through the front door, on ``renderer`` (its buffers are reused)."""
+    return slicer.render(mesh, view, tf, regions=regions, field=field, renderer=renderer,
+                         size=renderer.size, slicing="gpu" if slicing == "gpu" else "cpu",
+                         corrected_lut=slicing == "cpu+lut")
 
 
 def bench_frames(renderer, mesh, view, field, tf, regions, repeat, label, store):
@@ -205,23 +107,22 @@ def bench_frames(renderer, mesh, view, field, tf, regions, repeat, label, store)
     for slicing in FRAME_VARIANTS:
         entry = store.setdefault(slicing, {"runs": []})
         try:
-            frame_once(renderer, mesh, view, regions, tf, field, slicing)  # warm-up
-            for _ in range(repeat):
-                gc.collect()
-                res = frame_once(renderer, mesh, view, regions, tf, field, slicing)
-                entry["runs"].append(dict(res.seconds, when=label))
-                entry["triangles"] = res.n_triangles
-        except Exception as exc:
+            samples, res = frame_seconds(
+                lambda: frame_once(renderer, mesh, view, regions, tf, field, slicing), repeat)
+        except Exception as exc:  # e.g. no geometry shaders: a result of the benchmark
             entry["error"] = f"{type(exc).__name__}: {exc}"
+            continue
+        entry["runs"] += [dict(s, when=label) for s in samples]
+        entry["triangles"] = res.n_triangles
     for slicing, entry in store.items():
         if entry["runs"]:
-            entry["median"] = {k: median([r[k] for r in entry["runs"]])
-                               for k in ("slice", "upload", "draw", "readback", "total")}
+            entry["median"] = median_seconds(entry["runs"], STAGES)
     return store
 
 
 def bench_memory(renderer, mesh, view, field, tf, regions):
     """Peak traced allocations during one whole frame (CPU slicing)."""
+    from slicer.slicing import kernel_mesh
     gc.collect()
     frame_once(renderer, mesh, view, regions, tf, field, "cpu")  # caches and GL buffers exist
     gc.collect()
@@ -231,9 +132,8 @@ def bench_memory(renderer, mesh, view, field, tf, regions):
         current, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    from slicer.slicing import mesh_arrays
     caches = {"edge_table_bytes": int(mesh.edges.nbytes + mesh.tet_edges.nbytes),
-              "kernel_arrays_bytes": mesh_arrays(mesh)["nbytes"]}
+              "kernel_arrays_bytes": kernel_mesh(mesh).nbytes}
     return {"frame_peak_bytes": int(peak), "mesh_nbytes": int(mesh.nbytes),
             "ratio": peak / mesh.nbytes, "cached_per_mesh": caches,
             "note": "tracemalloc peak of one frame (stack, upload arrays, temporaries, "
@@ -241,34 +141,9 @@ def bench_memory(renderer, mesh, view, field, tf, regions):
                     "before and listed separately; GL driver memory is not traced"}
 
 
-def reference_image(mesh, view, tf, field, size, cache_dir, name):
-    """The exact reference (slicer.reference), cached on disk by scene."""
-    from slicer.render.reference import render_reference
-    key = json.dumps([name, mesh.n_tets, mesh.n_points, field, view.to_dict(),
-                      tf.to_dict() if hasattr(tf, "to_dict") else repr(tf), list(size)],
-                     sort_keys=True, default=str)
-    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
-    path = Path(cache_dir) / f"reference_{name}_{digest}.npz"
-    if path.exists():
-        with np.load(path) as z:
-            return z["rgba"], float(z["seconds"]), True
-    t = time.perf_counter()
-    res = render_reference(mesh, view, tf, size, field=field, progress=sys.stderr.isatty())
-    sec = time.perf_counter() - t
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, rgba=res.rgba, seconds=sec)
-    return res.rgba, sec, False
-
-
-def image_of(rgba, background):
-    from slicer.render.image import over_background
-    return np.clip(over_background(np.asarray(rgba, np.float64), background), 0.0, 1.0)
-
-
-def bench_quality(renderer, mesh, view, field, tf, ref_image, background, ladder, repeat,
-                  budget, nyquist, max_triangles=MAX_TRIANGLES):
+def bench_quality(renderer, mesh, view, field, tf, ref_image, ladder, repeat, budget, nyquist,
+                  max_triangles=MAX_TRIANGLES):
     """Frame time and Delta E against the reference for a ladder of region counts."""
-    from slicer.metrics import compare
     out = []
     counts = sorted({k for k in ladder if k <= nyquist} | ({nyquist} if nyquist <= max(ladder)
                                                           else set()))
@@ -276,13 +151,12 @@ def bench_quality(renderer, mesh, view, field, tf, ref_image, background, ladder
         if out and out[-1]["triangles"] * k / out[-1]["regions"] > max_triangles:
             out.append({"regions": k, "skipped": f"predicted > {max_triangles:,} triangles"})
             break
-        med, times, res = timed(lambda: frame_once(renderer, mesh, view, k, tf, field, "cpu"),
-                                repeat)
-        d = compare(ref_image, image_of(res.rgba, background))
-        out.append({"regions": k, "nyquist": k == nyquist, "frame_s": med, "times": times,
-                    "triangles": res.n_triangles, "delta_e_mean": d.delta_e_mean,
+        t = timed(lambda: frame_once(renderer, mesh, view, k, tf, field, "cpu"), repeat)
+        d = slicer.compare(ref_image, t.result.image)
+        out.append({"regions": k, "nyquist": k == nyquist, "frame_s": t.median, "times": t.times,
+                    "triangles": t.result.n_triangles, "delta_e_mean": d.delta_e_mean,
                     "delta_e_p95": d.delta_e_p95, "psnr": d.psnr})
-        if med > budget:
+        if t.median > budget:
             break
     return out
 
@@ -292,19 +166,18 @@ def _measured(quality):
 
 
 def bench_peers(mesh, view, tf, field, size, background, peers, repeat, timeout, ref_image):
-    from slicer.metrics import compare
     from slicer.render.peers import render_peer
     out = {}
     for name in peers:
         try:
             r = render_peer(mesh, view, tf, name, size, field=field, background=background,
                             timeout=timeout, repeat=repeat)
-        except Exception as exc:
+        except Exception as exc:  # a peer that fails is a result of the benchmark
             out[name] = {"status": "error", "message": f"{type(exc).__name__}: {exc}"}
             continue
         entry = r.to_dict()
         if r.ok:
-            d = compare(ref_image, r.image)
+            d = slicer.compare(ref_image, r.image)
             entry.update(delta_e_mean=d.delta_e_mean, delta_e_p95=d.delta_e_p95, psnr=d.psnr,
                          frame_s=r.seconds.get("median"))
         out[name] = entry
@@ -345,7 +218,7 @@ def markdown(results):
     lines = []
     m = results["machine"]
     lines.append(f"Machine: {m['cpu']}, {m['cores']} cores, "
-                 f"{(m.get('gl') or {}).get('GL_RENDERER', 'no GL')}; no GPU lent to this task. "
+                 f"{(m.get('gl') or {}).get('GL_RENDERER', 'no GL')}; GPU: {m.get('gpu')}. "
                  f"Load average {m['loadavg_start'][0]:.1f} at the start, "
                  f"{results.get('loadavg_end', [0])[0]:.1f} at the end. git {m.get('git')}. "
                  f"Versions: " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + ".")
@@ -471,35 +344,14 @@ CSV_COLUMNS = ("dataset", "stage", "method", "backend", "slicing", "regions", "m
 def write_outputs(results, rows, out):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "bench.json").write_text(json.dumps(results, indent=1, default=str))
-    with open(out / "bench.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, CSV_COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
+    (out / "bench.json").write_text(json.dumps(results, indent=1, default=json_default))
+    write_csv(out / "bench.csv", rows, CSV_COLUMNS)
     (out / "bench.md").write_text(markdown(results))
 
 
 def update_docs(out):
-    doc = ROOT / "docs" / "results.md"
-    text = doc.read_text()
-    begin, end = "<!-- bench:begin -->", "<!-- bench:end -->"
-    body = (Path(out) / "bench.md").read_text()
-    if begin in text and end in text:
-        a, b = text.index(begin) + len(begin), text.index(end)
-        text = text[:a] + "\n" + body + text[b:]
-    else:
-        head = "## Performance against VTK's mappers"
-        if head not in text:
-            raise SystemExit(f"bench: {doc} has no section '{head}'")
-        a = text.index(head) + len(head)
-        nxt = text.find("\n## ", a)
-        nxt = len(text) if nxt < 0 else nxt
-        section = ("\n\nCommand: `python -m experiments.bench --update-docs` (outputs under "
-                   "`experiments/results/`: `bench.json`, `bench.csv`, `bench.md`). How the "
-                   "numbers are taken and what they mean: [performance.md](performance.md).\n\n"
-                   f"{begin}\n{body}{end}\n")
-        text = text[:a] + section + text[nxt:]
-    doc.write_text(text)
+    """``bench.md`` into docs/results.md, between the ``bench`` markers."""
+    update_section(RESULTS_MD, "bench", (Path(out) / "bench.md").read_text())
 
 
 # ------------------------------------------------------------------ main
@@ -515,18 +367,22 @@ def run(args):
     if cfg["peers"] is None:
         from slicer.render.peers import PEERS
         cfg["peers"] = PEERS
-    results = {"machine": machine(), "config": {k: list(v) if isinstance(v, tuple) else v
+    machine = machine_info()
+    machine["loadavg_start"] = machine.pop("loadavg")
+    results = {"machine": machine, "config": {k: list(v) if isinstance(v, tuple) else v
                                                 for k, v in cfg.items()}, "datasets": {}}
     rows = []
     renderer = Renderer(cfg["size"])
     for name in cfg["datasets"]:
         print(f"== {name}", flush=True)
         try:
-            mesh, view, tf, field = load_scene(name, cfg["size"])
-        except Exception as exc:
+            ds = dataset_scene(name)
+        except slicer.DatasetError as exc:
             results["datasets"][name] = {"error": f"{type(exc).__name__}: {exc}"}
             print(f"   skipped: {exc}", flush=True)
             continue
+        mesh, view, tf, field = ds.mesh, ds.view, ds.tf, ds.field
+        del ds
         d = results["datasets"][name] = {"n_tets": mesh.n_tets, "n_points": mesh.n_points,
                                          "mesh_nbytes": mesh.nbytes, "size": cfg["size"],
                                          "view": view.to_dict(), "field": field}
@@ -548,12 +404,11 @@ def run(args):
         background = (0.0, 0.0, 0.0)
         if name in QUALITY_DATASETS or args.all_quality:
             try:
-                ref, ref_s, cached = reference_image(mesh, view, tf, field, cfg["size"],
-                                                     Path(args.out) / "cache", name)
-                ref_img = image_of(ref, background)
-                d.update(reference_s=ref_s, reference_cached=cached)
+                ref = cached_reference(mesh, view, tf, cfg["size"], field=field, name=name)
+                ref_img = ref.image
+                d.update(reference_s=ref.seconds["total"], reference_cached=ref.meta["cached"])
                 d["quality"] = bench_quality(renderer, mesh, view, field, tf, ref_img,
-                                             background, cfg["ladder"], min(cfg["repeat"], 3),
+                                             cfg["ladder"], min(cfg["repeat"], 3),
                                              cfg["ladder_budget"],
                                              d["slicing"]["nyquist_regions"])
                 for q in _measured(d["quality"]):
@@ -577,7 +432,7 @@ def run(args):
                                          delta_e_mean=e.get("delta_e_mean"),
                                          delta_e_p95=e.get("delta_e_p95"),
                                          status=e.get("status")))
-            except Exception as exc:
+            except slicer.SlicerError as exc:
                 d["quality_error"] = f"{type(exc).__name__}: {exc}"
                 print(f"   quality not measured: {exc}", flush=True)
         frames = bench_frames(renderer, mesh, view, field, tf, args.regions, cfg["repeat"],
@@ -587,8 +442,7 @@ def run(args):
             if "median" in e:
                 md = e["median"]
                 print(f"   frame ({s} slicing): " + ", ".join(
-                    f"{k} {md[k] * 1e3:.1f}" for k in ("slice", "upload", "draw", "readback",
-                                                        "total")) + " ms", flush=True)
+                    f"{k} {md[k] * 1e3:.1f}" for k in STAGES) + " ms", flush=True)
                 rows.append(dict(dataset=name, stage="frame", slicing=s, regions=args.regions,
                                  median_s=md["total"], triangles=e.get("triangles"),
                                  status="ok"))
