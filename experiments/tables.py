@@ -37,8 +37,7 @@ import gc
 import json
 import math
 import os
-import platform
-import statistics
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -48,9 +47,11 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments._util import json_default
+import slicer
+from experiments._util import (RESULTS_MD, ROOT, dataset_scene, frame_seconds, json_default,
+                               machine_info, median_seconds, proc_status_bytes, timed,
+                               update_section, write_csv)
 
-ROOT = Path(__file__).resolve().parents[1]
 
 #: The paper's figures (SGI R10000 194 MHz): per dataset its tet count and, per
 #: num_regions, (slicing time in s, avg slices/tet). Spx's Nyquist row is 164.
@@ -112,34 +113,6 @@ def trunc2(x):
     return math.floor(x * 100 + 1e-9) / 100
 
 
-def _median(xs):
-    return float(statistics.median(xs)) if xs else None
-
-
-def time_runs(fn, repeat, warmup=1, slow_s=SLOW_RUN_S):
-    """Median-ready wall times of ``fn()`` after ``warmup`` calls.
-
-    Only one result is alive at a time (a large stack is freed before the
-    next call). Returns (times, last result).
-    """
-    result, t_warm = None, 0.0
-    for _ in range(warmup):
-        result = None
-        gc.collect()
-        t = time.perf_counter()
-        result = fn()
-        t_warm = time.perf_counter() - t
-    n = repeat if t_warm < slow_s else min(repeat, 3)
-    times = []
-    for _ in range(max(1, n)):
-        result = None
-        gc.collect()
-        t = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t)
-    return times, result
-
-
 def default_data_dir():
     """``$SLICER_DATA``, else the shared ``../shared/data`` next to the repo (if any)."""
     env = os.environ.get("SLICER_DATA")
@@ -150,94 +123,50 @@ def default_data_dir():
 
 
 def load(name, data_dir):
-    """(mesh, note): the dataset, or (None, why) when it is missing."""
-    import slicer
-    from slicer.errors import SlicerError
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            return slicer.load_mesh(name, data_dir=data_dir), None
-        except (SlicerError, OSError, ValueError) as exc:
-            why = str(exc)
-        # before the dataset registry existed: Spx from its VTK copy
-        if name == "spx" and data_dir and (Path(data_dir) / "spx" / "spx.vtk").is_file():
-            try:
-                return slicer.load_mesh(str(Path(data_dir) / "spx" / "spx.vtk")), None
-            except (SlicerError, OSError, ValueError) as exc:
-                why = str(exc)
-    return None, why
-
-
-def machine_info():
-    cpu = platform.processor() or ""
+    """(dataset scene, None), or (None, why) when the dataset is missing."""
     try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    try:
-        import psutil
-        mem = int(psutil.virtual_memory().total)
-    except Exception:  # pragma: no cover
-        mem = None
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, cwd=ROOT, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "slicer"],
-                               capture_output=True, text=True, cwd=ROOT, timeout=10).stdout
-        rev += " (slicer/ has uncommitted changes)" if dirty.strip() else ""
-    except Exception:  # pragma: no cover - not a git checkout
-        rev = None
-    return {"cpu": cpu, "cores": os.cpu_count(), "memory_bytes": mem, "git": rev,
-            "python": platform.python_version(), "numpy": np.__version__,
-            "platform": platform.platform(), "loadavg": list(os.getloadavg())}
+        return dataset_scene(name, data_dir), None
+    except slicer.DatasetError as exc:
+        return None, str(exc)
 
 
 # --------------------------------------------------------------- renderer
 class RenderTimer:
-    """Render time of a stack through :mod:`slicer.render` when it is there."""
+    """Render time of a stack through :func:`slicer.render` on one GL renderer."""
 
     def __init__(self, enabled=True):
         self.note = None
         self.renderer = None
+        self.rate = None  # seconds per triangle, from the last render
         if not enabled:
             self.note = "render not requested (--no-render)"
             return
+        from slicer.render.gl import Renderer
         try:
-            from slicer.render.gl import Renderer
-            from slicer.transfer import default_transfer
             self.renderer = Renderer(RENDER_SIZE)
-            self.default_transfer = default_transfer
-        except Exception as exc:  # no module, no GL context: leave the column empty
+        except slicer.RenderError as exc:  # no GL context: leave the column empty
             self.note = f"render time not measured: {type(exc).__name__}: {exc}"
-        self.rate = None  # seconds per triangle, from the last render
 
-    def time(self, stack, mesh, view, field, repeat=3):
+    def time(self, stack, view, tf, repeat=3):
+        """(median total s, median draw s, note) of rendering ``stack``."""
         if self.renderer is None:
             return None, None, self.note
         pred = None if self.rate is None else self.rate * stack.n_triangles
         if pred is not None and pred > RENDER_BUDGET_S:
             return None, None, (f"render skipped: predicted {pred:.0f} s > budget "
                                 f"{RENDER_BUDGET_S:.0f} s")
+        # one frame when slow: shaders and buffers are warm from earlier frames
+        slow = pred is not None and pred > SLOW_RUN_S
         try:
-            tf = self.default_transfer(mesh, field)
-            if pred is not None and pred > SLOW_RUN_S:
-                repeat = 1  # one frame: shaders and buffers are warm from earlier frames
-            else:
-                self.renderer.render_stack(stack, tf, view)  # warm-up (upload, compile)
-            tot, draw = [], []
-            for _ in range(repeat):
-                res = self.renderer.render_stack(stack, tf, view)
-                tot.append(res.seconds["total"])
-                draw.append(res.seconds["draw"])
-        except Exception as exc:
+            samples, _ = frame_seconds(
+                lambda: slicer.render(stack, view, tf, renderer=self.renderer,
+                                      size=RENDER_SIZE), 1 if slow else repeat,
+                warmup=0 if slow else 1)
+        except slicer.SlicerError as exc:
             return None, None, f"render failed: {type(exc).__name__}: {exc}"
-        t = _median(tot)
-        self.rate = t / max(stack.n_triangles, 1)
-        return t, _median(draw), None
+        med = median_seconds(samples, ("total", "draw"))
+        self.rate = med["total"] / max(stack.n_triangles, 1)
+        return med["total"], med["draw"], None
 
 
 # ------------------------------------------------------------ memory probe
@@ -266,7 +195,6 @@ def probe(spec):
     dt = time.perf_counter() - t
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    rss_peak = _peak_rss()
     if spec["method"] == "yagel":
         struct = stack.meta["yagel"]["struct_bytes"]
     elif spec["method"] == "zregion":
@@ -275,26 +203,9 @@ def probe(spec):
     else:
         struct = 0
     out = {"traced_peak_bytes": int(peak), "rss_before_bytes": int(rss0),
-           "rss_peak_bytes": int(rss_peak), "stack_bytes": int(stack.nbytes),
+           "rss_peak_bytes": proc_status_bytes("VmHWM"), "stack_bytes": int(stack.nbytes),
            "struct_bytes": int(struct), "probe_slice_s": dt}
     print(json.dumps(out))
-
-
-def _peak_rss():
-    """Peak resident bytes of this process's own address space.
-
-    Linux's ``ru_maxrss`` carries the parent's size over ``fork`` + ``exec``
-    (a child of a 6 GB process reports 6 GB), so read ``VmHWM`` instead.
-    """
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    import resource
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def run_probe(spec, timeout=3600):
@@ -351,24 +262,17 @@ def drift_stats(stack, mesh, view, scalar, regions):
 
 # ------------------------------------------------------- view / counting
 def candidate_views(mesh, name):
-    """Axis views and the dataset registry's default view, by label."""
-    from slicer import View
+    """Axis views and the dataset's registered view, by label."""
     out = {}
     for label, d, up in (("-z (default)", (0, 0, -1), (0, 1, 0)), ("+z", (0, 0, 1), (0, 1, 0)),
                          ("-x", (-1, 0, 0), (0, 1, 0)), ("+x", (1, 0, 0), (0, 1, 0)),
                          ("-y", (0, -1, 0), (0, 0, 1)), ("+y", (0, 1, 0), (0, 0, 1))):
-        out[label] = View.fit(mesh.bounds, d, up)
-    try:
-        from slicer.io.datasets import get_info
-        v = get_info(name).view
-        if v:
-            d = ", ".join(f"{c:g}" for c in v.get("direction", (0, 0, -1)))
-            out[f"registry view (direction ({d}), azimuth {v.get('azimuth', 0):g}, elevation "
-                f"{v.get('elevation', 0):g})"] = View.fit(
-                mesh.bounds, v.get("direction", (0, 0, -1)), v.get("view_up", (0, 1, 0)),
-                azimuth=float(v.get("azimuth", 0.0)), elevation=float(v.get("elevation", 0.0)))
-    except Exception:
-        pass
+        out[label] = slicer.View.fit(mesh.bounds, d, up)
+    scene = slicer.datasets.load_scene(name)
+    if scene.direction is not None:
+        d = ", ".join(f"{c:g}" for c in scene.direction)
+        out[f"registry view (direction ({d}), azimuth {scene.azimuth or 0:g}, elevation "
+            f"{scene.elevation or 0:g})"] = scene.make_view(mesh)
     return out
 
 
@@ -427,10 +331,10 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
         memory="all", render=True, brute_budget=BRUTE_BUDGET_S, max_stack_gb=MAX_STACK_GB,
         chunk_study=True, progress=True, log=print):
     """Run the experiment; returns the results dict (see module docstring)."""
-    from slicer import View, slice_mesh
-    from slicer.spacing import depth_range, make_regions, nyquist_count
-    from slicer.zregion import ZRegionIndex
     from tqdm import tqdm
+
+    from slicer.spacing import depth_range
+    from slicer.zregion import ZRegionIndex
 
     data_dir = data_dir if data_dir is not None else default_data_dir()
     results = {"machine": machine_info(), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -441,29 +345,29 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                           "data_dir": data_dir, "view": "View.default(mesh): looking down -z, "
                                                         "+y up, fitted to the bounds"},
                "datasets": {}, "skipped_datasets": {}, "rows": [], "notes": []}
-    meshes = {}
+    scenes = {}
     for name in datasets:
-        mesh, why = load(name, data_dir)
-        if mesh is None:
-            msg = f"{name}: skipped, not available ({why})"
-            log(f"tables: {msg}")
+        ds, why = load(name, data_dir)
+        if ds is None:
+            log(f"tables: {name}: skipped, not available ({why})")
             results["skipped_datasets"][name] = why
             continue
-        meshes[name] = mesh
+        scenes[name] = ds
     timer = RenderTimer(render)
     if timer.note:
         results["notes"].append(timer.note)
-    tasks = sum(len(regions) * len(methods) for _ in meshes)
+    tasks = sum(len(regions) * len(methods) for _ in scenes)
     bar = tqdm(total=tasks, desc="tables", unit="run", disable=not progress, file=sys.stderr)
     tmp = tempfile.TemporaryDirectory(prefix="tables-")
     try:
-        for name, mesh in meshes.items():
-            view = View.default(mesh)
+        for name, ds in scenes.items():
+            mesh = ds.mesh
+            view = slicer.View.default(mesh)  # the paper's tables: looking down -z
             mesh.tet_edges  # derived data once, outside every timing
             field = mesh.field_name() if mesh.fields else None
             scalar = mesh.fields[field] if field else np.zeros(mesh.n_points)
             z0, z1 = depth_range(mesh, view)
-            nyq = nyquist_count(mesh, view)
+            nyq = slicer.nyquist_count(mesh, view)
             info = {"title": TITLES.get(name, name), "n_tets": mesh.n_tets,
                     "n_points": mesh.n_points, "n_degenerate": mesh.n_degenerate,
                     "n_edges": int(len(mesh.edges)), "field": field, "e_min": mesh.e_min,
@@ -481,7 +385,7 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                       for k in counts}
             prev = {}  # method -> (n_planes, seconds, stack bytes)
             for k in counts:
-                reg = make_regions(mesh, view, regions=k)
+                reg = slicer.make_regions(mesh, view, regions=k)
                 base = {"dataset": name, "n_tets": mesh.n_tets, "n_degenerate": mesh.n_degenerate,
                         "regions": labels[k], "n_planes": k, "spacing": float(reg.spacing[0])}
                 ref = None
@@ -509,11 +413,11 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                             bar.update(1)
                             continue
                     bar.set_postfix_str(f"{name} {labels[k]} {method}")
-                    times, stack = time_runs(
-                        lambda: slice_mesh(mesh, view, reg, field=field, method=method), repeat)
-                    st = stack.stats
-                    row.update(loadavg=os.getloadavg()[0], slice_s=_median(times), slice_s_min=min(times),
-                               slice_s_max=max(times), n_runs=len(times),
+                    t = timed(lambda: slicer.slice_mesh(mesh, view, reg, field=field,
+                                                        method=method), repeat, slow_s=SLOW_RUN_S)
+                    stack, st = t.result, t.result.stats
+                    row.update(loadavg=os.getloadavg()[0], slice_s=t.median, slice_s_min=t.min,
+                               slice_s_max=t.max, n_runs=len(t.times),
                                triangles=stack.n_triangles, vertices=stack.n_vertices,
                                avg_slices_per_tet=st.avg_slices_per_tet,
                                cut_planes_per_tet=st.cut_planes_per_tet,
@@ -527,7 +431,7 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                             np.array_equal(ref[0], stack.triangle_offsets)
                             and np.array_equal(ref[1], stack.vertex_offsets))
                     if method == methods[0]:
-                        r_s, r_draw, note = timer.time(stack, mesh, view, field)
+                        r_s, r_draw, note = timer.time(stack, view, ds.tf)
                         row.update(render_s=r_s, render_draw_s=r_draw, render_note=note)
                         if note and note == timer.note and note not in results["notes"]:
                             results["notes"].append(note)
@@ -540,7 +444,7 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                             info["drift"] = {"n_planes": k, **drift_stats(stack, mesh, view,
                                                                           scalar, reg)}
                     prev[method] = (k, row["slice_s"], stack.nbytes)
-                    stack = None
+                    stack = st = t = None
                     gc.collect()
                     if memory == "all" or (memory == "largest" and k == counts[-1]):
                         bar.set_postfix_str(f"{name} {labels[k]} {method} (memory)")
@@ -548,12 +452,12 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                                 **view.to_dict()}
                         try:
                             row.update(run_probe(spec))
-                        except Exception as exc:
+                        except (RuntimeError, subprocess.SubprocessError) as exc:
                             row["status"] = f"ok; {exc}"
                     results["rows"].append(row)
                     bar.update(1)
-        if chunk_study and "bluntfin" in meshes and "zregion" in methods:
-            results["chunk_study"] = run_chunk_study(meshes["bluntfin"], repeat=3)
+        if chunk_study and "bluntfin" in scenes and "zregion" in methods:
+            results["chunk_study"] = run_chunk_study(scenes["bluntfin"].mesh, repeat=3)
     finally:
         bar.close()
         tmp.cleanup()
@@ -565,21 +469,16 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
 
 def run_chunk_study(mesh, n_planes=500, repeat=3):
     """z-region slicing time against the kernel's chunk size (max_pairs)."""
-    from slicer import View, slice_mesh
-    from slicer.spacing import make_regions
-    view = View.default(mesh)
-    reg = make_regions(mesh, view, regions=n_planes)
+    view = slicer.View.default(mesh)
+    reg = slicer.make_regions(mesh, view, regions=n_planes)
     out = []
-    for mp in CHUNK_STUDY:
-        times, stack = time_runs(lambda: slice_mesh(mesh, view, reg, max_pairs=mp), repeat)
+    for mp in CHUNK_STUDY + (None,):
+        kw = {"max_pairs": mp} if mp else {"method": "yagel"}  # Yagel for reference
+        t = timed(lambda: slicer.slice_mesh(mesh, view, reg, **kw), repeat, slow_s=SLOW_RUN_S)
         out.append({"dataset": "bluntfin", "n_planes": n_planes, "max_pairs": mp,
-                    "slice_s": _median(times), "n_runs": len(times),
-                    "triangles": stack.n_triangles})
-        stack = None
-    times, stack = time_runs(lambda: slice_mesh(mesh, view, reg, method="yagel"), repeat)
-    out.append({"dataset": "bluntfin", "n_planes": n_planes, "max_pairs": None,
-                "method": "yagel", "slice_s": _median(times), "n_runs": len(times),
-                "triangles": stack.n_triangles})
+                    **({} if mp else {"method": "yagel"}), "slice_s": t.median,
+                    "n_runs": len(t.times), "triangles": t.result.n_triangles})
+        t = None
     return out
 
 
@@ -590,34 +489,35 @@ def profile(spec, out, data_dir=None):
     ``profile_zregion.txt`` and ``profile_yagel.txt`` under ``out``.
     """
     import io
+    try:
+        from line_profiler import LineProfiler
+    except ImportError:
+        raise SystemExit("tables: --profile needs line_profiler "
+                         "(python -m pip install line_profiler)") from None
 
-    from line_profiler import LineProfiler
-
-    import slicer.slicing as S
-    import slicer.slicing.yagel as Y
-    from slicer import View, slice_mesh
-    from slicer.spacing import make_regions
+    from slicer.slicing import yagel as Y
+    from slicer.slicing import zregion as Z
     name, _, n = spec.partition(":")
-    mesh, why = load(name, data_dir if data_dir is not None else default_data_dir())
-    if mesh is None:
+    ds, why = load(name, data_dir if data_dir is not None else default_data_dir())
+    if ds is None:
         raise SystemExit(f"tables: {name}: not available ({why})")
-    view = View.default(mesh)
+    mesh = ds.mesh
+    view = slicer.View.default(mesh)
     mesh.tet_edges
-    reg = make_regions(mesh, view, regions=n or 100)
-    kernels = {"zregion": [getattr(S, f) for f in ("_slice_zregion", "_zregion_chunk",
-                                                   "_assemble_fast", "slice_projected",
-                                                   "_slice_pairs") if hasattr(S, f)],
-               "yagel": [Y.slice_projected_yagel, Y._direct]}
+    reg = slicer.make_regions(mesh, view, regions=n or 100)
+    kernels = {"zregion": [Z.slice_zregion, Z.tet_planes, Z.slice_planes,
+                           Z.slice_planes_welded],
+               "yagel": [Y.slice_yagel, Y._direct, Y._weld]}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for method, fns in kernels.items():
-        slice_mesh(mesh, view, reg, method=method)  # warm-up
+        slicer.slice_mesh(mesh, view, reg, method=method)  # warm-up
         lp = LineProfiler()
         for f in fns:
             lp.add_function(f)
         lp.enable()
         t = time.perf_counter()
-        slice_mesh(mesh, view, reg, method=method)
+        slicer.slice_mesh(mesh, view, reg, method=method)
         dt = time.perf_counter() - t
         lp.disable()
         buf = io.StringIO()
@@ -678,19 +578,10 @@ def wide_rows(results):
 
 # ------------------------------------------------------------- outputs
 def write_outputs(results, out):
-    import csv
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "tables_long.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=LONG_COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        for r in results["rows"]:
-            w.writerow({c: r.get(c) for c in LONG_COLUMNS})
-    with open(out / "tables.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=WIDE_COLUMNS)
-        w.writeheader()
-        for r in results["wide"]:
-            w.writerow(r)
+    write_csv(out / "tables_long.csv", results["rows"], LONG_COLUMNS)
+    write_csv(out / "tables.csv", results["wide"], WIDE_COLUMNS)
     with open(out / "tables.json", "w") as f:
         json.dump(results, f, indent=1, default=json_default)
     (out / "tables.md").write_text(markdown(results))
@@ -905,17 +796,10 @@ def plot(results, path):
 
 
 def update_docs(results, out):
-    """Write the generated tables into docs/results.md (between the markers)."""
-    import shutil
-    doc = ROOT / "docs" / "results.md"
-    text = doc.read_text()
-    begin, end = "<!-- tables:begin -->", "<!-- tables:end -->"
-    if begin not in text or end not in text:
-        raise SystemExit(f"tables: {doc} lacks the markers {begin} / {end}")
-    a, b = text.index(begin) + len(begin), text.index(end)
-    body = markdown(results)
-    doc.write_text(text[:a] + "\n" + body + "\n![slicing time vs num_regions, per method and "
-                   "dataset](img/tables_time.png)\n\n" + text[b:])
+    """Write the generated tables into docs/results.md (between the ``tables``
+    markers) and the plot into docs/img/."""
+    update_section(RESULTS_MD, "tables", markdown(results) + "\n![slicing time vs num_regions, "
+                   "per method and dataset](img/tables_time.png)\n\n")
     (ROOT / "docs" / "img").mkdir(exist_ok=True)
     shutil.copy(Path(out) / "tables_time.png", ROOT / "docs" / "img" / "tables_time.png")
 
