@@ -1,42 +1,38 @@
-"""The Nyquist study (issue 6): does image error stop improving at the Nyquist
-plane count, and does adaptive slicing reach Nyquist quality with fewer planes?
+"""The Nyquist study: does image error stop improving at the Nyquist plane count,
+and does adaptive slicing reach Nyquist quality with fewer planes?
 
-For each dataset and view: the exact reference (:mod:`slicer.reference`); the
-slicing renderer (OpenGL, float read-back) at 32, 50, 72 and 100 regions, at the
-Nyquist count ``N`` and at 2N and 4N where a stated triangle budget allows; adaptive
-slicing (:mod:`slicer.adaptive`) at matched plane budgets; VTK's unstructured mappers
-(:mod:`slicer.peers`) as a cross-check of the reference. Every image is compared with
-the reference over the pixels where either shows something: CIEDE2000 mean and 95th
-percentile, PSNR, SSIM; plus missed tets, planes, triangles and time.
+For each dataset and view: the exact reference, renders through :func:`slicer.render`
+at the paper's counts, at the Nyquist count N and above it, adaptive slicing at matched
+plane budgets, and VTK's mappers as a cross-check, each compared with the reference
+(CIEDE2000, PSNR, SSIM). Outputs go to ``--out``; ``--update-docs`` writes the
+"Image quality and the Nyquist hypothesis" section of ``docs/results.md``. Method and
+reading: ``docs/quality.md``.
 
-Writes (into ``--out``, default ``experiments/results/nyquist``): ``nyquist_study.csv``,
-``nyquist_study.json``, ``peers.csv``, ``error_vs_planes.png``, one image grid with
-Delta E heat maps per dataset and view (``grid_<dataset>_<view>.png``), and
-``nyquist_study.md`` (the tables and the answer); ``--update-docs`` puts that into the
-"Image quality and the Nyquist hypothesis" section of ``docs/results.md``.
-
-    python -m experiments.nyquist_study                  # the full study (about an hour here)
+    python -m experiments.nyquist_study                  # the full study (about an hour)
     python -m experiments.nyquist_study --quick          # a small mesh, seconds (the test)
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import hashlib
 import json
 import os
 import platform
+import shutil
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from experiments._util import json_default
+import slicer
+from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
+                               json_default, machine_info, update_section, write_csv)
+from slicer.constants import RENDERERS
 
-RESULTS = Path(__file__).resolve().parent / "results" / "nyquist"
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "results.md"
+RESULTS = ROOT / "experiments" / "results" / "nyquist"
+DOCS = RESULTS_MD
 SECTION = "## Image quality and the Nyquist hypothesis"
 
 UNIFORM = (32, 50, 72, 100)
@@ -55,30 +51,24 @@ GRID_VMAX = 3.0
 # ------------------------------------------------------------------ set-up
 def _configs(args):
     """(name, mesh, view, tf, label) for every dataset and view of the run."""
-    from slicer.errors import DatasetError
-    from slicer.io import load_mesh
-    from slicer.scene import Scene, dataset_defaults
-
     out = []
     if args.quick:
         from slicer.io.default_mesh import default_mesh
         from slicer.transfer import default_transfer
-        from slicer.view import View
         mesh = default_mesh(8, 16, 8)
         tf = default_transfer(mesh)
-        from dataclasses import replace
         tf = replace(tf, unit_distance=tf.unit_distance / 4)
         for vname, kw in VIEWS.items():
-            out.append(("small", mesh, View.default(mesh, **kw), tf, vname))
+            out.append(("small", mesh, slicer.View.default(mesh, **kw), tf, vname))
         return out, []
     skipped = []
     for name in args.datasets:
         try:
-            mesh = load_mesh(name, data_dir=args.data_dir)
-        except DatasetError as exc:
+            ds = dataset_scene(name, args.data_dir)
+        except slicer.DatasetError as exc:
             skipped.append(f"{name}: {exc}")
             continue
-        base = Scene(source=name).with_defaults(dataset_defaults(name))
+        base = ds.scene
         views = args.views.get(name, list(VIEWS)) if isinstance(args.views, dict) else VIEWS
         for vname, kw in VIEWS.items():
             if vname not in views:
@@ -87,8 +77,7 @@ def _configs(args):
             if kw and base.azimuth:
                 scene = base.override(azimuth=base.azimuth + kw["azimuth"],
                                       elevation=(base.elevation or 0) + kw["elevation"])
-            tf = scene.make_tf(mesh)
-            out.append((name, mesh, scene.make_view(mesh), tf, vname))
+            out.append((name, ds.mesh, scene.make_view(ds.mesh), scene.make_tf(ds.mesh), vname))
     return out, skipped
 
 
@@ -149,77 +138,26 @@ def _plan(mesh, view, tf, args):
     return nyq, plan, skipped
 
 
-def _reference(name, vname, mesh, view, tf, size, cache_dir, use_cache):
-    """The exact reference, cached on disk by a hash of everything that defines it."""
-    from slicer.render.result import RenderResult
-    from slicer.render.reference import render_reference
-
-    key = json.dumps({"mesh": [mesh.source, mesh.n_points, mesh.n_tets,
-                               float(np.sum(mesh.points))],
-                      "view": view.to_dict(), "tf": tf.to_dict(), "size": list(size)},
-                     sort_keys=True, default=float)
-    h = hashlib.sha256(key.encode()).hexdigest()[:16]
-    path = Path(cache_dir) / f"ref_{name}_{vname}_{size[0]}x{size[1]}_{h}.npz"
-    if use_cache and path.exists():
-        with np.load(path) as z:
-            return RenderResult(z["rgba"], (0.0, 0.0, 0.0), {"total": float(z["seconds"])}, 0,
-                                0, {"stats": json.loads(str(z["stats"])), "cached": True})
-    r = render_reference(mesh, view, tf, size, progress=sys.stderr.isatty())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, rgba=r.rgba, seconds=r.seconds["total"],
-                        stats=json.dumps(r.meta["stats"]))
-    return r
-
-
-class _Backend:
-    """The GL renderer, or the software compositor where no context can be made."""
-
-    def __init__(self, size, want):
-        self.size = size
-        self.name = want
-        self.renderer = None
-        if want == "gl":
-            from slicer.errors import RenderError
-            try:
-                from slicer.render.gl import shared_renderer
-                self.renderer = shared_renderer(size)
-            except (ImportError, RenderError) as exc:
-                print(f"nyquist_study: no OpenGL ({exc}); using the software compositor",
-                      file=sys.stderr)
-                self.name = "software"
-
-    def render(self, mesh, view, regions, tf):
-        from slicer.composite import RenderResult, composite_stack
-        from slicer.slicing import slice_mesh
-        if self.renderer is not None:
-            r = self.renderer.render(mesh, view, regions, tf)
-            return r, r.meta["stack"].stats
-        t0 = time.perf_counter()
-        stack = slice_mesh(mesh, view, regions)
-        t1 = time.perf_counter()
-        r = composite_stack(stack, tf, view, self.size)
-        sec = dict(r.seconds, slice=t1 - t0, total=r.seconds["total"] + t1 - t0)
-        return RenderResult(r.rgba, r.background, sec, r.n_planes, r.n_triangles), stack.stats
-
-
 # ------------------------------------------------------------------ running
-def run_config(name, mesh, view, tf, vname, args, backend):
+def run_config(name, mesh, view, tf, vname, args):
     from scipy.ndimage import binary_erosion
+    from tqdm.auto import tqdm
 
-    from slicer.metrics import compare
     from slicer.render.peers import render_peers
 
     size = args.size
     t0 = time.perf_counter()
-    ref = _reference(name, vname, mesh, view, tf, size, args.cache, not args.no_cache)
+    ref = cached_reference(mesh, view, tf, size, name=f"{name}_{vname}",
+                           use_cache=not args.no_cache)
     ref_seconds = ref.seconds["total"]
     ref_img = ref.image
     nyq, plan, skipped = _plan(mesh, view, tf, args)
     rows, keep = [], {}
-    from tqdm.auto import tqdm
     for item in tqdm(plan, desc=f"{name}/{vname}", leave=False, disable=not sys.stderr.isatty()):
-        r, stats = backend.render(mesh, view, item["regions"], tf)
-        c = compare(ref_img, r.image, mask="foreground")
+        r = slicer.render(mesh, view, tf, regions=item["regions"], size=size,
+                          renderer=args.renderer)
+        stats = r.meta["stack"].stats
+        c = slicer.compare(ref_img, r.image, mask="foreground")
         rows.append({
             "dataset": name, "view": vname, "kind": item["kind"], "planes": item["planes"],
             "nyquist": nyq, "multiple": round(item["multiple"], 4),
@@ -227,7 +165,7 @@ def run_config(name, mesh, view, tf, vname, args, backend):
             "ssim": c.ssim, "missed_tets": stats.missed_tets, "n_tets": stats.n_tets,
             "triangles": r.n_triangles, "seconds_slice": r.seconds["slice"],
             "seconds_draw": r.seconds["draw"] + r.seconds["upload"] + r.seconds["readback"],
-            "seconds_total": r.seconds["total"], "backend": backend.name})
+            "seconds_total": r.seconds["total"], "renderer": r.meta["renderer"]})
         keep[(item["kind"], item["planes"])] = (r.image, c)
         del r
     peers_rows = []
@@ -242,8 +180,8 @@ def run_config(name, mesh, view, tf, vname, args, backend):
                    "seconds_first": p.seconds.get("first", p.seconds.get("wall")),
                    "seconds_frame": p.seconds.get("median")}
             if p.ok:
-                c = compare(ref_img, p.image, mask="foreground")
-                ci = compare(ref_img, p.image, mask=inner)
+                c = slicer.compare(ref_img, p.image, mask="foreground")
+                ci = slicer.compare(ref_img, p.image, mask=inner)
                 row.update(delta_e_mean=c.delta_e_mean, delta_e_p95=c.delta_e_p95,
                            delta_e_mean_interior=ci.delta_e_mean,
                            delta_e_p95_interior=ci.delta_e_p95, psnr=c.psnr, ssim=c.ssim)
@@ -519,11 +457,20 @@ def _fmt(x, nd=3):
     return str(x)
 
 
-def _markdown(results, skipped_data, args, command):
+def _renderer_label(results, meta):
+    """"OpenGL (<its renderer>)" or "software compositor", as the rows say."""
+    rows = results[0]["rows"] if results else []
+    # JSON written before the renderer/backend rename says "backend"
+    if not rows or rows[0].get("renderer", rows[0].get("backend")) != "gl":
+        return "software compositor"
+    gl = (meta.get("machine") or {}).get("gl") or {}
+    return f"OpenGL ({str(gl.get('GL_RENDERER', 'unknown')).split(' (')[0]})"
+
+
+def _markdown(results, skipped_data, args, command, meta):
     lines = [SECTION, "",
              f"Command: `{command}` ({args.size[0]}×{args.size[1]}, "
-             f"{'OpenGL (llvmpipe)' if results and results[0]['rows'] and results[0]['rows'][0]['backend'] == 'gl' else 'software compositor'}"
-             f", foreground pixels; written by the script). Figures: "
+             f"{_renderer_label(results, meta)}, foreground pixels; written by the script). Figures: "
              f"`{_rel(args.out / 'error_vs_planes.png')}` and "
              f"`{_rel(args.out)}/grid_<dataset>_<view>.png`. The exact reference, its "
              "error and the VTK cross-check are described in [quality.md](quality.md).", ""]
@@ -598,24 +545,14 @@ def _rel(p):
         return str(p)
 
 
-def _update_docs(md, out=None):
+def _update_docs(md, out):
     """Replace this study's section of docs/results.md; copy its figures to docs/img/nyquist
     (experiments/results is not versioned)."""
-    if out is not None:
-        import shutil
-        img = DOCS.parent / "img" / "nyquist"
-        img.mkdir(parents=True, exist_ok=True)
-        for f in Path(out).glob("*.png"):
-            shutil.copyfile(f, img / f.name)
-    text = DOCS.read_text()
-    start = text.find(SECTION)
-    if start < 0:
-        text = text.rstrip() + "\n\n" + md + "\n"
-    else:
-        nxt = text.find("\n## ", start + len(SECTION))
-        end = len(text) if nxt < 0 else nxt + 1
-        text = text[:start] + md.rstrip() + "\n\n" + text[end:]
-    DOCS.write_text(text)
+    img = DOCS.parent / "img" / "nyquist"
+    img.mkdir(parents=True, exist_ok=True)
+    for f in Path(out).glob("*.png"):
+        shutil.copyfile(f, img / f.name)
+    update_section(DOCS, SECTION, md)
 
 
 # ------------------------------------------------------------------ main
@@ -634,7 +571,9 @@ def parse_args(argv=None):
     p.add_argument("--fine-floor", type=float, default=4.0, metavar="F",
                    help="also adaptive with spacing down to the Nyquist spacing / F "
                         "(kind adaptive-fine; 0: off; default 4)")
-    p.add_argument("--backend", choices=["gl", "software"], default="gl")
+    p.add_argument("--renderer", choices=("auto",) + RENDERERS, default="auto",
+                   help="image maker (default auto: OpenGL when a context can be made, else "
+                        "the software compositor)")
     p.add_argument("--peers", dest="peers", action="store_true", default=None,
                    help="run VTK's mappers (default: on, off with --quick)")
     p.add_argument("--no-peers", dest="peers", action="store_false")
@@ -665,8 +604,6 @@ def parse_args(argv=None):
     if args.peers is None:
         args.peers = not args.quick
     args.peer_names = PEERS
-    args.cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "slicer" \
-        / "reference"
     if args.quick:
         args.uniform, args.multiples = (8, 16, 32), (1, 2)
         args.adaptive_fractions = (0.25, 0.5)
@@ -685,43 +622,41 @@ def main(argv=None):
     if args.slab_only or args.from_json:
         return _rewrite(args)
     configs, skipped_data = _configs(args)
-    backend = _Backend(args.size, args.backend)
     results = []
     t0 = time.perf_counter()
     for name, mesh, view, tf, vname in configs:
-        res = run_config(name, mesh, view, tf, vname, args, backend)
+        res = run_config(name, mesh, view, tf, vname, args)
         results.append(res)
         for s in _answer(res):
             print(f"{name} ({vname}): {s}")
     rows = [r for res in results for r in res["rows"]]
     if rows:
-        with open(args.out / "nyquist_study.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_csv(args.out / "nyquist_study.csv", rows)
     peers = [p for res in results for p in res["peers"]]
     if peers:
-        keys = sorted({k for p in peers for k in p}, key=lambda k: list(peers[0]).index(k)
-                      if k in peers[0] else 99)
-        with open(args.out / "peers.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(peers)
-    meta = {"command": command, "size": list(args.size), "backend": backend.name,
+        write_csv(args.out / "peers.csv", peers)
+    machine = machine_info()
+    machine["cpus"] = machine["cores"]
+    renderers = sorted({r["renderer"] for r in rows})
+    meta = {"command": command, "size": list(args.size), "renderer": ",".join(renderers),
             "max_triangles": args.max_triangles, "relaxed": args.relaxed,
             "skipped_datasets": skipped_data, "seconds": time.perf_counter() - t0,
-            "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                        "platform": platform.platform()}}
+            "machine": machine}
     with open(args.out / "nyquist_study.json", "w") as f:
         json.dump({"meta": meta, "results": results}, f, indent=1, default=json_default)
+    _report(results, args, meta)
+    print(f"wrote {args.out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def _report(results, args, meta):
+    """The plot, ``nyquist_study.md`` and (``--update-docs``) the docs section."""
     if results:
         _plot(results, args)
-    md = _markdown(results, skipped_data, args, command)
+    md = _markdown(results, meta.get("skipped_datasets", []), args, meta["command"], meta)
     (args.out / "nyquist_study.md").write_text(md + "\n")
     if args.update_docs:
         _update_docs(md, args.out)
-    print(f"wrote {args.out} ({time.perf_counter() - t0:.0f} s)")
-    return 0
 
 
 def _rewrite(args):
@@ -730,25 +665,16 @@ def _rewrite(args):
         rows = slab_check(args)
         with open(args.out / "peers_slab.json", "w") as f:
             json.dump(rows, f, indent=1)
-        with open(args.out / "peers_slab.csv", "w", newline="") as f:
-            keys = ["jitter", "renderer", "status", "exact_alpha", "mean_error", "max_error",
-                    "off_pixels"]
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
+        write_csv(args.out / "peers_slab.csv", rows,
+                  ["jitter", "renderer", "status", "exact_alpha", "mean_error", "max_error",
+                   "off_pixels"])
         print(_slab_markdown(rows))
     path = args.out / "nyquist_study.json"
     if not path.exists():
         return 0
     data = json.load(open(path))
-    results = data["results"]
     args.size = tuple(data["meta"]["size"])
-    command = data["meta"]["command"]
-    _plot(results, args)
-    md = _markdown(results, data["meta"].get("skipped_datasets", []), args, command)
-    (args.out / "nyquist_study.md").write_text(md + "\n")
-    if args.update_docs:
-        _update_docs(md, args.out)
+    _report(data["results"], args, data["meta"])
     return 0
 
 
