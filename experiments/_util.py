@@ -134,10 +134,13 @@ def machine_info() -> dict:
         pass
     import psutil
     gl = _gl_info()
-    software_gl = any(s in str(gl.get("GL_RENDERER", "")).lower()
-                      for s in ("llvmpipe", "softpipe", "swrast"))
-    gpu = (f"none: OpenGL is Mesa's {gl['GL_RENDERER']} (software)" if software_gl
-           else gl.get("GL_RENDERER") or "none (no OpenGL context)")
+    name = gl_renderer_name({"gl": gl})
+    if name is None:
+        gpu = "none (no OpenGL context)"
+    elif name.lower() in ("llvmpipe", "softpipe", "swrast"):
+        gpu = f"none: OpenGL is Mesa's {name} (software)"
+    else:
+        gpu = gl["GL_RENDERER"]
     return {"cpu": cpu, "cores": os.cpu_count(),
             "memory_bytes": int(psutil.virtual_memory().total),
             "platform": platform.platform(), "python": platform.python_version(),
@@ -156,6 +159,13 @@ def versions() -> dict:
         except PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+def gl_renderer_name(machine):
+    """The OpenGL renderer of a :func:`machine_info` without its details
+    (``"llvmpipe"``), or None."""
+    r = (machine.get("gl") or {}).get("GL_RENDERER")
+    return None if r is None else str(r).split(" (")[0]
 
 
 def _gl_info() -> dict:

@@ -1,22 +1,17 @@
 """The LoD quality study: what decimating the slices buys and what it costs.
 
-For each dataset and a relaxed and the Nyquist spacing, the slice stack is cut
-into levels of detail (:func:`lod.build_levels`), and for each level we
-measure triangles, decimation time, render time (OpenGL, median of
-``--repeat`` frames after a warm-up), the scalar error at the original slice
-vertices, and the image error (CIEDE2000, mean and 95th percentile over the
-pixels either image covers) against the full-resolution image and against
-the exact reference (:mod:`slicer.reference`, when present). Also measured:
-whether cutting levels from one fast-simplification run's collapse records is
-cheaper than decimating each level afresh (and than fast-simplification's own
-``replay_simplification``), and the lifting weight.
+For each dataset, at a relaxed and at the Nyquist spacing, the slice stack is cut
+into levels (:func:`lod.build_levels`); per level: triangles, decimation and
+render time (:func:`slicer.render` on one GL renderer, frames interleaved across
+levels), the scalar error at the original slice vertices, and the CIEDE2000
+image error against full resolution and against the exact reference. Also: one
+run's collapse records against decimating each level afresh, and the lifting
+weight. Method: ``docs/lod.md``.
 
-Writes under ``--out`` (default ``experiments/results/lod``): ``lod_study.csv``
-and ``.json`` (one row per dataset, spacing and level), ``replay.json``,
-``weights.json``, ``lod_study.md`` (the tables of docs/results.md), and PNG
-plots (error vs triangles, render time vs triangles) and image strips of the
-levels. ``--update-docs`` replaces the "Levels of detail" section of
-docs/results.md with ``lod_study.md``.
+Writes under ``--out``: ``lod_study.csv`` and ``.json`` (one row per dataset,
+spacing and level; the replay and weight studies in the JSON), ``lod_study.md``,
+plots and image strips; ``--update-docs`` replaces the generated part of the
+"Levels of detail" section of ``docs/results.md``.
 
     python -m experiments.lod_study                 # everything (tens of minutes)
     python -m experiments.lod_study --quick         # seconds (used by the tests)
@@ -25,57 +20,30 @@ docs/results.md with ``lod_study.md``.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
+import shutil
 import statistics
 import sys
 import time
-import warnings
 
 import numpy as np
 
+import slicer
+from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
+                               gl_renderer_name, json_default, machine_info, update_section,
+                               write_csv)
+
 DATASETS = ("default", "spx", "bluntfin")
-SPX_FALLBACK = os.path.join("spx", "spx.vtk")      # before slicer.datasets knew spx
 SECTION = "## Levels of detail"
+#: The hand-written reading after this line of the section is kept by --update-docs.
 NOTES_MARKER = "<!-- lod:notes (kept by --update-docs) -->"
 
 
 # ------------------------------------------------------------------ inputs
-def load_dataset(name, data_dir=None):
-    """(mesh, view, tf, note) or None with the reason when the data is missing."""
-    import slicer
-    from slicer.errors import SlicerError
-
-    try:
-        mesh = slicer.load_mesh(name, data_dir=data_dir)
-    except (SlicerError, OSError) as exc:
-        root = data_dir or os.environ.get("SLICER_DATA")
-        alt = os.path.join(root, SPX_FALLBACK) if (root and name == "spx") else None
-        if alt and os.path.exists(alt):
-            mesh = slicer.load_mesh(alt)
-        else:
-            return None, f"{name}: skipped ({exc})"
-    view, tf = scene_for(name, mesh)
-    return (mesh, view, tf), None
-
-
-def scene_for(name, mesh):
-    """The dataset's registered view and transfer function (else the defaults)."""
-    from slicer.transfer import default_transfer
-    from slicer.view import View
-    try:
-        from slicer.scene import Scene, dataset_defaults
-        scene = Scene(source=name).with_defaults(dataset_defaults(name))
-        return scene.make_view(mesh), scene.make_tf(mesh)
-    except ImportError:
-        return View.default(mesh), default_transfer(mesh)
-
-
 def spacings(mesh, view, relaxed, max_planes):
     """[(label, regions, note)]: the relaxed count and Nyquist (capped)."""
-    from slicer.spacing import nyquist_count
-    nyq = int(nyquist_count(mesh, view))
+    nyq = int(slicer.nyquist_count(mesh, view))
     out = [(f"relaxed {relaxed}", relaxed, "")]
     if nyq <= max_planes:
         out.append((f"nyquist {nyq}", nyq, ""))
@@ -88,27 +56,8 @@ def spacings(mesh, view, relaxed, max_planes):
 # ----------------------------------------------------------------- metrics
 def image_error(reference, image):
     """(mean, p95) CIEDE2000 over the pixels either image covers."""
-    try:
-        from slicer.metrics import compare
-    except ImportError:
-        return _delta_e_fallback(reference, image)
-    d = compare(reference, image, mask="foreground")
+    d = slicer.compare(reference, image, mask="foreground")
     return d.delta_e_mean, d.delta_e_p95
-
-
-def _delta_e_fallback(reference, image):
-    """CIEDE2000 through colour-science, for premultiplied RGBA over black."""
-    import colour
-    ref = np.clip(reference[..., :3], 0, 1)
-    img = np.clip(image[..., :3], 0, 1)
-    mask = (reference[..., 3] > 0) | (image[..., 3] > 0)
-
-    def lab(rgb):
-        return colour.XYZ_to_Lab(colour.sRGB_to_XYZ(rgb))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        d = np.asarray(colour.delta_E(lab(ref[mask]), lab(img[mask]), method="CIE 2000"))
-    return (float(d.mean()), float(np.percentile(d, 95))) if d.size else (0.0, 0.0)
 
 
 def render_levels(renderer, stacks, tf, view, rounds):
@@ -124,13 +73,16 @@ def render_levels(renderer, stacks, tf, view, rounds):
     timings : list of dict
         ``draw_min``, ``draw_median``, ``upload_min``, ``total_min``, ``total_median``.
     """
+    def frame(st):
+        return slicer.render(st, view, tf, renderer=renderer, size=renderer.size)
+
     for st in stacks:
-        renderer.render_stack(st, tf, view)
+        frame(st)
     samples = [[] for _ in stacks]
     images = [None] * len(stacks)
     for _ in range(max(1, rounds)):
         for i, st in enumerate(stacks):
-            res = renderer.render_stack(st, tf, view)
+            res = frame(st)
             samples[i].append(res.seconds)
             images[i] = res.rgba
     timings = []
@@ -144,25 +96,12 @@ def render_levels(renderer, stacks, tf, view, rounds):
 
 
 def get_renderer(size):
-    try:
-        from slicer.errors import RenderError
-        from slicer.render.gl import Renderer
-    except ImportError as exc:
-        return None, f"no renderer ({exc}): render columns left empty"
+    """(GL renderer, None), or (None, why) when no OpenGL context can be made."""
+    from slicer.render.gl import Renderer
     try:
         return Renderer((size, size)), None
-    except RenderError as exc:
+    except slicer.RenderError as exc:
         return None, f"no OpenGL context ({exc}): render columns left empty"
-
-
-def get_reference(mesh, view, tf, size):
-    try:
-        from slicer.render.reference import render_reference
-    except ImportError as exc:
-        return None, None, f"no exact reference ({exc})"
-    t = time.perf_counter()
-    ref = render_reference(mesh, view, tf, (size, size), progress=False)
-    return ref.rgba, time.perf_counter() - t, None
 
 
 # ------------------------------------------------------------------- runs
@@ -170,10 +109,9 @@ def study_one(dataset, label, regions, note, mesh, view, tf, levels, renderer, r
               reference, out, progress):
     """Rows (one per level) for one dataset and spacing; writes the strip."""
     import lod
-    from slicer.slicing import slice_mesh
 
     t = time.perf_counter()
-    stack = slice_mesh(mesh, view, regions)
+    stack = slicer.slice_mesh(mesh, view, regions)
     slice_s = time.perf_counter() - t
     ls = lod.build_levels(stack, levels, progress=progress)
     rows = []
@@ -388,11 +326,13 @@ def _f(x, fmt):
     return "–" if x is None or (isinstance(x, float) and x != x) else format(x, fmt)
 
 
-def markdown(rows, halves, replay, weights, notes, command, figures):
+def markdown(rows, halves, replay, weights, notes, command, figures, machine):
+    gl = f"OpenGL {gl_renderer_name(machine)}" if gl_renderer_name(machine) else "no OpenGL"
+    gl += " (no GPU)" if machine["gpu"].startswith("none") else ""
     L = [SECTION, "", f"Command: `{command}` (writes everything below; "
-         "`--update-docs` pastes this section). Machine: 2 shared cores, Mesa llvmpipe "
-         "(no GPU), shared and noisy: frames of all levels are interleaved and a "
-         "level's draw time is its fastest of `--repeat` frames (medians in the CSV).", ""]
+         f"`--update-docs` pastes this section). Machine: {machine['cores']} cores, {gl}, "
+         f"load average {machine['loadavg'][0]:.1f} at the start: frames of all levels are interleaved and a level's draw time is its "
+         "fastest of `--repeat` frames (medians in the CSV).", ""]
     for n in notes:
         L.append(f"- {n}")
     if notes:
@@ -454,23 +394,19 @@ def markdown(rows, halves, replay, weights, notes, command, figures):
     return "\n".join(L)
 
 
-def update_docs(path, section_text):
-    text = open(path, encoding="utf-8").read() if os.path.exists(path) else "# Results\n"
-    start = text.find(SECTION)
-    if start < 0:
-        new = text.rstrip("\n") + "\n\n" + section_text
-    else:
-        nxt = text.find("\n## ", start + len(SECTION))
-        end = len(text) if nxt < 0 else nxt + 1
-        # hand-written reading of the numbers (after NOTES_MARKER) is kept
-        old = text[start:end]
-        keep = old[old.index(NOTES_MARKER):].rstrip("\n") + "\n" if NOTES_MARKER in old else ""
-        body = section_text.rstrip("\n") + "\n\n" + (keep + "\n" if keep else "")
-        new = text[:start] + body + text[end:]
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(new.rstrip("\n") + "\n")
-    os.replace(tmp, path)
+def update_docs(markdown_text, figures, out):
+    """Copy the figures to docs/img (experiments/results is not versioned) and
+    replace the generated part of the section of docs/results.md (the reading
+    after :data:`NOTES_MARKER` is kept)."""
+    img = RESULTS_MD.parent / "img"
+    img.mkdir(exist_ok=True)
+    for f in figures:
+        shutil.copyfile(os.path.join(out, f), img / _doc_figure(f))
+    update_section(RESULTS_MD, SECTION, markdown_text)
+
+
+def _doc_figure(f):
+    return f if f.startswith("lod_") else "lod_" + f
 
 
 # -------------------------------------------------------------------- main
@@ -488,7 +424,7 @@ def parse_args(argv=None):
     p.add_argument("--no-reference", action="store_true", help="skip the exact reference")
     p.add_argument("--weights", default="0.1,0.3,1,3",
                    help="lifting weights to compare (on the first dataset, relaxed)")
-    p.add_argument("--out", default=os.path.join("experiments", "results", "lod"))
+    p.add_argument("--out", default=str(ROOT / "experiments" / "results" / "lod"))
     p.add_argument("--data-dir", default=None)
     p.add_argument("--quick", action="store_true",
                    help="tiny run: default mesh, 6 and 12 planes, 96 px, 3 levels")
@@ -507,10 +443,8 @@ def main(argv=None):
         args.datasets, args.levels, args.relaxed, args.max_planes = "default", "0,0.5,0.8", 6, 12
         args.size, args.repeat, args.no_reference, args.weights = 96, 1, True, "0.3,1"
     if args.fs_check:
-        import slicer
-        mesh = slicer.load_mesh("default")
-        view, _ = scene_for("default", mesh)
-        stack = slicer.slice_mesh(mesh, view, args.relaxed)
+        ds = dataset_scene("default")
+        stack = slicer.slice_mesh(ds.mesh, ds.view, args.relaxed)
         print(json.dumps(fs_check(stack), indent=1))
         return 0
     os.makedirs(args.out, exist_ok=True)
@@ -518,18 +452,20 @@ def main(argv=None):
     weights = [float(x) for x in args.weights.split(",") if x.strip()]
     names = [d.strip() for d in args.datasets.split(",") if d.strip()]
     notes = []
+    machine = machine_info()
     renderer, why = get_renderer(args.size)
     if why:
         notes.append(why)
     rows, replay, wrows = [], None, []
     tasks = []
     for name in names:
-        loaded, why = load_dataset(name, args.data_dir)
-        if loaded is None:
-            notes.append(why)
-            print(f"lod_study: {why}", file=sys.stderr)
+        try:
+            ds = dataset_scene(name, args.data_dir)
+        except slicer.DatasetError as exc:
+            notes.append(f"{name}: skipped ({exc})")
+            print(f"lod_study: {notes[-1]}", file=sys.stderr)
             continue
-        mesh, view, tf = loaded
+        mesh, view, tf = ds.mesh, ds.view, ds.tf
         for label, regions, note in spacings(mesh, view, args.relaxed, args.max_planes):
             if note:
                 notes.append(f"{name}: {note}")
@@ -539,18 +475,15 @@ def main(argv=None):
     for name, mesh, view, tf, label, regions, note in bar:
         bar.set_postfix_str(f"{name} {label}")
         if not args.no_reference and name not in references:
-            ref, secs, why = get_reference(mesh, view, tf, args.size)
-            references[name] = ref
-            if why:
-                notes.append(why)
-                args.no_reference = True
-            else:
-                notes.append(f"{name}: exact reference {args.size}x{args.size} in {secs:.0f} s")
+            ref = cached_reference(mesh, view, tf, (args.size, args.size), name=name)
+            references[name] = ref.rgba
+            notes.append(f"{name}: exact reference {args.size}x{args.size} in "
+                         f"{ref.seconds['total']:.0f} s" + (" (cached)" if ref.meta["cached"]
+                                                            else ""))
         rows += study_one(name, label, regions, note, mesh, view, tf, levels, renderer,
                           args.repeat, references.get(name), args.out, progress=False)
         if replay is None:
-            from slicer.slicing import slice_mesh
-            stack = slice_mesh(mesh, view, regions)
+            stack = slicer.slice_mesh(mesh, view, regions)
             replay = dict(replay_timing(stack, [x for x in levels if x > 0]), dataset=name,
                           spacing=label)
             if weights:
@@ -562,30 +495,18 @@ def main(argv=None):
     figures += sorted(f for f in os.listdir(args.out) if f.startswith("strip_"))
     with open(os.path.join(args.out, "lod_study.json"), "w") as fh:
         json.dump({"rows": rows, "halving": halves, "replay": replay, "weights": wrows,
-                   "notes": notes, "args": vars(args)}, fh, indent=1, default=float)
+                   "notes": notes, "args": vars(args), "machine": machine}, fh, indent=1,
+                  default=json_default)
     if rows:
-        keys = sorted({k for r in rows for k in r}, key=lambda k: list(rows[0]).index(k)
-                      if k in rows[0] else 99)
-        with open(os.path.join(args.out, "lod_study.csv"), "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
+        write_csv(os.path.join(args.out, "lod_study.csv"), rows)
     command = "python -m experiments.lod_study" + (" --quick" if args.quick else "")
-    md = markdown(rows, halves, replay, wrows, notes, command, figures)
+    md = markdown(rows, halves, replay, wrows, notes, command, figures, machine)
     with open(os.path.join(args.out, "lod_study.md"), "w") as fh:
         fh.write(md)
     if args.update_docs:
-        # figures go to docs/img (experiments/results is not versioned)
-        import shutil
-        os.makedirs(os.path.join("docs", "img"), exist_ok=True)
-        for f in figures:
-            shutil.copyfile(os.path.join(args.out, f), os.path.join("docs", "img", f"lod_{f}"
-                                                                    if not f.startswith("lod_")
-                                                                    else f))
-        docs_fig = [f"img/{f if f.startswith('lod_') else 'lod_' + f}" for f in figures]
-        update_docs(os.path.join("docs", "results.md"),
-                    markdown(rows, halves, replay, wrows, notes, command + " --update-docs",
-                             docs_fig))
+        update_docs(markdown(rows, halves, replay, wrows, notes, command + " --update-docs",
+                             [f"img/{_doc_figure(f)}" for f in figures], machine),
+                    figures, args.out)
     print(md)
     return 0
 

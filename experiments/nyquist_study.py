@@ -28,7 +28,8 @@ import numpy as np
 
 import slicer
 from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
-                               json_default, machine_info, update_section, write_csv)
+                               gl_renderer_name, json_default, machine_info, update_section,
+                               write_csv)
 from slicer.constants import RENDERERS
 
 RESULTS = ROOT / "experiments" / "results" / "nyquist"
@@ -463,8 +464,7 @@ def _renderer_label(results, meta):
     # JSON written before the renderer/backend rename says "backend"
     if not rows or rows[0].get("renderer", rows[0].get("backend")) != "gl":
         return "software compositor"
-    gl = (meta.get("machine") or {}).get("gl") or {}
-    return f"OpenGL ({str(gl.get('GL_RENDERER', 'unknown')).split(' (')[0]})"
+    return f"OpenGL ({gl_renderer_name(meta.get('machine') or {}) or 'unknown'})"
 
 
 def _markdown(results, skipped_data, args, command, meta):
