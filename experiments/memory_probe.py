@@ -29,16 +29,9 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from experiments._util import ROOT, dataset_scene, proc_status_bytes
+
 OUT = ROOT / "experiments" / "results" / "memory_probe.json"
-
-
-def _status_kb(key):
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith(key + ":"):
-                return int(line.split()[1]) * 1024
-    return None
 
 
 def _reset_peak():
@@ -56,11 +49,11 @@ def per_pair(regions=(32, 246, 1000, 3000)):
     import tracemalloc
 
     import slicer
-    from slicer.slicing import mesh_arrays
+    from slicer.slicing import kernel_mesh
     m = slicer.load_mesh("default")
     v = slicer.View.default(m, azimuth=30, elevation=20)
     m.tet_edges
-    mesh_arrays(m)
+    kernel_mesh(m)
     rows = []
     for n in regions:
         tracemalloc.start()
@@ -79,36 +72,31 @@ def per_pair(regions=(32, 246, 1000, 3000)):
 
 def big(regions=(), size=(512, 512)):
     """Child: phases of the big mesh, VmHWM above the baseline."""
-    import numpy as np  # noqa: F401
-
     import slicer
     from slicer.render.gl import Renderer, get_context
-    from slicer.scene import Scene, dataset_defaults
     get_context()
     can_reset = _reset_peak()
-    base = _status_kb("VmRSS")
+    base = proc_status_bytes("VmRSS")
     out = {"baseline_rss": base, "peak_reset": can_reset, "phases": []}
 
     def phase(name, fn):
         _reset_peak()
-        before = _status_kb("VmRSS")
+        before = proc_status_bytes("VmRSS")
         t0 = time.perf_counter()
         res = fn()
         sec = time.perf_counter() - t0
         out["phases"].append({"phase": name, "rss_before": before - base,
-                              "peak": _status_kb("VmHWM") - base,
-                              "rss_after": _status_kb("VmRSS") - base, "seconds": sec})
+                              "peak": proc_status_bytes("VmHWM") - base,
+                              "rss_after": proc_status_bytes("VmRSS") - base, "seconds": sec})
         return res
 
-    mesh = phase("load", lambda: slicer.load_mesh("big"))
+    ds = phase("load", lambda: dataset_scene("big"))
+    mesh, scene, view, tf = ds.mesh, ds.scene, ds.view, ds.tf
     phase("derived data (edges, tet_edges)", lambda: mesh.tet_edges)
     out["mesh"] = {"n_points": mesh.n_points, "n_tets": mesh.n_tets, "nbytes": mesh.nbytes,
                    "fields": list(mesh.fields), "source": mesh.source}
-    scene = Scene(source="big").with_defaults(dataset_defaults("big"))
-    view = scene.make_view(mesh)
     default_regions = scene.make_regions(mesh, view)
     out["scene_regions"] = int(default_regions.num_regions)
-    tf = scene.make_tf(mesh) if scene.transfer is not None else None
     runs = [("scene", default_regions)] + [(str(n), n) for n in regions]
     r = Renderer(size)
     for label, reg in runs:
@@ -117,12 +105,9 @@ def big(regions=(), size=(512, 512)):
         out.setdefault("stacks", []).append({"regions": label, "n_planes": stack.n_planes,
                                              "nbytes": stack.nbytes,
                                              "cut_pairs": stack.stats.cut_pairs})
-        if tf is None:
-            from slicer.transfer import default_transfer
-            tf = default_transfer(mesh, scene.field)
         phase(f"render {size[0]}x{size[1]} ({label} regions)",
-              lambda: r.render_stack(stack, tf, view))
-        del stack
+              lambda: slicer.render(stack, view, tf, renderer=r, size=size))
+        stack = None
     r.release()
     return out
 
