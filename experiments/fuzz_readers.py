@@ -24,12 +24,12 @@ Every input gets one of:
 The first input of each distinct defect (format, outcome, exception type,
 message with numbers and paths stripped) is kept under ``--keep``
 (default ``tests/data/fuzz/``) with an entry in its ``MANIFEST.json``;
-``tests/test_robustness_fuzz.py`` replays every kept input. A summary (counts
+``tests/io/test_robustness_fuzz.py`` replays every kept input. A summary (counts
 per format and outcome, the defects) goes to ``--json`` (default
 ``experiments/results/fuzz_readers.json``) and stdout as a Markdown table.
 
 ``--replay`` loads the kept inputs again and reports what each gets now.
-``--raw-vtk`` bypasses :mod:`slicer.vtk_check` (VTK alone reads the files):
+``--raw-vtk`` bypasses :mod:`slicer.io.vtk_check` (VTK alone reads the files):
 it shows what the validator protects against, and the crashes it finds are
 kept as regression tests of the validator.
 """
@@ -113,8 +113,9 @@ def _legacy_binary_30(pts, tets):
 def make_seeds(tmp: Path) -> dict:
     """{format: {seed name: {file suffix: bytes}}} of valid inputs."""
     from slicer.io import to_pyvista
+    from slicer.io.off import write_off
+    from slicer.io.plot3d import write_plot3d
     from slicer.mesh import TetMesh
-    from slicer.readers import write_off, write_plot3d
 
     pts, tets = _grid(2)
     seeds = {"off": {}, "plot3d": {}, "vtk": {}}
@@ -209,7 +210,7 @@ def _load(path):
     warnings.simplefilter("ignore")
     import slicer
     if RAW_VTK:
-        from slicer import vtk_check
+        from slicer.io import vtk_check
         vtk_check.check_legacy_vtk = vtk_check.check_vtk_xml = lambda p: None
     m = slicer.load_mesh(path)
     finite = bool(np.isfinite(m.points).all()) and all(
@@ -348,7 +349,7 @@ def fuzz(seconds, formats, keep=KEEP, timeout=20.0, batch=50, json_out=JSON_OUT)
 
 def markdown(summary) -> str:
     kinds = ("mesh", "clean") + DEFECTS
-    how = " with slicer.vtk_check bypassed (VTK alone)" if summary.get("raw_vtk") else ""
+    how = " with slicer.io.vtk_check bypassed (VTK alone)" if summary.get("raw_vtk") else ""
     lines = [f"Fuzzed{how} for {summary['seconds']:.0f} s: {summary['inputs']:,} inputs "
              f"(timeout {summary['timeout_s']:.0f} s per input).", "",
              "| format | " + " | ".join(kinds) + " |", "|---" * (len(kinds) + 1) + "|"]
@@ -388,7 +389,7 @@ def main(argv=None):
     ap.add_argument("--json", default=str(JSON_OUT), help="summary JSON")
     ap.add_argument("--replay", action="store_true", help="re-run the kept inputs only")
     ap.add_argument("--raw-vtk", action="store_true",
-                    help="bypass slicer.vtk_check: fuzz VTK's readers alone")
+                    help="bypass slicer.io.vtk_check: fuzz VTK's readers alone")
     a = ap.parse_args(argv)
     global RAW_VTK
     RAW_VTK = a.raw_vtk
