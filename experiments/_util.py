@@ -161,6 +161,15 @@ def versions() -> dict:
     return out
 
 
+def machine_summary(machine) -> str:
+    """One phrase for a :func:`machine_info`: CPU, cores and the OpenGL renderer."""
+    gl = gl_renderer_name(machine)
+    gl = f"OpenGL {gl}" if gl else "no OpenGL"
+    if str(machine.get("gpu", "")).startswith("none"):
+        gl += " (no GPU)"
+    return f"{machine['cpu']}, {machine['cores']} cores, {gl}"
+
+
 def gl_renderer_name(machine):
     """The OpenGL renderer of a :func:`machine_info` without its details
     (``"llvmpipe"``), or None."""

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import slicer
 from experiments._util import (RESULTS_MD, ROOT, dataset_scene, frame_seconds, json_default,
-                               cached_reference, machine_info, median_seconds, timed,
+                               cached_reference, machine_info, machine_summary, median_seconds, timed,
                                update_section, write_csv)
 
 DATASETS = ("bluntfin", "spx", "big")
@@ -217,9 +217,7 @@ def fmt_s(x, unit="ms"):
 def markdown(results):
     lines = []
     m = results["machine"]
-    lines.append(f"Machine: {m['cpu']}, {m['cores']} cores, "
-                 f"{(m.get('gl') or {}).get('GL_RENDERER', 'no GL')}; GPU: {m.get('gpu')}. "
-                 f"Load average {m['loadavg_start'][0]:.1f} at the start, "
+    lines.append(f"Machine: {machine_summary(m)}. Load average {m['loadavg_start'][0]:.1f} at the start, "
                  f"{results.get('loadavg_end', [0])[0]:.1f} at the end. git {m.get('git')}. "
                  f"Versions: " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + ".")
     lines.append("")

@@ -31,7 +31,7 @@ import numpy as np
 
 import slicer
 from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
-                               gl_renderer_name, json_default, machine_info, update_section,
+                               json_default, machine_info, machine_summary, update_section,
                                write_csv)
 
 DATASETS = ("default", "spx", "bluntfin")
@@ -327,10 +327,8 @@ def _f(x, fmt):
 
 
 def markdown(rows, halves, replay, weights, notes, command, figures, machine):
-    gl = f"OpenGL {gl_renderer_name(machine)}" if gl_renderer_name(machine) else "no OpenGL"
-    gl += " (no GPU)" if machine["gpu"].startswith("none") else ""
     L = [SECTION, "", f"Command: `{command}` (writes everything below; "
-         f"`--update-docs` pastes this section). Machine: {machine['cores']} cores, {gl}, "
+         f"`--update-docs` pastes this section). Machine: {machine_summary(machine)}, "
          f"load average {machine['loadavg'][0]:.1f} at the start: frames of all levels are interleaved and a level's draw time is its "
          "fastest of `--repeat` frames (medians in the CSV).", ""]
     for n in notes:

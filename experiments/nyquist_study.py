@@ -372,28 +372,16 @@ def _answer(res):
     else:
         out.append(f"the Nyquist count N = {nyq} is over the budget: not rendered")
     ad = sorted((r for r in rows if r["kind"] == "adaptive"), key=lambda r: r["planes"])
-    if n and ad:
-        hit = [r for r in ad if r["delta_e_mean"] <= n["delta_e_mean"]]
-        if hit:
-            out.append(f"adaptive reaches the Nyquist mean ΔE ({n['delta_e_mean']:.3f}) with "
-                       f"{hit[0]['planes']} planes ({100 * hit[0]['planes'] / nyq:.0f}% of N; "
-                       f"ΔE {hit[0]['delta_e_mean']:.3f})")
-        else:
-            best = min(ad, key=lambda r: r["delta_e_mean"])
-            out.append(f"adaptive does not reach the Nyquist mean ΔE ({n['delta_e_mean']:.3f}) "
-                       f"below N; its best is {best['delta_e_mean']:.3f} at {best['planes']} "
-                       f"planes")
     af = sorted((r for r in rows if r["kind"] == "adaptive-fine"), key=lambda r: r["planes"])
+    if n and ad:
+        out.append(_reaches(ad, n, nyq, f"adaptive reaches the Nyquist mean ΔE "
+                            f"({n['delta_e_mean']:.3f})", "adaptive does not reach the Nyquist "
+                            f"mean ΔE ({n['delta_e_mean']:.3f}) below N; its best is "
+                            "{best:.3f} at {planes} planes"))
     if n and af:
-        hit = [r for r in af if r["delta_e_mean"] <= n["delta_e_mean"]]
-        if hit:
-            out.append(f"adaptive without the Nyquist floor (Δs down to Δs_o/4) reaches it with "
-                       f"{hit[0]['planes']} planes ({100 * hit[0]['planes'] / nyq:.0f}% of N; "
-                       f"ΔE {hit[0]['delta_e_mean']:.3f})")
-        else:
-            best = min(af, key=lambda r: r["delta_e_mean"])
-            out.append(f"adaptive without the Nyquist floor does not reach it below N either "
-                       f"(best {best['delta_e_mean']:.3f} at {best['planes']} planes)")
+        out.append(_reaches(af, n, nyq, "adaptive without the Nyquist floor (Δs down to Δs_o/4) "
+                            "reaches it", "adaptive without the Nyquist floor does not reach it "
+                            "below N either (best {best:.3f} at {planes} planes)"))
     pairs = [(by[("uniform", r["planes"])], r) for r in ad if ("uniform", r["planes"]) in by]
     if pairs:
         better = sum(a["delta_e_mean"] < u["delta_e_mean"] for u, a in pairs)
@@ -401,6 +389,17 @@ def _answer(res):
                    f"cases (" + ", ".join(f"{u['planes']}: {u['delta_e_mean']:.3f} → "
                                           f"{a['delta_e_mean']:.3f}" for u, a in pairs) + ")")
     return out
+
+
+def _reaches(rows, n, nyq, reached, missed):
+    """``reached`` with the fewest planes of ``rows`` whose mean ΔE is at most the
+    Nyquist row ``n``'s, else ``missed`` filled with the best row's ΔE and planes."""
+    hit = [r for r in rows if r["delta_e_mean"] <= n["delta_e_mean"]]
+    if hit:
+        return (f"{reached} with {hit[0]['planes']} planes "
+                f"({100 * hit[0]['planes'] / nyq:.0f}% of N; ΔE {hit[0]['delta_e_mean']:.3f})")
+    best = min(rows, key=lambda r: r["delta_e_mean"])
+    return missed.format(best=best["delta_e_mean"], planes=best["planes"])
 
 
 def _overall(results):

@@ -49,7 +49,7 @@ import numpy as np
 
 import slicer
 from experiments._util import (RESULTS_MD, ROOT, dataset_scene, frame_seconds, json_default,
-                               machine_info, median_seconds, proc_status_bytes, timed,
+                               machine_info, machine_summary, median_seconds, proc_status_bytes, timed,
                                update_section, write_csv)
 
 
@@ -602,10 +602,9 @@ def markdown(results):
     """The paper's Tables 1-5 with our figures beside the paper's."""
     L = []
     m = results["machine"]
-    L.append(f"Machine: {m['cpu']}, {m['cores']} cores, numpy {m['numpy']}, code at "
-             f"{m.get('git')}; load average "
-             f"{m['loadavg'][0]:.1f} at start, {m.get('loadavg_end', [0])[0]:.1f} at end "
-             f"(shared machine). Run {results['started']} – {results.get('finished', '')}. "
+    L.append(f"Machine: {machine_summary(m)}, numpy {m['numpy']}, code at {m.get('git')}; "
+             f"load average {m['loadavg'][0]:.1f} at start, "
+             f"{m.get('loadavg_end', [0])[0]:.1f} at end. Run {results['started']} – {results.get('finished', '')}. "
              f"View: {results['config']['view']}. Times: median of up to "
              f"{results['config']['repeat']} runs after one warm-up; the paper's: SGI R10000 "
              "194 MHz. Speed ratio zregion/yagel = t_yagel / t_zregion (> 1: z-regions are "

@@ -5,41 +5,98 @@ import json
 
 import pytest
 
-from slicer.errors import RenderError
+import slicer
+from experiments import bench
+from experiments._util import dataset_scene, read_section
 
 
-def test_bench_quick(tmp_path, capsys):
-    from slicer.render import gl as render
-    try:
-        render.get_context()
-    except RenderError as exc:
-        pytest.skip(f"no OpenGL context: {exc}")
-    from experiments import bench
-    results = bench.main(["--quick", "--out", str(tmp_path)])
-    out = capsys.readouterr().out
+@pytest.fixture(scope="module")
+def quick(gl_context, tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    return bench.main(["--quick", "--out", str(out)]), out
+
+
+def test_every_backend_and_method_slices_the_same_triangles(quick):
+    results, _ = quick
+    runs = results["datasets"]["default"]["slicing"]["runs"]
+    ok = {k: r for k, r in runs.items() if r["status"] == "ok" and "triangles" in r}
+    assert {"zregion/numpy", "zregion/jax", "yagel/numpy"} <= set(ok)
+    assert len({(r["triangles"], r["vertices"]) for r in ok.values()}) == 1
+    for k, r in ok.items():
+        assert r["median_s"] == pytest.approx(sorted(r["times"])[len(r["times"]) // 2])
+        assert r["ratio_to_numpy"] == pytest.approx(
+            r["median_s"] / runs["zregion/numpy"]["median_s"])
+
+
+def test_gpu_plan_draws_the_pairs_the_cpu_kernel_cuts(quick):
+    results, _ = quick
     d = results["datasets"]["default"]
-    runs = d["slicing"]["runs"]
-    # every backend and method slices the same triangles
-    tris = {k: r["triangles"] for k, r in runs.items() if r.get("status") == "ok"
-            and "triangles" in r}
-    assert len(set(tris.values())) == 1 and {"zregion/numpy", "zregion/jax"} <= set(tris)
-    assert runs["zregion/numpy"]["ratio_to_numpy"] == 1.0
-    assert runs["gpu-plan"]["pairs"] > 0
-    for s in ("cpu", "cpu+lut", "gpu"):
-        md = d["frames"][s]["median"]
-        assert set(md) == {"slice", "upload", "draw", "readback", "total"}
-        assert md["total"] >= md["draw"] > 0
-        assert d["frames"][s]["triangles"] == tris["zregion/numpy"]
-    assert d["memory"]["frame_peak_bytes"] > 0 and d["memory"]["ratio"] > 0
-    q = [r for r in d["quality"] if "skipped" not in r]
+    ds = dataset_scene("default")
+    stack = slicer.slice_mesh(ds.mesh, ds.view, d["slicing"]["regions"])
+    assert d["slicing"]["runs"]["gpu-plan"]["pairs"] == stack.stats.cut_pairs
+    assert d["slicing"]["examined"] == stack.stats.examined_pairs
+    assert d["slicing"]["nyquist_regions"] == slicer.nyquist_count(ds.mesh, ds.view)
+
+
+def test_frames_by_stage(quick):
+    results, _ = quick
+    d = results["datasets"]["default"]
+    tris = d["slicing"]["runs"]["zregion/numpy"]["triangles"]
+    for s in bench.FRAME_VARIANTS:
+        f = d["frames"][s]
+        assert f["triangles"] == tris  # the GPU's primitive query counts the same
+        assert len(f["runs"]) == 2 * 2  # --quick: 2 runs before and 2 after the peers
+        assert {r["when"] for r in f["runs"]} == {"before peers", "after peers"}
+        for r in f["runs"]:
+            parts = r["slice"] + r["upload"] + r["draw"] + r["readback"]
+            if s == "gpu":  # slicing and drawing overlap in one pass; total is the wall time
+                assert r["total"] >= parts - 1e-9
+            else:           # CPU slicing: the stages follow each other
+                assert r["total"] == pytest.approx(parts, rel=1e-9, abs=1e-12)
+
+
+def test_memory_peak_holds_at_least_the_stack(quick):
+    results, _ = quick
+    d = results["datasets"]["default"]
+    ds = dataset_scene("default")
+    stack = slicer.slice_mesh(ds.mesh, ds.view, d["slicing"]["regions"])
+    mem = d["memory"]
+    assert mem["frame_peak_bytes"] >= stack.nbytes
+    assert mem["ratio"] == pytest.approx(mem["frame_peak_bytes"] / ds.mesh.nbytes)
+    assert mem["mesh_nbytes"] == ds.mesh.nbytes
+
+
+def test_quality_improves_with_planes(quick):
+    results, _ = quick
+    q = [r for r in results["datasets"]["default"]["quality"] if "skipped" not in r]
     assert [r["regions"] for r in q] == [16, 32, 64]
-    assert q[0]["delta_e_mean"] > q[-1]["delta_e_mean"]  # more planes, closer to exact
-    assert "versions" in results["machine"] and "loadavg_start" in results["machine"]
-    # outputs
-    saved = json.loads((tmp_path / "bench.json").read_text())
+    err = [r["delta_e_mean"] for r in q]
+    assert err[0] > err[1] > err[2] and err[2] < 0.5  # more planes, closer to exact
+    assert all(r["delta_e_p95"] >= r["delta_e_mean"] for r in q)
+
+
+def test_outputs_and_the_docs_section(quick, tmp_path, monkeypatch):
+    results, out = quick
+    saved = json.loads((out / "bench.json").read_text())
     assert saved["datasets"]["default"]["slicing"]["regions"] == 32
-    rows = list(csv.DictReader(open(tmp_path / "bench.csv")))
-    assert {r["stage"] for r in rows} >= {"slice", "frame", "quality"}
-    md = (tmp_path / "bench.md").read_text()
-    assert "zregion/jax" in md and "Whole frame" in md
-    assert "slice zregion/numpy" in out
+    assert {"versions", "loadavg_start", "gl", "gpu", "git"} <= set(saved["machine"])
+    rows = list(csv.DictReader(open(out / "bench.csv")))
+    assert tuple(rows[0]) == bench.CSV_COLUMNS
+    slices = {(r["method"], r["backend"]): r for r in rows if r["stage"] == "slice"}
+    runs = results["datasets"]["default"]["slicing"]["runs"]
+    for (method, backend), r in slices.items():
+        key = "gpu-plan" if method == "gpu-plan" else f"{method}/{backend}"
+        assert float(r["median_s"]) == pytest.approx(runs[key]["median_s"])
+    assert sorted(int(r["regions"]) for r in rows if r["stage"] == "quality") == [16, 32, 64]
+    md = (out / "bench.md").read_text()
+    for k in ("zregion/numpy", "zregion/jax", "yagel/numpy", "gpu-plan"):
+        assert f"| {k} | {bench.fmt_s(runs[k]['median_s'])} |" in md
+    # --update-docs puts bench.md between the bench markers, the rest untouched
+    doc = tmp_path / "results.md"
+    doc.write_text("# R\n\n## Performance\n\n<!-- bench:begin -->\nold\n<!-- bench:end -->\n\n"
+                   "## Next\n")
+    monkeypatch.setattr(bench, "RESULTS_MD", doc)
+    bench.update_docs(out)
+    assert read_section(doc, "bench") == md
+    assert doc.read_text().startswith("# R\n\n## Performance\n\n<!-- bench:begin -->\n")
+    assert doc.read_text().endswith("<!-- bench:end -->\n\n## Next\n")

@@ -2,17 +2,22 @@
 
 import csv
 import json
-import os
 
 import pytest
 
+from experiments import lod_study
+from experiments._util import read_section
 
-def test_quick_study_writes_tables_plots_and_strips(tmp_path):
-    pytest.importorskip("matplotlib")
-    from experiments import lod_study
-    out = tmp_path / "lod"
+
+@pytest.fixture(scope="module")
+def quick(gl_context, tmp_path_factory):
+    out = tmp_path_factory.mktemp("lod")
     assert lod_study.main(["--quick", "--out", str(out)]) == 0
-    data = json.loads((out / "lod_study.json").read_text())
+    return out, json.loads((out / "lod_study.json").read_text())
+
+
+def test_levels_errors_and_renders(quick):
+    out, data = quick
     rows = data["rows"]
     assert {r["spacing"] for r in rows} == {"relaxed 6", "capped 12"}
     for r in rows:
@@ -20,40 +25,56 @@ def test_quick_study_writes_tables_plots_and_strips(tmp_path):
     for sp in ("relaxed 6", "capped 12"):
         g = [r for r in rows if r["spacing"] == sp]
         assert [r["reduction"] for r in g] == [0.0, 0.5, 0.8]
+        assert g[0]["achieved_reduction"] == 0 and g[0]["n_planes"] == int(sp.split()[1])
         assert all(b["n_triangles"] < a["n_triangles"] for a, b in zip(g, g[1:]))
         assert all(b["rms_error_rel"] > a["rms_error_rel"] for a, b in zip(g, g[1:]))
-        if "draw_ms" in g[0]:                         # rendered: image errors vs level 0
-            assert g[0]["delta_e_mean_full"] == 0.0
-            assert g[-1]["delta_e_mean_full"] > 0.0
+        # rendered (one GL renderer): image errors against level 0
+        assert g[0]["delta_e_mean_full"] == 0.0 and g[0]["draw_speedup"] == 1.0
+        assert 0.0 < g[1]["delta_e_mean_full"] < g[2]["delta_e_mean_full"] < 1.0
     with open(out / "lod_study.csv") as fh:
-        assert len(list(csv.DictReader(fh))) == len(rows)
-    assert data["replay"]["records_s"] > 0 and len(data["weights"]) == 2
+        saved = list(csv.DictReader(fh))
+    assert [(r["spacing"], float(r["reduction"]), int(r["n_triangles"])) for r in saved] == \
+        [(r["spacing"], r["reduction"], r["n_triangles"]) for r in rows]
+    for f in ("lod_error_vs_triangles.png", "lod_time_vs_triangles.png",
+              "strip_default_relaxed.png", "strip_default_capped.png"):
+        assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_replay_and_weights(quick):
+    _, data = quick
+    rep = data["replay"]
+    assert rep["levels"] == [0.5, 0.8] and all(rep["same_triangle_counts"])
+    assert len(rep["records_cut_s"]) == 2
+    # two weights, each at the one reduction <= 0.75 of the quick levels
+    assert [(w["weight"], w["reduction"]) for w in data["weights"]] == [(0.3, 0.5), (1.0, 0.5)]
+
+
+def test_markdown_and_docs_section(quick, tmp_path, monkeypatch):
+    out, data = quick
     md = (out / "lod_study.md").read_text()
-    assert md.startswith("## Levels of detail") and "| default | relaxed 6 | 0.5 |" in md
-    if "draw_ms" in rows[0]:
-        for f in ("lod_error_vs_triangles.png", "lod_time_vs_triangles.png",
-                  "strip_default_relaxed.png", "strip_default_capped.png"):
-            assert os.path.getsize(out / f) > 1000
+    assert md.startswith("## Levels of detail\n\nCommand: `python -m experiments.lod_study "
+                         "--quick`")
+    for r in data["rows"]:
+        assert (f"| default | {r['spacing']} | {r['reduction']:g} | {r['n_triangles']:,} | "
+                in md)
+    # --update-docs: the generated part replaced, the hand-written reading kept
+    doc = tmp_path / "docs" / "results.md"
+    doc.parent.mkdir()
+    doc.write_text(f"# R\n\n## Levels of detail\n\nold\n\n{lod_study.NOTES_MARKER}\nreading\n\n"
+                   "## Next\n")
+    monkeypatch.setattr(lod_study, "RESULTS_MD", doc)
+    lod_study.update_docs(md, ["lod_time_vs_triangles.png", "strip_default_relaxed.png"], out)
+    assert read_section(doc, lod_study.SECTION) == md.rstrip("\n") + "\n\n"
+    assert doc.read_text().endswith(f"{lod_study.NOTES_MARKER}\nreading\n\n## Next\n")
+    assert (tmp_path / "docs" / "img" / "lod_strip_default_relaxed.png").read_bytes() == \
+        (out / "strip_default_relaxed.png").read_bytes()
+    assert (tmp_path / "docs" / "img" / "lod_time_vs_triangles.png").is_file()
 
 
-def test_update_docs_replaces_only_its_section(tmp_path):
-    from experiments.lod_study import update_docs
-    p = tmp_path / "results.md"
-    p.write_text("# Results\n\n## A\n\nkeep a\n\n## Levels of detail\n\nold\n\n## B\n\nkeep b\n")
-    update_docs(str(p), "## Levels of detail\n\nnew table\n")
-    text = p.read_text()
-    assert "keep a" in text and "keep b" in text and "new table" in text and "old" not in text
-    assert text.index("## A") < text.index("new table") < text.index("## B")
-    # a hand-written reading after the marker survives the next update
-    from experiments.lod_study import NOTES_MARKER
-    p.write_text(text.replace("new table\n", f"new table\n\n{NOTES_MARKER}\nmy notes\n"))
-    update_docs(str(p), "## Levels of detail\n\nnewer table\n")
-    text = p.read_text()
-    assert "newer table" in text and "my notes" in text and "new table\n" not in text
-    assert text.index("newer table") < text.index("my notes") < text.index("## B")
-
-
-def test_missing_dataset_is_skipped_with_a_reason(tmp_path, monkeypatch):
-    from experiments.lod_study import load_dataset
-    loaded, why = load_dataset("spx", data_dir=str(tmp_path))
-    assert loaded is None and "spx: skipped" in why
+def test_missing_dataset_is_skipped_with_a_reason(tmp_path):
+    out = tmp_path / "out"
+    assert lod_study.main(["--datasets", "spx", "--data-dir", str(tmp_path), "--out",
+                           str(out)]) == 0
+    data = json.loads((out / "lod_study.json").read_text())
+    assert data["rows"] == [] and data["replay"] is None
+    assert any(n.startswith("spx: skipped (") for n in data["notes"]), data["notes"]

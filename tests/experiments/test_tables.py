@@ -7,7 +7,9 @@ import json
 import numpy as np
 import pytest
 
+import slicer
 from experiments import tables
+from experiments._util import read_section
 
 
 @pytest.fixture(scope="module")
@@ -24,11 +26,39 @@ def read_csv(path):
         return r.fieldnames, list(r)
 
 
-def test_quick_writes_every_output(quick):
-    for name in ("tables_long.csv", "tables.csv", "tables.json", "tables.md",
-                 "tables_time.png"):
-        assert (quick / name).is_file() and (quick / name).stat().st_size > 0, name
-    assert (quick / "tables_time.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+def test_outputs_are_the_measured_numbers(quick):
+    """tables.md is the Markdown of tables.json; the long CSV is its rows."""
+    d = json.loads((quick / "tables.json").read_text())
+    assert (quick / "tables.md").read_text() == tables.markdown(d)
+    _, rows = read_csv(quick / "tables_long.csv")
+    assert len(rows) == len(d["rows"])
+    for r, j in zip(rows, d["rows"]):
+        assert (r["regions"], r["method"], r["status"]) == (j["regions"], j["method"],
+                                                            j["status"])
+        if j.get("slice_s") is not None:
+            assert float(r["slice_s"]) == j["slice_s"] and int(r["triangles"]) == j["triangles"]
+    from PIL import Image
+    with Image.open(quick / "tables_time.png") as im:
+        assert im.format == "PNG" and im.size[0] > im.size[1] > 200
+
+
+def test_avg_slices_per_tet_is_the_brute_force_count(quick, default_mesh):
+    """The paper's "avg slices/tet" (regions a tet spans) and the planes that cut
+    each tet, counted against every region and plane, tet by tet."""
+    _, rows = read_csv(quick / "tables_long.csv")
+    view = slicer.View.default(default_mesh)
+    z = view.depth(default_mesh.points)[default_mesh.tets]
+    zmin, zmax = z.min(1)[:, None], z.max(1)[:, None]
+    for k, label in ((16, "16"), (32, "32"), (246, "nyquist")):
+        reg = slicer.make_regions(default_mesh, view, regions=k)
+        lo, hi = reg.bounds[:-1].copy(), reg.bounds[1:].copy()
+        hi[-1] = np.inf                         # regions are [lo, hi), the last one closed
+        spans = ((lo <= zmax) & (hi > zmin)).sum(1).mean()
+        cuts = ((reg.planes >= zmin) & (reg.planes <= zmax)).sum(1).mean()
+        for r in rows:
+            if r["regions"] == label and r["status"] == "ok":
+                assert float(r["avg_slices_per_tet"]) == spans, (label, r["method"])
+                assert float(r["cut_planes_per_tet"]) == pytest.approx(cuts, rel=1e-12)
 
 
 def test_long_csv_columns_and_values(quick, default_mesh):
@@ -43,7 +73,8 @@ def test_long_csv_columns_and_values(quick, default_mesh):
     assert any(r["method"] == "brute" for r in ok)  # brute runs at 16 planes at least
     for r in ok:
         assert int(r["n_tets"]) == default_mesh.n_tets
-        assert float(r["slice_s"]) > 0 and int(r["n_runs"]) >= 1
+        assert int(r["n_runs"]) == 1  # --quick: one timed run
+        assert float(r["slice_s"]) == float(r["slice_s_min"]) == float(r["slice_s_max"])
         assert r["same_as_zregion"] == "True"
         assert float(r["examined_per_tet"]) >= float(r["cut_planes_per_tet"])
     nyq = [r for r in rows if r["regions"] == "nyquist"]
@@ -65,7 +96,10 @@ def test_long_csv_columns_and_values(quick, default_mesh):
             # the probe's own peak, not its parent's (ru_maxrss survives fork + exec)
             growth = int(r["rss_peak_bytes"]) - int(r["rss_before_bytes"])
             assert growth <= 2 * int(r["traced_peak_bytes"]) + 100e6
-            assert int(r["struct_bytes"]) > 0
+            if r["method"] == "zregion":  # r0, r1 and the bucket order per tet, k + 1 offsets
+                assert int(r["struct_bytes"]) == 3 * 8 * default_mesh.n_tets + 8 * (246 + 1)
+            else:
+                assert int(r["struct_bytes"]) > 0
 
 
 def test_wide_csv_ratios_are_the_measured_ones(quick):
@@ -117,28 +151,39 @@ def test_trunc2_truncates_like_the_paper():
     assert tables.trunc2(2.0) == 2.0 and tables.trunc2(5.25) == 5.25
 
 
-def test_time_runs_keeps_one_result_and_counts_runs():
-    calls = []
-
-    def fn():
-        calls.append(1)
-        return len(calls)
-
-    times, last = tables.time_runs(fn, repeat=4, warmup=1)
-    assert len(times) == 4 and len(calls) == 5 and last == 5
-    assert all(t >= 0 for t in times)
-
-
 def test_spx_paper_figures_against_our_counts():
     """Where the dataset is present: the -z view reproduces the paper's avg
     slices/tet for Spx at 32, 50, 72 and 100 regions (truncated to 2 decimals)."""
-    mesh, why = tables.load("spx", tables.default_data_dir())
-    if mesh is None:
+    ds, why = tables.load("spx", tables.default_data_dir())
+    if ds is None:
         pytest.skip(f"Spx not available: {why}")
+    mesh = ds.mesh
     rows = tables.view_check(mesh, "spx")
     z = rows[0]
     assert z["view"] == "-z (default)" and z["matches_truncated"]
     assert not all(r.get("matches_truncated") for r in rows)  # the view matters
-    hyp = tables.nyquist_hypotheses(mesh, __import__("slicer").View.default(mesh))
+    hyp = tables.nyquist_hypotheses(mesh, slicer.View.default(mesh))
     assert hyp[0]["n_planes"] == 166
     assert np.isclose(hyp[2]["trunc2"], 8.02)  # spacing e_min, 164 regions
+    paper = tables.PAPER["spx"]["rows"]
+    assert [tables.trunc2(z[f"avg_{k}"]) for k in (32, 50, 72, 100)] == [
+        paper[k][1] for k in (32, 50, 72, 100)]
+
+
+def test_update_docs_writes_the_tables_between_the_markers(quick, tmp_path, monkeypatch):
+    d = json.loads((quick / "tables.json").read_text())
+    doc = tmp_path / "docs" / "results.md"
+    doc.parent.mkdir()
+    doc.write_text("# R\n\n## Tables\n\nintro\n\n<!-- tables:begin -->\nold\n"
+                   "<!-- tables:end -->\n\ndiscussion\n")
+    monkeypatch.setattr(tables, "RESULTS_MD", doc)
+    monkeypatch.setattr(tables, "ROOT", tmp_path)
+    tables.update_docs(d, quick)
+    section = read_section(doc, "tables")
+    assert section.startswith(tables.markdown(d))
+    assert "](img/tables_time.png)" in section
+    for r in d["wide"]:
+        assert f"| {r['triangles']:,} |" in section
+    assert doc.read_text().endswith("<!-- tables:end -->\n\ndiscussion\n")
+    assert (tmp_path / "docs" / "img" / "tables_time.png").read_bytes() == \
+        (quick / "tables_time.png").read_bytes()
