@@ -170,6 +170,15 @@ def machine_summary(machine) -> str:
     return f"{machine['cpu']}, {machine['cores']} cores, {gl}"
 
 
+def machine_line(machine, load_start, load_end) -> str:
+    """The sentence a results table starts with: the machine, the load average
+    at the start and end of the run, the code and the library versions."""
+    versions = ", ".join(f"{k} {v}" for k, v in machine["versions"].items())
+    return (f"Machine: {machine_summary(machine)}; load average {load_start:.1f} at the "
+            f"start, {load_end:.1f} at the end; code at git {machine.get('git')}; "
+            f"versions: {versions}.")
+
+
 def gl_renderer_name(machine):
     """The OpenGL renderer of a :func:`machine_info` without its details
     (``"llvmpipe"``), or None."""

@@ -21,9 +21,9 @@ import tracemalloc
 from pathlib import Path
 
 import slicer
-from experiments._util import (RESULTS_MD, ROOT, dataset_scene, frame_seconds, json_default,
-                               cached_reference, machine_info, machine_summary, median_seconds, timed,
-                               update_section, write_csv)
+from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
+                               frame_seconds, json_default, machine_info, machine_line,
+                               median_seconds, timed, update_section, write_csv)
 
 DATASETS = ("bluntfin", "spx", "big")
 #: Datasets whose reference and peers are run (big: slicing, frames, memory only).
@@ -217,9 +217,7 @@ def fmt_s(x, unit="ms"):
 def markdown(results):
     lines = []
     m = results["machine"]
-    lines.append(f"Machine: {machine_summary(m)}. Load average {m['loadavg_start'][0]:.1f} at the start, "
-                 f"{results.get('loadavg_end', [0])[0]:.1f} at the end. git {m.get('git')}. "
-                 f"Versions: " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + ".")
+    lines.append(machine_line(m, m["loadavg_start"][0], results.get("loadavg_end", [0])[0]))
     lines.append("")
     lines.append("### Targets")
     lines.append("")

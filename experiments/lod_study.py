@@ -329,8 +329,9 @@ def _f(x, fmt):
 def markdown(rows, halves, replay, weights, notes, command, figures, machine):
     L = [SECTION, "", f"Command: `{command}` (writes everything below; "
          f"`--update-docs` pastes this section). Machine: {machine_summary(machine)}, "
-         f"load average {machine['loadavg'][0]:.1f} at the start: frames of all levels are interleaved and a level's draw time is its "
-         "fastest of `--repeat` frames (medians in the CSV).", ""]
+         f"load average {machine['loadavg'][0]:.1f} at the start: frames of all levels are "
+         "interleaved and a level's draw time is its fastest of `--repeat` frames (medians "
+         "in the CSV).", ""]
     for n in notes:
         L.append(f"- {n}")
     if notes:

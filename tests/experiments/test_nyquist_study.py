@@ -6,7 +6,7 @@ import json
 import pytest
 
 import slicer
-from experiments import nyquist_study
+from experiments import nyquist_report, nyquist_study
 from experiments._util import read_section
 
 
@@ -71,7 +71,7 @@ def test_markdown_is_regenerated_from_the_json(quick, tmp_path, monkeypatch):
     for r in data["results"][0]["rows"]:
         assert f"| small | dataset | {r['kind']} | {r['planes']} | {r['multiple']:.2f} |" in md
     # --from-json --update-docs: the same Markdown, into the section of results.md
-    links = nyquist_study._doc_rel(out)
+    links = nyquist_report.doc_rel(out)
     doc = tmp_path / "docs" / "results.md"
     doc.parent.mkdir()
     doc.write_text(f"# R\n\n## A\n\na\n\n{nyquist_study.SECTION}\n\nold\n\n## B\n\nb\n")

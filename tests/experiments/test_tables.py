@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import slicer
-from experiments import tables
+from experiments import tables, tables_report
 from experiments._util import read_section
 
 
@@ -29,7 +29,7 @@ def read_csv(path):
 def test_outputs_are_the_measured_numbers(quick):
     """tables.md is the Markdown of tables.json; the long CSV is its rows."""
     d = json.loads((quick / "tables.json").read_text())
-    assert (quick / "tables.md").read_text() == tables.markdown(d)
+    assert (quick / "tables.md").read_text() == tables_report.markdown(d)
     _, rows = read_csv(quick / "tables_long.csv")
     assert len(rows) == len(d["rows"])
     for r, j in zip(rows, d["rows"]):
@@ -66,7 +66,7 @@ def test_long_csv_columns_and_values(quick, default_mesh):
     assert tuple(cols) == tables.LONG_COLUMNS
     # default mesh, 16 / 32 / Nyquist (246) regions, three methods each
     assert {(r["regions"], r["method"]) for r in rows} == {
-        (k, m) for k in ("16", "32", "nyquist") for m in tables.METHODS}
+        (k, m) for k in ("16", "32", "nyquist") for m in tables_report.METHODS}
     ok = [r for r in rows if r["status"] == "ok"]
     assert {r["method"] for r in ok} >= {"zregion", "yagel"}
     assert all(r["status"] == "ok" for r in rows if r["method"] != "brute")
@@ -104,7 +104,7 @@ def test_long_csv_columns_and_values(quick, default_mesh):
 
 def test_wide_csv_ratios_are_the_measured_ones(quick):
     cols, rows = read_csv(quick / "tables.csv")
-    assert tuple(cols) == tables.WIDE_COLUMNS
+    assert tuple(cols) == tables_report.WIDE_COLUMNS
     _, long_rows = read_csv(quick / "tables_long.csv")
     t = {(r["regions"], r["method"]): r["slice_s"] for r in long_rows}
     assert len(rows) == 3
@@ -117,7 +117,7 @@ def test_wide_csv_ratios_are_the_measured_ones(quick):
             assert float(r["speed_ratio_zregion_brute"]) == pytest.approx(tb / tz)
         else:  # skipped (always at Nyquist; on a loaded machine maybe earlier): said so
             assert r["speed_ratio_zregion_brute"] == "" and "brute: skipped" in r["notes"]
-        assert float(r["avg_slices_per_tet_trunc2"]) == tables.trunc2(
+        assert float(r["avg_slices_per_tet_trunc2"]) == tables_report.trunc2(
             float(r["avg_slices_per_tet"]))
 
 
@@ -147,8 +147,8 @@ def test_markdown_has_the_paper_layout(quick):
 # ------------------------------------------------------------- helpers
 def test_trunc2_truncates_like_the_paper():
     # the paper's 2.34, 4.04 are our 2.346, 4.047 truncated (rounding gives 2.35, 4.05)
-    assert tables.trunc2(2.3465) == 2.34 and tables.trunc2(4.0469) == 4.04
-    assert tables.trunc2(2.0) == 2.0 and tables.trunc2(5.25) == 5.25
+    assert tables_report.trunc2(2.3465) == 2.34 and tables_report.trunc2(4.0469) == 4.04
+    assert tables_report.trunc2(2.0) == 2.0 and tables_report.trunc2(5.25) == 5.25
 
 
 def test_spx_paper_figures_against_our_counts():
@@ -165,8 +165,8 @@ def test_spx_paper_figures_against_our_counts():
     hyp = tables.nyquist_hypotheses(mesh, slicer.View.default(mesh))
     assert hyp[0]["n_planes"] == 166
     assert np.isclose(hyp[2]["trunc2"], 8.02)  # spacing e_min, 164 regions
-    paper = tables.PAPER["spx"]["rows"]
-    assert [tables.trunc2(z[f"avg_{k}"]) for k in (32, 50, 72, 100)] == [
+    paper = tables_report.PAPER["spx"]["rows"]
+    assert [tables_report.trunc2(z[f"avg_{k}"]) for k in (32, 50, 72, 100)] == [
         paper[k][1] for k in (32, 50, 72, 100)]
 
 
@@ -180,7 +180,7 @@ def test_update_docs_writes_the_tables_between_the_markers(quick, tmp_path, monk
     monkeypatch.setattr(tables, "ROOT", tmp_path)
     tables.update_docs(d, quick)
     section = read_section(doc, "tables")
-    assert section.startswith(tables.markdown(d))
+    assert section.startswith(tables_report.markdown(d))
     assert "](img/tables_time.png)" in section
     for r in d["wide"]:
         assert f"| {r['triangles']:,} |" in section
