@@ -23,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+import slicer
+from slicer.files import atomic_write
+
 ROOT = Path(__file__).resolve().parents[1]
 #: The page every study writes one section of.
 RESULTS_MD = ROOT / "docs" / "results.md"
@@ -36,13 +39,13 @@ REFERENCE_CACHE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache
 class DatasetScene:
     """A dataset with its registered scene resolved against the mesh."""
 
-    scene: object          # slicer.Scene
-    mesh: object           # slicer.TetMesh
-    view: object           # slicer.View
-    tf: object             # slicer.TransferFunction, range set
+    scene: slicer.Scene
+    mesh: slicer.TetMesh
+    view: slicer.View
+    tf: slicer.TransferFunction     # its range set
 
     @property
-    def field(self):
+    def field(self) -> str | None:
         return self.scene.field
 
 
@@ -50,7 +53,6 @@ def dataset_scene(name, data_dir=None) -> DatasetScene:
     """``name``'s mesh, registered view and transfer function
     (:func:`slicer.datasets.load_scene`); raises :class:`slicer.DatasetError`
     when its files are absent."""
-    import slicer
     scene = slicer.datasets.load_scene(name, data_dir)
     mesh = slicer.load_mesh(scene.source, field=scene.field, data_dir=data_dir)
     return DatasetScene(scene, mesh, scene.make_view(mesh), scene.make_tf(mesh))
@@ -227,18 +229,20 @@ def proc_status_bytes(key):
 def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REFERENCE_CACHE,
                      use_cache=True):
     """The exact reference image (:func:`slicer.render.reference.render_reference`),
-    cached on disk under a hash of the mesh, field, view, transfer function and size.
+    cached on disk under a hash of the mesh (points, tets, the field's values), the
+    view, the transfer function and the size.
 
     Returns a :class:`RenderResult`; ``meta["cached"]`` says whether it was read
     from the cache, ``seconds["total"]`` is the time of the run that computed it.
     """
     from slicer.render.reference import render_reference
     from slicer.render.result import RenderResult
-    key = json.dumps({"mesh": [mesh.source, mesh.n_points, mesh.n_tets,
-                               float(np.sum(mesh.points))], "field": field,
-                      "view": view.to_dict(), "tf": tf.to_dict(), "size": list(size)},
-                     sort_keys=True, default=float)
-    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
+    h = hashlib.sha256()
+    for a in (mesh.points, mesh.tets, mesh.scalar(field)[1]):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(json.dumps({"field": field, "view": view.to_dict(), "tf": tf.to_dict(),
+                         "size": list(size)}, sort_keys=True, default=float).encode())
+    digest = h.hexdigest()[:16]
     path = Path(cache) / f"ref_{name}_{size[0]}x{size[1]}_{digest}.npz"
     if use_cache and path.exists():
         with np.load(path) as z:
@@ -246,8 +250,6 @@ def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REF
                                 meta={"renderer": "reference", "cached": True,
                                       "stats": json.loads(str(z["stats"]))})
     r = render_reference(mesh, view, tf, size, field=field, progress=sys.stderr.isatty())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    from slicer.files import atomic_write
     with atomic_write(path, ".npz") as tmp:
         np.savez_compressed(tmp, rgba=r.rgba, seconds=r.seconds["total"],
                             stats=json.dumps(r.meta["stats"], default=json_default))
@@ -350,6 +352,5 @@ def update_section(path, marker, text):
         new = old.rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n"
     else:
         new = old[:span[0]] + text.rstrip("\n") + "\n\n" + old[span[1]:]
-    from slicer.files import atomic_write
     with atomic_write(path) as tmp:
         Path(tmp).write_text(new, encoding="utf-8")

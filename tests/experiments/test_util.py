@@ -160,3 +160,8 @@ def test_cached_reference_hits_only_for_the_same_scene(tmp_path):
     other = cached_reference(mesh, view, tf.scaled(2.0), (12, 10), cache=tmp_path)
     assert not other.meta["cached"] and len(list(tmp_path.glob("*.npz"))) == 2
     assert other.alpha.sum() > first.alpha.sum()  # twice the opacity: more coverage
+    # the same geometry with other values is another scene
+    name, values = mesh.scalar()
+    flipped = slicer.TetMesh.from_arrays(mesh.points, mesh.tets, {name: values[::-1].copy()})
+    third = cached_reference(flipped, view, tf, (12, 10), cache=tmp_path)
+    assert not third.meta["cached"] and not np.array_equal(third.rgba, first.rgba)
