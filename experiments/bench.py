@@ -95,20 +95,20 @@ def bench_slicing(mesh, view, field, regions, repeat, brute_budget, rows):
 FRAME_VARIANTS = ("cpu", "cpu+lut", "gpu")
 
 
-def frame_once(renderer, mesh, view, regions, tf, field, slicing):
+def frame_once(renderer, mesh, view, tf, regions, field, slicing):
     """One frame through the front door, on ``renderer`` (its buffers are reused)."""
     return slicer.render(mesh, view, tf, regions=regions, field=field, renderer=renderer,
                          size=renderer.size, slicing="gpu" if slicing == "gpu" else "cpu",
                          corrected_lut=slicing == "cpu+lut")
 
 
-def bench_frames(renderer, mesh, view, field, tf, regions, repeat, label, store):
+def bench_frames(renderer, mesh, view, tf, field, regions, repeat, label, store):
     """Whole frames by stage, CPU and GPU slicing; appends to ``store``."""
     for slicing in FRAME_VARIANTS:
         entry = store.setdefault(slicing, {"runs": []})
         try:
             samples, res = frame_seconds(
-                lambda: frame_once(renderer, mesh, view, regions, tf, field, slicing), repeat)
+                lambda: frame_once(renderer, mesh, view, tf, regions, field, slicing), repeat)
         except Exception as exc:  # e.g. no geometry shaders: a result of the benchmark
             entry["error"] = f"{type(exc).__name__}: {exc}"
             continue
@@ -120,15 +120,15 @@ def bench_frames(renderer, mesh, view, field, tf, regions, repeat, label, store)
     return store
 
 
-def bench_memory(renderer, mesh, view, field, tf, regions):
+def bench_memory(renderer, mesh, view, tf, field, regions):
     """Peak traced allocations during one whole frame (CPU slicing)."""
     from slicer.slicing import kernel_mesh
     gc.collect()
-    frame_once(renderer, mesh, view, regions, tf, field, "cpu")  # caches and GL buffers exist
+    frame_once(renderer, mesh, view, tf, regions, field, "cpu")  # caches and GL buffers exist
     gc.collect()
     tracemalloc.start()
     try:
-        frame_once(renderer, mesh, view, regions, tf, field, "cpu")
+        frame_once(renderer, mesh, view, tf, regions, field, "cpu")
         current, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
@@ -141,7 +141,7 @@ def bench_memory(renderer, mesh, view, field, tf, regions):
                     "before and listed separately; GL driver memory is not traced"}
 
 
-def bench_quality(renderer, mesh, view, field, tf, ref_image, ladder, repeat, budget, nyquist,
+def bench_quality(renderer, mesh, view, tf, field, ref_image, ladder, repeat, budget, nyquist,
                   max_triangles=MAX_TRIANGLES):
     """Frame time and Delta E against the reference for a ladder of region counts."""
     out = []
@@ -151,7 +151,7 @@ def bench_quality(renderer, mesh, view, field, tf, ref_image, ladder, repeat, bu
         if out and out[-1]["triangles"] * k / out[-1]["regions"] > max_triangles:
             out.append({"regions": k, "skipped": f"predicted > {max_triangles:,} triangles"})
             break
-        t = timed(lambda: frame_once(renderer, mesh, view, k, tf, field, "cpu"), repeat)
+        t = timed(lambda: frame_once(renderer, mesh, view, tf, k, field, "cpu"), repeat)
         d = slicer.compare(ref_image, t.result.image)
         out.append({"regions": k, "nyquist": k == nyquist, "frame_s": t.median, "times": t.times,
                     "triangles": t.result.n_triangles, "delta_e_mean": d.delta_e_mean,
@@ -392,9 +392,9 @@ def run(args):
                                           f"(x{r.get('ratio_to_numpy', 1):.2f} numpy)"
                                           if r.get("median_s") else r.get("status", "")),
                   flush=True)
-        frames = bench_frames(renderer, mesh, view, field, tf, args.regions, cfg["repeat"],
+        frames = bench_frames(renderer, mesh, view, tf, field, args.regions, cfg["repeat"],
                               "before peers", {})
-        d["memory"] = bench_memory(renderer, mesh, view, field, tf, args.regions)
+        d["memory"] = bench_memory(renderer, mesh, view, tf, field, args.regions)
         print(f"   memory: frame peak {d['memory']['frame_peak_bytes'] / 1e6:.1f} MB = "
               f"{d['memory']['ratio']:.2f} x mesh arrays", flush=True)
         background = (0.0, 0.0, 0.0)
@@ -403,7 +403,7 @@ def run(args):
                 ref = cached_reference(mesh, view, tf, cfg["size"], field=field, name=name)
                 ref_img = ref.image
                 d.update(reference_s=ref.seconds["total"], reference_cached=ref.meta["cached"])
-                d["quality"] = bench_quality(renderer, mesh, view, field, tf, ref_img,
+                d["quality"] = bench_quality(renderer, mesh, view, tf, field, ref_img,
                                              cfg["ladder"], min(cfg["repeat"], 3),
                                              cfg["ladder_budget"],
                                              d["slicing"]["nyquist_regions"])
@@ -431,7 +431,7 @@ def run(args):
             except slicer.SlicerError as exc:
                 d["quality_error"] = f"{type(exc).__name__}: {exc}"
                 print(f"   quality not measured: {exc}", flush=True)
-        frames = bench_frames(renderer, mesh, view, field, tf, args.regions, cfg["repeat"],
+        frames = bench_frames(renderer, mesh, view, tf, field, args.regions, cfg["repeat"],
                               "after peers", frames)
         d["frames"] = frames
         for s, e in frames.items():

@@ -60,7 +60,7 @@ def image_error(reference, image):
     return d.delta_e_mean, d.delta_e_p95
 
 
-def render_levels(renderer, stacks, tf, view, rounds):
+def render_levels(renderer, stacks, view, tf, rounds):
     """Images and timings of every level, frames interleaved across levels.
 
     One warm-up frame per level, then ``rounds`` rounds of one frame per level,
@@ -128,7 +128,7 @@ def study_one(dataset, label, regions, note, mesh, view, tf, levels, renderer, r
         })
     images, stacks = [], [lv.stack for lv in ls]
     if renderer is not None:
-        images, timings = render_levels(renderer, stacks, tf, view, repeat)
+        images, timings = render_levels(renderer, stacks, view, tf, repeat)
         full_draw = timings[0]["draw_min"]
         for row, rgba, t in zip(rows, images, timings):
             row.update({"draw_ms": 1e3 * t["draw_min"], "draw_ms_median": 1e3 * t["draw_median"],
