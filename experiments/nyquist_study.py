@@ -1,43 +1,38 @@
-"""The Nyquist study (issue 6): does image error stop improving at the Nyquist
-plane count, and does adaptive slicing reach Nyquist quality with fewer planes?
+"""The Nyquist study: does image error stop improving at the Nyquist plane count,
+and does adaptive slicing reach Nyquist quality with fewer planes?
 
-For each dataset and view: the exact reference (:mod:`slicer.reference`); the
-slicing renderer (OpenGL, float read-back) at 32, 50, 72 and 100 regions, at the
-Nyquist count ``N`` and at 2N and 4N where a stated triangle budget allows; adaptive
-slicing (:mod:`slicer.adaptive`) at matched plane budgets; VTK's unstructured mappers
-(:mod:`slicer.peers`) as a cross-check of the reference. Every image is compared with
-the reference over the pixels where either shows something: CIEDE2000 mean and 95th
-percentile, PSNR, SSIM; plus missed tets, planes, triangles and time.
+For each dataset and view: the exact reference, renders through :func:`slicer.render`
+at the paper's counts, at the Nyquist count N and above it, adaptive slicing at matched
+plane budgets, and VTK's mappers as a cross-check, each compared with the reference
+(CIEDE2000, PSNR, SSIM). Outputs go to ``--out``; ``--update-docs`` writes the
+"Image quality and the Nyquist hypothesis" section of ``docs/results.md``. Method and
+reading: ``docs/quality.md``.
 
-Writes (into ``--out``, default ``experiments/results/nyquist``): ``nyquist_study.csv``,
-``nyquist_study.json``, ``peers.csv``, ``error_vs_planes.png``, one image grid with
-Delta E heat maps per dataset and view (``grid_<dataset>_<view>.png``), and
-``nyquist_study.md`` (the tables and the answer); ``--update-docs`` puts that into the
-"Image quality and the Nyquist hypothesis" section of ``docs/results.md``.
-
-    python -m experiments.nyquist_study                  # the full study (about an hour here)
+    python -m experiments.nyquist_study                  # the full study (about an hour)
     python -m experiments.nyquist_study --quick          # a small mesh, seconds (the test)
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import hashlib
 import json
-import os
-import platform
+import shutil
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from experiments._util import json_default
+import slicer
+from experiments import nyquist_report
+from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
+                               json_default, machine_info, update_section, write_csv)
+from slicer.constants import RENDERERS
 
-RESULTS = Path(__file__).resolve().parent / "results" / "nyquist"
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "results.md"
-SECTION = "## Image quality and the Nyquist hypothesis"
+RESULTS = ROOT / "experiments" / "results" / "nyquist"
+DOCS = RESULTS_MD
+SECTION = nyquist_report.SECTION
 
 UNIFORM = (32, 50, 72, 100)
 MULTIPLES = (1, 2, 4)
@@ -48,37 +43,29 @@ DATASETS = ("spx", "bluntfin", "default")
 #: Triangles a single render may have (llvmpipe, 2 shared cores, a few GB of RAM).
 MAX_TRIANGLES = 25_000_000
 RELAXED = 16
-#: Top of the heat maps' shared colour scale (Delta E above it saturates).
-GRID_VMAX = 3.0
 
 
 # ------------------------------------------------------------------ set-up
 def _configs(args):
     """(name, mesh, view, tf, label) for every dataset and view of the run."""
-    from slicer.errors import DatasetError
-    from slicer.io import load_mesh
-    from slicer.scene import Scene, dataset_defaults
-
     out = []
     if args.quick:
         from slicer.io.default_mesh import default_mesh
         from slicer.transfer import default_transfer
-        from slicer.view import View
         mesh = default_mesh(8, 16, 8)
         tf = default_transfer(mesh)
-        from dataclasses import replace
         tf = replace(tf, unit_distance=tf.unit_distance / 4)
         for vname, kw in VIEWS.items():
-            out.append(("small", mesh, View.default(mesh, **kw), tf, vname))
+            out.append(("small", mesh, slicer.View.default(mesh, **kw), tf, vname))
         return out, []
     skipped = []
     for name in args.datasets:
         try:
-            mesh = load_mesh(name, data_dir=args.data_dir)
-        except DatasetError as exc:
+            ds = dataset_scene(name, args.data_dir)
+        except slicer.DatasetError as exc:
             skipped.append(f"{name}: {exc}")
             continue
-        base = Scene(source=name).with_defaults(dataset_defaults(name))
+        base = ds.scene
         views = args.views.get(name, list(VIEWS)) if isinstance(args.views, dict) else VIEWS
         for vname, kw in VIEWS.items():
             if vname not in views:
@@ -87,8 +74,7 @@ def _configs(args):
             if kw and base.azimuth:
                 scene = base.override(azimuth=base.azimuth + kw["azimuth"],
                                       elevation=(base.elevation or 0) + kw["elevation"])
-            tf = scene.make_tf(mesh)
-            out.append((name, mesh, scene.make_view(mesh), tf, vname))
+            out.append((name, ds.mesh, scene.make_view(ds.mesh), scene.make_tf(ds.mesh), vname))
     return out, skipped
 
 
@@ -149,77 +135,26 @@ def _plan(mesh, view, tf, args):
     return nyq, plan, skipped
 
 
-def _reference(name, vname, mesh, view, tf, size, cache_dir, use_cache):
-    """The exact reference, cached on disk by a hash of everything that defines it."""
-    from slicer.render.result import RenderResult
-    from slicer.render.reference import render_reference
-
-    key = json.dumps({"mesh": [mesh.source, mesh.n_points, mesh.n_tets,
-                               float(np.sum(mesh.points))],
-                      "view": view.to_dict(), "tf": tf.to_dict(), "size": list(size)},
-                     sort_keys=True, default=float)
-    h = hashlib.sha256(key.encode()).hexdigest()[:16]
-    path = Path(cache_dir) / f"ref_{name}_{vname}_{size[0]}x{size[1]}_{h}.npz"
-    if use_cache and path.exists():
-        with np.load(path) as z:
-            return RenderResult(z["rgba"], (0.0, 0.0, 0.0), {"total": float(z["seconds"])}, 0,
-                                0, {"stats": json.loads(str(z["stats"])), "cached": True})
-    r = render_reference(mesh, view, tf, size, progress=sys.stderr.isatty())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, rgba=r.rgba, seconds=r.seconds["total"],
-                        stats=json.dumps(r.meta["stats"]))
-    return r
-
-
-class _Backend:
-    """The GL renderer, or the software compositor where no context can be made."""
-
-    def __init__(self, size, want):
-        self.size = size
-        self.name = want
-        self.renderer = None
-        if want == "gl":
-            from slicer.errors import RenderError
-            try:
-                from slicer.render.gl import shared_renderer
-                self.renderer = shared_renderer(size)
-            except (ImportError, RenderError) as exc:
-                print(f"nyquist_study: no OpenGL ({exc}); using the software compositor",
-                      file=sys.stderr)
-                self.name = "software"
-
-    def render(self, mesh, view, regions, tf):
-        from slicer.composite import RenderResult, composite_stack
-        from slicer.slicing import slice_mesh
-        if self.renderer is not None:
-            r = self.renderer.render(mesh, view, regions, tf)
-            return r, r.meta["stack"].stats
-        t0 = time.perf_counter()
-        stack = slice_mesh(mesh, view, regions)
-        t1 = time.perf_counter()
-        r = composite_stack(stack, tf, view, self.size)
-        sec = dict(r.seconds, slice=t1 - t0, total=r.seconds["total"] + t1 - t0)
-        return RenderResult(r.rgba, r.background, sec, r.n_planes, r.n_triangles), stack.stats
-
-
 # ------------------------------------------------------------------ running
-def run_config(name, mesh, view, tf, vname, args, backend):
+def run_config(name, mesh, view, tf, vname, args):
     from scipy.ndimage import binary_erosion
+    from tqdm.auto import tqdm
 
-    from slicer.metrics import compare
     from slicer.render.peers import render_peers
 
     size = args.size
     t0 = time.perf_counter()
-    ref = _reference(name, vname, mesh, view, tf, size, args.cache, not args.no_cache)
+    ref = cached_reference(mesh, view, tf, size, name=f"{name}_{vname}",
+                           use_cache=not args.no_cache)
     ref_seconds = ref.seconds["total"]
     ref_img = ref.image
     nyq, plan, skipped = _plan(mesh, view, tf, args)
     rows, keep = [], {}
-    from tqdm.auto import tqdm
     for item in tqdm(plan, desc=f"{name}/{vname}", leave=False, disable=not sys.stderr.isatty()):
-        r, stats = backend.render(mesh, view, item["regions"], tf)
-        c = compare(ref_img, r.image, mask="foreground")
+        r = slicer.render(mesh, view, tf, regions=item["regions"], size=size,
+                          renderer=args.renderer)
+        stats = r.meta["stack"].stats
+        c = slicer.compare(ref_img, r.image, mask="foreground")
         rows.append({
             "dataset": name, "view": vname, "kind": item["kind"], "planes": item["planes"],
             "nyquist": nyq, "multiple": round(item["multiple"], 4),
@@ -227,7 +162,7 @@ def run_config(name, mesh, view, tf, vname, args, backend):
             "ssim": c.ssim, "missed_tets": stats.missed_tets, "n_tets": stats.n_tets,
             "triangles": r.n_triangles, "seconds_slice": r.seconds["slice"],
             "seconds_draw": r.seconds["draw"] + r.seconds["upload"] + r.seconds["readback"],
-            "seconds_total": r.seconds["total"], "backend": backend.name})
+            "seconds_total": r.seconds["total"], "renderer": r.meta["renderer"]})
         keep[(item["kind"], item["planes"])] = (r.image, c)
         del r
     peers_rows = []
@@ -242,14 +177,14 @@ def run_config(name, mesh, view, tf, vname, args, backend):
                    "seconds_first": p.seconds.get("first", p.seconds.get("wall")),
                    "seconds_frame": p.seconds.get("median")}
             if p.ok:
-                c = compare(ref_img, p.image, mask="foreground")
-                ci = compare(ref_img, p.image, mask=inner)
+                c = slicer.compare(ref_img, p.image, mask="foreground")
+                ci = slicer.compare(ref_img, p.image, mask=inner)
                 row.update(delta_e_mean=c.delta_e_mean, delta_e_p95=c.delta_e_p95,
                            delta_e_mean_interior=ci.delta_e_mean,
                            delta_e_p95_interior=ci.delta_e_p95, psnr=c.psnr, ssim=c.ssim)
                 keep[("peer", pname)] = (p.image, c)
             peers_rows.append(row)
-    _grid(name, vname, ref_img, keep, nyq, args)
+    nyquist_report.grid(name, vname, ref_img, keep, nyq, args)
     return {"dataset": name, "view": vname, "nyquist": nyq, "n_tets": mesh.n_tets,
             "e_min": mesh.e_min, "reference_seconds": ref_seconds,
             "reference_stats": ref.meta.get("stats"), "rows": rows, "peers": peers_rows,
@@ -304,318 +239,14 @@ def slab_check(args):
     return rows
 
 
-def _slab_markdown(rows):
-    lines = ["The analytic case for every renderer (`python -m experiments.nyquist_study "
-             "--slab-only`): a slab of constant scalar, thickness 0.7, opacity 1.5 per unit "
-             "distance, 64×64; every interior pixel should be exactly "
-             f"{rows[0]['exact_alpha']:.4f}. Errors in alpha (VTK reads back 8 bits: "
-             "±2/255 = 0.008 is rounding):", "",
-             "| grid | renderer | status | mean error | max abs error | pixels off by > 2/255 |",
-             "|---|---|---|---|---|---|"]
-    for r in rows:
-        grid = "regular" if r["jitter"] == 0 else f"interior vertices moved ({r['jitter']})"
-        if r["status"] == "ok":
-            lines.append(f"| {grid} | {r['renderer']} | ok | {r['mean_error']:+.4f} | "
-                         f"{r['max_error']:.4f} | {100 * r['off_pixels']:.0f}% |")
-        else:
-            lines.append(f"| {grid} | {r['renderer']} | {r['status']} | – | – | – |")
-    return "\n".join(lines + [""])
-
-
-# ------------------------------------------------------------------ figures
-def _grid(name, vname, ref_img, keep, nyq, args):
-    """Reference, relaxed (32), Nyquist, the best adaptive below N/2, and the finest
-    uniform: images on top, Delta E heat maps (one shared scale) below."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    cols = [("reference", None)]
-    uni = sorted(p for k, p in keep if k in ("uniform", "nyquist", "above-nyquist"))
-    if uni:
-        cols.append(("relaxed", ("uniform", uni[0])) if ("uniform", uni[0]) in keep else
-                    ("uniform", ("nyquist", uni[0])))
-    if ("nyquist", nyq) in keep:
-        cols.append(("Nyquist", ("nyquist", nyq)))
-    ad = sorted(p for k, p in keep if k == "adaptive")
-    if ad:
-        pick = [p for p in ad if p <= nyq // 2] or ad
-        cols.append(("adaptive", ("adaptive", pick[-1])))
-    above = [p for k, p in keep if k == "above-nyquist"]
-    if above:
-        cols.append((f"{max(above) // nyq}x Nyquist", ("above-nyquist", max(above))))
-    vmax = GRID_VMAX
-    fig, axes = plt.subplots(2, len(cols), figsize=(3.0 * len(cols), 6.4), squeeze=False)
-    cmap = matplotlib.colormaps["magma"]
-    im = None
-    for j, (title, key) in enumerate(cols):
-        ax, hx = axes[0, j], axes[1, j]
-        if key is None:
-            ax.imshow(np.clip(ref_img, 0, 1))
-            ax.set_title("exact reference", fontsize=9)
-            hx.axis("off")
-        else:
-            img, c = keep[key]
-            ax.imshow(np.clip(img, 0, 1))
-            ax.set_title(f"{title}: {key[1]} planes", fontsize=9)
-            im = hx.imshow(c.delta_e, cmap=cmap, vmin=0, vmax=vmax, interpolation="nearest")
-            hx.set_title(f"ΔE mean {c.delta_e_mean:.2f}, p95 {c.delta_e_p95:.2f}", fontsize=8)
-        for a in (ax, hx):
-            a.set_xticks([])
-            a.set_yticks([])
-    if im is not None:
-        cb = fig.colorbar(im, ax=axes[1, :].tolist(), fraction=0.02, pad=0.01)
-        cb.set_label("CIEDE2000 ΔE")
-    fig.suptitle(f"{name} ({vname} view): Nyquist count N = {nyq}", fontsize=10)
-    fig.savefig(args.out / f"grid_{name}_{vname}.png", dpi=90)
-    plt.close(fig)
-
-
-def _plot(results, args):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    n = len(results)
-    cols = min(n, 3)
-    rows_ = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows_, cols, figsize=(4.6 * cols, 3.6 * rows_), squeeze=False)
-    for ax, res in zip(axes.ravel(), results):
-        rows = res["rows"]
-        uni = sorted((r for r in rows if not r["kind"].startswith("adaptive")),
-                     key=lambda r: r["planes"])
-        ad = sorted((r for r in rows if r["kind"] == "adaptive"), key=lambda r: r["planes"])
-        af = sorted((r for r in rows if r["kind"] == "adaptive-fine"), key=lambda r: r["planes"])
-        for data, style, lab in ((uni, "o-", "uniform (relaxed, Nyquist, above)"),
-                                 (ad, "s--", "adaptive, Δs ≥ Δs_o"),
-                                 (af, "^:", "adaptive, Δs ≥ Δs_o/4")):
-            if data:
-                x = [r["planes"] for r in data]
-                ax.plot(x, [r["delta_e_mean"] for r in data], style, label=f"{lab}: mean")
-                ax.plot(x, [r["delta_e_p95"] for r in data], style, alpha=0.4,
-                        label=f"{lab}: p95")
-        ax.axvline(res["nyquist"], color="k", ls=":", lw=1)
-        ax.text(res["nyquist"], ax.get_ylim()[1] if ax.has_data() else 1, " N",
-                va="top", fontsize=8)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("planes")
-        ax.set_ylabel("CIEDE2000 ΔE vs reference")
-        ax.set_title(f"{res['dataset']} ({res['view']} view), N = {res['nyquist']}", fontsize=9)
-        ax.grid(True, which="both", alpha=0.3)
-    for ax in axes.ravel()[n:]:
-        ax.axis("off")
-    axes.ravel()[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(args.out / "error_vs_planes.png", dpi=100)
-    plt.close(fig)
-
-
-# ------------------------------------------------------------------ answer
-def _answer(res):
-    """Plain statements from the numbers of one configuration."""
-    rows = res["rows"]
-    by = {(r["kind"], r["planes"]): r for r in rows}
-    nyq = res["nyquist"]
-    out = []
-    n = by.get(("nyquist", nyq))
-    above = sorted((r for r in rows if r["kind"] == "above-nyquist"), key=lambda r: r["planes"])
-    if n and above:
-        a = above[-1]
-        gain = 1 - a["delta_e_mean"] / n["delta_e_mean"] if n["delta_e_mean"] > 0 else 0.0
-        verdict = ("keeps improving" if gain > 0.2 else
-                   "barely improves" if gain > 0.05 else "stops improving")
-        out.append(f"from N = {nyq} to {a['planes']} planes ({a['multiple']:.0f}x) the mean "
-                   f"ΔE goes {n['delta_e_mean']:.3f} → {a['delta_e_mean']:.3f} "
-                   f"({100 * gain:.0f}% lower): error {verdict} past the Nyquist count")
-    elif n:
-        out.append(f"N = {nyq}: no finer run fitted the budget")
-    else:
-        out.append(f"the Nyquist count N = {nyq} is over the budget: not rendered")
-    ad = sorted((r for r in rows if r["kind"] == "adaptive"), key=lambda r: r["planes"])
-    if n and ad:
-        hit = [r for r in ad if r["delta_e_mean"] <= n["delta_e_mean"]]
-        if hit:
-            out.append(f"adaptive reaches the Nyquist mean ΔE ({n['delta_e_mean']:.3f}) with "
-                       f"{hit[0]['planes']} planes ({100 * hit[0]['planes'] / nyq:.0f}% of N; "
-                       f"ΔE {hit[0]['delta_e_mean']:.3f})")
-        else:
-            best = min(ad, key=lambda r: r["delta_e_mean"])
-            out.append(f"adaptive does not reach the Nyquist mean ΔE ({n['delta_e_mean']:.3f}) "
-                       f"below N; its best is {best['delta_e_mean']:.3f} at {best['planes']} "
-                       f"planes")
-    af = sorted((r for r in rows if r["kind"] == "adaptive-fine"), key=lambda r: r["planes"])
-    if n and af:
-        hit = [r for r in af if r["delta_e_mean"] <= n["delta_e_mean"]]
-        if hit:
-            out.append(f"adaptive without the Nyquist floor (Δs down to Δs_o/4) reaches it with "
-                       f"{hit[0]['planes']} planes ({100 * hit[0]['planes'] / nyq:.0f}% of N; "
-                       f"ΔE {hit[0]['delta_e_mean']:.3f})")
-        else:
-            best = min(af, key=lambda r: r["delta_e_mean"])
-            out.append(f"adaptive without the Nyquist floor does not reach it below N either "
-                       f"(best {best['delta_e_mean']:.3f} at {best['planes']} planes)")
-    pairs = [(by[("uniform", r["planes"])], r) for r in ad if ("uniform", r["planes"]) in by]
-    if pairs:
-        better = sum(a["delta_e_mean"] < u["delta_e_mean"] for u, a in pairs)
-        out.append(f"at matched budgets adaptive beats uniform in {better} of {len(pairs)} "
-                   f"cases (" + ", ".join(f"{u['planes']}: {u['delta_e_mean']:.3f} → "
-                                          f"{a['delta_e_mean']:.3f}" for u, a in pairs) + ")")
-    return out
-
-
-def _overall(results):
-    """The answer across configurations, from the numbers."""
-    out = []
-    slopes, at_n, at_32, gains = [], [], [], []
-    for res in results:
-        uni = sorted((r for r in res["rows"] if not r["kind"].startswith("adaptive")),
-                     key=lambda r: r["planes"])
-        if len(uni) >= 3:
-            x = np.log([r["planes"] for r in uni])
-            y = np.log([max(r["delta_e_mean"], 1e-12) for r in uni])
-            slopes.append(float(np.polyfit(x, y, 1)[0]))
-        by = {(r["kind"], r["planes"]): r for r in res["rows"]}
-        if ("nyquist", res["nyquist"]) in by:
-            at_n.append(by[("nyquist", res["nyquist"])]["delta_e_mean"])
-        k32 = by.get(("uniform", 32))
-        if k32:
-            at_32.append((k32["delta_e_mean"], k32["delta_e_p95"]))
-        for r in res["rows"]:
-            u = by.get(("uniform", r["planes"]))
-            if r["kind"] == "adaptive" and u and u["delta_e_mean"] > 0:
-                gains.append(1 - r["delta_e_mean"] / u["delta_e_mean"])
-    if slopes:
-        out.append(f"- **Error does not stop improving at the Nyquist count.** With uniform "
-                   f"spacing the mean ΔE falls as planes^{np.mean(slopes):.2f} (fitted "
-                   f"exponents {min(slopes):.2f} to {max(slopes):.2f}: first order, the slab "
-                   "a plane stands for straddles cell and mesh boundaries) through N and on to "
-                   "4N, with no plateau at N.")
-    if at_n:
-        out.append(f"- At the Nyquist count the mean ΔE is {min(at_n):.3f}–{max(at_n):.3f}, far "
-                   "below a just-noticeable difference (about 1): Nyquist images are "
-                   "indistinguishable from the exact ones, and so are images with a few times "
-                   "fewer planes.")
-    if at_32:
-        out.append(f"- The paper's relaxed 32 regions give mean ΔE "
-                   f"{min(m for m, _ in at_32):.2f}–{max(m for m, _ in at_32):.2f} (p95 "
-                   f"{min(p for _, p in at_32):.2f}–{max(p for _, p in at_32):.2f}): "
-                   "comparable on average, visibly different in places (p95 above 1).")
-    if gains:
-        out.append(f"- Adaptive slicing at the same plane budget lowers the mean ΔE by "
-                   f"{100 * min(gains):.0f}–{100 * max(gains):.0f}% (median "
-                   f"{100 * float(np.median(gains)):.0f}%) in {sum(g > 0 for g in gains)} of "
-                   f"{len(gains)} cases: worth about a fifth more planes, not a factor. With the "
-                   "paper's floor (Δs ≥ Δs_o) it never reached the Nyquist error below N in "
-                   "these scenes (per-scene lines below; without the floor once, spx oblique).")
-    return out
-
-
-def _fmt(x, nd=3):
-    if isinstance(x, float):
-        if np.isinf(x):
-            return "∞"
-        return f"{x:.{nd}f}"
-    return str(x)
-
-
-def _markdown(results, skipped_data, args, command):
-    lines = [SECTION, "",
-             f"Command: `{command}` ({args.size[0]}×{args.size[1]}, "
-             f"{'OpenGL (llvmpipe)' if results and results[0]['rows'] and results[0]['rows'][0]['backend'] == 'gl' else 'software compositor'}"
-             f", foreground pixels; written by the script). Figures: "
-             f"`{_rel(args.out / 'error_vs_planes.png')}` and "
-             f"`{_rel(args.out)}/grid_<dataset>_<view>.png`. The exact reference, its "
-             "error and the VTK cross-check are described in [quality.md](quality.md).", ""]
-    rel = "img/nyquist" if getattr(args, "update_docs", False) else _doc_rel(args.out)
-    lines += [f"![error against planes]({rel}/error_vs_planes.png)", ""]
-    grids = [f"[{res['dataset']}, {res['view']} view]({rel}/grid_{res['dataset']}_{res['view']}.png)"
-             for res in results]
-    if grids:
-        lines += ["Image grids (reference; relaxed, Nyquist, adaptive, finest uniform; ΔE heat "
-                  "maps on one scale, 0–3): " + ", ".join(grids) + ".", ""]
-    lines += ["**What the data says.**", ""] + _overall(results) + [""]
-    for res in results:
-        for s in _answer(res):
-            lines.append(f"- {res['dataset']} ({res['view']} view): {s}.")
-    lines.append("")
-    lines += ["| dataset | view | kind | planes | × N | ΔE mean | ΔE p95 | PSNR dB | SSIM | "
-              "missed tets | triangles | s (slice + draw) |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for res in results:
-        order = {"uniform": 0, "nyquist": 0, "above-nyquist": 0, "adaptive": 1,
-                 "adaptive-fine": 2}
-        for r in sorted(res["rows"], key=lambda r: (order.get(r["kind"], 3), r["planes"])):
-            lines.append(
-                f"| {r['dataset']} | {r['view']} | {r['kind']} | {r['planes']} | "
-                f"{r['multiple']:.2f} | {_fmt(r['delta_e_mean'])} | {_fmt(r['delta_e_p95'])} | "
-                f"{_fmt(r['psnr'], 1)} | {_fmt(r['ssim'], 4)} | {r['missed_tets']:,} | "
-                f"{r['triangles']:,} | {r['seconds_total']:.2f} |")
-    lines.append("")
-    notes = [f"{res['dataset']} ({res['view']}): {s['kind']} {s['planes']} planes skipped, "
-             f"{s['reason']}" for res in results for s in res["skipped"]]
-    notes += [f"not run: {s}" for s in skipped_data]
-    if notes:
-        lines += ["Not rendered (stated budget):", ""] + [f"- {n}" for n in notes] + [""]
-    peers = [p for res in results for p in res["peers"]]
-    if peers:
-        lines += ["VTK's mappers against the reference (same scene; ΔE over the foreground "
-                  "and over the interior, 2 pixels in from the silhouette):", "",
-                  "| dataset | view | peer | status | ΔE mean | ΔE p95 | interior mean | "
-                  "interior p95 | first frame s |", "|---|---|---|---|---|---|---|---|---|"]
-        for p in peers:
-            lines.append(
-                f"| {p['dataset']} | {p['view']} | {p['peer']} | {p['status']}"
-                f"{' (' + p['message'] + ')' if p['message'] else ''} | "
-                f"{_fmt(p.get('delta_e_mean', '–'))} | {_fmt(p.get('delta_e_p95', '–'))} | "
-                f"{_fmt(p.get('delta_e_mean_interior', '–'))} | "
-                f"{_fmt(p.get('delta_e_p95_interior', '–'))} | "
-                f"{_fmt(p.get('seconds_first') or '–', 1)} |")
-        lines.append("")
-    slab = args.out / "peers_slab.json"
-    if slab.exists():
-        lines += [_slab_markdown(json.load(open(slab)))]
-    refs = ", ".join(f"{r['dataset']}/{r['view']} {r['reference_seconds']:.0f} s"
-                     for r in results)
-    lines += [f"Reference render times ({args.size[0]}×{args.size[1]}, cached runs show the "
-              f"first run's): {refs}. Machine: {platform.machine()}, {os.cpu_count()} cores "
-              "(shared), Python " + platform.python_version() + ".", ""]
-    return "\n".join(lines)
-
-
-def _doc_rel(p):
-    """``p`` relative to docs/ (for links in docs/results.md)."""
-    try:
-        return os.path.relpath(Path(p).resolve(), DOCS.parent)
-    except ValueError:
-        return str(p)
-
-
-def _rel(p):
-    try:
-        return str(Path(p).resolve().relative_to(Path(__file__).resolve().parents[1]))
-    except ValueError:
-        return str(p)
-
-
-def _update_docs(md, out=None):
+def _update_docs(md, out):
     """Replace this study's section of docs/results.md; copy its figures to docs/img/nyquist
     (experiments/results is not versioned)."""
-    if out is not None:
-        import shutil
-        img = DOCS.parent / "img" / "nyquist"
-        img.mkdir(parents=True, exist_ok=True)
-        for f in Path(out).glob("*.png"):
-            shutil.copyfile(f, img / f.name)
-    text = DOCS.read_text()
-    start = text.find(SECTION)
-    if start < 0:
-        text = text.rstrip() + "\n\n" + md + "\n"
-    else:
-        nxt = text.find("\n## ", start + len(SECTION))
-        end = len(text) if nxt < 0 else nxt + 1
-        text = text[:start] + md.rstrip() + "\n\n" + text[end:]
-    DOCS.write_text(text)
+    img = DOCS.parent / "img" / "nyquist"
+    img.mkdir(parents=True, exist_ok=True)
+    for f in Path(out).glob("*.png"):
+        shutil.copyfile(f, img / f.name)
+    update_section(DOCS, SECTION, md)
 
 
 # ------------------------------------------------------------------ main
@@ -634,7 +265,9 @@ def parse_args(argv=None):
     p.add_argument("--fine-floor", type=float, default=4.0, metavar="F",
                    help="also adaptive with spacing down to the Nyquist spacing / F "
                         "(kind adaptive-fine; 0: off; default 4)")
-    p.add_argument("--backend", choices=["gl", "software"], default="gl")
+    p.add_argument("--renderer", choices=("auto",) + RENDERERS, default="auto",
+                   help="image maker (default auto: OpenGL when a context can be made, else "
+                        "the software compositor)")
     p.add_argument("--peers", dest="peers", action="store_true", default=None,
                    help="run VTK's mappers (default: on, off with --quick)")
     p.add_argument("--no-peers", dest="peers", action="store_false")
@@ -665,8 +298,6 @@ def parse_args(argv=None):
     if args.peers is None:
         args.peers = not args.quick
     args.peer_names = PEERS
-    args.cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "slicer" \
-        / "reference"
     if args.quick:
         args.uniform, args.multiples = (8, 16, 32), (1, 2)
         args.adaptive_fractions = (0.25, 0.5)
@@ -685,43 +316,42 @@ def main(argv=None):
     if args.slab_only or args.from_json:
         return _rewrite(args)
     configs, skipped_data = _configs(args)
-    backend = _Backend(args.size, args.backend)
     results = []
     t0 = time.perf_counter()
     for name, mesh, view, tf, vname in configs:
-        res = run_config(name, mesh, view, tf, vname, args, backend)
+        res = run_config(name, mesh, view, tf, vname, args)
         results.append(res)
-        for s in _answer(res):
+        for s in nyquist_report.answer(res):
             print(f"{name} ({vname}): {s}")
     rows = [r for res in results for r in res["rows"]]
     if rows:
-        with open(args.out / "nyquist_study.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_csv(args.out / "nyquist_study.csv", rows)
     peers = [p for res in results for p in res["peers"]]
     if peers:
-        keys = sorted({k for p in peers for k in p}, key=lambda k: list(peers[0]).index(k)
-                      if k in peers[0] else 99)
-        with open(args.out / "peers.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(peers)
-    meta = {"command": command, "size": list(args.size), "backend": backend.name,
+        write_csv(args.out / "peers.csv", peers)
+    machine = machine_info()
+    machine["cpus"] = machine["cores"]
+    renderers = sorted({r["renderer"] for r in rows})
+    meta = {"command": command, "size": list(args.size), "renderer": ",".join(renderers),
             "max_triangles": args.max_triangles, "relaxed": args.relaxed,
             "skipped_datasets": skipped_data, "seconds": time.perf_counter() - t0,
-            "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                        "platform": platform.platform()}}
+            "machine": machine}
     with open(args.out / "nyquist_study.json", "w") as f:
         json.dump({"meta": meta, "results": results}, f, indent=1, default=json_default)
+    _report(results, args, meta)
+    print(f"wrote {args.out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def _report(results, args, meta):
+    """The plot, ``nyquist_study.md`` and (``--update-docs``) the docs section."""
     if results:
-        _plot(results, args)
-    md = _markdown(results, skipped_data, args, command)
+        nyquist_report.plot(results, args)
+    md = nyquist_report.markdown(results, meta.get("skipped_datasets", []), args,
+                                 meta["command"], meta)
     (args.out / "nyquist_study.md").write_text(md + "\n")
     if args.update_docs:
         _update_docs(md, args.out)
-    print(f"wrote {args.out} ({time.perf_counter() - t0:.0f} s)")
-    return 0
 
 
 def _rewrite(args):
@@ -730,25 +360,16 @@ def _rewrite(args):
         rows = slab_check(args)
         with open(args.out / "peers_slab.json", "w") as f:
             json.dump(rows, f, indent=1)
-        with open(args.out / "peers_slab.csv", "w", newline="") as f:
-            keys = ["jitter", "renderer", "status", "exact_alpha", "mean_error", "max_error",
-                    "off_pixels"]
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
-        print(_slab_markdown(rows))
+        write_csv(args.out / "peers_slab.csv", rows,
+                  ["jitter", "renderer", "status", "exact_alpha", "mean_error", "max_error",
+                   "off_pixels"])
+        print(nyquist_report.slab_markdown(rows))
     path = args.out / "nyquist_study.json"
     if not path.exists():
         return 0
     data = json.load(open(path))
-    results = data["results"]
     args.size = tuple(data["meta"]["size"])
-    command = data["meta"]["command"]
-    _plot(results, args)
-    md = _markdown(results, data["meta"].get("skipped_datasets", []), args, command)
-    (args.out / "nyquist_study.md").write_text(md + "\n")
-    if args.update_docs:
-        _update_docs(md, args.out)
+    _report(data["results"], args, data["meta"])
     return 0
 
 
