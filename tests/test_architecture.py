@@ -24,8 +24,7 @@ KNOWN_CYCLES = []
 KNOWN_LONG = set()
 #: Files with an ``except ImportError`` (or broader) around an import of slicer,
 #: lod or experiments, not yet removed.
-KNOWN_GUARDED = {"experiments/bench.py", "experiments/lod_study.py",
-                 "experiments/nyquist_study.py", "experiments/tables.py"}
+KNOWN_GUARDED = set()
 
 
 @pytest.fixture(scope="module")
@@ -141,15 +140,6 @@ def test_no_import_guard_around_our_own_modules():
     found = ig.guarded_own_imports(["slicer", "lod", "experiments", "tests"], root=ROOT)
     new = [f for f in found if f[0] not in KNOWN_GUARDED]
     assert not new, "\n".join(f"{p}:{line} {t}" for p, line, t in new)
-
-
-@pytest.mark.xfail(strict=True, reason="import guards around slicer modules in "
-                   "experiments/bench.py (context_info), lod_study.py (scene, metrics, "
-                   "render.gl, reference), nyquist_study.py (render.gl), tables.py "
-                   "(render.gl, transfer, io.datasets): for the experiments' owner")
-def test_known_import_guards_are_removed():
-    found = ig.guarded_own_imports(["experiments"], root=ROOT)
-    assert not {p for p, _, _ in found} & KNOWN_GUARDED
 
 
 def test_the_script_reports_what_the_tests_check(capsys, graph):

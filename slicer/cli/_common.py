@@ -72,8 +72,8 @@ def regions_for(mesh, view, args):
 def timed(fn, repeat=3, warmup=1):
     """Median wall time of ``repeat`` calls after ``warmup`` calls; returns (median, result)."""
     from ..timing import timed as _timed
-    median, _, result = _timed(fn, repeat, warmup)
-    return median, result
+    t = _timed(fn, repeat, warmup=warmup)
+    return t.median, t.result
 
 
 def parse_background(text):

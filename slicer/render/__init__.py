@@ -180,10 +180,11 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
 def _renderer(renderer, size):
     """The GL renderer to use (resized to ``size``), or None for the software one."""
     from ..constants import DEFAULT_IMAGE_SIZE
-    size = size or DEFAULT_IMAGE_SIZE
     if not isinstance(renderer, str):
-        renderer.resize(size)
+        if size is not None:
+            renderer.resize(size)
         return renderer
+    size = size or DEFAULT_IMAGE_SIZE
     if renderer not in ("auto",) + RENDERERS:
         raise RenderError(f"renderer must be one of auto, {', '.join(RENDERERS)}, "
                           f"got {renderer!r}")
