@@ -47,9 +47,6 @@ DEFAULT_IMAGE_SIZE = (512, 512)
 #: Largest image side any renderer accepts (the GL context may allow less).
 MAX_IMAGE_SIDE = 16384
 
-#: Relative tolerance used by tests comparing float64 slicing results of two
-#: methods (they share no arithmetic order guarantee).
-SLICE_ATOL = 1e-9
 
 #: A vertex whose depth is within this fraction of the depth extent of a
 #: slicing plane is moved onto the plane (so it is welded rather than giving a
@@ -150,24 +147,6 @@ REFERENCE_MAX_PAIRS = 1_000_000
 #: Default transfer-function ``unit_distance`` when a mesh has no registered
 #: one: this fraction of the mesh's bounds diagonal.
 DEFAULT_UNIT_DISTANCE_FRACTION = 0.1
-
-# ------------------------------------------------------------- Yagel et al. baseline
-#: Stated drift bound of Yagel et al.'s incremental intersection points: after
-#: ``n`` plane-to-plane increments a vertex's x, y, scalar and weight are within
-#: ``YAGEL_DRIFT_ULPS_PER_PLANE * (n + 4) * eps * scale`` of a direct recomputation
-#: from the edge's endpoints (``scale`` the largest magnitude of the quantity).
-#: One rounding of ``state + slope * dz`` per plane; tests/test_yagel.py checks it.
-YAGEL_DRIFT_ULPS_PER_PLANE = 1.0
-
-#: Largest per-channel difference allowed between the GL renderer (float32
-#: vertices, shader arithmetic and framebuffer) and the float64 software
-#: compositor on the same stack; measured up to 3e-6 on the default mesh.
-SOFTWARE_GL_ATOL = 1e-5
-
-#: Largest difference allowed between a rendered constant slab and its
-#: closed form 1 - exp(-a L / unit) (float32 compositing of up to a few
-#: hundred planes).
-ANALYTIC_OPACITY_ATOL = 1e-5
 
 # ------------------------------------------------------------- adaptive slicing
 #: Depth bins of the adaptive error model per Nyquist region (finer than any

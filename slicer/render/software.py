@@ -13,7 +13,7 @@ OpenGL, with the same conventions as :mod:`slicer.render.gl`:
 
 Arithmetic is float64; the GL path is float32, so they agree to about 1e-5
 except where a pixel centre lies within rounding of a cross-section's outline
-(``SOFTWARE_GL_ATOL`` in :mod:`slicer.constants`).
+(the tests hold them to 1e-5).
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ import pytest
 from _meshes import box_mesh
 from slicer.render.image import difference_image, load_png, save_png
 from slicer.render.software import composite_stack
-from slicer.constants import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
+from _tolerances import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
 from slicer.errors import RenderError
 from slicer.slicing import slice_mesh
 from slicer.stack import SliceStack, SliceStats

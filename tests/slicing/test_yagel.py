@@ -10,7 +10,9 @@ from hypothesis import strategies as st
 
 from slicer import SlicingError, View, ZRegions, slice_mesh
 from slicer.cli import main
-from slicer.constants import PLANE_SNAP_RTOL, YAGEL_DRIFT_ULPS_PER_PLANE
+from slicer.constants import PLANE_SNAP_RTOL
+
+from _tolerances import YAGEL_DRIFT_ULPS_PER_PLANE
 from slicer.slicing import slice_projected, snap_depths
 from slicer.slicing.yagel import CUT_COUNT, CUT_ORIENTED, CUT_TRIANGLES, slice_mesh_yagel
 from slicer.spacing import depth_range

@@ -1,0 +1,18 @@
+"""Tolerances of the tests (the library's own are in slicer.constants)."""
+
+#: Stated drift bound of Yagel et al.'s incremental intersection points: after
+#: ``n`` plane-to-plane increments a vertex's x, y, scalar and weight are within
+#: ``YAGEL_DRIFT_ULPS_PER_PLANE * (n + 4) * eps * scale`` of a direct recomputation
+#: from the edge's endpoints (``scale`` the largest magnitude of the quantity).
+#: One rounding of ``state + slope * dz`` per plane; tests/slicing/test_yagel.py checks it.
+YAGEL_DRIFT_ULPS_PER_PLANE = 1.0
+
+#: Largest per-channel difference allowed between the GL renderer (float32
+#: vertices, shader arithmetic and framebuffer) and the float64 software
+#: compositor on the same stack; measured up to 3e-6 on the default mesh.
+SOFTWARE_GL_ATOL = 1e-5
+
+#: Largest difference allowed between a rendered constant slab and its
+#: closed form 1 - exp(-a L / unit) (float32 compositing of up to a few
+#: hundred planes).
+ANALYTIC_OPACITY_ATOL = 1e-5
