@@ -37,6 +37,12 @@ SLICING_DEVICES = ("cpu", "gpu")
 #: Colour spaces colour interpolation can run in.
 COLOR_SPACES = ("srgb", "oklab", "cielab", "cam16ucs")
 
+#: Camera projections (``View.projection``, scene ``[view] projection``).
+PROJECTIONS = ("parallel", "perspective")
+
+#: Default vertical view angle of a perspective view, degrees (VTK's ``Camera.ViewAngle``).
+DEFAULT_VIEW_ANGLE = 30.0
+
 #: Slab opacity conventions (``opacity_model=``): VTK's unstructured mappers'
 #: ``1 - exp(-a ds / u)``, or VTK's image ray caster's ``1 - (1 - a)^(ds / u)``.
 OPACITY_MODELS = ("exponential", "vtk-image")
@@ -64,6 +70,12 @@ DEFAULT_BACKGROUND = (0.0, 0.0, 0.0)
 #: Default opacity convention: Max's emission-absorption with VTK's
 #: unstructured-mapper scaling, alpha' = 1 - exp(-opacity * ds / unit_distance).
 DEFAULT_OPACITY_MODEL = "exponential"
+
+#: Near plane of a perspective view, as a fraction of the camera's distance to the
+#: focal point: every renderer (and the reference) draws only view depths at least
+#: this far in front of the eye, so a camera inside the mesh never draws planes
+#: behind it, inverted (VTK's near-plane tolerance for 24-bit depth is the same 1e-3).
+PERSPECTIVE_NEAR_RTOL = 1e-3
 
 # ------------------------------------------------------------- levels of detail (lod)
 #: Reductions (fraction of the stack's triangles removed) of the default LoD levels.

@@ -14,6 +14,9 @@ write it; keep it exactly, extra keys are accepted)::
     elevation = 0.0               # degrees, VTK Camera.Elevation, applied after azimuth
     parallel_scale = "auto"       # half the view height; auto = half the bounds' diagonal
     focal_point = "auto"          # (extra) auto = the bounds' centre
+    projection = "parallel"       # or "perspective"
+    view_angle = 30.0             # degrees, vertical (perspective; VTK Camera.ViewAngle)
+    distance = "auto"             # eye to focal point (perspective); auto = VTK's ResetCamera
 
     [image]
     size = [512, 512]             # width, height
@@ -50,7 +53,7 @@ from dataclasses import dataclass, field as dc_field, replace
 import numpy as np
 
 from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
-    DEFAULT_REGIONS
+    DEFAULT_REGIONS, DEFAULT_VIEW_ANGLE, PROJECTIONS
 from .errors import SceneError
 from .files import atomic_write
 from .render.image import check_size
@@ -61,7 +64,8 @@ __all__ = ["Scene", "SceneError"]
 
 _KNOWN = {
     "mesh": {"source", "field", "cell_to_point"},
-    "view": {"direction", "view_up", "azimuth", "elevation", "parallel_scale", "focal_point"},
+    "view": {"direction", "view_up", "azimuth", "elevation", "parallel_scale", "focal_point",
+             "projection", "view_angle", "distance"},
     "image": {"size", "background"},
     "transfer": None,  # validated by TransferFunction.from_dict
     "slicing": {"method", "regions", "spacing", "clip", "bounds"},
@@ -87,6 +91,9 @@ class Scene:
     elevation: float | None = None
     parallel_scale: float | str | None = None
     focal_point: tuple | str | None = None
+    projection: str | None = None
+    view_angle: float | None = None
+    distance: float | str | None = None
     size: tuple | None = None
     background: tuple | None = None
     transfer: TransferFunction | None = None
@@ -128,6 +135,9 @@ class Scene:
                 parallel_scale=_auto(v.get("parallel_scale"), float),
                 focal_point=_auto(v.get("focal_point"), lambda x: _vec(x, 3,
                                                                       "view.focal_point")),
+                projection=_opt(v.get("projection"), str),
+                view_angle=_opt(v.get("view_angle"), _number("view.view_angle")),
+                distance=_auto(v.get("distance"), _number("view.distance")),
                 size=_size(im.get("size")),
                 background=_vec(im.get("background"), 3, "image.background"),
                 transfer=(TransferFunction.from_dict(d["transfer"]) if "transfer" in d
@@ -161,6 +171,16 @@ class Scene:
             raise SceneError(f"{where}image.background must be three values in [0, 1]")
         if self.clip is not None and not self.clip[0] <= self.clip[1]:
             raise SceneError(f"{where}slicing.clip must be [near, far] with near <= far")
+        if self.projection is not None and self.projection not in PROJECTIONS:
+            raise SceneError(f"{where}view.projection must be one of {', '.join(PROJECTIONS)}, "
+                             f"got {self.projection!r}")
+        if self.view_angle is not None and not 0 < self.view_angle < 180:
+            raise SceneError(f"{where}view.view_angle must be in (0, 180) degrees, "
+                             f"got {self.view_angle}")
+        if self.distance not in (None, "auto") and not (np.isfinite(self.distance)
+                                                        and self.distance > 0):
+            raise SceneError(f"{where}view.distance must be positive or \"auto\", "
+                             f"got {self.distance}")
 
     @classmethod
     def load(cls, path) -> "Scene":
@@ -196,6 +216,14 @@ class Scene:
                                   else float(self.parallel_scale))
         if self.focal_point not in (None, "auto"):
             view["focal_point"] = [float(x) for x in self.focal_point]
+        if self.projection is not None:
+            view["projection"] = self.projection
+        if self.view_angle is not None:
+            view["view_angle"] = float(self.view_angle)
+        if self.distance not in (None, "auto"):
+            view["distance"] = float(self.distance)
+        elif self.projection == "perspective":
+            view["distance"] = "auto"
         out["view"] = view
         image = {}
         if self.size is not None:
@@ -253,7 +281,8 @@ class Scene:
             if k in ("source", "path"):
                 continue
             mine = getattr(self, k)
-            if mine is None or (mine == "auto" and k in ("parallel_scale", "focal_point")):
+            if mine is None or (mine == "auto" and k in ("parallel_scale", "focal_point",
+                                                         "distance")):
                 theirs = getattr(defaults, k)
                 if theirs is not None:
                     kw[k] = theirs
@@ -266,18 +295,27 @@ class Scene:
     def make_view(self, mesh):
         """The :class:`View`: fitted to the mesh's bounds unless given."""
         from .view import View
+        from .view import reset_camera_distance
         direction = self.direction or (0.0, 0.0, -1.0)
         view_up = self.view_up or (0.0, 1.0, 0.0)
         ps = None if self.parallel_scale in (None, "auto") else float(self.parallel_scale)
+        proj = {}
+        if self.projection not in (None, "parallel") or self.view_angle is not None:
+            proj = dict(projection=self.projection or "parallel",
+                        view_angle=self.view_angle or DEFAULT_VIEW_ANGLE,
+                        distance=None if self.distance in (None, "auto") else self.distance)
         if self.focal_point in (None, "auto"):
             return View.fit(mesh.bounds, direction, view_up, azimuth=self.azimuth or 0.0,
-                            elevation=self.elevation or 0.0, parallel_scale=ps)
+                            elevation=self.elevation or 0.0, parallel_scale=ps, **proj)
+        b = np.asarray(mesh.bounds)
+        radius = 0.5 * float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
         if ps is None:
-            b = np.asarray(mesh.bounds)
-            ps = 0.5 * float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
+            ps = radius
+        if proj.get("projection") == "perspective" and proj["distance"] is None:
+            proj["distance"] = reset_camera_distance(radius, proj["view_angle"])
         return View.create(direction, view_up, focal_point=self.focal_point,
                            parallel_scale=ps, azimuth=self.azimuth or 0.0,
-                           elevation=self.elevation or 0.0)
+                           elevation=self.elevation or 0.0, **proj)
 
     def make_regions(self, mesh, view):
         """The :class:`ZRegions` of ``[slicing]`` (default 32 regions)."""
@@ -331,6 +369,15 @@ def _auto(x, conv):
     if x is None or (isinstance(x, str) and x.strip().lower() == "auto"):
         return None
     return conv(x)
+
+
+def _number(what):
+    """A converter to float that names the key when it fails."""
+    def conv(x):
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise SceneError(f"{what} must be a number, got {x!r}")
+        return float(x)
+    return conv
 
 
 def _vec(x, n, what):

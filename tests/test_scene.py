@@ -188,3 +188,95 @@ def test_cli_mesh_name_uses_the_dataset_transfer(tmp_path, capsys, gl_context):
     want = load_scene("default").transfer
     assert isinstance(want, TransferFunction)  # the embedded dataset registers one
     assert s.transfer == want
+
+
+# --------------------------------------------------------------- perspective
+PERSPECTIVE = LAYOUT.replace('parallel_scale = "auto"', '''parallel_scale = "auto"
+projection = "perspective"
+view_angle = 40.0
+distance = "auto"''')
+
+
+def test_perspective_keys_parse_and_make_the_view(default_mesh):
+    s = Scene.from_dict(tomllib.loads(PERSPECTIVE))
+    assert (s.projection, s.view_angle, s.distance) == ("perspective", 40.0, None)  # auto
+    v = s.make_view(default_mesh)
+    r = 0.5 * np.linalg.norm(np.ptp(default_mesh.bounds, 1))
+    assert v.perspective and v.view_angle == 40.0
+    assert v.distance == pytest.approx(r / np.sin(np.radians(20)))       # VTK's ResetCamera
+    v = s.override(distance=3.5, focal_point=(0.1, 0.0, 0.2)).make_view(default_mesh)
+    assert v.distance == 3.5 and np.allclose(v.camera_position(), [0.1, 0.0, 3.7])
+    v = s.override(focal_point=(0.1, 0.0, 0.2)).make_view(default_mesh)   # given focal point
+    assert v.distance == pytest.approx(r / np.sin(np.radians(20)))
+    # a scene without the keys is parallel, as before
+    assert not Scene.from_dict(tomllib.loads(LAYOUT)).make_view(default_mesh).perspective
+
+
+@pytest.mark.parametrize("kw", [dict(projection="perspective"),
+                                dict(projection="perspective", view_angle=55.0),
+                                dict(projection="perspective", view_angle=20.0, distance=4.25),
+                                dict(projection="parallel", view_angle=35.0)])
+def test_round_trip_of_the_projection_keys(tmp_path, kw):
+    s = Scene.from_dict(tomllib.loads(LAYOUT)).override(**kw)
+    path = s.save(tmp_path / "scene.toml")
+    back = Scene.load(path)
+    assert back == s and back.to_dict() == s.to_dict()
+    view = tomllib.loads((tmp_path / "scene.toml").read_text())["view"]
+    for k, v in kw.items():
+        assert view[k] == v
+    if kw["projection"] == "perspective" and "distance" not in kw:
+        assert view["distance"] == "auto"
+    assert "distance" not in view or kw["projection"] == "perspective"
+
+
+def test_scenes_without_projection_keys_write_none():
+    """Existing scenes save as before: no new keys appear."""
+    s = Scene.from_dict(tomllib.loads(LAYOUT))
+    assert not {"projection", "view_angle", "distance"} & set(s.to_dict()["view"])
+
+
+@pytest.mark.parametrize("text, match", [
+    ('projection = "fisheye"', "view.projection must be one of parallel, perspective"),
+    ("view_angle = 180.0", r"view.view_angle must be in \(0, 180\)"),
+    ("view_angle = 0", r"view.view_angle must be in \(0, 180\)"),
+    ('view_angle = "wide"', "view.view_angle must be a number"),
+    ("distance = -2.0", 'view.distance must be positive or "auto"'),
+    ('distance = "far"', "view.distance must be a number"),
+])
+def test_bad_projection_keys_raise_clear_errors(tmp_path, text, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(LAYOUT.replace('parallel_scale = "auto"', 'parallel_scale = "auto"\n' + text))
+    with pytest.raises(SceneError, match=match):
+        Scene.load(p)
+
+
+def test_cli_perspective_options_override_the_scene_file(tmp_path, capsys, gl_context):
+    scene = tmp_path / "in.toml"
+    scene.write_text(LAYOUT.replace("regions = 32", "regions = 12")
+                     .replace("size = [512, 512]", "size = [24, 20]"))
+    saved, img, img2 = tmp_path / "out.toml", tmp_path / "a.png", tmp_path / "b.png"
+    rc, out = _run(capsys, "render", str(scene), "--view-angle", "45", "--repeat", "1",
+                   "--save-scene", str(saved), "--out", str(img))
+    assert rc == 0, out.err
+    s = Scene.load(saved)
+    assert (s.projection, s.view_angle, s.distance) == ("perspective", 45.0, None)
+    rc, out = _run(capsys, "render", str(saved), "--repeat", "1", "--out", str(img2))
+    assert rc == 0
+    from slicer.render.image import load_png
+    a, b = load_png(img), load_png(img2)
+    assert np.array_equal(a, b)                      # the saved scene reproduces the image
+    rc, out = _run(capsys, "render", str(saved), "--parallel", "--repeat", "1", "--out",
+                   str(img2))
+    assert rc == 0 and not np.array_equal(load_png(img2), a)
+    rc, out = _run(capsys, "render", str(scene), "--perspective", "--repeat", "1", "--out",
+                   str(img2), "--save-scene", str(saved))
+    assert rc == 0 and Scene.load(saved).view_angle is None
+    assert Scene.load(saved).make_view(__import__("slicer").load_mesh("default")).view_angle == 30
+
+
+def test_cli_projection_errors_are_one_line(capsys):
+    rc, out = _run(capsys, "render", "default", "--parallel", "--view-angle", "40")
+    assert rc == 1 and out.err.strip().count("\n") == 0
+    assert "--view-angle applies to perspective views" in out.err
+    rc, out = _run(capsys, "reference", "default", "--view-angle", "200", "--size", "8x8")
+    assert rc == 1 and "view_angle must be in (0, 180)" in out.err

@@ -29,6 +29,32 @@ def add_view(p):
                    help="degrees, applied after azimuth (VTK Camera.Elevation)")
 
 
+def add_projection(p):
+    """``--perspective`` / ``--parallel`` and ``--view-angle`` (the scene's ``[view]``
+    projection and view_angle)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--perspective", action="store_const", const="perspective",
+                   dest="projection", default=None,
+                   help="perspective projection (VTK ParallelProjectionOff); the camera "
+                        "distance is the scene's, else VTK's ResetCamera distance")
+    g.add_argument("--parallel", action="store_const", const="parallel", dest="projection",
+                   help="parallel projection (the default; overrides a scene file's)")
+    p.add_argument("--view-angle", type=float, default=None, metavar="A",
+                   help="vertical view angle in degrees, in (0, 180) (default 30, VTK "
+                        "Camera.ViewAngle); implies --perspective")
+
+
+def projection_of(args):
+    """(projection, view_angle) the options ask for (None where not given)."""
+    from ..errors import ViewError
+    projection, angle = getattr(args, "projection", None), getattr(args, "view_angle", None)
+    if angle is not None:
+        if projection == "parallel":
+            raise ViewError("--view-angle applies to perspective views, not --parallel")
+        projection = "perspective"
+    return projection, angle
+
+
 def add_spacing(p):
     g = p.add_mutually_exclusive_group()
     g.add_argument("--regions", "-n", type=int, metavar="N", help="number of z-regions (planes)")

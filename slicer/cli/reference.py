@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..constants import COLOR_SPACES
-from ._common import add_common, add_mesh, add_view
+from ._common import add_common, add_mesh, add_projection, add_view
 
 
 def register(sub):
@@ -18,6 +18,7 @@ def register(sub):
                     "out, size, seconds, segments, pieces, pairs, anomalies, range.")
     add_mesh(p)
     add_view(p)
+    add_projection(p)
     p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset; replaces the colours, keeps the opacity")

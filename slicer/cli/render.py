@@ -10,7 +10,8 @@ from ..constants import BACKENDS, COLOR_SPACES, OPACITY_MODELS, RENDERERS, SLICI
     SLICING_METHODS
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
-from ._common import add_common, add_mesh, add_spacing, add_view, parse_background
+from ._common import add_common, add_mesh, add_projection, add_spacing, add_view, \
+    parse_background, projection_of
 
 STAGES = ("slice", "upload", "draw", "readback", "total")
 
@@ -26,6 +27,7 @@ def register(sub):
     add_mesh(p)
     add_spacing(p)
     add_view(p)
+    add_projection(p)
     p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset (viridis, cividis, coolwarm, rainbow, grayscale); "
@@ -78,8 +80,10 @@ def build_scene(args):
     if not _is_path(scene.source):
         scene = scene.with_defaults(load_scene(scene.source))
     regions = "nyquist" if getattr(args, "nyquist", False) else getattr(args, "regions", None)
+    projection, view_angle = projection_of(args)
     return scene.override(
         field=args.field, azimuth=args.azimuth, elevation=args.elevation,
+        projection=projection, view_angle=view_angle,
         size=parse_size(args.size) if args.size is not None else None,
         background=parse_background(args.background), clip=tuple(args.clip) if args.clip else None,
         method=args.method, regions=regions, spacing=args.spacing,
@@ -197,7 +201,7 @@ def _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer):
     from ..slicing import slice_mesh
     t0 = time.perf_counter()
     stack = slice_mesh(mesh, view, regions, field=scene.field,
-                       method=scene.method or "zregion", clip=scene.clip)
+                       method=scene.method or "zregion", clip=view.clip_range(scene.clip))
     t1 = time.perf_counter()
     decimated = apply_lod(stack, _lod_level(args.lod))
     t2 = time.perf_counter()

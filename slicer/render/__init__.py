@@ -49,7 +49,8 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     field : str, optional
         Point field to render (default: the scene's, else the mesh's first).
     clip : (near, far), optional
-        Slice only the planes with view depth in ``[near, far]``.
+        Slice only the planes with view depth in ``[near, far]`` (a perspective
+        view also stops at its near plane, :meth:`View.clip_range`).
     method : {"zregion", "yagel", "brute"}, optional
     background : (3,) float, optional
         sRGB-encoded colour behind the volume (default black).
@@ -107,8 +108,8 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     if stack is None and (gl is None or slicing == "cpu" and lod is not None):
         from ..slicing import slice_mesh
         t0 = time.perf_counter()
-        stack = slice_mesh(mesh, view, regions, field=field, method=method, clip=clip,
-                           backend=backend)
+        stack = slice_mesh(mesh, view, regions, field=field, method=method,
+                           clip=view.clip_range(clip), backend=backend)
         t_slice = time.perf_counter() - t0
     else:
         t_slice = 0.0

@@ -7,7 +7,10 @@ uint32 index buffer of the stack's triangles **in reverse order**, so one
 draw call submits the farthest plane first: GL blends in submission order,
 which is back to front); each fragment classifies ``t`` through the transfer
 function's LUT (post-classification) and blends premultiplied ``over`` into a
-float RGBA framebuffer. The optical model is ``docs/optics.md``.
+float RGBA framebuffer. A perspective view adds each vertex's eye depth to
+the buffer and draws with the view's perspective matrix and per-fragment
+``ds / cos(theta)`` (the shaders compiled with ``PERSPECTIVE`` defined). The
+optical model is ``docs/optics.md``.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_
 from ..errors import RenderError
 from ..memory import check_fits, frame_bytes
 from .image import check_size
-from .optics import check_opacity_model, resolve_tf, vertex_spacing, vertex_t
+from .optics import check_opacity_model, front_triangles, perspective_matrix, ray_uniform, \
+    resolve_tf, vertex_depth, vertex_spacing, vertex_t
 from .result import RenderResult
 
 try:
@@ -41,9 +45,14 @@ _CONTEXT = None
 _CONTEXT_ERROR = None
 
 
-def shader(name) -> str:
-    """The source of ``shaders/<name>`` (e.g. ``composite.frag``)."""
-    return (_SHADERS / name).read_text()
+def shader(name, defines=()) -> str:
+    """The source of ``shaders/<name>`` (e.g. ``composite.frag``), with a
+    ``#define`` after the ``#version`` line for each name in ``defines``."""
+    text = (_SHADERS / name).read_text()
+    if not defines:
+        return text
+    version, _, rest = text.partition("\n")
+    return "\n".join([version] + [f"#define {d}" for d in defines] + [rest])
 
 
 def get_context():
@@ -135,14 +144,18 @@ class Renderer:
         self.size = None
         self._gpu = None           # GPU slicing (gpu_slicing.GpuSlicer, lazy)
         self._corrected = None     # corrected-LUT draw: program, texture, vertex array (lazy)
+        self._perspective = None   # perspective draw: program, vertex array (lazy)
+        self._uploaded_perspective = False
         self._uniform_ds = None
         self.resize(size)
 
-    def program(self, vertex, fragment, geometry=None):
+    def program(self, vertex, fragment, geometry=None, defines=()):
         """A GL program from the files ``shaders/<vertex>``, ``<fragment>`` (and
-        ``<geometry>``), compiled in this renderer's context."""
-        return self.ctx.program(vertex_shader=shader(vertex), fragment_shader=shader(fragment),
-                                geometry_shader=None if geometry is None else shader(geometry))
+        ``<geometry>``), compiled in this renderer's context with ``defines``."""
+        return self.ctx.program(vertex_shader=shader(vertex, defines),
+                                fragment_shader=shader(fragment, defines),
+                                geometry_shader=None if geometry is None
+                                else shader(geometry, defines))
 
     # ------------------------------------------------------------ lifetime
     def resize(self, size):
@@ -181,10 +194,10 @@ class Renderer:
                 setattr(self, name, None)
 
     def _release_buffers(self):
-        c = getattr(self, "_corrected", None)
-        if c is not None and c["vao"] is not None:
-            c["vao"].release()
-            c["vao"] = None
+        for c in (getattr(self, "_corrected", None), getattr(self, "_perspective", None)):
+            if c is not None and c["vao"] is not None:
+                c["vao"].release()
+                c["vao"] = None
         for name in ("vao", "vbo", "ibo"):
             obj = getattr(self, name, None)
             if obj is not None:
@@ -205,6 +218,9 @@ class Renderer:
             self._corrected["prog"].release()
             self._corrected["tex"].release()
             self._corrected = None
+        if self._perspective is not None:
+            self._perspective["prog"].release()
+            self._perspective = None
         for name in ("lut_texture", "prog"):
             obj = getattr(self, name, None)
             if obj is not None:
@@ -223,7 +239,7 @@ class Renderer:
             raise RenderError("this Renderer has been released")
 
     # ----------------------------------------------------------- stages
-    def upload(self, stack, tf):
+    def upload(self, stack, tf, view=None):
         """Upload a stack's vertices and reversed triangles, and the TF's LUT.
 
         Parameters
@@ -233,6 +249,10 @@ class Renderer:
             ``plane_spacing`` (k,)
         tf : TransferFunction
             With its range set (an unset one takes the stack's scalar range).
+        view : View, optional
+            Needed for a perspective view (draw it with the same one): each
+            vertex gets its eye depth, and planes behind the near plane are
+            left out. A parallel view (or None) uploads the stack as it is.
 
         Returns
         -------
@@ -243,11 +263,14 @@ class Renderer:
         tf = resolve_tf(tf, stack)
         self._upload_lut(tf)
         verts = np.asarray(stack.vertices)
-        data = np.empty((len(verts), 4), np.float32)
+        persp = view is not None and view.perspective
+        data = np.empty((len(verts), 5 if persp else 4), np.float32)
         with np.errstate(over="ignore"):  # values beyond float32 become inf: refused below
             data[:, 0:2] = verts[:, :2]
             data[:, 2] = vertex_t(stack, tf)
             data[:, 3] = vertex_spacing(stack)
+            if persp:
+                data[:, 4] = eye = view.eye_depth(vertex_depth(stack))
         if not np.isfinite(data).all():  # GL would draw them silently wrong, or not at all
             bad = int(np.count_nonzero(~np.isfinite(data).all(axis=1)))
             raise RenderError(f"{bad} stack vertices have NaN or infinite positions, "
@@ -257,14 +280,17 @@ class Renderer:
             raise RenderError("stack triangles index vertices out of range")
         if len(verts) >= 2 ** 32:
             raise RenderError("stack too large for 32-bit indices")
+        if persp:
+            tris = tris[front_triangles(tris, eye, view)]
         index = np.ascontiguousarray(tris[::-1], dtype=np.uint32)
         vb, ib = data.tobytes(), index.tobytes()
-        if len(vb) > self._vbo_bytes or len(ib) > self._ibo_bytes or self.vao is None:
+        if len(vb) > self._vbo_bytes or len(ib) > self._ibo_bytes or self.vbo is None:
             self._release_buffers()
             # grow geometrically so a sequence of similar stacks reallocates rarely
             self.vbo = self.ctx.buffer(reserve=max(len(vb) * 5 // 4, 64))
             self.ibo = self.ctx.buffer(reserve=max(len(ib) * 5 // 4, 64))
             self._vbo_bytes, self._ibo_bytes = self.vbo.size, self.ibo.size
+        if not persp and self.vao is None:  # (the perspective one is made by its draw)
             self.vao = self.ctx.vertex_array(
                 self.prog, [(self.vbo, "2f 1f 1f", "in_xy", "in_t", "in_ds")],
                 index_buffer=self.ibo, index_element_size=4)
@@ -273,6 +299,7 @@ class Renderer:
         if ib:
             self.ibo.write(ib)
         self._n_indices = index.size
+        self._uploaded_perspective = persp
         self._unit = tf.unit_distance
         sp = np.asarray(stack.plane_spacing, np.float64)
         # uniform regions differ in the last bits of their widths (bounds are z0 + ds * k)
@@ -329,6 +356,12 @@ class Renderer:
         """
         self._check()
         model = check_opacity_model(opacity_model)
+        if view.perspective != self._uploaded_perspective:
+            raise RenderError("draw with the view the stack was uploaded with "
+                              "(Renderer.upload(stack, tf, view) for a perspective view)")
+        if view.perspective:
+            self._draw_perspective(view, model, finish)
+            return
         if corrected_lut and model == "exponential" and self._uniform_ds is not None \
                 and self._n_indices:
             prog, vao, tex, _ = self._corrected_lut_vao()
@@ -360,6 +393,32 @@ class Renderer:
             self.vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
         if finish:
             ctx.finish()
+
+    def _draw_perspective(self, view, model, finish):
+        """The draw of :meth:`draw` for a perspective view (per-fragment ``ds / cos``;
+        the corrected LUT does not apply: the opacity varies per pixel)."""
+        c = self._perspective
+        if c is None:
+            c = self._perspective = {"prog": self.program("composite.vert", "composite.frag",
+                                                          defines=("PERSPECTIVE",)), "vao": None}
+        prog = c["prog"]
+        if c["vao"] is None:
+            c["vao"] = self.ctx.vertex_array(
+                prog, [(self.vbo, "2f 1f 1f 1f", "in_xy", "in_t", "in_ds", "in_eye")],
+                index_buffer=self.ibo, index_element_size=4)
+        self._begin_frame()
+        w, h = self.size
+        prog["u_projection"].write(perspective_matrix(view, w, h).T.astype(np.float32).tobytes())
+        prog["u_ray"].value = ray_uniform(view, w, h)
+        prog["u_lut_size"].value = self.lut_size
+        prog["u_inv_unit"].value = 1.0 / self._unit
+        prog["u_model"].value = 0 if model == "exponential" else 1
+        prog["u_lut"].value = 0
+        self.lut_texture.use(location=0)
+        if self._n_indices:
+            c["vao"].render(moderngl.TRIANGLES, vertices=self._n_indices)
+        if finish:
+            self.ctx.finish()
 
     def readback(self) -> np.ndarray:
         """(h, w, 4) float32: the framebuffer, premultiplied, row 0 at the top."""
@@ -400,7 +459,7 @@ class Renderer:
             (``slice`` 0: the stack was given).
         """
         t0 = time.perf_counter()
-        self.upload(stack, tf)
+        self.upload(stack, tf, view)
         t1 = time.perf_counter()
         self.draw(view, opacity_model=opacity_model, corrected_lut=corrected_lut)
         t2 = time.perf_counter()
@@ -443,8 +502,8 @@ class Renderer:
                                  "n_pairs": out["n_pairs"]})
         from ..slicing import slice_mesh
         t0 = time.perf_counter()
-        stack = slice_mesh(mesh, view, regions, field=field, method=method, clip=clip,
-                           backend=backend)
+        stack = slice_mesh(mesh, view, regions, field=field, method=method,
+                           clip=view.clip_range(clip), backend=backend)
         t1 = time.perf_counter()
         res = self.render_stack(stack, view, tf, background=background,
                                 opacity_model=opacity_model, corrected_lut=corrected_lut)

@@ -3,7 +3,10 @@ and scalar); per view only the vertices' plane ranks and the z-region draw
 plan (:func:`slicer.slicing.draw_plan`). One point per cut tet-plane pair goes
 in; the geometry shader (``shaders/slice.geom``) computes the section with the
 CPU kernel's exact integer classification and emits its triangles (zero-area
-ones dropped, as on the CPU); the fragment shader is the compositing one.
+ones dropped, as on the CPU); the fragment shader is the compositing one. A
+perspective view compiles both with ``PERSPECTIVE``: the section is emitted
+with its plane's eye depth as clip ``w`` and each fragment's slab is
+``ds / cos(theta)``; planes behind the near plane are not in the draw plan.
 
 Uses the GL objects of a :class:`~slicer.render.gl.Renderer`; imports no GL
 module itself (constants come from the context).
@@ -21,9 +24,10 @@ from ..errors import RenderError
 from ..slicing import CASE_COUNT, CASE_TRIANGLES, draw_plan
 from ..spacing import make_regions
 from ..zregion import ZRegions
-from .optics import check_opacity_model
+from .optics import check_opacity_model, ray_uniform
 
-_BUFFERS = ("tets", "points", "ranks", "planes", "order", "commands", "vao")
+_BUFFERS = ("tets", "points", "ranks", "planes", "eye", "order", "commands", "vao",
+            "vao_perspective")
 
 
 class GpuSlicer:
@@ -47,7 +51,9 @@ class GpuSlicer:
         case = np.full((16, 2, 3), -1, np.int64)
         for code in range(16):
             case[code, :CASE_COUNT[code]] = CASE_TRIANGLES[code, :CASE_COUNT[code]]
-        self.prog["u_case"].value = [int(x) for x in case.ravel()]
+        self._case = [int(x) for x in case.ravel()]
+        self.prog["u_case"].value = self._case
+        self.prog_perspective = None   # (made on first use)
         self.buffers = {}
         self.mesh_key = self.mesh_ref = self.centre = None
 
@@ -57,9 +63,11 @@ class GpuSlicer:
             obj = self.buffers.pop(key, None)
             if obj is not None:
                 obj.release()
-        if self.prog is not None:
-            self.prog.release()
-            self.prog = None
+        for name in ("prog", "prog_perspective"):
+            prog = getattr(self, name)
+            if prog is not None:
+                prog.release()
+                setattr(self, name, None)
 
     def _grow(self, name, data):
         """Write ``data`` into the reusable buffer ``name``, growing it if needed."""
@@ -71,12 +79,25 @@ class GpuSlicer:
                 b.release()
             b = sl[name] = ctx.buffer(reserve=max(nbytes * 5 // 4, 64))
             if name == "order":
-                if sl.get("vao") is not None:
-                    sl["vao"].release()
+                for key in ("vao", "vao_perspective"):
+                    if sl.get(key) is not None:
+                        sl.pop(key).release()
                 sl["vao"] = ctx.vertex_array(self.prog, [(b, "1u", "in_tet")])
         if len(data):
             b.write(data)
         return b
+
+    def _perspective_program(self):
+        """The program compiled with ``PERSPECTIVE`` and its vertex array (made once)."""
+        if self.prog_perspective is None:
+            self.prog_perspective = self.renderer.program(
+                "slice.vert", "composite.frag", geometry="slice.geom", defines=("PERSPECTIVE",))
+            self.prog_perspective["u_case"].value = self._case
+        sl = self.buffers
+        if sl.get("vao_perspective") is None:
+            sl["vao_perspective"] = self.ctx.vertex_array(self.prog_perspective,
+                                                          [(sl["order"], "1u", "in_tet")])
+        return self.prog_perspective, sl["vao_perspective"]
 
     def upload_mesh(self, mesh, field=None):
         """Upload a mesh (done once per mesh and field).
@@ -120,6 +141,7 @@ class GpuSlicer:
         t0 = time.perf_counter()
         if not isinstance(regions, ZRegions):
             regions = make_regions(mesh, view, regions=regions)
+        clip = view.clip_range(clip)
         plan = draw_plan(mesh, view, regions, clip=clip)
         t1 = time.perf_counter()
         self.upload_mesh(mesh, field)
@@ -138,15 +160,22 @@ class GpuSlicer:
         self._grow("planes", planes.tobytes())
         self._grow("order", plan.tet_order.tobytes())
         self._grow("commands", cmd.tobytes())
-        prog = self.prog
         w, h = r.size
         hw, hh = view.half_extent(w, h)
+        if view.perspective:
+            prog, vao = self._perspective_program()
+            self._grow("eye", view.eye_depth(regions.planes).astype(np.float32).tobytes())
+            prog["u_scale"].value = (view.distance / hw, view.distance / hh)
+            prog["u_near2"].value = view.near_distance     # twice the matrix's near plane
+            prog["u_ray"].value = ray_uniform(view, w, h)
+        else:
+            prog, vao = self.prog, self.buffers["vao"]
+            prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
         scale, offset = tf.scale_offset()
         prog["u_right"].value = tuple(float(x) for x in view.right)
         prog["u_up"].value = tuple(float(x) for x in view.view_up)
         prog["u_dir"].value = tuple(float(x) for x in view.direction)
         prog["u_focal"].value = tuple(float(x) for x in view.focal_point - self.centre)
-        prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
         prog["u_tmap"].value = (float(scale), float(offset))
         prog["u_lut_size"].value = r.lut_size
         prog["u_inv_unit"].value = 1.0 / tf.unit_distance
@@ -156,16 +185,17 @@ class GpuSlicer:
         r._begin_frame()
         r.lut_texture.use(location=0)
         sl = self.buffers
-        for i, key in enumerate(("tets", "points", "ranks", "planes")):
+        for i, key in enumerate(("tets", "points", "ranks", "planes", "eye")[
+                :5 if view.perspective else 4]):
             sl[key].bind_to_storage_buffer(i)
         out = {}
         if len(cmd):
             query = ctx.query(primitives=True) if count_triangles else None
             if query is not None:
                 with query:
-                    sl["vao"].render_indirect(sl["commands"], mode=ctx.POINTS, count=len(cmd))
+                    vao.render_indirect(sl["commands"], mode=ctx.POINTS, count=len(cmd))
             else:
-                sl["vao"].render_indirect(sl["commands"], mode=ctx.POINTS, count=len(cmd))
+                vao.render_indirect(sl["commands"], mode=ctx.POINTS, count=len(cmd))
         ctx.finish()
         t3 = time.perf_counter()
         if count_triangles:

@@ -1,13 +1,13 @@
 """The optical model shared by the GL and software renderers (``docs/optics.md``):
-normalised scalars per slice vertex, slab thickness, the LUT look-up and the
-slab opacity of each fragment."""
+normalised scalars per slice vertex, slab thickness, the LUT look-up, the
+slab opacity of each fragment, and what a perspective view draws."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..constants import OPACITY_MODELS
-from ..errors import TransferFunctionError
+from ..errors import RenderError, TransferFunctionError
 from ..transfer import slab_alpha
 
 
@@ -69,3 +69,45 @@ def fragment_alpha(opacity, ds, unit_distance, model):
     """(f,) float64: per-fragment slab opacity under ``model`` (see
     :func:`slicer.transfer.slab_alpha`)."""
     return slab_alpha(opacity, ds, unit_distance, model)
+
+
+def vertex_depth(stack) -> np.ndarray:
+    """(v,) float64: view depth of the plane each vertex belongs to (from
+    ``plane_depths``, else the vertices' third column)."""
+    depths = getattr(stack, "plane_depths", None)
+    if depths is not None:
+        counts = np.diff(np.asarray(stack.vertex_offsets))
+        return np.repeat(np.asarray(depths, np.float64), counts)
+    verts = np.asarray(stack.vertices)
+    if verts.ndim != 2 or verts.shape[1] < 3:
+        raise RenderError("a perspective view needs the planes' depths (plane_depths, or "
+                          "the depth as the vertices' third column)")
+    return verts[:, 2].astype(np.float64)
+
+
+def front_triangles(triangles, eye, view) -> np.ndarray:
+    """(t,) bool: the triangles a perspective renderer draws, those of planes in
+    front of the near plane (eye depth ``eye[v]`` of their vertices above
+    ``view.near_distance``); planes behind it are not drawn."""
+    tris = np.asarray(triangles, np.int64).reshape(-1, 3)
+    return np.asarray(eye)[tris[:, 0]] > view.near_distance
+
+
+def perspective_matrix(view, width, height) -> np.ndarray:
+    """(4, 4) float64: the perspective matrix of ``view`` for a width x height
+    image, on view-space ``(x, y, eye depth, 1)`` (row-major; GL takes its
+    transpose). Clip ``w`` is the eye depth; the near plane of the matrix is half
+    the view's, so GL never clips what the renderer chose to draw, and its far
+    plane is at infinity (no depth test)."""
+    hw, hh = view.half_extent(width, height)
+    d, n = view.distance, 0.5 * view.near_distance
+    return np.array([[d / hw, 0, 0, 0], [0, d / hh, 0, 0], [0, 0, 1, -2 * n], [0, 0, 1, 0]],
+                    np.float64)
+
+
+def ray_uniform(view, width, height) -> tuple:
+    """``(sx, sy, ox, oy)``: window position (pixel centres at ``i + 0.5``) to the
+    tangents of the ray's angles, ``(x, y) / distance`` on the focal plane."""
+    hw, hh = view.half_extent(width, height)
+    d = view.distance
+    return (2 * hw / (d * width), 2 * hh / (d * height), -hw / d, -hh / d)

@@ -1,8 +1,9 @@
 """VTK's unstructured-grid volume mappers on the same scene: the peers.
 
-Same mesh, camera, transfer function (every LUT node as a colour and an
-opacity point, ``ScalarOpacityUnitDistance = unit_distance``), image size and
-background, rendered offscreen (EGL) by ``zsweep``, ``raycast`` (Bunyk, with
+Same mesh, camera (parallel, or perspective: ``ParallelProjectionOff`` with
+the view's angle, eye, focal point, view-up and near plane), transfer function
+(every LUT node as a colour and an opacity point, ``ScalarOpacityUnitDistance =
+unit_distance``), image size and background, rendered offscreen (EGL) by ``zsweep``, ``raycast`` (Bunyk, with
 its pre-integration, ``raycast-linear`` and ``raycast-partial`` integrators)
 and ``projected-tetrahedra``. Each runs in a subprocess with a timeout: a
 crash or a timeout is a result (:attr:`PeerResult.status`). Set-up and
@@ -78,12 +79,16 @@ def _job_arrays(mesh, view, tf, size, field, background, lut_size, repeat, peer)
     amax = float(lut[:, 3].max())
     scale = amax if amax > 1.0 else 1.0
     distance = 4.0 * float(np.linalg.norm(mesh.bounds[:, 1] - mesh.bounds[:, 0])) + 1.0
+    if view.perspective:  # the eye itself, the view's angle and near plane
+        distance = view.distance
     return dict(points=np.asarray(mesh.points, np.float64),
                 tets=np.asarray(mesh.tets, np.int64), scalar=scalar, nodes=nodes,
                 rgb=lut[:, :3], opacity=lut[:, 3] / scale,
                 unit_distance=np.float64(tf.unit_distance / scale),
                 focal=view.focal_point, position=view.camera_position(distance),
                 view_up=view.view_up, parallel_scale=np.float64(view.parallel_scale),
+                perspective=np.bool_(view.perspective), view_angle=np.float64(view.view_angle),
+                near=np.float64(view.near_distance),
                 size=np.asarray(size, np.int64), background=np.asarray(background, np.float64),
                 repeat=np.int64(repeat), peer=np.array(peer))
 
@@ -214,12 +219,19 @@ def _worker(job_path, out_path):  # pragma: no cover - runs in the subprocess
     ren.SetBackground(*map(float, job["background"]))
     ren.AddVolume(volume)
     cam = ren.GetActiveCamera()
-    cam.ParallelProjectionOn()
+    perspective = bool(job["perspective"]) if "perspective" in job else False
+    if perspective:
+        cam.ParallelProjectionOff()
+        cam.SetViewAngle(float(job["view_angle"]))
+    else:
+        cam.ParallelProjectionOn()
     cam.SetFocalPoint(*map(float, job["focal"]))
     cam.SetPosition(*map(float, job["position"]))
     cam.SetViewUp(*map(float, job["view_up"]))
     cam.SetParallelScale(float(job["parallel_scale"]))
     ren.ResetCameraClippingRange()
+    if perspective:  # the view's near plane (the far one as VTK found it)
+        cam.SetClippingRange(float(job["near"]), cam.GetClippingRange()[1])
     w, h = (int(x) for x in job["size"])
     win = vtk.vtkRenderWindow()
     win.SetOffScreenRendering(1)

@@ -5,6 +5,8 @@ Containment uses canonical edge functions with exact orientation predicates
 (Shewchuk's floating-point filters, exact rational arithmetic for the few
 uncertain cases), so faces shared by two tets give both the same answer bit
 for bit and rays through vertices, edges and faces are counted exactly once.
+Perspective rays run through the mesh mapped by :mod:`.eye_rays` (where they
+are parallel); ``rays`` turns the mapped depths back into view depths.
 """
 
 from __future__ import annotations
@@ -174,7 +176,10 @@ class RaySegments:
     tet : (k,) int64
         The tetrahedron.
     z0, z1 : (k,) float64
-        Entry and exit depth (``z0 <= z1``).
+        Entry and exit along the ray (``z0 <= z1``): view depth, divided by
+        ``cos(theta)`` for a perspective ray at angle ``theta`` to the view
+        direction (the distance along it from the focal plane), so ``z1 - z0``
+        is the segment's length either way.
     s0, s1 : (k,) float64
         Scalar at entry and exit (linear in between).
     """
@@ -251,9 +256,10 @@ def _tet_pixel_boxes(vs, tets, xs, ys):
     return i0, i1, j0, j1
 
 
-def _segments_of_pairs(st, tloc, px, py, pix, tet_ids, clip):
+def _segments_of_pairs(st, tloc, px, py, pix, tet_ids, clip, rays=None):
     """Ray-tet segments for candidate pairs (tet ``tloc`` in ``st``, pixel centre
-    ``(px, py)``). Returns (RaySegments, anomalies)."""
+    ``(px, py)``); ``rays`` (:class:`~.eye_rays.EyeRays`) for perspective rays.
+    Returns (RaySegments, anomalies)."""
     P = len(tloc)
     w, wsign = _orient2d(st.ex0[tloc], st.ey0[tloc], st.ex1[tloc], st.ey1[tloc],
                          px[:, None], py[:, None], rtol=REFERENCE_EXACT_RTOL)   # (P, 6)
@@ -302,6 +308,9 @@ def _segments_of_pairs(st, tloc, px, py, pix, tet_ids, clip):
     hit = (n_front == 1) & (n_back == 1)
     anomalies = int(np.count_nonzero((n_front + n_back > 0) & ~hit))
     z0, z1, s0, s1 = z_in[hit], z_out[hit], s_in[hit], s_out[hit]
+    if rays is not None:  # mapped -d/e and s * (-d/e) -> depth and scalar
+        z0, s0 = rays.unproject(z0, s0)
+        z1, s1 = rays.unproject(z1, s1)
     inverted = z1 < z0      # rounding inside a sliver: an empty segment, never negative
     if inverted.any():
         z1[inverted] = z0[inverted]
@@ -315,9 +324,16 @@ def _segments_of_pairs(st, tloc, px, py, pix, tet_ids, clip):
         with np.errstate(divide="ignore", invalid="ignore"):
             f0 = np.where(length > 0, (c0 - z0) / length, 0.0)
             f1 = np.where(length > 0, (c1 - z0) / length, 1.0)
-        n0, n1 = s0 + f0 * (s1 - s0), s0 + f1 * (s1 - s0)
+        # (an end the clip does not move keeps its scalar bit for bit: segments meet)
+        n0 = np.where(c0 > z0, s0 + f0 * (s1 - s0), s0)
+        n1 = np.where(c1 < z1, s0 + f1 * (s1 - s0), s1)
         z0, z1, s0, s1 = c0[keep], c1[keep], n0[keep], n1[keep]
         seg_pix, seg_tet = seg_pix[keep], seg_tet[keep]
+        if rays is not None:
+            hit = np.flatnonzero(hit)[keep]
+    if rays is not None:  # depth -> distance along the ray
+        sec = rays.secant(px[hit], py[hit])
+        z0, z1 = z0 * sec, z1 * sec
     return RaySegments(seg_pix, seg_tet, z0, z1, s0, s1), anomalies
 
 
@@ -335,8 +351,12 @@ def _row_tiles(row_pairs, budget):
 
 
 def iter_tile_segments(vs, scalar, tets, view, width, height, *, clip=None,
-                        max_pairs=REFERENCE_MAX_PAIRS, progress=False, tile_factor=4):
-    """Yield ``(row0, row1, RaySegments, n_pairs, anomalies)`` per tile of rows."""
+                        max_pairs=REFERENCE_MAX_PAIRS, progress=False, tile_factor=4,
+                        rays=None):
+    """Yield ``(row0, row1, RaySegments, n_pairs, anomalies)`` per tile of rows.
+
+    ``vs``, ``scalar`` and ``tets`` are the mapped mesh of
+    :func:`.eye_rays.to_parallel_rays` when ``rays`` is given (perspective)."""
     xs, ys = _pixel_axes(view, width, height)
     i0, i1, j0, j1 = _tet_pixel_boxes(vs, tets, xs, ys)
     ni = np.maximum(i1 - i0, 0)
@@ -373,7 +393,7 @@ def iter_tile_segments(vs, scalar, tets, view, width, height, *, clip=None,
                 col = i0[ids][tloc] + k % nii
                 row = a[lo:hi][tloc] + k // nii
                 seg, an = _segments_of_pairs(st, tloc, xs[col], ys[row], row * width + col,
-                                             ids, clip)
+                                             ids, clip, rays)
                 parts.append(seg)
                 n_anom += an
                 n_pairs += P

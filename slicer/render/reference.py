@@ -1,8 +1,10 @@
 """The exact reference renderer: ray casting through the tetrahedra, integrated
 in closed form. The judge of every slicing renderer; it shares no code with them.
 
-One orthographic ray per pixel centre; each ray-tet segment comes from exact
-(watertight) face tests (:mod:`.ray_segments`) and is split at the LUT nodes
+One ray per pixel centre, parallel or (perspective) from the eye, through the
+mesh mapped so that the rays are parallel (:mod:`.eye_rays`); each ray-tet
+segment comes from exact (watertight) face tests (:mod:`.ray_segments`) and is
+split at the LUT nodes
 its scalar crosses, so that on each piece the extinction and colour are linear
 in depth and the emission-absorption integral has a closed form
 (:mod:`.integrals`: erfcx / Dawson for thick pieces, Gauss-Legendre with proven
@@ -23,6 +25,7 @@ from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, LUT_SIZE, REFERE
 from ..errors import RenderError
 from .image import check_size
 from .integrals import gauss_error_bound, piece_emission, transmittance_integral
+from .eye_rays import to_parallel_rays
 from .ray_segments import RaySegments, ReferenceStats, iter_tile_segments
 from .result import RenderResult
 
@@ -42,11 +45,30 @@ def ray_segments(mesh, view, size=DEFAULT_IMAGE_SIZE, *, field=None, clip=None,
         Sorted by pixel, then depth.
     """
     width, height = check_size(size)
+    vs, scalar, tets, source, rays, clip = _rays(mesh, view, field, clip)
+    parts = [seg for _, _, seg, _, _ in iter_tile_segments(
+        vs, scalar, tets, view, width, height, clip=clip, max_pairs=max_pairs, rays=rays)]
+    seg = RaySegments.concatenate(parts).sorted()
+    if source is not None:
+        seg = RaySegments(seg.pixel, source[seg.tet], seg.z0, seg.z1, seg.s0, seg.s1)
+    return seg
+
+
+def _rays(mesh, view, field, clip):
+    """``(points, scalar, tets, source, rays, clip)`` the ray tests run on: the
+    view-space mesh, or (perspective) the mapped one of
+    :func:`.eye_rays.to_parallel_rays` with ``clip`` cut at the near plane."""
     vs = view.project(mesh.points)
     scalar = np.asarray(mesh.scalar(field)[1], np.float64)
-    parts = [seg for _, _, seg, _, _ in iter_tile_segments(
-        vs, scalar, mesh.tets, view, width, height, clip=clip, max_pairs=max_pairs)]
-    return RaySegments.concatenate(parts).sorted()
+    if clip is not None:
+        near, far = (float(c) for c in clip)
+        if not near <= far:
+            raise RenderError(f"clip range must have near <= far, got [{near}, {far}]")
+        clip = (near, far)
+    if not view.perspective:
+        return vs, scalar, mesh.tets, None, None, clip
+    mapped, sw, tets, source, rays = to_parallel_rays(vs, scalar, mesh.tets, view)
+    return mapped, sw, tets, source, rays, view.clip_range(clip)
 
 
 # --------------------------------------------------------------- integration
@@ -220,7 +242,8 @@ def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
     lut_size : int
         LUT nodes (the renderers' texture width).
     clip : (near, far), optional
-        Integrate only depths in ``[near, far]`` (exact truncation of the ray).
+        Integrate only depths in ``[near, far]`` (exact truncation of the ray;
+        a perspective view also stops at its near plane, :meth:`View.clip_range`).
     progress : bool
         Show a tqdm progress bar over pixel-tet pairs.
     max_pairs : int
@@ -234,19 +257,13 @@ def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
     """
     t_start = time.perf_counter()
     width, height = check_size(size)
-    vs = view.project(mesh.points)
-    scalar = np.asarray(mesh.scalar(field)[1], np.float64)
     tf = tf.for_mesh(mesh, field)
-    if clip is not None:
-        near, far = (float(c) for c in clip)
-        if not near <= far:
-            raise RenderError(f"clip range must have near <= far, got [{near}, {far}]")
-        clip = (near, far)
+    vs, scalar, tets, _, rays, clip = _rays(mesh, view, field, clip)
     rgba = np.zeros((height * width, 4))
     n_pairs = n_seg = n_pieces = n_anom = 0
     for ra, rb, seg, pairs, anom in iter_tile_segments(
-            vs, scalar, mesh.tets, view, width, height, clip=clip, max_pairs=max_pairs,
-            progress=progress):
+            vs, scalar, tets, view, width, height, clip=clip, max_pairs=max_pairs,
+            progress=progress, rays=rays):
         seg = seg.sorted()
         base = ra * width
         local = RaySegments(seg.pixel - base, seg.tet, seg.z0, seg.z1, seg.s0, seg.s1)

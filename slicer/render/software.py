@@ -10,6 +10,10 @@ OpenGL, with the same conventions as :mod:`slicer.render.gl`:
   interpolation weights come from the exact (unsnapped) corners.
 * **Interpolation and compositing**: as :mod:`.optics` (post-classification,
   premultiplied ``over``, back to front in the GL renderer's submission order).
+* **Perspective**: each plane's vertices are scaled onto the focal plane
+  (:meth:`View.image_xy`, float64) before rasterising, planes behind the near
+  plane are left out, and each fragment's slab is ``ds / cos(theta)`` at its
+  pixel centre (:meth:`View.ray_secant`), as the GL shaders do.
 
 Arithmetic is float64; the GL path is float32, so they agree to about 1e-5
 except where a pixel centre lies within rounding of a cross-section's outline
@@ -25,8 +29,8 @@ import numpy as np
 from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, LUT_SIZE
 from ..errors import RenderError
 from .image import check_size
-from .optics import check_opacity_model, fragment_alpha, lut_lookup, resolve_tf, \
-    vertex_spacing, vertex_t
+from .optics import check_opacity_model, fragment_alpha, front_triangles, lut_lookup, \
+    resolve_tf, vertex_depth, vertex_spacing, vertex_t
 from .result import RenderResult
 
 #: Sub-pixel resolution of the rasteriser's fixed-point grid (GL's usual 8 bits).
@@ -191,14 +195,22 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
         raise RenderError(f"{int(np.count_nonzero(~finite))} stack vertices have NaN or "
                           "infinite positions, scalars or spacing")
     tris = np.asarray(stack.triangles, np.int64).reshape(-1, 3)
+    n_stack = len(tris)
+    secant = None
+    if view.perspective:
+        depth = vertex_depth(stack)
+        tris = tris[front_triangles(tris, view.eye_depth(depth), view)]
+        xy = view.image_xy(xy, depth)
+        secant = view.ray_secant(view.pixel_centers(width, height)).reshape(-1)
     n_tri = len(tris)
     frags_pix, frags_order, frags_rgba = [], [], []
-    for tri, pix, bary in rasterize(np.asarray(stack.vertices)[:, :2], tris, view, width,
-                                    height):
+    for tri, pix, bary in rasterize(xy, tris, view, width, height):
         corners = tris[tri]
         t = np.einsum("fk,fk->f", bary, vt[corners])
         c = lut_lookup(lut, t)
         ds = vds[corners[:, 0]]
+        if secant is not None:
+            ds = ds * secant[pix]
         alpha = fragment_alpha(c[:, 3], ds, tf.unit_distance, opacity_model)
         frags_pix.append(pix)
         frags_order.append(n_tri - 1 - tri)              # GL submission order
@@ -222,4 +234,4 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
     seconds = {"slice": 0.0, "upload": 0.0, "draw": elapsed, "readback": 0.0, "total": elapsed}
     return RenderResult(out.reshape(height, width, 4),
                         tuple(float(x) for x in np.asarray(background).reshape(3)), seconds,
-                        int(len(stack.plane_spacing)), n_tri, {"renderer": "software"})
+                        int(len(stack.plane_spacing)), n_stack, {"renderer": "software"})

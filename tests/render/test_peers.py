@@ -94,3 +94,79 @@ def test_unknown_peer():
     mesh = _slab()
     with pytest.raises(RenderError, match="unknown peer"):
         peers.render_peer(mesh, View.fit(mesh.bounds), None, "nope")
+
+
+PERSPECTIVE = View.create(focal_point=(0, 0, 0.35), projection="perspective", view_angle=70.0,
+                          distance=2.2)
+
+
+def test_peers_see_the_perspective_ray_angle():
+    """A constant slab under a perspective view: where the ray crosses both faces VTK's
+    ZSweep and projected tetrahedra give about 1 - exp(-a L / (unit cos theta)) with
+    each pixel's own ray angle (corners brighter than the centre by the closed form's
+    0.03, to 25%). VTK is not exact here: mean 3-5/255, at most 17/255 off the closed
+    form, which ours meets to 1e-6 (tests/render/test_perspective.py)."""
+    L = 0.7
+    mesh = _slab(L, 0.0)
+    tf = TransferFunction(((0, "#ffffff"), (1, "#ffffff")), ((0, 1.5), (1, 1.5)), range=(0, 1),
+                          unit_distance=1.0)
+    view, size = PERSPECTIVE, (48, 40)
+    res = peers.render_peers(mesh, view, tf, size, peers=("zsweep", "projected-tetrahedra"),
+                             timeout=120)
+    xy = view.pixel_centers(*size)
+    expected = 1 - np.exp(-1.5 * L * view.ray_secant(xy))
+    k_back = view.distance / view.eye_depth(L / 2)      # the slab's back face on the image
+    inner = (np.abs(xy[..., 0]) < 0.9 * k_back) & (np.abs(xy[..., 1]) < 0.9 * k_back)
+    r2 = xy[..., 0] ** 2 + xy[..., 1] ** 2
+    centre, corners = inner & (r2 < 0.1), inner & (r2 > 0.8)
+    contrast = expected[corners].mean() - expected[centre].mean()
+    assert centre.sum() > 20 and corners.sum() > 20 and contrast > 0.025
+    for name, r in res.items():
+        assert r.status == "ok", (name, r.status, r.message)
+        img = r.image[..., 0]
+        err = np.abs(img - expected)[inner]
+        assert err.mean() < 8 / 255 and err.max() < 24 / 255, name
+        assert img[corners].mean() - img[centre].mean() == pytest.approx(contrast, rel=0.25)
+
+
+def _squares(*specs, thickness=0.02):
+    """Thin squares ``(cx, cy, z, half)`` as one mesh (constant scalar)."""
+    pts, tets = [], []
+    for cx, cy, z, half in specs:
+        axes = [np.array([cx - half, cx + half]), np.array([cy - half, cy + half]),
+                np.array([z - thickness / 2, z + thickness / 2])]
+        p = np.stack(np.meshgrid(*axes, indexing="ij"), -1).transpose(2, 1, 0, 3).reshape(-1, 3)
+        tets.append(structured_tets((2, 2, 2)) + sum(len(q) for q in pts))
+        pts.append(p)
+    pts = np.concatenate(pts)
+    return TetMesh.from_arrays(pts, np.concatenate(tets), {"s": np.full(len(pts), 0.5)})
+
+
+def test_peers_get_the_perspective_camera():
+    """Thin squares near and far, left and right: each VTK mapper covers the pixels
+    inside their perspective images (eye, angle, focal point, view-up as ours), up to
+    pixel centres within half a pixel of an outline."""
+    specs = ((0.45, 0.1, 0.9, 0.25), (-0.5, -0.3, -0.2, 0.2), (0.0, 0.55, 0.2, 0.15))
+    mesh = _squares(*specs)
+    tf = TransferFunction(((0, "#ffffff"), (1, "#ffffff")), ((0, 20.0), (1, 20.0)),
+                          range=(0, 1), unit_distance=1.0)
+    view, size = PERSPECTIVE, (48, 40)
+    res = peers.render_peers(mesh, view, tf, size, peers=("zsweep", "projected-tetrahedra"),
+                             timeout=120)
+    c = view.pixel_centers(*size)
+    half_pixel = view.half_extent(*size)[1] / size[1]
+    want = np.zeros(size[::-1], bool)
+    near_outline = np.zeros(size[::-1], bool)
+    for cx, cy, z, half in specs:
+        for depth in (0.35 - z - 0.01, 0.35 - z + 0.01):    # the square's two faces
+            k = view.distance / view.eye_depth(depth)
+            dx, dy = np.abs(c[..., 0] - cx * k), np.abs(c[..., 1] - cy * k)
+            inside = (dx < half * k) & (dy < half * k)
+            want |= inside
+            near_outline |= (np.abs(dx - half * k) < half_pixel) & (dy < half * k + half_pixel)
+            near_outline |= (np.abs(dy - half * k) < half_pixel) & (dx < half * k + half_pixel)
+    assert want.sum() > 80
+    for name, r in res.items():
+        assert r.status == "ok", (name, r.status, r.message)
+        shown = r.image[..., 0] > 0
+        np.testing.assert_array_equal(shown[~near_outline], want[~near_outline], err_msg=name)

@@ -1,10 +1,15 @@
 #version 330
 // Post-classification: LUT look-up of the interpolated t (two texelFetch, full
 // float weights), slab opacity 1 - exp(-a ds / u) (or VTK's image model), premultiplied.
+// PERSPECTIVE: the ray crosses the slab over ds / cos(theta), theta its angle to the
+// view direction at this pixel's centre.
 uniform sampler2D u_lut;   // (n, 1) RGBA32F: sRGB rgb, opacity per unit distance
 uniform int u_lut_size;
 uniform float u_inv_unit;  // 1 / unit_distance
 uniform int u_model;       // 0: 1 - exp(-a ds / unit); 1: 1 - (1 - a)^(ds / unit)
+#ifdef PERSPECTIVE
+uniform vec4 u_ray;        // window position -> tan of the ray's angles: xy * u_ray.xy + u_ray.zw
+#endif
 in float v_t;
 flat in float v_ds;
 out vec4 f_color;
@@ -13,12 +18,17 @@ void main() {
     int i = min(int(floor(u)), u_lut_size - 2);
     float f = u - float(i);
     vec4 c = mix(texelFetch(u_lut, ivec2(i, 0), 0), texelFetch(u_lut, ivec2(i + 1, 0), 0), f);
-    float x = c.a * v_ds * u_inv_unit;
+    float ds = v_ds;
+#ifdef PERSPECTIVE
+    vec2 r = gl_FragCoord.xy * u_ray.xy + u_ray.zw;
+    ds *= sqrt(1.0 + dot(r, r));
+#endif
+    float x = c.a * ds * u_inv_unit;
     float alpha;
     if (u_model == 0) {
         alpha = x < 1e-3 ? x * (1.0 - x * (0.5 - x / 6.0)) : 1.0 - exp(-x);
     } else {
-        alpha = 1.0 - pow(1.0 - min(c.a, 1.0), v_ds * u_inv_unit);
+        alpha = 1.0 - pow(1.0 - min(c.a, 1.0), ds * u_inv_unit);
     }
     f_color = vec4(c.rgb * alpha, alpha);
 }

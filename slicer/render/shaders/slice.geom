@@ -1,6 +1,7 @@
 #version 430
 // GPU slicing: the section of one tet with one plane, classified with the CPU
 // kernel's exact integer plane ranks (slicer.slicing.plan), zero-area triangles dropped.
+// PERSPECTIVE: emitted with the plane's eye depth as clip w (the perspective matrix).
 layout(points) in;
 layout(triangle_strip, max_vertices = 6) out;
 layout(std430, binding = 0) readonly buffer Tets { uvec4 tets[]; };
@@ -10,7 +11,11 @@ layout(std430, binding = 3) readonly buffer Planes { vec2 planes[]; };  // depth
 flat in uint g_tet[];
 flat in int g_plane[];
 uniform vec3 u_right, u_up, u_dir, u_focal;   // focal point relative to the centre
-uniform vec2 u_scale;
+uniform vec2 u_scale;                          // PERSPECTIVE: distance / half extent
+#ifdef PERSPECTIVE
+layout(std430, binding = 4) readonly buffer Eye { float eye[]; };      // eye depth of each plane
+uniform float u_near2;                         // twice the matrix's near plane
+#endif
 uniform vec2 u_tmap;                           // t = s * u_tmap.x + u_tmap.y
 uniform int u_case[96];                        // CASE_TRIANGLES, -1 where none
 out float v_t;
@@ -54,7 +59,11 @@ void main() {
         }
         if (id[0] == id[1] || id[1] == id[2] || id[0] == id[2]) continue;  // zero area
         for (int j = 0; j < 3; ++j) {
+#ifdef PERSPECTIVE
+            gl_Position = vec4(c[j].xy * u_scale, eye[k] - u_near2, eye[k]);
+#else
             gl_Position = vec4(c[j].xy * u_scale, 0.0, 1.0);
+#endif
             v_t = c[j].z;
             v_ds = pl.y;
             EmitVertex();
