@@ -9,6 +9,7 @@ how: ``docs/performance.md``.
     python -m experiments.bench                 # writes bench.json, .csv, .md in --out
     python -m experiments.bench --update-docs   # ... and the bench section of results.md
     python -m experiments.bench --quick         # the embedded mesh at 96 x 96 (the test)
+    python -m experiments.bench --perspective   # ... with the perspective rows (bench_perspective)
 """
 
 from __future__ import annotations
@@ -293,6 +294,9 @@ def markdown(results):
                              f"{e['delta_e_p95']:.2f} | {r.get('matched_regions') or 'none'} | "
                              f"{fmt_s(r.get('our_frame_s'), 's')} | "
                              + (f"{r['speedup']:.1f}x" if r.get("speedup") else "–") + " |")
+        if "perspective" in d:
+            from experiments.bench_perspective import markdown_dataset
+            lines.append(markdown_dataset(name, d["perspective"]))
     return "\n".join(lines) + "\n"
 
 
@@ -442,6 +446,11 @@ def run(args):
                 rows.append(dict(dataset=name, stage="frame", slicing=s, regions=args.regions,
                                  median_s=md["total"], triangles=e.get("triangles"),
                                  status="ok"))
+        if args.perspective and name in QUALITY_DATASETS:
+            from experiments import bench_perspective
+            d["perspective"] = bench_perspective.measure(renderer, name, dict(
+                cfg, ladder=bench_perspective.LADDER, regions=args.regions,
+                peer_timeout=args.peer_timeout))
         if d.get("peers") and d.get("quality"):
             d["ratios"] = ratios(d["quality"], d["peers"], frames)
             for pn, r in d["ratios"].items():
@@ -485,6 +494,9 @@ def parse_args(argv=None):
                    help="skip brute force when predicted slower than this (s)")
     p.add_argument("--all-quality", action="store_true",
                    help="reference and peers for every dataset (also big)")
+    p.add_argument("--perspective", action="store_true",
+                   help="also the perspective rows of the quality datasets "
+                        "(experiments.bench_perspective)")
     p.add_argument("--out", default=str(ROOT / "experiments" / "results"))
     p.add_argument("--update-docs", action="store_true")
     return p.parse_args(argv)

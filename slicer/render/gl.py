@@ -281,7 +281,9 @@ class Renderer:
         if len(verts) >= 2 ** 32:
             raise RenderError("stack too large for 32-bit indices")
         if persp:
-            tris = tris[front_triangles(tris, eye, view)]
+            drawn = front_triangles(stack, eye, view)
+            if drawn is not None:
+                tris = np.take(tris, drawn, axis=0)
         index = np.ascontiguousarray(tris[::-1], dtype=np.uint32)
         vb, ib = data.tobytes(), index.tobytes()
         if len(vb) > self._vbo_bytes or len(ib) > self._ibo_bytes or self.vbo is None:

@@ -85,12 +85,36 @@ def vertex_depth(stack) -> np.ndarray:
     return verts[:, 2].astype(np.float64)
 
 
-def front_triangles(triangles, eye, view) -> np.ndarray:
-    """(t,) bool: the triangles a perspective renderer draws, those of planes in
-    front of the near plane (eye depth ``eye[v]`` of their vertices above
-    ``view.near_distance``); planes behind it are not drawn."""
-    tris = np.asarray(triangles, np.int64).reshape(-1, 3)
-    return np.asarray(eye)[tris[:, 0]] > view.near_distance
+def front_triangles(stack, eye, view):
+    """The triangles a perspective renderer draws: those of planes in front of the
+    near plane (eye depth above ``view.near_distance``); planes behind it are not drawn.
+
+    Parameters
+    ----------
+    stack : SliceStack or stack-like
+        Per-plane ``plane_depths`` and ``triangle_offsets`` are used when present.
+    eye : (v,) float
+        Eye depth of every vertex (used otherwise).
+    view : View
+
+    Returns
+    -------
+    None or (t',) int64
+        None when every triangle is drawn, else the indices of those that are.
+    """
+    depths = getattr(stack, "plane_depths", None)
+    offsets = getattr(stack, "triangle_offsets", None)
+    if depths is not None and offsets is not None:
+        front = view.eye_depth(depths) > view.near_distance
+        if front.all():
+            return None
+        front = np.repeat(front, np.diff(np.asarray(offsets)))
+    else:
+        tris = np.asarray(stack.triangles, np.int64).reshape(-1, 3)
+        front = np.asarray(eye)[tris[:, 0]] > view.near_distance
+        if front.all():
+            return None
+    return np.flatnonzero(front)
 
 
 def perspective_matrix(view, width, height) -> np.ndarray:

@@ -199,7 +199,9 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
     secant = None
     if view.perspective:
         depth = vertex_depth(stack)
-        tris = tris[front_triangles(tris, view.eye_depth(depth), view)]
+        drawn = front_triangles(stack, view.eye_depth(depth), view)
+        if drawn is not None:
+            tris = tris[drawn]
         xy = view.image_xy(xy, depth)
         secant = view.ray_secant(view.pixel_centers(width, height)).reshape(-1)
     n_tri = len(tris)
