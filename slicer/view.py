@@ -130,7 +130,7 @@ class View:
             raise ViewError(f"parallel_scale must be positive, got {parallel_scale}")
         projection, va, distance = _projection(projection, view_angle, distance)
         if projection == "perspective" and distance is None:
-            distance = ps / np.tan(np.radians(va) / 2)
+            distance = float(ps / np.tan(np.radians(va) / 2))
         v = cls(d, u / np.linalg.norm(u), np.asarray(focal_point, np.float64).reshape(3), ps,
                 projection, va, distance)
         if azimuth:
@@ -180,7 +180,7 @@ class View:
             raise ViewError("camera position and focal point coincide")
         projection, va, _ = _projection(projection, view_angle, distance)
         if parallel_scale is None:
-            parallel_scale = distance * np.tan(np.radians(va) / 2)
+            parallel_scale = float(distance * np.tan(np.radians(va) / 2))
         return cls.create(f - p, view_up, focal_point=f, parallel_scale=parallel_scale,
                           projection=projection, view_angle=va, distance=distance)
 
@@ -261,7 +261,7 @@ class View:
         d = self.distance if distance is None else distance
         projection, va, d = _projection(projection, va, d)
         if projection == "perspective" and d is None:
-            d = self.parallel_scale / np.tan(np.radians(va) / 2)
+            d = float(self.parallel_scale / np.tan(np.radians(va) / 2))
         return replace(self, projection=projection, view_angle=va, distance=d)
 
     @property

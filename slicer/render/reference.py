@@ -4,9 +4,8 @@ in closed form. The judge of every slicing renderer; it shares no code with them
 One ray per pixel centre, parallel or (perspective) from the eye, through the
 mesh mapped so that the rays are parallel (:mod:`.eye_rays`); each ray-tet
 segment comes from exact (watertight) face tests (:mod:`.ray_segments`) and is
-split at the LUT nodes
-its scalar crosses, so that on each piece the extinction and colour are linear
-in depth and the emission-absorption integral has a closed form
+split at the LUT nodes its scalar crosses, so that on each piece the extinction
+and colour are linear in depth and the emission-absorption integral has a closed form
 (:mod:`.integrals`: erfcx / Dawson for thick pieces, Gauss-Legendre with proven
 error bounds for thin ones). Exact to float64 rounding, about 1e-12, for the
 piecewise-linear TF. Tiled by image rows to bound memory, with a tqdm bar.
