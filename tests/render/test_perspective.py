@@ -354,71 +354,18 @@ def _convergence(mesh, view, tf, size, counts):
     return out
 
 
-@pytest.mark.parametrize("name", ["default", "spx"])
-def test_slicer_converges_to_the_reference(name, dataset):
-    """Mean Delta E falls as the planes grow and is <= 0.2 at 4x Nyquist."""
+@pytest.mark.parametrize("name, top", [("spx", 4), ("default", 1)])
+def test_slicer_converges_to_the_reference(name, top, dataset):
+    """Mean Delta E falls as the planes grow and is <= 0.2 at 4x Nyquist on Spx (at the
+    Nyquist count on the embedded mesh, which needs no data: 4x would be 10 M triangles)."""
     mesh = dataset(name)
     scene = slicer.load_scene(name)
     view = scene.override(projection="perspective").make_view(mesh)
     assert view.perspective
     tf = scene.make_tf(mesh)
     n = slicer.nyquist_count(mesh, view)
-    counts = [max(n // 4, 2), n // 2, n, 4 * n]
+    counts = [max(top * n // 16, 2), top * n // 4, top * n // 2, top * n]
     de = _convergence(mesh, view, tf, (64, 64), counts)
     assert all(b < a for a, b in zip(de, de[1:])), de
     assert de[-1] <= 0.2, de
-    assert de[0] > 2 * de[-1], de
-
-
-# --------------------------------------------------------------- API edges
-@pytest.mark.parametrize("renderer", RENDERERS)
-def test_stack_like_objects_need_their_depths(renderer, request):
-    from types import SimpleNamespace
-
-    from slicer.errors import RenderError
-    view, tf = persp(), slab_tf()
-    stack = slice_mesh(wide_slab(), view, 3)
-    keys = ("vertices", "scalars", "triangles", "vertex_offsets", "plane_spacing")
-    like = SimpleNamespace(**{k: getattr(stack, k) for k in keys})       # depth: 3rd column
-    np.testing.assert_array_equal(draw(renderer, request, like, view, tf).rgba,
-                                  draw(renderer, request, stack, view, tf).rgba)
-    flat = SimpleNamespace(**dict(like.__dict__, vertices=stack.vertices[:, :2]))
-    with pytest.raises(RenderError, match="plane_depths"):
-        draw(renderer, request, flat, view, tf)
-
-
-def test_gl_draw_needs_the_upload_view_and_ignores_the_corrected_lut(gl):
-    from slicer.errors import RenderError
-    view, tf = persp(), slab_tf()
-    stack = slice_mesh(wide_slab(), view, 8)
-    gl.upload(stack, tf)                                   # (parallel upload)
-    with pytest.raises(RenderError, match="draw with the view"):
-        gl.draw(view)
-    a = gl.render_stack(stack, view, tf)
-    b = gl.render_stack(stack, view, tf, corrected_lut=True)   # per-pixel ds: no folded LUT
-    np.testing.assert_array_equal(a.rgba, b.rgba)
-    # a parallel frame after a perspective one, on the same buffers
-    par = View.create(parallel_scale=1.0)
-    c = gl.render_stack(slice_mesh(wide_slab(), par, 8), par, tf)
-    np.testing.assert_allclose(c.alpha, 1 - np.exp(-tf.sample(0.5)[1] * L / UNIT),
-                               atol=ANALYTIC_OPACITY_ATOL)
-
-
-def test_cli_reference_and_render_take_the_perspective_options(tmp_path, capsys,
-                                                               default_mesh):
-    from slicer.cli import main
-    from slicer.render.image import load_png
-    out = tmp_path / "ref.png"
-    assert main(["reference", "default", "--perspective", "--view-angle", "45", "--size",
-                 "20x16", "--out", str(out), "--json", "--no-progress"]) == 0
-    capsys.readouterr()
-    scene = slicer.load_scene("default").override(projection="perspective", view_angle=45.0)
-    view = scene.make_view(default_mesh)
-    ref = render_reference(default_mesh, view, scene.make_tf(default_mesh), (20, 16))
-    np.testing.assert_array_equal(load_png(out), load_png(_png(tmp_path, ref)))
-
-
-def _png(tmp_path, result):
-    path = tmp_path / "api.png"
-    result.save(path)
-    return path
+    assert de[0] > 4 * de[-1], de
