@@ -10,7 +10,7 @@ parallel one at the same region count, side by side. Optics: ``docs/optics.md``
 
     python -m experiments.bench_perspective                 # writes bench_perspective.{json,md}
     python -m experiments.bench_perspective --update-docs   # ... and its section of results.md
-    python -m experiments.bench_perspective --quick         # the embedded mesh at 48 x 48 (the test)
+    python -m experiments.bench_perspective --quick         # the embedded mesh, 48 x 48 (the test)
     python -m experiments.bench --perspective               # the same rows in the full bench
 """
 
@@ -150,7 +150,8 @@ def markdown_dataset(name, d):
     if o:
         lines += ["", f"Whole frame at {o['regions']} regions (CPU slicing, ms, medians, "
                       "parallel and perspective alternated):", "",
-                  "| view | slice | upload | draw | read-back | total |", "|---|---|---|---|---|---|"]
+                  "| view | slice | upload | draw | read-back | total |",
+                  "|---|---|---|---|---|---|"]
         for label in ("parallel", "perspective"):
             md = o[label]
             lines.append(f"| {label} | " + " | ".join(f"{md[k] * 1e3:.1f}" for k in bench.STAGES)

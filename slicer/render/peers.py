@@ -3,11 +3,11 @@
 Same mesh, camera (parallel, or perspective: ``ParallelProjectionOff`` with
 the view's angle, eye, focal point, view-up and near plane), transfer function
 (every LUT node as a colour and an opacity point, ``ScalarOpacityUnitDistance =
-unit_distance``), image size and background, rendered offscreen (EGL) by ``zsweep``, ``raycast`` (Bunyk, with
-its pre-integration, ``raycast-linear`` and ``raycast-partial`` integrators)
-and ``projected-tetrahedra``. Each runs in a subprocess with a timeout: a
-crash or a timeout is a result (:attr:`PeerResult.status`). Set-up and
-findings: ``docs/quality.md`` (VTK peers).
+unit_distance``), image size and background, rendered offscreen (EGL) by
+``zsweep``, ``raycast`` (Bunyk, with its pre-integration, ``raycast-linear`` and
+``raycast-partial`` integrators) and ``projected-tetrahedra``. Each runs in a
+subprocess with a timeout: a crash or a timeout is a result
+(:attr:`PeerResult.status`). Set-up and findings: ``docs/quality.md`` (VTK peers).
 """
 
 from __future__ import annotations
