@@ -154,6 +154,42 @@ DEFAULT_UNIT_DISTANCE_FRACTION = 0.1
 ADAPTIVE_BINS_PER_NYQUIST = 4
 ADAPTIVE_MIN_BINS = 1024
 
+# ------------------------------------------------------------- quality targets (slicer.quality)
+#: Convergence order of mean CIEDE2000 in the plane count, ``ΔE ∝ planes^-p``:
+#: the image-quality study's fit (exponents 1.00 to 1.07, docs/results.md).
+QUALITY_ORDER = 1.0
+
+#: A measured order is clipped to this range (pilots far from the asymptotic
+#: regime can give anything).
+QUALITY_ORDER_RANGE = (0.5, 2.0)
+
+#: A measured order below this says the pilots are not yet in the asymptotic
+#: regime: the measured (slower) order is used and another pilot is made.
+QUALITY_ORDER_ASYMPTOTIC = 0.85
+
+#: Resolution of the first pilot render (its lattice has this many minus one planes).
+QUALITY_PILOT_START = 8
+
+#: The error of the finest pilot is estimated from its difference with the
+#: pilot this many doublings coarser (2: a quarter as fine): far enough apart
+#: that the difference has the error's own distribution (its 95th percentile too).
+QUALITY_COMPARE_LEVELS = 2
+
+#: The final render refines the finest pilot at most this many times; a target
+#: further away gets another pilot (a doubling) first.
+QUALITY_MAX_REFINE = 8
+
+#: Targets above this are refused: CIEDE2000 of black against white is 100.
+QUALITY_MAX_TARGET = 100.0
+
+#: Copies of the final stack alive at the memory peak of a quality render (the
+#: merged stack, the parts it is merged from, the GL buffers): the memory ceiling.
+QUALITY_PEAK_STACKS = 3
+
+#: ``--adaptive`` quality targets space planes with the adaptive density of
+#: this plane budget (its shape; the count is the target's).
+QUALITY_ADAPTIVE_BUDGET = 1024
+
 # ------------------------------------------------------------- VTK peers
 #: Seconds a VTK peer mapper may take (first frame included) before it is
 #: killed and recorded as a timeout.

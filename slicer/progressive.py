@@ -46,25 +46,29 @@ def merge_stacks(a, b, z_min, z_max) -> SliceStack:
     a, b : SliceStack
         Their plane depths must be distinct.
     """
-    depth = np.concatenate([a.plane_depths, b.plane_depths])
+    return merge_many([a, b], z_min, z_max)
+
+
+def merge_many(stacks, z_min, z_max) -> SliceStack:
+    """:func:`merge_stacks` for any number of stacks, in one pass."""
+    depth = np.concatenate([s.plane_depths for s in stacks])
     order = np.argsort(depth, kind="stable")
     if len(depth) > 1 and np.any(np.diff(depth[order]) <= 0):
         raise ValueError("stacks to merge share a plane depth")
-    src = [a, b]
-    which = np.concatenate([np.zeros(a.n_planes, np.int64), np.ones(b.n_planes, np.int64)])
-    local = np.concatenate([np.arange(a.n_planes), np.arange(b.n_planes)])
+    which = np.concatenate([np.full(s.n_planes, i, np.int64) for i, s in enumerate(stacks)])
+    local = np.concatenate([np.arange(s.n_planes) for s in stacks])
     out = StackBuilder(len(depth))
     for i in order:
-        out.add(src[which[i]].planes(local[i], local[i] + 1))
-    sa, sb = a.stats, b.stats
-    stats = SliceStats(n_tets=sa.n_tets, n_planes=len(depth),
-                       examined_pairs=sa.examined_pairs + sb.examined_pairs,
-                       cut_pairs=sa.cut_pairs + sb.cut_pairs,
-                       avg_slices_per_tet=sa.avg_slices_per_tet + sb.avg_slices_per_tet,
-                       cut_planes_per_tet=sa.cut_planes_per_tet + sb.cut_planes_per_tet,
+        out.add(stacks[which[i]].planes(local[i], local[i] + 1))
+    st = [s.stats for s in stacks]
+    stats = SliceStats(n_tets=st[0].n_tets, n_planes=len(depth),
+                       examined_pairs=sum(s.examined_pairs for s in st),
+                       cut_pairs=sum(s.cut_pairs for s in st),
+                       avg_slices_per_tet=sum(s.avg_slices_per_tet for s in st),
+                       cut_planes_per_tet=sum(s.cut_planes_per_tet for s in st),
                        missed_tets=-1)  # unknown without the per-tet counts
     return out.build(depth[order], voronoi_spacing(depth[order], z_min, z_max),
-                     np.arange(len(depth), dtype=np.int64), stats, a.field,
+                     np.arange(len(depth), dtype=np.int64), stats, stacks[0].field,
                      {"progressive": True})
 
 
@@ -102,4 +106,4 @@ def progressive_stacks(mesh, view, start=16, *, field=None, max_planes=None,
         yield stack
 
 
-__all__ = ["voronoi_spacing", "merge_stacks", "refine", "progressive_stacks"]
+__all__ = ["voronoi_spacing", "merge_stacks", "merge_many", "refine", "progressive_stacks"]

@@ -29,6 +29,8 @@ write it; keep it exactly, extra keys are accepted)::
     [slicing]
     method = "zregion"
     regions = 32                  # an integer, or "nyquist"; or spacing = 0.01 instead
+    quality = 1.0                 # (instead of regions) mean CIEDE2000 target (slicer.quality);
+                                  # quality_p95 = 2.0 for the 95th percentile, max_planes = N
     clip = [near, far]            # (optional) view-depth range to slice
 
     [render]                      # (extra)
@@ -51,7 +53,7 @@ import numpy as np
 
 from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
     DEFAULT_REGIONS
-from .errors import SceneError
+from .errors import SceneError, SlicerError
 from .files import atomic_write
 from .render.image import check_size
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
@@ -64,7 +66,8 @@ _KNOWN = {
     "view": {"direction", "view_up", "azimuth", "elevation", "parallel_scale", "focal_point"},
     "image": {"size", "background"},
     "transfer": None,  # validated by TransferFunction.from_dict
-    "slicing": {"method", "regions", "spacing", "clip", "bounds"},
+    "slicing": {"method", "regions", "spacing", "clip", "bounds", "quality", "quality_p95",
+                "max_planes"},
     "render": {"opacity_model"},
 }
 
@@ -96,6 +99,9 @@ class Scene:
     clip: tuple | None = None
     bounds: tuple | None = None
     opacity_model: str | None = None
+    quality: float | None = None
+    quality_p95: float | None = None
+    max_planes: int | None = None
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -138,6 +144,8 @@ class Scene:
                 clip=_vec(sl.get("clip"), 2, "slicing.clip"),
                 bounds=_opt(sl.get("bounds"), lambda b: tuple(float(x) for x in b)),
                 opacity_model=_opt(rd.get("opacity_model"), str),
+                quality=sl.get("quality"), quality_p95=sl.get("quality_p95"),
+                max_planes=sl.get("max_planes"),
             )
         except (SceneError, TransferFunctionError) as exc:
             if where:
@@ -161,6 +169,20 @@ class Scene:
             raise SceneError(f"{where}image.background must be three values in [0, 1]")
         if self.clip is not None and not self.clip[0] <= self.clip[1]:
             raise SceneError(f"{where}slicing.clip must be [near, far] with near <= far")
+        self._validate_quality(where, given)
+
+    def _validate_quality(self, where, given):
+        from .quality import check_max_planes, check_target
+        targets = [k for k in ("quality", "quality_p95") if getattr(self, k) is not None]
+        if targets and given:
+            raise SceneError(f"{where}[slicing] takes {' or '.join(given)} or a quality "
+                             f"target, not both")
+        try:
+            for k in targets:
+                check_target(getattr(self, k), f"slicing.{k}")
+            check_max_planes(self.max_planes, "slicing.max_planes")
+        except SlicerError as exc:
+            raise SceneError(f"{where}{exc}") from None
 
     @classmethod
     def load(cls, path) -> "Scene":
@@ -217,6 +239,9 @@ class Scene:
         if self.clip is not None:
             sl["clip"] = [float(self.clip[0]), float(self.clip[1])]
         out["slicing"] = sl
+        for k in ("quality", "quality_p95", "max_planes"):
+            if getattr(self, k) is not None:
+                sl[k] = getattr(self, k)
         if self.opacity_model is not None:
             out["render"] = {"opacity_model": self.opacity_model}
         return {k: v for k, v in out.items() if v}
@@ -234,10 +259,14 @@ class Scene:
     def override(self, **kw) -> "Scene":
         """A copy with the given entries replaced; ``None`` values are ignored.
 
-        Setting one of ``regions``/``spacing``/``bounds`` clears the others.
+        Setting one of ``regions``/``spacing``/``bounds`` clears the others and
+        the quality targets; setting a quality target clears the three.
         """
         kw = {k: v for k, v in kw.items() if v is not None}
         if any(k in kw for k in ("regions", "spacing", "bounds")):
+            for k in ("regions", "spacing", "bounds", "quality", "quality_p95"):
+                kw.setdefault(k, None)
+        elif any(k in kw for k in ("quality", "quality_p95")):
             for k in ("regions", "spacing", "bounds"):
                 kw.setdefault(k, None)
         if "regions" in kw and kw["regions"] is not None:
@@ -257,8 +286,8 @@ class Scene:
                 theirs = getattr(defaults, k)
                 if theirs is not None:
                     kw[k] = theirs
-        if self.regions is not None or self.spacing is not None or self.bounds is not None:
-            for k in ("regions", "spacing", "bounds"):
+        if any(getattr(self, k) is not None for k in _SPACING_KEYS):
+            for k in _SPACING_KEYS:
                 kw.pop(k, None)
         return replace(self, **kw)
 
@@ -306,6 +335,10 @@ class Scene:
     @property
     def model(self) -> str:
         return self.opacity_model or DEFAULT_OPACITY_MODEL
+
+
+#: The [slicing] keys that choose the planes: one of the first three, or targets.
+_SPACING_KEYS = ("regions", "spacing", "bounds", "quality", "quality_p95")
 
 
 _INNER_ARRAY = re.compile(r"\[\n((?:[ \t]*[^\[\]\n]*,\n)+)[ \t]*\]")

@@ -22,9 +22,12 @@ def register(sub):
                     "slices back to front (OpenGL). MESH may be a .toml scene file; every "
                     "option overrides it. JSON keys: n_planes, n_triangles, spacing, "
                     "seconds (slice, upload, draw, readback, total: medians of --repeat "
-                    "frames after one warm-up), out.")
+                    "frames after one warm-up), out; with --quality or --quality-p95 also "
+                    "quality, quality_p95, predicted_delta_e, predicted_delta_e_p95, "
+                    "pilot_planes, quality_reached and seconds.pilot.")
     add_mesh(p)
     add_spacing(p)
+    add_quality(p)
     add_view(p)
     p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
     p.add_argument("--preset", metavar="NAME",
@@ -83,7 +86,9 @@ def build_scene(args):
         size=parse_size(args.size) if args.size is not None else None,
         background=parse_background(args.background), clip=tuple(args.clip) if args.clip else None,
         method=args.method, regions=regions, spacing=args.spacing,
-        opacity_model=args.opacity_model)
+        opacity_model=args.opacity_model, quality=getattr(args, "quality", None),
+        quality_p95=getattr(args, "quality_p95", None),
+        max_planes=getattr(args, "max_planes", None))
 
 
 def transfer_for(scene, mesh, args):
@@ -122,11 +127,17 @@ def run(args):
         if path is not None:
             check_output_path(path, opt)  # before the work, not after it
     renderer, backend = renderer_backend(args)
+    check_quality_args(args)
     scene = build_scene(args)
     mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
                      cell_to_point=args.cell_to_point)
     scene, tf = transfer_for(scene, mesh, args)
     view = scene.make_view(mesh)
+    if scene.quality is not None or scene.quality_p95 is not None:
+        return _run_quality(args, scene, mesh, view, tf, renderer, backend)
+    if args.adaptive or args.max_planes is not None:
+        raise SlicingError(f"{'--adaptive' if args.adaptive else '--max-planes'} applies to "
+                           "a quality target: give --quality or --quality-p95")
     regions = scene.make_regions(mesh, view)
     mesh.tet_edges  # derived data once, outside the timing
     lod_seconds = None
@@ -164,6 +175,89 @@ def run(args):
                 print(f"  wrote {what} {path}")
         if not args.out:
             print("  (no --out given: nothing written)", file=sys.stderr)
+    return out
+
+
+def add_quality(p):
+    """``--quality``, ``--quality-p95``, ``--max-planes``, ``--adaptive`` (slicer.quality)."""
+    g = p.add_argument_group("quality target (instead of --regions, --nyquist or --spacing)")
+    g.add_argument("--quality", type=float, metavar="DE",
+                   help="use the planes predicted to give a mean CIEDE2000 of at most DE "
+                        "against the exact image (about 1 is just noticeable), from pilot "
+                        "renders that the final image reuses")
+    g.add_argument("--quality-p95", type=float, metavar="DE",
+                   help="the same for the 95th percentile of CIEDE2000 (the worst pixels)")
+    g.add_argument("--max-planes", type=int, metavar="N",
+                   help="ceiling of a quality target (the memory budget is always one); "
+                        "when it binds, a note says so")
+    g.add_argument("--adaptive", action="store_true",
+                   help="quality targets: space the planes adaptively (slicer.adaptive)")
+
+
+def check_quality_args(args):
+    """One clear error for a bad or contradictory quality option."""
+    from ..quality import check_max_planes, check_target
+    targets = [(v, o) for v, o in ((args.quality, "--quality"),
+                                   (args.quality_p95, "--quality-p95")) if v is not None]
+    for value, opt in targets:
+        check_target(value, opt)
+    check_max_planes(args.max_planes, "--max-planes")
+    spacing = [o for v, o in ((args.regions, "--regions"), (args.nyquist or None, "--nyquist"),
+                              (args.spacing, "--spacing")) if v is not None]
+    if targets and spacing:
+        raise SlicingError(f"{targets[0][1]} chooses the planes: give it or {spacing[0]}, "
+                           "not both")
+
+
+def _run_quality(args, scene, mesh, view, tf, renderer, backend):
+    """``render`` with a quality target: the target's render once (it is the warm-up),
+    then ``--repeat`` timed frames of its stack."""
+    import numpy as np
+
+    from ..render import render
+    if args.lod is not None:
+        raise SlicingError("--lod cannot be combined with a quality target (decimation "
+                           "adds its own error)")
+    size, bg, model = scene.image_size, scene.image_background, scene.model
+    res = render(mesh, view, tf, size=size, field=scene.field, clip=scene.clip,
+                 method=scene.method, background=bg, opacity_model=model, renderer=renderer,
+                 slicing=args.slicing, backend=backend, quality=scene.quality,
+                 quality_p95=scene.quality_p95, max_planes=scene.max_planes,
+                 adaptive=args.adaptive)
+    q, stack = res.meta["quality"], res.meta["stack"]
+    frames = [render(stack, view, tf, size=size, renderer=renderer, background=bg,
+                     opacity_model=model).with_slicing(res.seconds["slice"])
+              for _ in range(args.repeat)]
+    seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
+    seconds["pilot"] = res.seconds["pilot"]
+    if args.out:
+        frames[-1].save(args.out)
+    if args.save_scene:
+        scene.override(size=size, method=scene.method or "zregion").save(args.save_scene)
+    depths = stack.plane_depths
+    spacing = ([float(x) for x in stack.plane_spacing] if q["adaptive"] else
+               float(np.median(np.diff(depths))) if len(depths) > 1 else
+               float(stack.plane_spacing[0]))
+    out = {"n_planes": stack.n_planes, "n_triangles": frames[-1].n_triangles,
+           "spacing": spacing, "seconds": seconds, "out": args.out,
+           "quality": q["quality"], "quality_p95": q["quality_p95"],
+           "predicted_delta_e": q["predicted_delta_e"],
+           "predicted_delta_e_p95": q["predicted_delta_e_p95"],
+           "pilot_planes": q["pilot_planes"], "quality_reached": q["reached"]}
+    if q["message"]:
+        print(f"slicer: note: {q['message']}", file=sys.stderr)
+    if not args.json:
+        w, h = size
+        target = " and ".join(f"{name} ΔE <= {t:g}" for name, t in
+                              (("mean", q["quality"]), ("p95", q["quality_p95"])) if t)
+        ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES + ("pilot",))
+        print(f"{mesh.source}: {out['n_planes']} planes for {target} (predicted mean "
+              f"{q['predicted_delta_e']:.3g}, p95 {q['predicted_delta_e_p95']:.3g}; pilots "
+              f"{', '.join(map(str, q['pilot_planes']))}), {out['n_triangles']:,} triangles, "
+              f"{w}x{h} ({renderer}); ms: {ms} (median of {args.repeat})")
+        for path, what in ((args.out, "image"), (args.save_scene, "scene")):
+            if path:
+                print(f"  wrote {what} {path}")
     return out
 
 

@@ -25,7 +25,8 @@ __all__ = ["render", "RenderResult", "resolve", "save_png", "load_png"]
 def render(source, view=None, tf=None, *, regions=None, size=None, field=None, clip=None,
            method=None, background=None, opacity_model=None, renderer="auto",
            slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
-           data_dir=None) -> RenderResult:
+           data_dir=None, quality=None, quality_p95=None, max_planes=None,
+           adaptive=False) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
     Parameters
@@ -70,6 +71,17 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         or a level name); its time is ``seconds["lod"]``.
     data_dir : str, optional
         Where dataset names are looked up (default ``$SLICER_DATA``).
+    quality, quality_p95 : float, optional
+        Instead of ``regions``: the plane count predicted to give a mean (95th
+        percentile) CIEDE2000 of at most this against the exact image, from
+        pilot renders that the final image reuses (:mod:`slicer.quality`;
+        default: the scene's ``[slicing] quality``). ``seconds["pilot"]`` is
+        their time, ``meta["quality"]`` the prediction.
+    max_planes : int, optional
+        Ceiling of a quality target (the memory budget is always one); when it
+        binds, ``meta["quality"]["message"]`` says so.
+    adaptive : bool
+        Quality targets only: adaptive plane spacing (:mod:`slicer.adaptive`).
 
     Returns
     -------
@@ -79,6 +91,7 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         ``tf``, ``view``, ``regions`` and ``scene`` used. It shows itself in Jupyter.
     """
     from ..stack import SliceStack
+    explicit_regions = regions is not None
     if isinstance(source, SliceStack):
         if view is None:
             raise RenderError("rendering a SliceStack needs the view it was sliced with")
@@ -103,6 +116,27 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     gl = _renderer(renderer, size)
     if gl is None and slicing != "cpu":
         raise RenderError("slicing='gpu' needs the OpenGL renderer")
+    if scene is not None and not explicit_regions and quality is None and quality_p95 is None:
+        quality, quality_p95 = scene.quality, scene.quality_p95
+        max_planes = scene.max_planes if max_planes is None else max_planes
+    if quality is not None or quality_p95 is not None or adaptive:
+        from ..quality import render_to_target
+        _check_quality(stack, explicit_regions, lod, slicing, quality, quality_p95)
+        if gl is not None:
+            def draw(st):
+                return gl.render_stack(st, view, tf, corrected_lut=corrected_lut, **kw)
+        else:
+            from .software import composite_stack
+
+            def draw(st):
+                return composite_stack(st, view, tf, size, **kw)
+        res, _ = render_to_target(mesh, view, tf, draw, quality=quality,
+                                  quality_p95=quality_p95, max_planes=max_planes,
+                                  adaptive=adaptive, field=field, method=method,
+                                  backend=backend, clip=clip)
+        return RenderResult(res.rgba, res.background, res.seconds, res.n_planes,
+                            res.n_triangles,
+                            dict(res.meta, tf=tf, view=view, regions=None, scene=scene))
     lod_seconds = None
     if stack is None and (gl is None or slicing == "cpu" and lod is not None):
         from ..slicing import slice_mesh
@@ -133,6 +167,18 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     if lod_seconds is not None:
         res.seconds["lod"] = lod_seconds
     return res
+
+
+def _check_quality(stack, explicit_regions, lod, slicing, quality, quality_p95):
+    """Refuse what a quality target cannot be combined with."""
+    if quality is None and quality_p95 is None:
+        raise RenderError("adaptive=True needs a quality target (quality or quality_p95)")
+    for bad, what in ((stack is not None, "a SliceStack (its planes are given)"),
+                      (explicit_regions, "regions (the target chooses them)"),
+                      (lod is not None, "lod (decimation adds its own error)"),
+                      (slicing != "cpu", "slicing='gpu' (pilots are reused from CPU slices)")):
+        if bad:
+            raise RenderError(f"a quality target cannot be combined with {what}")
 
 
 def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=None):
