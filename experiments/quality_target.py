@@ -108,19 +108,49 @@ def _nyquist(mesh, view, tf, ref, args):
     est = _estimated_triangles(mesh, view, nyq)
     if est <= args.max_triangles:
         sec, r = _timed(lambda: slicer.render(mesh, view, tf, regions=nyq, size=args.size,
-                                              renderer=args.renderer), args.repeat)
+                                              renderer=args.renderer), args.nyquist_repeat)
         c = slicer.compare(ref.image, r.image, mask="foreground")
         return {"nyquist": nyq, "nyquist_seconds": sec, "nyquist_measured": True,
                 "nyquist_delta_e": c.delta_e_mean, "nyquist_triangles": r.n_triangles}
     counts = [k for k in args.fit_planes if _estimated_triangles(mesh, view, k)
               <= args.max_triangles] or [min(args.fit_planes)]
     ts = [_timed(lambda k=k: slicer.render(mesh, view, tf, regions=k, size=args.size,
-                                           renderer=args.renderer), args.repeat)[0]
+                                           renderer=args.renderer), args.nyquist_repeat)[0]
           for k in counts]
     b, a = np.polyfit(counts, ts, 1) if len(counts) > 1 else (ts[0] / counts[0], 0.0)
     return {"nyquist": nyq, "nyquist_seconds": float(a + b * nyq), "nyquist_measured": False,
             "nyquist_delta_e": None, "nyquist_triangles": est, "fit_planes": counts,
             "fit_seconds": ts}
+
+
+def estimator_check(mesh, view, tf, ref, args):
+    """The estimator on its own: nested uniform pilots of resolution 8, 16, ...,
+    each one's measured ΔE against the reference, and the ratio estimate / truth
+    of its ΔE from the pilot a doubling coarser (m = 2), two doublings (m = 4),
+    and classical Richardson (the difference itself, m = 2, p = 1)."""
+    from slicer.quality import NestedStack, PlaneLattice, _factor, pilot_delta_e
+    from slicer.spacing import depth_range
+    z0, z1 = depth_range(mesh, view)
+    nested = NestedStack(mesh, view, PlaneLattice.uniform(z0, z1), 8)
+    renders, rows = [], []
+    for level in range(args.check_levels):
+        if level:
+            nested.refine(2)
+        r = slicer.render(nested.stack, view, tf, size=args.size, renderer=args.renderer)
+        c = slicer.compare(ref.image, r.image, mask="foreground")
+        renders.append(r)
+        row = {"planes": nested.stack.n_planes, "true_mean": c.delta_e_mean,
+               "true_p95": c.delta_e_p95}
+        for m, k in ((2, 1), (4, 2)):
+            if level >= k:
+                d = pilot_delta_e(renders[level - k], r)
+                f = _factor(m, 1.0)
+                row[f"m{m}_mean"] = f * float(d.mean()) / c.delta_e_mean
+                row[f"m{m}_p95"] = f * float(np.percentile(d, 95)) / c.delta_e_p95
+                if m == 2:
+                    row["richardson_mean"] = float(d.mean()) / c.delta_e_mean
+        rows.append(row)
+    return rows
 
 
 def run_config(name, mesh, view, tf, vname, args):
@@ -162,8 +192,9 @@ def run_config(name, mesh, view, tf, vname, args):
               f"{r.n_planes} planes, predicted {predicted:.3f}, measured {measured:.3f} "
               f"({measured / target:.2f}x), {sec:.1f} s", flush=True)
         del r
+    check = estimator_check(mesh, view, tf, ref, args) if args.check_levels else []
     return {"dataset": name, "view": vname, "n_tets": mesh.n_tets, "rows": rows,
-            "reference_seconds": ref.seconds["total"], **nyq,
+            "check": check, "reference_seconds": ref.seconds["total"], **nyq,
             "seconds": time.perf_counter() - t0}
 
 
@@ -201,12 +232,16 @@ def findings(results):
         sel = [r for r in res["rows"] if r["statistic"] == "mean" and r["spacing"] == "uniform"]
         if sel:
             kind = "measured" if res["nyquist_measured"] else "predicted"
+            lo, hi = min(r["speedup"] for r in sel), max(r["speedup"] for r in sel)
+            slower = " (below 1: slower, the pilots cost more than the planes saved)" \
+                if lo < 1 else ""
             out.append(f"{res['dataset']}: {min(r['planes'] for r in sel)}–"
                        f"{max(r['planes'] for r in sel)} planes for mean targets "
                        f"{max(r['target'] for r in sel)}–{min(r['target'] for r in sel)} "
-                       f"(Nyquist {res['nyquist']:,}); time {min(r['speedup'] for r in sel):.1f}–"
-                       f"{max(r['speedup'] for r in sel):.1f}× less than a Nyquist render "
-                       f"({kind}: {res['nyquist_seconds']:.1f} s).")
+                       f"(Nyquist {res['nyquist']:,}), {min(r['seconds_wall'] for r in sel):.1f}–"
+                       f"{max(r['seconds_wall'] for r in sel):.1f} s against "
+                       f"{res['nyquist_seconds']:.1f} s for a Nyquist render ({kind}): "
+                       f"speed-up {lo:.1f}–{hi:.1f}×{slower}.")
     return out
 
 
@@ -218,7 +253,8 @@ def markdown(results, meta, args):
              "`docs/img/quality/quality_target.png`. Method: [quality.md](quality.md#quality-targets).",
              "", "![quality targets](img/quality/quality_target.png)", ""]
     lines += [f"- {s}" for s in findings(results)] + [""]
-    lines += ["| dataset | statistic | spacing | target | planes (wanted) | pilots | order | "
+    lines += ["| dataset | statistic | spacing | target | planes (wanted) | pilots | order "
+              "(measured) | "
               "predicted ΔE | measured ΔE | measured / target | Nyquist N | N / planes | s "
               "(pilot + final) | Nyquist s | speed-up |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -229,11 +265,13 @@ def markdown(results, meta, args):
             lines.append(
                 f"| {r['dataset']} | {r['statistic']} | {r['spacing']} | {r['target']} | "
                 f"{r['planes']} ({r['wanted_planes']}){flag} | {r['pilot_planes']} | "
-                f"{r['order']:.2f} | {r['predicted']:.3f} | {r['measured']:.3f} | "
+                f"{r['order']:.2f} ({_fmt(r['order_measured'])}) | {r['predicted']:.3f} | "
+                f"{r['measured']:.3f} | "
                 f"{r['ratio']:.2f} | {r['nyquist']:,} | {r['reduction']:,.0f} | "
                 f"{r['seconds_pilot']:.2f} + {r['seconds_final']:.2f} | {ny} | "
                 f"{r['speedup']:.1f} |")
     lines.append("")
+    lines += check_markdown(results)
     pred = [res for res in results if not res["nyquist_measured"]]
     for res in pred:
         lines.append(f"{res['dataset']}: the Nyquist render ({res['nyquist']:,} planes, about "
@@ -245,6 +283,32 @@ def markdown(results, meta, args):
     lines += ["", f"Reference render times (first run's, cached since): {refs}.",
               machine_line(meta["machine"], meta["load_start"], meta["load_end"]), ""]
     return "\n".join(lines)
+
+
+def check_markdown(results):
+    """The estimator check's table: estimate / measured ΔE of nested pilots."""
+    rows = [(res["dataset"], r) for res in results for r in res.get("check", [])]
+    if not rows:
+        return []
+    lines = ["The estimator on its own (nested uniform pilots; estimate / measured ΔE of "
+             "each pilot, from the pilot a doubling coarser (m = 2) or two (m = 4), "
+             "`1 / sqrt(m^2 - 1)` times their ΔE; classical Richardson takes the difference "
+             "itself):", "",
+             "| dataset | planes | measured mean | measured p95 | m = 2: mean, p95 | "
+             "m = 4: mean, p95 | Richardson: mean |", "|---|---|---|---|---|---|---|"]
+
+    def pair(r, m):
+        return (f"{r[f'm{m}_mean']:.2f}, {r[f'm{m}_p95']:.2f}" if f"m{m}_mean" in r
+                else "–")
+    for name, r in rows:
+        rich = f"{r['richardson_mean']:.2f}" if "richardson_mean" in r else "–"
+        lines.append(f"| {name} | {r['planes']} | {r['true_mean']:.3f} | {r['true_p95']:.3f} "
+                     f"| {pair(r, 2)} | {pair(r, 4)} | {rich} |")
+    return lines + [""]
+
+
+def _fmt(x):
+    return "–" if x is None else f"{x:.2f}"
 
 
 def summary(results):
@@ -318,7 +382,12 @@ def parse_args(argv=None):
                    help="predict (do not run) Nyquist renders above this many triangles")
     p.add_argument("--fit-planes", nargs="+", type=int, default=[512, 1024], metavar="K",
                    help="uniform counts that predict a Nyquist render's time")
-    p.add_argument("--repeat", type=int, default=1, help="timed runs per render (median)")
+    p.add_argument("--repeat", type=int, default=1,
+                   help="timed runs per quality render (median; default 1)")
+    p.add_argument("--nyquist-repeat", type=int, default=3,
+                   help="timed runs per Nyquist (or fit) render (median; default 3)")
+    p.add_argument("--check-levels", type=int, default=7, metavar="K",
+                   help="the estimator check's nested pilots (8 to 8 * 2^(K-1); 0: skip)")
     p.add_argument("--renderer", choices=("auto",) + RENDERERS, default="auto")
     p.add_argument("--out", type=Path, default=None, help=f"output folder (default {RESULTS})")
     p.add_argument("--no-cache", action="store_true", help="recompute the references")
@@ -334,6 +403,8 @@ def parse_args(argv=None):
     if args.quick:
         args.targets, args.p95_targets = [1.0, 0.5], [2.0]
         args.fit_planes = [16, 32]
+        args.check_levels = min(args.check_levels, 4)
+        args.nyquist_repeat = 1
         if args.renderer == "auto":
             args.renderer = "software"
     return args
@@ -341,8 +412,8 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
-    command = "python -m experiments.quality_target " + " ".join(
-        argv if argv is not None else sys.argv[1:])
+    command = " ".join(["python -m experiments.quality_target"]
+                       + list(argv if argv is not None else sys.argv[1:]))
     args.out.mkdir(parents=True, exist_ok=True)
     if args.from_json:
         data = json.load(open(args.out / "quality_target.json"))

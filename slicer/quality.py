@@ -505,7 +505,7 @@ def _adaptive_lattice(mesh, view, tf, field, z_lo, z_hi):
     from .spacing import depth_range
     z0, z1 = depth_range(mesh, view)
     budget = QUALITY_ADAPTIVE_BUDGET
-    regions = adaptive_regions(mesh, view, budget, tf=tf, field=field,
+    regions = adaptive_regions(mesh, view, budget, tf=tf, field=field, bins=4 * budget,
                                min_spacing=(z1 - z0) / (16 * budget))
     b = regions.bounds
     if z_lo > z0 or z_hi < z1:  # clipped: the part of the map inside the clip range
