@@ -5,7 +5,7 @@ For each dataset and view and each target: the render at the count the pilots
 predict (:mod:`slicer.quality`), its predicted and its measured ΔE against the
 exact reference (cached), the planes chosen against the Nyquist count, and its
 time (pilots included) against a Nyquist render's, or against that render's
-prediction (a straight line in planes through two measured renders) where the
+prediction (a straight line in planes through measured uniform renders) where the
 Nyquist stack does not fit. ``--update-docs`` writes the "Quality targets"
 sections of ``docs/results.md`` and ``docs/quality.md``. Method: ``docs/quality.md``.
 
@@ -101,7 +101,7 @@ def _timed(fn, repeat):
 
 # ------------------------------------------------------------------ running
 def _nyquist(mesh, view, tf, ref, args):
-    """The Nyquist render's time and ΔE, measured, or its time predicted from two
+    """The Nyquist render's time and ΔE, measured, or its time predicted from
     uniform renders (``t = a + b * planes``) when the stack would be too large."""
     from slicer.spacing import nyquist_count
     nyq = nyquist_count(mesh, view)
@@ -117,7 +117,9 @@ def _nyquist(mesh, view, tf, ref, args):
     ts = [_timed(lambda k=k: slicer.render(mesh, view, tf, regions=k, size=args.size,
                                            renderer=args.renderer), args.nyquist_repeat)[0]
           for k in counts]
-    b, a = np.polyfit(counts, ts, 1) if len(counts) > 1 else (ts[0] / counts[0], 0.0)
+    b, a = np.polyfit(counts, ts, 1) if len(counts) > 1 else (0.0, 0.0)
+    if not (b > 0 and a >= 0):  # timing noise: proportional to the largest render instead
+        b, a = ts[-1] / counts[-1], 0.0
     return {"nyquist": nyq, "nyquist_seconds": float(a + b * nyq), "nyquist_measured": False,
             "nyquist_delta_e": None, "nyquist_triangles": est, "fit_planes": counts,
             "fit_seconds": ts}
@@ -347,16 +349,23 @@ def plot(results, path):
         x = np.array([min(ts) / 1.5, max(ts) * 1.5])
         a.plot(x, x, "k-", lw=1, label="= target")
         a.plot(x, GOAL_RATIO * x, "k--", lw=1, label=f"{GOAL_RATIO}× target")
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, ScalarFormatter
     for ax in (a, b):
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("target ΔE")
         ax.grid(True, which="both", alpha=0.3)
-    a.set_ylabel("ΔE vs exact reference (filled: measured, open: predicted)")
+        if ts:
+            ax.xaxis.set_major_locator(FixedLocator(ts))
+            ax.xaxis.set_minor_locator(NullLocator())
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+    a.set_ylabel("ΔE vs exact (filled: measured, open: predicted)")
     a.set_title("delivered quality", fontsize=10)
     b.set_ylabel("planes (dotted: Nyquist count)")
     b.set_title("planes chosen, mean targets", fontsize=10)
-    a.legend(fontsize=6, ncol=2)
+    a.legend(fontsize=6, ncol=2, loc="upper left")
     b.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -380,8 +389,10 @@ def parse_args(argv=None):
     p.add_argument("--max-planes", type=int, default=None, help="ceiling of every target")
     p.add_argument("--max-triangles", type=float, default=MAX_TRIANGLES,
                    help="predict (do not run) Nyquist renders above this many triangles")
-    p.add_argument("--fit-planes", nargs="+", type=int, default=[512, 1024], metavar="K",
-                   help="uniform counts that predict a Nyquist render's time")
+    p.add_argument("--fit-planes", nargs="+", type=int, default=[512, 1024, 2048],
+                   metavar="K", help="uniform counts whose times predict a Nyquist render's "
+                   "(a least-squares line; proportional to the largest if noise makes its "
+                   "slope or intercept negative)")
     p.add_argument("--repeat", type=int, default=1,
                    help="timed runs per quality render (median; default 1)")
     p.add_argument("--nyquist-repeat", type=int, default=3,
