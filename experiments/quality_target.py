@@ -314,8 +314,23 @@ def _fmt(x):
 
 
 def summary(results):
-    """The short table of docs/quality.md: one line per dataset, uniform mean targets."""
-    lines = ["| dataset | target → planes (measured ΔE) | Nyquist N |", "|---|---|---|"]
+    """The short summary of docs/quality.md: the worst ratios, then one line per
+    dataset, uniform mean targets."""
+    rows = [r for res in results for r in res["rows"]]
+    lines = []
+    for stat in ("mean", "p95"):
+        sel = [r for r in rows if r["statistic"] == stat]
+        if sel:
+            kinds = " and ".join(sorted({r["spacing"] for r in sel}))
+            lines.append(f"- {stat} targets: measured ΔE at most "
+                         f"{max(r['ratio'] for r in sel):.2f} times the target in all "
+                         f"{len(sel)} runs ({kinds} spacing).")
+    for r in rows:
+        if r["dataset"] == "bluntfin" and r["target"] == 0.5 and r["statistic"] == "mean" \
+                and r["spacing"] == "uniform":
+            lines.append(f"- Blunt fin at 0.5: {r['planes']} planes (Nyquist count "
+                         f"{r['nyquist']:,}).")
+    lines += ["", "| dataset | target → planes (measured mean ΔE) | Nyquist N |", "|---|---|---|"]
     for res in results:
         sel = [r for r in res["rows"] if r["statistic"] == "mean" and r["spacing"] == "uniform"]
         cells = ", ".join(f"{r['target']} → {r['planes']} ({r['measured']:.2f})" for r in sel)
