@@ -20,7 +20,7 @@ write it; keep it exactly, extra keys are accepted)::
     background = [0.0, 0.0, 0.0]
 
     [transfer]
-    range = "auto"                # or [lo, hi]
+    range = "auto"                # or [lo, hi]; or "step" (a series: each step's own range)
     color_space = "srgb"          # srgb | oklab | cielab | cam16ucs
     colors = [[0.0, "#0000ff"], [0.5, "#00ff00"], [1.0, "#ff0000"]]
     opacity = [[0.0, 0.0], [1.0, 0.8]]
@@ -33,6 +33,13 @@ write it; keep it exactly, extra keys are accepted)::
 
     [render]                      # (extra)
     opacity_model = "exponential" # or "vtk-image"
+
+    [time]                        # (a time series) one of:
+    index = 0                     # the step's index
+    value = 0.5                   # or a time: the last step at or before it
+
+For a time series, ``range = "auto"`` is the field's range over every step, so
+colours mean the same in every frame (``docs/timeseries.md``).
 
 A missing table or key takes the dataset's default (``slicer.datasets.load_scene``)
 and then the toolkit's. Command-line options override the
@@ -66,6 +73,7 @@ _KNOWN = {
     "transfer": None,  # validated by TransferFunction.from_dict
     "slicing": {"method", "regions", "spacing", "clip", "bounds"},
     "render": {"opacity_model"},
+    "time": {"index", "value"},
 }
 
 
@@ -96,6 +104,9 @@ class Scene:
     clip: tuple | None = None
     bounds: tuple | None = None
     opacity_model: str | None = None
+    time_index: int | None = None
+    time_value: float | None = None
+    transfer_range: str | None = None  # "step": a series' TF range per step
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -116,7 +127,16 @@ class Scene:
                 warnings.warn(f"{where}ignoring unknown keys in [{table}]: "
                               f"{', '.join(sorted(set(value) - keys))}", stacklevel=2)
         m, v, im = d.get("mesh", {}), d.get("view", {}), d.get("image", {})
-        sl, rd = d.get("slicing", {}), d.get("render", {})
+        sl, rd, tm = d.get("slicing", {}), d.get("render", {}), d.get("time", {})
+        transfer, transfer_range = d.get("transfer"), None
+        rng = transfer.get("range") if isinstance(transfer, dict) else None
+        if isinstance(rng, str) and rng.strip().lower() not in ("auto", "step"):
+            raise SceneError(f"{where}transfer.range must be 'auto', [lo, hi] or 'step', "
+                             f"got {rng!r}")
+        if isinstance(transfer, dict) and transfer.get("range") == "step":
+            transfer, transfer_range = dict(transfer, range="auto"), "step"
+            if set(transfer) == {"range"}:  # only the range: the dataset's or default TF
+                transfer = None
         try:
             kw = dict(
                 source=str(m.get("source", "default")),
@@ -130,8 +150,11 @@ class Scene:
                                                                       "view.focal_point")),
                 size=_size(im.get("size")),
                 background=_vec(im.get("background"), 3, "image.background"),
-                transfer=(TransferFunction.from_dict(d["transfer"]) if "transfer" in d
+                transfer=(TransferFunction.from_dict(transfer) if transfer is not None
                           else None),
+                transfer_range=transfer_range,
+                time_index=_time_index(tm.get("index"), "time.index"),
+                time_value=_time_value(tm.get("value"), "time.value"),
                 method=_opt(sl.get("method"), str),
                 regions=_regions(sl.get("regions")),
                 spacing=_opt(sl.get("spacing"), float),
@@ -161,6 +184,11 @@ class Scene:
             raise SceneError(f"{where}image.background must be three values in [0, 1]")
         if self.clip is not None and not self.clip[0] <= self.clip[1]:
             raise SceneError(f"{where}slicing.clip must be [near, far] with near <= far")
+        if self.time_index is not None and self.time_value is not None:
+            raise SceneError(f"{where}[time] takes one of index or value, got both")
+        if self.transfer_range not in (None, "step"):
+            raise SceneError(f"{where}transfer.range must be 'auto', [lo, hi] or 'step', "
+                             f"got {self.transfer_range!r}")
 
     @classmethod
     def load(cls, path) -> "Scene":
@@ -205,6 +233,10 @@ class Scene:
         out["image"] = image
         if self.transfer is not None:
             out["transfer"] = self.transfer.to_dict()
+            if self.transfer_range == "step":
+                out["transfer"]["range"] = "step"
+        elif self.transfer_range == "step":
+            out["transfer"] = {"range": "step"}
         sl = {}
         if self.method is not None:
             sl["method"] = self.method
@@ -219,6 +251,10 @@ class Scene:
         out["slicing"] = sl
         if self.opacity_model is not None:
             out["render"] = {"opacity_model": self.opacity_model}
+        if self.time_index is not None:
+            out["time"] = {"index": int(self.time_index)}
+        elif self.time_value is not None:
+            out["time"] = {"value": float(self.time_value)}
         return {k: v for k, v in out.items() if v}
 
     def save(self, path) -> str:
@@ -242,6 +278,11 @@ class Scene:
                 kw.setdefault(k, None)
         if "regions" in kw and kw["regions"] is not None:
             kw["regions"] = _regions(kw["regions"])
+        if "time_index" in kw or "time_value" in kw:  # one of the two
+            kw.setdefault("time_index", None)
+            kw.setdefault("time_value", None)
+            kw["time_index"] = _time_index(kw["time_index"], "--time-index")
+            kw["time_value"] = _time_value(kw["time_value"], "--time")
         s = replace(self, **kw)
         s._validate()
         return s
@@ -260,6 +301,9 @@ class Scene:
         if self.regions is not None or self.spacing is not None or self.bounds is not None:
             for k in ("regions", "spacing", "bounds"):
                 kw.pop(k, None)
+        if self.time_index is not None or self.time_value is not None:
+            kw.pop("time_index", None)
+            kw.pop("time_value", None)
         return replace(self, **kw)
 
     # ---------------------------------------------------------- resolving
@@ -290,9 +334,14 @@ class Scene:
             return make_regions(mesh, view, regions=self.regions)
         return make_regions(mesh, view, regions=DEFAULT_REGIONS)
 
-    def make_tf(self, mesh) -> TransferFunction:
-        """The transfer function, its range resolved to the field's when "auto"."""
+    def make_tf(self, mesh, field_range=None) -> TransferFunction:
+        """The transfer function, its range resolved to the field's when "auto"
+        (to ``field_range`` when given: a series' range over every step)."""
         tf = self.transfer if self.transfer is not None else default_transfer(mesh, self.field)
+        if field_range is not None:
+            if self.transfer is None:
+                tf = replace(tf, range=None)
+            return tf.resolve(field_range)
         return tf.for_mesh(mesh, self.field)
 
     @property
@@ -364,6 +413,33 @@ def parse_size(text) -> tuple[int, int]:
     if w < 1 or h < 1:
         raise SceneError(f"image size must be positive, got {text!r}")
     return w, h
+
+
+def _time_index(x, what):
+    """A step index (None when not given); ``what`` names the key or option."""
+    if x is None:
+        return None
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) and not (
+            isinstance(x, float) and x.is_integer()):
+        raise SceneError(f"{what} must be a step index (an integer), got {x!r}")
+    if int(x) < 0:
+        raise SceneError(f"{what} must be at least 0, got {int(x)}")
+    return int(x)
+
+
+def _time_value(x, what):
+    """A time (None when not given); ``what`` names the key or option."""
+    if x is None:
+        return None
+    if isinstance(x, bool):
+        raise SceneError(f"{what} must be a number, got {x!r}")
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise SceneError(f"{what} must be a number, got {x!r}") from None
+    if not np.isfinite(v):
+        raise SceneError(f"{what} must be finite, got {x!r}")
+    return v
 
 
 def _regions(x):

@@ -49,6 +49,7 @@ def register(sub):
                         "outside the frame timings, and reported as seconds.lod")
     p.add_argument("--slicing", choices=SLICING_DEVICES, default="cpu",
                    help="slice on the CPU (default) or in a geometry shader (GL only)")
+    add_time(p)
     p.add_argument("--repeat", type=int, default=3, metavar="K",
                    help="time K frames after one warm-up and report medians (default 3)")
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
@@ -83,11 +84,14 @@ def build_scene(args):
         size=parse_size(args.size) if args.size is not None else None,
         background=parse_background(args.background), clip=tuple(args.clip) if args.clip else None,
         method=args.method, regions=regions, spacing=args.spacing,
-        opacity_model=args.opacity_model)
+        opacity_model=args.opacity_model, time_index=getattr(args, "time_index", None),
+        time_value=getattr(args, "time", None))
 
 
-def transfer_for(scene, mesh, args):
-    """The transfer function: scene/dataset's (or the default), then the options."""
+def transfer_for(scene, mesh, args, field_range=None):
+    """The transfer function: scene/dataset's (or the default), then the options;
+    an unset range becomes ``field_range`` when given (a series' range over every
+    step), else the mesh's field range."""
     from dataclasses import replace
 
     from ..transfer import default_transfer, preset
@@ -110,11 +114,11 @@ def transfer_for(scene, mesh, args):
     if base is None:  # written out by --save-scene, so other tools use the same TF
         base = replace(default_transfer(mesh, scene.field), range=None)
     scene = scene.override(transfer=base)
-    return scene, scene.make_tf(mesh)
+    return scene, scene.make_tf(mesh, field_range)
 
 
 def run(args):
-    from ..io import load_mesh
+    from ..series import scene_mesh
 
     if args.repeat < 1:
         raise SlicingError(f"--repeat must be at least 1, got {args.repeat}")
@@ -123,9 +127,9 @@ def run(args):
             check_output_path(path, opt)  # before the work, not after it
     renderer, backend = renderer_backend(args)
     scene = build_scene(args)
-    mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
-                     cell_to_point=args.cell_to_point)
-    scene, tf = transfer_for(scene, mesh, args)
+    mesh, series_range, _ = scene_mesh(scene, data_dir=args.data_dir,
+                                       cell_to_point=args.cell_to_point)
+    scene, tf = transfer_for(scene, mesh, args, series_range)
     view = scene.make_view(mesh)
     regions = scene.make_regions(mesh, view)
     mesh.tet_edges  # derived data once, outside the timing
@@ -165,6 +169,15 @@ def run(args):
         if not args.out:
             print("  (no --out given: nothing written)", file=sys.stderr)
     return out
+
+
+def add_time(p):
+    """``--time T`` | ``--time-index I``: the step of a time series."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--time", type=float, metavar="T",
+                   help="a time series' step at time T (the last step at or before it)")
+    g.add_argument("--time-index", type=int, metavar="I",
+                   help="a time series' step I (0 is the first)")
 
 
 def add_renderer(p):

@@ -5,8 +5,12 @@
 pyvista/VTK dataset, the name ``"default"`` (the embedded mesh) or a dataset
 name from :mod:`slicer.datasets` (this package's :mod:`.datasets`).
 One module per format: :mod:`.off`, :mod:`.plot3d`, :mod:`.pyvista` (every
-format VTK reads), with :mod:`.vtk_check` validating VTK files before VTK
-sees them.
+format VTK reads), :mod:`.meshio_formats` (gmsh and the other volume formats
+meshio reads), with :mod:`.vtk_check` / :mod:`.vtk_xml` validating VTK files
+before VTK sees them. Time series (``.pvd``, ``.series``, XDMF, Exodus,
+OpenFOAM, EnSight, ``default-series``): :func:`load_series` and
+:class:`TimeSeries` (:mod:`.timeseries`); ``load_mesh`` of a series gives one
+step (``time_index=`` or ``time=``, default the first).
 """
 
 from __future__ import annotations
@@ -19,8 +23,11 @@ from ..errors import MeshError
 from ..mesh import TetMesh
 from . import datasets
 from .pyvista import from_pyvista, read_pyvista, to_pyvista
+from .series_readers import is_series_file
+from .timeseries import TimeSeries, open_series_file
 
-__all__ = ["load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets"]
+__all__ = ["load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets",
+           "load_series", "TimeSeries", "is_series"]
 
 
 def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, **kwargs) -> TetMesh:
@@ -73,8 +80,11 @@ def load_file(path, *, cell_to_point=False, field=None, **kwargs) -> TetMesh:
     reader = reader_for(path)
     if reader is None:
         return read_pyvista(path, cell_to_point=cell_to_point)
-    if field is not None and "field" in inspect.signature(reader).parameters:
+    params = inspect.signature(reader).parameters
+    if field is not None and "field" in params:
         kwargs["field"] = field
+    if cell_to_point and "cell_to_point" in params:
+        kwargs["cell_to_point"] = True
     return reader(path, **kwargs)
 
 
@@ -84,13 +94,22 @@ def reader_for(path):
     ``.off`` -> :func:`.off.read_off`; ``*xyz.bin`` / ``*.xyz`` ->
     :func:`.plot3d.read_plot3d` (its Q file found next to it); a PLOT3D Q file
     given instead of its grid -> a reader that raises a :class:`MeshError`
-    naming the grid file to pass. Everything else (``.vtk``, ``.vtu``, ...) ->
-    None: :func:`.pyvista.read_pyvista`.
+    naming the grid file to pass; gmsh ``.msh`` and the other
+    :data:`~.meshio_formats.MESHIO_SUFFIXES` -> :func:`.meshio_formats.read_meshio`;
+    a time series -> :func:`.timeseries.read_series_step` (one step).
+    Everything else (``.vtk``, ``.vtu``, ...) -> None: :func:`.pyvista.read_pyvista`.
     """
+    from .meshio_formats import is_meshio_file, read_meshio
     from .off import read_off
     from .plot3d import read_plot3d
+    from .series_readers import is_series_file
+    from .timeseries import read_series_step
     p = Path(path)
     name = p.name.lower()
+    if is_series_file(p):
+        return read_series_step
+    if is_meshio_file(p):
+        return read_meshio
     if p.suffix.lower() == ".off":
         return read_off
     if name.endswith("xyz.bin") or p.suffix.lower() == ".xyz":
@@ -104,3 +123,55 @@ def reader_for(path):
                             f"{grid.name} instead", path=path)
         return _q_given
     return None
+
+
+def is_series(source) -> bool:
+    """Whether ``source`` is a time series: a :class:`TimeSeries`, a series file
+    (``.pvd``, ``.series``, ``.xdmf``, ``.e``, ``.foam``, ``.case``, ...) or the
+    ``default-series`` dataset."""
+    if isinstance(source, TimeSeries):
+        return True
+    if not isinstance(source, (str, os.PathLike)):
+        return False
+    s = os.fspath(source)
+    return is_series_file(s) or s.strip().lower() == "default-series"
+
+
+def load_series(source, field=None, *, cell_to_point=False, data_dir=None,
+                **kwargs) -> TimeSeries:
+    """Open a time series: the mesh once, the times, each step read when asked for.
+
+    Parameters
+    ----------
+    source : str, path or TimeSeries
+        A series file (``.pvd``, ``.series``, ``.xdmf``/``.xmf``,
+        ``.e``/``.exo``/``.ex2``, ``.foam``, ``.case``), ``"default-series"``,
+        or any mesh :func:`load_mesh` reads (a series of one step at time 0).
+    field : str, optional
+        A field step 0 must have.
+    cell_to_point : bool
+        Convert cell data to point data (every step).
+    data_dir : str, optional
+        For dataset names.
+    **kwargs
+        ``default-series`` options (``n_steps``, ``dt``), or the mesh reader's.
+    """
+    if isinstance(source, TimeSeries):
+        series = source
+    elif isinstance(source, (str, os.PathLike)) and \
+            os.fspath(source).strip().lower() == "default-series":
+        from .default_series import default_series
+        series = default_series(**kwargs)
+    elif isinstance(source, (str, os.PathLike)) and is_series_file(source):
+        if kwargs:
+            raise MeshError(f"options {sorted(kwargs)} do not apply to a series file",
+                            path=source)
+        series = open_series_file(source, cell_to_point=cell_to_point)
+    else:
+        mesh = load_mesh(source, field=field, cell_to_point=cell_to_point, data_dir=data_dir,
+                         **kwargs)
+        fields = dict(mesh.fields)
+        series = TimeSeries.from_function(mesh, [0.0], lambda k: fields, source=mesh.source)
+    if field is not None:
+        series.mesh.field(field)
+    return series

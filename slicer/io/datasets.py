@@ -1,8 +1,9 @@
 """The dataset registry: the paper's meshes and their companions, by name.
 
 Names: ``spx``, ``bluntfin``, ``comb``, ``post`` (real files, found in a data
-directory), ``default`` (the embedded mesh) and ``big`` (a generated mesh of
-more than 1M tets for scale tests). Each has a :class:`DatasetInfo` with its
+directory), ``default`` (the embedded mesh), ``default-series`` (the embedded
+mesh with a travelling field over 50 steps, a time series) and ``big`` (a
+generated mesh of more than 1M tets for scale tests). Each has a :class:`DatasetInfo` with its
 files, checksums, upstream location, counts (as the data README states them),
 provenance and licence line, default field, and a default transfer function
 and view as ``[transfer]`` / ``[view]`` scene-file tables.
@@ -184,6 +185,11 @@ def load_dataset(name, data_dir=None, field=None, **kwargs) -> TetMesh:
         mesh = default_mesh()
     elif key == "big":
         mesh = load_big(data_dir, field=field, **kwargs)
+    elif key == "default-series":
+        from .default_series import default_series
+        index, time = kwargs.pop("time_index", None), kwargs.pop("time", None)
+        series = default_series(**kwargs)
+        mesh = series.mesh_at(series.index(index, time=time))
     else:
         info = REGISTRY[key]
         paths = find_files(key, data_dir)

@@ -16,6 +16,14 @@ VTK_TETRA = 10
 def read_pyvista(path, *, cell_to_point=False) -> TetMesh:
     """Read any mesh file VTK reads (``pyvista.read``), validated first where VTK
     would crash on inconsistent counts (:mod:`.vtk_check`)."""
+    data = read_dataset(path)
+    return from_pyvista(data, source=str(path), cell_to_point=cell_to_point)
+
+
+def read_dataset(path):
+    """The pyvista dataset of a file VTK reads, after the structural checks of
+    :mod:`.vtk_check` (legacy ``.vtk``) and :mod:`.vtk_xml` (XML formats);
+    VTK's error reports during the read are a :class:`MeshError`."""
     path = Path(path)
     from .vtk_check import check_legacy_vtk
     from .vtk_xml import XML_SUFFIXES, check_vtk_xml
@@ -33,7 +41,7 @@ def read_pyvista(path, *, cell_to_point=False) -> TetMesh:
         why = "; ".join(str(getattr(e, "alert", e)).strip()
                         for e in caught.error_events)[:300]
         raise MeshError(f"VTK could not read the file: {why}", path=path)
-    return from_pyvista(data, source=str(path), cell_to_point=cell_to_point)
+    return data
 
 
 def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
@@ -76,7 +84,8 @@ def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
             raise MeshError("mesh has no 3D cells to split into tetrahedra",
                             path=None if source == "arrays" else source)
         if not keep.all():  # 2D cells (faces) left by triangulate
-            grid = grid.extract_cells(np.flatnonzero(keep))
+            grid = grid.extract_cells(np.flatnonzero(keep), pass_cell_ids=False,
+                                      pass_point_ids=False)  # no vtkOriginal*Ids fields
     try:
         conn = np.asarray(grid.cells_dict[VTK_TETRA], dtype=np.int64)
     except ValueError as exc:  # inconsistent cell offsets
@@ -107,3 +116,55 @@ def to_pyvista(mesh, field=None):
     for n in names:
         grid.point_data[n] = np.asarray(mesh.field(n))
     return grid
+
+
+#: Compressors of :func:`write_vtk_xml` (VTK's XML writers' ``SetCompressorType``).
+XML_COMPRESSORS = (None, "zlib", "lz4", "lzma")
+
+#: Data modes of :func:`write_vtk_xml`: inline ASCII, inline base64 ("binary"),
+#: appended raw bytes, appended base64.
+XML_DATA_MODES = ("ascii", "binary", "appended", "appended-base64")
+
+
+def write_vtk_xml(mesh, path, *, compressor="zlib", data_mode="appended",
+                  header_type="UInt64", block_size=None, field=None):
+    """Write a mesh as a ``.vtu`` file with VTK's XML writer, in any of its layouts.
+
+    Parameters
+    ----------
+    mesh : TetMesh or pyvista.DataSet
+    path : str or path
+    compressor : {None, "zlib", "lz4", "lzma"}
+    data_mode : {"ascii", "binary", "appended", "appended-base64"}
+        Inline text, inline base64, appended raw bytes or appended base64.
+    header_type : {"UInt32", "UInt64"}
+    block_size : int, optional
+        Uncompressed bytes per compressed block (VTK's default 32768).
+    field : str, optional
+        Only this field (default: all).
+    """
+    import vtk
+    if compressor not in XML_COMPRESSORS:
+        raise MeshError(f"compressor must be one of {XML_COMPRESSORS}, got {compressor!r}")
+    if data_mode not in XML_DATA_MODES:
+        raise MeshError(f"data_mode must be one of {', '.join(XML_DATA_MODES)}, "
+                        f"got {data_mode!r}")
+    grid = to_pyvista(mesh, field) if isinstance(mesh, TetMesh) else mesh
+    w = vtk.vtkXMLUnstructuredGridWriter()
+    w.SetInputData(grid)
+    w.SetFileName(str(path))
+    {None: w.SetCompressorTypeToNone, "zlib": w.SetCompressorTypeToZLib,
+     "lz4": w.SetCompressorTypeToLZ4, "lzma": w.SetCompressorTypeToLZMA}[compressor]()
+    (w.SetHeaderTypeToUInt64 if header_type == "UInt64" else w.SetHeaderTypeToUInt32)()
+    if block_size is not None:
+        w.SetBlockSize(int(block_size))
+    if data_mode == "ascii":
+        w.SetDataModeToAscii()
+    elif data_mode == "binary":
+        w.SetDataModeToBinary()
+    else:
+        w.SetDataModeToAppended()
+        w.SetEncodeAppendedData(data_mode == "appended-base64")
+    if not w.Write():
+        raise MeshError("VTK could not write the file", path=path)
+    return Path(path)

@@ -140,7 +140,9 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
 
     ``source`` is resolved to a scene (a dataset name to its registered scene,
     a ``.toml`` path to the file's, a mesh or path to a bare one) and the mesh
-    is loaded; the explicit arguments win over the scene's entries.
+    is loaded; the explicit arguments win over the scene's entries. A time
+    series gives the step of the scene's ``[time]`` table and, unless
+    ``transfer.range = "step"``, a TF range over every step.
     """
     from ..io import datasets, load_mesh
     from ..mesh import TetMesh
@@ -155,18 +157,22 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
         scene = Scene(source=getattr(source, "source", None) or "arrays")
     if field is not None:
         scene = scene.override(field=field)
+    series_range = None
     if isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike, Scene)):
         mesh = load_mesh(source, field=scene.field)
     else:
-        mesh = load_mesh(scene.source, field=scene.field, data_dir=data_dir)
+        from ..series import scene_mesh
+        mesh, series_range, _ = scene_mesh(scene, data_dir=data_dir)
     if isinstance(tf, str):
         tf = default_transfer(mesh, scene.field, name=tf)
+        if series_range is not None:
+            tf = tf.with_range(*series_range)
     elif tf is None:
-        tf = scene.make_tf(mesh)
+        tf = scene.make_tf(mesh, series_range)
     elif not isinstance(tf, TransferFunction):
         raise RenderError(f"tf must be a TransferFunction or a preset name, got "
                           f"{type(tf).__name__}")
-    tf = tf.for_mesh(mesh, scene.field)
+    tf = tf.resolve(series_range) if series_range is not None else tf.for_mesh(mesh, scene.field)
     view = scene.make_view(mesh) if view is None else view
     if not isinstance(regions, ZRegions):
         if regions is None:

@@ -8,6 +8,11 @@ draw call submits the farthest plane first: GL blends in submission order,
 which is back to front); each fragment classifies ``t`` through the transfer
 function's LUT (post-classification) and blends premultiplied ``over`` into a
 float RGBA framebuffer. The optical model is ``docs/optics.md``.
+
+A new time step of the same stack needs only new scalars: :meth:`Renderer.upload_scalars`
+writes them (float32 ``t``, 4 bytes a vertex) into a buffer of their own and
+draws with a vertex array that takes positions and slab thickness from the
+stack's buffer and ``t`` from that one (``docs/timeseries.md``).
 """
 
 from __future__ import annotations
@@ -136,6 +141,10 @@ class Renderer:
         self._gpu = None           # GPU slicing (gpu_slicing.GpuSlicer, lazy)
         self._corrected = None     # corrected-LUT draw: program, texture, vertex array (lazy)
         self._uniform_ds = None
+        self._tbo = self._split = None  # scalars-only updates: t buffer, vertex arrays
+        self._scalars_apart = False     # draw t from the t buffer
+        self._n_vertices = 0
+        self.uploads = 0                # stacks uploaded so far (scalar updates check it)
         self.resize(size)
 
     def program(self, vertex, fragment, geometry=None):
@@ -181,6 +190,7 @@ class Renderer:
                 setattr(self, name, None)
 
     def _release_buffers(self):
+        self._release_scalars()
         c = getattr(self, "_corrected", None)
         if c is not None and c["vao"] is not None:
             c["vao"].release()
@@ -273,6 +283,9 @@ class Renderer:
         if ib:
             self.ibo.write(ib)
         self._n_indices = index.size
+        self._n_vertices = len(verts)
+        self._scalars_apart = False
+        self.uploads += 1
         self._unit = tf.unit_distance
         sp = np.asarray(stack.plane_spacing, np.float64)
         # uniform regions differ in the last bits of their widths (bounds are z0 + ds * k)
@@ -285,6 +298,78 @@ class Renderer:
         if key != self._lut_key:
             self.lut_texture.write(tf.lut(self.lut_size).tobytes())
             self._lut_key = key
+            return self.lut_size * 16
+        return 0
+
+    # ------------------------------------------------ scalars-only updates
+    #: The stack buffer's layout without ``t`` (keep in step with :meth:`upload`'s
+    #: "2f 1f 1f": x, y, t, ds), for the composite and the corrected-LUT programs.
+    _SPLIT_LAYOUT = {"composite": ("2f 4x 1f", ("in_xy", "in_ds")),
+                     "corrected": ("2f 8x", ("in_xy",))}
+
+    def upload_scalars(self, scalars, tf) -> int:
+        """Replace the uploaded stack's scalars and nothing else.
+
+        Positions, slab thickness and indices stay on the GPU; ``t`` (the
+        normalised scalar, float32) goes into a buffer of its own, which the
+        next :meth:`draw` reads instead of the stack buffer's ``t``. The next
+        :meth:`upload` goes back to the stack buffer.
+
+        Parameters
+        ----------
+        scalars : (v,) float
+            New scalars of the uploaded stack's vertices (e.g.
+            :meth:`SliceStack.interpolate` of another time step).
+        tf : TransferFunction
+            With its range set.
+
+        Returns
+        -------
+        int
+            Bytes written to the GPU (the scalars, plus the LUT when ``tf``'s changed).
+        """
+        self._check()
+        if self.vao is None or not getattr(self, "_n_vertices", 0):
+            raise RenderError("upload_scalars needs a stack uploaded first (upload)")
+        s = np.asarray(scalars, np.float64)
+        if s.shape != (self._n_vertices,):
+            raise RenderError(f"upload_scalars got {s.shape[0] if s.ndim else 0} scalars for "
+                              f"a stack of {self._n_vertices} vertices")
+        with np.errstate(over="ignore"):
+            t = vertex_t(_Scalars(s), tf).astype(np.float32)
+        if not np.isfinite(t).all():
+            raise RenderError(f"{int(np.count_nonzero(~np.isfinite(t)))} scalars are NaN or "
+                              "infinite (or beyond float32)")
+        nbytes = self._upload_lut(tf)
+        if self._tbo is None or self._tbo.size < t.nbytes:
+            self._release_scalars()
+            self._tbo = self.ctx.buffer(reserve=max(t.nbytes * 5 // 4, 64))
+        if t.nbytes:
+            self._tbo.write(t.tobytes())
+        self._scalars_apart = True
+        return nbytes + t.nbytes
+
+    def _split_vao(self, which, prog):
+        """The vertex array reading ``t`` from the scalar buffer (made once per buffers)."""
+        if self._split is None:
+            self._split = {}
+        vao = self._split.get(which)
+        if vao is None:
+            fmt, names = self._SPLIT_LAYOUT[which]
+            vao = self._split[which] = self.ctx.vertex_array(
+                prog, [(self.vbo, fmt, *names), (self._tbo, "1f", "in_t")],
+                index_buffer=self.ibo, index_element_size=4)
+        return vao
+
+    def _release_scalars(self):
+        for vao in (getattr(self, "_split", None) or {}).values():
+            vao.release()
+        self._split = None
+        tbo = getattr(self, "_tbo", None)
+        if tbo is not None:
+            tbo.release()
+        self._tbo = None
+        self._scalars_apart = False
 
     def _corrected_lut_vao(self):
         """Program, vertex array and LUT of the corrected-LUT draw (uniform spacing)."""
@@ -297,6 +382,7 @@ class Renderer:
         if c["vao"] is None:  # (released with the buffers it reads)
             c["vao"] = self.ctx.vertex_array(c["prog"], [(self.vbo, "2f 1f 4x", "in_xy", "in_t")],
                                              index_buffer=self.ibo, index_element_size=4)
+        vao = self._split_vao("corrected", c["prog"]) if self._scalars_apart else c["vao"]
         key = (self._lut_key, self._uniform_ds)
         if c["key"] != key:
             tf = self._lut_key[0]
@@ -305,7 +391,7 @@ class Renderer:
             c["tex"].write(np.column_stack([lut[:, :3] * a[:, None], a]).astype(np.float32)
                            .tobytes())
             c["key"] = key
-        return c["prog"], c["vao"], c["tex"], key
+        return c["prog"], vao, c["tex"], key
 
     def _begin_frame(self):
         """Bind and clear the framebuffer; premultiplied back-to-front "over" blending."""
@@ -356,8 +442,9 @@ class Renderer:
         self.prog["u_model"].value = 0 if model == "exponential" else 1
         self.prog["u_lut"].value = 0
         self.lut_texture.use(location=0)
+        vao = self._split_vao("composite", self.prog) if self._scalars_apart else self.vao
         if self._n_indices:
-            self.vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
+            vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
         if finish:
             ctx.finish()
 
@@ -449,6 +536,13 @@ class Renderer:
         res = self.render_stack(stack, view, tf, background=background,
                                 opacity_model=opacity_model, corrected_lut=corrected_lut)
         return res.with_slicing(t1 - t0, stack=stack, tf=tf, view=view)
+
+
+class _Scalars:
+    """Scalars alone, as :func:`.optics.vertex_t` reads a stack's."""
+
+    def __init__(self, scalars):
+        self.scalars = scalars
 
 
 def _rgb(background):

@@ -37,14 +37,15 @@ def _quiet(fn, *a, **kw):
 
 
 def test_names():
-    assert ds.names() == ("spx", "bluntfin", "comb", "post", "default", "big")
+    assert ds.names() == ("spx", "bluntfin", "comb", "post", "default", "default-series", "big")
     with pytest.raises(DatasetError, match="datasets are: spx, bluntfin"):
         ds.get_info("bluntfn")
     with pytest.raises(DatasetError, match="no such file or dataset"):
         load_mesh("bluntfn")
 
 
-@pytest.mark.parametrize("name", ["spx", "bluntfin", "comb", "post", "default", "big"])
+@pytest.mark.parametrize("name", ["spx", "bluntfin", "comb", "post", "default", "default-series",
+                                  "big"])
 def test_info_is_in_the_scene_layout(name):
     info = ds.get_info(name)
     assert set(info.transfer) == TRANSFER_KEYS
@@ -71,7 +72,8 @@ def test_info_is_in_the_scene_layout(name):
     assert ds.get_info(name).transfer["unit_distance"] > 0
 
 
-@pytest.mark.parametrize("name", ["spx", "bluntfin", "comb", "post", "default", "big"])
+@pytest.mark.parametrize("name", ["spx", "bluntfin", "comb", "post", "default", "default-series",
+                                  "big"])
 def test_load_scene_is_the_registered_scene(name):
     """``slicer.datasets.load_scene``: the info's view and transfer tables as a Scene
     whose source is the name (what the CLI, the demo and the experiments render)."""

@@ -298,7 +298,7 @@ def test_hostile_xml_counts(tmp_path):
         bad.write_bytes(text.replace(old, new, 1))
         expect_mesh_error(bad, match)
     bad.write_bytes(text[: len(text) // 2])  # truncated: VTK's own error, as a MeshError
-    expect_mesh_error(bad, "VTK|cannot read")
+    expect_mesh_error(bad, "truncated|VTK|cannot read")
 
 
 # ====================================================== .off and PLOT3D

@@ -1,0 +1,308 @@
+"""Rendering the steps of a time series: slice once, re-interpolate per step.
+
+A welded slice stack keeps, for every slice vertex, the mesh edge it lies on
+and its position along it (``edge_ids``, ``weights``), so on a mesh whose
+points do not move a new time step is one gather and one lerp over the slice
+vertices (:meth:`SliceStack.interpolate`), and the GL renderer uploads only
+the new scalars (:meth:`slicer.render.gl.Renderer.upload_scalars`). A step
+whose points move is sliced afresh. :class:`StepRenderer` does this for one
+view; :func:`animate` writes a movie with it. ``docs/timeseries.md``.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL
+from .errors import RenderError, SceneError
+
+#: Transfer-function range modes: the field's range over every step (colours
+#: mean the same in every frame), or each step's own range.
+RANGE_MODES = ("all", "step")
+
+
+class StepRenderer:
+    """Renders step ``k`` of a series with one slice stack: :meth:`render`.
+
+    Parameters
+    ----------
+    series : TimeSeries
+    view : View
+    tf : TransferFunction
+        An unset range is resolved by ``range``.
+    regions : int, "nyquist", ZRegions or callable, optional
+        Default 32. An int or "nyquist" is fitted to each sliced step's points
+        (a deforming step's own), a callable ``regions(mesh, view)`` is called
+        for them, ZRegions are used as they are.
+    field : str, optional
+        Default: the series' first field.
+    size : (int, int), optional
+    renderer : {"auto", "gl", "software"} or Renderer
+        ``auto``/``gl``: the process's shared GL renderer (another upload in
+        between is noticed and the stack uploaded again).
+    range : {"all", "step"}
+        How an unset TF range is resolved: over every step, or per step.
+    method, clip, backend, background, opacity_model, corrected_lut
+        As for :func:`slicer.render`.
+    lod : float or str, optional
+        Decimate the stack once (:func:`lod.apply_lod`); the decimated stack
+        re-interpolates the same way (its vertices keep their edges and weights).
+    """
+
+    def __init__(self, series, view, tf, regions=None, *, field=None, size=None,
+                 renderer="auto", range="all", method="zregion", clip=None, backend="numpy",
+                 background=DEFAULT_BACKGROUND, opacity_model=DEFAULT_OPACITY_MODEL,
+                 corrected_lut=False, lod=None):
+        if range not in RANGE_MODES:
+            raise SceneError(f"transfer.range must be 'auto', [lo, hi] or 'step', got "
+                             f"{range!r}")
+        self.series, self.view = series, view
+        self.field = series.mesh.field_name(field) if series.mesh.fields else None
+        self.regions = 32 if regions is None else regions
+        self.size = tuple(size) if size is not None else DEFAULT_IMAGE_SIZE
+        self.range_mode = range
+        self.tf = tf
+        self.slice_kw = {"method": method or "zregion", "clip": clip, "backend": backend}
+        self.draw_kw = {"background": background, "opacity_model": opacity_model or
+                        DEFAULT_OPACITY_MODEL}
+        self.corrected_lut = corrected_lut
+        self.lod = lod
+        self.gl = _gl_renderer(renderer, self.size)
+        self._base = None     # (stack, a, b, w, 1 - w) of the step-0 geometry
+        self._upload = None   # the GL renderer's upload count after our last full upload
+        self.deforming = False
+
+    # ----------------------------------------------------------- frames
+    def tf_for(self, k, values=None):
+        """The transfer function of step ``k``, its range resolved."""
+        if self.range_mode == "step":
+            v = self.series.values(k, self.field) if values is None else values
+            v = v[self.series.mesh.used_points]
+            return self.tf.with_range(float(v.min()), float(v.max()))
+        if self.tf.range is not None:
+            return self.tf
+        if self.field is None:
+            return self.tf.with_range(0.0, 1.0)
+        return self.tf.with_range(*self.series.field_range(self.field))
+
+    def render(self, k, view=None):
+        """Render step ``k``: re-interpolate the stack (a static step) or slice
+        afresh (the first step, a deforming step, a new ``view``).
+
+        Parameters
+        ----------
+        k : int
+            Step index (validated: out of range is a MeshError naming the series).
+        view : View, optional
+            Render from this view from now on (the stack is sliced again).
+
+        Returns
+        -------
+        RenderResult
+            ``seconds``: ``read``, ``slice``, ``interpolate``, ``upload``,
+            ``draw``, ``readback``, ``total``; ``meta``: ``step``, ``time``,
+            ``path`` (``"slice"`` or ``"reinterpolate"``), ``moves`` (the step
+            deforms), ``uploaded_bytes``, ``stack``, ``tf``, ``view``.
+        """
+        t0 = time.perf_counter()
+        if view is not None and view is not self.view:
+            self.view, self._base = view, None
+        k = self.series.index(k)
+        values = self.series.values(k, self.field) if self.field else None
+        moves = self.series.moves(k)
+        tf = self.tf_for(k, values)
+        t_read = time.perf_counter() - t0
+        if moves:
+            self.deforming = True
+            return self._fresh(k, tf, t_read, t0)
+        if self._base is None:
+            return self._fresh(k, tf, t_read, t0)
+        t1 = time.perf_counter()
+        stack, a, b, w, omw = self._base
+        scalars = omw * values[a] + w * values[b] if values is not None \
+            else np.zeros(stack.n_vertices)
+        t2 = time.perf_counter()
+        if self.gl is None:
+            from .render.software import composite_stack
+            res = composite_stack(stack.with_scalars(scalars, self.field), self.view, tf,
+                                  self.size, **self.draw_kw)
+            nbytes, up = 0, 0.0
+        else:
+            if self._upload != self.gl.uploads:  # someone else's stack is on the GPU
+                self.gl.upload(stack, tf)
+                self._upload = self.gl.uploads
+            nbytes = self.gl.upload_scalars(scalars, tf)
+            t3 = time.perf_counter()
+            self.gl.draw(self.view, corrected_lut=self.corrected_lut,
+                         opacity_model=self.draw_kw["opacity_model"])
+            t4 = time.perf_counter()
+            rgba = self.gl.readback()
+            t5 = time.perf_counter()
+            from .render.result import RenderResult
+            res = RenderResult(rgba, _rgb(self.draw_kw["background"]),
+                               {"draw": t4 - t3, "readback": t5 - t4}, stack.n_planes,
+                               stack.n_triangles, {"renderer": "gl"})
+            up = t3 - t2
+        sec = dict(res.seconds, read=t_read, slice=0.0, interpolate=t2 - t1, upload=up)
+        sec["total"] = time.perf_counter() - t0
+        return _with(res, sec, step=k, time=float(self.series.times[k]), path="reinterpolate",
+                     moves=False, uploaded_bytes=nbytes, stack=stack, tf=tf, view=self.view)
+
+    def reslice(self, k):
+        """Render step ``k`` from scratch (slice, full upload), for comparison;
+        the stack kept for re-interpolation is not replaced."""
+        t0 = time.perf_counter()
+        k = self.series.index(k)
+        tf = self.tf_for(k)
+        return self._fresh(k, tf, time.perf_counter() - t0, t0, keep=False)
+
+    def _fresh(self, k, tf, t_read, t0, keep=True):
+        from .slicing import slice_mesh
+        from .spacing import make_regions
+        moves = self.series.moves(k)
+        mesh = self.series.mesh_at(k)
+        t1 = time.perf_counter()
+        regions = self.regions
+        if callable(regions):  # e.g. a scene's make_regions
+            regions = regions(mesh, self.view)
+        elif not hasattr(regions, "spacing"):  # an int or "nyquist": fitted to these points
+            regions = make_regions(mesh, self.view, regions=regions)
+        stack = slice_mesh(mesh, self.view, regions, field=self.field, **self.slice_kw)
+        if self.lod is not None:
+            from lod import apply_lod
+            stack = apply_lod(stack, self.lod)
+        t2 = time.perf_counter()
+        if self.gl is None:
+            from .render.software import composite_stack
+            res = composite_stack(stack, self.view, tf, self.size, **self.draw_kw)
+            nbytes = 0
+        else:
+            res = self.gl.render_stack(stack, self.view, tf, corrected_lut=self.corrected_lut,
+                                       **self.draw_kw)
+            nbytes = 16 * stack.n_vertices + 12 * stack.n_triangles
+            self._upload = self.gl.uploads if keep and not moves else None
+        if keep and not moves:
+            e = self.series.mesh.edges[stack.edge_ids]
+            w = np.asarray(stack.weights, np.float64)
+            self._base = (stack, e[:, 0], e[:, 1], w, 1.0 - w)
+        sec = dict(res.seconds, read=t_read, slice=t2 - t1, interpolate=0.0)
+        sec["total"] = time.perf_counter() - t0
+        return _with(res, sec, step=k, time=float(self.series.times[k]), path="slice",
+                     moves=moves, uploaded_bytes=nbytes, stack=stack, tf=tf, view=self.view)
+
+
+def _with(res, seconds, **meta):
+    from .render.result import RenderResult
+    return RenderResult(res.rgba, res.background, seconds, res.n_planes, res.n_triangles,
+                        dict(res.meta, **meta))
+
+
+def _rgb(background):
+    return tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+
+
+def _gl_renderer(renderer, size):
+    """The GL renderer to draw with (resized), or None for the software one."""
+    from .constants import RENDERERS
+    if not isinstance(renderer, str):
+        renderer.resize(size)
+        return renderer
+    if renderer not in ("auto",) + RENDERERS:
+        raise RenderError(f"renderer must be one of auto, {', '.join(RENDERERS)}, "
+                          f"got {renderer!r}")
+    if renderer == "software":
+        return None
+    from .render.gl import shared_renderer
+    if renderer == "gl":
+        return shared_renderer(size)
+    try:
+        return shared_renderer(size)
+    except RenderError:
+        return None
+
+
+# ------------------------------------------------------------------ movies
+def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
+    """Render frames with a :class:`StepRenderer` and write them as a movie
+    (:class:`~slicer.render.movie.MovieWriter`).
+
+    Parameters
+    ----------
+    renderer : StepRenderer
+    frames : list of (int, View or None)
+        The step of each frame and its view (None: the renderer's; a new view,
+        as in an orbit, slices afresh).
+    out : str
+        ``.mp4``, ``.gif`` or a folder for numbered PNGs.
+    fps : float
+    progress : bool
+        A tqdm progress bar on stderr (when it is a terminal).
+    reslice : bool
+        Time one more frame of the last step from scratch (``seconds["reslice"]``).
+
+    Returns
+    -------
+    dict
+        ``frames``, ``seconds`` (``first``: the first frame; ``per_step``: the
+        median frame of the others; ``reslice``; ``encode``: writing the
+        movie), ``out``, ``deforming`` (a step moved: every such frame was
+        sliced afresh), ``paths`` (how many frames were re-interpolated and
+        sliced) and ``uploaded_bytes`` (median per frame after the first).
+    """
+    from .render.movie import MovieWriter
+    if not frames:
+        raise RenderError("no frames to animate")
+    times, uploads, paths, encode = [], [], {"reinterpolate": 0, "slice": 0}, 0.0
+    it = frames
+    if progress:
+        from tqdm import tqdm
+        it = tqdm(frames, desc="animate", unit="frame", leave=False, disable=None)
+    with MovieWriter(out, fps) as writer:
+        for k, view in it:
+            res = renderer.render(k, view)
+            times.append(res.seconds["total"])
+            uploads.append(res.meta["uploaded_bytes"])
+            paths[res.meta["path"]] += 1
+            t = time.perf_counter()
+            writer.add(res.image)
+            encode += time.perf_counter() - t
+        t = time.perf_counter()
+    encode += time.perf_counter() - t
+    t_reslice = renderer.reslice(frames[-1][0]).seconds["total"] if reslice else None
+    rest = times[1:]
+    return {"frames": len(times),
+            "seconds": {"first": times[0],
+                        "per_step": statistics.median(rest) if rest else None,
+                        "reslice": t_reslice, "encode": encode},
+            "out": str(out), "deforming": renderer.deforming, "paths": paths,
+            "uploaded_bytes": int(statistics.median(uploads[1:] or uploads))}
+
+
+# ------------------------------------------------------------------ scenes
+def scene_mesh(scene, *, data_dir=None, cell_to_point=False):
+    """``(mesh, field_range, series)`` of a scene.
+
+    For a time series (:func:`slicer.io.is_series`): the step ``[time]`` names
+    (default the first), the field's range over every step (None with
+    ``transfer.range = "step"``: then the step's own range applies) and the
+    series. For any other source: ``(load_mesh(...), None, None)``; a
+    ``[time]`` table is then an error.
+    """
+    from .io import is_series, load_mesh, load_series
+    if not is_series(scene.source):
+        if scene.time_index is not None or scene.time_value is not None:
+            what = "--time-index / [time] index" if scene.time_index is not None \
+                else "--time / [time] value"
+            raise SceneError(f"{what}: {scene.source} is not a time series (it has no steps)")
+        return load_mesh(scene.source, field=scene.field, data_dir=data_dir,
+                         cell_to_point=cell_to_point), None, None
+    series = load_series(scene.source, scene.field, data_dir=data_dir,
+                         cell_to_point=cell_to_point)
+    mesh = series.mesh_at(series.index(scene.time_index, time=scene.time_value))
+    rng = None
+    if scene.transfer_range != "step" and mesh.fields:
+        rng = series.field_range(scene.field)
+    return mesh, rng, series
