@@ -164,6 +164,8 @@ class StepRenderer:
         from .spacing import make_regions
         moves = self.series.moves(k)
         mesh = self.series.mesh_at(k)
+        if not moves:
+            _share_kernel_mesh(self.series.mesh, mesh)
         t1 = time.perf_counter()
         regions = self.regions
         if callable(regions):  # e.g. a scene's make_regions
@@ -192,6 +194,16 @@ class StepRenderer:
         sec["total"] = time.perf_counter() - t0
         return _with(res, sec, step=k, time=float(self.series.times[k]), path="slice",
                      moves=moves, uploaded_bytes=nbytes, stack=stack, tf=tf, view=self.view)
+
+
+def _share_kernel_mesh(src, dst):
+    """Let the slicing kernels reuse ``src``'s per-mesh arrays for ``dst``, a
+    mesh with the same points and tets (another step's fields): re-slicing a
+    step then costs what slicing costs, not the set-up of a new mesh."""
+    from .slicing import _mesh
+    cache = getattr(_mesh, "_CACHE", None)
+    if cache is not None and src in cache and dst not in cache:
+        cache[dst] = dict(cache[src])
 
 
 def _with(res, seconds, **meta):

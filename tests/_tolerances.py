@@ -16,3 +16,14 @@ SOFTWARE_GL_ATOL = 1e-5
 #: closed form 1 - exp(-a L / unit) (float32 compositing of up to a few
 #: hundred planes).
 ANALYTIC_OPACITY_ATOL = 1e-5
+
+#: Largest difference between a time step's scalars re-interpolated on a stack
+#: sliced at another step (``SliceStack.interpolate``) and a fresh slice of that
+#: step: the same lerp over the same edge and weight, up to the order of two
+#: roundings (issue 16 asks for 1e-12; measured about 1e-16 of the field's range).
+REINTERPOLATION_ATOL = 1e-12
+
+#: Largest per-channel difference between a GL frame drawn after a scalars-only
+#: update and one drawn after a full upload of the same scalars (the same float32
+#: ``t`` up to the last bit of the re-interpolation).
+REINTERPOLATED_IMAGE_ATOL = 1e-6

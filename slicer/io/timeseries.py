@@ -166,6 +166,7 @@ class TimeSeries:
         k = self.index(k)
         _, fields, pts = self._load(k)
         if k == 0 or not self._moves[k]:
+            self.mesh.tet_edges, self.mesh.used_points  # derived once, shared by every step
             return _with_fields(self.mesh, fields, self.mesh.source)
         try:
             return TetMesh.from_arrays(pts, self.mesh.tets, fields, source=self.mesh.source)
