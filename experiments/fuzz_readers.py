@@ -2,9 +2,12 @@
 
 ``python -m experiments.fuzz_readers --seconds 600`` mutates small valid
 ``.off`` tet files, PLOT3D grid/Q pairs (big- and little-endian, Fortran
-records, float64, IBLANK) and legacy ``.vtk`` files (ASCII and binary, the 3.0
+records, float64, IBLANK), legacy ``.vtk`` files (ASCII and binary, the 3.0
 ``CELLS n size`` layout with mixed cell types and the 5.1 OFFSETS/CONNECTIVITY
-layout) and loads each mutant with :func:`slicer.load_mesh` **in a forked
+layout), ``.vtu`` files in every payload layout VTK writes (ASCII; inline
+base64; appended raw and base64; uncompressed, zlib, LZ4 and LZMA blocks) and
+gmsh ``.msh`` files written by meshio (2.2 and 4.1, ASCII and binary, read
+through meshio) and loads each mutant with :func:`slicer.load_mesh` **in a forked
 child** (``tests/_isolated.py``), so a segfault, an abort or a hang in VTK is a
 recorded outcome. Mutations (1 to 3 per input, drawn by hypothesis): byte
 flips, truncation, deletion, insertion, duplication of a span, replacement of a
@@ -151,6 +154,28 @@ def make_seeds(tmp: Path) -> dict:
         v = tmp / "s.vtu"
         g.save(str(v), binary=binary)
         seeds["vtu"][name] = {".vtu": v.read_bytes()}
+    from slicer.io.pyvista import write_vtk_xml
+    for name, comp, mode, header in (("zlib-appended", "zlib", "appended", "UInt64"),
+                                     ("lz4-binary", "lz4", "binary", "UInt32"),
+                                     ("lzma-appended-base64", "lzma", "appended-base64",
+                                      "UInt64"),
+                                     ("raw-appended", None, "appended", "UInt32"),
+                                     ("base64-binary", None, "binary", "UInt64")):
+        v = tmp / "s.vtu"
+        write_vtk_xml(mesh, v, compressor=comp, data_mode=mode, header_type=header,
+                      block_size=512)  # several blocks per array
+        seeds["vtu"][name] = {".vtu": v.read_bytes()}
+    seeds["msh"] = {}
+    import meshio
+    for name, fmt, binary in (("gmsh22-ascii", "gmsh22", False),
+                              ("gmsh41-ascii", "gmsh", False),
+                              ("gmsh41-binary", "gmsh", True)):
+        v = tmp / "s.msh"
+        # Python floats: meshio's ASCII writer quotes NumPy 2 scalars with repr
+        s_ = pts.sum(axis=1) if binary else np.array(pts.sum(axis=1).tolist(), dtype=object)
+        meshio.write(str(v), meshio.Mesh(pts, [("tetra", tets)], point_data={"s": s_}),
+                     file_format=fmt, binary=binary)
+        seeds["msh"][name] = {".msh": v.read_bytes()}
     seeds["vtk"]["ascii-3.0-mixed"] = {".vtk": _legacy_ascii_30(pts, tets)}
     seeds["vtk"]["binary-3.0"] = {".vtk": _legacy_binary_30(pts, tets)}
     return seeds
@@ -210,8 +235,8 @@ def _load(path):
     warnings.simplefilter("ignore")
     import slicer
     if RAW_VTK:
-        from slicer.io import vtk_check
-        vtk_check.check_legacy_vtk = vtk_check.check_vtk_xml = lambda p: None
+        from slicer.io import vtk_check, vtk_xml
+        vtk_check.check_legacy_vtk = vtk_xml.check_vtk_xml = lambda p: None
     m = slicer.load_mesh(path)
     finite = bool(np.isfinite(m.points).all()) and all(
         bool(np.isfinite(v).all()) for v in m.fields.values())
@@ -261,7 +286,8 @@ class Fuzzer:
             p = where / f"{stem}{suffix}"
             p.write_bytes(data)
             paths[suffix] = p
-        main = paths.get(".off") or paths.get(".vtk") or paths.get(".vtu") or paths["xyz.bin"]
+        main = paths.get(".off") or paths.get(".vtk") or paths.get(".vtu") or \
+            paths.get(".msh") or paths["xyz.bin"]
         return main, [str(p) for p in paths.values()]
 
     def run_case(self, fmt, seed, files):
@@ -320,7 +346,7 @@ def fuzz(seconds, formats, keep=KEEP, timeout=20.0, batch=50, json_out=JSON_OUT)
             seed = data.draw(st.sampled_from(sorted(seeds[fmt])))
             files = dict(seeds[fmt][seed])
             target = data.draw(st.sampled_from(sorted(files)))
-            binary = fmt == "plot3d" or "binary" in seed
+            binary = fmt == "plot3d" or "binary" in seed or "appended" in seed
             files[target] = mutate(files[target], data.draw(ops), binary)
             fz.run_case(fmt, seed, files)
 
@@ -371,7 +397,8 @@ def replay(keep=KEEP, timeout=20.0):
     now = {}
     for stem, entry in sorted(manifest.items()):
         files = [Path(keep) / f for f in entry["files"]]
-        main = next(f for f in files if f.name.endswith((".off", ".vtk", ".vtu", "xyz.bin")))
+        main = next(f for f in files if f.name.endswith((".off", ".vtk", ".vtu", ".msh",
+                                                          "xyz.bin")))
         out = run_isolated(_load, str(main), timeout=timeout)
         now[stem] = classify(out, [str(f) for f in files])
         print(f"{stem:40s} found {entry['found']:9s} now {now[stem]:9s} {str(out)[:110]}")
@@ -381,8 +408,8 @@ def replay(keep=KEEP, timeout=20.0):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="fuzzing time (default 60)")
-    ap.add_argument("--formats", default="off,plot3d,vtk,vtu",
-                    help="comma-separated: off, plot3d, vtk, vtu (default all)")
+    ap.add_argument("--formats", default="off,plot3d,vtk,vtu,msh",
+                    help="comma-separated: off, plot3d, vtk, vtu, msh (default all)")
     ap.add_argument("--timeout", type=float, default=20.0,
                     help="seconds before an input counts as a hang (default 20)")
     ap.add_argument("--keep", default=str(KEEP), help="folder of kept defect inputs")
@@ -397,7 +424,7 @@ def main(argv=None):
         replay(a.keep, a.timeout)
         return 0
     formats = [f.strip() for f in a.formats.split(",") if f.strip()]
-    bad = [f for f in formats if f not in ("off", "plot3d", "vtk", "vtu")]
+    bad = [f for f in formats if f not in ("off", "plot3d", "vtk", "vtu", "msh")]
     if bad:
         ap.error(f"unknown format(s): {', '.join(bad)}")
     fuzz(a.seconds, formats, keep=a.keep, timeout=a.timeout, json_out=a.json)

@@ -16,13 +16,14 @@ import sys as _sys
 
 from .errors import (DatasetError, FieldError, ImageError, LodError, MeshError, RenderError,
                      SceneError, SlicerError, SlicingError, TransferFunctionError, ViewError)
-from .io import datasets, load_mesh
+from .io import TimeSeries, datasets, load_mesh, load_series
 from .mesh import TetMesh
 from .metrics import compare
 from . import render  # the package is callable: slicer.render(...) is render.render
 from .render import RenderResult
 from .io.datasets import load_scene
 from .scene import Scene
+from .series import StepRenderer
 from .slicing import slice_mesh
 from .spacing import make_regions, nyquist_count, nyquist_spacing
 from .stack import SliceMesh, SliceStack, SliceStats
@@ -36,7 +37,8 @@ _sys.modules[__name__ + ".datasets"] = datasets
 __version__ = "0.1.0"
 
 __all__ = [
-    "render", "RenderResult", "load_mesh", "datasets", "TetMesh", "View", "TransferFunction",
+    "render", "RenderResult", "load_mesh", "load_series", "TimeSeries", "StepRenderer",
+    "datasets", "TetMesh", "View", "TransferFunction",
     "preset", "Scene", "load_scene", "compare", "slice_mesh", "make_regions", "nyquist_count",
     "nyquist_spacing", "SliceMesh", "SliceStack", "SliceStats", "ZRegionIndex", "ZRegions",
     "SlicerError", "DatasetError", "FieldError", "ImageError", "LodError", "MeshError",

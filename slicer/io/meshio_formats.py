@@ -11,6 +11,9 @@ fields.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import warnings
 from pathlib import Path
 
 from ..errors import MeshError
@@ -47,14 +50,24 @@ def read_meshio(path, *, cell_to_point=False) -> TetMesh:
     if path.suffix.lower() == ".msh":  # gmsh's start with $MeshFormat; ANSYS's do not
         with open(path, "rb") as f:
             fmt = "gmsh" if f.read(64).lstrip().startswith(b"$MeshFormat") else "ansys"
+    if fmt == "gmsh":
+        from .gmsh_check import check_gmsh
+        check_gmsh(path)  # meshio trusts the counts: hangs and huge allocations otherwise
+    printed = io.StringIO()  # meshio prints errors and warnings: they become ours
     try:
-        m = meshio.read(str(path), file_format=fmt)
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+            m = meshio.read(str(path), file_format=fmt)
     except ImportError as exc:  # e.g. MED and H5M files need h5py
         raise MeshError(f"reading this format needs {exc.name or exc} (pip install it)",
                         path=path) from None
     except (Exception, SystemExit) as exc:  # ReadError, ValueError, ...; ANSYS's exits
+        said = " ".join(printed.getvalue().split())[:100]
         raise MeshError(f"meshio cannot read the file: {type(exc).__name__}: "
-                        f"{str(exc)[:200]}", path=path) from None
+                        f"{str(exc)[:200]}" + (f" ({said})" if said else ""),
+                        path=path) from None
+    for line in printed.getvalue().splitlines():
+        if line.strip():
+            warnings.warn(f"{path}: meshio: {line.strip()}", stacklevel=2)
     return from_pyvista(_to_pyvista(m, path), source=str(path), cell_to_point=cell_to_point)
 
 

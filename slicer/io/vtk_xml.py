@@ -8,15 +8,21 @@ binary payloads (inline base64 and appended, raw or base64, uncompressed or in
 zlib/LZ4/LZMA blocks) are checked from their headers: every array's byte count
 or block table must fit in the bytes that follow it, must not claim more than
 the best compression ratio allows, and must match what the piece's counts
-need. The compressed blocks themselves are not inflated; ``docs/robustness.md``
-says what that leaves.
+need. The cells of an unstructured grid (``offsets``, ``connectivity``,
+``types``) are decoded (inflated where compressed; LZ4 only when the ``lz4``
+module is installed) and checked like any mesh's cells
+(:func:`.vtk_check.cell_problem`): VTK's XML reader aborts on offsets beyond
+the connectivity. Other arrays are not decoded; ``docs/robustness.md`` says
+what that leaves.
 """
 
 from __future__ import annotations
 
 import base64
 import binascii
+import lzma
 import re
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -36,9 +42,12 @@ _TAG = re.compile(rb"<(Piece|DataArray|VTKFile|UnstructuredGrid|PolyData|Structu
                   rb"RectilinearGrid|ImageData)\b([^>]*)>", re.S)
 _ATTR = re.compile(rb'([A-Za-z_]+)\s*=\s*"([^"]*)"')
 
-#: Bytes per value of VTK's XML data types (``String`` and ``Bit`` are not checked).
-WORD_SIZES = {"Int8": 1, "UInt8": 1, "Int16": 2, "UInt16": 2, "Int32": 4, "UInt32": 4,
-              "Int64": 8, "UInt64": 8, "Float32": 4, "Float64": 8}
+#: NumPy types of VTK's XML data types (``String`` and ``Bit`` are not checked).
+DTYPES = {"Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2", "Int32": "i4",
+          "UInt32": "u4", "Int64": "i8", "UInt64": "u8", "Float32": "f4", "Float64": "f8"}
+
+#: Bytes per value of VTK's XML data types.
+WORD_SIZES = {k: int(v[1]) for k, v in DTYPES.items()}
 
 #: VTK's compressors (the ``compressor`` attribute of ``<VTKFile>``) and the largest
 #: expansion of one of their blocks: zlib's theoretical 1032:1, LZ4's 255:1, and for
@@ -148,7 +157,9 @@ class _Payloads:
             self.fail(0, "VTKFile", f"unknown compressor {comp[:40]!r} (VTK has "
                                     f"{', '.join(COMPRESSORS)})")
         self.compressed = comp is not None
+        self.compressor = comp
         self.ratio = COMPRESSORS.get(comp, 0)
+        self.grid = attrs.get("type")
         self.appended = None  # (start of the data after '_', encoding), found lazily
 
     def fail(self, line, tag, msg):
@@ -156,28 +167,69 @@ class _Payloads:
         raise MeshError(f"{where}{msg}", path=self.path)
 
     def check(self) -> int:
-        """Check every binary DataArray; returns how many were checked."""
-        arrays = list(self.binary_arrays())
-        offsets = sorted({_int(a["offset"]) for _, _, a, _, _ in arrays
+        """Check every binary DataArray (and the cells of unstructured grids);
+        returns how many binary arrays were checked."""
+        arrays = list(self.arrays())
+        offsets = sorted({_int(a["offset"]) for _, _, a, _, _, _, _ in arrays
                           if a.get("format") == "appended" and _int(a.get("offset")) is not None})
-        for line, name, attrs, expected, end in arrays:
-            fmt = attrs.get("format")
-            if fmt == "binary":
+        cells, n = {}, 0
+        for line, name, attrs, expected, end, section, piece in arrays:
+            fmt = attrs.get("format", "ascii")
+            text = None
+            if fmt in ("binary", "ascii"):
                 stop = self.data.find(b"</DataArray>", end)
                 text = self.data[end:len(self.data) if stop < 0 else stop]
-                self.check_base64(line, name, re.sub(rb"\s+", b"", text), expected)
+            if fmt == "ascii" or attrs.get("type") not in WORD_SIZES:
+                decode = (lambda t=text: t) if fmt == "ascii" else None
+            elif fmt == "binary":
+                decode = self.check_base64(line, name, re.sub(rb"\s+", b"", text), expected)
+                n += 1
             elif fmt == "appended":
                 off = _int(attrs.get("offset"))
                 nxt = next((o for o in offsets if off is not None and o > off), None)
-                self.check_appended(line, name, attrs, expected, nxt)
+                decode = self.check_appended(line, name, attrs, expected, nxt)
+                n += 1
             else:
                 self.fail(line, "DataArray", f"{name!r}: format={fmt[:20]!r} must be ascii, "
                                              "binary or appended")
-        return len(arrays)
+            if section == "Cells" and self.grid == "UnstructuredGrid" and \
+                    name in ("connectivity", "offsets", "types"):
+                cells.setdefault(piece[0], {"counts": piece[1]})[name] = (line, attrs, decode)
+        for c in cells.values():
+            self.check_cells(c)
+        return n
 
-    def binary_arrays(self):
-        """``(line, name, attrs, expected bytes, end of the tag)`` of every binary array."""
-        sections, piece = [], {}
+    def check_cells(self, c):
+        """The cells of one unstructured piece, decoded, as any mesh's cells."""
+        from .vtk_check import cell_problem
+        if not all(k in c for k in ("connectivity", "offsets", "types")):
+            return  # VTK reports missing arrays itself
+        got = {}
+        for key in ("connectivity", "offsets", "types"):
+            line, attrs, decode = c[key]
+            raw = None if decode is None else decode()
+            if raw is None:
+                return  # not decodable here (LZ4 without the lz4 module)
+            if attrs.get("format", "ascii") == "ascii":
+                try:
+                    got[key] = np.fromstring(raw.decode("latin-1"), sep=" ").astype(np.int64)
+                except ValueError:
+                    self.fail(line, "DataArray", f"{key!r}: expected integers")
+            else:
+                dt = np.dtype(self.order + DTYPES[attrs["type"]])
+                got[key] = np.frombuffer(raw, dt, len(raw) // dt.itemsize).astype(np.int64)
+        off, n_points = got["offsets"], c["counts"].get("points")
+        if len(off) == len(got["types"]):  # before VTK XML 2.0: end offsets, no leading 0
+            off = np.concatenate([[0], off])
+        problem = cell_problem(off, got["connectivity"], got["types"],
+                               n_points if n_points is not None else np.iinfo(np.int64).max)
+        if problem:
+            self.fail(c["offsets"][0], "Cells", problem)
+
+    def arrays(self):
+        """``(line, name, attrs, expected bytes, end of the tag, section, (piece id,
+        piece counts))`` of every DataArray."""
+        sections, piece, pid = [], {}, -1
         for m in _ANY_TAG.finditer(self.head):
             closing, tag, rest, empty = m.group(1), m.group(2).decode(), m.group(3), m.group(4)
             if closing:
@@ -185,17 +237,17 @@ class _Payloads:
                     sections.pop()
                 continue
             if tag == "Piece":
-                piece = _piece_counts(dict(_attrs(rest)))
+                piece, pid = _piece_counts(dict(_attrs(rest))), pid + 1
             if tag != "DataArray":
                 if not empty and tag not in ("VTKFile",):
                     sections.append(tag)
                 continue
             attrs = dict(_attrs(rest))
-            if attrs.get("format", "ascii") == "ascii" or attrs.get("type") not in WORD_SIZES:
-                continue
             line = self.head.count(b"\n", 0, m.start()) + 1
-            yield (line, attrs.get("Name", "?")[:40], attrs,
-                   self.expected_bytes(attrs, sections, piece), m.end())
+            expected = self.expected_bytes(attrs, sections, piece) \
+                if attrs.get("type") in WORD_SIZES else None
+            yield (line, attrs.get("Name", "?")[:40], attrs, expected, m.end(),
+                   sections[-1] if sections else None, (pid, piece))
 
     def expected_bytes(self, attrs, sections, piece):
         """Bytes the array must hold (None where the counts do not say)."""
@@ -250,6 +302,7 @@ class _Payloads:
         h = self.words(raw, 3 + nb)
         bs, last, csizes = h[1], h[2], h[3:]
         if nb == 0:
+            self.sizes = []
             return 0, [], (3 + nb) * w
         if last > bs or bs == 0:
             self.fail(line, "DataArray", f"{name!r}: block sizes {bs:,} / last {last:,} are "
@@ -259,6 +312,7 @@ class _Payloads:
             if u > self.ratio * c + 64:
                 self.fail(line, "DataArray", f"{name!r}: a block of {c:,} compressed bytes "
                                              f"cannot hold {u:,} bytes")
+        self.sizes = sizes
         return sum(sizes), csizes, (3 + nb) * w
 
     def check_base64(self, line, name, text, expected):
@@ -276,10 +330,12 @@ class _Payloads:
                 self.fail(line, "DataArray", f"{name!r}: truncated: no byte count")
             total = self.words(head[:self.word], 1)[0]
             self.check_sizes(line, name, total, None, left - self.word, expected)
-            return
+            return lambda: decode(self.word + total)[self.word:]
         total, csizes, hb = self.block_table(line, name, decode, left)
         hchars = 4 * -(-hb // 3)
         self.check_sizes(line, name, total, csizes, (len(text) - hchars) * 3 // 4, expected)
+        sizes = self.sizes
+        return lambda: self.inflate(line, name, decode(sum(csizes), hchars), csizes, sizes)
 
     def check_appended(self, line, name, attrs, expected, next_offset):
         """An appended array: its data run from its offset to the next array's
@@ -308,10 +364,41 @@ class _Payloads:
                 self.fail(line, "DataArray", f"{name!r}: truncated: no byte count")
             total = self.words(self.data[at:at + self.word], 1)[0]
             self.check_sizes(line, name, total, None, left - self.word, expected)
-            return
+            return lambda: self.data[at + self.word:at + self.word + total]
         total, csizes, hb = self.block_table(line, name,
                                              lambda n: self.data[at:min(at + n, stop)], left)
         self.check_sizes(line, name, total, csizes, left - hb, expected)
+        sizes = self.sizes
+        return lambda: self.inflate(line, name, self.data[at + hb:at + hb + sum(csizes)],
+                                    csizes, sizes)
+
+    def inflate(self, line, name, raw, csizes, sizes):
+        """The uncompressed bytes of a compressed array, each block inflated to at
+        most its stated size (None: LZ4 without the ``lz4`` module)."""
+        if self.compressor == "vtkLZ4DataCompressor":
+            try:
+                import lz4.block as lz4block
+            except ImportError:
+                return None
+        out, at = [], 0
+        for i, (c, u) in enumerate(zip(csizes, sizes)):
+            block = raw[at:at + c]
+            at += c
+            try:
+                if self.compressor == "vtkZLibDataCompressor":
+                    got = zlib.decompressobj().decompress(block, u + 1)
+                elif self.compressor == "vtkLZMADataCompressor":
+                    got = lzma.LZMADecompressor().decompress(block, max_length=u + 1)
+                else:
+                    got = lz4block.decompress(block, uncompressed_size=u)
+            except (zlib.error, lzma.LZMAError, ValueError, RuntimeError, EOFError) as exc:
+                self.fail(line, "DataArray", f"{name!r}: block {i} does not decompress "
+                                             f"({str(exc)[:60]})")
+            if len(got) != u:
+                self.fail(line, "DataArray", f"{name!r}: block {i} decompresses to "
+                                             f"{len(got):,} bytes, its header says {u:,}")
+            out.append(got)
+        return b"".join(out)
 
     def appended_start(self, line, name):
         if self.appended is None:

@@ -41,7 +41,7 @@ def test_the_manifest_lists_the_kept_files():
 def test_kept_fuzz_input_is_a_clean_error_or_a_mesh(stem):
     entry = MANIFEST[stem]
     files = [FUZZ / f for f in entry["files"]]
-    main = next(f for f in files if f.name.endswith((".off", ".vtk", ".vtu", "xyz.bin")))
+    main = next(f for f in files if f.name.endswith((".off", ".vtk", ".vtu", ".msh", "xyz.bin")))
     out = run_isolated(_load, str(main), timeout=60)
     assert not out.crashed, f"{stem} (found: {entry['found_detail']}): {out}"
     if out.kind == "ok":

@@ -149,6 +149,11 @@ def test_other_meshio_formats(tmp_path):
 def test_bad_meshio_files_are_mesh_errors(tmp_path):
     p = tmp_path / "bad.msh"
     p.write_text("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 2 3\n")
+    with pytest.raises(MeshError, match=r"bad.msh: \$Nodes: truncated: no \$EndNodes"):
+        slicer.load_mesh(p)
+    # structurally sound, but meshio refuses it (parametric nodes)
+    p.write_text("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 1 1 1\n3 1 1 1\n1\n"
+                 "0 0 0 0 0 0\n$EndNodes\n")
     with pytest.raises(MeshError, match="bad.msh: meshio cannot read the file"):
         slicer.load_mesh(p)
     p.write_text("this is not a mesh\n")  # not gmsh's: ANSYS's reader, which exits
@@ -269,3 +274,55 @@ def test_truncated_step_file_is_a_clear_error(tmp_path):
         warnings.simplefilter("ignore")
         with pytest.raises(MeshError, match=r"step_1.vtu: truncated"):
             s.values(1)
+
+
+# ======================================================= hostile gmsh
+def _gmsh(tmp_path, fmt="gmsh22", binary=False):
+    import meshio
+    p = tmp_path / f"g_{fmt}_{binary}.msh"
+    s = MESH.field("s") if binary else np.array(MESH.field("s").tolist(), dtype=object)
+    meshio.write(str(p), meshio.Mesh(MESH.points, [("tetra", MESH.tets)], point_data={"s": s}),
+                 file_format=fmt, binary=binary)
+    return p
+
+
+@pytest.mark.parametrize("fmt,old,new,match", [
+    ("gmsh22", b"$NodeData\n1\n", b"$NodeData\n1000000000\n", "string tags is 1,000,000,000"),
+    ("gmsh22", b"\n1\n0.0\n3\n", b"\n1000000000\n0.0\n3\n", "real tags is 1,000,000,000"),
+    ("gmsh22", b"$Nodes\n36\n1 ", b"$Nodes\n36\n2147483647 ", "node tag 2,147,483,647 is far"),
+    ("gmsh22", b"$Nodes\n36\n", b"$Nodes\n99999999\n", "number of nodes is 99,999,999"),
+    ("gmsh22", b"$Nodes\n36\n1 ", b"$Nodes\n36\n0 ", "node tag 0"),
+    ("gmsh22", b"$EndNodes", b"$EndNode", "truncated: no \\$EndNodes"),
+    ("gmsh22", b"2.2 0 8", b"3.0 0 8", "version 3 is not read"),
+    ("gmsh", b"3 0 0 36\n1\n", b"3 0 0 36\n2147483647\n", "node tag 2,147,483,647 is far"),
+    ("gmsh", b"3 0 0 36\n", b"3 0 0 3600000\n", "a node block's size"),
+])
+def test_hostile_gmsh_files_are_refused_before_meshio(tmp_path, fmt, old, new, match):
+    from slicer.io.gmsh_check import check_gmsh
+    good = _gmsh(tmp_path, fmt)
+    assert check_gmsh(good)["n_nodes"] == MESH.n_points
+    data = good.read_bytes()
+    assert old in data, old
+    bad = tmp_path / "bad.msh"
+    bad.write_bytes(data.replace(old, new, 1))
+    with pytest.raises(MeshError, match=match):
+        slicer.load_mesh(bad)
+
+
+def test_hostile_binary_gmsh(tmp_path):
+    import struct
+    from slicer.io.gmsh_check import check_gmsh
+    good = _gmsh(tmp_path, "gmsh", binary=True)
+    info = check_gmsh(good)
+    assert info["binary"] and info["max_node_tag"] == MESH.n_points
+    data = good.read_bytes()
+    at = data.index(b"$Nodes\n") + 7
+    bad = tmp_path / "bad.msh"
+    forged = bytearray(data)
+    forged[at:at + 8] = struct.pack("<Q", 10 ** 12)  # numEntityBlocks
+    bad.write_bytes(bytes(forged))
+    with pytest.raises(MeshError, match="number of node blocks"):
+        slicer.load_mesh(bad)
+    bad.write_bytes(data[: len(data) // 2])
+    with pytest.raises(MeshError, match="truncated"):
+        slicer.load_mesh(bad)
