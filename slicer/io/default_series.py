@@ -30,10 +30,10 @@ def travelling_field(points, t, duration):
     theta = np.mod(np.arctan2(y, x), 2.0 * np.pi)   # 0 .. 1.5 pi on the sector
     phase = t / duration if duration > 0 else 0.0
     centre = (0.1 + 1.3 * phase) * np.pi            # the pulse: from one end to the other
-    pulse = np.exp(-((theta - centre) / 0.3) ** 2 - ((r - 0.75) / 0.12) ** 2 - (z / 0.2) ** 2)
-    spiral = 0.5 + 0.5 * np.sin(3.0 * theta + 8.0 * (r - 0.5) - 2.0 * np.pi * 2.0 * phase)
+    pulse = np.exp(-((theta - centre) / 0.45) ** 2 - ((r - 0.75) / 0.18) ** 2 - (z / 0.3) ** 2)
+    spiral = 0.5 + 0.5 * np.sin(4.0 * theta + 10.0 * (r - 0.5) - 2.0 * np.pi * 2.0 * phase)
     layer = np.exp(-(r - 0.5) / 0.03)
-    return (pulse + 0.35 * spiral * np.exp(-4.0 * z ** 2) + 0.25 * layer) / 1.6
+    return (pulse + 0.6 * spiral * np.exp(-6.0 * z ** 2) + 0.25 * layer) / 1.85
 
 
 def default_series(n_steps=DEFAULT_SERIES_STEPS, dt=DEFAULT_SERIES_DT):
