@@ -9,10 +9,9 @@ which is back to front); each fragment classifies ``t`` through the transfer
 function's LUT (post-classification) and blends premultiplied ``over`` into a
 float RGBA framebuffer. The optical model is ``docs/optics.md``.
 
-A new time step of the same stack needs only new scalars: :meth:`Renderer.upload_scalars`
-writes them (float32 ``t``, 4 bytes a vertex) into a buffer of their own and
-draws with a vertex array that takes positions and slab thickness from the
-stack's buffer and ``t`` from that one (``docs/timeseries.md``).
+A new time step of the same stack needs only new scalars:
+:meth:`Renderer.upload_scalars` (:mod:`.gl_scalars`) writes them into a buffer
+of their own (``docs/timeseries.md``).
 """
 
 from __future__ import annotations
@@ -28,6 +27,7 @@ from ..errors import RenderError
 from ..memory import check_fits, frame_bytes
 from .image import check_size
 from .optics import check_opacity_model, resolve_tf, vertex_spacing, vertex_t
+from .gl_scalars import ScalarUpdates
 from .result import RenderResult
 
 try:
@@ -106,7 +106,7 @@ def context_info() -> dict:
     return {k: ctx.info.get(k) for k in ("GL_RENDERER", "GL_VERSION", "GL_VENDOR")}
 
 
-class Renderer:
+class Renderer(ScalarUpdates):
     """GL resources for compositing slice stacks into images of one size.
 
     Buffers grow as needed and are reused across frames; call :meth:`release`
@@ -301,76 +301,6 @@ class Renderer:
             return self.lut_size * 16
         return 0
 
-    # ------------------------------------------------ scalars-only updates
-    #: The stack buffer's layout without ``t`` (keep in step with :meth:`upload`'s
-    #: "2f 1f 1f": x, y, t, ds), for the composite and the corrected-LUT programs.
-    _SPLIT_LAYOUT = {"composite": ("2f 4x 1f", ("in_xy", "in_ds")),
-                     "corrected": ("2f 8x", ("in_xy",))}
-
-    def upload_scalars(self, scalars, tf) -> int:
-        """Replace the uploaded stack's scalars and nothing else.
-
-        Positions, slab thickness and indices stay on the GPU; ``t`` (the
-        normalised scalar, float32) goes into a buffer of its own, which the
-        next :meth:`draw` reads instead of the stack buffer's ``t``. The next
-        :meth:`upload` goes back to the stack buffer.
-
-        Parameters
-        ----------
-        scalars : (v,) float
-            New scalars of the uploaded stack's vertices (e.g.
-            :meth:`SliceStack.interpolate` of another time step).
-        tf : TransferFunction
-            With its range set.
-
-        Returns
-        -------
-        int
-            Bytes written to the GPU (the scalars, plus the LUT when ``tf``'s changed).
-        """
-        self._check()
-        if self.vao is None or not getattr(self, "_n_vertices", 0):
-            raise RenderError("upload_scalars needs a stack uploaded first (upload)")
-        s = np.asarray(scalars, np.float64)
-        if s.shape != (self._n_vertices,):
-            raise RenderError(f"upload_scalars got {s.shape[0] if s.ndim else 0} scalars for "
-                              f"a stack of {self._n_vertices} vertices")
-        with np.errstate(over="ignore"):
-            t = vertex_t(_Scalars(s), tf).astype(np.float32)
-        if not np.isfinite(t).all():
-            raise RenderError(f"{int(np.count_nonzero(~np.isfinite(t)))} scalars are NaN or "
-                              "infinite (or beyond float32)")
-        nbytes = self._upload_lut(tf)
-        if self._tbo is None or self._tbo.size < t.nbytes:
-            self._release_scalars()
-            self._tbo = self.ctx.buffer(reserve=max(t.nbytes * 5 // 4, 64))
-        if t.nbytes:
-            self._tbo.write(t.tobytes())
-        self._scalars_apart = True
-        return nbytes + t.nbytes
-
-    def _split_vao(self, which, prog):
-        """The vertex array reading ``t`` from the scalar buffer (made once per buffers)."""
-        if self._split is None:
-            self._split = {}
-        vao = self._split.get(which)
-        if vao is None:
-            fmt, names = self._SPLIT_LAYOUT[which]
-            vao = self._split[which] = self.ctx.vertex_array(
-                prog, [(self.vbo, fmt, *names), (self._tbo, "1f", "in_t")],
-                index_buffer=self.ibo, index_element_size=4)
-        return vao
-
-    def _release_scalars(self):
-        for vao in (getattr(self, "_split", None) or {}).values():
-            vao.release()
-        self._split = None
-        tbo = getattr(self, "_tbo", None)
-        if tbo is not None:
-            tbo.release()
-        self._tbo = None
-        self._scalars_apart = False
-
     def _corrected_lut_vao(self):
         """Program, vertex array and LUT of the corrected-LUT draw (uniform spacing)."""
         c = self._corrected
@@ -536,13 +466,6 @@ class Renderer:
         res = self.render_stack(stack, view, tf, background=background,
                                 opacity_model=opacity_model, corrected_lut=corrected_lut)
         return res.with_slicing(t1 - t0, stack=stack, tf=tf, view=view)
-
-
-class _Scalars:
-    """Scalars alone, as :func:`.optics.vertex_t` reads a stack's."""
-
-    def __init__(self, scalars):
-        self.scalars = scalars
 
 
 def _rgb(background):

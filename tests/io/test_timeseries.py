@@ -4,7 +4,6 @@ wrong (one clear error naming the file and the step)."""
 
 import json
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
