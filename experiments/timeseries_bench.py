@@ -7,7 +7,8 @@ on Blunt fin, ``big`` and ``default-series`` at 32 regions and at 4x that:
   (:class:`slicer.series.StepRenderer`: gather + lerp of the stack's scalars,
   a scalars-only GL upload, draw, read back), the median over ``--steps``;
 * **re-slice**: the same frame sliced from scratch (slice, full upload,
-  draw, read back), the median over ``--reslices``;
+  draw, read back), the median over ``--reslices``, alternating with the
+  steps (each on its own GL renderer) so both see the same machine load;
 * the bytes each uploads (the scalars: 4 per slice vertex; the whole stack:
   16 per vertex and 12 per triangle) and the ratio of their frame times,
   plus the ratio of their CPU parts (everything but drawing and read-back).
@@ -77,12 +78,22 @@ def measure(name, regions, size, steps, reslices):
     mesh = series.mesh
     view = scene.make_view(mesh)
     tf = replace(scene.make_tf(mesh), range=None)
-    sr = StepRenderer(series, view, tf, regions, field=scene.field, size=size,
-                      renderer="gl")
-    first = sr.render(0)
-    stack = first.meta["stack"]
-    per = [sr.render(k) for k in range(1, steps + 1)]
-    re = [sr.reslice(k) for k in range(1, reslices + 1)]
+    # two renderers, so the re-slices (full uploads) leave the steps' stack on the
+    # GPU; step and re-slice frames alternate, so both see the same machine load
+    from slicer.render.gl import Renderer
+    with Renderer(size) as gl_step, Renderer(size) as gl_fresh:
+        sr = StepRenderer(series, view, tf, regions, field=scene.field, size=size,
+                          renderer=gl_step)
+        ref = StepRenderer(series, view, tf, regions, field=scene.field, size=size,
+                           renderer=gl_fresh)
+        first = sr.render(0)
+        ref.reslice(0)  # warm-up
+        stack = first.meta["stack"]
+        per, re = [], []
+        for i, k in enumerate(range(1, steps + 1)):
+            per.append(sr.render(k))
+            if i < reslices:
+                re.append(ref.reslice(k))
     med = lambda rs: {k: float(statistics.median(r.seconds.get(k, 0.0) for r in rs))  # noqa
                       for k in STAGES}
     step, fresh = med(per), med(re)
@@ -135,7 +146,7 @@ def cli_movie(out):
 def markdown(rows, mov, cli, machine, load, args) -> str:
     lines = ["Re-interpolated step vs re-sliced frame, GL at "
              f"{args.size}, medians of {args.steps} steps and {args.reslices} re-slices "
-             "(`python -m experiments.timeseries_bench --update-docs`). *step*: gather + "
+             "(`python -m experiments.timeseries_bench --update-docs`), alternating. *step*: gather + "
              "lerp of the stack's scalars, scalars-only upload, draw, read-back; "
              "*re-slice*: slice, full upload, draw, read-back. *CPU* is the frame minus "
              "draw and read-back (what a GPU that draws in a millisecond would leave).", "",

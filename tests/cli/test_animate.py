@@ -3,15 +3,11 @@ and ``slicer info`` of a series: JSON keys, movies, and one-line errors that
 name the file and the step."""
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 
+from _series import MESH, field_at, pvd_series
 from slicer.cli import main
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "io"))
-from test_timeseries import MESH, field_at, pvd_series  # noqa: E402
 
 SMALL = ("--size", "48x40", "--regions", "12")
 
