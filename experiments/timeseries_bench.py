@@ -159,7 +159,7 @@ def markdown(rows, mov, cli, machine, load, args) -> str:
             f"{r['step_s'] * 1e3:.1f} | {r['reslice_s'] * 1e3:.1f} | {r['speedup']:.2f}x | "
             f"{r['step_cpu_s'] * 1e3:.1f} | {r['reslice_cpu_s'] * 1e3:.1f} | "
             f"{r['cpu_speedup']:.1f}x | {r['step_bytes']:,} | {r['reslice_bytes']:,} |")
-    lines += ["", "Stages (ms, medians): "]
+    lines += ["", "Stages (ms, medians):"]
     for r in rows:
         s, f = r["step_stages"], r["reslice_stages"]
         lines.append(f"- {r['dataset']} @ {r['regions']}: step read {s['read'] * 1e3:.1f}, "
