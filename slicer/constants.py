@@ -159,6 +159,23 @@ ADAPTIVE_MIN_BINS = 1024
 #: killed and recorded as a timeout.
 PEER_TIMEOUT = 600.0
 
+# ------------------------------------------------------------- sweeps (slicer.sweep)
+#: Combinations one sweep may have (the product is counted before it is built).
+SWEEP_MAX_TASKS = 100_000
+
+#: Times a task may lose its worker (killed, out of memory, a crash) before it
+#: is recorded as failed (Dask's ``distributed.scheduler.allowed-failures``).
+SWEEP_ALLOWED_FAILURES = 3
+
+#: Seconds to wait for a scheduler to answer, and for its first worker.
+SWEEP_CONNECT_TIMEOUT = 20.0
+
+#: Hex digits of the scene hash that names a combination's outputs.
+SWEEP_HASH_DIGITS = 16
+
+#: Images a contact sheet shows at most (the first ones, in sweep order).
+SWEEP_SHEET_MAX = 400
+
 # ------------------------------------------------------------- memory (slicer.memory)
 #: Share of the memory available now (``psutil``; ``RLIMIT_AS`` when set) that
 #: one planned allocation may take before it is refused with a clear error.

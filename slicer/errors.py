@@ -68,3 +68,8 @@ class ImageError(SlicerError, ValueError):
 
 class LodError(SlicerError, ValueError):
     """Bad LoD parameters (reduction, level name, budget, weight) or inputs."""
+
+
+class SweepError(SlicerError, ValueError):
+    """A bad sweep specification (unknown key, empty range, wrong type) or an
+    unreachable scheduler."""

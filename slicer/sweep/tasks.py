@@ -1,0 +1,166 @@
+"""What a sweep's workers run: one render, one exact reference.
+
+Functions of this module are sent to Dask workers by reference (they import
+it), with plain arguments: a scene layout dict, never a mesh; the mesh is
+loaded on the worker by dataset name or path, with the data directory of the
+task (``--data-dir``) or of the worker's own ``$SLICER_DATA``. The OpenGL
+renderer is made lazily in the thread that runs the task, once, and reused by
+the later tasks of that thread (a context is current in one thread only;
+``docs/sweeps.md``). Errors are caught and returned: a task never raises.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+import warnings
+
+import numpy as np
+
+from ..errors import RenderError
+
+__all__ = ["render_task", "reference_task", "thread_renderer", "release_renderer"]
+
+_LOCAL = threading.local()
+_OWNER = {}     # the thread that made this process's first renderer
+
+
+def thread_renderer(size):
+    """This thread's GL :class:`~slicer.render.gl.Renderer`, made on first use.
+
+    Raises
+    ------
+    RenderError
+        No OpenGL context, or GL tasks in a second thread of one process (the
+        process's context lives in its first task thread: start Dask workers
+        with ``--nthreads 1``).
+    """
+    r = getattr(_LOCAL, "renderer", None)
+    if r is not None and not r._released:
+        r.resize(size)
+        return r
+    me = threading.get_ident()
+    owner = _OWNER.setdefault("thread", me)
+    if owner != me:
+        raise RenderError("OpenGL tasks ran in a second thread of this worker process; "
+                          "its context belongs to the first one: start Dask workers with "
+                          "--nthreads 1 (or sweep with --renderer software)")
+    from ..render.gl import Renderer
+    r = _LOCAL.renderer = Renderer(size)
+    return r
+
+
+def release_renderer():
+    """Free this thread's renderer (the process's context stays)."""
+    r = getattr(_LOCAL, "renderer", None)
+    if r is not None:
+        r.release()
+        _LOCAL.renderer = None
+
+
+def worker_name() -> str:
+    """The Dask worker's address, else ``host:pid``."""
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _scene(scene_dict):
+    from ..scene import Scene
+    return Scene.from_dict(scene_dict)
+
+
+def render_task(spec, reference=None) -> dict:
+    """Render one combination through :func:`slicer.render`.
+
+    Parameters
+    ----------
+    spec : dict
+        ``key``, ``scene`` (the full layout), ``renderer`` (gl | software),
+        ``data_dir`` (None: this worker's ``$SLICER_DATA``).
+    reference : dict, optional
+        A :func:`reference_task` result: the metrics against it are added.
+
+    Returns
+    -------
+    dict
+        ``key``, ``status`` (``ok`` | ``failed``), ``error``, ``png`` (bytes),
+        ``render`` (n_planes, n_triangles, spacing, seconds, renderer),
+        ``metrics``, ``worker``, ``seconds_task``.
+    """
+    from .. import render
+    from ..render.image import png_bytes
+    t0 = time.perf_counter()
+    out = {"key": spec["key"], "status": "failed", "error": None, "png": None,
+           "render": None, "metrics": None, "worker": worker_name()}
+    try:
+        scene = _scene(spec["scene"])
+        rend = "software"
+        if spec["renderer"] == "gl":
+            rend = thread_renderer(scene.image_size)
+        with warnings.catch_warnings():  # a dataset's loading notes: not the task's
+            warnings.simplefilter("ignore")
+            r = render(scene, renderer=rend, data_dir=spec.get("data_dir"))
+        sp = r.meta["regions"].spacing
+        out["render"] = {
+            "n_planes": int(r.n_planes), "n_triangles": int(r.n_triangles),
+            "spacing": float(sp[0]) if r.meta["regions"].uniform else [float(x) for x in sp],
+            "seconds": {k: float(v) for k, v in r.seconds.items()},
+            "renderer": r.meta.get("renderer")}
+        out["png"] = png_bytes(r.image)
+        if reference is not None:
+            if reference.get("error"):
+                raise RenderError(f"the exact reference failed: {reference['error']}")
+            out["metrics"] = metrics(reference["rgba"], r.rgba, scene.image_background)
+        out["status"] = "ok"
+    except Exception as exc:  # recorded in the table; the sweep goes on
+        from .runner import describe_error
+        out["error"] = describe_error(exc)
+    out["seconds_task"] = time.perf_counter() - t0
+    return out
+
+
+def metrics(reference_rgba, rgba, background) -> dict:
+    """CIEDE2000 (mean, 95th percentile), PSNR and SSIM over the pixels either
+    image covers."""
+    from ..metrics import compare
+    c = compare(reference_rgba, rgba, background=background, mask="foreground")
+    return {"delta_e_mean": c.delta_e_mean, "delta_e_p95": c.delta_e_p95,
+            "psnr": c.psnr, "ssim": c.ssim}
+
+
+def reference_task(spec) -> dict:
+    """The exact reference (:func:`slicer.render.reference.render_reference`) of a
+    scene's reference layout (:func:`~slicer.sweep.spec.reference_scene`).
+
+    Returns
+    -------
+    dict
+        ``key``, ``rgba`` ((h, w, 4) float64) or ``error``, ``png``, ``seconds``,
+        ``worker``.
+    """
+    from ..render import resolve
+    from ..render.image import png_bytes
+    from ..render.reference import render_reference
+    from ..render.result import RenderResult
+    t0 = time.perf_counter()
+    out = {"key": spec["key"], "rgba": None, "error": None, "png": None,
+           "worker": worker_name()}
+    try:
+        scene = _scene(spec["scene"])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene, mesh, view, tf, _ = resolve(scene, data_dir=spec.get("data_dir"))
+        r = render_reference(mesh, view, tf, scene.image_size, field=scene.field,
+                             background=scene.image_background, clip=scene.clip)
+        out["rgba"] = np.asarray(r.rgba, np.float64)
+        out["png"] = png_bytes(RenderResult(r.rgba, scene.image_background).image)
+    except Exception as exc:  # recorded with every row that needs it
+        from .runner import describe_error
+        out["error"] = describe_error(exc)
+    out["seconds"] = time.perf_counter() - t0
+    return out
