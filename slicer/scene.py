@@ -34,6 +34,9 @@ write it; keep it exactly, extra keys are accepted)::
     [render]                      # (extra)
     opacity_model = "exponential" # or "vtk-image"
 
+    [lod]                         # (extra) decimate the slices first (lod.apply_lod)
+    level = 0.5                   # a reduction in [0, 1) or full|high|medium|low|lowest
+
 A missing table or key takes the dataset's default (``slicer.datasets.load_scene``)
 and then the toolkit's. Command-line options override the
 file (:meth:`Scene.override`).
@@ -66,6 +69,7 @@ _KNOWN = {
     "transfer": None,  # validated by TransferFunction.from_dict
     "slicing": {"method", "regions", "spacing", "clip", "bounds"},
     "render": {"opacity_model"},
+    "lod": {"level"},
 }
 
 
@@ -96,6 +100,7 @@ class Scene:
     clip: tuple | None = None
     bounds: tuple | None = None
     opacity_model: str | None = None
+    lod: float | str | None = None
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -116,7 +121,7 @@ class Scene:
                 warnings.warn(f"{where}ignoring unknown keys in [{table}]: "
                               f"{', '.join(sorted(set(value) - keys))}", stacklevel=2)
         m, v, im = d.get("mesh", {}), d.get("view", {}), d.get("image", {})
-        sl, rd = d.get("slicing", {}), d.get("render", {})
+        sl, rd, ld = d.get("slicing", {}), d.get("render", {}), d.get("lod", {})
         try:
             kw = dict(
                 source=str(m.get("source", "default")),
@@ -138,6 +143,7 @@ class Scene:
                 clip=_vec(sl.get("clip"), 2, "slicing.clip"),
                 bounds=_opt(sl.get("bounds"), lambda b: tuple(float(x) for x in b)),
                 opacity_model=_opt(rd.get("opacity_model"), str),
+                lod=_lod(ld.get("level")),
             )
         except (SceneError, TransferFunctionError) as exc:
             if where:
@@ -219,6 +225,8 @@ class Scene:
         out["slicing"] = sl
         if self.opacity_model is not None:
             out["render"] = {"opacity_model": self.opacity_model}
+        if self.lod is not None:
+            out["lod"] = {"level": self.lod}
         return {k: v for k, v in out.items() if v}
 
     def save(self, path) -> str:
@@ -364,6 +372,19 @@ def parse_size(text) -> tuple[int, int]:
     if w < 1 or h < 1:
         raise SceneError(f"image size must be positive, got {text!r}")
     return w, h
+
+
+def _lod(x):
+    """``[lod] level``: a reduction in [0, 1) or a level name."""
+    from .constants import LOD_NAMED_LEVELS
+    if x is None:
+        return None
+    if isinstance(x, str) and x.strip().lower() in LOD_NAMED_LEVELS:
+        return x.strip().lower()
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0 <= x < 1:
+        raise SceneError(f"lod.level must be a reduction in [0, 1) or one of "
+                         f"{', '.join(LOD_NAMED_LEVELS)}, got {x!r}")
+    return float(x)
 
 
 def _regions(x):

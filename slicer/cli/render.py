@@ -130,7 +130,7 @@ def run(args):
     regions = scene.make_regions(mesh, view)
     mesh.tet_edges  # derived data once, outside the timing
     lod_seconds = None
-    if args.lod is not None:
+    if args.lod is not None or scene.lod is not None:
         frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer)
     else:
         frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend)
@@ -143,6 +143,7 @@ def run(args):
         result.save(args.out)
     if args.save_scene:
         scene.override(size=scene.image_size, method=scene.method or "zregion",
+                       lod=_lod_level(args.lod) if args.lod is not None else None,
                        regions=(scene.regions if scene.regions is not None
                                 or scene.spacing is not None or scene.bounds is not None
                                 else len(regions))).save(args.save_scene)
@@ -199,7 +200,7 @@ def _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer):
     stack = slice_mesh(mesh, view, regions, field=scene.field,
                        method=scene.method or "zregion", clip=scene.clip)
     t1 = time.perf_counter()
-    decimated = apply_lod(stack, _lod_level(args.lod))
+    decimated = apply_lod(stack, _lod_level(args.lod) if args.lod is not None else scene.lod)
     t2 = time.perf_counter()
 
     def frame():

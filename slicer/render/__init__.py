@@ -96,6 +96,7 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         field = scene.field if field is None else field
         clip = scene.clip if clip is None else clip
         method = scene.method if method is None else method
+        lod = scene.lod if lod is None else lod
     kw = {"background": background if background is not None else (0.0, 0.0, 0.0),
           "opacity_model": opacity_model or "exponential"}
     size = tuple(size) if size is not None else None
