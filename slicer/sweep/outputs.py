@@ -168,8 +168,10 @@ class Outputs:
         path = Path(path or self.root / "contact_sheet.png")
         shown = rows[:SWEEP_SHEET_MAX]
         n = len(shown)
-        last = len({format_value(r["values"][keys[-1]]) for r in rows}) if keys else n
-        ncols = last if 2 <= last <= 12 and len(keys) > 1 else math.ceil(math.sqrt(n))
+        # one row per value of the other keys when the fastest varying key has few values
+        counts = [len({format_value(r["values"][k]) for r in rows}) for k in keys]
+        counts = [c for c in counts if c > 1]
+        ncols = counts[-1] if len(counts) > 1 and counts[-1] <= 12 else math.ceil(math.sqrt(n))
         ncols = max(1, min(ncols, n))
         nrows = math.ceil(n / ncols)
         fig, axes = plt.subplots(nrows, ncols, figsize=(2.2 * ncols, 2.5 * nrows),

@@ -141,7 +141,7 @@ def _run_dask(client, tasks, on_done, progress):
         args = [futures[a.key] if isinstance(a, Dep) else a for a in t.args]
         kwargs = {k: futures[v.key] if isinstance(v, Dep) else v for k, v in t.kwargs.items()}
         if t.fn is None:  # a value: sent to a worker once, straight from here
-            futures[t.key] = client.scatter(t.args[0], hash=False)
+            futures[t.key] = client.scatter([t.args[0]], hash=False)[0]
         else:
             futures[t.key] = client.submit(t.fn, *args, key=t.key, pure=False, **kwargs)
     task_of = {f.key: k for k, f in futures.items()}

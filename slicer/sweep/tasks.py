@@ -21,7 +21,8 @@ import numpy as np
 
 from ..errors import RenderError
 
-__all__ = ["render_task", "reference_task", "thread_renderer", "release_renderer"]
+__all__ = ["render_task", "reference_task", "thread_renderer", "release_renderer",
+           "renderer_info"]
 
 _LOCAL = threading.local()
 _OWNER = {}     # the thread that made this process's first renderer
@@ -49,7 +50,16 @@ def thread_renderer(size):
                           "--nthreads 1 (or sweep with --renderer software)")
     from ..render.gl import Renderer
     r = _LOCAL.renderer = Renderer(size)
+    _OWNER["made"] = _OWNER.get("made", 0) + 1
+    _OWNER["thread_name"] = threading.current_thread().name
     return r
+
+
+def renderer_info() -> dict:
+    """How many renderers this process made, and in which thread (for checks:
+    ``client.run(renderer_info)``)."""
+    return {"made": _OWNER.get("made", 0), "thread": _OWNER.get("thread"),
+            "thread_name": _OWNER.get("thread_name"), "pid": os.getpid()}
 
 
 def release_renderer():
