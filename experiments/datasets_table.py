@@ -28,6 +28,7 @@ import sys
 import time
 from pathlib import Path
 
+from experiments import _runner
 from experiments._util import ROOT, update_section
 
 DOC = ROOT / "docs" / "datasets.md"
@@ -99,14 +100,22 @@ def run_extra(name, env):
 
 
 def render(name, out, env, size):
-    cmd = [sys.executable, "-m", "slicer", "render", name, "--out", str(out), "--size", size,
-           "--repeat", "1", "--json"]
-    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
-    if r.returncode != 0:
-        return {"error": (r.stderr.strip().splitlines() or ["failed"])[-1]}
-    d = json.loads(r.stdout)
+    """``slicer render NAME`` in a fresh process (on a sweep worker: its environment,
+    its data directory); returns its JSON and the PNG's bytes (written here)."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        png = Path(tmp) / out.name
+        cmd = [sys.executable, "-m", "slicer", "render", name, "--out", str(png), "--size",
+               size, "--repeat", "1", "--json"]
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env or os.environ,
+                           cwd=ROOT)
+        if r.returncode != 0:
+            return {"error": (r.stderr.strip().splitlines() or ["failed"])[-1]}, None
+        d = json.loads(r.stdout)
+        data = png.read_bytes()
+    d["out"] = str(out)
     d["command"] = f"slicer render {name} --out {out.relative_to(ROOT)} --size {size}"
-    return d
+    return d, data
 
 
 def _fmt(x, nd=5):
@@ -237,6 +246,7 @@ def main(argv=None):
     ap.add_argument("--size", default="384x384", help="image size for --images")
     ap.add_argument("--only", nargs="*", help="datasets to run (default: all)")
     ap.add_argument("--no-docs", action="store_true", help="do not touch docs/datasets.md")
+    _runner.add_arguments(ap)
     args = ap.parse_args(argv)
 
     from slicer.io.datasets import data_dirs, names
@@ -247,12 +257,25 @@ def main(argv=None):
         info, cmd, err = run_info(name, env)
         row = {"name": name, "command": cmd, "info": info, "error": err,
                "extra": run_extra(name, env) if info else None}
-        if args.images and info:
-            row["image"] = render(name, ROOT / "docs" / "img" / f"datasets_{name}.png", env,
-                                  args.size)
         rows.append(row)
         print(f"{name}: " + (f"{info['n_tets']:,} tets, e_min {info['e_min']:.5g}, Nyquist "
                              f"{info['nyquist_regions']}" if info else f"absent ({err})"))
+    if args.images:  # the renders, through the sweep runner (in this process by default)
+        from experiments.datasets_table import render  # by its module's name, not __main__
+        from slicer.files import atomic_write
+        from slicer.sweep.runner import Task, run_tasks
+        img = {r["name"]: ROOT / "docs" / "img" / f"datasets_{r['name']}.png"
+               for r in rows if r["info"]}
+        done = run_tasks([Task(f"image-{n}", render, (n, p, env if _runner.in_process(args)
+                                                       else None, args.size))
+                          for n, p in img.items()], **_runner.options(args), progress=False)
+        for r in rows:
+            if r["name"] in img:
+                o = done[f"image-{r['name']}"]
+                r["image"], data = o.value if o.ok else ({"error": o.error}, None)
+                if data is not None:
+                    with atomic_write(img[r["name"]], ".png") as tmp:
+                        Path(tmp).write_bytes(data)
     out = ROOT / "experiments" / "results" / "datasets.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"machine": platform.node(), "python": sys.version.split()[0],

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import slicer
-from experiments import nyquist_report
+from experiments import _runner, nyquist_report
 from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
                                json_default, machine_info, update_section, write_csv)
 from slicer.constants import RENDERERS
@@ -138,7 +138,6 @@ def _plan(mesh, view, tf, args):
 # ------------------------------------------------------------------ running
 def run_config(name, mesh, view, tf, vname, args):
     from scipy.ndimage import binary_erosion
-    from tqdm.auto import tqdm
 
     from slicer.render.peers import render_peers
 
@@ -150,21 +149,26 @@ def run_config(name, mesh, view, tf, vname, args):
     ref_img = ref.image
     nyq, plan, skipped = _plan(mesh, view, tf, args)
     rows, keep = [], {}
-    for item in tqdm(plan, desc=f"{name}/{vname}", leave=False, disable=not sys.stderr.isatty()):
-        r = slicer.render(mesh, view, tf, regions=item["regions"], size=size,
-                          renderer=args.renderer)
-        stats = r.meta["stack"].stats
-        c = slicer.compare(ref_img, r.image, mask="foreground")
-        rows.append({
-            "dataset": name, "view": vname, "kind": item["kind"], "planes": item["planes"],
-            "nyquist": nyq, "multiple": round(item["multiple"], 4),
-            "delta_e_mean": c.delta_e_mean, "delta_e_p95": c.delta_e_p95, "psnr": c.psnr,
-            "ssim": c.ssim, "missed_tets": stats.missed_tets, "n_tets": stats.n_tets,
-            "triangles": r.n_triangles, "seconds_slice": r.seconds["slice"],
-            "seconds_draw": r.seconds["draw"] + r.seconds["upload"] + r.seconds["readback"],
-            "seconds_total": r.seconds["total"], "renderer": r.meta["renderer"]})
-        keep[(item["kind"], item["planes"])] = (r.image, c)
-        del r
+    # the grid, through the sweep runner (in this process by default; on workers the
+    # mesh is loaded there by name)
+    from experiments.nyquist_study import render_item  # by its module's name, not __main__
+    from slicer.sweep.runner import Dep, Task, run_tasks
+    source = mesh if _runner.in_process(args) else name
+    tasks = [Task(f"reference-{name}-{vname}", None, (ref_img,))]
+    tasks += [Task(f"render-{name}-{vname}-{i}", render_item,
+                   (source, view, tf, item, size, args.renderer, Dep(tasks[0].key)),
+                   {"data_dir": args.data_dir}) for i, item in enumerate(plan)]
+    done = run_tasks(tasks, **_runner.options(args), desc=f"{name}/{vname}",
+                     progress=sys.stderr.isatty())
+    for i, item in enumerate(plan):
+        o = done[f"render-{name}-{vname}-{i}"]
+        if not o.ok:
+            raise RuntimeError(f"{name}/{vname} {item['kind']} {item['planes']}: {o.error}")
+        row, image, c = o.value
+        rows.append({"dataset": name, "view": vname, "kind": item["kind"],
+                     "planes": item["planes"], "nyquist": nyq,
+                     "multiple": round(item["multiple"], 4), **row})
+        keep[(item["kind"], item["planes"])] = (image, c)
     peers_rows = []
     if args.peers:
         fg = ref.rgba[..., 3] > 0
@@ -189,6 +193,24 @@ def run_config(name, mesh, view, tf, vname, args):
             "e_min": mesh.e_min, "reference_seconds": ref_seconds,
             "reference_stats": ref.meta.get("stats"), "rows": rows, "peers": peers_rows,
             "skipped": skipped, "seconds": time.perf_counter() - t0}
+
+
+def render_item(mesh, view, tf, item, size, renderer, ref_img, data_dir=None):
+    """One render of the grid and its metrics: (row, image, comparison). ``mesh``
+    is a mesh, or on a worker the dataset name (``small``: the quick mesh)."""
+    if isinstance(mesh, str):
+        from slicer.io.default_mesh import default_mesh
+        mesh = default_mesh(8, 16, 8) if mesh == "small" else slicer.load_mesh(
+            mesh, data_dir=data_dir)
+    r = slicer.render(mesh, view, tf, regions=item["regions"], size=size, renderer=renderer)
+    stats = r.meta["stack"].stats
+    c = slicer.compare(ref_img, r.image, mask="foreground")
+    row = {"delta_e_mean": c.delta_e_mean, "delta_e_p95": c.delta_e_p95, "psnr": c.psnr,
+           "ssim": c.ssim, "missed_tets": stats.missed_tets, "n_tets": stats.n_tets,
+           "triangles": r.n_triangles, "seconds_slice": r.seconds["slice"],
+           "seconds_draw": r.seconds["draw"] + r.seconds["upload"] + r.seconds["readback"],
+           "seconds_total": r.seconds["total"], "renderer": r.meta["renderer"]}
+    return row, r.image, c
 
 
 # ------------------------------------------------------------------ slab check
@@ -284,6 +306,7 @@ def parse_args(argv=None):
                    help="restrict a dataset to some views, e.g. bluntfin:dataset "
                         f"(views: {', '.join(VIEWS)})")
     p.add_argument("--data-dir", default=None)
+    _runner.add_arguments(p)
     args = p.parse_args(argv)
     if args.views:
         sel = {}
@@ -318,11 +341,12 @@ def main(argv=None):
     configs, skipped_data = _configs(args)
     results = []
     t0 = time.perf_counter()
-    for name, mesh, view, tf, vname in configs:
-        res = run_config(name, mesh, view, tf, vname, args)
-        results.append(res)
-        for s in nyquist_report.answer(res):
-            print(f"{name} ({vname}): {s}")
+    with _runner.session(args):
+        for name, mesh, view, tf, vname in configs:
+            res = run_config(name, mesh, view, tf, vname, args)
+            results.append(res)
+            for s in nyquist_report.answer(res):
+                print(f"{name} ({vname}): {s}")
     rows = [r for res in results for r in res["rows"]]
     if rows:
         write_csv(args.out / "nyquist_study.csv", rows)
@@ -335,6 +359,7 @@ def main(argv=None):
     meta = {"command": command, "size": list(args.size), "renderer": ",".join(renderers),
             "max_triangles": args.max_triangles, "relaxed": args.relaxed,
             "skipped_datasets": skipped_data, "seconds": time.perf_counter() - t0,
+            "runner": {k: v for k, v in _runner.options(args).items() if k != "client"},
             "machine": machine}
     with open(args.out / "nyquist_study.json", "w") as f:
         json.dump({"meta": meta, "results": results}, f, indent=1, default=json_default)

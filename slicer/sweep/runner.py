@@ -179,8 +179,10 @@ def connect(scheduler=LOCAL, workers=None, n_tasks=None):
         n = workers if workers is not None else (os.cpu_count() or 1)
         n = max(1, min(n, n_tasks or n))
         with dask.config.set({"distributed.scheduler.allowed-failures": SWEEP_ALLOWED_FAILURES}):
+            # no dashboard; its HTTP server (health, metrics) on a free port, not 8787
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=None, silence_logs=logging.ERROR,
+                                   scheduler_kwargs={"dashboard_address": ":0"})
         try:
             with Client(cluster) as client:
                 yield client

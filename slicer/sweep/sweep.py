@@ -4,6 +4,7 @@ rendered once, resumable, with its table and contact sheet (``docs/sweeps.md``).
 from __future__ import annotations
 
 import os
+import time
 
 from .outputs import Outputs
 from .runner import LOCAL, Dep, Task, run_tasks
@@ -36,8 +37,11 @@ def run_sweep(spec, out, *, scheduler=LOCAL, workers=None, reference=False, data
     -------
     dict
         ``tasks``, ``done``, ``skipped``, ``failed``, ``out``, ``table`` (the
-        ``slicer sweep --json`` object) and ``rows`` (results.json's).
+        ``slicer sweep --json`` object), ``rows`` (results.json's) and
+        ``seconds`` (``check``: the outputs already there, ``tasks``: running
+        them, connecting included, ``table``, ``contact_sheet``).
     """
+    t0 = time.perf_counter()
     outputs = Outputs(out)
     rows, todo = {}, []
     for c in spec.combinations:
@@ -82,16 +86,22 @@ def run_sweep(spec, out, *, scheduler=LOCAL, workers=None, reference=False, data
             record = outputs.write_render(c, o.value, ref_of.get(c.key))
             rows[c.key] = outputs.row(c, "done", record)
 
+    t1 = time.perf_counter()
     run_tasks(tasks, scheduler=scheduler, workers=workers, on_done=on_done,
               progress=progress, desc="sweep", client=client)
+    t2 = time.perf_counter()
     table = [rows[c.key] for c in spec.combinations]
     keys = list(spec.keys)
     csv_path = outputs.write_table(table, keys)
+    t3 = time.perf_counter()
     outputs.contact_sheet(table, keys)
+    seconds = {"check": t1 - t0, "tasks": t2 - t1, "table": t3 - t2,
+               "contact_sheet": time.perf_counter() - t3}
     count = {s: sum(r["status"] == s for r in table) for s in ("done", "skipped", "failed")}
     summary = {"tasks": len(table), **count, "out": os.fspath(out), "table": os.fspath(csv_path)}
     outputs.write_summary({**summary, "scene": spec.source, "renderer": spec.renderer,
                            "reference": bool(reference),
                            "vary": {k: list(v) for k, v in spec.vary},
-                           "scheduler": "in-process" if workers == 0 else scheduler})
-    return {**summary, "rows": table}
+                           "scheduler": "in-process" if workers == 0 else scheduler,
+                           "seconds": seconds})
+    return {**summary, "rows": table, "seconds": seconds}

@@ -22,19 +22,6 @@ from slicer.sweep.sweep import run_sweep
 distributed = pytest.importorskip("distributed")
 
 
-@pytest.fixture(scope="module")
-def cluster(gl_context):
-    """2 worker processes, one thread each; a task may lose its worker once."""
-    import dask
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
-        cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                      dashboard_address=None, silence_logs=40)
-    client = distributed.Client(cl)
-    yield cl, client
-    client.close()
-    cl.close()
-
-
 def test_one_context_per_worker_made_in_its_task_thread(cluster, tmp_path):
     from slicer.sweep.tasks import renderer_info
     cl, client = cluster
