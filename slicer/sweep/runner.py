@@ -179,10 +179,14 @@ def connect(scheduler=LOCAL, workers=None, n_tasks=None):
         n = workers if workers is not None else (os.cpu_count() or 1)
         n = max(1, min(n, n_tasks or n))
         with dask.config.set({"distributed.scheduler.allowed-failures": SWEEP_ALLOWED_FAILURES}):
-            # no dashboard; its HTTP server (health, metrics) on a free port, not 8787
+            # no dashboard; its HTTP server (health, metrics) on a free port, not 8787;
+            # Dask gives each worker one BLAS/OpenMP thread, we share the cores out
+            # between the workers' llvmpipe rasterisers too (unless the user chose)
+            env = {} if "LP_NUM_THREADS" in os.environ else {
+                "LP_NUM_THREADS": str(max(1, (os.cpu_count() or 1) // n))}
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR,
-                                   scheduler_kwargs={"dashboard_address": ":0"})
+                                   scheduler_kwargs={"dashboard_address": ":0"}, env=env)
         try:
             with Client(cluster) as client:
                 yield client
