@@ -143,7 +143,6 @@ def run(args):
         result.save(args.out)
     if args.save_scene:
         scene.override(size=scene.image_size, method=scene.method or "zregion",
-                       lod=_lod_level(args.lod) if args.lod is not None else None,
                        regions=(scene.regions if scene.regions is not None
                                 or scene.spacing is not None or scene.bounds is not None
                                 else len(regions))).save(args.save_scene)
