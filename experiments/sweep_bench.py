@@ -52,8 +52,20 @@ def bare_seconds(spec):
     return total
 
 
+def _forgotten(client, timeout=30.0):
+    """Wait until the scheduler holds no task of an earlier sweep (the same keys
+    would otherwise be answered from its memory)."""
+    end = time.monotonic() + timeout
+    while client.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks)):
+        if time.monotonic() > end:
+            raise SystemExit("sweep_bench: the scheduler still holds the last sweep's tasks")
+        time.sleep(0.05)
+
+
 def timed_sweep(spec, root, **kw):
     from slicer.sweep.sweep import run_sweep
+    if kw.get("client") is not None:
+        _forgotten(kw["client"])
     out = Path(tempfile.mkdtemp(prefix="sweep-", dir=root))
     res = run_sweep(spec, out, progress=False, **kw)
     dt = res["seconds"]["tasks"]    # the table and the contact sheet are timed apart

@@ -156,3 +156,22 @@ def test_bad_specs_run_nothing(capsys, tmp_path):
     assert "--workers 0 runs in this process" in capsys.readouterr().err
     assert main(["sweep", "default", "--vary", "view.azimuth=0", "--out", str(tmp_path),
                  "--workers", "-1"]) == 1
+
+
+def test_gl_tasks_in_a_second_thread_get_a_clear_error(gl_context):
+    """The process's GL context belongs to the thread of its first task: a second
+    task thread (a worker started with several threads) is told what to do."""
+    import threading
+
+    from slicer.errors import RenderError
+    from slicer.sweep.tasks import render_task, thread_renderer
+    thread_renderer((8, 8))                        # this thread's, as a first task would
+    out = {}
+    spec = {"key": "k", "scene": {"mesh": {"source": "default"}, "image": {"size": [8, 8]}},
+            "renderer": "gl", "data_dir": None}
+    t = threading.Thread(target=lambda: out.update(render_task(spec)))
+    t.start()
+    t.join()
+    assert out["status"] == "failed" and "--nthreads 1" in out["error"]
+    assert out["error"].startswith(RenderError.__name__)
+    assert render_task(spec)["status"] == "ok"     # this thread goes on
