@@ -15,16 +15,18 @@ def test_nyquist_render_item_on_a_worker(cluster):
     from slicer.render.reference import render_reference
     from slicer.sweep.runner import Dep
     _, client = cluster
+    import slicer
     args = nyquist_study.parse_args(["--quick"])
     name, mesh, view, tf, _ = nyquist_study._configs(args)[0][0]
-    _, plan, _ = nyquist_study._plan(mesh, view, tf, args)
-    items = [plan[0], next(p for p in plan if p["kind"] == "adaptive")]
-    ref = render_reference(mesh, view, tf, args.size)
-    here = [nyquist_study.render_item(mesh, view, tf, it, args.size, "gl", ref.image)
+    size = (24, 24)
+    # a count, and regions as an object (an adaptive plan's are ZRegions)
+    items = [{"regions": 8}, {"regions": slicer.make_regions(mesh, view, regions=12)}]
+    ref = render_reference(mesh, view, tf, size)
+    here = [nyquist_study.render_item(mesh, view, tf, it, size, "gl", ref.image)
             for it in items]
     tasks = [Task("ref", None, (ref.image,))]
     tasks += [Task(f"r{i}", nyquist_study.render_item,
-                   (name, view, tf, it, args.size, "gl", Dep("ref"))) for i, it in enumerate(items)]
+                   (name, view, tf, it, size, "gl", Dep("ref"))) for i, it in enumerate(items)]
     out = run_tasks(tasks, client=client, progress=False)
     for i, (row, image, c) in enumerate(here):
         assert out[f"r{i}"].ok, out[f"r{i}"].error
