@@ -161,6 +161,8 @@ def parse_args(argv=None):
     p.add_argument("--out", type=Path, default=RESULTS)
     p.add_argument("--update-docs", action="store_true",
                    help="write the table into docs/performance.md (the sweep section)")
+    p.add_argument("--from-json", action="store_true",
+                   help="only write the Markdown (and --update-docs) from the saved JSON")
     args = p.parse_args(argv)
     args.vary = QUICK if args.quick else FULL
     args.size = args.size or ("48x48" if args.quick else "256x256")
@@ -173,12 +175,15 @@ def main(argv=None):
     args = parse_args(argv)
     command = "python -m experiments.sweep_bench " + " ".join(
         sys.argv[1:] if argv is None else argv)
-    res = run(args)
-    args.out.mkdir(parents=True, exist_ok=True)
     name = "sweep_bench_quick" if args.quick else "sweep_bench"
-    (args.out / f"{name}.json").write_text(json.dumps(res, indent=1, default=json_default))
-    write_csv(args.out / f"{name}.csv", res["per_workers"])
-    md = markdown(res, command.strip())
+    if args.from_json:
+        res = json.loads((args.out / f"{name}.json").read_text())
+    else:
+        res = dict(run(args), command=command.strip())
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / f"{name}.json").write_text(json.dumps(res, indent=1, default=json_default))
+        write_csv(args.out / f"{name}.csv", res["per_workers"])
+    md = markdown(res, res.get("command", "python -m experiments.sweep_bench"))
     print(md)
     if args.update_docs:
         update_section(DOC, SECTION, md)

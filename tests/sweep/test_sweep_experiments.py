@@ -1,8 +1,6 @@
 """The experiments' grids through the sweep runner: the same results on Dask
 workers as in this process (their default)."""
 
-import pytest
-
 from experiments import datasets_table, nyquist_study
 from slicer.sweep.runner import Task, run_tasks
 
