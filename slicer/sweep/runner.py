@@ -28,6 +28,9 @@ __all__ = ["Task", "Dep", "Outcome", "run_tasks", "connect", "LOCAL"]
 
 #: The ``scheduler`` value that starts a LocalCluster.
 LOCAL = "local"
+#: Thread counts of a local worker's libraries: the cores / the workers.
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                     "LP_NUM_THREADS")
 
 
 @dataclass(frozen=True)
@@ -148,7 +151,7 @@ def _run_dask(client, tasks, on_done, progress):
     bar = _progress_bar(client, list(futures.values())) if progress else None
     out = {}
     try:
-        for fut in as_completed(list(futures.values())):
+        for fut in as_completed(list(futures.values()), loop=client.loop):
             key = task_of[fut.key]
             if fut.status == "finished":
                 o = Outcome(key, True, fut.result())
@@ -180,10 +183,10 @@ def connect(scheduler=LOCAL, workers=None, n_tasks=None):
         n = max(1, min(n, n_tasks or n))
         with dask.config.set({"distributed.scheduler.allowed-failures": SWEEP_ALLOWED_FAILURES}):
             # no dashboard; its HTTP server (health, metrics) on a free port, not 8787;
-            # Dask gives each worker one BLAS/OpenMP thread, we share the cores out
-            # between the workers' llvmpipe rasterisers too (unless the user chose)
-            env = {} if "LP_NUM_THREADS" in os.environ else {
-                "LP_NUM_THREADS": str(max(1, (os.cpu_count() or 1) // n))}
+            # the cores shared out between the workers' BLAS, OpenMP and llvmpipe
+            # threads (Dask's default is one BLAS thread each), unless the user chose
+            share = str(max(1, (os.cpu_count() or 1) // n))
+            env = {v: share for v in _THREAD_VARIABLES if v not in os.environ}
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR,
                                    scheduler_kwargs={"dashboard_address": ":0"}, env=env)
