@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -87,7 +88,7 @@ def run(args):
     try:
         timed_sweep(spec, root, workers=0)      # warm-up: imports, GL context, mesh
         for r in range(args.repeat):
-            row = {"round": r, "bare_s": bare_seconds(spec)}
+            row = {"round": r, "loadavg": os.getloadavg()[0], "bare_s": bare_seconds(spec)}
             row["in_process_s"], row["in_process_task_s"], row["outputs_s"] = timed_sweep(
                 spec, root, workers=0)
             for w in args.workers:
@@ -102,49 +103,56 @@ def run(args):
                 f"{k} {v:.2f}" for k, v in row.items() if k != "round"), file=sys.stderr)
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    best = {k: min(r[k] for r in rounds) for k in rounds[0] if k != "round"}
-    base = best[f"warm_{args.workers[0]}_s"] * args.workers[0]
+    med = {k: statistics.median(r[k] for r in rounds) for k in rounds[0] if k != "round"}
+    w0 = args.workers[0]
     per = []
     for w in args.workers:
-        speed = base / best[f"warm_{w}_s"]
-        per.append({"workers": w, "start_s": best[f"start_{w}_s"], "cold_s": best[f"cold_{w}_s"],
-                    "warm_s": best[f"warm_{w}_s"], "speedup": speed, "efficiency": speed / w,
-                    "task_median_s": best[f"warm_{w}_task_s"],
-                    "per_task_s": best[f"warm_{w}_s"] * w / n})
+        # ratios within a round (the same load), then their median over the rounds
+        speed = sorted(r[f"warm_{w0}_s"] * w0 / r[f"warm_{w}_s"] for r in rounds)
+        per.append({"workers": w, "start_s": med[f"start_{w}_s"], "cold_s": med[f"cold_{w}_s"],
+                    "warm_s": med[f"warm_{w}_s"], "speedup": statistics.median(speed),
+                    "speedup_min": speed[0], "speedup_max": speed[-1],
+                    "efficiency": statistics.median(speed) / w,
+                    "task_median_s": med[f"warm_{w}_task_s"],
+                    "per_task_s": med[f"warm_{w}_s"] * w / n})
+    over = sorted(r["in_process_s"] / n - r["bare_s"] / n for r in rounds)
     return {"combinations": n, "vary": args.vary, "size": args.size, "dataset": args.dataset,
-            "repeat": args.repeat, "rounds": rounds, "best": best, "per_workers": per,
-            "bare_per_task_s": best["bare_s"] / n,
-            "in_process_per_task_s": best["in_process_s"] / n,
+            "repeat": args.repeat, "rounds": rounds, "median": med, "per_workers": per,
+            "bare_per_task_s": med["bare_s"] / n,
+            "in_process_per_task_s": med["in_process_s"] / n,
+            "in_process_overhead_s": statistics.median(over),
             "loadavg": [load0, os.getloadavg()[0]], "machine": machine_info()}
 
 
 def markdown(res, command) -> str:
     n = res["combinations"]
     m = res["machine"]
+    med = res["median"]
     bare = res["bare_per_task_s"]
+    loads = ", ".join(f"{r['loadavg']:.1f}" for r in res["rounds"])
     L = [f"Command: `{command}`. {n} combinations of `{res['dataset']}` "
-         f"({', '.join(f'`{v}`' for v in res['vary'])}) at {res['size']}; fastest of "
-         f"{res['repeat']} interleaved rounds. Machine: {machine_summary(m)}, shared with "
-         f"other jobs: load average {res['loadavg'][0]:.1f} at the start, "
-         f"{res['loadavg'][1]:.1f} at the end.", "",
-         "| run | start-up s | sweep s (cold) | sweep s (warm) | speed-up | efficiency "
-         "| per task s | median task s |",
+         f"({', '.join(f'`{v}`' for v in res['vary'])}) at {res['size']}; medians of "
+         f"{res['repeat']} interleaved rounds, speed-ups taken within a round. Machine: "
+         f"{machine_summary(m)}, shared with other jobs: load average at the start of each "
+         f"round {loads}, {res['loadavg'][1]:.1f} at the end.", "",
+         "| run | start-up s | sweep s (cold) | sweep s (warm) | speed-up (range) | "
+         "efficiency | per task s | median task s |",
          "|---|---|---|---|---|---|---|---|",
-         f"| bare `slicer.render`, this process | – | – | {res['best']['bare_s']:.2f} | – | – "
+         f"| bare `slicer.render`, this process | – | – | {med['bare_s']:.2f} | – | – "
          f"| {bare:.3f} | – |",
-         f"| sweep, `--workers 0` | – | – | {res['best']['in_process_s']:.2f} | – | – | "
-         f"{res['in_process_per_task_s']:.3f} | {res['best']['in_process_task_s']:.3f} |"]
+         f"| sweep, `--workers 0` | – | – | {med['in_process_s']:.2f} | – | – | "
+         f"{res['in_process_per_task_s']:.3f} | {med['in_process_task_s']:.3f} |"]
     for p in res["per_workers"]:
         L.append(f"| sweep, LocalCluster, {p['workers']} worker(s) | {p['start_s']:.2f} | "
-                 f"{p['cold_s']:.2f} | {p['warm_s']:.2f} | {p['speedup']:.2f} | "
-                 f"{p['efficiency']:.2f} | {p['per_task_s']:.3f} | {p['task_median_s']:.3f} |")
+                 f"{p['cold_s']:.2f} | {p['warm_s']:.2f} | {p['speedup']:.2f} "
+                 f"({p['speedup_min']:.2f}–{p['speedup_max']:.2f}) | {p['efficiency']:.2f} | "
+                 f"{p['per_task_s']:.3f} | {p['task_median_s']:.3f} |")
     one = next((p for p in res["per_workers"] if p["workers"] == 1), None)
     L += ["", "Sweep times are the time to run the tasks (a cluster's start-up is its own "
-          "column); the table "
-          f"and contact sheet take {res['best']['outputs_s']:.2f} s more per sweep. Per "
-          "task (sweep time × workers / combinations) against the bare render: "
-          f"{res['in_process_per_task_s'] - bare:+.3f} s in this process (PNG encoding, "
-          "writing the PNG, scene and record)"
+          f"column); the table and contact sheet take {med['outputs_s']:.2f} s more per "
+          "sweep. Per task (sweep time × workers / combinations) against the bare render: "
+          f"{res['in_process_overhead_s']:+.3f} s in this process (PNG encoding, writing "
+          "the PNG, scene and record)"
           + (f", {one['per_task_s'] - bare:+.3f} s on one Dask worker (the same, plus "
              "scheduling and sending the PNG back)" if one else "") + ".", ""]
     return "\n".join(L)
