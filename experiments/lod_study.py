@@ -30,6 +30,7 @@ import time
 import numpy as np
 
 import slicer
+from experiments import _runner
 from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
                                json_default, machine_info, machine_summary, update_section,
                                write_csv)
@@ -231,6 +232,40 @@ def fs_check(stack, reduction=0.9, weight=None):
             "folded_fs": folded_fs, "folded_snapped": int(np.count_nonzero(areas < -dec.tol))}
 
 
+def study_task(name, label, regions, note, levels, size, repeat, reference, out, data_dir):
+    """:func:`study_one` on a sweep worker: the mesh loaded there, its GL renderer."""
+    from slicer.sweep.tasks import thread_renderer
+    ds = dataset_scene(name, data_dir)
+    try:
+        renderer = thread_renderer((size, size))
+    except slicer.RenderError:
+        renderer = None
+    return study_one(name, label, regions, note, ds.mesh, ds.view, ds.tf, levels, renderer,
+                     repeat, reference, out, progress=False)
+
+
+def study_on_workers(tasks, levels, args, notes):
+    """Every (dataset, spacing) study through the sweep runner (references cached here)."""
+    from experiments.lod_study import study_task as fn  # by its module's name
+    from slicer.sweep.runner import Task, run_tasks
+    refs = {}
+    for name, mesh, view, tf, *_ in tasks:
+        if not args.no_reference and name not in refs:
+            refs[name] = cached_reference(mesh, view, tf, (args.size, args.size), name=name).rgba
+    done = run_tasks([Task(f"lod-{name}-{label}", fn, (name, label, regions, note, levels,
+                                                       args.size, args.repeat, refs.get(name),
+                                                       args.out, args.data_dir))
+                      for name, _, _, _, label, regions, note in tasks], **_runner.options(args))
+    notes.append("levels studied on Dask workers (--workers/--scheduler): their times share "
+                 "the cores and are not comparable with a serial run")
+    rows = []
+    for k, o in done.items():
+        if not o.ok:
+            raise SystemExit(f"lod_study: {k}: {o.error}")
+        rows += o.value
+    return rows
+
+
 # ------------------------------------------------------------------ output
 def write_strip(path, images, rows, stacks, title):
     """The rendered levels side by side, and under each the triangles of the middle plane."""
@@ -429,6 +464,7 @@ def parse_args(argv=None):
                    help="tiny run: default mesh, 6 and 12 planes, 96 px, 3 levels")
     p.add_argument("--update-docs", action="store_true",
                    help="replace the 'Levels of detail' section of docs/results.md")
+    _runner.add_arguments(p)
     p.add_argument("--fs-check", action="store_true",
                    help="only report what fast-simplification does to vertex positions "
                         "(default mesh, relaxed spacing) and exit")
@@ -470,6 +506,8 @@ def main(argv=None):
                 notes.append(f"{name}: {note}")
             tasks.append((name, mesh, view, tf, label, regions, note))
     references = {}
+    if not _runner.in_process(args):  # the (dataset, spacing) studies on workers first
+        rows = study_on_workers(tasks, levels, args, notes)
     bar = tqdm(tasks, desc="lod study", unit="run", file=sys.stderr)
     for name, mesh, view, tf, label, regions, note in bar:
         bar.set_postfix_str(f"{name} {label}")
@@ -479,8 +517,9 @@ def main(argv=None):
             notes.append(f"{name}: exact reference {args.size}x{args.size} in "
                          f"{ref.seconds['total']:.0f} s" + (" (cached)" if ref.meta["cached"]
                                                             else ""))
-        rows += study_one(name, label, regions, note, mesh, view, tf, levels, renderer,
-                          args.repeat, references.get(name), args.out, progress=False)
+        if _runner.in_process(args):
+            rows += study_one(name, label, regions, note, mesh, view, tf, levels, renderer,
+                              args.repeat, references.get(name), args.out, progress=False)
         if replay is None:
             stack = slicer.slice_mesh(mesh, view, regions)
             replay = dict(replay_timing(stack, [x for x in levels if x > 0]), dataset=name,

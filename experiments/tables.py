@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 import slicer
+from experiments import _runner
 from experiments._util import (RESULTS_MD, ROOT, dataset_scene, frame_seconds, json_default,
                                machine_info, median_seconds, proc_status_bytes, timed,
                                update_section, write_csv)
@@ -420,6 +421,34 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
     return results
 
 
+def run_on_workers(datasets, args, kw):
+    """:func:`run`, one task per dataset through the sweep runner; the results merged."""
+    from experiments.tables import run as run_one  # by its module's name, not __main__
+    from slicer.sweep.runner import Task, run_tasks
+    done = run_tasks([Task(f"tables-{n}", run_one, (), dict(kw, datasets=(n,)))
+                      for n in datasets], **_runner.options(args), progress=not args.no_progress)
+    bad = [f"{k}: {o.error}" for k, o in done.items() if not o.ok]
+    if bad:
+        raise SystemExit("tables: " + "; ".join(bad))
+    parts = [o.value for o in done.values()]
+    results = dict(parts[0], machine=machine_info(), notes=[], rows=[], datasets={},
+                   skipped_datasets={})
+    results["config"] = dict(results["config"], datasets=list(datasets),
+                             runner={k: v for k, v in _runner.options(args).items()
+                                     if k != "client"})
+    for p in parts:
+        for k in ("datasets", "skipped_datasets"):
+            results[k].update(p[k])
+        results["rows"] += p["rows"]
+        results["notes"] += [n for n in p["notes"] if n not in results["notes"]]
+        if "chunk_study" in p:
+            results["chunk_study"] = p["chunk_study"]
+    results["finished"] = time.strftime("%Y-%m-%d %H:%M:%S")
+    results["machine"]["loadavg_end"] = list(os.getloadavg())
+    results["wide"] = wide_rows(results)
+    return results
+
+
 def run_chunk_study(mesh, n_planes=500, repeat=3):
     """z-region slicing time against the kernel's chunk size (max_pairs)."""
     view = slicer.View.default(mesh)
@@ -541,6 +570,7 @@ def parse_args(argv=None):
                    help="only line-profile the z-region and Yagel kernels on one "
                         "configuration (e.g. bluntfin:1000), writing profile_*.txt")
     p.add_argument("--probe", help=argparse.SUPPRESS)
+    _runner.add_arguments(p)  # on workers: one task per dataset (times then not comparable)
     return p.parse_args(argv)
 
 
@@ -572,13 +602,16 @@ def main(argv=None):
     if bad or "zregion" not in methods:
         raise SystemExit(f"tables: methods must include zregion and be among "
                          f"{', '.join(METHODS)}; got {', '.join(methods)}")
-    results = run(datasets=cfg["datasets"], regions=cfg["regions"], methods=methods,
-                  repeat=cfg["repeat"], data_dir=args.data_dir, memory=cfg["memory"],
-                  render=not args.no_render, brute_budget=cfg["brute_budget"],
-                  max_stack_gb=args.max_stack_gb,
-                  chunk_study=cfg["chunk_study"] and not args.no_chunk_study,
-                  progress=not args.no_progress,
-                  log=lambda s: print(s, file=sys.stderr))
+    kw = dict(regions=cfg["regions"], methods=methods,
+              repeat=cfg["repeat"], data_dir=args.data_dir, memory=cfg["memory"],
+              render=not args.no_render, brute_budget=cfg["brute_budget"],
+              max_stack_gb=args.max_stack_gb,
+              chunk_study=cfg["chunk_study"] and not args.no_chunk_study,
+              progress=not args.no_progress)
+    if _runner.in_process(args):
+        results = run(datasets=cfg["datasets"], log=lambda s: print(s, file=sys.stderr), **kw)
+    else:
+        results = run_on_workers(cfg["datasets"], args, dict(kw, progress=False))
     files = write_outputs(results, args.out)
     if args.update_docs:
         update_docs(results, args.out)
