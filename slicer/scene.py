@@ -39,6 +39,9 @@ write it; keep it exactly, extra keys are accepted)::
     [render]                      # (extra)
     opacity_model = "exponential" # or "vtk-image"
 
+    [lod]                         # (extra) decimate the slices first (lod.apply_lod)
+    level = 0.5                   # a reduction in [0, 1) or full|high|medium|low|lowest
+
     [time]                        # (a time series) one of:
     index = 0                     # the step's index
     value = 0.5                   # or a time: the last step at or before it
@@ -81,6 +84,7 @@ _KNOWN = {
                 "max_planes"},
     "render": {"opacity_model"},
     "time": {"index", "value"},
+    "lod": {"level"},
 }
 
 
@@ -120,6 +124,7 @@ class Scene:
     time_index: int | None = None
     time_value: float | None = None
     transfer_range: str | None = None  # "step": a series' TF range per step
+    lod: float | str | None = None
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -150,6 +155,7 @@ class Scene:
             transfer, transfer_range = dict(transfer, range="auto"), "step"
             if set(transfer) == {"range"}:  # only the range: the dataset's or default TF
                 transfer = None
+        ld = d.get("lod", {})
         try:
             kw = dict(
                 source=str(m.get("source", "default")),
@@ -179,6 +185,7 @@ class Scene:
                 opacity_model=_opt(rd.get("opacity_model"), str),
                 quality=sl.get("quality"), quality_p95=sl.get("quality_p95"),
                 max_planes=sl.get("max_planes"),
+                lod=_lod(ld.get("level")),
             )
         except (SceneError, TransferFunctionError) as exc:
             if where:
@@ -308,6 +315,8 @@ class Scene:
             out["time"] = {"index": int(self.time_index)}
         elif self.time_value is not None:
             out["time"] = {"value": float(self.time_value)}
+        if self.lod is not None:
+            out["lod"] = {"level": self.lod}
         return {k: v for k, v in out.items() if v}
 
     def save(self, path) -> str:
@@ -520,6 +529,19 @@ def _time_value(x, what):
     if not np.isfinite(v):
         raise SceneError(f"{what} must be finite, got {x!r}")
     return v
+
+
+def _lod(x):
+    """``[lod] level``: a reduction in [0, 1) or a level name."""
+    from .constants import LOD_NAMED_LEVELS
+    if x is None:
+        return None
+    if isinstance(x, str) and x.strip().lower() in LOD_NAMED_LEVELS:
+        return x.strip().lower()
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0 <= x < 1:
+        raise SceneError(f"lod.level must be a reduction in [0, 1) or one of "
+                         f"{', '.join(LOD_NAMED_LEVELS)}, got {x!r}")
+    return float(x)
 
 
 def _regions(x):
