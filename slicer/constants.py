@@ -160,6 +160,12 @@ REFERENCE_MAX_PAIRS = 1_000_000
 #: one: this fraction of the mesh's bounds diagonal.
 DEFAULT_UNIT_DISTANCE_FRACTION = 0.1
 
+#: pyvista's ``n_colors`` default (``add_volume``): entries of its lookup table.
+PYVISTA_N_COLORS = 256
+
+#: pyvista clips every opacity it hands VTK to this (``LookupTable.to_opacity_tf``).
+PYVISTA_MAX_OPACITY = 0.998
+
 # ------------------------------------------------------------- adaptive slicing
 #: Depth bins of the adaptive error model per Nyquist region (finer than any
 #: region it can place), and at least this many bins.

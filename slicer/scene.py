@@ -17,6 +17,8 @@ write it; keep it exactly, extra keys are accepted)::
     projection = "parallel"       # or "perspective"
     view_angle = 30.0             # degrees, vertical (perspective; VTK Camera.ViewAngle)
     distance = "auto"             # eye to focal point (perspective); auto = VTK's ResetCamera
+    camera_position = "xz"        # (extra) pyvista's: "xy" ..., a view vector or
+                                  # [position, focal point, view up]; replaces the above
 
     [image]
     size = [512, 512]             # width, height
@@ -28,6 +30,8 @@ write it; keep it exactly, extra keys are accepted)::
     colors = [[0.0, "#0000ff"], [0.5, "#00ff00"], [1.0, "#ff0000"]]
     opacity = [[0.0, 0.0], [1.0, 0.8]]
     unit_distance = 1.0           # world units
+    # or pyvista's / ParaView's names: cmap = "magma", n_colors = 256,
+    # opacity = "sigmoid" (or [0.0, 0.3, 1.0]), paraview = "FILE.json", name = "..."
 
     [slicing]
     method = "zregion"
@@ -54,7 +58,9 @@ import numpy as np
 
 from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
     DEFAULT_REGIONS, DEFAULT_VIEW_ANGLE, PROJECTIONS
-from .errors import SceneError
+from .conventions import CAMERA_REPLACES, camera_view, parse_camera_position, \
+    transfer_from_table, transfer_table
+from .errors import SceneError, ViewError
 from .files import atomic_write
 from .render.image import check_size
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
@@ -65,7 +71,8 @@ __all__ = ["Scene", "SceneError"]
 _KNOWN = {
     "mesh": {"source", "field", "cell_to_point"},
     "view": {"direction", "view_up", "azimuth", "elevation", "parallel_scale", "focal_point",
-             "projection", "view_angle", "distance"},
+             "projection", "view_angle", "distance",
+             "camera_position"},
     "image": {"size", "background"},
     "transfer": None,  # validated by TransferFunction.from_dict
     "slicing": {"method", "regions", "spacing", "clip", "bounds"},
@@ -94,6 +101,7 @@ class Scene:
     projection: str | None = None
     view_angle: float | None = None
     distance: float | str | None = None
+    camera_position: object = None
     size: tuple | None = None
     background: tuple | None = None
     transfer: TransferFunction | None = None
@@ -140,8 +148,9 @@ class Scene:
                 distance=_auto(v.get("distance"), _number("view.distance")),
                 size=_size(im.get("size")),
                 background=_vec(im.get("background"), 3, "image.background"),
-                transfer=(TransferFunction.from_dict(d["transfer"]) if "transfer" in d
-                          else None),
+                camera_position=_opt(v.get("camera_position"), parse_camera_position),
+                transfer=(transfer_from_table(d["transfer"], path and os.path.dirname(
+                    os.path.abspath(path))) if "transfer" in d else None),
                 method=_opt(sl.get("method"), str),
                 regions=_regions(sl.get("regions")),
                 spacing=_opt(sl.get("spacing"), float),
@@ -149,13 +158,17 @@ class Scene:
                 bounds=_opt(sl.get("bounds"), lambda b: tuple(float(x) for x in b)),
                 opacity_model=_opt(rd.get("opacity_model"), str),
             )
-        except (SceneError, TransferFunctionError) as exc:
+        except (SceneError, TransferFunctionError, ViewError) as exc:
             if where:
                 raise type(exc)(f"{where}{exc}") from None
             raise
         except (TypeError, ValueError) as exc:
             raise SceneError(f"{where}{exc}") from None
         scene = cls(**kw, path=None if path is None else os.fspath(path))
+        both = [k for k in ("direction", "view_up", "focal_point") if k in v]
+        if scene.camera_position is not None and both:
+            raise SceneError(f"{where}[view] camera_position replaces {', '.join(both)}: "
+                             "give one or the other")
         scene._validate(where)
         return scene
 
@@ -207,14 +220,14 @@ class Scene:
             out["mesh"]["field"] = self.field
         view = {}
         for k in ("direction", "view_up"):
-            if getattr(self, k) is not None:
+            if getattr(self, k) is not None and self.camera_position is None:
                 view[k] = [float(x) for x in getattr(self, k)]
         for k in ("azimuth", "elevation"):
             if getattr(self, k) is not None:
                 view[k] = float(getattr(self, k))
         view["parallel_scale"] = ("auto" if self.parallel_scale in (None, "auto")
                                   else float(self.parallel_scale))
-        if self.focal_point not in (None, "auto"):
+        if self.focal_point not in (None, "auto") and self.camera_position is None:
             view["focal_point"] = [float(x) for x in self.focal_point]
         if self.projection is not None:
             view["projection"] = self.projection
@@ -224,6 +237,10 @@ class Scene:
             view["distance"] = float(self.distance)
         elif self.projection == "perspective":
             view["distance"] = "auto"
+        if self.camera_position is not None:
+            cp = self.camera_position
+            view["camera_position"] = cp if isinstance(cp, str) else \
+                [list(r) if isinstance(r, tuple) else r for r in cp]
         out["view"] = view
         image = {}
         if self.size is not None:
@@ -232,7 +249,7 @@ class Scene:
             image["background"] = [float(x) for x in self.background]
         out["image"] = image
         if self.transfer is not None:
-            out["transfer"] = self.transfer.to_dict()
+            out["transfer"] = transfer_table(self.transfer)
         sl = {}
         if self.method is not None:
             sl["method"] = self.method
@@ -278,7 +295,8 @@ class Scene:
         """Fill this scene's unset entries from ``defaults`` (e.g. a dataset's)."""
         kw = {}
         for k in self.__dataclass_fields__:
-            if k in ("source", "path"):
+            if k in ("source", "path") or (self.camera_position is not None
+                                              and k in CAMERA_REPLACES):
                 continue
             mine = getattr(self, k)
             if mine is None or (mine == "auto" and k in ("parallel_scale", "focal_point",
@@ -296,6 +314,14 @@ class Scene:
         """The :class:`View`: fitted to the mesh's bounds unless given."""
         from .view import View
         from .view import reset_camera_distance
+        if self.camera_position is not None:
+            v = camera_view(self.camera_position, mesh.bounds,
+                            projection=self.projection or "parallel",
+                            view_angle=self.view_angle or DEFAULT_VIEW_ANGLE, size=self.image_size,
+                            parallel_scale=None if self.parallel_scale in (None, "auto")
+                            else float(self.parallel_scale))
+            v = v.azimuth(self.azimuth) if self.azimuth else v
+            return v.elevation(self.elevation) if self.elevation else v
         direction = self.direction or (0.0, 0.0, -1.0)
         view_up = self.view_up or (0.0, 1.0, 0.0)
         ps = None if self.parallel_scale in (None, "auto") else float(self.parallel_scale)

@@ -30,11 +30,12 @@ A zero-width range (``lo == hi``, a constant field) maps every scalar to
 
 from __future__ import annotations
 
+import difflib
 import functools
 import re
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field as dc_field, replace
 
 import numpy as np
 
@@ -204,6 +205,10 @@ class TransferFunction:
         World distance over which the opacity value applies (> 0).
     name : str or None
         Preset it came from, if any (informational).
+    recipe : tuple of (str, object)
+        How it was made, when by name (``cmap``, ``opacity`` preset, ParaView
+        file): scene files write these names back instead of the points (after
+        checking they still give the same points). Not part of equality.
     """
 
     colors: tuple
@@ -212,6 +217,7 @@ class TransferFunction:
     color_space: str = "srgb"
     unit_distance: float = 1.0
     name: str | None = None
+    recipe: tuple = dc_field(default=(), compare=False, repr=False)
 
     def __post_init__(self):
         cols = _pair_list(self.colors, "colour")
@@ -435,10 +441,49 @@ class TransferFunction:
             out["name"] = self.name
         return out
 
+    @classmethod
+    def from_paraview(cls, path, name=None, *, rescale=True,
+                      unit_distance=1.0) -> "TransferFunction":
+        """A ParaView colormap JSON file's entry ``name`` (default the first), or a
+        shipped ParaView preset by name (``"Cool to Warm"``, ``"Jet"``, ...).
+
+        ``rescale`` (ParaView's default when it applies a preset): the colour
+        points' x range, and the opacity points' own, become the field's range
+        (``range`` unset); otherwise ``range`` is the colour points' x range.
+        Without ``Points`` the opacity is the presets' linear ramp. See
+        ``docs/pyvista.md`` (ParaView colormaps) and :mod:`slicer.io.paraview`.
+        """
+        from .io.paraview import resolve_colormap, tf_arguments
+        cm, where = resolve_colormap(path, name)
+        return cls(**tf_arguments(cm, rescale, unit_distance, where))
+
+    def to_paraview(self, path, name=None) -> str:
+        """Write this TF as a ParaView colormap JSON file (one entry; x in data units
+        when the range is set, else in [0, 1]); returns the path.
+
+        ``srgb`` and ``cielab`` TFs are written as their control points (``RGB``,
+        ``Lab``), the other spaces as RGB points at the lookup table's nodes, so
+        :meth:`from_paraview` gives the same lookup table back. The opacity
+        points become ``Points`` (midpoint 0.5, sharpness 0); the unit distance
+        has no place in the file.
+        """
+        from .io.paraview import write_colormaps
+        return write_colormaps(path, [self.paraview_entry(name)])
+
+    def paraview_entry(self, name=None) -> dict:
+        """This TF as one ParaView colormap object (see :meth:`to_paraview`)."""
+        from .io.paraview import tf_entry
+        return tf_entry(self, name)
+
     def scaled(self, opacity_scale=1.0) -> "TransferFunction":
         """The same TF with every opacity multiplied by ``opacity_scale``."""
         return replace(self, opacity=tuple((p, a * float(opacity_scale))
                                            for p, a in self.opacity))
+
+
+@functools.lru_cache(maxsize=16)
+def _paraview_preset(name):
+    return TransferFunction.from_paraview(name)
 
 
 def _exact_hex(c):
@@ -522,11 +567,22 @@ DEFAULT_PRESET = "viridis"
 
 
 def preset(name) -> TransferFunction:
-    """The preset called ``name`` (see :data:`PRESETS`)."""
+    """The preset called ``name`` (see :data:`PRESETS`), one of the shipped
+    ParaView presets (``"Cool to Warm"``, ``"Viridis (matplotlib)"``, ``"Jet"``, ...:
+    :data:`slicer.io.paraview.BUILTIN_NAMES`) or a ParaView colormap file,
+    ``"FILE.json"`` or ``"FILE.json:NAME"`` (:meth:`TransferFunction.from_paraview`)."""
     key = str(name).strip().lower()
     if key not in PRESETS:
-        raise TransferFunctionError(f"unknown transfer function preset {name!r}; choose from "
-                                    f"{', '.join(PRESETS)}")
+        from .io.paraview import BUILTIN_NAMES, builtin, is_spec
+        if builtin(name) is not None:
+            return _paraview_preset(builtin(name).name)
+        if is_spec(name):
+            return TransferFunction.from_paraview(name)
+        close = difflib.get_close_matches(str(name).strip(), BUILTIN_NAMES, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise TransferFunctionError(f"unknown transfer function preset {name!r}{hint}; choose "
+                                    f"from {', '.join(PRESETS)} or ParaView's "
+                                    f"{', '.join(repr(n) for n in BUILTIN_NAMES)}")
     return PRESETS[key]
 
 

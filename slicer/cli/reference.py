@@ -9,6 +9,7 @@ from ._common import add_common, add_mesh, add_projection, add_view
 
 
 def register(sub):
+    from .render import add_pyvista_transfer
     p = sub.add_parser(
         "reference", help="render the exact reference image (ray casting, closed-form integral)",
         description="Cast one ray per pixel through the tetrahedra and integrate the "
@@ -22,6 +23,7 @@ def register(sub):
     p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset; replaces the colours, keeps the opacity")
+    add_pyvista_transfer(p)
     p.add_argument("--color-space", choices=COLOR_SPACES, help="colour interpolation space")
     p.add_argument("--unit-distance", type=float, metavar="U",
                    help="world distance the opacity values refer to")

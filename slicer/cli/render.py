@@ -32,6 +32,7 @@ def register(sub):
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset (viridis, cividis, coolwarm, rainbow, grayscale); "
                         "replaces the colours, keeps the opacity of the scene or dataset")
+    add_pyvista_transfer(p)
     p.add_argument("--color-space", choices=COLOR_SPACES, help="colour interpolation space")
     p.add_argument("--unit-distance", type=float, metavar="U",
                    help="world distance the opacity values refer to")
@@ -55,8 +56,30 @@ def register(sub):
                    help="time K frames after one warm-up and report medians (default 3)")
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
     p.add_argument("--save-scene", metavar="FILE", help="write the scene used as TOML")
+    p.add_argument("--save-tf", metavar="FILE.json",
+                   help="write the transfer function used as a ParaView colormap file")
     add_common(p)
     p.set_defaults(func=run)
+
+
+def add_pyvista_transfer(p):
+    """``--cmap``, ``--n-colors``, ``--clim``, ``--opacity`` (pyvista's add_volume
+    arguments) and ``--tf`` (a ParaView colormap)."""
+    p.add_argument("--cmap", metavar="NAME",
+                   help="colours as pyvista's cmap: a matplotlib colormap (magma, coolwarm, "
+                        "...), a preset or a ParaView preset, sampled at --n-colors nodes")
+    p.add_argument("--n-colors", type=int, metavar="N",
+                   help="entries of the colour and opacity tables (pyvista's n_colors, 256)")
+    p.add_argument("--clim", type=float, nargs="+", metavar="V",
+                   help="scalar range: LO HI, or C meaning [-C, C] (pyvista's clim)")
+    p.add_argument("--opacity", metavar="OPACITY",
+                   help="pyvista's opacity: linear, linear_r, geom, sigmoid, sigmoid_1 .. "
+                        "sigmoid_20, foreground (and _r forms), or values 'a,b,c' "
+                        "interpolated over the range")
+    p.add_argument("--tf", metavar="FILE.json[:NAME]",
+                   help="colours (and opacity, if it has Points) from a ParaView colormap "
+                        "file's entry NAME (default the first), or a ParaView preset name "
+                        "('Cool to Warm', 'Jet', ...); x is rescaled to the range")
 
 
 def build_scene(args):
@@ -113,8 +136,32 @@ def transfer_for(scene, mesh, args):
             base = replace(base, unit_distance=args.unit_distance)
     if base is None:  # written out by --save-scene, so other tools use the same TF
         base = replace(default_transfer(mesh, scene.field), range=None)
+    base = _pyvista_transfer(base, args)
     scene = scene.override(transfer=base)
     return scene, scene.make_tf(mesh)
+
+
+def _pyvista_transfer(base, args):
+    """--tf, --cmap, --n-colors, --opacity, --clim on top of the transfer function."""
+    from ..conventions import transfer_with
+    from ..errors import TransferFunctionError
+    opacity, clim = getattr(args, "opacity", None), getattr(args, "clim", None)
+    if clim is not None:
+        if len(clim) not in (1, 2):
+            raise TransferFunctionError(f"--clim takes LO HI or one number C, got {len(clim)} "
+                                        "numbers")
+        clim = clim[0] if len(clim) == 1 else clim
+    if opacity is not None and "," in opacity:
+        try:
+            opacity = [float(x) for x in opacity.split(",")]
+        except ValueError:
+            raise TransferFunctionError(f"--opacity values must be numbers, got "
+                                        f"{args.opacity!r}") from None
+    if getattr(args, "tf", None) and getattr(args, "preset", None):
+        raise TransferFunctionError("--tf and --preset both give the colours; give one")
+    return transfer_with(base, cmap=getattr(args, "cmap", None), opacity=opacity,
+                         n_colors=getattr(args, "n_colors", None), clim=clim,
+                         paraview=getattr(args, "tf", None))
 
 
 def run(args):
@@ -122,9 +169,10 @@ def run(args):
 
     if args.repeat < 1:
         raise SlicingError(f"--repeat must be at least 1, got {args.repeat}")
-    for path, opt in ((args.out, "--out"), (args.save_scene, "--save-scene")):
+    for path, opt in ((args.out, "--out"), (args.save_scene, "--save-scene"),
+                      (args.save_tf, "--save-tf")):
         if path is not None:
-            check_output_path(path, opt)  # before the work, not after it
+            check_output_path(path, opt, suffix=".json" if opt == "--save-tf" else ".png")
     renderer, backend = renderer_backend(args)
     scene = build_scene(args)
     mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
@@ -150,6 +198,8 @@ def run(args):
                        regions=(scene.regions if scene.regions is not None
                                 or scene.spacing is not None or scene.bounds is not None
                                 else len(regions))).save(args.save_scene)
+    if args.save_tf:
+        tf.to_paraview(args.save_tf)
     sp = regions.spacing
     out = {
         "n_planes": result.n_planes,
@@ -163,7 +213,8 @@ def run(args):
         ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES)
         print(f"{mesh.source}: {out['n_planes']} planes, {out['n_triangles']:,} triangles, "
               f"{w}x{h} ({renderer}); ms: {ms} (median of {args.repeat})")
-        for path, what in ((args.out, "image"), (args.save_scene, "scene")):
+        for path, what in ((args.out, "image"), (args.save_scene, "scene"),
+                           (args.save_tf, "transfer function")):
             if path:
                 print(f"  wrote {what} {path}")
         if not args.out:

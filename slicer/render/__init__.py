@@ -25,7 +25,7 @@ __all__ = ["render", "RenderResult", "resolve", "save_png", "load_png"]
 def render(source, view=None, tf=None, *, regions=None, size=None, field=None, clip=None,
            method=None, background=None, opacity_model=None, renderer="auto",
            slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
-           data_dir=None) -> RenderResult:
+           data_dir=None, **pyvista) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
     Parameters
@@ -52,8 +52,9 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         Slice only the planes with view depth in ``[near, far]`` (a perspective
         view also stops at its near plane, :meth:`View.clip_range`).
     method : {"zregion", "yagel", "brute"}, optional
-    background : (3,) float, optional
-        sRGB-encoded colour behind the volume (default black).
+    background : (3,) float or str, optional
+        Colour behind the volume: sRGB-encoded values, ``"#rrggbb"`` or a CSS
+        name, as pyvista takes it (default black).
     opacity_model : {"exponential", "vtk-image"}, optional
     renderer : {"auto", "gl", "software"} or Renderer
         ``auto``: OpenGL when a context can be made, else the software
@@ -71,6 +72,12 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         or a level name); its time is ``seconds["lod"]``.
     data_dir : str, optional
         Where dataset names are looked up (default ``$SLICER_DATA``).
+    **pyvista
+        ``pyvista.Plotter.add_volume``'s arguments with pyvista's meaning:
+        ``scalars`` (= ``field``), ``clim``, ``cmap``, ``n_colors``, ``opacity``,
+        ``opacity_unit_distance`` (= the TF's ``unit_distance``), ``window_size``
+        (= ``size``), and the plotter's ``camera_position`` and
+        ``parallel_projection`` (:mod:`slicer.conventions`, ``docs/pyvista.md``).
 
     Returns
     -------
@@ -79,16 +86,28 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         ``readback``, ``total``), ``save(path)``; ``meta`` holds the ``stack``,
         ``tf``, ``view``, ``regions`` and ``scene`` used. It shows itself in Jupyter.
     """
+    from ..conventions import pyvista_arguments
     from ..stack import SliceStack
+    pv = pyvista_arguments(pyvista)
+    size = pv.merged("window_size", size, pv.window_size)
+    if isinstance(background, str):
+        from ..transfer import parse_color
+        background = parse_color(background)
     if isinstance(source, SliceStack):
         if view is None:
             raise RenderError("rendering a SliceStack needs the view it was sliced with")
         if tf is None:
             raise RenderError("rendering a SliceStack needs a transfer function")
+        if pv.camera_position is not None or pv.scalars is not None:
+            raise RenderError("a SliceStack keeps the view and field it was sliced with: "
+                              "camera_position and scalars do not apply")
+        view = pv.view(view)
         scene, mesh, stack = None, None, source
+        tf = pv.transfer(tf, (float(stack.scalars.min()), float(stack.scalars.max()))
+                         if stack.n_vertices else (0.0, 1.0))
     else:
         scene, mesh, view, tf, regions = resolve(source, view, tf, regions=regions,
-                                                 field=field, data_dir=data_dir)
+                                                 field=field, data_dir=data_dir, pyvista=pv)
         stack = None
     if scene is not None:
         size = scene.image_size if size is None else size
@@ -136,13 +155,17 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     return res
 
 
-def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=None):
+def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=None,
+            pyvista=None):
     """What :func:`render` renders: ``(scene, mesh, view, tf, regions)``.
 
     ``source`` is resolved to a scene (a dataset name to its registered scene,
     a ``.toml`` path to the file's, a mesh or path to a bare one) and the mesh
-    is loaded; the explicit arguments win over the scene's entries.
+    is loaded; the explicit arguments win over the scene's entries, and
+    ``pyvista`` (a dict of pyvista's arguments, or
+    :func:`slicer.conventions.pyvista_arguments`' result) over both.
     """
+    from ..conventions import PyvistaArgs, pyvista_arguments
     from ..io import datasets, load_mesh
     from ..mesh import TetMesh
     from ..scene import Scene
@@ -154,8 +177,14 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
         scene = datasets.load_scene(os.fspath(source), data_dir)
     else:
         scene = Scene(source=getattr(source, "source", None) or "arrays")
+    pv = pyvista if isinstance(pyvista, PyvistaArgs) else pyvista_arguments(pyvista or {})
+    field = pv.merged("scalars", field, pv.scalars)
     if field is not None:
         scene = scene.override(field=field)
+    if view is None:
+        scene = pv.scene(scene)
+    elif pv.window_size is not None:
+        scene = scene.override(size=pv.window_size)
     if isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike, Scene)):
         mesh = load_mesh(source, field=scene.field)
     else:
@@ -167,8 +196,8 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
     elif not isinstance(tf, TransferFunction):
         raise RenderError(f"tf must be a TransferFunction or a preset name, got "
                           f"{type(tf).__name__}")
-    tf = tf.for_mesh(mesh, scene.field)
-    view = scene.make_view(mesh) if view is None else view
+    tf = pv.transfer(tf.for_mesh(mesh, scene.field), mesh.scalar_range(scene.field))
+    view = scene.make_view(mesh) if view is None else pv.view(view)
     if not isinstance(regions, ZRegions):
         if regions is None:
             regions = scene.make_regions(mesh, view)
