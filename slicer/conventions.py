@@ -168,9 +168,9 @@ def cmap_colors(cmap, n_colors=PYVISTA_N_COLORS) -> tuple:
     ``n_colors`` nodes ``t_i = i / (n - 1)``, each channel truncated to 8 bits
     (``LookupTable.apply_cmap``).
 
-    ``cmap``: a matplotlib colormap name or object, a list of colours (``n_colors``
-    is then their count, as in pyvista), or one of our presets or the shipped
-    ParaView presets by name (``"grayscale"``, ``"Cool to Warm"``).
+    ``cmap``: a matplotlib colormap name or object, a list of colour names (a
+    ``ListedColormap``: piecewise constant, as in pyvista), or one of our presets
+    or the shipped ParaView presets by name (``"grayscale"``, ``"Cool to Warm"``).
     """
     n = _n_colors(n_colors)
     import matplotlib
@@ -180,7 +180,6 @@ def cmap_colors(cmap, n_colors=PYVISTA_N_COLORS) -> tuple:
             obj = ListedColormap([parse_color(c) for c in cmap])
         except TransferFunctionError as exc:
             raise TransferFunctionError(f"cmap list: {exc}") from None
-        n = len(cmap)
     elif isinstance(cmap, Colormap):
         obj = cmap
     elif isinstance(cmap, str):
@@ -316,8 +315,8 @@ def camera_view(camera_position, bounds, *, projection="parallel",
     Strings and view vectors point the camera as ``Renderer.view_vector`` does
     (pyvista's theme view-up (0, 0, 1) for vectors and ``"iso"``) and then
     place it as VTK's ``ResetCamera`` (focal point at the bounds' centre, the
-    bounding sphere fitted to the view angle, widened for images taller than
-    wide); ``[position, focal point, view up]`` is used as it is. A parallel
+    bounding sphere fitted to the view angle, the horizontal one for images
+    taller than wide); ``[position, focal point, view up]`` is used as it is. A parallel
     view gets pyvista's ``enable_parallel_projection`` scale,
     ``distance * sin(view_angle / 2)``, unless ``parallel_scale`` is given.
     """
@@ -341,8 +340,8 @@ def camera_view(camera_position, bounds, *, projection="parallel",
         radius = 0.5 * float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
         w, h = (float(x) for x in size)
         angle = va
-        if w < h:  # VTK ResetCamera: the vertical angle that fits the sphere's width
-            angle = float(np.degrees(2 * np.arctan(np.tan(np.radians(va) / 2) / (w / h))))
+        if w < h:  # VTK ResetCamera: the sphere fits the (narrower) horizontal angle
+            angle = float(np.degrees(2 * np.arctan(np.tan(np.radians(va) / 2) * (w / h))))
         vn = vec / np.linalg.norm(vec)
         if abs(np.dot(up / np.linalg.norm(up), vn)) > 0.999:  # VTK's fallback, with its warning
             warnings.warn("camera_position: view-up is parallel to the view direction; "
@@ -515,8 +514,8 @@ def transfer_from_table(d, base_dir=None) -> TransferFunction:
             op, named_opacity = "linear", True
     if named_opacity:
         rest["opacity"] = opacity_points(op, n)
-        recipe.update(opacity=op if isinstance(op, str) else tuple(float(v) for v in op),
-                      opacity_n_colors=n)
+        recipe.update(opacity=op if isinstance(op, (str, int, float)) else
+                      tuple(float(v) for v in op), opacity_n_colors=n)
     elif "opacity" not in rest and "preset" not in rest:
         raise TransferFunctionError("[transfer] needs opacity (points, a pyvista preset "
                                     "or a list of values)")

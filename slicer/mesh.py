@@ -186,6 +186,23 @@ class TetMesh:
                    n_degenerate=int(dropped.size), dropped_cells=dropped.astype(np.int64),
                    source=str(source))
 
+    @classmethod
+    def from_pyvista(cls, data, *, cell_to_point=False, source=None) -> "TetMesh":
+        """A mesh from a pyvista/VTK dataset (an ``UnstructuredGrid``, any other
+        dataset VTK can split into tetrahedra, a ``MultiBlock``): point arrays
+        become fields (vectors as ``<name>_magnitude``); cell arrays only with
+        ``cell_to_point`` (VTK's ``cell_data_to_point_data``)."""
+        from .io.interop import dataset_arrays
+        points, tets, fields, source = dataset_arrays(data, source=source,
+                                                      cell_to_point=cell_to_point)
+        return cls.from_arrays(points, tets, fields, source=source)
+
+    def to_pyvista(self, field=None):
+        """A ``pyvista.UnstructuredGrid`` of the tetrahedra with every point field
+        (or only ``field``), the first active: ``pl.add_volume(mesh.to_pyvista())``."""
+        from .io.interop import grid
+        return grid(self, field)
+
     # --------------------------------------------------------------- queries
     @property
     def n_points(self) -> int:

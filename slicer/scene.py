@@ -148,7 +148,7 @@ class Scene:
                 distance=_auto(v.get("distance"), _number("view.distance")),
                 size=_size(im.get("size")),
                 background=_vec(im.get("background"), 3, "image.background"),
-                camera_position=_opt(v.get("camera_position"), parse_camera_position),
+                camera_position=_opt(v.get("camera_position"), _camera_position),
                 transfer=(transfer_from_table(d["transfer"], path and os.path.dirname(
                     os.path.abspath(path))) if "transfer" in d else None),
                 method=_opt(sl.get("method"), str),
@@ -158,7 +158,7 @@ class Scene:
                 bounds=_opt(sl.get("bounds"), lambda b: tuple(float(x) for x in b)),
                 opacity_model=_opt(rd.get("opacity_model"), str),
             )
-        except (SceneError, TransferFunctionError, ViewError) as exc:
+        except (SceneError, TransferFunctionError) as exc:
             if where:
                 raise type(exc)(f"{where}{exc}") from None
             raise
@@ -395,6 +395,13 @@ def _auto(x, conv):
     if x is None or (isinstance(x, str) and x.strip().lower() == "auto"):
         return None
     return conv(x)
+
+
+def _camera_position(x):
+    try:
+        return parse_camera_position(x)
+    except ViewError as exc:
+        raise SceneError(f"[view] {exc}") from None
 
 
 def _number(what):

@@ -223,6 +223,15 @@ class SliceStack:
         from dataclasses import replace
         return replace(self, scalars=np.asarray(scalars, np.float64), field=field)
 
+    def to_pyvista(self, view=None):
+        """A ``pyvista.MultiBlock`` with one ``PolyData`` per plane, carrying the
+        scalar (active), ``edge_ids`` and ``weights`` as point arrays and
+        ``depth``, ``spacing``, ``plane_id`` as field data; world coordinates
+        when ``view`` (the view the stack was sliced with) is given, else view
+        space (x, y, depth). Plot or save slices with pyvista."""
+        from .io.interop import stack_blocks
+        return stack_blocks(self, view)
+
     @property
     def nbytes(self) -> int:
         return int(sum(a.nbytes for a in (self.vertices, self.scalars, self.edge_ids,

@@ -32,8 +32,8 @@ __all__ = ["Colormap", "read_colormaps", "read_colormap", "builtin", "BUILTIN_NA
            "PARAVIEW_SPACES"]
 
 #: ParaView's ColorSpace names -> our colour space, or None (evaluated by VTK).
-PARAVIEW_SPACES = {"RGB": "srgb", "Lab": "cielab", "CIELAB": "cielab", "HSV": None,
-                   "Diverging": None, "Lab/CIEDE2000": None, "Step": None}
+PARAVIEW_SPACES = {"RGB": "srgb", "HSV": None, "Lab": "cielab", "Diverging": None,
+                   "Lab/CIEDE2000": None, "Step": None, "CIELAB": "cielab"}
 #: The colour space of an entry without one: ParaView's lookup-table default.
 DEFAULT_PARAVIEW_SPACE = "Diverging"
 #: VTK's setter for each space evaluated by VTK.
@@ -58,7 +58,8 @@ class Colormap:
         ParaView's name (a key of :data:`PARAVIEW_SPACES`).
     hsv_wrap : bool
     x : (k,) float64
-        Colour point positions, data units, non-decreasing.
+        Colour point positions, data units, non-decreasing (of points at the
+        same x the last counts, as in VTK).
     rgb : (k, 3) float64
         Colours in [0, 1].
     opacity : (m, 4) float64 or None
@@ -97,15 +98,18 @@ class Colormap:
         t = _normalised(self.x)
         space = PARAVIEW_SPACES[self.color_space]
         if space is not None or len(self.x) == 1:
-            return t, self.rgb.copy(), space or "srgb"
+            keep = _last_at_each_x(self.x)
+            return t[keep], self.rgb[keep], space or "srgb"
         import vtk
         ctf = vtk.vtkColorTransferFunction()
         getattr(ctf, f"SetColorSpaceTo{_VTK_SPACE[self.color_space]}")()
         ctf.SetHSVWrap(int(self.hsv_wrap))
         for x, c in zip(t, self.rgb):
             ctf.AddRGBPoint(float(x), *map(float, c))
-        nodes = np.linspace(0.0, 1.0, int(n))
-        return nodes, np.array([ctf.GetColor(float(x)) for x in nodes]), "srgb"
+        rgb = np.zeros(3 * int(n))
+        ctf.GetTable(0.0, 1.0, int(n), rgb)  # at j / (n - 1); far faster than GetColor
+        rgb = np.clip(rgb.reshape(-1, 3), 0.0, 1.0)  # VTK's HSV may give 1 + 4e-16
+        return np.linspace(0.0, 1.0, int(n)), rgb, "srgb"
 
     def opacity_points(self, n=LUT_SIZE, over=None):
         """Opacity control points on [0, 1], or None without ``Points``.
@@ -128,7 +132,8 @@ class Colormap:
         if len(x) == 1:
             return np.array([0.0]), a.copy()
         if linear and x[0] >= lo and x[-1] <= hi:
-            return _normalised(x, lo, hi), a.copy()
+            keep = _last_at_each_x(x)
+            return _normalised(x, lo, hi)[keep], a[keep]
         import vtk
         pwf = vtk.vtkPiecewiseFunction()
         for row in self.opacity:
@@ -136,6 +141,14 @@ class Colormap:
         nodes = np.linspace(0.0, 1.0, int(n))
         xs = lo + nodes * (hi - lo) if hi > lo else np.full(len(nodes), lo)
         return nodes, np.array([pwf.GetValue(float(v)) for v in xs])
+
+
+def _last_at_each_x(x):
+    """(k,) bool: the last of the points at each x (VTK's ``AddRGBPoint`` / ``AddPoint``
+    replace a point at the same x, so ParaView keeps the last)."""
+    keep = np.ones(len(x), bool)
+    keep[:-1] = np.diff(x) != 0
+    return keep
 
 
 def _normalised(x, lo=None, hi=None):
@@ -320,9 +333,9 @@ def resolve_colormap(path, name=None):
     p = os.fspath(path)
     if name is None:
         p, name = split_spec(p)
-    if name is None and not os.path.exists(p):
+    if not os.path.exists(p):
         cm = builtin(p)
-        if cm is not None:
+        if cm is not None and name in (None, cm.name):
             return cm, cm.name
     return read_colormap(p, name), p
 

@@ -5,12 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from ..errors import FieldError, MeshError
+from ..errors import MeshError
 from ..mesh import TetMesh
-
-VTK_TETRA = 10
+from .interop import VTK_TETRA, dataset_arrays, grid  # noqa: F401 (VTK_TETRA: the old place)
 
 
 def read_pyvista(path, *, cell_to_point=False) -> TetMesh:
@@ -37,73 +34,14 @@ def read_pyvista(path, *, cell_to_point=False) -> TetMesh:
 
 
 def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
-    """Convert a pyvista/VTK dataset to a :class:`TetMesh`.
-
-    Non-tetrahedral cells are split into tetrahedra with pyvista's
-    ``triangulate()`` (VTK's ``vtkDataSetTriangleFilter``); point arrays become
-    fields (vectors as ``<name>_magnitude``); cell arrays are not point data
-    and are only converted when ``cell_to_point`` is set.
-    """
-    import pyvista as pv
-
-    source = source or "arrays"
-    if not isinstance(data, pv.DataSet):
-        try:
-            data = pv.wrap(data)
-        except Exception:
-            raise MeshError(f"cannot use {type(data).__name__} as a mesh", path=None) from None
-        if data is None or not isinstance(data, pv.DataSet):
-            raise MeshError("not a pyvista/VTK dataset")
-    if isinstance(data, pv.MultiBlock):
-        data = data.combine()
-    if data.n_points == 0 or data.n_cells == 0:
-        raise MeshError("mesh is empty: no points or no cells",
-                        path=None if source == "arrays" else source)
-    if cell_to_point and data.cell_data:
-        data = data.cell_data_to_point_data(pass_cell_data=False)
-    grid = data if isinstance(data, pv.UnstructuredGrid) else data.cast_to_unstructured_grid()
-    types = np.asarray(grid.celltypes)
-    from .vtk_check import cell_problem  # before any VTK filter touches bad cells
-    offsets = grid.cell_offsets if hasattr(grid, "cell_offsets") else grid.offset  # pyvista < 0.45
-    problem = cell_problem(offsets, grid.cell_connectivity, types, grid.n_points)
-    if problem:
-        raise MeshError(problem, path=None if source == "arrays" else source)
-    if not np.all(types == VTK_TETRA):
-        grid = grid.triangulate()
-        types = np.asarray(grid.celltypes)
-        keep = types == VTK_TETRA
-        if not keep.any():
-            raise MeshError("mesh has no 3D cells to split into tetrahedra",
-                            path=None if source == "arrays" else source)
-        if not keep.all():  # 2D cells (faces) left by triangulate
-            grid = grid.extract_cells(np.flatnonzero(keep))
-    try:
-        conn = np.asarray(grid.cells_dict[VTK_TETRA], dtype=np.int64)
-    except ValueError as exc:  # inconsistent cell offsets
-        raise MeshError(f"inconsistent cell connectivity: {exc}",
-                        path=None if source == "arrays" else source) from None
-    fields = {}
-    for name in grid.point_data.keys():
-        arr = np.asarray(grid.point_data[name])
-        if arr.ndim == 1:
-            fields[name] = arr
-        elif arr.ndim == 2 and arr.shape[1] in (2, 3):
-            fields[f"{name}_magnitude"] = np.linalg.norm(arr, axis=1)
-    if not fields and grid.cell_data.keys() and not cell_to_point:
-        names = ", ".join(grid.cell_data.keys())
-        raise FieldError(f"the mesh has only cell data ({names}), which is not point data; "
-                         "convert it with cell_to_point=True (--cell-to-point)",
-                         path=None if source == "arrays" else source)
-    return TetMesh.from_arrays(np.asarray(grid.points), conn, fields, source=str(source))
+    """Convert a pyvista/VTK dataset to a :class:`TetMesh` (:func:`.interop.dataset_arrays`:
+    non-tetrahedral cells split by VTK, vectors as ``<name>_magnitude``, cell data
+    only with ``cell_to_point``)."""
+    points, tets, fields, source = dataset_arrays(data, source=source,
+                                                  cell_to_point=cell_to_point)
+    return TetMesh.from_arrays(points, tets, fields, source=source)
 
 
 def to_pyvista(mesh, field=None):
     """A ``pyvista.UnstructuredGrid`` of the mesh (for VTK peers and export)."""
-    import pyvista as pv
-    cells = np.hstack([np.full((mesh.n_tets, 1), 4, np.int64), mesh.tets]).ravel()
-    grid = pv.UnstructuredGrid(cells, np.full(mesh.n_tets, VTK_TETRA, np.uint8),
-                               np.asarray(mesh.points))
-    names = list(mesh.fields) if field is None else [field]
-    for n in names:
-        grid.point_data[n] = np.asarray(mesh.field(n))
-    return grid
+    return grid(mesh, field)

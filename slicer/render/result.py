@@ -58,6 +58,24 @@ class RenderResult:
     def _repr_png_(self) -> bytes:
         return png_bytes(self.image)
 
+    def to_pyvista_texture(self):
+        """:attr:`image` as a ``pyvista.Texture`` (8-bit), for :meth:`image_plane`."""
+        from ..io.interop import texture
+        return texture(self.image)
+
+    def image_plane(self, view=None):
+        """A ``pyvista.PolyData`` rectangle on the focal plane of ``view`` (default
+        the view it was rendered with, ``meta["view"]``) that the image covers,
+        with texture coordinates: ``pl.add_mesh(r.image_plane(),
+        texture=r.to_pyvista_texture())`` puts the image into a pyvista scene
+        where the volume is (exactly so for a parallel view seen by the same camera)."""
+        from ..io.interop import image_plane
+        view = self.meta.get("view") if view is None else view
+        if view is None:
+            from ..errors import RenderError
+            raise RenderError("image_plane needs the view the image was rendered with")
+        return image_plane(view, self.size)
+
     def with_slicing(self, seconds, **meta) -> "RenderResult":
         """This result with ``seconds`` of slicing added (``slice`` and ``total``)
         and ``meta`` entries merged."""

@@ -1,0 +1,142 @@
+"""pyvista objects from and to the toolkit's arrays, for ``TetMesh.from_pyvista`` /
+``to_pyvista``, ``SliceStack.to_pyvista`` and ``RenderResult.to_pyvista_texture``.
+
+This module knows the toolkit's types only by their attributes (it imports
+neither :mod:`slicer.mesh` nor :mod:`slicer.stack`, which import it lazily), so
+the import graph stays acyclic. See ``docs/pyvista.md``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import FieldError, MeshError
+
+VTK_TETRA = 10
+
+
+def dataset_arrays(data, *, source=None, cell_to_point=False):
+    """``(points, tets, fields, source)`` of a pyvista/VTK dataset.
+
+    Non-tetrahedral cells are split into tetrahedra with pyvista's
+    ``triangulate()`` (VTK's ``vtkDataSetTriangleFilter``); point arrays become
+    fields (vectors as ``<name>_magnitude``); cell arrays are not point data
+    and are only converted when ``cell_to_point`` is set.
+    """
+    import pyvista as pv
+
+    source = source or "arrays"
+    path = None if source == "arrays" else source
+    if not isinstance(data, pv.DataSet):
+        try:
+            data = pv.wrap(data)
+        except Exception:
+            raise MeshError(f"cannot use {type(data).__name__} as a mesh", path=None) from None
+        if data is None or not isinstance(data, (pv.DataSet, pv.MultiBlock)):
+            raise MeshError("not a pyvista/VTK dataset")
+    if isinstance(data, pv.MultiBlock):
+        data = data.combine()
+    if data.n_points == 0 or data.n_cells == 0:
+        raise MeshError("mesh is empty: no points or no cells", path=path)
+    if cell_to_point and data.cell_data:
+        data = data.cell_data_to_point_data(pass_cell_data=False)
+    grid = data if isinstance(data, pv.UnstructuredGrid) else data.cast_to_unstructured_grid()
+    types = np.asarray(grid.celltypes)
+    from .vtk_check import cell_problem  # before any VTK filter touches bad cells
+    offsets = grid.cell_offsets if hasattr(grid, "cell_offsets") else grid.offset  # pyvista < 0.45
+    problem = cell_problem(offsets, grid.cell_connectivity, types, grid.n_points)
+    if problem:
+        raise MeshError(problem, path=path)
+    if not np.all(types == VTK_TETRA):
+        grid = grid.triangulate()
+        types = np.asarray(grid.celltypes)
+        keep = types == VTK_TETRA
+        if not keep.any():
+            raise MeshError("mesh has no 3D cells to split into tetrahedra", path=path)
+        if not keep.all():  # 2D cells (faces) left by triangulate
+            grid = grid.extract_cells(np.flatnonzero(keep))
+    try:
+        conn = np.asarray(grid.cells_dict[VTK_TETRA], dtype=np.int64)
+    except ValueError as exc:  # inconsistent cell offsets
+        raise MeshError(f"inconsistent cell connectivity: {exc}", path=path) from None
+    fields = {}
+    for name in grid.point_data.keys():
+        arr = np.asarray(grid.point_data[name])
+        if arr.ndim == 1:
+            fields[name] = arr
+        elif arr.ndim == 2 and arr.shape[1] in (2, 3):
+            fields[f"{name}_magnitude"] = np.linalg.norm(arr, axis=1)
+    if not fields and grid.cell_data.keys() and not cell_to_point:
+        names = ", ".join(grid.cell_data.keys())
+        raise FieldError(f"the mesh has only cell data ({names}), which is not point data; "
+                         "convert it with cell_to_point=True (--cell-to-point)", path=path)
+    return np.asarray(grid.points), conn, fields, str(source)
+
+
+def grid(mesh, field=None):
+    """A ``pyvista.UnstructuredGrid`` of a mesh's tetrahedra and point fields
+    (all, or ``field``), the first field active."""
+    import pyvista as pv
+    cells = np.hstack([np.full((mesh.n_tets, 1), 4, np.int64), mesh.tets]).ravel()
+    out = pv.UnstructuredGrid(cells, np.full(mesh.n_tets, VTK_TETRA, np.uint8),
+                              np.asarray(mesh.points))
+    names = list(mesh.fields) if field is None else [mesh.field_name(field)]
+    for n in names:
+        out.point_data[n] = np.asarray(mesh.field(n))
+    if names:
+        out.set_active_scalars(names[0])
+    return out
+
+
+def stack_blocks(stack, view=None):
+    """A ``pyvista.MultiBlock`` with one ``PolyData`` per plane of a slice stack.
+
+    Each block holds the plane's triangles with point arrays ``<field>`` (the
+    scalar; ``"scalar"`` when the stack has no field name, active), ``edge_ids``
+    and ``weights``, and field data ``depth``, ``spacing`` and ``plane_id``.
+    Points are world coordinates when ``view`` (the view the stack was sliced
+    with) is given, else view space (x, y, depth).
+    """
+    import pyvista as pv
+    pts = np.asarray(stack.vertices, np.float64)
+    if view is not None:
+        pts = view.focal_point + pts @ view.basis  # rows right, up, direction
+    name = stack.field or "scalar"
+    blocks = pv.MultiBlock()
+    vo, to = stack.vertex_offsets, stack.triangle_offsets
+    for k in range(stack.n_planes):
+        v0, v1, t0, t1 = int(vo[k]), int(vo[k + 1]), int(to[k]), int(to[k + 1])
+        tris = np.asarray(stack.triangles[t0:t1], np.int64) - v0
+        faces = np.hstack([np.full((len(tris), 1), 3, np.int64), tris]).ravel()
+        poly = pv.PolyData(pts[v0:v1].copy(), faces=faces if len(tris) else None)
+        poly.point_data[name] = np.asarray(stack.scalars[v0:v1], np.float64)
+        poly.point_data["edge_ids"] = np.asarray(stack.edge_ids[v0:v1], np.int64)
+        poly.point_data["weights"] = np.asarray(stack.weights[v0:v1], np.float64)
+        poly.set_active_scalars(name)
+        poly.field_data["depth"] = [float(stack.plane_depths[k])]
+        poly.field_data["spacing"] = [float(stack.plane_spacing[k])]
+        poly.field_data["plane_id"] = [int(stack.plane_ids[k])]
+        blocks.append(poly, f"plane {k}")
+    return blocks
+
+
+def texture(image):
+    """A ``pyvista.Texture`` of an (h, w, 3) image in [0, 1] (row 0 at the top)."""
+    import pyvista as pv
+    from ..render.image import to_uint8
+    return pv.Texture(np.ascontiguousarray(to_uint8(image)))
+
+
+def image_plane(view, size):
+    """A ``pyvista.PolyData`` rectangle on the view's focal plane covering the
+    image (``size`` (w, h)), with texture coordinates, so a pyvista scene can
+    show a rendered image where the volume is."""
+    import pyvista as pv
+    w, h = view.half_extent(*size)
+    c = view.focal_point
+    right, up = view.right, view.view_up
+    corners = np.array([c - w * right - h * up, c + w * right - h * up,
+                        c + w * right + h * up, c - w * right + h * up])
+    plane = pv.PolyData(corners, faces=[4, 0, 1, 2, 3])
+    plane.active_texture_coordinates = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float64)
+    return plane
