@@ -153,7 +153,9 @@ def opacity_points(mapping, n_colors=PYVISTA_N_COLORS, *, kind="quadratic") -> t
     (``LookupTable.to_opacity_tf``)."""
     a = np.minimum(opacity_table(mapping, n_colors, kind=kind) / 255.0, PYVISTA_MAX_OPACITY)
     n = len(a)
-    return tuple((i / (n - 1), float(v)) for i, v in enumerate(a)) if n > 1 else ((0.0, float(a[0])),)
+    if n == 1:
+        return ((0.0, float(a[0])),)
+    return tuple((i / (n - 1), float(v)) for i, v in enumerate(a))
 
 
 def _n_colors(n):
@@ -231,14 +233,17 @@ def transfer_with(tf, *, cmap=None, n_colors=None, opacity=None, clim=None,
     """``tf`` with pyvista's arguments applied: ``cmap`` (and ``n_colors``) replace
     the colours (interpolated in sRGB, as VTK's RGB space), ``opacity`` the
     opacity points, ``clim`` the range (None keeps ``tf``'s, else the data range),
-    ``unit_distance`` the unit distance. ``n_colors`` alone resamples ``tf``'s
-    colours at that many nodes. ``paraview`` (``"FILE.json[:NAME]"`` or a shipped
-    ParaView preset) replaces the colours, and the opacity when the file has
-    ``Points``. The TF remembers the names (``recipe``), so a saved scene keeps
-    ``cmap = "magma"`` rather than 256 colours."""
+    ``unit_distance`` the unit distance. ``n_colors`` is the size of the ``cmap``
+    and ``opacity`` tables (alone it is an error). ``paraview``
+    (``"FILE.json[:NAME]"`` or a shipped ParaView preset) replaces the colours, and
+    the opacity when the file has ``Points``. The TF remembers the names
+    (``recipe``), so a saved scene keeps ``cmap = "magma"`` rather than 256 colours."""
     recipe = dict(tf.recipe)
     kw = {}
     n = PYVISTA_N_COLORS if n_colors is None else _n_colors(n_colors)
+    if n_colors is not None and cmap is None and opacity is None:
+        raise TransferFunctionError("n_colors is the size of the cmap and opacity tables: "
+                                    "give cmap or opacity with it")
     if cmap is not None and paraview is not None:
         raise TransferFunctionError("cmap and a ParaView colormap both give the colours; "
                                     "give one")
@@ -258,10 +263,6 @@ def transfer_with(tf, *, cmap=None, n_colors=None, opacity=None, clim=None,
             recipe.pop(k, None)
         if isinstance(cmap, str):
             recipe.update(cmap=cmap, n_colors=n)
-    elif n_colors is not None:
-        t = np.linspace(0.0, 1.0, n)
-        rgb = tf.evaluate(t)[0]
-        kw.update(colors=tuple((float(x), tuple(c)) for x, c in zip(t, rgb)), color_space="srgb")
     if opacity is not None:
         kw["opacity"] = opacity_points(opacity, n)
         recipe.pop("paraview_opacity", None)
@@ -491,6 +492,9 @@ def transfer_from_table(d, base_dir=None) -> TransferFunction:
                                         "give one")
     n = d.get("n_colors", PYVISTA_N_COLORS)
     _n_colors(n)
+    if "n_colors" in d and "cmap" not in d and not named_opacity:
+        raise TransferFunctionError("[transfer] n_colors is the size of the cmap and opacity "
+                                    "tables: give cmap or a named opacity with it")
     recipe = {}
     if op is not None and not named_opacity:
         rest["opacity"] = op

@@ -28,8 +28,8 @@ from ..errors import TransferFunctionError
 from ..files import atomic_write
 
 __all__ = ["Colormap", "read_colormaps", "read_colormap", "builtin", "BUILTIN_NAMES",
-           "split_spec", "is_spec", "resolve_colormap", "tf_arguments", "tf_entry", "write_colormaps", "colormap_entry",
-           "PARAVIEW_SPACES"]
+           "split_spec", "is_spec", "resolve_colormap", "tf_arguments", "tf_entry",
+           "write_colormaps", "colormap_entry", "PARAVIEW_SPACES"]
 
 #: ParaView's ColorSpace names -> our colour space, or None (evaluated by VTK).
 PARAVIEW_SPACES = {"RGB": "srgb", "HSV": None, "Lab": "cielab", "Diverging": None,
@@ -172,16 +172,7 @@ def _load_json(path):
                                         f"column {exc.colno})") from None
 
 
-def read_colormaps(path) -> list:
-    """Every entry of a ParaView colormap file, validated (:class:`Colormap` list).
-
-    Raises
-    ------
-    TransferFunctionError
-        One line naming the file, the entry and the key: not JSON, not an array
-        of objects, ``RGBPoints`` / ``Points`` missing or not a multiple of 4
-        numbers, x not sorted, values out of range, unknown ``ColorSpace``.
-    """
+def _objects(path):
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise TransferFunctionError(f"no such ParaView colormap file: {path}")
@@ -191,19 +182,45 @@ def read_colormaps(path) -> list:
     if not isinstance(data, list) or not data:
         raise TransferFunctionError(f"{path}: a ParaView colormap file is a non-empty JSON "
                                     "array of objects")
-    return [_entry(e, i, path) for i, e in enumerate(data)]
+    return path, data
+
+
+def read_colormaps(path, *, skip_categorical=False) -> list:
+    """Every entry of a ParaView colormap file, validated (:class:`Colormap` list);
+    ``skip_categorical`` leaves out ``IndexedColors`` maps instead of refusing them.
+
+    Raises
+    ------
+    TransferFunctionError
+        One line naming the file, the entry and the key: not JSON, not an array
+        of objects, ``RGBPoints`` / ``Points`` missing or not a multiple of 4
+        numbers, x not sorted, values out of range, unknown ``ColorSpace``.
+    """
+    path, data = _objects(path)
+    return [_entry(e, i, path) for i, e in enumerate(data)
+            if not (skip_categorical and isinstance(e, dict) and "RGBPoints" not in e
+                    and "IndexedColors" in e)]
 
 
 def read_colormap(path, name=None) -> Colormap:
-    """The entry called ``name`` (default: the first) of a ParaView colormap file."""
-    maps = read_colormaps(path)
+    """The entry called ``name`` (default: the first) of a ParaView colormap file
+    (only that entry is validated: a preset file may hold maps we do not take)."""
+    path, data = _objects(path)
     if name is None:
-        return maps[0]
-    for m in maps:
-        if m.name == name:
-            return m
-    names = ", ".join(repr(m.name) for m in maps[:12]) + (", ..." if len(maps) > 12 else "")
-    raise TransferFunctionError(f"{path}: no colormap named {name!r}; the file has {names}")
+        return _entry(data[0], 0, path)
+    for i, e in enumerate(data):
+        if isinstance(e, dict) and e.get("Name") == name:
+            return _entry(e, i, path)
+    names = [e.get("Name") for e in data if isinstance(e, dict)]
+    shown = ", ".join(repr(n) for n in names[:12]) + (", ..." if len(names) > 12 else "")
+    raise TransferFunctionError(f"{path}: no colormap named {name!r}; the file has {shown}"
+                                f"{_suggest(name, [n for n in names if isinstance(n, str)])}")
+
+
+def _suggest(word, choices):
+    import difflib
+    close = difflib.get_close_matches(str(word), choices, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _numbers(value, key, where, width):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import MeshError
 from ..mesh import TetMesh
-from .interop import VTK_TETRA, dataset_arrays, grid  # noqa: F401 (VTK_TETRA: the old place)
+from .interop import dataset_arrays, grid
 
 
 def read_pyvista(path, *, cell_to_point=False) -> TetMesh:

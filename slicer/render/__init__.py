@@ -196,7 +196,9 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
     elif not isinstance(tf, TransferFunction):
         raise RenderError(f"tf must be a TransferFunction or a preset name, got "
                           f"{type(tf).__name__}")
-    tf = pv.transfer(tf.for_mesh(mesh, scene.field), mesh.scalar_range(scene.field))
+    tf = tf.for_mesh(mesh, scene.field)
+    if pv.any_transfer:
+        tf = pv.transfer(tf, mesh.scalar_range(scene.field))
     view = scene.make_view(mesh) if view is None else pv.view(view)
     if not isinstance(regions, ZRegions):
         if regions is None:

@@ -158,7 +158,8 @@ def _msh_interpolate(c1, c2, t):
     elif m2[1] < 0.05 < m1[1]:
         m2[2] = spin(m1, m2[0])
     m, s, h = (1 - t) * m1 + t * m2
-    return lab_to_srgb(np.array([m * np.cos(s), m * np.sin(s) * np.cos(h), m * np.sin(s) * np.sin(h)]))
+    lab = [m * np.cos(s), m * np.sin(s) * np.cos(h), m * np.sin(s) * np.sin(h)]
+    return lab_to_srgb(np.array(lab))
 
 
 @pytest.mark.parametrize("points", [
@@ -285,6 +286,9 @@ def test_a_name_not_in_the_file_and_not_json(tmp_path):
                                                     "'One', 'Two'"):
         TransferFunction.from_paraview(path, "Three")
     assert TransferFunction.from_paraview(f"{path}:Two").name == "Two"
+    import slicer  # a file's entry as the front door's tf, as a preset name would be
+    r = slicer.render("default", tf=f"{path}:Two", size=(8, 8), renderer="software")
+    assert r.meta["tf"].name == "Two" and r.meta["tf"].color_values.tolist() == [[1, 1, 1]]
     (tmp_path / "broken.json").write_text('[{"Name": "x", ')
     with pytest.raises(TransferFunctionError, match=r"broken.json: not valid JSON: .* \(line 1"):
         TransferFunction.from_paraview(str(tmp_path / "broken.json"))
