@@ -240,6 +240,8 @@ def test_arguments_are_checked_with_suggestions(mesh):
     with pytest.raises(ViewError, match="parallel_projection"):
         resolve(mesh, pyvista=dict(parallel_projection="yes"))
     assert cv.pyvista_arguments({"rng": 3, "colormap": "magma"}).clim == 3  # pyvista's aliases
+    with pytest.raises(TransferFunctionError, match="give cmap or opacity with it"):
+        resolve(mesh, pyvista=dict(n_colors=8))
 
 
 def test_a_slice_stack_takes_the_transfer_arguments(mesh):

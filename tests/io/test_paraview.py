@@ -294,6 +294,18 @@ def test_a_name_not_in_the_file_and_not_json(tmp_path):
         TransferFunction.from_paraview(str(tmp_path / "broken.json"))
 
 
+def test_one_entry_of_a_preset_file_is_read_without_the_others(tmp_path):
+    """ParaView's preset files mix categorical maps in: an entry is taken by name."""
+    path = _write(tmp_path, [{"Name": "Cats", "IndexedColors": [1, 0, 0]},
+                             {"Name": "Map", "RGBPoints": [0, 0, 0, 0, 1, 1, 1, 1]}])
+    assert TransferFunction.from_paraview(path, "Map").name == "Map"
+    assert [m.name for m in pvio.read_colormaps(path, skip_categorical=True)] == ["Map"]
+    with pytest.raises(TransferFunctionError, match=r"entry 0 .*\(IndexedColors\)"):
+        pvio.read_colormaps(path)
+    with pytest.raises(TransferFunctionError, match="did you mean 'Map'"):
+        TransferFunction.from_paraview(path, "map")
+
+
 def test_the_cli_reports_a_bad_file_in_one_line(tmp_path):
     path = _write(tmp_path, [{"Name": "odd", "RGBPoints": [0, 0, 0, 0, 1]}])
     r = subprocess.run([sys.executable, "-m", "slicer", "render", "default", "--tf", path,
