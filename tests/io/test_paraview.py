@@ -274,8 +274,9 @@ BAD = [
 @pytest.mark.parametrize("entries,message", BAD, ids=[m[:24] for _, m in BAD])
 def test_bad_files_get_one_clear_line(tmp_path, entries, message):
     path = _write(tmp_path, entries)
+    name = entries[-1].get("Name") if isinstance(entries, list) and entries else None
     with pytest.raises(TransferFunctionError, match=message) as err:
-        TransferFunction.from_paraview(path)
+        TransferFunction.from_paraview(path, name)
     assert str(err.value).startswith(path) and "\n" not in str(err.value)
 
 
