@@ -103,10 +103,11 @@ except ImportError:  # pragma: no cover - pytest is a dev dependency
     pytest = None
 
 if pytest is not None:
-    @pytest.fixture(scope="session")
+    @pytest.fixture
     def gl_context():
-        """The shared headless OpenGL context (:func:`slicer.render.gl.get_context`);
-        skips the test, with the reason, when none can be created."""
+        """The shared headless OpenGL context (:func:`slicer.render.gl.get_context`,
+        a live one: a new context if another GL user in the process invalidated
+        it); skips the test, with the reason, when none can be created."""
         from .errors import RenderError
         from .render.gl import get_context
         try:

@@ -73,7 +73,13 @@ def get_context():
     """
     global _CONTEXT, _CONTEXT_ERROR
     if _CONTEXT is not None:
-        return _CONTEXT
+        if _alive(_CONTEXT):
+            return _CONTEXT
+        # another OpenGL user in this process (VTK's render windows, e.g. a
+        # pyvista.Plotter) invalidated it: its objects are gone, start afresh
+        _CONTEXT = None
+        _SHARED.clear()
+        _DEFAULT_FBO.clear()
     if moderngl is None:
         raise RenderError(f"moderngl is not importable ({_IMPORT_ERROR}); pip install moderngl")
     errors = []
@@ -87,6 +93,15 @@ def get_context():
     raise RenderError("no OpenGL 3.3 context could be created (" + _CONTEXT_ERROR + "). "
                       "A headless one needs Mesa's EGL; on Debian/Ubuntu: apt-get install "
                       + " ".join(SYSTEM_PACKAGES))
+
+
+def _alive(ctx) -> bool:
+    """Whether ``ctx`` can still make objects (a 4-byte buffer, made and freed)."""
+    try:
+        ctx.buffer(reserve=4).release()
+    except Exception:  # moderngl.Error: no current context behind it any more
+        return False
+    return True
 
 
 def gl_max_size(ctx=None) -> tuple[int, int]:
@@ -540,6 +555,9 @@ _SHARED = {}
 def shared_renderer(size=DEFAULT_IMAGE_SIZE, dtype="f4") -> Renderer:
     """A process-wide renderer (one per framebuffer dtype), resized on demand."""
     r = _SHARED.get(dtype)
+    if r is not None and not _alive(r.ctx):
+        get_context()  # a new context (and no shared renderers) after an invalidated one
+        r = None
     if r is None or r._released:
         r = _SHARED[dtype] = Renderer(size, dtype=dtype)
     r.resize(size)

@@ -418,3 +418,30 @@ def _default_scene_nyquist():
     from slicer.spacing import nyquist_count
     mesh = default_mesh()
     return nyquist_count(mesh, load_scene("default").make_view(mesh))
+
+
+def test_a_pyvista_plotter_in_the_same_process_does_not_break_rendering(tmp_path):
+    """VTK's render window invalidates the process's moderngl context; the front
+    door notices and renders on a new one (same image). In a subprocess: the
+    invalidation is process-wide."""
+    import subprocess
+    import sys
+    import textwrap
+    script = textwrap.dedent("""
+        import numpy as np, pyvista as pv, slicer
+        a = slicer.render("default", size=(48, 40))
+        pl = pv.Plotter(off_screen=True)
+        pl.add_mesh(pv.Sphere())
+        pl.screenshot(return_img=True)
+        pl.close()
+        b = slicer.render("default", size=(48, 40))
+        from slicer.render.gl import Renderer
+        Renderer((8, 8)).release()
+        print("same" if np.array_equal(a.rgba, b.rgba) else "differ")
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=300)
+    if "no OpenGL" in out.stderr:
+        pytest.skip("no OpenGL context")
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "same"
