@@ -10,7 +10,7 @@ Use in a test module::
         assert_images_close(reference.rgba, image.rgba, max_delta_e_mean=0.5,
                             max_delta_e_p95=2.0, heatmap_path="spx_diff.png")
 
-Fixtures (``gl_context``, ``gl_renderer``, ``dataset``, ``dataset_mesh``) come with the plugin:
+Fixtures (``gl_available``, ``gl_context``, ``gl_renderer``, ``dataset``, ``dataset_mesh``) come with the plugin:
 add ``pytest_plugins = ["slicer.testing"]`` to your *root* ``conftest.py`` (or
 import the fixtures into a test module: ``from slicer.testing import dataset``).
 
@@ -24,7 +24,7 @@ import os
 
 from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE
 
-__all__ = ["assert_images_close", "ImagesDiffer", "gl_context", "gl_renderer", "dataset",
+__all__ = ["assert_images_close", "ImagesDiffer", "gl_available", "gl_context", "gl_renderer", "dataset",
            "dataset_mesh"]
 
 
@@ -103,6 +103,19 @@ except ImportError:  # pragma: no cover - pytest is a dev dependency
     pytest = None
 
 if pytest is not None:
+    @pytest.fixture(scope="session")
+    def gl_available():
+        """Skips the tests (and module fixtures) that need OpenGL when no headless
+        context can be created; for fixtures wider than a function, which cannot
+        request :func:`gl_context`. Rendering calls get a live context themselves."""
+        from .errors import RenderError
+        from .render.gl import get_context
+        try:
+            get_context()
+        except RenderError as exc:
+            pytest.skip(f"no OpenGL context: {exc}")
+        return True
+
     @pytest.fixture
     def gl_context():
         """The shared headless OpenGL context (:func:`slicer.render.gl.get_context`,

@@ -23,5 +23,5 @@ def default_mesh():
 def pytest_collection_modifyitems(items):
     """Mark every test that uses the GL fixtures ``gl`` (``-m gl`` / ``-m 'not gl'``)."""
     for item in items:
-        if {"gl_context", "gl_renderer"} & set(getattr(item, "fixturenames", ())):
+        if {"gl_context", "gl_renderer", "gl_available"} & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.gl)

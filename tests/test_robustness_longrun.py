@@ -114,7 +114,10 @@ def test_a_thousand_renders_leak_nothing(tracked):
     gc.collect()
 
     # --- no context leaked, no GL error left behind, the shared context kept
-    contexts = [o for o in gc.get_objects() if isinstance(o, moderngl.Context)]
+    # (a context another GL user invalidated earlier in the process is released
+    # when it is replaced: only live ones count)
+    contexts = [o for o in gc.get_objects() if isinstance(o, moderngl.Context)
+                and not isinstance(o.mglo, moderngl.mgl.InvalidObject)]
     assert len(contexts) == 1 and R.get_context() is ctx
     assert ctx.error == "GL_NO_ERROR"
 
@@ -147,8 +150,8 @@ def test_released_renderers_free_every_object(tracked):
     release() leaves its objects unreleased, and they are seen."""
     from slicer.render.gl import Renderer
     r = Renderer((8, 8))
-    made = list(tracked)
-    assert len(_unreleased(made)) >= 4
+    made = _unreleased(tracked)  # (the liveness probe's 4-byte buffer is released)
+    assert len(made) >= 4
     del r
     gc.collect()
     assert len(_unreleased(tracked)) == len(made)  # dropping does not release (gc_mode None)

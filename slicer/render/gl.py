@@ -77,6 +77,7 @@ def get_context():
             return _CONTEXT
         # another OpenGL user in this process (VTK's render windows, e.g. a
         # pyvista.Plotter) invalidated it: its objects are gone, start afresh
+        _release_dead(_CONTEXT)
         _CONTEXT = None
         _SHARED.clear()
         _DEFAULT_FBO.clear()
@@ -93,6 +94,14 @@ def get_context():
     raise RenderError("no OpenGL 3.3 context could be created (" + _CONTEXT_ERROR + "). "
                       "A headless one needs Mesa's EGL; on Debian/Ubuntu: apt-get install "
                       + " ".join(SYSTEM_PACKAGES))
+
+
+def _release_dead(ctx) -> None:
+    """Mark an invalidated context released, so that no stale object counts as live."""
+    try:
+        ctx.release()
+    except Exception:  # its EGL display may be gone already; nothing left to free
+        ctx.mglo = moderngl.mgl.InvalidObject()
 
 
 def _alive(ctx) -> bool:

@@ -11,7 +11,7 @@ from experiments._util import dataset_scene, read_section
 
 
 @pytest.fixture(scope="module")
-def quick(gl_context, tmp_path_factory):
+def quick(gl_available, tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
     return bench.main(["--quick", "--out", str(out)]), out
 

@@ -8,7 +8,7 @@ from experiments import bench_perspective
 
 
 @pytest.fixture(scope="module")
-def quick(gl_context, tmp_path_factory):
+def quick(gl_available, tmp_path_factory):
     out = tmp_path_factory.mktemp("bench_perspective")
     return bench_perspective.main(["--quick", "--out", str(out)]), out
 

@@ -10,7 +10,7 @@ from experiments._util import read_section
 
 
 @pytest.fixture(scope="module")
-def quick(gl_context, tmp_path_factory):
+def quick(gl_available, tmp_path_factory):
     out = tmp_path_factory.mktemp("lod")
     assert lod_study.main(["--quick", "--out", str(out)]) == 0
     return out, json.loads((out / "lod_study.json").read_text())

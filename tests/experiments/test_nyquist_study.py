@@ -11,7 +11,7 @@ from experiments._util import read_section
 
 
 @pytest.fixture(scope="module")
-def quick(gl_context, tmp_path_factory):
+def quick(gl_available, tmp_path_factory):
     out = tmp_path_factory.mktemp("nq")
     assert nyquist_study.main(["--quick", "--out", str(out)]) == 0
     return out, json.load(open(out / "nyquist_study.json"))

@@ -8,7 +8,7 @@ from experiments import vs_pyvista
 
 
 @pytest.fixture(scope="module")
-def quick(gl_context, tmp_path_factory):
+def quick(gl_available, tmp_path_factory):
     out = tmp_path_factory.mktemp("vs_pyvista")
     return vs_pyvista.main(["--quick", "--out", str(out)]), out
 

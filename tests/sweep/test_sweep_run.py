@@ -34,7 +34,7 @@ def table(out):
 
 
 @pytest.fixture(scope="module")
-def serial(tmp_path_factory, gl_context):
+def serial(tmp_path_factory, gl_available):
     """The sweep run in this process (--workers 0), once for the module."""
     out = tmp_path_factory.mktemp("serial")
     rc = main(["sweep", "default", *VARY, "--out", str(out), "--workers", "0", "--json",
