@@ -68,3 +68,16 @@ class ImageError(SlicerError, ValueError):
 
 class LodError(SlicerError, ValueError):
     """Bad LoD parameters (reduction, level name, budget, weight) or inputs."""
+
+
+class OptionError(SlicerError):
+    """A command-line option, argument or parameter with a bad value (not a
+    ``ValueError``, so that argparse passes it through instead of rewording it)."""
+
+
+class StrictError(SlicerError):
+    """A warning turned into an error (``--strict``)."""
+
+
+class SlicerWarning(UserWarning):
+    """A warning of the toolkit (the CLI prints it as one ``slicer: warning:`` line)."""

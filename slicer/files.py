@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 
 
 def temporary_name(path, suffix="") -> str:
@@ -30,6 +31,37 @@ def atomic_write(path, suffix=""):
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"))
+
+
+def input_problem(path, what="file"):
+    """Why ``path`` cannot be read as an input ``what``, or None: missing, a
+    directory, not a regular file (a device, a FIFO), or unreadable (permissions).
+
+    Opens nothing that could block (a FIFO is named, not opened)."""
+    p = os.fspath(path)
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        return "no such file"
+    except NotADirectoryError:
+        return "no such file (a parent is not a directory)"
+    except OSError as exc:
+        return f"cannot read: {exc.strerror or exc}"
+    if stat.S_ISDIR(st.st_mode):
+        return f"is a directory, not a {what}"
+    if not stat.S_ISREG(st.st_mode):
+        kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a file")
+        return f"not a {what}: {kind}, not a regular file"
+    try:
+        with open(p, "rb"):
+            pass
+    except OSError as exc:
+        return f"cannot read: {exc.strerror or exc}"
+    return None
 
 
 def check_output_path(path, option="--out", suffix=".png"):

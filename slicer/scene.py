@@ -1,7 +1,7 @@
 """Scene files: everything needed to reproduce an image, in TOML.
 
 Read with :mod:`tomllib`, written with ``tomli_w``. The layout (other tools
-write it; keep it exactly, extra keys are accepted)::
+write it; keep it exactly; their own keys go in ``[extra]``)::
 
     [mesh]
     source = "default"            # dataset name or path
@@ -34,13 +34,19 @@ write it; keep it exactly, extra keys are accepted)::
     [render]                      # (extra)
     opacity_model = "exponential" # or "vtk-image"
 
+    [extra]                       # other tools' keys: never read, never warned about
+
 A missing table or key takes the dataset's default (``slicer.datasets.load_scene``)
 and then the toolkit's. Command-line options override the
-file (:meth:`Scene.override`).
+file (:meth:`Scene.override`). Every key is checked as it is read
+(:data:`SCENE_KEYS`, one line per key); an unknown table or key is a warning
+naming the closest known one (``did you mean 'azimuth'?``), an error with
+``slicer ... --strict``.
 """
 
 from __future__ import annotations
 
+import difflib
 import os
 import re
 import tomllib
@@ -49,24 +55,15 @@ from dataclasses import dataclass, field as dc_field, replace
 
 import numpy as np
 
-from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
-    DEFAULT_REGIONS
-from .errors import SceneError
-from .files import atomic_write
+from . import validate
+from .constants import COLOR_SPACES, DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, \
+    DEFAULT_OPACITY_MODEL, DEFAULT_REGIONS, SLICING_METHODS
+from .errors import SceneError, SlicerWarning
+from .files import atomic_write, input_problem
 from .render.image import check_size
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
 
 __all__ = ["Scene", "SceneError"]
-
-
-_KNOWN = {
-    "mesh": {"source", "field", "cell_to_point"},
-    "view": {"direction", "view_up", "azimuth", "elevation", "parallel_scale", "focal_point"},
-    "image": {"size", "background"},
-    "transfer": None,  # validated by TransferFunction.from_dict
-    "slicing": {"method", "regions", "spacing", "clip", "bounds"},
-    "render": {"opacity_model"},
-}
 
 
 @dataclass(frozen=True)
@@ -101,50 +98,34 @@ class Scene:
     # ------------------------------------------------------------ parsing
     @classmethod
     def from_dict(cls, d, *, path=None) -> "Scene":
-        """Parse the scene layout (a dict as :func:`tomllib.load` returns)."""
+        """Parse the scene layout (a dict as :func:`tomllib.load` returns).
+
+        Every key is checked by its entry in :data:`SCENE_KEYS` (type, range:
+        a :class:`SceneError` naming the table, the key, the value and what was
+        expected). An unknown table or key is ignored with a
+        :class:`~slicer.errors.SlicerWarning` naming the closest known one;
+        ``[extra]`` (other tools' keys) is never warned about.
+        """
         if not isinstance(d, dict):
             raise SceneError("a scene must be a table")
         where = f"{path}: " if path else ""
-        for table, value in d.items():
-            if table not in _KNOWN:
-                warnings.warn(f"{where}ignoring unknown scene table [{table}]", stacklevel=2)
-                continue
-            if not isinstance(value, dict):
-                raise SceneError(f"{where}[{table}] must be a table")
-            keys = _KNOWN[table]
-            if keys is not None and set(value) - keys:
-                warnings.warn(f"{where}ignoring unknown keys in [{table}]: "
-                              f"{', '.join(sorted(set(value) - keys))}", stacklevel=2)
-        m, v, im = d.get("mesh", {}), d.get("view", {}), d.get("image", {})
-        sl, rd = d.get("slicing", {}), d.get("render", {})
-        try:
-            kw = dict(
-                source=str(m.get("source", "default")),
-                field=_opt(m.get("field"), str),
-                direction=_vec(v.get("direction"), 3, "view.direction"),
-                view_up=_vec(v.get("view_up"), 3, "view.view_up"),
-                azimuth=_opt(v.get("azimuth"), float),
-                elevation=_opt(v.get("elevation"), float),
-                parallel_scale=_auto(v.get("parallel_scale"), float),
-                focal_point=_auto(v.get("focal_point"), lambda x: _vec(x, 3,
-                                                                      "view.focal_point")),
-                size=_size(im.get("size")),
-                background=_vec(im.get("background"), 3, "image.background"),
-                transfer=(TransferFunction.from_dict(d["transfer"]) if "transfer" in d
-                          else None),
-                method=_opt(sl.get("method"), str),
-                regions=_regions(sl.get("regions")),
-                spacing=_opt(sl.get("spacing"), float),
-                clip=_vec(sl.get("clip"), 2, "slicing.clip"),
-                bounds=_opt(sl.get("bounds"), lambda b: tuple(float(x) for x in b)),
-                opacity_model=_opt(rd.get("opacity_model"), str),
-            )
-        except (SceneError, TransferFunctionError) as exc:
-            if where:
-                raise type(exc)(f"{where}{exc}") from None
-            raise
-        except (TypeError, ValueError) as exc:
-            raise SceneError(f"{where}{exc}") from None
+        values = _checked_values(d, where)
+        fields = {f.name for f in cls.__dataclass_fields__.values()}
+        kw, tf = {}, {}
+        for (table, key), value in values.items():
+            if table == "transfer":
+                tf[key] = value
+            elif key in fields:
+                kw[key] = value
+        kw["source"] = kw.get("source", "default")
+        if "transfer" in d:
+            try:
+                kw["transfer"] = TransferFunction.from_dict(tf)
+            except TransferFunctionError as exc:
+                msg = str(exc)
+                raise TransferFunctionError(
+                    f"{where}{msg if msg.startswith('[transfer]') else '[transfer] ' + msg}"
+                ) from None
         scene = cls(**kw, path=None if path is None else os.fspath(path))
         scene._validate(where)
         return scene
@@ -155,22 +136,29 @@ class Scene:
             raise SceneError(f"{where}[slicing] takes one of regions, spacing or bounds, "
                              f"got {', '.join(given)}")
         if self.opacity_model is not None and self.opacity_model not in OPACITY_MODELS:
-            raise SceneError(f"{where}render.opacity_model must be one of "
+            raise SceneError(f"{where}[render] opacity_model must be one of "
                              f"{', '.join(OPACITY_MODELS)}, got {self.opacity_model!r}")
         if self.background is not None and not all(0 <= c <= 1 for c in self.background):
-            raise SceneError(f"{where}image.background must be three values in [0, 1]")
+            raise SceneError(f"{where}[image] background must be three values in [0, 1], "
+                             f"got {list(self.background)}")
         if self.clip is not None and not self.clip[0] <= self.clip[1]:
-            raise SceneError(f"{where}slicing.clip must be [near, far] with near <= far")
+            raise SceneError(f"{where}[slicing] clip must be [near, far] with near <= far, "
+                             f"got {list(self.clip)}")
 
     @classmethod
     def load(cls, path) -> "Scene":
         """Read a TOML scene file; a relative mesh path is taken relative to the file."""
         path = os.fspath(path)
+        problem = input_problem(path, "scene file")
+        if problem:
+            raise SceneError(f"{path}: {problem}")
         try:
             with open(path, "rb") as f:
                 d = tomllib.load(f)
         except tomllib.TOMLDecodeError as exc:
             raise SceneError(f"{path}: not valid TOML: {exc}") from None
+        except UnicodeDecodeError:
+            raise SceneError(f"{path}: not a scene file: not UTF-8 text (TOML)") from None
         scene = cls.from_dict(d, path=path)
         src = scene.source
         if not os.path.isabs(src) and not os.path.exists(src):
@@ -322,61 +310,157 @@ def _compact_arrays(text):
 
 
 # ------------------------------------------------------------------ parsing
-def _opt(x, conv):
-    return None if x is None else conv(x)
+def _number(**limits):
+    return lambda v, name, also=None: validate.number(v, name, error=SceneError, also=also,
+                                                      **limits)
 
 
-def _auto(x, conv):
-    """None for a missing or "auto" entry (the two mean the same), else ``conv(x)``."""
-    if x is None or (isinstance(x, str) and x.strip().lower() == "auto"):
-        return None
-    return conv(x)
+def _vector(n=None, **kw):
+    return lambda v, name, also=None: validate.vector(v, name, n, error=SceneError, also=also,
+                                                      **kw)
 
 
-def _vec(x, n, what):
-    if x is None:
-        return None
-    try:
-        v = tuple(float(c) for c in x)
-    except (TypeError, ValueError):
-        raise SceneError(f"{what} must be {n} numbers, got {x!r}") from None
-    if len(v) != n or not all(np.isfinite(v)):
-        raise SceneError(f"{what} must be {n} finite numbers, got {x!r}")
+def _choice(choices):
+    return lambda v, name: validate.choice(v, name, choices, error=SceneError)
+
+
+def _text(v, name):
+    return validate.text(v, name, error=SceneError)
+
+
+def _flag(v, name):
+    return validate.flag(v, name, error=SceneError)
+
+
+def _auto(check):
+    """``"auto"`` (None: the default), else ``check``."""
+    def run(v, name):
+        if isinstance(v, str) and v.strip().lower() == "auto":
+            return None
+        return check(v, name, also="'auto'")
+    return run
+
+
+def _as_is(v, name):  # validated by TransferFunction.from_dict
     return v
 
 
-def _size(x):
-    if x is None:
-        return None
-    if isinstance(x, str):
-        x = parse_size(x)
-    return check_size(x, SceneError, "image.size")
+def _size_key(v, name):
+    return check_size(parse_size(v, name) if isinstance(v, str) else v, SceneError, name)
 
 
-def parse_size(text) -> tuple[int, int]:
-    """``"WxH"`` (or a single ``"N"`` for a square) -> (width, height)."""
+def _regions_key(v, name):
+    from .zregion import MAX_REGIONS
+    if isinstance(v, str) and v.strip().lower() == "nyquist":
+        return "nyquist"
+    return validate.number(v, name, integer=True, lo=1, hi=MAX_REGIONS, error=SceneError,
+                           also="'nyquist'")
+
+
+_POSITIVE = _number(lo=0, lo_open=True)
+
+#: Every key of a scene file: ``{table: {key: check(value, name) -> value}}``, the
+#: check raising a :class:`SceneError` that names the key (``name`` is ``"[view]
+#: azimuth"``). A key is a :class:`Scene` field of its name (``[transfer]`` keys go
+#: to :meth:`TransferFunction.from_dict`). A new key is one line here (and its
+#: field); ``None`` as a table: its keys are other tools' and never read.
+SCENE_KEYS = {
+    "mesh": {
+        "source": _text,
+        "field": _text,
+        "cell_to_point": _flag,
+    },
+    "view": {
+        "direction": _vector(3),
+        "view_up": _vector(3),
+        "azimuth": _number(),
+        "elevation": _number(),
+        "parallel_scale": _auto(_POSITIVE),
+        "focal_point": _auto(_vector(3)),
+    },
+    "image": {
+        "size": _size_key,
+        "background": _vector(3, lo=0.0, hi=1.0),
+    },
+    "transfer": {
+        "colors": _as_is,
+        "opacity": _as_is,
+        "range": _auto(_vector(2)),
+        "color_space": _choice(COLOR_SPACES),
+        "unit_distance": _POSITIVE,
+        "preset": _text,
+        "name": _text,
+    },
+    "slicing": {
+        "method": _choice(SLICING_METHODS),
+        "regions": _regions_key,
+        "spacing": _POSITIVE,
+        "clip": _vector(2),
+        "bounds": _vector(min_len=2),
+    },
+    "render": {
+        "opacity_model": _choice(OPACITY_MODELS),
+    },
+    "extra": None,
+}
+
+
+def _checked_values(d, where=""):
+    """``{(table, key): value}`` of a scene dict, each checked by :data:`SCENE_KEYS`;
+    unknown tables and keys are warned about (with the closest known name) and left out."""
+    values = {}
+    for table, body in d.items():
+        if table not in SCENE_KEYS:
+            if isinstance(body, dict):
+                close = difflib.get_close_matches(table, list(SCENE_KEYS), n=1)
+                _warn(f"{where}unknown table [{table}] has no effect; "
+                      + (f"did you mean [{close[0]}]?" if close else
+                         f"the tables are {_tables()} (other tools' keys go in [extra])"))
+            else:
+                owner = [t for t, keys in SCENE_KEYS.items() if keys and table in keys]
+                _warn(f"{where}unknown top-level key {table!r} has no effect; "
+                      + (f"did you mean {table!r} in [{owner[0]}]?" if owner
+                         else f"keys go in tables: {_tables()}"))
+            continue
+        if not isinstance(body, dict):
+            raise SceneError(f"{where}[{table}] must be a table, got {body!r}")
+        keys = SCENE_KEYS[table]
+        if keys is None:
+            continue
+        for key, value in body.items():
+            check = keys.get(key)
+            if check is None:
+                hint = validate.suggest(key, keys)
+                _warn(f"{where}unknown key {key!r} in [{table}] has no effect;"
+                      + (hint or f" [{table}] has {', '.join(keys)}"))
+                continue
+            try:
+                values[(table, key)] = check(value, f"[{table}] {key}")
+            except SceneError as exc:
+                raise SceneError(f"{where}{exc}") from None
+    return values
+
+
+def _tables():
+    return ", ".join(f"[{t}]" for t in SCENE_KEYS if t != "extra")
+
+
+def _warn(message):
+    warnings.warn(message, SlicerWarning, stacklevel=4)
+
+
+def parse_size(text, name="image size") -> tuple[int, int]:
+    """``"WxH"`` (or a single ``"N"`` for a square) -> (width, height); errors name ``name``."""
     s = str(text).lower().replace(" ", "")
     m = re.fullmatch(r"(-?[0-9]+)(?:x(-?[0-9]+))?", s)  # ASCII digits only: no 1_0, no '١٢'
     if not m:
-        raise SceneError(f"image size must look like 512x512, got {text!r}")
+        raise SceneError(f"{name} must look like 512x512 (WxH), got {text!r}")
     w = int(m.group(1))
     h = int(m.group(2)) if m.group(2) is not None else w
     if w < 1 or h < 1:
-        raise SceneError(f"image size must be positive, got {text!r}")
+        raise SceneError(f"{name} must be positive, got {text!r}")
     return w, h
 
 
 def _regions(x):
-    if x is None:
-        return None
-    if isinstance(x, str):
-        if x.strip().lower() == "nyquist":
-            return "nyquist"
-        try:
-            return int(x)
-        except ValueError:
-            raise SceneError(f"slicing.regions must be an integer or 'nyquist', "
-                             f"got {x!r}") from None
-    if isinstance(x, bool) or not float(x).is_integer():
-        raise SceneError(f"slicing.regions must be an integer or 'nyquist', got {x!r}")
-    return int(x)
+    return None if x is None else _regions_key(x, "regions")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import add_common
+from ._common import add_common, background_arg
 
 
 def register(sub):
@@ -17,7 +17,7 @@ def register(sub):
     p.add_argument("--heatmap", metavar="out.png", help="write a Delta E heat map with a colour bar")
     p.add_argument("--foreground", action="store_true",
                    help="compare only pixels where either image differs from the background")
-    p.add_argument("--background", metavar="COLOR", default=None,
+    p.add_argument("--background", metavar="COLOR", default=None, type=background_arg(),
                    help="background colour for --foreground and RGBA input (default black)")
     add_common(p)
     p.set_defaults(func=run)
@@ -25,15 +25,19 @@ def register(sub):
 
 def run(args):
     from ..constants import DEFAULT_BACKGROUND
-    from ..metrics import compare, load_image, write_heatmap
-    from ._common import parse_background
+    from ..files import atomic_write, check_output_path
+    from ..metrics import compare, write_heatmap
+    from ._common import load_image_arg, parse_background
 
+    if args.heatmap is not None:
+        check_output_path(args.heatmap, "--heatmap")  # before the work, not after it
     bg = parse_background(args.background) or DEFAULT_BACKGROUND
-    ref = load_image(args.reference)
-    img = load_image(args.test)
+    ref = load_image_arg(args.reference, "REFERENCE")
+    img = load_image_arg(args.test, "TEST")
     r = compare(ref, img, background=bg, mask="foreground" if args.foreground else None)
     if args.heatmap:
-        write_heatmap(args.heatmap, r.delta_e, mask=r.mask if args.foreground else None)
+        with atomic_write(args.heatmap, ".png") as tmp:
+            write_heatmap(tmp, r.delta_e, mask=r.mask if args.foreground else None)
     out = dict(r.to_dict(), heatmap=args.heatmap)
     if not args.json:
         print(f"Delta E 2000: mean {r.delta_e_mean:.4f}, p95 {r.delta_e_p95:.4f}, max "

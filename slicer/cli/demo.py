@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 
 from ..files import atomic_write, check_output_path
-from ._common import add_common
+from ._common import add_common, add_size, number
 from .render import STAGES, add_renderer, frame_fn, renderer_backend
 
 
@@ -18,9 +18,10 @@ def register(sub):
                     "into a folder, and print the timings.")
     p.add_argument("--out", default="demo_out", metavar="DIR",
                    help="output folder (default ./demo_out)")
-    p.add_argument("--regions", type=int, default=32, metavar="N",
-                   help="regions of the relaxed image (default 32)")
-    p.add_argument("--size", default="512x512", metavar="WxH", help="image size (default 512x512)")
+    from ..zregion import MAX_REGIONS
+    p.add_argument("--regions", type=number("--regions", integer=True, lo=1, hi=MAX_REGIONS),
+                   default=32, metavar="N", help="regions of the relaxed image (default 32)")
+    add_size(p, default="512x512")
     add_renderer(p)
     add_common(p)
     p.set_defaults(func=run)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from ._common import add_common, add_mesh, add_spacing, add_view, load, regions_for, view_for
+from ._common import add_common, add_mesh, add_spacing, add_view, load, lod_level, number, \
+    positive, regions_for, view_for
 
 LEVEL_KEYS = ("reduction", "n_triangles", "achieved_reduction", "max_error", "rms_error",
               "max_error_rel", "rms_error_rel", "area_change", "unlocated", "undone",
@@ -20,17 +21,18 @@ def register(sub):
     add_mesh(p)
     add_spacing(p)
     add_view(p)
-    p.add_argument("--levels", metavar="R,R,...",
+    p.add_argument("--levels", metavar="R,R,...", type=lod_level("--levels", many=True),
                    help="reductions or level names (full, high, medium, low, lowest); "
                         "default 0,0.5,0.75,0.9,0.95")
-    p.add_argument("--weight", type=float, metavar="W",
+    p.add_argument("--weight", type=positive("--weight"), metavar="W",
                    help="height of the scalar range relative to the slice extent in the "
                         "lifted height field (default from slicer.constants.LOD_WEIGHT)")
-    p.add_argument("--min-triangles", type=int, metavar="N",
+    p.add_argument("--min-triangles", type=number("--min-triangles", integer=True, lo=0),
+                   metavar="N",
                    help="leave slices with fewer triangles as they are")
-    p.add_argument("--budget", type=int, metavar="T",
+    p.add_argument("--budget", type=positive("--budget", integer=True), metavar="T",
                    help="add the finest level within T triangles for the whole stack")
-    p.add_argument("--max-error", type=float, metavar="E",
+    p.add_argument("--max-error", type=number("--max-error", lo=0), metavar="E",
                    help="add a level that is, plane by plane, the coarsest level whose "
                         "maximum scalar error is at most E (scalar units)")
     p.add_argument("--out", metavar="DIR",
@@ -46,10 +48,15 @@ def run(args):
 
     import lod
     from slicer.constants import LOD_LEVELS
+    from slicer.files import check_output_path
     from slicer.slicing import slice_mesh
 
     levels = LOD_LEVELS if not args.levels else [s for s in args.levels.split(",") if s.strip()]
     reductions = [lod.resolve_level(s) for s in levels]     # errors before any work
+    if args.out is not None and os.path.exists(args.out) and not os.path.isdir(args.out):
+        raise NotADirectoryError(f"--out {args.out}: is a file, not a folder")
+    if args.out is not None:
+        check_output_path(os.path.join(args.out, "lod_0.npz"), "--out", ".npz")
     mesh = load(args)
     view = view_for(mesh, args)
     regions = regions_for(mesh, view, args)

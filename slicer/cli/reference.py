@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import sys
+import warnings
 
 from ..constants import COLOR_SPACES
-from ._common import add_common, add_mesh, add_view
+from ..errors import SlicerWarning
+from ..files import atomic_write, check_output_path
+from ._common import add_clip, add_common, add_mesh, add_size, add_view, background_arg, positive
 
 
 def register(sub):
@@ -18,16 +21,15 @@ def register(sub):
                     "out, size, seconds, segments, pieces, pairs, anomalies, range.")
     add_mesh(p)
     add_view(p)
-    p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
+    add_size(p)
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset; replaces the colours, keeps the opacity")
     p.add_argument("--color-space", choices=COLOR_SPACES, help="colour interpolation space")
-    p.add_argument("--unit-distance", type=float, metavar="U",
+    p.add_argument("--unit-distance", type=positive("--unit-distance"), metavar="U",
                    help="world distance the opacity values refer to")
-    p.add_argument("--background", metavar="COLOR",
+    p.add_argument("--background", metavar="COLOR", type=background_arg(),
                    help="background colour: '#rrggbb', a CSS name or 'r,g,b' in [0, 1]")
-    p.add_argument("--clip", nargs=2, type=float, metavar=("NEAR", "FAR"),
-                   help="integrate only view depths in [NEAR, FAR]")
+    add_clip(p, help="integrate only view depths in [NEAR, FAR]")
     p.add_argument("--out", metavar="ref.png", help="write the image as an 8-bit PNG")
     p.add_argument("--save-npy", metavar="ref.npy",
                    help="also write the float64 premultiplied RGBA array (.npy)")
@@ -45,6 +47,9 @@ def run(args):
     from ..render.reference import render_reference
     from .render import build_scene, transfer_for
 
+    for path, opt, suffix in ((args.out, "--out", ".png"), (args.save_npy, "--save-npy", ".npy")):
+        if path is not None:
+            check_output_path(path, opt, suffix)  # before the work, not after it
     scene = build_scene(args)
     if scene.model not in (None, "exponential"):
         raise RenderError("the reference integrates the exponential (emission-absorption) "
@@ -60,8 +65,12 @@ def run(args):
     if args.out:
         result.save(args.out)
     if args.save_npy:
-        np.save(args.save_npy, result.rgba)
+        with atomic_write(args.save_npy, ".npy") as tmp:
+            np.save(tmp, result.rgba)
     st = result.meta["stats"]
+    if st["anomalies"]:
+        warnings.warn(f"{st['anomalies']} pixel-tet pairs with inconsistent faces",
+                      SlicerWarning)
     w, h = scene.image_size
     out = {"out": args.out, "size": [w, h], "seconds": result.seconds["total"],
            "segments": st["segments"], "pieces": st["pieces"], "pairs": st["pairs"],
@@ -69,9 +78,6 @@ def run(args):
     if not args.json:
         print(f"{mesh.source}: reference {w}x{h}, {st['segments']:,} ray segments, "
               f"{st['pieces']:,} pieces, {result.seconds['total']:.1f} s")
-        if st["anomalies"]:
-            print(f"  warning: {st['anomalies']} pixel-tet pairs with inconsistent faces",
-                  file=sys.stderr)
         if args.out:
             print(f"  wrote image {args.out}")
     return out

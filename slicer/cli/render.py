@@ -10,7 +10,8 @@ from ..constants import BACKENDS, COLOR_SPACES, OPACITY_MODELS, RENDERERS, SLICI
     SLICING_METHODS
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
-from ._common import add_common, add_mesh, add_spacing, add_view, parse_background
+from ._common import add_clip, add_common, add_mesh, add_repeat, add_size, add_spacing, \
+    add_view, background_arg, lod_level, parse_background, positive
 
 STAGES = ("slice", "upload", "draw", "readback", "total")
 
@@ -26,31 +27,29 @@ def register(sub):
     add_mesh(p)
     add_spacing(p)
     add_view(p)
-    p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
+    add_size(p)
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset (viridis, cividis, coolwarm, rainbow, grayscale); "
                         "replaces the colours, keeps the opacity of the scene or dataset")
     p.add_argument("--color-space", choices=COLOR_SPACES, help="colour interpolation space")
-    p.add_argument("--unit-distance", type=float, metavar="U",
+    p.add_argument("--unit-distance", type=positive("--unit-distance"), metavar="U",
                    help="world distance the opacity values refer to")
-    p.add_argument("--background", metavar="COLOR",
+    p.add_argument("--background", metavar="COLOR", type=background_arg(),
                    help="background colour: '#rrggbb', a CSS name or 'r,g,b' in [0, 1] "
                         "(default black)")
-    p.add_argument("--clip", nargs=2, type=float, metavar=("NEAR", "FAR"),
-                   help="slice only the planes with view depth in [NEAR, FAR]")
+    add_clip(p, help="slice only the planes with view depth in [NEAR, FAR]")
     p.add_argument("--method", choices=SLICING_METHODS, help="slicing method (default zregion)")
     p.add_argument("--opacity-model", choices=OPACITY_MODELS,
                    help="slab opacity: 1-exp(-a ds/u) (VTK unstructured mappers, default) or "
                         "1-(1-a)^(ds/u) (VTK's image-data GPU ray caster)")
     add_renderer(p)
-    p.add_argument("--lod", metavar="LEVEL",
+    p.add_argument("--lod", metavar="LEVEL", type=lod_level("--lod"),
                    help="decimate the slices first (lod.apply_lod): a reduction in [0, 1) "
                         "or full|high|medium|low|lowest; the decimation is done once, "
                         "outside the frame timings, and reported as seconds.lod")
     p.add_argument("--slicing", choices=SLICING_DEVICES, default="cpu",
                    help="slice on the CPU (default) or in a geometry shader (GL only)")
-    p.add_argument("--repeat", type=int, default=3, metavar="K",
-                   help="time K frames after one warm-up and report medians (default 3)")
+    add_repeat(p, help="time K frames after one warm-up and report medians (default 3)")
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
     p.add_argument("--save-scene", metavar="FILE", help="write the scene used as TOML")
     add_common(p)
@@ -70,8 +69,6 @@ def build_scene(args):
 
     src = args.mesh
     if src.lower().endswith(".toml"):
-        if not os.path.isfile(src):
-            raise FileNotFoundError(f"no such scene file: {src}")
         scene = Scene.load(src)
     else:
         scene = Scene(source=src)
@@ -100,7 +97,7 @@ def transfer_for(scene, mesh, args):
             base = replace(base, range=None)
         else:
             base = replace(base, colors=p.colors, color_space=p.color_space, name=p.name)
-    if getattr(args, "color_space", None) or getattr(args, "unit_distance", None):
+    if getattr(args, "color_space", None) or getattr(args, "unit_distance", None) is not None:
         base = base if base is not None else replace(default_transfer(mesh, scene.field),
                                                      range=None)
         if args.color_space:
@@ -162,7 +159,7 @@ def run(args):
         for path, what in ((args.out, "image"), (args.save_scene, "scene")):
             if path:
                 print(f"  wrote {what} {path}")
-        if not args.out:
+        if not args.out and not getattr(args, "quiet", False):
             print("  (no --out given: nothing written)", file=sys.stderr)
     return out
 

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from ..constants import SLICING_METHODS
-from ._common import add_common, add_mesh, add_spacing, add_view, load, regions_for, timed, \
-    view_for
+from ..files import check_output_path
+from ._common import add_clip, add_common, add_mesh, add_repeat, add_spacing, add_view, load, \
+    regions_for, timed, view_for
 
 
 def register(sub):
@@ -18,10 +19,8 @@ def register(sub):
     add_view(p)
     p.add_argument("--method", default="zregion", choices=SLICING_METHODS,
                    help="which tet-plane pairs to examine (default: zregion)")
-    p.add_argument("--clip", nargs=2, type=float, metavar=("NEAR", "FAR"),
-                   help="keep only planes with view depth in [NEAR, FAR]")
-    p.add_argument("--repeat", type=int, default=3, metavar="K",
-                   help="time K runs after one warm-up and report the median (default 3)")
+    add_clip(p, help="keep only planes with view depth in [NEAR, FAR]")
+    add_repeat(p, help="time K runs after one warm-up and report the median (default 3)")
     p.add_argument("--out", metavar="stack.npz", help="write the slice stack as .npz")
     add_common(p)
     p.set_defaults(func=run)
@@ -33,6 +32,8 @@ def run(args):
 
     if args.repeat < 1:
         raise SlicingError(f"--repeat must be at least 1, got {args.repeat}")
+    if args.out is not None:
+        check_output_path(args.out, "--out", ".npz")  # before the work, not after it
     mesh = load(args)
     view = view_for(mesh, args)
     regions = regions_for(mesh, view, args)

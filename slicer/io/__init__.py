@@ -20,7 +20,21 @@ from ..mesh import TetMesh
 from . import datasets
 from .pyvista import from_pyvista, read_pyvista, to_pyvista
 
-__all__ = ["load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets"]
+__all__ = ["load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets",
+           "VTK_SUFFIXES", "mesh_formats"]
+
+#: Volume-mesh formats read through pyvista/VTK. Other suffixes are refused before
+#: VTK sees them: several of VTK's readers crash on files they do not expect
+#: (.dem, .neu, .nek5000, .pts, .res, .segy segfault or abort on an empty file).
+VTK_SUFFIXES = (".vtk", ".vtu", ".vts", ".vtr", ".vti", ".vtm", ".vtmb", ".pvtu", ".pvtr",
+                ".pvti", ".pvd", ".vtkhdf", ".inp", ".case", ".cas", ".cgns", ".exo", ".e",
+                ".ex2", ".exii", ".g", ".foam", ".xdmf")
+
+
+def mesh_formats() -> str:
+    """The mesh formats :func:`load_file` reads, for messages."""
+    return ("mesh formats: .off, PLOT3D (*xyz.bin with *q.bin, .xyz with .q), "
+            + ", ".join(VTK_SUFFIXES))
 
 
 def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, **kwargs) -> TetMesh:
@@ -65,17 +79,30 @@ def _looks_like_path(source) -> bool:
 def load_file(path, *, cell_to_point=False, field=None, **kwargs) -> TetMesh:
     """Load a mesh file: its format's reader (:func:`reader_for`), else pyvista's
     (which receive ``field`` when they take one, e.g. PLOT3D's derived fields)."""
+    from ..files import input_problem
     path = Path(path)
-    if not path.exists():
-        raise MeshError("no such file", path=path)
-    if path.is_dir():
-        raise MeshError("is a directory, not a mesh file", path=path)
+    problem = input_problem(path, "mesh file")
+    if problem:
+        raise MeshError(f"{problem}; {mesh_formats()}" if "not a regular file" in problem
+                        else problem, path=path)
     reader = reader_for(path)
     if reader is None:
+        suffix = path.suffix.lower()
+        if suffix not in VTK_SUFFIXES:
+            raise MeshError(f"not a mesh file: {_why_unknown(suffix)}; {mesh_formats()}",
+                            path=path)
         return read_pyvista(path, cell_to_point=cell_to_point)
     if field is not None and "field" in inspect.signature(reader).parameters:
         kwargs["field"] = field
     return reader(path, **kwargs)
+
+
+def _why_unknown(suffix) -> str:
+    if not suffix:
+        return "no file extension to tell its format"
+    if suffix == ".toml":
+        return "a scene file (slicer render and slicer reference read scene files)"
+    return f"unknown format {suffix!r}"
 
 
 def reader_for(path):

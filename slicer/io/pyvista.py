@@ -23,6 +23,9 @@ def read_pyvista(path, *, cell_to_point=False) -> TetMesh:
         check_legacy_vtk(path)
     elif path.suffix.lower() in XML_SUFFIXES:
         check_vtk_xml(path)
+    elif path.suffix.lower() == ".inp":
+        from .ucd import check_avs_ucd
+        check_avs_ucd(path)
     import pyvista as pv
     try:
         with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:

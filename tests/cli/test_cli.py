@@ -66,7 +66,7 @@ def test_slice_writes_stack(capsys, tmp_path):
 @pytest.mark.parametrize("argv,needle", [
     (["info", "/no/such/file.vtu"], "no such file"),
     (["info", "default", "--field", "nope"], "'scalar', 'radius'"),
-    (["slice", "default", "--regions", "0"], "at least 1"),
+    (["slice", "default", "--regions", "0"], "--regions must be an integer in [1, "),
     (["slice", "default", "--spacing", "-1"], "positive"),
     (["slice", "default", "--repeat", "0"], "--repeat"),
 ])

@@ -402,7 +402,8 @@ def test_cli_info_lists_plot3d_fields(capsys):
 def test_cli_info_nan_field_error(capsys):
     _need("comb")
     assert main(["info", "comb", "--field", "MachNumber"]) == 1
-    err = capsys.readouterr().err
+    *warned, err = capsys.readouterr().err.splitlines()  # warnings first, one line each
+    assert all(w.startswith("slicer: warning:") for w in warned)
     assert err.startswith("slicer: error:") and "NaN" in err and "combxyz.bin" in err
 
 

@@ -340,8 +340,10 @@ def test_off_and_plot3d_through_load_mesh_and_the_cli(tmp_path):
         r = subprocess.run([sys.executable, "-m", "slicer", "info", str(path)],
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 1 and r.stdout == ""
-        assert r.stderr.startswith("slicer: error: ") and str(path) in r.stderr
-        assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+        *warned, error = r.stderr.splitlines()  # warnings (one line each), then the error
+        assert error.startswith("slicer: error: ") and str(path) in error
+        assert all(w.startswith("slicer: warning: ") for w in warned), r.stderr
+        assert "Traceback" not in r.stderr
 
 
 def test_unreadable_and_odd_paths(tmp_path):

@@ -121,7 +121,7 @@ def test_bad_size_strings_are_one_line_errors(text, capsys):
     from slicer.cli import main
     assert main(["render", "default", "-n", "2", f"--size={text}", "--repeat", "1"]) == 1
     err = capsys.readouterr().err
-    assert err.startswith("slicer: error: image size") and err.count("\n") == 1
+    assert err.startswith("slicer: error: --size") and err.count("\n") == 1
 
 
 @pytest.mark.parametrize("text, size", [("1x1", (1, 1)), ("7", (7, 7)), ("3X5", (3, 5)),
