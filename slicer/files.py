@@ -37,8 +37,8 @@ _KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device")
           (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"))
 
 
-def input_problem(path, what="file"):
-    """Why ``path`` cannot be read as an input ``what``, or None: missing, a
+def input_problem(path, what="a file"):
+    """Why ``path`` cannot be read as ``what`` (``"a mesh file"``), or None: missing, a
     directory, not a regular file (a device, a FIFO), or unreadable (permissions).
 
     Opens nothing that could block (a FIFO is named, not opened)."""
@@ -52,10 +52,10 @@ def input_problem(path, what="file"):
     except OSError as exc:
         return f"cannot read: {exc.strerror or exc}"
     if stat.S_ISDIR(st.st_mode):
-        return f"is a directory, not a {what}"
+        return f"is a directory, not {what}"
     if not stat.S_ISREG(st.st_mode):
         kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a file")
-        return f"not a {what}: {kind}, not a regular file"
+        return f"not {what}: {kind}, not a regular file"
     try:
         with open(p, "rb"):
             pass

@@ -149,9 +149,9 @@ class Scene:
     def load(cls, path) -> "Scene":
         """Read a TOML scene file; a relative mesh path is taken relative to the file."""
         path = os.fspath(path)
-        problem = input_problem(path, "scene file")
+        problem = input_problem(path, "a scene file")
         if problem:
-            raise SceneError(f"{path}: {problem}")
+            raise SceneError(f"{path}: {problem.replace('no such file', 'no such scene file')}")
         try:
             with open(path, "rb") as f:
                 d = tomllib.load(f)

@@ -42,8 +42,7 @@ def number(option, *, integer=False, **limits):
 
 def positive(option, *, integer=False):
     """An argparse ``type``: a finite number > 0 (an integer >= 1 when ``integer``)."""
-    return number(option, integer=integer, lo=1) if integer else number(option, lo=0,
-                                                                          lo_open=True)
+    return number(option, integer=integer, lo=0, lo_open=True)
 
 
 def checked(option, parse):
@@ -191,7 +190,7 @@ def load_image_arg(path, what="IMAGE"):
     from ..errors import ImageError
     from ..files import input_problem
     from ..metrics import load_image
-    problem = input_problem(path, "image file")
+    problem = input_problem(path, "an image file")
     if problem:
         raise ImageError(f"{what} {path}: {problem}")
     try:

@@ -33,6 +33,8 @@ def cli_warnings(*, quiet=False, strict=False, debug=False):
     shown = []
 
     def show(message, category, filename, lineno, file=None, line=None):
+        if not debug and "Deprecation" in category.__name__:  # PyVistaDeprecationWarning is
+            return                                            # no DeprecationWarning subclass
         text = one_line(message)
         if strict:
             shown.append(text)

@@ -81,7 +81,7 @@ def load_file(path, *, cell_to_point=False, field=None, **kwargs) -> TetMesh:
     (which receive ``field`` when they take one, e.g. PLOT3D's derived fields)."""
     from ..files import input_problem
     path = Path(path)
-    problem = input_problem(path, "mesh file")
+    problem = input_problem(path, "a mesh file")
     if problem:
         raise MeshError(f"{problem}; {mesh_formats()}" if "not a regular file" in problem
                         else problem, path=path)

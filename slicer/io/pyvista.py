@@ -50,15 +50,16 @@ def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
     import pyvista as pv
 
     source = source or "arrays"
+    if isinstance(data, pv.MultiBlock):  # .vtm, .pvd, EnSight, Exodus: one dataset
+        data = data.combine()
     if not isinstance(data, pv.DataSet):
         try:
             data = pv.wrap(data)
         except Exception:
             raise MeshError(f"cannot use {type(data).__name__} as a mesh", path=None) from None
         if data is None or not isinstance(data, pv.DataSet):
-            raise MeshError("not a pyvista/VTK dataset")
-    if isinstance(data, pv.MultiBlock):
-        data = data.combine()
+            raise MeshError("not a pyvista/VTK dataset",
+                            path=None if source == "arrays" else source)
     if data.n_points == 0 or data.n_cells == 0:
         raise MeshError("mesh is empty: no points or no cells",
                         path=None if source == "arrays" else source)

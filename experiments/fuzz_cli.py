@@ -1,0 +1,572 @@
+"""Fuzz the command line: hypothesis draws command lines for every subcommand
+and runs each in-process (:func:`slicer.cli.main`).
+
+``python -m experiments.fuzz_cli --seconds 600`` (``tests/cli/test_fuzz_cli.py``
+runs a short, fixed-size campaign in CI and replays the kept cases). The
+subcommands and their options are read from the parser
+(:func:`slicer.cli.build_parser`), so a new subcommand is fuzzed as soon as it
+is registered. Values come from pools chosen by an option's type (numbers:
+valid, zero, negative, NaN, inf, 1e309, huge, ``1_0``, Arabic-Indic digits,
+text), choices (each, and a wrong one) and name (sizes, colours, LoD levels,
+fields, output paths, data directories); meshes are small files, dataset
+names, scene files with random tables, keys and TOML types, and odd paths (a
+directory, ``/dev/null``, a FIFO, missing, empty and garbage files). Arguments
+are left out, doubled or added at random.
+
+Every run must end with exit status 0, 1 or 2; on 1 or 2 stderr holds exactly
+one ``slicer: error:`` line (besides one-line warnings and progress bars) and
+the output folder is as it was; on 0 every file written is complete (PNG,
+``.npz``, ``.npy`` and TOML files are read back) and ``--json`` prints one JSON
+object; never a traceback, never a temporary file left. A run over
+``--timeout`` seconds is a hang.
+
+A command that serves until interrupted (a viewer) opts out of being run:
+``p.set_defaults(fuzz="parse")`` makes the fuzzer check only how its options
+parse. Downloads (``slicer datasets fetch``) are replaced by an offline error.
+
+The first case of each distinct defect is kept in
+``tests/data/fuzz_cli/cases.json`` (argv with ``{ws}`` for the workspace, the
+scene file's text); the test replays every kept case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import io
+import json
+import os
+import re
+import shutil
+import signal
+import sys
+import tempfile
+import time
+import tomllib
+import traceback
+from pathlib import Path
+from unittest import mock
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+KEEP = ROOT / "tests" / "data" / "fuzz_cli" / "cases.json"
+JSON_OUT = ROOT / "experiments" / "results" / "fuzz_cli.json"
+
+# ------------------------------------------------------------------ pools
+NUMBERS = ["0", "1", "2", "3", "-1", "0.5", "0.25", "1e-3", "30", "-45", "nan", "NaN", "inf",
+           "-inf", "1e309", "1e-320", "2147483648", "99999999999999999999", "1_0", "\u0661\u0662",
+           "", "x", "0x10", "+3", "1e3", " 4 ", "--", "-0"]
+SIZES = ["8x8", "6x4", "1x1", "5", "12X7", "0x0", "-5x5", "axb", "8x", "5x5x5", "", "1_0x4",
+         "\u0661\u0662x4", "99999x99999", "16385x1", "3.5x4", "8*8", "+3x4"]
+COLORS = ["#ffffff", "#000", "white", "steelblue", "0.1,0.2,0.3", "1,1,1", "2,0,0", "nan,0,0",
+          "0,0", "#zzzzzz", "", "notacolour", "-1,0,0", "0, 0.5 ,1"]
+LEVELS = ["0", "0.5", "0.9", "high", "LOW", "lowest", "full", "1", "1.5", "-0.1", "nan",
+          "bogus", "hihg", "", "0,0.5", "0.5,high", "0.5,2", ",", "0.95,medium,0"]
+FIELDS = ["scalar", "radius", "s", "Density", "nope", "", "MachNumber"]
+PRESETS = ["viridis", "cividis", "coolwarm", "grayscale", "rainbow", "nope", ""]
+NAMES = ["default", "spx", "nosuch", "", "big"]
+STRINGS = NUMBERS[:6] + SIZES[:3] + COLORS[:3] + ["", "x", "default", "--json", "-"]
+
+# scene-file values (TOML types) and keys
+TOML_VALUES = [0, 1, 2, -1, 1.5, 0.3, 30.0, float("nan"), float("inf"), -float("inf"), 1e300,
+               True, False, "auto", "nyquist", "x", "", "#ff0000", "zregion", "yagel", "oklab",
+               "exponential", "vtk-image", "viridis", "8x8", [0.0, 0.0, -1.0], [0, 1, 0],
+               [1], [], ["a", "b"], [8, 8], [6, 4], [0.1, 0.2], [[0.0, "#ffffff"], [1.0, "red"]],
+               [[0.0, 0.0], [1.0, 0.5]], [[0.0, "#fff"]], {"a": 1}, [0.0, 0.5, 1.0]]
+EXTRA_KEYS = ["azimut", "zoom", "colour", "regoins", "view_angle", "projection", "x"]
+
+
+class FuzzTimeout(BaseException):
+    """Raised in the run by the watchdog (a BaseException: the CLI must not catch it)."""
+
+
+# --------------------------------------------------------------- parser
+def subcommands(parser=None):
+    """``[(path, subparser)]`` of every (nested) subcommand, e.g. ``(("datasets", "fetch"), p)``."""
+    from slicer.cli import build_parser
+    parser = parser or build_parser()
+    out = []
+
+    def walk(p, path):
+        subs = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+        if path:
+            out.append((tuple(path), p))
+        for a in subs:
+            for name, child in a.choices.items():
+                walk(child, path + [name])
+    walk(parser, [])
+    return out
+
+
+def options(p):
+    """(positionals, optionals) actions of a subparser (help and nested subcommands left out)."""
+    acts = [a for a in p._actions if not isinstance(a, (argparse._HelpAction,
+                                                        argparse._SubParsersAction))]
+    # --debug shows tracebacks on purpose: it is the developers' switch, not fuzzed
+    return ([a for a in acts if not a.option_strings],
+            [a for a in acts if a.option_strings and a.dest != "debug"])
+
+
+# ------------------------------------------------------------ workspace
+class Workspace:
+    """A folder of inputs (meshes, images, odd paths) and an output folder reset per run."""
+
+    def __init__(self, root: Path):
+        from PIL import Image
+
+        from slicer.io.off import write_off
+        from slicer.io.structured import structured_tets
+        self.root = Path(root)
+        (self.root / "in").mkdir(parents=True, exist_ok=True)
+        a = np.linspace(0.0, 1.0, 3)
+        x, y, z = np.meshgrid(a, a, a, indexing="ij")
+        pts = np.stack([x.ravel("F"), y.ravel("F"), z.ravel("F")], axis=1)
+        tets = structured_tets((3, 3, 3))
+        write_off(self.path("in/tiny.off"), pts, tets, pts[:, 0] + pts[:, 1])
+        from slicer.io import to_pyvista
+        from slicer.mesh import TetMesh
+        to_pyvista(TetMesh.from_arrays(pts, tets, {"s": pts[:, 2]})).save(
+            self.path("in/tiny.vtu"))
+        img = (np.arange(8 * 8 * 3) % 251).astype(np.uint8).reshape(8, 8, 3)
+        Image.fromarray(img).save(self.path("in/a.png"))
+        Image.fromarray(img[::-1].copy()).save(self.path("in/b.png"))
+        Image.fromarray(img[:4].copy()).save(self.path("in/small.png"))
+        Path(self.path("in/empty.off")).write_bytes(b"")
+        Path(self.path("in/garbage.vtu")).write_bytes(b"<VTKFile>\x00\xff garbage")
+        Path(self.path("in/notes.txt")).write_text("not a mesh\n")
+        Path(self.path("in/bad.toml")).write_text("[view\nazimuth = ")
+        Path(self.path("in/noext")).write_bytes(b"2 1\n0 0 0 0\n")
+        (self.root / "in" / "folder.off").mkdir(exist_ok=True)
+        fifo = self.root / "in" / "pipe.vtk"
+        if not fifo.exists():
+            os.mkfifo(fifo)
+        self.scene_text = None
+
+    def path(self, rel) -> str:
+        return str(self.root / rel)
+
+    def reset_out(self):
+        out = self.root / "out"
+        shutil.rmtree(out, ignore_errors=True)
+        out.mkdir()
+        (out / "existing.png").write_bytes((self.root / "in" / "a.png").read_bytes())
+        (out / "afile").write_text("a file, not a folder\n")
+        (out / "adir").mkdir()
+
+    def write_scene(self, text):
+        Path(self.path("in/scene.toml")).write_text(text)
+        self.scene_text = text
+
+    def expand(self, argv):
+        return [a.replace("{ws}", str(self.root)) for a in argv]
+
+
+MESHES = ["{ws}/in/tiny.off", "{ws}/in/tiny.off", "{ws}/in/tiny.vtu", "{ws}/in/scene.toml",
+          "{ws}/in/scene.toml", "{ws}/in/scene.toml", "spx", "nosuch",
+          "{ws}/in/missing.vtu", "{ws}/in/folder.off", "/dev/null", "{ws}/in/pipe.vtk",
+          "{ws}/in/empty.off", "{ws}/in/garbage.vtu", "{ws}/in/notes.txt", "{ws}/in/bad.toml",
+          "{ws}/in/noext", "", "{ws}/in/missing.toml", "{ws}/in"]
+IMAGES = ["{ws}/in/a.png", "{ws}/in/a.png", "{ws}/in/b.png", "{ws}/in/small.png",
+          "{ws}/out/existing.png", "{ws}/in/missing.png", "{ws}/in/tiny.off", "/dev/null",
+          "{ws}/in", "{ws}/in/pipe.vtk", "{ws}/in/empty.off", ""]
+OUTPUTS = ["{ws}/out/a.png", "{ws}/out/new/b.png", "{ws}/out/x.toml", "{ws}/out/s.npz",
+           "{ws}/out/r.npy", "{ws}/out/existing.png", "{ws}/out/adir", "{ws}/out/afile/x.png",
+           "{ws}/out/" + "n" * 300 + ".png", "", "{ws}/out/lod", "{ws}/out/afile",
+           "{ws}/out/adir/"]
+DIRS = ["{ws}/in", "{ws}/out/adir", "{ws}/in/missing", "{ws}/out/afile", "", "/dev/null"]
+OUTPUT_DESTS = {"out", "save_scene", "heatmap", "save_npy"}
+
+
+def values_for(action):
+    """The pool of command-line values for an option or positional."""
+    name = getattr(action.type, "__name__", "")
+    dest = action.dest
+    if action.choices is not None and not isinstance(action.choices, dict):
+        return [str(c) for c in action.choices] * 3 + ["bogus", ""]
+    if dest in OUTPUT_DESTS:
+        return OUTPUTS
+    if dest == "mesh":
+        return MESHES
+    if dest in ("reference", "test"):
+        return IMAGES
+    if dest == "data_dir":
+        return DIRS
+    if dest == "size":
+        return SIZES
+    if "background" in dest:
+        return COLORS
+    if name == "level" or dest in ("lod", "levels"):
+        return LEVELS
+    if dest == "field":
+        return FIELDS
+    if dest == "preset":
+        return PRESETS
+    if dest == "name":
+        return NAMES
+    if name in ("number", "integer", "float", "int"):
+        return NUMBERS
+    return STRINGS
+
+
+def argv_strategy():
+    """A hypothesis strategy of ``(argv, scene text)``, argv with ``{ws}`` placeholders."""
+    from hypothesis import strategies as st
+    subs = subcommands()
+
+    @st.composite
+    def draw(data_draw):
+        path, p = data_draw(st.sampled_from(subs))
+        pos, opts = options(p)
+        argv = list(path)
+        for a in pos:
+            n = 1 if a.nargs in (None, 1) else 2 if a.nargs == 2 else data_draw(
+                st.integers(0, 2))
+            if data_draw(st.integers(0, 9)) == 0:
+                continue  # a missing argument
+            argv += [data_draw(st.sampled_from(values_for(a))) for _ in range(n)]
+        if data_draw(st.integers(0, 14)) == 0:
+            argv.append(data_draw(st.sampled_from(MESHES)))  # an extra argument
+        chosen = data_draw(st.lists(st.sampled_from(opts), max_size=4, unique_by=id)) \
+            if opts else []
+        for a in chosen:
+            flag = data_draw(st.sampled_from(a.option_strings))
+            if a.nargs == 0:
+                argv.append(flag)
+                continue
+            n = 2 if a.nargs == 2 else 1 if a.nargs in (None, 1, "?") else data_draw(
+                st.integers(0, 3))
+            if data_draw(st.integers(0, 19)) == 0:
+                n = max(0, n - 1)  # too few values
+            argv.append(flag)
+            argv += [data_draw(st.sampled_from(values_for(a))) for _ in range(n)]
+        if data_draw(st.integers(0, 19)) == 0:
+            argv.append(data_draw(st.sampled_from(["--bogus", "-z", "--", "--json=1", "-h"])))
+        if data_draw(st.booleans()):
+            if any("--json" in a.option_strings for a in opts):
+                argv.append("--json")
+        # keep valid runs cheap: small images and one timed frame unless drawn
+        flags = {s for a in opts for s in a.option_strings}
+        if "--size" in flags and "--size" not in argv:
+            argv += ["--size", data_draw(st.sampled_from(["8x8", "4x6", "16"]))]
+        if "--repeat" in flags and "--repeat" not in argv:
+            argv += ["--repeat", "1"]
+        if path == ("demo",) and "--out" not in argv:
+            argv += ["--out", "{ws}/out/demo"]
+        scene = data_draw(scene_strategy())
+        return argv, scene
+    return draw()
+
+
+def scene_strategy():
+    """TOML text of a scene with random tables, keys and value types."""
+    from hypothesis import strategies as st
+
+    import slicer.scene
+    SCENE_KEYS = getattr(slicer.scene, "SCENE_KEYS", None) or getattr(slicer.scene, "_KNOWN")
+
+    @st.composite
+    def draw(data_draw):
+        import tomli_w
+        doc = {"mesh": {"source": data_draw(st.sampled_from(
+            ["tiny.off", "tiny.off", "tiny.vtu", "default", "missing.off", 3, "../in/tiny.off"]))}}
+        tables = [t for t in SCENE_KEYS if t != "extra"] + ["extra", "veiw", "colour"]
+        for _ in range(data_draw(st.integers(0, 4))):
+            table = data_draw(st.sampled_from(tables))
+            known = sorted(SCENE_KEYS.get(table) or {}) + EXTRA_KEYS
+            body = doc.setdefault(table, {})
+            for _ in range(data_draw(st.integers(1, 3))):
+                key = data_draw(st.sampled_from(known))
+                body[key] = data_draw(st.sampled_from(TOML_VALUES))
+        if data_draw(st.integers(0, 3)) == 0:
+            doc["transfer"] = {"preset": "viridis", "unit_distance": data_draw(
+                st.sampled_from([0.5, 1, 0, -1, float("nan")]))}
+        if data_draw(st.integers(0, 9)) == 0:
+            doc["loose"] = data_draw(st.sampled_from(TOML_VALUES))  # a top-level key
+        for t in ("image",):  # keep valid runs cheap
+            if "size" not in doc.get(t, {}):
+                doc.setdefault(t, {})["size"] = [8, 8]
+        try:
+            return tomli_w.dumps(doc)
+        except (TypeError, ValueError):  # e.g. a mixed array tomli_w refuses
+            return "[mesh]\nsource = \"tiny.off\"\n"
+    return draw()
+
+
+# -------------------------------------------------------------- one run
+_TMP = re.compile(r"\.tmp\d+")
+_PROGRESS = re.compile(r"\r|\d+%\||it/s|level/s")
+
+
+def snapshot(root: Path) -> dict:
+    out = {}
+    for dirpath, dirnames, filenames in os.walk(root):
+        for n in dirnames + filenames:
+            p = Path(dirpath) / n
+            try:
+                st = p.lstat()
+            except OSError:
+                continue
+            if p.is_file():
+                out[str(p)] = hashlib.sha256(p.read_bytes()).hexdigest()
+            else:
+                out[str(p)] = "dir" if p.is_dir() else "other"
+    return out
+
+
+def complete(path: Path) -> str | None:
+    """Why a written file is not a complete file of its kind, or None."""
+    s = path.suffix.lower()
+    try:
+        if s == ".png":
+            from PIL import Image
+            with Image.open(path) as im:
+                im.load()
+        elif s == ".npz":
+            with np.load(path) as z:
+                [z[k] for k in z.files]
+        elif s == ".npy":
+            np.load(path)
+        elif s == ".toml":
+            tomllib.loads(path.read_text())
+    except Exception as exc:  # noqa: BLE001 - any failure is the finding
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def run_argv(argv, timeout=60.0):
+    """Run ``main(argv)`` in-process: ``(code, stdout, stderr, exception traceback or None)``."""
+    from slicer.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    import slicer.cli
+    real_build = slicer.cli.build_parser
+
+    def build_parser():  # a command that serves until interrupted opts out of being run
+        parser = real_build()
+        for _, sub in subcommands(parser):
+            if sub.get_default("fuzz") == "parse":
+                sub.set_defaults(func=lambda args: None)
+        return parser
+    patches = [mock.patch.object(slicer.cli, "build_parser", build_parser)]
+
+    def alarm(signum, frame):
+        raise FuzzTimeout(f"over {timeout:g} s")
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, timeout)
+    exc = None
+    code = None
+    try:
+        with contextlib.ExitStack() as stack:
+            for p in patches:
+                stack.enter_context(p)
+            stack.enter_context(contextlib.redirect_stdout(out))
+            stack.enter_context(contextlib.redirect_stderr(err))
+            code = main(argv)
+    except SystemExit as e:  # main() returns its code; a SystemExit is argparse's exit
+        code = e.code if isinstance(e.code, int) else 0 if e.code is None else 2
+    except FuzzTimeout as e:
+        exc = f"hang: {e}"
+    except BaseException:  # noqa: BLE001 - a traceback is the finding
+        exc = traceback.format_exc(limit=12)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    return code, out.getvalue(), err.getvalue(), exc
+
+
+def check(ws: Workspace, argv, timeout=60.0):
+    """Run one case; returns ``(problems, code, stderr)`` (no problems: the run is clean)."""
+    import pyvista  # noqa: F401 - imported before the timing starts
+    ws.reset_out()
+    outdir = ws.root / "out"
+    before = snapshot(outdir)
+    cwd = os.getcwd()
+    os.chdir(ws.root / "out" / "adir")  # relative defaults (demo_out) land in the workspace
+    try:
+        code, out, err, exc = run_argv(ws.expand(argv), timeout)
+    finally:
+        os.chdir(cwd)
+    after = snapshot(outdir)
+    problems = []
+    if exc is not None:
+        problems.append("hang" if exc.startswith("hang") else "exception")
+        err = err + "\n" + exc
+    elif code not in (0, 1, 2):
+        problems.append(f"exit {code}")
+    if "Traceback" in err:
+        problems.append("traceback")
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ln.startswith("slicer: error:")]
+    other = [ln for ln in lines if not ln.startswith(("slicer: error:", "slicer: warning:"))
+             and not _PROGRESS.search(ln) and ln.strip() != "(no --out given: nothing written)"]
+    if code in (1, 2):
+        if len(errors) != 1:
+            problems.append(f"{len(errors)} error lines")
+        if other:
+            problems.append("stray stderr")
+        changed = sorted(set(after) ^ set(before) | {p for p in after if after[p] != before.get(p)})
+        if changed:
+            problems.append("output written on error")
+    if code == 0:
+        if errors:
+            problems.append("error line on success")
+        for p, h in after.items():
+            if before.get(p) != h and h not in ("dir", "other"):
+                why = complete(Path(p))
+                if why:
+                    problems.append(f"incomplete output {Path(p).name}: {why}")
+        help_ = any(a in ("-h", "--help", "--version") for a in argv)
+        if "--json" in argv and not help_ and out.strip():
+            try:
+                json.loads(out)
+            except ValueError:
+                problems.append("stdout is not JSON")
+    leftovers = [p for p in after if _TMP.search(Path(p).name)]
+    if leftovers:
+        problems.append("temporary file left")
+    return problems, code, err
+
+
+def signature(argv, problems, err) -> str:
+    cmd = next((a for a in argv if not a.startswith("-")), "")
+    tail = err.strip().splitlines()[-1] if err.strip() else ""
+    tail = re.sub(r"/\S+", "<path>", tail)
+    tail = re.sub(r"'[^']*'|\d+(\.\d+)?(e[-+]?\d+)?", "N", tail)[:80]
+    return f"{cmd}|{'+'.join(sorted(problems))}|{tail}"
+
+
+# ------------------------------------------------------------- campaign
+class Campaign:
+    def __init__(self, ws: Workspace, keep: Path | None = KEEP, timeout=60.0):
+        self.ws, self.keep, self.timeout = ws, keep, timeout
+        self.runs, self.clean, self.by_code = 0, 0, {}
+        self.defects = {}
+        self.cases = json.loads(keep.read_text()) if keep and keep.exists() else {}
+
+    def one(self, argv, scene):
+        self.ws.write_scene(scene)
+        problems, code, err = check(self.ws, argv, self.timeout)
+        self.runs += 1
+        self.by_code[str(code)] = self.by_code.get(str(code), 0) + 1
+        if not problems:
+            self.clean += 1
+            return None
+        sig = signature(argv, problems, err)
+        d = self.defects.setdefault(sig, {"argv": argv, "scene": scene, "problems": problems,
+                                          "stderr": err[-600:], "hits": 0})
+        d["hits"] += 1
+        if d["hits"] == 1 and self.keep is not None:
+            self.save(sig, d)
+        return problems
+
+    def save(self, sig, d):
+        key = hashlib.sha256(sig.encode()).hexdigest()[:10]
+        self.cases[key] = {"argv": d["argv"], "scene": d["scene"], "found": d["problems"],
+                           "found_stderr": d["stderr"][-300:],
+                           "found_on": time.strftime("%Y-%m-%d")}
+        self.keep.parent.mkdir(parents=True, exist_ok=True)
+        self.keep.write_text(json.dumps(self.cases, indent=1, sort_keys=True) + "\n")
+        print(f"  DEFECT {'+'.join(d['problems'])}: {' '.join(d['argv'])[:150]}\n"
+              f"    {d['stderr'].strip().splitlines()[-1][:200] if d['stderr'].strip() else ''}",
+              flush=True)
+
+
+def fuzz(seconds=60.0, examples=None, keep=KEEP, timeout=60.0, batch=25, json_out=JSON_OUT,
+         root=None):
+    """Run campaigns until ``seconds`` pass (or ``examples`` runs); returns the summary."""
+    from hypothesis import HealthCheck, Phase, given, settings
+
+    with tempfile.TemporaryDirectory(prefix="fuzz-cli-", dir=root) as tmp, \
+            offline():
+        ws = Workspace(Path(tmp))
+        camp = Campaign(ws, Path(keep) if keep else None, timeout)
+        strategy = argv_strategy()
+
+        @settings(max_examples=batch, deadline=None, database=None, phases=[Phase.generate],
+                  suppress_health_check=list(HealthCheck))
+        @given(case=strategy)
+        def one(case):
+            if examples is not None and camp.runs >= examples:
+                return
+            camp.one(*case)
+
+        t0 = time.monotonic()
+        last = t0
+        while time.monotonic() - t0 < seconds and (examples is None or camp.runs < examples):
+            one()
+            if time.monotonic() - last > 30:
+                last = time.monotonic()
+                print(f"  {last - t0:6.0f} s: {camp.runs} runs, {len(camp.defects)} distinct "
+                      f"defects", flush=True)
+        elapsed = time.monotonic() - t0
+    summary = {"seconds": round(elapsed, 1), "runs": camp.runs, "clean": camp.clean,
+               "exit_codes": camp.by_code,
+               "subcommands": [" ".join(p) for p, _ in subcommands()],
+               "defects": [dict(v, signature=k) for k, v in camp.defects.items()],
+               "command": "python -m experiments.fuzz_cli " + " ".join(sys.argv[1:])}
+    if json_out:
+        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_out).write_text(json.dumps(summary, indent=1) + "\n")
+    print(markdown(summary))
+    return summary
+
+
+@contextlib.contextmanager
+def offline():
+    """``slicer datasets fetch`` raises a DatasetError instead of downloading."""
+    from slicer.errors import DatasetError
+    from slicer.io import datasets
+
+    def no_download(url, dest, *a, **k):
+        raise DatasetError(f"offline while fuzzing: not downloading {url}")
+    with mock.patch.object(datasets, "download", no_download):
+        yield
+
+
+def replay(keep=KEEP, timeout=60.0, root=None):
+    """Run every kept case again; returns ``{key: problems}`` (empty lists: fixed)."""
+    cases = json.loads(Path(keep).read_text()) if Path(keep).exists() else {}
+    now = {}
+    with tempfile.TemporaryDirectory(prefix="fuzz-cli-", dir=root) as tmp, offline():
+        ws = Workspace(Path(tmp))
+        for key, case in sorted(cases.items()):
+            ws.write_scene(case["scene"])
+            now[key] = check(ws, case["argv"], timeout)[0]
+    return now
+
+
+def markdown(summary) -> str:
+    codes = ", ".join(f"exit {k}: {v:,}" for k, v in sorted(summary["exit_codes"].items()))
+    lines = [f"Fuzzed the CLI for {summary['seconds']:.0f} s: {summary['runs']:,} command lines "
+             f"over {len(summary['subcommands'])} subcommands "
+             f"({', '.join(summary['subcommands'])}); {codes}; clean {summary['clean']:,}.",
+             "", f"{len(summary['defects'])} distinct defects" + (":" if summary["defects"]
+                                                                  else ".")]
+    for d in summary["defects"]:
+        last = d["stderr"].strip().splitlines()[-1][:150] if d["stderr"].strip() else ""
+        lines.append(f"- {'+'.join(d['problems'])} ({d['hits']} hits): "
+                     f"`{' '.join(d['argv'])[:120]}`: {last}")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0, help="fuzzing time (default 60)")
+    ap.add_argument("--examples", type=int, default=None, help="stop after N command lines")
+    ap.add_argument("--timeout", type=float, default=60.0,
+                    help="seconds before a run counts as a hang (default 60)")
+    ap.add_argument("--keep", default=str(KEEP), help="JSON file of kept cases")
+    ap.add_argument("--json", default=str(JSON_OUT), help="summary JSON")
+    ap.add_argument("--replay", action="store_true", help="re-run the kept cases only")
+    a = ap.parse_args(argv)
+    if a.replay:
+        for key, problems in replay(a.keep, a.timeout).items():
+            print(f"{key}: {'clean' if not problems else ', '.join(problems)}")
+        return 0
+    fuzz(a.seconds, a.examples, keep=a.keep, timeout=a.timeout, json_out=a.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
