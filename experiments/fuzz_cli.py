@@ -57,7 +57,7 @@ JSON_OUT = ROOT / "experiments" / "results" / "fuzz_cli.json"
 # ------------------------------------------------------------------ pools
 NUMBERS = ["0", "1", "2", "3", "-1", "0.5", "0.25", "1e-3", "30", "-45", "nan", "NaN", "inf",
            "-inf", "1e309", "1e-320", "2147483648", "99999999999999999999", "1_0", "\u0661\u0662",
-           "", "x", "0x10", "+3", "1e3", " 4 ", "--", "-0"]
+           "", "x", "0x10", "+3", "1e3", " 4 ", "--", "-0", "9" * 400, "1" + "0" * 30]
 SIZES = ["8x8", "6x4", "1x1", "5", "12X7", "0x0", "-5x5", "axb", "8x", "5x5x5", "", "1_0x4",
          "\u0661\u0662x4", "99999x99999", "16385x1", "3.5x4", "8*8", "+3x4"]
 COLORS = ["#ffffff", "#000", "white", "steelblue", "0.1,0.2,0.3", "1,1,1", "2,0,0", "nan,0,0",
@@ -207,6 +207,8 @@ def values_for(action):
         return NAMES
     if name in ("number", "integer", "float", "int"):
         return NUMBERS
+    if name == "numbers":
+        return NUMBERS + ["0,30,60", "1,nan", "1,,2", ",", "0, 45"]
     return STRINGS
 
 
@@ -279,9 +281,12 @@ def scene_strategy():
             for _ in range(data_draw(st.integers(1, 3))):
                 key = data_draw(st.sampled_from(known))
                 body[key] = data_draw(st.sampled_from(TOML_VALUES))
-        if data_draw(st.integers(0, 3)) == 0:
-            doc["transfer"] = {"preset": "viridis", "unit_distance": data_draw(
-                st.sampled_from([0.5, 1, 0, -1, float("nan")]))}
+        if data_draw(st.integers(0, 3)) == 0:  # a valid transfer function, one key changed
+            doc["transfer"] = {"colors": [[0.0, "#000000"], [1.0, "#ffffff"]],
+                               "opacity": [[0.0, 0.0], [1.0, 0.8]], "unit_distance": 0.5}
+            key = data_draw(st.sampled_from(sorted(SCENE_KEYS.get("transfer") or ["colors"])
+                                            + ["colour"]))
+            doc["transfer"][key] = data_draw(st.sampled_from(TOML_VALUES))
         if data_draw(st.integers(0, 9)) == 0:
             doc["loose"] = data_draw(st.sampled_from(TOML_VALUES))  # a top-level key
         for t in ("image",):  # keep valid runs cheap
@@ -316,19 +321,20 @@ def snapshot(root: Path) -> dict:
 
 
 def complete(path: Path) -> str | None:
-    """Why a written file is not a complete file of its kind, or None."""
-    s = path.suffix.lower()
+    """Why a written file is not a complete file of its kind (told by its first bytes:
+    ``--save-scene x.png`` writes TOML), or None."""
+    head = path.read_bytes()[:8]
     try:
-        if s == ".png":
+        if head.startswith(b"\x89PNG"):
             from PIL import Image
             with Image.open(path) as im:
                 im.load()
-        elif s == ".npz":
+        elif head.startswith(b"PK"):
             with np.load(path) as z:
                 [z[k] for k in z.files]
-        elif s == ".npy":
+        elif head.startswith(b"\x93NUMPY"):
             np.load(path)
-        elif s == ".toml":
+        else:
             tomllib.loads(path.read_text())
     except Exception as exc:  # noqa: BLE001 - any failure is the finding
         return f"{type(exc).__name__}: {exc}"

@@ -341,7 +341,12 @@ def _auto(check):
     return run
 
 
-def _as_is(v, name):  # validated by TransferFunction.from_dict
+def _points(v, name):
+    """Control points ``[[position, value], ...]`` (their values: TransferFunction.from_dict)."""
+    if (not isinstance(v, list) or not v
+            or not all(isinstance(p, list) and len(p) == 2 for p in v)
+            or any(isinstance(x, bool) for p in v for x in p)):
+        raise SceneError(f"{name} must be a list of [position, value] pairs, got {v!r}")
     return v
 
 
@@ -383,8 +388,8 @@ SCENE_KEYS = {
         "background": _vector(3, lo=0.0, hi=1.0),
     },
     "transfer": {
-        "colors": _as_is,
-        "opacity": _as_is,
+        "colors": _points,
+        "opacity": _points,
         "range": _auto(_vector(2)),
         "color_space": _choice(COLOR_SPACES),
         "unit_distance": _POSITIVE,

@@ -71,6 +71,8 @@ def number(value, name, *, lo=None, hi=None, lo_open=False, hi_open=False, integ
         ``"<name> must be <what>, got <value>"``.
     """
     got = shown if shown is not None else _shown(value)
+    if len(got) > 60:
+        got = got[:40] + f"... ({len(got)} characters)"
     desc = describe_range(lo, hi, lo_open, hi_open)
     if lo is None and hi is None:
         what = "an integer" if integer else "a finite number"
@@ -85,7 +87,10 @@ def number(value, name, *, lo=None, hi=None, lo_open=False, hi_open=False, integ
         raise error(f"{name} must be {what}, got {got}")
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         fail()
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond float64
+        raise error(f"{name} must be {what}, got {got} (too large)") from None
     if not math.isfinite(v) or (integer and not v.is_integer()):
         fail()
     if integer:

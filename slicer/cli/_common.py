@@ -3,8 +3,9 @@
 Numbers are checked as argparse parses them: ``type=number("--azimuth")``,
 ``type=number("--regions", integer=True, lo=1)``, ``type=positive("--spacing")``
 (text that is no number is a usage error, exit 2; a number out of range is
-an :class:`~slicer.errors.OptionError` naming the option, exit 1). Any other
-check: ``type=checked("--background", parse_background)``.
+an :class:`~slicer.errors.OptionError` naming the option, exit 1); lists:
+``type=number_list("--azimuths")``; LoD levels: ``type=lod_level("--lod")``. Any
+other check: ``type=checked("--background", parse_background)``.
 """
 
 from __future__ import annotations
@@ -37,6 +38,20 @@ def number(option, *, integer=False, **limits):
         return validate.number(value, option, integer=integer, error=OptionError, shown=s,
                                **limits)
     parse.__name__ = "integer" if integer else "number"
+    return parse
+
+
+def number_list(option, *, integer=False, **limits):
+    """An argparse ``type``: comma-separated numbers (``--azimuths 0,30,60``), each checked
+    as :func:`number` checks one; an empty list is an error. Returns a list."""
+    one = number(option, integer=integer, **limits)
+
+    def parse(text):
+        items = [x for x in text.split(",")]
+        if not text.strip() or any(not x.strip() for x in items):
+            raise argparse.ArgumentTypeError(f"comma-separated numbers expected, got {text!r}")
+        return [one(x) for x in items]
+    parse.__name__ = "numbers"
     return parse
 
 

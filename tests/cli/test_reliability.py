@@ -135,6 +135,10 @@ def test_file_problems_are_told_apart(capsys, tmp_path, monkeypatch):
     for path, why in cases:
         code, _, err = run(capsys, "info", path)
         assert code == 1 and one_error(err) == f"{path}: {why}"
+    segy = tmp_path / "survey.segy"  # VTK's SEG-Y reader segfaults on an empty file
+    segy.write_bytes(b"")
+    code, _, err = run(capsys, "info", segy)
+    assert one_error(err) == f"{segy}: not a mesh file: unknown format '.segy'; {mesh_formats()}"
     fifo = tmp_path / "pipe.vtk"
     os.mkfifo(fifo)  # named, never opened (that would block)
     code, _, err = run(capsys, "info", fifo)
@@ -252,11 +256,21 @@ def test_unknown_tables_extra_and_type_errors(capsys, tmp_path, gl_context):
             ("[transfer]\npreset = 'viridis'\ncolor_space = 'lab'\n",
              "[transfer] color_space must be one of srgb, oklab, cielab, cam16ucs, got 'lab'; "
              "did you mean 'oklab'?"),
+            ("[transfer]\ncolors = [[0.0, '#000000'], [1.0, '#ffffff']]\nopacity = 1\n",
+             "[transfer] opacity must be a list of [position, value] pairs, got 1"),  # TypeError
             ("[render]\nopacity_model = 'vtk_image'\n", "[render] opacity_model must be one of "
              "exponential, vtk-image, got 'vtk_image'; did you mean 'vtk-image'?")):
         p = _scene(tmp_path, text, "bad.toml")
         code, _, err = run(capsys, "render", p)
         assert code == 1 and one_error(err) == f"{p}: {message}"
+    p = tmp_path / "top.toml"
+    p.write_text('source = "default"\n[image]\nsize = [8, 8]\n[slicing]\nregions = 2\n')
+    code, _, err = run(capsys, "render", p, "--repeat", "1")
+    assert code == 0 and err.startswith(f"slicer: warning: {p}: unknown top-level key 'source' "
+                                        "has no effect; did you mean 'source' in [mesh]?\n")
+    p.write_text('[mesh]\nsource = 5\n')
+    code, _, err = run(capsys, "render", p)
+    assert one_error(err) == f"{p}: [mesh] source must be a string, got 5"
     p = tmp_path / "regions.toml"
     p.write_text('[mesh]\nsource = "default"\n[slicing]\nregions = 2.5\n')
     code, _, err = run(capsys, "render", p)
