@@ -479,28 +479,37 @@ class Campaign:
 
 
 def fuzz(seconds=60.0, examples=None, keep=KEEP, timeout=60.0, batch=25, json_out=JSON_OUT,
-         root=None):
-    """Run campaigns until ``seconds`` pass (or ``examples`` runs); returns the summary."""
+         root=None, seed=None):
+    """Run campaigns until ``seconds`` pass (or ``examples`` runs); returns the summary.
+
+    ``seed`` (with ``examples``): one reproducible campaign of those examples (CI)."""
     from hypothesis import HealthCheck, Phase, given, settings
+    from hypothesis import seed as fix_seed
 
     with tempfile.TemporaryDirectory(prefix="fuzz-cli-", dir=root) as tmp, \
             offline():
         ws = Workspace(Path(tmp))
         camp = Campaign(ws, Path(keep) if keep else None, timeout)
         strategy = argv_strategy()
+        t0 = time.monotonic()
 
-        @settings(max_examples=batch, deadline=None, database=None, phases=[Phase.generate],
+        @settings(max_examples=examples if seed is not None else batch, deadline=None,
+                  database=None, phases=[Phase.generate],
                   suppress_health_check=list(HealthCheck))
         @given(case=strategy)
         def one(case):
-            if examples is not None and camp.runs >= examples:
+            if (examples is not None and camp.runs >= examples) or \
+                    time.monotonic() - t0 > seconds:
                 return
             camp.one(*case)
+        if seed is not None:
+            one = fix_seed(seed)(one)
 
-        t0 = time.monotonic()
         last = t0
         while time.monotonic() - t0 < seconds and (examples is None or camp.runs < examples):
             one()
+            if seed is not None:
+                break
             if time.monotonic() - last > 30:
                 last = time.monotonic()
                 print(f"  {last - t0:6.0f} s: {camp.runs} runs, {len(camp.defects)} distinct "

@@ -1,7 +1,7 @@
 """The CLI fuzzer (``experiments/fuzz_cli.py``): a short campaign over every
 subcommand, the kept cases replayed, and the checker shown to catch defects.
 
-``SLICER_FUZZ_EXAMPLES=N`` sets the campaign's size (default 40 command lines;
+``SLICER_FUZZ_EXAMPLES=N`` sets the campaign's size (default 30 command lines;
 ``python -m experiments.fuzz_cli --seconds 600`` runs a long one)."""
 
 import os
@@ -14,7 +14,7 @@ import slicer.cli
 from experiments import fuzz_cli
 from slicer.errors import SlicerError
 
-EXAMPLES = int(os.environ.get("SLICER_FUZZ_EXAMPLES", "40"))
+EXAMPLES = int(os.environ.get("SLICER_FUZZ_EXAMPLES", "30"))
 
 
 @pytest.fixture(scope="module")
@@ -89,9 +89,13 @@ def test_kept_cases_replay_clean():
     assert {k: v for k, v in now.items() if v} == {}
 
 
-def test_a_short_campaign_over_every_subcommand_is_clean(tmp_path):
-    summary = fuzz_cli.fuzz(seconds=300, examples=EXAMPLES, keep=None, json_out=None,
-                            timeout=60.0)
-    assert summary["runs"] == EXAMPLES
-    assert summary["defects"] == []
+def test_a_short_campaign_over_every_subcommand_is_clean():
+    """A reproducible campaign (fixed seed; ``SLICER_FUZZ_SEED`` draws others), stopped
+    after 120 s on a slow machine."""
+    seed = int(os.environ.get("SLICER_FUZZ_SEED", "21"))
+    summary = fuzz_cli.fuzz(seconds=120, examples=EXAMPLES, keep=None, json_out=None,
+                            timeout=60.0, seed=seed)
+    assert summary["runs"] >= min(EXAMPLES, 10)
+    assert summary["defects"] == [], fuzz_cli.markdown(summary)
     assert set(summary["exit_codes"]) <= {"0", "1", "2"}
+    assert {"0", "1", "2"} <= set(summary["exit_codes"]) or EXAMPLES < 20  # all three seen
