@@ -84,7 +84,7 @@ class FuzzTimeout(BaseException):
 
 # --------------------------------------------------------------- parser
 def subcommands(parser=None):
-    """``[(path, subparser)]`` of every (nested) subcommand, e.g. ``(("datasets", "fetch"), p)``."""
+    """``[(path, subparser)]`` of every (nested) subcommand (``(("datasets", "fetch"), p)``)."""
     from slicer.cli import build_parser
     parser = parser or build_parser()
     out = []
@@ -411,7 +411,7 @@ def check(ws: Workspace, argv, timeout=60.0):
             problems.append(f"{len(errors)} error lines")
         if other:
             problems.append("stray stderr")
-        changed = sorted(set(after) ^ set(before) | {p for p in after if after[p] != before.get(p)})
+        changed = set(after) ^ set(before) | {p for p in after if after[p] != before.get(p)}
         if changed:
             problems.append("output written on error")
     if code == 0:

@@ -14,6 +14,9 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     elevation = 0.0               # degrees, VTK Camera.Elevation, applied after azimuth
     parallel_scale = "auto"       # half the view height; auto = half the bounds' diagonal
     focal_point = "auto"          # (extra) auto = the bounds' centre
+    projection = "parallel"       # or "perspective"
+    view_angle = 30.0             # degrees, vertical (perspective; VTK Camera.ViewAngle)
+    distance = "auto"             # eye to focal point (perspective); auto = VTK's ResetCamera
 
     [image]
     size = [512, 512]             # width, height
@@ -57,7 +60,7 @@ import numpy as np
 
 from . import validate
 from .constants import COLOR_SPACES, DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, \
-    DEFAULT_OPACITY_MODEL, DEFAULT_REGIONS, SLICING_METHODS
+    DEFAULT_OPACITY_MODEL, DEFAULT_REGIONS, DEFAULT_VIEW_ANGLE, PROJECTIONS, SLICING_METHODS
 from .errors import SceneError, SlicerWarning
 from .files import atomic_write, input_problem
 from .render.image import check_size
@@ -84,6 +87,9 @@ class Scene:
     elevation: float | None = None
     parallel_scale: float | str | None = None
     focal_point: tuple | str | None = None
+    projection: str | None = None
+    view_angle: float | None = None
+    distance: float | str | None = None
     size: tuple | None = None
     background: tuple | None = None
     transfer: TransferFunction | None = None
@@ -144,6 +150,14 @@ class Scene:
         if self.clip is not None and not self.clip[0] <= self.clip[1]:
             raise SceneError(f"{where}[slicing] clip must be [near, far] with near <= far, "
                              f"got {list(self.clip)}")
+        if self.projection is not None and self.projection not in PROJECTIONS:
+            raise SceneError(f"{where}[view] projection must be one of "
+                             f"{', '.join(PROJECTIONS)}, got {self.projection!r}")
+        if self.view_angle is not None:
+            validate.number(self.view_angle, f"{where}[view] view_angle", lo=0, hi=180,
+                            lo_open=True, hi_open=True, error=SceneError)
+        if self.distance not in (None, "auto"):
+            validate.positive(self.distance, f"{where}[view] distance", error=SceneError)
 
     @classmethod
     def load(cls, path) -> "Scene":
@@ -184,6 +198,14 @@ class Scene:
                                   else float(self.parallel_scale))
         if self.focal_point not in (None, "auto"):
             view["focal_point"] = [float(x) for x in self.focal_point]
+        if self.projection is not None:
+            view["projection"] = self.projection
+        if self.view_angle is not None:
+            view["view_angle"] = float(self.view_angle)
+        if self.distance not in (None, "auto"):
+            view["distance"] = float(self.distance)
+        elif self.projection == "perspective":
+            view["distance"] = "auto"
         out["view"] = view
         image = {}
         if self.size is not None:
@@ -241,7 +263,8 @@ class Scene:
             if k in ("source", "path"):
                 continue
             mine = getattr(self, k)
-            if mine is None or (mine == "auto" and k in ("parallel_scale", "focal_point")):
+            if mine is None or (mine == "auto" and k in ("parallel_scale", "focal_point",
+                                                         "distance")):
                 theirs = getattr(defaults, k)
                 if theirs is not None:
                     kw[k] = theirs
@@ -254,18 +277,27 @@ class Scene:
     def make_view(self, mesh):
         """The :class:`View`: fitted to the mesh's bounds unless given."""
         from .view import View
+        from .view import reset_camera_distance
         direction = self.direction or (0.0, 0.0, -1.0)
         view_up = self.view_up or (0.0, 1.0, 0.0)
         ps = None if self.parallel_scale in (None, "auto") else float(self.parallel_scale)
+        proj = {}
+        if self.projection not in (None, "parallel") or self.view_angle is not None:
+            proj = dict(projection=self.projection or "parallel",
+                        view_angle=self.view_angle or DEFAULT_VIEW_ANGLE,
+                        distance=None if self.distance in (None, "auto") else self.distance)
         if self.focal_point in (None, "auto"):
             return View.fit(mesh.bounds, direction, view_up, azimuth=self.azimuth or 0.0,
-                            elevation=self.elevation or 0.0, parallel_scale=ps)
+                            elevation=self.elevation or 0.0, parallel_scale=ps, **proj)
+        b = np.asarray(mesh.bounds)
+        radius = 0.5 * float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
         if ps is None:
-            b = np.asarray(mesh.bounds)
-            ps = 0.5 * float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
+            ps = radius
+        if proj.get("projection") == "perspective" and proj["distance"] is None:
+            proj["distance"] = reset_camera_distance(radius, proj["view_angle"])
         return View.create(direction, view_up, focal_point=self.focal_point,
                            parallel_scale=ps, azimuth=self.azimuth or 0.0,
-                           elevation=self.elevation or 0.0)
+                           elevation=self.elevation or 0.0, **proj)
 
     def make_regions(self, mesh, view):
         """The :class:`ZRegions` of ``[slicing]`` (default 32 regions)."""
@@ -382,6 +414,9 @@ SCENE_KEYS = {
         "elevation": _number(),
         "parallel_scale": _auto(_POSITIVE),
         "focal_point": _auto(_vector(3)),
+        "projection": _choice(PROJECTIONS),
+        "view_angle": _number(lo=0, hi=180, lo_open=True, hi_open=True),
+        "distance": _auto(_POSITIVE),
     },
     "image": {
         "size": _size_key,

@@ -144,6 +144,33 @@ def add_view(p):
                    help="degrees, applied after azimuth (VTK Camera.Elevation)")
 
 
+def add_projection(p):
+    """``--perspective`` / ``--parallel`` and ``--view-angle`` (the scene's ``[view]``
+    projection and view_angle)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--perspective", action="store_const", const="perspective",
+                   dest="projection", default=None,
+                   help="perspective projection (VTK ParallelProjectionOff); the camera "
+                        "distance is the scene's, else VTK's ResetCamera distance")
+    g.add_argument("--parallel", action="store_const", const="parallel", dest="projection",
+                   help="parallel projection (the default; overrides a scene file's)")
+    p.add_argument("--view-angle", type=number("--view-angle", lo=0, hi=180, lo_open=True,
+                                               hi_open=True), default=None, metavar="A",
+                   help="vertical view angle in degrees, in (0, 180) (default 30, VTK "
+                        "Camera.ViewAngle); implies --perspective")
+
+
+def projection_of(args):
+    """(projection, view_angle) the options ask for (None where not given)."""
+    from ..errors import ViewError
+    projection, angle = getattr(args, "projection", None), getattr(args, "view_angle", None)
+    if angle is not None:
+        if projection == "parallel":
+            raise ViewError("--view-angle applies to perspective views, not --parallel")
+        projection = "perspective"
+    return projection, angle
+
+
 def add_spacing(p):
     from ..zregion import MAX_REGIONS
     g = p.add_mutually_exclusive_group()
@@ -210,7 +237,7 @@ def load_image_arg(path, what="IMAGE"):
         raise ImageError(f"{what} {path}: {problem}")
     try:
         return load_image(path)
-    except Exception:  # noqa: BLE001 - Pillow raises OSError, SyntaxError, DecompressionBombError...
+    except Exception:  # noqa: BLE001 - Pillow raises OSError, SyntaxError, DecompressionBomb...
         raise ImageError(f"{what} {path}: not an image (PNG or another format Pillow "
                          "reads)") from None
 

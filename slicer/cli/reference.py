@@ -8,7 +8,8 @@ import warnings
 from ..constants import COLOR_SPACES
 from ..errors import SlicerWarning
 from ..files import atomic_write, check_output_path
-from ._common import add_clip, add_common, add_mesh, add_size, add_view, background_arg, positive
+from ._common import add_clip, add_common, add_mesh, add_projection, add_size, add_view, \
+    background_arg, positive
 
 
 def register(sub):
@@ -21,6 +22,7 @@ def register(sub):
                     "out, size, seconds, segments, pieces, pairs, anomalies, range.")
     add_mesh(p)
     add_view(p)
+    add_projection(p)
     add_size(p)
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset; replaces the colours, keeps the opacity")
