@@ -78,6 +78,11 @@ TOML_VALUES = [0, 1, 2, -1, 1.5, 0.3, 30.0, float("nan"), float("inf"), -float("
 EXTRA_KEYS = ["azimut", "zoom", "colour", "regoins", "view_angle", "projection", "x"]
 
 
+#: How often a subcommand is drawn, relative to the others' 4: ``demo`` always slices the
+#: embedded mesh at the Nyquist spacing (seconds a run), so it is drawn a quarter as often.
+WEIGHTS = {("demo",): 1}
+
+
 class FuzzTimeout(BaseException):
     """Raised in the run by the watchdog (a BaseException: the CLI must not catch it)."""
 
@@ -215,7 +220,7 @@ def values_for(action):
 def argv_strategy():
     """A hypothesis strategy of ``(argv, scene text)``, argv with ``{ws}`` placeholders."""
     from hypothesis import strategies as st
-    subs = subcommands()
+    subs = [sp for sp in subcommands() for _ in range(WEIGHTS.get(sp[0], 4))]
 
     @st.composite
     def draw(data_draw):
@@ -447,10 +452,15 @@ class Campaign:
     def __init__(self, ws: Workspace, keep: Path | None = KEEP, timeout=60.0):
         self.ws, self.keep, self.timeout = ws, keep, timeout
         self.runs, self.clean, self.by_code = 0, 0, {}
-        self.defects = {}
+        self.defects, self.seen, self.repeats = {}, set(), 0
         self.cases = json.loads(keep.read_text()) if keep and keep.exists() else {}
 
     def one(self, argv, scene):
+        case = (tuple(argv), scene if "{ws}/in/scene.toml" in argv else "")
+        if case in self.seen:  # hypothesis repeats small examples: run each once
+            self.repeats += 1
+            return None
+        self.seen.add(case)
         self.ws.write_scene(scene)
         problems, code, err = check(self.ws, argv, self.timeout)
         self.runs += 1
@@ -478,7 +488,7 @@ class Campaign:
               flush=True)
 
 
-def fuzz(seconds=60.0, examples=None, keep=KEEP, timeout=60.0, batch=25, json_out=JSON_OUT,
+def fuzz(seconds=60.0, examples=None, keep=KEEP, timeout=60.0, batch=500, json_out=JSON_OUT,
          root=None, seed=None):
     """Run campaigns until ``seconds`` pass (or ``examples`` runs); returns the summary.
 
@@ -493,7 +503,9 @@ def fuzz(seconds=60.0, examples=None, keep=KEEP, timeout=60.0, batch=25, json_ou
         strategy = argv_strategy()
         t0 = time.monotonic()
 
-        @settings(max_examples=examples if seed is not None else batch, deadline=None,
+        # hypothesis starts each call with small examples (repeats, skipped by the
+        # campaign): large batches, and 4 draws per wanted run in a seeded campaign
+        @settings(max_examples=4 * examples if seed is not None else batch, deadline=None,
                   database=None, phases=[Phase.generate],
                   suppress_health_check=list(HealthCheck))
         @given(case=strategy)
@@ -516,6 +528,7 @@ def fuzz(seconds=60.0, examples=None, keep=KEEP, timeout=60.0, batch=25, json_ou
                       f"defects", flush=True)
         elapsed = time.monotonic() - t0
     summary = {"seconds": round(elapsed, 1), "runs": camp.runs, "clean": camp.clean,
+               "skipped_repeats": camp.repeats,
                "exit_codes": camp.by_code,
                "subcommands": [" ".join(p) for p, _ in subcommands()],
                "defects": [dict(v, signature=k) for k, v in camp.defects.items()],
@@ -555,7 +568,8 @@ def markdown(summary) -> str:
     codes = ", ".join(f"exit {k}: {v:,}" for k, v in sorted(summary["exit_codes"].items()))
     lines = [f"Fuzzed the CLI for {summary['seconds']:.0f} s: {summary['runs']:,} command lines "
              f"over {len(summary['subcommands'])} subcommands "
-             f"({', '.join(summary['subcommands'])}); {codes}; clean {summary['clean']:,}.",
+             f"({', '.join(summary['subcommands'])}); {codes}; clean {summary['clean']:,} "
+             f"(repeated draws skipped: {summary.get('skipped_repeats', 0):,}).",
              "", f"{len(summary['defects'])} distinct defects" + (":" if summary["defects"]
                                                                   else ".")]
     for d in summary["defects"]:

@@ -1,7 +1,7 @@
 """The CLI fuzzer (``experiments/fuzz_cli.py``): a short campaign over every
 subcommand, the kept cases replayed, and the checker shown to catch defects.
 
-``SLICER_FUZZ_EXAMPLES=N`` sets the campaign's size (default 30 command lines;
+``SLICER_FUZZ_EXAMPLES=N`` sets the campaign's size (default 60 command lines;
 ``python -m experiments.fuzz_cli --seconds 600`` runs a long one)."""
 
 import os
@@ -14,7 +14,7 @@ import slicer.cli
 from experiments import fuzz_cli
 from slicer.errors import SlicerError
 
-EXAMPLES = int(os.environ.get("SLICER_FUZZ_EXAMPLES", "30"))
+EXAMPLES = int(os.environ.get("SLICER_FUZZ_EXAMPLES", "60"))
 
 
 @pytest.fixture(scope="module")
