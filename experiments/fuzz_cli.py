@@ -315,7 +315,7 @@ def snapshot(root: Path) -> dict:
         for n in dirnames + filenames:
             p = Path(dirpath) / n
             try:
-                st = p.lstat()
+                p.lstat()
             except OSError:
                 continue
             if p.is_file():
