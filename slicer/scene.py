@@ -23,7 +23,7 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     background = [0.0, 0.0, 0.0]
 
     [transfer]
-    range = "auto"                # or [lo, hi]
+    range = "auto"                # or [lo, hi]; or "step" (a series: each step's own range)
     color_space = "srgb"          # srgb | oklab | cielab | cam16ucs
     colors = [[0.0, "#0000ff"], [0.5, "#00ff00"], [1.0, "#ff0000"]]
     opacity = [[0.0, 0.0], [1.0, 0.8]]
@@ -32,12 +32,21 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     [slicing]
     method = "zregion"
     regions = 32                  # an integer, or "nyquist"; or spacing = 0.01 instead
+    quality = 1.0                 # (instead of regions) mean CIEDE2000 target (slicer.quality);
+                                  # quality_p95 = 2.0 for the 95th percentile, max_planes = N
     clip = [near, far]            # (optional) view-depth range to slice
 
     [render]                      # (extra)
     opacity_model = "exponential" # or "vtk-image"
 
+    [time]                        # (a time series) one of:
+    index = 0                     # the step's index
+    value = 0.5                   # or a time: the last step at or before it
+
     [extra]                       # other tools' keys: never read, never warned about
+
+For a time series, ``range = "auto"`` is the field's range over every step, so
+colours mean the same in every frame (``docs/timeseries.md``).
 
 A missing table or key takes the dataset's default (``slicer.datasets.load_scene``)
 and then the toolkit's. Command-line options override the
@@ -61,7 +70,7 @@ import numpy as np
 from . import validate
 from .constants import COLOR_SPACES, DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, \
     DEFAULT_OPACITY_MODEL, DEFAULT_REGIONS, DEFAULT_VIEW_ANGLE, PROJECTIONS, SLICING_METHODS
-from .errors import SceneError, SlicerWarning
+from .errors import SceneError, SlicerError, SlicerWarning
 from .files import atomic_write, input_problem
 from .render.image import check_size
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
@@ -99,6 +108,12 @@ class Scene:
     clip: tuple | None = None
     bounds: tuple | None = None
     opacity_model: str | None = None
+    quality: float | None = None
+    quality_p95: float | None = None
+    max_planes: int | None = None
+    time_index: int | None = None
+    time_value: float | None = None
+    transfer_range: str | None = None  # "step": a series' TF range per step
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -121,10 +136,15 @@ class Scene:
         for (table, key), value in values.items():
             if table == "transfer":
                 tf[key] = value
-            elif key in fields:
-                kw[key] = value
+            else:
+                name = _FIELDS.get((table, key), key)
+                if name in fields:
+                    kw[name] = value
         kw["source"] = kw.get("source", "default")
-        if "transfer" in d:
+        if tf.get("range") == "step":  # a series' range per step: the TF's range is "auto"
+            kw["transfer_range"], tf["range"] = "step", None
+        step_only = kw.get("transfer_range") == "step" and set(tf) == {"range"}
+        if "transfer" in d and not step_only:  # only range = "step": the dataset's or default TF
             try:
                 kw["transfer"] = TransferFunction.from_dict(tf)
             except TransferFunctionError as exc:
@@ -158,6 +178,25 @@ class Scene:
                             lo_open=True, hi_open=True, error=SceneError)
         if self.distance not in (None, "auto"):
             validate.positive(self.distance, f"{where}[view] distance", error=SceneError)
+        if self.time_index is not None and self.time_value is not None:
+            raise SceneError(f"{where}[time] takes one of index or value, got both")
+        if self.transfer_range not in (None, "step"):
+            raise SceneError(f"{where}[transfer] range must be 'auto', 'step' or [lo, hi], "
+                             f"got {self.transfer_range!r}")
+        self._validate_quality(where, given)
+
+    def _validate_quality(self, where, given):
+        from .quality import check_max_planes, check_target
+        targets = [k for k in ("quality", "quality_p95") if getattr(self, k) is not None]
+        if targets and given:
+            raise SceneError(f"{where}[slicing] takes {' or '.join(given)} or a quality "
+                             f"target, not both")
+        try:
+            for k in targets:
+                check_target(getattr(self, k), f"[slicing] {k}")
+            check_max_planes(self.max_planes, "[slicing] max_planes")
+        except SlicerError as exc:
+            raise SceneError(f"{where}{exc}") from None
 
     @classmethod
     def load(cls, path) -> "Scene":
@@ -215,6 +254,10 @@ class Scene:
         out["image"] = image
         if self.transfer is not None:
             out["transfer"] = self.transfer.to_dict()
+            if self.transfer_range == "step":
+                out["transfer"]["range"] = "step"
+        elif self.transfer_range == "step":
+            out["transfer"] = {"range": "step"}
         sl = {}
         if self.method is not None:
             sl["method"] = self.method
@@ -227,8 +270,15 @@ class Scene:
         if self.clip is not None:
             sl["clip"] = [float(self.clip[0]), float(self.clip[1])]
         out["slicing"] = sl
+        for k in ("quality", "quality_p95", "max_planes"):
+            if getattr(self, k) is not None:
+                sl[k] = getattr(self, k)
         if self.opacity_model is not None:
             out["render"] = {"opacity_model": self.opacity_model}
+        if self.time_index is not None:
+            out["time"] = {"index": int(self.time_index)}
+        elif self.time_value is not None:
+            out["time"] = {"value": float(self.time_value)}
         return {k: v for k, v in out.items() if v}
 
     def save(self, path) -> str:
@@ -244,14 +294,23 @@ class Scene:
     def override(self, **kw) -> "Scene":
         """A copy with the given entries replaced; ``None`` values are ignored.
 
-        Setting one of ``regions``/``spacing``/``bounds`` clears the others.
+        Setting one of ``regions``/``spacing``/``bounds`` clears the others and
+        the quality targets; setting a quality target clears the three.
         """
         kw = {k: v for k, v in kw.items() if v is not None}
         if any(k in kw for k in ("regions", "spacing", "bounds")):
+            for k in ("regions", "spacing", "bounds", "quality", "quality_p95"):
+                kw.setdefault(k, None)
+        elif any(k in kw for k in ("quality", "quality_p95")):
             for k in ("regions", "spacing", "bounds"):
                 kw.setdefault(k, None)
         if "regions" in kw and kw["regions"] is not None:
             kw["regions"] = _regions(kw["regions"])
+        if "time_index" in kw or "time_value" in kw:  # one of the two
+            kw.setdefault("time_index", None)
+            kw.setdefault("time_value", None)
+            kw["time_index"] = _time_index(kw["time_index"], "--time-index")
+            kw["time_value"] = _time_value(kw["time_value"], "--time")
         s = replace(self, **kw)
         s._validate()
         return s
@@ -268,9 +327,12 @@ class Scene:
                 theirs = getattr(defaults, k)
                 if theirs is not None:
                     kw[k] = theirs
-        if self.regions is not None or self.spacing is not None or self.bounds is not None:
-            for k in ("regions", "spacing", "bounds"):
+        if any(getattr(self, k) is not None for k in _SPACING_KEYS):
+            for k in _SPACING_KEYS:
                 kw.pop(k, None)
+        if self.time_index is not None or self.time_value is not None:
+            kw.pop("time_index", None)
+            kw.pop("time_value", None)
         return replace(self, **kw)
 
     # ---------------------------------------------------------- resolving
@@ -310,9 +372,14 @@ class Scene:
             return make_regions(mesh, view, regions=self.regions)
         return make_regions(mesh, view, regions=DEFAULT_REGIONS)
 
-    def make_tf(self, mesh) -> TransferFunction:
-        """The transfer function, its range resolved to the field's when "auto"."""
+    def make_tf(self, mesh, field_range=None) -> TransferFunction:
+        """The transfer function, its range resolved to the field's when "auto"
+        (to ``field_range`` when given: a series' range over every step)."""
         tf = self.transfer if self.transfer is not None else default_transfer(mesh, self.field)
+        if field_range is not None:
+            if self.transfer is None:
+                tf = replace(tf, range=None)
+            return tf.resolve(field_range)
         return tf.for_mesh(mesh, self.field)
 
     @property
@@ -326,6 +393,10 @@ class Scene:
     @property
     def model(self) -> str:
         return self.opacity_model or DEFAULT_OPACITY_MODEL
+
+
+#: The [slicing] keys that choose the planes: one of the first three, or targets.
+_SPACING_KEYS = ("regions", "spacing", "bounds", "quality", "quality_p95")
 
 
 _INNER_ARRAY = re.compile(r"\[\n((?:[ \t]*[^\[\]\n]*,\n)+)[ \t]*\]")
@@ -394,6 +465,23 @@ def _regions_key(v, name):
                            also="'nyquist'")
 
 
+def _transfer_range(v, name):
+    if isinstance(v, str) and v.strip().lower() in ("auto", "step"):
+        return None if v.strip().lower() == "auto" else "step"
+    return validate.vector(v, name, 2, error=SceneError, also="'auto' or 'step'")
+
+
+def _quality_key(check):
+    """A quality target or plane ceiling, checked by :mod:`slicer.quality`."""
+    def run(v, name):
+        from . import quality
+        try:
+            return getattr(quality, check)(v, name)
+        except SlicerError as exc:
+            raise SceneError(str(exc)) from None
+    return run
+
+
 _POSITIVE = _number(lo=0, lo_open=True)
 
 #: Every key of a scene file: ``{table: {key: check(value, name) -> value}}``, the
@@ -425,7 +513,7 @@ SCENE_KEYS = {
     "transfer": {
         "colors": _points,
         "opacity": _points,
-        "range": _auto(_vector(2)),
+        "range": _transfer_range,
         "color_space": _choice(COLOR_SPACES),
         "unit_distance": _POSITIVE,
         "preset": _text,
@@ -437,12 +525,22 @@ SCENE_KEYS = {
         "spacing": _POSITIVE,
         "clip": _vector(2),
         "bounds": _vector(min_len=2),
+        "quality": _quality_key("check_target"),
+        "quality_p95": _quality_key("check_target"),
+        "max_planes": _quality_key("check_max_planes"),
     },
     "render": {
         "opacity_model": _choice(OPACITY_MODELS),
     },
+    "time": {
+        "index": _number(integer=True, lo=0),
+        "value": _number(),
+    },
     "extra": None,
 }
+
+#: Keys whose :class:`Scene` field has another name.
+_FIELDS = {("time", "index"): "time_index", ("time", "value"): "time_value"}
 
 
 def _checked_values(d, where=""):
@@ -500,6 +598,33 @@ def parse_size(text, name="image size") -> tuple[int, int]:
     if w < 1 or h < 1:
         raise SceneError(f"{name} must be positive, got {text!r}")
     return w, h
+
+
+def _time_index(x, what):
+    """A step index (None when not given); ``what`` names the key or option."""
+    if x is None:
+        return None
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) and not (
+            isinstance(x, float) and x.is_integer()):
+        raise SceneError(f"{what} must be a step index (an integer), got {x!r}")
+    if int(x) < 0:
+        raise SceneError(f"{what} must be at least 0, got {int(x)}")
+    return int(x)
+
+
+def _time_value(x, what):
+    """A time (None when not given); ``what`` names the key or option."""
+    if x is None:
+        return None
+    if isinstance(x, bool):
+        raise SceneError(f"{what} must be a number, got {x!r}")
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise SceneError(f"{what} must be a number, got {x!r}") from None
+    if not np.isfinite(v):
+        raise SceneError(f"{what} must be finite, got {x!r}")
+    return v
 
 
 def _regions(x):

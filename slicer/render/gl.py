@@ -11,6 +11,10 @@ float RGBA framebuffer. A perspective view adds each vertex's eye depth to
 the buffer and draws with the view's perspective matrix and per-fragment
 ``ds / cos(theta)`` (the shaders compiled with ``PERSPECTIVE`` defined). The
 optical model is ``docs/optics.md``.
+
+A new time step of the same stack needs only new scalars:
+:meth:`Renderer.upload_scalars` (:mod:`.gl_scalars`) writes them into a buffer
+of their own (``docs/timeseries.md``).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from ..memory import check_fits, frame_bytes
 from .image import check_size
 from .optics import check_opacity_model, front_triangles, perspective_matrix, ray_uniform, \
     resolve_tf, vertex_depth, vertex_spacing, vertex_t
+from .gl_scalars import ScalarUpdates
 from .result import RenderResult
 
 try:
@@ -110,7 +115,7 @@ def context_info() -> dict:
     return {k: ctx.info.get(k) for k in ("GL_RENDERER", "GL_VERSION", "GL_VENDOR")}
 
 
-class Renderer:
+class Renderer(ScalarUpdates):
     """GL resources for compositing slice stacks into images of one size.
 
     Buffers grow as needed and are reused across frames; call :meth:`release`
@@ -147,6 +152,10 @@ class Renderer:
         self._perspective = None   # perspective draw: program, vertex array (lazy)
         self._uploaded_perspective = False
         self._uniform_ds = None
+        self._tbo = self._split = None  # scalars-only updates: t buffer, vertex arrays
+        self._scalars_apart = False     # draw t from the t buffer
+        self._n_vertices = 0
+        self.uploads = 0                # stacks uploaded so far (scalar updates check it)
         self.resize(size)
 
     def program(self, vertex, fragment, geometry=None, defines=()):
@@ -194,6 +203,7 @@ class Renderer:
                 setattr(self, name, None)
 
     def _release_buffers(self):
+        self._release_scalars()
         for c in (getattr(self, "_corrected", None), getattr(self, "_perspective", None)):
             if c is not None and c["vao"] is not None:
                 c["vao"].release()
@@ -302,6 +312,9 @@ class Renderer:
             self.ibo.write(ib)
         self._n_indices = index.size
         self._uploaded_perspective = persp
+        self._n_vertices = len(verts)
+        self._scalars_apart = False
+        self.uploads += 1
         self._unit = tf.unit_distance
         sp = np.asarray(stack.plane_spacing, np.float64)
         # uniform regions differ in the last bits of their widths (bounds are z0 + ds * k)
@@ -314,6 +327,8 @@ class Renderer:
         if key != self._lut_key:
             self.lut_texture.write(tf.lut(self.lut_size).tobytes())
             self._lut_key = key
+            return self.lut_size * 16
+        return 0
 
     def _corrected_lut_vao(self):
         """Program, vertex array and LUT of the corrected-LUT draw (uniform spacing)."""
@@ -326,6 +341,7 @@ class Renderer:
         if c["vao"] is None:  # (released with the buffers it reads)
             c["vao"] = self.ctx.vertex_array(c["prog"], [(self.vbo, "2f 1f 4x", "in_xy", "in_t")],
                                              index_buffer=self.ibo, index_element_size=4)
+        vao = self._split_vao("corrected", c["prog"]) if self._scalars_apart else c["vao"]
         key = (self._lut_key, self._uniform_ds)
         if c["key"] != key:
             tf = self._lut_key[0]
@@ -334,7 +350,7 @@ class Renderer:
             c["tex"].write(np.column_stack([lut[:, :3] * a[:, None], a]).astype(np.float32)
                            .tobytes())
             c["key"] = key
-        return c["prog"], c["vao"], c["tex"], key
+        return c["prog"], vao, c["tex"], key
 
     def _begin_frame(self):
         """Bind and clear the framebuffer; premultiplied back-to-front "over" blending."""
@@ -391,8 +407,9 @@ class Renderer:
         self.prog["u_model"].value = 0 if model == "exponential" else 1
         self.prog["u_lut"].value = 0
         self.lut_texture.use(location=0)
+        vao = self._split_vao("composite", self.prog) if self._scalars_apart else self.vao
         if self._n_indices:
-            self.vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
+            vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
         if finish:
             ctx.finish()
 
@@ -417,8 +434,9 @@ class Renderer:
         prog["u_model"].value = 0 if model == "exponential" else 1
         prog["u_lut"].value = 0
         self.lut_texture.use(location=0)
+        vao = self._split_vao("perspective", prog) if self._scalars_apart else c["vao"]
         if self._n_indices:
-            c["vao"].render(moderngl.TRIANGLES, vertices=self._n_indices)
+            vao.render(moderngl.TRIANGLES, vertices=self._n_indices)
         if finish:
             self.ctx.finish()
 

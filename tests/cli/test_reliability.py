@@ -284,7 +284,7 @@ def test_unknown_tables_extra_and_type_errors(capsys, tmp_path, gl_context):
 
 def test_scene_key_registry_is_one_line_per_key():
     """The perspective issue adds keys as one entry each; every table has its checks."""
-    from slicer.scene import SCENE_KEYS, Scene
+    from slicer.scene import _FIELDS, SCENE_KEYS, Scene
     fields = set(Scene.__dataclass_fields__)
     for table, keys in SCENE_KEYS.items():
         if keys is None:
@@ -292,7 +292,8 @@ def test_scene_key_registry_is_one_line_per_key():
             continue
         for key, check in keys.items():
             assert callable(check)
-            assert table == "transfer" or key in fields or key == "cell_to_point", key
+            name = _FIELDS.get((table, key), key)
+            assert table == "transfer" or name in fields or key == "cell_to_point", key
 
 
 # --------------------------------------------------------------- warnings
