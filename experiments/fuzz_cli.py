@@ -217,6 +217,42 @@ def values_for(action):
     return STRINGS
 
 
+#: Values that are valid for most options of their kind (the "tame" draws).
+VALID = {"mesh": ["{ws}/in/tiny.off", "{ws}/in/tiny.vtu", "{ws}/in/scene.toml", "spx"],
+         "images": ["{ws}/in/a.png", "{ws}/in/b.png", "{ws}/out/existing.png"],
+         "outputs": ["{ws}/out/a.png", "{ws}/out/new/b.png", "{ws}/out/x.toml",
+                     "{ws}/out/s.npz", "{ws}/out/r.npy", "{ws}/out/existing.png",
+                     "{ws}/out/lod"],
+         "size": ["8x8", "6x4", "5", "12X7"], "background": ["#ffffff", "steelblue", "0,0.5,1"],
+         "level": ["0", "0.5", "high", "0,0.5"], "field": ["scalar", "s"],
+         "preset": ["viridis", "coolwarm"], "data_dir": ["{ws}/in"],
+         "name": ["default", "nosuch"]}
+NUMBER_CANDIDATES = ["1", "2", "3", "8", "0.5", "0.25", "30", "-45", "0", "1.5", "0,30"]
+
+
+def valid_values(action):
+    """Values likely to be accepted: the choices, the valid pools, or the number
+    candidates the option's own ``type`` accepts (so new options get in-range values)."""
+    import argparse as ap
+    if action.choices is not None and not isinstance(action.choices, dict):
+        return [str(c) for c in action.choices]
+    pool = values_for(action)
+    kind = {id(MESHES): "mesh", id(IMAGES): "images", id(OUTPUTS): "outputs", id(SIZES): "size",
+            id(COLORS): "background", id(LEVELS): "level", id(FIELDS): "field",
+            id(PRESETS): "preset", id(DIRS): "data_dir", id(NAMES): "name"}.get(id(pool))
+    if kind:
+        return VALID[kind]
+    out = []
+    for text in NUMBER_CANDIDATES:
+        try:
+            if action.type is not None:
+                action.type(text)
+            out.append(text)
+        except (ap.ArgumentTypeError, TypeError, ValueError, Exception):  # noqa: BLE001
+            pass
+    return out or pool
+
+
 def argv_strategy():
     """A hypothesis strategy of ``(argv, scene text)``, argv with ``{ws}`` placeholders."""
     from hypothesis import strategies as st
@@ -226,14 +262,16 @@ def argv_strategy():
     def draw(data_draw):
         path, p = data_draw(st.sampled_from(subs))
         pos, opts = options(p)
+        tame = data_draw(st.booleans())  # half the lines: likely-valid values, no mutations
+        pick = valid_values if tame else values_for
         argv = list(path)
         for a in pos:
             n = 1 if a.nargs in (None, 1) else 2 if a.nargs == 2 else data_draw(
                 st.integers(0, 2))
-            if data_draw(st.integers(0, 9)) == 0:
+            if not tame and data_draw(st.integers(0, 9)) == 0:
                 continue  # a missing argument
-            argv += [data_draw(st.sampled_from(values_for(a))) for _ in range(n)]
-        if data_draw(st.integers(0, 14)) == 0:
+            argv += [data_draw(st.sampled_from(pick(a))) for _ in range(n)]
+        if not tame and data_draw(st.integers(0, 14)) == 0:
             argv.append(data_draw(st.sampled_from(MESHES)))  # an extra argument
         chosen = data_draw(st.lists(st.sampled_from(opts), max_size=4, unique_by=id)) \
             if opts else []
@@ -244,11 +282,14 @@ def argv_strategy():
                 continue
             n = 2 if a.nargs == 2 else 1 if a.nargs in (None, 1, "?") else data_draw(
                 st.integers(0, 3))
-            if data_draw(st.integers(0, 19)) == 0:
+            if not tame and data_draw(st.integers(0, 19)) == 0:
                 n = max(0, n - 1)  # too few values
             argv.append(flag)
-            argv += [data_draw(st.sampled_from(values_for(a))) for _ in range(n)]
-        if data_draw(st.integers(0, 19)) == 0:
+            values = [data_draw(st.sampled_from(pick(a))) for _ in range(n)]
+            if tame and n == 2 and all(_NUMERIC.fullmatch(v) for v in values):
+                values.sort(key=float)  # NEAR <= FAR
+            argv += values
+        if not tame and data_draw(st.integers(0, 19)) == 0:
             argv.append(data_draw(st.sampled_from(["--bogus", "-z", "--", "--json=1", "-h"])))
         if data_draw(st.booleans()):
             if any("--json" in a.option_strings for a in opts):
@@ -306,6 +347,7 @@ def scene_strategy():
 
 # -------------------------------------------------------------- one run
 _TMP = re.compile(r"\.tmp\d+")
+_NUMERIC = re.compile(r"-?[0-9.]+")
 _PROGRESS = re.compile(r"\r|\d+%\||it/s|level/s")
 
 
