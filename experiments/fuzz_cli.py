@@ -80,7 +80,11 @@ EXTRA_KEYS = ["azimut", "zoom", "colour", "regoins", "view_angle", "projection",
 
 #: How often a subcommand is drawn, relative to the others' 4: ``demo`` always slices the
 #: embedded mesh at the Nyquist spacing (seconds a run), so it is drawn a quarter as often.
-WEIGHTS = {("demo",): 1}
+WEIGHTS = {("demo",): 1, ("sweep",): 1}
+
+#: Commands whose exit 1 may leave complete outputs: a sweep writes the combinations that
+#: succeeded (and its table) and fails for the others. Their files must be complete.
+WRITES_ON_FAILURE = {"sweep"}
 
 
 class FuzzTimeout(BaseException):
@@ -180,6 +184,10 @@ OUTPUTS = ["{ws}/out/a.png", "{ws}/out/new/b.png", "{ws}/out/x.toml", "{ws}/out/
            "{ws}/out/r.npy", "{ws}/out/existing.png", "{ws}/out/adir", "{ws}/out/afile/x.png",
            "{ws}/out/" + "n" * 300 + ".png", "", "{ws}/out/lod", "{ws}/out/afile",
            "{ws}/out/adir/"]
+VARY = ["view.azimuth=0,30", "slicing.regions=2,4", "image.size=8x8", "view.elevation=0:30:15",
+        "view.azimut=0", "veiw.azimuth=0", "view.azimuth=nan", "view.azimuth=abc",
+        "slicing.regions=0", "lod.level=0.5,low", "lod.level=1.5", "x", "=", "view.azimuth=",
+        "view.azimuth=0:999999:1", "mesh.source=spx,default", "transfer.unit_distance=0,1"]
 DIRS = ["{ws}/in", "{ws}/out/adir", "{ws}/in/missing", "{ws}/out/afile", "", "/dev/null"]
 OUTPUT_DESTS = {"out", "save_scene", "heatmap", "save_npy"}
 
@@ -192,8 +200,14 @@ def values_for(action):
         return [str(c) for c in action.choices] * 3 + ["bogus", ""]
     if dest in OUTPUT_DESTS:
         return OUTPUTS
-    if dest == "mesh":
+    if dest in ("mesh", "scene"):
         return MESHES
+    if dest == "vary":
+        return VARY
+    if dest == "scheduler":
+        return ["local", "local", "x", ""]  # a real address would wait 20 s for no one
+    if dest == "workers":
+        return ["0", "0", "0", "-1", "x", "1"]  # 1: a LocalCluster of one process
     if dest in ("reference", "test"):
         return IMAGES
     if dest == "data_dir":
@@ -226,7 +240,8 @@ VALID = {"mesh": ["{ws}/in/tiny.off", "{ws}/in/tiny.vtu", "{ws}/in/scene.toml", 
          "size": ["8x8", "6x4", "5", "12X7"], "background": ["#ffffff", "steelblue", "0,0.5,1"],
          "level": ["0", "0.5", "high", "0,0.5"], "field": ["scalar", "s"],
          "preset": ["viridis", "coolwarm"], "data_dir": ["{ws}/in"],
-         "name": ["default", "nosuch"]}
+         "name": ["default", "nosuch"],
+         "vary": ["view.azimuth=0,30", "slicing.regions=2,4", "view.elevation=0:30:15"]}
 NUMBER_CANDIDATES = ["1", "2", "3", "8", "0.5", "0.25", "30", "-45", "0", "1.5", "0,30"]
 
 
@@ -239,7 +254,8 @@ def valid_values(action):
     pool = values_for(action)
     kind = {id(MESHES): "mesh", id(IMAGES): "images", id(OUTPUTS): "outputs", id(SIZES): "size",
             id(COLORS): "background", id(LEVELS): "level", id(FIELDS): "field",
-            id(PRESETS): "preset", id(DIRS): "data_dir", id(NAMES): "name"}.get(id(pool))
+            id(PRESETS): "preset", id(DIRS): "data_dir", id(NAMES): "name",
+            id(VARY): "vary"}.get(id(pool))
     if kind:
         return VALID[kind]
     out = []
@@ -302,6 +318,10 @@ def argv_strategy():
             argv += ["--repeat", "1"]
         if path == ("demo",) and "--out" not in argv:
             argv += ["--out", "{ws}/out/demo"]
+        if "--workers" in flags and "--workers" not in argv:
+            argv += ["--workers", "0"]  # a sweep in this process, not a cluster per run
+        if "--vary" in flags and not any(a.startswith("image.size") for a in argv):
+            argv += ["--vary", "image.size=8x8"]
         scene = data_draw(scene_strategy())
         return argv, scene
     return draw()
@@ -381,7 +401,14 @@ def complete(path: Path) -> str | None:
                 [z[k] for k in z.files]
         elif head.startswith(b"\x93NUMPY"):
             np.load(path)
-        else:
+        elif path.suffix.lower() == ".json":
+            json.loads(path.read_text())
+        elif path.suffix.lower() == ".csv":
+            import csv
+            rows = list(csv.reader(io.StringIO(path.read_text())))
+            if not rows or any(len(r) != len(rows[0]) for r in rows):
+                return "rows of different lengths"
+        else:  # the only other text output is a scene (whatever its name)
             tomllib.loads(path.read_text())
     except Exception as exc:  # noqa: BLE001 - any failure is the finding
         return f"{type(exc).__name__}: {exc}"
@@ -458,9 +485,14 @@ def check(ws: Workspace, argv, timeout=60.0):
             problems.append(f"{len(errors)} error lines")
         if other:
             problems.append("stray stderr")
-        changed = set(after) ^ set(before) | {p for p in after if after[p] != before.get(p)}
-        if changed:
+        written = [p for p, h in after.items() if h not in ("dir", "other")
+                   and before.get(p) != h]  # files (an empty folder left is no partial file)
+        if written and argv[0] not in WRITES_ON_FAILURE:
             problems.append("output written on error")
+        for p in written if argv[0] in WRITES_ON_FAILURE else ():
+            why = complete(Path(p))
+            if why:
+                problems.append(f"incomplete output {Path(p).name}: {why}")
     if code == 0:
         if errors:
             problems.append("error line on success")

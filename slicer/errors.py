@@ -70,6 +70,11 @@ class LodError(SlicerError, ValueError):
     """Bad LoD parameters (reduction, level name, budget, weight) or inputs."""
 
 
+class SweepError(SlicerError, ValueError):
+    """A bad sweep specification (unknown key, empty range, wrong type) or an
+    unreachable scheduler."""
+
+
 class OptionError(SlicerError):
     """A command-line option, argument or parameter with a bad value (not a
     ``ValueError``, so that argparse passes it through instead of rewording it)."""

@@ -39,6 +39,9 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     [render]                      # (extra)
     opacity_model = "exponential" # or "vtk-image"
 
+    [lod]                         # (extra) decimate the slices first (lod.apply_lod)
+    level = 0.5                   # a reduction in [0, 1) or full|high|medium|low|lowest
+
     [time]                        # (a time series) one of:
     index = 0                     # the step's index
     value = 0.5                   # or a time: the last step at or before it
@@ -114,6 +117,7 @@ class Scene:
     time_index: int | None = None
     time_value: float | None = None
     transfer_range: str | None = None  # "step": a series' TF range per step
+    lod: float | str | None = None
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -279,6 +283,8 @@ class Scene:
             out["time"] = {"index": int(self.time_index)}
         elif self.time_value is not None:
             out["time"] = {"value": float(self.time_value)}
+        if self.lod is not None:
+            out["lod"] = {"level": self.lod}
         return {k: v for k, v in out.items() if v}
 
     def save(self, path) -> str:
@@ -536,11 +542,15 @@ SCENE_KEYS = {
         "index": _number(integer=True, lo=0),
         "value": _number(),
     },
+    "lod": {
+        "level": lambda v, name: _lod(v, name),
+    },
     "extra": None,
 }
 
 #: Keys whose :class:`Scene` field has another name.
-_FIELDS = {("time", "index"): "time_index", ("time", "value"): "time_value"}
+_FIELDS = {("time", "index"): "time_index", ("time", "value"): "time_value",
+           ("lod", "level"): "lod"}
 
 
 def _checked_values(d, where=""):
@@ -625,6 +635,19 @@ def _time_value(x, what):
     if not np.isfinite(v):
         raise SceneError(f"{what} must be finite, got {x!r}")
     return v
+
+
+def _lod(x, name="[lod] level"):
+    """``[lod] level``: a reduction in [0, 1) or a level name."""
+    from .constants import LOD_NAMED_LEVELS
+    if x is None:
+        return None
+    if isinstance(x, str) and x.strip().lower() in LOD_NAMED_LEVELS:
+        return x.strip().lower()
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0 <= x < 1:
+        raise SceneError(f"{name} must be a reduction in [0, 1) or one of "
+                         f"{', '.join(LOD_NAMED_LEVELS)}, got {x!r}")
+    return float(x)
 
 
 def _regions(x):
