@@ -73,3 +73,16 @@ class LodError(SlicerError, ValueError):
 class SweepError(SlicerError, ValueError):
     """A bad sweep specification (unknown key, empty range, wrong type) or an
     unreachable scheduler."""
+
+
+class OptionError(SlicerError):
+    """A command-line option, argument or parameter with a bad value (not a
+    ``ValueError``, so that argparse passes it through instead of rewording it)."""
+
+
+class StrictError(SlicerError):
+    """A warning turned into an error (``--strict``)."""
+
+
+class SlicerWarning(UserWarning):
+    """A warning of the toolkit (the CLI prints it as one ``slicer: warning:`` line)."""

@@ -1,7 +1,7 @@
 """Scene files: everything needed to reproduce an image, in TOML.
 
 Read with :mod:`tomllib`, written with ``tomli_w``. The layout (other tools
-write it; keep it exactly, extra keys are accepted)::
+write it; keep it exactly; their own keys go in ``[extra]``)::
 
     [mesh]
     source = "default"            # dataset name or path
@@ -50,12 +50,17 @@ write it; keep it exactly, extra keys are accepted)::
     index = 0                     # the step's index
     value = 0.5                   # or a time: the last step at or before it
 
+    [extra]                       # other tools' keys: never read, never warned about
+
 For a time series, ``range = "auto"`` is the field's range over every step, so
 colours mean the same in every frame (``docs/timeseries.md``).
 
 A missing table or key takes the dataset's default (``slicer.datasets.load_scene``)
 and then the toolkit's. Command-line options override the
-file (:meth:`Scene.override`).
+file (:meth:`Scene.override`). Every key is checked as it is read
+(:data:`slicer.scene_keys.SCENE_KEYS`, one line per key); an unknown table or key is a warning
+naming the closest known one (``did you mean 'azimuth'?``), an error with
+``slicer ... --strict``.
 """
 
 from __future__ import annotations
@@ -63,36 +68,22 @@ from __future__ import annotations
 import os
 import re
 import tomllib
-import warnings
 from dataclasses import dataclass, field as dc_field, replace
 
 import numpy as np
 
+from . import validate
 from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
     DEFAULT_REGIONS, DEFAULT_VIEW_ANGLE, PROJECTIONS
-from .conventions import CAMERA_REPLACES, camera_view, parse_camera_position, \
-    transfer_from_table, transfer_table
+from .conventions import CAMERA_REPLACES, camera_view, transfer_from_table, \
+    transfer_table
 from .errors import SceneError, SlicerError, ViewError
-from .files import atomic_write
-from .render.image import check_size
+from .files import atomic_write, input_problem
+from .scene_keys import _FIELDS, SCENE_KEYS, _regions, _time_index, _time_value, \
+    checked_values, parse_size
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
 
-__all__ = ["Scene", "SceneError"]
-
-
-_KNOWN = {
-    "mesh": {"source", "field", "cell_to_point"},
-    "view": {"direction", "view_up", "azimuth", "elevation", "parallel_scale", "focal_point",
-             "projection", "view_angle", "distance",
-             "camera_position"},
-    "image": {"size", "background"},
-    "transfer": None,  # validated by TransferFunction.from_dict
-    "slicing": {"method", "regions", "spacing", "clip", "bounds", "quality", "quality_p95",
-                "max_planes"},
-    "render": {"opacity_model"},
-    "time": {"index", "value"},
-    "lod": {"level"},
-}
+__all__ = ["Scene", "SceneError", "SCENE_KEYS", "parse_size"]
 
 
 @dataclass(frozen=True)
@@ -138,72 +129,43 @@ class Scene:
     # ------------------------------------------------------------ parsing
     @classmethod
     def from_dict(cls, d, *, path=None) -> "Scene":
-        """Parse the scene layout (a dict as :func:`tomllib.load` returns)."""
+        """Parse the scene layout (a dict as :func:`tomllib.load` returns).
+
+        Every key is checked by its entry in :data:`SCENE_KEYS` (type, range:
+        a :class:`SceneError` naming the table, the key, the value and what was
+        expected). An unknown table or key is ignored with a
+        :class:`~slicer.errors.SlicerWarning` naming the closest known one;
+        ``[extra]`` (other tools' keys) is never warned about.
+        """
         if not isinstance(d, dict):
             raise SceneError("a scene must be a table")
         where = f"{path}: " if path else ""
-        for table, value in d.items():
-            if table not in _KNOWN:
-                warnings.warn(f"{where}ignoring unknown scene table [{table}]", stacklevel=2)
-                continue
-            if not isinstance(value, dict):
-                raise SceneError(f"{where}[{table}] must be a table")
-            keys = _KNOWN[table]
-            if keys is not None and set(value) - keys:
-                warnings.warn(f"{where}ignoring unknown keys in [{table}]: "
-                              f"{', '.join(sorted(set(value) - keys))}", stacklevel=2)
-        m, v, im = d.get("mesh", {}), d.get("view", {}), d.get("image", {})
-        sl, rd, tm = d.get("slicing", {}), d.get("render", {}), d.get("time", {})
-        transfer, transfer_range = d.get("transfer"), None
-        rng = transfer.get("range") if isinstance(transfer, dict) else None
-        if isinstance(rng, str) and rng.strip().lower() not in ("auto", "step"):
-            raise SceneError(f"{where}transfer.range must be 'auto', [lo, hi] or 'step', "
-                             f"got {rng!r}")
-        if isinstance(transfer, dict) and transfer.get("range") == "step":
-            transfer, transfer_range = dict(transfer, range="auto"), "step"
-            if set(transfer) == {"range"}:  # only the range: the dataset's or default TF
-                transfer = None
-        ld = d.get("lod", {})
-        try:
-            kw = dict(
-                source=str(m.get("source", "default")),
-                field=_opt(m.get("field"), str),
-                direction=_vec(v.get("direction"), 3, "view.direction"),
-                view_up=_vec(v.get("view_up"), 3, "view.view_up"),
-                azimuth=_opt(v.get("azimuth"), float),
-                elevation=_opt(v.get("elevation"), float),
-                parallel_scale=_auto(v.get("parallel_scale"), float),
-                focal_point=_auto(v.get("focal_point"), lambda x: _vec(x, 3,
-                                                                      "view.focal_point")),
-                projection=_opt(v.get("projection"), str),
-                view_angle=_opt(v.get("view_angle"), _number("view.view_angle")),
-                distance=_auto(v.get("distance"), _number("view.distance")),
-                size=_size(im.get("size")),
-                background=_vec(im.get("background"), 3, "image.background"),
-                camera_position=_opt(v.get("camera_position"), _camera_position),
-                transfer=(transfer_from_table(transfer, path and os.path.dirname(
-                    os.path.abspath(path))) if transfer is not None else None),
-                transfer_range=transfer_range,
-                time_index=_time_index(tm.get("index"), "time.index"),
-                time_value=_time_value(tm.get("value"), "time.value"),
-                method=_opt(sl.get("method"), str),
-                regions=_regions(sl.get("regions")),
-                spacing=_opt(sl.get("spacing"), float),
-                clip=_vec(sl.get("clip"), 2, "slicing.clip"),
-                bounds=_opt(sl.get("bounds"), lambda b: tuple(float(x) for x in b)),
-                opacity_model=_opt(rd.get("opacity_model"), str),
-                quality=sl.get("quality"), quality_p95=sl.get("quality_p95"),
-                max_planes=sl.get("max_planes"),
-                lod=_lod(ld.get("level")),
-            )
-        except (SceneError, TransferFunctionError) as exc:
-            if where:
-                raise type(exc)(f"{where}{exc}") from None
-            raise
-        except (TypeError, ValueError) as exc:
-            raise SceneError(f"{where}{exc}") from None
+        values = checked_values(d, where)
+        fields = {f.name for f in cls.__dataclass_fields__.values()}
+        kw, tf = {}, {}
+        for (table, key), value in values.items():
+            if table == "transfer":
+                tf[key] = value
+            else:
+                name = _FIELDS.get((table, key), key)
+                if name in fields:
+                    kw[name] = value
+        kw["source"] = kw.get("source", "default")
+        if tf.get("range") == "step":  # a series' range per step: the TF's range is "auto"
+            kw["transfer_range"], tf["range"] = "step", None
+        step_only = kw.get("transfer_range") == "step" and set(tf) == {"range"}
+        if "transfer" in d and not step_only:  # only range = "step": the dataset's or default TF
+            try:
+                kw["transfer"] = transfer_from_table(
+                    tf, path and os.path.dirname(os.path.abspath(path)))
+            except (TransferFunctionError, ViewError) as exc:
+                msg = str(exc)
+                raise TransferFunctionError(
+                    f"{where}{msg if msg.startswith('[transfer]') else '[transfer] ' + msg}"
+                ) from None
         scene = cls(**kw, path=None if path is None else os.fspath(path))
-        both = [k for k in ("direction", "view_up", "focal_point") if k in v]
+        view = d.get("view", {})
+        both = [k for k in ("direction", "view_up", "focal_point") if k in view]
         if scene.camera_position is not None and both:
             raise SceneError(f"{where}[view] camera_position replaces {', '.join(both)}: "
                              "give one or the other")
@@ -216,26 +178,26 @@ class Scene:
             raise SceneError(f"{where}[slicing] takes one of regions, spacing or bounds, "
                              f"got {', '.join(given)}")
         if self.opacity_model is not None and self.opacity_model not in OPACITY_MODELS:
-            raise SceneError(f"{where}render.opacity_model must be one of "
+            raise SceneError(f"{where}[render] opacity_model must be one of "
                              f"{', '.join(OPACITY_MODELS)}, got {self.opacity_model!r}")
         if self.background is not None and not all(0 <= c <= 1 for c in self.background):
-            raise SceneError(f"{where}image.background must be three values in [0, 1]")
+            raise SceneError(f"{where}[image] background must be three values in [0, 1], "
+                             f"got {list(self.background)}")
         if self.clip is not None and not self.clip[0] <= self.clip[1]:
-            raise SceneError(f"{where}slicing.clip must be [near, far] with near <= far")
+            raise SceneError(f"{where}[slicing] clip must be [near, far] with near <= far, "
+                             f"got {list(self.clip)}")
         if self.projection is not None and self.projection not in PROJECTIONS:
-            raise SceneError(f"{where}view.projection must be one of {', '.join(PROJECTIONS)}, "
-                             f"got {self.projection!r}")
-        if self.view_angle is not None and not 0 < self.view_angle < 180:
-            raise SceneError(f"{where}view.view_angle must be in (0, 180) degrees, "
-                             f"got {self.view_angle}")
-        if self.distance not in (None, "auto") and not (np.isfinite(self.distance)
-                                                        and self.distance > 0):
-            raise SceneError(f"{where}view.distance must be positive or \"auto\", "
-                             f"got {self.distance}")
+            raise SceneError(f"{where}[view] projection must be one of "
+                             f"{', '.join(PROJECTIONS)}, got {self.projection!r}")
+        if self.view_angle is not None:
+            validate.number(self.view_angle, f"{where}[view] view_angle", lo=0, hi=180,
+                            lo_open=True, hi_open=True, error=SceneError)
+        if self.distance not in (None, "auto"):
+            validate.positive(self.distance, f"{where}[view] distance", error=SceneError)
         if self.time_index is not None and self.time_value is not None:
             raise SceneError(f"{where}[time] takes one of index or value, got both")
         if self.transfer_range not in (None, "step"):
-            raise SceneError(f"{where}transfer.range must be 'auto', [lo, hi] or 'step', "
+            raise SceneError(f"{where}[transfer] range must be 'auto', 'step' or [lo, hi], "
                              f"got {self.transfer_range!r}")
         self._validate_quality(where, given)
 
@@ -247,8 +209,8 @@ class Scene:
                              f"target, not both")
         try:
             for k in targets:
-                check_target(getattr(self, k), f"slicing.{k}")
-            check_max_planes(self.max_planes, "slicing.max_planes")
+                check_target(getattr(self, k), f"[slicing] {k}")
+            check_max_planes(self.max_planes, "[slicing] max_planes")
         except SlicerError as exc:
             raise SceneError(f"{where}{exc}") from None
 
@@ -256,11 +218,16 @@ class Scene:
     def load(cls, path) -> "Scene":
         """Read a TOML scene file; a relative mesh path is taken relative to the file."""
         path = os.fspath(path)
+        problem = input_problem(path, "a scene file")
+        if problem:
+            raise SceneError(f"{path}: {problem.replace('no such file', 'no such scene file')}")
         try:
             with open(path, "rb") as f:
                 d = tomllib.load(f)
         except tomllib.TOMLDecodeError as exc:
             raise SceneError(f"{path}: not valid TOML: {exc}") from None
+        except UnicodeDecodeError:
+            raise SceneError(f"{path}: not a scene file: not UTF-8 text (TOML)") from None
         scene = cls.from_dict(d, path=path)
         src = scene.source
         if not os.path.isabs(src) and not os.path.exists(src):
@@ -474,120 +441,3 @@ def _compact_arrays(text):
         return "[" + ", ".join(items) + "]"
     out = _INNER_ARRAY.sub(inline, text)
     return out if tomllib.loads(out) == tomllib.loads(text) else text
-
-
-# ------------------------------------------------------------------ parsing
-def _opt(x, conv):
-    return None if x is None else conv(x)
-
-
-def _auto(x, conv):
-    """None for a missing or "auto" entry (the two mean the same), else ``conv(x)``."""
-    if x is None or (isinstance(x, str) and x.strip().lower() == "auto"):
-        return None
-    return conv(x)
-
-
-def _camera_position(x):
-    try:
-        return parse_camera_position(x)
-    except ViewError as exc:
-        raise SceneError(f"[view] {exc}") from None
-
-
-def _number(what):
-    """A converter to float that names the key when it fails."""
-    def conv(x):
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise SceneError(f"{what} must be a number, got {x!r}")
-        return float(x)
-    return conv
-
-
-def _vec(x, n, what):
-    if x is None:
-        return None
-    try:
-        v = tuple(float(c) for c in x)
-    except (TypeError, ValueError):
-        raise SceneError(f"{what} must be {n} numbers, got {x!r}") from None
-    if len(v) != n or not all(np.isfinite(v)):
-        raise SceneError(f"{what} must be {n} finite numbers, got {x!r}")
-    return v
-
-
-def _size(x):
-    if x is None:
-        return None
-    if isinstance(x, str):
-        x = parse_size(x)
-    return check_size(x, SceneError, "image.size")
-
-
-def parse_size(text) -> tuple[int, int]:
-    """``"WxH"`` (or a single ``"N"`` for a square) -> (width, height)."""
-    s = str(text).lower().replace(" ", "")
-    m = re.fullmatch(r"(-?[0-9]+)(?:x(-?[0-9]+))?", s)  # ASCII digits only: no 1_0, no '١٢'
-    if not m:
-        raise SceneError(f"image size must look like 512x512, got {text!r}")
-    w = int(m.group(1))
-    h = int(m.group(2)) if m.group(2) is not None else w
-    if w < 1 or h < 1:
-        raise SceneError(f"image size must be positive, got {text!r}")
-    return w, h
-
-
-def _time_index(x, what):
-    """A step index (None when not given); ``what`` names the key or option."""
-    if x is None:
-        return None
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) and not (
-            isinstance(x, float) and x.is_integer()):
-        raise SceneError(f"{what} must be a step index (an integer), got {x!r}")
-    if int(x) < 0:
-        raise SceneError(f"{what} must be at least 0, got {int(x)}")
-    return int(x)
-
-
-def _time_value(x, what):
-    """A time (None when not given); ``what`` names the key or option."""
-    if x is None:
-        return None
-    if isinstance(x, bool):
-        raise SceneError(f"{what} must be a number, got {x!r}")
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise SceneError(f"{what} must be a number, got {x!r}") from None
-    if not np.isfinite(v):
-        raise SceneError(f"{what} must be finite, got {x!r}")
-    return v
-
-
-def _lod(x):
-    """``[lod] level``: a reduction in [0, 1) or a level name."""
-    from .constants import LOD_NAMED_LEVELS
-    if x is None:
-        return None
-    if isinstance(x, str) and x.strip().lower() in LOD_NAMED_LEVELS:
-        return x.strip().lower()
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0 <= x < 1:
-        raise SceneError(f"lod.level must be a reduction in [0, 1) or one of "
-                         f"{', '.join(LOD_NAMED_LEVELS)}, got {x!r}")
-    return float(x)
-
-
-def _regions(x):
-    if x is None:
-        return None
-    if isinstance(x, str):
-        if x.strip().lower() == "nyquist":
-            return "nyquist"
-        try:
-            return int(x)
-        except ValueError:
-            raise SceneError(f"slicing.regions must be an integer or 'nyquist', "
-                             f"got {x!r}") from None
-    if isinstance(x, bool) or not float(x).is_integer():
-        raise SceneError(f"slicing.regions must be an integer or 'nyquist', got {x!r}")
-    return int(x)

@@ -269,7 +269,7 @@ def test_absurd_targets_through_every_door(small, tmp_path):
                {"quality": 1, "max_planes": 2}):
         with pytest.raises(SlicerError):
             _soft(small, view, None, **kw)
-    with pytest.raises(SceneError, match="slicing.quality"):
+    with pytest.raises(SceneError, match=r"\[slicing\] quality must be"):
         slicer.Scene.from_dict({"slicing": {"quality": -1}})
     with pytest.raises(SceneError, match="not both"):
         slicer.Scene.from_dict({"slicing": {"quality": 1, "regions": 32}})
@@ -325,9 +325,9 @@ def test_cli_ceiling_note_and_errors(capsys):
                 ["--adaptive"], ["--quality", "1", "--max-planes", "1"]):
         code, _, err = _cli(capsys, *bad)
         assert code == 1 and err.startswith("slicer: error:") and err.count("\n") == 1, bad
-    with pytest.raises(SystemExit) as e:
-        _cli(capsys, "--quality", "abc")
-    assert e.value.code == 2
+    code, _, err = _cli(capsys, "--quality", "abc")  # a usage error: one line, exit 2
+    assert code == 2 and err.startswith("slicer: error: argument --quality") \
+        and err.count("\n") == 1
 
 
 def test_factor_matches_classical_limits():

@@ -236,12 +236,13 @@ def test_scenes_without_projection_keys_write_none():
 
 
 @pytest.mark.parametrize("text, match", [
-    ('projection = "fisheye"', "view.projection must be one of parallel, perspective"),
-    ("view_angle = 180.0", r"view.view_angle must be in \(0, 180\)"),
-    ("view_angle = 0", r"view.view_angle must be in \(0, 180\)"),
-    ('view_angle = "wide"', "view.view_angle must be a number"),
-    ("distance = -2.0", 'view.distance must be positive or "auto"'),
-    ('distance = "far"', "view.distance must be a number"),
+    ('projection = "fisheye"', r"\[view\] projection must be one of parallel, perspective, "
+                               "got 'fisheye'"),
+    ("view_angle = 180.0", r"\[view\] view_angle must be a number in \(0, 180\), got 180.0"),
+    ("view_angle = 0", r"\[view\] view_angle must be a number in \(0, 180\), got 0"),
+    ('view_angle = "wide"', r"\[view\] view_angle must be a number in \(0, 180\), got 'wide'"),
+    ("distance = -2.0", r"\[view\] distance must be positive or 'auto', got -2.0"),
+    ('distance = "far"', r"\[view\] distance must be positive or 'auto', got 'far'"),
 ])
 def test_bad_projection_keys_raise_clear_errors(tmp_path, text, match):
     p = tmp_path / "bad.toml"
@@ -279,4 +280,5 @@ def test_cli_projection_errors_are_one_line(capsys):
     assert rc == 1 and out.err.strip().count("\n") == 0
     assert "--view-angle applies to perspective views" in out.err
     rc, out = _run(capsys, "reference", "default", "--view-angle", "200", "--size", "8x8")
-    assert rc == 1 and "view_angle must be in (0, 180)" in out.err
+    assert rc == 1
+    assert out.err == "slicer: error: --view-angle must be a number in (0, 180), got 200\n"

@@ -27,15 +27,17 @@ def dataset_arrays(data, *, source=None, cell_to_point=False):
 
     source = source or "arrays"
     path = None if source == "arrays" else source
+    if isinstance(data, pv.MultiBlock):  # .vtm, .pvd, EnSight, Exodus: one dataset
+        data = data.combine()
     if not isinstance(data, pv.DataSet):
         try:
             data = pv.wrap(data)
         except Exception:
             raise MeshError(f"cannot use {type(data).__name__} as a mesh", path=None) from None
-        if data is None or not isinstance(data, (pv.DataSet, pv.MultiBlock)):
-            raise MeshError("not a pyvista/VTK dataset")
-    if isinstance(data, pv.MultiBlock):
-        data = data.combine()
+        if isinstance(data, pv.MultiBlock):
+            data = data.combine()
+        if data is None or not isinstance(data, pv.DataSet):
+            raise MeshError("not a pyvista/VTK dataset", path=path)
     if data.n_points == 0 or data.n_cells == 0:
         raise MeshError("mesh is empty: no points or no cells", path=path)
     if cell_to_point and data.cell_data:

@@ -28,6 +28,9 @@ def read_dataset(path):
         check_legacy_vtk(path)
     elif path.suffix.lower() in XML_SUFFIXES:
         check_vtk_xml(path)
+    elif path.suffix.lower() == ".inp":
+        from .ucd import check_avs_ucd
+        check_avs_ucd(path)
     import pyvista as pv
     try:
         with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:

@@ -147,7 +147,8 @@ def test_render_time_options_and_the_time_table(capsys, tmp_path):
     bad.write_text(f'[mesh]\nsource = "{path}"\n[time]\nindex = 1\nvalue = 0.5\n')
     assert "[time] takes one of index or value" in error_line(capsys, "render", bad)
     bad.write_text(f'[mesh]\nsource = "{path}"\n[time]\nindex = "two"\n')
-    assert "time.index must be a step index" in error_line(capsys, "render", bad)
+    assert "[time] index must be an integer at least 0, got 'two'" in error_line(capsys, "render",
+                                                                              bad)
 
 
 def test_transfer_range_all_and_step(capsys, tmp_path):

@@ -119,10 +119,11 @@ def test_lod_level_is_a_scene_key():
 
 
 @pytest.mark.parametrize("vary, match", [
-    (["view.azimut=0,1"], r"unknown keys in \[view\]: azimut"),
-    (["veiw.azimuth=0"], r"unknown scene table \[veiw\]"),
+    (["view.azimut=0,1"], r"unknown key 'azimut' in \[view\] has no effect; did you mean "
+                          r"'azimuth'\?"),
+    (["veiw.azimuth=0"], r"unknown table \[veiw\] has no effect; did you mean \[view\]\?"),
     (["view.azimuth=abc"], "view.azimuth=abc"),
-    (["slicing.regions=1.5"], "integer or 'nyquist'"),
+    (["slicing.regions=1.5"], r"an integer in \[1, 10000000\] or 'nyquist'"),
     (["image.size=big"], "512x512"),
     (["view.direction=[1,2]"], "3 finite numbers"),
     (["mesh.cell_to_point=true"], "not a key the scene keeps"),
