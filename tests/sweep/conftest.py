@@ -4,7 +4,7 @@ import pytest
 
 
 @pytest.fixture(scope="session")
-def cluster(gl_context):
+def cluster(gl_available):
     """(LocalCluster, Client): 2 worker processes, one thread each; a task may lose
     its worker once (``allowed-failures`` 1) before it is recorded as failed."""
     dask = pytest.importorskip("dask")
