@@ -228,6 +228,30 @@ SLICING_PEAK_BYTES_PER_PAIR = 130
 #: default mesh written as .off.
 OFF_PEAK_BYTES_PER_FILE_BYTE = 25
 
+#: Working memory of a streamed window (:mod:`slicer.render.stream`) per cut
+#: tet-plane pair: the slicing peak (:data:`SLICING_PEAK_BYTES_PER_PAIR`), the
+#: float32/uint32 arrays uploaded and the GL driver's copy of them.
+STREAM_BYTES_PER_PAIR = 200
+
+#: ... and per tet of a window: its tets, tet edges and local edge ends as the
+#: kernel takes them (intp) and the kernel's per-tet arrays.
+STREAM_BYTES_PER_TET = 160
+
+#: ``--memory-budget auto``: this share of the memory available, but no more
+#: than :data:`STREAM_AUTO_MESH_FACTOR` times the mesh's own arrays (at least
+#: :data:`STREAM_AUTO_FLOOR`), so that a streamed frame stays within a constant
+#: factor of the mesh.
+STREAM_AUTO_FRACTION = 0.25
+STREAM_AUTO_MESH_FACTOR = 0.4
+STREAM_AUTO_FLOOR = 512_000_000
+
+#: Most tet-plane pairs one streamed render slices (about 1.3 TB of slices,
+#: hours here): more is refused with the ways out.
+STREAM_MAX_PAIRS = 20_000_000_000
+
+#: Progress bars (tqdm, on stderr) appear for steps that take longer than this.
+PROGRESS_DELAY_S = 2.0
+
 #: Host bytes per pixel of one GL frame: the float32 RGBA renderbuffer (llvmpipe
 #: keeps it in host memory), the read-back bytes and the flipped float32 copy.
 FRAME_BYTES_PER_PIXEL = 48

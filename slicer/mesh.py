@@ -14,15 +14,16 @@ from typing import Mapping
 import numpy as np
 
 from .constants import DEGENERATE_VOLUME_RTOL
+from .edge_table import LOCAL_EDGES, blocks, edge_table, index_dtype
 from .errors import FieldError, MeshError
 
-#: The six edges of a tetrahedron as pairs of local vertex indices. The order
-#: is fixed: column ``j`` of :attr:`TetMesh.tet_edges` is edge ``LOCAL_EDGES[j]``.
-LOCAL_EDGES = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)], dtype=np.int64)
+#: (Re-exported) the six edges of a tetrahedron as pairs of local vertex indices:
+#: column ``j`` of :attr:`TetMesh.tet_edges` is edge ``LOCAL_EDGES[j]``.
+LOCAL_EDGES = LOCAL_EDGES
 
 
 def signed_volumes(points, tets):
-    """Signed volume of each tetrahedron.
+    """Signed volume of each tetrahedron (in blocks of tets: no (m, 4, 3) temporary).
 
     Parameters
     ----------
@@ -34,11 +35,52 @@ def signed_volumes(points, tets):
     volumes : (m,) float
         ``det[b - a, c - a, d - a] / 6``; positive for positively oriented tets.
     """
-    p = points[tets]
-    a = p[:, 1] - p[:, 0]
-    b = p[:, 2] - p[:, 0]
-    c = p[:, 3] - p[:, 0]
-    return np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    tets = np.asarray(tets)
+    out = np.empty(len(tets))
+    for s, e in blocks(len(tets)):
+        p = points[tets[s:e]]
+        a = p[:, 1] - p[:, 0]
+        b = p[:, 2] - p[:, 0]
+        c = p[:, 3] - p[:, 0]
+        out[s:e] = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    return out
+
+
+def _longest_edges(points, tets):
+    """(m,) float64: length of each tet's longest edge (in blocks)."""
+    out = np.zeros(len(tets))
+    for s, e in blocks(len(tets)):
+        p = points[tets[s:e]]
+        longest = out[s:e]
+        for i, j in LOCAL_EDGES:
+            np.maximum(longest, np.linalg.norm(p[:, j] - p[:, i], axis=1), out=longest)
+    return out
+
+
+def _out_of_range(t, n):
+    """Ids of the cells of ``t`` that index outside ``[0, n)`` (in blocks)."""
+    bad = [np.flatnonzero((t[s:e].min(axis=1) < 0) | (t[s:e].max(axis=1) >= n)) + s
+           for s, e in blocks(len(t))]
+    return np.concatenate(bad).astype(np.int64)
+
+
+def _check_cells(points, t, drop_invalid):
+    """Per block of cells: ids of the cells that repeat a vertex and of the
+    zero-volume ones (among the others), and the negatively oriented mask."""
+    repeated, degenerate = [], []
+    neg = np.zeros(len(t), bool)
+    for s, e in blocks(len(t)):
+        tb = t[s:e]
+        st = np.sort(tb, axis=1)
+        rep = (st[:, 1:] == st[:, :-1]).any(axis=1)
+        vol = signed_volumes(points, tb)
+        longest = _longest_edges(points, tb)
+        deg = ~rep & (np.abs(vol) <= DEGENERATE_VOLUME_RTOL * longest ** 3)
+        repeated.append(np.flatnonzero(rep) + s)
+        degenerate.append(np.flatnonzero(deg) + s)
+        neg[s:e] = vol < 0
+    return (np.concatenate(repeated).astype(np.int64),
+            np.concatenate(degenerate).astype(np.int64), neg)
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,8 +94,9 @@ class TetMesh:
     ----------
     points : (n, 3) float64
         Vertex positions, world units.
-    tets : (m, 4) int64
-        Vertex indices of each tetrahedron, positively oriented.
+    tets : (m, 4) int32 or int64
+        Vertex indices of each tetrahedron, positively oriented: int32 when the
+        point ids fit (:func:`~slicer.edge_table.index_dtype`), else int64.
     fields : mapping of str to (n,) float64
         Named scalar point fields (read-only arrays).
     n_degenerate : int
@@ -123,27 +166,20 @@ class TetMesh:
                 t = t.astype(np.int64)
             else:
                 raise MeshError(f"tet indices must be integers, got dtype {t.dtype}", path=path)
-        t = np.ascontiguousarray(t, dtype=np.int64)
-        out = np.flatnonzero(((t < 0) | (t >= len(pts))).any(axis=1))
+        out = _out_of_range(t, len(pts))
         if out.size:
             raise MeshError(f"{out.size} cells index points outside [0, {len(pts) - 1}]",
                             cells=out, path=path)
+        given = t
+        t = np.ascontiguousarray(t, dtype=index_dtype(len(pts)))  # int32 when it fits
 
-        st = np.sort(t, axis=1)
-        repeated = np.flatnonzero((st[:, 1:] == st[:, :-1]).any(axis=1))
+        repeated, degenerate, neg = _check_cells(pts, t, drop_invalid)
         keep = np.ones(len(t), bool)
         if repeated.size:
             if not drop_invalid:
                 raise MeshError(f"{repeated.size} cells repeat a vertex (pass drop_invalid=True "
                                 "to drop them)", cells=repeated, path=path)
             keep[repeated] = False
-
-        vol = signed_volumes(pts, t)
-        p = pts[t]
-        longest = np.zeros(len(t))
-        for i, j in LOCAL_EDGES:
-            longest = np.maximum(longest, np.linalg.norm(p[:, j] - p[:, i], axis=1))
-        degenerate = np.flatnonzero(keep & (np.abs(vol) <= DEGENERATE_VOLUME_RTOL * longest ** 3))
         if degenerate.size:
             if not drop_degenerate:
                 raise MeshError(f"{degenerate.size} cells have zero volume", cells=degenerate,
@@ -158,12 +194,12 @@ class TetMesh:
                           f"{repeated.size if drop_invalid else 0} invalid cells "
                           f"of {len(t)}", stacklevel=2)
             t = t[keep]
-            vol = vol[keep]
-        if orient:
-            neg = vol < 0
-            if neg.any():
+            neg = neg[keep]
+        if orient and neg.any():
+            if t is given:
                 t = t.copy()
-                t[neg, 2], t[neg, 3] = t[neg, 3].copy(), t[neg, 2].copy()
+            t[neg, 2], t[neg, 3] = t[neg, 3].copy(), t[neg, 2].copy()
+        del neg, keep
 
         flds = {}
         for name, values in (fields or {}).items():
@@ -232,40 +268,42 @@ class TetMesh:
 
     # ---------------------------------------------------------- derived data
     @cached_property
-    def _edge_table(self):
-        m = len(self.tets)
-        a = self.tets[:, LOCAL_EDGES[:, 0]]
-        b = self.tets[:, LOCAL_EDGES[:, 1]]
-        lo = np.minimum(a, b).ravel()
-        hi = np.maximum(a, b).ravel()
-        key = lo * np.int64(self.n_points) + hi
-        uniq, inverse = np.unique(key, return_inverse=True)
-        edges = np.stack([uniq // self.n_points, uniq % self.n_points], axis=1)
-        tet_edges = inverse.reshape(m, 6).astype(np.int64)
-        edges.flags.writeable = False
-        tet_edges.flags.writeable = False
-        return edges, tet_edges
+    def edge_table(self):
+        """The mesh's :class:`~slicer.edge_table.EdgeTable` (built once: without a
+        sort for structured grids, ``docs/performance.md``)."""
+        return edge_table(self.tets, self.n_points)
 
     @property
     def edges(self) -> np.ndarray:
-        """(e, 2) int64: unique edges, ``edges[:, 0] < edges[:, 1]``, sorted."""
-        return self._edge_table[0]
+        """(e, 2) int: unique edges, ``edges[:, 0] < edges[:, 1]``, sorted (int32
+        when the point ids fit, else int64)."""
+        return self.edge_table.edges
 
     @property
     def tet_edges(self) -> np.ndarray:
-        """(m, 6) int64: the edge id of each tet's local edge ``LOCAL_EDGES[j]``."""
-        return self._edge_table[1]
+        """(m, 6) int: the edge id of each tet's local edge ``LOCAL_EDGES[j]`` (int32
+        when the edge ids fit, else int64)."""
+        return self.edge_table.tet_edges()
 
     @cached_property
     def edge_lengths(self) -> np.ndarray:
         """(e,) float64: Euclidean length of every edge."""
         e = self.edges
-        return np.linalg.norm(self.points[e[:, 1]] - self.points[e[:, 0]], axis=1)
+        out = np.empty(len(e))
+        for s, t in blocks(len(e)):
+            out[s:t] = np.linalg.norm(self.points[e[s:t, 1]] - self.points[e[s:t, 0]], axis=1)
+        return out
 
     @property
     def e_min(self) -> float:
         """Length of the shortest edge of the (kept) cells: the paper's e_min."""
-        return float(self.edge_lengths.min())
+        if "edge_lengths" in self.__dict__:
+            return float(self.edge_lengths.min())
+        e, best = self.edges, np.inf
+        for s, t in blocks(len(e)):
+            d = np.linalg.norm(self.points[e[s:t, 1]] - self.points[e[s:t, 0]], axis=1)
+            best = min(best, float(d.min()))
+        return best
 
     @cached_property
     def used_points(self) -> np.ndarray:

@@ -23,7 +23,8 @@ from .pyvista import from_pyvista, read_pyvista, to_pyvista
 __all__ = ["load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets"]
 
 
-def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, **kwargs) -> TetMesh:
+def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, stride=1,
+              **kwargs) -> TetMesh:
     """Load a tetrahedral mesh.
 
     Parameters
@@ -36,17 +37,26 @@ def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, **kwarg
         Convert cell data to point data (VTK's ``cell_data_to_point_data``).
     data_dir : str, optional
         Data directory for dataset names (default: ``$SLICER_DATA``).
+    stride : int
+        Structured grids (ImageData, RectilinearGrid, StructuredGrid, PLOT3D,
+        the ``huge`` dataset): keep every ``stride``-th point along each axis.
     **kwargs
         Passed to the format's reader (e.g. ``tets_per_hex=6`` for PLOT3D).
     """
+    from .structured import check_stride
+    stride = check_stride(stride)
+    if stride != 1:
+        kwargs["stride"] = stride
     if isinstance(source, TetMesh):
+        if stride != 1:
+            raise MeshError("stride applies to structured grids, not to a TetMesh")
         mesh = source
     elif isinstance(source, (str, os.PathLike)) and not _looks_like_path(source):
         mesh = datasets.load_dataset(str(source), data_dir=data_dir, field=field, **kwargs)
     elif isinstance(source, (str, os.PathLike)):
         mesh = load_file(source, cell_to_point=cell_to_point, field=field, **kwargs)
     else:
-        mesh = from_pyvista(source, cell_to_point=cell_to_point)
+        mesh = from_pyvista(source, cell_to_point=cell_to_point, stride=stride)
     if field is not None:
         mesh.field(field)
     return mesh
@@ -72,7 +82,7 @@ def load_file(path, *, cell_to_point=False, field=None, **kwargs) -> TetMesh:
         raise MeshError("is a directory, not a mesh file", path=path)
     reader = reader_for(path)
     if reader is None:
-        return read_pyvista(path, cell_to_point=cell_to_point)
+        return read_pyvista(path, cell_to_point=cell_to_point, **kwargs)
     if field is not None and "field" in inspect.signature(reader).parameters:
         kwargs["field"] = field
     return reader(path, **kwargs)

@@ -2,8 +2,9 @@
 ``vtkMultiBlockPLOT3DReader``, with the scalar fields VTK derives from the Q
 file (Density, Pressure, VelocityMagnitude, ...) selectable by name, and every
 hexahedron split into 5 tetrahedra (VTK's alternating, conforming
-decomposition: ``pyvista.StructuredGrid.triangulate``) or 6 (Kuhn split along
-the v0-v6 diagonal, ``tets_per_hex=6``).
+decomposition, done in NumPy by :func:`.structured.hex_split`) or 6 (Kuhn
+split along the v0-v6 diagonal, ``tets_per_hex=6``); ``stride=K`` keeps every
+K-th grid point along each axis.
 
 Every malformed input raises :class:`~slicer.errors.MeshError` naming the file.
 Files are validated (header dimensions against the file size, record
@@ -25,10 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..edge_table import blocks, index_dtype
 from ..errors import FieldError, MeshError
+from ..memory import check_fits
 from ..mesh import TetMesh
 from ._files import stat_file
-from .structured import structured_tets
+from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
 
 #: VTK's PLOT3D function codes of the scalar fields it derives from a Q file
 #: (``vtkMultiBlockPLOT3DReader::AddFunction``). Density and StagnationEnergy
@@ -329,7 +332,7 @@ def write_plot3d(xyz_path, q_path, dims, xyz, q, properties=(0.0, 0.0, 0.0, 0.0)
 
 
 def read_plot3d(xyz_path, q_path=None, *, field=None, fields=None, tets_per_hex=5,
-                weld_seams=True, cache=True, **extra) -> TetMesh:
+                weld_seams=True, cache=True, stride=1, **extra) -> TetMesh:
     """Read a PLOT3D grid + solution as a tetrahedral mesh, through VTK.
 
     Parameters
@@ -356,6 +359,8 @@ def read_plot3d(xyz_path, q_path=None, *, field=None, fields=None, tets_per_hex=
     cache : bool
         Keep the mesh in the per-process cache (keyed on path, mtime, size and
         options).
+    stride : int
+        Keep every ``stride``-th grid point along each axis (1: all).
     **extra
         Any other option raises a :class:`MeshError` naming it.
 
@@ -368,7 +373,8 @@ def read_plot3d(xyz_path, q_path=None, *, field=None, fields=None, tets_per_hex=
     xyz_path = Path(xyz_path)
     if extra:
         raise MeshError(f"unknown PLOT3D reader options {sorted(extra)} (known: field, "
-                        "fields, tets_per_hex, weld_seams)", path=xyz_path)
+                        "fields, tets_per_hex, weld_seams, stride)", path=xyz_path)
+    stride = check_stride(stride, xyz_path)
     q_path = q_path_for(xyz_path) if q_path is None else Path(q_path)
     if tets_per_hex not in (5, 6):
         raise MeshError(f"tets_per_hex must be 5 or 6, got {tets_per_hex!r}", path=xyz_path)
@@ -387,15 +393,29 @@ def read_plot3d(xyz_path, q_path=None, *, field=None, fields=None, tets_per_hex=
     read = _read_plot3d_cached if cache else _read_plot3d_cached.__wrapped__
     return read(str(xyz_path.resolve()), str(q_path.resolve()),
                 (sx.st_mtime_ns, sx.st_size, sq.st_mtime_ns, sq.st_size),
-                field, names, int(tets_per_hex), bool(weld_seams))
+                field, names, int(tets_per_hex), bool(weld_seams), stride)
 
 
 @lru_cache(maxsize=8)
-def _read_plot3d_cached(xyz_path, q_path, _stamp, field, names, tets_per_hex, weld_seams):
+def _read_plot3d_cached(xyz_path, q_path, _stamp, field, names, tets_per_hex, weld_seams,
+                        stride=1):
     lay = plot3d_layout(xyz_path)
     _check_q(q_path, lay)
+    dims = lay.dims
+    new_dims = stride_ids(dims, stride)[0]
+    check_fits(grid_bytes(new_dims, tets_per_hex, len(names)) + lay.n_points * 8 * len(names),
+               f"the PLOT3D grid {dims[0]} x {dims[1]} x {dims[2]}"
+               + (f" (stride {stride}: {new_dims[0]} x {new_dims[1]} x {new_dims[2]})"
+                  if stride > 1 else ""), error=MeshError,
+               hint="load it with a --stride of 2 or more (mesh.stride in a scene)")
     points, values, iblank = _vtk_plot3d(xyz_path, q_path, lay, names)
-    tets = hex_tets(lay.dims, tets_per_hex, points)
+    if stride > 1:
+        dims, axes = stride_ids(dims, stride)
+        keep = strided_ids(lay.dims, axes)
+        points = points[keep]
+        values = {k: v[keep] for k, v in values.items()}
+        iblank = None if iblank is None else iblank[keep]
+    tets = hex_tets(dims, tets_per_hex, points)
     if iblank is not None and (iblank == 0).any():
         hole = iblank == 0
         keep = ~hole[tets].any(axis=1)
@@ -403,7 +423,7 @@ def _read_plot3d_cached(xyz_path, q_path, _stamp, field, names, tets_per_hex, we
                       "and are left out", stacklevel=3)
         tets = tets[keep]
     if weld_seams:
-        points, tets, values = weld_grid_seams(lay.dims, points, tets, values)
+        points, tets, values = weld_grid_seams(dims, points, tets, values)
     ordered = {}
     if field is not None:
         ordered[field] = values[field]
@@ -469,43 +489,29 @@ def _vtk_plot3d(xyz_path, q_path, lay, names):
 
 
 def hex_tets(dims, tets_per_hex=5, points=None) -> np.ndarray:
-    """Tetrahedra of a structured grid's hexahedra.
+    """Tetrahedra of a structured grid's hexahedra (:func:`.structured.hex_split`).
 
     Parameters
     ----------
     dims : (3,) int
         ``(ni, nj, nk)``; point ``(i, j, k)`` is ``i + ni * (j + nj * k)``.
     tets_per_hex : {5, 6}
-        5: VTK's alternating split through ``pyvista.StructuredGrid.triangulate``
-        (``vtkDataSetTriangleFilter``; the split alternates with cell parity so
-        neighbouring hexes share face diagonals: conforming); 6: the Kuhn split
+        5: VTK's alternating split (the split alternates with cell parity so
+        neighbouring hexes share face diagonals: conforming), the tets and
+        vertex order ``vtkDataSetTriangleFilter`` gives; 6: the Kuhn split
         along each hex's v0-v6 diagonal (conforming too).
-    points : (n, 3) float, optional
-        Grid points (VTK's triangulation needs them; any values do).
+    points : ignored
+        (Kept for callers of the former VTK-based split.)
 
     Returns
     -------
-    (m, 4) int64
-        ``tets_per_hex`` tets per hex, hex-major, vertex order as VTK gives it
+    (m, 4) int32 (int64 beyond 2^31 points)
+        ``tets_per_hex`` tets per hex, hex-major, in VTK's cell order
         (orientation is fixed later by :meth:`TetMesh.from_arrays`).
     """
-    ni, nj, nk = (int(d) for d in dims)
-    if tets_per_hex == 6:
-        return structured_tets((ni, nj, nk), i_fastest=True)
-    if tets_per_hex != 5:
+    if tets_per_hex not in (5, 6):
         raise MeshError(f"tets_per_hex must be 5 or 6, got {tets_per_hex!r}")
-    import pyvista as pv
-    if points is None:
-        i, j, k = np.meshgrid(np.arange(ni), np.arange(nj), np.arange(nk), indexing="ij")
-        points = np.stack([i.ravel("F"), j.ravel("F"), k.ravel("F")], axis=1).astype(float)
-    sg = pv.StructuredGrid()
-    sg.points = np.asarray(points, np.float64)
-    sg.dimensions = (ni, nj, nk)
-    ug = sg.triangulate()
-    conn = np.asarray(ug.cell_connectivity, np.int64)
-    if conn.size != 4 * 5 * (ni - 1) * (nj - 1) * (nk - 1):  # pragma: no cover - VTK changed
-        raise MeshError("VTK's triangulation did not give 5 tets per hex")
-    return conn.reshape(-1, 4)
+    return hex_split(dims, tets_per_hex)
 
 
 def weld_grid_seams(dims, points, tets, values):
@@ -525,7 +531,7 @@ def weld_grid_seams(dims, points, tets, values):
     Returns
     -------
     points : (n', 3) float64
-    tets : (m, 4) int64
+    tets : (m, 4) int32 (int64 beyond 2^31 points)
     values : dict of str to (n',) float64
     """
     ni, nj, nk = (int(d) for d in dims)
@@ -552,6 +558,10 @@ def weld_grid_seams(dims, points, tets, values):
         np.add.at(acc, target, v)
         np.add.at(cnt, target, 1.0)
         out[name] = (acc / np.maximum(cnt, 1))[keep]
-    return points[keep], new_id[target[tets]], out
+    new_id = new_id[target].astype(index_dtype(int(keep.sum())))
+    renumbered = np.empty(tets.shape, new_id.dtype)
+    for s, e in blocks(len(tets)):
+        renumbered[s:e] = new_id[tets[s:e]]
+    return points[keep], renumbered, out
 
 

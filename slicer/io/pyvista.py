@@ -1,28 +1,42 @@
 """Meshes through pyvista/VTK: every format VTK reads, and conversion to and
-from pyvista datasets."""
+from pyvista datasets. Structured grids (ImageData, RectilinearGrid,
+StructuredGrid) are split into tets in NumPy (:mod:`.structured`), after a
+memory estimate from the file's header."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import FieldError, MeshError
+from ..memory import check_fits
 from ..mesh import TetMesh
+from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
 
 VTK_TETRA = 10
 
 
-def read_pyvista(path, *, cell_to_point=False) -> TetMesh:
+def read_pyvista(path, *, cell_to_point=False, stride=1) -> TetMesh:
     """Read any mesh file VTK reads (``pyvista.read``), validated first where VTK
-    would crash on inconsistent counts (:mod:`.vtk_check`)."""
+    would crash on inconsistent counts (:mod:`.vtk_check`); a structured grid
+    larger than memory is refused before it is read (``stride`` keeps every
+    ``stride``-th point along each axis)."""
     path = Path(path)
     from .vtk_check import check_legacy_vtk
     from .vtk_xml import XML_SUFFIXES, check_vtk_xml
+    stride = check_stride(stride, path)
+    dims = None
     if path.suffix.lower() == ".vtk":  # VTK's readers crash on inconsistent counts
-        check_legacy_vtk(path)
+        info = check_legacy_vtk(path)
+        if info["dataset"] in _LEGACY_STRUCTURED:
+            dims = info["dims"]
     elif path.suffix.lower() in XML_SUFFIXES:
         check_vtk_xml(path)
+        dims = xml_whole_extent(path)
+    if dims is not None:
+        check_grid_memory(dims, stride, path)
     import pyvista as pv
     try:
         with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:
@@ -33,20 +47,29 @@ def read_pyvista(path, *, cell_to_point=False) -> TetMesh:
         why = "; ".join(str(getattr(e, "alert", e)).strip()
                         for e in caught.error_events)[:300]
         raise MeshError(f"VTK could not read the file: {why}", path=path)
-    return from_pyvista(data, source=str(path), cell_to_point=cell_to_point)
+    return from_pyvista(data, source=str(path), cell_to_point=cell_to_point, stride=stride)
 
 
-def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
+def from_pyvista(data, *, source=None, cell_to_point=False, stride=1) -> TetMesh:
     """Convert a pyvista/VTK dataset to a :class:`TetMesh`.
 
-    Non-tetrahedral cells are split into tetrahedra with pyvista's
-    ``triangulate()`` (VTK's ``vtkDataSetTriangleFilter``); point arrays become
-    fields (vectors as ``<name>_magnitude``); cell arrays are not point data
-    and are only converted when ``cell_to_point`` is set.
+    Structured grids (ImageData, RectilinearGrid, StructuredGrid) are split 5
+    tets per hex in NumPy (:func:`.structured.hex_split`; ``stride`` keeps
+    every ``stride``-th point along each axis); other non-tetrahedral cells with
+    pyvista's ``triangulate()`` (VTK's ``vtkDataSetTriangleFilter``). Point
+    arrays become fields (vectors as ``<name>_magnitude``); cell arrays are not
+    point data and are only converted when ``cell_to_point`` is set.
     """
     import pyvista as pv
 
     source = source or "arrays"
+    stride = check_stride(stride, None if source == "arrays" else source)
+    if isinstance(data, (pv.ImageData, pv.RectilinearGrid, pv.StructuredGrid)):
+        return _from_grid(data, source, cell_to_point, stride)
+    if stride != 1:
+        raise MeshError("stride applies to structured grids (ImageData, RectilinearGrid, "
+                        f"StructuredGrid, PLOT3D); this is a {type(data).__name__}",
+                        path=None if source == "arrays" else source)
     if not isinstance(data, pv.DataSet):
         try:
             data = pv.wrap(data)
@@ -95,6 +118,99 @@ def from_pyvista(data, *, source=None, cell_to_point=False) -> TetMesh:
                          "convert it with cell_to_point=True (--cell-to-point)",
                          path=None if source == "arrays" else source)
     return TetMesh.from_arrays(np.asarray(grid.points), conn, fields, source=str(source))
+
+
+_LEGACY_STRUCTURED = ("STRUCTURED_POINTS", "STRUCTURED_GRID", "RECTILINEAR_GRID")
+_EXTENT = re.compile(rb'<(?:ImageData|RectilinearGrid|StructuredGrid)\b[^>]*?WholeExtent\s*=\s*"([^"]*)"')
+
+
+def xml_whole_extent(path):
+    """Points per axis of a VTK XML structured file's ``WholeExtent`` (from its
+    header), or None for other files."""
+    with open(path, "rb") as f:
+        head = f.read(1 << 16)
+    m = _EXTENT.search(head)
+    if not m:
+        return None
+    e = [int(v) for v in m.group(1).split()]
+    return [e[2 * i + 1] - e[2 * i] + 1 for i in range(3)]
+
+
+def check_grid_memory(dims, stride, path):
+    """Refuse a structured grid whose mesh cannot fit, before reading it."""
+    new_dims = stride_ids(dims, stride)[0]
+    n = int(np.prod(dims, dtype=np.int64))
+    check_fits(grid_bytes(new_dims) + 16 * n,
+               f"the {dims[0]} x {dims[1]} x {dims[2]} grid"
+               + (f" (stride {stride}: {new_dims[0]} x {new_dims[1]} x {new_dims[2]})"
+                  if stride > 1 else f" ({5 * np.prod([d - 1 for d in dims]):,} tets)"),
+               error=MeshError,
+               hint=f"load it with --stride {max(2, 2 * stride)} (keeps every "
+                    f"{max(2, 2 * stride)}th point per axis; mesh.stride in a scene)")
+
+
+def _from_grid(data, source, cell_to_point, stride):
+    """A structured pyvista grid as a :class:`TetMesh`, split in NumPy."""
+    import pyvista as pv
+    path = None if source == "arrays" else source
+    dims = tuple(int(d) for d in data.dimensions)
+    if min(dims) < 2:
+        raise MeshError(f"a {dims[0]} x {dims[1]} x {dims[2]} grid has no 3D cells to split "
+                        "into tetrahedra", path=path)
+    if cell_to_point and data.cell_data:
+        data = data.cell_data_to_point_data(pass_cell_data=False)
+    new_dims, axes = stride_ids(dims, stride)
+    ids = None if stride == 1 else strided_ids(dims, axes)
+    if isinstance(data, pv.StructuredGrid):
+        points = np.asarray(data.points)
+        points = points if ids is None else points[ids]
+    else:
+        if isinstance(data, pv.RectilinearGrid):
+            coords = [np.asarray(c, np.float64)[a] for c, a in zip((data.x, data.y, data.z), axes)]
+            origin, direction = np.zeros(3), np.eye(3)
+        else:
+            coords = [a * float(s) for a, s in zip(axes, data.spacing)]
+            origin = np.asarray(data.origin, np.float64)
+            direction = np.asarray(getattr(data, "direction_matrix", np.eye(3)), np.float64)
+        points = _grid_points(coords, origin, direction)
+    fields = {}
+    for name in data.point_data.keys():
+        arr = np.asarray(data.point_data[name])
+        arr = arr if ids is None else arr[ids]
+        if arr.ndim == 1:
+            fields[name] = arr
+        elif arr.ndim == 2 and arr.shape[1] in (2, 3):
+            fields[f"{name}_magnitude"] = np.linalg.norm(arr, axis=1)
+    if not fields and data.cell_data.keys() and not cell_to_point:
+        names = ", ".join(data.cell_data.keys())
+        raise FieldError(f"the grid has only cell data ({names}), which is not point data; "
+                         "convert it with cell_to_point=True (--cell-to-point)", path=path)
+    tets = hex_split(new_dims, 5)
+    ghost = data.cell_data.get("vtkGhostType") if stride == 1 else None
+    if ghost is not None and (np.asarray(ghost) & _HIDDEN_CELL).any():
+        tets = tets.reshape(-1, 5, 4)[(np.asarray(ghost) & _HIDDEN_CELL) == 0].reshape(-1, 4)
+    return TetMesh.from_arrays(points, tets, fields, source=str(source))
+
+
+#: VTK's ghost-array bit of a blanked cell (``vtkDataSetAttributes::HIDDENCELL``).
+_HIDDEN_CELL = 32
+
+
+def _grid_points(coords, origin, direction):
+    """(n, 3) float64: ``origin + direction @ (x_i, y_j, z_k)``, i fastest."""
+    x, y, z = coords
+    out = np.empty((len(z), len(y), len(x), 3))
+    identity = np.array_equal(direction, np.eye(3))
+    for a in range(3):
+        d = direction[a]
+        if identity:
+            comp = [x, y, z][a]
+            shape = [(1, 1, -1), (1, -1, 1), (-1, 1, 1)][a]
+            out[..., a] = origin[a] + comp.reshape(shape)
+        else:
+            out[..., a] = (origin[a] + d[0] * x[None, None, :] + d[1] * y[None, :, None]
+                           + d[2] * z[:, None, None])
+    return out.reshape(-1, 3)
 
 
 def to_pyvista(mesh, field=None):

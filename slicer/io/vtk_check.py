@@ -67,7 +67,7 @@ def check_legacy_vtk(path) -> dict:
     -------
     dict
         What was found: ``version``, ``binary``, ``dataset``, ``n_points``,
-        ``n_cells`` and ``complete`` (False when validation stopped at a
+        ``n_cells``, ``dims`` (structured datasets, else None) and ``complete`` (False when validation stopped at a
         section it does not know, which VTK will then report).
     """
     return _Walker(Path(path)).run()
@@ -240,7 +240,8 @@ class _Walker:
             self.fail(f"unknown dataset type {words[1]!r}")
         complete = self.sections()
         return {"version": self.version, "binary": self.binary, "dataset": self.dataset,
-                "n_points": self.n_points, "n_cells": self.n_cells, "complete": complete}
+                "n_points": self.n_points, "n_cells": self.n_cells, "complete": complete,
+                "dims": self.dims}
 
     def sections(self):
         attr_n = None  # count of the current POINT_DATA / CELL_DATA block

@@ -27,7 +27,7 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
            method=None, background=None, opacity_model=None, renderer="auto",
            slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
            data_dir=None, quality=None, quality_p95=None, max_planes=None,
-           adaptive=False) -> RenderResult:
+           adaptive=False, memory_budget=None, stream=None) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
     Parameters
@@ -84,6 +84,14 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         binds, ``meta["quality"]["message"]`` says so.
     adaptive : bool
         Quality targets only: adaptive plane spacing (:mod:`slicer.adaptive`).
+    memory_budget : int, str or None
+        Bytes a window of a streamed frame may use (``"2GB"``; None or
+        ``"auto"``: :func:`.stream.memory_budget`). CPU slicing streams
+        (:mod:`.stream`: windows of planes sliced, composited and freed back to
+        front, the same image bit for bit) when the whole stack would not fit
+        it; ``meta["streamed"]`` and ``meta["windows"]`` say so.
+    stream : bool, optional
+        Force streaming on (True) or off (False).
 
     Returns
     -------
@@ -137,6 +145,16 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         return RenderResult(res.rgba, res.background, res.seconds, res.n_planes,
                             res.n_triangles,
                             dict(res.meta, tf=tf, view=view, regions=None, scene=scene))
+    if stack is None and slicing == "cpu" and lod is None:
+        from .stream import plan_stream, render_streamed
+        plan = plan_stream(mesh, view, regions, field=field, clip=view.clip_range(clip),
+                           method=method, backend=backend, budget=memory_budget,
+                           stream=stream)
+        if plan.streamed:
+            res = render_streamed(plan, gl, tf, size, corrected_lut=corrected_lut, **kw)
+            return RenderResult(res.rgba, res.background, res.seconds, res.n_planes,
+                                res.n_triangles, dict(res.meta, tf=tf, view=view,
+                                                      regions=regions, scene=scene))
     lod_seconds = None
     if stack is None and (gl is None or slicing == "cpu" and lod is not None):
         from ..slicing import slice_mesh

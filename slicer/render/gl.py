@@ -93,6 +93,18 @@ def gl_max_size(ctx=None) -> tuple[int, int]:
     return min(rb, int(vp[0])), min(rb, int(vp[1]))
 
 
+def gl_limits(ctx=None) -> dict:
+    """The context's limits a renderer must respect, queried (never assumed):
+    ``max_element_index`` (largest vertex index one draw may use),
+    ``max_texture_size`` (the LUT's width), ``max_ssbo_bytes`` (a storage
+    buffer, GPU slicing) and ``max_texture_buffer`` (texels)."""
+    info = (ctx or get_context()).info
+    return {"max_element_index": int(info.get("GL_MAX_ELEMENT_INDEX") or 2 ** 24 - 1),
+            "max_texture_size": int(info.get("GL_MAX_TEXTURE_SIZE") or 1024),
+            "max_ssbo_bytes": int(info.get("GL_MAX_SHADER_STORAGE_BLOCK_SIZE") or 2 ** 24),
+            "max_texture_buffer": int(info.get("GL_MAX_TEXTURE_BUFFER_SIZE") or 65536)}
+
+
 _DEFAULT_FBO = {}
 
 
@@ -132,6 +144,10 @@ class Renderer:
         self.ctx = get_context()
         self.dtype = dtype
         self.lut_size = int(lut_size)
+        self.limits = gl_limits(self.ctx)
+        if self.lut_size > self.limits["max_texture_size"]:
+            raise RenderError(f"a LUT of {self.lut_size} entries exceeds this context's "
+                              f"GL_MAX_TEXTURE_SIZE of {self.limits['max_texture_size']}")
         self._released = False
         self.prog = self.program("composite.vert", "composite.frag")
         self.lut_texture = self.ctx.texture((self.lut_size, 1), 4, dtype="f4")
@@ -239,7 +255,7 @@ class Renderer:
             raise RenderError("this Renderer has been released")
 
     # ----------------------------------------------------------- stages
-    def upload(self, stack, tf, view=None):
+    def upload(self, stack, tf, view=None, *, spacing=None):
         """Upload a stack's vertices and reversed triangles, and the TF's LUT.
 
         Parameters
@@ -253,6 +269,10 @@ class Renderer:
             Needed for a perspective view (draw it with the same one): each
             vertex gets its eye depth, and planes behind the near plane are
             left out. A parallel view (or None) uploads the stack as it is.
+        spacing : (k,) float, optional
+            The plane spacing of the whole frame, which decides whether the
+            corrected LUT applies (uniform spacing) and its slab (default: the
+            stack's; a streamed window passes the whole stack's).
 
         Returns
         -------
@@ -278,32 +298,34 @@ class Renderer:
         tris = np.asarray(stack.triangles)
         if len(tris) and (tris.min() < 0 or tris.max() >= len(verts)):
             raise RenderError("stack triangles index vertices out of range")
-        if len(verts) >= 2 ** 32:
-            raise RenderError("stack too large for 32-bit indices")
+        if len(verts) > min(2 ** 32, self.limits["max_element_index"] + 1):
+            raise RenderError(f"{len(verts):,} stack vertices exceed this context's largest "
+                              f"index ({self.limits['max_element_index']:,}): render it "
+                              "streamed (slicer.render.stream), which splits it")
         if persp:
             drawn = front_triangles(stack, eye, view)
             if drawn is not None:
                 tris = np.take(tris, drawn, axis=0)
         index = np.ascontiguousarray(tris[::-1], dtype=np.uint32)
-        vb, ib = data.tobytes(), index.tobytes()
-        if len(vb) > self._vbo_bytes or len(ib) > self._ibo_bytes or self.vbo is None:
+        vb, ib = data.nbytes, index.nbytes  # written from the arrays: no bytes copies
+        if vb > self._vbo_bytes or ib > self._ibo_bytes or self.vbo is None:
             self._release_buffers()
             # grow geometrically so a sequence of similar stacks reallocates rarely
-            self.vbo = self.ctx.buffer(reserve=max(len(vb) * 5 // 4, 64))
-            self.ibo = self.ctx.buffer(reserve=max(len(ib) * 5 // 4, 64))
+            self.vbo = self.ctx.buffer(reserve=max(vb * 5 // 4, 64))
+            self.ibo = self.ctx.buffer(reserve=max(ib * 5 // 4, 64))
             self._vbo_bytes, self._ibo_bytes = self.vbo.size, self.ibo.size
         if not persp and self.vao is None:  # (the perspective one is made by its draw)
             self.vao = self.ctx.vertex_array(
                 self.prog, [(self.vbo, "2f 1f 1f", "in_xy", "in_t", "in_ds")],
                 index_buffer=self.ibo, index_element_size=4)
         if vb:
-            self.vbo.write(vb)
+            self.vbo.write(data)
         if ib:
-            self.ibo.write(ib)
+            self.ibo.write(index)
         self._n_indices = index.size
         self._uploaded_perspective = persp
         self._unit = tf.unit_distance
-        sp = np.asarray(stack.plane_spacing, np.float64)
+        sp = np.asarray(stack.plane_spacing if spacing is None else spacing, np.float64)
         # uniform regions differ in the last bits of their widths (bounds are z0 + ds * k)
         uniform = len(sp) and float(np.ptp(sp)) <= 1e-9 * float(np.abs(sp).max())
         self._uniform_ds = float(sp.mean()) if uniform else None
@@ -336,20 +358,24 @@ class Renderer:
             c["key"] = key
         return c["prog"], c["vao"], c["tex"], key
 
-    def _begin_frame(self):
-        """Bind and clear the framebuffer; premultiplied back-to-front "over" blending."""
+    def _begin_frame(self, clear=True):
+        """Bind (and clear) the framebuffer; premultiplied back-to-front "over" blending."""
         ctx = self.ctx
         self.fbo.use()
         ctx.viewport = (0, 0, *self.size)
-        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        if clear:
+            self.fbo.clear(0.0, 0.0, 0.0, 0.0)
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.blend_equation = moderngl.FUNC_ADD
 
     def draw(self, view, *, opacity_model=DEFAULT_OPACITY_MODEL, finish=True,
-             corrected_lut=False):
+             corrected_lut=False, clear=True):
         """Composite the uploaded stack, back to front, in one draw call.
+
+        ``clear=False`` composites onto what the framebuffer holds (the nearer
+        windows of a streamed frame go over the farther ones drawn before).
 
         ``corrected_lut``: with uniform plane spacing and the exponential model,
         fold the opacity correction into the LUT (one look-up per fragment,
@@ -362,7 +388,7 @@ class Renderer:
             raise RenderError("draw with the view the stack was uploaded with "
                               "(Renderer.upload(stack, tf, view) for a perspective view)")
         if view.perspective:
-            self._draw_perspective(view, model, finish)
+            self._draw_perspective(view, model, finish, clear)
             return
         if corrected_lut and model == "exponential" and self._uniform_ds is not None \
                 and self._n_indices:
@@ -370,7 +396,7 @@ class Renderer:
             w, h = self.size
             hw, hh = view.half_extent(w, h)
             ctx = self.ctx
-            self._begin_frame()
+            self._begin_frame(clear)
             prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
             prog["u_offset"].value = (0.0, 0.0)
             prog["u_lut_size"].value = self.lut_size
@@ -383,7 +409,7 @@ class Renderer:
         w, h = self.size
         hw, hh = view.half_extent(w, h)
         ctx = self.ctx
-        self._begin_frame()
+        self._begin_frame(clear)
         self.prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
         self.prog["u_offset"].value = (0.0, 0.0)
         self.prog["u_lut_size"].value = self.lut_size
@@ -396,7 +422,7 @@ class Renderer:
         if finish:
             ctx.finish()
 
-    def _draw_perspective(self, view, model, finish):
+    def _draw_perspective(self, view, model, finish, clear=True):
         """The draw of :meth:`draw` for a perspective view (per-fragment ``ds / cos``;
         the corrected LUT does not apply: the opacity varies per pixel)."""
         c = self._perspective
@@ -408,7 +434,7 @@ class Renderer:
             c["vao"] = self.ctx.vertex_array(
                 prog, [(self.vbo, "2f 1f 1f 1f", "in_xy", "in_t", "in_ds", "in_eye")],
                 index_buffer=self.ibo, index_element_size=4)
-        self._begin_frame()
+        self._begin_frame(clear)
         w, h = self.size
         prog["u_projection"].write(perspective_matrix(view, w, h).T.astype(np.float32).tobytes())
         prog["u_ray"].value = ray_uniform(view, w, h)

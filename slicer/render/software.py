@@ -161,7 +161,8 @@ def _covers(e, a, b):
 
 # ---------------------------------------------------------- compositing
 def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND,
-                    opacity_model=DEFAULT_OPACITY_MODEL, lut_size=LUT_SIZE) -> RenderResult:
+                    opacity_model=DEFAULT_OPACITY_MODEL, lut_size=LUT_SIZE,
+                    into=None) -> RenderResult:
     """Render a slice stack in software (float64), back to front.
 
     Parameters
@@ -176,6 +177,9 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
         (width, height); default 512 x 512. Keep it small: this is an oracle.
     background : (3,) float
     opacity_model : {"exponential", "vtk-image"}
+    into : (h * w, 4) float64, optional
+        A premultiplied image to composite onto, in place (a streamed frame's
+        nearer windows go over the farther ones); default transparent black.
 
     Returns
     -------
@@ -217,7 +221,9 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
         frags_pix.append(pix)
         frags_order.append(n_tri - 1 - tri)              # GL submission order
         frags_rgba.append(np.concatenate([c[:, :3] * alpha[:, None], alpha[:, None]], 1))
-    out = np.zeros((height * width, 4), np.float64)
+    out = np.zeros((height * width, 4), np.float64) if into is None else into
+    if out.shape != (height * width, 4) or out.dtype != np.float64:
+        raise RenderError(f"into must be a ({height * width}, 4) float64 image")
     if frags_pix:
         pix = np.concatenate(frags_pix)
         order = np.concatenate(frags_order)
