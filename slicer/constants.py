@@ -229,12 +229,14 @@ SLICING_PEAK_BYTES_PER_PAIR = 130
 OFF_PEAK_BYTES_PER_FILE_BYTE = 25
 
 #: Working memory of a streamed window (:mod:`slicer.render.stream`) per cut
-#: tet-plane pair: the slicing peak (:data:`SLICING_PEAK_BYTES_PER_PAIR`), the
-#: float32/uint32 arrays uploaded and the GL driver's copy of them.
-STREAM_BYTES_PER_PAIR = 200
+#: tet-plane pair: the slicing peak with the window's stack (about 250 at 32
+#: regions), the float32/uint32 arrays uploaded, the GL driver's copy of them
+#: and llvmpipe's binning of the draw (about 125): measured with
+#: ``python -m experiments.memory_probe``.
+STREAM_BYTES_PER_PAIR = 400
 
 #: ... and per tet of a window: its tets, tet edges and local edge ends as the
-#: kernel takes them (intp) and the kernel's per-tet arrays.
+#: kernel takes them (intp) and the kernel's per-tet arrays (145 measured).
 STREAM_BYTES_PER_TET = 160
 
 #: ``--memory-budget auto``: this share of the memory available, but no more

@@ -81,7 +81,7 @@ class EdgeTable:
         self.n_edges = len(edges)
         self.dtype = index_dtype(self.n_edges)
         self._tet_edges = None
-        self._classes = classes  # (offsets, mask, start) of the implicit table
+        self._classes = classes  # (offsets, mask, start, below) of the implicit table
         if classes is None:      # first edge of every lo point (CSR of the sorted edges)
             self._start = np.zeros(self.n_points + 1, np.int64)
             np.cumsum(np.bincount(edges[:, 0], minlength=self.n_points),
@@ -132,10 +132,8 @@ class EdgeTable:
 
     def _ids(self, lo, hi):
         if self._classes is not None:
-            offsets, mask, start = self._classes
-            k = np.searchsorted(offsets, (hi - lo).astype(np.int64))
-            below = (np.uint16(1) << k.astype(np.uint16)) - np.uint16(1)
-            return start[lo] + popcount16(mask[lo] & below)
+            _, mask, start, below = self._classes
+            return start[lo] + popcount16(mask[lo] & below[hi - lo])
         # binary search of hi within lo's run of the sorted edges
         eb, last = self.edges[:, 1], self.n_edges - 1
         left, right = self._start[lo], self._start[lo + 1]
@@ -149,7 +147,7 @@ class EdgeTable:
             right = np.where(active & ~less, mid, right)
 
 
-def edge_table(tets, n_points, *, implicit=True, progress=None) -> EdgeTable:
+def edge_table(tets, n_points, *, implicit=True, progress=None, grid=None) -> EdgeTable:
     """The edge table of ``tets`` (m, 4) over ``n_points`` points.
 
     Parameters
@@ -160,8 +158,15 @@ def edge_table(tets, n_points, *, implicit=True, progress=None) -> EdgeTable:
         Try the offset classes first (structured grids); False: sorted keys.
     progress : callable, optional
         Called with the number of tets processed since the last call.
+    grid : ((3,) int, {5, 6}), optional
+        The tets are exactly a structured grid's hexes of these point
+        dimensions split 5 or 6 per hex (:func:`slicer.io.structured.hex_split`,
+        any vertex order): the offset classes follow from the grid, without a
+        pass over the tets.
     """
     tick = progress or (lambda n: None)
+    if grid is not None:
+        return _grid_table(tets, n_points, *grid)
     if implicit and len(tets):
         table = _offset_table(tets, n_points, tick)
         if table is not None:
@@ -173,28 +178,70 @@ def edge_table(tets, n_points, *, implicit=True, progress=None) -> EdgeTable:
 def _offset_table(tets, n, tick):
     """The implicit table, or None when the edges take too many offsets."""
     m = len(tets)
-    found = []                    # offsets in order of discovery (class ids)
+    classes = _Classes()
     present = np.zeros((MAX_OFFSET_CLASSES, n), bool)  # class c has an edge at point lo
+    flat = present.reshape(-1)
     for s, e in blocks(m):
         t = tets[s:e]
         for j in range(6):
             lo, hi = _ends(t, j)
-            cls = _classify((hi - lo).astype(np.int64), found)
+            cls = classes(hi - lo)
             if cls is None:
                 return None
-            present[cls, lo] = True
+            flat[cls.astype(np.int64) * n + lo] = True
         tick(e - s)
-    order = np.argsort(found)                 # class id -> rank by offset value
-    offsets = np.asarray(found, np.int64)[order]
+    order = np.argsort(classes.found)          # class id -> rank by offset value
+    offsets = np.asarray(classes.found, np.int64)[order]
     mask = np.zeros(n, np.uint16)
     for rank, cid in enumerate(order):
         mask |= present[cid].astype(np.uint16) << np.uint16(rank)
-    del present
+    del present, flat
+    return _implicit_table(tets, n, offsets, mask)
+
+
+def _grid_table(tets, n, dims, tets_per_hex):
+    """The implicit table of a split structured grid, from its dimensions: the
+    edges of the forward neighbours of every point ``(i, j, k)`` that the split
+    joins it to (5: the hex edges and the face diagonals between points of even
+    ``i + j + k``; 6: the hex edges, the face diagonals and the body diagonal
+    along (+1, +1, +1))."""
+    ni, nj, nk = (int(d) for d in dims)
+    if ni * nj * nk != n:
+        raise ValueError(f"a {ni} x {nj} x {nk} grid has {ni * nj * nk} points, not {n}")
+    k, j, i = np.meshgrid(np.arange(nk), np.arange(nj), np.arange(ni), indexing="ij",
+                          sparse=True)
+    ip, jp, kp = i < ni - 1, j < nj - 1, k < nk - 1          # a forward neighbour exists
+    im, jm = i > 0, j > 0
+    sheet = ni * nj
+    rules = [(1, ip), (ni, jp), (sheet, kp)]
+    if tets_per_hex == 5:
+        even = (i + j + k) % 2 == 0
+        rules += [(ni + 1, even & ip & jp), (ni - 1, even & im & jp),
+                  (sheet + 1, even & ip & kp), (sheet - 1, even & im & kp),
+                  (sheet + ni, even & jp & kp), (sheet - ni, even & jm & kp)]
+    elif tets_per_hex == 6:
+        rules += [(ni + 1, ip & jp), (sheet + 1, ip & kp), (sheet + ni, jp & kp),
+                  (sheet + ni + 1, ip & jp & kp)]
+    else:
+        raise ValueError(f"tets_per_hex must be 5 or 6, got {tets_per_hex!r}")
+    offsets = np.unique([off for off, _ in rules])
+    mask = np.zeros((nk, nj, ni), np.uint16)
+    for off, cond in rules:   # equal offsets (tiny grids) have disjoint conditions
+        rank = int(np.searchsorted(offsets, off))
+        mask |= np.where(cond, np.uint16(1 << rank), np.uint16(0))
+    mask = mask.reshape(-1)
+    return _implicit_table(tets, n, offsets.astype(np.int64), mask)
+
+
+def _implicit_table(tets, n, offsets, mask):
+    """The :class:`EdgeTable` of the offset classes ``offsets`` (sorted) and the
+    per-point class bits ``mask``."""
     counts = popcount16(mask)
     n_edges = int(counts.sum(dtype=np.int64))
     dt = index_dtype(n_edges)
     start = np.zeros(n, dt)
     np.cumsum(counts[:-1], out=start[1:], dtype=dt)
+    del counts
     edges = np.empty((n_edges, 2), index_dtype(n))
     for rank, off in enumerate(offsets):
         bit = np.uint16(1 << rank)
@@ -203,27 +250,37 @@ def _offset_table(tets, n, tick):
         edges[ids, 0] = pts
         edges[ids, 1] = pts + off
     edges.flags.writeable = False
-    return EdgeTable(tets, n, edges, classes=(offsets, mask, start))
+    below = np.zeros(int(offsets[-1]) + 1, np.uint16)   # offset -> bits of the smaller ones
+    below[offsets] = (np.uint16(1) << np.arange(len(offsets), dtype=np.uint16)) - np.uint16(1)
+    return EdgeTable(tets, n, edges, classes=(offsets, mask, start, below))
 
 
-def _classify(off, found):
-    """Class id (index in ``found``, extended in place) of every offset, or None
-    when there would be more than :data:`MAX_OFFSET_CLASSES`."""
-    while True:
-        if found:
-            vals = np.asarray(found, np.int64)
-            order = np.argsort(vals)
-            sv = vals[order]
-            k = np.minimum(np.searchsorted(sv, off), len(sv) - 1)
-            hit = sv[k] == off
-            if hit.all():
-                return order[k]
-            new = np.unique(off[~hit][:65536])
-        else:
-            new = np.unique(off[:65536])
-        if len(found) + len(new) > MAX_OFFSET_CLASSES:
-            return None
-        found.extend(int(x) for x in new)
+class _Classes:
+    """The offset classes seen so far, a look-up table from offset to class id,
+    grown when new offsets appear (at most :data:`MAX_OFFSET_CLASSES`)."""
+
+    def __init__(self):
+        self.found = []
+        self.lut = np.full(1, -1, np.int8)
+
+    def __call__(self, off):
+        """Class id of every offset (int8), or None when there are too many."""
+        while True:
+            if len(off) == 0:
+                return np.zeros(0, np.int8)
+            if int(off.max()) < len(self.lut):
+                cls = self.lut[off]
+                if cls.min() >= 0:
+                    return cls
+                unknown = off[cls < 0]
+            else:
+                unknown = off[off >= len(self.lut)]
+            new = [int(x) for x in np.unique(unknown[:65536])]
+            if len(self.found) + len(new) > MAX_OFFSET_CLASSES:
+                return None
+            self.found.extend(new)
+            self.lut = np.full(max(self.found) + 1, -1, np.int8)
+            self.lut[self.found] = np.arange(len(self.found))
 
 
 # -------------------------------------------------------------- sorted keys

@@ -29,6 +29,33 @@ def available_bytes() -> int:
     return avail
 
 
+def release_free_memory():
+    """Hand the C heap's free pages back to the operating system (glibc's
+    ``malloc_trim``; a no-op elsewhere). NumPy arrays below glibc's (dynamic)
+    mmap threshold live on the heap, and after a large temporary is freed the
+    resident memory would otherwise stay at its high-water mark; the streamed
+    renderer calls this between windows, the mesh builders after their passes."""
+    lib = _libc()
+    if lib is not None:
+        lib.malloc_trim(0)
+
+
+_LIBC = []
+
+
+def _libc():
+    if not _LIBC:
+        try:
+            import ctypes
+            import ctypes.util
+            lib = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+            lib.malloc_trim.argtypes = [ctypes.c_size_t]
+            _LIBC.append(lib)
+        except (OSError, AttributeError):
+            _LIBC.append(None)
+    return _LIBC[0]
+
+
 def format_bytes(n) -> str:
     """``1.5 GB``-style text (decimal units)."""
     n = float(n)

@@ -22,6 +22,10 @@ from .errors import FieldError, MeshError
 LOCAL_EDGES = LOCAL_EDGES
 
 
+#: Tets per block of the geometric passes (each holds about 200 bytes a tet).
+GEOMETRY_BLOCK = 1 << 16
+
+
 def signed_volumes(points, tets):
     """Signed volume of each tetrahedron (in blocks of tets: no (m, 4, 3) temporary).
 
@@ -37,7 +41,7 @@ def signed_volumes(points, tets):
     """
     tets = np.asarray(tets)
     out = np.empty(len(tets))
-    for s, e in blocks(len(tets)):
+    for s, e in blocks(len(tets), GEOMETRY_BLOCK):
         p = points[tets[s:e]]
         a = p[:, 1] - p[:, 0]
         b = p[:, 2] - p[:, 0]
@@ -49,7 +53,7 @@ def signed_volumes(points, tets):
 def _longest_edges(points, tets):
     """(m,) float64: length of each tet's longest edge (in blocks)."""
     out = np.zeros(len(tets))
-    for s, e in blocks(len(tets)):
+    for s, e in blocks(len(tets), GEOMETRY_BLOCK):
         p = points[tets[s:e]]
         longest = out[s:e]
         for i, j in LOCAL_EDGES:
@@ -69,7 +73,7 @@ def _check_cells(points, t, drop_invalid):
     zero-volume ones (among the others), and the negatively oriented mask."""
     repeated, degenerate = [], []
     neg = np.zeros(len(t), bool)
-    for s, e in blocks(len(t)):
+    for s, e in blocks(len(t), GEOMETRY_BLOCK):
         tb = t[s:e]
         st = np.sort(tb, axis=1)
         rep = (st[:, 1:] == st[:, :-1]).any(axis=1)
@@ -105,6 +109,13 @@ class TetMesh:
         Input ids of the dropped cells.
     source : str
         Where the mesh came from (a path, a dataset name or ``"arrays"``).
+    positive : bool or None
+        Every tet is known to be positively oriented (meshes built by
+        :meth:`from_arrays` with ``orient``); None: not known.
+    grid : ((3,) int, int) or None
+        ``(dims, tets_per_hex)`` when the tets are exactly a structured grid's
+        hexes split by :func:`slicer.io.structured.hex_split` (any vertex
+        order): the edge table then follows from the grid.
     """
 
     points: np.ndarray
@@ -113,6 +124,8 @@ class TetMesh:
     n_degenerate: int = 0
     dropped_cells: np.ndarray = dc_field(default_factory=lambda: np.zeros(0, np.int64))
     source: str = "arrays"
+    positive: bool | None = None
+    grid: tuple | None = None
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -218,9 +231,11 @@ class TetMesh:
             flds[str(name)] = v
         pts.flags.writeable = False
         t.flags.writeable = False
+        from .memory import release_free_memory
+        release_free_memory()
         return cls(points=pts, tets=t, fields=MappingProxyType(flds),
                    n_degenerate=int(dropped.size), dropped_cells=dropped.astype(np.int64),
-                   source=str(source))
+                   source=str(source), positive=True if orient else None)
 
     # --------------------------------------------------------------- queries
     @property
@@ -260,7 +275,7 @@ class TetMesh:
         merged = dict(self.fields)
         merged[name] = new.fields[name]
         return TetMesh(self.points, self.tets, MappingProxyType(merged), self.n_degenerate,
-                       self.dropped_cells, self.source)
+                       self.dropped_cells, self.source, self.positive, self.grid)
 
     @property
     def _path(self):
@@ -271,7 +286,12 @@ class TetMesh:
     def edge_table(self):
         """The mesh's :class:`~slicer.edge_table.EdgeTable` (built once: without a
         sort for structured grids, ``docs/performance.md``)."""
-        return edge_table(self.tets, self.n_points)
+        from .memory import release_free_memory
+        from .progress import bar
+        with bar(self.n_tets, "edge table", "tet") as pb:
+            table = edge_table(self.tets, self.n_points, progress=pb.update, grid=self.grid)
+        release_free_memory()
+        return table
 
     @property
     def edges(self) -> np.ndarray:

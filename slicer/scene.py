@@ -6,6 +6,7 @@ write it; keep it exactly, extra keys are accepted)::
     [mesh]
     source = "default"            # dataset name or path
     field = "scalar"              # optional: the mesh's first point field
+    stride = 2                    # optional: structured grids, every 2nd point per axis
 
     [view]
     direction = [0.0, 0.0, -1.0]  # direction of projection (camera -> focal point)
@@ -65,7 +66,7 @@ __all__ = ["Scene", "SceneError"]
 
 
 _KNOWN = {
-    "mesh": {"source", "field", "cell_to_point"},
+    "mesh": {"source", "field", "cell_to_point", "stride"},
     "view": {"direction", "view_up", "azimuth", "elevation", "parallel_scale", "focal_point",
              "projection", "view_angle", "distance"},
     "image": {"size", "background"},
@@ -109,6 +110,7 @@ class Scene:
     quality: float | None = None
     quality_p95: float | None = None
     max_planes: int | None = None
+    stride: int | None = None
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -156,6 +158,7 @@ class Scene:
                 opacity_model=_opt(rd.get("opacity_model"), str),
                 quality=sl.get("quality"), quality_p95=sl.get("quality_p95"),
                 max_planes=sl.get("max_planes"),
+                stride=m.get("stride"),
             )
         except (SceneError, TransferFunctionError) as exc:
             if where:
@@ -189,6 +192,10 @@ class Scene:
                                                         and self.distance > 0):
             raise SceneError(f"{where}view.distance must be positive or \"auto\", "
                              f"got {self.distance}")
+        if self.stride is not None and (isinstance(self.stride, bool)
+                                        or not isinstance(self.stride, int) or self.stride < 1):
+            raise SceneError(f"{where}mesh.stride must be a positive integer, "
+                             f"got {self.stride!r}")
         self._validate_quality(where, given)
 
     def _validate_quality(self, where, given):
@@ -227,6 +234,8 @@ class Scene:
         out = {"mesh": {"source": self.source}}
         if self.field is not None:
             out["mesh"]["field"] = self.field
+        if self.stride is not None:
+            out["mesh"]["stride"] = int(self.stride)
         view = {}
         for k in ("direction", "view_up"):
             if getattr(self, k) is not None:

@@ -47,6 +47,9 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = getattr(args, "debug", False)
+    if getattr(args, "quiet", False):
+        from ..progress import set_quiet
+        set_quiet()
     try:
         result = args.func(args)
     except KeyboardInterrupt:

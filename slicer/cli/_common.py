@@ -10,6 +10,8 @@ def add_common(p, json_flag=True):
     if json_flag:
         p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bars (they are shown on stderr for steps over ~2 s)")
     p.add_argument("--data-dir", metavar="DIR",
                    help="dataset directory (default: $SLICER_DATA)")
 
@@ -20,6 +22,9 @@ def add_mesh(p):
     p.add_argument("--field", "-f", metavar="F", help="scalar point field (default: the first)")
     p.add_argument("--cell-to-point", action="store_true",
                    help="convert cell data to point data when loading")
+    p.add_argument("--stride", type=int, metavar="K",
+                   help="structured grids (.vti, .vtr, .vts, PLOT3D, huge): keep every K-th "
+                        "point along each axis, a quick look at a huge grid")
 
 
 def add_view(p):
@@ -71,7 +76,8 @@ def load(args):
         warnings.simplefilter("always")
         mesh = load_mesh(args.mesh, field=getattr(args, "field", None),
                          cell_to_point=getattr(args, "cell_to_point", False),
-                         data_dir=getattr(args, "data_dir", None))
+                         data_dir=getattr(args, "data_dir", None),
+                         stride=getattr(args, "stride", None) or 1)
     for w in caught:
         if not getattr(args, "json", False):
             print(f"slicer: note: {w.message}", file=sys.stderr)

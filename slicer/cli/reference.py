@@ -51,6 +51,7 @@ def run(args):
         raise RenderError("the reference integrates the exponential (emission-absorption) "
                           f"model only, not {scene.model!r}")
     mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
+                     stride=scene.stride or 1,
                      cell_to_point=args.cell_to_point)
     scene, tf = transfer_for(scene, mesh, args)
     view = scene.make_view(mesh)

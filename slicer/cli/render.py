@@ -23,7 +23,9 @@ def register(sub):
                     "slices back to front (OpenGL). MESH may be a .toml scene file; every "
                     "option overrides it. JSON keys: n_planes, n_triangles, spacing, "
                     "seconds (slice, upload, draw, readback, total: medians of --repeat "
-                    "frames after one warm-up), out; with --quality or --quality-p95 also "
+                    "frames after one warm-up), out; streamed (true, when the stack was "
+                    "rendered window by window within --memory-budget) and windows; with "
+                    "--quality or --quality-p95 also "
                     "quality, quality_p95, predicted_delta_e, predicted_delta_e_p95, "
                     "pilot_planes, quality_reached and seconds.pilot.")
     add_mesh(p)
@@ -54,6 +56,11 @@ def register(sub):
                         "outside the frame timings, and reported as seconds.lod")
     p.add_argument("--slicing", choices=SLICING_DEVICES, default="cpu",
                    help="slice on the CPU (default) or in a geometry shader (GL only)")
+    p.add_argument("--memory-budget", metavar="BYTES", default=None,
+                   help="memory a window of planes may use (e.g. 2GB, 800MiB; default auto: "
+                        "a quarter of the memory available, at most 0.4x the mesh's arrays "
+                        "but 512 MB); a stack larger than it is rendered streamed, window "
+                        "by window back to front (the same image)"),
     p.add_argument("--repeat", type=int, default=3, metavar="K",
                    help="time K frames after one warm-up and report medians (default 3)")
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
@@ -90,6 +97,7 @@ def build_scene(args):
         size=parse_size(args.size) if args.size is not None else None,
         background=parse_background(args.background), clip=tuple(args.clip) if args.clip else None,
         method=args.method, regions=regions, spacing=args.spacing,
+        stride=getattr(args, "stride", None),
         opacity_model=args.opacity_model, quality=getattr(args, "quality", None),
         quality_p95=getattr(args, "quality_p95", None),
         max_planes=getattr(args, "max_planes", None))
@@ -132,9 +140,11 @@ def run(args):
             check_output_path(path, opt)  # before the work, not after it
     renderer, backend = renderer_backend(args)
     check_quality_args(args)
+    from ..render.stream import parse_budget
+    parse_budget(args.memory_budget)  # a bad value fails now, not after loading
     scene = build_scene(args)
     mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
-                     cell_to_point=args.cell_to_point)
+                     cell_to_point=args.cell_to_point, stride=scene.stride or 1)
     scene, tf = transfer_for(scene, mesh, args)
     view = scene.make_view(mesh)
     if scene.quality is not None or scene.quality_p95 is not None:
@@ -143,12 +153,13 @@ def run(args):
         raise SlicingError(f"{'--adaptive' if args.adaptive else '--max-planes'} applies to "
                            "a quality target: give --quality or --quality-p95")
     regions = scene.make_regions(mesh, view)
-    mesh.tet_edges  # derived data once, outside the timing
+    mesh.edge_table  # derived data once, outside the timing
     lod_seconds = None
     if args.lod is not None:
         frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer)
     else:
-        frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend)
+        frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend,
+                         memory_budget=args.memory_budget)
     frames = [frame() for _ in range(1 + args.repeat)][1:]
     seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
     if lod_seconds is not None:
@@ -169,11 +180,15 @@ def run(args):
         "seconds": seconds,
         "out": args.out,
     }
+    if result.meta.get("streamed"):
+        out["streamed"], out["windows"] = True, int(result.meta["windows"])
     if not args.json:
         w, h = scene.image_size
         ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES)
         print(f"{mesh.source}: {out['n_planes']} planes, {out['n_triangles']:,} triangles, "
               f"{w}x{h} ({renderer}); ms: {ms} (median of {args.repeat})")
+        if out.get("streamed"):
+            print(f"  streamed in {out['windows']} windows of planes (--memory-budget)")
         for path, what in ((args.out, "image"), (args.save_scene, "scene")):
             if path:
                 print(f"  wrote {what} {path}")
@@ -314,13 +329,15 @@ def _lod_level(text):
         return text  # a named level; lod validates it
 
 
-def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy"):
+def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy",
+             memory_budget=None):
     """A function rendering one frame of the scene through :func:`slicer.render`."""
     from ..render import render
     return lambda: render(mesh, view, tf, regions=regions, size=scene.image_size,
                           field=scene.field, clip=scene.clip, method=scene.method,
                           background=scene.image_background, opacity_model=scene.model,
-                          renderer=renderer, slicing=slicing, backend=backend)
+                          renderer=renderer, slicing=slicing, backend=backend,
+                          memory_budget=memory_budget)
 
 
 def _is_path(source):

@@ -264,7 +264,8 @@ def load_big(data_dir=None, field=None, **kwargs) -> TetMesh:
 def _big_default():
     from .default_mesh import default_mesh
     m = default_mesh(*BIG_DEFAULT_SIZES)
-    return TetMesh(m.points, m.tets, m.fields, m.n_degenerate, m.dropped_cells, source="big")
+    return TetMesh(m.points, m.tets, m.fields, m.n_degenerate, m.dropped_cells, source="big",
+                   positive=m.positive)
 
 
 @lru_cache(maxsize=2)
@@ -283,7 +284,7 @@ def _big_bluntfin(xyz, q, _stamp, field, opts):
             # uncached: the temporary files must not stay in the reader's cache
             mesh = read_plot3d(gx, gq, field=field, cache=False, **dict(opts))
     return TetMesh(mesh.points, mesh.tets, mesh.fields, mesh.n_degenerate, mesh.dropped_cells,
-                   source="big")
+                   source="big", positive=mesh.positive)
 
 
 def refine_grid(dims, values, factor=2):

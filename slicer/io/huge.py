@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..edge_table import index_dtype
+from ..memory import release_free_memory
 from ..mesh import TetMesh
 from .default_mesh import geometric_grading
 from .structured import hex_split, stride_ids
@@ -75,7 +76,9 @@ def huge_mesh(cells=HUGE_CELLS, *, stride=1, source="huge", progress=None) -> Te
     field = field.reshape(-1)
     for a in (points, tets, field):
         a.flags.writeable = False
-    return TetMesh(points, tets, {"scalar": field}, source=source)
+    release_free_memory()
+    return TetMesh(points, tets, {"scalar": field}, source=source, positive=True,
+                   grid=(tuple(dims), 5))
 
 
 def _field(x, y, z, r):

@@ -19,6 +19,7 @@ the tets that are kept.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache
@@ -416,14 +417,18 @@ def _read_plot3d_cached(xyz_path, q_path, _stamp, field, names, tets_per_hex, we
         values = {k: v[keep] for k, v in values.items()}
         iblank = None if iblank is None else iblank[keep]
     tets = hex_tets(dims, tets_per_hex, points)
+    whole = True
     if iblank is not None and (iblank == 0).any():
+        whole = False
         hole = iblank == 0
         keep = ~hole[tets].any(axis=1)
         warnings.warn(f"{xyz_path}: {int((~keep).sum())} tets touch IBLANK=0 (hole) points "
                       "and are left out", stacklevel=3)
         tets = tets[keep]
     if weld_seams:
+        n_before = len(points)
         points, tets, values = weld_grid_seams(dims, points, tets, values)
+        whole = whole and len(points) == n_before
     ordered = {}
     if field is not None:
         ordered[field] = values[field]
@@ -439,7 +444,10 @@ def _read_plot3d_cached(xyz_path, q_path, _stamp, field, names, tets_per_hex, we
         warnings.warn(f"{xyz_path}: fields with NaN or infinite values left out: "
                       f"{', '.join(omitted)} (request one with field=/--field to see where)",
                       stacklevel=3)
-    return TetMesh.from_arrays(points, tets, ordered, source=xyz_path)
+    mesh = TetMesh.from_arrays(points, tets, ordered, source=xyz_path)
+    if whole and mesh.n_degenerate == 0:  # every hex's tets: the edge table follows the grid
+        mesh = dataclasses.replace(mesh, grid=(tuple(dims), int(tets_per_hex)))
+    return mesh
 
 
 def _vtk_plot3d(xyz_path, q_path, lay, names):

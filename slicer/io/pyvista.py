@@ -5,6 +5,7 @@ memory estimate from the file's header."""
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 
@@ -187,9 +188,14 @@ def _from_grid(data, source, cell_to_point, stride):
                          "convert it with cell_to_point=True (--cell-to-point)", path=path)
     tets = hex_split(new_dims, 5)
     ghost = data.cell_data.get("vtkGhostType") if stride == 1 else None
+    whole = True
     if ghost is not None and (np.asarray(ghost) & _HIDDEN_CELL).any():
         tets = tets.reshape(-1, 5, 4)[(np.asarray(ghost) & _HIDDEN_CELL) == 0].reshape(-1, 4)
-    return TetMesh.from_arrays(points, tets, fields, source=str(source))
+        whole = False
+    mesh = TetMesh.from_arrays(points, tets, fields, source=str(source))
+    if whole and mesh.n_degenerate == 0:  # every hex's tets: the edge table follows the grid
+        mesh = dataclasses.replace(mesh, grid=(tuple(new_dims), 5))
+    return mesh
 
 
 #: VTK's ghost-array bit of a blanked cell (``vtkDataSetAttributes::HIDDENCELL``).

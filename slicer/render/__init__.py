@@ -221,7 +221,8 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
     if isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike, Scene)):
         mesh = load_mesh(source, field=scene.field)
     else:
-        mesh = load_mesh(scene.source, field=scene.field, data_dir=data_dir)
+        mesh = load_mesh(scene.source, field=scene.field, data_dir=data_dir,
+                         stride=scene.stride or 1)
     if isinstance(tf, str):
         tf = default_transfer(mesh, scene.field, name=tf)
     elif tf is None:

@@ -31,11 +31,12 @@ import numpy as np
 from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, STREAM_AUTO_FLOOR, \
     STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BYTES_PER_PAIR, \
     STREAM_BYTES_PER_TET, STREAM_MAX_PAIRS
-from ..edge_table import blocks
+from ..edge_table import blocks, index_dtype
 from ..errors import RenderError, SlicingError
-from ..memory import available_bytes, format_bytes
-from ..mesh import signed_volumes
+from ..memory import available_bytes, format_bytes, release_free_memory
+from ..mesh import GEOMETRY_BLOCK, signed_volumes
 from ..progress import bar
+from ..slicing._mesh import ProjectedMesh
 from ..stack import SliceStats
 from .result import RenderResult
 
@@ -108,10 +109,7 @@ class StreamPlan:
     pairs: int
     streamed: bool
     pm: object = None           # ProjectedMesh of every point (no connectivity)
-    r0: np.ndarray = None       # (m,) first and last region of every tet
-    r1: np.ndarray = None
-    span_sum: int = 0
-    missed: int = 0
+    tets: object = None         # _PerTet: the planes that cut every tet, the counts
 
     @property
     def n_windows(self) -> int:
@@ -153,29 +151,29 @@ def plan_stream(mesh, view, regions, *, field=None, clip=None, method="zregion",
                            and m * (nk * STREAM_BYTES_PER_PAIR + STREAM_BYTES_PER_TET) <= nb):
         return StreamPlan(windows=[(k0, k1)], pairs=-1, streamed=False, **common)
     pm = _project(mesh, view, regions, field)
-    r0, r1, pairs, span_sum, missed = _per_tet(mesh, pm, regions, k0, k1)
-    total = int(pairs.sum())
+    pt = _per_tet(mesh, pm, regions, k0, k1)
+    total = int(pt.pairs.sum())
     _check_total(total, nb, mesh, nk)
     if window_planes is not None:
         w = max(int(window_planes), 1)
         windows = [(a, min(a + w, k1)) for a in range(k0, k1, w)]
     else:
-        windows = _windows(pairs, r0, r1, k0, k1, nb, regions.num_regions)
+        windows = _windows(pt, k0, k1, nb)
     streamed = stream is True or window_planes is not None or len(windows) > 1
-    return StreamPlan(windows=windows, pairs=total, streamed=streamed, pm=pm, r0=r0, r1=r1,
-                      span_sum=span_sum, missed=missed, **common)
+    release_free_memory()
+    return StreamPlan(windows=windows, pairs=total, streamed=streamed, pm=pm, tets=pt,
+                      **common)
 
 
 def _project(mesh, view, regions, field):
     """The :class:`ProjectedMesh` of every point (the kernel's projection exactly,
     with the tets' orientation sign), without connectivity."""
-    from ..slicing._mesh import ProjectedMesh
     _, scalar = mesh.scalar(field)
-    positive = _POSITIVE.get(mesh)
+    positive = mesh.positive if mesh.positive is not None else _POSITIVE.get(mesh)
     if positive is None:
         positive = _POSITIVE[mesh] = all(
             float(signed_volumes(mesh.points, mesh.tets[s:e]).min()) > 0
-            for s, e in blocks(mesh.n_tets, 1 << 20))
+            for s, e in blocks(mesh.n_tets))
     tet_sign = int(np.sign(np.linalg.det(view.basis))) if positive else None
     none = np.zeros((0, 4), np.int64)
     pm = ProjectedMesh.from_arrays(view.project(mesh.points), scalar, none, none.reshape(-1),
@@ -187,41 +185,79 @@ def _small(n):
     return np.uint8 if n < 2 ** 8 else np.uint16 if n < 2 ** 16 else np.int32
 
 
+@dataclass(frozen=True, eq=False)
+class _PerTet:
+    """What the plan keeps and counts per tet (:func:`_per_tet`)."""
+
+    first: np.ndarray      # (m,) the planes first .. end - 1 cut the tet
+    end: np.ndarray
+    pairs: np.ndarray      # (k1 - k0,) cut pairs per plane
+    starts: np.ndarray     # (k1 - k0 + 1,) cut tets by first plane of the frame
+    stops: np.ndarray      # (k1 - k0 + 1,) ... by end plane
+    examined: int          # the z-region method's examined pairs (regions x tets)
+    span_sum: int          # sum of r1 - r0 + 1
+    missed: int            # tets no plane cuts with a non-zero area
+
+
+def _min_max4(a):
+    """Row minimum and maximum of an (m, 4) array (faster than ``min(axis=1)``)."""
+    c = [a[:, j] for j in range(4)]
+    return (np.minimum(np.minimum(c[0], c[1]), np.minimum(c[2], c[3])),
+            np.maximum(np.maximum(c[0], c[1]), np.maximum(c[2], c[3])))
+
+
 def _per_tet(mesh, pm, regions, k0, k1):
-    """Per tet (in blocks): its regions ``r0 .. r1``; per plane of ``k0 .. k1 - 1``
-    the cut pairs; the span sum; the tets no plane cuts with a non-zero area."""
+    """One pass over the tets (in blocks), as the z-region kernel sees them: the
+    planes that cut each one, per plane of ``k0 .. k1 - 1`` the cut pairs, and
+    the whole stack's counts.
+
+    Per vertex, ``code = 2 rank + (not on its plane)`` with ``rank`` the number
+    of planes at or below it: a tet's ``max code // 2`` is its end plane, and an
+    even maximum means every top-rank vertex lies on plane ``end - 1``."""
     planes = regions.planes
-    nk = len(planes)
+    nk, n = len(planes), k1 - k0
     z = pm.z
-    rank = np.searchsorted(planes, z, side="right").astype(_small(nk + 1))
+    rank = np.searchsorted(planes, z, side="right")
+    code = 2 * rank + 1
+    on = rank > 0
+    on[on] = z[on] == planes[rank[on] - 1]
+    code -= on
+    code = code.astype(_small(2 * nk + 2))
+    del rank, on
     region = regions.region_of(z).astype(_small(nk))
     m = mesh.n_tets
-    r0 = np.empty(m, region.dtype)
-    r1 = np.empty(m, region.dtype)
-    diff = np.zeros(nk + 2, np.int64)
-    span_sum = missed = 0
+    first = np.empty(m, _small(nk + 1))
+    end = np.empty(m, _small(nk + 1))
+    starts = np.zeros(n + 2, np.int64)
+    stops = np.zeros(n + 2, np.int64)
+    examined = span_sum = missed = 0
     with bar(m, "planning windows", "tet") as pb:
         for s, e in blocks(m):
             t = mesh.tets[s:e]
-            rk, rg = rank[t], region[t]
-            first, end = rk.min(axis=1).astype(np.int64), rk.max(axis=1).astype(np.int64)
-            r0[s:e] = rg.min(axis=1)
-            r1[s:e] = rg.max(axis=1)
-            span_sum += int((r1[s:e].astype(np.int64) - r0[s:e]).sum()) + (e - s)
-            a = np.clip(first, k0, k1)
-            b = np.clip(end, k0, k1)
-            np.add.at(diff, a, 1)
-            np.add.at(diff, b, -1)
-            # missed: no plane, or only the top one through a vertex, edge (not a face)
-            zt = z[t]
-            zmax = zt.max(axis=1)
-            n = b - a
-            top = np.take(planes, np.minimum(a, nk - 1)) == zmax
-            face = (zt == zmax[:, None]).sum(axis=1) == 3
-            missed += int(np.count_nonzero((n <= 0) | (top & ~face)))
+            ct = code[t]
+            cmin, cmax = _min_max4(ct)
+            f, en = cmin >> 1, cmax >> 1
+            first[s:e], end[s:e] = f, en
+            r0, r1 = (x.astype(np.int64) for x in _min_max4(region[t]))
+            span_sum += int((r1 - r0).sum()) + (e - s)
+            examined += int(np.maximum(np.minimum(r1, k1 - 1) - np.maximum(r0, k0) + 1,
+                                       0).sum())
+            a = np.clip(f, k0, k1).astype(np.int64) - k0
+            b = np.clip(en, k0, k1).astype(np.int64) - k0
+            cut = a < b
+            a[~cut] = b[~cut] = n + 1                 # uncut tets go to a spare bin
+            starts += np.bincount(a, minlength=n + 2)
+            stops += np.bincount(b, minlength=n + 2)
+            # missed: no plane, or only the top one through a vertex or an edge (not a face)
+            top = cut & (b == a + 1) & (b + k0 == en) & (cmax % 2 == 0)
+            if top.any():
+                at_top = sum((ct[:, j] == cmax).astype(np.int8) for j in range(4))
+                top &= at_top != 3
+            missed += int(np.count_nonzero(~cut | top))
             pb.update(e - s)
-    pairs = np.cumsum(diff)[k0:k1]
-    return r0, r1, pairs, span_sum, missed
+    return _PerTet(first=first, end=end, pairs=np.cumsum(starts - stops)[:n],
+                   starts=starts[:n + 1], stops=stops[:n + 1], examined=examined,
+                   span_sum=span_sum, missed=missed)
 
 
 def _check_total(total, budget, mesh, nk):
@@ -234,20 +270,19 @@ def _check_total(total, budget, mesh, nk):
             "--clip, or --stride for a structured grid")
 
 
-def _windows(pairs, r0, r1, k0, k1, budget, nk):
-    """Window bounds, back to front sized so that each one's pairs and tets fit
-    ``budget`` (at least one plane each); returned in plane order."""
+def _windows(pt, k0, k1, budget):
+    """Window bounds, back to front, each one's pairs and tets within ``budget``
+    (at least one plane each); returned in plane order."""
     n = k1 - k0
-    # cost(a, b) = c_p (P[b] - P[a]) + c_t #(tets meeting planes a .. b - 1) = g(b) - f(a):
-    # a tet meets them iff r0 < b and r1 >= a, so the count is C0[b] - C1[a] with
-    # C0[x] = #(r0 < x), C1[x] = #(r1 < x) (r0 <= r1)
+    # cost(a, b) = c_p (P[b] - P[a]) + c_t #(tets cut by planes a .. b - 1) = g(b) - f(a):
+    # a tet cut by planes first .. end - 1 is cut by some of them iff first < b and
+    # end > a, so the count is #(first < b) - #(end <= a)
     P = np.zeros(n + 1, np.int64)
-    np.cumsum(pairs, out=P[1:])
-    c0 = np.cumsum(np.r_[0, np.bincount(r0, minlength=nk)])[k0:k1 + 1]
-    c1 = np.cumsum(np.r_[0, np.bincount(r1, minlength=nk)])[k0:k1 + 1]
-    f = STREAM_BYTES_PER_PAIR * P + STREAM_BYTES_PER_TET * c1
-    g = STREAM_BYTES_PER_PAIR * P + STREAM_BYTES_PER_TET * c0
-    f = np.maximum.accumulate(f)
+    np.cumsum(pt.pairs, out=P[1:])
+    below = np.r_[0, np.cumsum(pt.starts)[:n]]       # #(first < b), b = 0 .. n
+    done = np.cumsum(pt.stops)                       # #(end <= a), a = 0 .. n
+    f = STREAM_BYTES_PER_PAIR * P + STREAM_BYTES_PER_TET * done
+    g = STREAM_BYTES_PER_PAIR * P + STREAM_BYTES_PER_TET * below
     one_plane = g[1:] - f[:-1]
     worst = int(one_plane.max()) if n else 0
     avail = available_bytes()
@@ -267,57 +302,78 @@ def _windows(pairs, r0, r1, k0, k1, budget, nk):
 
 
 # ------------------------------------------------------------------ slicing
+def _cut_by(pt, k0, k1, block=1 << 20):
+    """(k,) int64: the tets planes ``k0 .. k1 - 1`` cut, in order (in blocks: no
+    mask of every tet)."""
+    out = []
+    for s, e in blocks(len(pt.first), block):
+        hit = pt.first[s:e] < k1
+        hit &= pt.end[s:e] > k0
+        out.append(np.flatnonzero(hit) + s)
+    return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+
 class _Localiser:
-    """Global -> window-local edge ids, reusing two arrays of the edge count."""
+    """Global -> window-local ids of the points and edges a window uses, kept in
+    increasing global order (so that the kernel's output order is the whole
+    stack's), reusing a mark and a map array per kind."""
 
-    def __init__(self, n_edges, dtype):
-        self.used = np.zeros(n_edges, bool)
-        self.local = np.zeros(n_edges, dtype)
+    def __init__(self, n_points, n_edges):
+        self.marks = {"p": np.zeros(n_points, bool), "e": np.zeros(n_edges, bool)}
+        self.maps = {"p": np.zeros(n_points, index_dtype(n_points)),
+                     "e": np.zeros(n_edges, index_dtype(n_edges))}
 
-    def __call__(self, te):
-        self.used[te] = True
-        ids = np.flatnonzero(self.used)
-        self.used[ids] = False
-        self.local[ids] = np.arange(len(ids), dtype=self.local.dtype)
-        return ids, self.local[te]
+    def __call__(self, kind, idx):
+        """(global ids used, sorted; ``idx`` in local ids)."""
+        mark, local = self.marks[kind], self.maps[kind]
+        mark[idx] = True
+        ids = np.flatnonzero(mark)
+        mark[ids] = False
+        local[ids] = np.arange(len(ids))
+        return ids, local[idx].astype(np.intp)  # intp: the kernel's gathers are faster
 
 
 def slice_window(plan, k0, k1, *, localiser=None):
     """The slices of planes ``k0 .. k1 - 1`` of ``plan`` (a :class:`SliceStack`
     with the mesh's edge ids; its stats count the window's tets only).
 
-    The window's tets are those whose regions meet ``k0 .. k1 - 1`` (in mesh
-    order, so its triangles come in the whole stack's order)."""
+    The window's tets are those its planes cut, in mesh order, with their points and edges renumbered in increasing order, so the
+    kernel gives the planes exactly as in the whole stack and costs only the
+    window's tets, edges and points."""
     from ..slicing import _dispatch
-    mesh, table = plan.mesh, plan.mesh.edge_table
-    sel = np.flatnonzero((plan.r0 < k1) & (plan.r1 >= k0))
-    tets = mesh.tets[sel].astype(np.int64)
-    te = table.select(sel)
-    localiser = localiser or _Localiser(table.n_edges, np.int64)
-    ids, te_local = localiser(te)
-    del te
-    pm = replace(plan.pm, tets=tets, tet_edges=te_local.reshape(-1),
-                 ea=mesh.edges[ids, 0].astype(np.int64), eb=mesh.edges[ids, 1].astype(np.int64))
-    name = mesh.scalar(plan.field)[0]
     from ..slicing.zregion import DEFAULT_MAX_PAIRS
-    st = _dispatch(pm, plan.regions, (k0, k1), plan.method, plan.backend, DEFAULT_MAX_PAIRS,
-                   name)
-    return replace(st, edge_ids=ids[st.edge_ids])
+    mesh, table, pm = plan.mesh, plan.mesh.edge_table, plan.pm
+    loc = localiser or _Localiser(mesh.n_points, table.n_edges)
+    sel = _cut_by(plan.tets, k0, k1)
+    eids, te = loc("e", table.select(sel))
+    pids, tets = loc("p", mesh.tets[sel])
+    del sel
+    ends = mesh.edges[eids]
+    ea = loc.maps["p"][ends[:, 0]].astype(np.intp)
+    eb = loc.maps["p"][ends[:, 1]].astype(np.intp)
+    del ends
+    w = ProjectedMesh(x=pm.x[pids], y=pm.y[pids], z=pm.z[pids], scalar=pm.scalar[pids],
+                      tets=tets, tet_edges=te.reshape(-1), ea=ea, eb=eb, tet_sign=pm.tet_sign)
+    del tets, te, ea, eb
+    st = _dispatch(w, plan.regions, (k0, k1), plan.method, plan.backend, DEFAULT_MAX_PAIRS,
+                   mesh.scalar(plan.field)[0])
+    return replace(st, edge_ids=eids[st.edge_ids])
 
 
-def stack_stats(plan, examined, cut) -> SliceStats:
-    """The whole stack's :class:`SliceStats` from the windows' sums."""
-    m = plan.mesh.n_tets
-    return SliceStats(n_tets=m, n_planes=plan.k1 - plan.k0, examined_pairs=int(examined),
-                      cut_pairs=int(cut), avg_slices_per_tet=plan.span_sum / m if m else 0.0,
+def stack_stats(plan, cut) -> SliceStats:
+    """The whole stack's :class:`SliceStats`: the plan's counts and the windows'
+    cut pairs."""
+    m, pt = plan.mesh.n_tets, plan.tets
+    return SliceStats(n_tets=m, n_planes=plan.k1 - plan.k0, examined_pairs=int(pt.examined),
+                      cut_pairs=int(cut), avg_slices_per_tet=pt.span_sum / m if m else 0.0,
                       cut_planes_per_tet=int(cut) / m if m else 0.0,
-                      missed_tets=int(plan.missed))
+                      missed_tets=int(pt.missed))
 
 
 def windows(plan):
     """Yield ``(k0, k1, stack)`` of every window, back to front; the stacks are
     freed as the caller lets go of them."""
-    loc = _Localiser(plan.mesh.edge_table.n_edges, np.int64)
+    loc = _Localiser(plan.mesh.n_points, plan.mesh.edge_table.n_edges)
     for k0, k1 in reversed(plan.windows):
         yield k0, k1, slice_window(plan, k0, k1, localiser=loc)
 
@@ -341,7 +397,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     sec = {"slice": 0.0, "upload": 0.0, "draw": 0.0, "readback": 0.0}
     spacing = plan.regions.spacing[plan.k0:plan.k1]
     areas = np.zeros(plan.k1 - plan.k0)
-    examined = cut = n_tri = 0
+    cut = n_tri = 0
     if renderer is None:
         from .software import composite_stack
         w, h = check_size(size or DEFAULT_IMAGE_SIZE)
@@ -356,7 +412,6 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
             if item is None:
                 break
             k0, k1, st = item
-            examined += st.stats.examined_pairs
             cut += st.stats.cut_pairs
             n_tri += st.n_triangles
             areas[k0 - plan.k0:k1 - plan.k0] = st.plane_areas()
@@ -375,6 +430,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                     sec["draw"] += time.perf_counter() - t2
                     first = False
             del st, item
+            release_free_memory()
             pb.update(1)
     if renderer is None:
         rgba, name = out.reshape(h, w, 4), "software"
@@ -388,7 +444,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
         rgba, name = renderer.readback(), "gl"
         sec["readback"] = time.perf_counter() - t1
     sec["total"] = time.perf_counter() - t_start
-    stats = stack_stats(plan, examined, cut)
+    stats = stack_stats(plan, cut)
     meta = {"renderer": name, "streamed": True, "windows": plan.n_windows, "stats": stats,
             "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
             "stack": None}
