@@ -43,9 +43,14 @@ def _popcount_table():
 popcount16 = getattr(np, "bitwise_count", None) or (lambda x, _t=_popcount_table(): _t[x])
 
 
+#: Counts of ids up to this fit int32 indices (tests lower it to exercise int64).
+INDEX32_LIMIT = 2 ** 31
+
+
 def index_dtype(count):
-    """The index type for ids ``0 .. count - 1``: int32 when they fit, else int64."""
-    return np.dtype(np.int32) if int(count) <= 2 ** 31 else np.dtype(np.int64)
+    """The index type for ids ``0 .. count - 1``: int32 when they fit
+    (``count <= 2**31``), else int64."""
+    return np.dtype(np.int32) if int(count) <= INDEX32_LIMIT else np.dtype(np.int64)
 
 
 def blocks(m, size=TET_BLOCK):
@@ -82,10 +87,15 @@ class EdgeTable:
         self.dtype = index_dtype(self.n_edges)
         self._tet_edges = None
         self._classes = classes  # (offsets, mask, start, below) of the implicit table
+        self._lo = None          # sparse points: the distinct lo values (sorted)
         if classes is None:      # first edge of every lo point (CSR of the sorted edges)
-            self._start = np.zeros(self.n_points + 1, np.int64)
-            np.cumsum(np.bincount(edges[:, 0], minlength=self.n_points),
-                      out=self._start[1:])
+            lo = edges[:, 0]
+            if self.n_points > 4 * self.n_edges + 1024:  # few points used: a compact CSR
+                self._lo = np.unique(lo)
+                self._start = np.searchsorted(lo, np.r_[self._lo, self.n_points])
+            else:
+                self._start = np.zeros(self.n_points + 1, np.int64)
+                np.cumsum(np.bincount(lo, minlength=self.n_points), out=self._start[1:])
 
     @property
     def implicit(self) -> bool:
@@ -136,6 +146,8 @@ class EdgeTable:
             return start[lo] + popcount16(mask[lo] & below[hi - lo])
         # binary search of hi within lo's run of the sorted edges
         eb, last = self.edges[:, 1], self.n_edges - 1
+        if self._lo is not None:
+            lo = np.searchsorted(self._lo, lo)
         left, right = self._start[lo], self._start[lo + 1]
         while True:
             active = left < right
@@ -167,7 +179,7 @@ def edge_table(tets, n_points, *, implicit=True, progress=None, grid=None) -> Ed
     tick = progress or (lambda n: None)
     if grid is not None:
         return _grid_table(tets, n_points, *grid)
-    if implicit and len(tets):
+    if implicit and len(tets) and n_points <= 8 * len(tets) + 1024:  # (a grid has n ~ m / 5)
         table = _offset_table(tets, n_points, tick)
         if table is not None:
             return table
@@ -288,6 +300,8 @@ def _sorted_table(tets, n, tick):
     """Packed keys ``lo * n + hi`` sorted in place and deduplicated, a bucket of
     ``lo`` at a time (at most about :data:`SORT_SLOTS` keys held)."""
     m = len(tets)
+    if n > 3_000_000_000:  # lo * n + hi must fit in int64
+        raise ValueError(f"{n:,} points are too many for 64-bit edge keys")
     n_buckets = max(1, -(-6 * m // SORT_SLOTS))
     width = -(-n // n_buckets)
     parts = []

@@ -71,20 +71,28 @@ def _out_of_range(t, n):
 def _check_cells(points, t, drop_invalid):
     """Per block of cells: ids of the cells that repeat a vertex and of the
     zero-volume ones (among the others), and the negatively oriented mask."""
+    from .progress import bar
     repeated, degenerate = [], []
     neg = np.zeros(len(t), bool)
-    for s, e in blocks(len(t), GEOMETRY_BLOCK):
-        tb = t[s:e]
-        st = np.sort(tb, axis=1)
-        rep = (st[:, 1:] == st[:, :-1]).any(axis=1)
-        vol = signed_volumes(points, tb)
-        longest = _longest_edges(points, tb)
-        deg = ~rep & (np.abs(vol) <= DEGENERATE_VOLUME_RTOL * longest ** 3)
-        repeated.append(np.flatnonzero(rep) + s)
-        degenerate.append(np.flatnonzero(deg) + s)
-        neg[s:e] = vol < 0
+    with bar(len(t), "checking cells", "tet") as pb:
+        for s, e in blocks(len(t), GEOMETRY_BLOCK):
+            _check_block(points, t, s, e, repeated, degenerate, neg)
+            pb.update(e - s)
     return (np.concatenate(repeated).astype(np.int64),
             np.concatenate(degenerate).astype(np.int64), neg)
+
+
+def _check_block(points, t, s, e, repeated, degenerate, neg):
+    """Cells ``s .. e - 1`` of :func:`_check_cells` (appends and fills in place)."""
+    tb = t[s:e]
+    st = np.sort(tb, axis=1)
+    rep = (st[:, 1:] == st[:, :-1]).any(axis=1)
+    vol = signed_volumes(points, tb)
+    longest = _longest_edges(points, tb)
+    deg = ~rep & (np.abs(vol) <= DEGENERATE_VOLUME_RTOL * longest ** 3)
+    repeated.append(np.flatnonzero(rep) + s)
+    degenerate.append(np.flatnonzero(deg) + s)
+    neg[s:e] = vol < 0
 
 
 @dataclass(frozen=True, eq=False)

@@ -264,5 +264,5 @@ BIG_FROM_BLUNTFIN = {
 BIG_FROM_DEFAULT = {"n_points": 194873, "n_tets": 1105920, "n_degenerate": 0}
 
 # ``huge`` (slicer.io.huge): generated, >= 10^8 tets, for the scale figures
-HUGE_COUNTS = {"n_points": 20241201, "dims": [201, 501, 201], "n_cells": 20000000,
+HUGE_COUNTS = {"n_points": 20240901, "dims": [201, 501, 201], "n_cells": 20000000,
                "n_tets": 100000000, "n_degenerate": 0}

@@ -44,8 +44,14 @@ def huge_mesh(cells=HUGE_CELLS, *, stride=1, source="huge", progress=None) -> Te
     stride : int
         Keep every ``stride``-th grid point along each axis.
     progress : callable, optional
-        Called with the number of grid slabs done.
+        Called with the number of grid slabs done (default: a progress bar).
     """
+    from ..progress import bar
+    with bar(int(cells[2]) + 1, "generating huge", "slab") as pb:
+        return _huge_mesh(cells, stride, source, progress or pb.update)
+
+
+def _huge_mesh(cells, stride, source, progress):
     nr, nt, nz = (int(c) for c in cells)
     r = _R0 + geometric_grading(nr, _R1 - _R0, 0.08 * (_R1 - _R0) / nr)
     th = np.linspace(0.0, _ANGLE, nt + 1)
@@ -66,8 +72,7 @@ def huge_mesh(cells=HUGE_CELLS, *, stride=1, source="huge", progress=None) -> Te
         p[..., 1] = R * sin
         p[..., 2] = z0 * twist
         field[k] = _field(p[..., 0], p[..., 1], p[..., 2], R)
-        if progress is not None:
-            progress(1)
+        progress(1)
     lo, hi = float(field.min()), float(field.max())
     field -= lo
     field /= hi - lo
@@ -94,5 +99,5 @@ def huge_counts(cells=HUGE_CELLS):
     """``n_points``, ``n_tets`` and ``dims`` of the mesh of ``cells``."""
     nr, nt, nz = cells
     return {"n_points": (nr + 1) * (nt + 1) * (nz + 1), "n_tets": 5 * nr * nt * nz,
-            "dims": [nr + 1, nt + 1, nz + 1], "n_degenerate": 0,
+            "dims": [nr + 1, nt + 1, nz + 1], "n_cells": nr * nt * nz, "n_degenerate": 0,
             "index_dtype": index_dtype((nr + 1) * (nt + 1) * (nz + 1)).name}

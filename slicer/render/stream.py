@@ -360,11 +360,14 @@ def slice_window(plan, k0, k1, *, localiser=None):
     return replace(st, edge_ids=eids[st.edge_ids])
 
 
-def stack_stats(plan, cut) -> SliceStats:
-    """The whole stack's :class:`SliceStats`: the plan's counts and the windows'
-    cut pairs."""
+def stack_stats(plan, cut, examined) -> SliceStats:
+    """The whole stack's :class:`SliceStats`: the plan's counts, the windows' cut
+    pairs and (Yagel's sweep: the cells active at each plane, all in the windows)
+    their examined pairs."""
     m, pt = plan.mesh.n_tets, plan.tets
-    return SliceStats(n_tets=m, n_planes=plan.k1 - plan.k0, examined_pairs=int(pt.examined),
+    nk = plan.k1 - plan.k0
+    examined = {"zregion": pt.examined, "brute": m * nk}.get(plan.method, examined)
+    return SliceStats(n_tets=m, n_planes=nk, examined_pairs=int(examined),
                       cut_pairs=int(cut), avg_slices_per_tet=pt.span_sum / m if m else 0.0,
                       cut_planes_per_tet=int(cut) / m if m else 0.0,
                       missed_tets=int(pt.missed))
@@ -397,7 +400,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     sec = {"slice": 0.0, "upload": 0.0, "draw": 0.0, "readback": 0.0}
     spacing = plan.regions.spacing[plan.k0:plan.k1]
     areas = np.zeros(plan.k1 - plan.k0)
-    cut = n_tri = 0
+    cut = n_tri = examined = 0
     if renderer is None:
         from .software import composite_stack
         w, h = check_size(size or DEFAULT_IMAGE_SIZE)
@@ -413,6 +416,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                 break
             k0, k1, st = item
             cut += st.stats.cut_pairs
+            examined += st.stats.examined_pairs
             n_tri += st.n_triangles
             areas[k0 - plan.k0:k1 - plan.k0] = st.plane_areas()
             if renderer is None:
@@ -444,7 +448,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
         rgba, name = renderer.readback(), "gl"
         sec["readback"] = time.perf_counter() - t1
     sec["total"] = time.perf_counter() - t_start
-    stats = stack_stats(plan, cut)
+    stats = stack_stats(plan, cut, examined)
     meta = {"renderer": name, "streamed": True, "windows": plan.n_windows, "stats": stats,
             "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
             "stack": None}
