@@ -79,11 +79,11 @@ class EdgeTable:
         Of edge ids (int32 when they fit).
     """
 
-    def __init__(self, tets, n_points, edges, classes=None):
+    def __init__(self, tets, n_points, edges=None, classes=None, n_edges=None):
         self._tets = tets
         self.n_points = int(n_points)
-        self.edges = edges
-        self.n_edges = len(edges)
+        self._edges = edges
+        self.n_edges = len(edges) if edges is not None else int(n_edges)
         self.dtype = index_dtype(self.n_edges)
         self._tet_edges = None
         self._classes = classes  # (offsets, mask, start, below) of the implicit table
@@ -102,13 +102,59 @@ class EdgeTable:
         return self._classes is not None
 
     @property
+    def edges(self) -> np.ndarray:
+        """(e, 2) int: the edges (an implicit table makes them on first use)."""
+        if self._edges is None:
+            edges = np.empty((self.n_edges, 2), index_dtype(self.n_points))
+            offsets, mask, start, _ = self._classes
+            for rank, off in enumerate(offsets):
+                bit = np.uint16(1 << rank)
+                pts = np.flatnonzero(mask & bit)
+                ids = start[pts] + popcount16(mask[pts] & (bit - np.uint16(1)))
+                edges[ids, 0] = pts
+                edges[ids, 1] = pts + off
+            edges.flags.writeable = False
+            self._edges = edges
+        return self._edges
+
+    def ends(self, ids):
+        """``(lo, hi)``: the two points of the edges ``ids`` (increasing ids are the
+        fast case), without making :attr:`edges` for an implicit table."""
+        if self._classes is None or self._edges is not None:
+            e = self.edges[ids]
+            return e[:, 0], e[:, 1]
+        offsets, mask, start, _ = self._classes
+        lo = np.searchsorted(start, ids, side="right") - 1
+        m = mask[lo]
+        rank = _select_bit()[m, (ids - start[lo]).astype(np.intp)]
+        return lo, lo + offsets[rank]
+
+    def min_length(self, points) -> float:
+        """The shortest edge's length, without making :attr:`edges`."""
+        if self._classes is None or self._edges is not None:
+            e, best = self.edges, np.inf
+            for s, t in blocks(len(e)):
+                d = points[e[s:t, 1]] - points[e[s:t, 0]]
+                best = min(best, float(np.linalg.norm(d, axis=1).min()))
+            return best
+        offsets, mask, _, _ = self._classes
+        best = np.inf
+        for rank, off in enumerate(offsets):
+            pts = np.flatnonzero(mask & np.uint16(1 << rank))
+            for s, t in blocks(len(pts)):
+                p = pts[s:t]
+                d = points[p + off] - points[p]
+                best = min(best, float(np.linalg.norm(d, axis=1).min()))
+        return best
+
+    @property
     def nbytes(self) -> int:
-        """Bytes held: the edges, the per-point look-up arrays and the tet edges
-        once they have been materialised."""
+        """Bytes held: the edges and the tet edges once they have been made, and the
+        per-point look-up arrays."""
         per_point = (self._classes[1].nbytes + self._classes[2].nbytes
                      if self._classes is not None else self._start.nbytes)
-        te = self._tet_edges.nbytes if self._tet_edges is not None else 0
-        return int(self.edges.nbytes + per_point + te)
+        made = sum(a.nbytes for a in (self._edges, self._tet_edges) if a is not None)
+        return int(made + per_point)
 
     def tet_edges(self, progress=None) -> np.ndarray:
         """(m, 6) int: the edge id of every tet's local edges (made once)."""
@@ -247,24 +293,32 @@ def _grid_table(tets, n, dims, tets_per_hex):
 
 def _implicit_table(tets, n, offsets, mask):
     """The :class:`EdgeTable` of the offset classes ``offsets`` (sorted) and the
-    per-point class bits ``mask``."""
+    per-point class bits ``mask`` (the edges are made when asked for)."""
     counts = popcount16(mask)
     n_edges = int(counts.sum(dtype=np.int64))
     dt = index_dtype(n_edges)
     start = np.zeros(n, dt)
     np.cumsum(counts[:-1], out=start[1:], dtype=dt)
     del counts
-    edges = np.empty((n_edges, 2), index_dtype(n))
-    for rank, off in enumerate(offsets):
-        bit = np.uint16(1 << rank)
-        pts = np.flatnonzero(mask & bit)
-        ids = start[pts] + popcount16(mask[pts] & (bit - np.uint16(1)))
-        edges[ids, 0] = pts
-        edges[ids, 1] = pts + off
-    edges.flags.writeable = False
     below = np.zeros(int(offsets[-1]) + 1, np.uint16)   # offset -> bits of the smaller ones
     below[offsets] = (np.uint16(1) << np.arange(len(offsets), dtype=np.uint16)) - np.uint16(1)
-    return EdgeTable(tets, n, edges, classes=(offsets, mask, start, below))
+    return EdgeTable(tets, n, classes=(offsets, mask, start, below), n_edges=n_edges)
+
+
+_SELECT = []
+
+
+def _select_bit():
+    """(2^16, 16) uint8: the position of the k-th set bit of every uint16 (made once)."""
+    if not _SELECT:
+        bits = np.unpackbits(np.arange(1 << 16, dtype="<u2").view(np.uint8),
+                             bitorder="little").reshape(-1, 16)
+        table = np.zeros((1 << 16, 16), np.uint8)
+        rows, cols = np.nonzero(bits)
+        k = np.cumsum(bits, axis=1)[rows, cols] - 1
+        table[rows, k] = cols
+        _SELECT.append(table)
+    return _SELECT[0]
 
 
 class _Classes:

@@ -327,11 +327,7 @@ class TetMesh:
         """Length of the shortest edge of the (kept) cells: the paper's e_min."""
         if "edge_lengths" in self.__dict__:
             return float(self.edge_lengths.min())
-        e, best = self.edges, np.inf
-        for s, t in blocks(len(e)):
-            d = np.linalg.norm(self.points[e[s:t, 1]] - self.points[e[s:t, 0]], axis=1)
-            best = min(best, float(d.min()))
-        return best
+        return self.edge_table.min_length(self.points)
 
     @cached_property
     def used_points(self) -> np.ndarray:

@@ -111,3 +111,19 @@ def test_meshes_are_int32_without_int64_copies(default_mesh):
     assert default_mesh.tets.dtype == np.int32
     assert default_mesh.edges.dtype == default_mesh.tet_edges.dtype == np.int32
     assert default_mesh.points.dtype == np.float64
+
+
+def test_implicit_ends_and_shortest_edge_without_the_edges():
+    t = hex_split((5, 4, 6), 5)
+    n = 5 * 4 * 6
+    pts = np.random.default_rng(3).normal(size=(n, 3))
+    table = et.edge_table(t, n, grid=((5, 4, 6), 5))
+    ids = np.arange(table.n_edges)
+    lo, hi = table.ends(ids)
+    assert table._edges is None                      # not made by ends / min_length
+    best = table.min_length(pts)
+    ref = et.edge_table(t, n, implicit=False)
+    np.testing.assert_array_equal(np.c_[lo, hi], ref.edges)
+    assert best == float(np.linalg.norm(pts[ref.edges[:, 1]] - pts[ref.edges[:, 0]],
+                                        axis=1).min())
+    np.testing.assert_array_equal(table.edges, ref.edges)

@@ -38,7 +38,7 @@ FIVE_TETS = np.array([[(3, 1, 5, 0), (0, 3, 2, 6), (3, 5, 7, 6), (0, 6, 4, 5), (
                       [(0, 1, 2, 4), (1, 4, 5, 7), (1, 4, 7, 2), (1, 2, 7, 3), (2, 7, 6, 4)]])
 
 #: Cells per block while splitting.
-CELL_BLOCK = 1 << 16
+CELL_BLOCK = 1 << 14
 
 _VOXEL = np.array([(v & 1, (v >> 1) & 1, v >> 2) for v in range(8)])
 

@@ -232,7 +232,7 @@ def _per_tet(mesh, pm, regions, k0, k1):
     stops = np.zeros(n + 2, np.int64)
     examined = span_sum = missed = 0
     with bar(m, "planning windows", "tet") as pb:
-        for s, e in blocks(m):
+        for s, e in blocks(m, GEOMETRY_BLOCK):
             t = mesh.tets[s:e]
             ct = code[t]
             cmin, cmax = _min_max4(ct)
@@ -333,31 +333,41 @@ class _Localiser:
         return ids, local[idx].astype(np.intp)  # intp: the kernel's gathers are faster
 
 
-def slice_window(plan, k0, k1, *, localiser=None):
+def slice_window(plan, k0, k1, *, localiser=None, sel=None):
     """The slices of planes ``k0 .. k1 - 1`` of ``plan`` (a :class:`SliceStack`
     with the mesh's edge ids; its stats count the window's tets only).
 
-    The window's tets are those its planes cut, in mesh order, with their points and edges renumbered in increasing order, so the
-    kernel gives the planes exactly as in the whole stack and costs only the
-    window's tets, edges and points."""
+    The window's tets are those its planes cut (or ``sel``, sorted ids of some
+    of them: a part of one plane), in mesh order, with their points and edges
+    renumbered in increasing order, so the kernel gives the planes exactly as in
+    the whole stack (a part: the plane's triangles of those tets, in order) and
+    costs only the window's tets, edges and points."""
     from ..slicing import _dispatch
     from ..slicing.zregion import DEFAULT_MAX_PAIRS
     mesh, table, pm = plan.mesh, plan.mesh.edge_table, plan.pm
     loc = localiser or _Localiser(mesh.n_points, table.n_edges)
-    sel = _cut_by(plan.tets, k0, k1)
+    if sel is None:
+        sel = _cut_by(plan.tets, k0, k1)
     eids, te = loc("e", table.select(sel))
     pids, tets = loc("p", mesh.tets[sel])
     del sel
-    ends = mesh.edges[eids]
-    ea = loc.maps["p"][ends[:, 0]].astype(np.intp)
-    eb = loc.maps["p"][ends[:, 1]].astype(np.intp)
-    del ends
+    lo, hi = table.ends(eids)
+    ea = loc.maps["p"][lo].astype(np.intp)
+    eb = loc.maps["p"][hi].astype(np.intp)
+    del lo, hi
     w = ProjectedMesh(x=pm.x[pids], y=pm.y[pids], z=pm.z[pids], scalar=pm.scalar[pids],
                       tets=tets, tet_edges=te.reshape(-1), ea=ea, eb=eb, tet_sign=pm.tet_sign)
     del tets, te, ea, eb
     st = _dispatch(w, plan.regions, (k0, k1), plan.method, plan.backend, DEFAULT_MAX_PAIRS,
                    mesh.scalar(plan.field)[0])
     return replace(st, edge_ids=eids[st.edge_ids])
+
+
+def triangle_areas(stack) -> np.ndarray:
+    """(t,) float64: signed area of every triangle of a stack (as
+    :meth:`SliceStack.plane_areas` computes them)."""
+    from ..stack import _signed_areas
+    return _signed_areas(stack.vertices[:, :2], stack.triangles)
 
 
 def stack_stats(plan, cut, examined) -> SliceStats:
@@ -374,11 +384,25 @@ def stack_stats(plan, cut, examined) -> SliceStats:
 
 
 def windows(plan):
-    """Yield ``(k0, k1, stack)`` of every window, back to front; the stacks are
+    """Yield ``(k0, k1, part, stack)`` of every window, back to front (``part``:
+    None for whole planes, else ``(i, n)``: the i-th of the n parts of one plane
+    that alone exceeds the budget, by tet ids, the last part first: the GL and
+    software renderers draw a plane's triangles last to first); the stacks are
     freed as the caller lets go of them."""
     loc = _Localiser(plan.mesh.n_points, plan.mesh.edge_table.n_edges)
+    per_pair = STREAM_BYTES_PER_PAIR + STREAM_BYTES_PER_TET  # one plane: a pair per tet
     for k0, k1 in reversed(plan.windows):
-        yield k0, k1, slice_window(plan, k0, k1, localiser=loc)
+        n_parts = 1
+        if k1 - k0 == 1 and plan.tets is not None:
+            n_parts = -(-int(plan.tets.pairs[k0 - plan.k0]) * per_pair // plan.budget)
+        if n_parts <= 1:
+            yield k0, k1, None, slice_window(plan, k0, k1, localiser=loc)
+            continue
+        sel = _cut_by(plan.tets, k0, k1)
+        bounds = np.linspace(0, len(sel), n_parts + 1).astype(np.int64)
+        for i in range(n_parts - 1, -1, -1):
+            yield k0, k1, (i, n_parts), slice_window(plan, k0, k1, localiser=loc,
+                                                     sel=sel[bounds[i]:bounds[i + 1]])
 
 
 # ---------------------------------------------------------------- rendering
@@ -390,7 +414,8 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     Returns
     -------
     RenderResult
-        ``meta``: ``streamed`` (True), ``windows``, ``stats`` (the whole stack's
+        ``meta``: ``streamed`` (True), ``windows`` (rendered: a plane too large for
+        the budget counts its parts), ``stats`` (the whole stack's
         :class:`SliceStats`), ``volume_estimate``, ``memory_budget``; ``stack``
         is None (there is no whole stack).
     """
@@ -400,33 +425,42 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     sec = {"slice": 0.0, "upload": 0.0, "draw": 0.0, "readback": 0.0}
     spacing = plan.regions.spacing[plan.k0:plan.k1]
     areas = np.zeros(plan.k1 - plan.k0)
-    cut = n_tri = examined = 0
+    cut = n_tri = examined = n_windows = 0
+    plane_parts = []   # triangle areas of the parts of a plane split by tets (last first)
     if renderer is None:
         from .software import composite_stack
         w, h = check_size(size or DEFAULT_IMAGE_SIZE)
         out = np.zeros((h * w, 4))
     first = True
     gen = windows(plan)
-    with bar(plan.n_windows, "streaming windows", "window") as pb:
+    with bar(plan.k1 - plan.k0, "streaming planes", "plane") as pb:
         while True:
             t0 = time.perf_counter()
             item = next(gen, None)
             sec["slice"] += time.perf_counter() - t0
             if item is None:
                 break
-            k0, k1, st = item
+            k0, k1, part, st = item
+            n_windows += 1
             cut += st.stats.cut_pairs
             examined += st.stats.examined_pairs
             n_tri += st.n_triangles
-            areas[k0 - plan.k0:k1 - plan.k0] = st.plane_areas()
+            if part is None:
+                areas[k0 - plan.k0:k1 - plan.k0] = st.plane_areas()
+            else:  # the whole plane's sum, in its triangle order (as bincount adds them)
+                plane_parts.append(triangle_areas(st))
+                if part[0] == 0:
+                    seq = np.concatenate(plane_parts[::-1])
+                    areas[k0 - plan.k0] = np.cumsum(seq)[-1] if len(seq) else 0.0
+                    plane_parts = []
             if renderer is None:
                 r = composite_stack(st, plan.view, tf, (w, h), background=background,
                                     opacity_model=opacity_model, into=out)
                 sec["draw"] += r.seconds["draw"]
             else:
-                for part in gl_parts(st, renderer.limits["max_element_index"] + 1):
+                for piece in gl_parts(st, renderer.limits["max_element_index"] + 1):
                     t1 = time.perf_counter()
-                    renderer.upload(part, tf, plan.view, spacing=spacing)
+                    renderer.upload(piece, tf, plan.view, spacing=spacing)
                     t2 = time.perf_counter()
                     renderer.draw(plan.view, opacity_model=opacity_model, finish=False,
                                   corrected_lut=corrected_lut, clear=first)
@@ -435,7 +469,8 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                     first = False
             del st, item
             release_free_memory()
-            pb.update(1)
+            if part is None or part[0] == 0:
+                pb.update(k1 - k0)
     if renderer is None:
         rgba, name = out.reshape(h, w, 4), "software"
     else:
@@ -449,7 +484,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
         sec["readback"] = time.perf_counter() - t1
     sec["total"] = time.perf_counter() - t_start
     stats = stack_stats(plan, cut, examined)
-    meta = {"renderer": name, "streamed": True, "windows": plan.n_windows, "stats": stats,
+    meta = {"renderer": name, "streamed": True, "windows": n_windows, "stats": stats,
             "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
             "stack": None}
     bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))

@@ -106,6 +106,25 @@ def test_front_door_streams_when_the_stack_exceeds_the_budget(default_mesh, gl_c
                                            size=(64, 64)).meta
 
 
+@pytest.mark.parametrize("renderer, size", [("gl", (96, 96)), ("software", (40, 40))])
+def test_a_plane_larger_than_the_budget_is_split_by_tets(default_mesh, renderer, size,
+                                                         gl_context):
+    """Below one plane's cost, a plane is sliced and drawn in parts of its tets
+    (the last first): the same image, triangles and volume estimate."""
+    mesh, view, tf, regions = _scene(default_mesh, regions=6)
+    whole = slicer.slice_mesh(mesh, view, regions)
+    plan = plan_stream(mesh, view, regions, budget="1MB")
+    assert plan.n_windows == 6
+    gl = slicer.render.gl.shared_renderer(size) if renderer == "gl" else None
+    ref = (gl.render_stack(whole, view, tf) if gl is not None else
+           slicer.render.software.composite_stack(whole, view, tf, size))
+    res = render_streamed(plan, gl, tf, size)
+    assert res.meta["windows"] > 12
+    np.testing.assert_array_equal(res.rgba, ref.rgba)
+    assert res.meta["stats"] == whole.stats and res.n_triangles == whole.n_triangles
+    assert res.meta["volume_estimate"] == whole.volume_estimate
+
+
 def test_windows_fit_the_budget(default_mesh):
     mesh, view, tf, regions = _scene(default_mesh, regions=64)
     plan = plan_stream(mesh, view, regions, budget=4_000_000)
