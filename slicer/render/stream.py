@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, STREAM_AUTO_FLOOR, \
+from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, STREAM_AUTO_FLOOR, \
     STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BYTES_PER_PAIR, \
     STREAM_BYTES_PER_TET, STREAM_MAX_PAIRS
 from ..edge_table import blocks, index_dtype
@@ -36,6 +36,7 @@ from ..errors import RenderError, SlicingError
 from ..memory import available_bytes, format_bytes, release_free_memory
 from ..mesh import GEOMETRY_BLOCK, signed_volumes
 from ..progress import bar
+from ..slicing._cases import snap_depths
 from ..slicing._mesh import ProjectedMesh
 from ..stack import SliceStats
 from .result import RenderResult
@@ -175,10 +176,37 @@ def _project(mesh, view, regions, field):
             float(signed_volumes(mesh.points, mesh.tets[s:e]).min()) > 0
             for s, e in blocks(mesh.n_tets))
     tet_sign = int(np.sign(np.linalg.det(view.basis))) if positive else None
-    none = np.zeros((0, 4), np.int64)
-    pm = ProjectedMesh.from_arrays(view.project(mesh.points), scalar, none, none.reshape(-1),
-                                   (none[:0, 0], none[:0, 0]), regions, tet_sign=tet_sign)
-    return pm
+    # in blocks of whole projection blocks (the same products as one call): no
+    # (n, 3) temporary; the depths snapped as ProjectedMesh.from_arrays does
+    n = mesh.n_points
+    x, y, z = np.empty(n), np.empty(n), np.empty(n)
+    planes = regions.planes
+    tol = PLANE_SNAP_RTOL * (regions.z_max - regions.z_min)
+    step = 64 * PROJECT_BLOCK
+    for s in range(0, n, step):
+        v = view.project(mesh.points[s:s + step])
+        x[s:s + step], y[s:s + step] = v[:, 0], v[:, 1]
+        z[s:s + step] = snap_depths(v[:, 2], planes, tol)
+    none = np.zeros(0, np.intp)
+    return ProjectedMesh(x=x, y=y, z=z, scalar=np.asarray(scalar, np.float64),
+                         tets=none.reshape(0, 4), tet_edges=none, ea=none, eb=none,
+                         tet_sign=tet_sign)
+
+
+def _vertex_codes(z, regions):
+    """Per vertex (in blocks): ``code = 2 rank + (not on its plane)`` and its region."""
+    planes = regions.planes
+    nk = len(planes)
+    code = np.empty(len(z), _small(2 * nk + 2))
+    region = np.empty(len(z), _small(nk))
+    for s in range(0, len(z), 1 << 20):
+        zb = z[s:s + (1 << 20)]
+        rank = np.searchsorted(planes, zb, side="right")
+        on = rank > 0
+        on[on] = zb[on] == planes[rank[on] - 1]
+        code[s:s + len(zb)] = 2 * rank + 1 - on
+        region[s:s + len(zb)] = regions.region_of(zb)
+    return code, region
 
 
 def _small(n):
@@ -214,17 +242,8 @@ def _per_tet(mesh, pm, regions, k0, k1):
     Per vertex, ``code = 2 rank + (not on its plane)`` with ``rank`` the number
     of planes at or below it: a tet's ``max code // 2`` is its end plane, and an
     even maximum means every top-rank vertex lies on plane ``end - 1``."""
-    planes = regions.planes
-    nk, n = len(planes), k1 - k0
-    z = pm.z
-    rank = np.searchsorted(planes, z, side="right")
-    code = 2 * rank + 1
-    on = rank > 0
-    on[on] = z[on] == planes[rank[on] - 1]
-    code -= on
-    code = code.astype(_small(2 * nk + 2))
-    del rank, on
-    region = regions.region_of(z).astype(_small(nk))
+    nk, n = regions.num_regions, k1 - k0
+    code, region = _vertex_codes(pm.z, regions)
     m = mesh.n_tets
     first = np.empty(m, _small(nk + 1))
     end = np.empty(m, _small(nk + 1))
@@ -316,21 +335,39 @@ def _cut_by(pt, k0, k1, block=1 << 20):
 class _Localiser:
     """Global -> window-local ids of the points and edges a window uses, kept in
     increasing global order (so that the kernel's output order is the whole
-    stack's), reusing a mark and a map array per kind."""
+    stack's): ``np.unique`` for a window small next to the id range, else a
+    mark and a map array of the range (made on first use, then reused)."""
+
+    #: ``np.unique`` for ids used by a window when ``ratio x`` their count is
+    #: below the id range.
+    ratio = 16
 
     def __init__(self, n_points, n_edges):
-        self.marks = {"p": np.zeros(n_points, bool), "e": np.zeros(n_edges, bool)}
-        self.maps = {"p": np.zeros(n_points, index_dtype(n_points)),
-                     "e": np.zeros(n_edges, index_dtype(n_edges))}
+        self.size = {"p": int(n_points), "e": int(n_edges)}
+        self.marks, self.maps, self.mapped = {}, {}, {}
 
     def __call__(self, kind, idx):
-        """(global ids used, sorted; ``idx`` in local ids)."""
+        """(global ids used, sorted; ``idx`` in local ids, intp)."""
+        self.mapped[kind] = idx.size * self.ratio >= self.size[kind]
+        if not self.mapped[kind]:
+            ids, local = np.unique(idx, return_inverse=True)
+            return ids, local.reshape(idx.shape).astype(np.intp)
+        if kind not in self.marks:
+            self.marks[kind] = np.zeros(self.size[kind], bool)
+            self.maps[kind] = np.zeros(self.size[kind], index_dtype(self.size[kind]))
         mark, local = self.marks[kind], self.maps[kind]
         mark[idx] = True
         ids = np.flatnonzero(mark)
         mark[ids] = False
         local[ids] = np.arange(len(ids))
         return ids, local[idx].astype(np.intp)  # intp: the kernel's gathers are faster
+
+    def local(self, kind, ids, values):
+        """Local ids of ``values`` (global ids among ``ids``, the sorted ids of the
+        last call for ``kind``)."""
+        if self.mapped[kind]:
+            return self.maps[kind][values].astype(np.intp)
+        return np.searchsorted(ids, values).astype(np.intp)
 
 
 def slice_window(plan, k0, k1, *, localiser=None, sel=None):
@@ -352,8 +389,7 @@ def slice_window(plan, k0, k1, *, localiser=None, sel=None):
     pids, tets = loc("p", mesh.tets[sel])
     del sel
     lo, hi = table.ends(eids)
-    ea = loc.maps["p"][lo].astype(np.intp)
-    eb = loc.maps["p"][hi].astype(np.intp)
+    ea, eb = loc.local("p", pids, lo), loc.local("p", pids, hi)
     del lo, hi
     w = ProjectedMesh(x=pm.x[pids], y=pm.y[pids], z=pm.z[pids], scalar=pm.scalar[pids],
                       tets=tets, tet_edges=te.reshape(-1), ea=ea, eb=eb, tet_sign=pm.tet_sign)

@@ -106,6 +106,14 @@ def test_front_door_streams_when_the_stack_exceeds_the_budget(default_mesh, gl_c
                                            size=(64, 64)).meta
 
 
+@pytest.mark.parametrize("ratio", [0, 10 ** 9])
+def test_both_ways_of_renumbering_a_window(default_mesh, ratio, monkeypatch, gl_context):
+    """Window-local ids by a mark-and-map of the id range, or by np.unique."""
+    monkeypatch.setattr(stream._Localiser, "ratio", ratio)
+    mesh, view, tf, regions = _scene(default_mesh, regions=10)
+    _check_same(mesh, view, tf, regions, "gl", (64, 64), windows=(1, 4))
+
+
 @pytest.mark.parametrize("renderer, size", [("gl", (96, 96)), ("software", (40, 40))])
 def test_a_plane_larger_than_the_budget_is_split_by_tets(default_mesh, renderer, size,
                                                          gl_context):
