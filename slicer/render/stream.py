@@ -326,8 +326,10 @@ def _cut_by(pt, k0, k1, block=1 << 20):
     mask of every tet)."""
     out = []
     for s, e in blocks(len(pt.first), block):
-        hit = pt.first[s:e] < k1
-        hit &= pt.end[s:e] > k0
+        f, en = pt.first[s:e], pt.end[s:e]
+        hit = f < k1
+        hit &= en > k0
+        hit &= f < en       # (a tet between two planes of the window is cut by none)
         out.append(np.flatnonzero(hit) + s)
     return np.concatenate(out) if out else np.zeros(0, np.int64)
 
