@@ -310,7 +310,11 @@ def scene_mesh(scene, *, data_dir=None, cell_to_point=False):
                 else "--time / [time] value"
             raise SceneError(f"{what}: {scene.source} is not a time series (it has no steps)")
         return load_mesh(scene.source, field=scene.field, data_dir=data_dir,
-                         cell_to_point=cell_to_point), None, None
+                         cell_to_point=cell_to_point,
+                         stride=getattr(scene, "stride", None) or 1), None, None
+    if (getattr(scene, "stride", None) or 1) > 1:
+        raise SceneError(f"--stride / [mesh] stride: {scene.source} is a time series; a stride "
+                         "applies to one structured grid")
     series = load_series(scene.source, scene.field, data_dir=data_dir,
                          cell_to_point=cell_to_point)
     mesh = series.mesh_at(series.index(scene.time_index, time=scene.time_value))

@@ -58,13 +58,16 @@ def _version():
 
 def main(argv=None) -> int:
     """Run one command line; returns the exit code (0, 1, 2 or 130)."""
+    from ..progress import quiet, set_quiet
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
+    was_quiet = quiet()
     try:
         try:
             args = build_parser().parse_args(argv)
         except SystemExit as exc:  # --help, --version, usage errors
             return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
         debug = getattr(args, "debug", False)
+        set_quiet(was_quiet or getattr(args, "quiet", False))  # --quiet: no progress bars
         with cli_warnings(quiet=getattr(args, "quiet", False),
                           strict=getattr(args, "strict", False), debug=debug):
             result = args.func(args)
@@ -87,6 +90,8 @@ def main(argv=None) -> int:
             raise
         print(f"slicer: error: {_message(exc)}", file=sys.stderr)
         return 1
+    finally:
+        set_quiet(was_quiet)
 
 
 def _message(exc) -> str:

@@ -122,7 +122,9 @@ def add_common(p, json_flag=True):
         p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--debug", action="store_true",
                    help="show tracebacks on errors (and where warnings come from)")
-    p.add_argument("-q", "--quiet", action="store_true", help="print no warnings")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print no warnings and no progress bars (progress bars are shown on "
+                        "stderr for steps over ~2 s)")
     p.add_argument("--strict", action="store_true",
                    help="treat warnings (e.g. unknown scene keys) as errors (exit 1)")
     p.add_argument("--data-dir", metavar="DIR",
@@ -135,6 +137,9 @@ def add_mesh(p):
     p.add_argument("--field", "-f", metavar="F", help="scalar point field (default: the first)")
     p.add_argument("--cell-to-point", action="store_true",
                    help="convert cell data to point data when loading")
+    p.add_argument("--stride", type=number("--stride", integer=True, lo=1), metavar="K",
+                   help="structured grids (.vti, .vtr, .vts, PLOT3D, huge): keep every K-th "
+                        "point along each axis, a quick look at a huge grid")
 
 
 def add_view(p):
@@ -206,7 +211,8 @@ def load(args):
     from ..io import load_mesh
     return load_mesh(args.mesh, field=getattr(args, "field", None),
                      cell_to_point=getattr(args, "cell_to_point", False),
-                     data_dir=getattr(args, "data_dir", None))
+                     data_dir=getattr(args, "data_dir", None),
+                     stride=getattr(args, "stride", None) or 1)
 
 
 def view_for(mesh, args, base=None):

@@ -23,7 +23,9 @@ def register(sub):
                     "slices back to front (OpenGL). MESH may be a .toml scene file; every "
                     "option overrides it. JSON keys: n_planes, n_triangles, spacing, "
                     "seconds (slice, upload, draw, readback, total: medians of --repeat "
-                    "frames after one warm-up), out; with --quality or --quality-p95 also "
+                    "frames after one warm-up), out; streamed (true, when the stack was "
+                    "rendered window by window within --memory-budget) and windows; with "
+                    "--quality or --quality-p95 also "
                     "quality, quality_p95, predicted_delta_e, predicted_delta_e_p95, "
                     "pilot_planes, quality_reached and seconds.pilot.")
     add_mesh(p)
@@ -55,6 +57,11 @@ def register(sub):
     p.add_argument("--slicing", choices=SLICING_DEVICES, default="cpu",
                    help="slice on the CPU (default) or in a geometry shader (GL only)")
     add_time(p)
+    p.add_argument("--memory-budget", metavar="BYTES", default=None,
+                   help="memory a window of planes may use (e.g. 2GB, 800MiB; default auto: "
+                        "a quarter of the memory available, at most 0.4x the mesh's arrays "
+                        "but 512 MB); a stack larger than it is rendered streamed, window "
+                        "by window back to front (the same image)")
     add_repeat(p, help="time K frames after one warm-up and report medians (default 3)")
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
     p.add_argument("--save-scene", metavar="FILE", help="write the scene used as TOML")
@@ -110,6 +117,7 @@ def build_scene(args):
         size=parse_size(args.size) if args.size is not None else None,
         background=parse_background(args.background), clip=tuple(args.clip) if args.clip else None,
         method=args.method, regions=regions, spacing=args.spacing,
+        stride=getattr(args, "stride", None),
         opacity_model=args.opacity_model, quality=getattr(args, "quality", None),
         quality_p95=getattr(args, "quality_p95", None),
         max_planes=getattr(args, "max_planes", None),
@@ -180,6 +188,8 @@ def run(args):
             check_output_path(path, opt, suffix=".json" if opt == "--save-tf" else ".png")
     renderer, backend = renderer_backend(args)
     check_quality_args(args)
+    from ..render.stream import parse_budget
+    parse_budget(args.memory_budget)  # a bad value fails now, not after loading
     scene = build_scene(args)
     mesh, series_range, _ = scene_mesh(scene, data_dir=args.data_dir,
                                        cell_to_point=args.cell_to_point)
@@ -191,12 +201,13 @@ def run(args):
         raise SlicingError(f"{'--adaptive' if args.adaptive else '--max-planes'} applies to "
                            "a quality target: give --quality or --quality-p95")
     regions = scene.make_regions(mesh, view)
-    mesh.tet_edges  # derived data once, outside the timing
+    mesh.edge_table  # derived data once, outside the timing
     lod_seconds = None
     if args.lod is not None or scene.lod is not None:
         frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer)
     else:
-        frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend)
+        frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend,
+                         memory_budget=args.memory_budget)
     frames = [frame() for _ in range(1 + args.repeat)][1:]
     seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
     if lod_seconds is not None:
@@ -219,11 +230,15 @@ def run(args):
         "seconds": seconds,
         "out": args.out,
     }
+    if result.meta.get("streamed"):
+        out["streamed"], out["windows"] = True, int(result.meta["windows"])
     if not args.json:
         w, h = scene.image_size
         ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES)
         print(f"{mesh.source}: {out['n_planes']} planes, {out['n_triangles']:,} triangles, "
               f"{w}x{h} ({renderer}); ms: {ms} (median of {args.repeat})")
+        if out.get("streamed"):
+            print(f"  streamed in {out['windows']} windows of planes (--memory-budget)")
         for path, what in ((args.out, "image"), (args.save_scene, "scene"),
                            (args.save_tf, "transfer function")):
             if path:
@@ -374,13 +389,15 @@ def _lod_level(text):
         return text  # a named level; lod validates it
 
 
-def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy"):
+def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy",
+             memory_budget=None):
     """A function rendering one frame of the scene through :func:`slicer.render`."""
     from ..render import render
     return lambda: render(mesh, view, tf, regions=regions, size=scene.image_size,
                           field=scene.field, clip=scene.clip, method=scene.method,
                           background=scene.image_background, opacity_model=scene.model,
-                          renderer=renderer, slicing=slicing, backend=backend)
+                          renderer=renderer, slicing=slicing, backend=backend,
+                          memory_budget=memory_budget)
 
 
 def _is_path(source):

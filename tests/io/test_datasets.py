@@ -37,7 +37,7 @@ def _quiet(fn, *a, **kw):
 
 
 def test_names():
-    assert ds.names() == ("spx", "bluntfin", "comb", "post", "default", "default-series", "big")
+    assert ds.names() == ("spx", "bluntfin", "comb", "post", "default", "default-series", "big", "huge")
     with pytest.raises(DatasetError, match="datasets are: spx, bluntfin"):
         ds.get_info("bluntfn")
     with pytest.raises(DatasetError, match="no such file or dataset"):

@@ -1,0 +1,599 @@
+"""Streamed rendering: a frame's slices made, composited and freed window by window.
+
+A *window* is a run of consecutive planes ``[k0, k1)``. Windows are rendered
+back to front (the farthest first; plane 0 is the nearest), and the GL
+framebuffer, or the software compositor's image, carries the compositing
+state from one window to the next: every pixel receives the same fragments,
+with the same values, in the same order as from the whole stack, so the image
+is the whole-stack image bit for bit. A window's tets are those whose
+z-regions meet it (per-tet region ranges computed once per view: no sort),
+sliced with their edges renumbered locally, so a window costs its own tets,
+edges and slices. Windows are sized from a memory budget
+(:func:`memory_budget`) and split further where GL's limits need it; the
+whole stack's statistics are reassembled exactly. See ``docs/performance.md``
+("Streamed rendering").
+
+For workers that render windows apart (a distributed sweep): :func:`window_image`
+renders one window alone into a float32 premultiplied image and :func:`over`
+composites such images, front over back (equal to the streamed image within
+float32 rounding, not bit for bit).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+import weakref
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, STREAM_AUTO_FLOOR, \
+    STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BYTES_PER_PAIR, \
+    STREAM_BYTES_PER_TET, STREAM_MAX_PAIRS
+from ..edge_table import blocks, index_dtype
+from ..errors import RenderError, SlicingError
+from ..memory import available_bytes, format_bytes, release_free_memory
+from ..mesh import GEOMETRY_BLOCK, signed_volumes
+from ..progress import bar
+from ..slicing._cases import snap_depths
+from ..slicing._mesh import ProjectedMesh
+from ..stack import SliceStats
+from .result import RenderResult
+
+_POSITIVE = weakref.WeakKeyDictionary()
+_UNITS = {"": 1, "b": 1, "k": 10 ** 3, "kb": 10 ** 3, "m": 10 ** 6, "mb": 10 ** 6,
+          "g": 10 ** 9, "gb": 10 ** 9, "t": 10 ** 12, "tb": 10 ** 12, "kib": 2 ** 10,
+          "mib": 2 ** 20, "gib": 2 ** 30, "tib": 2 ** 40}
+
+
+def parse_budget(spec):
+    """Bytes of a ``--memory-budget`` value: an int, ``"auto"`` / None (None is
+    returned: :func:`memory_budget` decides), or a size such as ``"1.5GB"``,
+    ``"800MiB"``, ``"2e9"``."""
+    if spec is None or (isinstance(spec, str) and spec.strip().lower() == "auto"):
+        return None
+    if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool) and spec > 0:
+        return int(spec)
+    m = re.fullmatch(r"\s*([0-9.]+(?:e[0-9]+)?)\s*([a-z]*)\s*", str(spec).lower())
+    if m and m.group(2) in _UNITS:
+        try:
+            n = float(m.group(1)) * _UNITS[m.group(2)]
+        except ValueError:
+            n = 0
+        if n >= 1:
+            return int(n)
+    raise SlicingError(f"memory budget must be a positive number of bytes (e.g. 2GB, 800MiB) "
+                       f"or auto, got {spec!r}")
+
+
+def memory_budget(spec, mesh) -> int:
+    """The bytes one window may use: ``spec`` (:func:`parse_budget`), or for
+    ``auto`` :data:`~slicer.constants.STREAM_AUTO_FRACTION` of the memory
+    available, capped at :data:`~slicer.constants.STREAM_AUTO_MESH_FACTOR` x the
+    mesh's arrays (at least :data:`~slicer.constants.STREAM_AUTO_FLOOR`)."""
+    n = parse_budget(spec)
+    if n is not None:
+        return n
+    cap = max(STREAM_AUTO_FLOOR, int(STREAM_AUTO_MESH_FACTOR * mesh.nbytes))
+    return int(min(STREAM_AUTO_FRACTION * available_bytes(), cap))
+
+
+@dataclass(frozen=True, eq=False)
+class StreamPlan:
+    """A frame's windows and what slicing them needs (:func:`plan_stream`).
+
+    Attributes
+    ----------
+    windows : list of (int, int)
+        ``(k0, k1)`` plane ranges in plane order (render them in reverse).
+    k0, k1 : int
+        The frame's planes (after clipping).
+    budget : int
+        Bytes a window may use.
+    pairs : int
+        Cut tet-plane pairs of the whole frame (its triangle count is about 1.5x).
+    streamed : bool
+        More than one window, or asked for.
+    """
+
+    mesh: object
+    view: object
+    regions: object
+    field: str | None
+    method: str
+    backend: str
+    k0: int
+    k1: int
+    windows: list
+    budget: int
+    pairs: int
+    streamed: bool
+    pm: object = None           # ProjectedMesh of every point (no connectivity)
+    tets: object = None         # _PerTet: the planes that cut every tet, the counts
+
+    @property
+    def n_windows(self) -> int:
+        return len(self.windows)
+
+
+def plan_stream(mesh, view, regions, *, field=None, clip=None, method="zregion",
+                backend="numpy", budget=None, stream=None, window_planes=None) -> StreamPlan:
+    """Decide whether (and how) to stream a frame.
+
+    Parameters
+    ----------
+    mesh, view, regions : TetMesh, View, ZRegions
+    clip : (near, far), optional
+        As :func:`slicer.slicing.slice_mesh` takes it (after ``View.clip_range``).
+    budget : int, str or None
+        :func:`memory_budget` ``spec``.
+    stream : bool, optional
+        True: stream even if the stack would fit; False: never (the plan then
+        has one window); None: when the stack would not fit the budget.
+    window_planes : int, optional
+        Planes per window instead of the budget's sizing (tests, workers).
+
+    Raises
+    ------
+    SlicingError
+        A frame too large to stream (more than
+        :data:`~slicer.constants.STREAM_MAX_PAIRS`), or one plane's window
+        larger than the memory available; the message names the estimate, the
+        memory available and the ways out.
+    """
+    from ..slicing._cases import plane_range
+    k0, k1 = plane_range(regions, clip)
+    nb = memory_budget(budget, mesh)
+    m, nk = mesh.n_tets, k1 - k0
+    common = dict(mesh=mesh, view=view, regions=regions, field=field, method=method,
+                  backend=backend, k0=k0, k1=k1, budget=nb)
+    if stream is False or (stream is None and window_planes is None
+                           and m * (nk * STREAM_BYTES_PER_PAIR + STREAM_BYTES_PER_TET) <= nb):
+        return StreamPlan(windows=[(k0, k1)], pairs=-1, streamed=False, **common)
+    pm = _project(mesh, view, regions, field)
+    pt = _per_tet(mesh, pm, regions, k0, k1)
+    total = int(pt.pairs.sum())
+    _check_total(total, nb, mesh, nk)
+    if window_planes is not None:
+        w = max(int(window_planes), 1)
+        windows = [(a, min(a + w, k1)) for a in range(k0, k1, w)]
+    else:
+        windows = _windows(pt, k0, k1, nb)
+    streamed = stream is True or window_planes is not None or len(windows) > 1
+    release_free_memory()
+    return StreamPlan(windows=windows, pairs=total, streamed=streamed, pm=pm, tets=pt,
+                      **common)
+
+
+def _project(mesh, view, regions, field):
+    """The :class:`ProjectedMesh` of every point (the kernel's projection exactly,
+    with the tets' orientation sign), without connectivity."""
+    _, scalar = mesh.scalar(field)
+    positive = mesh.positive if mesh.positive is not None else _POSITIVE.get(mesh)
+    if positive is None:
+        positive = _POSITIVE[mesh] = all(
+            float(signed_volumes(mesh.points, mesh.tets[s:e]).min()) > 0
+            for s, e in blocks(mesh.n_tets))
+    tet_sign = int(np.sign(np.linalg.det(view.basis))) if positive else None
+    # in blocks of whole projection blocks (the same products as one call): no
+    # (n, 3) temporary; the depths snapped as ProjectedMesh.from_arrays does
+    n = mesh.n_points
+    x, y, z = np.empty(n), np.empty(n), np.empty(n)
+    planes = regions.planes
+    tol = PLANE_SNAP_RTOL * (regions.z_max - regions.z_min)
+    step = 64 * PROJECT_BLOCK
+    for s in range(0, n, step):
+        v = view.project(mesh.points[s:s + step])
+        x[s:s + step], y[s:s + step] = v[:, 0], v[:, 1]
+        z[s:s + step] = snap_depths(v[:, 2], planes, tol)
+    none = np.zeros(0, np.intp)
+    return ProjectedMesh(x=x, y=y, z=z, scalar=np.asarray(scalar, np.float64),
+                         tets=none.reshape(0, 4), tet_edges=none, ea=none, eb=none,
+                         tet_sign=tet_sign)
+
+
+def _vertex_codes(z, regions):
+    """Per vertex (in blocks): ``code = 2 rank + (not on its plane)`` and its region."""
+    planes = regions.planes
+    nk = len(planes)
+    code = np.empty(len(z), _small(2 * nk + 2))
+    region = np.empty(len(z), _small(nk))
+    for s in range(0, len(z), 1 << 20):
+        zb = z[s:s + (1 << 20)]
+        rank = np.searchsorted(planes, zb, side="right")
+        on = rank > 0
+        on[on] = zb[on] == planes[rank[on] - 1]
+        code[s:s + len(zb)] = 2 * rank + 1 - on
+        region[s:s + len(zb)] = regions.region_of(zb)
+    return code, region
+
+
+def _small(n):
+    return np.uint8 if n < 2 ** 8 else np.uint16 if n < 2 ** 16 else np.int32
+
+
+@dataclass(frozen=True, eq=False)
+class _PerTet:
+    """What the plan keeps and counts per tet (:func:`_per_tet`)."""
+
+    first: np.ndarray      # (m,) the planes first .. end - 1 cut the tet
+    end: np.ndarray
+    pairs: np.ndarray      # (k1 - k0,) cut pairs per plane
+    starts: np.ndarray     # (k1 - k0 + 1,) cut tets by first plane of the frame
+    stops: np.ndarray      # (k1 - k0 + 1,) ... by end plane
+    examined: int          # the z-region method's examined pairs (regions x tets)
+    span_sum: int          # sum of r1 - r0 + 1
+    missed: int            # tets no plane cuts with a non-zero area
+
+
+def _min_max4(a):
+    """Row minimum and maximum of an (m, 4) array (faster than ``min(axis=1)``)."""
+    c = [a[:, j] for j in range(4)]
+    return (np.minimum(np.minimum(c[0], c[1]), np.minimum(c[2], c[3])),
+            np.maximum(np.maximum(c[0], c[1]), np.maximum(c[2], c[3])))
+
+
+def _per_tet(mesh, pm, regions, k0, k1):
+    """One pass over the tets (in blocks), as the z-region kernel sees them: the
+    planes that cut each one, per plane of ``k0 .. k1 - 1`` the cut pairs, and
+    the whole stack's counts.
+
+    Per vertex, ``code = 2 rank + (not on its plane)`` with ``rank`` the number
+    of planes at or below it: a tet's ``max code // 2`` is its end plane, and an
+    even maximum means every top-rank vertex lies on plane ``end - 1``."""
+    nk, n = regions.num_regions, k1 - k0
+    code, region = _vertex_codes(pm.z, regions)
+    m = mesh.n_tets
+    first = np.empty(m, _small(nk + 1))
+    end = np.empty(m, _small(nk + 1))
+    starts = np.zeros(n + 2, np.int64)
+    stops = np.zeros(n + 2, np.int64)
+    examined = span_sum = missed = 0
+    with bar(m, "planning windows", "tet") as pb:
+        for s, e in blocks(m, GEOMETRY_BLOCK):
+            t = mesh.tets[s:e]
+            ct = code[t]
+            cmin, cmax = _min_max4(ct)
+            f, en = cmin >> 1, cmax >> 1
+            first[s:e], end[s:e] = f, en
+            r0, r1 = (x.astype(np.int64) for x in _min_max4(region[t]))
+            span_sum += int((r1 - r0).sum()) + (e - s)
+            examined += int(np.maximum(np.minimum(r1, k1 - 1) - np.maximum(r0, k0) + 1,
+                                       0).sum())
+            a = np.clip(f, k0, k1).astype(np.int64) - k0
+            b = np.clip(en, k0, k1).astype(np.int64) - k0
+            cut = a < b
+            a[~cut] = b[~cut] = n + 1                 # uncut tets go to a spare bin
+            starts += np.bincount(a, minlength=n + 2)
+            stops += np.bincount(b, minlength=n + 2)
+            # missed: no plane, or only the top one through a vertex or an edge (not a face)
+            top = cut & (b == a + 1) & (b + k0 == en) & (cmax % 2 == 0)
+            if top.any():
+                at_top = sum((ct[:, j] == cmax).astype(np.int8) for j in range(4))
+                top &= at_top != 3
+            missed += int(np.count_nonzero(~cut | top))
+            pb.update(e - s)
+    return _PerTet(first=first, end=end, pairs=np.cumsum(starts - stops)[:n],
+                   starts=starts[:n + 1], stops=stops[:n + 1], examined=examined,
+                   span_sum=span_sum, missed=missed)
+
+
+def _check_total(total, budget, mesh, nk):
+    if total > STREAM_MAX_PAIRS:
+        raise SlicingError(
+            f"{nk:,} planes cut {total:,} tet-plane pairs: about "
+            f"{format_bytes(total * 65)} of slices to stream, more than the "
+            f"{STREAM_MAX_PAIRS:.0e} pairs a render streams (memory available: "
+            f"{format_bytes(available_bytes())}); use fewer planes (--regions, --spacing), "
+            "--clip, or --stride for a structured grid")
+
+
+def _windows(pt, k0, k1, budget):
+    """Window bounds, back to front, each one's pairs and tets within ``budget``
+    (at least one plane each); returned in plane order."""
+    n = k1 - k0
+    # cost(a, b) = c_p (P[b] - P[a]) + c_t #(tets cut by planes a .. b - 1) = g(b) - f(a):
+    # a tet cut by planes first .. end - 1 is cut by some of them iff first < b and
+    # end > a, so the count is #(first < b) - #(end <= a)
+    P = np.zeros(n + 1, np.int64)
+    np.cumsum(pt.pairs, out=P[1:])
+    below = np.r_[0, np.cumsum(pt.starts)[:n]]       # #(first < b), b = 0 .. n
+    done = np.cumsum(pt.stops)                       # #(end <= a), a = 0 .. n
+    f = STREAM_BYTES_PER_PAIR * P + STREAM_BYTES_PER_TET * done
+    g = STREAM_BYTES_PER_PAIR * P + STREAM_BYTES_PER_TET * below
+    one_plane = g[1:] - f[:-1]
+    worst = int(one_plane.max()) if n else 0
+    avail = available_bytes()
+    if worst > MEMORY_FRACTION * avail:
+        raise SlicingError(
+            f"one plane of this frame needs about {format_bytes(worst)} to slice and draw "
+            f"but only {format_bytes(avail)} is available; use --stride for a structured "
+            "grid, a smaller mesh, or --clip")
+    out = []
+    b = n
+    while b > 0:
+        a = int(np.searchsorted(f, g[b] - budget, side="left"))
+        a = min(max(a, 0), b - 1)
+        out.append((k0 + a, k0 + b))
+        b = a
+    return out[::-1]
+
+
+# ------------------------------------------------------------------ slicing
+def _cut_by(pt, k0, k1, block=1 << 20):
+    """(k,) int64: the tets planes ``k0 .. k1 - 1`` cut, in order (in blocks: no
+    mask of every tet)."""
+    out = []
+    for s, e in blocks(len(pt.first), block):
+        f, en = pt.first[s:e], pt.end[s:e]
+        hit = f < k1
+        hit &= en > k0
+        hit &= f < en       # (a tet between two planes of the window is cut by none)
+        out.append(np.flatnonzero(hit) + s)
+    return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+
+class _Localiser:
+    """Global -> window-local ids of the points and edges a window uses, kept in
+    increasing global order (so that the kernel's output order is the whole
+    stack's): ``np.unique`` for a window small next to the id range, else a
+    mark and a map array of the range (made on first use, then reused)."""
+
+    #: ``np.unique`` for ids used by a window when ``ratio x`` their count is
+    #: below the id range.
+    ratio = 16
+
+    def __init__(self, n_points, n_edges):
+        self.size = {"p": int(n_points), "e": int(n_edges)}
+        self.marks, self.maps, self.mapped = {}, {}, {}
+
+    def __call__(self, kind, idx):
+        """(global ids used, sorted; ``idx`` in local ids, intp)."""
+        self.mapped[kind] = idx.size * self.ratio >= self.size[kind]
+        if not self.mapped[kind]:
+            ids, local = np.unique(idx, return_inverse=True)
+            return ids, local.reshape(idx.shape).astype(np.intp)
+        if kind not in self.marks:
+            self.marks[kind] = np.zeros(self.size[kind], bool)
+            self.maps[kind] = np.zeros(self.size[kind], index_dtype(self.size[kind]))
+        mark, local = self.marks[kind], self.maps[kind]
+        mark[idx] = True
+        ids = np.flatnonzero(mark)
+        mark[ids] = False
+        local[ids] = np.arange(len(ids))
+        return ids, local[idx].astype(np.intp)  # intp: the kernel's gathers are faster
+
+    def local(self, kind, ids, values):
+        """Local ids of ``values`` (global ids among ``ids``, the sorted ids of the
+        last call for ``kind``)."""
+        if self.mapped[kind]:
+            return self.maps[kind][values].astype(np.intp)
+        return np.searchsorted(ids, values).astype(np.intp)
+
+
+def slice_window(plan, k0, k1, *, localiser=None, sel=None):
+    """The slices of planes ``k0 .. k1 - 1`` of ``plan`` (a :class:`SliceStack`
+    with the mesh's edge ids; its stats count the window's tets only).
+
+    The window's tets are those its planes cut (or ``sel``, sorted ids of some
+    of them: a part of one plane), in mesh order, with their points and edges
+    renumbered in increasing order, so the kernel gives the planes exactly as in
+    the whole stack (a part: the plane's triangles of those tets, in order) and
+    costs only the window's tets, edges and points."""
+    from ..slicing import _dispatch
+    from ..slicing.zregion import DEFAULT_MAX_PAIRS
+    mesh, table, pm = plan.mesh, plan.mesh.edge_table, plan.pm
+    loc = localiser or _Localiser(mesh.n_points, table.n_edges)
+    if sel is None:
+        sel = _cut_by(plan.tets, k0, k1)
+    eids, te = loc("e", table.select(sel))
+    pids, tets = loc("p", mesh.tets[sel])
+    del sel
+    lo, hi = table.ends(eids)
+    ea, eb = loc.local("p", pids, lo), loc.local("p", pids, hi)
+    del lo, hi
+    w = ProjectedMesh(x=pm.x[pids], y=pm.y[pids], z=pm.z[pids], scalar=pm.scalar[pids],
+                      tets=tets, tet_edges=te.reshape(-1), ea=ea, eb=eb, tet_sign=pm.tet_sign)
+    del tets, te, ea, eb
+    st = _dispatch(w, plan.regions, (k0, k1), plan.method, plan.backend, DEFAULT_MAX_PAIRS,
+                   mesh.scalar(plan.field)[0])
+    return replace(st, edge_ids=eids[st.edge_ids])
+
+
+def triangle_areas(stack) -> np.ndarray:
+    """(t,) float64: signed area of every triangle of a stack (as
+    :meth:`SliceStack.plane_areas` computes them)."""
+    from ..stack import _signed_areas
+    return _signed_areas(stack.vertices[:, :2], stack.triangles)
+
+
+def stack_stats(plan, cut, examined) -> SliceStats:
+    """The whole stack's :class:`SliceStats`: the plan's counts, the windows' cut
+    pairs and (Yagel's sweep: the cells active at each plane, all in the windows)
+    their examined pairs."""
+    m, pt = plan.mesh.n_tets, plan.tets
+    nk = plan.k1 - plan.k0
+    examined = {"zregion": pt.examined, "brute": m * nk}.get(plan.method, examined)
+    return SliceStats(n_tets=m, n_planes=nk, examined_pairs=int(examined),
+                      cut_pairs=int(cut), avg_slices_per_tet=pt.span_sum / m if m else 0.0,
+                      cut_planes_per_tet=int(cut) / m if m else 0.0,
+                      missed_tets=int(pt.missed))
+
+
+def windows(plan):
+    """Yield ``(k0, k1, part, stack)`` of every window, back to front (``part``:
+    None for whole planes, else ``(i, n)``: the i-th of the n parts of one plane
+    that alone exceeds the budget, by tet ids, the last part first: the GL and
+    software renderers draw a plane's triangles last to first); the stacks are
+    freed as the caller lets go of them."""
+    loc = _Localiser(plan.mesh.n_points, plan.mesh.edge_table.n_edges)
+    per_pair = STREAM_BYTES_PER_PAIR + STREAM_BYTES_PER_TET  # one plane: a pair per tet
+    for k0, k1 in reversed(plan.windows):
+        n_parts = 1
+        if k1 - k0 == 1 and plan.tets is not None:
+            n_parts = -(-int(plan.tets.pairs[k0 - plan.k0]) * per_pair // plan.budget)
+        if n_parts <= 1:
+            yield k0, k1, None, slice_window(plan, k0, k1, localiser=loc)
+            continue
+        sel = _cut_by(plan.tets, k0, k1)
+        bounds = np.linspace(0, len(sel), n_parts + 1).astype(np.int64)
+        for i in range(n_parts - 1, -1, -1):
+            yield k0, k1, (i, n_parts), slice_window(plan, k0, k1, localiser=loc,
+                                                     sel=sel[bounds[i]:bounds[i + 1]])
+
+
+# ---------------------------------------------------------------- rendering
+def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
+                    opacity_model="exponential", corrected_lut=False) -> RenderResult:
+    """Render ``plan`` window by window (``renderer``: a GL :class:`~.gl.Renderer`,
+    or None for the software compositor).
+
+    Returns
+    -------
+    RenderResult
+        ``meta``: ``streamed`` (True), ``windows`` (rendered: a plane too large for
+        the budget counts its parts), ``stats`` (the whole stack's
+        :class:`SliceStats`), ``volume_estimate``, ``memory_budget``; ``stack``
+        is None (there is no whole stack).
+    """
+    from ..constants import DEFAULT_IMAGE_SIZE
+    from .image import check_size
+    t_start = time.perf_counter()
+    sec = {"slice": 0.0, "upload": 0.0, "draw": 0.0, "readback": 0.0}
+    spacing = plan.regions.spacing[plan.k0:plan.k1]
+    areas = np.zeros(plan.k1 - plan.k0)
+    cut = n_tri = examined = n_windows = 0
+    plane_parts = []   # triangle areas of the parts of a plane split by tets (last first)
+    if renderer is None:
+        from .software import composite_stack
+        w, h = check_size(size or DEFAULT_IMAGE_SIZE)
+        out = np.zeros((h * w, 4))
+    first = True
+    gen = windows(plan)
+    with bar(plan.k1 - plan.k0, "streaming planes", "plane") as pb:
+        while True:
+            t0 = time.perf_counter()
+            item = next(gen, None)
+            sec["slice"] += time.perf_counter() - t0
+            if item is None:
+                break
+            k0, k1, part, st = item
+            n_windows += 1
+            cut += st.stats.cut_pairs
+            examined += st.stats.examined_pairs
+            n_tri += st.n_triangles
+            if part is None:
+                areas[k0 - plan.k0:k1 - plan.k0] = st.plane_areas()
+            else:  # the whole plane's sum, in its triangle order (as bincount adds them)
+                plane_parts.append(triangle_areas(st))
+                if part[0] == 0:
+                    seq = np.concatenate(plane_parts[::-1])
+                    areas[k0 - plan.k0] = np.cumsum(seq)[-1] if len(seq) else 0.0
+                    plane_parts = []
+            if renderer is None:
+                r = composite_stack(st, plan.view, tf, (w, h), background=background,
+                                    opacity_model=opacity_model, into=out)
+                sec["draw"] += r.seconds["draw"]
+            else:
+                for piece in gl_parts(st, renderer.limits["max_element_index"] + 1):
+                    t1 = time.perf_counter()
+                    renderer.upload(piece, tf, plan.view, spacing=spacing)
+                    t2 = time.perf_counter()
+                    renderer.draw(plan.view, opacity_model=opacity_model, finish=False,
+                                  corrected_lut=corrected_lut, clear=first)
+                    sec["upload"] += t2 - t1
+                    sec["draw"] += time.perf_counter() - t2
+                    first = False
+            del st, item
+            release_free_memory()
+            if part is None or part[0] == 0:
+                pb.update(k1 - k0)
+    if renderer is None:
+        rgba, name = out.reshape(h, w, 4), "software"
+    else:
+        if first:  # no window at all: a cleared frame
+            renderer.draw(plan.view, opacity_model=opacity_model, clear=True)
+        t1 = time.perf_counter()
+        renderer.ctx.finish()
+        sec["draw"] += time.perf_counter() - t1
+        t1 = time.perf_counter()
+        rgba, name = renderer.readback(), "gl"
+        sec["readback"] = time.perf_counter() - t1
+    sec["total"] = time.perf_counter() - t_start
+    stats = stack_stats(plan, cut, examined)
+    meta = {"renderer": name, "streamed": True, "windows": n_windows, "stats": stats,
+            "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
+            "stack": None}
+    bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+    return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
+
+
+@dataclass(frozen=True, eq=False)
+class _Part:
+    """Consecutive planes of a stack, re-based: what :meth:`Renderer.upload` takes."""
+
+    vertices: np.ndarray
+    scalars: np.ndarray
+    triangles: np.ndarray
+    vertex_offsets: np.ndarray
+    triangle_offsets: np.ndarray
+    plane_spacing: np.ndarray
+    plane_depths: np.ndarray
+
+
+def gl_parts(stack, max_vertices):
+    """The stack in parts of consecutive planes of at most ``max_vertices``
+    vertices each (the GL index limit), far part first; the stack itself when
+    it fits."""
+    if stack.n_vertices <= max_vertices:
+        return [stack]
+    vo = np.asarray(stack.vertex_offsets)
+    if int(np.diff(vo).max()) > max_vertices:
+        raise RenderError(f"one plane has {int(np.diff(vo).max()):,} slice vertices, more "
+                          f"than this GL context can index ({max_vertices:,})")
+    parts, b = [], stack.n_planes
+    while b > 0:
+        a = int(np.searchsorted(vo, vo[b] - max_vertices, side="left"))
+        a = min(a, b - 1)
+        parts.append(_part(stack, a, b))
+        b = a
+    return parts
+
+
+def _part(st, a, b):
+    v0, v1 = int(st.vertex_offsets[a]), int(st.vertex_offsets[b])
+    t0, t1 = int(st.triangle_offsets[a]), int(st.triangle_offsets[b])
+    return _Part(vertices=st.vertices[v0:v1], scalars=st.scalars[v0:v1],
+                 triangles=st.triangles[t0:t1] - v0,
+                 vertex_offsets=st.vertex_offsets[a:b + 1] - v0,
+                 triangle_offsets=st.triangle_offsets[a:b + 1] - t0,
+                 plane_spacing=st.plane_spacing[a:b], plane_depths=st.plane_depths[a:b])
+
+
+# ------------------------------------------------------------------ workers
+def window_image(plan, k0, k1, renderer, tf, size=None, *, opacity_model="exponential",
+                 corrected_lut=False) -> np.ndarray:
+    """(h, w, 4) float32: planes ``k0 .. k1 - 1`` of ``plan`` alone, premultiplied,
+    over transparent black (a worker's share of a frame; :func:`over` them)."""
+    st = slice_window(plan, k0, k1)
+    if renderer is None:
+        from .software import composite_stack
+        return composite_stack(st, plan.view, tf, size, opacity_model=opacity_model).rgba \
+            .astype(np.float32)
+    spacing = plan.regions.spacing[plan.k0:plan.k1]
+    first = True
+    for part in gl_parts(st, renderer.limits["max_element_index"] + 1):
+        renderer.upload(part, tf, plan.view, spacing=spacing)
+        renderer.draw(plan.view, opacity_model=opacity_model, corrected_lut=corrected_lut,
+                      clear=first)
+        first = False
+    if first:
+        renderer.draw(plan.view, opacity_model=opacity_model)
+    return renderer.readback()
+
+
+def over(front, back) -> np.ndarray:
+    """Premultiplied ``front`` over ``back`` ((h, w, 4) float32 each)."""
+    front = np.asarray(front, np.float32)
+    return front + (np.float32(1) - front[..., 3:4]) * np.asarray(back, np.float32)
