@@ -6,6 +6,7 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     [mesh]
     source = "default"            # dataset name or path
     field = "scalar"              # optional: the mesh's first point field
+    stride = 2                    # optional: structured grids, every 2nd point per axis
 
     [view]
     direction = [0.0, 0.0, -1.0]  # direction of projection (camera -> focal point)
@@ -124,6 +125,7 @@ class Scene:
     time_value: float | None = None
     transfer_range: str | None = None  # "step": a series' TF range per step
     lod: float | str | None = None
+    stride: int | None = None
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -199,6 +201,9 @@ class Scene:
         if self.transfer_range not in (None, "step"):
             raise SceneError(f"{where}[transfer] range must be 'auto', 'step' or [lo, hi], "
                              f"got {self.transfer_range!r}")
+        if self.stride is not None:
+            validate.number(self.stride, f"{where}[mesh] stride", integer=True, lo=1,
+                            error=SceneError)
         self._validate_quality(where, given)
 
     def _validate_quality(self, where, given):
@@ -242,6 +247,8 @@ class Scene:
         out = {"mesh": {"source": self.source}}
         if self.field is not None:
             out["mesh"]["field"] = self.field
+        if self.stride is not None:
+            out["mesh"]["stride"] = int(self.stride)
         view = {}
         for k in ("direction", "view_up"):
             if getattr(self, k) is not None and self.camera_position is None:

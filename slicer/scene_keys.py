@@ -128,6 +128,7 @@ SCENE_KEYS = {
         "source": _text,
         "field": _text,
         "cell_to_point": _flag,
+        "stride": _number(integer=True, lo=1),
     },
     "view": {
         "direction": _vector(3),

@@ -25,7 +25,7 @@ from .series_readers import FunctionSteps, open_steps
 _POINT_ID = "__slicer_point_id"
 
 #: Cached properties of a TetMesh that depend only on its points and tets.
-_GEOMETRY_CACHE = ("_edge_table", "edge_lengths", "used_points", "bounds", "volumes")
+_GEOMETRY_CACHE = ("edge_table", "edge_lengths", "used_points", "bounds", "volumes")
 
 
 class TimeSeries:
@@ -363,7 +363,7 @@ def _point_arrays(data, pid):
 def _with_fields(mesh, fields, source) -> TetMesh:
     """``mesh`` with other (validated) fields, sharing its derived geometry."""
     new = TetMesh(mesh.points, mesh.tets, MappingProxyType(dict(fields)), mesh.n_degenerate,
-                  mesh.dropped_cells, source=source)
+                  mesh.dropped_cells, source, mesh.positive, mesh.grid)
     for key in _GEOMETRY_CACHE:
         if key in mesh.__dict__:
             new.__dict__[key] = mesh.__dict__[key]
