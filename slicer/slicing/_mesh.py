@@ -29,6 +29,9 @@ class KernelMesh:
     positive : bool
         Every tet is positively oriented, so triangles can be oriented from
         the case table instead of their area's sign.
+    tets_t : (4, m) int
+        :attr:`tets` transposed (one contiguous row per corner): the z-region
+        kernel gathers its vertices' plane ranks corner by corner.
     """
 
     tets: np.ndarray
@@ -36,12 +39,14 @@ class KernelMesh:
     ea: np.ndarray
     eb: np.ndarray
     positive: bool
+    tets_t: np.ndarray | None = None
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the copies made for the kernels (the edge ends; the rest are views
-        of the mesh's own arrays when the index type matches)."""
-        return int(self.ea.nbytes + self.eb.nbytes)
+        """Bytes of the copies made for the kernels (the edge ends and the transposed
+        tets; the rest are views of the mesh's own arrays when the index type matches)."""
+        extra = 0 if self.tets_t is None else self.tets_t.nbytes
+        return int(self.ea.nbytes + self.eb.nbytes + extra)
 
 
 def compact_index(mesh):
@@ -60,12 +65,13 @@ def kernel_mesh(mesh, index=np.int64) -> KernelMesh:
         positive = next((k.positive for k in per_mesh.values()), None)
         if positive is None:
             positive = bool(np.all(signed_volumes(mesh.points, mesh.tets) > 0))
+        tets = np.asarray(mesh.tets).astype(index, copy=False)
         km = per_mesh[key] = KernelMesh(
-            tets=np.asarray(mesh.tets).astype(index, copy=False),
+            tets=tets,
             tet_edges=np.ascontiguousarray(mesh.tet_edges, index).reshape(-1),
             ea=np.ascontiguousarray(mesh.edges[:, 0], index),
             eb=np.ascontiguousarray(mesh.edges[:, 1], index),
-            positive=positive)
+            positive=positive, tets_t=np.ascontiguousarray(tets.T))
     return km
 
 
@@ -88,6 +94,8 @@ class ProjectedMesh:
     tet_sign : {+1, -1} or None
         Orientation of every tet in (x, y, depth), when known (triangles are
         then oriented from the case table, exactly); None: by their area's sign.
+    tets_t : (4, m) int or None
+        ``tets`` transposed, when the caller has it (:attr:`KernelMesh.tets_t`).
     """
 
     x: np.ndarray
@@ -99,10 +107,11 @@ class ProjectedMesh:
     ea: np.ndarray
     eb: np.ndarray
     tet_sign: int | None = None
+    tets_t: np.ndarray | None = None
 
     @classmethod
     def from_arrays(cls, vs, scalar, tets, tet_edges, edges, regions, *, tet_sign=None,
-                    index=np.int64) -> "ProjectedMesh":
+                    index=np.int64, tets_t=None) -> "ProjectedMesh":
         """From view-space points ``vs`` (n, 3), ``scalar`` (n,), ``tets`` (m, 4),
         ``tet_edges`` (m, 6) or (m * 6,), ``edges`` (e, 2) or a pair of (e,)
         columns; depths are snapped onto the planes of ``regions``."""
@@ -119,7 +128,8 @@ class ProjectedMesh:
                    tets=np.asarray(tets).astype(index, copy=False),
                    tet_edges=np.asarray(tet_edges).astype(index, copy=False).reshape(-1),
                    ea=np.asarray(ea).astype(index, copy=False),
-                   eb=np.asarray(eb).astype(index, copy=False), tet_sign=tet_sign)
+                   eb=np.asarray(eb).astype(index, copy=False), tet_sign=tet_sign,
+                   tets_t=None if tets_t is None else np.asarray(tets_t).astype(index, copy=False))
 
     @property
     def n_tets(self) -> int:
@@ -139,5 +149,6 @@ def project(mesh, view, regions, field=None, *, index=np.int64):
     # view space (x, y, depth) has det(basis) = -1: positive tets turn negative
     tet_sign = int(np.sign(np.linalg.det(view.basis))) if km.positive else None
     pm = ProjectedMesh.from_arrays(view.project(mesh.points), scalar, km.tets, km.tet_edges,
-                                   (km.ea, km.eb), regions, tet_sign=tet_sign, index=index)
+                                   (km.ea, km.eb), regions, tet_sign=tet_sign, index=index,
+                                   tets_t=km.tets_t)
     return name, pm

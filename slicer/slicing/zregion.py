@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..memory import check_stack_memory
-from ..stack import PlaneSlices, SliceStats, StackBuilder
+from ..stack import PlaneSlices, SliceStack, SliceStats
 from ._cases import CASE_COUNT8, oriented_case_table64
+from .runs import cut_items, fill_planes, rank_dtype, tet_runs
 
 #: Tet-plane pairs processed at once; bounds the working memory (about 100
 #: bytes a pair) of large stacks such as Nyquist slicing. Small enough that a
@@ -140,7 +141,7 @@ def _min_max4(a):
 
 
 def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=None,
-                  planes_fn=None):
+                  block=None, fill=None):
     """Slice a :class:`~slicer.slicing._mesh.ProjectedMesh` by the z-region kernel.
 
     Parameters
@@ -153,15 +154,17 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
         Candidate tet-plane pairs per chunk of planes (memory bound).
     field : str, optional
         Name recorded in the stack.
-    planes_fn : callable, optional
-        Replaces :func:`slice_planes` (chunks without welded vertices) by
-        another implementation with the same signature (the JAX backend's).
+    block : int, optional
+        Planes per block of the run kernel (default: from the runs' lengths).
+    fill : callable, optional
+        Replaces :func:`slicer.slicing.runs.fill_planes` (chunks without welded
+        vertices) by another implementation with its signature (the JAX
+        backend's).
 
     Returns
     -------
     SliceStack
     """
-    planes_fn = slice_planes if planes_fn is None else planes_fn
     k0, k1 = plane_range
     planes = regions.planes
     nk = len(planes)
@@ -169,10 +172,12 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
     z = pm.z
     m = pm.n_tets
 
-    # --- per vertex: plane rank (#planes <= z) and region
+    # --- per vertex: plane rank (#planes <= z) and region; per tet: its runs
     rank = np.searchsorted(planes, z, side="right")
     region = regions.region_of(z)
-    first, end, span, r0, r1, above = tet_planes(rank, region, pm.tets, nk)
+    runs, r0, r1 = tet_runs(rank, region, pm.tets, nk, pm.tets_t)
+    first, end = runs.s0, runs.s3
+    span = r1 - r0 + 1
     full = (k0, k1) == (0, nk)
     if full:
         examined = int(span.sum(dtype=np.int64))
@@ -183,7 +188,7 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
         n_all = np.maximum(np.minimum(end.astype(idx), k1) - np.maximum(first, k0), 0)
 
     # --- per edge: planes it crosses
-    rank_s = rank.astype(small_uint(nk + 1))
+    rank_s = rank.astype(rank_dtype(nk + 1))
     ra, rb = np.take(rank_s, pm.ea), np.take(rank_s, pm.eb)
     e_first = np.minimum(ra, rb)
     e_end = np.maximum(ra, rb)
@@ -191,14 +196,15 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
     # --- mesh vertices lying exactly on a plane (welded crossings)
     on_plane = rank > 0
     on_plane[on_plane] = z[on_plane] == planes[rank[on_plane] - 1]
-    weld = None
+    weld = cuts = None
     if on_plane.any():
         za, zb = np.take(z, pm.ea), np.take(z, pm.eb)
         top = np.where(za >= zb, pm.ea, pm.eb)
         ov = np.where(np.take(on_plane, top), np.take(rank, top) - 1, -1)
         weld = dict(top=top, ov=ov, plane=np.where(on_plane, rank - 1, -1), on_plane=on_plane,
                     rank=rank)
-    cuts = Cuts(first=first, end=end, e_first=e_first, e_end=e_end, above=above, weld=weld)
+        above = tet_planes(rank, region, pm.tets, nk)[-1]
+        cuts = Cuts(first=first, end=end, e_first=e_first, e_end=e_end, above=above, weld=weld)
 
     total = int(n_all.sum(dtype=np.int64))
     check_stack_memory(total)  # a stack that cannot fit fails now, not chunks later
@@ -211,12 +217,15 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
         per_plane = np.cumsum(diff)[:nk]
         chunks = plane_chunks(per_plane, k0, k1, max_pairs)
 
-    if len(chunks) > 1:  # outputs preallocated: the stack's pages are touched once
-        e_lo = np.maximum(e_first.astype(idx), k0)
-        v_bound = int(np.maximum(np.minimum(e_end.astype(idx), k1) - e_lo, 0).sum())
-        builder = StackBuilder(k1 - k0, max_vertices=v_bound, max_triangles=2 * total)
-    else:
-        builder = StackBuilder(k1 - k0)
+    # --- outputs, allocated once: exact sizes without welds (welds only merge
+    # vertices and drop triangles, so these are bounds otherwise)
+    n_v = _clipped(e_first, e_end, k0, k1)
+    n_t = total + _clipped(runs.s1, runs.s2, k0, k1)
+    out = _outputs(n_v, n_t)
+    voff = np.zeros(k1 - k0 + 1, np.int64)
+    toff = np.zeros(k1 - k0 + 1, np.int64)
+    v0 = t0 = 0
+    cut = cut_items(runs, e_first, e_end) if len(chunks) > 1 else None
     cut_per_tet = None
     nt_sum = None  # candidate pairs per tet of the chunks before the first weld
     for c0, c1 in chunks:
@@ -229,18 +238,22 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
             np.any(weld["on_plane"] & (weld["rank"] > c0) & (weld["rank"] <= c1)))
         if chunk_weld:
             part, cpt = slice_planes_welded(pm, planes, cuts, lo, n_t, c0, c1)
+            v0, t0 = _copy_part(part, out, v0, t0, voff[c0 - k0:], toff[c0 - k0:])
             if cut_per_tet is None:
                 cut_per_tet = np.zeros(m, np.int64)
                 if nt_sum is not None:
                     cut_per_tet += nt_sum
             cut_per_tet += cpt
+            continue
+        t_start = t0
+        v0, t0 = (fill or fill_planes)(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0,
+                                       voff[c0 - k0:], toff[c0 - k0:], block=block, cut=cut)
+        if pm.tet_sign is None:
+            orient_by_area(out[4][t_start:t0], out[0][:, 0], out[0][:, 1])
+        if cut_per_tet is None:  # (only needed if a later chunk has welds)
+            nt_sum = n_t.astype(np.int64) if nt_sum is None else nt_sum + n_t
         else:
-            part = planes_fn(pm, planes, cuts, lo, n_t, c0, c1)
-            if cut_per_tet is None:  # (only needed if a later chunk has welds)
-                nt_sum = n_t.astype(np.int64) if nt_sum is None else nt_sum + n_t
-            else:
-                cut_per_tet += n_t
-        builder.add(part)
+            cut_per_tet += n_t
     if cut_per_tet is None:  # no welds: every candidate pair gives a triangle
         cut_per_tet = n_all
     stats = SliceStats(
@@ -249,8 +262,46 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
         avg_slices_per_tet=float(span.mean()) if m else 0.0,
         cut_planes_per_tet=float(cut_per_tet.mean()) if m else 0.0,
         missed_tets=int(np.count_nonzero(cut_per_tet == 0)))
-    return builder.build(planes[k0:k1].copy(), regions.spacing[k0:k1].copy(),
-                         np.arange(k0, k1, dtype=np.int64), stats, field)
+    vertices, scalars, edge_ids, weights, triangles = out
+    return SliceStack(
+        vertices=vertices[:v0], scalars=scalars[:v0], edge_ids=edge_ids[:v0],
+        weights=weights[:v0], triangles=triangles[:t0], vertex_offsets=voff,
+        triangle_offsets=toff, plane_depths=planes[k0:k1].copy(),
+        plane_spacing=regions.spacing[k0:k1].copy(),
+        plane_ids=np.arange(k0, k1, dtype=np.int64), stats=stats, field=field)
+
+
+def _outputs(n_v, n_t):
+    """The stack's arrays: vertices (v, 3), scalars, edge ids, weights, triangles (t, 3)."""
+    return (np.empty((n_v, 3)), np.empty(n_v), np.empty(n_v, np.int64), np.empty(n_v),
+            np.empty((n_t, 3), np.int64))
+
+
+def _clipped(first, end, k0, k1):
+    """``sum(max(min(end, k1) - max(first, k0), 0))``: pairs or crossings in ``k0 .. k1 - 1``."""
+    if len(first) == 0:
+        return 0
+    if k0 == 0 and k1 >= int(end.max()):
+        return int(end.sum(dtype=np.int64) - first.sum(dtype=np.int64))
+    lo = np.maximum(first.astype(np.int64), k0)
+    return int(np.maximum(np.minimum(end.astype(np.int64), k1) - lo, 0).sum())
+
+
+def _copy_part(p, out, v0, t0, voff, toff):
+    """Copy a run of planes (:class:`PlaneSlices`) into the outputs at ``v0``, ``t0``."""
+    vertices, scalars, edge_ids, weights, triangles = out
+    n, t = len(p.x), len(p.triangles)
+    vertices[v0:v0 + n, 0] = p.x
+    vertices[v0:v0 + n, 1] = p.y
+    vertices[v0:v0 + n, 2] = p.depth
+    scalars[v0:v0 + n] = p.scalars
+    edge_ids[v0:v0 + n] = p.edge_ids
+    weights[v0:v0 + n] = p.weights
+    np.add(p.triangles, v0, out=triangles[t0:t0 + t])
+    kk = p.n_planes
+    voff[1:kk + 1] = v0 + p.vertex_offsets[1:]
+    toff[1:kk + 1] = t0 + p.triangle_offsets[1:]
+    return v0 + n, t0 + t
 
 
 def plane_chunks(per_plane, k0, k1, max_pairs):
@@ -355,36 +406,6 @@ def orient_by_area(tri, vx, vy):
     d2y = np.take(vy, tri[:, 2]) - np.take(vy, tri[:, 0])
     cw = d1x * d2y - d1y * d2x < 0
     tri[cw, 1], tri[cw, 2] = tri[cw, 2].copy(), tri[cw, 1].copy()
-
-
-def slice_planes(pm, planes, cuts, lo, n_t, c0, c1) -> PlaneSlices:
-    """Planes ``c0 .. c1 - 1`` when no mesh vertex lies on one of them: every
-    candidate pair is cut properly and every crossing is a distinct vertex.
-
-    ``lo``, ``n_t`` (m,): the first plane and number of planes of this chunk
-    that cut each tet."""
-    nkc = c1 - c0
-    pt, pk, code, poff = pairs(lo, n_t, cuts.above, c0, nkc)
-    e, tri_pair = triangle_edges(pt, code, pm.tet_edges, pm.tet_sign)
-    toff = np.searchsorted(tri_pair, poff)
-
-    pe, pkv, _, _ = crossings(cuts.e_first, cuts.e_end, c0, c1)
-    vorder = plane_sort(pkv - c0, nkc)
-    ve, vk = np.take(pe, vorder), np.take(pkv, vorder)
-    voff = np.searchsorted(vk, np.arange(c0, c1 + 1))
-    # corners -> vertices, one plane at a time through an edge -> vertex map
-    vmap = np.empty(len(pm.ea), np.int64)
-    tri = np.empty(e.shape, np.int64)
-    ids = np.arange(len(ve))
-    for i in range(nkc):
-        v0, v1, t0, t1 = voff[i], voff[i + 1], toff[i], toff[i + 1]
-        vmap[ve[v0:v1]] = ids[v0:v1]
-        np.take(vmap, e[t0:t1], out=tri[t0:t1])
-    vx, vy, pz, s, w = vertex_values(pm, planes, ve, vk)
-    if pm.tet_sign is None:
-        orient_by_area(tri, vx, vy)
-    return PlaneSlices(x=vx, y=vy, depth=pz, scalars=s, edge_ids=ve, weights=w, triangles=tri,
-                       vertex_offsets=voff, triangle_offsets=toff)
 
 
 def slice_planes_welded(pm, planes, cuts, lo, n_t, c0, c1):

@@ -278,6 +278,8 @@ def test_kernel_mesh_is_the_meshs_connectivity_cached_per_index_type(default_mes
         np.testing.assert_array_equal(km.tets, default_mesh.tets)
         np.testing.assert_array_equal(km.tet_edges, np.asarray(default_mesh.tet_edges).ravel())
         np.testing.assert_array_equal(np.c_[km.ea, km.eb], default_mesh.edges)
-        assert km.nbytes == km.ea.nbytes + km.eb.nbytes
+        np.testing.assert_array_equal(km.tets_t, default_mesh.tets.T)
+        assert km.tets_t.flags.c_contiguous and km.tets_t.dtype == km.tets.dtype
+        assert km.nbytes == km.ea.nbytes + km.eb.nbytes + km.tets_t.nbytes
     assert a.positive == b.positive == bool(
         np.all(signed_volumes(default_mesh.points, default_mesh.tets) > 0))

@@ -1,0 +1,305 @@
+"""The run-expansion kernel: the z-region kernel's output written as runs of planes.
+
+A tet's topology against a sweep of planes changes only where the sweep passes
+one of its vertices. With the vertices' plane ranks sorted, ``s0 <= s1 <= s2 <=
+s3``, the tet is cut by the planes ``s0 .. s3 - 1`` in at most three runs of
+constant case: ``[s0, s1)`` one vertex below (one triangle), ``[s1, s2)`` two
+and two (a quad: two triangles), ``[s2, s3)`` one vertex above (one
+triangle); inside a run its triangles lie on fixed mesh edges. An edge crosses
+one run of consecutive planes. So a stack is an expansion of runs: the case of
+each run is derived once per tet (not per tet-plane pair), the per-edge
+constants of the crossings once per edge and block of planes, and plane-major
+order falls out of counting.
+
+The planes are processed in blocks of a few planes; a block's candidate tets
+and edges (those with a run in it, ascending id) span a small dense
+``(planes, candidates)`` table whose cumulative sum numbers the slice vertices
+plane by plane and whose compression writes the outputs in the stack's order.
+Only planes without mesh vertices on them come here (the welded planes take
+:func:`slicer.slicing.zregion.slice_planes_welded`). Measurements and the cost
+model: ``docs/performance.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._cases import oriented_case_table64
+
+#: Largest block of planes (the dense tables are ``block x candidates``).
+MAX_BLOCK = 64
+
+
+def rank_dtype(n):
+    """The smallest dtype holding plane ranks ``0 .. n`` (NumPy's comparisons are
+    fastest on the smallest)."""
+    return np.uint8 if n < 2**8 else np.uint16 if n < 2**16 else np.int32
+
+
+@dataclass(frozen=True, eq=False)
+class TetRuns:
+    """The runs of planes that cut each tet.
+
+    Attributes
+    ----------
+    s0, s1, s2, s3 : (m,) int
+        The tet's vertex plane ranks, sorted: it is cut by planes
+        ``s0 .. s3 - 1``, in run 0 ``[s0, s1)`` (one triangle), run 1
+        ``[s1, s2)`` (two) and run 2 ``[s2, s3)`` (one).
+    key : (m,) uint16
+        ``code0 | code1 << 4 | code2 << 8``: the above/below codes of its
+        three runs, which :func:`corner_table` turns into the local edges of
+        its four possible triangles.
+    """
+
+    s0: np.ndarray
+    s1: np.ndarray
+    s2: np.ndarray
+    s3: np.ndarray
+    key: np.ndarray
+
+
+def _sort4(c0, c1, c2, c3):
+    """Element-wise sort of four arrays (a five-comparator network)."""
+    mn, mx = np.minimum, np.maximum
+    a, b = mn(c0, c1), mx(c0, c1)
+    c, d = mn(c2, c3), mx(c2, c3)
+    s0, t1 = mn(a, c), mx(a, c)
+    t2, s3 = mn(b, d), mx(b, d)
+    return s0, mn(t1, t2), mx(t1, t2), s3
+
+
+def _code(q, s, shift):
+    """``code << shift`` (uint16): bit ``i`` of the code set where vertex ``i``'s key
+    exceeds ``s``."""
+    out = (q[0] > s).astype(np.uint16)
+    for i in (1, 2, 3):
+        out |= (q[i] > s).view(np.uint8) << np.uint8(i)
+    if shift:
+        out <<= np.uint16(shift)
+    return out
+
+
+_CORNERS = {}
+
+
+def corner_table(tet_sign):
+    """(4096, 16) uint8: for a tet's :attr:`TetRuns.key`, the local edges (0..5) of the
+    corners of its four possible triangles (run 0's, run 1's two, run 2's; the
+    last four columns pad the rows to 16 bytes, which NumPy gathers fastest),
+    counter-clockwise for tets of orientation ``tet_sign`` (None: +1)."""
+    sign = 1 if tet_sign is None or tet_sign > 0 else -1
+    t = _CORNERS.get(sign)
+    if t is None:
+        key = np.arange(4096)
+        c0, c1, c2 = key & 15, (key >> 4) & 15, key >> 8
+        rows = np.stack([2 * c0, 2 * c1, 2 * c1 + 1, 2 * c2], axis=1)
+        t = np.zeros((4096, 16), np.uint8)
+        t[:, :12] = oriented_case_table64(sign)[rows].reshape(4096, 12)
+        t = _CORNERS[sign] = t
+    return t
+
+
+def _corner_values(values, tets, tets_t):
+    """(4, m): ``values`` at every tet's four corners."""
+    if tets_t is not None:
+        return np.take(values, tets_t)
+    return np.take(values, tets).T.copy()
+
+
+def tet_runs(rank, region, tets, nk, tets_t=None):
+    """Per tet: its runs of planes and its z-regions.
+
+    Parameters
+    ----------
+    rank : (n,) int
+        Plane rank of every vertex (``#planes <= z``).
+    region : (n,) int
+        Z-region of every vertex.
+    tets : (m, 4) int
+    nk : int
+        Number of planes.
+    tets_t : (4, m) int, optional
+        ``tets`` transposed (gathers corner by corner are faster).
+
+    Returns
+    -------
+    runs : TetRuns
+    r0, r1 : (m,) int
+        The regions of the tet's minimum and maximum depth (``r0 <= r1``; an
+        unsigned dtype when small).
+    """
+    m = len(tets)
+    d = region - rank
+    if len(d) == 0 or (d.min() >= -1 and d.max() <= 0):
+        # one key per vertex: q = rank + region + 1 = 2 rank + (0 or 1) is
+        # monotone in depth; sorting it sorts the ranks and gives the regions
+        dt = rank_dtype(2 * nk + 2)
+        q = _corner_values((rank + region + 1).astype(dt), tets, tets_t)
+        sq = _sort4(*q)
+        s0, s1, s2, s3 = (s >> 1 for s in sq)
+        one = dt(1)
+        r0 = (s0 + (sq[0] & one)) - one    # >= 0: a vertex of rank 0 has region 0
+        r1 = (s3 + (sq[3] & one)) - one
+        # vertex i is above plane s iff rank_i > s iff q_i > 2 s + 1
+        keys = (sq[0] | one, sq[1] | one, sq[2] | one)
+    else:
+        dt = rank_dtype(nk + 1)
+        q = _corner_values(rank.astype(dt), tets, tets_t)
+        s0, s1, s2, s3 = _sort4(*q)
+        rr = np.take(region, tets)
+        r0, r1 = rr.min(axis=1), rr.max(axis=1)
+        keys = (s0, s1, s2)
+    key = _code(q, keys[0], 0)
+    key |= _code(q, keys[1], 4)
+    key |= _code(q, keys[2], 8)
+    return TetRuns(s0=s0, s1=s1, s2=s2, s3=s3, key=key), r0, r1
+
+
+def block_size(pairs, tets):
+    """Planes per block for tets cut by ``pairs / tets`` planes on average.
+
+    A run of ``L`` planes falls in about ``(L + B - 1) / B`` blocks of ``B``
+    planes, so the dense tables hold ``L + B - 1`` slots for its ``L``; the
+    per-block cost of a candidate favours large blocks. ``sqrt(2 L)`` balances
+    the two (measured: ``docs/performance.md``).
+    """
+    if tets <= 0:
+        return 1
+    return int(np.clip(np.sqrt(2.0 * pairs / tets), 1, MAX_BLOCK))
+
+
+def cut_items(runs, e_first, e_end):
+    """Ascending ids of the tets and of the edges that some plane cuts."""
+    return np.flatnonzero(runs.s3 > runs.s0), np.flatnonzero(e_end > e_first)
+
+
+def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, toff,
+                block=None, cut=None):
+    """Write planes ``c0 .. c1 - 1`` (none through a mesh vertex) into ``out``.
+
+    Parameters
+    ----------
+    pm : ProjectedMesh
+    planes : (k,) float64
+    runs : TetRuns
+    e_first, e_end : (e,) int
+        Edge ``e`` crosses planes ``e_first[e] .. e_end[e] - 1``.
+    c0, c1 : int
+    out : tuple
+        ``(vertices (v, 3), scalars, edge_ids, weights, triangles (t, 3))``,
+        written from vertex ``v0`` and triangle ``t0`` on.
+    voff, toff : (k1 - k0 + 1,) int64
+        The stack's plane offsets; entries ``c0 + 1 - k0 .. c1 - k0`` are
+        written here, relative to ``voff[0]``'s plane ``k0``: pass views that
+        start at plane ``c0``.
+    block : int, optional
+        Planes per block (default: :func:`block_size`).
+    cut : (tets, edges), optional
+        Ascending ids of the tets and edges cut by some plane (``s0 < s3``,
+        ``e_first < e_end``), when the caller has them (several chunks).
+
+    Returns
+    -------
+    (v1, t1) : the next free vertex and triangle.
+    """
+    s0, s3 = runs.s0, runs.s3
+    ct, ce = cut_items(runs, e_first, e_end) if cut is None else cut
+    sel = np.flatnonzero((np.take(s0, ct) < c1) & (np.take(s3, ct) > c0))
+    ct = np.take(ct, sel)
+    sel = np.flatnonzero((np.take(e_first, ce) < c1) & (np.take(e_end, ce) > c0))
+    ce = np.take(ce, sel)
+    if block is None:
+        lo = np.maximum(np.take(s0, ct), c0).astype(np.int64)
+        hi = np.minimum(np.take(s3, ct), c1).astype(np.int64)
+        block = block_size(int((hi - lo).sum()), len(ct))
+    # the chunk's candidates: their runs, and the mesh edges of the corners of
+    # every tet's four possible triangles (once per chunk, not per pair)
+    cs = [np.take(a, ct) for a in (runs.s0, runs.s1, runs.s2, runs.s3)]
+    loc = np.take(corner_table(pm.tet_sign), np.take(runs.key, ct), axis=0)[:, :12]
+    corners = np.take(pm.tet_edges, np.add(loc, (ct * 6)[:, None]))
+    corners = corners.astype(np.int64, copy=False).reshape(-1, 3)
+    ef, ee = np.take(e_first, ce), np.take(e_end, ce)
+    vertices, scalars, edge_ids, weights, triangles = out
+    vmap = np.empty(len(pm.ea), np.int64)   # per plane: mesh edge -> slice vertex
+    ks = np.arange(c0, c1).astype(ef.dtype if len(ef) else rank_dtype(c1))
+    for b0 in range(c0, c1, block):
+        b1 = min(b0 + block, c1)
+        kk = ks[b0 - c0:b1 - c0, None]
+        sel = np.flatnonzero((ef < b1) & (ee > b0))
+        Ce = np.take(ce, sel)
+        Me = (np.take(ef, sel) <= kk) & (kk < np.take(ee, sel))
+        vo = voff[b0 - c0:b1 + 1 - c0]
+        np.cumsum(np.count_nonzero(Me, axis=1), out=vo[1:])
+        vo[1:] += v0
+        _vertices(pm, planes, Ce, Me, b0, b1, vo, vertices, scalars, edge_ids, weights)
+        sel = np.flatnonzero((cs[0] < b1) & (cs[3] > b0))
+        to = toff[b0 - c0:b1 + 1 - c0]
+        _triangles(sel, [np.take(a, sel) for a in cs], kk, corners, vo, to, edge_ids, vmap,
+                   triangles)
+        v0, t0 = int(vo[-1]), int(to[-1])
+    return v0, t0
+
+
+def _vertices(pm, planes, Ce, Me, b0, b1, vo, vertices, scalars, edge_ids, weights):
+    """The crossings of a block, plane-major, edges ascending (the stack's order):
+    per-edge constants once, dense arithmetic over the block, gathered out.
+    ``vo``: the block's vertex offsets (``b1 - b0 + 1``)."""
+    v0, v1 = int(vo[0]), int(vo[-1])
+    if v1 == v0:
+        return
+    live = np.flatnonzero(Me.reshape(-1))
+    a, b = np.take(pm.ea, Ce), np.take(pm.eb, Ce)
+    z = pm.z
+    za = np.take(z, a)
+    w = planes[b0:b1, None] - za
+    w /= np.take(z, b) - za                                 # w = (p - za) / (zb - za)
+    tmp = np.empty_like(w)
+    for src, dst in ((pm.x, vertices[v0:v1, 0]), (pm.y, vertices[v0:v1, 1]),
+                     (pm.scalar, scalars[v0:v1])):
+        sa = np.take(src, a)
+        np.multiply(w, np.take(src, b) - sa, out=tmp)
+        tmp += sa                                            # sa + w (sb - sa)
+        np.take(tmp.reshape(-1), live, out=dst, mode="clip")
+    np.take(w.reshape(-1), live, out=weights[v0:v1], mode="clip")
+    np.take(np.tile(Ce, b1 - b0), live, out=edge_ids[v0:v1], mode="clip")
+    depth = vertices[:, 2]
+    for i in range(b1 - b0):
+        depth[vo[i]:vo[i + 1]] = planes[b0 + i]
+
+
+def _triangles(sel, cs, kk, corners, vo, to, edge_ids, vmap, triangles):
+    """The triangles of a block, plane-major, tets ascending, a quad's two in
+    case-table order.
+
+    ``sel``: the block's candidate tets (positions in the chunk's); ``cs``
+    their sorted ranks; ``corners``: the mesh edges of the corners of the
+    chunk's tets' four triangles; ``vo``, ``to``: the block's vertex and
+    triangle offsets (``to`` is written here); ``vmap``: scratch (e,)."""
+    s0, s1, s2, s3 = cs
+    nb, nt = len(kk), len(sel)
+    g1 = s1 <= kk
+    g2 = s2 <= kk
+    # two triangle slots per (plane, tet): the run's first, the quad's second
+    live = np.empty((nb, nt, 2), bool)
+    np.logical_and(s0 <= kk, kk < s3, out=live[..., 0])
+    np.greater(g1, g2, out=live[..., 1])                   # run 1: s1 <= k < s2
+    np.cumsum(np.count_nonzero(live.reshape(nb, -1), axis=1), out=to[1:])
+    to[1:] += to[0]
+    # row of each slot's triangle among its tet's four: 0 run 0, 1 and 2 run 1, 3 run 2
+    q = np.empty((nb, nt, 2), np.uint8)
+    np.add(g1.view(np.uint8), g2.view(np.uint8) << np.uint8(1), out=q[..., 0])
+    q[..., 1] = 2
+    four = np.repeat(sel * 4, 2)
+    for i in range(nb):
+        t0, t1 = to[i], to[i + 1]
+        if t1 == t0:
+            continue
+        slots = np.flatnonzero(live[i].reshape(-1))
+        row = np.take(four, slots)
+        row += np.take(q[i].reshape(-1), slots)
+        v0, v1 = vo[i], vo[i + 1]
+        vmap[edge_ids[v0:v1]] = np.arange(v0, v1)
+        np.take(vmap, np.take(corners, row, axis=0), out=triangles[t0:t1], mode="clip")
