@@ -9,6 +9,8 @@ how: ``docs/performance.md``.
     python -m experiments.bench                 # writes bench.json, .csv, .md in --out
     python -m experiments.bench --update-docs   # ... and the bench section of results.md
     python -m experiments.bench --quick         # the embedded mesh at 96 x 96 (the test)
+    python -m experiments.bench --kernel        # only the kernel over plane counts
+                                                # (experiments/bench_kernel.py)
 """
 
 from __future__ import annotations
@@ -350,6 +352,26 @@ def update_docs(out):
     update_section(RESULTS_MD, "bench", (Path(out) / "bench.md").read_text())
 
 
+def run_kernel(args):
+    """The kernel over plane counts (:mod:`experiments.bench_kernel`); with
+    ``--update-docs`` into docs/results.md and docs/performance.md (markers
+    ``bench-kernel``)."""
+    from experiments import bench_kernel
+    machine = machine_info()
+    datasets = tuple(args.datasets.split(",")) if args.datasets else bench_kernel.DATASETS
+    counts = tuple(c if c == "nyquist" else int(c) for c in args.kernel_counts.split(","))
+    kernel = bench_kernel.run(datasets, counts, args.repeat, args.max_stack_gb,
+                              args.kernel_jax_up_to)
+    line = machine_line(machine, machine["loadavg"][0], os.getloadavg()[0])
+    text = bench_kernel.write(kernel, args.out, line)
+    print(f"wrote {Path(args.out) / 'bench_kernel.json'}, bench_kernel.md")
+    if args.update_docs:
+        for path in (RESULTS_MD, ROOT / "docs" / "performance.md"):
+            update_section(path, "bench-kernel", text)
+        print("updated docs/results.md and docs/performance.md")
+    return kernel
+
+
 # ------------------------------------------------------------------ main
 def run(args):
     from slicer.render.gl import Renderer
@@ -487,11 +509,20 @@ def parse_args(argv=None):
                    help="reference and peers for every dataset (also big)")
     p.add_argument("--out", default=str(ROOT / "experiments" / "results"))
     p.add_argument("--update-docs", action="store_true")
+    p.add_argument("--kernel", action="store_true",
+                   help="only the slicing kernel over plane counts (z-region, Yagel, floor)")
+    p.add_argument("--kernel-counts", default="32,100,1000,nyquist",
+                   help="plane counts of --kernel (comma-separated; 'nyquist')")
+    p.add_argument("--kernel-jax-up-to", type=int, default=1000,
+                   help="--kernel: time backend='jax' up to this many planes (0: never)")
+    p.add_argument("--max-stack-gb", type=float, default=4.0,
+                   help="--kernel: skip stacks predicted larger (then the largest that fits)")
     return p.parse_args(argv)
 
 
 def main(argv=None):
-    return run(parse_args(argv))
+    args = parse_args(argv)
+    return run_kernel(args) if args.kernel else run(args)
 
 
 if __name__ == "__main__":

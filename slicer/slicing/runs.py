@@ -85,20 +85,18 @@ def _code(q, s, shift):
 _CORNERS = {}
 
 
-def corner_table(tet_sign):
-    """(4096, 16) uint8: for a tet's :attr:`TetRuns.key`, the local edges (0..5) of the
-    corners of its four possible triangles (run 0's, run 1's two, run 2's; the
-    last four columns pad the rows to 16 bytes, which NumPy gathers fastest),
+def corner_table(tet_sign, dtype=np.int32):
+    """(4096, 12): for a tet's :attr:`TetRuns.key`, the local edges (0..5) of the
+    corners of its four possible triangles (run 0's, run 1's two, run 2's),
     counter-clockwise for tets of orientation ``tet_sign`` (None: +1)."""
     sign = 1 if tet_sign is None or tet_sign > 0 else -1
-    t = _CORNERS.get(sign)
+    t = _CORNERS.get((sign, np.dtype(dtype).str))
     if t is None:
         key = np.arange(4096)
         c0, c1, c2 = key & 15, (key >> 4) & 15, key >> 8
         rows = np.stack([2 * c0, 2 * c1, 2 * c1 + 1, 2 * c2], axis=1)
-        t = np.zeros((4096, 16), np.uint8)
-        t[:, :12] = oriented_case_table64(sign)[rows].reshape(4096, 12)
-        t = _CORNERS[sign] = t
+        t = oriented_case_table64(sign)[rows].reshape(4096, 12).astype(dtype)
+        _CORNERS[(sign, np.dtype(dtype).str)] = t
     return t
 
 
@@ -218,9 +216,9 @@ def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, tof
     # the chunk's candidates: their runs, and the mesh edges of the corners of
     # every tet's four possible triangles (once per chunk, not per pair)
     cs = [np.take(a, ct) for a in (runs.s0, runs.s1, runs.s2, runs.s3)]
-    loc = np.take(corner_table(pm.tet_sign), np.take(runs.key, ct), axis=0)[:, :12]
-    corners = np.take(pm.tet_edges, np.add(loc, (ct * 6)[:, None]))
-    corners = corners.astype(np.int64, copy=False).reshape(-1, 3)
+    loc = np.take(corner_table(pm.tet_sign, np.int64), np.take(runs.key, ct), axis=0)
+    loc += (ct * 6)[:, None]
+    corners = np.take(pm.tet_edges, loc).astype(np.int64, copy=False).reshape(-1, 3)
     ef, ee = np.take(e_first, ce), np.take(e_end, ce)
     vertices, scalars, edge_ids, weights, triangles = out
     vmap = np.empty(len(pm.ea), np.int64)   # per plane: mesh edge -> slice vertex

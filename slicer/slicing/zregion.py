@@ -225,6 +225,8 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
     voff = np.zeros(k1 - k0 + 1, np.int64)
     toff = np.zeros(k1 - k0 + 1, np.int64)
     v0 = t0 = 0
+    if weld is not None:  # the welded planes alone take the general path
+        chunks = split_welded(chunks, np.unique(weld["plane"][weld["on_plane"]]))
     cut = cut_items(runs, e_first, e_end) if len(chunks) > 1 else None
     cut_per_tet = None
     nt_sum = None  # candidate pairs per tet of the chunks before the first weld
@@ -271,6 +273,20 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
         plane_ids=np.arange(k0, k1, dtype=np.int64), stats=stats, field=field)
 
 
+def stack_size(pm, regions, plane_range=None):
+    """``(n_vertices, n_triangles)`` of the stack of planes ``plane_range`` (all by
+    default): exact without welded vertices, upper bounds with them; O(n + m),
+    nothing per pair."""
+    nk = regions.num_regions
+    k0, k1 = (0, nk) if plane_range is None else plane_range
+    rank = np.searchsorted(regions.planes, pm.z, side="right")
+    runs, _, _ = tet_runs(rank, regions.region_of(pm.z), pm.tets, nk, pm.tets_t)
+    rank_s = rank.astype(rank_dtype(nk + 1))
+    ra, rb = np.take(rank_s, pm.ea), np.take(rank_s, pm.eb)
+    return (_clipped(np.minimum(ra, rb), np.maximum(ra, rb), k0, k1),
+            _clipped(runs.s0, runs.s3, k0, k1) + _clipped(runs.s1, runs.s2, k0, k1))
+
+
 def _outputs(n_v, n_t):
     """The stack's arrays: vertices (v, 3), scalars, edge ids, weights, triangles (t, 3)."""
     return (np.empty((n_v, 3)), np.empty(n_v), np.empty(n_v, np.int64), np.empty(n_v),
@@ -302,6 +318,29 @@ def _copy_part(p, out, v0, t0, voff, toff):
     voff[1:kk + 1] = v0 + p.vertex_offsets[1:]
     toff[1:kk + 1] = t0 + p.triangle_offsets[1:]
     return v0 + n, t0 + t
+
+
+def split_welded(chunks, welded):
+    """``chunks`` split so that each run of consecutive planes of ``welded`` (sorted
+    plane ids with a mesh vertex on them) is a chunk of its own."""
+    out = []
+    for c0, c1 in chunks:
+        w = welded[(welded >= c0) & (welded < c1)]
+        if len(w) == 0:
+            out.append((c0, c1))
+            continue
+        start = c0
+        # runs of consecutive welded planes: [w[i], w[j] + 1)
+        breaks = np.flatnonzero(np.diff(w) > 1)
+        for a, b in zip(np.r_[0, breaks + 1], np.r_[breaks, len(w) - 1]):
+            lo, hi = int(w[a]), int(w[b]) + 1
+            if lo > start:
+                out.append((start, lo))
+            out.append((lo, hi))
+            start = hi
+        if start < c1:
+            out.append((start, c1))
+    return out
 
 
 def plane_chunks(per_plane, k0, k1, max_pairs):

@@ -46,6 +46,11 @@ def capacity(n) -> int:
     return 1 << (n - 1).bit_length()
 
 
+def _pow2(n, least=64):
+    """The next power of two, at least ``least`` (candidates of a block)."""
+    return 1 << (max(int(n), least) - 1).bit_length()
+
+
 def _jax():
     import jax
     return jax
@@ -274,9 +279,9 @@ def _run(pm, regions, k0, k1, block=None):
         n_blocks = -(-(k1 - k0) // block)
         cap_e, cap_t = (int(v) for v in jax.device_get(
             k["caps"](*args, k0, k1, block=block, n_blocks=kp // block + 1)))
-        loc = np.asarray(corner_table(pm.tet_sign)[:, :12].reshape(4096, 4, 3), np.int32)
-        cap_e = min(capacity(cap_e), dev["ea"].shape[0])        # candidates, padded
-        cap_t = min(capacity(cap_t), dev["tets_t"].shape[1])
+        loc = corner_table(pm.tet_sign).reshape(4096, 4, 3)
+        cap_e = min(_pow2(cap_e), dev["ea"].shape[0])        # candidates, padded
+        cap_t = min(_pow2(cap_t), dev["tets_t"].shape[1])
         out = k["fill"](
             jax.device_put(_padded(pm.x, np_)), jax.device_put(_padded(pm.y, np_)), z,
             jax.device_put(_padded(pm.scalar, np_)), planes, dev["tets_t"], dev["te"],

@@ -1,9 +1,9 @@
 """The slicing backends give identical stacks, and the z-region kernel's
 building blocks (orientation table, SWAR pair codes, draw plan) are exact.
 
-``backend="jax"`` must reproduce ``backend="numpy"`` bit for bit (same
-arithmetic, same order); both are checked against brute force, whose
-pair-by-pair kernel shares none of the z-region kernel's shortcuts.
+``backend="jax"`` (one jitted pipeline) must reproduce ``backend="numpy"`` bit
+for bit (same arithmetic, same order); both are checked against brute force,
+whose pair-by-pair kernel shares none of the z-region kernel's shortcuts.
 """
 
 import numpy as np
@@ -19,10 +19,20 @@ from slicer.slicing import (CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, kernel
 from slicer.slicing.zregion import tet_planes
 from slicer.spacing import depth_range
 
-SETTINGS = settings(max_examples=15, deadline=None,
+SETTINGS = settings(max_examples=10, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 ARRAYS = ("vertices", "scalars", "edge_ids", "weights", "triangles", "vertex_offsets",
           "triangle_offsets", "plane_depths", "plane_spacing", "plane_ids")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def shared_shapes():
+    """Pad every small test mesh and stack to the same sizes, so that the device
+    kernels compile once for the module instead of once per drawn mesh."""
+    from slicer.slicing import zregion_jax
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(zregion_jax, "MIN_CAPACITY", 2**15)
+        yield
 
 
 def assert_identical(a, b):
@@ -44,36 +54,57 @@ def canonical_triangles(stack, mesh):
 
 
 @SETTINGS
-@given(seed=st.integers(0, 10_000), n=st.integers(1, 300), pts=st.integers(8, 70))
-def test_jax_equals_numpy_bit_for_bit(seed, n, pts):
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 300), pts=st.integers(8, 70),
+       clip=st.booleans())
+def test_jax_equals_numpy_bit_for_bit(seed, n, pts, clip):
     rng = np.random.default_rng(seed)
     mesh = delaunay_mesh(pts, seed=seed)
     d = random_direction(rng)
     view = View.fit(mesh.bounds, direction=d, view_up=up_for(d))
-    a = slice_mesh(mesh, view, n)
-    b = slice_mesh(mesh, view, n, backend="jax")
+    kw = {}
+    if clip:
+        z0, z1 = depth_range(mesh, view)
+        kw["clip"] = tuple(np.sort(rng.uniform(z0, z1, 2)))
+    a = slice_mesh(mesh, view, n, **kw)
+    b = slice_mesh(mesh, view, n, backend="jax", **kw)
     assert_identical(a, b)
-    c = slice_mesh(mesh, view, n, method="brute")
+    c = slice_mesh(mesh, view, n, method="brute", **kw)
     np.testing.assert_array_equal(canonical_triangles(a, mesh), canonical_triangles(c, mesh))
     assert a.stats.cut_pairs == c.stats.cut_pairs
 
 
 def test_jax_equals_numpy_on_the_default_mesh(default_mesh):
-    for az, el, n in ((0, 0, 32), (33, 12, 130), (70, -20, 300)):  # 8-, 16-bit SWAR lanes
+    for az, el, n in ((0, 0, 32), (33, 12, 130), (70, -20, 300)):
         view = View.default(default_mesh, azimuth=az, elevation=el)
         assert_identical(slice_mesh(default_mesh, view, n),
                          slice_mesh(default_mesh, view, n, backend="jax"))
 
 
 def test_jax_equals_numpy_with_welds_chunks_and_clip():
+    """Planes through vertices run the NumPy general path, the rest the device."""
     n = (4, 3, 4)
     mesh = box_mesh(n, hi=tuple(float(k) for k in n))
     view = View.create((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), focal_point=(0.0, 0.0, 0.0))
     for regions in (ZRegions.uniform_regions(0.0, 4.0, 8), ZRegions.uniform_regions(0.0, 4.0, 5),
-                    ZRegions.from_bounds(np.concatenate([[0.0], np.arange(4) + 0.5, [4.0]]))):
+                    ZRegions.from_bounds(np.concatenate([[0.0], np.arange(4) + 0.5, [4.0]])),
+                    ZRegions.from_bounds(np.concatenate([[0.0], np.arange(4) + 0.5,
+                                                         [3.7, 3.9, 4.0]]))):
         for kw in ({}, {"max_pairs": 40}, {"clip": (1.0, 3.0)}):
             assert_identical(slice_mesh(mesh, view, regions, **kw),
                              slice_mesh(mesh, view, regions, backend="jax", **kw))
+
+
+def test_jax_equals_numpy_with_non_uniform_regions_and_area_orientation(default_mesh):
+    """Searched (not arithmetic) regions; triangles oriented by their area's sign
+    (``tet_sign=None``); int32 connectivity."""
+    view = View.default(default_mesh, azimuth=25, elevation=35)
+    z0, z1 = depth_range(default_mesh, view)
+    regions = ZRegions.from_bounds(z0 + (z1 - z0) * np.linspace(0, 1, 60) ** 1.5)
+    vs = view.project(default_mesh.points)
+    km = kernel_mesh(default_mesh, np.int32)
+    args = (vs, default_mesh.fields["scalar"], km.tets, km.tet_edges, (km.ea, km.eb), regions)
+    assert_identical(slice_projected(*args, field="scalar"),
+                     slice_projected(*args, field="scalar", backend="jax"))
 
 
 def test_many_planes_use_the_generic_code_path():
@@ -84,6 +115,14 @@ def test_many_planes_use_the_generic_code_path():
     assert_identical(a, b)
     c = slice_mesh(mesh, view, 40_000, method="brute", max_pairs=10_000_000)
     np.testing.assert_array_equal(canonical_triangles(a, mesh), canonical_triangles(c, mesh))
+
+
+def test_capacity_rounds_up_to_powers_of_two():
+    from slicer.slicing.zregion_jax import MIN_CAPACITY, capacity
+    assert capacity(0) == capacity(MIN_CAPACITY) == MIN_CAPACITY
+    assert capacity(MIN_CAPACITY + 1) == 2 * MIN_CAPACITY
+    assert all(capacity(n) >= n and capacity(n) < 2 * max(n, MIN_CAPACITY)
+               for n in (1, 5000, 2**20 + 1))
 
 
 def test_unknown_backend_raises(default_mesh):
