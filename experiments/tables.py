@@ -448,6 +448,7 @@ def profile(spec, out, data_dir=None):
         raise SystemExit("tables: --profile needs line_profiler "
                          "(python -m pip install line_profiler)") from None
 
+    from slicer.slicing import runs as R
     from slicer.slicing import yagel as Y
     from slicer.slicing import zregion as Z
     name, _, n = spec.partition(":")
@@ -458,8 +459,8 @@ def profile(spec, out, data_dir=None):
     view = slicer.View.default(mesh)
     mesh.tet_edges
     reg = slicer.make_regions(mesh, view, regions=n or 100)
-    kernels = {"zregion": [Z.slice_zregion, Z.tet_planes, Z.slice_planes,
-                           Z.slice_planes_welded],
+    kernels = {"zregion": [Z.slice_zregion, R.tet_runs, R.fill_planes, R._vertices,
+                           R._triangles, Z.slice_planes_welded],
                "yagel": [Y.slice_yagel, Y._direct, Y._weld]}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

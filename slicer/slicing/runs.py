@@ -170,8 +170,12 @@ def block_size(pairs, tets):
 
 
 def cut_items(runs, e_first, e_end):
-    """Ascending ids of the tets and of the edges that some plane cuts."""
-    return np.flatnonzero(runs.s3 > runs.s0), np.flatnonzero(e_end > e_first)
+    """The tets and the edges that some plane cuts: their ascending ids and their
+    first and end planes, ``(ct, s0, s3), (ce, first, end)``."""
+    ct = np.flatnonzero(runs.s3 > runs.s0)
+    ce = np.flatnonzero(e_end > e_first)
+    return ((ct, np.take(runs.s0, ct), np.take(runs.s3, ct)),
+            (ce, np.take(e_first, ce), np.take(e_end, ce)))
 
 
 def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, toff,
@@ -195,27 +199,26 @@ def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, tof
         start at plane ``c0``.
     block : int, optional
         Planes per block (default: :func:`block_size`).
-    cut : (tets, edges), optional
-        Ascending ids of the tets and edges cut by some plane (``s0 < s3``,
-        ``e_first < e_end``), when the caller has them (several chunks).
+    cut : tuple, optional
+        :func:`cut_items`, when the caller has it (several chunks).
 
     Returns
     -------
     (v1, t1) : the next free vertex and triangle.
     """
-    s0, s3 = runs.s0, runs.s3
-    ct, ce = cut_items(runs, e_first, e_end) if cut is None else cut
-    sel = np.flatnonzero((np.take(s0, ct) < c1) & (np.take(s3, ct) > c0))
-    ct = np.take(ct, sel)
-    sel = np.flatnonzero((np.take(e_first, ce) < c1) & (np.take(e_end, ce) > c0))
-    ce = np.take(ce, sel)
+    (ct, t_first, t_end), (ce, e_lo, e_hi) = cut_items(runs, e_first, e_end) if cut is None \
+        else cut
+    if c0 > 0 or c1 < len(planes):
+        sel = np.flatnonzero((t_first < c1) & (t_end > c0))
+        ct, t_first, t_end = np.take(ct, sel), np.take(t_first, sel), np.take(t_end, sel)
+        ce = np.take(ce, np.flatnonzero((e_lo < c1) & (e_hi > c0)))
     if block is None:
-        lo = np.maximum(np.take(s0, ct), c0).astype(np.int64)
-        hi = np.minimum(np.take(s3, ct), c1).astype(np.int64)
+        lo = np.maximum(t_first, c0).astype(np.int64)
+        hi = np.minimum(t_end, c1).astype(np.int64)
         block = block_size(int((hi - lo).sum()), len(ct))
     # the chunk's candidates: their runs, and the mesh edges of the corners of
     # every tet's four possible triangles (once per chunk, not per pair)
-    cs = [np.take(a, ct) for a in (runs.s0, runs.s1, runs.s2, runs.s3)]
+    cs = [t_first, np.take(runs.s1, ct), np.take(runs.s2, ct), t_end]
     loc = np.take(corner_table(pm.tet_sign, np.int64), np.take(runs.key, ct), axis=0)
     loc += (ct * 6)[:, None]
     corners = np.take(pm.tet_edges, loc).astype(np.int64, copy=False).reshape(-1, 3)

@@ -225,20 +225,21 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
     voff = np.zeros(k1 - k0 + 1, np.int64)
     toff = np.zeros(k1 - k0 + 1, np.int64)
     v0 = t0 = 0
+    welded = np.zeros(0, np.int64)
     if weld is not None:  # the welded planes alone take the general path
-        chunks = split_welded(chunks, np.unique(weld["plane"][weld["on_plane"]]))
+        welded = np.unique(weld["plane"][weld["on_plane"]])
+        chunks = split_welded(chunks, welded)
     cut = cut_items(runs, e_first, e_end) if len(chunks) > 1 else None
     cut_per_tet = None
     nt_sum = None  # candidate pairs per tet of the chunks before the first weld
     for c0, c1 in chunks:
-        if (c0, c1) == (k0, k1):
-            lo, n_t = (first if c0 == 0 else np.maximum(first, c0)), n_all
-        else:
-            lo = np.maximum(first.astype(idx), c0)
-            n_t = np.maximum(np.minimum(end.astype(idx), c1) - lo, 0)
-        chunk_weld = weld is not None and bool(
-            np.any(weld["on_plane"] & (weld["rank"] > c0) & (weld["rank"] <= c1)))
-        if chunk_weld:
+        if weld is not None:  # candidate pairs of the chunk per tet, for the counts
+            if (c0, c1) == (k0, k1):
+                lo, n_t = (first if c0 == 0 else np.maximum(first, c0)), n_all
+            else:
+                lo = np.maximum(first.astype(idx), c0)
+                n_t = np.maximum(np.minimum(end.astype(idx), c1) - lo, 0)
+        if np.searchsorted(welded, c0) < np.searchsorted(welded, c1):  # a welded chunk
             part, cpt = slice_planes_welded(pm, planes, cuts, lo, n_t, c0, c1)
             v0, t0 = _copy_part(part, out, v0, t0, voff[c0 - k0:], toff[c0 - k0:])
             if cut_per_tet is None:
@@ -252,6 +253,8 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
                                        voff[c0 - k0:], toff[c0 - k0:], block=block, cut=cut)
         if pm.tet_sign is None:
             orient_by_area(out[4][t_start:t0], out[0][:, 0], out[0][:, 1])
+        if weld is None:
+            continue
         if cut_per_tet is None:  # (only needed if a later chunk has welds)
             nt_sum = n_t.astype(np.int64) if nt_sum is None else nt_sum + n_t
         else:
