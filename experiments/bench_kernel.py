@@ -9,8 +9,10 @@ Nyquist number of planes: ``slice_mesh`` with ``method="zregion"`` and
 included, fresh output pages included), and the *floor*: allocating arrays of
 the stack's sizes and writing every byte once (fresh pages, as a stack gets
 them; ``warm``: into pages already touched, the bare bandwidth). The methods
-run round-robin, so that the machine's load is shared alike; the load average
-is recorded per row. The per-mesh precomputation (edge table, kernel arrays)
+run round-robin, so that the machine's load is shared alike; ratios are the
+median over rounds of the ratio within a round (wall time, and in brackets
+CPU time, which a loaded machine disturbs less); the load average is recorded
+per row. The per-mesh precomputation (edge table, kernel arrays)
 is timed separately, on a fresh copy of the mesh.
 """
 
@@ -89,19 +91,27 @@ def largest_count(mesh, view, nyquist, max_bytes):
 
 
 def round_robin(fns, repeat):
-    """Wall seconds of each of ``fns`` (name -> callable), ``repeat`` rounds after
-    one warm-up round, one result alive at a time."""
+    """Wall and CPU seconds of each of ``fns`` (name -> callable), ``repeat`` rounds
+    after one warm-up round, one result alive at a time."""
     times = {k: [] for k in fns}
+    cpu = {k: [] for k in fns}
     for r in range(repeat + 1):
         for k, fn in fns.items():
             gc.collect()
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             out = fn()
-            dt = time.perf_counter() - t0
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
             del out
             if r:
                 times[k].append(dt)
-    return times
+                cpu[k].append(dc)
+    return times, cpu
+
+
+def paired(a, b):
+    """Median over rounds of ``a[i] / b[i]`` (a ratio of figures of the same round,
+    steadier than the ratio of medians when the machine's load changes)."""
+    return float(np.median(np.asarray(a) / np.asarray(b)))
 
 
 def bench_dataset(name, counts=COUNTS, repeat=5, max_stack_gb=MAX_STACK_GB, jax_up_to=1000,
@@ -133,6 +143,9 @@ def bench_dataset(name, counts=COUNTS, repeat=5, max_stack_gb=MAX_STACK_GB, jax_
             nv, nt = predicted_size(mesh, view, regions)
             nbytes = nv * VERTEX_BYTES + nt * TRIANGLE_BYTES
             row = {"count": "largest", "planes": k}
+        stack = slicer.slice_mesh(mesh, view, regions)  # the exact sizes (welds drop some)
+        nv, nt, nbytes = stack.n_vertices, stack.n_triangles, stack.nbytes
+        del stack
         warm = fill(stack_arrays(nv, nt))
         fns = {"zregion": lambda: slicer.slice_mesh(mesh, view, regions),
                "yagel": lambda: slicer.slice_mesh(mesh, view, regions, method="yagel"),
@@ -141,16 +154,19 @@ def bench_dataset(name, counts=COUNTS, repeat=5, max_stack_gb=MAX_STACK_GB, jax_
         if jax_up_to and k <= jax_up_to:
             fns["jax"] = lambda: slicer.slice_mesh(mesh, view, regions, backend="jax")
         load0 = os.getloadavg()[0]
-        times = round_robin(fns, repeat if k <= 1000 else min(repeat, 3))
+        times, cpu = round_robin(fns, repeat if k <= 1000 else min(repeat, 3))
         del warm
         row.update(n_vertices=nv, n_triangles=nt, stack_bytes=nbytes,
                    loadavg=[load0, os.getloadavg()[0]],
                    **{f"{m}_s": float(np.median(t)) for m, t in times.items()},
                    **{f"{m}_min_s": float(np.min(t)) for m, t in times.items()},
-                   times={m: t for m, t in times.items()})
-        row["yagel_over_zregion"] = row["yagel_s"] / row["zregion_s"]
-        row["zregion_over_floor"] = row["zregion_s"] / row["floor_s"]
-        row["zregion_over_floor_warm"] = row["zregion_s"] / row["floor_warm_s"]
+                   **{f"{m}_cpu_s": float(np.median(t)) for m, t in cpu.items()},
+                   times=times, cpu_times=cpu)
+        z = times["zregion"]
+        row["yagel_over_zregion"] = paired(times["yagel"], z)
+        row["yagel_over_zregion_cpu"] = paired(cpu["yagel"], cpu["zregion"])
+        row["zregion_over_floor"] = paired(z, times["floor"])
+        row["zregion_over_floor_warm"] = paired(z, times["floor_warm"])
         log(f"   {name} {k:6d} planes: z-region {row['zregion_s'] * 1e3:8.1f} ms, Yagel "
             f"{row['yagel_s'] * 1e3:8.1f} ms ({row['yagel_over_zregion']:.2f}x), floor "
             f"{row['floor_s'] * 1e3:7.1f} ms (z-region {row['zregion_over_floor']:.2f}x), "
@@ -194,7 +210,7 @@ def markdown(kernel, machine_line=""):
                   ""]
         jax = any("jax_s" in r for r in d["rows"])
         lines.append("| planes | triangles | stack MB | z-region ms | Yagel ms | floor ms "
-                     "(fresh / warm) | Yagel / z-region | z-region / floor"
+                     "(fresh / warm) | Yagel / z-region (CPU time) | z-region / floor (warm)"
                      + (" | jax (CPU) ms" if jax else "") + " | load |")
         lines.append("|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if jax else "")
                      + "---:|")
@@ -207,8 +223,9 @@ def markdown(kernel, machine_line=""):
             lines.append(
                 f"| {label} | {r['n_triangles']:,} | {r['stack_bytes'] / 1e6:,.0f} | "
                 f"{_ms(r['zregion_s'])} | {_ms(r['yagel_s'])} | {_ms(r['floor_s'])} / "
-                f"{_ms(r['floor_warm_s'])} | {r['yagel_over_zregion']:.2f} | "
-                f"{r['zregion_over_floor']:.2f} (warm {r['zregion_over_floor_warm']:.1f})"
+                f"{_ms(r['floor_warm_s'])} | {r['yagel_over_zregion']:.2f} "
+                f"({r['yagel_over_zregion_cpu']:.2f}) | "
+                f"{r['zregion_over_floor']:.2f} ({r['zregion_over_floor_warm']:.1f})"
                 + (f" | {_ms(r.get('jax_s'))}" if jax else "")
                 + f" | {r['loadavg'][0]:.1f} |")
         lines.append("")

@@ -100,3 +100,33 @@ def test_outputs_and_the_docs_section(quick, tmp_path, monkeypatch):
     assert read_section(doc, "bench") == md
     assert doc.read_text().startswith("# R\n\n## Performance\n\n<!-- bench:begin -->\n")
     assert doc.read_text().endswith("<!-- bench:end -->\n\n## Next\n")
+
+
+def test_kernel_table_over_plane_counts(tmp_path):
+    """``--kernel``: z-region, Yagel and the floor side by side; the ratios are the
+    medians' ratios, the stacks' sizes the kernel's, skips say why."""
+    kernel = bench.main(["--kernel", "--datasets", "default", "--kernel-counts",
+                         "8,nyquist", "--repeat", "1", "--max-stack-gb", "0.03",
+                         "--kernel-jax-up-to", "0", "--out", str(tmp_path)])
+    d = kernel["default"]
+    ds = dataset_scene("default")
+    view = slicer.View.default(ds.mesh)
+    assert d["nyquist"] == slicer.nyquist_count(ds.mesh, view)
+    rows = d["rows"]
+    assert [r["count"] for r in rows] == [8, "nyquist", "largest"]
+    assert "skipped" in rows[1] and rows[2]["planes"] < d["nyquist"]
+    for r in (rows[0], rows[2]):
+        stack = slicer.slice_mesh(ds.mesh, view, r["planes"])
+        assert (r["n_vertices"], r["n_triangles"]) == (stack.n_vertices, stack.n_triangles)
+        assert r["stack_bytes"] == stack.nbytes <= 0.03e9 or r["count"] == 8
+        t = r["times"]  # one round: the paired ratios are the ratios of that round
+        assert r["yagel_over_zregion"] == pytest.approx(t["yagel"][0] / t["zregion"][0])
+        assert r["zregion_over_floor"] == pytest.approx(r["zregion_s"] / r["floor_s"])
+        assert r["zregion_cpu_s"] > 0 and r["yagel_over_zregion_cpu"] > 0
+        assert len(r["times"]["zregion"]) == 1 and "jax" not in r["times"]
+    pm = d["per_mesh"]
+    assert pm["n_tets"] == ds.mesh.n_tets and pm["kernel_arrays_bytes"] > 0
+    text = (tmp_path / "bench_kernel.md").read_text()
+    assert "| 8 |" in text and "(Nyquist) | skipped" in text and "largest under" in text
+    assert json.loads((tmp_path / "bench_kernel.json").read_text())["default"]["nyquist"] \
+        == d["nyquist"]
