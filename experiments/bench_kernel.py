@@ -143,7 +143,13 @@ def bench_dataset(name, counts=COUNTS, repeat=5, max_stack_gb=MAX_STACK_GB, jax_
             nv, nt = predicted_size(mesh, view, regions)
             nbytes = nv * VERTEX_BYTES + nt * TRIANGLE_BYTES
             row = {"count": "largest", "planes": k}
-        stack = slicer.slice_mesh(mesh, view, regions)  # the exact sizes (welds drop some)
+        try:
+            stack = slicer.slice_mesh(mesh, view, regions)  # exact sizes (welds drop some)
+        except slicer.SlicingError as exc:  # e.g. not enough memory free now
+            row["skipped"] = f"not run: {exc}"
+            log(f"   {name} {k} planes: {row['skipped']}")
+            out["rows"].append(row)
+            continue
         nv, nt, nbytes = stack.n_vertices, stack.n_triangles, stack.nbytes
         del stack
         warm = fill(stack_arrays(nv, nt))
@@ -154,8 +160,15 @@ def bench_dataset(name, counts=COUNTS, repeat=5, max_stack_gb=MAX_STACK_GB, jax_
         if jax_up_to and k <= jax_up_to:
             fns["jax"] = lambda: slicer.slice_mesh(mesh, view, regions, backend="jax")
         load0 = os.getloadavg()[0]
-        times, cpu = round_robin(fns, repeat if k <= 1000 else min(repeat, 3))
-        del warm
+        try:
+            times, cpu = round_robin(fns, repeat if k <= 1000 else min(repeat, 3))
+        except slicer.SlicingError as exc:
+            row["skipped"] = f"not run: {exc}"
+            log(f"   {name} {k} planes: {row['skipped']}")
+            out["rows"].append(row)
+            continue
+        finally:
+            del warm
         row.update(n_vertices=nv, n_triangles=nt, stack_bytes=nbytes,
                    loadavg=[load0, os.getloadavg()[0]],
                    **{f"{m}_s": float(np.median(t)) for m, t in times.items()},

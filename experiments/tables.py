@@ -366,8 +366,16 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                             bar.update(1)
                             continue
                     bar.set_postfix_str(f"{name} {labels[k]} {method}")
-                    t = timed(lambda: slicer.slice_mesh(mesh, view, reg, field=field,
-                                                        method=method), repeat, slow_s=SLOW_RUN_S)
+                    try:
+                        t = timed(lambda: slicer.slice_mesh(mesh, view, reg, field=field,
+                                                            method=method), repeat,
+                                  slow_s=SLOW_RUN_S)
+                    except slicer.SlicingError as exc:  # e.g. no memory for it now
+                        row["status"] = f"not run: {exc}"
+                        results["rows"].append(row)
+                        bar.update(1)
+                        log(f"tables: {name} {labels[k]} {method}: {exc}")
+                        continue
                     stack, st = t.result, t.result.stats
                     row.update(loadavg=os.getloadavg()[0], slice_s=t.median, slice_s_min=t.min,
                                slice_s_max=t.max, n_runs=len(t.times),
