@@ -13,8 +13,10 @@ order falls out of counting.
 
 The planes are processed in blocks of a few planes; a block's candidate tets
 and edges (those with a run in it, ascending id) span a small dense
-``(planes, candidates)`` table whose cumulative sum numbers the slice vertices
-plane by plane and whose compression writes the outputs in the stack's order.
+``(planes, candidates)`` table whose non-zeros, read row by row, are the
+stack's order: their running count numbers the slice vertices and triangles
+plane by plane, without a sort. (``take(..., mode="clip")`` writes straight
+into the outputs; the default mode buffers them.)
 Only planes without mesh vertices on them come here (the welded planes take
 :func:`slicer.slicing.zregion.slice_planes_welded`). Measurements and the cost
 model: ``docs/performance.md``.
@@ -230,12 +232,12 @@ def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, tof
         b1 = min(b0 + block, c1)
         kk = ks[b0 - c0:b1 - c0, None]
         sel = np.flatnonzero((ef < b1) & (ee > b0))
-        Ce = np.take(ce, sel)
-        Me = (np.take(ef, sel) <= kk) & (kk < np.take(ee, sel))
+        edges = np.take(ce, sel)                          # the block's candidate edges
+        cross = (np.take(ef, sel) <= kk) & (kk < np.take(ee, sel))   # (planes, edges)
         vo = voff[b0 - c0:b1 + 1 - c0]
-        np.cumsum(np.count_nonzero(Me, axis=1), out=vo[1:])
+        np.cumsum(np.count_nonzero(cross, axis=1), out=vo[1:])
         vo[1:] += v0
-        _vertices(pm, planes, Ce, Me, b0, b1, vo, vertices, scalars, edge_ids, weights)
+        _vertices(pm, planes, edges, cross, b0, b1, vo, vertices, scalars, edge_ids, weights)
         sel = np.flatnonzero((cs[0] < b1) & (cs[3] > b0))
         to = toff[b0 - c0:b1 + 1 - c0]
         _triangles(sel, [np.take(a, sel) for a in cs], kk, corners, vo, to, edge_ids, vmap,
@@ -244,15 +246,15 @@ def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, tof
     return v0, t0
 
 
-def _vertices(pm, planes, Ce, Me, b0, b1, vo, vertices, scalars, edge_ids, weights):
+def _vertices(pm, planes, edges, cross, b0, b1, vo, vertices, scalars, edge_ids, weights):
     """The crossings of a block, plane-major, edges ascending (the stack's order):
     per-edge constants once, dense arithmetic over the block, gathered out.
-    ``vo``: the block's vertex offsets (``b1 - b0 + 1``)."""
+    ``cross``: (planes, edges) bool; ``vo``: the block's vertex offsets."""
     v0, v1 = int(vo[0]), int(vo[-1])
     if v1 == v0:
         return
-    live = np.flatnonzero(Me.reshape(-1))
-    a, b = np.take(pm.ea, Ce), np.take(pm.eb, Ce)
+    live = np.flatnonzero(cross.reshape(-1))
+    a, b = np.take(pm.ea, edges), np.take(pm.eb, edges)
     z = pm.z
     za = np.take(z, a)
     w = planes[b0:b1, None] - za
@@ -265,7 +267,7 @@ def _vertices(pm, planes, Ce, Me, b0, b1, vo, vertices, scalars, edge_ids, weigh
         tmp += sa                                            # sa + w (sb - sa)
         np.take(tmp.reshape(-1), live, out=dst, mode="clip")
     np.take(w.reshape(-1), live, out=weights[v0:v1], mode="clip")
-    np.take(np.tile(Ce, b1 - b0), live, out=edge_ids[v0:v1], mode="clip")
+    np.take(np.tile(edges, b1 - b0), live, out=edge_ids[v0:v1], mode="clip")
     depth = vertices[:, 2]
     for i in range(b1 - b0):
         depth[vo[i]:vo[i + 1]] = planes[b0 + i]
