@@ -158,17 +158,24 @@ def tet_runs(rank, region, tets, nk, tets_t=None):
     return TetRuns(s0=s0, s1=s1, s2=s2, s3=s3, key=key), r0, r1
 
 
-def block_size(pairs, tets):
-    """Planes per block for tets cut by ``pairs / tets`` planes on average.
+#: Cost of a block of planes (its ~40 NumPy calls) over the cost of one slot of its
+#: dense tables (a few element operations): about 120 us over 5 ns on this machine.
+BLOCK_OVER_SLOT = 24_000
 
-    A run of ``L`` planes falls in about ``(L + B - 1) / B`` blocks of ``B``
-    planes, so the dense tables hold ``L + B - 1`` slots for its ``L``; the
-    per-block cost of a candidate favours large blocks. ``sqrt(2 L)`` balances
-    the two (measured: ``docs/performance.md``).
+
+def block_size(n_planes, n_items):
+    """Planes per block for ``n_items`` candidate tets and edges over ``n_planes``.
+
+    ``n_planes / B`` blocks cost a fixed overhead each; an item with a run of
+    ``L`` planes fills about ``L + B - 1`` slots of the dense tables (``B - 1``
+    of them empty). The sum ``(n_planes / B) C + n_items (L + B - 1)``, with
+    ``C`` = :data:`BLOCK_OVER_SLOT` slots, is least at
+    ``B = sqrt(n_planes C / n_items)``: few large blocks for small meshes, small
+    ones for large meshes (``docs/performance.md``).
     """
-    if tets <= 0:
-        return 1
-    return int(np.clip(np.sqrt(2.0 * pairs / tets), 1, MAX_BLOCK))
+    if n_items <= 0:
+        return MAX_BLOCK
+    return int(np.clip(round(np.sqrt(n_planes * BLOCK_OVER_SLOT / n_items)), 1, MAX_BLOCK))
 
 
 def cut_items(runs, e_first, e_end):
@@ -215,9 +222,7 @@ def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, tof
         ct, t_first, t_end = np.take(ct, sel), np.take(t_first, sel), np.take(t_end, sel)
         ce = np.take(ce, np.flatnonzero((e_lo < c1) & (e_hi > c0)))
     if block is None:
-        lo = np.maximum(t_first, c0).astype(np.int64)
-        hi = np.minimum(t_end, c1).astype(np.int64)
-        block = block_size(int((hi - lo).sum()), len(ct))
+        block = block_size(c1 - c0, len(ct) + len(ce))
     # the chunk's candidates: their runs, and the mesh edges of the corners of
     # every tet's four possible triangles (once per chunk, not per pair)
     cs = [t_first, np.take(runs.s1, ct), np.take(runs.s2, ct), t_end]

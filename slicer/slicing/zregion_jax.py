@@ -26,7 +26,7 @@ from ..errors import SlicingError
 from ..memory import check_stack_memory
 from ..stack import SliceStack, SliceStats
 from . import zregion as _np
-from .runs import block_size, corner_table
+from .runs import MAX_BLOCK, corner_table
 
 #: Smallest padded size (mesh arrays, outputs): avoids a compile per tiny mesh.
 MIN_CAPACITY = 1024
@@ -274,8 +274,9 @@ def _run(pm, regions, k0, k1, block=None):
             return None, c
         check_stack_memory(c["pairs"])
         if block is None:
-            block = block_size(c["pairs"], c["cut_tets"])
-        block = 1 << (max(int(block), MIN_BLOCK).bit_length() - 1)  # a power of two
+            # a power of two near sqrt(2 L), L the mean run (few, large loop steps)
+            block = np.sqrt(2.0 * c["pairs"] / max(c["cut_tets"], 1))
+        block = 1 << (int(np.clip(block, MIN_BLOCK, MAX_BLOCK)).bit_length() - 1)
         n_blocks = -(-(k1 - k0) // block)
         cap_e, cap_t = (int(v) for v in jax.device_get(
             k["caps"](*args, k0, k1, block=block, n_blocks=kp // block + 1)))

@@ -181,8 +181,9 @@ def test_corner_table_lists_the_case_triangles_of_the_three_runs():
 
 
 def test_block_size_and_rank_dtype():
-    assert block_size(0, 0) == 1 and block_size(10, 10) == 1
-    assert block_size(32 * 1000, 1000) == 8 and block_size(10**9, 1) == 64
+    assert block_size(0, 0) == block_size(10**6, 1) == 64 and block_size(1, 10**9) == 1
+    assert block_size(1000, 300_000) == 9   # Blunt fin at 1,000 planes
+    assert block_size(32, 10_000) == 9 and block_size(32, 140_000) == 2   # Spx, Blunt fin
     assert rank_dtype(255) == np.uint8 and rank_dtype(256) == rank_dtype(2**16 - 1) == np.uint16
     assert rank_dtype(2**16) == np.int32
 
