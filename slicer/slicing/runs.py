@@ -228,10 +228,15 @@ def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, tof
     cs = [t_first, np.take(runs.s1, ct), np.take(runs.s2, ct), t_end]
     loc = np.take(corner_table(pm.tet_sign, np.int64), np.take(runs.key, ct), axis=0)
     loc += (ct * 6)[:, None]
-    corners = np.take(pm.tet_edges, loc).astype(np.int64, copy=False).reshape(-1, 3)
+    corners = np.take(pm.tet_edges, loc).reshape(-1, 3)
+    # ... as positions among the chunk's candidate edges (a corner of a triangle
+    # the chunk draws crosses one of its planes): the per-plane maps stay small
+    local = np.empty(len(pm.ea), np.int64)
+    local[ce] = np.arange(len(ce))
+    corners = np.take(local, corners)
     ef, ee = np.take(e_first, ce), np.take(e_end, ce)
     vertices, scalars, edge_ids, weights, triangles = out
-    vmap = np.empty(len(pm.ea), np.int64)   # per plane: mesh edge -> slice vertex
+    vmap = np.empty(len(ce), np.int64)      # per plane: candidate edge -> slice vertex
     ks = np.arange(c0, c1).astype(ef.dtype if len(ef) else rank_dtype(c1))
     for b0 in range(c0, c1, block):
         b1 = min(b0 + block, c1)
@@ -242,10 +247,12 @@ def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, tof
         vo = voff[b0 - c0:b1 + 1 - c0]
         np.cumsum(np.count_nonzero(cross, axis=1), out=vo[1:])
         vo[1:] += v0
-        _vertices(pm, planes, edges, cross, b0, b1, vo, vertices, scalars, edge_ids, weights)
+        live = _vertices(pm, planes, edges, cross, b0, b1, vo, vertices, scalars, edge_ids,
+                         weights)
+        crossing = np.take(np.tile(sel, b1 - b0), live)    # chunk positions of the crossings
         sel = np.flatnonzero((cs[0] < b1) & (cs[3] > b0))
         to = toff[b0 - c0:b1 + 1 - c0]
-        _triangles(sel, [np.take(a, sel) for a in cs], kk, corners, vo, to, edge_ids, vmap,
+        _triangles(sel, [np.take(a, sel) for a in cs], kk, corners, vo, to, crossing, vmap,
                    triangles)
         v0, t0 = int(vo[-1]), int(to[-1])
     return v0, t0
@@ -254,11 +261,12 @@ def fill_planes(pm, planes, runs, e_first, e_end, c0, c1, out, v0, t0, voff, tof
 def _vertices(pm, planes, edges, cross, b0, b1, vo, vertices, scalars, edge_ids, weights):
     """The crossings of a block, plane-major, edges ascending (the stack's order):
     per-edge constants once, dense arithmetic over the block, gathered out.
-    ``cross``: (planes, edges) bool; ``vo``: the block's vertex offsets."""
+    ``cross``: (planes, edges) bool; ``vo``: the block's vertex offsets. Returns
+    the flat positions of the crossings in ``cross``."""
     v0, v1 = int(vo[0]), int(vo[-1])
-    if v1 == v0:
-        return
     live = np.flatnonzero(cross.reshape(-1))
+    if v1 == v0:
+        return live
     a, b = np.take(pm.ea, edges), np.take(pm.eb, edges)
     z = pm.z
     za = np.take(z, a)
@@ -276,16 +284,19 @@ def _vertices(pm, planes, edges, cross, b0, b1, vo, vertices, scalars, edge_ids,
     depth = vertices[:, 2]
     for i in range(b1 - b0):
         depth[vo[i]:vo[i + 1]] = planes[b0 + i]
+    return live
 
 
-def _triangles(sel, cs, kk, corners, vo, to, edge_ids, vmap, triangles):
+def _triangles(sel, cs, kk, corners, vo, to, crossing, vmap, triangles):
     """The triangles of a block, plane-major, tets ascending, a quad's two in
     case-table order.
 
     ``sel``: the block's candidate tets (positions in the chunk's); ``cs``
-    their sorted ranks; ``corners``: the mesh edges of the corners of the
-    chunk's tets' four triangles; ``vo``, ``to``: the block's vertex and
-    triangle offsets (``to`` is written here); ``vmap``: scratch (e,)."""
+    their sorted ranks; ``corners``: the edges (positions among the chunk's
+    candidate edges) of the corners of the chunk's tets' four triangles; ``vo``,
+    ``to``: the block's vertex and triangle offsets (``to`` is written here);
+    ``crossing``: the edge (position) of each of the block's slice vertices;
+    ``vmap``: scratch, one entry per candidate edge of the chunk."""
     s0, s1, s2, s3 = cs
     nb, nt = len(kk), len(sel)
     g1 = s1 <= kk
@@ -309,5 +320,5 @@ def _triangles(sel, cs, kk, corners, vo, to, edge_ids, vmap, triangles):
         row = np.take(four, slots)
         row += np.take(q[i].reshape(-1), slots)
         v0, v1 = vo[i], vo[i + 1]
-        vmap[edge_ids[v0:v1]] = np.arange(v0, v1)
+        vmap[crossing[v0 - vo[0]:v1 - vo[0]]] = np.arange(v0, v1)
         np.take(vmap, np.take(corners, row, axis=0), out=triangles[t0:t1], mode="clip")
