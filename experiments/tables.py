@@ -367,8 +367,16 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
                             bar.update(1)
                             continue
                     bar.set_postfix_str(f"{name} {labels[k]} {method}")
-                    t = timed(lambda: slicer.slice_mesh(mesh, view, reg, field=field,
-                                                        method=method), repeat, slow_s=SLOW_RUN_S)
+                    try:
+                        t = timed(lambda: slicer.slice_mesh(mesh, view, reg, field=field,
+                                                            method=method), repeat,
+                                  slow_s=SLOW_RUN_S)
+                    except slicer.SlicingError as exc:  # e.g. no memory for it now
+                        row["status"] = f"not run: {exc}"
+                        results["rows"].append(row)
+                        bar.update(1)
+                        log(f"tables: {name} {labels[k]} {method}: {exc}")
+                        continue
                     stack, st = t.result, t.result.stats
                     row.update(loadavg=os.getloadavg()[0], slice_s=t.median, slice_s_min=t.min,
                                slice_s_max=t.max, n_runs=len(t.times),
@@ -477,6 +485,7 @@ def profile(spec, out, data_dir=None):
         raise SystemExit("tables: --profile needs line_profiler "
                          "(python -m pip install line_profiler)") from None
 
+    from slicer.slicing import runs as R
     from slicer.slicing import yagel as Y
     from slicer.slicing import zregion as Z
     name, _, n = spec.partition(":")
@@ -487,8 +496,8 @@ def profile(spec, out, data_dir=None):
     view = slicer.View.default(mesh)
     mesh.tet_edges
     reg = slicer.make_regions(mesh, view, regions=n or 100)
-    kernels = {"zregion": [Z.slice_zregion, Z.tet_planes, Z.slice_planes,
-                           Z.slice_planes_welded],
+    kernels = {"zregion": [Z.slice_zregion, R.tet_runs, R.fill_planes, R._vertices,
+                           R._triangles, Z.slice_planes_welded],
                "yagel": [Y.slice_yagel, Y._direct, Y._weld]}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
