@@ -57,7 +57,9 @@ def scalar_error(full, coarse, *, scalars=None):
         scalar range), ``plane_max_error`` (k,), ``plane_rms_error`` (k,),
         ``area_change`` (relative change of the total cross-section area),
         ``plane_area_change`` (k,) relative, ``unlocated`` (original
-        vertices outside the decimated slice: 0 unless the outline moved).
+        vertices outside the decimated slice: 0 unless the outline moved),
+        ``values`` (v,) the decimated scalar at the original vertices (NaN
+        where unlocated).
     """
     if full.n_planes != coarse.n_planes or not np.array_equal(full.plane_depths,
                                                               coarse.plane_depths):
@@ -93,4 +95,72 @@ def scalar_error(full, coarse, *, scalars=None):
         "min_signed_area": float(signed_areas(coarse.vertices[:, :2], coarse.triangles).min())
         if coarse.n_triangles else 0.0,
         "unlocated": int(np.count_nonzero(~located)),
+        "values": val,
     }
+
+
+def colour_error(full, coarse, tf, *, values=None, opacity_model="exponential"):
+    """Colour error of every original vertex through ``tf``: a ΔE proxy without rendering.
+
+    At each original vertex, the colour its slab adds over black (the
+    transfer function's colour times the slab's opacity for its plane's
+    spacing) at the original scalar and at the decimated one, compared by
+    CIEDE2000. A rendered pixel composites many slabs, each attenuated by
+    those in front, so the image's ΔE is usually smaller; the LoD study
+    measures how the two relate.
+
+    Parameters
+    ----------
+    full, coarse : SliceStack
+    tf : TransferFunction
+        With its range set.
+    values : (v,) float, optional
+        The decimated scalar at ``full``'s vertices (``scalar_error(...)["values"]``).
+
+    Returns
+    -------
+    dict
+        ``delta_e`` (v,), ``mean``, ``p95``, ``max``, ``plane_mean`` (k,),
+        ``plane_p95`` (k,), ``plane_max`` (k,).
+    """
+    import warnings
+
+    import colour
+
+    from slicer.colorspace import srgb_to_lab
+    from slicer.transfer import slab_alpha
+
+    if values is None:
+        values = scalar_error(full, coarse)["values"]
+    vp = _vertex_planes(full)
+    val = np.where(np.isnan(values), full.scalars, values)
+    ds = full.plane_spacing[vp]
+
+    def slab(s):
+        rgb, op = tf.sample(s)
+        return np.clip(rgb * slab_alpha(op, ds, tf.unit_distance, opacity_model)[:, None],
+                       0.0, 1.0)
+
+    a, b = slab(full.scalars), slab(val)
+    d = np.zeros(len(a))
+    diff = np.any(a != b, axis=1)
+    if diff.any():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            d[diff] = np.asarray(colour.delta_E(srgb_to_lab(a[diff]), srgb_to_lab(b[diff]),
+                                                method="CIE 2000"), np.float64)
+    k = full.n_planes
+    cnt = np.bincount(vp, minlength=k)
+    pmax = np.zeros(k)
+    if len(d):
+        np.maximum.at(pmax, vp, d)
+    p95 = np.zeros(k)
+    order = np.lexsort((d, vp))
+    starts = np.r_[0, np.cumsum(cnt)[:-1]]
+    has = cnt > 0
+    p95[has] = d[order][starts[has] + np.floor(0.95 * (cnt[has] - 1)).astype(np.int64)]
+    return {"delta_e": d, "mean": float(d.mean()) if len(d) else 0.0,
+            "p95": float(np.percentile(d, 95)) if len(d) else 0.0,
+            "max": float(d.max()) if len(d) else 0.0,
+            "plane_mean": np.bincount(vp, weights=d, minlength=k) / np.maximum(cnt, 1),
+            "plane_p95": p95, "plane_max": pmax}

@@ -8,7 +8,7 @@ towards the roots. Any subset of the records (a prefix for a coarser or finer
 level, minus the collapses undone by :func:`repair_foldovers`) defines a vertex
 clustering; mapping each triangle's corners to their cluster and dropping the
 triangles with a repeated cluster reproduces fast-simplification's
-connectivity exactly (checked in ``tests/test_lod_collapse.py``).
+connectivity exactly (checked in ``tests/lod/test_levels.py``).
 
 fast-simplification also *moves* the surviving vertex of each collapse to the
 quadric-optimal point (or to the edge midpoint when the quadric is singular,
@@ -24,10 +24,11 @@ and weight.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from slicer.constants import LOD_QUADRIC_TIE
 
-from .topology import signed_areas
+
 
 
 def collapse_parents(n, collapses, active=None):
@@ -151,12 +152,24 @@ def collapse_triangles(triangles, roots):
     return m[keep], keep
 
 
+def incidence(triangles, n):
+    """Vertex-triangle incidence: ``(n, t)`` sparse, one column of three ones per triangle.
+
+    ``incidence(...) @ values`` sums per-triangle values at their corners;
+    ``.tocsr()`` lists each vertex's triangles (``indptr``, ``indices``).
+    """
+    tri = np.asarray(triangles, np.int64).reshape(-1, 3)
+    t = len(tri)
+    return sp.csc_matrix((np.ones(3 * t), tri.ravel(), np.arange(0, 3 * t + 1, 3)),
+                         shape=(int(n), t))
+
+
 # ---------------------------------------------------------------- quadrics
 _IU = np.triu_indices(4)
 _OFF = np.where(_IU[0] == _IU[1], 1.0, 2.0)   # off-diagonal terms count twice
 
 
-def vertex_quadrics(points, triangles):
+def vertex_quadrics(points, triangles, incidence_matrix=None):
     """(n, 10) float64: Garland-Heckbert plane quadric of each vertex.
 
     The sum over the vertex's triangles of ``p p^T`` with ``p = (n, -n . a)``
@@ -165,19 +178,18 @@ def vertex_quadrics(points, triangles):
     """
     P = np.asarray(points, np.float64)
     tri = np.asarray(triangles, np.int64).reshape(-1, 3)
-    n = len(P)
-    a, b, c = P[tri[:, 0]], P[tri[:, 1]], P[tri[:, 2]]
-    nrm = np.cross(b - a, c - a)
-    ln = np.linalg.norm(nrm, axis=1)
+    a = P[tri[:, 0]]
+    nrm = np.cross(P[tri[:, 1]] - a, P[tri[:, 2]] - a)
+    ln = np.sqrt(np.einsum("ij,ij->i", nrm, nrm))
     ok = ln > 0
-    nrm = np.where(ok[:, None], nrm / np.where(ok, ln, 1.0)[:, None], 0.0)
-    pl = np.column_stack([nrm, -(nrm * a).sum(axis=1)])
+    nrm /= np.where(ok, ln, 1.0)[:, None]
+    nrm[~ok] = 0.0
+    pl = np.empty((len(tri), 4))
+    pl[:, :3] = nrm
+    pl[:, 3] = -np.einsum("ij,ij->i", nrm, a)
     q = pl[:, _IU[0]] * pl[:, _IU[1]]                      # (t, 10)
-    out = np.empty((n, 10))
-    idx = tri.ravel()
-    for k in range(10):
-        out[:, k] = np.bincount(idx, weights=np.repeat(q[:, k], 3), minlength=n)
-    return out
+    m = incidence(tri, len(P)) if incidence_matrix is None else incidence_matrix
+    return np.asarray(m @ q)
 
 
 def quadric_error(q, points):
@@ -193,160 +205,105 @@ def quadric_error(q, points):
     return e
 
 
-def representatives(roots, quadrics, points, *, tie=LOD_QUADRIC_TIE):
-    """The original vertex that stands for each cluster.
+def cluster_choice(members, roots, quadrics, points, *, tie=LOD_QUADRIC_TIE, forced=None):
+    """The original vertex that stands for each cluster among ``members``.
 
     The member with the smallest error of the summed cluster quadric; members
     within ``tie`` of that smallest error count as equal (on a linear patch
     every member has error 0 up to round-off), and among them the one nearest
-    the cluster's centroid wins: a central vertex is the least likely to
-    fold a neighbouring triangle over.
-
-    Returns
-    -------
-    (n,) int64
-        ``rep[v]`` is the vertex standing for ``v``'s cluster.
-    """
-    n = len(roots)
-    if n == 0:
-        return np.zeros(0, np.int64)
-    qc = np.empty_like(quadrics)
-    for k in range(10):
-        qc[:, k] = np.bincount(roots, weights=quadrics[:, k], minlength=n)
-    err = quadric_error(qc[roots], points)
-    size = np.bincount(roots, minlength=n)
-    cx = np.bincount(roots, weights=points[:, 0], minlength=n) / np.maximum(size, 1)
-    cy = np.bincount(roots, weights=points[:, 1], minlength=n) / np.maximum(size, 1)
-    # members grouped by cluster (stable: the root's own index order inside)
-    order = np.argsort(roots, kind="stable")
-    r = roots[order]
-    starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
-    emin = np.minimum.reduceat(err[order], starts)
-    grp = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n]))
-    dx = points[order, 0] - cx[r]
-    dy = points[order, 1] - cy[r]
-    # score: near-optimal members first, then distance to the centroid (< 2 in
-    # lifted units), the root winning exact ties
-    score = np.where(err[order] > emin[grp] + tie, 10.0, 0.0) + (dx * dx + dy * dy)
-    smin = np.minimum.reduceat(score, starts)
-    hit = score == smin[grp]
-    hit_root = hit & (order == r)
-    # first hit per group, preferring the root when it is a hit
-    pos = np.where(hit, np.arange(n), n)
-    first_hit = np.minimum.reduceat(pos, starts)
-    root_pos = np.minimum.reduceat(np.where(hit_root, np.arange(n), n), starts)
-    choice = np.where(root_pos < n, root_pos, first_hit)
-    best = np.empty(n, np.int64)
-    best[r[starts]] = order[choice]
-    return best[roots]
-
-
-def clustered(xy, points, triangles, collapses, active, quadrics):
-    """Roots, representatives and surviving triangles of one clustering.
-
-    Returns
-    -------
-    roots : (n,) int64
-    rep : (n,) int64
-        Representative of each vertex's cluster (:func:`representatives`).
-    mapped : (t', 3) int64
-        Surviving triangles in root labels.
-    keep : (t,) bool
-    areas : (t',) float64
-        Signed areas of the surviving triangles at the representatives.
-    """
-    roots = cluster_roots(len(xy), collapses, active)
-    mapped, keep = collapse_triangles(triangles, roots)
-    rep = representatives(roots, quadrics, points)
-    return roots, rep, mapped, keep, signed_areas(xy, rep[mapped])
-
-
-def repair_foldovers(xy, points, triangles, collapses, active, quadrics, *, tol,
-                     groups=None, max_rounds=100_000):
-    """Undo collapses until no decimated triangle is folded over.
-
-    With every cluster placed at an original vertex, a triangle may turn
-    clockwise (fast-simplification checked flips at the positions it chose,
-    not at ours). Each round undoes, for every cluster at a corner of a
-    folded (or new and degenerate) triangle, the latest collapse into it, and
-    re-clusters. Undoing
-    all collapses gives back the input, which has no fold-over, so this ends.
-    With every triangle counter-clockwise and the outline untouched, the
-    triangles cover the cross-section exactly once (the degree of the map is
-    fixed by the outline), so the slice keeps its area and its shape.
+    the cluster's centroid wins (a central vertex is the least likely to fold
+    a neighbouring triangle over), the root winning exact ties. A cluster
+    whose root is ``forced`` is represented by its root (a kept outline
+    vertex standing for the outline vertices merged into it).
 
     Parameters
     ----------
-    xy : (n, 2) float
-        Slice positions (the geometry that must stay valid).
-    points : (n, 3) float
-        Lifted positions (for the representatives).
-    triangles : (t, 3) int
-    collapses : (c, 2) int
-    active : (c,) bool
-        Records to apply; a repaired copy is returned.
+    members : (m,) int
+        Whole clusters' vertices, ascending; the result depends only on each
+        cluster's own members, so a sub-problem agrees with the whole stack.
+    roots : (n,) int
+        Cluster root of every vertex.
     quadrics : (n, 10) float
-    tol : float
-        Signed areas below ``-tol`` count as folded.
-    groups : (n,) int, optional
-        Independent groups of vertices (the planes of a stack); rounds after
-        the first only revisit the groups that still have folds.
+    points : (n, 3) float
+        Lifted positions.
+    forced : (n,) bool, optional
 
     Returns
     -------
-    active : (c,) bool
-    rounds : int
-    result : tuple
-        :func:`clustered` of the repaired records (checked on the whole input).
+    cluster : (g,) int64
+        The roots of the clusters.
+    rep : (g,) int64
+        Their representatives.
     """
-    active = np.array(active, bool)
-    c = np.asarray(collapses, np.int64).reshape(-1, 2)
-    tri = np.asarray(triangles, np.int64).reshape(-1, 3)
-    n = len(xy)
-    groups = np.zeros(n, np.int64) if groups is None else np.asarray(groups, np.int64)
+    ms, r, starts, err, dist2 = member_scores(members, roots, quadrics, points)
+    m = len(ms)
+    if m == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    grp = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, m]))
+    emin = np.minimum.reduceat(err, starts)
+    # near-optimal members first, then distance to the centroid (< 2 in lifted units)
+    score = np.where(err > emin[grp] + tie, 10.0, 0.0) + dist2
+    hit = score == np.minimum.reduceat(score, starts)[grp]
+    pos = np.arange(m)
+    is_root = ms == r
+    first_hit = np.minimum.reduceat(np.where(hit, pos, m), starts)
+    root_hit = np.minimum.reduceat(np.where(hit & is_root, pos, m), starts)
+    choice = np.where(root_hit < m, root_hit, first_hit)
+    cluster = r[starts]
+    if forced is not None:
+        root_pos = np.minimum.reduceat(np.where(is_root, pos, m), starts)
+        choice = np.where(np.asarray(forced, bool)[cluster] & (root_pos < m), root_pos, choice)
+    return cluster, ms[choice]
 
-    def folds(roots, mapped, areas):
-        # folded, or new and degenerate (zero-area pairs of opposite orientation
-        # appear where collinear vertices collapse onto each other)
-        size = np.bincount(roots, minlength=len(roots))
-        new_tri = (size[mapped] > 1).any(axis=1)
-        return (areas < -tol) | (new_tri & (areas <= tol))
 
-    def undo(roots, mapped, bad, sub_c, sub_idx):
-        is_bad = np.zeros(len(roots), bool)
-        is_bad[mapped[bad].ravel()] = True
-        cand = np.flatnonzero(active[sub_idx] & is_bad[roots[sub_c[:, 0]]])
-        cr = roots[sub_c[cand, 0]]
-        o = np.lexsort((-cand, cr))                 # latest first within each cluster
-        first = np.ones(len(o), bool)
-        first[1:] = cr[o][1:] != cr[o][:-1]
-        active[sub_idx[cand[o][first]]] = False
+def member_scores(members, roots, quadrics, points):
+    """Members grouped by cluster, with their cluster-quadric error and centroid distance.
 
-    rounds = 0
-    all_c = np.arange(len(c))
-    while rounds < max_rounds:
-        result = clustered(xy, points, tri, c, active, quadrics)   # the whole stack
-        roots, rep, mapped, keep, areas = result
-        bad = folds(roots, mapped, areas)
-        if not bad.any():
-            return active, rounds, result
-        rounds += 1
-        undo(roots, mapped, bad, c, all_c)
-        # then only the groups that had folds, until they are clean
-        bad_groups = np.unique(groups[mapped[bad, 0]])
-        while rounds < max_rounds:
-            vsel = np.flatnonzero(np.isin(groups, bad_groups))
-            loc = np.full(n, -1, np.int64)
-            loc[vsel] = np.arange(len(vsel))
-            sub_tri = loc[tri[np.isin(groups[tri[:, 0]], bad_groups)]]
-            csel = np.flatnonzero(np.isin(groups[c[:, 0]], bad_groups))
-            sub_c = loc[c[csel]]
-            r, _, mp, _, ar = clustered(xy[vsel], points[vsel], sub_tri, sub_c, active[csel],
-                                        quadrics[vsel])
-            b = folds(r, mp, ar)
-            if not b.any():
-                break
-            rounds += 1
-            undo(r, mp, b, sub_c, csel)
-            bad_groups = np.unique(groups[vsel[mp[b, 0]]])
-    raise RuntimeError("fold-over repair did not converge")  # pragma: no cover
+    Returns
+    -------
+    ms : (m,) int64
+        The members, by cluster root, ascending inside.
+    r : (m,) int64
+        Their roots.
+    starts : (g,) int64
+        Where each cluster starts in ``ms``.
+    err : (m,) float64
+        ``v^T Q v`` of the summed cluster quadric at each member.
+    dist2 : (m,) float64
+        Squared xy distance (lifted units) to the cluster's centroid.
+    """
+    members = np.asarray(members, np.int64)
+    n_all = np.int64(max(len(roots), 1))
+    key = np.sort(roots[members] * n_all + members)
+    r, ms = key // n_all, key % n_all
+    m = len(ms)
+    if m == 0:
+        z = np.zeros(0, np.int64)
+        return z, z, z, np.zeros(0), np.zeros(0)
+    starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
+    size = np.diff(np.r_[starts, m])
+    grp = np.repeat(np.arange(len(starts)), size)
+    qc = np.add.reduceat(quadrics[ms], starts, axis=0)
+    p = points[ms]
+    err = quadric_error(qc[grp], p)
+    cen = np.add.reduceat(p[:, :2], starts, axis=0) / size[:, None]
+    dx = p[:, 0] - cen[grp, 0]
+    dy = p[:, 1] - cen[grp, 1]
+    return ms, r, starts, err, dx * dx + dy * dy
+
+
+def representatives(roots, quadrics, points, *, tie=LOD_QUADRIC_TIE, forced=None):
+    """(n,) int64: ``rep[v]``, the original vertex standing for ``v``'s cluster.
+
+    :func:`cluster_choice` for every cluster (singletons stand for themselves).
+    """
+    roots = np.asarray(roots, np.int64)
+    n = len(roots)
+    best = np.arange(n, dtype=np.int64)
+    if n == 0:
+        return best
+    size = np.bincount(roots, minlength=n)
+    multi = np.flatnonzero(size[roots] > 1)
+    cluster, rep = cluster_choice(multi, roots, quadrics, points, tie=tie, forced=forced)
+    best[cluster] = rep
+    return best[roots]

@@ -97,3 +97,58 @@ def signed_areas(xy, triangles):
     c = xy[triangles[:, 2]]
     return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
                   - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
+
+
+class EdgeCensus:
+    """Every edge of a triangle list, counted with one sort.
+
+    An undirected edge is interior when it is in two triangles of opposite
+    orientation, on the outline when it is in one; anything else (in three
+    or more triangles, or twice in the same direction) is a defect.
+
+    Parameters
+    ----------
+    triangles : (t, 3) int
+    n_vertices : int
+
+    Attributes
+    ----------
+    boundary : (b, 2) int64
+        Directed outline edges, sorted by ``(min, max)`` of their ends.
+    bad_triangles : (k,) int64
+        Triangles with a repeated corner or a defective edge.
+    """
+
+    def __init__(self, triangles, n_vertices):
+        tri = np.asarray(triangles, np.int64).reshape(-1, 3)
+        self.triangles = tri
+        self.n = n = np.int64(max(int(n_vertices), 1))
+        de = directed_edges(tri)
+        a, b = de[:, 0], de[:, 1]
+        self.und = np.minimum(a, b) * n + np.maximum(a, b)
+        s = np.sort(self.und * 2 + (a > b))
+        u = s >> 1
+        first = np.r_[True, u[1:] != u[:-1]] if len(u) else np.zeros(0, bool)
+        starts = np.flatnonzero(first)
+        counts = np.diff(np.r_[starts, len(u)])
+        once = starts[counts == 1]
+        lo, hi = u[once] // n, u[once] % n
+        flip = (s[once] & 1) == 1
+        self.boundary = np.column_stack([np.where(flip, hi, lo), np.where(flip, lo, hi)])
+        two = starts[counts == 2]
+        defect = np.concatenate([u[starts[counts > 2]], u[two[s[two] == s[two + 1]]]])
+        self.defective_edges = defect
+        t = len(tri)
+        rep = (tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 0] == tri[:, 2])
+        bad = np.zeros(t, bool)
+        bad[rep] = True
+        if len(defect):
+            bad[np.flatnonzero(np.isin(self.und, defect)) % t] = True
+        self.bad_triangles = np.flatnonzero(bad)
+
+    def triangles_of(self, edges):
+        """Triangles holding any of these directed edges ``(k, 2)``."""
+        e = np.asarray(edges, np.int64).reshape(-1, 2)
+        de = directed_edges(self.triangles)
+        hit = np.isin(de[:, 0] * self.n + de[:, 1], e[:, 0] * self.n + e[:, 1])
+        return np.unique(np.flatnonzero(hit) % max(len(self.triangles), 1))

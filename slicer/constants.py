@@ -78,21 +78,37 @@ LOD_NAMED_LEVELS = {"full": 0.0, "high": 0.5, "medium": 0.75, "low": 0.9, "lowes
 LOD_WEIGHT = 1.0
 
 #: The decimation run goes this much further than the coarsest level asked for
-#: (in reduction), so that level's cut can lengthen its prefix to make up for
-#: the collapses fold-over repair undoes.
-LOD_RECORD_MARGIN = 0.1
+#: (as a fraction of that level's triangles: 0.3 records 0.95 down to 0.965), so
+#: that level's cut can lengthen its prefix to make up for the collapses
+#: fold-over repair undoes.
+LOD_RECORD_MARGIN = 0.3
 
 #: fast-simplification's ``agg`` (its default): how fast the collapse threshold grows.
 LOD_AGGRESSIVENESS = 7.0
 
 #: fast-simplification stops when every remaining collapse would turn a triangle's
-#: normal by more than about 78 degrees from the one it had when the run started
-#: (the steeper the lifted field, the sooner). Later passes start from the current
-#: normals, so the run is repeated on its own output, up to this many passes ...
-LOD_MAX_PASSES = 3
+#: normal by more than about 78 degrees from the one it had when the run started,
+#: or would leave a nearly degenerate triangle (the steeper the lifted field and
+#: the thinner the triangles, the sooner). With the outline pinned it is run once
+#: (the outline is what stops it then) ...
+LOD_MAX_PASSES = 1
 
-#: ... while a pass removes at least this fraction of the remaining triangles.
+#: ... with the outline simplified, again on its own output (vertices back at
+#: original positions, so the flip test starts from the current normals), up to
+#: this many passes in all ...
+LOD_OUTLINE_PASSES = 3
+
+#: ... while a pass removes at least this fraction of the remaining triangles ...
 LOD_PASS_MIN_GAIN = 0.05
+
+#: ... each lifting the scalar this much less than the one before (flatter: fewer
+#: collapses fail the flip test) ...
+LOD_PASS_WEIGHT_DECAY = 0.3
+
+#: ... and seeing positions smoothed this many times (interior vertices halfway to
+#: their neighbours' mean: thin triangles fatten, so fewer fail the degenerate
+#: test). Only fast-simplification's guide moves; levels keep original vertices.
+LOD_GUIDE_SMOOTHING = 10
 
 #: Slices with fewer triangles than this are kept as they are (nothing to gain,
 #: and their vertices are nearly all on the outline anyway).
