@@ -124,6 +124,14 @@ LOD_FOLD_RTOL = 1e-12
 #: that stands for the cluster; ties go to the member nearest its centroid.
 LOD_QUADRIC_TIE = 1e-12
 
+#: The front door keeps this many decimation runs (with their levels) for renders
+#: that keep the view (transfer function edits, clip ranges), least recently
+#: used first out ...
+LOD_CACHE_ENTRIES = 2
+
+#: ... and at most this many bytes of them (a larger one is not kept).
+LOD_CACHE_BYTES = 512 * 2**20
+
 #: Barycentric tolerance (relative) of point location in decimated slices: an
 #: original vertex on a decimated edge belongs to either triangle.
 LOD_LOCATE_TOL = 1e-9

@@ -6,7 +6,7 @@ from ._common import add_common, add_mesh, add_spacing, add_view, load, regions_
 
 LEVEL_KEYS = ("reduction", "n_triangles", "achieved_reduction", "max_error", "rms_error",
               "max_error_rel", "rms_error_rel", "area_change", "unlocated", "undone",
-              "seconds")
+              "seconds", "target", "stop", "why", "outline_error", "volume_change")
 
 
 def register(sub):
@@ -15,8 +15,9 @@ def register(sub):
         description="Slice a mesh, decimate every slice with fast-simplification (as a "
                     "height field of the scalar, outline kept, remaining vertices exact) "
                     "and print one row per level. JSON keys: n_planes, n_triangles, "
-                    "weight, decimation_seconds, skipped (small, non_manifold), levels "
-                    "(a list of objects with keys " + ", ".join(LEVEL_KEYS) + ").")
+                    "weight, decimation_seconds, fs_seconds, passes, outline, records_stop, "
+                    "skipped (small, non_manifold), levels (a list of objects with keys "
+                    + ", ".join(LEVEL_KEYS) + ").")
     add_mesh(p)
     add_spacing(p)
     add_view(p)
@@ -33,6 +34,17 @@ def register(sub):
     p.add_argument("--max-error", type=float, metavar="E",
                    help="add a level that is, plane by plane, the coarsest level whose "
                         "maximum scalar error is at most E (scalar units)")
+    p.add_argument("--outline", type=float, metavar="H",
+                   help="let the outline move: the Hausdorff distance of a simplified "
+                        "outline to the original is at most H plane spacings (or pixels, "
+                        "--outline-unit pixel); default: the outline is pinned")
+    p.add_argument("--outline-unit", choices=("spacing", "pixel"), default="spacing",
+                   help="unit of --outline (pixel: of a --size image of the view)")
+    p.add_argument("--size", type=int, default=512, metavar="PX",
+                   help="image height in pixels for --outline-unit pixel (default 512)")
+    p.add_argument("--max-passes", type=int, metavar="P",
+                   help="fast-simplification passes (default 1 with the outline pinned, "
+                        "3 with --outline)")
     p.add_argument("--out", metavar="DIR",
                    help="write each level's stack as DIR/lod_<reduction>.npz")
     add_common(p)
@@ -59,6 +71,12 @@ def run(args):
         kw["weight"] = args.weight
     if args.min_triangles is not None:
         kw["min_triangles"] = args.min_triangles
+    if args.max_passes is not None:
+        kw["max_passes"] = args.max_passes
+    if args.outline is not None:
+        from lod.outline import OutlineBound
+        kw["outline"] = OutlineBound.for_image(args.outline, view, (args.size, args.size)) \
+            if args.outline_unit == "pixel" else OutlineBound(args.outline)
     deepest = max(reductions) if reductions else 0.0
     if args.budget is not None and stack.n_triangles:
         deepest = max(deepest, min(1.0 - args.budget / stack.n_triangles, 0.95))
@@ -72,6 +90,7 @@ def run(args):
     for name, lv in extra:
         rows.append((lv, lod.scalar_error(stack, lv.stack)))
     t = stack.n_triangles
+    volume = stack.volume_estimate
     table = []
     for lv, e in rows:
         table.append({
@@ -81,7 +100,9 @@ def run(args):
             "max_error": e["max_error"], "rms_error": e["rms_error"],
             "max_error_rel": e["max_error_rel"], "rms_error_rel": e["rms_error_rel"],
             "area_change": e["area_change"], "unlocated": e["unlocated"],
-            "undone": lv.undone, "seconds": lv.seconds,
+            "undone": lv.undone, "seconds": lv.seconds, "target": lv.target,
+            "stop": lv.stop, "why": lv.why, "outline_error": lv.outline_error,
+            "volume_change": (lv.stack.volume_estimate - volume) / volume if volume else 0.0,
         })
     for (name, _), row in zip(extra, table[len(ls):]):
         row["selected_by"] = name
@@ -96,7 +117,12 @@ def run(args):
         "n_triangles": t,
         "weight": dec.weight,
         "decimation_seconds": dec.seconds,
+        "fs_seconds": dec.fs_seconds,
         "passes": [list(p) for p in dec.passes],
+        "outline": None if dec.outline is None else {"value": dec.outline.value,
+                                                     "unit": dec.outline.unit,
+                                                     "pixel_size": dec.outline.pixel_size},
+        "records_stop": dec.stop,
         "skipped": {k: int(np.count_nonzero(v)) for k, v in dec.skipped.items()},
         "levels": table,
         "out": args.out,
@@ -106,12 +132,17 @@ def run(args):
               f"{dec.seconds:.2f} s (weight {dec.weight:g}; planes kept as they are: "
               + ", ".join(f"{k} {v}" for k, v in result["skipped"].items()) + ")")
         print(f"  {'reduction':>9} {'triangles':>10} {'achieved':>8} {'max err':>10} "
-              f"{'rms err':>10} {'area chg':>9} {'cut s':>7}")
+              f"{'rms err':>10} {'area chg':>9} {'cut s':>7}  stop")
         for row in table:
             label = row.get("selected_by") or f"{row['reduction']:.3g}"
             print(f"  {label:>9} {row['n_triangles']:>10,} {row['achieved_reduction']:>8.3f} "
                   f"{row['max_error']:>10.3g} {row['rms_error']:>10.3g} "
-                  f"{row['area_change']:>9.1e} {row['seconds']:>7.2f}")
+                  f"{row['area_change']:>9.1e} {row['seconds']:>7.2f}  {row['stop']}")
+        if any(row["stop"] != "reached" for row in table):
+            for row in table:
+                if row["stop"] not in ("reached", "mixed"):
+                    print(f"  {row['stop']}: {row['why']}")
+                    break
         if args.out:
             print(f"  wrote {len(table)} stacks to {args.out}")
     return result

@@ -65,9 +65,12 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     corrected_lut : bool
         Fold the opacity correction into the LUT when the spacing is uniform
         (GL, CPU slicing): faster draws, within 2e-5 of the exact classification.
-    lod : float or str, optional
-        Decimate the slices first (:func:`lod.apply_lod`: a reduction in [0, 1)
-        or a level name); its time is ``seconds["lod"]``.
+    lod : float, str, dict or lod.LevelSpec, optional
+        Decimate the slices first (a reduction in [0, 1), a level name, or
+        ``{"level": ..., "outline": bound}``); its time is ``seconds["lod"]``.
+        The decimation of a mesh's whole stack is kept for renders that keep
+        the view (another ``tf`` or ``clip``: the clip picks its planes), see
+        ``meta["lod"]`` and :mod:`lod.reuse`.
     data_dir : str, optional
         Where dataset names are looked up (default ``$SLICER_DATA``).
 
@@ -103,8 +106,16 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     gl = _renderer(renderer, size)
     if gl is None and slicing != "cpu":
         raise RenderError("slicing='gpu' needs the OpenGL renderer")
-    lod_seconds = None
-    if stack is None and (gl is None or slicing == "cpu" and lod is not None):
+    lod_seconds, lod_info = None, None
+    if stack is None and lod is not None:
+        if slicing != "cpu":
+            raise RenderError("lod needs slicing='cpu'")
+        # a level reused across renders that keep the view (lod.reuse: bounded cache)
+        from lod.reuse import level_for_render
+        stack, lod_info = level_for_render(mesh, view, regions, lod, field=field,
+                                           method=method, clip=clip, backend=backend)
+        t_slice, lod_seconds = lod_info["slice_seconds"], lod_info["lod_seconds"]
+    elif stack is None and gl is None:
         from ..slicing import slice_mesh
         t0 = time.perf_counter()
         stack = slice_mesh(mesh, view, regions, field=field, method=method, clip=clip,
@@ -112,12 +123,14 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         t_slice = time.perf_counter() - t0
     else:
         t_slice = 0.0
-    if lod is not None:
-        from lod import apply_lod
+    if lod is not None and lod_info is None:
+        from lod.reuse import apply_spec
         t0 = time.perf_counter()
-        stack = apply_lod(stack, lod)
+        stack = apply_spec(stack, lod)
         lod_seconds = time.perf_counter() - t0
     meta = {"tf": tf, "view": view, "regions": regions, "scene": scene}
+    if lod_info is not None:
+        meta["lod"] = lod_info
     if stack is not None:
         if gl is not None:
             res = gl.render_stack(stack, view, tf, corrected_lut=corrected_lut, **kw)

@@ -467,3 +467,71 @@ def test_level_from_deep_records_equals_level_decimated_alone(annulus, annulus_l
     for name in ("vertices", "scalars", "edge_ids", "triangles", "vertex_offsets",
                  "triangle_offsets"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+# ------------------------------------------------------------ properties
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), r=st.floats(0.1, 0.6), n=st.integers(1, 4))
+def test_cut_from_deep_records_equals_decimating_for_it(seed, r, n):
+    """Any level the first pass covers, cut from the records of a deeper run, is the
+    stack a run for that level alone gives (fast-simplification's run for a coarser
+    target starts with the same collapses; the cut is deterministic)."""
+    mesh = box_mesh((10, 9, 8), field=nonlinear, jitter=0.2, seed=seed)
+    stack = slice_mesh(mesh, tilted(mesh, seed), n)
+    deep = lod.build_levels(stack, (r, 0.9), min_triangles=0)
+    alone = lod.build_levels(stack, (r,), min_triangles=0)
+    if alone.decimation.stop["reason"] != "target":
+        return                                    # the shallow run stalled: not a prefix
+    a, b = deep.level(r).stack, alone[0].stack
+    for name in ("vertices", "scalars", "edge_ids", "weights", "triangles", "vertex_offsets",
+                 "triangle_offsets"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), frac=st.floats(0.05, 1.0))
+def test_budgets_are_met_and_valid(seed, frac):
+    mesh = box_mesh((10, 9, 8), field=nonlinear, jitter=0.2, seed=seed)
+    stack = slice_mesh(mesh, tilted(mesh, seed), 3)
+    levels = lod.build_levels(stack, (), records_to=0.95)
+    budget = int(frac * stack.n_triangles)
+    lv = levels.for_budget(budget)
+    assert (lv.n_triangles <= budget) == (lv.stop == "reached")
+    assert lv.target == budget
+    assert_valid_slices(lv.stack)
+    assert_outline_kept(stack, lv.stack)
+    assert_original_vertices(stack, lv.stack)
+
+
+def test_for_error_in_delta_e_and_mixed_levels(annulus, annulus_levels):
+    from slicer.transfer import default_transfer
+    mesh, view, full = annulus
+    tf = default_transfer(mesh)
+    e2 = annulus_levels.colour_errors(2, tf)
+    assert e2["p95"] > 0 and np.all(e2["plane_p95"] <= e2["plane_max"])
+    bound = float(np.median(e2["plane_p95"]))
+    lv = lod.for_error(annulus_levels, bound, tf=tf)
+    assert lv.stop == "mixed" and np.isnan(lv.reduction)
+    assert_valid_slices(lv.stack)
+    assert_outline_kept(full, lv.stack)
+    got = lod.accuracy.colour_error(full, lv.stack, tf)
+    assert np.all(got["plane_p95"] <= bound + 1e-9)
+    # plane by plane it is one of the stored levels
+    for i in range(full.n_planes):
+        counts = [lvl.stack.plane(i).n_triangles for lvl in annulus_levels]
+        assert lv.stack.plane(i).n_triangles in counts + [full.plane(i).n_triangles]
+    with pytest.raises(lod.LodError):
+        annulus_levels.for_error(1.0, measure="delta_e")
+    with pytest.raises(lod.LodError):
+        lod.for_budget(annulus_levels, 1.5)
+
+
+def test_a_level_says_why_it_stopped():
+    """A small slice is mostly outline: with the outline pinned 0.95 is out of reach."""
+    mesh = box_mesh((4, 4, 4), field=nonlinear)
+    stack = slice_mesh(mesh, View.default(mesh), 1)
+    lv = lod.build_levels(stack, (0.95,), min_triangles=0)[0]
+    assert lv.stop == "outline" and not lv.reached and "outline" in lv.why
+    assert lv.n_triangles > lv.target
+    ok = lod.build_levels(stack, (0.3,), min_triangles=0)[0]
+    assert ok.reached and ok.stop == "reached"
