@@ -1,19 +1,24 @@
-"""The LoD quality study: what decimating the slices buys and what it costs.
+"""The LoD study: what decimating the slices buys, what it costs, and where it pays.
 
-For each dataset, at a relaxed and at the Nyquist spacing, the slice stack is cut
-into levels (:func:`lod.build_levels`); per level: triangles, decimation and
-render time (:func:`slicer.render` on one GL renderer, frames interleaved across
-levels), the scalar error at the original slice vertices, and the CIEDE2000
-image error against full resolution and against the exact reference. Also: one
-run's collapse records against decimating each level afresh, and the lifting
-weight. Method: ``docs/lod.md``.
+For each dataset, at a relaxed and at a Nyquist (capped) spacing, the stack is
+cut into levels twice, with the outline pinned and with it simplified within
+``--outline`` pixels (:func:`lod.build_levels`). Per level: triangles, what it
+reached and why it stopped, the cut time next to fast-simplification's own
+``replay_simplification`` of the same records, the draw time, the CIEDE2000
+image error against full resolution and against the exact reference, the
+colour-error proxy of :meth:`lod.LevelSet.for_error`, the scalar error and the
+volume estimate. Per stack: the decimation run next to a bare
+``fast_simplification.simplify`` of the same lifted input, and the same
+triangle counts reached by fewer planes instead (the uniform alternative).
+Also: fast-simplification's options, the lifting weight, budgets answered from
+the records, and a time series re-interpolated on a decimated stack against
+re-slicing. Method: ``docs/lod.md``.
 
-Writes under ``--out``: ``lod_study.csv`` and ``.json`` (one row per dataset,
-spacing and level; the replay and weight studies in the JSON), ``lod_study.md``,
-plots and image strips; ``--update-docs`` replaces the generated part of the
-"Levels of detail" section of ``docs/results.md``.
+Writes under ``--out``: ``lod_study.csv`` and ``.json``, ``lod_study.md``, plots
+and strips; ``--update-docs`` replaces the generated part of the "Levels of
+detail" section of ``docs/results.md`` and copies the figures to ``docs/img``.
 
-    python -m experiments.lod_study                 # everything (tens of minutes)
+    python -m experiments.lod_study                 # everything (minutes)
     python -m experiments.lod_study --quick         # seconds (used by the tests)
 """
 
@@ -22,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import statistics
 import sys
 import time
@@ -30,14 +34,15 @@ import time
 import numpy as np
 
 import slicer
-from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
-                               json_default, machine_info, machine_summary, update_section,
-                               write_csv)
+from slicer.constants import LOD_RECORD_MARGIN
+from experiments._util import (ROOT, cached_reference, dataset_scene, json_default,
+                               machine_info, write_csv)
+from experiments.lod_report import (NOTES_MARKER, SECTION, copy_figures,  # noqa: F401
+                                    markdown, write_plots, write_strip)
+from experiments._util import update_section
 
 DATASETS = ("default", "spx", "bluntfin")
-SECTION = "## Levels of detail"
-#: The hand-written reading after this line of the section is kept by --update-docs.
-NOTES_MARKER = "<!-- lod:notes (kept by --update-docs) -->"
+RESULTS_MD = ROOT / "docs" / "results.md"
 
 
 # ------------------------------------------------------------------ inputs
@@ -53,46 +58,10 @@ def spacings(mesh, view, relaxed, max_planes):
     return out
 
 
-# ----------------------------------------------------------------- metrics
 def image_error(reference, image):
     """(mean, p95) CIEDE2000 over the pixels either image covers."""
     d = slicer.compare(reference, image, mask="foreground")
     return d.delta_e_mean, d.delta_e_p95
-
-
-def render_levels(renderer, stacks, view, tf, rounds):
-    """Images and timings of every level, frames interleaved across levels.
-
-    One warm-up frame per level, then ``rounds`` rounds of one frame per level,
-    so that every level sees the same load on a shared machine. Per level:
-    the minimum (the least disturbed frame) and the median of each stage.
-
-    Returns
-    -------
-    images : list of (h, w, 4) float32
-    timings : list of dict
-        ``draw_min``, ``draw_median``, ``upload_min``, ``total_min``, ``total_median``.
-    """
-    def frame(st):
-        return slicer.render(st, view, tf, renderer=renderer, size=renderer.size)
-
-    for st in stacks:
-        frame(st)
-    samples = [[] for _ in stacks]
-    images = [None] * len(stacks)
-    for _ in range(max(1, rounds)):
-        for i, st in enumerate(stacks):
-            res = frame(st)
-            samples[i].append(res.seconds)
-            images[i] = res.rgba
-    timings = []
-    for s in samples:
-        d = [x["draw"] for x in s]
-        t = [x["total"] for x in s]
-        timings.append({"draw_min": min(d), "draw_median": statistics.median(d),
-                        "upload_min": min(x["upload"] for x in s), "total_min": min(t),
-                        "total_median": statistics.median(t)})
-    return images, timings
 
 
 def get_renderer(size):
@@ -104,80 +73,196 @@ def get_renderer(size):
         return None, f"no OpenGL context ({exc}): render columns left empty"
 
 
+def draw_times(renderer, stacks, view, tf, rounds):
+    """Images and the fastest and median draw of every stack, frames interleaved."""
+    def frame(st):
+        return slicer.render(st, view, tf, renderer=renderer, size=renderer.size)
+    images = [frame(st).rgba for st in stacks]            # also the warm-up
+    samples = [[] for _ in stacks]
+    for _ in range(max(0, rounds)):
+        for i, st in enumerate(stacks):
+            samples[i].append(frame(st).seconds["draw"])
+    return images, [(min(s), statistics.median(s)) if s else (float("nan"),) * 2
+                    for s in samples]
+
+
+def _best(fn, repeat):
+    best, out = float("inf"), None
+    for _ in range(max(1, repeat)):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
 # ------------------------------------------------------------------- runs
-def study_one(dataset, label, regions, note, mesh, view, tf, levels, renderer, repeat,
-              reference, out, progress):
-    """Rows (one per level) for one dataset and spacing; writes the strip."""
-    import lod
-
-    t = time.perf_counter()
-    stack = slicer.slice_mesh(mesh, view, regions)
-    slice_s = time.perf_counter() - t
-    ls = lod.build_levels(stack, levels, progress=progress)
-    rows = []
-    for i, lv in enumerate(ls):
-        e = ls.errors(i)
-        rows.append({
-            "dataset": dataset, "spacing": label, "note": note, "n_planes": stack.n_planes,
-            "reduction": lv.reduction, "n_triangles": lv.n_triangles,
-            "achieved_reduction": 1.0 - lv.n_triangles / max(stack.n_triangles, 1),
-            "slice_s": slice_s, "decimation_s": ls.decimation.seconds, "cut_s": lv.seconds,
-            "undone": lv.undone, "max_error_rel": e["max_error_rel"],
-            "rms_error_rel": e["rms_error_rel"], "area_change": e["area_change"],
-            "unlocated": e["unlocated"],
-        })
-    images, stacks = [], [lv.stack for lv in ls]
-    if renderer is not None:
-        images, timings = render_levels(renderer, stacks, view, tf, repeat)
-        full_draw = timings[0]["draw_min"]
-        for row, rgba, t in zip(rows, images, timings):
-            row.update({"draw_ms": 1e3 * t["draw_min"], "draw_ms_median": 1e3 * t["draw_median"],
-                        "upload_ms": 1e3 * t["upload_min"], "render_ms": 1e3 * t["total_min"],
-                        "render_ms_median": 1e3 * t["total_median"]})
-            row["draw_speedup"] = full_draw / t["draw_min"] if t["draw_min"] > 0 else float("nan")
-            row["delta_e_mean_full"], row["delta_e_p95_full"] = image_error(images[0], rgba)
-            if reference is not None:
-                row["delta_e_mean_ref"], row["delta_e_p95_ref"] = image_error(reference, rgba)
-    if images:
-        write_strip(os.path.join(out, f"strip_{dataset}_{label.split()[0]}.png"), images, rows,
-                    stacks, f"{dataset}, {label} planes")
-    return rows
-
-
-def replay_timing(stack, levels):
-    """Seconds to get every level three ways (same levels, same stack)."""
+def study_one(name, label, regions, note, ds, args, renderer, reference, outline):
+    """Rows for one dataset and spacing (both outline modes), and the stack's summary."""
     import fast_simplification
 
     import lod
-    from lod.lift import lift
+    from lod.levels import LevelSet, cut_level
 
-    out = {"n_triangles": stack.n_triangles, "levels": list(levels)}
-    t = time.perf_counter()
-    records = lod.build_levels(stack, levels)
-    out["records_s"] = time.perf_counter() - t
-    out["records_decimation_s"] = records.decimation.seconds
-    out["records_cut_s"] = [lv.seconds for lv in records]
-    t = time.perf_counter()
-    direct = [lod.build_levels(stack, (r,))[0] for r in levels]
-    out["direct_s"] = time.perf_counter() - t
-    out["same_triangle_counts"] = [a.n_triangles == b.n_triangles
-                                   for a, b in zip(records, direct)]
-    # fast-simplification's own replay of a prefix of one single-pass run
-    dec = lod.simplify_stack(stack, max(levels), max_passes=1)
-    pts = lift(stack.vertices[:, :2], stack.scalars)
-    tri = stack.triangles.astype(np.int32)
-    t = time.perf_counter()
-    for r in levels:
-        m = dec.prefix_for(int(np.ceil((1 - r) * stack.n_triangles)))
-        if m:
-            fast_simplification.replay_simplification(pts, tri, dec.collapses[:m])
-    out["fs_replay_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    for r in levels:
-        if r > 0:
-            fast_simplification.simplify(pts, tri, target_reduction=r, preserve_border=True)
-    out["fs_direct_s"] = time.perf_counter() - t
+    mesh, view, tf = ds.mesh, ds.view, ds.tf
+    levels = [float(x) for x in args.levels.split(",")]
+    t0 = time.perf_counter()
+    stack = slicer.slice_mesh(mesh, view, regions)
+    slice_s = time.perf_counter() - t0
+    t = stack.n_triangles
+    repeat = args.timing_repeat if t <= 250_000 else 1
+    top = min(1.0 - (1.0 - max(levels)) * (1.0 - LOD_RECORD_MARGIN), 0.995)
+    # the run, and fast-simplification alone on the same lifted input and target
+    run_s, dec = _best(lambda: lod.simplify_stack(stack, top), repeat)
+    tri32 = stack.triangles.astype(np.int32)
+    keep = int(np.ceil((1.0 - top) * t - 1e-9))
+    fs_s, _ = _best(lambda: fast_simplification.simplify(
+        dec.lifted, tri32, target_count=keep, agg=dec.aggressiveness, preserve_border=True,
+        return_collapses=True), repeat)
+    pinned = LevelSet(dec, tuple(cut_level(dec, r) for r in levels))
+    run_o, dec_o = _best(lambda: lod.simplify_stack(stack, top, outline=outline), 1)
+    free = LevelSet(dec_o, tuple(cut_level(dec_o, r) for r in levels))
+    summary = {"dataset": name, "spacing": label, "n_planes": stack.n_planes, "n_triangles": t,
+               "slice_s": slice_s, "fs_run_s": fs_s, "lod_run_s": run_s,
+               "run_ratio": run_s / fs_s, "lod_fs_s": dec.fs_seconds,
+               "outline_run_s": run_o, "outline_fs_s": dec_o.fs_seconds,
+               "outline_passes": len(dec_o.passes), "records_stop": dec.stop["reason"],
+               "outline_records_stop": dec_o.stop["reason"],
+               "records_reach": 1 - dec.stop["triangles"] / max(t, 1),
+               "outline_records_reach": 1 - dec_o.stop["triangles"] / max(t, 1)}
+    # budgets and error bounds answered from the records
+    b_s = [cut_level(dec, float("nan"), n_triangles=int(f * t)).seconds for f in (0.4, 0.2, 0.1)]
+    summary["budget_ms"] = 1e3 * float(np.median(b_s))
+    t1 = time.perf_counter()
+    for i in range(len(pinned)):                            # errors measured once ...
+        pinned.colour_errors(i, tf)
+    summary["errors_s"] = time.perf_counter() - t1
+    t1 = time.perf_counter()
+    pinned.for_error(1.0, measure="delta_e", tf=tf)         # ... then answered from them
+    summary["for_error_ms"] = 1e3 * (time.perf_counter() - t1)
+
+    rows = []
+    volume = stack.volume_estimate
+    for mode, ls in (("pinned", pinned), ("outline", free)):
+        for i, lv in enumerate(ls):
+            e = ls.errors(i)
+            ce = ls.colour_errors(i, tf)
+            row = {"dataset": name, "spacing": label, "note": note, "n_planes": stack.n_planes,
+                   "outline": mode, "reduction": lv.reduction, "n_triangles": lv.n_triangles,
+                   "achieved_reduction": 1.0 - lv.n_triangles / max(t, 1), "stop": lv.stop,
+                   "outline_error_px": lv.outline_error / outline.pixel_size,
+                   "cut_s": lv.seconds, "undone": lv.undone,
+                   "max_error_rel": e["max_error_rel"], "rms_error_rel": e["rms_error_rel"],
+                   "area_change": e["area_change"], "unlocated": e["unlocated"],
+                   "volume_change": (lv.stack.volume_estimate - volume) / volume,
+                   "colour_p95": ce["p95"], "colour_mean": ce["mean"]}
+            if mode == "pinned":
+                row["fs_replay_s"] = _best(lambda: fast_simplification.replay_simplification(
+                    dec.lifted, tri32, dec.collapses[:lv.prefix]), repeat)[0] \
+                    if lv.prefix else 0.0
+                row["cut_ratio"] = lv.seconds / row["fs_replay_s"] if lv.prefix else \
+                    float("nan")
+            rows.append(row)
+    fewer = fewer_planes(name, label, mesh, view, stack.n_planes, args)
+    if renderer is not None:
+        stacks = [lv.stack for lv in pinned] + [lv.stack for lv in free] + \
+            [f["stack"] for f in fewer]
+        images, times = draw_times(renderer, stacks, view, tf, args.repeat)
+        for row, img, (dmin, dmed) in zip(rows + fewer, images, times):
+            row["draw_ms"], row["draw_ms_median"] = 1e3 * dmin, 1e3 * dmed
+            row["delta_e_mean_full"], row["delta_e_p95_full"] = image_error(images[0], img)
+            if reference is not None:
+                row["delta_e_mean_ref"], row["delta_e_p95_ref"] = image_error(reference, img)
+        full_draw = rows[0]["draw_ms"]
+        for row in rows + fewer:
+            row["draw_speedup"] = full_draw / row["draw_ms"] if row["draw_ms"] > 0 else \
+                float("nan")
+        k = len(pinned)
+        write_strip(os.path.join(args.out, f"strip_{name}_{label.split()[0]}.png"),
+                    images[:k] + images[2 * k - 1:2 * k], rows[:k] + rows[2 * k - 1:2 * k],
+                    [lv.stack for lv in pinned] + [free[-1].stack], f"{name}, {label} planes")
+    for f in fewer:
+        del f["stack"]
+    return rows, fewer, summary
+
+
+def fewer_planes(name, label, mesh, view, n_planes, args):
+    """The uniform alternative: full-resolution stacks of fewer planes."""
+    out = []
+    k = n_planes // 2
+    while k >= args.min_planes:
+        st = slicer.slice_mesh(mesh, view, k)
+        out.append({"dataset": name, "spacing": label, "n_planes": k, "outline": "fewer planes",
+                    "n_triangles": st.n_triangles, "stack": st})
+        k //= 2
     return out
+
+
+def timeseries(ds, regions, steps, levels, renderer):
+    """Frames per second of a time series: re-slicing every step against
+    re-interpolating one stack (full or decimated) with one gather a step."""
+    import lod
+    from lod.reuse import FieldGather
+
+    mesh, view = ds.mesh, ds.view
+    p = mesh.points
+    span = float(np.ptp(p, axis=0).max())
+    ts = np.linspace(0.0, 2 * np.pi, steps, endpoint=False)
+
+    def values(t):
+        return np.sin(3.0 * p[:, 0] / span * 2 * np.pi + t) * np.cos(2.0 * p[:, 1] / span * 2
+                                                                     * np.pi - t) + p[:, 2] / span
+    tf = slicer.transfer.default_transfer(mesh).with_range(-1.5, 1.5)
+    draw = (lambda st: slicer.render(st, view, tf, renderer=renderer, size=renderer.size)) \
+        if renderer is not None else (lambda st: None)
+    out = []
+    t0 = time.perf_counter()
+    for t in ts:
+        m = mesh.with_field("f", values(t))
+        draw(slicer.slice_mesh(m, view, regions, field="f"))
+    out.append({"method": "re-slice every step", "n_triangles": None,
+                "seconds": time.perf_counter() - t0})
+    stack = slicer.slice_mesh(mesh, view, regions)
+    prepared = [("re-interpolate the full stack", stack, 0.0)]
+    ls = lod.build_levels(stack, levels)
+    prepared += [(f"re-interpolate level {lv.reduction:g}", lv.stack,
+                  ls.decimation.seconds + lv.seconds) for lv in ls]
+    out[0]["n_triangles"] = stack.n_triangles
+    for label, st, cost in prepared:
+        g = FieldGather(st, mesh)
+        t0 = time.perf_counter()
+        for t in ts:
+            draw(g.stack_for(values(t)))
+        out.append({"method": label, "n_triangles": st.n_triangles,
+                    "seconds": time.perf_counter() - t0, "prepare_s": cost})
+    for r in out:
+        r["fps"] = steps / r["seconds"]
+        r["steps"] = steps
+        r["regions"] = regions
+    return out
+
+
+def fs_options(stack, aggs, reduction=0.75):
+    """fast-simplification's ``agg`` and ``lossless``: reach, time, error (pinned outline)."""
+    import fast_simplification
+
+    import lod
+    rows = []
+    for agg in aggs:
+        t0 = time.perf_counter()
+        ls = lod.build_levels(stack, (reduction,), aggressiveness=agg, records_to=0.95)
+        dec = ls.decimation
+        rows.append({"option": f"agg {agg:g}", "seconds": time.perf_counter() - t0,
+                     "reach": 1 - dec.stop["triangles"] / stack.n_triangles,
+                     "n_triangles": ls[0].n_triangles,
+                     "rms_error_rel": ls.errors(0)["rms_error_rel"]})
+    t0 = time.perf_counter()
+    _, tri = fast_simplification.simplify(
+        lod.lift(stack.vertices[:, :2], stack.scalars), stack.triangles.astype(np.int32),
+        lossless=True, preserve_border=True)
+    rows.append({"option": "lossless", "seconds": time.perf_counter() - t0,
+                 "reach": 1 - len(tri) / stack.n_triangles, "n_triangles": None,
+                 "rms_error_rel": None})
+    return rows
 
 
 def weight_sweep(stack, weights, reductions):
@@ -185,227 +270,42 @@ def weight_sweep(stack, weights, reductions):
     import lod
     rows = []
     for w in weights:
-        ls = lod.build_levels(stack, list(reductions) + [0.95], weight=w)
+        ls = lod.build_levels(stack, list(reductions), weight=w, records_to=0.95)
         dec = ls.decimation
-        reach = 1.0 - dec.triangles_after(dec.n_collapses) / max(stack.n_triangles, 1)
         for i, lv in enumerate(ls):
-            if lv.reduction not in reductions:
-                continue
             e = ls.errors(i)
             rows.append({"weight": w, "reduction": lv.reduction, "n_triangles": lv.n_triangles,
                          "rms_error_rel": e["rms_error_rel"], "max_error_rel": e["max_error_rel"],
-                         "max_reach": reach, "decimation_s": dec.seconds})
+                         "max_reach": 1 - dec.stop["triangles"] / max(stack.n_triangles, 1),
+                         "decimation_s": dec.seconds})
     return rows
 
 
 def fs_check(stack, reduction=0.9, weight=None):
-    """What fast-simplification itself does to a lifted slice stack (one call).
-
-    Returns counts of surviving vertices it moved, how far (in units of the
-    stack's xy extent), how many of its own output triangles are folded over
-    in the slice plane, and how many are folded when its connectivity is kept
-    but every cluster is put back at an original vertex (before our repair).
-    """
+    """What fast-simplification itself does to a lifted slice stack (one call):
+    surviving vertices it moved and how far (xy extent units), its own folded
+    output triangles, and folds once every cluster is put back at an original
+    vertex (before our repair)."""
     import fast_simplification
 
     import lod
-    from lod.collapse import clustered
-    from lod.lift import lift
+    from lod.repair import Cut
     from lod.topology import signed_areas
 
     w = {} if weight is None else {"weight": weight}
-    pts = lift(stack.vertices[:, :2], stack.scalars, **w)
-    tri = stack.triangles.astype(np.int32)
-    out_pts, out_tri, col = fast_simplification.simplify(
-        pts, tri, target_reduction=reduction, preserve_border=True, return_collapses=True)
+    pts = lod.lift(stack.vertices[:, :2], stack.scalars, **w)
+    out_pts, out_tri, _ = fast_simplification.simplify(
+        pts, stack.triangles.astype(np.int32), target_reduction=reduction,
+        preserve_border=True, return_collapses=True)
     dec = lod.simplify_stack(stack, reduction, max_passes=1, **w)
-    _, _, mapped, _, areas = clustered(stack.vertices[:, :2], dec.lifted, stack.triangles,
-                                       dec.collapses, np.ones(dec.n_collapses, bool),
-                                       dec.quadrics)
-    survivors = np.unique(mapped)            # its output keeps these, in index order
+    cut = Cut(dec.context, np.ones(dec.n_collapses, bool))
+    survivors = np.unique(cut.mapped[cut.alive])
     moved = np.linalg.norm(out_pts[:, :2] - pts[survivors, :2], axis=1)
-    folded_fs = int(np.count_nonzero(signed_areas(out_pts[:, :2], out_tri) < 0))
     return {"n_triangles": stack.n_triangles, "reduction": reduction,
             "output_triangles": len(out_tri), "survivors": len(survivors),
             "moved": int(np.count_nonzero(moved > 1e-9)), "max_move": float(moved.max()),
-            "folded_fs": folded_fs, "folded_snapped": int(np.count_nonzero(areas < -dec.tol))}
-
-
-# ------------------------------------------------------------------ output
-def write_strip(path, images, rows, stacks, title):
-    """The rendered levels side by side, and under each the triangles of the middle plane."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.tri import Triangulation
-    n = len(images)
-    fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 5.4), squeeze=False)
-    k = stacks[0].n_planes // 2
-    full = stacks[0].plane(k)
-    lo, hi = (float(full.scalars.min()), float(full.scalars.max())) if full.n_triangles else (0, 1)
-    for j, (img, row, st) in enumerate(zip(images, rows, stacks)):
-        ax = axes[0, j]
-        ax.imshow(np.clip(img[..., :3], 0, 1), interpolation="nearest")  # premultiplied, black
-        ax.set_axis_off()
-        de = row.get("delta_e_mean_full", float("nan"))
-        ax.set_title(f"r={row['reduction']:g}: {row['n_triangles']:,} tris\n"
-                     f"draw {row.get('draw_ms', float('nan')):.0f} ms, dE {de:.2f}", fontsize=8)
-        ax = axes[1, j]
-        p = st.plane(k)
-        if p.n_triangles:
-            tri = Triangulation(p.vertices[:, 0], p.vertices[:, 1], p.triangles)
-            ax.tripcolor(tri, p.scalars, shading="gouraud", cmap="viridis", vmin=lo, vmax=hi)
-            ax.triplot(tri, color="k", lw=0.1, alpha=0.35)
-        ax.set_aspect("equal")
-        ax.set_axis_off()
-        ax.set_title(f"plane {k}: {p.n_triangles:,} triangles", fontsize=8)
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def write_plots(out, rows):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    groups = {}
-    for r in rows:
-        groups.setdefault((r["dataset"], r["spacing"]), []).append(r)
-    specs = [("delta_e_mean_full", "mean dE2000 vs full resolution", "lod_error_vs_triangles.png"),
-             ("draw_ms", "draw time (ms, fastest frame)", "lod_time_vs_triangles.png")]
-    written = []
-    for key, ylabel, name in specs:
-        if not any(key in r for r in rows):
-            continue
-        fig, ax = plt.subplots(figsize=(6, 4))
-        for (ds, sp), g in groups.items():
-            g = [r for r in g if key in r]
-            ax.plot([r["n_triangles"] for r in g], [r[key] for r in g], "o-", label=f"{ds}, {sp}")
-        if key == "delta_e_mean_full" and any("delta_e_mean_ref" in r for r in rows):
-            for (ds, sp), g in groups.items():
-                g = [r for r in g if "delta_e_mean_ref" in r]
-                if g:
-                    ax.plot([r["n_triangles"] for r in g], [r["delta_e_mean_ref"] for r in g],
-                            "x--", alpha=0.6, label=f"{ds}, {sp} (vs exact reference)")
-        ax.set_xscale("log")
-        ax.set_xlabel("triangles in the stack")
-        ax.set_ylabel(ylabel)
-        ax.set_title(ylabel + " vs triangles", fontsize=9)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(os.path.join(out, name), dpi=110)
-        plt.close(fig)
-        written.append(name)
-    return written
-
-
-def halving(rows):
-    """Per dataset and spacing: the first level whose draw time is at most half."""
-    out = []
-    groups = {}
-    for r in rows:
-        groups.setdefault((r["dataset"], r["spacing"]), []).append(r)
-    for (ds, sp), g in groups.items():
-        if "draw_ms" not in g[0]:
-            continue
-        hit = next((r for r in g if r["draw_ms"] <= 0.5 * g[0]["draw_ms"]), None)
-        out.append({"dataset": ds, "spacing": sp, "full_draw_ms": g[0]["draw_ms"],
-                    "reduction": hit["reduction"] if hit else None,
-                    "achieved_reduction": hit["achieved_reduction"] if hit else None,
-                    "draw_ms": hit["draw_ms"] if hit else None,
-                    "delta_e_mean_full": hit.get("delta_e_mean_full") if hit else None,
-                    "delta_e_p95_full": hit.get("delta_e_p95_full") if hit else None,
-                    "delta_e_mean_ref": hit.get("delta_e_mean_ref") if hit else None,
-                    "full_delta_e_mean_ref": g[0].get("delta_e_mean_ref")})
-    return out
-
-
-def _f(x, fmt):
-    return "–" if x is None or (isinstance(x, float) and x != x) else format(x, fmt)
-
-
-def markdown(rows, halves, replay, weights, notes, command, figures, machine):
-    L = [SECTION, "", f"Command: `{command}` (writes everything below; "
-         f"`--update-docs` pastes this section). Machine: {machine_summary(machine)}, "
-         f"load average {machine['loadavg'][0]:.1f} at the start: frames of all levels are "
-         "interleaved and a level's draw time is its fastest of `--repeat` frames (medians "
-         "in the CSV).", ""]
-    for n in notes:
-        L.append(f"- {n}")
-    if notes:
-        L.append("")
-    L += ["| dataset | planes | reduction asked | triangles | achieved | decimation s | "
-          "cut s | draw ms | speed-up | dE mean / p95 vs full | dE mean vs exact | "
-          "scalar RMS / max (of range) |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        L.append(
-            f"| {r['dataset']} | {r['spacing']} | {r['reduction']:g} | {r['n_triangles']:,} | "
-            f"{r['achieved_reduction']:.3f} | {r['decimation_s']:.2f} | {r['cut_s']:.2f} | "
-            f"{_f(r.get('draw_ms'), '.1f')} | {_f(r.get('draw_speedup'), '.2f')} | "
-            f"{_f(r.get('delta_e_mean_full'), '.2f')} / {_f(r.get('delta_e_p95_full'), '.2f')} | "
-            f"{_f(r.get('delta_e_mean_ref'), '.2f')} | "
-            f"{r['rms_error_rel']:.4f} / {r['max_error_rel']:.3f} |")
-    L.append("")
-    if halves:
-        L += ["**Where LoD buys interactivity** (first level whose draw time is at most half "
-              "the full-resolution one):", ""]
-        for h in halves:
-            if h["reduction"] is None:
-                L.append(f"- {h['dataset']}, {h['spacing']}: no level halves the draw time "
-                         f"({h['full_draw_ms']:.1f} ms at full resolution).")
-            else:
-                ref = ""
-                if h.get("delta_e_mean_ref") is not None:
-                    ref = (f"; against the exact reference {h['delta_e_mean_ref']:.2f} vs "
-                           f"{h['full_delta_e_mean_ref']:.2f} at full resolution")
-                L.append(f"- {h['dataset']}, {h['spacing']}: reduction {h['reduction']:g} "
-                         f"(achieved {h['achieved_reduction']:.2f}) draws in "
-                         f"{h['draw_ms']:.1f} ms instead of {h['full_draw_ms']:.1f} ms, at "
-                         f"mean dE {h['delta_e_mean_full']:.2f} (p95 "
-                         f"{h['delta_e_p95_full']:.2f}) against full resolution{ref}.")
-        L.append("")
-    if replay:
-        L += ["**Collapse records vs decimating each level** "
-              f"({replay['dataset']}, {replay['spacing']}, {replay['n_triangles']:,} "
-              f"triangles, levels {', '.join(f'{x:g}' for x in replay['levels'])}): all levels "
-              f"from one run's records {replay['records_s']:.2f} s "
-              f"(run {replay['records_decimation_s']:.2f} s + cuts), each level decimated "
-              f"afresh {replay['direct_s']:.2f} s; fast-simplification alone: "
-              f"`simplify` per level {replay['fs_direct_s']:.2f} s, its "
-              f"`replay_simplification` of the record prefixes {replay['fs_replay_s']:.2f} s.",
-              ""]
-    if weights:
-        L += ["**Lifting weight** (scalar error relative to the range at equal triangle "
-              "counts; reach = largest reduction the records get to):", "",
-              "| weight | reduction | triangles | scalar RMS | scalar max | reach | decimation s |",
-              "|---|---|---|---|---|---|---|"]
-        for w in weights:
-            L.append(f"| {w['weight']:g} | {w['reduction']:g} | {w['n_triangles']:,} | "
-                     f"{w['rms_error_rel']:.4f} | {w['max_error_rel']:.3f} | "
-                     f"{w['max_reach']:.3f} | {w['decimation_s']:.2f} |")
-        L.append("")
-    for f in figures:
-        L.append(f"![{f}]({f})")
-    L.append("")
-    return "\n".join(L)
-
-
-def update_docs(markdown_text, figures, out):
-    """Copy the figures to docs/img (experiments/results is not versioned) and
-    replace the generated part of the section of docs/results.md (the reading
-    after :data:`NOTES_MARKER` is kept)."""
-    img = RESULTS_MD.parent / "img"
-    img.mkdir(exist_ok=True)
-    for f in figures:
-        shutil.copyfile(os.path.join(out, f), img / _doc_figure(f))
-    update_section(RESULTS_MD, SECTION, markdown_text)
-
-
-def _doc_figure(f):
-    return f if f.startswith("lod_") else "lod_" + f
+            "folded_fs": int(np.count_nonzero(signed_areas(out_pts[:, :2], out_tri) < 0)),
+            "folded_snapped": int(np.count_nonzero(cut.bad))}
 
 
 # -------------------------------------------------------------------- main
@@ -415,14 +315,22 @@ def parse_args(argv=None):
     p.add_argument("--datasets", default=",".join(DATASETS), help="comma-separated names")
     p.add_argument("--levels", default="0,0.5,0.75,0.9,0.95", help="reductions")
     p.add_argument("--relaxed", type=int, default=32, help="relaxed plane count (default 32)")
-    p.add_argument("--max-planes", type=int, default=256,
+    p.add_argument("--max-planes", type=int, default=128,
                    help="cap on the Nyquist plane count (Blunt fin's is 8454)")
-    p.add_argument("--size", type=int, default=384, help="image width = height")
-    p.add_argument("--repeat", type=int, default=9,
-                   help="timed rounds (one frame per level each, interleaved)")
+    p.add_argument("--min-planes", type=int, default=4,
+                   help="fewest planes of the uniform alternative")
+    p.add_argument("--outline", type=float, default=1.0,
+                   help="outline bound of the simplified-outline levels, in pixels")
+    p.add_argument("--size", type=int, default=256, help="image width = height")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="timed rounds (one frame per stack each, interleaved)")
+    p.add_argument("--timing-repeat", type=int, default=2,
+                   help="runs per timing of runs and replays (the fastest counts)")
     p.add_argument("--no-reference", action="store_true", help="skip the exact reference")
-    p.add_argument("--weights", default="0.1,0.3,1,3",
+    p.add_argument("--weights", default="0.3,1,3",
                    help="lifting weights to compare (on the first dataset, relaxed)")
+    p.add_argument("--aggs", default="3,5,7,10", help="fast-simplification agg values")
+    p.add_argument("--steps", type=int, default=50, help="time steps of the time series")
     p.add_argument("--out", default=str(ROOT / "experiments" / "results" / "lod"))
     p.add_argument("--data-dir", default=None)
     p.add_argument("--quick", action="store_true",
@@ -438,24 +346,25 @@ def parse_args(argv=None):
 def main(argv=None):
     args = parse_args(argv)
     from tqdm import tqdm
+
+    from lod.outline import OutlineBound
     if args.quick:
         args.datasets, args.levels, args.relaxed, args.max_planes = "default", "0,0.5,0.8", 6, 12
         args.size, args.repeat, args.no_reference, args.weights = 96, 1, True, "0.3,1"
+        args.aggs, args.steps, args.min_planes, args.timing_repeat = "7", 3, 3, 1
     if args.fs_check:
         ds = dataset_scene("default")
-        stack = slicer.slice_mesh(ds.mesh, ds.view, args.relaxed)
-        print(json.dumps(fs_check(stack), indent=1))
+        print(json.dumps(fs_check(slicer.slice_mesh(ds.mesh, ds.view, args.relaxed)), indent=1))
         return 0
+    t_start = time.perf_counter()
     os.makedirs(args.out, exist_ok=True)
-    levels = [float(x) for x in args.levels.split(",")]
     weights = [float(x) for x in args.weights.split(",") if x.strip()]
+    aggs = [float(x) for x in args.aggs.split(",") if x.strip()]
     names = [d.strip() for d in args.datasets.split(",") if d.strip()]
-    notes = []
-    machine = machine_info()
+    notes, machine = [], machine_info()
     renderer, why = get_renderer(args.size)
     if why:
         notes.append(why)
-    rows, replay, wrows = [], None, []
     tasks = []
     for name in names:
         try:
@@ -464,50 +373,68 @@ def main(argv=None):
             notes.append(f"{name}: skipped ({exc})")
             print(f"lod_study: {notes[-1]}", file=sys.stderr)
             continue
-        mesh, view, tf = ds.mesh, ds.view, ds.tf
-        for label, regions, note in spacings(mesh, view, args.relaxed, args.max_planes):
+        for label, regions, note in spacings(ds.mesh, ds.view, args.relaxed, args.max_planes):
             if note:
                 notes.append(f"{name}: {note}")
-            tasks.append((name, mesh, view, tf, label, regions, note))
+            tasks.append((name, ds, label, regions, note))
+    rows, fewer, stacks, extra = [], [], [], {}
     references = {}
     bar = tqdm(tasks, desc="lod study", unit="run", file=sys.stderr)
-    for name, mesh, view, tf, label, regions, note in bar:
+    for name, ds, label, regions, note in bar:
         bar.set_postfix_str(f"{name} {label}")
         if not args.no_reference and name not in references:
-            ref = cached_reference(mesh, view, tf, (args.size, args.size), name=name)
+            ref = cached_reference(ds.mesh, ds.view, ds.tf, (args.size, args.size),
+                                   name=f"lod-{name}")
             references[name] = ref.rgba
             notes.append(f"{name}: exact reference {args.size}x{args.size} in "
                          f"{ref.seconds['total']:.0f} s" + (" (cached)" if ref.meta["cached"]
                                                             else ""))
-        rows += study_one(name, label, regions, note, mesh, view, tf, levels, renderer,
-                          args.repeat, references.get(name), args.out, progress=False)
-        if replay is None:
-            stack = slicer.slice_mesh(mesh, view, regions)
-            replay = dict(replay_timing(stack, [x for x in levels if x > 0]), dataset=name,
-                          spacing=label)
-            if weights:
-                wrows = weight_sweep(stack, weights, [x for x in levels if 0 < x <= 0.75])
+        outline = OutlineBound.for_image(args.outline, ds.view, (args.size, args.size))
+        r, f, s = study_one(name, label, regions, note, ds, args, renderer,
+                            references.get(name), outline)
+        rows += r
+        fewer += f
+        stacks.append(s)
+        if not extra:
+            stack = slicer.slice_mesh(ds.mesh, ds.view, regions)
+            extra["weights"] = weight_sweep(stack, weights, (0.5, 0.75)) if weights else []
+            extra["fs_options"] = fs_options(stack, aggs) if aggs else []
+            extra["timeseries"] = timeseries(ds, regions, args.steps, (0.75, 0.9), renderer)
+            extra["timeseries_dataset"] = f"{name}, {label} planes"
     if renderer is not None:
         renderer.release()
-    halves = halving(rows)
-    figures = write_plots(args.out, rows)
+    figures = write_plots(args.out, rows, fewer)
     figures += sorted(f for f in os.listdir(args.out) if f.startswith("strip_"))
+    machine["loadavg_end"] = list(os.getloadavg())
+    machine["seconds"] = time.perf_counter() - t_start
     with open(os.path.join(args.out, "lod_study.json"), "w") as fh:
-        json.dump({"rows": rows, "halving": halves, "replay": replay, "weights": wrows,
+        json.dump({"rows": rows, "fewer_planes": fewer, "stacks": stacks, **extra,
                    "notes": notes, "args": vars(args), "machine": machine}, fh, indent=1,
                   default=json_default)
     if rows:
         write_csv(os.path.join(args.out, "lod_study.csv"), rows)
     command = "python -m experiments.lod_study" + (" --quick" if args.quick else "")
-    md = markdown(rows, halves, replay, wrows, notes, command, figures, machine)
+    md = markdown(rows, fewer, stacks, extra, notes, command, figures, machine, args)
     with open(os.path.join(args.out, "lod_study.md"), "w") as fh:
         fh.write(md)
     if args.update_docs:
-        update_docs(markdown(rows, halves, replay, wrows, notes, command + " --update-docs",
-                             [f"img/{_doc_figure(f)}" for f in figures], machine),
+        update_docs(markdown(rows, fewer, stacks, extra, notes, command + " --update-docs",
+                             [f"img/{_doc_figure(f)}" for f in figures], machine, args),
                     figures, args.out)
     print(md)
     return 0
+
+
+def update_docs(markdown_text, figures, out):
+    """Copy the figures to docs/img (experiments/results is not versioned) and
+    replace the generated part of the section of docs/results.md (the reading
+    after :data:`NOTES_MARKER` is kept)."""
+    copy_figures(figures, out, RESULTS_MD.parent / "img", _doc_figure)
+    update_section(RESULTS_MD, SECTION, markdown_text)
+
+
+def _doc_figure(f):
+    return f if f.startswith("lod_") else "lod_" + f
 
 
 if __name__ == "__main__":

@@ -125,10 +125,19 @@ def death_times(n, collapses, triangles):
         t_lca = np.maximum(etime[x], etime[y]) + 1
         return np.where(on_path, t_path, np.where(met, t_lca, never))
 
-    d = np.full(len(tri), never, np.int64)
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        d = np.minimum(d, merge_time(tri[:, i], tri[:, j]))
-    return d
+    # every edge of every triangle; most never merge (different final clusters) or
+    # merge by a collapse of the edge itself, which needs no common ancestor
+    x = tri.T.ravel()
+    y = tri[:, [1, 2, 0]].T.ravel()
+    m = np.full(len(x), never, np.int64)
+    direct = par[y] == x
+    m[direct] = etime[y[direct]] + 1
+    rev = par[x] == y
+    m[rev] = etime[x[rev]] + 1
+    rest = np.flatnonzero(~direct & ~rev & (up[x] == up[y]))
+    if len(rest):
+        m[rest] = merge_time(x[rest], y[rest])
+    return m.reshape(3, -1).min(axis=0)
 
 
 def collapse_triangles(triangles, roots):
@@ -178,16 +187,21 @@ def vertex_quadrics(points, triangles, incidence_matrix=None):
     """
     P = np.asarray(points, np.float64)
     tri = np.asarray(triangles, np.int64).reshape(-1, 3)
-    a = P[tri[:, 0]]
-    nrm = np.cross(P[tri[:, 1]] - a, P[tri[:, 2]] - a)
-    ln = np.sqrt(np.einsum("ij,ij->i", nrm, nrm))
-    ok = ln > 0
-    nrm /= np.where(ok, ln, 1.0)[:, None]
-    nrm[~ok] = 0.0
-    pl = np.empty((len(tri), 4))
-    pl[:, :3] = nrm
-    pl[:, 3] = -np.einsum("ij,ij->i", nrm, a)
-    q = pl[:, _IU[0]] * pl[:, _IU[1]]                      # (t, 10)
+    c = P[tri]                                            # (t, 3 corners, 3)
+    ax, ay, az = c[:, 0, 0], c[:, 0, 1], c[:, 0, 2]
+    ux, uy, uz = c[:, 1, 0] - ax, c[:, 1, 1] - ay, c[:, 1, 2] - az
+    vx, vy, vz = c[:, 2, 0] - ax, c[:, 2, 1] - ay, c[:, 2, 2] - az
+    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+    inv = np.divide(1.0, ln, out=np.zeros_like(ln), where=ln > 0)
+    nx *= inv
+    ny *= inv
+    nz *= inv
+    plane = (nx, ny, nz, -(nx * ax + ny * ay + nz * az))
+    q = np.empty((10, len(tri)))
+    for k, (i, j) in enumerate(zip(*_IU)):
+        np.multiply(plane[i], plane[j], out=q[k])
+    q = q.T.copy()                                        # (t, 10)
     m = incidence(tri, len(P)) if incidence_matrix is None else incidence_matrix
     return np.asarray(m @ q)
 

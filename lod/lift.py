@@ -42,9 +42,9 @@ def normalisation(xy, scalars):
     if len(xy) == 0:
         return np.zeros(2), 1.0, 0.0, 1.0
     origin = xy.min(axis=0)
-    extent = float(np.ptp(xy, axis=0).max())
+    extent = float((xy.max(axis=0) - origin).max())
     s0 = float(s.min())
-    s_range = float(np.ptp(s))
+    s_range = float(s.max()) - s0
     return origin, (extent if extent > 0 else 1.0), s0, (s_range if s_range > 0 else 1.0)
 
 
@@ -80,7 +80,10 @@ def lift(xy, scalars, weight=DEFAULT_WEIGHT, *, origin=None, extent=None, s0=Non
     weight = float(weight)
     if not np.isfinite(weight) or weight < 0:
         raise LodError(f"lift weight must be a finite number >= 0, got {weight}")
-    o, e, m, r = normalisation(xy, s)
+    if origin is None or extent is None or s0 is None or s_range is None:
+        o, e, m, r = normalisation(xy, s)
+    else:
+        o = e = m = r = None
     origin = o if origin is None else np.asarray(origin, np.float64)
     extent = e if extent is None else float(extent)
     s0 = m if s0 is None else float(s0)

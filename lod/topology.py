@@ -123,8 +123,8 @@ class EdgeCensus:
         tri = np.asarray(triangles, np.int64).reshape(-1, 3)
         self.triangles = tri
         self.n = n = np.int64(max(int(n_vertices), 1))
-        de = directed_edges(tri)
-        a, b = de[:, 0], de[:, 1]
+        a = tri.T.ravel()                    # edge j * t + i: corners j, j + 1 of triangle i
+        b = tri[:, [1, 2, 0]].T.ravel()
         self.und = np.minimum(a, b) * n + np.maximum(a, b)
         s = np.sort(self.und * 2 + (a > b))
         u = s >> 1
