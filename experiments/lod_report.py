@@ -131,15 +131,18 @@ def copy_figures(figures, out, img_dir, rename):
 
 # ------------------------------------------------------------ comparisons
 def equal_triangles(rows, fewer, key="delta_e_mean_ref"):
-    """For every fewer-planes stack, the decimated levels' error at its triangle
-    count (interpolated in log triangles between levels of the same stack)."""
+    """For every stack of fewer full-resolution planes (the uniform alternative, and
+    the full levels of the smaller spacings), the decimated levels' error of each
+    stack with more planes at its triangle count (interpolated in log triangles)."""
+    full = [dict(r, outline="fewer planes") for r in rows
+            if r["reduction"] == 0.0 and r["outline"] == "pinned"]
     out = []
-    for f in fewer:
+    for f in sorted(fewer + full, key=lambda r: (r["dataset"], -r["n_planes"])):
         if key not in f:
             continue
         entry = {"dataset": f["dataset"], "n_planes": f["n_planes"],
-                 "n_triangles": f["n_triangles"], "fewer": f[key], "fewer_draw_ms":
-                 f.get("draw_ms")}
+                 "n_triangles": f["n_triangles"], "fewer": f[key]}
+        found = False
         for mode in ("pinned", "outline"):
             best = None
             for (ds, sp), g in _groups([r for r in rows if r["outline"] == mode
@@ -154,7 +157,9 @@ def equal_triangles(rows, fewer, key="delta_e_mean_ref"):
                 if best is None or e < best[0]:
                     best = (e, g[0]["n_planes"])
             entry[mode], entry[f"{mode}_planes"] = best if best else (None, None)
-        out.append(entry)
+            found |= best is not None
+        if found:
+            out.append(entry)
     return out
 
 
@@ -227,17 +232,21 @@ def markdown(rows, fewer, stacks, extra, notes, command, figures, machine, args)
             cands = [(e["fewer"], "fewer planes")] + [(e[m], f"decimated ({m})")
                                                       for m in ("pinned", "outline")
                                                       if e[m] is not None]
+            lower = min(cands)[1]
+            if lower == "decimated (outline)" and e["pinned"] == e["outline"]:
+                lower = "decimated"
             L.append(f"| {e['dataset']} | {e['n_planes']} | {e['n_triangles']:,} | "
                      f"{e['fewer']:.2f} | {_f(e['pinned'], '.2f')} ({e['pinned_planes']}) | "
                      f"{_f(e['outline'], '.2f')} ({e['outline_planes']}) | "
-                     f"{min(cands)[1]} |")
+                     f"{lower} |")
         L.append("")
     ts = extra.get("timeseries")
     if ts:
         L += [f"**Time series** ({extra['timeseries_dataset']}, {ts[0]['steps']} steps of an "
-              "analytic field, each drawn): re-slicing every step against re-interpolating "
-              "one stack's vertices (one gather a step, `lod.FieldGather`); *prepare* is the "
-              "one-off decimation and cut.", "",
+              "analytic field, each drawn): re-slicing every step (timed over the first "
+              f"{ts[0]['timed_steps']} steps) against re-interpolating one stack's vertices "
+              "(one gather a step, `lod.FieldGather`); *prepare* is the one-off decimation "
+              "and cut.", "",
               "| method | triangles | prepare s | steps s | frames per second |",
               "|---|---|---|---|---|"]
         for r in ts:

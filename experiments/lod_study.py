@@ -73,14 +73,15 @@ def get_renderer(size):
         return None, f"no OpenGL context ({exc}): render columns left empty"
 
 
-def draw_times(renderer, stacks, view, tf, rounds):
-    """Images and the fastest and median draw of every stack, frames interleaved."""
+def draw_times(renderer, stacks, view, tf, rounds, timed):
+    """Images of every stack, and the fastest and median draw of the first ``timed``
+    ones (frames interleaved across them, so they see the same load)."""
     def frame(st):
         return slicer.render(st, view, tf, renderer=renderer, size=renderer.size)
     images = [frame(st).rgba for st in stacks]            # also the warm-up
     samples = [[] for _ in stacks]
     for _ in range(max(0, rounds)):
-        for i, st in enumerate(stacks):
+        for i, st in enumerate(stacks[:timed]):
             samples[i].append(frame(st).seconds["draw"])
     return images, [(min(s), statistics.median(s)) if s else (float("nan"),) * 2
                     for s in samples]
@@ -96,7 +97,7 @@ def _best(fn, repeat):
 
 
 # ------------------------------------------------------------------- runs
-def study_one(name, label, regions, note, ds, args, renderer, reference, outline):
+def study_one(name, label, regions, note, ds, args, renderer, reference, outline, fewer_counts):
     """Rows for one dataset and spacing (both outline modes), and the stack's summary."""
     import fast_simplification
 
@@ -162,18 +163,18 @@ def study_one(name, label, regions, note, ds, args, renderer, reference, outline
                 row["cut_ratio"] = lv.seconds / row["fs_replay_s"] if lv.prefix else \
                     float("nan")
             rows.append(row)
-    fewer = fewer_planes(name, label, mesh, view, stack.n_planes, args)
+    fewer = fewer_planes(name, label, mesh, view, fewer_counts)
     if renderer is not None:
         stacks = [lv.stack for lv in pinned] + [lv.stack for lv in free] + \
             [f["stack"] for f in fewer]
-        images, times = draw_times(renderer, stacks, view, tf, args.repeat)
+        images, times = draw_times(renderer, stacks, view, tf, args.repeat, len(pinned))
         for row, img, (dmin, dmed) in zip(rows + fewer, images, times):
             row["draw_ms"], row["draw_ms_median"] = 1e3 * dmin, 1e3 * dmed
             row["delta_e_mean_full"], row["delta_e_p95_full"] = image_error(images[0], img)
             if reference is not None:
                 row["delta_e_mean_ref"], row["delta_e_p95_ref"] = image_error(reference, img)
         full_draw = rows[0]["draw_ms"]
-        for row in rows + fewer:
+        for row in rows[:len(pinned)]:
             row["draw_speedup"] = full_draw / row["draw_ms"] if row["draw_ms"] > 0 else \
                 float("nan")
         k = len(pinned)
@@ -185,21 +186,31 @@ def study_one(name, label, regions, note, ds, args, renderer, reference, outline
     return rows, fewer, summary
 
 
-def fewer_planes(name, label, mesh, view, n_planes, args):
+def fewer_planes(name, label, mesh, view, counts):
     """The uniform alternative: full-resolution stacks of fewer planes."""
     out = []
-    k = n_planes // 2
-    while k >= args.min_planes:
+    for k in counts:
         st = slicer.slice_mesh(mesh, view, k)
         out.append({"dataset": name, "spacing": label, "n_planes": k, "outline": "fewer planes",
                     "n_triangles": st.n_triangles, "stack": st})
+    return out
+
+
+def halvings(counts, smallest):
+    """Plane counts of the uniform alternative: the largest count halved down to
+    ``smallest``, without the counts studied anyway."""
+    out, k = [], max(counts) // 2
+    while k >= smallest:
+        if k not in counts:
+            out.append(k)
         k //= 2
     return out
 
 
-def timeseries(ds, regions, steps, levels, renderer):
+def timeseries(ds, regions, steps, levels, renderer, reslice_steps=10):
     """Frames per second of a time series: re-slicing every step against
-    re-interpolating one stack (full or decimated) with one gather a step."""
+    re-interpolating one stack (full or decimated) with one gather a step
+    (re-slicing is timed over the first ``reslice_steps`` steps)."""
     import lod
     from lod.reuse import FieldGather
 
@@ -216,11 +227,13 @@ def timeseries(ds, regions, steps, levels, renderer):
         if renderer is not None else (lambda st: None)
     out = []
     t0 = time.perf_counter()
-    for t in ts:
+    for t in ts[:reslice_steps]:
         m = mesh.with_field("f", values(t))
         draw(slicer.slice_mesh(m, view, regions, field="f"))
+    dt = time.perf_counter() - t0
     out.append({"method": "re-slice every step", "n_triangles": None,
-                "seconds": time.perf_counter() - t0})
+                "seconds": dt * steps / min(steps, reslice_steps),
+                "timed_steps": min(steps, reslice_steps)})
     stack = slicer.slice_mesh(mesh, view, regions)
     prepared = [("re-interpolate the full stack", stack, 0.0)]
     ls = lod.build_levels(stack, levels)
@@ -237,6 +250,7 @@ def timeseries(ds, regions, steps, levels, renderer):
     for r in out:
         r["fps"] = steps / r["seconds"]
         r["steps"] = steps
+        r.setdefault("timed_steps", steps)
         r["regions"] = regions
     return out
 
@@ -373,14 +387,17 @@ def main(argv=None):
             notes.append(f"{name}: skipped ({exc})")
             print(f"lod_study: {notes[-1]}", file=sys.stderr)
             continue
-        for label, regions, note in spacings(ds.mesh, ds.view, args.relaxed, args.max_planes):
+        sp = spacings(ds.mesh, ds.view, args.relaxed, args.max_planes)
+        counts = [regions for _, regions, _ in sp]
+        for label, regions, note in sp:
             if note:
                 notes.append(f"{name}: {note}")
-            tasks.append((name, ds, label, regions, note))
+            tasks.append((name, ds, label, regions, note,
+                          halvings(counts, args.min_planes) if regions == max(counts) else []))
     rows, fewer, stacks, extra = [], [], [], {}
     references = {}
     bar = tqdm(tasks, desc="lod study", unit="run", file=sys.stderr)
-    for name, ds, label, regions, note in bar:
+    for name, ds, label, regions, note, fewer_counts in bar:
         bar.set_postfix_str(f"{name} {label}")
         if not args.no_reference and name not in references:
             ref = cached_reference(ds.mesh, ds.view, ds.tf, (args.size, args.size),
@@ -391,7 +408,7 @@ def main(argv=None):
                                                             else ""))
         outline = OutlineBound.for_image(args.outline, ds.view, (args.size, args.size))
         r, f, s = study_one(name, label, regions, note, ds, args, renderer,
-                            references.get(name), outline)
+                            references.get(name), outline, fewer_counts)
         rows += r
         fewer += f
         stacks.append(s)

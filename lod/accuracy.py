@@ -23,20 +23,74 @@ def _vertex_planes(stack):
     return np.repeat(np.arange(stack.n_planes), np.diff(stack.vertex_offsets))
 
 
-def interpolate_at(stack, points, point_planes):
+def interpolate_at(stack, points, point_planes, hint=None):
     """Scalar of ``stack`` at ``points`` (view x, y) of the given planes.
+
+    Parameters
+    ----------
+    stack : SliceStack
+    points : (n, 2) float
+    point_planes : (n,) int
+    hint : (n,) int, optional
+        A vertex of ``stack`` near each point (-1: none): the point is looked
+        for among that vertex's triangles first (a decimated stack's
+        ``meta["lod_cluster"]``: the vertex standing for each original one),
+        and only where none holds it in the grid of :func:`lod.locate.locate`.
 
     Returns
     -------
     values : (n,) float64
         NaN where a point is outside every triangle of its plane.
     """
-    tri, bary = locate(points, point_planes, stack.vertices[:, :2], stack.triangles,
-                       stack.triangle_planes())
+    n = len(points)
+    tri = np.full(n, -1, np.int64)
+    bary = np.full((n, 3), np.nan)
+    todo = np.arange(n)
+    if hint is not None and stack.n_triangles and n:
+        tri_h, bary_h = _locate_in_fans(stack, points, np.asarray(hint, np.int64))
+        found = tri_h >= 0
+        tri[found], bary[found] = tri_h[found], bary_h[found]
+        todo = np.flatnonzero(~found)
+    if len(todo):
+        t2, b2 = locate(points[todo], np.asarray(point_planes)[todo], stack.vertices[:, :2],
+                        stack.triangles, stack.triangle_planes())
+        tri[todo], bary[todo] = t2, b2
     s = stack.scalars[stack.triangles[np.maximum(tri, 0)]]
     val = np.einsum("ij,ij->i", np.nan_to_num(bary), s)
     val[tri < 0] = np.nan
     return val
+
+
+def _locate_in_fans(stack, points, hint):
+    """Like :func:`lod.locate.locate`, among the triangles of each point's hint vertex."""
+    from slicer.constants import LOD_LOCATE_TOL
+
+    from .collapse import incidence
+    from .locate import barycentric
+    n = len(points)
+    tri = np.full(n, -1, np.int64)
+    bary = np.full((n, 3), np.nan)
+    idx = np.flatnonzero(hint >= 0)
+    if len(idx) == 0:
+        return tri, bary
+    csr = incidence(stack.triangles, stack.n_vertices).tocsr()
+    lo = csr.indptr[hint[idx]].astype(np.int64)
+    cnt = csr.indptr[hint[idx] + 1].astype(np.int64) - lo
+    pid = np.repeat(idx, cnt)
+    cand = csr.indices[np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))]
+    V, T = stack.vertices[:, :2], stack.triangles
+    t3 = T[cand]
+    lam = barycentric(points[pid], V[t3[:, 0]], V[t3[:, 1]], V[t3[:, 2]])
+    with np.errstate(invalid="ignore"):
+        score = np.nanmin(lam, axis=1) if len(lam) else np.zeros(0)
+    score = np.where(np.isnan(score), -np.inf, score)
+    ok = score >= -LOD_LOCATE_TOL
+    pid, cand, lam, score = pid[ok], cand[ok], lam[ok], score[ok]
+    o = np.lexsort((-score, pid))
+    first = o[np.r_[True, pid[o][1:] != pid[o][:-1]]] if len(o) else o
+    tri[pid[first]] = cand[first]
+    bary[pid[first]] = lam[first]
+    return tri, bary
 
 
 def scalar_error(full, coarse, *, scalars=None):
@@ -67,7 +121,9 @@ def scalar_error(full, coarse, *, scalars=None):
     k = full.n_planes
     vp = _vertex_planes(full)
     ref = full.scalars if scalars is None else np.asarray(scalars, np.float64)
-    val = interpolate_at(coarse, full.vertices[:, :2], vp)
+    val = interpolate_at(coarse, full.vertices[:, :2], vp,
+                         hint=coarse.meta.get("lod_cluster") if
+                         len(coarse.meta.get("lod_cluster", ())) == full.n_vertices else None)
     err = np.abs(val - ref)
     located = ~np.isnan(err)
     e = np.where(located, err, 0.0)

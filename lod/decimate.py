@@ -184,7 +184,7 @@ class Decimation:
         c = Cut(self.context, active)
         if repair:
             c.repair()
-        return assemble(self.stack, c.triangles(), c.alive), c.active, c.rounds
+        return assemble(self.stack, c.triangles(), c.alive, c.rep[c.roots]), c.active, c.rounds
 
 
 def _fold_tol(stack):
@@ -197,7 +197,7 @@ def _vertex_planes(stack):
     return np.repeat(np.arange(stack.n_planes), np.diff(stack.vertex_offsets))
 
 
-def assemble(stack, triangles, keep, **meta):
+def assemble(stack, triangles, keep, rep=None, **meta):
     """A :class:`SliceStack` holding the vertices ``triangles`` use.
 
     Parameters
@@ -209,11 +209,15 @@ def assemble(stack, triangles, keep, **meta):
     keep : (t,) bool or (t',) int
         Which original triangles they replace (gives their planes), or the
         plane of each.
+    rep : (v,) int, optional
+        The original vertex standing for each original vertex (its cluster's).
 
     Returns
     -------
     SliceStack
-        ``meta["lod_source_vertices"]`` holds the original id of each vertex.
+        ``meta["lod_source_vertices"]`` holds the original id of each vertex,
+        ``meta["lod_cluster"]`` (with ``rep``) the new id of the vertex standing
+        for each original one (-1 if it has no triangle left).
     """
     k = stack.n_planes
     tri = np.asarray(triangles, np.int64).reshape(-1, 3)
@@ -237,6 +241,8 @@ def assemble(stack, triangles, keep, **meta):
     m = dict(stack.meta)
     m.update(meta)
     m["lod_source_vertices"] = src
+    if rep is not None:
+        m["lod_cluster"] = new[np.asarray(rep, np.int64)]
     return out.build(stack.plane_depths, stack.plane_spacing, stack.plane_ids, stack.stats,
                      stack.field, m)
 

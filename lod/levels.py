@@ -217,6 +217,8 @@ def mix_levels(levels: LevelSet, choice, *, seconds_from=None) -> Level:
     choice = np.asarray(choice, np.int64)
     tris, planes = [], []
     tplane_full = full.triangle_planes()
+    vplane = _vertex_planes(full)
+    rep = np.arange(full.n_vertices)
     for i in np.unique(choice):
         sel = choice == i
         if i < 0:
@@ -225,14 +227,19 @@ def mix_levels(levels: LevelSet, choice, *, seconds_from=None) -> Level:
             planes.append(tplane_full[m])
         else:
             st = levels.levels[int(i)].stack
+            src = st.meta["lod_source_vertices"]
             tp = st.triangle_planes()
             m = sel[tp]
-            tris.append(st.meta["lod_source_vertices"][st.triangles[m]])
+            tris.append(src[st.triangles[m]])
             planes.append(tp[m])
+            cl = st.meta.get("lod_cluster")
+            if cl is not None:
+                v = sel[vplane] & (cl >= 0)
+                rep[v] = src[cl[v]]
     tri = np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
     tp = np.concatenate(planes) if planes else np.zeros(0, np.int64)
     o = np.argsort(tp, kind="stable")
-    stack = assemble(full, tri[o], tp[o])
+    stack = assemble(full, tri[o], tp[o], rep)
     cplane = _vertex_planes(full)[dec.collapses[:, 0]] if dec.n_collapses else \
         np.zeros(0, np.int64)
     active = np.zeros(dec.n_collapses, bool)
@@ -308,7 +315,7 @@ def cut_level(dec: Decimation, reduction, *, n_triangles=None, max_tries=8) -> L
         if longer > prefix:
             cut.repair(cut.extend(longer))
             prefix = longer
-    stack = assemble(dec.stack, cut.triangles(), cut.alive)
+    stack = assemble(dec.stack, cut.triangles(), cut.alive, cut.rep[cut.roots])
     if stack.n_triangles <= target:
         stop = "reached"
     elif prefix >= c:

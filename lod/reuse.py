@@ -243,6 +243,7 @@ def sub_stack(stack, k0, k1) -> SliceStack:
     if k1 > k0:
         b.add(stack.planes(k0, k1))
     meta = dict(stack.meta)
+    meta.pop("lod_cluster", None)                 # ids of the whole stack's vertices
     src = meta.get("lod_source_vertices")
     if src is not None:
         meta["lod_source_vertices"] = src[stack.vertex_offsets[k0]:stack.vertex_offsets[k1]]
