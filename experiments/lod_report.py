@@ -207,7 +207,7 @@ def markdown(rows, fewer, stacks, extra, notes, command, figures, machine, args)
               + ", ".join(f"{s['for_error_ms']:.0f}" for s in stacks) + " ms.", ""]
     L += ["| dataset | planes | outline | reduction asked | triangles | achieved | stop | "
           "outline err px | cut s | draw ms | speed-up | ΔE mean / p95 vs full | ΔE vs exact "
-          "| proxy ΔE p95 | scalar RMS / max (of range) | volume change |",
+          "| proxy ΔE mean | scalar RMS / max (of range) | volume change |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         L.append(
@@ -216,7 +216,7 @@ def markdown(rows, fewer, stacks, extra, notes, command, figures, machine, args)
             f"{r['outline_error_px']:.2f} | {r['cut_s']:.2f} | {_f(r.get('draw_ms'), '.1f')} | "
             f"{_f(r.get('draw_speedup'), '.2f')} | {_f(r.get('delta_e_mean_full'), '.2f')} / "
             f"{_f(r.get('delta_e_p95_full'), '.2f')} | {_f(r.get('delta_e_mean_ref'), '.2f')} "
-            f"| {r['colour_p95']:.2f} | {r['rms_error_rel']:.4f} / {r['max_error_rel']:.3f} | "
+            f"| {r['colour_mean']:.2f} | {r['rms_error_rel']:.4f} / {r['max_error_rel']:.3f} | "
             f"{r['volume_change']:+.1e} |")
     L.append("")
     eq = equal_triangles(rows, fewer)

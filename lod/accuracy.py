@@ -155,15 +155,16 @@ def scalar_error(full, coarse, *, scalars=None):
     }
 
 
-def colour_error(full, coarse, tf, *, values=None, opacity_model="exponential"):
+def colour_error(full, coarse, tf, *, values=None, opacity_model="exponential", depth=None):
     """Colour error of every original vertex through ``tf``: a ΔE proxy without rendering.
 
-    At each original vertex, the colour its slab adds over black (the
-    transfer function's colour times the slab's opacity for its plane's
-    spacing) at the original scalar and at the decimated one, compared by
-    CIEDE2000. A rendered pixel composites many slabs, each attenuated by
-    those in front, so the image's ΔE is usually smaller; the LoD study
-    measures how the two relate.
+    At each original vertex, the colour over black of a slab as deep as the
+    whole stack (``depth``, default the stack's depth range plus one spacing:
+    as if a ray saw this vertex's scalar all along) at the original scalar and
+    at the decimated one, compared by CIEDE2000. It does not depend on the
+    plane count; a rendered pixel mixes vertices along its ray, each
+    attenuated by those in front. The LoD study measures how it relates to
+    the image's ΔE (within a factor of about 2 of the image's mean).
 
     Parameters
     ----------
@@ -172,6 +173,8 @@ def colour_error(full, coarse, tf, *, values=None, opacity_model="exponential"):
         With its range set.
     values : (v,) float, optional
         The decimated scalar at ``full``'s vertices (``scalar_error(...)["values"]``).
+    depth : float, optional
+        Slab depth (world units).
 
     Returns
     -------
@@ -190,7 +193,10 @@ def colour_error(full, coarse, tf, *, values=None, opacity_model="exponential"):
         values = scalar_error(full, coarse)["values"]
     vp = _vertex_planes(full)
     val = np.where(np.isnan(values), full.scalars, values)
-    ds = full.plane_spacing[vp]
+    if depth is None:
+        depth = float(np.ptp(full.plane_depths) + full.plane_spacing.mean()) \
+            if full.n_planes else 1.0
+    ds = float(depth)
 
     def slab(s):
         rgb, op = tf.sample(s)

@@ -168,8 +168,8 @@ class LevelSet:
             The bound: scalar units (``max``, ``rms``), or CIEDE2000 (``delta_e``).
         measure : {"max", "rms", "delta_e"}
             Per plane: the largest or RMS scalar error at the original
-            vertices, or the 95th percentile of the colour error through
-            ``tf`` (:func:`lod.accuracy.colour_error`, a proxy of the image's
+            vertices, or the mean colour error through ``tf``
+            (:func:`lod.accuracy.colour_error`, a proxy of the image's mean
             ΔE that needs no rendering).
         tf : TransferFunction
             For ``delta_e``.
@@ -198,7 +198,7 @@ class LevelSet:
         for i in order:
             i = int(i)
             if measure == "delta_e":
-                e = self.colour_errors(i, tf)["plane_p95"]
+                e = self.colour_errors(i, tf)["plane_mean"]
             else:
                 e = self.errors(i)["plane_max_error" if measure == "max" else "plane_rms_error"]
             choice = np.where(e <= bound, i, choice)

@@ -509,13 +509,13 @@ def test_for_error_in_delta_e_and_mixed_levels(annulus, annulus_levels):
     tf = default_transfer(mesh)
     e2 = annulus_levels.colour_errors(2, tf)
     assert e2["p95"] > 0 and np.all(e2["plane_p95"] <= e2["plane_max"])
-    bound = float(np.median(e2["plane_p95"]))
+    bound = float(np.median(e2["plane_mean"]))
     lv = lod.for_error(annulus_levels, bound, tf=tf)
     assert lv.stop == "mixed" and np.isnan(lv.reduction)
     assert_valid_slices(lv.stack)
     assert_outline_kept(full, lv.stack)
     got = lod.accuracy.colour_error(full, lv.stack, tf)
-    assert np.all(got["plane_p95"] <= bound + 1e-9)
+    assert np.all(got["plane_mean"] <= bound + 1e-9)
     # plane by plane it is one of the stored levels
     for i in range(full.n_planes):
         counts = [lvl.stack.plane(i).n_triangles for lvl in annulus_levels]
