@@ -183,8 +183,10 @@ def markdown(rows, fewer, stacks, extra, notes, command, figures, machine, args)
               "stack: *run* is `lod.simplify_stack` (everything the records need) against one "
               "`fast_simplification.simplify(..., return_collapses=True)` with the same "
               "target; *cut* is a level from the records (prefix, fold-over repair, a "
-              "`SliceStack`) against `replay_simplification` of the same prefix. Reach: the "
-              "largest reduction the records get to with the outline pinned / simplified.", "",
+              "`SliceStack`) against `replay_simplification` of the same prefix. Ratios of "
+              "this process's CPU time (what the shared machine's load disturbs least), "
+              "wall-time ratios in brackets. Reach: the largest reduction the records get "
+              "to with the outline pinned / simplified.", "",
               "| dataset | planes | triangles | fs run s | lod run s | ratio | cut / replay "
               "ratio at " + ", ".join(f"{x:g}" for x in levels) + " | reach pinned / outline "
               "| outline run s (passes) |", "|---|---|---|---|---|---|---|---|---|"]
@@ -192,11 +194,13 @@ def markdown(rows, fewer, stacks, extra, notes, command, figures, machine, args)
             cut = [r for r in rows if r["dataset"] == s["dataset"] and
                    r["spacing"] == s["spacing"] and r["outline"] == "pinned" and
                    r["reduction"] > 0]
-            ratios = " / ".join(_f(r.get("cut_ratio"), ".2f") for r in cut)
+            ratios = " / ".join(f"{_f(r.get('cut_cpu_ratio'), '.2f')} "
+                                f"({_f(r.get('cut_ratio'), '.2f')})" for r in cut)
             L.append(f"| {s['dataset']} | {s['spacing']} | {s['n_triangles']:,} | "
-                     f"{s['fs_run_s']:.2f} | {s['lod_run_s']:.2f} | {s['run_ratio']:.2f} | "
+                     f"{s['fs_run_cpu_s']:.2f} | {s['lod_run_cpu_s']:.2f} | "
+                     f"{s['run_cpu_ratio']:.2f} ({s['run_ratio']:.2f}) | "
                      f"{ratios} | {s['records_reach']:.3f} ({s['records_stop']}) / "
-                     f"{s['outline_records_reach']:.3f} | {s['outline_run_s']:.2f} "
+                     f"{s['outline_records_reach']:.3f} | {s['outline_run_cpu_s']:.2f} "
                      f"({s['outline_passes']}) |")
         L.append("")
         L += ["Answered from the records: a budget (`for_budget`, a cut) in "

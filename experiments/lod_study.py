@@ -88,12 +88,16 @@ def draw_times(renderer, stacks, view, tf, rounds, timed):
 
 
 def _best(fn, repeat):
-    best, out = float("inf"), None
+    """(wall seconds, CPU seconds of this process, result): the fastest of ``repeat``
+    runs. CPU time is what the other helpers' load on a shared machine disturbs
+    least (fast-simplification and NumPy here run on one core)."""
+    wall = cpu = float("inf")
+    out = None
     for _ in range(max(1, repeat)):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+        wall, cpu = min(wall, time.perf_counter() - t), min(cpu, time.process_time() - c)
+    return wall, cpu, out
 
 
 # ------------------------------------------------------------------- runs
@@ -113,19 +117,22 @@ def study_one(name, label, regions, note, ds, args, renderer, reference, outline
     repeat = args.timing_repeat if t <= 250_000 else 1
     top = min(1.0 - (1.0 - max(levels)) * (1.0 - LOD_RECORD_MARGIN), 0.995)
     # the run, and fast-simplification alone on the same lifted input and target
-    run_s, dec = _best(lambda: lod.simplify_stack(stack, top), repeat)
+    run_s, run_cpu, dec = _best(lambda: lod.simplify_stack(stack, top), repeat)
     tri32 = stack.triangles.astype(np.int32)
     keep = int(np.ceil((1.0 - top) * t - 1e-9))
-    fs_s, _ = _best(lambda: fast_simplification.simplify(
+    fs_s, fs_cpu, _ = _best(lambda: fast_simplification.simplify(
         dec.lifted, tri32, target_count=keep, agg=dec.aggressiveness, preserve_border=True,
         return_collapses=True), repeat)
-    pinned = LevelSet(dec, tuple(cut_level(dec, r) for r in levels))
-    run_o, dec_o = _best(lambda: lod.simplify_stack(stack, top, outline=outline), 1)
+    cuts = [_best(lambda: cut_level(dec, r), repeat) for r in levels]
+    pinned = LevelSet(dec, tuple(c[2] for c in cuts))
+    run_o, run_o_cpu, dec_o = _best(lambda: lod.simplify_stack(stack, top, outline=outline), 1)
     free = LevelSet(dec_o, tuple(cut_level(dec_o, r) for r in levels))
     summary = {"dataset": name, "spacing": label, "n_planes": stack.n_planes, "n_triangles": t,
                "slice_s": slice_s, "fs_run_s": fs_s, "lod_run_s": run_s,
                "run_ratio": run_s / fs_s, "lod_fs_s": dec.fs_seconds,
-               "outline_run_s": run_o, "outline_fs_s": dec_o.fs_seconds,
+               "fs_run_cpu_s": fs_cpu, "lod_run_cpu_s": run_cpu, "run_cpu_ratio": run_cpu / fs_cpu,
+               "outline_run_s": run_o, "outline_run_cpu_s": run_o_cpu,
+               "outline_fs_s": dec_o.fs_seconds,
                "outline_passes": len(dec_o.passes), "records_stop": dec.stop["reason"],
                "outline_records_stop": dec_o.stop["reason"],
                "records_reach": 1 - dec.stop["triangles"] / max(t, 1),
@@ -157,11 +164,13 @@ def study_one(name, label, regions, note, ds, args, renderer, reference, outline
                    "volume_change": (lv.stack.volume_estimate - volume) / volume,
                    "colour_p95": ce["p95"], "colour_mean": ce["mean"]}
             if mode == "pinned":
-                row["fs_replay_s"] = _best(lambda: fast_simplification.replay_simplification(
-                    dec.lifted, tri32, dec.collapses[:lv.prefix]), repeat)[0] \
-                    if lv.prefix else 0.0
-                row["cut_ratio"] = lv.seconds / row["fs_replay_s"] if lv.prefix else \
-                    float("nan")
+                w, c, _ = _best(lambda: fast_simplification.replay_simplification(
+                    dec.lifted, tri32, dec.collapses[:lv.prefix]), repeat) if lv.prefix else \
+                    (0.0, 0.0, None)
+                row.update(fs_replay_s=w, fs_replay_cpu_s=c, cut_wall_s=cuts[i][0],
+                           cut_cpu_s=cuts[i][1])
+                row["cut_ratio"] = cuts[i][0] / w if lv.prefix else float("nan")
+                row["cut_cpu_ratio"] = cuts[i][1] / c if lv.prefix else float("nan")
             rows.append(row)
     fewer = fewer_planes(name, label, mesh, view, fewer_counts)
     if renderer is not None:

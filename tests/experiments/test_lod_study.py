@@ -35,7 +35,8 @@ def test_levels_errors_and_renders(quick):
         assert all(b["rms_error_rel"] > a["rms_error_rel"] for a, b in zip(g, g[1:]))
         assert all(b["colour_p95"] >= a["colour_p95"] for a, b in zip(g, g[1:]))
         # side by side with fast-simplification's own replay of the same records
-        assert all(r["fs_replay_s"] > 0 and r["cut_ratio"] > 0 for r in g[1:])
+        assert all(r["fs_replay_s"] > 0 and r["cut_ratio"] > 0 and r["cut_cpu_ratio"] > 0
+                   for r in g[1:])
         # rendered (one GL renderer): image errors against level 0
         assert g[0]["delta_e_mean_full"] == 0.0 and g[0]["draw_speedup"] == 1.0
         assert 0.0 < g[1]["delta_e_mean_full"] < g[2]["delta_e_mean_full"] < 1.0
@@ -55,6 +56,7 @@ def test_run_and_replay_against_fast_simplification(quick):
     for s in data["stacks"]:
         assert s["fs_run_s"] > 0 and s["lod_run_s"] >= s["lod_fs_s"] > 0
         assert s["run_ratio"] == pytest.approx(s["lod_run_s"] / s["fs_run_s"])
+        assert s["run_cpu_ratio"] == pytest.approx(s["lod_run_cpu_s"] / s["fs_run_cpu_s"])
         assert s["budget_ms"] > 0 and s["for_error_ms"] > 0
         assert 0 < s["records_reach"] <= s["outline_records_reach"] + 1e-12
 
