@@ -284,7 +284,8 @@ def _orient(a, b, c):
 def segment_crossings(xy, edges, groups, test):
     """Which of the ``test`` segments cross (or touch) another segment of their group.
 
-    Segments sharing an end vertex are not compared.
+    Segments sharing an end vertex are not compared; orientations within
+    round-off of zero count as collinear (then only overlap counts).
 
     Parameters
     ----------
@@ -309,6 +310,7 @@ def segment_crossings(xy, edges, groups, test):
     length = np.hypot(*(b - a).T)
     span = float(max(np.ptp(np.concatenate([lo, hi]), axis=0).max(), 1e-300))
     h = max(float(np.median(length[test])), span / 2048.0, 1e-300)
+    tol = 64 * np.finfo(np.float64).eps * span * span
     origin = lo.min(axis=0)
     i0 = np.floor((lo - origin) / h).astype(np.int64)
     i1 = np.floor((hi - origin) / h).astype(np.int64)
@@ -335,10 +337,10 @@ def segment_crossings(xy, edges, groups, test):
         share = (E[i, 0] == E[j, 0]) | (E[i, 0] == E[j, 1]) | (E[i, 1] == E[j, 0]) | \
             (E[i, 1] == E[j, 1])
         i, j = i[~share], j[~share]
-        d1 = _orient(a[i], b[i], a[j])
-        d2 = _orient(a[i], b[i], b[j])
-        d3 = _orient(a[j], b[j], a[i])
-        d4 = _orient(a[j], b[j], b[i])
+        # orientations within round-off of zero are zero (collinear outline runs)
+        d1, d2, d3, d4 = (np.where(np.abs(d) <= tol, 0.0, d) for d in (
+            _orient(a[i], b[i], a[j]), _orient(a[i], b[i], b[j]),
+            _orient(a[j], b[j], a[i]), _orient(a[j], b[j], b[i])))
         proper = (d1 * d2 < 0) & (d3 * d4 < 0)
         # touching: an end on the other segment (collinear and inside its box)
         box = (np.maximum(lo[i], lo[j]) <= np.minimum(hi[i], hi[j])).all(axis=1)

@@ -535,3 +535,26 @@ def test_a_level_says_why_it_stopped():
     assert lv.n_triangles > lv.target
     ok = lod.build_levels(stack, (0.3,), min_triangles=0)[0]
     assert ok.reached and ok.stop == "reached"
+
+
+def test_cli_lod_outline_bound_and_reasons(capsys):
+    import json
+
+    from slicer.cli import main
+    rc = main(["lod", "spx", "--regions", "4", "--levels", "0.5,0.95", "--json"])
+    out = capsys.readouterr()
+    if rc != 0:
+        pytest.skip(f"spx not available: {out.err.strip()}")
+    pinned = json.loads(out.out)
+    assert pinned["outline"] is None and pinned["records_stop"]["reason"] in ("outline",
+                                                                             "refused")
+    assert pinned["levels"][-1]["stop"] != "reached" and pinned["levels"][-1]["why"]
+    assert pinned["levels"][-1]["outline_error"] == 0.0
+    assert main(["lod", "spx", "--regions", "4", "--levels", "0.5,0.95", "--outline", "1",
+                 "--outline-unit", "pixel", "--size", "256", "--json"]) == 0
+    free = json.loads(capsys.readouterr().out)
+    assert free["outline"]["unit"] == "pixel" and free["outline"]["pixel_size"] > 0
+    lv = free["levels"][-1]
+    assert lv["n_triangles"] < pinned["levels"][-1]["n_triangles"]
+    assert 0 < lv["outline_error"] <= free["outline"]["pixel_size"] * (1 + 1e-12)
+    assert lv["volume_change"] < 0 and abs(lv["volume_change"]) < 0.01

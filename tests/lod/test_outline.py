@@ -52,11 +52,19 @@ def assert_outline_within(full, coarse, eps, rtol=1e-9):
     return worst
 
 
-def assert_simple_outline(stack):
-    b = EdgeCensus(stack.triangles, stack.n_vertices).boundary
-    vp = np.repeat(np.arange(stack.n_planes), np.diff(stack.vertex_offsets))
-    assert len(segment_crossings(stack.vertices[:, :2], b, vp[b[:, 0]],
-                                 np.ones(len(b), bool))) == 0, "outline crosses itself"
+def assert_simple_outline(full, coarse):
+    """No outline edge the decimation made crosses or touches the outline (the
+    original may touch itself where a plane grazes the mesh's surface)."""
+    b = EdgeCensus(coarse.triangles, coarse.n_vertices).boundary
+    src = coarse.meta["lod_source_vertices"]
+    orig = EdgeCensus(full.triangles, full.n_vertices).boundary
+    n = full.n_vertices
+    keys = np.sort(orig[:, 0] * n + orig[:, 1])
+    mine = src[b[:, 0]] * n + src[b[:, 1]]
+    new = ~np.isin(mine, keys)
+    vp = np.repeat(np.arange(coarse.n_planes), np.diff(coarse.vertex_offsets))
+    assert len(segment_crossings(coarse.vertices[:, :2], b, vp[b[:, 0]], new)) == 0, \
+        "a new outline edge crosses the outline"
 
 
 # ------------------------------------------------------------ measurement
@@ -151,7 +159,7 @@ def test_simplified_outline_within_its_bound_at_every_level(disc, bound):
         assert worst <= 1.0
         assert_valid_slices(lv.stack)
         assert_original_vertices(stack, lv.stack)
-        assert_simple_outline(lv.stack)
+        assert_simple_outline(stack, lv.stack)
     # budgets cut from the same records keep the bound too
     for budget in (stack.n_triangles // 3, stack.n_triangles // 12):
         assert_outline_within(stack, levels.for_budget(budget).stack, eps)
@@ -209,4 +217,4 @@ def test_outline_bound_holds_on_random_views(seed, bound, n, squash):
     for lv in levels:
         assert_outline_within(stack, lv.stack, bound * stack.plane_spacing)
         assert_valid_slices(lv.stack)
-        assert_simple_outline(lv.stack)
+        assert_simple_outline(stack, lv.stack)
