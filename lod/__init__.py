@@ -13,9 +13,10 @@ Modules, one per feature: :mod:`lod.lift` (the height field),
 records, representatives), :mod:`lod.repair` (cutting a level: fold-over
 repair), :mod:`lod.outline` (outline simplification, Hausdorff distance),
 :mod:`lod.decimate` (the run), :mod:`lod.levels` (levels, budgets, error
-bounds, :func:`apply_lod`), :mod:`lod.reuse` (reuse across frames: the front
-door's cache, time series, the scheduler's arithmetic), :mod:`lod.locate`
-(point location) and :mod:`lod.accuracy` (errors per level).
+bounds, :func:`apply_lod`), :mod:`lod.spec` (naming a level), :mod:`lod.reuse`
+(reuse across frames: the front door's cache, time series, the scheduler's
+arithmetic), :mod:`lod.locate` (point location) and :mod:`lod.accuracy`
+(errors per level).
 Method and measurements: ``docs/lod.md``.
 
 >>> import slicer, lod
@@ -26,16 +27,17 @@ Method and measurements: ``docs/lod.md``.
 
 from slicer.errors import LodError
 
-from . import accuracy
+from . import accuracy  # noqa: F401 (lod.accuracy.colour_error, ...)
 from .accuracy import colour_error, scalar_error
 from .decimate import Decimation, simplify_stack
 from .levels import (Level, LevelSet, apply_lod, build_levels, cut_level, decimate,
                      decimate_slice, for_budget, for_error, resolve_level)
 from .lift import lift
 from .outline import OutlineBound
-from .reuse import FieldGather, LevelSpec, animate, pays_off, reinterpolate
+from .reuse import FieldGather, pays_off, reinterpolate
+from .spec import LevelSpec
 
 __all__ = ["Decimation", "FieldGather", "Level", "LevelSet", "LevelSpec", "LodError",
-           "OutlineBound", "animate", "apply_lod", "build_levels", "colour_error", "cut_level",
+           "OutlineBound", "apply_lod", "build_levels", "colour_error", "cut_level",
            "decimate", "decimate_slice", "for_budget", "for_error", "lift", "pays_off",
            "reinterpolate", "resolve_level", "scalar_error", "simplify_stack"]

@@ -15,12 +15,13 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from slicer.constants import LOD_LEVELS, LOD_NAMED_LEVELS, LOD_RECORD_MARGIN
+from slicer.constants import LOD_LEVELS, LOD_RECORD_MARGIN
 from slicer.errors import LodError
 from slicer.stack import SliceMesh, SliceStack, SliceStats
 
 from .decimate import STOP_REASONS, Decimation, assemble, check_reduction, simplify_stack
 from .repair import Cut
+from .spec import LevelSpec, resolve_level
 
 #: Why a level has more triangles than it asked for (besides the run's STOP_REASONS).
 LEVEL_STOPS = {
@@ -265,24 +266,6 @@ def _outline_error(dec, active):
     return float(dec.deviation[on].max()) if on.any() else 0.0
 
 
-def resolve_level(level) -> float:
-    """A reduction from a float or a level name (``LOD_NAMED_LEVELS``)."""
-    if isinstance(level, str):
-        key = level.strip().lower()
-        if key in LOD_NAMED_LEVELS:
-            return float(LOD_NAMED_LEVELS[key])
-        try:
-            value = float(key)
-        except ValueError:
-            names = ", ".join(LOD_NAMED_LEVELS)
-            raise LodError(f"unknown LoD level {level!r}; give a reduction in [0, 1) or one "
-                           f"of {names}") from None
-        return check_reduction(value)
-    if isinstance(level, bool):
-        raise LodError(f"LoD level must be a reduction or a name, got {level!r}")
-    return check_reduction(level)
-
-
 def cut_level(dec: Decimation, reduction, *, n_triangles=None, max_tries=8) -> Level:
     """Cut one level from the records: a prefix, then fold-over repair.
 
@@ -408,7 +391,8 @@ def apply_lod(stack, level, **kwargs) -> SliceStack:
     Parameters
     ----------
     stack : SliceStack
-    level : float or str
+    level : float, str, dict or lod.LevelSpec
+        A reduction or a name, or ``{"level": ..., "outline": bound}``.
     **kwargs
         Passed to :func:`build_levels` (``weight``, ``aggressiveness``,
         ``min_triangles``, ``outline``).
@@ -417,6 +401,9 @@ def apply_lod(stack, level, **kwargs) -> SliceStack:
     -------
     SliceStack
     """
+    if isinstance(level, (dict, LevelSpec)):
+        spec = LevelSpec.of(level)
+        level, kwargs = spec.level, dict(kwargs, outline=spec.outline)
     r = resolve_level(level)
     if not isinstance(stack, SliceStack):
         raise LodError(f"expected a SliceStack, got {type(stack).__name__}")

@@ -3,14 +3,16 @@
 A decimated stack keeps every vertex's mesh edge and weight, so it serves any
 frame with the same view and planes: a transfer-function edit, a clip range
 (its planes are a subset), another field or time step (re-interpolated with
-one gather, :class:`FieldGather`). This module holds what the front door,
-``slicer animate`` and the viewer call:
+one gather, :class:`FieldGather`). This module holds what the front door
+and the viewer call:
 
 * :func:`level_for_render` - the level :func:`slicer.render` draws, from a
   small bounded cache (:class:`LevelCache`) keyed by mesh identity, view,
   regions, field, slicing method and outline bound, so repeated renders with
   another transfer function or clip range neither re-slice nor re-decimate;
-* :func:`animate` - frames of a time series on one decimated stack;
+* :class:`FieldGather`, :func:`reinterpolate` - a level for another field or
+  time step (``slicer.series.StepRenderer(..., lod=...)`` decimates once and
+  re-interpolates the same way);
 * :func:`pays_off` / :func:`break_even_frames` - whether a decimation's
   measured cost is repaid by the frames that will reuse it.
 
@@ -23,7 +25,6 @@ import threading
 import time
 import weakref
 from collections import OrderedDict
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,47 +32,14 @@ from slicer.constants import LOD_CACHE_BYTES, LOD_CACHE_ENTRIES
 from slicer.errors import LodError
 from slicer.stack import SliceStack, StackBuilder
 
-from .levels import LevelSet, build_levels, cut_level, resolve_level
-from .outline import resolve_outline
-
-
-# ------------------------------------------------------------- requests
-@dataclass(frozen=True)
-class LevelSpec:
-    """A level as the front door takes it: ``slicer.render(..., lod=LevelSpec(0.95, 0.5))``.
-
-    Attributes
-    ----------
-    level : float or str
-        A reduction in [0, 1) or a level name.
-    outline : None, float, tuple or OutlineBound
-        The outline's Hausdorff bound (None: pinned; a number: a fraction of
-        the plane spacing).
-    """
-
-    level: object = "medium"
-    outline: object = None
-
-    @classmethod
-    def of(cls, lod):
-        """A spec from a level, a ``{"level": ..., "outline": ...}`` dict or a spec."""
-        if isinstance(lod, LevelSpec):
-            spec = lod
-        elif isinstance(lod, dict):
-            unknown = set(lod) - {"level", "outline"}
-            if unknown:
-                raise LodError(f"unknown LoD keys {sorted(unknown)}; use level, outline")
-            spec = cls(lod.get("level", "medium"), lod.get("outline"))
-        else:
-            spec = cls(lod)
-        return cls(resolve_level(spec.level), resolve_outline(spec.outline))
+from .levels import LevelSet, build_levels, cut_level
+from .spec import LevelSpec
 
 
 def apply_spec(stack, lod) -> SliceStack:
     """``stack`` at the level ``lod`` (:class:`LevelSpec`, a level, or a dict)."""
     from .levels import apply_lod
-    spec = LevelSpec.of(lod)
-    return apply_lod(stack, spec.level, outline=spec.outline)
+    return apply_lod(stack, lod)
 
 
 # -------------------------------------------------------------- caching
@@ -301,67 +269,6 @@ def reinterpolate(levels: LevelSet, mesh, values, field=None) -> list:
     name = values if field is None and isinstance(values, str) else field
     return [lv.stack.with_scalars(full[lv.stack.meta["lod_source_vertices"]], name)
             for lv in levels]
-
-
-def animate(mesh, view, tf, steps, *, regions=32, level="medium", outline=None,
-            renderer="gl", size=(512, 512), field=None, **draw_kw):
-    """Frames of a time series drawn from one decimated stack (``slicer animate``).
-
-    The mesh is sliced and decimated once; each step re-interpolates the
-    decimated stack's vertices (:class:`FieldGather`) and draws it.
-
-    Parameters
-    ----------
-    mesh : TetMesh
-    view, tf : View, TransferFunction
-        ``tf`` with its range set (the series' range, so frames compare).
-    steps : iterable of (n,) float or str
-        Point values (or field names) of each time step.
-    regions : int or ZRegions
-    level, outline
-        As :class:`LevelSpec` (level 0: no decimation).
-    renderer : "gl", "software" or slicer.render.gl.Renderer
-    size : (int, int)
-    **draw_kw
-        ``background``, ``opacity_model`` (and ``corrected_lut`` for GL).
-
-    Yields
-    ------
-    RenderResult
-        ``seconds["reinterpolate"]`` is the step's re-interpolation;
-        ``meta["lod"]`` says what slicing and decimating cost (once),
-        ``meta["stack"]`` is the stack drawn.
-    """
-    from slicer.spacing import make_regions
-    from slicer.zregion import ZRegions
-
-    if not isinstance(regions, ZRegions):
-        regions = make_regions(mesh, view, regions=regions)
-    draw = _drawer(renderer, size, draw_kw)
-    stack, info = level_for_render(mesh, view, regions, LevelSpec(level, outline), field=field,
-                                   cache=None)
-    gather = FieldGather(stack, mesh)
-    for values in steps:
-        t0 = time.perf_counter()
-        st = gather.stack_for(values)
-        dt = time.perf_counter() - t0
-        res = draw(st, view, tf)
-        res = res.with_slicing(0.0, stack=st, lod=info)
-        res.seconds["reinterpolate"] = dt
-        yield res
-
-
-def _drawer(renderer, size, kw):
-    """A function ``(stack, view, tf) -> RenderResult`` for ``renderer``."""
-    if renderer == "software":
-        from slicer.render.software import composite_stack
-        return lambda st, view, tf: composite_stack(st, view, tf, tuple(size), **kw)
-    if isinstance(renderer, str):
-        if renderer != "gl":
-            raise LodError(f"renderer must be 'gl', 'software' or a Renderer, got {renderer!r}")
-        from slicer.render.gl import shared_renderer
-        renderer = shared_renderer(tuple(size))
-    return lambda st, view, tf: renderer.render_stack(st, view, tf, **kw)
 
 
 def _full(mesh, view, regions, field, **kw):

@@ -1,5 +1,5 @@
 """Reusing a level: re-interpolation for other fields and time steps, the front door's
-cache, animate, and the scheduler's arithmetic."""
+cache, levels named with an outline bound, and the scheduler's arithmetic."""
 
 import gc
 
@@ -8,7 +8,7 @@ import pytest
 
 import lod
 import slicer
-from lod.reuse import (FieldGather, LevelCache, LevelSpec, animate, break_even_frames,
+from lod.reuse import (FieldGather, LevelCache, LevelSpec, break_even_frames,
                        level_for_render, pays_off, reinterpolate, sub_stack)
 from slicer import View, slice_mesh
 from slicer.mesh import TetMesh
@@ -178,21 +178,14 @@ def test_level_spec():
         LevelSpec.of("coarse")
 
 
-# --------------------------------------------------------------- animate
-def test_animate_reinterpolates_one_decimated_stack(case):
+# -------------------------------------------------------- apply a spec
+def test_apply_lod_takes_a_spec(case):
     mesh, view, stack, _ = case
-    tf = slicer.transfer.default_transfer(mesh).with_range(-2.0, 6.0)
-    steps = [linear_t(mesh.points, t) for t in (0.0, 1.0, 2.0)]
-    frames = list(animate(mesh, view, tf, steps, regions=6, level=0.75, renderer="software",
-                          size=(32, 32)))
-    assert len(frames) == 3
-    first = frames[0].meta["stack"]
-    for res, values in zip(frames, steps):
-        st = res.meta["stack"]
-        np.testing.assert_array_equal(st.triangles, first.triangles)
-        np.testing.assert_array_equal(st.scalars, first.interpolate(mesh, values))
-        assert res.seconds["reinterpolate"] >= 0 and res.meta["lod"]["level"] == 0.75
-    assert not np.array_equal(frames[0].rgba, frames[2].rgba)
+    a = lod.apply_lod(stack, {"level": 0.9, "outline": 1.0})
+    b = lod.apply_lod(stack, LevelSpec(0.9, 1.0))
+    c = lod.apply_lod(stack, 0.9, outline=1.0)
+    np.testing.assert_array_equal(a.triangles, c.triangles)
+    np.testing.assert_array_equal(b.triangles, c.triangles)
 
 
 # ------------------------------------------------------------ scheduling
