@@ -334,8 +334,9 @@ def simplify_stack(stack, reduction=0.95, *, weight=LOD_WEIGHT, aggressiveness=L
     forced = None
     if bound is not None:
         forced = on_outline
+        b_all = census.boundary                   # every plane's: the original outline
         cache.update(on_outline=on_outline,
-                     outline_keys=np.sort(outline_edges[:, 0] * np.int64(n) + outline_edges[:, 1]))
+                     outline_keys=np.sort(b_all[:, 0] * np.int64(n) + b_all[:, 1]))
 
     n_keep_target = int(np.ceil((1.0 - reduction) * t - 1e-9))
     target = n_keep_target - (t - int(sel.sum()))

@@ -213,6 +213,8 @@ class Cut:
         drop[cand] = True
         drop[placed] = False
         drop[tried] = False
+        if len(placed) == 0 and not drop.any():
+            drop[tried] = True              # nothing moved: undo rather than stall
         cand = np.flatnonzero(drop)
         if len(cand) == 0:
             return touched
@@ -342,6 +344,15 @@ class Cut:
                 return self
             self.bad[extra] = True
             bad = extra
+            if not self.undo_possible(bad):         # nothing left to undo there: stop
+                self.unfixable += len(bad)
+                self.bad[bad] = False
+                return self
+
+    def undo_possible(self, triangles):
+        """Whether any corner of these triangles is a cluster with a collapse to undo."""
+        corners = self.mapped[triangles].ravel()
+        return bool((self.size[corners] > 1).any())
 
     # ------------------------------------------------------------------ checks
     def problems(self):
@@ -351,9 +362,7 @@ class Cut:
         ctx = self.ctx
         idx = np.flatnonzero(self.alive)
         census = EdgeCensus(self.mapped[idx], ctx.n)
-        # only changed triangles can be repaired (and only they can be the problem)
         bad = census.bad_triangles
-        bad = bad[(self.size[self.mapped[idx[bad]]] > 1).any(axis=1)]
         if ctx.outline is not None and len(census.boundary):
             from .outline import new_edge_crossings
             b = census.boundary                            # (e, 2) root labels
@@ -361,4 +370,6 @@ class Cut:
                                           ctx.outline, ctx.groups[b[:, 0]])
             if len(crossing):
                 bad = np.union1d(bad, census.triangles_of(b[crossing]))
+        # only changed triangles can be repaired (and only they can be the problem)
+        bad = bad[(self.size[self.mapped[idx[bad]]] > 1).any(axis=1)]
         return idx[bad]

@@ -218,3 +218,23 @@ def test_outline_bound_holds_on_random_views(seed, bound, n, squash):
         assert_outline_within(stack, lv.stack, bound * stack.plane_spacing)
         assert_valid_slices(lv.stack)
         assert_simple_outline(stack, lv.stack)
+
+
+def test_skipped_planes_keep_their_outline_and_do_not_stall_repair():
+    """Planes too small to decimate are not simplified; their outline edges are
+    original ones, not new edges to check (a repair that cannot undo anything there
+    must not loop)."""
+    mesh = disc_mesh(n=8, layers=2)
+    d = random_direction(np.random.default_rng(11))
+    view = View.fit(mesh.bounds, direction=d, view_up=up_for(d))
+    stack = slice_mesh(mesh, view, 12)
+    per = np.diff(stack.triangle_offsets)
+    cut = int(np.median(per))                     # the end planes are the smaller ones
+    small = per < cut
+    assert small.any() and (~small).any()
+    levels = lod.build_levels(stack, (0.9,), outline=2.0, min_triangles=cut)
+    lv = levels[0]
+    for i in np.flatnonzero(small):
+        np.testing.assert_array_equal(lv.stack.plane(i).triangles, stack.plane(i).triangles)
+    assert_outline_within(stack, lv.stack, 2.0 * stack.plane_spacing)
+    assert_simple_outline(stack, lv.stack)
