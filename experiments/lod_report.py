@@ -48,8 +48,9 @@ def write_plots(out, rows, fewer):
         fig, ax = plt.subplots(figsize=(6.2, 4.2))
         for (sp, mode), g in _groups(mine, ("spacing", "outline")).items():
             style = "o-" if mode == "pinned" else "s--"
+            what_outline = "outline pinned" if mode == "pinned" else "outline simplified"
             ax.plot([r["n_triangles"] for r in g], [r[key] for r in g], style,
-                    label=f"{sp} planes, decimated ({mode} outline)")
+                    label=f"{sp} planes, decimated ({what_outline})")
         f = sorted((r for r in fewer if r["dataset"] == ds and key in r),
                    key=lambda r: r["n_triangles"])
         full = sorted({(r["n_triangles"], r[key], r["n_planes"]) for r in mine
@@ -106,8 +107,10 @@ def write_strip(path, images, rows, stacks, title):
         ax.set_axis_off()
         de = row.get("delta_e_mean_full", float("nan"))
         tag = "" if row["outline"] == "pinned" else ", outline"
+        draw = row.get("draw_ms")
+        draw = "" if draw is None or draw != draw else f"draw {draw:.0f} ms, "
         ax.set_title(f"r={row['reduction']:g}{tag}: {row['n_triangles']:,} tris\n"
-                     f"draw {row.get('draw_ms', float('nan')):.0f} ms, dE {de:.2f}", fontsize=8)
+                     f"{draw}dE {de:.2f}", fontsize=8)
         ax = axes[1, j]
         p = st.plane(k)
         if p.n_triangles:
@@ -203,12 +206,13 @@ def markdown(rows, fewer, stacks, extra, notes, command, figures, machine, args)
                      f"{s['outline_records_reach']:.3f} | {s['outline_run_cpu_s']:.2f} "
                      f"({s['outline_passes']}) |")
         L.append("")
-        L += ["Answered from the records: a budget (`for_budget`, a cut) in "
-              + ", ".join(f"{s['dataset']} {s['spacing'].split()[1]}: {s['budget_ms']:.0f}"
-                          for s in stacks)
+        L += ["Answered from the records (CPU time; wall in brackets): a budget "
+              "(`for_budget`, a cut) in "
+              + ", ".join(f"{s['dataset']} {s['spacing'].split()[1]}: "
+                          f"{s['budget_cpu_ms']:.0f} ({s['budget_ms']:.0f})" for s in stacks)
               + " ms; `for_error(max_delta_e)` once every stored level's errors are measured "
-              "(" + ", ".join(f"{s['errors_s']:.1f}" for s in stacks) + " s, once) in "
-              + ", ".join(f"{s['for_error_ms']:.0f}" for s in stacks) + " ms.", ""]
+              "(" + ", ".join(f"{s['errors_cpu_s']:.1f}" for s in stacks) + " s, once) in "
+              + ", ".join(f"{s['for_error_cpu_ms']:.0f}" for s in stacks) + " ms.", ""]
     L += ["| dataset | planes | outline | reduction asked | triangles | achieved | stop | "
           "outline err px | cut s | draw ms | speed-up | ΔE mean / p95 vs full | ΔE vs exact "
           "| proxy ΔE mean | scalar RMS / max (of range) | volume change |",

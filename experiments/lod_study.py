@@ -138,15 +138,14 @@ def study_one(name, label, regions, note, ds, args, renderer, reference, outline
                "records_reach": 1 - dec.stop["triangles"] / max(t, 1),
                "outline_records_reach": 1 - dec_o.stop["triangles"] / max(t, 1)}
     # budgets and error bounds answered from the records
-    b_s = [cut_level(dec, float("nan"), n_triangles=int(f * t)).seconds for f in (0.4, 0.2, 0.1)]
-    summary["budget_ms"] = 1e3 * float(np.median(b_s))
-    t1 = time.perf_counter()
-    for i in range(len(pinned)):                            # errors measured once ...
-        pinned.colour_errors(i, tf)
-    summary["errors_s"] = time.perf_counter() - t1
-    t1 = time.perf_counter()
-    pinned.for_error(1.0, measure="delta_e", tf=tf)         # ... then answered from them
-    summary["for_error_ms"] = 1e3 * (time.perf_counter() - t1)
+    b = [_best(lambda: cut_level(dec, float("nan"), n_triangles=int(f * t)), 1)
+         for f in (0.4, 0.2, 0.1)]
+    summary["budget_ms"] = 1e3 * float(np.median([x[0] for x in b]))
+    summary["budget_cpu_ms"] = 1e3 * float(np.median([x[1] for x in b]))
+    w, c, _ = _best(lambda: [pinned.colour_errors(i, tf) for i in range(len(pinned))], 1)
+    summary["errors_s"], summary["errors_cpu_s"] = w, c     # errors measured once ...
+    w, c, _ = _best(lambda: pinned.for_error(1.0, measure="delta_e", tf=tf), 1)
+    summary["for_error_ms"], summary["for_error_cpu_ms"] = 1e3 * w, 1e3 * c  # ... then used
 
     rows = []
     volume = stack.volume_estimate

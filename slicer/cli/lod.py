@@ -62,6 +62,10 @@ def run(args):
 
     levels = LOD_LEVELS if not args.levels else [s for s in args.levels.split(",") if s.strip()]
     reductions = [lod.resolve_level(s) for s in levels]     # errors before any work
+    if args.outline is not None:
+        lod.OutlineBound(args.outline)
+    if args.max_passes is not None and args.max_passes < 1:
+        raise lod.LodError(f"--max-passes must be >= 1, got {args.max_passes}")
     mesh = load(args)
     view = view_for(mesh, args)
     regions = regions_for(mesh, view, args)
