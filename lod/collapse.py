@@ -178,15 +178,26 @@ _IU = np.triu_indices(4)
 _OFF = np.where(_IU[0] == _IU[1], 1.0, 2.0)   # off-diagonal terms count twice
 
 
-def vertex_quadrics(points, triangles, incidence_matrix=None):
+def vertex_quadrics(points, triangles, incidence_matrix=None, *, chunk=1 << 16):
     """(n, 10) float64: Garland-Heckbert plane quadric of each vertex.
 
     The sum over the vertex's triangles of ``p p^T`` with ``p = (n, -n . a)``
     the unit plane of the (lifted) triangle; upper triangle of the 4x4
-    matrix, row by row. Zero-area triangles contribute nothing.
+    matrix, row by row. Zero-area triangles contribute nothing. Computed
+    ``chunk`` triangles at a time, so the temporaries stay in cache.
     """
     P = np.asarray(points, np.float64)
     tri = np.asarray(triangles, np.int64).reshape(-1, 3)
+    m = incidence(tri, len(P)) if incidence_matrix is None else incidence_matrix
+    out = np.zeros((len(P), 10))
+    for i0 in range(0, len(tri), chunk):
+        i1 = min(i0 + chunk, len(tri))
+        out += m[:, i0:i1] @ _plane_quadrics(P, tri[i0:i1])
+    return out
+
+
+def _plane_quadrics(P, tri):
+    """(t, 10) float64: the plane quadric of each triangle."""
     c = P[tri]                                            # (t, 3 corners, 3)
     ax, ay, az = c[:, 0, 0], c[:, 0, 1], c[:, 0, 2]
     ux, uy, uz = c[:, 1, 0] - ax, c[:, 1, 1] - ay, c[:, 1, 2] - az
@@ -198,12 +209,10 @@ def vertex_quadrics(points, triangles, incidence_matrix=None):
     ny *= inv
     nz *= inv
     plane = (nx, ny, nz, -(nx * ax + ny * ay + nz * az))
-    q = np.empty((10, len(tri)))
+    q = np.empty((len(tri), 10))
     for k, (i, j) in enumerate(zip(*_IU)):
-        np.multiply(plane[i], plane[j], out=q[k])
-    q = q.T.copy()                                        # (t, 10)
-    m = incidence(tri, len(P)) if incidence_matrix is None else incidence_matrix
-    return np.asarray(m @ q)
+        np.multiply(plane[i], plane[j], out=q[:, k])
+    return q
 
 
 def quadric_error(q, points):

@@ -379,7 +379,7 @@ def simplify_stack(stack, reduction=0.95, *, weight=LOD_WEIGHT, aggressiveness=L
             if outline_done:
                 break
             n_pass = max(n_pass, int(max_passes) - 1)   # one more pass after the outline
-        if len(col) and target < len(tri):
+        if len(col) and target < len(tri) and n_pass < int(max_passes):
             # the next pass starts at the representatives, lifted less
             points = lifted[representatives(roots, quadrics, lifted, forced=forced)]
             points[:, 2] *= decay ** n_pass
