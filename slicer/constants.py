@@ -90,21 +90,37 @@ LOD_NAMED_LEVELS = {"full": 0.0, "high": 0.5, "medium": 0.75, "low": 0.9, "lowes
 LOD_WEIGHT = 1.0
 
 #: The decimation run goes this much further than the coarsest level asked for
-#: (in reduction), so that level's cut can lengthen its prefix to make up for
-#: the collapses fold-over repair undoes.
-LOD_RECORD_MARGIN = 0.1
+#: (as a fraction of that level's triangles: 0.3 records 0.95 down to 0.965), so
+#: that level's cut can lengthen its prefix to make up for the collapses
+#: fold-over repair undoes.
+LOD_RECORD_MARGIN = 0.3
 
 #: fast-simplification's ``agg`` (its default): how fast the collapse threshold grows.
 LOD_AGGRESSIVENESS = 7.0
 
 #: fast-simplification stops when every remaining collapse would turn a triangle's
-#: normal by more than about 78 degrees from the one it had when the run started
-#: (the steeper the lifted field, the sooner). Later passes start from the current
-#: normals, so the run is repeated on its own output, up to this many passes ...
-LOD_MAX_PASSES = 3
+#: normal by more than about 78 degrees from the one it had when the run started,
+#: or would leave a nearly degenerate triangle (the steeper the lifted field and
+#: the thinner the triangles, the sooner). With the outline pinned it is run once
+#: (the outline is what stops it then) ...
+LOD_MAX_PASSES = 1
 
-#: ... while a pass removes at least this fraction of the remaining triangles.
+#: ... with the outline simplified, again on its own output (vertices back at
+#: original positions, so the flip test starts from the current normals), up to
+#: this many passes in all ...
+LOD_OUTLINE_PASSES = 3
+
+#: ... while a pass removes at least this fraction of the remaining triangles ...
 LOD_PASS_MIN_GAIN = 0.05
+
+#: ... each lifting the scalar this much less than the one before (flatter: fewer
+#: collapses fail the flip test) ...
+LOD_PASS_WEIGHT_DECAY = 0.3
+
+#: ... and seeing positions smoothed this many times (interior vertices halfway to
+#: their neighbours' mean: thin triangles fatten, so fewer fail the degenerate
+#: test). Only fast-simplification's guide moves; levels keep original vertices.
+LOD_GUIDE_SMOOTHING = 10
 
 #: Slices with fewer triangles than this are kept as they are (nothing to gain,
 #: and their vertices are nearly all on the outline anyway).
@@ -119,6 +135,14 @@ LOD_FOLD_RTOL = 1e-12
 #: this to a cluster's smallest count as ties when choosing the original vertex
 #: that stands for the cluster; ties go to the member nearest its centroid.
 LOD_QUADRIC_TIE = 1e-12
+
+#: The front door keeps this many decimation runs (with their levels) for renders
+#: that keep the view (transfer function edits, clip ranges), least recently
+#: used first out ...
+LOD_CACHE_ENTRIES = 2
+
+#: ... and at most this many bytes of them (a larger one is not kept).
+LOD_CACHE_BYTES = 512 * 2**20
 
 #: Barycentric tolerance (relative) of point location in decimated slices: an
 #: original vertex on a decimated edge belongs to either triangle.
