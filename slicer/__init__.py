@@ -28,6 +28,7 @@ from .spacing import make_regions, nyquist_count, nyquist_spacing
 from .stack import SliceMesh, SliceStack, SliceStats
 from .transfer import TransferFunction, preset
 from .view import View
+from .viewer import show
 from .zregion import ZRegionIndex, ZRegions
 
 # ``import slicer.datasets`` / ``from slicer.datasets import load_scene`` (as os.path)
@@ -38,7 +39,7 @@ __version__ = "0.1.0"
 __all__ = [
     "render", "RenderResult", "load_mesh", "datasets", "TetMesh", "View", "TransferFunction",
     "preset", "Scene", "load_scene", "compare", "slice_mesh", "make_regions", "nyquist_count",
-    "nyquist_spacing", "SliceMesh", "SliceStack", "SliceStats", "ZRegionIndex", "ZRegions",
+    "nyquist_spacing", "SliceMesh", "SliceStack", "SliceStats", "ZRegionIndex", "ZRegions", "show",
     "SlicerError", "DatasetError", "FieldError", "ImageError", "LodError", "MeshError",
     "RenderError", "SceneError", "SlicingError", "TransferFunctionError", "ViewError",
 ]

@@ -68,3 +68,8 @@ class ImageError(SlicerError, ValueError):
 
 class LodError(SlicerError, ValueError):
     """Bad LoD parameters (reduction, level name, budget, weight) or inputs."""
+
+
+class ViewerError(SlicerError, ValueError):
+    """A bad viewer option or control value (budget, triangle cap, host, port), or
+    a viewer that cannot start (port in use)."""

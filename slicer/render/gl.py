@@ -12,6 +12,7 @@ float RGBA framebuffer. The optical model is ``docs/optics.md``.
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
@@ -37,7 +38,7 @@ else:
 SYSTEM_PACKAGES = ("libegl1", "libgl1-mesa-dri")
 
 _SHADERS = Path(__file__).with_name("shaders")
-_CONTEXT = None
+_THREAD = threading.local()   # .context: the calling thread's context
 _CONTEXT_ERROR = None
 
 
@@ -47,32 +48,65 @@ def shader(name) -> str:
 
 
 def get_context():
-    """The process's headless OpenGL context, created once and reused.
+    """The calling thread's headless OpenGL context, created once and reused.
 
-    EGL first (``moderngl.create_standalone_context(backend="egl")``), then
-    moderngl's default backend.
+    A context is current in one thread only, so each thread that renders (the
+    interactive viewer's GL thread, a worker's task thread) gets its own; in a
+    single-threaded program this is one context for the process. EGL first
+    (``moderngl.create_standalone_context(backend="egl")``), then moderngl's
+    default backend.
 
     Raises
     ------
     RenderError
         When no context can be made; the message names the system packages.
     """
-    global _CONTEXT, _CONTEXT_ERROR
-    if _CONTEXT is not None:
-        return _CONTEXT
+    global _CONTEXT_ERROR
+    ctx = getattr(_THREAD, "context", None)
+    if ctx is not None:
+        return ctx
     if moderngl is None:
         raise RenderError(f"moderngl is not importable ({_IMPORT_ERROR}); pip install moderngl")
     errors = []
     for kwargs in ({"backend": "egl"}, {}):
         try:
-            _CONTEXT = moderngl.create_standalone_context(require=330, **kwargs)
-            return _CONTEXT
+            _THREAD.context = moderngl.create_standalone_context(require=330, **kwargs)
+            return _THREAD.context
         except Exception as exc:  # moderngl raises bare Exceptions here
             errors.append(f"{kwargs.get('backend', 'default')}: {exc}")
     _CONTEXT_ERROR = "; ".join(errors)
     raise RenderError("no OpenGL 3.3 context could be created (" + _CONTEXT_ERROR + "). "
                       "A headless one needs Mesa's EGL; on Debian/Ubuntu: apt-get install "
                       + " ".join(SYSTEM_PACKAGES))
+
+
+def release_context():
+    """Release the calling thread's shared renderers and its context (a thread
+    that is about to end calls this; the next :func:`get_context` makes a new one)."""
+    ctx = getattr(_THREAD, "context", None)
+    if ctx is None:
+        return
+    me = threading.get_ident()
+    for key in [k for k in _SHARED if k[0] == me]:
+        _SHARED.pop(key).release()
+    fb = _DEFAULT_FBO.pop(id(ctx), None)
+    if fb is not None:
+        fb.release()
+    ctx.release()
+    _THREAD.context = None
+
+
+def live_objects() -> int:
+    """How many moderngl objects (buffers, textures, programs, framebuffers,
+    vertex arrays, contexts ...) are alive and not released, in every thread:
+    a leak check for long-running processes such as the viewer."""
+    import gc
+    n = 0
+    for o in gc.get_objects():
+        if type(o).__module__ == "moderngl" and hasattr(o, "mglo") and \
+                type(o.mglo).__name__ != "InvalidObject":
+            n += 1
+    return n
 
 
 def gl_max_size(ctx=None) -> tuple[int, int]:
@@ -455,13 +489,15 @@ def _rgb(background):
     return tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
 
 
-_SHARED = {}
+_SHARED = {}   # (thread id, dtype) -> Renderer
 
 
 def shared_renderer(size=DEFAULT_IMAGE_SIZE, dtype="f4") -> Renderer:
-    """A process-wide renderer (one per framebuffer dtype), resized on demand."""
-    r = _SHARED.get(dtype)
+    """A renderer shared by the calling thread's callers (one per framebuffer
+    dtype, in that thread's context), resized on demand."""
+    key = (threading.get_ident(), dtype)
+    r = _SHARED.get(key)
     if r is None or r._released:
-        r = _SHARED[dtype] = Renderer(size, dtype=dtype)
+        r = _SHARED[key] = Renderer(size, dtype=dtype)
     r.resize(size)
     return r

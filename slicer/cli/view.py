@@ -1,0 +1,89 @@
+"""``slicer view``: the interactive viewer in a browser (``docs/viewer.md``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import threading
+
+from ..constants import COLOR_SPACES, OPACITY_MODELS
+from ._common import add_common, add_mesh, add_spacing, add_view
+
+
+def register(sub):
+    p = sub.add_parser(
+        "view", help="orbit a mesh in the browser: coarse while moving, refined when still",
+        description="Serve the interactive viewer of a mesh, dataset or .toml scene. When "
+                    "the server is ready it prints one JSON line on stdout, "
+                    '{"url": "http://127.0.0.1:PORT/", "port": PORT}, opens a browser '
+                    "(unless --no-browser) and serves until interrupted (SIGINT/SIGTERM: "
+                    "exit 0). GET <url>scene.toml is the scene shown (slicer render of it "
+                    "reproduces the still image); GET <url>image.png the still image.")
+    add_mesh(p)
+    add_spacing(p)
+    add_view(p)
+    p.add_argument("--host", default="127.0.0.1",
+                   help="interface to listen on (default 127.0.0.1: this machine only; "
+                        "any other lets whoever reaches the port drive the viewer)")
+    p.add_argument("--port", type=int, default=0, help="port (default 0: a free one)")
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--budget-ms", type=float, default=None, metavar="MS",
+                   help="frame budget while input arrives (default 100)")
+    p.add_argument("--max-triangles", type=int, default=None, metavar="N",
+                   help="ceiling on the still image's triangles (default 2000000)")
+    p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
+    p.add_argument("--preset", metavar="NAME", help="colour map preset")
+    p.add_argument("--color-space", choices=COLOR_SPACES, help="colour interpolation space")
+    p.add_argument("--unit-distance", type=float, metavar="U",
+                   help="world distance the opacity values refer to")
+    p.add_argument("--background", metavar="COLOR", help="background colour")
+    p.add_argument("--clip", nargs=2, type=float, metavar=("NEAR", "FAR"),
+                   help="show only the planes with view depth in [NEAR, FAR]")
+    p.add_argument("--opacity-model", choices=OPACITY_MODELS, help="slab opacity model")
+    add_common(p, json_flag=False)
+    p.set_defaults(func=run, method=None)
+
+
+def run(args):
+    from ..viewer import open_viewer
+    from ..viewer.session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
+
+    options = ViewerOptions(
+        host=args.host, port=args.port,
+        budget_ms=DEFAULT_BUDGET_MS if args.budget_ms is None else args.budget_ms,
+        max_triangles=(DEFAULT_MAX_TRIANGLES if args.max_triangles is None
+                       else args.max_triangles))
+    if not options.local_only:
+        print(f"slicer: warning: listening on {options.host}: anyone who can reach port "
+              f"{options.port or '(chosen at start)'} there can drive this viewer and read "
+              "its images", file=sys.stderr)
+    keys = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size", "preset",
+            "color_space", "unit_distance", "background", "clip", "opacity_model",
+            "cell_to_point", "data_dir")
+    viewer = open_viewer(args.mesh, options=options, **{k: getattr(args, k) for k in keys})
+    # nothing but our one JSON line may reach stdout: point fd 1 at stderr
+    out = os.fdopen(os.dup(sys.stdout.fileno()), "w")
+    sys.stdout.flush()
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        url = viewer.start()
+        out.write(json.dumps({"url": url, "port": viewer.port}) + "\n")
+        out.flush()
+        if not args.no_browser:
+            import webbrowser
+            threading.Thread(target=webbrowser.open, args=(url,), daemon=True).start()
+        while not stop.is_set() and not viewer.wait(0.2):
+            pass
+    finally:
+        viewer.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+        out.close()
+    return 0

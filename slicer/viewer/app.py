@@ -1,0 +1,623 @@
+"""The viewer: a trame server on its own event-loop thread, a GL thread, a planner.
+
+:class:`Viewer` ties the parts together: the page (:mod:`.page`) with its
+trame-rca area, whose interaction events move the :class:`~.camera.Camera`;
+the controls, whose changes make a new :class:`~.session.Request`; the
+:class:`~.scheduler.Planner`, asked for the next job whenever something
+changes or a timer expires; the :class:`~.frames.GLThread` that runs it; and
+the push of each encoded frame to every connected page. ``docs/viewer.md``
+tells the whole story.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
+
+from ..errors import SlicerError
+from .camera import BadEvent, Camera, check_event
+from .frames import Cancelled, FrameMaker, GLThread
+from .page import AREA, build
+from .scheduler import Planner, Result
+from .session import LOD_CHOICES, QUALITIES, Request, ViewerError, ViewerOptions, \
+    check_clip, clip_fractions, hex_color, parse_hex_color, scene_for
+
+log = logging.getLogger("slicer.viewer")
+
+#: JPEG quality of interactive and refining frames (still frames are PNG).
+JPEG_QUALITY = 85
+
+#: Largest value a numeric control may take (anything larger is refused).
+MAX_CONTROL = 1e12
+
+#: Control keys of the page's state, and what a change of each needs.
+VIEW_KEYS = ("field", "quality", "regions", "max_planes")
+LOOK_KEYS = ("preset", "range_lo", "range_hi", "opacity_log", "unit_distance", "clip",
+             "background", "lod")
+
+_LOCAL_HOSTS = ("127.0.0.1", "localhost", "[::1]", "::1")
+
+
+class Viewer:
+    """An interactive viewer of one mesh.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    scene : Scene
+        The starting scene (view, transfer function, image size, clip ...),
+        resolved against ``mesh``.
+    tf : TransferFunction
+        The starting transfer function (range set).
+    quality : "nyquist", "adaptive" or int
+        The still target.
+    options : ViewerOptions
+    extra_controls : sequence of callables, optional
+        Added to the controls drawer (see :func:`.page.build`).
+    """
+
+    def __init__(self, mesh, scene, tf, *, quality="nyquist", options=None,
+                 extra_controls=()):
+        from ..transfer import PRESETS
+        self.mesh = mesh
+        self.options = options or ViewerOptions()
+        self.base_scene = scene
+        self.base_tf = tf
+        self.size = tuple(scene.image_size)
+        home = scene.make_view(mesh)
+        self.camera = Camera(home, self.size)
+        self.planner = Planner(self.options.budget_ms / 1000.0, pixels=self.size[0] * self.size[1],
+                               idle=self.options.idle_ms / 1000.0)
+        self.maker = FrameMaker(mesh)
+        self.extra_controls = tuple(extra_controls)
+        self.fields = list(mesh.fields) or ["(none)"]
+        self.presets = ["scene"] + list(PRESETS)
+        field = scene.field if scene.field is not None else (list(mesh.fields)[0]
+                                                             if mesh.fields else None)
+        self.tfs = {}                   # field -> base TF for it
+        self.tfs[field] = tf
+        from ..spacing import depth_range
+        z0, z1 = depth_range(mesh, home)
+        quality_mode = quality if quality in ("nyquist", "adaptive") else "regions"
+        self.controls = {
+            "field": field or "(none)", "preset": "scene",
+            "range_lo": float(tf.range[0]), "range_hi": float(tf.range[1]),
+            "opacity_log": 0.0, "unit_distance": float(tf.unit_distance),
+            "quality": quality_mode,
+            "regions": int(quality) if quality_mode == "regions" else 64,
+            "max_planes": 0, "lod": "auto", "clip": list(clip_fractions(scene.clip, z0, z1)),
+            "background": hex_color(scene.image_background),
+        }
+        self.request = self._make_request(self.controls)
+        self.loop = None
+        self.server = None
+        self.layout = None
+        self.url = None
+        self.port = None
+        self.gl = None
+        self.cpu = ThreadPoolExecutor(1, thread_name_prefix="slicer-lod")
+        self.encoder = ThreadPoolExecutor(1, thread_name_prefix="slicer-encode")
+        self._thread = None
+        self._ready = threading.Event()
+        self._start_error = None
+        self._closed = threading.Event()
+        self._wake = None
+        self._push = None
+        self._tasks = []
+        self._shown = None          # (job, frame, request) of the last frame pushed
+        self._still = None          # (png bytes, scene, image) of the last still frame
+        self._still_event = None
+        self._stats = {"frames": 0, "dropped_events": 0, "dropped_messages": 0}
+        self._status_numbers = "planes=0 triangles=0 ms=0.0"
+        self._displayed = False
+
+    # ----------------------------------------------------------------- life
+    def start(self, timeout=60.0) -> str:
+        """Start serving (in background threads); returns the URL.
+
+        Raises
+        ------
+        ViewerError
+            The port is in use, or the server did not start.
+        """
+        if self._thread is not None:
+            return self.url
+        self.gl = GLThread()
+        self._thread = threading.Thread(target=self._serve, name="slicer-viewer", daemon=True)
+        self._thread.start()
+        if not self._ready.wait(timeout):
+            self.close()
+            raise ViewerError(f"the viewer did not start within {timeout:g} s")
+        if self._start_error is not None:
+            err = self._start_error
+            self.close()
+            raise err
+        return self.url
+
+    def wait(self, timeout=None) -> bool:
+        """Block until the viewer is closed (True) or ``timeout`` passes (False)."""
+        return self._closed.wait(timeout)
+
+    def close(self):
+        """Stop the server, release every GL object, end the threads (idempotent)."""
+        if self._closed.is_set():
+            return
+        loop = self.loop
+        if loop is not None and self.server is not None and loop.is_running():
+            fut = asyncio.run_coroutine_threadsafe(self._stop(), loop)
+            try:
+                fut.result(30)
+            except Exception as exc:  # still end the rest
+                log.warning("slicer view: stopping the server: %s", exc)
+        if self._thread is not None:
+            self._thread.join(30)
+        if self.gl is not None:
+            self.gl.stop(self.maker.release)
+        self.cpu.shutdown(wait=True, cancel_futures=True)
+        self.encoder.shutdown(wait=True, cancel_futures=True)
+        self._closed.set()
+
+    async def _stop(self):
+        for t in self._tasks:
+            t.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        await self.server.stop()
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ------------------------------------------------------------ results
+    @property
+    def scene(self):
+        """The current :class:`~slicer.scene.Scene` (that of the frame shown;
+        ``slicer render`` of it reproduces the still image)."""
+        shown = self._shown
+        if shown is None:
+            return scene_for(self.base_scene, self.request, None)
+        job, frame, request = shown
+        return scene_for(self.base_scene, request, frame.ladder)
+
+    def image(self, timeout=60.0):
+        """(h, w, 3) uint8: the current still image (waits for it up to ``timeout`` s)."""
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            still = self._still
+            if still is not None and self.planner.state(time.monotonic()) == "still":
+                return still[2]
+            if self._closed.is_set():
+                break
+            time.sleep(0.02)
+        if self._still is not None:
+            return self._still[2]
+        raise ViewerError(f"no still image within {timeout:g} s")
+
+    def stats(self) -> dict:
+        """Counters: frames pushed, events and messages dropped."""
+        return dict(self._stats)
+
+    def _ipython_display_(self):
+        """The page inline (trame's iframe builders, so Jupyter server proxies
+        work: ``TRAME_IFRAME_BUILDER``), once; later displays are a link."""
+        if self.layout is not None and not self._displayed:
+            self._displayed = True
+            self.layout.iframe_base_url = f"http://{self._url_host()}"
+            self.layout._ipython_display_()
+        else:
+            from IPython.display import display_html
+            display_html(f'<a href="{self.url}" target="_blank">slicer viewer: {self.url}</a>',
+                         raw=True)
+
+    def _repr_html_(self):  # outside IPython's rich display
+        return f'<iframe src="{self.url}" style="border:none;width:100%;height:640px"></iframe>'
+
+    # ------------------------------------------------------------ serving
+    def _url_host(self):
+        h = self.options.host
+        if h in ("0.0.0.0", "::", ""):
+            return "127.0.0.1"
+        return f"[{h}]" if ":" in h and not h.startswith("[") else h
+
+    def _serve(self):
+        loop = asyncio.new_event_loop()
+        asyncio.set_event_loop(loop)
+        self.loop = loop
+        try:
+            self.server = self._build()
+            coro = self.server.start(exec_mode="coroutine", thread=True,
+                                     host=self.options.host, port=self.options.port,
+                                     open_browser=False, show_connection_info=False,
+                                     disable_logging=True, timeout=0)
+            loop.run_until_complete(coro)
+        except OSError as exc:
+            self._start_error = ViewerError(
+                f"cannot listen on {self.options.host}:{self.options.port}: "
+                f"{exc.strerror or exc}" + (" (the port is in use; choose another with "
+                                            "--port, or --port 0 for a free one)"
+                                            if exc.errno in (98, 48, 10048) else ""))
+        except SlicerError as exc:
+            self._start_error = exc
+        except Exception as exc:  # noqa: BLE001 - reported to the starting thread
+            log.exception("slicer view: the server failed")
+            self._start_error = ViewerError(f"the viewer's server failed: {exc}")
+        finally:
+            self._ready.set()
+            try:
+                pending = [t for t in asyncio.all_tasks(loop) if not t.done()]
+                for t in pending:
+                    t.cancel()
+                loop.run_until_complete(asyncio.gather(*pending, return_exceptions=True))
+            finally:
+                loop.close()
+                self._closed.set() if self._start_error is not None else None
+
+    def _build(self):
+        from trame.app import get_server
+        from trame_rca.utils import RcaViewAdapter
+        os.environ.setdefault("WSLINK_READY_MSG", "")      # nothing on our stdout
+        os.environ.setdefault("WSLINK_MAX_MSG_SIZE", str(MAX_MESSAGE_BYTES))
+        server = get_server(f"slicer_viewer_{id(self):x}", client_type="vue3")
+        _no_argv(server)
+        state, ctrl = server.state, server.controller
+        state.update(dict(self.controls, fields=self.fields, presets=self.presets,
+                          qualities=list(QUALITIES), lods=list(LOD_CHOICES),
+                          status="state=interactive " + self._status_numbers, error=""))
+        title = f"slicer view: {os.path.basename(str(self.base_scene.source))}"
+        self.layout, area = build(server, title=title, size=self.size, fields=self.fields,
+                                  presets=self.presets, extra_controls=self.extra_controls)
+        self._source = _Source(self)
+        self._rca_scheduler = _RcaScheduler(self._source)
+        adapter = RcaViewAdapter(self._source, AREA, scheduler=self._rca_scheduler,
+                                 do_schedule_render_on_interaction=False)
+        area.add_view_handler(adapter)
+
+        @state.change(*VIEW_KEYS, *LOOK_KEYS)
+        def _controls(**changed):
+            self._on_controls(state, changed)
+
+        ctrl.add("slicer_reset")(self._on_reset)
+        ctrl.trigger("slicer_reset")(self._on_reset)
+        ctrl.on_server_bind.add(self._bind)
+        ctrl.on_server_ready.add(self._on_ready)
+        return server
+
+    def _bind(self, ws):
+        from . import http
+        http.install(ws.app, self)
+
+    def _on_ready(self, **_):
+        self.port = int(self.server.port)
+        self.url = f"http://{self._url_host()}:{self.port}/"
+        self._wake = asyncio.Event()
+        self._push = asyncio.Queue()
+        self._still_event = asyncio.Event()
+        self._tasks = [asyncio.ensure_future(self._run()), asyncio.ensure_future(self._pusher())]
+        self._ready.set()
+
+    # ------------------------------------------------------------- inputs
+    def on_event(self, event):
+        """An interaction event from a page (on the loop thread)."""
+        try:
+            check_event(event)
+        except BadEvent as exc:
+            self._stats["dropped_events"] += 1
+            log.warning("slicer view: dropped a malformed interaction event (%s)", exc)
+            return
+        if self.camera.handle(event):
+            self.request = replace(self.request, view=self.camera.view)
+            self.planner.camera_changed(time.monotonic())
+            self._set_state("interactive")
+            self._wake.set()
+
+    def _on_reset(self, *_, **__):
+        self.camera.reset()
+        self.request = replace(self.request, view=self.camera.view)
+        self.planner.camera_changed(time.monotonic())
+        self._wake.set()
+
+    def _on_controls(self, state, changed):
+        new = dict(self.controls)
+        for k in VIEW_KEYS + LOOK_KEYS:
+            if k in changed:
+                new[k] = changed[k]
+        try:
+            request = self._make_request(new)
+        except (SlicerError, TypeError, ValueError) as exc:
+            log.warning("slicer view: refused a control value (%s)", exc)
+            state.error = str(exc)
+            for k in changed:           # back to the last good values
+                if k in self.controls:
+                    state[k] = self.controls[k]
+            return
+        state.error = ""
+        old = self.request
+        if request.field != old.field:
+            # a new field: its own range (the colours and opacity stay)
+            new["range_lo"], new["range_hi"] = (float(x) for x in
+                                                self.mesh.scalar_range(request.field))
+            request = self._make_request(new)
+            state.range_lo, state.range_hi = new["range_lo"], new["range_hi"]
+        self.controls = new
+        self.request = request
+        now = time.monotonic()
+        if request.field != old.field or request.quality != old.quality or \
+                request.max_planes != old.max_planes:
+            self.planner.camera_changed(now)
+        elif request.lod != old.lod:
+            self.planner.lod = request.lod if request.lod in ("auto", "off") else "off"
+            self.planner.camera_changed(now)
+        else:
+            self.planner.look_changed(now)
+        self._set_state("interactive")
+        if self._wake is not None:
+            self._wake.set()
+
+    def _make_request(self, c):
+        """A :class:`Request` from control values (:class:`ViewerError` if one is bad)."""
+        from ..transfer import preset as get_preset
+        mesh = self.mesh
+        field = c["field"] if c["field"] != "(none)" else None
+        if field is not None and field not in mesh.fields:
+            raise ViewerError(f"no point field {field!r}")
+        base = self.tfs.get(field)
+        if base is None:
+            base = replace(self.base_tf, range=None).for_mesh(mesh, field)
+            self.tfs[field] = base
+        tf = base
+        if c["preset"] != "scene":
+            p = get_preset(c["preset"])
+            tf = replace(tf, colors=p.colors, color_space=p.color_space, name=p.name)
+        lo, hi = _number("range min", c["range_lo"]), _number("range max", c["range_hi"])
+        if not lo <= hi:
+            raise ViewerError(f"range min must be <= range max, got {lo:g} > {hi:g}")
+        tf = tf.with_range(lo, hi)
+        op = _number("opacity", c["opacity_log"])
+        if not -6 <= op <= 6:
+            raise ViewerError(f"opacity exponent must be in [-6, 6], got {op:g}")
+        if op != 0:
+            tf = tf.scaled(10.0 ** op)
+        ud = _number("unit distance", c["unit_distance"])
+        if not ud > 0:
+            raise ViewerError(f"unit distance must be positive, got {ud:g}")
+        if ud != tf.unit_distance:
+            tf = replace(tf, unit_distance=ud)
+        q = c["quality"]
+        if q not in QUALITIES:
+            raise ViewerError(f"quality must be one of {', '.join(QUALITIES)}, got {q!r}")
+        if q == "regions":
+            n = _number("regions", c["regions"])
+            if not (n.is_integer() and 1 <= n <= 100_000):
+                raise ViewerError(f"regions must be an integer in [1, 100000], got {n:g}")
+            q = int(n)
+        cap = _number("plane cap", c["max_planes"] or 0)
+        if not (cap.is_integer() and 0 <= cap <= 10_000_000):
+            raise ViewerError(f"plane cap must be an integer >= 0, got {cap:g}")
+        lod = c["lod"]
+        if lod not in LOD_CHOICES:
+            raise ViewerError(f"LoD must be one of {', '.join(LOD_CHOICES)}, got {lod!r}")
+        if lod not in ("auto", "off"):
+            from .lodadapter import check_level
+            lod = float(check_level(lod))
+        return Request(view=self.camera.view, field=field, tf=tf, quality=q,
+                       max_planes=int(cap) or None, max_triangles=self.options.max_triangles,
+                       clip=check_clip(c["clip"]), background=parse_hex_color(c["background"]),
+                       opacity_model=self.base_scene.model, lod=lod, size=self.size)
+
+    # ---------------------------------------------------------- the loop
+    def _set_state(self, label):
+        if self.server is None:
+            return
+        text = f"state={label} {self._status_numbers}"
+        if self.server.state.status != text:
+            with self.server.state:
+                self.server.state.status = text
+
+    async def _run(self):
+        """Ask the planner, run its job on the GL thread, queue the frame for the pusher."""
+        loop = asyncio.get_running_loop()
+        planner = self.planner
+        while True:
+            now = time.monotonic()
+            bg = planner.background_job(now)
+            if bg is not None:
+                self._start_background(bg)
+            job, wake = planner.next_job(now)
+            if job is None:
+                timeout = None if wake is None else max(wake - now, 0.0)
+                try:
+                    await asyncio.wait_for(self._wake.wait(), timeout)
+                except asyncio.TimeoutError:
+                    pass
+                self._wake.clear()
+                continue
+            if job.kind in ("refine", "still"):
+                self._set_state("refining")
+            request = replace(self.request, triangles_per_plane=planner.costs.triangles_per_plane)
+            fut = self.gl.submit(self.maker.run, job, request, planner.is_current)
+            try:
+                frame = await asyncio.wrap_future(fut)
+            except Cancelled:
+                planner.done(job, Result(ok=False))
+                continue
+            except Exception as exc:  # noqa: BLE001 - one bad frame must not end the viewer
+                log.exception("slicer view: a frame failed")
+                planner.done(job, Result(ok=False))
+                self._error(f"a frame failed: {exc}")
+                await asyncio.sleep(0.5)
+                continue
+            planner.done(job, frame.result)
+            encoded = loop.run_in_executor(self.encoder, _encode, frame.image, job.encoder)
+            self._push.put_nowait((job, frame, request, encoded, self.camera.last_input))
+
+    def _start_background(self, job):
+        loop = asyncio.get_running_loop()
+        fn = self.maker.decimate if job.kind == "decimate" else self.maker.calibrate
+        args = (job, job.triangles) if job.kind == "decimate" else (job,)
+        fut = loop.run_in_executor(self.cpu, fn, *args)
+
+        def finished(f):
+            try:
+                result = f.result()
+            except Cancelled:
+                result = Result(ok=False)
+            except Exception as exc:  # noqa: BLE001
+                log.warning("slicer view: decimation failed: %s", exc)
+                result = Result(ok=False)
+            self.planner.done(job, result)
+            self._wake.set()
+        fut.add_done_callback(finished)
+
+    async def _pusher(self):
+        """Push encoded frames in job order, dropping what the planner refuses."""
+        while True:
+            job, frame, request, encoded, last_input = await self._push.get()
+            try:
+                data, meta, seconds = await encoded
+            except Exception as exc:  # noqa: BLE001
+                log.warning("slicer view: encoding failed: %s", exc)
+                continue
+            self.planner.costs.encode.setdefault(job.encoder, type(self.planner.costs.draw)()) \
+                .add(self.size[0] * self.size[1], seconds)
+            if not self.planner.accept(job):
+                continue
+            r = frame.result
+            ms = 1000.0 * (sum(r.seconds.get(k, 0.0) for k in ("slice", "draw", "decimate"))
+                           + seconds)
+            meta.update(seq=job.seq, state=job.state, planes=r.planes, triangles=r.triangles,
+                        ms=round(ms, 2), view=job.view_v, look=job.look_v,
+                        input=list(last_input) if job.kind == "view" and last_input else None)
+            self._shown = (job, frame, request)
+            lod = "full" if r.lod is None else f"{r.lod:.2f}"
+            target = frame.ladder.n if frame.ladder is not None else 0
+            self._status_numbers = (f"planes={r.planes} triangles={r.triangles} ms={ms:.1f} "
+                                    f"lod={lod} target={target}")
+            self._stats["frames"] += 1
+            if job.state == "still":
+                self._still = (data, scene_for(self.base_scene, request, frame.ladder),
+                               frame.image)
+                self._still_event.set()
+            self._set_state(job.state)
+            self._rca_scheduler.push(data, meta)
+
+    def _error(self, text):
+        if self.server is not None:
+            with self.server.state:
+                self.server.state.error = text
+
+    async def still_png(self, timeout=30.0):
+        """The PNG of the current still image (waits for it); None if none came."""
+        t_end = time.monotonic() + timeout
+        while True:
+            if self._still is not None and self.planner.state(time.monotonic()) == "still":
+                return self._still[0]
+            left = t_end - time.monotonic()
+            if left <= 0:
+                return self._still[0] if self._still is not None else None
+            self._still_event.clear()
+            try:
+                await asyncio.wait_for(self._still_event.wait(), min(left, 0.25))
+            except asyncio.TimeoutError:
+                pass
+
+
+#: Largest websocket message the server accepts (a page sends small events;
+#: bigger ones are refused by the websocket layer and logged).
+MAX_MESSAGE_BYTES = 1 << 20
+
+
+def _number(what, value):
+    if isinstance(value, bool):
+        raise ViewerError(f"{what} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ViewerError(f"{what} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or abs(v) > MAX_CONTROL:
+        raise ViewerError(f"{what} must be a finite number, got {value!r}")
+    return v
+
+
+def _encode(image, encoder):
+    """(bytes, meta, seconds) of ``image`` as JPEG or PNG (trame-rca's encoder)."""
+    from trame_rca.encoders import RcaImageEncoder
+    t0 = time.perf_counter()
+    rows, cols = image.shape[:2]
+    data, meta, _ = RcaImageEncoder(encoder).encode(image, cols, rows, JPEG_QUALITY)
+    return data, meta, time.perf_counter() - t0
+
+
+def _no_argv(server):
+    """trame parses ``sys.argv`` for its own options (``--host``, ``--port``,
+    ``--timeout`` ...); ours must decide, so give it no arguments."""
+    parser = server.cli
+    cls = type(parser)
+    parser.parse_known_args = lambda args=None, namespace=None: cls.parse_known_args(
+        parser, [] if args is None else args, namespace)
+
+
+class _Source:
+    """trame-rca's image source protocol, answered by the viewer (frames come
+    from the planner, so ``img_cols_rows`` only reports the last one)."""
+
+    def __init__(self, viewer):
+        self.viewer = viewer
+
+    @property
+    def img_cols_rows(self):
+        import numpy as np
+        v = self.viewer
+        img = v._still[2] if v._still is not None else np.zeros((*v.size[::-1], 3), np.uint8)
+        return img, img.shape[1], img.shape[0]
+
+    def process_resize_event(self, width, height):
+        # frames keep the scene's image size (so scene.toml reproduces them)
+        self.viewer._wake.set() if self.viewer._wake is not None else None
+
+    def process_interaction_event(self, event):
+        self.viewer.on_event(event)
+
+
+class _RcaScheduler:
+    """trame-rca's scheduler protocol: frames are made by the viewer's loop;
+    this only hands them to the adapter's push callback."""
+
+    def __init__(self, source):
+        self._rca = source
+        self._push = None
+        self.target_fps = 30.0
+
+    @property
+    def rca(self):
+        return self._rca
+
+    def set_push_callback(self, callback):
+        self._push = callback
+
+    def push(self, data, meta):
+        if self._push is not None:
+            self._push(data, meta)
+
+    def schedule_render(self):
+        v = self._rca.viewer
+        if v._wake is not None:
+            # a page (re)connected or resized: show it the current picture again
+            v.planner.repeat_still()
+            v._wake.set()
+
+    async def close(self):
+        return None
+
+    def reset(self):
+        return None
+
+
+__all__ = ["Viewer", "MAX_MESSAGE_BYTES", "JPEG_QUALITY"]

@@ -1,0 +1,159 @@
+"""Measured frame costs: what the viewer's scheduler predicts frame times from.
+
+Every stage of a frame is timed when it runs and fitted, per stage, by a
+straight line over the most recent samples (``seconds = fixed + per_unit *
+units``, both at least 0): slicing against the planes sliced, drawing
+(upload, draw and read-back) against the triangles drawn, encoding against
+the pixels, decimation against the triangles decimated. Nothing is assumed
+about this machine; a stage never measured has no prediction (``None``), and
+the scheduler then probes (``docs/viewer.md``, "The scheduler").
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Samples each stage's fit remembers (older ones are forgotten, so the fit
+#: follows a machine whose load changes).
+COST_WINDOW = 24
+
+
+class LinearCost:
+    """``seconds = fixed + per_unit * units`` fitted to recent samples.
+
+    With samples at a single ``units`` value (or one sample) the line goes
+    through the origin (all the time is per unit): it over-predicts larger
+    frames when a fixed part exists, which errs on the side of the budget
+    when the scheduler raises the plane count.
+    """
+
+    def __init__(self, window=COST_WINDOW):
+        self.samples = deque(maxlen=int(window))
+        self._fit = None
+
+    def __len__(self):
+        return len(self.samples)
+
+    def add(self, units, seconds):
+        """Record one measurement (``units`` >= 0, ``seconds`` >= 0; others are ignored)."""
+        u, s = float(units), float(seconds)
+        if np.isfinite(u) and np.isfinite(s) and u >= 0 and s >= 0:
+            self.samples.append((u, s))
+            self._fit = None
+
+    @property
+    def coefficients(self):
+        """(fixed, per_unit) seconds, or None before any sample."""
+        if not self.samples:
+            return None
+        if self._fit is None:
+            u, s = np.array(self.samples).T
+            spread = float(u.max() - u.min())
+            if len(u) < 3 or spread <= 0.2 * max(float(u.mean()), 1e-12):
+                fixed, per = 0.0, float(s.sum() / max(u.sum(), 1e-12))
+            else:
+                per, fixed = np.polyfit(u, s, 1)
+                if fixed < 0:          # no negative fixed cost: through the origin
+                    fixed, per = 0.0, float((u * s).sum() / (u * u).sum())
+                elif per < 0:          # no negative marginal cost: a constant
+                    fixed, per = float(s.mean()), 0.0
+            self._fit = (float(fixed), float(per))
+        return self._fit
+
+    def predict(self, units):
+        """Predicted seconds for ``units``, or None before any sample."""
+        c = self.coefficients
+        return None if c is None else c[0] + c[1] * float(units)
+
+    def units_within(self, seconds):
+        """The most units predicted to fit in ``seconds`` (inf for a zero
+        marginal cost, None before any sample)."""
+        c = self.coefficients
+        if c is None:
+            return None
+        fixed, per = c
+        if per <= 0:
+            return float("inf") if fixed <= seconds else 0.0
+        return max((seconds - fixed) / per, 0.0)
+
+
+@dataclass
+class CostModel:
+    """The stages of a frame, each a :class:`LinearCost`.
+
+    Attributes
+    ----------
+    slice : LinearCost
+        Slicing, against planes sliced (the fixed part is the projection and
+        z-region assignment of the whole mesh).
+    draw : LinearCost
+        Upload, draw and read-back, against triangles drawn.
+    encode : dict of LinearCost
+        Image encoding per format (``"jpeg"``, ``"png"``), against pixels.
+    decimate : LinearCost
+        Building LoD records and cutting one level, against input triangles.
+    triangles_per_plane : float or None
+        Of the most recent stack: predicts the triangles of a plane count.
+    """
+
+    slice: LinearCost = None
+    draw: LinearCost = None
+    encode: dict = None
+    decimate: LinearCost = None
+    triangles_per_plane: float | None = None
+
+    def __post_init__(self):
+        self.slice = self.slice or LinearCost()
+        self.draw = self.draw or LinearCost()
+        self.encode = self.encode or {"jpeg": LinearCost(), "png": LinearCost()}
+        self.decimate = self.decimate or LinearCost()
+
+    @property
+    def known(self) -> bool:
+        """Whether a whole interactive frame can be predicted."""
+        return len(self.slice) > 0 and len(self.draw) > 0 and \
+            self.triangles_per_plane is not None
+
+    def frame(self, planes, *, triangles=None, encoder="jpeg", pixels=0, sliced=None):
+        """Predicted seconds of a frame of ``planes`` planes (None if unknown).
+
+        ``sliced``: planes that must be sliced (default all; 0 when a stack is reused).
+        """
+        if not self.known:
+            return None
+        tri = self.triangles_per_plane * planes if triangles is None else triangles
+        sliced = planes if sliced is None else sliced
+        t = (self.slice.predict(sliced) if sliced else 0.0) + self.draw.predict(tri)
+        enc = self.encode.get(encoder)
+        if enc is not None and len(enc):
+            t += enc.predict(pixels)
+        return t
+
+    def planes_within(self, seconds, *, encoder="jpeg", pixels=0):
+        """The most planes a freshly sliced frame may have to take at most
+        ``seconds`` (None if unknown)."""
+        if not self.known:
+            return None
+        s0, s1 = self.slice.coefficients
+        d0, d1 = self.draw.coefficients
+        enc = self.encode.get(encoder)
+        e = enc.predict(pixels) if enc is not None and len(enc) else 0.0
+        per = s1 + d1 * self.triangles_per_plane
+        rest = seconds - s0 - d0 - e
+        if per <= 0:
+            return float("inf") if rest >= 0 else 0.0
+        return max(rest / per, 0.0)
+
+    def triangles_within(self, seconds, *, encoder="jpeg", pixels=0):
+        """The most triangles a redraw (no slicing) may have within ``seconds``."""
+        if len(self.draw) == 0:
+            return None
+        enc = self.encode.get(encoder)
+        e = enc.predict(pixels) if enc is not None and len(enc) else 0.0
+        return self.draw.units_within(seconds - e)
+
+
+__all__ = ["COST_WINDOW", "LinearCost", "CostModel"]

@@ -1,0 +1,405 @@
+"""The viewer's GL thread: it slices, draws and reads back every frame.
+
+An EGL context is current in one thread only and ``img_cols_rows`` of
+trame-rca would run a frame on the event loop (stalling the websocket), so
+frames are made here, on one thread that owns a
+:class:`slicer.render.gl.Renderer` (its own context, see
+:func:`slicer.render.gl.get_context`), and handed to the loop as futures.
+What each job does is :mod:`.scheduler`'s; the planes are :mod:`.ladder`'s.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from concurrent.futures import Future
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import SlicerError
+from ..memory import available_bytes
+from ..constants import MEMORY_FRACTION
+from ..progressive import merge_stacks, voronoi_spacing
+from ..render.image import over_background, to_uint8
+from ..slicing import slice_mesh
+from ..spacing import depth_range, nyquist_count
+from ..stack import StackBuilder
+from . import lodadapter
+from .ladder import Ladder
+from .scheduler import Result
+
+log = logging.getLogger("slicer.viewer")
+
+#: Share of the memory available that the viewer's slices may take; a stack is
+#: held with its predecessor while a pass merges (and the GL upload copies it).
+VIEWER_MEMORY_SHARE = 0.25
+
+
+class Cancelled(Exception):
+    """A job became stale between two of its stages."""
+
+
+@dataclass
+class Frame:
+    """A finished frame: the image and what made it."""
+
+    image: np.ndarray          # (h, w, 3) uint8
+    result: Result
+    ladder: Ladder | None = None
+
+
+class FrameMaker:
+    """The frames of one mesh; every method runs on the GL thread.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    renderer : slicer.render.gl.Renderer, optional
+        Made (in the calling thread) on first use when not given.
+    """
+
+    def __init__(self, mesh, renderer=None):
+        self.mesh = mesh
+        self.renderer = renderer
+        self.view_v = None
+        self.ladder = None
+        self.stack = None          # the view's slices at level ``level``
+        self.level = None
+        self.lod_stack = None      # a decimated level of ``stack`` (level 0), or None
+        self.lod_reduction = None
+        self.last = None           # (look_v, level, lod, image, exact, rgba) last drawn
+        self._rgba = None
+        self.fixed_lod = {}        # id(stack) -> decimated copy (fixed LoD mode)
+        self.dense_tpp = None      # triangles per plane of the last stack at level <= 1
+
+    # ------------------------------------------------------------ helpers
+    def _renderer(self, size):
+        if self.renderer is None:
+            from ..render.gl import Renderer
+            self.renderer = Renderer(size)
+        self.renderer.resize(size)
+        return self.renderer
+
+    def release(self):
+        """Free the GL objects (call on the GL thread)."""
+        if self.renderer is not None:
+            self.renderer.release()
+            self.renderer = None
+        self.stack = self.lod_stack = self.last = None
+        self.fixed_lod.clear()
+
+    def target(self, request, view, tpp):
+        """(planes, capped): the still target of ``request`` at ``view``, and
+        whether a cap (planes, triangles, memory) set it."""
+        q = request.quality
+        want = nyquist_count(self.mesh, view) if q in ("nyquist", "adaptive") else int(q)
+        caps = [c for c in (request.max_planes,) if c]
+        if tpp:
+            caps.append(int(request.max_triangles // tpp))
+        if self.stack is not None and self.stack.n_planes:
+            per_plane = self.stack.nbytes / self.stack.n_planes
+            caps.append(int(VIEWER_MEMORY_SHARE * MEMORY_FRACTION * available_bytes()
+                            / max(per_plane, 1.0)))
+        cap = min(caps) if caps else None
+        if cap is not None and cap < want:
+            return max(cap, 1), True
+        return want, False
+
+    def _draw(self, stack, request, view, check, exact=False):
+        """Render ``stack`` (clipped as the request says): (image, seconds,
+        triangles, planes). ``exact``: the 8-bit image exactly as ``slicer
+        render`` writes it (float64 rounding; a few ms more)."""
+        stack = clip_stack(stack, request.clip_depths(self.ladder))
+        check()
+        r = self._renderer(request.size)
+        t0 = time.perf_counter()
+        res = r.render_stack(stack, view, request.tf, background=request.background,
+                             opacity_model=request.opacity_model)
+        image = to_uint8(res.image) if exact else fast_uint8(res.rgba, request.background)
+        self._rgba = res.rgba
+        return image, time.perf_counter() - t0, int(stack.n_triangles), int(stack.n_planes)
+
+    def _fixed(self, stack, request):
+        """The stack as drawn under a fixed LoD level (decimated once per stack)."""
+        if not isinstance(request.lod, float) or request.lod <= 0:
+            return stack, None, 0.0
+        key = (id(stack), request.lod)
+        if key not in self.fixed_lod:
+            t0 = time.perf_counter()
+            self.fixed_lod = {key: lodadapter.at_reduction(stack, request.lod)}
+            return self.fixed_lod[key], request.lod, time.perf_counter() - t0
+        return self.fixed_lod[key], request.lod, 0.0
+
+    # --------------------------------------------------------------- jobs
+    def run(self, job, request, is_current) -> Frame:
+        """Do ``job`` for ``request``; raises :class:`Cancelled` when
+        ``is_current(job)`` turns false between stages."""
+        def check():
+            if not is_current(job):
+                raise Cancelled(job.seq)
+        check()
+        if job.kind == "view":
+            return self._view(job, request, check)
+        if self.view_v != job.view_v or self.stack is None:
+            raise Cancelled(job.seq)
+        if job.kind == "redraw":
+            return self._redraw(job, request, check)
+        if job.kind == "refine":
+            return self._refine(job, request, check)
+        if job.kind == "still":
+            return self._still(job, request, check)
+        raise ValueError(f"not a GL job: {job.kind}")
+
+    def _view(self, job, request, check):
+        view, mesh = request.view, self.mesh
+        z0, z1 = depth_range(mesh, view)
+        # triangles per plane for the triangle cap: of the last densely refined
+        # stack (views move little between frames), else of this frame's planes
+        tpp = self.dense_tpp or request.triangles_per_plane
+        target, _ = self.target(request, view, tpp)
+        ladder = Ladder.plan(z0, z1, target, job.max_planes)
+        sliced = 0
+        t0 = time.perf_counter()
+        stack = self._slice(ladder, ladder.top, request)
+        sliced += stack.n_planes
+        measured = stack.n_triangles / max(stack.n_planes, 1)
+        if request.max_triangles and stack.n_planes >= 5 and measured > 0 and \
+                (tpp is None or abs(measured - tpp) > 0.1 * tpp):
+            target2, _ = self.target(request, view, measured)
+            if target2 != target:
+                ladder2 = Ladder.plan(z0, z1, target2, job.max_planes)
+                if ladder2 != ladder:
+                    check()
+                    ladder = ladder2
+                    stack = self._slice(ladder, ladder.top, request)
+                    sliced += stack.n_planes
+        t_slice = time.perf_counter() - t0
+        self.view_v, self.ladder, self.stack, self.level = job.view_v, ladder, stack, ladder.top
+        self.lod_stack = self.lod_reduction = None
+        if ladder.top <= 1 and stack.n_planes:
+            self.dense_tpp = stack.n_triangles / stack.n_planes
+        drawn, lod, t_lod = self._fixed(stack, request)
+        image, t_draw, tri, planes = self._draw(drawn, request, view, check)
+        self.last = (job.look_v, ladder.top, lod is not None, image, False, self._rgba)
+        sec = {"slice": t_slice, "draw": t_draw}
+        if t_lod:
+            sec["decimate"] = t_lod
+        return Frame(image, Result(True, ladder.top, ladder.top, ladder.n, planes, tri, sliced,
+                                   sec, measured or None, lod), ladder)
+
+    def _slice(self, ladder, level, request):
+        stack = slice_mesh(self.mesh, request.view, ladder.regions(level), field=request.field)
+        if level:
+            stack = replace(stack, plane_spacing=voronoi_spacing(stack.plane_depths,
+                                                                 ladder.z_min, ladder.z_max))
+        return stack
+
+    def _redraw(self, job, request, check):
+        view = request.view
+        if job.lod and self.lod_stack is not None:
+            drawn, lod = self.lod_stack, self.lod_reduction
+            level = 0
+        else:
+            level = max(job.level, self.level)
+            drawn = subsample(self.stack, 1 << (level - self.level), self.ladder)
+            drawn, lod, _ = self._fixed(drawn, request)
+        image, t_draw, tri, planes = self._draw(drawn, request, view, check)
+        self.last = (job.look_v, level, lod is not None, image, False, self._rgba)
+        return Frame(image, Result(True, level, self.ladder.top, self.ladder.n, planes, tri, 0,
+                                   {"draw": t_draw}, None, lod), self.ladder)
+
+    def _refine(self, job, request, check):
+        lad = self.ladder
+        level = job.level
+        if level >= self.level:       # already sliced (e.g. after an edit): draw it
+            return self._still(job, request, check) if level == 0 else \
+                self._redraw(replace(job, kind="redraw", lod=False), request, check)
+        t0 = time.perf_counter()
+        added = slice_mesh(self.mesh, request.view, lad.added_regions(level),
+                           field=request.field)
+        stack = merge_stacks(self.stack, added, lad.z_min, lad.z_max)
+        t_slice = time.perf_counter() - t0
+        check()
+        self.stack, self.level = stack, level
+        self.lod_stack = self.lod_reduction = None
+        if level <= 1 and stack.n_planes:
+            self.dense_tpp = stack.n_triangles / stack.n_planes
+        drawn, lod, t_lod = self._fixed(stack, request)
+        exact = job.state == "still"
+        image, t_draw, tri, planes = self._draw(drawn, request, request.view, check, exact)
+        self.last = (job.look_v, level, lod is not None, image, exact, self._rgba)
+        sec = {"slice": t_slice, "draw": t_draw}
+        if t_lod:
+            sec["decimate"] = t_lod
+        return Frame(image, Result(True, level, lad.top, lad.n, planes, tri, added.n_planes,
+                                   sec, stack.n_triangles / max(stack.n_planes, 1), lod), lad)
+
+    def _still(self, job, request, check):
+        """The undecimated target (or the fixed level), lossless: the last
+        frame again if it was exactly that."""
+        lad = self.ladder
+        if self.level != 0:
+            raise Cancelled(job.seq)
+        fixed = isinstance(request.lod, float) and request.lod > 0
+        if self.last is not None and self.last[:3] == (job.look_v, 0, fixed):
+            t0 = time.perf_counter()
+            image = self.last[3] if self.last[4] else \
+                to_uint8(over_background(self.last[5], request.background))
+            self.last = (job.look_v, 0, fixed, image, True, self.last[5])
+            return Frame(image, Result(True, 0, lad.top, lad.n, self._planes_drawn(request),
+                                       self._triangles_drawn(request), 0,
+                                       {"convert": time.perf_counter() - t0},
+                                       None, request.lod if fixed else None), lad)
+        drawn, lod, _ = self._fixed(self.stack, request)
+        image, t_draw, tri, planes = self._draw(drawn, request, request.view, check, True)
+        self.last = (job.look_v, 0, lod is not None, image, True, self._rgba)
+        return Frame(image, Result(True, 0, lad.top, lad.n, planes, tri, 0, {"draw": t_draw},
+                                   None, lod), lad)
+
+    def _planes_drawn(self, request):
+        return clip_stack(self.stack, request.clip_depths(self.ladder)).n_planes
+
+    def _triangles_drawn(self, request):
+        s = self.stack
+        if isinstance(request.lod, float) and request.lod > 0:
+            s = self._fixed(s, request)[0]
+        return clip_stack(s, request.clip_depths(self.ladder)).n_triangles
+
+    # ------------------------------------------------------------ LoD (CPU)
+    def decimate(self, job, triangles):
+        """Build a decimated level of the current level-0 slices (any thread:
+        the stack is immutable); installs it if the view is unchanged."""
+        stack, view_v = self.stack, self.view_v
+        if stack is None or view_v != job.view_v or self.level != 0:
+            raise Cancelled(job.seq)
+        t0 = time.perf_counter()
+        level, reduction = lodadapter.for_triangles(stack, triangles)
+        seconds = time.perf_counter() - t0
+        if self.view_v == view_v and self.stack is stack:
+            self.lod_stack, self.lod_reduction = level, reduction
+        return Result(True, 0, 0, 0, level.n_planes, level.n_triangles, 0,
+                      {"decimate": seconds, "decimate_triangles": stack.n_triangles}, None,
+                      reduction)
+
+    def calibrate(self, job):
+        """Time one decimation of the current slices (any thread), to seed the
+        decimation cost; the level is not used."""
+        stack = self.stack
+        if stack is None or stack.n_triangles == 0:
+            raise Cancelled(job.seq)
+        t0 = time.perf_counter()
+        lodadapter.for_triangles(stack, max(stack.n_triangles // 4, 1))
+        seconds = time.perf_counter() - t0
+        return Result(True, seconds={"decimate": seconds,
+                                     "decimate_triangles": stack.n_triangles})
+
+
+def fast_uint8(rgba, background):
+    """(h, w, 3) uint8 of premultiplied float32 ``rgba`` over ``background``, in
+    float32 (within one 8-bit step of :func:`slicer.render.image.to_uint8`;
+    for frames that are not still)."""
+    bg = np.asarray(background, np.float32).reshape(3)
+    out = rgba[..., :3] + (np.float32(1) - rgba[..., 3:4]) * bg
+    np.clip(out, 0.0, 1.0, out=out)
+    out *= np.float32(255)
+    np.rint(out, out=out)
+    return out.astype(np.uint8)
+
+
+def subsample(stack, step, ladder):
+    """Every ``step``-th plane of ``stack`` (from the first), with Voronoi
+    spacing over the ladder's depth range; ``step`` 1 is the stack itself."""
+    if step <= 1:
+        return stack
+    idx = np.arange(0, stack.n_planes, int(step))
+    return _select(stack, idx, voronoi_spacing(stack.plane_depths[idx], ladder.z_min,
+                                               ladder.z_max))
+
+
+def clip_stack(stack, clip):
+    """The planes of ``stack`` with depth in ``clip = (near, far)`` (None: all),
+    each keeping its spacing, as ``slice_mesh(..., clip=clip)`` keeps its regions'."""
+    if clip is None:
+        return stack
+    near, far = clip
+    d = stack.plane_depths
+    idx = np.flatnonzero((d >= near) & (d <= far))
+    if len(idx) == stack.n_planes:
+        return stack
+    return _select(stack, idx, stack.plane_spacing[idx])
+
+
+def _select(stack, idx, spacing):
+    out = StackBuilder(len(idx))
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) != 1) + 1) if len(idx) else []
+    for run in runs:
+        out.add(stack.planes(int(run[0]), int(run[-1]) + 1))
+    return out.build(stack.plane_depths[idx], spacing, stack.plane_ids[idx], stack.stats,
+                     stack.field, stack.meta)
+
+
+class GLThread:
+    """One thread that owns the GL context and runs frame work in order.
+
+    ``submit(fn, *args)`` returns a :class:`concurrent.futures.Future`;
+    :meth:`stop` runs ``on_stop`` (release GL objects) on the thread, releases
+    the thread's context and joins it.
+    """
+
+    def __init__(self, name="slicer-gl"):
+        self._q = queue.Queue()
+        self._thread = threading.Thread(target=self._main, name=name, daemon=True)
+        self._stopped = False
+        self._thread.start()
+
+    def submit(self, fn, *args) -> Future:
+        fut = Future()
+        if self._stopped:
+            fut.set_exception(RuntimeError("the GL thread has stopped"))
+            return fut
+        self._q.put((fut, fn, args))
+        return fut
+
+    def _main(self):
+        from ..render.gl import release_context
+        try:
+            while True:
+                item = self._q.get()
+                if item is None:
+                    break
+                fut, fn, args = item
+                if not fut.set_running_or_notify_cancel():
+                    continue
+                try:
+                    fut.set_result(fn(*args))
+                except BaseException as exc:  # handed to the waiting side
+                    fut.set_exception(exc)
+        finally:
+            try:
+                release_context()
+            except SlicerError:  # pragma: no cover - nothing was made
+                pass
+
+    def stop(self, on_stop=None, timeout=30.0):
+        """Run ``on_stop`` on the thread (if given), then end it."""
+        if self._stopped:
+            return
+        if on_stop is not None:
+            try:
+                self.submit(on_stop).result(timeout)
+            except Exception as exc:  # still end the thread
+                log.warning("slicer view: releasing GL objects failed: %s", exc)
+        self._stopped = True
+        self._q.put(None)
+        self._thread.join(timeout)
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+
+__all__ = ["FrameMaker", "GLThread", "Frame", "Cancelled", "subsample", "clip_stack",
+           "fast_uint8"]

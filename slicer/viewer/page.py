@@ -1,0 +1,100 @@
+"""The viewer's page: trame + vuetify controls around a trame-rca area.
+
+The pinned hooks (``docs/viewer.md``): the ``<img data-testid="slicer-image"
+draggable="false">`` inside the area that takes the mouse, and
+``data-testid="slicer-status"`` with ``state=... planes=N triangles=N ms=T``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .session import LOD_CHOICES, QUALITIES
+
+#: URL prefix of the page's own script (served from ``static/``).
+STATIC_PREFIX = "__slicer_viewer"
+STATIC_DIR = Path(__file__).with_name("static")
+
+#: The trame-rca area's name (frames are published under it).
+AREA = "slicer"
+
+MODULE = {"serve": {STATIC_PREFIX: str(STATIC_DIR)},
+          "scripts": [f"{STATIC_PREFIX}/slicer_viewer.js"], "vue_use": ["slicer_viewer"]}
+
+
+def build(server, *, title, size, fields, presets, extra_controls=()):
+    """Lay out the page on ``server``; returns the RemoteControlledArea widget.
+
+    ``extra_controls``: callables ``(vuetify3_module) -> None`` run inside the
+    controls drawer (the hook for a time slider or a projection toggle).
+    """
+    from trame.ui.vuetify3 import SinglePageWithDrawerLayout
+    from trame.widgets import html, rca, vuetify3 as v3
+    from trame_client.widgets.core import AbstractElement
+
+    class SlicerFrame(AbstractElement):
+        def __init__(self, **kwargs):
+            super().__init__("slicer-frame", **kwargs)
+            self._attr_names += ["name"]
+
+    server.enable_module(MODULE)
+    w, h = size
+    with SinglePageWithDrawerLayout(server, full_height=True) as layout:
+        layout.title.set_text(title)
+        with layout.toolbar:
+            v3.VSpacer()
+            v3.VBtn("reset view (r)", click="trame.trigger('slicer_reset')", variant="text",
+                    raw_attrs=['data-testid="slicer-reset"'])
+        with layout.drawer as drawer:
+            drawer.width = 320
+            with v3.VContainer(classes="pa-3", raw_attrs=['data-testid="slicer-controls"']):
+                v3.VSelect(label="field", v_model=("field",), items=("fields", list(fields)),
+                           density="compact", hide_details=True, classes="mb-2")
+                v3.VSelect(label="colour map", v_model=("preset",),
+                           items=("presets", list(presets)), density="compact",
+                           hide_details=True, classes="mb-2")
+                with v3.VRow(dense=True):
+                    with v3.VCol():
+                        v3.VTextField(label="range min", v_model=("range_lo",), type="number",
+                                      density="compact", hide_details=True)
+                    with v3.VCol():
+                        v3.VTextField(label="range max", v_model=("range_hi",), type="number",
+                                      density="compact", hide_details=True)
+                v3.VSlider(label="opacity x10^", v_model=("opacity_log",), min=-2, max=2,
+                           step=0.05, density="compact", thumb_label=True, hide_details=True)
+                v3.VTextField(label="unit distance", v_model=("unit_distance",), type="number",
+                              density="compact", hide_details=True, classes="mb-2")
+                v3.VSelect(label="quality", v_model=("quality",), items=("qualities",
+                                                                          list(QUALITIES)),
+                           density="compact", hide_details=True, classes="mb-2")
+                v3.VTextField(label="regions (quality = regions)", v_model=("regions",),
+                              type="number", density="compact", hide_details=True,
+                              classes="mb-2")
+                v3.VTextField(label="plane cap (0: none)", v_model=("max_planes",),
+                              type="number", density="compact", hide_details=True,
+                              classes="mb-2")
+                v3.VSelect(label="LoD", v_model=("lod",), items=("lods", list(LOD_CHOICES)),
+                           density="compact", hide_details=True, classes="mb-2")
+                v3.VRangeSlider(label="depth clip", v_model=("clip",), min=0, max=1,
+                                step=0.01, density="compact", hide_details=True)
+                v3.VTextField(label="background", v_model=("background",),
+                              density="compact", hide_details=True, classes="mb-2")
+                for add in extra_controls:
+                    add(v3)
+                html.Div("{{ error }}", v_show="error", classes="text-error text-caption",
+                         raw_attrs=['data-testid="slicer-error"'])
+        with layout.content:
+            with html.Div(classes="pa-2"):
+                with html.Div(style=f"width: {w}px; height: {h}px; position: relative;"):
+                    area = rca.RemoteControlledArea(
+                        name=AREA, display="slicer-frame", style=f"width: {w}px; height: {h}px;",
+                        raw_attrs=['data-testid="slicer-area"'])
+                    with area:
+                        SlicerFrame(name=AREA)
+                html.Div("{{ status }}", classes="text-body-2 mt-1",
+                         style="font-family: monospace;",
+                         raw_attrs=['data-testid="slicer-status"'])
+    return layout, area
+
+
+__all__ = ["build", "AREA", "STATIC_DIR", "STATIC_PREFIX"]

@@ -1,0 +1,101 @@
+// The viewer's frame display: a Vue plugin registering <slicer-frame>.
+//
+// trame-rca's image display decodes frames in a pool of four images and shows
+// whichever finishes loading last, so a large still PNG could land after a
+// newer JPEG. This component decodes one frame at a time, keeps only the
+// newest waiting one, and shows a frame only if its sequence number is above
+// the one on screen: no frame of an older camera after a newer. It also logs
+// inputs and displayed frames in window.slicerViewer (bounded) so tests and
+// benchmarks can measure input-to-frame latency in the page.
+(function () {
+  "use strict";
+  const TOPIC = "trame.rca.topic.stream";
+  const LOG_SIZE = 5000;
+  const now = () => performance.timeOrigin + performance.now();
+  const log = (window.slicerViewer = window.slicerViewer || { frames: [], inputs: [] });
+  const keep = (list, item) => {
+    list.push(item);
+    if (list.length > LOG_SIZE) list.splice(0, list.length - LOG_SIZE);
+  };
+  const sessionOf = (trame) => {
+    const t = trame || window.trame;
+    const c = t && t.client && t.client.getConnection && t.client.getConnection();
+    return c && c.getSession && c.getSession();
+  };
+
+  const SlicerFrame = {
+    props: { name: { type: String, default: "slicer" } },
+    inject: ["trame"],
+    template:
+      '<img data-testid="slicer-image" draggable="false" ref="img" alt="volume rendering" ' +
+      'style="position:absolute;top:0;left:0;width:100%;height:100%;display:block;' +
+      'user-select:none;-webkit-user-drag:none" />',
+    mounted() {
+      this.shown = -1;
+      this.pending = null;
+      this.busy = false;
+      this.url = "";
+      this.onInput = (e) => {
+        const r = this.$el.getBoundingClientRect();
+        keep(log.inputs, {
+          t: performance.timeOrigin + e.timeStamp, type: e.type,
+          x: e.clientX - r.left, y: r.height - (e.clientY - r.top),
+        });
+      };
+      for (const ev of ["pointerdown", "pointermove", "pointerup", "wheel"]) {
+        this.$el.addEventListener(ev, this.onInput, { passive: true, capture: true });
+      }
+      this.session = sessionOf(this.trame);
+      if (this.session) {
+        this.subscription = this.session.subscribe(TOPIC, ([msg]) => this.onFrame(msg));
+      }
+    },
+    beforeUnmount() {
+      if (this.session && this.subscription) this.session.unsubscribe(this.subscription);
+      if (this.url) URL.revokeObjectURL(this.url);
+    },
+    methods: {
+      onFrame(msg) {
+        if (!msg || msg.name !== this.name || !msg.meta) return;
+        const seq = Number(msg.meta.seq);
+        if (!(seq > this.shown)) return;
+        if (this.pending && Number(this.pending.meta.seq) > seq) return;
+        this.pending = { meta: msg.meta, content: msg.content, received: now() };
+        if (!this.busy) this.drain();
+      },
+      async drain() {
+        this.busy = true;
+        while (this.pending) {
+          const { meta, content, received } = this.pending;
+          this.pending = null;
+          const seq = Number(meta.seq);
+          if (!(seq > this.shown)) continue;
+          const url = URL.createObjectURL(new Blob([content], { type: meta.type }));
+          const img = new Image();
+          img.src = url;
+          try {
+            await img.decode();
+          } catch (e) {
+            URL.revokeObjectURL(url);
+            continue;
+          }
+          if (!(seq > this.shown) || !this.$refs.img) {
+            URL.revokeObjectURL(url);
+            continue;
+          }
+          this.$refs.img.src = url;
+          if (this.url) URL.revokeObjectURL(this.url);
+          this.url = url;
+          this.shown = seq;
+          keep(log.frames, Object.assign({}, meta, { received, displayed: now() }));
+        }
+        this.busy = false;
+      },
+    },
+  };
+  window.slicer_viewer = {
+    install(app) {
+      app.component("slicer-frame", SlicerFrame);
+    },
+  };
+})();

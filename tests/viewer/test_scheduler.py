@@ -1,0 +1,265 @@
+"""The progressive-refinement planner, on a fake clock with fake frame costs."""
+
+import random
+
+import pytest
+
+from slicer.viewer.costs import CostModel, LinearCost
+from slicer.viewer.scheduler import BUDGET_FILL, IDLE_SECONDS, PROBE_PLANES, Job, Planner, \
+    Result
+
+from ._fake import FakeCosts, FakeWorld
+
+BUDGET = 0.1
+
+
+def drag(t0, t1, every=0.02):
+    """Times of mouse moves of a drag from t0 to t1."""
+    n = int(round((t1 - t0) / every))
+    return [t0 + i * every for i in range(n + 1)]
+
+
+def frames_of(world, kind=None, state=None):
+    return [(j, r) for j, r in world.shown()
+            if (kind is None or j.kind == kind) and (state is None or j.state == state)]
+
+
+# ------------------------------------------------------------------ costs
+def test_linear_cost_fits_a_line_and_refuses_nonsense():
+    c = LinearCost()
+    assert c.predict(10) is None and c.units_within(1.0) is None
+    for u in (1, 5, 10, 20):
+        c.add(u, 0.01 + 0.002 * u)
+    fixed, per = c.coefficients
+    assert fixed == pytest.approx(0.01) and per == pytest.approx(0.002)
+    assert c.units_within(0.05) == pytest.approx(20)
+    c.add(float("nan"), 1.0)
+    c.add(-1, 1.0)
+    assert len(c) == 4
+
+
+def test_linear_cost_at_one_size_goes_through_the_origin():
+    c = LinearCost()
+    c.add(10, 0.05)
+    c.add(10, 0.05)
+    assert c.coefficients == (0.0, pytest.approx(0.005))
+
+
+def test_cost_model_predicts_the_planes_of_a_budget():
+    m = CostModel()
+    assert m.planes_within(0.1) is None
+    for k in (4, 8, 16):
+        m.slice.add(k, 0.01 + 0.002 * k)
+        m.draw.add(k * 1000, 0.004 + 1e-6 * k * 1000)
+    m.triangles_per_plane = 1000
+    k = m.planes_within(0.1)
+    assert m.frame(k) == pytest.approx(0.1)
+
+
+# -------------------------------------------------------------- budgets
+def test_the_first_frame_is_a_probe_then_frames_keep_the_budget():
+    p = Planner(BUDGET)
+    w = FakeWorld(p, target=400)
+    w.run_until(3.0, inputs=drag(0.0, 3.0))
+    views = frames_of(w, kind="view")
+    assert views[0][0].max_planes == PROBE_PLANES
+    assert len(views) > 20
+    for job, res in views[3:]:        # once the costs are measured
+        assert w.frame_seconds(job, res) <= BUDGET
+    # and it uses the budget: the planes are those of the largest level within it
+    last_job, last = views[-1]
+    assert w.frame_seconds(last_job, last) > 0.25 * BUDGET
+
+
+@pytest.mark.parametrize("costs", [
+    FakeCosts(),                                               # cheap slicing
+    FakeCosts(slice_fixed=0.06, slice_per_plane=0.001),        # a big mesh: dear projection
+    FakeCosts(draw_per_triangle=2e-6, triangles_per_plane=20000),   # dear drawing
+])
+def test_budget_kept_whatever_the_costs(costs):
+    p = Planner(BUDGET)
+    w = FakeWorld(p, costs, target=1000)
+    w.run_until(4.0, inputs=drag(0.0, 4.0))
+    views = frames_of(w, kind="view")
+    over = [w.frame_seconds(j, r) for j, r in views[3:] if w.frame_seconds(j, r) > BUDGET]
+    assert not over
+
+
+def test_a_budget_that_cannot_be_kept_gives_the_fewest_planes():
+    c = FakeCosts(slice_fixed=0.3)                  # every frame over budget
+    p = Planner(BUDGET)
+    w = FakeWorld(p, c, target=500)
+    w.run_until(3.0, inputs=drag(0.0, 3.0))
+    views = frames_of(w, kind="view")
+    assert views[-1][1].planes <= 3
+
+
+# ------------------------------------------------------------ refinement
+def test_refinement_adds_midway_planes_level_by_level_then_the_lossless_still():
+    p = Planner(BUDGET)
+    w = FakeWorld(p, target=400)
+    w.run_until(1.0, inputs=drag(0.0, 1.0))
+    release = 1.0
+    w.run_until(10.0)
+    after = [(j, r) for j, r in w.shown() if j.seq > frames_of(w, kind="view")[-1][0].seq]
+    kinds = [j.kind for j, _ in after]
+    assert kinds and set(kinds) <= {"refine", "still"}
+    levels = [r.level for j, r in after if j.kind == "refine"]
+    top = frames_of(w, kind="view")[-1][1].level
+    assert levels == list(range(top - 1, -1, -1))    # one level at a time, down to 0
+    planes = [r.planes for _, r in after]
+    assert planes == sorted(planes) and planes[-1] == 400
+    assert all(j.encoder == "jpeg" for j, _ in after[:-1])
+    assert after[-1][0].state == "still" and after[-1][0].encoder == "png"
+    # refinement starts no earlier than the idle time after the last input
+    first = next(t0 for t0, _, j, _, ok in w.log if j.kind == "refine")
+    assert first >= release + IDLE_SECONDS - 1e-9
+    assert p.state(w.t) == "still"
+    assert p.next_job(w.t) == (None, None)            # nothing more to do
+
+
+def test_a_still_camera_at_the_target_gets_its_lossless_frame_without_slicing():
+    p = Planner(BUDGET)
+    w = FakeWorld(p, target=5)                      # the first frame is the target
+    w.run_until(2.0)
+    kinds = [(j.kind, j.encoder) for j, _ in w.shown()]
+    assert kinds == [("view", "jpeg"), ("still", "png")]
+
+
+def test_input_during_refinement_cancels_it_at_once():
+    p = Planner(BUDGET)
+    w = FakeWorld(p, FakeCosts(slice_per_plane=0.01), target=800)
+    w.run_until(0.5, inputs=drag(0.0, 0.5))
+    # let refinement run into its dear passes, then move again
+    w.run_until(1.2)
+    refines = [e for e in w.log if e[2].kind == "refine"]
+    assert refines, "refinement did not start"
+    t_move = w.t + 0.001
+    w.run_until(t_move + 0.6, inputs=drag(t_move, t_move + 0.6))
+    moved_v = max(j.view_v for _, _, j, _, _ in w.log)
+    # every refinement frame shown belongs to the camera it was made for, and
+    # none of an older camera comes after a newer one
+    shown = w.shown()
+    views = [(j.view_v, j.look_v) for j, _ in shown]
+    assert views == sorted(views)
+    for j, _ in shown:
+        if j.kind == "refine":
+            later = [k for k, _ in shown if k.seq > j.seq]
+            assert all(k.view_v >= j.view_v for k in later)
+    # the first job after the move is an interactive one for the new camera
+    after = [e for e in w.log if e[0] >= t_move]
+    first = after[0][2]
+    assert first.kind in ("view", "refine")
+    if first.kind == "refine":      # the pass that was running: cancelled, not shown
+        assert after[0][4] is False
+        assert after[1][2].kind == "view"
+    assert moved_v > refines[-1][2].view_v
+
+
+def test_a_stale_refinement_is_refused_and_says_so():
+    p = Planner(BUDGET)
+    w = FakeWorld(p, target=400)
+    w.run_until(0.3, inputs=drag(0.0, 0.3))
+    w.run_until(0.3 + IDLE_SECONDS + 1e-6)
+    job, _ = p.next_job(w.t)
+    assert job.kind == "refine" and p.is_current(job)
+    p.camera_changed(w.t)                       # the mouse moves while it runs
+    assert not p.is_current(job)
+    res = w.run_job(job)
+    p.done(job, res)
+    assert not p.accept(job)
+
+
+def test_no_frame_of_an_older_request_after_a_newer_one():
+    rnd = random.Random(5)
+    p = Planner(BUDGET)
+    jobs = []
+    for _ in range(200):
+        if rnd.random() < 0.5:
+            p.camera_changed(0.0)
+        else:
+            p.look_changed(0.0)
+        jobs.append(Job(len(jobs) + 1, rnd.choice(["view", "redraw", "refine", "still"]),
+                        p.view_v, p.look_v, "interactive"))
+    rnd.shuffle(jobs)                           # pushes in any order
+    accepted = [j for j in jobs if p.accept(j)]
+    assert accepted
+    seqs = [j.seq for j in accepted]
+    assert seqs == sorted(seqs)
+    versions = [(j.view_v, j.look_v) for j in accepted]
+    assert versions == sorted(versions)
+
+
+# ------------------------------------------------------------------- LoD
+def _world_at_still(target=600, costs=None):
+    p = Planner(BUDGET)
+    w = FakeWorld(p, costs or FakeCosts(triangles_per_plane=4000), target=target)
+    w.run_until(2.0)      # first frame, refinement, still
+    assert p.state(w.t) == "still"
+    return p, w
+
+
+def test_edits_redraw_the_slices_made_within_the_budget():
+    p, w = _world_at_still()
+    for i in range(10):
+        p.look_changed(w.t)
+        job = w.step([])
+        assert job.kind == "redraw"
+        res = w.log[-1][3]
+        assert w.frame_seconds(job, res) <= BUDGET
+        assert res.sliced == 0
+
+
+def test_decimation_is_bought_only_after_edits_cost_as_much_and_then_used():
+    p, w = _world_at_still()
+    p.costs.decimate.add(600 * 4000, 600 * 4000 * 2e-6)     # measured: 4.8 s
+    price = p.costs.decimate.predict(600 * 4000)
+    bought = None
+    t_edits = 0.0
+    for i in range(400):
+        p.look_changed(w.t)
+        bg = p.background_job(w.t)
+        if bg is not None:
+            bought = (bg, p.progress.edit_seconds)
+            break
+        job = w.step([])
+        t_edits += w.frame_seconds(job, w.log[-1][3])
+    assert bought is not None and bought[0].kind == "decimate"
+    assert bought[1] >= price and bought[1] - price < 0.2     # the rent just paid
+    assert bought[0].triangles * 3e-7 <= BUDGET_FILL * BUDGET
+    p.done(bought[0], Result(True, 0, 0, 0, 600, bought[0].triangles, 0, {}, None, 0.9))
+    p.look_changed(w.t)
+    job, _ = p.next_job(w.t)
+    assert job.kind == "redraw" and job.lod
+    p.done(job, w.run_job(job))
+    assert p.accept(job)
+    # after the edits: the undecimated target, lossless ("less decimation")
+    w.run_until(w.t + 1.0)
+    last = w.shown()[-1][0]
+    assert last.kind == "still" and last.encoder == "png" and not last.lod
+
+
+def test_a_moving_camera_never_buys_decimation():
+    p = Planner(BUDGET)
+    p.costs.decimate.add(1e5, 0.01)       # even if it were cheap
+    w = FakeWorld(p, target=600)
+    for t in drag(0.0, 2.0):
+        w.run_until(t, inputs=[t])
+        assert p.background_job(w.t) is None
+
+
+def test_decimation_cost_is_measured_once_after_a_still_frame():
+    p, w = _world_at_still()
+    job = p.background_job(w.t)
+    assert job is not None and job.kind == "calibrate"
+    assert p.background_job(w.t) is None        # one at a time
+    p.done(job, Result(True, seconds={"decimate": 0.2, "decimate_triangles": 1000}))
+    assert len(p.costs.decimate) == 1
+    assert p.background_job(w.t) is None
+
+
+def test_lod_off_never_decimates():
+    p = Planner(BUDGET, lod="off")
+    w = FakeWorld(p, target=600)
+    w.run_until(2.0)
+    assert p.background_job(w.t) is None
