@@ -63,9 +63,11 @@ def run(args):
             "color_space", "unit_distance", "background", "clip", "opacity_model",
             "cell_to_point", "data_dir")
     viewer = open_viewer(args.mesh, options=options, **{k: getattr(args, k) for k in keys})
-    # nothing but our one JSON line may reach stdout: point fd 1 at stderr
-    out = os.fdopen(os.dup(sys.stdout.fileno()), "w")
+    # nothing but our one JSON line may reach stdout (trame, wslink and
+    # trame-rca print there): point fd 1 at stderr while serving
     sys.stdout.flush()
+    saved = os.dup(sys.stdout.fileno())
+    out = os.fdopen(os.dup(saved), "w")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
     stop = threading.Event()
 
@@ -86,4 +88,7 @@ def run(args):
         for s, h in old.items():
             signal.signal(s, h)
         out.close()
+        sys.stdout.flush()
+        os.dup2(saved, sys.stdout.fileno())
+        os.close(saved)
     return 0

@@ -101,7 +101,7 @@ class Viewer:
         self.url = None
         self.port = None
         self.gl = None
-        self.cpu = ThreadPoolExecutor(1, thread_name_prefix="slicer-lod")
+        self.cpu = None             # a daemon thread for decimation (not joined at exit)
         self.encoder = ThreadPoolExecutor(1, thread_name_prefix="slicer-encode")
         self._thread = None
         self._ready = threading.Event()
@@ -129,6 +129,7 @@ class Viewer:
         if self._thread is not None:
             return self.url
         self.gl = GLThread()
+        self.cpu = GLThread("slicer-lod")
         self._thread = threading.Thread(target=self._serve, name="slicer-viewer", daemon=True)
         self._thread.start()
         if not self._ready.wait(timeout):
@@ -149,7 +150,8 @@ class Viewer:
         if self._closed.is_set():
             return
         loop = self.loop
-        if loop is not None and self.server is not None and loop.is_running():
+        if loop is not None and self.server is not None and self._start_error is None \
+                and loop.is_running():
             fut = asyncio.run_coroutine_threadsafe(self._stop(), loop)
             try:
                 fut.result(30)
@@ -159,7 +161,8 @@ class Viewer:
             self._thread.join(30)
         if self.gl is not None:
             self.gl.stop(self.maker.release)
-        self.cpu.shutdown(wait=True, cancel_futures=True)
+        if self.cpu is not None:          # a decimation may be running: do not wait
+            self.cpu.stop(timeout=0.5)
         self.encoder.shutdown(wait=True, cancel_futures=True)
         self._closed.set()
 
@@ -239,11 +242,11 @@ class Viewer:
                                      disable_logging=True, timeout=0)
             loop.run_until_complete(coro)
         except OSError as exc:
+            in_use = exc.errno in (98, 48, 10048) or "in use" in str(exc)
             self._start_error = ViewerError(
                 f"cannot listen on {self.options.host}:{self.options.port}: "
-                f"{exc.strerror or exc}" + (" (the port is in use; choose another with "
-                                            "--port, or --port 0 for a free one)"
-                                            if exc.errno in (98, 48, 10048) else ""))
+                + ("the port is in use; choose another with --port, or --port 0 for a free one"
+                   if in_use else str(exc.strerror or exc)))
         except SlicerError as exc:
             self._start_error = exc
         except Exception as exc:  # noqa: BLE001 - reported to the starting thread
@@ -276,8 +279,9 @@ class Viewer:
                                   presets=self.presets, extra_controls=self.extra_controls)
         self._source = _Source(self)
         self._rca_scheduler = _RcaScheduler(self._source)
-        adapter = RcaViewAdapter(self._source, AREA, scheduler=self._rca_scheduler,
-                                 do_schedule_render_on_interaction=False)
+        adapter = _checked_adapter(RcaViewAdapter)(self, self._source, AREA,
+                                                   scheduler=self._rca_scheduler,
+                                                   do_schedule_render_on_interaction=False)
         area.add_view_handler(adapter)
 
         @state.change(*VIEW_KEYS, *LOOK_KEYS)
@@ -293,6 +297,7 @@ class Viewer:
     def _bind(self, ws):
         from . import http
         http.install(ws.app, self)
+        http.guard_messages(ws, MAX_MESSAGE_BYTES)
 
     def _on_ready(self, **_):
         self.port = int(self.server.port)
@@ -304,13 +309,20 @@ class Viewer:
         self._ready.set()
 
     # ------------------------------------------------------------- inputs
+    def dropped(self, what, exc):
+        """Count and log (the first ten, then every thousandth) a refused input."""
+        self._stats["dropped_events"] += 1
+        n = self._stats["dropped_events"]
+        if n <= 10 or n % 1000 == 0:     # a flood of them must not flood the log
+            log.warning("slicer view: dropped a malformed %s (%s)%s", what, exc,
+                        f"; {n} so far" if n > 10 else "")
+
     def on_event(self, event):
         """An interaction event from a page (on the loop thread)."""
         try:
             check_event(event)
         except BadEvent as exc:
-            self._stats["dropped_events"] += 1
-            log.warning("slicer view: dropped a malformed interaction event (%s)", exc)
+            self.dropped("interaction event", exc)
             return
         if self.camera.handle(event):
             self.request = replace(self.request, view=self.camera.view)
@@ -459,10 +471,9 @@ class Viewer:
             self._push.put_nowait((job, frame, request, encoded, self.camera.last_input))
 
     def _start_background(self, job):
-        loop = asyncio.get_running_loop()
         fn = self.maker.decimate if job.kind == "decimate" else self.maker.calibrate
         args = (job, job.triangles) if job.kind == "decimate" else (job,)
-        fut = loop.run_in_executor(self.cpu, fn, *args)
+        fut = asyncio.wrap_future(self.cpu.submit(fn, *args))
 
         def finished(f):
             try:
@@ -562,6 +573,34 @@ def _no_argv(server):
     cls = type(parser)
     parser.parse_known_args = lambda args=None, namespace=None: cls.parse_known_args(
         parser, [] if args is None else args, namespace)
+
+
+def _checked_adapter(base):
+    """trame-rca's view adapter, with every event and size report checked
+    before trame-rca reads it (it indexes them as it finds them)."""
+
+    class CheckedAdapter(base):
+        def __init__(self, viewer, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self._viewer = viewer
+
+        def on_interaction(self, origin, event):
+            try:
+                check_event(event)
+            except BadEvent as exc:
+                return self._viewer.dropped("interaction event", exc)
+            return super().on_interaction(origin, event)
+
+        def update_size(self, origin, size):
+            ok = isinstance(size, dict) and len(size) <= 8 and all(
+                not isinstance(size.get(k, 1), bool) and isinstance(size.get(k, 1), (int, float))
+                and math.isfinite(size.get(k, 1)) and 0 < size.get(k, 1) <= 1e5
+                for k in ("w", "h", "p"))
+            if not ok:
+                return self._viewer.dropped("size report", str(size)[:80])
+            return super().update_size(origin, size)
+
+    return CheckedAdapter
 
 
 class _Source:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -38,12 +39,13 @@ ZOOM_LIMIT = 1e4
 MAX_COORD = 1e5
 MAX_SPIN = 100.0
 
-#: Event types acted on (others, e.g. pointer enter/leave, are ignored quietly).
+#: Event types acted on; other well-formed names (pointer enter and leave,
+#: interaction start and end, ...) are ignored quietly.
 EVENT_TYPES = {"LeftButtonPress", "LeftButtonRelease", "MiddleButtonPress",
                "MiddleButtonRelease", "RightButtonPress", "RightButtonRelease", "MouseMove",
-               "MouseWheel", "StartMouseWheel", "EndMouseWheel", "keyPress", "keyDown", "keyUp",
-               "StartInteractionEvent", "EndInteractionEvent", "MouseEnter", "MouseLeave",
-               "PointerEnter", "PointerLeave"}
+               "MouseWheel", "KeyPress", "KeyDown", "KeyUp", "keyPress", "keyDown", "keyUp"}
+
+_NAME = re.compile(r"[A-Za-z]{1,40}")
 
 #: Most keys an event may have.
 MAX_KEYS = 32
@@ -68,7 +70,7 @@ def check_event(event) -> dict:
     if len(event) > MAX_KEYS:
         raise BadEvent(f"{len(event)} keys")
     kind = event.get("type")
-    if not isinstance(kind, str) or kind not in EVENT_TYPES:
+    if not isinstance(kind, str) or not _NAME.fullmatch(kind):
         raise BadEvent(f"type={str(kind)[:40]!r}")
     if kind.endswith(("Press", "Release")) and "Button" in kind or kind == "MouseMove":
         for k in ("x", "y"):
@@ -78,7 +80,7 @@ def check_event(event) -> dict:
                 raise BadEvent(f"{k}={event[k]!r}")
     if kind == "MouseWheel":
         _number(event, "spinY", MAX_SPIN)
-    if kind in ("keyPress", "keyDown", "keyUp"):
+    if kind.lower() in ("keypress", "keydown", "keyup"):
         key = event.get("key")
         if key is not None and (not isinstance(key, str) or len(key) > 32):
             raise BadEvent(f"key={str(key)[:40]!r}")
@@ -143,7 +145,7 @@ class Camera:
             if "x" in event and "y" in event:
                 self.last_input = (event["x"], event["y"])
             return True
-        if kind == "keyPress" and str(event.get("key", "")).lower() == "r":
+        if kind.lower() == "keypress" and str(event.get("key", "")).lower() == "r":
             if self.view is self.home:
                 return False
             self.reset()

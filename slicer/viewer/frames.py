@@ -38,6 +38,10 @@ log = logging.getLogger("slicer.viewer")
 VIEWER_MEMORY_SHARE = 0.25
 
 
+#: Triangles of the sample whose decimation is timed once to seed the cost.
+CALIBRATION_TRIANGLES = 50_000
+
+
 class Cancelled(Exception):
     """A job became stale between two of its stages."""
 
@@ -285,16 +289,20 @@ class FrameMaker:
                       reduction)
 
     def calibrate(self, job):
-        """Time one decimation of the current slices (any thread), to seed the
-        decimation cost; the level is not used."""
-        stack = self.stack
-        if stack is None or stack.n_triangles == 0:
+        """Time one decimation of a few of the current slices (any thread), to
+        seed the decimation cost (per triangle); the level is not used."""
+        stack, lad = self.stack, self.ladder
+        if stack is None or stack.n_triangles == 0 or self.level is None:
             raise Cancelled(job.seq)
+        step = 1
+        while stack.n_triangles / step > CALIBRATION_TRIANGLES and step < stack.n_planes:
+            step *= 2
+        sample = subsample(stack, step, lad)
         t0 = time.perf_counter()
-        lodadapter.for_triangles(stack, max(stack.n_triangles // 4, 1))
+        lodadapter.for_triangles(sample, max(sample.n_triangles // 4, 1))
         seconds = time.perf_counter() - t0
         return Result(True, seconds={"decimate": seconds,
-                                     "decimate_triangles": stack.n_triangles})
+                                     "decimate_triangles": sample.n_triangles})
 
 
 def fast_uint8(rgba, background):

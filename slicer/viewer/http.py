@@ -6,7 +6,9 @@ still image, lossless (it waits for the still frame, up to a timeout). No
 path from a request reaches the file system here: both answers are made in
 memory. When the viewer is bound to the loopback interface, requests whose
 ``Host`` is not a loopback name are refused (a web page elsewhere cannot reach
-it through DNS rebinding), with a log line.
+it through DNS rebinding), with a log line. Websocket messages are guarded
+too (:func:`guard_messages`): a malformed or oversized one is dropped with
+one log line and the connection goes on.
 """
 
 from __future__ import annotations
@@ -68,4 +70,49 @@ def install(app, viewer):
         app.middlewares.append(loopback_only)
 
 
-__all__ = ["install", "STILL_TIMEOUT"]
+#: wslink's chunk header: message id, offset, total size (little-endian uint32 each).
+_HEADER = 12
+
+
+def guard_messages(web_app, limit):
+    """Wrap each wslink websocket handler of ``web_app`` (wslink's aiohttp
+    ``WebAppServer``) so that a message it cannot take is dropped with one log
+    line: text frames, frames the websocket layer refused (too big), chunks
+    declaring more than ``limit`` bytes (wslink would allocate them), and
+    anything whose unpacking or dispatch raises."""
+    import aiohttp
+
+    for handler in getattr(web_app, "_ws_handlers", ()):
+        original = handler.onMessage
+        counter = {"n": 0}
+
+        def drop(why, client_id, counter=counter):
+            counter["n"] += 1
+            n = counter["n"]
+            if n <= 10 or n % 1000 == 0:
+                log.warning("slicer view: dropped a websocket message from client %s (%s)%s",
+                            str(client_id)[:12], why, f"; {n} so far" if n > 10 else "")
+
+        async def on_message(is_binary, msg, client_id, original=original, drop=drop):
+            if msg.type == aiohttp.WSMsgType.TEXT:
+                return drop(f"a text message of {len(msg.data)} characters", client_id)
+            if msg.type != aiohttp.WSMsgType.BINARY:
+                return drop(f"{msg.type.name.lower()}: {str(msg.data)[:80]}", client_id)
+            data = msg.data
+            if len(data) < _HEADER:
+                return drop(f"{len(data)} bytes, shorter than a chunk header", client_id)
+            offset = int.from_bytes(data[4:8], "little")
+            size = int.from_bytes(data[8:12], "little")
+            if size > limit:
+                return drop(f"declares {size:,} bytes, more than {limit:,}", client_id)
+            if offset + len(data) - _HEADER > size:
+                return drop(f"a chunk beyond its message's {size:,} bytes", client_id)
+            try:
+                await original(is_binary, msg, client_id)
+            except Exception as exc:  # noqa: BLE001 - a bad message must not end the connection
+                drop(f"{type(exc).__name__}: {str(exc)[:80]}", client_id)
+
+        handler.onMessage = on_message
+
+
+__all__ = ["install", "guard_messages", "STILL_TIMEOUT"]

@@ -1,0 +1,55 @@
+"""A bare wslink client (aiohttp + msgpack), to talk to the viewer as a page
+does, or as a page must not."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+
+import aiohttp
+import msgpack
+from wslink.chunking import UnChunker, generate_chunks
+
+SECRET = "wslink-secret"   # trame's default token; the page sends the same
+
+
+class Client:
+    def __init__(self, ws):
+        self.ws = ws
+        self.ids = itertools.count(1)
+        self.unchunker = UnChunker()
+        self.unchunker.set_max_message_size(1 << 30)
+
+    async def send(self, message):
+        for chunk in generate_chunks(msgpack.packb(message), 1 << 20):
+            await self.ws.send_bytes(chunk)
+
+    async def call(self, method, *args, system=False):
+        rid = f"{'system' if system else 'rpc'}:c0:{next(self.ids)}"
+        await self.send({"wslink": "1.0", "id": rid, "method": method, "args": list(args),
+                         "kwargs": {}})
+        return rid
+
+    async def receive(self, rid=None, timeout=10.0):
+        """The next whole message (the reply to ``rid`` if given)."""
+        while True:
+            msg = await asyncio.wait_for(self.ws.receive(), timeout)
+            if msg.type != aiohttp.WSMsgType.BINARY:
+                return msg
+            full = self.unchunker.process_chunk(msg.data)
+            if full is None:
+                continue
+            if rid is None or full.get("id") == rid:
+                return full
+
+    async def hello(self):
+        rid = await self.call("wslink.hello", {"secret": SECRET}, system=True)
+        reply = await self.receive(rid)
+        assert "result" in reply, reply
+        return reply
+
+
+async def connect(session, url):
+    ws_url = url.replace("http://", "ws://").rstrip("/") + "/ws"
+    ws = await session.ws_connect(ws_url, max_msg_size=0)
+    return Client(ws)

@@ -1,0 +1,116 @@
+"""The GL thread's frames: refinement ends at exactly what slicer render draws."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import slicer
+from slicer.progressive import voronoi_spacing
+from slicer.render.image import to_uint8
+from slicer.viewer import open_viewer
+from slicer.viewer.frames import Cancelled, FrameMaker, GLThread, clip_stack, subsample
+from slicer.viewer.scheduler import Job
+from slicer.viewer.session import scene_for
+
+SIZE = (160, 160)
+
+pytestmark = pytest.mark.usefixtures("gl_context")
+
+
+@pytest.fixture(scope="module")
+def viewer():
+    return open_viewer("default", size=SIZE, azimuth=30.0, elevation=20.0)
+
+
+def _refine_to_still(maker, request, max_planes=5):
+    frames = [maker.run(Job(1, "view", 1, 0, "interactive", max_planes=max_planes), request,
+                        lambda j: True)]
+    lad = frames[0].ladder
+    for level in range(lad.top - 1, -1, -1):
+        state = "still" if level == 0 else "refining"
+        frames.append(maker.run(Job(2 + len(frames), "refine", 1, 0, state,
+                                    "png" if level == 0 else "jpeg", level=level),
+                                request, lambda j: True))
+    if lad.top == 0:
+        frames.append(maker.run(Job(9, "still", 1, 0, "still", "png"), request,
+                                lambda j: True))
+    return frames
+
+
+def test_the_refined_still_is_slicer_render_of_its_scene(viewer):
+    maker = FrameMaker(viewer.mesh)
+    try:
+        request = replace(viewer.request, quality=97)
+        frames = _refine_to_still(maker, request)
+        planes = [f.result.planes for f in frames]
+        assert planes[0] <= 5 and planes == sorted(planes) and planes[-1] == 97
+        scene = scene_for(viewer.base_scene, request, frames[-1].ladder)
+        assert scene.regions == 97
+        ref = slicer.render(scene, renderer="gl")
+        want = to_uint8(ref.image)
+        got = frames[-1].image
+        diff = np.abs(got.astype(int) - want.astype(int))
+        assert diff.max() <= 1 and np.count_nonzero(diff) <= 1e-3 * diff.size
+        assert ref.n_triangles == frames[-1].result.triangles
+        # and the scene survives its TOML round trip
+        s2 = slicer.Scene.from_dict(scene.to_dict())
+        assert slicer.render(s2, renderer="gl").n_triangles == ref.n_triangles
+    finally:
+        maker.release()
+
+
+def test_clip_and_subsample_select_planes_as_slicing_does(viewer):
+    mesh, view = viewer.mesh, viewer.request.view
+    full = slicer.slice_mesh(mesh, view, 40)
+    near, far = np.quantile(full.plane_depths, [0.2, 0.7])
+    want = slicer.slice_mesh(mesh, view, 40, clip=(near, far))
+    got = clip_stack(full, (near, far))
+    assert np.array_equal(got.plane_depths, want.plane_depths)
+    assert np.array_equal(got.plane_spacing, want.plane_spacing)
+    assert np.array_equal(got.triangles, want.triangles)
+    np.testing.assert_array_equal(got.vertices, want.vertices)
+    from slicer.viewer.ladder import Ladder
+    lad = Ladder.plan(*slicer.spacing.depth_range(mesh, view), 40, 40)
+    sub = subsample(full, 4, lad)
+    assert sub.n_planes == 10
+    np.testing.assert_allclose(sub.plane_spacing.sum(), lad.z_max - lad.z_min)
+    np.testing.assert_allclose(sub.plane_spacing, voronoi_spacing(sub.plane_depths,
+                                                                  lad.z_min, lad.z_max))
+    # a stride keeps every plane's slice as it was
+    assert np.array_equal(sub.plane(1).triangles, full.plane(4).triangles)
+
+
+def test_the_triangle_cap_caps_the_still(viewer):
+    maker = FrameMaker(viewer.mesh)
+    try:
+        request = replace(viewer.request, quality="nyquist", max_triangles=400_000)
+        frames = _refine_to_still(maker, request, max_planes=16)
+        assert frames[-1].result.triangles <= 400_000 * 1.02
+        assert frames[-1].ladder.n < slicer.nyquist_count(viewer.mesh, request.view)
+    finally:
+        maker.release()
+
+
+def test_a_stale_job_is_cancelled_before_any_work(viewer):
+    maker = FrameMaker(viewer.mesh)
+    with pytest.raises(Cancelled):
+        maker.run(Job(1, "refine", 1, 0, "refining", level=0), viewer.request, lambda j: False)
+    with pytest.raises(Cancelled):   # no slices of this view yet
+        maker.run(Job(1, "refine", 1, 0, "refining", level=0), viewer.request, lambda j: True)
+    maker.release()
+
+
+def test_the_gl_thread_renders_in_its_own_context_and_releases_everything(viewer):
+    from slicer.render import gl
+    before = gl.live_objects()
+    maker = FrameMaker(viewer.mesh)
+    thread = GLThread()
+    job = Job(1, "view", 1, 0, "interactive", max_planes=4)
+    frame = thread.submit(maker.run, job, viewer.request, lambda j: True).result(60)
+    assert frame.image.shape == (SIZE[1], SIZE[0], 3) and frame.image.any()
+    assert maker.renderer.ctx is not gl.get_context()      # not the main thread's
+    assert gl.live_objects() > before
+    thread.stop(maker.release)
+    assert not thread.alive
+    assert gl.live_objects() == before
