@@ -216,10 +216,11 @@ def test_gl_fixtures_release_and_skip_with_the_reason(pytester, gl_context):
     session-scoped, so the skip is checked in a session that has not made it."""
     pytester.makeconftest('pytest_plugins = ["slicer.testing"]\n')
     pytester.makepyfile(GL_FIXTURE_TESTS)
-    result = pytester.runpytest_inprocess("-rs", "-p", "no:cacheprovider",
+    # (pytest-playwright's soft-assertion scope does not nest: keep it out of the inner run)
+    result = pytester.runpytest_inprocess("-rs", "-p", "no:cacheprovider", "-p", "no:playwright",
                                           "-k", "factory or released")
     result.assert_outcomes(passed=2)
-    result = pytester.runpytest_inprocess("-rs", "-p", "no:cacheprovider",
+    result = pytester.runpytest_inprocess("-rs", "-p", "no:cacheprovider", "-p", "no:playwright",
                                           "-k", "skips_without")
     result.assert_outcomes(skipped=1)
     result.stdout.fnmatch_lines(["*no OpenGL context: no display here*"])

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import os
 import threading
 import time
@@ -22,26 +21,16 @@ from dataclasses import replace
 
 from ..errors import SlicerError
 from .camera import BadEvent, Camera, check_event
+from .controls import LOOK_KEYS, VIEW_KEYS, make_request
 from .frames import Cancelled, FrameMaker, GLThread
 from .page import AREA, build
+from .rca import RcaScheduler, Source, checked_adapter, encode, no_argv
 from .scheduler import Planner, Result
-from .session import LOD_CHOICES, QUALITIES, Request, ViewerError, ViewerOptions, \
-    check_clip, clip_fractions, hex_color, parse_hex_color, scene_for
+from .session import LOD_CHOICES, QUALITIES, ViewerError, ViewerOptions, clip_fractions, \
+    hex_color, scene_for
 
 log = logging.getLogger("slicer.viewer")
 
-#: JPEG quality of interactive and refining frames (still frames are PNG).
-JPEG_QUALITY = 85
-
-#: Largest value a numeric control may take (anything larger is refused).
-MAX_CONTROL = 1e12
-
-#: Control keys of the page's state, and what a change of each needs.
-VIEW_KEYS = ("field", "quality", "regions", "max_planes")
-LOOK_KEYS = ("preset", "range_lo", "range_hi", "opacity_log", "unit_distance", "clip",
-             "background", "lod")
-
-_LOCAL_HOSTS = ("127.0.0.1", "localhost", "[::1]", "::1")
 
 
 class Viewer:
@@ -269,7 +258,7 @@ class Viewer:
         os.environ.setdefault("WSLINK_READY_MSG", "")      # nothing on our stdout
         os.environ.setdefault("WSLINK_MAX_MSG_SIZE", str(MAX_MESSAGE_BYTES))
         server = get_server(f"slicer_viewer_{id(self):x}", client_type="vue3")
-        _no_argv(server)
+        no_argv(server)
         state, ctrl = server.state, server.controller
         state.update(dict(self.controls, fields=self.fields, presets=self.presets,
                           qualities=list(QUALITIES), lods=list(LOD_CHOICES),
@@ -277,9 +266,9 @@ class Viewer:
         title = f"slicer view: {os.path.basename(str(self.base_scene.source))}"
         self.layout, area = build(server, title=title, size=self.size, fields=self.fields,
                                   presets=self.presets, extra_controls=self.extra_controls)
-        self._source = _Source(self)
-        self._rca_scheduler = _RcaScheduler(self._source)
-        adapter = _checked_adapter(RcaViewAdapter)(self, self._source, AREA,
+        self._source = Source(self)
+        self._rca_scheduler = RcaScheduler(self._source)
+        adapter = checked_adapter(RcaViewAdapter)(self, self._source, AREA,
                                                    scheduler=self._rca_scheduler,
                                                    do_schedule_render_on_interaction=False)
         area.add_view_handler(adapter)
@@ -375,54 +364,9 @@ class Viewer:
 
     def _make_request(self, c):
         """A :class:`Request` from control values (:class:`ViewerError` if one is bad)."""
-        from ..transfer import preset as get_preset
-        mesh = self.mesh
-        field = c["field"] if c["field"] != "(none)" else None
-        if field is not None and field not in mesh.fields:
-            raise ViewerError(f"no point field {field!r}")
-        base = self.tfs.get(field)
-        if base is None:
-            base = replace(self.base_tf, range=None).for_mesh(mesh, field)
-            self.tfs[field] = base
-        tf = base
-        if c["preset"] != "scene":
-            p = get_preset(c["preset"])
-            tf = replace(tf, colors=p.colors, color_space=p.color_space, name=p.name)
-        lo, hi = _number("range min", c["range_lo"]), _number("range max", c["range_hi"])
-        if not lo <= hi:
-            raise ViewerError(f"range min must be <= range max, got {lo:g} > {hi:g}")
-        tf = tf.with_range(lo, hi)
-        op = _number("opacity", c["opacity_log"])
-        if not -6 <= op <= 6:
-            raise ViewerError(f"opacity exponent must be in [-6, 6], got {op:g}")
-        if op != 0:
-            tf = tf.scaled(10.0 ** op)
-        ud = _number("unit distance", c["unit_distance"])
-        if not ud > 0:
-            raise ViewerError(f"unit distance must be positive, got {ud:g}")
-        if ud != tf.unit_distance:
-            tf = replace(tf, unit_distance=ud)
-        q = c["quality"]
-        if q not in QUALITIES:
-            raise ViewerError(f"quality must be one of {', '.join(QUALITIES)}, got {q!r}")
-        if q == "regions":
-            n = _number("regions", c["regions"])
-            if not (n.is_integer() and 1 <= n <= 100_000):
-                raise ViewerError(f"regions must be an integer in [1, 100000], got {n:g}")
-            q = int(n)
-        cap = _number("plane cap", c["max_planes"] or 0)
-        if not (cap.is_integer() and 0 <= cap <= 10_000_000):
-            raise ViewerError(f"plane cap must be an integer >= 0, got {cap:g}")
-        lod = c["lod"]
-        if lod not in LOD_CHOICES:
-            raise ViewerError(f"LoD must be one of {', '.join(LOD_CHOICES)}, got {lod!r}")
-        if lod not in ("auto", "off"):
-            from .lodadapter import check_level
-            lod = float(check_level(lod))
-        return Request(view=self.camera.view, field=field, tf=tf, quality=q,
-                       max_planes=int(cap) or None, max_triangles=self.options.max_triangles,
-                       clip=check_clip(c["clip"]), background=parse_hex_color(c["background"]),
-                       opacity_model=self.base_scene.model, lod=lod, size=self.size)
+        return make_request(c, mesh=self.mesh, base_tf=self.base_tf, tfs=self.tfs,
+                            view=self.camera.view, max_triangles=self.options.max_triangles,
+                            opacity_model=self.base_scene.model, size=self.size)
 
     # ---------------------------------------------------------- the loop
     def _set_state(self, label):
@@ -467,7 +411,7 @@ class Viewer:
                 await asyncio.sleep(0.5)
                 continue
             planner.done(job, frame.result)
-            encoded = loop.run_in_executor(self.encoder, _encode, frame.image, job.encoder)
+            encoded = loop.run_in_executor(self.encoder, encode, frame.image, job.encoder)
             self._push.put_nowait((job, frame, request, encoded, self.camera.last_input))
 
     def _start_background(self, job):
@@ -545,118 +489,4 @@ class Viewer:
 MAX_MESSAGE_BYTES = 1 << 20
 
 
-def _number(what, value):
-    if isinstance(value, bool):
-        raise ViewerError(f"{what} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ViewerError(f"{what} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or abs(v) > MAX_CONTROL:
-        raise ViewerError(f"{what} must be a finite number, got {value!r}")
-    return v
-
-
-def _encode(image, encoder):
-    """(bytes, meta, seconds) of ``image`` as JPEG or PNG (trame-rca's encoder)."""
-    from trame_rca.encoders import RcaImageEncoder
-    t0 = time.perf_counter()
-    rows, cols = image.shape[:2]
-    data, meta, _ = RcaImageEncoder(encoder).encode(image, cols, rows, JPEG_QUALITY)
-    return data, meta, time.perf_counter() - t0
-
-
-def _no_argv(server):
-    """trame parses ``sys.argv`` for its own options (``--host``, ``--port``,
-    ``--timeout`` ...); ours must decide, so give it no arguments."""
-    parser = server.cli
-    cls = type(parser)
-    parser.parse_known_args = lambda args=None, namespace=None: cls.parse_known_args(
-        parser, [] if args is None else args, namespace)
-
-
-def _checked_adapter(base):
-    """trame-rca's view adapter, with every event and size report checked
-    before trame-rca reads it (it indexes them as it finds them)."""
-
-    class CheckedAdapter(base):
-        def __init__(self, viewer, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            self._viewer = viewer
-
-        def on_interaction(self, origin, event):
-            try:
-                check_event(event)
-            except BadEvent as exc:
-                return self._viewer.dropped("interaction event", exc)
-            return super().on_interaction(origin, event)
-
-        def update_size(self, origin, size):
-            ok = isinstance(size, dict) and len(size) <= 8 and all(
-                not isinstance(size.get(k, 1), bool) and isinstance(size.get(k, 1), (int, float))
-                and math.isfinite(size.get(k, 1)) and 0 < size.get(k, 1) <= 1e5
-                for k in ("w", "h", "p"))
-            if not ok:
-                return self._viewer.dropped("size report", str(size)[:80])
-            return super().update_size(origin, size)
-
-    return CheckedAdapter
-
-
-class _Source:
-    """trame-rca's image source protocol, answered by the viewer (frames come
-    from the planner, so ``img_cols_rows`` only reports the last one)."""
-
-    def __init__(self, viewer):
-        self.viewer = viewer
-
-    @property
-    def img_cols_rows(self):
-        import numpy as np
-        v = self.viewer
-        img = v._still[2] if v._still is not None else np.zeros((*v.size[::-1], 3), np.uint8)
-        return img, img.shape[1], img.shape[0]
-
-    def process_resize_event(self, width, height):
-        # frames keep the scene's image size (so scene.toml reproduces them)
-        self.viewer._wake.set() if self.viewer._wake is not None else None
-
-    def process_interaction_event(self, event):
-        self.viewer.on_event(event)
-
-
-class _RcaScheduler:
-    """trame-rca's scheduler protocol: frames are made by the viewer's loop;
-    this only hands them to the adapter's push callback."""
-
-    def __init__(self, source):
-        self._rca = source
-        self._push = None
-        self.target_fps = 30.0
-
-    @property
-    def rca(self):
-        return self._rca
-
-    def set_push_callback(self, callback):
-        self._push = callback
-
-    def push(self, data, meta):
-        if self._push is not None:
-            self._push(data, meta)
-
-    def schedule_render(self):
-        v = self._rca.viewer
-        if v._wake is not None:
-            # a page (re)connected or resized: show it the current picture again
-            v.planner.repeat_still()
-            v._wake.set()
-
-    async def close(self):
-        return None
-
-    def reset(self):
-        return None
-
-
-__all__ = ["Viewer", "MAX_MESSAGE_BYTES", "JPEG_QUALITY"]
+__all__ = ["Viewer", "MAX_MESSAGE_BYTES"]

@@ -49,6 +49,25 @@ class Client:
         return reply
 
 
+def run(coro_fn, *args, timeout=600):
+    """``asyncio.run(coro_fn(*args))`` on a thread of its own (the sync
+    Playwright of the browser tests keeps a loop running on this one)."""
+    import threading
+    out = {}
+
+    def main():
+        try:
+            out["value"] = asyncio.run(coro_fn(*args))
+        except BaseException as exc:   # re-raised in the caller
+            out["error"] = exc
+    t = threading.Thread(target=main)
+    t.start()
+    t.join(timeout)
+    if "error" in out:
+        raise out["error"]
+    return out.get("value")
+
+
 async def connect(session, url):
     ws_url = url.replace("http://", "ws://").rstrip("/") + "/ws"
     ws = await session.ws_connect(ws_url, max_msg_size=0)

@@ -6,7 +6,6 @@ import tomllib
 import urllib.request
 
 import numpy as np
-import pytest
 
 from .conftest import Server, drag, frames, open_page, wait_status
 

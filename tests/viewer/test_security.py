@@ -2,9 +2,7 @@
 bad messages dropped with a log line, load errors before any server, ports in use,
 signals, and no GL object leak over many page cycles."""
 
-import asyncio
 import http.client
-import json
 import signal
 import socket
 import threading
@@ -83,7 +81,7 @@ def test_malformed_and_oversized_messages_are_dropped_and_the_server_lives(serve
             c2 = await _wslink.connect(s, server.url)    # others still connect
             await c2.hello()
             await c2.ws.close()
-    asyncio.run(attack())
+    _wslink.run(attack)
     assert server.proc.poll() is None
     assert raw_get(server.port, "/scene.toml")[0] == 200
     err = server.stderr()
@@ -169,10 +167,10 @@ def test_no_gl_object_leaks_over_200_page_cycles():
                     await c.receive(rid)
                     await c.ws.close()
         v.image(timeout=120)                     # the first still frame is made
-        asyncio.run(cycles(10))
+        _wslink.run(cycles, 10)
         warm = gl.live_objects()
         assert warm > base                       # the viewer's renderer exists
-        asyncio.run(cycles(200))
+        _wslink.run(cycles, 200)
         assert gl.live_objects() == warm         # pages come and go: nothing new
         assert v.stats()["frames"] > 0
     finally:

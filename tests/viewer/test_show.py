@@ -1,0 +1,82 @@
+"""slicer.show: the viewer in this process (inline in Jupyter), its handle, its controls."""
+
+import sys
+import types
+import urllib.request
+
+import numpy as np
+import pytest
+
+import slicer
+from slicer.errors import ViewerError
+
+
+@pytest.fixture
+def fake_ipython(monkeypatch):
+    """An IPython whose display records what it was given (no Jupyter here)."""
+    shown = []
+    ip = types.ModuleType("IPython")
+    disp = types.ModuleType("IPython.display")
+
+    class Shell:
+        pass
+    ip.get_ipython = lambda: Shell()
+    disp.display = lambda obj, **kw: (shown.append(("display", obj)),
+                                      getattr(obj, "_ipython_display_", lambda: None)())
+    disp.display_html = lambda html, raw=False: shown.append(("html", html))
+    ip.display = disp
+    monkeypatch.setitem(sys.modules, "IPython", ip)
+    monkeypatch.setitem(sys.modules, "IPython.display", disp)
+    monkeypatch.setenv("TRAME_IPYWIDGETS_DISABLE", "1")
+    return shown
+
+
+def test_show_returns_a_handle_with_scene_image_and_close(fake_ipython):
+    v = slicer.show("default", size=(96, 80), azimuth=15.0, max_triangles=100_000)
+    try:
+        iframes = [h for k, h in fake_ipython if k == "html" and "<iframe" in h]
+        assert iframes and f":{v.port}/index.html" in iframes[0]    # trame's iframe builder
+        assert v.url == f"http://127.0.0.1:{v.port}/"
+        img = v.image(timeout=120)
+        assert img.shape == (80, 96, 3) and img.dtype == np.uint8 and img.any()
+        scene = v.scene
+        assert isinstance(scene, slicer.Scene) and scene.image_size == (96, 80)
+        ref = slicer.render(scene, renderer="gl")
+        from slicer.render.image import to_uint8
+        assert np.abs(to_uint8(ref.image).astype(int) - img.astype(int)).max() <= 1
+        with urllib.request.urlopen(v.url + "image.png", timeout=60) as r:
+            assert r.read()[:4] == b"\x89PNG"
+        # a second show closes the first (one trame server per process)
+        w = slicer.show(slicer.load_mesh("default"), size=(32, 32))
+        assert v.wait(0) and not w.wait(0)
+        w.close()
+    finally:
+        v.close()
+
+
+def test_show_refuses_unknown_and_bad_options():
+    with pytest.raises(ViewerError, match="unknown option"):
+        slicer.show("default", sizee=(3, 3))
+    with pytest.raises(ViewerError, match="budget"):
+        slicer.show("default", budget_ms=-1)
+
+
+def test_controls_are_checked_and_make_the_request():
+    from slicer.viewer import open_viewer
+    v = open_viewer("bluntfin" if slicer.datasets.is_present("bluntfin") else "default",
+                    size=(32, 32))
+    c = dict(v.controls)
+    r = v._make_request(dict(c, preset="grayscale", range_lo=0.2, range_hi=0.4,
+                             opacity_log=1.0, clip=[0.1, 0.6], background="#102030",
+                             quality="regions", regions=50, max_planes=40, lod="medium"))
+    assert r.tf.range == (0.2, 0.4) and r.tf.name == "grayscale"
+    assert r.tf.opacity_values.max() == pytest.approx(10 * v.base_tf.opacity_values.max())
+    assert r.clip == (0.1, 0.6) and r.quality == 50 and r.max_planes == 40 and r.lod == 0.75
+    assert r.background == pytest.approx((0x10 / 255, 0x20 / 255, 0x30 / 255))
+    for bad in [dict(range_lo=2, range_hi=1), dict(range_hi="x"), dict(range_hi=float("inf")),
+                dict(opacity_log=99), dict(unit_distance=0), dict(quality="best"),
+                dict(regions=0), dict(regions=2.5), dict(max_planes=-1), dict(lod="huge"),
+                dict(clip=[0.7, 0.2]), dict(clip="all"), dict(background="not a colour"),
+                dict(field="nope"), dict(preset="nope")]:
+        with pytest.raises(slicer.SlicerError):
+            v._make_request(dict(c, **bad))
