@@ -22,6 +22,7 @@ from dataclasses import replace
 from ..errors import SlicerError
 from .camera import BadEvent, Camera, check_event
 from .controls import LOOK_KEYS, VIEW_KEYS, make_request
+from .costs import LinearCost
 from .frames import Cancelled, FrameMaker, GLThread
 from .page import AREA, build
 from .rca import RcaScheduler, Source, checked_adapter, encode, no_argv
@@ -411,6 +412,8 @@ class Viewer:
                 await asyncio.sleep(0.5)
                 continue
             planner.done(job, frame.result)
+            if job.kind == "probe":         # measured, never shown
+                continue
             encoded = loop.run_in_executor(self.encoder, encode, frame.image, job.encoder)
             self._push.put_nowait((job, frame, request, encoded, self.camera.last_input))
 
@@ -440,7 +443,7 @@ class Viewer:
             except Exception as exc:  # noqa: BLE001
                 log.warning("slicer view: encoding failed: %s", exc)
                 continue
-            self.planner.costs.encode.setdefault(job.encoder, type(self.planner.costs.draw)()) \
+            self.planner.costs.encode.setdefault(job.encoder, LinearCost()) \
                 .add(self.size[0] * self.size[1], seconds)
             if not self.planner.accept(job):
                 continue

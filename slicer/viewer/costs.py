@@ -2,9 +2,11 @@
 
 Every stage of a frame is timed when it runs and fitted, per stage, by a
 straight line over the most recent samples (``seconds = fixed + per_unit *
-units``, both at least 0): slicing against the planes sliced, drawing
-(upload, draw and read-back) against the triangles drawn, encoding against
-the pixels, decimation against the triangles decimated. Nothing is assumed
+units``, all coefficients at least 0): slicing against the planes sliced,
+drawing (upload, draw and read-back) against the triangles *and* the planes
+drawn (llvmpipe is often bound by filling each plane's pixels, which
+decimation does not reduce), encoding against the pixels, decimation against
+the triangles decimated. Nothing is assumed
 about this machine; a stage never measured has no prediction (``None``), and
 the scheduler then probes (``docs/viewer.md``, "The scheduler").
 """
@@ -80,6 +82,66 @@ class LinearCost:
         return max((seconds - fixed) / per, 0.0)
 
 
+class DrawCost:
+    """``seconds = fixed + per_triangle * triangles + per_plane * planes``,
+    non-negative least squares over recent samples (scipy's ``nnls``).
+
+    With fewer than three samples all the time is per triangle (through the
+    origin), as :class:`LinearCost` does with one size. Frames of one view
+    have about the same triangles per plane, which cannot tell the two costs
+    apart: ``pinned`` samples (the probe's: the same planes with fewer
+    triangles) are kept in every fit, however many frames follow.
+    """
+
+    def __init__(self, window=COST_WINDOW):
+        self.samples = deque(maxlen=int(window))
+        self.pinned = deque(maxlen=int(window))
+        self._fit = None
+
+    def __len__(self):
+        return len(self.samples) + len(self.pinned)
+
+    def add(self, triangles, planes, seconds, *, pinned=False):
+        t, p, s = float(triangles), float(planes), float(seconds)
+        if all(np.isfinite(v) and v >= 0 for v in (t, p, s)):
+            (self.pinned if pinned else self.samples).append((t, p, s))
+            self._fit = None
+
+    @property
+    def coefficients(self):
+        """(fixed, per_triangle, per_plane) seconds, or None before any sample."""
+        if not len(self):
+            return None
+        if self._fit is None:
+            t, p, s = np.array(list(self.samples) + list(self.pinned)).T
+            if len(s) < 3:
+                self._fit = (0.0, float(s.sum() / max(t.sum(), 1e-12)), 0.0)
+            else:
+                from scipy.optimize import nnls
+                a = np.column_stack([np.ones_like(t), t, p])
+                scale = np.maximum(a.max(axis=0), 1e-12)
+                x, _ = nnls(a / scale, s)
+                x = x / scale
+                self._fit = (float(x[0]), float(x[1]), float(x[2]))
+        return self._fit
+
+    def predict(self, triangles, planes):
+        c = self.coefficients
+        return None if c is None else c[0] + c[1] * float(triangles) + c[2] * float(planes)
+
+    def triangles_within(self, seconds, planes):
+        """The most triangles of ``planes`` planes predicted to draw within
+        ``seconds`` (inf for a zero cost per triangle, None before any sample;
+        0 when the planes alone take longer)."""
+        c = self.coefficients
+        if c is None:
+            return None
+        rest = seconds - c[0] - c[2] * float(planes)
+        if rest <= 0:
+            return 0.0
+        return float("inf") if c[1] <= 0 else rest / c[1]
+
+
 @dataclass
 class CostModel:
     """The stages of a frame, each a :class:`LinearCost`.
@@ -89,8 +151,8 @@ class CostModel:
     slice : LinearCost
         Slicing, against planes sliced (the fixed part is the projection and
         z-region assignment of the whole mesh).
-    draw : LinearCost
-        Upload, draw and read-back, against triangles drawn.
+    draw : DrawCost
+        Upload, draw and read-back, against triangles and planes drawn.
     encode : dict of LinearCost
         Image encoding per format (``"jpeg"``, ``"png"``), against pixels.
     decimate : LinearCost
@@ -100,14 +162,14 @@ class CostModel:
     """
 
     slice: LinearCost = None
-    draw: LinearCost = None
+    draw: DrawCost = None
     encode: dict = None
     decimate: LinearCost = None
     triangles_per_plane: float | None = None
 
     def __post_init__(self):
         self.slice = self.slice or LinearCost()
-        self.draw = self.draw or LinearCost()
+        self.draw = self.draw or DrawCost()
         self.encode = self.encode or {"jpeg": LinearCost(), "png": LinearCost()}
         self.decimate = self.decimate or LinearCost()
 
@@ -126,7 +188,7 @@ class CostModel:
             return None
         tri = self.triangles_per_plane * planes if triangles is None else triangles
         sliced = planes if sliced is None else sliced
-        t = (self.slice.predict(sliced) if sliced else 0.0) + self.draw.predict(tri)
+        t = (self.slice.predict(sliced) if sliced else 0.0) + self.draw.predict(tri, planes)
         enc = self.encode.get(encoder)
         if enc is not None and len(enc):
             t += enc.predict(pixels)
@@ -138,22 +200,30 @@ class CostModel:
         if not self.known:
             return None
         s0, s1 = self.slice.coefficients
-        d0, d1 = self.draw.coefficients
+        d0, d1, dp = self.draw.coefficients
         enc = self.encode.get(encoder)
         e = enc.predict(pixels) if enc is not None and len(enc) else 0.0
-        per = s1 + d1 * self.triangles_per_plane
+        per = s1 + d1 * self.triangles_per_plane + dp
         rest = seconds - s0 - d0 - e
         if per <= 0:
             return float("inf") if rest >= 0 else 0.0
         return max(rest / per, 0.0)
 
-    def triangles_within(self, seconds, *, encoder="jpeg", pixels=0):
-        """The most triangles a redraw (no slicing) may have within ``seconds``."""
+    def redraw(self, triangles, planes, *, encoder="jpeg", pixels=0):
+        """Predicted seconds of a redraw (no slicing), or None."""
         if len(self.draw) == 0:
             return None
         enc = self.encode.get(encoder)
         e = enc.predict(pixels) if enc is not None and len(enc) else 0.0
-        return self.draw.units_within(seconds - e)
+        return self.draw.predict(triangles, planes) + e
+
+    def triangles_within(self, seconds, planes, *, encoder="jpeg", pixels=0):
+        """The most triangles a redraw of ``planes`` planes may have within ``seconds``."""
+        if len(self.draw) == 0:
+            return None
+        enc = self.encode.get(encoder)
+        e = enc.predict(pixels) if enc is not None and len(enc) else 0.0
+        return self.draw.triangles_within(seconds - e, planes)
 
 
-__all__ = ["COST_WINDOW", "LinearCost", "CostModel"]
+__all__ = ["COST_WINDOW", "LinearCost", "DrawCost", "CostModel"]

@@ -78,6 +78,7 @@ class FrameMaker:
         self._rgba = None
         self.fixed_lod = {}        # id(stack) -> decimated copy (fixed LoD mode)
         self.dense_tpp = None      # triangles per plane of the last stack at level <= 1
+        self._calibration = None   # (sample, decimated sample) for the draw probe
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -92,7 +93,7 @@ class FrameMaker:
         if self.renderer is not None:
             self.renderer.release()
             self.renderer = None
-        self.stack = self.lod_stack = self.last = None
+        self.stack = self.lod_stack = self.last = self._calibration = None
         self.fixed_lod.clear()
 
     def target(self, request, view, tpp):
@@ -155,7 +156,28 @@ class FrameMaker:
             return self._refine(job, request, check)
         if job.kind == "still":
             return self._still(job, request, check)
+        if job.kind == "probe":
+            return self._probe_draws(job, request, check)
         raise ValueError(f"not a GL job: {job.kind}")
+
+    def _probe_draws(self, job, request, check):
+        """Draw the calibration sample and its decimated level (same planes,
+        fewer triangles), to tell the draw cost of a triangle from that of a
+        plane's pixels; nothing is shown."""
+        if self._calibration is None:
+            raise Cancelled(job.seq)
+        out = []
+        for stack in self._calibration:
+            r = self._renderer(request.size)
+            for _ in range(2):           # the second is the one measured (buffers sized)
+                t0 = time.perf_counter()
+                r.render_stack(stack, request.view, request.tf, background=request.background,
+                               opacity_model=request.opacity_model)
+                sec = time.perf_counter() - t0
+            check()
+            out.append((int(stack.n_triangles), int(stack.n_planes), sec))
+        self._calibration = None
+        return Frame(None, Result(True, seconds={"probe": out}), self.ladder)
 
     def _view(self, job, request, check):
         view, mesh = request.view, self.mesh
@@ -299,8 +321,9 @@ class FrameMaker:
             step *= 2
         sample = subsample(stack, step, lad)
         t0 = time.perf_counter()
-        lodadapter.for_triangles(sample, max(sample.n_triangles // 4, 1))
+        level, _ = lodadapter.for_triangles(sample, max(sample.n_triangles // 4, 1))
         seconds = time.perf_counter() - t0
+        self._calibration = (sample, level)    # drawn by the next probe job
         return Result(True, seconds={"decimate": seconds,
                                      "decimate_triangles": sample.n_triangles})
 
@@ -310,9 +333,14 @@ def fast_uint8(rgba, background):
     float32 (within one 8-bit step of :func:`slicer.render.image.to_uint8`;
     for frames that are not still)."""
     bg = np.asarray(background, np.float32).reshape(3)
-    out = rgba[..., :3] + (np.float32(1) - rgba[..., 3:4]) * bg
-    np.clip(out, 0.0, 1.0, out=out)
+    out = np.empty(rgba.shape[:2] + (3,), np.float32)
+    if bg.any():
+        np.multiply(np.float32(1) - rgba[..., 3:4], bg, out=out)
+        out += rgba[..., :3]
+    else:
+        out[...] = rgba[..., :3]
     out *= np.float32(255)
+    np.clip(out, 0.0, 255.0, out=out)
     np.rint(out, out=out)
     return out.astype(np.uint8)
 

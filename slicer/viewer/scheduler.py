@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from .costs import CostModel
+from .costs import CostModel, LinearCost
 
 #: Planes of the very first frame, before anything is measured (a probe).
 PROBE_PLANES = 8
@@ -44,7 +44,7 @@ MAX_GROWTH = 2.0
 
 #: Part of the budget that a predicted frame may fill (the rest absorbs the
 #: noise of the measurements and the event loop's own work).
-BUDGET_FILL = 0.85
+BUDGET_FILL = 0.75
 
 STATES = ("interactive", "refining", "still")
 
@@ -57,12 +57,15 @@ class Job:
     ----------
     seq : int
         Increasing job number (frames are shown in this order).
-    kind : {"view", "redraw", "refine", "still", "decimate", "calibrate"}
+    kind : {"view", "redraw", "refine", "still", "probe", "decimate", "calibrate"}
         ``view``: slice a new view at ``max_planes``; ``redraw``: draw the
         current slices again (an edit) at ``level`` or the decimated level;
         ``refine``: add the planes of ``level``; ``still``: the undecimated
-        target, lossless; ``decimate``: build a level of ``triangles`` (a CPU
-        job beside the GL thread); ``calibrate``: time one decimation.
+        target, lossless; ``probe``: draw the calibration sample and its
+        decimated level (same planes, fewer triangles: it tells the cost of a
+        triangle from that of filling a plane; never shown); ``decimate``:
+        build a level of ``triangles`` (a CPU job beside the GL thread);
+        ``calibrate``: time one decimation of a sample.
     view_v, look_v : int
         The request (view and look versions) the job serves.
     state : str
@@ -173,6 +176,7 @@ class Planner:
         self.shown = None         # (seq, view_v, look_v, state) of the last frame shown
         self.last_planes = None   # planes of the last interactive view frame
         self._done_still = None   # (view_v, look_v) whose still frame was shown
+        self._probe = "none"      # none | pending | done: the draw-cost probe
 
     # ------------------------------------------------------------ input
     def camera_changed(self, now):
@@ -208,7 +212,7 @@ class Planner:
         """Whether the frame of ``job`` may be shown now (never one of an
         older request after a newer, never a refinement of a stale request);
         records it as shown when it may."""
-        if job.kind in ("decimate", "calibrate"):
+        if job.kind in ("decimate", "calibrate", "probe"):
             return False
         if job.kind in ("refine", "still") and not (
                 job.view_v == self.view_v and job.look_v == self.look_v):
@@ -252,6 +256,9 @@ class Planner:
         if self._done_still != (self.view_v, self.look_v):
             return self._start(Job(self._next_seq(), "still", self.view_v, self.look_v,
                                    "still", "png")), None
+        if self._probe == "pending":
+            return self._start(Job(self._next_seq(), "probe", self.view_v, self.look_v,
+                                   "still")), None
         return None, None
 
     def _next_seq(self):
@@ -280,12 +287,14 @@ class Planner:
         if p.lod_state == "ready":
             return Job(self._next_seq(), "redraw", self.view_v, self.look_v, "interactive",
                        level=0, lod=True)
-        tri = self.costs.triangles_within(fill, pixels=self.pixels)
         tpp = self.costs.triangles_per_plane
         level = p.level
-        if tri is not None and tpp:
-            while level < p.top and tpp * self._count(p, level) > tri:
-                level += 1
+        while tpp and level < p.top:
+            k = self._count(p, level)
+            t = self.costs.redraw(tpp * k, k, pixels=self.pixels)
+            if t is None or t <= fill:
+                break
+            level += 1
         return Job(self._next_seq(), "redraw", self.view_v, self.look_v, "interactive",
                    level=level)
 
@@ -295,18 +304,22 @@ class Planner:
 
     def _lod_pays(self, p):
         """Ski rental: decimate this view's target slices once the edits made
-        of it have cost as much time as the measured decimation would."""
+        of it have cost as much time as the measured decimation would, and
+        only if a decimated level of all the planes can be drawn within the
+        budget (when filling the planes' pixels is what costs, fewer triangles
+        do not help)."""
         if self.lod != "auto" or p.lod_state != "none" or p.level != 0:
             return False
         tpp = self.costs.triangles_per_plane
-        tri_budget = self.costs.triangles_within(BUDGET_FILL * self.budget, pixels=self.pixels)
-        if not tpp or tri_budget is None:
-            return False
-        full = tpp * p.n
-        if full <= tri_budget:
+        fill = BUDGET_FILL * self.budget
+        full = (tpp or 0) * p.n
+        if not tpp or (self.costs.redraw(full, p.n, pixels=self.pixels) or 0) <= fill:
             return False          # the full slices already fit: nothing to buy
+        tri = self.costs.triangles_within(fill, p.n, pixels=self.pixels)
+        if not tri or tri < 0.05 * full:
+            return False          # even a coarse level would not fit the budget
         price = self.costs.decimate.predict(full)
-        if price is None:
+        if price is None or self._probe != "done":
             return False          # never measured: no guess (the viewer calibrates once)
         return p.edit_seconds >= price
 
@@ -320,7 +333,8 @@ class Planner:
         if p is None or p.view_v != self.view_v:
             return None
         if self._lod_pays(p):
-            tri = self.costs.triangles_within(BUDGET_FILL * self.budget, pixels=self.pixels)
+            tri = self.costs.triangles_within(BUDGET_FILL * self.budget, p.n,
+                                              pixels=self.pixels)
             p.lod_state = "building"
             job = Job(self._next_seq(), "decimate", self.view_v, self.look_v, "interactive",
                       triangles=max(int(tri), 1))
@@ -342,15 +356,23 @@ class Planner:
         if "slice" in s and result.sliced:
             c.slice.add(result.sliced, s["slice"])
         if "draw" in s and result.ok:
-            c.draw.add(result.triangles, s["draw"])
+            c.draw.add(result.triangles, result.planes, s["draw"])
         if "encode" in s:
-            c.encode.setdefault(job.encoder, type(c.draw)()).add(self.pixels, s["encode"])
+            c.encode.setdefault(job.encoder, LinearCost()).add(self.pixels, s["encode"])
         if "decimate" in s and s.get("decimate_triangles"):
             c.decimate.add(s["decimate_triangles"], s["decimate"])
         if result.triangles_per_plane:
             c.triangles_per_plane = float(result.triangles_per_plane)
         p = self.progress
         if job.kind == "calibrate":
+            if result.ok and self._probe == "none":
+                self._probe = "pending"
+            return
+        if job.kind == "probe":
+            for tri, planes, sec in s.get("probe", ()):
+                c.draw.add(tri, planes, sec, pinned=True)
+            # cancelled (input came): try again when idle
+            self._probe = "done" if result.ok and s.get("probe") else "pending"
             return
         if job.kind == "decimate":
             if p is not None and p.view_v == job.view_v:

@@ -17,6 +17,7 @@ class FakeCosts:
     slice_per_plane: float = 0.002
     draw_fixed: float = 0.004
     draw_per_triangle: float = 3e-7
+    draw_per_plane: float = 0.0003
     triangles_per_plane: int = 5000
     decimate_per_triangle: float = 2e-6
     encode: dict = field(default_factory=lambda: {"jpeg": 0.002, "png": 0.03})
@@ -24,8 +25,9 @@ class FakeCosts:
     def slice(self, planes):
         return self.slice_fixed + self.slice_per_plane * planes if planes else 0.0
 
-    def draw(self, triangles):
-        return self.draw_fixed + self.draw_per_triangle * triangles
+    def draw(self, triangles, planes):
+        return self.draw_fixed + self.draw_per_triangle * triangles + \
+            self.draw_per_plane * planes
 
 
 class FakeWorld:
@@ -43,7 +45,9 @@ class FakeWorld:
 
     def frame_seconds(self, job, result):
         s = result.seconds
-        return sum(s.get(k, 0.0) for k in ("slice", "draw")) + self.c.encode[job.encoder]
+        probe = sum(x[2] for x in s.get("probe", ()))
+        return sum(s.get(k, 0.0) for k in ("slice", "draw")) + probe + \
+            self.c.encode[job.encoder]
 
     def run_job(self, job):
         c = self.c
@@ -53,7 +57,7 @@ class FakeWorld:
             planes = self.ladder.count(self.level)
             tri = planes * c.triangles_per_plane
             res = Result(True, self.level, self.ladder.top, self.ladder.n, planes, tri, planes,
-                         {"slice": c.slice(planes), "draw": c.draw(tri)},
+                         {"slice": c.slice(planes), "draw": c.draw(tri, planes)},
                          c.triangles_per_plane)
             self.lod_ready = False
         elif job.kind == "redraw":
@@ -61,25 +65,31 @@ class FakeWorld:
                 tri = job.triangles or int(0.1 * self.ladder.n * c.triangles_per_plane)
                 planes = self.ladder.n
                 res = Result(True, 0, self.ladder.top, self.ladder.n, planes, tri, 0,
-                             {"draw": c.draw(tri)}, None, 0.9)
+                             {"draw": c.draw(tri, planes)}, None, 0.9)
             else:
                 level = max(job.level, self.level)
                 planes = self.ladder.count(level)
                 tri = planes * c.triangles_per_plane
                 res = Result(True, level, self.ladder.top, self.ladder.n, planes, tri, 0,
-                             {"draw": c.draw(tri)})
+                             {"draw": c.draw(tri, planes)})
         elif job.kind == "refine":
             added = len(self.ladder.added(job.level))
             self.level = job.level
             planes = self.ladder.count(job.level)
             tri = planes * c.triangles_per_plane
             res = Result(True, job.level, self.ladder.top, self.ladder.n, planes, tri, added,
-                         {"slice": c.slice(added), "draw": c.draw(tri)}, c.triangles_per_plane)
+                         {"slice": c.slice(added), "draw": c.draw(tri, planes)},
+                         c.triangles_per_plane)
+        elif job.kind == "probe":
+            k = 20
+            res = Result(True, seconds={"probe": [
+                (k * c.triangles_per_plane, k, c.draw(k * c.triangles_per_plane, k)),
+                (k * c.triangles_per_plane // 4, k, c.draw(k * c.triangles_per_plane // 4, k))]})
         elif job.kind == "still":
             planes = self.ladder.n
             tri = planes * c.triangles_per_plane
             res = Result(True, 0, self.ladder.top, self.ladder.n, planes, tri, 0,
-                         {"draw": c.draw(tri)})
+                         {"draw": c.draw(tri, planes)})
         else:
             raise AssertionError(job.kind)
         res.seconds["encode"] = c.encode[job.encoder]

@@ -4,7 +4,7 @@ import random
 
 import pytest
 
-from slicer.viewer.costs import CostModel, LinearCost
+from slicer.viewer.costs import CostModel, DrawCost, LinearCost
 from slicer.viewer.scheduler import BUDGET_FILL, IDLE_SECONDS, PROBE_PLANES, Job, Planner, \
     Result
 
@@ -50,10 +50,23 @@ def test_cost_model_predicts_the_planes_of_a_budget():
     assert m.planes_within(0.1) is None
     for k in (4, 8, 16):
         m.slice.add(k, 0.01 + 0.002 * k)
-        m.draw.add(k * 1000, 0.004 + 1e-6 * k * 1000)
+        m.draw.add(k * 1000, k, 0.004 + 1e-6 * k * 1000)
     m.triangles_per_plane = 1000
     k = m.planes_within(0.1)
     assert m.frame(k) == pytest.approx(0.1)
+
+
+def test_draw_cost_separates_triangles_from_filling_planes():
+    d = DrawCost()
+    rnd = random.Random(1)
+    for _ in range(20):
+        t, p = rnd.randint(1000, 200_000), rnd.randint(1, 60)
+        d.add(t, p, 0.003 + 2e-7 * t + 0.001 * p)
+    fixed, per_t, per_p = d.coefficients
+    assert fixed == pytest.approx(0.003, rel=1e-3)
+    assert per_t == pytest.approx(2e-7, rel=1e-3) and per_p == pytest.approx(0.001, rel=1e-3)
+    assert d.triangles_within(0.003 + 0.001 * 50 + 2e-7 * 1000, 50) == pytest.approx(1000)
+    assert d.triangles_within(0.01, 100) == 0.0          # the planes alone take longer
 
 
 # -------------------------------------------------------------- budgets
@@ -75,6 +88,7 @@ def test_the_first_frame_is_a_probe_then_frames_keep_the_budget():
     FakeCosts(),                                               # cheap slicing
     FakeCosts(slice_fixed=0.06, slice_per_plane=0.001),        # a big mesh: dear projection
     FakeCosts(draw_per_triangle=2e-6, triangles_per_plane=20000),   # dear drawing
+    FakeCosts(draw_per_triangle=1e-8, draw_per_plane=0.004),        # bound by filling
 ])
 def test_budget_kept_whatever_the_costs(costs):
     p = Planner(BUDGET)
@@ -191,11 +205,17 @@ def test_no_frame_of_an_older_request_after_a_newer_one():
 
 
 # ------------------------------------------------------------------- LoD
-def _world_at_still(target=600, costs=None):
+def _world_at_still(target=600, costs=None, probe=True):
     p = Planner(BUDGET)
     w = FakeWorld(p, costs or FakeCosts(triangles_per_plane=4000), target=target)
     w.run_until(2.0)      # first frame, refinement, still
     assert p.state(w.t) == "still"
+    if probe:             # decimation timed once, then the draw probe
+        job = p.background_job(w.t)
+        assert job.kind == "calibrate"
+        p.done(job, Result(True, seconds={"decimate": 0.05, "decimate_triangles": 20000}))
+        w.run_until(w.t + 1.0)
+        assert p._probe == "done"
     return p, w
 
 
@@ -211,7 +231,8 @@ def test_edits_redraw_the_slices_made_within_the_budget():
 
 
 def test_decimation_is_bought_only_after_edits_cost_as_much_and_then_used():
-    p, w = _world_at_still()
+    # drawing the 600 target planes costs their triangles, not their pixels
+    p, w = _world_at_still(costs=FakeCosts(triangles_per_plane=4000, draw_per_plane=3e-5))
     p.costs.decimate.add(600 * 4000, 600 * 4000 * 2e-6)     # measured: 4.8 s
     price = p.costs.decimate.predict(600 * 4000)
     bought = None
@@ -226,7 +247,7 @@ def test_decimation_is_bought_only_after_edits_cost_as_much_and_then_used():
         t_edits += w.frame_seconds(job, w.log[-1][3])
     assert bought is not None and bought[0].kind == "decimate"
     assert bought[1] >= price and bought[1] - price < 0.2     # the rent just paid
-    assert bought[0].triangles * 3e-7 <= BUDGET_FILL * BUDGET
+    assert w.c.draw(bought[0].triangles, 600) + 0.002 <= BUDGET_FILL * BUDGET * 1.001
     p.done(bought[0], Result(True, 0, 0, 0, 600, bought[0].triangles, 0, {}, None, 0.9))
     p.look_changed(w.t)
     job, _ = p.next_job(w.t)
@@ -239,6 +260,16 @@ def test_decimation_is_bought_only_after_edits_cost_as_much_and_then_used():
     assert last.kind == "still" and last.encoder == "png" and not last.lod
 
 
+def test_decimation_is_not_bought_when_filling_the_planes_is_the_cost():
+    p, w = _world_at_still(costs=FakeCosts(triangles_per_plane=4000, draw_per_triangle=1e-9,
+                                           draw_per_plane=0.001))
+    p.costs.decimate.add(600 * 4000, 0.001)                # even if it were nearly free
+    for i in range(100):
+        p.look_changed(w.t)
+        assert p.background_job(w.t) is None
+        w.step([])
+
+
 def test_a_moving_camera_never_buys_decimation():
     p = Planner(BUDGET)
     p.costs.decimate.add(1e5, 0.01)       # even if it were cheap
@@ -248,14 +279,19 @@ def test_a_moving_camera_never_buys_decimation():
         assert p.background_job(w.t) is None
 
 
-def test_decimation_cost_is_measured_once_after_a_still_frame():
-    p, w = _world_at_still()
+def test_decimation_cost_is_measured_once_after_a_still_frame_then_the_draw_probe():
+    p, w = _world_at_still(probe=False)
     job = p.background_job(w.t)
     assert job is not None and job.kind == "calibrate"
     assert p.background_job(w.t) is None        # one at a time
     p.done(job, Result(True, seconds={"decimate": 0.2, "decimate_triangles": 1000}))
     assert len(p.costs.decimate) == 1
     assert p.background_job(w.t) is None
+    n = len(p.costs.draw)
+    probe = w.step([])                         # the GL thread draws both samples
+    assert probe.kind == "probe" and not w.log[-1][4]       # measured, never shown
+    assert len(p.costs.draw) == n + 2 and p._probe == "done"
+    assert p.next_job(w.t) == (None, None)
 
 
 def test_lod_off_never_decimates():

@@ -42,8 +42,10 @@
           x: e.clientX - r.left, y: r.height - (e.clientY - r.top),
         });
       };
+      // on the area that takes the input (it captures the pointer while dragging)
+      this.area = this.$el.closest(".remote-controlled-area") || this.$el;
       for (const ev of ["pointerdown", "pointermove", "pointerup", "wheel"]) {
-        this.$el.addEventListener(ev, this.onInput, { passive: true, capture: true });
+        this.area.addEventListener(ev, this.onInput, { passive: true, capture: true });
       }
       this.session = sessionOf(this.trame);
       if (this.session) {
@@ -51,6 +53,9 @@
       }
     },
     beforeUnmount() {
+      for (const ev of ["pointerdown", "pointermove", "pointerup", "wheel"]) {
+        this.area.removeEventListener(ev, this.onInput, { capture: true });
+      }
       if (this.session && this.subscription) this.session.unsubscribe(this.subscription);
       if (this.url) URL.revokeObjectURL(this.url);
     },
