@@ -178,7 +178,7 @@ class Viewer:
         if shown is None:
             return scene_for(self.base_scene, self.request, None)
         job, frame, request = shown
-        return scene_for(self.base_scene, request, frame.ladder)
+        return scene_for(self.base_scene, request, frame.ladder, bounds=frame.bounds)
 
     def image(self, timeout=60.0):
         """(h, w, 3) uint8: the current still image (waits for it up to ``timeout`` s)."""
@@ -460,8 +460,8 @@ class Viewer:
                                     f"lod={lod} target={target}")
             self._stats["frames"] += 1
             if job.state == "still":
-                self._still = (data, scene_for(self.base_scene, request, frame.ladder),
-                               frame.image)
+                self._still = (data, scene_for(self.base_scene, request, frame.ladder,
+                                               bounds=frame.bounds), frame.image)
                 self._still_event.set()
             self._set_state(job.state)
             self._rca_scheduler.push(data, meta)

@@ -53,6 +53,7 @@ class Frame:
     image: np.ndarray          # (h, w, 3) uint8
     result: Result
     ladder: Ladder | None = None
+    bounds: np.ndarray | None = None   # region bounds of an adaptive still stack
 
 
 class FrameMaker:
@@ -79,6 +80,7 @@ class FrameMaker:
         self.fixed_lod = {}        # id(stack) -> decimated copy (fixed LoD mode)
         self.dense_tpp = None      # triangles per plane of the last stack at level <= 1
         self._calibration = None   # (sample, decimated sample) for the draw probe
+        self.bounds = None         # region bounds of the view's adaptive still stack
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -204,7 +206,7 @@ class FrameMaker:
                     sliced += stack.n_planes
         t_slice = time.perf_counter() - t0
         self.view_v, self.ladder, self.stack, self.level = job.view_v, ladder, stack, ladder.top
-        self.lod_stack = self.lod_reduction = None
+        self.lod_stack = self.lod_reduction = self.bounds = None
         if ladder.top <= 1 and stack.n_planes:
             self.dense_tpp = stack.n_triangles / stack.n_planes
         drawn, lod, t_lod = self._fixed(stack, request)
@@ -244,9 +246,14 @@ class FrameMaker:
             return self._still(job, request, check) if level == 0 else \
                 self._redraw(replace(job, kind="redraw", lod=False), request, check)
         t0 = time.perf_counter()
-        added = slice_mesh(self.mesh, request.view, lad.added_regions(level),
-                           field=request.field)
-        stack = merge_stacks(self.stack, added, lad.z_min, lad.z_max)
+        adaptive = self._adaptive_regions(request, lad) if level == 0 else None
+        if adaptive is not None:      # the still stack: adaptive spacing, sliced whole
+            added = stack = slice_mesh(self.mesh, request.view, adaptive, field=request.field)
+            self.bounds = adaptive.bounds
+        else:
+            added = slice_mesh(self.mesh, request.view, lad.added_regions(level),
+                               field=request.field)
+            stack = merge_stacks(self.stack, added, lad.z_min, lad.z_max)
         t_slice = time.perf_counter() - t0
         check()
         self.stack, self.level = stack, level
@@ -261,7 +268,20 @@ class FrameMaker:
         if t_lod:
             sec["decimate"] = t_lod
         return Frame(image, Result(True, level, lad.top, lad.n, planes, tri, added.n_planes,
-                                   sec, stack.n_triangles / max(stack.n_planes, 1), lod), lad)
+                                   sec, stack.n_triangles / max(stack.n_planes, 1), lod), lad,
+                     self.bounds)
+
+    def _adaptive_regions(self, request, lad):
+        """Adaptive z-regions of ``lad.n`` planes (:mod:`slicer.adaptive`) when
+        the quality asks for them and the target is below the Nyquist count
+        (at or above it, adaptive spacing is uniform: the ladder's)."""
+        if request.quality != "adaptive":
+            return None
+        from ..adaptive import adaptive_regions
+        if lad.n >= nyquist_count(self.mesh, request.view):
+            return None
+        return adaptive_regions(self.mesh, request.view, lad.n, tf=request.tf,
+                                field=request.field)
 
     def _still(self, job, request, check):
         """The undecimated target (or the fixed level), lossless: the last
@@ -269,6 +289,11 @@ class FrameMaker:
         lad = self.ladder
         if self.level != 0:
             raise Cancelled(job.seq)
+        if self.bounds is None:
+            adaptive = self._adaptive_regions(request, lad)
+            if adaptive is not None:     # a first frame at the target: slice it adaptively
+                self.stack = slice_mesh(self.mesh, request.view, adaptive, field=request.field)
+                self.bounds, self.last = adaptive.bounds, None
         fixed = isinstance(request.lod, float) and request.lod > 0
         if self.last is not None and self.last[:3] == (job.look_v, 0, fixed):
             t0 = time.perf_counter()
@@ -278,12 +303,13 @@ class FrameMaker:
             return Frame(image, Result(True, 0, lad.top, lad.n, self._planes_drawn(request),
                                        self._triangles_drawn(request), 0,
                                        {"convert": time.perf_counter() - t0},
-                                       None, request.lod if fixed else None), lad)
+                                       None, request.lod if fixed else None), lad,
+                         self.bounds)
         drawn, lod, _ = self._fixed(self.stack, request)
         image, t_draw, tri, planes = self._draw(drawn, request, request.view, check, True)
         self.last = (job.look_v, 0, lod is not None, image, True, self._rgba)
         return Frame(image, Result(True, 0, lad.top, lad.n, planes, tri, 0, {"draw": t_draw},
-                                   None, lod), lad)
+                                   None, lod), lad, self.bounds)
 
     def _planes_drawn(self, request):
         return clip_stack(self.stack, request.clip_depths(self.ladder)).n_planes

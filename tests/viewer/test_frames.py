@@ -60,6 +60,37 @@ def test_the_refined_still_is_slicer_render_of_its_scene(viewer):
         maker.release()
 
 
+def test_a_clipped_still_is_slicer_render_with_its_clip(viewer):
+    maker = FrameMaker(viewer.mesh)
+    try:
+        request = replace(viewer.request, quality=80, clip=(0.25, 0.7),
+                          tf=viewer.request.tf.with_range(0.1, 0.9))
+        frames = _refine_to_still(maker, request, max_planes=4)
+        scene = scene_for(viewer.base_scene, request, frames[-1].ladder)
+        assert scene.clip is not None and scene.regions == 80
+        ref = slicer.render(scene, renderer="gl")
+        assert 0 < ref.n_planes < 80 and ref.n_planes == frames[-1].result.planes
+        assert np.abs(to_uint8(ref.image).astype(int) - frames[-1].image.astype(int)).max() <= 1
+    finally:
+        maker.release()
+
+
+def test_adaptive_quality_ends_at_adaptive_regions_that_the_scene_reproduces(viewer):
+    maker = FrameMaker(viewer.mesh)
+    try:
+        request = replace(viewer.request, quality="adaptive", max_triangles=150_000)
+        frames = _refine_to_still(maker, request, max_planes=6)
+        last = frames[-1]
+        assert last.bounds is not None and len(last.bounds) == last.ladder.n + 1
+        assert np.ptp(np.diff(last.bounds)) > 0           # not uniform
+        scene = scene_for(viewer.base_scene, request, last.ladder, bounds=last.bounds)
+        assert scene.regions is None and len(scene.bounds) == last.ladder.n + 1
+        ref = to_uint8(slicer.render(scene, renderer="gl").image)
+        assert np.abs(ref.astype(int) - last.image.astype(int)).max() <= 1
+    finally:
+        maker.release()
+
+
 def test_clip_and_subsample_select_planes_as_slicing_does(viewer):
     mesh, view = viewer.mesh, viewer.request.view
     full = slicer.slice_mesh(mesh, view, 40)
