@@ -157,7 +157,8 @@ def run_dataset(pw, name, size, args):
     d_render = compare(load_image(tmp / "render.png"), still_img, mask="foreground")
     d_ref = None
     sc, mesh, view, tf, _ = slicer.render.resolve(scene)
-    if not args.no_reference:
+    wanted = args.reference is None or name in args.reference.split(",")
+    if not args.no_reference and wanted:
         hv = slicer.Scene.from_dict(home).make_view(mesh)
         same = np.allclose(hv.direction, view.direction, atol=1e-9) and \
             np.allclose(hv.view_up, view.view_up, atol=1e-9)
@@ -238,6 +239,9 @@ def main(argv=None):
                    help="seconds of the orbit's way out (it comes back as long)")
     p.add_argument("--timeout", type=float, default=600.0, help="seconds to wait for a still")
     p.add_argument("--no-reference", action="store_true", help="skip the exact reference")
+    p.add_argument("--reference", default=None, metavar="NAMES",
+                   help="datasets to compute the exact reference for (default: all; "
+                        "big's takes tens of minutes on two cores)")
     p.add_argument("--update-docs", action="store_true",
                    help=f"write the table into {RESULTS_MD.relative_to(ROOT)}")
     args = p.parse_args(argv)

@@ -86,8 +86,8 @@ class DrawCost:
     """``seconds = fixed + per_triangle * triangles + per_plane * planes``,
     non-negative least squares over recent samples (scipy's ``nnls``).
 
-    With fewer than three samples all the time is per triangle (through the
-    origin), as :class:`LinearCost` does with one size. Frames of one view
+    With fewer than three samples, or all at about one size, all the time is
+    per triangle (through the origin), as :class:`LinearCost` does. Frames of one view
     have about the same triangles per plane, which cannot tell the two costs
     apart: ``pinned`` samples (the probe's: the same planes with fewer
     triangles) are kept in every fit, however many frames follow.
@@ -114,7 +114,9 @@ class DrawCost:
             return None
         if self._fit is None:
             t, p, s = np.array(list(self.samples) + list(self.pinned)).T
-            if len(s) < 3:
+            narrow = all(float(x.max() - x.min()) <= 0.2 * max(float(x.mean()), 1e-12)
+                         for x in (t, p))
+            if len(s) < 3 or narrow:   # one size: all per triangle (errs high for more)
                 self._fit = (0.0, float(s.sum() / max(t.sum(), 1e-12)), 0.0)
             else:
                 from scipy.optimize import nnls

@@ -98,16 +98,19 @@ class FrameMaker:
         self.stack = self.lod_stack = self.last = self._calibration = None
         self.fixed_lod.clear()
 
-    def target(self, request, view, tpp):
+    def target(self, request, view, tpp, stack=None):
         """(planes, capped): the still target of ``request`` at ``view``, and
-        whether a cap (planes, triangles, memory) set it."""
+        whether a cap (planes, triangles, memory) set it. ``tpp``: triangles
+        per plane; ``stack``: slices whose bytes per plane size the memory cap
+        (default the current ones)."""
         q = request.quality
         want = nyquist_count(self.mesh, view) if q in ("nyquist", "adaptive") else int(q)
         caps = [c for c in (request.max_planes,) if c]
         if tpp:
             caps.append(int(request.max_triangles // tpp))
-        if self.stack is not None and self.stack.n_planes:
-            per_plane = self.stack.nbytes / self.stack.n_planes
+        stack = self.stack if stack is None else stack
+        if stack is not None and stack.n_planes:
+            per_plane = stack.nbytes / stack.n_planes
             caps.append(int(VIEWER_MEMORY_SHARE * MEMORY_FRACTION * available_bytes()
                             / max(per_plane, 1.0)))
         cap = min(caps) if caps else None
@@ -194,10 +197,13 @@ class FrameMaker:
         stack = self._slice(ladder, ladder.top, request)
         sliced += stack.n_planes
         measured = stack.n_triangles / max(stack.n_planes, 1)
-        if request.max_triangles and stack.n_planes >= 5 and measured > 0 and \
-                (tpp is None or abs(measured - tpp) > 0.1 * tpp):
-            target2, _ = self.target(request, view, measured)
-            if target2 != target:
+        # the caps again with this view's own slices: its triangles per plane when
+        # the estimate was missing or off by more than a tenth, its bytes per plane
+        if measured > 0 and (tpp is None or abs(measured - tpp) > 0.1 * tpp):
+            tpp = measured
+        if stack.n_planes:
+            target2, _ = self.target(request, view, tpp, stack)
+            if abs(target2 - target) > 0.1 * target:
                 ladder2 = Ladder.plan(z0, z1, target2, job.max_planes)
                 if ladder2 != ladder:
                     check()
@@ -250,10 +256,15 @@ class FrameMaker:
         if adaptive is not None:      # the still stack: adaptive spacing, sliced whole
             added = stack = slice_mesh(self.mesh, request.view, adaptive, field=request.field)
             self.bounds = adaptive.bounds
-        else:
-            added = slice_mesh(self.mesh, request.view, lad.added_regions(level),
-                               field=request.field)
-            stack = merge_stacks(self.stack, added, lad.z_min, lad.z_max)
+        else:                         # one level or several (passes skipped)
+            stack, n_added = self.stack, 0
+            for lv in range(self.level - 1, level - 1, -1):
+                added = slice_mesh(self.mesh, request.view, lad.added_regions(lv),
+                                   field=request.field)
+                stack = merge_stacks(stack, added, lad.z_min, lad.z_max)
+                n_added += added.n_planes
+                if lv > level:
+                    check()
         t_slice = time.perf_counter() - t0
         check()
         self.stack, self.level = stack, level
@@ -267,7 +278,8 @@ class FrameMaker:
         sec = {"slice": t_slice, "draw": t_draw}
         if t_lod:
             sec["decimate"] = t_lod
-        return Frame(image, Result(True, level, lad.top, lad.n, planes, tri, added.n_planes,
+        sliced = added.n_planes if adaptive is not None else n_added
+        return Frame(image, Result(True, level, lad.top, lad.n, planes, tri, sliced,
                                    sec, stack.n_triangles / max(stack.n_planes, 1), lod), lad,
                      self.bounds)
 

@@ -13,7 +13,10 @@ transfer function, clip or background edit). The rules (``docs/viewer.md``):
   plane of them as the budget allows, or a decimated level once one is ready;
 * ``idle`` seconds after the last input it refines, one pass at a time: more
   planes midway between the current ones down to level 0 (the target), then
-  no decimation; the last pass is the still frame (lossless);
+  no decimation; the last pass is the still frame (lossless). Passes whose
+  showing would make the still frame later than :data:`STILL_SECONDS` after
+  the last input (by the measured costs) are skipped: the pass then goes
+  straight to the target;
 * a decimated level (LoD) is built only for a view that stays while edits
   keep coming, and only once the edits have taken longer than the measured
   decimation would (ski rental: a level is bought when the rent already paid
@@ -28,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from .costs import CostModel, LinearCost
+from .ladder import _count as ladder_count
 
 #: Planes of the very first frame, before anything is measured (a probe).
 PROBE_PLANES = 8
@@ -45,6 +49,11 @@ MAX_GROWTH = 2.0
 #: Part of the budget that a predicted frame may fill (the rest absorbs the
 #: noise of the measurements and the event loop's own work).
 BUDGET_FILL = 0.75
+
+#: Seconds from the last input within which the still frame should be shown:
+#: refinement passes are skipped (straight to the target) when showing the next
+#: one would make it late, as far as the measured costs tell.
+STILL_SECONDS = 3.0
 
 STATES = ("interactive", "refining", "still")
 
@@ -249,10 +258,11 @@ class Planner:
         if now < self.last_input + self.idle:     # the same sum as the wake time
             return None, self.last_input + self.idle
         if p.level > 0:
-            last = p.level == 1
+            level = self._next_level(p, now)
+            last = level == 0
             return self._start(Job(self._next_seq(), "refine", self.view_v, self.look_v,
                                    "still" if last else "refining",
-                                   "png" if last else "jpeg", level=p.level - 1)), None
+                                   "png" if last else "jpeg", level=level)), None
         if self._done_still != (self.view_v, self.look_v):
             return self._start(Job(self._next_seq(), "still", self.view_v, self.look_v,
                                    "still", "png")), None
@@ -276,7 +286,7 @@ class Planner:
         else:
             k = int(k)
             if self.last_planes is not None:
-                k = min(k, int(MAX_GROWTH * self.last_planes))
+                k = min(k, int(MAX_GROWTH * self.last_planes) + 1)   # (ladder steps: 1, 3, 5, 9, ...)
         k = max(k, MIN_PLANES)
         return Job(self._next_seq(), "view", self.view_v, self.look_v, "interactive",
                    max_planes=k)
@@ -300,7 +310,29 @@ class Planner:
 
     @staticmethod
     def _count(p, level):
-        return (p.n - 1) // (1 << level) + 1
+        return ladder_count(p.n, level)
+
+    def _pass_seconds(self, p, start, level):
+        """Predicted seconds of one pass from ``start`` down to ``level``: slice
+        the planes added on the way, draw ``level``'s (None if unknown)."""
+        added = self._count(p, level) - self._count(p, start)
+        k = self._count(p, level)
+        tpp = self.costs.triangles_per_plane
+        if not tpp or len(self.costs.slice) == 0:
+            return None
+        draw = self.costs.redraw(tpp * k, k, pixels=self.pixels)
+        return None if draw is None else self.costs.slice.predict(added) + draw
+
+    def _next_level(self, p, now):
+        """One level down, if that pass and then a direct pass to the target
+        still end within :data:`STILL_SECONDS` of the last input; else straight
+        to level 0 (the passes skipped are never drawn)."""
+        one = self._pass_seconds(p, p.level, p.level - 1)
+        rest = self._pass_seconds(p, p.level - 1, 0) if p.level > 1 else 0.0
+        if one is None or rest is None:
+            return p.level - 1
+        left = self.last_input + STILL_SECONDS - now
+        return p.level - 1 if one + rest <= left else 0
 
     def _lod_pays(self, p):
         """Ski rental: decimate this view's target slices once the edits made
@@ -394,7 +426,7 @@ class Planner:
             p.edit_seconds += sum(v for k, v in s.items() if k in ("draw", "encode"))
             p.drawn_look, p.drawn_level, p.drawn_lod = job.look_v, job.level, job.lod
         elif job.kind in ("refine", "still"):
-            p.level = min(p.level, result.level)
+            p.level = result.level
             p.drawn_look, p.drawn_level, p.drawn_lod = job.look_v, result.level, False
             p.top, p.n = result.top, result.n
 
@@ -406,4 +438,4 @@ class Planner:
 
 
 __all__ = ["Job", "Result", "Planner", "PROBE_PLANES", "MIN_PLANES", "IDLE_SECONDS",
-           "STATES"]
+           "STILL_SECONDS", "STATES"]

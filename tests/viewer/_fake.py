@@ -73,7 +73,8 @@ class FakeWorld:
                 res = Result(True, level, self.ladder.top, self.ladder.n, planes, tri, 0,
                              {"draw": c.draw(tri, planes)})
         elif job.kind == "refine":
-            added = len(self.ladder.added(job.level))
+            added = self.ladder.count(job.level) - self.ladder.count(self.level)
+            self._before = self.level
             self.level = job.level
             planes = self.ladder.count(job.level)
             tri = planes * c.triangles_per_plane
@@ -120,7 +121,7 @@ class FakeWorld:
                 self.p.done(job, Result(ok=False))
                 self.log.append((t0, self.t, job, None, False))
                 if job.kind == "refine":
-                    self.level = job.level + 1   # the merge never happened
+                    self.level = self._before   # the merge never happened
                 return job
         self._arrive(inputs, t1)
         self.t = t1

@@ -5,8 +5,8 @@ import random
 import pytest
 
 from slicer.viewer.costs import CostModel, DrawCost, LinearCost
-from slicer.viewer.scheduler import BUDGET_FILL, IDLE_SECONDS, PROBE_PLANES, Job, Planner, \
-    Result
+from slicer.viewer.scheduler import BUDGET_FILL, IDLE_SECONDS, PROBE_PLANES, STILL_SECONDS, \
+    Job, Planner, Result
 
 from ._fake import FakeCosts, FakeWorld
 
@@ -130,6 +130,25 @@ def test_refinement_adds_midway_planes_level_by_level_then_the_lossless_still():
     assert first >= release + IDLE_SECONDS - 1e-9
     assert p.state(w.t) == "still"
     assert p.next_job(w.t) == (None, None)            # nothing more to do
+
+
+def test_passes_that_would_make_the_still_late_are_skipped():
+    c = FakeCosts(draw_per_triangle=1e-6, triangles_per_plane=5000)   # 400 planes: 2 s a draw
+    p = Planner(BUDGET)
+    w = FakeWorld(p, c, target=400)
+    w.run_until(1.0, inputs=drag(0.0, 1.0))
+    w.run_until(20.0)
+    views = frames_of(w, kind="view")
+    after = [(j, r) for j, r in w.shown() if j.seq > views[-1][0].seq]
+    levels = [r.level for j, r in after if j.kind == "refine"]
+    assert levels[-1] == 0 and levels == sorted(levels, reverse=True)
+    top = views[-1][1].level
+    assert len(levels) < top                      # some levels were never drawn
+    still_t = next(t1 for _, t1, j, _, ok in w.log if ok and j.state == "still")
+    # the still came no later than the deadline allows, or straight after the
+    # passes that fitted (the target pass alone takes what it takes)
+    direct = c.slice(400) + c.draw(400 * 5000, 400) + c.encode["png"]
+    assert still_t - 1.0 <= max(STILL_SECONDS, IDLE_SECONDS + direct) + 1e-9
 
 
 def test_a_still_camera_at_the_target_gets_its_lossless_frame_without_slicing():
