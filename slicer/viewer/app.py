@@ -414,6 +414,8 @@ class Viewer:
             planner.done(job, frame.result)
             if job.kind == "probe":         # measured, never shown
                 continue
+            if frame.result.replanned:      # a new target: this frame is not the still
+                job = replace(job, state="refining", encoder="jpeg")
             encoded = loop.run_in_executor(self.encoder, encode, frame.image, job.encoder)
             self._push.put_nowait((job, frame, request, encoded, self.camera.last_input))
 

@@ -38,6 +38,10 @@ log = logging.getLogger("slicer.viewer")
 VIEWER_MEMORY_SHARE = 0.25
 
 
+#: Planes a view's slices need before their triangles per plane may re-plan
+#: its still target (fewer planes estimate it poorly).
+REPLAN_PLANES = 9
+
 #: Triangles of the sample whose decimation is timed once to seed the cost.
 CALIBRATION_TRIANGLES = 50_000
 
@@ -81,6 +85,8 @@ class FrameMaker:
         self.dense_tpp = None      # triangles per plane of the last stack at level <= 1
         self._calibration = None   # (sample, decimated sample) for the draw probe
         self.bounds = None         # region bounds of the view's adaptive still stack
+        self.plan_tpp = None       # triangles per plane the view's ladder was planned with
+        self.replanned = False
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -213,6 +219,7 @@ class FrameMaker:
         t_slice = time.perf_counter() - t0
         self.view_v, self.ladder, self.stack, self.level = job.view_v, ladder, stack, ladder.top
         self.lod_stack = self.lod_reduction = self.bounds = None
+        self.plan_tpp, self.replanned = tpp, False
         if ladder.top <= 1 and stack.n_planes:
             self.dense_tpp = stack.n_triangles / stack.n_planes
         drawn, lod, t_lod = self._fixed(stack, request)
@@ -245,12 +252,43 @@ class FrameMaker:
         return Frame(image, Result(True, level, self.ladder.top, self.ladder.n, planes, tri, 0,
                                    {"draw": t_draw}, None, lod), self.ladder)
 
+    def _replan(self, request, check):
+        """Plan the view's still target again when its slices, now dense enough
+        (``REPLAN_PLANES``), show triangles per plane more than a tenth off the
+        estimate the ladder was planned with; returns the new ladder or None."""
+        stack, lad = self.stack, self.ladder
+        if stack.n_planes < REPLAN_PLANES or not stack.n_triangles or self.plan_tpp is None \
+                or self.replanned:
+            return None
+        tpp = stack.n_triangles / stack.n_planes
+        if abs(tpp - self.plan_tpp) <= 0.1 * self.plan_tpp:
+            return None
+        target, _ = self.target(request, request.view, tpp, stack)
+        self.replanned = True            # once per view
+        if abs(target - lad.n) <= 0.1 * lad.n:
+            return None
+        return Ladder.plan(lad.z_min, lad.z_max, target, 2 * stack.n_planes)
+
     def _refine(self, job, request, check):
         lad = self.ladder
         level = job.level
         if level >= self.level:       # already sliced (e.g. after an edit): draw it
             return self._still(job, request, check) if level == 0 else \
                 self._redraw(replace(job, kind="redraw", lod=False), request, check)
+        new = self._replan(request, check)
+        if new is not None:           # the target moved: slice the new ladder's top
+            t0 = time.perf_counter()
+            stack = self._slice(new, new.top, request)
+            t_slice = time.perf_counter() - t0
+            check()
+            self.ladder, self.stack, self.level, lad = new, stack, new.top, new
+            self.plan_tpp = stack.n_triangles / max(stack.n_planes, 1)
+            self.lod_stack = self.lod_reduction = None
+            image, t_draw, tri, planes = self._draw(stack, request, request.view, check)
+            self.last = (job.look_v, new.top, False, image, False, self._rgba)
+            return Frame(image, Result(True, new.top, new.top, new.n, planes, tri,
+                                       stack.n_planes, {"slice": t_slice, "draw": t_draw},
+                                       self.plan_tpp, None, replanned=True), new)
         t0 = time.perf_counter()
         adaptive = self._adaptive_regions(request, lad) if level == 0 else None
         if adaptive is not None:      # the still stack: adaptive spacing, sliced whole

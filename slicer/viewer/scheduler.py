@@ -121,6 +121,9 @@ class Result:
     triangles_per_plane : float, optional
     lod : float, optional
         The reduction of the decimated level drawn (None: undecimated).
+    replanned : bool
+        The view's still target was planned again (its ladder changed): this
+        frame is a refining one, whatever the job said.
     """
 
     ok: bool = True
@@ -133,6 +136,7 @@ class Result:
     seconds: dict = field(default_factory=dict)
     triangles_per_plane: float | None = None
     lod: float | None = None
+    replanned: bool = False
 
 
 @dataclass
@@ -413,7 +417,8 @@ class Planner:
             return
         if not result.ok:
             return
-        if job.state == "still" and job.view_v == self.view_v and job.look_v == self.look_v:
+        if job.state == "still" and not result.replanned and job.view_v == self.view_v \
+                and job.look_v == self.look_v:
             self._done_still = (job.view_v, job.look_v)
         if job.kind == "view":
             self.last_planes = result.planes

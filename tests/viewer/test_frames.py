@@ -27,7 +27,8 @@ def _refine_to_still(maker, request, max_planes=5):
     frames = [maker.run(Job(1, "view", 1, 0, "interactive", max_planes=max_planes), request,
                         lambda j: True)]
     lad = frames[0].ladder
-    for level in range(lad.top - 1, -1, -1):
+    while maker.level > 0:        # (the ladder may be planned again on the way)
+        level = maker.level - 1
         state = "still" if level == 0 else "refining"
         frames.append(maker.run(Job(2 + len(frames), "refine", 1, 0, state,
                                     "png" if level == 0 else "jpeg", level=level),
@@ -112,13 +113,16 @@ def test_clip_and_subsample_select_planes_as_slicing_does(viewer):
     assert np.array_equal(sub.plane(1).triangles, full.plane(4).triangles)
 
 
-def test_the_triangle_cap_caps_the_still(viewer):
+@pytest.mark.parametrize("first", [1, 16])
+def test_the_triangle_cap_caps_the_still(viewer, first):
     maker = FrameMaker(viewer.mesh)
     try:
         request = replace(viewer.request, quality="nyquist", max_triangles=400_000)
-        frames = _refine_to_still(maker, request, max_planes=16)
-        assert frames[-1].result.triangles <= 400_000 * 1.02
+        frames = _refine_to_still(maker, request, max_planes=first)
+        # planned with the first frame's planes, planned again on denser ones
+        assert 0.8 * 400_000 <= frames[-1].result.triangles <= 1.15 * 400_000
         assert frames[-1].ladder.n < slicer.nyquist_count(viewer.mesh, request.view)
+        assert frames[-1].result.planes == frames[-1].ladder.n
     finally:
         maker.release()
 
