@@ -204,8 +204,10 @@ class FrameMaker:
         sliced += stack.n_planes
         measured = stack.n_triangles / max(stack.n_planes, 1)
         # the caps again with this view's own slices: its triangles per plane when
-        # the estimate was missing or off by more than a tenth, its bytes per plane
-        if measured > 0 and (tpp is None or abs(measured - tpp) > 0.1 * tpp):
+        # there was no estimate, or when it has planes enough to tell and differs by
+        # more than a tenth (one middle plane is no estimate); its bytes per plane
+        if measured > 0 and (tpp is None or stack.n_planes >= REPLAN_PLANES
+                             and abs(measured - tpp) > 0.1 * tpp):
             tpp = measured
         if stack.n_planes:
             target2, _ = self.target(request, view, tpp, stack)
