@@ -3,8 +3,9 @@
 For each dataset: start ``slicer view NAME --size WxH``, open it in headless
 Chromium (Playwright on Debian's chromium), wait for the first still frame,
 then a scripted orbit: press at the centre, move 4 px every 20 ms to the
-right for ``--orbit-seconds`` and as far back (so the orbit ends where it
-started), release. Measured in the page (``window.slicerViewer``, see
+right for ``--orbit-seconds`` and as far back, 2 px beside the way out (so
+every position is visited once and a frame's input is known from it), then to
+the start (the orbit, azimuth only, ends where it started), release. Measured in the page (``window.slicerViewer``, see
 ``slicer/viewer/static/slicer_viewer.js``):
 
 * frames per second displayed during the orbit;
@@ -35,7 +36,6 @@ import sys
 import time
 import tomllib
 import urllib.request
-from pathlib import Path
 
 import numpy as np
 
@@ -76,7 +76,7 @@ def _wait_still(page, timeout_ms):
 
 def _latencies(frames, inputs):
     """For each frame made for input: display time minus the time of the page
-    event at the frame's input position (the latest such event before it)."""
+    event at the frame's input position (each position is visited once)."""
     moves = [e for e in inputs if e["type"] == "pointermove"]
     out = []
     for f in frames:
@@ -121,7 +121,7 @@ def run_dataset(pw, name, size, args):
         page.mouse.down()
         steps = int(round(args.orbit_seconds / 0.02))
         path = [x0 + 4 * i for i in range(1, steps + 1)] + \
-            [x0 + 4 * i for i in range(steps - 1, -1, -1)]
+            [x0 + 4 * i + 2 for i in range(steps - 1, -1, -1)] + [x0]
         t_start = time.perf_counter()
         for i, x in enumerate(path):
             page.mouse.move(x, y0)

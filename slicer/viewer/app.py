@@ -20,6 +20,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 from ..errors import SlicerError
+from ..spacing import depth_range
 from .camera import BadEvent, Camera, check_event
 from .controls import LOOK_KEYS, VIEW_KEYS, make_request
 from .costs import LinearCost
@@ -31,7 +32,6 @@ from .session import LOD_CHOICES, QUALITIES, ViewerError, ViewerOptions, clip_fr
     hex_color, scene_for
 
 log = logging.getLogger("slicer.viewer")
-
 
 
 class Viewer:
@@ -72,7 +72,6 @@ class Viewer:
                                                              if mesh.fields else None)
         self.tfs = {}                   # field -> base TF for it
         self.tfs[field] = tf
-        from ..spacing import depth_range
         z0, z1 = depth_range(mesh, home)
         quality_mode = quality if quality in ("nyquist", "adaptive") else "regions"
         self.controls = {
@@ -103,7 +102,7 @@ class Viewer:
         self._shown = None          # (job, frame, request) of the last frame pushed
         self._still = None          # (png bytes, scene, image) of the last still frame
         self._still_event = None
-        self._stats = {"frames": 0, "dropped_events": 0, "dropped_messages": 0}
+        self._stats = {"frames": 0, "dropped_events": 0}
         self._status_numbers = "planes=0 triangles=0 ms=0.0"
         self._displayed = False
 
@@ -195,7 +194,7 @@ class Viewer:
         raise ViewerError(f"no still image within {timeout:g} s")
 
     def stats(self) -> dict:
-        """Counters: frames pushed, events and messages dropped."""
+        """Counters: frames pushed, malformed events and size reports dropped."""
         return dict(self._stats)
 
     def _ipython_display_(self):

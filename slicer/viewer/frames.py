@@ -247,7 +247,7 @@ class FrameMaker:
             level = 0
         else:
             level = max(job.level, self.level)
-            drawn = subsample(self.stack, 1 << (level - self.level), self.ladder)
+            drawn = self._level_of_stack(level)
             drawn, lod, _ = self._fixed(drawn, request)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
         self.last = (job.look_v, level, lod is not None, image, False, self._rgba)
@@ -270,6 +270,19 @@ class FrameMaker:
         if abs(target - lad.n) <= 0.1 * lad.n:
             return None
         return Ladder.plan(lad.z_min, lad.z_max, target, 2 * stack.n_planes)
+
+    def _level_of_stack(self, level):
+        """The planes of ladder ``level`` out of the current (finer) slices:
+        exactly that level's planes, with their Voronoi spacing (an adaptive
+        still stack is not on the ladder: every ``2**d``-th of its planes)."""
+        lad = self.ladder
+        if level <= self.level:
+            return self.stack
+        if self.bounds is not None:
+            return subsample(self.stack, 1 << (level - self.level), lad)
+        pos = np.searchsorted(lad.indices(self.level), lad.indices(level))
+        return _select(self.stack, pos, voronoi_spacing(self.stack.plane_depths[pos],
+                                                        lad.z_min, lad.z_max))
 
     def _refine(self, job, request, check):
         lad = self.ladder

@@ -127,6 +127,25 @@ def test_the_triangle_cap_caps_the_still(viewer, first):
         maker.release()
 
 
+def test_an_edit_draws_exactly_a_coarser_ladder_level(viewer):
+    maker = FrameMaker(viewer.mesh)
+    try:
+        request = replace(viewer.request, quality=301)
+        frames = _refine_to_still(maker, request, max_planes=9)
+        lad = frames[-1].ladder
+        for level in (1, 3, lad.top):
+            sub = maker._level_of_stack(level)
+            np.testing.assert_allclose(sub.plane_depths, lad.depths(lad.indices(level)),
+                                       rtol=0, atol=1e-12)
+            direct = slicer.slice_mesh(viewer.mesh, request.view, lad.regions(level))
+            assert sub.n_triangles == direct.n_triangles
+        frame = maker.run(Job(50, "redraw", 1, 1, "interactive", level=3), request,
+                          lambda j: True)
+        assert frame.result.planes == lad.count(3) and frame.result.sliced == 0
+    finally:
+        maker.release()
+
+
 def test_a_stale_job_is_cancelled_before_any_work(viewer):
     maker = FrameMaker(viewer.mesh)
     with pytest.raises(Cancelled):
