@@ -316,7 +316,6 @@ class Viewer:
         if self.camera.handle(event):
             self.request = replace(self.request, view=self.camera.view)
             self.planner.camera_changed(time.monotonic())
-            self._set_state("interactive")
             self._wake.set()
 
     def _on_reset(self, *_, **__):
@@ -358,7 +357,6 @@ class Viewer:
             self.planner.camera_changed(now)
         else:
             self.planner.look_changed(now)
-        self._set_state("interactive")
         if self._wake is not None:
             self._wake.set()
 
@@ -370,6 +368,8 @@ class Viewer:
 
     # ---------------------------------------------------------- the loop
     def _set_state(self, label):
+        """The status line: the state of the frame on screen, with its numbers
+        (so ``state=interactive planes=N`` is an interactive frame's N)."""
         if self.server is None:
             return
         text = f"state={label} {self._status_numbers}"
@@ -395,8 +395,6 @@ class Viewer:
                     pass
                 self._wake.clear()
                 continue
-            if job.kind in ("refine", "still"):
-                self._set_state("refining")
             request = replace(self.request, triangles_per_plane=planner.costs.triangles_per_plane)
             fut = self.gl.submit(self.maker.run, job, request, planner.is_current)
             try:

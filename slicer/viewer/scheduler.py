@@ -55,6 +55,11 @@ BUDGET_FILL = 0.75
 #: one would make it late, as far as the measured costs tell.
 STILL_SECONDS = 3.0
 
+#: A pass costing at most this fraction of the rest of the refinement is
+#: shown even when the still frame is late (each level doubles the planes, so
+#: the coarse passes cost little and show progress).
+CHEAP_PASS = 0.25
+
 STATES = ("interactive", "refining", "still")
 
 
@@ -328,15 +333,16 @@ class Planner:
         return None if draw is None else self.costs.slice.predict(added) + draw
 
     def _next_level(self, p, now):
-        """One level down, if that pass and then a direct pass to the target
-        still end within :data:`STILL_SECONDS` of the last input; else straight
-        to level 0 (the passes skipped are never drawn)."""
+        """One level down if that pass and then one straight to the target end
+        within :data:`STILL_SECONDS` of the last input, or if it is cheap beside
+        the rest (:data:`CHEAP_PASS`: progress is worth showing); else straight
+        to level 0 (the levels skipped are sliced, never drawn)."""
         one = self._pass_seconds(p, p.level, p.level - 1)
         rest = self._pass_seconds(p, p.level - 1, 0) if p.level > 1 else 0.0
         if one is None or rest is None:
             return p.level - 1
         left = self.last_input + STILL_SECONDS - now
-        return p.level - 1 if one + rest <= left else 0
+        return p.level - 1 if one + rest <= left or one <= CHEAP_PASS * rest else 0
 
     def _lod_pays(self, p):
         """Ski rental: decimate this view's target slices once the edits made

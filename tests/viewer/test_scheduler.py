@@ -5,8 +5,8 @@ import random
 import pytest
 
 from slicer.viewer.costs import CostModel, DrawCost, LinearCost
-from slicer.viewer.scheduler import BUDGET_FILL, IDLE_SECONDS, PROBE_PLANES, STILL_SECONDS, \
-    Job, Planner, Result
+from slicer.viewer.scheduler import BUDGET_FILL, CHEAP_PASS, IDLE_SECONDS, PROBE_PLANES, \
+    STILL_SECONDS, Job, Planner, Result
 
 from ._fake import FakeCosts, FakeWorld
 
@@ -145,10 +145,13 @@ def test_passes_that_would_make_the_still_late_are_skipped():
     top = views[-1][1].level
     assert len(levels) < top                      # some levels were never drawn
     still_t = next(t1 for _, t1, j, _, ok in w.log if ok and j.state == "still")
-    # the still came no later than the deadline allows, or straight after the
-    # passes that fitted (the target pass alone takes what it takes)
+    # the still came about when the deadline allows, or straight after the passes
+    # that were cheap (the target pass alone takes what it takes); showing every
+    # pass would take about twice the target pass
     direct = c.slice(400) + c.draw(400 * 5000, 400) + c.encode["png"]
-    assert still_t - 1.0 <= max(STILL_SECONDS, IDLE_SECONDS + direct) + 1e-9
+    assert still_t - 1.0 <= max(STILL_SECONDS, IDLE_SECONDS + direct) * (1 + 2 * CHEAP_PASS)
+    every = sum(c.draw(5000 * n, n) for n in (400, 200, 100, 50, 25, 13))
+    assert still_t - 1.0 < IDLE_SECONDS + every
 
 
 def test_a_still_camera_at_the_target_gets_its_lossless_frame_without_slicing():

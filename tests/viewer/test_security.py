@@ -140,6 +140,7 @@ def test_a_port_in_use_gives_a_clear_error(capfd):
 def test_other_hosts_warn_and_signals_end_it_cleanly(sig):
     s = Server("default", "--host", "0.0.0.0", "--size", "64x64")
     try:
+        assert set(s.info) == {"url", "port"} and isinstance(s.port, int)
         assert s.url == f"http://127.0.0.1:{s.port}/"
         with urllib.request.urlopen(s.url + "scene.toml", timeout=60) as r:
             assert r.status == 200
