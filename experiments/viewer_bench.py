@@ -68,10 +68,17 @@ def _status(page):
 
 
 def _wait_still(page, timeout_ms):
-    page.wait_for_function(
-        "() => (document.querySelector('[data-testid=slicer-status]') || {}).innerText"
-        "?.includes('state=still') && window.slicerViewer.frames.length && "
-        "window.slicerViewer.frames.at(-1).state === 'still'", timeout=timeout_ms)
+    try:
+        page.wait_for_function(
+            "() => (document.querySelector('[data-testid=slicer-status]') || {}).innerText"
+            "?.includes('state=still') && window.slicerViewer.frames.length && "
+            "window.slicerViewer.frames.at(-1).state === 'still'", timeout=timeout_ms)
+    except Exception:
+        log = page.evaluate("window.slicerViewer")
+        print(f"no still frame: status {_status(page)!r}; last frames "
+              f"{[{k: f.get(k) for k in ('seq', 'state', 'planes', 'view')} for f in log['frames'][-5:]]}"
+              f"; page errors {log.get('errors')}", file=sys.stderr)
+        raise
 
 
 def _latencies(frames, inputs):

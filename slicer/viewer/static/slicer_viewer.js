@@ -12,7 +12,8 @@
   const TOPIC = "trame.rca.topic.stream";
   const LOG_SIZE = 5000;
   const now = () => performance.timeOrigin + performance.now();
-  const log = (window.slicerViewer = window.slicerViewer || { frames: [], inputs: [] });
+  const log = (window.slicerViewer = window.slicerViewer ||
+               { frames: [], inputs: [], errors: [] });
   const keep = (list, item) => {
     list.push(item);
     if (list.length > LOG_SIZE) list.splice(0, list.length - LOG_SIZE);
@@ -81,8 +82,16 @@
           try {
             await img.decode();
           } catch (e) {
-            URL.revokeObjectURL(url);
-            continue;
+            // decode() may refuse where loading works (e.g. a hidden page): wait for load
+            const ok = img.complete && img.naturalWidth > 0 ? true : await new Promise((res) => {
+              img.onload = () => res(true);
+              img.onerror = () => res(false);
+            });
+            if (!ok) {
+              keep(log.errors, { seq, error: String(e), t: now() });
+              URL.revokeObjectURL(url);
+              continue;
+            }
           }
           if (!(seq > this.shown) || !this.$refs.img) {
             URL.revokeObjectURL(url);
