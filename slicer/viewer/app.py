@@ -396,6 +396,7 @@ class Viewer:
                 self._wake.clear()
                 continue
             request = replace(self.request, triangles_per_plane=planner.costs.triangles_per_plane)
+            made_from = self.camera.last_input      # the event this camera came from
             fut = self.gl.submit(self.maker.run, job, request, planner.is_current)
             try:
                 frame = await asyncio.wrap_future(fut)
@@ -414,7 +415,7 @@ class Viewer:
             if frame.result.replanned:      # a new target: this frame is not the still
                 job = replace(job, state="refining", encoder="jpeg")
             encoded = loop.run_in_executor(self.encoder, encode, frame.image, job.encoder)
-            self._push.put_nowait((job, frame, request, encoded, self.camera.last_input))
+            self._push.put_nowait((job, frame, request, encoded, made_from))
 
     def _start_background(self, job):
         fn = self.maker.decimate if job.kind == "decimate" else self.maker.calibrate
