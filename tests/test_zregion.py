@@ -17,7 +17,7 @@ from _meshes import box_mesh, delaunay_mesh
 def test_uniform_region_lookup_follows_the_convention(z0, ext, n, u):
     r = ZRegions.uniform_regions(z0, z0 + ext, n)
     z = z0 + ext * np.array(u)
-    ds = ext / n
+    ds = ((z0 + ext) - z0) / n   # the regions' own extent, z_max - z_min, as stored
     expect = np.minimum(np.floor((z - z0) / ds), n - 1)
     np.testing.assert_array_equal(r.region_of(z), expect)
     # planes sit at region centres; each is inside its region

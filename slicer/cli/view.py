@@ -9,7 +9,7 @@ import sys
 import threading
 
 from ..constants import COLOR_SPACES, OPACITY_MODELS
-from ._common import add_common, add_mesh, add_spacing, add_view
+from ._common import add_common, add_mesh, add_size, add_spacing, add_view, number, positive
 
 
 def register(sub):
@@ -27,23 +27,24 @@ def register(sub):
     p.add_argument("--host", default="127.0.0.1",
                    help="interface to listen on (default 127.0.0.1: this machine only; "
                         "any other lets whoever reaches the port drive the viewer)")
-    p.add_argument("--port", type=int, default=0, help="port (default 0: a free one)")
+    p.add_argument("--port", type=number("--port", integer=True, lo=0, hi=65535), default=0, help="port (default 0: a free one)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
-    p.add_argument("--budget-ms", type=float, default=None, metavar="MS",
+    p.add_argument("--budget-ms", type=positive("--budget-ms"), default=None, metavar="MS",
                    help="frame budget while input arrives (default 100)")
-    p.add_argument("--max-triangles", type=int, default=None, metavar="N",
+    p.add_argument("--max-triangles", type=positive("--max-triangles", integer=True),
+                   default=None, metavar="N",
                    help="ceiling on the still image's triangles (default 2000000)")
-    p.add_argument("--size", metavar="WxH", help="image size (default 512x512)")
+    add_size(p)
     p.add_argument("--preset", metavar="NAME", help="colour map preset")
     p.add_argument("--color-space", choices=COLOR_SPACES, help="colour interpolation space")
-    p.add_argument("--unit-distance", type=float, metavar="U",
+    p.add_argument("--unit-distance", type=positive("--unit-distance"), metavar="U",
                    help="world distance the opacity values refer to")
     p.add_argument("--background", metavar="COLOR", help="background colour")
-    p.add_argument("--clip", nargs=2, type=float, metavar=("NEAR", "FAR"),
+    p.add_argument("--clip", nargs=2, type=number("--clip"), metavar=("NEAR", "FAR"),
                    help="show only the planes with view depth in [NEAR, FAR]")
     p.add_argument("--opacity-model", choices=OPACITY_MODELS, help="slab opacity model")
     add_common(p, json_flag=False)
-    p.set_defaults(func=run, method=None)
+    p.set_defaults(func=run, method=None, fuzz="parse")  # serves until interrupted
 
 
 def run(args):
