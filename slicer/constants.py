@@ -224,6 +224,10 @@ SWEEP_ALLOWED_FAILURES = 3
 #: Seconds to wait for a scheduler to answer, and for its first worker.
 SWEEP_CONNECT_TIMEOUT = 20.0
 
+#: Seconds a distributed frame (``slicer render --scheduler``) waits for a
+#: scheduler to answer, and for its workers.
+DISTRIBUTED_CONNECT_TIMEOUT = 5.0
+
 #: Hex digits of the scene hash that names a combination's outputs.
 SWEEP_HASH_DIGITS = 16
 

@@ -27,7 +27,8 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
            method=None, background=None, opacity_model=None, renderer="auto",
            slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
            data_dir=None, quality=None, quality_p95=None, max_planes=None,
-           adaptive=False, memory_budget=None, stream=None, **pyvista) -> RenderResult:
+           adaptive=False, memory_budget=None, stream=None, scheduler=None, workers=None,
+           slabs=None, **pyvista) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
     Parameters
@@ -99,6 +100,14 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         it; ``meta["streamed"]`` and ``meta["windows"]`` say so.
     stream : bool, optional
         Force streaming on (True) or off (False).
+    scheduler, workers, slabs : optional
+        Render the frame on Dask workers (:mod:`slicer.distributed`): slabs of
+        planes apart, composited with ``over`` on the workers. ``scheduler``:
+        ``"local"`` (a LocalCluster of ``workers`` processes), an address or a
+        ``distributed.Client``; ``workers=0``: the slabs in this process;
+        ``slabs``: how many (default the workers) or their plane ranges.
+        ``meta["distributed"]``, ``workers``, ``slabs``, ``bytes_moved``;
+        ``seconds`` adds ``load`` and ``composite``.
 
     Returns
     -------
@@ -143,6 +152,15 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
           "opacity_model": opacity_model or "exponential"}
     size = tuple(size) if size is not None else None
     method = method or "zregion"
+    if scheduler is not None or workers is not None or slabs is not None:
+        from ..distributed.frame import render_front_door
+        return render_front_door(source, scene, mesh, view, tf, regions, stack=stack,
+                                 size=size, field=field, clip=clip, method=method,
+                                 renderer=renderer, slicing=slicing, backend=backend,
+                                 corrected_lut=corrected_lut, lod=lod, data_dir=data_dir,
+                                 memory_budget=memory_budget, scheduler=scheduler,
+                                 workers=workers, slabs=slabs, quality=(quality, quality_p95,
+                                                                        adaptive), **kw)
     gl = _renderer(renderer, size)
     if gl is None and slicing != "cpu":
         raise RenderError("slicing='gpu' needs the OpenGL renderer")

@@ -173,9 +173,11 @@ def _run_dask(client, tasks, on_done, progress):
 
 
 @contextlib.contextmanager
-def connect(scheduler=LOCAL, workers=None, n_tasks=None):
+def connect(scheduler=LOCAL, workers=None, n_tasks=None, timeout=None):
     """A ``distributed.Client``: of a new LocalCluster (closed on exit) or of the
-    scheduler at an address; raises :class:`SweepError` when none answers."""
+    scheduler at an address; raises :class:`SweepError` when none answers within
+    ``timeout`` seconds (default :data:`~slicer.constants.SWEEP_CONNECT_TIMEOUT`)."""
+    timeout = SWEEP_CONNECT_TIMEOUT if timeout is None else timeout
     import dask
     from distributed import Client, LocalCluster
     if scheduler in (None, LOCAL):
@@ -197,16 +199,16 @@ def connect(scheduler=LOCAL, workers=None, n_tasks=None):
             cluster.close()
         return
     try:
-        client = Client(scheduler, timeout=SWEEP_CONNECT_TIMEOUT)
+        client = Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as exc:
         raise SweepError(f"no scheduler answers at {scheduler}: {describe_error(exc)}") from None
     try:
         try:
-            client.wait_for_workers(workers or 1, timeout=SWEEP_CONNECT_TIMEOUT)
+            client.wait_for_workers(workers or 1, timeout=timeout)
         except TimeoutError:
             have = len(client.scheduler_info(n_workers=-1)["workers"])
             raise SweepError(f"the scheduler at {scheduler} has {have} worker(s); waited "
-                             f"{SWEEP_CONNECT_TIMEOUT:g} s for {workers or 1}") from None
+                             f"{timeout:g} s for {workers or 1}") from None
         yield client
     finally:
         client.close()

@@ -1,0 +1,247 @@
+"""One frame on many workers: slabs rendered apart, composited with ``over``.
+
+:func:`render_distributed` splits a frame's planes into contiguous slabs of
+about equal cost (:mod:`.slabs`), renders each on a Dask worker
+(:func:`.tasks.slab_task`) and composites the partial images front over back
+as a tree on the workers (:func:`.tasks.combine` of neighbours, level by
+level), so that only the final image comes back to the client. The z-regions
+order the slabs in depth, so no visibility sort is needed. ``docs/distributed.md``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+import uuid
+
+import numpy as np
+
+from ..constants import DISTRIBUTED_CONNECT_TIMEOUT
+from ..errors import RenderError
+from ..render.result import RenderResult
+from .slabs import check_slabs, plane_costs, split_slabs
+from .tasks import combine, fingerprint, slab_task
+
+__all__ = ["render_distributed", "cluster", "mesh_source"]
+
+
+@contextlib.contextmanager
+def cluster(scheduler="local", workers=None):
+    """A ``distributed.Client``: ``scheduler`` itself when it is one, else
+    :func:`slicer.sweep.runner.connect` (a LocalCluster of ``workers``
+    processes, or a running scheduler's address; a short connect timeout)."""
+    if scheduler is not None and not isinstance(scheduler, str):
+        yield scheduler
+        return
+    from ..sweep.runner import LOCAL, connect
+    if scheduler not in (None, LOCAL):
+        check_address(scheduler)
+    with connect(scheduler or LOCAL, workers, timeout=DISTRIBUTED_CONNECT_TIMEOUT) as client:
+        yield client
+
+
+def check_address(address, timeout=DISTRIBUTED_CONNECT_TIMEOUT):
+    """Refuse at once a ``tcp://host:port`` where nothing listens (Dask itself
+    retries until its timeout) or an address that is not one."""
+    import socket
+    from urllib.parse import urlsplit
+
+    from ..errors import SweepError
+    text = str(address)
+    u = urlsplit(text if "://" in text else f"tcp://{text}")
+    try:
+        host, port = u.hostname, u.port
+    except ValueError:
+        host = port = None
+    if u.scheme not in ("tcp", "tls", "ucx", "inproc", "ws", "wss") or not host:
+        raise SweepError(f"not a scheduler address: {text!r} (e.g. tcp://host:8786)")
+    if u.scheme != "tcp" or port is None:
+        return
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise SweepError(f"no scheduler answers at {text}: {exc.strerror or exc}") from None
+
+
+def mesh_source(mesh, scene=None, *, data_dir=None, cell_to_point=False):
+    """What a worker loads a mesh from: the scene's layout (or the mesh's own
+    ``source`` when it names a dataset or a file), with the mesh's
+    :func:`~.tasks.fingerprint`; None for a mesh of arrays (scatter it)."""
+    from ..scene import Scene
+    src = scene.source if scene is not None else getattr(mesh, "source", "arrays")
+    if not src or src == "arrays":
+        return None
+    if scene is None:
+        scene = Scene(source=src)
+    return {"scene": scene.to_dict(), "data_dir": data_dir, "cell_to_point": cell_to_point,
+            "fingerprint": fingerprint(mesh)}
+
+
+def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=None,
+                       slabs=None, size=None, field=None, clip=None, method="zregion",
+                       backend="numpy", renderer="gl", background=(0.0, 0.0, 0.0),
+                       opacity_model="exponential", corrected_lut=False, memory_budget=None,
+                       source=None, slab_fn=slab_task) -> RenderResult:
+    """Render one frame with its slabs on Dask workers (or here, ``workers=0``).
+
+    Parameters
+    ----------
+    mesh, view, tf, regions : TetMesh, View, TransferFunction, ZRegions
+        As :func:`slicer.render` resolved them (``tf`` with its range set).
+    scheduler : "local", str or distributed.Client
+        ``local``: a LocalCluster of ``workers`` processes for this frame; an
+        address (``tcp://host:8786``); or a client to use (its cluster stays).
+    workers : int, optional
+        ``0``: every slab in this process, one after the other (the same
+        arithmetic; for checks). Else as :func:`slicer.sweep.runner.connect`.
+    slabs : int or list of (int, int), optional
+        How many slabs (default: the workers), or their plane ranges.
+    source : dict, optional
+        :func:`mesh_source`'s (default: from ``mesh``); None and a mesh of
+        arrays: the mesh is scattered to every worker.
+    renderer : {"gl", "software", "auto"} or Renderer
+        What the workers render with (a Renderer: ``workers=0`` only).
+    slab_fn : callable
+        The slab task (:func:`.tasks.slab_task`'s signature).
+
+    Returns
+    -------
+    RenderResult
+        ``rgba`` float32 premultiplied; ``seconds``: ``load``, ``slice``,
+        ``draw``, ``upload``, ``readback`` (the slowest slab's), ``composite``
+        (the reduction: from the last slab's end to the last ``over``'s),
+        ``total`` (here); ``meta``: ``distributed``, ``workers``, ``slabs``
+        (plane ranges), ``slab_info`` (per slab), ``bytes_moved`` (partial
+        images sent between workers), ``bytes_to_client``, ``composite_work``
+        (seconds of ``over`` summed), ``renderer``.
+    """
+    from ..constants import DEFAULT_IMAGE_SIZE
+    from ..render.image import check_size
+    from ..slicing._cases import plane_range
+    t_start = time.perf_counter()
+    size = check_size(size or DEFAULT_IMAGE_SIZE)
+    k0, k1 = plane_range(regions, clip)
+    spec = {"view": view, "tf": tf, "regions": regions, "field": field, "clip": clip,
+            "method": method, "backend": backend, "budget": memory_budget,
+            "renderer": renderer if isinstance(renderer, str) else "gl", "size": size,
+            "opacity_model": opacity_model, "corrected_lut": corrected_lut}
+    if source is None:
+        source = mesh_source(mesh)
+    if workers == 0:
+        if scheduler not in (None, "local"):
+            raise RenderError("workers=0 renders in this process; it cannot be combined with "
+                              f"scheduler {scheduler!r}")
+        bounds = _slabs(mesh, view, regions, k0, k1, slabs, 1)
+        gl = renderer
+        if isinstance(renderer, str):
+            from .tasks import local_renderer
+            gl = local_renderer(renderer, size)
+        parts = [slab_fn(dict(spec, slab=s, index=i), mesh, gl) for i, s in enumerate(bounds)]
+        out, n_workers = _reduce_here(parts, size), 0
+    else:
+        if not isinstance(renderer, str):
+            raise RenderError("a Renderer object draws in this process: give renderer='gl' "
+                              "or 'software' to render on workers")
+        with cluster(scheduler, workers) as client:
+            n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+            bounds = _slabs(mesh, view, regions, k0, k1, slabs, n_workers)
+            src = source if source is not None else client.scatter(mesh, broadcast=True,
+                                                                   hash=False)
+            out = _reduce_on(client, spec, bounds, src, size, slab_fn)
+    return _result(out, bounds, n_workers, k1 - k0, background, t_start)
+
+
+def _slabs(mesh, view, regions, k0, k1, slabs, n_workers):
+    if slabs is not None and not isinstance(slabs, (int, np.integer)):
+        return check_slabs(slabs, k0, k1)
+    n = int(slabs) if slabs is not None else max(1, n_workers)
+    if n < 1:
+        raise RenderError(f"slabs must be at least 1, got {n}")
+    return split_slabs(plane_costs(mesh, view, regions, k0, k1), n, k0)
+
+
+def _reduce_here(parts, size):
+    from .tasks import empty_image
+    if not parts:
+        return {"rgba": empty_image(size), "slabs": [], "bytes_moved": 0, "composite": 0.0,
+                "composite_end": time.time()}
+    while len(parts) > 1:
+        parts = [combine(*parts[i:i + 2]) if i + 1 < len(parts) else parts[i]
+                 for i in range(0, len(parts), 2)]
+    return parts[0]
+
+
+def _reduce_on(client, spec, bounds, source, size, slab_fn):
+    """Submit the slabs and the tree of ``over`` s; only the last comes back."""
+    from .tasks import empty_image
+    if not bounds:
+        return _reduce_here([], size)
+    tag = uuid.uuid4().hex[:12]
+    level = [client.submit(slab_fn, dict(spec, slab=s, index=i), source, key=f"slab-{tag}-{i}",
+                           pure=False) for i, s in enumerate(bounds)]
+    depth = 0
+    while len(level) > 1:
+        depth += 1
+        level = [client.submit(combine, level[i], level[i + 1], key=f"over-{tag}-{depth}-{i}",
+                               pure=False) if i + 1 < len(level) else level[i]
+                 for i in range(0, len(level), 2)]
+    try:
+        out = level[0].result()
+    except BaseException as exc:
+        client.cancel(level)
+        if isinstance(exc, (KeyboardInterrupt, RenderError)):
+            raise
+        from ..sweep.runner import describe_error
+        raise RenderError(f"a slab failed on the workers: {describe_error(exc)}") from None
+    out["bytes_to_client"] = int(out["rgba"].nbytes)
+    if out["rgba"].shape[:2] != (size[1], size[0]):
+        out["rgba"] = empty_image(size)
+    return out
+
+
+def _result(out, bounds, n_workers, n_planes, background, t_start):
+    info = sorted(out["slabs"], key=lambda d: d["index"])
+    sec = {k: max((d[k] for d in info), default=0.0)
+           for k in ("load", "slice", "draw", "upload", "readback")}
+    last_slab = max((d["end"] for d in info), default=out["composite_end"])
+    sec["composite"] = max(0.0, out["composite_end"] - last_slab) if len(info) > 1 else 0.0
+    sec["total"] = time.perf_counter() - t_start
+    used = sorted({d["renderer"] for d in info if d["renderer"]})
+    meta = {"distributed": True, "workers": n_workers, "slabs": [list(b) for b in bounds],
+            "slab_info": info, "bytes_moved": int(out["bytes_moved"]),
+            "bytes_to_client": int(out.get("bytes_to_client", 0)),
+            "composite_work": float(out["composite"]),
+            "renderer": used[0] if len(used) == 1 else ",".join(used) or None}
+    bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+    n_tri = sum(d["n_triangles"] for d in info)
+    return RenderResult(out["rgba"], bg, sec, n_planes, int(n_tri), meta)
+
+
+def render_front_door(source, scene, mesh, view, tf, regions, *, stack=None, size=None,
+                      field=None, clip=None, method="zregion", renderer="auto",
+                      slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
+                      data_dir=None, memory_budget=None, scheduler=None, workers=None,
+                      slabs=None, quality=(None, None, False), background=(0.0, 0.0, 0.0),
+                      opacity_model="exponential") -> RenderResult:
+    """:func:`slicer.render` with ``scheduler``, ``workers`` or ``slabs``: what it
+    resolved, checked and rendered by :func:`render_distributed`."""
+    for bad, what in ((stack is not None, "a SliceStack (it is sliced already)"),
+                      (lod is not None, "lod"), (slicing != "cpu", "slicing='gpu'"),
+                      (any(q for q in quality), "a quality target"),
+                      (scene is not None and (scene.quality is not None
+                                              or scene.quality_p95 is not None)
+                       and quality[0] is None, "a scene's quality target")):
+        if bad:
+            raise RenderError(f"a distributed frame (scheduler, workers, slabs) cannot be "
+                              f"combined with {what}")
+    if scheduler is None and workers is None:
+        workers = 0            # only slabs given: in this process
+    src = mesh_source(mesh, scene, data_dir=data_dir)
+    res = render_distributed(mesh, view, tf, regions, scheduler=scheduler or "local",
+                             workers=workers, slabs=slabs, size=size, field=field,
+                             clip=view.clip_range(clip), method=method, backend=backend,
+                             renderer=renderer, background=background,
+                             opacity_model=opacity_model, corrected_lut=corrected_lut,
+                             memory_budget=memory_budget, source=src)
+    return RenderResult(res.rgba, res.background, res.seconds, res.n_planes, res.n_triangles,
+                        dict(res.meta, tf=tf, view=view, regions=regions, scene=scene))
