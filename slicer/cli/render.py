@@ -10,6 +10,7 @@ from ..constants import BACKENDS, COLOR_SPACES, OPACITY_MODELS, RENDERERS, SLICI
     SLICING_METHODS
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
+from . import _distributed
 from ._common import add_clip, add_common, add_mesh, add_projection, add_repeat, add_size, \
     add_spacing, add_view, background_arg, lod_level, parse_background, positive, projection_of
 
@@ -57,6 +58,7 @@ def register(sub):
     p.add_argument("--slicing", choices=SLICING_DEVICES, default="cpu",
                    help="slice on the CPU (default) or in a geometry shader (GL only)")
     add_time(p)
+    _distributed.add_distributed(p)
     p.add_argument("--memory-budget", metavar="BYTES", default=None,
                    help="memory a window of planes may use (e.g. 2GB, 800MiB; default auto: "
                         "a quarter of the memory available, at most 0.4x the mesh's arrays "
@@ -191,6 +193,8 @@ def run(args):
     from ..render.stream import parse_budget
     parse_budget(args.memory_budget)  # a bad value fails now, not after loading
     scene = build_scene(args)
+    if _distributed.wanted(args):
+        _distributed.check(args, scene)
     mesh, series_range, _ = scene_mesh(scene, data_dir=args.data_dir,
                                        cell_to_point=args.cell_to_point)
     scene, tf = transfer_for(scene, mesh, args, series_range)
@@ -202,17 +206,21 @@ def run(args):
                            "a quality target: give --quality or --quality-p95")
     regions = scene.make_regions(mesh, view)
     mesh.edge_table  # derived data once, outside the timing
-    lod_seconds = None
-    if args.lod is not None or scene.lod is not None:
-        frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer)
+    lod_seconds, distributed = None, {}
+    if _distributed.wanted(args):
+        result, seconds, distributed = _distributed.frames(args, mesh, view, regions, tf, scene,
+                                                           renderer, backend, STAGES)
     else:
-        frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend,
-                         memory_budget=args.memory_budget)
-    frames = [frame() for _ in range(1 + args.repeat)][1:]
-    seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
+        if args.lod is not None or scene.lod is not None:
+            frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer)
+        else:
+            frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend,
+                             memory_budget=args.memory_budget)
+        frames = [frame() for _ in range(1 + args.repeat)][1:]
+        seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
+        result = frames[-1]
     if lod_seconds is not None:
         seconds["lod"] = lod_seconds
-    result = frames[-1]
     if args.out:
         result.save(args.out)
     if args.save_scene:
@@ -232,6 +240,7 @@ def run(args):
     }
     if result.meta.get("streamed"):
         out["streamed"], out["windows"] = True, int(result.meta["windows"])
+    out.update(distributed)
     if not args.json:
         w, h = scene.image_size
         ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES)
@@ -239,6 +248,11 @@ def run(args):
               f"{w}x{h} ({renderer}); ms: {ms} (median of {args.repeat})")
         if out.get("streamed"):
             print(f"  streamed in {out['windows']} windows of planes (--memory-budget)")
+        if distributed:
+            print(f"  {out['slabs']} slabs on {out['workers']} worker(s); load "
+                  f"{seconds['load'] * 1e3:.1f} ms (first frame), composite "
+                  f"{seconds['composite'] * 1e3:.1f} ms; {out['bytes_moved']:,} bytes of "
+                  "partial images moved between workers")
         for path, what in ((args.out, "image"), (args.save_scene, "scene"),
                            (args.save_tf, "transfer function")):
             if path:

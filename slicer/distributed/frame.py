@@ -55,8 +55,9 @@ def check_address(address, timeout=DISTRIBUTED_CONNECT_TIMEOUT):
         host = port = None
     if u.scheme not in ("tcp", "tls", "ucx", "inproc", "ws", "wss") or not host:
         raise SweepError(f"not a scheduler address: {text!r} (e.g. tcp://host:8786)")
-    if u.scheme != "tcp" or port is None:
+    if u.scheme != "tcp":
         return
+    port = port or 8786
     try:
         socket.create_connection((host, port), timeout=timeout).close()
     except OSError as exc:

@@ -29,9 +29,21 @@ _LOCK = threading.Lock()
 
 
 def fingerprint(mesh) -> tuple:
-    """A cheap identity of a mesh's arrays (counts and sums)."""
+    """A cheap identity of a mesh's arrays (counts and sums, fields included)."""
+    fields = tuple((k, float(np.sum(v))) for k, v in sorted((mesh.fields or {}).items()))
     return (int(mesh.n_points), int(mesh.n_tets), float(np.sum(mesh.points)),
-            int(np.sum(mesh.tets[::97], dtype=np.int64)))
+            int(np.sum(mesh.tets[::97], dtype=np.int64))) + fields
+
+
+def same_fingerprint(a, b) -> bool:
+    """Equal counts and names, sums equal to rounding (another machine's NumPy
+    may add in another order)."""
+    if len(a) != len(b):
+        return False
+    return all(x == y if not isinstance(x, float) else
+               abs(x - y) <= 1e-9 * max(abs(x), abs(y), 1.0) for x, y in
+               zip([v for f in a for v in (f if isinstance(f, tuple) else (f,))],
+                   [v for f in b for v in (f if isinstance(f, tuple) else (f,))]))
 
 
 def load_source(source) -> tuple:
@@ -60,11 +72,11 @@ def load_source(source) -> tuple:
                                     data_dir=source.get("data_dir"),
                                     cell_to_point=bool(source.get("cell_to_point")))
         want = source.get("fingerprint")
-        if want is not None and tuple(want) != fingerprint(mesh):
+        if want is not None and not same_fingerprint(want, fingerprint(mesh)):
             raise RenderError(
                 f"the mesh a worker loaded from {mesh.source!r} is not the one rendered here "
-                f"({fingerprint(mesh)[:2]} points, tets against {tuple(want)[:2]}): give the "
-                "renderer its dataset name, file or scene, or a mesh of arrays")
+                "(points, cells or fields differ): give the renderer its dataset name, file "
+                "or scene, or a mesh of arrays")
         _CACHE.update(key=None, mesh=None)   # the old mesh freed before the next is kept
         _CACHE.update(key=key, mesh=mesh)
         return mesh, time.perf_counter() - t0

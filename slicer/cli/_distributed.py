@@ -1,0 +1,86 @@
+"""``--scheduler``, ``--workers``, ``--slabs`` of ``slicer render``: one frame's
+slabs on Dask workers (:mod:`slicer.distributed`, ``docs/distributed.md``)."""
+
+from __future__ import annotations
+
+import statistics
+
+from ..errors import RenderError
+
+#: What a distributed frame's JSON adds to ``seconds``.
+STAGES = ("load", "composite")
+
+
+def add_distributed(p):
+    g = p.add_argument_group("one frame on Dask workers (docs/distributed.md)")
+    g.add_argument("--scheduler", default=None, metavar="local|ADDRESS",
+                   help="render the frame's slabs of planes on Dask workers: 'local' (a "
+                        "LocalCluster of --workers processes) or a running scheduler, e.g. "
+                        "tcp://host:8786; the partial images are composited with 'over' on "
+                        "the workers (the same image to float32 rounding)")
+    g.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="with local (the default scheduler when --workers is given): N "
+                        "worker processes; 0: the slabs in this process; with an address: "
+                        "wait for N workers")
+    g.add_argument("--slabs", type=int, default=None, metavar="N",
+                   help="slabs of planes (default: one per worker), balanced by the tets "
+                        "of their z-regions")
+
+
+def wanted(args) -> bool:
+    return any(getattr(args, k, None) is not None for k in ("scheduler", "workers", "slabs"))
+
+
+def check(args, scene):
+    """One clear line for what a distributed frame cannot do (before loading)."""
+    if args.workers is not None and args.workers < 0:
+        raise RenderError(f"--workers must be 0 or more, got {args.workers}")
+    if args.slabs is not None and args.slabs < 1:
+        raise RenderError(f"--slabs must be at least 1, got {args.slabs}")
+    if args.workers == 0 and args.scheduler not in (None, "local"):
+        raise RenderError("--workers 0 renders in this process; it cannot be combined with "
+                          f"--scheduler {args.scheduler}")
+    for bad, opt in ((args.lod is not None or scene.lod is not None, "--lod"),
+                     (args.slicing != "cpu", "--slicing gpu"),
+                     (scene.quality is not None or scene.quality_p95 is not None,
+                      "a quality target")):
+        if bad:
+            raise RenderError(f"--scheduler/--workers/--slabs cannot be combined with {opt}")
+    if args.scheduler not in (None, "local"):
+        from ..distributed.frame import check_address
+        check_address(args.scheduler)
+
+
+def frames(args, mesh, view, regions, tf, scene, renderer, backend, stages):
+    """``(last frame, seconds, json extras)`` of ``1 + --repeat`` distributed
+    frames (the first one, the warm-up, is when the workers load the mesh)."""
+    from ..distributed import cluster, mesh_source, render_distributed
+    workers = 0 if args.workers == 0 or (args.scheduler is None and args.workers is None) \
+        else args.workers
+    src = mesh_source(mesh, scene, data_dir=args.data_dir,
+                      cell_to_point=getattr(args, "cell_to_point", False))
+    with cluster(args.scheduler or "local", workers) if workers != 0 else _here() as client:
+        def frame():
+            return render_distributed(
+                mesh, view, tf, regions, scheduler=client or "local", workers=workers,
+                slabs=args.slabs, size=scene.image_size, field=scene.field,
+                clip=view.clip_range(scene.clip), method=scene.method or "zregion",
+                backend=backend, renderer=renderer, background=scene.image_background,
+                opacity_model=scene.model, memory_budget=args.memory_budget, source=src)
+        done = [frame() for _ in range(1 + args.repeat)]
+    timed = done[1:]
+    seconds = {k: statistics.median(f.seconds[k] for f in timed) for k in stages}
+    seconds["composite"] = statistics.median(f.seconds["composite"] for f in timed)
+    seconds["load"] = done[0].seconds["load"]
+    m = timed[-1].meta
+    extra = {"workers": m["workers"], "slabs": len(m["slabs"]), "slab_planes": m["slabs"],
+             "bytes_moved": m["bytes_moved"], "bytes_to_client": m["bytes_to_client"]}
+    return timed[-1], seconds, extra
+
+
+class _here:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
