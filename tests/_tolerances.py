@@ -37,3 +37,9 @@ PARAVIEW_ROUND_TRIP_ATOL = 1e-6
 #: max CIEDE2000 0.551, mean 0.139 (the issue's 0.5 is missed; docs/pyvista.md).
 COOL_TO_WARM_DELTA_E_MAX = 0.56
 COOL_TO_WARM_DELTA_E_MEAN = 0.15
+
+#: Largest per-channel difference between a frame composited from slabs rendered
+#: apart (float32 ``over`` of partial images, in a tree) and the same frame
+#: streamed in one framebuffer: float32 rounding of a reassociated sum (measured
+#: about 2e-7 on the default mesh with 7 slabs).
+DISTRIBUTED_ATOL = 2e-6
