@@ -28,7 +28,9 @@ def register(sub):
                     "rendered window by window within --memory-budget) and windows; with "
                     "--quality or --quality-p95 also "
                     "quality, quality_p95, predicted_delta_e, predicted_delta_e_p95, "
-                    "pilot_planes, quality_reached and seconds.pilot.")
+                    "pilot_planes, quality_reached and seconds.pilot; with --scheduler, "
+                    "--workers or --slabs also workers, slabs, slab_planes, bytes_moved, "
+                    "bytes_to_client, seconds.load and seconds.composite.")
     add_mesh(p)
     add_spacing(p)
     add_quality(p)
