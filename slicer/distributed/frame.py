@@ -174,7 +174,6 @@ def _reduce_here(parts, size):
 
 def _reduce_on(client, spec, bounds, source, size, slab_fn):
     """Submit the slabs and the tree of ``over`` s; only the last comes back."""
-    from .tasks import empty_image
     if not bounds:
         return _reduce_here([], size)
     tag = uuid.uuid4().hex[:12]
@@ -195,8 +194,6 @@ def _reduce_on(client, spec, bounds, source, size, slab_fn):
         from ..sweep.runner import describe_error
         raise RenderError(f"a slab failed on the workers: {describe_error(exc)}") from None
     out["bytes_to_client"] = int(out["rgba"].nbytes)
-    if out["rgba"].shape[:2] != (size[1], size[0]):
-        out["rgba"] = empty_image(size)
     return out
 
 
