@@ -86,3 +86,6 @@ class StrictError(SlicerError):
 
 class SlicerWarning(UserWarning):
     """A warning of the toolkit (the CLI prints it as one ``slicer: warning:`` line)."""
+class ViewerError(SlicerError, ValueError):
+    """A bad viewer option or control value (budget, triangle cap, host, port), or
+    a viewer that cannot start (port in use)."""

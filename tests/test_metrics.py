@@ -216,6 +216,7 @@ def test_gl_fixtures_release_and_skip_with_the_reason(pytester, gl_context):
     session-scoped, so the skip is checked in a session that has not made it."""
     pytester.makeconftest('pytest_plugins = ["slicer.testing"]\n')
     pytester.makepyfile(GL_FIXTURE_TESTS)
+    # (pytest-playwright's soft-assertion scope does not nest: keep it out of the inner run)
     result = pytester.runpytest_inprocess("-rs", "-p", "no:cacheprovider", "-p", "no:playwright",
                                           "-k", "factory or released")
     result.assert_outcomes(passed=2)

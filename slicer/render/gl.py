@@ -19,6 +19,7 @@ of their own (``docs/timeseries.md``).
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
@@ -46,7 +47,7 @@ else:
 SYSTEM_PACKAGES = ("libegl1", "libgl1-mesa-dri")
 
 _SHADERS = Path(__file__).with_name("shaders")
-_CONTEXT = None
+_THREAD = threading.local()   # .context: the calling thread's context
 _CONTEXT_ERROR = None
 
 
@@ -61,33 +62,39 @@ def shader(name, defines=()) -> str:
 
 
 def get_context():
-    """The process's headless OpenGL context, created once and reused.
+    """The calling thread's headless OpenGL context, created once and reused.
 
-    EGL first (``moderngl.create_standalone_context(backend="egl")``), then
-    moderngl's default backend.
+    A context is current in one thread only, so each thread that renders (the
+    interactive viewer's GL thread, a worker's task thread) gets its own; in a
+    single-threaded program this is one context for the process. EGL first
+    (``moderngl.create_standalone_context(backend="egl")``), then moderngl's
+    default backend.
 
     Raises
     ------
     RenderError
         When no context can be made; the message names the system packages.
     """
-    global _CONTEXT, _CONTEXT_ERROR
-    if _CONTEXT is not None:
-        if _alive(_CONTEXT):
-            return _CONTEXT
+    global _CONTEXT_ERROR
+    ctx = getattr(_THREAD, "context", None)
+    if ctx is not None:
+        if _alive(ctx):
+            return ctx
         # another OpenGL user in this process (VTK's render windows, e.g. a
         # pyvista.Plotter) invalidated it: its objects are gone, start afresh
-        _release_dead(_CONTEXT)
-        _CONTEXT = None
-        _SHARED.clear()
-        _DEFAULT_FBO.clear()
+        me = threading.get_ident()
+        for key in [k for k in _SHARED if k[0] == me]:
+            del _SHARED[key]
+        _DEFAULT_FBO.pop(id(ctx), None)
+        _release_dead(ctx)
+        _THREAD.context = None
     if moderngl is None:
         raise RenderError(f"moderngl is not importable ({_IMPORT_ERROR}); pip install moderngl")
     errors = []
     for kwargs in ({"backend": "egl"}, {}):
         try:
-            _CONTEXT = moderngl.create_standalone_context(require=330, **kwargs)
-            return _CONTEXT
+            _THREAD.context = moderngl.create_standalone_context(require=330, **kwargs)
+            return _THREAD.context
         except Exception as exc:  # moderngl raises bare Exceptions here
             errors.append(f"{kwargs.get('backend', 'default')}: {exc}")
     _CONTEXT_ERROR = "; ".join(errors)
@@ -111,6 +118,33 @@ def _alive(ctx) -> bool:
     except Exception:  # moderngl.Error: no current context behind it any more
         return False
     return True
+def release_context():
+    """Release the calling thread's shared renderers and its context (a thread
+    that is about to end calls this; the next :func:`get_context` makes a new one)."""
+    ctx = getattr(_THREAD, "context", None)
+    if ctx is None:
+        return
+    me = threading.get_ident()
+    for key in [k for k in _SHARED if k[0] == me]:
+        _SHARED.pop(key).release()
+    fb = _DEFAULT_FBO.pop(id(ctx), None)
+    if fb is not None:
+        fb.release()
+    ctx.release()
+    _THREAD.context = None
+
+
+def live_objects() -> int:
+    """How many moderngl objects (buffers, textures, programs, framebuffers,
+    vertex arrays, contexts ...) are alive and not released, in every thread:
+    a leak check for long-running processes such as the viewer."""
+    import gc
+    n = 0
+    for o in gc.get_objects():
+        if type(o).__module__ == "moderngl" and hasattr(o, "mglo") and \
+                type(o.mglo).__name__ != "InvalidObject":
+            n += 1
+    return n
 
 
 def gl_max_size(ctx=None) -> tuple[int, int]:
@@ -584,16 +618,18 @@ def _rgb(background):
     return tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
 
 
-_SHARED = {}
+_SHARED = {}   # (thread id, dtype) -> Renderer
 
 
 def shared_renderer(size=DEFAULT_IMAGE_SIZE, dtype="f4") -> Renderer:
-    """A process-wide renderer (one per framebuffer dtype), resized on demand."""
-    r = _SHARED.get(dtype)
+    """A renderer shared by the calling thread's callers (one per framebuffer
+    dtype, in that thread's context), resized on demand."""
+    key = (threading.get_ident(), dtype)
+    r = _SHARED.get(key)
     if r is not None and not _alive(r.ctx):
         get_context()  # a new context (and no shared renderers) after an invalidated one
         r = None
     if r is None or r._released:
-        r = _SHARED[dtype] = Renderer(size, dtype=dtype)
+        r = _SHARED[key] = Renderer(size, dtype=dtype)
     r.resize(size)
     return r
