@@ -9,7 +9,7 @@ import sys
 import threading
 
 from ..constants import COLOR_SPACES, OPACITY_MODELS
-from ._common import add_common, add_mesh, add_spacing, add_view
+from ._common import add_common, add_mesh, add_projection, add_spacing, add_view
 
 
 def register(sub):
@@ -24,6 +24,9 @@ def register(sub):
     add_mesh(p)
     add_spacing(p)
     add_view(p)
+    add_projection(p)
+    from .render import add_time
+    add_time(p)
     p.add_argument("--host", default="127.0.0.1",
                    help="interface to listen on (default 127.0.0.1: this machine only; "
                         "any other lets whoever reaches the port drive the viewer)")
@@ -61,7 +64,7 @@ def run(args):
               "its images", file=sys.stderr)
     keys = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size", "preset",
             "color_space", "unit_distance", "background", "clip", "opacity_model",
-            "cell_to_point", "data_dir")
+            "cell_to_point", "data_dir", "projection", "view_angle", "time_index", "time")
     viewer = open_viewer(args.mesh, options=options, **{k: getattr(args, k) for k in keys})
     # nothing but our one JSON line may reach stdout (trame, wslink and
     # trame-rca print there): point fd 1 at stderr while serving

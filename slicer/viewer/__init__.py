@@ -28,7 +28,8 @@ _OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms")
 #: Scene overrides :func:`show` takes (those of ``slicer render``).
 _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size",
                "preset", "color_space", "unit_distance", "background", "clip",
-               "opacity_model", "cell_to_point", "data_dir")
+               "opacity_model", "cell_to_point", "data_dir", "projection", "view_angle",
+               "time_index", "time")
 
 _CURRENT = []   # the viewer show() opened last (one trame server per process)
 
@@ -37,14 +38,17 @@ def open_viewer(source, *, options=None, **overrides):
     """A :class:`Viewer` of ``source`` (not started): a dataset name, mesh file,
     ``.toml`` scene, :class:`~slicer.Scene` or :class:`~slicer.TetMesh`, with
     scene overrides as in ``slicer render`` (``field``, ``azimuth``,
-    ``regions``, ``size``, ``preset``, ``clip`` ...).
+    ``regions``, ``size``, ``preset``, ``clip``, ``projection``,
+    ``time_index`` ...).
 
     The mesh is loaded here, so a mesh that cannot be read fails before any
-    server starts.
+    server starts. A time series (:func:`slicer.io.is_series`) shows the
+    step the scene names (default the first) with a time slider; the
+    transfer function's range is then the field's over every step.
     """
     from ..cli.render import build_scene, transfer_for
-    from ..io import load_mesh
     from ..mesh import TetMesh
+    from ..series import scene_mesh
     from ..scene import Scene
     from .app import Viewer
     unknown = set(overrides) - set(_SCENE_KEYS)
@@ -79,18 +83,24 @@ def open_viewer(source, *, options=None, **overrides):
                                        for k in ("regions", "spacing", "bounds"))
         scene = build_scene(args)
         mesh = None
+    series = series_range = None
     if mesh is None:
-        mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
-                         cell_to_point=args.cell_to_point)
+        mesh, series_range, series = scene_mesh(scene, data_dir=args.data_dir,
+                                                cell_to_point=args.cell_to_point)
     if scene.field is None and mesh.fields:
         scene = scene.override(field=next(iter(mesh.fields)))
-    scene, tf = transfer_for(scene, mesh, args)
+    scene, tf = transfer_for(scene, mesh, args, series_range)
     quality = "nyquist"
     if explicit:
         view = scene.make_view(mesh)
         quality = len(scene.make_regions(mesh, view)) if scene.regions != "nyquist" \
             else "nyquist"
-    return Viewer(mesh, scene, tf, quality=quality, options=options or ViewerOptions())
+    extra = {}
+    if series is not None:
+        extra = dict(series=series, step=series.index(scene.time_index, time=scene.time_value),
+                     moving=[series.moves(k) for k in range(series.n_steps)])
+    return Viewer(mesh, scene, tf, quality=quality, options=options or ViewerOptions(),
+                  **extra)
 
 
 def _override(scene, args):
@@ -101,7 +111,11 @@ def _override(scene, args):
                           size=parse_size(args.size) if args.size is not None else None,
                           background=parse_background(args.background),
                           clip=tuple(args.clip) if args.clip else None, regions=regions,
-                          spacing=args.spacing, opacity_model=args.opacity_model)
+                          spacing=args.spacing, opacity_model=args.opacity_model,
+                          projection=args.projection or ("perspective" if args.view_angle
+                                                         else None),
+                          view_angle=args.view_angle, time_index=args.time_index,
+                          time_value=args.time)
 
 
 def show(mesh_or_scene, **overrides):
@@ -115,7 +129,8 @@ def show(mesh_or_scene, **overrides):
         Scene entries as in ``slicer render`` (``field``, ``azimuth``,
         ``elevation``, ``regions``, ``nyquist``, ``spacing``, ``size``,
         ``preset``, ``color_space``, ``unit_distance``, ``background``,
-        ``clip``, ``opacity_model``, ``data_dir``) and viewer options
+        ``clip``, ``opacity_model``, ``data_dir``, ``projection``,
+        ``view_angle``, ``time_index``, ``time``) and viewer options
         (``budget_ms``, ``max_triangles``, ``host``, ``port``).
 
     Returns

@@ -22,7 +22,7 @@ from dataclasses import replace
 from ..errors import SlicerError
 from ..spacing import depth_range
 from .camera import BadEvent, Camera, check_event
-from .controls import LOOK_KEYS, VIEW_KEYS, make_request
+from .controls import CAMERA_KEYS, LOOK_KEYS, TIME_KEYS, VIEW_KEYS, make_request
 from .costs import LinearCost
 from .frames import Cancelled, FrameMaker, GLThread
 from .page import AREA, build
@@ -50,10 +50,16 @@ class Viewer:
     options : ViewerOptions
     extra_controls : sequence of callables, optional
         Added to the controls drawer (see :func:`.page.build`).
+    series : TimeSeries, optional
+        The series ``mesh`` is a step of: the page gets a time slider.
+    step : int, optional
+        The step ``mesh`` is (default 0).
+    moving : sequence of bool, optional
+        Which steps deform (``series.moves(k)``; default: read here).
     """
 
     def __init__(self, mesh, scene, tf, *, quality="nyquist", options=None,
-                 extra_controls=()):
+                 extra_controls=(), series=None, step=None, moving=None):
         from ..transfer import PRESETS
         self.mesh = mesh
         self.options = options or ViewerOptions()
@@ -64,7 +70,14 @@ class Viewer:
         self.camera = Camera(home, self.size)
         self.planner = Planner(self.options.budget_ms / 1000.0, pixels=self.size[0] * self.size[1],
                                idle=self.options.idle_ms / 1000.0)
-        self.maker = FrameMaker(mesh)
+        self.series = series
+        self.n_steps = series.n_steps if series is not None else None
+        step = (step or 0) if series is not None else None
+        self.maker = FrameMaker(mesh, series=series, step=step)
+        if series is not None:
+            self.moving = tuple(bool(m) for m in moving) if moving is not None else \
+                tuple(series.moves(k) for k in range(series.n_steps))
+            self.maker.stack_moves = self.moving[step]
         self.extra_controls = tuple(extra_controls)
         self.fields = list(mesh.fields) or ["(none)"]
         self.presets = ["scene"] + list(PRESETS)
@@ -82,7 +95,12 @@ class Viewer:
             "regions": int(quality) if quality_mode == "regions" else 64,
             "max_planes": 0, "lod": "auto", "clip": list(clip_fractions(scene.clip, z0, z1)),
             "background": hex_color(scene.image_background),
+            "projection": home.projection,
         }
+        if series is not None:
+            self.controls["time"] = step
+        self.control_keys = VIEW_KEYS + LOOK_KEYS + CAMERA_KEYS + \
+            (TIME_KEYS if series is not None else ())
         self.request = self._make_request(self.controls)
         self.loop = None
         self.server = None
@@ -262,10 +280,14 @@ class Viewer:
         state, ctrl = server.state, server.controller
         state.update(dict(self.controls, fields=self.fields, presets=self.presets,
                           qualities=list(QUALITIES), lods=list(LOD_CHOICES),
+                          times=[] if self.series is None else
+                          [float(t) for t in self.series.times],
                           status="state=interactive " + self._status_numbers, error=""))
         title = f"slicer view: {os.path.basename(str(self.base_scene.source))}"
+        times = None if self.series is None else [float(t) for t in self.series.times]
         self.layout, area = build(server, title=title, size=self.size, fields=self.fields,
-                                  presets=self.presets, extra_controls=self.extra_controls)
+                                  presets=self.presets, extra_controls=self.extra_controls,
+                                  times=times)
         self._source = Source(self)
         self._rca_scheduler = RcaScheduler(self._source)
         adapter = checked_adapter(RcaViewAdapter)(self, self._source, AREA,
@@ -273,7 +295,7 @@ class Viewer:
                                                    do_schedule_render_on_interaction=False)
         area.add_view_handler(adapter)
 
-        @state.change(*VIEW_KEYS, *LOOK_KEYS)
+        @state.change(*self.control_keys)
         def _controls(**changed):
             self._on_controls(state, changed)
 
@@ -326,7 +348,7 @@ class Viewer:
 
     def _on_controls(self, state, changed):
         new = dict(self.controls)
-        for k in VIEW_KEYS + LOOK_KEYS:
+        for k in self.control_keys:
             if k in changed:
                 new[k] = changed[k]
         try:
@@ -342,15 +364,22 @@ class Viewer:
         old = self.request
         if request.field != old.field:
             # a new field: its own range (the colours and opacity stay)
-            new["range_lo"], new["range_hi"] = (float(x) for x in
-                                                self.mesh.scalar_range(request.field))
+            new["range_lo"], new["range_hi"] = self._field_range(request.field)
             request = self._make_request(new)
             state.range_lo, state.range_hi = new["range_lo"], new["range_hi"]
+        moved = new["projection"] != self.controls["projection"]
+        if moved:                       # the camera itself: same framing, other projection
+            self.camera.set_projection(new["projection"])
+            request = replace(request, view=self.camera.view)
         self.controls = new
         self.request = request
         now = time.monotonic()
-        if request.field != old.field or request.quality != old.quality or \
-                request.max_planes != old.max_planes:
+        # a step of a fixed mesh re-interpolates the slices (an edit); a step whose
+        # points move, or after one that moved, is sliced afresh (a new view)
+        reslice_step = request.step != old.step and (self.moving[request.step]
+                                                     or self.moving[old.step])
+        if moved or reslice_step or request.field != old.field or \
+                request.quality != old.quality or request.max_planes != old.max_planes:
             self.planner.camera_changed(now)
         elif request.lod != old.lod:
             self.planner.lod = request.lod if request.lod in ("auto", "off") else "off"
@@ -364,7 +393,16 @@ class Viewer:
         """A :class:`Request` from control values (:class:`ViewerError` if one is bad)."""
         return make_request(c, mesh=self.mesh, base_tf=self.base_tf, tfs=self.tfs,
                             view=self.camera.view, max_triangles=self.options.max_triangles,
-                            opacity_model=self.base_scene.model, size=self.size)
+                            opacity_model=self.base_scene.model, size=self.size,
+                            n_steps=self.n_steps)
+
+    def _field_range(self, field):
+        """A field's range: over every step of a series (colours mean the same
+        at every step), else the mesh's."""
+        if self.series is not None and field is not None:
+            with self.maker.series_lock:
+                return tuple(float(x) for x in self.series.field_range(field))
+        return tuple(float(x) for x in self.mesh.scalar_range(field))
 
     # ---------------------------------------------------------- the loop
     def _set_state(self, label):

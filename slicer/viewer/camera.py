@@ -8,8 +8,10 @@ CSS pixels with y from the bottom, no deltas (``docs/viewer.md``):
   height`` degrees, as ``vtkInteractorStyleTrackballCamera`` (its motion
   factor 10), applied with :meth:`View.azimuth` / :meth:`View.elevation`;
 * shift-left, middle or right drag pans (the point under the cursor follows it);
-* the wheel zooms: the parallel scale times ``1.1 ** spinY``;
-* ``r`` resets the view.
+* the wheel zooms as VTK's ``Dolly``: the parallel scale times ``1.1 ** spinY``
+  (parallel projection), the eye's distance to the focal point times it
+  (perspective; the focal point stays);
+* ``r`` resets the view (keeping the projection chosen).
 
 Every event is checked: one with a wrong shape or out-of-range numbers is
 dropped with a log line (:class:`BadEvent`), never acted on.
@@ -29,10 +31,10 @@ log = logging.getLogger("slicer.viewer")
 #: Degrees of orbit per pixel of drag, times the image size (VTK: 20 x motion factor 10).
 ORBIT_DEGREES = 200.0
 
-#: Parallel-scale factor per wheel step.
+#: Parallel-scale (perspective: distance) factor per wheel step.
 ZOOM_STEP = 1.1
 
-#: The parallel scale stays within this factor of the home view's.
+#: The parallel scale (perspective: distance) stays within this factor of the home view's.
 ZOOM_LIMIT = 1e4
 
 #: Largest coordinate (CSS pixels) and wheel spin an event may carry.
@@ -139,9 +141,7 @@ class Camera:
             spin = float(event["spinY"])
             if spin == 0:
                 return False
-            ps = self.view.parallel_scale * ZOOM_STEP ** spin
-            lo, hi = self.home.parallel_scale / ZOOM_LIMIT, self.home.parallel_scale * ZOOM_LIMIT
-            self.view = replace(self.view, parallel_scale=float(min(max(ps, lo), hi)))
+            self.view = self._zoom(spin)
             if "x" in event and "y" in event:
                 self.last_input = (event["x"], event["y"])
             return True
@@ -151,6 +151,26 @@ class Camera:
             self.reset()
             return True
         return False
+
+    def set_projection(self, projection) -> bool:
+        """Switch the view (and the home view ``r`` returns to) to ``projection``
+        (:meth:`View.with_projection`: a perspective view made from a parallel
+        one frames the focal plane as it was); True when the view changed."""
+        if projection == self.view.projection:
+            return False
+        self.view = self.view.with_projection(projection)
+        self.home = self.home.with_projection(projection)
+        return True
+
+    def _zoom(self, spin):
+        v, f = self.view, ZOOM_STEP ** spin
+        if v.perspective:    # VTK's Dolly: the eye moves along the view axis
+            ref = self.home.with_projection("perspective").distance
+            d = min(max(v.distance * f, ref / ZOOM_LIMIT), ref * ZOOM_LIMIT)
+            return replace(v, distance=float(d))
+        ps = v.parallel_scale * f
+        lo, hi = self.home.parallel_scale / ZOOM_LIMIT, self.home.parallel_scale * ZOOM_LIMIT
+        return replace(v, parallel_scale=float(min(max(ps, lo), hi)))
 
     def _orbit(self, dx, dy, w, h):
         v = self.view.azimuth(-ORBIT_DEGREES * dx / w)

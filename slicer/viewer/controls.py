@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from ..constants import PROJECTIONS
 from ..errors import ViewerError
 from ..transfer import preset as get_preset
 from .lodadapter import check_level
@@ -20,15 +21,23 @@ from .session import LOD_CHOICES, QUALITIES, Request, check_clip, parse_hex_colo
 VIEW_KEYS = ("field", "quality", "regions", "max_planes")
 LOOK_KEYS = ("preset", "range_lo", "range_hi", "opacity_log", "unit_distance", "clip",
              "background", "lod")
+#: The projection toggle (moves the camera) and the time slider (a series' step).
+CAMERA_KEYS = ("projection",)
+TIME_KEYS = ("time",)
 
 #: Largest value a numeric control may take (anything larger is refused).
 MAX_CONTROL = 1e12
 
 
-def make_request(c, *, mesh, base_tf, tfs, view, max_triangles, opacity_model, size):
+def make_request(c, *, mesh, base_tf, tfs, view, max_triangles, opacity_model, size,
+                 n_steps=None):
     """A :class:`Request` from the control values ``c`` (a dict of
-    :data:`VIEW_KEYS` and :data:`LOOK_KEYS`); ``tfs`` caches each field's
-    base transfer function."""
+    :data:`VIEW_KEYS`, :data:`LOOK_KEYS` and, when given, :data:`CAMERA_KEYS`
+    and :data:`TIME_KEYS`); ``tfs`` caches each field's base transfer
+    function; ``n_steps``: the steps of a time series (None: no time slider)."""
+    if "projection" in c:
+        check_projection(c["projection"])
+    step = check_step(c.get("time", 0), n_steps) if n_steps is not None else None
     field = c["field"] if c["field"] != "(none)" else None
     if field is not None and (not isinstance(field, str) or field not in mesh.fields):
         raise ViewerError(f"no point field {field!r}")
@@ -73,7 +82,23 @@ def make_request(c, *, mesh, base_tf, tfs, view, max_triangles, opacity_model, s
     return Request(view=view, field=field, tf=tf, quality=q,
                    max_planes=int(cap) or None, max_triangles=max_triangles,
                    clip=check_clip(c["clip"]), background=parse_hex_color(c["background"]),
-                   opacity_model=opacity_model, lod=lod, size=size)
+                   opacity_model=opacity_model, lod=lod, size=size, step=step)
+
+
+def check_projection(value) -> str:
+    """The projection toggle's value: one of ``PROJECTIONS``."""
+    if not isinstance(value, str) or value not in PROJECTIONS:
+        raise ViewerError(f"projection must be one of {', '.join(PROJECTIONS)}, "
+                          f"got {str(value)[:40]!r}")
+    return value
+
+
+def check_step(value, n_steps) -> int:
+    """The time slider's value: an integer step in ``[0, n_steps)``."""
+    k = _number("time step", value)
+    if not (k.is_integer() and 0 <= k < n_steps):
+        raise ViewerError(f"time step must be an integer in [0, {n_steps - 1}], got {value!r}")
+    return int(k)
 
 
 def _number(what, value):
@@ -88,4 +113,5 @@ def _number(what, value):
     return v
 
 
-__all__ = ["make_request", "VIEW_KEYS", "LOOK_KEYS", "MAX_CONTROL"]
+__all__ = ["make_request", "check_projection", "check_step", "VIEW_KEYS", "LOOK_KEYS",
+           "CAMERA_KEYS", "TIME_KEYS", "MAX_CONTROL"]

@@ -26,7 +26,7 @@ from ..progressive import merge_stacks, voronoi_spacing
 from ..render.image import over_background, to_uint8
 from ..slicing import slice_mesh
 from ..spacing import depth_range, nyquist_count
-from ..stack import StackBuilder
+from ..stack import SliceStack, StackBuilder
 from . import lodadapter
 from .ladder import Ladder
 from .scheduler import Result
@@ -68,11 +68,19 @@ class FrameMaker:
     mesh : TetMesh
     renderer : slicer.render.gl.Renderer, optional
         Made (in the calling thread) on first use when not given.
+    series : TimeSeries, optional
+        The series ``mesh`` is step ``step`` of: a request for another step
+        re-interpolates the slices (:meth:`set_step`).
+    step : int, optional
     """
 
-    def __init__(self, mesh, renderer=None):
+    def __init__(self, mesh, renderer=None, *, series=None, step=None):
         self.mesh = mesh
         self.renderer = renderer
+        self.series = series
+        self.step = step
+        self.stack_moves = False   # the slices are of a deforming step's points
+        self.series_lock = threading.Lock()   # a TimeSeries is read by one thread at a time
         self.view_v = None
         self.ladder = None
         self.stack = None          # the view's slices at level ``level``
@@ -128,7 +136,8 @@ class FrameMaker:
         """Render ``stack`` (clipped as the request says): (image, seconds,
         triangles, planes). ``exact``: the 8-bit image exactly as ``slicer
         render`` writes it (float64 rounding; a few ms more)."""
-        stack = clip_stack(stack, request.clip_depths(self.ladder))
+        # a perspective view also stops at its near plane, as slicer render does
+        stack = clip_stack(stack, view.clip_range(request.clip_depths(self.ladder)))
         check()
         r = self._renderer(request.size)
         t0 = time.perf_counter()
@@ -157,6 +166,8 @@ class FrameMaker:
             if not is_current(job):
                 raise Cancelled(job.seq)
         check()
+        if self.series is not None and request.step is not None and request.step != self.step:
+            self.set_step(request.step)
         if job.kind == "view":
             return self._view(job, request, check)
         if self.view_v != job.view_v or self.stack is None:
@@ -170,6 +181,42 @@ class FrameMaker:
         if job.kind == "probe":
             return self._probe_draws(job, request, check)
         raise ValueError(f"not a GL job: {job.kind}")
+
+    def set_step(self, k):
+        """Show step ``k`` of the series: a step whose points are step 0's
+        re-interpolates the slices at their edges (one gather and lerp, no
+        slicing: ``docs/timeseries.md``); after a deforming step the slices are
+        dropped (the next view job slices the step afresh)."""
+        from ..series import _share_kernel_mesh
+        series = self.series
+        with self.series_lock:
+            mesh = series.mesh_at(k)
+            moves = series.moves(k)
+        if not moves:
+            _share_kernel_mesh(series.mesh, mesh)
+        reuse = self.stack is not None and not moves and not self.stack_moves
+        self.mesh, self.step = mesh, k
+        self.last, self._calibration = None, None
+        self.fixed_lod.clear()
+        if reuse:
+            self.stack = self._reinterpolate(self.stack)
+            self.lod_stack = self._reinterpolate(self.lod_stack)
+            if self.lod_stack is None:
+                self.lod_reduction = None
+        else:
+            self.stack = self.lod_stack = self.lod_reduction = None
+            self.view_v = None
+        self.stack_moves = moves
+
+    def _reinterpolate(self, stack):
+        """``stack`` with the current mesh's field at its vertices (a decimated
+        level too: its vertices keep their edges and weights); None when it
+        cannot be (None, or not a slice stack)."""
+        if not isinstance(stack, SliceStack):
+            return None
+        if stack.field is None:
+            return stack
+        return stack.with_scalars(stack.interpolate(self.mesh, stack.field), stack.field)
 
     def _probe_draws(self, job, request, check):
         """Draw the calibration sample and its decimated level (same planes,

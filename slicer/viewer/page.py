@@ -2,13 +2,16 @@
 
 The pinned hooks (``docs/viewer.md``): the ``<img data-testid="slicer-image"
 draggable="false">`` inside the area that takes the mouse, and
-``data-testid="slicer-status"`` with ``state=... planes=N triangles=N ms=T``.
+``data-testid="slicer-status"`` with ``state=... planes=N triangles=N ms=T``;
+the projection toggle ``slicer-projection`` and, for a time series, the time
+slider ``slicer-time``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from ..constants import PROJECTIONS
 from .session import LOD_CHOICES, QUALITIES
 
 #: URL prefix of the page's own script (served from ``static/``).
@@ -22,11 +25,12 @@ MODULE = {"serve": {STATIC_PREFIX: str(STATIC_DIR)},
           "scripts": [f"{STATIC_PREFIX}/slicer_viewer.js"], "vue_use": ["slicer_viewer"]}
 
 
-def build(server, *, title, size, fields, presets, extra_controls=()):
+def build(server, *, title, size, fields, presets, extra_controls=(), times=None):
     """Lay out the page on ``server``; returns the RemoteControlledArea widget.
 
     ``extra_controls``: callables ``(vuetify3_module) -> None`` run inside the
-    controls drawer (the hook for a time slider or a projection toggle).
+    controls drawer. ``times``: the steps' times of a time series (a time
+    slider over their indices), or None.
     """
     from trame.ui.vuetify3 import SinglePageWithDrawerLayout
     from trame.widgets import html, rca, vuetify3 as v3
@@ -79,6 +83,21 @@ def build(server, *, title, size, fields, presets, extra_controls=()):
                                 step=0.01, density="compact", hide_details=True)
                 v3.VTextField(label="background", v_model=("background",),
                               density="compact", hide_details=True, classes="mb-2")
+                with v3.VBtnToggle(v_model=("projection",), mandatory=True, density="compact",
+                                   variant="outlined", divided=True, classes="mb-2",
+                                   raw_attrs=['data-testid="slicer-projection"']):
+                    for p in PROJECTIONS:
+                        v3.VBtn(p, value=p, size="small",
+                                raw_attrs=[f'data-testid="slicer-projection-{p}"'])
+                if times:
+                    # the step index; the label shows its time
+                    v3.VSlider(label="time", v_model=("time",), min=0, max=len(times) - 1,
+                               step=1, density="compact", hide_details=True,
+                               thumb_label="always", classes="mt-4",
+                               raw_attrs=['data-testid="slicer-time"'])
+                    html.Div("step {{ time }}: t = {{ times[time] }}",
+                             classes="text-caption mb-2",
+                             raw_attrs=['data-testid="slicer-time-label"'])
                 for add in extra_controls:
                     add(v3)
                 html.Div("{{ error }}", v_show="error", classes="text-error text-caption",

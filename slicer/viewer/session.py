@@ -112,6 +112,8 @@ class Request:
     size : (int, int)
     triangles_per_plane : float or None
         Measured on the last stack (plans the triangle cap of a new view).
+    step : int or None
+        The time step shown (a time series), else None.
     """
 
     view: object
@@ -126,6 +128,7 @@ class Request:
     lod: object = "auto"
     size: tuple = DEFAULT_IMAGE_SIZE
     triangles_per_plane: float | None = None
+    step: int | None = None
 
     def clip_depths(self, ladder):
         """(near, far) view depths of :attr:`clip` on ``ladder``'s range, or None."""
@@ -181,8 +184,15 @@ def scene_for(base, request, ladder, *, bounds=None):
               parallel_scale=float(v.parallel_scale), size=tuple(request.size),
               background=tuple(float(x) for x in request.background),
               transfer=request.tf, method="zregion", opacity_model=request.opacity_model)
-    scene = replace(base, clip=clip, path=None, **{k: None for k in ("regions", "spacing",
-                                                                     "bounds")})
+    # the projection as the view has it (parallel: the scene default), the step shown
+    proj = dict(projection=None, view_angle=None, distance=None)
+    if v.perspective:
+        proj = dict(projection="perspective", view_angle=float(v.view_angle),
+                    distance=float(v.distance))
+    step = dict(time_index=int(request.step), time_value=None,
+                transfer_range=None) if request.step is not None else {}
+    scene = replace(base, clip=clip, path=None, camera_position=None, **proj, **step,
+                    **{k: None for k in ("regions", "spacing", "bounds")})
     scene = scene.override(**kw)
     if bounds is not None:
         return scene.override(bounds=tuple(float(b) for b in bounds))
