@@ -102,6 +102,7 @@ def _view(capfd, *args):
 def test_a_mesh_that_fails_to_load_errs_before_any_server(tmp_path, capfd):
     bad = tmp_path / "broken.vtu"
     bad.write_text("this is not a mesh")
+    threads = threading.active_count()    # (other tests' may live on: a dask cluster's)
     for arg in (str(tmp_path / "missing.vtu"), str(bad), "nosuchdataset"):
         t0 = time.monotonic()
         code, out, err = _view(capfd, arg)
@@ -110,7 +111,7 @@ def test_a_mesh_that_fails_to_load_errs_before_any_server(tmp_path, capfd):
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("slicer: error: "), err
         assert time.monotonic() - t0 < 30
-    assert threading.active_count() < 10              # and no server thread was left
+    assert threading.active_count() <= threads        # and no server thread was left
 
 
 @pytest.mark.parametrize("opt", [["--budget-ms", "0"], ["--budget-ms", "nan"],
