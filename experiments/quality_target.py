@@ -38,9 +38,9 @@ MARKER = "quality_target"
 DATASETS = ("spx", "bluntfin", "default", "post")
 TARGETS = (2.0, 1.0, 0.5, 0.25)
 P95_TARGETS = (2.0, 1.0, 0.5)
-#: Views of the study: name -> overrides of the dataset's registered scene. A
-#: perspective view joins here when :class:`slicer.View` has a perspective camera.
-VIEWS = {"dataset": {}}
+#: Views of the study: name -> overrides of the dataset's registered scene (the
+#: perspective one: the registered camera, 30 degrees, VTK's ResetCamera distance).
+VIEWS = {"dataset": {}, "perspective": {"projection": "perspective"}}
 #: Goals of the study (docs/quality.md): measured mean ΔE at most this times the
 #: target, and at least this plane reduction against Nyquist at target 0.5 on Blunt fin.
 GOAL_RATIO = 1.5
@@ -227,7 +227,7 @@ def findings(results):
           and r["spacing"] == "uniform"]
     for r in bf:
         verdict = "met" if r["reduction"] >= GOAL_REDUCTION else "**missed**"
-        out.append(f"Blunt fin at target 0.5: {r['planes']} planes against the Nyquist count "
+        out.append(f"Blunt fin at target 0.5 ({r['view']} view): {r['planes']} planes against the Nyquist count "
                    f"{r['nyquist']:,}, {r['reduction']:,.0f}× fewer (goal ≥ "
                    f"{GOAL_REDUCTION:.0f}×: {verdict}), measured ΔE {r['measured']:.3f}.")
     for res in results:
@@ -237,7 +237,7 @@ def findings(results):
             lo, hi = min(r["speedup"] for r in sel), max(r["speedup"] for r in sel)
             slower = " (below 1: slower, the pilots cost more than the planes saved)" \
                 if lo < 1 else ""
-            out.append(f"{res['dataset']}: {min(r['planes'] for r in sel)}–"
+            out.append(f"{res['dataset']} ({res['view']}): {min(r['planes'] for r in sel)}–"
                        f"{max(r['planes'] for r in sel)} planes for mean targets "
                        f"{max(r['target'] for r in sel)}–{min(r['target'] for r in sel)} "
                        f"(Nyquist {res['nyquist']:,}), {min(r['seconds_wall'] for r in sel):.1f}–"
@@ -255,7 +255,7 @@ def markdown(results, meta, args):
              "`docs/img/quality/quality_target.png`. Method: [quality.md](quality.md#quality-targets).",
              "", "![quality targets](img/quality/quality_target.png)", ""]
     lines += [f"- {s}" for s in findings(results)] + [""]
-    lines += ["| dataset | statistic | spacing | target | planes (wanted) | pilots | order "
+    lines += ["| dataset, view | statistic | spacing | target | planes (wanted) | pilots | order "
               "(measured) | "
               "predicted ΔE | measured ΔE | measured / target | Nyquist N | N / planes | s "
               "(pilot + final) | Nyquist s | speed-up |",
@@ -265,7 +265,7 @@ def markdown(results, meta, args):
             ny = f"{r['nyquist_seconds']:.1f}" + ("" if r["nyquist_measured"] else " (pred.)")
             flag = "" if r["reached"] else " (ceiling)"
             lines.append(
-                f"| {r['dataset']} | {r['statistic']} | {r['spacing']} | {r['target']} | "
+                f"| {r['dataset']}, {r['view']} | {r['statistic']} | {r['spacing']} | {r['target']} | "
                 f"{r['planes']} ({r['wanted_planes']}){flag} | {r['pilot_planes']} | "
                 f"{r['order']:.2f} ({_fmt(r['order_measured'])}) | {r['predicted']:.3f} | "
                 f"{r['measured']:.3f} | "
@@ -289,14 +289,15 @@ def markdown(results, meta, args):
 
 def check_markdown(results):
     """The estimator check's table: estimate / measured ΔE of nested pilots."""
-    rows = [(res["dataset"], r) for res in results for r in res.get("check", [])]
+    rows = [(f"{res['dataset']}, {res['view']}", r) for res in results
+            for r in res.get("check", [])]
     if not rows:
         return []
     lines = ["The estimator on its own (nested uniform pilots; estimate / measured ΔE of "
              "each pilot, from the pilot a doubling coarser (m = 2) or two (m = 4), "
              "`1 / sqrt(m^2 - 1)` times their ΔE; classical Richardson takes the difference "
              "itself):", "",
-             "| dataset | planes | measured mean | measured p95 | m = 2: mean, p95 | "
+             "| dataset, view | planes | measured mean | measured p95 | m = 2: mean, p95 | "
              "m = 4: mean, p95 | Richardson: mean |", "|---|---|---|---|---|---|---|"]
 
     def pair(r, m):
@@ -328,13 +329,14 @@ def summary(results):
     for r in rows:
         if r["dataset"] == "bluntfin" and r["target"] == 0.5 and r["statistic"] == "mean" \
                 and r["spacing"] == "uniform":
-            lines.append(f"- Blunt fin at 0.5: {r['planes']} planes (Nyquist count "
-                         f"{r['nyquist']:,}).")
-    lines += ["", "| dataset | target → planes (measured mean ΔE) | Nyquist N |", "|---|---|---|"]
+            lines.append(f"- Blunt fin at 0.5, {r['view']} view: {r['planes']} planes (Nyquist "
+                         f"count {r['nyquist']:,}).")
+    lines += ["", "| dataset, view | target → planes (measured mean ΔE) | Nyquist N |",
+              "|---|---|---|"]
     for res in results:
         sel = [r for r in res["rows"] if r["statistic"] == "mean" and r["spacing"] == "uniform"]
         cells = ", ".join(f"{r['target']} → {r['planes']} ({r['measured']:.2f})" for r in sel)
-        lines.append(f"| {res['dataset']} | {cells} | {res['nyquist']:,} |")
+        lines.append(f"| {res['dataset']}, {res['view']} | {cells} | {res['nyquist']:,} |")
     return "\n".join(lines + [""])
 
 

@@ -44,7 +44,7 @@ def test_outputs_and_rewrite(quick):
     assert len(rows) == len(data["results"][0]["rows"])
     assert {"target", "planes", "predicted", "measured", "nyquist", "speedup"} <= set(rows[0])
     md = (out / "quality_target.md").read_text()
-    assert "| dataset | statistic | spacing | target |" in md and "Richardson" in md
+    assert "| dataset, view | statistic | spacing | target |" in md and "Richardson" in md
     assert (out / "quality_target.png").stat().st_size > 10_000
     assert "load average" in md
     assert quality_target.main(["--quick", "--out", str(out), "--from-json"]) == 0
