@@ -227,6 +227,28 @@ def json_default(o):
     return str(o)
 
 
+def report(args, argv, name, run, markdown, rows_key, doc, section):
+    """The ``main`` of a benchmark with ``--quick``, ``--out``, ``--from-json`` and
+    ``--update-docs``: ``run(args)`` (or the saved JSON), ``<name>.json`` and the
+    CSV of ``res[rows_key]`` under ``args.out``, the Markdown printed and, with
+    ``--update-docs``, pasted into ``section`` of ``doc``. Returns 0."""
+    command = f"python -m experiments.{name} " + " ".join(sys.argv[1:] if argv is None
+                                                         else argv)
+    stem = f"{name}_quick" if args.quick else name
+    if args.from_json:
+        res = json.loads((args.out / f"{stem}.json").read_text())
+    else:
+        res = dict(run(args), command=command.strip())
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / f"{stem}.json").write_text(json.dumps(res, indent=1, default=json_default))
+        write_csv(args.out / f"{stem}.csv", res[rows_key])
+    md = markdown(res, res.get("command", f"python -m experiments.{name}"))
+    print(md)
+    if args.update_docs:
+        update_section(doc, section, md)
+    return 0
+
+
 def write_csv(path, rows, columns=None):
     """Write dict rows; ``columns`` default: every key, in order of first appearance."""
     if columns is None:

@@ -19,15 +19,13 @@ replaces the generated part of the distributed section of ``docs/results.md``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
 import warnings
 from pathlib import Path
 
-from experiments._util import ROOT, json_default, machine_info, machine_summary, \
-    update_section, write_csv
+from experiments._util import ROOT, machine_info, machine_summary, report
 
 RESULTS = ROOT / "experiments" / "results"
 DOC = ROOT / "docs" / "results.md"
@@ -163,21 +161,7 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
-    command = "python -m experiments.distributed_bench " + " ".join(
-        sys.argv[1:] if argv is None else argv)
-    name = "distributed_bench_quick" if args.quick else "distributed_bench"
-    if args.from_json:
-        res = json.loads((args.out / f"{name}.json").read_text())
-    else:
-        res = dict(run(args), command=command.strip())
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / f"{name}.json").write_text(json.dumps(res, indent=1, default=json_default))
-        write_csv(args.out / f"{name}.csv", res["rows"])
-    md = markdown(res, res.get("command", "python -m experiments.distributed_bench"))
-    print(md)
-    if args.update_docs:
-        update_section(DOC, SECTION, md)
-    return 0
+    return report(args, argv, "distributed_bench", run, markdown, "rows", DOC, SECTION)
 
 
 if __name__ == "__main__":

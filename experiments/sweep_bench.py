@@ -18,7 +18,6 @@ the generated part of the sweep section of ``docs/performance.md``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import statistics
@@ -27,8 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from experiments._util import ROOT, json_default, machine_info, machine_summary, \
-    update_section, write_csv
+from experiments._util import ROOT, machine_info, machine_summary, report
 
 RESULTS = ROOT / "experiments" / "results"
 DOC = ROOT / "docs" / "performance.md"
@@ -181,21 +179,7 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
-    command = "python -m experiments.sweep_bench " + " ".join(
-        sys.argv[1:] if argv is None else argv)
-    name = "sweep_bench_quick" if args.quick else "sweep_bench"
-    if args.from_json:
-        res = json.loads((args.out / f"{name}.json").read_text())
-    else:
-        res = dict(run(args), command=command.strip())
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / f"{name}.json").write_text(json.dumps(res, indent=1, default=json_default))
-        write_csv(args.out / f"{name}.csv", res["per_workers"])
-    md = markdown(res, res.get("command", "python -m experiments.sweep_bench"))
-    print(md)
-    if args.update_docs:
-        update_section(DOC, SECTION, md)
-    return 0
+    return report(args, argv, "sweep_bench", run, markdown, "per_workers", DOC, SECTION)
 
 
 if __name__ == "__main__":

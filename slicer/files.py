@@ -93,3 +93,15 @@ def check_output_path(path, option="--out", suffix=".png"):
     if len(tmp.encode()) > name_max:
         raise OSError(f"{option} {path}: file name too long ({name_max} bytes at most, "
                       "with the temporary suffix)")
+
+
+def json_default(o):
+    """``json.dump``'s ``default``: NumPy scalars and arrays as Python numbers and lists."""
+    import numpy as np
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

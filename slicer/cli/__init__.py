@@ -24,6 +24,7 @@ import pkgutil
 import sys
 
 from ..errors import SlicerError
+from ..files import json_default
 from ._warnings import cli_warnings, one_line
 
 
@@ -74,7 +75,7 @@ def main(argv=None) -> int:
             if isinstance(result, int):
                 return result
             if result is not None and getattr(args, "json", False):
-                json.dump(result, sys.stdout, default=_json_default)
+                json.dump(result, sys.stdout, default=json_default)
                 sys.stdout.write("\n")
                 sys.stdout.flush()
         return 0
@@ -101,17 +102,6 @@ def _message(exc) -> str:
     if isinstance(exc, OSError) and exc.strerror and exc.filename is not None:
         return f"{exc.filename}: {exc.strerror}"  # not "[Errno 13] Permission denied: 'x'"
     return one_line(exc) or type(exc).__name__
-
-
-def _json_default(o):
-    import numpy as np
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 if __name__ == "__main__":  # pragma: no cover

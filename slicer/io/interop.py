@@ -62,18 +62,27 @@ def dataset_arrays(data, *, source=None, cell_to_point=False):
         conn = np.asarray(grid.cells_dict[VTK_TETRA], dtype=np.int64)
     except ValueError as exc:  # inconsistent cell offsets
         raise MeshError(f"inconsistent cell connectivity: {exc}", path=path) from None
+    fields = point_fields(grid, cell_to_point, path)
+    return np.asarray(grid.points), conn, fields, str(source)
+
+
+def point_fields(data, cell_to_point, path, ids=None, what="mesh") -> dict:
+    """``{name: (n,) float}`` of a dataset's point arrays (at points ``ids`` when
+    given): scalars as they are, 2- and 3-vectors as ``<name>_magnitude``; a dataset
+    with only cell data is a :class:`FieldError` offering ``cell_to_point``."""
     fields = {}
-    for name in grid.point_data.keys():
-        arr = np.asarray(grid.point_data[name])
+    for name in data.point_data.keys():
+        arr = np.asarray(data.point_data[name])
+        arr = arr if ids is None else arr[ids]
         if arr.ndim == 1:
             fields[name] = arr
         elif arr.ndim == 2 and arr.shape[1] in (2, 3):
             fields[f"{name}_magnitude"] = np.linalg.norm(arr, axis=1)
-    if not fields and grid.cell_data.keys() and not cell_to_point:
-        names = ", ".join(grid.cell_data.keys())
-        raise FieldError(f"the mesh has only cell data ({names}), which is not point data; "
+    if not fields and data.cell_data.keys() and not cell_to_point:
+        names = ", ".join(data.cell_data.keys())
+        raise FieldError(f"the {what} has only cell data ({names}), which is not point data; "
                          "convert it with cell_to_point=True (--cell-to-point)", path=path)
-    return np.asarray(grid.points), conn, fields, str(source)
+    return fields
 
 
 def grid(mesh, field=None):

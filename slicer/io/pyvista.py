@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FieldError, MeshError
+from ..errors import MeshError
 from ..memory import check_fits
 from ..mesh import TetMesh
-from .interop import dataset_arrays, grid
+from .interop import dataset_arrays, grid, point_fields
 from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
 
 
@@ -139,18 +139,7 @@ def _from_grid(data, source, cell_to_point, stride):
             origin = np.asarray(data.origin, np.float64)
             direction = np.asarray(getattr(data, "direction_matrix", np.eye(3)), np.float64)
         points = _grid_points(coords, origin, direction)
-    fields = {}
-    for name in data.point_data.keys():
-        arr = np.asarray(data.point_data[name])
-        arr = arr if ids is None else arr[ids]
-        if arr.ndim == 1:
-            fields[name] = arr
-        elif arr.ndim == 2 and arr.shape[1] in (2, 3):
-            fields[f"{name}_magnitude"] = np.linalg.norm(arr, axis=1)
-    if not fields and data.cell_data.keys() and not cell_to_point:
-        names = ", ".join(data.cell_data.keys())
-        raise FieldError(f"the grid has only cell data ({names}), which is not point data; "
-                         "convert it with cell_to_point=True (--cell-to-point)", path=path)
+    fields = point_fields(data, cell_to_point, path, ids, what="grid")
     tets = hex_split(new_dims, 5)
     ghost = data.cell_data.get("vtkGhostType") if stride == 1 else None
     whole = True

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import SWEEP_SHEET_MAX
-from ..files import atomic_write
+from ..files import atomic_write, json_default
 from .spec import format_value
 
 __all__ = ["Outputs", "ROW_COLUMNS"]
@@ -38,17 +38,8 @@ def _write_bytes(path, data):
 
 
 def _write_json(path, obj):
-    _write_bytes(path, (json.dumps(obj, indent=1, default=_json_default) + "\n").encode())
+    _write_bytes(path, (json.dumps(obj, indent=1, default=json_default) + "\n").encode())
 
-
-def _json_default(o):
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 class Outputs:
