@@ -21,6 +21,10 @@ NYQUIST_MARGIN = 0.0
 #: Default number of z-regions (one slicing plane each).
 DEFAULT_REGIONS = 32
 
+#: Tets per brick of the hierarchical z-regions (:mod:`slicer.bricks`): small bricks
+#: cull best at few planes (../docs/performance.md, "Hierarchical z-regions").
+BRICK_TETS = 256
+
 # ------------------------------------------------------------- choices (CLI and API)
 #: Slicing methods: the paper's z-regions, Yagel et al.'s sweep, brute force.
 SLICING_METHODS = ("zregion", "yagel", "brute")
