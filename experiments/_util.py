@@ -245,7 +245,9 @@ def report(args, argv, name, run, markdown, rows_key, doc, section):
     md = markdown(res, res.get("command", f"python -m experiments.{name}"))
     print(md)
     if args.update_docs:
-        update_section(doc, section, md)
+        if getattr(args, "allow_loaded", False):
+            os.environ["SLICER_ALLOW_LOADED"] = "1"
+        update_section(doc, section, md, load=res.get("load"))
     return 0
 
 
@@ -307,7 +309,37 @@ def read_section(path, marker) -> str | None:
     return part[1:] if _markers(marker) is not None and part.startswith("\n") else part
 
 
-def update_section(path, marker, text):
+#: ``--update-docs`` refuses to write figures measured at a higher 1-minute load average
+#: (2 cores: above 1.5 the figures are another job's as much as ours); overridden by
+#: ``SLICER_ALLOW_LOADED=1`` (``--allow-loaded``), and the section then says so.
+MAX_LOAD = float(os.environ.get("SLICER_DOCS_MAX_LOAD", "1.5"))
+
+#: What marks the provenance line :func:`update_section` appends.
+STAMP = "<sub>Generated at git "
+
+
+def _stamped(text, path, load):
+    """``text`` with one provenance line (git revision, load average, date) appended,
+    after refusing a loaded measurement unless ``SLICER_ALLOW_LOADED`` is set."""
+    import time
+    if load is None:
+        load = os.getloadavg()
+    load = tuple(float(x) for x in np.atleast_1d(load))
+    loaded = load[0] > MAX_LOAD
+    if loaded and os.environ.get("SLICER_ALLOW_LOADED") != "1" and "--allow-loaded" not in sys.argv:
+        raise SystemExit(f"{path}: not updated: measured at load average {load[0]:.2f} > "
+                         f"{MAX_LOAD} (rerun on a quieter machine, or pass --allow-loaded / "
+                         "SLICER_ALLOW_LOADED=1 to write it marked as loaded)")
+    lines = [ln for ln in text.rstrip("\n").split("\n") if not ln.startswith(STAMP)]
+    note = (f" **Measured on a loaded machine** (above {MAX_LOAD}): compare ratios within "
+            "a run, not absolute times." if loaded else "")
+    lines += ["", f"{STAMP}{git_revision() or 'unknown'}, load average "
+              f"{' / '.join(f'{x:.2f}' for x in load)} (1/5/15 min), "
+              f"{time.strftime('%Y-%m-%d')}.{note}</sub>"]
+    return "\n".join(lines) + "\n"
+
+
+def update_section(path, marker, text, *, load=None, stamp=True):
     """Replace the generated part of one section of a Markdown file.
 
     Parameters
@@ -322,7 +354,15 @@ def update_section(path, marker, text):
     text : str
         Between markers: written after a line break, as it is. A heading's
         section: ``text`` starts with the heading and is followed by one blank line.
+    load : float or (3,) float, optional
+        The load average the figures were measured at (default: now's). Above
+        :data:`MAX_LOAD` the section is refused unless ``SLICER_ALLOW_LOADED=1``.
+    stamp : bool
+        Append the provenance line (:data:`STAMP`: git revision, load, date),
+        replacing the section's earlier one; False writes ``text`` as it is.
     """
+    if stamp:
+        text = _stamped(text, path, load)
     old = Path(path).read_text(encoding="utf-8")
     span = _span(old, marker, path)
     if _markers(marker) is not None:

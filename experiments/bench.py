@@ -520,6 +520,8 @@ def parse_args(argv=None):
                    help="also the perspective rows of the quality datasets "
                         "(experiments.bench_perspective)")
     p.add_argument("--out", default=str(ROOT / "experiments" / "results"))
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true")
     p.add_argument("--kernel", action="store_true",
                    help="only the slicing kernel over plane counts (z-region, Yagel, floor)")

@@ -219,6 +219,8 @@ def parse_args(argv=None):
     p.add_argument("--ladder-budget", type=float, default=30.0,
                    help="stop the ladder after a frame slower than this (s)")
     p.add_argument("--out", default=str(ROOT / "experiments" / "results"))
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true")
     return p.parse_args(argv)
 

@@ -147,6 +147,8 @@ def parse_args(argv=None):
     p.add_argument("--repeat", type=int, default=None, help="warm frames (default 2)")
     p.add_argument("--only", default=None, help="comma-separated datasets of the full cases")
     p.add_argument("--out", type=Path, default=RESULTS)
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help="write the table into docs/results.md (the distributed section)")
     p.add_argument("--from-json", action="store_true",

@@ -295,6 +295,8 @@ def parse_args(argv=None):
     p.add_argument("--no-peers", dest="peers", action="store_false")
     p.add_argument("--peer-timeout", type=float, default=600.0)
     p.add_argument("--no-cache", action="store_true", help="recompute the references")
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help="write the Markdown into docs/results.md (this section only)")
     p.add_argument("--slab-only", action="store_true",

@@ -419,6 +419,8 @@ def parse_args(argv=None):
     p.add_argument("--renderer", choices=("auto",) + RENDERERS, default="auto")
     p.add_argument("--out", type=Path, default=None, help=f"output folder (default {RESULTS})")
     p.add_argument("--no-cache", action="store_true", help="recompute the references")
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help="write the sections of docs/results.md and docs/quality.md")
     p.add_argument("--from-json", action="store_true",

@@ -214,6 +214,8 @@ def main(argv=None):
     ap.add_argument("--no-nyquist", action="store_true")
     ap.add_argument("--time-budget", type=float, default=600.0,
                     help="skip a Nyquist frame predicted to take longer (s)")
+    ap.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     ap.add_argument("--update-docs", action="store_true")
     ap.add_argument("--out", default=str(OUT / "scale"))
     ap.add_argument("--plot", default=str(ROOT / "docs" / "img" / "scale.png"))

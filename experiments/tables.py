@@ -572,6 +572,8 @@ def parse_args(argv=None):
                         f"(default {MAX_STACK_GB:g})")
     p.add_argument("--data-dir", help="dataset directory (default $SLICER_DATA or "
                                       "../shared/data)")
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help="write the tables into docs/results.md and the plot into docs/img/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

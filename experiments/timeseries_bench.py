@@ -199,6 +199,8 @@ def main(argv=None):
     ap.add_argument("--reslices", type=int, default=5, help="re-slices timed (default 5)")
     ap.add_argument("--movie-steps", type=int, default=100,
                     help="steps of the MP4 timing (default 100)")
+    ap.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     ap.add_argument("--update-docs", action="store_true",
                     help="rewrite the timeseries section of docs/results.md")
     args = ap.parse_args(argv)

@@ -249,6 +249,8 @@ def main(argv=None):
     p.add_argument("--reference", default=None, metavar="NAMES",
                    help="datasets to compute the exact reference for (default: all; "
                         "big's takes tens of minutes on two cores)")
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help=f"write the table into {RESULTS_MD.relative_to(ROOT)}")
     args = p.parse_args(argv)

@@ -232,6 +232,8 @@ def parse_args(argv=None):
     p.add_argument("--size", type=int, nargs=2, default=(256, 256), metavar=("W", "H"))
     p.add_argument("--repeat", type=int, default=3, help="timed frames per renderer")
     p.add_argument("--out", default=str(ROOT / "experiments" / "results"))
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true")
     p.add_argument("--paraview-colormaps", metavar="FILE",
                    help="compare every entry of a ParaView ColorMaps.json with VTK instead")

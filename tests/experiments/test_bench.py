@@ -7,7 +7,7 @@ import pytest
 
 import slicer
 from experiments import bench
-from experiments._util import dataset_scene, read_section
+from experiments._util import STAMP, dataset_scene, read_section
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +97,7 @@ def test_outputs_and_the_docs_section(quick, tmp_path, monkeypatch):
                    "## Next\n")
     monkeypatch.setattr(bench, "RESULTS_MD", doc)
     bench.update_docs(out)
-    assert read_section(doc, "bench") == md
+    assert read_section(doc, "bench").startswith(md.rstrip("\n") + "\n\n" + STAMP)
     assert doc.read_text().startswith("# R\n\n## Performance\n\n<!-- bench:begin -->\n")
     assert doc.read_text().endswith("<!-- bench:end -->\n\n## Next\n")
 

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from experiments import lod_study
-from experiments._util import read_section
+from experiments._util import STAMP, read_section
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +95,7 @@ def test_markdown_and_docs_section(quick, tmp_path, monkeypatch):
                    "## Next\n")
     monkeypatch.setattr(lod_study, "RESULTS_MD", doc)
     lod_study.update_docs(md, ["lod_time_vs_triangles.png", "strip_default_relaxed.png"], out)
-    assert read_section(doc, lod_study.SECTION) == md.rstrip("\n") + "\n\n"
+    assert read_section(doc, lod_study.SECTION).startswith(md.rstrip("\n") + "\n\n" + STAMP)
     assert doc.read_text().endswith(f"{lod_study.NOTES_MARKER}\nreading\n\n## Next\n")
     assert (tmp_path / "docs" / "img" / "lod_strip_default_relaxed.png").read_bytes() == \
         (out / "strip_default_relaxed.png").read_bytes()
