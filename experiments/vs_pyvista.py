@@ -213,7 +213,8 @@ def paraview_colormaps(path):
             ctf.AddRGBPoint(float(x), *map(float, c))
         theirs = np.zeros(3 * len(ours))
         ctf.GetTable(float(cm.x[0]), float(cm.x[-1]), len(ours), theirs)
-        d = slicer.compare(np.clip(theirs.reshape(1, -1, 3), 0, 1), ours[None].astype(float))
+        d = slicer.compare(np.clip(theirs.reshape(1, -1, 3), 0, 1), ours[None].astype(float),
+                           mask="all")
         w = worst.setdefault(cm.color_space, {"maps": 0, "delta_e_max": 0.0, "worst": None,
                                               "over_0.1": 0})
         w["maps"] += 1

@@ -110,11 +110,11 @@ def _pair(reference, image, background, mask):
     if ref.shape != img.shape:
         raise ImageError(f"images differ in size: {ref.shape[1]}x{ref.shape[0]} vs "
                          f"{img.shape[1]}x{img.shape[0]}")
-    if mask is None:
+    if mask is None or (isinstance(mask, str) and mask == "all"):
         m = np.ones(ref.shape[:2], bool)
     elif isinstance(mask, str):
         if mask != "foreground":
-            raise ImageError(f"mask must be None, 'foreground' or a boolean array, got {mask!r}")
+            raise ImageError(f"mask must be 'foreground', 'all' or a boolean array, got {mask!r}")
         m = foreground_mask(reference, background) | foreground_mask(image, background)
     else:
         m = np.asarray(mask, bool)
@@ -224,7 +224,7 @@ class ImageDifference:
                 "n_pixels": self.n_pixels}
 
 
-def compare(reference, image, *, background=DEFAULT_BACKGROUND, mask=None) -> ImageDifference:
+def compare(reference, image, *, background=DEFAULT_BACKGROUND, mask="foreground") -> ImageDifference:
     """All metrics of ``image`` against ``reference``.
 
     Parameters
@@ -232,8 +232,11 @@ def compare(reference, image, *, background=DEFAULT_BACKGROUND, mask=None) -> Im
     reference, image : (h, w, 3|4) uint8 or float
     background : (3,) float
         Composited under RGBA input.
-    mask : None, "foreground" or (h, w) bool
-        Pixels to compare (default all).
+    mask : "foreground", "all" (or None) or (h, w) bool
+        Pixels to compare. The default, ``"foreground"``, is the pixels where
+        either image differs from the background: the one mean Delta E of every
+        study and benchmark (``docs/quality.md``). ``"all"`` averages over every
+        pixel, background included.
     """
     _, _, m = _pair(reference, image, background, mask)
     d = delta_e(reference, image, background=background)

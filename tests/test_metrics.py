@@ -106,8 +106,9 @@ def test_foreground_mask_restricts_comparison():
     b = np.zeros((10, 10, 3))
     a[2:4, 2:4] = 0.5
     b[2:4, 2:4] = 0.6
-    full = compare(a, b)
-    fg = compare(a, b, mask="foreground")
+    full = compare(a, b, mask="all")
+    fg = compare(a, b)                     # the default: the foreground
+    assert compare(a, b, mask=None).n_pixels == 100
     assert fg.n_pixels == 4 and full.n_pixels == 100
     assert fg.delta_e_mean == pytest.approx(full.delta_e_mean * 25)
     assert fg.delta_e_p95 > 0 and full.delta_e_p95 == 0
@@ -332,7 +333,7 @@ def _pinned_cases():
 def test_ssim_and_psnr_unchanged(name, reference, image, kw):
     """SSIM (mean and map, borders included) and PSNR give the pinned numbers."""
     want = PINNED[name]
-    r = compare(reference, image, **kw)
+    r = compare(reference, image, **{"mask": "all", **kw})
     assert r.n_pixels == want["n_pixels"]
     assert r.ssim == pytest.approx(want["ssim"], abs=1e-9)
     assert r.psnr == pytest.approx(want["psnr"], abs=1e-9)
@@ -358,7 +359,7 @@ def test_ssim_is_scikit_image_mean_without_mask():
 def test_delta_e_pinned(name, reference, image, kw):
     """CIEDE2000 gives the pinned D65 numbers, and moving CIELAB's white from the matrix's
     white to D65 moved the reported mean and p95 by less than 1e-3, the max by less than 2e-3."""
-    r = compare(reference, image, **kw)
+    r = compare(reference, image, **{"mask": "all", **kw})
     got = np.array([r.delta_e_mean, r.delta_e_p95, r.delta_e_max])
     np.testing.assert_allclose(got, DELTA_E_D65[name], rtol=0, atol=1e-9)
     before = np.array([PINNED[name][k] for k in ("delta_e_mean", "delta_e_p95", "delta_e_max")])

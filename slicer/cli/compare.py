@@ -16,7 +16,10 @@ def register(sub):
     p.add_argument("test", metavar="TEST.png")
     p.add_argument("--heatmap", metavar="out.png", help="write a Delta E heat map with a colour bar")
     p.add_argument("--foreground", action="store_true",
-                   help="compare only pixels where either image differs from the background")
+                   help="compare only pixels where either image differs from the background "
+                        "(the default)")
+    p.add_argument("--all-pixels", action="store_true",
+                   help="average over every pixel, background included")
     p.add_argument("--background", metavar="COLOR", default=None, type=background_arg(),
                    help="background colour for --foreground and RGBA input (default black)")
     add_common(p)
@@ -26,6 +29,7 @@ def register(sub):
 def run(args):
     from ..constants import DEFAULT_BACKGROUND
     from ..files import atomic_write, check_output_path
+    from ..errors import OptionError
     from ..metrics import compare, write_heatmap
     from ._common import load_image_arg, parse_background
 
@@ -34,10 +38,13 @@ def run(args):
     bg = parse_background(args.background) or DEFAULT_BACKGROUND
     ref = load_image_arg(args.reference, "REFERENCE")
     img = load_image_arg(args.test, "TEST")
-    r = compare(ref, img, background=bg, mask="foreground" if args.foreground else None)
+    if args.foreground and args.all_pixels:
+        raise OptionError("--foreground and --all-pixels exclude each other")
+    everything = args.all_pixels
+    r = compare(ref, img, background=bg, mask="all" if everything else "foreground")
     if args.heatmap:
         with atomic_write(args.heatmap, ".png") as tmp:
-            write_heatmap(tmp, r.delta_e, mask=r.mask if args.foreground else None)
+            write_heatmap(tmp, r.delta_e, mask=None if everything else r.mask)
     out = dict(r.to_dict(), heatmap=args.heatmap)
     if not args.json:
         print(f"Delta E 2000: mean {r.delta_e_mean:.4f}, p95 {r.delta_e_p95:.4f}, max "

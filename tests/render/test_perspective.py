@@ -247,7 +247,7 @@ def test_camera_inside_the_bounds_draws_no_plane_behind_the_eye(renderer, reques
     # and it is the exact image: the bright part behind the eye is nowhere
     ref = render_reference(mesh, view, tf, size)
     assert ref.meta["stats"]["anomalies"] == 0
-    d = slicer.compare(ref.image, res.image)
+    d = slicer.compare(ref.image, res.image, mask="all")
     assert d.delta_e_mean < 0.5, d.delta_e_mean
     assert res.image[..., 0].max() < 0.5   # red (s = 1.2) lies behind the eye only
 
