@@ -247,7 +247,8 @@ def report(args, argv, name, run, markdown, rows_key, doc, section):
     if args.update_docs:
         if getattr(args, "allow_loaded", False):
             os.environ["SLICER_ALLOW_LOADED"] = "1"
-        update_section(doc, section, md, load=res.get("load"))
+        update_section(doc, section, md, load=res.get("load"),
+                       raw=[args.out / f"{stem}.json", args.out / f"{stem}.csv"])
     return 0
 
 
@@ -318,7 +319,24 @@ MAX_LOAD = float(os.environ.get("SLICER_DOCS_MAX_LOAD", "1.5"))
 STAMP = "<sub>Generated at git "
 
 
-def _stamped(text, path, load):
+#: Largest raw result shipped with the docs (bytes); larger ones stay in experiments/results.
+MAX_RAW_BYTES = 2 * 2**20
+
+
+def _ship(doc, raw):
+    """Copy raw results next to ``doc`` (``docs/data/``); return their relative links."""
+    import shutil
+    links = []
+    dest = Path(doc).parent / "data"
+    for f in map(Path, raw):
+        if f.is_file() and f.stat().st_size <= MAX_RAW_BYTES:
+            dest.mkdir(exist_ok=True)
+            shutil.copyfile(f, dest / f.name)
+            links.append(f"[{f.name}](data/{f.name})")
+    return links
+
+
+def _stamped(text, path, load, links=()):
     """``text`` with one provenance line (git revision, load average, date) appended,
     after refusing a loaded measurement unless ``SLICER_ALLOW_LOADED`` is set."""
     import time
@@ -335,11 +353,12 @@ def _stamped(text, path, load):
             "a run, not absolute times." if loaded else "")
     lines += ["", f"{STAMP}{git_revision() or 'unknown'}, load average "
               f"{' / '.join(f'{x:.2f}' for x in load)} (1/5/15 min), "
-              f"{time.strftime('%Y-%m-%d')}.{note}</sub>"]
+              f"{time.strftime('%Y-%m-%d')}.{note}"
+              + (f" Raw data: {', '.join(links)}." if links else "") + "</sub>"]
     return "\n".join(lines) + "\n"
 
 
-def update_section(path, marker, text, *, load=None, stamp=True):
+def update_section(path, marker, text, *, load=None, stamp=True, raw=()):
     """Replace the generated part of one section of a Markdown file.
 
     Parameters
@@ -360,9 +379,12 @@ def update_section(path, marker, text, *, load=None, stamp=True):
     stamp : bool
         Append the provenance line (:data:`STAMP`: git revision, load, date),
         replacing the section's earlier one; False writes ``text`` as it is.
+    raw : paths
+        The run's raw results (small JSON/CSV): copied to ``docs/data/`` beside
+        the document, and linked from the provenance line, so that a reader can replot.
     """
     if stamp:
-        text = _stamped(text, path, load)
+        text = _stamped(text, path, load, _ship(path, raw))
     old = Path(path).read_text(encoding="utf-8")
     span = _span(old, marker, path)
     if _markers(marker) is not None:

@@ -353,7 +353,8 @@ def write_outputs(results, rows, out):
 
 def update_docs(out):
     """``bench.md`` into docs/results.md, between the ``bench`` markers."""
-    update_section(RESULTS_MD, "bench", (Path(out) / "bench.md").read_text())
+    update_section(RESULTS_MD, "bench", (Path(out) / "bench.md").read_text(),
+                   raw=[Path(out) / "bench.json", Path(out) / "bench.csv"])
 
 
 def run_kernel(args):
@@ -371,7 +372,7 @@ def run_kernel(args):
     print(f"wrote {Path(args.out) / 'bench_kernel.json'}, bench_kernel.md")
     if args.update_docs:
         for path in (RESULTS_MD, ROOT / "docs" / "performance.md"):
-            update_section(path, "bench-kernel", text)
+            update_section(path, "bench-kernel", text, raw=[Path(args.out) / "bench_kernel.json"])
         print("updated docs/results.md and docs/performance.md")
     return kernel
 

@@ -198,7 +198,8 @@ def run(args):
     (out / "bench_perspective.md").write_text(markdown(results))
     print(f"wrote {out / 'bench_perspective.json'}, bench_perspective.md")
     if args.update_docs:
-        update_section(RESULTS_MD, "bench-perspective", markdown(results))
+        update_section(RESULTS_MD, "bench-perspective", markdown(results),
+                       raw=[out / "bench_perspective.json"])
         print("updated docs/results.md")
     return results
 

@@ -283,7 +283,7 @@ def main(argv=None):
                               indent=1, default=float))
     print(f"wrote {out.relative_to(ROOT)}")
     if not args.no_docs:
-        update_section(DOC, (BEGIN, END), markdown(rows, data_dir))
+        update_section(DOC, (BEGIN, END), markdown(rows, data_dir), raw=[out])
         print(f"wrote {DOC.relative_to(ROOT)}")
 
 

@@ -30,6 +30,7 @@ import os
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -457,7 +458,8 @@ def update_docs(markdown_text, figures, out):
     replace the generated part of the section of docs/results.md (the reading
     after :data:`NOTES_MARKER` is kept)."""
     copy_figures(figures, out, RESULTS_MD.parent / "img", _doc_figure)
-    update_section(RESULTS_MD, SECTION, markdown_text)
+    update_section(RESULTS_MD, SECTION, markdown_text,
+                   raw=[Path(out) / "lod_study.json", Path(out) / "lod_study.csv"])
 
 
 def _doc_figure(f):

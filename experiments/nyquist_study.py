@@ -268,7 +268,7 @@ def _update_docs(md, out):
     img.mkdir(parents=True, exist_ok=True)
     for f in Path(out).glob("*.png"):
         shutil.copyfile(f, img / f.name)
-    update_section(DOCS, SECTION, md)
+    update_section(DOCS, SECTION, md, raw=sorted(Path(out).glob("*.json")) + sorted(Path(out).glob("*.csv")))
 
 
 # ------------------------------------------------------------------ main

@@ -479,7 +479,8 @@ def _report(results, meta, args):
     if args.update_docs:
         IMG.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(args.out / "quality_target.png", IMG / "quality_target.png")
-        update_section(RESULTS_MD, MARKER, md)
+        update_section(RESULTS_MD, MARKER, md, raw=sorted(args.out.glob("quality_target*.json"))
+                       + sorted(args.out.glob("quality_target*.csv")))
         update_section(QUALITY_MD, MARKER + "_summary", summary(results))
 
 

@@ -248,7 +248,8 @@ def main(argv=None):
         for doc in ("results.md", "performance.md"):
             update_section(ROOT / "docs" / doc, MARKER,
                            text + f"\n\n![time and peak memory against tets]"
-                                  f"({os.path.relpath(png, ROOT / 'docs')})")
+                                  f"({os.path.relpath(png, ROOT / 'docs')})",
+                           raw=[out, out.with_suffix(".csv")])
     return 0
 
 

@@ -537,7 +537,8 @@ def update_docs(results, out):
     """Write the generated tables into docs/results.md (between the ``tables``
     markers) and the plot into docs/img/."""
     update_section(RESULTS_MD, "tables", markdown(results) + "\n![slicing time vs num_regions, "
-                   "per method and dataset](img/tables_time.png)\n\n")
+                   "per method and dataset](img/tables_time.png)\n\n",
+                   raw=[Path(out) / "tables.json", Path(out) / "tables.csv", Path(out) / "tables_long.csv"])
     (ROOT / "docs" / "img").mkdir(exist_ok=True)
     shutil.copy(Path(out) / "tables_time.png", ROOT / "docs" / "img" / "tables_time.png")
 

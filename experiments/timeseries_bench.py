@@ -238,7 +238,7 @@ def main(argv=None):
     text = markdown(rows, mov, cli, machine, load, args)
     print(text)
     if args.update_docs:
-        update_section(RESULTS_MD, "timeseries", text)
+        update_section(RESULTS_MD, "timeseries", text, raw=[OUT / "timeseries_bench.json"])
     return 0
 
 

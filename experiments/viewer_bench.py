@@ -272,7 +272,8 @@ def main(argv=None):
     text = table(rows, machine, load0, load1, args)
     print(text)
     if args.update_docs:
-        update_section(RESULTS_MD, "viewer", text)
+        update_section(RESULTS_MD, "viewer", text,
+                       raw=[OUT.with_suffix(".json"), OUT.with_suffix(".csv")])
     return 0
 
 

@@ -271,7 +271,7 @@ def main(argv=None):
     md = markdown(results)
     (out / "vs_pyvista.md").write_text(md)
     if a.update_docs:
-        update_section(DOC, "vs-pyvista", md)
+        update_section(DOC, "vs-pyvista", md, raw=[out / "vs_pyvista.json", out / "vs_pyvista.csv"])
     return results
 
 

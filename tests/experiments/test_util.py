@@ -82,6 +82,14 @@ def test_a_section_carries_its_revision_and_load_and_a_loaded_one_is_refused(tmp
     monkeypatch.setenv("SLICER_ALLOW_LOADED", "1")
     update_section(p, "x", "newer\n", load=(9.0, 9.0, 9.0))
     assert "**Measured on a loaded machine**" in read_section(p, "x")
+    # the raw results ship beside the document and the stamp links them
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "r.json").write_text('{"rows": [1, 2]}')
+    update_section(p, "x", "newest\n", load=(0.1, 0.1, 0.1), raw=[tmp_path / "run" / "r.json",
+                                                                  tmp_path / "run" / "absent.csv"])
+    assert (tmp_path / "data" / "r.json").read_text() == '{"rows": [1, 2]}'
+    assert "Raw data: [r.json](data/r.json)." in read_section(p, "x")
+    assert not (tmp_path / "data" / "absent.csv").exists()
 
 
 # ------------------------------------------------------------------ timing
