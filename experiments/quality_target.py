@@ -355,11 +355,12 @@ def plot(results, path):
             if not sel:
                 continue
             t = [r["target"] for r in sel]
-            lab = f"{res['dataset']} {stat}" + (" adaptive" if spacing == "adaptive" else "")
+            scene = f"{res['dataset']} ({res.get('view', 'dataset')})"
+            lab = f"{scene} {stat}" + (" adaptive" if spacing == "adaptive" else "")
             a.plot(t, [r["measured"] for r in sel], mk, color=col, label=lab, alpha=0.85)
             a.plot(t, [r["predicted"] for r in sel], mk, color=col, mfc="none", alpha=0.6)
             if stat == "mean" and spacing == "uniform":
-                b.plot(t, [r["planes"] for r in sel], "o-", color=col, label=res["dataset"])
+                b.plot(t, [r["planes"] for r in sel], "o-", color=col, label=scene)
                 b.axhline(res["nyquist"], color=col, ls=":", lw=1)
     ts = sorted({r["target"] for res in results for r in res["rows"]})
     if ts:
@@ -382,8 +383,12 @@ def plot(results, path):
     a.set_title("delivered quality", fontsize=10)
     b.set_ylabel("planes (dotted: Nyquist count)")
     b.set_title("planes chosen, mean targets", fontsize=10)
-    a.legend(fontsize=6, ncol=2, loc="upper left")
-    b.legend(fontsize=7)
+    a.plot([], [], "o", color="0.4", mfc="none", label="predicted (open markers)")
+    b.plot([], [], ":", color="0.4", lw=1, label="Nyquist count (dotted)")
+    for ax, size, ncol in ((a, 6, 2), (b, 7, 1)):
+        handles, labels = ax.get_legend_handles_labels()
+        unique = dict(zip(labels, handles))             # one entry a label
+        ax.legend(unique.values(), unique.keys(), fontsize=size, ncol=ncol, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
