@@ -20,8 +20,10 @@ import argparse
 import gc
 import json
 import os
+import shutil
 import tracemalloc
 from pathlib import Path
+import numpy as np
 
 import slicer
 from experiments._util import (RESULTS_MD, ROOT, cached_reference, dataset_scene,
@@ -343,17 +345,100 @@ CSV_COLUMNS = ("dataset", "stage", "method", "backend", "slicing", "regions", "m
                "min_s", "triangles", "delta_e_mean", "delta_e_p95", "status")
 
 
+#: The figures of the benchmark (written beside bench.json, copied to docs/img by --update-docs).
+FIGURES = ("bench_error_vs_time.png", "bench_frame_stages.png")
+
+
+def plot_error_vs_time(rows, path):
+    """ΔE against frame time: our quality ladder as a line per dataset, each VTK mapper
+    as a labelled point (log-log; lower left is better). Returns False without data."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    names = sorted({r["dataset"] for r in rows if r.get("stage") in ("quality", "peer")})
+    if not names:
+        return False
+    fig, axes = plt.subplots(1, len(names), figsize=(4.6 * len(names), 4.0), squeeze=False)
+    markers = dict(zip(sorted({r["method"] for r in rows if r.get("stage") == "peer"}), "sD^vP*X"))
+    for ax, name in zip(axes[0], names):
+        ours = sorted((r for r in rows if r["dataset"] == name and r.get("stage") == "quality"
+                       and r.get("delta_e_mean") is not None), key=lambda r: r["regions"])
+        ax.plot([r["median_s"] for r in ours], [r["delta_e_mean"] for r in ours], "o-",
+                color="C0", label="slicer (planes labelled)")
+        for r in ours:
+            ax.annotate(f"{r['regions']}", (r["median_s"], r["delta_e_mean"]), fontsize=7,
+                        xytext=(3, 3), textcoords="offset points")
+        for r in rows:
+            if (r["dataset"] == name and r.get("stage") == "peer" and r.get("status") == "ok"
+                    and r.get("median_s") and r.get("delta_e_mean") is not None):
+                ax.plot(r["median_s"], r["delta_e_mean"], markers.get(r["method"], "s"),
+                        color="C3", mfc="none", ms=7, label=f"VTK {r['method']}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):                  # plain numbers, no minor labels
+            axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("frame time (s)")
+        ax.set_ylabel("mean ΔE vs the exact reference (foreground)")
+        ax.set_title(name, fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def plot_frame_stages(results, path):
+    """A stacked bar of a frame's stages (slice, upload, draw, read-back) per dataset and
+    slicing device. Returns False without data."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    bars = [(f"{name}\n{s}", e["median"]) for name, d in results.get("datasets", {}).items()
+            for s, e in d.get("frames", {}).items() if "median" in e]
+    if not bars:
+        return False
+    fig, ax = plt.subplots(figsize=(1.2 * len(bars) + 2.5, 3.8))
+    bottom = np.zeros(len(bars))
+    for i, stage in enumerate(STAGES[:-1]):
+        v = np.array([m[stage] * 1e3 for _, m in bars])
+        ax.bar(range(len(bars)), v, bottom=bottom, color=f"C{i}", label=stage)
+        bottom += v
+    ax.set_xticks(range(len(bars)), [b for b, _ in bars], fontsize=8)
+    ax.set_ylabel("ms (median frame)")
+    ax.set_title("where a frame's time goes", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
 def write_outputs(results, rows, out):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench.json").write_text(json.dumps(results, indent=1, default=json_default))
     write_csv(out / "bench.csv", rows, CSV_COLUMNS)
+    plot_error_vs_time(rows, out / FIGURES[0])
+    plot_frame_stages(results, out / FIGURES[1])
     (out / "bench.md").write_text(markdown(results))
 
 
 def update_docs(out):
     """``bench.md`` into docs/results.md, between the ``bench`` markers."""
-    update_section(RESULTS_MD, "bench", (Path(out) / "bench.md").read_text(),
+    text = (Path(out) / "bench.md").read_text()
+    img = RESULTS_MD.parent / "img"
+    for f, alt in zip(FIGURES, ("ΔE against frame time, ours and each VTK mapper",
+                                "a frame's stages")):
+        if (Path(out) / f).is_file():
+            img.mkdir(exist_ok=True)
+            shutil.copyfile(Path(out) / f, img / f)
+            text += f"\n![{alt}](img/{f})\n"
+    update_section(RESULTS_MD, "bench", text,
                    raw=[Path(out) / "bench.json", Path(out) / "bench.csv"])
 
 
