@@ -58,6 +58,41 @@ class RenderResult:
     def _repr_png_(self) -> bytes:
         return png_bytes(self.image)
 
+    def with_legend(self, *, field=None, units=None) -> np.ndarray:
+        """(h, w + legend, 3) float: :attr:`image` with a colour legend on the right
+        (field name, range and ticks, the opacity curve; needs ``meta["tf"]``)."""
+        from ..errors import RenderError
+        from .legend import with_legend
+        tf = self.meta.get("tf")
+        if tf is None or tf.range is None:
+            raise RenderError("a legend needs the transfer function the image was rendered with")
+        return with_legend(self.image, tf, field=field or self._field(), units=units,
+                           background=self.background)
+
+    def save_with_legend(self, path, *, field=None, units=None) -> str:
+        """Write :meth:`with_legend` as an 8-bit RGB PNG (atomically); returns the path."""
+        return save_png(path, self.with_legend(field=field, units=units))
+
+    def figure(self, legend=True, title=None, *, units=None):
+        """A matplotlib Figure for a paper: the image, a colour bar (``legend``) and the
+        planes, ΔE (when known) and time in the title (or ``title``)."""
+        from .legend import figure
+        return figure(self, legend=legend, title=title, units=units)
+
+    def plot(self, legend=True, title=None, *, units=None):
+        """Show :meth:`figure` (inline in Jupyter, a window elsewhere); returns it."""
+        import matplotlib.pyplot as plt
+        from .legend import figure
+        fig = figure(self, legend=legend, title=title, units=units, pyplot=True)
+        plt.show()
+        return fig
+
+    def _field(self):
+        if self.meta.get("field") is not None:
+            return self.meta["field"]
+        stack = self.meta.get("stack")
+        return getattr(stack, "field", None)
+
     def to_pyvista_texture(self):
         """:attr:`image` as a ``pyvista.Texture`` (8-bit), for :meth:`image_plane`."""
         from ..io.interop import texture
