@@ -92,8 +92,10 @@ def write_plots(out, rows, fewer):
     return written
 
 
-def write_strip(path, images, rows, stacks, title):
-    """The rendered levels side by side, and under each the triangles of the middle plane."""
+def write_strip(path, images, rows, stacks, title, tf=None):
+    """The rendered levels side by side, and under each the triangles of the middle plane;
+    a colour bar for each row (the transfer function's, when ``tf`` is given, and the
+    plane scalars')."""
     plt = _plt()
     from matplotlib.tri import Triangulation
     n = len(images)
@@ -122,6 +124,15 @@ def write_strip(path, images, rows, stacks, title):
         ax.set_title(f"plane {k}: {p.n_triangles:,} triangles", fontsize=8)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    if tf is not None and tf.range is not None:
+        from slicer.render.legend import colormap
+        cmap, norm = colormap(tf)
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=list(axes[0]), fraction=0.02,
+                     pad=0.01, label=f"{stacks[0].field or 'scalar'} (image colours)")
+    fig.colorbar(ScalarMappable(norm=Normalize(lo, hi), cmap="viridis"), ax=list(axes[1]),
+                 fraction=0.02, pad=0.01, label="plane scalar")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -189,7 +189,8 @@ def study_one(name, label, regions, note, ds, args, renderer, reference, outline
         k = len(pinned)
         write_strip(os.path.join(args.out, f"strip_{name}_{label.split()[0]}.png"),
                     images[:k] + images[2 * k - 1:2 * k], rows[:k] + rows[2 * k - 1:2 * k],
-                    [lv.stack for lv in pinned] + [free[-1].stack], f"{name}, {label} planes")
+                    [lv.stack for lv in pinned] + [free[-1].stack], f"{name}, {label} planes",
+                    tf=tf)
     for f in fewer:
         del f["stack"]
     return rows, fewer, summary
