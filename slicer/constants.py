@@ -25,11 +25,21 @@ DEFAULT_REGIONS = 32
 #: Slicing methods: the paper's z-regions, Yagel et al.'s sweep, brute force.
 SLICING_METHODS = ("zregion", "yagel", "brute")
 
+#: The slicing method when none is given.
+DEFAULT_SLICING_METHOD = "zregion"
+
 #: Implementations of the z-region kernel (``backend=``).
 BACKENDS = ("numpy", "jax")
 
 #: Image makers (``renderer=``): OpenGL, or the NumPy software compositor.
 RENDERERS = ("gl", "software")
+
+#: ``renderer=`` of the API when none is given: OpenGL when a context can be made,
+#: else the software compositor. The CLI's default is :data:`CLI_RENDERER`.
+DEFAULT_RENDERER = "auto"
+
+#: ``--renderer`` when none is given (a missing OpenGL is an error there).
+CLI_RENDERER = "gl"
 
 #: Where the slices are computed (``slicing=``): CPU kernels, or a geometry shader.
 SLICING_DEVICES = ("cpu", "gpu")

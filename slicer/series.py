@@ -70,9 +70,9 @@ class StepRenderer:
                         DEFAULT_OPACITY_MODEL}
         self.corrected_lut = corrected_lut
         self.lod = lod
-        self.gl = _gl_renderer(renderer, self.size)
+        from .render.protocol import drawer
+        self.drawer = drawer(renderer, self.size)
         self._base = None     # (stack, a, b, w, 1 - w) of the step-0 geometry
-        self._upload = None   # the GL renderer's upload count after our last full upload
         self.deforming = False
 
     # ----------------------------------------------------------- frames
@@ -125,31 +125,34 @@ class StepRenderer:
         scalars = omw * values[a] + w * values[b] if values is not None \
             else np.zeros(stack.n_vertices)
         t2 = time.perf_counter()
-        if self.gl is None:
-            from .render.software import composite_stack
-            res = composite_stack(stack.with_scalars(scalars, self.field), self.view, tf,
-                                  self.size, **self.draw_kw)
-            nbytes, up = 0, 0.0
-        else:
-            if self._upload != self.gl.uploads:  # someone else's stack is on the GPU
-                self.gl.upload(stack, tf, self.view)
-                self._upload = self.gl.uploads
-            nbytes = self.gl.upload_scalars(scalars, tf)
-            t3 = time.perf_counter()
-            self.gl.draw(self.view, corrected_lut=self.corrected_lut,
-                         opacity_model=self.draw_kw["opacity_model"])
-            t4 = time.perf_counter()
-            rgba = self.gl.readback()
-            t5 = time.perf_counter()
-            from .render.result import RenderResult
-            res = RenderResult(rgba, _rgb(self.draw_kw["background"]),
-                               {"draw": t4 - t3, "readback": t5 - t4}, stack.n_planes,
-                               stack.n_triangles, {"renderer": "gl"})
-            up = t3 - t2
+        res, nbytes, up = self.drawer.redraw(stack, scalars, self.field, self._frame(tf))
         sec = dict(res.seconds, read=t_read, slice=0.0, interpolate=t2 - t1, upload=up)
         sec["total"] = time.perf_counter() - t0
         return _with(res, sec, step=k, time=float(self.series.times[k]), path="reinterpolate",
                      moves=False, uploaded_bytes=nbytes, stack=stack, tf=tf, view=self.view)
+
+    def _frame(self, tf):
+        """What the drawer reads: this view, ``tf``, the image and the LUT choice."""
+        from .frame import Execution, Frame, Image, Planes, Source
+        return Frame(source=Source(mesh=self.series.mesh), view=self.view, tf=tf,
+                     planes=Planes(), image=Image(self.size, self.draw_kw["background"],
+                                                  self.draw_kw["opacity_model"]),
+                     execution=Execution(corrected_lut=self.corrected_lut))
+
+    @classmethod
+    def from_frame(cls, frame, *, range="all") -> "StepRenderer":
+        """The step renderer of a resolved :class:`~slicer.frame.Frame` of a
+        series (its view, TF, planes, image and execution)."""
+        if frame.source.series is None:
+            raise SceneError(f"{frame.scene.source} is not a time series")
+        regions = frame.scene.make_regions if not frame.planes.explicit else frame.regions
+        ex = frame.execution
+        return cls(frame.source.series, frame.view, frame.tf, regions, field=frame.field,
+                   size=frame.image.size, renderer=ex.renderer, range=range,
+                   method=frame.method, clip=frame.clip, backend=ex.backend,
+                   background=frame.image.background,
+                   opacity_model=frame.image.opacity_model, corrected_lut=ex.corrected_lut,
+                   lod=frame.lod)
 
     def reslice(self, k):
         """Render step ``k`` from scratch (slice, full upload), for comparison;
@@ -177,15 +180,11 @@ class StepRenderer:
             from lod import apply_lod
             stack = apply_lod(stack, self.lod)
         t2 = time.perf_counter()
-        if self.gl is None:
-            from .render.software import composite_stack
-            res = composite_stack(stack, self.view, tf, self.size, **self.draw_kw)
-            nbytes = 0
-        else:
-            res = self.gl.render_stack(stack, self.view, tf, corrected_lut=self.corrected_lut,
-                                       **self.draw_kw)
-            nbytes = 16 * stack.n_vertices + 12 * stack.n_triangles
-            self._upload = self.gl.uploads if keep and not moves else None
+        res = self.drawer.draw_stack(stack, self._frame(tf))
+        nbytes = 0 if self.drawer.name == "software" else \
+            16 * stack.n_vertices + 12 * stack.n_triangles
+        if self.drawer.name == "gl":
+            self.drawer.keep(keep and not moves)
         if keep and not moves:
             e = self.series.mesh.edges[stack.edge_ids]
             w = np.asarray(stack.weights, np.float64)
@@ -210,30 +209,6 @@ def _with(res, seconds, **meta):
     from .render.result import RenderResult
     return RenderResult(res.rgba, res.background, seconds, res.n_planes, res.n_triangles,
                         dict(res.meta, **meta))
-
-
-def _rgb(background):
-    return tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
-
-
-def _gl_renderer(renderer, size):
-    """The GL renderer to draw with (resized), or None for the software one."""
-    from .constants import RENDERERS
-    if not isinstance(renderer, str):
-        renderer.resize(size)
-        return renderer
-    if renderer not in ("auto",) + RENDERERS:
-        raise RenderError(f"renderer must be one of auto, {', '.join(RENDERERS)}, "
-                          f"got {renderer!r}")
-    if renderer == "software":
-        return None
-    from .render.gl import shared_renderer
-    if renderer == "gl":
-        return shared_renderer(size)
-    try:
-        return shared_renderer(size)
-    except RenderError:
-        return None
 
 
 # ------------------------------------------------------------------ movies

@@ -201,8 +201,8 @@ def _parse_size(text):
     return text
 
 
-def add_repeat(p, help):
-    p.add_argument("--repeat", type=number("--repeat", integer=True, lo=1), default=3,
+def add_repeat(p, help, default=3):
+    p.add_argument("--repeat", type=number("--repeat", integer=True, lo=1), default=default,
                    metavar="K", help=help)
 
 

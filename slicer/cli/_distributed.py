@@ -51,24 +51,27 @@ def check(args, scene):
         check_address(args.scheduler)
 
 
-def frames(args, mesh, view, regions, tf, scene, renderer, backend, stages):
-    """``(last frame, seconds, json extras)`` of ``1 + --repeat`` distributed
-    frames (the first one, the warm-up, is when the workers load the mesh)."""
+def frames(args, frame, stages, n_frames):
+    """``(last frame, seconds, json extras)`` of ``n_frames`` distributed frames
+    (with more than one, the first, the warm-up, is when the workers load the
+    mesh; ``load`` is its)."""
     from ..distributed import cluster, mesh_source, render_distributed
     workers = 0 if args.workers == 0 or (args.scheduler is None and args.workers is None) \
         else args.workers
-    src = mesh_source(mesh, scene, data_dir=args.data_dir,
+    scene, view = frame.scene, frame.view
+    src = mesh_source(frame.mesh, scene, data_dir=args.data_dir,
                       cell_to_point=getattr(args, "cell_to_point", False))
     with cluster(args.scheduler or "local", workers) if workers != 0 else _here() as client:
-        def frame():
+        def one():
             return render_distributed(
-                mesh, view, tf, regions, scheduler=client or "local", workers=workers,
-                slabs=args.slabs, size=scene.image_size, field=scene.field,
+                frame.mesh, view, frame.tf, frame.regions, scheduler=client or "local",
+                workers=workers, slabs=args.slabs, size=frame.image.size, field=scene.field,
                 clip=view.clip_range(scene.clip), method=scene.method or "zregion",
-                backend=backend, renderer=renderer, background=scene.image_background,
-                opacity_model=scene.model, memory_budget=args.memory_budget, source=src)
-        done = [frame() for _ in range(1 + args.repeat)]
-    timed = done[1:]
+                backend=frame.execution.backend, renderer=frame.execution.renderer,
+                background=frame.image.background, opacity_model=frame.image.opacity_model,
+                memory_budget=args.memory_budget, source=src)
+        done = [one() for _ in range(n_frames)]
+    timed = done[1:] or done
     seconds = {k: statistics.median(f.seconds[k] for f in timed) for k in stages}
     seconds["composite"] = statistics.median(f.seconds["composite"] for f in timed)
     seconds["load"] = done[0].seconds["load"]

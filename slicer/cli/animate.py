@@ -71,10 +71,9 @@ def register(sub):
 
 
 def run(args):
-    from ..io import load_series
     from ..render.movie import check_movie_path
     from ..series import StepRenderer, animate
-    from .render import _lod_level, build_scene, renderer_backend, transfer_for
+    from .render import _lod_level, renderer_backend, resolve_args
 
     if not math.isfinite(args.fps) or args.fps <= 0:
         raise SceneError(f"--fps must be a positive number, got {args.fps}")
@@ -84,23 +83,23 @@ def run(args):
         raise SceneError(f"--frames must be at least 1, got {args.frames}")
     check_movie_path(args.out)  # before the work, not after it
     renderer, backend = renderer_backend(args)
-    scene = build_scene(args)
-    series = load_series(scene.source, scene.field, data_dir=args.data_dir,
-                         cell_to_point=args.cell_to_point)
+    frame = resolve_args(args, renderer=renderer, backend=backend)
+    scene, series, mesh = frame.scene, frame.source.series, frame.source.series.mesh \
+        if frame.source.series is not None else frame.mesh
+    if series is None:
+        from ..io import load_series
+        series = load_series(scene.source, scene.field, data_dir=args.data_dir,
+                             cell_to_point=args.cell_to_point)   # its error message
     mode = args.tf_range or ("step" if scene.transfer_range == "step" else "all")
-    mesh = series.mesh
-    scene, tf = transfer_for(scene, mesh, args)
+    tf = frame.tf
     if scene.transfer is None or scene.transfer.range is None:
         from dataclasses import replace
         tf = replace(tf, range=None)  # resolved by the renderer: over every step or per step
-    view = scene.make_view(mesh)
+    view = frame.view
     steps = select_steps(series, args.time_range, args.index_range)
     frames = orbit_frames(series, view, steps, args.orbit, args.frames)
-    sr = StepRenderer(series, view, tf, lambda m, v: scene.make_regions(m, v),
-                      field=scene.field, size=scene.image_size, renderer=renderer, range=mode,
-                      method=scene.method, clip=scene.clip, backend=backend,
-                      background=scene.image_background, opacity_model=scene.model,
-                      lod=None if args.lod is None else _lod_level(args.lod))
+    sr = StepRenderer.from_frame(frame.replace(
+        tf=tf, lod=None if args.lod is None else _lod_level(args.lod)), range=mode)
     mesh.tet_edges  # derived data once, outside the frame timings
     got = animate(sr, frames, args.out, fps=args.fps, progress=True)
     out = {"frames": got["frames"],

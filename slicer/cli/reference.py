@@ -47,22 +47,19 @@ def run(args):
     import numpy as np
 
     from ..errors import RenderError
-    from ..io import load_mesh
+    from ..frame import scene_of
     from ..render.reference import render_reference
-    from .render import build_scene, transfer_for
+    from .render import resolve_args, scene_overrides
 
     for path, opt, suffix in ((args.out, "--out", ".png"), (args.save_npy, "--save-npy", ".npy")):
         if path is not None:
             check_output_path(path, opt, suffix)  # before the work, not after it
-    scene = build_scene(args)
+    scene = scene_of(args.mesh, args.data_dir, True).override(**scene_overrides(args))
     if scene.model not in (None, "exponential"):
         raise RenderError("the reference integrates the exponential (emission-absorption) "
                           f"model only, not {scene.model!r}")
-    mesh = load_mesh(scene.source, field=scene.field, data_dir=args.data_dir,
-                     stride=scene.stride or 1,
-                     cell_to_point=args.cell_to_point)
-    scene, tf = transfer_for(scene, mesh, args)
-    view = scene.make_view(mesh)
+    frame = resolve_args(args)
+    scene, mesh, view, tf = frame.scene, frame.mesh, frame.view, frame.tf
     show = not (args.json or args.no_progress) and sys.stderr.isatty()
     result = render_reference(mesh, view, tf, scene.image_size, field=scene.field,
                               background=scene.image_background, clip=scene.clip,

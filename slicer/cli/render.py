@@ -6,8 +6,8 @@ import os
 import statistics
 import sys
 
-from ..constants import BACKENDS, COLOR_SPACES, OPACITY_MODELS, RENDERERS, SLICING_DEVICES, \
-    SLICING_METHODS
+from ..constants import BACKENDS, CLI_RENDERER, COLOR_SPACES, OPACITY_MODELS, RENDERERS, \
+    SLICING_DEVICES, SLICING_METHODS
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
 from . import _distributed
@@ -23,8 +23,8 @@ def register(sub):
         description="Slice a mesh with planes of constant view depth and composite the "
                     "slices back to front (OpenGL). MESH may be a .toml scene file; every "
                     "option overrides it. JSON keys: n_planes, n_triangles, spacing, "
-                    "seconds (slice, upload, draw, readback, total: medians of --repeat "
-                    "frames after one warm-up), out; streamed (true, when the stack was "
+                    "seconds (slice, upload, draw, readback, total: of the one frame, or "
+                    "medians of --repeat frames after one warm-up), frames_timed, out; streamed (true, when the stack was "
                     "rendered window by window within --memory-budget) and windows; with "
                     "--quality or --quality-p95 also "
                     "quality, quality_p95, predicted_delta_e, predicted_delta_e_p95, "
@@ -66,7 +66,8 @@ def register(sub):
                         "a quarter of the memory available, at most 0.4x the mesh's arrays "
                         "but 512 MB); a stack larger than it is rendered streamed, window "
                         "by window back to front (the same image)")
-    add_repeat(p, help="time K frames after one warm-up and report medians (default 3)")
+    add_repeat(p, help="for benchmarks: time K frames after one warm-up and report medians "
+                       "(default: draw one frame and report its times)", default=None)
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
     p.add_argument("--save-scene", metavar="FILE", help="write the scene used as TOML")
     p.add_argument("--save-tf", metavar="FILE.json",
@@ -95,27 +96,12 @@ def add_pyvista_transfer(p):
                         "('Cool to Warm', 'Jet', ...); x is rescaled to the range")
 
 
-def build_scene(args):
-    """The scene of the command line: file (or mesh name) < dataset defaults < options.
-
-    Returns
-    -------
-    scene : Scene
-        Before the transfer-function options (those need the mesh).
-    """
-    from ..io.datasets import load_scene
-    from ..scene import Scene, parse_size
-
-    src = args.mesh
-    if src.lower().endswith(".toml"):
-        scene = Scene.load(src)
-    else:
-        scene = Scene(source=src)
-    if not _is_path(scene.source):
-        scene = scene.with_defaults(load_scene(scene.source))
+def scene_overrides(args) -> dict:
+    """The scene entries of the command line (None: not given)."""
+    from ..scene import parse_size
     regions = "nyquist" if getattr(args, "nyquist", False) else getattr(args, "regions", None)
     projection, view_angle = projection_of(args)
-    return scene.override(
+    return dict(
         field=args.field, azimuth=args.azimuth, elevation=args.elevation,
         projection=projection, view_angle=view_angle,
         size=parse_size(args.size) if args.size is not None else None,
@@ -128,39 +114,9 @@ def build_scene(args):
         time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None))
 
 
-def transfer_for(scene, mesh, args, field_range=None):
-    """The transfer function: scene/dataset's (or the default), then the options;
-    an unset range becomes ``field_range`` when given (a series' range over every
-    step), else the mesh's field range."""
-    from dataclasses import replace
-
-    from ..transfer import default_transfer, preset
-
-    base = scene.transfer
-    if getattr(args, "preset", None):
-        p = preset(args.preset)
-        if base is None:
-            base = default_transfer(mesh, scene.field, name=p.name)
-            base = replace(base, range=None)
-        else:
-            base = replace(base, colors=p.colors, color_space=p.color_space, name=p.name)
-    if getattr(args, "color_space", None) or getattr(args, "unit_distance", None) is not None:
-        base = base if base is not None else replace(default_transfer(mesh, scene.field),
-                                                     range=None)
-        if args.color_space:
-            base = replace(base, color_space=args.color_space)
-        if args.unit_distance is not None:
-            base = replace(base, unit_distance=args.unit_distance)
-    if base is None:  # written out by --save-scene, so other tools use the same TF
-        base = replace(default_transfer(mesh, scene.field), range=None)
-    base = _pyvista_transfer(base, args)
-    scene = scene.override(transfer=base)
-    return scene, scene.make_tf(mesh, field_range)
-
-
-def _pyvista_transfer(base, args):
-    """--tf, --cmap, --n-colors, --opacity, --clim on top of the transfer function."""
-    from ..conventions import transfer_with
+def transfer_options(args) -> dict:
+    """--preset, --color-space, --unit-distance, --cmap, --n-colors, --clim,
+    --opacity and --tf as :func:`slicer.resolve` takes them."""
     from ..errors import TransferFunctionError
     opacity, clim = getattr(args, "opacity", None), getattr(args, "clim", None)
     if clim is not None:
@@ -176,53 +132,100 @@ def _pyvista_transfer(base, args):
                                         f"{args.opacity!r}") from None
     if getattr(args, "tf", None) and getattr(args, "preset", None):
         raise TransferFunctionError("--tf and --preset both give the colours; give one")
-    return transfer_with(base, cmap=getattr(args, "cmap", None), opacity=opacity,
-                         n_colors=getattr(args, "n_colors", None), clim=clim,
-                         paraview=getattr(args, "tf", None))
+    return {"preset": getattr(args, "preset", None) or None,
+            "color_space": getattr(args, "color_space", None) or None,
+            "unit_distance": getattr(args, "unit_distance", None),
+            "cmap": getattr(args, "cmap", None), "n_colors": getattr(args, "n_colors", None),
+            "clim": clim, "opacity": opacity, "paraview": getattr(args, "tf", None)}
+
+
+def resolve_args(args, source=None, **options):
+    """The :class:`~slicer.frame.Frame` of the command line (:func:`slicer.resolve`
+    with the command line's scene rules)."""
+    from ..frame import resolve
+    return resolve(args.mesh if source is None else source, complete_scene=True,
+                   scene=scene_overrides(args), data_dir=getattr(args, "data_dir", None),
+                   cell_to_point=bool(getattr(args, "cell_to_point", False)),
+                   **transfer_options(args), **options)
 
 
 def run(args):
-    from ..series import scene_mesh
+    check_render_args(args)
+    renderer, backend = renderer_backend(args)
+    frame = resolve_args(args, renderer=renderer, backend=backend, slicing=args.slicing,
+                         memory_budget=args.memory_budget)
+    if frame.planes.target:
+        from dataclasses import replace
+        return _run_quality(args, frame.replace(planes=replace(frame.planes,
+                                                               adaptive=args.adaptive)))
+    if args.adaptive or args.max_planes is not None:
+        raise SlicingError(f"{'--adaptive' if args.adaptive else '--max-planes'} applies to "
+                           "a quality target: give --quality or --quality-p95")
+    frame.mesh.edge_table  # derived data once, outside the timing
+    result, seconds, distributed = _frames(args, frame)
+    out = _outputs(args, frame, result, seconds)
+    out.update(distributed)
+    if not args.json:
+        _print(args, frame, out, seconds, distributed)
+    return out
 
-    if args.repeat < 1:
+
+def check_render_args(args):
+    """Every option that can be checked before loading, checked (one clear line)."""
+    if args.repeat is not None and args.repeat < 1:
         raise SlicingError(f"--repeat must be at least 1, got {args.repeat}")
     for path, opt in ((args.out, "--out"), (args.save_scene, "--save-scene"),
                       (args.save_tf, "--save-tf")):
         if path is not None:
             check_output_path(path, opt, suffix=".json" if opt == "--save-tf" else ".png")
-    renderer, backend = renderer_backend(args)
+    renderer_backend(args)
     check_quality_args(args)
     from ..render.stream import parse_budget
     parse_budget(args.memory_budget)  # a bad value fails now, not after loading
-    scene = build_scene(args)
     if _distributed.wanted(args):
-        _distributed.check(args, scene)
-    mesh, series_range, _ = scene_mesh(scene, data_dir=args.data_dir,
-                                       cell_to_point=args.cell_to_point)
-    scene, tf = transfer_for(scene, mesh, args, series_range)
-    view = scene.make_view(mesh)
-    if scene.quality is not None or scene.quality_p95 is not None:
-        return _run_quality(args, scene, mesh, view, tf, renderer, backend)
-    if args.adaptive or args.max_planes is not None:
-        raise SlicingError(f"{'--adaptive' if args.adaptive else '--max-planes'} applies to "
-                           "a quality target: give --quality or --quality-p95")
-    regions = scene.make_regions(mesh, view)
-    mesh.edge_table  # derived data once, outside the timing
+        _distributed.check(args, _scene_before_loading(args))
+
+
+def _scene_before_loading(args):
+    """The scene of the command line, its mesh not loaded (for the checks)."""
+    from ..frame import scene_of
+    return scene_of(args.mesh, getattr(args, "data_dir", None), True).override(
+        **scene_overrides(args))
+
+
+def n_frames(args) -> int:
+    """Frames drawn: one, or one warm-up and ``--repeat`` timed."""
+    return 1 if args.repeat is None else 1 + args.repeat
+
+
+def _frames(args, frame):
+    """``(last frame, seconds, distributed extras)`` of the frames drawn."""
+    from ..render.protocol import drawer, render_frame
     lod_seconds, distributed = None, {}
     if _distributed.wanted(args):
-        result, seconds, distributed = _distributed.frames(args, mesh, view, regions, tf, scene,
-                                                           renderer, backend, STAGES)
+        result, seconds, distributed = _distributed.frames(args, frame, STAGES, n_frames(args))
     else:
-        if args.lod is not None or scene.lod is not None:
-            frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer)
+        if args.lod is not None or frame.lod is not None:
+            stack, t_slice, lod_seconds = _lod_stack(args, frame)
+            d = drawer(frame.execution.renderer, frame.image.size)
+
+            def one():
+                return d.draw_stack(stack, frame).with_slicing(t_slice)
         else:
-            frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend,
-                             memory_budget=args.memory_budget)
-        frames = [frame() for _ in range(1 + args.repeat)][1:]
-        seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
+            def one():
+                return render_frame(frame)
+        frames = [one() for _ in range(n_frames(args))]
+        timed = frames[1:] or frames
+        seconds = {k: statistics.median(f.seconds[k] for f in timed) for k in STAGES}
         result = frames[-1]
     if lod_seconds is not None:
         seconds["lod"] = lod_seconds
+    return result, seconds, distributed
+
+
+def _outputs(args, frame, result, seconds) -> dict:
+    """Write --out, --save-scene, --save-tf; the JSON."""
+    scene, regions = frame.scene, frame.regions
     if args.out:
         result.save(args.out)
     if args.save_scene:
@@ -231,37 +234,43 @@ def run(args):
                                 or scene.spacing is not None or scene.bounds is not None
                                 else len(regions))).save(args.save_scene)
     if args.save_tf:
-        tf.to_paraview(args.save_tf)
+        frame.tf.to_paraview(args.save_tf)
     sp = regions.spacing
     out = {
         "n_planes": result.n_planes,
         "n_triangles": result.n_triangles,
         "spacing": float(sp[0]) if regions.uniform else [float(x) for x in sp],
         "seconds": seconds,
+        "frames_timed": n_frames(args) - (args.repeat is not None),
         "out": args.out,
     }
     if result.meta.get("streamed"):
         out["streamed"], out["windows"] = True, int(result.meta["windows"])
-    out.update(distributed)
-    if not args.json:
-        w, h = scene.image_size
-        ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES)
-        print(f"{mesh.source}: {out['n_planes']} planes, {out['n_triangles']:,} triangles, "
-              f"{w}x{h} ({renderer}); ms: {ms} (median of {args.repeat})")
-        if out.get("streamed"):
-            print(f"  streamed in {out['windows']} windows of planes (--memory-budget)")
-        if distributed:
-            print(f"  {out['slabs']} slabs on {out['workers']} worker(s); load "
-                  f"{seconds['load'] * 1e3:.1f} ms (first frame), composite "
-                  f"{seconds['composite'] * 1e3:.1f} ms; {out['bytes_moved']:,} bytes of "
-                  "partial images moved between workers")
-        for path, what in ((args.out, "image"), (args.save_scene, "scene"),
-                           (args.save_tf, "transfer function")):
-            if path:
-                print(f"  wrote {what} {path}")
-        if not args.out and not getattr(args, "quiet", False):
-            print("  (no --out given: nothing written)", file=sys.stderr)
     return out
+
+
+def _print(args, frame, out, seconds, distributed):
+    w, h = frame.image.size
+    ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES)
+    print(f"{frame.mesh.source}: {out['n_planes']} planes, {out['n_triangles']:,} triangles, "
+          f"{w}x{h} ({frame.execution.renderer}); ms: {ms} ({_timed(out)})")
+    if out.get("streamed"):
+        print(f"  streamed in {out['windows']} windows of planes (--memory-budget)")
+    if distributed:
+        print(f"  {out['slabs']} slabs on {out['workers']} worker(s); load "
+              f"{seconds['load'] * 1e3:.1f} ms (first frame), composite "
+              f"{seconds['composite'] * 1e3:.1f} ms; {out['bytes_moved']:,} bytes of "
+              "partial images moved between workers")
+    for path, what in ((args.out, "image"), (args.save_scene, "scene"),
+                       (args.save_tf, "transfer function")):
+        if path:
+            print(f"  wrote {what} {path}")
+    if not args.out and not getattr(args, "quiet", False):
+        print("  (no --out given: nothing written)", file=sys.stderr)
+
+
+def _timed(out):
+    return f"median of {out['frames_timed']}" if out["frames_timed"] > 1 else "one frame"
 
 
 def add_quality(p):
@@ -295,52 +304,51 @@ def check_quality_args(args):
                            "not both")
 
 
-def _run_quality(args, scene, mesh, view, tf, renderer, backend):
-    """``render`` with a quality target: the target's render once (it is the warm-up),
-    then ``--repeat`` timed frames of its stack."""
+def _run_quality(args, frame):
+    """``render`` with a quality target: the target's render (the frame drawn), or
+    with ``--repeat`` that render as the warm-up and K timed frames of its stack."""
     import numpy as np
 
-    from ..render import render
+    from ..render.protocol import drawer, render_frame
     if args.lod is not None:
         raise SlicingError("--lod cannot be combined with a quality target (decimation "
                            "adds its own error)")
-    size, bg, model = scene.image_size, scene.image_background, scene.model
-    res = render(mesh, view, tf, size=size, field=scene.field, clip=scene.clip,
-                 method=scene.method, background=bg, opacity_model=model, renderer=renderer,
-                 slicing=args.slicing, backend=backend, quality=scene.quality,
-                 quality_p95=scene.quality_p95, max_planes=scene.max_planes,
-                 adaptive=args.adaptive)
+    scene = frame.scene
+    res = render_frame(frame)
     q, stack = res.meta["quality"], res.meta["stack"]
-    frames = [render(stack, view, tf, size=size, renderer=renderer, background=bg,
-                     opacity_model=model).with_slicing(res.seconds["slice"])
-              for _ in range(args.repeat)]
+    frames = [res]
+    if args.repeat is not None:
+        d = drawer(frame.execution.renderer, frame.image.size)
+        frames = [d.draw_stack(stack, frame).with_slicing(res.seconds["slice"])
+                  for _ in range(args.repeat)]
     seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
     seconds["pilot"] = res.seconds["pilot"]
     if args.out:
         frames[-1].save(args.out)
     if args.save_scene:
-        scene.override(size=size, method=scene.method or "zregion").save(args.save_scene)
+        scene.override(size=frame.image.size, method=scene.method or "zregion") \
+            .save(args.save_scene)
     depths = stack.plane_depths
     spacing = ([float(x) for x in stack.plane_spacing] if q["adaptive"] else
                float(np.median(np.diff(depths))) if len(depths) > 1 else
                float(stack.plane_spacing[0]))
     out = {"n_planes": stack.n_planes, "n_triangles": frames[-1].n_triangles,
-           "spacing": spacing, "seconds": seconds, "out": args.out,
-           "quality": q["quality"], "quality_p95": q["quality_p95"],
+           "spacing": spacing, "seconds": seconds, "frames_timed": len(frames),
+           "out": args.out, "quality": q["quality"], "quality_p95": q["quality_p95"],
            "predicted_delta_e": q["predicted_delta_e"],
            "predicted_delta_e_p95": q["predicted_delta_e_p95"],
            "pilot_planes": q["pilot_planes"], "quality_reached": q["reached"]}
     if q["message"]:
         print(f"slicer: note: {q['message']}", file=sys.stderr)
     if not args.json:
-        w, h = size
+        w, h = frame.image.size
         target = " and ".join(f"{name} ΔE <= {t:g}" for name, t in
                               (("mean", q["quality"]), ("p95", q["quality_p95"])) if t)
         ms = ", ".join(f"{k} {seconds[k] * 1e3:.1f}" for k in STAGES + ("pilot",))
-        print(f"{mesh.source}: {out['n_planes']} planes for {target} (predicted mean "
+        print(f"{frame.mesh.source}: {out['n_planes']} planes for {target} (predicted mean "
               f"{q['predicted_delta_e']:.3g}, p95 {q['predicted_delta_e_p95']:.3g}; pilots "
               f"{', '.join(map(str, q['pilot_planes']))}), {out['n_triangles']:,} triangles, "
-              f"{w}x{h} ({renderer}); ms: {ms} (median of {args.repeat})")
+              f"{w}x{h} ({frame.execution.renderer}); ms: {ms} ({_timed(out)})")
         for path, what in ((args.out, "image"), (args.save_scene, "scene")):
             if path:
                 print(f"  wrote {what} {path}")
@@ -372,30 +380,25 @@ def renderer_backend(args):
         if renderer not in (None, backend):
             raise SlicerError(f"--backend {backend} contradicts --renderer {renderer}")
         renderer, backend = backend, None
-    return renderer or "gl", backend or "numpy"
+    return renderer or CLI_RENDERER, backend or "numpy"
 
 
-def _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer):
-    """Slice once, decimate once (timed apart), then time frames of the decimated stack:
-    ``slice`` is the slicing time, the other stages are the frame's."""
+def _lod_stack(args, frame):
+    """Slice once, decimate once (timed apart): ``(decimated stack, slice seconds,
+    lod seconds)``; the frames drawn are then the decimated stack's."""
     import time
 
     from lod import apply_lod
 
-    from ..render import render
     from ..slicing import slice_mesh
     t0 = time.perf_counter()
-    stack = slice_mesh(mesh, view, regions, field=scene.field,
-                       method=scene.method or "zregion", clip=view.clip_range(scene.clip))
+    stack = slice_mesh(frame.mesh, frame.view, frame.regions, field=frame.scene.field,
+                       method=frame.scene.method or "zregion",
+                       clip=frame.view.clip_range(frame.scene.clip))
     t1 = time.perf_counter()
-    decimated = apply_lod(stack, _lod_level(args.lod) if args.lod is not None else scene.lod)
+    decimated = apply_lod(stack, _lod_level(args.lod) if args.lod is not None else frame.lod)
     t2 = time.perf_counter()
-
-    def frame():
-        r = render(decimated, view, tf, size=scene.image_size, renderer=renderer,
-                   background=scene.image_background, opacity_model=scene.model)
-        return r.with_slicing(t1 - t0)
-    return frame, t2 - t1
+    return decimated, t1 - t0, t2 - t1
 
 
 def _lod_level(text):

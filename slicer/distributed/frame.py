@@ -22,7 +22,7 @@ from ..render.result import RenderResult
 from .slabs import check_slabs, plane_costs, split_slabs
 from .tasks import combine, fingerprint, slab_task
 
-__all__ = ["render_distributed", "cluster", "mesh_source"]
+__all__ = ["render_distributed", "render_frame", "cluster", "mesh_source"]
 
 
 @contextlib.contextmanager
@@ -133,10 +133,8 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
             raise RenderError("workers=0 renders in this process; it cannot be combined with "
                               f"scheduler {scheduler!r}")
         bounds = _slabs(mesh, view, regions, k0, k1, slabs, 1)
-        gl = renderer
-        if isinstance(renderer, str):
-            from .tasks import local_renderer
-            gl = local_renderer(renderer, size)
+        from ..render.protocol import drawer
+        gl = drawer(renderer, size)
         parts = [slab_fn(dict(spec, slab=s, index=i), mesh, gl) for i, s in enumerate(bounds)]
         out, n_workers = _reduce_here(parts, size), 0
     else:
@@ -215,31 +213,30 @@ def _result(out, bounds, n_workers, n_planes, background, t_start):
     return RenderResult(out["rgba"], bg, sec, n_planes, int(n_tri), meta)
 
 
-def render_front_door(source, scene, mesh, view, tf, regions, *, stack=None, size=None,
-                      field=None, clip=None, method="zregion", renderer="auto",
-                      slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
-                      data_dir=None, memory_budget=None, scheduler=None, workers=None,
-                      slabs=None, quality=(None, None, False), background=(0.0, 0.0, 0.0),
-                      opacity_model="exponential") -> RenderResult:
-    """:func:`slicer.render` with ``scheduler``, ``workers`` or ``slabs``: what it
-    resolved, checked and rendered by :func:`render_distributed`."""
-    for bad, what in ((stack is not None, "a SliceStack (it is sliced already)"),
-                      (lod is not None, "lod"), (slicing != "cpu", "slicing='gpu'"),
-                      (any(q for q in quality), "a quality target"),
-                      (scene is not None and (scene.quality is not None
-                                              or scene.quality_p95 is not None)
-                       and quality[0] is None, "a scene's quality target")):
+def render_frame(frame) -> RenderResult:
+    """A :class:`~slicer.frame.Frame` with ``scheduler``, ``workers`` or ``slabs``:
+    checked, then rendered by :func:`render_distributed`."""
+    scene, ex, p = frame.scene, frame.execution, frame.planes
+    from_scene = scene is not None and (scene.quality is not None
+                                        or scene.quality_p95 is not None)
+    for bad, what in ((frame.source.stack is not None, "a SliceStack (it is sliced already)"),
+                      (frame.lod is not None, "lod"), (ex.slicing != "cpu", "slicing='gpu'"),
+                      (p.target and not (from_scene and p.quality == scene.quality
+                                         and p.quality_p95 == scene.quality_p95
+                                         and not p.adaptive), "a quality target"),
+                      (p.target, "a scene's quality target")):
         if bad:
             raise RenderError(f"a distributed frame (scheduler, workers, slabs) cannot be "
                               f"combined with {what}")
-    if scheduler is None and workers is None:
-        workers = 0            # only slabs given: in this process
-    src = mesh_source(mesh, scene, data_dir=data_dir)
-    res = render_distributed(mesh, view, tf, regions, scheduler=scheduler or "local",
-                             workers=workers, slabs=slabs, size=size, field=field,
-                             clip=view.clip_range(clip), method=method, backend=backend,
-                             renderer=renderer, background=background,
-                             opacity_model=opacity_model, corrected_lut=corrected_lut,
-                             memory_budget=memory_budget, source=src)
-    return RenderResult(res.rgba, res.background, res.seconds, res.n_planes, res.n_triangles,
-                        dict(res.meta, tf=tf, view=view, regions=regions, scene=scene))
+    workers = 0 if ex.scheduler is None and ex.workers is None else ex.workers
+    src = mesh_source(frame.mesh, scene, data_dir=frame.source.data_dir)
+    res = render_distributed(frame.mesh, frame.view, frame.tf, frame.regions,
+                             scheduler=ex.scheduler or "local", workers=workers,
+                             slabs=ex.slabs, size=frame.image.size, field=frame.field,
+                             clip=frame.view.clip_range(frame.clip), method=frame.method,
+                             backend=ex.backend, renderer=ex.renderer,
+                             background=frame.image.background,
+                             opacity_model=frame.image.opacity_model,
+                             corrected_lut=ex.corrected_lut, memory_budget=ex.memory_budget,
+                             source=src)
+    return res.with_meta(tf=frame.tf, view=frame.view, regions=frame.regions, scene=scene)

@@ -104,9 +104,9 @@ def slab_task(spec, source, renderer=None) -> dict:
         ``opacity_model``, ``corrected_lut``.
     source : dict or TetMesh
         :func:`load_source`'s.
-    renderer : Renderer, optional
-        A GL renderer to use (in-process frames); default this worker
-        thread's own (:func:`slicer.sweep.tasks.thread_renderer`).
+    renderer : drawer, optional
+        A drawer (:func:`slicer.render.protocol.drawer`) to use (in-process
+        frames); default this worker thread's (:func:`_renderer`).
 
     Returns
     -------
@@ -151,31 +151,11 @@ def slab_task(spec, source, renderer=None) -> dict:
 
 
 def _renderer(name, size):
-    """This thread's GL renderer (``gl``; ``auto`` when a context can be made), or
-    None for the software compositor."""
-    if name == "software":
-        return None
+    """This worker thread's drawer: its own GL renderer (``gl``; ``auto`` when a
+    context can be made) or the software compositor."""
+    from ..render.protocol import drawer
     from .workers import thread_renderer
-    try:
-        return thread_renderer(tuple(size))
-    except RenderError:
-        if name == "gl":
-            raise
-        return None
-
-
-def local_renderer(name, size):
-    """The process's shared GL renderer (``gl``; ``auto`` when a context can be
-    made), or None for the software compositor (in-process frames)."""
-    if name == "software":
-        return None
-    from ..render.gl import shared_renderer
-    try:
-        return shared_renderer(tuple(size))
-    except RenderError:
-        if name == "gl":
-            raise
-        return None
+    return drawer(name, tuple(size), gl_factory=thread_renderer)
 
 
 def combine(front, back) -> dict:

@@ -9,26 +9,30 @@ return a :class:`RenderResult`. The optical model is ``docs/optics.md``.
 
 from __future__ import annotations
 
-import os
 import sys
-import time
 import types
+from typing import Any, Literal
 
-from ..constants import RENDERERS
-from ..errors import RenderError
 from .image import load_png, save_png
 from .result import RenderResult
-from .software import composite_stack
 
 __all__ = ["render", "RenderResult", "resolve", "save_png", "load_png"]
 
 
-def render(source, view=None, tf=None, *, regions=None, size=None, field=None, clip=None,
-           method=None, background=None, opacity_model=None, renderer="auto",
-           slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
-           data_dir=None, quality=None, quality_p95=None, max_planes=None,
-           adaptive=False, memory_budget=None, stream=None, scheduler=None, workers=None,
-           slabs=None, **pyvista) -> RenderResult:
+def render(source, view=None, tf=None, *, regions: int | str | Any = None,
+           size: tuple[int, int] | None = None, field: str | None = None,
+           clip: tuple[float, float] | None = None,
+           method: Literal["zregion", "yagel", "brute"] | None = None,
+           background: tuple | str | None = None,
+           opacity_model: Literal["exponential", "vtk-image"] | None = None,
+           renderer: Literal["auto", "gl", "software"] | Any = "auto",
+           slicing: Literal["cpu", "gpu"] = "cpu", backend: Literal["numpy", "jax"] = "numpy",
+           corrected_lut: bool = False, lod: float | str | dict | Any = None,
+           data_dir: str | None = None, quality: float | None = None,
+           quality_p95: float | None = None, max_planes: int | None = None,
+           adaptive: bool = False, memory_budget: int | str | None = None,
+           stream: bool | None = None, scheduler: str | Any = None, workers: int | None = None,
+           slabs: int | list | None = None, **pyvista) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
     Parameters
@@ -119,140 +123,22 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         ``readback``, ``total``), ``save(path)``; ``meta`` holds the ``stack``,
         ``tf``, ``view``, ``regions`` and ``scene`` used. It shows itself in Jupyter.
     """
-    from ..conventions import pyvista_arguments
-    from ..stack import SliceStack
-    pv = pyvista_arguments(pyvista)
-    size = pv.merged("window_size", size, pv.window_size)
-    if isinstance(background, str):
-        from ..transfer import parse_color
-        background = parse_color(background)
-    explicit_regions = regions is not None
-    if isinstance(source, SliceStack):
-        if view is None:
-            raise RenderError("rendering a SliceStack needs the view it was sliced with")
-        if tf is None:
-            raise RenderError("rendering a SliceStack needs a transfer function")
-        if pv.camera_position is not None or pv.scalars is not None:
-            raise RenderError("a SliceStack keeps the view and field it was sliced with: "
-                              "camera_position and scalars do not apply")
-        view = pv.view(view)
-        scene, mesh, stack = None, None, source
-        tf = pv.transfer(tf, (float(stack.scalars.min()), float(stack.scalars.max()))
-                         if stack.n_vertices else (0.0, 1.0))
-    else:
-        scene, mesh, view, tf, regions = resolve(source, view, tf, regions=regions,
-                                                 field=field, data_dir=data_dir, pyvista=pv)
-        stack = None
-    if scene is not None:
-        size = scene.image_size if size is None else size
-        background = scene.image_background if background is None else background
-        opacity_model = scene.model if opacity_model is None else opacity_model
-        field = scene.field if field is None else field
-        clip = scene.clip if clip is None else clip
-        method = scene.method if method is None else method
-        lod = scene.lod if lod is None else lod
-    kw = {"background": background if background is not None else (0.0, 0.0, 0.0),
-          "opacity_model": opacity_model or "exponential"}
-    size = tuple(size) if size is not None else None
-    method = method or "zregion"
-    if scheduler is not None or workers is not None or slabs is not None:
-        from ..distributed.frame import render_front_door
-        return render_front_door(source, scene, mesh, view, tf, regions, stack=stack,
-                                 size=size, field=field, clip=clip, method=method,
-                                 renderer=renderer, slicing=slicing, backend=backend,
-                                 corrected_lut=corrected_lut, lod=lod, data_dir=data_dir,
-                                 memory_budget=memory_budget, scheduler=scheduler,
-                                 workers=workers, slabs=slabs, quality=(quality, quality_p95,
-                                                                        adaptive), **kw)
-    gl = _renderer(renderer, size)
-    if gl is None and slicing != "cpu":
-        raise RenderError("slicing='gpu' needs the OpenGL renderer")
-    if scene is not None and not explicit_regions and quality is None and quality_p95 is None:
-        quality, quality_p95 = scene.quality, scene.quality_p95
-        max_planes = scene.max_planes if max_planes is None else max_planes
-    if quality is not None or quality_p95 is not None or adaptive:
-        from ..quality import render_to_target
-        _check_quality(stack, explicit_regions, lod, slicing, quality, quality_p95)
-        if gl is not None:
-            def draw(st):
-                return gl.render_stack(st, view, tf, corrected_lut=corrected_lut, **kw)
-        else:
-            def draw(st):
-                return composite_stack(st, view, tf, size, **kw)
-        res, _ = render_to_target(mesh, view, tf, draw, quality=quality,
-                                  quality_p95=quality_p95, max_planes=max_planes,
-                                  adaptive=adaptive, field=field, method=method,
-                                  backend=backend, clip=clip)
-        return RenderResult(res.rgba, res.background, res.seconds, res.n_planes,
-                            res.n_triangles,
-                            dict(res.meta, tf=tf, view=view, regions=None, scene=scene))
-    if stack is None and slicing == "cpu" and lod is None:
-        from .stream import plan_stream, render_streamed
-        plan = plan_stream(mesh, view, regions, field=field, clip=view.clip_range(clip),
-                           method=method, backend=backend, budget=memory_budget,
-                           stream=stream)
-        if plan.streamed:
-            res = render_streamed(plan, gl, tf, size, corrected_lut=corrected_lut, **kw)
-            return RenderResult(res.rgba, res.background, res.seconds, res.n_planes,
-                                res.n_triangles, dict(res.meta, tf=tf, view=view,
-                                                      regions=regions, scene=scene))
-    lod_seconds, lod_info = None, None
-    if stack is None and lod is not None:
-        if slicing != "cpu":
-            raise RenderError("lod needs slicing='cpu'")
-        # a level reused across renders that keep the view (lod.reuse: bounded cache)
-        from lod.reuse import level_for_render
-        stack, lod_info = level_for_render(mesh, view, regions, lod, field=field,
-                                           method=method, clip=view.clip_range(clip),
-                                           backend=backend)
-        t_slice, lod_seconds = lod_info["slice_seconds"], lod_info["lod_seconds"]
-    elif stack is None and gl is None:
-        from ..slicing import slice_mesh
-        t0 = time.perf_counter()
-        stack = slice_mesh(mesh, view, regions, field=field, method=method,
-                           clip=view.clip_range(clip), backend=backend)
-        t_slice = time.perf_counter() - t0
-    else:
-        t_slice = 0.0
-    if lod is not None and lod_info is None:
-        from lod.reuse import apply_spec
-        t0 = time.perf_counter()
-        stack = apply_spec(stack, lod)
-        lod_seconds = time.perf_counter() - t0
-    meta = {"tf": tf, "view": view, "regions": regions, "scene": scene}
-    if lod_info is not None:
-        meta["lod"] = lod_info
-    if stack is not None:
-        if gl is not None:
-            res = gl.render_stack(stack, view, tf, corrected_lut=corrected_lut, **kw)
-        else:
-            res = composite_stack(stack, view, tf, size, **kw)
-        res = res.with_slicing(t_slice, stack=stack, **meta)
-    else:
-        res = gl.render(mesh, view, tf, regions, field=field, clip=clip, method=method,
-                        slicing=slicing, backend=backend, corrected_lut=corrected_lut, **kw)
-        res = RenderResult(res.rgba, res.background, res.seconds, res.n_planes,
-                           res.n_triangles, dict(res.meta, **meta))
-    if lod_seconds is not None:
-        res.seconds["lod"] = lod_seconds
-    return res
-
-
-def _check_quality(stack, explicit_regions, lod, slicing, quality, quality_p95):
-    """Refuse what a quality target cannot be combined with."""
-    if quality is None and quality_p95 is None:
-        raise RenderError("adaptive=True needs a quality target (quality or quality_p95)")
-    for bad, what in ((stack is not None, "a SliceStack (its planes are given)"),
-                      (explicit_regions, "regions (the target chooses them)"),
-                      (lod is not None, "lod (decimation adds its own error)"),
-                      (slicing != "cpu", "slicing='gpu' (pilots are reused from CPU slices)")):
-        if bad:
-            raise RenderError(f"a quality target cannot be combined with {what}")
+    from ..frame import resolve as resolve_frame
+    from .protocol import render_frame
+    frame = resolve_frame(source, view, tf, regions=regions, size=size, field=field, clip=clip,
+                          method=method, background=background, opacity_model=opacity_model,
+                          renderer=renderer, slicing=slicing, backend=backend,
+                          corrected_lut=corrected_lut, lod=lod, data_dir=data_dir,
+                          quality=quality, quality_p95=quality_p95, max_planes=max_planes,
+                          adaptive=adaptive, memory_budget=memory_budget, stream=stream,
+                          scheduler=scheduler, workers=workers, slabs=slabs, **pyvista)
+    return render_frame(frame)
 
 
 def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=None,
             pyvista=None):
-    """What :func:`render` renders: ``(scene, mesh, view, tf, regions)``.
+    """What :func:`render` renders: ``(scene, mesh, view, tf, regions)`` of
+    :func:`slicer.frame.resolve`'s :class:`~slicer.frame.Frame`.
 
     ``source`` is resolved to a scene (a dataset name to its registered scene,
     a ``.toml`` path to the file's, a mesh or path to a bare one) and the mesh
@@ -262,75 +148,15 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
     series gives the step of the scene's ``[time]`` table and, unless
     ``transfer.range = "step"``, a TF range over every step.
     """
-    from ..conventions import PyvistaArgs, pyvista_arguments
-    from ..io import datasets, load_mesh
-    from ..mesh import TetMesh
-    from ..scene import Scene
-    from ..transfer import TransferFunction, default_transfer
-    from ..zregion import ZRegions
-    if isinstance(source, Scene):
-        scene = source
-    elif isinstance(source, (str, os.PathLike)):
-        scene = datasets.load_scene(os.fspath(source), data_dir)
-    else:
-        scene = Scene(source=getattr(source, "source", None) or "arrays")
-    pv = pyvista if isinstance(pyvista, PyvistaArgs) else pyvista_arguments(pyvista or {})
-    field = pv.merged("scalars", field, pv.scalars)
-    if field is not None:
-        scene = scene.override(field=field)
-    series_range = None
-    if view is None:
-        scene = pv.scene(scene)
-    elif pv.window_size is not None:
-        scene = scene.override(size=pv.window_size)
-    if isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike, Scene)):
-        mesh = load_mesh(source, field=scene.field)
-    else:
-        from ..series import scene_mesh
-        mesh, series_range, _ = scene_mesh(scene, data_dir=data_dir)
-    if isinstance(tf, str):
-        tf = default_transfer(mesh, scene.field, name=tf)
-        if series_range is not None:
-            tf = tf.with_range(*series_range)
-    elif tf is None:
-        tf = scene.make_tf(mesh, series_range)
-    elif not isinstance(tf, TransferFunction):
-        raise RenderError(f"tf must be a TransferFunction or a preset name, got "
-                          f"{type(tf).__name__}")
-    tf = tf.resolve(series_range) if series_range is not None else tf.for_mesh(mesh, scene.field)
-    if pv.any_transfer:
-        tf = pv.transfer(tf, series_range or mesh.scalar_range(scene.field))
-    view = scene.make_view(mesh) if view is None else pv.view(view)
-    if not isinstance(regions, ZRegions):
-        if regions is None:
-            regions = scene.make_regions(mesh, view)
-        else:
-            from ..spacing import make_regions
-            regions = make_regions(mesh, view, regions=regions)
-    return scene, mesh, view, tf, regions
-
-
-def _renderer(renderer, size):
-    """The GL renderer to use (resized to ``size``), or None for the software one."""
-    from ..constants import DEFAULT_IMAGE_SIZE
-    if not isinstance(renderer, str):
-        if size is not None:
-            renderer.resize(size)
-        return renderer
-    size = size or DEFAULT_IMAGE_SIZE
-    if renderer not in ("auto",) + RENDERERS:
-        raise RenderError(f"renderer must be one of auto, {', '.join(RENDERERS)}, "
-                          f"got {renderer!r}")
-    if renderer == "software":
-        return None
-    from .gl import shared_renderer
-    if renderer == "gl":
-        return shared_renderer(size)
-    try:
-        return shared_renderer(size)
-    except RenderError:
-        return None
-
+    from ..frame import resolve as resolve_frame
+    pv = pyvista
+    if pv is not None and not isinstance(pv, dict):   # a PyvistaArgs
+        from dataclasses import asdict
+        pv = {k: v for k, v in asdict(pv).items() if v is not None}
+    f = resolve_frame(source, view, tf, regions=regions, field=field, data_dir=data_dir,
+                      **(pv or {}))
+    regions = f.regions if f.regions is not None else f.scene.make_regions(f.mesh, f.view)
+    return f.scene, f.mesh, f.view, f.tf, regions
 
 
 class _FrontDoor(types.ModuleType):

@@ -76,9 +76,15 @@ class RenderResult:
             raise RenderError("image_plane needs the view the image was rendered with")
         return image_plane(view, self.size)
 
+    def with_meta(self, seconds=None, **meta) -> "RenderResult":
+        """This result with ``meta`` entries merged (and ``seconds`` replaced when
+        given): how every renderer adds what it knows to a result."""
+        return RenderResult(self.rgba, self.background,
+                            self.seconds if seconds is None else seconds, self.n_planes,
+                            self.n_triangles, dict(self.meta, **meta))
+
     def with_slicing(self, seconds, **meta) -> "RenderResult":
         """This result with ``seconds`` of slicing added (``slice`` and ``total``)
         and ``meta`` entries merged."""
         sec = dict(self.seconds, slice=seconds, total=self.seconds.get("total", 0.0) + seconds)
-        return RenderResult(self.rgba, self.background, sec, self.n_planes, self.n_triangles,
-                            dict(self.meta, **meta))
+        return self.with_meta(sec, **meta)

@@ -446,8 +446,8 @@ def windows(plan):
 # ---------------------------------------------------------------- rendering
 def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
                     opacity_model="exponential", corrected_lut=False) -> RenderResult:
-    """Render ``plan`` window by window (``renderer``: a GL :class:`~.gl.Renderer`,
-    or None for the software compositor).
+    """Render ``plan`` window by window (``renderer``: a drawer of
+    :mod:`.protocol`, a GL :class:`~.gl.Renderer` or a renderer name).
 
     Returns
     -------
@@ -457,19 +457,39 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
         :class:`SliceStats`), ``volume_estimate``, ``memory_budget``; ``stack``
         is None (there is no whole stack).
     """
-    from ..constants import DEFAULT_IMAGE_SIZE
-    from .image import check_size
+    from .protocol import drawer
     t_start = time.perf_counter()
     sec = {"slice": 0.0, "upload": 0.0, "draw": 0.0, "readback": 0.0}
     spacing = plan.regions.spacing[plan.k0:plan.k1]
+    target = drawer(renderer, size).target(plan.view, tf, spacing,
+                                           _draw_frame(background, opacity_model,
+                                                       corrected_lut))
+    n_tri, n_windows, counts = _stream_into(plan, target, sec)
+    rgba = target.finish(sec)
+    sec["total"] = time.perf_counter() - t_start
+    areas, cut, examined = counts
+    meta = {"renderer": target.name, "streamed": True, "windows": n_windows,
+            "stats": stack_stats(plan, cut, examined),
+            "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
+            "stack": None}
+    bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+    return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
+
+
+def _draw_frame(background, opacity_model, corrected_lut):
+    """What a drawer's target reads of a frame: the image and the LUT choice."""
+    from types import SimpleNamespace
+    return SimpleNamespace(image=SimpleNamespace(background=background,
+                                                 opacity_model=opacity_model),
+                           execution=SimpleNamespace(corrected_lut=corrected_lut))
+
+
+def _stream_into(plan, target, sec):
+    """Slice ``plan``'s windows back to front into ``target``; ``(triangles,
+    windows, (plane areas, cut pairs, examined pairs))``."""
     areas = np.zeros(plan.k1 - plan.k0)
     cut = n_tri = examined = n_windows = 0
     plane_parts = []   # triangle areas of the parts of a plane split by tets (last first)
-    if renderer is None:
-        from .software import composite_stack
-        w, h = check_size(size or DEFAULT_IMAGE_SIZE)
-        out = np.zeros((h * w, 4))
-    first = True
     gen = windows(plan)
     with bar(plan.k1 - plan.k0, "streaming planes", "plane") as pb:
         while True:
@@ -491,42 +511,12 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                     seq = np.concatenate(plane_parts[::-1])
                     areas[k0 - plan.k0] = np.cumsum(seq)[-1] if len(seq) else 0.0
                     plane_parts = []
-            if renderer is None:
-                r = composite_stack(st, plan.view, tf, (w, h), background=background,
-                                    opacity_model=opacity_model, into=out)
-                sec["draw"] += r.seconds["draw"]
-            else:
-                for piece in gl_parts(st, renderer.limits["max_element_index"] + 1):
-                    t1 = time.perf_counter()
-                    renderer.upload(piece, tf, plan.view, spacing=spacing)
-                    t2 = time.perf_counter()
-                    renderer.draw(plan.view, opacity_model=opacity_model, finish=False,
-                                  corrected_lut=corrected_lut, clear=first)
-                    sec["upload"] += t2 - t1
-                    sec["draw"] += time.perf_counter() - t2
-                    first = False
+            target.add(st, sec)
             del st, item
             release_free_memory()
             if part is None or part[0] == 0:
                 pb.update(k1 - k0)
-    if renderer is None:
-        rgba, name = out.reshape(h, w, 4), "software"
-    else:
-        if first:  # no window at all: a cleared frame
-            renderer.draw(plan.view, opacity_model=opacity_model, clear=True)
-        t1 = time.perf_counter()
-        renderer.ctx.finish()
-        sec["draw"] += time.perf_counter() - t1
-        t1 = time.perf_counter()
-        rgba, name = renderer.readback(), "gl"
-        sec["readback"] = time.perf_counter() - t1
-    sec["total"] = time.perf_counter() - t_start
-    stats = stack_stats(plan, cut, examined)
-    meta = {"renderer": name, "streamed": True, "windows": n_windows, "stats": stats,
-            "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
-            "stack": None}
-    bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
-    return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
+    return n_tri, n_windows, (areas, cut, examined)
 
 
 @dataclass(frozen=True, eq=False)
@@ -575,22 +565,16 @@ def _part(st, a, b):
 def window_image(plan, k0, k1, renderer, tf, size=None, *, opacity_model="exponential",
                  corrected_lut=False) -> np.ndarray:
     """(h, w, 4) float32: planes ``k0 .. k1 - 1`` of ``plan`` alone, premultiplied,
-    over transparent black (a worker's share of a frame; :func:`over` them)."""
+    over transparent black (a worker's share of a frame; :func:`over` them).
+    ``renderer``: a drawer of :mod:`.protocol`, a GL Renderer or a renderer name."""
+    from .protocol import drawer
     st = slice_window(plan, k0, k1)
-    if renderer is None:
-        from .software import composite_stack
-        return composite_stack(st, plan.view, tf, size, opacity_model=opacity_model).rgba \
-            .astype(np.float32)
-    spacing = plan.regions.spacing[plan.k0:plan.k1]
-    first = True
-    for part in gl_parts(st, renderer.limits["max_element_index"] + 1):
-        renderer.upload(part, tf, plan.view, spacing=spacing)
-        renderer.draw(plan.view, opacity_model=opacity_model, corrected_lut=corrected_lut,
-                      clear=first)
-        first = False
-    if first:
-        renderer.draw(plan.view, opacity_model=opacity_model)
-    return renderer.readback()
+    d = drawer(renderer, size)
+    frame = _draw_frame((0.0, 0.0, 0.0), opacity_model, corrected_lut)
+    sec = {"upload": 0.0, "draw": 0.0, "readback": 0.0}
+    target = d.target(plan.view, tf, plan.regions.spacing[plan.k0:plan.k1], frame)
+    target.add(st, sec, finish=True)
+    return np.asarray(target.finish(sec), np.float32)
 
 
 def over(front, back) -> np.ndarray:

@@ -18,7 +18,6 @@ from __future__ import annotations
 import os
 import sys
 import warnings
-from types import SimpleNamespace
 
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
@@ -46,9 +45,8 @@ def open_viewer(source, *, options=None, **overrides):
     step the scene names (default the first) with a time slider; the
     transfer function's range is then the field's over every step.
     """
-    from ..cli.render import build_scene, transfer_for
+    from ..frame import resolve
     from ..mesh import TetMesh
-    from ..series import scene_mesh
     from ..scene import Scene
     from .app import Viewer
     unknown = set(overrides) - set(_SCENE_KEYS)
@@ -57,65 +55,57 @@ def open_viewer(source, *, options=None, **overrides):
         raise ViewerError(f"unknown option(s): {', '.join(sorted(unknown))}; scene options "
                           f"are {', '.join(_SCENE_KEYS)}, viewer options "
                           f"{', '.join(_OPTION_KEYS)}")
-    args = SimpleNamespace(**{k: overrides.get(k) for k in _SCENE_KEYS})
-    args.nyquist = bool(overrides.get("nyquist"))
-    args.cell_to_point = bool(overrides.get("cell_to_point"))
-    args.method = None
-    if isinstance(args.size, (tuple, list)):
-        args.size = f"{int(args.size[0])}x{int(args.size[1])}"
-    if isinstance(args.background, (tuple, list)):
-        args.background = ",".join(str(float(c)) for c in args.background)
-    explicit = args.regions is not None or args.nyquist or args.spacing is not None
-    if isinstance(source, TetMesh):
-        mesh = source
-        args.mesh = "arrays"
-        scene = _override(Scene(source=mesh.source), args)
-    elif isinstance(source, Scene):
-        explicit = explicit or any(getattr(source, k) is not None
-                                   for k in ("regions", "spacing", "bounds"))
-        scene = _override(source, args)
-        mesh = None
-    else:
-        args.mesh = os.fspath(source)
-        if args.mesh.lower().endswith(".toml") and os.path.isfile(args.mesh):
-            s = Scene.load(args.mesh)
-            explicit = explicit or any(getattr(s, k) is not None
-                                       for k in ("regions", "spacing", "bounds"))
-        scene = build_scene(args)
-        mesh = None
-    series = series_range = None
-    if mesh is None:
-        mesh, series_range, series = scene_mesh(scene, data_dir=args.data_dir,
-                                                cell_to_point=args.cell_to_point)
+    o = {k: overrides.get(k) for k in _SCENE_KEYS}
+    explicit = o["regions"] is not None or bool(o["nyquist"]) or o["spacing"] is not None
+    if isinstance(source, Scene):
+        explicit = explicit or _sets_planes(source)
+    elif not isinstance(source, TetMesh):
+        path = os.fspath(source)
+        if path.lower().endswith(".toml") and os.path.isfile(path):
+            explicit = explicit or _sets_planes(Scene.load(path))
+    mesh = source if isinstance(source, TetMesh) else None
+    frame = resolve(Scene(source=mesh.source) if mesh is not None else source,
+                    complete_scene=True, scene=_scene_overrides(o), mesh=mesh,
+                    data_dir=o["data_dir"], cell_to_point=bool(o["cell_to_point"]),
+                    preset=o["preset"], color_space=o["color_space"],
+                    unit_distance=o["unit_distance"])
+    scene, mesh, series = frame.scene, frame.mesh, frame.source.series
     if scene.field is None and mesh.fields:
         scene = scene.override(field=next(iter(mesh.fields)))
-    scene, tf = transfer_for(scene, mesh, args, series_range)
     quality = "nyquist"
     if explicit:
-        view = scene.make_view(mesh)
-        quality = len(scene.make_regions(mesh, view)) if scene.regions != "nyquist" \
-            else "nyquist"
+        quality = len(frame.regions) if scene.regions != "nyquist" else "nyquist"
     extra = {}
     if series is not None:
         extra = dict(series=series, step=series.index(scene.time_index, time=scene.time_value),
                      moving=[series.moves(k) for k in range(series.n_steps)])
-    return Viewer(mesh, scene, tf, quality=quality, options=options or ViewerOptions(),
+    return Viewer(mesh, scene, frame.tf, quality=quality, options=options or ViewerOptions(),
                   **extra)
 
 
-def _override(scene, args):
-    from ..cli._common import parse_background
+def _sets_planes(scene) -> bool:
+    return any(getattr(scene, k) is not None for k in ("regions", "spacing", "bounds"))
+
+
+def _scene_overrides(o) -> dict:
+    """The viewer's scene options as scene entries (sizes and colours parsed)."""
     from ..scene import parse_size
-    regions = "nyquist" if args.nyquist else args.regions
-    return scene.override(field=args.field, azimuth=args.azimuth, elevation=args.elevation,
-                          size=parse_size(args.size) if args.size is not None else None,
-                          background=parse_background(args.background),
-                          clip=tuple(args.clip) if args.clip else None, regions=regions,
-                          spacing=args.spacing, opacity_model=args.opacity_model,
-                          projection=args.projection or ("perspective" if args.view_angle
-                                                         else None),
-                          view_angle=args.view_angle, time_index=args.time_index,
-                          time_value=args.time)
+    from ..transfer import parse_color
+    size, bg = o["size"], o["background"]
+    if isinstance(size, str):
+        size = parse_size(size)
+    if isinstance(bg, str) and "," in bg:
+        bg = [float(c) for c in bg.split(",")]
+    if bg is not None:
+        bg = parse_color(bg)
+    return dict(field=o["field"], azimuth=o["azimuth"], elevation=o["elevation"],
+                size=tuple(int(x) for x in size) if size is not None else None,
+                background=bg,
+                clip=tuple(o["clip"]) if o["clip"] else None,
+                regions="nyquist" if o["nyquist"] else o["regions"], spacing=o["spacing"],
+                opacity_model=o["opacity_model"],
+                projection=o["projection"] or ("perspective" if o["view_angle"] else None),
+                view_angle=o["view_angle"], time_index=o["time_index"], time_value=o["time"])
 
 
 def show(mesh_or_scene, **overrides):
