@@ -22,7 +22,8 @@ from .constants import DEFAULT_BACKGROUND, DEFAULT_OPACITY_MODEL, DEFAULT_RENDER
     DEFAULT_SLICING_METHOD
 from .errors import RenderError
 
-__all__ = ["Frame", "Source", "Planes", "Image", "Execution", "resolve", "ALIASES",
+__all__ = ["Frame", "Source", "Planes", "Image", "Execution", "resolve", "renderer_for",
+           "render_frame", "ALIASES",
            "RendererName", "SlicingDevice", "Backend", "Method", "OpacityModel"]
 
 RendererName = Literal["auto", "gl", "software"]
@@ -439,3 +440,34 @@ def _planes(scene, mesh, view, o, explicit) -> Planes:
         from .spacing import make_regions
         zr = make_regions(mesh, view, regions=regions)
     return Planes(zr, explicit, quality, quality_p95, max_planes, adaptive)
+
+
+# ------------------------------------------------------------------ factory
+def renderer_for(frame: Frame):
+    """The one renderer factory: distributed (:mod:`slicer.distributed`), a quality
+    target, streamed, GPU slicing, or a drawer that slices on the CPU (or draws
+    the stack given); all :class:`slicer.render.protocol.Renderer`."""
+    from .render.protocol import GLRenderer, GpuSlicingRenderer, SoftwareRenderer, \
+        TargetRenderer, drawer
+    from .render.streamed import StreamedRenderer, plan_for
+    ex = frame.execution
+    if ex.distributed:
+        from .distributed.frame import DistributedRenderer
+        return DistributedRenderer()
+    d = drawer(ex.renderer, frame.image.size)
+    if isinstance(d, SoftwareRenderer) and ex.slicing != "cpu":
+        raise RenderError("slicing='gpu' needs the OpenGL renderer")
+    if frame.planes.target:
+        return TargetRenderer(d)
+    if frame.source.stack is None and ex.slicing == "cpu" and frame.lod is None:
+        plan = plan_for(frame)
+        if plan.streamed:
+            return StreamedRenderer(d, plan)
+    if ex.slicing == "gpu" and isinstance(d, GLRenderer):
+        return GpuSlicingRenderer(d.gl)
+    return d
+
+
+def render_frame(frame: Frame):
+    """Render ``frame`` with :func:`renderer_for`'s renderer: a RenderResult."""
+    return renderer_for(frame).render(frame)

@@ -133,11 +133,8 @@ class StepRenderer:
 
     def _frame(self, tf):
         """What the drawer reads: this view, ``tf``, the image and the LUT choice."""
-        from .frame import Execution, Frame, Image, Planes, Source
-        return Frame(source=Source(mesh=self.series.mesh), view=self.view, tf=tf,
-                     planes=Planes(), image=Image(self.size, self.draw_kw["background"],
-                                                  self.draw_kw["opacity_model"]),
-                     execution=Execution(corrected_lut=self.corrected_lut))
+        from .render.protocol import draw_spec
+        return draw_spec(self.view, tf, corrected_lut=self.corrected_lut, **self.draw_kw)
 
     @classmethod
     def from_frame(cls, frame, *, range="all") -> "StepRenderer":

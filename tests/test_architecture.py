@@ -39,7 +39,7 @@ def test_the_graph_sees_every_kind_of_import(graph):
     assert {"slicer", "slicer.render", "slicer.slicing", "lod", "lod.levels"} <= set(graph)
     assert "slicer.errors" in graph["slicer.render.gl"]               # from ..errors import
     assert "slicer.io.datasets" in graph["slicer.io"]                  # from . import datasets
-    assert "slicer.render.protocol" in graph["slicer.render"]          # inside render()
+    assert "slicer.frame" in graph["slicer.render"]                    # inside render()
     assert "slicer.errors" in graph["lod"]                             # absolute, cross-package
     assert "slicer.render.gl" in graph["slicer.render.protocol"]       # inside drawer()
 

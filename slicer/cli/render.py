@@ -200,7 +200,8 @@ def n_frames(args) -> int:
 
 def _frames(args, frame):
     """``(last frame, seconds, distributed extras)`` of the frames drawn."""
-    from ..render.protocol import drawer, render_frame
+    from ..frame import render_frame
+    from ..render.protocol import drawer
     lod_seconds, distributed = None, {}
     if _distributed.wanted(args):
         result, seconds, distributed = _distributed.frames(args, frame, STAGES, n_frames(args))
@@ -309,7 +310,8 @@ def _run_quality(args, frame):
     with ``--repeat`` that render as the warm-up and K timed frames of its stack."""
     import numpy as np
 
-    from ..render.protocol import drawer, render_frame
+    from ..frame import render_frame
+    from ..render.protocol import drawer
     if args.lod is not None:
         raise SlicingError("--lod cannot be combined with a quality target (decimation "
                            "adds its own error)")

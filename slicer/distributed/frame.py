@@ -22,7 +22,7 @@ from ..render.result import RenderResult
 from .slabs import check_slabs, plane_costs, split_slabs
 from .tasks import combine, fingerprint, slab_task
 
-__all__ = ["render_distributed", "render_frame", "cluster", "mesh_source"]
+__all__ = ["render_distributed", "render_frame", "DistributedRenderer", "cluster", "mesh_source"]
 
 
 @contextlib.contextmanager
@@ -211,6 +211,16 @@ def _result(out, bounds, n_workers, n_planes, background, t_start):
     bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
     n_tri = sum(d["n_triangles"] for d in info)
     return RenderResult(out["rgba"], bg, sec, n_planes, int(n_tri), meta)
+
+
+class DistributedRenderer:
+    """The renderer of a frame with ``scheduler``, ``workers`` or ``slabs``
+    (:class:`slicer.render.protocol.Renderer`)."""
+
+    name = "distributed"
+
+    def render(self, frame) -> RenderResult:
+        return render_frame(frame)
 
 
 def render_frame(frame) -> RenderResult:

@@ -124,7 +124,7 @@ def render(source, view=None, tf=None, *, regions: int | str | Any = None,
         ``tf``, ``view``, ``regions`` and ``scene`` used. It shows itself in Jupyter.
     """
     from ..frame import resolve as resolve_frame
-    from .protocol import render_frame
+    from ..frame import render_frame
     frame = resolve_frame(source, view, tf, regions=regions, size=size, field=field, clip=clip,
                           method=method, background=background, opacity_model=opacity_model,
                           renderer=renderer, slicing=slicing, backend=backend,

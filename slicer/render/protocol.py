@@ -3,13 +3,13 @@
 :class:`Renderer` is the protocol: ``render(frame) -> RenderResult``. The two
 *drawers*, :class:`GLRenderer` (OpenGL, :mod:`.gl`) and
 :class:`SoftwareRenderer` (the NumPy compositor, :mod:`.software`), also draw
-a stack (:meth:`~GLRenderer.draw_stack`), a stream of windows into one image
-(:meth:`~GLRenderer.target`) and a step's new scalars
-(:meth:`~GLRenderer.redraw`). The frame renderers wrap a drawer:
-:class:`StreamedRenderer` (:mod:`.stream`), :class:`GpuSlicingRenderer`
-(:mod:`.gpu_slicing`), :class:`TargetRenderer` (a quality target,
-:mod:`slicer.quality`) and :class:`DistributedRenderer`
-(:mod:`slicer.distributed`). :func:`renderer_for` picks one from a frame;
+a stack (:meth:`~GLRenderer.draw_stack`) and a step's new scalars
+(:meth:`~GLRenderer.redraw`); :func:`.stream.target` draws windows of planes
+into one image with either. The frame renderers wrap a drawer:
+:class:`.stream.StreamedRenderer`, :class:`GpuSlicingRenderer`
+(:mod:`.gpu_slicing`) and :class:`TargetRenderer` (a quality target,
+:mod:`slicer.quality`); :class:`slicer.distributed.frame.DistributedRenderer`
+is the fifth. :func:`slicer.frame.renderer_for` picks one from a frame;
 :func:`drawer` is the one place "auto" / "gl" / "software" is decided.
 ``docs/design.md``.
 """
@@ -17,7 +17,8 @@ a stack (:meth:`~GLRenderer.draw_stack`), a stream of windows into one image
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Callable, Protocol, runtime_checkable
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -26,12 +27,8 @@ from ..errors import RenderError
 from .result import RenderResult
 from .software import composite_stack
 
-if TYPE_CHECKING:
-    from ..frame import Frame
-
-__all__ = ["Renderer", "GLRenderer", "SoftwareRenderer", "StreamedRenderer",
-           "GpuSlicingRenderer", "TargetRenderer", "DistributedRenderer", "drawer",
-           "renderer_for", "render_frame"]
+__all__ = ["Renderer", "GLRenderer", "SoftwareRenderer",
+           "GpuSlicingRenderer", "TargetRenderer", "drawer", "DrawSpec", "draw_spec"]
 
 
 @runtime_checkable
@@ -42,6 +39,35 @@ class Renderer(Protocol):
 
     def render(self, frame: "Frame") -> RenderResult:
         ...
+
+
+@dataclass(frozen=True)
+class _DrawImage:
+    background: tuple = (0.0, 0.0, 0.0)
+    opacity_model: str = "exponential"
+
+
+@dataclass(frozen=True)
+class _DrawExecution:
+    corrected_lut: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class DrawSpec:
+    """What a drawer reads of a :class:`~slicer.frame.Frame` (``view``, ``tf``,
+    ``image``, ``execution.corrected_lut``): for paths that draw stacks of
+    their own (steps of a series, windows, slabs)."""
+
+    view: Any = None
+    tf: Any = None
+    image: _DrawImage = field(default_factory=_DrawImage)
+    execution: _DrawExecution = field(default_factory=_DrawExecution)
+
+
+def draw_spec(view=None, tf=None, *, background=(0.0, 0.0, 0.0), opacity_model="exponential",
+              corrected_lut=False) -> DrawSpec:
+    return DrawSpec(view, tf, _DrawImage(background, opacity_model),
+                    _DrawExecution(corrected_lut))
 
 
 # ------------------------------------------------------------------ drawers
@@ -61,10 +87,6 @@ class SoftwareRenderer:
         return composite_stack(stack, frame.view, frame.tf, self.size,
                                background=frame.image.background,
                                opacity_model=frame.image.opacity_model)
-
-    def target(self, view, tf, spacing, frame: "Frame") -> "_SoftwareTarget":
-        """An image that windows of planes are composited into, back to front."""
-        return _SoftwareTarget(self, view, tf, frame)
 
     def redraw(self, stack, scalars, field, frame: "Frame"):
         """``(result, uploaded bytes, upload seconds)`` of ``stack`` with new scalars."""
@@ -95,9 +117,6 @@ class GLRenderer:
                                     corrected_lut=frame.execution.corrected_lut,
                                     background=frame.image.background,
                                     opacity_model=frame.image.opacity_model)
-
-    def target(self, view, tf, spacing, frame: "Frame") -> "_GLTarget":
-        return _GLTarget(self.gl, view, tf, spacing, frame)
 
     def keep(self, keep: bool) -> None:
         """Remember (or forget) the stack just uploaded, for :meth:`redraw`."""
@@ -174,80 +193,7 @@ def _sliced(d, frame) -> RenderResult:
     return res
 
 
-# ------------------------------------------------------------------ targets
-class _SoftwareTarget:
-    """Windows composited into one float64 image (``composite_stack(into=)``)."""
-
-    name = "software"
-
-    def __init__(self, d, view, tf, frame):
-        from .image import check_size
-        self.view, self.tf, self.frame = view, tf, frame
-        self.w, self.h = check_size(d.size)
-        self.out = np.zeros((self.h * self.w, 4))
-
-    def add(self, stack, seconds, finish=False) -> None:
-        r = composite_stack(stack, self.view, self.tf, (self.w, self.h),
-                            background=self.frame.image.background,
-                            opacity_model=self.frame.image.opacity_model, into=self.out)
-        seconds["draw"] += r.seconds["draw"]
-
-    def finish(self, seconds) -> np.ndarray:
-        return self.out.reshape(self.h, self.w, 4)
-
-
-class _GLTarget:
-    """Windows drawn into the GL framebuffer (parts within the index limit)."""
-
-    name = "gl"
-
-    def __init__(self, gl, view, tf, spacing, frame):
-        self.gl, self.view, self.tf, self.spacing, self.frame = gl, view, tf, spacing, frame
-        self.first = True
-
-    def add(self, stack, seconds, finish=False) -> None:
-        from .stream import gl_parts
-        model = self.frame.image.opacity_model
-        for piece in gl_parts(stack, self.gl.limits["max_element_index"] + 1):
-            t1 = time.perf_counter()
-            self.gl.upload(piece, self.tf, self.view, spacing=self.spacing)
-            t2 = time.perf_counter()
-            self.gl.draw(self.view, opacity_model=model, finish=finish,
-                         corrected_lut=self.frame.execution.corrected_lut, clear=self.first)
-            seconds["upload"] += t2 - t1
-            seconds["draw"] += time.perf_counter() - t2
-            self.first = False
-
-    def finish(self, seconds) -> np.ndarray:
-        if self.first:  # no window at all: a cleared frame
-            self.gl.draw(self.view, opacity_model=self.frame.image.opacity_model, clear=True)
-        t1 = time.perf_counter()
-        self.gl.ctx.finish()
-        seconds["draw"] += time.perf_counter() - t1
-        t1 = time.perf_counter()
-        rgba = self.gl.readback()
-        seconds["readback"] = time.perf_counter() - t1
-        return rgba
-
-
 # ---------------------------------------------------------- frame renderers
-class StreamedRenderer:
-    """A frame sliced, drawn and freed window by window (:mod:`.stream`)."""
-
-    name = "streamed"
-
-    def __init__(self, d, plan):
-        self.drawer, self.plan = d, plan
-
-    def render(self, frame: "Frame") -> RenderResult:
-        from .stream import render_streamed
-        res = render_streamed(self.plan, self.drawer, frame.tf, frame.image.size,
-                              background=frame.image.background,
-                              opacity_model=frame.image.opacity_model,
-                              corrected_lut=frame.execution.corrected_lut)
-        return res.with_meta(**_meta(frame))
-
-
 class GpuSlicingRenderer(GLRenderer):
     """Slices computed in a geometry shader (:mod:`.gpu_slicing`), OpenGL only."""
 
@@ -290,17 +236,6 @@ def _check_target(frame):
             raise RenderError(f"a quality target cannot be combined with {what}")
 
 
-class DistributedRenderer:
-    """Slabs of planes on Dask workers, composited with ``over`` there
-    (:mod:`slicer.distributed`)."""
-
-    name = "distributed"
-
-    def render(self, frame: "Frame") -> RenderResult:
-        from ..distributed.frame import render_frame as distributed_frame
-        return distributed_frame(frame)
-
-
 # ------------------------------------------------------------------ factory
 def drawer(choice, size=None, *, gl_factory: Callable | None = None):
     """The drawer of ``choice`` (the one place "auto" is decided).
@@ -336,30 +271,3 @@ def drawer(choice, size=None, *, gl_factory: Callable | None = None):
     except RenderError:
         return SoftwareRenderer(size)
 
-
-def renderer_for(frame: "Frame") -> Renderer:
-    """The renderer of ``frame``: distributed, a quality target, streamed, GPU
-    slicing, or a drawer that slices on the CPU (or draws the stack given)."""
-    ex = frame.execution
-    if ex.distributed:
-        return DistributedRenderer()
-    d = drawer(ex.renderer, frame.image.size)
-    if isinstance(d, SoftwareRenderer) and ex.slicing != "cpu":
-        raise RenderError("slicing='gpu' needs the OpenGL renderer")
-    if frame.planes.target:
-        return TargetRenderer(d)
-    if frame.source.stack is None and ex.slicing == "cpu" and frame.lod is None:
-        from .stream import plan_stream
-        plan = plan_stream(frame.mesh, frame.view, frame.regions, field=frame.field,
-                           clip=frame.view.clip_range(frame.clip), method=frame.method,
-                           backend=ex.backend, budget=ex.memory_budget, stream=ex.stream)
-        if plan.streamed:
-            return StreamedRenderer(d, plan)
-    if ex.slicing == "gpu" and isinstance(d, GLRenderer):
-        return GpuSlicingRenderer(d.gl)
-    return d
-
-
-def render_frame(frame: "Frame") -> RenderResult:
-    """Render ``frame`` with :func:`renderer_for`'s renderer."""
-    return renderer_for(frame).render(frame)

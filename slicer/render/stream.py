@@ -40,6 +40,7 @@ from ..slicing._cases import snap_depths
 from ..slicing._mesh import ProjectedMesh
 from ..stack import SliceStats
 from .result import RenderResult
+from .targets import gl_parts, target  # noqa: F401  (gl_parts: this module's, once)
 
 _POSITIVE = weakref.WeakKeyDictionary()
 _UNITS = {"": 1, "b": 1, "k": 10 ** 3, "kb": 10 ** 3, "m": 10 ** 6, "mb": 10 ** 6,
@@ -457,18 +458,19 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
         :class:`SliceStats`), ``volume_estimate``, ``memory_budget``; ``stack``
         is None (there is no whole stack).
     """
-    from .protocol import drawer
+    from .protocol import draw_spec, drawer
     t_start = time.perf_counter()
     sec = {"slice": 0.0, "upload": 0.0, "draw": 0.0, "readback": 0.0}
     spacing = plan.regions.spacing[plan.k0:plan.k1]
-    target = drawer(renderer, size).target(plan.view, tf, spacing,
-                                           _draw_frame(background, opacity_model,
-                                                       corrected_lut))
-    n_tri, n_windows, counts = _stream_into(plan, target, sec)
-    rgba = target.finish(sec)
+    out = target(drawer(renderer, size), plan.view, tf, spacing,
+                                           draw_spec(background=background,
+                                                     opacity_model=opacity_model,
+                                                     corrected_lut=corrected_lut))
+    n_tri, n_windows, counts = _stream_into(plan, out, sec)
+    rgba = out.finish(sec)
     sec["total"] = time.perf_counter() - t_start
     areas, cut, examined = counts
-    meta = {"renderer": target.name, "streamed": True, "windows": n_windows,
+    meta = {"renderer": out.name, "streamed": True, "windows": n_windows,
             "stats": stack_stats(plan, cut, examined),
             "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
             "stack": None}
@@ -476,15 +478,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
 
 
-def _draw_frame(background, opacity_model, corrected_lut):
-    """What a drawer's target reads of a frame: the image and the LUT choice."""
-    from types import SimpleNamespace
-    return SimpleNamespace(image=SimpleNamespace(background=background,
-                                                 opacity_model=opacity_model),
-                           execution=SimpleNamespace(corrected_lut=corrected_lut))
-
-
-def _stream_into(plan, target, sec):
+def _stream_into(plan, into, sec):
     """Slice ``plan``'s windows back to front into ``target``; ``(triangles,
     windows, (plane areas, cut pairs, examined pairs))``."""
     areas = np.zeros(plan.k1 - plan.k0)
@@ -511,54 +505,12 @@ def _stream_into(plan, target, sec):
                     seq = np.concatenate(plane_parts[::-1])
                     areas[k0 - plan.k0] = np.cumsum(seq)[-1] if len(seq) else 0.0
                     plane_parts = []
-            target.add(st, sec)
+            into.add(st, sec)
             del st, item
             release_free_memory()
             if part is None or part[0] == 0:
                 pb.update(k1 - k0)
     return n_tri, n_windows, (areas, cut, examined)
-
-
-@dataclass(frozen=True, eq=False)
-class _Part:
-    """Consecutive planes of a stack, re-based: what :meth:`Renderer.upload` takes."""
-
-    vertices: np.ndarray
-    scalars: np.ndarray
-    triangles: np.ndarray
-    vertex_offsets: np.ndarray
-    triangle_offsets: np.ndarray
-    plane_spacing: np.ndarray
-    plane_depths: np.ndarray
-
-
-def gl_parts(stack, max_vertices):
-    """The stack in parts of consecutive planes of at most ``max_vertices``
-    vertices each (the GL index limit), far part first; the stack itself when
-    it fits."""
-    if stack.n_vertices <= max_vertices:
-        return [stack]
-    vo = np.asarray(stack.vertex_offsets)
-    if int(np.diff(vo).max()) > max_vertices:
-        raise RenderError(f"one plane has {int(np.diff(vo).max()):,} slice vertices, more "
-                          f"than this GL context can index ({max_vertices:,})")
-    parts, b = [], stack.n_planes
-    while b > 0:
-        a = int(np.searchsorted(vo, vo[b] - max_vertices, side="left"))
-        a = min(a, b - 1)
-        parts.append(_part(stack, a, b))
-        b = a
-    return parts
-
-
-def _part(st, a, b):
-    v0, v1 = int(st.vertex_offsets[a]), int(st.vertex_offsets[b])
-    t0, t1 = int(st.triangle_offsets[a]), int(st.triangle_offsets[b])
-    return _Part(vertices=st.vertices[v0:v1], scalars=st.scalars[v0:v1],
-                 triangles=st.triangles[t0:t1] - v0,
-                 vertex_offsets=st.vertex_offsets[a:b + 1] - v0,
-                 triangle_offsets=st.triangle_offsets[a:b + 1] - t0,
-                 plane_spacing=st.plane_spacing[a:b], plane_depths=st.plane_depths[a:b])
 
 
 # ------------------------------------------------------------------ workers
@@ -567,14 +519,14 @@ def window_image(plan, k0, k1, renderer, tf, size=None, *, opacity_model="expone
     """(h, w, 4) float32: planes ``k0 .. k1 - 1`` of ``plan`` alone, premultiplied,
     over transparent black (a worker's share of a frame; :func:`over` them).
     ``renderer``: a drawer of :mod:`.protocol`, a GL Renderer or a renderer name."""
-    from .protocol import drawer
+    from .protocol import draw_spec, drawer
     st = slice_window(plan, k0, k1)
     d = drawer(renderer, size)
-    frame = _draw_frame((0.0, 0.0, 0.0), opacity_model, corrected_lut)
+    frame = draw_spec(opacity_model=opacity_model, corrected_lut=corrected_lut)
     sec = {"upload": 0.0, "draw": 0.0, "readback": 0.0}
-    target = d.target(plan.view, tf, plan.regions.spacing[plan.k0:plan.k1], frame)
-    target.add(st, sec, finish=True)
-    return np.asarray(target.finish(sec), np.float32)
+    into = target(d, plan.view, tf, plan.regions.spacing[plan.k0:plan.k1], frame)
+    into.add(st, sec, finish=True)
+    return np.asarray(into.finish(sec), np.float32)
 
 
 def over(front, back) -> np.ndarray:
