@@ -5,6 +5,7 @@ The front door:
 >>> import slicer
 >>> result = slicer.render("default", regions="nyquist")   # a dataset, file, mesh or scene
 >>> result.save("default.png")                              # or show it in Jupyter
+>>> frame = slicer.resolve("default", regions="nyquist")    # what it draws: a Frame
 
 The data flow, one subpackage or module a step (``docs/design.md``):
 :mod:`slicer.io` (meshes in) -> :mod:`slicer.mesh` -> :mod:`slicer.view` ->
@@ -17,6 +18,7 @@ import sys as _sys
 from .errors import (DatasetError, FieldError, ImageError, LodError, MeshError, RenderError,
                      SceneError, SlicerError, SlicingError, TransferFunctionError, ViewError)
 from .io import TimeSeries, datasets, load_mesh, load_series
+from .frame import Frame, resolve
 from .mesh import TetMesh
 from .metrics import compare
 from . import render  # the package is callable: slicer.render(...) is render.render
@@ -38,7 +40,7 @@ _sys.modules[__name__ + ".datasets"] = datasets
 __version__ = "0.1.0"
 
 __all__ = [
-    "render", "RenderResult", "load_mesh", "load_series", "TimeSeries", "StepRenderer",
+    "render", "resolve", "Frame", "RenderResult", "load_mesh", "load_series", "TimeSeries", "StepRenderer",
     "datasets", "TetMesh", "View", "TransferFunction",
     "preset", "Scene", "load_scene", "compare", "slice_mesh", "make_regions", "nyquist_count",
     "nyquist_spacing", "SliceMesh", "SliceStack", "SliceStats", "ZRegionIndex", "ZRegions", "show",

@@ -164,10 +164,8 @@ class Frame:
                                             arr(v.focal_point), float(v.parallel_scale),
                                             v.projection, float(v.view_angle),
                                             None if v.distance is None else float(v.distance)),
-            "tf": None if tf is None else (tuple(map(tuple, np.asarray(tf.colors, float))),
-                                           tuple(map(tuple, np.asarray(tf.opacity, float))),
-                                           arr(tf.range), tf.color_space,
-                                           float(tf.unit_distance)),
+            "tf": None if tf is None else _plain((tf.colors, tf.opacity, tf.range,
+                                                  tf.color_space, tf.unit_distance)),
             "regions": None if r is None else (arr(r.bounds), bool(r.uniform)),
             "quality": (self.planes.quality, self.planes.quality_p95,
                         self.planes.max_planes, self.planes.adaptive),
@@ -185,6 +183,17 @@ class Frame:
                 ex.scheduler, (str, type(None))) else "client", ex.workers,
                 ex.slabs if not isinstance(ex.slabs, list) else tuple(map(tuple, ex.slabs))),
         }
+
+
+def _plain(x):
+    """Nested tuples of floats, strings and None (arrays and NumPy scalars too)."""
+    import numpy as np
+    if isinstance(x, (str, type(None), bool)):
+        return x
+    if isinstance(x, (int, float, np.number)):
+        return float(x)
+    return tuple(_plain(v) for v in (np.asarray(x).tolist() if isinstance(x, np.ndarray)
+                                     else x))
 
 
 # ------------------------------------------------------------------ resolving
@@ -264,8 +273,25 @@ _PYVISTA = ("scalars", "clim", "cmap", "n_colors", "opacity", "opacity_unit_dist
             "window_size", "camera_position", "parallel_projection", "rng", "colormap")
 
 
+#: The keyword arguments of :func:`resolve` besides pyvista's and :data:`ALIASES`.
+OPTIONS = ("regions", "size", "field", "clip", "method", "background", "opacity_model",
+           "renderer", "slicing", "backend", "corrected_lut", "lod", "data_dir", "quality",
+           "quality_p95", "max_planes", "adaptive", "memory_budget", "stream", "scheduler",
+           "workers", "slabs", "nyquist", "cell_to_point") + SCENE_OPTIONS + TRANSFER_OPTIONS \
+    + ("cmap", "n_colors", "clim", "opacity")
+
+
 def _canonical(options) -> dict:
     """One spelling per idea: the aliases mapped, ``nyquist=True`` -> regions."""
+    import difflib
+    known = OPTIONS + tuple(ALIASES) + _PYVISTA
+    for k in options:
+        if k not in known:
+            close = difflib.get_close_matches(k, known, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            from .conventions import PYVISTA_ARGS
+            raise TypeError(f"unexpected argument {k!r}{hint} (pyvista's names accepted: "
+                            f"{', '.join(PYVISTA_ARGS)})")
     o = {}
     for k, v in options.items():
         name = ALIASES.get(k, k)

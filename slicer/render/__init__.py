@@ -58,19 +58,16 @@ def render(source, view=None, tf=None, *, regions: int | str | Any = None,
     clip : (near, far), optional
         Slice only the planes with view depth in ``[near, far]`` (a perspective
         view also stops at its near plane, :meth:`View.clip_range`).
-    method : {"zregion", "yagel", "brute"}, optional
+    method : {"zregion", "yagel", "brute"}; opacity_model : {"exponential", "vtk-image"}
     background : (3,) float or str, optional
-        Colour behind the volume: sRGB-encoded values, ``"#rrggbb"`` or a CSS
-        name, as pyvista takes it (default black).
-    opacity_model : {"exponential", "vtk-image"}, optional
+        sRGB-encoded values, ``"#rrggbb"`` or a CSS name (default black).
     renderer : {"auto", "gl", "software"} or Renderer
         ``auto``: OpenGL when a context can be made, else the software
         compositor (keep images small then). A :class:`~.gl.Renderer` is used
         as it is (resized to ``size``).
-    slicing : {"cpu", "gpu"}
-        Where slices are computed (``gpu``: a geometry shader; OpenGL only).
-    backend : {"numpy", "jax"}
-        The CPU slicing kernel.
+    slicing : {"cpu", "gpu"}; backend : {"numpy", "jax"}
+        Where slices are computed (``gpu``: a geometry shader; OpenGL only);
+        the CPU slicing kernel.
     corrected_lut : bool
         Fold the opacity correction into the LUT when the spacing is uniform
         (GL, CPU slicing): faster draws, within 2e-5 of the exact classification.
@@ -82,6 +79,11 @@ def render(source, view=None, tf=None, *, regions: int | str | Any = None,
         ``meta["lod"]`` and :mod:`lod.reuse`.
     data_dir : str, optional
         Where dataset names are looked up (default ``$SLICER_DATA``).
+    **options
+        What :func:`slicer.resolve` also takes (scene entries such as
+        ``azimuth``, the spellings ``nyquist=True``, ``budget``, ``time``):
+        the :class:`~slicer.frame.Frame` is resolved there and drawn by
+        :func:`slicer.frame.renderer_for`'s renderer.
     quality, quality_p95 : float, optional
         Instead of ``regions``: the plane count predicted to give a mean (95th
         percentile) CIEDE2000 of at most this against the exact image, from

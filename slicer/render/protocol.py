@@ -251,6 +251,9 @@ def drawer(choice, size=None, *, gl_factory: Callable | None = None):
         ``gl_factory(size) -> gl.Renderer`` (default
         :func:`.gl.shared_renderer`; a Dask worker gives its thread's).
     """
+    if choice is None:
+        raise RenderError(f"renderer must be one of auto, {', '.join(RENDERERS)} or a "
+                          "Renderer, got None")
     if not isinstance(choice, str):
         d = choice if isinstance(choice, (GLRenderer, SoftwareRenderer)) else GLRenderer(choice)
         if size is not None:

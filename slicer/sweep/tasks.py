@@ -20,13 +20,21 @@ from ..distributed.workers import release_renderer, renderer_info, thread_render
     worker_name
 from ..errors import RenderError
 
-__all__ = ["render_task", "reference_task", "thread_renderer", "release_renderer",
-           "renderer_info"]
+__all__ = ["render_task", "reference_task", "task_frame", "thread_renderer",
+           "release_renderer", "renderer_info"]
 
 
 def _scene(scene_dict):
     from ..scene import Scene
     return Scene.from_dict(scene_dict)
+
+
+def task_frame(spec, renderer=None):
+    """The :class:`~slicer.frame.Frame` of a task's ``spec`` (its scene layout;
+    ``renderer``: what draws it, default the spec's name)."""
+    from ..frame import resolve
+    return resolve(_scene(spec["scene"]), renderer=renderer or spec.get("renderer"),
+                   data_dir=spec.get("data_dir"))
 
 
 def render_task(spec, reference=None) -> dict:
@@ -47,7 +55,7 @@ def render_task(spec, reference=None) -> dict:
         ``render`` (n_planes, n_triangles, spacing, seconds, renderer),
         ``metrics``, ``worker``, ``seconds_task``.
     """
-    from .. import render
+    from ..frame import render_frame
     from ..render.image import png_bytes
     t0 = time.perf_counter()
     out = {"key": spec["key"], "status": "failed", "error": None, "png": None,
@@ -59,7 +67,7 @@ def render_task(spec, reference=None) -> dict:
             rend = thread_renderer(scene.image_size)
         with warnings.catch_warnings():  # a dataset's loading notes: not the task's
             warnings.simplefilter("ignore")
-            r = render(scene, renderer=rend, data_dir=spec.get("data_dir"))
+            r = render_frame(task_frame(spec, rend))
         sp = r.meta["regions"].spacing
         out["render"] = {
             "n_planes": int(r.n_planes), "n_triangles": int(r.n_triangles),
@@ -98,7 +106,6 @@ def reference_task(spec) -> dict:
         ``key``, ``rgba`` ((h, w, 4) float64) or ``error``, ``png``, ``seconds``,
         ``worker``.
     """
-    from ..render import resolve
     from ..render.image import png_bytes
     from ..render.reference import render_reference
     from ..render.result import RenderResult
@@ -109,9 +116,9 @@ def reference_task(spec) -> dict:
         scene = _scene(spec["scene"])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            scene, mesh, view, tf, _ = resolve(scene, data_dir=spec.get("data_dir"))
-        r = render_reference(mesh, view, tf, scene.image_size, field=scene.field,
-                             background=scene.image_background, clip=scene.clip)
+            f = task_frame(spec, "software")
+        r = render_reference(f.mesh, f.view, f.tf, f.image.size, field=f.field,
+                             background=f.image.background, clip=f.clip)
         out["rgba"] = np.asarray(r.rgba, np.float64)
         out["png"] = png_bytes(RenderResult(r.rgba, scene.image_background).image)
     except Exception as exc:  # recorded with every row that needs it

@@ -45,30 +45,18 @@ def open_viewer(source, *, options=None, **overrides):
     step the scene names (default the first) with a time slider; the
     transfer function's range is then the field's over every step.
     """
-    from ..frame import resolve
     from ..mesh import TetMesh
     from ..scene import Scene
     from .app import Viewer
-    unknown = set(overrides) - set(_SCENE_KEYS)
-    if unknown:
-        from ..errors import ViewerError
-        raise ViewerError(f"unknown option(s): {', '.join(sorted(unknown))}; scene options "
-                          f"are {', '.join(_SCENE_KEYS)}, viewer options "
-                          f"{', '.join(_OPTION_KEYS)}")
-    o = {k: overrides.get(k) for k in _SCENE_KEYS}
-    explicit = o["regions"] is not None or bool(o["nyquist"]) or o["spacing"] is not None
+    frame = viewer_frame(source, **overrides)
+    explicit = overrides.get("regions") is not None or bool(overrides.get("nyquist")) \
+        or overrides.get("spacing") is not None
     if isinstance(source, Scene):
         explicit = explicit or _sets_planes(source)
     elif not isinstance(source, TetMesh):
         path = os.fspath(source)
         if path.lower().endswith(".toml") and os.path.isfile(path):
             explicit = explicit or _sets_planes(Scene.load(path))
-    mesh = source if isinstance(source, TetMesh) else None
-    frame = resolve(Scene(source=mesh.source) if mesh is not None else source,
-                    complete_scene=True, scene=_scene_overrides(o), mesh=mesh,
-                    data_dir=o["data_dir"], cell_to_point=bool(o["cell_to_point"]),
-                    preset=o["preset"], color_space=o["color_space"],
-                    unit_distance=o["unit_distance"])
     scene, mesh, series = frame.scene, frame.mesh, frame.source.series
     if scene.field is None and mesh.fields:
         scene = scene.override(field=next(iter(mesh.fields)))
@@ -81,6 +69,27 @@ def open_viewer(source, *, options=None, **overrides):
                      moving=[series.moves(k) for k in range(series.n_steps)])
     return Viewer(mesh, scene, frame.tf, quality=quality, options=options or ViewerOptions(),
                   **extra)
+
+
+def viewer_frame(source, **overrides):
+    """The :class:`~slicer.frame.Frame` the viewer shows first: :func:`slicer.resolve`
+    of ``source`` with the scene ``overrides`` (those of ``slicer render``)."""
+    from ..frame import resolve
+    from ..mesh import TetMesh
+    from ..scene import Scene
+    unknown = set(overrides) - set(_SCENE_KEYS)
+    if unknown:
+        from ..errors import ViewerError
+        raise ViewerError(f"unknown option(s): {', '.join(sorted(unknown))}; scene options "
+                          f"are {', '.join(_SCENE_KEYS)}, viewer options "
+                          f"{', '.join(_OPTION_KEYS)}")
+    o = {k: overrides.get(k) for k in _SCENE_KEYS}
+    mesh = source if isinstance(source, TetMesh) else None
+    return resolve(Scene(source=mesh.source) if mesh is not None else source,
+                   complete_scene=True, scene=_scene_overrides(o), mesh=mesh,
+                   data_dir=o["data_dir"], cell_to_point=bool(o["cell_to_point"]),
+                   preset=o["preset"], color_space=o["color_space"],
+                   unit_distance=o["unit_distance"])
 
 
 def _sets_planes(scene) -> bool:
@@ -164,5 +173,5 @@ def __getattr__(name):  # Viewer without importing trame at ``import slicer``
     raise AttributeError(name)
 
 
-__all__ = ["show", "open_viewer", "Viewer", "ViewerOptions", "DEFAULT_BUDGET_MS",
+__all__ = ["show", "open_viewer", "viewer_frame", "Viewer", "ViewerOptions", "DEFAULT_BUDGET_MS",
            "DEFAULT_MAX_TRIANGLES"]
