@@ -137,14 +137,16 @@ class StepRenderer:
         return draw_spec(self.view, tf, corrected_lut=self.corrected_lut, **self.draw_kw)
 
     @classmethod
-    def from_frame(cls, frame, *, range="all") -> "StepRenderer":
+    def from_frame(cls, frame, *, range="all", series=None) -> "StepRenderer":
         """The step renderer of a resolved :class:`~slicer.frame.Frame` of a
-        series (its view, TF, planes, image and execution)."""
-        if frame.source.series is None:
+        series (its view, TF, planes, image and execution); ``series``: the
+        series to step through (default the frame's)."""
+        series = frame.source.series if series is None else series
+        if series is None:
             raise SceneError(f"{frame.scene.source} is not a time series")
         regions = frame.scene.make_regions if not frame.planes.explicit else frame.regions
         ex = frame.execution
-        return cls(frame.source.series, frame.view, frame.tf, regions, field=frame.field,
+        return cls(series, frame.view, frame.tf, regions, field=frame.field,
                    size=frame.image.size, renderer=ex.renderer, range=range,
                    method=frame.method, clip=frame.clip, backend=ex.backend,
                    background=frame.image.background,
@@ -203,9 +205,7 @@ def _share_kernel_mesh(src, dst):
 
 
 def _with(res, seconds, **meta):
-    from .render.result import RenderResult
-    return RenderResult(res.rgba, res.background, seconds, res.n_planes, res.n_triangles,
-                        dict(res.meta, **meta))
+    return res.with_meta(seconds, **meta)
 
 
 # ------------------------------------------------------------------ movies

@@ -99,7 +99,8 @@ def run(args):
     steps = select_steps(series, args.time_range, args.index_range)
     frames = orbit_frames(series, view, steps, args.orbit, args.frames)
     sr = StepRenderer.from_frame(frame.replace(
-        tf=tf, lod=None if args.lod is None else _lod_level(args.lod)), range=mode)
+        tf=tf, lod=None if args.lod is None else _lod_level(args.lod)), range=mode,
+        series=series)
     mesh.tet_edges  # derived data once, outside the frame timings
     got = animate(sr, frames, args.out, fps=args.fps, progress=True)
     out = {"frames": got["frames"],

@@ -113,14 +113,13 @@ def reference_task(spec) -> dict:
     out = {"key": spec["key"], "rgba": None, "error": None, "png": None,
            "worker": worker_name()}
     try:
-        scene = _scene(spec["scene"])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             f = task_frame(spec, "software")
         r = render_reference(f.mesh, f.view, f.tf, f.image.size, field=f.field,
                              background=f.image.background, clip=f.clip)
         out["rgba"] = np.asarray(r.rgba, np.float64)
-        out["png"] = png_bytes(RenderResult(r.rgba, scene.image_background).image)
+        out["png"] = png_bytes(RenderResult(r.rgba, f.image.background).image)
     except Exception as exc:  # recorded with every row that needs it
         from .runner import describe_error
         out["error"] = describe_error(exc)
