@@ -25,6 +25,14 @@ DEFAULT_REGIONS = 32
 #: cull best at few planes (../docs/performance.md, "Hierarchical z-regions").
 BRICK_TETS = 256
 
+#: ``bricks = "auto"`` uses bricks for meshes of at least this many tets (smaller
+#: ones slice flat: the per-view bookkeeping would not pay).
+BRICK_AUTO_MIN_TETS = 50_000
+
+#: A frame opens its bricks only when they hold at most this fraction of the tets;
+#: past it the flat pass is as fast (most bricks are touched at many planes).
+BRICK_AUTO_MAX_OPEN = 0.6
+
 # ------------------------------------------------------------- choices (CLI and API)
 #: Slicing methods: the paper's z-regions, Yagel et al.'s sweep, brute force.
 SLICING_METHODS = ("zregion", "yagel", "brute")

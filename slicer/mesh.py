@@ -330,6 +330,18 @@ class TetMesh:
         when the edge ids fit, else int64)."""
         return self.edge_table.tet_edges()
 
+    def bricks(self, tets_per_brick=None):
+        """The mesh's :class:`~slicer.bricks.Bricks` of ``tets_per_brick`` tets
+        (default :data:`~slicer.constants.BRICK_TETS`), built once per size and kept
+        (the first level of the hierarchical z-regions, ``docs/design.md``)."""
+        from .bricks import build_bricks
+        from .constants import BRICK_TETS
+        b = BRICK_TETS if tets_per_brick is None else int(tets_per_brick)
+        cache = self.__dict__.setdefault("_bricks", {})
+        if b not in cache:
+            cache[b] = build_bricks(self.points, self.tets, b)
+        return cache[b]
+
     @cached_property
     def edge_lengths(self) -> np.ndarray:
         """(e,) float64: Euclidean length of every edge."""

@@ -25,16 +25,18 @@ from ..zregion import ZRegions
 from ._cases import (CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, oriented_case_table,
                      plane_range, snap_depths)
 from ._mesh import KernelMesh, ProjectedMesh, compact_index, kernel_mesh, project
+from .bricked import bricks_setting, mesh_bricks, slice_bricked
 from .plan import DrawPlan, draw_plan
 from .zregion import DEFAULT_MAX_PAIRS
 
 __all__ = ["slice_mesh", "slice_projected", "draw_plan", "DrawPlan", "ProjectedMesh",
            "KernelMesh", "kernel_mesh", "snap_depths", "CASE_TRIANGLES",
-           "CASE_COUNT", "CASE_ORIENTATION", "oriented_case_table", "DEFAULT_MAX_PAIRS"]
+           "CASE_COUNT", "CASE_ORIENTATION", "oriented_case_table", "DEFAULT_MAX_PAIRS",
+           "bricks_setting"]
 
 
 def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=None,
-               max_pairs=DEFAULT_MAX_PAIRS, backend="numpy") -> SliceStack:
+               max_pairs=DEFAULT_MAX_PAIRS, backend="numpy", bricks=None) -> SliceStack:
     """Slice ``mesh`` with the planes of ``regions`` as seen from ``view``.
 
     Parameters
@@ -55,6 +57,12 @@ def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=N
     backend : {"numpy", "jax"}
         The z-region kernel's implementation; both give identical stacks.
         NumPy is the default: it is the faster on CPUs (``docs/performance.md``).
+    bricks : "auto", 0 or int, optional
+        Two-level z-regions (:mod:`.bricked`, z-region method): 0 slices flat
+        (the paper's single level), N opens only the bricks of N tets that meet
+        a plane, ``"auto"`` (default, see :func:`.bricked.bricks_setting`) the
+        default bricks where they pay. The stack is the same bit for bit;
+        ``stack.meta["bricks"]`` says what was opened.
 
     Returns
     -------
@@ -63,10 +71,24 @@ def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=N
     _check(method, backend)
     if not isinstance(regions, ZRegions):
         regions = make_regions(mesh, view, regions=regions)
+    k = plane_range(regions, clip)
+    info = None
+    if method == "zregion":
+        br, auto = mesh_bricks(mesh, bricks)
+        if br is not None:
+            def dispatch(pm, kk, name):
+                return _dispatch(pm, regions, kk, method, backend, max_pairs, name)
+            stack, opened = slice_bricked(mesh, view, regions, k, br, dispatch, field, auto)
+            if stack is not None:
+                return stack
+            info = dict(opened.info(br), tets_examined=mesh.n_tets)
     # the Yagel baseline keeps its own compact (int32) connectivity
     index = compact_index(mesh) if method == "yagel" else np.int64
     name, pm = project(mesh, view, regions, field, index=index)
-    return _dispatch(pm, regions, plane_range(regions, clip), method, backend, max_pairs, name)
+    stack = _dispatch(pm, regions, k, method, backend, max_pairs, name)
+    stack.meta["bricks"] = info or {"count": 0, "touched": 0, "tets_per_brick": 0,
+                                    "tets_examined": mesh.n_tets}
+    return stack
 
 
 def slice_projected(vs, scalar, tets, tet_edges, edges, regions, *, method="zregion",
