@@ -111,8 +111,16 @@ class Bricks:
             return np.zeros(0, np.int64)
         if len(sel) == self.count:
             return np.arange(len(self.order), dtype=np.int64)
-        parts = [self.order[self.offsets[i]:self.offsets[i + 1]] for i in sel]
-        return np.sort(np.concatenate(parts))
+        return np.sort(self.tets_unsorted(sel))
+
+    def tets_unsorted(self, bricks) -> np.ndarray:
+        """Tet ids of the bricks ``bricks`` ((j,) int), brick by brick (not sorted)."""
+        bricks = np.asarray(bricks, np.int64)
+        if len(bricks) == 0:
+            return np.zeros(0, np.int64)
+        n = self.offsets[bricks + 1] - self.offsets[bricks]
+        starts = np.repeat(self.offsets[bricks] - np.cumsum(n) + n, n)
+        return np.take(self.order, np.arange(int(n.sum()), dtype=np.int64) + starts)
 
     def corners(self) -> np.ndarray:
         """(b, 8, 3) float64: the eight corners of every brick box."""

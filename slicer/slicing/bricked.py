@@ -19,6 +19,8 @@ per-tet work outside the opened bricks). Measurements: ``docs/performance.md``.
 from __future__ import annotations
 
 import contextvars
+import threading
+import weakref
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
@@ -145,23 +147,41 @@ def submesh(mesh, vs, scalar, tets, regions, tet_sign, index=np.int64):
     km = kernel_mesh(mesh, index)
     t = np.take(km.tets, tets, axis=0)
     te = np.take(km.tet_edges.reshape(-1, 6), tets, axis=0)
-    pts, t_local = _compact(t, mesh.n_points)
-    edges, te_local = _compact(te, len(km.ea))
-    remap = np.zeros(mesh.n_points, np.int64)
-    remap[pts] = np.arange(len(pts))
-    ea, eb = np.take(remap, np.take(km.ea, edges)), np.take(remap, np.take(km.eb, edges))
+    with _LOCK:
+        scratch = _scratch(mesh, len(km.ea))
+        pts, t_local = _compact(t, *scratch[:2])
+        edges, te_local = _compact(te, *scratch[2:])
+        remap = scratch[1]
+        remap[pts] = np.arange(len(pts))
+        ea, eb = np.take(remap, np.take(km.ea, edges)), np.take(remap, np.take(km.eb, edges))
     pm = ProjectedMesh.from_arrays(np.take(vs, pts, axis=0), np.take(scalar, pts), t_local,
                                    te_local, (ea, eb), regions, tet_sign=tet_sign,
                                    tets_t=np.ascontiguousarray(t_local.T))
     return pm, edges
 
 
-def _compact(a, n):
-    """The ids used in ``a`` (increasing) and ``a`` renumbered into them."""
-    used = np.zeros(n, bool)
-    used[a.reshape(-1)] = True
+_LOCK = threading.Lock()
+_SCRATCH = weakref.WeakKeyDictionary()
+
+
+def _scratch(mesh, n_edges):
+    """Per mesh, kept: a cleared mark and a renumbering array for points and for
+    edges (fresh pages each view would cost more than the gathers)."""
+    s = _SCRATCH.get(mesh)
+    if s is None:
+        n = mesh.n_points
+        s = _SCRATCH[mesh] = (np.zeros(n, bool), np.empty(n, np.int64),
+                              np.zeros(n_edges, bool), np.empty(n_edges, np.int64))
+    return s
+
+
+def _compact(a, used, remap):
+    """The ids used in ``a`` (increasing) and ``a`` renumbered into them (``used``:
+    a cleared mark of every id, cleared again on return; ``remap``: scratch)."""
+    flat = a.reshape(-1)
+    used[flat] = True
     ids = np.flatnonzero(used)
-    remap = np.zeros(n, np.int64)
+    used[ids] = False
     remap[ids] = np.arange(len(ids))
     return ids, np.take(remap, a)
 
@@ -178,13 +198,16 @@ def closed_stats(mesh, bricks, opened, vz, regions, k0, k1):
     examined = int(sizes[one & (b0 >= k0) & (b0 < k1)].sum())
     many = np.flatnonzero(closed & (b0 != b1))
     if len(many):
-        ids = np.concatenate([bricks.order[bricks.offsets[i]:bricks.offsets[i + 1]]
-                              for i in many])
-        z = np.take(vz, np.take(mesh.tets, ids, axis=0))
-        z = snap_depths(z.reshape(-1), regions.planes,
-                        PLANE_SNAP_RTOL * (regions.z_max - regions.z_min))
-        reg = regions.region_of(z).reshape(-1, 4)
-        r0, r1 = reg.min(axis=1), reg.max(axis=1)
+        ids = bricks.tets_unsorted(many)
+        # closed tets meet no plane of k0 .. k1 - 1: only the others can snap them
+        if (k0, k1) != (0, regions.num_regions):
+            vz = snap_depths(vz, regions.planes,
+                             PLANE_SNAP_RTOL * (regions.z_max - regions.z_min))
+        reg = regions.region_of(vz).astype(np.int32 if regions.num_regions < 2**31 else np.int64)
+        tets_t = kernel_mesh(mesh).tets_t
+        corner = [np.take(reg, np.take(tets_t[j], ids)) for j in range(4)]
+        r0 = np.minimum(np.minimum(corner[0], corner[1]), np.minimum(corner[2], corner[3]))
+        r1 = np.maximum(np.maximum(corner[0], corner[1]), np.maximum(corner[2], corner[3]))
         span += int((r1 - r0).sum()) + len(ids)
         examined += int(np.maximum(np.minimum(r1, k1 - 1) - np.maximum(r0, k0) + 1, 0).sum())
     return int(sizes[closed].sum()), span, examined
