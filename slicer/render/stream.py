@@ -445,16 +445,20 @@ def windows(plan):
 
 # ---------------------------------------------------------------- rendering
 def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
-                    opacity_model="exponential", corrected_lut=False) -> RenderResult:
+                    opacity_model="exponential", corrected_lut=False,
+                    volume=False) -> RenderResult:
     """Render ``plan`` window by window (``renderer``: a GL :class:`~.gl.Renderer`,
-    or None for the software compositor).
+    or None for the software compositor). ``volume``: also sum the planes' areas
+    into ``meta["volume_estimate"]`` (off the hot path unless asked: nothing
+    needs them to draw).
 
     Returns
     -------
     RenderResult
         ``meta``: ``streamed`` (True), ``windows`` (rendered: a plane too large for
         the budget counts its parts), ``stats`` (the whole stack's
-        :class:`SliceStats`), ``volume_estimate``, ``memory_budget``; ``stack``
+        :class:`SliceStats`), ``volume_estimate`` (with ``volume``),
+        ``memory_budget``; ``stack``
         is None (there is no whole stack).
     """
     from ..constants import DEFAULT_IMAGE_SIZE
@@ -483,7 +487,9 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
             cut += st.stats.cut_pairs
             examined += st.stats.examined_pairs
             n_tri += st.n_triangles
-            if part is None:
+            if not volume:
+                pass
+            elif part is None:
                 areas[k0 - plan.k0:k1 - plan.k0] = st.plane_areas()
             else:  # the whole plane's sum, in its triangle order (as bincount adds them)
                 plane_parts.append(triangle_areas(st))
@@ -523,8 +529,9 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     sec["total"] = time.perf_counter() - t_start
     stats = stack_stats(plan, cut, examined)
     meta = {"renderer": name, "streamed": True, "windows": n_windows, "stats": stats,
-            "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
-            "stack": None}
+            "memory_budget": plan.budget, "stack": None}
+    if volume:
+        meta["volume_estimate"] = float(np.dot(areas, spacing))
     bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
     return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
 

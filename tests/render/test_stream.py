@@ -34,7 +34,7 @@ def _check_same(mesh, view, tf, regions, renderer, size, *, clip=None, windows=(
         plan = plan_stream(mesh, view, regions, clip=view.clip_range(clip), window_planes=w,
                            method=method)
         assert plan.n_windows == -(-whole.n_planes // w) or whole.n_planes == 0
-        res = render_streamed(plan, gl, tf, size)
+        res = render_streamed(plan, gl, tf, size, volume=True)
         assert res.meta["streamed"] and res.meta["windows"] == plan.n_windows
         np.testing.assert_array_equal(res.rgba, ref.rgba)
         assert res.meta["stats"] == whole.stats
@@ -126,7 +126,7 @@ def test_a_plane_larger_than_the_budget_is_split_by_tets(default_mesh, renderer,
     gl = slicer.render.gl.shared_renderer(size) if renderer == "gl" else None
     ref = (gl.render_stack(whole, view, tf) if gl is not None else
            slicer.render.software.composite_stack(whole, view, tf, size))
-    res = render_streamed(plan, gl, tf, size)
+    res = render_streamed(plan, gl, tf, size, volume=True)
     assert res.meta["windows"] > 12
     np.testing.assert_array_equal(res.rgba, ref.rgba)
     assert res.meta["stats"] == whole.stats and res.n_triangles == whole.n_triangles
