@@ -121,6 +121,7 @@ class Scene:
     quality: float | None = None
     quality_p95: float | None = None
     max_planes: int | None = None
+    bricks: int | None = None   # [slicing] bricks: 0 flat, N tets a brick; None: auto
     time_index: int | None = None
     time_value: float | None = None
     transfer_range: str | None = None  # "step": a series' TF range per step
@@ -297,7 +298,7 @@ class Scene:
         if self.clip is not None:
             sl["clip"] = [float(self.clip[0]), float(self.clip[1])]
         out["slicing"] = sl
-        for k in ("quality", "quality_p95", "max_planes"):
+        for k in ("quality", "quality_p95", "max_planes", "bricks"):
             if getattr(self, k) is not None:
                 sl[k] = getattr(self, k)
         if self.opacity_model is not None:

@@ -167,6 +167,7 @@ SCENE_KEYS = {
         "quality": _quality_key("check_target"),
         "quality_p95": _quality_key("check_target"),
         "max_planes": _quality_key("check_max_planes"),
+        "bricks": _auto(_number(integer=True, lo=0)),
     },
     "render": {
         "opacity_model": _choice(OPACITY_MODELS),

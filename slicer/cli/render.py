@@ -59,6 +59,7 @@ def register(sub):
                         "outside the frame timings, and reported as seconds.lod")
     p.add_argument("--slicing", choices=SLICING_DEVICES, default="cpu",
                    help="slice on the CPU (default) or in a geometry shader (GL only)")
+    add_bricks(p)
     add_time(p)
     _distributed.add_distributed(p)
     p.add_argument("--memory-budget", metavar="BYTES", default=None,
@@ -124,7 +125,7 @@ def build_scene(args):
         stride=getattr(args, "stride", None),
         opacity_model=args.opacity_model, quality=getattr(args, "quality", None),
         quality_p95=getattr(args, "quality_p95", None),
-        max_planes=getattr(args, "max_planes", None),
+        max_planes=getattr(args, "max_planes", None), bricks=getattr(args, "bricks", None),
         time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None))
 
 
@@ -217,7 +218,7 @@ def run(args):
             frame, lod_seconds = _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer)
         else:
             frame = frame_fn(renderer, mesh, view, regions, tf, scene, args.slicing, backend,
-                             memory_budget=args.memory_budget)
+                             memory_budget=args.memory_budget, bricks=scene.bricks)
         frames = [frame() for _ in range(1 + args.repeat)][1:]
         seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
         result = frames[-1]
@@ -242,6 +243,7 @@ def run(args):
     }
     if result.meta.get("streamed"):
         out["streamed"], out["windows"] = True, int(result.meta["windows"])
+    out.update(bricks_json(result))
     out.update(distributed)
     if not args.json:
         w, h = scene.image_size
@@ -406,14 +408,43 @@ def _lod_level(text):
 
 
 def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy",
-             memory_budget=None):
+             memory_budget=None, bricks=None):
     """A function rendering one frame of the scene through :func:`slicer.render`."""
     from ..render import render
     return lambda: render(mesh, view, tf, regions=regions, size=scene.image_size,
                           field=scene.field, clip=scene.clip, method=scene.method,
                           background=scene.image_background, opacity_model=scene.model,
                           renderer=renderer, slicing=slicing, backend=backend,
-                          memory_budget=memory_budget)
+                          memory_budget=memory_budget, bricks=bricks)
+
+
+def add_bricks(p):
+    """``--bricks auto|0|N`` (two-level z-regions, :mod:`slicer.slicing.bricked`)."""
+    p.add_argument("--bricks", metavar="auto|0|N", type=_bricks, default=None,
+                   help="hierarchical z-regions: open only the bricks of N tets that a plane "
+                        "meets (0: flat, the paper's single level; default auto); the same "
+                        "image")
+
+
+def _bricks(text):
+    import argparse
+    from ..slicing.bricked import check_bricks
+    try:
+        v = check_bricks(text)
+    except SlicerError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return None if v == "auto" else v
+
+
+def bricks_json(result) -> dict:
+    """``"bricks"`` (count, touched, tets_per_brick) and ``"tets_examined"`` of a
+    frame whose stack is known (empty otherwise)."""
+    stack = result.meta.get("stack")
+    info = getattr(stack, "meta", {}).get("bricks") if stack is not None else None
+    if info is None:
+        return {}
+    return {"bricks": {k: info[k] for k in ("count", "touched", "tets_per_brick")},
+            "tets_examined": info["tets_examined"]}
 
 
 def _is_path(source):

@@ -9,6 +9,7 @@ return a :class:`RenderResult`. The optical model is ``docs/optics.md``.
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import time
@@ -23,6 +24,21 @@ from .software import composite_stack
 __all__ = ["render", "RenderResult", "resolve", "save_png", "load_png"]
 
 
+def _with_bricks(fn):
+    """``render(..., bricks=...)``: the slicing calls of the render use that bricks
+    setting (``"auto"``, 0 flat, N tets a brick; default a scene's ``[slicing] bricks``)."""
+    @functools.wraps(fn)
+    def run(source, *args, bricks=None, **kw):
+        from ..scene import Scene
+        from ..slicing import bricks_setting
+        if bricks is None and isinstance(source, Scene):
+            bricks = source.bricks
+        with bricks_setting(bricks):
+            return fn(source, *args, **kw)
+    return run
+
+
+@_with_bricks
 def render(source, view=None, tf=None, *, regions=None, size=None, field=None, clip=None,
            method=None, background=None, opacity_model=None, renderer="auto",
            slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
@@ -111,6 +127,9 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         ``slabs``: how many (default the workers) or their plane ranges.
         ``meta["distributed"]``, ``workers``, ``slabs``, ``bytes_moved``;
         ``seconds`` adds ``load`` and ``composite``.
+    bricks : "auto", 0 or int, optional
+        Two-level z-regions (:mod:`slicer.slicing.bricked`): 0 slices flat, N
+        opens only the bricks of N tets that a plane meets; the same image.
 
     Returns
     -------

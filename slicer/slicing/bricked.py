@@ -43,10 +43,12 @@ _ROUNDING = 1e-9
 
 @contextmanager
 def bricks_setting(value):
-    """Use ``value`` (``"auto"``, 0 or N) for the slicing calls inside the block
-    that do not name one."""
-    check_bricks(value)
-    token = _SETTING.set(value)
+    """Use ``value`` (``"auto"``, 0 or N; None: keep the current one) for the
+    slicing calls inside the block that do not name one."""
+    if value is None:
+        yield
+        return
+    token = _SETTING.set(check_bricks(value))
     try:
         yield
     finally:
