@@ -31,7 +31,7 @@ BRICK_AUTO_MIN_TETS = 50_000
 
 #: A frame opens its bricks only when they hold at most this fraction of the tets;
 #: past it the flat pass is as fast (most bricks are touched at many planes).
-BRICK_AUTO_MAX_OPEN = 0.6
+BRICK_AUTO_MAX_OPEN = 0.25
 
 # ------------------------------------------------------------- choices (CLI and API)
 #: Slicing methods: the paper's z-regions, Yagel et al.'s sweep, brute force.
