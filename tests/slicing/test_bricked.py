@@ -1,0 +1,204 @@
+"""Two-level z-regions (slicer.slicing.bricked): bricked slicing equals flat slicing bit
+for bit (stacks and statistics), images too; ``tets_examined`` against a brute count."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import slicer
+from slicer.constants import PLANE_SNAP_RTOL
+from slicer.errors import SlicingError
+from slicer.slicing import bricks_setting, slice_mesh
+from slicer.spacing import make_regions
+from slicer.view import View
+from slicer.zregion import ZRegions
+
+from _meshes import box_mesh, delaunay_mesh
+
+ARRAYS = ("vertices", "scalars", "edge_ids", "weights", "triangles", "vertex_offsets",
+          "triangle_offsets", "plane_depths", "plane_spacing", "plane_ids")
+
+
+def assert_same(a, b):
+    for f in ARRAYS:
+        x, y = getattr(a, f), getattr(b, f)
+        assert x.dtype == y.dtype and x.shape == y.shape and np.array_equal(x, y), f
+    assert a.stats == b.stats
+
+
+def _view(mesh, az, el, perspective):
+    return View.default(mesh, azimuth=az, elevation=el,
+                        projection="perspective" if perspective else "parallel")
+
+
+def _regions(mesh, view, k, kind, seed):
+    if kind == "uniform":
+        return make_regions(mesh, view, regions=k)
+    z = view.depth(mesh.points)
+    lo, hi = float(z.min()), float(z.max())
+    rng = np.random.default_rng(seed)
+    if kind == "random":  # non-uniform widths
+        inner = np.sort(rng.uniform(lo, hi, k - 1)) if k > 1 else np.zeros(0)
+        b = np.unique(np.concatenate([[lo], inner, [hi]]))
+        return ZRegions.from_bounds(b)
+    # welded: every plane through a mesh vertex (a region centred on its depth)
+    zs = np.unique(z)[1:-1]
+    pick = np.sort(rng.choice(zs, size=min(k, len(zs)), replace=False))
+    half = 0.25 * np.diff(np.concatenate([[lo], pick, [hi]])).min()
+    b = np.unique(np.concatenate([[lo], (pick - half), (pick + half), [hi]]))
+    return ZRegions.from_bounds(b)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(10, 70), b=st.integers(1, 64),
+       az=st.floats(-180, 180), el=st.floats(-80, 80), k=st.integers(1, 24),
+       perspective=st.booleans(), kind=st.sampled_from(["uniform", "random", "welded"]),
+       clip=st.one_of(st.none(), st.tuples(st.floats(0, 1), st.floats(0, 1))))
+def test_bricked_equals_flat(seed, n, b, az, el, k, perspective, kind, clip):
+    mesh = delaunay_mesh(n, seed)
+    view = _view(mesh, az, el, perspective)
+    regions = _regions(mesh, view, k, kind, seed)
+    if clip is not None:  # a window of the depth range
+        z0, z1 = regions.z_min, regions.z_max
+        a, c = sorted(clip)
+        clip = (z0 + a * (z1 - z0), z0 + c * (z1 - z0))
+    flat = slice_mesh(mesh, view, regions, clip=clip, bricks=0)
+    bricked = slice_mesh(mesh, view, regions, clip=clip, bricks=b)
+    assert_same(flat, bricked)
+    assert flat.meta["bricks"]["tets_examined"] == mesh.n_tets
+    assert bricked.meta["bricks"]["tets_per_brick"] == b
+
+
+@pytest.mark.parametrize("kind", ["uniform", "welded"])
+def test_bricked_equals_flat_jax(kind):
+    mesh = delaunay_mesh(150, 3)
+    view = _view(mesh, 30, 20, False)
+    for k in (1, 5, 24):
+        regions = _regions(mesh, view, k, kind, 1)
+        assert_same(slice_mesh(mesh, view, regions, backend="jax", bricks=0),
+                    slice_mesh(mesh, view, regions, backend="jax", bricks=16))
+
+
+def test_structured_grid_with_planes_on_its_layers():
+    """Planes through whole layers of grid points (welds everywhere), jittered or not."""
+    for jitter in (0.0, 0.3):
+        mesh = box_mesh((6, 5, 4), jitter=jitter, seed=2)
+        view = View.default(mesh)                      # looks along an axis
+        regions = ZRegions.from_bounds(np.linspace(-0.625, 0.625, 6))  # planes at z layers
+        for clip in (None, (-0.2, 0.3)):
+            assert_same(slice_mesh(mesh, view, regions, clip=clip, bricks=0),
+                        slice_mesh(mesh, view, regions, clip=clip, bricks=7))
+
+
+def _brute_examined(mesh, b, view, regions):
+    """Tets of the bricks whose points' depth range (widened by the snap tolerance) holds
+    a plane: from the points of each brick's tets, not from the stored boxes."""
+    br = mesh.bricks(b)
+    tol = PLANE_SNAP_RTOL * (regions.z_max - regions.z_min)
+    z = view.depth(mesh.points)
+    count = 0
+    for i in range(br.count):
+        zt = z[mesh.tets[br.order[br.offsets[i]:br.offsets[i + 1]]]]
+        lo, hi = zt.min() - tol, zt.max() + tol
+        if np.any((regions.planes >= lo) & (regions.planes <= hi)):
+            count += br.offsets[i + 1] - br.offsets[i]
+    return count
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 1000), b=st.integers(4, 64), k=st.integers(1, 8),
+       az=st.floats(-180, 180))
+def test_tets_examined_against_a_brute_count(seed, b, k, az):
+    mesh = delaunay_mesh(150, seed)
+    view = _view(mesh, az, 10, False)
+    regions = make_regions(mesh, view, regions=k)
+    st_ = slice_mesh(mesh, view, regions, bricks=b)
+    info = st_.meta["bricks"]
+    # the stored boxes contain the tets' points, so they may open a few bricks more
+    brute = _brute_examined(mesh, b, view, regions)
+    assert brute <= info["tets_examined"] <= mesh.n_tets
+    assert info["count"] == mesh.bricks(b).count
+    # at most the bricks whose stored box meets a plane with a wider margin
+    br = mesh.bricks(b)
+    wide = br.touched(view, regions.planes, tol=1e-6 * (regions.z_max - regions.z_min))
+    assert info["tets_examined"] <= int(br.sizes[wide].sum())
+    assert info["touched"] <= int(wide.sum())
+    cut = mesh.n_tets - st_.stats.missed_tets
+    assert cut <= info["tets_examined"]
+
+
+def test_few_planes_open_few_bricks():
+    """One plane through a 20x20x20 box opens a part of it (culling really culls; a
+    brick's box spans about 4 cells, so its depth range about a fifth of the box's)."""
+    mesh = box_mesh((20, 20, 20))
+    view = View.default(mesh, azimuth=20, elevation=15)
+    st_ = slice_mesh(mesh, view, 1, bricks=64)
+    assert st_.meta["bricks"]["tets_examined"] < 0.4 * mesh.n_tets
+    assert_same(st_, slice_mesh(mesh, view, 1, bricks=0))
+
+
+def test_auto_is_flat_for_small_meshes_and_yagel_is_always_flat():
+    mesh = delaunay_mesh(60, 1)
+    view = View.default(mesh)
+    assert slice_mesh(mesh, view, 4).meta["bricks"]["count"] == 0
+    with bricks_setting(8):
+        assert slice_mesh(mesh, view, 4).meta["bricks"]["tets_per_brick"] == 8
+        assert slice_mesh(mesh, view, 4, method="yagel").meta["bricks"]["count"] == 0
+    assert slice_mesh(mesh, view, 4).meta["bricks"]["count"] == 0
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, "x", True])
+def test_bad_bricks_is_one_error(bad):
+    mesh = delaunay_mesh(30, 1)
+    with pytest.raises(SlicingError, match="bricks must be"):
+        slice_mesh(mesh, View.default(mesh), 4, bricks=bad)
+
+
+def test_mesh_bricks_are_built_once():
+    mesh = delaunay_mesh(50, 2)
+    assert mesh.bricks(16) is mesh.bricks(16) and mesh.bricks(16) is not mesh.bricks(8)
+
+
+@pytest.mark.parametrize("renderer", ["software", "gl"])
+def test_render_images_equal(renderer, request):
+    if renderer == "gl":
+        request.getfixturevalue("gl_context")
+    mesh = delaunay_mesh(200, 5)
+    view = View.default(mesh, azimuth=40, elevation=30)
+    imgs = [slicer.render(mesh, view, "viridis", regions=9, size=(48, 48), renderer=renderer,
+                          bricks=b).rgba for b in (0, 12)]
+    np.testing.assert_array_equal(imgs[0], imgs[1])
+
+
+def test_cli_bricks_json(capsys):
+    from slicer.cli import main
+    out = {}
+    for b in ("0", "32"):
+        code = main(["render", "default", "--regions", "3", "--size", "32x32", "--repeat", "1",
+                     "--renderer", "software", "--json", "--bricks", b])
+        assert code == 0
+        out[b] = json.loads(capsys.readouterr().out)
+    assert out["0"]["bricks"] == {"count": 0, "touched": 0, "tets_per_brick": 0}
+    assert out["0"]["tets_examined"] == 110_592
+    br = out["32"]["bricks"]
+    assert br["tets_per_brick"] == 32 and 0 < br["touched"] <= br["count"]
+    assert out["32"]["tets_examined"] <= 110_592
+    assert out["32"]["n_triangles"] == out["0"]["n_triangles"]
+    code = main(["render", "default", "--bricks", "-3", "--json"])
+    err = capsys.readouterr().err
+    assert code != 0 and err.startswith("slicer: error:") and err.count("\n") == 1
+
+
+def test_scene_key(tmp_path):
+    from slicer.scene import Scene
+    p = tmp_path / "s.toml"
+    p.write_text('[mesh]\nsource = "default"\n[slicing]\nregions = 4\nbricks = 64\n')
+    s = Scene.load(p)
+    assert s.bricks == 64 and s.to_dict()["slicing"]["bricks"] == 64
+    p.write_text('[mesh]\nsource = "default"\n[slicing]\nbricks = "auto"\n')
+    assert Scene.load(p).bricks is None
+    p.write_text('[mesh]\nsource = "default"\n[slicing]\nbricks = -2\n')
+    with pytest.raises(slicer.errors.SceneError):
+        Scene.load(p)
