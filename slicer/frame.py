@@ -37,7 +37,7 @@ ALIASES = {"time": "time_value", "budget": "memory_budget", "tf_file": "paraview
 
 #: Scene entries an option may override (``slicer render``'s options).
 SCENE_OPTIONS = ("azimuth", "elevation", "projection", "view_angle", "spacing", "stride",
-                 "time_index", "time_value")
+                 "time_index", "time_value", "bricks")
 
 #: Transfer-function options of the command line (on top of the scene's TF).
 TRANSFER_OPTIONS = ("preset", "color_space", "unit_distance", "paraview")
@@ -495,5 +495,9 @@ def renderer_for(frame: Frame):
 
 
 def render_frame(frame: Frame):
-    """Render ``frame`` with :func:`renderer_for`'s renderer: a RenderResult."""
-    return renderer_for(frame).render(frame)
+    """Render ``frame`` with :func:`renderer_for`'s renderer: a RenderResult
+    (its slicing with the scene's ``[slicing] bricks``)."""
+    from .slicing import bricks_setting
+    scene = frame.source.scene
+    with bricks_setting(None if scene is None else getattr(scene, "bricks", None)):
+        return renderer_for(frame).render(frame)

@@ -32,7 +32,8 @@ def render(source, view=None, tf=None, *, regions: int | str | Any = None,
            quality_p95: float | None = None, max_planes: int | None = None,
            adaptive: bool = False, memory_budget: int | str | None = None,
            stream: bool | None = None, scheduler: str | Any = None, workers: int | None = None,
-           slabs: int | list | None = None, **pyvista) -> RenderResult:
+           slabs: int | list | None = None, bricks: int | str | None = None,
+           **pyvista) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
     Parameters
@@ -117,6 +118,9 @@ def render(source, view=None, tf=None, *, regions: int | str | Any = None,
         ``slabs``: how many (default the workers) or their plane ranges.
         ``meta["distributed"]``, ``workers``, ``slabs``, ``bytes_moved``;
         ``seconds`` adds ``load`` and ``composite``.
+    bricks : "auto", 0 or int, optional
+        Two-level z-regions (:mod:`slicer.slicing.bricked`): 0 slices flat, N
+        opens only the bricks of N tets that a plane meets; the same image.
 
     Returns
     -------
@@ -133,7 +137,8 @@ def render(source, view=None, tf=None, *, regions: int | str | Any = None,
                           corrected_lut=corrected_lut, lod=lod, data_dir=data_dir,
                           quality=quality, quality_p95=quality_p95, max_planes=max_planes,
                           adaptive=adaptive, memory_budget=memory_budget, stream=stream,
-                          scheduler=scheduler, workers=workers, slabs=slabs, **pyvista)
+                          scheduler=scheduler, workers=workers, slabs=slabs, bricks=bricks,
+                          **pyvista)
     return render_frame(frame)
 
 

@@ -446,16 +446,19 @@ def windows(plan):
 
 # ---------------------------------------------------------------- rendering
 def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
-                    opacity_model="exponential", corrected_lut=False) -> RenderResult:
+                    opacity_model="exponential", corrected_lut=False,
+                    volume=False) -> RenderResult:
     """Render ``plan`` window by window (``renderer``: a drawer of
     :mod:`.protocol`, a GL :class:`~.gl.Renderer` or a renderer name).
+    ``volume``: also sum the planes' areas into ``meta["volume_estimate"]``
+    (off the hot path unless asked: nothing needs them to draw).
 
     Returns
     -------
     RenderResult
         ``meta``: ``streamed`` (True), ``windows`` (rendered: a plane too large for
         the budget counts its parts), ``stats`` (the whole stack's
-        :class:`SliceStats`), ``volume_estimate``, ``memory_budget``; ``stack``
+        :class:`SliceStats`), ``volume_estimate`` (with ``volume``), ``memory_budget``; ``stack``
         is None (there is no whole stack).
     """
     from .protocol import draw_spec, drawer
@@ -466,19 +469,20 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                                            draw_spec(background=background,
                                                      opacity_model=opacity_model,
                                                      corrected_lut=corrected_lut))
-    n_tri, n_windows, counts = _stream_into(plan, out, sec)
+    n_tri, n_windows, counts = _stream_into(plan, out, sec, volume)
     rgba = out.finish(sec)
     sec["total"] = time.perf_counter() - t_start
     areas, cut, examined = counts
     meta = {"renderer": out.name, "streamed": True, "windows": n_windows,
-            "stats": stack_stats(plan, cut, examined),
-            "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
+            "stats": stack_stats(plan, cut, examined), "memory_budget": plan.budget,
             "stack": None}
+    if volume:
+        meta["volume_estimate"] = float(np.dot(areas, spacing))
     bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
     return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
 
 
-def _stream_into(plan, into, sec):
+def _stream_into(plan, into, sec, volume=False):
     """Slice ``plan``'s windows back to front into ``target``; ``(triangles,
     windows, (plane areas, cut pairs, examined pairs))``."""
     areas = np.zeros(plan.k1 - plan.k0)
@@ -497,7 +501,9 @@ def _stream_into(plan, into, sec):
             cut += st.stats.cut_pairs
             examined += st.stats.examined_pairs
             n_tri += st.n_triangles
-            if part is None:
+            if not volume:
+                pass
+            elif part is None:
                 areas[k0 - plan.k0:k1 - plan.k0] = st.plane_areas()
             else:  # the whole plane's sum, in its triangle order (as bincount adds them)
                 plane_parts.append(triangle_areas(st))
