@@ -67,6 +67,8 @@ def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, stride=
         Passed to the format's reader (e.g. ``tets_per_hex=6`` for PLOT3D).
     """
     from .structured import check_stride
+    if _is_store(source):
+        return _load_store(source, field, stride, kwargs)
     stride = check_stride(stride)
     if stride != 1:
         kwargs["stride"] = stride
@@ -83,6 +85,23 @@ def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, stride=
     if field is not None:
         mesh.field(field)
     return mesh
+
+
+def _is_store(source) -> bool:
+    """A Zarr store (``X.zarr``, a path or an fsspec URL): :mod:`slicer.store`."""
+    from ..store.format import looks_like_store
+    return looks_like_store(source)
+
+
+def _load_store(source, field, stride, kwargs):
+    """The whole mesh of a store (``time_index=`` picks a step; default 0)."""
+    from ..store.read import open_store
+    if stride != 1:
+        raise MeshError("stride applies to structured grids, not to a store", path=source)
+    index = kwargs.pop("time_index", None)
+    if kwargs:
+        raise MeshError(f"options {sorted(kwargs)} do not apply to a store", path=source)
+    return open_store(source).load_mesh(index or 0, field=field)
 
 
 def _looks_like_path(source) -> bool:
@@ -173,6 +192,12 @@ def is_series(source) -> bool:
     if not isinstance(source, (str, os.PathLike)):
         return False
     s = os.fspath(source)
+    if _is_store(s):
+        from ..store.read import read_attrs
+        try:
+            return int((read_attrs(s) or {}).get("n_steps", 1)) > 1
+        except MeshError:
+            return False
     return is_series_file(s) or s.strip().lower() == "default-series"
 
 
@@ -197,6 +222,9 @@ def load_series(source, field=None, *, cell_to_point=False, data_dir=None,
     """
     if isinstance(source, TimeSeries):
         series = source
+    elif _is_store(source):
+        from ..store.read import open_store
+        series = open_store(source).load_series()
     elif isinstance(source, (str, os.PathLike)) and \
             os.fspath(source).strip().lower() == "default-series":
         from .default_series import default_series

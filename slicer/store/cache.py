@@ -1,0 +1,62 @@
+"""Generated datasets built once into stores under ``$SLICER_CACHE``.
+
+``$SLICER_CACHE`` (default: the user cache directory, ``platformdirs``'
+``user_cache_dir("slicer")``) is never the data directory or inside this
+repository: :func:`cache_dir` refuses both.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .format import StoreError
+
+__all__ = ["cache_dir", "cached_store_path", "open_cached"]
+
+#: The generated datasets a cache holds.
+GENERATED = ("huge", "default-series", "default", "big")
+
+
+def _inside(path, root) -> bool:
+    try:
+        Path(path).resolve().relative_to(Path(root).resolve())
+        return True
+    except ValueError:
+        return False
+
+
+def cache_dir() -> Path:
+    """The store cache: ``$SLICER_CACHE``, else the user cache directory."""
+    env = os.environ.get("SLICER_CACHE")
+    if env:
+        path = Path(env).expanduser()
+    else:
+        import platformdirs
+        path = Path(platformdirs.user_cache_dir("slicer")) / "stores"
+    repo = Path(__file__).resolve().parents[2]
+    data = os.environ.get("SLICER_DATA")
+    if (repo / "pyproject.toml").exists() and _inside(path, repo):
+        raise StoreError(f"the store cache {path} is inside the repository {repo}: set "
+                         "SLICER_CACHE elsewhere")
+    if data and _inside(path, data):
+        raise StoreError(f"the store cache {path} is inside the data directory {data}: set "
+                         "SLICER_CACHE elsewhere")
+    return path
+
+
+def cached_store_path(name, tets_per_brick=None) -> Path:
+    """Where the store of dataset ``name`` lives in the cache."""
+    tail = "" if tets_per_brick is None else f"-b{int(tets_per_brick)}"
+    return cache_dir() / f"{name}{tail}.zarr"
+
+
+def open_cached(name, *, tets_per_brick=None, memory_budget=None, **kwargs):
+    """The :class:`~.read.Store` of a generated dataset, converted on first use."""
+    from ..constants import BRICK_TETS
+    from .convert import convert
+    from .read import open_store
+    path = cached_store_path(name, tets_per_brick)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    convert(name, path, tets_per_brick=tets_per_brick or BRICK_TETS, **kwargs)
+    return open_store(path, memory_budget=memory_budget)

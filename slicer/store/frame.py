@@ -1,0 +1,168 @@
+"""A frame from a store, reading only the bricks its planes open.
+
+The planes come from the view's depth range over the mesh's used points: the
+bricks whose boxes could hold the nearest or farthest point are read (their
+points only) to get it exactly. The bricks whose depth range meets a plane
+(:meth:`slicer.bricks.Bricks.touched`) are read and sliced as one submesh:
+the tets of the other bricks meet no plane, so the slices are the whole
+mesh's (in another order; the image is the same). ``docs/store.md``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..constants import DEFAULT_REGIONS, PLANE_SNAP_RTOL
+from ..errors import SlicingError
+from ..zregion import ZRegions
+from .read import Store, open_store
+
+__all__ = ["store_depth_range", "store_regions", "slice_store", "render_store"]
+
+#: Relative widening of brick depth ranges against rounding (the test stays conservative).
+_BOX_RTOL = 1e-9
+
+
+def _store(store):
+    return store if isinstance(store, Store) else open_store(store)
+
+
+def store_depth_range(store, view) -> tuple[float, float]:
+    """(z_min, z_max): the view depth range of the used points, exact, reading
+    only the bricks that could hold either end."""
+    return _depth_range(_store(store), view)[:2]
+
+
+def _depth_range(store, view):
+    r = store.bricks.depth_ranges(view)
+    tol = _BOX_RTOL * max(float(r.max() - r.min()), 1e-300)
+    cand = (r[:, 0] - tol <= r[:, 1].min() + tol) | (r[:, 1] + tol >= r[:, 0].max() - tol)
+    z = view.depth(store.read_bricks(cand, fields=[]).points)
+    return float(z.min()), float(z.max()), cand
+
+
+def store_regions(store, view, regions=None) -> ZRegions:
+    """The frame's :class:`ZRegions` as :func:`slicer.spacing.make_regions` makes them
+    for the whole mesh (an int, ``"nyquist"`` from the stored ``e_min``, or given)."""
+    return _regions(_store(store), view, regions)[0]
+
+
+def _regions(store, view, regions):
+    """(ZRegions, (b,) bool: the bricks read for the depth range)."""
+    if isinstance(regions, ZRegions):
+        return regions, np.zeros(store.n_bricks, bool)
+    z0, z1, cand = _depth_range(store, view)
+    if isinstance(regions, str):
+        if regions.strip().lower() != "nyquist":
+            try:
+                regions = int(regions)
+            except ValueError:
+                raise SlicingError(f"regions must be an integer or 'nyquist', got {regions!r}")
+        else:
+            if not store.e_min > 0:
+                raise SlicingError("e_min is 0: the mesh has a zero-length edge in a kept cell")
+            n = int(np.floor((z1 - z0) / store.e_min)) + 1
+            return ZRegions.uniform_regions(z0, z1, n), cand
+    n = DEFAULT_REGIONS if regions is None else regions
+    return ZRegions.uniform_regions(z0, z1, n), cand
+
+
+def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
+                method="zregion", backend="numpy"):
+    """Slice a store's frame, reading only the bricks its planes meet.
+
+    Parameters
+    ----------
+    store : Store or str
+    view : View
+    regions : int, "nyquist" or ZRegions, optional
+    field : str, optional
+        Default the store's first field.
+    step : int
+    clip : (near, far), optional
+
+    Returns
+    -------
+    stack : SliceStack
+        Edge ids refer to the submesh's edges.
+    info : dict
+        ``bricks`` (``count``, ``touched``: meeting a plane, ``depth``: read for the
+        depth range, ``opened``: either, ``tets_per_brick``), ``touched`` and
+        ``depth_bricks`` ((b,) bool), ``bytes_read`` (decoded bytes of the chunks
+        read), ``tets_read``, ``seconds`` (``read``, ``slice``), ``regions`` (the ZRegions).
+    """
+    from ..slicing import slice_mesh
+    from ..slicing._cases import plane_range
+    store = _store(store)
+    b0, t0 = store.bytes_read, time.perf_counter()
+    reg, depth = _regions(store, view, regions)
+    k0, k1 = plane_range(reg, view.clip_range(clip))
+    tol = 2 * PLANE_SNAP_RTOL * (reg.z_max - reg.z_min)
+    mask = store.bricks.touched(view, reg.planes[k0:k1], tol) if k1 > k0 else \
+        np.zeros(store.n_bricks, bool)
+    if not mask.any():                   # nothing to slice: one brick keeps the mesh valid
+        mask[:min(1, store.n_bricks)] = True
+    sub = store.submesh(mask, step=step, fields=_field_names(store, field))
+    t1 = time.perf_counter()
+    stack = slice_mesh(sub, view, reg, field=_mesh_field(store, field), method=method,
+                       clip=view.clip_range(clip), backend=backend)
+    info = {"bricks": {"count": store.n_bricks, "touched": int(mask.sum()),
+                       "depth": int(depth.sum()), "opened": int((mask | depth).sum()),
+                       "tets_per_brick": store.bricks.tets_per_brick},
+            "touched": mask, "depth_bricks": depth,
+            "bytes_read": store.bytes_read - b0, "tets_read": sub.n_tets,
+            "seconds": {"read": t1 - t0, "slice": time.perf_counter() - t1}, "regions": reg}
+    return stack, info
+
+
+def _field_names(store, field):
+    """The stored field(s) a frame of ``field`` reads (None: the first)."""
+    if not store.fields:
+        return []
+    if field is None:
+        return [next(iter(store.fields))]
+    base = field[:-len("_magnitude")] if field.endswith("_magnitude") and \
+        field not in store.fields else field
+    store._range_key(base)  # a FieldError naming the fields
+    return [base]
+
+
+def _mesh_field(store, field):
+    names = _field_names(store, field)
+    if not names:
+        return None
+    return names[0] if store.fields[names[0]] == 1 else f"{names[0]}_magnitude"
+
+
+def render_store(store, view=None, tf=None, *, regions=None, size=None, field=None, step=0,
+                 clip=None, renderer="auto", **kwargs):
+    """Render a frame of a store (:func:`slice_store`, then :func:`slicer.render.render`
+    of its stack). ``tf``'s unset range is the field's range at ``step``, from the metadata.
+
+    Returns
+    -------
+    RenderResult
+        ``meta["store"]``: the :func:`slice_store` info.
+    """
+    from dataclasses import replace
+
+    from ..constants import DEFAULT_UNIT_DISTANCE_FRACTION
+    from ..render import render
+    from ..transfer import DEFAULT_PRESET, preset
+    from ..view import View
+    store = _store(store)
+    view = View.fit(store.bounds) if view is None else view
+    name = _mesh_field(store, field)
+    rng = store.field_range(_field_names(store, field)[0], step) if name else (0.0, 1.0)
+    if tf is None or isinstance(tf, str):
+        b = store.bounds
+        diag = float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
+        tf = replace(preset(tf or DEFAULT_PRESET),
+                     unit_distance=DEFAULT_UNIT_DISTANCE_FRACTION * diag)
+    tf = tf.resolve(rng)
+    stack, info = slice_store(store, view, regions, field=field, step=step, clip=clip)
+    res = render(stack, view=view, tf=tf, size=size, renderer=renderer, **kwargs)
+    res.meta["store"] = info
+    return res
