@@ -36,11 +36,33 @@ def store_depth_range(store, view) -> tuple[float, float]:
 
 
 def _depth_range(store, view):
+    """(z_min, z_max, (b,) bool: the bricks read). Bricks are read nearest box first
+    (farthest first for z_max) until the next box cannot hold a nearer point."""
     r = store.bricks.depth_ranges(view)
     tol = _BOX_RTOL * max(float(r.max() - r.min()), 1e-300)
-    cand = (r[:, 0] - tol <= r[:, 1].min() + tol) | (r[:, 1] + tol >= r[:, 0].max() - tol)
-    z = view.depth(store.read_bricks(cand, fields=[]).points)
-    return float(z.min()), float(z.max()), cand
+    read = np.zeros(store.n_bricks, bool)
+    z0 = _extreme(store, view, r[:, 0], r[:, 1].min() + tol, tol, read, 1.0)
+    z1 = -_extreme(store, view, -r[:, 1], -r[:, 0].max() + tol, tol, read, -1.0)
+    return z0, z1, read
+
+
+def _extreme(store, view, low, bound, tol, read, sign, batch=8):
+    """min over the used points of ``sign * depth``; ``low``: each brick's lower
+    bound of it, ``bound``: an upper bound of the minimum."""
+    order = np.flatnonzero(low - tol <= bound)
+    order = order[np.argsort(low[order], kind="stable")]
+    best = np.inf
+    for i in range(0, len(order), batch):
+        part = order[i:i + batch]
+        part = part[low[part] - tol <= best]
+        if not len(part):
+            break
+        mask = np.zeros(store.n_bricks, bool)
+        mask[part] = True
+        read |= mask
+        z = sign * view.depth(store.read_bricks(mask, fields=[]).points)
+        best = min(best, float(z.min()))
+    return best
 
 
 def store_regions(store, view, regions=None) -> ZRegions:

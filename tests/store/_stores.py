@@ -1,0 +1,21 @@
+"""Small stores for the store tests."""
+
+import numpy as np
+
+from slicer.store import write_store
+
+
+def write_mesh_store(path, mesh, *, b=8, chunk=None, steps=None, times=None, **kw):
+    """``mesh`` written to ``path`` with ``b`` tets a brick and one brick a chunk."""
+    return write_store(path, mesh.points, mesh.tets, fields=steps or dict(mesh.fields),
+                       times=times, tets_per_brick=b, chunk_tets=chunk or b,
+                       mesh_info={"positive": mesh.positive, "source": mesh.source}, **kw)
+
+
+def vector_steps(points, n_steps):
+    """A scalar and a 3-vector per step, analytic in the points and the step."""
+    def fields(k):
+        x, y, z = points.T
+        return {"p": np.sin(x + 0.3 * k) * y + z,
+                "v": np.stack([x * (k + 1), y - k, np.cos(z + k)], axis=1)}
+    return fields
