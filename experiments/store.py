@@ -1,0 +1,176 @@
+"""The bricked Zarr store: convert speed, open time, first frame, a thin frame's RSS.
+
+``python -m experiments.store`` builds a ``huge``-shaped mesh of ``--tets``
+tetrahedra (default 10M; ``--quick``: 1M) and a tiny one, converts both to
+stores (:func:`slicer.store.write_store`), then measures, each in a fresh
+process (the interpreter and imports not counted, their time reported):
+
+* **open**: :func:`slicer.store.open_store` (metadata and brick table);
+* **first frame**: open plus a frame at ``--regions`` (32) planes
+  (:func:`slicer.store.render_store`), against the same frame from the
+  source (the generated mesh: what ``load_mesh("huge")`` does) in another
+  fresh process;
+* **thin-frame RSS**: the peak RSS of a 2-plane frame of the big store minus
+  that of the tiny store's, as a fraction of the big mesh's arrays;
+* **convert**: the mesh's arrays written per second (bricks built, chunks
+  compressed, every array written), and the seconds of the brick build alone.
+
+Writes ``experiments/results/store.{csv,json}`` and, with ``--update-docs``,
+the section "## The bricked store" of ``docs/performance.md``. The goals are
+issue 28's; the machine is shared, so the load average is recorded beside
+every figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from experiments._util import report
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "experiments" / "results"
+DOC = ROOT / "docs" / "performance.md"
+SECTION = "## The bricked store"
+
+_PROBE = """
+import json, os, resource, sys, time
+t0 = time.perf_counter()
+import numpy as np
+import slicer
+from slicer.store import open_store, render_store
+from slicer.view import View
+t_import = time.perf_counter() - t0
+mode, src, regions, size = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+regions = int(regions)
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+out = {"import_s": t_import, "rss_before": rss0}
+t = time.perf_counter()
+if mode == "store":
+    s = open_store(src)
+    out["open_s"] = time.perf_counter() - t
+    out["open_bytes_read"] = s.bytes_read
+    view = View.fit(s.bounds, direction=(0.3, -0.4, -1.0))
+    res = render_store(s, view, regions=regions, size=(size, size), renderer="software")
+    out["bytes_read"] = s.bytes_read
+    out["touched"] = res.meta["store"]["bricks"]["touched"]
+    out["bricks"] = s.n_bricks
+else:
+    from slicer.io.huge import huge_mesh, huge_cells
+    from slicer.transfer import default_transfer
+    mesh = huge_mesh(huge_cells(float(src)))
+    out["open_s"] = time.perf_counter() - t
+    view = View.fit(mesh.bounds, direction=(0.3, -0.4, -1.0))
+    res = slicer.render(mesh, view, default_transfer(mesh), regions=regions,
+                        size=(size, size), renderer="software")
+out["frame_s"] = time.perf_counter() - t
+out["rss_peak"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+out["mean_rgb"] = float(np.asarray(res.image, float).mean())
+print(json.dumps(out))
+"""
+
+
+def _probe(mode, src, regions, size):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.run([sys.executable, "-c", _PROBE, mode, str(src), str(regions), str(size)],
+                       capture_output=True, text=True, env=env, timeout=1800)
+    if p.returncode:
+        raise SystemExit(f"probe {mode} {src} failed:\n{p.stderr[-2000:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def _convert(path, n_tets):
+    from slicer.bricks import build_bricks
+    from slicer.io.huge import huge_cells, huge_mesh
+    from slicer.store import write_store
+    mesh = huge_mesh(huge_cells(n_tets))
+    t = time.perf_counter()
+    build_bricks(mesh.points, mesh.tets)
+    t_bricks = time.perf_counter() - t
+    load = os.getloadavg()[0]
+    res = write_store(path, mesh.points, mesh.tets, fields=dict(mesh.fields),
+                      mesh_info={"positive": True, "grid": mesh.grid, "source": "huge-shaped",
+                                 "e_min": mesh.e_min})
+    return {"n_tets": mesh.n_tets, "n_points": mesh.n_points, "array_bytes": res["array_bytes"],
+            "bytes": res["bytes"], "convert_s": res["seconds"], "bricks_s": t_bricks,
+            "mb_per_s": res["array_bytes"] / 1e6 / res["seconds"],
+            "mb_per_s_without_bricks": res["array_bytes"] / 1e6 / max(res["seconds"] - t_bricks,
+                                                                      1e-9),
+            "n_bricks": res["n_bricks"], "load": load}
+
+
+def run(args):
+    n = 1e6 if args.quick else float(args.tets)
+    with tempfile.TemporaryDirectory(prefix="slicer-store-bench-") as tmp:
+        big, tiny = Path(tmp) / "big.zarr", Path(tmp) / "tiny.zarr"
+        rows = []
+        conv = _convert(big, n)
+        rows.append(dict(conv, what="convert"))
+        _convert(tiny, 1e4)
+        for mode, src, regions in (("store", big, args.regions), ("source", n, args.regions),
+                                   ("store", big, 2), ("store", tiny, 2)):
+            load = os.getloadavg()[0]
+            r = _probe(mode, src, regions, args.size)
+            rows.append(dict(r, what=f"{mode}:{'tiny' if src == tiny else 'big'}:{regions}",
+                             load=load))
+    first, base, thin, tiny_r = rows[1], rows[2], rows[3], rows[4]
+    extra = thin["rss_peak"] - tiny_r["rss_peak"]
+    return {"rows": rows, "n_tets": conv["n_tets"], "regions": args.regions, "size": args.size,
+            "convert": conv, "open_s": first["open_s"], "first_frame_s": first["frame_s"],
+            "source_first_frame_s": base["frame_s"], "thin_rss_extra": extra,
+            "thin_rss_fraction": extra / conv["array_bytes"],
+            "thin_touched": thin["touched"], "bricks": thin["bricks"],
+            "loadavg_end": list(os.getloadavg())}
+
+
+def markdown(res, command):
+    c = res["convert"]
+    rows = [
+        ("store open (metadata + brick table)", f"{res['open_s']:.2f} s", "<= 1 s (huge)",
+         res["rows"][1]["load"]),
+        (f"first frame, {res['regions']} planes, fresh process, from the store",
+         f"{res['first_frame_s']:.1f} s", "<= 10 s (huge)", res["rows"][1]["load"]),
+        ("the same frame from the source (generated mesh)",
+         f"{res['source_first_frame_s']:.1f} s", "(baseline)", res["rows"][2]["load"]),
+        ("2-plane frame: peak RSS above a tiny store's, of the mesh's arrays",
+         f"{res['thin_rss_fraction'] * 100:.0f}% ({res['thin_rss_extra'] / 1e6:.0f} MB; "
+         f"{res['thin_touched']}/{res['bricks']} bricks)", "<= 40%", res["rows"][3]["load"]),
+        ("convert: arrays written", f"{c['mb_per_s']:.0f} MB/s ({c['array_bytes'] / 1e6:.0f} MB "
+         f"in {c['convert_s']:.1f} s; bricks {c['bricks_s']:.1f} s of it)", ">= 100 MB/s",
+         c["load"]),
+        ("convert without the brick build", f"{c['mb_per_s_without_bricks']:.0f} MB/s", "",
+         c["load"]),
+        ("store on disk", f"{c['bytes'] / 1e6:.0f} MB (arrays {c['array_bytes'] / 1e6:.0f} MB)",
+         "", c["load"]),
+    ]
+    lines = [SECTION, "",
+             f"A `huge`-shaped mesh of {res['n_tets']:,} tets ({c['n_bricks']:,} bricks of 256) "
+             f"and a tiny one, on the shared 2-core machine (load averages beside each figure: "
+             f"other developers were running; ratios side by side are what count). "
+             f"Software compositor, {res['size']}x{res['size']}. `{command}`:", "",
+             "| measure | figure | goal | load |", "|---|---|---|---|"]
+    lines += [f"| {a} | {b} | {g} | {ld:.1f} |" for a, b, g, ld in rows]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--tets", default="1e7", help="tets of the big mesh (default 1e7)")
+    p.add_argument("--regions", type=int, default=32)
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--quick", action="store_true", help="1M tets")
+    p.add_argument("--out", type=Path, default=OUT)
+    p.add_argument("--from-json", action="store_true")
+    p.add_argument("--update-docs", action="store_true")
+    args = p.parse_args(argv)
+    return report(args, argv, "store", run, markdown, "rows", DOC, SECTION)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
