@@ -145,6 +145,7 @@ class Store:
         self.memory_budget = memory_budget
         self.bytes_read = 0
         self.bricks_read = 0
+        self._arrays = {}
         lo, hi = self._read("bricks/lo"), self._read("bricks/hi")
         offsets = self._read("bricks/offsets")
         ranges = self._read("bricks/point_ranges")
@@ -197,14 +198,18 @@ class Store:
 
     # -------------------------------------------------------------- reading
     def _array(self, name):
+        if name in self._arrays:
+            return self._arrays[name]
         try:
-            return self._g[name]
+            arr = self._g[name]
         except KeyError:
             raise StoreError(f"array {name!r} is missing (a truncated store)",
                              path=self.location) from None
         except Exception as exc:  # noqa: BLE001 - unreadable metadata: one line
             raise StoreError(f"array {name!r} could not be opened ({type(exc).__name__}: "
                              f"{exc})", path=self.location) from None
+        self._arrays[name] = arr
+        return arr
 
     def _count(self, arr, chunk_ids, axis=0):
         """Add the decoded bytes of the chunks ``chunk_ids`` (along ``axis``) of ``arr``."""
@@ -243,15 +248,21 @@ class Store:
                          path=self.location)
 
     def _runs_of(self, name, runs):
-        """Rows ``runs`` ((k, 2) start, end) of array ``name``, concatenated."""
+        """Rows ``runs`` ((k, 2) start, end) of array ``name``, concatenated: each
+        stretch of consecutive chunks under them is read in one call, once."""
         arr = self._array(name)
-        parts = [self._read(name, slice(int(s), int(e)), count=False) for s, e in runs]
-        cr = arr.chunks[0]
-        ids = np.unique(np.concatenate([np.arange(s // cr, -(-e // cr)) for s, e in runs])) \
-            if len(runs) else []
-        self._count(arr, ids)
-        if not parts:
+        if not len(runs):
             return np.zeros((0,) + tuple(arr.shape[1:]), arr.dtype)
+        cr = arr.chunks[0]
+        ids = np.unique(np.concatenate([np.arange(s // cr, -(-e // cr)) for s, e in runs]))
+        self._count(arr, ids)
+        cut = np.flatnonzero(np.diff(ids) > 1) + 1
+        parts = []
+        for span in np.split(ids, cut):
+            r0, r1 = int(span[0]) * cr, min((int(span[-1]) + 1) * cr, arr.shape[0])
+            block = self._read(name, slice(r0, r1), count=False)
+            inside = runs[(runs[:, 0] >= r0) & (runs[:, 1] <= r1)]
+            parts += [block[s - r0:e - r0] for s, e in inside]
         return np.concatenate(parts) if len(parts) > 1 else parts[0]
 
     def _gather(self, name, rows, step=None):
