@@ -43,6 +43,7 @@ _PROBE = """
 import json, os, resource, sys, time
 t0 = time.perf_counter()
 import numpy as np
+import zarr
 import slicer
 from slicer.store import open_store, render_store
 from slicer.view import View

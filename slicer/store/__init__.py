@@ -11,7 +11,8 @@ metadata and the brick table only; a frame reads the bricks its planes meet.
   :func:`write_store`: arrays to a store (resumable, never left half-complete).
 * :func:`open_store` -> :class:`Store`: :meth:`Store.read_bricks`,
   :meth:`Store.load_mesh`, :meth:`Store.load_series`, per-step ranges.
-* :func:`slice_store` / :func:`render_store`: a frame reading only its bricks.
+* :func:`slice_store` / :func:`render_store`: a frame reading only its bricks;
+  :func:`render_store_distributed`: its slabs on Dask workers, each reading its bricks.
 * :func:`open_cached`: generated datasets built once under ``$SLICER_CACHE``.
 
 ``docs/store.md`` has the format and the figures.
@@ -21,11 +22,13 @@ from __future__ import annotations
 
 from .cache import cache_dir, open_cached
 from .convert import convert
+from .distributed import render_store_distributed
 from .format import FORMAT_VERSION, StoreError, looks_like_store
 from .frame import render_store, slice_store, store_depth_range, store_regions
 from .read import BrickData, Store, open_store, read_bricks
 from .write import store_bytes, write_store
 
 __all__ = ["convert", "write_store", "open_store", "Store", "BrickData", "read_bricks",
-           "slice_store", "render_store", "store_depth_range", "store_regions", "open_cached",
-           "cache_dir", "store_bytes", "StoreError", "FORMAT_VERSION", "looks_like_store"]
+           "slice_store", "render_store", "render_store_distributed", "store_depth_range",
+           "store_regions", "open_cached", "cache_dir", "store_bytes", "StoreError",
+           "FORMAT_VERSION", "looks_like_store"]

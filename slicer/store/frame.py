@@ -126,7 +126,10 @@ def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
         np.zeros(store.n_bricks, bool)
     if not mask.any():                   # nothing to slice: one brick keeps the mesh valid
         mask[:min(1, store.n_bricks)] = True
-    sub = store.submesh(mask, step=step, fields=_field_names(store, field))
+    if mask.all():    # every brick: the mesh in the source's ids (a grid's edge table is free)
+        sub = store.load_mesh(step, fields=_field_names(store, field))
+    else:
+        sub = store.submesh(mask, step=step, fields=_field_names(store, field))
     t1 = time.perf_counter()
     stack = slice_mesh(sub, view, reg, field=_mesh_field(store, field), method=method,
                        clip=view.clip_range(clip), backend=backend)
@@ -158,23 +161,15 @@ def _mesh_field(store, field):
     return names[0] if store.fields[names[0]] == 1 else f"{names[0]}_magnitude"
 
 
-def render_store(store, view=None, tf=None, *, regions=None, size=None, field=None, step=0,
-                 clip=None, renderer="auto", **kwargs):
-    """Render a frame of a store (:func:`slice_store`, then :func:`slicer.render.render`
-    of its stack). ``tf``'s unset range is the field's range at ``step``, from the metadata.
-
-    Returns
-    -------
-    RenderResult
-        ``meta["store"]``: the :func:`slice_store` info.
-    """
+def _view_tf(store, view, tf, field, step):
+    """The view (default: fitted to the store's bounds) and the transfer function
+    (default viridis as :func:`slicer.transfer.default_transfer` makes it; an unset
+    range is the field's range at ``step``, from the metadata)."""
     from dataclasses import replace
 
     from ..constants import DEFAULT_UNIT_DISTANCE_FRACTION
-    from ..render import render
     from ..transfer import DEFAULT_PRESET, preset
     from ..view import View
-    store = _store(store)
     view = View.fit(store.bounds) if view is None else view
     name = _mesh_field(store, field)
     rng = store.field_range(_field_names(store, field)[0], step) if name else (0.0, 1.0)
@@ -183,7 +178,28 @@ def render_store(store, view=None, tf=None, *, regions=None, size=None, field=No
         diag = float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
         tf = replace(preset(tf or DEFAULT_PRESET),
                      unit_distance=DEFAULT_UNIT_DISTANCE_FRACTION * diag)
-    tf = tf.resolve(rng)
+    return view, tf.resolve(rng)
+
+
+def _prepare(store, view, tf, regions, field, step):
+    """(view, tf, ZRegions) of a frame (the client's part of a distributed one)."""
+    view, tf = _view_tf(store, view, tf, field, step)
+    return view, tf, store_regions(store, view, regions)
+
+
+def render_store(store, view=None, tf=None, *, regions=None, size=None, field=None, step=0,
+                 clip=None, renderer="auto", **kwargs):
+    """Render a frame of a store (:func:`slice_store`, then :func:`slicer.render.render`
+    of its stack). ``tf``: see :func:`_view_tf`.
+
+    Returns
+    -------
+    RenderResult
+        ``meta["store"]``: the :func:`slice_store` info.
+    """
+    from ..render import render
+    store = _store(store)
+    view, tf = _view_tf(store, view, tf, field, step)
     stack, info = slice_store(store, view, regions, field=field, step=step, clip=clip)
     res = render(stack, view=view, tf=tf, size=size, renderer=renderer, **kwargs)
     res.meta["store"] = info

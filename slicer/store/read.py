@@ -374,8 +374,9 @@ class Store:
         """(m,) int64: the source's id of every store tet row."""
         return self._read("tet_ids")
 
-    def load_mesh(self, step=0, *, field=None) -> TetMesh:
-        """The whole mesh of ``step``, in the source's ids (every array read)."""
+    def load_mesh(self, step=0, *, field=None, fields=None) -> TetMesh:
+        """The whole mesh of ``step``, in the source's ids (every array read;
+        ``fields``: only these fields)."""
         step = self._step(step)
         pid, tid = self.source_point_ids(), self.source_tet_ids()
         pts = np.empty((self.n_points, 3))
@@ -385,7 +386,7 @@ class Store:
         tets[tid] = pid[st].astype(st.dtype)
         del st
         flds = {}
-        for name in self.fields:
+        for name in (self.fields if fields is None else fields):
             v = self._read(f"steps/{name}", int(step))
             out = np.empty_like(v, dtype=np.float64)
             out[pid] = v

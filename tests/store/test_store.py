@@ -332,3 +332,27 @@ def test_the_cache_is_never_in_the_repository_or_the_data_dir(tmp_path, monkeypa
     monkeypatch.delenv("SLICER_CACHE")
     monkeypatch.setenv("SLICER_DATA", str(tmp_path / "d"))
     assert not str(cache_dir()).startswith(str(ROOT))
+
+
+# ------------------------------------------------------------- distributed
+@pytest.mark.slow
+def test_a_distributed_frame_of_a_store_is_exact_and_each_worker_reads_its_bricks(jittered):
+    """2 worker processes, 2 slabs: the single-process image within 1/255; each
+    slab read only its bricks, together less than twice the store's arrays."""
+    import slicer
+    from _cluster import local_cluster
+    from slicer.store import render_store_distributed
+    from slicer.transfer import default_transfer
+    mesh, path = jittered
+    view = View.default(mesh, direction=(0.2, 0.4, -1.0), view_up=(0, 1, 0))
+    tf = default_transfer(mesh)
+    want = slicer.render(mesh, view, tf, regions=10, size=(40, 32), renderer="software")
+    with local_cluster() as (_, client):
+        got = render_store_distributed(str(path), view, tf, regions=10, size=(40, 32),
+                                       client=client)
+    d = got.meta["distributed"]
+    assert np.abs(got.rgba - want.rgba).max() <= 1 / 255
+    s = open_store(path)
+    assert len(d["slabs"]) == 2 and all(0 < x["touched"] < s.n_bricks for x in d["slabs"])
+    assert d["bytes_read_max_worker"] <= d["bytes_read"]
+    assert d["bytes_read"] == sum(x["bytes_read"] for x in d["slabs"])

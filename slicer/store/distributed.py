@@ -1,0 +1,129 @@
+"""A frame of a store on Dask workers, each reading only the bricks of its slab.
+
+The client opens the store (metadata and brick table) and fixes the planes;
+each worker opens the same store by its location, reads the bricks whose
+depth range meets its slab's planes (:meth:`Store.read_bricks`), slices and
+composites them into a premultiplied image, and returns it with its
+``bytes_read``; the client composites the slabs front over back
+(:func:`slicer.render.stream.over`). A worker lost mid-slab is replaced by
+Dask's nanny and the slab run again (``distributed.scheduler.allowed-failures``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..constants import PLANE_SNAP_RTOL
+from .read import open_store
+
+__all__ = ["store_slab", "render_store_distributed"]
+
+
+def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
+               opacity_model="exponential") -> dict:
+    """One slab ``(a, b)`` of planes of a store's frame, on this worker.
+
+    Returns
+    -------
+    dict
+        ``rgba`` ((h, w, 4) float32, premultiplied over transparent black),
+        ``bytes_read``, ``touched`` (bricks), ``planes``, ``seconds``, ``worker``.
+    """
+    import os
+
+    from ..render.software import composite_stack
+    from ..slicing import slice_mesh
+    from .frame import _field_names, _mesh_field
+    t0 = time.perf_counter()
+    store = open_store(location)
+    a, b = slab
+    planes = regions.planes[a:b]
+    tol = 2 * PLANE_SNAP_RTOL * (regions.z_max - regions.z_min)
+    mask = store.bricks.touched(view, planes, tol)
+    w, h = size
+    out = {"planes": [int(a), int(b)], "touched": int(mask.sum()), "worker": os.getpid()}
+    if not mask.any():
+        out.update(rgba=np.zeros((h, w, 4), np.float32), bytes_read=store.bytes_read,
+                   seconds=time.perf_counter() - t0)
+        return out
+    names = _field_names(store, field)
+    sub = store.load_mesh(step, fields=names) if mask.all() else \
+        store.submesh(mask, step=step, fields=names)
+    stack = slice_mesh(sub, view, regions, field=_mesh_field(store, field),
+                       clip=(float(planes[0]), float(planes[-1])))
+    res = composite_stack(stack, view, tf, size, opacity_model=opacity_model)
+    out.update(rgba=np.asarray(res.rgba, np.float32), bytes_read=store.bytes_read,
+               seconds=time.perf_counter() - t0)
+    return out
+
+
+def render_store_distributed(location, view=None, tf=None, *, regions=None, size=(256, 256),
+                             field=None, step=0, workers=2, slabs=None, worker_memory=None,
+                             client=None, background=(0.0, 0.0, 0.0)):
+    """Render a store's frame on ``workers`` local Dask worker processes (or on
+    ``client``'s cluster), one slab of planes each (the software compositor).
+
+    Parameters
+    ----------
+    worker_memory : int or str, optional
+        Each local worker's Dask ``memory_limit`` (``"1.8GB"``).
+    slabs : int, optional
+        Default the workers.
+
+    Returns
+    -------
+    RenderResult
+        ``meta["distributed"]``: ``bytes_read`` (all workers), ``bytes_read_max_worker``,
+        ``slabs`` (planes, touched bricks, bytes read, worker, seconds each), ``workers``.
+    """
+    from ..render.result import RenderResult
+    from ..render.stream import over
+    from ..slicing._cases import plane_range
+    from .frame import _prepare
+    t0 = time.perf_counter()
+    store = open_store(location)
+    view, tf, reg = _prepare(store, view, tf, regions, field, step)
+    k0, k1 = plane_range(reg, view.clip_range(None))
+    n = max(1, min(int(slabs or workers or 1), k1 - k0))
+    cuts = np.linspace(k0, k1, n + 1).round().astype(int)
+    parts = [(int(cuts[i]), int(cuts[i + 1])) for i in range(n) if cuts[i + 1] > cuts[i]]
+    args = (view, tf, reg)
+    if client is None:
+        results = _on_local_cluster(location, args, parts, size, field, step, workers,
+                                    worker_memory)
+    else:
+        results = _on(client, location, args, parts, size, field, step)
+    rgba = results[0]["rgba"]
+    for r in results[1:]:                     # plane 0 is nearest: front over back
+        rgba = over(rgba, r["rgba"])
+    per_worker = {}
+    for r in results:
+        per_worker[r["worker"]] = per_worker.get(r["worker"], 0) + int(r["bytes_read"])
+    meta = {"distributed": {"bytes_read": int(sum(r["bytes_read"] for r in results)),
+                            "bytes_read_max_worker": max(per_worker.values()),
+                            "workers": len(per_worker),
+                            "slabs": [{k: v for k, v in r.items() if k != "rgba"}
+                                      for r in results]},
+            "tf": tf, "view": view, "regions": reg}
+    total = time.perf_counter() - t0
+    return RenderResult(rgba, tuple(background), {"total": total}, k1 - k0, 0, meta)
+
+
+def _on(client, location, args, parts, size, field, step):
+    view, tf, reg = args
+    futs = [client.submit(store_slab, location, view, tf, reg, p, size, field, step,
+                          pure=False) for p in parts]
+    return client.gather(futs)
+
+
+def _on_local_cluster(location, args, parts, size, field, step, workers, worker_memory):
+    import dask
+    from distributed import Client, LocalCluster
+    with dask.config.set({"distributed.scheduler.allowed-failures": 3}):
+        with LocalCluster(n_workers=int(workers or 1), threads_per_worker=1, processes=True,
+                          memory_limit=worker_memory if worker_memory is not None else "auto",
+                          dashboard_address=None, silence_logs=40) as cluster, \
+                Client(cluster) as client:
+            return _on(client, location, args, parts, size, field, step)
