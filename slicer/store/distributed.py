@@ -61,7 +61,7 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
 
 def render_store_distributed(location, view=None, tf=None, *, regions=None, size=(256, 256),
                              field=None, step=0, workers=2, slabs=None, worker_memory=None,
-                             client=None, background=(0.0, 0.0, 0.0)):
+                             client=None, background=(0.0, 0.0, 0.0), slab_fn=None):
     """Render a store's frame on ``workers`` local Dask worker processes (or on
     ``client``'s cluster), one slab of planes each (the software compositor).
 
@@ -71,6 +71,8 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
         Each local worker's Dask ``memory_limit`` (``"1.8GB"``).
     slabs : int, optional
         Default the workers.
+    slab_fn : callable, optional
+        Instead of :func:`store_slab` (same arguments; tests).
 
     Returns
     -------
@@ -89,7 +91,7 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
     n = max(1, min(int(slabs or workers or 1), k1 - k0))
     cuts = np.linspace(k0, k1, n + 1).round().astype(int)
     parts = [(int(cuts[i]), int(cuts[i + 1])) for i in range(n) if cuts[i + 1] > cuts[i]]
-    args = (view, tf, reg)
+    args = (slab_fn or store_slab, view, tf, reg)
     if client is None:
         results = _on_local_cluster(location, args, parts, size, field, step, workers,
                                     worker_memory)
@@ -112,9 +114,9 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
 
 
 def _on(client, location, args, parts, size, field, step):
-    view, tf, reg = args
-    futs = [client.submit(store_slab, location, view, tf, reg, p, size, field, step,
-                          pure=False) for p in parts]
+    fn, view, tf, reg = args
+    futs = [client.submit(fn, location, view, tf, reg, p, size, field, step, pure=False)
+            for p in parts]
     return client.gather(futs)
 
 

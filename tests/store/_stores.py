@@ -19,3 +19,16 @@ def vector_steps(points, n_steps):
         return {"p": np.sin(x + 0.3 * k) * y + z,
                 "v": np.stack([x * (k + 1), y - k, np.cos(z + k)], axis=1)}
     return fields
+
+
+def dying_slab(location, *args, **kwargs):
+    """:func:`slicer.store.distributed.store_slab`, but the first slab to run kills
+    its worker process (a marker file next to the store says it happened)."""
+    import os
+    from pathlib import Path
+    from slicer.store.distributed import store_slab
+    marker = Path(str(location) + ".killed")
+    if not marker.exists():
+        marker.write_text("killed")
+        os._exit(1)
+    return store_slab(location, *args, **kwargs)

@@ -337,8 +337,8 @@ def test_the_cache_is_never_in_the_repository_or_the_data_dir(tmp_path, monkeypa
 # ------------------------------------------------------------- distributed
 @pytest.mark.slow
 def test_a_distributed_frame_of_a_store_is_exact_and_each_worker_reads_its_bricks(jittered):
-    """2 worker processes, 2 slabs: the single-process image within 1/255; each
-    slab read only its bricks, together less than twice the store's arrays."""
+    """2 worker processes, 2 slabs, a worker killed mid-slab (its slab runs again):
+    the single-process image within 1/255; each slab read only its bricks."""
     import slicer
     from _cluster import local_cluster
     from slicer.store import render_store_distributed
@@ -347,9 +347,15 @@ def test_a_distributed_frame_of_a_store_is_exact_and_each_worker_reads_its_brick
     view = View.default(mesh, direction=(0.2, 0.4, -1.0), view_up=(0, 1, 0))
     tf = default_transfer(mesh)
     want = slicer.render(mesh, view, tf, regions=10, size=(40, 32), renderer="software")
+    import cloudpickle
+    import _stores
+    cloudpickle.register_pickle_by_value(_stores)
+    marker = Path(str(path) + ".killed")
+    marker.unlink(missing_ok=True)
     with local_cluster() as (_, client):
         got = render_store_distributed(str(path), view, tf, regions=10, size=(40, 32),
-                                       client=client)
+                                       client=client, slab_fn=_stores.dying_slab)
+    assert marker.exists()                                   # a worker died mid-slab
     d = got.meta["distributed"]
     assert np.abs(got.rgba - want.rgba).max() <= 1 / 255
     s = open_store(path)
