@@ -16,32 +16,46 @@ VTK_TETRA = 10
 
 
 def dataset_arrays(data, *, source=None, cell_to_point=False):
-    """``(points, tets, fields, source)`` of a pyvista/VTK dataset.
+    """``(points, tets, fields, source)`` of a pyvista/VTK dataset
+    (:func:`dataset_parts` without its report)."""
+    points, tets, fields, source, _ = dataset_parts(data, source=source,
+                                                    cell_to_point=cell_to_point)
+    return points, tets, fields, source
 
-    Non-tetrahedral cells are split into tetrahedra with pyvista's
-    ``triangulate()`` (VTK's ``vtkDataSetTriangleFilter``); point arrays become
-    fields (vectors as ``<name>_magnitude``); cell arrays are not point data
-    and are only converted when ``cell_to_point`` is set.
+
+def dataset_parts(data, *, source=None, cell_to_point=False):
+    """``(points, tets, fields, source, report)`` of a pyvista/VTK dataset.
+
+    Non-tetrahedral cells are split into tetrahedra by VTK (:mod:`.cells`);
+    point arrays become fields (vectors as ``<name>_magnitude``), bookkeeping
+    arrays (ids, gmsh's tags, ...) never do; a dataset whose only data is in
+    its cells gets it at the points, volume-weighted (one warning), or VTK's
+    ``cell_data_to_point_data`` with ``cell_to_point``. ``report`` is what
+    :func:`.cells.read_report` gives.
     """
     import pyvista as pv
+
+    from . import cells
 
     source = source or "arrays"
     path = None if source == "arrays" else source
     if isinstance(data, pv.MultiBlock):  # .vtm, .pvd, EnSight, Exodus: one dataset
-        data = data.combine()
+        data, names = cells.tag_blocks(data)
+    else:
+        names = []
     if not isinstance(data, pv.DataSet):
         try:
             data = pv.wrap(data)
         except Exception:
             raise MeshError(f"cannot use {type(data).__name__} as a mesh", path=None) from None
         if isinstance(data, pv.MultiBlock):
-            data = data.combine()
+            data, names = cells.tag_blocks(data)
         if data is None or not isinstance(data, pv.DataSet):
             raise MeshError("not a pyvista/VTK dataset", path=path)
     if data.n_points == 0 or data.n_cells == 0:
         raise MeshError("mesh is empty: no points or no cells", path=path)
-    if cell_to_point and data.cell_data:
-        data = data.cell_data_to_point_data(pass_cell_data=False)
+    if not names and cells.BLOCK_NAMES in data.field_data:  # meshio's cell sets
+        names = [str(n) for n in data.field_data[cells.BLOCK_NAMES]]
     grid = data if isinstance(data, pv.UnstructuredGrid) else data.cast_to_unstructured_grid()
     types = np.asarray(grid.celltypes)
     from .vtk_check import cell_problem  # before any VTK filter touches bad cells
@@ -49,39 +63,78 @@ def dataset_arrays(data, *, source=None, cell_to_point=False):
     problem = cell_problem(offsets, grid.cell_connectivity, types, grid.n_points)
     if problem:
         raise MeshError(problem, path=path)
-    if not np.all(types == VTK_TETRA):
-        grid = grid.triangulate()
-        types = np.asarray(grid.celltypes)
-        keep = types == VTK_TETRA
-        if not keep.any():
-            raise MeshError("mesh has no 3D cells to split into tetrahedra", path=path)
-        if not keep.all():  # 2D cells (faces) left by triangulate
-            grid = grid.extract_cells(np.flatnonzero(keep), pass_cell_ids=False,
-                                      pass_point_ids=False)  # no vtkOriginal*Ids fields
+    cell_blocks = (np.asarray(grid.cell_data[cells.BLOCK_ARRAY]) if cells.BLOCK_ARRAY
+                   in grid.cell_data else np.zeros(len(types), np.int32))
+    blocks = cells.block_summary(types, cell_blocks, names)
+    if not np.isin(types, list(cells.VOLUME_CELLS)).any():
+        raise MeshError(cells.no_volume_message(blocks), path=path)
+    report = {"blocks": blocks, "bookkeeping": cells.bookkeeping_arrays(grid)}
+    grid, report["fields_from"] = _point_data(grid, cell_to_point, path)
+    split, t_types, t_blocks = cells.split_tets(grid, path)
     try:
-        conn = np.asarray(grid.cells_dict[VTK_TETRA], dtype=np.int64)
+        conn = np.asarray(split.cells_dict[VTK_TETRA], dtype=np.int64)
     except ValueError as exc:  # inconsistent cell offsets
         raise MeshError(f"inconsistent cell connectivity: {exc}", path=path) from None
-    fields = point_fields(grid, cell_to_point, path)
-    return np.asarray(grid.points), conn, fields, str(source)
+    conn, t_types, report["n_collapsed"] = cells.drop_collapsed(conn, t_types)
+    report["cell_types"] = cells.split_summary(blocks, names, t_types, t_blocks, types,
+                                               cell_blocks)
+    fields = point_fields(split, True, path)
+    return np.asarray(split.points), conn, fields, str(source), report
+
+
+def _point_data(grid, cell_to_point, path):
+    """``(grid, fields_from)``: the grid with its data at the points: its point
+    arrays when it has data there; else its cell arrays, volume-weighted (one
+    warning) or by VTK's ``cell_data_to_point_data`` (``cell_to_point``)."""
+    from . import cells
+    point = cells.data_arrays(grid.point_data)
+    cell = [n for n in cells.data_arrays(grid.cell_data)
+            if np.asarray(grid.cell_data[n]).ndim == 1
+            or np.asarray(grid.cell_data[n]).shape[1] in (2, 3)]
+    if point and not cell_to_point:
+        return grid, "points"
+    if not cell:
+        return grid, "points" if point else "none"
+    if cell_to_point:
+        src = grid.copy(deep=False)
+        for n in list(src.cell_data.keys()):
+            if n not in cell:
+                del src.cell_data[n]
+        conv = src.cell_data_to_point_data(pass_cell_data=False)
+        out = grid.copy(deep=False)
+        for n in conv.point_data.keys():
+            out.point_data[n] = conv.point_data[n]
+        return out, "cells, --cell-to-point"
+    out = grid.copy(deep=False)
+    for n, v in cells.volume_weighted(grid, cell).items():
+        out.point_data[n] = v
+    where = f"{path}: " if path else ""
+    cells.warn_once(f"{where}the only data is in the cells ({', '.join(cell[:6])}"
+                    f"{', ...' if len(cell) > 6 else ''}): rendering it averaged to the "
+                    "points, weighted by cell volume (--cell-to-point: VTK's plain average)",
+                    stacklevel=5)
+    return out, "cells, volume-weighted"
 
 
 def point_fields(data, cell_to_point, path, ids=None, what="mesh") -> dict:
     """``{name: (n,) float}`` of a dataset's point arrays (at points ``ids`` when
-    given): scalars as they are, 2- and 3-vectors as ``<name>_magnitude``; a dataset
+    given): scalars as they are, 2- and 3-vectors as ``<name>_magnitude``,
+    bookkeeping arrays (:func:`.cells.is_bookkeeping`) left out; a dataset
     with only cell data is a :class:`FieldError` offering ``cell_to_point``."""
+    from .cells import data_arrays
     fields = {}
-    for name in data.point_data.keys():
+    for name in data_arrays(data.point_data):
         arr = np.asarray(data.point_data[name])
         arr = arr if ids is None else arr[ids]
         if arr.ndim == 1:
             fields[name] = arr
         elif arr.ndim == 2 and arr.shape[1] in (2, 3):
             fields[f"{name}_magnitude"] = np.linalg.norm(arr, axis=1)
-    if not fields and data.cell_data.keys() and not cell_to_point:
-        names = ", ".join(data.cell_data.keys())
-        raise FieldError(f"the {what} has only cell data ({names}), which is not point data; "
-                         "convert it with cell_to_point=True (--cell-to-point)", path=path)
+    cell = data_arrays(data.cell_data)
+    if not fields and cell and not cell_to_point:
+        raise FieldError(f"the {what} has only cell data ({', '.join(cell)}), which is not "
+                         "point data; convert it with cell_to_point=True (--cell-to-point)",
+                         path=path)
     return fields
 
 

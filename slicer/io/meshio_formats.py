@@ -68,20 +68,64 @@ def read_meshio(path, *, cell_to_point=False) -> TetMesh:
     for line in printed.getvalue().splitlines():
         if line.strip():
             warnings.warn(f"{path}: meshio: {line.strip()}", stacklevel=2)
-    return from_pyvista(_to_pyvista(m, path), source=str(path), cell_to_point=cell_to_point)
+    from .pyvista import constant_density
+    mesh = from_pyvista(_to_pyvista(m, path), source=str(path), cell_to_point=cell_to_point)
+    return constant_density(mesh, path)
 
 
 def _to_pyvista(m, path):
-    """meshio Mesh -> pyvista grid, without gmsh's bookkeeping arrays."""
+    """meshio Mesh -> pyvista grid (gmsh's tags stay: :mod:`.cells` knows them as
+    bookkeeping, never fields); its cell
+    sets (gmsh's physical groups, ...) become the blocks :mod:`.cells` reports
+    (meshio's own ``cell_sets_to_data`` fails on gmsh 4.1 files: their
+    ``gmsh:bounding_entities`` set lists entity tags, not cells)."""
+    import numpy as np
     import pyvista as pv
-    for key in [k for k in m.point_data if k.startswith("gmsh:")]:
-        del m.point_data[key]
-    for key in [k for k in m.cell_data if k.startswith("gmsh:")]:
-        del m.cell_data[key]
+
+    from .cells import BLOCK_ARRAY, BLOCK_NAMES
     if not len(m.points) or not m.cells:
         raise MeshError("mesh is empty: no points or no cells", path=path)
+    sizes = [len(c.data) for c in m.cells]
+    block, names = _cell_set_blocks(m, sizes)
+    m.cell_sets = {}
     try:
-        return pv.from_meshio(m)
+        grid = pv.from_meshio(m)
     except Exception as exc:  # unknown cell types, inconsistent arrays
         raise MeshError(f"cannot convert the mesh meshio read: {type(exc).__name__}: "
                         f"{str(exc)[:200]}", path=path) from None
+    if names and grid.n_cells == len(block):
+        grid.cell_data[BLOCK_ARRAY] = block
+        grid.field_data[BLOCK_NAMES] = np.array(names)
+    return grid
+
+
+def _cell_set_blocks(m, sizes):
+    """``(block, names)``: per cell the first named cell set holding it (gmsh's
+    physical groups, Abaqus' element sets...), ``unassigned`` for the others;
+    by cell type when the file names no sets."""
+    import numpy as np
+    n = sum(sizes)
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    block = np.full(n, -1, np.int32)
+    names = []
+    for name, per_block in m.cell_sets.items():
+        if name.startswith("gmsh:") or len(per_block) != len(sizes):
+            continue
+        ids = [np.asarray(ix, np.int64) for ix in per_block]
+        if any(ix.size and (ix.min() < 0 or ix.max() >= sz) for ix, sz in zip(ids, sizes)):
+            continue  # not cell indices
+        k = len(names)
+        names.append(str(name))
+        for b, ix in enumerate(ids):
+            sel = ix + starts[b]
+            sel = sel[block[sel] < 0]
+            block[sel] = k
+    if not names:  # one block per cell type
+        types = list(dict.fromkeys(c.type for c in m.cells))
+        names = types
+        for b, c in enumerate(m.cells):
+            block[starts[b]:starts[b + 1]] = types.index(c.type)
+    if (block < 0).any():
+        block[block < 0] = len(names)
+        names.append("unassigned")
+    return block, names

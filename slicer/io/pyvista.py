@@ -8,13 +8,14 @@ from __future__ import annotations
 import dataclasses
 import re
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
 from ..errors import MeshError
 from ..memory import check_fits
 from ..mesh import TetMesh
-from .interop import dataset_arrays, grid, point_fields
+from .interop import dataset_parts, grid, point_fields
 from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
 
 
@@ -24,7 +25,8 @@ def read_pyvista(path, *, cell_to_point=False, stride=1) -> TetMesh:
     larger than memory is refused before it is read (``stride`` keeps every
     ``stride``-th point along each axis)."""
     data = read_dataset(path, stride=stride)
-    return from_pyvista(data, source=str(path), cell_to_point=cell_to_point, stride=stride)
+    mesh = from_pyvista(data, source=str(path), cell_to_point=cell_to_point, stride=stride)
+    return constant_density(mesh, path)
 
 
 def read_dataset(path, *, stride=1):
@@ -81,9 +83,35 @@ def from_pyvista(data, *, source=None, cell_to_point=False, stride=1) -> TetMesh
         raise MeshError("stride applies to structured grids (ImageData, RectilinearGrid, "
                         f"StructuredGrid, PLOT3D); this is a {type(data).__name__}",
                         path=None if source == "arrays" else source)
-    points, tets, fields, source = dataset_arrays(data, source=source,
-                                                  cell_to_point=cell_to_point)
-    return TetMesh.from_arrays(points, tets, fields, source=source)
+    points, tets, fields, source, report = dataset_parts(data, source=source,
+                                                         cell_to_point=cell_to_point)
+    from .cells import attach_report
+    return attach_report(TetMesh.from_arrays(points, tets, fields, source=source), report)
+
+
+#: The field a mesh file without data is rendered with (:func:`constant_density`).
+CONSTANT_FIELD = "density"
+
+
+def constant_density(mesh, path):
+    """A mesh read from a file with no field at all gets a constant field
+    :data:`CONSTANT_FIELD` (1 everywhere: a uniform absorbing medium, whose
+    image shows the volume's depth) and one warning, so that it never renders
+    as an all-black image; a mesh with fields is returned as it is."""
+    if mesh.fields:
+        return mesh
+    from .cells import attach_report, read_report, warn_once
+    report = read_report(mesh)
+    kept = f" (bookkeeping arrays are not data: {', '.join(report['bookkeeping'][:4])})" \
+        if report and report.get("bookkeeping") else ""
+    warn_once(f"{path}: no point or cell field{kept}: rendering a constant density "
+              f"({CONSTANT_FIELD!r} = 1)", stacklevel=4)
+    ones = np.ones(mesh.n_points)
+    ones.flags.writeable = False
+    out = dataclasses.replace(mesh, fields=MappingProxyType({CONSTANT_FIELD: ones}))
+    if report is not None:
+        report = dict(report, fields_from="none: constant density")
+    return attach_report(out, report)
 
 
 _LEGACY_STRUCTURED = ("STRUCTURED_POINTS", "STRUCTURED_GRID", "RECTILINEAR_GRID")
