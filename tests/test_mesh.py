@@ -133,12 +133,13 @@ def test_pyvista_round_trip_and_hex_splitting(tmp_path):
     assert hm.n_tets >= 5 * img.n_cells
 
 
-def test_cell_data_is_not_point_data():
+def test_cell_only_data_is_averaged_to_the_points_by_volume():
     grid = to_pyvista(single_tet())
     grid.point_data.clear()
     grid.cell_data["c"] = [1.0]
-    with pytest.raises(FieldError, match="cell data"):
-        from_pyvista(grid)
+    with pytest.warns(UserWarning, match="weighted by cell volume"):
+        m = from_pyvista(grid)
+    np.testing.assert_allclose(m.field("c"), 1.0)
     m = from_pyvista(grid, cell_to_point=True)
     np.testing.assert_allclose(m.field("c"), 1.0)
 

@@ -57,7 +57,7 @@ BOOKKEEPING_NAMES = frozenset({
 #: meshio's per-format tags (``gmsh:physical``, ``medit:ref``, ...).
 BOOKKEEPING_PREFIXES = ("vtkOriginal", "vtkGhost", "gmsh:", "medit:", "tetgen:", "flac3d:",
                         "ugrid:", "su2:", "avsucd:", "nastran:", "abaqus:", "ansys:",
-                        "permas:", "netgen:", "xdmf:", "__slicer_")
+                        "permas:", "netgen:", "xdmf:")
 
 #: Cell arrays this module adds to follow cells through the split.
 BLOCK_ARRAY, TYPE_ARRAY = "__slicer_block", "__slicer_type"
@@ -132,14 +132,15 @@ def no_volume_message(blocks) -> str:
         kinds = ", ".join(f"{n} {t}" for t, n in b["cell_types"].items()) or "no cells"
         return f"{b['name']!r} ({kinds})" if b["name"] else kinds
     what = "; ".join(one(b) for b in blocks[:8]) + ("; ..." if len(blocks) > 8 else "")
-    return (f"no volume cells (only surface, line or point cells: {what}); a volume mesh "
-            "needs 3D cells such as tetrahedra or hexahedra")
+    return (f"no volume cells: the mesh has no 3D cells to split into tetrahedra, only "
+            f"surface, line or point cells ({what})")
 
 
 # ------------------------------------------------------------------ fields
 def data_arrays(attrs):
     """Names of an attribute set's arrays that are data, not bookkeeping."""
-    return [n for n in attrs.keys() if not is_bookkeeping(n)]
+    return [n for n in attrs.keys()
+            if not is_bookkeeping(n) and n not in (BLOCK_ARRAY, TYPE_ARRAY)]
 
 
 def bookkeeping_arrays(data) -> list[str]:
