@@ -10,7 +10,11 @@ def register(sub):
                        description="Describe a tetrahedral mesh. JSON keys: n_points, n_tets, "
                                    "n_degenerate, fields, bounds, e_min, volume, "
                                    "nyquist_regions; for a time series also n_steps and "
-                                   "times (the mesh and fields are step 0's).")
+                                   "times (the mesh and fields are step 0's); for a mesh "
+                                   "file also blocks (name, cell_types, n_tets), "
+                                   "cell_types ({type: {cells, tets}}), bookkeeping "
+                                   "(arrays that are ids or tags, never fields) and "
+                                   "fields_from (points, cells or none).")
     add_mesh(p)
     add_common(p)
     p.set_defaults(func=run)
@@ -44,6 +48,11 @@ def run(args):
     if series is not None:
         info["n_steps"] = series.n_steps
         info["times"] = series.times.tolist()
+    from ..io import read_report
+    report = read_report(mesh)
+    if report is not None:
+        for key in ("blocks", "cell_types", "bookkeeping", "fields_from"):
+            info[key] = report[key]
     if not args.json:
         print(f"{mesh.source}: {info['n_points']:,} points, {info['n_tets']:,} tets "
               f"({info['n_degenerate']} degenerate dropped)")
@@ -55,7 +64,23 @@ def run(args):
               f"Nyquist regions (default view): {info['nyquist_regions']}")
         if series is not None:
             print(_steps_text(series.times))
+        if report is not None:
+            print(_cells_text(report))
     return info
+
+
+def _cells_text(report) -> str:
+    """The blocks and element types a file held, and the tets they became."""
+    lines = [f"  fields from: {report['fields_from']}"]
+    if report["bookkeeping"]:
+        lines.append("  bookkeeping (not fields): " + ", ".join(report["bookkeeping"]))
+    for name, c in report["cell_types"].items():
+        lines.append(f"  {name}: {c['cells']:,} cells -> {c['tets']:,} tets")
+    if len(report["blocks"]) > 1 or report["blocks"][0]["name"]:
+        for b in report["blocks"]:
+            kinds = ", ".join(f"{n:,} {t}" for t, n in b["cell_types"].items())
+            lines.append(f"  block {b['name']!r}: {kinds} -> {b['n_tets']:,} tets")
+    return "\n".join(lines)
 
 
 def _steps_text(times, per_line=6):

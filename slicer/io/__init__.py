@@ -23,11 +23,13 @@ from ..errors import MeshError
 from ..mesh import TetMesh
 from . import datasets
 from .pyvista import from_pyvista, read_pyvista, to_pyvista
+from .cells import read_report
 from .series_readers import is_series_file
 from .timeseries import TimeSeries, open_series_file
 
 __all__ = ["load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets",
-           "load_series", "TimeSeries", "is_series", "VTK_SUFFIXES", "mesh_formats"]
+           "load_series", "TimeSeries", "is_series", "VTK_SUFFIXES", "mesh_formats",
+           "read_report"]
 
 #: Volume-mesh formats read through pyvista/VTK. Other suffixes are refused before
 #: VTK sees them: several of VTK's readers crash on files they do not expect

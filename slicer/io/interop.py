@@ -69,8 +69,10 @@ def dataset_parts(data, *, source=None, cell_to_point=False):
     if not np.isin(types, list(cells.VOLUME_CELLS)).any():
         raise MeshError(cells.no_volume_message(blocks), path=path)
     report = {"blocks": blocks, "bookkeeping": cells.bookkeeping_arrays(grid)}
-    grid, report["fields_from"] = _point_data(grid, cell_to_point, path)
-    split, t_types, t_blocks = cells.split_tets(grid, path)
+    from .vtk_log import vtk_messages
+    with vtk_messages(path):
+        grid, report["fields_from"] = _point_data(grid, cell_to_point, path)
+        split, t_types, t_blocks = cells.split_tets(grid, path)
     try:
         conn = np.asarray(split.cells_dict[VTK_TETRA], dtype=np.int64)
     except ValueError as exc:  # inconsistent cell offsets

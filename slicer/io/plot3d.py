@@ -474,7 +474,8 @@ def _vtk_plot3d(xyz_path, q_path, lay, names):
     for name in names:
         if name not in ("Density", "StagnationEnergy"):
             r.AddFunction(PLOT3D_SCALARS[name])
-    with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:
+    from .vtk_log import vtk_messages
+    with vtk_messages(xyz_path) as caught:
         r.Update()
     out = r.GetOutput()
     grid = out.GetBlock(0) if out is not None and out.GetNumberOfBlocks() else None

@@ -17,6 +17,7 @@ from ..memory import check_fits
 from ..mesh import TetMesh
 from .interop import dataset_parts, grid, point_fields
 from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
+from .vtk_log import vtk_messages
 
 
 def read_pyvista(path, *, cell_to_point=False, stride=1) -> TetMesh:
@@ -53,7 +54,7 @@ def read_dataset(path, *, stride=1):
         check_grid_memory(dims, stride, path)
     import pyvista as pv
     try:
-        with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:
+        with vtk_messages(path) as caught:
             data = pv.read(str(path))
     except Exception as exc:  # VTK/pyvista raise many types
         raise MeshError(f"cannot read mesh: {exc}", path=path) from None
@@ -151,7 +152,13 @@ def _from_grid(data, source, cell_to_point, stride):
     if min(dims) < 2:
         raise MeshError(f"a {dims[0]} x {dims[1]} x {dims[2]} grid has no 3D cells to split "
                         "into tetrahedra", path=path)
+    from .cells import data_arrays, warn_once
     if cell_to_point and data.cell_data:
+        data = data.cell_data_to_point_data(pass_cell_data=False)
+    elif not data_arrays(data.point_data) and data_arrays(data.cell_data):
+        warn_once(f"{path + ': ' if path else ''}the only data is in the cells "
+                  f"({', '.join(data_arrays(data.cell_data)[:6])}): rendering it averaged "
+                  "to the points (VTK's cell_data_to_point_data)", stacklevel=4)
         data = data.cell_data_to_point_data(pass_cell_data=False)
     new_dims, axes = stride_ids(dims, stride)
     ids = None if stride == 1 else strided_ids(dims, axes)

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MeshError
+from .vtk_log import vtk_messages
 
 #: Series given by a list of files, one per step.
 FILE_LIST_SUFFIXES = (".pvd", ".series")
@@ -47,7 +48,7 @@ def open_steps(path):
     stat_file(path)
     name = path.name.lower()
     try:
-        with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:
+        with vtk_messages(path) as caught:
             reader = pv.get_reader(str(path))
             times = [float(t) for t in reader.time_values]
     except MeshError:
@@ -127,7 +128,7 @@ class ReaderSteps:
     def read(self, k):
         import pyvista as pv
         try:
-            with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:
+            with vtk_messages(self.path) as caught:
                 if getattr(self.reader, "number_time_points", 0):
                     self.reader.set_active_time_point(k)
                 data = self.reader.read()

@@ -252,7 +252,9 @@ class TimeSeries:
             raise MeshError(f"{self.where(k)} has other cells than step 0 ({data.n_cells} vs "
                             f"{c0}): the steps of a series must share their cells",
                             path=self.source)
-        if self._cell_to_point and data.cell_data:
+        if self._cell_to_point == "weighted":
+            data = _weighted(data)
+        elif self._cell_to_point and data.cell_data:
             data = data.cell_data_to_point_data(pass_cell_data=False)
         return data
 
@@ -279,7 +281,15 @@ def _open_file_series(path, cell_to_point) -> TimeSeries:
     from .pyvista import from_pyvista
     first = steps.read(0)
     raw = _one_dataset(first)
-    if cell_to_point and raw.cell_data:
+    from .cells import data_arrays
+    if not cell_to_point and not data_arrays(raw.point_data) and data_arrays(raw.cell_data):
+        from .cells import warn_once
+        raw, cell_to_point = _weighted(raw), "weighted"
+        warn_once(f"{path}: the only data is in the cells "
+                  f"({', '.join(data_arrays(raw.cell_data)[:6])}): rendering it averaged "
+                  "to the points, weighted by cell volume (--cell-to-point: VTK's plain "
+                  "average)", stacklevel=4)
+    elif cell_to_point and raw.cell_data:
         raw = raw.cell_data_to_point_data(pass_cell_data=False)
     tagged = raw.copy(deep=False)
     tagged.point_data[_POINT_ID] = np.arange(raw.n_points, dtype=np.float64)
@@ -292,12 +302,25 @@ def _open_file_series(path, cell_to_point) -> TimeSeries:
         raise MeshError("the cells of step 0 could not be split into tetrahedra without new "
                         "points", path=path)
     fields = {k: v for k, v in mesh.fields.items() if k != _POINT_ID}
-    if not fields and raw.cell_data.keys():
-        raise FieldError(f"the series has only cell data ({', '.join(raw.cell_data.keys())}), "
-                         "which is not point data; convert it with cell_to_point=True "
-                         "(--cell-to-point)", path=path)
-    mesh = TetMesh(mesh.points, mesh.tets, MappingProxyType(fields), mesh.n_degenerate,
-                   mesh.dropped_cells, source=str(path))
+    from .cells import attach_report, read_report
+    report = read_report(mesh)
+    if not fields:
+        from .cells import warn_once
+        ones = np.ones(mesh.n_points)
+        ones.flags.writeable = False
+        fields = {"density": ones}
+        kept = report.get("bookkeeping") if report else None
+        warn_once(f"{path}: no point or cell field"
+                  + (f" (bookkeeping arrays are not data: {', '.join(kept[:4])})" if kept
+                     else "") + ": rendering a constant density ('density' = 1)", stacklevel=3)
+        if report is not None:
+            report = dict(report, fields_from="none: constant density")
+    elif report is not None and cell_to_point:
+        report = dict(report, fields_from="cells, volume-weighted" if cell_to_point ==
+                      "weighted" else "cells, --cell-to-point")
+    mesh = attach_report(TetMesh(mesh.points, mesh.tets, MappingProxyType(fields),
+                                 mesh.n_degenerate, mesh.dropped_cells, source=str(path)),
+                         report)
     series = TimeSeries(path, mesh, steps.times, steps, point_ids=pid.astype(np.int64),
                         raw_points=(raw.n_points, raw.n_cells, _connectivity(raw)),
                         cell_to_point=cell_to_point)
@@ -317,22 +340,51 @@ def _one_dataset(data):
     """One grid of a step: a MultiBlock's leaves, duplicates dropped (XDMF lists
     a temporal collection's grid and the grid it includes), merged."""
     import pyvista as pv
+
+    from .cells import BLOCK_ARRAY, BLOCK_NAMES
     if not isinstance(data, pv.MultiBlock):
         return data
-    leaves = []
-    stack = [data]
-    while stack:
-        b = stack.pop(0)
-        if isinstance(b, pv.MultiBlock):
-            stack[:0] = [x for x in b if x is not None]
-        elif b is not None and b.n_points:
-            if not any(_same_grid(b, o) for o in leaves):
-                leaves.append(b)
-    if not leaves:
+    named = []
+    for name, b in _named_leaves(data):
+        if not any(_same_grid(b, o) for _, o in named):
+            named.append((name, b))
+    if not named:
         raise MeshError("the step has no points")
-    if len(leaves) == 1:
-        return leaves[0]
-    return pv.MultiBlock(leaves).combine(merge_points=True, tolerance=0.0)
+    if len(named) == 1:
+        return named[0][1]
+    blocks = pv.MultiBlock()
+    for k, (name, b) in enumerate(named):
+        b = b.copy(deep=False)
+        b.cell_data[BLOCK_ARRAY] = np.full(b.n_cells, k, np.int32)
+        blocks.append(b, name)
+    out = blocks.combine(merge_points=True, tolerance=0.0)
+    out.field_data[BLOCK_NAMES] = np.array([name for name, _ in named])
+    return out
+
+
+def _named_leaves(data, prefix=""):
+    """``[(name, dataset)]`` of a MultiBlock's leaves that have points."""
+    import pyvista as pv
+    out = []
+    for i in range(data.n_blocks):
+        b = data[i]
+        name = f"{prefix}{data.get_block_name(i) or f'block {i}'}"
+        if isinstance(b, pv.MultiBlock):
+            out += _named_leaves(b, f"{name}/")
+        elif b is not None and b.n_points:
+            out.append((name, b))
+    return out
+
+
+def _weighted(data):
+    """``data`` with its cell arrays also at the points, volume-weighted
+    (:func:`.cells.volume_weighted`)."""
+    from .cells import data_arrays, volume_weighted
+    grid = data if hasattr(data, "cell_offsets") else data.cast_to_unstructured_grid()
+    out = data.copy(deep=False)
+    for name, v in volume_weighted(grid, data_arrays(data.cell_data)).items():
+        out.point_data[name] = v
+    return out
 
 
 def _same_grid(a, b):
@@ -350,8 +402,9 @@ def _connectivity(data):
 def _point_arrays(data, pid):
     """``(name, values)`` of a dataset's point arrays on the mesh's points
     (vectors as ``<name>_magnitude``, as :func:`from_pyvista` names them)."""
+    from .cells import is_bookkeeping
     for name in data.point_data.keys():
-        if name == _POINT_ID:
+        if name == _POINT_ID or is_bookkeeping(name):
             continue
         arr = np.asarray(data.point_data[name])
         if arr.ndim == 1:
