@@ -188,28 +188,101 @@ def volume_weighted(grid, names) -> dict:
 
 # ------------------------------------------------------------------- split
 def split_tets(grid, path=None):
-    """``(tet grid, cell types, block ids)``: the tetrahedra of an unstructured
-    grid (VTK's ``triangulate()``; tets of split cells that repeat a vertex,
-    from collapsed cells, are dropped: they have no volume) and, per tet, the
-    VTK type and block of the cell it came from."""
+    """``(tets, cell types, block ids)``: the (m, 4) int64 tetrahedra of an
+    unstructured grid, on its own points, and per tet the VTK type and block of
+    the cell it came from.
+
+    Higher-order tetrahedra are split here (:func:`higher_order_tets`: VTK's
+    own split of them does not match across faces); every other cell by VTK's
+    ``triangulate()`` (tets of split cells that repeat a vertex, from
+    collapsed cells, are dropped afterwards by :func:`drop_collapsed`).
+    """
     types = np.asarray(grid.celltypes)
-    if np.all(types == VTK_TETRA):
-        out = grid
-    else:
-        tagged = grid.copy(deep=False)
-        tagged.cell_data[TYPE_ARRAY] = types.astype(np.int32)
-        out = tagged.triangulate()
-        keep = np.asarray(out.celltypes) == VTK_TETRA
-        if not keep.any():
-            raise MeshError("mesh has no 3D cells to split into tetrahedra", path=path)
-        if not keep.all():  # 2D cells (faces) left by triangulate
-            out = out.extract_cells(np.flatnonzero(keep), pass_cell_ids=False,
-                                    pass_point_ids=False)  # no vtkOriginal*Ids fields
-    t_types = (np.asarray(out.cell_data[TYPE_ARRAY]) if TYPE_ARRAY in out.cell_data
-               else np.full(out.n_cells, VTK_TETRA, np.int32))
-    blocks = (np.asarray(out.cell_data[BLOCK_ARRAY]) if BLOCK_ARRAY in out.cell_data
-              else np.zeros(out.n_cells, np.int32))
-    return out, t_types, blocks
+    blocks = (np.asarray(grid.cell_data[BLOCK_ARRAY]) if BLOCK_ARRAY in grid.cell_data
+              else np.zeros(len(types), np.int32))
+    ho = np.isin(types, HIGHER_ORDER_TETS)
+    parts = []
+    if np.all(types[~ho] == VTK_TETRA):
+        if (~ho).any():
+            conn, owner = _cell_points(grid, np.flatnonzero(~ho))
+            parts.append((conn, types[owner], blocks[owner]))
+    elif np.isin(types[~ho], list(VOLUME_CELLS)).any():
+        parts.append(_vtk_split(grid, ho, path))
+    if ho.any():
+        conn, owner = higher_order_tets(grid, np.flatnonzero(ho))
+        parts.append((conn, types[owner], blocks[owner]))
+    if not parts or not sum(len(c) for c, _, _ in parts):
+        raise MeshError("mesh has no 3D cells to split into tetrahedra", path=path)
+    return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+
+
+def _vtk_split(grid, skip, path):
+    """``(tets, types, blocks)`` of VTK's ``triangulate()`` of the cells of
+    ``grid`` but ``skip`` (2D cells give triangles, dropped)."""
+    tagged = grid.copy(deep=False)
+    tagged.cell_data[TYPE_ARRAY] = np.asarray(grid.celltypes).astype(np.int32)
+    if BLOCK_ARRAY not in tagged.cell_data:
+        tagged.cell_data[BLOCK_ARRAY] = np.zeros(grid.n_cells, np.int32)
+    tagged.point_data[_PID] = np.arange(grid.n_points, dtype=np.int64)  # maps points back
+    if skip.any():
+        tagged = tagged.extract_cells(np.flatnonzero(~skip), pass_cell_ids=False,
+                                      pass_point_ids=False)
+    out = tagged.triangulate()
+    keep = np.asarray(out.celltypes) == VTK_TETRA
+    if not keep.all():  # 2D cells (faces) left by triangulate
+        out = out.extract_cells(np.flatnonzero(keep), pass_cell_ids=False,
+                                pass_point_ids=False)  # no vtkOriginal*Ids fields
+    try:
+        conn = np.asarray(out.cells_dict[VTK_TETRA], dtype=np.int64)
+    except (ValueError, KeyError) as exc:  # inconsistent cell offsets
+        raise MeshError(f"inconsistent cell connectivity: {exc}", path=path) from None
+    conn = np.asarray(out.point_data[_PID], np.int64)[conn]
+    return conn, np.asarray(out.cell_data[TYPE_ARRAY]), np.asarray(out.cell_data[BLOCK_ARRAY])
+
+
+_PID = "__slicer_point_id_of_split"
+
+
+def _cell_points(grid, ids):
+    """``(conn, owner)``: the (k, 4) point ids of the tets ``ids`` of ``grid``
+    and the cell of each row."""
+    off = np.asarray(grid.cell_offsets, np.int64)
+    conn = np.asarray(grid.cell_connectivity, np.int64)
+    ids = np.asarray(ids, np.int64)
+    return conn[off[ids][:, None] + np.arange(4)], ids
+
+
+#: VTK's higher-order tetrahedra: quadratic, Lagrange and Bezier.
+HIGHER_ORDER_TETS = (24, 71, 78)
+
+#: The 8 tets of a 10-node tetrahedron (corners 0-3, mid-edge nodes 4-9 on the
+#: edges (0,1), (1,2), (2,0), (0,3), (1,3), (2,3)): four corner tets and the
+#: inner octahedron cut along its diagonal 4-9. Each face's 6 nodes are split
+#: into the same 4 triangles from either side: conformal.
+QUADRATIC_TET_SPLIT = np.array([
+    [0, 4, 6, 7], [1, 5, 4, 8], [2, 6, 5, 9], [3, 8, 7, 9],
+    [4, 9, 5, 6], [4, 9, 6, 7], [4, 9, 7, 8], [4, 9, 8, 5]])
+
+
+def higher_order_tets(grid, ids):
+    """``(tets, owner)`` of the higher-order tets ``ids``: those with 10 nodes
+    subdivided (:data:`QUADRATIC_TET_SPLIT`), higher orders split by their 4
+    corner nodes (their other nodes carry no tet)."""
+    off = np.asarray(grid.cell_offsets, np.int64)
+    conn = np.asarray(grid.cell_connectivity, np.int64)
+    ids = np.asarray(ids, np.int64)
+    size = off[ids + 1] - off[ids]
+    out, owner = [], []
+    ten = ids[size == 10]
+    if len(ten):
+        nodes = conn[off[ten][:, None] + np.arange(10)]
+        out.append(nodes[:, QUADRATIC_TET_SPLIT].reshape(-1, 4))
+        owner.append(np.repeat(ten, len(QUADRATIC_TET_SPLIT)))
+    other = ids[size != 10]
+    if len(other):
+        out.append(conn[off[other][:, None] + np.arange(4)])
+        owner.append(other)
+    return np.concatenate(out), np.concatenate(owner)
 
 
 def drop_collapsed(conn, t_types):

@@ -72,16 +72,12 @@ def dataset_parts(data, *, source=None, cell_to_point=False):
     from .vtk_log import vtk_messages
     with vtk_messages(path):
         grid, report["fields_from"] = _point_data(grid, cell_to_point, path)
-        split, t_types, t_blocks = cells.split_tets(grid, path)
-    try:
-        conn = np.asarray(split.cells_dict[VTK_TETRA], dtype=np.int64)
-    except ValueError as exc:  # inconsistent cell offsets
-        raise MeshError(f"inconsistent cell connectivity: {exc}", path=path) from None
+        conn, t_types, t_blocks = cells.split_tets(grid, path)
     conn, t_types, report["n_collapsed"] = cells.drop_collapsed(conn, t_types)
     report["cell_types"] = cells.split_summary(blocks, names, t_types, t_blocks, types,
                                                cell_blocks)
-    fields = point_fields(split, True, path)
-    return np.asarray(split.points), conn, fields, str(source), report
+    fields = point_fields(grid, True, path)
+    return np.asarray(grid.points), conn, fields, str(source), report
 
 
 def _point_data(grid, cell_to_point, path):
