@@ -46,8 +46,7 @@ CELL_SIZES = {
     0: 0, 1: 1, 2: -1, 3: 2, 4: -2, 5: 3, 6: -3, 7: -3, 8: 4, 9: 4, 10: 4, 11: 8, 12: 8,
     13: 6, 14: 5, 15: 10, 16: 12, 21: 3, 22: 6, 23: 8, 24: 10, 25: 20, 26: 15, 27: 13,
     28: 9, 29: 27, 30: 6, 31: 12, 32: 18, 33: 24, 34: 7, 35: 4, 36: -6, 37: 19,
-    41: -4, 42: -4, 68: -2, 69: -3, 70: -4, 71: -4, 72: -8, 73: -6, 75: -2, 76: -3,
-    77: -4, 78: -4, 79: -8, 80: -6,
+    41: -4, 42: -4, 71: -4, 72: -8, 73: -6, 78: -4, 79: -8, 80: -6,
 }
 
 #: Newest legacy file version VTK's reader knows (``# vtk DataFile Version 5.1``).
@@ -367,8 +366,8 @@ class _Walker:
         types = self.block(n, (">i4", True), "CELL_TYPES", integer=True)
         unknown = np.setdiff1d(np.unique(types), list(CELL_SIZES))
         if unknown.size:
-            self.fail(f"unsupported VTK cell type {int(unknown[0])} (linear, quadratic, "
-                      "Lagrange and Bezier cells and polyhedra are read)")
+            self.fail(f"unsupported VTK cell type {int(unknown[0])} (linear and quadratic "
+                      "cells, polyhedra and 3D Lagrange and Bezier cells are read)")
         table = np.full(max(CELL_SIZES) + 1, 10 ** 9, np.int64)
         for t, k in CELL_SIZES.items():
             table[t] = k
