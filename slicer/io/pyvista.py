@@ -8,14 +8,16 @@ from __future__ import annotations
 import dataclasses
 import re
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
 from ..errors import MeshError
 from ..memory import check_fits
 from ..mesh import TetMesh
-from .interop import dataset_arrays, grid, point_fields
+from .interop import dataset_parts, grid, point_fields
 from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
+from .vtk_log import vtk_messages
 
 
 def read_pyvista(path, *, cell_to_point=False, stride=1) -> TetMesh:
@@ -24,7 +26,8 @@ def read_pyvista(path, *, cell_to_point=False, stride=1) -> TetMesh:
     larger than memory is refused before it is read (``stride`` keeps every
     ``stride``-th point along each axis)."""
     data = read_dataset(path, stride=stride)
-    return from_pyvista(data, source=str(path), cell_to_point=cell_to_point, stride=stride)
+    mesh = from_pyvista(data, source=str(path), cell_to_point=cell_to_point, stride=stride)
+    return constant_density(mesh, path)
 
 
 def read_dataset(path, *, stride=1):
@@ -51,7 +54,7 @@ def read_dataset(path, *, stride=1):
         check_grid_memory(dims, stride, path)
     import pyvista as pv
     try:
-        with pv.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as caught:
+        with vtk_messages(path) as caught:
             data = pv.read(str(path))
     except Exception as exc:  # VTK/pyvista raise many types
         raise MeshError(f"cannot read mesh: {exc}", path=path) from None
@@ -81,9 +84,35 @@ def from_pyvista(data, *, source=None, cell_to_point=False, stride=1) -> TetMesh
         raise MeshError("stride applies to structured grids (ImageData, RectilinearGrid, "
                         f"StructuredGrid, PLOT3D); this is a {type(data).__name__}",
                         path=None if source == "arrays" else source)
-    points, tets, fields, source = dataset_arrays(data, source=source,
-                                                  cell_to_point=cell_to_point)
-    return TetMesh.from_arrays(points, tets, fields, source=source)
+    points, tets, fields, source, report = dataset_parts(data, source=source,
+                                                         cell_to_point=cell_to_point)
+    from .cells import attach_report
+    return attach_report(TetMesh.from_arrays(points, tets, fields, source=source), report)
+
+
+#: The field a mesh file without data is rendered with (:func:`constant_density`).
+CONSTANT_FIELD = "density"
+
+
+def constant_density(mesh, path):
+    """A mesh read from a file with no field at all gets a constant field
+    :data:`CONSTANT_FIELD` (1 everywhere: a uniform absorbing medium, whose
+    image shows the volume's depth) and one warning, so that it never renders
+    as an all-black image; a mesh with fields is returned as it is."""
+    if mesh.fields:
+        return mesh
+    from .cells import attach_report, read_report, warn_once
+    report = read_report(mesh)
+    kept = f" (bookkeeping arrays are not data: {', '.join(report['bookkeeping'][:4])})" \
+        if report and report.get("bookkeeping") else ""
+    warn_once(f"{path}: no point or cell field{kept}: rendering a constant density "
+              f"({CONSTANT_FIELD!r} = 1)", stacklevel=4)
+    ones = np.ones(mesh.n_points)
+    ones.flags.writeable = False
+    out = dataclasses.replace(mesh, fields=MappingProxyType({CONSTANT_FIELD: ones}))
+    if report is not None:
+        report = dict(report, fields_from="none: constant density")
+    return attach_report(out, report)
 
 
 _LEGACY_STRUCTURED = ("STRUCTURED_POINTS", "STRUCTURED_GRID", "RECTILINEAR_GRID")
@@ -123,7 +152,13 @@ def _from_grid(data, source, cell_to_point, stride):
     if min(dims) < 2:
         raise MeshError(f"a {dims[0]} x {dims[1]} x {dims[2]} grid has no 3D cells to split "
                         "into tetrahedra", path=path)
+    from .cells import data_arrays, warn_once
     if cell_to_point and data.cell_data:
+        data = data.cell_data_to_point_data(pass_cell_data=False)
+    elif not data_arrays(data.point_data) and data_arrays(data.cell_data):
+        warn_once(f"{path + ': ' if path else ''}the only data is in the cells "
+                  f"({', '.join(data_arrays(data.cell_data)[:6])}): rendering it averaged "
+                  "to the points (VTK's cell_data_to_point_data)", stacklevel=4)
         data = data.cell_data_to_point_data(pass_cell_data=False)
     new_dims, axes = stride_ids(dims, stride)
     ids = None if stride == 1 else strided_ids(dims, axes)
