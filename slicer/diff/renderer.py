@@ -1,0 +1,163 @@
+"""``make_renderer``: slice once in NumPy, then render images as a JAX function
+of the point field and the transfer function's values (``docs/differentiable.md``)."""
+
+from __future__ import annotations
+
+import time
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, LUT_SIZE
+from ..render.image import check_size
+from ..render.optics import check_opacity_model
+from .checks import DiffError, check_field
+from .composite import composite, vertex_t
+from .raster import fragments
+from .tf import TFModel, tf_params
+
+#: Layers composited per checkpointed block (a gradient keeps one image per block).
+DEFAULT_BLOCK = 8
+
+
+class DiffRenderer:
+    """``render(field_values, tf_params) -> (h, w, 4)`` premultiplied RGBA.
+
+    Made by :func:`make_renderer`; a callable that ``jax.jit``, ``jax.grad``,
+    ``jax.vjp``, ``jax.jvp`` and ``jax.vmap`` take. The geometry (the stack, the
+    pixel coverage) is fixed; ``field_values`` (n_points,) and the pytree
+    ``tf_params`` are the inputs.
+
+    Attributes
+    ----------
+    mesh, view, stack, tf : the scene it was made for
+    size : (int, int)
+        (width, height).
+    field_values : (n_points,) float64
+        The mesh's field that was sliced (a starting point).
+    params : dict
+        ``tf_params(tf)``.
+    fragments : Fragments
+    seconds : dict
+        ``slice`` and ``raster`` (the NumPy precomputation).
+    """
+
+    def __init__(self, mesh, view, stack, tf_model, frags, field_values, size, *,
+                 opacity_model, block, seconds):
+        self.mesh, self.view, self.stack = mesh, view, stack
+        self.tf_model, self.tf = tf_model, tf_model.tf
+        self.fragments = frags
+        self.field_values = np.asarray(field_values, np.float64)
+        self.size, self.opacity_model, self.block = size, opacity_model, block
+        self.seconds = seconds
+        edges = mesh.edges[stack.edge_ids]
+        blocked = frags.blocks(block)
+        nb = blocked.n_layers // block
+        shape = lambda a: a.reshape((nb, block) + a.shape[1:])  # noqa: E731
+        self._host = {"edge_a": edges[:, 0].astype(np.int32),
+                      "edge_b": edges[:, 1].astype(np.int32),
+                      "weight": np.asarray(stack.weights, np.float64),
+                      "pixel": shape(blocked.pixel), "corners": shape(blocked.corners),
+                      "bary": shape(blocked.bary), "ds": shape(blocked.ds)}
+        self._device = {}
+        self._fn = jax.jit(partial(_render, tf_model=tf_model, size=size,
+                                   opacity_model=opacity_model))
+
+    @property
+    def params(self) -> dict:
+        return tf_params(self.tf)
+
+    @property
+    def n_points(self) -> int:
+        return int(self.mesh.n_points)
+
+    def arrays(self, dtype=None) -> dict:
+        """The fixed arrays on the device, floats as ``dtype`` (default: JAX's
+        default float type, float64 under ``jax_enable_x64``)."""
+        dtype = jnp.dtype(dtype or jnp.result_type(float))
+        if dtype not in self._device:
+            self._device[dtype] = {k: jnp.asarray(v, dtype if v.dtype.kind == "f" else v.dtype)
+                                   for k, v in self._host.items()}
+        return self._device[dtype]
+
+    def __call__(self, field_values, tf_params):
+        check_field(field_values, self.n_points)
+        self.tf_model.check(tf_params)
+        return self._fn(self.arrays(), field_values, tf_params)
+
+    def image(self, rgba, background=DEFAULT_BACKGROUND):
+        """(h, w, 3): ``rgb + (1 - A) * background`` of a rendered ``rgba``."""
+        bg = jnp.asarray(background, rgba.dtype).reshape(3)
+        return rgba[..., :3] + (1.0 - rgba[..., 3:]) * bg
+
+
+def _render(arrays, field_values, params, *, tf_model, size, opacity_model):
+    width, height = size
+    dtype = arrays["weight"].dtype
+    f = jnp.asarray(field_values, dtype)
+    vt = vertex_t(f, arrays["edge_a"], arrays["edge_b"], arrays["weight"],
+                  tf_model.scale, tf_model.offset)
+    params = {k: jnp.asarray(v, dtype) for k, v in params.items()}
+    rgba = composite(vt, arrays, tf_model, params, n_pixels=width * height,
+                     opacity_model=opacity_model)
+    return rgba.reshape(height, width, 4)
+
+
+def make_renderer(mesh, view=None, *, regions=None, size=None, tf=None, field=None,
+                  clip=None, opacity_model="exponential", mode="lut", lut_size=LUT_SIZE,
+                  block=DEFAULT_BLOCK, method="zregion", data_dir=None) -> DiffRenderer:
+    """A differentiable renderer of ``mesh`` for one view and plane set.
+
+    Parameters
+    ----------
+    mesh : TetMesh, str or Scene
+        What :func:`slicer.render` takes (a dataset name, a file, a scene).
+    view : View, optional
+        Default: the scene's or dataset's.
+    regions : int, "nyquist" or ZRegions, optional
+        The z-regions (one plane each); default the scene's, else 32.
+    size : (int, int), optional
+        (width, height); default the scene's, else 512 x 512.
+    tf : TransferFunction or str, optional
+        Fixes the control points' positions, the scalar range (an unset range
+        becomes the mesh field's), the colour space (srgb) and the
+        :func:`tf_params` structure ``render`` takes.
+    field : str, optional
+        The point field whose slicing fixes nothing but ``field_values``' default.
+    clip : (near, far), optional
+    opacity_model : {"exponential", "vtk-image"}
+    mode : {"lut", "linear"}
+        TF classification (:mod:`slicer.diff.tf`): ``"lut"`` (default) is the
+        renderers' own, ``"linear"`` interpolates the control points directly.
+    lut_size : int
+    block : int
+        Layers per checkpointed block.
+
+    Returns
+    -------
+    DiffRenderer
+    """
+    from ..render import resolve
+    from ..slicing import slice_mesh
+    check_opacity_model(opacity_model)
+    if int(block) < 1:
+        raise DiffError(f"block must be a positive number of layers, got {block}")
+    scene, mesh, view, tf, regions = resolve(mesh, view, tf, regions=regions, field=field,
+                                             data_dir=data_dir)
+    size = check_size(tuple(size) if size is not None else
+                      (scene.image_size if scene is not None and scene.image_size
+                       else DEFAULT_IMAGE_SIZE))
+    field = field if field is not None else scene.field
+    tf_model = TFModel(tf, mode, lut_size)
+    t0 = time.perf_counter()
+    stack = slice_mesh(mesh, view, regions, field=field, method=method,
+                       clip=view.clip_range(clip))
+    t1 = time.perf_counter()
+    frags = fragments(stack, view, *size)
+    t2 = time.perf_counter()
+    values = mesh.field(field) if mesh.fields else np.zeros(mesh.n_points)
+    return DiffRenderer(mesh, view, stack, tf_model, frags, values, size,
+                        opacity_model=opacity_model, block=int(block),
+                        seconds={"slice": t1 - t0, "raster": t2 - t1})

@@ -1,0 +1,154 @@
+"""Transfer functions as differentiable JAX functions of their control values.
+
+The positions of the control points, the scalar range and the colour space are
+fixed (they shape the function); what varies is the pytree of
+:func:`tf_params`: the colour values ``colors`` (kc, 3), the opacity values
+``opacity`` (ko,) and the ``unit_distance``. Two modes classify a normalised
+scalar ``t`` (clamped to [0, 1]):
+
+* ``"lut"`` (the default): the renderers' own classification (``docs/optics.md``,
+  section 2), linear interpolation of the ``n``-node lookup table, whose nodes
+  are the control points' piecewise-linear interpolation; the table is a fixed
+  linear map of the control values, so the forward image is the software
+  compositor's and the gradient is exact for it.
+* ``"linear"``: linear interpolation between the control points themselves,
+  without the table; the same function except within one LUT cell of a control
+  point, with kinks only at the control points (not at every LUT node).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..constants import LUT_SIZE
+from ..transfer import TransferFunction, _piecewise_linear
+from .checks import DiffError
+
+#: Classification modes of :class:`TFModel`.
+TF_MODES = ("lut", "linear")
+
+#: Keys of the pytree :func:`tf_params` returns.
+TF_KEYS = ("colors", "opacity", "unit_distance")
+
+
+def tf_params(tf: TransferFunction) -> dict:
+    """The differentiable values of a transfer function, as a pytree.
+
+    Parameters
+    ----------
+    tf : TransferFunction
+
+    Returns
+    -------
+    dict
+        ``colors`` (kc, 3) sRGB-encoded colour control values, ``opacity`` (ko,)
+        opacity control values (per unit distance), ``unit_distance`` () — JAX
+        arrays of the default float type.
+    """
+    if not isinstance(tf, TransferFunction):
+        raise DiffError(f"tf_params needs a TransferFunction, got {type(tf).__name__}")
+    return {"colors": jnp.asarray(tf.color_values), "opacity": jnp.asarray(tf.opacity_values),
+            "unit_distance": jnp.asarray(tf.unit_distance)}
+
+
+class TFModel:
+    """The fixed part of a transfer function and its JAX classification.
+
+    Parameters
+    ----------
+    tf : TransferFunction
+        With its range set; colours interpolated in sRGB.
+    mode : {"lut", "linear"}
+    lut_size : int
+    """
+
+    def __init__(self, tf: TransferFunction, mode="lut", lut_size=LUT_SIZE):
+        if mode not in TF_MODES:
+            raise DiffError(f"unknown TF mode {mode!r}; choose from {', '.join(TF_MODES)}")
+        if tf.color_space != "srgb":
+            raise DiffError(f"differentiable TFs interpolate colours in srgb; this one uses "
+                            f"{tf.color_space!r} (rebuild it with color_space='srgb')")
+        self.tf, self.mode, self.lut_size = tf, mode, int(lut_size)
+        self.scale, self.offset = tf.scale_offset()
+        self.color_positions = tf.color_positions
+        self.opacity_positions = tf.opacity_positions
+        self.shapes = {"colors": (len(tf.colors), 3), "opacity": (len(tf.opacity),),
+                       "unit_distance": ()}
+        if mode == "lut":
+            nodes = np.linspace(0.0, 1.0, self.lut_size)
+            self.color_matrix = _interp_matrix(nodes, self.color_positions)
+            self.opacity_matrix = _interp_matrix(nodes, self.opacity_positions)
+
+    def check(self, params) -> None:
+        """One clear error for a pytree that is not :func:`tf_params`' shape, and
+        (for concrete values) for non-finite or out-of-domain values."""
+        if not isinstance(params, dict) or set(params) != set(TF_KEYS):
+            got = sorted(params) if isinstance(params, dict) else type(params).__name__
+            raise DiffError(f"tf_params must be a dict with keys {', '.join(TF_KEYS)} "
+                            f"(slicer.diff.tf_params(tf)), got {got}")
+        for key, shape in self.shapes.items():
+            s = tuple(jnp.shape(params[key]))
+            if s != shape:
+                raise DiffError(f"tf_params[{key!r}] has shape {s}; this renderer's TF needs "
+                                f"{shape}")
+        for key in TF_KEYS:
+            v = params[key]
+            if isinstance(v, jax.core.Tracer):
+                continue
+            v = np.asarray(v, np.float64)
+            if not np.all(np.isfinite(v)):
+                raise DiffError(f"tf_params[{key!r}] has NaN or infinite values")
+            if key == "opacity" and np.any(v < 0):
+                raise DiffError("tf_params['opacity'] must be >= 0 (per unit distance); "
+                                "optimise an unconstrained value through softplus")
+            if key == "unit_distance" and v <= 0:
+                raise DiffError("tf_params['unit_distance'] must be > 0")
+
+    def classify(self, t, params):
+        """(..., 3) colour and (...) opacity per unit distance at unclamped ``t``."""
+        t = jnp.clip(t, 0.0, 1.0)
+        colors = jnp.asarray(params["colors"])
+        opacity = jnp.asarray(params["opacity"])
+        if self.mode == "lut":
+            dtype = jnp.result_type(colors, t)
+            table = jnp.concatenate(
+                [jnp.asarray(self.color_matrix, dtype) @ colors.astype(dtype),
+                 (jnp.asarray(self.opacity_matrix, dtype) @ opacity.astype(dtype))[:, None]],
+                axis=1)
+            v = _lut_lookup(table, t)
+            return v[..., :3], v[..., 3]
+        rgb = _control_interp(t, self.color_positions, colors)
+        a = _control_interp(t, self.opacity_positions, opacity[:, None])[..., 0]
+        return rgb, a
+
+
+def _interp_matrix(t, positions) -> np.ndarray:
+    """(n, k) float64: the piecewise-linear interpolation of ``k`` control values
+    at ``t`` as a matrix (``transfer._piecewise_linear`` of the identity)."""
+    return _piecewise_linear(t, positions, np.eye(len(positions)))
+
+
+def _lut_lookup(table, t):
+    """Linear interpolation of an (n, 4) table at clamped ``t`` (``optics.lut_lookup``)."""
+    n = table.shape[0]
+    u = t * (n - 1)
+    i = jnp.minimum(jnp.floor(u), n - 2).astype(jnp.int32)
+    f = (u - i)[..., None]
+    return table[i] * (1.0 - f) + table[i + 1] * f
+
+
+def _control_interp(t, xp, fp):
+    """Linear interpolation of control values ``fp`` (k, c) at positions ``xp``
+    (static, non-decreasing; an equal pair is a step), constant outside."""
+    if len(xp) == 1:
+        return jnp.broadcast_to(fp[0], t.shape + fp.shape[1:])
+    xp = np.asarray(xp, np.float64)
+    i = jnp.clip(jnp.searchsorted(jnp.asarray(xp, t.dtype), t, side="right") - 1, 0,
+                 len(xp) - 2)
+    x0, x1 = jnp.asarray(xp[:-1], t.dtype)[i], jnp.asarray(xp[1:], t.dtype)[i]
+    w = x1 - x0
+    f = jnp.where(w > 0, (t - x0) / jnp.where(w > 0, w, 1.0), 1.0)
+    f = jnp.clip(f, 0.0, 1.0)[..., None]
+    return fp[i] * (1.0 - f) + fp[i + 1] * f
