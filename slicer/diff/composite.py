@@ -59,12 +59,12 @@ def composite(vt, frags, tf_model, params, *, n_pixels, opacity_model):
         dense_c = jnp.zeros((n_pixels + 1, 3), dtype).at[pix].add(rgb * alpha[:, None])
         return C + T[:, None] * dense_c, T * (1.0 - dense_a)
 
+    def step(carry, xs):
+        return layer(carry, *xs), None
+
     @jax.checkpoint
     def block(carry, xs):
-        pix, cor, bar, ds = xs
-        for j in range(pix.shape[0]):
-            carry = layer(carry, pix[j], cor[j], bar[j], ds[j])
-        return carry, None
+        return jax.lax.scan(step, carry, xs)[0], None
 
     init = (jnp.zeros((n_pixels + 1, 3), dtype), jnp.ones(n_pixels + 1, dtype))
     xs = (frags["pixel"], frags["corners"], frags["bary"].astype(dtype),

@@ -78,8 +78,10 @@ class DiffRenderer:
         default float type, float64 under ``jax_enable_x64``)."""
         dtype = jnp.dtype(dtype or jnp.result_type(float))
         if dtype not in self._device:
-            self._device[dtype] = {k: jnp.asarray(v, dtype if v.dtype.kind == "f" else v.dtype)
-                                   for k, v in self._host.items()}
+            with jax.ensure_compile_time_eval():  # concrete even when called under a trace
+                self._device[dtype] = {
+                    k: jnp.asarray(v, dtype if v.dtype.kind == "f" else v.dtype)
+                    for k, v in self._host.items()}
         return self._device[dtype]
 
     def __call__(self, field_values, tf_params):

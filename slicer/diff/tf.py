@@ -50,7 +50,7 @@ def tf_params(tf: TransferFunction) -> dict:
     if not isinstance(tf, TransferFunction):
         raise DiffError(f"tf_params needs a TransferFunction, got {type(tf).__name__}")
     return {"colors": jnp.asarray(tf.color_values), "opacity": jnp.asarray(tf.opacity_values),
-            "unit_distance": jnp.asarray(tf.unit_distance)}
+            "unit_distance": jnp.asarray(np.asarray(tf.unit_distance, np.float64))}
 
 
 class TFModel:
