@@ -20,8 +20,8 @@ def register(sub):
                     "the server is ready it prints one JSON line on stdout, "
                     '{"url": "http://127.0.0.1:PORT/", "port": PORT}, opens a browser '
                     "(unless --no-browser) and serves until interrupted (SIGINT/SIGTERM: "
-                    "exit 0). GET <url>scene.toml is the scene shown (slicer render of it "
-                    "reproduces the still image); GET <url>image.png the still image.")
+                    "exit 0). GET /scene.toml?token=T is the scene shown (slicer render of it "
+                    "reproduces the still image); GET /image.png?token=T the still image.")
     add_mesh(p)
     add_spacing(p)
     add_view(p)
@@ -32,6 +32,10 @@ def register(sub):
                    help="interface to listen on (default 127.0.0.1: this machine only; "
                         "any other lets whoever reaches the port drive the viewer)")
     p.add_argument("--port", type=number("--port", integer=True, lo=0, hi=65535), default=0, help="port (default 0: a free one)")
+    p.add_argument("--token", metavar="TEXT", default=None,
+                   help="the token pages and requests must present (default: a random one "
+                        "per launch, printed in the JSON line and in the URL); '' turns the "
+                        "check off, on loopback only")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.add_argument("--budget-ms", type=positive("--budget-ms"), default=None, metavar="MS",
                    help="frame budget while input arrives (default 100)")
@@ -56,7 +60,7 @@ def run(args):
     from ..viewer.session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
     options = ViewerOptions(
-        host=args.host, port=args.port,
+        host=args.host, port=args.port, token=args.token,
         budget_ms=DEFAULT_BUDGET_MS if args.budget_ms is None else args.budget_ms,
         max_triangles=(DEFAULT_MAX_TRIANGLES if args.max_triangles is None
                        else args.max_triangles))
@@ -64,6 +68,10 @@ def run(args):
         print(f"slicer: warning: listening on {options.host}: anyone who can reach port "
               f"{options.port or '(chosen at start)'} there can drive this viewer and read "
               "its images", file=sys.stderr)
+    if options.token == "":
+        print("slicer: warning: --token '': no token; any program on this machine can drive "
+              "this viewer and read its images (pages elsewhere are still refused by the "
+              "Origin check)", file=sys.stderr)
     keys = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size", "preset",
             "color_space", "unit_distance", "background", "clip", "opacity_model",
             "cell_to_point", "data_dir", "projection", "view_angle", "time_index", "time")
@@ -81,7 +89,8 @@ def run(args):
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         url = viewer.start()
-        out.write(json.dumps({"url": url, "port": viewer.port}) + "\n")
+        out.write(json.dumps({"url": url, "port": viewer.port,
+                              "token": viewer.token or None}) + "\n")
         out.flush()
         if not args.no_browser:
             import webbrowser

@@ -23,7 +23,7 @@ from types import SimpleNamespace
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
 #: Keyword arguments of :func:`show` that are viewer options, not scene entries.
-_OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms")
+_OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms", "token")
 
 #: Scene overrides :func:`show` takes (those of ``slicer render``).
 _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size",
@@ -131,13 +131,15 @@ def show(mesh_or_scene, **overrides):
         ``preset``, ``color_space``, ``unit_distance``, ``background``,
         ``clip``, ``opacity_model``, ``data_dir``, ``projection``,
         ``view_angle``, ``time_index``, ``time``) and viewer options
-        (``budget_ms``, ``max_triangles``, ``host``, ``port``).
+        (``budget_ms``, ``max_triangles``, ``host``, ``port``, ``token``:
+        None for a random one, ``""`` for none, loopback only).
 
     Returns
     -------
     Viewer
         ``.scene`` (the current :class:`~slicer.Scene`), ``.image()`` (the
-        current still image, (h, w, 3) uint8), ``.url``, ``.close()``. One
+        current still image, (h, w, 3) uint8), ``.url`` (with ``?token=``),
+        ``.token``, ``.endpoint(name)``, ``.iframe_src``, ``.close()``. One
         viewer runs per process: showing another closes this one.
     """
     opts = {k: overrides.pop(k) for k in list(overrides) if k in _OPTION_KEYS}
@@ -145,6 +147,9 @@ def show(mesh_or_scene, **overrides):
     if options.host not in ("127.0.0.1", "localhost", "::1"):
         warnings.warn(f"the viewer listens on {options.host}: anyone who can reach port "
                       f"{options.port or '(chosen)'} there can drive it", stacklevel=2)
+    if options.token == "":
+        warnings.warn("token='': no token; any program on this machine can drive the viewer",
+                      stacklevel=2)
     viewer = open_viewer(mesh_or_scene, options=options, **overrides)
     while _CURRENT:
         _CURRENT.pop().close()

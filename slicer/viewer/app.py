@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import os
+import secrets
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -63,6 +64,9 @@ class Viewer:
         from ..transfer import PRESETS
         self.mesh = mesh
         self.options = options or ViewerOptions()
+        #: The launch's token ("" when off): pages and requests must present it.
+        self.token = self.options.token if self.options.token is not None \
+            else secrets.token_urlsafe(32)
         self.base_scene = scene
         self.base_tf = tf
         self.size = tuple(scene.image_size)
@@ -215,9 +219,42 @@ class Viewer:
         """Counters: frames pushed, malformed events and size reports dropped."""
         return dict(self._stats)
 
+    def endpoint(self, name) -> str:
+        """The URL of ``name`` (``"scene.toml"``, ``"image.png"``), token included."""
+        from .http import endpoint
+        return endpoint(self.url, name)
+
+    @property
+    def iframe_src(self):
+        """The ``src`` of the inline iframe (None before the server is ready)."""
+        if self.layout is None or self.port is None:
+            return None
+        self.layout.iframe_base_url = f"http://{self._url_host()}"
+        return self.layout.iframe_builder(self.layout)["src"]
+
+    def _with_token(self, base, layout):
+        """trame's iframe builder ``base``, with the token in ``src``: as the
+        query (the cookie), as wslink's secret, and, for the default builder
+        (the page on this server's own port), in the websocket's URL."""
+        from trame_client.ui.core import iframe_url_builder_default
+
+        from .http import page_path, token_query
+        attrs = dict(base(layout))
+        if self.token:
+            src = attrs["src"]
+            extra = token_query(self.token)
+            if base is iframe_url_builder_default:
+                extra += "&" + page_path(f"{self._url_host()}:{self.port}",
+                                         self.token).split("?", 1)[1]
+            else:
+                extra += "&secret=" + token_query(self.token).split("=", 1)[1]
+            attrs["src"] = src + ("&" if "?" in src else "?") + extra
+        return attrs
+
     def _ipython_display_(self):
         """The page inline (trame's iframe builders, so Jupyter server proxies
-        work: ``TRAME_IFRAME_BUILDER``), once; later displays are a link."""
+        work: ``TRAME_IFRAME_BUILDER``; the token is in the iframe's ``src``),
+        once; later displays are a link."""
         if self.layout is not None and not self._displayed:
             self._displayed = True
             self.layout.iframe_base_url = f"http://{self._url_host()}"
@@ -228,7 +265,9 @@ class Viewer:
                          raw=True)
 
     def _repr_html_(self):  # outside IPython's rich display
-        return f'<iframe src="{self.url}" style="border:none;width:100%;height:640px"></iframe>'
+        from html import escape
+        return (f'<iframe src="{escape(self.url)}" '
+                'style="border:none;width:100%;height:640px"></iframe>')
 
     # ------------------------------------------------------------ serving
     def _url_host(self):
@@ -276,7 +315,7 @@ class Viewer:
         os.environ.setdefault("WSLINK_READY_MSG", "")      # nothing on our stdout
         os.environ.setdefault("WSLINK_MAX_MSG_SIZE", str(MAX_MESSAGE_BYTES))
         server = get_server(f"slicer_viewer_{id(self):x}", client_type="vue3")
-        no_argv(server)
+        no_argv(server, [f"--authKey={self.token}"] if self.token else [])
         state, ctrl = server.state, server.controller
         state.update(dict(self.controls, fields=self.fields, presets=self.presets,
                           qualities=list(QUALITIES), lods=list(LOD_CHOICES),
@@ -288,6 +327,8 @@ class Viewer:
         self.layout, area = build(server, title=title, size=self.size, fields=self.fields,
                                   presets=self.presets, extra_controls=self.extra_controls,
                                   times=times)
+        base = self.layout.iframe_builder
+        self.layout.iframe_builder = lambda layout: self._with_token(base, layout)
         self._source = Source(self)
         self._rca_scheduler = RcaScheduler(self._source)
         adapter = checked_adapter(RcaViewAdapter)(self, self._source, AREA,
@@ -312,7 +353,9 @@ class Viewer:
 
     def _on_ready(self, **_):
         self.port = int(self.server.port)
-        self.url = f"http://{self._url_host()}:{self.port}/"
+        from .http import token_query
+        q = token_query(self.token)
+        self.url = f"http://{self._url_host()}:{self.port}/" + (f"?{q}" if q else "")
         self._wake = asyncio.Event()
         self._push = asyncio.Queue()
         self._still_event = asyncio.Event()

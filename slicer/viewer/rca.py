@@ -23,13 +23,14 @@ def encode(image, encoder):
     return data, meta, time.perf_counter() - t0
 
 
-def no_argv(server):
+def no_argv(server, argv=()):
     """trame parses ``sys.argv`` for its own options (``--host``, ``--port``,
-    ``--timeout`` ...); ours must decide, so give it no arguments."""
+    ``--timeout`` ...); ours must decide, so give it only ``argv`` (the
+    viewer passes ``--authKey=TOKEN``: wslink's secret)."""
     parser = server.cli
     cls = type(parser)
     parser.parse_known_args = lambda args=None, namespace=None: cls.parse_known_args(
-        parser, [] if args is None else args, namespace)
+        parser, list(argv) if args is None else args, namespace)
 
 
 def checked_adapter(base):

@@ -22,6 +22,9 @@ DEFAULT_BUDGET_MS = 100.0
 #: Default ceiling on the still image's triangles (the Nyquist count is capped by it).
 DEFAULT_MAX_TRIANGLES = 2_000_000
 
+#: Longest ``--token`` accepted (a generated one has 43 characters).
+MAX_TOKEN_CHARS = 256
+
 #: Quality modes: the Nyquist count, a fixed region count, or adaptive spacing.
 QUALITIES = ("nyquist", "regions", "adaptive")
 
@@ -60,6 +63,11 @@ class ViewerOptions:
     idle_ms : float
         Quiet time before refinement starts.
     open_browser : bool
+    token : str or None
+        The token every page and request must present (``docs/viewer.md``,
+        "Security"): None makes a random one per launch
+        (``secrets.token_urlsafe``), ``""`` turns the check off (loopback
+        only).
     """
 
     host: str = "127.0.0.1"
@@ -68,6 +76,7 @@ class ViewerOptions:
     max_triangles: int = DEFAULT_MAX_TRIANGLES
     idle_ms: float = 200.0
     open_browser: bool = False
+    token: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "budget_ms", _positive("--budget-ms", self.budget_ms,
@@ -82,6 +91,14 @@ class ViewerOptions:
         if not isinstance(self.host, str) or not self.host.strip() or len(self.host) > 255 \
                 or any(c.isspace() for c in self.host):
             raise ViewerError(f"--host must be a host name or address, got {self.host!r}")
+        if self.token is not None:
+            if not isinstance(self.token, str) or len(self.token) > MAX_TOKEN_CHARS or any(
+                    not (33 <= ord(c) < 127) for c in self.token):
+                raise ViewerError(f"--token must be at most {MAX_TOKEN_CHARS} printable ASCII "
+                                  "characters without spaces")
+            if not self.token and not self.local_only:
+                raise ViewerError(f"--token '' (no token) is allowed on loopback only; "
+                                  f"--host {self.host} always needs a token")
 
     @property
     def local_only(self) -> bool:

@@ -10,12 +10,13 @@ import aiohttp
 import msgpack
 from wslink.chunking import UnChunker, generate_chunks
 
-SECRET = "wslink-secret"   # trame's default token; the page sends the same
+SECRET = "wslink-secret"   # wslink's default secret (the viewer's is its token)
 
 
 class Client:
-    def __init__(self, ws):
+    def __init__(self, ws, secret=SECRET):
         self.ws = ws
+        self.secret = secret
         self.ids = itertools.count(1)
         self.unchunker = UnChunker()
         self.unchunker.set_max_message_size(1 << 30)
@@ -43,7 +44,7 @@ class Client:
                 return full
 
     async def hello(self):
-        rid = await self.call("wslink.hello", {"secret": SECRET}, system=True)
+        rid = await self.call("wslink.hello", {"secret": self.secret}, system=True)
         reply = await self.receive(rid)
         assert "result" in reply, reply
         return reply
@@ -68,7 +69,12 @@ def run(coro_fn, *args, timeout=600):
     return out.get("value")
 
 
-async def connect(session, url):
-    ws_url = url.replace("http://", "ws://").rstrip("/") + "/ws"
-    ws = await session.ws_connect(ws_url, max_msg_size=0)
-    return Client(ws)
+async def connect(session, url, **kwargs):
+    """A client of the viewer at ``url`` (the printed URL: its ``?token=`` goes
+    in the websocket's query and is the wslink secret)."""
+    from urllib.parse import parse_qs, urlsplit
+    parts = urlsplit(url)
+    token = parse_qs(parts.query).get("token", [""])[0]
+    ws_url = f"ws://{parts.netloc}/ws" + (f"?token={token}" if token else "")
+    ws = await session.ws_connect(ws_url, max_msg_size=0, **kwargs)
+    return Client(ws, token or SECRET)

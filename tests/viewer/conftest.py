@@ -58,6 +58,12 @@ class Server:
         self.info = json.loads(line)
         self.url = self.info["url"]
         self.port = self.info["port"]
+        self.token = self.info.get("token")
+
+    def endpoint(self, name):
+        """``scene.toml``, ``image.png`` ... with the token."""
+        from slicer.viewer.http import endpoint
+        return endpoint(self.url, name)
 
     def stderr(self):
         self.log.flush()
@@ -89,7 +95,7 @@ def server():
     import tomllib
     import urllib.request
     s = Server("default", "--size", "256x256", "--max-triangles", "300000")
-    with urllib.request.urlopen(s.url + "scene.toml", timeout=60) as r:
+    with urllib.request.urlopen(s.endpoint("scene.toml"), timeout=60) as r:
         s.home = tomllib.loads(r.read().decode())     # before any test moves it
     yield s
     s.stop()

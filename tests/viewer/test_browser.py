@@ -37,7 +37,8 @@ def test_the_page_loads_and_shows_a_frame(vpage, server):
     assert not page.errors, page.errors
     # everything the page loaded came from this server
     hosts = page.evaluate("performance.getEntriesByType('resource').map(e => e.name)")
-    assert all(h.startswith(server.url.rstrip("/")) or h.startswith(("blob:", "data:", "ws:"))
+    origin = f"http://127.0.0.1:{server.port}/"
+    assert all(h.startswith(origin) or h.startswith(("blob:", "data:", "ws:"))
                for h in hosts), hosts
 
 
@@ -46,7 +47,7 @@ def test_drag_then_release_reaches_a_still_that_slicer_render_reproduces(vpage, 
     page = vpage
     img = page.get_by_test_id("slicer-image")
     wait_status(page, "state=still")
-    before = tomllib.loads(get(server.url + "scene.toml")[2].decode())
+    before = tomllib.loads(get(server.endpoint("scene.toml"))[2].decode())
     n0 = len(frames(page))
     seen = drag(page, img)
     inter = [parse(s) for s in seen if "state=interactive" in s]
@@ -58,14 +59,14 @@ def test_drag_then_release_reaches_a_still_that_slicer_render_reproduces(vpage, 
     assert all(f["planes"] < target for f in shown if f["state"] == "interactive")
     # after release: refining passes, then the still frame
     st = wait_status(page, "state=still", timeout=60_000)
-    after = tomllib.loads(get(server.url + "scene.toml")[2].decode())
+    after = tomllib.loads(get(server.endpoint("scene.toml"))[2].decode())
     assert not np.allclose(after["view"]["direction"], before["view"]["direction"])
     assert parse(st)[1] == after["slicing"]["regions"]
-    code, ctype, png = get(server.url + "image.png")
+    code, ctype, png = get(server.endpoint("image.png"))
     assert code == 200 and ctype == "image/png" and png[:8] == b"\x89PNG\r\n\x1a\n"
     # slicer render of the fetched scene gives the same image
     scene = tmp_path / "scene.toml"
-    scene.write_bytes(get(server.url + "scene.toml")[2])
+    scene.write_bytes(get(server.endpoint("scene.toml"))[2])
     out = tmp_path / "render.png"
     from slicer.cli import main              # `slicer render scene.toml --out render.png`
     assert main(["render", str(scene), "--out", str(out), "--repeat", "1"]) == 0
@@ -140,12 +141,12 @@ def test_r_resets_the_view_and_the_controls_change_the_picture(vpage, server):
     page.keyboard.press("r")
     page.wait_for_timeout(300)
     wait_status(page, "state=still", timeout=60_000)
-    now = tomllib.loads(get(server.url + "scene.toml")[2].decode())["view"]
+    now = tomllib.loads(get(server.endpoint("scene.toml"))[2].decode())["view"]
     np.testing.assert_allclose(now["direction"], home["direction"], atol=1e-12)
     # a transfer-function edit: same camera, another picture, no new slicing target
     page.get_by_label("range max").fill("0.5")
     page.get_by_label("range max").press("Enter")
     page.wait_for_timeout(300)
     wait_status(page, "state=still", timeout=60_000)
-    scene = tomllib.loads(get(server.url + "scene.toml")[2].decode())
+    scene = tomllib.loads(get(server.endpoint("scene.toml"))[2].decode())
     assert scene["transfer"]["range"][1] == 0.5

@@ -40,12 +40,12 @@ def _after(page, act):
 
 
 def _scene(server):
-    return tomllib.loads(get(server.url + "scene.toml")[2].decode())
+    return tomllib.loads(get(server.endpoint("scene.toml"))[2].decode())
 
 
 def _still_is_slicer_render_of_scene_toml(server, tmp_path):
-    (tmp_path / "scene.toml").write_bytes(get(server.url + "scene.toml")[2])
-    code, ctype, png = get(server.url + "image.png")
+    (tmp_path / "scene.toml").write_bytes(get(server.endpoint("scene.toml"))[2])
+    code, ctype, png = get(server.endpoint("image.png"))
     assert code == 200 and ctype == "image/png"
     (tmp_path / "viewer.png").write_bytes(png)
     from slicer.cli import main
@@ -89,7 +89,7 @@ def test_the_time_slider_changes_the_step_keeps_the_camera_and_slicer_render_rep
         spage, series_server, tmp_path):
     page = spage
     before = _scene(series_server)
-    png0 = get(series_server.url + "image.png")[2]
+    png0 = get(series_server.endpoint("image.png"))[2]
     slider = page.get_by_test_id("slicer-time").get_by_role("slider")
     slider.focus()
 
@@ -99,7 +99,7 @@ def test_the_time_slider_changes_the_step_keeps_the_camera_and_slicer_render_rep
     shown = _after(page, move)
     scene = _still_is_slicer_render_of_scene_toml(series_server, tmp_path)
     k = scene["time"]["index"]
-    assert get(series_server.url + "image.png")[2] != png0        # another picture
+    assert get(series_server.endpoint("image.png"))[2] != png0        # another picture
     assert k == before["time"]["index"] + 7
     assert f"step {k}" in page.get_by_test_id("slicer-time-label").inner_text()
     for key in ("direction", "view_up", "focal_point", "parallel_scale"):

@@ -48,9 +48,10 @@ def test_no_path_reaches_the_file_system(server, path):
 
 def test_only_its_own_assets_scene_and_image_are_served(server):
     assert raw_get(server.port, "/__slicer_viewer/slicer_viewer.js")[0] == 200
-    assert raw_get(server.port, "/scene.toml")[0] == 200
+    assert raw_get(server.port, "/scene.toml?token=" + server.token)[0] == 200
     assert raw_get(server.port, "/index.html")[0] == 200
-    code, body = raw_get(server.port, "/scene.toml", host="evil.example:80")
+    code, body = raw_get(server.port, "/scene.toml?token=" + server.token,
+                         host="evil.example:80")
     assert code == 403                      # DNS rebinding: not a loopback host name
     assert "refused a request for host" in server.stderr()
 
@@ -83,7 +84,7 @@ def test_malformed_and_oversized_messages_are_dropped_and_the_server_lives(serve
             await c2.ws.close()
     _wslink.run(attack)
     assert server.proc.poll() is None
-    assert raw_get(server.port, "/scene.toml")[0] == 200
+    assert raw_get(server.port, "/scene.toml?token=" + server.token)[0] == 200
     err = server.stderr()
     assert "dropped a websocket message" in err
     assert "dropped a malformed interaction event" in err
@@ -141,9 +142,9 @@ def test_a_port_in_use_gives_a_clear_error(capfd):
 def test_other_hosts_warn_and_signals_end_it_cleanly(sig):
     s = Server("default", "--host", "0.0.0.0", "--size", "64x64")
     try:
-        assert set(s.info) == {"url", "port"} and isinstance(s.port, int)
-        assert s.url == f"http://127.0.0.1:{s.port}/"
-        with urllib.request.urlopen(s.url + "scene.toml", timeout=60) as r:
+        assert set(s.info) == {"url", "port", "token"} and isinstance(s.port, int)
+        assert s.url == f"http://127.0.0.1:{s.port}/?token={s.token}"
+        with urllib.request.urlopen(s.endpoint("scene.toml"), timeout=60) as r:
             assert r.status == 200
     finally:
         rc, rest = s.stop(sig)

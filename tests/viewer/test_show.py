@@ -44,7 +44,7 @@ def test_show_returns_a_handle_with_scene_image_and_close(fake_ipython):
         ref = slicer.render(scene, renderer="gl")
         from slicer.render.image import to_uint8
         assert np.abs(to_uint8(ref.image).astype(int) - img.astype(int)).max() <= 1
-        with urllib.request.urlopen(v.url + "image.png", timeout=60) as r:
+        with urllib.request.urlopen(v.endpoint("image.png"), timeout=60) as r:
             assert r.read()[:4] == b"\x89PNG"
         # a second show closes the first (one trame server per process)
         w = slicer.show(slicer.load_mesh("default"), size=(32, 32))
