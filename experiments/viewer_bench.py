@@ -41,6 +41,7 @@ import numpy as np
 
 from experiments._util import RESULTS_MD, ROOT, cached_reference, json_default, machine_info, \
     machine_line, update_section, write_csv
+from slicer.viewer.http import endpoint
 
 OUT = ROOT / "experiments" / "results" / "viewer_bench"
 CHROMIUM = os.environ.get("SLICER_CHROMIUM", "/usr/bin/chromium")
@@ -119,7 +120,7 @@ def run_dataset(pw, name, size, args):
         img = page.get_by_test_id("slicer-image")
         img.wait_for(timeout=120_000)
         _wait_still(page, args.timeout * 1000)
-        home = tomllib.loads(_get(url + "scene.toml").decode())
+        home = tomllib.loads(_get(endpoint(url, "scene.toml")).decode())
         box = img.bounding_box()
         x0, y0 = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
         page.evaluate("window.slicerViewer.frames.length = 0; "
@@ -146,8 +147,8 @@ def run_dataset(pw, name, size, args):
         inter = [f for f in during if f["state"] == "interactive"]
         still = next(f for f in frames if f["displayed"] > t_up and f["state"] == "still")
         lat = _latencies(inter, inputs)
-        png = _get(url + "image.png")
-        scene_text = _get(url + "scene.toml")
+        png = _get(endpoint(url, "image.png"))
+        scene_text = _get(endpoint(url, "scene.toml"))
         browser.close()
     finally:
         proc.terminate()

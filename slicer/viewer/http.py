@@ -104,6 +104,11 @@ def check_token(token, port, query, headers, cookies, *, fold_case=False):
                                                          else "a wrong token")
     cookie = cookies.get(cookie_name(port))
     if cookie is not None:
+        # browsers send it from every page of the same site, other ports
+        # included: it counts only for this viewer's own pages or a typed URL
+        site = headers.get("Sec-Fetch-Site")
+        if site not in (None, "same-origin", "none"):
+            return f"the cookie from a {site[:20]} page"
         return None if _same(cookie, cookie_value(token)) else "a wrong cookie"
     return "no token (?token=, 'Authorization: token ...' or the cookie)"
 

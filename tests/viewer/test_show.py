@@ -36,7 +36,8 @@ def test_show_returns_a_handle_with_scene_image_and_close(fake_ipython):
     try:
         iframes = [h for k, h in fake_ipython if k == "html" and "<iframe" in h]
         assert iframes and f":{v.port}/index.html" in iframes[0]    # trame's iframe builder
-        assert v.url == f"http://127.0.0.1:{v.port}/"
+        assert f"token={v.token}" in iframes[0] and f"secret={v.token}" in iframes[0]
+        assert len(v.token) >= 40 and v.url == f"http://127.0.0.1:{v.port}/?token={v.token}"
         img = v.image(timeout=120)
         assert img.shape == (80, 96, 3) and img.dtype == np.uint8 and img.any()
         scene = v.scene
