@@ -44,6 +44,9 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
     server.enable_module(MODULE)
     w, h = size
     with SinglePageWithDrawerLayout(server, full_height=True) as layout:
+        # no trame footer ("Powered by trame", a copyright line): the view
+        # area gets the height
+        layout.root.children.remove(layout.footer)
         layout.title.set_text(title)
         with layout.toolbar:
             v3.VSpacer()

@@ -35,6 +35,7 @@ def test_the_page_loads_and_shows_a_frame(vpage, server):
     box = img.bounding_box()
     assert (box["width"], box["height"]) == (256, 256)
     assert not page.errors, page.errors
+    assert "Powered by trame" not in page.content() and not page.locator("footer").count()
     # everything the page loaded came from this server
     hosts = page.evaluate("performance.getEntriesByType('resource').map(e => e.name)")
     origin = f"http://127.0.0.1:{server.port}/"
@@ -104,7 +105,8 @@ def test_input_during_refinement_cancels_it(page):
         assert views == sorted(views), "a frame of an older camera came after a newer one"
         later = shown[n0:]
         # the old camera's refinement never reached its still frame
-        assert not [f for f in shown if f["view"] <= old_view and f["state"] == "still"]
+        assert not [f for f in shown if f["view"] <= old_view and f["state"] == "still"], \
+            ([(f["seq"], f["view"], f["state"], f["planes"]) for f in shown], old_view, n0)
         assert any(f["state"] == "interactive" and f["view"] > old_view for f in later)
         # nor was any of its passes shown once the newer camera's frames began
         first_new = next(i for i, f in enumerate(later) if f["view"] > old_view)
