@@ -43,6 +43,12 @@ PROJECTIONS = ("parallel", "perspective")
 #: Default vertical view angle of a perspective view, degrees (VTK's ``Camera.ViewAngle``).
 DEFAULT_VIEW_ANGLE = 30.0
 
+#: The viewer's first camera for a mesh without a registered view: pyvista's
+#: isometric default (its theme's camera ``position = (1, 1, 1)``,
+#: ``viewup = (0, 0, 1)``), i.e. looking along -(1, 1, 1) with +z up.
+ISOMETRIC_DIRECTION = (-1.0, -1.0, -1.0)
+ISOMETRIC_VIEW_UP = (0.0, 0.0, 1.0)
+
 #: Slab opacity conventions (``opacity_model=``): VTK's unstructured mappers'
 #: ``1 - exp(-a ds / u)``, or VTK's image ray caster's ``1 - (1 - a)^(ds / u)``.
 OPACITY_MODELS = ("exponential", "vtk-image")

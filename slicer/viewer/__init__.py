@@ -47,6 +47,7 @@ def open_viewer(source, *, options=None, **overrides):
     transfer function's range is then the field's over every step.
     """
     from ..cli.render import build_scene, transfer_for
+    from ..constants import ISOMETRIC_DIRECTION, ISOMETRIC_VIEW_UP
     from ..mesh import TetMesh
     from ..series import scene_mesh
     from ..scene import Scene
@@ -66,6 +67,8 @@ def open_viewer(source, *, options=None, **overrides):
     if isinstance(args.background, (tuple, list)):
         args.background = ",".join(str(float(c)) for c in args.background)
     explicit = args.regions is not None or args.nyquist or args.spacing is not None
+    from_scene = isinstance(source, Scene) or (
+        not isinstance(source, TetMesh) and os.fspath(source).lower().endswith(".toml"))
     if isinstance(source, TetMesh):
         mesh = source
         args.mesh = "arrays"
@@ -83,6 +86,11 @@ def open_viewer(source, *, options=None, **overrides):
                                        for k in ("regions", "spacing", "bounds"))
         scene = build_scene(args)
         mesh = None
+    if not from_scene and scene.direction is None and scene.view_up is None \
+            and scene.camera_position is None:
+        # a mesh without a registered view: pyvista's isometric camera, not -z
+        # (recorded in scene.toml, so slicer render of it still reproduces it)
+        scene = scene.override(direction=ISOMETRIC_DIRECTION, view_up=ISOMETRIC_VIEW_UP)
     series = series_range = None
     if mesh is None:
         mesh, series_range, series = scene_mesh(scene, data_dir=args.data_dir,

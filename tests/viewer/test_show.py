@@ -81,3 +81,35 @@ def test_controls_are_checked_and_make_the_request():
                 dict(field="nope"), dict(preset="nope")]:
         with pytest.raises(slicer.SlicerError):
             v._make_request(dict(c, **bad))
+
+
+def test_the_first_camera_without_a_registered_view_is_pyvistas_isometric(tmp_path):
+    """A mesh (or file) without a registered view starts at pyvista's default
+    camera (its theme's position (1, 1, 1), view-up +z); registered datasets
+    keep their own view, and scene files resolve as ``slicer render`` does."""
+    pv = pytest.importorskip("pyvista")
+    from slicer.io.datasets import load_scene
+    from slicer.viewer import open_viewer
+    mesh = slicer.load_mesh("default")
+    cam = pv.global_theme.camera
+    want = -np.asarray(cam.position, float) / np.linalg.norm(cam.position)
+    v = open_viewer(mesh, size=(32, 32))
+    home = v.camera.view
+    np.testing.assert_allclose(home.direction, want, atol=1e-12)
+    up = np.asarray(cam.viewup, float)
+    up = up - np.dot(up, want) * want
+    np.testing.assert_allclose(home.view_up, up / np.linalg.norm(up), atol=1e-12)
+    assert v.scene.direction == pytest.approx(tuple(want))        # scene.toml says so
+    # a registered dataset keeps its view (and an explicit azimuth composes)
+    for name in ("default", "bluntfin"):
+        if name == "bluntfin" and not slicer.datasets.is_present("bluntfin"):
+            continue
+        w = open_viewer(name, size=(32, 32))
+        ref = load_scene(name).override(size=(32, 32)).make_view(w.mesh)
+        np.testing.assert_allclose(w.camera.view.direction, ref.direction, atol=1e-12)
+    # a scene file without a view: as slicer render resolves it (-z)
+    toml = tmp_path / "s.toml"
+    toml.write_text('[mesh]\nsource = "default"\n')
+    s = open_viewer(str(toml), size=(32, 32))
+    ref = slicer.Scene.load(toml).with_defaults(load_scene("default")).make_view(s.mesh)
+    np.testing.assert_allclose(s.camera.view.direction, ref.direction, atol=1e-12)
