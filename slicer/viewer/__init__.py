@@ -107,8 +107,9 @@ def open_viewer(source, *, options=None, **overrides):
     if series is not None:
         extra = dict(series=series, step=series.index(scene.time_index, time=scene.time_value),
                      moving=[series.moves(k) for k in range(series.n_steps)])
+    # frames fill the page unless a size was asked for
     return Viewer(mesh, scene, tf, quality=quality, options=options or ViewerOptions(),
-                  **extra)
+                  fill=overrides.get("size") is None, **extra)
 
 
 def _override(scene, args):

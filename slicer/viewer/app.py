@@ -29,8 +29,8 @@ from .frames import Cancelled, FrameMaker, GLThread
 from .page import AREA, build
 from .rca import RcaScheduler, Source, checked_adapter, encode, no_argv
 from .scheduler import Planner, Result
-from .session import LOD_CHOICES, QUALITIES, ViewerError, ViewerOptions, clip_fractions, \
-    hex_color, scene_for
+from .session import LOD_CHOICES, MAX_FRAME_PIXELS, QUALITIES, ViewerError, ViewerOptions, \
+    clip_fractions, frame_size, hex_color, scene_for
 
 log = logging.getLogger("slicer.viewer")
 
@@ -57,10 +57,14 @@ class Viewer:
         The step ``mesh`` is (default 0).
     moving : sequence of bool, optional
         Which steps deform (``series.moves(k)``; default: read here).
+    fill : bool, optional
+        Frames fill the page's view area and follow its resizes (its size
+        times devicePixelRatio, capped at :data:`~.session.MAX_FRAME_PIXELS`);
+        False (the default here): they keep the scene's image size.
     """
 
     def __init__(self, mesh, scene, tf, *, quality="nyquist", options=None,
-                 extra_controls=(), series=None, step=None, moving=None):
+                 extra_controls=(), series=None, step=None, moving=None, fill=False):
         from ..transfer import PRESETS
         self.mesh = mesh
         self.options = options or ViewerOptions()
@@ -70,6 +74,7 @@ class Viewer:
         self.base_scene = scene
         self.base_tf = tf
         self.size = tuple(scene.image_size)
+        self.fill = bool(fill)
         home = scene.make_view(mesh)
         self.camera = Camera(home, self.size)
         self.planner = Planner(self.options.budget_ms / 1000.0, pixels=self.size[0] * self.size[1],
@@ -326,7 +331,7 @@ class Viewer:
         times = None if self.series is None else [float(t) for t in self.series.times]
         self.layout, area = build(server, title=title, size=self.size, fields=self.fields,
                                   presets=self.presets, extra_controls=self.extra_controls,
-                                  times=times)
+                                  times=times, fill=self.fill)
         base = self.layout.iframe_builder
         self.layout.iframe_builder = lambda layout: self._with_token(base, layout)
         self._source = Source(self)
@@ -334,6 +339,8 @@ class Viewer:
         adapter = checked_adapter(RcaViewAdapter)(self, self._source, AREA,
                                                    scheduler=self._rca_scheduler,
                                                    do_schedule_render_on_interaction=False)
+        if self.fill:       # trame-rca caps the reported size (aspect kept)
+            adapter.max_pixel_count = MAX_FRAME_PIXELS
         area.add_view_handler(adapter)
 
         @state.change(*self.control_keys)
@@ -381,6 +388,20 @@ class Viewer:
         if self.camera.handle(event):
             self.request = replace(self.request, view=self.camera.view)
             self.planner.camera_changed(time.monotonic())
+            self._wake.set()
+
+    def on_resize(self, width, height):
+        """A page's view area in device pixels (capped by trame-rca), on the
+        loop thread: with :attr:`fill`, frames take that size from now on (a
+        new view: coarse first, then refined; ``scene.toml`` records it)."""
+        size = frame_size(width, height)
+        if self.fill and size != self.size:
+            self.size = size
+            self.camera.size = size
+            self.planner.pixels = size[0] * size[1]
+            self.request = replace(self.request, size=size)
+            self.planner.camera_changed(time.monotonic())
+        if self._wake is not None:
             self._wake.set()
 
     def _on_reset(self, *_, **__):

@@ -18,6 +18,10 @@ from .session import LOD_CHOICES, QUALITIES
 STATIC_PREFIX = "__slicer_viewer"
 STATIC_DIR = Path(__file__).with_name("static")
 
+#: CSS pixels of the page's height that are not the filling view area (the
+#: toolbar, the padding and the status line).
+FILL_MARGIN_PX = 104
+
 #: The trame-rca area's name (frames are published under it).
 AREA = "slicer"
 
@@ -25,12 +29,14 @@ MODULE = {"serve": {STATIC_PREFIX: str(STATIC_DIR)},
           "scripts": [f"{STATIC_PREFIX}/slicer_viewer.js"], "vue_use": ["slicer_viewer"]}
 
 
-def build(server, *, title, size, fields, presets, extra_controls=(), times=None):
+def build(server, *, title, size, fields, presets, extra_controls=(), times=None,
+          fill=False):
     """Lay out the page on ``server``; returns the RemoteControlledArea widget.
 
     ``extra_controls``: callables ``(vuetify3_module) -> None`` run inside the
     controls drawer. ``times``: the steps' times of a time series (a time
-    slider over their indices), or None.
+    slider over their indices), or None. ``fill``: the view area fills the
+    page's content (frames follow it), else it is ``size`` CSS pixels.
     """
     from trame.ui.vuetify3 import SinglePageWithDrawerLayout
     from trame.widgets import html, rca, vuetify3 as v3
@@ -106,10 +112,12 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
                 html.Div("{{ error }}", v_show="error", classes="text-error text-caption",
                          raw_attrs=['data-testid="slicer-error"'])
         with layout.content:
+            box = (f"width: {w}px; height: {h}px;" if not fill else
+                   f"width: 100%; height: calc(100vh - {FILL_MARGIN_PX}px); min-height: 120px;")
             with html.Div(classes="pa-2"):
-                with html.Div(style=f"width: {w}px; height: {h}px; position: relative;"):
+                with html.Div(style=box + " position: relative;"):
                     area = rca.RemoteControlledArea(
-                        name=AREA, display="slicer-frame", style=f"width: {w}px; height: {h}px;",
+                        name=AREA, display="slicer-frame", style=box,
                         raw_attrs=['data-testid="slicer-area"'])
                     with area:
                         SlicerFrame(name=AREA)

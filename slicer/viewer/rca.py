@@ -76,8 +76,8 @@ class Source:
         return img, img.shape[1], img.shape[0]
 
     def process_resize_event(self, width, height):
-        # frames keep the scene's image size (so scene.toml reproduces them)
-        self.viewer._wake.set() if self.viewer._wake is not None else None
+        # frames fill the area (Viewer.fill), else keep the scene's image size
+        self.viewer.on_resize(width, height)
 
     def process_interaction_event(self, event):
         self.viewer.on_event(event)

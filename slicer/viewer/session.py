@@ -22,6 +22,27 @@ DEFAULT_BUDGET_MS = 100.0
 #: Default ceiling on the still image's triangles (the Nyquist count is capped by it).
 DEFAULT_MAX_TRIANGLES = 2_000_000
 
+#: Most pixels of a frame that fills the page (its area times devicePixelRatio
+#: beyond it is rendered smaller, same aspect, and scaled up by the browser).
+MAX_FRAME_PIXELS = 2_000_000
+
+#: Smallest frame side (a collapsed area still gets a picture).
+MIN_FRAME_SIDE = 16
+
+
+def frame_size(width, height, cap=MAX_FRAME_PIXELS):
+    """(w, h) int of a frame for a view area of ``width x height`` device
+    pixels: at most ``cap`` pixels, the aspect ratio kept, each side at least
+    :data:`MIN_FRAME_SIDE`.
+
+    >>> frame_size(2560, 1600)
+    (1788, 1118)
+    """
+    w, h = max(float(width), 1.0), max(float(height), 1.0)
+    k = min(1.0, math.sqrt(cap / (w * h)))
+    return max(MIN_FRAME_SIDE, int(w * k)), max(MIN_FRAME_SIDE, int(h * k))
+
+
 #: Longest ``--token`` accepted (a generated one has 43 characters).
 MAX_TOKEN_CHARS = 256
 
@@ -234,6 +255,6 @@ def hex_color(rgb) -> str:
     return "#" + "".join(f"{int(round(float(c) * 255)):02x}" for c in np.asarray(rgb).reshape(3))
 
 
-__all__ = ["ViewerOptions", "ViewerError", "Request", "scene_for", "check_clip",
+__all__ = ["frame_size", "MAX_FRAME_PIXELS", "ViewerOptions", "ViewerError", "Request", "scene_for", "check_clip",
            "clip_fractions", "QUALITIES", "LOD_CHOICES", "DEFAULT_BUDGET_MS",
            "DEFAULT_MAX_TRIANGLES"]

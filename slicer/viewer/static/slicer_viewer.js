@@ -30,7 +30,7 @@
     template:
       '<img data-testid="slicer-image" draggable="false" ref="img" alt="volume rendering" ' +
       'style="position:absolute;top:0;left:0;width:100%;height:100%;display:block;' +
-      'user-select:none;-webkit-user-drag:none" />',
+      'user-select:none;-webkit-user-drag:none;object-fit:contain" />',
     mounted() {
       this.shown = -1;
       this.pending = null;
