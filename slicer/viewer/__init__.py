@@ -22,7 +22,7 @@ import warnings
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
 #: Keyword arguments of :func:`show` that are viewer options, not scene entries.
-_OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms")
+_OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms", "token")
 
 #: Scene overrides :func:`show` takes (those of ``slicer render``).
 _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size",
@@ -67,8 +67,9 @@ def open_viewer(source, *, options=None, **overrides):
     if series is not None:
         extra = dict(series=series, step=series.index(scene.time_index, time=scene.time_value),
                      moving=[series.moves(k) for k in range(series.n_steps)])
+    # frames fill the page unless a size was asked for
     return Viewer(mesh, scene, frame.tf, quality=quality, options=options or ViewerOptions(),
-                  **extra)
+                  fill=overrides.get("size") is None, **extra)
 
 
 def viewer_frame(source, **overrides):
@@ -85,8 +86,19 @@ def viewer_frame(source, **overrides):
                           f"{', '.join(_OPTION_KEYS)}")
     o = {k: overrides.get(k) for k in _SCENE_KEYS}
     mesh = source if isinstance(source, TetMesh) else None
+    scene_entries = _scene_overrides(o)
+    from_scene = isinstance(source, Scene) or (
+        mesh is None and os.fspath(source).lower().endswith(".toml"))
+    if not from_scene:
+        from ..constants import ISOMETRIC_DIRECTION, ISOMETRIC_VIEW_UP
+        from ..frame import scene_of
+        base = scene_of(mesh if mesh is not None else source, o["data_dir"], True)
+        if base.direction is None and base.view_up is None and base.camera_position is None:
+            # a mesh without a registered view: pyvista's isometric camera, not -z
+            # (recorded in scene.toml, so slicer render of it still reproduces it)
+            scene_entries.update(direction=ISOMETRIC_DIRECTION, view_up=ISOMETRIC_VIEW_UP)
     return resolve(Scene(source=mesh.source) if mesh is not None else source,
-                   complete_scene=True, scene=_scene_overrides(o), mesh=mesh,
+                   complete_scene=True, scene=scene_entries, mesh=mesh,
                    data_dir=o["data_dir"], cell_to_point=bool(o["cell_to_point"]),
                    preset=o["preset"], color_space=o["color_space"],
                    unit_distance=o["unit_distance"])
@@ -130,13 +142,15 @@ def show(mesh_or_scene, **overrides):
         ``preset``, ``color_space``, ``unit_distance``, ``background``,
         ``clip``, ``opacity_model``, ``data_dir``, ``projection``,
         ``view_angle``, ``time_index``, ``time``) and viewer options
-        (``budget_ms``, ``max_triangles``, ``host``, ``port``).
+        (``budget_ms``, ``max_triangles``, ``host``, ``port``, ``token``:
+        None for a random one, ``""`` for none, loopback only).
 
     Returns
     -------
     Viewer
         ``.scene`` (the current :class:`~slicer.Scene`), ``.image()`` (the
-        current still image, (h, w, 3) uint8), ``.url``, ``.close()``. One
+        current still image, (h, w, 3) uint8), ``.url`` (with ``?token=``),
+        ``.token``, ``.endpoint(name)``, ``.iframe_src``, ``.close()``. One
         viewer runs per process: showing another closes this one.
     """
     opts = {k: overrides.pop(k) for k in list(overrides) if k in _OPTION_KEYS}
@@ -144,6 +158,9 @@ def show(mesh_or_scene, **overrides):
     if options.host not in ("127.0.0.1", "localhost", "::1"):
         warnings.warn(f"the viewer listens on {options.host}: anyone who can reach port "
                       f"{options.port or '(chosen)'} there can drive it", stacklevel=2)
+    if options.token == "":
+        warnings.warn("token='': no token; any program on this machine can drive the viewer",
+                      stacklevel=2)
     viewer = open_viewer(mesh_or_scene, options=options, **overrides)
     while _CURRENT:
         _CURRENT.pop().close()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import os
+import secrets
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -28,8 +29,8 @@ from .frames import Cancelled, FrameMaker, GLThread
 from .page import AREA, build
 from .rca import RcaScheduler, Source, checked_adapter, encode, no_argv
 from .scheduler import Planner, Result
-from .session import LOD_CHOICES, QUALITIES, ViewerError, ViewerOptions, clip_fractions, \
-    hex_color, scene_for
+from .session import LOD_CHOICES, MAX_FRAME_PIXELS, QUALITIES, ViewerError, ViewerOptions, \
+    clip_fractions, frame_size, hex_color, scene_for
 
 log = logging.getLogger("slicer.viewer")
 
@@ -56,16 +57,24 @@ class Viewer:
         The step ``mesh`` is (default 0).
     moving : sequence of bool, optional
         Which steps deform (``series.moves(k)``; default: read here).
+    fill : bool, optional
+        Frames fill the page's view area and follow its resizes (its size
+        times devicePixelRatio, capped at :data:`~.session.MAX_FRAME_PIXELS`);
+        False (the default here): they keep the scene's image size.
     """
 
     def __init__(self, mesh, scene, tf, *, quality="nyquist", options=None,
-                 extra_controls=(), series=None, step=None, moving=None):
+                 extra_controls=(), series=None, step=None, moving=None, fill=False):
         from ..transfer import PRESETS
         self.mesh = mesh
         self.options = options or ViewerOptions()
+        #: The launch's token ("" when off): pages and requests must present it.
+        self.token = self.options.token if self.options.token is not None \
+            else secrets.token_urlsafe(32)
         self.base_scene = scene
         self.base_tf = tf
         self.size = tuple(scene.image_size)
+        self.fill = bool(fill)
         home = scene.make_view(mesh)
         self.camera = Camera(home, self.size)
         self.planner = Planner(self.options.budget_ms / 1000.0, pixels=self.size[0] * self.size[1],
@@ -215,9 +224,42 @@ class Viewer:
         """Counters: frames pushed, malformed events and size reports dropped."""
         return dict(self._stats)
 
+    def endpoint(self, name) -> str:
+        """The URL of ``name`` (``"scene.toml"``, ``"image.png"``), token included."""
+        from .http import endpoint
+        return endpoint(self.url, name)
+
+    @property
+    def iframe_src(self):
+        """The ``src`` of the inline iframe (None before the server is ready)."""
+        if self.layout is None or self.port is None:
+            return None
+        self.layout.iframe_base_url = f"http://{self._url_host()}"
+        return self.layout.iframe_builder(self.layout)["src"]
+
+    def _with_token(self, base, layout):
+        """trame's iframe builder ``base``, with the token in ``src``: as the
+        query (the cookie), as wslink's secret, and, for the default builder
+        (the page on this server's own port), in the websocket's URL."""
+        from trame_client.ui.core import iframe_url_builder_default
+
+        from .http import page_path, token_query
+        attrs = dict(base(layout))
+        if self.token:
+            src = attrs["src"]
+            extra = token_query(self.token)
+            if base is iframe_url_builder_default:
+                extra += "&" + page_path(f"{self._url_host()}:{self.port}",
+                                         self.token).split("?", 1)[1]
+            else:
+                extra += "&secret=" + token_query(self.token).split("=", 1)[1]
+            attrs["src"] = src + ("&" if "?" in src else "?") + extra
+        return attrs
+
     def _ipython_display_(self):
         """The page inline (trame's iframe builders, so Jupyter server proxies
-        work: ``TRAME_IFRAME_BUILDER``), once; later displays are a link."""
+        work: ``TRAME_IFRAME_BUILDER``; the token is in the iframe's ``src``),
+        once; later displays are a link."""
         if self.layout is not None and not self._displayed:
             self._displayed = True
             self.layout.iframe_base_url = f"http://{self._url_host()}"
@@ -228,7 +270,9 @@ class Viewer:
                          raw=True)
 
     def _repr_html_(self):  # outside IPython's rich display
-        return f'<iframe src="{self.url}" style="border:none;width:100%;height:640px"></iframe>'
+        from html import escape
+        return (f'<iframe src="{escape(self.url)}" '
+                'style="border:none;width:100%;height:640px"></iframe>')
 
     # ------------------------------------------------------------ serving
     def _url_host(self):
@@ -276,7 +320,7 @@ class Viewer:
         os.environ.setdefault("WSLINK_READY_MSG", "")      # nothing on our stdout
         os.environ.setdefault("WSLINK_MAX_MSG_SIZE", str(MAX_MESSAGE_BYTES))
         server = get_server(f"slicer_viewer_{id(self):x}", client_type="vue3")
-        no_argv(server)
+        no_argv(server, [f"--authKey={self.token}"] if self.token else [])
         state, ctrl = server.state, server.controller
         state.update(dict(self.controls, fields=self.fields, presets=self.presets,
                           qualities=list(QUALITIES), lods=list(LOD_CHOICES),
@@ -287,12 +331,16 @@ class Viewer:
         times = None if self.series is None else [float(t) for t in self.series.times]
         self.layout, area = build(server, title=title, size=self.size, fields=self.fields,
                                   presets=self.presets, extra_controls=self.extra_controls,
-                                  times=times)
+                                  times=times, fill=self.fill)
+        base = self.layout.iframe_builder
+        self.layout.iframe_builder = lambda layout: self._with_token(base, layout)
         self._source = Source(self)
         self._rca_scheduler = RcaScheduler(self._source)
         adapter = checked_adapter(RcaViewAdapter)(self, self._source, AREA,
                                                    scheduler=self._rca_scheduler,
                                                    do_schedule_render_on_interaction=False)
+        if self.fill:       # trame-rca caps the reported size (aspect kept)
+            adapter.max_pixel_count = MAX_FRAME_PIXELS
         area.add_view_handler(adapter)
 
         @state.change(*self.control_keys)
@@ -312,7 +360,9 @@ class Viewer:
 
     def _on_ready(self, **_):
         self.port = int(self.server.port)
-        self.url = f"http://{self._url_host()}:{self.port}/"
+        from .http import token_query
+        q = token_query(self.token)
+        self.url = f"http://{self._url_host()}:{self.port}/" + (f"?{q}" if q else "")
         self._wake = asyncio.Event()
         self._push = asyncio.Queue()
         self._still_event = asyncio.Event()
@@ -338,6 +388,20 @@ class Viewer:
         if self.camera.handle(event):
             self.request = replace(self.request, view=self.camera.view)
             self.planner.camera_changed(time.monotonic())
+            self._wake.set()
+
+    def on_resize(self, width, height):
+        """A page's view area in device pixels (capped by trame-rca), on the
+        loop thread: with :attr:`fill`, frames take that size from now on (a
+        new view: coarse first, then refined; ``scene.toml`` records it)."""
+        size = frame_size(width, height)
+        if self.fill and size != self.size:
+            self.size = size
+            self.camera.size = size
+            self.planner.pixels = size[0] * size[1]
+            self.request = replace(self.request, size=size)
+            self.planner.camera_changed(time.monotonic())
+        if self._wake is not None:
             self._wake.set()
 
     def _on_reset(self, *_, **__):

@@ -23,13 +23,14 @@ def encode(image, encoder):
     return data, meta, time.perf_counter() - t0
 
 
-def no_argv(server):
+def no_argv(server, argv=()):
     """trame parses ``sys.argv`` for its own options (``--host``, ``--port``,
-    ``--timeout`` ...); ours must decide, so give it no arguments."""
+    ``--timeout`` ...); ours must decide, so give it only ``argv`` (the
+    viewer passes ``--authKey=TOKEN``: wslink's secret)."""
     parser = server.cli
     cls = type(parser)
     parser.parse_known_args = lambda args=None, namespace=None: cls.parse_known_args(
-        parser, [] if args is None else args, namespace)
+        parser, list(argv) if args is None else args, namespace)
 
 
 def checked_adapter(base):
@@ -75,8 +76,8 @@ class Source:
         return img, img.shape[1], img.shape[0]
 
     def process_resize_event(self, width, height):
-        # frames keep the scene's image size (so scene.toml reproduces them)
-        self.viewer._wake.set() if self.viewer._wake is not None else None
+        # frames fill the area (Viewer.fill), else keep the scene's image size
+        self.viewer.on_resize(width, height)
 
     def process_interaction_event(self, event):
         self.viewer.on_event(event)

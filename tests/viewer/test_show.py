@@ -36,7 +36,8 @@ def test_show_returns_a_handle_with_scene_image_and_close(fake_ipython):
     try:
         iframes = [h for k, h in fake_ipython if k == "html" and "<iframe" in h]
         assert iframes and f":{v.port}/index.html" in iframes[0]    # trame's iframe builder
-        assert v.url == f"http://127.0.0.1:{v.port}/"
+        assert f"token={v.token}" in iframes[0] and f"secret={v.token}" in iframes[0]
+        assert len(v.token) >= 40 and v.url == f"http://127.0.0.1:{v.port}/?token={v.token}"
         img = v.image(timeout=120)
         assert img.shape == (80, 96, 3) and img.dtype == np.uint8 and img.any()
         scene = v.scene
@@ -44,7 +45,7 @@ def test_show_returns_a_handle_with_scene_image_and_close(fake_ipython):
         ref = slicer.render(scene, renderer="gl")
         from slicer.render.image import to_uint8
         assert np.abs(to_uint8(ref.image).astype(int) - img.astype(int)).max() <= 1
-        with urllib.request.urlopen(v.url + "image.png", timeout=60) as r:
+        with urllib.request.urlopen(v.endpoint("image.png"), timeout=60) as r:
             assert r.read()[:4] == b"\x89PNG"
         # a second show closes the first (one trame server per process)
         w = slicer.show(slicer.load_mesh("default"), size=(32, 32))
@@ -80,3 +81,35 @@ def test_controls_are_checked_and_make_the_request():
                 dict(field="nope"), dict(preset="nope")]:
         with pytest.raises(slicer.SlicerError):
             v._make_request(dict(c, **bad))
+
+
+def test_the_first_camera_without_a_registered_view_is_pyvistas_isometric(tmp_path):
+    """A mesh (or file) without a registered view starts at pyvista's default
+    camera (its theme's position (1, 1, 1), view-up +z); registered datasets
+    keep their own view, and scene files resolve as ``slicer render`` does."""
+    pv = pytest.importorskip("pyvista")
+    from slicer.io.datasets import load_scene
+    from slicer.viewer import open_viewer
+    mesh = slicer.load_mesh("default")
+    cam = pv.global_theme.camera
+    want = -np.asarray(cam.position, float) / np.linalg.norm(cam.position)
+    v = open_viewer(mesh, size=(32, 32))
+    home = v.camera.view
+    np.testing.assert_allclose(home.direction, want, atol=1e-12)
+    up = np.asarray(cam.viewup, float)
+    up = up - np.dot(up, want) * want
+    np.testing.assert_allclose(home.view_up, up / np.linalg.norm(up), atol=1e-12)
+    assert v.scene.direction == pytest.approx(tuple(want))        # scene.toml says so
+    # a registered dataset keeps its view (and an explicit azimuth composes)
+    for name in ("default", "bluntfin"):
+        if name == "bluntfin" and not slicer.datasets.is_present("bluntfin"):
+            continue
+        w = open_viewer(name, size=(32, 32))
+        ref = load_scene(name).override(size=(32, 32)).make_view(w.mesh)
+        np.testing.assert_allclose(w.camera.view.direction, ref.direction, atol=1e-12)
+    # a scene file without a view: as slicer render resolves it (-z)
+    toml = tmp_path / "s.toml"
+    toml.write_text('[mesh]\nsource = "default"\n')
+    s = open_viewer(str(toml), size=(32, 32))
+    ref = slicer.Scene.load(toml).with_defaults(load_scene("default")).make_view(s.mesh)
+    np.testing.assert_allclose(s.camera.view.direction, ref.direction, atol=1e-12)
