@@ -86,6 +86,13 @@ class StrictError(SlicerError):
 
 class SlicerWarning(UserWarning):
     """A warning of the toolkit (the CLI prints it as one ``slicer: warning:`` line)."""
+
+
 class ViewerError(SlicerError, ValueError):
     """A bad viewer option or control value (budget, triangle cap, host, port), or
     a viewer that cannot start (port in use)."""
+
+
+class MissingExtraError(SlicerError, ImportError):
+    """A feature's optional package is not installed; the message names the extra
+    that brings it (:func:`slicer.extras.require`)."""

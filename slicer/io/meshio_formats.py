@@ -39,7 +39,8 @@ def read_meshio(path, *, cell_to_point=False) -> TetMesh:
         The file is missing, meshio cannot read it (its message, naming the
         file), or it has no 3-D cells.
     """
-    import meshio
+    from ..extras import require
+    meshio = require("meshio", "formats", f"reading {Path(path).suffix or 'this'} files")
 
     from ._files import stat_file
     from .pyvista import from_pyvista
@@ -58,7 +59,8 @@ def read_meshio(path, *, cell_to_point=False) -> TetMesh:
         with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
             m = meshio.read(str(path), file_format=fmt)
     except ImportError as exc:  # e.g. MED and H5M files need h5py
-        raise MeshError(f"reading this format needs {exc.name or exc} (pip install it)",
+        raise MeshError(f"reading this format needs {exc.name or exc} (the 'formats' "
+                        "extra: pip install 'slicer[formats]')",
                         path=path) from None
     except (Exception, SystemExit) as exc:  # ReadError, ValueError, ...; ANSYS's exits
         said = " ".join(printed.getvalue().split())[:100]

@@ -83,10 +83,15 @@ class MovieWriter:
         if self.kind == "png":
             os.makedirs(self.out, exist_ok=True)
             return self
+        from ..extras import require
+        if self.kind == "mp4":  # the packages first: no temporary file without them
+            iio = require("imageio.v2", "animation", "writing an MP4")
+            require("imageio_ffmpeg", "animation", "writing an MP4")
+        else:
+            iio = require("imageio.v3", "animation", "writing a GIF")
         self._atomic = atomic_write(self.out, "." + self.kind)
         self._tmp = self._atomic.__enter__()
         if self.kind == "mp4":
-            import imageio.v2 as iio
             try:
                 self._writer = iio.get_writer(
                     self._tmp, format="FFMPEG", mode="I", fps=self.fps, codec="libx264",
@@ -96,7 +101,6 @@ class MovieWriter:
                 raise RenderError(f"cannot write MP4 ({exc}); pip install imageio-ffmpeg") \
                     from None
         else:
-            import imageio.v3 as iio
             self._writer = iio.imopen(self._tmp, "w", plugin="pillow", extension=".gif")
         return self
 

@@ -178,8 +178,10 @@ def connect(scheduler=LOCAL, workers=None, n_tasks=None, timeout=None):
     scheduler at an address; raises :class:`SweepError` when none answers within
     ``timeout`` seconds (default :data:`~slicer.constants.SWEEP_CONNECT_TIMEOUT`)."""
     timeout = SWEEP_CONNECT_TIMEOUT if timeout is None else timeout
-    import dask
-    from distributed import Client, LocalCluster
+    from ..extras import require
+    dask = require("dask", "dask", "running on Dask")
+    distributed = require("distributed", "dask", "running on Dask")
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
     if scheduler in (None, LOCAL):
         n = workers if workers is not None else (os.cpu_count() or 1)
         n = max(1, min(n, n_tasks or n))

@@ -46,6 +46,8 @@ def open_viewer(source, *, options=None, **overrides):
     step the scene names (default the first) with a time slider; the
     transfer function's range is then the field's over every step.
     """
+    from ..extras import require_extra
+    require_extra("viewer", "the viewer")  # before the mesh loads
     from ..cli.render import build_scene, transfer_for
     from ..mesh import TetMesh
     from ..series import scene_mesh

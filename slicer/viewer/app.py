@@ -271,8 +271,9 @@ class Viewer:
                 self._closed.set() if self._start_error is not None else None
 
     def _build(self):
-        from trame.app import get_server
-        from trame_rca.utils import RcaViewAdapter
+        from ..extras import require
+        get_server = require("trame.app", "viewer", "the viewer").get_server
+        RcaViewAdapter = require("trame_rca.utils", "viewer", "the viewer").RcaViewAdapter
         os.environ.setdefault("WSLINK_READY_MSG", "")      # nothing on our stdout
         os.environ.setdefault("WSLINK_MAX_MSG_SIZE", str(MAX_MESSAGE_BYTES))
         server = get_server(f"slicer_viewer_{id(self):x}", client_type="vue3")

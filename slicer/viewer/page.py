@@ -32,6 +32,9 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
     controls drawer. ``times``: the steps' times of a time series (a time
     slider over their indices), or None.
     """
+    from ..extras import require
+    for module in ("trame.widgets.vuetify3", "trame.widgets.rca"):
+        require(module, "viewer", "the viewer")
     from trame.ui.vuetify3 import SinglePageWithDrawerLayout
     from trame.widgets import html, rca, vuetify3 as v3
     from trame_client.widgets.core import AbstractElement
