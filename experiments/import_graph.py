@@ -9,7 +9,12 @@ module-level **and** inside functions, relative ones resolved, and prints
   (:data:`THIRD_PARTY_RULES`: only ``slicer/render/gl.py`` imports moderngl,
   only ``slicer/io/`` and ``slicer/render/peers.py`` import pyvista or VTK)
   and ``except ImportError`` guards around an import of the project's own
-  modules (a broken import then silently disables a feature).
+  modules (a broken import then silently disables a feature);
+
+and, reported for ``tests/test_architecture.py`` to hold to its lists of known
+offenders: imports of the CLI from the library (:func:`cli_imports`), of a
+private module ``_x`` from another package (:func:`private_imports`), and the
+functions over 100 lines (:func:`function_lengths`).
 
 It exits 1 when it found any. ``tests/test_architecture.py`` calls the same
 functions. The rules are the developers' guide's (``docs/design.md``).
@@ -258,6 +263,54 @@ def guarded_own_imports(paths, own=OWN, root=ROOT) -> list:
     return out
 
 
+def cli_imports(root=ROOT, packages=PACKAGES, cli="slicer.cli") -> list:
+    """``(module, line, imported)`` for each import of the CLI package ``cli`` from a
+    library module outside it (the CLI parses and prints; the library never needs
+    it). ``slicer/__main__.py``, the CLI's entry point, is not a library module."""
+    inside = (lambda m: m == cli or m.startswith(cli + "."))
+    return sorted({(i.module, i.line, i.target) for i in all_imports(root, packages)
+                   if inside(i.target) and not inside(i.module)
+                   and not i.module.endswith(".__main__")})
+
+
+def private_imports(root=ROOT, packages=PACKAGES) -> list:
+    """``(module, line, imported)`` for each import of a private module (a name
+    ``_x``, not ``__x__``) from outside the package it is private to: ``a.b._c``
+    may be imported by ``a.b`` and the modules under it only."""
+    known = set(module_files(root, packages))
+    out = set()
+    for i in all_imports(root, packages):
+        if i.target not in known:
+            continue
+        parts = i.target.split(".")
+        for k, part in enumerate(parts):
+            if part.startswith("_") and not part.startswith("__"):
+                owner = ".".join(parts[:k])
+                if not (i.module == owner or i.module.startswith(owner + ".")):
+                    out.add((i.module, i.line, i.target))
+                break
+    return sorted(out)
+
+
+def function_lengths(root=ROOT, packages=PACKAGES) -> dict:
+    """``{qualified name: lines}`` of every function and method of ``packages``
+    (``module.Class.method``, nested ones ``module.outer.inner``), counted from
+    the ``def`` line to the last line of the body, docstring included."""
+    out = {}
+    for name, path in module_files(root, packages).items():
+        def visit(node, prefix):
+            for child in ast.iter_child_nodes(node):
+                if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                    q = f"{prefix}.{child.name}"
+                    if not isinstance(child, ast.ClassDef):
+                        out[q] = child.end_lineno - child.lineno + 1
+                    visit(child, q)
+                else:
+                    visit(child, prefix)
+        visit(_parse(path), name)
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.import_graph",
                                 description=__doc__.split("\n\n")[0])
@@ -280,6 +333,18 @@ def main(argv=None) -> int:
     print(f"{len(guards)} except-ImportError guard(s) around the project's own modules")
     for path, line, target in guards:
         print(f"  {path}:{line} {target}")
+    calls = cli_imports()
+    print(f"{len(calls)} import(s) of the CLI from the library")
+    for module, line, target in calls:
+        print(f"  {module}:{line} imports {target}")
+    private = private_imports()
+    print(f"{len(private)} import(s) of a private module from another package")
+    for module, line, target in private:
+        print(f"  {module}:{line} imports {target}")
+    long = {f: n for f, n in function_lengths().items() if n > 100}
+    print(f"{len(long)} function(s) over 100 lines")
+    for f, n in sorted(long.items(), key=lambda kv: -kv[1]):
+        print(f"  {f}: {n} lines")
     return 1 if found or bad or guards else 0
 
 

@@ -286,25 +286,9 @@ def simplify_stack(stack, reduction=0.95, *, weight=LOD_WEIGHT, aggressiveness=L
     -------
     Decimation
     """
-    import fast_simplification  # the decimator (a declared dependency)
-
-    if not isinstance(stack, SliceStack):
-        raise LodError(f"expected a SliceStack, got {type(stack).__name__}")
-    reduction = check_reduction(reduction)
-    aggressiveness = float(aggressiveness)
-    if not np.isfinite(aggressiveness) or aggressiveness < 0:
-        raise LodError(f"aggressiveness must be a finite number >= 0, got {aggressiveness}")
-    if int(min_triangles) < 0:
-        raise LodError(f"min_triangles must be >= 0, got {min_triangles}")
-    decay = float(pass_weight_decay)
-    if not 0.0 <= decay <= 1.0:
-        raise LodError(f"pass_weight_decay must be in [0, 1], got {pass_weight_decay}")
-    bound = resolve_outline(outline)
-    if max_passes is None:
-        max_passes = LOD_MAX_PASSES if bound is None else LOD_OUTLINE_PASSES
-    if int(max_passes) < 1 or int(smoothing) < 0:
-        raise LodError(f"max_passes must be >= 1 and smoothing >= 0, got {max_passes}, "
-                       f"{smoothing}")
+    reduction, aggressiveness, decay, bound, max_passes = _checked_options(
+        stack, reduction, aggressiveness, min_triangles, max_passes, outline,
+        pass_weight_decay, smoothing)
     t_start = time.perf_counter()
     k, n, t = stack.n_planes, stack.n_vertices, stack.n_triangles
     xy = stack.vertices[:, :2]
@@ -341,6 +325,70 @@ def simplify_stack(stack, reduction=0.95, *, weight=LOD_WEIGHT, aggressiveness=L
     n_keep_target = int(np.ceil((1.0 - reduction) * t - 1e-9))
     target = n_keep_target - (t - int(sel.sum()))
     tri = stack.triangles[sel]          # current triangles, in cluster-root labels
+    tri, records, passes, fs_seconds, outline_at, deviation = _passes(
+        stack, tri, target, lifted, quadrics, bound, outline_edges, tol, forced, vplane, cache,
+        aggressiveness=aggressiveness, max_passes=max_passes, decay=decay, smoothing=smoothing)
+    stop, n_on, n_in = _stop_reason(tri, target, t, n, on_outline)
+    collapses = np.concatenate(records) if records else np.zeros((0, 2), np.int64)
+    death = death_times(n, collapses, stack.triangles)
+    return Decimation(stack=stack, collapses=collapses, death=death, lifted=lifted,
+                      quadrics=quadrics, eligible=eligible, skipped=skipped,
+                      weight=float(weight), aggressiveness=aggressiveness,
+                      min_triangles=int(min_triangles), max_reduction=reduction,
+                      passes=tuple(passes), seconds=time.perf_counter() - t_start,
+                      fs_seconds=fs_seconds, outline=bound,
+                      outline_records=(outline_at, outline_at + len(deviation)),
+                      deviation=deviation,
+                      stop={"reason": stop, "triangles": int(len(tri)) + t - int(sel.sum()),
+                            "outline_vertices": n_on, "inner_vertices": n_in},
+                      _cache=cache)
+
+
+def _checked_options(stack, reduction, aggressiveness, min_triangles, max_passes, outline,
+                     pass_weight_decay, smoothing):
+    """:func:`simplify_stack`'s options checked: ``(reduction, aggressiveness,
+    decay, bound, max_passes)``."""
+    if not isinstance(stack, SliceStack):
+        raise LodError(f"expected a SliceStack, got {type(stack).__name__}")
+    reduction = check_reduction(reduction)
+    aggressiveness = float(aggressiveness)
+    if not np.isfinite(aggressiveness) or aggressiveness < 0:
+        raise LodError(f"aggressiveness must be a finite number >= 0, got {aggressiveness}")
+    if int(min_triangles) < 0:
+        raise LodError(f"min_triangles must be >= 0, got {min_triangles}")
+    decay = float(pass_weight_decay)
+    if not 0.0 <= decay <= 1.0:
+        raise LodError(f"pass_weight_decay must be in [0, 1], got {pass_weight_decay}")
+    bound = resolve_outline(outline)
+    if max_passes is None:
+        max_passes = LOD_MAX_PASSES if bound is None else LOD_OUTLINE_PASSES
+    if int(max_passes) < 1 or int(smoothing) < 0:
+        raise LodError(f"max_passes must be >= 1 and smoothing >= 0, got {max_passes}, "
+                       f"{smoothing}")
+    return reduction, aggressiveness, decay, bound, max_passes
+
+
+def _passes(stack, tri, target, lifted, quadrics, bound, outline_edges, tol, forced, vplane,
+            cache, *, aggressiveness, max_passes, decay, smoothing):
+    """The passes of :func:`simplify_stack`: fast-simplification runs (and the
+    outline's step, once the interior is coarse) until ``target`` triangles.
+
+    Returns
+    -------
+    tri : (m, 3) int64
+        The triangles left, in cluster-root labels.
+    records : list of (r, 2) int64
+        Each pass's collapses.
+    passes : list of (before, after)
+    fs_seconds : float
+    outline_at : int
+        The first collapse of the outline's step.
+    deviation : (r,) float64
+        The outline collapses' deviations.
+    """
+    import fast_simplification  # the decimator (a declared dependency)
+
+    n = stack.n_vertices
     records, deviation, outline_at = [], np.zeros(0), 0
     passes = []
     fs_seconds = 0.0
@@ -385,6 +433,12 @@ def simplify_stack(stack, reduction=0.95, *, weight=LOD_WEIGHT, aggressiveness=L
             points[:, 2] *= decay ** n_pass
             if smoothing:
                 points = _smoothed(points, tri, n, smoothing)
+    return tri, records, passes, fs_seconds, outline_at, deviation
+
+
+def _stop_reason(tri, target, t, n, on_outline):
+    """Why the decimation stopped: ``(reason, outline vertices, inner vertices)``
+    of the triangles ``tri`` left."""
     left = np.zeros(n, bool)
     left[tri.ravel()] = True
     n_on = int(np.count_nonzero(left & on_outline))
@@ -393,19 +447,7 @@ def simplify_stack(stack, reduction=0.95, *, weight=LOD_WEIGHT, aggressiveness=L
         stop = "target" if t else "empty"
     else:
         stop = "outline" if n_on >= 2 * n_in else "refused"   # outline: half the triangles
-    collapses = np.concatenate(records) if records else np.zeros((0, 2), np.int64)
-    death = death_times(n, collapses, stack.triangles)
-    return Decimation(stack=stack, collapses=collapses, death=death, lifted=lifted,
-                      quadrics=quadrics, eligible=eligible, skipped=skipped,
-                      weight=float(weight), aggressiveness=aggressiveness,
-                      min_triangles=int(min_triangles), max_reduction=reduction,
-                      passes=tuple(passes), seconds=time.perf_counter() - t_start,
-                      fs_seconds=fs_seconds, outline=bound,
-                      outline_records=(outline_at, outline_at + len(deviation)),
-                      deviation=deviation,
-                      stop={"reason": stop, "triangles": int(len(tri)) + t - int(sel.sum()),
-                            "outline_vertices": n_on, "inner_vertices": n_in},
-                      _cache=cache)
+    return stop, n_on, n_in
 
 
 def _outline_step(stack, records, bound, outline_edges, lifted, quadrics, tol, forced, vplane,

@@ -5,6 +5,7 @@ The front door:
 >>> import slicer
 >>> result = slicer.render("default", regions="nyquist")   # a dataset, file, mesh or scene
 >>> result.save("default.png")                              # or show it in Jupyter
+'default.png'
 
 The data flow, one subpackage or module a step (``docs/design.md``):
 :mod:`slicer.io` (meshes in) -> :mod:`slicer.mesh` -> :mod:`slicer.view` ->

@@ -26,6 +26,41 @@ KNOWN_LONG = set()
 #: lod or experiments, not yet removed.
 KNOWN_GUARDED = set()
 
+#: The longest function allowed in slicer/ and lod/, and how many may pass
+#: LONG_FUNCTION_LINES (kernels included: split them into named steps).
+MAX_FUNCTION_LINES = 150
+LONG_FUNCTION_LINES = 100
+MAX_LONG_FUNCTIONS = 3
+#: Functions over MAX_FUNCTION_LINES not yet split, with their length today (a
+#: listed one may shrink, not grow; once under the cap it must leave the list).
+KNOWN_OVER_MAX = {
+    "slicer.render.render": 213,
+    "slicer.slicing.yagel.slice_yagel": 177,
+    "slicer.slicing.zregion_jax._kernels": 153,
+}
+#: Every function over LONG_FUNCTION_LINES today: while there are more than
+#: MAX_LONG_FUNCTIONS, no other function may pass LONG_FUNCTION_LINES.
+KNOWN_LONG_FUNCTIONS = set(KNOWN_OVER_MAX) | {
+    "slicer.slicing.zregion.slice_zregion",
+    "slicer.quality.render_to_target",
+    "slicer.mesh.TetMesh.from_arrays",
+    "slicer.cli.lod.run",
+}
+#: Library modules importing the CLI, as (importer, imported); to be removed.
+KNOWN_CLI_IMPORTS = {
+    ("slicer.viewer", "slicer.cli.render"),
+    ("slicer.viewer", "slicer.cli._common"),
+}
+#: Private modules used from another package, as (importer, imported); to be removed.
+KNOWN_PRIVATE_IMPORTS = {
+    ("lod.reuse", "slicer.slicing._cases"),
+    ("slicer.distributed.frame", "slicer.slicing._cases"),
+    ("slicer.render.stream", "slicer.slicing._cases"),
+    ("slicer.render.stream", "slicer.slicing._mesh"),
+    ("slicer.series", "slicer.slicing._mesh"),
+    ("slicer.viewer", "slicer.cli._common"),
+}
+
 
 @pytest.fixture(scope="module")
 def graph():
@@ -152,3 +187,85 @@ def test_the_script_reports_what_the_tests_check(capsys, graph):
         assert "cycle: " + " -> ".join(c) in out
     assert f"{len(guards)} except-ImportError guard(s)" in out
     assert code == (1 if found or ig.third_party_violations(ROOT) or guards else 0)
+
+
+# -------------------------------------------------------- the CLI on top
+def test_no_library_module_imports_the_cli():
+    """slicer/cli/ only parses and prints: nothing outside it imports it (but
+    ``slicer/__main__.py``). Known offenders are listed; the list only shrinks."""
+    found = {(m, t) for m, _, t in ig.cli_imports(ROOT)}
+    new = found - KNOWN_CLI_IMPORTS
+    assert not new, "library modules importing the CLI: " + ", ".join(
+        f"{m} -> {t}" for m, t in sorted(new))
+    gone = KNOWN_CLI_IMPORTS - found
+    assert not gone, f"fixed, remove from KNOWN_CLI_IMPORTS: {sorted(gone)}"
+
+
+def test_the_cli_check_can_fail(tmp_path):
+    pkg = tmp_path / "slicer"
+    (pkg / "cli").mkdir(parents=True)
+    for f in ("__init__.py", "cli/__init__.py", "cli/render.py"):
+        (pkg / f).write_text("")
+    (pkg / "__main__.py").write_text("from .cli import main\n")
+    (pkg / "cli" / "view.py").write_text("from .render import x\n")
+    (pkg / "viewer.py").write_text("def f():\n    from .cli.render import x, y\n")
+    assert ig.cli_imports(tmp_path, packages=("slicer",)) == [
+        ("slicer.viewer", 2, "slicer.cli.render")]
+
+
+# ------------------------------------------------------ private modules
+def test_no_private_module_used_across_packages():
+    """A module ``_x`` of package ``p`` is imported by ``p``'s modules only.
+    Known offenders are listed; the list only shrinks."""
+    found = {(m, t) for m, _, t in ig.private_imports(ROOT)}
+    new = found - KNOWN_PRIVATE_IMPORTS
+    assert not new, "private modules used from another package: " + ", ".join(
+        f"{m} -> {t}" for m, t in sorted(new))
+    gone = KNOWN_PRIVATE_IMPORTS - found
+    assert not gone, f"fixed, remove from KNOWN_PRIVATE_IMPORTS: {sorted(gone)}"
+
+
+def test_the_private_module_check_can_fail(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "a" / "deep").mkdir(parents=True)
+    for f in ("__init__.py", "a/__init__.py", "a/_p.py", "a/deep/__init__.py",
+              "__main__.py"):
+        (pkg / f).write_text("")
+    (pkg / "a" / "deep" / "m.py").write_text("from .._p import x\n")   # inside pkg.a: ok
+    (pkg / "a" / "m.py").write_text("from . import _p\nfrom ..__main__ import y\n")  # ok
+    (pkg / "b.py").write_text("import pkg.a._p\ndef f():\n    from .a._p import z\n")
+    assert ig.private_imports(tmp_path, packages=("pkg",)) == [
+        ("pkg.b", 1, "pkg.a._p"), ("pkg.b", 3, "pkg.a._p")]
+
+
+# ------------------------------------------------------- function length
+def test_function_lengths_are_counted(tmp_path):
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "__init__.py").write_text(
+        "def f():\n    def g():\n        pass\n    return g\n"
+        "class C:\n    @property\n    def h(self):\n        'doc'\n\n        return 1\n")
+    assert ig.function_lengths(tmp_path, packages=("pkg",)) == {
+        "pkg.f": 4, "pkg.f.g": 2, "pkg.C.h": 4}
+
+
+def test_no_function_over_the_line_limit():
+    """No function of slicer/ or lod/ over MAX_FUNCTION_LINES (``def`` to its last
+    line), known offenders excepted; the list only shrinks."""
+    over = {f: n for f, n in ig.function_lengths(ROOT).items() if n > MAX_FUNCTION_LINES}
+    bad = {f: n for f, n in over.items() if n > KNOWN_OVER_MAX.get(f, MAX_FUNCTION_LINES)}
+    assert not bad, f"functions over {MAX_FUNCTION_LINES} lines (split them): {bad}"
+    gone = set(KNOWN_OVER_MAX) - set(over)
+    assert not gone, f"now under {MAX_FUNCTION_LINES} lines, remove from KNOWN_OVER_MAX: {gone}"
+
+
+def test_at_most_three_long_functions():
+    """At most MAX_LONG_FUNCTIONS functions over LONG_FUNCTION_LINES; while more
+    are, they are the listed ones."""
+    long = {f for f, n in ig.function_lengths(ROOT).items() if n > LONG_FUNCTION_LINES}
+    if len(long) > MAX_LONG_FUNCTIONS:
+        new = long - KNOWN_LONG_FUNCTIONS
+        assert not new, (f"{len(long)} functions over {LONG_FUNCTION_LINES} lines (at most "
+                         f"{MAX_LONG_FUNCTIONS}); new: {sorted(new)}")
+    gone = KNOWN_LONG_FUNCTIONS - long
+    assert not gone, (f"now under {LONG_FUNCTION_LINES} lines, remove from "
+                      f"KNOWN_LONG_FUNCTIONS: {sorted(gone)}")
