@@ -294,7 +294,7 @@ def markdown(results, skipped_data, args, command, meta):
         lines.append("")
     slab = args.out / "peers_slab.json"
     if slab.exists():
-        lines += [slab_markdown(json.load(open(slab)))]
+        lines += [slab_markdown(json.loads(Path(slab).read_text()))]
     refs = ", ".join(f"{r['dataset']}/{r['view']} {r['reference_seconds']:.0f} s"
                      for r in results)
     lines += [f"Reference render times ({args.size[0]}×{args.size[1]}, cached runs show the "

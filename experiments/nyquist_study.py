@@ -392,7 +392,7 @@ def _rewrite(args):
     path = args.out / "nyquist_study.json"
     if not path.exists():
         return 0
-    data = json.load(open(path))
+    data = json.loads(Path(path).read_text())
     args.size = tuple(data["meta"]["size"])
     _report(data["results"], args, data["meta"])
     return 0

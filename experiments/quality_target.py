@@ -444,7 +444,7 @@ def main(argv=None):
                        + list(argv if argv is not None else sys.argv[1:]))
     args.out.mkdir(parents=True, exist_ok=True)
     if args.from_json:
-        data = json.load(open(args.out / "quality_target.json"))
+        data = json.loads(Path(args.out / "quality_target.json").read_text())
         args.size = tuple(data["meta"]["size"])
         _report(data["results"], data["meta"], args)
         return 0

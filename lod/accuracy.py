@@ -12,11 +12,18 @@ error a renderer interpolating per fragment sees, up to those crossings.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from slicer.errors import LodError
+from slicer.types import ArrayLike, OpacityModel
 from .locate import locate
 from .topology import signed_areas
+
+if TYPE_CHECKING:
+    from slicer.stack import SliceStack
+    from slicer.transfer import TransferFunction
 
 
 def _vertex_planes(stack):
@@ -93,7 +100,8 @@ def _locate_in_fans(stack, points, hint):
     return tri, bary
 
 
-def scalar_error(full, coarse, *, scalars=None):
+def scalar_error(full: SliceStack, coarse: SliceStack, *,
+                 scalars: ArrayLike | None = None) -> dict[str, Any]:
     """Scalar and area error of ``coarse`` against ``full`` (same planes).
 
     Parameters
@@ -155,7 +163,9 @@ def scalar_error(full, coarse, *, scalars=None):
     }
 
 
-def colour_error(full, coarse, tf, *, values=None, opacity_model="exponential", depth=None):
+def colour_error(full: SliceStack, coarse: SliceStack, tf: TransferFunction, *,
+                 values: ArrayLike | None = None, opacity_model: OpacityModel = "exponential",
+                 depth: float | None = None) -> dict[str, Any]:
     """Colour error of every original vertex through ``tf``: a ΔE proxy without rendering.
 
     At each original vertex, the colour over black of a slab as deep as the

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field as dc_field
+from typing import TYPE_CHECKING, Any, Literal, Mapping, Sequence, TypeAlias, cast
 
 import numpy as np
 
@@ -22,6 +23,15 @@ from slicer.stack import SliceMesh, SliceStack, SliceStats
 from .decimate import STOP_REASONS, Decimation, assemble, check_reduction, simplify_stack
 from .repair import Cut
 from .spec import LevelSpec, resolve_level
+
+if TYPE_CHECKING:
+    from slicer.transfer import TransferFunction
+
+#: A level of detail: a reduction in [0, 1), a name (``"low"``), a scene's
+#: ``{"level": ..., "outline": ...}`` table or a :class:`LevelSpec`.
+LevelLike: TypeAlias = "float | str | Mapping[str, Any] | LevelSpec"
+#: The error measures of :meth:`LevelSet.for_error`.
+Measure: TypeAlias = Literal["max", "rms", "delta_e"]
 
 #: Why a level has more triangles than it asked for (besides the run's STOP_REASONS).
 LEVEL_STOPS = {
@@ -121,7 +131,7 @@ class LevelSet:
     def n_triangles(self) -> list:
         return [lv.n_triangles for lv in self.levels]
 
-    def level(self, level) -> Level:
+    def level(self, level: LevelLike) -> Level:
         """The stored level with this reduction (or name), else a new one cut for it."""
         r = resolve_level(level)
         for lv in self.levels:
@@ -129,14 +139,14 @@ class LevelSet:
                 return lv
         return cut_level(self.decimation, r)
 
-    def errors(self, i) -> dict:
+    def errors(self, i: int) -> dict:
         """:func:`lod.accuracy.scalar_error` of level ``i`` (cached)."""
         from .accuracy import scalar_error
         if i not in self._errors:
             self._errors[i] = scalar_error(self.stack, self.levels[i].stack)
         return self._errors[i]
 
-    def colour_errors(self, i, tf) -> dict:
+    def colour_errors(self, i: int, tf: TransferFunction) -> dict:
         """:func:`lod.accuracy.colour_error` of level ``i`` through ``tf`` (cached)."""
         from .accuracy import colour_error
         key = (i, id(tf))
@@ -145,7 +155,7 @@ class LevelSet:
                                                   values=self.errors(i)["values"]))
         return self._errors[key][1]
 
-    def for_budget(self, n_triangles) -> Level:
+    def for_budget(self, n_triangles: int) -> Level:
         """The finest level of the recorded collapses within a triangle budget.
 
         A cut from the records, no new decimation (:func:`cut_level`).
@@ -160,7 +170,8 @@ class LevelSet:
             raise LodError(f"triangle budget must be >= 0, got {n_triangles}")
         return cut_level(self.decimation, float("nan"), n_triangles=int(n_triangles))
 
-    def for_error(self, max_error, *, measure="max", tf=None) -> Level:
+    def for_error(self, max_error: float, *, measure: Measure = "max",
+                  tf: TransferFunction | None = None) -> Level:
         """Per plane, the coarsest stored level whose error is within the bound.
 
         Parameters
@@ -199,7 +210,7 @@ class LevelSet:
         for i in order:
             i = int(i)
             if measure == "delta_e":
-                e = self.colour_errors(i, tf)["plane_mean"]
+                e = self.colour_errors(i, cast("TransferFunction", tf))["plane_mean"]
             else:
                 e = self.errors(i)["plane_max_error" if measure == "max" else "plane_rms_error"]
             choice = np.where(e <= bound, i, choice)
@@ -312,9 +323,11 @@ def cut_level(dec: Decimation, reduction, *, n_triangles=None, max_tries=8) -> L
                  time.perf_counter() - t0, target, stop, _outline_error(dec, applied))
 
 
-def build_levels(stack, reductions=LOD_LEVELS, *, weight=None, aggressiveness=None,
-                 min_triangles=None, max_passes=None, outline=None, records_to=None,
-                 progress=False) -> LevelSet:
+def build_levels(stack: SliceStack, reductions: Sequence[float | str] = LOD_LEVELS, *,
+                 weight: float | None = None, aggressiveness: float | None = None,
+                 min_triangles: int | None = None, max_passes: int | None = None,
+                 outline: Any = None, records_to: float | None = None,
+                 progress: bool = False) -> LevelSet:
     """Levels of detail of ``stack``: one decimation run, one cut per level.
 
     Parameters
@@ -355,7 +368,7 @@ def build_levels(stack, reductions=LOD_LEVELS, *, weight=None, aggressiveness=No
     return LevelSet(dec, tuple(cut_level(dec, r) for r in it))
 
 
-def for_budget(levels, n_triangles, **kwargs) -> Level:
+def for_budget(levels: LevelSet | SliceStack, n_triangles: int, **kwargs: Any) -> Level:
     """The finest level within ``n_triangles``: :meth:`LevelSet.for_budget`.
 
     ``levels`` is a :class:`LevelSet` (answered from its records in
@@ -364,7 +377,8 @@ def for_budget(levels, n_triangles, **kwargs) -> Level:
     return _levels(levels, kwargs).for_budget(n_triangles)
 
 
-def for_error(levels, max_error, *, measure="delta_e", tf=None, **kwargs) -> Level:
+def for_error(levels: LevelSet | SliceStack, max_error: float, *, measure: Measure = "delta_e",
+              tf: TransferFunction | None = None, **kwargs: Any) -> Level:
     """Per plane the coarsest level within the error: :meth:`LevelSet.for_error`.
 
     Default measure: the colour error through ``tf`` (ΔE, CIEDE2000).
@@ -382,7 +396,7 @@ def _levels(levels, kwargs):
     raise LodError(f"expected a LevelSet or a SliceStack, got {type(levels).__name__}")
 
 
-def apply_lod(stack, level, **kwargs) -> SliceStack:
+def apply_lod(stack: SliceStack, level: LevelLike, **kwargs: Any) -> SliceStack:
     """``stack`` at one level of detail: a reduction in [0, 1) or a name.
 
     Names: ``full`` (0), ``high`` (0.5), ``medium`` (0.75), ``low`` (0.9),
@@ -412,7 +426,8 @@ def apply_lod(stack, level, **kwargs) -> SliceStack:
     return build_levels(stack, (r,), **kwargs)[0].stack
 
 
-def decimate(stack, reduction=None, *, target_count=None, **kwargs) -> SliceStack:
+def decimate(stack: SliceStack, reduction: float | None = None, *,
+             target_count: int | None = None, **kwargs: Any) -> SliceStack:
     """A decimated copy of ``stack`` (one level; see :func:`lod.build_levels` for several).
 
     Parameters
@@ -440,7 +455,8 @@ def decimate(stack, reduction=None, *, target_count=None, **kwargs) -> SliceStac
     return build_levels(stack, (check_reduction(reduction),), **kwargs)[-1].stack
 
 
-def decimate_slice(slice_mesh, reduction=None, *, target_count=None, **kwargs):
+def decimate_slice(slice_mesh: SliceMesh, reduction: float | None = None, *,
+                   target_count: int | None = None, **kwargs: Any) -> SliceMesh:
     """Decimate one :class:`~slicer.stack.SliceMesh` (a one-plane stack underneath).
 
     Returns

@@ -9,13 +9,14 @@ import warnings
 from dataclasses import dataclass, field as dc_field
 from functools import cached_property
 from types import MappingProxyType
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
 from .constants import DEGENERATE_VOLUME_RTOL
 from .edge_table import LOCAL_EDGES, blocks, edge_table, index_dtype
 from .errors import FieldError, MeshError
+from .types import ArrayLike
 
 #: (Re-exported) the six edges of a tetrahedron as pairs of local vertex indices:
 #: column ``j`` of :attr:`TetMesh.tet_edges` is edge ``LOCAL_EDGES[j]``.
@@ -137,8 +138,10 @@ class TetMesh:
 
     # ------------------------------------------------------------------ build
     @classmethod
-    def from_arrays(cls, points, tets, fields=None, *, source="arrays",
-                    drop_degenerate=True, drop_invalid=False, orient=True):
+    def from_arrays(cls, points: ArrayLike, tets: ArrayLike,
+                    fields: Mapping[str, ArrayLike] | None = None, *, source: str = "arrays",
+                    drop_degenerate: bool = True, drop_invalid: bool = False,
+                    orient: bool = True) -> TetMesh:
         """Validate raw arrays and build a mesh.
 
         Parameters
@@ -246,7 +249,8 @@ class TetMesh:
                    source=str(source), positive=True if orient else None)
 
     @classmethod
-    def from_pyvista(cls, data, *, cell_to_point=False, source=None) -> "TetMesh":
+    def from_pyvista(cls, data: Any, *, cell_to_point: bool = False,
+                     source: str | None = None) -> TetMesh:
         """A mesh from a pyvista/VTK dataset (an ``UnstructuredGrid``, any other
         dataset VTK can split into tetrahedra, a ``MultiBlock``): point arrays
         become fields (vectors as ``<name>_magnitude``); cell arrays only with
@@ -256,7 +260,7 @@ class TetMesh:
                                                       cell_to_point=cell_to_point)
         return cls.from_arrays(points, tets, fields, source=source)
 
-    def to_pyvista(self, field=None):
+    def to_pyvista(self, field: str | None = None) -> Any:
         """A ``pyvista.UnstructuredGrid`` of the tetrahedra with every point field
         (or only ``field``), the first active: ``pl.add_volume(mesh.to_pyvista())``."""
         from .io.interop import grid
@@ -271,7 +275,7 @@ class TetMesh:
     def n_tets(self) -> int:
         return len(self.tets)
 
-    def field(self, name=None) -> np.ndarray:
+    def field(self, name: str | None = None) -> np.ndarray:
         """The named point field, or the first one when ``name`` is None.
 
         Raises
@@ -289,12 +293,12 @@ class TetMesh:
             raise FieldError(f"no point field {name!r}; fields are: {have}", path=self._path)
         return self.fields[name]
 
-    def field_name(self, name=None) -> str:
+    def field_name(self, name: str | None = None) -> str:
         """Resolve ``name`` (None means the first field) to an existing field name."""
         self.field(name)
         return name if name is not None else next(iter(self.fields))
 
-    def with_field(self, name, values) -> "TetMesh":
+    def with_field(self, name: str, values: ArrayLike) -> TetMesh:
         """A copy of this mesh with one more (validated) point field."""
         new = TetMesh.from_arrays(self.points, self.tets, {name: values}, source=self.source)
         merged = dict(self.fields)
@@ -385,12 +389,12 @@ class TetMesh:
         return int(self.points.nbytes + self.tets.nbytes
                    + sum(v.nbytes for v in self.fields.values()))
 
-    def field_range(self, name=None) -> tuple[float, float]:
+    def field_range(self, name: str | None = None) -> tuple[float, float]:
         """(min, max) of a field over the points used by cells."""
         v = self.field(name)[self.used_points]
         return float(v.min()), float(v.max())
 
-    def scalar(self, field=None):
+    def scalar(self, field: str | None = None) -> tuple[str | None, np.ndarray]:
         """``(name, values)`` of the field slices carry: ``field``, else the first;
         a mesh without fields carries zeros (name None).
 
@@ -406,7 +410,7 @@ class TetMesh:
             self.field(field)  # raises FieldError
         return None, np.zeros(self.n_points)
 
-    def scalar_range(self, field=None) -> tuple[float, float]:
+    def scalar_range(self, field: str | None = None) -> tuple[float, float]:
         """(min, max) of the field slices carry (``field``, else the first);
         (0, 1) for a mesh without fields, whose slices carry zeros."""
         if not self.fields:

@@ -31,12 +31,14 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from .colorspace import lab_to_srgb, srgb_to_lab
 from .constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL
 from .errors import ImageError
+from .types import ArrayLike, PathLike
 
 __all__ = ["ImageDifference", "as_rgb", "foreground_mask", "delta_e", "psnr", "ssim",
            "ssim_map", "compare", "write_heatmap", "load_image", "srgb_to_lab",
@@ -44,16 +46,15 @@ __all__ = ["ImageDifference", "as_rgb", "foreground_mask", "delta_e", "psnr", "s
 
 
 # --------------------------------------------------------------- inputs
-def load_image(path) -> np.ndarray:
+def load_image(path: PathLike) -> np.ndarray:
     """Read a PNG (or any format Pillow reads) as an ``(H, W, 3|4)`` uint8 array."""
     from PIL import Image
-    with Image.open(path) as im:
-        if im.mode not in ("RGB", "RGBA"):
-            im = im.convert("RGBA" if "A" in im.mode else "RGB")
+    with Image.open(path) as f:
+        im = f if f.mode in ("RGB", "RGBA") else f.convert("RGBA" if "A" in f.mode else "RGB")
         return np.asarray(im).copy()
 
 
-def as_rgb(image, background=DEFAULT_BACKGROUND) -> np.ndarray:
+def as_rgb(image: ArrayLike, background: ArrayLike = DEFAULT_BACKGROUND) -> np.ndarray:
     """An image as ``(H, W, 3)`` float64 sRGB-encoded values in ``[0, 1]``.
 
     Parameters
@@ -86,7 +87,7 @@ def as_rgb(image, background=DEFAULT_BACKGROUND) -> np.ndarray:
     return np.clip(f, 0.0, 1.0)
 
 
-def foreground_mask(image, background=DEFAULT_BACKGROUND) -> np.ndarray:
+def foreground_mask(image: ArrayLike, background: ArrayLike = DEFAULT_BACKGROUND) -> np.ndarray:
     """(h, w) bool: pixels that show something.
 
     RGBA input: alpha above :data:`~slicer.constants.FOREGROUND_ALPHA`; RGB
@@ -124,7 +125,8 @@ def _pair(reference, image, background, mask):
 
 
 # -------------------------------------------------------------- metrics
-def delta_e(reference, image, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
+def delta_e(reference: ArrayLike, image: ArrayLike, *,
+            background: ArrayLike = DEFAULT_BACKGROUND) -> np.ndarray:
     """(h, w) float64: CIEDE2000 colour difference of every pixel."""
     ref, img, _ = _pair(reference, image, background, None)
     import colour
@@ -137,7 +139,8 @@ def delta_e(reference, image, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
     return d.reshape(ref.shape[:2])
 
 
-def psnr(reference, image, *, background=DEFAULT_BACKGROUND, mask=None) -> float:
+def psnr(reference: ArrayLike, image: ArrayLike, *, background: ArrayLike = DEFAULT_BACKGROUND,
+         mask: ArrayLike | Literal["foreground"] | None = None) -> float:
     """Peak signal-to-noise ratio in dB over encoded RGB in [0, 1]; ``inf`` if equal."""
     ref, img, m = _pair(reference, image, background, mask)
     if not m.any():
@@ -153,7 +156,8 @@ _SSIM = {"gaussian_weights": True, "sigma": 1.5, "use_sample_covariance": False,
 _SSIM_RADIUS = 5
 
 
-def ssim_map(reference, image, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
+def ssim_map(reference: ArrayLike, image: ArrayLike, *,
+             background: ArrayLike = DEFAULT_BACKGROUND) -> np.ndarray:
     """(h, w) float64: Wang et al.'s SSIM index at every pixel, averaged over RGB.
 
     scikit-image's ``structural_similarity(..., full=True)`` on the images
@@ -182,7 +186,8 @@ def _ssim_interior(shape):
     return m
 
 
-def ssim(reference, image, *, background=DEFAULT_BACKGROUND, mask=None) -> float:
+def ssim(reference: ArrayLike, image: ArrayLike, *, background: ArrayLike = DEFAULT_BACKGROUND,
+         mask: ArrayLike | Literal["foreground"] | None = None) -> float:
     """Mean SSIM (Wang et al. 2004) over the interior pixels (and ``mask``)."""
     _, _, m = _pair(reference, image, background, mask)
     s = ssim_map(reference, image, background=background)
@@ -224,7 +229,9 @@ class ImageDifference:
                 "n_pixels": self.n_pixels}
 
 
-def compare(reference, image, *, background=DEFAULT_BACKGROUND, mask=None) -> ImageDifference:
+def compare(reference: ArrayLike, image: ArrayLike, *,
+            background: ArrayLike = DEFAULT_BACKGROUND,
+            mask: ArrayLike | Literal["foreground"] | None = None) -> ImageDifference:
     """All metrics of ``image`` against ``reference``.
 
     Parameters

@@ -70,6 +70,7 @@ import os
 import re
 import tomllib
 from dataclasses import dataclass, field as dc_field, replace
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -83,6 +84,12 @@ from .files import atomic_write, input_problem
 from .scene_keys import _FIELDS, SCENE_KEYS, _regions, _time_index, _time_value, \
     checked_values, parse_size
 from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
+from .types import PathLike
+
+if TYPE_CHECKING:
+    from .mesh import TetMesh
+    from .view import View
+    from .zregion import ZRegions
 
 __all__ = ["Scene", "SceneError", "SCENE_KEYS", "parse_size"]
 
@@ -130,7 +137,7 @@ class Scene:
 
     # ------------------------------------------------------------ parsing
     @classmethod
-    def from_dict(cls, d, *, path=None) -> "Scene":
+    def from_dict(cls, d: Mapping[str, Any], *, path: PathLike | None = None) -> Scene:
         """Parse the scene layout (a dict as :func:`tomllib.load` returns).
 
         Every key is checked by its entry in :data:`SCENE_KEYS` (type, range:
@@ -220,7 +227,7 @@ class Scene:
             raise SceneError(f"{where}{exc}") from None
 
     @classmethod
-    def load(cls, path) -> "Scene":
+    def load(cls, path: PathLike) -> Scene:
         """Read a TOML scene file; a relative mesh path is taken relative to the file."""
         path = os.fspath(path)
         problem = input_problem(path, "a scene file")
@@ -242,14 +249,14 @@ class Scene:
         return scene
 
     # ------------------------------------------------------------ writing
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, dict[str, Any]]:
         """The scene layout as a dict (``None`` entries left out, TOML-ready)."""
-        out = {"mesh": {"source": self.source}}
+        out: dict[str, dict[str, Any]] = {"mesh": {"source": self.source}}
         if self.field is not None:
             out["mesh"]["field"] = self.field
         if self.stride is not None:
             out["mesh"]["stride"] = int(self.stride)
-        view = {}
+        view: dict[str, Any] = {}
         for k in ("direction", "view_up"):
             if getattr(self, k) is not None and self.camera_position is None:
                 view[k] = [float(x) for x in getattr(self, k)]
@@ -269,11 +276,11 @@ class Scene:
         elif self.projection == "perspective":
             view["distance"] = "auto"
         if self.camera_position is not None:
-            cp = self.camera_position
+            cp: Any = self.camera_position
             view["camera_position"] = cp if isinstance(cp, str) else \
                 [list(r) if isinstance(r, tuple) else r for r in cp]
         out["view"] = view
-        image = {}
+        image: dict[str, Any] = {}
         if self.size is not None:
             image["size"] = [int(self.size[0]), int(self.size[1])]
         if self.background is not None:
@@ -285,7 +292,7 @@ class Scene:
                 out["transfer"]["range"] = "step"
         elif self.transfer_range == "step":
             out["transfer"] = {"range": "step"}
-        sl = {}
+        sl: dict[str, Any] = {}
         if self.method is not None:
             sl["method"] = self.method
         if self.regions is not None:
@@ -310,7 +317,7 @@ class Scene:
             out["lod"] = {"level": self.lod}
         return {k: v for k, v in out.items() if v}
 
-    def save(self, path) -> str:
+    def save(self, path: PathLike) -> str:
         """Write the scene as TOML (atomically); returns the path."""
         import tomli_w
         text = _compact_arrays(tomli_w.dumps(self.to_dict()))
@@ -320,7 +327,7 @@ class Scene:
         return os.fspath(path)
 
     # ---------------------------------------------------------- overrides
-    def override(self, **kw) -> "Scene":
+    def override(self, **kw: Any) -> Scene:
         """A copy with the given entries replaced; ``None`` values are ignored.
 
         Setting one of ``regions``/``spacing``/``bounds`` clears the others and
@@ -366,7 +373,7 @@ class Scene:
         return replace(self, **kw)
 
     # ---------------------------------------------------------- resolving
-    def make_view(self, mesh):
+    def make_view(self, mesh: TetMesh) -> View:
         """The :class:`View`: fitted to the mesh's bounds unless given."""
         from .view import View
         from .view import reset_camera_distance
@@ -381,7 +388,7 @@ class Scene:
         direction = self.direction or (0.0, 0.0, -1.0)
         view_up = self.view_up or (0.0, 1.0, 0.0)
         ps = None if self.parallel_scale in (None, "auto") else float(self.parallel_scale)
-        proj = {}
+        proj: dict[str, Any] = {}
         if self.projection not in (None, "parallel") or self.view_angle is not None:
             proj = dict(projection=self.projection or "parallel",
                         view_angle=self.view_angle or DEFAULT_VIEW_ANGLE,
@@ -399,7 +406,7 @@ class Scene:
                            parallel_scale=ps, azimuth=self.azimuth or 0.0,
                            elevation=self.elevation or 0.0, **proj)
 
-    def make_regions(self, mesh, view):
+    def make_regions(self, mesh: TetMesh, view: View) -> ZRegions:
         """The :class:`ZRegions` of ``[slicing]`` (default 32 regions)."""
         from .spacing import make_regions
         if self.bounds is not None:
@@ -410,7 +417,8 @@ class Scene:
             return make_regions(mesh, view, regions=self.regions)
         return make_regions(mesh, view, regions=DEFAULT_REGIONS)
 
-    def make_tf(self, mesh, field_range=None) -> TransferFunction:
+    def make_tf(self, mesh: TetMesh,
+                field_range: tuple[float, float] | None = None) -> TransferFunction:
         """The transfer function, its range resolved to the field's when "auto"
         (to ``field_range`` when given: a series' range over every step)."""
         tf = self.transfer if self.transfer is not None else default_transfer(mesh, self.field)

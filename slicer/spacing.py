@@ -8,20 +8,27 @@ extent ``L`` of the mesh under a view, the Nyquist region count is the smallest
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Literal
+
 import numpy as np
 
 from .constants import DEFAULT_REGIONS
 from .errors import SlicingError
+from .types import ArrayLike
 from .zregion import ZRegions
 
+if TYPE_CHECKING:
+    from .mesh import TetMesh
+    from .view import View
 
-def depth_range(mesh, view) -> tuple[float, float]:
+
+def depth_range(mesh: TetMesh, view: View) -> tuple[float, float]:
     """(z_min, z_max): view-depth range of the points used by the mesh's cells."""
     z = view.depth(mesh.points[mesh.used_points])
     return float(z.min()), float(z.max())
 
 
-def nyquist_count(mesh, view) -> int:
+def nyquist_count(mesh: TetMesh, view: View) -> int:
     """Number of uniform regions whose spacing is strictly below ``e_min``."""
     z0, z1 = depth_range(mesh, view)
     emin = mesh.e_min
@@ -30,13 +37,15 @@ def nyquist_count(mesh, view) -> int:
     return int(np.floor((z1 - z0) / emin)) + 1
 
 
-def nyquist_spacing(mesh, view) -> float:
+def nyquist_spacing(mesh: TetMesh, view: View) -> float:
     """The Nyquist spacing ``ds_o = extent / nyquist_count < e_min``."""
     z0, z1 = depth_range(mesh, view)
     return (z1 - z0) / nyquist_count(mesh, view)
 
 
-def make_regions(mesh, view, *, regions=None, nyquist=False, spacing=None, bounds=None):
+def make_regions(mesh: TetMesh, view: View, *,
+                 regions: int | Literal["nyquist"] | str | None = None, nyquist: bool = False,
+                 spacing: float | None = None, bounds: ArrayLike | None = None) -> ZRegions:
     """Resolve the user's spacing choice into :class:`ZRegions`.
 
     Exactly one of ``regions`` (an int, or the string ``"nyquist"``), ``nyquist``,

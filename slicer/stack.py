@@ -10,10 +10,16 @@ plane therefore form a conforming triangulation of the cross-section: a
 from __future__ import annotations
 
 from dataclasses import dataclass, field as dc_field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .files import atomic_write
+from .types import ArrayLike, PathLike
+
+if TYPE_CHECKING:
+    from .mesh import TetMesh
+    from .view import View
 
 
 @dataclass(frozen=True)
@@ -159,7 +165,7 @@ class SliceStack:
     def n_vertices(self) -> int:
         return len(self.vertices)
 
-    def plane(self, i) -> SliceMesh:
+    def plane(self, i: int) -> SliceMesh:
         """The slice mesh of plane ``i`` with plane-local vertex indices."""
         v0, v1 = self.vertex_offsets[i], self.vertex_offsets[i + 1]
         t0, t1 = self.triangle_offsets[i], self.triangle_offsets[i + 1]
@@ -171,7 +177,7 @@ class SliceStack:
     def __iter__(self):
         return (self.plane(i) for i in range(self.n_planes))
 
-    def planes(self, k0, k1) -> "PlaneSlices":
+    def planes(self, k0: int, k1: int) -> PlaneSlices:
         """Planes ``k0 .. k1 - 1`` as :class:`PlaneSlices` (views, run-local indices)."""
         v0, v1 = self.vertex_offsets[k0], self.vertex_offsets[k1]
         t0, t1 = self.triangle_offsets[k0], self.triangle_offsets[k1]
@@ -198,7 +204,7 @@ class SliceStack:
         """Sum over planes of cross-section area times that plane's spacing."""
         return float(np.dot(self.plane_areas(), self.plane_spacing))
 
-    def interpolate(self, mesh, values) -> np.ndarray:
+    def interpolate(self, mesh: TetMesh, values: ArrayLike) -> np.ndarray:
         """Re-interpolate any point field (or time step) at the slice vertices.
 
         Parameters
@@ -218,12 +224,12 @@ class SliceStack:
         e = mesh.edges[self.edge_ids]
         return (1.0 - self.weights) * v[e[:, 0]] + self.weights * v[e[:, 1]]
 
-    def with_scalars(self, scalars, field=None) -> "SliceStack":
+    def with_scalars(self, scalars: ArrayLike, field: str | None = None) -> SliceStack:
         """The same stack carrying other scalars."""
         from dataclasses import replace
         return replace(self, scalars=np.asarray(scalars, np.float64), field=field)
 
-    def to_pyvista(self, view=None):
+    def to_pyvista(self, view: View | None = None) -> Any:
         """A ``pyvista.MultiBlock`` with one ``PolyData`` per plane, carrying the
         scalar (active), ``edge_ids`` and ``weights`` as point arrays and
         ``depth``, ``spacing``, ``plane_id`` as field data; world coordinates
@@ -237,7 +243,7 @@ class SliceStack:
         return int(sum(a.nbytes for a in (self.vertices, self.scalars, self.edge_ids,
                                            self.weights, self.triangles)))
 
-    def save(self, path):
+    def save(self, path: PathLike) -> None:
         """Write the stack as a compressed ``.npz`` (atomically)."""
         with atomic_write(path, ".npz") as tmp:
             np.savez_compressed(
@@ -249,7 +255,7 @@ class SliceStack:
                 stats=np.array(list(self.stats.to_dict().values()), dtype=np.float64))
 
     @classmethod
-    def load(cls, path) -> "SliceStack":
+    def load(cls, path: PathLike) -> SliceStack:
         with np.load(path) as z:
             s = z["stats"]
             stats = SliceStats(int(s[0]), int(s[1]), int(s[2]), int(s[3]), float(s[4]),

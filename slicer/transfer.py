@@ -36,12 +36,17 @@ import re
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field as dc_field, replace
+from typing import TYPE_CHECKING, Any, Sequence, cast
 
 import numpy as np
 
 from .colorspace import from_space, to_space
 from .constants import COLOR_SPACES, DEFAULT_UNIT_DISTANCE_FRACTION, LUT_SIZE, OPACITY_MODELS
 from .errors import TransferFunctionError
+from .types import RGB, ArrayLike, ColorSpace, PathLike
+
+if TYPE_CHECKING:
+    from .mesh import TetMesh
 
 __all__ = ["TransferFunction", "TransferFunctionError", "COLOR_SPACES", "PRESETS", "preset",
            "colormap_points", "parse_color", "slab_alpha", "OPACITY_MODELS", "default_transfer"]
@@ -83,7 +88,7 @@ def slab_alpha(opacity, ds, unit_distance, model="exponential"):
 _HEX = re.compile(r"#?([0-9a-f]{6}|[0-9a-f]{3})")
 
 
-def parse_color(c) -> tuple[float, float, float]:
+def parse_color(c: str | Sequence[float]) -> RGB:
     """An sRGB triple in [0, 1] from ``"#rrggbb"``, ``"#rgb"``, a CSS/X11 colour
     name (``"steelblue"``, ``"Steel Blue"``; through ``matplotlib.colors.to_rgb``)
     or a sequence of three numbers in [0, 1]."""
@@ -93,11 +98,11 @@ def parse_color(c) -> tuple[float, float, float]:
         if m and (s.startswith("#") or len(s) == 6):  # hex needs no matplotlib import
             h = m.group(1)
             h = "".join(ch * 2 for ch in h) if len(h) == 3 else h
-            return tuple(b / 255.0 for b in bytes.fromhex(h))
+            return cast(RGB, tuple(b / 255.0 for b in bytes.fromhex(h)))
         from matplotlib.colors import CSS4_COLORS, to_rgb
         name = s.replace(" ", "")
         if name in CSS4_COLORS:
-            return tuple(float(x) for x in to_rgb(name))
+            return cast(RGB, tuple(float(x) for x in to_rgb(name)))
         raise TransferFunctionError(f"unknown colour {c!r}: use '#rrggbb', a CSS colour "
                                     "name or three numbers in [0, 1]")
     try:
@@ -109,7 +114,7 @@ def parse_color(c) -> tuple[float, float, float]:
     if np.any(v < 0) or np.any(v > 1):
         raise TransferFunctionError(f"colour components must be in [0, 1] (sRGB-encoded), "
                                     f"got {v.tolist()}")
-    return tuple(float(x) for x in v)
+    return cast(RGB, tuple(float(x) for x in v))
 
 
 def _to_hex(rgb):
@@ -214,7 +219,7 @@ class TransferFunction:
     colors: tuple
     opacity: tuple
     range: tuple | None = None
-    color_space: str = "srgb"
+    color_space: ColorSpace = "srgb"
     unit_distance: float = 1.0
     name: str | None = None
     recipe: tuple = dc_field(default=(), compare=False, repr=False)
@@ -285,15 +290,15 @@ class TransferFunction:
         return float(self.opacity_values.max())
 
     # ----------------------------------------------------------- range
-    def with_range(self, lo, hi) -> "TransferFunction":
+    def with_range(self, lo: float, hi: float) -> TransferFunction:
         """The same TF over the scalar range ``[lo, hi]``."""
         return replace(self, range=(float(lo), float(hi)))
 
-    def for_mesh(self, mesh, field=None) -> "TransferFunction":
+    def for_mesh(self, mesh: TetMesh, field: str | None = None) -> TransferFunction:
         """This TF with an unset range resolved to the range of ``mesh``'s ``field``."""
         return self if self.range is not None else self.with_range(*mesh.scalar_range(field))
 
-    def resolve(self, field_range) -> "TransferFunction":
+    def resolve(self, field_range: tuple[float, float]) -> TransferFunction:
         """Fill an unset range (``None``, "auto") with ``field_range``; keep a set one."""
         return self if self.range is not None else self.with_range(*field_range)
 
@@ -311,14 +316,14 @@ class TransferFunction:
             return 1.0 / (hi - lo), -lo / (hi - lo)
         return 0.0, 0.5
 
-    def normalize(self, scalars) -> np.ndarray:
+    def normalize(self, scalars: ArrayLike) -> np.ndarray:
         """(...) float64: ``t`` in [0, 1] for each scalar (clamped)."""
         scale, offset = self.scale_offset()
         s = np.asarray(scalars, np.float64)
         return np.clip(s * scale + offset, 0.0, 1.0)
 
     # ------------------------------------------------------- evaluation
-    def evaluate(self, t):
+    def evaluate(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The TF at normalised positions, exactly (not through the LUT).
 
         Parameters
@@ -344,7 +349,7 @@ class TransferFunction:
         a = _piecewise_linear(t, self.opacity_positions, self.opacity_values[:, None])[:, 0]
         return rgb, a
 
-    def lut(self, n=LUT_SIZE) -> np.ndarray:
+    def lut(self, n: int = LUT_SIZE) -> np.ndarray:
         """The lookup table: the TF's definitive piecewise-linear form.
 
         Parameters
@@ -361,7 +366,7 @@ class TransferFunction:
         """
         return _lut(self, int(n)).copy()
 
-    def sample(self, scalars, n=LUT_SIZE):
+    def sample(self, scalars: ArrayLike, n: int = LUT_SIZE) -> tuple[np.ndarray, np.ndarray]:
         """Classify scalars by linear interpolation of the LUT (what the GL
         shader's linearly filtered texture lookup computes).
 
@@ -387,14 +392,14 @@ class TransferFunction:
         v = table[i] * (1.0 - f) + table[j] * f
         return v[:, :3].reshape(s.shape + (3,)), v[:, 3].reshape(s.shape)
 
-    def extinction(self, scalars, n=LUT_SIZE) -> np.ndarray:
+    def extinction(self, scalars: ArrayLike, n: int = LUT_SIZE) -> np.ndarray:
         """(...) float64: extinction coefficient ``tau = opacity / unit_distance``
         (per world unit), through the LUT."""
         return self.sample(scalars, n)[1] / self.unit_distance
 
     # ------------------------------------------------------------- I/O
     @classmethod
-    def from_dict(cls, d) -> "TransferFunction":
+    def from_dict(cls, d: Mapping[str, Any]) -> TransferFunction:
         """Build from a scene file's ``[transfer]`` table.
 
         Keys: ``colors`` ([position, colour] pairs; colour a hex string, CSS
@@ -442,8 +447,8 @@ class TransferFunction:
         return out
 
     @classmethod
-    def from_paraview(cls, path, name=None, *, rescale=True,
-                      unit_distance=1.0) -> "TransferFunction":
+    def from_paraview(cls, path: PathLike, name: str | None = None, *, rescale: bool = True,
+                      unit_distance: float = 1.0) -> TransferFunction:
         """A ParaView colormap JSON file's entry ``name`` (default the first), or a
         shipped ParaView preset by name (``"Cool to Warm"``, ``"Jet"``, ...).
 
@@ -457,7 +462,7 @@ class TransferFunction:
         cm, where = resolve_colormap(path, name)
         return cls(**tf_arguments(cm, rescale, unit_distance, where))
 
-    def to_paraview(self, path, name=None) -> str:
+    def to_paraview(self, path: PathLike, name: str | None = None) -> str:
         """Write this TF as a ParaView colormap JSON file (one entry; x in data units
         when the range is set, else in [0, 1]); returns the path.
 
@@ -470,12 +475,12 @@ class TransferFunction:
         from .io.paraview import write_colormaps
         return write_colormaps(path, [self.paraview_entry(name)])
 
-    def paraview_entry(self, name=None) -> dict:
+    def paraview_entry(self, name: str | None = None) -> dict:
         """This TF as one ParaView colormap object (see :meth:`to_paraview`)."""
         from .io.paraview import tf_entry
         return tf_entry(self, name)
 
-    def scaled(self, opacity_scale=1.0) -> "TransferFunction":
+    def scaled(self, opacity_scale: float = 1.0) -> TransferFunction:
         """The same TF with every opacity multiplied by ``opacity_scale``."""
         return replace(self, opacity=tuple((p, a * float(opacity_scale))
                                            for p, a in self.opacity))
@@ -566,7 +571,7 @@ auto). Scale with :meth:`TransferFunction.scaled` / ``dataclasses.replace``."""
 DEFAULT_PRESET = "viridis"
 
 
-def preset(name) -> TransferFunction:
+def preset(name: str) -> TransferFunction:
     """The preset called ``name`` (see :data:`PRESETS`), one of the shipped
     ParaView presets (``"Cool to Warm"``, ``"Viridis (matplotlib)"``, ``"Jet"``, ...:
     :data:`slicer.io.paraview.BUILTIN_NAMES`) or a ParaView colormap file,
@@ -574,8 +579,9 @@ def preset(name) -> TransferFunction:
     key = str(name).strip().lower()
     if key not in PRESETS:
         from .io.paraview import BUILTIN_NAMES, builtin, is_spec
-        if builtin(name) is not None:
-            return _paraview_preset(builtin(name).name)
+        found = builtin(name)
+        if found is not None:
+            return _paraview_preset(found.name)
         if is_spec(name):
             return TransferFunction.from_paraview(name)
         close = difflib.get_close_matches(str(name).strip(), BUILTIN_NAMES, n=1)

@@ -26,11 +26,16 @@ The projection, the near plane and the per-pixel ray angle: ``docs/optics.md``
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 
 from .constants import DEFAULT_VIEW_ANGLE, PERSPECTIVE_NEAR_RTOL, PROJECT_BLOCK, PROJECTIONS
 from .errors import ViewError
+from .types import ArrayLike, Projection
+
+if TYPE_CHECKING:
+    from .mesh import TetMesh
 
 
 def _unit(v, what):
@@ -110,10 +115,12 @@ class View:
     distance: float | None = None
 
     @classmethod
-    def create(cls, direction=(0.0, 0.0, -1.0), view_up=(0.0, 1.0, 0.0), *,
-               focal_point=(0.0, 0.0, 0.0), parallel_scale=1.0,
-               azimuth=0.0, elevation=0.0, projection="parallel",
-               view_angle=DEFAULT_VIEW_ANGLE, distance=None):
+    def create(cls, direction: ArrayLike = (0.0, 0.0, -1.0),
+               view_up: ArrayLike = (0.0, 1.0, 0.0), *,
+               focal_point: ArrayLike = (0.0, 0.0, 0.0), parallel_scale: float = 1.0,
+               azimuth: float = 0.0, elevation: float = 0.0,
+               projection: Projection = "parallel", view_angle: float = DEFAULT_VIEW_ANGLE,
+               distance: float | None = None) -> View:
         """Build a view; ``azimuth`` then ``elevation`` are applied as VTK's camera does.
 
         A perspective view without a ``distance`` gets the one at which its
@@ -140,9 +147,11 @@ class View:
         return v
 
     @classmethod
-    def fit(cls, bounds, direction=(0.0, 0.0, -1.0), view_up=(0.0, 1.0, 0.0), *,
-            azimuth=0.0, elevation=0.0, parallel_scale=None, projection="parallel",
-            view_angle=DEFAULT_VIEW_ANGLE, distance=None):
+    def fit(cls, bounds: ArrayLike, direction: ArrayLike = (0.0, 0.0, -1.0),
+            view_up: ArrayLike = (0.0, 1.0, 0.0), *, azimuth: float = 0.0,
+            elevation: float = 0.0, parallel_scale: float | Literal["auto"] | None = None,
+            projection: Projection = "parallel", view_angle: float = DEFAULT_VIEW_ANGLE,
+            distance: float | Literal["auto"] | None = None) -> View:
         """A view of ``bounds`` ((3, 2) array) as VTK's ``ResetCamera`` makes it:
         focal point at the centre, parallel scale half the diagonal (the radius
         ``r`` of the bounding sphere) and, for a perspective view, the eye at
@@ -151,19 +160,20 @@ class View:
         b = np.asarray(bounds, np.float64).reshape(3, 2)
         centre = b.mean(axis=1)
         radius = 0.5 * float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
-        if parallel_scale in (None, "auto"):
-            parallel_scale = radius
-        if projection == "perspective" and distance in (None, "auto"):
+        scale = radius if parallel_scale is None or parallel_scale == "auto" else parallel_scale
+        if projection == "perspective" and (distance is None or distance == "auto"):
             distance = reset_camera_distance(radius, view_angle)
         return cls.create(direction, view_up, focal_point=centre,
-                          parallel_scale=parallel_scale, azimuth=azimuth, elevation=elevation,
+                          parallel_scale=scale, azimuth=azimuth, elevation=elevation,
                           projection=projection, view_angle=view_angle,
                           distance=None if distance == "auto" else distance)
 
     @classmethod
-    def from_camera(cls, position, focal_point, view_up=(0.0, 1.0, 0.0), *,
-                    projection="perspective", view_angle=DEFAULT_VIEW_ANGLE,
-                    parallel_scale=None):
+    def from_camera(cls, position: ArrayLike, focal_point: ArrayLike,
+                    view_up: ArrayLike = (0.0, 1.0, 0.0), *,
+                    projection: Projection = "perspective",
+                    view_angle: float = DEFAULT_VIEW_ANGLE,
+                    parallel_scale: float | None = None) -> View:
         """The view of a camera given by its position, as VTK's ``vtkCamera``
         (``SetPosition``, ``SetFocalPoint``, ``SetViewUp``, ``SetViewAngle``,
         ``SetParallelScale``; view-up orthogonalised as ``OrthogonalizeViewUp``).
@@ -185,7 +195,7 @@ class View:
                           projection=projection, view_angle=va, distance=distance)
 
     @classmethod
-    def default(cls, mesh, **kwargs):
+    def default(cls, mesh: TetMesh, **kwargs: Any) -> View:
         """The default view of a mesh: looking down -z, +y up, fitted to its bounds."""
         return cls.fit(mesh.bounds, **kwargs)
 
@@ -200,7 +210,7 @@ class View:
         """(3, 3) float64: rows ``right, view_up, direction``."""
         return np.stack([self.right, self.view_up, self.direction])
 
-    def project(self, points) -> np.ndarray:
+    def project(self, points: ArrayLike) -> np.ndarray:
         """View-space coordinates of points.
 
         Parameters
@@ -214,18 +224,18 @@ class View:
         """
         return _blocked(points, self.focal_point, np.ascontiguousarray(self.basis.T))
 
-    def depth(self, points) -> np.ndarray:
+    def depth(self, points: ArrayLike) -> np.ndarray:
         """(n,) float64: view depth of points (larger is farther)."""
         return _blocked(points, self.focal_point, self.direction.reshape(3, 1))[:, 0]
 
     # --------------------------------------------------------- VTK motions
-    def azimuth(self, degrees) -> "View":
+    def azimuth(self, degrees: float) -> View:
         """Rotate the camera about the view-up vector through the focal point
         (VTK ``Camera.Azimuth``)."""
         d = _rotate(self.direction, self.view_up, degrees)
         return replace(self, direction=d / np.linalg.norm(d))
 
-    def elevation(self, degrees) -> "View":
+    def elevation(self, degrees: float) -> View:
         """Rotate the camera about ``-direction x view_up`` through the focal
         point (VTK ``Camera.Elevation``), then orthogonalise the view-up vector
         (VTK ``OrthogonalizeViewUp``)."""
@@ -236,7 +246,7 @@ class View:
         u = u - np.dot(u, d) * d
         return replace(self, direction=d, view_up=u / np.linalg.norm(u))
 
-    def camera_position(self, distance=None) -> np.ndarray:
+    def camera_position(self, distance: float | None = None) -> np.ndarray:
         """(3,) float64: the camera position on the view axis: the eye of a
         perspective view; for a parallel one ``distance`` (default the view's,
         else four parallel scales) in front of the focal point (for VTK peers)."""
@@ -250,7 +260,8 @@ class View:
         """True for a perspective view."""
         return self.projection == "perspective"
 
-    def with_projection(self, projection, *, view_angle=None, distance=None) -> "View":
+    def with_projection(self, projection: Projection, *, view_angle: float | None = None,
+                        distance: float | None = None) -> View:
         """The same camera with another projection (VTK's ``ParallelProjectionOn/Off``:
         the other fields are kept, so switching back gives this view again).
 
@@ -265,26 +276,31 @@ class View:
         return replace(self, projection=projection, view_angle=va, distance=d)
 
     @property
+    def _eye(self) -> float:
+        """``distance``, for the perspective paths (where it is always set)."""
+        return cast(float, self.distance)
+
+    @property
     def near_distance(self) -> float:
         """Eye to near plane (perspective: ``PERSPECTIVE_NEAR_RTOL * distance``; parallel: 0)."""
-        return PERSPECTIVE_NEAR_RTOL * self.distance if self.perspective else 0.0
+        return PERSPECTIVE_NEAR_RTOL * self._eye if self.perspective else 0.0
 
-    def clip_range(self, clip=None):
+    def clip_range(self, clip: tuple[float, float] | None = None) -> tuple[float, float] | None:
         """The view-depth range renderers may draw: ``clip`` (near, far), or None
         for all, cut at the near plane of a perspective view (depth
         ``near_distance - distance``). A parallel view returns ``clip`` as given."""
         if not self.perspective:
             return clip
-        near = self.near_distance - self.distance
+        near = self.near_distance - self._eye
         if clip is None:
             return (near, np.inf)
         return (max(float(clip[0]), near), float(clip[1]))
 
-    def eye_depth(self, depth) -> np.ndarray:
+    def eye_depth(self, depth: ArrayLike) -> np.ndarray:
         """View depth measured from the eye (perspective: ``depth + distance``)."""
-        return np.asarray(depth, np.float64) + self.distance
+        return np.asarray(depth, np.float64) + self._eye
 
-    def image_xy(self, xy, depth) -> np.ndarray:
+    def image_xy(self, xy: ArrayLike, depth: ArrayLike) -> np.ndarray:
         """(n, 2) float64: where view-space points ``xy`` (n, 2) at view depths
         ``depth`` (n,) appear on the focal plane; parallel: ``xy`` itself."""
         xy = np.asarray(xy, np.float64)
@@ -292,7 +308,7 @@ class View:
             return xy
         return xy * (self.distance / self.eye_depth(depth))[:, None]
 
-    def ray_secant(self, xy) -> np.ndarray:
+    def ray_secant(self, xy: ArrayLike) -> np.ndarray:
         """(...,) float64: ``1 / cos(theta)`` of the rays through focal-plane points
         ``xy`` (..., 2), theta the angle to the view direction: the length of a ray
         between two planes of constant depth ``ds`` apart is ``ds / cos(theta)``.
@@ -300,17 +316,17 @@ class View:
         xy = np.asarray(xy, np.float64)
         if not self.perspective:
             return np.ones(xy.shape[:-1])
-        return np.sqrt(1.0 + (xy[..., 0] ** 2 + xy[..., 1] ** 2) / self.distance ** 2)
+        return np.sqrt(1.0 + (xy[..., 0] ** 2 + xy[..., 1] ** 2) / self._eye ** 2)
 
     # --------------------------------------------------------------- image
-    def half_extent(self, width, height) -> tuple[float, float]:
+    def half_extent(self, width: int, height: int) -> tuple[float, float]:
         """(half width, half height) of the image in view-space units (on the
         focal plane: perspective ``distance * tan(view_angle / 2)`` high)."""
-        h = (self.distance * float(np.tan(np.radians(self.view_angle) / 2))
+        h = (self._eye * float(np.tan(np.radians(self.view_angle) / 2))
              if self.perspective else self.parallel_scale)
         return h * width / height, h
 
-    def pixel_centers(self, width, height) -> np.ndarray:
+    def pixel_centers(self, width: int, height: int) -> np.ndarray:
         """(height, width, 2) float64: view-space (x, y) of every pixel centre,
         row 0 at the top (perspective: on the focal plane)."""
         hw, hh = self.half_extent(width, height)

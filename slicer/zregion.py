@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SlicingError
+from .types import ArrayLike
 
 #: Upper limit on the number of regions; beyond this a stack would not fit
 #: in memory for any real mesh.
@@ -46,7 +47,7 @@ class ZRegions:
 
     # ---------------------------------------------------------- builders
     @classmethod
-    def uniform_regions(cls, z_min, z_max, num_regions):
+    def uniform_regions(cls, z_min: float, z_max: float, num_regions: int) -> ZRegions:
         """``num_regions`` equal regions over ``[z_min, z_max]``."""
         n = _check_count(num_regions)
         z_min, z_max = float(z_min), float(z_max)
@@ -60,7 +61,7 @@ class ZRegions:
         return cls(b, uniform=True)
 
     @classmethod
-    def from_spacing(cls, z_min, z_max, spacing):
+    def from_spacing(cls, z_min: float, z_max: float, spacing: float) -> ZRegions:
         """Uniform regions no wider than ``spacing``: ``K = ceil(extent / spacing)``."""
         ds = float(spacing)
         if not np.isfinite(ds) or ds <= 0:
@@ -70,7 +71,7 @@ class ZRegions:
         return cls.uniform_regions(z_min, z_max, n)
 
     @classmethod
-    def from_bounds(cls, bounds):
+    def from_bounds(cls, bounds: ArrayLike) -> ZRegions:
         """Regions with arbitrary (hierarchical / adaptive) widths."""
         b = np.asarray(bounds, dtype=np.float64).reshape(-1)
         if b.size < 2 or not np.all(np.isfinite(b)):
@@ -107,7 +108,7 @@ class ZRegions:
         return np.diff(self.bounds)
 
     # ------------------------------------------------------------ lookup
-    def region_of(self, z) -> np.ndarray:
+    def region_of(self, z: ArrayLike) -> np.ndarray:
         """Region index of each depth, clamped to ``[0, K - 1]``.
 
         Parameters
@@ -127,7 +128,7 @@ class ZRegions:
         r = np.searchsorted(self.bounds, z, side="right") - 1
         return np.clip(r, 0, k - 1).astype(np.int64)
 
-    def assign(self, zmin, zmax):
+    def assign(self, zmin: ArrayLike, zmax: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The two regions of each tet: those of its min and max depth.
 
         Returns
@@ -137,7 +138,7 @@ class ZRegions:
         """
         return self.region_of(zmin), self.region_of(zmax)
 
-    def planes_between(self, near, far) -> np.ndarray:
+    def planes_between(self, near: float, far: float) -> np.ndarray:
         """(j,) int64: indices of the planes with ``near <= depth <= far`` (clipping)."""
         p = self.planes
         return np.flatnonzero((p >= near) & (p <= far)).astype(np.int64)

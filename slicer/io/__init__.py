@@ -18,9 +18,11 @@ from __future__ import annotations
 import inspect
 import os
 from pathlib import Path
+from typing import Any
 
 from ..errors import MeshError
 from ..mesh import TetMesh
+from ..types import PathLike
 from . import datasets
 from .pyvista import from_pyvista, read_pyvista, to_pyvista
 from .series_readers import is_series_file
@@ -46,8 +48,9 @@ def mesh_formats() -> str:
             + ", ".join(vtk) + "; through meshio " + ", ".join(MESHIO_SUFFIXES))
 
 
-def load_mesh(source, field=None, *, cell_to_point=False, data_dir=None, stride=1,
-              **kwargs) -> TetMesh:
+def load_mesh(source: PathLike | TetMesh | Any, field: str | None = None, *,
+              cell_to_point: bool = False, data_dir: PathLike | None = None, stride: int = 1,
+              **kwargs: Any) -> TetMesh:
     """Load a tetrahedral mesh.
 
     Parameters
@@ -176,8 +179,9 @@ def is_series(source) -> bool:
     return is_series_file(s) or s.strip().lower() == "default-series"
 
 
-def load_series(source, field=None, *, cell_to_point=False, data_dir=None,
-                **kwargs) -> TimeSeries:
+def load_series(source: PathLike | TimeSeries, field: str | None = None, *,
+                cell_to_point: bool = False, data_dir: PathLike | None = None,
+                **kwargs: Any) -> TimeSeries:
     """Open a time series: the mesh once, the times, each step read when asked for.
 
     Parameters

@@ -15,6 +15,8 @@ This module only dispatches; conventions are in ``docs/design.md``.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Literal
+
 import numpy as np
 
 from ..constants import BACKENDS, SLICING_METHODS
@@ -28,13 +30,21 @@ from ._mesh import KernelMesh, ProjectedMesh, compact_index, kernel_mesh, projec
 from .plan import DrawPlan, draw_plan
 from .zregion import DEFAULT_MAX_PAIRS
 
+if TYPE_CHECKING:
+    from ..mesh import TetMesh
+    from ..types import Backend, Method
+    from ..view import View
+
 __all__ = ["slice_mesh", "slice_projected", "draw_plan", "DrawPlan", "ProjectedMesh",
            "KernelMesh", "kernel_mesh", "snap_depths", "CASE_TRIANGLES",
            "CASE_COUNT", "CASE_ORIENTATION", "oriented_case_table", "DEFAULT_MAX_PAIRS"]
 
 
-def slice_mesh(mesh, view, regions=None, *, field=None, method="zregion", clip=None,
-               max_pairs=DEFAULT_MAX_PAIRS, backend="numpy") -> SliceStack:
+def slice_mesh(mesh: TetMesh, view: View,
+               regions: ZRegions | int | Literal["nyquist"] | None = None, *,
+               field: str | None = None, method: Method = "zregion",
+               clip: tuple[float, float] | None = None, max_pairs: int = DEFAULT_MAX_PAIRS,
+               backend: Backend = "numpy") -> SliceStack:
     """Slice ``mesh`` with the planes of ``regions`` as seen from ``view``.
 
     Parameters

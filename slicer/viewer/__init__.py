@@ -19,8 +19,14 @@ import os
 import sys
 import warnings
 from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any
 
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
+
+if TYPE_CHECKING:
+    from ..mesh import TetMesh
+    from ..scene import Scene
+    from .app import Viewer
 
 #: Keyword arguments of :func:`show` that are viewer options, not scene entries.
 _OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms")
@@ -31,7 +37,7 @@ _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing",
                "opacity_model", "cell_to_point", "data_dir", "projection", "view_angle",
                "time_index", "time")
 
-_CURRENT = []   # the viewer show() opened last (one trame server per process)
+_CURRENT: list[Viewer] = []   # the viewer show() opened last (one trame server per process)
 
 
 def open_viewer(source, *, options=None, **overrides):
@@ -120,7 +126,7 @@ def _override(scene, args):
                           time_value=args.time)
 
 
-def show(mesh_or_scene, **overrides):
+def show(mesh_or_scene: TetMesh | Scene | str | os.PathLike[str], **overrides: Any) -> Viewer:
     """Show the interactive viewer (inline in Jupyter) and return its handle.
 
     Parameters

@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 
@@ -14,7 +15,7 @@ from experiments._util import read_section
 def quick(gl_available, tmp_path_factory):
     out = tmp_path_factory.mktemp("nq")
     assert nyquist_study.main(["--quick", "--out", str(out)]) == 0
-    return out, json.load(open(out / "nyquist_study.json"))
+    return out, json.loads(Path(out / "nyquist_study.json").read_text())
 
 
 def test_error_falls_with_planes_and_adaptive_helps(quick):

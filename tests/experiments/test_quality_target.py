@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 
@@ -12,7 +13,7 @@ from experiments import quality_target
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("qt")
     assert quality_target.main(["--quick", "--out", str(out)]) == 0
-    return out, json.load(open(out / "quality_target.json"))
+    return out, json.loads(Path(out / "quality_target.json").read_text())
 
 
 def test_targets_are_met_and_reported(quick):

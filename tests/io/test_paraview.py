@@ -5,6 +5,7 @@ vtkPiecewiseFunction, the shipped presets, the bad files."""
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import colour
 import numpy as np
@@ -73,7 +74,7 @@ def test_export_then_import_gives_the_same_lookup_table(tmp_path, tf):
                                    atol=PARAVIEW_ROUND_TRIP_ATOL)
         assert back.color_space == (tf.color_space if tf.color_space in ("srgb", "cielab")
                                     else "srgb")
-    entry = json.loads(open(path).read())[0]
+    entry = json.loads(Path(path).read_text())[0]
     assert entry["ColorSpace"] in ("RGB", "Lab") and len(entry["Points"]) % 4 == 0
 
 
@@ -87,21 +88,21 @@ def test_the_cli_writes_and_reads_paraview_files(tmp_path):
     first = run("--cmap", "magma", "--opacity", "sigmoid", "--save-tf", str(tmp_path / "a.json"),
                 "--out", str(tmp_path / "a.png"))
     assert first.returncode == 0, first.stderr
-    two = [json.loads(open(tmp_path / "a.json").read())[0], {"Name": "Other",
+    two = [json.loads(Path(tmp_path / "a.json").read_text())[0], {"Name": "Other",
            "ColorSpace": "HSV", "HSVWrap": 1, "RGBPoints": [0, 1, 0, 0, 1, 0, 0, 1]}]
     two[0]["Name"] = "Mine"
     pvfile = _write(tmp_path, two, "two.json")
     second = run("--tf", f"{pvfile}:Mine", "--out", str(tmp_path / "b.png"), "--save-scene",
                  str(tmp_path / "b.toml"))
     assert second.returncode == 0, second.stderr
-    assert open(tmp_path / "a.png", "rb").read() == open(tmp_path / "b.png", "rb").read()
-    text = open(tmp_path / "b.toml").read()
+    assert Path(tmp_path / "a.png").read_bytes() == Path(tmp_path / "b.png").read_bytes()
+    text = Path(tmp_path / "b.toml").read_text()
     assert f'paraview = "{pvfile}"' in text and 'name = "Mine"' in text and "colors" not in text
     third = subprocess.run([sys.executable, "-m", "slicer", "render", str(tmp_path / "b.toml"),
                             "--renderer", "software", "--repeat", "1", "--out",
                             str(tmp_path / "c.png")], capture_output=True, text=True)
     assert third.returncode == 0, third.stderr
-    assert open(tmp_path / "b.png", "rb").read() == open(tmp_path / "c.png", "rb").read()
+    assert Path(tmp_path / "b.png").read_bytes() == Path(tmp_path / "c.png").read_bytes()
 
 
 # ------------------------------------------------------- colour spaces

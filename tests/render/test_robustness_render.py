@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -339,7 +340,7 @@ def test_images_are_bit_identical_across_renders_renderers_and_processes(default
     assert first.alpha.max() > 0.1
     assert _rgba_digest(again) == digest and _rgba_digest(other) == digest
     a, b = save_png(tmp_path / "a.png", first.image), save_png(tmp_path / "b.png", other.image)
-    assert open(a, "rb").read() == open(b, "rb").read()
+    assert Path(a).read_bytes() == Path(b).read_bytes()
     out = subprocess.run([sys.executable, "-c", PNG_SCRIPT], capture_output=True, text=True,
                          check=True, timeout=300).stdout.strip()
     assert out == digest

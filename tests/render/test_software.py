@@ -1,5 +1,7 @@
 """The software rasteriser and compositor (the GL path's oracle)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -105,7 +107,7 @@ def test_result_helpers(tmp_path):
     assert r.size == (3, 2)
     # save() and _repr_png_ (Jupyter) are the same PNG of the 8-bit image
     path = r.save(tmp_path / "r.png")
-    assert open(path, "rb").read() == r._repr_png_()
+    assert Path(path).read_bytes() == r._repr_png_()
     np.testing.assert_array_equal(np.round(load_png(path) * 255), to_uint8(r.image))
     np.testing.assert_allclose(over_background(rgba)[0, 0], [0.25, 0, 0])
     assert to_uint8(np.array([[[0.0, 0.5, 1.2]]])).tolist() == [[[0, 128, 255]]]
