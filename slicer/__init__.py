@@ -5,6 +5,7 @@ The front door:
 >>> import slicer
 >>> result = slicer.render("default", regions="nyquist")   # a dataset, file, mesh or scene
 >>> result.save("default.png")                              # or show it in Jupyter
+'default.png'
 >>> frame = slicer.resolve("default", regions="nyquist")    # what it draws: a Frame
 
 The data flow, one subpackage or module a step (``docs/design.md``):

@@ -18,8 +18,14 @@ from __future__ import annotations
 import os
 import sys
 import warnings
+from typing import TYPE_CHECKING, Any
 
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
+
+if TYPE_CHECKING:
+    from ..mesh import TetMesh
+    from ..scene import Scene
+    from .app import Viewer
 
 #: Keyword arguments of :func:`show` that are viewer options, not scene entries.
 _OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms", "token")
@@ -30,7 +36,7 @@ _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing",
                "opacity_model", "cell_to_point", "data_dir", "projection", "view_angle",
                "time_index", "time")
 
-_CURRENT = []   # the viewer show() opened last (one trame server per process)
+_CURRENT: list[Viewer] = []   # the viewer show() opened last (one trame server per process)
 
 
 def open_viewer(source, *, options=None, **overrides):
@@ -45,6 +51,8 @@ def open_viewer(source, *, options=None, **overrides):
     step the scene names (default the first) with a time slider; the
     transfer function's range is then the field's over every step.
     """
+    from ..extras import require_extra
+    require_extra("viewer", "the viewer")  # before the mesh loads
     from ..mesh import TetMesh
     from ..scene import Scene
     from .app import Viewer
@@ -129,7 +137,7 @@ def _scene_overrides(o) -> dict:
                 view_angle=o["view_angle"], time_index=o["time_index"], time_value=o["time"])
 
 
-def show(mesh_or_scene, **overrides):
+def show(mesh_or_scene: TetMesh | Scene | str | os.PathLike[str], **overrides: Any) -> Viewer:
     """Show the interactive viewer (inline in Jupyter) and return its handle.
 
     Parameters

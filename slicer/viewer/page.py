@@ -38,6 +38,9 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
     slider over their indices), or None. ``fill``: the view area fills the
     page's content (frames follow it), else it is ``size`` CSS pixels.
     """
+    from ..extras import require
+    for module in ("trame.widgets.vuetify3", "trame.widgets.rca"):
+        require(module, "viewer", "the viewer")
     from trame.ui.vuetify3 import SinglePageWithDrawerLayout
     from trame.widgets import html, rca, vuetify3 as v3
     from trame_client.widgets.core import AbstractElement
