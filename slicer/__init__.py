@@ -14,11 +14,11 @@ The data flow, one subpackage or module a step (``docs/design.md``):
 :mod:`slicer.stack` -> :mod:`lod` -> :mod:`slicer.render` (images out).
 """
 
-import sys as _sys
 
 from .errors import (DatasetError, FieldError, ImageError, LodError, MeshError, RenderError,
                      SceneError, SlicerError, SlicingError, TransferFunctionError, ViewError)
-from .io import TimeSeries, datasets, load_mesh, load_series
+from .io import TimeSeries, load_mesh, load_series
+from . import datasets
 from .frame import Frame, resolve
 from .mesh import TetMesh
 from .metrics import compare
@@ -34,9 +34,6 @@ from .transfer import TransferFunction, preset
 from .view import View
 from .viewer import show
 from .zregion import ZRegionIndex, ZRegions
-
-# ``import slicer.datasets`` / ``from slicer.datasets import load_scene`` (as os.path)
-_sys.modules[__name__ + ".datasets"] = datasets
 
 __version__ = "0.1.0"
 
