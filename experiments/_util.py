@@ -147,7 +147,7 @@ def gl_renderer_name(machine):
 
 def _gl_info() -> dict:
     from slicer.errors import RenderError
-    from slicer.render.gl import context_info
+    from slicer.renderers.gl import context_info
     try:
         return context_info()
     except RenderError as exc:
@@ -185,15 +185,15 @@ def proc_status_bytes(key):
 # ------------------------------------------------------------------ reference
 def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REFERENCE_CACHE,
                      use_cache=True):
-    """The exact reference image (:func:`slicer.render.reference.render_reference`),
+    """The exact reference image (:func:`slicer.renderers.reference.render_reference`),
     cached on disk under a hash of the mesh (points, tets, the field's values), the
     view, the transfer function and the size.
 
     Returns a :class:`RenderResult`; ``meta["cached"]`` says whether it was read
     from the cache, ``seconds["total"]`` is the time of the run that computed it.
     """
-    from slicer.render.reference import render_reference
-    from slicer.render.result import RenderResult
+    from slicer.renderers.reference import render_reference
+    from slicer.renderers.result import RenderResult
     h = hashlib.sha256()
     for a in (mesh.points, mesh.tets, mesh.scalar(field)[1]):
         h.update(np.ascontiguousarray(a).tobytes())

@@ -171,7 +171,7 @@ def _measured(quality):
 
 
 def bench_peers(mesh, view, tf, field, size, background, peers, repeat, timeout, ref_image):
-    from slicer.render.peers import render_peer
+    from slicer.renderers.peers import render_peer
     out = {}
     for name in peers:
         try:
@@ -464,7 +464,7 @@ def run_kernel(args):
 
 # ------------------------------------------------------------------ main
 def run(args):
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     cfg = dict(datasets=tuple(args.datasets.split(",")) if args.datasets else DATASETS,
                size=tuple(args.size), repeat=args.repeat,
                peers=tuple(p for p in args.peers.split(",") if p) if args.peers is not None
@@ -473,7 +473,7 @@ def run(args):
     if args.quick:
         cfg.update(QUICK)
     if cfg["peers"] is None:
-        from slicer.render.peers import PEERS
+        from slicer.renderers.peers import PEERS
         cfg["peers"] = PEERS
     machine = machine_info()
     machine["loadavg_start"] = machine.pop("loadavg")

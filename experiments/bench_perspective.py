@@ -169,8 +169,8 @@ def markdown(results):
 
 
 def run(args):
-    from slicer.render.gl import Renderer
-    from slicer.render.peers import PEERS
+    from slicer.renderers.gl import Renderer
+    from slicer.renderers.peers import PEERS
     cfg = dict(datasets=tuple(args.datasets.split(",")) if args.datasets else DATASETS,
                size=tuple(args.size), repeat=args.repeat, regions=args.regions,
                ladder=tuple(args.ladder), ladder_budget=args.ladder_budget,

@@ -47,7 +47,7 @@ def measure(name, size, regions, repeat) -> dict:
     import jax.numpy as jnp
 
     import slicer.diff as sd
-    from slicer.render.software import composite_stack
+    from slicer.renderers.software import composite_stack
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     r = sd.make_renderer(name, regions=regions, size=size)

@@ -6,8 +6,8 @@ module-level **and** inside functions, relative ones resolved, and prints
 
 * the graph's cycles (one per strongly connected component), and
 * the layering violations: third-party imports a module's place forbids
-  (:data:`THIRD_PARTY_RULES`: only ``slicer/render/gl.py`` imports moderngl,
-  only ``slicer/io/`` and ``slicer/render/peers.py`` import pyvista or VTK)
+  (:data:`THIRD_PARTY_RULES`: only ``slicer/renderers/gl.py`` imports moderngl,
+  only ``slicer/io/`` and ``slicer/renderers/peers.py`` import pyvista or VTK)
   and ``except ImportError`` guards around an import of the project's own
   modules (a broken import then silently disables a feature);
 
@@ -43,10 +43,10 @@ PACKAGES = ("slicer", "lod")
 OWN = ("slicer", "lod", "experiments")
 #: Third-party top-level module -> the modules (by dotted prefix) allowed to import it.
 THIRD_PARTY_RULES = {
-    "moderngl": ("slicer.render.gl",),
-    "pyvista": ("slicer.io", "slicer.render.peers"),
-    "vtk": ("slicer.io", "slicer.render.peers"),
-    "vtkmodules": ("slicer.io", "slicer.render.peers"),
+    "moderngl": ("slicer.renderers.gl",),
+    "pyvista": ("slicer.io", "slicer.renderers.peers"),
+    "vtk": ("slicer.io", "slicer.renderers.peers"),
+    "vtkmodules": ("slicer.io", "slicer.renderers.peers"),
 }
 
 

@@ -127,7 +127,7 @@ def write_strip(path, images, rows, stacks, title, tf=None):
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
     if tf is not None and tf.range is not None:
-        from slicer.render.legend import colormap
+        from slicer.renderers.legend import colormap
         cmap, norm = colormap(tf)
         fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=list(axes[0]), fraction=0.02,
                      pad=0.01, label=f"{stacks[0].field or 'scalar'} (image colours)")

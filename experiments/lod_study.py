@@ -67,7 +67,7 @@ def image_error(reference, image):
 
 def get_renderer(size):
     """(GL renderer, None), or (None, why) when no OpenGL context can be made."""
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     try:
         return Renderer((size, size)), None
     except slicer.RenderError as exc:

@@ -73,7 +73,7 @@ def per_pair(regions=(32, 246, 1000, 3000)):
 def big(regions=(), size=(512, 512)):
     """Child: phases of the big mesh, VmHWM above the baseline."""
     import slicer
-    from slicer.render.gl import Renderer, get_context
+    from slicer.renderers.gl import Renderer, get_context
     get_context()
     can_reset = _reset_peak()
     base = proc_status_bytes("VmRSS")

@@ -139,7 +139,7 @@ def _plan(mesh, view, tf, args):
 def run_config(name, mesh, view, tf, vname, args):
     from scipy.ndimage import binary_erosion
 
-    from slicer.render.peers import render_peers
+    from slicer.renderers.peers import render_peers
 
     size = args.size
     t0 = time.perf_counter()
@@ -221,8 +221,8 @@ def slab_check(args):
     1 - exp(-1.5 L). Returns one row per (jitter, renderer)."""
     from slicer.io.structured import structured_tets
     from slicer.mesh import TetMesh
-    from slicer.render.peers import render_peers
-    from slicer.render.reference import render_reference
+    from slicer.renderers.peers import render_peers
+    from slicer.renderers.reference import render_reference
     from slicer.transfer import TransferFunction
     from slicer.view import View
 
@@ -316,7 +316,7 @@ def parse_args(argv=None):
             ds, _, vw = item.partition(":")
             sel.setdefault(ds, []).append(vw)
         args.views = sel
-    from slicer.render.peers import PEERS
+    from slicer.renderers.peers import PEERS
     from slicer.scene import parse_size
     args.size = parse_size(args.size) if args.size else ((48, 48) if args.quick else (512, 512))
     args.out = args.out or (RESULTS.parent / "nyquist_quick" if args.quick else RESULTS)

@@ -65,8 +65,8 @@ def measure(source, regions=32, budget="auto", size=SIZE, nyquist=False, time_bu
 
     import slicer
     from slicer.io.huge import huge_cells, huge_mesh
-    from slicer.render.gl import shared_renderer
-    from slicer.render.stream import plan_stream
+    from slicer.renderers.gl import shared_renderer
+    from slicer.renderers.stream import plan_stream
 
     warnings.simplefilter("ignore")
     r = shared_renderer(size)

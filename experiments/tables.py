@@ -95,7 +95,7 @@ class RenderTimer:
         if not enabled:
             self.note = "render not requested (--no-render)"
             return
-        from slicer.render.gl import Renderer
+        from slicer.renderers.gl import Renderer
         try:
             self.renderer = Renderer(RENDER_SIZE)
         except slicer.RenderError as exc:  # no GL context: leave the column empty

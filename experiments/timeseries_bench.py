@@ -80,7 +80,7 @@ def measure(name, regions, size, steps, reslices):
     tf = replace(scene.make_tf(mesh), range=None)
     # two renderers, so the re-slices (full uploads) leave the steps' stack on the
     # GPU; step and re-slice frames alternate, so both see the same machine load
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     with Renderer(size) as gl_step, Renderer(size) as gl_fresh:
         sr = StepRenderer(series, view, tf, regions, field=scene.field, size=size,
                           renderer=gl_step)

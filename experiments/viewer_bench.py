@@ -164,7 +164,7 @@ def run_dataset(pw, name, size, args):
     still_img = load_image(tmp / "still.png")
     d_render = compare(load_image(tmp / "render.png"), still_img, mask="foreground")
     d_ref = None
-    sc, mesh, view, tf, _ = slicer.render.resolve(scene)
+    sc, mesh, view, tf, _ = slicer.renderers.resolve(scene)
     wanted = args.reference is None or name in args.reference.split(",")
     if not args.no_reference and wanted:
         hv = slicer.Scene.from_dict(home).make_view(mesh)
@@ -172,7 +172,7 @@ def run_dataset(pw, name, size, args):
             np.allclose(hv.view_up, view.view_up, atol=1e-9)
         ref = cached_reference(mesh, hv if same else view, tf, (size, size), field=sc.field,
                                name=f"{name}_viewer")
-        from slicer.render.image import over_background
+        from slicer.renderers.image import over_background
         d_ref = compare(over_background(ref.rgba, sc.image_background), still_img,
                         mask="foreground")
     ms = [f["ms"] for f in inter]

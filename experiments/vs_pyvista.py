@@ -120,7 +120,7 @@ def run_scene(name, size, repeat, data_dir=None):
     field = mesh.field_name(scene.field) if mesh.fields else None
     args = arguments(name, mesh, size)
     kw = {k: v for k, v in args.items()}
-    _, _, view, tf, _ = slicer.render.resolve(mesh, field=field, pyvista=kw)
+    _, _, view, tf, _ = slicer.renderers.resolve(mesh, field=field, pyvista=kw)
     ref = cached_reference(mesh, view, tf, size, field=field, name=f"vs_pyvista_{name}")
     black = (0.0, 0.0, 0.0)
     rows, images = [], {"reference": ref.image}

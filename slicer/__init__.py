@@ -11,7 +11,7 @@ The front door:
 The data flow, one subpackage or module a step (``docs/design.md``):
 :mod:`slicer.io` (meshes in) -> :mod:`slicer.mesh` -> :mod:`slicer.view` ->
 :mod:`slicer.zregion` and :mod:`slicer.spacing` -> :mod:`slicer.slicing` ->
-:mod:`slicer.stack` -> :mod:`lod` -> :mod:`slicer.render` (images out).
+:mod:`slicer.stack` -> :mod:`lod` -> :mod:`slicer.renderers` (images out).
 """
 
 
@@ -22,8 +22,7 @@ from . import datasets
 from .frame import Frame, resolve
 from .mesh import TetMesh
 from .metrics import compare
-from . import render  # the package is callable: slicer.render(...) is render.render
-from .render import RenderResult
+from .renderers import RenderResult, render
 from .io.datasets import load_scene
 from .scene import Scene
 from .series import StepRenderer

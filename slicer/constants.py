@@ -307,7 +307,7 @@ SLICING_PEAK_BYTES_PER_PAIR = 130
 #: default mesh written as .off.
 OFF_PEAK_BYTES_PER_FILE_BYTE = 25
 
-#: Working memory of a streamed window (:mod:`slicer.render.stream`) per cut
+#: Working memory of a streamed window (:mod:`slicer.renderers.stream`) per cut
 #: tet-plane pair: the slicing peak with the window's stack (about 250 at 32
 #: regions), the float32/uint32 arrays uploaded, the GL driver's copy of them
 #: and llvmpipe's binning of the draw (about 125): measured with

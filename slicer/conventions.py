@@ -441,7 +441,7 @@ def pyvista_arguments(kwargs) -> PyvistaArgs:
         raise SlicerError("scalars must be the name of a point field (arrays: add them to "
                           "the mesh with TetMesh.with_field)")
     if a.window_size is not None:
-        from .render.image import check_size
+        from .renderers.image import check_size
         a = replace(a, window_size=check_size(a.window_size, SlicerError, "window_size"))
     if a.camera_position is not None:
         a = replace(a, camera_position=parse_camera_position(a.camera_position))

@@ -3,7 +3,7 @@
 Every entry point (``slicer.render``, ``slicer.show``, the CLI, the viewer,
 :class:`~slicer.series.StepRenderer`, sweeps, distributed frames) turns what
 it was given into a :class:`Frame` here, and renders that
-(:func:`slicer.render.protocol.renderer_for`). pyvista's argument names and
+(:func:`slicer.renderers.protocol.renderer_for`). pyvista's argument names and
 the other spellings of one idea (``window_size``/``size``,
 ``scalars``/``field``, ``time``/``time_value``, ``budget``/``memory_budget``,
 ``nyquist=True``/``regions="nyquist"``) are accepted at this edge only
@@ -98,7 +98,7 @@ class Execution:
     """How: the renderer (a name or a GL ``Renderer`` object), where slices are
     computed, the CPU kernel, the streaming budget and the Dask frame."""
 
-    renderer: Any = DEFAULT_RENDERER   # RendererName or a slicer.render.gl.Renderer
+    renderer: Any = DEFAULT_RENDERER   # RendererName or a slicer.renderers.gl.Renderer
     slicing: SlicingDevice = "cpu"
     backend: Backend = "numpy"
     corrected_lut: bool = False
@@ -116,7 +116,7 @@ class Execution:
 @dataclass(frozen=True, eq=False)
 class Frame:
     """A typed, frozen description of one image: what :func:`resolve` returns and
-    every renderer (:mod:`slicer.render.protocol`) draws.
+    every renderer (:mod:`slicer.renderers.protocol`) draws.
 
     Compare two frames with :meth:`key` (plain numbers and strings).
     """
@@ -472,10 +472,10 @@ def _planes(scene, mesh, view, o, explicit) -> Planes:
 def renderer_for(frame: Frame):
     """The one renderer factory: distributed (:mod:`slicer.distributed`), a quality
     target, streamed, GPU slicing, or a drawer that slices on the CPU (or draws
-    the stack given); all :class:`slicer.render.protocol.Renderer`."""
-    from .render.protocol import GLRenderer, GpuSlicingRenderer, SoftwareRenderer, \
+    the stack given); all :class:`slicer.renderers.protocol.Renderer`."""
+    from .renderers.protocol import GLRenderer, GpuSlicingRenderer, SoftwareRenderer, \
         TargetRenderer, drawer
-    from .render.streamed import StreamedRenderer, plan_for
+    from .renderers.streamed import StreamedRenderer, plan_for
     ex = frame.execution
     if ex.distributed:
         from .distributed.frame import DistributedRenderer

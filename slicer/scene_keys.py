@@ -16,7 +16,7 @@ import numpy as np
 from . import validate
 from .constants import COLOR_SPACES, PROJECTIONS, SLICING_METHODS
 from .errors import SceneError, SlicerError, SlicerWarning
-from .render.image import check_size
+from .renderers.image import check_size
 from .transfer import OPACITY_MODELS
 
 __all__ = ["SCENE_KEYS", "checked_values", "parse_size"]

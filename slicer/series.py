@@ -4,7 +4,7 @@ A welded slice stack keeps, for every slice vertex, the mesh edge it lies on
 and its position along it (``edge_ids``, ``weights``), so on a mesh whose
 points do not move a new time step is one gather and one lerp over the slice
 vertices (:meth:`SliceStack.interpolate`), and the GL renderer uploads only
-the new scalars (:meth:`slicer.render.gl.Renderer.upload_scalars`). A step
+the new scalars (:meth:`slicer.renderers.gl.Renderer.upload_scalars`). A step
 whose points move is sliced afresh. :class:`StepRenderer` does this for one
 view; :func:`animate` writes a movie with it. ``docs/timeseries.md``.
 """
@@ -70,7 +70,7 @@ class StepRenderer:
                         DEFAULT_OPACITY_MODEL}
         self.corrected_lut = corrected_lut
         self.lod = lod
-        from .render.protocol import drawer
+        from .renderers.protocol import drawer
         self.drawer = drawer(renderer, self.size)
         self._base = None     # (stack, a, b, w, 1 - w) of the step-0 geometry
         self.deforming = False
@@ -133,7 +133,7 @@ class StepRenderer:
 
     def _frame(self, tf):
         """What the drawer reads: this view, ``tf``, the image and the LUT choice."""
-        from .render.protocol import draw_spec
+        from .renderers.protocol import draw_spec
         return draw_spec(self.view, tf, corrected_lut=self.corrected_lut, **self.draw_kw)
 
     @classmethod
@@ -211,7 +211,7 @@ def _with(res, seconds, **meta):
 # ------------------------------------------------------------------ movies
 def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
     """Render frames with a :class:`StepRenderer` and write them as a movie
-    (:class:`~slicer.render.movie.MovieWriter`).
+    (:class:`~slicer.renderers.movie.MovieWriter`).
 
     Parameters
     ----------
@@ -236,7 +236,7 @@ def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
         sliced afresh), ``paths`` (how many frames were re-interpolated and
         sliced) and ``uploaded_bytes`` (median per frame after the first).
     """
-    from .render.movie import MovieWriter
+    from .renderers.movie import MovieWriter
     if not frames:
         raise RenderError("no frames to animate")
     times, uploads, paths, encode = [], [], {"reinterpolate": 0, "slice": 0}, 0.0

@@ -109,7 +109,7 @@ if pytest is not None:
         context can be created; for fixtures wider than a function, which cannot
         request :func:`gl_context`. Rendering calls get a live context themselves."""
         from .errors import RenderError
-        from .render.gl import get_context
+        from .renderers.gl import get_context
         try:
             get_context()
         except RenderError as exc:
@@ -118,11 +118,11 @@ if pytest is not None:
 
     @pytest.fixture
     def gl_context():
-        """The shared headless OpenGL context (:func:`slicer.render.gl.get_context`,
+        """The shared headless OpenGL context (:func:`slicer.renderers.gl.get_context`,
         a live one: a new context if another GL user in the process invalidated
         it); skips the test, with the reason, when none can be created."""
         from .errors import RenderError
-        from .render.gl import get_context
+        from .renderers.gl import get_context
         try:
             return get_context()
         except RenderError as exc:
@@ -131,10 +131,10 @@ if pytest is not None:
     @pytest.fixture
     def gl_renderer(gl_context):
         """A factory ``gl_renderer(size=(w, h), **kwargs) -> Renderer`` (keyword
-        arguments as :class:`slicer.render.gl.Renderer`'s) on the shared context;
+        arguments as :class:`slicer.renderers.gl.Renderer`'s) on the shared context;
         every renderer it made is released after the test. Skips as
         :func:`gl_context` does."""
-        from .render.gl import Renderer
+        from .renderers.gl import Renderer
         made = []
 
         def make(size=DEFAULT_IMAGE_SIZE, **kwargs):

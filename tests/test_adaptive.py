@@ -127,7 +127,7 @@ def test_model_error_below_uniform():
 def test_adaptive_regions_render_constant_slab_exactly():
     """Per-plane spacing: a constant slab composites to 1 - exp(-alpha L / unit) whatever the
     non-uniform spacing (the software compositor, the renderer's oracle)."""
-    from slicer.render.software import composite_stack
+    from slicer.renderers.software import composite_stack
     mesh = _graded()
     view = View.default(mesh)
     tf = TransferFunction(((0, "#ffffff"), (1, "#ffffff")), ((0, 0.7), (1, 0.7)), range=(0, 1))

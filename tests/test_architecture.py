@@ -34,7 +34,6 @@ MAX_LONG_FUNCTIONS = 3
 #: Functions over MAX_FUNCTION_LINES not yet split, with their length today (a
 #: listed one may shrink, not grow; once under the cap it must leave the list).
 KNOWN_OVER_MAX = {
-    "slicer.render.render": 213,
     "slicer.slicing.yagel.slice_yagel": 177,
     "slicer.slicing.zregion_jax._kernels": 153,
 }
@@ -55,8 +54,8 @@ KNOWN_CLI_IMPORTS = {
 KNOWN_PRIVATE_IMPORTS = {
     ("lod.reuse", "slicer.slicing._cases"),
     ("slicer.distributed.frame", "slicer.slicing._cases"),
-    ("slicer.render.stream", "slicer.slicing._cases"),
-    ("slicer.render.stream", "slicer.slicing._mesh"),
+    ("slicer.renderers.stream", "slicer.slicing._cases"),
+    ("slicer.renderers.stream", "slicer.slicing._mesh"),
     ("slicer.series", "slicer.slicing._mesh"),
     ("slicer.viewer", "slicer.cli._common"),
 }
@@ -71,12 +70,12 @@ def graph():
 def test_the_graph_sees_every_kind_of_import(graph):
     """Module-level, function-level and relative imports are edges, and a package's
     ``__init__`` is its own node (else a cycle could hide)."""
-    assert {"slicer", "slicer.render", "slicer.slicing", "lod", "lod.levels"} <= set(graph)
-    assert "slicer.errors" in graph["slicer.render.gl"]               # from ..errors import
+    assert {"slicer", "slicer.renderers", "slicer.slicing", "lod", "lod.levels"} <= set(graph)
+    assert "slicer.errors" in graph["slicer.renderers.gl"]               # from ..errors import
     assert "slicer.io.datasets" in graph["slicer.io"]                  # from . import datasets
-    assert "slicer.frame" in graph["slicer.render"]                    # inside render()
+    assert "slicer.frame" in graph["slicer.renderers"]                    # inside render()
     assert "slicer.errors" in graph["lod"]                             # absolute, cross-package
-    assert "slicer.render.gl" in graph["slicer.render.protocol"]       # inside drawer()
+    assert "slicer.renderers.gl" in graph["slicer.renderers.protocol"]       # inside drawer()
 
 
 def test_cycles_are_found_and_printed(tmp_path):
@@ -105,23 +104,23 @@ def test_no_import_cycle_in_slicer_or_lod(graph):
 
 # -------------------------------------------------------- third-party layers
 def test_third_party_libraries_only_in_their_layer():
-    """Only slicer/render/gl.py imports moderngl; only slicer/io/ and
-    slicer/render/peers.py import pyvista or VTK (vtk, vtkmodules)."""
+    """Only slicer/renderers/gl.py imports moderngl; only slicer/io/ and
+    slicer/renderers/peers.py import pyvista or VTK (vtk, vtkmodules)."""
     bad = ig.third_party_violations(ROOT)
     assert not bad, "\n".join(f"{m}:{line} imports {t}" for m, line, t in bad)
 
 
 def test_the_layer_check_can_fail(tmp_path):
     pkg = tmp_path / "slicer"
-    (pkg / "render").mkdir(parents=True)
+    (pkg / "renderers").mkdir(parents=True)
     (pkg / "__init__.py").write_text("")
-    (pkg / "render" / "__init__.py").write_text("")
-    (pkg / "render" / "gl.py").write_text("import moderngl\n")
+    (pkg / "renderers" / "__init__.py").write_text("")
+    (pkg / "renderers" / "gl.py").write_text("import moderngl\n")
     (pkg / "mesh.py").write_text("def f():\n    import pyvista as pv\n    return pv\n")
-    (pkg / "render" / "other.py").write_text("from vtkmodules.vtkCommonCore import vtkPoints\n")
+    (pkg / "renderers" / "other.py").write_text("from vtkmodules.vtkCommonCore import vtkPoints\n")
     bad = ig.third_party_violations(tmp_path, packages=("slicer",))
     assert sorted(bad) == [("slicer.mesh", 2, "pyvista"),
-                           ("slicer.render.other", 1, "vtkmodules.vtkCommonCore")]
+                           ("slicer.renderers.other", 1, "vtkmodules.vtkCommonCore")]
 
 
 # ------------------------------------------------------------- module length

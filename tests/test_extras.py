@@ -102,7 +102,7 @@ def test_a_sweep_on_dask_without_its_extra(monkeypatch, capsys, tmp_path):
 @pytest.mark.parametrize("name, hidden", [("movie.mp4", "imageio_ffmpeg"),
                                           ("movie.gif", "imageio")])
 def test_a_movie_without_its_extra(monkeypatch, tmp_path, name, hidden):
-    from slicer.render.movie import MovieWriter
+    from slicer.renderers.movie import MovieWriter
     hide(monkeypatch, hidden)
     out = tmp_path / name
     with pytest.raises(MissingExtraError, match=rf"'animation' extra \({hidden} is not"):

@@ -18,7 +18,7 @@ import slicer
 from slicer.cli import render as cli_render
 from slicer.errors import RenderError
 from slicer.frame import ALIASES, render_frame, resolve
-from slicer.render.protocol import GLRenderer, SoftwareRenderer, drawer
+from slicer.renderers.protocol import GLRenderer, SoftwareRenderer, drawer
 
 SCENES = st.fixed_dictionaries({
     "azimuth": st.sampled_from([None, 0.0, 30.0, -75.5]),

@@ -173,7 +173,7 @@ def test_dataset_fixture_loads_or_skips(dataset):
 
 def test_gl_fixtures_use_the_shared_context(gl_context, gl_renderer):
     """``gl_context`` is the context every renderer draws with, at OpenGL 3.3 or later."""
-    from slicer.render.gl import get_context, shared_renderer
+    from slicer.renderers.gl import get_context, shared_renderer
     assert gl_context is get_context()
     assert gl_context.version_code >= 330
     r = gl_renderer((4, 3))
@@ -185,7 +185,7 @@ GL_FIXTURE_TESTS = """
 import pytest
 
 from slicer.errors import RenderError
-from slicer.render import gl
+from slicer.renderers import gl
 
 made = []
 

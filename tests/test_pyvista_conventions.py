@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings, strategies as st
 import slicer
 from slicer import conventions as cv
 from slicer.errors import SlicerError, TransferFunctionError, ViewError
-from slicer.render import resolve
+from slicer.renderers import resolve
 
 
 @pytest.fixture(scope="module")

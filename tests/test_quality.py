@@ -20,7 +20,7 @@ from slicer.errors import RenderError, SceneError, SlicerError, SlicingError
 from slicer.io.default_mesh import default_mesh
 from slicer.quality import (NestedStack, PlaneLattice, _factor, check_target,
                             next_pass_delta_e, pilot_delta_e, render_to_target)
-from slicer.render.software import composite_stack
+from slicer.renderers.software import composite_stack
 from slicer.spacing import depth_range
 from slicer.transfer import TransferFunction, default_transfer
 

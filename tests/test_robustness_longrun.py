@@ -73,7 +73,7 @@ def test_a_thousand_renders_leak_nothing(tracked):
     import slicer
     from lod import apply_lod
     from slicer.io.default_mesh import default_mesh
-    from slicer.render import gl as R
+    from slicer.renderers import gl as R
     from slicer.slicing import slice_mesh
     from slicer.transfer import default_transfer
     from slicer.view import View
@@ -148,7 +148,7 @@ def test_a_thousand_renders_leak_nothing(tracked):
 def test_released_renderers_free_every_object(tracked):
     """The accounting above can fail: a renderer that is dropped without
     release() leaves its objects unreleased, and they are seen."""
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     r = Renderer((8, 8))
     made = _unreleased(tracked)  # (the liveness probe's 4-byte buffer is released)
     assert len(made) >= 4

@@ -92,7 +92,7 @@ def test_a_stack_too_large_for_memory_fails_early():
 
 
 def test_a_frame_too_large_for_memory_is_refused(monkeypatch, gl_context):
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     monkeypatch.setattr(memory, "available_bytes", lambda: 100_000_000)
     with pytest.raises(RenderError, match="4096x4096 frame needs about 805.3 MB"):
         Renderer((4096, 4096))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from slicer.errors import SceneError, TransferFunctionError
-from slicer.render.image import load_png
+from slicer.renderers.image import load_png
 from slicer.scene import Scene
 
 

@@ -20,10 +20,10 @@ from slicer import constants, types
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Exported callables (functions, classes) with unannotated parts, to be
-#: annotated; the list only shrinks. ``slicer.render`` (a callable module today),
-#: ``RenderResult`` and ``StepRenderer`` are being rewritten with the Frame resolver.
+#: annotated; the list only shrinks. ``RenderResult`` and ``StepRenderer``
+#: are the next.
 KNOWN_UNANNOTATED = {
-    "slicer.render", "slicer.RenderResult", "slicer.StepRenderer", "slicer.TimeSeries",
+    "slicer.RenderResult", "slicer.StepRenderer", "slicer.TimeSeries",
     "slicer.ZRegionIndex", "slicer.load_scene",
     "lod.Decimation", "lod.FieldGather", "lod.LevelSpec", "lod.OutlineBound", "lod.cut_level",
     "lod.lift", "lod.pays_off", "lod.reinterpolate", "lod.resolve_level", "lod.simplify_stack",
@@ -79,7 +79,7 @@ def test_the_public_api_is_annotated():
     """Every parameter and return of the exported functions and of the exported
     classes' public methods is annotated (the known gaps excepted; a listed one
     that is complete must leave the list)."""
-    missing, complete = {}, set(KNOWN_UNANNOTATED) - {"slicer.render"}
+    missing, complete = {}, set(KNOWN_UNANNOTATED)
     for module in (slicer, lod):
         for q, fn in _public_callables(module):
             owner = ".".join(q.split(".")[:2])

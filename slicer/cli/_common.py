@@ -195,7 +195,7 @@ def add_size(p, default=None, help="image size (default 512x512)"):
 
 def _parse_size(text):
     """Checks ``--size`` as it is parsed; the text stays (``parse_size`` reads it)."""
-    from ..render.image import check_size
+    from ..renderers.image import check_size
     from ..scene import parse_size
     check_size(parse_size(text, "--size"), OptionError, "--size")
     return text

@@ -71,7 +71,7 @@ def register(sub):
 
 
 def run(args):
-    from ..render.movie import check_movie_path
+    from ..renderers.movie import check_movie_path
     from ..series import StepRenderer, animate
     from .render import _lod_level, renderer_backend, resolve_args
 

@@ -18,7 +18,7 @@ def register(sub):
         "reference", help="render the exact reference image (ray casting, closed-form integral)",
         description="Cast one ray per pixel through the tetrahedra and integrate the "
                     "emission-absorption model exactly for the piecewise-linear transfer "
-                    "function (slicer.render.reference). Same scene files and options as 'slicer "
+                    "function (slicer.renderers.reference). Same scene files and options as 'slicer "
                     "render' (slicing options are ignored: there are no planes). JSON keys: "
                     "out, size, seconds, segments, pieces, pairs, anomalies, range.")
     add_mesh(p)
@@ -48,7 +48,7 @@ def run(args):
 
     from ..errors import RenderError
     from ..frame import scene_of
-    from ..render.reference import render_reference
+    from ..renderers.reference import render_reference
     from .render import resolve_args, scene_overrides
 
     for path, opt, suffix in ((args.out, "--out", ".png"), (args.save_npy, "--save-npy", ".npy")):

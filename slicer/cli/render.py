@@ -181,7 +181,7 @@ def check_render_args(args):
             check_output_path(path, opt, suffix=".json" if opt == "--save-tf" else ".png")
     renderer_backend(args)
     check_quality_args(args)
-    from ..render.stream import parse_budget
+    from ..renderers.stream import parse_budget
     parse_budget(args.memory_budget)  # a bad value fails now, not after loading
     if _distributed.wanted(args):
         _distributed.check(args, _scene_before_loading(args))
@@ -202,7 +202,7 @@ def n_frames(args) -> int:
 def _frames(args, frame):
     """``(last frame, seconds, distributed extras)`` of the frames drawn."""
     from ..frame import render_frame
-    from ..render.protocol import drawer
+    from ..renderers.protocol import drawer
     lod_seconds, distributed = None, {}
     if _distributed.wanted(args):
         result, seconds, distributed = _distributed.frames(args, frame, STAGES, n_frames(args))
@@ -313,7 +313,7 @@ def _run_quality(args, frame):
     import numpy as np
 
     from ..frame import render_frame
-    from ..render.protocol import drawer
+    from ..renderers.protocol import drawer
     if args.lod is not None:
         raise SlicingError("--lod cannot be combined with a quality target (decimation "
                            "adds its own error)")
@@ -415,7 +415,7 @@ def _lod_level(text):
 def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy",
              memory_budget=None, bricks=None):
     """A function rendering one frame of the scene through :func:`slicer.render`."""
-    from ..render import render
+    from ..renderers import render
     return lambda: render(mesh, view, tf, regions=regions, size=scene.image_size,
                           field=scene.field, clip=scene.clip, method=scene.method,
                           background=scene.image_background, opacity_model=scene.model,

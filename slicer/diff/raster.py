@@ -1,7 +1,7 @@
 """The fixed geometry of a differentiable render, in NumPy: which slice triangle
 covers each pixel centre of each plane, with which barycentric weights.
 
-The coverage is the software compositor's own (:func:`slicer.render.software.rasterize`:
+The coverage is the software compositor's own (:func:`slicer.renderers.software.rasterize`:
 fixed-point edge functions, llvmpipe's tie rule, weights from the exact corners),
 so a differentiable image has the software image's pixels. Fragments are
 grouped into *layers*, each a set of fragments with distinct pixels: a plane is
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..render.optics import front_triangles, vertex_depth
-from ..render.software import rasterize
+from ..renderers.optics import front_triangles, vertex_depth
+from ..renderers.software import rasterize
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,8 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, LUT_SIZE
-from ..render.image import check_size
-from ..render.optics import check_opacity_model
+from ..renderers.image import check_size
+from ..renderers.optics import check_opacity_model
 from .checks import DiffError, check_field
 from .composite import composite, vertex_t
 from .raster import fragments
@@ -141,7 +141,7 @@ def make_renderer(mesh, view=None, *, regions=None, size=None, tf=None, field=No
     -------
     DiffRenderer
     """
-    from ..render import resolve
+    from ..renderers import resolve
     from ..slicing import slice_mesh
     check_opacity_model(opacity_model)
     if int(block) < 1:

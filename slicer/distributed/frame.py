@@ -18,7 +18,7 @@ import numpy as np
 
 from ..constants import DISTRIBUTED_CONNECT_TIMEOUT
 from ..errors import RenderError
-from ..render.result import RenderResult
+from ..renderers.result import RenderResult
 from .slabs import check_slabs, plane_costs, split_slabs
 from .tasks import combine, fingerprint, slab_task
 
@@ -117,7 +117,7 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
         (seconds of ``over`` summed), ``renderer``.
     """
     from ..constants import DEFAULT_IMAGE_SIZE
-    from ..render.image import check_size
+    from ..renderers.image import check_size
     from ..slicing._cases import plane_range
     t_start = time.perf_counter()
     size = check_size(size or DEFAULT_IMAGE_SIZE)
@@ -133,7 +133,7 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
             raise RenderError("workers=0 renders in this process; it cannot be combined with "
                               f"scheduler {scheduler!r}")
         bounds = _slabs(mesh, view, regions, k0, k1, slabs, 1)
-        from ..render.protocol import drawer
+        from ..renderers.protocol import drawer
         gl = drawer(renderer, size)
         parts = [slab_fn(dict(spec, slab=s, index=i), mesh, gl) for i, s in enumerate(bounds)]
         out, n_workers = _reduce_here(parts, size), 0
@@ -215,7 +215,7 @@ def _result(out, bounds, n_workers, n_planes, background, t_start):
 
 class DistributedRenderer:
     """The renderer of a frame with ``scheduler``, ``workers`` or ``slabs``
-    (:class:`slicer.render.protocol.Renderer`)."""
+    (:class:`slicer.renderers.protocol.Renderer`)."""
 
     name = "distributed"
 

@@ -4,7 +4,7 @@ Functions of this module are sent to Dask workers by reference. A slab task
 loads the mesh itself, by its source (a scene layout: dataset name or file
 path, field, stride, time step), once per worker process (kept for the next
 frames), or takes a mesh scattered to the workers (a mesh of arrays only).
-It plans the frame as :func:`slicer.render.stream.plan_stream` does, renders
+It plans the frame as :func:`slicer.renderers.stream.plan_stream` does, renders
 its planes alone (window by window within the memory budget) into a float32
 premultiplied image over transparent black, and returns it with its timings;
 :func:`combine` composites two such results, front over back, where they are.
@@ -105,7 +105,7 @@ def slab_task(spec, source, renderer=None) -> dict:
     source : dict or TetMesh
         :func:`load_source`'s.
     renderer : drawer, optional
-        A drawer (:func:`slicer.render.protocol.drawer`) to use (in-process
+        A drawer (:func:`slicer.renderers.protocol.drawer`) to use (in-process
         frames); default this worker thread's (:func:`_renderer`).
 
     Returns
@@ -116,7 +116,7 @@ def slab_task(spec, source, renderer=None) -> dict:
         draw, upload, readback, start, end), ``bytes_moved`` (0),
         ``composite`` (0.0), ``renderer``.
     """
-    from ..render.stream import plan_stream, render_streamed
+    from ..renderers.stream import plan_stream, render_streamed
     start = time.time()
     t0 = time.perf_counter()
     mesh, load_s = load_source(source)
@@ -153,7 +153,7 @@ def slab_task(spec, source, renderer=None) -> dict:
 def _renderer(name, size):
     """This worker thread's drawer: its own GL renderer (``gl``; ``auto`` when a
     context can be made) or the software compositor."""
-    from ..render.protocol import drawer
+    from ..renderers.protocol import drawer
     from .workers import thread_renderer
     return drawer(name, tuple(size), gl_factory=thread_renderer)
 
@@ -162,7 +162,7 @@ def combine(front, back) -> dict:
     """``front`` over ``back`` (two :func:`slab_task` or :func:`combine`
     results, adjacent in depth), on this worker; counts the image bytes that
     came from another worker."""
-    from ..render.stream import over
+    from ..renderers.stream import over
     me = _worker()
     moved = sum(int(x["rgba"].nbytes) for x in (front, back) if x["worker"] != me)
     t0 = time.perf_counter()

@@ -21,7 +21,7 @@ _OWNER = {}     # the thread that made this process's first renderer
 
 
 def thread_renderer(size):
-    """This thread's GL :class:`~slicer.render.gl.Renderer`, made on first use.
+    """This thread's GL :class:`~slicer.renderers.gl.Renderer`, made on first use.
 
     Raises
     ------
@@ -40,7 +40,7 @@ def thread_renderer(size):
         raise RenderError("OpenGL tasks ran in a second thread of this worker process; "
                           "its context belongs to the first one: start Dask workers with "
                           "--nthreads 1 (or sweep with --renderer software)")
-    from ..render.gl import Renderer
+    from ..renderers.gl import Renderer
     r = _LOCAL.renderer = Renderer(size)
     _OWNER["made"] = _OWNER.get("made", 0) + 1
     _OWNER["thread_name"] = threading.current_thread().name

@@ -1,5 +1,5 @@
 """The I/O edge: meshes in, by name or file. The only package (with
-:mod:`slicer.render.peers`) that imports pyvista or VTK.
+:mod:`slicer.renderers.peers`) that imports pyvista or VTK.
 
 ``load_mesh`` accepts a path in any format pyvista reads, an in-memory
 pyvista/VTK dataset, the name ``"default"`` (the embedded mesh) or a dataset

@@ -186,7 +186,7 @@ def stack_blocks(stack, view=None):
 def texture(image):
     """A ``pyvista.Texture`` of an (h, w, 3) image in [0, 1] (row 0 at the top)."""
     import pyvista as pv
-    from ..render.image import to_uint8
+    from ..renderers.image import to_uint8
     return pv.Texture(np.ascontiguousarray(to_uint8(image)))
 
 

@@ -1,5 +1,5 @@
 """The z-region draw plan: what a GPU needs to slice one view itself
-(:mod:`slicer.render.gpu_slicing` draws it)."""
+(:mod:`slicer.renderers.gpu_slicing` draws it)."""
 
 from __future__ import annotations
 

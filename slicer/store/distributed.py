@@ -5,7 +5,7 @@ each worker opens the same store by its location, reads the bricks whose
 depth range meets its slab's planes (:meth:`Store.read_bricks`), slices and
 composites them into a premultiplied image, and returns it with its
 ``bytes_read``; the client composites the slabs front over back
-(:func:`slicer.render.stream.over`). A worker lost mid-slab is replaced by
+(:func:`slicer.renderers.stream.over`). A worker lost mid-slab is replaced by
 Dask's nanny and the slab run again (``distributed.scheduler.allowed-failures``).
 """
 
@@ -33,7 +33,7 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
     """
     import os
 
-    from ..render.software import composite_stack
+    from ..renderers.software import composite_stack
     from ..slicing import slice_mesh
     from .frame import _field_names, _mesh_field
     t0 = time.perf_counter()
@@ -80,8 +80,8 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
         ``meta["distributed"]``: ``bytes_read`` (all workers), ``bytes_read_max_worker``,
         ``slabs`` (planes, touched bricks, bytes read, worker, seconds each), ``workers``.
     """
-    from ..render.result import RenderResult
-    from ..render.stream import over
+    from ..renderers.result import RenderResult
+    from ..renderers.stream import over
     from ..slicing._cases import plane_range
     from .frame import _prepare
     t0 = time.perf_counter()

@@ -189,7 +189,7 @@ def _prepare(store, view, tf, regions, field, step):
 
 def render_store(store, view=None, tf=None, *, regions=None, size=None, field=None, step=0,
                  clip=None, renderer="auto", **kwargs):
-    """Render a frame of a store (:func:`slice_store`, then :func:`slicer.render.render`
+    """Render a frame of a store (:func:`slice_store`, then :func:`slicer.renderers.render`
     of its stack). ``tf``: see :func:`_view_tf`.
 
     Returns
@@ -197,7 +197,7 @@ def render_store(store, view=None, tf=None, *, regions=None, size=None, field=No
     RenderResult
         ``meta["store"]``: the :func:`slice_store` info.
     """
-    from ..render import render
+    from ..renderers import render
     store = _store(store)
     view, tf = _view_tf(store, view, tf, field, step)
     stack, info = slice_store(store, view, regions, field=field, step=step, clip=clip)

@@ -71,7 +71,7 @@ def open_store(location, *, memory_budget=None) -> "Store":
     if not meta.get("complete"):
         raise StoreError("an unfinished store (its convert was interrupted: rerun "
                          "'slicer convert' to resume it)", path=loc)
-    from ..render.stream import parse_budget
+    from ..renderers.stream import parse_budget
     return Store(loc, group, dict(meta), parse_budget(memory_budget))
 
 

@@ -56,7 +56,7 @@ def render_task(spec, reference=None) -> dict:
         ``metrics``, ``worker``, ``seconds_task``.
     """
     from ..frame import render_frame
-    from ..render.image import png_bytes
+    from ..renderers.image import png_bytes
     t0 = time.perf_counter()
     out = {"key": spec["key"], "status": "failed", "error": None, "png": None,
            "render": None, "metrics": None, "worker": worker_name()}
@@ -97,7 +97,7 @@ def metrics(reference_rgba, rgba, background) -> dict:
 
 
 def reference_task(spec) -> dict:
-    """The exact reference (:func:`slicer.render.reference.render_reference`) of a
+    """The exact reference (:func:`slicer.renderers.reference.render_reference`) of a
     scene's reference layout (:func:`~slicer.sweep.spec.reference_scene`).
 
     Returns
@@ -106,9 +106,9 @@ def reference_task(spec) -> dict:
         ``key``, ``rgba`` ((h, w, 4) float64) or ``error``, ``png``, ``seconds``,
         ``worker``.
     """
-    from ..render.image import png_bytes
-    from ..render.reference import render_reference
-    from ..render.result import RenderResult
+    from ..renderers.image import png_bytes
+    from ..renderers.reference import render_reference
+    from ..renderers.result import RenderResult
     t0 = time.perf_counter()
     out = {"key": spec["key"], "rgba": None, "error": None, "png": None,
            "worker": worker_name()}

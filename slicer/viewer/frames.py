@@ -3,8 +3,8 @@
 An EGL context is current in one thread only and ``img_cols_rows`` of
 trame-rca would run a frame on the event loop (stalling the websocket), so
 frames are made here, on one thread that owns a
-:class:`slicer.render.gl.Renderer` (its own context, see
-:func:`slicer.render.gl.get_context`), and handed to the loop as futures.
+:class:`slicer.renderers.gl.Renderer` (its own context, see
+:func:`slicer.renderers.gl.get_context`), and handed to the loop as futures.
 What each job does is :mod:`.scheduler`'s; the planes are :mod:`.ladder`'s.
 """
 
@@ -23,7 +23,7 @@ from ..errors import SlicerError
 from ..memory import available_bytes
 from ..constants import MEMORY_FRACTION
 from ..progressive import merge_stacks, voronoi_spacing
-from ..render.image import over_background, to_uint8
+from ..renderers.image import over_background, to_uint8
 from ..slicing import slice_mesh
 from ..spacing import depth_range, nyquist_count
 from ..stack import SliceStack, StackBuilder
@@ -66,7 +66,7 @@ class FrameMaker:
     Parameters
     ----------
     mesh : TetMesh
-    renderer : slicer.render.gl.Renderer, optional
+    renderer : slicer.renderers.gl.Renderer, optional
         Made (in the calling thread) on first use when not given.
     series : TimeSeries, optional
         The series ``mesh`` is step ``step`` of: a request for another step
@@ -99,7 +99,7 @@ class FrameMaker:
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
         if self.renderer is None:
-            from ..render.gl import Renderer
+            from ..renderers.gl import Renderer
             self.renderer = Renderer(size)
         self.renderer.resize(size)
         return self.renderer
@@ -468,7 +468,7 @@ class FrameMaker:
 
 def fast_uint8(rgba, background):
     """(h, w, 3) uint8 of premultiplied float32 ``rgba`` over ``background``, in
-    float32 (within one 8-bit step of :func:`slicer.render.image.to_uint8`;
+    float32 (within one 8-bit step of :func:`slicer.renderers.image.to_uint8`;
     for frames that are not still)."""
     bg = np.asarray(background, np.float32).reshape(3)
     out = np.empty(rgba.shape[:2] + (3,), np.float32)
@@ -538,7 +538,7 @@ class GLThread:
         return fut
 
     def _main(self):
-        from ..render.gl import release_context
+        from ..renderers.gl import release_context
         try:
             while True:
                 item = self._q.get()

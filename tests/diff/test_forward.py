@@ -7,7 +7,7 @@ import pytest
 
 import slicer
 import slicer.diff as sd
-from slicer.render.software import composite_stack
+from slicer.renderers.software import composite_stack
 from slicer.view import View
 
 from _meshes import box_mesh

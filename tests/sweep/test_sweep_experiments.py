@@ -10,7 +10,7 @@ def test_nyquist_render_item_on_a_worker(cluster):
     by name: the same row (times aside) and image as in this process."""
     import numpy as np
 
-    from slicer.render.reference import render_reference
+    from slicer.renderers.reference import render_reference
     from slicer.sweep.runner import Dep
     _, client = cluster
     import slicer

@@ -7,7 +7,7 @@ import pytest
 
 import slicer
 from slicer.progressive import voronoi_spacing
-from slicer.render.image import to_uint8
+from slicer.renderers.image import to_uint8
 from slicer.viewer import open_viewer
 from slicer.viewer.frames import Cancelled, FrameMaker, GLThread, clip_stack, subsample
 from slicer.viewer.scheduler import Job
@@ -156,7 +156,7 @@ def test_a_stale_job_is_cancelled_before_any_work(viewer):
 
 
 def test_the_gl_thread_renders_in_its_own_context_and_releases_everything(viewer):
-    from slicer.render import gl
+    from slicer.renderers import gl
     before = gl.live_objects()
     maker = FrameMaker(viewer.mesh)
     thread = GLThread()

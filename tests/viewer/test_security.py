@@ -12,7 +12,7 @@ import urllib.request
 import aiohttp
 import pytest
 
-from slicer.render import gl
+from slicer.renderers import gl
 
 from . import _wslink
 from .conftest import Server

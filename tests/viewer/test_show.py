@@ -43,7 +43,7 @@ def test_show_returns_a_handle_with_scene_image_and_close(fake_ipython):
         scene = v.scene
         assert isinstance(scene, slicer.Scene) and scene.image_size == (96, 80)
         ref = slicer.render(scene, renderer="gl")
-        from slicer.render.image import to_uint8
+        from slicer.renderers.image import to_uint8
         assert np.abs(to_uint8(ref.image).astype(int) - img.astype(int)).max() <= 1
         with urllib.request.urlopen(v.endpoint("image.png"), timeout=60) as r:
             assert r.read()[:4] == b"\x89PNG"

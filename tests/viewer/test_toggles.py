@@ -8,7 +8,7 @@ import pytest
 
 import slicer
 from slicer.errors import ViewerError
-from slicer.render.image import to_uint8
+from slicer.renderers.image import to_uint8
 from slicer.view import View
 from slicer.viewer import open_viewer
 from slicer.viewer.camera import ZOOM_LIMIT, ZOOM_STEP, Camera, check_event

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import slicer
-from slicer.render.legend import legend_panel
-from slicer.render.result import RenderResult
+from slicer.renderers.legend import legend_panel
+from slicer.renderers.result import RenderResult
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
 """The 1-D integrals of the exact reference, in closed form and by Gauss-Legendre
-quadrature with proven error bounds (see :mod:`slicer.render.reference`)."""
+quadrature with proven error bounds (see :mod:`slicer.renderers.reference`)."""
 
 from __future__ import annotations
 

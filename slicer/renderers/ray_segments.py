@@ -1,5 +1,5 @@
 """Where pixel rays run through tetrahedra, exactly: the geometry of the exact
-reference (see :mod:`slicer.render.reference` for the conventions).
+reference (see :mod:`slicer.renderers.reference` for the conventions).
 
 Containment uses canonical edge functions with exact orientation predicates
 (Shewchuk's floating-point filters, exact rational arithmetic for the few

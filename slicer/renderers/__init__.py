@@ -9,17 +9,20 @@ return a :class:`RenderResult`. The optical model is ``docs/optics.md``.
 
 from __future__ import annotations
 
-import sys
-import types
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from .image import load_png, save_png
 from .result import RenderResult
 
+if TYPE_CHECKING:
+    from ..transfer import TransferFunction
+    from ..view import View
+
 __all__ = ["render", "RenderResult", "resolve", "save_png", "load_png"]
 
 
-def render(source, view=None, tf=None, *, regions: int | str | Any = None,
+def render(source: Any, view: View | None = None, tf: TransferFunction | None = None, *,
+           regions: int | str | Any = None,
            size: tuple[int, int] | None = None, field: str | None = None,
            clip: tuple[float, float] | None = None,
            method: Literal["zregion", "yagel", "brute"] | None = None,
@@ -33,7 +36,7 @@ def render(source, view=None, tf=None, *, regions: int | str | Any = None,
            adaptive: bool = False, memory_budget: int | str | None = None,
            stream: bool | None = None, scheduler: str | Any = None, workers: int | None = None,
            slabs: int | list | None = None, bricks: int | str | None = None,
-           **pyvista) -> RenderResult:
+           **pyvista: Any) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
     Parameters
@@ -165,13 +168,3 @@ def resolve(source, view=None, tf=None, *, regions=None, field=None, data_dir=No
     regions = f.regions if f.regions is not None else f.scene.make_regions(f.mesh, f.view)
     return f.scene, f.mesh, f.view, f.tf, regions
 
-
-class _FrontDoor(types.ModuleType):
-    """This package, callable: ``slicer.render(...)`` is :func:`render`, and
-    ``slicer.render.gl`` & co. stay reachable as submodules."""
-
-    def __call__(self, *args, **kwargs):
-        return render(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _FrontDoor

@@ -369,7 +369,7 @@ class Renderer(ScalarUpdates):
         if len(verts) > min(2 ** 32, self.limits["max_element_index"] + 1):
             raise RenderError(f"{len(verts):,} stack vertices exceed this context's largest "
                               f"index ({self.limits['max_element_index']:,}): render it "
-                              "streamed (slicer.render.stream), which splits it")
+                              "streamed (slicer.renderers.stream), which splits it")
         if persp:
             drawn = front_triangles(stack, eye, view)
             if drawn is not None:

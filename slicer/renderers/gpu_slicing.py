@@ -8,7 +8,7 @@ perspective view compiles both with ``PERSPECTIVE``: the section is emitted
 with its plane's eye depth as clip ``w`` and each fragment's slab is
 ``ds / cos(theta)``; planes behind the near plane are not in the draw plan.
 
-Uses the GL objects of a :class:`~slicer.render.gl.Renderer`; imports no GL
+Uses the GL objects of a :class:`~slicer.renderers.gl.Renderer`; imports no GL
 module itself (constants come from the context).
 """
 

@@ -1,5 +1,5 @@
 """Scalars-only updates of an uploaded slice stack (a new time step on the same
-mesh, ``docs/timeseries.md``): a mixin of :class:`slicer.render.gl.Renderer`.
+mesh, ``docs/timeseries.md``): a mixin of :class:`slicer.renderers.gl.Renderer`.
 
 :meth:`ScalarUpdates.upload_scalars` writes the normalised scalars ``t``
 (float32, 4 bytes a slice vertex) into a buffer of their own; the next draw
@@ -17,7 +17,7 @@ from .optics import vertex_t
 
 
 class ScalarUpdates:
-    """What :class:`~slicer.render.gl.Renderer` adds for scalars-only updates.
+    """What :class:`~slicer.renderers.gl.Renderer` adds for scalars-only updates.
 
     The renderer sets ``_tbo = _split = None``, ``_scalars_apart = False`` and
     ``_n_vertices`` (in ``upload``), and calls :meth:`_release_scalars` with its

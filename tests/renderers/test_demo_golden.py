@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import slicer
-from slicer.render.image import difference_image, load_png, save_png
+from slicer.renderers.image import difference_image, load_png, save_png
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden"
 GL_PNG = GOLDEN / "demo_relaxed_512x512_gl.png"
@@ -55,7 +55,7 @@ def test_golden_files_are_the_pre_refactor_images(golden):
 
 
 def test_demo_scene_gl_is_byte_identical(gl_context, tmp_path):
-    from slicer.render.gl import context_info
+    from slicer.renderers.gl import context_info
     name = context_info()["GL_RENDERER"] or ""
     if GOLDEN_GL_RENDERER not in name:
         pytest.skip(f"the golden GL image was made with {GOLDEN_GL_RENDERER}; this context "

@@ -1,7 +1,7 @@
 """Software compositing of slice stacks in NumPy: the GL renderer's test oracle.
 
 It implements the optical model of ``docs/optics.md`` independently of
-OpenGL, with the same conventions as :mod:`slicer.render.gl`:
+OpenGL, with the same conventions as :mod:`slicer.renderers.gl`:
 
 * **Rasterisation**: point sampling at pixel centres (:meth:`View.pixel_centers`),
   vertices snapped to a fixed-point grid of 1/256 pixel (as GPU rasterisers

@@ -5,7 +5,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from slicer.render import peers
+from slicer.renderers import peers
 from slicer.io.structured import structured_tets
 from slicer.mesh import TetMesh
 from slicer.transfer import TransferFunction
@@ -105,7 +105,7 @@ def test_peers_see_the_perspective_ray_angle():
     ZSweep and projected tetrahedra give about 1 - exp(-a L / (unit cos theta)) with
     each pixel's own ray angle (corners brighter than the centre by the closed form's
     0.03, to 25%). VTK is not exact here: mean 3-5/255, at most 17/255 off the closed
-    form, which ours meets to 1e-6 (tests/render/test_perspective.py)."""
+    form, which ours meets to 1e-6 (tests/renderers/test_perspective.py)."""
     L = 0.7
     mesh = _slab(L, 0.0)
     tf = TransferFunction(((0, "#ffffff"), (1, "#ffffff")), ((0, 1.5), (1, 1.5)), range=(0, 1),

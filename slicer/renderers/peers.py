@@ -127,7 +127,7 @@ def render_peer(mesh, view, tf, peer, size=DEFAULT_IMAGE_SIZE, *, field=None,
         env = dict(os.environ, VTK_DEFAULT_OPENGL_WINDOW="vtkEGLRenderWindow")
         t0 = time.perf_counter()
         try:
-            proc = subprocess.run([sys.executable, "-m", "slicer.render.peers", job_path, out_path],
+            proc = subprocess.run([sys.executable, "-m", "slicer.renderers.peers", job_path, out_path],
                                   capture_output=True, text=True, timeout=timeout, env=env)
         except subprocess.TimeoutExpired:
             return PeerResult(peer, "timeout", message=f"no image after {timeout:.0f} s",

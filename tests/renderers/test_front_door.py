@@ -9,7 +9,7 @@ import pytest
 
 import slicer
 from slicer.errors import RenderError
-from slicer.render.software import composite_stack
+from slicer.renderers.software import composite_stack
 from slicer.slicing import slice_mesh
 from slicer.transfer import default_transfer
 from slicer.view import View

@@ -1,4 +1,4 @@
-"""Streamed rendering (slicer.render.stream): windows of planes sliced, composited
+"""Streamed rendering (slicer.renderers.stream): windows of planes sliced, composited
 and freed back to front give the whole-stack image bit for bit, and the whole
 stack's statistics."""
 
@@ -13,13 +13,13 @@ from _meshes import box_mesh
 import slicer
 from slicer import View
 from slicer.errors import SlicingError
-from slicer.render import stream
-from slicer.render.stream import parse_budget, plan_stream, render_streamed
+from slicer.renderers import stream
+from slicer.renderers.stream import parse_budget, plan_stream, render_streamed
 from slicer.zregion import ZRegions
 
 
 def _scene(mesh, view=None, regions=32):
-    _, mesh, view, tf, regions = slicer.render.resolve(mesh, view=view, regions=regions)
+    _, mesh, view, tf, regions = slicer.renderers.resolve(mesh, view=view, regions=regions)
     return mesh, view, tf, regions
 
 
@@ -27,9 +27,9 @@ def _check_same(mesh, view, tf, regions, renderer, size, *, clip=None, windows=(
                 method="zregion"):
     """Streamed in several window sizes == the whole stack: image, stats, volume."""
     whole = slicer.slice_mesh(mesh, view, regions, clip=view.clip_range(clip), method=method)
-    gl = slicer.render.gl.shared_renderer(size) if renderer == "gl" else None
+    gl = slicer.renderers.gl.shared_renderer(size) if renderer == "gl" else None
     ref = (gl.render_stack(whole, view, tf) if gl is not None else
-           slicer.render.software.composite_stack(whole, view, tf, size))
+           slicer.renderers.software.composite_stack(whole, view, tf, size))
     for w in windows:
         plan = plan_stream(mesh, view, regions, clip=view.clip_range(clip), window_planes=w,
                            method=method)
@@ -123,9 +123,9 @@ def test_a_plane_larger_than_the_budget_is_split_by_tets(default_mesh, renderer,
     whole = slicer.slice_mesh(mesh, view, regions)
     plan = plan_stream(mesh, view, regions, budget="1MB")
     assert plan.n_windows == 6
-    gl = slicer.render.gl.shared_renderer(size) if renderer == "gl" else None
+    gl = slicer.renderers.gl.shared_renderer(size) if renderer == "gl" else None
     ref = (gl.render_stack(whole, view, tf) if gl is not None else
-           slicer.render.software.composite_stack(whole, view, tf, size))
+           slicer.renderers.software.composite_stack(whole, view, tf, size))
     res = render_streamed(plan, renderer, tf, size, volume=True)
     assert res.meta["windows"] > 12
     np.testing.assert_array_equal(res.rgba, ref.rgba)
@@ -156,7 +156,7 @@ def test_windows_fit_the_budget(default_mesh):
 def test_gl_limits_split_windows_further(default_mesh, gl_context, monkeypatch):
     """A window with more vertices than GL can index is drawn in parts of planes."""
     mesh, view, tf, regions = _scene(default_mesh, regions=16)
-    r = slicer.render.gl.Renderer((80, 80))
+    r = slicer.renderers.gl.Renderer((80, 80))
     try:
         assert r.limits["max_element_index"] >= 2 ** 24 - 1   # queried from the context
         whole = slicer.slice_mesh(mesh, view, regions)
@@ -179,7 +179,7 @@ def test_window_images_composite_over(default_mesh, gl_context):
     of the windows (front over back) is the streamed image to float32 rounding."""
     mesh, view, tf, regions = _scene(default_mesh, regions=20)
     plan = plan_stream(mesh, view, regions, window_planes=5)
-    r = slicer.render.gl.shared_renderer((64, 64))
+    r = slicer.renderers.gl.shared_renderer((64, 64))
     full = render_streamed(plan, r, tf, (64, 64)).rgba
     acc = np.zeros((64, 64, 4), np.float32)
     for k0, k1 in reversed(plan.windows):

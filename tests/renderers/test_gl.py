@@ -1,7 +1,7 @@
 """The GL renderer and the software compositor against closed forms and each other.
 
 Image tests run on both renderers ("gl": moderngl through EGL, "software":
-:mod:`slicer.render.software`); GL tests skip, with the reason, only when no
+:mod:`slicer.renderers.software`); GL tests skip, with the reason, only when no
 OpenGL context can be made (``slicer.testing``'s ``gl_context`` fixture).
 """
 
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from _meshes import box_mesh
-from slicer.render.image import difference_image, load_png, save_png
-from slicer.render.software import composite_stack
+from slicer.renderers.image import difference_image, load_png, save_png
+from slicer.renderers.software import composite_stack
 from _tolerances import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
 from slicer.errors import RenderError
 from slicer.slicing import slice_mesh
@@ -308,7 +308,7 @@ def test_render_one_call_api_and_timings(default_mesh, gl_renderer):
 
 
 def test_release_is_idempotent_and_final(gl_context):
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     with Renderer((8, 8)) as r:
         stack, tf = two_planes((1, 0, 0), (0, 0, 1))
         r.render_stack(stack, VIEW, tf)
@@ -319,7 +319,7 @@ def test_release_is_idempotent_and_final(gl_context):
 
 def test_renderers_reuse_buffers(gl_context, default_mesh):
     """Many frames on one renderer allocate nothing new; buffers grow only."""
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     view = View.default(default_mesh)
     tf = default_transfer(default_mesh)
     big = slice_mesh(default_mesh, view, 12)
@@ -336,7 +336,7 @@ def test_renderers_reuse_buffers(gl_context, default_mesh):
 
 
 def test_bad_requests_raise_render_errors(gl):
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     with pytest.raises(RenderError, match="size"):
         Renderer((0, 10))
     with pytest.raises(RenderError, match="dtype"):
@@ -437,7 +437,7 @@ def test_a_pyvista_plotter_in_the_same_process_does_not_break_rendering(tmp_path
         pl.screenshot(return_img=True)
         pl.close()
         b = slicer.render("default", size=(48, 40))
-        from slicer.render.gl import Renderer
+        from slicer.renderers.gl import Renderer
         Renderer((8, 8)).release()
         print("same" if np.array_equal(a.rgba, b.rgba) else "differ")
     """)

@@ -12,8 +12,8 @@ import pytest
 from _meshes import box_mesh
 from _tolerances import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
 import slicer
-from slicer.render.reference import ray_segments, render_reference
-from slicer.render.software import composite_stack
+from slicer.renderers.reference import ray_segments, render_reference
+from slicer.renderers.software import composite_stack
 from slicer.slicing import slice_mesh
 from slicer.transfer import TransferFunction, default_transfer
 from slicer.view import View

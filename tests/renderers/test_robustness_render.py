@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from _meshes import box_mesh
-from slicer.render.image import load_png, save_png
-from slicer.render.software import composite_stack
+from slicer.renderers.image import load_png, save_png
+from slicer.renderers.software import composite_stack
 from _tolerances import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
 from slicer.errors import RenderError
 from slicer.slicing import slice_mesh
@@ -65,7 +65,7 @@ def test_tiny_and_thin_images_are_correct(gl, size):
 
 
 def test_size_at_the_gl_maximum_renders_and_above_it_is_a_render_error(gl):
-    from slicer.render import gl as render
+    from slicer.renderers import gl as render
     wmax, hmax = render.gl_max_size()
     assert wmax >= 1024 and hmax >= 1024
     stack, tf = slab_stack(planes=2)
@@ -86,7 +86,7 @@ def test_size_at_the_gl_maximum_renders_and_above_it_is_a_render_error(gl):
 def test_the_gl_limit_comes_from_the_context(gl, monkeypatch):
     """A context with a smaller maximum than the software bound (16384): the
     GL query decides, and the message says what the maximum is."""
-    from slicer.render import gl as render
+    from slicer.renderers import gl as render
     monkeypatch.setattr(render, "gl_max_size", lambda ctx=None: (64, 32))
     with pytest.raises(RenderError, match="maximum of 64x32"):
         gl.resize((65, 8))
@@ -98,7 +98,7 @@ def test_the_gl_limit_comes_from_the_context(gl, monkeypatch):
 
 def test_a_frame_that_cannot_fit_in_memory_is_refused_before_allocating(gl, monkeypatch):
     from slicer import memory
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     monkeypatch.setattr(memory, "available_bytes", lambda: 10_000_000)  # 10 MB
     with pytest.raises(RenderError, match=r"2048x2048 frame needs about 201\.3 MB.*10\.0 MB"):
         Renderer((2048, 2048))
@@ -308,7 +308,7 @@ PNG_SCRIPT = """
 import hashlib, io, sys
 import numpy as np
 import slicer
-from slicer.render.gl import Renderer
+from slicer.renderers.gl import Renderer
 from slicer.transfer import default_transfer
 m = slicer.load_mesh("default")
 v = slicer.View.default(m, azimuth=27, elevation=14)
@@ -327,7 +327,7 @@ def test_images_are_bit_identical_across_renders_renderers_and_processes(default
     """The same stack and view give the same float framebuffer bit for bit:
     twice on one renderer, on a fresh renderer, in a fresh process (a new GL
     context), and the PNGs are byte-identical."""
-    from slicer.render.gl import Renderer
+    from slicer.renderers.gl import Renderer
     from slicer.transfer import default_transfer
     view = View.default(default_mesh, azimuth=27, elevation=14)
     tf = default_transfer(default_mesh)
