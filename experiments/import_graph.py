@@ -292,10 +292,20 @@ def private_imports(root=ROOT, packages=PACKAGES) -> list:
     return sorted(out)
 
 
+def _docstring_lines(fn) -> int:
+    body = fn.body
+    if body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None),
+                                                                ast.Constant) \
+            and isinstance(body[0].value.value, str):
+        return body[0].end_lineno - body[0].lineno + 1
+    return 0
+
+
 def function_lengths(root=ROOT, packages=PACKAGES) -> dict:
     """``{qualified name: lines}`` of every function and method of ``packages``
     (``module.Class.method``, nested ones ``module.outer.inner``), counted from
-    the ``def`` line to the last line of the body, docstring included."""
+    the ``def`` line to the last line of the body, the docstring left out
+    (documentation is not code to split)."""
     out = {}
     for name, path in module_files(root, packages).items():
         def visit(node, prefix):
@@ -303,7 +313,7 @@ def function_lengths(root=ROOT, packages=PACKAGES) -> dict:
                 if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
                     q = f"{prefix}.{child.name}"
                     if not isinstance(child, ast.ClassDef):
-                        out[q] = child.end_lineno - child.lineno + 1
+                        out[q] = child.end_lineno - child.lineno + 1 - _docstring_lines(child)
                     visit(child, q)
                 else:
                     visit(child, prefix)

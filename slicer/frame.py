@@ -144,7 +144,7 @@ class Frame:
     def regions(self):
         return self.planes.regions
 
-    def replace(self, **kw) -> "Frame":
+    def replace(self, **kw: Any) -> "Frame":
         """A copy with fields replaced (``image=``, ``execution=``, ...)."""
         return replace(self, **kw)
 
@@ -197,8 +197,8 @@ def _plain(x):
 
 
 # ------------------------------------------------------------------ resolving
-def resolve(source, view=None, tf=None, *, scene: dict | None = None,
-            complete_scene: bool = False, mesh=None, **options) -> Frame:
+def resolve(source: Any, view: Any = None, tf: Any = None, *, scene: dict | None = None,
+            complete_scene: bool = False, mesh: Any = None, **options: Any) -> Frame:
     """The :class:`Frame` of ``source`` with ``options``: the one resolver.
 
     Parameters

@@ -9,7 +9,7 @@ import warnings
 from dataclasses import dataclass, field as dc_field
 from functools import cached_property
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -17,6 +17,9 @@ from .constants import DEGENERATE_VOLUME_RTOL
 from .edge_table import LOCAL_EDGES, blocks, edge_table, index_dtype
 from .errors import FieldError, MeshError
 from .types import ArrayLike
+
+if TYPE_CHECKING:
+    from .bricks import Bricks
 
 #: (Re-exported) the six edges of a tetrahedron as pairs of local vertex indices:
 #: column ``j`` of :attr:`TetMesh.tet_edges` is edge ``LOCAL_EDGES[j]``.
@@ -334,7 +337,7 @@ class TetMesh:
         when the edge ids fit, else int64)."""
         return self.edge_table.tet_edges()
 
-    def bricks(self, tets_per_brick=None):
+    def bricks(self, tets_per_brick: int | None = None) -> "Bricks":
         """The mesh's :class:`~slicer.bricks.Bricks` of ``tets_per_brick`` tets
         (default :data:`~slicer.constants.BRICK_TETS`), built once per size and kept
         (the first level of the hierarchical z-regions, ``docs/design.md``)."""

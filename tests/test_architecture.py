@@ -41,15 +41,10 @@ KNOWN_OVER_MAX = {
 #: MAX_LONG_FUNCTIONS, no other function may pass LONG_FUNCTION_LINES.
 KNOWN_LONG_FUNCTIONS = set(KNOWN_OVER_MAX) | {
     "slicer.slicing.zregion.slice_zregion",
-    "slicer.quality.render_to_target",
-    "slicer.mesh.TetMesh.from_arrays",
     "slicer.cli.lod.run",
 }
 #: Library modules importing the CLI, as (importer, imported); to be removed.
-KNOWN_CLI_IMPORTS = {
-    ("slicer.viewer", "slicer.cli.render"),
-    ("slicer.viewer", "slicer.cli._common"),
-}
+KNOWN_CLI_IMPORTS: set = set()
 #: Private modules used from another package, as (importer, imported); to be removed.
 KNOWN_PRIVATE_IMPORTS = {
     ("lod.reuse", "slicer.slicing._cases"),
@@ -57,7 +52,6 @@ KNOWN_PRIVATE_IMPORTS = {
     ("slicer.renderers.stream", "slicer.slicing._cases"),
     ("slicer.renderers.stream", "slicer.slicing._mesh"),
     ("slicer.series", "slicer.slicing._mesh"),
-    ("slicer.viewer", "slicer.cli._common"),
 }
 
 
@@ -244,7 +238,7 @@ def test_function_lengths_are_counted(tmp_path):
         "def f():\n    def g():\n        pass\n    return g\n"
         "class C:\n    @property\n    def h(self):\n        'doc'\n\n        return 1\n")
     assert ig.function_lengths(tmp_path, packages=("pkg",)) == {
-        "pkg.f": 4, "pkg.f.g": 2, "pkg.C.h": 4}
+        "pkg.f": 4, "pkg.f.g": 2, "pkg.C.h": 3}     # h's docstring is left out
 
 
 def test_no_function_over_the_line_limit():

@@ -102,9 +102,13 @@ def test_no_process_words_or_machine_paths(doc):
 
 
 def _type_rows():
-    rows = []
+    rows, inside = [], False
     for _, line in _prose(ROOT / "docs" / "design.md"):
-        m = re.match(r"^\|\s*`(\w+)`\s*\|\s*`([\w.]+)`\s*\|(.*)\|\s*$", line)
+        if re.match(r"^\|\s*type\s*\|\s*module\s*\|\s*holds\s*\|", line):
+            inside = True      # the data-type table (not the renderers' one)
+        elif not line.startswith("|"):
+            inside = False
+        m = inside and re.match(r"^\|\s*`(\w+)`\s*\|\s*`([\w.]+)`\s*\|(.*)\|\s*$", line)
         if m:
             rows.append(m.groups())
     return rows

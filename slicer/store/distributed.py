@@ -82,7 +82,7 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
     """
     from ..renderers.result import RenderResult
     from ..renderers.stream import over
-    from ..slicing._cases import plane_range
+    from ..slicing import plane_range
     from .frame import _prepare
     t0 = time.perf_counter()
     store = open_store(location)

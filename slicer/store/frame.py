@@ -116,7 +116,7 @@ def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
         read), ``tets_read``, ``seconds`` (``read``, ``slice``), ``regions`` (the ZRegions).
     """
     from ..slicing import slice_mesh
-    from ..slicing._cases import plane_range
+    from ..slicing import plane_range
     store = _store(store)
     b0, t0 = store.bytes_read, time.perf_counter()
     reg, depth = _regions(store, view, regions)
