@@ -14,7 +14,7 @@ interpolate, classify, composite) that ``jit``, ``grad``, ``vjp``, ``jvp`` and
 from .checks import DiffError
 from .raster import Fragments, fragments
 from .renderer import DiffRenderer, make_renderer
-from .tf import TF_MODES, TFModel, tf_params
+from .tf import TF_MODES, TFMode, TFModel, tf_params
 
-__all__ = ["make_renderer", "tf_params", "DiffRenderer", "DiffError", "TFModel", "TF_MODES",
+__all__ = ["make_renderer", "tf_params", "DiffRenderer", "DiffError", "TFModel", "TFMode", "TF_MODES",
            "Fragments", "fragments"]

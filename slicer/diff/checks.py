@@ -13,7 +13,7 @@ class DiffError(SlicerError, ValueError):
     structure, NaN values, an unsupported option."""
 
 
-def check_field(values, n_points) -> None:
+def check_field(values: object, n_points: int) -> None:
     """One clear error unless ``values`` is an (n_points,) or (batch, n_points)
     real array with finite values (checked when concrete: inside ``jit`` the
     values are abstract and only the shape is checked)."""

@@ -13,11 +13,16 @@ as needed, in the GL submission order. Layers are listed front to back.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..render.optics import front_triangles, vertex_depth
 from ..render.software import rasterize
+
+if TYPE_CHECKING:
+    from ..stack import SliceStack
+    from ..view import View
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,7 +66,7 @@ class Fragments:
     def nbytes(self) -> int:
         return int(sum(a.nbytes for a in (self.pixel, self.corners, self.bary, self.ds)))
 
-    def blocks(self, block) -> "Fragments":
+    def blocks(self, block: int) -> Fragments:
         """The same fragments with empty layers appended so that the layer count
         is a multiple of ``block``."""
         pad = (-self.n_layers) % int(block)
@@ -76,7 +81,7 @@ class Fragments:
                          self.n_fragments, grow(self.layer_planes, -1))
 
 
-def fragments(stack, view, width, height) -> Fragments:
+def fragments(stack: SliceStack, view: View, width: int, height: int) -> Fragments:
     """Rasterise ``stack`` once, as the software compositor does.
 
     Parameters

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from functools import partial
+from typing import TYPE_CHECKING, Any
 
 import jax
 import jax.numpy as jnp
@@ -14,9 +15,20 @@ from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, LUT_SIZE
 from ..render.image import check_size
 from ..render.optics import check_opacity_model
 from .checks import DiffError, check_field
-from .composite import composite, vertex_t
-from .raster import fragments
-from .tf import TFModel, tf_params
+from .composite import composite, spread_padding, vertex_t
+from .raster import Fragments, fragments
+from .tf import TFMode, TFModel, tf_params
+
+if TYPE_CHECKING:
+    from numpy.typing import DTypeLike
+
+    from ..mesh import TetMesh
+    from ..scene import Scene
+    from ..stack import SliceStack
+    from ..transfer import TransferFunction
+    from ..types import ArrayLike, Method, OpacityModel, PathLike
+    from ..view import View
+    from ..zregion import ZRegions
 
 #: Layers composited per checkpointed block (a gradient keeps one image per block).
 DEFAULT_BLOCK = 8
@@ -44,8 +56,9 @@ class DiffRenderer:
         ``slice`` and ``raster`` (the NumPy precomputation).
     """
 
-    def __init__(self, mesh, view, stack, tf_model, frags, field_values, size, *,
-                 opacity_model, block, seconds):
+    def __init__(self, mesh: TetMesh, view: View, stack: SliceStack, tf_model: TFModel,
+                 frags: Fragments, field_values: ArrayLike, size: tuple[int, int], *,
+                 opacity_model: OpacityModel, block: int, seconds: dict[str, float]) -> None:
         self.mesh, self.view, self.stack = mesh, view, stack
         self.tf_model, self.tf = tf_model, tf_model.tf
         self.fragments = frags
@@ -59,9 +72,10 @@ class DiffRenderer:
         self._host = {"edge_a": edges[:, 0].astype(np.int32),
                       "edge_b": edges[:, 1].astype(np.int32),
                       "weight": np.asarray(stack.weights, np.float64),
-                      "pixel": shape(blocked.pixel), "corners": shape(blocked.corners),
-                      "bary": shape(blocked.bary), "ds": shape(blocked.ds)}
-        self._device = {}
+                      "pixel": shape(spread_padding(blocked.pixel, blocked.n_pixels)),
+                      "corners": shape(blocked.corners), "bary": shape(blocked.bary),
+                      "ds": shape(blocked.ds)}
+        self._device: dict[Any, dict[str, jax.Array]] = {}
         self._fn = jax.jit(partial(_render, tf_model=tf_model, size=size,
                                    opacity_model=opacity_model))
 
@@ -73,7 +87,7 @@ class DiffRenderer:
     def n_points(self) -> int:
         return int(self.mesh.n_points)
 
-    def arrays(self, dtype=None) -> dict:
+    def arrays(self, dtype: DTypeLike | None = None) -> dict[str, jax.Array]:
         """The fixed arrays on the device, floats as ``dtype`` (default: JAX's
         default float type, float64 under ``jax_enable_x64``)."""
         dtype = jnp.dtype(dtype or jnp.result_type(float))
@@ -84,12 +98,12 @@ class DiffRenderer:
                     for k, v in self._host.items()}
         return self._device[dtype]
 
-    def __call__(self, field_values, tf_params):
+    def __call__(self, field_values: ArrayLike, tf_params: dict[str, Any]) -> jax.Array:
         check_field(field_values, self.n_points)
         self.tf_model.check(tf_params)
         return self._fn(self.arrays(), field_values, tf_params)
 
-    def image(self, rgba, background=DEFAULT_BACKGROUND):
+    def image(self, rgba: jax.Array, background: ArrayLike = DEFAULT_BACKGROUND) -> jax.Array:
         """(h, w, 3): ``rgb + (1 - A) * background`` of a rendered ``rgba``."""
         bg = jnp.asarray(background, rgba.dtype).reshape(3)
         return rgba[..., :3] + (1.0 - rgba[..., 3:]) * bg
@@ -107,9 +121,15 @@ def _render(arrays, field_values, params, *, tf_model, size, opacity_model):
     return rgba.reshape(height, width, 4)
 
 
-def make_renderer(mesh, view=None, *, regions=None, size=None, tf=None, field=None,
-                  clip=None, opacity_model="exponential", mode="lut", lut_size=LUT_SIZE,
-                  block=DEFAULT_BLOCK, method="zregion", data_dir=None) -> DiffRenderer:
+def make_renderer(mesh: TetMesh | Scene | PathLike, view: View | None = None, *,
+                  regions: int | str | ZRegions | None = None,
+                  size: tuple[int, int] | None = None,
+                  tf: TransferFunction | str | None = None, field: str | None = None,
+                  clip: tuple[float, float] | None = None,
+                  opacity_model: OpacityModel = "exponential", mode: TFMode = "lut",
+                  lut_size: int = LUT_SIZE, block: int = DEFAULT_BLOCK,
+                  method: Method = "zregion",
+                  data_dir: PathLike | None = None) -> DiffRenderer:
     """A differentiable renderer of ``mesh`` for one view and plane set.
 
     Parameters

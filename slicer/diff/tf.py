@@ -18,6 +18,8 @@ scalar ``t`` (clamped to [0, 1]):
 
 from __future__ import annotations
 
+from typing import Any, Literal, TypeAlias
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -28,12 +30,13 @@ from .checks import DiffError
 
 #: Classification modes of :class:`TFModel`.
 TF_MODES = ("lut", "linear")
+TFMode: TypeAlias = Literal["lut", "linear"]
 
 #: Keys of the pytree :func:`tf_params` returns.
 TF_KEYS = ("colors", "opacity", "unit_distance")
 
 
-def tf_params(tf: TransferFunction) -> dict:
+def tf_params(tf: TransferFunction) -> dict[str, jax.Array]:
     """The differentiable values of a transfer function, as a pytree.
 
     Parameters
@@ -64,7 +67,8 @@ class TFModel:
     lut_size : int
     """
 
-    def __init__(self, tf: TransferFunction, mode="lut", lut_size=LUT_SIZE):
+    def __init__(self, tf: TransferFunction, mode: TFMode = "lut",
+                 lut_size: int = LUT_SIZE) -> None:
         if mode not in TF_MODES:
             raise DiffError(f"unknown TF mode {mode!r}; choose from {', '.join(TF_MODES)}")
         if tf.color_space != "srgb":
@@ -81,7 +85,7 @@ class TFModel:
             self.color_matrix = _interp_matrix(nodes, self.color_positions)
             self.opacity_matrix = _interp_matrix(nodes, self.opacity_positions)
 
-    def check(self, params) -> None:
+    def check(self, params: Any) -> None:
         """One clear error for a pytree that is not :func:`tf_params`' shape, and
         (for concrete values) for non-finite or out-of-domain values."""
         if not isinstance(params, dict) or set(params) != set(TF_KEYS):
@@ -106,7 +110,7 @@ class TFModel:
             if key == "unit_distance" and v <= 0:
                 raise DiffError("tf_params['unit_distance'] must be > 0")
 
-    def classify(self, t, params):
+    def classify(self, t: jax.Array, params: dict[str, Any]) -> tuple[jax.Array, jax.Array]:
         """(..., 3) colour and (...) opacity per unit distance at unclamped ``t``."""
         t = jnp.clip(t, 0.0, 1.0)
         colors = jnp.asarray(params["colors"])
