@@ -71,7 +71,8 @@ def graph():
 def test_the_graph_sees_every_kind_of_import(graph):
     """Module-level, function-level and relative imports are edges, and a package's
     ``__init__`` is its own node (else a cycle could hide)."""
-    assert {"slicer", "slicer.render", "slicer.slicing", "lod", "lod.levels"} <= set(graph)
+    assert {"slicer", "slicer.render", "slicer.slicing", "lod", "lod.levels",
+            "slicer.diff", "slicer.diff.composite"} <= set(graph)
     assert "slicer.errors" in graph["slicer.render.gl"]               # from ..errors import
     assert "slicer.io.datasets" in graph["slicer.io"]                  # from . import datasets
     assert "slicer.frame" in graph["slicer.render"]                    # inside render()

@@ -15,6 +15,7 @@ import pytest
 
 import lod
 import slicer
+import slicer.diff
 from slicer import constants, types
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,10 +78,10 @@ def _public_callables(module):
 
 def test_the_public_api_is_annotated():
     """Every parameter and return of the exported functions and of the exported
-    classes' public methods is annotated (the known gaps excepted; a listed one
+    classes' public methods (of slicer, lod and slicer.diff) is annotated (the known gaps excepted; a listed one
     that is complete must leave the list)."""
     missing, complete = {}, set(KNOWN_UNANNOTATED) - {"slicer.render"}
-    for module in (slicer, lod):
+    for module in (slicer, lod, slicer.diff):
         for q, fn in _public_callables(module):
             owner = ".".join(q.split(".")[:2])
             gaps = _unannotated(fn)

@@ -6,6 +6,7 @@ import jax
 import numpy as np
 
 from ..errors import SlicerError
+from ..types import ArrayLike
 
 
 class DiffError(SlicerError, ValueError):
@@ -13,7 +14,7 @@ class DiffError(SlicerError, ValueError):
     structure, NaN values, an unsupported option."""
 
 
-def check_field(values: object, n_points: int) -> None:
+def check_field(values: ArrayLike, n_points: int) -> None:
     """One clear error unless ``values`` is an (n_points,) or (batch, n_points)
     real array with finite values (checked when concrete: inside ``jit`` the
     values are abstract and only the shape is checked)."""

@@ -166,20 +166,19 @@ def make_renderer(mesh: TetMesh | Scene | PathLike, view: View | None = None, *,
     check_opacity_model(opacity_model)
     if int(block) < 1:
         raise DiffError(f"block must be a positive number of layers, got {block}")
-    scene, mesh, view, tf, regions = resolve(mesh, view, tf, regions=regions, field=field,
-                                             data_dir=data_dir)
-    size = check_size(tuple(size) if size is not None else
-                      (scene.image_size if scene is not None and scene.image_size
-                       else DEFAULT_IMAGE_SIZE))
-    field = field if field is not None else scene.field
-    tf_model = TFModel(tf, mode, lut_size)
+    scene, tet, cam, transfer, planes = resolve(mesh, view, tf, regions=regions, field=field,
+                                                data_dir=data_dir)
+    wh = check_size(tuple(size) if size is not None else
+                    (scene.image_size if scene is not None and scene.image_size
+                     else DEFAULT_IMAGE_SIZE))
+    name = field if field is not None else scene.field
+    tf_model = TFModel(transfer, mode, lut_size)
     t0 = time.perf_counter()
-    stack = slice_mesh(mesh, view, regions, field=field, method=method,
-                       clip=view.clip_range(clip))
+    stack = slice_mesh(tet, cam, planes, field=name, method=method, clip=cam.clip_range(clip))
     t1 = time.perf_counter()
-    frags = fragments(stack, view, *size)
+    frags = fragments(stack, cam, *wh)
     t2 = time.perf_counter()
-    values = mesh.field(field) if mesh.fields else np.zeros(mesh.n_points)
-    return DiffRenderer(mesh, view, stack, tf_model, frags, values, size,
+    values = tet.field(name) if tet.fields else np.zeros(tet.n_points)
+    return DiffRenderer(tet, cam, stack, tf_model, frags, values, wh,
                         opacity_model=opacity_model, block=int(block),
                         seconds={"slice": t1 - t0, "raster": t2 - t1})
