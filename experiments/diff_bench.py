@@ -55,6 +55,7 @@ def measure(name, size, regions, repeat) -> dict:
     f, p = jnp.asarray(r.field_values), r.params
     forward = jax.jit(r)
     grad = jax.jit(jax.value_and_grad(lambda f, p: jnp.sum(r(f, p) ** 2), argnums=(0, 1)))
+    mem_fwd, mem_grad = (_temp_mb(fn, f, p) for fn in (forward, grad))
     t0 = time.perf_counter()
     img = jax.block_until_ready(forward(f, p))
     t_fwd_compile = time.perf_counter() - t0
@@ -70,6 +71,7 @@ def measure(name, size, regions, repeat) -> dict:
     return {"dataset": name, "size": f"{size[0]}x{size[1]}", "regions": regions,
             "n_layers": r.fragments.n_layers, "n_fragments": r.fragments.n_fragments,
             "fragment_mb": round(r.fragments.nbytes / 1e6, 1),
+            "forward_temp_mb": mem_fwd, "grad_temp_mb": mem_grad,
             "slice_s": r.seconds["slice"], "raster_s": r.seconds["raster"],
             "make_s": t_make, "numpy_frame_s": t_sw, "jax_forward_s": t_fwd,
             "jax_grad_s": t_grad, "grad_over_forward": t_grad / t_fwd,
@@ -79,6 +81,13 @@ def measure(name, size, regions, repeat) -> dict:
             "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6,
             "load_start": load0, "load_end": os.getloadavg()[0],
             "forward_times": fwd_times, "grad_times": grad_times, "numpy_times": sw_times}
+
+
+def _temp_mb(fn, *args):
+    """XLA's temporary buffers of jitted ``fn`` (MB; what it allocates beyond its
+    inputs and outputs), from the compiled executable's memory analysis."""
+    stats = fn.lower(*args).compile().memory_analysis()
+    return round(stats.temp_size_in_bytes / 1e6, 1) if stats is not None else None
 
 
 def run(args) -> dict:
@@ -97,21 +106,31 @@ def markdown(res, command) -> str:
              "row: the machine was shared with other developers' jobs, so read the ratios)",
              "",
              "| dataset | size | layers | fragments | NumPy frame s | JAX forward s | "
-             "JAX fwd+grad s | grad / fwd | NumPy / fwd | max abs diff | peak RSS GB | load |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "JAX fwd+grad s | grad / fwd | NumPy / fwd | max abs diff | fragments MB | "
+             "grad temp MB | peak RSS GB | load |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         lines.append(
             f"| {r['dataset']} | {r['size']} | {r['n_layers']} | {r['n_fragments']:,} | "
             f"{r['numpy_frame_s']:.2f} | {r['jax_forward_s']:.3f} | {r['jax_grad_s']:.3f} | "
             f"{r['grad_over_forward']:.1f}x | {r['numpy_over_forward']:.1f}x | "
-            f"{r['max_abs_diff']:.1e} | {r['peak_rss_gb']:.1f} | "
+            f"{r['max_abs_diff']:.1e} | {r['fragment_mb']:.0f} | {_mb(r.get('grad_temp_mb'))} | "
+            f"{r['peak_rss_gb']:.1f} | "
             f"{r['load_start']:.1f}/{r['load_end']:.1f} |")
     worst = max(r["grad_over_forward"] for r in res["rows"])
     lines += ["", f"Worst gradient / forward ratio: {worst:.1f}x (goal <= "
               f"{res['goal_grad_over_forward']:.0f}x). The NumPy frame rasterises each time; "
               "the JAX renderer rasterised once, in `make_renderer` (slice_s + raster_s in "
-              "the JSON)."]
+              "the JSON). *grad temp MB*: the XLA temporaries of the jitted forward plus "
+              "gradient (beyond its inputs, the fragments, and outputs): one image per "
+              "checkpointed block of layers plus one block's fragments, not every "
+              "fragment's intermediates. *peak RSS*: the process's high-water mark so far "
+              "(rows run in order)."]
     return "\n".join(lines) + "\n"
+
+
+def _mb(v):
+    return "-" if v is None else f"{v:.0f}"
 
 
 def _size(s):
@@ -129,6 +148,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "experiments" / "results")
     ap.add_argument("--from-json", action="store_true")
     ap.add_argument("--update-docs", action="store_true")
+    ap.add_argument("--allow-loaded", action="store_true",
+                    help="write the docs section even above the load limit (marked so)")
     args = ap.parse_args(argv)
     if args.quick:
         args.datasets, args.sizes, args.regions, args.repeat = ["default"], [(64, 64)], 16, 1
