@@ -41,6 +41,18 @@ def _median_time(fn, repeat):
     return float(np.median(times)), times
 
 
+def _interleaved(fns, repeat):
+    """Seconds of each of ``fns``, called in turn ``repeat`` times (so that a change
+    of the machine's load falls on all of them alike)."""
+    times = [[] for _ in fns]
+    for _ in range(repeat):
+        for fn, ts in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+    return times
+
+
 def measure(name, size, regions, repeat) -> dict:
     """One row: precomputation, NumPy frame, JAX forward and forward + gradient."""
     import jax
@@ -62,8 +74,15 @@ def measure(name, size, regions, repeat) -> dict:
     t0 = time.perf_counter()
     jax.block_until_ready(grad(f, p))
     t_grad_compile = time.perf_counter() - t0
-    t_fwd, fwd_times = _median_time(lambda: jax.block_until_ready(forward(f, p)), repeat)
-    t_grad, grad_times = _median_time(lambda: jax.block_until_ready(grad(f, p)), repeat)
+    fwd_times, grad_times = _interleaved(
+        [lambda: jax.block_until_ready(forward(f, p)),
+         lambda: jax.block_until_ready(grad(f, p))], repeat)
+    t_fwd, t_grad = float(np.median(fwd_times)), float(np.median(grad_times))
+    one = sd.DiffRenderer(r.mesh, r.view, r.stack, r.tf_model, r.fragments, r.field_values,
+                          r.size, opacity_model=r.opacity_model, block=r.fragments.n_layers,
+                          seconds={})
+    mem_one = _temp_mb(jax.jit(jax.value_and_grad(lambda f, p: jnp.sum(one(f, p) ** 2),
+                                                  argnums=(0, 1))), f, p)
     sw_repeat = max(1, repeat // 2)
     t_sw, sw_times = _median_time(lambda: composite_stack(r.stack, r.view, r.tf, size),
                                   sw_repeat)
@@ -72,9 +91,11 @@ def measure(name, size, regions, repeat) -> dict:
             "n_layers": r.fragments.n_layers, "n_fragments": r.fragments.n_fragments,
             "fragment_mb": round(r.fragments.nbytes / 1e6, 1),
             "forward_temp_mb": mem_fwd, "grad_temp_mb": mem_grad,
+            "block": r.block, "grad_temp_mb_one_block": mem_one,
             "slice_s": r.seconds["slice"], "raster_s": r.seconds["raster"],
             "make_s": t_make, "numpy_frame_s": t_sw, "jax_forward_s": t_fwd,
             "jax_grad_s": t_grad, "grad_over_forward": t_grad / t_fwd,
+            "grad_over_forward_min": min(grad_times) / min(fwd_times),
             "numpy_over_forward": t_sw / t_fwd, "forward_compile_s": t_fwd_compile,
             "grad_compile_s": t_grad_compile,
             "max_abs_diff": float(np.abs(np.asarray(img) - sw).max()),
@@ -106,26 +127,35 @@ def markdown(res, command) -> str:
              "row: the machine was shared with other developers' jobs, so read the ratios)",
              "",
              "| dataset | size | layers | fragments | NumPy frame s | JAX forward s | "
-             "JAX fwd+grad s | grad / fwd | NumPy / fwd | max abs diff | fragments MB | "
-             "grad temp MB | peak RSS GB | load |",
+             "JAX fwd+grad s | grad / fwd (medians; minima) | NumPy / fwd | max abs diff | "
+             "fragments MB | grad temp MB (unblocked) | peak RSS GB | load |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         lines.append(
             f"| {r['dataset']} | {r['size']} | {r['n_layers']} | {r['n_fragments']:,} | "
             f"{r['numpy_frame_s']:.2f} | {r['jax_forward_s']:.3f} | {r['jax_grad_s']:.3f} | "
-            f"{r['grad_over_forward']:.1f}x | {r['numpy_over_forward']:.1f}x | "
-            f"{r['max_abs_diff']:.1e} | {r['fragment_mb']:.0f} | {_mb(r.get('grad_temp_mb'))} | "
+            f"{r['grad_over_forward']:.1f}x; {r['grad_over_forward_min']:.1f}x | "
+            f"{r['numpy_over_forward']:.1f}x | {r['max_abs_diff']:.1e} | "
+            f"{r['fragment_mb']:.0f} | {_mb(r.get('grad_temp_mb'))} "
+            f"({_mb(r.get('grad_temp_mb_one_block'))}) | "
             f"{r['peak_rss_gb']:.1f} | "
             f"{r['load_start']:.1f}/{r['load_end']:.1f} |")
     worst = max(r["grad_over_forward"] for r in res["rows"])
-    lines += ["", f"Worst gradient / forward ratio: {worst:.1f}x (goal <= "
-              f"{res['goal_grad_over_forward']:.0f}x). The NumPy frame rasterises each time; "
+    worst_min = max(r["grad_over_forward_min"] for r in res["rows"])
+    goal = res["goal_grad_over_forward"]
+    lines += ["", f"Worst gradient / forward ratio: {worst:.1f}x of the medians, "
+              f"{worst_min:.1f}x of the minima (goal <= {goal:.0f}x: "
+              f"{'met' if worst <= goal else 'not met'} by the medians, "
+              f"{'met' if worst_min <= goal else 'not met'} by the minima). Forward and "
+              "gradient calls alternate, so a change of load falls on both; the minimum is "
+              "the least disturbed call. The NumPy frame rasterises each time; "
               "the JAX renderer rasterised once, in `make_renderer` (slice_s + raster_s in "
               "the JSON). *grad temp MB*: the XLA temporaries of the jitted forward plus "
               "gradient (beyond its inputs, the fragments, and outputs): one image per "
               "checkpointed block of layers plus one block's fragments, not every "
-              "fragment's intermediates. *peak RSS*: the process's high-water mark so far "
-              "(rows run in order)."]
+              "fragment's intermediates; in brackets the same gradient with all layers "
+              "in one block (every layer's intermediates held at once). *peak RSS*: the "
+              "process's high-water mark so far (rows run in order)."]
     return "\n".join(lines) + "\n"
 
 
@@ -143,7 +173,7 @@ def main(argv=None) -> int:
     ap.add_argument("--datasets", nargs="+", default=list(DATASETS))
     ap.add_argument("--sizes", nargs="+", type=_size, default=list(SIZES))
     ap.add_argument("--regions", type=int, default=REGIONS)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="default mesh, 64 x 64, 16 planes")
     ap.add_argument("--out", type=Path, default=ROOT / "experiments" / "results")
     ap.add_argument("--from-json", action="store_true")

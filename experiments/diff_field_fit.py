@@ -12,6 +12,9 @@ held-out view.
 
     python -m experiments.diff_field_fit                 # 6 views, 40 x 40, 14 planes, 150 steps
     python -m experiments.diff_field_fit --quick         # 4 views, 32 x 32, 10 planes, 60 steps
+    python -m experiments.diff_field_fit --update-docs   # ... and its part of docs/results.md
+
+``--from-json`` rewrites the docs part from the saved results.
 """
 
 from __future__ import annotations
@@ -19,12 +22,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from experiments._util import ROOT, json_default
+from experiments._util import RESULTS_MD, ROOT, json_default, machine_info, update_section
 
 OUT = ROOT / "experiments" / "results"
 FIG = ROOT / "docs" / "img" / "diff_field_fit.png"
@@ -162,6 +166,33 @@ def _figure(path, r0, r_held, truth, f0, f, p, target0, losses, res):
     plt.close(fig)
 
 
+def markdown(res) -> str:
+    """The docs section: the fit's figures and the figure."""
+    r = res
+    lines = [f"`{r['command']}`: a jittered box of {r['n_tets']:,} tets ({r['n_points']} "
+             f"points) with a two-blob field; {r['views']} views at {r['size']}x{r['size']}, "
+             f"{r['regions']} planes each, a known TF; {r['steps']} Adam steps (learning "
+             f"rate {r['lr']}) on the point values from the constant 0.5, clipped to [0, 1].",
+             "",
+             "| | start | end |",
+             "|---|---|---|",
+             f"| loss (mean MSE of the views' RGBA) | {r['loss_start']:.2e} | "
+             f"{r['loss_end']:.2e} ({100 * r['loss_drop']:.1f} % lower) |",
+             f"| field relative L2 error | {r['field_rel_l2_start']:.3f} | "
+             f"{r['field_rel_l2_end']:.3f} |",
+             f"| field RMS error (range [0, 1]) | {r['field_rms_start']:.3f} | "
+             f"{r['field_rms_end']:.3f} |",
+             f"| field RMS error, the {r['points_seen']} points some drawn fragment "
+             f"depends on | | {r['field_rms_end_seen']:.3f} |",
+             f"| held-out view's MSE | {r['held_out_mse_start']:.2e} | "
+             f"{r['held_out_mse_end']:.2e} |",
+             "", f"{r['seconds']:.0f} s for the {r['steps']} steps.",
+             "", f"![field fit: view 1 from the constant start, recovered and target, a "
+             f"held-out view recovered and true, recovered against true point values]"
+             f"({FIG.relative_to(RESULTS_MD.parent).as_posix()})"]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--views", type=int, default=6, choices=range(4, 9))
@@ -172,15 +203,33 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--figure", type=Path, default=FIG)
+    ap.add_argument("--from-json", action="store_true")
+    ap.add_argument("--update-docs", action="store_true")
+    ap.add_argument("--allow-loaded", action="store_true",
+                    help="write the docs section even above the load limit (marked so)")
     args = ap.parse_args(argv)
     if args.quick:
         args.views, args.size, args.regions, args.steps, args.figure = 4, 32, 10, 60, None
-    res = run(args)
-    args.out.mkdir(parents=True, exist_ok=True)
     stem = "diff_field_fit_quick" if args.quick else "diff_field_fit"
-    (args.out / f"{stem}.json").write_text(json.dumps(res, indent=1, default=json_default))
-    print(json.dumps({k: v for k, v in res.items() if not isinstance(v, list)}, indent=1,
-                     default=json_default))
+    path = args.out / f"{stem}.json"
+    if args.from_json:
+        res = json.loads(path.read_text())
+    else:
+        load = os.getloadavg()
+        res = run(args)
+        command = "python -m experiments.diff_field_fit " + " ".join(
+            sys.argv[1:] if argv is None else argv)
+        res.update(command=command.strip(), load=load, machine=machine_info())
+        args.out.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(res, indent=1, default=json_default))
+    print(json.dumps({k: v for k, v in res.items() if not isinstance(v, (list, dict))},
+                     indent=1, default=json_default))
+    md = markdown(res)
+    print(md)
+    if args.update_docs:
+        if args.allow_loaded:
+            os.environ["SLICER_ALLOW_LOADED"] = "1"
+        update_section(RESULTS_MD, "diff_field_fit", md, load=res["load"], raw=[path])
     return 0
 
 

@@ -13,7 +13,12 @@ weighted by how often each value is drawn (colours of values no pixel shows
 cannot be recovered).
 
     python -m experiments.diff_tf_fit              # 128 x 128, 32 planes, 200 steps
+    python -m experiments.diff_tf_fit --modes lut linear --update-docs
     python -m experiments.diff_tf_fit --quick      # 48 x 48, 12 planes, 60 steps
+
+``--modes`` fits once per TF mode (the figure shows the first);
+``--update-docs`` writes its part of docs/results.md ("Differentiable
+rendering"), ``--from-json`` rewrites it from the saved results.
 """
 
 from __future__ import annotations
@@ -21,17 +26,20 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from experiments._util import ROOT, json_default
+from experiments._util import RESULTS_MD, ROOT, json_default, machine_info, update_section
 
 OUT = ROOT / "experiments" / "results"
 FIG = ROOT / "docs" / "img" / "diff_tf_fit.png"
 COLOR_POS = np.linspace(0, 1, 8)
 OPACITY_POS = np.array([0.0, 0.2, 0.4, 0.6, 0.8, 1.0])
+#: The goal: the loss falls by this fraction within this many steps.
+GOAL_DROP, GOAL_STEPS = 0.9, 200
 
 
 def hidden_tf(rng_seed=3):
@@ -60,7 +68,8 @@ def _logit(y):
     return np.log(y / (1 - y))
 
 
-def run(args) -> dict:
+def run(args, mode, figure) -> dict:
+    """One fit in TF ``mode``; ``figure``: where to draw it (None: no figure)."""
     import jax
     import jax.numpy as jnp
     import optax
@@ -70,7 +79,7 @@ def run(args) -> dict:
     load0 = os.getloadavg()[0]
     hidden = hidden_tf()
     r = sd.make_renderer("default", regions=args.regions, size=(args.size, args.size),
-                         tf=hidden, mode=args.mode)
+                         tf=hidden, mode=mode)
     f = jnp.asarray(r.field_values)
     target = r(f, sd.tf_params(hidden))
     s0 = sd.tf_params(start_tf())
@@ -108,7 +117,7 @@ def run(args) -> dict:
     bg = np.zeros(3)
     img_de = delta_e(np.asarray(r.image(target, bg)), np.asarray(r.image(fit_img, bg)))
     res = {"size": args.size, "regions": args.regions, "steps": args.steps, "lr": args.lr,
-           "mode": args.mode, "loss_start": losses[0], "loss_end": losses[-1],
+           "mode": mode, "loss_start": losses[0], "loss_end": losses[-1],
            "loss_drop": 1 - losses[-1] / losses[0],
            "steps_to_90pct": next((i for i, v in enumerate(losses)
                                    if v <= 0.1 * losses[0]), None),
@@ -117,8 +126,8 @@ def run(args) -> dict:
            "tf_delta_e_drawn": tf_de_drawn, "opacity_rel_error_drawn": op_err,
            "seconds": seconds, "load_start": load0, "load_end": os.getloadavg()[0],
            "losses": losses, "fit_colors": fit["colors"], "fit_opacity": fit["opacity"]}
-    if args.figure:
-        _figure(args.figure, r, target, start_img, fit_img, losses, hidden, fit, res)
+    if figure:
+        _figure(figure, r, target, start_img, fit_img, losses, hidden, fit, res)
     return res
 
 
@@ -179,25 +188,79 @@ def _figure(path, r, target, start_img, fit_img, losses, hidden, fit, res):
     plt.close(fig)
 
 
+def markdown(res) -> str:
+    """The docs section: one row per TF mode, the figure, the goal."""
+    first = res["runs"][0]
+    lines = [f"`{res['command']}`: the default mesh at {first['size']}x{first['size']}, "
+             f"{first['regions']} planes; {first['steps']} Adam steps (learning rate "
+             f"{first['lr']}) from a flat grey TF at constant opacity, on the MSE of the "
+             "premultiplied RGBA against the hidden TF's image.",
+             "",
+             "| TF mode | loss start | loss end | loss drop | steps to -90 % | image ΔE mean "
+             "/ p95 | TF ΔE (drawn values) | TF ΔE (all of [0, 1]) | opacity error (drawn) "
+             "| seconds |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in res["runs"]:
+        lines.append(
+            f"| {r['mode']} | {r['loss_start']:.2e} | {r['loss_end']:.2e} | "
+            f"{100 * r['loss_drop']:.1f} % | {r['steps_to_90pct']} | "
+            f"{r['image_delta_e_mean']:.2f} / {r['image_delta_e_p95']:.2f} | "
+            f"{r['tf_delta_e_drawn']:.2f} | {r['tf_delta_e_mean']:.2f} | "
+            f"{100 * r['opacity_rel_error_drawn']:.1f} % | {r['seconds']:.0f} |")
+    met = [r["loss_drop"] >= GOAL_DROP and r["steps"] <= GOAL_STEPS for r in res["runs"]]
+    drops = ", ".join(f"{r['mode']} {100 * r['loss_drop']:.1f} %" for r in res["runs"])
+    lines += ["", f"![TF fit: start, fitted and target images, the loss curve, and the "
+              f"hidden and fitted TFs]({FIG.relative_to(RESULTS_MD.parent).as_posix()})",
+              "", f"Goal: the loss falls by at least {100 * GOAL_DROP:.0f} % in at most "
+              f"{GOAL_STEPS} steps: {'met' if all(met) else 'not met'} "
+              f"({drops}). *TF ΔE*: CIEDE2000 between the hidden and the fitted TF's "
+              "colours at the LUT nodes, weighted by how often each value is drawn, and unweighted (values "
+              "no pixel shows cannot be recovered); *opacity error*: the drawn-weighted "
+              "relative error of the opacity per unit distance; image ΔE: fitted against "
+              "target image, on black."]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=128)
     ap.add_argument("--regions", type=int, default=32)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--lr", type=float, default=0.1)
-    ap.add_argument("--mode", default="lut", choices=("lut", "linear"))
+    ap.add_argument("--modes", nargs="+", default=["lut"], choices=("lut", "linear"))
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--figure", type=Path, default=FIG)
+    ap.add_argument("--from-json", action="store_true")
+    ap.add_argument("--update-docs", action="store_true")
+    ap.add_argument("--allow-loaded", action="store_true",
+                    help="write the docs section even above the load limit (marked so)")
     args = ap.parse_args(argv)
     if args.quick:
         args.size, args.regions, args.steps, args.figure = 48, 12, 60, None
-    res = run(args)
-    args.out.mkdir(parents=True, exist_ok=True)
     stem = "diff_tf_fit_quick" if args.quick else "diff_tf_fit"
-    (args.out / f"{stem}.json").write_text(json.dumps(res, indent=1, default=json_default))
-    print(json.dumps({k: v for k, v in res.items() if not isinstance(v, (list, np.ndarray))},
-                     indent=1, default=json_default))
+    path = args.out / f"{stem}.json"
+    if args.from_json:
+        res = json.loads(path.read_text())
+    else:
+        load = os.getloadavg()
+        runs = [run(args, mode, args.figure if i == 0 else None)
+                for i, mode in enumerate(args.modes)]
+        command = "python -m experiments.diff_tf_fit " + " ".join(
+            sys.argv[1:] if argv is None else argv)
+        res = {"command": command.strip(), "runs": runs, "load": load,
+               "machine": machine_info()}
+        args.out.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(res, indent=1, default=json_default))
+    for r in res["runs"]:
+        print(json.dumps({k: v for k, v in r.items() if not isinstance(v, (list, np.ndarray))},
+                         indent=1, default=json_default))
+    md = markdown(res)
+    print(md)
+    if args.update_docs:
+        if args.allow_loaded:
+            os.environ["SLICER_ALLOW_LOADED"] = "1"
+        update_section(RESULTS_MD, "diff_tf_fit", md, load=res["load"], raw=[path])
     return 0
 
 
