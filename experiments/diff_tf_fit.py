@@ -180,7 +180,8 @@ def _figure(path, r, target, start_img, fit_img, losses, hidden, fit, res):
                  extent=(0, 1, 0, np.max(a_h) * 1.1))
     ax[4].plot(t, a_h, "w-", lw=2, label="hidden opacity")
     ax[4].plot(t, a_f, "k--", lw=1.5, label="fitted opacity")
-    ax[4].set_title(f"TF: fitted (bottom) vs hidden (top); dE {res['tf_delta_e_drawn']:.1f}")
+    ax[4].set_title(f"TF: hidden (top), fitted (bottom); dE {res['tf_delta_e_drawn']:.2f}",
+                    fontsize=9)
     ax[4].legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
