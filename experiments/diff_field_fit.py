@@ -186,10 +186,11 @@ def markdown(res) -> str:
              f"depends on | | {r['field_rms_end_seen']:.3f} |",
              f"| held-out view's MSE | {r['held_out_mse_start']:.2e} | "
              f"{r['held_out_mse_end']:.2e} |",
-             "", f"{r['seconds']:.0f} s for the {r['steps']} steps.",
-             "", f"![field fit: view 1 from the constant start, recovered and target, a "
-             f"held-out view recovered and true, recovered against true point values]"
-             f"({FIG.relative_to(RESULTS_MD.parent).as_posix()})"]
+             "", f"{r['seconds']:.0f} s for the {r['steps']} steps."]
+    if r.get("figure"):
+        lines += ["", "![field fit: view 1 from the constant start, recovered and target, a "
+                  "held-out view recovered and true, recovered against true point values]"
+                  f"({r['figure']})"]
     return "\n".join(lines) + "\n"
 
 
@@ -220,6 +221,8 @@ def main(argv=None) -> int:
         command = "python -m experiments.diff_field_fit " + " ".join(
             sys.argv[1:] if argv is None else argv)
         res.update(command=command.strip(), load=load, machine=machine_info())
+        res["figure"] = (None if args.figure is None else
+                         os.path.relpath(args.figure, RESULTS_MD.parent).replace(os.sep, "/"))
         args.out.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(res, indent=1, default=json_default))
     print(json.dumps({k: v for k, v in res.items() if not isinstance(v, (list, dict))},

@@ -210,9 +210,10 @@ def markdown(res) -> str:
             f"{100 * r['opacity_rel_error_drawn']:.1f} % | {r['seconds']:.0f} |")
     met = [r["loss_drop"] >= GOAL_DROP and r["steps"] <= GOAL_STEPS for r in res["runs"]]
     drops = ", ".join(f"{r['mode']} {100 * r['loss_drop']:.1f} %" for r in res["runs"])
-    lines += ["", f"![TF fit: start, fitted and target images, the loss curve, and the "
-              f"hidden and fitted TFs]({FIG.relative_to(RESULTS_MD.parent).as_posix()})",
-              "", f"Goal: the loss falls by at least {100 * GOAL_DROP:.0f} % in at most "
+    if res.get("figure"):
+        lines += ["", "![TF fit: start, fitted and target images, the loss curve, and the "
+                  f"hidden and fitted TFs]({res['figure']})"]
+    lines += ["", f"Goal: the loss falls by at least {100 * GOAL_DROP:.0f} % in at most "
               f"{GOAL_STEPS} steps: {'met' if all(met) else 'not met'} "
               f"({drops}). *TF ΔE*: CIEDE2000 between the hidden and the fitted TF's "
               "colours at the LUT nodes, weighted by how often each value is drawn, and unweighted (values "
@@ -251,6 +252,8 @@ def main(argv=None) -> int:
             sys.argv[1:] if argv is None else argv)
         res = {"command": command.strip(), "runs": runs, "load": load,
                "machine": machine_info()}
+        res["figure"] = (None if args.figure is None else
+                         os.path.relpath(args.figure, RESULTS_MD.parent).replace(os.sep, "/"))
         args.out.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(res, indent=1, default=json_default))
     for r in res["runs"]:
