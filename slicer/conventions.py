@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .constants import DEFAULT_VIEW_ANGLE, PYVISTA_MAX_OPACITY, PYVISTA_N_COLORS
-from .errors import SlicerError, TransferFunctionError, ViewError
+from .errors import SlicerError, SlicerWarning, TransferFunctionError, ViewError
 from .transfer import TransferFunction, parse_color
 from .view import View, reset_camera_distance
 
@@ -346,7 +346,8 @@ def camera_view(camera_position, bounds, *, projection="parallel",
         vn = vec / np.linalg.norm(vec)
         if abs(np.dot(up / np.linalg.norm(up), vn)) > 0.999:  # VTK's fallback, with its warning
             warnings.warn("camera_position: view-up is parallel to the view direction; "
-                          "using VTK's replacement (-up_z, up_x, up_y)", stacklevel=3)
+                          "using VTK's replacement (-up_z, up_x, up_y)", SlicerWarning,
+                          stacklevel=3)
             up = np.array([-up[2], up[0], up[1]])
         position = focal + vn * reset_camera_distance(radius, angle)
     distance = float(np.linalg.norm(focal - position))

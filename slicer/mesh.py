@@ -15,7 +15,7 @@ import numpy as np
 
 from .constants import DEGENERATE_VOLUME_RTOL
 from .edge_table import LOCAL_EDGES, blocks, edge_table, index_dtype
-from .errors import FieldError, MeshError
+from .errors import FieldError, MeshError, SlicerWarning
 from .types import ArrayLike
 
 if TYPE_CHECKING:
@@ -219,7 +219,7 @@ class TetMesh:
         if dropped.size:
             warnings.warn(f"{source}: dropped {degenerate.size} zero-volume and "
                           f"{repeated.size if drop_invalid else 0} invalid cells "
-                          f"of {len(t)}", stacklevel=2)
+                          f"of {len(t)}", SlicerWarning, stacklevel=2)
             t = t[keep]
             neg = neg[keep]
         if orient and neg.any():

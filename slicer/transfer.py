@@ -42,7 +42,7 @@ import numpy as np
 
 from .colorspace import from_space, to_space
 from .constants import COLOR_SPACES, DEFAULT_UNIT_DISTANCE_FRACTION, LUT_SIZE, OPACITY_MODELS
-from .errors import TransferFunctionError
+from .errors import SlicerWarning, TransferFunctionError
 from .types import RGB, ArrayLike, ColorSpace, PathLike
 
 if TYPE_CHECKING:
@@ -416,7 +416,7 @@ class TransferFunction:
         extra = set(d) - known
         if extra:  # other tools may add keys: accepted, but say so (typos show up)
             warnings.warn(f"ignoring unknown [transfer] keys: {', '.join(sorted(extra))} "
-                          f"(known: {', '.join(sorted(known))})", stacklevel=2)
+                          f"(known: {', '.join(sorted(known))})", SlicerWarning, stacklevel=2)
         base = preset(d["preset"]) if d.get("preset") else None
         if base is None and ("colors" not in d or "opacity" not in d):
             missing = [k for k in ("colors", "opacity") if k not in d]

@@ -17,7 +17,7 @@ import warnings
 
 import numpy as np
 
-from ..errors import MeshError
+from ..errors import MeshError, SlicerWarning
 
 VTK_TETRA = 10
 
@@ -313,7 +313,7 @@ def split_summary(blocks, names, t_types, t_blocks, types, cell_blocks) -> dict:
 
 def warn_once(message, stacklevel=3):
     """A :func:`warnings.warn` (the CLI prints each text once)."""
-    warnings.warn(message, stacklevel=stacklevel)
+    warnings.warn(message, SlicerWarning, stacklevel=stacklevel)
 
 
 # ----------------------------------------------------------------- reports

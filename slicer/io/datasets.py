@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DatasetError
+from ..errors import DatasetError, SlicerWarning
 from ..mesh import TetMesh
 from ._registry import BIG_FROM_BLUNTFIN, BIG_FROM_DEFAULT, HUGE_COUNTS, REGISTRY, DatasetInfo
 
@@ -234,7 +234,7 @@ def _verify_once(paths, info):
         if got != want:
             warnings.warn(f"{p}: differs from the registered copy of {info.name!r} (sha256 "
                           f"{got[:12]}..., expected {want[:12]}...): its counts may differ "
-                          "from the documented ones", stacklevel=3)
+                          "from the documented ones", SlicerWarning, stacklevel=3)
 
 
 @lru_cache(maxsize=64)

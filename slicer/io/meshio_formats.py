@@ -16,7 +16,7 @@ import io
 import warnings
 from pathlib import Path
 
-from ..errors import MeshError
+from ..errors import MeshError, SlicerWarning
 from ..mesh import TetMesh
 
 #: File suffixes read through meshio (those pyvista/VTK do not read).
@@ -69,7 +69,7 @@ def read_meshio(path, *, cell_to_point=False) -> TetMesh:
                         path=path) from None
     for line in printed.getvalue().splitlines():
         if line.strip():
-            warnings.warn(f"{path}: meshio: {line.strip()}", stacklevel=2)
+            warnings.warn(f"{path}: meshio: {line.strip()}", SlicerWarning, stacklevel=2)
     from .pyvista import constant_density
     mesh = from_pyvista(_to_pyvista(m, path), source=str(path), cell_to_point=cell_to_point)
     return constant_density(mesh, path)

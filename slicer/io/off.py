@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import OFF_PEAK_BYTES_PER_FILE_BYTE
-from ..errors import MeshError
+from ..errors import MeshError, SlicerWarning
 from ..memory import check_fits
 from ..mesh import TetMesh
 from ._files import stat_file
@@ -109,7 +109,7 @@ def _read_off_cached(path, mtime_ns, size):
     unused = nv - np.unique(tets).size
     if unused:
         warnings.warn(f"{path}: {unused} of {nv} vertices are not used by any tet "
-                      "(are the header counts right?)", stacklevel=3)
+                      "(are the header counts right?)", SlicerWarning, stacklevel=3)
     return TetMesh.from_arrays(verts[:, :3], tets, {OFF_FIELD: verts[:, 3]}, source=path)
 
 

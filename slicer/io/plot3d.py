@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..edge_table import blocks, index_dtype
-from ..errors import FieldError, MeshError
+from ..errors import FieldError, MeshError, SlicerWarning
 from ..memory import check_fits
 from ..mesh import TetMesh
 from ._files import stat_file
@@ -423,7 +423,7 @@ def _read_plot3d_cached(xyz_path, q_path, _stamp, field, names, tets_per_hex, we
         hole = iblank == 0
         keep = ~hole[tets].any(axis=1)
         warnings.warn(f"{xyz_path}: {int((~keep).sum())} tets touch IBLANK=0 (hole) points "
-                      "and are left out", stacklevel=3)
+                      "and are left out", SlicerWarning, stacklevel=3)
         tets = tets[keep]
     if weld_seams:
         n_before = len(points)
@@ -443,7 +443,7 @@ def _read_plot3d_cached(xyz_path, q_path, _stamp, field, names, tets_per_hex, we
     if omitted:
         warnings.warn(f"{xyz_path}: fields with NaN or infinite values left out: "
                       f"{', '.join(omitted)} (request one with field=/--field to see where)",
-                      stacklevel=3)
+                      SlicerWarning, stacklevel=3)
     mesh = TetMesh.from_arrays(points, tets, ordered, source=xyz_path)
     if whole and mesh.n_degenerate == 0:  # every hex's tets: the edge table follows the grid
         mesh = dataclasses.replace(mesh, grid=(tuple(dims), int(tets_per_hex)))

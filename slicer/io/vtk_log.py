@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import re
 import warnings
+from ..errors import SlicerWarning
 
 #: VTK warnings that say nothing a user can act on (silenced): the XML readers'
 #: notes on field-data time arrays (``GLOBAL_TEMPORAL_VARIABLE``) and information keys.
@@ -41,7 +42,7 @@ def vtk_messages(path=None):
         text = " ".join(str(getattr(event, "alert", event)).split())
         if text and not NOISE.search(text) and text not in seen:
             seen.add(text)
-            warnings.warn(f"{where}VTK: {text[:300]}", stacklevel=3)
+            warnings.warn(f"{where}VTK: {text[:300]}", SlicerWarning, stacklevel=3)
 
 
 def errors_text(caught, limit=300) -> str:

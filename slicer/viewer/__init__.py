@@ -20,6 +20,7 @@ import sys
 import warnings
 from typing import TYPE_CHECKING, Any
 
+from ..errors import SlicerWarning
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
 if TYPE_CHECKING:
@@ -165,10 +166,11 @@ def show(mesh_or_scene: TetMesh | Scene | str | os.PathLike[str], **overrides: A
     options = ViewerOptions(**opts)
     if options.host not in ("127.0.0.1", "localhost", "::1"):
         warnings.warn(f"the viewer listens on {options.host}: anyone who can reach port "
-                      f"{options.port or '(chosen)'} there can drive it", stacklevel=2)
+                      f"{options.port or '(chosen)'} there can drive it",
+                      SlicerWarning, stacklevel=2)
     if options.token == "":
         warnings.warn("token='': no token; any program on this machine can drive the viewer",
-                      stacklevel=2)
+                      SlicerWarning, stacklevel=2)
     viewer = open_viewer(mesh_or_scene, options=options, **overrides)
     while _CURRENT:
         _CURRENT.pop().close()
