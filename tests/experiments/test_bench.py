@@ -1,5 +1,7 @@
 """The benchmark runs end to end (``--quick``) and writes consistent outputs."""
 
+import io
+from pathlib import Path
 import csv
 import json
 
@@ -81,7 +83,7 @@ def test_outputs_and_the_docs_section(quick, tmp_path, monkeypatch):
     saved = json.loads((out / "bench.json").read_text())
     assert saved["datasets"]["default"]["slicing"]["regions"] == 32
     assert {"versions", "loadavg_start", "gl", "gpu", "git"} <= set(saved["machine"])
-    rows = list(csv.DictReader(open(out / "bench.csv")))
+    rows = list(csv.DictReader(io.StringIO(Path(out / "bench.csv").read_text())))
     assert tuple(rows[0]) == bench.CSV_COLUMNS
     slices = {(r["method"], r["backend"]): r for r in rows if r["stage"] == "slice"}
     runs = results["datasets"]["default"]["slicing"]["runs"]
@@ -98,7 +100,11 @@ def test_outputs_and_the_docs_section(quick, tmp_path, monkeypatch):
                    "## Next\n")
     monkeypatch.setattr(bench, "RESULTS_MD", doc)
     bench.update_docs(out)
-    assert read_section(doc, "bench").startswith(md.rstrip("\n") + "\n\n" + STAMP)
+    section = read_section(doc, "bench")
+    # bench.md, the figures it writes, and the provenance line last
+    assert section.startswith(md.rstrip("\n") + "\n")
+    assert all(f"](img/{name})" in section for name in bench.FIGURES)
+    assert section.rstrip("\n").split("\n")[-1].startswith(STAMP)
     assert doc.read_text().startswith("# R\n\n## Performance\n\n<!-- bench:begin -->\n")
     assert doc.read_text().endswith("<!-- bench:end -->\n\n## Next\n")
 

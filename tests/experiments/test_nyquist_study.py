@@ -1,5 +1,6 @@
 """The Nyquist study's --quick run: files, columns, and the trends it must show."""
 
+import io
 import csv
 import json
 from pathlib import Path
@@ -8,7 +9,7 @@ import pytest
 
 import slicer
 from experiments import nyquist_report, nyquist_study
-from experiments._util import read_section
+from experiments._util import STAMP, read_section
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def _small_scene(vname):
 
 def test_csv_is_the_json_rows(quick):
     out, data = quick
-    rows = list(csv.DictReader(open(out / "nyquist_study.csv")))
+    rows = list(csv.DictReader(io.StringIO(Path(out / "nyquist_study.csv").read_text())))
     flat = [r for res in data["results"] for r in res["rows"]]
     assert list(rows[0]) == list(flat[0]) and "renderer" in rows[0]
     assert [(r["kind"], int(r["planes"]), float(r["delta_e_mean"])) for r in rows] == \
@@ -83,7 +84,9 @@ def test_markdown_is_regenerated_from_the_json(quick, tmp_path, monkeypatch):
     # the same numbers and words; only the figure links point into docs/img now
     assert again.replace("](img/nyquist", "](X") == md.replace(f"]({links}", "](X")
     assert again != md
-    assert read_section(doc, nyquist_study.SECTION) == again.rstrip("\n") + "\n\n"
+    section = read_section(doc, nyquist_study.SECTION)
+    body, stamp = section.rstrip("\n").rsplit("\n\n", 1)     # the provenance line last
+    assert body + "\n" == again.rstrip("\n") + "\n" and stamp.startswith(STAMP)
     assert doc.read_text().startswith("# R\n\n## A\n\na\n\n")
     assert doc.read_text().endswith("\n## B\n\nb\n")
     assert (tmp_path / "docs" / "img" / "nyquist" / "error_vs_planes.png").is_file()

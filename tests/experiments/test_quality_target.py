@@ -1,5 +1,6 @@
 """The quality-target study's --quick run: files, columns, and the promise it checks."""
 
+import io
 import csv
 import json
 from pathlib import Path
@@ -41,7 +42,7 @@ def test_targets_are_met_and_reported(quick):
 
 def test_outputs_and_rewrite(quick):
     out, data = quick
-    rows = list(csv.DictReader(open(out / "quality_target.csv")))
+    rows = list(csv.DictReader(io.StringIO(Path(out / "quality_target.csv").read_text())))
     assert len(rows) == len(data["results"][0]["rows"])
     assert {"target", "planes", "predicted", "measured", "nyquist", "speedup"} <= set(rows[0])
     md = (out / "quality_target.md").read_text()

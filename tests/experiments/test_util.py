@@ -1,6 +1,7 @@
 """experiments._util: the docs-section rewriter, timing, CSV, scenes and the
 reference cache that every experiment shares."""
 
+import io
 import csv
 import gc
 import shutil
@@ -149,10 +150,10 @@ def test_frame_seconds_and_medians():
 # ------------------------------------------------------------------ outputs
 def test_write_csv_columns_in_order_of_first_appearance(tmp_path):
     p = write_csv(tmp_path / "a.csv", [{"b": 1, "a": 2}, {"a": 3, "c": 4}])
-    rows = list(csv.reader(open(p)))
+    rows = list(csv.reader(io.StringIO(Path(p).read_text())))
     assert rows == [["b", "a", "c"], ["1", "2", ""], ["", "3", "4"]]
     write_csv(p, [{"b": 1, "a": 2, "x": 9}], ["a", "b"])
-    assert list(csv.reader(open(p))) == [["a", "b"], ["2", "1"]]
+    assert list(csv.reader(io.StringIO(Path(p).read_text()))) == [["a", "b"], ["2", "1"]]
 
 
 def test_machine_info_keys():

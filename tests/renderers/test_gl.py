@@ -369,8 +369,11 @@ def test_cli_render_default_nyquist(tmp_path, capsys, gl_context):
                  "--repeat", "1", "--size", "96x80"]) == 0
     d = json.loads(capsys.readouterr().out)
     # a stack larger than the memory budget is streamed, and the JSON says so
-    streamed = {"streamed", "windows"} if d.get("streamed") else set()
-    assert set(d) == {"n_planes", "n_triangles", "spacing", "seconds", "out"} | streamed
+    # (a whole stack says what its bricks opened; a streamed frame has no stack)
+    extra = {"streamed", "windows"} if d.get("streamed") else {"bricks", "tets_examined"}
+    assert set(d) == {"n_planes", "n_triangles", "spacing", "seconds", "out",
+                      "frames_timed"} | extra
+    assert d["frames_timed"] == 1
     assert set(d["seconds"]) == {"slice", "upload", "draw", "readback", "total"}
     assert d["n_planes"] == _default_scene_nyquist() and d["out"] == str(out)
     from slicer.io.default_mesh import default_mesh
