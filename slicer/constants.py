@@ -318,6 +318,13 @@ STREAM_BYTES_PER_PAIR = 400
 #: kernel takes them (intp) and the kernel's per-tet arrays (145 measured).
 STREAM_BYTES_PER_TET = 160
 
+#: A bricked streaming plan (:func:`slicer.render.stream.plan_stream`) sizes windows
+#: by the tets of the bricks whose z-regions include each plane, an upper bound
+#: of the cut pairs (2-3.5x them at 256 tets a brick, measured on the default
+#: mesh and Blunt fin). Where that bound puts the whole frame within this factor of
+#: the budget, whether to stream at all is decided by the exact per-tet plan.
+STREAM_BRICK_SLACK = 4
+
 #: ``--memory-budget auto``: this share of the memory available, but no more
 #: than :data:`STREAM_AUTO_MESH_FACTOR` times the mesh's own arrays (at least
 #: :data:`STREAM_AUTO_FLOOR`), so that a streamed frame stays within a constant

@@ -8,7 +8,11 @@ with the same values, in the same order as from the whole stack, so the image
 is the whole-stack image bit for bit. A window's tets are those whose
 z-regions meet it (per-tet region ranges computed once per view: no sort),
 sliced with their edges renumbered locally, so a window costs its own tets,
-edges and slices. Windows are sized from a memory budget
+edges and slices. With bricks (:mod:`slicer.slicing.bricked`) there is no
+per-tet pass at all: windows are sized from the bricks' depth ranges (an upper
+bound of their cut pairs), and each window opens only the bricks whose
+z-regions meet it, ranking the tets of those alone; the whole stack's
+statistics are gathered as the windows open their bricks. Windows are sized from a memory budget
 (:func:`memory_budget`) and split further where GL's limits need it; the
 whole stack's statistics are reassembled exactly. See ``docs/performance.md``
 ("Streamed rendering").
@@ -29,7 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, STREAM_AUTO_FLOOR, \
-    STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BYTES_PER_PAIR, \
+    STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BRICK_SLACK, STREAM_BYTES_PER_PAIR, \
     STREAM_BYTES_PER_TET, STREAM_MAX_PAIRS
 from ..edge_table import blocks, index_dtype
 from ..errors import RenderError, SlicingError
@@ -93,9 +97,15 @@ class StreamPlan:
     budget : int
         Bytes a window may use.
     pairs : int
-        Cut tet-plane pairs of the whole frame (its triangle count is about 1.5x).
+        Cut tet-plane pairs of the whole frame (its triangle count is about 1.5x);
+        bricked (``bricks``), an upper bound: the tets of the bricks whose
+        z-regions include each plane.
     streamed : bool
         More than one window, or asked for.
+    bricks : _BrickPlan or None
+        Bricked windows (:mod:`slicer.slicing.bricked`): planned from the bricks'
+        depth ranges alone, and each window opens only the bricks whose
+        z-regions meet it (no pass over every tet).
     """
 
     mesh: object
@@ -112,6 +122,7 @@ class StreamPlan:
     streamed: bool
     pm: object = None           # ProjectedMesh of every point (no connectivity)
     tets: object = None         # _PerTet: the planes that cut every tet, the counts
+    bricks: object = None       # _BrickPlan: bricked windows (then ``tets`` holds estimates)
 
     @property
     def n_windows(self) -> int:
@@ -152,8 +163,17 @@ def plan_stream(mesh, view, regions, *, field=None, clip=None, method="zregion",
     if stream is False or (stream is None and window_planes is None
                            and m * (nk * STREAM_BYTES_PER_PAIR + STREAM_BYTES_PER_TET) <= nb):
         return StreamPlan(windows=[(k0, k1)], pairs=-1, streamed=False, **common)
+    from ..slicing.bricked import mesh_bricks
     pm = _project(mesh, view, regions, field)
-    pt = _per_tet(mesh, pm, regions, k0, k1)
+    br, _ = mesh_bricks(mesh)
+    bp = None
+    if br is not None:
+        bp = _brick_plan(br, view, regions, pm)
+        pt = bp.estimate(k0, k1)
+        if stream is None and window_planes is None and _whole_cost(pt) <= STREAM_BRICK_SLACK * nb:
+            bp = None      # near the budget: the exact plan decides whether to stream
+    if bp is None:
+        pt = _per_tet(mesh, pm, regions, k0, k1)
     total = int(pt.pairs.sum())
     _check_total(total, nb, mesh, nk)
     if window_planes is not None:
@@ -164,7 +184,7 @@ def plan_stream(mesh, view, regions, *, field=None, clip=None, method="zregion",
     streamed = stream is True or window_planes is not None or len(windows) > 1
     release_free_memory()
     return StreamPlan(windows=windows, pairs=total, streamed=streamed, pm=pm, tets=pt,
-                      **common)
+                      bricks=bp, **common)
 
 
 def _project(mesh, view, regions, field):
@@ -280,6 +300,122 @@ def _per_tet(mesh, pm, regions, k0, k1):
                    span_sum=span_sum, missed=missed)
 
 
+@dataclass(frozen=True, eq=False)
+class _BrickPlan:
+    """Bricked windows (:func:`plan_stream` with bricks): every brick's z-regions
+    ``r0 .. r1`` (those of its box's depth range widened as
+    :func:`slicer.slicing.bricked.open_bricks` widens it, so they include the
+    z-regions of each of its tets) and the view's per-vertex codes and regions
+    (:func:`_vertex_codes`): O(bricks + points) per view, no pass over the tets."""
+
+    bricks: object
+    r0: np.ndarray          # (b,) int64
+    r1: np.ndarray
+    code: np.ndarray        # (n,) per vertex
+    region: np.ndarray
+
+    def estimate(self, k0, k1) -> _PerTet:
+        """Per plane, the tets of the bricks whose z-regions include it (an upper
+        bound of its cut pairs), as the counts :func:`_windows` sizes windows by."""
+        n, sizes = k1 - k0, self.bricks.sizes
+        a = np.clip(self.r0, k0, k1) - k0
+        b = np.clip(self.r1 + 1, k0, k1) - k0
+        live = a < b
+        starts = np.bincount(a[live], weights=sizes[live], minlength=n + 1).astype(np.int64)
+        stops = np.bincount(b[live], weights=sizes[live], minlength=n + 1).astype(np.int64)
+        return _PerTet(first=None, end=None, pairs=np.cumsum(starts - stops)[:n],
+                       starts=starts[:n + 1], stops=stops[:n + 1], examined=0, span_sum=0,
+                       missed=0)
+
+    def opened(self, k0, k1) -> np.ndarray:
+        """Ids of the bricks whose z-regions meet planes ``k0 .. k1 - 1``."""
+        return np.flatnonzero((self.r0 < k1) & (self.r1 >= k0))
+
+
+def _brick_plan(bricks, view, regions, pm) -> _BrickPlan:
+    from ..slicing.bricked import open_bricks
+    ranges = open_bricks(bricks, view, regions, 0, 0).ranges   # widened; opens none
+    code, region = _vertex_codes(pm.z, regions)
+    return _BrickPlan(bricks=bricks, r0=regions.region_of(ranges[:, 0]),
+                      r1=regions.region_of(ranges[:, 1]), code=code, region=region)
+
+
+class _Tally:
+    """The whole stack's counts of a bricked plan, gathered as its windows open
+    their bricks: examined pairs from every window's tets (a tet whose z-regions
+    meet a window lies in a brick it opens), each tet's span and whether a plane
+    cuts it in the window that *owns* its brick (the one holding the brick's first
+    z-region of the frame), and for the bricks no window opens (no plane of the
+    frame meets them) in :meth:`finish`."""
+
+    def __init__(self, plan):
+        bp, k0, k1 = plan.bricks, plan.k0, plan.k1
+        self.examined = self.span = self.missed = 0
+        self.index = {w: i for i, w in enumerate(plan.windows)}
+        first = np.array([a for a, _ in plan.windows] or [k1], np.int64)
+        last = np.array([b for _, b in plan.windows] or [k1], np.int64)
+        self.live = (bp.r0 < k1) & (bp.r1 >= k0)
+        pos = np.clip(bp.r0, k0, max(k1 - 1, k0))
+        w = np.clip(np.searchsorted(first, pos, side="right") - 1, 0, None)
+        self.owner = np.where(self.live & (pos >= first[w]) & (pos < last[w]), w, -1)
+
+    def add(self, plan, k0, k1, opened, ids, t, ct, cmin, cmax):
+        bp = plan.bricks
+        r0, r1 = (x.astype(np.int64) for x in _min_max4(bp.region[t]))
+        self.examined += int(np.maximum(np.minimum(r1, k1 - 1) - np.maximum(r0, k0) + 1,
+                                        0).sum())
+        own = np.repeat(self.owner[opened] == self.index.get((k0, k1), -2),
+                        bp.bricks.sizes[opened])
+        if not own.any():
+            return
+        self.span += int((r1[own] - r0[own]).sum()) + int(own.sum())
+        ct, cmax = ct[own], cmax[own]
+        f, en = (cmin[own] >> 1).astype(np.int64), (cmax >> 1).astype(np.int64)
+        a, b = np.clip(f, plan.k0, plan.k1), np.clip(en, plan.k0, plan.k1)
+        cut = a < b
+        # missed: no plane, or only the top one through a vertex or an edge (not a face)
+        top = cut & (b == a + 1) & (b == en) & (cmax % 2 == 0)
+        if top.any():
+            at_top = sum((ct[:, j] == cmax).astype(np.int8) for j in range(4))
+            top &= at_top != 3
+        self.missed += int(np.count_nonzero(~cut | top))
+
+    def finish(self, plan):
+        """The bricks no plane of the frame meets: all missed; their spans from
+        their boxes when those lie in one z-region, else from their tets."""
+        bp = plan.bricks
+        closed = ~self.live
+        sizes = bp.bricks.sizes
+        self.missed += int(sizes[closed].sum())
+        one = closed & (bp.r0 == bp.r1)
+        self.span += int(sizes[one].sum())
+        many = np.flatnonzero(closed & (bp.r0 != bp.r1))
+        if len(many):
+            r0, r1 = _min_max4(bp.region[plan.mesh.tets[bp.bricks.tets_unsorted(many)]])
+            self.span += int((r1.astype(np.int64) - r0).sum()) + len(r0)
+        return self
+
+
+def _window_cut(plan, k0, k1, tally=None):
+    """(k,) int64: the tets planes ``k0 .. k1 - 1`` cut, in order: from the plan's
+    per-tet planes, or (bricked) from the tets of the bricks the window opens."""
+    bp = plan.bricks
+    if bp is None:
+        return _cut_by(plan.tets, k0, k1)
+    opened = bp.opened(k0, k1)
+    ids = bp.bricks.tets_unsorted(opened)
+    t = plan.mesh.tets[ids]
+    ct = bp.code[t]
+    cmin, cmax = _min_max4(ct)
+    f, en = cmin >> 1, cmax >> 1
+    hit = f < k1
+    hit &= en > k0
+    hit &= f < en
+    if tally is not None:
+        tally.add(plan, k0, k1, opened, ids, t, ct, cmin, cmax)
+    return np.sort(ids[hit])
+
+
 def _check_total(total, budget, mesh, nk):
     if total > STREAM_MAX_PAIRS:
         raise SlicingError(
@@ -288,6 +424,12 @@ def _check_total(total, budget, mesh, nk):
             f"{STREAM_MAX_PAIRS:.0e} pairs a render streams (memory available: "
             f"{format_bytes(available_bytes())}); use fewer planes (--regions, --spacing), "
             "--clip, or --stride for a structured grid")
+
+
+def _whole_cost(pt):
+    """Bytes of one window of every plane (:func:`_windows`'s cost)."""
+    return (STREAM_BYTES_PER_PAIR * int(pt.pairs.sum())
+            + STREAM_BYTES_PER_TET * int(pt.starts.sum()))
 
 
 def _windows(pt, k0, k1, budget):
@@ -387,7 +529,7 @@ def slice_window(plan, k0, k1, *, localiser=None, sel=None):
     mesh, table, pm = plan.mesh, plan.mesh.edge_table, plan.pm
     loc = localiser or _Localiser(mesh.n_points, table.n_edges)
     if sel is None:
-        sel = _cut_by(plan.tets, k0, k1)
+        sel = _window_cut(plan, k0, k1)
     eids, te = loc("e", table.select(sel))
     pids, tets = loc("p", mesh.tets[sel])
     del sel
@@ -409,12 +551,14 @@ def triangle_areas(stack) -> np.ndarray:
     return _signed_areas(stack.vertices[:, :2], stack.triangles)
 
 
-def stack_stats(plan, cut, examined) -> SliceStats:
-    """The whole stack's :class:`SliceStats`: the plan's counts, the windows' cut
-    pairs and (Yagel's sweep: the cells active at each plane, all in the windows)
-    their examined pairs."""
+def stack_stats(plan, cut, examined, tally=None) -> SliceStats:
+    """The whole stack's :class:`SliceStats`: the plan's counts (bricked: the
+    windows' ``tally``), the windows' cut pairs and (Yagel's sweep: the cells
+    active at each plane, all in the windows) their examined pairs."""
     m, pt = plan.mesh.n_tets, plan.tets
     nk = plan.k1 - plan.k0
+    if tally is not None:
+        pt = replace(pt, examined=tally.examined, span_sum=tally.span, missed=tally.missed)
     examined = {"zregion": pt.examined, "brute": m * nk}.get(plan.method, examined)
     return SliceStats(n_tets=m, n_planes=nk, examined_pairs=int(examined),
                       cut_pairs=int(cut), avg_slices_per_tet=pt.span_sum / m if m else 0.0,
@@ -422,12 +566,13 @@ def stack_stats(plan, cut, examined) -> SliceStats:
                       missed_tets=int(pt.missed))
 
 
-def windows(plan):
+def windows(plan, tally=None):
     """Yield ``(k0, k1, part, stack)`` of every window, back to front (``part``:
     None for whole planes, else ``(i, n)``: the i-th of the n parts of one plane
     that alone exceeds the budget, by tet ids, the last part first: the GL and
     software renderers draw a plane's triangles last to first); the stacks are
-    freed as the caller lets go of them."""
+    freed as the caller lets go of them. ``tally``: a bricked plan's
+    :class:`_Tally`, counted as the windows open their bricks."""
     loc = _Localiser(plan.mesh.n_points, plan.mesh.edge_table.n_edges)
     per_pair = STREAM_BYTES_PER_PAIR + STREAM_BYTES_PER_TET  # one plane: a pair per tet
     for k0, k1 in reversed(plan.windows):
@@ -435,9 +580,10 @@ def windows(plan):
         if k1 - k0 == 1 and plan.tets is not None:
             n_parts = -(-int(plan.tets.pairs[k0 - plan.k0]) * per_pair // plan.budget)
         if n_parts <= 1:
-            yield k0, k1, None, slice_window(plan, k0, k1, localiser=loc)
+            sel = _window_cut(plan, k0, k1, tally) if plan.bricks is not None else None
+            yield k0, k1, None, slice_window(plan, k0, k1, localiser=loc, sel=sel)
             continue
-        sel = _cut_by(plan.tets, k0, k1)
+        sel = _window_cut(plan, k0, k1, tally)
         bounds = np.linspace(0, len(sel), n_parts + 1).astype(np.int64)
         for i in range(n_parts - 1, -1, -1):
             yield k0, k1, (i, n_parts), slice_window(plan, k0, k1, localiser=loc,
@@ -447,11 +593,13 @@ def windows(plan):
 # ---------------------------------------------------------------- rendering
 def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
                     opacity_model="exponential", corrected_lut=False,
-                    volume=False) -> RenderResult:
+                    volume=False, stats=True) -> RenderResult:
     """Render ``plan`` window by window (``renderer``: a drawer of
     :mod:`.protocol`, a GL :class:`~.gl.Renderer` or a renderer name).
     ``volume``: also sum the planes' areas into ``meta["volume_estimate"]``
-    (off the hot path unless asked: nothing needs them to draw).
+    (off the hot path unless asked: nothing needs them to draw). ``stats``
+    False: no whole-stack statistics (``meta["stats"]`` None; a bricked plan
+    then opens nothing but its windows' bricks: a slab of a distributed frame).
 
     Returns
     -------
@@ -469,26 +617,31 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                                            draw_spec(background=background,
                                                      opacity_model=opacity_model,
                                                      corrected_lut=corrected_lut))
-    n_tri, n_windows, counts = _stream_into(plan, out, sec, volume)
+    tally = _Tally(plan) if stats and plan.bricks is not None else None
+    n_tri, n_windows, counts = _stream_into(plan, out, sec, volume, tally)
     rgba = out.finish(sec)
-    sec["total"] = time.perf_counter() - t_start
     areas, cut, examined = counts
+    if tally is not None:
+        t0 = time.perf_counter()
+        tally.finish(plan)
+        sec["slice"] += time.perf_counter() - t0
+    sec["total"] = time.perf_counter() - t_start
     meta = {"renderer": out.name, "streamed": True, "windows": n_windows,
-            "stats": stack_stats(plan, cut, examined), "memory_budget": plan.budget,
-            "stack": None}
+            "stats": stack_stats(plan, cut, examined, tally) if stats else None,
+            "memory_budget": plan.budget, "stack": None}
     if volume:
         meta["volume_estimate"] = float(np.dot(areas, spacing))
     bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
     return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
 
 
-def _stream_into(plan, into, sec, volume=False):
+def _stream_into(plan, into, sec, volume=False, tally=None):
     """Slice ``plan``'s windows back to front into ``target``; ``(triangles,
     windows, (plane areas, cut pairs, examined pairs))``."""
     areas = np.zeros(plan.k1 - plan.k0)
     cut = n_tri = examined = n_windows = 0
     plane_parts = []   # triangle areas of the parts of a plane split by tets (last first)
-    gen = windows(plan)
+    gen = windows(plan, tally)
     with bar(plan.k1 - plan.k0, "streaming planes", "plane") as pb:
         while True:
             t0 = time.perf_counter()

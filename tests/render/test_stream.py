@@ -150,7 +150,11 @@ def test_windows_fit_the_budget(default_mesh):
         cost = (STREAM_BYTES_PER_PAIR * st.stats.cut_pairs
                 + STREAM_BYTES_PER_TET * st.stats.n_tets)
         assert cost <= 4_000_000 or k1 - k0 == 1
-    assert plan.pairs == whole.stats.cut_pairs
+    # bricked (auto on this mesh): the pairs of the bricks' z-regions bound the cut pairs
+    assert plan.bricks is not None and plan.pairs >= whole.stats.cut_pairs
+    with slicer.slicing.bricks_setting(0):
+        flat = plan_stream(mesh, view, regions, budget=4_000_000)
+    assert flat.bricks is None and flat.pairs == whole.stats.cut_pairs
 
 
 def test_gl_limits_split_windows_further(default_mesh, gl_context, monkeypatch):

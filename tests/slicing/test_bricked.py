@@ -202,3 +202,57 @@ def test_scene_key(tmp_path):
     p.write_text('[mesh]\nsource = "default"\n[slicing]\nbricks = -2\n')
     with pytest.raises(slicer.errors.SceneError):
         Scene.load(p)
+
+
+# ------------------------------------------------------------------ streamed windows
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(12, 60), b=st.integers(1, 48),
+       az=st.floats(-180, 180), el=st.floats(-80, 80), k=st.integers(1, 16),
+       w=st.integers(1, 6), perspective=st.booleans(),
+       kind=st.sampled_from(["uniform", "random", "welded"]), tiny=st.booleans(),
+       clip=st.one_of(st.none(), st.tuples(st.floats(0, 1), st.floats(0, 1))))
+def test_streamed_bricked_equals_flat(seed, n, b, az, el, k, w, perspective, kind, tiny, clip):
+    """Bricked windows (each opens only the bricks whose z-regions meet it, no pass
+    over every tet) give the flat whole stack's image bit for bit, and its stats."""
+    from slicer.render import software
+    from slicer.render.stream import plan_stream, render_streamed
+    mesh = delaunay_mesh(n, seed)
+    view = _view(mesh, az, el, perspective)
+    regions = _regions(mesh, view, k, kind, seed)
+    _, mesh, view, tf, regions = slicer.render.resolve(mesh, view=view, regions=regions)
+    if clip is not None:
+        z0, z1 = regions.z_min, regions.z_max
+        a, c = sorted(clip)
+        clip = (z0 + a * (z1 - z0), z0 + c * (z1 - z0))
+    whole = slice_mesh(mesh, view, regions, clip=clip, bricks=0)
+    ref = software.composite_stack(whole, view, tf, (24, 20))
+    # tiny: a budget below one plane's cost (planes drawn in parts of their tets)
+    kw = {"budget": 2_000, "stream": True} if tiny else {"window_planes": w}
+    with bricks_setting(b):
+        plan = plan_stream(mesh, view, regions, clip=clip, **kw)
+        res = render_streamed(plan, "software", tf, (24, 20), volume=True)
+    assert plan.bricks is not None and plan.pairs >= whole.stats.cut_pairs
+    np.testing.assert_array_equal(res.rgba, ref.rgba)
+    assert res.meta["stats"] == whole.stats
+    assert res.meta["volume_estimate"] == whole.volume_estimate
+    assert res.n_triangles == whole.n_triangles
+
+
+def test_streamed_windows_open_only_their_bricks():
+    """A window of one plane of many opens a part of the mesh: its tets are those of
+    the bricks whose z-regions meet it (counted from the bricks), not every tet."""
+    from slicer.render import stream
+    mesh = box_mesh((16, 16, 16))
+    view = View.default(mesh, azimuth=20, elevation=15)
+    regions = make_regions(mesh, view, regions=40)
+    with bricks_setting(32):
+        plan = stream.plan_stream(mesh, view, regions, window_planes=1)
+    bp = plan.bricks
+    whole = slice_mesh(mesh, view, regions, bricks=0)
+    for k0, k1 in plan.windows[::7]:
+        opened = bp.opened(k0, k1)
+        assert int(bp.bricks.sizes[opened].sum()) < 0.3 * mesh.n_tets
+        st_ = stream.slice_window(plan, k0, k1)
+        sub = whole.planes(k0, k1)
+        np.testing.assert_array_equal(st_.triangles, sub.triangles)
+        np.testing.assert_array_equal(st_.edge_ids, sub.edge_ids)
