@@ -119,13 +119,15 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
     from ..constants import DEFAULT_IMAGE_SIZE
     from ..render.image import check_size
     from ..slicing._cases import plane_range
+    from ..slicing.bricked import current_bricks
     t_start = time.perf_counter()
     size = check_size(size or DEFAULT_IMAGE_SIZE)
     k0, k1 = plane_range(regions, clip)
     spec = {"view": view, "tf": tf, "regions": regions, "field": field, "clip": clip,
             "method": method, "backend": backend, "budget": memory_budget,
             "renderer": renderer if isinstance(renderer, str) else "gl", "size": size,
-            "opacity_model": opacity_model, "corrected_lut": corrected_lut}
+            "opacity_model": opacity_model, "corrected_lut": corrected_lut,
+            "bricks": current_bricks()}
     if source is None:
         source = mesh_source(mesh)
     if workers == 0:

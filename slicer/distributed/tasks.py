@@ -101,7 +101,8 @@ def slab_task(spec, source, renderer=None) -> dict:
         ``slab`` (a, b), ``index``, ``view``, ``tf``, ``regions``, ``field``,
         ``clip`` (after ``View.clip_range``), ``method``, ``backend``,
         ``budget``, ``renderer`` (gl | software | auto), ``size``,
-        ``opacity_model``, ``corrected_lut``.
+        ``opacity_model``, ``corrected_lut``, ``bricks`` (the setting of
+        :func:`slicer.slicing.bricks_setting`; absent: ``auto``).
     source : dict or TetMesh
         :func:`load_source`'s.
     renderer : drawer, optional
@@ -116,10 +117,19 @@ def slab_task(spec, source, renderer=None) -> dict:
         draw, upload, readback, start, end), ``bytes_moved`` (0),
         ``composite`` (0.0), ``renderer``.
     """
-    from ..render.stream import plan_stream, render_streamed
+    from ..slicing.bricked import bricks_setting
     start = time.time()
     t0 = time.perf_counter()
     mesh, load_s = load_source(source)
+    with bricks_setting(spec.get("bricks")):
+        return _slab(spec, mesh, renderer, start, t0, load_s)
+
+
+def _slab(spec, mesh, renderer, start, t0, load_s):
+    """:func:`slab_task` once the mesh is here: planned as a streamed frame (bricked:
+    from the bricks' depth ranges), and only the windows of the slab sliced (bricked:
+    only the bricks whose z-regions meet them are opened)."""
+    from ..render.stream import plan_stream, render_streamed
     a, b = spec["slab"]
     t1 = time.perf_counter()
     plan = plan_stream(mesh, spec["view"], spec["regions"], field=spec["field"],
@@ -137,7 +147,7 @@ def slab_task(spec, source, renderer=None) -> dict:
         gl = renderer if renderer is not None else _renderer(spec["renderer"], spec["size"])
         res = render_streamed(replace(plan, windows=windows), gl, spec["tf"], spec["size"],
                               opacity_model=spec["opacity_model"],
-                              corrected_lut=spec["corrected_lut"])
+                              corrected_lut=spec["corrected_lut"], stats=False)
         rgba = np.asarray(res.rgba, np.float32)
         info["renderer"] = res.meta["renderer"]
         info["n_triangles"] = int(res.n_triangles)

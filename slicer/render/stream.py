@@ -309,17 +309,19 @@ class _BrickPlan:
     (:func:`_vertex_codes`): O(bricks + points) per view, no pass over the tets."""
 
     bricks: object
-    r0: np.ndarray          # (b,) int64
+    r0: np.ndarray          # (b,) int64: z-regions r0 .. r1
     r1: np.ndarray
+    p0: np.ndarray          # (b,) int64: the planes p0 .. p1 - 1 meet the brick's range
+    p1: np.ndarray
     code: np.ndarray        # (n,) per vertex
     region: np.ndarray
 
     def estimate(self, k0, k1) -> _PerTet:
-        """Per plane, the tets of the bricks whose z-regions include it (an upper
+        """Per plane, the tets of the bricks whose depth range it meets (an upper
         bound of its cut pairs), as the counts :func:`_windows` sizes windows by."""
         n, sizes = k1 - k0, self.bricks.sizes
-        a = np.clip(self.r0, k0, k1) - k0
-        b = np.clip(self.r1 + 1, k0, k1) - k0
+        a = np.clip(self.p0, k0, k1) - k0
+        b = np.clip(self.p1, k0, k1) - k0
         live = a < b
         starts = np.bincount(a[live], weights=sizes[live], minlength=n + 1).astype(np.int64)
         stops = np.bincount(b[live], weights=sizes[live], minlength=n + 1).astype(np.int64)
@@ -327,9 +329,13 @@ class _BrickPlan:
                        starts=starts[:n + 1], stops=stops[:n + 1], examined=0, span_sum=0,
                        missed=0)
 
-    def opened(self, k0, k1) -> np.ndarray:
-        """Ids of the bricks whose z-regions meet planes ``k0 .. k1 - 1``."""
-        return np.flatnonzero((self.r0 < k1) & (self.r1 >= k0))
+    def opened(self, k0, k1, regions=False) -> np.ndarray:
+        """Ids of the bricks whose depth range meets one of the planes ``k0 .. k1 - 1``
+        (those hold every tet the planes cut), or with ``regions`` whose z-regions
+        meet them (those hold every tet the z-region kernel examines there)."""
+        if regions:
+            return np.flatnonzero((self.r0 < k1) & (self.r1 >= k0))
+        return np.flatnonzero(np.maximum(self.p0, k0) < np.minimum(self.p1, k1))
 
 
 def _brick_plan(bricks, view, regions, pm) -> _BrickPlan:
@@ -337,7 +343,10 @@ def _brick_plan(bricks, view, regions, pm) -> _BrickPlan:
     ranges = open_bricks(bricks, view, regions, 0, 0).ranges   # widened; opens none
     code, region = _vertex_codes(pm.z, regions)
     return _BrickPlan(bricks=bricks, r0=regions.region_of(ranges[:, 0]),
-                      r1=regions.region_of(ranges[:, 1]), code=code, region=region)
+                      r1=regions.region_of(ranges[:, 1]),
+                      p0=np.searchsorted(regions.planes, ranges[:, 0], side="left"),
+                      p1=np.searchsorted(regions.planes, ranges[:, 1], side="right"),
+                      code=code, region=region)
 
 
 class _Tally:
@@ -402,7 +411,7 @@ def _window_cut(plan, k0, k1, tally=None):
     bp = plan.bricks
     if bp is None:
         return _cut_by(plan.tets, k0, k1)
-    opened = bp.opened(k0, k1)
+    opened = bp.opened(k0, k1, regions=tally is not None)
     ids = bp.bricks.tets_unsorted(opened)
     t = plan.mesh.tets[ids]
     ct = bp.code[t]

@@ -55,6 +55,12 @@ def bricks_setting(value):
         _SETTING.reset(token)
 
 
+def current_bricks():
+    """The bricks setting in force here (what :func:`bricks_setting` set; for
+    work sent elsewhere, e.g. a distributed frame's slabs)."""
+    return _SETTING.get()
+
+
 def check_bricks(value):
     """``value`` as a bricks setting: ``"auto"``, 0 (flat) or N tets per brick."""
     if value is None or value == "auto":

@@ -256,3 +256,48 @@ def test_streamed_windows_open_only_their_bricks():
         sub = whole.planes(k0, k1)
         np.testing.assert_array_equal(st_.triangles, sub.triangles)
         np.testing.assert_array_equal(st_.edge_ids, sub.edge_ids)
+
+
+# ------------------------------------------------------------------ distributed slabs
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), b=st.integers(2, 40), az=st.floats(-180, 180),
+       k=st.integers(2, 14), cuts=st.lists(st.floats(0, 1), min_size=0, max_size=3),
+       kind=st.sampled_from(["uniform", "random", "welded"]), perspective=st.booleans())
+def test_distributed_slabs_bricked_equal_flat(seed, b, az, k, cuts, kind, perspective):
+    """A slab's worker plans from the bricks and opens only the bricks whose z-regions
+    meet its slab (no per-tet pass over the mesh): the same image bit for bit as the
+    flat worker's, for the same slabs."""
+    from unittest import mock
+
+    from slicer.distributed.frame import render_distributed
+    from slicer.render import stream
+    mesh = delaunay_mesh(50, seed)
+    view = _view(mesh, az, 20, perspective)
+    regions = _regions(mesh, view, k, kind, seed)
+    _, mesh, view, tf, regions = slicer.render.resolve(mesh, view=view, regions=regions)
+    n = regions.num_regions
+    inner = sorted({int(c * n) for c in cuts} - {0, n})
+    slabs = list(zip([0] + inner, inner + [n]))
+    kw = dict(workers=0, slabs=slabs, size=(24, 20), renderer="software")
+    with bricks_setting(0):
+        flat = render_distributed(mesh, view, tf, regions, **kw)
+    opened = []
+    real = stream._BrickPlan.opened
+
+    def spy(self, k0, k1, regions=False):
+        ids = real(self, k0, k1, regions)
+        opened.append((k0, k1, regions, ids))
+        return ids
+    with bricks_setting(b), mock.patch.object(stream, "_per_tet", side_effect=AssertionError), \
+            mock.patch.object(stream._BrickPlan, "opened", spy):
+        bricked = render_distributed(mesh, view, tf, regions, **kw)
+    np.testing.assert_array_equal(flat.rgba, bricked.rgba)
+    assert flat.n_triangles == bricked.n_triangles
+    # each window of a slab opened only the bricks whose depth range meets its planes
+    br = mesh.bricks(b)
+    wide = 1e-6 * (regions.z_max - regions.z_min)
+    for k0, k1, by_regions, ids in opened:
+        assert not by_regions and any(a <= k0 and k1 <= c for a, c in slabs)
+        mask = np.zeros(br.count, bool)
+        mask[ids] = True
+        assert not np.any(mask & ~br.touched(view, regions.planes[k0:k1], tol=wide))
