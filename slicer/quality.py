@@ -155,11 +155,14 @@ class NestedStack:
     """
 
     def __init__(self, mesh, view, lattice, n, *, field=None, method="zregion",
-                 backend="numpy"):
+                 backend="numpy", bricks=None):
         if n < 2:
             raise SlicingError(f"a nested stack needs a resolution of at least 2, got {n}")
+        from .slicing.bricked import check_bricks, current_bricks
         self.mesh, self.view, self.lattice = mesh, view, lattice
-        self.kw = {"field": field, "method": method, "backend": backend}
+        # the bricks setting of its making (its refinements may come later, elsewhere)
+        self.kw = {"field": field, "method": method, "backend": backend,
+                   "bricks": check_bricks(current_bricks() if bricks is None else bricks)}
         self.n = int(n)
         self.stack = self._slice(self.n, 0.0)
         self.planes_sliced = self.stack.n_planes
@@ -321,7 +324,7 @@ def _memory_limit(stack, available=None):
 def render_to_target(mesh, view, tf, render_stack, *, quality=None, quality_p95=None,
                      max_planes=None, adaptive=False, order=None,
                      start=QUALITY_PILOT_START, field=None, method="zregion",
-                     backend="numpy", clip=None, available_bytes=None):
+                     backend="numpy", clip=None, available_bytes=None, bricks=None):
     """Render at the plane count predicted to meet a CIEDE2000 target.
 
     Parameters
@@ -351,6 +354,9 @@ def render_to_target(mesh, view, tf, render_stack, *, quality=None, quality_p95=
         Resolution of the first pilot (``start - 1`` planes).
     clip : (near, far), optional
         Slice only depths in ``[near, far]``.
+    bricks : "auto", 0 or int, optional
+        The pilots' and the final render's slicing (:func:`slicer.slicing.slice_mesh`'s
+        ``bricks``; None: the setting in force, :func:`slicer.slicing.bricks_setting`).
 
     Returns
     -------
@@ -383,7 +389,7 @@ def render_to_target(mesh, view, tf, render_stack, *, quality=None, quality_p95=
         start //= 2
 
     nested = NestedStack(mesh, view, lattice, start, field=field, method=method,
-                         backend=backend)
+                         backend=backend, bricks=bricks)
     pilots = _Pilots(render_stack(nested.stack), nested.n)
     while True:
         ts = time.perf_counter()

@@ -50,12 +50,16 @@ class StepRenderer:
     lod : float or str, optional
         Decimate the stack once (:func:`lod.apply_lod`); the decimated stack
         re-interpolates the same way (its vertices keep their edges and weights).
+    bricks : "auto", 0 or int, optional
+        Every step's slicing (:func:`slicer.slicing.slice_mesh`'s ``bricks``; None:
+        the setting in force when it is made). Steps that share the points and
+        tets share the bricks (built once).
     """
 
     def __init__(self, series, view, tf, regions=None, *, field=None, size=None,
                  renderer="auto", range="all", method="zregion", clip=None, backend="numpy",
                  background=DEFAULT_BACKGROUND, opacity_model=DEFAULT_OPACITY_MODEL,
-                 corrected_lut=False, lod=None):
+                 corrected_lut=False, lod=None, bricks=None):
         if range not in RANGE_MODES:
             raise SceneError(f"transfer.range must be 'auto', [lo, hi] or 'step', got "
                              f"{range!r}")
@@ -65,7 +69,11 @@ class StepRenderer:
         self.size = tuple(size) if size is not None else DEFAULT_IMAGE_SIZE
         self.range_mode = range
         self.tf = tf
-        self.slice_kw = {"method": method or "zregion", "clip": clip, "backend": backend}
+        from .slicing.bricked import check_bricks, current_bricks
+        # the bricks setting of its making: steps are sliced later, outside render()
+        self.slice_kw = {"method": method or "zregion", "clip": clip, "backend": backend,
+                         "bricks": check_bricks(current_bricks() if bricks is None
+                                                else bricks)}
         self.draw_kw = {"background": background, "opacity_model": opacity_model or
                         DEFAULT_OPACITY_MODEL}
         self.corrected_lut = corrected_lut
@@ -151,7 +159,7 @@ class StepRenderer:
                    method=frame.method, clip=frame.clip, backend=ex.backend,
                    background=frame.image.background,
                    opacity_model=frame.image.opacity_model, corrected_lut=ex.corrected_lut,
-                   lod=frame.lod)
+                   lod=frame.lod, bricks=getattr(frame.scene, "bricks", None))
 
     def reslice(self, k):
         """Render step ``k`` from scratch (slice, full upload), for comparison;

@@ -420,4 +420,6 @@ def _with_fields(mesh, fields, source) -> TetMesh:
     for key in _GEOMETRY_CACHE:
         if key in mesh.__dict__:
             new.__dict__[key] = mesh.__dict__[key]
+    # the bricks (TetMesh.bricks, of the points and tets only): built once for every step
+    new.__dict__["_bricks"] = mesh.__dict__.setdefault("_bricks", {})
     return new

@@ -301,3 +301,65 @@ def test_distributed_slabs_bricked_equal_flat(seed, b, az, k, cuts, kind, perspe
         mask = np.zeros(br.count, bool)
         mask[ids] = True
         assert not np.any(mask & ~br.touched(view, regions.planes[k0:k1], tol=wide))
+
+
+# ------------------------------------------------------------ quality pilots, time steps
+@pytest.mark.parametrize("b", [7, 64])
+def test_quality_pilots_bricked_equal_flat(b):
+    """A quality target's pilots and final render sliced bricked: the same stacks bit
+    for bit, the same image and plane count as flat; the setting is kept for the
+    refinements (made by the nested stack after its making)."""
+    from slicer.io.default_mesh import default_mesh
+    from slicer.quality import NestedStack, PlaneLattice, render_to_target
+    from slicer.render.software import composite_stack
+    mesh = default_mesh(6, 10, 5)
+    view = View.default(mesh, azimuth=30, elevation=20)
+    _, mesh, view, tf, _ = slicer.render.resolve(mesh, view=view)
+    out = {}
+    for bb in (0, b):
+        stacks = []
+
+        def draw(s):
+            stacks.append(s)
+            return composite_stack(s, view, tf, (32, 32))
+        res, rep = render_to_target(mesh, view, tf, draw, quality=2.0, bricks=bb, start=5)
+        out[bb] = res, rep, stacks
+    (r0, p0, s0), (r1, p1, s1) = out[0], out[b]
+    np.testing.assert_array_equal(r0.rgba, r1.rgba)
+    assert p0.n_planes == p1.n_planes and len(s0) == len(s1)
+    for x, y in zip(s0, s1):
+        assert_same(x, y)
+    assert s1[0].meta["bricks"]["tets_per_brick"] == b      # (merged stacks keep no meta)
+    z = view.depth(mesh.points)
+    with bricks_setting(b):
+        nested = NestedStack(mesh, view, PlaneLattice.uniform(z.min(), z.max()), 4)
+    nested.refine(3)                                  # outside the setting's block
+    assert nested.kw["bricks"] == b
+    flat = NestedStack(mesh, view, PlaneLattice.uniform(z.min(), z.max()), 4, bricks=0)
+    flat.refine(3)
+    assert_same(nested.stack, flat.stack)
+
+
+def test_time_steps_bricked_equal_flat_and_share_the_bricks():
+    """Every step of a series sliced bricked equals the flat step; the steps of one
+    geometry build the bricks once."""
+    from slicer.io import TimeSeries
+    from slicer.io.default_mesh import default_mesh
+    from slicer.series import StepRenderer
+    mesh = default_mesh(6, 10, 5)
+    times = np.linspace(0.0, 1.0, 4)
+    series = TimeSeries.from_function(
+        mesh, times, lambda k: {"w": np.sin(4 * mesh.points[:, 0] - 3 * times[k])})
+    view = View.default(mesh, azimuth=-25, elevation=30)
+    _, _, view, tf, _ = slicer.render.resolve(mesh, view=view)
+    tf = tf.with_range(-1.0, 1.0)
+    flat = StepRenderer(series, view, tf, 9, renderer="software", size=(32, 24), bricks=0)
+    with bricks_setting(5):
+        bricked = StepRenderer(series, view, tf, 9, renderer="software", size=(32, 24))
+    for k in range(len(times)):
+        a, c = flat.reslice(k), bricked.reslice(k)
+        np.testing.assert_array_equal(a.rgba, c.rgba)
+        assert_same(a.meta["stack"], c.meta["stack"])
+        assert c.meta["stack"].meta["bricks"]["tets_per_brick"] == 5
+    first = series.mesh_at(0).bricks(5)
+    assert all(series.mesh_at(k).bricks(5) is first for k in range(len(times)))
