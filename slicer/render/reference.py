@@ -44,7 +44,7 @@ def ray_segments(mesh, view, size=DEFAULT_IMAGE_SIZE, *, field=None, clip=None,
         Sorted by pixel, then depth.
     """
     width, height = check_size(size)
-    vs, scalar, tets, source, rays, clip = _rays(mesh, view, field, clip)
+    vs, scalar, tets, source, rays, clip = _rays(mesh, view, field, clip, (width, height))
     parts = [seg for _, _, seg, _, _ in iter_tile_segments(
         vs, scalar, tets, view, width, height, clip=clip, max_pairs=max_pairs, rays=rays)]
     seg = RaySegments.concatenate(parts).sorted()
@@ -53,10 +53,14 @@ def ray_segments(mesh, view, size=DEFAULT_IMAGE_SIZE, *, field=None, clip=None,
     return seg
 
 
-def _rays(mesh, view, field, clip):
+def _rays(mesh, view, field, clip, size=None):
     """``(points, scalar, tets, source, rays, clip)`` the ray tests run on: the
     view-space mesh, or (perspective) the mapped one of
-    :func:`.eye_rays.to_parallel_rays` with ``clip`` cut at the near plane."""
+    :func:`.eye_rays.to_parallel_rays` with ``clip`` cut at the near plane.
+
+    A parallel view with bricks (:func:`slicer.slicing.bricked.mesh_bricks`) keeps
+    only the tets of the bricks whose box meets the rays of an image of ``size``
+    and the clip range (``source``: their ids): the others give no segment."""
     vs = view.project(mesh.points)
     scalar = np.asarray(mesh.scalar(field)[1], np.float64)
     if clip is not None:
@@ -65,9 +69,33 @@ def _rays(mesh, view, field, clip):
             raise RenderError(f"clip range must have near <= far, got [{near}, {far}]")
         clip = (near, far)
     if not view.perspective:
+        kept = None if size is None else _bricks_on_rays(mesh, view, clip, size)
+        if kept is not None:
+            return vs, scalar, np.take(mesh.tets, kept, axis=0), kept, None, clip
         return vs, scalar, mesh.tets, None, None, clip
     mapped, sw, tets, source, rays = to_parallel_rays(vs, scalar, mesh.tets, view)
     return mapped, sw, tets, source, rays, view.clip_range(clip)
+
+
+def _bricks_on_rays(mesh, view, clip, size):
+    """Increasing ids of the tets of the bricks whose view-space box meets the
+    pixel centres' rectangle of a parallel view and the clip range (widened for
+    rounding), or None: every tet (no bricks, or none left out)."""
+    from ..slicing.bricked import mesh_bricks
+    br, _ = mesh_bricks(mesh)
+    if br is None or br.count == 0:
+        return None
+    c = view.project(br.corners().reshape(-1, 3)).reshape(br.count, 8, 3)
+    lo, hi = c.min(axis=1), c.max(axis=1)
+    from .ray_segments import _pixel_axes
+    xs, ys = _pixel_axes(view, *size)
+    win_lo = [xs.min(), ys.min(), -np.inf if clip is None else clip[0]]
+    win_hi = [xs.max(), ys.max(), np.inf if clip is None else clip[1]]
+    eps = 1e-9 * (np.abs(c).max() + (hi - lo).max() + 1.0)
+    keep = np.all((hi >= np.array(win_lo) - eps) & (lo <= np.array(win_hi) + eps), axis=1)
+    if keep.all():
+        return None
+    return br.tets(keep)
 
 
 # --------------------------------------------------------------- integration
@@ -243,6 +271,9 @@ def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
     clip : (near, far), optional
         Integrate only depths in ``[near, far]`` (exact truncation of the ray;
         a perspective view also stops at its near plane, :meth:`View.clip_range`).
+        With bricks (:func:`slicer.slicing.bricks_setting`; a parallel view), the
+        bricks whose box misses the image's rays or the clip range are left
+        closed: the same image, fewer pairs tested.
     progress : bool
         Show a tqdm progress bar over pixel-tet pairs.
     max_pairs : int
@@ -257,7 +288,7 @@ def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
     t_start = time.perf_counter()
     width, height = check_size(size)
     tf = tf.for_mesh(mesh, field)
-    vs, scalar, tets, _, rays, clip = _rays(mesh, view, field, clip)
+    vs, scalar, tets, _, rays, clip = _rays(mesh, view, field, clip, (width, height))
     rgba = np.zeros((height * width, 4))
     n_pairs = n_seg = n_pieces = n_anom = 0
     for ra, rb, seg, pairs, anom in iter_tile_segments(

@@ -363,3 +363,48 @@ def test_time_steps_bricked_equal_flat_and_share_the_bricks():
         assert c.meta["stack"].meta["bricks"]["tets_per_brick"] == 5
     first = series.mesh_at(0).bricks(5)
     assert all(series.mesh_at(k).bricks(5) is first for k in range(len(times)))
+
+
+# ------------------------------------------------------------------ the exact reference
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 1000), b=st.integers(2, 30), az=st.floats(-180, 180),
+       zoom=st.floats(0.5, 4.0), clip=st.one_of(st.none(), st.tuples(st.floats(0, 1),
+                                                                    st.floats(0, 1))))
+def test_reference_bricked_equals_flat(seed, b, az, zoom, clip):
+    """The exact reference with bricks opens only the bricks whose box meets the
+    image's rays and the clip range: the same image bit for bit, no more pairs."""
+    from dataclasses import replace as dc_replace
+
+    from slicer.render.reference import render_reference
+    mesh = delaunay_mesh(40, seed)
+    view = _view(mesh, az, 25, False)
+    view = dc_replace(view, parallel_scale=view.parallel_scale / zoom)   # zoomed in: off-image
+    _, mesh, view, tf, _ = slicer.render.resolve(mesh, view=view)
+    if clip is not None:
+        z = view.depth(mesh.points)
+        a, c = sorted(clip)
+        clip = (z.min() + a * np.ptp(z), z.min() + c * np.ptp(z))
+    flat = render_reference(mesh, view, tf, (20, 16), clip=clip)
+    with bricks_setting(b):
+        bricked = render_reference(mesh, view, tf, (20, 16), clip=clip)
+    np.testing.assert_array_equal(flat.rgba, bricked.rgba)
+    assert bricked.meta["stats"]["pairs"] <= flat.meta["stats"]["pairs"]
+    assert bricked.meta["stats"]["segments"] == flat.meta["stats"]["segments"]
+
+
+def test_reference_leaves_closed_the_bricks_off_the_image_and_the_clip():
+    from dataclasses import replace as dc_replace
+
+    from slicer.render.reference import render_reference
+    mesh = box_mesh((8, 8, 8), jitter=0.2, seed=1)
+    view = View.default(mesh, azimuth=30, elevation=20)
+    view = dc_replace(view, parallel_scale=view.parallel_scale / 3)
+    _, mesh, view, tf, _ = slicer.render.resolve(mesh, view=view)
+    z = view.depth(mesh.points)
+    clip = (z.min() + 0.4 * np.ptp(z), z.min() + 0.6 * np.ptp(z))
+    flat = render_reference(mesh, view, tf, (16, 16), clip=clip)
+    with bricks_setting(16):
+        bricked = render_reference(mesh, view, tf, (16, 16), clip=clip)
+    np.testing.assert_array_equal(flat.rgba, bricked.rgba)
+    assert bricked.meta["stats"]["pairs"] < 0.8 * flat.meta["stats"]["pairs"]
+    assert flat.rgba[..., 3].max() > 0.1            # something was drawn
