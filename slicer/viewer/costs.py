@@ -54,7 +54,8 @@ class LinearCost:
         if self._fit is None:
             u, s = np.array(self.samples).T
             spread = float(u.max() - u.min())
-            if len(u) < 3 or spread <= 0.2 * max(float(u.mean()), 1e-12):
+            self._origin = len(u) < 3 or spread <= 0.2 * max(float(u.mean()), 1e-12)
+            if self._origin:
                 fixed, per = 0.0, float(s.sum() / max(u.sum(), 1e-12))
             else:
                 per, fixed = np.polyfit(u, s, 1)
@@ -64,6 +65,17 @@ class LinearCost:
                     fixed, per = float(s.mean()), 0.0
             self._fit = (float(fixed), float(per))
         return self._fit
+
+    @property
+    def through_origin(self) -> bool:
+        """Whether the fit goes through the origin (samples at about one size): it
+        then over-predicts every larger size when a fixed part exists."""
+        return self.coefficients is not None and self._origin
+
+    @property
+    def largest(self) -> float:
+        """The largest ``units`` sampled (0 before any sample)."""
+        return max((u for u, _ in self.samples), default=0.0)
 
     def predict(self, units):
         """Predicted seconds for ``units``, or None before any sample."""
@@ -116,7 +128,8 @@ class DrawCost:
             t, p, s = np.array(list(self.samples) + list(self.pinned)).T
             narrow = all(float(x.max() - x.min()) <= 0.2 * max(float(x.mean()), 1e-12)
                          for x in (t, p))
-            if len(s) < 3 or narrow:   # one size: all per triangle (errs high for more)
+            self._origin = len(s) < 3 or narrow
+            if self._origin:           # one size: all per triangle (errs high for more)
                 self._fit = (0.0, float(s.sum() / max(t.sum(), 1e-12)), 0.0)
             else:
                 from scipy.optimize import nnls
@@ -126,6 +139,13 @@ class DrawCost:
                 x = x / scale
                 self._fit = (float(x[0]), float(x[1]), float(x[2]))
         return self._fit
+
+    @property
+    def through_origin(self) -> bool:
+        """Whether the fit is all per triangle through the origin (samples at about
+        one size): it then over-predicts every larger frame of the same triangles
+        per plane."""
+        return self.coefficients is not None and self._origin
 
     def predict(self, triangles, planes):
         c = self.coefficients
@@ -210,6 +230,13 @@ class CostModel:
         if per <= 0:
             return float("inf") if rest >= 0 else 0.0
         return max(rest / per, 0.0)
+
+    @property
+    def bounds_larger(self) -> bool:
+        """Whether slicing and drawing were measured at about one size only: their
+        fits then bound every larger frame from above (a fixed part they cannot
+        see is charged to each plane)."""
+        return self.known and self.slice.through_origin and self.draw.through_origin
 
     def redraw(self, triangles, planes, *, encoder="jpeg", pixels=0):
         """Predicted seconds of a redraw (no slicing), or None."""

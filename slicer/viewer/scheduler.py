@@ -9,7 +9,8 @@ transfer function, clip or background edit). The rules (``docs/viewer.md``):
 
 * while input arrives, every frame keeps to the budget: a new view is sliced
   with the most planes the measured costs allow (a ladder level, see
-  :mod:`.ladder`); an edit redraws the slices already made, every ``2**p``-th
+  :mod:`.ladder`; while all frames had one size, the fits bound larger ones
+  from above, and the next size is tried once that bound fits); an edit redraws the slices already made, every ``2**p``-th
   plane of them as the budget allows, or a decimated level once one is ready;
 * ``idle`` seconds after the last input it refines, one pass at a time: more
   planes midway between the current ones down to level 0 (the target), then
@@ -49,6 +50,12 @@ MAX_GROWTH = 2.0
 #: Part of the budget that a predicted frame may fill (the rest absorbs the
 #: noise of the measurements and the event loop's own work).
 BUDGET_FILL = 0.75
+
+#: Part of the budget a predicted frame may fill while every frame so far had
+#: about one size: the fits then go through the origin and bound larger frames
+#: from above, so the next size up is tried when even that bound fits (else a
+#: steady drag would stay at the first size whatever the budget allows).
+BOUND_FILL = 0.9
 
 #: Seconds from the last input within which the still frame should be shown:
 #: refinement passes are skipped (straight to the target) when showing the next
@@ -289,7 +296,13 @@ class Planner:
         return job
 
     def _view_job(self):
-        k = self.costs.planes_within(BUDGET_FILL * self.budget, pixels=self.pixels)
+        """A new view at the most planes the measured costs allow within the budget."""
+        c = self.costs
+        k = c.planes_within(BUDGET_FILL * self.budget, pixels=self.pixels)
+        if k is not None and c.bounds_larger:
+            wide = c.planes_within(BOUND_FILL * self.budget, pixels=self.pixels)
+            if wide >= c.slice.largest:       # a size above those measured: bounded
+                k = max(k, wide)
         if k is None:
             k = PROBE_PLANES
         else:

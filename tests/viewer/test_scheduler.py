@@ -321,3 +321,48 @@ def test_lod_off_never_decimates():
     w = FakeWorld(p, target=600)
     w.run_until(2.0)
     assert p.background_job(w.t) is None
+
+
+def _orbit_planes(costs):
+    """Planes of a drag's view frames, checked: once the costs are measured, each has
+    the planes of the finest ladder level whose frame the true costs fit into the
+    budget's fill, unless the growth cap stops it."""
+    from slicer.viewer.ladder import Ladder
+    from slicer.viewer.scheduler import MAX_GROWTH
+    p = Planner(BUDGET)
+    w = FakeWorld(p, costs, target=600)
+    w.run_until(4.0, inputs=drag(0.0, 4.0))
+    views = frames_of(w, kind="view")
+    fill = BUDGET_FILL * BUDGET
+
+    def seconds(k):
+        tri = k * costs.triangles_per_plane
+        return costs.slice(k) + costs.draw(tri, k) + costs.encode["jpeg"]
+    prev = views[5][1].planes
+    for job, res in views[6:]:
+        lad = Ladder.plan(0.0, 1.0, 600, job.max_planes)
+        assert res.planes == lad.count(lad.top) and seconds(res.planes) <= BUDGET
+        if lad.top > 0:
+            finer = lad.count(lad.top - 1)
+            assert seconds(finer) > fill * (1 + 1e-9) or \
+                finer > int(MAX_GROWTH * prev) + 1, (finer, prev)
+        prev = res.planes
+    return [r.planes for _, r in views[6:]]
+
+
+@pytest.mark.parametrize("costs", [
+    FakeCosts(slice_fixed=0.05, slice_per_plane=0.0015),   # flat: every tet each frame
+    FakeCosts(slice_fixed=0.008, slice_per_plane=0.0015),  # bricked: the planes' bricks
+    FakeCosts(draw_per_triangle=1e-8, draw_per_plane=0.004),
+])
+def test_orbiting_draws_the_most_planes_the_costs_allow(costs):
+    """While the camera moves, frames take the most planes the measured costs allow
+    (to the ladder's levels, which halve: between half and all of them)."""
+    assert _orbit_planes(costs)
+
+
+def test_cheaper_slicing_buys_planes():
+    """A slicing without the fixed pass over the mesh (bricks) buys more planes."""
+    flat = _orbit_planes(FakeCosts(slice_fixed=0.05, slice_per_plane=0.0015))
+    bricked = _orbit_planes(FakeCosts(slice_fixed=0.008, slice_per_plane=0.0015))
+    assert min(bricked) > max(flat)
