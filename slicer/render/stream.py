@@ -350,36 +350,42 @@ def _brick_plan(bricks, view, regions, pm) -> _BrickPlan:
 
 
 class _Tally:
-    """The whole stack's counts of a bricked plan, gathered as its windows open
-    their bricks: examined pairs from every window's tets (a tet whose z-regions
-    meet a window lies in a brick it opens), each tet's span and whether a plane
-    cuts it in the window that *owns* its brick (the one holding the brick's first
-    z-region of the frame), and for the bricks no window opens (no plane of the
-    frame meets them) in :meth:`finish`."""
+    """A bricked plan's windows as they open their bricks: each brick's tets are
+    ranked (their cut planes from the vertex codes) the first time a window opens
+    it, and kept by position in brick order for the later windows that open it
+    again; with ``count``, the whole stack's counts too: each tet's span and
+    whether a plane of the frame cuts it, when its brick is first opened (bricks
+    opened by z-regions: every brick a plane cuts or the kernel examines),
+    examined pairs per window (a tet whose z-regions meet a window lies in a brick
+    it opens), and the bricks no window opens (no plane of the frame meets them)
+    in :meth:`finish`."""
 
-    def __init__(self, plan):
-        bp, k0, k1 = plan.bricks, plan.k0, plan.k1
-        self.examined = self.span = self.missed = 0
-        self.index = {w: i for i, w in enumerate(plan.windows)}
-        first = np.array([a for a, _ in plan.windows] or [k1], np.int64)
-        last = np.array([b for _, b in plan.windows] or [k1], np.int64)
-        self.live = (bp.r0 < k1) & (bp.r1 >= k0)
-        pos = np.clip(bp.r0, k0, max(k1 - 1, k0))
-        w = np.clip(np.searchsorted(first, pos, side="right") - 1, 0, None)
-        self.owner = np.where(self.live & (pos >= first[w]) & (pos < last[w]), w, -1)
-
-    def add(self, plan, k0, k1, opened, ids, t, ct, cmin, cmax):
+    def __init__(self, plan, count=True):
         bp = plan.bricks
-        r0, r1 = (x.astype(np.int64) for x in _min_max4(bp.region[t]))
-        self.examined += int(np.maximum(np.minimum(r1, k1 - 1) - np.maximum(r0, k0) + 1,
-                                        0).sum())
-        own = np.repeat(self.owner[opened] == self.index.get((k0, k1), -2),
-                        bp.bricks.sizes[opened])
-        if not own.any():
+        self.plan, self.count = plan, count
+        self.examined = self.span = self.missed = 0
+        m, nk = plan.mesh.n_tets, plan.regions.num_regions
+        self.done = np.zeros(bp.bricks.count, bool)
+        self.first = np.empty(m, _small(nk + 1))     # by position in bricks.order
+        self.end = np.empty(m, _small(nk + 1))
+        if count:
+            self.r0 = np.empty(m, _small(nk))
+            self.r1 = np.empty(m, _small(nk))
+
+    def _rank(self, new, pos):
+        """Rank the tets of the bricks ``new`` (first opened; positions ``pos``)."""
+        plan, bp = self.plan, self.plan.bricks
+        t = plan.mesh.tets[bp.bricks.order[pos]]
+        ct = bp.code[t]
+        cmin, cmax = _min_max4(ct)
+        self.first[pos], self.end[pos] = cmin >> 1, cmax >> 1
+        self.done[new] = True
+        if not self.count:
             return
-        self.span += int((r1[own] - r0[own]).sum()) + int(own.sum())
-        ct, cmax = ct[own], cmax[own]
-        f, en = (cmin[own] >> 1).astype(np.int64), (cmax >> 1).astype(np.int64)
+        r0, r1 = _min_max4(bp.region[t])
+        self.r0[pos], self.r1[pos] = r0, r1
+        self.span += int((r1.astype(np.int64) - r0).sum()) + len(pos)
+        f, en = (cmin >> 1).astype(np.int64), (cmax >> 1).astype(np.int64)
         a, b = np.clip(f, plan.k0, plan.k1), np.clip(en, plan.k0, plan.k1)
         cut = a < b
         # missed: no plane, or only the top one through a vertex or an edge (not a face)
@@ -389,40 +395,54 @@ class _Tally:
             top &= at_top != 3
         self.missed += int(np.count_nonzero(~cut | top))
 
-    def finish(self, plan):
-        """The bricks no plane of the frame meets: all missed; their spans from
-        their boxes when those lie in one z-region, else from their tets."""
-        bp = plan.bricks
-        closed = ~self.live
+    def cut(self, k0, k1) -> np.ndarray:
+        """(k,) int64: the tets planes ``k0 .. k1 - 1`` cut, in order."""
+        bp = self.plan.bricks
+        opened = bp.opened(k0, k1, regions=self.count)
+        new = opened[~self.done[opened]]
+        if len(new):
+            self._rank(new, _positions(bp.bricks, new))
+        pos = _positions(bp.bricks, opened)
+        f, en = self.first[pos], self.end[pos]
+        hit = f < k1
+        hit &= en > k0
+        hit &= f < en
+        if self.count:
+            r0, r1 = self.r0[pos].astype(np.int64), self.r1[pos].astype(np.int64)
+            self.examined += int(np.maximum(np.minimum(r1, k1 - 1) - np.maximum(r0, k0) + 1,
+                                            0).sum())
+        return np.sort(bp.bricks.order[pos[hit]])
+
+    def finish(self):
+        """The bricks no window opened: all missed; their spans from their boxes
+        when those lie in one z-region, else from their tets."""
+        bp = self.plan.bricks
+        closed = ~self.done
         sizes = bp.bricks.sizes
         self.missed += int(sizes[closed].sum())
         one = closed & (bp.r0 == bp.r1)
         self.span += int(sizes[one].sum())
         many = np.flatnonzero(closed & (bp.r0 != bp.r1))
         if len(many):
-            r0, r1 = _min_max4(bp.region[plan.mesh.tets[bp.bricks.tets_unsorted(many)]])
+            r0, r1 = _min_max4(bp.region[self.plan.mesh.tets[bp.bricks.tets_unsorted(many)]])
             self.span += int((r1.astype(np.int64) - r0).sum()) + len(r0)
         return self
 
 
+def _positions(bricks, ids) -> np.ndarray:
+    """(k,) int64: the positions in ``bricks.order`` of the tets of bricks ``ids``."""
+    n = bricks.offsets[ids + 1] - bricks.offsets[ids]
+    starts = np.repeat(bricks.offsets[ids] - np.cumsum(n) + n, n)
+    return np.arange(int(n.sum()), dtype=np.int64) + starts
+
+
 def _window_cut(plan, k0, k1, tally=None):
     """(k,) int64: the tets planes ``k0 .. k1 - 1`` cut, in order: from the plan's
-    per-tet planes, or (bricked) from the tets of the bricks the window opens."""
-    bp = plan.bricks
-    if bp is None:
+    per-tet planes, or (bricked) from the tets of the bricks the window opens
+    (``tally``: the frame's :class:`_Tally`, else one for this window alone)."""
+    if plan.bricks is None:
         return _cut_by(plan.tets, k0, k1)
-    opened = bp.opened(k0, k1, regions=tally is not None)
-    ids = bp.bricks.tets_unsorted(opened)
-    t = plan.mesh.tets[ids]
-    ct = bp.code[t]
-    cmin, cmax = _min_max4(ct)
-    f, en = cmin >> 1, cmax >> 1
-    hit = f < k1
-    hit &= en > k0
-    hit &= f < en
-    if tally is not None:
-        tally.add(plan, k0, k1, opened, ids, t, ct, cmin, cmax)
-    return np.sort(ids[hit])
+    return (tally or _Tally(plan, count=False)).cut(k0, k1)
 
 
 def _check_total(total, budget, mesh, nk):
@@ -584,6 +604,8 @@ def windows(plan, tally=None):
     :class:`_Tally`, counted as the windows open their bricks."""
     loc = _Localiser(plan.mesh.n_points, plan.mesh.edge_table.n_edges)
     per_pair = STREAM_BYTES_PER_PAIR + STREAM_BYTES_PER_TET  # one plane: a pair per tet
+    if plan.bricks is not None and tally is None:
+        tally = _Tally(plan, count=False)        # the bricks ranked once, for every window
     for k0, k1 in reversed(plan.windows):
         n_parts = 1
         if k1 - k0 == 1 and plan.tets is not None:
@@ -632,7 +654,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     areas, cut, examined = counts
     if tally is not None:
         t0 = time.perf_counter()
-        tally.finish(plan)
+        tally.finish()
         sec["slice"] += time.perf_counter() - t0
     sec["total"] = time.perf_counter() - t_start
     meta = {"renderer": out.name, "streamed": True, "windows": n_windows,
