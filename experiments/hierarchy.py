@@ -143,7 +143,7 @@ def run_stream(name, repeat, planes):
     _, mesh, view, tf, _ = slicer.render.resolve(mesh, view=scene.make_view(mesh))
     regions = slicer.spacing.make_regions(mesh, view, regions=planes)
     n = regions.num_regions
-    w = max(1, n // 76)                     # about the 76 windows of a budgeted frame
+    w = max(1, -(-n // 76))                 # about the 76 windows of a budgeted frame
     rows = []
     res = {}
     for _ in range(repeat):
