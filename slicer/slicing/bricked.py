@@ -101,8 +101,9 @@ class Opened:
         The opened bricks.
     ranges : (b, 2) float64
         Every brick's depth range, widened by the snap tolerance.
-    tets : (k,) int64
-        Increasing ids of the opened bricks' tets.
+    tets : (k,) int64 or None
+        Increasing ids of the opened bricks' tets (None: too many to be worth
+        gathering, :func:`open_bricks`' ``max_open``).
     """
 
     mask: np.ndarray
@@ -111,13 +112,15 @@ class Opened:
 
     def info(self, bricks) -> dict:
         """The ``"bricks"`` record of ``--json`` and the tets examined."""
+        n = len(self.tets) if self.tets is not None else int(bricks.sizes[self.mask].sum())
         return {"count": bricks.count, "touched": int(self.mask.sum()),
-                "tets_per_brick": bricks.tets_per_brick, "tets_examined": int(len(self.tets))}
+                "tets_per_brick": bricks.tets_per_brick, "tets_examined": int(n)}
 
 
-def open_bricks(bricks, view, regions, k0, k1) -> Opened:
+def open_bricks(bricks, view, regions, k0, k1, max_open=None) -> Opened:
     """The bricks whose depth range (widened by the plane-snap tolerance) meets one
-    of the planes ``k0 .. k1 - 1`` of ``regions`` seen from ``view``."""
+    of the planes ``k0 .. k1 - 1`` of ``regions`` seen from ``view`` (``max_open``:
+    when they hold more tets, ``tets`` is left None: not gathered)."""
     planes = regions.planes[k0:k1]
     extent = regions.z_max - regions.z_min
     r = bricks.depth_ranges(view)
@@ -126,12 +129,14 @@ def open_bricks(bricks, view, regions, k0, k1) -> Opened:
     first = np.searchsorted(planes, r[:, 0], side="left")
     last = np.searchsorted(planes, r[:, 1], side="right")
     mask = last > first
+    if max_open is not None and int(bricks.sizes[mask].sum()) > max_open:
+        return Opened(mask=mask, ranges=r, tets=None)
     return Opened(mask=mask, ranges=r, tets=bricks.tets(mask))
 
 
 def worth_opening(opened, m) -> bool:
     """Whether slicing the opened tets beats the flat pass (few enough of them)."""
-    return len(opened.tets) <= BRICK_AUTO_MAX_OPEN * m
+    return opened.tets is not None and len(opened.tets) <= BRICK_AUTO_MAX_OPEN * m
 
 
 def submesh(mesh, vs, scalar, tets, regions, tet_sign, index=np.int64):
@@ -241,7 +246,8 @@ def slice_bricked(mesh, view, regions, k, bricks, dispatch, field=None, auto=Fal
     ``tets_per_brick``, ``tets_examined``."""
     k0, k1 = k
     m = mesh.n_tets
-    opened = open_bricks(bricks, view, regions, k0, k1)
+    opened = open_bricks(bricks, view, regions, k0, k1,
+                         max_open=BRICK_AUTO_MAX_OPEN * m if auto else None)
     if auto and not worth_opening(opened, m):
         return None, opened
     name, scalar = mesh.scalar(field)
