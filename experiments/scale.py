@@ -121,7 +121,10 @@ def measure(source, regions=32, budget="auto", size=SIZE, nyquist=False, time_bu
     if nyquist:
         from slicer.spacing import make_regions
         nyq = make_regions(mesh, view, regions="nyquist")
-        plan = plan_stream(mesh, view, nyq, field=scene.field, stream=True, window_planes=1)
+        from slicer.slicing import bricks_setting
+        with bricks_setting(0):   # the exact cut pairs (a bricked plan bounds them)
+            plan = plan_stream(mesh, view, nyq, field=scene.field, stream=True,
+                               window_planes=1)
         rate = st.cut_pairs / max(rows[0]["frame_s"], 1e-9)
         predicted = plan.pairs / rate
         del plan
