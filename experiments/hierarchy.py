@@ -302,6 +302,19 @@ def performance_md(res, command) -> str:
          "", "| goal (2-core machine, llvmpipe) | measured | met |", "|---|---|---|"]
     for g, m, ok in goals(res):
         L.append(f"| {g} | {m} | {'–' if ok is None else ('yes' if ok else 'no')} |")
+    L += ["", "Where the few-plane goal is missed: the opened bricks' tets are gathered "
+          "from a mesh kept in its own order (random access: `np.take` is half of a "
+          "4-plane bricked frame's profile on big), and every point is still projected, "
+          "while the flat kernel at a few planes is one sequential pass over arrays it "
+          "already holds; a mesh laid out in brick order (the bricked store, "
+          "`docs/store.md`) makes the opened bricks contiguous ranges instead. At many "
+          "planes `auto` slices flat (its touched bricks hold more than a quarter of the "
+          "tets, decided from the bricks' sizes before any tet is gathered), so its "
+          "ratio there is 1 up to an O(bricks) test: differences beyond that are the "
+          "load's noise on this shared machine (the alternated runs of one row moved by "
+          "tens of percent). Streamed frames and distributed slabs plan from the bricks "
+          "in a fraction of the flat plan's time, but their seconds are the kernel's "
+          "slicing, the same either way."]
     if res.get("skipped"):
         L += ["", f"Not in this run: {res['skipped']}."]
     L.append("")
