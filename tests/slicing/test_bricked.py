@@ -202,3 +202,209 @@ def test_scene_key(tmp_path):
     p.write_text('[mesh]\nsource = "default"\n[slicing]\nbricks = -2\n')
     with pytest.raises(slicer.errors.SceneError):
         Scene.load(p)
+
+
+# ------------------------------------------------------------------ streamed windows
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(12, 60), b=st.integers(1, 48),
+       az=st.floats(-180, 180), el=st.floats(-80, 80), k=st.integers(1, 16),
+       w=st.integers(1, 6), perspective=st.booleans(),
+       kind=st.sampled_from(["uniform", "random", "welded"]), tiny=st.booleans(),
+       clip=st.one_of(st.none(), st.tuples(st.floats(0, 1), st.floats(0, 1))))
+def test_streamed_bricked_equals_flat(seed, n, b, az, el, k, w, perspective, kind, tiny, clip):
+    """Bricked windows (each opens only the bricks whose z-regions meet it, no pass
+    over every tet) give the flat whole stack's image bit for bit, and its stats."""
+    from slicer.renderers import software
+    from slicer.renderers.stream import plan_stream, render_streamed
+    mesh = delaunay_mesh(n, seed)
+    view = _view(mesh, az, el, perspective)
+    regions = _regions(mesh, view, k, kind, seed)
+    _, mesh, view, tf, regions = slicer.renderers.resolve(mesh, view=view, regions=regions)
+    if clip is not None:
+        z0, z1 = regions.z_min, regions.z_max
+        a, c = sorted(clip)
+        clip = (z0 + a * (z1 - z0), z0 + c * (z1 - z0))
+    whole = slice_mesh(mesh, view, regions, clip=clip, bricks=0)
+    ref = software.composite_stack(whole, view, tf, (24, 20))
+    # tiny: a budget below one plane's cost (planes drawn in parts of their tets)
+    kw = {"budget": 2_000, "stream": True} if tiny else {"window_planes": w}
+    with bricks_setting(b):
+        plan = plan_stream(mesh, view, regions, clip=clip, **kw)
+        res = render_streamed(plan, "software", tf, (24, 20), volume=True)
+    assert plan.bricks is not None and plan.pairs >= whole.stats.cut_pairs
+    np.testing.assert_array_equal(res.rgba, ref.rgba)
+    assert res.meta["stats"] == whole.stats
+    assert res.meta["volume_estimate"] == whole.volume_estimate
+    assert res.n_triangles == whole.n_triangles
+
+
+def test_streamed_windows_open_only_their_bricks():
+    """A window of one plane of many opens a part of the mesh: its tets are those of
+    the bricks whose z-regions meet it (counted from the bricks), not every tet."""
+    from slicer.renderers import stream
+    mesh = box_mesh((16, 16, 16))
+    view = View.default(mesh, azimuth=20, elevation=15)
+    regions = make_regions(mesh, view, regions=40)
+    with bricks_setting(32):
+        plan = stream.plan_stream(mesh, view, regions, window_planes=1)
+    bp = plan.bricks
+    whole = slice_mesh(mesh, view, regions, bricks=0)
+    for k0, k1 in plan.windows[::7]:
+        opened = bp.opened(k0, k1)
+        assert int(bp.bricks.sizes[opened].sum()) < 0.3 * mesh.n_tets
+        st_ = stream.slice_window(plan, k0, k1)
+        sub = whole.planes(k0, k1)
+        np.testing.assert_array_equal(st_.triangles, sub.triangles)
+        np.testing.assert_array_equal(st_.edge_ids, sub.edge_ids)
+
+
+# ------------------------------------------------------------------ distributed slabs
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), b=st.integers(2, 40), az=st.floats(-180, 180),
+       k=st.integers(2, 14), cuts=st.lists(st.floats(0, 1), min_size=0, max_size=3),
+       kind=st.sampled_from(["uniform", "random", "welded"]), perspective=st.booleans())
+def test_distributed_slabs_bricked_equal_flat(seed, b, az, k, cuts, kind, perspective):
+    """A slab's worker plans from the bricks and opens only the bricks whose z-regions
+    meet its slab (no per-tet pass over the mesh): the same image bit for bit as the
+    flat worker's, for the same slabs."""
+    from unittest import mock
+
+    from slicer.distributed.frame import render_distributed
+    from slicer.renderers import stream
+    mesh = delaunay_mesh(50, seed)
+    view = _view(mesh, az, 20, perspective)
+    regions = _regions(mesh, view, k, kind, seed)
+    _, mesh, view, tf, regions = slicer.renderers.resolve(mesh, view=view, regions=regions)
+    n = regions.num_regions
+    inner = sorted({int(c * n) for c in cuts} - {0, n})
+    slabs = list(zip([0] + inner, inner + [n]))
+    kw = dict(workers=0, slabs=slabs, size=(24, 20), renderer="software")
+    with bricks_setting(0):
+        flat = render_distributed(mesh, view, tf, regions, **kw)
+    opened = []
+    real = stream._BrickPlan.opened
+
+    def spy(self, k0, k1, regions=False):
+        ids = real(self, k0, k1, regions)
+        opened.append((k0, k1, regions, ids))
+        return ids
+    with bricks_setting(b), mock.patch.object(stream, "_per_tet", side_effect=AssertionError), \
+            mock.patch.object(stream._BrickPlan, "opened", spy):
+        bricked = render_distributed(mesh, view, tf, regions, **kw)
+    np.testing.assert_array_equal(flat.rgba, bricked.rgba)
+    assert flat.n_triangles == bricked.n_triangles
+    # each window of a slab opened only the bricks whose depth range meets its planes
+    br = mesh.bricks(b)
+    wide = 1e-6 * (regions.z_max - regions.z_min)
+    for k0, k1, by_regions, ids in opened:
+        assert not by_regions and any(a <= k0 and k1 <= c for a, c in slabs)
+        mask = np.zeros(br.count, bool)
+        mask[ids] = True
+        assert not np.any(mask & ~br.touched(view, regions.planes[k0:k1], tol=wide))
+
+
+# ------------------------------------------------------------ quality pilots, time steps
+@pytest.mark.parametrize("b", [7, 64])
+def test_quality_pilots_bricked_equal_flat(b):
+    """A quality target's pilots and final render sliced bricked: the same stacks bit
+    for bit, the same image and plane count as flat; the setting is kept for the
+    refinements (made by the nested stack after its making)."""
+    from slicer.io.default_mesh import default_mesh
+    from slicer.quality import NestedStack, PlaneLattice, render_to_target
+    from slicer.renderers.software import composite_stack
+    mesh = default_mesh(6, 10, 5)
+    view = View.default(mesh, azimuth=30, elevation=20)
+    _, mesh, view, tf, _ = slicer.renderers.resolve(mesh, view=view)
+    out = {}
+    for bb in (0, b):
+        stacks = []
+
+        def draw(s):
+            stacks.append(s)
+            return composite_stack(s, view, tf, (32, 32))
+        res, rep = render_to_target(mesh, view, tf, draw, quality=2.0, bricks=bb, start=5)
+        out[bb] = res, rep, stacks
+    (r0, p0, s0), (r1, p1, s1) = out[0], out[b]
+    np.testing.assert_array_equal(r0.rgba, r1.rgba)
+    assert p0.n_planes == p1.n_planes and len(s0) == len(s1)
+    for x, y in zip(s0, s1):
+        assert_same(x, y)
+    assert s1[0].meta["bricks"]["tets_per_brick"] == b      # (merged stacks keep no meta)
+    z = view.depth(mesh.points)
+    with bricks_setting(b):
+        nested = NestedStack(mesh, view, PlaneLattice.uniform(z.min(), z.max()), 4)
+    nested.refine(3)                                  # outside the setting's block
+    assert nested.kw["bricks"] == b
+    flat = NestedStack(mesh, view, PlaneLattice.uniform(z.min(), z.max()), 4, bricks=0)
+    flat.refine(3)
+    assert_same(nested.stack, flat.stack)
+
+
+def test_time_steps_bricked_equal_flat_and_share_the_bricks():
+    """Every step of a series sliced bricked equals the flat step; the steps of one
+    geometry build the bricks once."""
+    from slicer.io import TimeSeries
+    from slicer.io.default_mesh import default_mesh
+    from slicer.series import StepRenderer
+    mesh = default_mesh(6, 10, 5)
+    times = np.linspace(0.0, 1.0, 4)
+    series = TimeSeries.from_function(
+        mesh, times, lambda k: {"w": np.sin(4 * mesh.points[:, 0] - 3 * times[k])})
+    view = View.default(mesh, azimuth=-25, elevation=30)
+    _, _, view, tf, _ = slicer.renderers.resolve(mesh, view=view)
+    tf = tf.with_range(-1.0, 1.0)
+    flat = StepRenderer(series, view, tf, 9, renderer="software", size=(32, 24), bricks=0)
+    with bricks_setting(5):
+        bricked = StepRenderer(series, view, tf, 9, renderer="software", size=(32, 24))
+    for k in range(len(times)):
+        a, c = flat.reslice(k), bricked.reslice(k)
+        np.testing.assert_array_equal(a.rgba, c.rgba)
+        assert_same(a.meta["stack"], c.meta["stack"])
+        assert c.meta["stack"].meta["bricks"]["tets_per_brick"] == 5
+    first = series.mesh_at(0).bricks(5)
+    assert all(series.mesh_at(k).bricks(5) is first for k in range(len(times)))
+
+
+# ------------------------------------------------------------------ the exact reference
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 1000), b=st.integers(2, 30), az=st.floats(-180, 180),
+       zoom=st.floats(0.5, 4.0), clip=st.one_of(st.none(), st.tuples(st.floats(0, 1),
+                                                                    st.floats(0, 1))))
+def test_reference_bricked_equals_flat(seed, b, az, zoom, clip):
+    """The exact reference with bricks opens only the bricks whose box meets the
+    image's rays and the clip range: the same image bit for bit, no more pairs."""
+    from dataclasses import replace as dc_replace
+
+    from slicer.renderers.reference import render_reference
+    mesh = delaunay_mesh(40, seed)
+    view = _view(mesh, az, 25, False)
+    view = dc_replace(view, parallel_scale=view.parallel_scale / zoom)   # zoomed in: off-image
+    _, mesh, view, tf, _ = slicer.renderers.resolve(mesh, view=view)
+    if clip is not None:
+        z = view.depth(mesh.points)
+        a, c = sorted(clip)
+        clip = (z.min() + a * np.ptp(z), z.min() + c * np.ptp(z))
+    flat = render_reference(mesh, view, tf, (20, 16), clip=clip)
+    with bricks_setting(b):
+        bricked = render_reference(mesh, view, tf, (20, 16), clip=clip)
+    np.testing.assert_array_equal(flat.rgba, bricked.rgba)
+    assert bricked.meta["stats"]["pairs"] <= flat.meta["stats"]["pairs"]
+    assert bricked.meta["stats"]["segments"] == flat.meta["stats"]["segments"]
+
+
+def test_reference_leaves_closed_the_bricks_off_the_image_and_the_clip():
+    from dataclasses import replace as dc_replace
+
+    from slicer.renderers.reference import render_reference
+    mesh = box_mesh((8, 8, 8), jitter=0.2, seed=1)
+    view = View.default(mesh, azimuth=30, elevation=20)
+    view = dc_replace(view, parallel_scale=view.parallel_scale / 3)
+    _, mesh, view, tf, _ = slicer.renderers.resolve(mesh, view=view)
+    z = view.depth(mesh.points)
+    clip = (z.min() + 0.4 * np.ptp(z), z.min() + 0.6 * np.ptp(z))
+    flat = render_reference(mesh, view, tf, (16, 16), clip=clip)
+    with bricks_setting(16):
+        bricked = render_reference(mesh, view, tf, (16, 16), clip=clip)
+    np.testing.assert_array_equal(flat.rgba, bricked.rgba)
+    assert bricked.meta["stats"]["pairs"] < 0.8 * flat.meta["stats"]["pairs"]
+    assert flat.rgba[..., 3].max() > 0.1            # something was drawn
