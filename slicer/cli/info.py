@@ -14,7 +14,8 @@ def register(sub):
                                    "file also blocks (name, cell_types, n_tets), "
                                    "cell_types ({type: {cells, tets}}), bookkeeping "
                                    "(arrays that are ids or tags, never fields) and "
-                                   "fields_from (points, cells or none).")
+                                   "fields_from (points, cells or none), higher_order "
+                                   "(subdivided, corners or empty).")
     add_mesh(p)
     add_common(p)
     p.set_defaults(func=run)
@@ -51,8 +52,8 @@ def run(args):
     from ..io import read_report
     report = read_report(mesh)
     if report is not None:
-        for key in ("blocks", "cell_types", "bookkeeping", "fields_from"):
-            info[key] = report[key]
+        for key in ("blocks", "cell_types", "bookkeeping", "fields_from", "higher_order"):
+            info[key] = report.get(key, "")
     if not args.json:
         print(f"{mesh.source}: {info['n_points']:,} points, {info['n_tets']:,} tets "
               f"({info['n_degenerate']} degenerate dropped)")
@@ -76,6 +77,10 @@ def _cells_text(report) -> str:
         lines.append("  bookkeeping (not fields): " + ", ".join(report["bookkeeping"]))
     for name, c in report["cell_types"].items():
         lines.append(f"  {name}: {c['cells']:,} cells -> {c['tets']:,} tets")
+    rule = report.get("higher_order")
+    if rule:
+        lines.append("  higher-order cells: " + ("subdivided through all their nodes"
+                     if rule == "subdivided" else "split by their corner nodes"))
     if len(report["blocks"]) > 1 or report["blocks"][0]["name"]:
         for b in report["blocks"]:
             kinds = ", ".join(f"{n:,} {t}" for t, n in b["cell_types"].items())

@@ -140,7 +140,7 @@ def no_volume_message(blocks) -> str:
 def data_arrays(attrs):
     """Names of an attribute set's arrays that are data, not bookkeeping."""
     return [n for n in attrs.keys()
-            if not is_bookkeeping(n) and n not in (BLOCK_ARRAY, TYPE_ARRAY)]
+            if not is_bookkeeping(n) and not str(n).startswith("__slicer_")]
 
 
 def bookkeeping_arrays(data) -> list[str]:
@@ -188,39 +188,68 @@ def volume_weighted(grid, names) -> dict:
 
 # ------------------------------------------------------------------- split
 def split_tets(grid, path=None):
-    """``(tets, cell types, block ids)``: the (m, 4) int64 tetrahedra of an
-    unstructured grid, on its own points, and per tet the VTK type and block of
-    the cell it came from.
+    """``(tets, cell types, block ids, rule)``: the (m, 4) int64 tetrahedra of
+    an unstructured grid, on its own points, per tet the VTK type and block of
+    the cell it came from, and how its higher-order cells were split
+    (``"subdivided"``, ``"corners"`` or ``""``: none).
 
-    Higher-order tetrahedra are split here (:func:`higher_order_tets`: VTK's
-    own split of them does not match across faces); every other cell by VTK's
-    ``triangulate()`` (tets of split cells that repeat a vertex, from
-    collapsed cells, are dropped afterwards by :func:`drop_collapsed`).
+    Higher-order cells become linear cells here first (:mod:`.higher_order`:
+    subdivided through all their nodes, or split by their corners; VTK's own
+    split of them does not match across faces); every other cell, and those
+    linear cells, by VTK's ``triangulate()`` (tets of split cells that repeat
+    a vertex, from collapsed cells, are dropped afterwards by
+    :func:`drop_collapsed`).
     """
+    from .higher_order import BASE_CENTRE, CORNERS, linearise
     types = np.asarray(grid.celltypes)
     blocks = (np.asarray(grid.cell_data[BLOCK_ARRAY]) if BLOCK_ARRAY in grid.cell_data
               else np.zeros(len(types), np.int32))
-    ho = np.isin(types, HIGHER_ORDER_TETS)
+    centre = (np.asarray(grid.cell_data[BASE_CENTRE]) if BASE_CENTRE in grid.cell_data
+              else None)
+    ho = np.isin(types, list(CORNERS))
+    lin, owner, rule = linearise(types, grid.cell_offsets, grid.cell_connectivity, centre)
     parts = []
     if np.all(types[~ho] == VTK_TETRA):
         if (~ho).any():
-            conn, owner = _cell_points(grid, np.flatnonzero(~ho))
-            parts.append((conn, types[owner], blocks[owner]))
+            conn, own = _cell_points(grid, np.flatnonzero(~ho))
+            parts.append((conn, types[own], blocks[own]))
     elif np.isin(types[~ho], list(VOLUME_CELLS)).any():
         parts.append(_vtk_split(grid, ho, path))
-    if ho.any():
-        conn, owner = higher_order_tets(grid, np.flatnonzero(ho))
-        parts.append((conn, types[owner], blocks[owner]))
+    if VTK_TETRA in lin:
+        own = owner.pop(VTK_TETRA)
+        parts.append((lin.pop(VTK_TETRA), types[own], blocks[own]))
+    if lin:
+        parts.append(_vtk_split(_linear_grid(grid, lin, owner, types, blocks),
+                                np.zeros(sum(len(v) for v in lin.values()), bool), path))
     if not parts or not sum(len(c) for c, _, _ in parts):
         raise MeshError("mesh has no 3D cells to split into tetrahedra", path=path)
-    return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+    return tuple(np.concatenate([p[i] for p in parts]) for i in range(3)) + (rule,)
+
+
+def _linear_grid(grid, lin, owner, types, blocks):
+    """An unstructured grid on ``grid``'s points of the linear cells ``lin``
+    ({type: (k, n) ids}), tagged with the type and block of the cell each came
+    from."""
+    import pyvista as pv
+    stream, ctypes, own = [], [], []
+    for t, conn in lin.items():
+        stream.append(np.hstack([np.full((len(conn), 1), conn.shape[1]), conn]).ravel())
+        ctypes.append(np.full(len(conn), t, np.uint8))
+        own.append(owner[t])
+    out = pv.UnstructuredGrid(np.concatenate(stream), np.concatenate(ctypes),
+                              np.asarray(grid.points))
+    own = np.concatenate(own)
+    out.cell_data[TYPE_ARRAY] = types[own].astype(np.int32)
+    out.cell_data[BLOCK_ARRAY] = blocks[own].astype(np.int32)
+    return out
 
 
 def _vtk_split(grid, skip, path):
     """``(tets, types, blocks)`` of VTK's ``triangulate()`` of the cells of
     ``grid`` but ``skip`` (2D cells give triangles, dropped)."""
     tagged = grid.copy(deep=False)
-    tagged.cell_data[TYPE_ARRAY] = np.asarray(grid.celltypes).astype(np.int32)
+    if TYPE_ARRAY not in tagged.cell_data:
+        tagged.cell_data[TYPE_ARRAY] = np.asarray(grid.celltypes).astype(np.int32)
     if BLOCK_ARRAY not in tagged.cell_data:
         tagged.cell_data[BLOCK_ARRAY] = np.zeros(grid.n_cells, np.int32)
     tagged.point_data[_PID] = np.arange(grid.n_points, dtype=np.int64)  # maps points back
@@ -250,39 +279,6 @@ def _cell_points(grid, ids):
     conn = np.asarray(grid.cell_connectivity, np.int64)
     ids = np.asarray(ids, np.int64)
     return conn[off[ids][:, None] + np.arange(4)], ids
-
-
-#: VTK's higher-order tetrahedra: quadratic, Lagrange and Bezier.
-HIGHER_ORDER_TETS = (24, 71, 78)
-
-#: The 8 tets of a 10-node tetrahedron (corners 0-3, mid-edge nodes 4-9 on the
-#: edges (0,1), (1,2), (2,0), (0,3), (1,3), (2,3)): four corner tets and the
-#: inner octahedron cut along its diagonal 4-9. Each face's 6 nodes are split
-#: into the same 4 triangles from either side: conformal.
-QUADRATIC_TET_SPLIT = np.array([
-    [0, 4, 6, 7], [1, 5, 4, 8], [2, 6, 5, 9], [3, 8, 7, 9],
-    [4, 9, 5, 6], [4, 9, 6, 7], [4, 9, 7, 8], [4, 9, 8, 5]])
-
-
-def higher_order_tets(grid, ids):
-    """``(tets, owner)`` of the higher-order tets ``ids``: those with 10 nodes
-    subdivided (:data:`QUADRATIC_TET_SPLIT`), higher orders split by their 4
-    corner nodes (their other nodes carry no tet)."""
-    off = np.asarray(grid.cell_offsets, np.int64)
-    conn = np.asarray(grid.cell_connectivity, np.int64)
-    ids = np.asarray(ids, np.int64)
-    size = off[ids + 1] - off[ids]
-    out, owner = [], []
-    ten = ids[size == 10]
-    if len(ten):
-        nodes = conn[off[ten][:, None] + np.arange(10)]
-        out.append(nodes[:, QUADRATIC_TET_SPLIT].reshape(-1, 4))
-        owner.append(np.repeat(ten, len(QUADRATIC_TET_SPLIT)))
-    other = ids[size != 10]
-    if len(other):
-        out.append(conn[off[other][:, None] + np.arange(4)])
-        owner.append(other)
-    return np.concatenate(out), np.concatenate(owner)
 
 
 def drop_collapsed(conn, t_types):
@@ -334,6 +330,8 @@ def read_report(mesh):
     ``blocks`` (``[{"name", "cell_types", "n_tets"}]``), ``cell_types``
     (``{name: {"cells", "tets"}}``), ``bookkeeping`` (array names that are not
     fields), ``fields_from`` (``"points"``, ``"cells, volume-weighted"``,
-    ``"cells, --cell-to-point"``, ``"none: constant density"``) and
-    ``n_collapsed`` (zero-volume tets of collapsed cells dropped)."""
+    ``"cells, --cell-to-point"``, ``"none: constant density"``),
+    ``higher_order`` (``"subdivided"``, ``"corners"`` or ``""``: how the
+    higher-order cells were split, :mod:`.higher_order`) and ``n_collapsed``
+    (zero-volume tets of collapsed cells dropped)."""
     return _REPORTS.get(mesh)

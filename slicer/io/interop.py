@@ -72,7 +72,7 @@ def dataset_parts(data, *, source=None, cell_to_point=False):
     from .vtk_log import vtk_messages
     with vtk_messages(path):
         grid, report["fields_from"] = _point_data(grid, cell_to_point, path)
-        conn, t_types, t_blocks = cells.split_tets(grid, path)
+        conn, t_types, t_blocks, report["higher_order"] = cells.split_tets(grid, path)
     conn, t_types, report["n_collapsed"] = cells.drop_collapsed(conn, t_types)
     report["cell_types"] = cells.split_summary(blocks, names, t_types, t_blocks, types,
                                                cell_blocks)

@@ -54,6 +54,7 @@ def read_meshio(path, *, cell_to_point=False) -> TetMesh:
     if fmt == "gmsh":
         from .gmsh_check import check_gmsh
         check_gmsh(path)  # meshio trusts the counts: hangs and huge allocations otherwise
+    _known_volume_types(meshio)
     printed = io.StringIO()  # meshio prints errors and warnings: they become ours
     try:
         with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
@@ -71,11 +72,44 @@ def read_meshio(path, *, cell_to_point=False) -> TetMesh:
         if line.strip():
             warnings.warn(f"{path}: meshio: {line.strip()}", stacklevel=2)
     from .pyvista import constant_density
-    mesh = from_pyvista(_to_pyvista(m, path), source=str(path), cell_to_point=cell_to_point)
+    mesh = from_pyvista(_to_pyvista(m, path, gmsh=fmt == "gmsh"), source=str(path),
+                        cell_to_point=cell_to_point)
     return constant_density(mesh, path)
 
 
-def _to_pyvista(m, path):
+def _known_volume_types(meshio):
+    """meshio reads gmsh's 15-node wedges and 13-node pyramids but its table of
+    dimensions lacks them (``KeyError: 'wedge15'``): they are 3D."""
+    from meshio import _mesh
+    for name in ("wedge12", "wedge15", "pyramid13", "hexahedron24"):
+        _mesh.topological_dimension.setdefault(name, 3)
+
+
+def _gmsh_cells(m):
+    """gmsh's second-order cells meshio leaves in gmsh's node order, in VTK's:
+    18-node wedges reordered; 14-node pyramids (no VTK type) as 13-node ones
+    with the base centre's point id aside. Returns that id per cell (-1 for the
+    others), or None."""
+    import numpy as np
+    from meshio import CellBlock
+
+    from .higher_order import GMSH_PYRAMID14, GMSH_WEDGE18
+    centre, any_centre = [], False
+    for i, c in enumerate(m.cells):
+        data = np.asarray(c.data)
+        if c.type == "wedge18" and data.shape[1] == 18:
+            m.cells[i] = CellBlock("wedge18", data[:, GMSH_WEDGE18])
+        if c.type == "pyramid14" and data.shape[1] == 14:
+            data = data[:, GMSH_PYRAMID14]
+            m.cells[i] = CellBlock("pyramid13", data[:, :13])
+            centre.append(data[:, 13])
+            any_centre = True
+        else:
+            centre.append(np.full(len(data), -1, np.int64))
+    return np.concatenate(centre) if any_centre else None
+
+
+def _to_pyvista(m, path, gmsh=False):
     """meshio Mesh -> pyvista grid (gmsh's tags stay: :mod:`.cells` knows them as
     bookkeeping, never fields); its cell
     sets (gmsh's physical groups, ...) become the blocks :mod:`.cells` reports
@@ -90,11 +124,15 @@ def _to_pyvista(m, path):
     sizes = [len(c.data) for c in m.cells]
     block, names = _cell_set_blocks(m, sizes)
     m.cell_sets = {}
+    centre = _gmsh_cells(m) if gmsh else None
     try:
         grid = pv.from_meshio(m)
     except Exception as exc:  # unknown cell types, inconsistent arrays
         raise MeshError(f"cannot convert the mesh meshio read: {type(exc).__name__}: "
                         f"{str(exc)[:200]}", path=path) from None
+    if centre is not None and grid.n_cells == len(centre):
+        from .higher_order import BASE_CENTRE
+        grid.cell_data[BASE_CENTRE] = centre
     if names and grid.n_cells == len(block):
         grid.cell_data[BLOCK_ARRAY] = block
         grid.field_data[BLOCK_NAMES] = np.array(names)

@@ -257,7 +257,8 @@ def test_cell_only_data_is_volume_weighted_with_one_warning(tmp_path):
     info, lines = assert_quiet_info(path)
     assert len(lines) == 1 and "weighted by cell volume" in lines[0]
     assert info["fields_from"] == "cells, volume-weighted"
-    m = load_mesh(path)
+    with pytest.warns(UserWarning, match="weighted by cell volume"):
+        m = load_mesh(path)
     # the centre point (1, 1, 1) touches all 8 unit hexes: their mean
     c = np.flatnonzero((np.abs(m.points - 1.0) < 1e-12).all(axis=1))[0]
     assert m.field("stress")[c] == pytest.approx(np.arange(8).mean())
