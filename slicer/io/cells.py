@@ -61,6 +61,8 @@ BOOKKEEPING_PREFIXES = ("vtkOriginal", "vtkGhost", "gmsh:", "medit:", "tetgen:",
 
 #: Cell arrays this module adds to follow cells through the split.
 BLOCK_ARRAY, TYPE_ARRAY = "__slicer_block", "__slicer_type"
+#: Cell arrays of ours (:data:`.higher_order.BASE_CENTRE` too): never fields.
+_OURS = (BLOCK_ARRAY, TYPE_ARRAY, "__slicer_pyramid_base_centre")
 #: Field-data array naming the blocks of :data:`BLOCK_ARRAY` (meshio's cell sets).
 BLOCK_NAMES = "__slicer_block_names"
 
@@ -140,7 +142,7 @@ def no_volume_message(blocks) -> str:
 def data_arrays(attrs):
     """Names of an attribute set's arrays that are data, not bookkeeping."""
     return [n for n in attrs.keys()
-            if not is_bookkeeping(n) and not str(n).startswith("__slicer_")]
+            if not is_bookkeeping(n) and n not in _OURS]
 
 
 def bookkeeping_arrays(data) -> list[str]:

@@ -139,10 +139,36 @@ def _to_pyvista(m, path, gmsh=False):
     return grid
 
 
+def _physical_blocks(m, block, starts):
+    """gmsh 2.2's physical groups (no cell sets there: ``gmsh:physical`` tags and
+    ``$PhysicalNames``) as blocks, filling ``block``; returns their names."""
+    import numpy as np
+    from meshio import _mesh
+    phys = m.cell_data.get("gmsh:physical")
+    named = {(int(v[0]), int(v[1])): str(k) for k, v in (m.field_data or {}).items()
+             if np.size(v) == 2}
+    if phys is None or not named or len(phys) != len(m.cells):
+        return []
+    names = []
+    for b, (c, tags) in enumerate(zip(m.cells, phys)):
+        dim = _mesh.topological_dimension.get(c.type, 3)
+        tags = np.asarray(tags, np.int64).ravel()
+        for tag in np.unique(tags).tolist():
+            name = named.get((tag, dim))
+            if name is None:
+                continue
+            if name not in names:
+                names.append(name)
+            sel = starts[b] + np.flatnonzero(tags == tag)
+            block[sel] = names.index(name)
+    return names
+
+
 def _cell_set_blocks(m, sizes):
     """``(block, names)``: per cell the first named cell set holding it (gmsh's
-    physical groups, Abaqus' element sets...), ``unassigned`` for the others;
-    by cell type when the file names no sets."""
+    physical groups, Abaqus' element sets...), or its named gmsh 2.2 physical
+    group, ``unassigned`` for the others; by cell type when the file names
+    none."""
     import numpy as np
     n = sum(sizes)
     starts = np.concatenate([[0], np.cumsum(sizes)])
@@ -160,6 +186,8 @@ def _cell_set_blocks(m, sizes):
             sel = ix + starts[b]
             sel = sel[block[sel] < 0]
             block[sel] = k
+    if not names:
+        names = _physical_blocks(m, block, starts)
     if not names:  # one block per cell type
         types = list(dict.fromkeys(c.type for c in m.cells))
         names = types
