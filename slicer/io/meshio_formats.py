@@ -1,6 +1,7 @@
 """Volume meshes in the formats VTK has no reader for, through meshio: gmsh
 ``.msh`` (2.2 and 4.x, ASCII and binary), Medit ``.mesh``, Nastran, TetGen,
-SU2, FLAC3D, UGRID, AVS-UCD, Netgen, Kratos (see ``docs/timeseries.md``).
+SU2, FLAC3D, UGRID, AVS-UCD, Netgen, Kratos, Abaqus ``.inp`` (told from AVS
+UCD's ``.inp`` by its ``*`` keywords) (see ``docs/timeseries.md``).
 
 meshio reads the file; :func:`slicer.io.pyvista.from_pyvista` converts it
 (splitting hexahedra, wedges and pyramids into tetrahedra, dropping the 2-D
@@ -26,8 +27,24 @@ MESHIO_SUFFIXES = (".msh", ".mesh", ".meshb", ".bdf", ".fem", ".nas", ".ele", ".
 
 
 def is_meshio_file(path) -> bool:
-    """Whether ``path`` has one of :data:`MESHIO_SUFFIXES`."""
-    return Path(path).name.lower().endswith(MESHIO_SUFFIXES)
+    """Whether ``path`` has one of :data:`MESHIO_SUFFIXES`, or is an Abaqus
+    ``.inp`` file (its first line a ``*`` keyword; AVS UCD's ``.inp`` files,
+    which VTK reads, start with counts or ``#`` comments)."""
+    name = Path(path).name.lower()
+    return name.endswith(MESHIO_SUFFIXES) or (name.endswith(".inp") and is_abaqus(path))
+
+
+def is_abaqus(path) -> bool:
+    """Whether an ``.inp`` file's first non-blank line is an Abaqus keyword (``*``)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    for line in head.splitlines():
+        if line.strip():
+            return line.lstrip().startswith(b"*")
+    return False
 
 
 def read_meshio(path, *, cell_to_point=False) -> TetMesh:

@@ -49,7 +49,7 @@ def open_steps(path):
     name = path.name.lower()
     try:
         with vtk_messages(path) as caught:
-            reader = pv.get_reader(str(path))
+            reader = _static_xdmf(path) or pv.get_reader(str(path))
             times = [float(t) for t in reader.time_values]
     except MeshError:
         raise
@@ -68,6 +68,38 @@ def open_steps(path):
     if not times:  # a file without time steps is a series of one
         times = [0.0]
     return ReaderSteps(path, reader, times)
+
+
+class _StaticXdmf:
+    """VTK's XDMF reader for a file without times, which pyvista's reader
+    refuses (``TypeError: 'NoneType' object is not iterable``): one step."""
+
+    time_values: list = []
+    number_time_points = 0
+
+    def __init__(self, path):
+        import vtk
+        self._reader = vtk.vtkXdmfReader()
+        self._reader.SetFileName(str(path))
+
+    def read(self):
+        import pyvista as pv
+        self._reader.Update()
+        return pv.wrap(self._reader.GetOutputDataObject(0))
+
+
+def _static_xdmf(path):
+    """A :class:`_StaticXdmf` for an XDMF file VTK finds no time steps in, else None."""
+    if not Path(path).name.lower().endswith((".xdmf", ".xmf")):
+        return None
+    import vtk
+    r = vtk.vtkXdmfReader()
+    r.SetFileName(str(path))
+    r.UpdateInformation()
+    info = r.GetOutputInformation(0)
+    if info.Has(vtk.vtkStreamingDemandDrivenPipeline.TIME_STEPS()):
+        return None
+    return _StaticXdmf(path)
 
 
 class FileSteps:

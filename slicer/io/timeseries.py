@@ -266,7 +266,9 @@ def read_series_step(path, *, field=None, time_index=None, time=None, cell_to_po
     series = open_series_file(path, cell_to_point=cell_to_point)
     if field is not None:
         series.mesh.field(field)
-    return series.mesh_at(series.index(time_index, time=time))
+    from .cells import attach_report, read_report
+    return attach_report(series.mesh_at(series.index(time_index, time=time)),
+                         read_report(series.mesh))
 
 
 def open_series_file(path, *, cell_to_point=False) -> TimeSeries:

@@ -90,7 +90,8 @@ def cli(*args, timeout=120):
 
 
 def assert_quiet_info(path, warnings_allowed=1):
-    """``slicer info --json`` prints its JSON and at most one warning line."""
+    """``slicer info --json`` in a subprocess prints its JSON and at most one
+    warning line (:func:`quiet_info` does it in this process)."""
     rc, out, err = cli("info", path, "--json")
     assert rc == 0, err
     info = json.loads(out)
@@ -99,6 +100,22 @@ def assert_quiet_info(path, warnings_allowed=1):
     assert all(x.startswith("slicer: warning: ") for x in lines), err
     assert "\x1b[" not in err and "WARN|" not in err, err
     return info, lines
+
+
+def quiet_info(path, capfd, warnings_allowed=1):
+    """``slicer info --json`` in this process, its file descriptors captured
+    (VTK's own log lines would show): the JSON, and at most
+    ``warnings_allowed`` lines on stderr, each a ``slicer: warning:``."""
+    from slicer.cli import main
+    capfd.readouterr()
+    rc = main(["info", str(path), "--json"])
+    out, err = capfd.readouterr()
+    assert rc == 0, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) <= warnings_allowed, err
+    assert all(x.startswith("slicer: warning: ") for x in lines), err
+    assert "\x1b[" not in err and "WARN|" not in err, err
+    return json.loads(out), lines
 
 
 def check_mesh(mesh, data, *, field="f", exact_points=True):
@@ -249,12 +266,12 @@ def test_polyhedra_split(tmp_path, suffix):
     assert read_report(m)["cell_types"]["Polyhedron"]["cells"] == 2
 
 
-def test_cell_only_data_is_volume_weighted_with_one_warning(tmp_path):
+def test_cell_only_data_is_volume_weighted_with_one_warning(tmp_path, capfd):
     g = cell_type_block(12, None)
     g.clear_data()
     g.cell_data["stress"] = np.arange(g.n_cells, dtype=float)
     path = write_vtk(g, tmp_path / "stress.vtu")
-    info, lines = assert_quiet_info(path)
+    info, lines = quiet_info(path, capfd)
     assert len(lines) == 1 and "weighted by cell volume" in lines[0]
     assert info["fields_from"] == "cells, volume-weighted"
     with pytest.warns(UserWarning, match="weighted by cell volume"):
@@ -268,7 +285,7 @@ def test_cell_only_data_is_volume_weighted_with_one_warning(tmp_path):
     assert m.field("stress")[corner] == pytest.approx(float(cid))
 
 
-def test_bookkeeping_arrays_are_never_the_default_field(tmp_path):
+def test_bookkeeping_arrays_are_never_the_default_field(tmp_path, capfd):
     g = cell_type_block(12, None)
     g.point_data.clear()
     g.point_data["GlobalNodeId"] = np.arange(g.n_points, dtype=float)
@@ -278,7 +295,7 @@ def test_bookkeeping_arrays_are_never_the_default_field(tmp_path):
     path = write_vtk(g, tmp_path / "ids.vtu")
     m = load_mesh(path)
     assert list(m.fields) == ["T"]
-    info, lines = assert_quiet_info(path, warnings_allowed=0)
+    info, lines = quiet_info(path, capfd, warnings_allowed=0)
     assert set(info["bookkeeping"]) == {"GlobalNodeId", "vtkOriginalPointIds", "ObjectId"}
     assert info["fields_from"] == "points"
 
@@ -292,27 +309,30 @@ def test_vector_fields_render_by_magnitude(tmp_path):
                                np.linalg.norm(m.points * [1.0, -2.0, 0.5], axis=1))
 
 
-def test_no_field_renders_a_constant_density_with_one_warning(tmp_path):
+def test_no_field_renders_a_constant_density_with_one_warning(tmp_path, capfd):
     g = cell_type_block(12, None)
     g.clear_data()
     path = write_vtk(g, tmp_path / "bare.vtk")
-    info, lines = assert_quiet_info(path)
+    info, lines = quiet_info(path, capfd)
     assert len(lines) == 1 and "constant density" in lines[0]
     assert info["fields"] == {"density": [1.0, 1.0]}
 
 
-def test_surface_only_file_says_no_volume_cells_naming_its_blocks(tmp_path):
+def test_surface_only_file_says_no_volume_cells_naming_its_blocks(tmp_path, capfd):
     a = pv.Sphere().cast_to_unstructured_grid()
     b = pv.Cube().cast_to_unstructured_grid()
     blocks = pv.MultiBlock({"skin": a, "lid": b})
     blocks.save(tmp_path / "s.vtm")
-    rc, out, err = cli("info", tmp_path / "s.vtm")
+    from slicer.cli import main
+    capfd.readouterr()
+    rc = main(["info", str(tmp_path / "s.vtm")])
+    out, err = capfd.readouterr()
     assert rc != 0 and out == ""
     assert len(err.splitlines()) == 1
     assert "no volume cells" in err and "'skin'" in err and "'lid'" in err and "Quad" in err
 
 
-def test_vtk_log_lines_never_reach_stderr(tmp_path):
+def test_vtk_log_lines_never_reach_stderr(tmp_path, capfd):
     """A VTK warning during a read becomes one ``slicer: warning:`` line, without
     VTK's own coloured log line."""
     g = cell_type_block(10, None)
@@ -320,5 +340,5 @@ def test_vtk_log_lines_never_reach_stderr(tmp_path):
     text = path.read_text()
     # an array VTK's reader warns about (a wrong component name count)
     path.write_text(text.replace('<PointData>', '<PointData Scalars="nope">', 1))
-    info, lines = assert_quiet_info(path)
+    info, lines = quiet_info(path, capfd)
     assert info["n_tets"] == g.n_cells

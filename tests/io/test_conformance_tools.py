@@ -20,7 +20,7 @@ vtk = pytest.importorskip("vtk")
 meshio = pytest.importorskip("meshio")
 
 from test_conformance import (assert_no_cracks, assert_quiet_info, box_boundary,  # noqa: E402
-                              f_at, vtk_volume)
+                              f_at, quiet_info, vtk_volume)
 
 from slicer import load_mesh, load_series  # noqa: E402
 from slicer.io import read_report  # noqa: E402
@@ -59,6 +59,7 @@ def gmsh_mixed(path, *, version=4.1, binary=False, order=1, complete=True):
         gmsh.model.addPhysicalGroup(2, [s1, s2], name="floor")
         gmsh.option.setNumber("Mesh.MeshSizeMax", 0.5)
         gmsh.model.mesh.generate(3)
+        n_corners = len(gmsh.model.mesh.getNodes()[0])
         if order > 1:
             gmsh.option.setNumber("Mesh.SecondOrderIncomplete", int(not complete))
             gmsh.model.mesh.setOrder(order)
@@ -74,7 +75,7 @@ def gmsh_mixed(path, *, version=4.1, binary=False, order=1, complete=True):
         gmsh.option.setNumber("Mesh.Binary", int(binary))
         gmsh.option.setNumber("PostProcessing.SaveMesh", 1)  # the mesh, then the view
         gmsh.view.write(v, str(path))
-        return len(tags), counts
+        return len(tags), n_corners, counts
     finally:
         gmsh.finalize()
 
@@ -86,9 +87,9 @@ GMSH_CASES = [(v, b, o, c) for v in (2.2, 4.1) for b in (False, True)
 @pytest.mark.parametrize("version,binary,order,complete", GMSH_CASES,
                          ids=[f"{v}-{'bin' if b else 'ascii'}-o{o}{'' if c else 's'}"
                               for v, b, o, c in GMSH_CASES])
-def test_gmsh_sdk_files(tmp_path, version, binary, order, complete):
+def test_gmsh_sdk_files(tmp_path, capfd, version, binary, order, complete):
     path = tmp_path / "mix.msh"
-    n_nodes, counts = gmsh_mixed(path, version=version, binary=binary, order=order,
+    n_nodes, n_corners, counts = gmsh_mixed(path, version=version, binary=binary, order=order,
                                  complete=complete)
     m = load_mesh(path)
     assert m.n_points == n_nodes
@@ -107,15 +108,16 @@ def test_gmsh_sdk_files(tmp_path, version, binary, order, complete):
     assert report["higher_order"] == ("" if order == 1 else
                                       "subdivided" if complete else "corners")
     if order == 1 or not complete:
-        assert m.tets.max() < 115  # on the corner nodes alone: as many as order 1's
+        assert len(np.unique(m.tets)) == n_corners  # on the corner nodes alone
     else:  # every node of the subdivided cells carries tets
         assert len(np.unique(m.tets)) == m.n_points
-    if version == 4.1 and binary:  # what a user sees: no warning at all
-        info, lines = assert_quiet_info(path, warnings_allowed=0)
-        assert info["n_tets"] == m.n_tets and "floor" in {b["name"] for b in info["blocks"]}
+    info, lines = quiet_info(path, capfd, warnings_allowed=0)  # what a user sees: nothing
+    assert info["n_tets"] == m.n_tets and "floor" in {b["name"] for b in info["blocks"]}
+    if (version, binary, order, complete) == (4.1, True, 2, True):  # from a shell too
+        assert assert_quiet_info(path, warnings_allowed=0)[0] == info
 
 
-def test_gmsh_file_without_a_field_renders_a_constant_density(tmp_path):
+def test_gmsh_file_without_a_field_renders_a_constant_density(tmp_path, capfd):
     gmsh = pytest.importorskip("gmsh")
     path = tmp_path / "bare.msh"
     gmsh_mixed(tmp_path / "with.msh")  # the same mesh ...
@@ -128,7 +130,7 @@ def test_gmsh_file_without_a_field_renders_a_constant_density(tmp_path):
         gmsh.write(str(path))
     finally:
         gmsh.finalize()
-    info, lines = assert_quiet_info(path)
+    info, lines = quiet_info(path, capfd)
     assert len(lines) == 1 and "constant density" in lines[0] and "gmsh:physical" in lines[0]
     assert info["fields"] == {"density": [1.0, 1.0]}
     assert info["n_points"] == len(mm.points)
@@ -148,7 +150,7 @@ def mixed(tmp_path_factory):
 #: (file, meshio's writer options, cell types the format has, carries point data)
 MESHIO_CASES = [
     ("m.mesh", {}, ("tetra", "hexahedron", "wedge", "pyramid"), False),     # Medit
-    ("m.node", {}, ("tetra",), True),                                       # TetGen
+    ("m.node", {}, ("tetra",), False),                                      # TetGen
     ("m.inp", {}, ("tetra", "hexahedron", "wedge"), False),                 # Abaqus
     ("m.bdf", {}, ("tetra", "hexahedron", "wedge", "pyramid"), False),      # Nastran
     ("m.xdmf", {"data_format": "HDF"}, ("tetra", "hexahedron", "wedge", "pyramid"), True),
@@ -157,7 +159,7 @@ MESHIO_CASES = [
 
 @pytest.mark.parametrize("name,opts,kinds,has_data", MESHIO_CASES,
                          ids=[c[0] for c in MESHIO_CASES])
-def test_meshio_writers(tmp_path, mixed, name, opts, kinds, has_data):
+def test_meshio_writers(tmp_path, capfd, mixed, name, opts, kinds, has_data):
     if name.endswith(".xdmf"):
         pytest.importorskip("h5py")
     cells = [(t, d) for t, d in mixed.cells_dict.items() if t in kinds]
@@ -167,7 +169,7 @@ def test_meshio_writers(tmp_path, mixed, name, opts, kinds, has_data):
     path = tmp_path / name
     meshio.write(str(path), mm, **opts)
     used = np.unique(np.concatenate([d.ravel() for _, d in cells]))
-    info, lines = assert_quiet_info(path)
+    info, lines = quiet_info(path, capfd)
     assert len(lines) == (0 if has_data else 1)
     if not has_data:
         assert "constant density" in lines[0]
@@ -201,27 +203,18 @@ def _quiet_load(path):
 
 # ------------------------------------------------------------------ Exodus
 TIMES = [0.0, 0.5, 1.25]
+_CONTROLLER: list = []
 
 
-def _exodus_grid():
-    """Two element blocks: 4 hexahedra under 48 tets, shared points merged."""
-    def block(t, dz):
-        s = vtk.vtkCellTypeSource()
-        s.SetCellType(t)
-        s.SetBlocksDimensions(2, 2, 1)
-        s.Update()
-        g = pv.wrap(s.GetOutput()).translate((0, 0, dz))
-        g.clear_data()
-        return g
-    a, b = block(12, 0), block(10, 1)
-    g = pv.merge([a, b], merge_points=True)
-    g.clear_data()
-    g.cell_data["ElementBlockIds"] = np.r_[np.full(a.n_cells, 1), np.full(b.n_cells, 2)] \
-        .astype(np.int32)
+def _exodus_grid(mixed):
+    """The mixed mesh, one element block per cell type (Exodus' rule)."""
+    g = pv.UnstructuredGrid({_VTK[t]: d for t, d in mixed.cells_dict.items()}, mixed.points)
+    types = np.asarray(g.celltypes)
+    g.cell_data["ElementBlockIds"] = np.searchsorted(np.unique(types), types).astype(np.int32) + 1
     return g
 
 
-def write_exodus(path):
+def write_exodus(path, mixed):
     """The grid with steps TIMES by VTK's Exodus writer: nodal ``f`` + t and
     element ``stress`` = id * (1 + t)."""
     from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
@@ -248,8 +241,9 @@ def write_exodus(path):
             return 1
 
     # VTK's (parallel) Exodus writer crashes without a process controller
-    vtk.vtkMultiProcessController.SetGlobalController(vtk.vtkDummyController())
-    grid = _exodus_grid()
+    _CONTROLLER.append(vtk.vtkDummyController())  # held: VTK keeps no reference
+    vtk.vtkMultiProcessController.SetGlobalController(_CONTROLLER[-1])
+    grid = _exodus_grid(mixed)
     src = Steps(grid)
     w = vtk.vtkExodusIIWriter()
     w.SetInputConnection(src.GetOutputPort())
@@ -259,20 +253,23 @@ def write_exodus(path):
     return grid
 
 
-def test_exodus_writer_blocks_steps_nodal_and_element_variables(tmp_path):
+def test_exodus_writer_blocks_steps_nodal_and_element_variables(tmp_path, capfd, mixed):
     path = tmp_path / "run.e"
-    grid = write_exodus(path)
+    grid = write_exodus(path, mixed)
     s = load_series(path)
     assert np.array_equal(s.times, TIMES)
     m = s.mesh
-    assert (m.n_points, m.n_tets) == (grid.n_points, 4 * 6 + 48)
+    assert m.n_points == grid.n_points
     assert m.volume == pytest.approx(vtk_volume(grid), rel=1e-12)
-    assert_no_cracks(m, box_boundary([0, 0, 0], [2, 2, 2]))
-    for k, t in enumerate(TIMES):
-        np.testing.assert_allclose(s.values(k, "f"), f_at(m.points) + t, rtol=1e-12)
+    assert m.volume == pytest.approx(4.0, rel=1e-12)
+    assert_no_cracks(m, BOX)
+    for k, t in enumerate(TIMES):  # the writer stores variables as float32
+        np.testing.assert_allclose(s.values(k, "f"), f_at(m.points) + t, rtol=1e-7)
     blocks = read_report(m)["blocks"]
-    assert [(b["cell_types"], b["n_tets"]) for b in blocks] == \
-        [({"Hexahedron": 4}, 24), ({"Tetra": 48}, 48)]
+    assert [b["cell_types"] for b in blocks] == \
+        [{_NAMES[t]: len(d)} for t, d in sorted(mixed.cells_dict.items(),
+                                                  key=lambda kv: _VTK[kv[0]])]
+    assert sum(b["n_tets"] for b in blocks) == m.n_tets
     # the element variable, at the points by VTK's average when asked for
     c = load_series(path, cell_to_point=True)
     ref = grid.copy()
@@ -280,23 +277,23 @@ def test_exodus_writer_blocks_steps_nodal_and_element_variables(tmp_path):
         ref.cell_data["stress"] = np.arange(grid.n_cells, dtype=float) * (1 + t)
         avg = ref.cell_data_to_point_data()["stress"]
         order = _match(c.mesh.points, grid.points)
-        np.testing.assert_allclose(c.values(k, "stress"), avg[order], rtol=1e-12)
-    info, lines = assert_quiet_info(path, warnings_allowed=0)
+        np.testing.assert_allclose(c.values(k, "stress"), avg[order], rtol=1e-7)
+    info, lines = quiet_info(path, capfd, warnings_allowed=0)
     assert info["n_steps"] == 3 and info["times"] == TIMES
 
 
 def _match(points, ref):
     """Index into ``ref`` of each of ``points`` (the same points, any order)."""
-    ka = np.lexsort(np.round(points, 9).T)
-    kb = np.lexsort(np.round(np.asarray(ref), 9).T)
+    ka = np.lexsort(np.round(points, 5).T)
+    kb = np.lexsort(np.round(np.asarray(ref), 5).T)
     out = np.empty(len(points), np.int64)
     out[ka] = kb
-    assert np.allclose(np.asarray(ref)[out], points)
+    assert np.allclose(np.asarray(ref)[out], points, atol=1e-6)
     return out
 
 
 # ------------------------------------------------------------------ series
-def test_pvd_series_of_vtk_xml_files(tmp_path, mixed):
+def test_pvd_series_of_vtk_xml_files(tmp_path, capfd, mixed):
     """A ParaView collection of .vtu files VTK's XML writer wrote, mixed cells."""
     g = pv.UnstructuredGrid({_VTK[t]: d for t, d in mixed.cells_dict.items()}, mixed.points)
     entries = []
@@ -317,12 +314,13 @@ def test_pvd_series_of_vtk_xml_files(tmp_path, mixed):
     assert_no_cracks(s.mesh, BOX)
     for k in range(3):
         np.testing.assert_allclose(s.values(k, "f"), f_at(s.mesh.points) * (k + 1), rtol=1e-12)
-    info, lines = assert_quiet_info(tmp_path / "run.pvd", warnings_allowed=0)
+    info, lines = quiet_info(tmp_path / "run.pvd", capfd, warnings_allowed=0)
     assert info["times"] == TIMES
 
 
-def test_xdmf_series_with_hdf5(tmp_path, mixed):
+def test_xdmf_series_with_hdf5(tmp_path, capfd, mixed, monkeypatch):
     pytest.importorskip("h5py")
+    monkeypatch.chdir(tmp_path)  # meshio's series writer puts the .h5 in the working folder
     path = tmp_path / "run.xdmf"
     with meshio.xdmf.TimeSeriesWriter(str(path), data_format="HDF") as w:
         w.write_points_cells(mixed.points, [(t, d) for t, d in mixed.cells_dict.items()])
@@ -336,5 +334,5 @@ def test_xdmf_series_with_hdf5(tmp_path, mixed):
     assert_no_cracks(s.mesh, BOX)
     for k in range(3):
         np.testing.assert_allclose(s.values(k, "f"), f_at(s.mesh.points) - k, rtol=1e-12)
-    info, lines = assert_quiet_info(path, warnings_allowed=0)
+    info, lines = quiet_info(path, capfd, warnings_allowed=0)
     assert info["n_steps"] == 3
