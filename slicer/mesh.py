@@ -276,7 +276,9 @@ class TetMesh:
         return len(self.tets)
 
     def field(self, name: str | None = None) -> np.ndarray:
-        """The named point field, or the first one when ``name`` is None.
+        """The named point field, or the first one when ``name`` is None. A
+        vector array ``u`` of a file is the field ``u_magnitude``: ``"u"``
+        names it too.
 
         Raises
         ------
@@ -288,15 +290,20 @@ class TetMesh:
             if not self.fields:
                 raise FieldError("mesh has no point fields", path=self._path)
             return next(iter(self.fields.values()))
+        if name not in self.fields and f"{name}_magnitude" in self.fields:
+            name = f"{name}_magnitude"
         if name not in self.fields:
             have = ", ".join(repr(n) for n in self.fields) or "none"
             raise FieldError(f"no point field {name!r}; fields are: {have}", path=self._path)
         return self.fields[name]
 
     def field_name(self, name: str | None = None) -> str:
-        """Resolve ``name`` (None means the first field) to an existing field name."""
+        """Resolve ``name`` (None means the first field; a vector's name its
+        ``_magnitude``) to an existing field name."""
         self.field(name)
-        return name if name is not None else next(iter(self.fields))
+        if name is None:
+            return next(iter(self.fields))
+        return name if name in self.fields else f"{name}_magnitude"
 
     def with_field(self, name: str, values: ArrayLike) -> TetMesh:
         """A copy of this mesh with one more (validated) point field."""

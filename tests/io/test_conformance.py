@@ -307,6 +307,12 @@ def test_vector_fields_render_by_magnitude(tmp_path):
     m = load_mesh(write_vtk(g, tmp_path / "u.vtu"))
     np.testing.assert_allclose(m.field("u_magnitude"),
                                np.linalg.norm(m.points * [1.0, -2.0, 0.5], axis=1))
+    assert m.field("u") is m.field("u_magnitude") and m.field_name("u") == "u_magnitude"
+    import slicer
+    kw = dict(regions=8, size=(32, 32), renderer="software")
+    a = np.asarray(slicer.render(m, scalars="u", **kw).image)
+    b = np.asarray(slicer.render(m, scalars="u_magnitude", **kw).image)
+    assert np.array_equal(a, b) and a.max() > 0.1
 
 
 def test_no_field_renders_a_constant_density_with_one_warning(tmp_path, capfd):
