@@ -95,7 +95,13 @@ def test_other_meshio_formats(tmp_path):
                      point_data={"s": MESH.field("s")})
     for name in ("m.mesh", "m.avs"):
         meshio.write(str(tmp_path / name), mm)
-        m = slicer.load_mesh(tmp_path / name)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            m = slicer.load_mesh(tmp_path / name)
+        # Medit files hold no point data: a constant density, said once
+        assert [str(w.message).split(": ", 1)[1] for w in caught] == (
+            ["no point or cell field (bookkeeping arrays are not data: medit:ref): "
+             "rendering a constant density ('density' = 1)"] if name == "m.mesh" else [])
         assert (m.n_points, m.n_tets) == (MESH.n_points, MESH.n_tets)
     np.testing.assert_allclose(slicer.load_mesh(tmp_path / "m.avs").field("s"), MESH.field("s"))
 
