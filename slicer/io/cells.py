@@ -1,14 +1,16 @@
 """VTK cells in, tetrahedra out, and what a file held: its blocks and element
 types, which arrays are bookkeeping, cell data at the points by volume.
 
-Every 3D cell type VTK defines is split by VTK's ``vtkDataSetTriangleFilter``
-(pyvista's ``triangulate()``): linear cells (hexahedra, wedges, pyramids,
-pentagonal and hexagonal prisms, voxels, polyhedra) by VTK's ordered
-triangulator, which orders each cell's points by their global ids so that two
-cells sharing a face split it the same way (no cracks); quadratic, Lagrange and
-Bezier cells are *subdivided* through all their nodes (``vtkCell::Triangulate``),
-so every node keeps its value. ``docs/datasets.md`` has the table of what is
-read and tested.
+Linear cells (hexahedra, wedges, pyramids, pentagonal and hexagonal prisms,
+voxels, polyhedra) are split by VTK's ``vtkDataSetTriangleFilter``
+(pyvista's ``triangulate()``), whose ordered triangulator orders each cell's
+points by their global ids, so that two cells sharing a face split it the
+same way (no cracks). Quadratic cells become linear cells first
+(:mod:`.higher_order`: subdivided through all their nodes, or split by their
+corners), because VTK's own split of them follows each cell's node order and
+cracks real meshes; Lagrange and Bezier hexahedra and wedges are left to
+VTK. ``docs/datasets.md`` ("Formats and cell types") has the table of what
+is read and tested.
 """
 
 from __future__ import annotations

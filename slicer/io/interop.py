@@ -76,8 +76,23 @@ def dataset_parts(data, *, source=None, cell_to_point=False):
     conn, t_types, report["n_collapsed"] = cells.drop_collapsed(conn, t_types)
     report["cell_types"] = cells.split_summary(blocks, names, t_types, t_blocks, types,
                                                cell_blocks)
+    _name_pyramid14(grid, types, report)
     fields = point_fields(grid, True, path)
     return np.asarray(grid.points), conn, fields, str(source), report
+
+
+def _name_pyramid14(grid, types, report):
+    """gmsh's 14-node pyramids (type-27 cells with a base centre) named so."""
+    from .higher_order import BASE_CENTRE
+    if BASE_CENTRE not in grid.cell_data:
+        return
+    centre = np.asarray(grid.cell_data[BASE_CENTRE])
+    if not (centre[np.asarray(types) == 27] >= 0).all():
+        return
+    old, new = "QuadraticPyramid", "QuadraticPyramid14"
+    for table in [report["cell_types"]] + [b["cell_types"] for b in report["blocks"]]:
+        if old in table:
+            table[new] = table.pop(old)
 
 
 def _point_data(grid, cell_to_point, path):

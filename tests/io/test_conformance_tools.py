@@ -105,6 +105,8 @@ def test_gmsh_sdk_files(tmp_path, capfd, version, binary, order, complete):
     assert set(blocks) == {"layers", "cap", "floor"}
     assert blocks["floor"]["n_tets"] == 0
     assert blocks["layers"]["n_tets"] + blocks["cap"]["n_tets"] == m.n_tets
+    if order == 2 and complete:  # gmsh's 14-node pyramid, which VTK has no type for
+        assert "QuadraticPyramid14" in report["cell_types"]
     assert report["higher_order"] == ("" if order == 1 else
                                       "subdivided" if complete else "corners")
     if order == 1 or not complete:
