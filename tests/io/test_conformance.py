@@ -266,6 +266,20 @@ def test_polyhedra_split(tmp_path, suffix):
     assert read_report(m)["cell_types"]["Polyhedron"]["cells"] == 2
 
 
+@pytest.mark.parametrize("suffix", [".vtu", ".vtk"])
+def test_convex_point_sets_split(tmp_path, suffix):
+    """VTK_CONVEX_POINT_SET (41): two unit cubes given by their points, sharing z = 1."""
+    pts = np.array([[x, y, z] for z in (0, 1, 2) for y in (0, 1) for x in (0, 1)], float)
+    cells = np.r_[8, np.arange(8), 8, np.arange(4, 12)]
+    g = pv.UnstructuredGrid(cells, np.array([41, 41], np.uint8), pts)
+    g.point_data["f"] = f_at(g.points)
+    m = load_mesh(write_vtk(g, tmp_path / f"cps{suffix}"))
+    check_mesh(m, g)
+    assert m.volume == pytest.approx(2.0)
+    assert_no_cracks(m, box_boundary([0, 0, 0], [1, 1, 2]))
+    assert read_report(m)["cell_types"]["ConvexPointSet"]["cells"] == 2
+
+
 def test_cell_only_data_is_volume_weighted_with_one_warning(tmp_path, capfd):
     g = cell_type_block(12, None)
     g.clear_data()
