@@ -118,6 +118,27 @@ def quiet_info(path, capfd, warnings_allowed=1):
     return json.loads(out), lines
 
 
+def quiet_render(path, capfd, out_dir, warnings_allowed=1):
+    """``slicer render`` of a file in this process (software, 32 x 32, 8
+    planes): at most ``warnings_allowed`` warning lines on stderr, nothing
+    else, and an image that is not black. Returns the warning lines."""
+    import imageio.v3 as iio
+
+    from slicer.cli import main
+    png = Path(out_dir) / "render.png"
+    capfd.readouterr()
+    rc = main(["render", str(path), "--out", str(png), "--size", "32x32", "--renderer",
+               "software", "--regions", "8", "--json"])
+    out, err = capfd.readouterr()
+    assert rc == 0, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) <= warnings_allowed and all(
+        x.startswith("slicer: warning: ") for x in lines), err
+    assert json.loads(out)["n_triangles"] > 0
+    assert iio.imread(png).max() > 50, "a black image"
+    return lines
+
+
 def check_mesh(mesh, data, *, field="f", exact_points=True):
     """Volume against VTK's over the original cells; the field at the nodes."""
     assert mesh.volume == pytest.approx(vtk_volume(data), rel=1e-9)
@@ -336,6 +357,7 @@ def test_no_field_renders_a_constant_density_with_one_warning(tmp_path, capfd):
     info, lines = quiet_info(path, capfd)
     assert len(lines) == 1 and "constant density" in lines[0]
     assert info["fields"] == {"density": [1.0, 1.0]}
+    assert quiet_render(path, capfd, tmp_path) == lines  # not black, and says why
 
 
 def test_surface_only_file_says_no_volume_cells_naming_its_blocks(tmp_path, capfd):

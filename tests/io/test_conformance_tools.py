@@ -7,7 +7,9 @@ column of hexahedra beside a column of wedges, tets on top of both (pyramids
 where the tets meet the hexahedra' quadrilaterals), in the box [0, 2] x
 [0, 1] x [0, 2] (volume 4). Per file: point and tet counts, the volume, no
 cracks (every face one tet holds lies on the box), the values at the nodes,
-the blocks, the steps and times, and what ``slicer info`` prints.
+the blocks, the steps and times, what ``slicer info`` prints, and that
+``slicer render`` draws an image that is not black with nothing on stderr but
+the warning lines.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ vtk = pytest.importorskip("vtk")
 meshio = pytest.importorskip("meshio")
 
 from test_conformance import (assert_no_cracks, assert_quiet_info, box_boundary,  # noqa: E402
-                              f_at, quiet_info, vtk_volume)
+                              f_at, quiet_info, quiet_render, vtk_volume)
 
 from slicer import load_mesh, load_series  # noqa: E402
 from slicer.io import read_report  # noqa: E402
@@ -114,6 +116,7 @@ def test_gmsh_sdk_files(tmp_path, capfd, version, binary, order, complete):
     else:  # every node of the subdivided cells carries tets
         assert len(np.unique(m.tets)) == m.n_points
     info, lines = quiet_info(path, capfd, warnings_allowed=0)  # what a user sees: nothing
+    assert quiet_render(path, capfd, tmp_path, warnings_allowed=0) == []
     assert info["n_tets"] == m.n_tets and "floor" in {b["name"] for b in info["blocks"]}
     if (version, binary, order, complete) == (4.1, True, 2, True):  # from a shell too
         assert assert_quiet_info(path, warnings_allowed=0)[0] == info
@@ -136,6 +139,7 @@ def test_gmsh_file_without_a_field_renders_a_constant_density(tmp_path, capfd):
     assert len(lines) == 1 and "constant density" in lines[0] and "gmsh:physical" in lines[0]
     assert info["fields"] == {"density": [1.0, 1.0]}
     assert info["n_points"] == len(mm.points)
+    assert quiet_render(path, capfd, tmp_path) == lines  # not black, and says why
 
 
 # ----------------------------------------------------------------- meshio
@@ -175,6 +179,7 @@ def test_meshio_writers(tmp_path, capfd, mixed, name, opts, kinds, has_data):
     assert len(lines) == (0 if has_data else 1)
     if not has_data:
         assert "constant density" in lines[0]
+    assert quiet_render(path, capfd, tmp_path) == lines
     m = load_mesh(path) if has_data else _quiet_load(path)
     ref = pv.UnstructuredGrid({_VTK[t]: d for t, d in cells}, mixed.points)
     assert m.volume == pytest.approx(vtk_volume(ref), rel=1e-9)
@@ -282,6 +287,7 @@ def test_exodus_writer_blocks_steps_nodal_and_element_variables(tmp_path, capfd,
         np.testing.assert_allclose(c.values(k, "stress"), avg[order], rtol=1e-7)
     info, lines = quiet_info(path, capfd, warnings_allowed=0)
     assert info["n_steps"] == 3 and info["times"] == TIMES
+    assert quiet_render(path, capfd, tmp_path, warnings_allowed=0) == []
 
 
 def _match(points, ref):
@@ -318,6 +324,7 @@ def test_pvd_series_of_vtk_xml_files(tmp_path, capfd, mixed):
         np.testing.assert_allclose(s.values(k, "f"), f_at(s.mesh.points) * (k + 1), rtol=1e-12)
     info, lines = quiet_info(tmp_path / "run.pvd", capfd, warnings_allowed=0)
     assert info["times"] == TIMES
+    assert quiet_render(tmp_path / "run.pvd", capfd, tmp_path, warnings_allowed=0) == []
 
 
 def test_xdmf_series_with_hdf5(tmp_path, capfd, mixed, monkeypatch):
@@ -338,3 +345,4 @@ def test_xdmf_series_with_hdf5(tmp_path, capfd, mixed, monkeypatch):
         np.testing.assert_allclose(s.values(k, "f"), f_at(s.mesh.points) - k, rtol=1e-12)
     info, lines = quiet_info(path, capfd, warnings_allowed=0)
     assert info["n_steps"] == 3
+    assert quiet_render(path, capfd, tmp_path, warnings_allowed=0) == []
