@@ -158,7 +158,6 @@ class ReaderSteps:
         return str(self.path)
 
     def read(self, k):
-        import pyvista as pv
         try:
             with vtk_messages(self.path) as caught:
                 if getattr(self.reader, "number_time_points", 0):

@@ -24,7 +24,7 @@ import pytest
 pv = pytest.importorskip("pyvista")
 vtk = pytest.importorskip("vtk")
 
-from slicer import load_mesh, load_series  # noqa: E402
+from slicer import load_mesh  # noqa: E402
 from slicer.io import read_report  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
