@@ -25,6 +25,7 @@ pv = pytest.importorskip("pyvista")
 vtk = pytest.importorskip("vtk")
 
 from slicer import load_mesh  # noqa: E402
+from slicer.io import from_pyvista  # noqa: E402
 from slicer.io import read_report  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -194,6 +195,69 @@ def test_every_vtk_cell_type_splits_conformally(tmp_path, cell_type, order, suff
     (name, counts), = report["cell_types"].items()
     assert counts == {"cells": g.n_cells, "tets": m.n_tets}
     assert report["blocks"][0]["n_tets"] == m.n_tets
+
+
+#: Symmetries of the unit cube, of a wedge of vtkCellTypeSource (the right
+#: triangle in x, y; extruded along z) and of a pyramid (apex over the middle),
+#: as maps of the cell's bounding box onto itself.
+_CUBE = [lambda u: np.c_[1 - u[:, 1], u[:, 0], u[:, 2]],
+         lambda u: np.c_[u[:, 2], u[:, 0], u[:, 1]],
+         lambda u: np.c_[1 - u[:, 0], u[:, 1], 1 - u[:, 2]]]
+_WEDGE = [lambda u: np.c_[u[:, 1], u[:, 0], 1 - u[:, 2]],
+          lambda u: np.c_[u[:, 0], u[:, 1], 1 - u[:, 2]]]
+def _about_apex(turn):
+    """A quarter (``turn`` 1) or half (2) turn of a pyramid about its axis (the
+    apex is node 4; its axis is the box's dimension the base lies across)."""
+    def m(u):
+        axis = int(np.flatnonzero((u[4] == 0) | (u[4] == 1))[0])
+        a, b = [d for d in range(3) if d != axis]
+        v = u.copy()
+        for _ in range(turn):
+            v[:, a], v[:, b] = 1 - v[:, b], v[:, a].copy()
+        return v
+    return m
+
+
+_PYRAMID = [_about_apex(1), _about_apex(2)]
+_SYMMETRIES = {12: _CUBE, 25: _CUBE, 29: _CUBE, 72: _CUBE, 79: _CUBE,
+               13: _WEDGE, 26: _WEDGE, 73: _WEDGE, 80: _WEDGE, 14: _PYRAMID, 27: _PYRAMID}
+
+
+def relabelled(g, maps):
+    """``g`` with the nodes of every cell but each fourth relabelled by a
+    symmetry of its shape (the same cells, other local node orders, some
+    mirrored: inverted)."""
+    off = np.asarray(g.cell_offsets)
+    conn = np.asarray(g.cell_connectivity).copy()
+    pts = np.asarray(g.points)
+    for c in range(g.n_cells):
+        if c % 4 == 0:
+            continue
+        ids = conn[off[c]:off[c + 1]]
+        x = pts[ids]
+        lo, hi = x.min(0), x.max(0)
+        y = lo + maps[c % len(maps)]((x - lo) / (hi - lo)) * (hi - lo)
+        at = {tuple(np.round(p, 6)): i for i, p in zip(ids, x)}
+        conn[off[c]:off[c + 1]] = [at[tuple(np.round(p, 6))] for p in y]
+    stream = np.concatenate([np.r_[off[c + 1] - off[c], conn[off[c]:off[c + 1]]]
+                             for c in range(g.n_cells)])
+    out = pv.UnstructuredGrid(stream.astype(np.int64), g.celltypes, pts)
+    out.point_data["f"] = f_at(pts)
+    return out
+
+
+ORIENTED = [(t, k) for t, k in SOURCE_TYPES if t in _SYMMETRIES]
+
+
+@pytest.mark.parametrize("cell_type,order", ORIENTED,
+                         ids=[f"{t}-{k or 'q'}" for t, k in ORIENTED])
+def test_cells_in_any_orientation_split_conformally(cell_type, order):
+    """Neighbours whose local node orders differ (rotated, mirrored) still cut
+    their shared faces the same way."""
+    g = relabelled(cell_type_block(cell_type, order), _SYMMETRIES[cell_type])
+    m = from_pyvista(g)
+    check_mesh(m, g)
+    assert_no_cracks(m, box_boundary(g.bounds[::2], g.bounds[1::2]))
 
 
 class _no_warnings:
