@@ -346,3 +346,16 @@ def test_xdmf_series_with_hdf5(tmp_path, capfd, mixed, monkeypatch):
     info, lines = quiet_info(path, capfd, warnings_allowed=0)
     assert info["n_steps"] == 3
     assert quiet_render(path, capfd, tmp_path, warnings_allowed=0) == []
+
+
+def test_meshio_prints_become_warning_lines(tmp_path, capfd, mixed):
+    """What meshio prints while reading (here: a Medit keyword it skips) is a
+    ``slicer: warning:`` line, once, not meshio's own coloured text."""
+    path = tmp_path / "m.mesh"
+    meshio.write(str(path), meshio.Mesh(mixed.points, [("tetra", _tet_box(mixed))]))
+    text = path.read_text()
+    path.write_text(text.replace("\nEnd", "\nRidges\n0\n\nEnd"))
+    info, lines = quiet_info(path, capfd, warnings_allowed=2)
+    assert len(lines) == 2 and "constant density" in lines[1], lines
+    assert lines[0].endswith("meshio: Warning: Meshio doesn't know keyword Ridges. Skipping.")
+    assert info["volume"] == pytest.approx(4.0, rel=1e-12)
