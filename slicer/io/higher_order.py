@@ -92,6 +92,11 @@ PYRAMID14_PYRAMIDS = np.array([
     [9, 10, 11, 12, 4], [9, 12, 11, 10, 13]])
 PYRAMID14_TETS = np.array([[5, 10, 9, 13], [6, 11, 10, 13], [7, 12, 11, 13], [8, 9, 12, 13]])
 
+#: Field-data array of a grid whose cells of order 3 and up (no VTK type for
+#: them from meshio) were made linear by their corners (:mod:`.meshio_formats`):
+#: their meshio names.
+CORNERS_ONLY = "__slicer_corners_only"
+
 #: gmsh's node order of its 14-node pyramid -> VTK's (13 nodes, then the base centre).
 GMSH_PYRAMID14 = [0, 1, 2, 3, 4, 5, 8, 10, 6, 7, 9, 11, 12, 13]
 #: gmsh's node order of its 18-node wedge -> VTK's (type 32); meshio keeps gmsh's.

@@ -77,6 +77,9 @@ def dataset_parts(data, *, source=None, cell_to_point=False):
     report["cell_types"] = cells.split_summary(blocks, names, t_types, t_blocks, types,
                                                cell_blocks)
     _name_pyramid14(grid, types, report)
+    from .higher_order import CORNERS_ONLY
+    if CORNERS_ONLY in grid.field_data:  # orders VTK has no type for, by their corners
+        report["higher_order"] = "corners"
     fields = point_fields(grid, True, path)
     return np.asarray(grid.points), conn, fields, str(source), report
 

@@ -142,6 +142,7 @@ def _to_pyvista(m, path, gmsh=False):
     block, names = _cell_set_blocks(m, sizes)
     m.cell_sets = {}
     centre = _gmsh_cells(m) if gmsh else None
+    by_corners = _by_corners(m)
     try:
         grid = pv.from_meshio(m)
     except Exception as exc:  # unknown cell types, inconsistent arrays
@@ -153,7 +154,39 @@ def _to_pyvista(m, path, gmsh=False):
     if names and grid.n_cells == len(block):
         grid.cell_data[BLOCK_ARRAY] = block
         grid.field_data[BLOCK_NAMES] = np.array(names)
+    if by_corners:
+        from .higher_order import CORNERS_ONLY
+        grid.field_data[CORNERS_ONLY] = np.array(by_corners)
     return grid
+
+
+#: meshio's linear cell of each family, and its corner count (gmsh's and
+#: meshio's node orders put the corners first).
+_LINEAR = {"line": ("line", 2), "triangle": ("triangle", 3), "quad": ("quad", 4),
+           "tetra": ("tetra", 4), "hexahedron": ("hexahedron", 8), "wedge": ("wedge", 6),
+           "pyramid": ("pyramid", 5)}
+
+
+def _by_corners(m):
+    """Cells of orders VTK has no type for here (gmsh's third order and up:
+    ``tetra20``, ``triangle10``, ...) as the linear cells of their corners;
+    returns the names of the 3D ones so changed."""
+    import re
+
+    from meshio import CellBlock
+    from meshio._vtk_common import meshio_to_vtk_type
+    changed = []
+    for i, c in enumerate(m.cells):
+        if c.type in meshio_to_vtk_type:
+            continue
+        family = re.sub(r"\d+$", "", c.type)
+        if family not in _LINEAR:
+            continue
+        lin, n = _LINEAR[family]
+        m.cells[i] = CellBlock(lin, c.data[:, :n])
+        if family in ("tetra", "hexahedron", "wedge", "pyramid"):
+            changed.append(c.type)
+    return list(dict.fromkeys(changed))
 
 
 def _physical_blocks(m, block, starts):

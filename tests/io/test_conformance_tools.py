@@ -122,6 +122,36 @@ def test_gmsh_sdk_files(tmp_path, capfd, version, binary, order, complete):
         assert assert_quiet_info(path, warnings_allowed=0)[0] == info
 
 
+def test_gmsh_third_order_tets_split_by_their_corners(tmp_path, capfd):
+    """gmsh's tetra20 (and its triangle10 faces) have no VTK type meshio maps:
+    the linear cells of their corners."""
+    gmsh = pytest.importorskip("gmsh")
+    path = tmp_path / "t3.msh"
+    gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.occ.addBox(0, 0, 0, 2, 1, 2)
+        gmsh.model.occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.7)
+        gmsh.model.mesh.generate(3)
+        gmsh.model.mesh.setOrder(3)
+        tags, coords, _ = gmsh.model.mesh.getNodes()
+        n_tets = len(gmsh.model.mesh.getElementsByType(29)[0])  # 29: gmsh's tetra20
+        v = gmsh.view.add("f")
+        gmsh.view.addHomogeneousModelData(v, 0, gmsh.model.getCurrent(), "NodeData", tags,
+                                          f_at(coords.reshape(-1, 3)))
+        gmsh.view.write(v, str(path))
+    finally:
+        gmsh.finalize()
+    m = load_mesh(path)
+    assert (m.n_points, m.n_tets) == (len(tags), n_tets)
+    assert m.volume == pytest.approx(4.0, rel=1e-12)
+    assert_no_cracks(m, BOX)
+    np.testing.assert_allclose(m.field("f"), f_at(m.points), rtol=1e-12, atol=1e-12)
+    info, lines = quiet_info(path, capfd, warnings_allowed=0)
+    assert info["higher_order"] == "corners"
+
+
 def test_gmsh_file_without_a_field_renders_a_constant_density(tmp_path, capfd):
     gmsh = pytest.importorskip("gmsh")
     path = tmp_path / "bare.msh"
