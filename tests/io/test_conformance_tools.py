@@ -170,6 +170,8 @@ def test_gmsh_file_without_a_field_renders_a_constant_density(tmp_path, capfd):
     assert info["fields"] == {"density": [1.0, 1.0]}
     assert info["n_points"] == len(mm.points)
     assert quiet_render(path, capfd, tmp_path) == lines  # not black, and says why
+    with pytest.warns(UserWarning, match="constant density"):  # gmsh's tags are no data,
+        assert list(load_mesh(path, cell_to_point=True).fields) == ["density"]  # even so
 
 
 # ----------------------------------------------------------------- meshio
