@@ -246,10 +246,12 @@ _CONTROLLER: list = []
 
 
 def _exodus_grid(mixed):
-    """The mixed mesh, one element block per cell type (Exodus' rule)."""
+    """The mixed mesh, one element block per cell type (Exodus' rule), and a
+    global variable."""
     g = pv.UnstructuredGrid({_VTK[t]: d for t, d in mixed.cells_dict.items()}, mixed.points)
     types = np.asarray(g.celltypes)
     g.cell_data["ElementBlockIds"] = np.searchsorted(np.unique(types), types).astype(np.int32) + 1
+    g.field_data["energy"] = np.array([1.5])  # a global variable
     return g
 
 
@@ -320,6 +322,30 @@ def test_exodus_writer_blocks_steps_nodal_and_element_variables(tmp_path, capfd,
     info, lines = quiet_info(path, capfd, warnings_allowed=0)
     assert info["n_steps"] == 3 and info["times"] == TIMES
     assert quiet_render(path, capfd, tmp_path, warnings_allowed=0) == []
+
+
+def test_vtu_that_vtk_wrote_from_exodus_is_quiet(tmp_path, capfd, mixed):
+    """A .vtu written by VTK from what its Exodus reader gave carries the
+    reader's information keys (GLOBAL_TEMPORAL_VARIABLE), which VTK's XML
+    reader cannot place: its log lines about them are noise, never shown."""
+    write_exodus(tmp_path / "run.e", mixed)
+    r = vtk.vtkExodusIIReader()
+    r.SetFileName(str(tmp_path / "run.e"))
+    r.UpdateInformation()
+    r.SetAllArrayStatus(vtk.vtkExodusIIReader.GLOBAL, 1)
+    r.SetAllArrayStatus(vtk.vtkExodusIIReader.NODAL, 1)
+    r.Update()
+    leaf = pv.wrap(r.GetOutput())[0][0]
+    w = vtk.vtkXMLUnstructuredGridWriter()
+    w.SetInputData(leaf)
+    path = tmp_path / "block.vtu"
+    w.SetFileName(str(path))
+    assert w.Write() == 1
+    assert "GLOBAL_TEMPORAL_VARIABLE" in path.read_text(errors="replace")
+    info, lines = quiet_info(path, capfd, warnings_allowed=0)
+    m = load_mesh(path)
+    assert m.n_tets == info["n_tets"] and m.volume == pytest.approx(vtk_volume(leaf), rel=1e-12)
+    np.testing.assert_allclose(m.field("f"), f_at(m.points), rtol=1e-7)
 
 
 def _match(points, ref):
