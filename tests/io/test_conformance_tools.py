@@ -152,6 +152,46 @@ def test_gmsh_third_order_tets_split_by_their_corners(tmp_path, capfd):
     assert info["higher_order"] == "corners"
 
 
+def test_gmsh_element_data_is_volume_weighted_to_the_points(tmp_path, capfd):
+    """A gmsh file whose only data is per element (``$ElementData``, as an FEA
+    stress export): at each node the average of its tets' values weighted by
+    their volumes, with one warning."""
+    gmsh = pytest.importorskip("gmsh")
+    path = tmp_path / "stress.msh"
+    gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.occ.addBox(0, 0, 0, 2, 1, 2)
+        gmsh.model.occ.synchronize()
+        gmsh.model.addPhysicalGroup(3, [1], name="solid")
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.7)
+        gmsh.model.mesh.generate(3)
+        _, (tags,), _ = gmsh.model.mesh.getElements(3)
+        v = gmsh.view.add("stress")
+        gmsh.view.addHomogeneousModelData(v, 0, gmsh.model.getCurrent(), "ElementData", tags,
+                                          np.sqrt(np.arange(len(tags), dtype=float)))
+        gmsh.view.write(v, str(path))
+    finally:
+        gmsh.finalize()
+    info, lines = quiet_info(path, capfd)
+    assert len(lines) == 1 and "weighted by cell volume" in lines[0]
+    assert info["fields_from"] == "cells, volume-weighted"
+    mm = meshio.read(path)  # brute force, from what meshio read
+    t = mm.cells_dict["tetra"]
+    s = np.concatenate([d for d in mm.cell_data["stress"]])
+    p = mm.points
+    vol = np.abs(np.linalg.det(p[t[:, 1:]] - p[t[:, :1]])) / 6
+    num = np.zeros(len(p))
+    den = np.zeros(len(p))
+    for k in range(4):
+        np.add.at(num, t[:, k], vol * s)
+        np.add.at(den, t[:, k], vol)
+    with pytest.warns(UserWarning, match="weighted by cell volume"):
+        m = load_mesh(path)
+    np.testing.assert_allclose(m.field("stress"), num / den, rtol=1e-12)
+    assert m.volume == pytest.approx(4.0, rel=1e-12)
+
+
 def test_gmsh_file_without_a_field_renders_a_constant_density(tmp_path, capfd):
     gmsh = pytest.importorskip("gmsh")
     path = tmp_path / "bare.msh"
