@@ -298,6 +298,8 @@ def _open_file_series(path, cell_to_point) -> TimeSeries:
     try:
         mesh = from_pyvista(tagged, source=str(path))
     except MeshError as exc:
+        if steps.name(0) == str(path):  # one file: the error names it already
+            raise
         raise MeshError(f"step 0 ({steps.name(0)}): {exc}", path=None) from None
     pid = np.asarray(mesh.fields[_POINT_ID])
     if not np.array_equal(pid, np.round(pid)):
@@ -352,8 +354,12 @@ def _one_dataset(data):
             named.append((name, b))
     if not named:
         raise MeshError("the step has no points")
-    if len(named) == 1:
-        return named[0][1]
+    if len(named) == 1:  # one block: its name kept for the report
+        name, out = named[0]
+        out = out.copy(deep=False)
+        out.cell_data[BLOCK_ARRAY] = np.zeros(out.n_cells, np.int32)
+        out.field_data[BLOCK_NAMES] = np.array([name])
+        return out
     blocks = pv.MultiBlock()
     for k, (name, b) in enumerate(named):
         b = b.copy(deep=False)

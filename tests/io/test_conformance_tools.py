@@ -457,3 +457,24 @@ def test_meshio_prints_become_warning_lines(tmp_path, capfd, mixed):
     assert len(lines) == 2 and "constant density" in lines[1], lines
     assert lines[0].endswith("meshio: Warning: Meshio doesn't know keyword Ridges. Skipping.")
     assert info["volume"] == pytest.approx(4.0, rel=1e-12)
+
+
+def test_exodus_file_of_surfaces_says_no_volume_cells(tmp_path, capfd):
+    """An Exodus file whose blocks hold only faces: 'no volume cells', naming
+    its blocks and what they hold (not 'only cell data (ObjectId)')."""
+    skin = pv.Cube().triangulate().cast_to_unstructured_grid()
+    skin.clear_data()
+    skin.cell_data["ElementBlockIds"] = np.ones(skin.n_cells, np.int32)
+    _CONTROLLER.append(vtk.vtkDummyController())
+    vtk.vtkMultiProcessController.SetGlobalController(_CONTROLLER[-1])
+    w = vtk.vtkExodusIIWriter()
+    w.SetInputData(skin)
+    path = tmp_path / "skin.e"
+    w.SetFileName(str(path))
+    w.Write()
+    from slicer.cli import main
+    capfd.readouterr()
+    assert main(["info", str(path)]) == 1
+    out, err = capfd.readouterr()
+    assert out == "" and len(err.splitlines()) == 1, err
+    assert "no volume cells" in err and "12 Triangle" in err and "block ID: 1" in err, err
