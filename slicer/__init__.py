@@ -11,19 +11,18 @@ The front door:
 The data flow, one subpackage or module a step (``docs/design.md``):
 :mod:`slicer.io` (meshes in) -> :mod:`slicer.mesh` -> :mod:`slicer.view` ->
 :mod:`slicer.zregion` and :mod:`slicer.spacing` -> :mod:`slicer.slicing` ->
-:mod:`slicer.stack` -> :mod:`lod` -> :mod:`slicer.render` (images out).
+:mod:`slicer.stack` -> :mod:`lod` -> :mod:`slicer.renderers` (images out).
 """
 
-import sys as _sys
 
 from .errors import (DatasetError, FieldError, ImageError, LodError, MeshError, RenderError,
                      SceneError, SlicerError, SlicingError, TransferFunctionError, ViewError)
-from .io import TimeSeries, datasets, load_mesh, load_series
+from .io import TimeSeries, load_mesh, load_series
+from . import datasets
 from .frame import Frame, resolve
 from .mesh import TetMesh
 from .metrics import compare
-from . import render  # the package is callable: slicer.render(...) is render.render
-from .render import RenderResult
+from .renderers import RenderResult, render
 from .io.datasets import load_scene
 from .scene import Scene
 from .series import StepRenderer
@@ -34,9 +33,6 @@ from .transfer import TransferFunction, preset
 from .view import View
 from .viewer import show
 from .zregion import ZRegionIndex, ZRegions
-
-# ``import slicer.datasets`` / ``from slicer.datasets import load_scene`` (as os.path)
-_sys.modules[__name__ + ".datasets"] = datasets
 
 __version__ = "0.1.0"
 

@@ -34,7 +34,6 @@ MAX_LONG_FUNCTIONS = 3
 #: Functions over MAX_FUNCTION_LINES not yet split, with their length today (a
 #: listed one may shrink, not grow; once under the cap it must leave the list).
 KNOWN_OVER_MAX = {
-    "slicer.render.render": 213,
     "slicer.slicing.yagel.slice_yagel": 177,
     "slicer.slicing.zregion_jax._kernels": 153,
 }
@@ -42,23 +41,17 @@ KNOWN_OVER_MAX = {
 #: MAX_LONG_FUNCTIONS, no other function may pass LONG_FUNCTION_LINES.
 KNOWN_LONG_FUNCTIONS = set(KNOWN_OVER_MAX) | {
     "slicer.slicing.zregion.slice_zregion",
-    "slicer.quality.render_to_target",
-    "slicer.mesh.TetMesh.from_arrays",
     "slicer.cli.lod.run",
 }
 #: Library modules importing the CLI, as (importer, imported); to be removed.
-KNOWN_CLI_IMPORTS = {
-    ("slicer.viewer", "slicer.cli.render"),
-    ("slicer.viewer", "slicer.cli._common"),
-}
+KNOWN_CLI_IMPORTS: set = set()
 #: Private modules used from another package, as (importer, imported); to be removed.
 KNOWN_PRIVATE_IMPORTS = {
     ("lod.reuse", "slicer.slicing._cases"),
     ("slicer.distributed.frame", "slicer.slicing._cases"),
-    ("slicer.render.stream", "slicer.slicing._cases"),
-    ("slicer.render.stream", "slicer.slicing._mesh"),
+    ("slicer.renderers.stream", "slicer.slicing._cases"),
+    ("slicer.renderers.stream", "slicer.slicing._mesh"),
     ("slicer.series", "slicer.slicing._mesh"),
-    ("slicer.viewer", "slicer.cli._common"),
 }
 
 
@@ -71,12 +64,13 @@ def graph():
 def test_the_graph_sees_every_kind_of_import(graph):
     """Module-level, function-level and relative imports are edges, and a package's
     ``__init__`` is its own node (else a cycle could hide)."""
-    assert {"slicer", "slicer.render", "slicer.slicing", "lod", "lod.levels"} <= set(graph)
-    assert "slicer.errors" in graph["slicer.render.gl"]               # from ..errors import
+    assert {"slicer", "slicer.renderers", "slicer.slicing", "lod", "lod.levels",
+            "slicer.diff", "slicer.diff.composite"} <= set(graph)
+    assert "slicer.errors" in graph["slicer.renderers.gl"]               # from ..errors import
     assert "slicer.io.datasets" in graph["slicer.io"]                  # from . import datasets
-    assert "slicer.frame" in graph["slicer.render"]                    # inside render()
+    assert "slicer.frame" in graph["slicer.renderers"]                    # inside render()
     assert "slicer.errors" in graph["lod"]                             # absolute, cross-package
-    assert "slicer.render.gl" in graph["slicer.render.protocol"]       # inside drawer()
+    assert "slicer.renderers.gl" in graph["slicer.renderers.protocol"]       # inside drawer()
 
 
 def test_cycles_are_found_and_printed(tmp_path):
@@ -105,23 +99,23 @@ def test_no_import_cycle_in_slicer_or_lod(graph):
 
 # -------------------------------------------------------- third-party layers
 def test_third_party_libraries_only_in_their_layer():
-    """Only slicer/render/gl.py imports moderngl; only slicer/io/ and
-    slicer/render/peers.py import pyvista or VTK (vtk, vtkmodules)."""
+    """Only slicer/renderers/gl.py imports moderngl; only slicer/io/ and
+    slicer/renderers/peers.py import pyvista or VTK (vtk, vtkmodules)."""
     bad = ig.third_party_violations(ROOT)
     assert not bad, "\n".join(f"{m}:{line} imports {t}" for m, line, t in bad)
 
 
 def test_the_layer_check_can_fail(tmp_path):
     pkg = tmp_path / "slicer"
-    (pkg / "render").mkdir(parents=True)
+    (pkg / "renderers").mkdir(parents=True)
     (pkg / "__init__.py").write_text("")
-    (pkg / "render" / "__init__.py").write_text("")
-    (pkg / "render" / "gl.py").write_text("import moderngl\n")
+    (pkg / "renderers" / "__init__.py").write_text("")
+    (pkg / "renderers" / "gl.py").write_text("import moderngl\n")
     (pkg / "mesh.py").write_text("def f():\n    import pyvista as pv\n    return pv\n")
-    (pkg / "render" / "other.py").write_text("from vtkmodules.vtkCommonCore import vtkPoints\n")
+    (pkg / "renderers" / "other.py").write_text("from vtkmodules.vtkCommonCore import vtkPoints\n")
     bad = ig.third_party_violations(tmp_path, packages=("slicer",))
     assert sorted(bad) == [("slicer.mesh", 2, "pyvista"),
-                           ("slicer.render.other", 1, "vtkmodules.vtkCommonCore")]
+                           ("slicer.renderers.other", 1, "vtkmodules.vtkCommonCore")]
 
 
 # ------------------------------------------------------------- module length
@@ -245,7 +239,7 @@ def test_function_lengths_are_counted(tmp_path):
         "def f():\n    def g():\n        pass\n    return g\n"
         "class C:\n    @property\n    def h(self):\n        'doc'\n\n        return 1\n")
     assert ig.function_lengths(tmp_path, packages=("pkg",)) == {
-        "pkg.f": 4, "pkg.f.g": 2, "pkg.C.h": 4}
+        "pkg.f": 4, "pkg.f.g": 2, "pkg.C.h": 3}     # h's docstring is left out
 
 
 def test_no_function_over_the_line_limit():
