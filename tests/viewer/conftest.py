@@ -54,7 +54,10 @@ class Server:
         line = self.proc.stdout.readline()
         if not line:
             self.proc.wait(timeout)
-            raise RuntimeError("slicer view ended: " + self.stderr())
+            self.proc.stdout.close()
+            text = self.stderr()
+            self.log.close()
+            raise RuntimeError("slicer view ended: " + text)
         self.info = json.loads(line)
         self.url = self.info["url"]
         self.port = self.info["port"]
@@ -66,6 +69,8 @@ class Server:
         return endpoint(self.url, name)
 
     def stderr(self):
+        if self.log.closed:
+            return self._stderr
         self.log.flush()
         self.log.seek(0)
         return self.log.read()
@@ -81,6 +86,9 @@ class Server:
             rc = self.proc.wait()
         rest = self.proc.stdout.read()
         self.proc.stdout.close()
+        if not self.log.closed:
+            self._stderr = self.stderr()
+            self.log.close()
         return rc, rest
 
 
