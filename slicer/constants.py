@@ -47,6 +47,21 @@ DEFAULT_VIEW_ANGLE = 30.0
 #: ``1 - exp(-a ds / u)``, or VTK's image ray caster's ``1 - (1 - a)^(ds / u)``.
 OPACITY_MODELS = ("exponential", "vtk-image")
 
+#: Ray blending modes (``blending=``, pyvista's ``add_volume(blending=...)``):
+#: emission-absorption, maximum / minimum intensity projection, the average and
+#: the sum of the opacity-weighted scalar along the ray (VTK's blend modes;
+#: ``docs/optics.md`` section 8).
+BLEND_MODES = ("composite", "maximum", "minimum", "average", "additive")
+
+#: Phong lighting of ``shade=True`` (pyvista's ``add_volume`` defaults: ambient,
+#: diffuse, specular, specular power), with a headlight (``docs/optics.md`` section 9).
+SHADE_AMBIENT = 0.0
+SHADE_DIFFUSE = 0.7
+SHADE_SPECULAR = 0.2
+SHADE_SPECULAR_POWER = 10.0
+#: Largest specular power accepted (VTK's ``vtkVolumeProperty`` clamps to 128).
+SHADE_MAX_SPECULAR_POWER = 128.0
+
 #: Default image size (width, height).
 DEFAULT_IMAGE_SIZE = (512, 512)
 

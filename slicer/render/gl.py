@@ -32,6 +32,7 @@ from ..memory import check_fits, frame_bytes
 from .image import check_size
 from .optics import check_opacity_model, front_triangles, perspective_matrix, ray_uniform, \
     resolve_tf, vertex_depth, vertex_spacing, vertex_t
+from .gl_blend import BlendModes
 from .gl_scalars import ScalarUpdates
 from .result import RenderResult
 
@@ -185,7 +186,7 @@ def context_info() -> dict:
     return {k: ctx.info.get(k) for k in ("GL_RENDERER", "GL_VERSION", "GL_VENDOR")}
 
 
-class Renderer(ScalarUpdates):
+class Renderer(ScalarUpdates, BlendModes):
     """GL resources for compositing slice stacks into images of one size.
 
     Buffers grow as needed and are reused across frames; call :meth:`release`
@@ -278,6 +279,7 @@ class Renderer(ScalarUpdates):
 
     def _release_buffers(self):
         self._release_scalars()
+        self._release_variants()
         for c in (getattr(self, "_corrected", None), getattr(self, "_perspective", None)):
             if c is not None and c["vao"] is not None:
                 c["vao"].release()
@@ -295,6 +297,7 @@ class Renderer(ScalarUpdates):
             return
         self._release_buffers()
         self._release_fbo()
+        self._release_variants(programs=True)
         if self._gpu is not None:
             self._gpu.release()
             self._gpu = None
@@ -543,8 +546,10 @@ class Renderer(ScalarUpdates):
 
     # ------------------------------------------------------------ frames
     def render_stack(self, stack, view, tf, *, background=DEFAULT_BACKGROUND,
-                     opacity_model=DEFAULT_OPACITY_MODEL, corrected_lut=False) -> RenderResult:
-        """Upload, draw and read back one stack.
+                     opacity_model=DEFAULT_OPACITY_MODEL, corrected_lut=False,
+                     blending="composite", shading=None) -> RenderResult:
+        """Upload, draw and read back one stack (another ``blending`` or a
+        ``shading``: :meth:`render_variant`, :mod:`.gl_blend`).
 
         Parameters
         ----------
@@ -562,6 +567,9 @@ class Renderer(ScalarUpdates):
             ``seconds`` has ``upload``, ``draw``, ``readback`` and ``total``
             (``slice`` 0: the stack was given).
         """
+        if blending != "composite" or shading is not None:
+            return self.render_variant(stack, view, tf, blending=blending, shading=shading,
+                                       background=background, opacity_model=opacity_model)
         t0 = time.perf_counter()
         self.upload(stack, tf, view)
         t1 = time.perf_counter()

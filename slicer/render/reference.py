@@ -22,6 +22,7 @@ import numpy as np
 from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, LUT_SIZE, REFERENCE_MAX_PAIRS, \
     REFERENCE_MAX_PIECES
 from ..errors import RenderError
+from .blending import check_blending, empty_state, resolve, segment_shading
 from .image import check_size
 from .integrals import gauss_error_bound, piece_emission, transmittance_integral
 from .eye_rays import to_parallel_rays
@@ -30,7 +31,7 @@ from .result import RenderResult
 
 __all__ = ["transmittance_integral", "gauss_error_bound", "piece_emission", "RaySegments",
            "ray_segments", "segment_emission", "integrate_segments", "render_reference",
-           "ReferenceStats"]
+           "ReferenceStats", "blend_state"]
 
 
 def ray_segments(mesh, view, size=DEFAULT_IMAGE_SIZE, *, field=None, clip=None,
@@ -138,7 +139,8 @@ def _exclusive_prefix(values, groups):
     return (cs - np.repeat(cs[start], counts)).astype(np.float64)
 
 
-def segment_emission(seg, tf, *, lut_size=LUT_SIZE, max_pieces=REFERENCE_MAX_PIECES):
+def segment_emission(seg, tf, *, lut_size=LUT_SIZE, max_pieces=REFERENCE_MAX_PIECES,
+                     light=None):
     """Emission and optical depth of whole ray segments (exact, see the module doc).
 
     Parameters
@@ -146,6 +148,10 @@ def segment_emission(seg, tf, *, lut_size=LUT_SIZE, max_pieces=REFERENCE_MAX_PIE
     seg : RaySegments
     tf : TransferFunction
         With its range set.
+    light : (k, 3) float, optional
+        Per segment ``(f, g, k)`` (:func:`.blending.segment_shading` of its tet):
+        colour ``c f + g`` and extinction ``tau k``, constant along a segment
+        (one tet, one gradient), so the integral stays in closed form.
 
     Returns
     -------
@@ -179,6 +185,11 @@ def segment_emission(seg, tf, *, lut_size=LUT_SIZE, max_pieces=REFERENCE_MAX_PIE
         idx, us, ue, frac = _pieces(seg.s0[sl], seg.s1[sl], scale, offset, n)
         length = frac * (seg.z1[sl] - seg.z0[sl])[idx]
         v0, v1 = _lut_pair(table, np.clip(us, 0, n - 1), np.clip(ue, 0, n - 1))
+        if light is not None:
+            lt = np.asarray(light, np.float64)[sl][idx]
+            for v in (v0, v1):
+                v[:, :3] = v[:, :3] * lt[:, :1] + lt[:, 1:2]
+                v[:, 3] = v[:, 3] * lt[:, 2]
         e, d = piece_emission(v0[:, :3], v1[:, :3], v0[:, 3] * inv_unit, v1[:, 3] * inv_unit,
                               length)
         trans = np.exp(-_exclusive_prefix(d, idx))
@@ -190,7 +201,7 @@ def segment_emission(seg, tf, *, lut_size=LUT_SIZE, max_pieces=REFERENCE_MAX_PIE
 
 
 def integrate_segments(seg, tf, n_pixels, *, lut_size=LUT_SIZE,
-                       max_pieces=REFERENCE_MAX_PIECES):
+                       max_pieces=REFERENCE_MAX_PIECES, light=None):
     """Integrate sorted ray segments under the emission-absorption model.
 
     Parameters
@@ -211,7 +222,7 @@ def integrate_segments(seg, tf, n_pixels, *, lut_size=LUT_SIZE,
     if len(seg) == 0:
         return out, 0
     emission, depth, n_pieces = segment_emission(seg, tf, lut_size=lut_size,
-                                                 max_pieces=max_pieces)
+                                                 max_pieces=max_pieces, light=light)
     trans = np.exp(-_exclusive_prefix(depth, seg.pixel))
     for ch in range(3):
         out[:, ch] = np.bincount(seg.pixel, weights=trans * emission[:, ch],
@@ -222,7 +233,8 @@ def integrate_segments(seg, tf, n_pixels, *, lut_size=LUT_SIZE,
 
 def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
                      background=DEFAULT_BACKGROUND, lut_size=LUT_SIZE, clip=None,
-                     progress=False, max_pairs=REFERENCE_MAX_PAIRS):
+                     progress=False, max_pairs=REFERENCE_MAX_PAIRS, blending="composite",
+                     lighting=None):
     """Render ``mesh`` exactly (see the module docstring).
 
     Parameters
@@ -247,6 +259,12 @@ def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
         Show a tqdm progress bar over pixel-tet pairs.
     max_pairs : int
         Pixel-tet pairs per chunk (memory bound).
+    blending : {"composite", "maximum", "minimum", "average", "additive"}
+        Other modes: the exact state of :mod:`.blending` (:func:`blend_state`:
+        the extremes of the linear field at the segments' ends, the integral of
+        ``a(t) t`` along the ray), resolved as the renderers resolve theirs.
+    lighting : Lighting, optional
+        Shade (composite only) with the exact gradient of each segment's tet.
 
     Returns
     -------
@@ -257,8 +275,15 @@ def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
     t_start = time.perf_counter()
     width, height = check_size(size)
     tf = tf.for_mesh(mesh, field)
-    vs, scalar, tets, _, rays, clip = _rays(mesh, view, field, clip)
+    check_blending(blending)
+    vs, scalar, tets, source, rays, clip = _rays(mesh, view, field, clip)
+    tet_light = None
+    if lighting is not None:
+        tet_light = segment_shading(mesh, view, tf, lighting, field)
+        if source is not None:
+            tet_light = tet_light[source]
     rgba = np.zeros((height * width, 4))
+    state = empty_state(height * width) if blending != "composite" else None
     n_pairs = n_seg = n_pieces = n_anom = 0
     for ra, rb, seg, pairs, anom in iter_tile_segments(
             vs, scalar, tets, view, width, height, clip=clip, max_pairs=max_pairs,
@@ -266,12 +291,20 @@ def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
         seg = seg.sorted()
         base = ra * width
         local = RaySegments(seg.pixel - base, seg.tet, seg.z0, seg.z1, seg.s0, seg.s1)
-        out, npc = integrate_segments(local, tf, (rb - ra) * width, lut_size=lut_size)
-        rgba[base:rb * width] = out
+        if state is not None:
+            state[base:rb * width], npc = blend_state(local, tf, blending, (rb - ra) * width,
+                                                      lut_size=lut_size)
+        else:
+            out, npc = integrate_segments(local, tf, (rb - ra) * width, lut_size=lut_size,
+                                          light=None if tet_light is None
+                                          else tet_light[local.tet])
+            rgba[base:rb * width] = out
         n_pairs += pairs
         n_seg += len(seg)
         n_pieces += npc
         n_anom += anom
+    if state is not None:
+        rgba = resolve(blending, state, tf.lut(lut_size), tf.unit_distance)
     elapsed = time.perf_counter() - t_start
     stats = ReferenceStats(n_pairs, n_seg, n_pieces, n_anom)
     bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
@@ -279,4 +312,44 @@ def render_reference(mesh, view, tf, size=DEFAULT_IMAGE_SIZE, *, field=None,
                         {"slice": 0.0, "upload": 0.0, "draw": elapsed, "readback": 0.0,
                          "total": elapsed}, 0, 0,
                         {"renderer": "reference", "stats": stats.to_dict(),
+                         "blending": blending, "shade": lighting is not None,
                          "lut_size": int(lut_size), "range": list(tf.range)})
+
+
+def blend_state(seg, tf, mode, n_pixels, *, lut_size=LUT_SIZE):
+    """The exact per-pixel state of a non-composite mode (:mod:`.blending`).
+
+    The scalar is linear along each segment (one linear tet), so its extremes on
+    the ray are at segment ends; ``a(t) t`` is quadratic on every piece between
+    LUT nodes (``a`` linear, ``t`` linear or clamped constant), so Simpson's rule
+    integrates it exactly.
+
+    Returns
+    -------
+    state : (n_pixels, 2) float64
+    n_pieces : int
+    """
+    state = empty_state(n_pixels)
+    if len(seg) == 0:
+        return state, 0
+    scale, offset = tf.scale_offset()
+    if mode in ("maximum", "minimum"):
+        t = np.clip(np.concatenate([seg.s0, seg.s1]) * scale + offset, 0.0, 1.0)
+        pix = np.concatenate([seg.pixel, seg.pixel])
+        vals = np.column_stack([t if mode == "maximum" else 1.0 - t, np.ones_like(t)])
+        np.maximum.at(state, pix, vals)
+        return state, len(seg)
+    table = np.asarray(tf.lut(lut_size), np.float64)
+    n = len(table)
+    idx, us, ue, frac = _pieces(seg.s0, seg.s1, scale, offset, n)
+    length = frac * (seg.z1 - seg.z0)[idx]
+    us, ue = np.clip(us, 0, n - 1), np.clip(ue, 0, n - 1)
+    v0, v1 = _lut_pair(table, us, ue)
+    a0, a1 = v0[:, 3], v1[:, 3]
+    t0, t1 = us / (n - 1), ue / (n - 1)
+    mid = 0.25 * (a0 + a1) * (t0 + t1)
+    integral = length * (a0 * t0 + 4.0 * mid + a1 * t1) / 6.0
+    pixel = seg.pixel[idx]
+    state[:, 0] = np.bincount(pixel, weights=integral, minlength=n_pixels)
+    state[:, 1] = np.bincount(pixel, weights=length, minlength=n_pixels)
+    return state, len(idx)

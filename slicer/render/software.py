@@ -28,6 +28,7 @@ import numpy as np
 
 from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, LUT_SIZE
 from ..errors import RenderError
+from .blending import accumulate, check_blending, empty_state, fragment_state, resolve
 from .image import check_size
 from .optics import check_opacity_model, fragment_alpha, front_triangles, lut_lookup, \
     resolve_tf, vertex_depth, vertex_spacing, vertex_t
@@ -162,7 +163,7 @@ def _covers(e, a, b):
 # ---------------------------------------------------------- compositing
 def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND,
                     opacity_model=DEFAULT_OPACITY_MODEL, lut_size=LUT_SIZE,
-                    into=None) -> RenderResult:
+                    into=None, blending="composite", shading=None) -> RenderResult:
     """Render a slice stack in software (float64), back to front.
 
     Parameters
@@ -180,6 +181,13 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
     into : (h * w, 4) float64, optional
         A premultiplied image to composite onto, in place (a streamed frame's
         nearer windows go over the farther ones); default transparent black.
+        With another ``blending``: the (h * w, 2) state to update.
+    blending : {"composite", "maximum", "minimum", "average", "additive"}
+        Other modes accumulate the per-pixel state of :mod:`.blending`
+        (order-independent) and resolve it; ``meta["state"]`` holds it.
+    shading : (t, 3) float, optional
+        Per stack triangle ``(f, g, k)`` of :func:`.blending.triangle_shading`:
+        lit colour ``c f + g``, opacity ``a k`` (composite only).
 
     Returns
     -------
@@ -187,6 +195,7 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
         ``rgba`` (h, w, 4) float64, premultiplied; ``seconds['draw']`` the time.
     """
     check_opacity_model(opacity_model)
+    check_blending(blending)
     width, height = check_size(size or DEFAULT_IMAGE_SIZE)
     t_start = time.perf_counter()
     tf = resolve_tf(tf, stack)
@@ -206,9 +215,19 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
         drawn = front_triangles(stack, view.eye_depth(depth), view)
         if drawn is not None:
             tris = tris[drawn]
+            shading = None if shading is None else np.asarray(shading)[drawn]
         xy = view.image_xy(xy, depth)
         secant = view.ray_secant(view.pixel_centers(width, height)).reshape(-1)
     n_tri = len(tris)
+    if blending != "composite":
+        state = _blend(blending, xy, tris, vt, vds, secant, lut, view, width, height, into)
+        elapsed = time.perf_counter() - t_start
+        return RenderResult(resolve(blending, state, lut, tf.unit_distance)
+                            .reshape(height, width, 4),
+                            tuple(float(x) for x in np.asarray(background).reshape(3)),
+                            {"slice": 0.0, "upload": 0.0, "draw": elapsed, "readback": 0.0,
+                             "total": elapsed}, int(len(stack.plane_spacing)), n_stack,
+                            {"renderer": "software", "blending": blending, "state": state})
     frags_pix, frags_order, frags_rgba = [], [], []
     for tri, pix, bary in rasterize(xy, tris, view, width, height):
         corners = tris[tri]
@@ -217,6 +236,10 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
         ds = vds[corners[:, 0]]
         if secant is not None:
             ds = ds * secant[pix]
+        if shading is not None:
+            light = np.asarray(shading, np.float64)[tri]
+            c[:, :3] = c[:, :3] * light[:, :1] + light[:, 1:2]
+            c[:, 3] = c[:, 3] * light[:, 2]
         alpha = fragment_alpha(c[:, 3], ds, tf.unit_distance, opacity_model)
         frags_pix.append(pix)
         frags_order.append(n_tri - 1 - tri)              # GL submission order
@@ -243,3 +266,20 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
     return RenderResult(out.reshape(height, width, 4),
                         tuple(float(x) for x in np.asarray(background).reshape(3)), seconds,
                         int(len(stack.plane_spacing)), n_stack, {"renderer": "software"})
+
+
+def _blend(mode, xy, tris, vt, vds, secant, lut, view, width, height, into):
+    """(h * w, 2) float64: the state of a non-composite mode after the stack's
+    fragments (onto ``into`` when given, in place)."""
+    state = empty_state(width * height) if into is None else into
+    if state.shape != (width * height, 2) or state.dtype != np.float64:
+        raise RenderError(f"into must be a ({height * width}, 2) float64 state for "
+                          f"blending {mode!r}")
+    for tri, pix, bary in rasterize(xy, tris, view, width, height):
+        corners = tris[tri]
+        t = np.einsum("fk,fk->f", bary, vt[corners])
+        ds = vds[corners[:, 0]]
+        if secant is not None:
+            ds = ds * secant[pix]
+        accumulate(mode, state, pix, fragment_state(mode, t, lut, ds))
+    return state

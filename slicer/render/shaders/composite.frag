@@ -10,6 +10,15 @@ uniform int u_model;       // 0: 1 - exp(-a ds / unit); 1: 1 - (1 - a)^(ds / uni
 #ifdef PERSPECTIVE
 uniform vec4 u_ray;        // window position -> tan of the ray's angles: xy * u_ray.xy + u_ray.zw
 #endif
+// BLEND: write the pixel state of a non-composite mode (slicer.render.blending):
+// (clamp(t), 1) or (1 - clamp(t), 1) under GL_MAX; (a t ds, ds) under additive blending.
+// SHADE: the triangle's lighting (f, g, k): colour c f + g, opacity a k.
+#ifdef BLEND
+uniform int u_blend;       // 1: maximum, 2: minimum, 3: average / additive
+#endif
+#ifdef SHADE
+flat in vec3 v_light;
+#endif
 in float v_t;
 flat in float v_ds;
 out vec4 f_color;
@@ -22,6 +31,15 @@ void main() {
 #ifdef PERSPECTIVE
     vec2 r = gl_FragCoord.xy * u_ray.xy + u_ray.zw;
     ds *= sqrt(1.0 + dot(r, r));
+#endif
+#ifdef BLEND
+    float tc = clamp(v_t, 0.0, 1.0);
+    f_color = u_blend == 1 ? vec4(tc, 1.0, 0.0, 0.0) : u_blend == 2 ?
+              vec4(1.0 - tc, 1.0, 0.0, 0.0) : vec4(c.a * tc * ds, ds, 0.0, 0.0);
+    return;
+#endif
+#ifdef SHADE
+    c = vec4(c.rgb * v_light.x + v_light.y, c.a * v_light.z);
 #endif
     float x = c.a * ds * u_inv_unit;
     float alpha;

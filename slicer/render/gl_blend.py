@@ -1,0 +1,177 @@
+"""Blending modes and shading on the GPU: a mixin of :class:`slicer.render.gl.Renderer`.
+
+* **Blending** (``maximum``, ``minimum``, ``average``, ``additive``): the
+  uploaded stack is drawn with ``composite.frag`` compiled with ``BLEND``, which
+  writes each fragment's pixel state (:mod:`.blending`) into the float
+  framebuffer's red and green channels under ``GL_MAX`` (maximum, minimum) or
+  additive blending ``(ONE, ONE)`` (average, additive); the state is read back
+  and resolved on the CPU in float64, as the software compositor resolves its.
+  Triangle order does not matter (both operators commute), so a streamed
+  frame's windows draw onto one another with ``clear=False``.
+* **Shading**: every triangle carries its tet's lighting ``(f, g, k)``
+  (:func:`.blending.triangle_shading`); vertices are shared by triangles of
+  different tets, so a shaded stack is uploaded de-indexed (three vertices per
+  triangle, the lighting a ``flat`` attribute), ``SHADE`` defined.
+
+Uses the renderer's context only (no moderngl import).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import RenderError
+from .blending import check_blending, resolve
+from .optics import check_opacity_model, front_triangles, perspective_matrix, ray_uniform, \
+    resolve_tf, vertex_depth, vertex_spacing, vertex_t
+from .result import RenderResult
+
+_MODE_ID = {"maximum": 1, "minimum": 2, "average": 3, "additive": 3}
+
+
+class BlendModes:
+    """What :class:`~slicer.render.gl.Renderer` adds for blending modes and shading.
+
+    The renderer calls :meth:`_release_variants` with its buffers
+    (``programs=True`` when it is released).
+    """
+
+    def _variant(self, perspective, blend, shade):
+        """``{"prog", "vao"}`` of the program with these defines (made once)."""
+        variants = self.__dict__.setdefault("_variants", {})
+        key = (perspective, blend, shade)
+        v = variants.get(key)
+        if v is None:
+            defines = tuple(d for d, on in (("PERSPECTIVE", perspective), ("BLEND", blend),
+                                            ("SHADE", shade)) if on)
+            v = variants[key] = {"prog": self.program("composite.vert", "composite.frag",
+                                                      defines=defines), "vao": None}
+        if v["vao"] is None:
+            fmt = "2f 1f 1f" + (" 1f" if perspective else "") + (" 3f" if shade else "")
+            names = ("in_xy", "in_t", "in_ds") + (("in_eye",) if perspective else ()) + \
+                (("in_light",) if shade else ())
+            v["vao"] = self.ctx.vertex_array(v["prog"], [(self.vbo, fmt, *names)],
+                                             index_buffer=self.ibo, index_element_size=4)
+        return v
+
+    def _release_variants(self, programs=False):
+        for v in self.__dict__.get("_variants", {}).values():
+            if v["vao"] is not None:
+                v["vao"].release()
+                v["vao"] = None
+            if programs:
+                v["prog"].release()
+        if programs:
+            self.__dict__["_variants"] = {}
+
+    def upload_shaded(self, stack, tf, view, shading):
+        """Upload a stack de-indexed with its triangles' lighting ``shading`` (t, 3)."""
+        self._check()
+        tf = resolve_tf(tf, stack)
+        self._upload_lut(tf)
+        tris = np.asarray(stack.triangles, np.int64).reshape(-1, 3)
+        light = np.asarray(shading, np.float64).reshape(-1, 3)
+        if len(light) != len(tris):
+            raise RenderError(f"shading has {len(light)} rows for {len(tris)} triangles")
+        persp = view.perspective
+        cols = [np.asarray(stack.vertices)[:, :2], vertex_t(stack, tf)[:, None],
+                vertex_spacing(stack)[:, None]]
+        if persp:
+            eye = view.eye_depth(vertex_depth(stack))
+            cols.append(eye[:, None])
+            drawn = front_triangles(stack, eye, view)
+            if drawn is not None:
+                tris, light = tris[drawn], light[drawn]
+        per_vertex = np.concatenate(cols, axis=1)[tris.reshape(-1)]
+        data = np.concatenate([per_vertex, np.repeat(light, 3, axis=0)], axis=1)
+        data = np.ascontiguousarray(data, np.float32)
+        if not np.isfinite(data).all():
+            raise RenderError("stack vertices or shading have NaN or infinite values")
+        index = np.arange(len(data), dtype=np.uint32).reshape(-1, 3)[::-1].reshape(-1)
+        self._release_buffers()
+        self.vbo = self.ctx.buffer(reserve=max(data.nbytes, 64))
+        self.ibo = self.ctx.buffer(reserve=max(index.nbytes, 64))
+        self._vbo_bytes = self._ibo_bytes = 0   # the next plain upload reallocates
+        if data.nbytes:
+            self.vbo.write(data)
+            self.ibo.write(np.ascontiguousarray(index))
+        self._n_indices = index.size
+        self._uploaded_perspective = persp
+        self._n_vertices = 0
+        self._scalars_apart = False
+        self._unit = tf.unit_distance
+        self._shaded = True
+        self.uploads += 1
+        return tf
+
+    def draw_variant(self, view, *, blending="composite", opacity_model="exponential",
+                     clear=True, finish=True):
+        """Draw the uploaded stack in a blending mode, or shaded (composite after
+        :meth:`upload_shaded`); ``clear=False`` draws onto the framebuffer."""
+        self._check()
+        model = check_opacity_model(opacity_model)
+        blend = check_blending(blending) != "composite"
+        shade = bool(self.__dict__.get("_shaded"))
+        if blend and shade:
+            raise RenderError("shading applies to blending 'composite' only")
+        v = self._variant(view.perspective, blend, shade)
+        prog, ctx = v["prog"], self.ctx
+        self._begin_frame(clear)
+        if blend:
+            ctx.blend_func = ctx.ONE, ctx.ONE
+            ctx.blend_equation = ctx.MAX if _MODE_ID[blending] < 3 else ctx.FUNC_ADD
+            prog["u_blend"].value = _MODE_ID[blending]
+        w, h = self.size
+        if view.perspective:
+            prog["u_projection"].write(perspective_matrix(view, w, h).T.astype(np.float32)
+                                       .tobytes())
+            prog["u_ray"].value = ray_uniform(view, w, h)
+        else:
+            hw, hh = view.half_extent(w, h)
+            prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+            prog["u_offset"].value = (0.0, 0.0)
+        prog["u_lut_size"].value = self.lut_size
+        for name, value in (("u_inv_unit", 1.0 / self._unit),
+                            ("u_model", 0 if model == "exponential" else 1)):
+            if prog.get(name, None) is not None:  # (unused, so absent, in BLEND)
+                prog[name].value = value
+        prog["u_lut"].value = 0
+        self.lut_texture.use(location=0)
+        if self._n_indices:
+            v["vao"].render(ctx.TRIANGLES, vertices=self._n_indices)
+        if finish:
+            ctx.finish()
+
+    def read_state(self) -> np.ndarray:
+        """(h * w, 2) float64: the blending state in the framebuffer."""
+        return self.readback()[..., :2].reshape(-1, 2).astype(np.float64)
+
+    def render_variant(self, stack, view, tf, *, blending="composite", shading=None,
+                       background=(0.0, 0.0, 0.0), opacity_model="exponential"):
+        """Upload, draw and read back one stack in a blending mode or shaded."""
+        t0 = time.perf_counter()
+        self.__dict__["_shaded"] = False
+        if shading is not None:
+            tf = self.upload_shaded(stack, tf, view, shading)
+        else:
+            tf = self.upload(stack, tf, view)
+        t1 = time.perf_counter()
+        self.draw_variant(view, blending=blending, opacity_model=opacity_model)
+        t2 = time.perf_counter()
+        if blending == "composite":
+            rgba = self.readback()
+        else:
+            w, h = self.size
+            rgba = resolve(blending, self.read_state(), tf.lut(self.lut_size),
+                           tf.unit_distance).reshape(h, w, 4)
+        t3 = time.perf_counter()
+        self.__dict__["_shaded"] = False
+        seconds = {"slice": 0.0, "upload": t1 - t0, "draw": t2 - t1, "readback": t3 - t2,
+                   "total": t3 - t0}
+        bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+        return RenderResult(rgba, bg, seconds, int(len(stack.plane_spacing)),
+                            int(len(stack.triangles)),
+                            {"renderer": "gl", "blending": blending,
+                             "shade": shading is not None})
