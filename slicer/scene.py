@@ -33,6 +33,7 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     unit_distance = 1.0           # world units
     # or pyvista's / ParaView's names: cmap = "magma", n_colors = 256,
     # opacity = "sigmoid" (or [0.0, 0.3, 1.0]), paraview = "FILE.json", name = "..."
+    blending = "composite"        # maximum | minimum | average | additive (pyvista's)
 
     [slicing]
     method = "zregion"
@@ -40,6 +41,11 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     quality = 1.0                 # (instead of regions) mean CIEDE2000 target (slicer.quality);
                                   # quality_p95 = 2.0 for the 95th percentile, max_planes = N
     clip = [near, far]            # (optional) view-depth range to slice
+
+    [light]                       # pyvista's shading (shade = true turns it on)
+    shade = false
+    ambient = 0.0                 # diffuse = 0.7, specular = 0.2, specular_power = 10.0
+                                  # gradient_opacity = G: opacity x min(1, |grad t| / G)
 
     [render]                      # (extra)
     opacity_model = "exponential" # or "vtk-image"
@@ -86,6 +92,9 @@ from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, d
 
 __all__ = ["Scene", "SceneError", "SCENE_KEYS", "parse_size"]
 
+#: ``[light]`` keys (and :class:`Scene` fields): pyvista's shading arguments.
+_LIGHT_KEYS = ("shade", "ambient", "diffuse", "specular", "specular_power", "gradient_opacity")
+
 
 @dataclass(frozen=True)
 class Scene:
@@ -126,6 +135,13 @@ class Scene:
     transfer_range: str | None = None  # "step": a series' TF range per step
     lod: float | str | None = None
     stride: int | None = None
+    blending: str | None = None
+    shade: bool | None = None
+    ambient: float | None = None
+    diffuse: float | None = None
+    specular: float | None = None
+    specular_power: float | None = None
+    gradient_opacity: float | None = None
     path: str | None = dc_field(default=None, compare=False)
 
     # ------------------------------------------------------------ parsing
@@ -146,7 +162,7 @@ class Scene:
         fields = {f.name for f in cls.__dataclass_fields__.values()}
         kw, tf = {}, {}
         for (table, key), value in values.items():
-            if table == "transfer":
+            if table == "transfer" and key != "blending":
                 tf[key] = value
             else:
                 name = _FIELDS.get((table, key), key)
@@ -156,6 +172,7 @@ class Scene:
         if tf.get("range") == "step":  # a series' range per step: the TF's range is "auto"
             kw["transfer_range"], tf["range"] = "step", None
         step_only = kw.get("transfer_range") == "step" and set(tf) == {"range"}
+        step_only = step_only or set(d.get("transfer") or {}) == {"blending"}
         if "transfer" in d and not step_only:  # only range = "step": the dataset's or default TF
             try:
                 kw["transfer"] = transfer_from_table(
@@ -300,6 +317,11 @@ class Scene:
         for k in ("quality", "quality_p95", "max_planes"):
             if getattr(self, k) is not None:
                 sl[k] = getattr(self, k)
+        if self.blending is not None:
+            out.setdefault("transfer", {})["blending"] = self.blending
+        light = {k: getattr(self, k) for k in _LIGHT_KEYS if getattr(self, k) is not None}
+        if light:
+            out["light"] = light
         if self.opacity_model is not None:
             out["render"] = {"opacity_model": self.opacity_model}
         if self.time_index is not None:

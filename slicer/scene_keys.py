@@ -14,7 +14,8 @@ import warnings
 import numpy as np
 
 from . import validate
-from .constants import COLOR_SPACES, PROJECTIONS, SLICING_METHODS
+from .constants import BLEND_MODES, COLOR_SPACES, PROJECTIONS, SHADE_MAX_SPECULAR_POWER, \
+    SLICING_METHODS
 from .errors import SceneError, SlicerError, SlicerWarning
 from .render.image import check_size
 from .transfer import OPACITY_MODELS
@@ -157,6 +158,15 @@ SCENE_KEYS = {
         "cmap": _text,
         "n_colors": _by_conventions,
         "paraview": _text,
+        "blending": _choice(BLEND_MODES),
+    },
+    "light": {
+        "shade": _flag,
+        "ambient": _number(lo=0.0, hi=1.0),
+        "diffuse": _number(lo=0.0, hi=1.0),
+        "specular": _number(lo=0.0, hi=1.0),
+        "specular_power": _number(lo=0.0, hi=SHADE_MAX_SPECULAR_POWER),
+        "gradient_opacity": _number(lo=0.0, lo_open=True),
     },
     "slicing": {
         "method": _choice(SLICING_METHODS),

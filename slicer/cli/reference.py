@@ -8,6 +8,7 @@ import warnings
 from ..constants import COLOR_SPACES
 from ..errors import SlicerWarning
 from ..files import atomic_write, check_output_path
+from . import _blending
 from ._common import add_clip, add_common, add_mesh, add_projection, add_size, add_view, \
     background_arg, positive
 
@@ -34,6 +35,7 @@ def register(sub):
     p.add_argument("--background", metavar="COLOR", type=background_arg(),
                    help="background colour: '#rrggbb', a CSS name or 'r,g,b' in [0, 1]")
     add_clip(p, help="integrate only view depths in [NEAR, FAR]")
+    _blending.add_blending(p)
     p.add_argument("--out", metavar="ref.png", help="write the image as an 8-bit PNG")
     p.add_argument("--save-npy", metavar="ref.npy",
                    help="also write the float64 premultiplied RGBA array (.npy)")
@@ -55,6 +57,7 @@ def run(args):
         if path is not None:
             check_output_path(path, opt, suffix)  # before the work, not after it
     scene = build_scene(args)
+    blending, lighting = _blending.options(scene)
     if scene.model not in (None, "exponential"):
         raise RenderError("the reference integrates the exponential (emission-absorption) "
                           f"model only, not {scene.model!r}")
@@ -66,7 +69,7 @@ def run(args):
     show = not (args.json or args.no_progress) and sys.stderr.isatty()
     result = render_reference(mesh, view, tf, scene.image_size, field=scene.field,
                               background=scene.image_background, clip=scene.clip,
-                              progress=show)
+                              progress=show, blending=blending, lighting=lighting)
     if args.out:
         result.save(args.out)
     if args.save_npy:

@@ -10,7 +10,7 @@ from ..constants import BACKENDS, COLOR_SPACES, OPACITY_MODELS, RENDERERS, SLICI
     SLICING_METHODS
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
-from . import _distributed
+from . import _blending, _distributed
 from ._common import add_clip, add_common, add_mesh, add_projection, add_repeat, add_size, \
     add_spacing, add_view, background_arg, lod_level, parse_background, positive, projection_of
 
@@ -53,6 +53,7 @@ def register(sub):
                    help="slab opacity: 1-exp(-a ds/u) (VTK unstructured mappers, default) or "
                         "1-(1-a)^(ds/u) (VTK's image-data GPU ray caster)")
     add_renderer(p)
+    _blending.add_blending(p)
     p.add_argument("--lod", metavar="LEVEL", type=lod_level("--lod"),
                    help="decimate the slices first (lod.apply_lod): a reduction in [0, 1) "
                         "or full|high|medium|low|lowest; the decimation is done once, "
@@ -125,7 +126,8 @@ def build_scene(args):
         opacity_model=args.opacity_model, quality=getattr(args, "quality", None),
         quality_p95=getattr(args, "quality_p95", None),
         max_planes=getattr(args, "max_planes", None),
-        time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None))
+        time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None),
+        **_blending.overrides(args))
 
 
 def transfer_for(scene, mesh, args, field_range=None):
@@ -195,7 +197,11 @@ def run(args):
     from ..render.stream import parse_budget
     parse_budget(args.memory_budget)  # a bad value fails now, not after loading
     scene = build_scene(args)
+    blending, lighting = _blending.options(scene)
     if _distributed.wanted(args):
+        if blending != "composite" or lighting is not None:
+            raise SlicingError("--blending and --shade are not supported with distributed "
+                               "rendering yet")
         _distributed.check(args, scene)
     mesh, series_range, _ = scene_mesh(scene, data_dir=args.data_dir,
                                        cell_to_point=args.cell_to_point)
@@ -309,7 +315,7 @@ def _run_quality(args, scene, mesh, view, tf, renderer, backend):
                  method=scene.method, background=bg, opacity_model=model, renderer=renderer,
                  slicing=args.slicing, backend=backend, quality=scene.quality,
                  quality_p95=scene.quality_p95, max_planes=scene.max_planes,
-                 adaptive=args.adaptive)
+                 adaptive=args.adaptive, **_blending.render_kw(scene))
     q, stack = res.meta["quality"], res.meta["stack"]
     frames = [render(stack, view, tf, size=size, renderer=renderer, background=bg,
                      opacity_model=model).with_slicing(res.seconds["slice"])
@@ -393,7 +399,8 @@ def _lod_frame_fn(args, mesh, view, regions, tf, scene, renderer):
 
     def frame():
         r = render(decimated, view, tf, size=scene.image_size, renderer=renderer,
-                   background=scene.image_background, opacity_model=scene.model)
+                   background=scene.image_background, opacity_model=scene.model,
+                   **_blending.render_kw(scene))
         return r.with_slicing(t1 - t0)
     return frame, t2 - t1
 
@@ -413,7 +420,7 @@ def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="n
                           field=scene.field, clip=scene.clip, method=scene.method,
                           background=scene.image_background, opacity_model=scene.model,
                           renderer=renderer, slicing=slicing, backend=backend,
-                          memory_budget=memory_budget)
+                          memory_budget=memory_budget, **_blending.render_kw(scene))
 
 
 def _is_path(source):

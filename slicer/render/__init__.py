@@ -28,7 +28,9 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
            slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
            data_dir=None, quality=None, quality_p95=None, max_planes=None,
            adaptive=False, memory_budget=None, stream=None, scheduler=None, workers=None,
-           slabs=None, **pyvista) -> RenderResult:
+           slabs=None, blending=None, shade=None, ambient=None, diffuse=None,
+           specular=None, specular_power=None, gradient_opacity=None,
+           **pyvista) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
     Parameters
@@ -89,6 +91,14 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
         binds, ``meta["quality"]["message"]`` says so.
     adaptive : bool
         Quality targets only: adaptive plane spacing (:mod:`slicer.adaptive`).
+    blending : {"composite", "maximum", "minimum", "average", "additive"}, optional
+        pyvista's ``blending`` (default: the scene's ``[transfer] blending``, else
+        composite); ``docs/optics.md`` section 8 says what each mode produces.
+    shade, ambient, diffuse, specular, specular_power : optional
+        pyvista's Phong shading (defaults False, 0.0, 0.7, 0.2, 10; the scene's
+        ``[light]``), with the exact gradient of each tet and a headlight;
+        ``gradient_opacity`` scales the opacity by ``min(1, |grad t| / G)``
+        (:mod:`.variants`, ``docs/optics.md`` section 9).
     **pyvista
         ``pyvista.Plotter.add_volume``'s arguments with pyvista's meaning:
         ``scalars`` (= ``field``), ``clim``, ``cmap``, ``n_colors``, ``opacity``,
@@ -155,6 +165,20 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
           "opacity_model": opacity_model or "exponential"}
     size = tuple(size) if size is not None else None
     method = method or "zregion"
+    from .variants import variant_options
+    blending, lighting = variant_options(scene, blending, shade, ambient, diffuse, specular,
+                                         specular_power, gradient_opacity)
+    if blending != "composite" or lighting is not None:
+        from .variants import refuse, render_variant
+        refuse(blending, lighting, distributed_rendering=scheduler is not None
+               or workers is not None or slabs is not None, slicing_gpu=slicing != "cpu",
+               quality_targets=quality is not None or quality_p95 is not None or adaptive)
+        return render_variant(mesh, stack, view, tf, regions, _renderer(renderer, size),
+                              size=size, field=field, clip=clip, method=method,
+                              backend=backend, lod=lod, memory_budget=memory_budget,
+                              stream=stream, blending=blending, lighting=lighting,
+                              meta={"tf": tf, "view": view, "regions": regions,
+                                    "scene": scene}, **kw)
     if scheduler is not None or workers is not None or slabs is not None:
         from ..distributed.frame import render_front_door
         return render_front_door(source, scene, mesh, view, tf, regions, stack=stack,

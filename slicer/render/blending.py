@@ -252,7 +252,7 @@ def lighting_factors(grad_view, lighting: Lighting, scale: float = 1.0) -> np.nd
 
 
 def _view_gradients(mesh, field, view):
-    return tet_gradients(mesh, field) @ np.asarray(view.basis(), np.float64).T
+    return tet_gradients(mesh, field) @ np.asarray(view.basis, np.float64).T
 
 
 def triangle_shading(stack, mesh, view, tf, lighting: Lighting, field=None) -> np.ndarray:

@@ -28,8 +28,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, STREAM_AUTO_FLOOR, \
-    STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BYTES_PER_PAIR, \
+from ..constants import LUT_SIZE, MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, \
+    STREAM_AUTO_FLOOR, STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BYTES_PER_PAIR, \
     STREAM_BYTES_PER_TET, STREAM_MAX_PAIRS
 from ..edge_table import blocks, index_dtype
 from ..errors import RenderError, SlicingError
@@ -445,9 +445,11 @@ def windows(plan):
 
 # ---------------------------------------------------------------- rendering
 def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
-                    opacity_model="exponential", corrected_lut=False) -> RenderResult:
+                    opacity_model="exponential", corrected_lut=False,
+                    blending="composite") -> RenderResult:
     """Render ``plan`` window by window (``renderer``: a GL :class:`~.gl.Renderer`,
-    or None for the software compositor).
+    or None for the software compositor); another ``blending`` accumulates its
+    order-independent state (:mod:`.blending`) over the windows and resolves it once.
 
     Returns
     -------
@@ -468,7 +470,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     if renderer is None:
         from .software import composite_stack
         w, h = check_size(size or DEFAULT_IMAGE_SIZE)
-        out = np.zeros((h * w, 4))
+        out = np.zeros((h * w, 4 if blending == "composite" else 2))
     first = True
     gen = windows(plan)
     with bar(plan.k1 - plan.k0, "streaming planes", "plane") as pb:
@@ -493,15 +495,19 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                     plane_parts = []
             if renderer is None:
                 r = composite_stack(st, plan.view, tf, (w, h), background=background,
-                                    opacity_model=opacity_model, into=out)
+                                    opacity_model=opacity_model, into=out, blending=blending)
                 sec["draw"] += r.seconds["draw"]
             else:
                 for piece in gl_parts(st, renderer.limits["max_element_index"] + 1):
                     t1 = time.perf_counter()
                     renderer.upload(piece, tf, plan.view, spacing=spacing)
                     t2 = time.perf_counter()
-                    renderer.draw(plan.view, opacity_model=opacity_model, finish=False,
-                                  corrected_lut=corrected_lut, clear=first)
+                    if blending == "composite":
+                        renderer.draw(plan.view, opacity_model=opacity_model, finish=False,
+                                      corrected_lut=corrected_lut, clear=first)
+                    else:
+                        renderer.draw_variant(plan.view, blending=blending, finish=False,
+                                              clear=first)
                     sec["upload"] += t2 - t1
                     sec["draw"] += time.perf_counter() - t2
                     first = False
@@ -510,7 +516,7 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
             if part is None or part[0] == 0:
                 pb.update(k1 - k0)
     if renderer is None:
-        rgba, name = out.reshape(h, w, 4), "software"
+        rgba, name = out, "software"
     else:
         if first:  # no window at all: a cleared frame
             renderer.draw(plan.view, opacity_model=opacity_model, clear=True)
@@ -518,8 +524,15 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
         renderer.ctx.finish()
         sec["draw"] += time.perf_counter() - t1
         t1 = time.perf_counter()
-        rgba, name = renderer.readback(), "gl"
+        rgba, name = (renderer.readback() if blending == "composite"
+                      else renderer.read_state()), "gl"
         sec["readback"] = time.perf_counter() - t1
+        h, w = renderer.size[1], renderer.size[0]
+    if blending != "composite":
+        from .blending import resolve
+        lut = tf.lut(LUT_SIZE if renderer is None else renderer.lut_size)
+        rgba = resolve(blending, rgba, lut, tf.unit_distance)
+    rgba = rgba.reshape(h, w, 4)
     sec["total"] = time.perf_counter() - t_start
     stats = stack_stats(plan, cut, examined)
     meta = {"renderer": name, "streamed": True, "windows": n_windows, "stats": stats,
