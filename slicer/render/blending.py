@@ -209,12 +209,18 @@ def triangle_tets(stack, mesh) -> np.ndarray:
     keys = np.full((len(ids), 4), -1, np.int64)
     keys[four] = ids[four][first[four]].reshape(-1, 4)
     tkeys = np.sort(np.asarray(mesh.tets, np.int64), axis=1)
-    _, inv = np.unique(np.concatenate([tkeys, keys[four]]), axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    owner = np.full(int(inv.max()) + 1, -1, np.int64)
-    owner[inv[:len(tkeys)][::-1]] = np.arange(len(tkeys))[::-1]
+    allk = np.concatenate([tkeys, keys[four]])
+    order = np.lexsort(allk.T[::-1])          # rows sorted; a tet before equal triangles
+    srt = allk[order]
+    new = np.r_[True, (srt[1:] != srt[:-1]).any(axis=1)]
+    group = np.cumsum(new) - 1
+    is_tet = order < len(tkeys)
+    owner = np.full(int(group[-1]) + 1, -1, np.int64)
+    owner[group[is_tet][::-1]] = order[is_tet][::-1]
+    found = np.empty(len(allk), np.int64)
+    found[order] = owner[group]
     out = np.full(len(ids), -1, np.int64)
-    out[four] = owner[inv[len(tkeys):]]
+    out[four] = found[len(tkeys):]
     return out
 
 
