@@ -171,13 +171,13 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     if blending != "composite" or lighting is not None:
         from .variants import refuse, render_variant
         refuse(blending, lighting, distributed_rendering=scheduler is not None
-               or workers is not None or slabs is not None, slicing_gpu=slicing != "cpu",
+               or workers is not None or slabs is not None,
                quality_targets=quality is not None or quality_p95 is not None or adaptive)
         return render_variant(mesh, stack, view, tf, regions, _renderer(renderer, size),
                               size=size, field=field, clip=clip, method=method,
                               backend=backend, lod=lod, memory_budget=memory_budget,
                               stream=stream, blending=blending, lighting=lighting,
-                              meta={"tf": tf, "view": view, "regions": regions,
+                              slicing=slicing, meta={"tf": tf, "view": view, "regions": regions,
                                     "scene": scene}, **kw)
     if scheduler is not None or workers is not None or slabs is not None:
         from ..distributed.frame import render_front_door

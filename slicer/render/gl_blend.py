@@ -120,9 +120,7 @@ class BlendModes:
         prog, ctx = v["prog"], self.ctx
         self._begin_frame(clear)
         if blend:
-            ctx.blend_func = ctx.ONE, ctx.ONE
-            ctx.blend_equation = ctx.MAX if _MODE_ID[blending] < 3 else ctx.FUNC_ADD
-            prog["u_blend"].value = _MODE_ID[blending]
+            self.blend_state(prog, blending)
         w, h = self.size
         if view.perspective:
             prog["u_projection"].write(perspective_matrix(view, w, h).T.astype(np.float32)
@@ -143,6 +141,31 @@ class BlendModes:
             v["vao"].render(ctx.TRIANGLES, vertices=self._n_indices)
         if finish:
             ctx.finish()
+
+    def blend_state(self, prog, blending):
+        """Blend equation and ``u_blend`` of a non-composite mode (after ``_begin_frame``)."""
+        ctx = self.ctx
+        ctx.blend_func = ctx.ONE, ctx.ONE
+        ctx.blend_equation = ctx.MAX if _MODE_ID[blending] < 3 else ctx.FUNC_ADD
+        prog["u_blend"].value = _MODE_ID[blending]
+
+    def render_gpu_variant(self, mesh, view, regions, tf, *, blending, field=None, clip=None,
+                           background=(0.0, 0.0, 0.0), opacity_model="exponential"):
+        """Slice on the GPU (:mod:`.gpu_slicing`) in a blending mode; resolve on the CPU."""
+        t0 = time.perf_counter()
+        out = self.gpu_slicer().slice_and_draw(mesh, view, regions, tf, field=field, clip=clip,
+                                               opacity_model=opacity_model,
+                                               count_triangles=True, blending=blending)
+        t1 = time.perf_counter()
+        w, h = self.size
+        rgba = resolve(blending, self.read_state(), tf.lut(self.lut_size),
+                       tf.unit_distance).reshape(h, w, 4)
+        sec = {"slice": out["slice"], "upload": out["upload"], "draw": out["draw"],
+               "readback": time.perf_counter() - t1, "total": time.perf_counter() - t0}
+        bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+        return RenderResult(rgba, bg, sec, out["n_planes"], out["n_triangles"],
+                            {"renderer": "gl", "slicing": "gpu", "blending": blending,
+                             "n_pairs": out["n_pairs"]})
 
     def read_state(self) -> np.ndarray:
         """(h * w, 2) float64: the blending state in the framebuffer."""

@@ -68,6 +68,23 @@ class GpuSlicer:
             if prog is not None:
                 prog.release()
                 setattr(self, name, None)
+        for prog in self.__dict__.pop("blend_programs", {}).values():
+            prog.release()
+
+    def _blend_program(self, perspective):
+        """The program compiled with ``BLEND`` (and ``PERSPECTIVE``) and its vertex
+        array (made once): a blending mode's state, :mod:`.gl_blend`."""
+        progs = self.__dict__.setdefault("blend_programs", {})
+        if perspective not in progs:
+            progs[perspective] = self.renderer.program(
+                "slice.vert", "composite.frag", geometry="slice.geom",
+                defines=("BLEND",) + (("PERSPECTIVE",) if perspective else ()))
+            progs[perspective]["u_case"].value = self._case
+        key = f"vao_blend_{int(perspective)}"
+        if self.buffers.get(key) is None:
+            self.buffers[key] = self.ctx.vertex_array(progs[perspective],
+                                                      [(self.buffers["order"], "1u", "in_tet")])
+        return progs[perspective], self.buffers[key]
 
     def _grow(self, name, data):
         """Write ``data`` into the reusable buffer ``name``, growing it if needed."""
@@ -79,9 +96,8 @@ class GpuSlicer:
                 b.release()
             b = sl[name] = ctx.buffer(reserve=max(nbytes * 5 // 4, 64))
             if name == "order":
-                for key in ("vao", "vao_perspective"):
-                    if sl.get(key) is not None:
-                        sl.pop(key).release()
+                for key in [k for k in sl if k.startswith("vao")]:
+                    sl.pop(key).release()
                 sl["vao"] = ctx.vertex_array(self.prog, [(b, "1u", "in_tet")])
         if len(data):
             b.write(data)
@@ -125,8 +141,10 @@ class GpuSlicer:
         self.mesh_key, self.mesh_ref, self.centre = key, weakref.ref(mesh), centre
 
     def slice_and_draw(self, mesh, view, regions, tf, *, field=None, clip=None,
-                       opacity_model=DEFAULT_OPACITY_MODEL, count_triangles=False):
-        """Slice on the GPU and composite into the renderer's framebuffer, back to front.
+                       opacity_model=DEFAULT_OPACITY_MODEL, count_triangles=False,
+                       blending="composite"):
+        """Slice on the GPU and composite into the renderer's framebuffer, back to front
+        (another ``blending``: its state, :meth:`Renderer.read_state`, :mod:`.gl_blend`).
 
         Returns
         -------
@@ -162,14 +180,15 @@ class GpuSlicer:
         self._grow("commands", cmd.tobytes())
         w, h = r.size
         hw, hh = view.half_extent(w, h)
+        blend = blending != "composite"
         if view.perspective:
-            prog, vao = self._perspective_program()
+            prog, vao = self._blend_program(True) if blend else self._perspective_program()
             self._grow("eye", view.eye_depth(regions.planes).astype(np.float32).tobytes())
             prog["u_scale"].value = (view.distance / hw, view.distance / hh)
             prog["u_near2"].value = view.near_distance     # twice the matrix's near plane
             prog["u_ray"].value = ray_uniform(view, w, h)
         else:
-            prog, vao = self.prog, self.buffers["vao"]
+            prog, vao = self._blend_program(False) if blend else (self.prog, self.buffers["vao"])
             prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
         scale, offset = tf.scale_offset()
         prog["u_right"].value = tuple(float(x) for x in view.right)
@@ -178,11 +197,15 @@ class GpuSlicer:
         prog["u_focal"].value = tuple(float(x) for x in view.focal_point - self.centre)
         prog["u_tmap"].value = (float(scale), float(offset))
         prog["u_lut_size"].value = r.lut_size
-        prog["u_inv_unit"].value = 1.0 / tf.unit_distance
-        prog["u_model"].value = 0 if model == "exponential" else 1
+        for name, value in (("u_inv_unit", 1.0 / tf.unit_distance),
+                            ("u_model", 0 if model == "exponential" else 1)):
+            if prog.get(name, None) is not None:   # (absent in BLEND)
+                prog[name].value = value
         prog["u_lut"].value = 0
         t2 = time.perf_counter()
         r._begin_frame()
+        if blend:
+            r.blend_state(prog, blending)
         r.lut_texture.use(location=0)
         sl = self.buffers
         for i, key in enumerate(("tets", "points", "ranks", "planes", "eye")[

@@ -41,7 +41,8 @@ def refuse(blending, lighting, **paths):
 
 
 def render_variant(mesh, stack, view, tf, regions, gl, *, size, field, clip, method,
-                   backend, lod, memory_budget, stream, blending, lighting, meta, **kw):
+                   backend, lod, memory_budget, stream, blending, lighting, meta,
+                   slicing="cpu", **kw):
     """:func:`slicer.render`'s frame in a blending mode or shaded: CPU slicing
     (streamed when the budget asks, for blending), ``lod`` (blending only), then
     the GL or software compositor with the same state and lighting."""
@@ -49,7 +50,14 @@ def render_variant(mesh, stack, view, tf, regions, gl, *, size, field, clip, met
     from .software import composite_stack
     if lighting is not None:
         refuse(blending, lighting, a_SliceStack=stack is not None and mesh is None,
-               lod=lod is not None)
+               lod=lod is not None, slicing_gpu=slicing != "cpu")
+    if slicing != "cpu":
+        if gl is None:
+            raise RenderError("slicing='gpu' needs the OpenGL renderer")
+        refuse(blending, lighting, lod=lod is not None, a_SliceStack=stack is not None)
+        res = gl.render_gpu_variant(mesh, view, regions, tf, blending=blending, field=field,
+                                    clip=clip, **kw)
+        return res.with_slicing(res.seconds["slice"], **meta)
     if stack is None and lod is None:
         from .stream import plan_stream, render_streamed
         plan = plan_stream(mesh, view, regions, field=field, clip=view.clip_range(clip),

@@ -169,8 +169,8 @@ def default_scene():
 
 @pytest.mark.parametrize("mode", MODES)
 def test_every_path_equals_the_software_compositor(default_scene, gl_context, mode):
-    """GL (blend equations), streamed windows (software and GL) and the front door's
-    software path give the software compositor's image."""
+    """GL (blend equations), GPU slicing, streamed windows (software and GL) give the
+    software compositor's image."""
     mesh, view, tf = default_scene
     size = (48, 40)
     stack = slice_mesh(mesh, view, 12)
@@ -178,6 +178,10 @@ def test_every_path_equals_the_software_compositor(default_scene, gl_context, mo
     assert sw[..., 3].max() > 0.05
     gl = slicer.render(stack, view, tf, size=size, renderer="gl", blending=mode).rgba
     np.testing.assert_allclose(gl, sw, atol=SOFTWARE_GL_ATOL)
+    gpu = slicer.render(mesh, view, tf, regions=12, size=size, renderer="gl", slicing="gpu",
+                        blending=mode)
+    assert gpu.n_triangles == stack.n_triangles
+    np.testing.assert_allclose(gpu.rgba, sw, atol=SOFTWARE_GL_ATOL)
     for renderer in ("software", "gl"):
         st = slicer.render(mesh, view, tf, regions=12, size=size, renderer=renderer,
                            blending=mode, stream=True, memory_budget="1MB")
