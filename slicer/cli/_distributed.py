@@ -66,7 +66,8 @@ def frames(args, mesh, view, regions, tf, scene, renderer, backend, stages):
                 slabs=args.slabs, size=scene.image_size, field=scene.field,
                 clip=view.clip_range(scene.clip), method=scene.method or "zregion",
                 backend=backend, renderer=renderer, background=scene.image_background,
-                opacity_model=scene.model, memory_budget=args.memory_budget, source=src)
+                opacity_model=scene.model, memory_budget=args.memory_budget, source=src,
+                blending=scene.blending or "composite")
         done = [frame() for _ in range(1 + args.repeat)]
     timed = done[1:]
     seconds = {k: statistics.median(f.seconds[k] for f in timed) for k in stages}

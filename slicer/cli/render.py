@@ -199,9 +199,8 @@ def run(args):
     scene = build_scene(args)
     blending, lighting = _blending.options(scene)
     if _distributed.wanted(args):
-        if blending != "composite" or lighting is not None:
-            raise SlicingError("--blending and --shade are not supported with distributed "
-                               "rendering yet")
+        if lighting is not None:
+            raise SlicingError("--shade is not supported with distributed rendering yet")
         _distributed.check(args, scene)
     mesh, series_range, _ = scene_mesh(scene, data_dir=args.data_dir,
                                        cell_to_point=args.cell_to_point)

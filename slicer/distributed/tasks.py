@@ -82,8 +82,11 @@ def load_source(source) -> tuple:
         return mesh, time.perf_counter() - t0
 
 
-def empty_image(size) -> np.ndarray:
+def empty_image(size, blending="composite") -> np.ndarray:
+    """Transparent black, or (another ``blending``) the empty (h, w, 2) state."""
     w, h = size
+    if blending != "composite":
+        return np.zeros((h, w, 2), np.float64)
     return np.zeros((h, w, 4), np.float32)
 
 
@@ -131,14 +134,17 @@ def slab_task(spec, source, renderer=None) -> dict:
     info = {"index": spec["index"], "planes": [a, b], "worker": _worker(), "n_triangles": 0,
             "load": load_s, "slice": plan_s, "draw": 0.0, "upload": 0.0, "readback": 0.0,
             "renderer": None}
+    blending = spec.get("blending", "composite")
     if pairs == 0 or not windows:      # no cell in the slab: it contributes nothing
-        rgba = empty_image(spec["size"])
+        rgba = empty_image(spec["size"], blending)
     else:
         gl = renderer if renderer is not None else _renderer(spec["renderer"], spec["size"])
         res = render_streamed(replace(plan, windows=windows), gl, spec["tf"], spec["size"],
                               opacity_model=spec["opacity_model"],
-                              corrected_lut=spec["corrected_lut"])
-        rgba = np.asarray(res.rgba, np.float32)
+                              corrected_lut=spec["corrected_lut"], blending=blending)
+        # another blending mode: the slab's state (slicer.render.blending), float64
+        rgba = np.asarray(res.rgba, np.float32) if blending == "composite" else \
+            res.meta["state"]
         info["renderer"] = res.meta["renderer"]
         info["n_triangles"] = int(res.n_triangles)
         info["slice"] += res.seconds["slice"]
@@ -147,7 +153,7 @@ def slab_task(spec, source, renderer=None) -> dict:
     info["seconds"] = time.perf_counter() - t0
     info["start"], info["end"] = start, time.time()
     return {"rgba": rgba, "worker": info["worker"], "slabs": [info], "bytes_moved": 0,
-            "composite": 0.0, "composite_end": info["end"]}
+            "composite": 0.0, "composite_end": info["end"], "blending": blending}
 
 
 def _renderer(name, size):
@@ -186,9 +192,14 @@ def combine(front, back) -> dict:
     me = _worker()
     moved = sum(int(x["rgba"].nbytes) for x in (front, back) if x["worker"] != me)
     t0 = time.perf_counter()
-    rgba = over(front["rgba"], back["rgba"])
+    blending = front.get("blending", "composite")
+    if blending == "composite":
+        rgba = over(front["rgba"], back["rgba"])
+    else:   # maximum / minimum: the larger state; average / additive: the sum
+        from ..render.blending import combine as combine_states
+        rgba = combine_states(blending, front["rgba"], back["rgba"])
     dt = time.perf_counter() - t0
     return {"rgba": rgba, "worker": me, "slabs": front["slabs"] + back["slabs"],
             "bytes_moved": front["bytes_moved"] + back["bytes_moved"] + moved,
             "composite": front["composite"] + back["composite"] + dt,
-            "composite_end": time.time()}
+            "composite_end": time.time(), "blending": blending}

@@ -33,7 +33,7 @@ from ..errors import RenderError
 from ..validate import suggest
 
 __all__ = ["BLEND_MODES", "check_blending", "fragment_state", "accumulate", "combine",
-           "resolve", "empty_state", "Lighting", "check_lighting", "tet_gradients",
+           "resolve", "resolve_image", "empty_state", "Lighting", "check_lighting", "tet_gradients",
            "triangle_tets", "lighting_factors", "triangle_shading", "segment_shading"]
 
 
@@ -112,6 +112,17 @@ def resolve(mode: str, state, lut, unit_distance: float) -> np.ndarray:
         out[:, 3] = 1.0
     out[~covered] = 0.0
     return out
+
+
+def resolve_image(mode: str, state, tf, size) -> np.ndarray:
+    """(h, w, 4) float64: :func:`resolve` of an image's state (an (h, w, 4) image
+    of transparent black, a reduction of no slab, resolves to itself)."""
+    from ..constants import LUT_SIZE
+    w, h = size
+    state = np.asarray(state)
+    if state.shape[-1] == 4:
+        return np.zeros((h, w, 4))
+    return resolve(mode, state, tf.lut(LUT_SIZE), tf.unit_distance).reshape(h, w, 4)
 
 
 # ------------------------------------------------------------------ shading

@@ -528,16 +528,18 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                       else renderer.read_state()), "gl"
         sec["readback"] = time.perf_counter() - t1
         h, w = renderer.size[1], renderer.size[0]
+    state = None
     if blending != "composite":
         from .blending import resolve
         lut = tf.lut(LUT_SIZE if renderer is None else renderer.lut_size)
+        state = rgba.reshape(h, w, 2)
         rgba = resolve(blending, rgba, lut, tf.unit_distance)
     rgba = rgba.reshape(h, w, 4)
     sec["total"] = time.perf_counter() - t_start
     stats = stack_stats(plan, cut, examined)
     meta = {"renderer": name, "streamed": True, "windows": n_windows, "stats": stats,
             "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
-            "stack": None}
+            "stack": None, "blending": blending, "state": state}
     bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
     return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
 

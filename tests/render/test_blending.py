@@ -169,8 +169,8 @@ def default_scene():
 
 @pytest.mark.parametrize("mode", MODES)
 def test_every_path_equals_the_software_compositor(default_scene, gl_context, mode):
-    """GL (blend equations), GPU slicing, streamed windows (software and GL) give the
-    software compositor's image."""
+    """GL (blend equations), GPU slicing, distributed slabs and streamed windows
+    (software and GL) give the software compositor's image."""
     mesh, view, tf = default_scene
     size = (48, 40)
     stack = slice_mesh(mesh, view, 12)
@@ -182,7 +182,12 @@ def test_every_path_equals_the_software_compositor(default_scene, gl_context, mo
                         blending=mode)
     assert gpu.n_triangles == stack.n_triangles
     np.testing.assert_allclose(gpu.rgba, sw, atol=SOFTWARE_GL_ATOL)
-    for renderer in ("software", "gl"):
+    for renderer in ("software", "gl"):       # slabs in this process: states combined
+        sl = slicer.render(mesh, view, tf, regions=12, size=size, renderer=renderer,
+                           blending=mode, slabs=3)
+        assert len(sl.meta["slabs"]) == 3
+        np.testing.assert_allclose(sl.rgba, sw, atol=SOFTWARE_GL_ATOL if renderer == "gl"
+                                   else 1e-12)
         st = slicer.render(mesh, view, tf, regions=12, size=size, renderer=renderer,
                            blending=mode, stream=True, memory_budget="1MB")
         assert st.meta.get("streamed") and st.meta["windows"] > 1
