@@ -184,7 +184,7 @@ def proc_status_bytes(key):
 
 # ------------------------------------------------------------------ reference
 def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REFERENCE_CACHE,
-                     use_cache=True):
+                     use_cache=True, blending="composite", lighting=None):
     """The exact reference image (:func:`slicer.render.reference.render_reference`),
     cached on disk under a hash of the mesh (points, tets, the field's values), the
     view, the transfer function and the size.
@@ -197,8 +197,10 @@ def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REF
     h = hashlib.sha256()
     for a in (mesh.points, mesh.tets, mesh.scalar(field)[1]):
         h.update(np.ascontiguousarray(a).tobytes())
-    h.update(json.dumps({"field": field, "view": view.to_dict(), "tf": tf.to_dict(),
-                         "size": list(size)}, sort_keys=True, default=float).encode())
+    key = {"field": field, "view": view.to_dict(), "tf": tf.to_dict(), "size": list(size)}
+    if blending != "composite" or lighting is not None:   # (composite keeps its old key)
+        key.update(blending=blending, lighting=None if lighting is None else repr(lighting))
+    h.update(json.dumps(key, sort_keys=True, default=float).encode())
     digest = h.hexdigest()[:16]
     path = Path(cache) / f"ref_{name}_{size[0]}x{size[1]}_{digest}.npz"
     if use_cache and path.exists():
@@ -206,7 +208,8 @@ def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REF
             return RenderResult(z["rgba"], seconds={"total": float(z["seconds"])},
                                 meta={"renderer": "reference", "cached": True,
                                       "stats": json.loads(str(z["stats"]))})
-    r = render_reference(mesh, view, tf, size, field=field, progress=sys.stderr.isatty())
+    r = render_reference(mesh, view, tf, size, field=field, progress=sys.stderr.isatty(),
+                         blending=blending, lighting=lighting)
     with atomic_write(path, ".npz") as tmp:
         np.savez_compressed(tmp, rgba=r.rgba, seconds=r.seconds["total"],
                             stats=json.dumps(r.meta["stats"], default=json_default))

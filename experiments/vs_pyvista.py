@@ -15,6 +15,13 @@ first frame apart). Writes ``vs_pyvista.{json,csv}``, side-by-side PNGs in
     python -m experiments.vs_pyvista --update-docs
     python -m experiments.vs_pyvista --quick          # the embedded mesh at 48 x 48 (the test)
     python -m experiments.vs_pyvista --paraview-colormaps ColorMaps.json  # ParaView's maps vs VTK
+    python -m experiments.vs_pyvista --modes maximum,shade   # MIP and shaded frames (issue 33)
+
+``--modes``: ``maximum`` passes ``blending="maximum"``, ``shade`` passes ``shade=True``
+(pyvista's lighting defaults) to both; the reference is the exact one of that mode. The
+pyvista worker also renders the frame without them and records whether its image
+differs (VTK's unstructured-grid ray caster ignores both); outputs are
+``vs_pyvista_<mode>.{json,csv,md}`` and ``vs_pyvista_<scene>_<mode>.png``.
 """
 
 from __future__ import annotations
@@ -48,6 +55,8 @@ SCENES = {
 }
 #: Most regions rendered (Blunt fin's Nyquist count, thousands, would not fit in memory).
 MAX_REGIONS = 1024
+#: ``--modes``: the extra arguments of each mode (pyvista's names).
+MODES = {"composite": {}, "maximum": {"blending": "maximum"}, "shade": {"shade": True}}
 QUICK = dict(scenes=("default",), size=(48, 48), repeat=1)
 
 
@@ -79,7 +88,9 @@ def pyvista_frames(mesh, field, args, background, repeat, timeout=900):
             return {"status": f"failed ({p.returncode}): {p.stderr.strip()[-300:]}"}
         with np.load(out) as z:
             return {"status": "ok", "image": z["image"], "first": float(z["first"]),
-                    "frames": z["frames"].tolist()}
+                    "frames": z["frames"].tolist(),
+                    "same_as_composite": int(z["same_as_composite"])
+                    if "same_as_composite" in z else -1}
 
 
 def _worker(job_path, out_path):  # pragma: no cover - runs in the subprocess
@@ -92,10 +103,14 @@ def _worker(job_path, out_path):  # pragma: no cover - runs in the subprocess
     grid["scalar"] = job["scalar"]
     pl = pv.Plotter(off_screen=True, window_size=args["window_size"])
     pl.background_color = tuple(job["background"])
+    extra = {k: args[k] for k in ("blending", "shade") if k in args}
+    plain = None
+    if extra:   # the frame without them: does the mapper honour them?
+        plain = _pyvista_image(pv, grid, args, job, {})
     actor = pl.add_volume(grid, scalars="scalar", cmap=args["cmap"], opacity=args["opacity"],
                           clim=args.get("clim"), n_colors=args.get("n_colors", 256),
                           opacity_unit_distance=args["opacity_unit_distance"], mapper="ugrid",
-                          show_scalar_bar=False)
+                          show_scalar_bar=False, **extra)
     pl.camera_position = args["camera_position"]
     if args["parallel_projection"]:
         pl.enable_parallel_projection()
@@ -108,25 +123,51 @@ def _worker(job_path, out_path):  # pragma: no cover - runs in the subprocess
         t = time.perf_counter()
         pl.render_window.Render()
         frames.append(time.perf_counter() - t)
-    np.savez(out_path, image=pl.screenshot(return_img=True), first=first, frames=frames)
+    image = pl.screenshot(return_img=True)
+    same = -1 if plain is None else int(np.array_equal(plain, image))
+    np.savez(out_path, image=image, first=first, frames=frames, same_as_composite=same)
     pl.close()
 
 
+def _pyvista_image(pv, grid, args, job, extra):  # pragma: no cover - in the subprocess
+    pl = pv.Plotter(off_screen=True, window_size=args["window_size"])
+    pl.background_color = tuple(job["background"])
+    pl.add_volume(grid, scalars="scalar", cmap=args["cmap"], opacity=args["opacity"],
+                  clim=args.get("clim"), n_colors=args.get("n_colors", 256),
+                  opacity_unit_distance=args["opacity_unit_distance"], mapper="ugrid",
+                  show_scalar_bar=False, **extra)
+    pl.camera_position = args["camera_position"]
+    if args["parallel_projection"]:
+        pl.enable_parallel_projection()
+    pl.show(auto_close=False)
+    image = pl.screenshot(return_img=True)
+    pl.close()
+    return image
+
+
 # ------------------------------------------------------------------ a scene
-def run_scene(name, size, repeat, data_dir=None):
-    """Reference, pyvista and slicer (32, 128 regions, Nyquist) for one scene."""
+def run_scene(name, size, repeat, data_dir=None, mode="composite"):
+    """Reference, pyvista and slicer (32, 128 regions, Nyquist) for one scene, in
+    one of :data:`MODES`."""
+    from slicer.render.blending import Lighting
     scene = slicer.datasets.load_scene(name, data_dir)
     mesh = slicer.load_mesh(scene.source, field=scene.field, data_dir=data_dir)
     field = mesh.field_name(scene.field) if mesh.fields else None
     args = arguments(name, mesh, size)
     kw = {k: v for k, v in args.items()}
     _, _, view, tf, _ = slicer.render.resolve(mesh, field=field, pyvista=kw)
-    ref = cached_reference(mesh, view, tf, size, field=field, name=f"vs_pyvista_{name}")
+    extra = MODES[mode]
+    ref = cached_reference(mesh, view, tf, size, field=field, name=f"vs_pyvista_{name}",
+                           blending=extra.get("blending", "composite"),
+                           lighting=Lighting() if extra.get("shade") else None)
     black = (0.0, 0.0, 0.0)
     rows, images = [], {"reference": ref.image}
-    pv_out = pyvista_frames(mesh, field, args, black, repeat)
-    row = {"scene": name, "renderer": "pyvista ugrid", "regions": None,
+    pv_out = pyvista_frames(mesh, field, dict(args, **extra), black, repeat)
+    row = {"scene": name, "mode": mode, "renderer": "pyvista ugrid", "regions": None,
            "status": pv_out["status"]}
+    if pv_out.get("same_as_composite", -1) >= 0:
+        row["pyvista_honours_mode"] = not pv_out["same_as_composite"]
+    kw.update(extra)
     if pv_out["status"] == "ok":
         d = slicer.compare(ref.image, pv_out["image"], mask="foreground")
         row.update(first_s=pv_out["first"], frame_s=float(np.median(pv_out["frames"])),
@@ -139,13 +180,14 @@ def run_scene(name, size, repeat, data_dir=None):
                                         background=black, **kw), repeat)
         d = slicer.compare(ref.image, t.result.image, mask="foreground")
         label = f"slicer {k}" + (" (Nyquist)" if k == nyq else "")
-        rows.append({"scene": name, "renderer": label, "regions": k, "status": "ok",
+        rows.append({"scene": name, "mode": mode, "renderer": label, "regions": k,
+                     "status": "ok",
                      "frame_s": t.median, "delta_e_mean": d.delta_e_mean,
                      "delta_e_p95": d.delta_e_p95, "triangles": t.result.n_triangles})
         images[label] = t.result.image
-    return {"scene": name, "n_tets": mesh.n_tets, "size": list(size), "nyquist": nyq,
-            "arguments": args, "reference_s": ref.seconds.get("total"), "rows": rows,
-            "images": images}
+    return {"scene": name, "mode": mode, "n_tets": mesh.n_tets, "size": list(size),
+            "nyquist": nyq, "arguments": dict(args, **extra),
+            "reference_s": ref.seconds.get("total"), "rows": rows, "images": images}
 
 
 def side_by_side(result, path):
@@ -177,7 +219,9 @@ def markdown(results) -> str:
                          for k, v in a.items())
         out += [f"**{r['scene']}** ({r['n_tets']:,} tets, {r['size'][0]} x {r['size'][1]}, "
                 f"Nyquist {r['nyquist']} regions): `{args}`", "",
-                f"![{r['scene']}](img/vs_pyvista_{r['scene']}.png)", "",
+                f"![{r['scene']}](img/vs_pyvista_{r['scene']}"
+                f"{'' if r.get('mode', 'composite') == 'composite' else '_' + r['mode']}.png)",
+                "",
                 "| renderer | ΔE mean | ΔE p95 | frame (ms) | first frame (ms) |",
                 "|---|---:|---:|---:|---:|"]
         for row in r["rows"]:
@@ -235,6 +279,8 @@ def parse_args(argv=None):
     p.add_argument("--update-docs", action="store_true")
     p.add_argument("--paraview-colormaps", metavar="FILE",
                    help="compare every entry of a ParaView ColorMaps.json with VTK instead")
+    p.add_argument("--modes", default="composite",
+                   help=f"comma-separated, of {', '.join(MODES)} (default composite)")
     p.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     return p.parse_args(argv)
 
@@ -252,22 +298,39 @@ def main(argv=None):
     repeat = QUICK["repeat"] if a.quick else a.repeat
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    results = {"machine": machine_info(), "load_start": os.getloadavg()[0], "scenes": []}
+    modes = a.modes.split(",")
+    bad = [m for m in modes if m not in MODES]
+    if bad:
+        raise SystemExit(f"--modes: unknown {bad[0]!r} (one of {', '.join(MODES)})")
+    for mode in modes:
+        results = _run_mode(a, mode, scenes, size, repeat, out)
+    return results
+
+
+def _run_mode(a, mode, scenes, size, repeat, out):
+    tag = "" if mode == "composite" else f"_{mode}"
+    results = {"machine": machine_info(), "load_start": os.getloadavg()[0], "mode": mode,
+               "scenes": []}
     for name in scenes:
-        r = run_scene(name, size, repeat)
+        r = run_scene(name, size, repeat, mode=mode)
         img_dir = IMG if a.update_docs else out
-        r["png"] = str(side_by_side(r, img_dir / f"vs_pyvista_{name}.png"))
+        r["png"] = str(side_by_side(r, img_dir / f"vs_pyvista_{name}{tag}.png"))
         results["scenes"].append({k: v for k, v in r.items() if k != "images"})
         for row in r["rows"]:
-            print(f"{name}: {row['renderer']}: " + (
+            print(f"{name} {mode}: {row['renderer']}: " + (
                 f"ΔE {row['delta_e_mean']:.2f}, {row['frame_s'] * 1e3:.1f} ms"
-                if row["status"] == "ok" else row["status"]), flush=True)
+                if row["status"] == "ok" else row["status"])
+                + ("" if "pyvista_honours_mode" not in row else
+                   f" (pyvista's image {'differs from' if row['pyvista_honours_mode'] else 'is'}"
+                   " its composite one)"), flush=True)
     results["load_end"] = os.getloadavg()[0]
-    (out / "vs_pyvista.json").write_text(json.dumps(results, indent=1, default=json_default))
-    write_csv(out / "vs_pyvista.csv", [row for r in results["scenes"] for row in r["rows"]])
+    (out / f"vs_pyvista{tag}.json").write_text(json.dumps(results, indent=1,
+                                                          default=json_default))
+    write_csv(out / f"vs_pyvista{tag}.csv",
+              [row for r in results["scenes"] for row in r["rows"]])
     md = markdown(results)
-    (out / "vs_pyvista.md").write_text(md)
-    if a.update_docs:
+    (out / f"vs_pyvista{tag}.md").write_text(md)
+    if a.update_docs and mode == "composite":
         update_section(DOC, "vs-pyvista", md)
     return results
 

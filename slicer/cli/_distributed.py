@@ -55,6 +55,7 @@ def frames(args, mesh, view, regions, tf, scene, renderer, backend, stages):
     """``(last frame, seconds, json extras)`` of ``1 + --repeat`` distributed
     frames (the first one, the warm-up, is when the workers load the mesh)."""
     from ..distributed import cluster, mesh_source, render_distributed
+    from . import _blending
     workers = 0 if args.workers == 0 or (args.scheduler is None and args.workers is None) \
         else args.workers
     src = mesh_source(mesh, scene, data_dir=args.data_dir,
@@ -67,7 +68,7 @@ def frames(args, mesh, view, regions, tf, scene, renderer, backend, stages):
                 clip=view.clip_range(scene.clip), method=scene.method or "zregion",
                 backend=backend, renderer=renderer, background=scene.image_background,
                 opacity_model=scene.model, memory_budget=args.memory_budget, source=src,
-                blending=scene.blending or "composite")
+                blending=scene.blending or "composite", lighting=_blending.options(scene)[1])
         done = [frame() for _ in range(1 + args.repeat)]
     timed = done[1:]
     seconds = {k: statistics.median(f.seconds[k] for f in timed) for k in stages}

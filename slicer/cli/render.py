@@ -197,10 +197,8 @@ def run(args):
     from ..render.stream import parse_budget
     parse_budget(args.memory_budget)  # a bad value fails now, not after loading
     scene = build_scene(args)
-    blending, lighting = _blending.options(scene)
+    _blending.options(scene)  # one line for --shade with a non-composite mode
     if _distributed.wanted(args):
-        if lighting is not None:
-            raise SlicingError("--shade is not supported with distributed rendering yet")
         _distributed.check(args, scene)
     mesh, series_range, _ = scene_mesh(scene, data_dir=args.data_dir,
                                        cell_to_point=args.cell_to_point)

@@ -82,7 +82,8 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
                        slabs=None, size=None, field=None, clip=None, method="zregion",
                        backend="numpy", renderer="gl", background=(0.0, 0.0, 0.0),
                        opacity_model="exponential", corrected_lut=False, memory_budget=None,
-                       source=None, slab_fn=slab_task, blending="composite") -> RenderResult:
+                       source=None, slab_fn=slab_task, blending="composite",
+                       lighting=None) -> RenderResult:
     """Render one frame with its slabs on Dask workers (or here, ``workers=0``).
 
     Parameters
@@ -126,7 +127,7 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
             "method": method, "backend": backend, "budget": memory_budget,
             "renderer": renderer if isinstance(renderer, str) else "gl", "size": size,
             "opacity_model": opacity_model, "corrected_lut": corrected_lut,
-            "blending": blending}
+            "blending": blending, "lighting": lighting}
     if source is None:
         source = mesh_source(mesh)
     if workers == 0:
@@ -224,7 +225,8 @@ def render_front_door(source, scene, mesh, view, tf, regions, *, stack=None, siz
                       slicing="cpu", backend="numpy", corrected_lut=False, lod=None,
                       data_dir=None, memory_budget=None, scheduler=None, workers=None,
                       slabs=None, quality=(None, None, False), background=(0.0, 0.0, 0.0),
-                      opacity_model="exponential", blending="composite") -> RenderResult:
+                      opacity_model="exponential", blending="composite",
+                      lighting=None) -> RenderResult:
     """:func:`slicer.render` with ``scheduler``, ``workers`` or ``slabs``: what it
     resolved, checked and rendered by :func:`render_distributed`."""
     for bad, what in ((stack is not None, "a SliceStack (it is sliced already)"),
@@ -244,6 +246,7 @@ def render_front_door(source, scene, mesh, view, tf, regions, *, stack=None, siz
                              clip=view.clip_range(clip), method=method, backend=backend,
                              renderer=renderer, background=background,
                              opacity_model=opacity_model, corrected_lut=corrected_lut,
-                             memory_budget=memory_budget, source=src, blending=blending)
+                             memory_budget=memory_budget, source=src, blending=blending,
+                             lighting=lighting)
     return RenderResult(res.rgba, res.background, res.seconds, res.n_planes, res.n_triangles,
                         dict(res.meta, tf=tf, view=view, regions=regions, scene=scene))

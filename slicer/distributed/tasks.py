@@ -141,7 +141,8 @@ def slab_task(spec, source, renderer=None) -> dict:
         gl = renderer if renderer is not None else _renderer(spec["renderer"], spec["size"])
         res = render_streamed(replace(plan, windows=windows), gl, spec["tf"], spec["size"],
                               opacity_model=spec["opacity_model"],
-                              corrected_lut=spec["corrected_lut"], blending=blending)
+                              corrected_lut=spec["corrected_lut"], blending=blending,
+                              lighting=spec.get("lighting"))
         # another blending mode: the slab's state (slicer.render.blending), float64
         rgba = np.asarray(res.rgba, np.float32) if blending == "composite" else \
             res.meta["state"]

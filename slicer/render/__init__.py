@@ -171,8 +171,7 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
     if blending != "composite" or lighting is not None:
         from .variants import refuse, render_variant
         distributed = scheduler is not None or workers is not None or slabs is not None
-        refuse(blending, lighting, distributed_rendering=distributed and lighting is not None,
-               quality_targets=quality is not None or quality_p95 is not None or adaptive)
+        refuse(blending, lighting, quality_targets=quality is not None or quality_p95 is not None or adaptive)
         if distributed:   # slabs' states combine by maximum or sum (.blending.combine)
             from ..distributed.frame import render_front_door
             return render_front_door(source, scene, mesh, view, tf, regions, stack=stack,
@@ -180,7 +179,7 @@ def render(source, view=None, tf=None, *, regions=None, size=None, field=None, c
                                      renderer=renderer, slicing=slicing, backend=backend,
                                      lod=lod, data_dir=data_dir, memory_budget=memory_budget,
                                      scheduler=scheduler, workers=workers, slabs=slabs,
-                                     blending=blending, **kw)
+                                     blending=blending, lighting=lighting, **kw)
         return render_variant(mesh, stack, view, tf, regions, _renderer(renderer, size),
                               size=size, field=field, clip=clip, method=method,
                               backend=backend, lod=lod, memory_budget=memory_budget,

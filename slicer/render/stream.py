@@ -446,10 +446,11 @@ def windows(plan):
 # ---------------------------------------------------------------- rendering
 def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
                     opacity_model="exponential", corrected_lut=False,
-                    blending="composite") -> RenderResult:
+                    blending="composite", lighting=None) -> RenderResult:
     """Render ``plan`` window by window (``renderer``: a GL :class:`~.gl.Renderer`,
     or None for the software compositor); another ``blending`` accumulates its
-    order-independent state (:mod:`.blending`) over the windows and resolves it once.
+    order-independent state (:mod:`.blending`) over the windows and resolves it once;
+    ``lighting`` shades each window's triangles (:func:`.blending.triangle_shading`).
 
     Returns
     -------
@@ -493,10 +494,25 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                     seq = np.concatenate(plane_parts[::-1])
                     areas[k0 - plan.k0] = np.cumsum(seq)[-1] if len(seq) else 0.0
                     plane_parts = []
+            shading = None
+            if lighting is not None:
+                from .blending import triangle_shading
+                shading = triangle_shading(st, plan.mesh, plan.view, tf, lighting, plan.field)
             if renderer is None:
                 r = composite_stack(st, plan.view, tf, (w, h), background=background,
-                                    opacity_model=opacity_model, into=out, blending=blending)
+                                    opacity_model=opacity_model, into=out, blending=blending,
+                                    shading=shading)
                 sec["draw"] += r.seconds["draw"]
+            elif shading is not None:
+                t1 = time.perf_counter()
+                renderer.upload_shaded(st, tf, plan.view, shading)
+                t2 = time.perf_counter()
+                renderer.draw_variant(plan.view, opacity_model=opacity_model, finish=False,
+                                      clear=first)
+                renderer.__dict__["_shaded"] = False
+                sec["upload"] += t2 - t1
+                sec["draw"] += time.perf_counter() - t2
+                first = False
             else:
                 for piece in gl_parts(st, renderer.limits["max_element_index"] + 1):
                     t1 = time.perf_counter()

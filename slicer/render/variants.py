@@ -63,8 +63,8 @@ def render_variant(mesh, stack, view, tf, regions, gl, *, size, field, clip, met
         plan = plan_stream(mesh, view, regions, field=field, clip=view.clip_range(clip),
                            method=method, backend=backend, budget=memory_budget, stream=stream)
         if plan.streamed:
-            refuse(blending, lighting, streaming=lighting is not None)
-            res = render_streamed(plan, gl, tf, size, blending=blending, **kw)
+            res = render_streamed(plan, gl, tf, size, blending=blending, lighting=lighting,
+                                  **kw)
             return res.with_slicing(res.seconds["slice"], **meta, blending=blending)
     t_slice = 0.0
     if stack is None:

@@ -195,7 +195,8 @@ def test_every_path_equals_the_software_compositor(default_scene, gl_context, mo
                                    else 1e-12)
 
 
-def test_shaded_gl_equals_software(default_scene, gl_context):
+def test_shaded_paths_equal_software(default_scene, gl_context):
+    """GL, streamed windows and distributed slabs shade as the software compositor."""
     mesh, view, tf = default_scene
     size = (48, 40)
     for v in (view, view.with_projection("perspective")):
@@ -204,6 +205,14 @@ def test_shaded_gl_equals_software(default_scene, gl_context):
         np.testing.assert_allclose(gl.rgba, sw.rgba, atol=SOFTWARE_GL_ATOL)
         plain = slicer.render(mesh, v, tf, regions=10, size=size, renderer="software")
         assert np.abs(plain.rgba - sw.rgba).max() > 0.01  # shading changed something
+        for renderer in ("software", "gl"):   # streamed windows, slabs (float32 over)
+            st = slicer.render(mesh, v, tf, regions=10, size=size, renderer=renderer,
+                               shade=True, stream=True, memory_budget="1MB")
+            assert st.meta["windows"] > 1
+            np.testing.assert_allclose(st.rgba, sw.rgba, atol=SOFTWARE_GL_ATOL)
+            sl = slicer.render(mesh, v, tf, regions=10, size=size, renderer=renderer,
+                               shade=True, slabs=3)
+            np.testing.assert_allclose(sl.rgba, sw.rgba, atol=SOFTWARE_GL_ATOL)
 
 
 def test_composite_is_unchanged(default_scene):
