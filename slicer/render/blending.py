@@ -219,19 +219,43 @@ def triangle_tets(stack, mesh) -> np.ndarray:
     four = first.sum(axis=1) == 4
     keys = np.full((len(ids), 4), -1, np.int64)
     keys[four] = ids[four][first[four]].reshape(-1, 4)
-    tkeys = np.sort(np.asarray(mesh.tets, np.int64), axis=1)
-    allk = np.concatenate([tkeys, keys[four]])
-    order = np.lexsort(allk.T[::-1])          # rows sorted; a tet before equal triangles
-    srt = allk[order]
-    new = np.r_[True, (srt[1:] != srt[:-1]).any(axis=1)]
-    group = np.cumsum(new) - 1
-    is_tet = order < len(tkeys)
-    owner = np.full(int(group[-1]) + 1, -1, np.int64)
-    owner[group[is_tet][::-1]] = order[is_tet][::-1]
-    found = np.empty(len(allk), np.int64)
-    found[order] = owner[group]
     out = np.full(len(ids), -1, np.int64)
-    out[four] = found[len(tkeys):]
+    out[four] = _match_tets(mesh, keys[four])
+    return out
+
+
+_TET_KEYS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _quad_key(q, n):
+    """(m,) uint64: a wrapping polynomial key of sorted vertex quadruples (may collide)."""
+    q = q.astype(np.uint64)
+    n = np.uint64(n)
+    with np.errstate(over="ignore"):
+        return ((q[:, 0] * n + q[:, 1]) * n + q[:, 2]) * n + q[:, 3]
+
+
+def _match_tets(mesh, keys) -> np.ndarray:
+    """(m,) int64: the tet whose sorted vertices are each row of ``keys`` (-1: none).
+    The tets' keys are sorted once per mesh; a key collision is resolved exactly."""
+    cached = _TET_KEYS.get(mesh)
+    if cached is None:
+        tkeys = np.sort(np.asarray(mesh.tets, np.int64), axis=1)
+        k = _quad_key(tkeys, mesh.n_points)
+        order = np.argsort(k, kind="stable")
+        cached = _TET_KEYS[mesh] = (tkeys, k[order], order)
+    tkeys, sk, order = cached
+    if len(keys) == 0 or len(sk) == 0:
+        return np.full(len(keys), -1, np.int64)
+    k = _quad_key(keys, mesh.n_points)
+    pos = np.minimum(np.searchsorted(sk, k), len(sk) - 1)
+    cand = order[pos]
+    ok = (sk[pos] == k) & (tkeys[cand] == keys).all(axis=1)
+    out = np.where(ok, cand, -1)
+    for i in np.flatnonzero(~ok & (sk[pos] == k)):   # a collision: scan the equal keys
+        lo, hi = np.searchsorted(sk, k[i]), np.searchsorted(sk, k[i], side="right")
+        hit = [j for j in order[lo:hi] if (tkeys[j] == keys[i]).all()]
+        out[i] = hit[0] if hit else -1
     return out
 
 

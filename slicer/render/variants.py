@@ -77,12 +77,17 @@ def render_variant(mesh, stack, view, tf, regions, gl, *, size, field, clip, met
             stack = slice_mesh(mesh, view, regions, field=field, method=method,
                                clip=view.clip_range(clip), backend=backend)
         t_slice = time.perf_counter() - t0
-    shading = None
-    if lighting is not None:
+    shading, t0 = None, time.perf_counter()
+    if lighting is not None:   # each triangle's tet and its lighting: seconds["shade"]
         shading = triangle_shading(stack, mesh, view, tf, lighting, field)
+    t_shade = time.perf_counter() - t0
     if gl is not None:
         res = gl.render_stack(stack, view, tf, blending=blending, shading=shading, **kw)
     else:
         res = composite_stack(stack, view, tf, size, blending=blending, shading=shading, **kw)
-    return res.with_slicing(t_slice, stack=stack, blending=blending,
-                            shade=lighting is not None, **meta)
+    res = res.with_slicing(t_slice, stack=stack, blending=blending,
+                           shade=lighting is not None, **meta)
+    if lighting is not None:
+        res.seconds["shade"] = t_shade
+        res.seconds["total"] += t_shade
+    return res
