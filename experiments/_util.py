@@ -248,7 +248,10 @@ def report(args, argv, name, run, markdown, rows_key, doc, section):
     md = markdown(res, res.get("command", f"python -m experiments.{name}"))
     print(md)
     if args.update_docs:
-        update_section(doc, section, md)
+        if getattr(args, "allow_loaded", False):
+            os.environ["SLICER_ALLOW_LOADED"] = "1"
+        update_section(doc, section, md, load=res.get("load"),
+                       raw=[args.out / f"{stem}.json", args.out / f"{stem}.csv"])
     return 0
 
 
@@ -310,7 +313,55 @@ def read_section(path, marker) -> str | None:
     return part[1:] if _markers(marker) is not None and part.startswith("\n") else part
 
 
-def update_section(path, marker, text):
+#: ``--update-docs`` refuses to write figures measured at a higher 1-minute load average
+#: (2 cores: above 1.5 the figures are another job's as much as ours); overridden by
+#: ``SLICER_ALLOW_LOADED=1`` (``--allow-loaded``), and the section then says so.
+MAX_LOAD = float(os.environ.get("SLICER_DOCS_MAX_LOAD", "1.5"))
+
+#: What marks the provenance line :func:`update_section` appends.
+STAMP = "<sub>Generated at git "
+
+
+#: Largest raw result shipped with the docs (bytes); larger ones stay in experiments/results.
+MAX_RAW_BYTES = 2 * 2**20
+
+
+def _ship(doc, raw):
+    """Copy raw results next to ``doc`` (``docs/data/``); return their relative links."""
+    import shutil
+    links = []
+    dest = Path(doc).parent / "data"
+    for f in map(Path, raw):
+        if f.is_file() and f.stat().st_size <= MAX_RAW_BYTES:
+            dest.mkdir(exist_ok=True)
+            shutil.copyfile(f, dest / f.name)
+            links.append(f"[{f.name}](data/{f.name})")
+    return links
+
+
+def _stamped(text, path, load, links=()):
+    """``text`` with one provenance line (git revision, load average, date) appended,
+    after refusing a loaded measurement unless ``SLICER_ALLOW_LOADED`` is set."""
+    import time
+    if load is None:
+        load = os.getloadavg()
+    load = tuple(float(x) for x in np.atleast_1d(load))
+    loaded = load[0] > MAX_LOAD
+    if loaded and os.environ.get("SLICER_ALLOW_LOADED") != "1" and "--allow-loaded" not in sys.argv:
+        raise SystemExit(f"{path}: not updated: measured at load average {load[0]:.2f} > "
+                         f"{MAX_LOAD} (rerun on a quieter machine, or pass --allow-loaded / "
+                         "SLICER_ALLOW_LOADED=1 to write it marked as loaded)")
+    lines = [ln for ln in text.rstrip("\n").split("\n") if not ln.startswith(STAMP)]
+    note = (f" **Measured on a loaded machine** (above {MAX_LOAD}): compare ratios within "
+            "a run, not absolute times." if loaded else "")
+    lines += ["", f"{STAMP}{git_revision() or 'unknown'}, load average "
+              f"{' / '.join(f'{x:.2f}' for x in load)} (1/5/15 min), "
+              f"{time.strftime('%Y-%m-%d')}.{note}"
+              + (f" Raw data: {', '.join(links)}." if links else "") + "</sub>"]
+    return "\n".join(lines) + "\n"
+
+
+def update_section(path, marker, text, *, load=None, stamp=True, raw=()):
     """Replace the generated part of one section of a Markdown file.
 
     Parameters
@@ -325,7 +376,18 @@ def update_section(path, marker, text):
     text : str
         Between markers: written after a line break, as it is. A heading's
         section: ``text`` starts with the heading and is followed by one blank line.
+    load : float or (3,) float, optional
+        The load average the figures were measured at (default: now's). Above
+        :data:`MAX_LOAD` the section is refused unless ``SLICER_ALLOW_LOADED=1``.
+    stamp : bool
+        Append the provenance line (:data:`STAMP`: git revision, load, date),
+        replacing the section's earlier one; False writes ``text`` as it is.
+    raw : paths
+        The run's raw results (small JSON/CSV): copied to ``docs/data/`` beside
+        the document, and linked from the provenance line, so that a reader can replot.
     """
+    if stamp:
+        text = _stamped(text, path, load, _ship(path, raw))
     old = Path(path).read_text(encoding="utf-8")
     span = _span(old, marker, path)
     if _markers(marker) is not None:

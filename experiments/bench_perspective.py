@@ -198,7 +198,8 @@ def run(args):
     (out / "bench_perspective.md").write_text(markdown(results))
     print(f"wrote {out / 'bench_perspective.json'}, bench_perspective.md")
     if args.update_docs:
-        update_section(RESULTS_MD, "bench-perspective", markdown(results))
+        update_section(RESULTS_MD, "bench-perspective", markdown(results),
+                       raw=[out / "bench_perspective.json"])
         print("updated docs/results.md")
     return results
 
@@ -219,6 +220,8 @@ def parse_args(argv=None):
     p.add_argument("--ladder-budget", type=float, default=30.0,
                    help="stop the ladder after a frame slower than this (s)")
     p.add_argument("--out", default=str(ROOT / "experiments" / "results"))
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true")
     return p.parse_args(argv)
 

@@ -30,6 +30,7 @@ import os
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -188,7 +189,8 @@ def study_one(name, label, regions, note, ds, args, renderer, reference, outline
         k = len(pinned)
         write_strip(os.path.join(args.out, f"strip_{name}_{label.split()[0]}.png"),
                     images[:k] + images[2 * k - 1:2 * k], rows[:k] + rows[2 * k - 1:2 * k],
-                    [lv.stack for lv in pinned] + [free[-1].stack], f"{name}, {label} planes")
+                    [lv.stack for lv in pinned] + [free[-1].stack], f"{name}, {label} planes",
+                    tf=tf)
     for f in fewer:
         del f["stack"]
     return rows, fewer, summary
@@ -357,6 +359,8 @@ def parse_args(argv=None):
     p.add_argument("--data-dir", default=None)
     p.add_argument("--quick", action="store_true",
                    help="tiny run: default mesh, 6 and 12 planes, 96 px, 3 levels")
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help="replace the 'Levels of detail' section of docs/results.md")
     p.add_argument("--fs-check", action="store_true",
@@ -455,7 +459,8 @@ def update_docs(markdown_text, figures, out):
     replace the generated part of the section of docs/results.md (the reading
     after :data:`NOTES_MARKER` is kept)."""
     copy_figures(figures, out, RESULTS_MD.parent / "img", _doc_figure)
-    update_section(RESULTS_MD, SECTION, markdown_text)
+    update_section(RESULTS_MD, SECTION, markdown_text,
+                   raw=[Path(out) / "lod_study.json", Path(out) / "lod_study.csv"])
 
 
 def _doc_figure(f):

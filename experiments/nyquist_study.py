@@ -268,7 +268,7 @@ def _update_docs(md, out):
     img.mkdir(parents=True, exist_ok=True)
     for f in Path(out).glob("*.png"):
         shutil.copyfile(f, img / f.name)
-    update_section(DOCS, SECTION, md)
+    update_section(DOCS, SECTION, md, raw=sorted(Path(out).glob("*.json")) + sorted(Path(out).glob("*.csv")))
 
 
 # ------------------------------------------------------------------ main
@@ -295,6 +295,8 @@ def parse_args(argv=None):
     p.add_argument("--no-peers", dest="peers", action="store_false")
     p.add_argument("--peer-timeout", type=float, default=600.0)
     p.add_argument("--no-cache", action="store_true", help="recompute the references")
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help="write the Markdown into docs/results.md (this section only)")
     p.add_argument("--slab-only", action="store_true",
@@ -392,7 +394,7 @@ def _rewrite(args):
     path = args.out / "nyquist_study.json"
     if not path.exists():
         return 0
-    data = json.load(open(path))
+    data = json.loads(Path(path).read_text())
     args.size = tuple(data["meta"]["size"])
     _report(data["results"], args, data["meta"])
     return 0

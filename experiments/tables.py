@@ -537,7 +537,8 @@ def update_docs(results, out):
     """Write the generated tables into docs/results.md (between the ``tables``
     markers) and the plot into docs/img/."""
     update_section(RESULTS_MD, "tables", markdown(results) + "\n![slicing time vs num_regions, "
-                   "per method and dataset](img/tables_time.png)\n\n")
+                   "per method and dataset](img/tables_time.png)\n\n",
+                   raw=[Path(out) / "tables.json", Path(out) / "tables.csv", Path(out) / "tables_long.csv"])
     (ROOT / "docs" / "img").mkdir(exist_ok=True)
     shutil.copy(Path(out) / "tables_time.png", ROOT / "docs" / "img" / "tables_time.png")
 
@@ -572,6 +573,8 @@ def parse_args(argv=None):
                         f"(default {MAX_STACK_GB:g})")
     p.add_argument("--data-dir", help="dataset directory (default $SLICER_DATA or "
                                       "../shared/data)")
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help="write the tables into docs/results.md and the plot into docs/img/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -41,6 +41,7 @@ import numpy as np
 
 from experiments._util import RESULTS_MD, ROOT, cached_reference, json_default, machine_info, \
     machine_line, update_section, write_csv
+from slicer.viewer.http import endpoint
 
 OUT = ROOT / "experiments" / "results" / "viewer_bench"
 CHROMIUM = os.environ.get("SLICER_CHROMIUM", "/usr/bin/chromium")
@@ -119,7 +120,7 @@ def run_dataset(pw, name, size, args):
         img = page.get_by_test_id("slicer-image")
         img.wait_for(timeout=120_000)
         _wait_still(page, args.timeout * 1000)
-        home = tomllib.loads(_get(url + "scene.toml").decode())
+        home = tomllib.loads(_get(endpoint(url, "scene.toml")).decode())
         box = img.bounding_box()
         x0, y0 = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
         page.evaluate("window.slicerViewer.frames.length = 0; "
@@ -146,8 +147,8 @@ def run_dataset(pw, name, size, args):
         inter = [f for f in during if f["state"] == "interactive"]
         still = next(f for f in frames if f["displayed"] > t_up and f["state"] == "still")
         lat = _latencies(inter, inputs)
-        png = _get(url + "image.png")
-        scene_text = _get(url + "scene.toml")
+        png = _get(endpoint(url, "image.png"))
+        scene_text = _get(endpoint(url, "scene.toml"))
         browser.close()
     finally:
         proc.terminate()
@@ -249,6 +250,8 @@ def main(argv=None):
     p.add_argument("--reference", default=None, metavar="NAMES",
                    help="datasets to compute the exact reference for (default: all; "
                         "big's takes tens of minutes on two cores)")
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true",
                    help=f"write the table into {RESULTS_MD.relative_to(ROOT)}")
     args = p.parse_args(argv)
@@ -270,7 +273,8 @@ def main(argv=None):
     text = table(rows, machine, load0, load1, args)
     print(text)
     if args.update_docs:
-        update_section(RESULTS_MD, "viewer", text)
+        update_section(RESULTS_MD, "viewer", text,
+                       raw=[OUT.with_suffix(".json"), OUT.with_suffix(".csv")])
     return 0
 
 

@@ -257,7 +257,8 @@ def paraview_colormaps(path):
             ctf.AddRGBPoint(float(x), *map(float, c))
         theirs = np.zeros(3 * len(ours))
         ctf.GetTable(float(cm.x[0]), float(cm.x[-1]), len(ours), theirs)
-        d = slicer.compare(np.clip(theirs.reshape(1, -1, 3), 0, 1), ours[None].astype(float))
+        d = slicer.compare(np.clip(theirs.reshape(1, -1, 3), 0, 1), ours[None].astype(float),
+                           mask="all")
         w = worst.setdefault(cm.color_space, {"maps": 0, "delta_e_max": 0.0, "worst": None,
                                               "over_0.1": 0})
         w["maps"] += 1
@@ -276,6 +277,8 @@ def parse_args(argv=None):
     p.add_argument("--size", type=int, nargs=2, default=(256, 256), metavar=("W", "H"))
     p.add_argument("--repeat", type=int, default=3, help="timed frames per renderer")
     p.add_argument("--out", default=str(ROOT / "experiments" / "results"))
+    p.add_argument("--allow-loaded", action="store_true",
+                    help="write docs even if the load average was above experiments._util.MAX_LOAD (the section says so)")
     p.add_argument("--update-docs", action="store_true")
     p.add_argument("--paraview-colormaps", metavar="FILE",
                    help="compare every entry of a ParaView ColorMaps.json with VTK instead")
@@ -331,7 +334,8 @@ def _run_mode(a, mode, scenes, size, repeat, out):
     md = markdown(results)
     (out / f"vs_pyvista{tag}.md").write_text(md)
     if a.update_docs and mode == "composite":
-        update_section(DOC, "vs-pyvista", md)
+        update_section(DOC, "vs-pyvista", md, raw=[out / "vs_pyvista.json",
+                                                   out / "vs_pyvista.csv"])
     return results
 
 

@@ -21,15 +21,37 @@ NYQUIST_MARGIN = 0.0
 #: Default number of z-regions (one slicing plane each).
 DEFAULT_REGIONS = 32
 
+#: Tets per brick of the hierarchical z-regions (:mod:`slicer.bricks`): small bricks
+#: cull best at few planes (../docs/performance.md, "Hierarchical z-regions").
+BRICK_TETS = 256
+
+#: ``bricks = "auto"`` uses bricks for meshes of at least this many tets (smaller
+#: ones slice flat: the per-view bookkeeping would not pay).
+BRICK_AUTO_MIN_TETS = 50_000
+
+#: A frame opens its bricks only when they hold at most this fraction of the tets;
+#: past it the flat pass is as fast (most bricks are touched at many planes).
+BRICK_AUTO_MAX_OPEN = 0.25
+
 # ------------------------------------------------------------- choices (CLI and API)
 #: Slicing methods: the paper's z-regions, Yagel et al.'s sweep, brute force.
 SLICING_METHODS = ("zregion", "yagel", "brute")
+
+#: The slicing method when none is given.
+DEFAULT_SLICING_METHOD = "zregion"
 
 #: Implementations of the z-region kernel (``backend=``).
 BACKENDS = ("numpy", "jax")
 
 #: Image makers (``renderer=``): OpenGL, or the NumPy software compositor.
 RENDERERS = ("gl", "software")
+
+#: ``renderer=`` of the API when none is given: OpenGL when a context can be made,
+#: else the software compositor. The CLI's default is :data:`CLI_RENDERER`.
+DEFAULT_RENDERER = "auto"
+
+#: ``--renderer`` when none is given (a missing OpenGL is an error there).
+CLI_RENDERER = "gl"
 
 #: Where the slices are computed (``slicing=``): CPU kernels, or a geometry shader.
 SLICING_DEVICES = ("cpu", "gpu")
@@ -42,6 +64,12 @@ PROJECTIONS = ("parallel", "perspective")
 
 #: Default vertical view angle of a perspective view, degrees (VTK's ``Camera.ViewAngle``).
 DEFAULT_VIEW_ANGLE = 30.0
+
+#: The viewer's first camera for a mesh without a registered view: pyvista's
+#: isometric default (its theme's camera ``position = (1, 1, 1)``,
+#: ``viewup = (0, 0, 1)``), i.e. looking along -(1, 1, 1) with +z up.
+ISOMETRIC_DIRECTION = (-1.0, -1.0, -1.0)
+ISOMETRIC_VIEW_UP = (0.0, 0.0, 1.0)
 
 #: Slab opacity conventions (``opacity_model=``): VTK's unstructured mappers'
 #: ``1 - exp(-a ds / u)``, or VTK's image ray caster's ``1 - (1 - a)^(ds / u)``.
@@ -85,6 +113,8 @@ DEFAULT_BACKGROUND = (0.0, 0.0, 0.0)
 #: Default opacity convention: Max's emission-absorption with VTK's
 #: unstructured-mapper scaling, alpha' = 1 - exp(-opacity * ds / unit_distance).
 DEFAULT_OPACITY_MODEL = "exponential"
+#: Default ray blending: emission-absorption (``BLEND_MODES``).
+DEFAULT_BLENDING = "composite"
 
 #: Near plane of a perspective view, as a fraction of the camera's distance to the
 #: focal point: every renderer (and the reference) draws only view depths at least

@@ -28,8 +28,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..constants import LUT_SIZE, MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, \
-    STREAM_AUTO_FLOOR, STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BYTES_PER_PAIR, \
+from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, STREAM_AUTO_FLOOR, \
+    STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BYTES_PER_PAIR, \
     STREAM_BYTES_PER_TET, STREAM_MAX_PAIRS
 from ..edge_table import blocks, index_dtype
 from ..errors import RenderError, SlicingError
@@ -40,6 +40,7 @@ from ..slicing._cases import snap_depths
 from ..slicing._mesh import ProjectedMesh
 from ..stack import SliceStats
 from .result import RenderResult
+from .targets import gl_parts, target  # noqa: F401  (gl_parts: this module's, once)
 
 _POSITIVE = weakref.WeakKeyDictionary()
 _UNITS = {"": 1, "b": 1, "k": 10 ** 3, "kb": 10 ** 3, "m": 10 ** 6, "mb": 10 ** 6,
@@ -446,33 +447,58 @@ def windows(plan):
 # ---------------------------------------------------------------- rendering
 def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
                     opacity_model="exponential", corrected_lut=False,
-                    blending="composite", lighting=None) -> RenderResult:
-    """Render ``plan`` window by window (``renderer``: a GL :class:`~.gl.Renderer`,
-    or None for the software compositor); another ``blending`` accumulates its
-    order-independent state (:mod:`.blending`) over the windows and resolves it once;
-    ``lighting`` shades each window's triangles (:func:`.blending.triangle_shading`).
+                    volume=False, blending="composite", lighting=None) -> RenderResult:
+    """Render ``plan`` window by window (``renderer``: a drawer of
+    :mod:`.protocol`, a GL :class:`~.gl.Renderer` or a renderer name).
+    ``volume``: also sum the planes' areas into ``meta["volume_estimate"]``
+    (off the hot path unless asked: nothing needs them to draw). Another
+    ``blending`` accumulates its order-independent state (:mod:`.blending`) over
+    the windows and resolves it once (``meta["state"]``, (h, w, 2)); ``lighting``
+    shades each window's triangles (:func:`.blending.triangle_shading`).
 
     Returns
     -------
     RenderResult
         ``meta``: ``streamed`` (True), ``windows`` (rendered: a plane too large for
         the budget counts its parts), ``stats`` (the whole stack's
-        :class:`SliceStats`), ``volume_estimate``, ``memory_budget``; ``stack``
+        :class:`SliceStats`), ``volume_estimate`` (with ``volume``), ``memory_budget``; ``stack``
         is None (there is no whole stack).
     """
-    from ..constants import DEFAULT_IMAGE_SIZE
-    from .image import check_size
+    from .protocol import draw_spec, drawer
     t_start = time.perf_counter()
     sec = {"slice": 0.0, "upload": 0.0, "draw": 0.0, "readback": 0.0}
     spacing = plan.regions.spacing[plan.k0:plan.k1]
+    out = target(drawer(renderer, size), plan.view, tf, spacing,
+                 draw_spec(background=background, opacity_model=opacity_model,
+                           corrected_lut=corrected_lut, blending=blending, lighting=lighting))
+    shade = None
+    if lighting is not None:
+        from .blending import triangle_shading
+
+        def shade(st):
+            return triangle_shading(st, plan.mesh, plan.view, tf, lighting, plan.field)
+    n_tri, n_windows, counts = _stream_into(plan, out, sec, volume, shade)
+    rgba = out.finish(sec)
+    sec["total"] = time.perf_counter() - t_start
+    areas, cut, examined = counts
+    meta = {"renderer": out.name, "streamed": True, "windows": n_windows,
+            "stats": stack_stats(plan, cut, examined), "memory_budget": plan.budget,
+            "stack": None}
+    if blending != "composite":
+        meta["blending"], meta["state"] = blending, out.state
+    if volume:
+        meta["volume_estimate"] = float(np.dot(areas, spacing))
+    bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
+    return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
+
+
+def _stream_into(plan, into, sec, volume=False, shade=None):
+    """Slice ``plan``'s windows back to front into ``target`` (``shade(stack)``:
+    a window's lighting factors); ``(triangles, windows, (plane areas, cut pairs,
+    examined pairs))``."""
     areas = np.zeros(plan.k1 - plan.k0)
     cut = n_tri = examined = n_windows = 0
     plane_parts = []   # triangle areas of the parts of a plane split by tets (last first)
-    if renderer is None:
-        from .software import composite_stack
-        w, h = check_size(size or DEFAULT_IMAGE_SIZE)
-        out = np.zeros((h * w, 4 if blending == "composite" else 2))
-    first = True
     gen = windows(plan)
     with bar(plan.k1 - plan.k0, "streaming planes", "plane") as pb:
         while True:
@@ -486,7 +512,9 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
             cut += st.stats.cut_pairs
             examined += st.stats.examined_pairs
             n_tri += st.n_triangles
-            if part is None:
+            if not volume:
+                pass
+            elif part is None:
                 areas[k0 - plan.k0:k1 - plan.k0] = st.plane_areas()
             else:  # the whole plane's sum, in its triangle order (as bincount adds them)
                 plane_parts.append(triangle_areas(st))
@@ -494,134 +522,31 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                     seq = np.concatenate(plane_parts[::-1])
                     areas[k0 - plan.k0] = np.cumsum(seq)[-1] if len(seq) else 0.0
                     plane_parts = []
-            shading = None
-            if lighting is not None:
-                from .blending import triangle_shading
-                shading = triangle_shading(st, plan.mesh, plan.view, tf, lighting, plan.field)
-            if renderer is None:
-                r = composite_stack(st, plan.view, tf, (w, h), background=background,
-                                    opacity_model=opacity_model, into=out, blending=blending,
-                                    shading=shading)
-                sec["draw"] += r.seconds["draw"]
-            elif shading is not None:
-                t1 = time.perf_counter()
-                renderer.upload_shaded(st, tf, plan.view, shading)
-                t2 = time.perf_counter()
-                renderer.draw_variant(plan.view, opacity_model=opacity_model, finish=False,
-                                      clear=first)
-                renderer.__dict__["_shaded"] = False
-                sec["upload"] += t2 - t1
-                sec["draw"] += time.perf_counter() - t2
-                first = False
+            if shade is None:
+                into.add(st, sec)
             else:
-                for piece in gl_parts(st, renderer.limits["max_element_index"] + 1):
-                    t1 = time.perf_counter()
-                    renderer.upload(piece, tf, plan.view, spacing=spacing)
-                    t2 = time.perf_counter()
-                    if blending == "composite":
-                        renderer.draw(plan.view, opacity_model=opacity_model, finish=False,
-                                      corrected_lut=corrected_lut, clear=first)
-                    else:
-                        renderer.draw_variant(plan.view, blending=blending, finish=False,
-                                              clear=first)
-                    sec["upload"] += t2 - t1
-                    sec["draw"] += time.perf_counter() - t2
-                    first = False
+                into.add(st, sec, shading=shade(st))
             del st, item
             release_free_memory()
             if part is None or part[0] == 0:
                 pb.update(k1 - k0)
-    if renderer is None:
-        rgba, name = out, "software"
-    else:
-        if first:  # no window at all: a cleared frame
-            renderer.draw(plan.view, opacity_model=opacity_model, clear=True)
-        t1 = time.perf_counter()
-        renderer.ctx.finish()
-        sec["draw"] += time.perf_counter() - t1
-        t1 = time.perf_counter()
-        rgba, name = (renderer.readback() if blending == "composite"
-                      else renderer.read_state()), "gl"
-        sec["readback"] = time.perf_counter() - t1
-        h, w = renderer.size[1], renderer.size[0]
-    state = None
-    if blending != "composite":
-        from .blending import resolve
-        lut = tf.lut(LUT_SIZE if renderer is None else renderer.lut_size)
-        state = rgba.reshape(h, w, 2)
-        rgba = resolve(blending, rgba, lut, tf.unit_distance)
-    rgba = rgba.reshape(h, w, 4)
-    sec["total"] = time.perf_counter() - t_start
-    stats = stack_stats(plan, cut, examined)
-    meta = {"renderer": name, "streamed": True, "windows": n_windows, "stats": stats,
-            "volume_estimate": float(np.dot(areas, spacing)), "memory_budget": plan.budget,
-            "stack": None, "blending": blending, "state": state}
-    bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
-    return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
-
-
-@dataclass(frozen=True, eq=False)
-class _Part:
-    """Consecutive planes of a stack, re-based: what :meth:`Renderer.upload` takes."""
-
-    vertices: np.ndarray
-    scalars: np.ndarray
-    triangles: np.ndarray
-    vertex_offsets: np.ndarray
-    triangle_offsets: np.ndarray
-    plane_spacing: np.ndarray
-    plane_depths: np.ndarray
-
-
-def gl_parts(stack, max_vertices):
-    """The stack in parts of consecutive planes of at most ``max_vertices``
-    vertices each (the GL index limit), far part first; the stack itself when
-    it fits."""
-    if stack.n_vertices <= max_vertices:
-        return [stack]
-    vo = np.asarray(stack.vertex_offsets)
-    if int(np.diff(vo).max()) > max_vertices:
-        raise RenderError(f"one plane has {int(np.diff(vo).max()):,} slice vertices, more "
-                          f"than this GL context can index ({max_vertices:,})")
-    parts, b = [], stack.n_planes
-    while b > 0:
-        a = int(np.searchsorted(vo, vo[b] - max_vertices, side="left"))
-        a = min(a, b - 1)
-        parts.append(_part(stack, a, b))
-        b = a
-    return parts
-
-
-def _part(st, a, b):
-    v0, v1 = int(st.vertex_offsets[a]), int(st.vertex_offsets[b])
-    t0, t1 = int(st.triangle_offsets[a]), int(st.triangle_offsets[b])
-    return _Part(vertices=st.vertices[v0:v1], scalars=st.scalars[v0:v1],
-                 triangles=st.triangles[t0:t1] - v0,
-                 vertex_offsets=st.vertex_offsets[a:b + 1] - v0,
-                 triangle_offsets=st.triangle_offsets[a:b + 1] - t0,
-                 plane_spacing=st.plane_spacing[a:b], plane_depths=st.plane_depths[a:b])
+    return n_tri, n_windows, (areas, cut, examined)
 
 
 # ------------------------------------------------------------------ workers
 def window_image(plan, k0, k1, renderer, tf, size=None, *, opacity_model="exponential",
                  corrected_lut=False) -> np.ndarray:
     """(h, w, 4) float32: planes ``k0 .. k1 - 1`` of ``plan`` alone, premultiplied,
-    over transparent black (a worker's share of a frame; :func:`over` them)."""
+    over transparent black (a worker's share of a frame; :func:`over` them).
+    ``renderer``: a drawer of :mod:`.protocol`, a GL Renderer or a renderer name."""
+    from .protocol import draw_spec, drawer
     st = slice_window(plan, k0, k1)
-    if renderer is None:
-        from .software import composite_stack
-        return composite_stack(st, plan.view, tf, size, opacity_model=opacity_model).rgba \
-            .astype(np.float32)
-    spacing = plan.regions.spacing[plan.k0:plan.k1]
-    first = True
-    for part in gl_parts(st, renderer.limits["max_element_index"] + 1):
-        renderer.upload(part, tf, plan.view, spacing=spacing)
-        renderer.draw(plan.view, opacity_model=opacity_model, corrected_lut=corrected_lut,
-                      clear=first)
-        first = False
-    if first:
-        renderer.draw(plan.view, opacity_model=opacity_model)
-    return renderer.readback()
+    d = drawer(renderer, size)
+    frame = draw_spec(opacity_model=opacity_model, corrected_lut=corrected_lut)
+    sec = {"upload": 0.0, "draw": 0.0, "readback": 0.0}
+    into = target(d, plan.view, tf, plan.regions.spacing[plan.k0:plan.k1], frame)
+    into.add(st, sec, finish=True)
+    return np.asarray(into.finish(sec), np.float32)
 
 
 def over(front, back) -> np.ndarray:

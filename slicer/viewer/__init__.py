@@ -18,12 +18,17 @@ from __future__ import annotations
 import os
 import sys
 import warnings
-from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any
 
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
+if TYPE_CHECKING:
+    from ..mesh import TetMesh
+    from ..scene import Scene
+    from .app import Viewer
+
 #: Keyword arguments of :func:`show` that are viewer options, not scene entries.
-_OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms")
+_OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms", "token")
 
 #: Scene overrides :func:`show` takes (those of ``slicer render``).
 _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size",
@@ -31,7 +36,7 @@ _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing",
                "opacity_model", "cell_to_point", "data_dir", "projection", "view_angle",
                "time_index", "time")
 
-_CURRENT = []   # the viewer show() opened last (one trame server per process)
+_CURRENT: list[Viewer] = []   # the viewer show() opened last (one trame server per process)
 
 
 def open_viewer(source, *, options=None, **overrides):
@@ -46,79 +51,93 @@ def open_viewer(source, *, options=None, **overrides):
     step the scene names (default the first) with a time slider; the
     transfer function's range is then the field's over every step.
     """
-    from ..cli.render import build_scene, transfer_for
+    from ..extras import require_extra
+    require_extra("viewer", "the viewer")  # before the mesh loads
     from ..mesh import TetMesh
-    from ..series import scene_mesh
     from ..scene import Scene
     from .app import Viewer
+    frame = viewer_frame(source, **overrides)
+    explicit = overrides.get("regions") is not None or bool(overrides.get("nyquist")) \
+        or overrides.get("spacing") is not None
+    if isinstance(source, Scene):
+        explicit = explicit or _sets_planes(source)
+    elif not isinstance(source, TetMesh):
+        path = os.fspath(source)
+        if path.lower().endswith(".toml") and os.path.isfile(path):
+            explicit = explicit or _sets_planes(Scene.load(path))
+    scene, mesh, series = frame.scene, frame.mesh, frame.source.series
+    if scene.field is None and mesh.fields:
+        scene = scene.override(field=next(iter(mesh.fields)))
+    quality = "nyquist"
+    if explicit:
+        quality = len(frame.regions) if scene.regions != "nyquist" else "nyquist"
+    extra = {}
+    if series is not None:
+        extra = dict(series=series, step=series.index(scene.time_index, time=scene.time_value),
+                     moving=[series.moves(k) for k in range(series.n_steps)])
+    # frames fill the page unless a size was asked for
+    return Viewer(mesh, scene, frame.tf, quality=quality, options=options or ViewerOptions(),
+                  fill=overrides.get("size") is None, **extra)
+
+
+def viewer_frame(source, **overrides):
+    """The :class:`~slicer.frame.Frame` the viewer shows first: :func:`slicer.resolve`
+    of ``source`` with the scene ``overrides`` (those of ``slicer render``)."""
+    from ..frame import resolve
+    from ..mesh import TetMesh
+    from ..scene import Scene
     unknown = set(overrides) - set(_SCENE_KEYS)
     if unknown:
         from ..errors import ViewerError
         raise ViewerError(f"unknown option(s): {', '.join(sorted(unknown))}; scene options "
                           f"are {', '.join(_SCENE_KEYS)}, viewer options "
                           f"{', '.join(_OPTION_KEYS)}")
-    args = SimpleNamespace(**{k: overrides.get(k) for k in _SCENE_KEYS})
-    args.nyquist = bool(overrides.get("nyquist"))
-    args.cell_to_point = bool(overrides.get("cell_to_point"))
-    args.method = None
-    if isinstance(args.size, (tuple, list)):
-        args.size = f"{int(args.size[0])}x{int(args.size[1])}"
-    if isinstance(args.background, (tuple, list)):
-        args.background = ",".join(str(float(c)) for c in args.background)
-    explicit = args.regions is not None or args.nyquist or args.spacing is not None
-    if isinstance(source, TetMesh):
-        mesh = source
-        args.mesh = "arrays"
-        scene = _override(Scene(source=mesh.source), args)
-    elif isinstance(source, Scene):
-        explicit = explicit or any(getattr(source, k) is not None
-                                   for k in ("regions", "spacing", "bounds"))
-        scene = _override(source, args)
-        mesh = None
-    else:
-        args.mesh = os.fspath(source)
-        if args.mesh.lower().endswith(".toml") and os.path.isfile(args.mesh):
-            s = Scene.load(args.mesh)
-            explicit = explicit or any(getattr(s, k) is not None
-                                       for k in ("regions", "spacing", "bounds"))
-        scene = build_scene(args)
-        mesh = None
-    series = series_range = None
-    if mesh is None:
-        mesh, series_range, series = scene_mesh(scene, data_dir=args.data_dir,
-                                                cell_to_point=args.cell_to_point)
-    if scene.field is None and mesh.fields:
-        scene = scene.override(field=next(iter(mesh.fields)))
-    scene, tf = transfer_for(scene, mesh, args, series_range)
-    quality = "nyquist"
-    if explicit:
-        view = scene.make_view(mesh)
-        quality = len(scene.make_regions(mesh, view)) if scene.regions != "nyquist" \
-            else "nyquist"
-    extra = {}
-    if series is not None:
-        extra = dict(series=series, step=series.index(scene.time_index, time=scene.time_value),
-                     moving=[series.moves(k) for k in range(series.n_steps)])
-    return Viewer(mesh, scene, tf, quality=quality, options=options or ViewerOptions(),
-                  **extra)
+    o = {k: overrides.get(k) for k in _SCENE_KEYS}
+    mesh = source if isinstance(source, TetMesh) else None
+    scene_entries = _scene_overrides(o)
+    from_scene = isinstance(source, Scene) or (
+        mesh is None and os.fspath(source).lower().endswith(".toml"))
+    if not from_scene:
+        from ..constants import ISOMETRIC_DIRECTION, ISOMETRIC_VIEW_UP
+        from ..frame import scene_of
+        base = scene_of(mesh if mesh is not None else source, o["data_dir"], True)
+        if base.direction is None and base.view_up is None and base.camera_position is None:
+            # a mesh without a registered view: pyvista's isometric camera, not -z
+            # (recorded in scene.toml, so slicer render of it still reproduces it)
+            scene_entries.update(direction=ISOMETRIC_DIRECTION, view_up=ISOMETRIC_VIEW_UP)
+    return resolve(Scene(source=mesh.source) if mesh is not None else source,
+                   complete_scene=True, scene=scene_entries, mesh=mesh,
+                   data_dir=o["data_dir"], cell_to_point=bool(o["cell_to_point"]),
+                   preset=o["preset"], color_space=o["color_space"],
+                   unit_distance=o["unit_distance"])
 
 
-def _override(scene, args):
-    from ..cli._common import parse_background
+def _sets_planes(scene) -> bool:
+    return any(getattr(scene, k) is not None for k in ("regions", "spacing", "bounds"))
+
+
+def _scene_overrides(o) -> dict:
+    """The viewer's scene options as scene entries (sizes and colours parsed)."""
     from ..scene import parse_size
-    regions = "nyquist" if args.nyquist else args.regions
-    return scene.override(field=args.field, azimuth=args.azimuth, elevation=args.elevation,
-                          size=parse_size(args.size) if args.size is not None else None,
-                          background=parse_background(args.background),
-                          clip=tuple(args.clip) if args.clip else None, regions=regions,
-                          spacing=args.spacing, opacity_model=args.opacity_model,
-                          projection=args.projection or ("perspective" if args.view_angle
-                                                         else None),
-                          view_angle=args.view_angle, time_index=args.time_index,
-                          time_value=args.time)
+    from ..transfer import parse_color
+    size, bg = o["size"], o["background"]
+    if isinstance(size, str):
+        size = parse_size(size)
+    if isinstance(bg, str) and "," in bg:
+        bg = [float(c) for c in bg.split(",")]
+    if bg is not None:
+        bg = parse_color(bg)
+    return dict(field=o["field"], azimuth=o["azimuth"], elevation=o["elevation"],
+                size=tuple(int(x) for x in size) if size is not None else None,
+                background=bg,
+                clip=tuple(o["clip"]) if o["clip"] else None,
+                regions="nyquist" if o["nyquist"] else o["regions"], spacing=o["spacing"],
+                opacity_model=o["opacity_model"],
+                projection=o["projection"] or ("perspective" if o["view_angle"] else None),
+                view_angle=o["view_angle"], time_index=o["time_index"], time_value=o["time"])
 
 
-def show(mesh_or_scene, **overrides):
+def show(mesh_or_scene: TetMesh | Scene | str | os.PathLike[str], **overrides: Any) -> Viewer:
     """Show the interactive viewer (inline in Jupyter) and return its handle.
 
     Parameters
@@ -131,13 +150,15 @@ def show(mesh_or_scene, **overrides):
         ``preset``, ``color_space``, ``unit_distance``, ``background``,
         ``clip``, ``opacity_model``, ``data_dir``, ``projection``,
         ``view_angle``, ``time_index``, ``time``) and viewer options
-        (``budget_ms``, ``max_triangles``, ``host``, ``port``).
+        (``budget_ms``, ``max_triangles``, ``host``, ``port``, ``token``:
+        None for a random one, ``""`` for none, loopback only).
 
     Returns
     -------
     Viewer
         ``.scene`` (the current :class:`~slicer.Scene`), ``.image()`` (the
-        current still image, (h, w, 3) uint8), ``.url``, ``.close()``. One
+        current still image, (h, w, 3) uint8), ``.url`` (with ``?token=``),
+        ``.token``, ``.endpoint(name)``, ``.iframe_src``, ``.close()``. One
         viewer runs per process: showing another closes this one.
     """
     opts = {k: overrides.pop(k) for k in list(overrides) if k in _OPTION_KEYS}
@@ -145,6 +166,9 @@ def show(mesh_or_scene, **overrides):
     if options.host not in ("127.0.0.1", "localhost", "::1"):
         warnings.warn(f"the viewer listens on {options.host}: anyone who can reach port "
                       f"{options.port or '(chosen)'} there can drive it", stacklevel=2)
+    if options.token == "":
+        warnings.warn("token='': no token; any program on this machine can drive the viewer",
+                      stacklevel=2)
     viewer = open_viewer(mesh_or_scene, options=options, **overrides)
     while _CURRENT:
         _CURRENT.pop().close()
@@ -174,5 +198,5 @@ def __getattr__(name):  # Viewer without importing trame at ``import slicer``
     raise AttributeError(name)
 
 
-__all__ = ["show", "open_viewer", "Viewer", "ViewerOptions", "DEFAULT_BUDGET_MS",
+__all__ = ["show", "open_viewer", "viewer_frame", "Viewer", "ViewerOptions", "DEFAULT_BUDGET_MS",
            "DEFAULT_MAX_TRIANGLES"]
