@@ -221,13 +221,8 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
     n_tri = len(tris)
     if blending != "composite":
         state = _blend(blending, xy, tris, vt, vds, secant, lut, view, width, height, into)
-        elapsed = time.perf_counter() - t_start
-        return RenderResult(resolve(blending, state, lut, tf.unit_distance)
-                            .reshape(height, width, 4),
-                            tuple(float(x) for x in np.asarray(background).reshape(3)),
-                            {"slice": 0.0, "upload": 0.0, "draw": elapsed, "readback": 0.0,
-                             "total": elapsed}, int(len(stack.plane_spacing)), n_stack,
-                            {"renderer": "software", "blending": blending, "state": state})
+        return _result(resolve(blending, state, lut, tf.unit_distance), stack, n_stack,
+                       background, t_start, (width, height), blending=blending, state=state)
     frags_pix, frags_order, frags_rgba = [], [], []
     for tri, pix, bary in rasterize(xy, tris, view, width, height):
         corners = tris[tri]
@@ -248,24 +243,33 @@ def composite_stack(stack, view, tf, size=None, *, background=DEFAULT_BACKGROUND
     if out.shape != (height * width, 4) or out.dtype != np.float64:
         raise RenderError(f"into must be a ({height * width}, 4) float64 image")
     if frags_pix:
-        pix = np.concatenate(frags_pix)
-        order = np.concatenate(frags_order)
-        rgba = np.concatenate(frags_rgba)
-        srt = np.lexsort((order, pix))
-        pix, rgba = pix[srt], rgba[srt]
-        start = np.flatnonzero(np.r_[True, pix[1:] != pix[:-1]])
-        counts = np.diff(np.r_[start, len(pix)])
-        rank = np.arange(len(pix)) - np.repeat(start, counts)
-        for r in range(int(rank.max()) + 1):
-            sel = rank == r
-            p = pix[sel]
-            src = rgba[sel]
-            out[p] = src + (1.0 - src[:, 3:4]) * out[p]
+        _over_in_order(out, np.concatenate(frags_pix), np.concatenate(frags_order),
+                       np.concatenate(frags_rgba))
+    return _result(out, stack, n_stack, background, t_start, (width, height))
+
+
+def _over_in_order(out, pix, order, rgba) -> None:
+    """Fragments ``rgba`` over ``out[pix]`` in place, each pixel's in ``order``."""
+    srt = np.lexsort((order, pix))
+    pix, rgba = pix[srt], rgba[srt]
+    start = np.flatnonzero(np.r_[True, pix[1:] != pix[:-1]])
+    counts = np.diff(np.r_[start, len(pix)])
+    rank = np.arange(len(pix)) - np.repeat(start, counts)
+    for r in range(int(rank.max()) + 1):
+        sel = rank == r
+        p = pix[sel]
+        src = rgba[sel]
+        out[p] = src + (1.0 - src[:, 3:4]) * out[p]
+
+
+def _result(out, stack, n_stack, background, t_start, size, **meta) -> RenderResult:
+    width, height = size
     elapsed = time.perf_counter() - t_start
     seconds = {"slice": 0.0, "upload": 0.0, "draw": elapsed, "readback": 0.0, "total": elapsed}
     return RenderResult(out.reshape(height, width, 4),
                         tuple(float(x) for x in np.asarray(background).reshape(3)), seconds,
-                        int(len(stack.plane_spacing)), n_stack, {"renderer": "software"})
+                        int(len(stack.plane_spacing)), n_stack,
+                        dict({"renderer": "software"}, **meta))
 
 
 def _blend(mode, xy, tris, vt, vds, secant, lut, view, width, height, into):
