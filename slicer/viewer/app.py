@@ -105,6 +105,7 @@ class Viewer:
             "max_planes": 0, "lod": "auto", "clip": list(clip_fractions(scene.clip, z0, z1)),
             "background": hex_color(scene.image_background),
             "projection": home.projection,
+            "blending": scene.blending or "composite",
         }
         if series is not None:
             self.controls["time"] = step

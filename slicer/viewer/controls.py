@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from ..constants import PROJECTIONS
+from ..constants import BLEND_MODES, PROJECTIONS
 from ..errors import ViewerError
 from ..transfer import preset as get_preset
 from .lodadapter import check_level
@@ -20,7 +20,7 @@ from .session import LOD_CHOICES, QUALITIES, Request, check_clip, parse_hex_colo
 #: that redraw the slices made (an edit).
 VIEW_KEYS = ("field", "quality", "regions", "max_planes")
 LOOK_KEYS = ("preset", "range_lo", "range_hi", "opacity_log", "unit_distance", "clip",
-             "background", "lod")
+             "background", "lod", "blending")
 #: The projection toggle (moves the camera) and the time slider (a series' step).
 CAMERA_KEYS = ("projection",)
 TIME_KEYS = ("time",)
@@ -79,10 +79,14 @@ def make_request(c, *, mesh, base_tf, tfs, view, max_triangles, opacity_model, s
         raise ViewerError(f"LoD must be one of {', '.join(LOD_CHOICES)}, got {lod!r}")
     if lod not in ("auto", "off"):
         lod = float(check_level(lod))
+    blending = c.get("blending", "composite")
+    if not isinstance(blending, str) or blending not in BLEND_MODES:
+        raise ViewerError(f"blending must be one of {', '.join(BLEND_MODES)}, got {blending!r}")
     return Request(view=view, field=field, tf=tf, quality=q,
                    max_planes=int(cap) or None, max_triangles=max_triangles,
                    clip=check_clip(c["clip"]), background=parse_hex_color(c["background"]),
-                   opacity_model=opacity_model, lod=lod, size=size, step=step)
+                   opacity_model=opacity_model, lod=lod, size=size, step=step,
+                   blending=blending)
 
 
 def check_projection(value) -> str:

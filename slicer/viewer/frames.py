@@ -142,7 +142,7 @@ class FrameMaker:
         r = self._renderer(request.size)
         t0 = time.perf_counter()
         res = r.render_stack(stack, view, request.tf, background=request.background,
-                             opacity_model=request.opacity_model)
+                             opacity_model=request.opacity_model, blending=request.blending)
         image = to_uint8(res.image) if exact else fast_uint8(res.rgba, request.background)
         self._rgba = res.rgba
         return image, time.perf_counter() - t0, int(stack.n_triangles), int(stack.n_planes)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..constants import PROJECTIONS
+from ..constants import BLEND_MODES, PROJECTIONS
 from .session import LOD_CHOICES, QUALITIES
 
 #: URL prefix of the page's own script (served from ``static/``).
@@ -91,6 +91,10 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
                               classes="mb-2")
                 v3.VSelect(label="LoD", v_model=("lod",), items=("lods", list(LOD_CHOICES)),
                            density="compact", hide_details=True, classes="mb-2")
+                v3.VSelect(label="blending", v_model=("blending",),
+                           items=("blendings", list(BLEND_MODES)), density="compact",
+                           hide_details=True, classes="mb-2",
+                           raw_attrs=['data-testid="slicer-blending"'])
                 v3.VRangeSlider(label="depth clip", v_model=("clip",), min=0, max=1,
                                 step=0.01, density="compact", hide_details=True)
                 v3.VTextField(label="background", v_model=("background",),

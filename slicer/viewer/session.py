@@ -152,6 +152,8 @@ class Request:
         Measured on the last stack (plans the triangle cap of a new view).
     step : int or None
         The time step shown (a time series), else None.
+    blending : str
+        How samples along a ray combine (``BLEND_MODES``; ``docs/optics.md``).
     """
 
     view: object
@@ -167,6 +169,7 @@ class Request:
     size: tuple = DEFAULT_IMAGE_SIZE
     triangles_per_plane: float | None = None
     step: int | None = None
+    blending: str = "composite"
 
     def clip_depths(self, ladder):
         """(near, far) view depths of :attr:`clip` on ``ladder``'s range, or None."""
@@ -230,6 +233,8 @@ def scene_for(base, request, ladder, *, bounds=None):
     step = dict(time_index=int(request.step), time_value=None,
                 transfer_range=None) if request.step is not None else {}
     scene = replace(base, clip=clip, path=None, camera_position=None, **proj, **step,
+                    blending=None if request.blending == "composite" else request.blending,
+                    shade=None,   # the viewer draws unshaded
                     **{k: None for k in ("regions", "spacing", "bounds")})
     scene = scene.override(**kw)
     if bounds is not None:

@@ -168,3 +168,39 @@ def test_the_gl_thread_renders_in_its_own_context_and_releases_everything(viewer
     thread.stop(maker.release)
     assert not thread.alive
     assert gl.live_objects() == before
+
+
+@pytest.mark.parametrize("mode", ["maximum", "additive"])
+def test_a_blending_still_is_slicer_render_of_its_scene(viewer, mode):
+    """The drawer's blending control: the still in a blending mode is what
+    ``slicer render`` of its scene (``[transfer] blending``) draws."""
+    from slicer.viewer.controls import make_request
+    v = viewer
+    c = dict(v.controls, blending=mode)
+    request = make_request(c, mesh=v.mesh, base_tf=v.request.tf, tfs={}, view=v.request.view,
+                           max_triangles=v.request.max_triangles,
+                           opacity_model=v.request.opacity_model, size=v.request.size)
+    assert request.blending == mode
+    maker = FrameMaker(v.mesh)
+    try:
+        frames = _refine_to_still(maker, replace(request, quality=24))
+        scene = scene_for(v.base_scene, replace(request, quality=24), frames[-1].ladder)
+        assert scene.blending == mode and slicer.Scene.from_dict(scene.to_dict()).blending == mode
+        want = to_uint8(slicer.render(scene, renderer="gl").image)
+        diff = np.abs(frames[-1].image.astype(int) - want.astype(int))
+        assert diff.max() <= 1 and np.count_nonzero(diff) <= 1e-3 * diff.size
+        composite = to_uint8(slicer.render(scene, renderer="gl", blending="composite").image)
+        assert np.abs(composite.astype(int) - want.astype(int)).max() > 10
+    finally:
+        maker.release()
+
+
+@pytest.mark.parametrize("bad", ["maximun", "", None, 3])
+def test_a_bad_blending_control_is_refused(viewer, bad):
+    from slicer.errors import ViewerError
+    from slicer.viewer.controls import make_request
+    v = viewer
+    with pytest.raises(ViewerError, match="blending must be one of composite, maximum"):
+        make_request(dict(v.controls, blending=bad), mesh=v.mesh, base_tf=v.request.tf,
+                     tfs={}, view=v.request.view, max_triangles=v.request.max_triangles,
+                     opacity_model=v.request.opacity_model, size=v.request.size)
