@@ -45,8 +45,9 @@ class StepRenderer:
         between is noticed and the stack uploaded again).
     range : {"all", "step"}
         How an unset TF range is resolved: over every step, or per step.
-    method, clip, backend, background, opacity_model, corrected_lut
-        As for :func:`slicer.render`.
+    method, clip, backend, background, opacity_model, corrected_lut, blending
+        As for :func:`slicer.render` (``shade`` is not taken: each step would
+        need its own gradients).
     lod : float or str, optional
         Decimate the stack once (:func:`lod.apply_lod`); the decimated stack
         re-interpolates the same way (its vertices keep their edges and weights).
@@ -55,7 +56,7 @@ class StepRenderer:
     def __init__(self, series, view, tf, regions=None, *, field=None, size=None,
                  renderer="auto", range="all", method="zregion", clip=None, backend="numpy",
                  background=DEFAULT_BACKGROUND, opacity_model=DEFAULT_OPACITY_MODEL,
-                 corrected_lut=False, lod=None):
+                 corrected_lut=False, lod=None, blending="composite"):
         if range not in RANGE_MODES:
             raise SceneError(f"transfer.range must be 'auto', [lo, hi] or 'step', got "
                              f"{range!r}")
@@ -66,8 +67,9 @@ class StepRenderer:
         self.range_mode = range
         self.tf = tf
         self.slice_kw = {"method": method or "zregion", "clip": clip, "backend": backend}
+        from .render.blending import check_blending
         self.draw_kw = {"background": background, "opacity_model": opacity_model or
-                        DEFAULT_OPACITY_MODEL}
+                        DEFAULT_OPACITY_MODEL, "blending": check_blending(blending)}
         self.corrected_lut = corrected_lut
         self.lod = lod
         from .render.protocol import drawer
@@ -146,12 +148,16 @@ class StepRenderer:
             raise SceneError(f"{frame.scene.source} is not a time series")
         regions = frame.scene.make_regions if not frame.planes.explicit else frame.regions
         ex = frame.execution
+        if frame.image.lighting is not None:
+            from .errors import RenderError
+            raise RenderError("shade=True is not taken by a series' step renderer (each step "
+                              "has its own gradients): render each step")
         return cls(series, frame.view, frame.tf, regions, field=frame.field,
                    size=frame.image.size, renderer=ex.renderer, range=range,
                    method=frame.method, clip=frame.clip, backend=ex.backend,
                    background=frame.image.background,
                    opacity_model=frame.image.opacity_model, corrected_lut=ex.corrected_lut,
-                   lod=frame.lod)
+                   lod=frame.lod, blending=frame.image.blending)
 
     def reslice(self, k):
         """Render step ``k`` from scratch (slice, full upload), for comparison;

@@ -147,9 +147,14 @@ class GLRenderer:
     def redraw(self, stack, scalars, field, frame: "Frame"):
         """Upload only the new scalars (the whole stack when another upload came
         in between) and draw; ``(result, uploaded bytes, upload seconds)``."""
-        if optics(frame) != ("composite", None):
-            raise RenderError("redrawing new scalars composites only (blending "
-                              f"{optics(frame)[0]!r}, shade: render the step)")
+        blending, lighting = optics(frame)
+        if lighting is not None:
+            raise RenderError("shade=True cannot redraw new scalars (each step has its own "
+                              "gradients): render the step")
+        if blending != "composite":   # the whole stack drawn in its mode (.gl_blend)
+            res = self.draw_stack(stack.with_scalars(scalars, field), frame)
+            self._upload = None
+            return res, 16 * stack.n_vertices + 12 * stack.n_triangles, res.seconds["upload"]
         t0 = time.perf_counter()
         if self._upload != self.gl.uploads:  # someone else's stack is on the GPU
             self.gl.upload(stack, frame.tf, frame.view)

@@ -203,3 +203,28 @@ def test_steps_under_a_perspective_view_read_the_new_scalars(gl_renderer):
     fresh = sr.reslice(4)
     assert np.abs(r.rgba - fresh.rgba).max() <= REINTERPOLATED_IMAGE_ATOL
     assert np.abs(first.rgba - fresh.rgba).max() > 10 * REINTERPOLATED_IMAGE_ATOL  # it moved
+
+
+@pytest.mark.parametrize("renderer", ["software", "gl"])
+def test_a_series_steps_in_a_blending_mode_as_a_fresh_slice_of_the_step(renderer, gl_context):
+    """A step re-interpolated in ``maximum`` draws what slicing that step afresh draws
+    (the whole stack in its mode); ``shade`` is refused with one line."""
+    view = slicer.View.default(MESH, azimuth=20)
+    sr = StepRenderer(SERIES, view, tf_for(SERIES), 12, renderer=renderer, size=(48, 40),
+                      blending="maximum")
+    composite = StepRenderer(SERIES, view, tf_for(SERIES), 12, renderer="software",
+                             size=(48, 40))
+    sr.render(0)
+    r = sr.render(3)
+    assert r.meta["path"] == "reinterpolate"
+    fresh = sr.reslice(3)
+    np.testing.assert_allclose(r.rgba, fresh.rgba, atol=REINTERPOLATED_IMAGE_ATOL)
+    assert np.abs(np.asarray(r.rgba, float) - composite.render(3).rgba).max() > 0.05
+    with pytest.raises(RenderError, match="blending must be one of"):
+        StepRenderer(SERIES, view, tf_for(SERIES), 12, blending="max")
+    frame = slicer.resolve("default-series", shade=True, size=(16, 16), regions=4)
+    assert frame.image.lighting is not None
+    with pytest.raises(RenderError, match="shade=True is not taken by a series"):
+        StepRenderer.from_frame(frame)
+    frame = slicer.resolve("default-series", blending="minimum", size=(16, 16), regions=4)
+    assert StepRenderer.from_frame(frame).draw_kw["blending"] == "minimum"
