@@ -102,11 +102,6 @@ class Image:
     blending: Blending = DEFAULT_BLENDING
     lighting: Any = None
 
-    @property
-    def plain(self) -> bool:
-        """Composite and not shaded: the emission-absorption image."""
-        return self.blending == DEFAULT_BLENDING and self.lighting is None
-
 
 @dataclass(frozen=True, eq=False)
 class Execution:

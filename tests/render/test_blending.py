@@ -307,3 +307,32 @@ def test_cli_renders_and_saves_the_modes(capsys, tmp_path):
     assert code == 0
     s = Scene.load(scene)
     assert s.shade is True and s.diffuse == 0.5
+
+
+def test_the_frame_carries_blending_and_lighting_from_the_scene_and_the_arguments():
+    """``slicer.resolve``: the scene's ``[transfer] blending`` and ``[light]`` reach
+    ``frame.image``; an argument wins over the scene; the key tells the frames apart;
+    a scene in a mode renders as the mesh with ``blending=``."""
+    from slicer.scene import Scene
+    scene = Scene(source="default", blending="minimum", shade=None, size=(12, 10),
+                  regions=4)
+    f = slicer.resolve(scene)
+    assert (f.image.blending, f.image.lighting) == ("minimum", None)
+    assert slicer.resolve(scene, blending="composite").image.blending == "composite"
+    lit = Scene(source="default", shade=True, ambient=0.2, specular_power=20.0, regions=4)
+    g = slicer.resolve(lit)
+    assert g.image.lighting == Lighting(ambient=0.2, specular_power=20.0)
+    assert slicer.resolve(lit, diffuse=0.5).image.lighting.diffuse == 0.5
+    assert slicer.resolve(lit, shade=False).image.lighting is None
+    keys = {str(slicer.resolve(scene, **kw).key()) for kw in
+            ({}, {"blending": "maximum"}, {"blending": "composite"},
+             {"blending": "composite", "shade": True})}
+    assert len(keys) == 4
+    a = slicer.render(scene, renderer="software")
+    b = slicer.render(f.mesh, f.view, f.tf, regions=f.regions, size=(12, 10),
+                      renderer="software", blending="minimum")
+    np.testing.assert_array_equal(a.rgba, b.rgba)
+    with pytest.raises(RenderError, match="shade=True cannot be combined with lod"):
+        slicer.resolve(lit, lod=0.5)
+    with pytest.raises(RenderError, match="quality target cannot be combined with blending"):
+        slicer.render(scene, regions=None, quality=2.0, renderer="software")
