@@ -333,9 +333,9 @@ def _run_mode(a, mode, scenes, size, repeat, out):
               [row for r in results["scenes"] for row in r["rows"]])
     md = markdown(results)
     (out / f"vs_pyvista{tag}.md").write_text(md)
-    if a.update_docs and mode == "composite":
-        update_section(DOC, "vs-pyvista", md, raw=[out / "vs_pyvista.json",
-                                                   out / "vs_pyvista.csv"])
+    if a.update_docs:   # composite: "vs-pyvista"; a mode: "vs-pyvista-<mode>"
+        update_section(DOC, "vs-pyvista" + (f"-{mode}" if tag else ""), md,
+                       raw=[out / f"vs_pyvista{tag}.json", out / f"vs_pyvista{tag}.csv"])
     return results
 
 
