@@ -28,7 +28,9 @@ SCENES = st.fixed_dictionaries({
     "clim": st.sampled_from([None, (0.0, 1.0), (-0.5, 2.0)]),
     "size": st.sampled_from([None, (16, 12), (24, 24)]),
     "renderer": st.sampled_from(["gl", "software"]),
-})
+    "blending": st.sampled_from([None, "maximum", "average"]),
+    "shade": st.sampled_from([None, True]),
+}).filter(lambda s: not (s["shade"] and s["blending"]))
 
 
 def cli_args(argv):
@@ -53,6 +55,10 @@ def argv_of(scene):
         argv += ["--clim", *map(str, scene["clim"])]
     if scene["size"] is not None:
         argv += ["--size", "{}x{}".format(*scene["size"])]
+    if scene["blending"] is not None:
+        argv += ["--blending", scene["blending"]]
+    if scene["shade"]:
+        argv += ["--shade"]
     return argv
 
 
@@ -85,7 +91,7 @@ def test_every_entry_point_gives_the_same_frame(scene, default_mesh):
         assert key(task_frame(spec)) == key(ours)
         # the viewer: the same scene entries (it takes no cmap or clim)
         from slicer.viewer import viewer_frame
-        plain = dict(scene, cmap=None, clim=None)
+        plain = dict(scene, cmap=None, clim=None, blending=None, shade=None)
         v = viewer_frame("default", **{k: v for k, v in plain.items()
                                        if v is not None and k != "renderer"})
         assert key(v, drop=("renderer",)) == key(front_door(plain), drop=("renderer",))
@@ -100,6 +106,8 @@ def test_every_entry_point_gives_the_same_frame(scene, default_mesh):
         assert len(ours.regions) == scene["regions"]
     if scene["clim"] is not None:
         assert ours.tf.range == scene["clim"]
+    assert ours.image.blending == (scene["blending"] or "composite")
+    assert (ours.image.lighting is not None) == bool(scene["shade"])
 
 
 def test_the_other_spellings_map_to_one():
