@@ -210,3 +210,23 @@ def test_another_step_reinterpolates_the_slices_and_is_slicer_render_of_its_scen
     finally:
         maker.release()
         v.close()
+
+
+def test_the_blending_control_is_an_edit_that_the_scene_keeps():
+    """The drawer's blending select: a bad mode goes back with a message; a good one
+    is an edit (the slices made are redrawn) and the still's scene carries it."""
+    v = open_viewer("default", size=(48, 48))
+    try:
+        state = FakeState(v.controls, error="")
+        assert state.blending == "composite"
+        state.blending = "maximal"
+        v._on_controls(state, {"blending": "maximal"})
+        assert state.blending == "composite" and "blending must be one of" in state.error
+        view_v, look_v = v.planner.view_v, v.planner.look_v
+        state.blending = "maximum"
+        v._on_controls(state, {"blending": "maximum"})
+        assert state.error == "" and v.request.blending == "maximum"
+        assert (v.planner.view_v, v.planner.look_v) == (view_v, look_v + 1)
+        assert v.scene.blending == "maximum"
+    finally:
+        v.close()
