@@ -34,7 +34,7 @@ _OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms", "token"
 _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size",
                "preset", "color_space", "unit_distance", "background", "clip",
                "opacity_model", "cell_to_point", "data_dir", "projection", "view_angle",
-               "time_index", "time")
+               "time_index", "time", "blending")
 
 _CURRENT: list[Viewer] = []   # the viewer show() opened last (one trame server per process)
 
@@ -134,7 +134,8 @@ def _scene_overrides(o) -> dict:
                 regions="nyquist" if o["nyquist"] else o["regions"], spacing=o["spacing"],
                 opacity_model=o["opacity_model"],
                 projection=o["projection"] or ("perspective" if o["view_angle"] else None),
-                view_angle=o["view_angle"], time_index=o["time_index"], time_value=o["time"])
+                view_angle=o["view_angle"], time_index=o["time_index"], time_value=o["time"],
+                blending=o["blending"])
 
 
 def show(mesh_or_scene: TetMesh | Scene | str | os.PathLike[str], **overrides: Any) -> Viewer:

@@ -230,3 +230,8 @@ def test_the_blending_control_is_an_edit_that_the_scene_keeps():
         assert v.scene.blending == "maximum"
     finally:
         v.close()
+    w = open_viewer("default", size=(48, 48), blending="minimum")   # slicer.show(blending=)
+    try:
+        assert w.controls["blending"] == "minimum" and w.request.blending == "minimum"
+    finally:
+        w.close()
