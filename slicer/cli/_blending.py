@@ -49,10 +49,3 @@ def options(scene) -> tuple:
     a non-composite mode)."""
     from ..render.variants import variant_options
     return variant_options(scene, prefix="--")
-
-
-def render_kw(scene) -> dict:
-    """:func:`slicer.render` keywords of the scene's blending and lighting."""
-    kw = {"blending": scene.blending, "shade": scene.shade}
-    kw.update({k: getattr(scene, k) for k in LIGHT_FIELDS})
-    return kw

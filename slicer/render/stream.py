@@ -472,11 +472,12 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
                  draw_spec(background=background, opacity_model=opacity_model,
                            corrected_lut=corrected_lut, blending=blending, lighting=lighting))
     shade = None
-    if lighting is not None:
-        from .blending import triangle_shading
+    if lighting is not None:   # each window's triangles lit by their tets' gradients
+        from functools import partial
 
-        def shade(st):
-            return triangle_shading(st, plan.mesh, plan.view, tf, lighting, plan.field)
+        from .blending import triangle_shading
+        shade = partial(triangle_shading, mesh=plan.mesh, view=plan.view, tf=tf,
+                        lighting=lighting, field=plan.field)
     n_tri, n_windows, counts = _stream_into(plan, out, sec, volume, shade)
     rgba = out.finish(sec)
     sec["total"] = time.perf_counter() - t_start
