@@ -8,7 +8,7 @@ import signal
 import sys
 import threading
 
-from ..constants import COLOR_SPACES, OPACITY_MODELS
+from ..constants import BLEND_MODES, COLOR_SPACES, OPACITY_MODELS
 from ._common import add_common, add_mesh, add_projection, add_size, add_spacing, add_view, \
     number, positive
 
@@ -51,6 +51,8 @@ def register(sub):
     p.add_argument("--clip", nargs=2, type=number("--clip"), metavar=("NEAR", "FAR"),
                    help="show only the planes with view depth in [NEAR, FAR]")
     p.add_argument("--opacity-model", choices=OPACITY_MODELS, help="slab opacity model")
+    p.add_argument("--blending", choices=BLEND_MODES,
+                   help="the first blending mode (the drawer's control; default composite)")
     add_common(p, json_flag=False)
     p.set_defaults(func=run, method=None, fuzz="parse")  # serves until interrupted
 
@@ -74,7 +76,8 @@ def run(args):
               "Origin check)", file=sys.stderr)
     keys = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size", "preset",
             "color_space", "unit_distance", "background", "clip", "opacity_model",
-            "cell_to_point", "data_dir", "projection", "view_angle", "time_index", "time")
+            "cell_to_point", "data_dir", "projection", "view_angle", "time_index", "time",
+            "blending")
     viewer = open_viewer(args.mesh, options=options, **{k: getattr(args, k) for k in keys})
     # nothing but our one JSON line may reach stdout (trame, wslink and
     # trame-rca print there): point fd 1 at stderr while serving
