@@ -29,6 +29,12 @@ MODULE = {"serve": {STATIC_PREFIX: str(STATIC_DIR)},
           "scripts": [f"{STATIC_PREFIX}/slicer_viewer.js"], "vue_use": ["slicer_viewer"]}
 
 
+def _select(v3, label, model, items, values, **kw):
+    """A compact select of the drawer: state ``model`` among state ``items``."""
+    return v3.VSelect(label=label, v_model=(model,), items=(items, list(values)),
+                      density="compact", hide_details=True, classes="mb-2", **kw)
+
+
 def build(server, *, title, size, fields, presets, extra_controls=(), times=None,
           fill=False):
     """Lay out the page on ``server``; returns the RemoteControlledArea widget.
@@ -64,11 +70,8 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
         with layout.drawer as drawer:
             drawer.width = 320
             with v3.VContainer(classes="pa-3", raw_attrs=['data-testid="slicer-controls"']):
-                v3.VSelect(label="field", v_model=("field",), items=("fields", list(fields)),
-                           density="compact", hide_details=True, classes="mb-2")
-                v3.VSelect(label="colour map", v_model=("preset",),
-                           items=("presets", list(presets)), density="compact",
-                           hide_details=True, classes="mb-2")
+                _select(v3, "field", "field", "fields", fields)
+                _select(v3, "colour map", "preset", "presets", presets)
                 with v3.VRow(dense=True):
                     with v3.VCol():
                         v3.VTextField(label="range min", v_model=("range_lo",), type="number",
@@ -80,21 +83,16 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
                            step=0.05, density="compact", thumb_label=True, hide_details=True)
                 v3.VTextField(label="unit distance", v_model=("unit_distance",), type="number",
                               density="compact", hide_details=True, classes="mb-2")
-                v3.VSelect(label="quality", v_model=("quality",), items=("qualities",
-                                                                          list(QUALITIES)),
-                           density="compact", hide_details=True, classes="mb-2")
+                _select(v3, "quality", "quality", "qualities", QUALITIES)
                 v3.VTextField(label="regions (quality = regions)", v_model=("regions",),
                               type="number", density="compact", hide_details=True,
                               classes="mb-2")
                 v3.VTextField(label="plane cap (0: none)", v_model=("max_planes",),
                               type="number", density="compact", hide_details=True,
                               classes="mb-2")
-                v3.VSelect(label="LoD", v_model=("lod",), items=("lods", list(LOD_CHOICES)),
-                           density="compact", hide_details=True, classes="mb-2")
-                v3.VSelect(label="blending", v_model=("blending",),
-                           items=("blendings", list(BLEND_MODES)), density="compact",
-                           hide_details=True, classes="mb-2",
-                           raw_attrs=['data-testid="slicer-blending"'])
+                _select(v3, "LoD", "lod", "lods", LOD_CHOICES)
+                _select(v3, "blending", "blending", "blendings", BLEND_MODES,
+                        raw_attrs=['data-testid="slicer-blending"'])
                 v3.VRangeSlider(label="depth clip", v_model=("clip",), min=0, max=1,
                                 step=0.01, density="compact", hide_details=True)
                 v3.VTextField(label="background", v_model=("background",),
