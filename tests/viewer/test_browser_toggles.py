@@ -1,4 +1,4 @@
-"""The projection toggle and the time slider in a real headless Chromium:
+"""The projection toggle, the time slider and the blending select in a real headless Chromium:
 ``slicer view default-series``, each control moved through the page, the
 still compared with ``slicer render`` of the fetched scene.toml."""
 
@@ -109,3 +109,21 @@ def test_the_time_slider_changes_the_step_keeps_the_camera_and_slicer_render_rep
     assert shown and all(f["view"] == shown[0]["view"] for f in shown)
     assert "state=still" in status(page)
     assert not page.errors, page.errors
+
+
+def test_the_blending_select_gives_a_mip_still_that_slicer_render_reproduces(
+        spage, series_server, tmp_path):
+    """The drawer's blending select: maximum through the page, the camera kept, the
+    still equal to ``slicer render`` of the scene, which says so."""
+    page = spage
+    select = page.get_by_test_id("slicer-blending")
+    assert select.is_visible()
+
+    def pick():
+        select.click()
+        page.get_by_role("option", name="maximum").click()
+    shown = _after(page, pick)
+    assert shown and all(f["view"] == shown[0]["view"] for f in shown)   # the camera stays
+    scene = _still_is_slicer_render_of_scene_toml(series_server, tmp_path)
+    assert scene["transfer"]["blending"] == "maximum"
+    assert not page.errors
