@@ -10,7 +10,7 @@ from ..constants import BACKENDS, CLI_RENDERER, COLOR_SPACES, OPACITY_MODELS, RE
     SLICING_DEVICES, SLICING_METHODS
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
-from . import _distributed
+from . import _blending, _distributed
 from ._common import add_clip, add_common, add_mesh, add_projection, add_repeat, add_size, \
     add_spacing, add_view, background_arg, lod_level, parse_background, positive, projection_of
 
@@ -53,6 +53,7 @@ def register(sub):
                    help="slab opacity: 1-exp(-a ds/u) (VTK unstructured mappers, default) or "
                         "1-(1-a)^(ds/u) (VTK's image-data GPU ray caster)")
     add_renderer(p)
+    _blending.add_blending(p)
     p.add_argument("--lod", metavar="LEVEL", type=lod_level("--lod"),
                    help="decimate the slices first (lod.apply_lod): a reduction in [0, 1) "
                         "or full|high|medium|low|lowest; the decimation is done once, "
@@ -112,7 +113,8 @@ def scene_overrides(args) -> dict:
         opacity_model=args.opacity_model, quality=getattr(args, "quality", None),
         quality_p95=getattr(args, "quality_p95", None),
         max_planes=getattr(args, "max_planes", None), bricks=getattr(args, "bricks", None),
-        time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None))
+        time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None),
+        **_blending.overrides(args))
 
 
 def transfer_options(args) -> dict:
@@ -183,8 +185,10 @@ def check_render_args(args):
     check_quality_args(args)
     from ..renderers.stream import parse_budget
     parse_budget(args.memory_budget)  # a bad value fails now, not after loading
+    scene = _scene_before_loading(args)
+    _blending.options(scene)  # one line for --shade with a non-composite mode
     if _distributed.wanted(args):
-        _distributed.check(args, _scene_before_loading(args))
+        _distributed.check(args, scene)
 
 
 def _scene_before_loading(args):

@@ -36,6 +36,10 @@ def render(source: Any, view: View | None = None, tf: TransferFunction | None = 
            adaptive: bool = False, memory_budget: int | str | None = None,
            stream: bool | None = None, scheduler: str | Any = None, workers: int | None = None,
            slabs: int | list | None = None, bricks: int | str | None = None,
+           blending: Literal["composite", "maximum", "minimum", "average", "additive"]
+           | None = None, shade: bool | None = None, ambient: float | None = None,
+           diffuse: float | None = None, specular: float | None = None,
+           specular_power: float | None = None, gradient_opacity: float | None = None,
            **pyvista: Any) -> RenderResult:
     """Render a mesh, a dataset, a scene or a slice stack: the one obvious call.
 
@@ -99,6 +103,14 @@ def render(source: Any, view: View | None = None, tf: TransferFunction | None = 
         binds, ``meta["quality"]["message"]`` says so.
     adaptive : bool
         Quality targets only: adaptive plane spacing (:mod:`slicer.adaptive`).
+    blending : {"composite", "maximum", "minimum", "average", "additive"}, optional
+        pyvista's ``blending`` (default: the scene's ``[transfer] blending``, else
+        composite); ``docs/optics.md`` section 8 says what each mode produces.
+    shade, ambient, diffuse, specular, specular_power : optional
+        pyvista's Phong shading (defaults False, 0.0, 0.7, 0.2, 10; the scene's
+        ``[light]``), with the exact gradient of each tet and a headlight;
+        ``gradient_opacity`` scales the opacity by ``min(1, |grad t| / G)``
+        (:mod:`.blending`, ``docs/optics.md`` section 9).
     **pyvista
         ``pyvista.Plotter.add_volume``'s arguments with pyvista's meaning:
         ``scalars`` (= ``field``), ``clim``, ``cmap``, ``n_colors``, ``opacity``,
@@ -141,7 +153,9 @@ def render(source: Any, view: View | None = None, tf: TransferFunction | None = 
                           quality=quality, quality_p95=quality_p95, max_planes=max_planes,
                           adaptive=adaptive, memory_budget=memory_budget, stream=stream,
                           scheduler=scheduler, workers=workers, slabs=slabs, bricks=bricks,
-                          **pyvista)
+                          blending=blending, shade=shade, ambient=ambient, diffuse=diffuse,
+                          specular=specular, specular_power=specular_power,
+                          gradient_opacity=gradient_opacity, **pyvista)
     return render_frame(frame)
 
 

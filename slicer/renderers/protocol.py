@@ -45,6 +45,8 @@ class Renderer(Protocol):
 class _DrawImage:
     background: tuple = (0.0, 0.0, 0.0)
     opacity_model: str = "exponential"
+    blending: str = "composite"
+    lighting: Any = None
 
 
 @dataclass(frozen=True)
@@ -65,9 +67,26 @@ class DrawSpec:
 
 
 def draw_spec(view=None, tf=None, *, background=(0.0, 0.0, 0.0), opacity_model="exponential",
-              corrected_lut=False) -> DrawSpec:
-    return DrawSpec(view, tf, _DrawImage(background, opacity_model),
+              corrected_lut=False, blending="composite", lighting=None) -> DrawSpec:
+    return DrawSpec(view, tf, _DrawImage(background, opacity_model, blending, lighting),
                     _DrawExecution(corrected_lut))
+
+
+def optics(frame) -> tuple:
+    """``(blending, lighting)`` of a frame or :class:`DrawSpec` (``docs/optics.md``
+    sections 8 and 9)."""
+    im = frame.image
+    return getattr(im, "blending", "composite"), getattr(im, "lighting", None)
+
+
+def shading_of(stack, frame):
+    """Per triangle of ``stack`` (sliced from ``frame.mesh``), the lighting factors
+    of :func:`.blending.triangle_shading`; None when the frame is not shaded."""
+    lighting = optics(frame)[1]
+    if lighting is None:
+        return None
+    from .blending import triangle_shading
+    return triangle_shading(stack, frame.mesh, frame.view, frame.tf, lighting, frame.field)
 
 
 # ------------------------------------------------------------------ drawers
@@ -82,11 +101,13 @@ class SoftwareRenderer:
     def resize(self, size) -> None:
         self.size = tuple(size)
 
-    def draw_stack(self, stack, frame: "Frame") -> RenderResult:
-        """Composite ``stack`` (sliced with ``frame.view``) back to front."""
+    def draw_stack(self, stack, frame: "Frame", shading=None) -> RenderResult:
+        """Composite ``stack`` (sliced with ``frame.view``) back to front (in the
+        frame's blending mode; ``shading``: :func:`shading_of`)."""
         return composite_stack(stack, frame.view, frame.tf, self.size,
                                background=frame.image.background,
-                               opacity_model=frame.image.opacity_model)
+                               opacity_model=frame.image.opacity_model,
+                               blending=optics(frame)[0], shading=shading)
 
     def redraw(self, stack, scalars, field, frame: "Frame"):
         """``(result, uploaded bytes, upload seconds)`` of ``stack`` with new scalars."""
@@ -112,11 +133,12 @@ class GLRenderer:
     def resize(self, size) -> None:
         self.gl.resize(size)
 
-    def draw_stack(self, stack, frame: "Frame") -> RenderResult:
+    def draw_stack(self, stack, frame: "Frame", shading=None) -> RenderResult:
         return self.gl.render_stack(stack, frame.view, frame.tf,
                                     corrected_lut=frame.execution.corrected_lut,
                                     background=frame.image.background,
-                                    opacity_model=frame.image.opacity_model)
+                                    opacity_model=frame.image.opacity_model,
+                                    blending=optics(frame)[0], shading=shading)
 
     def keep(self, keep: bool) -> None:
         """Remember (or forget) the stack just uploaded, for :meth:`redraw`."""
@@ -125,6 +147,14 @@ class GLRenderer:
     def redraw(self, stack, scalars, field, frame: "Frame"):
         """Upload only the new scalars (the whole stack when another upload came
         in between) and draw; ``(result, uploaded bytes, upload seconds)``."""
+        blending, lighting = optics(frame)
+        if lighting is not None:
+            raise RenderError("shade=True cannot redraw new scalars (each step has its own "
+                              "gradients): render the step")
+        if blending != "composite":   # the whole stack drawn in its mode (.gl_blend)
+            res = self.draw_stack(stack.with_scalars(scalars, field), frame)
+            self._upload = None
+            return res, 16 * stack.n_vertices + 12 * stack.n_triangles, res.seconds["upload"]
         t0 = time.perf_counter()
         if self._upload != self.gl.uploads:  # someone else's stack is on the GPU
             self.gl.upload(stack, frame.tf, frame.view)
@@ -142,8 +172,23 @@ class GLRenderer:
         return res, nbytes, t1 - t0
 
     def render(self, frame: "Frame") -> RenderResult:
-        if frame.source.stack is not None or frame.lod is not None:
+        blending, lighting = optics(frame)
+        plain = blending == "composite" and lighting is None
+        if frame.source.stack is not None or frame.lod is not None or (
+                not plain and frame.execution.slicing == "cpu"):
             return _sliced(self, frame)
+        if not plain:     # GPU slicing in a blending mode (.gl_blend)
+            if lighting is not None:
+                raise RenderError("shade=True needs slicing='cpu' (each slice triangle "
+                                  "carries its tet's gradient)")
+            if frame.method != "zregion":
+                raise RenderError(f"GPU slicing is the z-region method, not {frame.method!r}")
+            res = self.gl.render_gpu_variant(frame.mesh, frame.view, frame.regions, frame.tf,
+                                             blending=blending, field=frame.field,
+                                             clip=frame.clip,
+                                             background=frame.image.background,
+                                             opacity_model=frame.image.opacity_model)
+            return res.with_meta(**_meta(frame))
         res = self.gl.render(frame.mesh, frame.view, frame.tf, frame.regions,
                              field=frame.field, clip=frame.clip, method=frame.method,
                              slicing=frame.execution.slicing, backend=frame.execution.backend,
@@ -187,7 +232,18 @@ def _sliced(d, frame) -> RenderResult:
         stack = apply_spec(stack, frame.lod)
         lod_seconds = time.perf_counter() - t0
     meta = _meta(frame) if lod_info is None else _meta(frame, lod=lod_info)
-    res = d.draw_stack(stack, frame).with_slicing(t_slice, stack=stack, **meta)
+    blending, lighting = optics(frame)
+    if blending == "composite" and lighting is None:
+        res = d.draw_stack(stack, frame).with_slicing(t_slice, stack=stack, **meta)
+    else:
+        t0 = time.perf_counter()   # each triangle's tet and its lighting: seconds["shade"]
+        shading = shading_of(stack, frame)
+        t_shade = time.perf_counter() - t0
+        res = d.draw_stack(stack, frame, shading).with_slicing(
+            t_slice, stack=stack, blending=blending, shade=lighting is not None, **meta)
+        if lighting is not None:
+            res.seconds["shade"] = t_shade
+            res.seconds["total"] += t_shade
     if lod_seconds is not None:
         res.seconds["lod"] = lod_seconds
     return res
@@ -231,7 +287,10 @@ def _check_target(frame):
                       (p.explicit, "regions (the target chooses them)"),
                       (frame.lod is not None, "lod (decimation adds its own error)"),
                       (frame.execution.slicing != "cpu",
-                       "slicing='gpu' (pilots are reused from CPU slices)")):
+                       "slicing='gpu' (pilots are reused from CPU slices)"),
+                      (optics(frame)[0] != "composite",
+                       f"blending={optics(frame)[0]!r} (it predicts composite images)"),
+                      (optics(frame)[1] is not None, "shade=True")):
         if bad:
             raise RenderError(f"a quality target cannot be combined with {what}")
 

@@ -624,13 +624,17 @@ def windows(plan, tally=None):
 # ---------------------------------------------------------------- rendering
 def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0),
                     opacity_model="exponential", corrected_lut=False,
-                    volume=False, stats=True) -> RenderResult:
+                    volume=False, stats=True, blending="composite",
+                    lighting=None) -> RenderResult:
     """Render ``plan`` window by window (``renderer``: a drawer of
     :mod:`.protocol`, a GL :class:`~.gl.Renderer` or a renderer name).
     ``volume``: also sum the planes' areas into ``meta["volume_estimate"]``
     (off the hot path unless asked: nothing needs them to draw). ``stats``
     False: no whole-stack statistics (``meta["stats"]`` None; a bricked plan
     then opens nothing but its windows' bricks: a slab of a distributed frame).
+    Another ``blending`` accumulates its order-independent state (:mod:`.blending`)
+    over the windows and resolves it once (``meta["state"]``, (h, w, 2));
+    ``lighting`` shades each window's triangles (:func:`.blending.triangle_shading`).
 
     Returns
     -------
@@ -645,11 +649,17 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     sec = {"slice": 0.0, "upload": 0.0, "draw": 0.0, "readback": 0.0}
     spacing = plan.regions.spacing[plan.k0:plan.k1]
     out = target(drawer(renderer, size), plan.view, tf, spacing,
-                                           draw_spec(background=background,
-                                                     opacity_model=opacity_model,
-                                                     corrected_lut=corrected_lut))
+                 draw_spec(background=background, opacity_model=opacity_model,
+                           corrected_lut=corrected_lut, blending=blending, lighting=lighting))
+    shade = None
+    if lighting is not None:   # each window's triangles lit by their tets' gradients
+        from functools import partial
+
+        from .blending import triangle_shading
+        shade = partial(triangle_shading, mesh=plan.mesh, view=plan.view, tf=tf,
+                        lighting=lighting, field=plan.field)
     tally = _Tally(plan) if stats and plan.bricks is not None else None
-    n_tri, n_windows, counts = _stream_into(plan, out, sec, volume, tally)
+    n_tri, n_windows, counts = _stream_into(plan, out, sec, volume, tally, shade)
     rgba = out.finish(sec)
     areas, cut, examined = counts
     if tally is not None:
@@ -660,15 +670,18 @@ def render_streamed(plan, renderer, tf, size=None, *, background=(0.0, 0.0, 0.0)
     meta = {"renderer": out.name, "streamed": True, "windows": n_windows,
             "stats": stack_stats(plan, cut, examined, tally) if stats else None,
             "memory_budget": plan.budget, "stack": None}
+    if blending != "composite":
+        meta["blending"], meta["state"] = blending, out.state
     if volume:
         meta["volume_estimate"] = float(np.dot(areas, spacing))
     bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
     return RenderResult(rgba, bg, sec, plan.k1 - plan.k0, int(n_tri), meta)
 
 
-def _stream_into(plan, into, sec, volume=False, tally=None):
-    """Slice ``plan``'s windows back to front into ``target``; ``(triangles,
-    windows, (plane areas, cut pairs, examined pairs))``."""
+def _stream_into(plan, into, sec, volume=False, tally=None, shade=None):
+    """Slice ``plan``'s windows back to front into ``target`` (``shade(stack)``:
+    a window's lighting factors); ``(triangles, windows, (plane areas, cut pairs,
+    examined pairs))``."""
     areas = np.zeros(plan.k1 - plan.k0)
     cut = n_tri = examined = n_windows = 0
     plane_parts = []   # triangle areas of the parts of a plane split by tets (last first)
@@ -695,7 +708,10 @@ def _stream_into(plan, into, sec, volume=False, tally=None):
                     seq = np.concatenate(plane_parts[::-1])
                     areas[k0 - plan.k0] = np.cumsum(seq)[-1] if len(seq) else 0.0
                     plane_parts = []
-            into.add(st, sec)
+            if shade is None:
+                into.add(st, sec)
+            else:
+                into.add(st, sec, shading=shade(st))
             del st, item
             release_free_memory()
             if part is None or part[0] == 0:

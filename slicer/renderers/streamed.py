@@ -21,7 +21,8 @@ class StreamedRenderer:
         res = render_streamed(self.plan, self.drawer, frame.tf, frame.image.size,
                               background=frame.image.background,
                               opacity_model=frame.image.opacity_model,
-                              corrected_lut=frame.execution.corrected_lut)
+                              corrected_lut=frame.execution.corrected_lut,
+                              blending=frame.image.blending, lighting=frame.image.lighting)
         return res.with_meta(tf=frame.tf, view=frame.view, regions=frame.regions,
                              scene=frame.scene)
 
