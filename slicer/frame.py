@@ -86,11 +86,13 @@ class Planes:
 @dataclass(frozen=True)
 class Image:
     """The image: ``size`` (width, height; None: the renderer's own, for a stack),
-    the sRGB ``background`` and the slab ``opacity_model``."""
+    the sRGB ``background``, the slab ``opacity_model`` and ``legend`` (a colour
+    legend appended on the right of the saved PNG; the rendered pixels unchanged)."""
 
     size: tuple | None = None
     background: tuple = DEFAULT_BACKGROUND
     opacity_model: OpacityModel = DEFAULT_OPACITY_MODEL
+    legend: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,6 +174,7 @@ class Frame:
             "size": None if self.image.size is None else tuple(self.image.size),
             "background": arr(self.image.background),
             "opacity_model": self.image.opacity_model,
+            "legend": self.image.legend,
             "clip": None if self.clip is None else arr(self.clip),
             "method": self.method,
             "lod": self.lod if isinstance(self.lod, (str, float, int, type(None))) else repr(
@@ -258,7 +261,8 @@ def resolve(source, view=None, tf=None, *, scene: dict | None = None,
     image = Image(size=tuple(o["size"]) if o.get("size") is not None else scene.image_size,
                   background=(o["background"] if o.get("background") is not None
                               else scene.image_background),
-                  opacity_model=o.get("opacity_model") or scene.model)
+                  opacity_model=o.get("opacity_model") or scene.model,
+                  legend=bool(o["legend"] if o.get("legend") is not None else scene.legend))
     return Frame(source=Source(scene=scene, mesh=mesh, series=series,
                                series_range=series_range, data_dir=o.get("data_dir"),
                                cell_to_point=bool(o.get("cell_to_point"))),
@@ -277,7 +281,8 @@ _PYVISTA = ("scalars", "clim", "cmap", "n_colors", "opacity", "opacity_unit_dist
 OPTIONS = ("regions", "size", "field", "clip", "method", "background", "opacity_model",
            "renderer", "slicing", "backend", "corrected_lut", "lod", "data_dir", "quality",
            "quality_p95", "max_planes", "adaptive", "memory_budget", "stream", "scheduler",
-           "workers", "slabs", "nyquist", "cell_to_point") + SCENE_OPTIONS + TRANSFER_OPTIONS \
+           "workers", "slabs", "nyquist", "cell_to_point", "legend") + SCENE_OPTIONS \
+    + TRANSFER_OPTIONS \
     + ("cmap", "n_colors", "clim", "opacity")
 
 
@@ -329,7 +334,8 @@ def _stack_frame(stack, view, tf, pv, o, execution) -> Frame:
     image = Image(size=tuple(o["size"]) if o.get("size") is not None else None,
                   background=(o["background"] if o.get("background") is not None
                               else DEFAULT_BACKGROUND),
-                  opacity_model=o.get("opacity_model") or DEFAULT_OPACITY_MODEL)
+                  opacity_model=o.get("opacity_model") or DEFAULT_OPACITY_MODEL,
+                  legend=bool(o.get("legend")))
     return Frame(source=Source(stack=stack), view=pv.view(view), tf=tf,
                  planes=Planes(explicit=o.get("regions") is not None,
                                quality=o.get("quality"), quality_p95=o.get("quality_p95"),
@@ -500,4 +506,7 @@ def render_frame(frame: Frame):
     from .slicing import bricks_setting
     scene = frame.source.scene
     with bricks_setting(None if scene is None else getattr(scene, "bricks", None)):
-        return renderer_for(frame).render(frame)
+        result = renderer_for(frame).render(frame)
+    if frame.image.legend:  # RenderResult.save appends the legend; the pixels stay as drawn
+        result = result.with_meta(legend=True, field=result.meta.get("field") or frame.field)
+    return result

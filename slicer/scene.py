@@ -24,6 +24,7 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     [image]
     size = [512, 512]             # width, height
     background = [0.0, 0.0, 0.0]
+    legend = true                 # (optional) a colour legend appended on the right of the PNG
 
     [transfer]
     range = "auto"                # or [lo, hi]; or "step" (a series: each step's own range)
@@ -118,6 +119,7 @@ class Scene:
     camera_position: object = None
     size: tuple | None = None
     background: tuple | None = None
+    legend: bool | None = None
     transfer: TransferFunction | None = None
     method: str | None = None
     regions: int | str | None = None
@@ -286,6 +288,8 @@ class Scene:
             image["size"] = [int(self.size[0]), int(self.size[1])]
         if self.background is not None:
             image["background"] = [float(x) for x in self.background]
+        if self.legend is not None:
+            image["legend"] = bool(self.legend)
         out["image"] = image
         if self.transfer is not None:
             out["transfer"] = transfer_table(self.transfer)

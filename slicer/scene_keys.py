@@ -145,6 +145,7 @@ SCENE_KEYS = {
     "image": {
         "size": _size_key,
         "background": _vector(3, lo=0.0, hi=1.0),
+        "legend": _flag,
     },
     "transfer": {
         "colors": _points,

@@ -70,6 +70,10 @@ def register(sub):
     add_repeat(p, help="for benchmarks: time K frames after one warm-up and report medians "
                        "(default: draw one frame and report its times)", default=None)
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
+    p.add_argument("--legend", action="store_true", default=None,
+                   help="append a colour legend (field, range, ticks, opacity curve) on the "
+                        "right of the PNG; the image's own pixels are unchanged (scene "
+                        "[image] legend = true)")
     p.add_argument("--save-scene", metavar="FILE", help="write the scene used as TOML")
     p.add_argument("--save-tf", metavar="FILE.json",
                    help="write the transfer function used as a ParaView colormap file")
@@ -112,7 +116,8 @@ def scene_overrides(args) -> dict:
         opacity_model=args.opacity_model, quality=getattr(args, "quality", None),
         quality_p95=getattr(args, "quality_p95", None),
         max_planes=getattr(args, "max_planes", None), bricks=getattr(args, "bricks", None),
-        time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None))
+        time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None),
+        legend=getattr(args, "legend", None) or None)
 
 
 def transfer_options(args) -> dict:
@@ -229,7 +234,7 @@ def _outputs(args, frame, result, seconds) -> dict:
     """Write --out, --save-scene, --save-tf; the JSON."""
     scene, regions = frame.scene, frame.regions
     if args.out:
-        result.save(args.out)
+        save_image(result, frame, args.out)
     if args.save_scene:
         scene.override(size=scene.image_size, method=scene.method or "zregion",
                        regions=(scene.regions if scene.regions is not None
@@ -250,6 +255,15 @@ def _outputs(args, frame, result, seconds) -> dict:
         out["streamed"], out["windows"] = True, int(result.meta["windows"])
     out.update(bricks_json(result))
     return out
+
+
+def save_image(result, frame, path) -> str:
+    """Write ``result`` as the frame's PNG: with a colour legend on the right when
+    ``frame.image.legend`` (``--legend``, scene ``[image] legend = true``)."""
+    if frame.image.legend:
+        result = result.with_meta(tf=result.meta.get("tf") or frame.tf,
+                                  field=result.meta.get("field") or frame.field)
+    return result.save(path, legend=frame.image.legend)
 
 
 def _print(args, frame, out, seconds, distributed):
@@ -328,7 +342,7 @@ def _run_quality(args, frame):
     seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
     seconds["pilot"] = res.seconds["pilot"]
     if args.out:
-        frames[-1].save(args.out)
+        save_image(frames[-1], frame, args.out)
     if args.save_scene:
         scene.override(size=frame.image.size, method=scene.method or "zregion") \
             .save(args.save_scene)

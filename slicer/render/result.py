@@ -51,9 +51,16 @@ class RenderResult:
         """(width, height)."""
         return self.rgba.shape[1], self.rgba.shape[0]
 
-    def save(self, path) -> str:
-        """Write :attr:`image` as an 8-bit RGB PNG (atomically); returns the path."""
-        return save_png(path, self.image)
+    def save(self, path, *, legend: bool | None = None) -> str:
+        """Write :attr:`image` as an 8-bit RGB PNG (atomically); returns the path.
+
+        ``legend`` appends a colour legend on the right (:meth:`with_legend`);
+        None: when the frame asked for one (scene ``[image] legend = true``,
+        ``meta["legend"]``). The image's own pixels are the same either way.
+        """
+        if legend is None:
+            legend = bool(self.meta.get("legend"))
+        return save_png(path, self.with_legend() if legend else self.image)
 
     def _repr_png_(self) -> bytes:
         return png_bytes(self.image)
