@@ -68,16 +68,18 @@ def open_viewer(source, *, options=None, **overrides):
     scene, mesh, series = frame.scene, frame.mesh, frame.source.series
     if scene.field is None and mesh.fields:
         scene = scene.override(field=next(iter(mesh.fields)))
-    quality = "nyquist"
+    quality, delta_e = "nyquist", {}
     if explicit:
         quality = len(frame.regions) if scene.regions != "nyquist" else "nyquist"
+    elif scene.quality is not None:       # a ΔE target: the viewer's delta_e quality
+        quality, delta_e = "delta_e", {"delta_e": float(scene.quality)}
     extra = {}
     if series is not None:
         extra = dict(series=series, step=series.index(scene.time_index, time=scene.time_value),
                      moving=[series.moves(k) for k in range(series.n_steps)])
     # frames fill the page unless a size was asked for
     return Viewer(mesh, scene, frame.tf, quality=quality, options=options or ViewerOptions(),
-                  fill=overrides.get("size") is None, **extra)
+                  fill=overrides.get("size") is None, **extra, **delta_e)
 
 
 def viewer_frame(source, **overrides):

@@ -29,8 +29,12 @@ from .frames import Cancelled, FrameMaker, GLThread
 from .page import AREA, build
 from .rca import RcaScheduler, Source, checked_adapter, encode, no_argv
 from .scheduler import Planner, Result
-from .session import LOD_CHOICES, MAX_FRAME_PIXELS, QUALITIES, ViewerError, ViewerOptions, \
-    clip_fractions, frame_size, hex_color, scene_for
+from .session import DEFAULT_DELTA_E, DEFAULT_PLAY_RATE, LOD_CHOICES, MAX_FRAME_PIXELS, \
+    QUALITIES, ViewerError, ViewerOptions, check_rate, clip_fractions, frame_size, hex_color, \
+    scene_for
+
+#: Page state of a series' playback (``slicer-play``, ``slicer-loop``, ``slicer-rate``).
+PLAY_KEYS = ("playing", "loop", "rate")
 
 log = logging.getLogger("slicer.viewer")
 
@@ -46,8 +50,10 @@ class Viewer:
         resolved against ``mesh``.
     tf : TransferFunction
         The starting transfer function (range set).
-    quality : "nyquist", "adaptive" or int
+    quality : "nyquist", "adaptive", "delta_e" or int
         The still target.
+    delta_e : float, optional
+        The mean CIEDE2000 target of the ``delta_e`` quality.
     options : ViewerOptions
     extra_controls : sequence of callables, optional
         Added to the controls drawer (see :func:`.page.build`).
@@ -64,7 +70,8 @@ class Viewer:
     """
 
     def __init__(self, mesh, scene, tf, *, quality="nyquist", options=None,
-                 extra_controls=(), series=None, step=None, moving=None, fill=False):
+                 extra_controls=(), series=None, step=None, moving=None, fill=False,
+                 delta_e=DEFAULT_DELTA_E):
         from ..transfer import PRESETS
         self.mesh = mesh
         self.options = options or ViewerOptions()
@@ -95,14 +102,14 @@ class Viewer:
         self.tfs = {}                   # field -> base TF for it
         self.tfs[field] = tf
         z0, z1 = depth_range(mesh, home)
-        quality_mode = quality if quality in ("nyquist", "adaptive") else "regions"
+        quality_mode = quality if quality in ("nyquist", "adaptive", "delta_e") else "regions"
         self.controls = {
             "field": field or "(none)", "preset": "scene",
             "range_lo": float(tf.range[0]), "range_hi": float(tf.range[1]),
             "opacity_log": 0.0, "unit_distance": float(tf.unit_distance),
             "quality": quality_mode,
             "regions": int(quality) if quality_mode == "regions" else 64,
-            "max_planes": 0, "lod": "auto", "clip": list(clip_fractions(scene.clip, z0, z1)),
+            "max_planes": 0, "delta_e": float(delta_e), "lod": "auto", "clip": list(clip_fractions(scene.clip, z0, z1)),
             "background": hex_color(scene.image_background),
             "projection": home.projection,
         }
@@ -132,6 +139,10 @@ class Viewer:
         self._stats = {"frames": 0, "dropped_events": 0}
         self._status_numbers = "planes=0 triangles=0 ms=0.0"
         self._displayed = False
+        self.play = {"playing": False, "loop": True, "rate": DEFAULT_PLAY_RATE}
+        self._play_wake = None
+        self._legend_key = None
+        self._axes = None
 
     # ----------------------------------------------------------------- life
     def start(self, timeout=60.0) -> str:
@@ -327,7 +338,9 @@ class Viewer:
                           qualities=list(QUALITIES), lods=list(LOD_CHOICES),
                           times=[] if self.series is None else
                           [float(t) for t in self.series.times],
-                          status="state=interactive " + self._status_numbers, error=""))
+                          status="state=interactive " + self._status_numbers, error="",
+                          legend=None, field_ranges=self._field_ranges(),
+                          axes=self._axes_of(self.camera.view), **self.play))
         title = f"slicer view: {os.path.basename(str(self.base_scene.source))}"
         times = None if self.series is None else [float(t) for t in self.series.times]
         self.layout, area = build(server, title=title, size=self.size, fields=self.fields,
@@ -348,6 +361,11 @@ class Viewer:
         def _controls(**changed):
             self._on_controls(state, changed)
 
+        if self.series is not None:
+            @state.change(*PLAY_KEYS)
+            def _play(**changed):
+                self._on_play(state, changed)
+
         ctrl.add("slicer_reset")(self._on_reset)
         ctrl.trigger("slicer_reset")(self._on_reset)
         ctrl.on_server_bind.add(self._bind)
@@ -367,7 +385,11 @@ class Viewer:
         self._wake = asyncio.Event()
         self._push = asyncio.Queue()
         self._still_event = asyncio.Event()
+        self._play_wake = asyncio.Event()
         self._tasks = [asyncio.ensure_future(self._run()), asyncio.ensure_future(self._pusher())]
+        if self.series is not None:
+            self._tasks.append(asyncio.ensure_future(self._player()))
+        self._refresh_legend()
         self._ready.set()
 
     # ------------------------------------------------------------- inputs
@@ -444,7 +466,8 @@ class Viewer:
         reslice_step = request.step != old.step and (self.moving[request.step]
                                                      or self.moving[old.step])
         if moved or reslice_step or request.field != old.field or \
-                request.quality != old.quality or request.max_planes != old.max_planes:
+                request.quality != old.quality or request.max_planes != old.max_planes or \
+                (request.quality == "delta_e" and request.delta_e != old.delta_e):
             self.planner.camera_changed(now)
         elif request.lod != old.lod:
             self.planner.lod = request.lod if request.lod in ("auto", "off") else "off"
@@ -453,6 +476,84 @@ class Viewer:
             self.planner.look_changed(now)
         if self._wake is not None:
             self._wake.set()
+        self._refresh_legend()
+
+    # ------------------------------------------------- legend, axes, playback
+    def _field_ranges(self):
+        from .overlay import field_ranges
+        return field_ranges(self.mesh, self.fields, self._field_range)
+
+    def _axes_of(self, view):
+        from .overlay import axes_state
+        return axes_state(view)
+
+    def _refresh_legend(self):
+        """Redraw the page's legend (off the loop) when the field, the transfer
+        function or the background of the request changed."""
+        r = self.request
+        key = (r.field, r.tf, tuple(r.background))
+        if key == self._legend_key or self.loop is None or self.server is None:
+            return
+        self._legend_key = key
+        from .overlay import legend_state
+
+        def done(fut):
+            try:
+                value = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the legend must not end the viewer
+                log.warning("slicer view: the legend failed: %s", exc)
+                return
+            if self._legend_key == key and self.server is not None:
+                with self.server.state:
+                    self.server.state.legend = value
+        fut = self.loop.run_in_executor(None, legend_state, r.tf, r.field, r.background)
+        fut.add_done_callback(done)
+
+    def _on_play(self, state, changed):
+        """Play, pause, loop and the step rate of a series (checked; a bad rate
+        goes back to the last good one)."""
+        new = dict(self.play)
+        for k in PLAY_KEYS:
+            if k in changed:
+                new[k] = changed[k]
+        try:
+            new["rate"] = check_rate(new["rate"])
+        except SlicerError as exc:
+            state.error = str(exc)
+            state.rate = self.play["rate"]
+            return
+        new["playing"], new["loop"] = bool(new["playing"]), bool(new["loop"])
+        self.play = new
+        if self._play_wake is not None:
+            self._play_wake.set()
+
+    async def _player(self):
+        """Advance the time step at the step rate while playing (from the last step
+        back to the first with loop on, else stop there); a step is held until a
+        frame of it has been shown, so playback never outruns the frames."""
+        while True:
+            if not self.play["playing"]:
+                self._play_wake.clear()
+                await self._play_wake.wait()
+                continue
+            await asyncio.sleep(1.0 / self.play["rate"])
+            if not self.play["playing"]:
+                continue
+            shown = self._shown
+            k = int(self.controls.get("time", 0))
+            if shown is None or shown[2].step != k:
+                continue                    # this step's frame is not on screen yet
+            k += 1
+            state = self.server.state
+            if k >= self.n_steps:
+                if not self.play["loop"]:
+                    self.play = dict(self.play, playing=False)
+                    with state:
+                        state.playing = False
+                    continue
+                k = 0
+            with state:
+                state.time = k
 
     def _make_request(self, c):
         """A :class:`Request` from control values (:class:`ViewerError` if one is bad)."""
@@ -561,6 +662,14 @@ class Viewer:
             target = frame.ladder.n if frame.ladder is not None else 0
             self._status_numbers = (f"planes={r.planes} triangles={r.triangles} ms={ms:.1f} "
                                     f"lod={lod} target={target}")
+            de = self.maker.de_still() if request.quality == "delta_e" else None
+            if de is not None:
+                self._status_numbers += f" de={de:.2f}"
+            axes = self._axes_of(request.view)
+            if axes != self._axes:
+                self._axes = axes
+                with self.server.state:
+                    self.server.state.axes = axes
             self._stats["frames"] += 1
             if job.state == "still":
                 self._still = (data, scene_for(self.base_scene, request, frame.ladder,

@@ -11,14 +11,15 @@ import math
 from dataclasses import replace
 
 from ..constants import PROJECTIONS
-from ..errors import ViewerError
+from ..errors import SlicerError, ViewerError
 from ..transfer import preset as get_preset
 from .lodadapter import check_level
-from .session import LOD_CHOICES, QUALITIES, Request, check_clip, parse_hex_color
+from .session import DEFAULT_DELTA_E, LOD_CHOICES, QUALITIES, Request, check_clip, \
+    parse_hex_color
 
 #: Control keys of the page's state: those that need new slices, and those
 #: that redraw the slices made (an edit).
-VIEW_KEYS = ("field", "quality", "regions", "max_planes")
+VIEW_KEYS = ("field", "quality", "regions", "max_planes", "delta_e")
 LOOK_KEYS = ("preset", "range_lo", "range_hi", "opacity_log", "unit_distance", "clip",
              "background", "lod")
 #: The projection toggle (moves the camera) and the time slider (a series' step).
@@ -71,6 +72,13 @@ def make_request(c, *, mesh, base_tf, tfs, view, max_triangles, opacity_model, s
         raise ViewerError(f"regions must be an integer in [1, 100000], got {n:g}")
     if q == "regions":
         q = int(n)
+    delta_e = c.get("delta_e", DEFAULT_DELTA_E)
+    if q == "delta_e" or "delta_e" in c:
+        from ..quality import check_target
+        try:
+            delta_e = check_target(_number("ΔE target", delta_e), "ΔE target")
+        except SlicerError as exc:
+            raise ViewerError(str(exc)) from None
     cap = _number("plane cap", c["max_planes"] or 0)
     if not (cap.is_integer() and 0 <= cap <= 10_000_000):
         raise ViewerError(f"plane cap must be an integer >= 0, got {cap:g}")
@@ -82,7 +90,8 @@ def make_request(c, *, mesh, base_tf, tfs, view, max_triangles, opacity_model, s
     return Request(view=view, field=field, tf=tf, quality=q,
                    max_planes=int(cap) or None, max_triangles=max_triangles,
                    clip=check_clip(c["clip"]), background=parse_hex_color(c["background"]),
-                   opacity_model=opacity_model, lod=lod, size=size, step=step)
+                   opacity_model=opacity_model, lod=lod, size=size, step=step,
+                   delta_e=delta_e)
 
 
 def check_projection(value) -> str:

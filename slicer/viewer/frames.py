@@ -45,6 +45,12 @@ REPLAN_PLANES = 9
 #: Triangles of the sample whose decimation is timed once to seed the cost.
 CALIBRATION_TRIANGLES = 50_000
 
+#: Pixels (at most) of the two passes compared to predict a ΔE target's planes.
+DELTA_E_PIXELS = 65_536
+
+#: Re-plans a ΔE target may make in one view (each slices the new ladder's top).
+DELTA_E_REPLANS = 3
+
 
 class Cancelled(Exception):
     """A job became stale between two of its stages."""
@@ -95,6 +101,9 @@ class FrameMaker:
         self.bounds = None         # region bounds of the view's adaptive still stack
         self.plan_tpp = None       # triangles per plane the view's ladder was planned with
         self.replanned = False
+        self.de_want = None        # planes a ΔE target needs (the last prediction)
+        self.de_pred = None        # (predicted mean ΔE, planes) of a pass of this view
+        self.de_replans = 0
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -118,7 +127,10 @@ class FrameMaker:
         per plane; ``stack``: slices whose bytes per plane size the memory cap
         (default the current ones)."""
         q = request.quality
-        want = nyquist_count(self.mesh, view) if q in ("nyquist", "adaptive") else int(q)
+        want = nyquist_count(self.mesh, view) if q in ("nyquist", "adaptive", "delta_e") \
+            else int(q)
+        if q == "delta_e" and self.de_want is not None:   # at most the Nyquist count
+            want = max(1, min(want, int(self.de_want)))
         caps = [c for c in (request.max_planes,) if c]
         if tpp:
             caps.append(int(request.max_triangles // tpp))
@@ -269,6 +281,7 @@ class FrameMaker:
         self.view_v, self.ladder, self.stack, self.level = job.view_v, ladder, stack, ladder.top
         self.lod_stack = self.lod_reduction = self.bounds = None
         self.plan_tpp, self.replanned = tpp, False
+        self.de_replans, self.de_pred = 0, None
         if ladder.top <= 1 and stack.n_planes:
             self.dense_tpp = stack.n_triangles / stack.n_planes
         drawn, lod, t_lod = self._fixed(stack, request)
@@ -306,6 +319,12 @@ class FrameMaker:
         (``REPLAN_PLANES``), show triangles per plane more than a tenth off the
         estimate the ladder was planned with; returns the new ladder or None."""
         stack, lad = self.stack, self.ladder
+        if request.quality == "delta_e" and self.de_want is not None \
+                and self.de_replans < DELTA_E_REPLANS:
+            target, _ = self.target(request, request.view, self.plan_tpp, stack)
+            if abs(target - lad.n) > 0.1 * lad.n and target != lad.n:
+                self.de_replans += 1
+                return Ladder.plan(lad.z_min, lad.z_max, target, 2 * stack.n_planes)
         if stack.n_planes < REPLAN_PLANES or not stack.n_triangles or self.plan_tpp is None \
                 or self.replanned:
             return None
@@ -334,6 +353,7 @@ class FrameMaker:
     def _refine(self, job, request, check):
         lad = self.ladder
         level = job.level
+        prev, prev_level = self.last, self.level
         if level >= self.level:       # already sliced (e.g. after an edit): draw it
             return self._still(job, request, check) if level == 0 else \
                 self._redraw(replace(job, kind="redraw", lod=False), request, check)
@@ -374,6 +394,9 @@ class FrameMaker:
         drawn, lod, t_lod = self._fixed(stack, request)
         exact = job.state == "still"
         image, t_draw, tri, planes = self._draw(drawn, request, request.view, check, exact)
+        if request.quality == "delta_e" and lod is None and adaptive is None \
+                and prev is not None and prev[:3] == (job.look_v, prev_level, False):
+            self._predict_delta_e(prev[5], self._rgba, lad, prev_level, level, request)
         self.last = (job.look_v, level, lod is not None, image, exact, self._rgba)
         sec = {"slice": t_slice, "draw": t_draw}
         if t_lod:
@@ -382,6 +405,35 @@ class FrameMaker:
         return Frame(image, Result(True, level, lad.top, lad.n, planes, tri, sliced,
                                    sec, stack.n_triangles / max(stack.n_planes, 1), lod), lad,
                      self.bounds)
+
+    def _predict_delta_e(self, coarse, fine, lad, coarse_level, level, request):
+        """A ΔE target's planes from two passes of one view (the finer keeping the
+        coarser's planes): their mean CIEDE2000 gives the finer one's error,
+        ``ΔE = d / sqrt(m^(2p) - 1)`` for ``m`` times the planes, and ``ΔE ∝ n^-p``
+        the planes for the target (:mod:`slicer.quality`, ``docs/quality.md``);
+        stored in :attr:`de_want` (the next refinement re-plans to it); the
+        still's predicted ΔE is :meth:`de_still`."""
+        from ..constants import QUALITY_ORDER, QUALITY_PILOT_START
+        from ..quality import pilot_delta_e, predicted_delta_e
+        n0, n1 = lad.count(coarse_level), lad.count(level)
+        if n0 < QUALITY_PILOT_START or n1 <= n0:
+            return
+        h, w = fine.shape[:2]
+        k = max(1, int(np.ceil(np.sqrt(h * w / DELTA_E_PIXELS))))
+        d = pilot_delta_e(coarse[::k, ::k], fine[::k, ::k], background=request.background)
+        de = predicted_delta_e(float(d.mean()) if d.size else 0.0, n1 / n0, 1.0,
+                               QUALITY_ORDER)
+        want = n1 * (de / request.delta_e) ** (1.0 / QUALITY_ORDER) if de > 0 else n1
+        self.de_want = max(2, int(np.ceil(want)))
+        self.de_pred = (de, n1)
+
+    def de_still(self):
+        """Predicted mean ΔE of the view's still (its ladder's ``n`` planes), or None."""
+        from ..constants import QUALITY_ORDER
+        pred, lad = self.de_pred, self.ladder
+        if pred is None or lad is None:
+            return None
+        return pred[0] * (pred[1] / lad.n) ** QUALITY_ORDER
 
     def _adaptive_regions(self, request, lad):
         """Adaptive z-regions of ``lad.n`` planes (:mod:`slicer.adaptive`) when

@@ -4,7 +4,11 @@ The pinned hooks (``docs/viewer.md``): the ``<img data-testid="slicer-image"
 draggable="false">`` inside the area that takes the mouse, and
 ``data-testid="slicer-status"`` with ``state=... planes=N triangles=N ms=T``;
 the projection toggle ``slicer-projection`` and, for a time series, the time
-slider ``slicer-time``.
+slider ``slicer-time`` with ``slicer-play``, ``slicer-loop`` and
+``slicer-rate``; the colour legend ``slicer-legend`` (``-field``, ``-range``,
+``-ticks``, ``-image``), the fields and their ranges ``slicer-fields``, the
+screenshot button ``slicer-screenshot``, the ΔE target ``slicer-quality-de``
+and the orientation axes ``slicer-axes``.
 """
 
 from __future__ import annotations
@@ -50,6 +54,11 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
             super().__init__("slicer-frame", **kwargs)
             self._attr_names += ["name"]
 
+    class SlicerAxes(AbstractElement):
+        def __init__(self, **kwargs):
+            super().__init__("slicer-axes", **kwargs)
+            self._attr_names += ["axes"]
+
     server.enable_module(MODULE)
     w, h = size
     with SinglePageWithDrawerLayout(server, full_height=True) as layout:
@@ -59,6 +68,9 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
         layout.title.set_text(title)
         with layout.toolbar:
             v3.VSpacer()
+            v3.VBtn("screenshot", click="slicerScreenshot()", variant="text",
+                    title="save the still PNG and its scene.toml",
+                    raw_attrs=['data-testid="slicer-screenshot"'])
             v3.VBtn("reset view (r)", click="trame.trigger('slicer_reset')", variant="text",
                     raw_attrs=['data-testid="slicer-reset"'])
         with layout.drawer as drawer:
@@ -66,6 +78,11 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
             with v3.VContainer(classes="pa-3", raw_attrs=['data-testid="slicer-controls"']):
                 v3.VSelect(label="field", v_model=("field",), items=("fields", list(fields)),
                            density="compact", hide_details=True, classes="mb-2")
+                with html.Div(classes="text-caption mb-2",
+                              raw_attrs=['data-testid="slicer-fields"']):
+                    html.Div("{{ f.text }}", v_for="f in field_ranges", key="f.name",
+                             raw_attrs=[':data-field="f.name"'],
+                             style="font-family: monospace;")
                 v3.VSelect(label="colour map", v_model=("preset",),
                            items=("presets", list(presets)), density="compact",
                            hide_details=True, classes="mb-2")
@@ -82,7 +99,12 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
                               density="compact", hide_details=True, classes="mb-2")
                 v3.VSelect(label="quality", v_model=("quality",), items=("qualities",
                                                                           list(QUALITIES)),
-                           density="compact", hide_details=True, classes="mb-2")
+                           density="compact", hide_details=True, classes="mb-2",
+                           raw_attrs=['data-testid="slicer-quality"'])
+                v3.VTextField(label="mean ΔE target (quality = delta_e)", v_model=("delta_e",),
+                              type="number", step="0.1", min="0.05", density="compact",
+                              hide_details=True, classes="mb-2",
+                              raw_attrs=['data-testid="slicer-quality-de"'])
                 v3.VTextField(label="regions (quality = regions)", v_model=("regions",),
                               type="number", density="compact", hide_details=True,
                               classes="mb-2")
@@ -107,9 +129,26 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
                                step=1, density="compact", hide_details=True,
                                thumb_label="always", classes="mt-4",
                                raw_attrs=['data-testid="slicer-time"'])
-                    html.Div("step {{ time }}: t = {{ times[time] }}",
+                    html.Div("step {{ time }}: t = {{ Number(Number(times[time])"
+                             ".toPrecision(6)) }}",
                              classes="text-caption mb-2",
+                             style="white-space: nowrap; overflow: hidden;",
                              raw_attrs=['data-testid="slicer-time-label"'])
+                    with v3.VRow(dense=True, align="center"):
+                        with v3.VCol(cols="auto"):
+                            v3.VBtn("{{ playing ? 'pause' : 'play' }}",
+                                    click="playing = !playing", size="small",
+                                    variant="outlined",
+                                    raw_attrs=['data-testid="slicer-play"',
+                                               ':data-playing="playing"'])
+                        with v3.VCol(cols="auto"):
+                            v3.VCheckbox(label="loop", v_model=("loop",), density="compact",
+                                         hide_details=True,
+                                         raw_attrs=['data-testid="slicer-loop"'])
+                        with v3.VCol():
+                            v3.VTextField(label="steps/s", v_model=("rate",), type="number",
+                                          density="compact", hide_details=True,
+                                          raw_attrs=['data-testid="slicer-rate"'])
                 for add in extra_controls:
                     add(v3)
                 html.Div("{{ error }}", v_show="error", classes="text-error text-caption",
@@ -124,6 +163,26 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
                         raw_attrs=['data-testid="slicer-area"'])
                     with area:
                         SlicerFrame(name=AREA)
+                    # overlays: they take no pointer events (the area keeps the mouse)
+                    SlicerAxes(axes=("axes",))
+                    with html.Div(v_if="legend", classes="text-caption",
+                                  style="position: absolute; top: 6px; right: 6px; "
+                                        "pointer-events: none; text-align: center; "
+                                        "background: rgba(0, 0, 0, 0.55); color: #fff; "
+                                        "padding: 4px; border-radius: 4px;",
+                                  raw_attrs=['data-testid="slicer-legend"']):
+                        html.Div("{{ legend.field }}", style="font-weight: 600;",
+                                 raw_attrs=['data-testid="slicer-legend-field"'])
+                        html.Img(src=("legend.src",), alt="colour legend", draggable="false",
+                                 style="display: block; height: 160px; margin: 0 auto;",
+                                 raw_attrs=['data-testid="slicer-legend-image"'])
+                        html.Div("{{ legend.lo_text }} – {{ legend.hi_text }}",
+                                 raw_attrs=['data-testid="slicer-legend-range"'])
+                        html.Div("ticks {{ legend.ticks.join(' ') }}",
+                                 style="max-width: 130px;",
+                                 raw_attrs=['data-testid="slicer-legend-ticks"'])
+                        html.Div("opacity max {{ legend.opacity_max }}",
+                                 raw_attrs=['data-testid="slicer-legend-opacity"'])
                 html.Div("{{ status }}", classes="text-body-2 mt-1",
                          style="font-family: monospace;",
                          raw_attrs=['data-testid="slicer-status"'])

@@ -46,8 +46,17 @@ def frame_size(width, height, cap=MAX_FRAME_PIXELS):
 #: Longest ``--token`` accepted (a generated one has 43 characters).
 MAX_TOKEN_CHARS = 256
 
-#: Quality modes: the Nyquist count, a fixed region count, or adaptive spacing.
-QUALITIES = ("nyquist", "regions", "adaptive")
+#: Quality modes: the Nyquist count, a fixed region count, adaptive spacing, or
+#: a CIEDE2000 target (the planes predicted to give a mean ΔE of at most
+#: :attr:`Request.delta_e`, from the refinement's own passes).
+QUALITIES = ("nyquist", "regions", "adaptive", "delta_e")
+
+#: The ΔE target a ``delta_e`` quality starts with (about 1 is just noticeable).
+DEFAULT_DELTA_E = 1.0
+
+#: Steps per second of a series' playback, by default and at most.
+DEFAULT_PLAY_RATE = 2.0
+MAX_PLAY_RATE = 30.0
 
 #: LoD choices of the controls: ``auto`` (the scheduler's), ``off``, or a level.
 LOD_CHOICES = ("auto", "off", "high", "medium", "low", "lowest")
@@ -136,8 +145,9 @@ class Request:
     field : str or None
     tf : TransferFunction
         With its range set.
-    quality : "nyquist", "adaptive" or int
-        The still target: the Nyquist count, adaptive spacing, or a region count.
+    quality : "nyquist", "adaptive", "delta_e" or int
+        The still target: the Nyquist count, adaptive spacing, a CIEDE2000
+        target (:attr:`delta_e`, at most the Nyquist count), or a region count.
     max_planes : int or None
         A plane cap of the controls.
     max_triangles : int
@@ -152,6 +162,8 @@ class Request:
         Measured on the last stack (plans the triangle cap of a new view).
     step : int or None
         The time step shown (a time series), else None.
+    delta_e : float
+        The mean CIEDE2000 target of the ``delta_e`` quality.
     """
 
     view: object
@@ -167,6 +179,7 @@ class Request:
     size: tuple = DEFAULT_IMAGE_SIZE
     triangles_per_plane: float | None = None
     step: int | None = None
+    delta_e: float = DEFAULT_DELTA_E
 
     def clip_depths(self, ladder):
         """(near, far) view depths of :attr:`clip` on ``ladder``'s range, or None."""
@@ -257,4 +270,10 @@ def hex_color(rgb) -> str:
 
 __all__ = ["frame_size", "MAX_FRAME_PIXELS", "ViewerOptions", "ViewerError", "Request", "scene_for", "check_clip",
            "clip_fractions", "QUALITIES", "LOD_CHOICES", "DEFAULT_BUDGET_MS",
-           "DEFAULT_MAX_TRIANGLES"]
+           "DEFAULT_MAX_TRIANGLES", "DEFAULT_DELTA_E", "DEFAULT_PLAY_RATE", "MAX_PLAY_RATE",
+           "check_rate"]
+
+
+def check_rate(value) -> float:
+    """A playback rate: steps per second in (0, :data:`MAX_PLAY_RATE`]."""
+    return _positive("step rate", value, hi=MAX_PLAY_RATE)

@@ -66,6 +66,9 @@ class Server:
         return endpoint(self.url, name)
 
     def stderr(self):
+        if self.log.closed:
+            with open(self.log.name) as f:
+                return f.read()
         self.log.flush()
         self.log.seek(0)
         return self.log.read()
@@ -81,6 +84,8 @@ class Server:
             rc = self.proc.wait()
         rest = self.proc.stdout.read()
         self.proc.stdout.close()
+        if not self.log.closed:
+            self.log.close()
         return rc, rest
 
 

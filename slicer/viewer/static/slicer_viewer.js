@@ -107,9 +107,65 @@
       },
     },
   };
+  // The orientation axes: the world x, y, z as the camera sees them (the
+  // server sends each axis' screen offset and the back-to-front order).
+  const COLORS = { x: "#e8504a", y: "#58c35a", z: "#4a8ef0" };
+  const SlicerAxes = {
+    props: { axes: { type: Object, default: null } },
+    computed: {
+      lines() {
+        const a = this.axes;
+        if (!a) return [];
+        return (a.order || ["x", "y", "z"]).map((k) => ({
+          k, x2: 36 + a[k][0], y2: 36 + a[k][1], c: COLORS[k],
+          tx: 36 + 1.25 * a[k][0], ty: 36 + 1.25 * a[k][1] + 4,
+        }));
+      },
+    },
+    template:
+      '<svg data-testid="slicer-axes" width="72" height="72" viewBox="0 0 72 72" ' +
+      'style="position:absolute;left:6px;bottom:6px;pointer-events:none">' +
+      '<g v-for="l in lines" :key="l.k" :data-axis="l.k">' +
+      '<line x1="36" y1="36" :x2="l.x2" :y2="l.y2" :stroke="l.c" stroke-width="2.5" ' +
+      'stroke-linecap="round" />' +
+      '<text :x="l.tx" :y="l.ty" :fill="l.c" font-size="11" font-family="sans-serif" ' +
+      'text-anchor="middle">{{ l.k }}</text></g></svg>',
+  };
+
+  // The screenshot button: the still PNG and its scene.toml, downloaded. The
+  // page's own URL carries the token (as wslink's secret); the cookie set
+  // with it also works for same-origin requests.
+  const withToken = (name) => {
+    const secret = new URLSearchParams(window.location.search).get("secret");
+    return name + (secret ? "?token=" + encodeURIComponent(secret) : "");
+  };
+  const download = async (name, as) => {
+    const r = await fetch(withToken(name), { credentials: "same-origin", cache: "no-store" });
+    if (!r.ok) throw new Error(name + ": HTTP " + r.status);
+    const url = URL.createObjectURL(await r.blob());
+    const a = document.createElement("a");
+    a.href = url;
+    a.download = as;
+    document.body.appendChild(a);
+    a.click();
+    a.remove();
+    setTimeout(() => URL.revokeObjectURL(url), 10000);
+  };
+  log.screenshot = async () => {
+    const stamp = new Date().toISOString().replace(/[-:]/g, "").replace(/\..*/, "");
+    try {
+      await download("image.png", "slicer-" + stamp + ".png");
+      await download("scene.toml", "slicer-" + stamp + ".toml");
+    } catch (e) {
+      keep(log.errors, { screenshot: String(e), t: now() });
+    }
+  };
+
   window.slicer_viewer = {
     install(app) {
       app.component("slicer-frame", SlicerFrame);
+      app.component("slicer-axes", SlicerAxes);
+      app.config.globalProperties.slicerScreenshot = () => log.screenshot();
     },
   };
 })();

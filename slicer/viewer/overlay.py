@@ -1,0 +1,88 @@
+"""What the page draws over the frame: the colour legend and the orientation axes.
+
+:func:`legend_state` is the legend of the transfer function shown (the field's
+name, its range, ticks, and :func:`slicer.render.legend.legend_panel` as a PNG
+data URL: the colour bar and the opacity curve); :func:`axes_state` the world
+axes as the camera sees them (a small triad in the view area's corner). Both
+are plain values for the page's state, made on the server from the request of
+the frame shown.
+"""
+
+from __future__ import annotations
+
+import base64
+
+import numpy as np
+
+#: Height (CSS pixels) of the legend panel in the page.
+LEGEND_HEIGHT = 240
+
+
+def legend_ticks(lo, hi, n=5) -> list:
+    """Tick values inside ``[lo, hi]`` (matplotlib's MaxNLocator, as the panel's).
+
+    >>> legend_ticks(0.0, 1.0)
+    [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+    """
+    from matplotlib.ticker import MaxNLocator
+    lo, hi = float(lo), float(hi)
+    if not hi > lo:
+        return [lo]
+    ticks = MaxNLocator(nbins=n).tick_values(lo, hi)
+    eps = 1e-9 * (hi - lo)
+    return [float(round(t, 12)) for t in ticks if lo - eps <= t <= hi + eps]
+
+
+def _fmt(x) -> str:
+    return f"{float(x):.4g}"
+
+
+def legend_state(tf, field, background=(0.0, 0.0, 0.0), *, height=LEGEND_HEIGHT) -> dict:
+    """The page's legend of ``tf`` (range set): ``field``, ``lo``, ``hi`` (numbers
+    and ``lo_text``/``hi_text``), ``ticks`` (text), ``opacity_max`` (the opacity
+    curve's peak per unit distance) and ``src`` (a PNG data URL of the panel)."""
+    from ..render.image import png_bytes
+    from ..render.legend import legend_panel
+    lo, hi = (float(x) for x in tf.range)
+    panel = legend_panel(tf, height, field=field, background=tuple(background))
+    src = "data:image/png;base64," + base64.b64encode(png_bytes(panel)).decode()
+    alpha = np.maximum(tf.lut(256)[:, 3], 0.0)
+    return {"field": field or "scalar", "lo": lo, "hi": hi, "lo_text": _fmt(lo),
+            "hi_text": _fmt(hi), "ticks": [_fmt(t) for t in legend_ticks(lo, hi)],
+            "opacity_max": _fmt(alpha.max()), "src": src}
+
+
+def field_ranges(mesh, fields, range_of=None) -> list:
+    """``[{"name", "lo", "hi", "text"}]`` of the mesh's point fields (``range_of``:
+    a field's range, default the mesh's)."""
+    out = []
+    for name in fields:
+        if name not in getattr(mesh, "fields", {}):
+            continue
+        lo, hi = range_of(name) if range_of is not None else mesh.scalar_range(name)
+        out.append({"name": name, "lo": float(lo), "hi": float(hi),
+                    "text": f"{name}: [{_fmt(lo)}, {_fmt(hi)}]"})
+    return out
+
+
+def axes_state(view, length=28.0) -> dict:
+    """The world x, y and z axes on screen for ``view``: each ``[dx, dy]`` in CSS
+    pixels from the triad's origin (y down, as SVG draws) and ``order``, the
+    axes back to front (the nearest drawn last)."""
+    d = np.asarray(view.direction, np.float64)
+    d = d / np.linalg.norm(d)
+    up = np.asarray(view.view_up, np.float64)
+    up = up - d * float(up @ d)
+    up = up / np.linalg.norm(up)
+    right = np.cross(d, up)              # VTK: direction of projection x view up
+    out, depth = {}, {}
+    for i, name in enumerate("xyz"):
+        e = np.zeros(3)
+        e[i] = 1.0
+        out[name] = [round(float(e @ right) * length, 2), round(-float(e @ up) * length, 2)]
+        depth[name] = float(e @ d)       # larger: farther from the camera
+    out["order"] = sorted("xyz", key=lambda k: -depth[k])
+    return out
+
+
+__all__ = ["legend_state", "legend_ticks", "field_ranges", "axes_state", "LEGEND_HEIGHT"]
