@@ -366,6 +366,8 @@ class Viewer:
             def _play(**changed):
                 self._on_play(state, changed)
 
+            ctrl.trigger("slicer_play")(self._toggle_play)
+
         ctrl.add("slicer_reset")(self._on_reset)
         ctrl.trigger("slicer_reset")(self._on_reset)
         ctrl.on_server_bind.add(self._bind)
@@ -524,6 +526,14 @@ class Viewer:
             return
         new["playing"], new["loop"] = bool(new["playing"]), bool(new["loop"])
         self.play = new
+        if self._play_wake is not None:
+            self._play_wake.set()
+
+    def _toggle_play(self, *_, **__):
+        """The play/pause button (the server owns the playback state)."""
+        self.play = dict(self.play, playing=not self.play["playing"])
+        with self.server.state:
+            self.server.state.playing = self.play["playing"]
         if self._play_wake is not None:
             self._play_wake.set()
 

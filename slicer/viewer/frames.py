@@ -359,18 +359,7 @@ class FrameMaker:
                 self._redraw(replace(job, kind="redraw", lod=False), request, check)
         new = self._replan(request, check)
         if new is not None:           # the target moved: slice the new ladder's top
-            t0 = time.perf_counter()
-            stack = self._slice(new, new.top, request)
-            t_slice = time.perf_counter() - t0
-            check()
-            self.ladder, self.stack, self.level, lad = new, stack, new.top, new
-            self.plan_tpp = stack.n_triangles / max(stack.n_planes, 1)
-            self.lod_stack = self.lod_reduction = None
-            image, t_draw, tri, planes = self._draw(stack, request, request.view, check)
-            self.last = (job.look_v, new.top, False, image, False, self._rgba)
-            return Frame(image, Result(True, new.top, new.top, new.n, planes, tri,
-                                       stack.n_planes, {"slice": t_slice, "draw": t_draw},
-                                       self.plan_tpp, None, replanned=True), new)
+            return self._replanned(new, job, request, check)
         t0 = time.perf_counter()
         adaptive = self._adaptive_regions(request, lad) if level == 0 else None
         if adaptive is not None:      # the still stack: adaptive spacing, sliced whole
@@ -435,6 +424,21 @@ class FrameMaker:
             return None
         return pred[0] * (pred[1] / lad.n) ** QUALITY_ORDER
 
+    def _replanned(self, new, job, request, check):
+        """Slice and draw the top of the re-planned ladder ``new`` (a refining frame)."""
+        t0 = time.perf_counter()
+        stack = self._slice(new, new.top, request)
+        t_slice = time.perf_counter() - t0
+        check()
+        self.ladder, self.stack, self.level = new, stack, new.top
+        self.plan_tpp = stack.n_triangles / max(stack.n_planes, 1)
+        self.lod_stack = self.lod_reduction = self.bounds = None
+        image, t_draw, tri, planes = self._draw(stack, request, request.view, check)
+        self.last = (job.look_v, new.top, False, image, False, self._rgba)
+        return Frame(image, Result(True, new.top, new.top, new.n, planes, tri,
+                                   stack.n_planes, {"slice": t_slice, "draw": t_draw},
+                                   self.plan_tpp, None, replanned=True), new)
+
     def _adaptive_regions(self, request, lad):
         """Adaptive z-regions of ``lad.n`` planes (:mod:`slicer.adaptive`) when
         the quality asks for them and the target is below the Nyquist count
@@ -453,6 +457,10 @@ class FrameMaker:
         lad = self.ladder
         if self.level != 0:
             raise Cancelled(job.seq)
+        if request.quality == "delta_e":  # the last pass predicted another count
+            new = self._replan(request, check)
+            if new is not None:
+                return self._replanned(new, job, request, check)
         if self.bounds is None:
             adaptive = self._adaptive_regions(request, lad)
             if adaptive is not None:     # a first frame at the target: slice it adaptively

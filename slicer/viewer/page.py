@@ -137,7 +137,7 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
                     with v3.VRow(dense=True, align="center"):
                         with v3.VCol(cols="auto"):
                             v3.VBtn("{{ playing ? 'pause' : 'play' }}",
-                                    click="playing = !playing", size="small",
+                                    click="trame.trigger('slicer_play')", size="small",
                                     variant="outlined",
                                     raw_attrs=['data-testid="slicer-play"',
                                                ':data-playing="playing"'])

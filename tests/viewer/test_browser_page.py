@@ -138,8 +138,10 @@ def test_play_pause_and_loop_step_through_the_series(ppage, pserver):
         slider.press("ArrowRight")
     play.click()
     page.wait_for_function(
-        "() => document.querySelector('[data-testid=slicer-play]').innerText.trim()"
-        ".toLowerCase() === 'play'", timeout=60_000)
+        "() => document.querySelector('[data-testid=slicer-time-label]').innerText"
+        ".startsWith('step 49') && document.querySelector('[data-testid=slicer-play]')"
+        ".getAttribute('data-playing') === 'false'", timeout=60_000)
+    page.wait_for_timeout(800)
     assert _step(page) == 49
     wait_status(page, "state=still", timeout=60_000)
     assert _scene(pserver)["time"]["index"] == 49
@@ -149,7 +151,11 @@ def test_play_pause_and_loop_step_through_the_series(ppage, pserver):
 def test_the_delta_e_target_sets_the_planes_and_scene_toml_keeps_them(ppage, pserver):
     page = ppage
     wait_status(page, "state=still", timeout=60_000)
-    nyquist = _scene(pserver)["slicing"]["regions"]       # the camera has not moved yet
+    from slicer import load_series
+    from slicer.scene import Scene
+    from slicer.spacing import nyquist_count
+    mesh = load_series("default-series").mesh_at(0)
+    nyquist = nyquist_count(mesh, Scene.from_dict(_scene(pserver)).make_view(mesh))
     page.get_by_test_id("slicer-quality").click()
     _still_after(page, lambda: page.get_by_role("option", name="delta_e").click())
     targets = {}
