@@ -159,9 +159,12 @@ class FrameMaker:
         self._rgba = res.rgba
         return image, time.perf_counter() - t0, int(stack.n_triangles), int(stack.n_planes)
 
-    def _fixed(self, stack, request):
-        """The stack as drawn under a fixed LoD level (decimated once per stack)."""
-        if not isinstance(request.lod, float) or request.lod <= 0:
+    def _fixed(self, stack, request, level=0):
+        """The stack as drawn under a fixed LoD level: a view's target slices
+        (``level`` 0) decimated once, kept while the view's edits redraw them;
+        the coarse planes of a moving view are drawn as sliced (they are within
+        the frame budget already, and a decimation per new view would not be)."""
+        if not isinstance(request.lod, float) or request.lod <= 0 or level != 0:
             return stack, None, 0.0
         key = (id(stack), request.lod)
         if key not in self.fixed_lod:
@@ -284,7 +287,7 @@ class FrameMaker:
         self.de_replans, self.de_pred = 0, None
         if ladder.top <= 1 and stack.n_planes:
             self.dense_tpp = stack.n_triangles / stack.n_planes
-        drawn, lod, t_lod = self._fixed(stack, request)
+        drawn, lod, t_lod = self._fixed(stack, request, ladder.top)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
         self.last = (job.look_v, ladder.top, lod is not None, image, False, self._rgba)
         sec = {"slice": t_slice, "draw": t_draw}
@@ -308,7 +311,7 @@ class FrameMaker:
         else:
             level = max(job.level, self.level)
             drawn = self._level_of_stack(level)
-            drawn, lod, _ = self._fixed(drawn, request)
+            drawn, lod, _ = self._fixed(drawn, request, level)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
         self.last = (job.look_v, level, lod is not None, image, False, self._rgba)
         return Frame(image, Result(True, level, self.ladder.top, self.ladder.n, planes, tri, 0,
@@ -380,7 +383,7 @@ class FrameMaker:
         self.lod_stack = self.lod_reduction = None
         if level <= 1 and stack.n_planes:
             self.dense_tpp = stack.n_triangles / stack.n_planes
-        drawn, lod, t_lod = self._fixed(stack, request)
+        drawn, lod, t_lod = self._fixed(stack, request, level)
         exact = job.state == "still"
         image, t_draw, tri, planes = self._draw(drawn, request, request.view, check, exact)
         if request.quality == "delta_e" and lod is None and adaptive is None \

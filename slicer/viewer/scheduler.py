@@ -18,9 +18,11 @@ transfer function, clip or background edit). The rules (``docs/viewer.md``):
   the last input (by the measured costs) are skipped: the pass then goes
   straight to the target;
 * a decimated level (LoD) is built only for a view that stays while edits
-  keep coming, and only once the edits have taken longer than the measured
-  decimation would (ski rental: a level is bought when the rent already paid
-  equals its price); a view that moves never pays one back;
+  keep coming, and only once :func:`lod.reuse.pays_off` says so: the edit
+  frames drawn of the view so far, expected again (ski rental), times the
+  time a level saves per frame against the full slices repay the measured
+  decimation (:func:`lod.reuse.break_even_frames`); a view that moves never
+  pays one back;
 * input makes every job of an older request stale: the loop drops stale
   results, and :meth:`Planner.accept` never lets a frame of an older request
   follow one of a newer.
@@ -156,6 +158,7 @@ class _Progress:
     drawn_level: int = -1
     drawn_lod: bool = False
     edit_seconds: float = 0.0   # time spent on edits of this view (the rent)
+    edit_frames: int = 0        # edit frames drawn of this view
     lod_state: str = "none"     # none | building | ready | failed
     lod_triangles: int = 0
 
@@ -363,7 +366,15 @@ class Planner:
         price = self.costs.decimate.predict(full)
         if price is None or self._probe != "done":
             return False          # never measured: no guess (the viewer calibrates once)
-        return p.edit_seconds >= price
+        # lod.reuse's rule: the level pays off when the edit frames expected of
+        # this view (as many again as drawn so far: ski rental) repay its price
+        # from the time each saves against the full slices
+        from lod.reuse import pays_off
+        frame = self.costs.redraw(full, p.n, pixels=self.pixels)
+        level = self.costs.redraw(tri, p.n, pixels=self.pixels)
+        if frame is None or level is None:
+            return False
+        return pays_off(price, frame, level, p.edit_frames)
 
     def background_job(self, now):
         """A CPU job to run beside the GL thread, or None: ``decimate`` (this
@@ -435,6 +446,7 @@ class Planner:
             return
         if job.kind == "redraw":
             p.edit_seconds += sum(v for k, v in s.items() if k in ("draw", "encode"))
+            p.edit_frames += 1
             p.drawn_look, p.drawn_level, p.drawn_lod = job.look_v, job.level, job.lod
         elif job.kind in ("refine", "still"):
             p.level = result.level

@@ -168,3 +168,32 @@ def test_the_gl_thread_renders_in_its_own_context_and_releases_everything(viewer
     thread.stop(maker.release)
     assert not thread.alive
     assert gl.live_objects() == before
+
+
+def test_a_fixed_level_decimates_a_views_target_once_and_never_its_coarse_frames(viewer):
+    maker = FrameMaker(viewer.mesh)
+    try:
+        request = replace(viewer.request, quality=65, lod=0.5)
+        frames = _refine_to_still(maker, request, max_planes=5)
+        assert frames[0].ladder.top > 0
+        coarse = [f for f in frames if f.result.level > 0]
+        assert coarse and all(f.result.lod is None and "decimate" not in f.result.seconds
+                              for f in coarse)
+        still = frames[-1].result
+        assert still.level == 0 and still.lod == 0.5
+        decimated = [f for f in frames if "decimate" in f.result.seconds]
+        assert len(decimated) == 1
+        full = slicer.slice_mesh(viewer.mesh, request.view, frames[-1].ladder.regions(0))
+        assert 0.3 * full.n_triangles < still.triangles < 0.7 * full.n_triangles
+        # an edit redraws the level made (no second decimation)
+        again = maker.run(Job(60, "redraw", 1, 1, "interactive", level=0), request,
+                          lambda j: True)
+        assert again.result.lod == 0.5 and again.result.triangles == still.triangles
+        assert "decimate" not in again.result.seconds
+        # a new view: its coarse first frame is drawn as sliced
+        moved = replace(request, view=request.view.azimuth(20.0))
+        first = maker.run(Job(61, "view", 2, 1, "interactive", max_planes=5), moved,
+                          lambda j: True)
+        assert first.result.lod is None and "decimate" not in first.result.seconds
+    finally:
+        maker.release()

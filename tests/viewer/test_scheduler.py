@@ -252,7 +252,7 @@ def test_edits_redraw_the_slices_made_within_the_budget():
         assert res.sliced == 0
 
 
-def test_decimation_is_bought_only_after_edits_cost_as_much_and_then_used():
+def test_decimation_is_bought_only_once_it_pays_off_and_then_used():
     # drawing the 600 target planes costs their triangles, not their pixels
     p, w = _world_at_still(costs=FakeCosts(triangles_per_plane=4000, draw_per_plane=3e-5))
     p.costs.decimate.add(600 * 4000, 600 * 4000 * 2e-6)     # measured: 4.8 s
@@ -263,12 +263,18 @@ def test_decimation_is_bought_only_after_edits_cost_as_much_and_then_used():
         p.look_changed(w.t)
         bg = p.background_job(w.t)
         if bg is not None:
-            bought = (bg, p.progress.edit_seconds)
+            bought = (bg, p.progress.edit_frames)
             break
         job = w.step([])
         t_edits += w.frame_seconds(job, w.log[-1][3])
     assert bought is not None and bought[0].kind == "decimate"
-    assert bought[1] >= price and bought[1] - price < 0.2     # the rent just paid
+    # lod.reuse's rule: bought at the first edit frame count that repays the price
+    # from the time a level saves per frame against the full slices
+    from lod.reuse import break_even_frames
+    full = p.costs.redraw(4000 * 600, 600, pixels=p.pixels)
+    level = p.costs.redraw(bought[0].triangles, 600, pixels=p.pixels)
+    even = break_even_frames(price, full, level)
+    assert bought[1] >= even > bought[1] - 1 and bought[1] > 1
     assert w.c.draw(bought[0].triangles, 600) + 0.002 <= BUDGET_FILL * BUDGET * 1.001
     p.done(bought[0], Result(True, 0, 0, 0, 600, bought[0].triangles, 0, {}, None, 0.9))
     p.look_changed(w.t)
