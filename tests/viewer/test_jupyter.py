@@ -21,8 +21,12 @@ import os, json
 os.environ["TRAME_IPYWIDGETS_DISABLE"] = "1"    # no ipywidgets here: plain HTML output
 import slicer
 v = slicer.show("default", size=(96, 80), max_triangles=100_000)
+im = v.image()
 print(json.dumps({"token": v.token, "url": v.url, "src": v.iframe_src,
-                  "scene": v.endpoint("scene.toml")}))
+                  "scene": v.endpoint("scene.toml"), "image": list(im.shape),
+                  "dtype": str(im.dtype), "size": list(v.scene.image_size),
+                  "frames": v.stats()["frames"], "waited": v.wait(0.01),
+                  "png": v.endpoint("image.png")}))
 """
 
 
@@ -59,6 +63,12 @@ def test_show_inline_in_a_kernel_and_its_iframe_url_works(browser, browser_conte
             src = srcs[0]
             assert src == info["src"] and f"token={token}" in src and f"secret={token}" in src
             assert info["url"].endswith(f"/?token={token}")
+            # the handle's methods: the still image at the scene's size, counters
+            assert info["image"] == [80, 96, 3] and info["dtype"] == "uint8"
+            assert info["size"] == [96, 80] and info["frames"] >= 1
+            assert info["waited"] is False                 # still open
+            with urllib.request.urlopen(info["png"], timeout=60) as r:
+                assert r.read()[:8] == b"\x89PNG\r\n\x1a\n"
             # the iframe's URL, in HTTP and in a real page
             with urllib.request.urlopen(src, timeout=60) as r:
                 assert r.status == 200 and b"<html" in r.read().lower()
