@@ -22,6 +22,11 @@ the start (the orbit, azimuth only, ends where it started), release. Measured in
     python -m experiments.viewer_bench                      # default, bluntfin, big at 512x512
     python -m experiments.viewer_bench --datasets default --size 256 --no-reference
     python -m experiments.viewer_bench --update-docs        # the table into docs/results.md
+    python -m experiments.viewer_bench --window 1280x800    # frames fill a 1280x800 page
+
+With ``--window WxH`` the viewer starts without ``--size``: frames fill the view
+area of a WxH page (the size recorded in ``scene.toml``), and the results go to
+``viewer_bench_window.{csv,json}``.
 
 Writes ``experiments/results/viewer_bench.{csv,json}``.
 """
@@ -103,9 +108,10 @@ def run_dataset(pw, name, size, args):
     import slicer
     from slicer.metrics import compare, load_image
 
-    cmd = [sys.executable, "-m", "slicer", "view", name, "--no-browser", "--size",
-           f"{size}x{size}", "--budget-ms", str(args.budget_ms), "--max-triangles",
-           str(args.max_triangles)]
+    window = _window(args)
+    cmd = [sys.executable, "-m", "slicer", "view", name, "--no-browser"] + \
+        ([] if window else ["--size", f"{size}x{size}"]) + \
+        ["--budget-ms", str(args.budget_ms), "--max-triangles", str(args.max_triangles)]
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     log = open(OUT.with_name(f"viewer_bench_{name}.log"), "w")
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=log,
@@ -114,8 +120,9 @@ def run_dataset(pw, name, size, args):
         info = json.loads(proc.stdout.readline())
         url = info["url"]
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
-        page = browser.new_page(viewport={"width": size + 420, "height": size + 160},
-                                device_scale_factor=1)
+        viewport = {"width": window[0], "height": window[1]} if window else \
+            {"width": size + 420, "height": size + 160}
+        page = browser.new_page(viewport=viewport, device_scale_factor=1)
         page.goto(url)
         img = page.get_by_test_id("slicer-image")
         img.wait_for(timeout=120_000)
@@ -159,6 +166,7 @@ def run_dataset(pw, name, size, args):
     (tmp / "still.png").write_bytes(png)
     (tmp / "scene.toml").write_bytes(scene_text)
     scene = slicer.Scene.load(tmp / "scene.toml")
+    frame_wh = tuple(scene.image_size)
     ref_render = slicer.render(scene, renderer="gl")
     ref_render.save(tmp / "render.png")
     still_img = load_image(tmp / "still.png")
@@ -170,7 +178,7 @@ def run_dataset(pw, name, size, args):
         hv = slicer.Scene.from_dict(home).make_view(mesh)
         same = np.allclose(hv.direction, view.direction, atol=1e-9) and \
             np.allclose(hv.view_up, view.view_up, atol=1e-9)
-        ref = cached_reference(mesh, hv if same else view, tf, (size, size), field=sc.field,
+        ref = cached_reference(mesh, hv if same else view, tf, frame_wh, field=sc.field,
                                name=f"{name}_viewer")
         from slicer.render.image import over_background
         d_ref = compare(over_background(ref.rgba, sc.image_background), still_img,
@@ -178,7 +186,7 @@ def run_dataset(pw, name, size, args):
     ms = [f["ms"] for f in inter]
     dur = (t_up - t_down) / 1000.0
     return {
-        "dataset": name, "tets": mesh.n_tets, "size": f"{size}x{size}",
+        "dataset": name, "tets": mesh.n_tets, "size": f"{frame_wh[0]}x{frame_wh[1]}",
         "budget_ms": args.budget_ms, "fps": len(during) / dur if dur > 0 else 0.0,
         "frames": len(during),
         "server_ms_median": float(np.median(ms)) if ms else None,
@@ -196,6 +204,14 @@ def run_dataset(pw, name, size, args):
     }
 
 
+def _window(args):
+    """(w, h) of ``--window WxH``, or None."""
+    if not getattr(args, "window", None):
+        return None
+    w, h = (int(x) for x in args.window.lower().split("x"))
+    return w, h
+
+
 def _fmt(v, spec):
     return "n/a" if v is None else format(v, spec)
 
@@ -203,7 +219,9 @@ def _fmt(v, spec):
 def table(rows, machine, load0, load1, args) -> str:
     lines = [machine_line(machine, load0, load1), "",
              f"Command: `python -m experiments.viewer_bench --datasets "
-             f"{','.join(r['dataset'] for r in rows)} --size {args.size} --budget-ms "
+             f"{','.join(r['dataset'] for r in rows)} "
+             f"{'--window ' + args.window if _window(args) else '--size ' + str(args.size)}"
+             f" --budget-ms "
              f"{args.budget_ms:g} --max-triangles {args.max_triangles}`. Orbit: "
              f"{2 * args.orbit_seconds:g} s of moves at 50 Hz, there and back; frames and "
              "latencies measured in the page. Still: the Nyquist count capped by "
@@ -241,6 +259,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--datasets", default="default,bluntfin,big")
     p.add_argument("--size", type=int, default=512)
+    p.add_argument("--window", default=None, metavar="WxH",
+                   help="frames fill a page of this size (no --size; e.g. 1280x800)")
     p.add_argument("--budget-ms", type=float, default=100.0)
     p.add_argument("--max-triangles", type=int, default=2_000_000)
     p.add_argument("--orbit-seconds", type=float, default=3.0,
@@ -256,6 +276,9 @@ def main(argv=None):
                    help=f"write the table into {RESULTS_MD.relative_to(ROOT)}")
     args = p.parse_args(argv)
     from playwright.sync_api import sync_playwright
+    global OUT
+    if _window(args):
+        OUT = OUT.with_name("viewer_bench_window")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     machine = machine_info()
     load0 = os.getloadavg()[0]
@@ -273,7 +296,7 @@ def main(argv=None):
     text = table(rows, machine, load0, load1, args)
     print(text)
     if args.update_docs:
-        update_section(RESULTS_MD, "viewer", text,
+        update_section(RESULTS_MD, "viewer-window" if _window(args) else "viewer", text,
                        raw=[OUT.with_suffix(".json"), OUT.with_suffix(".csv")])
     return 0
 

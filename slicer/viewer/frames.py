@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import SlicerError
 from ..memory import available_bytes
-from ..constants import MEMORY_FRACTION
+from ..constants import MEMORY_FRACTION, QUALITY_ORDER, QUALITY_PILOT_START
 from ..progressive import merge_stacks, voronoi_spacing
 from ..render.image import over_background, to_uint8
 from ..slicing import slice_mesh
@@ -388,7 +388,8 @@ class FrameMaker:
         image, t_draw, tri, planes = self._draw(drawn, request, request.view, check, exact)
         if request.quality == "delta_e" and lod is None and adaptive is None \
                 and prev is not None and prev[:3] == (job.look_v, prev_level, False):
-            self._predict_delta_e(prev[5], self._rgba, lad, prev_level, level, request)
+            self._predict_delta_e(prev[5], self._rgba, lad.count(prev_level), lad.count(level),
+                                  request)
         self.last = (job.look_v, level, lod is not None, image, exact, self._rgba)
         sec = {"slice": t_slice, "draw": t_draw}
         if t_lod:
@@ -398,16 +399,30 @@ class FrameMaker:
                                    sec, stack.n_triangles / max(stack.n_planes, 1), lod), lad,
                      self.bounds)
 
-    def _predict_delta_e(self, coarse, fine, lad, coarse_level, level, request):
+    def _still_pilot(self, job, request, check):
+        """No two passes of this view told its ΔE (the passes were skipped): draw
+        the target slices and every other plane of them, and predict from those."""
+        lad = self.ladder
+        if lad.n < 2 * QUALITY_PILOT_START or self.bounds is not None:
+            return
+        last = self.last
+        if last is not None and last[:3] == (job.look_v, 0, False):
+            fine = last[5]
+        else:
+            self._draw(self.stack, request, request.view, check)
+            fine = self._rgba
+        half = subsample(self.stack, 2, lad)
+        self._draw(half, request, request.view, check)
+        self._predict_delta_e(self._rgba, fine, half.n_planes, self.stack.n_planes, request)
+
+    def _predict_delta_e(self, coarse, fine, n0, n1, request):
         """A ΔE target's planes from two passes of one view (the finer keeping the
         coarser's planes): their mean CIEDE2000 gives the finer one's error,
         ``ΔE = d / sqrt(m^(2p) - 1)`` for ``m`` times the planes, and ``ΔE ∝ n^-p``
         the planes for the target (:mod:`slicer.quality`, ``docs/quality.md``);
         stored in :attr:`de_want` (the next refinement re-plans to it); the
         still's predicted ΔE is :meth:`de_still`."""
-        from ..constants import QUALITY_ORDER, QUALITY_PILOT_START
         from ..quality import pilot_delta_e, predicted_delta_e
-        n0, n1 = lad.count(coarse_level), lad.count(level)
         if n0 < QUALITY_PILOT_START or n1 <= n0:
             return
         h, w = fine.shape[:2]
@@ -421,7 +436,6 @@ class FrameMaker:
 
     def de_still(self):
         """Predicted mean ΔE of the view's still (its ladder's ``n`` planes), or None."""
-        from ..constants import QUALITY_ORDER
         pred, lad = self.de_pred, self.ladder
         if pred is None or lad is None:
             return None
@@ -461,6 +475,8 @@ class FrameMaker:
         if self.level != 0:
             raise Cancelled(job.seq)
         if request.quality == "delta_e":  # the last pass predicted another count
+            if self.de_pred is None and not (isinstance(request.lod, float) and request.lod > 0):
+                self._still_pilot(job, request, check)
             new = self._replan(request, check)
             if new is not None:
                 return self._replanned(new, job, request, check)

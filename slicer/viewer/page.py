@@ -26,6 +26,9 @@ STATIC_DIR = Path(__file__).with_name("static")
 #: toolbar, the padding and the status line).
 FILL_MARGIN_PX = 104
 
+#: CSS pixels of the column beside the frame (the colour legend and the axes).
+SIDE_PX = 140
+
 #: The trame-rca area's name (frames are published under it).
 AREA = "slicer"
 
@@ -156,33 +159,36 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
         with layout.content:
             box = (f"width: {w}px; height: {h}px;" if not fill else
                    f"width: 100%; height: calc(100vh - {FILL_MARGIN_PX}px); min-height: 120px;")
+            outer = (f"width: {w}px; height: {h}px; flex: none;" if not fill else
+                     f"height: calc(100vh - {FILL_MARGIN_PX}px); min-height: 120px; "
+                     "flex: 1 1 auto; min-width: 0;")
             with html.Div(classes="pa-2"):
-                with html.Div(style=box + " position: relative;"):
-                    area = rca.RemoteControlledArea(
-                        name=AREA, display="slicer-frame", style=box,
-                        raw_attrs=['data-testid="slicer-area"'])
-                    with area:
-                        SlicerFrame(name=AREA)
-                    # overlays: they take no pointer events (the area keeps the mouse)
-                    SlicerAxes(axes=("axes",))
-                    with html.Div(v_if="legend", classes="text-caption",
-                                  style="position: absolute; top: 6px; right: 6px; "
-                                        "pointer-events: none; text-align: center; "
-                                        "background: rgba(0, 0, 0, 0.55); color: #fff; "
-                                        "padding: 4px; border-radius: 4px;",
-                                  raw_attrs=['data-testid="slicer-legend"']):
-                        html.Div("{{ legend.field }}", style="font-weight: 600;",
-                                 raw_attrs=['data-testid="slicer-legend-field"'])
-                        html.Img(src=("legend.src",), alt="colour legend", draggable="false",
-                                 style="display: block; height: 160px; margin: 0 auto;",
-                                 raw_attrs=['data-testid="slicer-legend-image"'])
-                        html.Div("{{ legend.lo_text }} – {{ legend.hi_text }}",
-                                 raw_attrs=['data-testid="slicer-legend-range"'])
-                        html.Div("ticks {{ legend.ticks.join(' ') }}",
-                                 style="max-width: 130px;",
-                                 raw_attrs=['data-testid="slicer-legend-ticks"'])
-                        html.Div("opacity max {{ legend.opacity_max }}",
-                                 raw_attrs=['data-testid="slicer-legend-opacity"'])
+                # the frame, and beside it (never over it: the page shows the
+                # still's pixels exactly) the colour legend and the axes
+                with html.Div(style="display: flex; gap: 8px; align-items: flex-start;"):
+                    with html.Div(style=outer + " position: relative;"):
+                        area = rca.RemoteControlledArea(
+                            name=AREA, display="slicer-frame", style=box,
+                            raw_attrs=['data-testid="slicer-area"'])
+                        with area:
+                            SlicerFrame(name=AREA)
+                    with html.Div(classes="text-caption",
+                                  style=f"flex: 0 0 {SIDE_PX}px; width: {SIDE_PX}px; "
+                                        "text-align: center;"):
+                        with html.Div(v_if="legend", raw_attrs=['data-testid="slicer-legend"']):
+                            html.Div("{{ legend.field }}", style="font-weight: 600;",
+                                     raw_attrs=['data-testid="slicer-legend-field"'])
+                            html.Img(src=("legend.src",), alt="colour legend",
+                                     draggable="false",
+                                     style="display: block; height: 200px; margin: 0 auto;",
+                                     raw_attrs=['data-testid="slicer-legend-image"'])
+                            html.Div("{{ legend.lo_text }} – {{ legend.hi_text }}",
+                                     raw_attrs=['data-testid="slicer-legend-range"'])
+                            html.Div("ticks {{ legend.ticks.join(' ') }}",
+                                     raw_attrs=['data-testid="slicer-legend-ticks"'])
+                            html.Div("opacity max {{ legend.opacity_max }}",
+                                     raw_attrs=['data-testid="slicer-legend-opacity"'])
+                        SlicerAxes(axes=("axes",))
                 html.Div("{{ status }}", classes="text-body-2 mt-1",
                          style="font-family: monospace;",
                          raw_attrs=['data-testid="slicer-status"'])

@@ -127,15 +127,15 @@ def test_play_pause_and_loop_step_through_the_series(ppage, pserver):
         "k < 40; }", timeout=60_000)
     assert play.inner_text().strip().lower() == "pause"
     play.click()
-    page.wait_for_timeout(300)
+    page.wait_for_function(
+        "() => document.querySelector('[data-testid=slicer-play]')"
+        ".getAttribute('data-playing') === 'false'", timeout=30_000)
+    page.wait_for_timeout(1000)                           # a step in flight lands
     k = _step(page)
-    page.wait_for_timeout(1200)                           # paused: it stays
+    page.wait_for_timeout(1500)                           # paused: it stays
     assert _step(page) == k and play.inner_text().strip().lower() == "play"
     # loop off: playing stops at the last step
     page.get_by_test_id("slicer-loop").locator("input").uncheck()
-    slider.focus()
-    for _ in range(49 - k - 2):
-        slider.press("ArrowRight")
     play.click()
     page.wait_for_function(
         "() => document.querySelector('[data-testid=slicer-time-label]').innerText"

@@ -197,3 +197,40 @@ def test_a_fixed_level_decimates_a_views_target_once_and_never_its_coarse_frames
         assert first.result.lod is None and "decimate" not in first.result.seconds
     finally:
         maker.release()
+
+
+def test_a_delta_e_target_ends_at_the_planes_predicted_for_it(viewer):
+    nyquist = slicer.nyquist_count(viewer.mesh, viewer.request.view)
+    got = {}
+    for target in (0.4, 2.0):
+        maker = FrameMaker(viewer.mesh)
+        try:
+            request = replace(viewer.request, quality="delta_e", delta_e=target)
+            frames = _refine_to_still(maker, request, max_planes=9)
+            for _ in range(4):       # a re-plan at the still refines its new ladder
+                still = maker.run(Job(80, "still", 1, 0, "still", "png"), request,
+                                  lambda j: True)
+                if not still.result.replanned:
+                    break
+                frames = [still] + _refine_rest(maker, request)
+            n = still.ladder.n
+            de = maker.de_still()
+            assert de is not None and still.result.planes == n <= nyquist
+            assert de <= 1.1 * target or n == nyquist
+            scene = scene_for(viewer.base_scene, request, still.ladder)
+            assert scene.regions == n        # scene.toml reproduces the still
+            got[target] = n
+        finally:
+            maker.release()
+    assert got[2.0] < got[0.4]
+
+
+def _refine_rest(maker, request):
+    out = []
+    while maker.level > 0:
+        level = maker.level - 1
+        out.append(maker.run(Job(100 + len(out), "refine", 1, 0,
+                                 "still" if level == 0 else "refining",
+                                 "png" if level == 0 else "jpeg", level=level),
+                             request, lambda j: True))
+    return out

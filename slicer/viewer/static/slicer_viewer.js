@@ -124,7 +124,7 @@
     },
     template:
       '<svg data-testid="slicer-axes" width="72" height="72" viewBox="0 0 72 72" ' +
-      'style="position:absolute;left:6px;bottom:6px;pointer-events:none">' +
+      'style="display:block;margin:8px auto 0">' +
       '<g v-for="l in lines" :key="l.k" :data-axis="l.k">' +
       '<line x1="36" y1="36" :x2="l.x2" :y2="l.y2" :stroke="l.c" stroke-width="2.5" ' +
       'stroke-linecap="round" />' +
