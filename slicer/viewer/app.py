@@ -26,20 +26,17 @@ from .camera import BadEvent, Camera, check_event
 from .controls import CAMERA_KEYS, LOOK_KEYS, TIME_KEYS, VIEW_KEYS, make_request
 from .costs import LinearCost
 from .frames import Cancelled, FrameMaker, GLThread
+from .overlay import PLAY_KEYS, PageState
 from .page import AREA, build
 from .rca import RcaScheduler, Source, checked_adapter, encode, no_argv
 from .scheduler import Planner, Result
 from .session import DEFAULT_DELTA_E, DEFAULT_PLAY_RATE, LOD_CHOICES, MAX_FRAME_PIXELS, \
-    QUALITIES, ViewerError, ViewerOptions, check_rate, clip_fractions, frame_size, hex_color, \
-    scene_for
-
-#: Page state of a series' playback (``slicer-play``, ``slicer-loop``, ``slicer-rate``).
-PLAY_KEYS = ("playing", "loop", "rate")
+    QUALITIES, ViewerError, ViewerOptions, clip_fractions, frame_size, hex_color, scene_for
 
 log = logging.getLogger("slicer.viewer")
 
 
-class Viewer:
+class Viewer(PageState):
     """An interactive viewer of one mesh.
 
     Parameters
@@ -109,7 +106,8 @@ class Viewer:
             "opacity_log": 0.0, "unit_distance": float(tf.unit_distance),
             "quality": quality_mode,
             "regions": int(quality) if quality_mode == "regions" else 64,
-            "max_planes": 0, "delta_e": float(delta_e), "lod": "auto", "clip": list(clip_fractions(scene.clip, z0, z1)),
+            "max_planes": 0, "delta_e": float(delta_e), "lod": "auto",
+            "clip": list(clip_fractions(scene.clip, z0, z1)),
             "background": hex_color(scene.image_background),
             "projection": home.projection,
         }
@@ -479,91 +477,6 @@ class Viewer:
         if self._wake is not None:
             self._wake.set()
         self._refresh_legend()
-
-    # ------------------------------------------------- legend, axes, playback
-    def _field_ranges(self):
-        from .overlay import field_ranges
-        return field_ranges(self.mesh, self.fields, self._field_range)
-
-    def _axes_of(self, view):
-        from .overlay import axes_state
-        return axes_state(view)
-
-    def _refresh_legend(self):
-        """Redraw the page's legend (off the loop) when the field, the transfer
-        function or the background of the request changed."""
-        r = self.request
-        key = (r.field, r.tf, tuple(r.background))
-        if key == self._legend_key or self.loop is None or self.server is None:
-            return
-        self._legend_key = key
-        from .overlay import legend_state
-
-        def done(fut):
-            try:
-                value = fut.result()
-            except Exception as exc:  # noqa: BLE001 - the legend must not end the viewer
-                log.warning("slicer view: the legend failed: %s", exc)
-                return
-            if self._legend_key == key and self.server is not None:
-                with self.server.state:
-                    self.server.state.legend = value
-        fut = self.loop.run_in_executor(None, legend_state, r.tf, r.field, r.background)
-        fut.add_done_callback(done)
-
-    def _on_play(self, state, changed):
-        """Play, pause, loop and the step rate of a series (checked; a bad rate
-        goes back to the last good one)."""
-        new = dict(self.play)
-        for k in PLAY_KEYS:
-            if k in changed:
-                new[k] = changed[k]
-        try:
-            new["rate"] = check_rate(new["rate"])
-        except SlicerError as exc:
-            state.error = str(exc)
-            state.rate = self.play["rate"]
-            return
-        new["playing"], new["loop"] = bool(new["playing"]), bool(new["loop"])
-        self.play = new
-        if self._play_wake is not None:
-            self._play_wake.set()
-
-    def _toggle_play(self, *_, **__):
-        """The play/pause button (the server owns the playback state)."""
-        self.play = dict(self.play, playing=not self.play["playing"])
-        with self.server.state:
-            self.server.state.playing = self.play["playing"]
-        if self._play_wake is not None:
-            self._play_wake.set()
-
-    async def _player(self):
-        """Advance the time step at the step rate while playing (from the last step
-        back to the first with loop on, else stop there); a step is held until a
-        frame of it has been shown, so playback never outruns the frames."""
-        while True:
-            if not self.play["playing"]:
-                self._play_wake.clear()
-                await self._play_wake.wait()
-                continue
-            await asyncio.sleep(1.0 / self.play["rate"])
-            if not self.play["playing"]:
-                continue
-            shown = self._shown
-            k = int(self.controls.get("time", 0))
-            if shown is None or shown[2].step != k:
-                continue                    # this step's frame is not on screen yet
-            k += 1
-            state = self.server.state
-            if k >= self.n_steps:
-                if not self.play["loop"]:
-                    self.play = dict(self.play, playing=False)
-                    with state:
-                        state.playing = False
-                    continue
-                k = 0
-            with state:
-                state.time = k
 
     def _make_request(self, c):
         """A :class:`Request` from control values (:class:`ViewerError` if one is bad)."""

@@ -21,13 +21,14 @@ import numpy as np
 
 from ..errors import SlicerError
 from ..memory import available_bytes
-from ..constants import MEMORY_FRACTION, QUALITY_ORDER, QUALITY_PILOT_START
+from ..constants import MEMORY_FRACTION
 from ..progressive import merge_stacks, voronoi_spacing
 from ..render.image import over_background, to_uint8
 from ..slicing import slice_mesh
 from ..spacing import depth_range, nyquist_count
 from ..stack import SliceStack, StackBuilder
 from . import lodadapter
+from .delta_e import DELTA_E_REPLANS, DeltaETarget
 from .ladder import Ladder
 from .scheduler import Result
 
@@ -45,12 +46,6 @@ REPLAN_PLANES = 9
 #: Triangles of the sample whose decimation is timed once to seed the cost.
 CALIBRATION_TRIANGLES = 50_000
 
-#: Pixels (at most) of the two passes compared to predict a ΔE target's planes.
-DELTA_E_PIXELS = 65_536
-
-#: Re-plans a ΔE target may make in one view (each slices the new ladder's top).
-DELTA_E_REPLANS = 3
-
 
 class Cancelled(Exception):
     """A job became stale between two of its stages."""
@@ -66,7 +61,7 @@ class Frame:
     bounds: np.ndarray | None = None   # region bounds of an adaptive still stack
 
 
-class FrameMaker:
+class FrameMaker(DeltaETarget):
     """The frames of one mesh; every method runs on the GL thread.
 
     Parameters
@@ -399,47 +394,9 @@ class FrameMaker:
                                    sec, stack.n_triangles / max(stack.n_planes, 1), lod), lad,
                      self.bounds)
 
-    def _still_pilot(self, job, request, check):
-        """No two passes of this view told its ΔE (the passes were skipped): draw
-        the target slices and every other plane of them, and predict from those."""
-        lad = self.ladder
-        if lad.n < 2 * QUALITY_PILOT_START or self.bounds is not None:
-            return
-        last = self.last
-        if last is not None and last[:3] == (job.look_v, 0, False):
-            fine = last[5]
-        else:
-            self._draw(self.stack, request, request.view, check)
-            fine = self._rgba
-        half = subsample(self.stack, 2, lad)
-        self._draw(half, request, request.view, check)
-        self._predict_delta_e(self._rgba, fine, half.n_planes, self.stack.n_planes, request)
-
-    def _predict_delta_e(self, coarse, fine, n0, n1, request):
-        """A ΔE target's planes from two passes of one view (the finer keeping the
-        coarser's planes): their mean CIEDE2000 gives the finer one's error,
-        ``ΔE = d / sqrt(m^(2p) - 1)`` for ``m`` times the planes, and ``ΔE ∝ n^-p``
-        the planes for the target (:mod:`slicer.quality`, ``docs/quality.md``);
-        stored in :attr:`de_want` (the next refinement re-plans to it); the
-        still's predicted ΔE is :meth:`de_still`."""
-        from ..quality import pilot_delta_e, predicted_delta_e
-        if n0 < QUALITY_PILOT_START or n1 <= n0:
-            return
-        h, w = fine.shape[:2]
-        k = max(1, int(np.ceil(np.sqrt(h * w / DELTA_E_PIXELS))))
-        d = pilot_delta_e(coarse[::k, ::k], fine[::k, ::k], background=request.background)
-        de = predicted_delta_e(float(d.mean()) if d.size else 0.0, n1 / n0, 1.0,
-                               QUALITY_ORDER)
-        want = n1 * (de / request.delta_e) ** (1.0 / QUALITY_ORDER) if de > 0 else n1
-        self.de_want = max(2, int(np.ceil(want)))
-        self.de_pred = (de, n1)
-
-    def de_still(self):
-        """Predicted mean ΔE of the view's still (its ladder's ``n`` planes), or None."""
-        pred, lad = self.de_pred, self.ladder
-        if pred is None or lad is None:
-            return None
-        return pred[0] * (pred[1] / lad.n) ** QUALITY_ORDER
+    def _every(self, step):
+        """Every ``step``-th plane of the current slices (:func:`subsample`)."""
+        return subsample(self.stack, step, self.ladder)
 
     def _replanned(self, new, job, request, check):
         """Slice and draw the top of the re-planned ladder ``new`` (a refining frame)."""

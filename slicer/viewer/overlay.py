@@ -10,9 +10,19 @@ the frame shown.
 
 from __future__ import annotations
 
+import asyncio
 import base64
+import logging
 
 import numpy as np
+
+from ..errors import SlicerError
+from .session import check_rate
+
+log = logging.getLogger("slicer.viewer")
+
+#: Page state of a series' playback (``slicer-play``, ``slicer-loop``, ``slicer-rate``).
+PLAY_KEYS = ("playing", "loop", "rate")
 
 #: Height (CSS pixels) of the legend panel in the page.
 LEGEND_HEIGHT = 240
@@ -85,4 +95,90 @@ def axes_state(view, length=28.0) -> dict:
     return out
 
 
-__all__ = ["legend_state", "legend_ticks", "field_ranges", "axes_state", "LEGEND_HEIGHT"]
+class PageState:
+    """The :class:`~slicer.viewer.app.Viewer`'s page state beside the frames: the
+    legend, the field list, the axes and a series' playback (a mixin; it uses
+    the viewer's ``request``, ``controls``, ``server``, ``loop`` and ``_shown``)."""
+
+    def _field_ranges(self):
+        return field_ranges(self.mesh, self.fields, self._field_range)
+
+    def _axes_of(self, view):
+        return axes_state(view)
+
+    def _refresh_legend(self):
+        """Redraw the page's legend (off the loop) when the field, the transfer
+        function or the background of the request changed."""
+        r = self.request
+        key = (r.field, r.tf, tuple(r.background))
+        if key == self._legend_key or self.loop is None or self.server is None:
+            return
+        self._legend_key = key
+
+        def done(fut):
+            try:
+                value = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the legend must not end the viewer
+                log.warning("slicer view: the legend failed: %s", exc)
+                return
+            if self._legend_key == key and self.server is not None:
+                with self.server.state:
+                    self.server.state.legend = value
+        fut = self.loop.run_in_executor(None, legend_state, r.tf, r.field, r.background)
+        fut.add_done_callback(done)
+
+    def _on_play(self, state, changed):
+        """Play, pause, loop and the step rate of a series (checked; a bad rate
+        goes back to the last good one)."""
+        new = dict(self.play)
+        for k in PLAY_KEYS:
+            if k in changed:
+                new[k] = changed[k]
+        try:
+            new["rate"] = check_rate(new["rate"])
+        except SlicerError as exc:
+            state.error = str(exc)
+            state.rate = self.play["rate"]
+            return
+        new["playing"], new["loop"] = bool(new["playing"]), bool(new["loop"])
+        self.play = new
+        if self._play_wake is not None:
+            self._play_wake.set()
+
+    def _toggle_play(self, *_, **__):
+        """The play/pause button (the server owns the playback state)."""
+        self.play = dict(self.play, playing=not self.play["playing"])
+        with self.server.state:
+            self.server.state.playing = self.play["playing"]
+        if self._play_wake is not None:
+            self._play_wake.set()
+
+    async def _player(self):
+        """Advance the time step at the step rate while playing (from the last step
+        back to the first with loop on, else stop there); a step is held until a
+        frame of it has been shown, so playback never outruns the frames."""
+        while True:
+            if not self.play["playing"]:
+                self._play_wake.clear()
+                await self._play_wake.wait()
+                continue
+            await asyncio.sleep(1.0 / self.play["rate"])
+            if not self.play["playing"]:
+                continue
+            shown = self._shown
+            k = int(self.controls.get("time", 0))
+            if shown is None or shown[2].step != k:
+                continue                    # this step's frame is not on screen yet
+            k += 1
+            state = self.server.state
+            if k >= self.n_steps:
+                if not self.play["loop"]:
+                    self.play = dict(self.play, playing=False)
+                    with state:
+                        state.playing = False
+                    continue
+                k = 0
+            with state:
+                state.time = k
+
+__all__ = ["PageState", "PLAY_KEYS", "legend_state", "legend_ticks", "field_ranges", "axes_state", "LEGEND_HEIGHT"]

@@ -50,20 +50,9 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
         require(module, "viewer", "the viewer")
     from trame.ui.vuetify3 import SinglePageWithDrawerLayout
     from trame.widgets import html, rca, vuetify3 as v3
-    from trame_client.widgets.core import AbstractElement
 
-    class SlicerFrame(AbstractElement):
-        def __init__(self, **kwargs):
-            super().__init__("slicer-frame", **kwargs)
-            self._attr_names += ["name"]
-
-    class SlicerAxes(AbstractElement):
-        def __init__(self, **kwargs):
-            super().__init__("slicer-axes", **kwargs)
-            self._attr_names += ["axes"]
-
+    SlicerFrame, SlicerAxes = _elements()
     server.enable_module(MODULE)
-    w, h = size
     with SinglePageWithDrawerLayout(server, full_height=True) as layout:
         # no trame footer ("Powered by trame", a copyright line): the view
         # area gets the height
@@ -137,62 +126,96 @@ def build(server, *, title, size, fields, presets, extra_controls=(), times=None
                              classes="text-caption mb-2",
                              style="white-space: nowrap; overflow: hidden;",
                              raw_attrs=['data-testid="slicer-time-label"'])
-                    with v3.VRow(dense=True, align="center"):
-                        with v3.VCol(cols="auto"):
-                            v3.VBtn("{{ playing ? 'pause' : 'play' }}",
-                                    click="trame.trigger('slicer_play')", size="small",
-                                    variant="outlined",
-                                    raw_attrs=['data-testid="slicer-play"',
-                                               ':data-playing="playing"'])
-                        with v3.VCol(cols="auto"):
-                            v3.VCheckbox(label="loop", v_model=("loop",), density="compact",
-                                         hide_details=True,
-                                         raw_attrs=['data-testid="slicer-loop"'])
-                        with v3.VCol():
-                            v3.VTextField(label="steps/s", v_model=("rate",), type="number",
-                                          density="compact", hide_details=True,
-                                          raw_attrs=['data-testid="slicer-rate"'])
+                    _playback(v3)
                 for add in extra_controls:
                     add(v3)
                 html.Div("{{ error }}", v_show="error", classes="text-error text-caption",
                          raw_attrs=['data-testid="slicer-error"'])
         with layout.content:
-            box = (f"width: {w}px; height: {h}px;" if not fill else
-                   f"width: 100%; height: calc(100vh - {FILL_MARGIN_PX}px); min-height: 120px;")
-            outer = (f"width: {w}px; height: {h}px; flex: none;" if not fill else
-                     f"height: calc(100vh - {FILL_MARGIN_PX}px); min-height: 120px; "
-                     "flex: 1 1 auto; min-width: 0;")
-            with html.Div(classes="pa-2"):
-                # the frame, and beside it (never over it: the page shows the
-                # still's pixels exactly) the colour legend and the axes
-                with html.Div(style="display: flex; gap: 8px; align-items: flex-start;"):
-                    with html.Div(style=outer + " position: relative;"):
-                        area = rca.RemoteControlledArea(
-                            name=AREA, display="slicer-frame", style=box,
-                            raw_attrs=['data-testid="slicer-area"'])
-                        with area:
-                            SlicerFrame(name=AREA)
-                    with html.Div(classes="text-caption",
-                                  style=f"flex: 0 0 {SIDE_PX}px; width: {SIDE_PX}px; "
-                                        "text-align: center;"):
-                        with html.Div(v_if="legend", raw_attrs=['data-testid="slicer-legend"']):
-                            html.Div("{{ legend.field }}", style="font-weight: 600;",
-                                     raw_attrs=['data-testid="slicer-legend-field"'])
-                            html.Img(src=("legend.src",), alt="colour legend",
-                                     draggable="false",
-                                     style="display: block; height: 200px; margin: 0 auto;",
-                                     raw_attrs=['data-testid="slicer-legend-image"'])
-                            html.Div("{{ legend.lo_text }} – {{ legend.hi_text }}",
-                                     raw_attrs=['data-testid="slicer-legend-range"'])
-                            html.Div("ticks {{ legend.ticks.join(' ') }}",
-                                     raw_attrs=['data-testid="slicer-legend-ticks"'])
-                            html.Div("opacity max {{ legend.opacity_max }}",
-                                     raw_attrs=['data-testid="slicer-legend-opacity"'])
-                        SlicerAxes(axes=("axes",))
-                html.Div("{{ status }}", classes="text-body-2 mt-1",
-                         style="font-family: monospace;",
-                         raw_attrs=['data-testid="slicer-status"'])
+            area = _content(html, rca, size, fill, SlicerFrame, SlicerAxes)
     return layout, area
+
+
+def _elements():
+    """The page's own Vue elements: ``<slicer-frame>`` and ``<slicer-axes>``
+    (``static/slicer_viewer.js``)."""
+    from trame_client.widgets.core import AbstractElement
+
+    class SlicerFrame(AbstractElement):
+        def __init__(self, **kwargs):
+            super().__init__("slicer-frame", **kwargs)
+            self._attr_names += ["name"]
+
+    class SlicerAxes(AbstractElement):
+        def __init__(self, **kwargs):
+            super().__init__("slicer-axes", **kwargs)
+            self._attr_names += ["axes"]
+    return SlicerFrame, SlicerAxes
+
+
+def _content(html, rca, size, fill, SlicerFrame, SlicerAxes):
+    """The view area (its size, or filling the page), the colour legend and the
+    axes beside it, the status line; returns the trame-rca area."""
+    w, h = size
+    box = (f"width: {w}px; height: {h}px;" if not fill else
+           f"width: 100%; height: calc(100vh - {FILL_MARGIN_PX}px); min-height: 120px;")
+    outer = (f"width: {w}px; height: {h}px; flex: none;" if not fill else
+             f"height: calc(100vh - {FILL_MARGIN_PX}px); min-height: 120px; "
+             "flex: 1 1 auto; min-width: 0;")
+    with html.Div(classes="pa-2"):
+        # the frame, and beside it (never over it: the page shows the still's
+        # pixels exactly) the colour legend and the axes
+        with html.Div(style="display: flex; gap: 8px; align-items: flex-start;"):
+            with html.Div(style=outer + " position: relative;"):
+                area = rca.RemoteControlledArea(
+                    name=AREA, display="slicer-frame", style=box,
+                    raw_attrs=['data-testid="slicer-area"'])
+                with area:
+                    SlicerFrame(name=AREA)
+            with html.Div(classes="text-caption",
+                          style=f"flex: 0 0 {SIDE_PX}px; width: {SIDE_PX}px; "
+                                "text-align: center;"):
+                _legend(html)
+                SlicerAxes(axes=("axes",))
+        html.Div("{{ status }}", classes="text-body-2 mt-1", style="font-family: monospace;",
+                 raw_attrs=['data-testid="slicer-status"'])
+    return area
+
+
+def _playback(v3):
+    """Play/pause, loop and the step rate of a time series."""
+    with v3.VRow(dense=True, align="center"):
+        with v3.VCol(cols="auto"):
+            v3.VBtn("{{ playing ? 'pause' : 'play' }}",
+                    click="trame.trigger('slicer_play')", size="small",
+                    variant="outlined",
+                    raw_attrs=['data-testid="slicer-play"',
+                               ':data-playing="playing"'])
+        with v3.VCol(cols="auto"):
+            v3.VCheckbox(label="loop", v_model=("loop",), density="compact",
+                         hide_details=True,
+                         raw_attrs=['data-testid="slicer-loop"'])
+        with v3.VCol():
+            v3.VTextField(label="steps/s", v_model=("rate",), type="number",
+                          density="compact", hide_details=True,
+                          raw_attrs=['data-testid="slicer-rate"'])
+
+
+def _legend(html):
+    """The colour legend: field, panel (colour bar and opacity curve), range, ticks."""
+    with html.Div(v_if="legend", raw_attrs=['data-testid="slicer-legend"']):
+        html.Div("{{ legend.field }}", style="font-weight: 600;",
+                 raw_attrs=['data-testid="slicer-legend-field"'])
+        html.Img(src=("legend.src",), alt="colour legend",
+                 draggable="false",
+                 style="display: block; height: 200px; margin: 0 auto;",
+                 raw_attrs=['data-testid="slicer-legend-image"'])
+        html.Div("{{ legend.lo_text }} – {{ legend.hi_text }}",
+                 raw_attrs=['data-testid="slicer-legend-range"'])
+        html.Div("ticks {{ legend.ticks.join(' ') }}",
+                 raw_attrs=['data-testid="slicer-legend-ticks"'])
+        html.Div("opacity max {{ legend.opacity_max }}",
+                 raw_attrs=['data-testid="slicer-legend-opacity"'])
 
 
 __all__ = ["build", "AREA", "STATIC_DIR", "STATIC_PREFIX"]
