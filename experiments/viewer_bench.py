@@ -238,7 +238,7 @@ def table(rows, machine, load0, load1, args) -> str:
             f"{_fmt(r['interactive_planes_median'], '.0f')} | {r['release_to_still_s']:.2f} | "
             f"{r['still_planes']} / {r['nyquist']} | {r['still_triangles']:,} | "
             f"{_fmt(r['delta_e_reference'], '.2f')} | {r['delta_e_render']:.2f} |")
-    lines += ["", "Goals on this machine (the issue's):"]
+    lines += ["", "Goals on this machine:"]
     by = {r["dataset"]: r for r in rows}
     if "bluntfin" in by:
         f = by["bluntfin"]["fps"]
