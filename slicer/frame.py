@@ -92,13 +92,15 @@ class Planes:
 @dataclass(frozen=True)
 class Image:
     """The image: ``size`` (width, height; None: the renderer's own, for a stack),
-    the sRGB ``background``, the slab ``opacity_model``, how samples along a ray
-    combine (``blending``, pyvista's modes) and the Phong ``lighting``
-    (a :class:`slicer.renderers.blending.Lighting`; None: not shaded)."""
+    the sRGB ``background``, the slab ``opacity_model``, ``legend`` (a colour
+    legend appended on the right of the saved PNG; the rendered pixels unchanged),
+    how samples along a ray combine (``blending``, pyvista's modes) and the Phong
+    ``lighting`` (a :class:`slicer.renderers.blending.Lighting`; None: not shaded)."""
 
     size: tuple | None = None
     background: tuple = DEFAULT_BACKGROUND
     opacity_model: OpacityModel = DEFAULT_OPACITY_MODEL
+    legend: bool = False
     blending: Blending = DEFAULT_BLENDING
     lighting: Any = None
 
@@ -182,6 +184,7 @@ class Frame:
             "size": None if self.image.size is None else tuple(self.image.size),
             "background": arr(self.image.background),
             "opacity_model": self.image.opacity_model,
+            "legend": self.image.legend,
             "blending": self.image.blending,
             "lighting": None if self.image.lighting is None else _plain(
                 tuple(getattr(self.image.lighting, k) for k in (
@@ -277,6 +280,7 @@ def resolve(source: Any, view: Any = None, tf: Any = None, *, scene: dict | None
                   background=(o["background"] if o.get("background") is not None
                               else scene.image_background),
                   opacity_model=o.get("opacity_model") or scene.model,
+                  legend=bool(o["legend"] if o.get("legend") is not None else scene.legend),
                   blending=blending, lighting=lighting)
     lod = o["lod"] if o.get("lod") is not None else scene.lod
     _check_lighting(lighting, lod=lod is not None)
@@ -298,8 +302,8 @@ _PYVISTA = ("scalars", "clim", "cmap", "n_colors", "opacity", "opacity_unit_dist
 OPTIONS = ("regions", "size", "field", "clip", "method", "background", "opacity_model",
            "renderer", "slicing", "backend", "corrected_lut", "lod", "data_dir", "quality",
            "quality_p95", "max_planes", "adaptive", "memory_budget", "stream", "scheduler",
-           "workers", "slabs", "nyquist", "cell_to_point") + SCENE_OPTIONS + TRANSFER_OPTIONS \
-    + OPTICS_OPTIONS + ("cmap", "n_colors", "clim", "opacity")
+           "workers", "slabs", "nyquist", "cell_to_point", "legend") + SCENE_OPTIONS \
+    + TRANSFER_OPTIONS + OPTICS_OPTIONS + ("cmap", "n_colors", "clim", "opacity")
 
 
 def _canonical(options) -> dict:
@@ -352,6 +356,7 @@ def _stack_frame(stack, view, tf, pv, o, execution) -> Frame:
                   background=(o["background"] if o.get("background") is not None
                               else DEFAULT_BACKGROUND),
                   opacity_model=o.get("opacity_model") or DEFAULT_OPACITY_MODEL,
+                  legend=bool(o.get("legend")),
                   blending=blending, lighting=lighting)
     _check_lighting(lighting, stack=True, lod=o.get("lod") is not None)
     return Frame(source=Source(stack=stack), view=pv.view(view), tf=tf,
@@ -542,4 +547,7 @@ def render_frame(frame: Frame):
     from .slicing import bricks_setting
     scene = frame.source.scene
     with bricks_setting(None if scene is None else getattr(scene, "bricks", None)):
-        return renderer_for(frame).render(frame)
+        result = renderer_for(frame).render(frame)
+    if frame.image.legend:  # RenderResult.save appends the legend; the pixels stay as drawn
+        result = result.with_meta(legend=True, field=result.meta.get("field") or frame.field)
+    return result

@@ -28,6 +28,7 @@ from ..slicing import slice_mesh
 from ..spacing import depth_range, nyquist_count
 from ..stack import SliceStack, StackBuilder
 from . import lodadapter
+from .delta_e import DELTA_E_REPLANS, DeltaETarget
 from .ladder import Ladder
 from .scheduler import Result
 
@@ -60,7 +61,7 @@ class Frame:
     bounds: np.ndarray | None = None   # region bounds of an adaptive still stack
 
 
-class FrameMaker:
+class FrameMaker(DeltaETarget):
     """The frames of one mesh; every method runs on the GL thread.
 
     Parameters
@@ -95,6 +96,9 @@ class FrameMaker:
         self.bounds = None         # region bounds of the view's adaptive still stack
         self.plan_tpp = None       # triangles per plane the view's ladder was planned with
         self.replanned = False
+        self.de_want = None        # planes a ΔE target needs (the last prediction)
+        self.de_pred = None        # (predicted mean ΔE, planes) of a pass of this view
+        self.de_replans = 0
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -118,7 +122,10 @@ class FrameMaker:
         per plane; ``stack``: slices whose bytes per plane size the memory cap
         (default the current ones)."""
         q = request.quality
-        want = nyquist_count(self.mesh, view) if q in ("nyquist", "adaptive") else int(q)
+        want = nyquist_count(self.mesh, view) if q in ("nyquist", "adaptive", "delta_e") \
+            else int(q)
+        if q == "delta_e" and self.de_want is not None:   # at most the Nyquist count
+            want = max(1, min(want, int(self.de_want)))
         caps = [c for c in (request.max_planes,) if c]
         if tpp:
             caps.append(int(request.max_triangles // tpp))
@@ -147,9 +154,12 @@ class FrameMaker:
         self._rgba = res.rgba
         return image, time.perf_counter() - t0, int(stack.n_triangles), int(stack.n_planes)
 
-    def _fixed(self, stack, request):
-        """The stack as drawn under a fixed LoD level (decimated once per stack)."""
-        if not isinstance(request.lod, float) or request.lod <= 0:
+    def _fixed(self, stack, request, level=0):
+        """The stack as drawn under a fixed LoD level: a view's target slices
+        (``level`` 0) decimated once, kept while the view's edits redraw them;
+        the coarse planes of a moving view are drawn as sliced (they are within
+        the frame budget already, and a decimation per new view would not be)."""
+        if not isinstance(request.lod, float) or request.lod <= 0 or level != 0:
             return stack, None, 0.0
         key = (id(stack), request.lod)
         if key not in self.fixed_lod:
@@ -269,9 +279,10 @@ class FrameMaker:
         self.view_v, self.ladder, self.stack, self.level = job.view_v, ladder, stack, ladder.top
         self.lod_stack = self.lod_reduction = self.bounds = None
         self.plan_tpp, self.replanned = tpp, False
+        self.de_replans, self.de_pred = 0, None
         if ladder.top <= 1 and stack.n_planes:
             self.dense_tpp = stack.n_triangles / stack.n_planes
-        drawn, lod, t_lod = self._fixed(stack, request)
+        drawn, lod, t_lod = self._fixed(stack, request, ladder.top)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
         self.last = (job.look_v, ladder.top, lod is not None, image, False, self._rgba)
         sec = {"slice": t_slice, "draw": t_draw}
@@ -295,7 +306,7 @@ class FrameMaker:
         else:
             level = max(job.level, self.level)
             drawn = self._level_of_stack(level)
-            drawn, lod, _ = self._fixed(drawn, request)
+            drawn, lod, _ = self._fixed(drawn, request, level)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
         self.last = (job.look_v, level, lod is not None, image, False, self._rgba)
         return Frame(image, Result(True, level, self.ladder.top, self.ladder.n, planes, tri, 0,
@@ -306,6 +317,12 @@ class FrameMaker:
         (``REPLAN_PLANES``), show triangles per plane more than a tenth off the
         estimate the ladder was planned with; returns the new ladder or None."""
         stack, lad = self.stack, self.ladder
+        if request.quality == "delta_e" and self.de_want is not None \
+                and self.de_replans < DELTA_E_REPLANS:
+            target, _ = self.target(request, request.view, self.plan_tpp, stack)
+            if abs(target - lad.n) > 0.1 * lad.n and target != lad.n:
+                self.de_replans += 1
+                return Ladder.plan(lad.z_min, lad.z_max, target, 2 * stack.n_planes)
         if stack.n_planes < REPLAN_PLANES or not stack.n_triangles or self.plan_tpp is None \
                 or self.replanned:
             return None
@@ -334,23 +351,13 @@ class FrameMaker:
     def _refine(self, job, request, check):
         lad = self.ladder
         level = job.level
+        prev, prev_level = self.last, self.level
         if level >= self.level:       # already sliced (e.g. after an edit): draw it
             return self._still(job, request, check) if level == 0 else \
                 self._redraw(replace(job, kind="redraw", lod=False), request, check)
         new = self._replan(request, check)
         if new is not None:           # the target moved: slice the new ladder's top
-            t0 = time.perf_counter()
-            stack = self._slice(new, new.top, request)
-            t_slice = time.perf_counter() - t0
-            check()
-            self.ladder, self.stack, self.level, lad = new, stack, new.top, new
-            self.plan_tpp = stack.n_triangles / max(stack.n_planes, 1)
-            self.lod_stack = self.lod_reduction = None
-            image, t_draw, tri, planes = self._draw(stack, request, request.view, check)
-            self.last = (job.look_v, new.top, False, image, False, self._rgba)
-            return Frame(image, Result(True, new.top, new.top, new.n, planes, tri,
-                                       stack.n_planes, {"slice": t_slice, "draw": t_draw},
-                                       self.plan_tpp, None, replanned=True), new)
+            return self._replanned(new, job, request, check)
         t0 = time.perf_counter()
         adaptive = self._adaptive_regions(request, lad) if level == 0 else None
         if adaptive is not None:      # the still stack: adaptive spacing, sliced whole
@@ -371,9 +378,13 @@ class FrameMaker:
         self.lod_stack = self.lod_reduction = None
         if level <= 1 and stack.n_planes:
             self.dense_tpp = stack.n_triangles / stack.n_planes
-        drawn, lod, t_lod = self._fixed(stack, request)
+        drawn, lod, t_lod = self._fixed(stack, request, level)
         exact = job.state == "still"
         image, t_draw, tri, planes = self._draw(drawn, request, request.view, check, exact)
+        if request.quality == "delta_e" and lod is None and adaptive is None \
+                and prev is not None and prev[:3] == (job.look_v, prev_level, False):
+            self._predict_delta_e(prev[5], self._rgba, lad.count(prev_level), lad.count(level),
+                                  request)
         self.last = (job.look_v, level, lod is not None, image, exact, self._rgba)
         sec = {"slice": t_slice, "draw": t_draw}
         if t_lod:
@@ -382,6 +393,25 @@ class FrameMaker:
         return Frame(image, Result(True, level, lad.top, lad.n, planes, tri, sliced,
                                    sec, stack.n_triangles / max(stack.n_planes, 1), lod), lad,
                      self.bounds)
+
+    def _every(self, step):
+        """Every ``step``-th plane of the current slices (:func:`subsample`)."""
+        return subsample(self.stack, step, self.ladder)
+
+    def _replanned(self, new, job, request, check):
+        """Slice and draw the top of the re-planned ladder ``new`` (a refining frame)."""
+        t0 = time.perf_counter()
+        stack = self._slice(new, new.top, request)
+        t_slice = time.perf_counter() - t0
+        check()
+        self.ladder, self.stack, self.level = new, stack, new.top
+        self.plan_tpp = stack.n_triangles / max(stack.n_planes, 1)
+        self.lod_stack = self.lod_reduction = self.bounds = None
+        image, t_draw, tri, planes = self._draw(stack, request, request.view, check)
+        self.last = (job.look_v, new.top, False, image, False, self._rgba)
+        return Frame(image, Result(True, new.top, new.top, new.n, planes, tri,
+                                   stack.n_planes, {"slice": t_slice, "draw": t_draw},
+                                   self.plan_tpp, None, replanned=True), new)
 
     def _adaptive_regions(self, request, lad):
         """Adaptive z-regions of ``lad.n`` planes (:mod:`slicer.adaptive`) when
@@ -401,6 +431,12 @@ class FrameMaker:
         lad = self.ladder
         if self.level != 0:
             raise Cancelled(job.seq)
+        if request.quality == "delta_e":  # the last pass predicted another count
+            if self.de_pred is None and not (isinstance(request.lod, float) and request.lod > 0):
+                self._still_pilot(job, request, check)
+            new = self._replan(request, check)
+            if new is not None:
+                return self._replanned(new, job, request, check)
         if self.bounds is None:
             adaptive = self._adaptive_regions(request, lad)
             if adaptive is not None:     # a first frame at the target: slice it adaptively
