@@ -219,6 +219,7 @@ def test_a_page_from_another_port_cannot_use_the_viewer_but_its_own_page_can(
         other.close()
     finally:
         attacker.shutdown()
+        attacker.server_close()
         ctx.close()
 
 
