@@ -288,15 +288,27 @@ class TetMesh:
             if not self.fields:
                 raise FieldError("mesh has no point fields", path=self._path)
             return next(iter(self.fields.values()))
-        if name not in self.fields:
-            have = ", ".join(repr(n) for n in self.fields) or "none"
-            raise FieldError(f"no point field {name!r}; fields are: {have}", path=self._path)
-        return self.fields[name]
+        return self.fields[self.field_name(name)]
 
     def field_name(self, name: str | None = None) -> str:
-        """Resolve ``name`` (None means the first field) to an existing field name."""
-        self.field(name)
-        return name if name is not None else next(iter(self.fields))
+        """Resolve ``name`` (None means the first field) to an existing field name
+        (``velocity:magnitude`` is ``velocity_magnitude`` of a mesh that holds a
+        vector by its magnitude)."""
+        if name is None:
+            if not self.fields:
+                raise FieldError("mesh has no point fields", path=self._path)
+            return next(iter(self.fields))
+        if name in self.fields:
+            return name
+        base, _, comp = str(name).rpartition(":")
+        if base and f"{base}_magnitude" in self.fields:
+            if comp == "magnitude":
+                return f"{base}_magnitude"
+            raise FieldError(f"no component {comp!r} of {base!r} here: this mesh holds the "
+                             f"vector by its magnitude only ({base}_magnitude); a store "
+                             "keeps the components", path=self._path)
+        have = ", ".join(repr(n) for n in self.fields) or "none"
+        raise FieldError(f"no point field {name!r}; fields are: {have}", path=self._path)
 
     def with_field(self, name: str, values: ArrayLike) -> TetMesh:
         """A copy of this mesh with one more (validated) point field."""

@@ -203,7 +203,7 @@ def is_series(source) -> bool:
             return int((read_attrs(s) or {}).get("n_steps", 1)) > 1
         except MeshError:
             return False
-    return is_series_file(s) or s.strip().lower() == "default-series"
+    return is_series_file(s) or s.strip().lower() in ("default-series",) + datasets.QUAKE_NAMES
 
 
 def load_series(source: PathLike | TimeSeries, field: str | None = None, *,
@@ -230,7 +230,11 @@ def load_series(source: PathLike | TimeSeries, field: str | None = None, *,
         series = source
     elif _is_store(source):
         from ..store.read import open_store
-        series = open_store(source).load_series()
+        series = open_store(source).load_series(field)
+    elif isinstance(source, (str, os.PathLike)) and \
+            os.fspath(source).strip().lower() in datasets.QUAKE_NAMES:
+        from ..store.cache import open_cached
+        series = open_cached(os.fspath(source).strip().lower()).load_series(field)
     elif isinstance(source, (str, os.PathLike)) and \
             os.fspath(source).strip().lower() == "default-series":
         from .default_series import default_series

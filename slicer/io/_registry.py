@@ -275,6 +275,18 @@ BIG_FROM_BLUNTFIN = {
     "n_degenerate": 306}
 BIG_FROM_DEFAULT = {"n_points": 194873, "n_tets": 1105920, "n_degenerate": 0}
 
+# ``quake`` / ``quake-small`` (slicer.io.quake): generated into a store under $SLICER_CACHE
+QUAKE_COUNTS = {"n_points": 11820388, "n_tets": 69171408, "n_degenerate": 0, "n_steps": 800,
+                "paper_points": 11800639, "paper_tets": 69448288}
+QUAKE_SMALL_COUNTS = {"n_points": 193960, "n_tets": 1092114, "n_degenerate": 0, "n_steps": 800}
+#: The quake scene: the speed's structure sits in the lowest few percent of its range
+#: over every step (the hypocentre's pulse sets the top), so the colours and the
+#: opacity rise over the first 8%.
+QUAKE_TRANSFER = _transfer(_viridis(0.0, 0.08),
+                           [(0.0, 0.0), (0.002, 0.0), (0.01, 0.4), (0.08, 2.0), (1.0, 6.0)],
+                           unit_distance=5.0)
+QUAKE_VIEW = _view((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), azimuth=30.0, elevation=30.0)
+
 # ``huge`` (slicer.io.huge): generated, >= 10^8 tets, for the scale figures
 HUGE_COUNTS = {"n_points": 20240901, "dims": [201, 501, 201], "n_cells": 20000000,
                "n_tets": 100000000, "n_degenerate": 0}

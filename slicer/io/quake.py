@@ -22,7 +22,9 @@ pure NumPy and deterministic for a seed.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -233,3 +235,166 @@ class QuakeField:
     def magnitude_bound(self) -> float:
         """An upper bound of the speed over all times (|ricker| <= 1)."""
         return float(100.0 * np.max(self.amp_p + self.amp_s))
+
+
+# ------------------------------------------------------------------ the store
+#: The generated datasets and their specs.
+SPECS = {"quake": QUAKE, "quake-small": QUAKE_SMALL}
+#: The steps' dtype in the store: float16 (11-bit significand, relative error at
+#: most 2^-11 of a value; the field never exceeds 65504 cm/s), Blosc zstd with
+#: byte shuffle. ``docs/datasets.md`` gives the error against float32.
+STEPS_DTYPE = np.float16
+#: Generate fewer steps than the spec's (spanning the same duration), for trials and
+#: tests; the cached store's name then says so (``quake-small-s6.zarr``).
+STEPS_ENV = "SLICER_QUAKE_STEPS"
+#: Compressed bytes of a step value against its float16 bytes, measured on
+#: ``quake-small`` (800 steps); the disk estimate takes 1.5 times it.
+STEP_RATIO = 0.25
+#: What changes the store a spec gives (bump when the generator changes).
+GENERATOR_VERSION = 1
+
+
+def steps_for(name=None, steps=None) -> int:
+    """The number of steps a quake store is built with: ``steps``, else
+    ``$SLICER_QUAKE_STEPS``, else the spec's 800."""
+    from ..errors import DatasetError
+    if steps is None:
+        env = os.environ.get(STEPS_ENV, "").strip()
+        if not env:
+            return SPECS.get(name, QUAKE_SMALL).steps
+        steps = env
+    try:
+        n = int(steps)
+    except (TypeError, ValueError):
+        n = 0
+    if n < 1:
+        raise DatasetError(f"{STEPS_ENV} / steps must be a positive integer, got {steps!r}")
+    return n
+
+
+def store_name(name, steps=None) -> str:
+    """The cache name of a quake store: ``quake-small``, or ``quake-small-s6`` with
+    fewer (or more) steps than the spec's."""
+    n = steps_for(name, steps)
+    return name if n == SPECS[name].steps else f"{name}-s{n}"
+
+
+def estimate_bytes(spec: QuakeSpec, steps=None) -> dict:
+    """An estimate of a quake store's size on disk: ``mesh`` (its arrays
+    uncompressed: an upper bound), ``steps`` (:data:`STEP_RATIO` x 1.5 of the
+    float16 values) and ``total``."""
+    steps = spec.steps if steps is None else int(steps)
+    k = _surface_count(spec)
+    n = k * (spec.layers + 1)
+    m = 3 * 2 * k * spec.layers                      # about 2 triangles a surface point
+    mesh = n * (24 + 8) + m * (16 + 8)
+    vals = int(n * 3 * np.dtype(STEPS_DTYPE).itemsize * steps * STEP_RATIO * 1.5)
+    return {"mesh": int(mesh), "steps": vals, "total": int(mesh + vals)}
+
+
+def _surface_count(spec):
+    """About the surface points a spec gives (its target)."""
+    return int(spec.surface_points * 1.03)
+
+
+def check_disk(location, need, what="the store"):
+    """Refuse (one :class:`~slicer.store.StoreError` line, with the estimate) when the
+    file system of ``location`` has less than ``need`` bytes free."""
+    import shutil
+
+    from ..memory import format_bytes
+    from ..store.format import StoreError, local_path
+    local = local_path(location)
+    if local is None:
+        return
+    p = Path(local).resolve()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    free = shutil.disk_usage(p).free
+    if free < need:
+        raise StoreError(f"not enough disk for {what}: it needs about {format_bytes(need)} "
+                         f"(estimate), {format_bytes(free)} are free on {p}",
+                         path=os.fspath(location))
+
+
+def _fingerprint(spec, steps, tets_per_brick):
+    import hashlib
+    key = [GENERATOR_VERSION, spec.surface_points, spec.layers, int(steps), spec.duration,
+           spec.seed, str(np.dtype(STEPS_DTYPE)), int(tets_per_brick)]
+    return hashlib.sha1(repr(key).encode()).hexdigest()
+
+
+def e_min(points, tets) -> float:
+    """The shortest edge length of ``tets`` (blocks of tets, no edge table)."""
+    best = np.inf
+    pairs = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+    for s, e in blocks(len(tets), 1 << 20):
+        t = tets[s:e]
+        for i, j in pairs:
+            d = points[t[:, i]] - points[t[:, j]]
+            best = min(best, float(np.sqrt(np.einsum("ij,ij->i", d, d).min())))
+    return best
+
+
+def write_quake_store(location, name="quake-small", *, steps=None, tets_per_brick=None,
+                      overwrite=False) -> dict:
+    """Generate the ``quake`` or ``quake-small`` dataset into a store at ``location``.
+
+    The mesh, then every step's ``velocity`` ((n, 3), :data:`STEPS_DTYPE`), with
+    progress bars; a rerun of a finished build returns at once, an interrupted
+    one resumes at its last finished step. The free disk is checked first.
+
+    Parameters
+    ----------
+    location : str or path
+    name : {"quake", "quake-small"}
+    steps : int, optional
+        Default :func:`steps_for` (800, or ``$SLICER_QUAKE_STEPS``).
+    tets_per_brick : int, optional
+
+    Returns
+    -------
+    dict
+        :func:`slicer.store.write_store`'s summary.
+
+    Raises
+    ------
+    StoreError
+        Too little disk (with the estimate), or another store is there.
+    """
+    import time as _time
+
+    from ..constants import BRICK_TETS
+    from ..progress import bar
+    from ..store.write import _complete_fingerprint, _summary, store_bytes, write_store
+    from ..store.format import PARTIAL_SUFFIX, local_path
+    t0 = _time.perf_counter()
+    spec = SPECS[name]
+    n_steps = steps_for(name, steps)
+    spec = QuakeSpec(spec.surface_points, spec.layers, n_steps, spec.duration, spec.seed)
+    b = int(tets_per_brick or BRICK_TETS)
+    fp = _fingerprint(spec, n_steps, b)
+    if _complete_fingerprint(location) == fp:
+        return dict(_summary(location, t0), resumed=True, up_to_date=True)
+    est = estimate_bytes(spec)
+    local = local_path(location)
+    have = 0
+    if local is not None and os.path.isdir(local + PARTIAL_SUFFIX):
+        have = store_bytes(local + PARTIAL_SUFFIX)
+    check_disk(location, max(est["total"] - have, 0), f"the {name} store")
+    with bar(spec.layers, f"{name}: mesh", "layer") as pb:
+        points, tets = quake_mesh(spec, progress=pb.update)
+    field = QuakeField(points)
+    times = spec.times
+    info = {"n_degenerate": 0, "positive": True, "grid": None, "source": name,
+            "e_min": e_min(points, tets)}
+    prov = {"source": name, "generator": "slicer.io.quake.write_quake_store",
+            "spec": {"surface_points": spec.surface_points, "layers": spec.layers,
+                     "steps": n_steps, "duration": spec.duration, "seed": spec.seed},
+            "n_steps": n_steps}
+    res = write_store(location, points, tets, fields=lambda k: {"velocity": field(times[k])},
+                      times=times, tets_per_brick=b, dtype=STEPS_DTYPE, provenance=prov,
+                      fingerprint=fp, overwrite=overwrite, mesh_info=info)
+    res["seconds"] = _time.perf_counter() - t0
+    res["estimate"] = est
+    return res

@@ -12,10 +12,10 @@ from pathlib import Path
 
 from .format import StoreError
 
-__all__ = ["cache_dir", "cached_store_path", "open_cached"]
+__all__ = ["cache_dir", "cached_store_path", "open_cached", "is_quake"]
 
 #: The generated datasets a cache holds.
-GENERATED = ("huge", "default-series", "default", "big")
+GENERATED = ("huge", "default-series", "default", "big", "quake", "quake-small")
 
 
 def _inside(path, root) -> bool:
@@ -46,9 +46,20 @@ def cache_dir() -> Path:
 
 
 def cached_store_path(name, tets_per_brick=None) -> Path:
-    """Where the store of dataset ``name`` lives in the cache."""
+    """Where the store of dataset ``name`` lives in the cache (``quake`` and
+    ``quake-small`` with fewer steps than 800: ``quake-small-s6.zarr``)."""
+    from ..io.quake import SPECS, store_name
     tail = "" if tets_per_brick is None else f"-b{int(tets_per_brick)}"
+    key = str(name).strip().lower()
+    if key in SPECS:
+        name = store_name(key)
     return cache_dir() / f"{name}{tail}.zarr"
+
+
+def is_quake(name) -> bool:
+    """Whether ``name`` is one of the generated quake datasets."""
+    from ..io.quake import SPECS
+    return isinstance(name, str) and name.strip().lower() in SPECS
 
 
 def open_cached(name, *, tets_per_brick=None, memory_budget=None, **kwargs):
@@ -58,5 +69,9 @@ def open_cached(name, *, tets_per_brick=None, memory_budget=None, **kwargs):
     from .read import open_store
     path = cached_store_path(name, tets_per_brick)
     path.parent.mkdir(parents=True, exist_ok=True)
-    convert(name, path, tets_per_brick=tets_per_brick or BRICK_TETS, **kwargs)
+    if is_quake(name):
+        from ..io.quake import write_quake_store
+        write_quake_store(path, name.strip().lower(), tets_per_brick=tets_per_brick, **kwargs)
+    else:
+        convert(name, path, tets_per_brick=tets_per_brick or BRICK_TETS, **kwargs)
     return open_store(path, memory_budget=memory_budget)

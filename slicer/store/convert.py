@@ -46,6 +46,11 @@ def convert(source, out, *, tets_per_brick=BRICK_TETS, chunk_tets=CHUNK_TETS,
     from ..io import load_series
     from ..mesh import TetMesh
     t0 = time.perf_counter()
+    from .cache import is_quake
+    if is_quake(source):                 # generated straight into the store
+        from ..io.quake import write_quake_store
+        return write_quake_store(out, source.strip().lower(), tets_per_brick=tets_per_brick,
+                                 overwrite=overwrite)
     fp = None
     if isinstance(source, (str, os.PathLike)):
         fp = source_fingerprint(source, tets_per_brick, dtype,

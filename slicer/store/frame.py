@@ -143,22 +143,19 @@ def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
 
 
 def _field_names(store, field):
-    """The stored field(s) a frame of ``field`` reads (None: the first)."""
+    """The field name(s) a frame of ``field`` reads (None: the first stored field;
+    ``velocity:x`` ...: :meth:`~.read.Store.field_spec`)."""
     if not store.fields:
         return []
-    if field is None:
-        return [next(iter(store.fields))]
-    base = field[:-len("_magnitude")] if field.endswith("_magnitude") and \
-        field not in store.fields else field
-    store._range_key(base)  # a FieldError naming the fields
-    return [base]
+    store.field_spec(field)  # a FieldError naming the fields
+    return [next(iter(store.fields)) if field is None else field]
 
 
 def _mesh_field(store, field):
     names = _field_names(store, field)
     if not names:
         return None
-    return names[0] if store.fields[names[0]] == 1 else f"{names[0]}_magnitude"
+    return store.field_spec(names[0])[2]
 
 
 def _view_tf(store, view, tf, field, step):

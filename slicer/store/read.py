@@ -23,7 +23,8 @@ from ..errors import FieldError
 from ..mesh import TetMesh
 from .format import ATTR, FORMAT_VERSION, StoreError, storage_options
 
-__all__ = ["open_store", "Store", "BrickData", "read_attrs", "read_bricks"]
+__all__ = ["open_store", "Store", "BrickData", "read_attrs", "read_bricks", "store_series_class",
+           "components", "derive"]
 
 
 def _open_group(location):
@@ -183,14 +184,71 @@ class Store:
             return float(r[step, 0]), float(r[step, 1])
         return float(r[:, 0].min()), float(r[:, 1].max())
 
+    def field_spec(self, name=None) -> tuple:
+        """``(stored, component, mesh_name)`` of a field name: a stored scalar
+        (component None), a vector by its magnitude (``velocity`` or
+        ``velocity_magnitude``: mesh name ``velocity_magnitude``) or by
+        ``velocity:magnitude|x|y|z`` (mesh name as given). None: the first field.
+
+        Raises
+        ------
+        FieldError
+            No such field, a component of a scalar, or a component a vector lacks
+            (one line naming what there is).
+        """
+        fields = self.fields
+        if name is None:
+            if not fields:
+                raise FieldError("the store has no point fields", path=self.location)
+            name = next(iter(fields))
+        name = str(name)
+        if name in fields:
+            return (name, None, name) if fields[name] == 1 else \
+                (name, "magnitude", f"{name}_magnitude")
+        if name.endswith("_magnitude") and fields.get(name[:-len("_magnitude")], 1) > 1:
+            return name[:-len("_magnitude")], "magnitude", name
+        if ":" in name:
+            base, comp = name.rsplit(":", 1)
+            if base in fields:
+                if fields[base] == 1:
+                    raise FieldError(f"field {base!r} is a scalar: it has no component "
+                                     f"{comp!r} (use --field {base})", path=self.location)
+                comps = components(fields[base])
+                if comp not in comps:
+                    raise FieldError(f"field {base!r} has no component {comp!r}; its "
+                                     f"components are: {', '.join(comps)}",
+                                     path=self.location)
+                return base, comp, name
+        self._range_key(name)  # a FieldError naming the fields
+        raise FieldError(f"no point field {name!r}", path=self.location)  # pragma: no cover
+
     def _range_key(self, name):
         ranges = self.meta.get("ranges", {})
         if name in ranges:
             return name
         if name in self.fields and f"{name}:magnitude" in ranges:
             return f"{name}:magnitude"
+        if name.endswith("_magnitude") and f"{name[:-len('_magnitude')]}:magnitude" in ranges:
+            return f"{name[:-len('_magnitude')]}:magnitude"
+        if ":" in name and name.rsplit(":", 1)[0] in self.fields:
+            self.field_spec(name)  # the component's own error
         have = ", ".join(repr(k) for k in ranges) or "none"
         raise FieldError(f"no point field {name!r}; fields are: {have}", path=self.location)
+
+    def _derived(self, raw, names):
+        """``{mesh_name: (p,) float64}`` of the field names ``names`` (None: every
+        stored field, vectors by magnitude) from ``raw`` (``{stored: values}``)."""
+        out = {}
+        for n in (list(self.fields) if names is None else names):
+            base, comp, mesh_name = self.field_spec(n)
+            out[mesh_name] = derive(raw[base], comp, self.fields[base])
+        return out
+
+    def _bases(self, names):
+        """The stored fields the field names ``names`` read (None: every one)."""
+        if names is None:
+            return list(self.fields)
+        return list(dict.fromkeys(self.field_spec(n)[0] for n in names))
 
     def __repr__(self):
         return (f"Store({self.location!r}, n_points={self.n_points}, n_tets={self.n_tets}, "
@@ -346,17 +404,16 @@ class Store:
                          point_ids=rows.astype(np.int64), tet_rows=trow)
 
     def submesh(self, mask, *, step=0, fields=None) -> TetMesh:
-        """The bricks of ``mask`` as a :class:`TetMesh` (vector fields as their
-        ``<name>_magnitude``, as :func:`slicer.load_mesh` names them)."""
-        d = self.read_bricks(mask, step=step, fields=fields)
-        return self._mesh(d.points, d.tets, d.fields, self.location)
+        """The bricks of ``mask`` as a :class:`TetMesh`: ``fields`` are field names
+        (:meth:`field_spec`: vectors by ``<name>_magnitude``, as
+        :func:`slicer.load_mesh` names them, or ``<name>:x`` ...); default every field."""
+        d = self.read_bricks(mask, step=step, fields=self._bases(fields))
+        return self._mesh(d.points, d.tets, self._derived(d.fields, fields), self.location)
 
     def _mesh(self, points, tets, fields, source):
         flds = {}
         for name, v in fields.items():
             v = np.asarray(v, np.float64)
-            if v.ndim == 2:
-                name, v = f"{name}_magnitude", np.linalg.norm(v, axis=1)
             v.flags.writeable = False
             flds[name] = v
         points.flags.writeable = False
@@ -375,9 +432,16 @@ class Store:
         return self._read("tet_ids")
 
     def load_mesh(self, step=0, *, field=None, fields=None) -> TetMesh:
-        """The whole mesh of ``step``, in the source's ids (every array read;
-        ``fields``: only these fields)."""
+        """The whole mesh of ``step``, in the source's ids (every array read).
+
+        ``fields``: only these field names (:meth:`field_spec`); default every
+        stored field, vectors by magnitude, and ``field`` (checked; a component
+        such as ``velocity:x`` is added)."""
         step = self._step(step)
+        if fields is None and field is not None:
+            self.field_spec(field)
+            defaults = [self.field_spec(n)[2] for n in self.fields]
+            fields = list(self.fields) + ([] if field in defaults else [field])
         pid, tid = self.source_point_ids(), self.source_tet_ids()
         pts = np.empty((self.n_points, 3))
         pts[pid] = self._read("points")
@@ -385,47 +449,124 @@ class Store:
         tets = np.empty_like(st)
         tets[tid] = pid[st].astype(st.dtype)
         del st
-        flds = {}
-        for name in (self.fields if fields is None else fields):
+        raw = {}
+        for name in self._bases(fields):
             v = self._read(f"steps/{name}", int(step))
-            out = np.empty_like(v, dtype=np.float64)
+            out = np.empty(v.shape, dtype=np.float64)
             out[pid] = v
-            flds[name] = out
-        mesh = self._mesh(pts, tets, flds, self.meta.get("source", self.location))
+            raw[name] = out
+        mesh = self._mesh(pts, tets, self._derived(raw, fields),
+                          self.meta.get("source", self.location))
         grid = self.meta.get("grid")
         if grid is not None:
             mesh = TetMesh(mesh.points, mesh.tets, mesh.fields, mesh.n_degenerate,
                            source=mesh.source, positive=mesh.positive,
                            grid=(tuple(grid[0]), int(grid[1])))
         if field is not None:
-            mesh.field(field)
+            mesh.field(self.field_spec(field)[2])
         return mesh
 
-    def step_fields(self, step) -> dict:
-        """Every field of ``step`` in the source's point ids (vectors as ``_magnitude``)."""
+    def step_fields(self, step, fields=None) -> dict:
+        """The fields of ``step`` in the source's point ids (names as
+        :meth:`load_mesh` gives them; ``fields``: only these)."""
         step = self._step(step)
         pid = self.source_point_ids()
-        out = {}
-        for name, c in self.fields.items():
+        raw = {}
+        for name in self._bases(fields):
+            c = self.fields[name]
             v = np.empty((self.n_points,) + ((c,) if c > 1 else ()))
             v[pid] = self._read(f"steps/{name}", step)
-            if c > 1:
-                name, v = f"{name}_magnitude", np.linalg.norm(v, axis=1)
-            out[name] = v
+            raw[name] = v
+        return self._derived(raw, fields)
+
+    def store_rows(self) -> np.ndarray:
+        """(n,) int64: the store row of every source point id (cached)."""
+        if getattr(self, "_rank", None) is None:
+            pid = self.source_point_ids()
+            rank = np.empty(len(pid), np.int64)
+            rank[pid] = np.arange(len(pid))
+            self._rank = rank
+        return self._rank
+
+    def values_at(self, step, field, point_ids) -> np.ndarray:
+        """(k,) float64: field ``field`` (a field name, :meth:`field_spec`) of
+        ``step`` at the source's points ``point_ids``, reading only the chunks
+        that hold them (counted in :attr:`bytes_read`)."""
+        step = self._step(step)
+        base, comp, _ = self.field_spec(field)
+        rows = self.store_rows()[np.asarray(point_ids, np.int64)]
+        o = np.argsort(rows, kind="stable")
+        v = self._gather(f"steps/{base}", rows[o], step)
+        out = np.empty(len(rows))
+        out[o] = derive(v, comp, self.fields[base])
         return out
 
-    def load_series(self):
+    def load_series(self, field=None):
         """The store as a :class:`~slicer.io.TimeSeries` (each step read when asked
-        for; the ranges over every step come from the metadata, no pass over steps)."""
-        from ..io.timeseries import TimeSeries
-        mesh = self.load_mesh(0)
-        series = TimeSeries.from_function(mesh, self.times, self.step_fields,
-                                          source=self.location)
+        for; the ranges over every step come from the metadata, no pass over steps).
+
+        ``field``: the series holds only it (a field name, :meth:`field_spec`:
+        ``velocity:x`` ...); default every stored field, vectors by magnitude.
+        The series' :meth:`~StoreSeries.values_at` reads one step at some points only."""
+        fields = None if field is None else [field]
+        mesh = self.load_mesh(0, fields=fields)
+        series = store_series_class().from_function(
+            mesh, self.times, lambda k: self.step_fields(k, fields), source=self.location)
+        series.store = self
         for name in series.field_names:
-            key = name[:-len("_magnitude")] if name.endswith("_magnitude") and \
-                name not in self.meta.get("ranges", {}) else name
-            series._ranges[name] = self.field_range(key)
+            series._ranges[name] = self.field_range(self._range_key_of(name))
         return series
+
+    def _range_key_of(self, name):
+        base, comp, _ = self.field_spec(name)
+        return base if comp is None else f"{base}:{comp}"
+
+
+def components(c) -> list:
+    """The component names of a ``c``-vector: ``magnitude``, then ``x``, ``y``,
+    ``z`` (``0``, ``1`` ... past three)."""
+    return ["magnitude"] + [("xyz"[i] if c <= 3 else str(i)) for i in range(c)]
+
+
+def derive(v, comp, c=None) -> np.ndarray:
+    """(p,) float64 of stored values ``v``: as they are (``comp`` None), their
+    norm (``"magnitude"``) or one component (``"x"`` ...)."""
+    v = np.asarray(v)
+    if comp is None:
+        return v.astype(np.float64)
+    if comp == "magnitude":
+        return np.linalg.norm(v.astype(np.float64), axis=1)
+    names = components(v.shape[1] if c is None else c)
+    return v[:, names.index(comp) - 1].astype(np.float64)
+
+
+_STORE_SERIES = []
+
+
+def store_series_class():
+    """:class:`StoreSeries`, built on first use (:mod:`slicer.io` loads only then)."""
+    if _STORE_SERIES:
+        return _STORE_SERIES[0]
+    from ..io.timeseries import TimeSeries
+
+    class StoreSeries(TimeSeries):
+        """A :class:`~slicer.io.TimeSeries` of a store: one geometry (a step never
+        moves), and :meth:`values_at` reads a step at some points only."""
+
+        store = None
+
+        def moves(self, k) -> bool:
+            self.index(k)
+            return False
+
+        def values_at(self, k, field, point_ids) -> np.ndarray:
+            """(len(point_ids),) float64: ``field`` of step ``k`` at those source
+            points (only the chunks holding them are read)."""
+            return self.store.values_at(self.index(k), self.mesh.field_name(field),
+                                        point_ids)
+
+    _STORE_SERIES.append(StoreSeries)
+    return StoreSeries
 
 
 def read_bricks(store, mask, *, step=0, fields=None) -> BrickData:

@@ -37,7 +37,8 @@ def _quiet(fn, *a, **kw):
 
 
 def test_names():
-    assert ds.names() == ("spx", "bluntfin", "comb", "post", "default", "default-series", "big", "huge")
+    assert ds.names() == ("spx", "bluntfin", "comb", "post", "default", "default-series", "big", "huge",
+                          "quake", "quake-small")
     with pytest.raises(DatasetError, match="datasets are: spx, bluntfin"):
         ds.get_info("bluntfn")
     with pytest.raises(DatasetError, match="no such file or dataset"):
