@@ -72,8 +72,10 @@ class StepRenderer:
         self.lod = lod
         from .render.protocol import drawer
         self.drawer = drawer(renderer, self.size)
-        self._base = None     # (stack, a, b, w, 1 - w) of the step-0 geometry
+        self._base = None     # (stack, a, b, w, 1 - w, part) of the step-0 geometry
         self.deforming = False
+        #: Bytes the steps' reads took (a store's decoded chunks, else the values read).
+        self.bytes_read = 0
 
     # ----------------------------------------------------------- frames
     def tf_for(self, k, values=None):
@@ -111,8 +113,17 @@ class StepRenderer:
         if view is not None and view is not self.view:
             self.view, self._base = view, None
         k = self.series.index(k)
-        values = self.series.values(k, self.field) if self.field else None
         moves = self.series.moves(k)
+        b0 = self._bytes()
+        # a store's step is read at the stack's points only (the chunks holding them)
+        part = self._base is not None and not moves and self.field is not None \
+            and self._base[5] is not None and self.range_mode != "step"
+        if part:
+            need, ia, ib = self._base[5]
+            values = self.series.values_at(k, self.field, need)
+        else:
+            values = self.series.values(k, self.field) if self.field else None
+        self._count(b0, values)
         tf = self.tf_for(k, values)
         t_read = time.perf_counter() - t0
         if moves:
@@ -121,7 +132,9 @@ class StepRenderer:
         if self._base is None:
             return self._fresh(k, tf, t_read, t0)
         t1 = time.perf_counter()
-        stack, a, b, w, omw = self._base
+        stack, a, b, w, omw, _ = self._base
+        if part:
+            a, b = ia, ib
         scalars = omw * values[a] + w * values[b] if values is not None \
             else np.zeros(stack.n_vertices)
         t2 = time.perf_counter()
@@ -130,6 +143,17 @@ class StepRenderer:
         sec["total"] = time.perf_counter() - t0
         return _with(res, sec, step=k, time=float(self.series.times[k]), path="reinterpolate",
                      moves=False, uploaded_bytes=nbytes, stack=stack, tf=tf, view=self.view)
+
+    def _bytes(self):
+        store = getattr(self.series, "store", None)
+        return None if store is None else store.bytes_read
+
+    def _count(self, before, values):
+        """Add the bytes a step's read took: a store's decoded chunks, else the values."""
+        if before is not None:
+            self.bytes_read += self.series.store.bytes_read - before
+        elif values is not None:
+            self.bytes_read += int(np.asarray(values).nbytes)
 
     def _frame(self, tf):
         """What the drawer reads: this view, ``tf``, the image and the LUT choice."""
@@ -187,7 +211,12 @@ class StepRenderer:
         if keep and not moves:
             e = self.series.mesh.edges[stack.edge_ids]
             w = np.asarray(stack.weights, np.float64)
-            self._base = (stack, e[:, 0], e[:, 1], w, 1.0 - w)
+            part = None
+            if hasattr(self.series, "values_at"):   # the points the stack's edges end at
+                need, inv = np.unique(e.reshape(-1), return_inverse=True)
+                inv = inv.reshape(-1, 2)
+                part = (need, inv[:, 0], inv[:, 1])
+            self._base = (stack, e[:, 0], e[:, 1], w, 1.0 - w, part)
         sec = dict(res.seconds, read=t_read, slice=t2 - t1, interpolate=0.0)
         sec["total"] = time.perf_counter() - t0
         return _with(res, sec, step=k, time=float(self.series.times[k]), path="slice",
@@ -234,12 +263,14 @@ def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
         median frame of the others; ``reslice``; ``encode``: writing the
         movie), ``out``, ``deforming`` (a step moved: every such frame was
         sliced afresh), ``paths`` (how many frames were re-interpolated and
-        sliced) and ``uploaded_bytes`` (median per frame after the first).
+        sliced), ``uploaded_bytes`` (median per frame after the first) and
+        ``bytes_read`` (what the frames' steps read: :attr:`StepRenderer.bytes_read`).
     """
     from .render.movie import MovieWriter
     if not frames:
         raise RenderError("no frames to animate")
     times, uploads, paths, encode = [], [], {"reinterpolate": 0, "slice": 0}, 0.0
+    bytes0 = renderer.bytes_read
     it = frames
     if progress:
         from tqdm import tqdm
@@ -255,6 +286,7 @@ def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
             encode += time.perf_counter() - t
         t = time.perf_counter()
     encode += time.perf_counter() - t
+    bytes_read = renderer.bytes_read - bytes0
     t_reslice = renderer.reslice(frames[-1][0]).seconds["total"] if reslice else None
     rest = times[1:]
     return {"frames": len(times),
@@ -262,7 +294,8 @@ def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
                         "per_step": statistics.median(rest) if rest else None,
                         "reslice": t_reslice, "encode": encode},
             "out": str(out), "deforming": renderer.deforming, "paths": paths,
-            "uploaded_bytes": int(statistics.median(uploads[1:] or uploads))}
+            "uploaded_bytes": int(statistics.median(uploads[1:] or uploads)),
+            "bytes_read": int(bytes_read)}
 
 
 # ------------------------------------------------------------------ scenes

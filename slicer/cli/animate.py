@@ -27,7 +27,9 @@ def register(sub):
                     "sliced again. MESH may be a .toml scene file. JSON keys: frames, "
                     "seconds (first: the first frame; per_step: the median of the others; "
                     "reslice: one frame of the last step sliced from scratch, for "
-                    "comparison), out, deforming (a step's points moved).")
+                    "comparison), out, deforming (a step's points moved), bytes_read (what "
+                    "the steps read: a store's decoded chunks, only those holding the "
+                    "stack's points after the first frame; else the values read).")
     add_mesh(p)
     p.add_argument("--out", required=True, metavar="movie.mp4|movie.gif|DIR/",
                    help="an .mp4 (ffmpeg through imageio-ffmpeg), a .gif, or a folder for "
@@ -38,6 +40,10 @@ def register(sub):
                         "STEP-th of them (default: all steps)")
     g.add_argument("--time-index", dest="index_range", metavar="I:J[:K]",
                    help="the steps range(I, J, K), as a Python slice (e.g. 0:50:2, -10:)")
+    g.add_argument("--steps", dest="steps_range", metavar="START:STOP[:STEP]",
+                   help="the steps range(START, STOP, STEP) of any series (START default 0, "
+                        "STOP default the step count, STEP default 1); a step out of range "
+                        "is an error")
     p.add_argument("--orbit", type=float, default=0.0, metavar="DEGREES",
                    help="turn the camera by DEGREES (azimuth) over the animation; every "
                         "frame is then sliced afresh")
@@ -96,7 +102,8 @@ def run(args):
         from dataclasses import replace
         tf = replace(tf, range=None)  # resolved by the renderer: over every step or per step
     view = frame.view
-    steps = select_steps(series, args.time_range, args.index_range)
+    steps = select_steps(series, args.time_range, args.index_range,
+                         getattr(args, "steps_range", None))
     frames = orbit_frames(series, view, steps, args.orbit, args.frames)
     sr = StepRenderer.from_frame(frame.replace(
         tf=tf, lod=None if args.lod is None else _lod_level(args.lod)), range=mode,
@@ -105,7 +112,7 @@ def run(args):
     got = animate(sr, frames, args.out, fps=args.fps, progress=True)
     out = {"frames": got["frames"],
            "seconds": {k: got["seconds"][k] for k in ("first", "per_step", "reslice")},
-           "out": args.out, "deforming": got["deforming"]}
+           "out": args.out, "deforming": got["deforming"], "bytes_read": got["bytes_read"]}
     if not args.json:
         s = got["seconds"]
         per = "-" if s["per_step"] is None else f"{s['per_step'] * 1e3:.1f}"
@@ -113,15 +120,19 @@ def run(args):
         print(f"{series.source}: {got['frames']} frames ({how}) of {series.n_steps} steps, "
               f"{scene.image_size[0]}x{scene.image_size[1]} ({renderer}); ms: first "
               f"{s['first'] * 1e3:.1f}, per step {per}, reslice {s['reslice'] * 1e3:.1f}; "
-              f"{got['uploaded_bytes']:,} bytes uploaded per step"
+              f"{got['uploaded_bytes']:,} bytes uploaded per step, "
+              f"{got['bytes_read']:,} bytes read"
               + ("; the points move: every step re-sliced" if got["deforming"] else ""))
         print(f"  wrote {args.out}")
     return out
 
 
-def select_steps(series, time_range=None, index_range=None) -> list:
-    """Step indices of ``--time A:B[:STEP]`` (times) or ``--time-index I:J[:K]`` (a slice)."""
+def select_steps(series, time_range=None, index_range=None, steps_range=None) -> list:
+    """Step indices of ``--time A:B[:STEP]`` (times), ``--time-index I:J[:K]`` (a
+    slice) or ``--steps START:STOP[:STEP]`` (a range that must lie in the series)."""
     n = series.n_steps
+    if steps_range is not None:
+        return parse_steps(steps_range, n)
     if index_range is not None:
         parts = _split(index_range, "--time-index", "I:J[:K]")
         try:
@@ -162,6 +173,35 @@ def select_steps(series, time_range=None, index_range=None) -> list:
         raise SceneError(f"--time {time_range!r} selects no step: the series' times are "
                          f"[{t[0]:g}, {t[-1]:g}]")
     return steps
+
+
+def parse_steps(text, n) -> list:
+    """``range(START, STOP, STEP)`` of ``--steps START:STOP[:STEP]`` over ``n`` steps.
+
+    >>> parse_steps("0:800:100", 800)
+    [0, 100, 200, 300, 400, 500, 600, 700]
+    >>> parse_steps("5:", 8), parse_steps(":3", 8), parse_steps("2", 8)
+    ([5, 6, 7], [0, 1, 2], [2])
+    """
+    parts = _split(text, "--steps", "START:STOP[:STEP]")
+    try:
+        vals = [int(p) if p.strip() else None for p in parts]
+    except ValueError:
+        raise SceneError(f"--steps {text!r}: expected integers START:STOP[:STEP]") from None
+    start = 0 if vals[0] is None else vals[0]
+    if len(vals) == 1:
+        stop, step = (n if vals[0] is None else start + 1), 1
+    else:
+        stop = n if vals[1] is None else vals[1]
+        step = 1 if len(vals) < 3 or vals[2] is None else vals[2]
+    if step < 1:
+        raise SceneError(f"--steps {text!r}: STEP must be a positive integer")
+    if start < 0 or stop > n or start >= n:
+        raise SceneError(f"--steps {text!r}: steps out of range: the series has {n} steps "
+                         f"(0 to {n - 1}; STOP at most {n})")
+    if start >= stop:
+        raise SceneError(f"--steps {text!r} selects no step (START must be below STOP)")
+    return list(range(start, stop, step))
 
 
 def orbit_frames(series, view, steps, orbit=0.0, frames=None) -> list:

@@ -33,12 +33,16 @@ def test_animate_json_and_mp4(capsys, tmp_path):
                           "--out", out, "--json")
     assert code == 0
     d = json.loads(stdout)
-    assert set(d) == {"frames", "seconds", "out", "deforming"}
+    assert set(d) == {"frames", "seconds", "out", "deforming", "bytes_read"}
+    assert d["bytes_read"] == 5 * 8 * 20825  # five steps of the field, float64
     assert set(d["seconds"]) == {"first", "per_step", "reslice"}
     assert d["frames"] == 5 and d["out"] == str(out) and d["deforming"] is False
     assert all(v > 0 for v in d["seconds"].values())
     reader = iio.get_reader(str(out), format="FFMPEG")
-    assert reader.count_frames() == 5 and reader.get_meta_data()["size"] == (48, 40)
+    try:
+        assert reader.count_frames() == 5 and reader.get_meta_data()["size"] == (48, 40)
+    finally:
+        reader.close()
     assert not list(tmp_path.glob("*.tmp*"))  # written under a temporary name, renamed
 
 
