@@ -72,6 +72,17 @@ def register(sub):
     p.add_argument("--lod", metavar="LEVEL",
                    help="decimate the stack once (a reduction in [0, 1) or a level name); "
                         "steps re-interpolate the decimated stack")
+    g = p.add_argument_group("the steps on Dask workers (docs/timeseries.md)")
+    g.add_argument("--scheduler", default=None, metavar="local|ADDRESS",
+                   help="spread the steps over Dask workers that read the same source: "
+                        "'local' (a LocalCluster of --workers processes) or a running "
+                        "scheduler (tcp://host:8786). Frames are written as numbered PNGs "
+                        "(beside a movie: MOVIE.frames/), then encoded in order; a rerun "
+                        "skips the frames already there, a lost worker's run is redone. "
+                        "JSON adds rendered, skipped, workers and seconds.wall")
+    g.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes of the local cluster (the default scheduler when "
+                        "given), or the workers to wait for at an address")
     add_common(p)
     p.set_defaults(func=run)
 
@@ -102,9 +113,17 @@ def run(args):
         from dataclasses import replace
         tf = replace(tf, range=None)  # resolved by the renderer: over every step or per step
     view = frame.view
+    if args.workers is not None and args.workers < 1:
+        raise SceneError(f"--workers must be at least 1, got {args.workers}")
+    if args.scheduler not in (None, "local"):
+        from ..distributed.frame import check_address
+        check_address(args.scheduler)
     steps = select_steps(series, args.time_range, args.index_range,
                          getattr(args, "steps_range", None))
     frames = orbit_frames(series, view, steps, args.orbit, args.frames)
+    lod = None if args.lod is None else _lod_level(args.lod)
+    if args.scheduler is not None or args.workers is not None:
+        return _run_distributed(args, frame, tf, mode, lod, frames, series)
     sr = StepRenderer.from_frame(frame.replace(
         tf=tf, lod=None if args.lod is None else _lod_level(args.lod)), range=mode,
         series=series)
@@ -123,6 +142,39 @@ def run(args):
               f"{got['uploaded_bytes']:,} bytes uploaded per step, "
               f"{got['bytes_read']:,} bytes read"
               + ("; the points move: every step re-sliced" if got["deforming"] else ""))
+        print(f"  wrote {args.out}")
+    return out
+
+
+def _run_distributed(args, frame, tf, mode, lod, frames, series):
+    """The frames on Dask workers (:mod:`slicer.distributed.steps`)."""
+    import hashlib
+    import pickle
+
+    from ..distributed.steps import animate_distributed
+    scene, ex = frame.scene, frame.execution
+    regions = scene.make_regions if not frame.planes.explicit else frame.regions
+    kwargs = dict(field=frame.field, size=frame.image.size, renderer=ex.renderer, range=mode,
+                  method=frame.method, clip=frame.clip, backend=ex.backend,
+                  background=frame.image.background, opacity_model=frame.image.opacity_model,
+                  corrected_lut=ex.corrected_lut, lod=lod)
+    spec = {"source": scene.source, "field": frame.field, "data_dir": args.data_dir,
+            "cell_to_point": args.cell_to_point, "view": frame.view, "tf": tf,
+            "regions": regions, "kwargs": kwargs}
+    spec["key"] = hashlib.sha1(pickle.dumps(
+        [spec["source"], spec["field"], frame.view, tf, kwargs])).hexdigest()
+    got = animate_distributed(spec, frames, args.out, scheduler=args.scheduler or "local",
+                              workers=args.workers, fps=args.fps)
+    out = {"frames": got["frames"], "seconds": {k: got["seconds"][k] for k in
+                                                ("first", "per_step", "wall")},
+           "out": args.out, "deforming": False, "bytes_read": got["bytes_read"],
+           "rendered": got["rendered"], "skipped": got["skipped"], "workers": got["workers"]}
+    if not args.json:
+        s = got["seconds"]
+        per = "-" if s["per_step"] is None else f"{s['per_step'] * 1e3:.1f}"
+        print(f"{series.source}: {got['frames']} frames ({got['rendered']} rendered, "
+              f"{got['skipped']} already there) on {got['workers']} worker(s); ms per step "
+              f"{per}; {s['wall']:.1f} s in all; {got['bytes_read']:,} bytes read")
         print(f"  wrote {args.out}")
     return out
 

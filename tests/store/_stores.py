@@ -32,3 +32,21 @@ def dying_slab(location, *args, **kwargs):
         marker.write_text("killed")
         os._exit(1)
     return store_slab(location, *args, **kwargs)
+
+
+def dying_steps(spec, run, folder):
+    """:func:`slicer.distributed.steps.steps_task`, but the first run to start after
+    one frame kills its worker process (a marker file in ``folder`` says it happened)."""
+    import os
+    from pathlib import Path
+    from slicer.distributed.steps import steps_task
+    marker = Path(folder) / "killed.marker"
+    if len(run) > 1:
+        os.makedirs(folder, exist_ok=True)
+        try:                                       # one run only, even when two start at once
+            os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            return steps_task(spec, run, folder)
+        steps_task(spec, run[:1], folder)          # one frame finished, then the worker dies
+        os._exit(1)
+    return steps_task(spec, run, folder)
