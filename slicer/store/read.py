@@ -338,6 +338,30 @@ class Store:
         self._check(name, a)
         return a
 
+    def _step_rows(self, name, rows, step):
+        """Rows ``rows`` (increasing) of step ``step`` of array ``name``: each stretch of
+        consecutive chunks holding them is read in one call, then indexed."""
+        arr = self._array(name)
+        cr = arr.chunks[1]
+        ids = np.unique(rows // cr)
+        self._count(arr, ids, 1)
+        if not len(ids):
+            return np.zeros((0,) + tuple(arr.shape[2:]), arr.dtype)
+        cut = np.flatnonzero(np.diff(ids) > 1) + 1
+        parts = []
+        for span in np.split(ids, cut):
+            r0, r1 = int(span[0]) * cr, min((int(span[-1]) + 1) * cr, arr.shape[1])
+            try:
+                block = np.asarray(arr[int(step), r0:r1])
+            except Exception as exc:  # noqa: BLE001 - a corrupt chunk: one line
+                raise StoreError(f"array {name!r} could not be read ({type(exc).__name__}: "
+                                 f"{exc})", path=self.location) from None
+            lo, hi = np.searchsorted(rows, [r0, r1])
+            parts.append(block[rows[lo:hi] - r0])
+        out = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        self._check(name, out)
+        return out
+
     def _step(self, step):
         if step is None:
             return 0
@@ -424,8 +448,11 @@ class Store:
 
     # ------------------------------------------------------- whole reads
     def source_point_ids(self) -> np.ndarray:
-        """(n,) int64: the source's id of every store point row."""
-        return self._read("point_ids")
+        """(n,) int64: the source's id of every store point row (read once)."""
+        if getattr(self, "_pid", None) is None:
+            self._pid = self._read("point_ids")
+            self._pid.flags.writeable = False
+        return self._pid
 
     def source_tet_ids(self) -> np.ndarray:
         """(m,) int64: the source's id of every store tet row."""
@@ -496,7 +523,7 @@ class Store:
         base, comp, _ = self.field_spec(field)
         rows = self.store_rows()[np.asarray(point_ids, np.int64)]
         o = np.argsort(rows, kind="stable")
-        v = self._gather(f"steps/{base}", rows[o], step)
+        v = self._step_rows(f"steps/{base}", rows[o], step)
         out = np.empty(len(rows))
         out[o] = derive(v, comp, self.fields[base])
         return out
