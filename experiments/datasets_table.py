@@ -253,7 +253,8 @@ def main(argv=None):
     env = dict(os.environ)
     data_dir = data_dirs()[0][0]
     rows = []
-    for name in args.only or names():
+    # the full quake store is 15 GB: only when asked for by name
+    for name in args.only or [n for n in names() if n != "quake"]:
         info, cmd, err = run_info(name, env)
         row = {"name": name, "command": cmd, "info": info, "error": err,
                "extra": run_extra(name, env) if info else None}
