@@ -58,7 +58,10 @@ def _slicer(argv, timeout=3600):
 
 
 def _dtype_rows(store, n_sample=10):
-    """Compressed bytes and error of float32, float16 and scaled int16 steps."""
+    """Compressed bytes and error of float32, float16 and scaled int16 steps: the
+    largest error against the peak over the sampled steps (the scale a transfer
+    function's range over every step has), and the largest relative error of the
+    values above 1e-3 of that peak."""
     import numcodecs
     from slicer.io.quake import QuakeField
     codec = numcodecs.Blosc(cname="zstd", clevel=1, shuffle=numcodecs.Blosc.SHUFFLE)
@@ -67,30 +70,37 @@ def _dtype_rows(store, n_sample=10):
     pts[pid] = store._read("points")
     field = QuakeField(pts)
     chunk = int(store.meta["point_chunk"])
-    out = {k: {"bytes": 0, "raw": 0, "err_abs_rel_peak": 0.0, "err_rel_point": 0.0}
-           for k in ("float32", "float16", "int16 (per-step scale)")}
+    names = ("float32", "float16", "int16 (per-step scale)")
+    out = {k: {"bytes": 0, "raw": 0, "err": []} for k in names}
     steps = np.linspace(0, store.n_steps - 1, n_sample).round().astype(int)
+    peaks = []
     for k in steps:
         v = field(store.times[k])[pid]
-        peak = float(np.abs(v).max()) or 1.0
-        scale = peak / 32767.0
-        cand = {"float32": (v, v),
-                "float16": (v.astype(np.float16), v.astype(np.float16).astype(np.float32)),
-                "int16 (per-step scale)": (np.round(v / scale).astype(np.int16),
-                                           np.round(v / scale).astype(np.int16) * scale)}
+        peak = float(np.abs(v).max())
+        peaks.append(peak)
+        scale = (peak or 1.0) / 32767.0
+        q = np.round(v / scale).astype(np.int16)
+        cand = {"float32": (v, v), "float16": (v.astype(np.float16), v.astype(np.float16)),
+                "int16 (per-step scale)": (q, q * scale)}
         for name, (stored, back) in cand.items():
             o = out[name]
             for s in range(0, len(stored), chunk):
                 o["bytes"] += len(codec.encode(np.ascontiguousarray(stored[s:s + chunk])))
             o["raw"] += stored.nbytes
-            err = np.abs(back.astype(np.float64) - v.astype(np.float64))
-            o["err_abs_rel_peak"] = max(o["err_abs_rel_peak"], float(err.max() / peak))
-            big = np.abs(v) > 1e-3 * peak
-            if big.any():
-                o["err_rel_point"] = max(o["err_rel_point"],
-                                         float((err[big] / np.abs(v[big])).max()))
-    return [dict(dtype=k, steps_sampled=len(steps), ratio=o["bytes"] / o["raw"],
-                 bytes_per_step=o["bytes"] / len(steps), **o) for k, o in out.items()]
+            v64 = v.astype(np.float64)
+            err = np.abs(np.asarray(back, np.float64) - v64)
+            o["err"].append((err, np.abs(v64)))
+    top = max(peaks) or 1.0
+    rows = []
+    for name, o in out.items():
+        e_peak = max(float(e.max()) for e, _ in o["err"]) / top
+        rel = [float((e[a > 1e-3 * top] / a[a > 1e-3 * top]).max()) for e, a in o["err"]
+               if (a > 1e-3 * top).any()]
+        rows.append(dict(dtype=name, steps_sampled=len(steps), ratio=o["bytes"] / o["raw"],
+                         bytes_per_step=o["bytes"] / len(steps), bytes=o["bytes"], raw=o["raw"],
+                         err_abs_rel_peak=e_peak, err_rel_point=max(rel) if rel else 0.0,
+                         peak=top))
+    return rows
 
 
 def _build(n_steps):
@@ -196,19 +206,22 @@ def markdown(res, command):
              f"| 2 local workers: wall, speed-up | {w2['wall_s']:.0f} s ({w2['per_step_s']:.2f} s "
              f"a step per worker), {speedup:.2f}x (steady state {steady:.2f}x) | | >= 1.6x | "
              f"{w2['load']:.1f} |", "",
-             "The steps' dtype (10 steps sampled; Blosc zstd level 1, byte shuffle, chunks "
-             "of the store's size; error against the float32 field):", "",
-             "| dtype | compressed / raw | bytes a step | max error / step's peak | max "
-             "relative error (values above 1e-3 of the peak) |", "|---|---|---|---|---|"]
+             "The steps' dtype (10 steps sampled evenly; Blosc zstd level 1, byte shuffle, "
+             "chunks of the store's size; error against the float32 field, relative to the "
+             "peak over the steps, the scale of a transfer function's range over every "
+             "step):", "",
+             "| dtype | compressed / raw | bytes a step | max error / peak | max relative "
+             "error (values above 1e-3 of the peak) |", "|---|---|---|---|---|"]
     for r in res["rows"]:
         if r["what"] == "dtype":
             lines.append(f"| {r['dtype']} | {r['ratio']:.3f} | {r['bytes_per_step'] / 1e3:.0f} kB "
                          f"| {r['err_abs_rel_peak']:.1e} | {r['err_rel_point']:.1e} |")
-    lines += ["", "The store keeps float16: half of float32's bytes, a relative error "
-              "bounded by 2^-11 (4.9e-4) at every value, below one 8-bit colour step of "
-              "a transfer function; the scaled int16 is smaller still but its error is "
-              "relative to each step's peak, so the quiet parts of a step (most of the "
-              "volume, before and after the fronts) lose their digits."]
+    lines += ["", "The store keeps float16: under 60% of float32's compressed bytes, "
+              "and a relative error within 2^-11 (4.9e-4) at every value in float16's "
+              "normal range (above 6.1e-5 cm/s; smaller ones are within 3e-8 cm/s), far "
+              "below one 8-bit colour step of a transfer function. A per-step scaled "
+              "int16 is smaller still, but its error is relative to each step's peak: "
+              "the quiet parts of a step lose their digits (the last column)."]
     return "\n".join(lines) + "\n"
 
 
