@@ -38,7 +38,7 @@ from .zregion import ZRegionIndex, ZRegions
 # ``import slicer.datasets`` / ``from slicer.datasets import load_scene`` (as os.path)
 _sys.modules[__name__ + ".datasets"] = datasets
 
-__version__ = "0.1.0"
+from .constants import VERSION as __version__  # noqa: E402
 
 __all__ = [
     "render", "resolve", "Frame", "RenderResult", "load_mesh", "load_series", "TimeSeries", "StepRenderer",

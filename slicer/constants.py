@@ -341,3 +341,6 @@ FRAME_BYTES_PER_PIXEL = 48
 #: ``(n, 3) @ (3, 3)`` product is multithreaded by OpenBLAS and can stall on a
 #: busy machine by two orders of magnitude (``docs/performance.md``).
 PROJECT_BLOCK = 8192
+
+#: The toolkit's version (``slicer.__version__``; recorded in a store's provenance).
+VERSION = "0.1.0"

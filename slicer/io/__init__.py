@@ -233,7 +233,7 @@ def load_series(source: PathLike | TimeSeries, field: str | None = None, *,
         series = open_store(source).load_series(field)
     elif isinstance(source, (str, os.PathLike)) and \
             os.fspath(source).strip().lower() in datasets.QUAKE_NAMES:
-        from ..store.cache import open_cached
+        from ..store.cache import open_quake as open_cached
         series = open_cached(os.fspath(source).strip().lower()).load_series(field)
     elif isinstance(source, (str, os.PathLike)) and \
             os.fspath(source).strip().lower() == "default-series":

@@ -240,7 +240,7 @@ def load_dataset(name, data_dir=None, field=None, **kwargs) -> TetMesh:
     elif key == "huge":
         mesh = load_huge(**kwargs)
     elif key in QUAKE_NAMES:
-        from ..store.cache import open_cached
+        from ..store.cache import open_quake as open_cached
         index = kwargs.pop("time_index", None)
         kwargs.pop("time", None)
         if kwargs:

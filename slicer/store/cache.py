@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .format import StoreError
 
-__all__ = ["cache_dir", "cached_store_path", "open_cached", "is_quake"]
+__all__ = ["cache_dir", "cached_store_path", "open_quake", "is_quake"]
 
 #: The generated datasets a cache holds.
 GENERATED = ("huge", "default-series", "default", "big", "quake", "quake-small")
@@ -62,16 +62,12 @@ def is_quake(name) -> bool:
     return isinstance(name, str) and name.strip().lower() in SPECS
 
 
-def open_cached(name, *, tets_per_brick=None, memory_budget=None, **kwargs):
-    """The :class:`~.read.Store` of a generated dataset, converted on first use."""
-    from ..constants import BRICK_TETS
-    from .convert import convert
+def open_quake(name, *, tets_per_brick=None, memory_budget=None, **kwargs):
+    """The :class:`~.read.Store` of ``quake`` or ``quake-small``, generated on first use
+    (:func:`slicer.io.quake.write_quake_store`)."""
+    from ..io.quake import write_quake_store
     from .read import open_store
     path = cached_store_path(name, tets_per_brick)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if is_quake(name):
-        from ..io.quake import write_quake_store
-        write_quake_store(path, name.strip().lower(), tets_per_brick=tets_per_brick, **kwargs)
-    else:
-        convert(name, path, tets_per_brick=tets_per_brick or BRICK_TETS, **kwargs)
+    write_quake_store(path, name.strip().lower(), tets_per_brick=tets_per_brick, **kwargs)
     return open_store(path, memory_budget=memory_budget)

@@ -17,7 +17,7 @@ from ..constants import BRICK_TETS
 from .format import CHUNK_TETS, StoreError
 from .write import _complete_fingerprint, _summary, write_store
 
-__all__ = ["convert", "source_fingerprint"]
+__all__ = ["convert", "source_fingerprint", "open_cached"]
 
 
 def source_fingerprint(source, tets_per_brick, dtype, extra=()) -> str:
@@ -78,3 +78,18 @@ def convert(source, out, *, tets_per_brick=BRICK_TETS, chunk_tets=CHUNK_TETS,
                       fingerprint=fp, overwrite=overwrite, mesh_info=info)
     res["seconds"] = time.perf_counter() - t0
     return res
+
+
+def open_cached(name, *, tets_per_brick=None, memory_budget=None, **kwargs):
+    """The :class:`~.read.Store` of a generated dataset, converted on first use
+    into ``$SLICER_CACHE`` (:mod:`.cache`; ``quake`` and ``quake-small`` are
+    generated straight into their store)."""
+    from .cache import cached_store_path, is_quake, open_quake
+    from .read import open_store
+    if is_quake(name):
+        return open_quake(name, tets_per_brick=tets_per_brick, memory_budget=memory_budget,
+                          **kwargs)
+    path = cached_store_path(name, tets_per_brick)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    convert(name, path, tets_per_brick=tets_per_brick or BRICK_TETS, **kwargs)
+    return open_store(path, memory_budget=memory_budget)

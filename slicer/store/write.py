@@ -134,8 +134,8 @@ def _grid(grid):
 
 
 def _provenance(p):
-    from .. import __version__
-    out = {"slicer": __version__,
+    from ..constants import VERSION
+    out = {"slicer": VERSION,
            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
     out.update(p or {})
     return out
