@@ -273,7 +273,9 @@ def _write_steps(group, meta, get, times, dtype, progress):
 def _checked(values, name, c, n, k):
     if name not in values:
         raise StoreError(f"step {k} has no field {name!r}")
-    v = np.asarray(values[name], np.float64)
+    v = np.asarray(values[name])          # float32 stays float32: its cast is the same
+    if not np.issubdtype(v.dtype, np.floating) or v.dtype.itemsize > 8:
+        v = v.astype(np.float64)
     want = (n,) if c == 1 else (n, c)
     if v.shape != want:
         raise StoreError(f"step {k}: field {name!r} has shape {v.shape}, not {want}")
