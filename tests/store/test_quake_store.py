@@ -199,3 +199,20 @@ def test_the_cli_renders_a_component_and_refuses_a_missing_one(vstore, capsys, t
                  "--out", str(tmp_path / "y.png")]) == 1
     err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
     assert len(err) == 1 and "has no component 'q'" in err[0]
+
+
+def test_the_cli_convert_is_up_to_date_and_a_bad_component_is_one_line(store, capsys,
+                                                                     tmp_path):
+    import json
+    from slicer.cli import main
+    assert main(["convert", "quake-small", "--cache", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["up_to_date"] and d["location"] == store.location and d["n_steps"] == STEPS
+    assert main(["animate", "quake-small", "--field", "velocity:w", "--steps", "0:2",
+                 "--out", str(tmp_path / "never.gif")]) == 1
+    err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert len(err) == 1 and "field 'velocity' has no component 'w'" in err[0], err
+    assert main(["animate", "quake-small", "--steps", "0:9", "--out", str(tmp_path / "never.gif")]) == 1
+    err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert len(err) == 1 and f"steps out of range: the series has {STEPS} steps" in err[0]
+    assert not list(tmp_path.iterdir())
