@@ -250,8 +250,9 @@ STEPS_ENV = "SLICER_QUAKE_STEPS"
 #: Compressed bytes of a step value against its float16 bytes, measured on
 #: ``quake-small`` (800 steps); the disk estimate takes 1.5 times it.
 STEP_RATIO = 0.25
-#: What changes the store a spec gives (bump when the generator changes).
-GENERATOR_VERSION = 1
+#: What changes the store a spec gives (bump when the generator changes; 2: a step's
+#: chunks of about 512 kB).
+GENERATOR_VERSION = 2
 
 
 def steps_for(name=None, steps=None) -> int:
@@ -366,7 +367,8 @@ def write_quake_store(location, name="quake-small", *, steps=None, tets_per_bric
 
     from ..constants import BRICK_TETS
     from ..progress import bar
-    from ..store.write import _complete_fingerprint, _summary, store_bytes, write_store
+    from ..store.write import (STEP_CHUNK_BYTES, _complete_fingerprint, _summary, store_bytes,
+                               write_store)
     from ..store.format import PARTIAL_SUFFIX, local_path
     t0 = _time.perf_counter()
     spec = SPECS[name]
@@ -394,7 +396,8 @@ def write_quake_store(location, name="quake-small", *, steps=None, tets_per_bric
             "n_steps": n_steps}
     res = write_store(location, points, tets, fields=lambda k: {"velocity": field(times[k])},
                       times=times, tets_per_brick=b, dtype=STEPS_DTYPE, provenance=prov,
-                      fingerprint=fp, overwrite=overwrite, mesh_info=info)
+                      fingerprint=fp, overwrite=overwrite, mesh_info=info,
+                      step_chunk_bytes=STEP_CHUNK_BYTES)
     res["seconds"] = _time.perf_counter() - t0
     res["estimate"] = est
     return res

@@ -64,10 +64,12 @@ def is_quake(name) -> bool:
 
 def open_quake(name, *, tets_per_brick=None, memory_budget=None, **kwargs):
     """The :class:`~.read.Store` of ``quake`` or ``quake-small``, generated on first use
-    (:func:`slicer.io.quake.write_quake_store`)."""
+    (:func:`slicer.io.quake.write_quake_store`; a cached store of an older generator is
+    replaced)."""
     from ..io.quake import write_quake_store
     from .read import open_store
     path = cached_store_path(name, tets_per_brick)
     path.parent.mkdir(parents=True, exist_ok=True)
+    kwargs.setdefault("overwrite", True)
     write_quake_store(path, name.strip().lower(), tets_per_brick=tets_per_brick, **kwargs)
     return open_store(path, memory_budget=memory_budget)

@@ -24,7 +24,10 @@ from ..edge_table import index_dtype
 from .format import (ATTR, CHUNK_TETS, FILL_FLOAT, FILL_INT, FORMAT_VERSION, PARTIAL_SUFFIX,
                      StoreError, compressors, local_path, storage_options)
 
-__all__ = ["write_store", "fingerprint_arrays", "store_bytes"]
+__all__ = ["write_store", "fingerprint_arrays", "store_bytes", "step_chunk"]
+
+#: About the bytes of a step's chunk (whole point chunks; see :func:`step_chunk`).
+STEP_CHUNK_BYTES = 1 << 19
 
 
 def fingerprint_arrays(points, tets, *extra) -> str:
@@ -52,7 +55,7 @@ def _steps_callable(fields, n_steps):
 def write_store(location, points, tets, *, fields=None, times=None,
                 tets_per_brick=BRICK_TETS, chunk_tets=CHUNK_TETS, dtype=np.float64,
                 provenance=None, fingerprint=None, overwrite=False, mesh_info=None,
-                progress=None) -> dict:
+                progress=None, step_chunk_bytes=0) -> dict:
     """Write a mesh (and its steps) to a Zarr v3 store.
 
     Parameters
@@ -74,6 +77,11 @@ def write_store(location, points, tets, *, fields=None, times=None,
         steps are chunked alike (about a tet chunk's points).
     dtype : numpy dtype
         Of the steps' values (float64 keeps them exactly).
+    step_chunk_bytes : int
+        A step's chunks hold whole point chunks, as many as make about this many
+        bytes (at least one): small values (float16 vectors) are not cut into
+        chunks too small for Zarr's cost a chunk; 0 (the default): one point chunk.
+        The generated ``quake`` stores use :data:`STEP_CHUNK_BYTES`.
     provenance : dict, optional
         Recorded as it is (``source``, ...).
     fingerprint : str, optional
@@ -113,7 +121,7 @@ def write_store(location, points, tets, *, fields=None, times=None,
     info = dict(mesh_info or {})
     meta = _write_mesh(group, points, tets, int(tets_per_brick), int(chunk_tets), fp,
                        info.get("e_min"))
-    _write_steps(group, meta, get, times, np.dtype(dtype), progress)
+    _write_steps(group, meta, get, times, np.dtype(dtype), progress, int(step_chunk_bytes))
     meta.update(complete=True, provenance=_provenance(provenance),
                 n_degenerate=int(info.get("n_degenerate", 0)),
                 positive=info.get("positive"), grid=_grid(info.get("grid")),
@@ -237,7 +245,18 @@ def _field_specs(first, n):
     return specs
 
 
-def _write_steps(group, meta, get, times, dtype, progress):
+def step_chunk(pc, c, itemsize, n, target=STEP_CHUNK_BYTES) -> int:
+    """Rows of a step's chunk: whole point chunks of ``pc`` rows, about ``target``
+    bytes of ``c`` values of ``itemsize`` (at least one point chunk, at most ``n`` rows).
+
+    >>> step_chunk(11410, 3, 2, 193960, 1 << 19), step_chunk(11410, 1, 8, 193960, 0)
+    (79870, 11410)
+    """
+    k = max(1, int(target) // max(1, pc * c * itemsize))
+    return max(1, min(pc * k, max(n, 1)))
+
+
+def _write_steps(group, meta, get, times, dtype, progress, chunk_bytes=0):
     """Every step's fields, by step; ``steps_done`` and the ranges after each."""
     from ..progress import bar
     n, pc = meta["n_points"], meta["point_chunk"]
@@ -247,7 +266,8 @@ def _write_steps(group, meta, get, times, dtype, progress):
         specs = _field_specs(get(0), n)
         for name, c in specs.items():
             shape = (len(times), n) + ((c,) if c > 1 else ())
-            chunks = (1, pc) + ((c,) if c > 1 else ())
+            chunks = (1, step_chunk(pc, c, dtype.itemsize, n, chunk_bytes)) + \
+                ((c,) if c > 1 else ())
             group.create_array(f"steps/{name}", shape=shape, dtype=dtype, chunks=chunks,
                                compressors=compressors(), fill_value=FILL_FLOAT,
                                overwrite=True)
