@@ -270,11 +270,14 @@ class Store:
         return arr
 
     def _count(self, arr, chunk_ids, axis=0):
-        """Add the decoded bytes of the chunks ``chunk_ids`` (along ``axis``) of ``arr``."""
+        """Add the decoded bytes of the chunks ``chunk_ids`` (along ``axis``) of ``arr``
+        (the last chunk holds only the rows the array has)."""
         shape = list(arr.chunks)
         del shape[:axis + 1]
-        per = int(np.prod(shape, dtype=np.int64)) * arr.dtype.itemsize * arr.chunks[axis]
-        self.bytes_read += per * len(chunk_ids)
+        per_row = int(np.prod(shape, dtype=np.int64)) * arr.dtype.itemsize
+        cr, n = int(arr.chunks[axis]), int(arr.shape[axis])
+        ids = np.asarray(chunk_ids, np.int64)
+        self.bytes_read += per_row * int(np.minimum(cr, n - ids * cr).sum())
 
     def _read(self, name, sel=slice(None), *, count=True):
         arr = self._array(name)

@@ -56,12 +56,14 @@ def test_steps_read_only_the_stacks_points_and_match_whole_steps(store, field):
     need = a._base[5][0]
     rows = s.store_rows()[need]
     arr = s._array("steps/" + s.field_spec(field)[0])
-    per_chunk = int(np.prod(arr.chunks[1:])) * arr.dtype.itemsize
-    want = len(np.unique(rows // arr.chunks[1])) * per_chunk
+    per_row = int(np.prod(arr.chunks[2:])) * arr.dtype.itemsize
+    cr = arr.chunks[1]
+    ids = np.unique(rows // cr)
+    want = int(np.minimum(cr, s.n_points - ids * cr).sum()) * per_row
     before = part.store.bytes_read
     a.render(2)
     assert part.store.bytes_read - before == want
-    whole_step = -(-s.n_points // arr.chunks[1]) * per_chunk
+    whole_step = s.n_points * per_row
     assert 0 < want < whole_step                         # the far chunks are not read
 
 
