@@ -206,6 +206,14 @@ def markdown(res, command):
              f"| 2 local workers: wall, speed-up | {w2['wall_s']:.0f} s ({w2['per_step_s']:.2f} s "
              f"a step per worker), {speedup:.2f}x (steady state {steady:.2f}x) | | >= 1.6x | "
              f"{w2['load']:.1f} |", "",
+             "Reading the rows: on this 2-core machine Mesa's llvmpipe spreads each draw "
+             "over both cores, so a second local worker adds no throughput (the 1.6x goal "
+             "needs more cores or a GPU per worker); the Dask path is for a cluster. The "
+             "animation holds the whole mesh, its edge table and the stack in one process "
+             "(the store's brick-wise frame is not used for animations yet), so its peak "
+             "RSS grows with the tets: the full scenario would not fit the 8 GB goal. The "
+             "per-step estimate at full scale is dominated by drawing about 16x the "
+             "triangles with software OpenGL (not measured on a GPU).", "",
              "The steps' dtype (10 steps sampled evenly; Blosc zstd level 1, byte shuffle, "
              "chunks of the store's size; error against the float32 field, relative to the "
              "peak over the steps, the scale of a transfer function's range over every "
