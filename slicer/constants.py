@@ -75,6 +75,21 @@ ISOMETRIC_VIEW_UP = (0.0, 0.0, 1.0)
 #: ``1 - exp(-a ds / u)``, or VTK's image ray caster's ``1 - (1 - a)^(ds / u)``.
 OPACITY_MODELS = ("exponential", "vtk-image")
 
+#: Ray blending modes (``blending=``, pyvista's ``add_volume(blending=...)``):
+#: emission-absorption, maximum / minimum intensity projection, the average and
+#: the sum of the opacity-weighted scalar along the ray (VTK's blend modes;
+#: ``docs/optics.md`` section 8).
+BLEND_MODES = ("composite", "maximum", "minimum", "average", "additive")
+
+#: Phong lighting of ``shade=True`` (pyvista's ``add_volume`` defaults: ambient,
+#: diffuse, specular, specular power), with a headlight (``docs/optics.md`` section 9).
+SHADE_AMBIENT = 0.0
+SHADE_DIFFUSE = 0.7
+SHADE_SPECULAR = 0.2
+SHADE_SPECULAR_POWER = 10.0
+#: Largest specular power accepted (VTK's ``vtkVolumeProperty`` clamps to 128).
+SHADE_MAX_SPECULAR_POWER = 128.0
+
 #: Default image size (width, height).
 DEFAULT_IMAGE_SIZE = (512, 512)
 
@@ -98,6 +113,8 @@ DEFAULT_BACKGROUND = (0.0, 0.0, 0.0)
 #: Default opacity convention: Max's emission-absorption with VTK's
 #: unstructured-mapper scaling, alpha' = 1 - exp(-opacity * ds / unit_distance).
 DEFAULT_OPACITY_MODEL = "exponential"
+#: Default ray blending: emission-absorption (``BLEND_MODES``).
+DEFAULT_BLENDING = "composite"
 
 #: Near plane of a perspective view, as a fraction of the camera's distance to the
 #: focal point: every renderer (and the reference) draws only view depths at least
@@ -307,7 +324,7 @@ SLICING_PEAK_BYTES_PER_PAIR = 130
 #: default mesh written as .off.
 OFF_PEAK_BYTES_PER_FILE_BYTE = 25
 
-#: Working memory of a streamed window (:mod:`slicer.render.stream`) per cut
+#: Working memory of a streamed window (:mod:`slicer.renderers.stream`) per cut
 #: tet-plane pair: the slicing peak with the window's stack (about 250 at 32
 #: regions), the float32/uint32 arrays uploaded, the GL driver's copy of them
 #: and llvmpipe's binning of the draw (about 125): measured with
@@ -317,6 +334,13 @@ STREAM_BYTES_PER_PAIR = 400
 #: ... and per tet of a window: its tets, tet edges and local edge ends as the
 #: kernel takes them (intp) and the kernel's per-tet arrays (145 measured).
 STREAM_BYTES_PER_TET = 160
+
+#: A bricked streaming plan (:func:`slicer.renderers.stream.plan_stream`) sizes windows
+#: by the tets of the bricks whose z-regions include each plane, an upper bound
+#: of the cut pairs (2-3.5x them at 256 tets a brick, measured on the default
+#: mesh and Blunt fin). Where that bound puts the whole frame within this factor of
+#: the budget, whether to stream at all is decided by the exact per-tet plan.
+STREAM_BRICK_SLACK = 4
 
 #: ``--memory-budget auto``: this share of the memory available, but no more
 #: than :data:`STREAM_AUTO_MESH_FACTOR` times the mesh's own arrays (at least

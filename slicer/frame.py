@@ -3,7 +3,7 @@
 Every entry point (``slicer.render``, ``slicer.show``, the CLI, the viewer,
 :class:`~slicer.series.StepRenderer`, sweeps, distributed frames) turns what
 it was given into a :class:`Frame` here, and renders that
-(:func:`slicer.render.protocol.renderer_for`). pyvista's argument names and
+(:func:`slicer.renderers.protocol.renderer_for`). pyvista's argument names and
 the other spellings of one idea (``window_size``/``size``,
 ``scalars``/``field``, ``time``/``time_value``, ``budget``/``memory_budget``,
 ``nyquist=True``/``regions="nyquist"``) are accepted at this edge only
@@ -18,19 +18,20 @@ import os
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
-from .constants import DEFAULT_BACKGROUND, DEFAULT_OPACITY_MODEL, DEFAULT_RENDERER, \
-    DEFAULT_SLICING_METHOD
+from .constants import DEFAULT_BACKGROUND, DEFAULT_BLENDING, DEFAULT_OPACITY_MODEL, \
+    DEFAULT_RENDERER, DEFAULT_SLICING_METHOD
 from .errors import RenderError
 
 __all__ = ["Frame", "Source", "Planes", "Image", "Execution", "resolve", "renderer_for",
            "render_frame", "ALIASES",
-           "RendererName", "SlicingDevice", "Backend", "Method", "OpacityModel"]
+           "RendererName", "SlicingDevice", "Backend", "Method", "OpacityModel", "Blending"]
 
 RendererName = Literal["auto", "gl", "software"]
 SlicingDevice = Literal["cpu", "gpu"]
 Backend = Literal["numpy", "jax"]
 Method = Literal["zregion", "yagel", "brute"]
 OpacityModel = Literal["exponential", "vtk-image"]
+Blending = Literal["composite", "maximum", "minimum", "average", "additive"]
 
 #: Other spellings accepted by :func:`resolve` -> the one it uses.
 ALIASES = {"time": "time_value", "budget": "memory_budget", "tf_file": "paraview"}
@@ -41,6 +42,11 @@ SCENE_OPTIONS = ("azimuth", "elevation", "projection", "view_angle", "spacing", 
 
 #: Transfer-function options of the command line (on top of the scene's TF).
 TRANSFER_OPTIONS = ("preset", "color_space", "unit_distance", "paraview")
+
+#: Blending and lighting options (pyvista's ``add_volume`` names), over the
+#: scene's ``[transfer] blending`` and ``[light]``.
+OPTICS_OPTIONS = ("blending", "shade", "ambient", "diffuse", "specular", "specular_power",
+                  "gradient_opacity")
 
 
 # ----------------------------------------------------------------- the types
@@ -86,11 +92,17 @@ class Planes:
 @dataclass(frozen=True)
 class Image:
     """The image: ``size`` (width, height; None: the renderer's own, for a stack),
-    the sRGB ``background`` and the slab ``opacity_model``."""
+    the sRGB ``background``, the slab ``opacity_model``, ``legend`` (a colour
+    legend appended on the right of the saved PNG; the rendered pixels unchanged),
+    how samples along a ray combine (``blending``, pyvista's modes) and the Phong
+    ``lighting`` (a :class:`slicer.renderers.blending.Lighting`; None: not shaded)."""
 
     size: tuple | None = None
     background: tuple = DEFAULT_BACKGROUND
     opacity_model: OpacityModel = DEFAULT_OPACITY_MODEL
+    legend: bool = False
+    blending: Blending = DEFAULT_BLENDING
+    lighting: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,7 +110,7 @@ class Execution:
     """How: the renderer (a name or a GL ``Renderer`` object), where slices are
     computed, the CPU kernel, the streaming budget and the Dask frame."""
 
-    renderer: Any = DEFAULT_RENDERER   # RendererName or a slicer.render.gl.Renderer
+    renderer: Any = DEFAULT_RENDERER   # RendererName or a slicer.renderers.gl.Renderer
     slicing: SlicingDevice = "cpu"
     backend: Backend = "numpy"
     corrected_lut: bool = False
@@ -116,7 +128,7 @@ class Execution:
 @dataclass(frozen=True, eq=False)
 class Frame:
     """A typed, frozen description of one image: what :func:`resolve` returns and
-    every renderer (:mod:`slicer.render.protocol`) draws.
+    every renderer (:mod:`slicer.renderers.protocol`) draws.
 
     Compare two frames with :meth:`key` (plain numbers and strings).
     """
@@ -144,7 +156,7 @@ class Frame:
     def regions(self):
         return self.planes.regions
 
-    def replace(self, **kw) -> "Frame":
+    def replace(self, **kw: Any) -> "Frame":
         """A copy with fields replaced (``image=``, ``execution=``, ...)."""
         return replace(self, **kw)
 
@@ -172,6 +184,11 @@ class Frame:
             "size": None if self.image.size is None else tuple(self.image.size),
             "background": arr(self.image.background),
             "opacity_model": self.image.opacity_model,
+            "legend": self.image.legend,
+            "blending": self.image.blending,
+            "lighting": None if self.image.lighting is None else _plain(
+                tuple(getattr(self.image.lighting, k) for k in (
+                    "ambient", "diffuse", "specular", "specular_power", "gradient_opacity"))),
             "clip": None if self.clip is None else arr(self.clip),
             "method": self.method,
             "lod": self.lod if isinstance(self.lod, (str, float, int, type(None))) else repr(
@@ -197,8 +214,8 @@ def _plain(x):
 
 
 # ------------------------------------------------------------------ resolving
-def resolve(source, view=None, tf=None, *, scene: dict | None = None,
-            complete_scene: bool = False, mesh=None, **options) -> Frame:
+def resolve(source: Any, view: Any = None, tf: Any = None, *, scene: dict | None = None,
+            complete_scene: bool = False, mesh: Any = None, **options: Any) -> Frame:
     """The :class:`Frame` of ``source`` with ``options``: the one resolver.
 
     Parameters
@@ -232,7 +249,10 @@ def resolve(source, view=None, tf=None, *, scene: dict | None = None,
         ``projection``, ``view_angle``, ``spacing``, ``stride``,
         ``time_index``, ``time_value``/``time``, ``nyquist``), the command
         line's TF options (``preset``, ``color_space``, ``unit_distance``,
-        ``paraview``) and ``cell_to_point``.
+        ``paraview``), the blending and lighting (``blending``, ``shade``,
+        ``ambient``, ``diffuse``, ``specular``, ``specular_power``,
+        ``gradient_opacity``: over the scene's ``[transfer] blending`` and
+        ``[light]``) and ``cell_to_point``.
 
     Returns
     -------
@@ -255,10 +275,15 @@ def resolve(source, view=None, tf=None, *, scene: dict | None = None,
     tf, scene = _transfer(scene, mesh, tf, pv, o, series_range)
     view = scene.make_view(mesh) if view is None else pv.view(view)
     planes = _planes(scene, mesh, view, o, explicit)
+    blending, lighting = _optics(scene, o)
     image = Image(size=tuple(o["size"]) if o.get("size") is not None else scene.image_size,
                   background=(o["background"] if o.get("background") is not None
                               else scene.image_background),
-                  opacity_model=o.get("opacity_model") or scene.model)
+                  opacity_model=o.get("opacity_model") or scene.model,
+                  legend=bool(o["legend"] if o.get("legend") is not None else scene.legend),
+                  blending=blending, lighting=lighting)
+    lod = o["lod"] if o.get("lod") is not None else scene.lod
+    _check_lighting(lighting, lod=lod is not None)
     return Frame(source=Source(scene=scene, mesh=mesh, series=series,
                                series_range=series_range, data_dir=o.get("data_dir"),
                                cell_to_point=bool(o.get("cell_to_point"))),
@@ -266,7 +291,7 @@ def resolve(source, view=None, tf=None, *, scene: dict | None = None,
                  field=o["field"] if o.get("field") is not None else scene.field,
                  clip=o["clip"] if o.get("clip") is not None else scene.clip,
                  method=o.get("method") or scene.method or DEFAULT_SLICING_METHOD,
-                 lod=o["lod"] if o.get("lod") is not None else scene.lod)
+                 lod=lod)
 
 
 _PYVISTA = ("scalars", "clim", "cmap", "n_colors", "opacity", "opacity_unit_distance",
@@ -277,8 +302,8 @@ _PYVISTA = ("scalars", "clim", "cmap", "n_colors", "opacity", "opacity_unit_dist
 OPTIONS = ("regions", "size", "field", "clip", "method", "background", "opacity_model",
            "renderer", "slicing", "backend", "corrected_lut", "lod", "data_dir", "quality",
            "quality_p95", "max_planes", "adaptive", "memory_budget", "stream", "scheduler",
-           "workers", "slabs", "nyquist", "cell_to_point") + SCENE_OPTIONS + TRANSFER_OPTIONS \
-    + ("cmap", "n_colors", "clim", "opacity")
+           "workers", "slabs", "nyquist", "cell_to_point", "legend") + SCENE_OPTIONS \
+    + TRANSFER_OPTIONS + OPTICS_OPTIONS + ("cmap", "n_colors", "clim", "opacity")
 
 
 def _canonical(options) -> dict:
@@ -326,10 +351,14 @@ def _stack_frame(stack, view, tf, pv, o, execution) -> Frame:
                           "camera_position and scalars do not apply")
     tf = pv.transfer(tf, (float(stack.scalars.min()), float(stack.scalars.max()))
                      if stack.n_vertices else (0.0, 1.0))
+    blending, lighting = _optics(None, o)
     image = Image(size=tuple(o["size"]) if o.get("size") is not None else None,
                   background=(o["background"] if o.get("background") is not None
                               else DEFAULT_BACKGROUND),
-                  opacity_model=o.get("opacity_model") or DEFAULT_OPACITY_MODEL)
+                  opacity_model=o.get("opacity_model") or DEFAULT_OPACITY_MODEL,
+                  legend=bool(o.get("legend")),
+                  blending=blending, lighting=lighting)
+    _check_lighting(lighting, stack=True, lod=o.get("lod") is not None)
     return Frame(source=Source(stack=stack), view=pv.view(view), tf=tf,
                  planes=Planes(explicit=o.get("regions") is not None,
                                quality=o.get("quality"), quality_p95=o.get("quality_p95"),
@@ -337,6 +366,24 @@ def _stack_frame(stack, view, tf, pv, o, execution) -> Frame:
                                adaptive=bool(o.get("adaptive"))),
                  image=image, execution=execution, field=o.get("field"), clip=o.get("clip"),
                  method=o.get("method") or DEFAULT_SLICING_METHOD, lod=o.get("lod"))
+
+
+def _optics(scene, o) -> tuple:
+    """``(blending, lighting)``: the options over the scene's ``[transfer] blending``
+    and ``[light]`` (:func:`slicer.renderers.variants.variant_options`)."""
+    from .renderers.variants import variant_options
+    return variant_options(scene, *(o.get(k) for k in OPTICS_OPTIONS))
+
+
+def _check_lighting(lighting, stack=False, lod=False) -> None:
+    """Shading lights each slice triangle with its tet's gradient: refuse what
+    has no tet per triangle."""
+    if lighting is None:
+        return
+    for bad, what in ((stack, "a SliceStack (its triangles carry no tet: render the mesh)"),
+                      (lod, "lod (a decimated triangle lies in no one tet)")):
+        if bad:
+            raise RenderError(f"shade=True cannot be combined with {what}")
 
 
 def scene_of(source, data_dir=None, complete=False):
@@ -472,10 +519,10 @@ def _planes(scene, mesh, view, o, explicit) -> Planes:
 def renderer_for(frame: Frame):
     """The one renderer factory: distributed (:mod:`slicer.distributed`), a quality
     target, streamed, GPU slicing, or a drawer that slices on the CPU (or draws
-    the stack given); all :class:`slicer.render.protocol.Renderer`."""
-    from .render.protocol import GLRenderer, GpuSlicingRenderer, SoftwareRenderer, \
+    the stack given); all :class:`slicer.renderers.protocol.Renderer`."""
+    from .renderers.protocol import GLRenderer, GpuSlicingRenderer, SoftwareRenderer, \
         TargetRenderer, drawer
-    from .render.streamed import StreamedRenderer, plan_for
+    from .renderers.streamed import StreamedRenderer, plan_for
     ex = frame.execution
     if ex.distributed:
         from .distributed.frame import DistributedRenderer
@@ -500,4 +547,7 @@ def render_frame(frame: Frame):
     from .slicing import bricks_setting
     scene = frame.source.scene
     with bricks_setting(None if scene is None else getattr(scene, "bricks", None)):
-        return renderer_for(frame).render(frame)
+        result = renderer_for(frame).render(frame)
+    if frame.image.legend:  # RenderResult.save appends the legend; the pixels stay as drawn
+        result = result.with_meta(legend=True, field=result.meta.get("field") or frame.field)
+    return result

@@ -4,7 +4,7 @@ A welded slice stack keeps, for every slice vertex, the mesh edge it lies on
 and its position along it (``edge_ids``, ``weights``), so on a mesh whose
 points do not move a new time step is one gather and one lerp over the slice
 vertices (:meth:`SliceStack.interpolate`), and the GL renderer uploads only
-the new scalars (:meth:`slicer.render.gl.Renderer.upload_scalars`). A step
+the new scalars (:meth:`slicer.renderers.gl.Renderer.upload_scalars`). A step
 whose points move is sliced afresh. :class:`StepRenderer` does this for one
 view; :func:`animate` writes a movie with it. ``docs/timeseries.md``.
 """
@@ -45,17 +45,22 @@ class StepRenderer:
         between is noticed and the stack uploaded again).
     range : {"all", "step"}
         How an unset TF range is resolved: over every step, or per step.
-    method, clip, backend, background, opacity_model, corrected_lut
-        As for :func:`slicer.render`.
+    method, clip, backend, background, opacity_model, corrected_lut, blending
+        As for :func:`slicer.render` (``shade`` is not taken: each step would
+        need its own gradients).
     lod : float or str, optional
         Decimate the stack once (:func:`lod.apply_lod`); the decimated stack
         re-interpolates the same way (its vertices keep their edges and weights).
+    bricks : "auto", 0 or int, optional
+        Every step's slicing (:func:`slicer.slicing.slice_mesh`'s ``bricks``; None:
+        the setting in force when it is made). Steps that share the points and
+        tets share the bricks (built once).
     """
 
     def __init__(self, series, view, tf, regions=None, *, field=None, size=None,
                  renderer="auto", range="all", method="zregion", clip=None, backend="numpy",
                  background=DEFAULT_BACKGROUND, opacity_model=DEFAULT_OPACITY_MODEL,
-                 corrected_lut=False, lod=None):
+                 corrected_lut=False, lod=None, bricks=None, blending="composite"):
         if range not in RANGE_MODES:
             raise SceneError(f"transfer.range must be 'auto', [lo, hi] or 'step', got "
                              f"{range!r}")
@@ -65,12 +70,17 @@ class StepRenderer:
         self.size = tuple(size) if size is not None else DEFAULT_IMAGE_SIZE
         self.range_mode = range
         self.tf = tf
-        self.slice_kw = {"method": method or "zregion", "clip": clip, "backend": backend}
+        from .slicing.bricked import check_bricks, current_bricks
+        # the bricks setting of its making: steps are sliced later, outside render()
+        self.slice_kw = {"method": method or "zregion", "clip": clip, "backend": backend,
+                         "bricks": check_bricks(current_bricks() if bricks is None
+                                                else bricks)}
+        from .renderers.blending import check_blending
         self.draw_kw = {"background": background, "opacity_model": opacity_model or
-                        DEFAULT_OPACITY_MODEL}
+                        DEFAULT_OPACITY_MODEL, "blending": check_blending(blending)}
         self.corrected_lut = corrected_lut
         self.lod = lod
-        from .render.protocol import drawer
+        from .renderers.protocol import drawer
         self.drawer = drawer(renderer, self.size)
         self._base = None     # (stack, a, b, w, 1 - w, part) of the step-0 geometry
         self.deforming = False
@@ -157,7 +167,7 @@ class StepRenderer:
 
     def _frame(self, tf):
         """What the drawer reads: this view, ``tf``, the image and the LUT choice."""
-        from .render.protocol import draw_spec
+        from .renderers.protocol import draw_spec
         return draw_spec(self.view, tf, corrected_lut=self.corrected_lut, **self.draw_kw)
 
     @classmethod
@@ -170,12 +180,17 @@ class StepRenderer:
             raise SceneError(f"{frame.scene.source} is not a time series")
         regions = frame.scene.make_regions if not frame.planes.explicit else frame.regions
         ex = frame.execution
+        if frame.image.lighting is not None:
+            from .errors import RenderError
+            raise RenderError("shade=True is not taken by a series' step renderer (each step "
+                              "has its own gradients): render each step")
         return cls(series, frame.view, frame.tf, regions, field=frame.field,
                    size=frame.image.size, renderer=ex.renderer, range=range,
                    method=frame.method, clip=frame.clip, backend=ex.backend,
                    background=frame.image.background,
                    opacity_model=frame.image.opacity_model, corrected_lut=ex.corrected_lut,
-                   lod=frame.lod)
+                   lod=frame.lod, bricks=getattr(frame.scene, "bricks", None),
+                   blending=frame.image.blending)
 
     def reslice(self, k):
         """Render step ``k`` from scratch (slice, full upload), for comparison;
@@ -240,7 +255,7 @@ def _with(res, seconds, **meta):
 # ------------------------------------------------------------------ movies
 def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
     """Render frames with a :class:`StepRenderer` and write them as a movie
-    (:class:`~slicer.render.movie.MovieWriter`).
+    (:class:`~slicer.renderers.movie.MovieWriter`).
 
     Parameters
     ----------
@@ -266,7 +281,7 @@ def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
         sliced), ``uploaded_bytes`` (median per frame after the first) and
         ``bytes_read`` (what the frames' steps read: :attr:`StepRenderer.bytes_read`).
     """
-    from .render.movie import MovieWriter
+    from .renderers.movie import MovieWriter
     if not frames:
         raise RenderError("no frames to animate")
     times, uploads, paths, encode = [], [], {"reinterpolate": 0, "slice": 0}, 0.0

@@ -69,7 +69,8 @@ def frames(args, frame, stages, n_frames):
                 clip=view.clip_range(scene.clip), method=scene.method or "zregion",
                 backend=frame.execution.backend, renderer=frame.execution.renderer,
                 background=frame.image.background, opacity_model=frame.image.opacity_model,
-                memory_budget=args.memory_budget, source=src)
+                memory_budget=args.memory_budget, source=src,
+                blending=frame.image.blending, lighting=frame.image.lighting)
         done = [one() for _ in range(n_frames)]
     timed = done[1:] or done
     seconds = {k: statistics.median(f.seconds[k] for f in timed) for k in stages}

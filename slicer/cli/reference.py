@@ -8,6 +8,7 @@ import warnings
 from ..constants import COLOR_SPACES
 from ..errors import SlicerWarning
 from ..files import atomic_write, check_output_path
+from . import _blending
 from ._common import add_clip, add_common, add_mesh, add_projection, add_size, add_view, \
     background_arg, positive
 
@@ -18,7 +19,7 @@ def register(sub):
         "reference", help="render the exact reference image (ray casting, closed-form integral)",
         description="Cast one ray per pixel through the tetrahedra and integrate the "
                     "emission-absorption model exactly for the piecewise-linear transfer "
-                    "function (slicer.render.reference). Same scene files and options as 'slicer "
+                    "function (slicer.renderers.reference). Same scene files and options as 'slicer "
                     "render' (slicing options are ignored: there are no planes). JSON keys: "
                     "out, size, seconds, segments, pieces, pairs, anomalies, range.")
     add_mesh(p)
@@ -34,6 +35,7 @@ def register(sub):
     p.add_argument("--background", metavar="COLOR", type=background_arg(),
                    help="background colour: '#rrggbb', a CSS name or 'r,g,b' in [0, 1]")
     add_clip(p, help="integrate only view depths in [NEAR, FAR]")
+    _blending.add_blending(p)
     p.add_argument("--out", metavar="ref.png", help="write the image as an 8-bit PNG")
     p.add_argument("--save-npy", metavar="ref.npy",
                    help="also write the float64 premultiplied RGBA array (.npy)")
@@ -48,13 +50,14 @@ def run(args):
 
     from ..errors import RenderError
     from ..frame import scene_of
-    from ..render.reference import render_reference
+    from ..renderers.reference import render_reference
     from .render import resolve_args, scene_overrides
 
     for path, opt, suffix in ((args.out, "--out", ".png"), (args.save_npy, "--save-npy", ".npy")):
         if path is not None:
             check_output_path(path, opt, suffix)  # before the work, not after it
     scene = scene_of(args.mesh, args.data_dir, True).override(**scene_overrides(args))
+    _blending.options(scene)  # one line for --shade with a non-composite mode
     if scene.model not in (None, "exponential"):
         raise RenderError("the reference integrates the exponential (emission-absorption) "
                           f"model only, not {scene.model!r}")
@@ -63,7 +66,8 @@ def run(args):
     show = not (args.json or args.no_progress) and sys.stderr.isatty()
     result = render_reference(mesh, view, tf, scene.image_size, field=scene.field,
                               background=scene.image_background, clip=scene.clip,
-                              progress=show)
+                              progress=show, blending=frame.image.blending,
+                              lighting=frame.image.lighting)
     if args.out:
         result.save(args.out)
     if args.save_npy:

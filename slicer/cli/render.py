@@ -10,7 +10,7 @@ from ..constants import BACKENDS, CLI_RENDERER, COLOR_SPACES, OPACITY_MODELS, RE
     SLICING_DEVICES, SLICING_METHODS
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
-from . import _distributed
+from . import _blending, _distributed
 from ._common import add_clip, add_common, add_mesh, add_projection, add_repeat, add_size, \
     add_spacing, add_view, background_arg, lod_level, parse_background, positive, projection_of
 
@@ -53,6 +53,7 @@ def register(sub):
                    help="slab opacity: 1-exp(-a ds/u) (VTK unstructured mappers, default) or "
                         "1-(1-a)^(ds/u) (VTK's image-data GPU ray caster)")
     add_renderer(p)
+    _blending.add_blending(p)
     p.add_argument("--lod", metavar="LEVEL", type=lod_level("--lod"),
                    help="decimate the slices first (lod.apply_lod): a reduction in [0, 1) "
                         "or full|high|medium|low|lowest; the decimation is done once, "
@@ -70,6 +71,10 @@ def register(sub):
     add_repeat(p, help="for benchmarks: time K frames after one warm-up and report medians "
                        "(default: draw one frame and report its times)", default=None)
     p.add_argument("--out", metavar="image.png", help="write the image as an 8-bit PNG")
+    p.add_argument("--legend", action="store_true", default=None,
+                   help="append a colour legend (field, range, ticks, opacity curve) on the "
+                        "right of the PNG; the image's own pixels are unchanged (scene "
+                        "[image] legend = true)")
     p.add_argument("--save-scene", metavar="FILE", help="write the scene used as TOML")
     p.add_argument("--save-tf", metavar="FILE.json",
                    help="write the transfer function used as a ParaView colormap file")
@@ -112,7 +117,8 @@ def scene_overrides(args) -> dict:
         opacity_model=args.opacity_model, quality=getattr(args, "quality", None),
         quality_p95=getattr(args, "quality_p95", None),
         max_planes=getattr(args, "max_planes", None), bricks=getattr(args, "bricks", None),
-        time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None))
+        time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None),
+        legend=getattr(args, "legend", None) or None, **_blending.overrides(args))
 
 
 def transfer_options(args) -> dict:
@@ -181,10 +187,12 @@ def check_render_args(args):
             check_output_path(path, opt, suffix=".json" if opt == "--save-tf" else ".png")
     renderer_backend(args)
     check_quality_args(args)
-    from ..render.stream import parse_budget
+    from ..renderers.stream import parse_budget
     parse_budget(args.memory_budget)  # a bad value fails now, not after loading
+    scene = _scene_before_loading(args)
+    _blending.options(scene)  # one line for --shade with a non-composite mode
     if _distributed.wanted(args):
-        _distributed.check(args, _scene_before_loading(args))
+        _distributed.check(args, scene)
 
 
 def _scene_before_loading(args):
@@ -202,7 +210,7 @@ def n_frames(args) -> int:
 def _frames(args, frame):
     """``(last frame, seconds, distributed extras)`` of the frames drawn."""
     from ..frame import render_frame
-    from ..render.protocol import drawer
+    from ..renderers.protocol import drawer
     lod_seconds, distributed = None, {}
     if _distributed.wanted(args):
         result, seconds, distributed = _distributed.frames(args, frame, STAGES, n_frames(args))
@@ -229,7 +237,7 @@ def _outputs(args, frame, result, seconds) -> dict:
     """Write --out, --save-scene, --save-tf; the JSON."""
     scene, regions = frame.scene, frame.regions
     if args.out:
-        result.save(args.out)
+        save_image(result, frame, args.out)
     if args.save_scene:
         scene.override(size=scene.image_size, method=scene.method or "zregion",
                        regions=(scene.regions if scene.regions is not None
@@ -250,6 +258,15 @@ def _outputs(args, frame, result, seconds) -> dict:
         out["streamed"], out["windows"] = True, int(result.meta["windows"])
     out.update(bricks_json(result))
     return out
+
+
+def save_image(result, frame, path) -> str:
+    """Write ``result`` as the frame's PNG: with a colour legend on the right when
+    ``frame.image.legend`` (``--legend``, scene ``[image] legend = true``)."""
+    if frame.image.legend:
+        result = result.with_meta(tf=result.meta.get("tf") or frame.tf,
+                                  field=result.meta.get("field") or frame.field)
+    return result.save(path, legend=frame.image.legend)
 
 
 def _print(args, frame, out, seconds, distributed):
@@ -313,7 +330,7 @@ def _run_quality(args, frame):
     import numpy as np
 
     from ..frame import render_frame
-    from ..render.protocol import drawer
+    from ..renderers.protocol import drawer
     if args.lod is not None:
         raise SlicingError("--lod cannot be combined with a quality target (decimation "
                            "adds its own error)")
@@ -328,7 +345,7 @@ def _run_quality(args, frame):
     seconds = {k: statistics.median(f.seconds[k] for f in frames) for k in STAGES}
     seconds["pilot"] = res.seconds["pilot"]
     if args.out:
-        frames[-1].save(args.out)
+        save_image(frames[-1], frame, args.out)
     if args.save_scene:
         scene.override(size=frame.image.size, method=scene.method or "zregion") \
             .save(args.save_scene)
@@ -415,7 +432,7 @@ def _lod_level(text):
 def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy",
              memory_budget=None, bricks=None):
     """A function rendering one frame of the scene through :func:`slicer.render`."""
-    from ..render import render
+    from ..renderers import render
     return lambda: render(mesh, view, tf, regions=regions, size=scene.image_size,
                           field=scene.field, clip=scene.clip, method=scene.method,
                           background=scene.image_background, opacity_model=scene.model,

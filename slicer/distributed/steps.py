@@ -29,7 +29,7 @@ RUNS_PER_WORKER = 2
 def frames_folder(out) -> str:
     """Where the frames of ``out`` are written: the folder itself (PNG output) or
     ``<out>.frames`` beside a movie."""
-    from ..render.movie import movie_kind
+    from ..renderers.movie import movie_kind
     s = os.fspath(out)
     return s if movie_kind(s) == "png" else s + ".frames"
 
@@ -53,8 +53,8 @@ def _renderer(spec):
 def steps_task(spec, run, folder) -> list:
     """Render ``run`` (``(frame, step, view or None)``, consecutive frames) into
     ``folder``; returns ``(frame, seconds or None: skipped, path, bytes_read)`` each."""
-    from ..render.image import save_png
-    from ..render.movie import FRAME_NAME
+    from ..renderers.image import save_png
+    from ..renderers.movie import FRAME_NAME
     os.makedirs(folder, exist_ok=True)
     sr = _renderer(spec)
     out = []
@@ -107,8 +107,8 @@ def animate_distributed(spec, frames, out, *, scheduler="local", workers=None, f
         ``per_step``: the median of the others; ``wall``; ``encode``),
         ``bytes_read``, ``workers``, ``out``, ``paths``.
     """
-    from ..render.image import load_png
-    from ..render.movie import FRAME_NAME, MovieWriter, movie_kind
+    from ..renderers.image import load_png
+    from ..renderers.movie import FRAME_NAME, MovieWriter, movie_kind
     from .frame import cluster
     t0 = time.perf_counter()
     kind = movie_kind(out)

@@ -4,7 +4,7 @@ Functions of this module are sent to Dask workers by reference. A slab task
 loads the mesh itself, by its source (a scene layout: dataset name or file
 path, field, stride, time step), once per worker process (kept for the next
 frames), or takes a mesh scattered to the workers (a mesh of arrays only).
-It plans the frame as :func:`slicer.render.stream.plan_stream` does, renders
+It plans the frame as :func:`slicer.renderers.stream.plan_stream` does, renders
 its planes alone (window by window within the memory budget) into a float32
 premultiplied image over transparent black, and returns it with its timings;
 :func:`combine` composites two such results, front over back, where they are.
@@ -82,8 +82,11 @@ def load_source(source) -> tuple:
         return mesh, time.perf_counter() - t0
 
 
-def empty_image(size) -> np.ndarray:
+def empty_image(size, blending="composite") -> np.ndarray:
+    """Transparent black, or (another ``blending``) the empty (h, w, 2) state."""
     w, h = size
+    if blending != "composite":
+        return np.zeros((h, w, 2), np.float64)
     return np.zeros((h, w, 4), np.float32)
 
 
@@ -101,11 +104,12 @@ def slab_task(spec, source, renderer=None) -> dict:
         ``slab`` (a, b), ``index``, ``view``, ``tf``, ``regions``, ``field``,
         ``clip`` (after ``View.clip_range``), ``method``, ``backend``,
         ``budget``, ``renderer`` (gl | software | auto), ``size``,
-        ``opacity_model``, ``corrected_lut``.
+        ``opacity_model``, ``corrected_lut``, ``bricks`` (the setting of
+        :func:`slicer.slicing.bricks_setting`; absent: ``auto``).
     source : dict or TetMesh
         :func:`load_source`'s.
     renderer : drawer, optional
-        A drawer (:func:`slicer.render.protocol.drawer`) to use (in-process
+        A drawer (:func:`slicer.renderers.protocol.drawer`) to use (in-process
         frames); default this worker thread's (:func:`_renderer`).
 
     Returns
@@ -116,10 +120,19 @@ def slab_task(spec, source, renderer=None) -> dict:
         draw, upload, readback, start, end), ``bytes_moved`` (0),
         ``composite`` (0.0), ``renderer``.
     """
-    from ..render.stream import plan_stream, render_streamed
+    from ..slicing.bricked import bricks_setting
     start = time.time()
     t0 = time.perf_counter()
     mesh, load_s = load_source(source)
+    with bricks_setting(spec.get("bricks")):
+        return _slab(spec, mesh, renderer, start, t0, load_s)
+
+
+def _slab(spec, mesh, renderer, start, t0, load_s):
+    """:func:`slab_task` once the mesh is here: planned as a streamed frame (bricked:
+    from the bricks' depth ranges), and only the windows of the slab sliced (bricked:
+    only the bricks whose z-regions meet them are opened)."""
+    from ..renderers.stream import plan_stream, render_streamed
     a, b = spec["slab"]
     t1 = time.perf_counter()
     plan = plan_stream(mesh, spec["view"], spec["regions"], field=spec["field"],
@@ -131,14 +144,18 @@ def slab_task(spec, source, renderer=None) -> dict:
     info = {"index": spec["index"], "planes": [a, b], "worker": _worker(), "n_triangles": 0,
             "load": load_s, "slice": plan_s, "draw": 0.0, "upload": 0.0, "readback": 0.0,
             "renderer": None}
+    blending = spec.get("blending", "composite")
     if pairs == 0 or not windows:      # no cell in the slab: it contributes nothing
-        rgba = empty_image(spec["size"])
+        rgba = empty_image(spec["size"], blending)
     else:
         gl = renderer if renderer is not None else _renderer(spec["renderer"], spec["size"])
         res = render_streamed(replace(plan, windows=windows), gl, spec["tf"], spec["size"],
                               opacity_model=spec["opacity_model"],
-                              corrected_lut=spec["corrected_lut"])
-        rgba = np.asarray(res.rgba, np.float32)
+                              corrected_lut=spec["corrected_lut"], blending=blending,
+                              lighting=spec.get("lighting"), stats=False)
+        # another blending mode: the slab's state (slicer.renderers.blending), float64
+        rgba = np.asarray(res.rgba, np.float32) if blending == "composite" else \
+            res.meta["state"]
         info["renderer"] = res.meta["renderer"]
         info["n_triangles"] = int(res.n_triangles)
         info["slice"] += res.seconds["slice"]
@@ -147,13 +164,13 @@ def slab_task(spec, source, renderer=None) -> dict:
     info["seconds"] = time.perf_counter() - t0
     info["start"], info["end"] = start, time.time()
     return {"rgba": rgba, "worker": info["worker"], "slabs": [info], "bytes_moved": 0,
-            "composite": 0.0, "composite_end": info["end"]}
+            "composite": 0.0, "composite_end": info["end"], "blending": blending}
 
 
 def _renderer(name, size):
     """This worker thread's drawer: its own GL renderer (``gl``; ``auto`` when a
     context can be made) or the software compositor."""
-    from ..render.protocol import drawer
+    from ..renderers.protocol import drawer
     from .workers import thread_renderer
     return drawer(name, tuple(size), gl_factory=thread_renderer)
 
@@ -162,13 +179,18 @@ def combine(front, back) -> dict:
     """``front`` over ``back`` (two :func:`slab_task` or :func:`combine`
     results, adjacent in depth), on this worker; counts the image bytes that
     came from another worker."""
-    from ..render.stream import over
+    from ..renderers.stream import over
     me = _worker()
     moved = sum(int(x["rgba"].nbytes) for x in (front, back) if x["worker"] != me)
     t0 = time.perf_counter()
-    rgba = over(front["rgba"], back["rgba"])
+    blending = front.get("blending", "composite")
+    if blending == "composite":
+        rgba = over(front["rgba"], back["rgba"])
+    else:   # maximum / minimum: the larger state; average / additive: the sum
+        from ..renderers.blending import combine as combine_states
+        rgba = combine_states(blending, front["rgba"], back["rgba"])
     dt = time.perf_counter() - t0
     return {"rgba": rgba, "worker": me, "slabs": front["slabs"] + back["slabs"],
             "bytes_moved": front["bytes_moved"] + back["bytes_moved"] + moved,
             "composite": front["composite"] + back["composite"] + dt,
-            "composite_end": time.time()}
+            "composite_end": time.time(), "blending": blending}

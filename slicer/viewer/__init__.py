@@ -20,6 +20,7 @@ import sys
 import warnings
 from typing import TYPE_CHECKING, Any
 
+from ..errors import SlicerWarning
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
 if TYPE_CHECKING:
@@ -34,7 +35,7 @@ _OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms", "token"
 _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size",
                "preset", "color_space", "unit_distance", "background", "clip",
                "opacity_model", "cell_to_point", "data_dir", "projection", "view_angle",
-               "time_index", "time")
+               "time_index", "time", "blending")
 
 _CURRENT: list[Viewer] = []   # the viewer show() opened last (one trame server per process)
 
@@ -68,16 +69,18 @@ def open_viewer(source, *, options=None, **overrides):
     scene, mesh, series = frame.scene, frame.mesh, frame.source.series
     if scene.field is None and mesh.fields:
         scene = scene.override(field=next(iter(mesh.fields)))
-    quality = "nyquist"
+    quality, delta_e = "nyquist", {}
     if explicit:
         quality = len(frame.regions) if scene.regions != "nyquist" else "nyquist"
+    elif scene.quality is not None:       # a ΔE target: the viewer's delta_e quality
+        quality, delta_e = "delta_e", {"delta_e": float(scene.quality)}
     extra = {}
     if series is not None:
         extra = dict(series=series, step=series.index(scene.time_index, time=scene.time_value),
                      moving=[series.moves(k) for k in range(series.n_steps)])
     # frames fill the page unless a size was asked for
     return Viewer(mesh, scene, frame.tf, quality=quality, options=options or ViewerOptions(),
-                  fill=overrides.get("size") is None, **extra)
+                  fill=overrides.get("size") is None, **extra, **delta_e)
 
 
 def viewer_frame(source, **overrides):
@@ -134,7 +137,8 @@ def _scene_overrides(o) -> dict:
                 regions="nyquist" if o["nyquist"] else o["regions"], spacing=o["spacing"],
                 opacity_model=o["opacity_model"],
                 projection=o["projection"] or ("perspective" if o["view_angle"] else None),
-                view_angle=o["view_angle"], time_index=o["time_index"], time_value=o["time"])
+                view_angle=o["view_angle"], time_index=o["time_index"], time_value=o["time"],
+                blending=o["blending"])
 
 
 def show(mesh_or_scene: TetMesh | Scene | str | os.PathLike[str], **overrides: Any) -> Viewer:
@@ -165,10 +169,11 @@ def show(mesh_or_scene: TetMesh | Scene | str | os.PathLike[str], **overrides: A
     options = ViewerOptions(**opts)
     if options.host not in ("127.0.0.1", "localhost", "::1"):
         warnings.warn(f"the viewer listens on {options.host}: anyone who can reach port "
-                      f"{options.port or '(chosen)'} there can drive it", stacklevel=2)
+                      f"{options.port or '(chosen)'} there can drive it",
+                      SlicerWarning, stacklevel=2)
     if options.token == "":
         warnings.warn("token='': no token; any program on this machine can drive the viewer",
-                      stacklevel=2)
+                      SlicerWarning, stacklevel=2)
     viewer = open_viewer(mesh_or_scene, options=options, **overrides)
     while _CURRENT:
         _CURRENT.pop().close()

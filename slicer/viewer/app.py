@@ -26,16 +26,17 @@ from .camera import BadEvent, Camera, check_event
 from .controls import CAMERA_KEYS, LOOK_KEYS, TIME_KEYS, VIEW_KEYS, make_request
 from .costs import LinearCost
 from .frames import Cancelled, FrameMaker, GLThread
+from .overlay import PLAY_KEYS, PageState
 from .page import AREA, build
 from .rca import RcaScheduler, Source, checked_adapter, encode, no_argv
 from .scheduler import Planner, Result
-from .session import LOD_CHOICES, MAX_FRAME_PIXELS, QUALITIES, ViewerError, ViewerOptions, \
-    clip_fractions, frame_size, hex_color, scene_for
+from .session import DEFAULT_DELTA_E, DEFAULT_PLAY_RATE, LOD_CHOICES, MAX_FRAME_PIXELS, \
+    QUALITIES, ViewerError, ViewerOptions, clip_fractions, frame_size, hex_color, scene_for
 
 log = logging.getLogger("slicer.viewer")
 
 
-class Viewer:
+class Viewer(PageState):
     """An interactive viewer of one mesh.
 
     Parameters
@@ -46,8 +47,10 @@ class Viewer:
         resolved against ``mesh``.
     tf : TransferFunction
         The starting transfer function (range set).
-    quality : "nyquist", "adaptive" or int
+    quality : "nyquist", "adaptive", "delta_e" or int
         The still target.
+    delta_e : float, optional
+        The mean CIEDE2000 target of the ``delta_e`` quality.
     options : ViewerOptions
     extra_controls : sequence of callables, optional
         Added to the controls drawer (see :func:`.page.build`).
@@ -64,7 +67,8 @@ class Viewer:
     """
 
     def __init__(self, mesh, scene, tf, *, quality="nyquist", options=None,
-                 extra_controls=(), series=None, step=None, moving=None, fill=False):
+                 extra_controls=(), series=None, step=None, moving=None, fill=False,
+                 delta_e=DEFAULT_DELTA_E):
         from ..transfer import PRESETS
         self.mesh = mesh
         self.options = options or ViewerOptions()
@@ -95,16 +99,18 @@ class Viewer:
         self.tfs = {}                   # field -> base TF for it
         self.tfs[field] = tf
         z0, z1 = depth_range(mesh, home)
-        quality_mode = quality if quality in ("nyquist", "adaptive") else "regions"
+        quality_mode = quality if quality in ("nyquist", "adaptive", "delta_e") else "regions"
         self.controls = {
             "field": field or "(none)", "preset": "scene",
             "range_lo": float(tf.range[0]), "range_hi": float(tf.range[1]),
             "opacity_log": 0.0, "unit_distance": float(tf.unit_distance),
             "quality": quality_mode,
             "regions": int(quality) if quality_mode == "regions" else 64,
-            "max_planes": 0, "lod": "auto", "clip": list(clip_fractions(scene.clip, z0, z1)),
+            "max_planes": 0, "delta_e": float(delta_e), "lod": "auto",
+            "clip": list(clip_fractions(scene.clip, z0, z1)),
             "background": hex_color(scene.image_background),
             "projection": home.projection,
+            "blending": scene.blending or "composite",
         }
         if series is not None:
             self.controls["time"] = step
@@ -132,6 +138,10 @@ class Viewer:
         self._stats = {"frames": 0, "dropped_events": 0}
         self._status_numbers = "planes=0 triangles=0 ms=0.0"
         self._displayed = False
+        self.play = {"playing": False, "loop": True, "rate": DEFAULT_PLAY_RATE}
+        self._play_wake = None
+        self._legend_key = None
+        self._axes = None
 
     # ----------------------------------------------------------------- life
     def start(self, timeout=60.0) -> str:
@@ -327,7 +337,9 @@ class Viewer:
                           qualities=list(QUALITIES), lods=list(LOD_CHOICES),
                           times=[] if self.series is None else
                           [float(t) for t in self.series.times],
-                          status="state=interactive " + self._status_numbers, error=""))
+                          status="state=interactive " + self._status_numbers, error="",
+                          legend=None, field_ranges=self._field_ranges(),
+                          axes=self._axes_of(self.camera.view), **self.play))
         title = f"slicer view: {os.path.basename(str(self.base_scene.source))}"
         times = None if self.series is None else [float(t) for t in self.series.times]
         self.layout, area = build(server, title=title, size=self.size, fields=self.fields,
@@ -348,6 +360,13 @@ class Viewer:
         def _controls(**changed):
             self._on_controls(state, changed)
 
+        if self.series is not None:
+            @state.change(*PLAY_KEYS)
+            def _play(**changed):
+                self._on_play(state, changed)
+
+            ctrl.trigger("slicer_play")(self._toggle_play)
+
         ctrl.add("slicer_reset")(self._on_reset)
         ctrl.trigger("slicer_reset")(self._on_reset)
         ctrl.on_server_bind.add(self._bind)
@@ -367,7 +386,11 @@ class Viewer:
         self._wake = asyncio.Event()
         self._push = asyncio.Queue()
         self._still_event = asyncio.Event()
+        self._play_wake = asyncio.Event()
         self._tasks = [asyncio.ensure_future(self._run()), asyncio.ensure_future(self._pusher())]
+        if self.series is not None:
+            self._tasks.append(asyncio.ensure_future(self._player()))
+        self._refresh_legend()
         self._ready.set()
 
     # ------------------------------------------------------------- inputs
@@ -444,7 +467,8 @@ class Viewer:
         reslice_step = request.step != old.step and (self.moving[request.step]
                                                      or self.moving[old.step])
         if moved or reslice_step or request.field != old.field or \
-                request.quality != old.quality or request.max_planes != old.max_planes:
+                request.quality != old.quality or request.max_planes != old.max_planes or \
+                (request.quality == "delta_e" and request.delta_e != old.delta_e):
             self.planner.camera_changed(now)
         elif request.lod != old.lod:
             self.planner.lod = request.lod if request.lod in ("auto", "off") else "off"
@@ -453,6 +477,7 @@ class Viewer:
             self.planner.look_changed(now)
         if self._wake is not None:
             self._wake.set()
+        self._refresh_legend()
 
     def _make_request(self, c):
         """A :class:`Request` from control values (:class:`ViewerError` if one is bad)."""
@@ -561,6 +586,14 @@ class Viewer:
             target = frame.ladder.n if frame.ladder is not None else 0
             self._status_numbers = (f"planes={r.planes} triangles={r.triangles} ms={ms:.1f} "
                                     f"lod={lod} target={target}")
+            de = self.maker.de_still() if request.quality == "delta_e" else None
+            if de is not None:
+                self._status_numbers += f" de={de:.2f}"
+            axes = self._axes_of(request.view)
+            if axes != self._axes:
+                self._axes = axes
+                with self.server.state:
+                    self.server.state.axes = axes
             self._stats["frames"] += 1
             if job.state == "still":
                 self._still = (data, scene_for(self.base_scene, request, frame.ladder,

@@ -24,7 +24,8 @@ import pytest
 pv = pytest.importorskip("pyvista")
 vtk = pytest.importorskip("vtk")
 
-from slicer import load_mesh, load_series  # noqa: E402
+from slicer import load_mesh  # noqa: E402
+from slicer.io import from_pyvista  # noqa: E402
 from slicer.io import read_report  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -90,7 +91,8 @@ def cli(*args, timeout=120):
 
 
 def assert_quiet_info(path, warnings_allowed=1):
-    """``slicer info --json`` prints its JSON and at most one warning line."""
+    """``slicer info --json`` in a subprocess prints its JSON and at most one
+    warning line (:func:`quiet_info` does it in this process)."""
     rc, out, err = cli("info", path, "--json")
     assert rc == 0, err
     info = json.loads(out)
@@ -99,6 +101,43 @@ def assert_quiet_info(path, warnings_allowed=1):
     assert all(x.startswith("slicer: warning: ") for x in lines), err
     assert "\x1b[" not in err and "WARN|" not in err, err
     return info, lines
+
+
+def quiet_info(path, capfd, warnings_allowed=1):
+    """``slicer info --json`` in this process, its file descriptors captured
+    (VTK's own log lines would show): the JSON, and at most
+    ``warnings_allowed`` lines on stderr, each a ``slicer: warning:``."""
+    from slicer.cli import main
+    capfd.readouterr()
+    rc = main(["info", str(path), "--json"])
+    out, err = capfd.readouterr()
+    assert rc == 0, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) <= warnings_allowed, err
+    assert all(x.startswith("slicer: warning: ") for x in lines), err
+    assert "\x1b[" not in err and "WARN|" not in err, err
+    return json.loads(out), lines
+
+
+def quiet_render(path, capfd, out_dir, warnings_allowed=1):
+    """``slicer render`` of a file in this process (software, 32 x 32, 8
+    planes): at most ``warnings_allowed`` warning lines on stderr, nothing
+    else, and an image that is not black. Returns the warning lines."""
+    import imageio.v3 as iio
+
+    from slicer.cli import main
+    png = Path(out_dir) / "render.png"
+    capfd.readouterr()
+    rc = main(["render", str(path), "--out", str(png), "--size", "32x32", "--renderer",
+               "software", "--regions", "8", "--json"])
+    out, err = capfd.readouterr()
+    assert rc == 0, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) <= warnings_allowed and all(
+        x.startswith("slicer: warning: ") for x in lines), err
+    assert json.loads(out)["n_triangles"] > 0
+    assert iio.imread(png).max() > 50, "a black image"
+    return lines
 
 
 def check_mesh(mesh, data, *, field="f", exact_points=True):
@@ -156,6 +195,69 @@ def test_every_vtk_cell_type_splits_conformally(tmp_path, cell_type, order, suff
     (name, counts), = report["cell_types"].items()
     assert counts == {"cells": g.n_cells, "tets": m.n_tets}
     assert report["blocks"][0]["n_tets"] == m.n_tets
+
+
+#: Symmetries of the unit cube, of a wedge of vtkCellTypeSource (the right
+#: triangle in x, y; extruded along z) and of a pyramid (apex over the middle),
+#: as maps of the cell's bounding box onto itself.
+_CUBE = [lambda u: np.c_[1 - u[:, 1], u[:, 0], u[:, 2]],
+         lambda u: np.c_[u[:, 2], u[:, 0], u[:, 1]],
+         lambda u: np.c_[1 - u[:, 0], u[:, 1], 1 - u[:, 2]]]
+_WEDGE = [lambda u: np.c_[u[:, 1], u[:, 0], 1 - u[:, 2]],
+          lambda u: np.c_[u[:, 0], u[:, 1], 1 - u[:, 2]]]
+def _about_apex(turn):
+    """A quarter (``turn`` 1) or half (2) turn of a pyramid about its axis (the
+    apex is node 4; its axis is the box's dimension the base lies across)."""
+    def m(u):
+        axis = int(np.flatnonzero((u[4] == 0) | (u[4] == 1))[0])
+        a, b = [d for d in range(3) if d != axis]
+        v = u.copy()
+        for _ in range(turn):
+            v[:, a], v[:, b] = 1 - v[:, b], v[:, a].copy()
+        return v
+    return m
+
+
+_PYRAMID = [_about_apex(1), _about_apex(2)]
+_SYMMETRIES = {12: _CUBE, 25: _CUBE, 29: _CUBE, 72: _CUBE, 79: _CUBE,
+               13: _WEDGE, 26: _WEDGE, 73: _WEDGE, 80: _WEDGE, 14: _PYRAMID, 27: _PYRAMID}
+
+
+def relabelled(g, maps):
+    """``g`` with the nodes of every cell but each fourth relabelled by a
+    symmetry of its shape (the same cells, other local node orders, some
+    mirrored: inverted)."""
+    off = np.asarray(g.cell_offsets)
+    conn = np.asarray(g.cell_connectivity).copy()
+    pts = np.asarray(g.points)
+    for c in range(g.n_cells):
+        if c % 4 == 0:
+            continue
+        ids = conn[off[c]:off[c + 1]]
+        x = pts[ids]
+        lo, hi = x.min(0), x.max(0)
+        y = lo + maps[c % len(maps)]((x - lo) / (hi - lo)) * (hi - lo)
+        at = {tuple(np.round(p, 6)): i for i, p in zip(ids, x)}
+        conn[off[c]:off[c + 1]] = [at[tuple(np.round(p, 6))] for p in y]
+    stream = np.concatenate([np.r_[off[c + 1] - off[c], conn[off[c]:off[c + 1]]]
+                             for c in range(g.n_cells)])
+    out = pv.UnstructuredGrid(stream.astype(np.int64), g.celltypes, pts)
+    out.point_data["f"] = f_at(pts)
+    return out
+
+
+ORIENTED = [(t, k) for t, k in SOURCE_TYPES if t in _SYMMETRIES]
+
+
+@pytest.mark.parametrize("cell_type,order", ORIENTED,
+                         ids=[f"{t}-{k or 'q'}" for t, k in ORIENTED])
+def test_cells_in_any_orientation_split_conformally(cell_type, order):
+    """Neighbours whose local node orders differ (rotated, mirrored) still cut
+    their shared faces the same way."""
+    g = relabelled(cell_type_block(cell_type, order), _SYMMETRIES[cell_type])
+    m = from_pyvista(g)
+    check_mesh(m, g)
+    assert_no_cracks(m, box_boundary(g.bounds[::2], g.bounds[1::2]))
 
 
 class _no_warnings:
@@ -249,15 +351,30 @@ def test_polyhedra_split(tmp_path, suffix):
     assert read_report(m)["cell_types"]["Polyhedron"]["cells"] == 2
 
 
-def test_cell_only_data_is_volume_weighted_with_one_warning(tmp_path):
+@pytest.mark.parametrize("suffix", [".vtu", ".vtk"])
+def test_convex_point_sets_split(tmp_path, suffix):
+    """VTK_CONVEX_POINT_SET (41): two unit cubes given by their points, sharing z = 1."""
+    pts = np.array([[x, y, z] for z in (0, 1, 2) for y in (0, 1) for x in (0, 1)], float)
+    cells = np.r_[8, np.arange(8), 8, np.arange(4, 12)]
+    g = pv.UnstructuredGrid(cells, np.array([41, 41], np.uint8), pts)
+    g.point_data["f"] = f_at(g.points)
+    m = load_mesh(write_vtk(g, tmp_path / f"cps{suffix}"))
+    check_mesh(m, g)
+    assert m.volume == pytest.approx(2.0)
+    assert_no_cracks(m, box_boundary([0, 0, 0], [1, 1, 2]))
+    assert read_report(m)["cell_types"]["ConvexPointSet"]["cells"] == 2
+
+
+def test_cell_only_data_is_volume_weighted_with_one_warning(tmp_path, capfd):
     g = cell_type_block(12, None)
     g.clear_data()
     g.cell_data["stress"] = np.arange(g.n_cells, dtype=float)
     path = write_vtk(g, tmp_path / "stress.vtu")
-    info, lines = assert_quiet_info(path)
+    info, lines = quiet_info(path, capfd)
     assert len(lines) == 1 and "weighted by cell volume" in lines[0]
     assert info["fields_from"] == "cells, volume-weighted"
-    m = load_mesh(path)
+    with pytest.warns(UserWarning, match="weighted by cell volume"):
+        m = load_mesh(path)
     # the centre point (1, 1, 1) touches all 8 unit hexes: their mean
     c = np.flatnonzero((np.abs(m.points - 1.0) < 1e-12).all(axis=1))[0]
     assert m.field("stress")[c] == pytest.approx(np.arange(8).mean())
@@ -267,7 +384,7 @@ def test_cell_only_data_is_volume_weighted_with_one_warning(tmp_path):
     assert m.field("stress")[corner] == pytest.approx(float(cid))
 
 
-def test_bookkeeping_arrays_are_never_the_default_field(tmp_path):
+def test_bookkeeping_arrays_are_never_the_default_field(tmp_path, capfd):
     g = cell_type_block(12, None)
     g.point_data.clear()
     g.point_data["GlobalNodeId"] = np.arange(g.n_points, dtype=float)
@@ -277,7 +394,7 @@ def test_bookkeeping_arrays_are_never_the_default_field(tmp_path):
     path = write_vtk(g, tmp_path / "ids.vtu")
     m = load_mesh(path)
     assert list(m.fields) == ["T"]
-    info, lines = assert_quiet_info(path, warnings_allowed=0)
+    info, lines = quiet_info(path, capfd, warnings_allowed=0)
     assert set(info["bookkeeping"]) == {"GlobalNodeId", "vtkOriginalPointIds", "ObjectId"}
     assert info["fields_from"] == "points"
 
@@ -289,29 +406,39 @@ def test_vector_fields_render_by_magnitude(tmp_path):
     m = load_mesh(write_vtk(g, tmp_path / "u.vtu"))
     np.testing.assert_allclose(m.field("u_magnitude"),
                                np.linalg.norm(m.points * [1.0, -2.0, 0.5], axis=1))
+    assert m.field("u") is m.field("u_magnitude") and m.field_name("u") == "u_magnitude"
+    import slicer
+    kw = dict(regions=8, size=(32, 32), renderer="software")
+    a = np.asarray(slicer.render(m, scalars="u", **kw).image)
+    b = np.asarray(slicer.render(m, scalars="u_magnitude", **kw).image)
+    assert np.array_equal(a, b) and a.max() > 0.1
 
 
-def test_no_field_renders_a_constant_density_with_one_warning(tmp_path):
+def test_no_field_renders_a_constant_density_with_one_warning(tmp_path, capfd):
     g = cell_type_block(12, None)
     g.clear_data()
     path = write_vtk(g, tmp_path / "bare.vtk")
-    info, lines = assert_quiet_info(path)
+    info, lines = quiet_info(path, capfd)
     assert len(lines) == 1 and "constant density" in lines[0]
     assert info["fields"] == {"density": [1.0, 1.0]}
+    assert quiet_render(path, capfd, tmp_path) == lines  # not black, and says why
 
 
-def test_surface_only_file_says_no_volume_cells_naming_its_blocks(tmp_path):
+def test_surface_only_file_says_no_volume_cells_naming_its_blocks(tmp_path, capfd):
     a = pv.Sphere().cast_to_unstructured_grid()
     b = pv.Cube().cast_to_unstructured_grid()
     blocks = pv.MultiBlock({"skin": a, "lid": b})
     blocks.save(tmp_path / "s.vtm")
-    rc, out, err = cli("info", tmp_path / "s.vtm")
+    from slicer.cli import main
+    capfd.readouterr()
+    rc = main(["info", str(tmp_path / "s.vtm")])
+    out, err = capfd.readouterr()
     assert rc != 0 and out == ""
     assert len(err.splitlines()) == 1
     assert "no volume cells" in err and "'skin'" in err and "'lid'" in err and "Quad" in err
 
 
-def test_vtk_log_lines_never_reach_stderr(tmp_path):
+def test_vtk_log_lines_never_reach_stderr(tmp_path, capfd):
     """A VTK warning during a read becomes one ``slicer: warning:`` line, without
     VTK's own coloured log line."""
     g = cell_type_block(10, None)
@@ -319,5 +446,5 @@ def test_vtk_log_lines_never_reach_stderr(tmp_path):
     text = path.read_text()
     # an array VTK's reader warns about (a wrong component name count)
     path.write_text(text.replace('<PointData>', '<PointData Scalars="nope">', 1))
-    info, lines = assert_quiet_info(path)
+    info, lines = quiet_info(path, capfd)
     assert info["n_tets"] == g.n_cells

@@ -32,7 +32,7 @@ def client():
 
 
 def _frames(folder):
-    from slicer.render.image import load_png
+    from slicer.renderers.image import load_png
     return [load_png(p) for p in sorted(folder.glob("frame_*.png"))]
 
 

@@ -7,7 +7,7 @@ import pytest
 
 import slicer
 from slicer.progressive import voronoi_spacing
-from slicer.render.image import to_uint8
+from slicer.renderers.image import to_uint8
 from slicer.viewer import open_viewer
 from slicer.viewer.frames import Cancelled, FrameMaker, GLThread, clip_stack, subsample
 from slicer.viewer.scheduler import Job
@@ -156,7 +156,7 @@ def test_a_stale_job_is_cancelled_before_any_work(viewer):
 
 
 def test_the_gl_thread_renders_in_its_own_context_and_releases_everything(viewer):
-    from slicer.render import gl
+    from slicer.renderers import gl
     before = gl.live_objects()
     maker = FrameMaker(viewer.mesh)
     thread = GLThread()
@@ -168,3 +168,105 @@ def test_the_gl_thread_renders_in_its_own_context_and_releases_everything(viewer
     thread.stop(maker.release)
     assert not thread.alive
     assert gl.live_objects() == before
+
+
+def test_a_fixed_level_decimates_a_views_target_once_and_never_its_coarse_frames(viewer):
+    maker = FrameMaker(viewer.mesh)
+    try:
+        request = replace(viewer.request, quality=65, lod=0.5)
+        frames = _refine_to_still(maker, request, max_planes=5)
+        assert frames[0].ladder.top > 0
+        coarse = [f for f in frames if f.result.level > 0]
+        assert coarse and all(f.result.lod is None and "decimate" not in f.result.seconds
+                              for f in coarse)
+        still = frames[-1].result
+        assert still.level == 0 and still.lod == 0.5
+        decimated = [f for f in frames if "decimate" in f.result.seconds]
+        assert len(decimated) == 1
+        full = slicer.slice_mesh(viewer.mesh, request.view, frames[-1].ladder.regions(0))
+        assert 0.3 * full.n_triangles < still.triangles < 0.7 * full.n_triangles
+        # an edit redraws the level made (no second decimation)
+        again = maker.run(Job(60, "redraw", 1, 1, "interactive", level=0), request,
+                          lambda j: True)
+        assert again.result.lod == 0.5 and again.result.triangles == still.triangles
+        assert "decimate" not in again.result.seconds
+        # a new view: its coarse first frame is drawn as sliced
+        moved = replace(request, view=request.view.azimuth(20.0))
+        first = maker.run(Job(61, "view", 2, 1, "interactive", max_planes=5), moved,
+                          lambda j: True)
+        assert first.result.lod is None and "decimate" not in first.result.seconds
+    finally:
+        maker.release()
+
+
+def test_a_delta_e_target_ends_at_the_planes_predicted_for_it(viewer):
+    nyquist = slicer.nyquist_count(viewer.mesh, viewer.request.view)
+    got = {}
+    for target in (0.4, 2.0):
+        maker = FrameMaker(viewer.mesh)
+        try:
+            request = replace(viewer.request, quality="delta_e", delta_e=target)
+            frames = _refine_to_still(maker, request, max_planes=9)
+            for _ in range(4):       # a re-plan at the still refines its new ladder
+                still = maker.run(Job(80, "still", 1, 0, "still", "png"), request,
+                                  lambda j: True)
+                if not still.result.replanned:
+                    break
+                frames = [still] + _refine_rest(maker, request)
+            n = still.ladder.n
+            de = maker.de_still()
+            assert de is not None and still.result.planes == n <= nyquist
+            assert de <= 1.1 * target or n == nyquist
+            scene = scene_for(viewer.base_scene, request, still.ladder)
+            assert scene.regions == n        # scene.toml reproduces the still
+            got[target] = n
+        finally:
+            maker.release()
+    assert got[2.0] < got[0.4]
+
+
+def _refine_rest(maker, request):
+    out = []
+    while maker.level > 0:
+        level = maker.level - 1
+        out.append(maker.run(Job(100 + len(out), "refine", 1, 0,
+                                 "still" if level == 0 else "refining",
+                                 "png" if level == 0 else "jpeg", level=level),
+                             request, lambda j: True))
+    return out
+
+
+@pytest.mark.parametrize("mode", ["maximum", "additive"])
+def test_a_blending_still_is_slicer_render_of_its_scene(viewer, mode):
+    """The drawer's blending control: the still in a blending mode is what
+    ``slicer render`` of its scene (``[transfer] blending``) draws."""
+    from slicer.viewer.controls import make_request
+    v = viewer
+    c = dict(v.controls, blending=mode)
+    request = make_request(c, mesh=v.mesh, base_tf=v.request.tf, tfs={}, view=v.request.view,
+                           max_triangles=v.request.max_triangles,
+                           opacity_model=v.request.opacity_model, size=v.request.size)
+    assert request.blending == mode
+    maker = FrameMaker(v.mesh)
+    try:
+        frames = _refine_to_still(maker, replace(request, quality=24))
+        scene = scene_for(v.base_scene, replace(request, quality=24), frames[-1].ladder)
+        assert scene.blending == mode and slicer.Scene.from_dict(scene.to_dict()).blending == mode
+        want = to_uint8(slicer.render(scene, renderer="gl").image)
+        diff = np.abs(frames[-1].image.astype(int) - want.astype(int))
+        assert diff.max() <= 1 and np.count_nonzero(diff) <= 1e-3 * diff.size
+        composite = to_uint8(slicer.render(scene, renderer="gl", blending="composite").image)
+        assert np.abs(composite.astype(int) - want.astype(int)).max() > 10
+    finally:
+        maker.release()
+
+
+@pytest.mark.parametrize("bad", ["maximun", "", None, 3])
+def test_a_bad_blending_control_is_refused(viewer, bad):
+    from slicer.errors import ViewerError
+    from slicer.viewer.controls import make_request
+    v = viewer
+    with pytest.raises(ViewerError, match="blending must be one of composite, maximum"):
+        make_request(dict(v.controls, blending=bad), mesh=v.mesh, base_tf=v.request.tf,
+                     tfs={}, view=v.request.view, max_triangles=v.request.max_triangles,
+                     opacity_model=v.request.opacity_model, size=v.request.size)
