@@ -165,7 +165,7 @@ def level_for_render(mesh, view, regions, lod, *, field=None, method="zregion", 
         ``n_triangles``, ``stop``.
     """
     from slicer.slicing import slice_mesh
-    from slicer.slicing._cases import plane_range
+    from slicer.slicing import plane_range
 
     spec = LevelSpec.of(lod)
     if spec.level == 0.0:

@@ -239,13 +239,8 @@ class StepRenderer:
 
 
 def _share_kernel_mesh(src, dst):
-    """Let the slicing kernels reuse ``src``'s per-mesh arrays for ``dst``, a
-    mesh with the same points and tets (another step's fields): re-slicing a
-    step then costs what slicing costs, not the set-up of a new mesh."""
-    from .slicing import _mesh
-    cache = getattr(_mesh, "_CACHE", None)
-    if cache is not None and src in cache and dst not in cache:
-        cache[dst] = dict(cache[src])
+    from .slicing import share_kernel_mesh
+    share_kernel_mesh(src, dst)
 
 
 def _with(res, seconds, **meta):

@@ -46,13 +46,7 @@ KNOWN_LONG_FUNCTIONS = set(KNOWN_OVER_MAX) | {
 #: Library modules importing the CLI, as (importer, imported); to be removed.
 KNOWN_CLI_IMPORTS: set = set()
 #: Private modules used from another package, as (importer, imported); to be removed.
-KNOWN_PRIVATE_IMPORTS = {
-    ("lod.reuse", "slicer.slicing._cases"),
-    ("slicer.distributed.frame", "slicer.slicing._cases"),
-    ("slicer.renderers.stream", "slicer.slicing._cases"),
-    ("slicer.renderers.stream", "slicer.slicing._mesh"),
-    ("slicer.series", "slicer.slicing._mesh"),
-}
+KNOWN_PRIVATE_IMPORTS: set = set()
 
 
 @pytest.fixture(scope="module")

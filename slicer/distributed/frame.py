@@ -119,7 +119,7 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
     """
     from ..constants import DEFAULT_IMAGE_SIZE
     from ..renderers.image import check_size
-    from ..slicing._cases import plane_range
+    from ..slicing import plane_range
     from ..slicing.bricked import current_bricks
     t_start = time.perf_counter()
     size = check_size(size or DEFAULT_IMAGE_SIZE)

@@ -40,8 +40,7 @@ from ..errors import RenderError, SlicingError
 from ..memory import available_bytes, format_bytes, release_free_memory
 from ..mesh import signed_volumes
 from ..progress import bar
-from ..slicing._cases import snap_depths
-from ..slicing._mesh import ProjectedMesh
+from ..slicing import ProjectedMesh, snap_depths
 from ..stack import SliceStats
 from .result import RenderResult
 from .stream_counts import _BrickPlan, _brick_plan, _per_tet, _Tally  # noqa: F401
@@ -155,7 +154,7 @@ def plan_stream(mesh, view, regions, *, field=None, clip=None, method="zregion",
         larger than the memory available; the message names the estimate, the
         memory available and the ways out.
     """
-    from ..slicing._cases import plane_range
+    from ..slicing import plane_range
     k0, k1 = plane_range(regions, clip)
     nb = memory_budget(budget, mesh)
     m, nk = mesh.n_tets, k1 - k0

@@ -26,7 +26,8 @@ from ..stack import SliceStack
 from ..zregion import ZRegions
 from ._cases import (CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, oriented_case_table,
                      plane_range, snap_depths)
-from ._mesh import KernelMesh, ProjectedMesh, compact_index, kernel_mesh, project
+from ._mesh import KernelMesh, ProjectedMesh, compact_index, kernel_mesh, project, \
+    share_kernel_mesh
 from .bricked import bricks_setting, mesh_bricks, slice_bricked
 from .plan import DrawPlan, draw_plan
 from .zregion import DEFAULT_MAX_PAIRS
@@ -37,7 +38,7 @@ if TYPE_CHECKING:
     from ..view import View
 
 __all__ = ["slice_mesh", "slice_projected", "draw_plan", "DrawPlan", "ProjectedMesh",
-           "KernelMesh", "kernel_mesh", "snap_depths", "CASE_TRIANGLES",
+           "KernelMesh", "kernel_mesh", "share_kernel_mesh", "snap_depths", "CASE_TRIANGLES",
            "CASE_COUNT", "CASE_ORIENTATION", "oriented_case_table", "DEFAULT_MAX_PAIRS",
            "bricks_setting"]
 

@@ -152,3 +152,11 @@ def project(mesh, view, regions, field=None, *, index=np.int64):
                                    (km.ea, km.eb), regions, tet_sign=tet_sign, index=index,
                                    tets_t=km.tets_t)
     return name, pm
+
+
+def share_kernel_mesh(src, dst) -> None:
+    """Let the kernels reuse ``src``'s per-mesh arrays for ``dst``, a mesh with the
+    same points and tets (another time step's fields): re-slicing a step then
+    costs what slicing costs, not the set-up of a new mesh."""
+    if src in _CACHE and dst not in _CACHE:
+        _CACHE[dst] = dict(_CACHE[src])
