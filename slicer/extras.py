@@ -26,7 +26,7 @@ __all__ = ["EXTRAS", "require", "require_extra"]
 EXTRAS: dict[str, tuple[str, ...]] = {
     "viewer": ("trame", "trame_vuetify", "trame_rca"),
     "dask": ("dask", "distributed"),
-    "formats": ("meshio", "h5py", "zarr"),
+    "formats": ("meshio", "h5py", "zarr", "fsspec"),
     "animation": ("imageio", "imageio_ffmpeg"),
 }
 
