@@ -107,6 +107,7 @@ class Execution:
     scheduler: Any = None
     workers: int | None = None
     slabs: Any = None
+    worker_memory: Any = None
 
     @property
     def distributed(self) -> bool:
@@ -225,7 +226,7 @@ def resolve(source, view=None, tf=None, *, scene: dict | None = None,
         ``renderer``, ``slicing``, ``backend``, ``corrected_lut``, ``lod``,
         ``data_dir``, ``quality``, ``quality_p95``, ``max_planes``,
         ``adaptive``, ``memory_budget``, ``stream``, ``scheduler``,
-        ``workers``, ``slabs``), pyvista's (``scalars``, ``window_size``,
+        ``workers``, ``slabs``, ``worker_memory``), pyvista's (``scalars``, ``window_size``,
         ``clim``, ``cmap``, ``n_colors``, ``opacity``,
         ``opacity_unit_distance``, ``camera_position``,
         ``parallel_projection``), scene entries (``azimuth``, ``elevation``,
@@ -277,7 +278,8 @@ _PYVISTA = ("scalars", "clim", "cmap", "n_colors", "opacity", "opacity_unit_dist
 OPTIONS = ("regions", "size", "field", "clip", "method", "background", "opacity_model",
            "renderer", "slicing", "backend", "corrected_lut", "lod", "data_dir", "quality",
            "quality_p95", "max_planes", "adaptive", "memory_budget", "stream", "scheduler",
-           "workers", "slabs", "nyquist", "cell_to_point") + SCENE_OPTIONS + TRANSFER_OPTIONS \
+           "workers", "slabs", "worker_memory", "nyquist", "cell_to_point") + SCENE_OPTIONS \
+    + TRANSFER_OPTIONS \
     + ("cmap", "n_colors", "clim", "opacity")
 
 
@@ -312,7 +314,7 @@ def _execution(o) -> Execution:
                      corrected_lut=bool(o.get("corrected_lut")),
                      memory_budget=o.get("memory_budget"), stream=o.get("stream"),
                      scheduler=o.get("scheduler"), workers=o.get("workers"),
-                     slabs=o.get("slabs"))
+                     slabs=o.get("slabs"), worker_memory=o.get("worker_memory"))
 
 
 def _stack_frame(stack, view, tf, pv, o, execution) -> Frame:
@@ -354,6 +356,11 @@ def scene_of(source, data_dir=None, complete=False):
     return Scene(source=getattr(source, "source", None) or "arrays")
 
 
+def _is_store(source) -> bool:
+    from .store.format import looks_like_store
+    return looks_like_store(source)
+
+
 def _is_path(source) -> bool:
     return os.sep in source or "." in os.path.basename(source) or os.path.exists(source)
 
@@ -378,6 +385,9 @@ def _scene_and_mesh(source, view, pv, o, overrides, mesh):
     series = series_range = None
     if mesh is not None:
         pass
+    elif isinstance(scene.source, (str, os.PathLike)) and _is_store(scene.source):
+        from .store.lazy import store_scene_mesh      # metadata and brick table only
+        mesh, series_range = store_scene_mesh(scene, memory_budget=o.get("memory_budget"))
     elif isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike, Scene)):
         from .io import load_mesh
         mesh = load_mesh(source, field=scene.field)
@@ -477,10 +487,17 @@ def renderer_for(frame: Frame):
         TargetRenderer, drawer
     from .render.streamed import StreamedRenderer, plan_for
     ex = frame.execution
+    lazy = getattr(frame.source.mesh, "lazy_store", False)
     if ex.distributed:
+        if lazy:
+            from .store.distributed import StoreDistributedRenderer
+            return StoreDistributedRenderer()
         from .distributed.frame import DistributedRenderer
         return DistributedRenderer()
     d = drawer(ex.renderer, frame.image.size)
+    if lazy:                     # a store: only the bricks the planes meet are read
+        from .store.lazy import StoreRenderer
+        return StoreRenderer(d)
     if isinstance(d, SoftwareRenderer) and ex.slicing != "cpu":
         raise RenderError("slicing='gpu' needs the OpenGL renderer")
     if frame.planes.target:

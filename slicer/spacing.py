@@ -23,7 +23,11 @@ if TYPE_CHECKING:
 
 
 def depth_range(mesh: TetMesh, view: View) -> tuple[float, float]:
-    """(z_min, z_max): view-depth range of the points used by the mesh's cells."""
+    """(z_min, z_max): view-depth range of the points used by the mesh's cells
+    (a store's mesh: from the bricks that can hold its ends)."""
+    lazy = getattr(type(mesh), "view_depth_range", None)
+    if lazy is not None:
+        return lazy(mesh, view)
     z = view.depth(mesh.points[mesh.used_points])
     return float(z.min()), float(z.max())
 

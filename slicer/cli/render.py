@@ -30,7 +30,9 @@ def register(sub):
                     "quality, quality_p95, predicted_delta_e, predicted_delta_e_p95, "
                     "pilot_planes, quality_reached and seconds.pilot; with --scheduler, "
                     "--workers or --slabs also workers, slabs, slab_planes, bytes_moved, "
-                    "bytes_to_client, seconds.load and seconds.composite.")
+                    "bytes_to_client, seconds.load and seconds.composite (of a store: also "
+                    "bytes_read, all workers together, and bytes_read_max_worker); of a "
+                    "store (X.zarr) also store (bricks, bytes_read, tets_read).")
     add_mesh(p)
     add_spacing(p)
     add_quality(p)
@@ -162,7 +164,8 @@ def run(args):
     if args.adaptive or args.max_planes is not None:
         raise SlicingError(f"{'--adaptive' if args.adaptive else '--max-planes'} applies to "
                            "a quality target: give --quality or --quality-p95")
-    frame.mesh.edge_table  # derived data once, outside the timing
+    if not getattr(frame.mesh, "lazy_store", False):  # a store reads only its bricks
+        frame.mesh.edge_table  # derived data once, outside the timing
     result, seconds, distributed = _frames(args, frame)
     out = _outputs(args, frame, result, seconds)
     out.update(distributed)
@@ -248,6 +251,10 @@ def _outputs(args, frame, result, seconds) -> dict:
     }
     if result.meta.get("streamed"):
         out["streamed"], out["windows"] = True, int(result.meta["windows"])
+    if result.meta.get("store") is not None:
+        info = result.meta["store"]
+        out["store"] = {"bricks": info["bricks"], "bytes_read": int(info["bytes_read"]),
+                        "tets_read": int(info["tets_read"])}
     out.update(bricks_json(result))
     return out
 

@@ -26,7 +26,7 @@ __all__ = ["render_distributed", "render_frame", "DistributedRenderer", "cluster
 
 
 @contextlib.contextmanager
-def cluster(scheduler="local", workers=None):
+def cluster(scheduler="local", workers=None, memory_limit=None):
     """A ``distributed.Client``: ``scheduler`` itself when it is one, else
     :func:`slicer.sweep.runner.connect` (a LocalCluster of ``workers``
     processes, or a running scheduler's address; a short connect timeout)."""
@@ -36,7 +36,8 @@ def cluster(scheduler="local", workers=None):
     from ..sweep.runner import LOCAL, connect
     if scheduler not in (None, LOCAL):
         check_address(scheduler)
-    with connect(scheduler or LOCAL, workers, timeout=DISTRIBUTED_CONNECT_TIMEOUT) as client:
+    with connect(scheduler or LOCAL, workers, timeout=DISTRIBUTED_CONNECT_TIMEOUT,
+                 memory_limit=memory_limit) as client:
         yield client
 
 

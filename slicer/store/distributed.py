@@ -18,7 +18,7 @@ import numpy as np
 from ..constants import PLANE_SNAP_RTOL
 from .read import open_store
 
-__all__ = ["store_slab", "render_store_distributed"]
+__all__ = ["store_slab", "render_store_distributed", "StoreDistributedRenderer"]
 
 
 def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
@@ -43,7 +43,8 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
     tol = 2 * PLANE_SNAP_RTOL * (regions.z_max - regions.z_min)
     mask = store.bricks.touched(view, planes, tol)
     w, h = size
-    out = {"planes": [int(a), int(b)], "touched": int(mask.sum()), "worker": os.getpid()}
+    out = {"planes": [int(a), int(b)], "touched": int(mask.sum()), "worker": os.getpid(),
+           "tets_read": 0, "n_triangles": 0}
     if not mask.any():
         out.update(rgba=np.zeros((h, w, 4), np.float32), bytes_read=store.bytes_read,
                    seconds=time.perf_counter() - t0)
@@ -53,6 +54,8 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
         store.submesh(mask, step=step, fields=names)
     stack = slice_mesh(sub, view, regions, field=_mesh_field(store, field),
                        clip=(float(planes[0]), float(planes[-1])))
+    out["tets_read"], out["n_triangles"] = int(sub.n_tets), int(stack.n_triangles)
+    del sub
     res = composite_stack(stack, view, tf, size, opacity_model=opacity_model)
     out.update(rgba=np.asarray(res.rgba, np.float32), bytes_read=store.bytes_read,
                seconds=time.perf_counter() - t0)
@@ -61,9 +64,11 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
 
 def render_store_distributed(location, view=None, tf=None, *, regions=None, size=(256, 256),
                              field=None, step=0, workers=2, slabs=None, worker_memory=None,
-                             client=None, background=(0.0, 0.0, 0.0), slab_fn=None):
+                             client=None, scheduler=None, background=(0.0, 0.0, 0.0),
+                             opacity_model="exponential", clip=None, slab_fn=None):
     """Render a store's frame on ``workers`` local Dask worker processes (or on
-    ``client``'s cluster), one slab of planes each (the software compositor).
+    ``client``'s cluster, or a ``scheduler``'s address; ``workers=0``: the slabs in
+    this process), one slab of planes each (the software compositor).
 
     Parameters
     ----------
@@ -78,7 +83,8 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
     -------
     RenderResult
         ``meta["distributed"]``: ``bytes_read`` (all workers), ``bytes_read_max_worker``,
-        ``slabs`` (planes, touched bricks, bytes read, worker, seconds each), ``workers``.
+        ``slabs`` (planes, touched bricks, bytes read, worker, seconds each), ``workers``,
+        ``bytes_to_client`` (the slab images sent back).
     """
     from ..render.result import RenderResult
     from ..render.stream import over
@@ -87,45 +93,73 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
     t0 = time.perf_counter()
     store = open_store(location)
     view, tf, reg = _prepare(store, view, tf, regions, field, step)
-    k0, k1 = plane_range(reg, view.clip_range(None))
+    k0, k1 = plane_range(reg, view.clip_range(clip))
     n = max(1, min(int(slabs or workers or 1), k1 - k0))
     cuts = np.linspace(k0, k1, n + 1).round().astype(int)
     parts = [(int(cuts[i]), int(cuts[i + 1])) for i in range(n) if cuts[i + 1] > cuts[i]]
-    args = (slab_fn or store_slab, view, tf, reg)
-    if client is None:
-        results = _on_local_cluster(location, args, parts, size, field, step, workers,
-                                    worker_memory)
+    fn = slab_fn or store_slab
+    args = (view, tf, reg)
+    t_client = time.perf_counter() - t0
+    if client is None and workers == 0:
+        results = [fn(location, *args, p, size, field, step, opacity_model) for p in parts]
+    elif client is not None:
+        results = _on(client, location, fn, args, parts, size, field, step, opacity_model)
     else:
-        results = _on(client, location, args, parts, size, field, step)
+        from ..distributed.frame import cluster
+        with cluster(scheduler or "local", workers, memory_limit=worker_memory) as c:
+            results = _on(c, location, fn, args, parts, size, field, step, opacity_model)
+    t1 = time.perf_counter()
     rgba = results[0]["rgba"]
     for r in results[1:]:                     # plane 0 is nearest: front over back
         rgba = over(rgba, r["rgba"])
+    t_comp = time.perf_counter() - t1
     per_worker = {}
     for r in results:
         per_worker[r["worker"]] = per_worker.get(r["worker"], 0) + int(r["bytes_read"])
     meta = {"distributed": {"bytes_read": int(sum(r["bytes_read"] for r in results)),
                             "bytes_read_max_worker": max(per_worker.values()),
                             "workers": len(per_worker),
+                            "bytes_to_client": int(sum(r["rgba"].nbytes for r in results)),
                             "slabs": [{k: v for k, v in r.items() if k != "rgba"}
                                       for r in results]},
             "tf": tf, "view": view, "regions": reg}
     total = time.perf_counter() - t0
-    return RenderResult(rgba, tuple(background), {"total": total}, k1 - k0, 0, meta)
+    seconds = {"total": total, "client": t_client, "composite": t_comp,
+               "load": max(r["seconds"] for r in results)}
+    return RenderResult(rgba, tuple(background), seconds, k1 - k0,
+                        int(sum(r.get("n_triangles", 0) for r in results)), meta)
 
 
-def _on(client, location, args, parts, size, field, step):
-    fn, view, tf, reg = args
-    futs = [client.submit(fn, location, view, tf, reg, p, size, field, step, pure=False)
-            for p in parts]
+def _on(client, location, fn, args, parts, size, field, step, opacity_model):
+    view, tf, reg = args
+    futs = [client.submit(fn, location, view, tf, reg, p, size, field, step, opacity_model,
+                          pure=False) for p in parts]
     return client.gather(futs)
 
 
-def _on_local_cluster(location, args, parts, size, field, step, workers, worker_memory):
-    import dask
-    from distributed import Client, LocalCluster
-    with dask.config.set({"distributed.scheduler.allowed-failures": 3}):
-        with LocalCluster(n_workers=int(workers or 1), threads_per_worker=1, processes=True,
-                          memory_limit=worker_memory if worker_memory is not None else "auto",
-                          dashboard_address=None, silence_logs=40) as cluster, \
-                Client(cluster) as client:
-            return _on(client, location, args, parts, size, field, step)
+class StoreDistributedRenderer:
+    """The renderer of a store's frame with ``scheduler``, ``workers`` or ``slabs``:
+    each worker opens the store and reads only the bricks of its slab."""
+
+    name = "distributed"
+
+    def render(self, frame):
+        from ..errors import RenderError
+        ex, p = frame.execution, frame.planes
+        for bad, what in ((frame.lod is not None, "lod"), (ex.slicing != "cpu", "slicing='gpu'"),
+                          (p.target, "a quality target")):
+            if bad:
+                raise RenderError(f"a distributed frame (scheduler, workers, slabs) cannot be "
+                                  f"combined with {what}")
+        mesh = frame.source.mesh
+        workers = 0 if ex.scheduler is None and ex.workers is None else ex.workers
+        sched = ex.scheduler if isinstance(ex.scheduler, (str, type(None))) else None
+        client = None if sched is not None or ex.scheduler is None else ex.scheduler
+        res = render_store_distributed(
+            mesh.store.location, frame.view, frame.tf, regions=frame.regions,
+            size=frame.image.size, field=frame.field, step=mesh.step, workers=workers,
+            slabs=ex.slabs if isinstance(ex.slabs, int) else None,
+            worker_memory=ex.worker_memory, client=client, scheduler=sched,
+            background=frame.image.background, opacity_model=frame.image.opacity_model,
+            clip=frame.clip)
+        return res.with_meta(scene=frame.scene)

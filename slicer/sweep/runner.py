@@ -173,10 +173,11 @@ def _run_dask(client, tasks, on_done, progress):
 
 
 @contextlib.contextmanager
-def connect(scheduler=LOCAL, workers=None, n_tasks=None, timeout=None):
+def connect(scheduler=LOCAL, workers=None, n_tasks=None, timeout=None, memory_limit=None):
     """A ``distributed.Client``: of a new LocalCluster (closed on exit) or of the
     scheduler at an address; raises :class:`SweepError` when none answers within
-    ``timeout`` seconds (default :data:`~slicer.constants.SWEEP_CONNECT_TIMEOUT`)."""
+    ``timeout`` seconds (default :data:`~slicer.constants.SWEEP_CONNECT_TIMEOUT`).
+    ``memory_limit``: each local worker's (Dask's ``memory_limit``; default "auto")."""
     timeout = SWEEP_CONNECT_TIMEOUT if timeout is None else timeout
     from ..extras import require
     dask = require("dask", "dask", "running on Dask")
@@ -192,6 +193,8 @@ def connect(scheduler=LOCAL, workers=None, n_tasks=None, timeout=None):
             share = str(max(1, (os.cpu_count() or 1) // n))
             env = {v: share for v in _THREAD_VARIABLES if v not in os.environ}
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   memory_limit="auto" if memory_limit is None
+                                   else memory_limit,
                                    dashboard_address=None, silence_logs=logging.ERROR,
                                    scheduler_kwargs={"dashboard_address": ":0"}, env=env)
         try:

@@ -288,6 +288,7 @@ def test_a_killed_convert_process_leaves_nothing_that_opens(tmp_path):
         proc.kill()
     finally:
         proc.wait(timeout=60)
+        proc.stdout.close()
     assert not out.exists()
     with pytest.raises(StoreError):
         load_mesh(str(out))

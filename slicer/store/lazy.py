@@ -1,0 +1,247 @@
+"""A store's mesh as :func:`slicer.frame.resolve` sees it, opened lazily.
+
+:class:`StoreMesh` stands in for a :class:`~slicer.mesh.TetMesh` of one step of
+a store: the bounds, the field names and ranges, ``e_min`` and the view's
+depth range come from the metadata and the brick table (the depth range from
+the few bricks that can hold its ends), so resolving a frame of ``X.zarr``
+reads no mesh array. :class:`StoreRenderer` draws such a frame reading only
+the bricks its planes meet (:func:`.frame.slice_store`); a frame that needs
+the whole mesh (a quality target, ``lod``, GPU slicing) reads it then
+(:meth:`StoreMesh.whole`), as does any other attribute of a ``TetMesh``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import FieldError, SceneError
+
+__all__ = ["StoreMesh", "store_scene_mesh", "whole_mesh", "is_lazy", "StoreRenderer"]
+
+
+class StoreMesh:
+    """One step of a store, as a mesh whose arrays are read only when asked for.
+
+    Attributes
+    ----------
+    store : slicer.store.Store
+    step : int
+    """
+
+    lazy_store = True
+
+    def __init__(self, store, step=0):
+        self.store, self.step = store, int(step)
+        self._whole = None
+
+    # -------------------------------------------------- from the metadata
+    @property
+    def source(self) -> str:
+        return self.store.location
+
+    n_points = property(lambda self: self.store.n_points)
+    n_tets = property(lambda self: self.store.n_tets)
+    e_min = property(lambda self: self.store.e_min)
+    positive = property(lambda self: self.store.meta.get("positive"))
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(3, 2): the used points' box, from the metadata."""
+        return self.store.bounds
+
+    @property
+    def center(self) -> np.ndarray:
+        return self.bounds.mean(axis=1)
+
+    @property
+    def diagonal(self) -> float:
+        b = self.bounds
+        return float(np.linalg.norm(b[:, 1] - b[:, 0]))
+
+    @property
+    def field_names(self) -> list:
+        """The names :func:`slicer.load_mesh` gives the store's fields (a vector:
+        ``<name>_magnitude``)."""
+        return [n if c == 1 else f"{n}_magnitude" for n, c in self.store.fields.items()]
+
+    @property
+    def fields(self):
+        """The fields by name; their values are read (the whole mesh) when asked for."""
+        return _LazyFields(self)
+
+    def field_name(self, name=None) -> str:
+        names = self.field_names
+        if not names:
+            raise FieldError("mesh has no point fields", path=self.source)
+        if name is None:
+            return names[0]
+        if name in names:
+            return name
+        if name in self.store.fields and f"{name}_magnitude" in names:
+            return f"{name}_magnitude"
+        raise FieldError(f"no point field {name!r}; fields are: "
+                         f"{', '.join(repr(n) for n in names)}", path=self.source)
+
+    def _range_key(self, name):
+        name = self.field_name(name)
+        base = name[:-len("_magnitude")] if name not in self.store.fields else name
+        return base if self.store.fields[base] == 1 else f"{base}:magnitude"
+
+    def field_range(self, name=None) -> tuple[float, float]:
+        """(min, max) of a field at this step, from the metadata."""
+        return self.store.field_range(self._range_key(name), self.step)
+
+    def scalar_range(self, field=None) -> tuple[float, float]:
+        if not self.field_names:
+            return 0.0, 1.0
+        return self.field_range(field)
+
+    def series_range(self, field=None) -> tuple[float, float]:
+        """(min, max) of a field over every step, from the metadata."""
+        return self.store.field_range(self._range_key(field))
+
+    def view_depth_range(self, view) -> tuple[float, float]:
+        """The used points' depth range, exact, reading the bricks that can hold its ends."""
+        from .frame import store_depth_range
+        return store_depth_range(self.store, view)
+
+    # -------------------------------------------------------- the arrays
+    def whole(self):
+        """The whole :class:`~slicer.mesh.TetMesh` of this step (read once)."""
+        if self._whole is None:
+            self._whole = self.store.load_mesh(self.step)
+        return self._whole
+
+    def __getattr__(self, name):
+        if name.startswith("__") or name in ("store", "step", "_whole"):
+            raise AttributeError(name)
+        return getattr(self.whole(), name)
+
+    def __repr__(self):
+        return f"StoreMesh({self.store!r}, step={self.step})"
+
+
+class _LazyFields(dict):
+    """``{name: values}`` whose values read the whole mesh on first access."""
+
+    def __init__(self, mesh):
+        super().__init__((n, None) for n in mesh.field_names)
+        self._mesh = mesh
+
+    def __getitem__(self, name):
+        if name not in self:
+            raise KeyError(name)
+        return self._mesh.whole().fields[name]
+
+    def values(self):
+        return [self[n] for n in self]
+
+    def items(self):
+        return [(n, self[n]) for n in self]
+
+    def get(self, name, default=None):
+        return self[name] if name in self else default
+
+
+def is_lazy(mesh) -> bool:
+    """Whether ``mesh`` is a :class:`StoreMesh`."""
+    return isinstance(mesh, StoreMesh)
+
+
+def whole_mesh(mesh):
+    """``mesh`` itself, or the whole mesh of a :class:`StoreMesh`."""
+    return mesh.whole() if isinstance(mesh, StoreMesh) else mesh
+
+
+def store_scene_mesh(scene, *, memory_budget=None):
+    """``(StoreMesh, field_range)`` of a scene whose source is a store: the step the
+    scene names (``[time]``), and for a store of several steps the field's range over
+    every step (None with ``transfer.range = "step"``), from the metadata."""
+    from .read import open_store
+    store = open_store(scene.source, memory_budget=memory_budget)
+    if (getattr(scene, "stride", None) or 1) > 1:
+        raise SceneError(f"--stride / [mesh] stride: {scene.source} is a store; a stride "
+                         "applies to one structured grid")
+    step = _step_index(store, scene.time_index, scene.time_value)
+    mesh = StoreMesh(store, step)
+    if scene.field is not None:
+        mesh.field_name(scene.field)
+    rng = None
+    if store.n_steps > 1 and scene.transfer_range != "step" and mesh.field_names:
+        rng = mesh.series_range(scene.field)
+    return mesh, rng
+
+
+def _step_index(store, index, time_value):
+    """A validated step: ``index``, or the last step whose time is at most
+    ``time_value`` (as :meth:`slicer.io.TimeSeries.index`), or 0."""
+    from ..errors import MeshError
+    if index is not None and time_value is not None:
+        raise MeshError("give a step index or a time, not both", path=store.location)
+    if time_value is not None:
+        times = store.times
+        t, lo, hi = float(time_value), float(times[0]), float(times[-1])
+        tol = 1e-9 * max(hi - lo, abs(hi), 1e-300)
+        if not np.isfinite(t) or t < lo - tol or t > hi + tol:
+            raise MeshError(f"time {t:g} is outside the series' times [{lo:g}, {hi:g}] "
+                            f"({store.n_steps} steps)", path=store.location)
+        return int(np.searchsorted(times, t + tol, side="right") - 1)
+    if index is None:
+        return 0
+    if isinstance(index, bool) or not float(index).is_integer() \
+            or not 0 <= int(index) < store.n_steps:
+        raise MeshError(f"step {index!r} is out of range: the store has {store.n_steps} "
+                        f"steps (0 to {store.n_steps - 1})", path=store.location)
+    return int(index)
+
+
+# -------------------------------------------------------------- rendering
+#: Frame settings that need the whole mesh (the frame then reads it).
+def _needs_whole(frame) -> str | None:
+    if frame.lod is not None:
+        return "lod"
+    if frame.execution.slicing != "cpu":
+        return "slicing"
+    if frame.planes.target:
+        return "a quality target"
+    return None
+
+
+def materialized(frame):
+    """``frame`` with its store's whole mesh read (for the renderers that need it)."""
+    m = frame.source.mesh
+    if not is_lazy(m):
+        return frame
+    return frame.replace(source=replace(frame.source, mesh=m.whole()))
+
+
+class StoreRenderer:
+    """Draws a frame of a store with the drawer ``d``, reading only the bricks the
+    planes meet (:func:`.frame.slice_store`); ``meta["store"]`` says which and how
+    many bytes. A frame that needs the whole mesh reads it and goes to the
+    renderer :func:`slicer.frame.renderer_for` picks for it."""
+
+    name = "store"
+
+    def __init__(self, d):
+        self.d = d
+
+    def render(self, frame):
+        if _needs_whole(frame) is not None:
+            from ..frame import renderer_for
+            whole = materialized(frame)
+            return renderer_for(whole).render(whole)
+        from .frame import slice_store
+        mesh = frame.source.mesh
+        t0 = time.perf_counter()
+        stack, info = slice_store(mesh.store, frame.view, frame.regions,
+                                  field=frame.field, step=mesh.step,
+                                  clip=frame.clip, method=frame.method,
+                                  backend=frame.execution.backend)
+        t_slice = time.perf_counter() - t0
+        meta = {"tf": frame.tf, "view": frame.view, "regions": frame.regions,
+                "scene": frame.scene, "store": info}
+        return self.d.draw_stack(stack, frame).with_slicing(t_slice, stack=stack, **meta)
