@@ -356,9 +356,19 @@ def scene_of(source, data_dir=None, complete=False):
     return Scene(source=getattr(source, "source", None) or "arrays")
 
 
-def _is_store(source) -> bool:
+def _store_of(scene, cell_to_point=False):
+    """The store a scene's frame opens: its source ``X.zarr``, or the cached store of
+    a generated dataset (:func:`slicer.store.cache.auto_store`); else None."""
+    from .store.cache import auto_store
     from .store.format import looks_like_store
-    return looks_like_store(source)
+    src = scene.source
+    if not isinstance(src, (str, os.PathLike)):
+        return None
+    if looks_like_store(src):
+        return src
+    if cell_to_point:
+        return None
+    return auto_store(src, stride=getattr(scene, "stride", None) or 1)
 
 
 def _is_path(source) -> bool:
@@ -385,12 +395,14 @@ def _scene_and_mesh(source, view, pv, o, overrides, mesh):
     series = series_range = None
     if mesh is not None:
         pass
-    elif isinstance(scene.source, (str, os.PathLike)) and _is_store(scene.source):
-        from .store.lazy import store_scene_mesh      # metadata and brick table only
-        mesh, series_range = store_scene_mesh(scene, memory_budget=o.get("memory_budget"))
     elif isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike, Scene)):
         from .io import load_mesh
         mesh = load_mesh(source, field=scene.field)
+    elif (store := _store_of(scene, o.get("cell_to_point"))) is not None:
+        # a store, or a generated dataset's cached one: the metadata and brick table only
+        from .store.lazy import store_scene_mesh
+        mesh, series_range = store_scene_mesh(scene, store,
+                                              memory_budget=o.get("memory_budget"))
     else:
         from .series import scene_mesh
         mesh, series_range, series = scene_mesh(scene, data_dir=o.get("data_dir"),

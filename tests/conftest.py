@@ -12,6 +12,14 @@ pytest_plugins = ["slicer.testing", "pytester"]
 _SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 if "SLICER_DATA" not in os.environ and _SHARED.is_dir():
     os.environ["SLICER_DATA"] = str(_SHARED)
+# generated datasets' stores (docs/store.md "The cache"): a folder of this run, never
+# the user's cache
+if "SLICER_CACHE" not in os.environ:
+    import atexit
+    import shutil
+    import tempfile
+    os.environ["SLICER_CACHE"] = tempfile.mkdtemp(prefix="slicer-cache-")
+    atexit.register(shutil.rmtree, os.environ["SLICER_CACHE"], True)
 
 
 @pytest.fixture(scope="session")

@@ -90,6 +90,7 @@ def run(args):
         from ..io import load_series
         series = load_series(scene.source, scene.field, data_dir=args.data_dir,
                              cell_to_point=args.cell_to_point)   # its error message
+        mesh = series.mesh               # a store: the mesh read once, each step when drawn
     mode = args.tf_range or ("step" if scene.transfer_range == "step" else "all")
     tf = frame.tf
     if scene.transfer is None or scene.transfer.range is None:

@@ -59,7 +59,8 @@ def run(args):
         raise RenderError("the reference integrates the exponential (emission-absorption) "
                           f"model only, not {scene.model!r}")
     frame = resolve_args(args)
-    scene, mesh, view, tf = frame.scene, frame.mesh, frame.view, frame.tf
+    from ..store.lazy import whole_mesh
+    scene, mesh, view, tf = frame.scene, whole_mesh(frame.mesh), frame.view, frame.tf
     show = not (args.json or args.no_progress) and sys.stderr.isatty()
     result = render_reference(mesh, view, tf, scene.image_size, field=scene.field,
                               background=scene.image_background, clip=scene.clip,

@@ -402,8 +402,9 @@ def _lod_stack(args, frame):
     from lod import apply_lod
 
     from ..slicing import slice_mesh
+    from ..store.lazy import whole_mesh
     t0 = time.perf_counter()
-    stack = slice_mesh(frame.mesh, frame.view, frame.regions, field=frame.scene.field,
+    stack = slice_mesh(whole_mesh(frame.mesh), frame.view, frame.regions, field=frame.scene.field,
                        method=frame.scene.method or "zregion",
                        clip=frame.view.clip_range(frame.scene.clip))
     t1 = time.perf_counter()

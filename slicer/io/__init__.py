@@ -74,6 +74,9 @@ def load_mesh(source: PathLike | TetMesh | Any, field: str | None = None, *,
     from .structured import check_stride
     if _is_store(source):
         return _load_store(source, field, stride, kwargs)
+    cached = _cached(source, stride, kwargs, ("time_index", "time"))
+    if cached is not None:     # a generated dataset: from its store under $SLICER_CACHE
+        return _load_store(cached, field, 1, kwargs)
     stride = check_stride(stride)
     if stride != 1:
         kwargs["stride"] = stride
@@ -98,15 +101,26 @@ def _is_store(source) -> bool:
     return looks_like_store(source)
 
 
+def _cached(source, stride, kwargs, allowed=()):
+    """The cached store of a generated dataset (:func:`slicer.store.cache.auto_store`)."""
+    from ..store.cache import auto_store
+    if isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike)):
+        return None
+    return auto_store(source, stride=stride,
+                      options={k: v for k, v in kwargs.items() if k not in allowed})
+
+
 def _load_store(source, field, stride, kwargs):
-    """The whole mesh of a store (``time_index=`` picks a step; default 0)."""
+    """The whole mesh of a store (``time_index=`` or ``time=`` picks a step; default 0)."""
+    from ..store.lazy import _step_index
     from ..store.read import open_store
     if stride != 1:
         raise MeshError("stride applies to structured grids, not to a store", path=source)
-    index = kwargs.pop("time_index", None)
+    index, time = kwargs.pop("time_index", None), kwargs.pop("time", None)
     if kwargs:
         raise MeshError(f"options {sorted(kwargs)} do not apply to a store", path=source)
-    return open_store(source).load_mesh(index or 0, field=field)
+    store = open_store(source)
+    return store.load_mesh(_step_index(store, index, time), field=field)
 
 
 def _looks_like_path(source) -> bool:
@@ -226,11 +240,13 @@ def load_series(source: PathLike | TimeSeries, field: str | None = None, *,
     **kwargs
         ``default-series`` options (``n_steps``, ``dt``), or the mesh reader's.
     """
+    cached = None if isinstance(source, TimeSeries) or cell_to_point else \
+        _cached(source, 1, kwargs)
     if isinstance(source, TimeSeries):
         series = source
-    elif _is_store(source):
+    elif _is_store(source) or cached is not None:
         from ..store.read import open_store
-        series = open_store(source).load_series()
+        series = open_store(cached or source).load_series()
     elif isinstance(source, (str, os.PathLike)) and \
             os.fspath(source).strip().lower() == "default-series":
         from .default_series import default_series

@@ -28,6 +28,9 @@ def source_fingerprint(source, tets_per_brick, dtype, extra=()) -> str:
     if isinstance(source, (str, os.PathLike)) and os.path.isfile(s):
         st = os.stat(s)
         parts += [st.st_size, st.st_mtime_ns]
+    else:                                 # a generated dataset: its generator's version
+        from .. import __version__
+        parts.append(__version__)
     return hashlib.sha1(repr(parts).encode()).hexdigest()
 
 

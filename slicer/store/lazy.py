@@ -156,12 +156,13 @@ def whole_mesh(mesh):
     return mesh.whole() if isinstance(mesh, StoreMesh) else mesh
 
 
-def store_scene_mesh(scene, *, memory_budget=None):
+def store_scene_mesh(scene, location=None, *, memory_budget=None):
     """``(StoreMesh, field_range)`` of a scene whose source is a store: the step the
     scene names (``[time]``), and for a store of several steps the field's range over
     every step (None with ``transfer.range = "step"``), from the metadata."""
     from .read import open_store
-    store = open_store(scene.source, memory_budget=memory_budget)
+    store = open_store(scene.source if location is None else location,
+                       memory_budget=memory_budget)
     if (getattr(scene, "stride", None) or 1) > 1:
         raise SceneError(f"--stride / [mesh] stride: {scene.source} is a store; a stride "
                          "applies to one structured grid")

@@ -66,6 +66,12 @@ def open_viewer(source, *, options=None, **overrides):
         if path.lower().endswith(".toml") and os.path.isfile(path):
             explicit = explicit or _sets_planes(Scene.load(path))
     scene, mesh, series = frame.scene, frame.mesh, frame.source.series
+    if getattr(mesh, "lazy_store", False):      # a store: the viewer holds the whole mesh
+        if mesh.store.n_steps > 1:
+            series = mesh.store.load_series()
+            mesh = series.mesh_at(mesh.step)
+        else:
+            mesh = mesh.whole()
     if scene.field is None and mesh.fields:
         scene = scene.override(field=next(iter(mesh.fields)))
     quality = "nyquist"
