@@ -13,7 +13,16 @@ process (the interpreter and imports not counted, their time reported):
 * **thin-frame RSS**: the peak RSS of a 2-plane frame of the big store minus
   that of the tiny store's, as a fraction of the big mesh's arrays;
 * **convert**: the mesh's arrays written per second (bricks built, chunks
-  compressed, every array written), and the seconds of the brick build alone.
+  compressed, every array written), and the seconds of the brick build alone;
+* **distributed**: the frame on ``--workers`` (3) local Dask workers, each
+  limited (``memory_limit``) to ``--worker-base`` (0.4 GB) plus
+  ``--worker-fraction`` (0.6) of the mesh's arrays (huge: 1.8 GB, below its
+  2.3 GB), each reading only its slab's bricks: the image
+  against the single-process one, ``bytes_read`` of all workers against the
+  store's arrays.
+
+``--tets huge`` measures ``huge`` itself, from its store under ``$SLICER_CACHE``
+(built once; the source frame then generates it, as ``SLICER_CACHE=off`` does).
 
 Writes ``experiments/results/store.{csv,json}`` and, with ``--update-docs``,
 the section "## The bricked store" of ``docs/performance.md``. The goals are
@@ -58,14 +67,18 @@ if mode == "store":
     out["open_s"] = time.perf_counter() - t
     out["open_bytes_read"] = s.bytes_read
     view = View.fit(s.bounds, direction=(0.3, -0.4, -1.0))
-    res = render_store(s, view, regions=regions, size=(size, size), renderer="software")
-    out["bytes_read"] = s.bytes_read
+    from slicer.frame import render_frame, resolve
+    frame = resolve(src, view, regions=regions, size=(size, size), renderer="software")
+    res = render_frame(frame)
+    out["bytes_read"] = res.meta["store"]["bytes_read"] + s.bytes_read
     out["touched"] = res.meta["store"]["bricks"]["touched"]
     out["bricks"] = s.n_bricks
+    if len(sys.argv) > 5:
+        np.save(sys.argv[5], np.asarray(res.rgba, np.float32))
 else:
     from slicer.io.huge import huge_mesh, huge_cells
     from slicer.transfer import default_transfer
-    mesh = huge_mesh(huge_cells(float(src)))
+    mesh = huge_mesh() if src == "huge" else huge_mesh(huge_cells(float(src)))
     out["open_s"] = time.perf_counter() - t
     view = View.fit(mesh.bounds, direction=(0.3, -0.4, -1.0))
     res = slicer.render(mesh, view, default_transfer(mesh), regions=regions,
@@ -77,9 +90,11 @@ print(json.dumps(out))
 """
 
 
-def _probe(mode, src, regions, size):
+def _probe(mode, src, regions, size, save=None):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    p = subprocess.run([sys.executable, "-c", _PROBE, mode, str(src), str(regions), str(size)],
+    extra = [] if save is None else [str(save)]
+    p = subprocess.run([sys.executable, "-c", _PROBE, mode, str(src), str(regions), str(size)]
+                       + extra,
                        capture_output=True, text=True, env=env, timeout=1800)
     if p.returncode:
         raise SystemExit(f"probe {mode} {src} failed:\n{p.stderr[-2000:]}")
@@ -106,28 +121,89 @@ def _convert(path, n_tets):
             "n_bricks": res["n_bricks"], "load": load}
 
 
+def _distributed(big, regions, size, workers, fraction, base, array_bytes, want):
+    """The frame on ``workers`` local workers limited to ``fraction`` of the arrays,
+    through the resolver (:func:`slicer.frame.resolve`, ``worker_memory``)."""
+    import numpy as np
+
+    from slicer.frame import render_frame, resolve
+    from slicer.store import open_store
+    from slicer.view import View
+    s = open_store(big)
+    view = View.fit(s.bounds, direction=(0.3, -0.4, -1.0))
+    limit = int(base + fraction * array_bytes)
+    load = os.getloadavg()[0]
+    t = time.perf_counter()
+    frame = resolve(str(big), view, regions=regions, size=(size, size), renderer="software",
+                    workers=workers, worker_memory=limit)
+    res = render_frame(frame)
+    seconds = time.perf_counter() - t
+    d = res.meta["distributed"]
+    ref = np.load(want)
+    return {"what": f"distributed:{workers}", "workers": workers, "worker_memory": limit,
+            "frame_s": seconds, "bytes_read": d["bytes_read"],
+            "bytes_read_max_worker": d["bytes_read_max_worker"],
+            "bytes_read_ratio": d["bytes_read"] / array_bytes,
+            "max_diff_255": float(np.abs(np.asarray(res.rgba, np.float32) - ref).max() * 255),
+            "load": load}
+
+
+def _cached_huge():
+    """``huge``'s store under ``$SLICER_CACHE`` (built now if not there), its convert."""
+    from slicer.store import open_store
+    from slicer.store.cache import cached_store_path, ensure_cached
+    path = cached_store_path("huge")
+    built = not path.exists()
+    t = time.perf_counter()
+    load = os.getloadavg()[0]
+    ensure_cached("huge")
+    seconds = time.perf_counter() - t
+    s = open_store(path)
+    from slicer.store import store_bytes
+    ab = s.array_bytes
+    return path, {"n_tets": s.n_tets, "n_points": s.n_points, "array_bytes": ab,
+                  "bytes": store_bytes(path), "convert_s": seconds if built else float("nan"),
+                  "bricks_s": float("nan"), "mb_per_s": ab / 1e6 / seconds if built
+                  else float("nan"), "mb_per_s_without_bricks": float("nan"),
+                  "n_bricks": s.n_bricks, "load": load, "built_now": built}
+
+
 def run(args):
-    n = 1e6 if args.quick else float(args.tets)
+    huge = str(args.tets).strip().lower() == "huge" and not args.quick
+    n = 1e6 if args.quick else ("huge" if huge else float(args.tets))
     with tempfile.TemporaryDirectory(prefix="slicer-store-bench-") as tmp:
-        big, tiny = Path(tmp) / "big.zarr", Path(tmp) / "tiny.zarr"
+        tiny = Path(tmp) / "tiny.zarr"
         rows = []
-        conv = _convert(big, n)
+        if huge:
+            big, conv = _cached_huge()
+        else:
+            big = Path(tmp) / "big.zarr"
+            conv = _convert(big, n)
         rows.append(dict(conv, what="convert"))
         _convert(tiny, 1e4)
+        image = Path(tmp) / "store.npy"
         for mode, src, regions in (("store", big, args.regions), ("source", n, args.regions),
                                    ("store", big, 2), ("store", tiny, 2)):
             load = os.getloadavg()[0]
-            r = _probe(mode, src, regions, args.size)
+            r = _probe(mode, src, regions, args.size,
+                       image if (mode, src, regions) == ("store", big, args.regions) else None)
             rows.append(dict(r, what=f"{mode}:{'tiny' if src == tiny else 'big'}:{regions}",
                              load=load))
+        dist = None
+        if args.workers:
+            dist = _distributed(big, args.regions, args.size, args.workers,
+                                args.worker_fraction, float(args.worker_base),
+                                conv["array_bytes"], image)
+            rows.append(dist)
     first, base, thin, tiny_r = rows[1], rows[2], rows[3], rows[4]
     extra = thin["rss_peak"] - tiny_r["rss_peak"]
     return {"rows": rows, "n_tets": conv["n_tets"], "regions": args.regions, "size": args.size,
             "convert": conv, "open_s": first["open_s"], "first_frame_s": first["frame_s"],
             "source_first_frame_s": base["frame_s"], "thin_rss_extra": extra,
             "thin_rss_fraction": extra / conv["array_bytes"],
-            "thin_touched": thin["touched"], "bricks": thin["bricks"],
-            "loadavg_end": list(os.getloadavg())}
+            "thin_touched": thin["touched"], "bricks": thin["bricks"], "distributed": dist,
+            "dataset": "huge" if huge else "huge-shaped",
+            "load": list(os.getloadavg()), "loadavg_end": list(os.getloadavg())}
 
 
 def markdown(res, command):
@@ -150,9 +226,21 @@ def markdown(res, command):
         ("store on disk", f"{c['bytes'] / 1e6:.0f} MB (arrays {c['array_bytes'] / 1e6:.0f} MB)",
          "", c["load"]),
     ]
+    d = res.get("distributed")
+    if d:
+        rows += [
+            (f"frame on {d['workers']} local workers, each limited to "
+             f"{d['worker_memory'] / 1e9:.2f} GB ({d['worker_memory'] / c['array_bytes']:.0%} "
+             "of the arrays): largest difference from the single-process image",
+             f"{d['max_diff_255']:.2g}/255 ({d['frame_s']:.1f} s)", "<= 1/255", d["load"]),
+            ("the same: bytes_read of all workers, of the store's arrays",
+             f"{d['bytes_read_ratio']:.2f}x ({d['bytes_read'] / 1e6:.0f} MB; the largest "
+             f"worker {d['bytes_read_max_worker'] / 1e6:.0f} MB)", "<= 1.5x", d["load"])]
     lines = [SECTION, "",
-             f"A `huge`-shaped mesh of {res['n_tets']:,} tets ({c['n_bricks']:,} bricks of 256) "
-             f"and a tiny one, on the shared 2-core machine (load averages beside each figure: "
+             (f"`huge` ({res['n_tets']:,} tets, {c['n_bricks']:,} bricks of 256, from its "
+              "store in the cache)" if res.get("dataset") == "huge" else
+              f"A `huge`-shaped mesh of {res['n_tets']:,} tets ({c['n_bricks']:,} bricks of 256)")
+             + f" and a tiny one, on the shared 2-core machine (load averages beside each figure: "
              f"other developers were running; ratios side by side are what count). "
              f"Software compositor, {res['size']}x{res['size']}. `{command}`:", "",
              "| measure | figure | goal | load |", "|---|---|---|---|"]
@@ -166,6 +254,15 @@ def main(argv=None) -> int:
     p.add_argument("--regions", type=int, default=32)
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--quick", action="store_true", help="1M tets")
+    p.add_argument("--workers", type=int, default=3,
+                   help="local workers of the distributed frame (0: none)")
+    p.add_argument("--worker-fraction", type=float, default=0.6,
+                   help="each worker's memory limit: --worker-base plus this fraction of the "
+                        "mesh's arrays (huge: 0.4 GB + 0.6 x 2.3 GB = 1.8 GB)")
+    p.add_argument("--worker-base", type=float, default=4e8,
+                   help="bytes of a worker's own (its interpreter and imports)")
+    p.add_argument("--allow-loaded", action="store_true",
+                   help="write the docs section even on a loaded machine (marked so)")
     p.add_argument("--out", type=Path, default=OUT)
     p.add_argument("--from-json", action="store_true")
     p.add_argument("--update-docs", action="store_true")

@@ -131,10 +131,18 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
 
 
 def _on(client, location, fn, args, parts, size, field, step, opacity_model):
+    from distributed import KilledWorker
+
+    from ..errors import RenderError
     view, tf, reg = args
     futs = [client.submit(fn, location, view, tf, reg, p, size, field, step, opacity_model,
                           pure=False) for p in parts]
-    return client.gather(futs)
+    try:
+        return client.gather(futs)
+    except KilledWorker:
+        raise RenderError(f"{location}: the workers rendering a slab died each time it was "
+                          "tried (out of memory? raise --worker-memory, or use more workers "
+                          "or --slabs)") from None
 
 
 class StoreDistributedRenderer:

@@ -378,6 +378,14 @@ class Store:
         """The whole mesh of ``step``, in the source's ids (every array read;
         ``fields``: only these fields)."""
         step = self._step(step)
+        from ..memory import check_fits
+        isz = np.dtype(self.meta.get("index_dtype", "int64")).itemsize
+        names = list(self.fields if fields is None else fields)
+        need = (self.n_points * (24 + 8 + 8 * sum(self.fields[n] for n in names))
+                + self.n_tets * (8 + 2 * 4 * isz))
+        check_fits(need, f"the whole mesh of store {self.location} ({self.n_tets:,} tets)",
+                   error=StoreError, hint="render it from the store (a frame reads only the "
+                   "bricks its planes meet; fewer planes meet fewer)")
         pid, tid = self.source_point_ids(), self.source_tet_ids()
         pts = np.empty((self.n_points, 3))
         pts[pid] = self._read("points")
