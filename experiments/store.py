@@ -141,7 +141,7 @@ def _distributed(big, regions, size, workers, fraction, base, array_bytes, want)
     d = res.meta["distributed"]
     ref = np.load(want)
     return {"what": f"distributed:{workers}", "workers": workers, "worker_memory": limit,
-            "frame_s": seconds, "bytes_read": d["bytes_read"],
+            "frame_s": seconds, "windows": [x["windows"] for x in d["slabs"]], "bytes_read": d["bytes_read"],
             "bytes_read_max_worker": d["bytes_read_max_worker"],
             "bytes_read_ratio": d["bytes_read"] / array_bytes,
             "max_diff_255": float(np.abs(np.asarray(res.rgba, np.float32) - ref).max() * 255),
@@ -191,9 +191,15 @@ def run(args):
                              load=load))
         dist = None
         if args.workers:
-            dist = _distributed(big, args.regions, args.size, args.workers,
-                                args.worker_fraction, float(args.worker_base),
-                                conv["array_bytes"], image)
+            try:
+                dist = _distributed(big, args.regions, args.size, args.workers,
+                                    args.worker_fraction, float(args.worker_base),
+                                    conv["array_bytes"], image)
+            except Exception as exc:  # noqa: BLE001 - recorded, the other rows kept
+                dist = {"what": f"distributed:{args.workers}", "error": str(exc),
+                        "workers": args.workers, "load": os.getloadavg()[0],
+                        "worker_memory": int(float(args.worker_base) + args.worker_fraction
+                                             * conv["array_bytes"])}
             rows.append(dist)
     first, base, thin, tiny_r = rows[1], rows[2], rows[3], rows[4]
     extra = thin["rss_peak"] - tiny_r["rss_peak"]
@@ -227,12 +233,17 @@ def markdown(res, command):
          "", c["load"]),
     ]
     d = res.get("distributed")
-    if d:
+    if d and d.get("error"):
+        rows.append((f"frame on {d['workers']} local workers, each limited to "
+                     f"{d['worker_memory'] / 1e9:.2f} GB", f"failed: {d['error']}", "<= 1/255",
+                     d["load"]))
+    elif d:
         rows += [
             (f"frame on {d['workers']} local workers, each limited to "
              f"{d['worker_memory'] / 1e9:.2f} GB ({d['worker_memory'] / c['array_bytes']:.0%} "
              "of the arrays): largest difference from the single-process image",
-             f"{d['max_diff_255']:.2g}/255 ({d['frame_s']:.1f} s)", "<= 1/255", d["load"]),
+             f"{d['max_diff_255']:.2g}/255 ({d['frame_s']:.1f} s; windows of bricks a slab: "
+             f"{', '.join(map(str, d['windows']))})", "<= 1/255", d["load"]),
             ("the same: bytes_read of all workers, of the store's arrays",
              f"{d['bytes_read_ratio']:.2f}x ({d['bytes_read'] / 1e6:.0f} MB; the largest "
              f"worker {d['bytes_read_max_worker'] / 1e6:.0f} MB)", "<= 1.5x", d["load"])]

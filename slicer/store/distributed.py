@@ -21,19 +21,66 @@ from .read import open_store
 __all__ = ["store_slab", "render_store_distributed", "StoreDistributedRenderer"]
 
 
+#: Bytes a tet of a window costs a worker: its share of the store's arrays read, the
+#: submesh's edge table and the slicing kernel's arrays (measured: about 220).
+WINDOW_BYTES_PER_TET = 300
+
+
+def window_budget():
+    """Bytes a window of planes may hold on this worker: half of what its Dask
+    ``memory_limit`` leaves above its present RSS; None outside a limited worker."""
+    try:
+        from distributed import get_worker
+        limit = get_worker().memory_manager.memory_limit
+    except (ImportError, ValueError, AttributeError):
+        return None
+    if not limit:
+        return None
+    import psutil
+    return max(int(0.5 * (limit - psutil.Process().memory_info().rss)), 1 << 24)
+
+
+def plane_windows(store, view, planes, tol, budget):
+    """Cut ``planes`` (a slab's, in depth order) into windows ``(p, q)`` whose bricks'
+    tets cost at most ``budget`` bytes (:data:`WINDOW_BYTES_PER_TET`); a window holds
+    at least one plane. None: one window."""
+    n = len(planes)
+    if budget is None or n <= 1:
+        return [(0, n)]
+    sizes = np.diff(store.bricks.offsets)
+    cap = max(1, int(budget // WINDOW_BYTES_PER_TET))
+    out, p, mask = [], 0, np.zeros(store.n_bricks, bool)
+    for k in range(n):
+        m = store.bricks.touched(view, planes[k:k + 1], tol)
+        if k > p and int(sizes[mask | m].sum()) > cap:
+            out.append((p, k))
+            p, mask = k, m
+        else:
+            mask |= m
+    out.append((p, n))
+    return out
+
+
 def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
-               opacity_model="exponential") -> dict:
+               opacity_model="exponential", budget="auto") -> dict:
     """One slab ``(a, b)`` of planes of a store's frame, on this worker.
+
+    The slab's planes are drawn in windows (:func:`plane_windows`) whose bricks fit
+    ``budget`` bytes ("auto": :func:`window_budget`, from the worker's memory limit;
+    None: one window), composited front over back: the same image, and a worker
+    never holds more than a window's bricks.
 
     Returns
     -------
     dict
         ``rgba`` ((h, w, 4) float32, premultiplied over transparent black),
-        ``bytes_read``, ``touched`` (bricks), ``planes``, ``seconds``, ``worker``.
+        ``bytes_read``, ``touched`` (bricks, of every window), ``planes``, ``windows``,
+        ``tets_read``, ``n_triangles``, ``seconds``, ``worker``.
     """
     import os
 
     from ..render.software import composite_stack
+    from ..render.stream import over
     from ..slicing import slice_mesh
     from .frame import _field_names, _mesh_field
     t0 = time.perf_counter()
@@ -41,23 +88,32 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
     a, b = slab
     planes = regions.planes[a:b]
     tol = 2 * PLANE_SNAP_RTOL * (regions.z_max - regions.z_min)
-    mask = store.bricks.touched(view, planes, tol)
     w, h = size
-    out = {"planes": [int(a), int(b)], "touched": int(mask.sum()), "worker": os.getpid(),
-           "tets_read": 0, "n_triangles": 0}
-    if not mask.any():
-        out.update(rgba=np.zeros((h, w, 4), np.float32), bytes_read=store.bytes_read,
-                   seconds=time.perf_counter() - t0)
-        return out
+    budget = window_budget() if budget == "auto" else budget
+    windows = plane_windows(store, view, planes, tol, budget)
+    out = {"planes": [int(a), int(b)], "touched": 0, "worker": os.getpid(),
+           "tets_read": 0, "n_triangles": 0, "windows": len(windows)}
+    rgba = None
     names = _field_names(store, field)
-    sub = store.load_mesh(step, fields=names) if mask.all() else \
-        store.submesh(mask, step=step, fields=names)
-    stack = slice_mesh(sub, view, regions, field=_mesh_field(store, field),
-                       clip=(float(planes[0]), float(planes[-1])))
-    out["tets_read"], out["n_triangles"] = int(sub.n_tets), int(stack.n_triangles)
-    del sub
-    res = composite_stack(stack, view, tf, size, opacity_model=opacity_model)
-    out.update(rgba=np.asarray(res.rgba, np.float32), bytes_read=store.bytes_read,
+    for p, q in windows:
+        mask = store.bricks.touched(view, planes[p:q], tol)
+        out["touched"] += int(mask.sum())
+        if not mask.any():
+            continue
+        sub = store.load_mesh(step, fields=names) if mask.all() else \
+            store.submesh(mask, step=step, fields=names)
+        stack = slice_mesh(sub, view, regions, field=_mesh_field(store, field),
+                           clip=(float(planes[p]), float(planes[q - 1])))
+        out["tets_read"] += int(sub.n_tets)
+        out["n_triangles"] += int(stack.n_triangles)
+        del sub
+        part = np.asarray(composite_stack(stack, view, tf, size,
+                                          opacity_model=opacity_model).rgba, np.float32)
+        del stack
+        rgba = part if rgba is None else over(rgba, part)     # nearer windows first
+    if rgba is None:
+        rgba = np.zeros((h, w, 4), np.float32)
+    out.update(rgba=np.asarray(rgba, np.float32), bytes_read=store.bytes_read,
                seconds=time.perf_counter() - t0)
     return out
 

@@ -302,3 +302,29 @@ def test_a_convert_interrupted_in_the_mesh_arrays_leaves_nothing_and_resumes(tmp
     back = open_store(out).load_mesh()
     assert np.array_equal(back.points, mesh.points) and np.array_equal(back.tets, mesh.tets)
     assert os.listdir(tmp_path) == ["m.zarr"]
+
+
+def test_a_slab_in_windows_of_bricks_is_the_slab_drawn_at_once(store):
+    """A worker's memory bound: the slab's planes in windows whose bricks fit a
+    budget, composited front over back, give the slab's image."""
+    from slicer.constants import PLANE_SNAP_RTOL
+    from slicer.store.distributed import WINDOW_BYTES_PER_TET, plane_windows, store_slab
+    from slicer.store.frame import _prepare
+    mesh, path = store
+    s = open_store(path)
+    view, tf, reg = _prepare(s, _view(mesh), default_transfer(mesh), 16, None, 0)
+    whole = store_slab(str(path), view, tf, reg, (2, 14), (40, 32), budget=None)
+    budget = 150 * WINDOW_BYTES_PER_TET
+    got = store_slab(str(path), view, tf, reg, (2, 14), (40, 32), budget=budget)
+    assert whole["windows"] == 1 and got["windows"] > 2
+    assert np.abs(got["rgba"] - whole["rgba"]).max() <= 1 / 255
+    assert got["n_triangles"] == whole["n_triangles"]
+    tol = 2 * PLANE_SNAP_RTOL * (reg.z_max - reg.z_min)
+    planes = reg.planes[2:14]
+    wins = plane_windows(s, view, planes, tol, budget)
+    assert wins[0][0] == 0 and wins[-1][1] == len(planes)
+    assert all(w0[1] == w1[0] for w0, w1 in zip(wins, wins[1:]))
+    sizes = np.diff(s.bricks.offsets)
+    for p, q in wins:                       # each window fits, or is one plane
+        tets = int(sizes[s.bricks.touched(view, planes[p:q], tol)].sum())
+        assert q - p == 1 or tets * WINDOW_BYTES_PER_TET <= budget
