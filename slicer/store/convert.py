@@ -29,9 +29,26 @@ def source_fingerprint(source, tets_per_brick, dtype, extra=()) -> str:
         st = os.stat(s)
         parts += [st.st_size, st.st_mtime_ns]
     else:                                 # a generated dataset: its generator's version
-        from .. import __version__
-        parts.append(__version__)
+        parts.append(_generators_digest())
     return hashlib.sha1(repr(parts).encode()).hexdigest()
+
+
+def _generators_digest() -> str:
+    """A digest of this slicer's version and the generators' code (``slicer/io``'s
+    dataset modules): a cached store of a generated dataset from other code is
+    converted again."""
+    import hashlib
+    from pathlib import Path
+
+    from .. import __version__
+    h = hashlib.sha1(__version__.encode())
+    here = Path(__file__).resolve().parents[1] / "io"
+    for name in ("datasets.py", "huge.py", "default_mesh.py", "default_series.py",
+                 "quake.py", "structured.py"):
+        f = here / name
+        if f.is_file():
+            h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def convert(source, out, *, tets_per_brick=BRICK_TETS, chunk_tets=CHUNK_TETS,
