@@ -100,8 +100,7 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
         out["touched"] += int(mask.sum())
         if not mask.any():
             continue
-        sub = store.load_mesh(step, fields=names) if mask.all() else \
-            store.submesh(mask, step=step, fields=names)
+        sub = store.frame_mesh(mask, step=step, fields=names)
         stack = slice_mesh(sub, view, regions, field=_mesh_field(store, field),
                            clip=(float(planes[p]), float(planes[q - 1])))
         out["tets_read"] += int(sub.n_tets)

@@ -126,10 +126,7 @@ def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
         np.zeros(store.n_bricks, bool)
     if not mask.any():                   # nothing to slice: one brick keeps the mesh valid
         mask[:min(1, store.n_bricks)] = True
-    if mask.all():    # every brick: the mesh in the source's ids (a grid's edge table is free)
-        sub = store.load_mesh(step, fields=_field_names(store, field))
-    else:
-        sub = store.submesh(mask, step=step, fields=_field_names(store, field))
+    sub = store.frame_mesh(mask, step=step, fields=_field_names(store, field))
     t1 = time.perf_counter()
     stack = slice_mesh(sub, view, reg, field=_mesh_field(store, field), method=method,
                        clip=view.clip_range(clip), backend=backend)

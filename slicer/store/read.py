@@ -108,6 +108,11 @@ class BrickData:
                    + sum(v.nbytes for v in self.fields.values()))
 
 
+#: Fraction of the tets above which a frame reads the whole mesh rather than its
+#: bricks (:meth:`Store.frame_mesh`): a structured grid's, and other meshes'.
+WHOLE_FRACTION = {"grid": 0.3, "cells": 0.9}
+
+
 def _runs(starts, ends):
     """Union of half-open ranges as sorted, disjoint ``(start, end)`` pairs."""
     if len(starts) == 0:
@@ -267,18 +272,26 @@ class Store:
 
     def _gather(self, name, rows, step=None):
         """Rows ``rows`` (increasing) of array ``name`` (of step ``step``): only the
-        chunks holding them are read."""
+        chunks holding them are read, each stretch of consecutive ones in one call."""
         arr = self._array(name)
         axis = 0 if step is None else 1
-        sel = rows if step is None else (int(step), rows)
-        try:
-            a = np.asarray(arr.get_orthogonal_selection(sel))
-        except Exception as exc:  # noqa: BLE001 - a corrupt chunk: one line
-            raise StoreError(f"array {name!r} could not be read ({type(exc).__name__}: "
-                             f"{exc})", path=self.location) from None
-        self._count(arr, np.unique(rows // arr.chunks[axis]), axis)
-        self._check(name, a)
-        return a
+        rows = np.asarray(rows, np.int64)
+        cr = arr.chunks[axis]
+        ids = np.unique(rows // cr)
+        self._count(arr, ids, axis)
+        if not len(ids):
+            shape = tuple(arr.shape[1:]) if step is None else tuple(arr.shape[2:])
+            return np.zeros((0,) + shape, arr.dtype)
+        cut = np.flatnonzero(np.diff(ids) > 1) + 1
+        parts = []
+        for span in np.split(ids, cut):
+            r0 = int(span[0]) * cr
+            r1 = min((int(span[-1]) + 1) * cr, arr.shape[axis])
+            sel = slice(r0, r1) if step is None else (int(step), slice(r0, r1))
+            block = self._read(name, sel, count=False)
+            i0, i1 = np.searchsorted(rows, [r0, r1])
+            parts.append(block[rows[i0:i1] - r0])
+        return np.concatenate(parts) if len(parts) > 1 else parts[0]
 
     def _step(self, step):
         if step is None:
@@ -344,6 +357,20 @@ class Store:
             np.zeros(0, np.int64)
         return BrickData(bricks=sel, points=pts, tets=local, fields=flds,
                          point_ids=rows.astype(np.int64), tet_rows=trow)
+
+    def frame_mesh(self, mask, *, step=0, fields=None) -> TetMesh:
+        """The mesh a frame of the bricks ``mask`` slices: those bricks
+        (:meth:`submesh`), or the whole mesh when they hold most of its tets
+        (:data:`WHOLE_FRACTION`: a structured grid's whole mesh has its edge table
+        without a sort, a submesh's needs one)."""
+        mask = np.asarray(mask, bool)
+        frac = float(np.diff(self.bricks.offsets)[mask].sum()) / max(self.n_tets, 1)
+        whole = WHOLE_FRACTION["grid" if self.meta.get("grid") is not None else "cells"]
+        fits = self.memory_budget is None or \
+            self.brick_bytes(np.ones(self.n_bricks, bool)) <= self.memory_budget
+        if fits and (mask.all() or frac >= whole):
+            return self.load_mesh(step, fields=fields)
+        return self.submesh(mask, step=step, fields=fields)
 
     def submesh(self, mask, *, step=0, fields=None) -> TetMesh:
         """The bricks of ``mask`` as a :class:`TetMesh` (vector fields as their

@@ -92,9 +92,9 @@ def test_a_store_frame_through_the_resolver_equals_the_meshs(store):
     assert got.n_triangles == want.n_triangles
 
 
-def test_slicer_render_of_a_store_opens_only_the_bricks_a_thin_frame_needs(store, capsys,
-                                                                           tmp_path):
-    mesh, path = store
+def test_slicer_render_of_a_store_opens_only_the_bricks_a_thin_frame_needs(capsys, tmp_path):
+    path = tmp_path / "t.zarr"
+    write_mesh_store(path, box_mesh((12, 10, 8), jitter=0.3, seed=1), b=12)
     d = _cli(capsys, "render", path, "--regions", "1", *SMALL, "--json",
              "--out", tmp_path / "a.png")
     s = open_store(path)
