@@ -376,7 +376,17 @@ class Store:
         """The bricks of ``mask`` as a :class:`TetMesh` (vector fields as their
         ``<name>_magnitude``, as :func:`slicer.load_mesh` names them)."""
         d = self.read_bricks(mask, step=step, fields=fields)
-        return self._mesh(d.points, d.tets, d.fields, self.location)
+        mesh = self._mesh(d.points, d.tets, d.fields, self.location)
+        sizes = np.diff(self.bricks.offsets)[d.bricks]
+        k, p = len(d.bricks), len(d.points)
+        _keep_bricks(mesh, Bricks(order=np.arange(len(d.tets), dtype=np.int64),
+                                  offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(
+                                      np.int64),
+                                  lo=self.bricks.lo[d.bricks], hi=self.bricks.hi[d.bricks],
+                                  point_order=np.arange(p, dtype=np.int64),
+                                  point_ranges=np.tile(np.array([0, p], np.int64), (k, 1)),
+                                  tets_per_brick=self.bricks.tets_per_brick))
+        return mesh
 
     def _mesh(self, points, tets, fields, source):
         flds = {}
@@ -432,6 +442,10 @@ class Store:
             mesh = TetMesh(mesh.points, mesh.tets, mesh.fields, mesh.n_degenerate,
                            source=mesh.source, positive=mesh.positive,
                            grid=(tuple(grid[0]), int(grid[1])))
+        _keep_bricks(mesh, Bricks(order=tid, offsets=self.bricks.offsets, lo=self.bricks.lo,
+                                  hi=self.bricks.hi, point_order=pid,
+                                  point_ranges=self.bricks.point_ranges,
+                                  tets_per_brick=self.bricks.tets_per_brick))
         if field is not None:
             mesh.field(field)
         return mesh
@@ -461,6 +475,13 @@ class Store:
                 name not in self.meta.get("ranges", {}) else name
             series._ranges[name] = self.field_range(key)
         return series
+
+
+def _keep_bricks(mesh, bricks):
+    """Give ``mesh`` the store's bricks (what :func:`slicer.bricks.build_bricks` of it
+    with the store's ``B`` gives: the store is laid out by them), so slicing it does
+    not build them again."""
+    mesh.__dict__.setdefault("_bricks", {})[int(bricks.tets_per_brick)] = bricks
 
 
 def read_bricks(store, mask, *, step=0, fields=None) -> BrickData:

@@ -328,3 +328,24 @@ def test_a_slab_in_windows_of_bricks_is_the_slab_drawn_at_once(store):
     for p, q in wins:                       # each window fits, or is one plane
         tets = int(sizes[s.bricks.touched(view, planes[p:q], tol)].sum())
         assert q - p == 1 or tets * WINDOW_BYTES_PER_TET <= budget
+
+
+def test_a_mesh_read_from_a_store_keeps_the_stores_bricks(store):
+    """The whole mesh read back carries the bricks the store is laid out by: those
+    build_bricks gives the source (so slicing it does not build them again)."""
+    from slicer.bricks import build_bricks
+    mesh, path = store
+    back = open_store(path).load_mesh()
+    kept = back.bricks(12)
+    want = build_bricks(mesh.points, mesh.tets, 12)
+    for name in ("order", "offsets", "lo", "hi", "point_order", "point_ranges"):
+        assert np.array_equal(getattr(kept, name), getattr(want, name)), name
+    s = open_store(path)
+    mask = np.zeros(s.n_bricks, bool)
+    mask[[1, 4, 5]] = True
+    sub = s.submesh(mask)
+    b = sub.bricks(12)
+    assert np.array_equal(np.diff(b.offsets), np.diff(s.bricks.offsets)[mask])
+    for i in range(3):                  # each brick's box holds its tets
+        p = sub.points[sub.tets[b.order[b.offsets[i]:b.offsets[i + 1]]].reshape(-1)]
+        assert (p >= b.lo[i]).all() and (p <= b.hi[i]).all()
