@@ -227,7 +227,8 @@ def markdown(res, command):
         ("convert: arrays written", f"{c['mb_per_s']:.0f} MB/s ({c['array_bytes'] / 1e6:.0f} MB "
          f"in {c['convert_s']:.1f} s; bricks {c['bricks_s']:.1f} s of it)", ">= 100 MB/s",
          c["load"]),
-        ("convert without the brick build", f"{c['mb_per_s_without_bricks']:.0f} MB/s", "",
+        ("convert without the brick build", f"{c['mb_per_s_without_bricks']:.0f} MB/s"
+         if c["convert_s"] > c["bricks_s"] else "n/a (the load changed between them)", "",
          c["load"]),
         ("store on disk", f"{c['bytes'] / 1e6:.0f} MB (arrays {c['array_bytes'] / 1e6:.0f} MB)",
          "", c["load"]),
