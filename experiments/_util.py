@@ -147,7 +147,7 @@ def gl_renderer_name(machine):
 
 def _gl_info() -> dict:
     from slicer.errors import RenderError
-    from slicer.render.gl import context_info
+    from slicer.renderers.gl import context_info
     try:
         return context_info()
     except RenderError as exc:
@@ -184,21 +184,23 @@ def proc_status_bytes(key):
 
 # ------------------------------------------------------------------ reference
 def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REFERENCE_CACHE,
-                     use_cache=True):
-    """The exact reference image (:func:`slicer.render.reference.render_reference`),
+                     use_cache=True, blending="composite", lighting=None):
+    """The exact reference image (:func:`slicer.renderers.reference.render_reference`),
     cached on disk under a hash of the mesh (points, tets, the field's values), the
     view, the transfer function and the size.
 
     Returns a :class:`RenderResult`; ``meta["cached"]`` says whether it was read
     from the cache, ``seconds["total"]`` is the time of the run that computed it.
     """
-    from slicer.render.reference import render_reference
-    from slicer.render.result import RenderResult
+    from slicer.renderers.reference import render_reference
+    from slicer.renderers.result import RenderResult
     h = hashlib.sha256()
     for a in (mesh.points, mesh.tets, mesh.scalar(field)[1]):
         h.update(np.ascontiguousarray(a).tobytes())
-    h.update(json.dumps({"field": field, "view": view.to_dict(), "tf": tf.to_dict(),
-                         "size": list(size)}, sort_keys=True, default=float).encode())
+    key = {"field": field, "view": view.to_dict(), "tf": tf.to_dict(), "size": list(size)}
+    if blending != "composite" or lighting is not None:   # (composite keeps its old key)
+        key.update(blending=blending, lighting=None if lighting is None else repr(lighting))
+    h.update(json.dumps(key, sort_keys=True, default=float).encode())
     digest = h.hexdigest()[:16]
     path = Path(cache) / f"ref_{name}_{size[0]}x{size[1]}_{digest}.npz"
     if use_cache and path.exists():
@@ -206,7 +208,8 @@ def cached_reference(mesh, view, tf, size, *, field=None, name="mesh", cache=REF
             return RenderResult(z["rgba"], seconds={"total": float(z["seconds"])},
                                 meta={"renderer": "reference", "cached": True,
                                       "stats": json.loads(str(z["stats"]))})
-    r = render_reference(mesh, view, tf, size, field=field, progress=sys.stderr.isatty())
+    r = render_reference(mesh, view, tf, size, field=field, progress=sys.stderr.isatty(),
+                         blending=blending, lighting=lighting)
     with atomic_write(path, ".npz") as tmp:
         np.savez_compressed(tmp, rgba=r.rgba, seconds=r.seconds["total"],
                             stats=json.dumps(r.meta["stats"], default=json_default))

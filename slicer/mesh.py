@@ -9,14 +9,17 @@ import warnings
 from dataclasses import dataclass, field as dc_field
 from functools import cached_property
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
 from .constants import DEGENERATE_VOLUME_RTOL
 from .edge_table import LOCAL_EDGES, blocks, edge_table, index_dtype
-from .errors import FieldError, MeshError
+from .errors import FieldError, MeshError, SlicerWarning
 from .types import ArrayLike
+
+if TYPE_CHECKING:
+    from .bricks import Bricks
 
 #: (Re-exported) the six edges of a tetrahedron as pairs of local vertex indices:
 #: column ``j`` of :attr:`TetMesh.tet_edges` is edge ``LOCAL_EDGES[j]``.
@@ -216,7 +219,7 @@ class TetMesh:
         if dropped.size:
             warnings.warn(f"{source}: dropped {degenerate.size} zero-volume and "
                           f"{repeated.size if drop_invalid else 0} invalid cells "
-                          f"of {len(t)}", stacklevel=2)
+                          f"of {len(t)}", SlicerWarning, stacklevel=2)
             t = t[keep]
             neg = neg[keep]
         if orient and neg.any():
@@ -276,7 +279,9 @@ class TetMesh:
         return len(self.tets)
 
     def field(self, name: str | None = None) -> np.ndarray:
-        """The named point field, or the first one when ``name`` is None.
+        """The named point field, or the first one when ``name`` is None. A
+        vector array ``u`` of a file is the field ``u_magnitude``: ``"u"``
+        names it too.
 
         Raises
         ------
@@ -288,15 +293,20 @@ class TetMesh:
             if not self.fields:
                 raise FieldError("mesh has no point fields", path=self._path)
             return next(iter(self.fields.values()))
+        if name not in self.fields and f"{name}_magnitude" in self.fields:
+            name = f"{name}_magnitude"
         if name not in self.fields:
             have = ", ".join(repr(n) for n in self.fields) or "none"
             raise FieldError(f"no point field {name!r}; fields are: {have}", path=self._path)
         return self.fields[name]
 
     def field_name(self, name: str | None = None) -> str:
-        """Resolve ``name`` (None means the first field) to an existing field name."""
+        """Resolve ``name`` (None means the first field; a vector's name its
+        ``_magnitude``) to an existing field name."""
         self.field(name)
-        return name if name is not None else next(iter(self.fields))
+        if name is None:
+            return next(iter(self.fields))
+        return name if name in self.fields else f"{name}_magnitude"
 
     def with_field(self, name: str, values: ArrayLike) -> TetMesh:
         """A copy of this mesh with one more (validated) point field."""
@@ -334,7 +344,7 @@ class TetMesh:
         when the edge ids fit, else int64)."""
         return self.edge_table.tet_edges()
 
-    def bricks(self, tets_per_brick=None):
+    def bricks(self, tets_per_brick: int | None = None) -> "Bricks":
         """The mesh's :class:`~slicer.bricks.Bricks` of ``tets_per_brick`` tets
         (default :data:`~slicer.constants.BRICK_TETS`), built once per size and kept
         (the first level of the hierarchical z-regions, ``docs/design.md``)."""

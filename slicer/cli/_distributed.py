@@ -38,7 +38,7 @@ def check(args, scene):
     """One clear line for what a distributed frame cannot do (before loading)."""
     if getattr(args, "worker_memory", None) is not None:
         from ..errors import SlicingError
-        from ..render.stream import parse_budget
+        from ..renderers.stream import parse_budget
         try:
             parse_budget(args.worker_memory)         # a bad value fails now
         except SlicingError:
@@ -86,7 +86,8 @@ def frames(args, frame, stages, n_frames):
                 clip=view.clip_range(scene.clip), method=scene.method or "zregion",
                 backend=frame.execution.backend, renderer=frame.execution.renderer,
                 background=frame.image.background, opacity_model=frame.image.opacity_model,
-                memory_budget=args.memory_budget, source=src)
+                memory_budget=args.memory_budget, source=src,
+                blending=frame.image.blending, lighting=frame.image.lighting)
         done = [one() for _ in range(n_frames)]
     timed = done[1:] or done
     seconds = {k: statistics.median(f.seconds[k] for f in timed) for k in stages}
@@ -99,7 +100,7 @@ def frames(args, frame, stages, n_frames):
 
 
 def _limit(args):
-    from ..render.stream import parse_budget
+    from ..renderers.stream import parse_budget
     wm = getattr(args, "worker_memory", None)
     return None if wm is None else parse_budget(wm)
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..constants import DISTRIBUTED_CONNECT_TIMEOUT
 from ..errors import RenderError
-from ..render.result import RenderResult
+from ..renderers.result import RenderResult
 from .slabs import check_slabs, plane_costs, split_slabs
 from .tasks import combine, fingerprint, slab_task
 
@@ -83,7 +83,8 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
                        slabs=None, size=None, field=None, clip=None, method="zregion",
                        backend="numpy", renderer="gl", background=(0.0, 0.0, 0.0),
                        opacity_model="exponential", corrected_lut=False, memory_budget=None,
-                       source=None, slab_fn=slab_task) -> RenderResult:
+                       source=None, slab_fn=slab_task, blending="composite",
+                       lighting=None) -> RenderResult:
     """Render one frame with its slabs on Dask workers (or here, ``workers=0``).
 
     Parameters
@@ -118,15 +119,17 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
         (seconds of ``over`` summed), ``renderer``.
     """
     from ..constants import DEFAULT_IMAGE_SIZE
-    from ..render.image import check_size
+    from ..renderers.image import check_size
     from ..slicing._cases import plane_range
+    from ..slicing.bricked import current_bricks
     t_start = time.perf_counter()
     size = check_size(size or DEFAULT_IMAGE_SIZE)
     k0, k1 = plane_range(regions, clip)
     spec = {"view": view, "tf": tf, "regions": regions, "field": field, "clip": clip,
             "method": method, "backend": backend, "budget": memory_budget,
             "renderer": renderer if isinstance(renderer, str) else "gl", "size": size,
-            "opacity_model": opacity_model, "corrected_lut": corrected_lut}
+            "opacity_model": opacity_model, "corrected_lut": corrected_lut,
+            "bricks": current_bricks(), "blending": blending, "lighting": lighting}
     if source is None:
         source = mesh_source(mesh)
     if workers == 0:
@@ -134,10 +137,10 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
             raise RenderError("workers=0 renders in this process; it cannot be combined with "
                               f"scheduler {scheduler!r}")
         bounds = _slabs(mesh, view, regions, k0, k1, slabs, 1)
-        from ..render.protocol import drawer
+        from ..renderers.protocol import drawer
         gl = drawer(renderer, size)
         parts = [slab_fn(dict(spec, slab=s, index=i), mesh, gl) for i, s in enumerate(bounds)]
-        out, n_workers = _reduce_here(parts, size), 0
+        out, n_workers = _reduce_here(parts, size, blending), 0
     else:
         if not isinstance(renderer, str):
             raise RenderError("a Renderer object draws in this process: give renderer='gl' "
@@ -148,6 +151,9 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
             src = source if source is not None else client.scatter(mesh, broadcast=True,
                                                                    hash=False)
             out = _reduce_on(client, spec, bounds, src, size, slab_fn)
+    if blending != "composite":   # the slabs' combined state, resolved once
+        from ..renderers.blending import resolve_image
+        out["rgba"] = resolve_image(blending, out["rgba"], tf, size)
     return _result(out, bounds, n_workers, k1 - k0, background, t_start)
 
 
@@ -160,10 +166,10 @@ def _slabs(mesh, view, regions, k0, k1, slabs, n_workers):
     return split_slabs(plane_costs(mesh, view, regions, k0, k1), n, k0)
 
 
-def _reduce_here(parts, size):
+def _reduce_here(parts, size, blending="composite"):
     from .tasks import empty_image
     if not parts:
-        return {"rgba": empty_image(size), "slabs": [], "bytes_moved": 0, "composite": 0.0,
+        return {"rgba": empty_image(size, blending), "slabs": [], "bytes_moved": 0, "composite": 0.0,
                 "composite_end": time.time()}
     while len(parts) > 1:
         parts = [combine(*parts[i:i + 2]) if i + 1 < len(parts) else parts[i]
@@ -174,7 +180,7 @@ def _reduce_here(parts, size):
 def _reduce_on(client, spec, bounds, source, size, slab_fn):
     """Submit the slabs and the tree of ``over`` s; only the last comes back."""
     if not bounds:
-        return _reduce_here([], size)
+        return _reduce_here([], size, spec["blending"])
     tag = uuid.uuid4().hex[:12]
     level = [client.submit(slab_fn, dict(spec, slab=s, index=i), source, key=f"slab-{tag}-{i}",
                            pure=False) for i, s in enumerate(bounds)]
@@ -216,7 +222,7 @@ def _result(out, bounds, n_workers, n_planes, background, t_start):
 
 class DistributedRenderer:
     """The renderer of a frame with ``scheduler``, ``workers`` or ``slabs``
-    (:class:`slicer.render.protocol.Renderer`)."""
+    (:class:`slicer.renderers.protocol.Renderer`)."""
 
     name = "distributed"
 
@@ -249,5 +255,6 @@ def render_frame(frame) -> RenderResult:
                              background=frame.image.background,
                              opacity_model=frame.image.opacity_model,
                              corrected_lut=ex.corrected_lut, memory_budget=ex.memory_budget,
-                             source=src)
+                             source=src, blending=frame.image.blending,
+                             lighting=frame.image.lighting)
     return res.with_meta(tf=frame.tf, view=frame.view, regions=frame.regions, scene=scene)

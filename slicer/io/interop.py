@@ -72,12 +72,30 @@ def dataset_parts(data, *, source=None, cell_to_point=False):
     from .vtk_log import vtk_messages
     with vtk_messages(path):
         grid, report["fields_from"] = _point_data(grid, cell_to_point, path)
-        conn, t_types, t_blocks = cells.split_tets(grid, path)
+        conn, t_types, t_blocks, report["higher_order"] = cells.split_tets(grid, path)
     conn, t_types, report["n_collapsed"] = cells.drop_collapsed(conn, t_types)
     report["cell_types"] = cells.split_summary(blocks, names, t_types, t_blocks, types,
                                                cell_blocks)
+    _name_pyramid14(grid, types, report)
+    from .higher_order import CORNERS_ONLY
+    if CORNERS_ONLY in grid.field_data:  # orders VTK has no type for, by their corners
+        report["higher_order"] = "corners"
     fields = point_fields(grid, True, path)
     return np.asarray(grid.points), conn, fields, str(source), report
+
+
+def _name_pyramid14(grid, types, report):
+    """gmsh's 14-node pyramids (type-27 cells with a base centre) named so."""
+    from .higher_order import BASE_CENTRE
+    if BASE_CENTRE not in grid.cell_data:
+        return
+    centre = np.asarray(grid.cell_data[BASE_CENTRE])
+    if not (centre[np.asarray(types) == 27] >= 0).all():
+        return
+    old, new = "QuadraticPyramid", "QuadraticPyramid14"
+    for table in [report["cell_types"]] + [b["cell_types"] for b in report["blocks"]]:
+        if old in table:
+            table[new] = table.pop(old)
 
 
 def _point_data(grid, cell_to_point, path):
@@ -186,7 +204,7 @@ def stack_blocks(stack, view=None):
 def texture(image):
     """A ``pyvista.Texture`` of an (h, w, 3) image in [0, 1] (row 0 at the top)."""
     import pyvista as pv
-    from ..render.image import to_uint8
+    from ..renderers.image import to_uint8
     return pv.Texture(np.ascontiguousarray(to_uint8(image)))
 
 

@@ -5,7 +5,7 @@ each worker opens the same store by its location, reads the bricks whose
 depth range meets its slab's planes (:meth:`Store.read_bricks`), slices and
 composites them into a premultiplied image, and returns it with its
 ``bytes_read``; the client composites the slabs front over back
-(:func:`slicer.render.stream.over`). A worker lost mid-slab is replaced by
+(:func:`slicer.renderers.stream.over`). A worker lost mid-slab is replaced by
 Dask's nanny and the slab run again (``distributed.scheduler.allowed-failures``).
 """
 
@@ -79,8 +79,8 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
     """
     import os
 
-    from ..render.software import composite_stack
-    from ..render.stream import over
+    from ..renderers.software import composite_stack
+    from ..renderers.stream import over
     from ..slicing import slice_mesh
     from .frame import _field_names, _mesh_field
     t0 = time.perf_counter()
@@ -141,9 +141,9 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
         ``slabs`` (planes, touched bricks, bytes read, worker, seconds each), ``workers``,
         ``bytes_to_client`` (the slab images sent back).
     """
-    from ..render.result import RenderResult
-    from ..render.stream import over
-    from ..slicing._cases import plane_range
+    from ..renderers.result import RenderResult
+    from ..renderers.stream import over
+    from ..slicing import plane_range
     from .frame import _prepare
     t0 = time.perf_counter()
     store = open_store(location)
@@ -208,9 +208,13 @@ class StoreDistributedRenderer:
 
     def render(self, frame):
         from ..errors import RenderError
+        from ..renderers.protocol import optics
         ex, p = frame.execution, frame.planes
+        blending, lighting = optics(frame)
         for bad, what in ((frame.lod is not None, "lod"), (ex.slicing != "cpu", "slicing='gpu'"),
-                          (p.target, "a quality target")):
+                          (p.target, "a quality target"),
+                          (blending != "composite" or lighting is not None,
+                           "an optical model other than compositing (of a store)")):
             if bad:
                 raise RenderError(f"a distributed frame (scheduler, workers, slabs) cannot be "
                                   f"combined with {what}")

@@ -6,7 +6,8 @@ depth range come from the metadata and the brick table (the depth range from
 the few bricks that can hold its ends), so resolving a frame of ``X.zarr``
 reads no mesh array. :class:`StoreRenderer` draws such a frame reading only
 the bricks its planes meet (:func:`.frame.slice_store`); a frame that needs
-the whole mesh (a quality target, ``lod``, GPU slicing) reads it then
+the whole mesh (a quality target, ``lod``, GPU slicing, an optical model other
+than compositing) reads it then
 (:meth:`StoreMesh.whole`), as does any other attribute of a ``TetMesh``.
 """
 
@@ -208,6 +209,10 @@ def _needs_whole(frame) -> str | None:
         return "slicing"
     if frame.planes.target:
         return "a quality target"
+    from ..renderers.protocol import optics
+    blending, lighting = optics(frame)
+    if blending != "composite" or lighting is not None:
+        return "an optical model (its shading reads the tets)"
     return None
 
 

@@ -9,7 +9,8 @@ transfer function, clip or background edit). The rules (``docs/viewer.md``):
 
 * while input arrives, every frame keeps to the budget: a new view is sliced
   with the most planes the measured costs allow (a ladder level, see
-  :mod:`.ladder`); an edit redraws the slices already made, every ``2**p``-th
+  :mod:`.ladder`; while all frames had one size, the fits bound larger ones
+  from above, and the next size is tried once that bound fits); an edit redraws the slices already made, every ``2**p``-th
   plane of them as the budget allows, or a decimated level once one is ready;
 * ``idle`` seconds after the last input it refines, one pass at a time: more
   planes midway between the current ones down to level 0 (the target), then
@@ -18,9 +19,11 @@ transfer function, clip or background edit). The rules (``docs/viewer.md``):
   the last input (by the measured costs) are skipped: the pass then goes
   straight to the target;
 * a decimated level (LoD) is built only for a view that stays while edits
-  keep coming, and only once the edits have taken longer than the measured
-  decimation would (ski rental: a level is bought when the rent already paid
-  equals its price); a view that moves never pays one back;
+  keep coming, and only once :func:`lod.reuse.pays_off` says so: the edit
+  frames drawn of the view so far, expected again (ski rental), times the
+  time a level saves per frame against the full slices repay the measured
+  decimation (:func:`lod.reuse.break_even_frames`); a view that moves never
+  pays one back;
 * input makes every job of an older request stale: the loop drops stale
   results, and :meth:`Planner.accept` never lets a frame of an older request
   follow one of a newer.
@@ -49,6 +52,12 @@ MAX_GROWTH = 2.0
 #: Part of the budget that a predicted frame may fill (the rest absorbs the
 #: noise of the measurements and the event loop's own work).
 BUDGET_FILL = 0.75
+
+#: Part of the budget a predicted frame may fill while every frame so far had
+#: about one size: the fits then go through the origin and bound larger frames
+#: from above, so the next size up is tried when even that bound fits (else a
+#: steady drag would stay at the first size whatever the budget allows).
+BOUND_FILL = 0.9
 
 #: Seconds from the last input within which the still frame should be shown:
 #: refinement passes are skipped (straight to the target) when showing the next
@@ -156,6 +165,7 @@ class _Progress:
     drawn_level: int = -1
     drawn_lod: bool = False
     edit_seconds: float = 0.0   # time spent on edits of this view (the rent)
+    edit_frames: int = 0        # edit frames drawn of this view
     lod_state: str = "none"     # none | building | ready | failed
     lod_triangles: int = 0
 
@@ -289,7 +299,13 @@ class Planner:
         return job
 
     def _view_job(self):
-        k = self.costs.planes_within(BUDGET_FILL * self.budget, pixels=self.pixels)
+        """A new view at the most planes the measured costs allow within the budget."""
+        c = self.costs
+        k = c.planes_within(BUDGET_FILL * self.budget, pixels=self.pixels)
+        if k is not None and c.bounds_larger:
+            wide = c.planes_within(BOUND_FILL * self.budget, pixels=self.pixels)
+            if wide >= c.slice.largest:       # a size above those measured: bounded
+                k = max(k, wide)
         if k is None:
             k = PROBE_PLANES
         else:
@@ -363,7 +379,15 @@ class Planner:
         price = self.costs.decimate.predict(full)
         if price is None or self._probe != "done":
             return False          # never measured: no guess (the viewer calibrates once)
-        return p.edit_seconds >= price
+        # lod.reuse's rule: the level pays off when the edit frames expected of
+        # this view (as many again as drawn so far: ski rental) repay its price
+        # from the time each saves against the full slices
+        from lod.reuse import pays_off
+        frame = self.costs.redraw(full, p.n, pixels=self.pixels)
+        level = self.costs.redraw(tri, p.n, pixels=self.pixels)
+        if frame is None or level is None:
+            return False
+        return pays_off(price, frame, level, p.edit_frames)
 
     def background_job(self, now):
         """A CPU job to run beside the GL thread, or None: ``decimate`` (this
@@ -435,6 +459,7 @@ class Planner:
             return
         if job.kind == "redraw":
             p.edit_seconds += sum(v for k, v in s.items() if k in ("draw", "encode"))
+            p.edit_frames += 1
             p.drawn_look, p.drawn_level, p.drawn_lod = job.look_v, job.level, job.lod
         elif job.kind in ("refine", "still"):
             p.level = result.level

@@ -102,7 +102,7 @@ def test_slicer_render_of_a_store_opens_only_the_bricks_a_thin_frame_needs(capsy
     assert d["store"]["bytes_read"] < s.array_bytes
     assert d["store"]["tets_read"] < s.n_tets
     # the frame of the whole mesh (the store read back) is the same image
-    from slicer.render.image import load_png
+    from slicer.renderers.image import load_png
     mesh_file = tmp_path / "m.vtu"
     import slicer
     slicer.io.to_pyvista(s.load_mesh()).save(mesh_file)
@@ -162,7 +162,7 @@ def test_the_cli_distributed_frame_of_a_store_reports_bytes_read(store, capsys, 
 
 # ----------------------------------------------------- sweeps and animations
 def test_a_sweep_of_a_store_renders_the_store_frames(store, capsys, tmp_path):
-    from slicer.render.image import load_png
+    from slicer.renderers.image import load_png
     mesh, path = store
     out = tmp_path / "sweep"
     code = main(["sweep", str(path), "--vary", "slicing.regions=2,6", "--vary",
@@ -180,7 +180,7 @@ def test_a_sweep_of_a_store_renders_the_store_frames(store, capsys, tmp_path):
 
 
 def test_an_animation_of_a_series_store_is_its_steps(series_store, capsys, tmp_path):
-    from slicer.render.image import load_png
+    from slicer.renderers.image import load_png
     mesh, path = series_store
     _cli(capsys, "animate", path, "--time-index", "1:4", "--size", "40x32", "--regions", "6",
          "--renderer", "software", "--field", "p", "--out", f"{tmp_path}/frames/")
