@@ -151,12 +151,13 @@ def _distributed(big, regions, size, workers, fraction, base, array_bytes, want)
 def _cached_huge():
     """``huge``'s store under ``$SLICER_CACHE`` (built now if not there), its convert."""
     from slicer.store import open_store
-    from slicer.store.cache import cached_store_path, ensure_cached
+    from slicer.io import cached_store
+    from slicer.store.cache import cached_store_path
     path = cached_store_path("huge")
     built = not path.exists()
     t = time.perf_counter()
     load = os.getloadavg()[0]
-    ensure_cached("huge")
+    cached_store("huge")
     seconds = time.perf_counter() - t
     s = open_store(path)
     from slicer.store import store_bytes

@@ -404,8 +404,8 @@ def scene_of(source, data_dir=None, complete=False):
 
 def _store_of(scene, cell_to_point=False):
     """The store a scene's frame opens: its source ``X.zarr``, or the cached store of
-    a generated dataset (:func:`slicer.store.cache.auto_store`); else None."""
-    from .store.cache import auto_store
+    a generated dataset (:func:`slicer.io.cached_store`); else None."""
+    from .io import cached_store
     from .store.format import looks_like_store
     src = scene.source
     if not isinstance(src, (str, os.PathLike)):
@@ -414,7 +414,7 @@ def _store_of(scene, cell_to_point=False):
         return src
     if cell_to_point:
         return None
-    return auto_store(src, stride=getattr(scene, "stride", None) or 1)
+    return cached_store(src, getattr(scene, "stride", None) or 1)
 
 
 def _is_path(source) -> bool:
@@ -555,7 +555,7 @@ def renderer_for(frame: Frame):
     d = drawer(ex.renderer, frame.image.size)
     if lazy:                     # a store: only the bricks the planes meet are read
         from .store.lazy import StoreRenderer
-        return StoreRenderer(d)
+        return StoreRenderer(d, renderer_for)
     if isinstance(d, SoftwareRenderer) and ex.slicing != "cpu":
         raise RenderError("slicing='gpu' needs the OpenGL renderer")
     if frame.planes.target:

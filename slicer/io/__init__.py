@@ -29,7 +29,7 @@ from .cells import read_report
 from .series_readers import is_series_file
 from .timeseries import TimeSeries, open_series_file
 
-__all__ = ["load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets",
+__all__ = ["cached_store", "load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets",
            "load_series", "TimeSeries", "is_series", "VTK_SUFFIXES", "mesh_formats",
            "read_report"]
 
@@ -101,19 +101,26 @@ def _is_store(source) -> bool:
     return looks_like_store(source)
 
 
-def _cached(source, stride, kwargs, allowed=()):
-    """The cached store of a generated dataset (:func:`slicer.store.cache.auto_store`)."""
-    from ..store.cache import auto_store
+def cached_store(source, stride=1, options=None):
+    """The location of the store of a generated dataset under ``$SLICER_CACHE``
+    (``huge``, ``default-series``, ...: :data:`slicer.store.cache.AUTO`, registered,
+    at stride 1, without generator options), written on first use; else None."""
+    from ..store.cache import auto_location, ensure_cached
     if isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike)):
         return None
-    return auto_store(source, stride=stride,
-                      options={k: v for k, v in kwargs.items() if k not in allowed})
+    name = auto_location(source, stride=stride, options=options)
+    if name is None or name not in datasets.names():
+        return None
+    return ensure_cached(name, load_series)
+
+
+def _cached(source, stride, kwargs, allowed=()):
+    return cached_store(source, stride, {k: v for k, v in kwargs.items() if k not in allowed})
 
 
 def _load_store(source, field, stride, kwargs):
     """The whole mesh of a store (``time_index=`` or ``time=`` picks a step; default 0)."""
-    from ..store.lazy import _step_index
-    from ..store.read import open_store
+    from ..store.read import _step_index, open_store
     if stride != 1:
         raise MeshError("stride applies to structured grids, not to a store", path=source)
     index, time = kwargs.pop("time_index", None), kwargs.pop("time", None)

@@ -20,8 +20,8 @@ metadata and the brick table only; a frame reads the bricks its planes meet.
 
 from __future__ import annotations
 
-from .cache import cache_dir, open_cached
-from .convert import convert
+from .cache import cache_dir
+from .convert import convert, open_cached
 from .distributed import render_store_distributed
 from .format import FORMAT_VERSION, StoreError, looks_like_store
 from .frame import render_store, slice_store, store_depth_range, store_regions

@@ -8,8 +8,8 @@ cache off (the datasets are then generated in each process).
 The datasets of :data:`AUTO` (``huge``, ``default-series`` and the scenario's
 ``quake`` ones once registered) are opened from their store by every entry
 point (:func:`slicer.load_mesh`, :func:`slicer.load_series`, the resolver):
-:func:`auto_store` builds it on first use (one process at a time: a lock file
-next to it) and gives its location.
+:func:`slicer.io.cached_store` builds it on first use (:func:`ensure_cached`: one
+process at a time, a lock file next to it) and gives its location.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 
 from .format import StoreError
 
-__all__ = ["cache_dir", "cached_store_path", "open_cached", "auto_store", "cache_enabled",
+__all__ = ["cache_dir", "cached_store_path", "auto_location", "cache_enabled",
            "ensure_cached", "AUTO"]
 
 #: The generated datasets a cache holds (``slicer convert NAME --cache``).
@@ -88,41 +88,38 @@ def _lock(path):
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
-def ensure_cached(name, *, tets_per_brick=None, **kwargs) -> Path:
-    """The cached store of ``name``, converted now when it is not there (or from
-    another version of the generator): its location."""
+def ensure_cached(name, load, *, tets_per_brick=None) -> Path:
+    """The cached store of dataset ``name``: written now from ``load(name)`` (its
+    :class:`~slicer.io.TimeSeries`) when it is not there or is from other generator
+    code (:func:`.write.source_fingerprint`); its location."""
     from ..constants import BRICK_TETS
-    from .convert import convert
+    from .format import CHUNK_TETS
+    from .write import _complete_fingerprint, source_fingerprint, write_series
+    b = tets_per_brick or BRICK_TETS
     path = cached_store_path(name, tets_per_brick)
     path.parent.mkdir(parents=True, exist_ok=True)
-    token = _building.set(True)            # the convert generates; it does not read the cache
-    try:
-        with _lock(path):
-            convert(name, path, tets_per_brick=tets_per_brick or BRICK_TETS, overwrite=True,
-                    **kwargs)
-    finally:
-        _building.reset(token)
+    fp = source_fingerprint(name, b, "float64", [CHUNK_TETS, None, False, []])
+    with _lock(path):
+        if _complete_fingerprint(path) != fp:
+            token = _building.set(True)     # the generator runs; it does not read the cache
+            try:
+                series = load(name)
+            finally:
+                _building.reset(token)
+            write_series(series, path, tets_per_brick=b, fingerprint=fp, overwrite=True)
     return path
 
 
-def auto_store(source, *, stride=1, options=None):
-    """The location of the cached store of ``source`` when it is one of :data:`AUTO`
-    (registered, at stride 1, without generator options) and the cache is on (built
-    now on first use); else None."""
+def auto_location(source, *, stride=1, options=None):
+    """The dataset name of ``source`` when it is one of :data:`AUTO` (at stride 1,
+    without generator options) and the cache is on; else None
+    (:func:`slicer.io.cached_store` builds and opens it, when it is registered)."""
     if _building.get() or not isinstance(source, (str, os.PathLike)) or options \
             or (stride or 1) != 1 or not cache_enabled():
         return None
     name = os.fspath(source).strip().lower()
     if name not in AUTO:
         return None
-    from ..io import datasets
-    if name not in datasets.names():
-        return None
-    return ensure_cached(name)
+    return name
 
 
-def open_cached(name, *, tets_per_brick=None, memory_budget=None, **kwargs):
-    """The :class:`~.read.Store` of a generated dataset, converted on first use."""
-    from .read import open_store
-    path = ensure_cached(name, tets_per_brick=tets_per_brick, **kwargs)
-    return open_store(path, memory_budget=memory_budget)

@@ -185,19 +185,22 @@ def _prepare(store, view, tf, regions, field, step):
 
 
 def render_store(store, view=None, tf=None, *, regions=None, size=None, field=None, step=0,
-                 clip=None, renderer="auto", **kwargs):
-    """Render a frame of a store (:func:`slice_store`, then :func:`slicer.renderers.render`
-    of its stack). ``tf``: see :func:`_view_tf`.
+                 clip=None, renderer="auto", background=(0.0, 0.0, 0.0),
+                 opacity_model="exponential"):
+    """Render a frame of a store (:func:`slice_store`, then the drawer ``renderer``,
+    :func:`slicer.renderers.protocol.drawer`, of its stack). ``tf``: see :func:`_view_tf`.
 
     Returns
     -------
     RenderResult
         ``meta["store"]``: the :func:`slice_store` info.
     """
-    from ..renderers import render
+    from ..renderers.protocol import draw_spec, drawer
     store = _store(store)
     view, tf = _view_tf(store, view, tf, field, step)
+    t0 = time.perf_counter()
     stack, info = slice_store(store, view, regions, field=field, step=step, clip=clip)
-    res = render(stack, view=view, tf=tf, size=size, renderer=renderer, **kwargs)
-    res.meta["store"] = info
-    return res
+    t_slice = time.perf_counter() - t0
+    spec = draw_spec(view, tf, background=background, opacity_model=opacity_model)
+    return drawer(renderer, size).draw_stack(stack, spec).with_slicing(
+        t_slice, stack=stack, store=info, tf=tf, view=view, regions=info["regions"])

@@ -161,7 +161,7 @@ def store_scene_mesh(scene, location=None, *, memory_budget=None):
     """``(StoreMesh, field_range)`` of a scene whose source is a store: the step the
     scene names (``[time]``), and for a store of several steps the field's range over
     every step (None with ``transfer.range = "step"``), from the metadata."""
-    from .read import open_store
+    from .read import _step_index, open_store
     store = open_store(scene.source if location is None else location,
                        memory_budget=memory_budget)
     if (getattr(scene, "stride", None) or 1) > 1:
@@ -175,29 +175,6 @@ def store_scene_mesh(scene, location=None, *, memory_budget=None):
     if store.n_steps > 1 and scene.transfer_range != "step" and mesh.field_names:
         rng = mesh.series_range(scene.field)
     return mesh, rng
-
-
-def _step_index(store, index, time_value):
-    """A validated step: ``index``, or the last step whose time is at most
-    ``time_value`` (as :meth:`slicer.io.TimeSeries.index`), or 0."""
-    from ..errors import MeshError
-    if index is not None and time_value is not None:
-        raise MeshError("give a step index or a time, not both", path=store.location)
-    if time_value is not None:
-        times = store.times
-        t, lo, hi = float(time_value), float(times[0]), float(times[-1])
-        tol = 1e-9 * max(hi - lo, abs(hi), 1e-300)
-        if not np.isfinite(t) or t < lo - tol or t > hi + tol:
-            raise MeshError(f"time {t:g} is outside the series' times [{lo:g}, {hi:g}] "
-                            f"({store.n_steps} steps)", path=store.location)
-        return int(np.searchsorted(times, t + tol, side="right") - 1)
-    if index is None:
-        return 0
-    if isinstance(index, bool) or not float(index).is_integer() \
-            or not 0 <= int(index) < store.n_steps:
-        raise MeshError(f"step {index!r} is out of range: the store has {store.n_steps} "
-                        f"steps (0 to {store.n_steps - 1})", path=store.location)
-    return int(index)
 
 
 # -------------------------------------------------------------- rendering
@@ -228,18 +205,17 @@ class StoreRenderer:
     """Draws a frame of a store with the drawer ``d``, reading only the bricks the
     planes meet (:func:`.frame.slice_store`); ``meta["store"]`` says which and how
     many bytes. A frame that needs the whole mesh reads it and goes to the
-    renderer :func:`slicer.frame.renderer_for` picks for it."""
+    renderer :func:`slicer.frame.renderer_for` (given) picks for it."""
 
     name = "store"
 
-    def __init__(self, d):
-        self.d = d
+    def __init__(self, d, renderer_for):
+        self.d, self._renderer_for = d, renderer_for
 
     def render(self, frame):
         if _needs_whole(frame) is not None:
-            from ..frame import renderer_for
             whole = materialized(frame)
-            return renderer_for(whole).render(whole)
+            return self._renderer_for(whole).render(whole)
         from .frame import slice_store
         mesh = frame.source.mesh
         t0 = time.perf_counter()

@@ -24,7 +24,8 @@ from ..edge_table import index_dtype
 from .format import (ATTR, CHUNK_TETS, FILL_FLOAT, FILL_INT, FORMAT_VERSION, PARTIAL_SUFFIX,
                      StoreError, compressors, local_path, storage_options)
 
-__all__ = ["write_store", "fingerprint_arrays", "store_bytes"]
+__all__ = ["write_store", "write_series", "fingerprint_arrays", "store_bytes",
+           "source_fingerprint"]
 
 
 def fingerprint_arrays(points, tets, *extra) -> str:
@@ -126,6 +127,58 @@ def write_store(location, points, tets, *, fields=None, times=None,
     return dict(_summary(final, t0), resumed=resumed, up_to_date=False)
 
 
+def source_fingerprint(source, tets_per_brick, dtype, extra=()) -> str:
+    """What identifies a convert: the source (a file's size and mtime), ``B``, dtype."""
+    import hashlib
+    s = os.fspath(source) if isinstance(source, (str, os.PathLike)) else repr(source)
+    parts = [s, int(tets_per_brick), str(np.dtype(dtype)), list(extra)]
+    if isinstance(source, (str, os.PathLike)) and os.path.isfile(s):
+        st = os.stat(s)
+        parts += [st.st_size, st.st_mtime_ns]
+    else:                                 # a generated dataset: its generator's version
+        parts.append(_generators_digest())
+    return hashlib.sha1(repr(parts).encode()).hexdigest()
+
+
+def _generators_digest() -> str:
+    """A digest of this slicer's version and the generators' code (``slicer/io``'s
+    dataset modules): a cached store of a generated dataset from other code is
+    converted again."""
+    import hashlib
+    from pathlib import Path
+    h = hashlib.sha1()
+    root = Path(__file__).resolve().parents[1]          # __init__.py: the version
+    for f in [root / "__init__.py"] + [root / "io" / n for n in (
+            "datasets.py", "huge.py", "default_mesh.py", "default_series.py", "quake.py",
+            "structured.py")]:
+        if f.is_file():
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def write_series(series, out, *, tets_per_brick=BRICK_TETS, chunk_tets=CHUNK_TETS,
+                 dtype=np.float64, fingerprint=None, overwrite=False) -> dict:
+    """Write a :class:`~slicer.io.TimeSeries` (every step) to a store: what
+    :func:`.convert.convert` does once the source is read."""
+    mesh = series.mesh
+
+    def step(k):
+        f = series.fields(k)
+        if series.moves(k):
+            raise StoreError(f"{series.where(k)} moves the points: a store holds one "
+                             "geometry (deforming series are not supported)",
+                             path=series.source)
+        return f
+
+    info = {"n_degenerate": mesh.n_degenerate, "positive": mesh.positive, "grid": mesh.grid,
+            "source": mesh.source, "e_min": float(mesh.e_min)}
+    prov = {"source": str(mesh.source), "n_steps": int(series.n_steps)}
+    return write_store(out, mesh.points, mesh.tets, fields=step, times=series.times,
+                       tets_per_brick=tets_per_brick, chunk_tets=chunk_tets, dtype=dtype,
+                       provenance=prov, fingerprint=fingerprint, overwrite=overwrite,
+                       mesh_info=info)
+
+
 def _grid(grid):
     if grid is None:
         return None
@@ -134,7 +187,8 @@ def _grid(grid):
 
 
 def _provenance(p):
-    from .. import __version__
+    import sys
+    __version__ = sys.modules[__name__.split(".")[0]].__version__   # the package, loaded
     out = {"slicer": __version__,
            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
     out.update(p or {})

@@ -197,7 +197,6 @@ def test_an_animation_of_a_series_store_is_its_steps(series_store, capsys, tmp_p
 def test_default_series_is_built_once_into_the_cache_and_opened_from_it(tmp_path,
                                                                         monkeypatch):
     import slicer
-    import sys
     from slicer.store import write
     monkeypatch.setenv("SLICER_CACHE", str(tmp_path / "cache"))
     writes = []
@@ -207,7 +206,7 @@ def test_default_series_is_built_once_into_the_cache_and_opened_from_it(tmp_path
         writes.append(a[0])
         return real(*a, **kw)
 
-    monkeypatch.setattr(sys.modules["slicer.store.convert"], "write_store", counting)
+    monkeypatch.setattr(write, "write_store", counting)
     s1 = slicer.load_series("default-series")
     assert len(writes) == 1 and Path(writes[0]).parent == tmp_path / "cache"
     s2 = slicer.load_series("default-series")
