@@ -10,8 +10,9 @@ process (the interpreter and imports not counted, their time reported):
   (:func:`slicer.store.render_store`), against the same frame from the
   source (the generated mesh: what ``load_mesh("huge")`` does) in another
   fresh process;
-* **thin-frame RSS**: the peak RSS of a 2-plane frame of the big store minus
-  that of the tiny store's, as a fraction of the big mesh's arrays;
+* **thin-frame RSS**: the peak RSS a 2-plane frame of the big store adds above
+  its process's RSS after the imports (``VmHWM`` reset then, ``VmRSS``), minus the
+  same of the tiny store's, as a fraction of the big mesh's arrays;
 * **convert**: the mesh's arrays written per second (bricks built, chunks
   compressed, every array written), and the seconds of the brick build alone;
 * **distributed**: the frame on ``--workers`` (3) local Dask workers, each
@@ -59,7 +60,10 @@ from slicer.view import View
 t_import = time.perf_counter() - t0
 mode, src, regions, size = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 regions = int(regions)
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+from experiments._util import proc_status_bytes
+with open("/proc/self/clear_refs", "w") as f:
+    f.write("5")              # VmHWM from here (ru_maxrss carries the parent's peak)
+rss0 = proc_status_bytes("VmRSS")
 out = {"import_s": t_import, "rss_before": rss0}
 t = time.perf_counter()
 if mode == "store":
@@ -84,7 +88,7 @@ else:
     res = slicer.render(mesh, view, default_transfer(mesh), regions=regions,
                         size=(size, size), renderer="software")
 out["frame_s"] = time.perf_counter() - t
-out["rss_peak"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+out["rss_peak"] = proc_status_bytes("VmHWM")
 out["mean_rgb"] = float(np.asarray(res.image, float).mean())
 print(json.dumps(out))
 """
@@ -203,7 +207,7 @@ def run(args):
                                              * conv["array_bytes"])}
             rows.append(dist)
     first, base, thin, tiny_r = rows[1], rows[2], rows[3], rows[4]
-    extra = thin["rss_peak"] - tiny_r["rss_peak"]
+    extra = (thin["rss_peak"] - thin["rss_before"]) - (tiny_r["rss_peak"] - tiny_r["rss_before"])
     return {"rows": rows, "n_tets": conv["n_tets"], "regions": args.regions, "size": args.size,
             "convert": conv, "open_s": first["open_s"], "first_frame_s": first["frame_s"],
             "source_first_frame_s": base["frame_s"], "thin_rss_extra": extra,
