@@ -119,6 +119,7 @@ class Execution:
     scheduler: Any = None
     workers: int | None = None
     slabs: Any = None
+    worker_memory: Any = None
 
     @property
     def distributed(self) -> bool:
@@ -242,7 +243,7 @@ def resolve(source: Any, view: Any = None, tf: Any = None, *, scene: dict | None
         ``renderer``, ``slicing``, ``backend``, ``corrected_lut``, ``lod``,
         ``data_dir``, ``quality``, ``quality_p95``, ``max_planes``,
         ``adaptive``, ``memory_budget``, ``stream``, ``scheduler``,
-        ``workers``, ``slabs``), pyvista's (``scalars``, ``window_size``,
+        ``workers``, ``slabs``, ``worker_memory``), pyvista's (``scalars``, ``window_size``,
         ``clim``, ``cmap``, ``n_colors``, ``opacity``,
         ``opacity_unit_distance``, ``camera_position``,
         ``parallel_projection``), scene entries (``azimuth``, ``elevation``,
@@ -302,8 +303,8 @@ _PYVISTA = ("scalars", "clim", "cmap", "n_colors", "opacity", "opacity_unit_dist
 OPTIONS = ("regions", "size", "field", "clip", "method", "background", "opacity_model",
            "renderer", "slicing", "backend", "corrected_lut", "lod", "data_dir", "quality",
            "quality_p95", "max_planes", "adaptive", "memory_budget", "stream", "scheduler",
-           "workers", "slabs", "nyquist", "cell_to_point", "legend") + SCENE_OPTIONS \
-    + TRANSFER_OPTIONS + OPTICS_OPTIONS + ("cmap", "n_colors", "clim", "opacity")
+           "workers", "slabs", "worker_memory", "nyquist", "cell_to_point", "legend") \
+    + SCENE_OPTIONS + TRANSFER_OPTIONS + OPTICS_OPTIONS + ("cmap", "n_colors", "clim", "opacity")
 
 
 def _canonical(options) -> dict:
@@ -337,7 +338,7 @@ def _execution(o) -> Execution:
                      corrected_lut=bool(o.get("corrected_lut")),
                      memory_budget=o.get("memory_budget"), stream=o.get("stream"),
                      scheduler=o.get("scheduler"), workers=o.get("workers"),
-                     slabs=o.get("slabs"))
+                     slabs=o.get("slabs"), worker_memory=o.get("worker_memory"))
 
 
 def _stack_frame(stack, view, tf, pv, o, execution) -> Frame:
@@ -401,6 +402,21 @@ def scene_of(source, data_dir=None, complete=False):
     return Scene(source=getattr(source, "source", None) or "arrays")
 
 
+def _store_of(scene, cell_to_point=False):
+    """The store a scene's frame opens: its source ``X.zarr``, or the cached store of
+    a generated dataset (:func:`slicer.io.cached_store`); else None."""
+    from .io import cached_store
+    from .store.format import looks_like_store
+    src = scene.source
+    if not isinstance(src, (str, os.PathLike)):
+        return None
+    if looks_like_store(src):
+        return src
+    if cell_to_point:
+        return None
+    return cached_store(src, getattr(scene, "stride", None) or 1)
+
+
 def _is_path(source) -> bool:
     return os.sep in source or "." in os.path.basename(source) or os.path.exists(source)
 
@@ -428,6 +444,11 @@ def _scene_and_mesh(source, view, pv, o, overrides, mesh):
     elif isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike, Scene)):
         from .io import load_mesh
         mesh = load_mesh(source, field=scene.field)
+    elif (store := _store_of(scene, o.get("cell_to_point"))) is not None:
+        # a store, or a generated dataset's cached one: the metadata and brick table only
+        from .store.lazy import store_scene_mesh
+        mesh, series_range = store_scene_mesh(scene, store,
+                                              memory_budget=o.get("memory_budget"))
     else:
         from .series import scene_mesh
         mesh, series_range, series = scene_mesh(scene, data_dir=o.get("data_dir"),
@@ -524,10 +545,17 @@ def renderer_for(frame: Frame):
         TargetRenderer, drawer
     from .renderers.streamed import StreamedRenderer, plan_for
     ex = frame.execution
+    lazy = getattr(frame.source.mesh, "lazy_store", False)
     if ex.distributed:
+        if lazy:
+            from .store.distributed import StoreDistributedRenderer
+            return StoreDistributedRenderer()
         from .distributed.frame import DistributedRenderer
         return DistributedRenderer()
     d = drawer(ex.renderer, frame.image.size)
+    if lazy:                     # a store: only the bricks the planes meet are read
+        from .store.lazy import StoreRenderer
+        return StoreRenderer(d, renderer_for)
     if isinstance(d, SoftwareRenderer) and ex.slicing != "cpu":
         raise RenderError("slicing='gpu' needs the OpenGL renderer")
     if frame.planes.target:

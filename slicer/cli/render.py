@@ -30,7 +30,9 @@ def register(sub):
                     "quality, quality_p95, predicted_delta_e, predicted_delta_e_p95, "
                     "pilot_planes, quality_reached and seconds.pilot; with --scheduler, "
                     "--workers or --slabs also workers, slabs, slab_planes, bytes_moved, "
-                    "bytes_to_client, seconds.load and seconds.composite.")
+                    "bytes_to_client, seconds.load and seconds.composite (of a store: also "
+                    "bytes_read, all workers together, and bytes_read_max_worker); of a "
+                    "store (X.zarr) also store (bricks, bytes_read, tets_read).")
     add_mesh(p)
     add_spacing(p)
     add_quality(p)
@@ -168,7 +170,8 @@ def run(args):
     if args.adaptive or args.max_planes is not None:
         raise SlicingError(f"{'--adaptive' if args.adaptive else '--max-planes'} applies to "
                            "a quality target: give --quality or --quality-p95")
-    frame.mesh.edge_table  # derived data once, outside the timing
+    if not getattr(frame.mesh, "lazy_store", False):  # a store reads only its bricks
+        frame.mesh.edge_table  # derived data once, outside the timing
     result, seconds, distributed = _frames(args, frame)
     out = _outputs(args, frame, result, seconds)
     out.update(distributed)
@@ -256,6 +259,10 @@ def _outputs(args, frame, result, seconds) -> dict:
     }
     if result.meta.get("streamed"):
         out["streamed"], out["windows"] = True, int(result.meta["windows"])
+    if result.meta.get("store") is not None:
+        info = result.meta["store"]
+        out["store"] = {"bricks": info["bricks"], "bytes_read": int(info["bytes_read"]),
+                        "tets_read": int(info["tets_read"])}
     out.update(bricks_json(result))
     return out
 
@@ -412,8 +419,9 @@ def _lod_stack(args, frame):
     from lod import apply_lod
 
     from ..slicing import slice_mesh
+    from ..store.lazy import whole_mesh
     t0 = time.perf_counter()
-    stack = slice_mesh(frame.mesh, frame.view, frame.regions, field=frame.scene.field,
+    stack = slice_mesh(whole_mesh(frame.mesh), frame.view, frame.regions, field=frame.scene.field,
                        method=frame.scene.method or "zregion",
                        clip=frame.view.clip_range(frame.scene.clip))
     t1 = time.perf_counter()

@@ -29,7 +29,7 @@ from .cells import read_report
 from .series_readers import is_series_file
 from .timeseries import TimeSeries, open_series_file
 
-__all__ = ["load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets",
+__all__ = ["cached_store", "load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets",
            "load_series", "TimeSeries", "is_series", "VTK_SUFFIXES", "mesh_formats",
            "read_report"]
 
@@ -74,6 +74,9 @@ def load_mesh(source: PathLike | TetMesh | Any, field: str | None = None, *,
     from .structured import check_stride
     if _is_store(source):
         return _load_store(source, field, stride, kwargs)
+    cached = _cached(source, stride, kwargs, ("time_index", "time"))
+    if cached is not None:     # a generated dataset: from its store under $SLICER_CACHE
+        return _load_store(cached, field, 1, kwargs)
     stride = check_stride(stride)
     if stride != 1:
         kwargs["stride"] = stride
@@ -98,15 +101,33 @@ def _is_store(source) -> bool:
     return looks_like_store(source)
 
 
+def cached_store(source, stride=1, options=None):
+    """The location of the store of a generated dataset under ``$SLICER_CACHE``
+    (``huge``, ``default-series``, ...: :data:`slicer.store.cache.AUTO`, registered,
+    at stride 1, without generator options), written on first use; else None."""
+    from ..store.cache import auto_location, ensure_cached
+    if isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike)):
+        return None
+    name = auto_location(source, stride=stride, options=options)
+    if name is None or name not in datasets.names():
+        return None
+    return ensure_cached(name, load_series)
+
+
+def _cached(source, stride, kwargs, allowed=()):
+    return cached_store(source, stride, {k: v for k, v in kwargs.items() if k not in allowed})
+
+
 def _load_store(source, field, stride, kwargs):
-    """The whole mesh of a store (``time_index=`` picks a step; default 0)."""
-    from ..store.read import open_store
+    """The whole mesh of a store (``time_index=`` or ``time=`` picks a step; default 0)."""
+    from ..store.read import _step_index, open_store
     if stride != 1:
         raise MeshError("stride applies to structured grids, not to a store", path=source)
-    index = kwargs.pop("time_index", None)
+    index, time = kwargs.pop("time_index", None), kwargs.pop("time", None)
     if kwargs:
         raise MeshError(f"options {sorted(kwargs)} do not apply to a store", path=source)
-    return open_store(source).load_mesh(index or 0, field=field)
+    store = open_store(source)
+    return store.load_mesh(_step_index(store, index, time), field=field)
 
 
 def _looks_like_path(source) -> bool:
@@ -226,11 +247,13 @@ def load_series(source: PathLike | TimeSeries, field: str | None = None, *,
     **kwargs
         ``default-series`` options (``n_steps``, ``dt``), or the mesh reader's.
     """
+    cached = None if isinstance(source, TimeSeries) or cell_to_point else \
+        _cached(source, 1, kwargs)
     if isinstance(source, TimeSeries):
         series = source
-    elif _is_store(source):
+    elif _is_store(source) or cached is not None:
         from ..store.read import open_store
-        series = open_store(source).load_series(field)
+        series = open_store(cached or source).load_series(field)
     elif isinstance(source, (str, os.PathLike)) and \
             os.fspath(source).strip().lower() in datasets.QUAKE_NAMES:
         from ..store.cache import open_quake as open_cached

@@ -126,10 +126,7 @@ def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
         np.zeros(store.n_bricks, bool)
     if not mask.any():                   # nothing to slice: one brick keeps the mesh valid
         mask[:min(1, store.n_bricks)] = True
-    if mask.all():    # every brick: the mesh in the source's ids (a grid's edge table is free)
-        sub = store.load_mesh(step, fields=_field_names(store, field))
-    else:
-        sub = store.submesh(mask, step=step, fields=_field_names(store, field))
+    sub = store.frame_mesh(mask, step=step, fields=_field_names(store, field))
     t1 = time.perf_counter()
     stack = slice_mesh(sub, view, reg, field=_mesh_field(store, field), method=method,
                        clip=view.clip_range(clip), backend=backend)
@@ -185,19 +182,22 @@ def _prepare(store, view, tf, regions, field, step):
 
 
 def render_store(store, view=None, tf=None, *, regions=None, size=None, field=None, step=0,
-                 clip=None, renderer="auto", **kwargs):
-    """Render a frame of a store (:func:`slice_store`, then :func:`slicer.renderers.render`
-    of its stack). ``tf``: see :func:`_view_tf`.
+                 clip=None, renderer="auto", background=(0.0, 0.0, 0.0),
+                 opacity_model="exponential"):
+    """Render a frame of a store (:func:`slice_store`, then the drawer ``renderer``,
+    :func:`slicer.renderers.protocol.drawer`, of its stack). ``tf``: see :func:`_view_tf`.
 
     Returns
     -------
     RenderResult
         ``meta["store"]``: the :func:`slice_store` info.
     """
-    from ..renderers import render
+    from ..renderers.protocol import draw_spec, drawer
     store = _store(store)
     view, tf = _view_tf(store, view, tf, field, step)
+    t0 = time.perf_counter()
     stack, info = slice_store(store, view, regions, field=field, step=step, clip=clip)
-    res = render(stack, view=view, tf=tf, size=size, renderer=renderer, **kwargs)
-    res.meta["store"] = info
-    return res
+    t_slice = time.perf_counter() - t0
+    spec = draw_spec(view, tf, background=background, opacity_model=opacity_model)
+    return drawer(renderer, size).draw_stack(stack, spec).with_slicing(
+        t_slice, stack=stack, store=info, tf=tf, view=view, regions=info["regions"])

@@ -109,6 +109,11 @@ class BrickData:
                    + sum(v.nbytes for v in self.fields.values()))
 
 
+#: Fraction of the tets above which a frame reads the whole mesh rather than its
+#: bricks (:meth:`Store.frame_mesh`): a structured grid's, and other meshes'.
+WHOLE_FRACTION = {"grid": 0.3, "cells": 0.9}
+
+
 def _runs(starts, ends):
     """Union of half-open ranges as sorted, disjoint ``(start, end)`` pairs."""
     if len(starts) == 0:
@@ -328,18 +333,26 @@ class Store:
 
     def _gather(self, name, rows, step=None):
         """Rows ``rows`` (increasing) of array ``name`` (of step ``step``): only the
-        chunks holding them are read."""
+        chunks holding them are read, each stretch of consecutive ones in one call."""
         arr = self._array(name)
         axis = 0 if step is None else 1
-        sel = rows if step is None else (int(step), rows)
-        try:
-            a = np.asarray(arr.get_orthogonal_selection(sel))
-        except Exception as exc:  # noqa: BLE001 - a corrupt chunk: one line
-            raise StoreError(f"array {name!r} could not be read ({type(exc).__name__}: "
-                             f"{exc})", path=self.location) from None
-        self._count(arr, np.unique(rows // arr.chunks[axis]), axis)
-        self._check(name, a)
-        return a
+        rows = np.asarray(rows, np.int64)
+        cr = arr.chunks[axis]
+        ids = np.unique(rows // cr)
+        self._count(arr, ids, axis)
+        if not len(ids):
+            shape = tuple(arr.shape[1:]) if step is None else tuple(arr.shape[2:])
+            return np.zeros((0,) + shape, arr.dtype)
+        cut = np.flatnonzero(np.diff(ids) > 1) + 1
+        parts = []
+        for span in np.split(ids, cut):
+            r0 = int(span[0]) * cr
+            r1 = min((int(span[-1]) + 1) * cr, arr.shape[axis])
+            sel = slice(r0, r1) if step is None else (int(step), slice(r0, r1))
+            block = self._read(name, sel, count=False)
+            i0, i1 = np.searchsorted(rows, [r0, r1])
+            parts.append(block[rows[i0:i1] - r0])
+        return np.concatenate(parts) if len(parts) > 1 else parts[0]
 
     def _step_rows(self, name, rows, step):
         """Rows ``rows`` (increasing) of step ``step`` of array ``name``: each stretch of
@@ -430,12 +443,36 @@ class Store:
         return BrickData(bricks=sel, points=pts, tets=local, fields=flds,
                          point_ids=rows.astype(np.int64), tet_rows=trow)
 
+    def frame_mesh(self, mask, *, step=0, fields=None) -> TetMesh:
+        """The mesh a frame of the bricks ``mask`` slices: those bricks
+        (:meth:`submesh`), or the whole mesh when they hold most of its tets
+        (:data:`WHOLE_FRACTION`: a structured grid's whole mesh has its edge table
+        without a sort, a submesh's needs one)."""
+        mask = np.asarray(mask, bool)
+        frac = float(np.diff(self.bricks.offsets)[mask].sum()) / max(self.n_tets, 1)
+        whole = WHOLE_FRACTION["grid" if self.meta.get("grid") is not None else "cells"]
+        fits = self.memory_budget is None or \
+            self.brick_bytes(np.ones(self.n_bricks, bool)) <= self.memory_budget
+        if fits and (mask.all() or frac >= whole):
+            return self.load_mesh(step, fields=fields)
+        return self.submesh(mask, step=step, fields=fields)
+
     def submesh(self, mask, *, step=0, fields=None) -> TetMesh:
         """The bricks of ``mask`` as a :class:`TetMesh`: ``fields`` are field names
         (:meth:`field_spec`: vectors by ``<name>_magnitude``, as
         :func:`slicer.load_mesh` names them, or ``<name>:x`` ...); default every field."""
         d = self.read_bricks(mask, step=step, fields=self._bases(fields))
-        return self._mesh(d.points, d.tets, self._derived(d.fields, fields), self.location)
+        mesh = self._mesh(d.points, d.tets, self._derived(d.fields, fields), self.location)
+        sizes = np.diff(self.bricks.offsets)[d.bricks]
+        k, p = len(d.bricks), len(d.points)
+        _keep_bricks(mesh, Bricks(order=np.arange(len(d.tets), dtype=np.int64),
+                                  offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(
+                                      np.int64),
+                                  lo=self.bricks.lo[d.bricks], hi=self.bricks.hi[d.bricks],
+                                  point_order=np.arange(p, dtype=np.int64),
+                                  point_ranges=np.tile(np.array([0, p], np.int64), (k, 1)),
+                                  tets_per_brick=self.bricks.tets_per_brick))
+        return mesh
 
     def _mesh(self, points, tets, fields, source):
         flds = {}
@@ -472,6 +509,14 @@ class Store:
             self.field_spec(field)
             defaults = [self.field_spec(n)[2] for n in self.fields]
             fields = list(self.fields) + ([] if field in defaults else [field])
+        from ..memory import check_fits
+        isz = np.dtype(self.meta.get("index_dtype", "int64")).itemsize
+        names = self._bases(fields)
+        need = (self.n_points * (24 + 8 + 8 * sum(self.fields[n] for n in names))
+                + self.n_tets * (8 + 2 * 4 * isz))
+        check_fits(need, f"the whole mesh of store {self.location} ({self.n_tets:,} tets)",
+                   error=StoreError, hint="render it from the store (a frame reads only the "
+                   "bricks its planes meet; fewer planes meet fewer)")
         pid, tid = self.source_point_ids(), self.source_tet_ids()
         pts = np.empty((self.n_points, 3))
         pts[pid] = self._read("points")
@@ -492,6 +537,10 @@ class Store:
             mesh = TetMesh(mesh.points, mesh.tets, mesh.fields, mesh.n_degenerate,
                            source=mesh.source, positive=mesh.positive,
                            grid=(tuple(grid[0]), int(grid[1])))
+        _keep_bricks(mesh, Bricks(order=tid, offsets=self.bricks.offsets, lo=self.bricks.lo,
+                                  hi=self.bricks.hi, point_order=pid,
+                                  point_ranges=self.bricks.point_ranges,
+                                  tets_per_brick=self.bricks.tets_per_brick))
         if field is not None:
             mesh.field(self.field_spec(field)[2])
         return mesh
@@ -597,6 +646,36 @@ def store_series_class():
 
     _STORE_SERIES.append(StoreSeries)
     return StoreSeries
+
+
+def _step_index(store, index, time_value):
+    """A validated step: ``index``, or the last step whose time is at most
+    ``time_value`` (as :meth:`slicer.io.TimeSeries.index`), or 0."""
+    from ..errors import MeshError
+    if index is not None and time_value is not None:
+        raise MeshError("give a step index or a time, not both", path=store.location)
+    if time_value is not None:
+        times = store.times
+        t, lo, hi = float(time_value), float(times[0]), float(times[-1])
+        tol = 1e-9 * max(hi - lo, abs(hi), 1e-300)
+        if not np.isfinite(t) or t < lo - tol or t > hi + tol:
+            raise MeshError(f"time {t:g} is outside the series' times [{lo:g}, {hi:g}] "
+                            f"({store.n_steps} steps)", path=store.location)
+        return int(np.searchsorted(times, t + tol, side="right") - 1)
+    if index is None:
+        return 0
+    if isinstance(index, bool) or not float(index).is_integer() \
+            or not 0 <= int(index) < store.n_steps:
+        raise MeshError(f"step {index!r} is out of range: the store has {store.n_steps} "
+                        f"steps (0 to {store.n_steps - 1})", path=store.location)
+    return int(index)
+
+
+def _keep_bricks(mesh, bricks):
+    """Give ``mesh`` the store's bricks (what :func:`slicer.bricks.build_bricks` of it
+    with the store's ``B`` gives: the store is laid out by them), so slicing it does
+    not build them again."""
+    mesh.__dict__.setdefault("_bricks", {})[int(bricks.tets_per_brick)] = bricks
 
 
 def read_bricks(store, mask, *, step=0, fields=None) -> BrickData:
