@@ -79,17 +79,13 @@ class StoreMesh:
             raise FieldError("mesh has no point fields", path=self.source)
         if name is None:
             return names[0]
-        if name in names:
-            return name
-        if name in self.store.fields and f"{name}_magnitude" in names:
-            return f"{name}_magnitude"
-        raise FieldError(f"no point field {name!r}; fields are: "
-                         f"{', '.join(repr(n) for n in names)}", path=self.source)
+        # a stored scalar, a vector by magnitude, or a component (``v:y``): one line
+        # naming what there is otherwise
+        return self.store.field_spec(name)[2]
 
     def _range_key(self, name):
-        name = self.field_name(name)
-        base = name[:-len("_magnitude")] if name not in self.store.fields else name
-        return base if self.store.fields[base] == 1 else f"{base}:magnitude"
+        base, comp, _ = self.store.field_spec(self.field_name(name))
+        return base if comp is None else f"{base}:{comp}"
 
     def field_range(self, name=None) -> tuple[float, float]:
         """(min, max) of a field at this step, from the metadata."""
@@ -110,10 +106,11 @@ class StoreMesh:
         return store_depth_range(self.store, view)
 
     # -------------------------------------------------------- the arrays
-    def whole(self):
-        """The whole :class:`~slicer.mesh.TetMesh` of this step (read once)."""
-        if self._whole is None:
-            self._whole = self.store.load_mesh(self.step)
+    def whole(self, field=None):
+        """The whole :class:`~slicer.mesh.TetMesh` of this step (read once; with
+        ``field``, a component such as ``v:y`` is added to it)."""
+        if self._whole is None or (field is not None and field not in self._whole.fields):
+            self._whole = self.store.load_mesh(self.step, field=field)
         return self._whole
 
     def __getattr__(self, name):
@@ -134,7 +131,8 @@ class _LazyFields(dict):
 
     def __getitem__(self, name):
         if name not in self:
-            raise KeyError(name)
+            self._mesh.field_name(name)      # a component of a stored vector (``v:y``)
+            return self._mesh.whole(name).fields[name]
         return self._mesh.whole().fields[name]
 
     def values(self):

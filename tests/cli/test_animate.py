@@ -26,8 +26,9 @@ def error_line(capsys, *argv):
     return lines[0]
 
 
-def test_animate_json_and_mp4(capsys, tmp_path):
+def test_animate_json_and_mp4(capsys, tmp_path, monkeypatch):
     import imageio.v2 as iio
+    monkeypatch.setenv("SLICER_CACHE", "off")     # the generated series (not its store)
     out = tmp_path / "movie.mp4"
     code, stdout, _ = run(capsys, "animate", "default-series", "--time-index", "0:5", *SMALL,
                           "--out", out, "--json")

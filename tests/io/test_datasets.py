@@ -342,13 +342,13 @@ def test_big_from_bluntfin():
     info = ds.get_info("big", root)
     assert "Blunt fin" in info.provenance
     from slicer.io.plot3d import _read_plot3d_cached
+    blunt = _quiet(ds.load_dataset, "bluntfin", data_dir=root)   # the reader's cache holds it
     ds._big_bluntfin.cache_clear()
     cached_before = _read_plot3d_cached.cache_info().currsize
     m = ds.load_dataset("big", data_dir=root)
     assert m.n_tets >= 1_000_000
     assert m.n_tets + m.n_degenerate == info.counts["n_tets"]
     assert (m.n_points, m.n_degenerate) == (info.counts["n_points"], info.counts["n_degenerate"])
-    blunt = _quiet(ds.load_dataset, "bluntfin", data_dir=root)
     # the refinement fills the same volume and keeps the grid points' values
     assert m.volume == pytest.approx(blunt.volume, rel=1e-9)
     np.testing.assert_allclose(m.bounds, blunt.bounds)

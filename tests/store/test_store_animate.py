@@ -93,7 +93,8 @@ def test_steps_out_of_range_are_one_line(store, capsys, tmp_path, steps, msg):
     assert not (tmp_path / "m.gif").exists()
 
 
-def test_steps_work_for_any_series(capsys, tmp_path):
+def test_steps_work_for_any_series(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("SLICER_CACHE", "off")     # the generated series, not its store
     code = main(["animate", "default-series", "--steps", "0:50:10", "--size", "40x32",
                  "--regions", "6", "--out", str(tmp_path / "m.gif"), "--json"])
     out, err = capsys.readouterr()
