@@ -176,6 +176,9 @@ class StepRenderer:
         series (its view, TF, planes, image and execution); ``series``: the
         series to step through (default the frame's)."""
         series = frame.source.series if series is None else series
+        mesh = frame.source.mesh
+        if series is None and getattr(mesh, "lazy_store", False) and mesh.store.n_steps > 1:
+            series = mesh.store.load_series(frame.field)   # a store's steps
         if series is None:
             raise SceneError(f"{frame.scene.source} is not a time series")
         regions = frame.scene.make_regions if not frame.planes.explicit else frame.regions
