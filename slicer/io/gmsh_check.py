@@ -18,11 +18,11 @@ reading. ``docs/robustness.md`` has the findings.
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import MeshError
+from ._scan import ByteScanner
 
 _SECTION = re.compile(rb"\$([A-Za-z]+)[ \t]*\r?\n")
 _DATA_SECTIONS = ("NodeData", "ElementData", "ElementNodeData")
@@ -42,20 +42,12 @@ def check_gmsh(path) -> dict:
     dict
         ``version``, ``binary``, ``n_nodes``, ``max_node_tag``, ``sections``.
     """
-    return _Walker(Path(path)).run()
+    return _Walker(path).run()
 
 
-class _Walker:
-    def __init__(self, path):
-        self.path = path
-        try:
-            self.data = path.read_bytes()
-        except OSError as exc:
-            raise MeshError(f"cannot read: {exc.strerror}", path=path) from None
-
+class _Walker(ByteScanner):
     def fail(self, msg, section=None):
-        where = f"${section}: " if section else ""
-        raise MeshError(f"{where}{msg}", path=self.path)
+        self.error(f"${section}: " if section else "", msg)
 
     def run(self):
         m = re.match(rb"\s*\$MeshFormat[ \t]*\r?\n\s*(\S+)[ \t]+(\S+)[ \t]+(\S+)", self.data)

@@ -22,11 +22,10 @@ findings. Pure NumPy; no VTK import.
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import MeshError
+from ._scan import ByteScanner
 
 #: Legacy data type names -> (NumPy dtype of BINARY data (big-endian), is integer).
 DATA_TYPES = {
@@ -71,16 +70,12 @@ def check_legacy_vtk(path) -> dict:
         ``n_cells``, ``dims`` (structured datasets, else None) and ``complete`` (False when validation stopped at a
         section it does not know, which VTK will then report).
     """
-    return _Walker(Path(path)).run()
+    return _Walker(path).run()
 
 
-class _Walker:
+class _Walker(ByteScanner):
     def __init__(self, path):
-        self.path = path
-        try:
-            self.data = path.read_bytes()
-        except OSError as exc:
-            raise MeshError(f"cannot read: {exc.strerror}", path=path) from None
+        super().__init__(path)
         self.pos = self.line_start = 0
         self.line_no = 0
         self.n_points = None
@@ -93,7 +88,7 @@ class _Walker:
         where = f"line {self.line_no}"
         if getattr(self, "binary", False):  # line numbers mean little in binary files
             where = f"byte {self.line_start}"
-        raise MeshError(f"{where}: {msg}", path=self.path)
+        self.error(f"{where}: ", msg)
 
     # ------------------------------------------------------------ lines
     def raw_line(self):
@@ -219,8 +214,8 @@ class _Walker:
         m = _HEADER.match(first or b"")
         if not m:
             shown = (first or b"")[:40]
-            raise MeshError(f"not a legacy VTK file: the first line must be '# vtk DataFile "
-                            f"Version x.y', found {shown!r}", path=self.path)
+            self.error("", "not a legacy VTK file: the first line must be '# vtk DataFile "
+                       f"Version x.y', found {shown!r}")
         self.version = (int(m.group(1)), int(m.group(2)))
         if self.version > MAX_VERSION or self.version < (1, 0):
             self.fail(f"unknown legacy VTK file version {self.version[0]}.{self.version[1]} "
