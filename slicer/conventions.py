@@ -22,7 +22,7 @@ import numpy as np
 
 from .constants import DEFAULT_VIEW_ANGLE, PYVISTA_MAX_OPACITY, PYVISTA_N_COLORS
 from .errors import SlicerError, SlicerWarning, TransferFunctionError, ViewError
-from .transfer import TransferFunction, parse_color
+from .transfer import TransferFunction, parse_color, range_pair
 from .view import View, reset_camera_distance
 
 __all__ = ["PYVISTA_ARGS", "OPACITY_PRESETS", "CAMERA_STRINGS", "pyvista_arguments",
@@ -216,16 +216,8 @@ def clim_range(clim, data_range) -> tuple[float, float]:
     if clim is None:
         return tuple(float(x) for x in data_range)
     if isinstance(clim, (int, float, np.number)) and not isinstance(clim, bool):
-        lo, hi = -float(clim), float(clim)
-    else:
-        try:
-            lo, hi = (float(x) for x in clim)
-        except (TypeError, ValueError):
-            raise TransferFunctionError(f"clim must be [lo, hi] or one number c "
-                                        f"(meaning [-c, c]), got {clim!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi)) or hi < lo:
-        raise TransferFunctionError(f"clim must be finite with lo <= hi, got [{lo:g}, {hi:g}]")
-    return lo, hi
+        clim = (-float(clim), float(clim))
+    return range_pair(clim, "clim", "[lo, hi] or one number c (meaning [-c, c])", spec="g")
 
 
 def transfer_with(tf, *, cmap=None, n_colors=None, opacity=None, clim=None,

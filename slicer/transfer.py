@@ -189,6 +189,24 @@ def _pair_list(items, what):
     return out
 
 
+def range_pair(value, what, forms, spec="") -> tuple[float, float]:
+    """``value`` as a finite ``(lo, hi)`` with ``lo <= hi``; otherwise a
+    :class:`TransferFunctionError` naming ``what`` and the ``forms`` it takes
+    (``spec``: the format of the numbers in the message).
+
+    >>> range_pair([0, 2], "range", "[lo, hi]")
+    (0.0, 2.0)
+    """
+    try:
+        lo, hi = (float(x) for x in value)
+    except (TypeError, ValueError):
+        raise TransferFunctionError(f"{what} must be {forms}, got {value!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi)) or hi < lo:
+        raise TransferFunctionError(f"{what} must be finite with lo <= hi, "
+                                    f"got [{lo:{spec}}, {hi:{spec}}]")
+    return lo, hi
+
+
 # --------------------------------------------------------------------- TF
 @dataclass(frozen=True)
 class TransferFunction:
@@ -242,15 +260,7 @@ class TransferFunction:
             op2.append((float(p), a))
         rng = self.range
         if rng is not None:
-            try:
-                lo, hi = (float(x) for x in rng)
-            except (TypeError, ValueError):
-                raise TransferFunctionError(f"range must be [lo, hi] or 'auto', "
-                                            f"got {rng!r}") from None
-            if not (np.isfinite(lo) and np.isfinite(hi)) or hi < lo:
-                raise TransferFunctionError(f"range must be finite with lo <= hi, "
-                                            f"got [{lo}, {hi}]")
-            rng = (lo, hi)
+            rng = range_pair(rng, "range", "[lo, hi] or 'auto'")
         try:
             ud = float(self.unit_distance)
         except (TypeError, ValueError):
