@@ -297,6 +297,32 @@ class PlaneSlices:
     def n_planes(self) -> int:
         return len(self.vertex_offsets) - 1
 
+    def put_vertices(self, v0, vertices, *per_vertex) -> int:
+        """Write this run's vertices into ``vertices`` (and its ``scalars``,
+        ``edge_ids``, ``weights`` into the ``per_vertex`` arrays given, in that
+        order) from row ``v0``; returns the row after them."""
+        n = len(self.x)
+        vertices[v0:v0 + n, 0] = self.x
+        vertices[v0:v0 + n, 1] = self.y
+        vertices[v0:v0 + n, 2] = self.depth
+        for dst, src in zip(per_vertex, (self.scalars, self.edge_ids, self.weights)):
+            dst[v0:v0 + n] = src
+        return v0 + n
+
+    def put_triangles(self, t0, triangles, v0) -> int:
+        """Write this run's triangles into ``triangles`` from row ``t0``, their
+        vertices numbered from ``v0``; returns the row after them."""
+        t = len(self.triangles)
+        np.add(self.triangles, v0, out=triangles[t0:t0 + t])
+        return t0 + t
+
+    def put_offsets(self, voff, toff, v0, t0):
+        """Write the ends of this run's planes into ``voff[1:]``, ``toff[1:]``,
+        its first vertex and triangle being ``v0`` and ``t0``."""
+        kk = self.n_planes
+        voff[1:kk + 1] = v0 + self.vertex_offsets[1:]
+        toff[1:kk + 1] = t0 + self.triangle_offsets[1:]
+
 
 class StackBuilder:
     """Packs :class:`PlaneSlices` of consecutive plane runs into one :class:`SliceStack`.
@@ -329,23 +355,16 @@ class StackBuilder:
         if k + kk > self.n_planes:
             raise ValueError("more planes than the stack was built for")
         if self._v is not None:
-            vertices, scalars, edge_ids, weights = self._v
-            if v0 + n > len(scalars):
+            if v0 + n > len(self._v[1]):
                 raise ValueError("a run of planes exceeds the stack's vertex bound")
-            vertices[v0:v0 + n, 0] = p.x
-            vertices[v0:v0 + n, 1] = p.y
-            vertices[v0:v0 + n, 2] = p.depth
-            scalars[v0:v0 + n] = p.scalars
-            edge_ids[v0:v0 + n] = p.edge_ids
-            weights[v0:v0 + n] = p.weights
+            p.put_vertices(v0, *self._v)
         if self._t is not None:
             if t0 + t > len(self._t):
                 raise ValueError("a run of planes exceeds the stack's triangle bound")
-            np.add(p.triangles, v0, out=self._t[t0:t0 + t])
+            p.put_triangles(t0, self._t, v0)
         if self._v is None or self._t is None:
             self.parts.append(p)
-        self.vo[k + 1:k + kk + 1] = v0 + p.vertex_offsets[1:]
-        self.to[k + 1:k + kk + 1] = t0 + p.triangle_offsets[1:]
+        p.put_offsets(self.vo[k:], self.to[k:], v0, t0)
         self.v0, self.t0, self.k = v0 + n, t0 + t, k + kk
 
     def _vertex_arrays(self):
@@ -356,11 +375,7 @@ class StackBuilder:
         vertices = np.empty((nv, 3))
         v0 = 0
         for p in parts:
-            n = len(p.x)
-            vertices[v0:v0 + n, 0] = p.x
-            vertices[v0:v0 + n, 1] = p.y
-            vertices[v0:v0 + n, 2] = p.depth
-            v0 += n
+            v0 = p.put_vertices(v0, vertices)
         if len(parts) == 1:
             p = parts[0]
             return (vertices, np.asarray(p.scalars, np.float64),
@@ -379,9 +394,8 @@ class StackBuilder:
         triangles = np.empty((self.t0, 3), np.int64)
         v0 = t0 = 0
         for p in parts:
-            n, t = len(p.x), len(p.triangles)
-            np.add(p.triangles, v0, out=triangles[t0:t0 + t])
-            v0, t0 = v0 + n, t0 + t
+            t0 = p.put_triangles(t0, triangles, v0)
+            v0 += len(p.x)
         return triangles
 
     def build(self, plane_depths, plane_spacing, plane_ids, stats, field=None,

@@ -308,19 +308,8 @@ def _clipped(first, end, k0, k1):
 
 def _copy_part(p, out, v0, t0, voff, toff):
     """Copy a run of planes (:class:`PlaneSlices`) into the outputs at ``v0``, ``t0``."""
-    vertices, scalars, edge_ids, weights, triangles = out
-    n, t = len(p.x), len(p.triangles)
-    vertices[v0:v0 + n, 0] = p.x
-    vertices[v0:v0 + n, 1] = p.y
-    vertices[v0:v0 + n, 2] = p.depth
-    scalars[v0:v0 + n] = p.scalars
-    edge_ids[v0:v0 + n] = p.edge_ids
-    weights[v0:v0 + n] = p.weights
-    np.add(p.triangles, v0, out=triangles[t0:t0 + t])
-    kk = p.n_planes
-    voff[1:kk + 1] = v0 + p.vertex_offsets[1:]
-    toff[1:kk + 1] = t0 + p.triangle_offsets[1:]
-    return v0 + n, t0 + t
+    p.put_offsets(voff, toff, v0, t0)
+    return p.put_vertices(v0, *out[:4]), p.put_triangles(t0, out[4], v0)
 
 
 def split_welded(chunks, welded):
