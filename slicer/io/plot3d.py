@@ -474,14 +474,13 @@ def _vtk_plot3d(xyz_path, q_path, lay, names):
     for name in names:
         if name not in ("Density", "StagnationEnergy"):
             r.AddFunction(PLOT3D_SCALARS[name])
-    from .vtk_log import vtk_messages
+    from .vtk_log import errors_text, vtk_messages
     with vtk_messages(xyz_path) as caught:
         r.Update()
     out = r.GetOutput()
     grid = out.GetBlock(0) if out is not None and out.GetNumberOfBlocks() else None
     if grid is None or grid.GetNumberOfPoints() != lay.n_points:
-        why = "; ".join(str(getattr(e, "alert", e)).strip()  # VtkEvent has no .message
-                        for e in caught.error_events)[:300]
+        why = errors_text(caught)
         raise MeshError(f"VTK's PLOT3D reader failed{': ' + why if why else ''}",
                         path=xyz_path)
     points = vtk_to_numpy(grid.GetPoints().GetData()).astype(np.float64)

@@ -17,7 +17,7 @@ from ..memory import check_fits
 from ..mesh import TetMesh
 from .interop import dataset_parts, grid, point_fields
 from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
-from .vtk_log import vtk_messages
+from .vtk_log import raise_errors, vtk_messages
 
 
 def read_pyvista(path, *, cell_to_point=False, stride=1) -> TetMesh:
@@ -58,10 +58,8 @@ def read_dataset(path, *, stride=1):
             data = pv.read(str(path))
     except Exception as exc:  # VTK/pyvista raise many types
         raise MeshError(f"cannot read mesh: {exc}", path=path) from None
-    if caught.error_events:  # VTK reports a bad file and returns what it got so far
-        why = "; ".join(str(getattr(e, "alert", e)).strip()
-                        for e in caught.error_events)[:300]
-        raise MeshError(f"VTK could not read the file: {why}", path=path)
+    # VTK reports a bad file and returns what it got so far
+    raise_errors(caught, "VTK could not read the file", path)
     return data
 
 

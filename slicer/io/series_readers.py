@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MeshError
-from .vtk_log import vtk_messages
+from .vtk_log import raise_errors, vtk_messages
 
 #: Series given by a list of files, one per step.
 FILE_LIST_SUFFIXES = (".pvd", ".series")
@@ -56,9 +56,7 @@ def open_steps(path):
     except Exception as exc:  # XML/JSON parse errors, missing entries, VTK's errors
         raise MeshError(f"cannot read the series: {type(exc).__name__}: {str(exc)[:200]}",
                         path=path) from None
-    if caught.error_events:
-        why = "; ".join(str(getattr(e, "alert", e)).strip() for e in caught.error_events)
-        raise MeshError(f"VTK could not read the series: {why[:300]}", path=path)
+    raise_errors(caught, "VTK could not read the series", path)
     if name.endswith(FILE_LIST_SUFFIXES):
         if name.endswith(".pvd"):
             entries = [(float(d.time), d.path) for d in reader.datasets]
@@ -102,7 +100,22 @@ def _static_xdmf(path):
     return _StaticXdmf(path)
 
 
-class FileSteps:
+class StepSource:
+    """What every step source shares: ``n_steps`` from ``times``, and ``name(k)``
+    the source's ``path`` (a source of one file per step names the step's files)."""
+
+    path: object
+    times: list
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.times)
+
+    def name(self, k) -> str:
+        return str(self.path)
+
+
+class FileSteps(StepSource):
     """Steps listed in a ``.pvd`` or ``.series`` file: ``(time, file)`` entries
     (several files at one time are the parts of that step)."""
 
@@ -117,10 +130,6 @@ class FileSteps:
             raise MeshError("the series lists no steps", path=path)
         self.times = sorted(by_time)
         self.files = [by_time[t] for t in self.times]
-
-    @property
-    def n_steps(self) -> int:
-        return len(self.times)
 
     def name(self, k) -> str:
         return ", ".join(str(f) for f in self.files[k])
@@ -139,7 +148,7 @@ class FileSteps:
         return parts[0] if len(parts) == 1 else pv.MultiBlock(parts)
 
 
-class ReaderSteps:
+class ReaderSteps(StepSource):
     """Steps of a pyvista time reader (XDMF, Exodus II, OpenFOAM, EnSight)."""
 
     def __init__(self, path, reader, times):
@@ -150,13 +159,6 @@ class ReaderSteps:
             reader.disable_all_patch_arrays()  # the volume only, not the boundary patches
             reader.enable_patch_array("internalMesh")
 
-    @property
-    def n_steps(self) -> int:
-        return len(self.times)
-
-    def name(self, k) -> str:
-        return str(self.path)
-
     def read(self, k):
         try:
             with vtk_messages(self.path) as caught:
@@ -166,14 +168,12 @@ class ReaderSteps:
         except Exception as exc:  # VTK/pyvista raise many types
             raise MeshError(f"step {k} (time {self.times[k]:g}): cannot read: "
                             f"{type(exc).__name__}: {str(exc)[:200]}", path=self.path) from None
-        if caught.error_events:
-            why = "; ".join(str(getattr(e, "alert", e)).strip() for e in caught.error_events)
-            raise MeshError(f"step {k} (time {self.times[k]:g}): VTK could not read it: "
-                            f"{why[:300]}", path=self.path)
+        raise_errors(caught, f"step {k} (time {self.times[k]:g}): VTK could not read it",
+                     self.path)
         return data
 
 
-class FunctionSteps:
+class FunctionSteps(StepSource):
     """Steps computed by ``fields(k)`` (a dict of ``(n,)`` point fields) and,
     for a deforming series, ``points(k)`` (``(n, 3)``)."""
 
@@ -181,13 +181,6 @@ class FunctionSteps:
         self.path = name
         self.times = [float(t) for t in times]
         self._fields, self._points = fields, points
-
-    @property
-    def n_steps(self) -> int:
-        return len(self.times)
-
-    def name(self, k) -> str:
-        return str(self.path)
 
     def read(self, k):
         return {"fields": self._fields(k),

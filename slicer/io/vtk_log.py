@@ -13,7 +13,8 @@ from __future__ import annotations
 import contextlib
 import re
 import warnings
-from ..errors import SlicerWarning
+
+from ..errors import MeshError, SlicerWarning
 
 #: VTK warnings that say nothing a user can act on (silenced): the XML readers'
 #: notes on field-data time arrays (``GLOBAL_TEMPORAL_VARIABLE``) and information keys.
@@ -48,3 +49,10 @@ def vtk_messages(path=None):
 def errors_text(caught, limit=300) -> str:
     """VTK's error messages of a catcher, joined, at most ``limit`` characters."""
     return "; ".join(str(getattr(e, "alert", e)).strip() for e in caught.error_events)[:limit]
+
+
+def raise_errors(caught, what, path):
+    """A :class:`MeshError` ``"<what>: <VTK's errors>"`` naming ``path``, if the
+    catcher caught any."""
+    if caught.error_events:
+        raise MeshError(f"{what}: {errors_text(caught)}", path=path)
