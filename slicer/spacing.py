@@ -28,13 +28,39 @@ def depth_range(mesh: TetMesh, view: View) -> tuple[float, float]:
     return float(z.min()), float(z.max())
 
 
+def nyquist_regions(z0: float, z1: float, e_min: float) -> int:
+    """``floor((z1 - z0) / e_min) + 1``: the fewest uniform regions of
+    ``[z0, z1]`` whose spacing is strictly below ``e_min``.
+
+    >>> nyquist_regions(0.0, 1.0, 0.3)
+    4
+    """
+    if not e_min > 0:
+        raise SlicingError("e_min is 0: the mesh has a zero-length edge in a kept cell")
+    return int(np.floor((z1 - z0) / e_min)) + 1
+
+
+def parse_regions(regions):
+    """A region count given as a string read: ``"nyquist"`` (any case) as it is,
+    else an int; anything else is returned as it is.
+
+    >>> parse_regions(" 12"), parse_regions("Nyquist"), parse_regions(None)
+    (12, 'nyquist', None)
+    """
+    if not isinstance(regions, str):
+        return regions
+    if regions.strip().lower() == "nyquist":
+        return "nyquist"
+    try:
+        return int(regions)
+    except ValueError:
+        raise SlicingError(f"regions must be an integer or 'nyquist', got {regions!r}")
+
+
 def nyquist_count(mesh: TetMesh, view: View) -> int:
     """Number of uniform regions whose spacing is strictly below ``e_min``."""
     z0, z1 = depth_range(mesh, view)
-    emin = mesh.e_min
-    if not emin > 0:
-        raise SlicingError("e_min is 0: the mesh has a zero-length edge in a kept cell")
-    return int(np.floor((z1 - z0) / emin)) + 1
+    return nyquist_regions(z0, z1, mesh.e_min)
 
 
 def nyquist_spacing(mesh: TetMesh, view: View) -> float:
@@ -51,14 +77,9 @@ def make_regions(mesh: TetMesh, view: View, *,
     Exactly one of ``regions`` (an int, or the string ``"nyquist"``), ``nyquist``,
     ``spacing`` or ``bounds`` may be given; none means 32 regions.
     """
-    if isinstance(regions, str):
-        if regions.strip().lower() != "nyquist":
-            try:
-                regions = int(regions)
-            except ValueError:
-                raise SlicingError(f"regions must be an integer or 'nyquist', got {regions!r}")
-        else:
-            regions, nyquist = None, True
+    regions = parse_regions(regions)
+    if isinstance(regions, str):  # "nyquist"
+        regions, nyquist = None, True
     given = sum(x is not None and x is not False for x in (regions, nyquist or None, spacing,
                                                               bounds))
     if given > 1:

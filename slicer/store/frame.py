@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..constants import DEFAULT_REGIONS, PLANE_SNAP_RTOL
-from ..errors import SlicingError
+from ..spacing import nyquist_regions, parse_regions
 from ..zregion import ZRegions
 from .read import Store, open_store
 
@@ -76,17 +76,9 @@ def _regions(store, view, regions):
     if isinstance(regions, ZRegions):
         return regions, np.zeros(store.n_bricks, bool)
     z0, z1, cand = _depth_range(store, view)
-    if isinstance(regions, str):
-        if regions.strip().lower() != "nyquist":
-            try:
-                regions = int(regions)
-            except ValueError:
-                raise SlicingError(f"regions must be an integer or 'nyquist', got {regions!r}")
-        else:
-            if not store.e_min > 0:
-                raise SlicingError("e_min is 0: the mesh has a zero-length edge in a kept cell")
-            n = int(np.floor((z1 - z0) / store.e_min)) + 1
-            return ZRegions.uniform_regions(z0, z1, n), cand
+    regions = parse_regions(regions)
+    if isinstance(regions, str):  # "nyquist"
+        return ZRegions.uniform_regions(z0, z1, nyquist_regions(z0, z1, store.e_min)), cand
     n = DEFAULT_REGIONS if regions is None else regions
     return ZRegions.uniform_regions(z0, z1, n), cand
 
