@@ -107,30 +107,39 @@ def tet_planes(rank, region, tets, nk):
     span = r1 - r0 + 1
 
     if nk < 127:  # four 7-bit lanes in a uint32: SWAR compare
-        rows = np.ascontiguousarray(r, np.uint8).view(np.uint32).reshape(m)
-
-        def above(pt, pk):
-            x = np.take(rows, pt) | np.uint32(0x80808080)
-            x -= (pk + 1).astype(np.uint32) * np.uint32(0x01010101)
-            x >>= np.uint32(7)
-            x &= np.uint32(0x01010101)
-            x *= np.uint32(0x01020408)  # lane bits 0, 8, 16, 24 -> bits 24..27
-            return (x >> np.uint32(24)).astype(np.uint8)
+        above = _swar_above(r, m, 8)
     elif nk < 32767:  # four 15-bit lanes in a uint64
-        rows = np.ascontiguousarray(r, np.uint16).view(np.uint64).reshape(m)
-
-        def above(pt, pk):
-            x = np.take(rows, pt) | np.uint64(0x8000800080008000)
-            x -= (pk + 1).astype(np.uint64) * np.uint64(0x0001000100010001)
-            x >>= np.uint64(15)
-            x &= np.uint64(0x0001000100010001)
-            x *= np.uint64(0x0001000200040008)  # lane bits 0, 16, 32, 48 -> 48..51
-            return ((x >> np.uint64(48)) & np.uint64(15)).astype(np.uint8)
+        above = _swar_above(r, m, 16)
     else:
         def above(pt, pk):
             rr = np.take(r, pt, axis=0)
             return ((rr > pk[:, None]) * np.array([1, 2, 4, 8])).sum(axis=1).astype(np.uint8)
     return first, end, span, r0, r1, above
+
+
+#: SWAR lanes of ``bits`` bits: (lane dtype, word dtype, the lanes' high bits,
+#: their low bits, the multiplier gathering lane bits 0, b, 2b, 3b into bits 3b .. 3b + 3).
+_LANES = {8: (np.uint8, np.uint32, 0x80808080, 0x01010101, 0x01020408),
+          16: (np.uint16, np.uint64, 0x8000800080008000, 0x0001000100010001,
+               0x0001000200040008)}
+
+
+def _swar_above(r, m, bits):
+    """``above(pt, pk)`` of :func:`tet_planes` comparing a tet's four plane ranks
+    ``r`` (below ``2 ** (bits - 1) - 1``) with ``pk`` at once, in one word."""
+    lane, word, high, low, gather = _LANES[bits]
+    rows = np.ascontiguousarray(r, lane).view(word).reshape(m)
+    high, low, gather = word(high), word(low), word(gather)
+    down, out = word(bits - 1), word(3 * bits)
+
+    def above(pt, pk):
+        x = np.take(rows, pt) | high
+        x -= (pk + 1).astype(word) * low
+        x >>= down
+        x &= low
+        x *= gather
+        return (x >> out).astype(np.uint8)
+    return above
 
 
 def _min_max4(a):
