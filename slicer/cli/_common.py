@@ -193,6 +193,21 @@ def add_size(p, default=None, help="image size (default 512x512)"):
                    metavar="WxH", help=help)
 
 
+def add_scene(p, *, planes=(add_spacing,), projection=True, size=False):
+    """The options of a scene's parts, in this order: the mesh (:func:`add_mesh`), the
+    planes (each of ``planes``: :func:`add_spacing` unless told), the camera
+    (:func:`add_view`, with ``projection`` :func:`add_projection`) and, with ``size``,
+    the image (:func:`add_size`)."""
+    add_mesh(p)
+    for add in planes:
+        add(p)
+    add_view(p)
+    if projection:
+        add_projection(p)
+    if size:
+        add_size(p)
+
+
 def _parse_size(text):
     """Checks ``--size`` as it is parsed; the text stays (``parse_size`` reads it)."""
     from ..renderers.image import check_size

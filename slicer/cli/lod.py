@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ._common import add_common, add_mesh, add_spacing, add_view, load, lod_level, number, \
-    positive, regions_for, view_for
+from ._common import add_common, add_scene, load, lod_level, number, positive, regions_for, \
+    view_for
 
 LEVEL_KEYS = ("reduction", "n_triangles", "achieved_reduction", "max_error", "rms_error",
               "max_error_rel", "rms_error_rel", "area_change", "unlocated", "undone",
@@ -19,9 +19,7 @@ def register(sub):
                     "weight, decimation_seconds, fs_seconds, passes, outline, records_stop, "
                     "skipped (small, non_manifold), levels (a list of objects with keys "
                     + ", ".join(LEVEL_KEYS) + ").")
-    add_mesh(p)
-    add_spacing(p)
-    add_view(p)
+    add_scene(p, projection=False)
     p.add_argument("--levels", metavar="R,R,...", type=lod_level("--levels", many=True),
                    help="reductions or level names (full, high, medium, low, lowest); "
                         "default 0,0.5,0.75,0.9,0.95")

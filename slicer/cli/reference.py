@@ -9,8 +9,7 @@ from ..constants import COLOR_SPACES
 from ..errors import SlicerWarning
 from ..files import atomic_write, check_output_path
 from . import _blending
-from ._common import add_clip, add_common, add_mesh, add_projection, add_size, add_view, \
-    background_arg, positive
+from ._common import add_clip, add_common, add_scene, background_arg, positive
 
 
 def register(sub):
@@ -22,10 +21,7 @@ def register(sub):
                     "function (slicer.renderers.reference). Same scene files and options as 'slicer "
                     "render' (slicing options are ignored: there are no planes). JSON keys: "
                     "out, size, seconds, segments, pieces, pairs, anomalies, range.")
-    add_mesh(p)
-    add_view(p)
-    add_projection(p)
-    add_size(p)
+    add_scene(p, planes=(), size=True)
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset; replaces the colours, keeps the opacity")
     add_pyvista_transfer(p)

@@ -11,8 +11,8 @@ from ..constants import BACKENDS, CLI_RENDERER, COLOR_SPACES, OPACITY_MODELS, RE
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
 from . import _blending, _distributed
-from ._common import add_clip, add_common, add_mesh, add_projection, add_repeat, add_size, \
-    add_spacing, add_view, background_arg, lod_level, parse_background, positive, projection_of
+from ._common import add_clip, add_common, add_repeat, add_scene, add_spacing, background_arg, \
+    lod_level, parse_background, positive, projection_of
 
 STAGES = ("slice", "upload", "draw", "readback", "total")
 
@@ -31,12 +31,7 @@ def register(sub):
                     "pilot_planes, quality_reached and seconds.pilot; with --scheduler, "
                     "--workers or --slabs also workers, slabs, slab_planes, bytes_moved, "
                     "bytes_to_client, seconds.load and seconds.composite.")
-    add_mesh(p)
-    add_spacing(p)
-    add_quality(p)
-    add_view(p)
-    add_projection(p)
-    add_size(p)
+    add_scene(p, planes=(add_spacing, add_quality), size=True)
     p.add_argument("--preset", metavar="NAME",
                    help="colour map preset (viridis, cividis, coolwarm, rainbow, grayscale); "
                         "replaces the colours, keeps the opacity of the scene or dataset")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from ..constants import SLICING_METHODS
 from ..files import check_output_path
-from ._common import add_clip, add_common, add_mesh, add_repeat, add_spacing, add_view, load, \
-    regions_for, timed, view_for
+from ._common import add_clip, add_common, add_repeat, add_scene, load, regions_for, timed, \
+    view_for
 
 
 def register(sub):
@@ -14,9 +14,7 @@ def register(sub):
                                    "n_planes, spacing, n_triangles, n_vertices, "
                                    "avg_slices_per_tet, cut_planes_per_tet, missed_tets, "
                                    "volume_estimate, seconds.")
-    add_mesh(p)
-    add_spacing(p)
-    add_view(p)
+    add_scene(p, projection=False)
     p.add_argument("--method", default="zregion", choices=SLICING_METHODS,
                    help="which tet-plane pairs to examine (default: zregion)")
     add_clip(p, help="keep only planes with view depth in [NEAR, FAR]")

@@ -9,8 +9,7 @@ import sys
 import threading
 
 from ..constants import BLEND_MODES, COLOR_SPACES, OPACITY_MODELS
-from ._common import add_common, add_mesh, add_projection, add_size, add_spacing, add_view, \
-    number, positive
+from ._common import add_common, add_scene, add_size, number, positive
 
 
 def register(sub):
@@ -22,10 +21,7 @@ def register(sub):
                     "(unless --no-browser) and serves until interrupted (SIGINT/SIGTERM: "
                     "exit 0). GET /scene.toml?token=T is the scene shown (slicer render of it "
                     "reproduces the still image); GET /image.png?token=T the still image.")
-    add_mesh(p)
-    add_spacing(p)
-    add_view(p)
-    add_projection(p)
+    add_scene(p)
     from .render import add_time
     add_time(p)
     p.add_argument("--host", default="127.0.0.1",
