@@ -35,12 +35,12 @@ MAX_LONG_FUNCTIONS = 3
 #: listed one may shrink, not grow; once under the cap it must leave the list).
 KNOWN_OVER_MAX = {
     "slicer.slicing.yagel.slice_yagel": 177,
-    "slicer.slicing.zregion_jax._kernels": 153,
 }
 #: Every function over LONG_FUNCTION_LINES today: while there are more than
 #: MAX_LONG_FUNCTIONS, no other function may pass LONG_FUNCTION_LINES.
 KNOWN_LONG_FUNCTIONS = set(KNOWN_OVER_MAX) | {
     "slicer.slicing.zregion.slice_zregion",
+    "slicer.slicing.zregion_jax._kernels",
     "slicer.cli.lod.run",
 }
 #: Library modules importing the CLI, as (importer, imported); to be removed.

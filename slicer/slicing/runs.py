@@ -63,9 +63,9 @@ class TetRuns:
     key: np.ndarray
 
 
-def _sort4(c0, c1, c2, c3):
-    """Element-wise sort of four arrays (a five-comparator network)."""
-    mn, mx = np.minimum, np.maximum
+def sort4(c0, c1, c2, c3, mn=np.minimum, mx=np.maximum):
+    """Element-wise sort of four arrays (a five-comparator network of ``mn``
+    and ``mx``: NumPy's, or ``jax.numpy``'s in a jitted kernel)."""
     a, b = mn(c0, c1), mx(c0, c1)
     c, d = mn(c2, c3), mx(c2, c3)
     s0, t1 = mn(a, c), mx(a, c)
@@ -137,7 +137,7 @@ def tet_runs(rank, region, tets, nk, tets_t=None):
         # monotone in depth; sorting it sorts the ranks and gives the regions
         dt = rank_dtype(2 * nk + 2)
         q = _corner_values((rank + region + 1).astype(dt), tets, tets_t)
-        sq = _sort4(*q)
+        sq = sort4(*q)
         s0, s1, s2, s3 = (s >> 1 for s in sq)
         one = dt(1)
         r0 = (s0 + (sq[0] & one)) - one    # >= 0: a vertex of rank 0 has region 0
@@ -147,7 +147,7 @@ def tet_runs(rank, region, tets, nk, tets_t=None):
     else:
         dt = rank_dtype(nk + 1)
         q = _corner_values(rank.astype(dt), tets, tets_t)
-        s0, s1, s2, s3 = _sort4(*q)
+        s0, s1, s2, s3 = sort4(*q)
         rr = np.take(region, tets)
         r0, r1 = rr.min(axis=1), rr.max(axis=1)
         keys = (s0, s1, s2)

@@ -26,7 +26,7 @@ from ..errors import SlicingError
 from ..memory import check_stack_memory
 from ..stack import SliceStack, SliceStats
 from . import zregion as _np
-from .runs import MAX_BLOCK, corner_table
+from .runs import MAX_BLOCK, corner_table, sort4
 
 #: Smallest padded size (mesh arrays, outputs): avoids a compile per tiny mesh.
 MIN_CAPACITY = 1024
@@ -70,20 +70,12 @@ def _kernels():
         return lax.bitcast_convert_type(lax.bitcast_convert_type(p, jnp.uint64) ^ zero,
                                         jnp.float64)
 
-    def sort4(c0, c1, c2, c3):
-        mn, mx = jnp.minimum, jnp.maximum
-        a, b = mn(c0, c1), mx(c0, c1)
-        c, d = mn(c2, c3), mx(c2, c3)
-        s0, t1 = mn(a, c), mx(a, c)
-        t2, s3 = mn(b, d), mx(b, d)
-        return s0, mn(t1, t2), mx(t1, t2), s3
-
     def runs(z, planes, tets_t, ea, eb, k0, k1):
         """Vertex ranks; the tets' sorted ranks and run codes; the edges' runs;
         run bounds clipped to ``k0 .. k1``."""
         rank = jnp.searchsorted(planes, z, side="right").astype(jnp.int32)
         r = rank[tets_t]                                       # (4, m)
-        s = sort4(r[0], r[1], r[2], r[3])
+        s = sort4(r[0], r[1], r[2], r[3], jnp.minimum, jnp.maximum)
         key = jnp.zeros(r.shape[1], jnp.int32)
         for j, shift in ((0, 0), (1, 4), (2, 8)):
             code = sum((r[i] > s[j]).astype(jnp.int32) << i for i in range(4))
