@@ -100,13 +100,10 @@ def render_peer(mesh, view, tf, peer, size=DEFAULT_IMAGE_SIZE, *, field=None,
 
     Parameters
     ----------
-    mesh : TetMesh
-    view : View
-    tf : TransferFunction
-        An unset range becomes the field's range.
+    mesh, view, tf, size, field, background, lut_size
+        As :func:`slicer.renderers.reference.render_reference`'s.
     peer : str
         One of :data:`PEERS`.
-    size : (int, int)
     timeout : float
         Seconds before the subprocess is killed (status ``"timeout"``).
     repeat : int
