@@ -271,12 +271,7 @@ def _time_value(x, what):
     """A time (None when not given); ``what`` names the key or option."""
     if x is None:
         return None
-    if isinstance(x, bool):
-        raise SceneError(f"{what} must be a number, got {x!r}")
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise SceneError(f"{what} must be a number, got {x!r}") from None
+    v = validate.as_float(x, what, error=SceneError)
     if not np.isfinite(v):
         raise SceneError(f"{what} must be finite, got {x!r}")
     return v

@@ -111,6 +111,25 @@ def finite(value, name, *, error=OptionError, shown=None) -> float:
     return number(value, name, error=error, shown=shown)
 
 
+def as_float(value, name, *, error=OptionError) -> float:
+    """``float(value)``, unchecked beyond that (NaN and infinities pass; ``bool`` is
+    no number): the first step of a caller's own checks.
+
+    >>> as_float("2.5", "t")
+    2.5
+    >>> as_float(True, "t", error=ValueError)
+    Traceback (most recent call last):
+    ...
+    ValueError: t must be a number, got True
+    """
+    if isinstance(value, bool):
+        raise error(f"{name} must be a number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a number, got {value!r}") from None
+
+
 def suggest(word, known) -> str:
     """``" did you mean 'azimuth'?"`` for the closest of ``known`` (difflib), or ``""``."""
     close = difflib.get_close_matches(str(word), [str(k) for k in known], n=1, cutoff=0.6)

@@ -13,6 +13,7 @@ from dataclasses import replace
 from ..constants import BLEND_MODES, PROJECTIONS
 from ..errors import SlicerError, ViewerError
 from ..transfer import preset as get_preset
+from ..validate import as_float
 from .lodadapter import check_level
 from .session import DEFAULT_DELTA_E, LOD_CHOICES, QUALITIES, Request, check_clip, \
     parse_hex_color
@@ -114,12 +115,7 @@ def check_step(value, n_steps) -> int:
 
 
 def _number(what, value):
-    if isinstance(value, bool):
-        raise ViewerError(f"{what} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ViewerError(f"{what} must be a number, got {value!r}") from None
+    v = as_float(value, what, error=ViewerError)
     if not math.isfinite(v) or abs(v) > MAX_CONTROL:
         raise ViewerError(f"{what} must be a finite number, got {value!r}")
     return v
