@@ -40,7 +40,7 @@ def register(sub):
                         "--outline-unit pixel); default: the outline is pinned")
     p.add_argument("--outline-unit", choices=("spacing", "pixel"), default="spacing",
                    help="unit of --outline (pixel: of a --size image of the view)")
-    p.add_argument("--size", type=int, default=512, metavar="PX",
+    p.add_argument("--size", type=positive("--size", integer=True), default=512, metavar="PX",
                    help="image height in pixels for --outline-unit pixel (default 512)")
     p.add_argument("--max-passes", type=int, metavar="P",
                    help="fast-simplification passes (default 1 with the outline pinned, "

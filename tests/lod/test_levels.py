@@ -558,3 +558,17 @@ def test_cli_lod_outline_bound_and_reasons(capsys):
     assert lv["n_triangles"] < pinned["levels"][-1]["n_triangles"]
     assert 0 < lv["outline_error"] <= free["outline"]["pixel_size"] * (1 + 1e-12)
     assert lv["volume_change"] < 0 and abs(lv["volume_change"]) < 0.01
+
+
+@pytest.mark.parametrize("size", ["0", "-3", "1.5"])
+def test_cli_lod_size_must_be_a_positive_integer(capsys, size):
+    """``--size`` of ``slicer lod`` is checked as it is parsed: one error line, exit 1
+    (a size of 0 used to divide by zero in the pixel outline bound)."""
+    from slicer.cli import main
+    rc = main(["lod", "default", "--regions", "4", "--outline", "1", "--outline-unit", "pixel",
+               "--size", size])
+    err = capsys.readouterr().err.strip().splitlines()
+    if size == "1.5":  # no integer: a usage error
+        assert rc == 2 and len(err) == 1 and "--size: an integer expected" in err[0]
+    else:
+        assert rc == 1 and err == [f"slicer: error: --size must be a positive integer, got {size}"]
