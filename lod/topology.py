@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from slicer.stack import signed_areas  # noqa: F401  (lod's users take it from here)
+
 
 def directed_edges(triangles):
     """(3t, 2) int64: the directed edges ``(v0, v1), (v1, v2), (v2, v0)`` of each triangle.
@@ -90,13 +92,6 @@ def manifold_defects(triangles, n_vertices, vertex_plane=None, n_planes=None):
     return out
 
 
-def signed_areas(xy, triangles):
-    """(t,) float64: signed area of each triangle (positive: counter-clockwise)."""
-    a = xy[triangles[:, 0]]
-    b = xy[triangles[:, 1]]
-    c = xy[triangles[:, 2]]
-    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
-                  - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
 
 
 class EdgeCensus:

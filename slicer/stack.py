@@ -94,7 +94,7 @@ class SliceMesh:
 
     def triangle_areas(self) -> np.ndarray:
         """(t,) float64: signed area of each triangle (positive: CCW)."""
-        return _signed_areas(self.vertices, self.triangles)
+        return signed_areas(self.vertices, self.triangles)
 
     @property
     def area(self) -> float:
@@ -195,7 +195,7 @@ class SliceStack:
 
     def plane_areas(self) -> np.ndarray:
         """(k,) float64: cross-section area of every plane."""
-        a = _signed_areas(self.vertices[:, :2], self.triangles)
+        a = signed_areas(self.vertices[:, :2], self.triangles)
         return np.bincount(self.triangle_planes(), weights=a,
                            minlength=self.n_planes).astype(np.float64)
 
@@ -414,9 +414,10 @@ class StackBuilder:
             plane_ids=np.asarray(plane_ids, np.int64), stats=stats, field=field,
             meta={} if meta is None else dict(meta))
 
-def _signed_areas(xy, tris):
-    a = xy[tris[:, 0]]
-    b = xy[tris[:, 1]]
-    c = xy[tris[:, 2]]
+def signed_areas(xy, triangles):
+    """(t,) float64: signed area of each triangle (positive: counter-clockwise)."""
+    a = xy[triangles[:, 0]]
+    b = xy[triangles[:, 1]]
+    c = xy[triangles[:, 2]]
     return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
                   - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))

@@ -355,8 +355,8 @@ def slice_window(plan, k0, k1, *, localiser=None, sel=None):
 def triangle_areas(stack) -> np.ndarray:
     """(t,) float64: signed area of every triangle of a stack (as
     :meth:`SliceStack.plane_areas` computes them)."""
-    from ..stack import _signed_areas
-    return _signed_areas(stack.vertices[:, :2], stack.triangles)
+    from ..stack import signed_areas
+    return signed_areas(stack.vertices[:, :2], stack.triangles)
 
 
 def stack_stats(plan, cut, examined, tally=None) -> SliceStats:
