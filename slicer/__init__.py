@@ -34,7 +34,7 @@ from .view import View
 from .viewer import show
 from .zregion import ZRegionIndex, ZRegions
 
-__version__ = "0.1.0"
+from .constants import VERSION as __version__  # noqa: E402
 
 __all__ = [
     "render", "resolve", "Frame", "RenderResult", "load_mesh", "load_series", "TimeSeries", "StepRenderer",
