@@ -456,6 +456,11 @@ def run_kernel(args):
     text = bench_kernel.write(kernel, args.out, line)
     print(f"wrote {Path(args.out) / 'bench_kernel.json'}, bench_kernel.md")
     if args.update_docs:
+        import shutil
+        img = ROOT / "docs" / "img" / bench_kernel.FIGURE
+        shutil.copyfile(Path(args.out) / bench_kernel.FIGURE, img)
+        text = text.rstrip("\n") + (f"\n\n![Yagel / z-region and z-region / floor over plane "
+                                    f"counts](img/{bench_kernel.FIGURE})\n")
         for path in (RESULTS_MD, ROOT / "docs" / "performance.md"):
             update_section(path, "bench-kernel", text, raw=[Path(args.out) / "bench_kernel.json"])
         print("updated docs/results.md and docs/performance.md")

@@ -254,4 +254,42 @@ def write(kernel, out, machine_line=""):
     (out / "bench_kernel.json").write_text(json.dumps(kernel, indent=1, default=json_default))
     text = markdown(kernel, machine_line)
     (out / "bench_kernel.md").write_text(text)
+    plot_ratios(kernel, out / FIGURE)
     return text
+
+
+#: The figure :func:`write` draws beside the tables.
+FIGURE = "bench_kernel_ratios.png"
+
+
+def plot_ratios(kernel, path):
+    """Yagel / z-region and z-region / floor (warm) against the plane count, one
+    line per dataset (log axes; the paper's 4x marked): ``path`` (PNG)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (name, d) in enumerate(sorted(kernel.items())):
+        rows = [r for r in d.get("rows", []) if "yagel_over_zregion" in r]
+        if not rows:
+            continue
+        k = [r["planes"] for r in rows]
+        c = colours[i % len(colours)]
+        ax.plot(k, [r["yagel_over_zregion"] for r in rows], "o-", color=c,
+                label=f"{name}: Yagel / z-region")
+        ax.plot(k, [r["zregion_over_floor_warm"] for r in rows], "s--", color=c,
+                label=f"{name}: z-region / floor (warm)")
+    ax.axhline(4.0, color="0.5", lw=1, ls=":", label="the paper's 4x")
+    ax.axhline(1.0, color="0.8", lw=1)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("planes")
+    ax.set_ylabel("time ratio (median of paired rounds)")
+    ax.set_title("slicing time ratios over plane counts")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
