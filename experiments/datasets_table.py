@@ -49,8 +49,8 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     mesh = slicer.load_mesh(sys.argv[1])
 load_s = time.perf_counter() - t
-from slicer.spacing import depth_range, nyquist_count
-from slicer.view import View
+from slicer.planes.spacing import depth_range, nyquist_count
+from slicer.model.view import View
 info = slicer.datasets.get_info(sys.argv[1])
 view = slicer.datasets.load_scene(sys.argv[1]).make_view(mesh)
 e = int(np.argmin(mesh.edge_lengths))

@@ -37,7 +37,7 @@ FIG = ROOT / "docs" / "img" / "diff_field_fit.png"
 def small_mesh(n=6, jitter=0.25, seed=0):
     """A jittered box of ``n^3`` hexes (6 tets each) with a two-blob field in [0, 1]."""
     from slicer.io.structured import structured_tets
-    from slicer.mesh import TetMesh, signed_volumes
+    from slicer.model.mesh import TetMesh, signed_volumes
     ax = np.linspace(0.0, 1.0, n + 1)
     X, Y, Z = np.meshgrid(ax, ax, ax, indexing="ij")
     pts = np.stack([X.ravel(order="F"), Y.ravel(order="F"), Z.ravel(order="F")], axis=1)
@@ -57,7 +57,7 @@ def small_mesh(n=6, jitter=0.25, seed=0):
 def views(mesh, k):
     """``k`` views around the box (azimuth steps, elevations +-25 degrees), and one
     held out between them."""
-    from slicer.view import View
+    from slicer.model.view import View
     out = [View.fit(mesh.bounds, azimuth=360.0 * i / k, elevation=25.0 * (-1) ** i)
            for i in range(k)]
     return out, View.fit(mesh.bounds, azimuth=180.0 / k, elevation=50.0)

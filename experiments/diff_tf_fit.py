@@ -75,7 +75,7 @@ def run(args, mode, figure) -> dict:
     import optax
 
     import slicer.diff as sd
-    from slicer.metrics import delta_e
+    from slicer.colour.metrics import delta_e
     load0 = os.getloadavg()[0]
     hidden = hidden_tf()
     r = sd.make_renderer("default", regions=args.regions, size=(args.size, args.size),
@@ -136,7 +136,7 @@ def _tf_errors(r, hidden, fit):
     nodes (mean, and mean weighted by the drawn values' histogram) and the
     weighted relative opacity error."""
     import slicer.diff as sd
-    from slicer.metrics import delta_e
+    from slicer.colour.metrics import delta_e
     rec = sd.TFModel(hidden, "lut")
     nodes = np.linspace(0, 1, rec.lut_size)
     true_rgb = rec.color_matrix @ hidden.color_values

@@ -46,7 +46,7 @@ def run_case(dataset, planes, size, workers, repeat):
     from slicer.distributed import cluster, render_distributed
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scene, mesh, view, tf, regions = slicer.renderers.resolve(dataset, regions=planes)
+        scene, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts(dataset, regions=planes)
     _frame(mesh, view, tf, regions, size, stream=True)            # warm-up
     here = []
     for _ in range(repeat):

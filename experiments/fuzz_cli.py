@@ -82,7 +82,7 @@ class Workspace:
         tets = structured_tets((3, 3, 3))
         write_off(self.path("in/tiny.off"), pts, tets, pts[:, 0] + pts[:, 1])
         from slicer.io import to_pyvista
-        from slicer.mesh import TetMesh
+        from slicer.model.mesh import TetMesh
         to_pyvista(TetMesh.from_arrays(pts, tets, {"s": pts[:, 2]})).save(
             self.path("in/tiny.vtu"))
         img = (np.arange(8 * 8 * 3) % 251).astype(np.uint8).reshape(8, 8, 3)

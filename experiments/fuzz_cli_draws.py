@@ -224,8 +224,8 @@ def scene_strategy():
     """TOML text of a scene with random tables, keys and value types."""
     from hypothesis import strategies as st
 
-    import slicer.scene
-    SCENE_KEYS = getattr(slicer.scene, "SCENE_KEYS", None) or getattr(slicer.scene, "_KNOWN")
+    import slicer.pipeline.scene
+    SCENE_KEYS = getattr(slicer.pipeline.scene, "SCENE_KEYS", None) or getattr(slicer.pipeline.scene, "_KNOWN")
 
     @st.composite
     def draw(data_draw):

@@ -118,7 +118,7 @@ def make_seeds(tmp: Path) -> dict:
     from slicer.io import to_pyvista
     from slicer.io.off import write_off
     from slicer.io.plot3d import write_plot3d
-    from slicer.mesh import TetMesh
+    from slicer.model.mesh import TetMesh
 
     pts, tets = _grid(2)
     seeds = {"off": {}, "plot3d": {}, "vtk": {}}

@@ -67,7 +67,7 @@ def run_case(name, planes, repeat, yagel):
     slice_mesh(mesh, view, 4, bricks=0)          # kernel mesh and caches, untimed
     rows = []
     for k in planes:
-        regions = slicer.spacing.make_regions(mesh, view, regions=k)
+        regions = slicer.planes.spacing.make_regions(mesh, view, regions=k)
         load = os.getloadavg()[0]
         sec, stacks = {}, {}
         for _ in range(repeat):                  # alternated: the same load for each
@@ -140,8 +140,8 @@ def run_stream(name, repeat, planes):
     """A streamed frame and one distributed slab, flat against bricked."""
     mesh = slicer.load_mesh(name)
     scene = slicer.datasets.load_scene(name)
-    _, mesh, view, tf, _ = slicer.renderers.resolve(mesh, view=scene.make_view(mesh))
-    regions = slicer.spacing.make_regions(mesh, view, regions=planes)
+    _, mesh, view, tf, _ = slicer.pipeline.front.resolve_parts(mesh, view=scene.make_view(mesh))
+    regions = slicer.planes.spacing.make_regions(mesh, view, regions=planes)
     n = regions.num_regions
     w = max(1, -(-n // 76))                 # about the 76 windows of a budgeted frame
     rows = []
@@ -282,7 +282,7 @@ def performance_md(res, command) -> str:
     """The section of ``docs/performance.md``: the method and the goals."""
     L = [SECTION, "",
          "The paper's \"hierarchical z-region paradigm\" as two levels "
-         "(`slicer.bricks`, `slicer.slicing.bricked`). Once per mesh, tets are ordered "
+         "(`slicer.model.bricks`, `slicer.slicing.bricked`). Once per mesh, tets are ordered "
          "by the Morton code of their centroids and cut into bricks of 256 tets, each "
          "with its world box; the mesh itself is not reordered. Per view, each brick's "
          "box gives its depth range in O(bricks); only the bricks whose range (widened "

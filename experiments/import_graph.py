@@ -4,10 +4,14 @@
 (nothing is imported), collects the imports between the packages' modules,
 module-level **and** inside functions, relative ones resolved, and prints
 
+* the layers (:data:`LAYERS`, bottom to top) and every import from a lower
+  layer to a higher one (:func:`layer_violations`; the few allowed ones are
+  :data:`ALLOWED_UPWARD`, each with its reason),
 * the graph's cycles (one per strongly connected component), and
-* the layering violations: third-party imports a module's place forbids
+* the third-party layering violations: third-party imports a module's place forbids
   (:data:`THIRD_PARTY_RULES`: only ``slicer/renderers/gl.py`` imports moderngl,
-  only ``slicer/io/`` and ``slicer/renderers/peers.py`` import pyvista or VTK)
+  only ``slicer/io/``, ``slicer/renderers/peers.py`` and the ParaView colormap
+  reader ``slicer/colour/paraview.py`` import pyvista or VTK)
   and ``except ImportError`` guards around an import of the project's own
   modules (a broken import then silently disables a feature);
 
@@ -23,7 +27,8 @@ Nodes are modules by dotted name; a package's ``__init__.py`` is the node of
 the package's own name. ``from a.b import c`` is an edge to ``a.b.c`` when that
 is a module, else to ``a.b``; ``import a.b.c`` is an edge to ``a.b.c``. The
 packages a module sits in are not edges (Python runs their ``__init__`` first,
-but every submodule would then "import" its parents).
+but every submodule would then "import" its parents). Imports under ``if
+TYPE_CHECKING:`` are annotations, not edges.
 """
 
 from __future__ import annotations
@@ -45,8 +50,41 @@ OWN = ("slicer", "lod", "experiments")
 THIRD_PARTY_RULES = {
     "moderngl": ("slicer.renderers.gl",),
     "pyvista": ("slicer.io", "slicer.renderers.peers"),
-    "vtk": ("slicer.io", "slicer.renderers.peers"),
-    "vtkmodules": ("slicer.io", "slicer.renderers.peers"),
+    "vtk": ("slicer.io", "slicer.renderers.peers", "slicer.colour.paraview"),
+    "vtkmodules": ("slicer.io", "slicer.renderers.peers", "slicer.colour.paraview"),
+}
+
+#: The layers, bottom to top: ``(name, modules, what)``. A module belongs to the
+#: layer of its longest listed prefix (a listed name is the module and the
+#: modules under it; the bare ``slicer`` is only the package's ``__init__``).
+#: A module may import from its own layer (without a cycle) and those below.
+LAYERS = (
+    ("foundation", ("slicer.constants", "slicer.errors", "slicer.types", "slicer.validate",
+                    "slicer.memory", "slicer.files", "slicer.progress", "slicer.timing",
+                    "slicer.extras", "slicer.images"),
+     "constants, errors, value checks, memory estimates, files, progress, images"),
+    ("model", ("slicer.model",), "the mesh, the view, bricks, the edge table, the slice stack"),
+    ("colour", ("slicer.colour",),
+     "transfer functions, colour spaces, image metrics, ParaView colormaps"),
+    ("io", ("slicer.io", "slicer.store"), "meshes and series from files; the bricked store"),
+    ("placement", ("slicer.planes",), "z-regions, Nyquist, relaxed and adaptive spacing"),
+    ("slicing", ("slicer.slicing",), "planes through tetrahedra: one 2D mesh per plane"),
+    ("refinement", ("slicer.planes.progressive", "slicer.planes.quality", "lod"),
+     "progressive refinement, quality targets, decimated slices"),
+    ("rendering", ("slicer.renderers",), "compositing slices into images"),
+    ("orchestration", ("slicer.pipeline", "slicer.distributed", "slicer.sweep", "slicer.diff"),
+     "the Frame and its resolver, scenes, the front door, Dask, differentiable frames"),
+    ("interfaces", ("slicer", "slicer.__main__", "slicer.datasets", "slicer.testing",
+                    "slicer.cli", "slicer.viewer"),
+     "the package, the CLI, the viewer, test helpers"),
+)
+#: Imports from a lower layer to a higher one that are allowed, with the reason.
+ALLOWED_UPWARD = {
+    ("slicer.model.mesh", "slicer.io.interop"):
+        "TetMesh.from_pyvista / to_pyvista (pyvista's familiar methods) hand over to "
+        "the I/O edge at call time",
+    ("slicer.model.stack", "slicer.io.interop"):
+        "SliceStack.to_pyvista hands over to the I/O edge at call time",
 }
 
 
@@ -58,6 +96,7 @@ class Import:
     target: str          # imported module (dotted, resolved; may be third-party)
     line: int
     guarded: bool        # inside a ``try`` whose handlers catch ImportError
+    typing_only: bool = False  # under ``if TYPE_CHECKING:`` (an annotation, no edge)
 
 
 def module_files(root=ROOT, packages=PACKAGES) -> dict:
@@ -121,24 +160,35 @@ def imports_of(path, module, known, is_package=False) -> list:
     tree = _parse(path)
     found = []
 
-    def visit(node, guarded):
+    def visit(node, guarded, typing=False):
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             for target in _targets(node, module, is_package, known):
-                found.append(Import(module, target, node.lineno, guarded))
+                found.append(Import(module, target, node.lineno, guarded, typing))
+            return
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            for child in node.body:
+                visit(child, guarded, True)
+            for child in node.orelse:
+                visit(child, guarded, typing)
             return
         if isinstance(node, ast.Try):
             guard = guarded or any(_catches_import_error(h) for h in node.handlers)
             for child in node.body:
-                visit(child, guard)
+                visit(child, guard, typing)
             for part in (node.handlers, node.orelse, node.finalbody):
                 for child in part:
-                    visit(child, guarded)
+                    visit(child, guarded, typing)
             return
         for child in ast.iter_child_nodes(node):
-            visit(child, guarded)
+            visit(child, guarded, typing)
 
     visit(tree, False)
     return found
+
+
+def _is_type_checking(test) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
 def all_imports(root=ROOT, packages=PACKAGES) -> list:
@@ -156,9 +206,41 @@ def graph(root=ROOT, packages=PACKAGES) -> dict:
     files = module_files(root, packages)
     g = {name: set() for name in files}
     for imp in all_imports(root, packages):
-        if imp.target in files and imp.target != imp.module:
+        if imp.target in files and imp.target != imp.module and not imp.typing_only:
             g[imp.module].add(imp.target)
     return g
+
+
+def layer_of(module, layers=LAYERS) -> int | None:
+    """Index in ``layers`` of ``module``'s layer (its longest listed prefix), or None."""
+    best, depth = None, -1
+    for i, (_, names, _) in enumerate(layers):
+        for n in names:
+            whole = module == n
+            under = module.startswith(n + ".") and n not in PACKAGES[:1]
+            if (whole or under) and len(n) > depth:
+                best, depth = i, len(n)
+    return best
+
+
+def unlayered(root=ROOT, packages=PACKAGES, layers=LAYERS) -> list:
+    """Modules of ``packages`` that no layer lists."""
+    return sorted(m for m in module_files(root, packages) if layer_of(m, layers) is None)
+
+
+def layer_violations(root=ROOT, packages=PACKAGES, layers=LAYERS, allowed=None) -> list:
+    """``(module, line, imported)`` for each import (module-level or in a function,
+    annotations left out) from a lower layer to a higher one, but :data:`ALLOWED_UPWARD`."""
+    allowed = ALLOWED_UPWARD if allowed is None else allowed
+    known = set(module_files(root, packages))
+    out = set()
+    for i in all_imports(root, packages):
+        if i.typing_only or i.target not in known or (i.module, i.target) in allowed:
+            continue
+        a, b = layer_of(i.module, layers), layer_of(i.target, layers)
+        if a is not None and b is not None and b > a:
+            out.add((i.module, i.line, i.target))
+    return sorted(out)
 
 
 def cycles(g) -> list:
@@ -330,6 +412,18 @@ def main(argv=None) -> int:
     if args.edges:
         for m in sorted(g):
             print(f"{m} -> {', '.join(sorted(g[m])) or '-'}")
+    print("layers, bottom to top:")
+    for i, (name, names, what) in enumerate(LAYERS):
+        print(f"  {i} {name:<13} {what}: {', '.join(names)}")
+    loose = unlayered()
+    upward = layer_violations()
+    print(f"{len(loose)} module(s) in no layer; {len(upward)} import(s) from a lower layer "
+          f"to a higher one ({len(ALLOWED_UPWARD)} allowed, with reasons, not counted)")
+    for m in loose:
+        print(f"  no layer: {m}")
+    for module, line, target in upward:
+        print(f"  {module}:{line} imports {target} "
+              f"({LAYERS[layer_of(module)][0]} -> {LAYERS[layer_of(target)][0]})")
     found = cycles(g)
     print(f"{len(g)} modules, {sum(map(len, g.values()))} imports between them "
           f"({', '.join(PACKAGES)}); {len(found)} cycle(s)")
@@ -355,7 +449,7 @@ def main(argv=None) -> int:
     print(f"{len(long)} function(s) over 100 lines")
     for f, n in sorted(long.items(), key=lambda kv: -kv[1]):
         print(f"  {f}: {n} lines")
-    return 1 if found or bad or guards else 0
+    return 1 if found or bad or guards or loose or upward else 0
 
 
 if __name__ == "__main__":

@@ -232,7 +232,7 @@ def timeseries(ds, regions, steps, levels, renderer, reslice_steps=10):
     def values(t):
         return np.sin(3.0 * p[:, 0] / span * 2 * np.pi + t) * np.cos(2.0 * p[:, 1] / span * 2
                                                                      * np.pi - t) + p[:, 2] / span
-    tf = slicer.transfer.default_transfer(mesh).with_range(-1.5, 1.5)
+    tf = slicer.colour.transfer.default_transfer(mesh).with_range(-1.5, 1.5)
     draw = (lambda st: slicer.render(st, view, tf, renderer=renderer, size=renderer.size)) \
         if renderer is not None else (lambda st: None)
     out = []

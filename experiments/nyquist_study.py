@@ -51,7 +51,7 @@ def _configs(args):
     out = []
     if args.quick:
         from slicer.io.default_mesh import default_mesh
-        from slicer.transfer import default_transfer
+        from slicer.colour.transfer import default_transfer
         mesh = default_mesh(8, 16, 8)
         tf = default_transfer(mesh)
         tf = replace(tf, unit_distance=tf.unit_distance / 4)
@@ -81,7 +81,7 @@ def _configs(args):
 def _estimated_triangles(mesh, view, planes):
     """About 1.5 triangles per tet-plane cut; a tet of depth extent d is cut by
     about d / ds planes."""
-    from slicer.spacing import depth_range
+    from slicer.planes.spacing import depth_range
     z = view.depth(mesh.points)[mesh.tets]
     d = z.max(1) - z.min(1)
     z0, z1 = depth_range(mesh, view)
@@ -90,8 +90,8 @@ def _estimated_triangles(mesh, view, planes):
 
 def _plan(mesh, view, tf, args):
     """The renders of one configuration: (kind, label, regions or count, multiple)."""
-    from slicer.adaptive import adaptive_regions, importance_profile
-    from slicer.spacing import nyquist_count
+    from slicer.planes.adaptive import adaptive_regions, importance_profile
+    from slicer.planes.spacing import nyquist_count
 
     nyq = nyquist_count(mesh, view)
     # the paper's counts, then doublings up to N (to see where error levels off
@@ -126,7 +126,7 @@ def _plan(mesh, view, tf, args):
         plan.append({"kind": "adaptive", "planes": b, "regions": regions,
                      "multiple": b / nyq, "estimate": est})
         if args.fine_floor:
-            from slicer.spacing import depth_range
+            from slicer.planes.spacing import depth_range
             z0, z1 = depth_range(mesh, view)
             fine = adaptive_regions(mesh, view, b, tf=tf, relaxed=args.relaxed, profile=prof,
                                     min_spacing=(z1 - z0) / nyq / args.fine_floor)
@@ -220,11 +220,11 @@ def slab_check(args):
     vertices moved (jitter 0.2 of a cell). Every interior pixel should be
     1 - exp(-1.5 L). Returns one row per (jitter, renderer)."""
     from slicer.io.structured import structured_tets
-    from slicer.mesh import TetMesh
+    from slicer.model.mesh import TetMesh
     from slicer.renderers.peers import render_peers
     from slicer.renderers.reference import render_reference
-    from slicer.transfer import TransferFunction
-    from slicer.view import View
+    from slicer.colour.transfer import TransferFunction
+    from slicer.model.view import View
 
     L, a, size = 0.7, 1.5, (64, 64)
     n = (5, 5, 4)
@@ -317,7 +317,7 @@ def parse_args(argv=None):
             sel.setdefault(ds, []).append(vw)
         args.views = sel
     from slicer.renderers.peers import PEERS
-    from slicer.scene import parse_size
+    from slicer.pipeline.scene import parse_size
     args.size = parse_size(args.size) if args.size else ((48, 48) if args.quick else (512, 512))
     args.out = args.out or (RESULTS.parent / "nyquist_quick" if args.quick else RESULTS)
     if args.peers is None:

@@ -2,7 +2,7 @@
 CIEDE2000 it promises, with how many planes, in how much time?
 
 For each dataset and view and each target: the render at the count the pilots
-predict (:mod:`slicer.quality`), its predicted and its measured ΔE against the
+predict (:mod:`slicer.planes.quality`), its predicted and its measured ΔE against the
 exact reference (cached), the planes chosen against the Nyquist count, and its
 time (pilots included) against a Nyquist render's, or against that render's
 prediction (a straight line in planes through measured uniform renders) where the
@@ -54,7 +54,7 @@ def _configs(args):
     """(name, mesh, view, tf, view name) of every dataset and view of the run."""
     if args.quick:
         from slicer.io.default_mesh import default_mesh
-        from slicer.transfer import default_transfer
+        from slicer.colour.transfer import default_transfer
         mesh = default_mesh(8, 16, 8)
         tf = default_transfer(mesh)
         tf = replace(tf, unit_distance=tf.unit_distance / 4).for_mesh(mesh)
@@ -76,7 +76,7 @@ def _configs(args):
 def _estimated_triangles(mesh, view, planes):
     """About 1.5 triangles per tet-plane cut (a tet of depth extent d is cut by
     about d / ds planes)."""
-    from slicer.spacing import depth_range
+    from slicer.planes.spacing import depth_range
     z = view.depth(mesh.points)[mesh.tets]
     z0, z1 = depth_range(mesh, view)
     return int(1.5 * np.sum(z.max(1) - z.min(1)) * planes / (z1 - z0))
@@ -103,7 +103,7 @@ def _timed(fn, repeat):
 def _nyquist(mesh, view, tf, ref, args):
     """The Nyquist render's time and ΔE, measured, or its time predicted from
     uniform renders (``t = a + b * planes``) when the stack would be too large."""
-    from slicer.spacing import nyquist_count
+    from slicer.planes.spacing import nyquist_count
     nyq = nyquist_count(mesh, view)
     est = _estimated_triangles(mesh, view, nyq)
     if est <= args.max_triangles:
@@ -130,8 +130,8 @@ def estimator_check(mesh, view, tf, ref, args):
     each one's measured ΔE against the reference, and the ratio estimate / truth
     of its ΔE from the pilot a doubling coarser (m = 2), two doublings (m = 4),
     and classical Richardson (the difference itself, m = 2, p = 1)."""
-    from slicer.quality import NestedStack, PlaneLattice, _factor, pilot_delta_e
-    from slicer.spacing import depth_range
+    from slicer.planes.quality import NestedStack, PlaneLattice, _factor, pilot_delta_e
+    from slicer.planes.spacing import depth_range
     z0, z1 = depth_range(mesh, view)
     nested = NestedStack(mesh, view, PlaneLattice.uniform(z0, z1), 8)
     renders, rows = [], []
@@ -432,7 +432,7 @@ def parse_args(argv=None):
                    help="rewrite the Markdown and the plot from the saved quality_target.json")
     p.add_argument("--data-dir", default=None)
     args = p.parse_args(argv)
-    from slicer.scene import parse_size
+    from slicer.pipeline.scene import parse_size
     args.size = parse_size(args.size) if args.size else ((64, 64) if args.quick else (256, 256))
     args.out = args.out or (RESULTS.parent / "quality_target_quick" if args.quick else RESULTS)
     if args.quick:

@@ -119,7 +119,7 @@ def measure(source, regions=32, budget="auto", size=SIZE, nyquist=False, time_bu
         return res, st
     res, st = frame(regions, str(regions))
     if nyquist:
-        from slicer.spacing import make_regions
+        from slicer.planes.spacing import make_regions
         nyq = make_regions(mesh, view, regions="nyquist")
         from slicer.slicing import bricks_setting
         with bricks_setting(0):   # the exact cut pairs (a bricked plan bounds them)

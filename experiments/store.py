@@ -7,7 +7,7 @@ process (the interpreter and imports not counted, their time reported):
 
 * **open**: :func:`slicer.store.open_store` (metadata and brick table);
 * **first frame**: open plus a frame at ``--regions`` (32) planes
-  (:func:`slicer.store.render_store`), against the same frame from the
+  (:func:`slicer.renderers.store.render_store`), against the same frame from the
   source (the generated mesh: what ``load_mesh("huge")`` does) in another
   fresh process;
 * **thin-frame RSS**: the peak RSS a 2-plane frame of the big store adds above
@@ -55,8 +55,9 @@ t0 = time.perf_counter()
 import numpy as np
 import zarr
 import slicer
-from slicer.store import open_store, render_store
-from slicer.view import View
+from slicer.renderers.store import render_store
+from slicer.store import open_store
+from slicer.model.view import View
 t_import = time.perf_counter() - t0
 mode, src, regions, size = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 regions = int(regions)
@@ -71,7 +72,7 @@ if mode == "store":
     out["open_s"] = time.perf_counter() - t
     out["open_bytes_read"] = s.bytes_read
     view = View.fit(s.bounds, direction=(0.3, -0.4, -1.0))
-    from slicer.frame import render_frame, resolve
+    from slicer.pipeline.frame import render_frame, resolve
     frame = resolve(src, view, regions=regions, size=(size, size), renderer="software")
     res = render_frame(frame)
     out["bytes_read"] = res.meta["store"]["bytes_read"] + s.bytes_read
@@ -81,7 +82,7 @@ if mode == "store":
         np.save(sys.argv[5], np.asarray(res.rgba, np.float32))
 else:
     from slicer.io.huge import huge_mesh, huge_cells
-    from slicer.transfer import default_transfer
+    from slicer.colour.transfer import default_transfer
     mesh = huge_mesh() if src == "huge" else huge_mesh(huge_cells(float(src)))
     out["open_s"] = time.perf_counter() - t
     view = View.fit(mesh.bounds, direction=(0.3, -0.4, -1.0))
@@ -106,7 +107,7 @@ def _probe(mode, src, regions, size, save=None):
 
 
 def _convert(path, n_tets):
-    from slicer.bricks import build_bricks
+    from slicer.model.bricks import build_bricks
     from slicer.io.huge import huge_cells, huge_mesh
     from slicer.store import write_store
     mesh = huge_mesh(huge_cells(n_tets))
@@ -127,12 +128,12 @@ def _convert(path, n_tets):
 
 def _distributed(big, regions, size, workers, fraction, base, array_bytes, want):
     """The frame on ``workers`` local workers limited to ``fraction`` of the arrays,
-    through the resolver (:func:`slicer.frame.resolve`, ``worker_memory``)."""
+    through the resolver (:func:`slicer.pipeline.frame.resolve`, ``worker_memory``)."""
     import numpy as np
 
-    from slicer.frame import render_frame, resolve
+    from slicer.pipeline.frame import render_frame, resolve
     from slicer.store import open_store
-    from slicer.view import View
+    from slicer.model.view import View
     s = open_store(big)
     view = View.fit(s.bounds, direction=(0.3, -0.4, -1.0))
     limit = int(base + fraction * array_bytes)

@@ -39,7 +39,7 @@ def bare_seconds(spec):
     """Seconds of ``slicer.render`` of every combination's scene in this process
     (one GL renderer, after one warm-up render): the work a task wraps."""
     import slicer
-    from slicer.scene import Scene
+    from slicer.pipeline.scene import Scene
     from slicer.sweep.tasks import thread_renderer
     scenes = [Scene.from_dict(c.scene) for c in spec.combinations]
     slicer.render(scenes[0], renderer=thread_renderer(scenes[0].image_size))

@@ -131,7 +131,7 @@ def probe(spec):
     import psutil
 
     from slicer import TetMesh, View, ZRegions, slice_mesh
-    from slicer.zregion import ZRegionIndex
+    from slicer.planes.regions import ZRegionIndex
 
     d = np.load(spec["npz"])
     with warnings.catch_warnings():
@@ -231,15 +231,15 @@ def candidate_views(mesh, name):
 
 
 def avg_slices(mesh, view, regions):
-    from slicer.zregion import ZRegionIndex
+    from slicer.planes.regions import ZRegionIndex
     z = view.depth(mesh.points)
     return ZRegionIndex.build(z[mesh.tets], regions).avg_slices_per_tet
 
 
 def view_check(mesh, name):
     """Avg slices/tet of each candidate view at 32, 50, 72, 100 against the paper."""
-    from slicer.spacing import depth_range
-    from slicer.zregion import ZRegions
+    from slicer.planes.spacing import depth_range
+    from slicer.planes.regions import ZRegions
     paper = PAPER.get(PAPER_FOR.get(name, ""), None)
     rows = []
     for label, view in candidate_views(mesh, name).items():
@@ -258,8 +258,8 @@ def view_check(mesh, name):
 
 def nyquist_hypotheses(mesh, view):
     """Spx: which region rule gives the paper's 164 planes and 8.02 slices/tet."""
-    from slicer.spacing import depth_range, nyquist_count
-    from slicer.zregion import ZRegions
+    from slicer.planes.spacing import depth_range, nyquist_count
+    from slicer.planes.regions import ZRegions
     z0, z1 = depth_range(mesh, view)
     e = mesh.e_min
     k_ours = nyquist_count(mesh, view)
@@ -287,8 +287,8 @@ def run(datasets=DATASETS, regions=REGIONS, methods=METHODS, repeat=5, data_dir=
     """Run the experiment; returns the results dict (see module docstring)."""
     from tqdm import tqdm
 
-    from slicer.spacing import depth_range
-    from slicer.zregion import ZRegionIndex
+    from slicer.planes.spacing import depth_range
+    from slicer.planes.regions import ZRegionIndex
 
     data_dir = data_dir if data_dir is not None else default_data_dir()
     results = {"machine": machine_info(), "started": time.strftime("%Y-%m-%d %H:%M:%S"),

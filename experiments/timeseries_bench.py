@@ -4,7 +4,7 @@
 on Blunt fin, ``big`` and ``default-series`` at 32 regions and at 4x that:
 
 * **step**: a frame of a new time step on the same stack
-  (:class:`slicer.series.StepRenderer`: gather + lerp of the stack's scalars,
+  (:class:`slicer.renderers.steps.StepRenderer`: gather + lerp of the stack's scalars,
   a scalars-only GL upload, draw, read back), the median over ``--steps``;
 * **re-slice**: the same frame sliced from scratch (slice, full upload,
   draw, read back), the median over ``--reslices``, alternating with the
@@ -43,8 +43,8 @@ import slicer
 from experiments._util import RESULTS_MD, json_default, machine_info, machine_line, \
     update_section, write_csv
 from slicer.io import TimeSeries, load_series
-from slicer.scene import parse_size
-from slicer.series import StepRenderer, animate
+from slicer.pipeline.scene import parse_size
+from slicer.renderers.steps import StepRenderer, animate
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "results"

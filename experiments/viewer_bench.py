@@ -106,7 +106,7 @@ def _latencies(frames, inputs):
 def run_dataset(pw, name, size, args):
     """One dataset's row."""
     import slicer
-    from slicer.metrics import compare, load_image
+    from slicer.colour.metrics import compare, load_image
 
     window = _window(args)
     cmd = [sys.executable, "-m", "slicer", "view", name, "--no-browser"] + \
@@ -172,7 +172,7 @@ def run_dataset(pw, name, size, args):
     still_img = load_image(tmp / "still.png")
     d_render = compare(load_image(tmp / "render.png"), still_img, mask="foreground")
     d_ref = None
-    sc, mesh, view, tf, _ = slicer.renderers.resolve(scene)
+    sc, mesh, view, tf, _ = slicer.pipeline.front.resolve_parts(scene)
     wanted = args.reference is None or name in args.reference.split(",")
     if not args.no_reference and wanted:
         hv = slicer.Scene.from_dict(home).make_view(mesh)
@@ -180,7 +180,7 @@ def run_dataset(pw, name, size, args):
             np.allclose(hv.view_up, view.view_up, atol=1e-9)
         ref = cached_reference(mesh, hv if same else view, tf, frame_wh, field=sc.field,
                                name=f"{name}_viewer")
-        from slicer.renderers.image import over_background
+        from slicer.images import over_background
         d_ref = compare(over_background(ref.rgba, sc.image_background), still_img,
                         mask="foreground")
     ms = [f["ms"] for f in inter]

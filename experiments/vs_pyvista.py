@@ -155,7 +155,7 @@ def run_scene(name, size, repeat, data_dir=None, mode="composite"):
     field = mesh.field_name(scene.field) if mesh.fields else None
     args = arguments(name, mesh, size)
     kw = {k: v for k, v in args.items()}
-    _, _, view, tf, _ = slicer.renderers.resolve(mesh, field=field, pyvista=kw)
+    _, _, view, tf, _ = slicer.pipeline.front.resolve_parts(mesh, field=field, pyvista=kw)
     extra = MODES[mode]
     ref = cached_reference(mesh, view, tf, size, field=field, name=f"vs_pyvista_{name}",
                            blending=extra.get("blending", "composite"),
@@ -240,7 +240,7 @@ def paraview_colormaps(path):
     """Every RGBPoints entry of a ParaView colormap file, ours against VTK's
     vtkColorTransferFunction at the LUT nodes: max CIEDE2000 per colour space."""
     import vtk
-    from slicer.io.paraview import read_colormaps, write_colormaps
+    from slicer.colour.paraview import read_colormaps, write_colormaps
     worst = {}
     for cm in read_colormaps(path, skip_categorical=True):
         with tempfile.TemporaryDirectory() as tmp:

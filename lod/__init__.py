@@ -27,7 +27,7 @@ Method and measurements: ``docs/lod.md``.
 
 from slicer.errors import LodError
 
-from . import accuracy  # noqa: F401 (lod.accuracy.colour_error, ...)
+from . import accuracy
 from .accuracy import colour_error, scalar_error
 from .decimate import Decimation, simplify_stack
 from .levels import (Level, LevelSet, apply_lod, build_levels, cut_level, decimate,

@@ -22,8 +22,8 @@ from .locate import locate
 from .topology import signed_areas
 
 if TYPE_CHECKING:
-    from slicer.stack import SliceStack
-    from slicer.transfer import TransferFunction
+    from slicer.model.stack import SliceStack
+    from slicer.colour.transfer import TransferFunction
 
 
 def _vertex_planes(stack):
@@ -196,8 +196,8 @@ def colour_error(full: SliceStack, coarse: SliceStack, tf: TransferFunction, *,
 
     import colour
 
-    from slicer.colorspace import srgb_to_lab
-    from slicer.transfer import slab_alpha
+    from slicer.colour.colorspace import srgb_to_lab
+    from slicer.colour.transfer import slab_alpha
 
     if values is None:
         values = scalar_error(full, coarse)["values"]

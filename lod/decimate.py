@@ -23,7 +23,7 @@ from slicer.constants import (LOD_AGGRESSIVENESS, LOD_FOLD_RTOL, LOD_GUIDE_SMOOT
                               LOD_MAX_PASSES, LOD_MIN_TRIANGLES, LOD_OUTLINE_PASSES,
                               LOD_PASS_MIN_GAIN, LOD_PASS_WEIGHT_DECAY, LOD_WEIGHT)
 from slicer.errors import LodError
-from slicer.stack import PlaneSlices, SliceStack, StackBuilder
+from slicer.model.stack import PlaneSlices, SliceStack, StackBuilder
 
 from .collapse import (cluster_roots, collapse_triangles, death_times, incidence,
                        representatives, vertex_quadrics)

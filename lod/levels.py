@@ -18,14 +18,14 @@ import numpy as np
 
 from slicer.constants import LOD_LEVELS, LOD_RECORD_MARGIN
 from slicer.errors import LodError
-from slicer.stack import SliceMesh, SliceStack, SliceStats
+from slicer.model.stack import SliceMesh, SliceStack, SliceStats
 
 from .decimate import STOP_REASONS, Decimation, assemble, check_reduction, simplify_stack
 from .repair import Cut
 from .spec import LevelSpec, resolve_level
 
 if TYPE_CHECKING:
-    from slicer.transfer import TransferFunction
+    from slicer.colour.transfer import TransferFunction
 
 #: A level of detail: a reduction in [0, 1), a name (``"low"``), a scene's
 #: ``{"level": ..., "outline": ...}`` table or a :class:`LevelSpec`.
@@ -457,7 +457,7 @@ def decimate(stack: SliceStack, reduction: float | None = None, *,
 
 def decimate_slice(slice_mesh: SliceMesh, reduction: float | None = None, *,
                    target_count: int | None = None, **kwargs: Any) -> SliceMesh:
-    """Decimate one :class:`~slicer.stack.SliceMesh` (a one-plane stack underneath).
+    """Decimate one :class:`~slicer.model.stack.SliceMesh` (a one-plane stack underneath).
 
     Returns
     -------

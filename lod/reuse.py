@@ -11,7 +11,7 @@ and the viewer call:
   regions, field, slicing method and outline bound, so repeated renders with
   another transfer function or clip range neither re-slice nor re-decimate;
 * :class:`FieldGather`, :func:`reinterpolate` - a level for another field or
-  time step (``slicer.series.StepRenderer(..., lod=...)`` decimates once and
+  time step (``slicer.renderers.steps.StepRenderer(..., lod=...)`` decimates once and
   re-interpolates the same way);
 * :func:`pays_off` / :func:`break_even_frames` - whether a decimation's
   measured cost is repaid by the frames that will reuse it.
@@ -30,7 +30,7 @@ import numpy as np
 
 from slicer.constants import LOD_CACHE_BYTES, LOD_CACHE_ENTRIES
 from slicer.errors import LodError
-from slicer.stack import SliceStack, StackBuilder
+from slicer.model.stack import SliceStack, StackBuilder
 
 from .levels import LevelSet, build_levels, cut_level
 from .spec import LevelSpec

@@ -1,6 +1,6 @@
 """Edge bookkeeping of slice meshes: outline, manifoldness, per plane.
 
-Vertices of a :class:`~slicer.stack.SliceStack` belong to one plane each, so
+Vertices of a :class:`~slicer.model.stack.SliceStack` belong to one plane each, so
 every edge of the packed triangle array lies in one plane and the checks below
 run on the whole stack at once.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slicer.stack import signed_areas  # noqa: F401  (lod's users take it from here)
+from slicer.model.stack import signed_areas  # noqa: F401  (lod's users take it from here)
 
 
 def directed_edges(triangles):

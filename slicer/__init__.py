@@ -9,9 +9,9 @@ The front door:
 >>> frame = slicer.resolve("default", regions="nyquist")    # what it draws: a Frame
 
 The data flow, one subpackage or module a step (``docs/design.md``):
-:mod:`slicer.io` (meshes in) -> :mod:`slicer.mesh` -> :mod:`slicer.view` ->
-:mod:`slicer.zregion` and :mod:`slicer.spacing` -> :mod:`slicer.slicing` ->
-:mod:`slicer.stack` -> :mod:`lod` -> :mod:`slicer.renderers` (images out).
+:mod:`slicer.io` (meshes in) -> :mod:`slicer.model.mesh` -> :mod:`slicer.model.view` ->
+:mod:`slicer.planes.regions` and :mod:`slicer.planes.spacing` -> :mod:`slicer.slicing` ->
+:mod:`slicer.model.stack` -> :mod:`lod` -> :mod:`slicer.renderers` (images out).
 """
 
 
@@ -19,20 +19,21 @@ from .errors import (DatasetError, FieldError, ImageError, LodError, MeshError, 
                      SceneError, SlicerError, SlicingError, TransferFunctionError, ViewError)
 from .io import TimeSeries, load_mesh, load_series
 from . import datasets
-from .frame import Frame, resolve
-from .mesh import TetMesh
-from .metrics import compare
-from .renderers import RenderResult, render
-from .io.datasets import load_scene
-from .scene import Scene
-from .series import StepRenderer
+from .pipeline.frame import Frame, resolve
+from .model.mesh import TetMesh
+from .colour.metrics import compare
+from .renderers import RenderResult
+from .pipeline.front import render
+from .pipeline.scene import load_scene
+from .pipeline.scene import Scene
+from .renderers.steps import StepRenderer
 from .slicing import slice_mesh
-from .spacing import make_regions, nyquist_count, nyquist_spacing
-from .stack import SliceMesh, SliceStack, SliceStats
-from .transfer import TransferFunction, preset
-from .view import View
+from .planes.spacing import make_regions, nyquist_count, nyquist_spacing
+from .model.stack import SliceMesh, SliceStack, SliceStats
+from .colour.transfer import TransferFunction, preset
+from .model.view import View
 from .viewer import show
-from .zregion import ZRegionIndex, ZRegions
+from .planes.regions import ZRegionIndex, ZRegions
 
 from .constants import VERSION as __version__  # noqa: E402
 

@@ -21,7 +21,7 @@ NYQUIST_MARGIN = 0.0
 #: Default number of z-regions (one slicing plane each).
 DEFAULT_REGIONS = 32
 
-#: Tets per brick of the hierarchical z-regions (:mod:`slicer.bricks`): small bricks
+#: Tets per brick of the hierarchical z-regions (:mod:`slicer.model.bricks`): small bricks
 #: cull best at few planes (../docs/performance.md, "Hierarchical z-regions").
 BRICK_TETS = 256
 
@@ -241,7 +241,7 @@ PYVISTA_MAX_OPACITY = 0.998
 ADAPTIVE_BINS_PER_NYQUIST = 4
 ADAPTIVE_MIN_BINS = 1024
 
-# ------------------------------------------------------------- quality targets (slicer.quality)
+# ------------------------------------------------------------- quality targets (slicer.planes.quality)
 #: Convergence order of mean CIEDE2000 in the plane count, ``ΔE ∝ planes^-p``:
 #: the image-quality study's fit (exponents 1.00 to 1.07, docs/results.md).
 QUALITY_ORDER = 1.0

@@ -7,6 +7,10 @@ Pure Python (psutil); the estimates per slice pair and per pixel are in
 
 from __future__ import annotations
 
+import re
+
+import numpy as np
+
 from .constants import FRAME_BYTES_PER_PIXEL, MEMORY_FRACTION, SLICING_PEAK_BYTES_PER_PAIR, \
     STACK_BYTES_PER_PAIR
 from .errors import SlicingError
@@ -111,3 +115,28 @@ def check_stack_memory(n_pairs):
 def frame_bytes(width, height) -> int:
     """Estimated host bytes of one GL frame of ``width`` x ``height`` pixels."""
     return int(width) * int(height) * FRAME_BYTES_PER_PIXEL
+
+
+_UNITS = {"": 1, "b": 1, "k": 10 ** 3, "kb": 10 ** 3, "m": 10 ** 6, "mb": 10 ** 6,
+          "g": 10 ** 9, "gb": 10 ** 9, "t": 10 ** 12, "tb": 10 ** 12, "kib": 2 ** 10,
+          "mib": 2 ** 20, "gib": 2 ** 30, "tib": 2 ** 40}
+
+
+def parse_budget(spec):
+    """Bytes of a ``--memory-budget`` value: an int, ``"auto"`` / None (None is
+    returned: :func:`slicer.renderers.stream.memory_budget` decides), or a size such as ``"1.5GB"``,
+    ``"800MiB"``, ``"2e9"``."""
+    if spec is None or (isinstance(spec, str) and spec.strip().lower() == "auto"):
+        return None
+    if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool) and spec > 0:
+        return int(spec)
+    m = re.fullmatch(r"\s*([0-9.]+(?:e[0-9]+)?)\s*([a-z]*)\s*", str(spec).lower())
+    if m and m.group(2) in _UNITS:
+        try:
+            n = float(m.group(1)) * _UNITS[m.group(2)]
+        except ValueError:
+            n = 0
+        if n >= 1:
+            return int(n)
+    raise SlicingError(f"memory budget must be a positive number of bytes (e.g. 2GB, 800MiB) "
+                       f"or auto, got {spec!r}")

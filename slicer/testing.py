@@ -46,7 +46,7 @@ def assert_images_close(reference, image, *, max_delta_e_mean=1.0, max_delta_e_p
     ----------
     reference, image : (h, w, 3|4) uint8 or float, or str/path of an image file
         Float RGBA is premultiplied (the renderers' ``rgba``); see
-        :func:`slicer.metrics.as_rgb`.
+        :func:`slicer.colour.metrics.as_rgb`.
     max_delta_e_mean : float, optional
         Largest allowed mean CIEDE2000 (None: not checked). 1 is about a
         just-noticeable difference.
@@ -56,7 +56,7 @@ def assert_images_close(reference, image, *, max_delta_e_mean=1.0, max_delta_e_p
     heatmap_path : str or path, optional
         Where to write the Delta E heat map **on failure** (a PNG with a colour bar).
     mask : None, "foreground" or (h, w) bool
-        Pixels to compare (see :func:`slicer.metrics.compare`).
+        Pixels to compare (see :func:`slicer.colour.metrics.compare`).
 
     Returns
     -------
@@ -68,7 +68,7 @@ def assert_images_close(reference, image, *, max_delta_e_mean=1.0, max_delta_e_p
     ImagesDiffer
         (an ``AssertionError``) naming every violated bound and the heat map.
     """
-    from .metrics import compare, load_image, write_heatmap
+    from .colour.metrics import compare, load_image, write_heatmap
 
     ref = load_image(reference) if isinstance(reference, (str, os.PathLike)) else reference
     img = load_image(image) if isinstance(image, (str, os.PathLike)) else image

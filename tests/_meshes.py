@@ -3,7 +3,7 @@
 import numpy as np
 
 from slicer.io.structured import structured_tets
-from slicer.mesh import TetMesh
+from slicer.model.mesh import TetMesh
 
 
 def box_mesh(n=(3, 3, 3), lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0), field=None, jitter=0.0,
@@ -14,7 +14,7 @@ def box_mesh(n=(3, 3, 3), lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0), field=None, ji
     pts = np.stack([X.ravel(order="F"), Y.ravel(order="F"), Z.ravel(order="F")], axis=1)
     tets = structured_tets(tuple(k + 1 for k in n))
     if jitter:
-        from slicer.mesh import signed_volumes
+        from slicer.model.mesh import signed_volumes
         rng = np.random.default_rng(seed)
         h = min((hi[i] - lo[i]) / n[i] for i in range(3))
         interior = np.all((pts > np.array(lo) + 1e-12) & (pts < np.array(hi) - 1e-12), axis=1)

@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from slicer.adaptive import _spread, adaptive_regions, importance_profile
+from slicer.planes.adaptive import _spread, adaptive_regions, importance_profile
 from slicer.io.structured import structured_tets
 from slicer.errors import SlicingError
-from slicer.mesh import TetMesh
+from slicer.model.mesh import TetMesh
 from slicer.slicing import slice_mesh
-from slicer.spacing import depth_range, nyquist_count
-from slicer.transfer import TransferFunction
-from slicer.view import View
+from slicer.planes.spacing import depth_range, nyquist_count
+from slicer.colour.transfer import TransferFunction
+from slicer.model.view import View
 
 
 def _graded(nz_fine=12, field=None):

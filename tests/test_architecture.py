@@ -62,7 +62,7 @@ def test_the_graph_sees_every_kind_of_import(graph):
             "slicer.diff", "slicer.diff.composite"} <= set(graph)
     assert "slicer.errors" in graph["slicer.renderers.gl"]               # from ..errors import
     assert "slicer.io.datasets" in graph["slicer.io"]                  # from . import datasets
-    assert "slicer.frame" in graph["slicer.renderers"]                    # inside render()
+    assert "slicer.pipeline.frame" in graph["slicer.pipeline.front"]      # inside render()
     assert "slicer.errors" in graph["lod"]                             # absolute, cross-package
     assert "slicer.renderers.gl" in graph["slicer.renderers.protocol"]       # inside drawer()
 
@@ -89,6 +89,56 @@ def test_no_import_cycle_in_slicer_or_lod(graph):
     found = ig.cycles(graph)
     new = [c for c in found if set(c) not in KNOWN_CYCLES]
     assert not new, "import cycles:\n" + "\n".join(" -> ".join(c) for c in new)
+
+
+# ------------------------------------------------------------------ layers
+def test_every_module_has_a_layer():
+    assert not ig.unlayered(ROOT), f"modules in no layer of LAYERS: {ig.unlayered(ROOT)}"
+
+
+def test_no_import_from_a_lower_layer_to_a_higher_one():
+    """The data flow of docs/design.md: foundation -> model -> colour -> io ->
+    placement -> slicing -> refinement -> rendering -> orchestration -> interfaces;
+    a module imports from its own layer and those below only."""
+    bad = ig.layer_violations(ROOT)
+    assert not bad, "\n".join(
+        f"{m}:{line} imports {t} ({ig.LAYERS[ig.layer_of(m)][0]} -> "
+        f"{ig.LAYERS[ig.layer_of(t)][0]})" for m, line, t in bad)
+
+
+def test_every_allowed_upward_import_still_exists(graph):
+    """An allowance that no import needs any more is removed (the list only shrinks)."""
+    stale = [pair for pair in ig.ALLOWED_UPWARD if pair[1] not in graph.get(pair[0], ())]
+    assert not stale, f"remove from ALLOWED_UPWARD: {stale}"
+    for (a, b), why in ig.ALLOWED_UPWARD.items():
+        assert ig.layer_of(b) > ig.layer_of(a) and len(why) > 20
+
+
+def test_the_layer_check_can_fail(tmp_path):
+    """A lower module importing a higher one is found, at module level or in a
+    function; an import under ``if TYPE_CHECKING:`` is no edge; a module no layer
+    lists is reported; the bare root entry is only the package's ``__init__``."""
+    pkg = tmp_path / "slicer"
+    (pkg / "low").mkdir(parents=True)
+    (pkg / "high").mkdir()
+    for f in ("__init__.py", "low/__init__.py", "high/__init__.py", "high/top.py",
+              "high/other.py"):
+        (pkg / f).write_text("")
+    (pkg / "low" / "a.py").write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from ..high import other\n"
+        "def f():\n    from ..high.top import x\n")
+    (pkg / "low" / "b.py").write_text("from ..high import top\nfrom . import a\n")
+    (pkg / "stray.py").write_text("from .low import a\n")
+    layers = (("low", ("slicer.low",), ""), ("high", ("slicer.high",), ""),
+              ("front", ("slicer",), ""))
+    found = ig.layer_violations(tmp_path, packages=("slicer",), layers=layers, allowed={})
+    assert found == [("slicer.low.a", 5, "slicer.high.top"), ("slicer.low.b", 1, "slicer.high.top")]
+    allowed = {("slicer.low.b", "slicer.high.top"): "a reason"}
+    assert ig.layer_violations(tmp_path, packages=("slicer",), layers=layers,
+                               allowed=allowed) == [("slicer.low.a", 5, "slicer.high.top")]
+    assert ig.unlayered(tmp_path, packages=("slicer",), layers=layers) == ["slicer.stray"]
+    g = ig.graph(tmp_path, packages=("slicer",))
+    assert g["slicer.low.a"] == {"slicer.high.top"}      # not slicer.high.other
 
 
 # -------------------------------------------------------- third-party layers
@@ -150,10 +200,10 @@ def test_guards_are_found(tmp_path):
         "def f():\n    try:\n        from . import sibling\n"                  # relative: own
         "    except (ValueError, ImportError):\n        pass\n"
         "try:\n    from slicer.io import datasets\nexcept Exception:\n    pass\n"
-        "import pytest\nmetrics = pytest.importorskip('slicer.metrics')\n")
+        "import pytest\nmetrics = pytest.importorskip('slicer.colour.metrics')\n")
     found = ig.guarded_own_imports(["pkg"], own=("slicer", "pkg"), root=tmp_path)
     assert [(line, t) for _, line, t in found] == [(7, "pkg"), (11, "slicer.io"),
-                                                   (15, "slicer.metrics")]
+                                                   (15, "slicer.colour.metrics")]
 
 
 def test_no_import_guard_around_our_own_modules():

@@ -1,11 +1,11 @@
-"""Brick bookkeeping (slicer.bricks): every tet in exactly one brick, boxes contain their tets,
+"""Brick bookkeeping (slicer.model.bricks): every tet in exactly one brick, boxes contain their tets,
 point ranges contain their points, and culling never drops a tet a plane cuts."""
 
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from slicer.bricks import build_bricks, morton_codes
-from slicer.view import View
+from slicer.model.bricks import build_bricks, morton_codes
+from slicer.model.view import View
 
 from _meshes import delaunay_mesh
 

@@ -1,4 +1,4 @@
-"""sRGB <-> CIELAB, Oklab, CAM16-UCS in one place (slicer.colorspace): D65, inverses,
+"""sRGB <-> CIELAB, Oklab, CAM16-UCS in one place (slicer.colour.colorspace): D65, inverses,
 agreement with colour-science's own sRGB route."""
 
 import warnings

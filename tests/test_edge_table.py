@@ -1,4 +1,4 @@
-"""The lean edge table (slicer.edge_table): the same table as ``np.unique`` of the
+"""The lean edge table (slicer.model.edge_table): the same table as ``np.unique`` of the
 packed keys whichever way it is built, int32 ids wherever they fit and int64
 beyond (tested at the boundary), and meshes whose ids are int64 render the
 same images as int32 ones."""
@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 from _meshes import box_mesh, delaunay_mesh
 from slicer import edge_table as et
 from slicer.io.structured import hex_split
-from slicer.mesh import LOCAL_EDGES, TetMesh
+from slicer.model.mesh import LOCAL_EDGES, TetMesh
 
 
 def _reference(tets, n):

@@ -3,7 +3,7 @@
 slicer.render's resolution (:func:`slicer.resolve`), the CLI's argument parsing
 (``slicer render``), the viewer's first scene, a sweep task's layout, a
 distributed frame (``--workers 0``) and :class:`StepRenderer` all resolve their
-scene through :func:`slicer.frame.resolve`; here a scene is drawn at random and
+scene through :func:`slicer.pipeline.frame.resolve`; here a scene is drawn at random and
 every entry point's Frame is compared (:meth:`Frame.key`).
 """
 
@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 import slicer
 from slicer.cli import render as cli_render
 from slicer.errors import RenderError
-from slicer.frame import ALIASES, render_frame, resolve
+from slicer.pipeline.frame import ALIASES, render_frame, resolve
 from slicer.renderers.protocol import GLRenderer, SoftwareRenderer, drawer
 
 SCENES = st.fixed_dictionaries({

@@ -22,7 +22,7 @@ def test_single_tet_derived_data():
     np.testing.assert_array_equal(m.bounds, [[0, 1], [0, 1], [0, 1]])
     # the tet->edge table reproduces each tet's local edges
     e = m.edges[m.tet_edges[0]]
-    from slicer.mesh import LOCAL_EDGES
+    from slicer.model.mesh import LOCAL_EDGES
     local = np.sort(m.tets[0][LOCAL_EDGES], axis=1)
     np.testing.assert_array_equal(e, local)
 
@@ -42,7 +42,7 @@ def test_edges_are_unique_and_shared():
 def test_negative_tets_are_reoriented():
     m = TetMesh.from_arrays(UNIT, [[0, 2, 1, 3]])
     assert m.volumes[0] == pytest.approx(1 / 6)
-    from slicer.mesh import signed_volumes
+    from slicer.model.mesh import signed_volumes
     assert signed_volumes(m.points, m.tets)[0] > 0
 
 

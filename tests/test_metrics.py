@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from slicer import metrics
-from slicer.metrics import ImageError, compare, delta_e, psnr, ssim
+from slicer.colour.metrics import ImageError, compare, delta_e, psnr, ssim
 
 # Sharma, Wu & Dalal (2005), "The CIEDE2000 color-difference formula: implementation
 # notes, supplementary test data, and mathematical observations", Table 1 (pair number,
@@ -230,7 +230,7 @@ def test_gl_fixtures_release_and_skip_with_the_reason(pytester, gl_context):
 # -------------------------------------------------- numbers pinned before the library switch
 # compare() of each case below, computed by the hand-written NumPy/SciPy SSIM and the sRGB -> Lab
 # conversion with the matrix's white (XYZ of RGB 1, 1, 1, not exactly D65) that this module used
-# before SSIM came from scikit-image and sRGB <-> Lab from slicer.colorspace. "ssim_map_px": the
+# before SSIM came from scikit-image and sRGB <-> Lab from slicer.colour.colorspace. "ssim_map_px": the
 # map at the corner, at (h // 2, w // 3) and at (h - 1, w - 2).
 PINNED = {
     "default_r8_r32": {
@@ -291,7 +291,7 @@ PINNED = {
 
 
 # (mean, p95, max) CIEDE2000 of the same cases with CIELAB's reference white at D65, sRGB's white
-# point (slicer.colorspace), as the transfer functions' CIELAB always had it.
+# point (slicer.colour.colorspace), as the transfer functions' CIELAB always had it.
 DELTA_E_D65 = {
     "default_r8_r32": (1.0012950343190115, 6.669591759422758, 34.78503938599833),
     "default_r8_r32_fg": (4.922440453209821, 13.5894118836861, 34.78503938599833),

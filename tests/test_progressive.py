@@ -5,8 +5,8 @@ import pytest
 
 from _meshes import box_mesh
 from slicer import View, ZRegions, slice_mesh
-from slicer.progressive import merge_stacks, progressive_stacks, refine, voronoi_spacing
-from slicer.spacing import make_regions
+from slicer.planes.progressive import merge_stacks, progressive_stacks, refine, voronoi_spacing
+from slicer.planes.spacing import make_regions
 
 
 def test_doubling_region_counts_shares_no_plane(default_mesh):

@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings, strategies as st
 import slicer
 from slicer import conventions as cv
 from slicer.errors import SlicerError, TransferFunctionError, ViewError
-from slicer.renderers import resolve
+from slicer.pipeline.front import resolve_parts as resolve
 
 
 @pytest.fixture(scope="module")
@@ -247,7 +247,7 @@ def test_arguments_are_checked_with_suggestions(mesh):
 def test_a_slice_stack_takes_the_transfer_arguments(mesh):
     view = slicer.View.default(mesh)
     stack = slicer.slice_mesh(mesh, view, 8)
-    tf = slicer.TransferFunction.for_mesh(slicer.transfer.preset("viridis"), mesh)
+    tf = slicer.TransferFunction.for_mesh(slicer.colour.transfer.preset("viridis"), mesh)
     r = slicer.render(stack, view, tf, cmap="magma", clim=2, size=(16, 16), renderer="software")
     assert r.meta["tf"].range == (-2.0, 2.0) and r.meta["tf"].name == "magma"
     with pytest.raises(SlicerError, match="camera_position"):

@@ -1,4 +1,4 @@
-"""Quality targets (``slicer.quality``): the count chosen for a CIEDE2000 target
+"""Quality targets (``slicer.planes.quality``): the count chosen for a CIEDE2000 target
 delivers it against the exact reference; pilots are reused; ceilings are
 reported; absurd targets are refused.
 
@@ -18,11 +18,11 @@ import slicer
 from _meshes import box_mesh
 from slicer.errors import RenderError, SceneError, SlicerError, SlicingError
 from slicer.io.default_mesh import default_mesh
-from slicer.quality import (NestedStack, PlaneLattice, _factor, check_target,
+from slicer.planes.quality import (NestedStack, PlaneLattice, _factor, check_target,
                             next_pass_delta_e, pilot_delta_e, render_to_target)
 from slicer.renderers.software import composite_stack
-from slicer.spacing import depth_range
-from slicer.transfer import TransferFunction, default_transfer
+from slicer.planes.spacing import depth_range
+from slicer.colour.transfer import TransferFunction, default_transfer
 
 SIZE = (64, 64)
 #: The issue's promise: measured mean ΔE at most this times the target.

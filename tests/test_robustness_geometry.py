@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from slicer import MeshError, SlicingError, TetMesh, View, slice_mesh
-from slicer.mesh import LOCAL_EDGES
+from slicer.model.mesh import LOCAL_EDGES
 
 from _meshes import box_mesh, convex_section_area, delaunay_mesh, random_direction, up_for
 from _checks import check_manifold

@@ -75,8 +75,8 @@ def test_a_thousand_renders_leak_nothing(tracked):
     from slicer.io.default_mesh import default_mesh
     from slicer.renderers import gl as R
     from slicer.slicing import slice_mesh
-    from slicer.transfer import default_transfer
-    from slicer.view import View
+    from slicer.colour.transfer import default_transfer
+    from slicer.model.view import View
 
     meshes = [default_mesh(8, 16, 6), default_mesh(6, 12, 4)]
     tfs = [default_transfer(m) for m in meshes]

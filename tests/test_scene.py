@@ -8,8 +8,8 @@ import pytest
 
 from slicer.datasets import load_scene
 from slicer.errors import SlicerError
-from slicer.scene import Scene, SceneError, parse_size
-from slicer.transfer import PRESETS, TransferFunction
+from slicer.pipeline.scene import Scene, SceneError, parse_size
+from slicer.colour.transfer import PRESETS, TransferFunction
 
 LAYOUT = """
 [mesh]
@@ -173,7 +173,7 @@ def test_cli_options_override_the_scene_file(tmp_path, capsys, gl_context):
     img2 = tmp_path / "b.png"
     rc, out = _run(capsys, "render", str(saved), "--repeat", "1", "--out", str(img2))
     assert rc == 0
-    from slicer.renderers.image import load_png
+    from slicer.images import load_png
     a, b = load_png(img), load_png(img2)
     assert a.shape == (16, 24, 3) and np.array_equal(a, b)
 
@@ -263,7 +263,7 @@ def test_cli_perspective_options_override_the_scene_file(tmp_path, capsys, gl_co
     assert (s.projection, s.view_angle, s.distance) == ("perspective", 45.0, None)
     rc, out = _run(capsys, "render", str(saved), "--repeat", "1", "--out", str(img2))
     assert rc == 0
-    from slicer.renderers.image import load_png
+    from slicer.images import load_png
     a, b = load_png(img), load_png(img2)
     assert np.array_equal(a, b)                      # the saved scene reproduces the image
     rc, out = _run(capsys, "render", str(saved), "--parallel", "--repeat", "1", "--out",

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from slicer.errors import SceneError, TransferFunctionError
-from slicer.renderers.image import load_png
-from slicer.scene import Scene
+from slicer.images import load_png
+from slicer.pipeline.scene import Scene
 
 
 def _run(capsys, *argv):

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from slicer.errors import SlicerError, TransferFunctionError
-from slicer.transfer import COLOR_SPACES, PRESETS, TransferFunction, parse_color, preset, \
+from slicer.colour.transfer import COLOR_SPACES, PRESETS, TransferFunction, parse_color, preset, \
     slab_alpha
 
 RGB3 = [[0.0, "#0000ff"], [0.5, "#00ff00"], [1.0, "#ff0000"]]
@@ -107,7 +107,7 @@ def test_interpolation_is_linear_in_the_colour_space(space):
     a, b = _srgb_to(space, c0), _srgb_to(space, c1)
     want = a[None] * (1 - t[:, None]) + b[None] * t[:, None]
     scale = np.abs(b - a).max()
-    # slicer.colorspace and colour-science's sRGB_to_XYZ use the same published matrix and
+    # slicer.colour.colorspace and colour-science's sRGB_to_XYZ use the same published matrix and
     # D65 white: they agree to rounding (the TF's colours are float64, not the float32 LUT)
     np.testing.assert_allclose(got, want, atol=1e-9 * scale)
     # and srgb interpolation is really different from it
@@ -253,7 +253,7 @@ def test_colormap_presets_are_the_published_tables(name):
 
 
 def test_colormap_points_ends_and_errors():
-    from slicer.transfer import colormap_points
+    from slicer.colour.transfer import colormap_points
     assert colormap_points("viridis", 256)[0] == (0.0, "#440154")
     assert colormap_points("viridis", 256)[-1] == (1.0, "#fde725")
     assert [c for _, c in colormap_points("coolwarm", 33)[::16]] == ["#3b4cc0", "#dddddd",

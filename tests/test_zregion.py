@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from slicer import SlicingError, View, ZRegionIndex, ZRegions, make_regions, nyquist_count
-from slicer.spacing import depth_range, nyquist_spacing
+from slicer.planes.spacing import depth_range, nyquist_spacing
 
 from _meshes import box_mesh, delaunay_mesh
 

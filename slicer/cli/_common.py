@@ -177,7 +177,7 @@ def projection_of(args):
 
 
 def add_spacing(p):
-    from ..zregion import MAX_REGIONS
+    from ..planes.regions import MAX_REGIONS
     g = p.add_mutually_exclusive_group()
     g.add_argument("--regions", "-n", type=number("--regions", integer=True, lo=1,
                                                   hi=MAX_REGIONS),
@@ -210,8 +210,8 @@ def add_scene(p, *, planes=(add_spacing,), projection=True, size=False):
 
 def _parse_size(text):
     """Checks ``--size`` as it is parsed; the text stays (``parse_size`` reads it)."""
-    from ..renderers.image import check_size
-    from ..scene import parse_size
+    from ..images import check_size
+    from ..pipeline.scene import parse_size
     check_size(parse_size(text, "--size"), OptionError, "--size")
     return text
 
@@ -231,7 +231,7 @@ def load(args):
 
 
 def view_for(mesh, args, base=None):
-    from ..view import View
+    from ..model.view import View
     kw = {}
     if getattr(args, "azimuth", None):
         kw["azimuth"] = args.azimuth
@@ -241,7 +241,7 @@ def view_for(mesh, args, base=None):
 
 
 def regions_for(mesh, view, args):
-    from ..spacing import make_regions
+    from ..planes.spacing import make_regions
     return make_regions(mesh, view, regions=getattr(args, "regions", None),
                         nyquist=getattr(args, "nyquist", False),
                         spacing=getattr(args, "spacing", None))
@@ -252,7 +252,7 @@ def load_image_arg(path, what="IMAGE"):
     saying why not: missing, a directory, not an image Pillow reads."""
     from ..errors import ImageError
     from ..files import input_problem
-    from ..metrics import load_image
+    from ..colour.metrics import load_image
     problem = input_problem(path, "an image file")
     if problem:
         raise ImageError(f"{what} {path}: {problem}")
@@ -275,7 +275,7 @@ def parse_background(text):
     if text is None:
         return None
     from ..errors import TransferFunctionError
-    from ..transfer import parse_color
+    from ..colour.transfer import parse_color
     s = text.strip()
     if "," in s:
         parts = [x.strip() for x in s.split(",")]

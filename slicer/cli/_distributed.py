@@ -38,7 +38,7 @@ def check(args, scene):
     """One clear line for what a distributed frame cannot do (before loading)."""
     if getattr(args, "worker_memory", None) is not None:
         from ..errors import SlicingError
-        from ..renderers.stream import parse_budget
+        from ..memory import parse_budget
         try:
             parse_budget(args.worker_memory)         # a bad value fails now
         except SlicingError:
@@ -100,7 +100,7 @@ def frames(args, frame, stages, n_frames):
 
 
 def _limit(args):
-    from ..renderers.stream import parse_budget
+    from ..memory import parse_budget
     wm = getattr(args, "worker_memory", None)
     return None if wm is None else parse_budget(wm)
 
@@ -108,7 +108,7 @@ def _limit(args):
 def _store_frames(args, frame, stages, n_frames, workers):
     """The same for a store: each worker opens it and reads only its slab's bricks
     (``bytes_read``: all workers together, ``bytes_read_max_worker``)."""
-    from ..store.distributed import render_store_distributed
+    from ..distributed.store import render_store_distributed
     mesh = frame.mesh
     with cluster_for(args, workers) as client:
         def one():

@@ -2,7 +2,7 @@
 
 A mesh whose points do not move is sliced once; every later step
 re-interpolates the stack's scalars and uploads only them
-(:class:`slicer.series.StepRenderer`, ``docs/timeseries.md``).
+(:class:`slicer.renderers.steps.StepRenderer`, ``docs/timeseries.md``).
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ def register(sub):
 
 def run(args):
     from ..renderers.movie import check_movie_path
-    from ..series import StepRenderer, animate
+    from ..renderers.steps import StepRenderer, animate
     from .render import _lod_level, renderer_backend, resolve_args
 
     if not math.isfinite(args.fps) or args.fps <= 0:

@@ -30,7 +30,7 @@ def run(args):
     from ..constants import DEFAULT_BACKGROUND
     from ..files import atomic_write, check_output_path
     from ..errors import OptionError
-    from ..metrics import compare, write_heatmap
+    from ..colour.metrics import compare, write_heatmap
     from ._common import load_image_arg, parse_background
 
     if args.heatmap is not None:

@@ -18,7 +18,7 @@ def register(sub):
                     "into a folder, and print the timings.")
     p.add_argument("--out", default="demo_out", metavar="DIR",
                    help="output folder (default ./demo_out)")
-    from ..zregion import MAX_REGIONS
+    from ..planes.regions import MAX_REGIONS
     p.add_argument("--regions", type=number("--regions", integer=True, lo=1, hi=MAX_REGIONS),
                    default=32, metavar="N", help="regions of the relaxed image (default 32)")
     add_size(p, default="512x512")
@@ -32,10 +32,10 @@ def run(args):
 
 
     from ..io import load_mesh
-    from ..io.datasets import load_scene
-    from ..scene import Scene, parse_size
-    from ..spacing import make_regions
-    from ..transfer import default_transfer
+    from ..pipeline.scene import load_scene
+    from ..pipeline.scene import Scene, parse_size
+    from ..planes.spacing import make_regions
+    from ..colour.transfer import default_transfer
 
     t_start = time.perf_counter()
     size = parse_size(args.size)
@@ -97,7 +97,7 @@ def run(args):
 def _difference(reference, image, results, path):
     """The CIEDE2000 map of ``image`` against ``reference`` (written as a heat map)."""
     import numpy as np
-    from .. import metrics
+    from ..colour import metrics
     mask = (results["relaxed"].alpha > 0) | (results["nyquist"].alpha > 0)
     d = metrics.compare(reference, image, mask=mask)
     with atomic_write(path, ".png") as tmp:

@@ -22,8 +22,8 @@ def register(sub):
 
 
 def run(args):
-    from ..spacing import nyquist_count
-    from ..view import View
+    from ..planes.spacing import nyquist_count
+    from ..model.view import View
 
     from ..io import is_series
     series = None

@@ -45,7 +45,7 @@ def run(args):
     import numpy as np
 
     from ..errors import RenderError
-    from ..frame import scene_of
+    from ..pipeline.frame import scene_of
     from ..renderers.reference import render_reference
     from .render import resolve_args, scene_overrides
 

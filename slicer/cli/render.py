@@ -10,7 +10,7 @@ from ..constants import BACKENDS, CLI_RENDERER, COLOR_SPACES, OPACITY_MODELS, RE
     SLICING_DEVICES, SLICING_METHODS
 from ..errors import SlicerError, SlicingError
 from ..files import check_output_path
-from . import _blending, _distributed
+from . import _blending; from . import _distributed
 from ._common import add_clip, add_common, add_repeat, add_scene, add_spacing, background_arg, \
     lod_level, parse_background, positive, projection_of
 
@@ -101,7 +101,7 @@ def add_pyvista_transfer(p):
 
 def scene_overrides(args) -> dict:
     """The scene entries of the command line (None: not given)."""
-    from ..scene import parse_size
+    from ..pipeline.scene import parse_size
     regions = "nyquist" if getattr(args, "nyquist", False) else getattr(args, "regions", None)
     projection, view_angle = projection_of(args)
     return dict(
@@ -144,9 +144,9 @@ def transfer_options(args) -> dict:
 
 
 def resolve_args(args, source=None, **options):
-    """The :class:`~slicer.frame.Frame` of the command line (:func:`slicer.resolve`
+    """The :class:`~slicer.pipeline.frame.Frame` of the command line (:func:`slicer.resolve`
     with the command line's scene rules)."""
-    from ..frame import resolve
+    from ..pipeline.frame import resolve
     return resolve(args.mesh if source is None else source, complete_scene=True,
                    scene=scene_overrides(args), data_dir=getattr(args, "data_dir", None),
                    cell_to_point=bool(getattr(args, "cell_to_point", False)),
@@ -185,7 +185,7 @@ def check_render_args(args):
             check_output_path(path, opt, suffix=".json" if opt == "--save-tf" else ".png")
     renderer_backend(args)
     check_quality_args(args)
-    from ..renderers.stream import parse_budget
+    from ..memory import parse_budget
     parse_budget(args.memory_budget)  # a bad value fails now, not after loading
     scene = _scene_before_loading(args)
     _blending.options(scene)  # one line for --shade with a non-composite mode
@@ -195,7 +195,7 @@ def check_render_args(args):
 
 def _scene_before_loading(args):
     """The scene of the command line, its mesh not loaded (for the checks)."""
-    from ..frame import scene_of
+    from ..pipeline.frame import scene_of
     return scene_of(args.mesh, getattr(args, "data_dir", None), True).override(
         **scene_overrides(args))
 
@@ -207,7 +207,7 @@ def n_frames(args) -> int:
 
 def _frames(args, frame):
     """``(last frame, seconds, distributed extras)`` of the frames drawn."""
-    from ..frame import render_frame
+    from ..pipeline.frame import render_frame
     from ..renderers.protocol import drawer
     lod_seconds, distributed = None, {}
     if _distributed.wanted(args):
@@ -296,7 +296,7 @@ def _timed(out):
 
 
 def add_quality(p):
-    """``--quality``, ``--quality-p95``, ``--max-planes``, ``--adaptive`` (slicer.quality)."""
+    """``--quality``, ``--quality-p95``, ``--max-planes``, ``--adaptive`` (slicer.planes.quality)."""
     g = p.add_argument_group("quality target (instead of --regions, --nyquist or --spacing)")
     g.add_argument("--quality", type=float, metavar="DE",
                    help="use the planes predicted to give a mean CIEDE2000 of at most DE "
@@ -308,12 +308,12 @@ def add_quality(p):
                    help="ceiling of a quality target (the memory budget is always one); "
                         "when it binds, a note says so")
     g.add_argument("--adaptive", action="store_true",
-                   help="quality targets: space the planes adaptively (slicer.adaptive)")
+                   help="quality targets: space the planes adaptively (slicer.planes.adaptive)")
 
 
 def check_quality_args(args):
     """One clear error for a bad or contradictory quality option."""
-    from ..quality import check_max_planes, check_target
+    from ..planes.quality import check_max_planes, check_target
     targets = [(v, o) for v, o in ((args.quality, "--quality"),
                                    (args.quality_p95, "--quality-p95")) if v is not None]
     for value, opt in targets:
@@ -331,7 +331,7 @@ def _run_quality(args, frame):
     with ``--repeat`` that render as the warm-up and K timed frames of its stack."""
     import numpy as np
 
-    from ..frame import render_frame
+    from ..pipeline.frame import render_frame
     from ..renderers.protocol import drawer
     if args.lod is not None:
         raise SlicingError("--lod cannot be combined with a quality target (decimation "
@@ -435,7 +435,7 @@ def _lod_level(text):
 def frame_fn(renderer, mesh, view, regions, tf, scene, slicing="cpu", backend="numpy",
              memory_budget=None, bricks=None):
     """A function rendering one frame of the scene through :func:`slicer.render`."""
-    from ..renderers import render
+    from ..pipeline.front import render
     return lambda: render(mesh, view, tf, regions=regions, size=scene.image_size,
                           field=scene.field, clip=scene.clip, method=scene.method,
                           background=scene.image_background, opacity_model=scene.model,

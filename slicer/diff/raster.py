@@ -21,8 +21,8 @@ from ..renderers.optics import front_triangles, vertex_depth
 from ..renderers.software import rasterize
 
 if TYPE_CHECKING:
-    from ..stack import SliceStack
-    from ..view import View
+    from ..model.stack import SliceStack
+    from ..model.view import View
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, LUT_SIZE
-from ..renderers.image import check_size
+from ..images import check_size
 from ..renderers.optics import check_opacity_model
 from .checks import DiffError, check_field
 from .composite import composite, spread_padding, vertex_t
@@ -22,13 +22,13 @@ from .tf import TFMode, TFModel, tf_params
 if TYPE_CHECKING:
     from numpy.typing import DTypeLike
 
-    from ..mesh import TetMesh
-    from ..scene import Scene
-    from ..stack import SliceStack
-    from ..transfer import TransferFunction
+    from ..model.mesh import TetMesh
+    from ..pipeline.scene import Scene
+    from ..model.stack import SliceStack
+    from ..colour.transfer import TransferFunction
     from ..types import ArrayLike, Method, OpacityModel, PathLike
-    from ..view import View
-    from ..zregion import ZRegions
+    from ..model.view import View
+    from ..planes.regions import ZRegions
 
 #: Layers composited per checkpointed block (a gradient keeps one image per block).
 DEFAULT_BLOCK = 8
@@ -161,7 +161,7 @@ def make_renderer(mesh: TetMesh | Scene | PathLike, view: View | None = None, *,
     -------
     DiffRenderer
     """
-    from ..renderers import resolve
+    from ..pipeline.front import resolve_parts as resolve
     from ..slicing import slice_mesh
     check_opacity_model(opacity_model)
     if int(block) < 1:

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..constants import LUT_SIZE
-from ..transfer import TransferFunction, _piecewise_linear
+from ..colour.transfer import TransferFunction, _piecewise_linear
 from .checks import DiffError
 
 #: Classification modes of :class:`TFModel`.

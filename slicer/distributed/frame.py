@@ -69,7 +69,7 @@ def mesh_source(mesh, scene=None, *, data_dir=None, cell_to_point=False):
     """What a worker loads a mesh from: the scene's layout (or the mesh's own
     ``source`` when it names a dataset or a file), with the mesh's
     :func:`~.tasks.fingerprint`; None for a mesh of arrays (scatter it)."""
-    from ..scene import Scene
+    from ..pipeline.scene import Scene
     src = scene.source if scene is not None else getattr(mesh, "source", "arrays")
     if not src or src == "arrays":
         return None
@@ -119,7 +119,7 @@ def render_distributed(mesh, view, tf, regions, *, scheduler="local", workers=No
         (seconds of ``over`` summed), ``renderer``.
     """
     from ..constants import DEFAULT_IMAGE_SIZE
-    from ..renderers.image import check_size
+    from ..images import check_size
     from ..slicing import plane_range
     from ..slicing.bricked import current_bricks
     t_start = time.perf_counter()
@@ -231,7 +231,7 @@ class DistributedRenderer:
 
 
 def render_frame(frame) -> RenderResult:
-    """A :class:`~slicer.frame.Frame` with ``scheduler``, ``workers`` or ``slabs``:
+    """A :class:`~slicer.pipeline.frame.Frame` with ``scheduler``, ``workers`` or ``slabs``:
     checked, then rendered by :func:`render_distributed`."""
     scene, ex, p = frame.scene, frame.execution, frame.planes
     from_scene = scene is not None and (scene.quality is not None

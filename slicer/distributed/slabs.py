@@ -1,7 +1,7 @@
 """Slabs of a frame: contiguous runs of planes balanced by their tets.
 
 A tet lies in the z-regions ``r0 .. r1`` of its depth range (the z-region
-buckets, :mod:`slicer.zregion`), so before any slicing the planes ``r0 .. r1``
+buckets, :mod:`slicer.planes.regions`), so before any slicing the planes ``r0 .. r1``
 are the ones that may cut it; the count of such tets per plane is the cost a
 slab is balanced by (about the slab's triangles). See ``docs/distributed.md``.
 """
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..edge_table import blocks
+from ..model.edge_table import blocks
 from ..errors import RenderError
-from ..mesh import GEOMETRY_BLOCK
+from ..model.mesh import GEOMETRY_BLOCK
 
 __all__ = ["plane_costs", "split_slabs", "check_slabs"]
 

@@ -1,7 +1,7 @@
 """The steps of an animation on Dask workers (``slicer animate --scheduler/--workers``).
 
 The frames are cut into runs of consecutive steps, a few per worker. A task
-renders its run with its worker process's own :class:`~slicer.series.StepRenderer`
+renders its run with its worker process's own :class:`~slicer.renderers.steps.StepRenderer`
 (kept between tasks: a worker slices the stack once and re-interpolates every
 later step it gets; a store's steps read only the chunks holding the stack's
 points) and writes each frame as a numbered PNG, atomically, into a frames
@@ -41,7 +41,7 @@ def _renderer(spec):
         return got[1]
     _RENDERER.clear()
     from ..io import load_series
-    from ..series import StepRenderer
+    from ..renderers.steps import StepRenderer
     series = load_series(spec["source"], spec["field"], data_dir=spec.get("data_dir"),
                          cell_to_point=spec.get("cell_to_point", False))
     kw = dict(spec["kwargs"])
@@ -53,7 +53,7 @@ def _renderer(spec):
 def steps_task(spec, run, folder) -> list:
     """Render ``run`` (``(frame, step, view or None)``, consecutive frames) into
     ``folder``; returns ``(frame, seconds or None: skipped, path, bytes_read)`` each."""
-    from ..renderers.image import save_png
+    from ..images import save_png
     from ..renderers.movie import FRAME_NAME
     os.makedirs(folder, exist_ok=True)
     sr = _renderer(spec)
@@ -91,7 +91,7 @@ def animate_distributed(spec, frames, out, *, scheduler="local", workers=None, f
     spec : dict
         What a worker builds its renderer from: ``source``, ``field``, ``data_dir``,
         ``cell_to_point``, ``view``, ``tf``, ``regions``, ``kwargs`` (the other
-        :class:`~slicer.series.StepRenderer` arguments) and ``key`` (identifies them).
+        :class:`~slicer.renderers.steps.StepRenderer` arguments) and ``key`` (identifies them).
     scheduler : "local", an address or a ``distributed.Client``
     workers : int, optional
     runs : int, optional
@@ -107,7 +107,7 @@ def animate_distributed(spec, frames, out, *, scheduler="local", workers=None, f
         ``per_step``: the median of the others; ``wall``; ``encode``),
         ``bytes_read``, ``workers``, ``out``, ``paths``.
     """
-    from ..renderers.image import load_png
+    from ..images import load_png
     from ..renderers.movie import FRAME_NAME, MovieWriter, movie_kind
     from .frame import cluster
     t0 = time.perf_counter()

@@ -49,14 +49,14 @@ def same_fingerprint(a, b) -> bool:
 def load_source(source) -> tuple:
     """``(mesh, seconds)`` of a slab's ``source``: ``{"scene": layout dict,
     "data_dir", "cell_to_point", "fingerprint"}`` loaded (or found in this
-    process's cache, 0 seconds), or a :class:`~slicer.mesh.TetMesh` as it is.
+    process's cache, 0 seconds), or a :class:`~slicer.model.mesh.TetMesh` as it is.
 
     Raises
     ------
     RenderError
         The mesh loaded here differs from the client's (``fingerprint``).
     """
-    from ..mesh import TetMesh
+    from ..model.mesh import TetMesh
     if isinstance(source, TetMesh):
         return source, 0.0
     key = repr((source["scene"], source.get("data_dir"), source.get("cell_to_point")))
@@ -64,8 +64,8 @@ def load_source(source) -> tuple:
         if _CACHE["key"] == key:
             return _CACHE["mesh"], 0.0
         t0 = time.perf_counter()
-        from ..scene import Scene
-        from ..series import scene_mesh
+        from ..pipeline.scene import Scene
+        from ..renderers.steps import scene_mesh
         with warnings.catch_warnings():  # a dataset's loading notes: the client's to show
             warnings.simplefilter("ignore")
             mesh, _, _ = scene_mesh(Scene.from_dict(source["scene"]),

@@ -21,12 +21,12 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import MeshError
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 from ..types import PathLike
 from . import datasets
 from .pyvista import from_pyvista, read_pyvista, to_pyvista
 from .cells import read_report
-from .series_readers import is_series_file
+from .timeseries_readers import is_series_file
 from .timeseries import TimeSeries, open_series_file
 
 __all__ = ["cached_store", "load_mesh", "load_file", "from_pyvista", "to_pyvista", "reader_for", "datasets",
@@ -44,7 +44,7 @@ VTK_SUFFIXES = (".vtk", ".vtu", ".vts", ".vtr", ".vti", ".vtm", ".vtmb", ".pvtu"
 def mesh_formats() -> str:
     """The mesh formats :func:`load_file` reads, for messages."""
     from .meshio_formats import MESHIO_SUFFIXES
-    from .series_readers import SERIES_SUFFIXES
+    from .timeseries_readers import SERIES_SUFFIXES
     vtk = list(dict.fromkeys(VTK_SUFFIXES + SERIES_SUFFIXES))
     return ("mesh formats: .off, PLOT3D (*xyz.bin with *q.bin, .xyz with .q), "
             + ", ".join(vtk) + "; through meshio " + ", ".join(MESHIO_SUFFIXES))
@@ -186,7 +186,7 @@ def reader_for(path):
     from .meshio_formats import is_meshio_file, read_meshio
     from .off import read_off
     from .plot3d import read_plot3d
-    from .series_readers import is_series_file
+    from .timeseries_readers import is_series_file
     from .timeseries import read_series_step
     p = Path(path)
     name = p.name.lower()

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DatasetError, SlicerWarning
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 from ._registry import (BIG_FROM_BLUNTFIN, BIG_FROM_DEFAULT, HUGE_COUNTS, QUAKE_COUNTS,
                         QUAKE_SMALL_COUNTS, QUAKE_TRANSFER, QUAKE_VIEW, REGISTRY, DatasetInfo)
 
@@ -459,31 +459,6 @@ def download(url, dest, sha256=None, *, progress=True, timeout=60) -> Path:
     return Path(got)
 
 
-def load_scene(name, data_dir=None):
-    """The scene of a dataset or a scene file (a :class:`slicer.scene.Scene`;
-    resolve it against the mesh with :meth:`~slicer.scene.Scene.make_view` and
-    friends).
-
-    A ``.toml`` path is read (:meth:`Scene.load`); a dataset name gives its
-    registered scene: its mesh source, view, transfer function, image and
-    slicing tables. Any other name :func:`slicer.io.load_mesh` accepts (a mesh
-    file) gives a scene with only its source set.
-    """
-    from ..scene import Scene
-    if os.fspath(name).lower().endswith(".toml"):
-        return Scene.load(name)
-    try:
-        info = get_info(name, data_dir)
-    except DatasetError:
-        return Scene(source=str(name))
-    d = {"mesh": {"source": str(name)}}
-    for key in ("view", "transfer", "image", "slicing"):
-        v = getattr(info, key, None)
-        if isinstance(v, dict) and v:
-            d[key] = v
-    return Scene.from_dict(d)
-
-
 def describe(data_dir=None) -> list:
     """One dict per dataset: name, title, counts, default field, presence, where."""
     rows = []
@@ -503,6 +478,6 @@ def describe(data_dir=None) -> list:
     return rows
 
 
-__all__ = ["DatasetInfo", "ENV_VAR", "load_scene", "USER_DATA_DIR", "names", "get_info", "load_dataset",
+__all__ = ["DatasetInfo", "ENV_VAR", "USER_DATA_DIR", "names", "get_info", "load_dataset",
            "find_files", "is_present", "data_dirs", "fetch", "download", "describe",
            "refine_grid", "load_big", "load_huge", "sha256_file", "QUAKE_NAMES"]

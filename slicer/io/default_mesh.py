@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 from .structured import structured_tets
 
 def geometric_grading(n, length, first):

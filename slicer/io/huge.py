@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..edge_table import index_dtype
+from ..model.edge_table import index_dtype
 from ..memory import release_free_memory
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 from .default_mesh import geometric_grading
 from .structured import hex_split, stride_ids
 

@@ -2,7 +2,7 @@
 ``to_pyvista``, ``SliceStack.to_pyvista`` and ``RenderResult.to_pyvista_texture``.
 
 This module knows the toolkit's types only by their attributes (it imports
-neither :mod:`slicer.mesh` nor :mod:`slicer.stack`, which import it lazily), so
+neither :mod:`slicer.model.mesh` nor :mod:`slicer.model.stack`, which import it lazily), so
 the import graph stays acyclic. See ``docs/pyvista.md``.
 """
 
@@ -204,7 +204,7 @@ def stack_blocks(stack, view=None):
 def texture(image):
     """A ``pyvista.Texture`` of an (h, w, 3) image in [0, 1] (row 0 at the top)."""
     import pyvista as pv
-    from ..renderers.image import to_uint8
+    from ..images import to_uint8
     return pv.Texture(np.ascontiguousarray(to_uint8(image)))
 
 

@@ -18,7 +18,7 @@ import warnings
 from pathlib import Path
 
 from ..errors import MeshError, SlicerWarning
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 
 #: File suffixes read through meshio (those pyvista/VTK do not read).
 MESHIO_SUFFIXES = (".msh", ".mesh", ".meshb", ".bdf", ".fem", ".nas", ".ele", ".node", ".su2",

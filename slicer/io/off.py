@@ -16,7 +16,7 @@ import numpy as np
 from ..constants import OFF_PEAK_BYTES_PER_FILE_BYTE
 from ..errors import MeshError, SlicerWarning
 from ..memory import check_fits
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 from ._files import stat_file
 
 #: Name of the per-vertex scalar of an ``.off`` file (the name the VTK copy of

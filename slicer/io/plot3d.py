@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..edge_table import blocks, index_dtype
+from ..model.edge_table import blocks, index_dtype
 from ..errors import FieldError, MeshError, SlicerWarning
 from ..memory import check_fits
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 from ._files import stat_file
 from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
 

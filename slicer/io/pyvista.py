@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import MeshError
 from ..memory import check_fits
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 from .interop import dataset_parts, grid, point_fields
 from .structured import check_stride, grid_bytes, hex_split, stride_ids, strided_ids
 from .vtk_log import raise_errors, vtk_messages

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..edge_table import blocks, index_dtype
+from ..model.edge_table import blocks, index_dtype
 
 #: The paper's counts.
 PAPER_POINTS = 11_800_639

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..edge_table import index_dtype
+from ..model.edge_table import index_dtype
 
 #: VTK hexahedron corner offsets (i, j, k), the order PLOT3D and VTK cells have.
 HEX_CORNERS = np.array([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0),

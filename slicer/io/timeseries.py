@@ -18,8 +18,8 @@ from types import MappingProxyType
 import numpy as np
 
 from ..errors import FieldError, MeshError
-from ..mesh import TetMesh
-from .series_readers import FunctionSteps, open_steps
+from ..model.mesh import TetMesh
+from .timeseries_readers import FunctionSteps, open_steps
 
 #: Point array added to step 0 to map the mesh's points back to the file's.
 _POINT_ID = "__slicer_point_id"

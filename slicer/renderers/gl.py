@@ -29,7 +29,7 @@ from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_
     LUT_SIZE, SLICING_DEVICES
 from ..errors import RenderError
 from ..memory import check_fits, frame_bytes
-from .image import check_size
+from ..images import check_size
 from .optics import check_opacity_model, front_triangles, perspective_matrix, ray_uniform, \
     resolve_tf, vertex_depth, vertex_spacing, vertex_t
 from .gl_blend import BlendModes

@@ -22,8 +22,8 @@ import numpy as np
 from ..constants import DEFAULT_OPACITY_MODEL
 from ..errors import RenderError
 from ..slicing import CASE_COUNT, CASE_TRIANGLES, draw_plan
-from ..spacing import make_regions
-from ..zregion import ZRegions
+from ..planes.spacing import make_regions
+from ..planes.regions import ZRegions
 from .optics import check_opacity_model, ray_uniform
 
 _BUFFERS = ("tets", "points", "ranks", "planes", "eye", "order", "commands", "vao",

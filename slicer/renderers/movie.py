@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import RenderError
 from ..files import atomic_write, check_output_path
-from .image import save_png
+from ..images import save_png
 
 #: What ``--out`` may name: an ``.mp4`` or ``.gif`` file, or a folder for PNGs.
 MOVIE_KINDS = ("mp4", "gif", "png")

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..constants import OPACITY_MODELS
 from ..errors import RenderError, TransferFunctionError
-from ..transfer import slab_alpha
+from ..colour.transfer import slab_alpha
 
 
 def check_opacity_model(model):
@@ -67,7 +67,7 @@ def lut_lookup(lut, t):
 
 def fragment_alpha(opacity, ds, unit_distance, model):
     """(f,) float64: per-fragment slab opacity under ``model`` (see
-    :func:`slicer.transfer.slab_alpha`)."""
+    :func:`slicer.colour.transfer.slab_alpha`)."""
     return slab_alpha(opacity, ds, unit_distance, model)
 
 

@@ -1,4 +1,4 @@
-"""One renderer protocol and one factory: what draws a :class:`~slicer.frame.Frame`.
+"""One renderer protocol and one factory: what draws a :class:`~slicer.pipeline.frame.Frame`.
 
 :class:`Renderer` is the protocol: ``render(frame) -> RenderResult``. The two
 *drawers*, :class:`GLRenderer` (OpenGL, :mod:`.gl`) and
@@ -8,8 +8,8 @@ a stack (:meth:`~GLRenderer.draw_stack`) and a step's new scalars
 into one image with either. The frame renderers wrap a drawer:
 :class:`.stream.StreamedRenderer`, :class:`GpuSlicingRenderer`
 (:mod:`.gpu_slicing`) and :class:`TargetRenderer` (a quality target,
-:mod:`slicer.quality`); :class:`slicer.distributed.frame.DistributedRenderer`
-is the fifth. :func:`slicer.frame.renderer_for` picks one from a frame;
+:mod:`slicer.planes.quality`); :class:`slicer.distributed.frame.DistributedRenderer`
+is the fifth. :func:`slicer.pipeline.frame.renderer_for` picks one from a frame;
 :func:`drawer` is the one place "auto" / "gl" / "software" is decided.
 ``docs/design.md``.
 """
@@ -56,7 +56,7 @@ class _DrawExecution:
 
 @dataclass(frozen=True, eq=False)
 class DrawSpec:
-    """What a drawer reads of a :class:`~slicer.frame.Frame` (``view``, ``tf``,
+    """What a drawer reads of a :class:`~slicer.pipeline.frame.Frame` (``view``, ``tf``,
     ``image``, ``execution.corrected_lut``): for paths that draw stacks of
     their own (steps of a series, windows, slabs)."""
 
@@ -258,7 +258,7 @@ class GpuSlicingRenderer(GLRenderer):
 
 class TargetRenderer:
     """The planes a quality target predicts, from pilot renders the final image
-    reuses (:func:`slicer.quality.render_to_target`)."""
+    reuses (:func:`slicer.planes.quality.render_to_target`)."""
 
     name = "quality"
 
@@ -266,7 +266,7 @@ class TargetRenderer:
         self.drawer = d
 
     def render(self, frame: "Frame") -> RenderResult:
-        from ..quality import render_to_target
+        from ..planes.quality import render_to_target
         _check_target(frame)
         p = frame.planes
         res, _ = render_to_target(frame.mesh, frame.view, frame.tf,

@@ -23,7 +23,7 @@ from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, LUT_SIZE, REFERE
     REFERENCE_MAX_PIECES
 from ..errors import RenderError
 from .blending import check_blending, empty_state, resolve, segment_shading
-from .image import check_size
+from ..images import check_size
 from .integrals import gauss_error_bound, piece_emission, transmittance_integral
 from .eye_rays import to_parallel_rays
 from .ray_segments import RaySegments, ReferenceStats, iter_tile_segments

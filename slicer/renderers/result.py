@@ -7,7 +7,7 @@ from dataclasses import dataclass, field as dc_field
 import numpy as np
 
 from ..constants import DEFAULT_BACKGROUND
-from .image import over_background, png_bytes, save_png
+from ..images import over_background, png_bytes, save_png
 
 
 @dataclass(frozen=True)

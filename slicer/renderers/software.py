@@ -29,7 +29,7 @@ import numpy as np
 from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, LUT_SIZE
 from ..errors import RenderError
 from .blending import accumulate, check_blending, empty_state, fragment_state, resolve
-from .image import check_size
+from ..images import check_size
 from .optics import check_opacity_model, fragment_alpha, front_triangles, lut_lookup, \
     resolve_tf, vertex_depth, vertex_spacing, vertex_t
 from .result import RenderResult

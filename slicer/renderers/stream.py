@@ -25,7 +25,6 @@ float32 rounding, not bit for bit).
 
 from __future__ import annotations
 
-import re
 import time
 import weakref
 from dataclasses import dataclass, replace
@@ -35,43 +34,18 @@ import numpy as np
 from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, STREAM_AUTO_FLOOR, \
     STREAM_AUTO_FRACTION, STREAM_AUTO_MESH_FACTOR, STREAM_BRICK_SLACK, STREAM_BYTES_PER_PAIR, \
     STREAM_BYTES_PER_TET, STREAM_MAX_PAIRS
-from ..edge_table import blocks, index_dtype
+from ..model.edge_table import blocks, index_dtype
 from ..errors import RenderError, SlicingError
 from ..memory import available_bytes, format_bytes, release_free_memory
-from ..mesh import signed_volumes
+from ..model.mesh import signed_volumes
 from ..progress import bar
 from ..slicing import ProjectedMesh, snap_depths
-from ..stack import SliceStats
+from ..model.stack import SliceStats
 from .result import RenderResult
 from .stream_counts import _BrickPlan, _brick_plan, _per_tet, _Tally  # noqa: F401
 from .targets import gl_parts, target  # noqa: F401  (gl_parts: this module's, once)
 
 _POSITIVE = weakref.WeakKeyDictionary()
-_UNITS = {"": 1, "b": 1, "k": 10 ** 3, "kb": 10 ** 3, "m": 10 ** 6, "mb": 10 ** 6,
-          "g": 10 ** 9, "gb": 10 ** 9, "t": 10 ** 12, "tb": 10 ** 12, "kib": 2 ** 10,
-          "mib": 2 ** 20, "gib": 2 ** 30, "tib": 2 ** 40}
-
-
-def parse_budget(spec):
-    """Bytes of a ``--memory-budget`` value: an int, ``"auto"`` / None (None is
-    returned: :func:`memory_budget` decides), or a size such as ``"1.5GB"``,
-    ``"800MiB"``, ``"2e9"``."""
-    if spec is None or (isinstance(spec, str) and spec.strip().lower() == "auto"):
-        return None
-    if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool) and spec > 0:
-        return int(spec)
-    m = re.fullmatch(r"\s*([0-9.]+(?:e[0-9]+)?)\s*([a-z]*)\s*", str(spec).lower())
-    if m and m.group(2) in _UNITS:
-        try:
-            n = float(m.group(1)) * _UNITS[m.group(2)]
-        except ValueError:
-            n = 0
-        if n >= 1:
-            return int(n)
-    raise SlicingError(f"memory budget must be a positive number of bytes (e.g. 2GB, 800MiB) "
-                       f"or auto, got {spec!r}")
-
-
 def memory_budget(spec, mesh) -> int:
     """The bytes one window may use: ``spec`` (:func:`parse_budget`), or for
     ``auto`` :data:`~slicer.constants.STREAM_AUTO_FRACTION` of the memory
@@ -354,7 +328,7 @@ def slice_window(plan, k0, k1, *, localiser=None, sel=None):
 def triangle_areas(stack) -> np.ndarray:
     """(t,) float64: signed area of every triangle of a stack (as
     :meth:`SliceStack.plane_areas` computes them)."""
-    from ..stack import signed_areas
+    from ..model.stack import signed_areas
     return signed_areas(stack.vertices[:, :2], stack.triangles)
 
 
@@ -517,3 +491,32 @@ def over(front, back) -> np.ndarray:
     """Premultiplied ``front`` over ``back`` ((h, w, 4) float32 each)."""
     front = np.asarray(front, np.float32)
     return front + (np.float32(1) - front[..., 3:4]) * np.asarray(back, np.float32)
+
+
+# ------------------------------------------------------------ the renderer
+class StreamedRenderer:
+    """A frame sliced, drawn and freed window by window (:mod:`.stream`)."""
+
+    name = "streamed"
+
+    def __init__(self, d, plan):
+        self.drawer, self.plan = d, plan
+
+    def render(self, frame) -> RenderResult:
+        res = render_streamed(self.plan, self.drawer, frame.tf, frame.image.size,
+                              background=frame.image.background,
+                              opacity_model=frame.image.opacity_model,
+                              corrected_lut=frame.execution.corrected_lut,
+                              blending=frame.image.blending, lighting=frame.image.lighting)
+        return res.with_meta(tf=frame.tf, view=frame.view, regions=frame.regions,
+                             scene=frame.scene)
+
+
+def plan_for(frame):
+    """The streaming plan of ``frame`` (:func:`.stream.plan_stream`)."""
+    ex = frame.execution
+    return plan_stream(frame.mesh, frame.view, frame.regions, field=frame.field,
+                       clip=frame.view.clip_range(frame.clip), method=frame.method,
+                       backend=ex.backend, budget=ex.memory_budget, stream=ex.stream)
+
+

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..edge_table import blocks
-from ..mesh import GEOMETRY_BLOCK
+from ..model.edge_table import blocks
+from ..model.mesh import GEOMETRY_BLOCK
 from ..progress import bar
 
 

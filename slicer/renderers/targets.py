@@ -28,7 +28,7 @@ class _SoftwareTarget:
     name = "software"
 
     def __init__(self, d, view, tf, spacing, frame):
-        from .image import check_size
+        from ..images import check_size
         from .protocol import optics
         self.view, self.tf, self.frame = view, tf, frame
         self.blending = optics(frame)[0]

@@ -1,5 +1,5 @@
 """The blending and lighting options of a frame: :func:`variant_options`, what
-:func:`slicer.frame.resolve` puts in :class:`~slicer.frame.Image` (``blending``,
+:func:`slicer.pipeline.frame.resolve` puts in :class:`~slicer.pipeline.frame.Image` (``blending``,
 ``lighting``); ``docs/optics.md`` sections 8 and 9."""
 
 from __future__ import annotations

@@ -21,9 +21,9 @@ import numpy as np
 
 from ..constants import BACKENDS, SLICING_METHODS
 from ..errors import SlicingError
-from ..spacing import make_regions
-from ..stack import SliceStack
-from ..zregion import ZRegions
+from ..planes.spacing import make_regions
+from ..model.stack import SliceStack
+from ..planes.regions import ZRegions
 from ._cases import (CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, oriented_case_table,
                      plane_range, snap_depths)
 from ._mesh import KernelMesh, ProjectedMesh, compact_index, kernel_mesh, project, \
@@ -33,9 +33,9 @@ from .plan import DrawPlan, draw_plan
 from .zregion import DEFAULT_MAX_PAIRS
 
 if TYPE_CHECKING:
-    from ..mesh import TetMesh
+    from ..model.mesh import TetMesh
     from ..types import Backend, Method
-    from ..view import View
+    from ..model.view import View
 
 __all__ = ["slice_mesh", "slice_projected", "draw_plan", "DrawPlan", "ProjectedMesh",
            "KernelMesh", "kernel_mesh", "share_kernel_mesh", "snap_depths", "CASE_TRIANGLES",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SlicingError
-from ..mesh import LOCAL_EDGES
+from ..model.mesh import LOCAL_EDGES
 
 
 def _case_tables():

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import PLANE_SNAP_RTOL
-from ..mesh import signed_volumes
+from ..model.mesh import signed_volumes
 from ._cases import snap_depths
 
 _CACHE = weakref.WeakKeyDictionary()

@@ -1,6 +1,6 @@
 """Two-level z-regions: bricks first, then the tets of the bricks a plane meets.
 
-The paper's "hierarchical z-region paradigm". Bricks (:mod:`slicer.bricks`,
+The paper's "hierarchical z-region paradigm". Bricks (:mod:`slicer.model.bricks`,
 built once per mesh) are bucketed by the depth range of their world boxes,
 widened by the plane-snap tolerance; only the bricks whose range meets a plane
 of the frame are *opened*: their tets (a sorted subset of tet ids), the points
@@ -28,7 +28,7 @@ import numpy as np
 
 from ..constants import BRICK_AUTO_MIN_TETS, BRICK_AUTO_MAX_OPEN, PLANE_SNAP_RTOL
 from ..errors import SlicingError
-from ..stack import SliceStats
+from ..model.stack import SliceStats
 from ._cases import snap_depths
 from ._mesh import ProjectedMesh, kernel_mesh
 
@@ -76,7 +76,7 @@ def check_bricks(value):
 
 
 def mesh_bricks(mesh, value=None):
-    """``(bricks, auto)``: the :class:`~slicer.bricks.Bricks` a slicing call of
+    """``(bricks, auto)``: the :class:`~slicer.model.bricks.Bricks` a slicing call of
     ``mesh`` uses (None: flat) and whether the call may still slice flat.
 
     ``"auto"``: the default size for meshes of at least

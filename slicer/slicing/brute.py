@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..stack import PlaneSlices, SliceStats, StackBuilder
-from ..zregion import ZRegionIndex
+from ..model.stack import PlaneSlices, SliceStats, StackBuilder
+from ..planes.regions import ZRegionIndex
 from ._cases import CASE_COUNT, CASE_TRIANGLES
 from .zregion import DEFAULT_MAX_PAIRS, plane_chunks
 

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh import LOCAL_EDGES
-from ..spacing import make_regions
-from ..stack import PlaneSlices, SliceStack, SliceStats, StackBuilder
-from ..zregion import ZRegions
+from ..model.mesh import LOCAL_EDGES
+from ..planes.spacing import make_regions
+from ..model.stack import PlaneSlices, SliceStack, SliceStats, StackBuilder
+from ..planes.regions import ZRegions
 from ._cases import CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, plane_range
 from ._mesh import compact_index, project
 

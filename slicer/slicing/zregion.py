@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..memory import check_stack_memory
-from ..stack import PlaneSlices, SliceStack, SliceStats
+from ..model.stack import PlaneSlices, SliceStack, SliceStats
 from ._cases import CASE_COUNT8, oriented_case_table64
 from .runs import cut_items, fill_planes, rank_dtype, tet_runs
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import SlicingError
 from ..memory import check_stack_memory
-from ..stack import SliceStack, SliceStats
+from ..model.stack import SliceStack, SliceStats
 from . import zregion as _np
 from .runs import MAX_BLOCK, corner_table, sort4
 

@@ -1,6 +1,6 @@
 """A bricked, chunked mesh store on Zarr v3.
 
-A store holds a mesh laid out in brick order (:mod:`slicer.bricks`: tets by
+A store holds a mesh laid out in brick order (:mod:`slicer.model.bricks`: tets by
 brick, points by first use), both permutations (reading it back gives the
 source's ids), the brick table (boxes, tet offsets, point ranges), every time
 step's point fields chunked by brick, and metadata (counts, per-step field
@@ -11,8 +11,10 @@ metadata and the brick table only; a frame reads the bricks its planes meet.
   :func:`write_store`: arrays to a store (resumable, never left half-complete).
 * :func:`open_store` -> :class:`Store`: :meth:`Store.read_bricks`,
   :meth:`Store.load_mesh`, :meth:`Store.load_series`, per-step ranges.
-* :func:`slice_store` / :func:`render_store`: a frame reading only its bricks;
-  :func:`render_store_distributed`: its slabs on Dask workers, each reading its bricks.
+* :func:`store_depth_range`: a view's exact depth range, from a few bricks.
+* Frames from a store, reading only their bricks: :mod:`slicer.renderers.store`
+  (:func:`~slicer.renderers.store.slice_store`, ``render_store``), and on Dask
+  workers, each slab reading its bricks, :mod:`slicer.distributed.store`.
 * :func:`open_cached`: generated datasets built once under ``$SLICER_CACHE``.
 
 ``docs/store.md`` has the format and the figures.
@@ -22,13 +24,11 @@ from __future__ import annotations
 
 from .cache import cache_dir
 from .convert import convert, open_cached
-from .distributed import render_store_distributed
 from .format import FORMAT_VERSION, StoreError, looks_like_store
-from .frame import render_store, slice_store, store_depth_range, store_regions
+from .depth import store_depth_range
 from .read import BrickData, Store, open_store, read_bricks
 from .write import store_bytes, write_store
 
 __all__ = ["convert", "write_store", "open_store", "Store", "BrickData", "read_bricks",
-           "slice_store", "render_store", "render_store_distributed", "store_depth_range",
-           "store_regions", "open_cached", "cache_dir", "store_bytes", "StoreError",
+           "store_depth_range", "open_cached", "cache_dir", "store_bytes", "StoreError",
            "FORMAT_VERSION", "looks_like_store"]

@@ -25,7 +25,7 @@ def convert(source, out, *, tets_per_brick=BRICK_TETS, chunk_tets=CHUNK_TETS,
             dtype=np.float64, data_dir=None, field=None, cell_to_point=False,
             overwrite=False, **kwargs) -> dict:
     """Convert ``source`` (a mesh file, a series file, a dataset name, a
-    :class:`~slicer.mesh.TetMesh` or :class:`~slicer.io.TimeSeries`) to a store at ``out``.
+    :class:`~slicer.model.mesh.TetMesh` or :class:`~slicer.io.TimeSeries`) to a store at ``out``.
 
     Returns
     -------
@@ -34,7 +34,7 @@ def convert(source, out, *, tets_per_brick=BRICK_TETS, chunk_tets=CHUNK_TETS,
         ``up_to_date`` when the store was already complete).
     """
     from ..io import load_series
-    from ..mesh import TetMesh
+    from ..model.mesh import TetMesh
     t0 = time.perf_counter()
     from .cache import is_quake
     if is_quake(source):                 # generated straight into the store

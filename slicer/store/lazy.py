@@ -1,11 +1,11 @@
-"""A store's mesh as :func:`slicer.frame.resolve` sees it, opened lazily.
+"""A store's mesh as :func:`slicer.pipeline.frame.resolve` sees it, opened lazily.
 
-:class:`StoreMesh` stands in for a :class:`~slicer.mesh.TetMesh` of one step of
+:class:`StoreMesh` stands in for a :class:`~slicer.model.mesh.TetMesh` of one step of
 a store: the bounds, the field names and ranges, ``e_min`` and the view's
 depth range come from the metadata and the brick table (the depth range from
 the few bricks that can hold its ends), so resolving a frame of ``X.zarr``
-reads no mesh array. :class:`StoreRenderer` draws such a frame reading only
-the bricks its planes meet (:func:`.frame.slice_store`); a frame that needs
+reads no mesh array. :class:`slicer.renderers.store.StoreRenderer` draws such a
+frame reading only the bricks its planes meet; a frame that needs
 the whole mesh (a quality target, ``lod``, GPU slicing, an optical model other
 than compositing) reads it then
 (:meth:`StoreMesh.whole`), as does any other attribute of a ``TetMesh``.
@@ -13,14 +13,12 @@ than compositing) reads it then
 
 from __future__ import annotations
 
-import time
-from dataclasses import replace
 
 import numpy as np
 
 from ..errors import FieldError, SceneError
 
-__all__ = ["StoreMesh", "store_scene_mesh", "whole_mesh", "is_lazy", "StoreRenderer"]
+__all__ = ["StoreMesh", "store_scene_mesh", "whole_mesh", "is_lazy"]
 
 
 class StoreMesh:
@@ -102,12 +100,12 @@ class StoreMesh:
 
     def view_depth_range(self, view) -> tuple[float, float]:
         """The used points' depth range, exact, reading the bricks that can hold its ends."""
-        from .frame import store_depth_range
+        from .depth import store_depth_range
         return store_depth_range(self.store, view)
 
     # -------------------------------------------------------- the arrays
     def whole(self, field=None):
-        """The whole :class:`~slicer.mesh.TetMesh` of this step (read once; with
+        """The whole :class:`~slicer.model.mesh.TetMesh` of this step (read once; with
         ``field``, a component such as ``v:y`` is added to it)."""
         if self._whole is None or (field is not None and field not in self._whole.fields):
             self._whole = self.store.load_mesh(self.step, field=field)
@@ -173,55 +171,3 @@ def store_scene_mesh(scene, location=None, *, memory_budget=None):
     if store.n_steps > 1 and scene.transfer_range != "step" and mesh.field_names:
         rng = mesh.series_range(scene.field)
     return mesh, rng
-
-
-# -------------------------------------------------------------- rendering
-#: Frame settings that need the whole mesh (the frame then reads it).
-def _needs_whole(frame) -> str | None:
-    if frame.lod is not None:
-        return "lod"
-    if frame.execution.slicing != "cpu":
-        return "slicing"
-    if frame.planes.target:
-        return "a quality target"
-    from ..renderers.protocol import optics
-    blending, lighting = optics(frame)
-    if blending != "composite" or lighting is not None:
-        return "an optical model (its shading reads the tets)"
-    return None
-
-
-def materialized(frame):
-    """``frame`` with its store's whole mesh read (for the renderers that need it)."""
-    m = frame.source.mesh
-    if not is_lazy(m):
-        return frame
-    return frame.replace(source=replace(frame.source, mesh=m.whole()))
-
-
-class StoreRenderer:
-    """Draws a frame of a store with the drawer ``d``, reading only the bricks the
-    planes meet (:func:`.frame.slice_store`); ``meta["store"]`` says which and how
-    many bytes. A frame that needs the whole mesh reads it and goes to the
-    renderer :func:`slicer.frame.renderer_for` (given) picks for it."""
-
-    name = "store"
-
-    def __init__(self, d, renderer_for):
-        self.d, self._renderer_for = d, renderer_for
-
-    def render(self, frame):
-        if _needs_whole(frame) is not None:
-            whole = materialized(frame)
-            return self._renderer_for(whole).render(whole)
-        from .frame import slice_store
-        mesh = frame.source.mesh
-        t0 = time.perf_counter()
-        stack, info = slice_store(mesh.store, frame.view, frame.regions,
-                                  field=frame.field, step=mesh.step,
-                                  clip=frame.clip, method=frame.method,
-                                  backend=frame.execution.backend)
-        t_slice = time.perf_counter() - t0
-        meta = {"tf": frame.tf, "view": frame.view, "regions": frame.regions,
-                "scene": frame.scene, "store": info}
-        return self.d.draw_stack(stack, frame).with_slicing(t_slice, stack=stack, **meta)

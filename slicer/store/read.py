@@ -18,9 +18,9 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..bricks import Bricks
+from ..model.bricks import Bricks
 from ..errors import FieldError
-from ..mesh import TetMesh
+from ..model.mesh import TetMesh
 from .steps import components, derive, store_series_class  # noqa: F401
 from .steps import step_index as _step_index  # noqa: F401
 from .format import ATTR, FORMAT_VERSION, StoreError, storage_options
@@ -74,7 +74,7 @@ def open_store(location, *, memory_budget=None) -> "Store":
     if not meta.get("complete"):
         raise StoreError("an unfinished store (its convert was interrupted: rerun "
                          "'slicer convert' to resume it)", path=loc)
-    from ..renderers.stream import parse_budget
+    from ..memory import parse_budget
     return Store(loc, group, dict(meta), parse_budget(memory_budget))
 
 
@@ -587,7 +587,7 @@ class Store:
 
 
 def _keep_bricks(mesh, bricks):
-    """Give ``mesh`` the store's bricks (what :func:`slicer.bricks.build_bricks` of it
+    """Give ``mesh`` the store's bricks (what :func:`slicer.model.bricks.build_bricks` of it
     with the store's ``B`` gives: the store is laid out by them), so slicing it does
     not build them again."""
     mesh.__dict__.setdefault("_bricks", {})[int(bricks.tets_per_brick)] = bricks

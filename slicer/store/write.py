@@ -1,6 +1,6 @@
 """Writing a store from arrays: brick order, chunks, per-step ranges, resumable.
 
-:func:`write_store` lays the mesh out in the order of :func:`slicer.bricks.build_bricks`
+:func:`write_store` lays the mesh out in the order of :func:`slicer.model.bricks.build_bricks`
 (tets by brick, points by first use) and keeps both permutations, so reading
 the store back gives the source's ids. A local store is written under
 ``<name>.partial`` and renamed when complete; any store gets its ``complete``
@@ -18,9 +18,9 @@ import time
 
 import numpy as np
 
-from ..bricks import build_bricks
+from ..model.bricks import build_bricks
 from ..constants import BRICK_TETS
-from ..edge_table import index_dtype
+from ..model.edge_table import index_dtype
 from .format import (ATTR, CHUNK_TETS, FILL_FLOAT, FILL_INT, FORMAT_VERSION, PARTIAL_SUFFIX,
                      StoreError, compressors, local_path, storage_options)
 
@@ -71,7 +71,7 @@ def write_store(location, points, tets, *, fields=None, times=None,
     times : (s,) float, optional
         The steps' times (default one step at 0).
     tets_per_brick : int
-        ``B`` of :func:`slicer.bricks.build_bricks`.
+        ``B`` of :func:`slicer.model.bricks.build_bricks`.
     chunk_tets : int
         Tets of a chunk, rounded up to whole bricks (a chunk is read whole: about
         1 MB keeps Zarr's cost a chunk small against its bytes); points and
@@ -272,7 +272,7 @@ def _write_mesh(group, points, tets, b, chunk_tets, fp, e_min=None):
     p_used = points[used]
     lo, hi = p_used.min(axis=0), p_used.max(axis=0)
     if e_min is None:
-        from ..mesh import TetMesh
+        from ..model.mesh import TetMesh
         e_min = TetMesh(points, tets).e_min if m else 0.0
     meta.update(n_points=n, n_tets=m, n_used_points=n_used, n_bricks=br.count,
                 tets_per_brick=b, tet_chunk=tc, point_chunk=pc,

@@ -83,7 +83,7 @@ class Outputs:
 
     def write_render(self, combo, result, reference_key=None) -> dict:
         """Write a finished render (PNG, scene, then the record); returns the record."""
-        from ..scene import Scene
+        from ..pipeline.scene import Scene
         png, toml, rec = self.paths(combo.key)
         _write_bytes(png, result["png"])
         Scene.from_dict(combo.scene).save(toml)

@@ -1,7 +1,7 @@
 """Sweep specifications: ``--vary KEY=V1,V2,...`` / ``KEY=a:b:step`` over dotted
 scene keys, checked and expanded into one full scene per combination.
 
-A key is any ``table.key`` of the scene layout (:mod:`slicer.scene`): a value is
+A key is any ``table.key`` of the scene layout (:mod:`slicer.pipeline.scene`): a value is
 set in the scene's table and the scene is parsed again, so a key the scene
 learns later is a sweep key without a change here. A key is refused when the
 scene parser does not know it or drops it, a value when the parser refuses it.
@@ -166,7 +166,7 @@ def format_value(v) -> str:
 def base_scene(source):
     """The scene the command line names, before any dataset defaults: a ``.toml``
     file's own entries, else a bare scene of a dataset name or a mesh path."""
-    from ..scene import Scene
+    from ..pipeline.scene import Scene
     src = os.fspath(source)
     if src.lower().endswith(".toml"):
         if not os.path.isfile(src):
@@ -188,8 +188,8 @@ def _source(src):
 
 def _defaults(base, source, data_dir):
     """``base`` with ``source`` and that dataset's registered defaults, as a dict."""
-    from ..io.datasets import load_scene
-    from ..scene import Scene
+    from ..pipeline.scene import load_scene
+    from ..pipeline.scene import Scene
     d = base.to_dict()
     d["mesh"] = dict(d.get("mesh", {}), source=source)
     scene = Scene.from_dict(d).with_defaults(load_scene(source, data_dir))
@@ -224,7 +224,7 @@ def get_key(d, key):
 
 def parse_scene(d, what):
     """``Scene.from_dict(d)`` with its warnings (unknown tables and keys) as errors."""
-    from ..scene import Scene
+    from ..pipeline.scene import Scene
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:

@@ -25,14 +25,14 @@ __all__ = ["render_task", "reference_task", "task_frame", "thread_renderer",
 
 
 def _scene(scene_dict):
-    from ..scene import Scene
+    from ..pipeline.scene import Scene
     return Scene.from_dict(scene_dict)
 
 
 def task_frame(spec, renderer=None):
-    """The :class:`~slicer.frame.Frame` of a task's ``spec`` (its scene layout;
+    """The :class:`~slicer.pipeline.frame.Frame` of a task's ``spec`` (its scene layout;
     ``renderer``: what draws it, default the spec's name)."""
-    from ..frame import resolve
+    from ..pipeline.frame import resolve
     return resolve(_scene(spec["scene"]), renderer=renderer or spec.get("renderer"),
                    data_dir=spec.get("data_dir"))
 
@@ -55,8 +55,8 @@ def render_task(spec, reference=None) -> dict:
         ``render`` (n_planes, n_triangles, spacing, seconds, renderer),
         ``metrics``, ``worker``, ``seconds_task``.
     """
-    from ..frame import render_frame
-    from ..renderers.image import png_bytes
+    from ..pipeline.frame import render_frame
+    from ..images import png_bytes
     t0 = time.perf_counter()
     out = {"key": spec["key"], "status": "failed", "error": None, "png": None,
            "render": None, "metrics": None, "worker": worker_name()}
@@ -90,7 +90,7 @@ def render_task(spec, reference=None) -> dict:
 def metrics(reference_rgba, rgba, background) -> dict:
     """CIEDE2000 (mean, 95th percentile), PSNR and SSIM over the pixels either
     image covers."""
-    from ..metrics import compare
+    from ..colour.metrics import compare
     c = compare(reference_rgba, rgba, background=background, mask="foreground")
     return {"delta_e_mean": c.delta_e_mean, "delta_e_p95": c.delta_e_p95,
             "psnr": c.psnr, "ssim": c.ssim}
@@ -106,7 +106,7 @@ def reference_task(spec) -> dict:
         ``key``, ``rgba`` ((h, w, 4) float64) or ``error``, ``png``, ``seconds``,
         ``worker``.
     """
-    from ..renderers.image import png_bytes
+    from ..images import png_bytes
     from ..renderers.reference import render_reference
     from ..renderers.result import RenderResult
     t0 = time.perf_counter()

@@ -24,8 +24,8 @@ from ..errors import SlicerWarning
 from .session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
 if TYPE_CHECKING:
-    from ..mesh import TetMesh
-    from ..scene import Scene
+    from ..model.mesh import TetMesh
+    from ..pipeline.scene import Scene
     from .app import Viewer
 
 #: Keyword arguments of :func:`show` that are viewer options, not scene entries.
@@ -54,8 +54,8 @@ def open_viewer(source, *, options=None, **overrides):
     """
     from ..extras import require_extra
     require_extra("viewer", "the viewer")  # before the mesh loads
-    from ..mesh import TetMesh
-    from ..scene import Scene
+    from ..model.mesh import TetMesh
+    from ..pipeline.scene import Scene
     from .app import Viewer
     frame = viewer_frame(source, **overrides)
     explicit = overrides.get("regions") is not None or bool(overrides.get("nyquist")) \
@@ -90,11 +90,11 @@ def open_viewer(source, *, options=None, **overrides):
 
 
 def viewer_frame(source, **overrides):
-    """The :class:`~slicer.frame.Frame` the viewer shows first: :func:`slicer.resolve`
+    """The :class:`~slicer.pipeline.frame.Frame` the viewer shows first: :func:`slicer.resolve`
     of ``source`` with the scene ``overrides`` (those of ``slicer render``)."""
-    from ..frame import resolve
-    from ..mesh import TetMesh
-    from ..scene import Scene
+    from ..pipeline.frame import resolve
+    from ..model.mesh import TetMesh
+    from ..pipeline.scene import Scene
     unknown = set(overrides) - set(_SCENE_KEYS)
     if unknown:
         from ..errors import ViewerError
@@ -108,7 +108,7 @@ def viewer_frame(source, **overrides):
         mesh is None and os.fspath(source).lower().endswith(".toml"))
     if not from_scene:
         from ..constants import ISOMETRIC_DIRECTION, ISOMETRIC_VIEW_UP
-        from ..frame import scene_of
+        from ..pipeline.frame import scene_of
         base = scene_of(mesh if mesh is not None else source, o["data_dir"], True)
         if base.direction is None and base.view_up is None and base.camera_position is None:
             # a mesh without a registered view: pyvista's isometric camera, not -z
@@ -127,8 +127,8 @@ def _sets_planes(scene) -> bool:
 
 def _scene_overrides(o) -> dict:
     """The viewer's scene options as scene entries (sizes and colours parsed)."""
-    from ..scene import parse_size
-    from ..transfer import parse_color
+    from ..pipeline.scene import parse_size
+    from ..colour.transfer import parse_color
     size, bg = o["size"], o["background"]
     if isinstance(size, str):
         size = parse_size(size)

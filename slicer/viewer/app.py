@@ -21,7 +21,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 from ..errors import SlicerError
-from ..spacing import depth_range
+from ..planes.spacing import depth_range
 from .camera import BadEvent, Camera, check_event
 from .controls import CAMERA_KEYS, LOOK_KEYS, TIME_KEYS, VIEW_KEYS, make_request
 from .costs import LinearCost
@@ -69,7 +69,7 @@ class Viewer(PageState):
     def __init__(self, mesh, scene, tf, *, quality="nyquist", options=None,
                  extra_controls=(), series=None, step=None, moving=None, fill=False,
                  delta_e=DEFAULT_DELTA_E):
-        from ..transfer import PRESETS
+        from ..colour.transfer import PRESETS
         self.mesh = mesh
         self.options = options or ViewerOptions()
         #: The launch's token ("" when off): pages and requests must present it.
@@ -208,7 +208,7 @@ class Viewer(PageState):
     # ------------------------------------------------------------ results
     @property
     def scene(self):
-        """The current :class:`~slicer.scene.Scene` (that of the frame shown;
+        """The current :class:`~slicer.pipeline.scene.Scene` (that of the frame shown;
         ``slicer render`` of it reproduces the still image)."""
         shown = self._shown
         if shown is None:

@@ -12,7 +12,7 @@ from dataclasses import replace
 
 from ..constants import BLEND_MODES, PROJECTIONS
 from ..errors import SlicerError, ViewerError
-from ..transfer import preset as get_preset
+from ..colour.transfer import preset as get_preset
 from ..validate import as_float
 from .lodadapter import check_level
 from .session import DEFAULT_DELTA_E, LOD_CHOICES, QUALITIES, Request, check_clip, \
@@ -75,7 +75,7 @@ def make_request(c, *, mesh, base_tf, tfs, view, max_triangles, opacity_model, s
         q = int(n)
     delta_e = c.get("delta_e", DEFAULT_DELTA_E)
     if q == "delta_e" or "delta_e" in c:
-        from ..quality import check_target
+        from ..planes.quality import check_target
         try:
             delta_e = check_target(_number("ΔE target", delta_e), "ΔE target")
         except SlicerError as exc:

@@ -2,7 +2,7 @@
 the refinement's own passes (a mixin of :class:`~slicer.viewer.frames.FrameMaker`).
 
 Each pass keeps the previous pass's planes and adds as many between them, so
-two passes are nested pilots as in :mod:`slicer.quality`: their mean ΔE ``d``
+two passes are nested pilots as in :mod:`slicer.planes.quality`: their mean ΔE ``d``
 gives the finer one's, ``d / sqrt(m^(2p) - 1)`` for ``m`` times the planes, and
 ``ΔE ∝ n^-p`` the planes for the target (``docs/viewer.md``, ``docs/quality.md``).
 """
@@ -48,10 +48,10 @@ class DeltaETarget:
         """A ΔE target's planes from two passes of one view (the finer keeping the
         coarser's planes): their mean CIEDE2000 gives the finer one's error,
         ``ΔE = d / sqrt(m^(2p) - 1)`` for ``m`` times the planes, and ``ΔE ∝ n^-p``
-        the planes for the target (:mod:`slicer.quality`, ``docs/quality.md``);
+        the planes for the target (:mod:`slicer.planes.quality`, ``docs/quality.md``);
         stored in :attr:`de_want` (the next refinement re-plans to it); the
         still's predicted ΔE is :meth:`de_still`."""
-        from ..quality import pilot_delta_e, predicted_delta_e
+        from ..planes.quality import pilot_delta_e, predicted_delta_e
         if n0 < QUALITY_PILOT_START or n1 <= n0:
             return
         h, w = fine.shape[:2]

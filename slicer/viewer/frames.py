@@ -22,11 +22,11 @@ import numpy as np
 from ..errors import SlicerError
 from ..memory import available_bytes
 from ..constants import MEMORY_FRACTION
-from ..progressive import merge_stacks, voronoi_spacing
-from ..renderers.image import over_background, to_uint8
+from ..planes.progressive import merge_stacks, voronoi_spacing
+from ..images import over_background, to_uint8
 from ..slicing import slice_mesh
-from ..spacing import depth_range, nyquist_count
-from ..stack import SliceStack, StackBuilder
+from ..planes.spacing import depth_range, nyquist_count
+from ..model.stack import SliceStack, StackBuilder
 from . import lodadapter
 from .delta_e import DELTA_E_REPLANS, DeltaETarget
 from .ladder import Ladder
@@ -197,7 +197,7 @@ class FrameMaker(DeltaETarget):
         re-interpolates the slices at their edges (one gather and lerp, no
         slicing: ``docs/timeseries.md``); after a deforming step the slices are
         dropped (the next view job slices the step afresh)."""
-        from ..series import _share_kernel_mesh
+        from ..renderers.steps import _share_kernel_mesh
         series = self.series
         with self.series_lock:
             mesh = series.mesh_at(k)
@@ -414,12 +414,12 @@ class FrameMaker(DeltaETarget):
                                    self.plan_tpp, None, replanned=True), new)
 
     def _adaptive_regions(self, request, lad):
-        """Adaptive z-regions of ``lad.n`` planes (:mod:`slicer.adaptive`) when
+        """Adaptive z-regions of ``lad.n`` planes (:mod:`slicer.planes.adaptive`) when
         the quality asks for them and the target is below the Nyquist count
         (at or above it, adaptive spacing is uniform: the ladder's)."""
         if request.quality != "adaptive":
             return None
-        from ..adaptive import adaptive_regions
+        from ..planes.adaptive import adaptive_regions
         if lad.n >= nyquist_count(self.mesh, request.view):
             return None
         return adaptive_regions(self.mesh, request.view, lad.n, tf=request.tf,
@@ -504,7 +504,7 @@ class FrameMaker(DeltaETarget):
 
 def fast_uint8(rgba, background):
     """(h, w, 3) uint8 of premultiplied float32 ``rgba`` over ``background``, in
-    float32 (within one 8-bit step of :func:`slicer.renderers.image.to_uint8`;
+    float32 (within one 8-bit step of :func:`slicer.images.to_uint8`;
     for frames that are not still)."""
     bg = np.asarray(background, np.float32).reshape(3)
     out = np.empty(rgba.shape[:2] + (3,), np.float32)

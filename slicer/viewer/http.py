@@ -132,7 +132,7 @@ def install(app, viewer):
     async def scene_toml(request):
         import tomli_w
 
-        from ..scene import _compact_arrays
+        from ..pipeline.scene import _compact_arrays
         text = _compact_arrays(tomli_w.dumps(viewer.scene.to_dict()))
         return web.Response(text=text, content_type="application/toml",
                             headers={"Cache-Control": "no-store"})

@@ -8,7 +8,7 @@ level samples the volume's middle rather than its nearly empty ends. Going
 from level ``p`` to ``p - 1`` adds ``j = m + (2 i + 1) 2**(p - 1)``: the planes
 midway between the current ones, and at most one more beyond each end. They
 are evenly spaced, so they are sliced in one call, and merged with
-:func:`slicer.progressive.merge_stacks`; at level 0 the merged stack's
+:func:`slicer.planes.progressive.merge_stacks`; at level 0 the merged stack's
 Voronoi spacing is the uniform ``ds`` again, so the last pass is, to
 rounding, the stack ``slicer render`` slices for ``regions = n``, and a scene
 file saying ``regions = n`` reproduces it.
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..zregion import ZRegions
+from ..planes.regions import ZRegions
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ class Ladder:
     Attributes
     ----------
     z_min, z_max : float
-        The view's depth range (that of :func:`slicer.spacing.depth_range`).
+        The view's depth range (that of :func:`slicer.planes.spacing.depth_range`).
     n : int
         Planes of the finest level (the still image's region count).
     top : int

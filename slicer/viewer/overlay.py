@@ -51,7 +51,7 @@ def legend_state(tf, field, background=(0.0, 0.0, 0.0), *, height=LEGEND_HEIGHT)
     """The page's legend of ``tf`` (range set): ``field``, ``lo``, ``hi`` (numbers
     and ``lo_text``/``hi_text``), ``ticks`` (text), ``opacity_max`` (the opacity
     curve's peak per unit distance) and ``src`` (a PNG data URL of the panel)."""
-    from ..renderers.image import png_bytes
+    from ..images import png_bytes
     from ..renderers.legend import legend_panel
     lo, hi = (float(x) for x in tf.range)
     panel = legend_panel(tf, height, field=field, background=tuple(background))

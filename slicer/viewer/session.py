@@ -260,7 +260,7 @@ def scene_for(base, request, ladder, *, bounds=None):
 def parse_hex_color(text):
     """``#rrggbb`` -> (3,) float in [0, 1] (:class:`ViewerError` otherwise)."""
     from ..errors import TransferFunctionError
-    from ..transfer import parse_color
+    from ..colour.transfer import parse_color
     if not isinstance(text, str) or len(text) > 64:
         raise ViewerError(f"background must be a colour such as '#000000', got {text!r}")
     try:

@@ -48,7 +48,7 @@ def test_animate_json_and_mp4(capsys, tmp_path, monkeypatch):
 
 
 def test_png_frames_are_the_steps_rendered_alone(capsys, tmp_path):
-    from slicer.renderers.image import load_png
+    from slicer.images import load_png
     code, out, _ = run(capsys, "animate", "default-series", "--time", "0.2:0.6:2", *SMALL,
                        "--out", f"{tmp_path}/frames/")
     assert code == 0 and "3 frames (2 reinterpolate, 1 slice)" in out
@@ -123,7 +123,7 @@ def test_a_bad_step_is_one_line_naming_the_file_and_step(capsys, tmp_path):
 
 
 def test_render_time_options_and_the_time_table(capsys, tmp_path):
-    from slicer.renderers.image import load_png
+    from slicer.images import load_png
     path = pvd_series(tmp_path)
     a, b, c = tmp_path / "a.png", tmp_path / "b.png", tmp_path / "c.png"
     scene = tmp_path / "saved.toml"
@@ -165,8 +165,8 @@ def test_transfer_range_all_and_step(capsys, tmp_path):
     code, _, _ = run(capsys, "render", scene, *SMALL, "--save-scene", saved, "--repeat", "1",
                      "--out", tmp_path / "s.png")
     assert code == 0 and 'range = "step"' in saved.read_text()
-    from slicer.renderers import resolve
-    from slicer.scene import Scene
+    from slicer.pipeline.front import resolve_parts as resolve
+    from slicer.pipeline.scene import Scene
     *_, tf, _ = resolve(Scene.load(scene))
     v = field_at(MESH.points, 1)
     assert tf.range == (v.min(), v.max())  # the step's own range

@@ -284,8 +284,8 @@ def test_unknown_tables_extra_and_type_errors(capsys, tmp_path, gl_context):
 
 def test_scene_key_registry_is_one_line_per_key():
     """The perspective issue adds keys as one entry each; every table has its checks."""
-    from slicer.scene import Scene
-    from slicer.scene_keys import _FIELDS, SCENE_KEYS
+    from slicer.pipeline.scene import Scene
+    from slicer.pipeline.scene_keys import _FIELDS, SCENE_KEYS
     fields = set(Scene.__dataclass_fields__)
     for table, keys in SCENE_KEYS.items():
         if keys is None:

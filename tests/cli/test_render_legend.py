@@ -6,10 +6,10 @@ import json
 import numpy as np
 
 from slicer.cli import main
-from slicer.renderers.image import load_png
+from slicer.images import load_png
 from slicer.renderers.legend import legend_panel
-from slicer.frame import render_frame, resolve
-from slicer.scene import Scene
+from slicer.pipeline.frame import render_frame, resolve
+from slicer.pipeline.scene import Scene
 
 ARGS = ("render", "default", "--regions", "8", "--size", "72x96", "--renderer", "software",
         "--json")

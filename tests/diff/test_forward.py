@@ -8,7 +8,7 @@ import pytest
 import slicer
 import slicer.diff as sd
 from slicer.renderers.software import composite_stack
-from slicer.view import View
+from slicer.model.view import View
 
 from _meshes import box_mesh
 

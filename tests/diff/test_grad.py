@@ -15,7 +15,7 @@ import pytest
 
 import slicer
 import slicer.diff as sd
-from slicer.view import View
+from slicer.model.view import View
 
 from _meshes import box_mesh
 

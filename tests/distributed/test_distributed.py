@@ -16,7 +16,7 @@ from _tolerances import DISTRIBUTED_ATOL
 import slicer
 from slicer import View
 from slicer.cli import main
-from slicer.zregion import ZRegions
+from slicer.planes.regions import ZRegions
 
 SIZES = {"gl": (96, 80), "software": (40, 32)}
 
@@ -42,7 +42,7 @@ def _graded(mesh, azimuth=35):
 
 @pytest.mark.parametrize("renderer", ["gl", "software"])
 def test_slabs_in_this_process_equal_the_streamed_image(default_mesh, renderer, gl_context):
-    _, mesh, view, tf, regions = slicer.renderers.resolve(default_mesh, regions=40)
+    _, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts(default_mesh, regions=40)
     ref = _reference(mesh, view, tf, regions, renderer)
     for n in (1, 2, 3, 7):
         res = slicer.render(mesh, view, tf, regions=regions, size=SIZES[renderer],
@@ -72,7 +72,7 @@ def test_a_slab_without_cells_contributes_nothing(default_mesh, gl_context):
     d = hi - lo
     # an empty region in front of the mesh and one behind it
     regions = ZRegions(np.r_[lo - 0.5 * d, np.linspace(lo, hi, 21), hi + 0.5 * d])
-    _, mesh, view, tf, regions = slicer.renderers.resolve(default_mesh, view, regions=regions)
+    _, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts(default_mesh, view, regions=regions)
     ref = _reference(mesh, view, tf, regions, "gl")
     res = slicer.render(mesh, view, tf, regions=regions, size=SIZES["gl"], renderer="gl",
                         slabs=[(0, 1), (1, 21), (21, 22)])
@@ -94,7 +94,7 @@ def test_slabs_on_a_cluster_equal_the_streamed_image(frame_cluster, renderer, de
     _, client = frame_cluster
     client.wait_for_workers(2, timeout=60)
     # by dataset name: the workers load the mesh themselves
-    _, mesh, view, tf, regions = slicer.renderers.resolve("default", regions=40)
+    _, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts("default", regions=40)
     ref = _reference(mesh, view, tf, regions, renderer)
     nbytes = ref.rgba.shape[0] * ref.rgba.shape[1] * 16
     for n in (2, 3, 7):
@@ -112,7 +112,7 @@ def test_slabs_on_a_cluster_equal_the_streamed_image(frame_cluster, renderer, de
     arrays = slicer.TetMesh.from_arrays(default_mesh.points, default_mesh.tets,
                                         dict(default_mesh.fields))
     view, graded, _ = _graded(arrays, azimuth=-60)
-    _, arrays, view, tf, graded = slicer.renderers.resolve(arrays, view, regions=graded)
+    _, arrays, view, tf, graded = slicer.pipeline.front.resolve_parts(arrays, view, regions=graded)
     _check(slicer.render(arrays, view, tf, regions=graded, size=SIZES[renderer],
                          renderer=renderer, scheduler=client, slabs=3),
            _reference(arrays, view, tf, graded, renderer))
@@ -124,7 +124,7 @@ def test_a_worker_killed_in_its_slab_is_replaced_and_the_image_is_exact(frame_cl
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
     _, client = frame_cluster
     client.wait_for_workers(2, timeout=60)
-    _, mesh, view, tf, regions = slicer.renderers.resolve("default", regions=40)
+    _, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts("default", regions=40)
     ref = _reference(mesh, view, tf, regions, "gl")
     from slicer.distributed import render_distributed
     flag = str(tmp_path / "died")

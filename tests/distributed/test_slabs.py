@@ -11,7 +11,7 @@ from slicer.errors import RenderError
 
 
 def test_plane_costs_count_the_tets_each_plane_may_cut(default_mesh):
-    _, mesh, view, tf, regions = slicer.renderers.resolve(default_mesh, regions=17)
+    _, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts(default_mesh, regions=17)
     region = regions.region_of(view.depth(mesh.points))[mesh.tets]
     lo, hi = region.min(axis=1), region.max(axis=1)
     brute = np.array([np.count_nonzero((lo <= k) & (k <= hi)) for k in range(17)])

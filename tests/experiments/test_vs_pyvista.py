@@ -36,4 +36,4 @@ def test_both_renderers_get_the_same_arguments():
     a = vs_pyvista.arguments("spx", mesh, (64, 32))
     assert a["window_size"] == (64, 32)
     assert a["opacity_unit_distance"] == pytest.approx(0.01 * mesh.diagonal)
-    assert set(a) <= set(slicer.conventions.PYVISTA_ARGS)
+    assert set(a) <= set(slicer.pipeline.conventions.PYVISTA_ARGS)

@@ -61,8 +61,8 @@ def test_info_is_in_the_scene_layout(name):
     ps = info.view["parallel_scale"]
     assert len(info.view["direction"]) == 3 and (ps == "auto" or ps > 0)
     # the renderer's own parsers accept them, and they are TOML-ready
-    from slicer.transfer import TransferFunction
-    from slicer.view import View
+    from slicer.colour.transfer import TransferFunction
+    from slicer.model.view import View
     TransferFunction.from_dict(info.transfer)
     v = info.view
     View.create(v["direction"], v["view_up"], azimuth=v["azimuth"], elevation=v["elevation"])
@@ -79,7 +79,7 @@ def test_load_scene_is_the_registered_scene(name):
     """``slicer.datasets.load_scene``: the info's view and transfer tables as a Scene
     whose source is the name (what the CLI, the demo and the experiments render)."""
     import slicer
-    from slicer.transfer import TransferFunction
+    from slicer.colour.transfer import TransferFunction
     info = ds.get_info(name)
     s = slicer.datasets.load_scene(name)
     assert s.source == name
@@ -414,7 +414,7 @@ def test_registered_colours_are_matplotlib_entries():
     """The registry's viridis and cool-warm control colours are entries of the presets'
     tables (matplotlib's viridis 0, 32, ..., 224, 255; Moreland's 0, 8, ..., 32)."""
     from slicer.io import _registry
-    from slicer.transfer import colormap_points
+    from slicer.colour.transfer import colormap_points
     viridis = [c for _, c in colormap_points("viridis", 256)]
     assert list(_registry._VIRIDIS9) == viridis[::32] + viridis[-1:]
     coolwarm = [c for _, c in colormap_points("coolwarm", 33)]

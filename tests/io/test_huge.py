@@ -9,7 +9,7 @@ import pytest
 import slicer
 from slicer.io import datasets
 from slicer.io.huge import HUGE_CELLS, huge_cells, huge_counts, huge_mesh
-from slicer.mesh import TetMesh, signed_volumes
+from slicer.model.mesh import TetMesh, signed_volumes
 
 
 def _digest(m):

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import vtk
 
-from slicer.colorspace import lab_to_srgb, srgb_to_lab
+from slicer.colour.colorspace import lab_to_srgb, srgb_to_lab
 from slicer.errors import TransferFunctionError
 from slicer.io import paraview as pvio
-from slicer.transfer import TransferFunction, preset
+from slicer.colour.transfer import TransferFunction, preset
 
 from _tolerances import COOL_TO_WARM_DELTA_E_MAX, COOL_TO_WARM_DELTA_E_MEAN, \
     PARAVIEW_ROUND_TRIP_ATOL

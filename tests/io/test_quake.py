@@ -7,7 +7,7 @@ import pytest
 
 from slicer.io.quake import (EXTENT, HYPOCENTRE, PAPER_TETS, QUAKE_SMALL, VP, VS, QuakeField,
                              QuakeSpec, fault_distance, quake_mesh)
-from slicer.mesh import signed_volumes
+from slicer.model.mesh import signed_volumes
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 from slicer.errors import MeshError
 from slicer.io import load_mesh
 from slicer.io.structured import hex_split, stride_ids, strided_ids
-from slicer.mesh import signed_volumes
+from slicer.model.mesh import signed_volumes
 
 pv = pytest.importorskip("pyvista")
 

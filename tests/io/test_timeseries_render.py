@@ -15,9 +15,9 @@ from _tolerances import REINTERPOLATED_IMAGE_ATOL, REINTERPOLATION_ATOL
 from slicer.errors import RenderError
 from slicer.io import TimeSeries
 from slicer.io.default_mesh import default_mesh
-from slicer.series import StepRenderer
+from slicer.renderers.steps import StepRenderer
 from slicer.slicing import slice_mesh
-from slicer.transfer import default_transfer
+from slicer.colour.transfer import default_transfer
 
 GEOMETRY = ("vertices", "triangles", "edge_ids", "weights", "vertex_offsets",
             "triangle_offsets", "plane_depths", "plane_spacing", "plane_ids")

@@ -12,8 +12,8 @@ from lod.accuracy import scalar_error
 from lod.topology import boundary_edges, directed_edges, manifold_defects, signed_areas
 from slicer import View, slice_mesh
 from slicer.io.structured import structured_tets
-from slicer.mesh import TetMesh
-from slicer.stack import SliceMesh
+from slicer.model.mesh import TetMesh
+from slicer.model.stack import SliceMesh
 
 from _meshes import box_mesh, random_direction, single_tet, up_for
 
@@ -129,7 +129,7 @@ def test_level_zero_is_the_input(annulus, annulus_levels):
 
 
 def test_decimated_stack_is_a_slicestack_with_offsets(annulus, annulus_levels):
-    from slicer.stack import SliceStack
+    from slicer.model.stack import SliceStack
     full = annulus[2]
     s = annulus_levels[2].stack
     assert type(s) is SliceStack
@@ -413,7 +413,7 @@ def test_lift_normalises():
 
 # ------------------------------------------------------------------ renderer
 def test_renderer_draws_a_decimated_stack(annulus, annulus_levels, gl_renderer):
-    from slicer.transfer import default_transfer
+    from slicer.colour.transfer import default_transfer
     r = gl_renderer((64, 64))
     mesh, view, full = annulus
     tf = default_transfer(mesh)
@@ -504,7 +504,7 @@ def test_budgets_are_met_and_valid(seed, frac):
 
 
 def test_for_error_in_delta_e_and_mixed_levels(annulus, annulus_levels):
-    from slicer.transfer import default_transfer
+    from slicer.colour.transfer import default_transfer
     mesh, view, full = annulus
     tf = default_transfer(mesh)
     e2 = annulus_levels.colour_errors(2, tf)

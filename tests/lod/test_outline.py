@@ -10,7 +10,7 @@ from lod.outline import (OutlineBound, directed_hausdorff, polyline_hausdorff, r
                          segment_crossings)
 from lod.topology import EdgeCensus
 from slicer import View, slice_mesh
-from slicer.mesh import TetMesh
+from slicer.model.mesh import TetMesh
 
 from _meshes import box_mesh, random_direction, up_for
 from test_levels import assert_original_vertices, assert_valid_slices, linear

@@ -11,8 +11,8 @@ import slicer
 from lod.reuse import (FieldGather, LevelCache, LevelSpec, break_even_frames,
                        level_for_render, pays_off, reinterpolate, sub_stack)
 from slicer import View, slice_mesh
-from slicer.mesh import TetMesh
-from slicer.spacing import make_regions
+from slicer.model.mesh import TetMesh
+from slicer.planes.spacing import make_regions
 
 from _meshes import box_mesh
 

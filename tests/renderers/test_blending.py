@@ -10,14 +10,14 @@ from _tolerances import SOFTWARE_GL_ATOL
 from slicer.constants import BLEND_MODES
 from slicer.errors import RenderError, SceneError
 from slicer.io.structured import structured_tets
-from slicer.mesh import TetMesh
+from slicer.model.mesh import TetMesh
 from slicer.renderers.blending import Lighting, check_blending, check_lighting, resolve, \
     tet_gradients, triangle_tets
 from slicer.renderers.reference import render_reference
 from slicer.renderers.software import composite_stack
 from slicer.slicing import slice_mesh
-from slicer.transfer import TransferFunction
-from slicer.view import View
+from slicer.colour.transfer import TransferFunction
+from slicer.model.view import View
 
 MODES = [m for m in BLEND_MODES if m != "composite"]
 LO, HI = np.array([-1.0, -1.0, -0.5]), np.array([1.0, 1.0, 0.5])
@@ -251,7 +251,7 @@ def test_slicing_converges_to_the_reference(mode):
 
 # ------------------------------------------------------------------ scenes and CLI
 def test_scene_keys_round_trip():
-    from slicer.scene import Scene
+    from slicer.pipeline.scene import Scene
     s = Scene.from_dict({"mesh": {"source": "default"}, "transfer": {"blending": "maximum"},
                          "light": {"shade": True, "ambient": 0.2, "specular_power": 20}})
     assert s.blending == "maximum" and s.shade is True and s.ambient == 0.2
@@ -266,7 +266,7 @@ def test_scene_keys_round_trip():
 
 
 def test_scene_blending_reaches_the_image():
-    from slicer.scene import Scene
+    from slicer.pipeline.scene import Scene
     mesh, view, tf = _box(), _view(), _ramp_tf()
     scene = Scene(source="arrays", blending="maximum")
     a = slicer.render(mesh, view, tf, regions=6, size=(10, 10), renderer="software",
@@ -294,7 +294,7 @@ def test_cli_renders_and_saves_the_modes(capsys, tmp_path):
     import json
 
     from slicer.cli import main
-    from slicer.scene import Scene
+    from slicer.pipeline.scene import Scene
     scene = tmp_path / "s.toml"
     code = main(["render", "default", "--regions", "4", "--size", "16x16", "--renderer",
                  "software", "--repeat", "1", "--json", "--blending", "minimum",
@@ -313,7 +313,7 @@ def test_the_frame_carries_blending_and_lighting_from_the_scene_and_the_argument
     """``slicer.resolve``: the scene's ``[transfer] blending`` and ``[light]`` reach
     ``frame.image``; an argument wins over the scene; the key tells the frames apart;
     a scene in a mode renders as the mesh with ``blending=``."""
-    from slicer.scene import Scene
+    from slicer.pipeline.scene import Scene
     scene = Scene(source="default", blending="minimum", shade=None, size=(12, 10),
                   regions=4)
     f = slicer.resolve(scene)

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import slicer
-from slicer.renderers.image import difference_image, load_png, save_png
+from slicer.images import difference_image, load_png, save_png
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden"
 GL_PNG = GOLDEN / "demo_relaxed_512x512_gl.png"

@@ -11,8 +11,8 @@ import slicer
 from slicer.errors import RenderError
 from slicer.renderers.software import composite_stack
 from slicer.slicing import slice_mesh
-from slicer.transfer import default_transfer
-from slicer.view import View
+from slicer.colour.transfer import default_transfer
+from slicer.model.view import View
 
 SIZE = (24, 20)
 

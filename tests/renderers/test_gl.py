@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 
 from _meshes import box_mesh
-from slicer.renderers.image import difference_image, load_png, save_png
+from slicer.images import difference_image, load_png, save_png
 from slicer.renderers.software import composite_stack
 from _tolerances import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
 from slicer.errors import RenderError
 from slicer.slicing import slice_mesh
-from slicer.stack import SliceStack, SliceStats
-from slicer.transfer import TransferFunction, default_transfer, slab_alpha
-from slicer.view import View
-from slicer.zregion import ZRegions
+from slicer.model.stack import SliceStack, SliceStats
+from slicer.colour.transfer import TransferFunction, default_transfer, slab_alpha
+from slicer.model.view import View
+from slicer.planes.regions import ZRegions
 
 RENDERERS = [pytest.param("gl", marks=pytest.mark.gl), "software"]
 
@@ -420,7 +420,7 @@ def _default_scene_nyquist():
     """Nyquist count of the embedded dataset under its registered default view."""
     from slicer.datasets import load_scene
     from slicer.io.default_mesh import default_mesh
-    from slicer.spacing import nyquist_count
+    from slicer.planes.spacing import nyquist_count
     mesh = default_mesh()
     return nyquist_count(mesh, load_scene("default").make_view(mesh))
 

@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 from _meshes import box_mesh, delaunay_mesh, random_direction, up_for
 from slicer.errors import RenderError
 from slicer.slicing import draw_plan, slice_mesh
-from slicer.spacing import depth_range, make_regions
-from slicer.transfer import TransferFunction
-from slicer.view import View
-from slicer.zregion import ZRegions
+from slicer.planes.spacing import depth_range, make_regions
+from slicer.colour.transfer import TransferFunction
+from slicer.model.view import View
+from slicer.planes.regions import ZRegions
 
 #: Per-channel difference allowed between the two paths on pixels away from
 #: outlines (float32 vertex positions and scalars: about 1e-7 relative).

@@ -7,9 +7,9 @@ import pytest
 
 from slicer.renderers import peers
 from slicer.io.structured import structured_tets
-from slicer.mesh import TetMesh
-from slicer.transfer import TransferFunction
-from slicer.view import View
+from slicer.model.mesh import TetMesh
+from slicer.colour.transfer import TransferFunction
+from slicer.model.view import View
 
 
 def _slab(L=0.7, jitter=0.2):

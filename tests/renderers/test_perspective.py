@@ -15,9 +15,9 @@ import slicer
 from slicer.renderers.reference import ray_segments, render_reference
 from slicer.renderers.software import composite_stack
 from slicer.slicing import slice_mesh
-from slicer.transfer import TransferFunction, default_transfer
-from slicer.view import View
-from slicer.zregion import ZRegions
+from slicer.colour.transfer import TransferFunction, default_transfer
+from slicer.model.view import View
+from slicer.planes.regions import ZRegions
 
 RENDERERS = [pytest.param("gl", marks=pytest.mark.gl), "software"]
 

@@ -7,11 +7,11 @@ from scipy.integrate import quad
 
 from slicer.constants import REFERENCE_GAUSS_TIERS, REFERENCE_THIN
 from slicer.io.structured import structured_tets
-from slicer.mesh import TetMesh
+from slicer.model.mesh import TetMesh
 from slicer.renderers.reference import gauss_error_bound, piece_emission, ray_segments, \
     render_reference, transmittance_integral
-from slicer.transfer import TransferFunction
-from slicer.view import View
+from slicer.colour.transfer import TransferFunction
+from slicer.model.view import View
 
 
 def _g_quad(A, B):
@@ -291,10 +291,10 @@ def test_unset_range_and_bad_size():
 def test_slicing_converges_to_reference():
     """The software compositor of the slice stack approaches the reference as the spacing
     shrinks: mean Delta E decreases from 1/4 Nyquist to 4x Nyquist and is small there."""
-    from slicer.metrics import compare
+    from slicer.colour.metrics import compare
     from slicer.renderers.software import composite_stack
     from slicer.slicing import slice_mesh
-    from slicer.spacing import nyquist_count
+    from slicer.planes.spacing import nyquist_count
 
     mesh = _box(n=(6, 6, 6), lo=(-1, -1, -1), hi=(1, 1, 1), jitter=0.25, seed=3,
                 field=lambda p: 0.5 + 0.5 * np.sin(2.0 * p[:, 0] + p[:, 1]) * np.cos(p[:, 2]))
@@ -334,7 +334,7 @@ def test_cli_reference_and_compare(tmp_path, capsys):
     assert same["delta_e_mean"] == 0 and same["delta_e_p95"] == 0 and same["psnr"] > 1e300
     assert same["ssim"] == pytest.approx(1.0)
     other = tmp_path / "x.png"
-    from slicer.renderers.image import save_png
+    from slicer.images import save_png
     img = np.zeros((40, 48, 3))
     save_png(other, img)
     heat = tmp_path / "heat.png"

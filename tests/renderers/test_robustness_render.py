@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 
 from _meshes import box_mesh
-from slicer.renderers.image import load_png, save_png
+from slicer.images import load_png, save_png
 from slicer.renderers.software import composite_stack
 from _tolerances import ANALYTIC_OPACITY_ATOL, SOFTWARE_GL_ATOL
 from slicer.errors import RenderError
 from slicer.slicing import slice_mesh
-from slicer.transfer import TransferFunction
-from slicer.view import View
-from slicer.zregion import ZRegions
+from slicer.colour.transfer import TransferFunction
+from slicer.model.view import View
+from slicer.planes.regions import ZRegions
 
 L, A, UNIT = 0.8, 1.7, 0.5
 VIEW = View.create(parallel_scale=1.0)  # looking down -z at the origin
@@ -213,7 +213,7 @@ def test_unwritable_outputs_fail_before_the_work(option, tmp_path, capsys, monke
 
 def test_existing_outputs_are_replaced_whole(tmp_path, capsys, gl):
     from slicer.cli import main
-    from slicer.scene import Scene
+    from slicer.pipeline.scene import Scene
     out, scene = tmp_path / "x.png", tmp_path / "s.toml"
     out.write_bytes(b"old image" * 1000)
     scene.write_text("old scene " * 1000)
@@ -309,7 +309,7 @@ import hashlib, io, sys
 import numpy as np
 import slicer
 from slicer.renderers.gl import Renderer
-from slicer.transfer import default_transfer
+from slicer.colour.transfer import default_transfer
 m = slicer.load_mesh("default")
 v = slicer.View.default(m, azimuth=27, elevation=14)
 with Renderer((64, 48)) as r:
@@ -328,7 +328,7 @@ def test_images_are_bit_identical_across_renders_renderers_and_processes(default
     twice on one renderer, on a fresh renderer, in a fresh process (a new GL
     context), and the PNGs are byte-identical."""
     from slicer.renderers.gl import Renderer
-    from slicer.transfer import default_transfer
+    from slicer.colour.transfer import default_transfer
     view = View.default(default_mesh, azimuth=27, elevation=14)
     tf = default_transfer(default_mesh)
     gl.resize((64, 48))
@@ -349,7 +349,7 @@ def test_images_are_bit_identical_across_renders_renderers_and_processes(default
 def test_software_images_are_bit_identical(default_mesh):
     view = View.default(default_mesh, azimuth=-40, elevation=30)
     stack = slice_mesh(default_mesh, view, 12)
-    from slicer.transfer import default_transfer
+    from slicer.colour.transfer import default_transfer
     tf = default_transfer(default_mesh)
     a = composite_stack(stack, view, tf, (24, 20))
     b = composite_stack(slice_mesh(default_mesh, view, 12), view, tf, (24, 20))

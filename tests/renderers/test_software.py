@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from slicer.renderers.image import difference_image, load_png, over_background, to_uint8
+from slicer.images import difference_image, load_png, over_background, to_uint8
 from slicer.renderers.result import RenderResult
 from slicer.renderers.software import rasterize
-from slicer.view import View
+from slicer.model.view import View
 
 VIEW = View.create(parallel_scale=1.0)
 

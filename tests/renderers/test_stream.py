@@ -14,12 +14,13 @@ import slicer
 from slicer import View
 from slicer.errors import SlicingError
 from slicer.renderers import stream
-from slicer.renderers.stream import parse_budget, plan_stream, render_streamed
-from slicer.zregion import ZRegions
+from slicer.memory import parse_budget
+from slicer.renderers.stream import plan_stream, render_streamed
+from slicer.planes.regions import ZRegions
 
 
 def _scene(mesh, view=None, regions=32):
-    _, mesh, view, tf, regions = slicer.renderers.resolve(mesh, view=view, regions=regions)
+    _, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts(mesh, view=view, regions=regions)
     return mesh, view, tf, regions
 
 

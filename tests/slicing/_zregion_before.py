@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slicer.memory import check_stack_memory
-from slicer.stack import PlaneSlices, SliceStats, StackBuilder
+from slicer.model.stack import PlaneSlices, SliceStats, StackBuilder
 from slicer.slicing._cases import CASE_COUNT8, oriented_case_table64
 
 #: Tet-plane pairs processed at once; bounds the working memory (about 100

@@ -11,9 +11,9 @@ import slicer
 from slicer.constants import PLANE_SNAP_RTOL
 from slicer.errors import SlicingError
 from slicer.slicing import bricks_setting, slice_mesh
-from slicer.spacing import make_regions
-from slicer.view import View
-from slicer.zregion import ZRegions
+from slicer.planes.spacing import make_regions
+from slicer.model.view import View
+from slicer.planes.regions import ZRegions
 
 from _meshes import box_mesh, delaunay_mesh
 
@@ -192,7 +192,7 @@ def test_cli_bricks_json(capsys):
 
 
 def test_scene_key(tmp_path):
-    from slicer.scene import Scene
+    from slicer.pipeline.scene import Scene
     p = tmp_path / "s.toml"
     p.write_text('[mesh]\nsource = "default"\n[slicing]\nregions = 4\nbricks = 64\n')
     s = Scene.load(p)
@@ -219,7 +219,7 @@ def test_streamed_bricked_equals_flat(seed, n, b, az, el, k, w, perspective, kin
     mesh = delaunay_mesh(n, seed)
     view = _view(mesh, az, el, perspective)
     regions = _regions(mesh, view, k, kind, seed)
-    _, mesh, view, tf, regions = slicer.renderers.resolve(mesh, view=view, regions=regions)
+    _, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts(mesh, view=view, regions=regions)
     if clip is not None:
         z0, z1 = regions.z_min, regions.z_max
         a, c = sorted(clip)
@@ -274,7 +274,7 @@ def test_distributed_slabs_bricked_equal_flat(seed, b, az, k, cuts, kind, perspe
     mesh = delaunay_mesh(50, seed)
     view = _view(mesh, az, 20, perspective)
     regions = _regions(mesh, view, k, kind, seed)
-    _, mesh, view, tf, regions = slicer.renderers.resolve(mesh, view=view, regions=regions)
+    _, mesh, view, tf, regions = slicer.pipeline.front.resolve_parts(mesh, view=view, regions=regions)
     n = regions.num_regions
     inner = sorted({int(c * n) for c in cuts} - {0, n})
     slabs = list(zip([0] + inner, inner + [n]))
@@ -310,11 +310,11 @@ def test_quality_pilots_bricked_equal_flat(b):
     for bit, the same image and plane count as flat; the setting is kept for the
     refinements (made by the nested stack after its making)."""
     from slicer.io.default_mesh import default_mesh
-    from slicer.quality import NestedStack, PlaneLattice, render_to_target
+    from slicer.planes.quality import NestedStack, PlaneLattice, render_to_target
     from slicer.renderers.software import composite_stack
     mesh = default_mesh(6, 10, 5)
     view = View.default(mesh, azimuth=30, elevation=20)
-    _, mesh, view, tf, _ = slicer.renderers.resolve(mesh, view=view)
+    _, mesh, view, tf, _ = slicer.pipeline.front.resolve_parts(mesh, view=view)
     out = {}
     for bb in (0, b):
         stacks = []
@@ -345,13 +345,13 @@ def test_time_steps_bricked_equal_flat_and_share_the_bricks():
     geometry build the bricks once."""
     from slicer.io import TimeSeries
     from slicer.io.default_mesh import default_mesh
-    from slicer.series import StepRenderer
+    from slicer.renderers.steps import StepRenderer
     mesh = default_mesh(6, 10, 5)
     times = np.linspace(0.0, 1.0, 4)
     series = TimeSeries.from_function(
         mesh, times, lambda k: {"w": np.sin(4 * mesh.points[:, 0] - 3 * times[k])})
     view = View.default(mesh, azimuth=-25, elevation=30)
-    _, _, view, tf, _ = slicer.renderers.resolve(mesh, view=view)
+    _, _, view, tf, _ = slicer.pipeline.front.resolve_parts(mesh, view=view)
     tf = tf.with_range(-1.0, 1.0)
     flat = StepRenderer(series, view, tf, 9, renderer="software", size=(32, 24), bricks=0)
     with bricks_setting(5):
@@ -379,7 +379,7 @@ def test_reference_bricked_equals_flat(seed, b, az, zoom, clip):
     mesh = delaunay_mesh(40, seed)
     view = _view(mesh, az, 25, False)
     view = dc_replace(view, parallel_scale=view.parallel_scale / zoom)   # zoomed in: off-image
-    _, mesh, view, tf, _ = slicer.renderers.resolve(mesh, view=view)
+    _, mesh, view, tf, _ = slicer.pipeline.front.resolve_parts(mesh, view=view)
     if clip is not None:
         z = view.depth(mesh.points)
         a, c = sorted(clip)
@@ -399,7 +399,7 @@ def test_reference_leaves_closed_the_bricks_off_the_image_and_the_clip():
     mesh = box_mesh((8, 8, 8), jitter=0.2, seed=1)
     view = View.default(mesh, azimuth=30, elevation=20)
     view = dc_replace(view, parallel_scale=view.parallel_scale / 3)
-    _, mesh, view, tf, _ = slicer.renderers.resolve(mesh, view=view)
+    _, mesh, view, tf, _ = slicer.pipeline.front.resolve_parts(mesh, view=view)
     z = view.depth(mesh.points)
     clip = (z.min() + 0.4 * np.ptp(z), z.min() + 0.6 * np.ptp(z))
     flat = render_reference(mesh, view, tf, (16, 16), clip=clip)

@@ -20,7 +20,7 @@ from slicer.slicing._cases import oriented_case_table, plane_range
 from slicer.slicing._mesh import project
 from slicer.slicing.runs import block_size, corner_table, rank_dtype, tet_runs
 from slicer.slicing.zregion import slice_zregion
-from slicer.spacing import depth_range
+from slicer.planes.spacing import depth_range
 
 SETTINGS = settings(max_examples=30, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])

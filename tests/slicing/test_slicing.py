@@ -6,8 +6,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from slicer import SlicingError, View, ZRegions, slice_mesh
-from slicer.mesh import LOCAL_EDGES
-from slicer.spacing import depth_range
+from slicer.model.mesh import LOCAL_EDGES
+from slicer.planes.spacing import depth_range
 
 from _checks import canonical, check_manifold
 from _meshes import (BOX_EDGES, box_corners, box_mesh, convex_section_area, delaunay_mesh,
@@ -267,7 +267,7 @@ def test_chunked_welded_planes_equal_one_chunk(max_pairs):
 def test_kernel_mesh_is_the_meshs_connectivity_cached_per_index_type(default_mesh):
     """``kernel_mesh`` (the kernels' connectivity): the mesh's tets, flat tet edges and
     edge ends, made once per mesh and index type."""
-    from slicer.mesh import signed_volumes
+    from slicer.model.mesh import signed_volumes
     from slicer.slicing import kernel_mesh
     a = kernel_mesh(default_mesh)
     assert kernel_mesh(default_mesh) is a

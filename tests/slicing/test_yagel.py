@@ -15,7 +15,7 @@ from slicer.constants import PLANE_SNAP_RTOL
 from _tolerances import YAGEL_DRIFT_ULPS_PER_PLANE
 from slicer.slicing import slice_projected, snap_depths
 from slicer.slicing.yagel import CUT_COUNT, CUT_ORIENTED, CUT_TRIANGLES, slice_mesh_yagel
-from slicer.spacing import depth_range
+from slicer.planes.spacing import depth_range
 
 from _meshes import box_mesh, delaunay_mesh, random_direction, up_for
 

@@ -13,11 +13,11 @@ from hypothesis import strategies as st
 
 from _meshes import box_mesh, delaunay_mesh, random_direction, up_for
 from slicer import SlicingError, View, ZRegions, slice_mesh
-from slicer.mesh import LOCAL_EDGES
+from slicer.model.mesh import LOCAL_EDGES
 from slicer.slicing import (CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, kernel_mesh,
                             slice_projected)
 from slicer.slicing.zregion import tet_planes
-from slicer.spacing import depth_range
+from slicer.planes.spacing import depth_range
 
 SETTINGS = settings(max_examples=10, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])

@@ -22,11 +22,11 @@ def vector_steps(points, n_steps):
 
 
 def dying_slab(location, *args, **kwargs):
-    """:func:`slicer.store.distributed.store_slab`, but the first slab to run kills
+    """:func:`slicer.distributed.store.store_slab`, but the first slab to run kills
     its worker process (a marker file next to the store says it happened)."""
     import os
     from pathlib import Path
-    from slicer.store.distributed import store_slab
+    from slicer.distributed.store import store_slab
     marker = Path(str(location) + ".killed")
     if not marker.exists():
         marker.write_text("killed")

@@ -15,11 +15,11 @@ import pytest
 from _meshes import box_mesh
 from _stores import vector_steps, write_mesh_store
 from slicer.cli import main
-from slicer.frame import render_frame, resolve
+from slicer.pipeline.frame import render_frame, resolve
 from slicer.store import StoreError, open_store
 from slicer.store.lazy import StoreMesh
-from slicer.transfer import default_transfer
-from slicer.view import View
+from slicer.colour.transfer import default_transfer
+from slicer.model.view import View
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ["--size", "40x32", "--renderer", "software"]
@@ -69,8 +69,8 @@ def test_resolve_reads_the_brick_table_and_the_depth_bricks_only(store):
     table = sum(s._read(n, count=False).nbytes for n in
                 ("bricks/lo", "bricks/hi", "bricks/offsets", "bricks/point_ranges"))
     assert table < s.bytes_read < s.array_bytes          # the table and a few depth bricks
-    from slicer.store.frame import _depth_range
-    assert 0 < _depth_range(open_store(path), _view(mesh))[2].sum() < s.n_bricks / 2
+    from slicer.store.depth import store_depth_bricks
+    assert 0 < store_depth_bricks(open_store(path), _view(mesh))[2].sum() < s.n_bricks / 2
     # what it resolved is what the whole mesh gives
     whole = resolve(mesh, _view(mesh), regions=3, size=(40, 32), renderer="software")
     assert np.array_equal(frame.regions.bounds, whole.regions.bounds)
@@ -102,7 +102,7 @@ def test_slicer_render_of_a_store_opens_only_the_bricks_a_thin_frame_needs(capsy
     assert d["store"]["bytes_read"] < s.array_bytes
     assert d["store"]["tets_read"] < s.n_tets
     # the frame of the whole mesh (the store read back) is the same image
-    from slicer.renderers.image import load_png
+    from slicer.images import load_png
     mesh_file = tmp_path / "m.vtu"
     import slicer
     slicer.io.to_pyvista(s.load_mesh()).save(mesh_file)
@@ -162,7 +162,7 @@ def test_the_cli_distributed_frame_of_a_store_reports_bytes_read(store, capsys, 
 
 # ----------------------------------------------------- sweeps and animations
 def test_a_sweep_of_a_store_renders_the_store_frames(store, capsys, tmp_path):
-    from slicer.renderers.image import load_png
+    from slicer.images import load_png
     mesh, path = store
     out = tmp_path / "sweep"
     code = main(["sweep", str(path), "--vary", "slicing.regions=2,6", "--vary",
@@ -180,7 +180,7 @@ def test_a_sweep_of_a_store_renders_the_store_frames(store, capsys, tmp_path):
 
 
 def test_an_animation_of_a_series_store_is_its_steps(series_store, capsys, tmp_path):
-    from slicer.renderers.image import load_png
+    from slicer.images import load_png
     mesh, path = series_store
     _cli(capsys, "animate", path, "--time-index", "1:4", "--size", "40x32", "--regions", "6",
          "--renderer", "software", "--field", "p", "--out", f"{tmp_path}/frames/")
@@ -307,8 +307,8 @@ def test_a_slab_in_windows_of_bricks_is_the_slab_drawn_at_once(store):
     """A worker's memory bound: the slab's planes in windows whose bricks fit a
     budget, composited front over back, give the slab's image."""
     from slicer.constants import PLANE_SNAP_RTOL
-    from slicer.store.distributed import WINDOW_BYTES_PER_TET, plane_windows, store_slab
-    from slicer.store.frame import _prepare
+    from slicer.distributed.store import WINDOW_BYTES_PER_TET, plane_windows, store_slab
+    from slicer.renderers.store import _prepare
     mesh, path = store
     s = open_store(path)
     view, tf, reg = _prepare(s, _view(mesh), default_transfer(mesh), 16, None, 0)
@@ -332,7 +332,7 @@ def test_a_slab_in_windows_of_bricks_is_the_slab_drawn_at_once(store):
 def test_a_mesh_read_from_a_store_keeps_the_stores_bricks(store):
     """The whole mesh read back carries the bricks the store is laid out by: those
     build_bricks gives the source (so slicing it does not build them again)."""
-    from slicer.bricks import build_bricks
+    from slicer.model.bricks import build_bricks
     mesh, path = store
     back = open_store(path).load_mesh()
     kept = back.bricks(12)

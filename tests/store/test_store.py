@@ -19,8 +19,9 @@ from slicer.cli import main
 from slicer.errors import FieldError
 from slicer.io import load_mesh, load_series
 from slicer.slicing import slice_mesh
-from slicer.store import StoreError, convert, open_store, render_store, slice_store
-from slicer.view import View
+from slicer.renderers.store import render_store, slice_store
+from slicer.store import StoreError, convert, open_store
+from slicer.model.view import View
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -141,7 +142,7 @@ def test_a_frame_from_the_store_is_the_frame_from_the_mesh(jittered, regions):
 
 def test_a_rendered_frame_equals_the_meshs_within_1_255(jittered):
     import slicer
-    from slicer.transfer import default_transfer
+    from slicer.colour.transfer import default_transfer
     mesh, path = jittered
     view = View.default(mesh, direction=(0.2, 0.4, -1.0), view_up=(0, 1, 0))
     tf = default_transfer(mesh)
@@ -342,8 +343,8 @@ def test_a_distributed_frame_of_a_store_is_exact_and_each_worker_reads_its_brick
     the single-process image within 1/255; each slab read only its bricks."""
     import slicer
     from _cluster import local_cluster
-    from slicer.store import render_store_distributed
-    from slicer.transfer import default_transfer
+    from slicer.distributed.store import render_store_distributed
+    from slicer.colour.transfer import default_transfer
     mesh, path = jittered
     view = View.default(mesh, direction=(0.2, 0.4, -1.0), view_up=(0, 1, 0))
     tf = default_transfer(mesh)

@@ -26,9 +26,9 @@ def store(tmp_path_factory):
 
 
 def _renderer(series, field, clip):
-    from slicer.series import StepRenderer
-    from slicer.transfer import preset
-    from slicer.view import View
+    from slicer.renderers.steps import StepRenderer
+    from slicer.colour.transfer import preset
+    from slicer.model.view import View
     view = View.default(series.mesh)
     return StepRenderer(series, view, preset("viridis"), 6, field=field, size=(40, 32),
                         renderer="software", clip=clip)
@@ -42,7 +42,7 @@ def test_steps_read_only_the_stacks_points_and_match_whole_steps(store, field):
     whole = TimeSeries.from_function(part.mesh, part.times,
                                      lambda k: open_store(store).step_fields(k, [field]))
     whole._ranges.update(part._ranges)
-    from slicer.view import View
+    from slicer.model.view import View
     z = View.default(part.mesh).depth(part.mesh.points)
     clip = (float(z.min()), float(z.min() + 0.3 * (z.max() - z.min())))   # the near planes
     a, b = _renderer(part, field, clip), _renderer(whole, field, clip)

@@ -32,7 +32,7 @@ def client():
 
 
 def _frames(folder):
-    from slicer.renderers.image import load_png
+    from slicer.images import load_png
     return [load_png(p) for p in sorted(folder.glob("frame_*.png"))]
 
 
@@ -71,9 +71,9 @@ def test_a_lost_worker_still_gives_the_whole_movie(store, client, tmp_path):
     import imageio.v3 as iio
     from slicer.distributed.steps import animate_distributed
     from slicer.io import load_series
-    from slicer.series import RANGE_MODES
-    from slicer.transfer import preset
-    from slicer.view import View
+    from slicer.renderers.steps import RANGE_MODES
+    from slicer.colour.transfer import preset
+    from slicer.model.view import View
     series = load_series(store, "v:z")
     view = View.default(series.mesh)
     spec = {"source": store, "field": "v:z", "view": view, "tf": preset("viridis"),

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from slicer.errors import SweepError
-from slicer.scene import Scene
+from slicer.pipeline.scene import Scene
 from slicer.sweep.spec import (build_sweep, parse_values, parse_vary, reference_scene,
                                scene_hash)
 

@@ -72,7 +72,7 @@ def test_drag_then_release_reaches_a_still_that_slicer_render_reproduces(vpage, 
     from slicer.cli import main              # `slicer render scene.toml --out render.png`
     assert main(["render", str(scene), "--out", str(out), "--repeat", "1"]) == 0
     (tmp_path / "viewer.png").write_bytes(png)
-    from slicer.metrics import compare, load_image
+    from slicer.colour.metrics import compare, load_image
     d = compare(load_image(out), load_image(tmp_path / "viewer.png"), mask="foreground")
     assert d.delta_e_mean <= 0.5, d
     # the still frame is lossless: the page shows exactly image.png

@@ -152,8 +152,8 @@ def test_the_delta_e_target_sets_the_planes_and_scene_toml_keeps_them(ppage, pse
     page = ppage
     wait_status(page, "state=still", timeout=60_000)
     from slicer import load_series
-    from slicer.scene import Scene
-    from slicer.spacing import nyquist_count
+    from slicer.pipeline.scene import Scene
+    from slicer.planes.spacing import nyquist_count
     mesh = load_series("default-series").mesh_at(0)
     nyquist = nyquist_count(mesh, Scene.from_dict(_scene(pserver)).make_view(mesh))
     page.get_by_test_id("slicer-quality").click()
@@ -185,7 +185,7 @@ def test_the_axes_show_the_camera_of_scene_toml(ppage, pserver):
                 for g in svg.locator("g").all()}
 
     def expected():
-        from slicer.view import View
+        from slicer.model.view import View
         v = _scene(pserver)["view"]
         view = View(direction=np.array(v["direction"]), view_up=np.array(v["view_up"]),
                     focal_point=np.array(v["focal_point"]),

@@ -52,7 +52,7 @@ def _still_is_slicer_render_of_scene_toml(server, tmp_path):
     out = tmp_path / "render.png"
     assert main(["render", str(tmp_path / "scene.toml"), "--out", str(out),
                  "--repeat", "1"]) == 0
-    from slicer.metrics import compare, load_image
+    from slicer.colour.metrics import compare, load_image
     d = compare(load_image(out), load_image(tmp_path / "viewer.png"), mask="foreground")
     assert d.delta_e_mean <= 0.5, d
     return tomllib.loads((tmp_path / "scene.toml").read_text())

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from slicer.view import View
+from slicer.model.view import View
 from slicer.viewer.camera import ORBIT_DEGREES, BadEvent, Camera, check_event
 
 W, H = 400, 300

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import slicer
-from slicer.progressive import voronoi_spacing
-from slicer.renderers.image import to_uint8
+from slicer.planes.progressive import voronoi_spacing
+from slicer.images import to_uint8
 from slicer.viewer import open_viewer
 from slicer.viewer.frames import Cancelled, FrameMaker, GLThread, clip_stack, subsample
 from slicer.viewer.scheduler import Job
@@ -103,7 +103,7 @@ def test_clip_and_subsample_select_planes_as_slicing_does(viewer):
     assert np.array_equal(got.triangles, want.triangles)
     np.testing.assert_array_equal(got.vertices, want.vertices)
     from slicer.viewer.ladder import Ladder
-    lad = Ladder.plan(*slicer.spacing.depth_range(mesh, view), 40, 40)
+    lad = Ladder.plan(*slicer.planes.spacing.depth_range(mesh, view), 40, 40)
     sub = subsample(full, 4, lad)
     assert sub.n_planes == 10
     np.testing.assert_allclose(sub.plane_spacing.sum(), lad.z_max - lad.z_min)

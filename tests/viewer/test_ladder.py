@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from slicer.viewer.ladder import Ladder, regions_through
-from slicer.zregion import ZRegions
+from slicer.planes.regions import ZRegions
 
 
 @settings(max_examples=200, deadline=None)

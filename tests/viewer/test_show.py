@@ -43,7 +43,7 @@ def test_show_returns_a_handle_with_scene_image_and_close(fake_ipython):
         scene = v.scene
         assert isinstance(scene, slicer.Scene) and scene.image_size == (96, 80)
         ref = slicer.render(scene, renderer="gl")
-        from slicer.renderers.image import to_uint8
+        from slicer.images import to_uint8
         assert np.abs(to_uint8(ref.image).astype(int) - img.astype(int)).max() <= 1
         with urllib.request.urlopen(v.endpoint("image.png"), timeout=60) as r:
             assert r.read()[:4] == b"\x89PNG"
@@ -88,7 +88,7 @@ def test_the_first_camera_without_a_registered_view_is_pyvistas_isometric(tmp_pa
     camera (its theme's position (1, 1, 1), view-up +z); registered datasets
     keep their own view, and scene files resolve as ``slicer render`` does."""
     pv = pytest.importorskip("pyvista")
-    from slicer.io.datasets import load_scene
+    from slicer.datasets import load_scene
     from slicer.viewer import open_viewer
     mesh = slicer.load_mesh("default")
     cam = pv.global_theme.camera

@@ -8,8 +8,8 @@ import pytest
 
 import slicer
 from slicer.errors import ViewerError
-from slicer.renderers.image import to_uint8
-from slicer.view import View
+from slicer.images import to_uint8
+from slicer.model.view import View
 from slicer.viewer import open_viewer
 from slicer.viewer.camera import ZOOM_LIMIT, ZOOM_STEP, Camera, check_event
 from slicer.viewer.controls import check_projection, check_step

@@ -3,7 +3,7 @@
 The planes come from the view's depth range over the mesh's used points: the
 bricks whose boxes could hold the nearest or farthest point are read (their
 points only) to get it exactly. The bricks whose depth range meets a plane
-(:meth:`slicer.bricks.Bricks.touched`) are read and sliced as one submesh:
+(:meth:`slicer.model.bricks.Bricks.touched`) are read and sliced as one submesh:
 the tets of the other bricks meet no plane, so the slices are the whole
 mesh's (in another order; the image is the same). ``docs/store.md``.
 """
@@ -11,71 +11,29 @@ mesh's (in another order; the image is the same). ``docs/store.md``.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from ..constants import DEFAULT_REGIONS, PLANE_SNAP_RTOL
-from ..spacing import nyquist_regions, parse_regions
-from ..zregion import ZRegions
-from .read import Store, open_store
+from ..planes.spacing import nyquist_regions, parse_regions
+from ..planes.regions import ZRegions
+from ..store.depth import open_any, store_depth_bricks, store_depth_range
+from ..store.lazy import is_lazy
 
-__all__ = ["store_depth_range", "store_regions", "slice_store", "render_store"]
-
-#: Relative widening of brick depth ranges against rounding (the test stays conservative).
-_BOX_RTOL = 1e-9
-
-
-def _store(store):
-    return store if isinstance(store, Store) else open_store(store)
-
-
-def store_depth_range(store, view) -> tuple[float, float]:
-    """(z_min, z_max): the view depth range of the used points, exact, reading
-    only the bricks that could hold either end."""
-    return _depth_range(_store(store), view)[:2]
-
-
-def _depth_range(store, view):
-    """(z_min, z_max, (b,) bool: the bricks read). Bricks are read nearest box first
-    (farthest first for z_max) until the next box cannot hold a nearer point."""
-    r = store.bricks.depth_ranges(view)
-    tol = _BOX_RTOL * max(float(r.max() - r.min()), 1e-300)
-    read = np.zeros(store.n_bricks, bool)
-    z0 = _extreme(store, view, r[:, 0], r[:, 1].min() + tol, tol, read, 1.0)
-    z1 = -_extreme(store, view, -r[:, 1], -r[:, 0].max() + tol, tol, read, -1.0)
-    return z0, z1, read
-
-
-def _extreme(store, view, low, bound, tol, read, sign, batch=8):
-    """min over the used points of ``sign * depth``; ``low``: each brick's lower
-    bound of it, ``bound``: an upper bound of the minimum."""
-    order = np.flatnonzero(low - tol <= bound)
-    order = order[np.argsort(low[order], kind="stable")]
-    best = np.inf
-    for i in range(0, len(order), batch):
-        part = order[i:i + batch]
-        part = part[low[part] - tol <= best]
-        if not len(part):
-            break
-        mask = np.zeros(store.n_bricks, bool)
-        mask[part] = True
-        read |= mask
-        z = sign * view.depth(store.read_bricks(mask, fields=[]).points)
-        best = min(best, float(z.min()))
-    return best
-
+__all__ = ["store_depth_range", "store_regions", "slice_store", "render_store", "StoreRenderer"]
 
 def store_regions(store, view, regions=None) -> ZRegions:
-    """The frame's :class:`ZRegions` as :func:`slicer.spacing.make_regions` makes them
+    """The frame's :class:`ZRegions` as :func:`slicer.planes.spacing.make_regions` makes them
     for the whole mesh (an int, ``"nyquist"`` from the stored ``e_min``, or given)."""
-    return _regions(_store(store), view, regions)[0]
+    return _regions(open_any(store), view, regions)[0]
 
 
 def _regions(store, view, regions):
     """(ZRegions, (b,) bool: the bricks read for the depth range)."""
     if isinstance(regions, ZRegions):
         return regions, np.zeros(store.n_bricks, bool)
-    z0, z1, cand = _depth_range(store, view)
+    z0, z1, cand = store_depth_bricks(store, view)
     regions = parse_regions(regions)
     if isinstance(regions, str):  # "nyquist"
         return ZRegions.uniform_regions(z0, z1, nyquist_regions(z0, z1, store.e_min)), cand
@@ -109,7 +67,7 @@ def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
     """
     from ..slicing import slice_mesh
     from ..slicing import plane_range
-    store = _store(store)
+    store = open_any(store)
     b0, t0 = store.bytes_read, time.perf_counter()
     reg, depth = _regions(store, view, regions)
     k0, k1 = plane_range(reg, view.clip_range(clip))
@@ -149,13 +107,12 @@ def _mesh_field(store, field):
 
 def _view_tf(store, view, tf, field, step):
     """The view (default: fitted to the store's bounds) and the transfer function
-    (default viridis as :func:`slicer.transfer.default_transfer` makes it; an unset
+    (default viridis as :func:`slicer.colour.transfer.default_transfer` makes it; an unset
     range is the field's range at ``step``, from the metadata)."""
-    from dataclasses import replace
 
     from ..constants import DEFAULT_UNIT_DISTANCE_FRACTION
-    from ..transfer import DEFAULT_PRESET, preset
-    from ..view import View
+    from ..colour.transfer import DEFAULT_PRESET, preset
+    from ..model.view import View
     view = View.fit(store.bounds) if view is None else view
     name = _mesh_field(store, field)
     rng = store.field_range(_field_names(store, field)[0], step) if name else (0.0, 1.0)
@@ -184,8 +141,8 @@ def render_store(store, view=None, tf=None, *, regions=None, size=None, field=No
     RenderResult
         ``meta["store"]``: the :func:`slice_store` info.
     """
-    from ..renderers.protocol import draw_spec, drawer
-    store = _store(store)
+    from .protocol import draw_spec, drawer
+    store = open_any(store)
     view, tf = _view_tf(store, view, tf, field, step)
     t0 = time.perf_counter()
     stack, info = slice_store(store, view, regions, field=field, step=step, clip=clip)
@@ -193,3 +150,52 @@ def render_store(store, view=None, tf=None, *, regions=None, size=None, field=No
     spec = draw_spec(view, tf, background=background, opacity_model=opacity_model)
     return drawer(renderer, size).draw_stack(stack, spec).with_slicing(
         t_slice, stack=stack, store=info, tf=tf, view=view, regions=info["regions"])
+
+
+# -------------------------------------------------------------- rendering
+#: Frame settings that need the whole mesh (the frame then reads it).
+def _needs_whole(frame) -> str | None:
+    if frame.lod is not None:
+        return "lod"
+    if frame.execution.slicing != "cpu":
+        return "slicing"
+    if frame.planes.target:
+        return "a quality target"
+    if frame.image.blending != "composite" or frame.image.lighting is not None:
+        return "an optical model (its shading reads the tets)"
+    return None
+
+
+def materialized(frame):
+    """``frame`` with its store's whole mesh read (for the renderers that need it)."""
+    m = frame.source.mesh
+    if not is_lazy(m):
+        return frame
+    return frame.replace(source=replace(frame.source, mesh=m.whole()))
+
+
+class StoreRenderer:
+    """Draws a frame of a store with the drawer ``d``, reading only the bricks the
+    planes meet (:func:`slice_store`); ``meta["store"]`` says which and how
+    many bytes. A frame that needs the whole mesh reads it and goes to the
+    renderer :func:`slicer.pipeline.frame.renderer_for` (given) picks for it."""
+
+    name = "store"
+
+    def __init__(self, d, renderer_for):
+        self.d, self._renderer_for = d, renderer_for
+
+    def render(self, frame):
+        if _needs_whole(frame) is not None:
+            whole = materialized(frame)
+            return self._renderer_for(whole).render(whole)
+        mesh = frame.source.mesh
+        t0 = time.perf_counter()
+        stack, info = slice_store(mesh.store, frame.view, frame.regions,
+                                  field=frame.field, step=mesh.step,
+                                  clip=frame.clip, method=frame.method,
+                                  backend=frame.execution.backend)
+        t_slice = time.perf_counter() - t0
+        meta = {"tf": frame.tf, "view": frame.view, "regions": frame.regions,
+                "scene": frame.scene, "store": info}
+        return self.d.draw_stack(stack, frame).with_slicing(t_slice, stack=stack, **meta)

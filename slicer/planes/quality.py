@@ -20,10 +20,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .constants import DEFAULT_BACKGROUND, QUALITY_COMPARE_LEVELS, QUALITY_MAX_REFINE, \
+from ..constants import DEFAULT_BACKGROUND, QUALITY_COMPARE_LEVELS, QUALITY_MAX_REFINE, \
     QUALITY_MAX_TARGET, QUALITY_ORDER, QUALITY_ORDER_ASYMPTOTIC, QUALITY_ORDER_RANGE, \
     QUALITY_PEAK_STACKS, QUALITY_PILOT_START
-from .errors import SlicingError
+from ..errors import SlicingError
 
 __all__ = ["PlaneLattice", "NestedStack", "QualityReport", "check_target", "render_to_target",
            "pilot_delta_e", "predicted_delta_e", "next_pass_delta_e", "STATISTICS"]
@@ -104,7 +104,7 @@ class PlaneLattice:
     @classmethod
     def from_bounds(cls, bounds) -> "PlaneLattice":
         """The lattice whose resolution ``len(bounds) - 1`` has planes at the
-        interior ``bounds`` (e.g. :func:`slicer.adaptive.adaptive_regions`')."""
+        interior ``bounds`` (e.g. :func:`slicer.planes.adaptive.adaptive_regions`')."""
         b = np.asarray(bounds, np.float64)
         return cls(np.linspace(0.0, 1.0, len(b)), b)
 
@@ -131,7 +131,7 @@ class PlaneLattice:
         for every integer ``j`` with ``0 < (j + phase) / n < 1``: one shifted copy
         of the lattice of resolution ``n``. Exact for a linear ``Z``; within a
         second-order term of it across a knot of an adaptive one."""
-        from .zregion import ZRegions
+        from .regions import ZRegions
         j = np.arange(-1, n + 1, dtype=np.float64)
         c = (j + phase) / n
         c = c[(c > 0) & (c < 1)]
@@ -142,7 +142,7 @@ class PlaneLattice:
 
 class NestedStack:
     """A slice stack on a :class:`PlaneLattice` that refines by slicing only its
-    new planes (``slicer.progressive``'s reuse, on a lattice that also refines
+    new planes (``slicer.planes.progressive``'s reuse, on a lattice that also refines
     the two end gaps).
 
     Attributes
@@ -158,7 +158,7 @@ class NestedStack:
                  backend="numpy", bricks=None):
         if n < 2:
             raise SlicingError(f"a nested stack needs a resolution of at least 2, got {n}")
-        from .slicing.bricked import check_bricks, current_bricks
+        from ..slicing.bricked import check_bricks, current_bricks
         self.mesh, self.view, self.lattice = mesh, view, lattice
         # the bricks setting of its making (its refinements may come later, elsewhere)
         self.kw = {"field": field, "method": method, "backend": backend,
@@ -168,7 +168,7 @@ class NestedStack:
         self.planes_sliced = self.stack.n_planes
 
     def _slice(self, n, phase):
-        from .slicing import slice_mesh
+        from ..slicing import slice_mesh
         return slice_mesh(self.mesh, self.view, self.lattice.regions(n, phase), **self.kw)
 
     def refine(self, r=2):
@@ -195,7 +195,7 @@ def pilot_delta_e(a, b, *, background=DEFAULT_BACKGROUND) -> np.ndarray:
     a, b : RenderResult or (h, w, 4) float
         Premultiplied RGBA (a :class:`RenderResult` brings its background).
     """
-    from .metrics import delta_e
+    from ..colour.metrics import delta_e
     bg = getattr(a, "background", background)
     ra, rb = (np.asarray(getattr(x, "rgba", x), np.float64) for x in (a, b))
     fg = (ra[..., 3] > 0) | (rb[..., 3] > 0)
@@ -312,8 +312,8 @@ def _memory_limit(stack, available=None):
     """Most planes whose final stack fits the memory budget, from the bytes per
     plane of ``stack`` (``QUALITY_PEAK_STACKS`` copies live at the peak: the
     merged stack, its parts, the GL buffers)."""
-    from .constants import MEMORY_FRACTION
-    from .memory import available_bytes
+    from ..constants import MEMORY_FRACTION
+    from ..memory import available_bytes
     per_plane = stack.nbytes / max(stack.n_planes, 1)
     avail = available_bytes() if available is None else available
     if per_plane <= 0:
@@ -342,7 +342,7 @@ def render_to_target(mesh, view, tf, render_stack, *, quality=None, quality_p95=
     max_planes : int, optional
         Ceiling on the planes; the memory budget is always one.
     adaptive : bool
-        Space the planes with :func:`slicer.adaptive.adaptive_regions`' density
+        Space the planes with :func:`slicer.planes.adaptive.adaptive_regions`' density
         (for ``tf``) instead of uniformly.
     order : None, "measure" or float
         Convergence order ``p`` of ``ΔE ∝ planes^-p``. None: the study's 1.0,
@@ -495,7 +495,7 @@ class _Pilots:
 
 def _limit(stack, ceiling, max_planes, available):
     """(planes, reason): the tighter of ``max_planes`` and the memory budget."""
-    from .zregion import MAX_REGIONS
+    from .regions import MAX_REGIONS
     mem = min(_memory_limit(stack, available), MAX_REGIONS)
     if max_planes is not None and max_planes <= mem:
         return max_planes, "max_planes"
@@ -503,11 +503,11 @@ def _limit(stack, ceiling, max_planes, available):
 
 
 def _adaptive_lattice(mesh, view, tf, field, z_lo, z_hi):
-    """The lattice of :func:`slicer.adaptive.adaptive_regions`' spacing for
+    """The lattice of :func:`slicer.planes.adaptive.adaptive_regions`' spacing for
     ``tf`` (its shape at a budget of ``QUALITY_ADAPTIVE_BUDGET`` planes, without
     the Nyquist floor), over ``[z_lo, z_hi]``."""
     from .adaptive import adaptive_regions
-    from .constants import QUALITY_ADAPTIVE_BUDGET
+    from ..constants import QUALITY_ADAPTIVE_BUDGET
     from .spacing import depth_range
     z0, z1 = depth_range(mesh, view)
     budget = QUALITY_ADAPTIVE_BUDGET

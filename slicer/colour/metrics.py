@@ -8,7 +8,7 @@ written. A 4-channel ``uint8`` image is treated as straight (non-premultiplied)
 RGBA, as PNG files store it.
 
 * **CIEDE2000** (``delta_e``): sRGB -> CIE XYZ -> CIELAB (reference white
-  D65, :func:`slicer.colorspace.srgb_to_lab`) -> ``colour.delta_E(method="CIE
+  D65, :func:`slicer.colour.colorspace.srgb_to_lab`) -> ``colour.delta_E(method="CIE
   2000")``, all through colour-science. Reported as the mean and the 95th
   percentile over the compared pixels. Delta E of about 1 is a just noticeable
   difference; 2.3 is the often quoted JND of CIE76.
@@ -36,9 +36,9 @@ from typing import Literal
 import numpy as np
 
 from .colorspace import lab_to_srgb, srgb_to_lab
-from .constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL
-from .errors import ImageError
-from .types import ArrayLike, PathLike
+from ..constants import DEFAULT_BACKGROUND, FOREGROUND_ALPHA, FOREGROUND_RGB_ATOL
+from ..errors import ImageError
+from ..types import ArrayLike, PathLike
 
 __all__ = ["ImageDifference", "as_rgb", "foreground_mask", "delta_e", "psnr", "ssim",
            "ssim_map", "compare", "write_heatmap", "load_image", "srgb_to_lab",

@@ -30,9 +30,9 @@ from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 
-from .constants import DEFAULT_VIEW_ANGLE, PERSPECTIVE_NEAR_RTOL, PROJECT_BLOCK, PROJECTIONS
-from .errors import ViewError
-from .types import ArrayLike, Projection
+from ..constants import DEFAULT_VIEW_ANGLE, PERSPECTIVE_NEAR_RTOL, PROJECT_BLOCK, PROJECTIONS
+from ..errors import ViewError
+from ..types import ArrayLike, Projection
 
 if TYPE_CHECKING:
     from .mesh import TetMesh

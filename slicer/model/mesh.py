@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from .constants import DEGENERATE_VOLUME_RTOL
+from ..constants import DEGENERATE_VOLUME_RTOL
 from .edge_table import LOCAL_EDGES, blocks, edge_table, index_dtype
-from .errors import FieldError, MeshError, SlicerWarning
-from .types import ArrayLike
+from ..errors import FieldError, MeshError, SlicerWarning
+from ..types import ArrayLike
 
 if TYPE_CHECKING:
     from .bricks import Bricks
@@ -75,7 +75,7 @@ def _out_of_range(t, n):
 def _check_cells(points, t, drop_invalid):
     """Per block of cells: ids of the cells that repeat a vertex and of the
     zero-volume ones (among the others), and the negatively oriented mask."""
-    from .progress import bar
+    from ..progress import bar
     repeated, degenerate = [], []
     neg = np.zeros(len(t), bool)
     with bar(len(t), "checking cells", "tet") as pb:
@@ -112,7 +112,7 @@ class TetMesh:
         Vertex positions, world units.
     tets : (m, 4) int32 or int64
         Vertex indices of each tetrahedron, positively oriented: int32 when the
-        point ids fit (:func:`~slicer.edge_table.index_dtype`), else int64.
+        point ids fit (:func:`~slicer.model.edge_table.index_dtype`), else int64.
     fields : mapping of str to (n,) float64
         Named scalar point fields (read-only arrays).
     n_degenerate : int
@@ -245,7 +245,7 @@ class TetMesh:
             flds[str(name)] = v
         pts.flags.writeable = False
         t.flags.writeable = False
-        from .memory import release_free_memory
+        from ..memory import release_free_memory
         release_free_memory()
         return cls(points=pts, tets=t, fields=MappingProxyType(flds),
                    n_degenerate=int(dropped.size), dropped_cells=dropped.astype(np.int64),
@@ -258,7 +258,7 @@ class TetMesh:
         dataset VTK can split into tetrahedra, a ``MultiBlock``): point arrays
         become fields (vectors as ``<name>_magnitude``); cell arrays only with
         ``cell_to_point`` (VTK's ``cell_data_to_point_data``)."""
-        from .io.interop import dataset_arrays
+        from ..io.interop import dataset_arrays
         points, tets, fields, source = dataset_arrays(data, source=source,
                                                       cell_to_point=cell_to_point)
         return cls.from_arrays(points, tets, fields, source=source)
@@ -266,7 +266,7 @@ class TetMesh:
     def to_pyvista(self, field: str | None = None) -> Any:
         """A ``pyvista.UnstructuredGrid`` of the tetrahedra with every point field
         (or only ``field``), the first active: ``pl.add_volume(mesh.to_pyvista())``."""
-        from .io.interop import grid
+        from ..io.interop import grid
         return grid(self, field)
 
     # --------------------------------------------------------------- queries
@@ -331,10 +331,10 @@ class TetMesh:
     # ---------------------------------------------------------- derived data
     @cached_property
     def edge_table(self):
-        """The mesh's :class:`~slicer.edge_table.EdgeTable` (built once: without a
+        """The mesh's :class:`~slicer.model.edge_table.EdgeTable` (built once: without a
         sort for structured grids, ``docs/performance.md``)."""
-        from .memory import release_free_memory
-        from .progress import bar
+        from ..memory import release_free_memory
+        from ..progress import bar
         with bar(self.n_tets, "edge table", "tet") as pb:
             table = edge_table(self.tets, self.n_points, progress=pb.update, grid=self.grid)
         release_free_memory()
@@ -353,11 +353,11 @@ class TetMesh:
         return self.edge_table.tet_edges()
 
     def bricks(self, tets_per_brick: int | None = None) -> "Bricks":
-        """The mesh's :class:`~slicer.bricks.Bricks` of ``tets_per_brick`` tets
+        """The mesh's :class:`~slicer.model.bricks.Bricks` of ``tets_per_brick`` tets
         (default :data:`~slicer.constants.BRICK_TETS`), built once per size and kept
         (the first level of the hierarchical z-regions, ``docs/design.md``)."""
         from .bricks import build_bricks
-        from .constants import BRICK_TETS
+        from ..constants import BRICK_TETS
         b = BRICK_TETS if tets_per_brick is None else int(tets_per_brick)
         cache = self.__dict__.setdefault("_bricks", {})
         if b not in cache:

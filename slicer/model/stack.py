@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .files import atomic_write
-from .types import ArrayLike, PathLike
+from ..files import atomic_write
+from ..types import ArrayLike, PathLike
 
 if TYPE_CHECKING:
     from .mesh import TetMesh
@@ -235,7 +235,7 @@ class SliceStack:
         ``depth``, ``spacing``, ``plane_id`` as field data; world coordinates
         when ``view`` (the view the stack was sliced with) is given, else view
         space (x, y, depth). Plot or save slices with pyvista."""
-        from .io.interop import stack_blocks
+        from ..io.interop import stack_blocks
         return stack_blocks(self, view)
 
     @property

@@ -1,7 +1,7 @@
 """The scene file's keys, one line each (:data:`SCENE_KEYS`), and how each is
 checked as it is read: the right type, finite, in range, one of the choices,
 with ``[table] key`` in the message. Unknown tables and keys are warned about
-with the closest known name (:func:`checked_values`). See :mod:`slicer.scene`
+with the closest known name (:func:`checked_values`). See :mod:`slicer.pipeline.scene`
 and docs/robustness.md.
 """
 
@@ -13,12 +13,12 @@ import warnings
 
 import numpy as np
 
-from . import validate
-from .constants import BLEND_MODES, COLOR_SPACES, PROJECTIONS, SHADE_MAX_SPECULAR_POWER, \
+from .. import validate
+from ..constants import BLEND_MODES, COLOR_SPACES, PROJECTIONS, SHADE_MAX_SPECULAR_POWER, \
     SLICING_METHODS
-from .errors import SceneError, SlicerError, SlicerWarning
-from .renderers.image import check_size
-from .transfer import OPACITY_MODELS
+from ..errors import SceneError, SlicerError, SlicerWarning
+from ..images import check_size
+from ..colour.transfer import OPACITY_MODELS
 
 __all__ = ["SCENE_KEYS", "checked_values", "parse_size"]
 
@@ -64,9 +64,9 @@ def _points(v, name):
 
 
 def _camera_position(v, name):
-    """pyvista's ``camera_position`` (:func:`slicer.conventions.parse_camera_position`)."""
+    """pyvista's ``camera_position`` (:func:`slicer.pipeline.conventions.parse_camera_position`)."""
     from .conventions import parse_camera_position
-    from .errors import ViewError
+    from ..errors import ViewError
     try:
         return parse_camera_position(v)
     except ViewError as exc:
@@ -84,7 +84,7 @@ def _opacity(v, name):
 
 
 def _by_conventions(v, name):
-    """Checked by :func:`slicer.conventions.transfer_from_table` (its own errors)."""
+    """Checked by :func:`slicer.pipeline.conventions.transfer_from_table` (its own errors)."""
     return v
 
 
@@ -93,7 +93,7 @@ def _size_key(v, name):
 
 
 def _regions_key(v, name):
-    from .zregion import MAX_REGIONS
+    from ..planes.regions import MAX_REGIONS
     if isinstance(v, str) and v.strip().lower() == "nyquist":
         return "nyquist"
     return validate.number(v, name, integer=True, lo=1, hi=MAX_REGIONS, error=SceneError,
@@ -107,9 +107,9 @@ def _transfer_range(v, name):
 
 
 def _quality_key(check):
-    """A quality target or plane ceiling, checked by :mod:`slicer.quality`."""
+    """A quality target or plane ceiling, checked by :mod:`slicer.planes.quality`."""
     def run(v, name):
-        from . import quality
+        from ..planes import quality
         try:
             return getattr(quality, check)(v, name)
         except SlicerError as exc:
@@ -279,7 +279,7 @@ def _time_value(x, what):
 
 def _lod(x, name="[lod] level"):
     """``[lod] level``: a reduction in [0, 1) or a level name."""
-    from .constants import LOD_NAMED_LEVELS
+    from ..constants import LOD_NAMED_LEVELS
     if x is None:
         return None
     if isinstance(x, str) and x.strip().lower() in LOD_NAMED_LEVELS:

@@ -41,12 +41,12 @@ from typing import TYPE_CHECKING, Any, Sequence, cast
 import numpy as np
 
 from .colorspace import from_space, to_space
-from .constants import COLOR_SPACES, DEFAULT_UNIT_DISTANCE_FRACTION, LUT_SIZE, OPACITY_MODELS
-from .errors import SlicerWarning, TransferFunctionError
-from .types import RGB, ArrayLike, ColorSpace, PathLike
+from ..constants import COLOR_SPACES, DEFAULT_UNIT_DISTANCE_FRACTION, LUT_SIZE, OPACITY_MODELS
+from ..errors import SlicerWarning, TransferFunctionError
+from ..types import RGB, ArrayLike, ColorSpace, PathLike
 
 if TYPE_CHECKING:
-    from .mesh import TetMesh
+    from ..model.mesh import TetMesh
 
 __all__ = ["TransferFunction", "TransferFunctionError", "COLOR_SPACES", "PRESETS", "preset",
            "colormap_points", "parse_color", "slab_alpha", "OPACITY_MODELS", "default_transfer"]
@@ -466,9 +466,9 @@ class TransferFunction:
         points' x range, and the opacity points' own, become the field's range
         (``range`` unset); otherwise ``range`` is the colour points' x range.
         Without ``Points`` the opacity is the presets' linear ramp. See
-        ``docs/pyvista.md`` (ParaView colormaps) and :mod:`slicer.io.paraview`.
+        ``docs/pyvista.md`` (ParaView colormaps) and :mod:`slicer.colour.paraview`.
         """
-        from .io.paraview import resolve_colormap, tf_arguments
+        from .paraview import resolve_colormap, tf_arguments
         cm, where = resolve_colormap(path, name)
         return cls(**tf_arguments(cm, rescale, unit_distance, where))
 
@@ -482,12 +482,12 @@ class TransferFunction:
         points become ``Points`` (midpoint 0.5, sharpness 0); the unit distance
         has no place in the file.
         """
-        from .io.paraview import write_colormaps
+        from .paraview import write_colormaps
         return write_colormaps(path, [self.paraview_entry(name)])
 
     def paraview_entry(self, name: str | None = None) -> dict:
         """This TF as one ParaView colormap object (see :meth:`to_paraview`)."""
-        from .io.paraview import tf_entry
+        from .paraview import tf_entry
         return tf_entry(self, name)
 
     def scaled(self, opacity_scale: float = 1.0) -> TransferFunction:
@@ -584,11 +584,11 @@ DEFAULT_PRESET = "viridis"
 def preset(name: str) -> TransferFunction:
     """The preset called ``name`` (see :data:`PRESETS`), one of the shipped
     ParaView presets (``"Cool to Warm"``, ``"Viridis (matplotlib)"``, ``"Jet"``, ...:
-    :data:`slicer.io.paraview.BUILTIN_NAMES`) or a ParaView colormap file,
+    :data:`slicer.colour.paraview.BUILTIN_NAMES`) or a ParaView colormap file,
     ``"FILE.json"`` or ``"FILE.json:NAME"`` (:meth:`TransferFunction.from_paraview`)."""
     key = str(name).strip().lower()
     if key not in PRESETS:
-        from .io.paraview import BUILTIN_NAMES, builtin, is_spec
+        from .paraview import BUILTIN_NAMES, builtin, is_spec
         found = builtin(name)
         if found is not None:
             return _paraview_preset(found.name)

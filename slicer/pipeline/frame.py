@@ -1,7 +1,7 @@
 """One image, described: :class:`Frame`, and the one resolver :func:`resolve`.
 
 Every entry point (``slicer.render``, ``slicer.show``, the CLI, the viewer,
-:class:`~slicer.series.StepRenderer`, sweeps, distributed frames) turns what
+:class:`~slicer.renderers.steps.StepRenderer`, sweeps, distributed frames) turns what
 it was given into a :class:`Frame` here, and renders that
 (:func:`slicer.renderers.protocol.renderer_for`). pyvista's argument names and
 the other spellings of one idea (``window_size``/``size``,
@@ -18,9 +18,9 @@ import os
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
-from .constants import DEFAULT_BACKGROUND, DEFAULT_BLENDING, DEFAULT_OPACITY_MODEL, \
+from ..constants import DEFAULT_BACKGROUND, DEFAULT_BLENDING, DEFAULT_OPACITY_MODEL, \
     DEFAULT_RENDERER, DEFAULT_SLICING_METHOD
-from .errors import RenderError
+from ..errors import RenderError
 
 __all__ = ["Frame", "Source", "Planes", "Image", "Execution", "resolve", "renderer_for",
            "render_frame", "ALIASES",
@@ -260,12 +260,12 @@ def resolve(source: Any, view: Any = None, tf: Any = None, *, scene: dict | None
     Frame
     """
     from .conventions import pyvista_arguments
-    from .stack import SliceStack
+    from ..model.stack import SliceStack
     o = _canonical(options)
     pv = pyvista_arguments({k: o.pop(k) for k in list(o) if k in _PYVISTA})
     o["size"] = pv.merged("window_size", o.get("size"), pv.window_size)
     if isinstance(o.get("background"), str):
-        from .transfer import parse_color
+        from ..colour.transfer import parse_color
         o["background"] = parse_color(o["background"])
     execution = _execution(o)
     if isinstance(source, SliceStack):
@@ -372,7 +372,7 @@ def _stack_frame(stack, view, tf, pv, o, execution) -> Frame:
 def _optics(scene, o) -> tuple:
     """``(blending, lighting)``: the options over the scene's ``[transfer] blending``
     and ``[light]`` (:func:`slicer.renderers.variants.variant_options`)."""
-    from .renderers.variants import variant_options
+    from ..renderers.variants import variant_options
     return variant_options(scene, *(o.get(k) for k in OPTICS_OPTIONS))
 
 
@@ -389,15 +389,15 @@ def _check_lighting(lighting, stack=False, lod=False) -> None:
 
 def scene_of(source, data_dir=None, complete=False):
     """The scene of ``source``: a Scene as it is, a name or ``.toml`` path loaded."""
-    from .io import datasets
+    from .scene import load_scene
     from .scene import Scene
     if isinstance(source, Scene):
         return source
     if isinstance(source, (str, os.PathLike)):
-        scene = datasets.load_scene(os.fspath(source), data_dir)
+        scene = load_scene(os.fspath(source), data_dir)
         if complete and os.fspath(source).lower().endswith(".toml") \
                 and not _is_path(scene.source):
-            scene = scene.with_defaults(datasets.load_scene(scene.source))
+            scene = scene.with_defaults(load_scene(scene.source))
         return scene
     return Scene(source=getattr(source, "source", None) or "arrays")
 
@@ -405,8 +405,8 @@ def scene_of(source, data_dir=None, complete=False):
 def _store_of(scene, cell_to_point=False):
     """The store a scene's frame opens: its source ``X.zarr``, or the cached store of
     a generated dataset (:func:`slicer.io.cached_store`); else None."""
-    from .io import cached_store
-    from .store.format import looks_like_store
+    from ..io import cached_store
+    from ..store.format import looks_like_store
     src = scene.source
     if not isinstance(src, (str, os.PathLike)):
         return None
@@ -424,7 +424,7 @@ def _is_path(source) -> bool:
 def _scene_and_mesh(source, view, pv, o, overrides, mesh):
     """``(scene, mesh, series, series_range)``: the scene with the overrides and
     the options' scene entries, its mesh (or a series' step) loaded."""
-    from .mesh import TetMesh
+    from ..model.mesh import TetMesh
     from .scene import Scene
     scene = scene_of(source, o.get("data_dir"), o["_complete"])
     field = pv.merged("scalars", o.get("field"), pv.scalars)
@@ -442,15 +442,15 @@ def _scene_and_mesh(source, view, pv, o, overrides, mesh):
     if mesh is not None:
         pass
     elif isinstance(source, TetMesh) or not isinstance(source, (str, os.PathLike, Scene)):
-        from .io import load_mesh
+        from ..io import load_mesh
         mesh = load_mesh(source, field=scene.field)
     elif (store := _store_of(scene, o.get("cell_to_point"))) is not None:
         # a store, or a generated dataset's cached one: the metadata and brick table only
-        from .store.lazy import store_scene_mesh
+        from ..store.lazy import store_scene_mesh
         mesh, series_range = store_scene_mesh(scene, store,
                                               memory_budget=o.get("memory_budget"))
     else:
-        from .series import scene_mesh
+        from ..renderers.steps import scene_mesh
         mesh, series_range, series = scene_mesh(scene, data_dir=o.get("data_dir"),
                                                 cell_to_point=bool(o.get("cell_to_point")))
     return scene, mesh, series, series_range
@@ -460,7 +460,7 @@ def _transfer(scene, mesh, tf, pv, o, series_range):
     """``(tf, scene)``: the TF given (a preset name or a TransferFunction) or the
     scene's with the options on top; a range unset becomes the field's (a
     series': over every step)."""
-    from .transfer import TransferFunction, default_transfer
+    from ..colour.transfer import TransferFunction, default_transfer
     if tf is None:
         scene, tf = _scene_transfer(scene, mesh, pv, o, series_range)
         return tf, scene
@@ -482,8 +482,8 @@ def _scene_transfer(scene, mesh, pv, o, series_range):
     ``color_space``, ``unit_distance``, then pyvista's options and ``paraview``;
     written into the scene (so ``--save-scene`` keeps it)."""
     from .conventions import transfer_with
-    from .errors import TransferFunctionError
-    from .transfer import default_transfer, preset
+    from ..errors import TransferFunctionError
+    from ..colour.transfer import default_transfer, preset
     base = scene.transfer
     if not pv.any_transfer and o.get("paraview") is None and not any(
             o.get(k) is not None for k in TRANSFER_OPTIONS):
@@ -531,7 +531,7 @@ def _planes(scene, mesh, view, o, explicit) -> Planes:
     if regions is None:
         zr = scene.make_regions(mesh, view)
     else:
-        from .spacing import make_regions
+        from ..planes.spacing import make_regions
         zr = make_regions(mesh, view, regions=regions)
     return Planes(zr, explicit, quality, quality_p95, max_planes, adaptive)
 
@@ -541,20 +541,20 @@ def renderer_for(frame: Frame):
     """The one renderer factory: distributed (:mod:`slicer.distributed`), a quality
     target, streamed, GPU slicing, or a drawer that slices on the CPU (or draws
     the stack given); all :class:`slicer.renderers.protocol.Renderer`."""
-    from .renderers.protocol import GLRenderer, GpuSlicingRenderer, SoftwareRenderer, \
+    from ..renderers.protocol import GLRenderer, GpuSlicingRenderer, SoftwareRenderer, \
         TargetRenderer, drawer
-    from .renderers.streamed import StreamedRenderer, plan_for
+    from ..renderers.stream import StreamedRenderer, plan_for
     ex = frame.execution
     lazy = getattr(frame.source.mesh, "lazy_store", False)
     if ex.distributed:
         if lazy:
-            from .store.distributed import StoreDistributedRenderer
+            from ..distributed.store import StoreDistributedRenderer
             return StoreDistributedRenderer()
-        from .distributed.frame import DistributedRenderer
+        from ..distributed.frame import DistributedRenderer
         return DistributedRenderer()
     d = drawer(ex.renderer, frame.image.size)
     if lazy:                     # a store: only the bricks the planes meet are read
-        from .store.lazy import StoreRenderer
+        from ..renderers.store import StoreRenderer
         return StoreRenderer(d, renderer_for)
     if isinstance(d, SoftwareRenderer) and ex.slicing != "cpu":
         raise RenderError("slicing='gpu' needs the OpenGL renderer")
@@ -572,7 +572,7 @@ def renderer_for(frame: Frame):
 def render_frame(frame: Frame):
     """Render ``frame`` with :func:`renderer_for`'s renderer: a RenderResult
     (its slicing with the scene's ``[slicing] bricks``)."""
-    from .slicing import bricks_setting
+    from ..slicing import bricks_setting
     scene = frame.source.scene
     with bricks_setting(None if scene is None else getattr(scene, "bricks", None)):
         result = renderer_for(frame).render(frame)

@@ -3,7 +3,7 @@ no ``np.unique`` copies of the connectivity (``docs/performance.md``, "Lean mesh
 
 The table is the same whichever way it is built: the unique edges sorted by
 ``(lo, hi)`` (``lo < hi``), and for every tet the id of each of its six local
-edges (:data:`slicer.mesh.LOCAL_EDGES` order). Two builders:
+edges (:data:`slicer.model.mesh.LOCAL_EDGES` order). Two builders:
 
 * **offset classes** (structured grids split into tets, and any mesh whose
   edges join points a few fixed index offsets apart): a per-point bit mask of

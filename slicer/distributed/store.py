@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from ..constants import PLANE_SNAP_RTOL
-from .read import open_store
+from ..store.read import open_store
 
 __all__ = ["store_slab", "render_store_distributed", "StoreDistributedRenderer"]
 
@@ -82,7 +82,7 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
     from ..renderers.software import composite_stack
     from ..renderers.stream import over
     from ..slicing import slice_mesh
-    from .frame import _field_names, _mesh_field
+    from ..renderers.store import _field_names, _mesh_field
     t0 = time.perf_counter()
     store = open_store(location)
     a, b = slab
@@ -144,7 +144,7 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
     from ..renderers.result import RenderResult
     from ..renderers.stream import over
     from ..slicing import plane_range
-    from .frame import _prepare
+    from ..renderers.store import _prepare
     t0 = time.perf_counter()
     store = open_store(location)
     view, tf, reg = _prepare(store, view, tf, regions, field, step)
@@ -160,7 +160,7 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
     elif client is not None:
         results = _on(client, location, fn, args, parts, size, field, step, opacity_model)
     else:
-        from ..distributed.frame import cluster
+        from .frame import cluster
         with cluster(scheduler or "local", workers, memory_limit=worker_memory) as c:
             results = _on(c, location, fn, args, parts, size, field, step, opacity_model)
     t1 = time.perf_counter()

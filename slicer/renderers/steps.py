@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL
-from .errors import RenderError, SceneError
+from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL
+from ..errors import RenderError, SceneError
 
 #: Transfer-function range modes: the field's range over every step (colours
 #: mean the same in every frame), or each step's own range.
@@ -70,17 +70,17 @@ class StepRenderer:
         self.size = tuple(size) if size is not None else DEFAULT_IMAGE_SIZE
         self.range_mode = range
         self.tf = tf
-        from .slicing.bricked import check_bricks, current_bricks
+        from ..slicing.bricked import check_bricks, current_bricks
         # the bricks setting of its making: steps are sliced later, outside render()
         self.slice_kw = {"method": method or "zregion", "clip": clip, "backend": backend,
                          "bricks": check_bricks(current_bricks() if bricks is None
                                                 else bricks)}
-        from .renderers.blending import check_blending
+        from .blending import check_blending
         self.draw_kw = {"background": background, "opacity_model": opacity_model or
                         DEFAULT_OPACITY_MODEL, "blending": check_blending(blending)}
         self.corrected_lut = corrected_lut
         self.lod = lod
-        from .renderers.protocol import drawer
+        from .protocol import drawer
         self.drawer = drawer(renderer, self.size)
         self._base = None     # (stack, a, b, w, 1 - w, part) of the step-0 geometry
         self.deforming = False
@@ -167,12 +167,12 @@ class StepRenderer:
 
     def _frame(self, tf):
         """What the drawer reads: this view, ``tf``, the image and the LUT choice."""
-        from .renderers.protocol import draw_spec
+        from .protocol import draw_spec
         return draw_spec(self.view, tf, corrected_lut=self.corrected_lut, **self.draw_kw)
 
     @classmethod
     def from_frame(cls, frame, *, range="all", series=None) -> "StepRenderer":
-        """The step renderer of a resolved :class:`~slicer.frame.Frame` of a
+        """The step renderer of a resolved :class:`~slicer.pipeline.frame.Frame` of a
         series (its view, TF, planes, image and execution); ``series``: the
         series to step through (default the frame's)."""
         series = frame.source.series if series is None else series
@@ -184,7 +184,7 @@ class StepRenderer:
         regions = frame.scene.make_regions if not frame.planes.explicit else frame.regions
         ex = frame.execution
         if frame.image.lighting is not None:
-            from .errors import RenderError
+            from ..errors import RenderError
             raise RenderError("shade=True is not taken by a series' step renderer (each step "
                               "has its own gradients): render each step")
         return cls(series, frame.view, frame.tf, regions, field=frame.field,
@@ -204,8 +204,8 @@ class StepRenderer:
         return self._fresh(k, tf, time.perf_counter() - t0, t0, keep=False)
 
     def _fresh(self, k, tf, t_read, t0, keep=True):
-        from .slicing import slice_mesh
-        from .spacing import make_regions
+        from ..slicing import slice_mesh
+        from ..planes.spacing import make_regions
         moves = self.series.moves(k)
         mesh = self.series.mesh_at(k)
         if not moves:
@@ -242,7 +242,7 @@ class StepRenderer:
 
 
 def _share_kernel_mesh(src, dst):
-    from .slicing import share_kernel_mesh
+    from ..slicing import share_kernel_mesh
     share_kernel_mesh(src, dst)
 
 
@@ -279,7 +279,7 @@ def animate(renderer, frames, out, *, fps=10.0, progress=True, reslice=True):
         sliced), ``uploaded_bytes`` (median per frame after the first) and
         ``bytes_read`` (what the frames' steps read: :attr:`StepRenderer.bytes_read`).
     """
-    from .renderers.movie import MovieWriter
+    from .movie import MovieWriter
     if not frames:
         raise RenderError("no frames to animate")
     times, uploads, paths, encode = [], [], {"reinterpolate": 0, "slice": 0}, 0.0
@@ -321,7 +321,7 @@ def scene_mesh(scene, *, data_dir=None, cell_to_point=False):
     series. For any other source: ``(load_mesh(...), None, None)``; a
     ``[time]`` table is then an error.
     """
-    from .io import is_series, load_mesh, load_series
+    from ..io import is_series, load_mesh, load_series
     if not is_series(scene.source):
         if scene.time_index is not None or scene.time_value is not None:
             what = "--time-index / [time] index" if scene.time_index is not None \

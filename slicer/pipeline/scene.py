@@ -39,7 +39,7 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     [slicing]
     method = "zregion"
     regions = 32                  # an integer, or "nyquist"; or spacing = 0.01 instead
-    quality = 1.0                 # (instead of regions) mean CIEDE2000 target (slicer.quality);
+    quality = 1.0                 # (instead of regions) mean CIEDE2000 target (slicer.planes.quality);
                                   # quality_p95 = 2.0 for the 95th percentile, max_planes = N
     clip = [near, far]            # (optional) view-depth range to slice
 
@@ -66,7 +66,7 @@ colours mean the same in every frame (``docs/timeseries.md``).
 A missing table or key takes the dataset's default (``slicer.datasets.load_scene``)
 and then the toolkit's. Command-line options override the
 file (:meth:`Scene.override`). Every key is checked as it is read
-(:data:`slicer.scene_keys.SCENE_KEYS`, one line per key); an unknown table or key is a warning
+(:data:`slicer.pipeline.scene_keys.SCENE_KEYS`, one line per key); an unknown table or key is a warning
 naming the closest known one (``did you mean 'azimuth'?``), an error with
 ``slicer ... --strict``.
 """
@@ -81,24 +81,24 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from . import validate
-from .constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
+from .. import validate
+from ..constants import DEFAULT_BACKGROUND, DEFAULT_IMAGE_SIZE, DEFAULT_OPACITY_MODEL, \
     DEFAULT_REGIONS, DEFAULT_VIEW_ANGLE, PROJECTIONS
 from .conventions import CAMERA_REPLACES, camera_view, transfer_from_table, \
     transfer_table
-from .errors import SceneError, SlicerError, ViewError
-from .files import atomic_write, input_problem
+from ..errors import DatasetError, SceneError, SlicerError, ViewError
+from ..files import atomic_write, input_problem
 from .scene_keys import _FIELDS, SCENE_KEYS, _regions, _time_index, _time_value, \
     checked_values, parse_size
-from .transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
-from .types import PathLike
+from ..colour.transfer import OPACITY_MODELS, TransferFunction, TransferFunctionError, default_transfer
+from ..types import PathLike
 
 if TYPE_CHECKING:
-    from .mesh import TetMesh
-    from .view import View
-    from .zregion import ZRegions
+    from ..model.mesh import TetMesh
+    from ..model.view import View
+    from ..planes.regions import ZRegions
 
-__all__ = ["Scene", "SceneError", "SCENE_KEYS", "parse_size"]
+__all__ = ["Scene", "SceneError", "SCENE_KEYS", "parse_size", "load_scene"]
 
 #: ``[light]`` keys (and :class:`Scene` fields): pyvista's shading arguments.
 _LIGHT_KEYS = ("shade", "ambient", "diffuse", "specular", "specular_power", "gradient_opacity")
@@ -234,7 +234,7 @@ class Scene:
         self._validate_quality(where, given)
 
     def _validate_quality(self, where, given):
-        from .quality import check_max_planes, check_target
+        from ..planes.quality import check_max_planes, check_target
         targets = [k for k in ("quality", "quality_p95") if getattr(self, k) is not None]
         if targets and given:
             raise SceneError(f"{where}[slicing] takes {' or '.join(given)} or a quality "
@@ -402,8 +402,8 @@ class Scene:
     # ---------------------------------------------------------- resolving
     def make_view(self, mesh: TetMesh) -> View:
         """The :class:`View`: fitted to the mesh's bounds unless given."""
-        from .view import View
-        from .view import reset_camera_distance
+        from ..model.view import View
+        from ..model.view import reset_camera_distance
         if self.camera_position is not None:
             v = camera_view(self.camera_position, mesh.bounds,
                             projection=self.projection or "parallel",
@@ -435,7 +435,7 @@ class Scene:
 
     def make_regions(self, mesh: TetMesh, view: View) -> ZRegions:
         """The :class:`ZRegions` of ``[slicing]`` (default 32 regions)."""
-        from .spacing import make_regions
+        from ..planes.spacing import make_regions
         if self.bounds is not None:
             return make_regions(mesh, view, bounds=self.bounds)
         if self.spacing is not None:
@@ -483,3 +483,28 @@ def _compact_arrays(text):
         return "[" + ", ".join(items) + "]"
     out = _INNER_ARRAY.sub(inline, text)
     return out if tomllib.loads(out) == tomllib.loads(text) else text
+
+
+def load_scene(name, data_dir=None):
+    """The scene of a dataset or a scene file (a :class:`Scene`;
+    resolve it against the mesh with :meth:`~slicer.pipeline.scene.Scene.make_view` and
+    friends).
+
+    A ``.toml`` path is read (:meth:`Scene.load`); a dataset name gives its
+    registered scene: its mesh source, view, transfer function, image and
+    slicing tables. Any other name :func:`slicer.io.load_mesh` accepts (a mesh
+    file) gives a scene with only its source set.
+    """
+    from ..io.datasets import get_info
+    if os.fspath(name).lower().endswith(".toml"):
+        return Scene.load(name)
+    try:
+        info = get_info(name, data_dir)
+    except DatasetError:
+        return Scene(source=str(name))
+    d = {"mesh": {"source": str(name)}}
+    for key in ("view", "transfer", "image", "slicing"):
+        v = getattr(info, key, None)
+        if isinstance(v, dict) and v:
+            d[key] = v
+    return Scene.from_dict(d)

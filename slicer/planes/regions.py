@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SlicingError
-from .types import ArrayLike
+from ..errors import SlicingError
+from ..types import ArrayLike
 
 #: Upper limit on the number of regions; beyond this a stack would not fit
 #: in memory for any real mesh.

@@ -6,9 +6,9 @@ import io
 
 import numpy as np
 
-from ..constants import DEFAULT_BACKGROUND, MAX_IMAGE_SIDE
-from ..errors import RenderError
-from ..files import atomic_write
+from .constants import DEFAULT_BACKGROUND, MAX_IMAGE_SIDE
+from .errors import RenderError
+from .files import atomic_write
 
 
 def check_size(size, error=RenderError, what="image size") -> tuple[int, int]:

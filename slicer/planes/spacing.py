@@ -12,14 +12,14 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from .constants import DEFAULT_REGIONS
-from .errors import SlicingError
-from .types import ArrayLike
-from .zregion import ZRegions
+from ..constants import DEFAULT_REGIONS
+from ..errors import SlicingError
+from ..types import ArrayLike
+from .regions import ZRegions
 
 if TYPE_CHECKING:
-    from .mesh import TetMesh
-    from .view import View
+    from ..model.mesh import TetMesh
+    from ..model.view import View
 
 
 def depth_range(mesh: TetMesh, view: View) -> tuple[float, float]:

@@ -2,8 +2,8 @@
 conversion, through colour-science.
 
 Transfer functions interpolate their colours in these spaces
-(:mod:`slicer.transfer`, see ``docs/optics.md``); the metrics measure CIEDE2000
-in CIELAB (:mod:`slicer.metrics`, see ``docs/quality.md``).
+(:mod:`slicer.colour.transfer`, see ``docs/optics.md``); the metrics measure CIEDE2000
+in CIELAB (:mod:`slicer.colour.metrics`, see ``docs/quality.md``).
 
 sRGB is IEC 61966-2-1's: its transfer function (colour-science's ``"sRGB"``
 CCTF), its RGB -> XYZ matrix and its white point D65 (CIE 1931 2 degree,
@@ -20,8 +20,8 @@ import warnings
 
 import numpy as np
 
-from .constants import COLOR_SPACES
-from .errors import TransferFunctionError
+from ..constants import COLOR_SPACES
+from ..errors import TransferFunctionError
 
 __all__ = ["srgb_to_xyz", "xyz_to_linear_srgb", "srgb_to_lab", "lab_to_srgb", "to_space",
            "from_space", "srgb_white"]

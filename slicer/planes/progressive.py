@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .slicing import slice_mesh
+from ..slicing import slice_mesh
 from .spacing import make_regions, nyquist_count
-from .stack import SliceStack, SliceStats, StackBuilder
-from .zregion import ZRegions
+from ..model.stack import SliceStack, SliceStats, StackBuilder
+from .regions import ZRegions
 
 
 def voronoi_spacing(planes, z_min, z_max) -> np.ndarray:

@@ -358,7 +358,7 @@ def resolve_colormap(path, name=None):
 
 
 def tf_arguments(cm, rescale=True, unit_distance=1.0, where=None) -> dict:
-    """:class:`~slicer.transfer.TransferFunction` arguments of a colormap (see
+    """:class:`~slicer.colour.transfer.TransferFunction` arguments of a colormap (see
     ``TransferFunction.from_paraview``); ``recipe`` names the file and entry."""
     t, rgb, space = cm.colors()
     lo, hi = cm.x_range

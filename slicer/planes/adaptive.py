@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constants import ADAPTIVE_BINS_PER_NYQUIST, ADAPTIVE_MIN_BINS, DEFAULT_REGIONS, LUT_SIZE
-from .errors import SlicingError
+from ..constants import ADAPTIVE_BINS_PER_NYQUIST, ADAPTIVE_MIN_BINS, DEFAULT_REGIONS, LUT_SIZE
+from ..errors import SlicingError
 from .spacing import depth_range, nyquist_count
-from .zregion import ZRegions
+from .regions import ZRegions
 
 __all__ = ["adaptive_regions", "importance_profile", "ImportanceProfile"]
 

@@ -20,10 +20,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .constants import DEFAULT_VIEW_ANGLE, PYVISTA_MAX_OPACITY, PYVISTA_N_COLORS
-from .errors import SlicerError, SlicerWarning, TransferFunctionError, ViewError
-from .transfer import TransferFunction, parse_color, range_pair
-from .view import View, reset_camera_distance
+from ..constants import DEFAULT_VIEW_ANGLE, PYVISTA_MAX_OPACITY, PYVISTA_N_COLORS
+from ..errors import SlicerError, SlicerWarning, TransferFunctionError, ViewError
+from ..colour.transfer import TransferFunction, parse_color, range_pair
+from ..model.view import View, reset_camera_distance
 
 __all__ = ["PYVISTA_ARGS", "OPACITY_PRESETS", "CAMERA_STRINGS", "pyvista_arguments",
            "PyvistaArgs", "opacity_table", "opacity_points", "cmap_colors", "clim_range",
@@ -200,8 +200,8 @@ def cmap_colors(cmap, n_colors=PYVISTA_N_COLORS) -> tuple:
 
 def _named_tf_colormap(name):
     """Our presets and the shipped ParaView presets as a callable t -> RGBA."""
-    from .transfer import PRESETS, preset
-    from .io.paraview import builtin
+    from ..colour.transfer import PRESETS, preset
+    from ..colour.paraview import builtin
     if name.strip().lower() in PRESETS or builtin(name) is not None:
         tf = preset(name)
         return lambda t: np.c_[tf.evaluate(t)[0], np.ones(len(t))]
@@ -434,7 +434,7 @@ def pyvista_arguments(kwargs) -> PyvistaArgs:
         raise SlicerError("scalars must be the name of a point field (arrays: add them to "
                           "the mesh with TetMesh.with_field)")
     if a.window_size is not None:
-        from .renderers.image import check_size
+        from ..images import check_size
         a = replace(a, window_size=check_size(a.window_size, SlicerError, "window_size"))
     if a.camera_position is not None:
         a = replace(a, camera_position=parse_camera_position(a.camera_position))

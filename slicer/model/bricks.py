@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constants import BRICK_TETS
+from ..constants import BRICK_TETS
 from .edge_table import blocks
-from .errors import SlicingError
+from ..errors import SlicingError
 
 #: Bits of each axis in a Morton code (3 x 21 = 63 bits of a uint64).
 MORTON_BITS = 21

@@ -1,0 +1,1 @@
+"""Colour: transfer functions, colour spaces, image metrics, ParaView colormap files."""

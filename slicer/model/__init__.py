@@ -1,0 +1,1 @@
+"""The model: the mesh, the view, bricks, the edge table and the slice stack."""

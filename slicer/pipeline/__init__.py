@@ -1,0 +1,1 @@
+"""Orchestration: the Frame and its resolver, scenes and their keys, pyvista's conventions, the front door."""
