@@ -8,10 +8,11 @@ The front door:
 'default.png'
 >>> frame = slicer.resolve("default", regions="nyquist")    # what it draws: a Frame
 
-The data flow, one subpackage or module a step (``docs/design.md``):
-:mod:`slicer.io` (meshes in) -> :mod:`slicer.model.mesh` -> :mod:`slicer.model.view` ->
-:mod:`slicer.planes.regions` and :mod:`slicer.planes.spacing` -> :mod:`slicer.slicing` ->
-:mod:`slicer.model.stack` -> :mod:`lod` -> :mod:`slicer.renderers` (images out).
+The data flow, one subpackage a step (``docs/design.md``, "Layers"):
+:mod:`slicer.io` (meshes in) -> :mod:`slicer.model` (mesh, view, bricks) ->
+:mod:`slicer.planes` (z-regions and their spacing) -> :mod:`slicer.slicing`
+(one 2D mesh per plane) -> :mod:`lod` -> :mod:`slicer.renderers` (images out,
+colour from :mod:`slicer.colour`), orchestrated by :mod:`slicer.pipeline`.
 """
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from slicer import colorspace, metrics, transfer
+from slicer.colour import colorspace, metrics, transfer
 from slicer.constants import COLOR_SPACES
 from slicer.errors import TransferFunctionError
 

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from _meshes import box_mesh, delaunay_mesh
-from slicer import edge_table as et
+from slicer.model import edge_table as et
 from slicer.io.structured import hex_split
 from slicer.model.mesh import LOCAL_EDGES, TetMesh
 

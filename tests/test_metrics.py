@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from slicer import metrics
+from slicer.colour import metrics
 from slicer.colour.metrics import ImageError, compare, delta_e, psnr, ssim
 
 # Sharma, Wu & Dalal (2005), "The CIEDE2000 color-difference formula: implementation

@@ -8,7 +8,7 @@ import pyvista as pv
 from hypothesis import assume, given, settings, strategies as st
 
 import slicer
-from slicer import conventions as cv
+from slicer.pipeline import conventions as cv
 from slicer.errors import SlicerError, TransferFunctionError, ViewError
 from slicer.pipeline.front import resolve_parts as resolve
 

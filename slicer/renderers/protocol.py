@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from ..constants import DEFAULT_IMAGE_SIZE, RENDERERS
 from ..errors import RenderError
 from .result import RenderResult
 from .software import composite_stack
+
+if TYPE_CHECKING:
+    from ..pipeline.frame import Frame
 
 __all__ = ["Renderer", "GLRenderer", "SoftwareRenderer",
            "GpuSlicingRenderer", "TargetRenderer", "drawer", "DrawSpec", "draw_spec"]

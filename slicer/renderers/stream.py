@@ -36,7 +36,7 @@ from ..constants import MEMORY_FRACTION, PLANE_SNAP_RTOL, PROJECT_BLOCK, STREAM_
     STREAM_BYTES_PER_TET, STREAM_MAX_PAIRS
 from ..model.edge_table import blocks, index_dtype
 from ..errors import RenderError, SlicingError
-from ..memory import available_bytes, format_bytes, release_free_memory
+from ..memory import available_bytes, format_bytes, parse_budget, release_free_memory
 from ..model.mesh import signed_volumes
 from ..progress import bar
 from ..slicing import ProjectedMesh, snap_depths

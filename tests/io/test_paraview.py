@@ -14,7 +14,7 @@ import vtk
 
 from slicer.colour.colorspace import lab_to_srgb, srgb_to_lab
 from slicer.errors import TransferFunctionError
-from slicer.io import paraview as pvio
+from slicer.colour import paraview as pvio
 from slicer.colour.transfer import TransferFunction, preset
 
 from _tolerances import COOL_TO_WARM_DELTA_E_MAX, COOL_TO_WARM_DELTA_E_MEAN, \
