@@ -159,7 +159,8 @@ def test_gradients_are_exact_and_triangles_find_their_tets():
 # ------------------------------------------------------------------ paths agree
 @pytest.fixture(scope="module")
 def default_scene():
-    from slicer.io import datasets, load_mesh
+    from slicer import datasets
+    from slicer.io import load_mesh
     mesh = load_mesh("default")
     scene = datasets.load_scene("default")
     view = scene.make_view(mesh)
