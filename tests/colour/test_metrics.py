@@ -307,7 +307,7 @@ def _pinned_cases():
     z-regions, software renderer, 96 x 72, stored as PNG) and synthetic images, one smaller
     than the 11 x 11 window and one smaller than its radius."""
     from pathlib import Path
-    here = Path(__file__).parent / "data" / "metrics"
+    here = Path(__file__).parents[1] / "data" / "metrics"
     a = metrics.load_image(here / "default_r8.png")
     b = metrics.load_image(here / "default_r32.png")
     yield "default_r8_r32", a, b, {}
