@@ -109,166 +109,208 @@ def slice_yagel(pm, regions, plane_range, *, field=None, incremental=True) -> Sl
     """
     planes = regions.planes
     k0, k1 = plane_range
-    x, y, z, scalar = pm.x, pm.y, pm.z, pm.scalar
-    tets, te, ea, eb = pm.tets, pm.tet_edges, pm.ea, pm.eb
-    idx = tets.dtype
-    tet_sign = pm.tet_sign
-    m, ne = len(tets), len(ea)
-
-    # ---- per view: depth ranges; edges and cells sorted by their min depth
-    za, zb = np.take(z, ea), np.take(z, eb)
-    e_lo = np.minimum(za, zb)
-    e_hi = np.maximum(za, zb)
-    e_order = np.argsort(e_lo, kind="stable").astype(idx)   # the edge sort of Yagel et al.
-    tz = np.take(z, tets)
-    c_lo = tz.min(axis=1)
-    c_hi = tz.max(axis=1)
-    z0 = np.ascontiguousarray(tz[:, 0])                     # vertex 0: side of the cell
-    c_order = np.argsort(c_lo, kind="stable").astype(idx)   # cells, likewise
     sweep = planes[k0:k1]
-    # entry pointers: edges/cells with min depth < plane k are the sorted prefix
-    e_enter = np.searchsorted(np.take(e_lo, e_order), sweep, side="left")
-    c_enter = np.searchsorted(np.take(c_lo, c_order), sweep, side="left")
-    if tet_sign is None:
+    # ---- per view: edges and cells sorted by their min depth, entry pointers
+    ael, acl = _ActiveEdges(pm, sweep), _ActiveCells(pm, sweep)
+    if pm.tet_sign is None:
         table = CUT_TRIANGLES
     else:
-        table = CUT_ORIENTED[0 if tet_sign > 0 else 1]
-    six = np.arange(6, dtype=idx)
-
-    # output sizes: every crossing is one vertex unless welded (then fewer)
-    e_cnt = np.maximum(np.minimum(np.searchsorted(planes, e_hi, side="right"), k1)
-                       - np.maximum(np.searchsorted(planes, e_lo, side="right"), k0), 0)
-    nv_max = int(e_cnt.sum())
-    e_cnt = None
-    out = StackBuilder(k1 - k0, max_vertices=nv_max)
-
-    # ---- the sweep state
-    a_edge = np.zeros(0, idx)          # AEL: edge ids, in order of entry
-    a_hi = np.zeros(0)                 # their max depth (leave test)
-    a_state = np.zeros((0, 4))         # current x, y, scalar, weight
-    a_slope = np.zeros((0, 4))         # d(x, y, scalar, weight) / d depth
-    c_cell = np.zeros(0, idx)          # ACL: cell ids, in order of entry,
-    c_hi_act = np.zeros(0)             # their max depth,
-    c_edges = np.zeros((0, 6), idx)    # their six edges,
-    c_z0 = np.zeros(0)                 # and the depth of their vertex 0
-    pos = np.full(ne, -1, idx)         # edge id -> position in the AEL (cross-reference)
-    e_ptr = c_ptr = 0
-    cut_count = np.zeros(m, np.int64)
+        table = CUT_ORIENTED[0 if pm.tet_sign > 0 else 1]
+    out = StackBuilder(k1 - k0, max_vertices=_max_vertices(planes, ael, k0, k1))
+    cut_count = np.zeros(len(pm.tets), np.int64)
     examined = 0
-    peak_ael = peak_acl = 0
+    empty = _empty_plane(pm.tets.dtype)
     p_prev = None
-    none, nothing = np.zeros(0), np.zeros(2, np.int64)  # a plane without a polygon
-    empty = PlaneSlices(x=none, y=none, depth=none, scalars=none, edge_ids=np.zeros(0, idx),
-                        weights=none, triangles=np.zeros((0, 3), idx), vertex_offsets=nothing,
-                        triangle_offsets=nothing)
-
     for i, k in enumerate(range(k0, k1)):
         p = planes[k]
-        # 1. edges whose max depth the plane has passed leave the AEL
-        if len(a_edge):
-            keep = a_hi >= p
+        ael.sweep_to(i, p, p_prev, incremental)     # steps 1 to 3
+        acl.sweep_to(i, p)                          # step 4
+        p_prev = p
+        examined += len(acl.cell)
+        plane = _cross_reference(pm, ael, acl, p, table, cut_count) if len(acl.cell) else None
+        out.add(empty if plane is None else plane)
+    return out.build(sweep.copy(), regions.spacing[k0:k1].copy(),
+                     np.arange(k0, k1, dtype=np.int64),
+                     _stats(regions, acl, k1 - k0, examined, cut_count), field,
+                     {"yagel": _sizes(ael, acl, pm.tets.dtype, incremental)})
+
+
+class _ActiveEdges:
+    """The edges sorted by their minimum depth (the edge sort of Yagel et al.),
+    their entry pointers per plane of ``sweep``, and the active edge list (AEL):
+    edge ids in order of entry, their max depth (the leave test), their current
+    values (x, y, scalar, weight) and slopes (d values / d depth); ``pos`` is
+    the cross-reference edge id -> position in the AEL (-1: inactive)."""
+
+    def __init__(self, pm, sweep):
+        self.pm = pm
+        idx = pm.tets.dtype
+        za, zb = np.take(pm.z, pm.ea), np.take(pm.z, pm.eb)
+        self.lo = np.minimum(za, zb)
+        self.hi = np.maximum(za, zb)
+        self.order = np.argsort(self.lo, kind="stable").astype(idx)
+        # edges with min depth < plane k are the sorted prefix
+        self.enter = np.searchsorted(np.take(self.lo, self.order), sweep, side="left")
+        self.ptr = 0
+        self.edge = np.zeros(0, idx)
+        self.top = np.zeros(0)
+        self.state = np.zeros((0, 4))
+        self.slope = np.zeros((0, 4))
+        self.pos = np.full(len(pm.ea), -1, idx)
+        self.peak = 0
+
+    def sweep_to(self, i, p, p_prev, incremental):
+        """Steps 1 to 3 at plane ``i`` (depth ``p``; the previous one ``p_prev``)."""
+        pm = self.pm
+        if len(self.edge):
+            # 1. edges whose max depth the plane has passed leave the AEL
+            keep = self.top >= p
             if not keep.all():
-                pos[a_edge[~keep]] = -1
-                a_edge, a_hi, a_state, a_slope = (a_edge[keep], a_hi[keep], a_state[keep],
-                                                  a_slope[keep])
+                self.pos[self.edge[~keep]] = -1
+                self.edge, self.top, self.state, self.slope = (
+                    self.edge[keep], self.top[keep], self.state[keep], self.slope[keep])
             # 2. the survivors advance incrementally to the new plane
             if incremental:
-                a_state += a_slope * (p - p_prev)
+                self.state += self.slope * (p - p_prev)
             else:
-                a_state = _direct(a_edge, p, x, y, z, scalar, ea, eb)[0]
+                self.state = _direct(self.edge, p, pm.x, pm.y, pm.z, pm.scalar, pm.ea, pm.eb)[0]
         # 3. edges whose min depth the plane has passed enter (computed directly once)
-        e_new = e_order[e_ptr:e_enter[i]]
-        e_ptr = e_enter[i]
-        e_new = e_new[np.take(e_hi, e_new) >= p]
-        if len(e_new):
-            state, slope = _direct(e_new, p, x, y, z, scalar, ea, eb)
-            a_edge = np.concatenate([a_edge, e_new])
-            a_hi = np.concatenate([a_hi, np.take(e_hi, e_new)])
-            a_state = np.concatenate([a_state, state])
-            a_slope = np.concatenate([a_slope, slope])
-        na = len(a_edge)
-        pos[a_edge] = np.arange(na, dtype=idx)
-        # 4. the ACL, likewise
-        if len(c_cell):
-            keep = c_hi_act >= p
+        new = self.order[self.ptr:self.enter[i]]
+        self.ptr = self.enter[i]
+        new = new[np.take(self.hi, new) >= p]
+        if len(new):
+            state, slope = _direct(new, p, pm.x, pm.y, pm.z, pm.scalar, pm.ea, pm.eb)
+            self.edge = np.concatenate([self.edge, new])
+            self.top = np.concatenate([self.top, np.take(self.hi, new)])
+            self.state = np.concatenate([self.state, state])
+            self.slope = np.concatenate([self.slope, slope])
+        na = len(self.edge)
+        self.pos[self.edge] = np.arange(na, dtype=self.pos.dtype)
+        self.peak = max(self.peak, na)
+
+
+class _ActiveCells:
+    """The cells sorted by their minimum depth, their entry pointers, and the
+    active cell list (ACL): cell ids in order of entry, their max depth, their
+    six edges and the depth of their vertex 0 (which side of a cut it is)."""
+
+    def __init__(self, pm, sweep):
+        idx = pm.tets.dtype
+        self.te = pm.tet_edges
+        tz = np.take(pm.z, pm.tets)
+        self.lo = tz.min(axis=1)
+        self.hi = tz.max(axis=1)
+        self.z0 = np.ascontiguousarray(tz[:, 0])
+        self.order = np.argsort(self.lo, kind="stable").astype(idx)
+        self.enter = np.searchsorted(np.take(self.lo, self.order), sweep, side="left")
+        self.ptr = 0
+        self.six = np.arange(6, dtype=idx)
+        self.cell = np.zeros(0, idx)
+        self.top = np.zeros(0)
+        self.edges = np.zeros((0, 6), idx)
+        self.cz0 = np.zeros(0)
+        self.peak = 0
+
+    def sweep_to(self, i, p):
+        """Step 4 at plane ``i``: cells leave and enter the ACL as edges the AEL."""
+        if len(self.cell):
+            keep = self.top >= p
             if not keep.all():
-                c_cell, c_hi_act, c_edges, c_z0 = (c_cell[keep], c_hi_act[keep], c_edges[keep],
-                                                   c_z0[keep])
-        c_new = c_order[c_ptr:c_enter[i]]
-        c_ptr = c_enter[i]
-        c_new = c_new[np.take(c_hi, c_new) >= p]
-        if len(c_new):
-            c_cell = np.concatenate([c_cell, c_new])
-            c_hi_act = np.concatenate([c_hi_act, np.take(c_hi, c_new)])
-            c_edges = np.concatenate([c_edges, np.take(te, (c_new * 6)[:, None] + six)])
-            c_z0 = np.concatenate([c_z0, np.take(z0, c_new)])
-        peak_ael = max(peak_ael, na)
-        peak_acl = max(peak_acl, len(c_cell))
-        p_prev = p
-        nc = len(c_cell)
-        examined += nc
-        if nc == 0:
-            out.add(empty)
-            continue
+                self.cell, self.top, self.edges, self.cz0 = (
+                    self.cell[keep], self.top[keep], self.edges[keep], self.cz0[keep])
+        new = self.order[self.ptr:self.enter[i]]
+        self.ptr = self.enter[i]
+        new = new[np.take(self.hi, new) >= p]
+        if len(new):
+            self.cell = np.concatenate([self.cell, new])
+            self.top = np.concatenate([self.top, np.take(self.hi, new)])
+            self.edges = np.concatenate([self.edges,
+                                         np.take(self.te, (new * 6)[:, None] + self.six)])
+            self.cz0 = np.concatenate([self.cz0, np.take(self.z0, new)])
+        self.peak = max(self.peak, len(self.cell))
 
-        # 5. cross-reference every active cell with the AEL: its polygon
-        pe = np.take(pos, c_edges)                                    # (c, 6), -1: inactive
-        act = (pe >= 0).view(np.uint8)
-        index = (act[:, 0] << 1 | act[:, 1] << 2 | act[:, 2] << 3 | act[:, 3] << 4
-                 | act[:, 4] << 5 | act[:, 5] << 6).astype(np.int32) + (c_z0 >= p)
-        ntri = np.take(CUT_COUNT, index)
-        tri_cell = np.repeat(np.arange(nc, dtype=idx), ntri)
-        second = np.zeros(len(tri_cell), np.int32)
-        if len(tri_cell) > 1:
-            second[1:] = tri_cell[1:] == tri_cell[:-1]
-        local = np.take(table, np.take(index, tri_cell) * 2 + second, axis=0)   # (t, 3)
-        slot = np.take(pe.reshape(-1), (tri_cell * 6)[:, None] + local)         # AEL positions
 
-        # welding: crossings landing exactly on an edge's upper vertex
-        on_v = a_hi == p
-        if on_v.any():
-            slot, tri_cell, xs, ve = _weld(slot, tri_cell, on_v, a_edge, a_state, x, y, z,
-                                           scalar, ea, eb)
-            if len(slot) == 0:
-                out.add(empty)
-                continue
-        else:
-            xs, ve = a_state, a_edge   # every active edge is a vertex of some polygon
-        hit = np.zeros(nc, bool)
-        hit[tri_cell] = True
-        cut_count[c_cell[hit]] += 1
-        if tet_sign is None:  # counter-clockwise as seen from the camera, by area
-            d1 = xs[slot[:, 1], :2] - xs[slot[:, 0], :2]
-            d2 = xs[slot[:, 2], :2] - xs[slot[:, 0], :2]
-            cw = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0
-            slot[cw, 1], slot[cw, 2] = slot[cw, 2].copy(), slot[cw, 1].copy()
-        n = len(xs)
-        out.add(PlaneSlices(x=xs[:, 0], y=xs[:, 1], depth=np.full(n, p), scalars=xs[:, 2],
-                            edge_ids=ve, weights=xs[:, 3], triangles=slot,
-                            vertex_offsets=np.array([0, n]),
-                            triangle_offsets=np.array([0, len(slot)])))
+def _max_vertices(planes, ael, k0, k1):
+    """Output size: every crossing of planes ``k0 .. k1 - 1`` is one vertex unless
+    welded (then fewer)."""
+    cnt = np.maximum(np.minimum(np.searchsorted(planes, ael.hi, side="right"), k1)
+                     - np.maximum(np.searchsorted(planes, ael.lo, side="right"), k0), 0)
+    return int(cnt.sum())
 
-    nk_out = k1 - k0
 
-    r0, r1 = regions.assign(c_lo, c_hi)
-    stats = SliceStats(
-        n_tets=m, n_planes=nk_out, examined_pairs=int(examined),
+def _empty_plane(idx):
+    """A plane without a polygon."""
+    none, nothing = np.zeros(0), np.zeros(2, np.int64)
+    return PlaneSlices(x=none, y=none, depth=none, scalars=none, edge_ids=np.zeros(0, idx),
+                       weights=none, triangles=np.zeros((0, 3), idx), vertex_offsets=nothing,
+                       triangle_offsets=nothing)
+
+
+def _cross_reference(pm, ael, acl, p, table, cut_count):
+    """Step 5: every active cell cross-referenced with the AEL gives its polygon;
+    the plane's :class:`PlaneSlices` (None if welding leaves no triangle).
+    ``cut_count`` counts the cells with a polygon."""
+    nc = len(acl.cell)
+    pe = np.take(ael.pos, acl.edges)                              # (c, 6), -1: inactive
+    act = (pe >= 0).view(np.uint8)
+    index = (act[:, 0] << 1 | act[:, 1] << 2 | act[:, 2] << 3 | act[:, 3] << 4
+             | act[:, 4] << 5 | act[:, 5] << 6).astype(np.int32) + (acl.cz0 >= p)
+    ntri = np.take(CUT_COUNT, index)
+    tri_cell = np.repeat(np.arange(nc, dtype=acl.cell.dtype), ntri)
+    second = np.zeros(len(tri_cell), np.int32)
+    if len(tri_cell) > 1:
+        second[1:] = tri_cell[1:] == tri_cell[:-1]
+    local = np.take(table, np.take(index, tri_cell) * 2 + second, axis=0)   # (t, 3)
+    slot = np.take(pe.reshape(-1), (tri_cell * 6)[:, None] + local)         # AEL positions
+
+    # welding: crossings landing exactly on an edge's upper vertex
+    on_v = ael.top == p
+    if on_v.any():
+        slot, tri_cell, xs, ve = _weld(slot, tri_cell, on_v, ael.edge, ael.state, pm.x, pm.y,
+                                       pm.z, pm.scalar, pm.ea, pm.eb)
+        if len(slot) == 0:
+            return None
+    else:
+        xs, ve = ael.state, ael.edge   # every active edge is a vertex of some polygon
+    hit = np.zeros(nc, bool)
+    hit[tri_cell] = True
+    cut_count[acl.cell[hit]] += 1
+    if pm.tet_sign is None:  # counter-clockwise as seen from the camera, by area
+        d1 = xs[slot[:, 1], :2] - xs[slot[:, 0], :2]
+        d2 = xs[slot[:, 2], :2] - xs[slot[:, 0], :2]
+        cw = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0
+        slot[cw, 1], slot[cw, 2] = slot[cw, 2].copy(), slot[cw, 1].copy()
+    n = len(xs)
+    return PlaneSlices(x=xs[:, 0], y=xs[:, 1], depth=np.full(n, p), scalars=xs[:, 2],
+                       edge_ids=ve, weights=xs[:, 3], triangles=slot,
+                       vertex_offsets=np.array([0, n]),
+                       triangle_offsets=np.array([0, len(slot)]))
+
+
+def _stats(regions, acl, n_planes, examined, cut_count):
+    """The sweep's :class:`SliceStats`."""
+    m = len(cut_count)
+    r0, r1 = regions.assign(acl.lo, acl.hi)
+    return SliceStats(
+        n_tets=m, n_planes=n_planes, examined_pairs=int(examined),
         cut_pairs=int(cut_count.sum()),
         avg_slices_per_tet=float((r1 - r0 + 1).mean()) if m else 0.0,
         cut_planes_per_tet=float(cut_count.mean()) if m else 0.0,
         missed_tets=int(np.count_nonzero(cut_count == 0)))
-    # bytes of the method's own data structures: the sorted edge and cell
-    # lists, their entry pointers, the edge -> AEL cross-reference, and the two
-    # active lists at their largest (AEL: id, max depth, 4 values, 4 slopes;
-    # ACL: id, max depth, 6 edges, depth of vertex 0)
-    static = (e_order.nbytes + c_order.nbytes + e_enter.nbytes + c_enter.nbytes + pos.nbytes)
+
+
+def _sizes(ael, acl, idx, incremental):
+    """Bytes of the method's own data structures: the sorted edge and cell lists,
+    their entry pointers, the edge -> AEL cross-reference, and the two active
+    lists at their largest (AEL: id, max depth, 4 values, 4 slopes; ACL: id,
+    max depth, 6 edges, depth of vertex 0)."""
+    static = (ael.order.nbytes + acl.order.nbytes + ael.enter.nbytes + acl.enter.nbytes
+              + ael.pos.nbytes)
     isz = np.dtype(idx).itemsize
-    active = peak_ael * (isz + 8 + 32 + 32) + peak_acl * (7 * isz + 8 + 8)
-    meta = {"yagel": {"peak_active_edges": int(peak_ael), "peak_active_cells": int(peak_acl),
-                      "static_bytes": int(static), "active_bytes": int(active),
-                      "struct_bytes": int(static + active), "incremental": bool(incremental)}}
-    return out.build(sweep.copy(), regions.spacing[k0:k1].copy(),
-                     np.arange(k0, k1, dtype=np.int64), stats, field, meta)
+    active = ael.peak * (isz + 8 + 32 + 32) + acl.peak * (7 * isz + 8 + 8)
+    return {"peak_active_edges": int(ael.peak), "peak_active_cells": int(acl.peak),
+            "static_bytes": int(static), "active_bytes": int(active),
+            "struct_bytes": int(static + active), "incremental": bool(incremental)}
 
 
 def _direct(e, p, x, y, z, scalar, ea, eb):
