@@ -178,53 +178,26 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
     planes = regions.planes
     nk = len(planes)
     idx = np.int64  # intp: numpy's gathers are several times faster with intp indices
-    z = pm.z
     m = pm.n_tets
 
     # --- per vertex: plane rank (#planes <= z) and region; per tet: its runs
-    rank = np.searchsorted(planes, z, side="right")
-    region = regions.region_of(z)
+    rank = np.searchsorted(planes, pm.z, side="right")
+    region = regions.region_of(pm.z)
     runs, r0, r1 = tet_runs(rank, region, pm.tets, nk, pm.tets_t)
     first, end = runs.s0, runs.s3
-    span = r1 - r0 + 1
-    full = (k0, k1) == (0, nk)
-    if full:
-        examined = int(span.sum(dtype=np.int64))
-        n_all = end - first
-    else:
-        r0, r1 = r0.astype(idx), r1.astype(idx)
-        examined = int(np.maximum(np.minimum(r1, k1 - 1) - np.maximum(r0, k0) + 1, 0).sum())
-        n_all = np.maximum(np.minimum(end.astype(idx), k1) - np.maximum(first, k0), 0)
+    span, examined, n_all = _candidates(first, end, r0, r1, k0, k1, nk)
 
     # --- per edge: planes it crosses
     rank_s = rank.astype(rank_dtype(nk + 1))
     ra, rb = np.take(rank_s, pm.ea), np.take(rank_s, pm.eb)
     e_first = np.minimum(ra, rb)
     e_end = np.maximum(ra, rb)
-
-    # --- mesh vertices lying exactly on a plane (welded crossings)
-    on_plane = rank > 0
-    on_plane[on_plane] = z[on_plane] == planes[rank[on_plane] - 1]
-    weld = cuts = None
-    if on_plane.any():
-        za, zb = np.take(z, pm.ea), np.take(z, pm.eb)
-        top = np.where(za >= zb, pm.ea, pm.eb)
-        ov = np.where(np.take(on_plane, top), np.take(rank, top) - 1, -1)
-        weld = dict(top=top, ov=ov, plane=np.where(on_plane, rank - 1, -1), on_plane=on_plane,
-                    rank=rank)
-        above = tet_planes(rank, region, pm.tets, nk)[-1]
-        cuts = Cuts(first=first, end=end, e_first=e_first, e_end=e_end, above=above, weld=weld)
+    cuts = _welded_cuts(pm, planes, rank, region, first, end, e_first, e_end)
+    weld = None if cuts is None else cuts.weld
 
     total = int(n_all.sum(dtype=np.int64))
     check_stack_memory(total)  # a stack that cannot fit fails now, not chunks later
-    if total <= max_pairs:
-        chunks = [(k0, k1)] if k1 > k0 else []
-    else:
-        f = np.clip(first.astype(idx), k0, k1)
-        diff = np.bincount(f, minlength=nk + 2)[:nk + 1].astype(np.int64)
-        diff -= np.bincount(np.clip(end.astype(idx), k0, k1), minlength=nk + 2)[:nk + 1]
-        per_plane = np.cumsum(diff)[:nk]
-        chunks = plane_chunks(per_plane, k0, k1, max_pairs)
+    chunks = _pair_chunks(first, end, total, k0, k1, nk, max_pairs)
 
     # --- outputs, allocated once: exact sizes without welds (welds only merge
     # vertices and drop triangles, so these are bounds otherwise)
@@ -283,6 +256,48 @@ def slice_zregion(pm, regions, plane_range, max_pairs=DEFAULT_MAX_PAIRS, field=N
         triangle_offsets=toff, plane_depths=planes[k0:k1].copy(),
         plane_spacing=regions.spacing[k0:k1].copy(),
         plane_ids=np.arange(k0, k1, dtype=np.int64), stats=stats, field=field)
+
+
+def _candidates(first, end, r0, r1, k0, k1, nk):
+    """The candidate test per tet: its region count ``span`` (the paper's), the
+    examined tet-plane pairs of planes ``k0 .. k1 - 1`` (all tets together) and
+    the candidate pairs per tet."""
+    span = r1 - r0 + 1
+    if (k0, k1) == (0, nk):
+        return span, int(span.sum(dtype=np.int64)), end - first
+    r0, r1 = r0.astype(np.int64), r1.astype(np.int64)
+    examined = int(np.maximum(np.minimum(r1, k1 - 1) - np.maximum(r0, k0) + 1, 0).sum())
+    return span, examined, np.maximum(np.minimum(end.astype(np.int64), k1)
+                                      - np.maximum(first, k0), 0)
+
+
+def _welded_cuts(pm, planes, rank, region, first, end, e_first, e_end):
+    """The :class:`Cuts` of the general path when mesh vertices lie exactly on a
+    plane (welded crossings), else None."""
+    z = pm.z
+    on_plane = rank > 0
+    on_plane[on_plane] = z[on_plane] == planes[rank[on_plane] - 1]
+    if not on_plane.any():
+        return None
+    za, zb = np.take(z, pm.ea), np.take(z, pm.eb)
+    top = np.where(za >= zb, pm.ea, pm.eb)
+    ov = np.where(np.take(on_plane, top), np.take(rank, top) - 1, -1)
+    weld = dict(top=top, ov=ov, plane=np.where(on_plane, rank - 1, -1), on_plane=on_plane,
+                rank=rank)
+    above = tet_planes(rank, region, pm.tets, len(planes))[-1]
+    return Cuts(first=first, end=end, e_first=e_first, e_end=e_end, above=above, weld=weld)
+
+
+def _pair_chunks(first, end, total, k0, k1, nk, max_pairs):
+    """Runs of planes of ``k0 .. k1 - 1`` with at most ``max_pairs`` candidate
+    pairs each (one run when all ``total`` fit)."""
+    if total <= max_pairs:
+        return [(k0, k1)] if k1 > k0 else []
+    f = np.clip(first.astype(np.int64), k0, k1)
+    diff = np.bincount(f, minlength=nk + 2)[:nk + 1].astype(np.int64)
+    diff -= np.bincount(np.clip(end.astype(np.int64), k0, k1), minlength=nk + 2)[:nk + 1]
+    per_plane = np.cumsum(diff)[:nk]
+    return plane_chunks(per_plane, k0, k1, max_pairs)
 
 
 def stack_size(pm, regions, plane_range=None):
