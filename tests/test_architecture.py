@@ -33,16 +33,10 @@ LONG_FUNCTION_LINES = 100
 MAX_LONG_FUNCTIONS = 3
 #: Functions over MAX_FUNCTION_LINES not yet split, with their length today (a
 #: listed one may shrink, not grow; once under the cap it must leave the list).
-KNOWN_OVER_MAX = {
-    "slicer.slicing.yagel.slice_yagel": 177,
-}
+KNOWN_OVER_MAX: dict = {}
 #: Every function over LONG_FUNCTION_LINES today: while there are more than
 #: MAX_LONG_FUNCTIONS, no other function may pass LONG_FUNCTION_LINES.
-KNOWN_LONG_FUNCTIONS = set(KNOWN_OVER_MAX) | {
-    "slicer.slicing.zregion.slice_zregion",
-    "slicer.slicing.zregion_jax._kernels",
-    "slicer.cli.lod.run",
-}
+KNOWN_LONG_FUNCTIONS: set = set(KNOWN_OVER_MAX)
 #: Library modules importing the CLI, as (importer, imported); to be removed.
 KNOWN_CLI_IMPORTS: set = set()
 #: Private modules used from another package, as (importer, imported); to be removed.

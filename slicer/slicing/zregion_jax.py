@@ -19,6 +19,7 @@ Measurements: ``docs/performance.md``.
 from __future__ import annotations
 
 import weakref
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -56,151 +57,196 @@ def _jax():
     return jax
 
 
+def _jnp():
+    """``jax.numpy`` and ``jax.lax`` (imported on first use: importing JAX is slow)."""
+    import jax.numpy as jnp
+    from jax import lax
+    return jnp, lax
+
+
 def _kernels():
     """The jitted kernels (built on first use: importing JAX is slow)."""
     if _KERNELS:
         return _KERNELS
     jax = _jax()
-    import jax.numpy as jnp
-    from jax import lax
-    from functools import partial
-
-    def rounded(p, zero):
-        # an opaque identity: keeps XLA from fusing p into the next add (FMA)
-        return lax.bitcast_convert_type(lax.bitcast_convert_type(p, jnp.uint64) ^ zero,
-                                        jnp.float64)
-
-    def runs(z, planes, tets_t, ea, eb, k0, k1):
-        """Vertex ranks; the tets' sorted ranks and run codes; the edges' runs;
-        run bounds clipped to ``k0 .. k1``."""
-        rank = jnp.searchsorted(planes, z, side="right").astype(jnp.int32)
-        r = rank[tets_t]                                       # (4, m)
-        s = sort4(r[0], r[1], r[2], r[3], jnp.minimum, jnp.maximum)
-        key = jnp.zeros(r.shape[1], jnp.int32)
-        for j, shift in ((0, 0), (1, 4), (2, 8)):
-            code = sum((r[i] > s[j]).astype(jnp.int32) << i for i in range(4))
-            key = key | (code << shift)
-        ra, rb = rank[ea], rank[eb]
-        ef, ee = jnp.minimum(ra, rb), jnp.maximum(ra, rb)
-        clip = lambda a: jnp.clip(a, k0, k1)  # noqa: E731
-        return rank, tuple(clip(a) for a in s), key, clip(ef), clip(ee)
-
-    @partial(jax.jit, static_argnames=("uniform",))
-    def count(z, planes, tets_t, ea, eb, bounds, nk, m, k0, k1, uniform):
-        """The cheap count: output sizes, statistics, vertices on planes."""
-        rank, s, key, ef, ee = runs(z, planes, tets_t, ea, eb, k0, k1)
-        real = jnp.arange(tets_t.shape[1]) < m
-        if uniform:  # as ZRegions.region_of; bounds[:2] = (z_min, ds); ds as a full
-            # array: XLA rewrites x / broadcast(d) as x * (1 / d), another rounding
-            ds = bounds[jnp.arange(z.shape[0]) % 1 + 1]
-            region = jnp.floor((z - bounds[0]) / ds)
-            region = jnp.clip(region, 0, nk - 1).astype(jnp.int32)
-        else:
-            region = jnp.searchsorted(bounds, z, side="right").astype(jnp.int32) - 1
-            region = jnp.clip(region, 0, nk - 1)
-        n_t = jnp.where(real, s[3] - s[0], 0).astype(jnp.int64)
-        rr = region[tets_t]
-        r0, r1 = rr.min(axis=0), rr.max(axis=0)
-        span = jnp.where(real, r1 - r0 + 1, 0).astype(jnp.int64)
-        examined = jnp.where(real, jnp.maximum(jnp.minimum(r1, k1 - 1) - jnp.maximum(r0, k0)
-                                               + 1, 0), 0).astype(jnp.int64)
-        on_plane = (rank > 0) & (z == planes[jnp.maximum(rank - 1, 0)])
-        welds = on_plane & (rank - 1 >= k0) & (rank - 1 < k1)
-        return dict(
-            n_v=(ee - ef).astype(jnp.int64).sum(),
-            n_t=n_t.sum() + jnp.where(real, s[2] - s[1], 0).astype(jnp.int64).sum(),
-            pairs=n_t.sum(), cut_tets=(n_t > 0).sum(), missed=(real & (n_t == 0)).sum(),
-            span=span.sum(), examined=examined.sum(), welds=welds.sum())
-
-    @partial(jax.jit, static_argnames=("block", "n_blocks"))
-    def caps(z, planes, tets_t, ea, eb, k0, k1, block, n_blocks):
-        """The most candidate edges and tets a block of ``block`` planes has."""
-        _, s, _, ef, ee = runs(z, planes, tets_t, ea, eb, k0, k1)
-
-        def most(a, c):
-            ok = c > a
-            first = jnp.where(ok, (a - k0) // block, n_blocks)
-            last = jnp.where(ok, (c - 1 - k0) // block + 1, n_blocks)
-            d = jnp.zeros(n_blocks + 1, jnp.int32).at[first].add(1).at[last].add(-1)
-            return jnp.cumsum(d).max()
-        return most(ef, ee), most(s[0], s[3])
-
-    @partial(jax.jit, static_argnames=("block", "cap_e", "cap_t", "cap_v", "cap_tri",
-                                       "by_area"))
-    def fill(x, y, z, sc, planes, tets_t, te, ea, eb, loc, k0, k1, n_blocks, zero,
-             block, cap_e, cap_t, cap_v, cap_tri, by_area):
-        """Every plane ``k0 .. k1 - 1``: padded outputs and plane offsets."""
-        _, (s0, s1, s2, s3), key, ef, ee = runs(z, planes, tets_t, ea, eb, k0, k1)
-        n_e, m = ea.shape[0], tets_t.shape[1]
-        cols_e = jnp.arange(cap_e)
-        tile = jnp.tile(cols_e, block).reshape(block, cap_e)
-        n_off = planes.shape[0] + block + 1
-        init = (jnp.zeros((cap_v, 3)), jnp.zeros(cap_v), jnp.zeros(cap_v, jnp.int64),
-                jnp.zeros(cap_v), jnp.zeros((cap_tri, 3), jnp.int64),
-                jnp.zeros(n_off, jnp.int64), jnp.zeros(n_off, jnp.int64),
-                jnp.int64(0), jnp.int64(0))
-
-        def body(b, carry):
-            verts, scal, eids, wts, tris, voff, toff, v0, t0 = carry
-            b0 = k0 + b * block
-            kk = b0 + jnp.arange(block, dtype=jnp.int32)
-            live_k = (kk < k1)[:, None]
-            # --- the block's candidate edges (ascending) and their crossings
-            ce = jnp.nonzero((ef < b0 + block) & (ee > b0) & (ee > ef), size=cap_e,
-                             fill_value=n_e)[0]
-            cc = jnp.minimum(ce, n_e - 1)
-            me = (ef[cc] <= kk[:, None]) & (kk[:, None] < ee[cc]) & (ce < n_e) & live_k
-            flat = me.reshape(-1)
-            vid = v0 + jnp.cumsum(flat, dtype=jnp.int64) - 1
-            at = jnp.where(flat, vid, cap_v)                     # padding: dropped
-            a, bb = ea[cc], eb[cc]
-            za = z[a]
-            pz = planes[jnp.minimum(kk, planes.shape[0] - 1)][:, None]
-            # the divisor gathered to full shape (not broadcast: see count)
-            w = (pz - za) / (z[bb] - za)[tile]
-            vals = [u[a] + rounded(w * (u[bb] - u[a]), zero) for u in (x, y, sc)]
-            xyz = jnp.stack([vals[0], vals[1], jnp.broadcast_to(pz, w.shape)], axis=-1)
-            verts = verts.at[at].set(xyz.reshape(-1, 3), mode="drop")
-            scal = scal.at[at].set(vals[2].reshape(-1), mode="drop")
-            wts = wts.at[at].set(w.reshape(-1), mode="drop")
-            eids = eids.at[at].set(jnp.broadcast_to(ce, w.shape).reshape(-1), mode="drop")
-            vo = v0 + jnp.cumsum(me.sum(axis=1, dtype=jnp.int64))
-            voff = lax.dynamic_update_slice(voff, vo, (b0 - k0 + 1,))
-            vt = vid.reshape(block, cap_e)
-            col = jnp.zeros(n_e, jnp.int32).at[ce].set(cols_e.astype(jnp.int32), mode="drop")
-            # --- the block's candidate tets (ascending) and their triangles
-            ct = jnp.nonzero((s0 < b0 + block) & (s3 > b0) & (s3 > s0), size=cap_t,
-                             fill_value=m)[0]
-            tc = jnp.minimum(ct, m - 1)
-            ok = (ct < m)[None, :] & live_k
-            g1 = s1[tc] <= kk[:, None]
-            g2 = s2[tc] <= kk[:, None]
-            live = jnp.stack([(s0[tc] <= kk[:, None]) & (kk[:, None] < s3[tc]) & ok,
-                              g1 & ~g2 & ok], axis=-1)           # (block, cap_t, 2)
-            q = jnp.stack([g1.astype(jnp.int32) + 2 * g2.astype(jnp.int32),
-                           jnp.full(g1.shape, 2, jnp.int32)], axis=-1)
-            tflat = live.reshape(-1)
-            tid = jnp.where(tflat, t0 + jnp.cumsum(tflat, dtype=jnp.int64) - 1, cap_tri)
-            corners = col[te[(6 * tc)[:, None, None] + loc[key[tc]]]]   # (cap_t, 4, 3)
-            rows = corners[jnp.arange(cap_t)[None, :, None], q]          # (block, cap_t, 2, 3)
-            ids = vt[jnp.arange(block)[:, None, None, None], rows]
-            tris = tris.at[tid].set(ids.reshape(-1, 3), mode="drop")
-            to = t0 + jnp.cumsum(live.reshape(block, -1).sum(axis=1, dtype=jnp.int64))
-            toff = lax.dynamic_update_slice(toff, to, (b0 - k0 + 1,))
-            return verts, scal, eids, wts, tris, voff, toff, vo[-1], to[-1]
-
-        verts, scal, eids, wts, tris, voff, toff, nv, nt = lax.fori_loop(0, n_blocks, body,
-                                                                          init)
-        if by_area:  # counter-clockwise by the sign of the area (as orient_by_area)
-            vx, vy = verts[:, 0], verts[:, 1]
-            d1x, d1y = vx[tris[:, 1]] - vx[tris[:, 0]], vy[tris[:, 1]] - vy[tris[:, 0]]
-            d2x, d2y = vx[tris[:, 2]] - vx[tris[:, 0]], vy[tris[:, 2]] - vy[tris[:, 0]]
-            cw = rounded(d1x * d2y, zero) - rounded(d1y * d2x, zero) < 0
-            tris = jnp.where(cw[:, None], tris[:, jnp.array([0, 2, 1])], tris)
-        return verts, scal, eids, wts, tris, voff, toff, nv, nt
-
-    _KERNELS.update(count=count, caps=caps, fill=fill)
+    _KERNELS.update(
+        count=jax.jit(_count, static_argnames=("uniform",)),
+        caps=jax.jit(_caps, static_argnames=("block", "n_blocks")),
+        fill=jax.jit(_fill, static_argnames=("block", "cap_e", "cap_t", "cap_v", "cap_tri",
+                                             "by_area")))
     return _KERNELS
+
+
+def _rounded(p, zero):
+    """An opaque identity: keeps XLA from fusing ``p`` into the next add (FMA)."""
+    jnp, lax = _jnp()
+    return lax.bitcast_convert_type(lax.bitcast_convert_type(p, jnp.uint64) ^ zero,
+                                    jnp.float64)
+
+
+def _runs(z, planes, tets_t, ea, eb, k0, k1):
+    """Vertex ranks; the tets' sorted ranks and run codes; the edges' runs;
+    run bounds clipped to ``k0 .. k1``."""
+    jnp, _ = _jnp()
+    rank = jnp.searchsorted(planes, z, side="right").astype(jnp.int32)
+    r = rank[tets_t]                                       # (4, m)
+    s = sort4(r[0], r[1], r[2], r[3], jnp.minimum, jnp.maximum)
+    key = jnp.zeros(r.shape[1], jnp.int32)
+    for j, shift in ((0, 0), (1, 4), (2, 8)):
+        code = sum((r[i] > s[j]).astype(jnp.int32) << i for i in range(4))
+        key = key | (code << shift)
+    ra, rb = rank[ea], rank[eb]
+    ef, ee = jnp.minimum(ra, rb), jnp.maximum(ra, rb)
+    clip = lambda a: jnp.clip(a, k0, k1)  # noqa: E731
+    return rank, tuple(clip(a) for a in s), key, clip(ef), clip(ee)
+
+
+def _count(z, planes, tets_t, ea, eb, bounds, nk, m, k0, k1, uniform):
+    """The cheap count: output sizes, statistics, vertices on planes (jitted)."""
+    jnp, _ = _jnp()
+    rank, s, key, ef, ee = _runs(z, planes, tets_t, ea, eb, k0, k1)
+    real = jnp.arange(tets_t.shape[1]) < m
+    if uniform:  # as ZRegions.region_of; bounds[:2] = (z_min, ds); ds as a full
+        # array: XLA rewrites x / broadcast(d) as x * (1 / d), another rounding
+        ds = bounds[jnp.arange(z.shape[0]) % 1 + 1]
+        region = jnp.floor((z - bounds[0]) / ds)
+        region = jnp.clip(region, 0, nk - 1).astype(jnp.int32)
+    else:
+        region = jnp.searchsorted(bounds, z, side="right").astype(jnp.int32) - 1
+        region = jnp.clip(region, 0, nk - 1)
+    n_t = jnp.where(real, s[3] - s[0], 0).astype(jnp.int64)
+    rr = region[tets_t]
+    r0, r1 = rr.min(axis=0), rr.max(axis=0)
+    span = jnp.where(real, r1 - r0 + 1, 0).astype(jnp.int64)
+    examined = jnp.where(real, jnp.maximum(jnp.minimum(r1, k1 - 1) - jnp.maximum(r0, k0)
+                                           + 1, 0), 0).astype(jnp.int64)
+    on_plane = (rank > 0) & (z == planes[jnp.maximum(rank - 1, 0)])
+    welds = on_plane & (rank - 1 >= k0) & (rank - 1 < k1)
+    return dict(
+        n_v=(ee - ef).astype(jnp.int64).sum(),
+        n_t=n_t.sum() + jnp.where(real, s[2] - s[1], 0).astype(jnp.int64).sum(),
+        pairs=n_t.sum(), cut_tets=(n_t > 0).sum(), missed=(real & (n_t == 0)).sum(),
+        span=span.sum(), examined=examined.sum(), welds=welds.sum())
+
+
+def _caps(z, planes, tets_t, ea, eb, k0, k1, block, n_blocks):
+    """The most candidate edges and tets a block of ``block`` planes has (jitted)."""
+    jnp, _ = _jnp()
+    _, s, _, ef, ee = _runs(z, planes, tets_t, ea, eb, k0, k1)
+
+    def most(a, c):
+        ok = c > a
+        first = jnp.where(ok, (a - k0) // block, n_blocks)
+        last = jnp.where(ok, (c - 1 - k0) // block + 1, n_blocks)
+        d = jnp.zeros(n_blocks + 1, jnp.int32).at[first].add(1).at[last].add(-1)
+        return jnp.cumsum(d).max()
+    return most(ef, ee), most(s[0], s[3])
+
+
+def _fill(x, y, z, sc, planes, tets_t, te, ea, eb, loc, k0, k1, n_blocks, zero,
+          block, cap_e, cap_t, cap_v, cap_tri, by_area):
+    """Every plane ``k0 .. k1 - 1``: padded outputs and plane offsets (jitted).
+
+    One loop step a block of ``block`` planes: its crossings
+    (:func:`_block_vertices`), then its triangles (:func:`_block_triangles`)."""
+    jnp, lax = _jnp()
+    _, s, key, ef, ee = _runs(z, planes, tets_t, ea, eb, k0, k1)
+    cols_e = jnp.arange(cap_e)
+    g = SimpleNamespace(  # what every block step reads
+        x=x, y=y, z=z, sc=sc, planes=planes, te=te, ea=ea, eb=eb, loc=loc, k0=k0, zero=zero,
+        block=block, cap_e=cap_e, cap_t=cap_t, cap_v=cap_v, cap_tri=cap_tri, s=s, key=key,
+        ef=ef, ee=ee, n_e=ea.shape[0], m=tets_t.shape[1], cols_e=cols_e,
+        tile=jnp.tile(cols_e, block).reshape(block, cap_e))
+    n_off = planes.shape[0] + block + 1
+    init = (jnp.zeros((cap_v, 3)), jnp.zeros(cap_v), jnp.zeros(cap_v, jnp.int64),
+            jnp.zeros(cap_v), jnp.zeros((cap_tri, 3), jnp.int64),
+            jnp.zeros(n_off, jnp.int64), jnp.zeros(n_off, jnp.int64),
+            jnp.int64(0), jnp.int64(0))
+
+    def body(b, carry):
+        verts, scal, eids, wts, tris, voff, toff, v0, t0 = carry
+        b0 = k0 + b * block
+        kk = b0 + jnp.arange(block, dtype=jnp.int32)
+        live_k = (kk < k1)[:, None]
+        (verts, scal, eids, wts), voff, vo, vt, col = _block_vertices(
+            g, b0, kk, live_k, (verts, scal, eids, wts), voff, v0)
+        tris, toff, to = _block_triangles(g, b0, kk, live_k, tris, toff, t0, vt, col)
+        return verts, scal, eids, wts, tris, voff, toff, vo[-1], to[-1]
+
+    verts, scal, eids, wts, tris, voff, toff, nv, nt = lax.fori_loop(0, n_blocks, body, init)
+    if by_area:
+        tris = _orient_by_area(verts, tris, zero)
+    return verts, scal, eids, wts, tris, voff, toff, nv, nt
+
+
+def _block_vertices(g, b0, kk, live_k, outs, voff, v0):
+    """One block's candidate edges (ascending) and their crossings with planes
+    ``kk``, scattered into the vertex outputs ``outs`` from ``v0``; the plane
+    offsets, the vertex id of every (plane, candidate) and the candidate column
+    of every edge."""
+    jnp, lax = _jnp()
+    verts, scal, eids, wts = outs
+    ef, ee, n_e, z, planes = g.ef, g.ee, g.n_e, g.z, g.planes
+    ce = jnp.nonzero((ef < b0 + g.block) & (ee > b0) & (ee > ef), size=g.cap_e,
+                     fill_value=n_e)[0]
+    cc = jnp.minimum(ce, n_e - 1)
+    me = (ef[cc] <= kk[:, None]) & (kk[:, None] < ee[cc]) & (ce < n_e) & live_k
+    flat = me.reshape(-1)
+    vid = v0 + jnp.cumsum(flat, dtype=jnp.int64) - 1
+    at = jnp.where(flat, vid, g.cap_v)                # padding: dropped
+    a, bb = g.ea[cc], g.eb[cc]
+    za = z[a]
+    pz = planes[jnp.minimum(kk, planes.shape[0] - 1)][:, None]
+    # the divisor gathered to full shape (not broadcast: see _count)
+    w = (pz - za) / (z[bb] - za)[g.tile]
+    vals = [u[a] + _rounded(w * (u[bb] - u[a]), g.zero) for u in (g.x, g.y, g.sc)]
+    xyz = jnp.stack([vals[0], vals[1], jnp.broadcast_to(pz, w.shape)], axis=-1)
+    verts = verts.at[at].set(xyz.reshape(-1, 3), mode="drop")
+    scal = scal.at[at].set(vals[2].reshape(-1), mode="drop")
+    wts = wts.at[at].set(w.reshape(-1), mode="drop")
+    eids = eids.at[at].set(jnp.broadcast_to(ce, w.shape).reshape(-1), mode="drop")
+    vo = v0 + jnp.cumsum(me.sum(axis=1, dtype=jnp.int64))
+    voff = lax.dynamic_update_slice(voff, vo, (b0 - g.k0 + 1,))
+    vt = vid.reshape(g.block, g.cap_e)
+    col = jnp.zeros(n_e, jnp.int32).at[ce].set(g.cols_e.astype(jnp.int32), mode="drop")
+    return (verts, scal, eids, wts), voff, vo, vt, col
+
+
+def _block_triangles(g, b0, kk, live_k, tris, toff, t0, vt, col):
+    """One block's candidate tets (ascending) and their triangles (corners: the
+    vertex ids ``vt`` of :func:`_block_vertices`), scattered from ``t0``."""
+    jnp, lax = _jnp()
+    s0, s1, s2, s3 = g.s
+    m, block, cap_t = g.m, g.block, g.cap_t
+    ct = jnp.nonzero((s0 < b0 + block) & (s3 > b0) & (s3 > s0), size=cap_t, fill_value=m)[0]
+    tc = jnp.minimum(ct, m - 1)
+    ok = (ct < m)[None, :] & live_k
+    g1 = s1[tc] <= kk[:, None]
+    g2 = s2[tc] <= kk[:, None]
+    live = jnp.stack([(s0[tc] <= kk[:, None]) & (kk[:, None] < s3[tc]) & ok,
+                      g1 & ~g2 & ok], axis=-1)           # (block, cap_t, 2)
+    q = jnp.stack([g1.astype(jnp.int32) + 2 * g2.astype(jnp.int32),
+                   jnp.full(g1.shape, 2, jnp.int32)], axis=-1)
+    tflat = live.reshape(-1)
+    tid = jnp.where(tflat, t0 + jnp.cumsum(tflat, dtype=jnp.int64) - 1, g.cap_tri)
+    corners = col[g.te[(6 * tc)[:, None, None] + g.loc[g.key[tc]]]]   # (cap_t, 4, 3)
+    rows = corners[jnp.arange(cap_t)[None, :, None], q]          # (block, cap_t, 2, 3)
+    ids = vt[jnp.arange(block)[:, None, None, None], rows]
+    tris = tris.at[tid].set(ids.reshape(-1, 3), mode="drop")
+    to = t0 + jnp.cumsum(live.reshape(block, -1).sum(axis=1, dtype=jnp.int64))
+    toff = lax.dynamic_update_slice(toff, to, (b0 - g.k0 + 1,))
+    return tris, toff, to
+
+
+def _orient_by_area(verts, tris, zero):
+    """Triangles counter-clockwise by the sign of their area (as
+    :func:`slicer.slicing.zregion.orient_by_area`), products rounded."""
+    jnp, _ = _jnp()
+    vx, vy = verts[:, 0], verts[:, 1]
+    d1x, d1y = vx[tris[:, 1]] - vx[tris[:, 0]], vy[tris[:, 1]] - vy[tris[:, 0]]
+    d2x, d2y = vx[tris[:, 2]] - vx[tris[:, 0]], vy[tris[:, 2]] - vy[tris[:, 0]]
+    cw = _rounded(d1x * d2y, zero) - _rounded(d1y * d2x, zero) < 0
+    return jnp.where(cw[:, None], tris[:, jnp.array([0, 2, 1])], tris)
 
 
 def _padded(a, size, fill=0):
