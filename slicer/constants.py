@@ -277,6 +277,40 @@ QUALITY_PEAK_STACKS = 3
 #: this plane budget (its shape; the count is the target's).
 QUALITY_ADAPTIVE_BUDGET = 1024
 
+# ------------------------------------------------------------- viewer (slicer.viewer.scheduler)
+#: Planes of the very first frame, before anything is measured (a probe).
+PROBE_PLANES = 8
+
+#: Fewest planes of an interactive frame.
+MIN_PLANES = 1
+
+#: Seconds without input before refinement starts.
+IDLE_SECONDS = 0.2
+
+#: An interactive frame may have at most this many times the planes of the
+#: previous one (a wrong prediction costs one slow frame, not many).
+MAX_GROWTH = 2.0
+
+#: Part of the budget that a predicted frame may fill (the rest absorbs the
+#: noise of the measurements and the event loop's own work).
+BUDGET_FILL = 0.75
+
+#: Part of the budget a predicted frame may fill while every frame so far had
+#: about one size: the fits then go through the origin and bound larger frames
+#: from above, so the next size up is tried when even that bound fits (else a
+#: steady drag would stay at the first size whatever the budget allows).
+BOUND_FILL = 0.9
+
+#: Seconds from the last input within which the still frame should be shown:
+#: refinement passes are skipped (straight to the target) when showing the next
+#: one would make it late, as far as the measured costs tell.
+STILL_SECONDS = 3.0
+
+#: A pass costing at most this fraction of the rest of the refinement is
+#: shown even when the still frame is late (each level doubles the planes, so
+#: the coarse passes cost little and show progress).
+CHEAP_PASS = 0.25
+
 # ------------------------------------------------------------- VTK peers
 #: Seconds a VTK peer mapper may take (first frame included) before it is
 #: killed and recorded as a timeout.

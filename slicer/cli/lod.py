@@ -42,7 +42,7 @@ def register(sub):
                    help="unit of --outline (pixel: of a --size image of the view)")
     p.add_argument("--size", type=positive("--size", integer=True), default=512, metavar="PX",
                    help="image height in pixels for --outline-unit pixel (default 512)")
-    p.add_argument("--max-passes", type=int, metavar="P",
+    p.add_argument("--max-passes", type=number("--max-passes", integer=True, lo=1), metavar="P",
                    help="fast-simplification passes (default 1 with the outline pinned, "
                         "3 with --outline)")
     p.add_argument("--out", metavar="DIR",
@@ -87,8 +87,6 @@ def _check(args):
         check_output_path(os.path.join(args.out, "lod_0.npz"), "--out", ".npz")
     if args.outline is not None:
         lod.OutlineBound(args.outline)
-    if args.max_passes is not None and args.max_passes < 1:
-        raise lod.LodError(f"--max-passes must be >= 1, got {args.max_passes}")
     return reductions
 
 

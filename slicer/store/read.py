@@ -22,7 +22,7 @@ from ..bricks import Bricks
 from ..errors import FieldError
 from ..mesh import TetMesh
 from .steps import components, derive, store_series_class  # noqa: F401
-from .steps import step_index as _step_index  # noqa: F401
+from .steps import step_index as _step_index
 from .format import ATTR, FORMAT_VERSION, StoreError, storage_options
 
 __all__ = ["open_store", "Store", "BrickData", "read_attrs", "read_bricks", "store_series_class",
@@ -364,13 +364,7 @@ class Store:
         return out
 
     def _step(self, step):
-        if step is None:
-            return 0
-        if isinstance(step, bool) or not float(step).is_integer() \
-                or not 0 <= int(step) < self.n_steps:
-            raise StoreError(f"step {step!r} is out of range: the store has {self.n_steps} "
-                             f"steps (0 to {self.n_steps - 1})", path=self.location)
-        return int(step)
+        return _step_index(self, step, None, StoreError)
 
     def brick_bytes(self, mask) -> int:
         """Bytes :meth:`read_bricks` of ``mask`` holds at most (one step of every field)."""

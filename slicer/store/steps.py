@@ -53,24 +53,26 @@ def store_series_class():
     return StoreSeries
 
 
-def step_index(store, index, time_value):
+def step_index(store, index, time_value, error=None):
     """A validated step: ``index``, or the last step whose time is at most
-    ``time_value`` (as :meth:`slicer.io.TimeSeries.index`), or 0."""
+    ``time_value`` (as :meth:`slicer.io.TimeSeries.index`), or 0; else ``error``
+    (default :class:`~slicer.errors.MeshError`) naming the store."""
     from ..errors import MeshError
+    error = error or MeshError
     if index is not None and time_value is not None:
-        raise MeshError("give a step index or a time, not both", path=store.location)
+        raise error("give a step index or a time, not both", path=store.location)
     if time_value is not None:
         times = store.times
         t, lo, hi = float(time_value), float(times[0]), float(times[-1])
         tol = 1e-9 * max(hi - lo, abs(hi), 1e-300)
         if not np.isfinite(t) or t < lo - tol or t > hi + tol:
-            raise MeshError(f"time {t:g} is outside the series' times [{lo:g}, {hi:g}] "
-                            f"({store.n_steps} steps)", path=store.location)
+            raise error(f"time {t:g} is outside the series' times [{lo:g}, {hi:g}] "
+                        f"({store.n_steps} steps)", path=store.location)
         return int(np.searchsorted(times, t + tol, side="right") - 1)
     if index is None:
         return 0
     if isinstance(index, bool) or not float(index).is_integer() \
             or not 0 <= int(index) < store.n_steps:
-        raise MeshError(f"step {index!r} is out of range: the store has {store.n_steps} "
-                        f"steps (0 to {store.n_steps - 1})", path=store.location)
+        raise error(f"step {index!r} is out of range: the store has {store.n_steps} "
+                    f"steps (0 to {store.n_steps - 1})", path=store.location)
     return int(index)
