@@ -498,7 +498,8 @@ def profile(spec, out, data_dir=None):
     reg = slicer.make_regions(mesh, view, regions=n or 100)
     kernels = {"zregion": [Z.slice_zregion, R.tet_runs, R.fill_planes, R._vertices,
                            R._triangles, Z.slice_planes_welded],
-               "yagel": [Y.slice_yagel, Y._direct, Y._weld]}
+               "yagel": [Y.slice_yagel, Y._ActiveEdges.sweep_to, Y._ActiveCells.sweep_to,
+                         Y._cross_reference, Y._direct, Y._weld]}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for method, fns in kernels.items():

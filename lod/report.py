@@ -13,10 +13,13 @@
 from __future__ import annotations
 
 import os
+from typing import Any, Sequence
 
 import numpy as np
 
 from slicer.constants import LOD_LEVELS
+from slicer.stack import SliceStack
+from slicer.types import PathLike
 
 from .accuracy import scalar_error
 from .levels import build_levels
@@ -24,8 +27,9 @@ from .levels import build_levels
 __all__ = ["measure_levels", "save_levels"]
 
 
-def measure_levels(stack, reductions=LOD_LEVELS, *, budget=None, max_error=None,
-                   progress=False, **options):
+def measure_levels(stack: SliceStack, reductions: Sequence[float] = LOD_LEVELS, *,
+                   budget: int | None = None, max_error: float | None = None,
+                   progress: bool = False, **options: Any) -> tuple[dict, list[SliceStack]]:
     """Decimate ``stack`` once into the levels ``reductions`` (plus, if given, the
     finest level within ``budget`` triangles and, plane by plane, the coarsest
     within ``max_error`` scalar units) and measure each against ``stack``.
@@ -102,7 +106,7 @@ def _row(lv, e, t, volume):
     }
 
 
-def save_levels(folder, rows, stacks):
+def save_levels(folder: PathLike, rows: Sequence[dict], stacks: Sequence[SliceStack]) -> None:
     """Write each row's stack (of :func:`measure_levels`) as ``folder/lod_<tag>.npz``,
     the tag its reduction or what selected it."""
     os.makedirs(folder, exist_ok=True)
