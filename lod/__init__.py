@@ -15,8 +15,9 @@ repair), :mod:`lod.outline` (outline simplification, Hausdorff distance),
 :mod:`lod.decimate` (the run), :mod:`lod.levels` (levels, budgets, error
 bounds, :func:`apply_lod`), :mod:`lod.spec` (naming a level), :mod:`lod.reuse`
 (reuse across frames: the front door's cache, time series, the scheduler's
-arithmetic), :mod:`lod.locate` (point location) and :mod:`lod.accuracy`
-(errors per level).
+arithmetic), :mod:`lod.locate` (point location), :mod:`lod.accuracy`
+(errors per level) and :mod:`lod.report` (levels built and measured: the
+table of ``slicer lod``).
 Method and measurements: ``docs/lod.md``.
 
 >>> import slicer, lod

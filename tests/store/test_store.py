@@ -74,6 +74,12 @@ def test_steps_and_vector_fields_round_trip(tmp_path):
     assert s.field_range("p") == (lo, max(steps(k)["p"].max() for k in range(3)))
     with pytest.raises(FieldError, match="no point field 'q'"):
         s.field_range("q")
+    # a step out of range (or not an integer) is one StoreError naming the store
+    for bad in (3, -1, 1.5, True):
+        with pytest.raises(StoreError, match=rf"s.zarr: step {bad!r} is out of range: the "
+                                             r"store has 3 steps \(0 to 2\)"):
+            s.step_fields(bad)
+    assert np.array_equal(s.step_fields(2.0)["p"], steps(2)["p"])
 
 
 def test_a_series_converts_and_opens_without_a_pass_over_steps(tmp_path):
