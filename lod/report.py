@@ -18,7 +18,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from slicer.constants import LOD_LEVELS
-from slicer.stack import SliceStack
+from slicer.model.stack import SliceStack
 from slicer.types import PathLike
 
 from .accuracy import scalar_error

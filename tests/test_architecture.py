@@ -108,7 +108,7 @@ def test_every_allowed_upward_import_still_exists(graph):
         assert ig.layer_of(b) > ig.layer_of(a) and len(why) > 20
 
 
-def test_the_layer_check_can_fail(tmp_path):
+def test_the_upward_import_check_can_fail(tmp_path):
     """A lower module importing a higher one is found, at module level or in a
     function; an import under ``if TYPE_CHECKING:`` is no edge; a module no layer
     lists is reported; the bare root entry is only the package's ``__init__``."""
