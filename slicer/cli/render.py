@@ -466,6 +466,8 @@ def bricks_json(result) -> dict:
     frame whose stack is known (empty otherwise)."""
     stack = result.meta.get("stack")
     info = getattr(stack, "meta", {}).get("bricks") if stack is not None else None
+    if info is None:   # sliced on the GPU: its draw plan's record
+        info = result.meta.get("bricks")
     if info is None:
         return {}
     return {"bricks": {k: info[k] for k in ("count", "touched", "tets_per_brick")},

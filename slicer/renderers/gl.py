@@ -585,13 +585,15 @@ class Renderer(ScalarUpdates, BlendModes):
     def render(self, mesh, view, tf, regions=None, *, field=None, clip=None,
                method="zregion", background=DEFAULT_BACKGROUND,
                opacity_model=DEFAULT_OPACITY_MODEL, slicing="cpu",
-               backend="numpy", corrected_lut=False) -> RenderResult:
+               backend="numpy", corrected_lut=False, bricks=None) -> RenderResult:
         """Slice ``mesh`` and render the stack (``tf`` with its range set).
 
         ``slicing="cpu"``: by :func:`slicer.slicing.slice_mesh` (``method``,
         ``backend``), then uploaded; ``"gpu"``: in a geometry shader
         (:mod:`.gpu_slicing`; the z-region method, positions in float32,
-        ``n_triangles`` from a GL query).
+        ``n_triangles`` from a GL query). ``bricks``: ``"auto"``, 0 or N (None: the
+        setting in force, :func:`slicer.slicing.bricks_setting`); either way the
+        result's ``meta["bricks"]`` is the ``"bricks"`` record with ``tets_examined``.
         """
         if slicing not in SLICING_DEVICES:
             raise RenderError(f"slicing must be one of {', '.join(SLICING_DEVICES)}, "
@@ -602,7 +604,7 @@ class Renderer(ScalarUpdates, BlendModes):
             t0 = time.perf_counter()
             out = self.gpu_slicer().slice_and_draw(mesh, view, regions, tf, field=field,
                                                    clip=clip, opacity_model=opacity_model,
-                                                   count_triangles=True)
+                                                   count_triangles=True, bricks=bricks)
             t1 = time.perf_counter()
             rgba = self.readback()
             t2 = time.perf_counter()
@@ -611,11 +613,11 @@ class Renderer(ScalarUpdates, BlendModes):
             return RenderResult(rgba, _rgb(background), sec, out["n_planes"],
                                 out["n_triangles"],
                                 {"renderer": "gl", "slicing": "gpu", "tf": tf, "view": view,
-                                 "n_pairs": out["n_pairs"]})
+                                 "n_pairs": out["n_pairs"], "bricks": out["bricks"]})
         from ..slicing import slice_mesh
         t0 = time.perf_counter()
         stack = slice_mesh(mesh, view, regions, field=field, method=method,
-                           clip=view.clip_range(clip), backend=backend)
+                           clip=view.clip_range(clip), backend=backend, bricks=bricks)
         t1 = time.perf_counter()
         res = self.render_stack(stack, view, tf, background=background,
                                 opacity_model=opacity_model, corrected_lut=corrected_lut)

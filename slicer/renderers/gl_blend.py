@@ -165,7 +165,7 @@ class BlendModes:
         bg = tuple(float(x) for x in np.asarray(background, np.float64).reshape(3))
         return RenderResult(rgba, bg, sec, out["n_planes"], out["n_triangles"],
                             {"renderer": "gl", "slicing": "gpu", "blending": blending,
-                             "n_pairs": out["n_pairs"]})
+                             "n_pairs": out["n_pairs"], "bricks": out["bricks"]})
 
     def read_state(self) -> np.ndarray:
         """(h * w, 2) float64: the blending state in the framebuffer."""

@@ -8,6 +8,15 @@ perspective view compiles both with ``PERSPECTIVE``: the section is emitted
 with its plane's eye depth as clip ``w`` and each fragment's slab is
 ``ds / cos(theta)``; planes behind the near plane are not in the draw plan.
 
+With bricks (:mod:`slicer.bricks`, the ``bricks`` setting as for CPU slicing)
+the CPU does no per-tet work: the tet ids in brick order are uploaded once per
+mesh, and a view draws, for every plane, one indirect command per run of
+consecutive bricks whose depth range meets it
+(:func:`slicer.slicing.brick_draw_plan`); the shader emits nothing for a tet
+the plane does not cut, so every plane gets the flat plan's triangles (in
+brick order within the plane). ``"auto"`` draws bricks when the touched ones
+hold at most :data:`~slicer.constants.BRICK_AUTO_MAX_OPEN` of the tets.
+
 Uses the GL objects of a :class:`~slicer.renderers.gl.Renderer`; imports no GL
 module itself (constants come from the context).
 """
@@ -19,15 +28,16 @@ import weakref
 
 import numpy as np
 
-from ..constants import DEFAULT_OPACITY_MODEL
+from ..constants import BRICK_AUTO_MAX_OPEN, DEFAULT_OPACITY_MODEL
 from ..errors import RenderError
-from ..slicing import CASE_COUNT, CASE_TRIANGLES, draw_plan
+from ..slicing import CASE_COUNT, CASE_TRIANGLES, brick_draw_plan, draw_plan
+from ..slicing._cases import plane_range
+from ..slicing.bricked import mesh_bricks, open_bricks
 from ..spacing import make_regions
 from ..zregion import ZRegions
 from .optics import check_opacity_model, ray_uniform
 
-_BUFFERS = ("tets", "points", "ranks", "planes", "eye", "order", "commands", "vao",
-            "vao_perspective")
+_FLAT = {"count": 0, "touched": 0, "tets_per_brick": 0}
 
 
 class GpuSlicer:
@@ -56,11 +66,14 @@ class GpuSlicer:
         self.prog_perspective = None   # (made on first use)
         self.buffers = {}
         self.mesh_key = self.mesh_ref = self.centre = None
+        self.bricks_ref = None     # the Bricks whose order is in buffers["brick_order"]
+        self._brick_vaos = {}      # id(program) -> vertex array over buffers["brick_order"]
 
     def release(self):
         """Free the program and every buffer."""
-        for key in _BUFFERS:
-            obj = self.buffers.pop(key, None)
+        self._release_brick_vaos()
+        for key in list(self.buffers):
+            obj = self.buffers.pop(key)
             if obj is not None:
                 obj.release()
         for name in ("prog", "prog_perspective"):
@@ -85,6 +98,50 @@ class GpuSlicer:
             self.buffers[key] = self.ctx.vertex_array(progs[perspective],
                                                       [(self.buffers["order"], "1u", "in_tet")])
         return progs[perspective], self.buffers[key]
+
+    def _release_brick_vaos(self):
+        for vao in self._brick_vaos.values():
+            vao.release()
+        self._brick_vaos.clear()
+
+    def _brick_order(self, bricks):
+        """Upload ``bricks.order`` (tet ids in brick order), once per bricks."""
+        if self.bricks_ref is not None and self.bricks_ref() is bricks \
+                and "brick_order" in self.buffers:
+            return
+        self._release_brick_vaos()
+        b = self.buffers.pop("brick_order", None)
+        if b is not None:
+            b.release()
+        order = np.ascontiguousarray(bricks.order, np.uint32)
+        self.buffers["brick_order"] = self.ctx.buffer(order.tobytes() if len(order)
+                                                      else bytes(4))
+        self.bricks_ref = weakref.ref(bricks)
+
+    def _brick_vao(self, prog):
+        """The vertex array of ``prog`` over the brick order (made once per upload)."""
+        vao = self._brick_vaos.get(id(prog))
+        if vao is None:
+            vao = self._brick_vaos[id(prog)] = self.ctx.vertex_array(
+                prog, [(self.buffers["brick_order"], "1u", "in_tet")])
+        return vao
+
+    def plan(self, mesh, view, regions, clip=None, bricks=None):
+        """``(plan, info, bricks)``: the view's :class:`~slicer.slicing.BrickPlan` (bricks) or
+        :class:`~slicer.slicing.DrawPlan` (flat), and its ``"bricks"`` record
+        (``tets_examined``: the tets classified in this frame, on the GPU for
+        bricks, by the CPU's ranking for the flat plan)."""
+        br, auto = mesh_bricks(mesh, bricks)
+        info = dict(_FLAT)
+        if br is not None:
+            k0, k1 = plane_range(regions, clip)
+            opened = open_bricks(br, view, regions, k0, k1, max_open=0)
+            info = opened.info(br)
+            if not auto or info["tets_examined"] <= BRICK_AUTO_MAX_OPEN * mesh.n_tets:
+                return brick_draw_plan(mesh, view, regions, br, clip=clip,
+                                       opened=opened), info, br
+        return (draw_plan(mesh, view, regions, clip=clip), dict(info, tets_examined=mesh.n_tets),
+                None)
 
     def _grow(self, name, data):
         """Write ``data`` into the reusable buffer ``name``, growing it if needed."""
@@ -142,15 +199,19 @@ class GpuSlicer:
 
     def slice_and_draw(self, mesh, view, regions, tf, *, field=None, clip=None,
                        opacity_model=DEFAULT_OPACITY_MODEL, count_triangles=False,
-                       blending="composite"):
+                       blending="composite", bricks=None):
         """Slice on the GPU and composite into the renderer's framebuffer, back to front
         (another ``blending``: its state, :meth:`Renderer.read_state`, :mod:`.gl_blend`).
+
+        ``bricks``: ``"auto"``, 0 (flat) or N tets a brick (None: the setting in
+        force, :func:`slicer.slicing.bricks_setting`).
 
         Returns
         -------
         dict
             Timings ``slice`` (the CPU's draw plan), ``upload``, ``draw``;
-            ``n_planes``, ``n_pairs``, ``regions``; and ``n_triangles`` (from a
+            ``n_planes``, ``n_pairs``, ``regions``, ``bricks`` (the ``"bricks"``
+            record with ``tets_examined``); and ``n_triangles`` (from a
             primitives query) when ``count_triangles``.
         """
         r = self.renderer
@@ -160,9 +221,12 @@ class GpuSlicer:
         if not isinstance(regions, ZRegions):
             regions = make_regions(mesh, view, regions=regions)
         clip = view.clip_range(clip)
-        plan = draw_plan(mesh, view, regions, clip=clip)
+        plan, info, br = self.plan(mesh, view, regions, clip, bricks)
+        bricked = br is not None
         t1 = time.perf_counter()
         self.upload_mesh(mesh, field)
+        if bricked:
+            self._brick_order(br)
         ctx = self.ctx
         r._upload_lut(tf)
         d0 = float(np.dot(self.centre - view.focal_point, view.direction))
@@ -176,7 +240,8 @@ class GpuSlicer:
         cmd[:, 3] = plan.commands[:, 2]
         self._grow("ranks", plan.vertex_ranks.tobytes())
         self._grow("planes", planes.tobytes())
-        self._grow("order", plan.tet_order.tobytes())
+        if not bricked or "order" not in self.buffers:   # (the programs' vertex arrays)
+            self._grow("order", b"" if bricked else plan.tet_order.tobytes())
         self._grow("commands", cmd.tobytes())
         w, h = r.size
         hw, hh = view.half_extent(w, h)
@@ -190,6 +255,8 @@ class GpuSlicer:
         else:
             prog, vao = self._blend_program(False) if blend else (self.prog, self.buffers["vao"])
             prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+        if bricked:
+            vao = self._brick_vao(prog)
         scale, offset = tf.scale_offset()
         prog["u_right"].value = tuple(float(x) for x in view.right)
         prog["u_up"].value = tuple(float(x) for x in view.view_up)
@@ -225,5 +292,5 @@ class GpuSlicer:
             out["n_triangles"] = int(query.primitives) if len(cmd) else 0
         out.update(slice=t1 - t0, upload=t2 - t1, draw=t3 - t2, n_planes=len(regions.planes)
                    if clip is None else int(len(regions.planes_between(*clip))),
-                   n_pairs=plan.n_pairs, regions=regions)
+                   n_pairs=plan.n_pairs, regions=regions, bricks=info)
         return out

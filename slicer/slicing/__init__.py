@@ -29,7 +29,7 @@ from ._cases import (CASE_COUNT, CASE_ORIENTATION, CASE_TRIANGLES, oriented_case
 from ._mesh import KernelMesh, ProjectedMesh, compact_index, kernel_mesh, project, \
     share_kernel_mesh
 from .bricked import bricks_setting, mesh_bricks, slice_bricked
-from .plan import DrawPlan, draw_plan
+from .plan import BrickPlan, DrawPlan, brick_draw_plan, draw_plan
 from .zregion import DEFAULT_MAX_PAIRS
 
 if TYPE_CHECKING:
@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from ..types import Backend, Method
     from ..view import View
 
-__all__ = ["slice_mesh", "slice_projected", "draw_plan", "DrawPlan", "ProjectedMesh",
+__all__ = ["slice_mesh", "slice_projected", "draw_plan", "DrawPlan", "brick_draw_plan", "BrickPlan", "ProjectedMesh",
            "KernelMesh", "kernel_mesh", "share_kernel_mesh", "snap_depths", "CASE_TRIANGLES",
            "CASE_COUNT", "CASE_ORIENTATION", "oriented_case_table", "DEFAULT_MAX_PAIRS",
            "bricks_setting"]
