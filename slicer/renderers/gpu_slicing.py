@@ -9,13 +9,22 @@ with its plane's eye depth as clip ``w`` and each fragment's slab is
 ``ds / cos(theta)``; planes behind the near plane are not in the draw plan.
 
 With bricks (:mod:`slicer.bricks`, the ``bricks`` setting as for CPU slicing)
-the CPU does no per-tet work: the tet ids in brick order are uploaded once per
-mesh, and a view draws, for every plane, one indirect command per run of
-consecutive bricks whose depth range meets it
-(:func:`slicer.slicing.brick_draw_plan`); the shader emits nothing for a tet
-the plane does not cut, so every plane gets the flat plan's triangles (in
-brick order within the plane). ``"auto"`` draws bricks when the touched ones
-hold at most :data:`~slicer.constants.BRICK_AUTO_MAX_OPEN` of the tets.
+only the bricks whose depth range meets a plane of the frame are drawn, in one
+of two ways (:attr:`GpuSlicer.draw_ranges`):
+
+* exact pairs (the default): the CPU ranks only the touched bricks' tets and
+  the draw plan is the flat one, array for array (the same image bit for bit);
+* brick ranges: no per-tet work on the CPU. The tet ids in brick order are
+  uploaded once per mesh, and a view draws, for every plane, one indirect
+  command per run of consecutive bricks whose depth range meets it
+  (:func:`slicer.slicing.brick_draw_plan`); the shader emits nothing for a tet
+  the plane does not cut, so every plane gets the flat plan's triangles (in
+  brick order within the plane; the image is the same bit for bit, tested).
+  It draws 2-5x the pairs: it pays where the GPU's pairs are cheap and the
+  CPU's planning is not (on llvmpipe the exact pairs are faster).
+
+``"auto"`` uses bricks when the touched ones hold at most
+:data:`~slicer.constants.BRICK_AUTO_MAX_OPEN` of the tets, as on the CPU.
 
 Uses the GL objects of a :class:`~slicer.renderers.gl.Renderer`; imports no GL
 module itself (constants come from the context).
@@ -43,6 +52,9 @@ _FLAT = {"count": 0, "touched": 0, "tets_per_brick": 0}
 class GpuSlicer:
     """The GPU slicing program and buffers of one renderer (made on first use).
 
+    ``draw_ranges``: with bricks, draw whole runs of touched bricks against each
+    plane instead of the exact pairs (module docstring).
+
     Raises
     ------
     RenderError
@@ -57,6 +69,7 @@ class GpuSlicer:
                               f"{ctx.info.get('GL_VERSION')} (use slicing='cpu')")
         self.renderer = renderer
         self.ctx = ctx
+        self.draw_ranges = False
         self.prog = renderer.program("slice.vert", "composite.frag", geometry="slice.geom")
         case = np.full((16, 2, 3), -1, np.int64)
         for code in range(16):
@@ -127,19 +140,24 @@ class GpuSlicer:
         return vao
 
     def plan(self, mesh, view, regions, clip=None, bricks=None):
-        """``(plan, info, bricks)``: the view's :class:`~slicer.slicing.BrickPlan` (bricks) or
-        :class:`~slicer.slicing.DrawPlan` (flat), and its ``"bricks"`` record
-        (``tets_examined``: the tets classified in this frame, on the GPU for
-        bricks, by the CPU's ranking for the flat plan)."""
+        """``(plan, info, bricks)``: the view's :class:`~slicer.slicing.DrawPlan` (flat,
+        or of the touched bricks' tets) or, with :attr:`draw_ranges`,
+        :class:`~slicer.slicing.BrickPlan` (then ``bricks`` is its Bricks, else
+        None), and its ``"bricks"`` record (``tets_examined``: the tets ranked
+        in this frame, by the CPU, or for brick ranges classified by the GPU)."""
         br, auto = mesh_bricks(mesh, bricks)
         info = dict(_FLAT)
         if br is not None:
             k0, k1 = plane_range(regions, clip)
-            opened = open_bricks(br, view, regions, k0, k1, max_open=0)
+            limit = BRICK_AUTO_MAX_OPEN * mesh.n_tets if auto else None
+            opened = open_bricks(br, view, regions, k0, k1,
+                                 max_open=0 if self.draw_ranges else limit)
             info = opened.info(br)
-            if not auto or info["tets_examined"] <= BRICK_AUTO_MAX_OPEN * mesh.n_tets:
-                return brick_draw_plan(mesh, view, regions, br, clip=clip,
-                                       opened=opened), info, br
+            if not auto or info["tets_examined"] <= limit:
+                if self.draw_ranges:
+                    return brick_draw_plan(mesh, view, regions, br, clip=clip,
+                                           opened=opened), info, br
+                return draw_plan(mesh, view, regions, clip=clip, tets=opened.tets), info, None
         return (draw_plan(mesh, view, regions, clip=clip), dict(info, tets_examined=mesh.n_tets),
                 None)
 
@@ -222,7 +240,7 @@ class GpuSlicer:
             regions = make_regions(mesh, view, regions=regions)
         clip = view.clip_range(clip)
         plan, info, br = self.plan(mesh, view, regions, clip, bricks)
-        bricked = br is not None
+        bricked = br is not None    # brick ranges (exact pairs: a DrawPlan, as flat)
         t1 = time.perf_counter()
         self.upload_mesh(mesh, field)
         if bricked:

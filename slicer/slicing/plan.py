@@ -45,7 +45,7 @@ class DrawPlan:
     n_pairs: int
 
 
-def draw_plan(mesh, view, regions, *, clip=None) -> DrawPlan:
+def draw_plan(mesh, view, regions, *, clip=None, tets=None) -> DrawPlan:
     """The :class:`DrawPlan` of a view: O(n) vertex ranks and one counting
     sort of the tets; nothing per triangle.
 
@@ -55,18 +55,25 @@ def draw_plan(mesh, view, regions, *, clip=None) -> DrawPlan:
     view : View
     regions : ZRegions
     clip : (near, far), optional
+    tets : (k,) int64, increasing, optional
+        Rank only these tets (the opened bricks',
+        :func:`slicer.slicing.bricked.open_bricks`): when they hold every tet
+        a plane cuts, the plan is the whole mesh's, array for array.
     """
     planes = regions.planes
     nk = len(planes)
     k0, k1 = plane_range(regions, clip)
     z, rank, vertex_ranks = _vertex_ranks(mesh, view, regions)
-    first, end, *_ = tet_planes(rank, regions.region_of(z), mesh.tets, nk)
+    ids = mesh.tets if tets is None else np.take(mesh.tets, tets, axis=0)
+    first, end, *_ = tet_planes(rank, regions.region_of(z), ids, nk)
     first = np.maximum(first.astype(np.int64), k0)
     n = np.maximum(np.minimum(end.astype(np.int64), k1) - first, 0)
     sel = np.flatnonzero(n)
     f, nn = first[sel], n[sel]
     levels = int(nn.max()) + 1 if len(nn) else 1
     order = sel[np.argsort(f * levels + (levels - 1 - nn), kind="stable")]
+    if tets is not None:
+        order = np.take(tets, order)
     # groups[b, j] = number of tets of group b cut by more than j planes
     hist = np.bincount(f * levels + nn, minlength=nk * levels).reshape(nk, levels)
     more = np.zeros_like(hist)

@@ -1,13 +1,15 @@
-"""GPU slicing over bricks (slicer.slicing.brick_draw_plan): the same image as the flat
-GPU plan bit for bit, the CPU slicer's triangle counts, and a truthful ``"bricks"`` record.
+"""GPU slicing over bricks: the same image as the flat GPU plan bit for bit, the CPU
+slicer's triangle counts, and a truthful ``"bricks"`` record.
 
-The brick plan draws, per plane, every tet of every brick whose depth range meets
-the plane; the shader emits nothing for a tet the plane does not cut, so each plane
+Exact pairs (the default) rank only the touched bricks' tets: the flat plan, array
+for array. Brick ranges (``GpuSlicer.draw_ranges``, slicer.slicing.brick_draw_plan)
+draw, per plane, every tet of every brick whose depth range meets the plane; the shader emits nothing for a tet the plane does not cut, so each plane
 gets the flat plan's triangles. Within a plane they come in brick order instead of
 by tet id: the sections of one plane do not overlap, so the blend is the same.
 """
 
 import json
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -39,6 +41,17 @@ def renderer(gl_renderer):
     except RenderError as exc:
         pytest.skip(str(exc))
     return r
+
+
+@contextmanager
+def drawing_ranges(renderer, on=True):
+    """Brick ranges instead of exact pairs inside the block (restored after)."""
+    g = renderer.gpu_slicer()
+    before, g.draw_ranges = g.draw_ranges, on
+    try:
+        yield
+    finally:
+        g.draw_ranges = before
 
 
 def tf_for(mesh):
@@ -76,9 +89,10 @@ def _clip(regions, clip):
 @given(seed=st.integers(0, 10_000), n=st.integers(10, 80), b=st.integers(1, 48),
        az=st.floats(-180, 180), el=st.floats(-80, 80), k=st.integers(1, 20),
        perspective=st.booleans(), kind=st.sampled_from(["uniform", "random", "welded"]),
-       clip=st.one_of(st.none(), st.tuples(st.floats(0, 1), st.floats(0, 1))))
+       clip=st.one_of(st.none(), st.tuples(st.floats(0, 1), st.floats(0, 1))),
+       ranges=st.booleans())
 def test_bricked_gpu_equals_flat_gpu_and_cpu(renderer, seed, n, b, az, el, k, perspective,
-                                             kind, clip):
+                                             kind, clip, ranges):
     mesh = delaunay_mesh(n, seed)
     view = View.default(mesh, azimuth=az, elevation=el,
                         projection="perspective" if perspective else "parallel")
@@ -86,7 +100,8 @@ def test_bricked_gpu_equals_flat_gpu_and_cpu(renderer, seed, n, b, az, el, k, pe
     clip = _clip(regions, clip)
     tf = tf_for(mesh)
     flat = renderer.render(mesh, view, tf, regions, clip=clip, slicing="gpu", bricks=0)
-    bricked = renderer.render(mesh, view, tf, regions, clip=clip, slicing="gpu", bricks=b)
+    with drawing_ranges(renderer, ranges):
+        bricked = renderer.render(mesh, view, tf, regions, clip=clip, slicing="gpu", bricks=b)
     np.testing.assert_array_equal(bricked.rgba, flat.rgba)
     assert bricked.n_triangles == flat.n_triangles and bricked.n_planes == flat.n_planes
     assert flat.meta["bricks"]["tets_examined"] == mesh.n_tets
@@ -99,14 +114,35 @@ def test_bricked_gpu_equals_flat_gpu_and_cpu(renderer, seed, n, b, az, el, k, pe
     assert cpu.meta["stack"].meta["bricks"] == bricked.meta["bricks"]
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 1000), b=st.integers(1, 40), k=st.integers(1, 12),
+       az=st.floats(-180, 180), perspective=st.booleans(),
+       clip=st.one_of(st.none(), st.tuples(st.floats(0, 1), st.floats(0, 1))))
+def test_plan_of_the_touched_tets_is_the_flat_plan(seed, b, k, az, perspective, clip):
+    from slicer.slicing.bricked import open_bricks
+    mesh = delaunay_mesh(100, seed)
+    view = View.default(mesh, azimuth=az, elevation=20,
+                        projection="perspective" if perspective else "parallel")
+    regions = make_regions(mesh, view, regions=k)
+    clip = _clip(regions, clip)
+    opened = open_bricks(mesh.bricks(b), view, regions, *plane_range(regions, clip))
+    flat = draw_plan(mesh, view, regions, clip=clip)
+    sub = draw_plan(mesh, view, regions, clip=clip, tets=opened.tets)
+    for f in ("vertex_ranks", "tet_order", "commands"):
+        a, c = getattr(flat, f), getattr(sub, f)
+        assert a.dtype == c.dtype and np.array_equal(a, c), f
+    assert flat.n_pairs == sub.n_pairs
+
+
 @pytest.mark.parametrize("blending", ["maximum", "average"])
-def test_bricked_blending_modes_equal_flat(renderer, blending):
+@pytest.mark.parametrize("ranges", [False, True])
+def test_bricked_blending_modes_equal_flat(renderer, blending, ranges):
     mesh = box_mesh((7, 6, 5), jitter=0.3, seed=4)
     view = View.default(mesh, azimuth=25, elevation=35)
     tf = tf_for(mesh)
     with bricks_setting(0):
         flat = renderer.render_gpu_variant(mesh, view, 5, tf, blending=blending)
-    with bricks_setting(10):
+    with bricks_setting(10), drawing_ranges(renderer, ranges):
         bricked = renderer.render_gpu_variant(mesh, view, 5, tf, blending=blending)
     assert bricked.meta["bricks"]["tets_per_brick"] == 10
     assert bricked.n_triangles == flat.n_triangles > 0
@@ -217,9 +253,10 @@ def test_cli_json_of_gpu_slicing(capsys, renderer):
 
 def test_slicing_a_mesh_and_then_another_reuploads_the_brick_order(renderer):
     a, c = delaunay_mesh(60, 1), delaunay_mesh(70, 2)
-    for mesh in (a, c, a):
+    for mesh in (a, c, a, c):
         view = View.default(mesh, azimuth=30)
         tf = tf_for(mesh)
-        got = renderer.render(mesh, view, tf, 6, slicing="gpu", bricks=8)
+        with drawing_ranges(renderer):
+            got = renderer.render(mesh, view, tf, 6, slicing="gpu", bricks=8)
         ref = slice_mesh(mesh, view, 6, bricks=0)
         assert got.n_triangles == ref.n_triangles
