@@ -86,7 +86,9 @@ class Viewer(PageState):
         self.series = series
         self.n_steps = series.n_steps if series is not None else None
         step = (step or 0) if series is not None else None
-        self.maker = FrameMaker(mesh, series=series, step=step)
+        # the frame's scene's [slicing] bricks, as render_frame slices with them
+        self.maker = FrameMaker(mesh, series=series, step=step,
+                                bricks=getattr(scene, "bricks", None))
         if series is not None:
             self.moving = tuple(bool(m) for m in moving) if moving is not None else \
                 tuple(series.moves(k) for k in range(series.n_steps))

@@ -24,7 +24,7 @@ from ..memory import available_bytes
 from ..constants import MEMORY_FRACTION
 from ..progressive import merge_stacks, voronoi_spacing
 from ..renderers.image import over_background, to_uint8
-from ..slicing import slice_mesh
+from ..slicing import bricks_setting, slice_mesh
 from ..spacing import depth_range, nyquist_count
 from ..stack import SliceStack, StackBuilder
 from . import lodadapter
@@ -73,10 +73,14 @@ class FrameMaker(DeltaETarget):
         The series ``mesh`` is step ``step`` of: a request for another step
         re-interpolates the slices (:meth:`set_step`).
     step : int, optional
+    bricks : "auto", 0 or int, optional
+        The slicing's bricks (the frame's scene's ``[slicing] bricks``, as
+        :func:`slicer.frame.render_frame` uses it; None: ``"auto"``).
     """
 
-    def __init__(self, mesh, renderer=None, *, series=None, step=None):
+    def __init__(self, mesh, renderer=None, *, series=None, step=None, bricks=None):
         self.mesh = mesh
+        self.bricks = bricks
         self.renderer = renderer
         self.series = series
         self.step = step
@@ -176,6 +180,10 @@ class FrameMaker(DeltaETarget):
             if not is_current(job):
                 raise Cancelled(job.seq)
         check()
+        with bricks_setting(self.bricks):
+            return self._run(job, request, check)
+
+    def _run(self, job, request, check):
         if self.series is not None and request.step is not None and request.step != self.step:
             self.set_step(request.step)
         if job.kind == "view":

@@ -270,3 +270,31 @@ def test_a_bad_blending_control_is_refused(viewer, bad):
         make_request(dict(v.controls, blending=bad), mesh=v.mesh, base_tf=v.request.tf,
                      tfs={}, view=v.request.view, max_triangles=v.request.max_triangles,
                      opacity_model=v.request.opacity_model, size=v.request.size)
+
+
+@pytest.mark.parametrize("bricks", [0, 48])
+def test_the_viewer_slices_with_the_scenes_bricks(tmp_path, bricks):
+    """``[slicing] bricks`` of the scene reaches every frame's slicing (the frame
+    resolved from it, as ``slicer render`` slices): the record says so, the slices
+    are the flat ones, and the viewer's scene keeps the key."""
+    p = tmp_path / "s.toml"
+    p.write_text('[mesh]\nsource = "default"\n[slicing]\nregions = 7\n'
+                 f'bricks = {bricks}\n[image]\nsize = [64, 64]\n')
+    v = open_viewer(str(p))
+    assert v.base_scene.bricks == bricks and v.maker.bricks == bricks
+    try:
+        frame = v.maker.run(Job(1, "view", 1, 0, "interactive", max_planes=3), v.request,
+                            lambda j: True)
+        stack = v.maker.stack
+        info = stack.meta["bricks"]
+        assert info["tets_per_brick"] == bricks
+        if bricks:
+            assert info["count"] == v.mesh.bricks(bricks).count
+            assert info["tets_examined"] < v.mesh.n_tets
+        flat = slicer.slicing.slice_mesh(v.mesh, v.request.view,
+                                         frame.ladder.regions(v.maker.level), bricks=0)
+        assert np.array_equal(stack.triangles, flat.triangles)
+        assert np.array_equal(stack.vertices, flat.vertices)
+        assert v.scene.bricks == bricks
+    finally:
+        v.maker.release()
