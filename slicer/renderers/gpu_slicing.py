@@ -217,12 +217,14 @@ class GpuSlicer:
 
     def slice_and_draw(self, mesh, view, regions, tf, *, field=None, clip=None,
                        opacity_model=DEFAULT_OPACITY_MODEL, count_triangles=False,
-                       blending="composite", bricks=None):
+                       blending="composite", bricks=None, spacing=None):
         """Slice on the GPU and composite into the renderer's framebuffer, back to front
         (another ``blending``: its state, :meth:`Renderer.read_state`, :mod:`.gl_blend`).
 
         ``bricks``: ``"auto"``, 0 (flat) or N tets a brick (None: the setting in
-        force, :func:`slicer.slicing.bricks_setting`).
+        force, :func:`slicer.slicing.bricks_setting`). ``spacing``: (k,) slab
+        thickness of each plane instead of the regions' widths (a subset of
+        planes drawn with its own spacing, as a stack's ``plane_spacing``).
 
         Returns
         -------
@@ -250,7 +252,7 @@ class GpuSlicer:
         d0 = float(np.dot(self.centre - view.focal_point, view.direction))
         planes = np.empty((regions.num_regions, 2), np.float32)
         planes[:, 0] = regions.planes - d0
-        planes[:, 1] = regions.spacing
+        planes[:, 1] = regions.spacing if spacing is None else spacing
         cmd = np.zeros((len(plan.commands), 5), np.uint32)   # moderngl's indirect stride: 20 B
         cmd[:, 0] = plan.commands[:, 0]
         cmd[:, 1] = 1

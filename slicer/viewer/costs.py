@@ -6,9 +6,14 @@ units``, all coefficients at least 0): slicing against the planes sliced,
 drawing (upload, draw and read-back) against the triangles *and* the planes
 drawn (llvmpipe is often bound by filling each plane's pixels, which
 decimation does not reduce), encoding against the pixels, decimation against
-the triangles decimated. Nothing is assumed
+the triangles decimated; a frame sliced on the GPU (draw plan, geometry
+shader, read-back: one stage) against its planes. Nothing is assumed
 about this machine; a stage never measured has no prediction (``None``), and
 the scheduler then probes (``docs/viewer.md``, "The scheduler").
+
+Where a view is sliced (:meth:`CostModel.slicing_for`): on the CPU until its
+frames are known, then once on the GPU to measure it, then on whichever device
+the fits say fits more planes in the budget.
 """
 
 from __future__ import annotations
@@ -181,6 +186,11 @@ class CostModel:
         Building LoD records and cutting one level, against input triangles.
     triangles_per_plane : float or None
         Of the most recent stack: predicts the triangles of a plane count.
+    gpu : LinearCost
+        A view sliced and drawn on the GPU (draw plan, draw, read-back), against
+        its planes.
+    gpu_available : bool or None
+        Whether this renderer can slice on the GPU (None: not tried yet).
     """
 
     slice: LinearCost = None
@@ -188,12 +198,15 @@ class CostModel:
     encode: dict = None
     decimate: LinearCost = None
     triangles_per_plane: float | None = None
+    gpu: LinearCost = None
+    gpu_available: bool | None = None
 
     def __post_init__(self):
         self.slice = self.slice or LinearCost()
         self.draw = self.draw or DrawCost()
         self.encode = self.encode or {"jpeg": LinearCost(), "png": LinearCost()}
         self.decimate = self.decimate or LinearCost()
+        self.gpu = self.gpu or LinearCost()
 
     @property
     def known(self) -> bool:
@@ -230,6 +243,30 @@ class CostModel:
         if per <= 0:
             return float("inf") if rest >= 0 else 0.0
         return max(rest / per, 0.0)
+
+    def gpu_planes_within(self, seconds, *, encoder="jpeg", pixels=0):
+        """The most planes a frame sliced on the GPU may have to take at most
+        ``seconds`` (None before one was measured)."""
+        if len(self.gpu) == 0:
+            return None
+        enc = self.encode.get(encoder)
+        e = enc.predict(pixels) if enc is not None and len(enc) else 0.0
+        return self.gpu.units_within(seconds - e)
+
+    def slicing_for(self, seconds, *, encoder="jpeg", pixels=0):
+        """``(device, planes)``: where a new view is sliced and the most planes
+        predicted within ``seconds`` there (planes None: nothing known yet).
+
+        ``"cpu"`` while the GPU cannot slice or the CPU's frames are not known
+        yet; ``"gpu"`` once to measure it (at the CPU's plane count); then the
+        device whose fits allow more planes (the CPU on a tie)."""
+        cpu = self.planes_within(seconds, encoder=encoder, pixels=pixels)
+        if self.gpu_available is False or cpu is None:
+            return "cpu", cpu
+        gpu = self.gpu_planes_within(seconds, encoder=encoder, pixels=pixels)
+        if gpu is None:
+            return "gpu", cpu
+        return ("gpu", gpu) if gpu > cpu else ("cpu", cpu)
 
     @property
     def bounds_larger(self) -> bool:

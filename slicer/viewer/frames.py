@@ -103,6 +103,7 @@ class FrameMaker(DeltaETarget):
         self.de_want = None        # planes a ΔE target needs (the last prediction)
         self.de_pred = None        # (predicted mean ΔE, planes) of a pass of this view
         self.de_replans = 0
+        self.gpu_view = False      # the view was sliced on the GPU: no slices kept yet
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -188,8 +189,11 @@ class FrameMaker(DeltaETarget):
             self.set_step(request.step)
         if job.kind == "view":
             return self._view(job, request, check)
-        if self.view_v != job.view_v or self.stack is None:
+        if self.view_v != job.view_v or (self.stack is None and not self.gpu_view):
             raise Cancelled(job.seq)
+        if self.stack is None:     # sliced on the GPU: the CPU's slices of its level now
+            self.stack = self._slice(self.ladder, self.level, request)
+            self.gpu_view = False
         if job.kind == "redraw":
             return self._redraw(job, request, check)
         if job.kind == "refine":
@@ -263,6 +267,13 @@ class FrameMaker(DeltaETarget):
         tpp = self.dense_tpp or request.triangles_per_plane
         target, _ = self.target(request, view, tpp)
         ladder = Ladder.plan(z0, z1, target, job.max_planes)
+        unavailable = {}
+        if job.slicing == "gpu" and self._gpu_allowed(request):
+            frame = self._view_gpu(job, request, view, ladder, tpp, check)
+            if frame is not None:
+                return frame
+            unavailable = {"gpu_unavailable": 1.0}
+        self.gpu_view = False
         sliced = 0
         t0 = time.perf_counter()
         stack = self._slice(ladder, ladder.top, request)
@@ -293,11 +304,51 @@ class FrameMaker(DeltaETarget):
         drawn, lod, t_lod = self._fixed(stack, request, ladder.top)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
         self.last = (job.look_v, ladder.top, lod is not None, image, False, self._rgba)
-        sec = {"slice": t_slice, "draw": t_draw}
+        sec = {"slice": t_slice, "draw": t_draw, **unavailable}
         if t_lod:
             sec["decimate"] = t_lod
         return Frame(image, Result(True, ladder.top, ladder.top, ladder.n, planes, tri, sliced,
                                    sec, measured or None, lod), ladder)
+
+    def _gpu_allowed(self, request):
+        """Whether a view of ``request`` may be sliced on the GPU: composite, no fixed
+        decimation, not a time series (whose steps re-interpolate kept slices)."""
+        return self.series is None and request.blending == "composite" and not (
+            isinstance(request.lod, float) and request.lod > 0)
+
+    def _view_gpu(self, job, request, view, ladder, tpp, check):
+        """The view job sliced and drawn on the GPU (:mod:`slicer.renderers.gpu_slicing`,
+        the same planes and slab widths as the CPU's frame); None when this context
+        cannot slice on the GPU."""
+        from ..errors import RenderError
+        r = self._renderer(request.size)
+        try:
+            gpu = r.gpu_slicer()
+        except RenderError:
+            return None
+        check()
+        level = ladder.top
+        regions = ladder.regions(level)
+        spacing = voronoi_spacing(regions.planes, ladder.z_min, ladder.z_max) if level \
+            else None
+        t0 = time.perf_counter()
+        out = gpu.slice_and_draw(self.mesh, view, regions, request.tf, field=request.field,
+                                 clip=request.clip_depths(ladder),
+                                 opacity_model=request.opacity_model, count_triangles=True,
+                                 spacing=spacing)
+        rgba = r.readback()
+        image = fast_uint8(rgba, request.background)
+        seconds = time.perf_counter() - t0
+        self.view_v, self.ladder, self.stack, self.level = job.view_v, ladder, None, level
+        self.lod_stack = self.lod_reduction = self.bounds = None
+        self.plan_tpp, self.replanned = tpp, False
+        self.de_replans, self.de_pred = 0, None
+        self.gpu_view, self._rgba = True, rgba
+        self.last = (job.look_v, level, False, image, False, rgba)
+        tri, planes = int(out["n_triangles"]), int(out["n_planes"])
+        return Frame(image, Result(True, level, level, ladder.n, planes, tri, 0,
+                                   {"gpu": seconds}, tri / planes if tri and planes else None,
+                                   None), ladder)
 
     def _slice(self, ladder, level, request):
         stack = slice_mesh(self.mesh, request.view, ladder.regions(level), field=request.field)

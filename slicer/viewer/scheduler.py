@@ -102,6 +102,10 @@ class Job:
         ``redraw``: draw the decimated level.
     triangles : int
         ``decimate``: the level's triangle budget.
+    slicing : {"cpu", "gpu"}
+        ``view``: where the view is sliced (:meth:`CostModel.slicing_for`; a
+        view sliced on the GPU keeps no slices: the first job that needs them
+        slices its level on the CPU).
     """
 
     seq: int
@@ -114,6 +118,7 @@ class Job:
     level: int = 0
     lod: bool = False
     triangles: int = 0
+    slicing: str = "cpu"
 
 
 @dataclass(frozen=True)
@@ -185,10 +190,16 @@ class Planner:
         ``auto``: decimate when it pays (see the module docstring); ``off``:
         never; a reduction: every frame at that level (done by the GL thread).
     costs : CostModel, optional
+    slicing : {"cpu", "auto"}
+        Where new views are sliced: always the CPU, or where the measured
+        costs fit more planes in the budget (:meth:`CostModel.slicing_for`).
     """
 
     def __init__(self, budget, *, pixels=512 * 512, idle=IDLE_SECONDS, lod="auto",
-                 costs=None):
+                 costs=None, slicing="cpu"):
+        if slicing not in ("cpu", "auto"):
+            raise ValueError(f"slicing must be 'cpu' or 'auto', got {slicing!r}")
+        self.slicing = slicing
         self.budget = float(budget)
         self.pixels = int(pixels)
         self.idle = float(idle)
@@ -301,8 +312,12 @@ class Planner:
     def _view_job(self):
         """A new view at the most planes the measured costs allow within the budget."""
         c = self.costs
-        k = c.planes_within(BUDGET_FILL * self.budget, pixels=self.pixels)
-        if k is not None and c.bounds_larger:
+        device = "cpu"
+        if self.slicing == "auto":
+            device, k = c.slicing_for(BUDGET_FILL * self.budget, pixels=self.pixels)
+        else:
+            k = c.planes_within(BUDGET_FILL * self.budget, pixels=self.pixels)
+        if device == "cpu" and k is not None and c.bounds_larger:
             wide = c.planes_within(BOUND_FILL * self.budget, pixels=self.pixels)
             if wide >= c.slice.largest:       # a size above those measured: bounded
                 k = max(k, wide)
@@ -314,7 +329,7 @@ class Planner:
                 k = min(k, int(MAX_GROWTH * self.last_planes) + 1)   # (ladder steps: 1, 3, 5, 9, ...)
         k = max(k, MIN_PLANES)
         return Job(self._next_seq(), "view", self.view_v, self.look_v, "interactive",
-                   max_planes=k)
+                   max_planes=k, slicing=device)
 
     def _redraw_job(self, p):
         """An edit: the slices of this view, as many planes as the budget allows."""
@@ -429,6 +444,12 @@ class Planner:
             c.decimate.add(s["decimate_triangles"], s["decimate"])
         if result.triangles_per_plane:
             c.triangles_per_plane = float(result.triangles_per_plane)
+        if job.slicing == "gpu":
+            if s.get("gpu_unavailable"):
+                c.gpu_available = False
+            elif "gpu" in s and result.ok:
+                c.gpu_available = True
+                c.gpu.add(result.planes, s["gpu"])
         p = self.progress
         if job.kind == "calibrate":
             if result.ok and self._probe == "none":
