@@ -39,8 +39,7 @@ import numpy as np
 
 from ..constants import BRICK_AUTO_MAX_OPEN, DEFAULT_OPACITY_MODEL
 from ..errors import RenderError
-from ..slicing import CASE_COUNT, CASE_TRIANGLES, brick_draw_plan, draw_plan
-from ..slicing._cases import plane_range
+from ..slicing import CASE_COUNT, CASE_TRIANGLES, brick_draw_plan, draw_plan, plane_range
 from ..slicing.bricked import mesh_bricks, open_bricks
 from ..spacing import make_regions
 from ..zregion import ZRegions

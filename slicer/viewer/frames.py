@@ -29,6 +29,7 @@ from ..spacing import depth_range, nyquist_count
 from ..stack import SliceStack, StackBuilder
 from . import lodadapter
 from .delta_e import DELTA_E_REPLANS, DeltaETarget
+from .gpu_view import GpuViews
 from .ladder import Ladder
 from .scheduler import Result
 
@@ -61,7 +62,7 @@ class Frame:
     bounds: np.ndarray | None = None   # region bounds of an adaptive still stack
 
 
-class FrameMaker(DeltaETarget):
+class FrameMaker(DeltaETarget, GpuViews):
     """The frames of one mesh; every method runs on the GL thread.
 
     Parameters
@@ -269,9 +270,11 @@ class FrameMaker(DeltaETarget):
         ladder = Ladder.plan(z0, z1, target, job.max_planes)
         unavailable = {}
         if job.slicing == "gpu" and self._gpu_allowed(request):
-            frame = self._view_gpu(job, request, view, ladder, tpp, check)
-            if frame is not None:
-                return frame
+            out = self._view_gpu(job, request, view, ladder, tpp, check)
+            if out is not None:
+                image = fast_uint8(out[0], request.background)
+                self.last = (job.look_v, ladder.top, False, image, False, out[0])
+                return Frame(image, out[1], ladder)
             unavailable = {"gpu_unavailable": 1.0}
         self.gpu_view = False
         sliced = 0
@@ -309,46 +312,6 @@ class FrameMaker(DeltaETarget):
             sec["decimate"] = t_lod
         return Frame(image, Result(True, ladder.top, ladder.top, ladder.n, planes, tri, sliced,
                                    sec, measured or None, lod), ladder)
-
-    def _gpu_allowed(self, request):
-        """Whether a view of ``request`` may be sliced on the GPU: composite, no fixed
-        decimation, not a time series (whose steps re-interpolate kept slices)."""
-        return self.series is None and request.blending == "composite" and not (
-            isinstance(request.lod, float) and request.lod > 0)
-
-    def _view_gpu(self, job, request, view, ladder, tpp, check):
-        """The view job sliced and drawn on the GPU (:mod:`slicer.renderers.gpu_slicing`,
-        the same planes and slab widths as the CPU's frame); None when this context
-        cannot slice on the GPU."""
-        from ..errors import RenderError
-        r = self._renderer(request.size)
-        try:
-            gpu = r.gpu_slicer()
-        except RenderError:
-            return None
-        check()
-        level = ladder.top
-        regions = ladder.regions(level)
-        spacing = voronoi_spacing(regions.planes, ladder.z_min, ladder.z_max) if level \
-            else None
-        t0 = time.perf_counter()
-        out = gpu.slice_and_draw(self.mesh, view, regions, request.tf, field=request.field,
-                                 clip=request.clip_depths(ladder),
-                                 opacity_model=request.opacity_model, count_triangles=True,
-                                 spacing=spacing)
-        rgba = r.readback()
-        image = fast_uint8(rgba, request.background)
-        seconds = time.perf_counter() - t0
-        self.view_v, self.ladder, self.stack, self.level = job.view_v, ladder, None, level
-        self.lod_stack = self.lod_reduction = self.bounds = None
-        self.plan_tpp, self.replanned = tpp, False
-        self.de_replans, self.de_pred = 0, None
-        self.gpu_view, self._rgba = True, rgba
-        self.last = (job.look_v, level, False, image, False, rgba)
-        tri, planes = int(out["n_triangles"]), int(out["n_planes"])
-        return Frame(image, Result(True, level, level, ladder.n, planes, tri, 0,
-                                   {"gpu": seconds}, tri / planes if tri and planes else None,
-                                   None), ladder)
 
     def _slice(self, ladder, level, request):
         stack = slice_mesh(self.mesh, request.view, ladder.regions(level), field=request.field)
