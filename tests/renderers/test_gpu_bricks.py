@@ -260,3 +260,23 @@ def test_slicing_a_mesh_and_then_another_reuploads_the_brick_order(renderer):
             got = renderer.render(mesh, view, tf, 6, slicing="gpu", bricks=8)
         ref = slice_mesh(mesh, view, 6, bricks=0)
         assert got.n_triangles == ref.n_triangles
+
+
+def test_release_frees_every_buffer_and_vertex_array_of_the_bricks(gl_context):
+    from slicer.renderers.gl import Renderer, live_objects
+    before = live_objects()
+    r = Renderer((16, 16))
+    try:
+        r.gpu_slicer()
+    except RenderError as exc:
+        r.release()
+        pytest.skip(str(exc))
+    mesh = delaunay_mesh(50, 3)
+    view, tf = View.default(mesh), tf_for(mesh)
+    for ranges in (True, False):
+        with drawing_ranges(r, ranges):
+            r.render(mesh, view, tf, 4, slicing="gpu", bricks=8)
+            with bricks_setting(8):
+                r.render_gpu_variant(mesh, view, 4, tf, blending="maximum")
+    r.release()
+    assert live_objects() == before
