@@ -8,6 +8,24 @@ perspective view compiles both with ``PERSPECTIVE``: the section is emitted
 with its plane's eye depth as clip ``w`` and each fragment's slab is
 ``ds / cos(theta)``; planes behind the near plane are not in the draw plan.
 
+With bricks (:mod:`slicer.model.bricks`, the ``bricks`` setting as for CPU slicing)
+only the bricks whose depth range meets a plane of the frame are drawn, in one
+of two ways (:attr:`GpuSlicer.draw_ranges`):
+
+* exact pairs (the default): the CPU ranks only the touched bricks' tets and
+  the draw plan is the flat one, array for array (the same image bit for bit);
+* brick ranges: no per-tet work on the CPU. The tet ids in brick order are
+  uploaded once per mesh, and a view draws, for every plane, one indirect
+  command per run of consecutive bricks whose depth range meets it
+  (:func:`slicer.slicing.brick_draw_plan`); the shader emits nothing for a tet
+  the plane does not cut, so every plane gets the flat plan's triangles (in
+  brick order within the plane; the image is the same bit for bit, tested).
+  It draws 2-5x the pairs: it pays where the GPU's pairs are cheap and the
+  CPU's planning is not (on llvmpipe the exact pairs are faster).
+
+``"auto"`` uses bricks when the touched ones hold at most
+:data:`~slicer.constants.BRICK_AUTO_MAX_OPEN` of the tets, as on the CPU.
+
 Uses the GL objects of a :class:`~slicer.renderers.gl.Renderer`; imports no GL
 module itself (constants come from the context).
 """
@@ -19,19 +37,22 @@ import weakref
 
 import numpy as np
 
-from ..constants import DEFAULT_OPACITY_MODEL
+from ..constants import BRICK_AUTO_MAX_OPEN, DEFAULT_OPACITY_MODEL
 from ..errors import RenderError
-from ..slicing import CASE_COUNT, CASE_TRIANGLES, draw_plan
+from ..slicing import CASE_COUNT, CASE_TRIANGLES, brick_draw_plan, draw_plan, plane_range
+from ..slicing.bricked import mesh_bricks, open_bricks
 from ..planes.spacing import make_regions
 from ..planes.regions import ZRegions
 from .optics import check_opacity_model, ray_uniform
 
-_BUFFERS = ("tets", "points", "ranks", "planes", "eye", "order", "commands", "vao",
-            "vao_perspective")
+_FLAT = {"count": 0, "touched": 0, "tets_per_brick": 0}
 
 
 class GpuSlicer:
     """The GPU slicing program and buffers of one renderer (made on first use).
+
+    ``draw_ranges``: with bricks, draw whole runs of touched bricks against each
+    plane instead of the exact pairs (module docstring).
 
     Raises
     ------
@@ -47,6 +68,7 @@ class GpuSlicer:
                               f"{ctx.info.get('GL_VERSION')} (use slicing='cpu')")
         self.renderer = renderer
         self.ctx = ctx
+        self.draw_ranges = False
         self.prog = renderer.program("slice.vert", "composite.frag", geometry="slice.geom")
         case = np.full((16, 2, 3), -1, np.int64)
         for code in range(16):
@@ -56,11 +78,14 @@ class GpuSlicer:
         self.prog_perspective = None   # (made on first use)
         self.buffers = {}
         self.mesh_key = self.mesh_ref = self.centre = None
+        self.bricks_ref = None     # the Bricks whose order is in buffers["brick_order"]
+        self._brick_vaos = {}      # id(program) -> vertex array over buffers["brick_order"]
 
     def release(self):
         """Free the program and every buffer."""
-        for key in _BUFFERS:
-            obj = self.buffers.pop(key, None)
+        self._release_brick_vaos()
+        for key in list(self.buffers):
+            obj = self.buffers.pop(key)
             if obj is not None:
                 obj.release()
         for name in ("prog", "prog_perspective"):
@@ -85,6 +110,55 @@ class GpuSlicer:
             self.buffers[key] = self.ctx.vertex_array(progs[perspective],
                                                       [(self.buffers["order"], "1u", "in_tet")])
         return progs[perspective], self.buffers[key]
+
+    def _release_brick_vaos(self):
+        for vao in self._brick_vaos.values():
+            vao.release()
+        self._brick_vaos.clear()
+
+    def _brick_order(self, bricks):
+        """Upload ``bricks.order`` (tet ids in brick order), once per bricks."""
+        if self.bricks_ref is not None and self.bricks_ref() is bricks \
+                and "brick_order" in self.buffers:
+            return
+        self._release_brick_vaos()
+        b = self.buffers.pop("brick_order", None)
+        if b is not None:
+            b.release()
+        order = np.ascontiguousarray(bricks.order, np.uint32)
+        self.buffers["brick_order"] = self.ctx.buffer(order.tobytes() if len(order)
+                                                      else bytes(4))
+        self.bricks_ref = weakref.ref(bricks)
+
+    def _brick_vao(self, prog):
+        """The vertex array of ``prog`` over the brick order (made once per upload)."""
+        vao = self._brick_vaos.get(id(prog))
+        if vao is None:
+            vao = self._brick_vaos[id(prog)] = self.ctx.vertex_array(
+                prog, [(self.buffers["brick_order"], "1u", "in_tet")])
+        return vao
+
+    def plan(self, mesh, view, regions, clip=None, bricks=None):
+        """``(plan, info, bricks)``: the view's :class:`~slicer.slicing.DrawPlan` (flat,
+        or of the touched bricks' tets) or, with :attr:`draw_ranges`,
+        :class:`~slicer.slicing.BrickPlan` (then ``bricks`` is its Bricks, else
+        None), and its ``"bricks"`` record (``tets_examined``: the tets ranked
+        in this frame, by the CPU, or for brick ranges classified by the GPU)."""
+        br, auto = mesh_bricks(mesh, bricks)
+        info = dict(_FLAT)
+        if br is not None:
+            k0, k1 = plane_range(regions, clip)
+            limit = BRICK_AUTO_MAX_OPEN * mesh.n_tets if auto else None
+            opened = open_bricks(br, view, regions, k0, k1,
+                                 max_open=0 if self.draw_ranges else limit)
+            info = opened.info(br)
+            if not auto or info["tets_examined"] <= limit:
+                if self.draw_ranges:
+                    return brick_draw_plan(mesh, view, regions, br, clip=clip,
+                                           opened=opened), info, br
+                return draw_plan(mesh, view, regions, clip=clip, tets=opened.tets), info, None
+        return (draw_plan(mesh, view, regions, clip=clip), dict(info, tets_examined=mesh.n_tets),
+                None)
 
     def _grow(self, name, data):
         """Write ``data`` into the reusable buffer ``name``, growing it if needed."""
@@ -142,15 +216,21 @@ class GpuSlicer:
 
     def slice_and_draw(self, mesh, view, regions, tf, *, field=None, clip=None,
                        opacity_model=DEFAULT_OPACITY_MODEL, count_triangles=False,
-                       blending="composite"):
+                       blending="composite", bricks=None, spacing=None):
         """Slice on the GPU and composite into the renderer's framebuffer, back to front
         (another ``blending``: its state, :meth:`Renderer.read_state`, :mod:`.gl_blend`).
+
+        ``bricks``: ``"auto"``, 0 (flat) or N tets a brick (None: the setting in
+        force, :func:`slicer.slicing.bricks_setting`). ``spacing``: (k,) slab
+        thickness of each plane instead of the regions' widths (a subset of
+        planes drawn with its own spacing, as a stack's ``plane_spacing``).
 
         Returns
         -------
         dict
             Timings ``slice`` (the CPU's draw plan), ``upload``, ``draw``;
-            ``n_planes``, ``n_pairs``, ``regions``; and ``n_triangles`` (from a
+            ``n_planes``, ``n_pairs``, ``regions``, ``bricks`` (the ``"bricks"``
+            record with ``tets_examined``); and ``n_triangles`` (from a
             primitives query) when ``count_triangles``.
         """
         r = self.renderer
@@ -160,15 +240,18 @@ class GpuSlicer:
         if not isinstance(regions, ZRegions):
             regions = make_regions(mesh, view, regions=regions)
         clip = view.clip_range(clip)
-        plan = draw_plan(mesh, view, regions, clip=clip)
+        plan, info, br = self.plan(mesh, view, regions, clip, bricks)
+        bricked = br is not None    # brick ranges (exact pairs: a DrawPlan, as flat)
         t1 = time.perf_counter()
         self.upload_mesh(mesh, field)
+        if bricked:
+            self._brick_order(br)
         ctx = self.ctx
         r._upload_lut(tf)
         d0 = float(np.dot(self.centre - view.focal_point, view.direction))
         planes = np.empty((regions.num_regions, 2), np.float32)
         planes[:, 0] = regions.planes - d0
-        planes[:, 1] = regions.spacing
+        planes[:, 1] = regions.spacing if spacing is None else spacing
         cmd = np.zeros((len(plan.commands), 5), np.uint32)   # moderngl's indirect stride: 20 B
         cmd[:, 0] = plan.commands[:, 0]
         cmd[:, 1] = 1
@@ -176,7 +259,8 @@ class GpuSlicer:
         cmd[:, 3] = plan.commands[:, 2]
         self._grow("ranks", plan.vertex_ranks.tobytes())
         self._grow("planes", planes.tobytes())
-        self._grow("order", plan.tet_order.tobytes())
+        if not bricked or "order" not in self.buffers:   # (the programs' vertex arrays)
+            self._grow("order", b"" if bricked else plan.tet_order.tobytes())
         self._grow("commands", cmd.tobytes())
         w, h = r.size
         hw, hh = view.half_extent(w, h)
@@ -190,6 +274,8 @@ class GpuSlicer:
         else:
             prog, vao = self._blend_program(False) if blend else (self.prog, self.buffers["vao"])
             prog["u_scale"].value = (1.0 / hw, 1.0 / hh)
+        if bricked:
+            vao = self._brick_vao(prog)
         scale, offset = tf.scale_offset()
         prog["u_right"].value = tuple(float(x) for x in view.right)
         prog["u_up"].value = tuple(float(x) for x in view.view_up)
@@ -225,5 +311,5 @@ class GpuSlicer:
             out["n_triangles"] = int(query.primitives) if len(cmd) else 0
         out.update(slice=t1 - t0, upload=t2 - t1, draw=t3 - t2, n_planes=len(regions.planes)
                    if clip is None else int(len(regions.planes_between(*clip))),
-                   n_pairs=plan.n_pairs, regions=regions)
+                   n_pairs=plan.n_pairs, regions=regions, bricks=info)
         return out

@@ -82,11 +82,13 @@ class Viewer(PageState):
         home = scene.make_view(mesh)
         self.camera = Camera(home, self.size)
         self.planner = Planner(self.options.budget_ms / 1000.0, pixels=self.size[0] * self.size[1],
-                               idle=self.options.idle_ms / 1000.0)
+                               idle=self.options.idle_ms / 1000.0, slicing="auto")
         self.series = series
         self.n_steps = series.n_steps if series is not None else None
         step = (step or 0) if series is not None else None
-        self.maker = FrameMaker(mesh, series=series, step=step)
+        # the frame's scene's [slicing] bricks, as render_frame slices with them
+        self.maker = FrameMaker(mesh, series=series, step=step,
+                                bricks=getattr(scene, "bricks", None))
         if series is not None:
             self.moving = tuple(bool(m) for m in moving) if moving is not None else \
                 tuple(series.moves(k) for k in range(series.n_steps))

@@ -24,11 +24,12 @@ from ..memory import available_bytes
 from ..constants import MEMORY_FRACTION
 from ..planes.progressive import merge_stacks, voronoi_spacing
 from ..images import over_background, to_uint8
-from ..slicing import slice_mesh
+from ..slicing import bricks_setting, slice_mesh
 from ..planes.spacing import depth_range, nyquist_count
 from ..model.stack import SliceStack, StackBuilder
 from . import lodadapter
 from .delta_e import DELTA_E_REPLANS, DeltaETarget
+from .gpu_view import GpuViews
 from .ladder import Ladder
 from .scheduler import Result
 
@@ -61,7 +62,7 @@ class Frame:
     bounds: np.ndarray | None = None   # region bounds of an adaptive still stack
 
 
-class FrameMaker(DeltaETarget):
+class FrameMaker(DeltaETarget, GpuViews):
     """The frames of one mesh; every method runs on the GL thread.
 
     Parameters
@@ -73,10 +74,14 @@ class FrameMaker(DeltaETarget):
         The series ``mesh`` is step ``step`` of: a request for another step
         re-interpolates the slices (:meth:`set_step`).
     step : int, optional
+    bricks : "auto", 0 or int, optional
+        The slicing's bricks (the frame's scene's ``[slicing] bricks``, as
+        :func:`slicer.pipeline.frame.render_frame` uses it; None: ``"auto"``).
     """
 
-    def __init__(self, mesh, renderer=None, *, series=None, step=None):
+    def __init__(self, mesh, renderer=None, *, series=None, step=None, bricks=None):
         self.mesh = mesh
+        self.bricks = bricks
         self.renderer = renderer
         self.series = series
         self.step = step
@@ -99,6 +104,7 @@ class FrameMaker(DeltaETarget):
         self.de_want = None        # planes a ΔE target needs (the last prediction)
         self.de_pred = None        # (predicted mean ΔE, planes) of a pass of this view
         self.de_replans = 0
+        self.gpu_view = False      # the view was sliced on the GPU: no slices kept yet
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -176,12 +182,19 @@ class FrameMaker(DeltaETarget):
             if not is_current(job):
                 raise Cancelled(job.seq)
         check()
+        with bricks_setting(self.bricks):
+            return self._run(job, request, check)
+
+    def _run(self, job, request, check):
         if self.series is not None and request.step is not None and request.step != self.step:
             self.set_step(request.step)
         if job.kind == "view":
             return self._view(job, request, check)
-        if self.view_v != job.view_v or self.stack is None:
+        if self.view_v != job.view_v or (self.stack is None and not self.gpu_view):
             raise Cancelled(job.seq)
+        if self.stack is None:     # sliced on the GPU: the CPU's slices of its level now
+            self.stack = self._slice(self.ladder, self.level, request)
+            self.gpu_view = False
         if job.kind == "redraw":
             return self._redraw(job, request, check)
         if job.kind == "refine":
@@ -255,6 +268,15 @@ class FrameMaker(DeltaETarget):
         tpp = self.dense_tpp or request.triangles_per_plane
         target, _ = self.target(request, view, tpp)
         ladder = Ladder.plan(z0, z1, target, job.max_planes)
+        unavailable = {}
+        if job.slicing == "gpu" and self._gpu_allowed(request):
+            out = self._view_gpu(job, request, view, ladder, tpp, check)
+            if out is not None:
+                image = fast_uint8(out[0], request.background)
+                self.last = (job.look_v, ladder.top, False, image, False, out[0])
+                return Frame(image, out[1], ladder)
+            unavailable = {"gpu_unavailable": 1.0}
+        self.gpu_view = False
         sliced = 0
         t0 = time.perf_counter()
         stack = self._slice(ladder, ladder.top, request)
@@ -285,7 +307,7 @@ class FrameMaker(DeltaETarget):
         drawn, lod, t_lod = self._fixed(stack, request, ladder.top)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
         self.last = (job.look_v, ladder.top, lod is not None, image, False, self._rgba)
-        sec = {"slice": t_slice, "draw": t_draw}
+        sec = {"slice": t_slice, "draw": t_draw, **unavailable}
         if t_lod:
             sec["decimate"] = t_lod
         return Frame(image, Result(True, ladder.top, ladder.top, ladder.n, planes, tri, sliced,
