@@ -127,7 +127,8 @@ def make_renderer(mesh: TetMesh | Scene | PathLike, view: View | None = None, *,
                   tf: TransferFunction | str | None = None, field: str | None = None,
                   clip: tuple[float, float] | None = None,
                   opacity_model: OpacityModel = "exponential", mode: TFMode = "lut",
-                  lut_size: int = LUT_SIZE, block: int = DEFAULT_BLOCK,
+                  lut_size: int = LUT_SIZE, smoothing: float | None = None,
+                  block: int = DEFAULT_BLOCK,
                   method: Method = "zregion",
                   data_dir: PathLike | None = None) -> DiffRenderer:
     """A differentiable renderer of ``mesh`` for one view and plane set.
@@ -150,10 +151,15 @@ def make_renderer(mesh: TetMesh | Scene | PathLike, view: View | None = None, *,
         The point field whose slicing fixes nothing but ``field_values``' default.
     clip : (near, far), optional
     opacity_model : {"exponential", "vtk-image"}
-    mode : {"lut", "linear"}
+    mode : {"lut", "linear", "smooth"}
         TF classification (:mod:`slicer.diff.tf`): ``"lut"`` (default) is the
-        renderers' own, ``"linear"`` interpolates the control points directly.
+        renderers' own, ``"linear"`` interpolates the control points directly,
+        ``"smooth"`` is ``"linear"`` convolved with a Gaussian (continuous
+        derivatives).
     lut_size : int
+    smoothing : float, optional
+        ``"smooth"`` mode only: the Gaussian's standard deviation as a fraction
+        of the TF range (default ``slicer.diff.tf.DEFAULT_SMOOTHING``, 0.02).
     block : int
         Layers per checkpointed block.
 
@@ -172,7 +178,7 @@ def make_renderer(mesh: TetMesh | Scene | PathLike, view: View | None = None, *,
                     (scene.image_size if scene is not None and scene.image_size
                      else DEFAULT_IMAGE_SIZE))
     name = field if field is not None else scene.field
-    tf_model = TFModel(transfer, mode, lut_size)
+    tf_model = TFModel(transfer, mode, lut_size, smoothing)
     t0 = time.perf_counter()
     stack = slice_mesh(tet, cam, planes, field=name, method=method, clip=cam.clip_range(clip))
     t1 = time.perf_counter()

@@ -4,7 +4,7 @@ The positions of the control points, the scalar range and the colour space are
 fixed (they shape the function); what varies is the pytree of
 :func:`tf_params`: the colour values ``colors`` (kc, 3), the opacity values
 ``opacity`` (ko,) and the ``unit_distance``. Two modes classify a normalised
-scalar ``t`` (clamped to [0, 1]):
+scalar ``t``:
 
 * ``"lut"`` (the default): the renderers' own classification (``docs/optics.md``,
   section 2), linear interpolation of the ``n``-node lookup table, whose nodes
@@ -14,6 +14,18 @@ scalar ``t`` (clamped to [0, 1]):
 * ``"linear"``: linear interpolation between the control points themselves,
   without the table; the same function except within one LUT cell of a control
   point, with kinks only at the control points (not at every LUT node).
+* ``"smooth"``: the ``"linear"`` function convolved with a Gaussian of standard
+  deviation ``smoothing`` (in units of the normalised range, default
+  :data:`DEFAULT_SMOOTHING`), in closed form: a sum of smoothed ramps
+  ``sigma phi(u / sigma) + u Phi(u / sigma)`` (and smoothed steps ``Phi`` where two
+  control points coincide). It is infinitely differentiable in ``t`` and linear
+  in the control values, so the image's derivatives with respect to the field
+  and the TF are continuous; it differs from ``"linear"`` by at most
+  ``smoothing / sqrt(2 pi)`` times the sum of the slope changes (and tends to it
+  as ``smoothing`` -> 0). It needs no clamp: the control points lie in [0, 1] and
+  the function is constant outside them, up to the Gaussian's tail.
+
+``"lut"`` and ``"linear"`` clamp ``t`` to [0, 1].
 """
 
 from __future__ import annotations
@@ -23,14 +35,18 @@ from typing import Any, Literal, TypeAlias
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.scipy.special import ndtr
 
 from ..constants import LUT_SIZE
 from ..transfer import TransferFunction, _piecewise_linear
 from .checks import DiffError
 
 #: Classification modes of :class:`TFModel`.
-TF_MODES = ("lut", "linear")
-TFMode: TypeAlias = Literal["lut", "linear"]
+TF_MODES = ("lut", "linear", "smooth")
+TFMode: TypeAlias = Literal["lut", "linear", "smooth"]
+
+#: The ``"smooth"`` mode's default Gaussian width, in units of the normalised range.
+DEFAULT_SMOOTHING = 0.02
 
 #: Keys of the pytree :func:`tf_params` returns.
 TF_KEYS = ("colors", "opacity", "unit_distance")
@@ -63,14 +79,31 @@ class TFModel:
     ----------
     tf : TransferFunction
         With its range set; colours interpolated in sRGB.
-    mode : {"lut", "linear"}
+    mode : {"lut", "linear", "smooth"}
     lut_size : int
+    smoothing : float, optional
+        The ``"smooth"`` mode's Gaussian standard deviation in units of the
+        normalised range (> 0; default :data:`DEFAULT_SMOOTHING`); only for
+        that mode.
     """
 
     def __init__(self, tf: TransferFunction, mode: TFMode = "lut",
-                 lut_size: int = LUT_SIZE) -> None:
+                 lut_size: int = LUT_SIZE, smoothing: float | None = None) -> None:
         if mode not in TF_MODES:
             raise DiffError(f"unknown TF mode {mode!r}; choose from {', '.join(TF_MODES)}")
+        if smoothing is not None and mode != "smooth":
+            raise DiffError(f"smoothing applies to mode='smooth' only, not mode={mode!r}")
+        if mode == "smooth":
+            smoothing = DEFAULT_SMOOTHING if smoothing is None else smoothing
+            try:
+                ok = bool(np.isfinite(smoothing) and smoothing > 0)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise DiffError(f"smoothing must be a positive finite width (a fraction of "
+                                f"the TF range), got {smoothing!r}")
+            smoothing = float(smoothing)
+        self.smoothing = smoothing
         if tf.color_space != "srgb":
             raise DiffError(f"differentiable TFs interpolate colours in srgb; this one uses "
                             f"{tf.color_space!r} (rebuild it with color_space='srgb')")
@@ -112,9 +145,16 @@ class TFModel:
 
     def classify(self, t: jax.Array, params: dict[str, Any]) -> tuple[jax.Array, jax.Array]:
         """(..., 3) colour and (...) opacity per unit distance at unclamped ``t``."""
-        t = jnp.clip(t, 0.0, 1.0)
         colors = jnp.asarray(params["colors"])
         opacity = jnp.asarray(params["opacity"])
+        if self.mode == "smooth":
+            dtype = jnp.result_type(colors, t)
+            t = jnp.asarray(t, dtype)
+            rgb = _smooth_interp(t, self.color_positions, colors.astype(dtype), self.smoothing)
+            a = _smooth_interp(t, self.opacity_positions, opacity.astype(dtype)[:, None],
+                               self.smoothing)[..., 0]
+            return rgb, a
+        t = jnp.clip(t, 0.0, 1.0)
         if self.mode == "lut":
             dtype = jnp.result_type(colors, t)
             table = jnp.concatenate(
@@ -156,3 +196,27 @@ def _control_interp(t, xp, fp):
     f = jnp.where(w > 0, (t - x0) / jnp.where(w > 0, w, 1.0), 1.0)
     f = jnp.clip(f, 0.0, 1.0)[..., None]
     return fp[i] * (1.0 - f) + fp[i + 1] * f
+
+
+def _smooth_interp(t, xp, fp, sigma):
+    """The piecewise-linear interpolation of control values ``fp`` (k, c) at
+    positions ``xp`` (static, non-decreasing; an equal pair is a step), constant
+    outside, convolved with a Gaussian of standard deviation ``sigma``.
+
+    The interpolant is ``fp[0] + sum_j (fp[j+1] - fp[j]) h_j(t)`` with the
+    segment ramps ``h_j = (ramp(t - x_j) - ramp(t - x_{j+1})) / w_j`` (a step
+    ``H(t - x_j)`` where ``w_j = 0``); the Gaussian turns ``ramp(u) = max(u, 0)``
+    into ``sigma phi(u / sigma) + u Phi(u / sigma)`` and ``H`` into ``Phi``.
+    """
+    if len(xp) == 1:
+        return jnp.broadcast_to(fp[0], t.shape + fp.shape[1:])
+    xp = np.asarray(xp, np.float64)
+    z = (t[..., None] - jnp.asarray(xp, t.dtype)) / sigma            # (..., k)
+    cdf = ndtr(z)
+    ramp = sigma * (z * cdf + jnp.exp(-0.5 * z * z) / np.sqrt(2.0 * np.pi))
+    w = np.diff(xp)
+    step = w <= 0
+    h = jnp.where(jnp.asarray(step), cdf[..., :-1],
+                  (ramp[..., :-1] - ramp[..., 1:]) / jnp.asarray(np.where(step, 1.0, w),
+                                                                 t.dtype))
+    return fp[0] + h @ (fp[1:] - fp[:-1])

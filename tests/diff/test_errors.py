@@ -60,7 +60,14 @@ def test_unsupported_options():
     mesh = box_mesh((2, 2, 2))
     with pytest.raises(sd.DiffError) as e:
         sd.make_renderer(mesh, regions=2, size=(8, 8), mode="cubic")
-    _one_line(e, "lut", "linear")
+    _one_line(e, "lut", "linear", "smooth")
+    for bad in (0.0, -0.1, float("nan"), float("inf"), "wide", [1], np.ones(2)):
+        with pytest.raises(sd.DiffError) as e:
+            sd.make_renderer(mesh, regions=2, size=(8, 8), mode="smooth", smoothing=bad)
+        _one_line(e, "smoothing", "positive")
+    with pytest.raises(sd.DiffError) as e:
+        sd.make_renderer(mesh, regions=2, size=(8, 8), mode="lut", smoothing=0.1)
+    _one_line(e, "smoothing", "smooth")
     tf = slicer.TransferFunction(((0, "red"), (1, "blue")), ((0, 0.0), (1, 1.0)),
                                  color_space="oklab")
     with pytest.raises(sd.DiffError) as e:

@@ -5,7 +5,8 @@ compares the directional derivative from ``jax.jvp`` and from ``jax.vjp``
 (``<grad, d>``) with ``(L(x + h d) - L(x - h d)) / 2h`` of a random linear
 functional ``L`` of the image. The TF range is wider than the field's and the
 step small, so no fragment crosses the clamp at t = 0, 1 or (with high
-probability, fixed seeds) a LUT node, where the image has kinks.
+probability, fixed seeds) a LUT node, where the image has kinks. The smooth mode
+has no kinks: its TF range is the field's own, so fragments sit at t = 0 and 1.
 """
 
 import jax
@@ -27,7 +28,7 @@ def _renderer(mode, model="exponential", perspective=False):
     mesh = box_mesh((3, 3, 2), jitter=0.25, seed=1,
                     field=lambda p: np.sin(3 * p[:, 0]) + p[:, 1] * p[:, 2])
     lo, hi = mesh.scalar_range()
-    pad = 0.2 * (hi - lo)
+    pad = 0.0 if mode == "smooth" else 0.2 * (hi - lo)
     tf = slicer.TransferFunction(
         ((0, "navy"), (0.3, "teal"), (0.55, "gold"), (0.8, "crimson"), (1, "white")),
         ((0, 0.2), (0.4, 2.0), (0.7, 0.6), (1, 1.5)), (lo - pad, hi + pad),
@@ -61,11 +62,13 @@ def _check(der, x, d):
         assert rel <= RTOL, (name, float(v), float(fd), rel)
 
 
-CONFIGS = [("lut", "exponential", False), ("linear", "vtk-image", True)]
+CONFIGS = [("lut", "exponential", False), ("linear", "vtk-image", True),
+           ("smooth", "exponential", True)]
 
 
 @pytest.fixture(scope="module", params=CONFIGS, ids=["lut-exponential-parallel",
-                                                    "linear-vtkimage-perspective"])
+                                                    "linear-vtkimage-perspective",
+                                                    "smooth-exponential-perspective"])
 def case(request):
     """A renderer in float64 and the derivatives of a random linear functional of
     its image with respect to (field, tf_params), compiled once for the module's
