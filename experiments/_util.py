@@ -248,10 +248,9 @@ def report(args, argv, name, run, markdown, rows_key, doc, section):
     md = markdown(res, res.get("command", f"python -m experiments.{name}"))
     print(md)
     if args.update_docs:
-        if getattr(args, "allow_loaded", False):
-            os.environ["SLICER_ALLOW_LOADED"] = "1"
         update_section(doc, section, md, load=res.get("load"),
-                       raw=[args.out / f"{stem}.json", args.out / f"{stem}.csv"])
+                       raw=[args.out / f"{stem}.json", args.out / f"{stem}.csv"],
+                       allow_loaded=getattr(args, "allow_loaded", False))
     return 0
 
 
@@ -315,7 +314,9 @@ def read_section(path, marker) -> str | None:
 
 #: ``--update-docs`` refuses to write figures measured at a higher 1-minute load average
 #: (2 cores: above 1.5 the figures are another job's as much as ours); overridden by
-#: ``SLICER_ALLOW_LOADED=1`` (``--allow-loaded``), and the section then says so.
+#: ``update_section(..., allow_loaded=True)`` (an experiment's ``--allow-loaded``), by
+#: ``--allow-loaded`` on the command line or by ``SLICER_ALLOW_LOADED=1``, and the
+#: section then says so.
 MAX_LOAD = float(os.environ.get("SLICER_DOCS_MAX_LOAD", "1.5"))
 
 #: What marks the provenance line :func:`update_section` appends.
@@ -339,15 +340,23 @@ def _ship(doc, raw):
     return links
 
 
-def _stamped(text, path, load, links=()):
+def loaded_allowed(allow_loaded=False) -> bool:
+    """Whether a section measured above :data:`MAX_LOAD` may be written: asked for
+    (``allow_loaded``), ``--allow-loaded`` on the command line, or
+    ``SLICER_ALLOW_LOADED=1``."""
+    return bool(allow_loaded) or os.environ.get("SLICER_ALLOW_LOADED") == "1" \
+        or "--allow-loaded" in sys.argv
+
+
+def _stamped(text, path, load, links=(), allow_loaded=False):
     """``text`` with one provenance line (git revision, load average, date) appended,
-    after refusing a loaded measurement unless ``SLICER_ALLOW_LOADED`` is set."""
+    after refusing a loaded measurement unless :func:`loaded_allowed`."""
     import time
     if load is None:
         load = os.getloadavg()
     load = tuple(float(x) for x in np.atleast_1d(load))
     loaded = load[0] > MAX_LOAD
-    if loaded and os.environ.get("SLICER_ALLOW_LOADED") != "1" and "--allow-loaded" not in sys.argv:
+    if loaded and not loaded_allowed(allow_loaded):
         raise SystemExit(f"{path}: not updated: measured at load average {load[0]:.2f} > "
                          f"{MAX_LOAD} (rerun on a quieter machine, or pass --allow-loaded / "
                          "SLICER_ALLOW_LOADED=1 to write it marked as loaded)")
@@ -361,7 +370,7 @@ def _stamped(text, path, load, links=()):
     return "\n".join(lines) + "\n"
 
 
-def update_section(path, marker, text, *, load=None, stamp=True, raw=()):
+def update_section(path, marker, text, *, load=None, stamp=True, raw=(), allow_loaded=False):
     """Replace the generated part of one section of a Markdown file.
 
     Parameters
@@ -378,16 +387,21 @@ def update_section(path, marker, text, *, load=None, stamp=True, raw=()):
         section: ``text`` starts with the heading and is followed by one blank line.
     load : float or (3,) float, optional
         The load average the figures were measured at (default: now's). Above
-        :data:`MAX_LOAD` the section is refused unless ``SLICER_ALLOW_LOADED=1``.
+        :data:`MAX_LOAD` the section is refused unless ``allow_loaded`` (or
+        ``--allow-loaded`` on the command line, or ``SLICER_ALLOW_LOADED=1``);
+        it is then written marked as loaded.
     stamp : bool
         Append the provenance line (:data:`STAMP`: git revision, load, date),
         replacing the section's earlier one; False writes ``text`` as it is.
     raw : paths
         The run's raw results (small JSON/CSV): copied to ``docs/data/`` beside
         the document, and linked from the provenance line, so that a reader can replot.
+    allow_loaded : bool
+        Write a section measured above :data:`MAX_LOAD` (an experiment's
+        ``--allow-loaded``), marked so, without touching the environment.
     """
     if stamp:
-        text = _stamped(text, path, load, _ship(path, raw))
+        text = _stamped(text, path, load, _ship(path, raw), allow_loaded)
     old = Path(path).read_text(encoding="utf-8")
     span = _span(old, marker, path)
     if _markers(marker) is not None:

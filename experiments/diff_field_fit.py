@@ -2,19 +2,23 @@
 starting from a constant field (:mod:`slicer.diff`, ``docs/differentiable.md``).
 
 A jittered 6 x 6 x 6 box of tets (343 points, 1296 tets) carries a smooth
-field (two Gaussian blobs); ``--views`` views (azimuths around the box and
+field (two Gaussian blobs); ``k`` views (azimuths around the box and
 alternating elevations) are rendered with a fixed, known TF (a colour ramp and
 a moderate opacity) as targets. From the constant field at the mid value, Adam
 (optax) minimises the summed MSE of the views' premultiplied RGBA over the
 point values. Reported: the loss, the field's relative L2 error and RMS error
 over the scalar range, at the start and at the end, and the error on a
-held-out view.
+held-out view (the same view for every ``k``).
 
     python -m experiments.diff_field_fit                 # 6 views, 40 x 40, 14 planes, 150 steps
+    python -m experiments.diff_field_fit --views 4 6 8   # one fit (one row) per view count
     python -m experiments.diff_field_fit --quick         # 4 views, 32 x 32, 10 planes, 60 steps
     python -m experiments.diff_field_fit --update-docs   # ... and its part of docs/results.md
 
-``--from-json`` rewrites the docs part from the saved results.
+``--views`` takes one or more view counts (4 to 8), one fit each; the figure
+shows the first. The JSON holds every fit under ``runs`` and, at its top level,
+the first fit's keys. ``--from-json`` rewrites the docs part from the saved
+results; ``--allow-loaded`` writes it even on a loaded machine (marked so).
 """
 
 from __future__ import annotations
@@ -54,13 +58,17 @@ def small_mesh(n=6, jitter=0.25, seed=0):
     return TetMesh.from_arrays(pts, tets, {"s": field / field.max()})
 
 
+#: (azimuth, elevation) of the held-out view: between the views of every count 4-8.
+HELD_OUT = (22.5, 50.0)
+
+
 def views(mesh, k):
-    """``k`` views around the box (azimuth steps, elevations +-25 degrees), and one
-    held out between them."""
+    """``k`` views around the box (azimuth steps, elevations +-25 degrees), and the
+    held-out one (:data:`HELD_OUT`)."""
     from slicer.view import View
     out = [View.fit(mesh.bounds, azimuth=360.0 * i / k, elevation=25.0 * (-1) ** i)
            for i in range(k)]
-    return out, View.fit(mesh.bounds, azimuth=180.0 / k, elevation=50.0)
+    return out, View.fit(mesh.bounds, azimuth=HELD_OUT[0], elevation=HELD_OUT[1])
 
 
 def known_tf():
@@ -70,7 +78,8 @@ def known_tf():
                                    unit_distance=0.5)
 
 
-def run(args) -> dict:
+def run(args, k) -> tuple[dict, dict]:
+    """One fit from ``k`` views: its results, and what the figure draws of it."""
     import jax
     import jax.numpy as jnp
     import optax
@@ -79,7 +88,7 @@ def run(args) -> dict:
     load0 = os.getloadavg()[0]
     mesh = small_mesh()
     tf = known_tf()
-    vs, held = views(mesh, args.views)
+    vs, held = views(mesh, k)
     size = (args.size, args.size)
     rs = [sd.make_renderer(mesh, v, regions=args.regions, size=size, tf=tf) for v in vs]
     r_held = sd.make_renderer(mesh, held, regions=args.regions, size=size, tf=tf)
@@ -114,7 +123,7 @@ def run(args) -> dict:
     seen = _seen_points(mesh, rs)
     held_t = r_held(truth, p)
     held_mse = lambda g: float(jnp.mean((r_held(g, p) - held_t) ** 2))  # noqa: E731
-    res = {"views": args.views, "size": args.size, "regions": args.regions,
+    res = {"views": k, "size": args.size, "regions": args.regions,
            "steps": args.steps, "lr": args.lr, "n_points": mesh.n_points,
            "n_tets": mesh.n_tets, "loss_start": losses[0], "loss_end": losses[-1],
            "loss_drop": 1 - losses[-1] / losses[0],
@@ -125,9 +134,8 @@ def run(args) -> dict:
            "held_out_mse_start": held_mse(f0), "held_out_mse_end": held_mse(f),
            "seconds": seconds, "load_start": load0, "load_end": os.getloadavg()[0],
            "losses": losses}
-    if args.figure:
-        _figure(args.figure, rs[0], r_held, truth, f0, f, p, targets[0], losses, res)
-    return res
+    return res, {"r0": rs[0], "r_held": r_held, "truth": truth, "f0": f0, "f": f, "p": p,
+                 "target0": targets[0], "losses": losses}
 
 
 def _seen_points(mesh, rs):
@@ -142,6 +150,8 @@ def _seen_points(mesh, rs):
 
 
 def _figure(path, r0, r_held, truth, f0, f, p, target0, losses, res):
+    """Views from the start, recovered and target, the held-out view, and the
+    recovered against the true point values."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -158,8 +168,8 @@ def _figure(path, r0, r_held, truth, f0, f, p, target0, losses, res):
     ax[5].plot([0, 1], [0, 1], "k--", lw=1)
     ax[5].set_xlabel("true point value")
     ax[5].set_ylabel("recovered")
-    ax[5].set_title(f"field RMS {res['field_rms_start']:.3f} -> {res['field_rms_end']:.3f}",
-                    fontsize=9)
+    ax[5].set_title(f"{res['views']} views: field RMS {res['field_rms_start']:.3f} -> "
+                    f"{res['field_rms_end']:.3f}", fontsize=9)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)
@@ -167,39 +177,47 @@ def _figure(path, r0, r_held, truth, f0, f, p, target0, losses, res):
 
 
 def markdown(res) -> str:
-    """The docs section: the fit's figures and the figure."""
+    """The docs section: one row per view count, and the figure."""
     r = res
+    runs = res.get("runs") or [res]
+    counts = ", ".join(str(x["views"]) for x in runs)
     lines = [f"`{r['command']}`: a jittered box of {r['n_tets']:,} tets ({r['n_points']} "
-             f"points) with a two-blob field; {r['views']} views at {r['size']}x{r['size']}, "
+             f"points) with a two-blob field; {counts} views at {r['size']}x{r['size']}, "
              f"{r['regions']} planes each, a known TF; {r['steps']} Adam steps (learning "
-             f"rate {r['lr']}) on the point values from the constant 0.5, clipped to [0, 1].",
+             f"rate {r['lr']}) on the point values from the constant 0.5, clipped to [0, 1]; "
+             f"one fit per view count, the held-out view the same for all (azimuth "
+             f"{HELD_OUT[0]}°, elevation {HELD_OUT[1]:.0f}°).",
              "",
-             "| | start | end |",
-             "|---|---|---|",
-             f"| loss (mean MSE of the views' RGBA) | {r['loss_start']:.2e} | "
-             f"{r['loss_end']:.2e} ({100 * r['loss_drop']:.1f} % lower) |",
-             f"| field relative L2 error | {r['field_rel_l2_start']:.3f} | "
-             f"{r['field_rel_l2_end']:.3f} |",
-             f"| field RMS error (range [0, 1]) | {r['field_rms_start']:.3f} | "
-             f"{r['field_rms_end']:.3f} |",
-             f"| field RMS error, the {r['points_seen']} points some drawn fragment "
-             f"depends on | | {r['field_rms_end_seen']:.3f} |",
-             f"| held-out view's MSE | {r['held_out_mse_start']:.2e} | "
-             f"{r['held_out_mse_end']:.2e} |",
-             "", f"{r['seconds']:.0f} s for the {r['steps']} steps."]
+             "| views | steps | loss start | loss end | field RMS start | field RMS end | "
+             "field rel. L2 end | RMS end, points seen (count) | held-out MSE start | "
+             "held-out MSE end | seconds |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for x in runs:
+        lines.append(
+            f"| {x['views']} | {x['steps']} | {x['loss_start']:.2e} | {x['loss_end']:.2e} "
+            f"| {x['field_rms_start']:.3f} | {x['field_rms_end']:.3f} | "
+            f"{x['field_rel_l2_end']:.3f} | {x['field_rms_end_seen']:.3f} "
+            f"({x['points_seen']}) | {x['held_out_mse_start']:.2e} | "
+            f"{x['held_out_mse_end']:.2e} | {x['seconds']:.0f} |")
+    lines += ["", "*loss*: the mean over the views of the MSE of their RGBA; *field RMS*: "
+              "over all points, on the field's range [0, 1]; *points seen*: those some drawn "
+              "fragment of some view depends on (the others keep their start value); "
+              "*held-out MSE*: of a view no fit saw."]
     if r.get("figure"):
-        lines += ["", "![field fit: view 1 from the constant start, recovered and target, a "
-                  "held-out view recovered and true, recovered against true point values]"
-                  f"({r['figure']})"]
+        lines += ["", f"![field fit ({runs[0]['views']} views): view 1 from the constant start, "
+                  "recovered and target, a held-out view recovered and true, recovered "
+                  f"against true point values]({r['figure']})"]
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--views", type=int, default=6, choices=range(4, 9))
-    ap.add_argument("--size", type=int, default=40)
-    ap.add_argument("--regions", type=int, default=14)
-    ap.add_argument("--steps", type=int, default=150)
+    ap.add_argument("--views", type=int, nargs="+", default=None, choices=range(4, 9),
+                    metavar="K", help="view counts (4-8), one fit each (default 6; 4 "
+                    "with --quick)")
+    ap.add_argument("--size", type=int, default=None, help="default 40 (32 with --quick)")
+    ap.add_argument("--regions", type=int, default=None, help="default 14 (10 with --quick)")
+    ap.add_argument("--steps", type=int, default=None, help="default 150 (60 with --quick)")
     ap.add_argument("--lr", type=float, default=0.02)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", type=Path, default=OUT)
@@ -209,30 +227,38 @@ def main(argv=None) -> int:
     ap.add_argument("--allow-loaded", action="store_true",
                     help="write the docs section even above the load limit (marked so)")
     args = ap.parse_args(argv)
+    # --quick's sizes, unless given
+    for key, full, quick in (("views", [6], [4]), ("size", 40, 32), ("regions", 14, 10),
+                             ("steps", 150, 60)):
+        if getattr(args, key) is None:
+            setattr(args, key, quick if args.quick else full)
     if args.quick:
-        args.views, args.size, args.regions, args.steps, args.figure = 4, 32, 10, 60, None
+        args.figure = None
     stem = "diff_field_fit_quick" if args.quick else "diff_field_fit"
     path = args.out / f"{stem}.json"
     if args.from_json:
         res = json.loads(path.read_text())
     else:
         load = os.getloadavg()
-        res = run(args)
+        fits = [run(args, k) for k in args.views]
+        if args.figure:
+            _figure(args.figure, **fits[0][1], res=fits[0][0])
         command = "python -m experiments.diff_field_fit " + " ".join(
             sys.argv[1:] if argv is None else argv)
+        res = dict(fits[0][0], runs=[x for x, _ in fits])
         res.update(command=command.strip(), load=load, machine=machine_info())
         res["figure"] = (None if args.figure is None else
                          os.path.relpath(args.figure, RESULTS_MD.parent).replace(os.sep, "/"))
         args.out.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(res, indent=1, default=json_default))
-    print(json.dumps({k: v for k, v in res.items() if not isinstance(v, (list, dict))},
-                     indent=1, default=json_default))
+    for x in res.get("runs") or [res]:
+        print(json.dumps({k: v for k, v in x.items() if not isinstance(v, (list, dict))},
+                         indent=1, default=json_default))
     md = markdown(res)
     print(md)
     if args.update_docs:
-        if args.allow_loaded:
-            os.environ["SLICER_ALLOW_LOADED"] = "1"
-        update_section(RESULTS_MD, "diff_field_fit", md, load=res["load"], raw=[path])
+        update_section(RESULTS_MD, "diff_field_fit", md, load=res["load"], raw=[path],
+                       allow_loaded=args.allow_loaded)
     return 0
 
 

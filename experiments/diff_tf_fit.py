@@ -13,10 +13,13 @@ weighted by how often each value is drawn (colours of values no pixel shows
 cannot be recovered).
 
     python -m experiments.diff_tf_fit              # 128 x 128, 32 planes, 200 steps
-    python -m experiments.diff_tf_fit --modes lut linear --update-docs
+    python -m experiments.diff_tf_fit --modes lut linear smooth --update-docs
     python -m experiments.diff_tf_fit --quick      # 48 x 48, 12 planes, 60 steps
 
-``--modes`` fits once per TF mode (the figure shows the first);
+``--modes`` fits once per TF mode, each against its own mode's target image
+(the figure shows the first mode's images and every mode's loss curve);
+``--smoothing`` is the ``smooth`` mode's Gaussian width (a fraction of the TF
+range); ``--allow-loaded`` writes the docs part even on a loaded machine (marked so);
 ``--update-docs`` writes its part of docs/results.md ("Differentiable
 rendering"), ``--from-json`` rewrites it from the saved results.
 """
@@ -68,8 +71,8 @@ def _logit(y):
     return np.log(y / (1 - y))
 
 
-def run(args, mode, figure) -> dict:
-    """One fit in TF ``mode``; ``figure``: where to draw it (None: no figure)."""
+def run(args, mode) -> tuple[dict, dict]:
+    """One fit in TF ``mode``: its results, and what the figure draws of it."""
     import jax
     import jax.numpy as jnp
     import optax
@@ -78,8 +81,9 @@ def run(args, mode, figure) -> dict:
     from slicer.metrics import delta_e
     load0 = os.getloadavg()[0]
     hidden = hidden_tf()
+    smoothing = args.smoothing if mode == "smooth" else None
     r = sd.make_renderer("default", regions=args.regions, size=(args.size, args.size),
-                         tf=hidden, mode=mode)
+                         tf=hidden, mode=mode, smoothing=smoothing)
     f = jnp.asarray(r.field_values)
     target = r(f, sd.tf_params(hidden))
     s0 = sd.tf_params(start_tf())
@@ -117,7 +121,8 @@ def run(args, mode, figure) -> dict:
     bg = np.zeros(3)
     img_de = delta_e(np.asarray(r.image(target, bg)), np.asarray(r.image(fit_img, bg)))
     res = {"size": args.size, "regions": args.regions, "steps": args.steps, "lr": args.lr,
-           "mode": mode, "loss_start": losses[0], "loss_end": losses[-1],
+           "mode": mode, "smoothing": smoothing, "loss_start": losses[0],
+           "loss_end": losses[-1],
            "loss_drop": 1 - losses[-1] / losses[0],
            "steps_to_90pct": next((i for i, v in enumerate(losses)
                                    if v <= 0.1 * losses[0]), None),
@@ -126,9 +131,8 @@ def run(args, mode, figure) -> dict:
            "tf_delta_e_drawn": tf_de_drawn, "opacity_rel_error_drawn": op_err,
            "seconds": seconds, "load_start": load0, "load_end": os.getloadavg()[0],
            "losses": losses, "fit_colors": fit["colors"], "fit_opacity": fit["opacity"]}
-    if figure:
-        _figure(figure, r, target, start_img, fit_img, losses, hidden, fit, res)
-    return res
+    return res, {"r": r, "target": target, "start_img": start_img, "fit_img": fit_img,
+                 "hidden": hidden, "fit": fit}
 
 
 def _tf_errors(r, hidden, fit):
@@ -155,7 +159,7 @@ def _tf_errors(r, hidden, fit):
     return float(de.mean()), float(np.sum(w * de)), op
 
 
-def _figure(path, r, target, start_img, fit_img, losses, hidden, fit, res):
+def _figure(path, r, target, start_img, fit_img, hidden, fit, res, runs):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -166,10 +170,13 @@ def _figure(path, r, target, start_img, fit_img, losses, hidden, fit, res):
         a.imshow(np.clip(np.asarray(r.image(img)), 0, 1))
         a.set_title(title)
         a.axis("off")
-    ax[3].semilogy(losses)
+    for run_ in runs:
+        ax[3].semilogy(run_["losses"], label=_label(run_))
     ax[3].set_xlabel("step")
     ax[3].set_ylabel("MSE of RGBA")
-    ax[3].set_title(f"loss -{100 * res['loss_drop']:.1f}%")
+    ax[3].set_title(f"loss ({res['mode']}) -{100 * res['loss_drop']:.1f}%")
+    if len(runs) > 1:
+        ax[3].legend(fontsize=7)
     t = np.linspace(0, 1, 256)
     m = __import__("slicer.diff", fromlist=["TFModel"]).TFModel(hidden, "linear")
     import jax.numpy as jnp
@@ -189,6 +196,11 @@ def _figure(path, r, target, start_img, fit_img, losses, hidden, fit, res):
     plt.close(fig)
 
 
+def _label(r) -> str:
+    """A run's TF mode, with the smooth mode's width."""
+    return r["mode"] + (f" (σ {r['smoothing']:g})" if r.get("smoothing") else "")
+
+
 def markdown(res) -> str:
     """The docs section: one row per TF mode, the figure, the goal."""
     first = res["runs"][0]
@@ -203,13 +215,13 @@ def markdown(res) -> str:
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["runs"]:
         lines.append(
-            f"| {r['mode']} | {r['loss_start']:.2e} | {r['loss_end']:.2e} | "
+            f"| {_label(r)} | {r['loss_start']:.2e} | {r['loss_end']:.2e} | "
             f"{100 * r['loss_drop']:.1f} % | {r['steps_to_90pct']} | "
             f"{r['image_delta_e_mean']:.2f} / {r['image_delta_e_p95']:.2f} | "
             f"{r['tf_delta_e_drawn']:.2f} | {r['tf_delta_e_mean']:.2f} | "
             f"{100 * r['opacity_rel_error_drawn']:.1f} % | {r['seconds']:.0f} |")
     met = [r["loss_drop"] >= GOAL_DROP and r["steps"] <= GOAL_STEPS for r in res["runs"]]
-    drops = ", ".join(f"{r['mode']} {100 * r['loss_drop']:.1f} %" for r in res["runs"])
+    drops = ", ".join(f"{_label(r)} {100 * r['loss_drop']:.1f} %" for r in res["runs"])
     if res.get("figure"):
         lines += ["", "![TF fit: start, fitted and target images, the loss curve, and the "
                   f"hidden and fitted TFs]({res['figure']})"]
@@ -229,7 +241,11 @@ def main(argv=None) -> int:
     ap.add_argument("--regions", type=int, default=32)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--lr", type=float, default=0.1)
-    ap.add_argument("--modes", nargs="+", default=["lut"], choices=("lut", "linear"))
+    ap.add_argument("--modes", nargs="+", default=["lut"],
+                    choices=("lut", "linear", "smooth"))
+    ap.add_argument("--smoothing", type=float, default=None,
+                    help="the smooth mode's Gaussian width, a fraction of the TF range "
+                         "(default slicer.diff.tf.DEFAULT_SMOOTHING)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--figure", type=Path, default=FIG)
@@ -246,8 +262,13 @@ def main(argv=None) -> int:
         res = json.loads(path.read_text())
     else:
         load = os.getloadavg()
-        runs = [run(args, mode, args.figure if i == 0 else None)
-                for i, mode in enumerate(args.modes)]
+        if "smooth" in args.modes and args.smoothing is None:
+            from slicer.diff.tf import DEFAULT_SMOOTHING
+            args.smoothing = DEFAULT_SMOOTHING
+        fits = [run(args, mode) for mode in args.modes]
+        runs = [res_ for res_, _ in fits]
+        if args.figure:
+            _figure(args.figure, **fits[0][1], res=runs[0], runs=runs)
         command = "python -m experiments.diff_tf_fit " + " ".join(
             sys.argv[1:] if argv is None else argv)
         res = {"command": command.strip(), "runs": runs, "load": load,
@@ -262,9 +283,8 @@ def main(argv=None) -> int:
     md = markdown(res)
     print(md)
     if args.update_docs:
-        if args.allow_loaded:
-            os.environ["SLICER_ALLOW_LOADED"] = "1"
-        update_section(RESULTS_MD, "diff_tf_fit", md, load=res["load"], raw=[path])
+        update_section(RESULTS_MD, "diff_tf_fit", md, load=res["load"], raw=[path],
+                       allow_loaded=args.allow_loaded)
     return 0
 
 

@@ -17,6 +17,7 @@ from slicer.transfer import _piecewise_linear
 from _meshes import box_mesh
 
 PHI0 = 1.0 / np.sqrt(2.0 * np.pi)        # the standard normal density at 0
+FIXTURE = [HealthCheck.function_scoped_fixture]   # x64: set and restored per example's test
 
 
 def _kinks(xp, fp):
@@ -40,7 +41,7 @@ def _tf(xp, fp):
     return slicer.TransferFunction(grey, tuple(zip(xp, fp)), (0.0, 1.0))
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=40, deadline=None, suppress_health_check=FIXTURE)
 @given(cp=control_points(), sigma=st.floats(1e-4, 0.1))
 def test_within_its_bound_of_linear(x64, cp, sigma):
     """|smooth - linear| <= sigma phi(0) sum |slope changes| everywhere, on and
@@ -58,7 +59,7 @@ def test_within_its_bound_of_linear(x64, cp, sigma):
     assert np.all(err[far] <= 1e-12 + 1e-9 * np.abs(lin[far]))
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=20, deadline=None, suppress_health_check=FIXTURE)
 @given(cp=control_points(), sigma=st.floats(1e-3, 0.05))
 def test_derivative_is_continuous_where_linear_jumps(x64, cp, sigma):
     """Across each control point the smooth mode's d/dt changes by at most

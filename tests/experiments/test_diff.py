@@ -39,6 +39,7 @@ def test_bench_rows_are_consistent(tmp_path):
 def test_tf_fit_meets_its_goal(tmp_path):
     res = _run(diff_tf_fit, tmp_path)
     (fit,) = res["runs"]
+    assert fit["mode"] == "lut" and fit["smoothing"] is None
     losses = fit["losses"]
     assert len(losses) == fit["steps"] + 1 and losses[0] == fit["loss_start"]
     assert fit["loss_drop"] >= diff_tf_fit.GOAL_DROP
@@ -52,15 +53,36 @@ def test_tf_fit_meets_its_goal(tmp_path):
 
 
 @pytest.mark.slow
+def test_tf_fit_in_the_smooth_mode(tmp_path):
+    """The smooth mode fits its own target as the LUT does (same start, same
+    hidden TF), and its row names its width."""
+    res = _run(diff_tf_fit, tmp_path, "--modes", "smooth", "--smoothing", "0.05")
+    (fit,) = res["runs"]
+    assert fit["mode"] == "smooth" and fit["smoothing"] == 0.05
+    assert fit["loss_drop"] >= diff_tf_fit.GOAL_DROP
+    assert "| smooth (σ 0.05) |" in diff_tf_fit.markdown(res)
+
+
+@pytest.mark.slow
 def test_field_fit_recovers_the_field(tmp_path, monkeypatch):
     doc = tmp_path / "results.md"
     doc.write_text("# R\n\n<!-- diff_field_fit:begin -->\n<!-- diff_field_fit:end -->\n")
     monkeypatch.setattr(diff_field_fit, "RESULTS_MD", doc)
-    res = _run(diff_field_fit, tmp_path, "--update-docs")
-    assert res["loss_end"] < 0.1 * res["loss_start"]
-    assert res["field_rms_end"] < 0.5 * res["field_rms_start"]
-    assert res["held_out_mse_end"] < res["held_out_mse_start"]
-    assert 0 < res["points_seen"] <= res["n_points"]
+    monkeypatch.delenv("SLICER_ALLOW_LOADED")       # --allow-loaded alone lets it write
+    res = _run(diff_field_fit, tmp_path, "--views", "4", "5", "--steps", "30",
+               "--update-docs", "--allow-loaded")
+    assert [(r["views"], r["steps"], r["size"]) for r in res["runs"]] == [(4, 30, 32), (5, 30, 32)]
+    assert {k: v for k, v in res.items() if k in res["runs"][0]} == res["runs"][0]
     part = _util.read_section(doc, "diff_field_fit")
-    assert f"| {res['field_rms_start']:.3f} | {res['field_rms_end']:.3f} |" in part
+    for r in res["runs"]:
+        assert r["loss_end"] < 0.1 * r["loss_start"]
+        assert r["field_rms_end"] < 0.5 * r["field_rms_start"]
+        assert r["held_out_mse_end"] < r["held_out_mse_start"]
+        assert 0 < r["points_seen"] <= r["n_points"]
+        assert len(r["losses"]) == r["steps"] + 1
+        assert (f"| {r['views']} | {r['steps']} | {r['loss_start']:.2e} | {r['loss_end']:.2e} "
+                f"| {r['field_rms_start']:.3f} | {r['field_rms_end']:.3f} |") in part
+    # the same held-out view for every count
+    assert res["runs"][0]["held_out_mse_start"] == res["runs"][1]["held_out_mse_start"]
+    assert part.count("\n| 4 | ") == 1 and part.count("\n| 5 | ") == 1
     assert "data/diff_field_fit_quick.json" in part

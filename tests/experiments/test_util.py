@@ -4,6 +4,7 @@ reference cache that every experiment shares."""
 import io
 import csv
 import gc
+import os
 import shutil
 import time
 import weakref
@@ -80,6 +81,12 @@ def test_a_section_carries_its_revision_and_load_and_a_loaded_one_is_refused(tmp
     with pytest.raises(SystemExit, match="not updated: measured at load average 9.00"):
         update_section(p, "x", "newer\n", load=(9.0, 9.0, 9.0))
     assert p.read_text() == before
+    # asked for by the caller (an experiment's --allow-loaded), the environment untouched
+    update_section(p, "x", "loaded\n", load=(9.0, 9.0, 9.0), allow_loaded=True)
+    assert read_section(p, "x").startswith("loaded\n")
+    assert "**Measured on a loaded machine**" in read_section(p, "x")
+    assert "SLICER_ALLOW_LOADED" not in os.environ
+    p.write_text(before)
     monkeypatch.setenv("SLICER_ALLOW_LOADED", "1")
     update_section(p, "x", "newer\n", load=(9.0, 9.0, 9.0))
     assert "**Measured on a loaded machine**" in read_section(p, "x")
