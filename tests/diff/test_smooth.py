@@ -6,7 +6,6 @@ it as the width goes to 0), its derivative in ``t`` is continuous where
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import slicer
