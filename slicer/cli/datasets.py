@@ -13,21 +13,22 @@ def register(sub):
                     "{'data_dirs': [...], 'datasets': [{name, title, default_field, counts, "
                     "files, present, path}, ...]}. `slicer datasets fetch NAME` downloads a "
                     "dataset from its upstream repository and checks its sha256.")
+    p.set_defaults(func=run)
     add_common(p)
     p.add_argument("--check", action="store_true",
                    help="also verify the sha256 of every present file")
-    actions = p.add_subparsers(dest="action", metavar="ACTION")
-    f = actions.add_parser("fetch", help="download a dataset (checks the sha256)",
-                           description="Download a dataset's files from the upstream "
-                                       "repository named in its info into the data directory "
-                                       "(--data-dir, else $SLICER_DATA, else the user data "
-                                       "directory), checking each file's sha256.")
+    f = p.add_subparsers(dest="action", metavar="ACTION").add_parser(
+        "fetch", help="download a dataset (checks the sha256)", description=_FETCH)
+    f.set_defaults(func=run_fetch)
     f.add_argument("name", metavar="NAME", help="dataset name (see `slicer datasets`)")
     f.add_argument("--no-extras", action="store_true",
                    help="skip companion files (e.g. spx.vtk, spx.tf)")
     add_common(f)
-    p.set_defaults(func=run)
-    f.set_defaults(func=run_fetch)
+
+
+_FETCH = ("Download a dataset's files from the upstream repository named in its info into "
+          "the data directory (--data-dir, else $SLICER_DATA, else the user data directory), "
+          "checking each file's sha256.")
 
 
 def run(args):
