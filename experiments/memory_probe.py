@@ -130,10 +130,11 @@ def big(regions=(), size=(512, 512)):
 #: The methods of the sweep: (label, ``slice_mesh`` method, ``bricks``).
 SWEEP_METHODS = (("zregion", "zregion", 0), ("zregion-bricked", "zregion", "brick"),
                  ("yagel", "yagel", 0), ("brute", "brute", 0))
-SWEEP_COUNTS = (8, 32, 128, 512, 1000)
+SWEEP_COUNTS = (8, 32, 128, 512, 1000, 2000)
 SWEEP_DATASETS = ("default", "bluntfin")
-#: Brute force examines every tet at every plane: beyond this count it takes minutes here.
-SWEEP_BRUTE_UP_TO = 512
+#: Brute force examines every tet at every plane (about 30 s a frame at 1,000 planes of
+#: either mesh here); larger counts are skipped.
+SWEEP_BRUTE_UP_TO = 1000
 SWEEP_FIGURE = "memory_planes.png"
 SWEEP_CSV_COLUMNS = ("dataset", "n_tets", "method", "bricks", "planes", "cut_pairs",
                      "examined_pairs", "stack_bytes", "traced_peak_bytes", "traced_over_stack",
@@ -230,7 +231,7 @@ def planes_sweep(datasets=SWEEP_DATASETS, counts=SWEEP_COUNTS, brute_up_to=SWEEP
                              f"{r['stack_bytes'] / 1e6:.1f} MB, {r['seconds']:.2f} s")
     return {"rows": rows, "skipped": skipped, "counts": list(counts),
             "brute_up_to": brute_up_to, "machine": machine_info(),
-            "load": [load_start[0], os.getloadavg()[0]]}
+            "load": [load_start[0], os.getloadavg()[0]], "loadavg_start": list(load_start)}
 
 
 def _sweep_by(res):
@@ -293,9 +294,22 @@ def sweep_markdown(res, command) -> str:
             lines.append(f"| {k:,} | {any_row['cut_pairs']:,} | "
                          f"{any_row['stack_bytes'] / 1e6:.1f} | " + " | ".join(cells)
                          + f" | {'–' if rt is None else f'{rt[0]:.2f} ({rt[1]:.2f})'} |")
+    for ds, by in ratios.items():
+        ks = sorted(by)
+        less = [k for k in ks if by[k][0] > 1]
+        z = _sweep_by(res)[ds]
+        top = ks[-1]
+        lines += ["", f"{ds}: Yagel's traced peak over z-region's "
+                      + ", ".join(f"{by[k][0]:.2f} at {k:,}" for k in ks)
+                      + "; z-regions need less than Yagel at "
+                      + (", ".join(f"{k:,}" for k in less) if less else "no count")
+                      + f" planes; at {top:,} planes z-region's peak is "
+                      f"{z[top]['zregion']['traced_over_stack']:.2f}× its stack, Yagel's "
+                      f"{z[top]['yagel']['traced_over_stack']:.2f}×."]
     if res["skipped"]:
-        lines += ["", f"–: not run (brute force beyond {res['brute_up_to']} planes: it "
-                      "examines every tet at every plane and takes minutes here)."]
+        lines += ["", f"–: not run (brute force beyond {res['brute_up_to']:,} planes, "
+                      "`--brute-up-to`: it examines every tet at every plane, about 30 s "
+                      "a frame at 1,000 planes here, twice that at 2,000)."]
     if not all(r["peak_reset"] for r in res["rows"]):
         lines += ["", "The peak RSS could not be reset (no `/proc/self/clear_refs`): RSS "
                       "peaks include loading the mesh."]
@@ -309,6 +323,8 @@ def plot_sweep(res, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import (FixedLocator, FuncFormatter, LogLocator, NullFormatter,
+                                   NullLocator)
     by = _sweep_by(res)
     fig, axes = plt.subplots(1, len(by), figsize=(5.2 * len(by), 4.0), dpi=100, squeeze=False)
     for ax, (ds, d) in zip(axes[0], by.items()):
@@ -323,8 +339,14 @@ def plot_sweep(res, path):
                 label="the stack's own bytes")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_major_locator(FixedLocator(ks))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:,.0f}"))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("planes")
-        ax.set_ylabel("peak MB while slicing")
+        ax.set_ylabel("peak MB while slicing (tracemalloc)")
         ax.set_title(f"{ds}: {next(iter(d[ks[0]].values()))['n_tets']:,} tets")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, loc="upper left")
@@ -360,7 +382,7 @@ def planes_sweep_main(a, argv):
         img = Path(a.doc).parent / "img"
         img.mkdir(exist_ok=True)
         shutil.copyfile(out / SWEEP_FIGURE, img / SWEEP_FIGURE)
-        update_section(a.doc, "memory-planes", md, load=res["load"][0],
+        update_section(a.doc, "memory-planes", md, load=res.get("loadavg_start", res["load"][0]),
                        raw=[out / f"{stem}.json", out / f"{stem}.csv"])
     return res
 
