@@ -124,7 +124,7 @@ def run(args) -> dict:
 
 def markdown(res, command) -> str:
     lines = [f"`{command}` (one run, side by side; 1-min load average at start/end of each "
-             "row: the machine was shared with other developers' jobs, so read the ratios)",
+             "row; forward and gradient calls alternate, so the ratios are of one moment)",
              "",
              "| dataset | size | layers | fragments | NumPy frame s | JAX forward s | "
              "JAX fwd+grad s | grad / fwd (medians; minima) | NumPy / fwd | max abs diff | "
