@@ -281,7 +281,10 @@ def main(argv=None):
         OUT = OUT.with_name("viewer_bench_window")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     machine = machine_info()
-    load0 = os.getloadavg()[0]
+    # the gate of update_section is the load before the run: the browser and the
+    # server keep both cores busy themselves, so the load at the end is the bench's own
+    start = os.getloadavg()
+    load0 = start[0]
     rows = []
     with sync_playwright() as pw:
         for name in args.datasets.split(","):
@@ -297,7 +300,7 @@ def main(argv=None):
     print(text)
     if args.update_docs:
         update_section(RESULTS_MD, "viewer-window" if _window(args) else "viewer", text,
-                       raw=[OUT.with_suffix(".json"), OUT.with_suffix(".csv")])
+                       load=start, raw=[OUT.with_suffix(".json"), OUT.with_suffix(".csv")])
     return 0
 
 
