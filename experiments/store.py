@@ -177,6 +177,7 @@ def _cached_huge():
 def run(args):
     huge = str(args.tets).strip().lower() == "huge" and not args.quick
     n = 1e6 if args.quick else ("huge" if huge else float(args.tets))
+    start = os.getloadavg()   # the docs gate's: the workers below load both cores themselves
     with tempfile.TemporaryDirectory(prefix="slicer-store-bench-") as tmp:
         tiny = Path(tmp) / "tiny.zarr"
         rows = []
@@ -215,7 +216,7 @@ def run(args):
             "thin_rss_fraction": extra / conv["array_bytes"],
             "thin_touched": thin["touched"], "bricks": thin["bricks"], "distributed": dist,
             "dataset": "huge" if huge else "huge-shaped",
-            "load": list(os.getloadavg()), "loadavg_end": list(os.getloadavg())}
+            "load": list(start), "loadavg_end": list(os.getloadavg())}
 
 
 def markdown(res, command):
@@ -258,8 +259,8 @@ def markdown(res, command):
              (f"`huge` ({res['n_tets']:,} tets, {c['n_bricks']:,} bricks of 256, from its "
               "store in the cache)" if res.get("dataset") == "huge" else
               f"A `huge`-shaped mesh of {res['n_tets']:,} tets ({c['n_bricks']:,} bricks of 256)")
-             + f" and a tiny one, on the shared 2-core machine (load averages beside each figure: "
-             f"other developers were running; ratios side by side are what count). "
+             + f" and a tiny one, on the 2-core machine (the load average before each "
+             f"measurement beside it; ratios side by side are what count). "
              f"Software compositor, {res['size']}x{res['size']}. `{command}`:", "",
              "| measure | figure | goal | load |", "|---|---|---|---|"]
     lines += [f"| {a} | {b} | {g} | {ld:.1f} |" for a, b, g, ld in rows]
