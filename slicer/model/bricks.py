@@ -157,10 +157,20 @@ class Bricks:
         return last > first
 
 
+def _corners(points, tets):
+    """The four (k, 3) corner arrays of ``tets`` (a gather per corner: elementwise
+    arithmetic on them is several times faster than reducing a (k, 4, 3) gather)."""
+    return [points[tets[:, j]] for j in range(4)]
+
+
 def _centroid_codes(points, tets, lo, hi):
     codes = np.empty(len(tets), np.uint64)
     for s, e in blocks(len(tets), 1 << 20):
-        c = points[tets[s:e]].mean(axis=1)
+        p0, p1, p2, p3 = _corners(points, tets[s:e])
+        c = p0 + p1
+        c += p2
+        c += p3
+        c /= 4             # the mean over the corners, summed in the same order
         codes[s:e] = morton_codes(c, lo, hi)
     return codes
 
@@ -170,8 +180,9 @@ def _boxes(points, tets, order, offsets):
     lo = np.empty((nb, 3))
     hi = np.empty((nb, 3))
     for s, e in blocks(len(order), 1 << 20):
-        p = points[tets[order[s:e]]]                       # (k, 4, 3)
-        plo, phi = p.min(axis=1), p.max(axis=1)
+        p0, p1, p2, p3 = _corners(points, tets[order[s:e]])
+        plo = np.minimum(np.minimum(p0, p1), np.minimum(p2, p3))
+        phi = np.maximum(np.maximum(p0, p1), np.maximum(p2, p3))
         b0 = int(np.searchsorted(offsets, s, side="right")) - 1
         b1 = int(np.searchsorted(offsets, e - 1, side="right"))
         starts = np.clip(offsets[b0:b1] - s, 0, None)
