@@ -33,6 +33,9 @@ def register(sub):
                         "per launch, printed in the JSON line and in the URL); '' turns the "
                         "check off, on loopback only")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--slicing", choices=("cpu", "auto"), default="cpu",
+                   help="where views are sliced: cpu (default), or auto: on the GPU when "
+                        "its measured costs fit more planes in the budget (experimental)")
     p.add_argument("--budget-ms", type=positive("--budget-ms"), default=None, metavar="MS",
                    help="frame budget while input arrives (default 100)")
     p.add_argument("--max-triangles", type=positive("--max-triangles", integer=True),
@@ -58,7 +61,7 @@ def run(args):
     from ..viewer.session import DEFAULT_BUDGET_MS, DEFAULT_MAX_TRIANGLES, ViewerOptions
 
     options = ViewerOptions(
-        host=args.host, port=args.port, token=args.token,
+        host=args.host, port=args.port, token=args.token, slicing=args.slicing,
         budget_ms=DEFAULT_BUDGET_MS if args.budget_ms is None else args.budget_ms,
         max_triangles=(DEFAULT_MAX_TRIANGLES if args.max_triangles is None
                        else args.max_triangles))

@@ -373,10 +373,10 @@ class Renderer(ScalarUpdates, BlendModes):
             raise RenderError(f"{len(verts):,} stack vertices exceed this context's largest "
                               f"index ({self.limits['max_element_index']:,}): render it "
                               "streamed (slicer.renderers.stream), which splits it")
-        if persp:
-            drawn = front_triangles(stack, eye, view)
-            if drawn is not None:
-                tris = np.take(tris, drawn, axis=0)
+        drawn = front_triangles(stack, eye, view) if persp else None
+        if drawn is not None:
+            tris = np.take(tris, drawn, axis=0)
+        self._drawn = drawn   # the triangles uploaded (None: all), for their shading
         index = np.ascontiguousarray(tris[::-1], dtype=np.uint32)
         vb, ib = data.nbytes, index.nbytes  # written from the arrays: no bytes copies
         if vb > self._vbo_bytes or ib > self._ibo_bytes or self.vbo is None:

@@ -9,9 +9,11 @@
   Triangle order does not matter (both operators commute), so a streamed
   frame's windows draw onto one another with ``clear=False``.
 * **Shading**: every triangle carries its tet's lighting ``(f, g, k)``
-  (:func:`.blending.triangle_shading`); vertices are shared by triangles of
-  different tets, so a shaded stack is uploaded de-indexed (three vertices per
-  triangle, the lighting a ``flat`` attribute), ``SHADE`` defined.
+  (:func:`.blending.triangle_shading`). Vertices are shared by triangles of
+  different tets, so the lighting is not a vertex attribute: the stack is
+  uploaded indexed, as for compositing, and the lighting of the drawn triangles
+  goes into a float texture in draw order that ``composite.frag`` (``SHADE``
+  defined) reads at ``gl_PrimitiveID``.
 
 Uses the renderer's context only (no moderngl import).
 """
@@ -49,14 +51,16 @@ class BlendModes:
             v = variants[key] = {"prog": self.program("composite.vert", "composite.frag",
                                                       defines=defines), "vao": None}
         if v["vao"] is None:
-            fmt = "2f 1f 1f" + (" 1f" if perspective else "") + (" 3f" if shade else "")
-            names = ("in_xy", "in_t", "in_ds") + (("in_eye",) if perspective else ()) + \
-                (("in_light",) if shade else ())
+            fmt = "2f 1f 1f" + (" 1f" if perspective else "")
+            names = ("in_xy", "in_t", "in_ds") + (("in_eye",) if perspective else ())
             v["vao"] = self.ctx.vertex_array(v["prog"], [(self.vbo, fmt, *names)],
                                              index_buffer=self.ibo, index_element_size=4)
         return v
 
     def _release_variants(self, programs=False):
+        light = self.__dict__.pop("_light", None)
+        if light is not None:
+            light.release()
         for v in self.__dict__.get("_variants", {}).values():
             if v["vao"] is not None:
                 v["vao"].release()
@@ -67,44 +71,38 @@ class BlendModes:
             self.__dict__["_variants"] = {}
 
     def upload_shaded(self, stack, tf, view, shading):
-        """Upload a stack de-indexed with its triangles' lighting ``shading`` (t, 3)."""
+        """Upload a stack (as :meth:`upload`) with its triangles' lighting
+        ``shading`` (t, 3), read by the fragment shader at ``gl_PrimitiveID``."""
         self._check()
-        tf = resolve_tf(tf, stack)
-        self._upload_lut(tf)
-        tris = np.asarray(stack.triangles, np.int64).reshape(-1, 3)
         light = np.asarray(shading, np.float64).reshape(-1, 3)
-        if len(light) != len(tris):
-            raise RenderError(f"shading has {len(light)} rows for {len(tris)} triangles")
-        persp = view.perspective
-        cols = [np.asarray(stack.vertices)[:, :2], vertex_t(stack, tf)[:, None],
-                vertex_spacing(stack)[:, None]]
-        if persp:
-            eye = view.eye_depth(vertex_depth(stack))
-            cols.append(eye[:, None])
-            drawn = front_triangles(stack, eye, view)
-            if drawn is not None:
-                tris, light = tris[drawn], light[drawn]
-        per_vertex = np.concatenate(cols, axis=1)[tris.reshape(-1)]
-        data = np.concatenate([per_vertex, np.repeat(light, 3, axis=0)], axis=1)
-        data = np.ascontiguousarray(data, np.float32)
-        if not np.isfinite(data).all():
-            raise RenderError("stack vertices or shading have NaN or infinite values")
-        index = np.arange(len(data), dtype=np.uint32).reshape(-1, 3)[::-1].reshape(-1)
-        self._release_buffers()
-        self.vbo = self.ctx.buffer(reserve=max(data.nbytes, 64))
-        self.ibo = self.ctx.buffer(reserve=max(index.nbytes, 64))
-        self._vbo_bytes = self._ibo_bytes = 0   # the next plain upload reallocates
-        if data.nbytes:
-            self.vbo.write(data)
-            self.ibo.write(np.ascontiguousarray(index))
-        self._n_indices = index.size
-        self._uploaded_perspective = persp
-        self._n_vertices = 0
-        self._scalars_apart = False
-        self._unit = tf.unit_distance
+        if len(light) != len(stack.triangles):
+            raise RenderError(f"shading has {len(light)} rows for {len(stack.triangles)} "
+                              "triangles")
+        if not np.isfinite(light).all():
+            raise RenderError("shading has NaN or infinite values")
+        tf = self.upload(stack, tf, view)
+        if self._drawn is not None:
+            light = light[self._drawn]
+        self._upload_light(np.ascontiguousarray(light[::-1], np.float32))  # draw order
         self._shaded = True
-        self.uploads += 1
         return tf
+
+    def _upload_light(self, light):
+        """The (t, 3) float32 lighting of the drawn triangles as a (w, h) RGB32F texture."""
+        old = self.__dict__.pop("_light", None)
+        if old is not None:
+            old.release()
+        n = len(light)
+        w = int(min(max(n, 1), self.limits["max_texture_size"]))
+        h = -(-max(n, 1) // w)
+        if h > self.limits["max_texture_size"]:
+            raise RenderError(f"{n:,} shaded triangles exceed this context's largest "
+                              "texture: render the frame streamed (smaller windows)")
+        data = np.zeros((h * w, 3), np.float32)
+        data[:n] = light
+        tex = self.ctx.texture((w, h), 3, data.tobytes(), dtype="f4")
+        tex.filter = (self.ctx.NEAREST, self.ctx.NEAREST)
+        self.__dict__["_light"], self.__dict__["_light_width"] = tex, w
 
     def draw_variant(self, view, *, blending="composite", opacity_model="exponential",
                      clear=True, finish=True):
@@ -137,6 +135,10 @@ class BlendModes:
                 prog[name].value = value
         prog["u_lut"].value = 0
         self.lut_texture.use(location=0)
+        if shade:
+            prog["u_light"].value = 1
+            prog["u_light_width"].value = self.__dict__["_light_width"]
+            self.__dict__["_light"].use(location=1)
         if self._n_indices:
             v["vao"].render(ctx.TRIANGLES, vertices=self._n_indices)
         if finish:

@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from .app import Viewer
 
 #: Keyword arguments of :func:`show` that are viewer options, not scene entries.
-_OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms", "token")
+_OPTION_KEYS = ("host", "port", "budget_ms", "max_triangles", "idle_ms", "token", "slicing")
 
 #: Scene overrides :func:`show` takes (those of ``slicer render``).
 _SCENE_KEYS = ("field", "azimuth", "elevation", "regions", "nyquist", "spacing", "size",

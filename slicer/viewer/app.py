@@ -82,7 +82,8 @@ class Viewer(PageState):
         home = scene.make_view(mesh)
         self.camera = Camera(home, self.size)
         self.planner = Planner(self.options.budget_ms / 1000.0, pixels=self.size[0] * self.size[1],
-                               idle=self.options.idle_ms / 1000.0, slicing="auto")
+                               idle=self.options.idle_ms / 1000.0,
+                               slicing=self.options.slicing)
         self.series = series
         self.n_steps = series.n_steps if series is not None else None
         step = (step or 0) if series is not None else None

@@ -98,6 +98,10 @@ class ViewerOptions:
         "Security"): None makes a random one per launch
         (``secrets.token_urlsafe``), ``""`` turns the check off (loopback
         only).
+    slicing : {"cpu", "auto"}
+        Where views are sliced: ``cpu`` (default), or ``auto``: on the GPU where
+        the measured costs say it fits more planes in the budget (``docs/viewer.md``,
+        "The scheduler"; experimental on software OpenGL).
     """
 
     host: str = "127.0.0.1"
@@ -107,6 +111,7 @@ class ViewerOptions:
     idle_ms: float = 200.0
     open_browser: bool = False
     token: str | None = None
+    slicing: str = "cpu"
 
     def __post_init__(self):
         object.__setattr__(self, "budget_ms", _positive("--budget-ms", self.budget_ms,
@@ -121,6 +126,8 @@ class ViewerOptions:
         if not isinstance(self.host, str) or not self.host.strip() or len(self.host) > 255 \
                 or any(c.isspace() for c in self.host):
             raise ViewerError(f"--host must be a host name or address, got {self.host!r}")
+        if self.slicing not in ("cpu", "auto"):
+            raise ViewerError(f"--slicing must be cpu or auto, got {self.slicing!r}")
         if self.token is not None:
             if not isinstance(self.token, str) or len(self.token) > MAX_TOKEN_CHARS or any(
                     not (33 <= ord(c) < 127) for c in self.token):

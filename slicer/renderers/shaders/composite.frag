@@ -17,7 +17,8 @@ uniform vec4 u_ray;        // window position -> tan of the ray's angles: xy * u
 uniform int u_blend;       // 1: maximum, 2: minimum, 3: average / additive
 #endif
 #ifdef SHADE
-flat in vec3 v_light;
+uniform sampler2D u_light;  // (w, h) RGB32F: the lighting (f, g, k) of every drawn triangle,
+uniform int u_light_width;  // in draw order, row-major: triangle i at (i % w, i / w)
 #endif
 in float v_t;
 flat in float v_ds;
@@ -39,7 +40,9 @@ void main() {
     return;
 #endif
 #ifdef SHADE
-    c = vec4(c.rgb * v_light.x + v_light.y, c.a * v_light.z);
+    vec3 light = texelFetch(u_light, ivec2(gl_PrimitiveID % u_light_width,
+                                           gl_PrimitiveID / u_light_width), 0).xyz;
+    c = vec4(c.rgb * light.x + light.y, c.a * light.z);
 #endif
     float x = c.a * ds * u_inv_unit;
     float alpha;

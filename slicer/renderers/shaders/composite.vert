@@ -8,10 +8,6 @@ in float in_eye;
 uniform vec2 u_scale;      // 1 / half extent: view xy -> NDC
 uniform vec2 u_offset;     // view-space point at the image centre
 #endif
-#ifdef SHADE
-in vec3 in_light;          // the triangle's lighting (f, g, k), the same at its corners
-flat out vec3 v_light;
-#endif
 in vec2 in_xy;
 in float in_t;
 in float in_ds;
@@ -20,9 +16,6 @@ flat out float v_ds;
 void main() {
     v_t = in_t;
     v_ds = in_ds;
-#ifdef SHADE
-    v_light = in_light;
-#endif
 #ifdef PERSPECTIVE
     gl_Position = u_projection * vec4(in_xy, in_eye, 1.0);
 #else
