@@ -82,7 +82,7 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
     from ..renderers.software import composite_stack
     from ..renderers.stream import over
     from ..slicing import slice_mesh
-    from ..renderers.store import _field_names, _mesh_field
+    from ..renderers.store import store_field_names, store_mesh_field
     t0 = time.perf_counter()
     store = open_store(location)
     a, b = slab
@@ -94,14 +94,14 @@ def store_slab(location, view, tf, regions, slab, size, field=None, step=0,
     out = {"planes": [int(a), int(b)], "touched": 0, "worker": os.getpid(),
            "tets_read": 0, "n_triangles": 0, "windows": len(windows)}
     rgba = None
-    names = _field_names(store, field)
+    names = store_field_names(store, field)
     for p, q in windows:
         mask = store.bricks.touched(view, planes[p:q], tol)
         out["touched"] += int(mask.sum())
         if not mask.any():
             continue
         sub = store.frame_mesh(mask, step=step, fields=names)
-        stack = slice_mesh(sub, view, regions, field=_mesh_field(store, field),
+        stack = slice_mesh(sub, view, regions, field=store_mesh_field(store, field),
                            clip=(float(planes[p]), float(planes[q - 1])))
         out["tets_read"] += int(sub.n_tets)
         out["n_triangles"] += int(stack.n_triangles)
@@ -144,10 +144,10 @@ def render_store_distributed(location, view=None, tf=None, *, regions=None, size
     from ..renderers.result import RenderResult
     from ..renderers.stream import over
     from ..slicing import plane_range
-    from ..renderers.store import _prepare
+    from ..renderers.store import prepare_frame
     t0 = time.perf_counter()
     store = open_store(location)
-    view, tf, reg = _prepare(store, view, tf, regions, field, step)
+    view, tf, reg = prepare_frame(store, view, tf, regions, field, step)
     k0, k1 = plane_range(reg, view.clip_range(clip))
     n = max(1, min(int(slabs or workers or 1), k1 - k0))
     cuts = np.linspace(k0, k1, n + 1).round().astype(int)

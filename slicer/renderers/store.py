@@ -76,9 +76,9 @@ def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
         np.zeros(store.n_bricks, bool)
     if not mask.any():                   # nothing to slice: one brick keeps the mesh valid
         mask[:min(1, store.n_bricks)] = True
-    sub = store.frame_mesh(mask, step=step, fields=_field_names(store, field))
+    sub = store.frame_mesh(mask, step=step, fields=store_field_names(store, field))
     t1 = time.perf_counter()
-    stack = slice_mesh(sub, view, reg, field=_mesh_field(store, field), method=method,
+    stack = slice_mesh(sub, view, reg, field=store_mesh_field(store, field), method=method,
                        clip=view.clip_range(clip), backend=backend)
     info = {"bricks": {"count": store.n_bricks, "touched": int(mask.sum()),
                        "depth": int(depth.sum()), "opened": int((mask | depth).sum()),
@@ -89,7 +89,7 @@ def slice_store(store, view, regions=None, *, field=None, step=0, clip=None,
     return stack, info
 
 
-def _field_names(store, field):
+def store_field_names(store, field):
     """The field name(s) a frame of ``field`` reads (None: the first stored field;
     ``velocity:x`` ...: :meth:`~.read.Store.field_spec`)."""
     if not store.fields:
@@ -98,8 +98,9 @@ def _field_names(store, field):
     return [next(iter(store.fields)) if field is None else field]
 
 
-def _mesh_field(store, field):
-    names = _field_names(store, field)
+def store_mesh_field(store, field):
+    """The name of the field in a frame's submesh (None: the store has none)."""
+    names = store_field_names(store, field)
     if not names:
         return None
     return store.field_spec(names[0])[2]
@@ -114,8 +115,8 @@ def _view_tf(store, view, tf, field, step):
     from ..colour.transfer import DEFAULT_PRESET, preset
     from ..model.view import View
     view = View.fit(store.bounds) if view is None else view
-    name = _mesh_field(store, field)
-    rng = store.field_range(_field_names(store, field)[0], step) if name else (0.0, 1.0)
+    name = store_mesh_field(store, field)
+    rng = store.field_range(store_field_names(store, field)[0], step) if name else (0.0, 1.0)
     if tf is None or isinstance(tf, str):
         b = store.bounds
         diag = float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
@@ -124,7 +125,7 @@ def _view_tf(store, view, tf, field, step):
     return view, tf.resolve(rng)
 
 
-def _prepare(store, view, tf, regions, field, step):
+def prepare_frame(store, view, tf, regions, field, step):
     """(view, tf, ZRegions) of a frame (the client's part of a distributed one)."""
     view, tf = _view_tf(store, view, tf, field, step)
     return view, tf, store_regions(store, view, regions)

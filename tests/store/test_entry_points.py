@@ -308,10 +308,10 @@ def test_a_slab_in_windows_of_bricks_is_the_slab_drawn_at_once(store):
     budget, composited front over back, give the slab's image."""
     from slicer.constants import PLANE_SNAP_RTOL
     from slicer.distributed.store import WINDOW_BYTES_PER_TET, plane_windows, store_slab
-    from slicer.renderers.store import _prepare
+    from slicer.renderers.store import prepare_frame
     mesh, path = store
     s = open_store(path)
-    view, tf, reg = _prepare(s, _view(mesh), default_transfer(mesh), 16, None, 0)
+    view, tf, reg = prepare_frame(s, _view(mesh), default_transfer(mesh), 16, None, 0)
     whole = store_slab(str(path), view, tf, reg, (2, 14), (40, 32), budget=None)
     budget = 150 * WINDOW_BYTES_PER_TET
     got = store_slab(str(path), view, tf, reg, (2, 14), (40, 32), budget=budget)
