@@ -130,7 +130,6 @@ def parse_args(argv=None):
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--size", default="512x512")
     p.add_argument("--out", type=Path, default=RESULTS)
-    p.add_argument("--update-docs", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--from-json", action="store_true",
                    help="only print the Markdown from the saved JSON")
     p.add_argument("--allow-loaded", action="store_true",
