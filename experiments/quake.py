@@ -178,8 +178,8 @@ def markdown(res, command):
              f"column is scaled from `quake-small` (slicing and bytes by the tets, "
              f"{SCALE_TETS:.1f}x; a plane's triangles, hence a step's interpolation and draw, by "
              f"the tets to the 2/3, {SCALE_TRIANGLES:.1f}x). {res['size']}x{res['size']}, "
-             f"{res['regions']} regions, GL through Mesa's llvmpipe; the machine was shared and "
-             f"loaded (load averages beside each figure), so times are upper bounds. "
+             f"{res['regions']} regions, GL through Mesa's llvmpipe; the load average before "
+             f"each measurement beside it. "
              f"`{command}`:", "",
              "| measure | quake-small (measured) | quake (scaled estimate) | goal | load |",
              "|---|---|---|---|---|",
