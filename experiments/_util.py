@@ -348,6 +348,19 @@ def loaded_allowed(allow_loaded=False) -> bool:
         or "--allow-loaded" in sys.argv
 
 
+def refuse_loaded(path, load, allow_loaded=False) -> bool:
+    """Whether ``load`` (1-minute first) is above :data:`MAX_LOAD`; exits with one
+    line naming ``path`` when it is and that is not :func:`loaded_allowed`. A
+    benchmark whose own processes load both cores passes the load before its run."""
+    load = tuple(float(x) for x in np.atleast_1d(load))
+    loaded = load[0] > MAX_LOAD
+    if loaded and not loaded_allowed(allow_loaded):
+        raise SystemExit(f"{path}: not updated: measured at load average {load[0]:.2f} > "
+                         f"{MAX_LOAD} (rerun on a quieter machine, or pass --allow-loaded / "
+                         "SLICER_ALLOW_LOADED=1 to write it marked as loaded)")
+    return loaded
+
+
 def _stamped(text, path, load, links=(), allow_loaded=False):
     """``text`` with one provenance line (git revision, load average, date) appended,
     after refusing a loaded measurement unless :func:`loaded_allowed`."""
@@ -355,11 +368,7 @@ def _stamped(text, path, load, links=(), allow_loaded=False):
     if load is None:
         load = os.getloadavg()
     load = tuple(float(x) for x in np.atleast_1d(load))
-    loaded = load[0] > MAX_LOAD
-    if loaded and not loaded_allowed(allow_loaded):
-        raise SystemExit(f"{path}: not updated: measured at load average {load[0]:.2f} > "
-                         f"{MAX_LOAD} (rerun on a quieter machine, or pass --allow-loaded / "
-                         "SLICER_ALLOW_LOADED=1 to write it marked as loaded)")
+    loaded = refuse_loaded(path, load, allow_loaded)
     lines = [ln for ln in text.rstrip("\n").split("\n") if not ln.startswith(STAMP)]
     note = (f" **Measured on a loaded machine** (above {MAX_LOAD}): compare ratios within "
             "a run, not absolute times." if loaded else "")

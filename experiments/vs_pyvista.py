@@ -38,9 +38,9 @@ from pathlib import Path
 import numpy as np
 
 import slicer
-from experiments._util import (MAX_LOAD, ROOT, cached_reference, json_default,
-                               loaded_allowed, machine_info, machine_line, timed,
-                               update_section, write_csv)
+from experiments._util import (ROOT, cached_reference, json_default, machine_info,
+                               machine_line, refuse_loaded, timed, update_section,
+                               write_csv)
 
 DOC = ROOT / "docs" / "pyvista.md"
 IMG = ROOT / "docs" / "img"
@@ -316,9 +316,8 @@ def _run_mode(a, mode, scenes, size, repeat, out):
     # the docs gate is the load before the run (pyvista's worker and ours then keep the
     # cores busy themselves); checked first, so that a refused run writes no image
     start = os.getloadavg()
-    if a.update_docs and start[0] > MAX_LOAD and not loaded_allowed(a.allow_loaded):
-        raise SystemExit(f"{DOC}: not updated: load average {start[0]:.2f} > {MAX_LOAD} "
-                         "before the run (rerun on a quieter machine, or pass --allow-loaded)")
+    if a.update_docs:
+        refuse_loaded(DOC, start, a.allow_loaded)
     results = {"machine": machine_info(), "load_start": start[0], "mode": mode,
                "scenes": []}
     for name in scenes:

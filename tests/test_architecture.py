@@ -301,3 +301,19 @@ def test_at_most_three_long_functions():
     gone = KNOWN_LONG_FUNCTIONS - long
     assert not gone, (f"now under {LONG_FUNCTION_LINES} lines, remove from "
                       f"KNOWN_LONG_FUNCTIONS: {sorted(gone)}")
+
+
+def test_design_md_shows_the_layers_the_check_uses():
+    """docs/design.md's "Layers" table lists :data:`LAYERS` in order, with the same
+    modules (foundation's by their short names; the entry point ``__main__`` left out)."""
+    import re
+    text = (ROOT / "docs" / "design.md").read_text()
+    section = text.split("## Layers", 1)[1].split("\n## ", 1)[0]
+    rows = [r for r in section.splitlines() if re.match(r"\| \d+ ", r)]
+    assert len(rows) == len(ig.LAYERS)
+    for row, (name, modules, _) in zip(rows, ig.LAYERS):
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[0].split()[1] == name, row
+        shown = {m if m.split(".")[0] in ig.PACKAGES else f"slicer.{m}"
+                 for m in re.findall(r"`([\w.]+)`", cells[1])}
+        assert shown == set(modules) - {"slicer.__main__"}, row

@@ -83,7 +83,7 @@ class _GLTarget:
             self.first = False
 
     def _add_variant(self, stack, seconds, finish, shading) -> None:
-        """A window shaded (one de-indexed upload) or in a blending mode (:mod:`.gl_blend`)."""
+        """A window shaded (its triangles' light in a texture) or in a blending mode (:mod:`.gl_blend`)."""
         gl, model = self.gl, self.frame.image.opacity_model
         if shading is not None:
             t1 = time.perf_counter()
