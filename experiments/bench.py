@@ -428,8 +428,9 @@ def write_outputs(results, rows, out):
     (out / "bench.md").write_text(markdown(results))
 
 
-def update_docs(out):
-    """``bench.md`` into docs/results.md, between the ``bench`` markers."""
+def update_docs(out, load=None, allow_loaded=False):
+    """``bench.md`` into docs/results.md, between the ``bench`` markers (refused when
+    ``load``, the load average before the run, is above the threshold)."""
     text = (Path(out) / "bench.md").read_text()
     img = RESULTS_MD.parent / "img"
     for f, alt in zip(FIGURES, ("ΔE against frame time, ours and each VTK mapper",
@@ -439,7 +440,8 @@ def update_docs(out):
             shutil.copyfile(Path(out) / f, img / f)
             text += f"\n![{alt}](img/{f})\n"
     update_section(RESULTS_MD, "bench", text,
-                   raw=[Path(out) / "bench.json", Path(out) / "bench.csv"])
+                   raw=[Path(out) / "bench.json", Path(out) / "bench.csv"],
+                   load=load, allow_loaded=allow_loaded)
 
 
 def run_kernel(args):
@@ -584,7 +586,7 @@ def run(args):
         print(f"TARGET {t['target']}: {t['measured']} -> {'met' if t['met'] else 'NOT met'}")
     print(f"wrote {Path(args.out) / 'bench.json'}, bench.csv, bench.md")
     if args.update_docs:
-        update_docs(args.out)
+        update_docs(args.out, load=machine["loadavg_start"], allow_loaded=args.allow_loaded)
         print("updated docs/results.md")
     return results
 

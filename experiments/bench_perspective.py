@@ -199,7 +199,8 @@ def run(args):
     print(f"wrote {out / 'bench_perspective.json'}, bench_perspective.md")
     if args.update_docs:
         update_section(RESULTS_MD, "bench-perspective", markdown(results),
-                       raw=[out / "bench_perspective.json"])
+                       raw=[out / "bench_perspective.json"],
+                       load=machine["loadavg_start"], allow_loaded=args.allow_loaded)
         print("updated docs/results.md")
     return results
 
