@@ -72,6 +72,9 @@ def register(sub):
                    help="append a colour legend (field, range, ticks, opacity curve) on the "
                         "right of the PNG; the image's own pixels are unchanged (scene "
                         "[image] legend = true)")
+    p.add_argument("--units", metavar="TEXT",
+                   help="the field's units, shown in the legend (scene [mesh] units; "
+                        "default: the file's, VTK's UNITS_LABEL)")
     p.add_argument("--save-scene", metavar="FILE", help="write the scene used as TOML")
     p.add_argument("--save-tf", metavar="FILE.json",
                    help="write the transfer function used as a ParaView colormap file")
@@ -115,7 +118,8 @@ def scene_overrides(args) -> dict:
         quality_p95=getattr(args, "quality_p95", None),
         max_planes=getattr(args, "max_planes", None), bricks=getattr(args, "bricks", None),
         time_index=getattr(args, "time_index", None), time_value=getattr(args, "time", None),
-        legend=getattr(args, "legend", None) or None, **_blending.overrides(args))
+        legend=getattr(args, "legend", None) or None, units=getattr(args, "units", None),
+        **_blending.overrides(args))
 
 
 def transfer_options(args) -> dict:

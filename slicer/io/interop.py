@@ -68,7 +68,8 @@ def dataset_parts(data, *, source=None, cell_to_point=False):
     blocks = cells.block_summary(types, cell_blocks, names)
     if not np.isin(types, list(cells.VOLUME_CELLS)).any():
         raise MeshError(cells.no_volume_message(blocks), path=path)
-    report = {"blocks": blocks, "bookkeeping": cells.bookkeeping_arrays(grid)}
+    report = {"blocks": blocks, "bookkeeping": cells.bookkeeping_arrays(grid),
+              "units": array_units(grid)}
     from .vtk_log import vtk_messages
     with vtk_messages(path):
         grid, report["fields_from"] = _point_data(grid, cell_to_point, path)
@@ -154,6 +155,36 @@ def point_fields(data, cell_to_point, path, ids=None, what="mesh") -> dict:
     return fields
 
 
+def array_units(data) -> dict:
+    """``{field: units}`` of a dataset's point and cell arrays that carry VTK's
+    ``UNITS_LABEL`` (written by ParaView and VTK's XML writers), under the names
+    :func:`point_fields` gives them (a vector's ``<name>_magnitude`` too)."""
+    from vtkmodules.vtkCommonCore import vtkDataArray
+    key = vtkDataArray.UNITS_LABEL()
+    out = {}
+    for attrs in (data.GetCellData(), data.GetPointData()):   # point data wins
+        for i in range(attrs.GetNumberOfArrays()):
+            arr = attrs.GetAbstractArray(i)
+            info = arr.GetInformation() if arr is not None and arr.HasInformation() else None
+            label = info.Get(key) if info is not None and info.Has(key) else None
+            if label and str(label).strip():
+                name = arr.GetName()
+                out[name] = str(label).strip()
+                if arr.GetNumberOfComponents() in (2, 3):
+                    out[f"{name}_magnitude"] = out[name]
+    return out
+
+
+def set_array_units(data, units) -> None:
+    """Write ``{name: units}`` on ``data``'s point arrays as VTK's ``UNITS_LABEL``."""
+    from vtkmodules.vtkCommonCore import vtkDataArray
+    key = vtkDataArray.UNITS_LABEL()
+    for name, label in units.items():
+        arr = data.GetPointData().GetAbstractArray(name)
+        if arr is not None:
+            arr.GetInformation().Set(key, str(label))
+
+
 def grid(mesh, field=None):
     """A ``pyvista.UnstructuredGrid`` of a mesh's tetrahedra and point fields
     (all, or ``field``), the first field active."""
@@ -164,6 +195,7 @@ def grid(mesh, field=None):
     names = list(mesh.fields) if field is None else [mesh.field_name(field)]
     for n in names:
         out.point_data[n] = np.asarray(mesh.field(n))
+    set_array_units(out, {n: u for n, u in getattr(mesh, "units", {}).items() if n in names})
     if names:
         out.set_active_scalars(names[0])
     return out

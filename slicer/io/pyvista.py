@@ -85,7 +85,8 @@ def from_pyvista(data, *, source=None, cell_to_point=False, stride=1) -> TetMesh
     points, tets, fields, source, report = dataset_parts(data, source=source,
                                                          cell_to_point=cell_to_point)
     from .cells import attach_report
-    return attach_report(TetMesh.from_arrays(points, tets, fields, source=source), report)
+    return attach_report(TetMesh.from_arrays(points, tets, fields, source=source,
+                                             units=report.get("units")), report)
 
 
 #: The field a mesh file without data is rendered with (:func:`constant_density`).
@@ -151,6 +152,8 @@ def _from_grid(data, source, cell_to_point, stride):
         raise MeshError(f"a {dims[0]} x {dims[1]} x {dims[2]} grid has no 3D cells to split "
                         "into tetrahedra", path=path)
     from .cells import data_arrays, warn_once
+    from .interop import array_units
+    units = array_units(data)
     if cell_to_point and data.cell_data:
         data = data.cell_data_to_point_data(pass_cell_data=False)
     elif not data_arrays(data.point_data) and data_arrays(data.cell_data):
@@ -179,7 +182,7 @@ def _from_grid(data, source, cell_to_point, stride):
     if ghost is not None and (np.asarray(ghost) & _HIDDEN_CELL).any():
         tets = tets.reshape(-1, 5, 4)[(np.asarray(ghost) & _HIDDEN_CELL) == 0].reshape(-1, 4)
         whole = False
-    mesh = TetMesh.from_arrays(points, tets, fields, source=str(source))
+    mesh = TetMesh.from_arrays(points, tets, fields, source=str(source), units=units)
     if whole and mesh.n_degenerate == 0:  # every hex's tets: the edge table follows the grid
         mesh = dataclasses.replace(mesh, grid=(tuple(new_dims), 5))
     return mesh

@@ -99,6 +99,13 @@ def _check_block(points, t, s, e, repeated, degenerate, neg):
     neg[s:e] = vol < 0
 
 
+def _units(units, fields):
+    """Read-only ``{field: units}`` of the ``units`` that name a field (non-empty text)."""
+    out = {str(k): str(v).strip() for k, v in (units or {}).items()
+           if str(k) in fields and v is not None and str(v).strip()}
+    return MappingProxyType(out)
+
+
 @dataclass(frozen=True, eq=False)
 class TetMesh:
     """A validated tetrahedral mesh with named scalar point fields.
@@ -128,6 +135,10 @@ class TetMesh:
         ``(dims, tets_per_hex)`` when the tets are exactly a structured grid's
         hexes split by :func:`slicer.io.structured.hex_split` (any vertex
         order): the edge table then follows from the grid.
+    units : mapping of str to str
+        The units of the fields that have them (``{"rho": "kg/m^3"}``): read from
+        a file's arrays (VTK's ``UNITS_LABEL``), or given; the colour legend shows
+        them.
     """
 
     points: np.ndarray
@@ -138,13 +149,14 @@ class TetMesh:
     source: str = "arrays"
     positive: bool | None = None
     grid: tuple | None = None
+    units: Mapping[str, str] = dc_field(default_factory=dict)
 
     # ------------------------------------------------------------------ build
     @classmethod
     def from_arrays(cls, points: ArrayLike, tets: ArrayLike,
                     fields: Mapping[str, ArrayLike] | None = None, *, source: str = "arrays",
                     drop_degenerate: bool = True, drop_invalid: bool = False,
-                    orient: bool = True) -> TetMesh:
+                    orient: bool = True, units: Mapping[str, str] | None = None) -> TetMesh:
         """Validate raw arrays and build a mesh.
 
         Parameters
@@ -161,6 +173,8 @@ class TetMesh:
             Drop cells with a repeated vertex instead of raising.
         orient : bool
             Reorder the vertices of negatively oriented cells (swap 2 and 3).
+        units : mapping of str to str, optional
+            Units of some fields (:attr:`units`); names that are not fields are ignored.
 
         Raises
         ------
@@ -249,7 +263,8 @@ class TetMesh:
         release_free_memory()
         return cls(points=pts, tets=t, fields=MappingProxyType(flds),
                    n_degenerate=int(dropped.size), dropped_cells=dropped.astype(np.int64),
-                   source=str(source), positive=True if orient else None)
+                   source=str(source), positive=True if orient else None,
+                   units=_units(units, flds))
 
     @classmethod
     def from_pyvista(cls, data: Any, *, cell_to_point: bool = False,
@@ -258,10 +273,10 @@ class TetMesh:
         dataset VTK can split into tetrahedra, a ``MultiBlock``): point arrays
         become fields (vectors as ``<name>_magnitude``); cell arrays only with
         ``cell_to_point`` (VTK's ``cell_data_to_point_data``)."""
-        from ..io.interop import dataset_arrays
-        points, tets, fields, source = dataset_arrays(data, source=source,
-                                                      cell_to_point=cell_to_point)
-        return cls.from_arrays(points, tets, fields, source=source)
+        from ..io.interop import dataset_parts
+        points, tets, fields, source, report = dataset_parts(data, source=source,
+                                                             cell_to_point=cell_to_point)
+        return cls.from_arrays(points, tets, fields, source=source, units=report["units"])
 
     def to_pyvista(self, field: str | None = None) -> Any:
         """A ``pyvista.UnstructuredGrid`` of the tetrahedra with every point field
@@ -322,7 +337,13 @@ class TetMesh:
         merged = dict(self.fields)
         merged[name] = new.fields[name]
         return TetMesh(self.points, self.tets, MappingProxyType(merged), self.n_degenerate,
-                       self.dropped_cells, self.source, self.positive, self.grid)
+                       self.dropped_cells, self.source, self.positive, self.grid, self.units)
+
+    def field_units(self, name: str | None = None) -> str | None:
+        """The units of field ``name`` (None: the first field), or None when unknown."""
+        if not self.fields:
+            return None
+        return self.units.get(self.field_name(name))
 
     @property
     def _path(self):

@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 from ..constants import DEFAULT_BACKGROUND, DEFAULT_BLENDING, DEFAULT_OPACITY_MODEL, \
     DEFAULT_RENDERER, DEFAULT_SLICING_METHOD
-from ..errors import RenderError
+from ..errors import FieldError, RenderError
 
 __all__ = ["Frame", "Source", "Planes", "Image", "Execution", "resolve", "renderer_for",
            "render_frame", "ALIASES",
@@ -38,7 +38,7 @@ ALIASES = {"time": "time_value", "budget": "memory_budget", "tf_file": "paraview
 
 #: Scene entries an option may override (``slicer render``'s options).
 SCENE_OPTIONS = ("azimuth", "elevation", "projection", "view_angle", "spacing", "stride",
-                 "time_index", "time_value", "bricks")
+                 "time_index", "time_value", "bricks", "units")
 
 #: Transfer-function options of the command line (on top of the scene's TF).
 TRANSFER_OPTIONS = ("preset", "color_space", "unit_distance", "paraview")
@@ -144,6 +144,7 @@ class Frame:
     clip: tuple | None = None
     method: Method = DEFAULT_SLICING_METHOD
     lod: Any = None
+    units: str | None = None   # the field's, for the legend
 
     @property
     def scene(self):
@@ -173,6 +174,7 @@ class Frame:
             "source": None if self.scene is None else self.scene.source,
             "time_index": self.source.time_index,
             "field": self.field,
+            "units": self.units,
             "view": None if v is None else (arr(v.direction), arr(v.view_up),
                                             arr(v.focal_point), float(v.parallel_scale),
                                             v.projection, float(v.view_angle),
@@ -285,14 +287,26 @@ def resolve(source: Any, view: Any = None, tf: Any = None, *, scene: dict | None
                   blending=blending, lighting=lighting)
     lod = o["lod"] if o.get("lod") is not None else scene.lod
     _check_lighting(lighting, lod=lod is not None)
+    field = o["field"] if o.get("field") is not None else scene.field
     return Frame(source=Source(scene=scene, mesh=mesh, series=series,
                                series_range=series_range, data_dir=o.get("data_dir"),
                                cell_to_point=bool(o.get("cell_to_point"))),
                  view=view, tf=tf, planes=planes, image=image, execution=execution,
-                 field=o["field"] if o.get("field") is not None else scene.field,
-                 clip=o["clip"] if o.get("clip") is not None else scene.clip,
+                 field=field, clip=o["clip"] if o.get("clip") is not None else scene.clip,
                  method=o.get("method") or scene.method or DEFAULT_SLICING_METHOD,
-                 lod=lod)
+                 lod=lod, units=_units(o, scene, mesh, field))
+
+
+def _units(o, scene, mesh, field):
+    """The field's units: the option, the scene's ``[mesh] units``, the file's."""
+    for u in (o.get("units"), getattr(scene, "units", None)):
+        if u is not None and str(u).strip():
+            return str(u).strip()
+    lookup = getattr(mesh, "field_units", None)
+    try:
+        return lookup(field) if lookup is not None and mesh.fields else None
+    except FieldError:      # a field the mesh lacks: refused where it is drawn
+        return None
 
 
 _PYVISTA = ("scalars", "clim", "cmap", "n_colors", "opacity", "opacity_unit_distance",
@@ -366,7 +380,8 @@ def _stack_frame(stack, view, tf, pv, o, execution) -> Frame:
                                max_planes=o.get("max_planes"),
                                adaptive=bool(o.get("adaptive"))),
                  image=image, execution=execution, field=o.get("field"), clip=o.get("clip"),
-                 method=o.get("method") or DEFAULT_SLICING_METHOD, lod=o.get("lod"))
+                 method=o.get("method") or DEFAULT_SLICING_METHOD, lod=o.get("lod"),
+                 units=o.get("units"))
 
 
 def _optics(scene, o) -> tuple:
@@ -576,6 +591,8 @@ def render_frame(frame: Frame):
     scene = frame.source.scene
     with bricks_setting(None if scene is None else getattr(scene, "bricks", None)):
         result = renderer_for(frame).render(frame)
+    if frame.units is not None:
+        result = result.with_meta(units=frame.units)
     if frame.image.legend:  # RenderResult.save appends the legend; the pixels stay as drawn
         result = result.with_meta(legend=True, field=result.meta.get("field") or frame.field)
     return result

@@ -6,6 +6,8 @@ write it; keep it exactly; their own keys go in ``[extra]``)::
     [mesh]
     source = "default"            # dataset name or path
     field = "scalar"              # optional: the mesh's first point field
+    units = "kg/m^3"              # optional: the field's units, shown in the legend
+                                  # (default: the file's, VTK's UNITS_LABEL)
     stride = 2                    # optional: structured grids, every 2nd point per axis
 
     [view]
@@ -116,6 +118,7 @@ class Scene:
 
     source: str = "default"
     field: str | None = None
+    units: str | None = None
     direction: tuple | None = None
     view_up: tuple | None = None
     azimuth: float | None = None
@@ -274,6 +277,8 @@ class Scene:
         out: dict[str, dict[str, Any]] = {"mesh": {"source": self.source}}
         if self.field is not None:
             out["mesh"]["field"] = self.field
+        if self.units is not None:
+            out["mesh"]["units"] = self.units
         if self.stride is not None:
             out["mesh"]["stride"] = int(self.stride)
         view: dict[str, Any] = {}

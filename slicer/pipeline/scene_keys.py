@@ -128,6 +128,7 @@ SCENE_KEYS = {
     "mesh": {
         "source": _text,
         "field": _text,
+        "units": _text,
         "cell_to_point": _flag,
         "stride": _number(integer=True, lo=1),
     },

@@ -119,7 +119,7 @@ def figure(result, *, legend=True, title=None, units=None, pyplot=False):
     title : str, optional
         Replaces the default title.
     units : str, optional
-        Shown after the field name.
+        Shown after the field name (default ``result.meta["units"]``).
     pyplot : bool
         Make it a pyplot figure (for ``plt.show``); else a standalone Figure.
     """
@@ -142,6 +142,7 @@ def figure(result, *, legend=True, title=None, units=None, pyplot=False):
     field = result.meta.get("field")
     if field is None and result.meta.get("stack") is not None:
         field = getattr(result.meta["stack"], "field", None)
+    units = units or result.meta.get("units")
     if legend and tf is not None and tf.range is not None:
         cmap, norm = colormap(tf)
         fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, fraction=0.046, pad=0.03,

@@ -67,14 +67,15 @@ class RenderResult:
 
     def with_legend(self, *, field=None, units=None) -> np.ndarray:
         """(h, w + legend, 3) float: :attr:`image` with a colour legend on the right
-        (field name, range and ticks, the opacity curve; needs ``meta["tf"]``)."""
+        (field name and units, range and ticks, the opacity curve; needs ``meta["tf"]``;
+        ``units`` default ``meta["units"]``: the scene's ``[mesh] units`` or the file's)."""
         from ..errors import RenderError
         from .legend import with_legend
         tf = self.meta.get("tf")
         if tf is None or tf.range is None:
             raise RenderError("a legend needs the transfer function the image was rendered with")
-        return with_legend(self.image, tf, field=field or self._field(), units=units,
-                           background=self.background)
+        return with_legend(self.image, tf, field=field or self._field(),
+                           units=units or self.meta.get("units"), background=self.background)
 
     def save_with_legend(self, path, *, field=None, units=None) -> str:
         """Write :meth:`with_legend` as an 8-bit RGB PNG (atomically); returns the path."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import functools
 import logging
 
 import numpy as np
@@ -47,17 +48,20 @@ def _fmt(x) -> str:
     return f"{float(x):.4g}"
 
 
-def legend_state(tf, field, background=(0.0, 0.0, 0.0), *, height=LEGEND_HEIGHT) -> dict:
-    """The page's legend of ``tf`` (range set): ``field``, ``lo``, ``hi`` (numbers
+def legend_state(tf, field, background=(0.0, 0.0, 0.0), *, height=LEGEND_HEIGHT,
+                 units=None) -> dict:
+    """The page's legend of ``tf`` (range set): ``field`` (with its ``units`` when
+    known, ``"rho [kg/m^3]"``), ``lo``, ``hi`` (numbers
     and ``lo_text``/``hi_text``), ``ticks`` (text), ``opacity_max`` (the opacity
     curve's peak per unit distance) and ``src`` (a PNG data URL of the panel)."""
     from ..images import png_bytes
     from ..renderers.legend import legend_panel
     lo, hi = (float(x) for x in tf.range)
-    panel = legend_panel(tf, height, field=field, background=tuple(background))
+    panel = legend_panel(tf, height, field=field, units=units, background=tuple(background))
     src = "data:image/png;base64," + base64.b64encode(png_bytes(panel)).decode()
     alpha = np.maximum(tf.lut(256)[:, 3], 0.0)
-    return {"field": field or "scalar", "lo": lo, "hi": hi, "lo_text": _fmt(lo),
+    from ..renderers.legend import legend_label
+    return {"field": legend_label(field, units), "lo": lo, "hi": hi, "lo_text": _fmt(lo),
             "hi_text": _fmt(hi), "ticks": [_fmt(t) for t in legend_ticks(lo, hi)],
             "opacity_max": _fmt(alpha.max()), "src": src}
 
@@ -106,11 +110,24 @@ class PageState:
     def _axes_of(self, view):
         return axes_state(view)
 
+    def _units_of(self, field):
+        """The units of ``field``: the scene's ``[mesh] units`` for its own field,
+        else the file's (VTK's ``UNITS_LABEL``); None when unknown."""
+        scene = self.base_scene
+        if scene.units is not None and field in (scene.field, None):
+            return scene.units
+        lookup = getattr(self.mesh, "field_units", None)
+        try:
+            return lookup(field) if lookup is not None and self.mesh.fields else None
+        except SlicerError:
+            return None
+
     def _refresh_legend(self):
         """Redraw the page's legend (off the loop) when the field, the transfer
         function or the background of the request changed."""
         r = self.request
-        key = (r.field, r.tf, tuple(r.background))
+        units = self._units_of(r.field)
+        key = (r.field, r.tf, tuple(r.background), units)
         if key == self._legend_key or self.loop is None or self.server is None:
             return
         self._legend_key = key
@@ -124,7 +141,8 @@ class PageState:
             if self._legend_key == key and self.server is not None:
                 with self.server.state:
                     self.server.state.legend = value
-        fut = self.loop.run_in_executor(None, legend_state, r.tf, r.field, r.background)
+        fut = self.loop.run_in_executor(None, functools.partial(
+            legend_state, r.tf, r.field, r.background, units=units))
         fut.add_done_callback(done)
 
     def _on_play(self, state, changed):
