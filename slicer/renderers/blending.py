@@ -204,58 +204,126 @@ def triangle_tets(stack, mesh) -> np.ndarray:
     not determined (a triangle lying in a mesh face, all corners welded).
 
     A corner on mesh edge ``(a, b)`` names both ends (one, when it is welded to
-    a vertex); a section of tet ``T`` names exactly ``T``'s four vertices.
+    a vertex); a section of tet ``T`` names exactly ``T``'s four vertices. The
+    set is found without sorting: a sum of random 64-bit codes over its
+    distinct vertices is looked up among the tets' sums (sorted once per mesh),
+    and every hit is checked exactly (each named vertex is one of the tet's).
     """
-    edges = np.asarray(mesh.edges, np.int64)
-    tris = np.asarray(stack.triangles, np.int64).reshape(-1, 3)
+    tris = np.asarray(stack.triangles).reshape(-1, 3)
     if len(tris) == 0:
         return np.zeros(0, np.int64)
-    e = edges[np.asarray(stack.edge_ids, np.int64)[tris]]            # (t, 3, 2)
-    w = np.asarray(stack.weights, np.float64)[tris]                  # (t, 3)
-    a = np.where(w == 1.0, e[..., 1], e[..., 0])
-    b = np.where(w == 0.0, e[..., 0], e[..., 1])
-    ids = np.sort(np.concatenate([a, b], axis=1), axis=1)            # (t, 6)
-    first = np.concatenate([np.ones((len(ids), 1), bool), ids[:, 1:] != ids[:, :-1]], 1)
-    four = first.sum(axis=1) == 4
-    keys = np.full((len(ids), 4), -1, np.int64)
-    keys[four] = ids[four][first[four]].reshape(-1, 4)
-    out = np.full(len(ids), -1, np.int64)
-    out[four] = _match_tets(mesh, keys[four])
+    edges = np.asarray(mesh.edges)
+    eid = np.take(np.asarray(stack.edge_ids), tris)                   # (t, 3)
+    w = np.take(np.asarray(stack.weights), tris)
+    ends = []                                                         # a0, b0, a1, b1, a2, b2
+    for c in range(3):
+        e = np.take(edges, eid[:, c], axis=0)
+        a, b = e[:, 0], e[:, 1]
+        on_b, on_a = w[:, c] == 1.0, w[:, c] == 0.0                   # welded to a vertex
+        if on_b.any():
+            a = np.where(on_b, b, a)
+        if on_a.any():
+            b = np.where(on_a, a, b)
+        ends += [a, b]
+    codes = _tet_codes(mesh)
+    total = np.zeros(len(tris), np.uint64)
+    count = np.zeros(len(tris), np.int8)
+    with np.errstate(over="ignore"):
+        for i, v in enumerate(ends):     # each vertex once: not equal to an earlier end
+            new = np.ones(len(tris), bool)
+            for u in ends[:i]:
+                new &= v != u
+            total += np.where(new, np.take(codes.code, v), np.uint64(0))
+            count += new
+    cand = codes.find(total)
+    ok = (count == 4) & (cand >= 0)
+    tv = np.take(codes.tets, np.maximum(cand, 0), axis=0).T.copy()     # (4, t)
+    for v in ends:                       # exactly: every named vertex is one of the tet's
+        ok &= (tv[0] == v) | (tv[1] == v) | (tv[2] == v) | (tv[3] == v)
+    out = np.where(ok, cand, -1).astype(np.int64)
+    retry = np.flatnonzero(~ok & (count == 4))   # a code collision (or none): exactly
+    if len(retry):
+        out[retry] = _match_exact(mesh, np.stack([v[retry] for v in ends], axis=1))
     return out
 
 
-_TET_KEYS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_TET_CODES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def _quad_key(q, n):
-    """(m,) uint64: a wrapping polynomial key of sorted vertex quadruples (may collide)."""
-    q = q.astype(np.uint64)
-    n = np.uint64(n)
-    with np.errstate(over="ignore"):
-        return ((q[:, 0] * n + q[:, 1]) * n + q[:, 2]) * n + q[:, 3]
+class _TetCodes:
+    """Per mesh, once: a random 64-bit code per point and an open-addressing
+    hash table (linear probing, at most half full) from every tet's sum of its
+    vertices' codes to the tet, so that a set of four vertices finds its tet in
+    a few gathers (:meth:`find`)."""
+
+    def __init__(self, mesh):
+        self.code = np.random.default_rng(0x5EC7).integers(1, 2 ** 63, mesh.n_points,
+                                                           dtype=np.uint64)
+        self.tets = np.asarray(mesh.tets)
+        c = self.code
+        with np.errstate(over="ignore"):
+            self.sums = (c[self.tets[:, 0]] + c[self.tets[:, 1]] + c[self.tets[:, 2]]
+                         + c[self.tets[:, 3]])
+        self.bits = max(1, int(np.ceil(np.log2(2 * len(self.tets)))))
+        size = 1 << self.bits
+        table = np.full(size, -1, np.int64)
+        slot = self._slot(self.sums)
+        pending = np.arange(len(self.tets))
+        self.probes = 0
+        while len(pending):                  # each round places one tet per free slot
+            s = slot[pending]
+            free = np.take(table, s) < 0
+            uniq, first = np.unique(s[free], return_index=True)
+            placed = pending[free][first]
+            table[uniq] = placed
+            left = np.ones(len(pending), bool)
+            left[np.flatnonzero(free)[first]] = False
+            pending = pending[left]
+            slot[pending] = (slot[pending] + 1) & (size - 1)
+            self.probes += 1
+        self.table = table
+        self.table_sums = np.where(table >= 0, self.sums[np.maximum(table, 0)], np.uint64(0))
+
+    def _slot(self, keys):
+        return (keys >> np.uint64(64 - self.bits)).astype(np.int64)
+
+    def find(self, keys) -> np.ndarray:
+        """(k,) int64: a tet whose code sum is each of ``keys``, -1 where none is."""
+        out = np.full(len(keys), -1, np.int64)
+        size = len(self.table)
+        slot = self._slot(keys)
+        active = np.arange(len(keys))
+        for _ in range(self.probes):
+            s = slot[active]
+            t = np.take(self.table, s)
+            hit = (t >= 0) & (np.take(self.table_sums, s) == keys[active])
+            out[active[hit]] = t[hit]
+            more = (t >= 0) & ~hit          # an empty slot ends the probe: not there
+            active, slot = active[more], slot
+            if not len(active):
+                break
+            slot[active] = (slot[active] + 1) & (size - 1)
+        return out
 
 
-def _match_tets(mesh, keys) -> np.ndarray:
-    """(m,) int64: the tet whose sorted vertices are each row of ``keys`` (-1: none).
-    The tets' keys are sorted once per mesh; a key collision is resolved exactly."""
-    cached = _TET_KEYS.get(mesh)
+def _tet_codes(mesh) -> _TetCodes:
+    cached = _TET_CODES.get(mesh)
     if cached is None:
-        tkeys = np.sort(np.asarray(mesh.tets, np.int64), axis=1)
-        k = _quad_key(tkeys, mesh.n_points)
-        order = np.argsort(k, kind="stable")
-        cached = _TET_KEYS[mesh] = (tkeys, k[order], order)
-    tkeys, sk, order = cached
-    if len(keys) == 0 or len(sk) == 0:
-        return np.full(len(keys), -1, np.int64)
-    k = _quad_key(keys, mesh.n_points)
-    pos = np.minimum(np.searchsorted(sk, k), len(sk) - 1)
-    cand = order[pos]
-    ok = (sk[pos] == k) & (tkeys[cand] == keys).all(axis=1)
-    out = np.where(ok, cand, -1)
-    for i in np.flatnonzero(~ok & (sk[pos] == k)):   # a collision: scan the equal keys
-        lo, hi = np.searchsorted(sk, k[i]), np.searchsorted(sk, k[i], side="right")
-        hit = [j for j in order[lo:hi] if (tkeys[j] == keys[i]).all()]
-        out[i] = hit[0] if hit else -1
+        cached = _TET_CODES[mesh] = _TetCodes(mesh)
+    return cached
+
+
+def _match_exact(mesh, named) -> np.ndarray:
+    """(r,) int64: the tet whose four vertices are exactly the distinct ids of
+    each row of ``named`` ((r, 6) int), -1 where none is (rare: a code collision)."""
+    tkeys = np.sort(np.asarray(mesh.tets, np.int64), axis=1)
+    out = np.full(len(named), -1, np.int64)
+    for i, row in enumerate(np.asarray(named, np.int64)):
+        want = np.unique(row)
+        if len(want) != 4:
+            continue
+        hit = np.flatnonzero((tkeys == want).all(axis=1))
+        out[i] = hit[0] if len(hit) else -1
     return out
 
 

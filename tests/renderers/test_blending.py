@@ -4,6 +4,7 @@ the exact reference (docs/optics.md sections 8 and 9)."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import slicer
 from _tolerances import SOFTWARE_GL_ATOL
@@ -154,6 +155,46 @@ def test_gradients_are_exact_and_triangles_find_their_tets():
     lam = np.linalg.solve(np.transpose(T[:, 1:] - T[:, :1], (0, 2, 1)),
                           (cen - T[:, 0])[:, :, None])[:, :, 0]
     assert lam.min() > -1e-9 and lam.sum(axis=1).max() < 1 + 1e-9
+
+
+def _tets_by_vertex_sets(stack, mesh):
+    """The tet of every slice triangle by sorted vertex sets (the slow, obvious way)."""
+    edges = np.asarray(mesh.edges, np.int64)
+    tris = np.asarray(stack.triangles).reshape(-1, 3)
+    e = edges[np.asarray(stack.edge_ids)[tris]]
+    w = np.asarray(stack.weights)[tris]
+    a = np.where(w == 1.0, e[..., 1], e[..., 0])
+    b = np.where(w == 0.0, e[..., 0], e[..., 1])
+    by_set = {tuple(sorted(t)): i for i, t in enumerate(np.asarray(mesh.tets).tolist())}
+    out = []
+    for row in np.concatenate([a, b], axis=1).tolist():
+        named = tuple(sorted(set(row)))
+        out.append(by_set.get(named, -1) if len(named) == 4 else -1)
+    return np.array(out, np.int64)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), regions=st.integers(1, 12), collide=st.booleans())
+def test_triangle_tets_equal_the_vertex_set_lookup(seed, regions, collide):
+    from _meshes import delaunay_mesh, random_direction, up_for
+    from slicer.renderers import blending
+    mesh = delaunay_mesh(60, seed=seed)
+    d = random_direction(np.random.default_rng(seed))
+    stack = slice_mesh(mesh, _view(d, up_for(d)), regions)
+    if collide:    # every point the same code: every lookup collides and is resolved exactly
+        codes = blending._tet_codes(mesh)
+        codes.code = np.ones_like(codes.code)
+    want = _tets_by_vertex_sets(stack, mesh)
+    np.testing.assert_array_equal(triangle_tets(stack, mesh), want)
+    assert (want >= 0).all()
+
+
+def test_triangle_tets_on_welded_planes():
+    mesh = _box(n=(4, 4, 4))        # planes through grid vertices: welded corners
+    view = _view()
+    stack = slice_mesh(mesh, view, 3)
+    tet = triangle_tets(stack, mesh)
+    np.testing.assert_array_equal(tet, _tets_by_vertex_sets(stack, mesh))
 
 
 # ------------------------------------------------------------------ paths agree
