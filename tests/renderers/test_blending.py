@@ -4,7 +4,7 @@ the exact reference (docs/optics.md sections 8 and 9)."""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings, strategies as hst
 
 import slicer
 from _tolerances import SOFTWARE_GL_ATOL
@@ -174,7 +174,7 @@ def _tets_by_vertex_sets(stack, mesh):
 
 
 @settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 10_000), regions=st.integers(1, 12), collide=st.booleans())
+@given(seed=hst.integers(0, 10_000), regions=hst.integers(1, 12), collide=hst.booleans())
 def test_triangle_tets_equal_the_vertex_set_lookup(seed, regions, collide):
     from _meshes import delaunay_mesh, random_direction, up_for
     from slicer.renderers import blending
