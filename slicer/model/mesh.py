@@ -394,9 +394,10 @@ class TetMesh:
             out[s:t] = np.linalg.norm(self.points[e[s:t, 1]] - self.points[e[s:t, 0]], axis=1)
         return out
 
-    @property
+    @cached_property
     def e_min(self) -> float:
-        """Length of the shortest edge of the (kept) cells: the paper's e_min."""
+        """Length of the shortest edge of the (kept) cells: the paper's e_min
+        (computed once: every Nyquist count of a new view asks for it)."""
         if "edge_lengths" in self.__dict__:
             return float(self.edge_lengths.min())
         return self.edge_table.min_length(self.points)
@@ -407,6 +408,12 @@ class TetMesh:
         used = np.zeros(self.n_points, bool)
         used[self.tets.ravel()] = True
         return used
+
+    @cached_property
+    def all_points_used(self) -> bool:
+        """Whether every point is referenced by a tet (then :attr:`used_points`
+        selects them all and need not be gathered)."""
+        return bool(self.used_points.all())
 
     @cached_property
     def bounds(self) -> np.ndarray:

@@ -8,6 +8,8 @@ extent ``L`` of the mesh under a view, the Nyquist region count is the smallest
 
 from __future__ import annotations
 
+import threading
+import weakref
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -28,8 +30,29 @@ def depth_range(mesh: TetMesh, view: View) -> tuple[float, float]:
     lazy = getattr(type(mesh), "view_depth_range", None)
     if lazy is not None:
         return lazy(mesh, view)
-    z = view.depth(mesh.points[mesh.used_points])
-    return float(z.min()), float(z.max())
+    key = (np.asarray(view.direction, np.float64).tobytes(),
+           np.asarray(view.focal_point, np.float64).tobytes())
+    try:
+        last = _LAST_RANGE.get(mesh)
+    except TypeError:           # not weak-referenceable: no cache
+        last = None
+    if last is not None and last[0] == key:
+        return last[1]
+    z = view.depth(mesh.points if getattr(mesh, "all_points_used", False)
+                   else mesh.points[mesh.used_points])
+    out = (float(z.min()), float(z.max()))
+    try:
+        with _RANGE_LOCK:
+            _LAST_RANGE[mesh] = (key, out)
+    except TypeError:
+        pass
+    return out
+
+
+#: The last depth range of each mesh and its view's depth axis (a new view asks
+#: for it several times: its planes, its Nyquist count, its ladder).
+_LAST_RANGE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_RANGE_LOCK = threading.Lock()
 
 
 def nyquist_regions(z0: float, z1: float, e_min: float) -> int:
