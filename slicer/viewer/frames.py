@@ -27,6 +27,7 @@ from ..images import over_background, to_uint8
 from ..slicing import bricks_setting, slice_mesh
 from ..planes.spacing import depth_range, nyquist_count
 from ..model.stack import SliceStack, StackBuilder
+from ..renderers.result import RenderResult
 from . import lodadapter
 from .delta_e import DELTA_E_REPLANS, DeltaETarget
 from .gpu_view import GpuViews
@@ -105,6 +106,8 @@ class FrameMaker(DeltaETarget, GpuViews):
         self.de_pred = None        # (predicted mean ΔE, planes) of a pass of this view
         self.de_replans = 0
         self.gpu_view = False      # the view was sliced on the GPU: no slices kept yet
+        self._uploaded = None      # (renderer, its uploads, geometry arrays, view) drawn last
+        self.scalar_uploads = 0    # draws that uploaded only new scalars (a time step)
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -120,6 +123,7 @@ class FrameMaker(DeltaETarget, GpuViews):
             self.renderer.release()
             self.renderer = None
         self.stack = self.lod_stack = self.last = self._calibration = None
+        self._uploaded = None
         self.fixed_lod.clear()
 
     def target(self, request, view, tpp, stack=None):
@@ -154,11 +158,31 @@ class FrameMaker(DeltaETarget, GpuViews):
         check()
         r = self._renderer(request.size)
         t0 = time.perf_counter()
-        res = r.render_stack(stack, view, request.tf, background=request.background,
-                             opacity_model=request.opacity_model, blending=request.blending)
+        if self._on_gpu(r, stack, view, request):      # a new step of the slices drawn
+            r.upload_scalars(stack.scalars, request.tf)
+            self.scalar_uploads += 1
+            r.draw(view, opacity_model=request.opacity_model)
+            res = RenderResult(r.readback(), tuple(float(c) for c in request.background))
+        else:
+            res = r.render_stack(stack, view, request.tf, background=request.background,
+                                 opacity_model=request.opacity_model, blending=request.blending)
+            self._uploaded = ((r, r.uploads, stack.vertices, stack.triangles,
+                               stack.plane_spacing, view) if request.blending == "composite"
+                              else None)
         image = to_uint8(res.image) if exact else fast_uint8(res.rgba, request.background)
         self._rgba = res.rgba
         return image, time.perf_counter() - t0, int(stack.n_triangles), int(stack.n_planes)
+
+    def _on_gpu(self, r, stack, view, request):
+        """Whether ``stack``'s geometry is what ``r`` holds from the last draw (a
+        time step re-interpolated the same slices: only the scalars go up)."""
+        up = self._uploaded
+        if up is None or request.blending != "composite":
+            return False
+        r0, uploads, vertices, triangles, spacing, v0 = up
+        return (r0 is r and r.uploads == uploads and vertices is stack.vertices
+                and triangles is stack.triangles and spacing is stack.plane_spacing
+                and (v0 is view or not view.perspective and not v0.perspective))
 
     def _fixed(self, stack, request, level=0):
         """The stack as drawn under a fixed LoD level: a view's target slices
@@ -270,6 +294,7 @@ class FrameMaker(DeltaETarget, GpuViews):
         ladder = Ladder.plan(z0, z1, target, job.max_planes)
         unavailable = {}
         if job.slicing == "gpu" and self._gpu_allowed(request):
+            self._uploaded = None
             out = self._view_gpu(job, request, view, ladder, tpp, check)
             if out is not None:
                 image = fast_uint8(out[0], request.background)
