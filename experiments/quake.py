@@ -10,7 +10,9 @@ and measures, each command in a fresh process:
   the store compresses chunks, with their error against the float32 field;
 * **animation**: ``slicer animate quake-small --steps ... --size --regions`` to
   MP4 (``seconds.first``, ``seconds.per_step``, ``bytes_read``, wall, peak RSS);
-* **workers**: the same on 1 and on 2 local Dask workers (``--workers``).
+* **workers**: the same on 1 and on 2 local Dask workers (``--workers``);
+* **viewer**: its GL thread's frames (no browser): orbiting view frames, and a
+  step change at a still camera (re-interpolated, only the scalars uploaded).
 
 The full ``quake`` (69M tets) is **not** run: its figures are estimates scaled
 from these (the slice triangles of a plane grow as the tets to the 2/3, the
@@ -116,6 +118,58 @@ def _build(n_steps):
     return res, t_mesh
 
 
+def _viewer_rows(size, orbit_planes=4, frames=10, still_planes=100):
+    """The viewer's GL-thread frames on quake-small (server side: no browser, no
+    encoding): orbiting view frames at ``orbit_planes``, and a step change at a
+    still camera (re-interpolation, a scalars-only upload, the draw) of a still
+    stack of ``still_planes``."""
+    from dataclasses import replace
+    from slicer.viewer import open_viewer
+    from slicer.viewer.frames import FrameMaker
+    from slicer.viewer.scheduler import Job
+    load = os.getloadavg()[0]
+    v = open_viewer("quake-small", size=(size, size))
+    step = max(1, v.n_steps // 2)
+    maker = FrameMaker(v.series.mesh_at(step), series=v.series, step=step)
+    base = replace(v.request, size=(size, size), step=step)
+    seq, tpp, times, planes = 0, None, [], []
+    try:
+        for i in range(frames + 2):          # two warm-up frames, then an orbit
+            seq += 1
+            req = replace(base, view=base.view.azimuth(3.0 * i), triangles_per_plane=tpp)
+            t = time.perf_counter()
+            f = maker.run(Job(seq, "view", seq, 0, "interactive", max_planes=orbit_planes),
+                          req, lambda j: True)
+            if i >= 2:
+                times.append(time.perf_counter() - t)
+                planes.append(f.result.planes)
+            tpp = f.result.triangles_per_plane or tpp
+        seq += 1
+        req = replace(base, view=base.view.azimuth(3.0 * (frames + 2)), quality=still_planes)
+        still = maker.run(Job(seq, "view", seq, 0, "still", max_planes=still_planes), req,
+                          lambda j: True)
+        reads = []
+        for k in range(3):                   # reading a step's values alone
+            t = time.perf_counter()
+            v.series.mesh_at(min(v.n_steps - 1, step + 4 + k))
+            reads.append(time.perf_counter() - t)
+        changes = []
+        for k in range(3):
+            s = step + 1 + k
+            t = time.perf_counter()
+            maker.run(Job(seq + 1 + k, "redraw", seq, k + 1, "still", level=0),
+                      replace(req, step=s), lambda j: True)
+            changes.append(time.perf_counter() - t)
+        return [dict(what="viewer orbit", frames=frames, planes=float(np.median(planes)),
+                     frame_s=float(np.median(times)), load=load),
+                dict(what="viewer step", planes=still.result.planes,
+                     triangles=still.result.triangles, step_s=float(np.median(changes)),
+                     read_s=float(np.median(reads)),
+                     scalar_uploads=maker.scalar_uploads, load=load)]
+    finally:
+        maker.release()
+
+
 def run(args):
     from slicer.store import open_cached, store_bytes
     m = machine_info()
@@ -135,6 +189,7 @@ def run(args):
     rows.append(dict(what="build", n_steps=args.build_steps, seconds=built["seconds"],
                      mesh_s=t_mesh, per_step_s=per_step_build, bytes=built["bytes"],
                      load=os.getloadavg()[0]))
+    rows += _viewer_rows(args.size)
     with tempfile.TemporaryDirectory(prefix="slicer-quake-movie-") as tmp:
         load = os.getloadavg()[0]
         anim, wall, rss = _slicer(["animate", "quake-small", "--steps", args.steps,
@@ -162,6 +217,7 @@ def markdown(res, command):
     rows = {r["what"]: r for r in res["rows"]}
     st, b, a = rows["store"], rows["build"], rows["animate"]
     w1, w2 = rows["workers=1"], rows["workers=2"]
+    vo, vs = rows.get("viewer orbit"), rows.get("viewer step")
     n = res["n_steps"]
     movie_small = a["first_s"] + (n - 1) * a["per_step_s"]
     speedup = (w1["wall_s"] / w2["wall_s"]) if w2["wall_s"] else float("nan")
@@ -205,7 +261,19 @@ def markdown(res, command):
              f"{w1['wall_s']:.0f} s ({w1['per_step_s']:.2f} s a step) | | | {w1['load']:.1f} |",
              f"| 2 local workers: wall, speed-up | {w2['wall_s']:.0f} s ({w2['per_step_s']:.2f} s "
              f"a step per worker), {speedup:.2f}x (steady state {steady:.2f}x) | | >= 1.6x | "
-             f"{w2['load']:.1f} |", "",
+             f"{w2['load']:.1f} |"]
+    if vo is not None and vs is not None:
+        lines += [
+            f"| viewer (GL thread, no browser): orbiting at {vo['planes']:.0f} planes | "
+            f"{vo['frame_s'] * 1e3:.0f} ms a view frame ({1 / vo['frame_s']:.1f} frames/s) | "
+            f"{vo['frame_s'] * SCALE_TETS:.1f} s ({1 / (vo['frame_s'] * SCALE_TETS):.2f} "
+            f"frames/s; by the tets) | >= 2 fps | {vo['load']:.1f} |",
+            f"| viewer: a step change at a still camera ({vs['planes']} planes, "
+            f"{vs['triangles']:,} triangles; re-interpolated, scalars-only upload) | "
+            f"{vs['step_s'] * 1e3:.0f} ms (reading the step {vs['read_s'] * 1e3:.0f} ms) | "
+            f"{vs['step_s'] + vs['read_s'] * (SCALE_TETS - 1):.1f} s (the still keeps its "
+            f"2M-triangle cap; the read by the points) | <= 1 s | {vs['load']:.1f} |"]
+    lines += ["",
              "Reading the rows: on this 2-core machine Mesa's llvmpipe already spreads each "
              "draw over both cores, so a second local worker adds little steady-state "
              "throughput (1.0x to 1.4x across runs here) and loses on wall time (each worker "
@@ -215,7 +283,13 @@ def markdown(res, command):
              "(the store's brick-wise frame is not used for animations yet), so its peak "
              "RSS grows with the tets: the full scenario would not fit the 8 GB goal. The "
              "per-step estimate at full scale is dominated by drawing about 16x the "
-             "triangles with software OpenGL (not measured on a GPU).", "",
+             "triangles with software OpenGL (not measured on a GPU). The viewer's rows are "
+             "its GL thread's own times (`slicer view quake-small` adds encoding and the "
+             "browser's latency): a new view is sliced from the opened bricks, a new step "
+             "of a still view re-interpolates its slices and uploads only the scalars; the "
+             "viewer caps a still at 2M triangles, so at full scale a step change grows "
+             "with the step's read, and an orbit frame with the tets its bricks open "
+             "(scaled by all the tets here: an upper bound).", "",
              "The steps' dtype (10 steps sampled evenly; Blosc zstd level 1, byte shuffle, "
              "chunks of the store's size; error against the float32 field, relative to the "
              "peak over the steps, the scale of a transfer function's range over every "
