@@ -295,6 +295,12 @@ MAX_GROWTH = 2.0
 #: noise of the measurements and the event loop's own work).
 BUDGET_FILL = 0.75
 
+#: A new view's frame takes the planned plane count off the refinement ladder
+#: (uniform planes) when the ladder's coarsest level would draw fewer than this
+#: fraction of it: the ladder's levels halve, so between two of them the budget
+#: would go unspent while orbiting; the first refinement pass slices the level.
+OFF_LADDER_FILL = 0.8
+
 #: Part of the budget a predicted frame may fill while every frame so far had
 #: about one size: the fits then go through the origin and bound larger frames
 #: from above, so the next size up is tried when even that bound fits (else a

@@ -21,12 +21,13 @@ import numpy as np
 
 from ..errors import SlicerError
 from ..memory import available_bytes
-from ..constants import MEMORY_FRACTION
+from ..constants import MEMORY_FRACTION, OFF_LADDER_FILL
 from ..planes.progressive import merge_stacks, voronoi_spacing
 from ..images import over_background, to_uint8
 from ..slicing import bricks_setting, slice_mesh
 from ..planes.spacing import depth_range, nyquist_count
 from ..model.stack import SliceStack, StackBuilder
+from ..planes.regions import ZRegions
 from ..renderers.result import RenderResult
 from . import lodadapter
 from .delta_e import DELTA_E_REPLANS, DeltaETarget
@@ -108,6 +109,7 @@ class FrameMaker(DeltaETarget, GpuViews):
         self.gpu_view = False      # the view was sliced on the GPU: no slices kept yet
         self._uploaded = None      # (renderer, its uploads, geometry arrays, view) drawn last
         self.scalar_uploads = 0    # draws that uploaded only new scalars (a time step)
+        self.off_ladder = False    # the view's slices are uniform planes, no ladder level
 
     # ------------------------------------------------------------ helpers
     def _renderer(self, size):
@@ -123,7 +125,7 @@ class FrameMaker(DeltaETarget, GpuViews):
             self.renderer.release()
             self.renderer = None
         self.stack = self.lod_stack = self.last = self._calibration = None
-        self._uploaded = None
+        self._uploaded, self.off_ladder = None, False
         self.fixed_lod.clear()
 
     def target(self, request, view, tpp, stack=None):
@@ -295,6 +297,7 @@ class FrameMaker(DeltaETarget, GpuViews):
         unavailable = {}
         if job.slicing == "gpu" and self._gpu_allowed(request):
             self._uploaded = None
+            self.off_ladder = False
             out = self._view_gpu(job, request, view, ladder, tpp, check)
             if out is not None:
                 image = fast_uint8(out[0], request.background)
@@ -304,7 +307,9 @@ class FrameMaker(DeltaETarget, GpuViews):
         self.gpu_view = False
         sliced = 0
         t0 = time.perf_counter()
-        stack = self._slice(ladder, ladder.top, request)
+        off = off_ladder_count(ladder, job.max_planes)
+        stack = self._slice_uniform(z0, z1, off, request) if off else \
+            self._slice(ladder, ladder.top, request)
         sliced += stack.n_planes
         measured = stack.n_triangles / max(stack.n_planes, 1)
         # the caps again with this view's own slices: its triangles per plane when
@@ -320,10 +325,12 @@ class FrameMaker(DeltaETarget, GpuViews):
                 if ladder2 != ladder:
                     check()
                     ladder = ladder2
-                    stack = self._slice(ladder, ladder.top, request)
-                    sliced += stack.n_planes
+                    if not off:     # (planes off the ladder are no level of either)
+                        stack = self._slice(ladder, ladder.top, request)
+                        sliced += stack.n_planes
         t_slice = time.perf_counter() - t0
         self.view_v, self.ladder, self.stack, self.level = job.view_v, ladder, stack, ladder.top
+        self.off_ladder = bool(off)
         self.lod_stack = self.lod_reduction = self.bounds = None
         self.plan_tpp, self.replanned = tpp, False
         self.de_replans, self.de_pred = 0, None
@@ -331,12 +338,19 @@ class FrameMaker(DeltaETarget, GpuViews):
             self.dense_tpp = stack.n_triangles / stack.n_planes
         drawn, lod, t_lod = self._fixed(stack, request, ladder.top)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
-        self.last = (job.look_v, ladder.top, lod is not None, image, False, self._rgba)
+        self.last = (job.look_v, -1 if off else ladder.top, lod is not None, image, False,
+                     self._rgba)
         sec = {"slice": t_slice, "draw": t_draw, **unavailable}
         if t_lod:
             sec["decimate"] = t_lod
         return Frame(image, Result(True, ladder.top, ladder.top, ladder.n, planes, tri, sliced,
                                    sec, measured or None, lod), ladder)
+
+    def _slice_uniform(self, z0, z1, k, request):
+        """``k`` uniform planes over the view's depth range (a view frame off the
+        ladder, :func:`off_ladder_count`)."""
+        return slice_mesh(self.mesh, request.view, ZRegions.uniform_regions(z0, z1, k),
+                          field=request.field)
 
     def _slice(self, ladder, level, request):
         stack = slice_mesh(self.mesh, request.view, ladder.regions(level), field=request.field)
@@ -355,7 +369,8 @@ class FrameMaker(DeltaETarget, GpuViews):
             drawn = self._level_of_stack(level)
             drawn, lod, _ = self._fixed(drawn, request, level)
         image, t_draw, tri, planes = self._draw(drawn, request, view, check)
-        self.last = (job.look_v, level, lod is not None, image, False, self._rgba)
+        self.last = (job.look_v, -1 if self.off_ladder else level, lod is not None, image,
+                     False, self._rgba)
         return Frame(image, Result(True, level, self.ladder.top, self.ladder.n, planes, tri, 0,
                                    {"draw": t_draw}, None, lod), self.ladder)
 
@@ -389,7 +404,7 @@ class FrameMaker(DeltaETarget, GpuViews):
         lad = self.ladder
         if level <= self.level:
             return self.stack
-        if self.bounds is not None:
+        if self.bounds is not None or self.off_ladder:
             return subsample(self.stack, 1 << (level - self.level), lad)
         pos = np.searchsorted(lad.indices(self.level), lad.indices(level))
         return _select(self.stack, pos, voronoi_spacing(self.stack.plane_depths[pos],
@@ -398,6 +413,9 @@ class FrameMaker(DeltaETarget, GpuViews):
     def _refine(self, job, request, check):
         lad = self.ladder
         level = job.level
+        if self.off_ladder:           # the view's frames were off the ladder: its top first
+            self.stack, self.off_ladder = self._slice(lad, self.level, request), False
+            check()
         prev, prev_level = self.last, self.level
         if level >= self.level:       # already sliced (e.g. after an edit): draw it
             return self._still(job, request, check) if level == 0 else \
@@ -452,6 +470,7 @@ class FrameMaker(DeltaETarget, GpuViews):
         t_slice = time.perf_counter() - t0
         check()
         self.ladder, self.stack, self.level = new, stack, new.top
+        self.off_ladder = False
         self.plan_tpp = stack.n_triangles / max(stack.n_planes, 1)
         self.lod_stack = self.lod_reduction = self.bounds = None
         image, t_draw, tri, planes = self._draw(stack, request, request.view, check)
@@ -564,6 +583,23 @@ def fast_uint8(rgba, background):
     np.clip(out, 0.0, 255.0, out=out)
     np.rint(out, out=out)
     return out.astype(np.uint8)
+
+
+def off_ladder_count(ladder, max_planes) -> int:
+    """The planes of a new view's frame when they are to be off ``ladder``: up to
+    ``max_planes`` uniform ones when the coarsest level would draw fewer than
+    :data:`~slicer.constants.OFF_LADDER_FILL` of them; else 0 (the level itself).
+
+    >>> off_ladder_count(Ladder(0.0, 1.0, 419, 5), 20)   # level 5: 13 planes
+    20
+    >>> off_ladder_count(Ladder(0.0, 1.0, 419, 5), 15)
+    0
+    """
+    k = int(max_planes or 0)
+    have = ladder.count(ladder.top)
+    if ladder.top > 0 and k > have and have < OFF_LADDER_FILL * k:
+        return min(k, ladder.n)
+    return 0
 
 
 def subsample(stack, step, ladder):

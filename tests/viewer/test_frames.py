@@ -12,6 +12,7 @@ from slicer.viewer import open_viewer
 from slicer.viewer.frames import Cancelled, FrameMaker, GLThread, clip_stack, subsample
 from slicer.viewer.scheduler import Job
 from slicer.viewer.session import scene_for
+from slicer.planes.regions import ZRegions
 
 SIZE = (160, 160)
 
@@ -57,6 +58,53 @@ def test_the_refined_still_is_slicer_render_of_its_scene(viewer):
         # and the scene survives its TOML round trip
         s2 = slicer.Scene.from_dict(scene.to_dict())
         assert slicer.render(s2, renderer="gl").n_triangles == ref.n_triangles
+    finally:
+        maker.release()
+
+
+def test_a_view_between_ladder_levels_draws_its_planes_off_the_ladder(viewer):
+    from slicer.planes.spacing import depth_range
+    maker = FrameMaker(viewer.mesh)
+    try:
+        # 301 planes: levels of 301, 151, 75, 38, 19, 9, ...; 15 allowed: level 5 draws 9
+        request = replace(viewer.request, quality=301)
+        first = maker.run(Job(1, "view", 1, 0, "interactive", max_planes=15), request,
+                          lambda j: True)
+        lad = first.ladder
+        assert lad.count(lad.top) == 9 and first.result.planes == 15 and maker.off_ladder
+        z0, z1 = depth_range(viewer.mesh, request.view)
+        direct = slicer.slice_mesh(viewer.mesh, request.view, ZRegions.uniform_regions(z0, z1, 15))
+        np.testing.assert_array_equal(maker.stack.plane_depths, direct.plane_depths)
+        assert maker.stack.n_triangles == direct.n_triangles
+        # an edit of the same view redraws those slices, slicing nothing
+        edit = maker.run(Job(2, "redraw", 1, 1, "interactive", level=lad.top),
+                         replace(request, background=(0.2, 0.2, 0.2)), lambda j: True)
+        assert edit.result.planes == 15 and edit.result.sliced == 0
+        # refining slices the ladder from its top level on: the still is slicer render's
+        frames = [first]
+        while maker.level > 0:
+            level = maker.level - 1
+            frames.append(maker.run(Job(3 + len(frames), "refine", 1, 1,
+                                        "still" if level == 0 else "refining",
+                                        "png" if level == 0 else "jpeg", level=level),
+                                    request, lambda j: True))
+        assert not maker.off_ladder
+        planes = [f.result.planes for f in frames]
+        assert planes == sorted(planes) and planes[1] == lad.count(lad.top - 1)
+        scene = scene_for(viewer.base_scene, request, frames[-1].ladder)
+        want = to_uint8(slicer.render(scene, renderer="gl").image)
+        assert np.abs(frames[-1].image.astype(int) - want.astype(int)).max() <= 1
+    finally:
+        maker.release()
+
+
+def test_a_view_near_a_ladder_level_stays_on_it(viewer):
+    maker = FrameMaker(viewer.mesh)
+    try:
+        request = replace(viewer.request, quality=301)
+        f = maker.run(Job(1, "view", 1, 0, "interactive", max_planes=11), request,
+                      lambda j: True)
+        assert f.result.planes == 9 and not maker.off_ladder      # 9 >= 0.8 x 11
     finally:
         maker.release()
 
