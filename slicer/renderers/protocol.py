@@ -272,8 +272,11 @@ class TargetRenderer:
         from ..planes.quality import render_to_target
         _check_target(frame)
         p = frame.planes
+        # a shaded frame's pilots are shaded too: the lit samples are the same
+        # quadrature of the same integral, converging as the composite ones do
         res, _ = render_to_target(frame.mesh, frame.view, frame.tf,
-                                  lambda st: self.drawer.draw_stack(st, frame),
+                                  lambda st: self.drawer.draw_stack(st, frame,
+                                                                    shading_of(st, frame)),
                                   quality=p.quality, quality_p95=p.quality_p95,
                                   max_planes=p.max_planes, adaptive=p.adaptive,
                                   field=frame.field, method=frame.method,
@@ -292,8 +295,7 @@ def _check_target(frame):
                       (frame.execution.slicing != "cpu",
                        "slicing='gpu' (pilots are reused from CPU slices)"),
                       (optics(frame)[0] != "composite",
-                       f"blending={optics(frame)[0]!r} (it predicts composite images)"),
-                      (optics(frame)[1] is not None, "shade=True")):
+                       f"blending={optics(frame)[0]!r} (it predicts composite images)")):
         if bad:
             raise RenderError(f"a quality target cannot be combined with {what}")
 

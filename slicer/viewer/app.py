@@ -4,7 +4,7 @@
 trame-rca area, whose interaction events move the :class:`~.camera.Camera`;
 the controls, whose changes make a new :class:`~.session.Request`; the
 :class:`~.scheduler.Planner`, asked for the next job whenever something
-changes or a timer expires; the :class:`~.frames.GLThread` that runs it; and
+changes or a timer expires; the :class:`~.glthread.GLThread` that runs it; and
 the push of each encoded frame to every connected page. ``docs/viewer.md``
 tells the whole story.
 """
@@ -25,7 +25,8 @@ from ..planes.spacing import depth_range
 from .camera import BadEvent, Camera, check_event
 from .controls import CAMERA_KEYS, LOOK_KEYS, TIME_KEYS, VIEW_KEYS, make_request
 from .costs import LinearCost
-from .frames import Cancelled, FrameMaker, GLThread
+from .frames import Cancelled, FrameMaker
+from .glthread import GLThread
 from .overlay import PLAY_KEYS, PageState
 from .page import AREA, build
 from .rca import RcaScheduler, Source, checked_adapter, encode, no_argv

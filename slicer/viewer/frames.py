@@ -1,4 +1,5 @@
-"""The viewer's GL thread: it slices, draws and reads back every frame.
+"""What the viewer's GL thread (:mod:`.glthread`) does: slice, draw and read back
+every frame.
 
 An EGL context is current in one thread only and ``img_cols_rows`` of
 trame-rca would run a frame on the event loop (stalling the websocket), so
@@ -11,15 +12,12 @@ What each job does is :mod:`.scheduler`'s; the planes are :mod:`.ladder`'s.
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
-from concurrent.futures import Future
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import SlicerError
 from ..memory import available_bytes
 from ..constants import MEMORY_FRACTION, OFF_LADDER_FILL
 from ..planes.progressive import merge_stacks, voronoi_spacing
@@ -634,65 +632,5 @@ def _select(stack, idx, spacing):
                      stack.field, stack.meta)
 
 
-class GLThread:
-    """One thread that owns the GL context and runs frame work in order.
-
-    ``submit(fn, *args)`` returns a :class:`concurrent.futures.Future`;
-    :meth:`stop` runs ``on_stop`` (release GL objects) on the thread, releases
-    the thread's context and joins it.
-    """
-
-    def __init__(self, name="slicer-gl"):
-        self._q = queue.Queue()
-        self._thread = threading.Thread(target=self._main, name=name, daemon=True)
-        self._stopped = False
-        self._thread.start()
-
-    def submit(self, fn, *args) -> Future:
-        fut = Future()
-        if self._stopped:
-            fut.set_exception(RuntimeError("the GL thread has stopped"))
-            return fut
-        self._q.put((fut, fn, args))
-        return fut
-
-    def _main(self):
-        from ..renderers.gl import release_context
-        try:
-            while True:
-                item = self._q.get()
-                if item is None:
-                    break
-                fut, fn, args = item
-                if not fut.set_running_or_notify_cancel():
-                    continue
-                try:
-                    fut.set_result(fn(*args))
-                except BaseException as exc:  # handed to the waiting side
-                    fut.set_exception(exc)
-        finally:
-            try:
-                release_context()
-            except SlicerError:  # pragma: no cover - nothing was made
-                pass
-
-    def stop(self, on_stop=None, timeout=30.0):
-        """Run ``on_stop`` on the thread (if given), then end it."""
-        if self._stopped:
-            return
-        if on_stop is not None:
-            try:
-                self.submit(on_stop).result(timeout)
-            except Exception as exc:  # still end the thread
-                log.warning("slicer view: releasing GL objects failed: %s", exc)
-        self._stopped = True
-        self._q.put(None)
-        self._thread.join(timeout)
-
-    @property
-    def alive(self) -> bool:
-        return self._thread.is_alive()
-
-
-__all__ = ["FrameMaker", "GLThread", "Frame", "Cancelled", "subsample", "clip_stack",
-           "fast_uint8"]
+__all__ = ["FrameMaker", "Frame", "Cancelled", "subsample", "clip_stack", "fast_uint8",
+           "off_ladder_count"]

@@ -88,6 +88,24 @@ def test_measured_mean_delta_e_is_within_the_promise(small, reference, tname, vn
     assert r.n_planes == q["n_planes"] == r.meta["stack"].n_planes
 
 
+@pytest.mark.parametrize("target", [1.0, 0.4])
+def test_a_shaded_target_is_met_against_the_shaded_reference(small, target, tmp_path_factory):
+    from experiments._util import cached_reference
+    from slicer.renderers.blending import Lighting
+    view = slicer.View.default(small, **VIEWS["oblique"])
+    tf = _tfs(small)["viridis"].for_mesh(small)
+    ref = cached_reference(small, view, tf, SIZE, name="q_shaded", lighting=Lighting(),
+                           cache=tmp_path_factory.getbasetemp() / "q-shaded")
+    r = _soft(small, view, tf, quality=target, shade=True)
+    q = r.meta["quality"]
+    c = slicer.compare(ref.rgba, r.rgba, mask="foreground")
+    assert q["reached"] and c.delta_e_mean <= RATIO * target, (q, c.delta_e_mean)
+    assert c.delta_e_mean / 3 <= q["predicted_delta_e"] <= 2.5 * max(c.delta_e_mean, 0.05)
+    # the lit image, not the composite one at the same planes
+    plain = _soft(small, view, tf, regions=r.n_planes)
+    assert slicer.compare(plain.rgba, r.rgba).delta_e_mean > 1.0
+
+
 @pytest.mark.parametrize("tname,vname", [("viridis", "oblique"), ("dense", "side")])
 def test_p95_targets_bound_the_worst_pixels(small, reference, tname, vname):
     view, tf, ref = reference(tname, vname)

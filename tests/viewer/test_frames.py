@@ -9,7 +9,8 @@ import slicer
 from slicer.planes.progressive import voronoi_spacing
 from slicer.images import to_uint8
 from slicer.viewer import open_viewer
-from slicer.viewer.frames import Cancelled, FrameMaker, GLThread, clip_stack, subsample
+from slicer.viewer.frames import Cancelled, FrameMaker, clip_stack, subsample
+from slicer.viewer.glthread import GLThread
 from slicer.viewer.scheduler import Job
 from slicer.viewer.session import scene_for
 from slicer.planes.regions import ZRegions
