@@ -302,9 +302,10 @@ def _units(o, scene, mesh, field):
     for u in (o.get("units"), getattr(scene, "units", None)):
         if u is not None and str(u).strip():
             return str(u).strip()
-    lookup = getattr(mesh, "field_units", None)
+    # (a class attribute: a lazy mesh, e.g. a store's, would load itself to answer)
+    lookup = getattr(type(mesh), "field_units", None)
     try:
-        return lookup(field) if lookup is not None and mesh.fields else None
+        return lookup(mesh, field) if lookup is not None and mesh.fields else None
     except FieldError:      # a field the mesh lacks: refused where it is drawn
         return None
 

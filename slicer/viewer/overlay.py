@@ -116,9 +116,10 @@ class PageState:
         scene = self.base_scene
         if scene.units is not None and field in (scene.field, None):
             return scene.units
-        lookup = getattr(self.mesh, "field_units", None)
+        lookup = getattr(type(self.mesh), "field_units", None)   # (not a lazy mesh's)
         try:
-            return lookup(field) if lookup is not None and self.mesh.fields else None
+            return lookup(self.mesh, field) if lookup is not None and self.mesh.fields \
+                else None
         except SlicerError:
             return None
 
