@@ -67,9 +67,8 @@ def composite(vt, frags, tf_model, params, *, n_pixels, opacity_model):
     n_slots = frags["pixel"].shape[-1]
     unique = {"unique_indices": True, "mode": "promise_in_bounds"}
 
-    def layer(image, pix, cor, bar, ds):
+    def layer(image, pix, t, ds):
         # image: (n_pixels + F, 4) rows (C, T); C += T alpha c, T -= T alpha
-        t = jnp.sum(bar * vt[cor], axis=-1)
         rgb, a = tf_model.classify(t, params)
         alpha = slab_alpha(a, ds * inv_u, opacity_model)
         t_alpha = (image.at[pix, 3].get(**unique) * alpha)[:, None]
@@ -80,7 +79,11 @@ def composite(vt, frags, tf_model, params, *, n_pixels, opacity_model):
 
     @jax.checkpoint
     def block(image, xs):
-        return jax.lax.scan(step, image, xs)[0], None
+        # the block's fragments' scalars in one gather: its transpose (the field's
+        # cotangent) is one scatter per block, not one per layer of the scan
+        pix, cor, bar, ds = xs
+        t = jnp.sum(bar * vt[cor], axis=-1)
+        return jax.lax.scan(step, image, (pix, t, ds))[0], None
 
     init = jnp.zeros((n_pixels + n_slots, 4), dtype).at[:, 3].set(1.0)
     xs = (frags["pixel"], frags["corners"], frags["bary"].astype(dtype),
