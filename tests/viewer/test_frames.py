@@ -25,16 +25,22 @@ def viewer():
     return open_viewer("default", size=SIZE, azimuth=30.0, elevation=20.0)
 
 
+def _refine(maker, request, frames, look=0):
+    """Refinement passes of the current view down to level 0, appended to ``frames``."""
+    while maker.level > 0:        # (the ladder may be planned again on the way)
+        level = maker.level - 1
+        state = "still" if level == 0 else "refining"
+        frames.append(maker.run(Job(2 + len(frames), "refine", 1, look, state,
+                                    "png" if level == 0 else "jpeg", level=level),
+                                request, lambda j: True))
+    return frames
+
+
 def _refine_to_still(maker, request, max_planes=5):
     frames = [maker.run(Job(1, "view", 1, 0, "interactive", max_planes=max_planes), request,
                         lambda j: True)]
     lad = frames[0].ladder
-    while maker.level > 0:        # (the ladder may be planned again on the way)
-        level = maker.level - 1
-        state = "still" if level == 0 else "refining"
-        frames.append(maker.run(Job(2 + len(frames), "refine", 1, 0, state,
-                                    "png" if level == 0 else "jpeg", level=level),
-                                request, lambda j: True))
+    _refine(maker, request, frames)
     if lad.top == 0:
         frames.append(maker.run(Job(9, "still", 1, 0, "still", "png"), request,
                                 lambda j: True))
@@ -82,13 +88,7 @@ def test_a_view_between_ladder_levels_draws_its_planes_off_the_ladder(viewer):
                          replace(request, background=(0.2, 0.2, 0.2)), lambda j: True)
         assert edit.result.planes == 15 and edit.result.sliced == 0
         # refining slices the ladder from its top level on: the still is slicer render's
-        frames = [first]
-        while maker.level > 0:
-            level = maker.level - 1
-            frames.append(maker.run(Job(3 + len(frames), "refine", 1, 1,
-                                        "still" if level == 0 else "refining",
-                                        "png" if level == 0 else "jpeg", level=level),
-                                    request, lambda j: True))
+        frames = _refine(maker, request, [first], look=1)
         assert not maker.off_ladder
         planes = [f.result.planes for f in frames]
         assert planes == sorted(planes) and planes[1] == lad.count(lad.top - 1)
