@@ -299,7 +299,7 @@ class _TetCodes:
             hit = (t >= 0) & (np.take(self.table_sums, s) == keys[active])
             out[active[hit]] = t[hit]
             more = (t >= 0) & ~hit          # an empty slot ends the probe: not there
-            active, slot = active[more], slot
+            active = active[more]
             if not len(active):
                 break
             slot[active] = (slot[active] + 1) & (size - 1)
